@@ -1,0 +1,35 @@
+# orthowrist_ros: `make demo` runs the whole suite once, `make test` runs the test suite.
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+# DDS never leaves loopback; each run gets its own domain unless the caller chose one.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export ROS_DOMAIN_ID ?= 77
+export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
+export MPLBACKEND ?= Agg
+
+.PHONY: all venv demo test bench clean
+
+all: venv
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt constraints.txt setup.py setup.cfg
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q -r requirements.txt -c constraints.txt
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	touch $(STAMP)
+
+demo: venv
+	$(VENV)/bin/wrist_bringup --ros-args --params-file config/wrist.yaml --params-file config/demo.yaml
+
+test: venv
+	$(PY) -m pytest -q
+
+bench: venv
+	$(VENV)/bin/orthowrist bench model --json
+
+clean:
+	rm -rf build install log

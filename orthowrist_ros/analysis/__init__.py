@@ -1,0 +1,1 @@
+"""Reports, plots, motor sizing and identification from bags and the model."""

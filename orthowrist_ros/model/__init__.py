@@ -1,0 +1,1 @@
+"""Wrist physics, free of ROS: kinematics, dynamics, trajectories, actuators, parameters."""
