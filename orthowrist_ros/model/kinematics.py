@@ -1,0 +1,408 @@
+"""Closed-form kinematics of the Orthoglide 5-axis spherical parallel wrist (numpy, no ROS).
+
+Frame `wrist_base`: origin at the wrist centre O, z up. At the zero configuration every body
+frame coincides with `wrist_base` and the tool axis is v = (0, 0, -1). Joint vector
+q = (q1, q2, th3, th4) = (actuator_1, actuator_2, passive_3, passive_4) [rad]. Actuator
+coordinates qa = (q1, q2) are the generalised coordinates of the 2-DOF closed chain.
+
+    base -R(e1, q1)- proximal_1 -R(e3, th3)- terminal -R(v)- distal -R(e4, th4)- proximal_2
+         -R(e2, q2)- base
+
+Batch functions take (N, 3) directions and (N, 4) / (N, 2) joint arrays; `ik_point` is the lean
+per-sample path for nodes (plain floats, no array allocation).
+"""
+
+import math
+from typing import Optional, Tuple
+
+import numpy as np
+
+JOINT_NAMES = ('actuator_1', 'actuator_2', 'passive_3', 'passive_4')
+ACTUATOR_NAMES = JOINT_NAMES[:2]
+BODY_NAMES = ('proximal_1', 'proximal_2', 'terminal', 'distal')
+
+TOOL_AXIS_BODY = np.array([0.0, 0.0, -1.0])  # v in the terminal (and distal) frame
+E1 = np.array([0.0, -1.0, 0.0])  # actuator 1 axis, fixed in the base
+E2 = np.array([1.0, 0.0, 0.0])  # actuator 2 axis, fixed in the base
+E3_BODY = np.array([1.0, 0.0, 0.0])  # passive 3 axis in proximal_1
+E4_BODY = np.array([0.0, -1.0, 0.0])  # passive 4 axis in proximal_2
+
+UNIT_TOLERANCE = 1e-6  # |v| must be 1 to this (absolute) tolerance
+
+
+class WorkspaceError(ValueError):
+    """A tool direction that is non-finite, not a unit vector, or outside the workspace."""
+
+
+def _as_rows(a: np.ndarray, width: int, name: str) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1:
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != width:
+        raise ValueError(f'{name} must have shape (N, {width}), got {np.shape(a)}')
+    return a
+
+
+def tilt_angle(v: np.ndarray) -> np.ndarray:
+    """Tilt of the tool axis from -z [rad], (N,) for (N, 3) unit directions."""
+    v = _as_rows(v, 3, 'v')
+    return np.arccos(np.clip(-v[:, 2], -1.0, 1.0))
+
+
+def singularity_margin(v: np.ndarray) -> np.ndarray:
+    """Angular distance [rad] from the singular great circle vz = 0, (N,).
+
+    Every serial and parallel singularity lies on that circle; positive in the (singularity
+    free) lower hemisphere, negative above it. Joint rates grow like 1 / sin(margin).
+    """
+    v = _as_rows(v, 3, 'v')
+    return np.arcsin(np.clip(-v[:, 2], -1.0, 1.0))
+
+
+def check_directions(v: np.ndarray, max_tilt: float = math.pi / 2,
+                     name: str = 'tool direction') -> np.ndarray:
+    """Validate (N, 3) tool directions; return them as a float array.
+
+    Raises WorkspaceError naming the first offending sample index and its direction when a
+    direction is non-finite, not of unit length, or tilted max_tilt [rad] or more from -z.
+    """
+    v = _as_rows(v, 3, name)
+    finite = np.isfinite(v).all(axis=1)
+    if not finite.all():
+        i = int(np.flatnonzero(~finite)[0])
+        raise WorkspaceError(f'{name} sample {i} is not finite: {v[i].tolist()}')
+    norm = np.linalg.norm(v, axis=1)
+    bad = np.abs(norm - 1.0) > UNIT_TOLERANCE
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise WorkspaceError(
+            f'{name} sample {i} is not a unit vector: {v[i].tolist()} (norm {norm[i]:.9g})')
+    tilt = np.arccos(np.clip(-v[:, 2], -1.0, 1.0))
+    out = tilt >= max_tilt
+    if out.any():
+        i = int(np.flatnonzero(out)[0])
+        raise WorkspaceError(
+            f'{name} sample {i} leaves the workspace: {np.round(v[i], 6).tolist()} is tilted '
+            f'{math.degrees(tilt[i]):.3f} deg from -z, limit {math.degrees(max_tilt):.3f} deg'
+            f' (singular circle vz = 0 at 90 deg)')
+    return v
+
+
+# --------------------------------------------------------------------------------------------
+# Position level
+
+def inverse_kinematics(v: np.ndarray) -> np.ndarray:
+    """All four joint angles (N, 4) [rad] for unit tool directions v (N, 3) in wrist_base."""
+    v = _as_rows(v, 3, 'v')
+    vx, vy, vz = v[:, 0], v[:, 1], v[:, 2]
+    return np.stack([np.arctan2(vx, -vz), np.arctan2(vy, -vz),
+                     np.arcsin(np.clip(vy, -1.0, 1.0)), np.arcsin(np.clip(vx, -1.0, 1.0))],
+                    axis=1)
+
+
+def forward_kinematics(qa: np.ndarray) -> np.ndarray:
+    """Tool direction v (N, 3) from the actuator angles qa = (q1, q2) (N, 2) [rad]."""
+    qa = _as_rows(qa, 2, 'qa')
+    s1, c1, s2, c2 = np.sin(qa[:, 0]), np.cos(qa[:, 0]), np.sin(qa[:, 1]), np.cos(qa[:, 1])
+    u = np.stack([s1 * c2, c1 * s2, -c1 * c2], axis=1)
+    return u / np.sqrt(1.0 - (s1 * s2) ** 2)[:, None]
+
+
+def chain_directions(q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Tool direction through chain 1 (q1, th3) and through chain 2 (q2, th4), each (N, 3)."""
+    q = _as_rows(q, 4, 'q')
+    s1, c1, s2, c2 = np.sin(q[:, 0]), np.cos(q[:, 0]), np.sin(q[:, 1]), np.cos(q[:, 1])
+    s3, c3, s4, c4 = np.sin(q[:, 2]), np.cos(q[:, 2]), np.sin(q[:, 3]), np.cos(q[:, 3])
+    return (np.stack([s1 * c3, s3, -c1 * c3], axis=1),
+            np.stack([s4, s2 * c4, -c2 * c4], axis=1))
+
+
+# --------------------------------------------------------------------------------------------
+# Rates and accelerations (analytic)
+
+def inverse_rates(v: np.ndarray, vd: np.ndarray) -> np.ndarray:
+    """Joint rates (N, 4) [rad/s] from v and dv/dt (N, 3) [1/s]."""
+    v, vd = _as_rows(v, 3, 'v'), _as_rows(vd, 3, 'vd')
+    vx, vy, vz = v.T
+    dx, dy, dz = vd.T
+    return np.stack([(vx * dz - vz * dx) / (vx * vx + vz * vz),
+                     (vy * dz - vz * dy) / (vy * vy + vz * vz),
+                     dy / np.sqrt(1.0 - vy * vy),
+                     dx / np.sqrt(1.0 - vx * vx)], axis=1)
+
+
+def inverse_accelerations(v: np.ndarray, vd: np.ndarray, vdd: np.ndarray) -> np.ndarray:
+    """Joint accelerations (N, 4) [rad/s^2] from v, dv/dt, d2v/dt2 (N, 3)."""
+    v, vd, vdd = _as_rows(v, 3, 'v'), _as_rows(vd, 3, 'vd'), _as_rows(vdd, 3, 'vdd')
+    vx, vy, vz = v.T
+    dx, dy, dz = vd.T
+    ax, ay, az = vdd.T
+
+    def atan2_acc(a, da, dda):
+        # d2/dt2 atan2(a, -vz) = d/dt (n / d), n = a vz' - vz a', d = a^2 + vz^2
+        n = a * dz - vz * da
+        dn = a * az - vz * dda
+        d = a * a + vz * vz
+        dd = 2.0 * (a * da + vz * dz)
+        return (dn * d - n * dd) / (d * d)
+
+    def asin_acc(a, da, dda):
+        c2 = 1.0 - a * a
+        c = np.sqrt(c2)
+        return dda / c + da * da * a / (c2 * c)
+
+    return np.stack([atan2_acc(vx, dx, ax), atan2_acc(vy, dy, ay),
+                     asin_acc(vy, dy, ay), asin_acc(vx, dx, ax)], axis=1)
+
+
+def ik_motion(v: np.ndarray, vd: np.ndarray, vdd: np.ndarray,
+              max_tilt: Optional[float] = None) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joint positions, rates and accelerations (each (N, 4)) from the tool direction motion.
+
+    With max_tilt [rad] given the directions are validated first (WorkspaceError).
+    """
+    if max_tilt is not None:
+        check_directions(v, max_tilt)
+    return inverse_kinematics(v), inverse_rates(v, vd), inverse_accelerations(v, vd, vdd)
+
+
+def _u_and_derivatives(qa):
+    s1, c1, s2, c2 = np.sin(qa[:, 0]), np.cos(qa[:, 0]), np.sin(qa[:, 1]), np.cos(qa[:, 1])
+    u = np.stack([s1 * c2, c1 * s2, -c1 * c2], axis=1)
+    u1 = np.stack([c1 * c2, -s1 * s2, s1 * c2], axis=1)  # du/dq1
+    u2 = np.stack([-s1 * s2, c1 * c2, c1 * s2], axis=1)  # du/dq2
+    u12 = np.stack([-c1 * s2, -s1 * c2, -s1 * s2], axis=1)  # d2u/dq1dq2 (d2u/dqi2 = -u)
+    return u, u1, u2, u12
+
+
+def tool_jacobian(qa: np.ndarray) -> np.ndarray:
+    """dv/dqa (N, 3, 2): tool direction rate per actuator rate."""
+    qa = _as_rows(qa, 2, 'qa')
+    u, u1, u2, _ = _u_and_derivatives(qa)
+    r = np.linalg.norm(u, axis=1)
+    v = u / r[:, None]
+    du = np.stack([u1, u2], axis=2)  # (N, 3, 2)
+    # d(u/|u|) = (I - v v^T) du / |u|
+    return (du - v[:, :, None] * np.einsum('ni,nij->nj', v, du)[:, None, :]) / r[:, None, None]
+
+
+def forward_motion(qa: np.ndarray, qad: np.ndarray,
+                   qadd: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Tool direction v, dv/dt, d2v/dt2 (each (N, 3)) from actuator motion (each (N, 2))."""
+    qa, qad, qadd = _as_rows(qa, 2, 'qa'), _as_rows(qad, 2, 'qad'), _as_rows(qadd, 2, 'qadd')
+    u, u1, u2, u12 = _u_and_derivatives(qa)
+    w1, w2 = qad[:, :1], qad[:, 1:]
+    ud = u1 * w1 + u2 * w2
+    udd = (u1 * qadd[:, :1] + u2 * qadd[:, 1:] - u * (w1 * w1 + w2 * w2) + 2.0 * u12 * w1 * w2)
+    r = np.linalg.norm(u, axis=1)[:, None]
+    v = u / r
+    vud = np.sum(v * ud, axis=1, keepdims=True)
+    vd = (ud - v * vud) / r
+    # Second derivative of the normalisation N(u) = u / |u|.
+    vudd = np.sum(v * udd, axis=1, keepdims=True)
+    udud = np.sum(ud * ud, axis=1, keepdims=True)
+    vdd = (udd - v * vudd) / r - (2.0 * ud * vud + v * udud - 3.0 * v * vud * vud) / (r * r)
+    return v, vd, vdd
+
+
+def passive_jacobian(qa: np.ndarray) -> np.ndarray:
+    """d(th3, th4)/d(q1, q2) (N, 2, 2): passive joint rates per actuator rate."""
+    qa = _as_rows(qa, 2, 'qa')
+    jv = tool_jacobian(qa)
+    v = forward_kinematics(qa)
+    c3 = np.sqrt(1.0 - v[:, 1] ** 2)
+    c4 = np.sqrt(1.0 - v[:, 0] ** 2)
+    return np.stack([jv[:, 1, :] / c3[:, None], jv[:, 0, :] / c4[:, None]], axis=1)
+
+
+def actuator_motion(qa: np.ndarray, qad: np.ndarray,
+                    qadd: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All four joints' positions, rates, accelerations (each (N, 4)) from actuator motion."""
+    return ik_motion(*forward_motion(qa, qad, qadd))
+
+
+# --------------------------------------------------------------------------------------------
+# Bodies
+
+def _rot_x(a):
+    c, s = np.cos(a), np.sin(a)
+    z, o = np.zeros_like(a), np.ones_like(a)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1),
+                     np.stack([z, s, c], -1)], -2)
+
+
+def _rot_y(a):
+    c, s = np.cos(a), np.sin(a)
+    z, o = np.zeros_like(a), np.ones_like(a)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1),
+                     np.stack([-s, z, c], -1)], -2)
+
+
+def body_rotations(q: np.ndarray) -> np.ndarray:
+    """Body orientations (N, 4, 3, 3) in wrist_base, bodies in BODY_NAMES order.
+
+    R_p1 = Rot(e1, q1), R_p2 = Rot(e2, q2), R_t = R_p1 Rot(x, th3), R_d = R_p2 Rot(-y, th4).
+    """
+    q = _as_rows(q, 4, 'q')
+    r_p1 = _rot_y(-q[:, 0])
+    r_p2 = _rot_x(q[:, 1])
+    r_t = r_p1 @ _rot_x(q[:, 2])
+    r_d = r_p2 @ _rot_y(-q[:, 3])
+    return np.stack([r_p1, r_p2, r_t, r_d], axis=1)
+
+
+def passive_axes(q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Axes e3 (in proximal_1) and e4 (in proximal_2) expressed in wrist_base, each (N, 3)."""
+    q = _as_rows(q, 4, 'q')
+    s1, c1, s2, c2 = np.sin(q[:, 0]), np.cos(q[:, 0]), np.sin(q[:, 1]), np.cos(q[:, 1])
+    z = np.zeros_like(s1)
+    return np.stack([c1, z, s1], axis=1), np.stack([z, -c2, -s2], axis=1)
+
+
+def body_velocities(q: np.ndarray, qd: np.ndarray,
+                    qdd: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Angular velocity and acceleration of each body (each (N, 4, 3)) in wrist_base.
+
+    q, qd, qdd: all four joints (N, 4). The distal's rotation is taken through chain 2.
+    """
+    q, qd, qdd = _as_rows(q, 4, 'q'), _as_rows(qd, 4, 'qd'), _as_rows(qdd, 4, 'qdd')
+    e3, e4 = passive_axes(q)
+    w_p1 = qd[:, :1] * E1
+    w_p2 = qd[:, 1:2] * E2
+    w_t = w_p1 + qd[:, 2:3] * e3
+    w_d = w_p2 + qd[:, 3:4] * e4
+    a_p1 = qdd[:, :1] * E1
+    a_p2 = qdd[:, 1:2] * E2
+    # e3 and e4 turn with their proximal: de/dt = w_p x e.
+    a_t = a_p1 + qdd[:, 2:3] * e3 + qd[:, 2:3] * np.cross(w_p1, e3)
+    a_d = a_p2 + qdd[:, 3:4] * e4 + qd[:, 3:4] * np.cross(w_p2, e4)
+    return np.stack([w_p1, w_p2, w_t, w_d], axis=1), np.stack([a_p1, a_p2, a_t, a_d], axis=1)
+
+
+def body_jacobians(qa: np.ndarray) -> np.ndarray:
+    """J_b (N, 4, 3, 2): angular velocity of each body per actuator rate (q1', q2')."""
+    qa = _as_rows(qa, 2, 'qa')
+    n = qa.shape[0]
+    q = inverse_kinematics(forward_kinematics(qa))
+    e3, e4 = passive_axes(q)
+    jp = passive_jacobian(qa)
+    jac = np.zeros((n, 4, 3, 2))
+    jac[:, 0, :, 0] = E1
+    jac[:, 1, :, 1] = E2
+    jac[:, 2] = e3[:, :, None] * jp[:, None, 0, :]
+    jac[:, 2, :, 0] += E1
+    jac[:, 3] = e4[:, :, None] * jp[:, None, 1, :]
+    jac[:, 3, :, 1] += E2
+    return jac
+
+
+# --------------------------------------------------------------------------------------------
+# Tool set-points: terminal orientation and its motion <-> tool direction and its derivatives
+
+def terminal_motion(v: np.ndarray, vd: np.ndarray,
+                    vdd: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Terminal orientation (N, 3, 3), angular velocity and acceleration (N, 3) for a tool
+    direction motion, as carried by the `tool_setpoint` message (v = R (0, 0, -1))."""
+    q, qd, qdd = ik_motion(v, vd, vdd)
+    w, a = body_velocities(q, qd, qdd)
+    return body_rotations(q)[:, 2], w[:, 2], a[:, 2]
+
+
+def direction_motion(rot: np.ndarray, w: np.ndarray,
+                     dw: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Tool direction v, dv/dt, d2v/dt2 (N, 3) from terminal orientation and its motion.
+
+    Spin about v does not change v; it drops out here.
+    """
+    v = np.asarray(rot, dtype=float)[..., :, 2] * -1.0
+    w, dw = _as_rows(w, 3, 'w'), _as_rows(dw, 3, 'dw')
+    v = _as_rows(v, 3, 'v')
+    vd = np.cross(w, v)
+    return v, vd, np.cross(dw, v) + np.cross(w, vd)
+
+
+def quaternion_to_matrix(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) from unit quaternions (N, 4) as (x, y, z, w)."""
+    quat = _as_rows(quat, 4, 'quaternion')
+    x, y, z, w = quat.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+def matrix_to_quaternion(rot: np.ndarray) -> np.ndarray:
+    """Unit quaternions (N, 4) as (x, y, z, w), w >= 0, from rotation matrices (N, 3, 3)."""
+    rot = np.asarray(rot, dtype=float).reshape(-1, 3, 3)
+    tr = np.trace(rot, axis1=1, axis2=2)
+    # Shepperd's method: pick the largest of w, x, y, z for numerical stability.
+    cand = np.stack([tr, rot[:, 0, 0], rot[:, 1, 1], rot[:, 2, 2]], axis=1)
+    k = np.argmax(cand, axis=1)
+    out = np.empty((rot.shape[0], 4))
+    for idx in range(4):
+        m = k == idx
+        if not m.any():
+            continue
+        r = rot[m]
+        if idx == 0:
+            s = 2.0 * np.sqrt(1.0 + tr[m])
+            out[m] = np.stack([(r[:, 2, 1] - r[:, 1, 2]) / s, (r[:, 0, 2] - r[:, 2, 0]) / s,
+                               (r[:, 1, 0] - r[:, 0, 1]) / s, 0.25 * s], 1)
+        else:
+            i = idx - 1
+            j, l = (i + 1) % 3, (i + 2) % 3
+            s = 2.0 * np.sqrt(1.0 + r[:, i, i] - r[:, j, j] - r[:, l, l])
+            vals = np.empty((r.shape[0], 4))
+            vals[:, i] = 0.25 * s
+            vals[:, j] = (r[:, j, i] + r[:, i, j]) / s
+            vals[:, l] = (r[:, l, i] + r[:, i, l]) / s
+            vals[:, 3] = (r[:, l, j] - r[:, j, l]) / s
+            out[m] = vals
+    out *= np.where(out[:, 3:] < 0, -1.0, 1.0)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Lean per-sample path (nodes): plain floats, no arrays
+
+def ik_point(v: Tuple[float, float, float], vd: Tuple[float, float, float],
+             vdd: Tuple[float, float, float]) -> Tuple[Tuple[float, ...], Tuple[float, ...],
+                                                       Tuple[float, ...]]:
+    """Joint positions, rates, accelerations (each a 4-tuple) for one tool direction sample.
+
+    Same formulas as inverse_kinematics / inverse_rates / inverse_accelerations; the caller
+    validates v (see check_direction_point).
+    """
+    vx, vy, vz = v
+    dx, dy, dz = vd
+    ax, ay, az = vdd
+    q = (math.atan2(vx, -vz), math.atan2(vy, -vz), math.asin(vy), math.asin(vx))
+    d1 = vx * vx + vz * vz
+    d2 = vy * vy + vz * vz
+    n1 = vx * dz - vz * dx
+    n2 = vy * dz - vz * dy
+    c3s = 1.0 - vy * vy
+    c4s = 1.0 - vx * vx
+    c3 = math.sqrt(c3s)
+    c4 = math.sqrt(c4s)
+    qd = (n1 / d1, n2 / d2, dy / c3, dx / c4)
+    qdd = (((vx * az - vz * ax) * d1 - n1 * 2.0 * (vx * dx + vz * dz)) / (d1 * d1),
+           ((vy * az - vz * ay) * d2 - n2 * 2.0 * (vy * dy + vz * dz)) / (d2 * d2),
+           ay / c3 + dy * dy * vy / (c3s * c3),
+           ax / c4 + dx * dx * vx / (c4s * c4))
+    return q, qd, qdd
+
+
+def check_direction_point(v: Tuple[float, float, float], max_tilt: float) -> Optional[str]:
+    """Why one tool direction is unusable (non-finite, not unit, outside), or None if fine."""
+    vx, vy, vz = v
+    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(vz)):
+        return f'tool direction {list(v)} is not finite'
+    norm = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if abs(norm - 1.0) > UNIT_TOLERANCE:
+        return f'tool direction {list(v)} is not a unit vector (norm {norm:.9g})'
+    tilt = math.acos(max(-1.0, min(1.0, -vz)))
+    if tilt >= max_tilt:
+        return (f'tool direction {[round(c, 6) for c in v]} is tilted {math.degrees(tilt):.3f}'
+                f' deg from -z, outside the workspace limit {math.degrees(max_tilt):.3f} deg')
+    return None
