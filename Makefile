@@ -20,6 +20,8 @@ $(STAMP): requirements.txt constraints.txt setup.py setup.cfg
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q -r requirements.txt -c constraints.txt
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	# setup.cfg sends the entry scripts to lib/orthowrist_ros (ros2 run); link them into bin too.
+	for f in $(VENV)/lib/orthowrist_ros/*; do ln -sf ../lib/orthowrist_ros/$${f##*/} $(VENV)/bin/; done
 	touch $(STAMP)
 
 demo: venv
