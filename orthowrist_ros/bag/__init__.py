@@ -1,0 +1,1 @@
+"""Rosbag2-compatible MCAP writing, reading, recovery and replay helpers (no ROS nodes here)."""

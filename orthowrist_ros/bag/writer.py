@@ -1,0 +1,276 @@
+"""Rosbag2McapWriter: raw CDR messages into a rosbag2-compatible (Jazzy) MCAP file.
+
+The file has the header profile `ros2`, one `ros2msg` schema per type in rosbag2's dependency
+layout, one `cdr` channel per topic with `offered_qos_profiles` and `topic_type_hash` metadata,
+chunked messages with message indexes, and on close the `rosbag2` metadata record
+(`serialized_metadata`) and the summary.
+
+Durability: a chunk is closed when it exceeds `chunk_size` bytes or when `flush_interval`
+seconds have passed since the last flush (checked on every write and by `tick()`); a flush
+writes the chunk and its message indexes and fsyncs the file. After a crash the file is readable
+up to its last complete chunk, so at most `flush_interval` s (or one chunk) of data is lost.
+"""
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Dict, Optional, Union
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from . import qos as qos_yaml
+from .schema import full_definition, type_hash as installed_type_hash
+
+LIBRARY = 'orthowrist_ros rosbag2-mcap writer'
+METADATA_VERSION = 9
+ROS_DISTRO = 'jazzy'
+_COMPRESSION = {'none': CompressionType.NONE, 'lz4': CompressionType.LZ4,
+                'zstd': CompressionType.ZSTD}
+
+
+class BagWriteError(OSError):
+    """Writing the bag failed (unwritable path, full disk, ...); the message names the file."""
+
+
+@dataclass
+class TopicRecord:
+    """One recorded topic: its rosbag2 topic metadata and its message count."""
+
+    name: str
+    type_name: str
+    qos_profiles_yaml: str
+    type_hash: str
+    channel_id: int
+    written: int = 0
+    first_ns: Optional[int] = None
+    last_ns: Optional[int] = None
+
+
+@dataclass
+class _Span:
+    first_ns: Optional[int] = None
+    last_ns: Optional[int] = None
+    count: int = 0
+
+
+class Rosbag2McapWriter:
+    """Write raw CDR messages to `path` in the rosbag2 MCAP layout."""
+
+    def __init__(self, path: Union[str, Path], chunk_size: int = 1024 * 1024,
+                 flush_interval: float = 0.5, compression: str = 'zstd',
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        """
+        Open `path` (truncating it) and write the MCAP header; fsync it at once.
+
+        :param path: output .mcap file; its directory must exist.
+        :param chunk_size: uncompressed chunk size in bytes after which a chunk is closed.
+        :param flush_interval: seconds after which the open chunk is closed, the file flushed and
+            fsynced; 0 flushes after every message.
+        :param compression: chunk compression, 'zstd', 'lz4' or 'none'.
+        :param clock: monotonic clock in seconds used for the flush interval.
+        :raises BagWriteError: the file cannot be created or written.
+        """
+        if chunk_size <= 0:
+            raise ValueError(f'chunk_size must be positive, got {chunk_size}')
+        if flush_interval < 0:
+            raise ValueError(f'flush_interval must be >= 0 s, got {flush_interval}')
+        if compression not in _COMPRESSION:
+            raise ValueError(f'compression must be one of {sorted(_COMPRESSION)}')
+        self.path = Path(path)
+        self.flush_interval = float(flush_interval)
+        self._clock = clock
+        self._topics: Dict[str, TopicRecord] = {}
+        self._by_channel: Dict[int, TopicRecord] = {}
+        self._schemas: Dict[str, int] = {}
+        self._span = _Span()
+        self._closed = False
+        self._failed: Optional[BaseException] = None
+        try:
+            self._stream = open(self.path, 'wb')
+        except OSError as exc:
+            raise BagWriteError(exc.errno, f'cannot create bag {self.path}: {exc.strerror}',
+                                str(self.path)) from None
+        self._writer = Writer(self._stream, chunk_size=chunk_size,
+                              compression=_COMPRESSION[compression])
+        self._guard(self._writer.start, 'ros2', LIBRARY)
+        self.flush()
+
+    # -- errors -------------------------------------------------------------------------------
+    def _guard(self, func: Callable, *args, **kwargs):
+        if self._failed is not None:
+            raise BagWriteError(f'bag {self.path} is no longer writable: {self._failed}')
+        if self._closed:
+            raise BagWriteError(f'bag {self.path} is closed')
+        try:
+            return func(*args, **kwargs)
+        except OSError as exc:
+            self._failed = exc
+            raise BagWriteError(exc.errno, f'writing bag {self.path} failed: {exc.strerror}',
+                                str(self.path)) from None
+
+    @property
+    def failed(self) -> Optional[BaseException]:
+        """The OSError that made the bag unwritable, or None."""
+        return self._failed
+
+    # -- topics and messages ------------------------------------------------------------------
+    def add_topic(self, name: str, type_name: str, qos_profiles_yaml: str = '',
+                  type_hash: Optional[str] = None, definition: Optional[str] = None) -> int:
+        """
+        Register a topic (idempotent per name) and return its channel id.
+
+        :param name: fully qualified topic name.
+        :param type_name: 'pkg/msg/Type'.
+        :param qos_profiles_yaml: offered_qos_profiles YAML (see `qos.dump_profiles`).
+        :param type_hash: RIHS01 hash; looked up from the installed .json when None.
+        :param definition: ros2msg schema text; built from the installed .msg files when None.
+        """
+        if name in self._topics:
+            return self._topics[name].channel_id
+        if qos_profiles_yaml:
+            qos_yaml.parse_profiles(qos_profiles_yaml)
+        if type_hash is None:
+            type_hash = installed_type_hash(type_name)
+        schema_id = self._schemas.get(type_name)
+        if schema_id is None:
+            text = full_definition(type_name) if definition is None else definition
+            schema_id = self._guard(self._writer.register_schema, type_name, 'ros2msg',
+                                    text.encode('utf-8'))
+            self._schemas[type_name] = schema_id
+        channel_id = self._guard(
+            self._writer.register_channel, name, 'cdr', schema_id,
+            {'offered_qos_profiles': qos_profiles_yaml, 'topic_type_hash': type_hash})
+        record = TopicRecord(name, type_name, qos_profiles_yaml, type_hash, channel_id)
+        self._topics[name] = record
+        self._by_channel[channel_id] = record
+        return channel_id
+
+    def write(self, channel_id: int, data: bytes, log_time_ns: int,
+              publish_time_ns: Optional[int] = None) -> None:
+        """
+        Append one serialised message.
+
+        :param channel_id: from `add_topic`.
+        :param data: CDR bytes.
+        :param log_time_ns: receive time in ns.
+        :param publish_time_ns: header stamp in ns; the receive time when None.
+        :raises BagWriteError: the file cannot be written (the message is not counted).
+        """
+        record = self._by_channel[channel_id]
+        self._guard(self._writer.add_message, channel_id, log_time_ns, data,
+                    log_time_ns if publish_time_ns is None else publish_time_ns,
+                    record.written)
+        record.written += 1
+        if record.first_ns is None or log_time_ns < record.first_ns:
+            record.first_ns = log_time_ns
+        if record.last_ns is None or log_time_ns > record.last_ns:
+            record.last_ns = log_time_ns
+        span = self._span
+        span.count += 1
+        if span.first_ns is None or log_time_ns < span.first_ns:
+            span.first_ns = log_time_ns
+        if span.last_ns is None or log_time_ns > span.last_ns:
+            span.last_ns = log_time_ns
+        if self._clock() - self._last_flush >= self.flush_interval:
+            self.flush()
+
+    def tick(self) -> None:
+        """Flush if `flush_interval` s have passed since the last flush (call periodically)."""
+        if not self._closed and self._failed is None \
+                and self._clock() - self._last_flush >= self.flush_interval:
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk, write it with its message indexes and fsync the file."""
+        self._guard(self._writer.flush)
+        self._guard(os.fsync, self._stream.fileno())
+        self._last_flush = self._clock()
+
+    # -- summary ------------------------------------------------------------------------------
+    @property
+    def topics(self) -> Dict[str, TopicRecord]:
+        """Registered topics by name."""
+        return dict(self._topics)
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return self._span.count
+
+    def counts(self) -> Dict[str, int]:
+        """Messages written per topic."""
+        return {name: t.written for name, t in self._topics.items()}
+
+    def bagfile_information(self, custom_data: Optional[Dict[str, str]] = None) -> dict:
+        """Return rosbag2_bagfile_information (metadata.yaml content) for what was written."""
+        start = self._span.first_ns or 0
+        duration = (self._span.last_ns - start) if self._span.count else 0
+        return {
+            'version': METADATA_VERSION,
+            'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': self._span.count,
+            'topics_with_message_count': [
+                {
+                    'topic_metadata': {
+                        'name': t.name,
+                        'type': t.type_name,
+                        'serialization_format': 'cdr',
+                        'offered_qos_profiles': qos_yaml.parse_profiles(t.qos_profiles_yaml),
+                        'type_description_hash': t.type_hash,
+                    },
+                    'message_count': t.written,
+                }
+                for t in self._topics.values()
+            ],
+            'compression_format': '',
+            'compression_mode': '',
+            'relative_file_paths': [self.path.name],
+            'files': [{
+                'path': self.path.name,
+                'starting_time': {'nanoseconds_since_epoch': start},
+                'duration': {'nanoseconds': duration},
+                'message_count': self._span.count,
+            }],
+            'custom_data': dict(custom_data) if custom_data else None,
+            'ros_distro': ROS_DISTRO,
+        }
+
+    def close(self, custom_data: Optional[Dict[str, str]] = None) -> None:
+        """
+        Write the rosbag2 metadata record and the summary, fsync and close (idempotent).
+
+        After a write failure only the file handle is closed: what was flushed stays readable.
+        """
+        if self._closed:
+            return
+        try:
+            if self._failed is None:
+                text = yaml.safe_dump(self.bagfile_information(custom_data),
+                                      default_flow_style=False, sort_keys=False)
+                self._guard(self._writer.add_metadata, 'rosbag2', {'serialized_metadata': text})
+                self._guard(self._writer.finish)
+                self._guard(self._stream.flush)
+                self._guard(os.fsync, self._stream.fileno())
+        finally:
+            self._closed = True
+            try:
+                self._stream.close()
+            except OSError:
+                pass
+
+    @property
+    def closed(self) -> bool:
+        """Whether close() ran."""
+        return self._closed
+
+    def __enter__(self) -> 'Rosbag2McapWriter':
+        """Use as a context manager; closes on exit."""
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """Close the bag."""
+        self.close()
