@@ -16,7 +16,8 @@ take the changing state explicitly.
 """
 
 from dataclasses import dataclass
-from typing import Dict, Optional, Tuple
+import math
+from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -116,7 +117,33 @@ def inverse_dynamics(model: WristModel, qa: np.ndarray, qad: np.ndarray, qadd: n
 def inverse_dynamics_joints(model: WristModel, q: np.ndarray, qd: np.ndarray,
                             qdd: np.ndarray,
                             ext_moment: Optional[np.ndarray] = None) -> np.ndarray:
-    """Actuator torques (N, 2) [N m] from all four joints' motion (N, 4), virtual power."""
+    """Actuator torques (N, 2) [N m] from all four joints' motion (N, 4), virtual power.
+
+    q [rad], qd [rad/s], qdd [rad/s^2]: (q1, q2, th3, th4) per row, consistent with the
+    closure (as from the inverse kinematics). ext_moment: (N, 3) or (3,) moment about O of
+    the external load on the terminal, in wrist_base [N m]. Evaluated column-wise with the
+    same closed-form kernel as PointDynamics (no per-body matrix products).
+    """
+    q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
+    for name, x in (('q', q), ('qd', qd), ('qdd', qdd)):
+        if x.ndim != 2 or x.shape[1] != 4:
+            raise ValueError(f'{name} must have shape (N, 4), got {x.shape}')
+    ext = _external(model, q, ext_moment)
+    tau = np.empty((q.shape[0], 2))
+    tau[:, 0], tau[:, 1] = _torque_kernel(
+        _kernel_constants(model), q.T, qd.T, qdd.T, None if ext is None else ext.T,
+        np.sin, np.cos)
+    return tau
+
+
+def inverse_dynamics_reference(model: WristModel, q: np.ndarray, qd: np.ndarray,
+                        qdd: np.ndarray,
+                        ext_moment: Optional[np.ndarray] = None) -> np.ndarray:
+    """Reference virtual-power torques (N, 2) [N m] by explicit body matrices and Jacobians.
+
+    Slower than inverse_dynamics_joints (einsum over (N, 4, 3, 3) inertias); kept as an
+    independent check of the closed-form kernel.
+    """
     q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
     jac = kin.body_jacobians(q[:, :2])
     moments = body_moments(model, q, qd, qdd)
@@ -125,6 +152,129 @@ def inverse_dynamics_joints(model: WristModel, q: np.ndarray, qd: np.ndarray,
     if ext is not None:
         tau -= np.einsum('nik,ni->nk', jac[:, 2], ext)
     return tau + model.actuator_inertia * qdd[:, :2]
+
+
+# --------------------------------------------------------------------------------------------
+# Closed-form torque kernel, shared by the batch path (numpy columns) and the per-sample path
+# (Python floats). Everything is worked in body frames, where the joint axes are constant:
+#   proximal_1: w = (0, -q1', 0);   e1 = (0, -1, 0)
+#   proximal_2: w = (q2', 0, 0);    e2 = (1, 0, 0)
+#   terminal:   w = (th3', -c3 q1', s3 q1');   e3 = (1, 0, 0), e1 = (0, -c3, s3)
+#   distal:     w = (c4 q2', -th4', -s4 q2');  e4 = (0, -1, 0), e2 = (c4, 0, -s4)
+# and the body-frame angular acceleration is the time derivative of these. The passive rates
+# follow from the closure s3 = s2 c4, s4 = s1 c3:
+#   [c3, s2 s4; s1 s3, c4] (th3', th4') = (c2 c4 q2', c1 c3 q1').
+
+def _kernel_constants(model: WristModel) -> Tuple[float, ...]:
+    """Flat tuple of the constants the kernel reads (inertias about O, m c, g, J_act)."""
+    out = []
+    for b in range(4):
+        i = model.inertia_o[b]
+        out += [i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
+        out += list(model.first_moment[b])
+    out += list(model.gravity)
+    out.append(model.actuator_inertia)
+    return tuple(float(x) for x in out)
+
+
+def _body_moment(inertia, h, w, a, g):
+    # M = I a + w x (I w) - h x g, everything in the body frame (floats or arrays).
+    ixx, iyy, izz, ixy, ixz, iyz = inertia
+    hx, hy, hz = h
+    wx, wy, wz = w
+    ax, ay, az = a
+    gx, gy, gz = g
+    iwx = ixx * wx + ixy * wy + ixz * wz
+    iwy = ixy * wx + iyy * wy + iyz * wz
+    iwz = ixz * wx + iyz * wy + izz * wz
+    return (ixx * ax + ixy * ay + ixz * az + wy * iwz - wz * iwy - (hy * gz - hz * gy),
+            ixy * ax + iyy * ay + iyz * az + wz * iwx - wx * iwz - (hz * gx - hx * gz),
+            ixz * ax + iyz * ay + izz * az + wx * iwy - wy * iwx - (hx * gy - hy * gx))
+
+
+def _torque_kernel(k, q, qd, qdd, ext, sin, cos):
+    # Actuator torques (tau1, tau2) from the kernel constants k and the four joints' motion;
+    # works on floats (sin, cos = math.*) and on numpy columns (np.*) alike.
+    (p1xx, p1yy, p1zz, p1xy, p1xz, p1yz, h1x, h1y, h1z,
+     p2xx, p2yy, p2zz, p2xy, p2xz, p2yz, h2x, h2y, h2z,
+     txx, tyy, tzz, txy, txz, tyz, htx, hty, htz,
+     dxx, dyy, dzz, dxy, dxz, dyz, hdx, hdy, hdz,
+     gx, gy, gz, j_act) = k
+    q1, q2, q3, q4 = q
+    w1, w2, w3, w4 = qd
+    a1, a2, a3, a4 = qdd
+    s1, c1, s2, c2 = sin(q1), cos(q1), sin(q2), cos(q2)
+    s3, c3, s4, c4 = sin(q3), cos(q3), sin(q4), cos(q4)
+    # Gravity in the proximal frames (R_p1 = Rot_y(-q1), R_p2 = Rot_x(q2)).
+    g1x, g1z = c1 * gx + s1 * gz, c1 * gz - s1 * gx
+    g2y, g2z = c2 * gy + s2 * gz, c2 * gz - s2 * gy
+    # Proximals: single-axis bodies, only the moment along their own axis matters.
+    tau1 = p1yy * a1 + h1z * g1x - h1x * g1z + j_act * a1
+    tau2 = p2xx * a2 - (h2y * g2z - h2z * g2y) + j_act * a2
+    # Terminal.
+    mtx, mty, mtz = _body_moment(
+        (txx, tyy, tzz, txy, txz, tyz), (htx, hty, htz),
+        (w3, -c3 * w1, s3 * w1),
+        (a3, s3 * w3 * w1 - c3 * a1, s3 * a1 + c3 * w3 * w1),
+        (g1x, c3 * gy + s3 * g1z, c3 * g1z - s3 * gy))
+    # Distal.
+    mdx, mdy, mdz = _body_moment(
+        (dxx, dyy, dzz, dxy, dxz, dyz), (hdx, hdy, hdz),
+        (c4 * w2, -w4, -s4 * w2),
+        (c4 * a2 - s4 * w4 * w2, -a4, -s4 * a2 - c4 * w4 * w2),
+        (c4 * gx + s4 * g2z, g2y, c4 * g2z - s4 * gx))
+    # Passive Jacobian d(th3, th4)/d(q1, q2).
+    inv = 1.0 / (c3 * c4 - s1 * s2 * s3 * s4)
+    jp00 = -s2 * s4 * c1 * c3 * inv
+    jp01 = c2 * c4 * c4 * inv
+    jp10 = c1 * c3 * c3 * inv
+    jp11 = -s1 * s3 * c2 * c4 * inv
+    te3 = mtx
+    de4 = -mdy
+    if ext is not None:
+        mx, my, mz = ext
+        te3 = te3 - (c1 * mx + s1 * mz)  # e3 = (c1, 0, s1) in wrist_base
+        tau1 = tau1 + my  # - e1 . M_ext, e1 = (0, -1, 0)
+    tau1 = tau1 + (s3 * mtz - c3 * mty) + jp00 * te3 + jp10 * de4
+    tau2 = tau2 + (c4 * mdx - s4 * mdz) + jp01 * te3 + jp11 * de4
+    return tau1, tau2
+
+
+class PointDynamics:
+    """Lean per-sample inverse dynamics for the nodes: plain Python floats, no numpy.
+
+    Built once from a WristModel; `torques` evaluates the same closed-form kernel as
+    inverse_dynamics_joints for one sample.
+    """
+
+    __slots__ = ('_k', 'model')
+
+    def __init__(self, model: Optional[WristModel] = None) -> None:
+        """Precompute the constants of `model` (the default model if None)."""
+        self.model = model or WristModel.from_parameters()
+        self._k = _kernel_constants(self.model)
+
+    def torques(self, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float],
+                ext_moment: Optional[Sequence[float]] = None) -> Tuple[float, float]:
+        """Actuator torques (tau1, tau2) [N m] for one sample.
+
+        q [rad], qd [rad/s], qdd [rad/s^2]: 4-sequences (q1, q2, th3, th4) as in
+        `joint_commands`; ext_moment: moment about O of the external load on the terminal,
+        (mx, my, mz) in wrist_base [N m], e.g. from tool_tip_moment_point.
+        """
+        return _torque_kernel(self._k, q, qd, qdd, ext_moment, math.sin, math.cos)
+
+
+def tool_tip_moment_point(v: Sequence[float], force: Sequence[float], tool_length: float,
+                          torque: Optional[Sequence[float]] = None) -> Tuple[float, float, float]:
+    """Per-sample tool_tip_moment: L v x f (+ torque) about O [N m], floats in wrist_base."""
+    vx, vy, vz = v
+    fx, fy, fz = force
+    m = (tool_length * (vy * fz - vz * fy), tool_length * (vz * fx - vx * fz),
+         tool_length * (vx * fy - vy * fx))
+    if torque is None:
+        return m
+    return (m[0] + torque[0], m[1] + torque[1], m[2] + torque[2])
 
 
 def _perpendicular_basis(axis: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
