@@ -1,0 +1,293 @@
+"""recorder_node: record every topic of the graph as raw CDR into a rosbag2 MCAP file.
+
+Topics are discovered every `discovery_period` s (so topics appearing later are recorded too),
+subscribed with raw=True and a QoS compatible with all their publishers, and written with
+log_time = receive time (node clock, ns) and publish_time = header stamp (or receive time).
+The open chunk is closed, written and fsynced every `flush_interval` s, which bounds what a
+kill -9 loses. Counts received and written per topic are logged on close, published on
+/diagnostics and stored in the bag's rosbag2 custom_data (`orthowrist.received`).
+"""
+
+import datetime
+import importlib
+import json
+import signal
+import sys
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+
+from orthowrist_ros.bag import qos as qos_yaml
+from orthowrist_ros.bag.schema import DefinitionNotFoundError, has_header_first, header_stamp_ns
+from orthowrist_ros.bag.writer import BagWriteError, Rosbag2McapWriter
+
+
+def message_class(type_name: str) -> Any:
+    """Import the Python class of 'pkg/msg/Type'."""
+    pkg, ns, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{ns}'), name)
+
+
+def subscription_qos(offered: List[QoSProfile], depth: int) -> QoSProfile:
+    """QoS matching every offered profile: reliable/transient_local only if all offer it."""
+    reliable = bool(offered) and all(
+        q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = bool(offered) and all(
+        q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def _float_descriptor(text: str, low: float, high: float) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=text, type=ParameterType.PARAMETER_DOUBLE, read_only=True,
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
+
+
+def _int_descriptor(text: str, low: int, high: int) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=text, type=ParameterType.PARAMETER_INTEGER, read_only=True,
+        integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
+
+
+def _str_descriptor(text: str, array: bool = False) -> ParameterDescriptor:
+    kind = ParameterType.PARAMETER_STRING_ARRAY if array else ParameterType.PARAMETER_STRING
+    return ParameterDescriptor(description=text, type=kind, read_only=True)
+
+
+class RecorderNode(Node):
+    """Node `recorder`: records the graph's topics into `<output_dir>/<output>`."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """
+        Declare the parameters, create the bag and start discovering topics.
+
+        :param kwargs: forwarded to rclpy.node.Node (context, namespace, parameter_overrides).
+        :raises BagWriteError: the output file cannot be created (the message names it).
+        """
+        super().__init__('recorder', **kwargs)
+        p = self.declare_parameter
+        output_dir = p('output_dir', 'bags', _str_descriptor(
+            'directory of the bag file, created if missing')).value
+        output = p('output', '', _str_descriptor(
+            "bag file name; '' = orthowrist_YYYYmmdd_HHMMSS.mcap (local time)")).value
+        self.discovery_period = p('discovery_period', 0.25, _float_descriptor(
+            'seconds between two looks for new topics', 0.01, 60.0)).value
+        flush_interval = p('flush_interval', 0.5, _float_descriptor(
+            'seconds after which the open chunk is written and fsynced (bounds the loss of a '
+            'crash)', 0.0, 10.0)).value
+        chunk_size = p('chunk_size', 1024 * 1024, _int_descriptor(
+            'uncompressed chunk size in bytes', 1024, 1 << 30)).value
+        self.compression = p('compression', 'zstd', _str_descriptor(
+            'chunk compression: zstd, lz4 or none')).value
+        self.queue_depth = p('queue_depth', 1000, _int_descriptor(
+            'subscription history depth (messages) per topic', 1, 1_000_000)).value
+        topics = p('topics', [''], _str_descriptor(
+            'topics to record (relative names resolve in the namespace); empty = all',
+            array=True)).value
+        exclude = p('exclude', [''], _str_descriptor('topics never recorded', array=True)).value
+        self.include_hidden = p('include_hidden', False, ParameterDescriptor(
+            description='also record hidden topics (a name part starting with _)',
+            type=ParameterType.PARAMETER_BOOL, read_only=True)).value
+        self.topics = {self.resolve_topic_name(t) for t in topics if t}
+        self.exclude = {self.resolve_topic_name(t) for t in exclude if t}
+
+        if not output:
+            output = datetime.datetime.now().strftime('orthowrist_%Y%m%d_%H%M%S.mcap')
+        self.path = Path(output_dir) / output
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BagWriteError(exc.errno, f'cannot create bag directory {self.path.parent} '
+                                           f'for {self.path}: {exc.strerror}') from None
+        self.writer = Rosbag2McapWriter(self.path, chunk_size=chunk_size,
+                                        flush_interval=flush_interval,
+                                        compression=self.compression)
+        self.received: Dict[str, int] = {}
+        self.unrecordable: Dict[str, str] = {}
+        self.failed: Optional[BaseException] = None
+        self._recorded: Dict[str, Any] = {}
+        self._clock = self.get_clock()
+        self.get_logger().info(f'recording to {self.path}')
+
+        self._diag_pub = None
+        try:
+            from diagnostic_msgs.msg import DiagnosticArray
+            self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        except ImportError:
+            pass
+        self.create_timer(self.discovery_period, self.discover)
+        self.create_timer(max(min(flush_interval / 2.0, 0.1), 0.01), self._tick)
+        self.create_timer(1.0, self.publish_diagnostics)
+        self.discover()
+
+    # -- discovery ----------------------------------------------------------------------------
+    def _wanted(self, name: str) -> bool:
+        if name in self.exclude or name in self._recorded or name in self.unrecordable:
+            return False
+        if self.topics:
+            return name in self.topics
+        return self.include_hidden or not any(part.startswith('_') for part in name.split('/'))
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic that has a publisher and is not recorded yet."""
+        if self.failed is not None:
+            return
+        for name, types in self.get_topic_names_and_types():
+            if not self._wanted(name):
+                continue
+            infos = self.get_publishers_info_by_topic(name)
+            if not infos:
+                continue
+            type_name = types[0]
+            if len(types) > 1:
+                self.get_logger().warn(f'{name} has types {types}; recording {type_name}')
+            try:
+                self._subscribe(name, type_name, [i.qos_profile for i in infos])
+            except (DefinitionNotFoundError, ImportError, AttributeError, ValueError) as exc:
+                self.unrecordable[name] = f'{type_name}: {exc}'
+                self.get_logger().error(f'cannot record {name}: {self.unrecordable[name]}')
+            except BagWriteError as exc:
+                self._fail(exc)
+                return
+
+    def _subscribe(self, name: str, type_name: str, offered: List[QoSProfile]) -> None:
+        msg_type = message_class(type_name)
+        profiles = qos_yaml.dump_profiles([qos_yaml.profile_from_rclpy(q) for q in offered])
+        channel = self.writer.add_topic(name, type_name, profiles)
+        self.received[name] = 0
+        header = has_header_first(type_name)
+        self._recorded[name] = self.create_subscription(
+            msg_type, name, self._callback(name, channel, header),
+            subscription_qos(offered, self.queue_depth), raw=True)
+        self.get_logger().info(f'recording {name} [{type_name}]')
+
+    def _callback(self, name: str, channel: int, header: bool):
+        writer, clock, received = self.writer, self._clock, self.received
+
+        def on_message(data: bytes) -> None:
+            received[name] += 1
+            if self.failed is not None:
+                return
+            now = clock.now().nanoseconds
+            stamp = header_stamp_ns(data) if header else None
+            try:
+                writer.write(channel, data, now, stamp or None)
+            except BagWriteError as exc:
+                self._fail(exc)
+
+        return on_message
+
+    def _tick(self) -> None:
+        if self.failed is None:
+            try:
+                self.writer.tick()
+            except BagWriteError as exc:
+                self._fail(exc)
+
+    def _fail(self, exc: BaseException) -> None:
+        if self.failed is None:
+            self.failed = exc
+            self.get_logger().error(f'recording stopped: {exc}')
+            for sub in self._recorded.values():
+                self.destroy_subscription(sub)
+            self._recorded.clear()
+
+    # -- reporting ----------------------------------------------------------------------------
+    def summary(self) -> dict:
+        """Counts per topic: {path, topics: {name: {type, received, written}}, lost, error}."""
+        written = self.writer.counts()
+        topics = {
+            name: {'type': rec.type_name, 'received': self.received.get(name, 0),
+                   'written': written.get(name, 0)}
+            for name, rec in self.writer.topics.items()
+        }
+        return {
+            'path': str(self.path), 'topics': topics,
+            'received': sum(t['received'] for t in topics.values()),
+            'written': sum(t['written'] for t in topics.values()),
+            'lost': sum(t['received'] - t['written'] for t in topics.values()),
+            'unrecordable': dict(self.unrecordable),
+            'error': str(self.failed) if self.failed else None,
+        }
+
+    def publish_diagnostics(self) -> None:
+        """Publish one /diagnostics status `recorder: bag` with the counts."""
+        if self._diag_pub is None:
+            return
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        s = self.summary()
+        status = DiagnosticStatus(
+            name='recorder: bag', hardware_id=str(self.path),
+            level=DiagnosticStatus.ERROR if s['error'] or s['lost'] else DiagnosticStatus.OK,
+            message=s['error'] or f"{s['written']} messages on {len(s['topics'])} topics")
+        status.values = [KeyValue(key=k, value=str(s[k])) for k in ('received', 'written',
+                                                                      'lost')]
+        status.values += [KeyValue(key=f'{n} written/received',
+                                   value=f"{t['written']}/{t['received']}")
+                          for n, t in s['topics'].items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self._clock.now().to_msg()
+        self._diag_pub.publish(msg)
+
+    def close(self) -> dict:
+        """Stop recording, close the bag (metadata record, summary) and return `summary()`."""
+        for sub in self._recorded.values():
+            self.destroy_subscription(sub)
+        self._recorded.clear()
+        result = self.summary()
+        if not self.writer.closed:
+            received = {n: t['received'] for n, t in result['topics'].items()}
+            try:
+                self.writer.close(custom_data={'orthowrist.received': json.dumps(received)})
+            except BagWriteError as exc:
+                self.failed = self.failed or exc
+                result['error'] = str(exc)
+            self.get_logger().info(
+                f"closed {self.path}: {result['written']} of {result['received']} received "
+                f"messages written, {result['lost']} lost")
+        return result
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Run the recorder until SIGINT/SIGTERM (or a write error); close the bag; exit code."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+
+    def on_signal(signum, _frame) -> None:
+        stop.append(signum)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    node = None
+    try:
+        try:
+            node = RecorderNode()
+        except (BagWriteError, OSError) as exc:
+            print(f'recorder_node: {exc}', file=sys.stderr)
+            return 1
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop and node.failed is None:
+            executor.spin_once(timeout_sec=0.05)
+        result = node.close()
+        print(json.dumps(result), flush=True)
+        return 1 if result['error'] else 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,231 @@
+"""recorder_node: records late topics with their QoS, survives kill -9, closes on SIGTERM."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import ros_env, spin_until
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from orthowrist_ros.bag import qos as qos_yaml
+from orthowrist_ros.bag.reader import BagReader, bag_info
+from orthowrist_ros.bag.recover import recover
+from orthowrist_ros.bag.writer import BagWriteError
+
+pytestmark = pytest.mark.ros
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _joint_state(i: int):
+    from sensor_msgs.msg import JointState
+
+    msg = JointState(name=['actuator_1', 'actuator_2'], position=[0.01 * i, 0.5],
+                     velocity=[float(i), -1.0], effort=[0.1, 0.2])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 1000 + i, 17
+    return msg
+
+
+def _recorder(ros_context, tmp_path, **params):
+    from rclpy.parameter import Parameter
+
+    from orthowrist_ros.nodes.recorder_node import RecorderNode
+
+    overrides = [Parameter('output_dir', value=str(tmp_path)), Parameter('output', value='r.mcap'),
+                 Parameter('discovery_period', value=0.05)]
+    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    return RecorderNode(context=ros_context, parameter_overrides=overrides)
+
+
+def test_records_topics_appearing_later_with_their_qos(ros_context, tmp_path, spin):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    recorder = _recorder(ros_context, tmp_path, exclude=['/diagnostics', '/rosout',
+                                                         '/parameter_events'])
+    source = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        spin(executor, lambda: False, 0.2)  # the recorder runs before the topics exist
+        js_pub = source.create_publisher(JointState, 'joint_states', QoSProfile(depth=50))
+        latched = QoSProfile(depth=3, reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        str_pub = source.create_publisher(String, 'status_text', latched)
+        assert spin(executor, lambda: js_pub.get_subscription_count() > 0
+                    and str_pub.get_subscription_count() > 0, 10.0)
+        sent = [_joint_state(i) for i in range(30)]
+        for msg in sent:
+            js_pub.publish(msg)
+            executor.spin_once(timeout_sec=0)
+        texts = [String(data=f'state {i}') for i in range(3)]
+        for msg in texts:
+            str_pub.publish(msg)
+        assert spin(executor, lambda: recorder.received.get('/joint_states') == 30
+                    and recorder.received.get('/status_text') == 3, 10.0)
+        result = recorder.close()
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        recorder.destroy_node()
+        source.destroy_node()
+    assert result['topics']['/joint_states'] == {
+        'type': 'sensor_msgs/msg/JointState', 'received': 30, 'written': 30}
+    assert result['lost'] == 0 and result['error'] is None
+
+    path = tmp_path / 'r.mcap'
+    with open(path, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        decoded = [(c.topic, m, o) for _, c, m, o in reader.iter_decoded_messages()]
+        channels = {c.topic: c for c in reader.get_summary().channels.values()}
+        meta = [m for m in reader.iter_metadata() if m.name == 'rosbag2'][0]
+    assert set(channels) == {'/joint_states', '/status_text'}
+    js = [(m, o) for t, m, o in decoded if t == '/joint_states']
+    assert [list(o.position) for _, o in js] == [list(m.position) for m in sent]
+    assert [m.publish_time for m, _ in js] == [(1000 + i) * 10 ** 9 + 17 for i in range(30)]
+    assert all(m.log_time > 1_600_000_000 * 10 ** 9 for m, _ in js)
+    assert [o.data for t, _, o in decoded if t == '/status_text'] == [m.data for m in texts]
+    # DDS discovery carries reliability and durability (not the history depth)
+    (offered,) = qos_yaml.parse_profiles(channels['/status_text'].metadata['offered_qos_profiles'])
+    assert (offered['reliability'], offered['durability']) == ('best_effort', 'transient_local')
+    (offered,) = qos_yaml.parse_profiles(channels['/joint_states'].metadata['offered_qos_profiles'])
+    assert (offered['reliability'], offered['durability']) == ('reliable', 'volatile')
+    info = yaml.safe_load(meta.metadata['serialized_metadata'])
+    assert json.loads(info['custom_data']['orthowrist.received']) == {
+        '/joint_states': 30, '/status_text': 3}
+    report = bag_info(path)
+    assert {t['name']: (t['count'], t['received']) for t in report['topics']} == {
+        '/joint_states': (30, 30), '/status_text': (3, 3)}
+
+
+def test_unwritable_output_is_a_clear_error(ros_context, tmp_path):
+    blocker = tmp_path / 'not_a_dir'
+    blocker.write_text('')
+    with pytest.raises(BagWriteError, match=str(blocker / 'sub')):
+        _recorder(ros_context, blocker / 'sub')
+
+
+def _start_recorder(domain: int, out: Path, *extra: str) -> subprocess.Popen:
+    cmd = [sys.executable, '-m', 'orthowrist_ros.nodes.recorder_node', '--ros-args',
+           '-p', f'output_dir:={out.parent}', '-p', f'output:={out.name}',
+           '-p', 'discovery_period:=0.05', '-p', 'flush_interval:=0.2', *extra]
+    env = ros_env(domain)
+    env['PYTHONPATH'] = str(ROOT) + os.pathsep + env.get('PYTHONPATH', '')
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def _count(path: Path) -> int:
+    try:
+        return sum(1 for m in BagReader(path).messages() if m.channel.topic == '/joint_states')
+    except (OSError, ValueError):
+        return 0
+
+
+def _publish_until(executor, pub, condition, timeout: float, start: int = 0) -> int:
+    """Publish JointStates while spinning until `condition()`; returns how many were sent."""
+    deadline = time.monotonic() + timeout
+    n = start
+    while time.monotonic() < deadline and not condition():
+        pub.publish(_joint_state(n))
+        n += 1
+        executor.spin_once(timeout_sec=0.005)
+    assert condition()
+    return n
+
+
+def test_kill_9_then_recover(ros_context, domain_id, tmp_path):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    out = tmp_path / 'killed.mcap'
+    proc = _start_recorder(domain_id, out)
+    node = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    try:
+        pub = node.create_publisher(JointState, 'joint_states', 1000)
+        assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 15.0)
+        # mid-recording: messages reach the disk through the time-based flush alone
+        sent = _publish_until(executor, pub, lambda: _count(out) > 20, 15.0)
+        # after publishing stops, everything sent is flushed within flush_interval
+        assert spin_until(executor, lambda: _count(out) == sent, 10.0)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        proc.stdout.close()
+        proc.stderr.close()
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+    damaged = BagReader(out)
+    assert len(list(damaged.messages())) >= sent and not damaged.complete
+    report = recover(out)
+    assert report['topics']['/joint_states'] == sent
+    with open(out, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        velocities = [o.velocity[0] for _, c, _, o in reader.iter_decoded_messages()
+                      if c.topic == '/joint_states']
+        assert reader.get_summary().statistics.message_count >= sent
+    assert velocities == [float(i) for i in range(sent)]
+
+
+def test_sigterm_closes_the_bag(ros_context, domain_id, tmp_path):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    out = tmp_path / 'term.mcap'
+    proc = _start_recorder(domain_id, out, '-p', 'exclude:=[/rosout,/parameter_events]')
+    node = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    try:
+        pub = node.create_publisher(JointState, 'joint_states', 1000)
+        assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 15.0)
+        sent = _publish_until(executor, pub, lambda: _count(out) >= 5, 15.0)
+        assert spin_until(executor, lambda: _count(out) == sent, 10.0)
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=10)
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+    assert proc.returncode == 0, stderr
+    result = json.loads(stdout.strip().splitlines()[-1])
+    assert result['topics']['/joint_states']['written'] == sent
+    assert result['lost'] == 0
+    reader = BagReader(out, strict=True)
+    assert sum(1 for m in reader.messages() if m.channel.topic == '/joint_states') == sent
+    assert reader.complete
+    with open(out, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and summary.chunk_indexes
+
+
+def test_unwritable_output_subprocess_exits_with_the_path(domain_id, tmp_path):
+    blocker = tmp_path / 'file'
+    blocker.write_text('')
+    proc = _start_recorder(domain_id, blocker / 'x' / 'y.mcap')
+    try:
+        _, stderr = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=10)
+    assert proc.returncode == 1
+    assert str(blocker / 'x') in stderr
