@@ -8,12 +8,13 @@ name, each only once, recursively depth first) a newline, a line of 80 `=`, a li
 """
 
 import functools
+import importlib
 import json
 import os
 import re
 import sys
 from pathlib import Path
-from typing import List, Optional, Tuple
+from typing import Any, List, Optional, Tuple
 
 DELIMITER = '=' * 80
 
@@ -135,3 +136,9 @@ def header_stamp_ns(cdr: bytes) -> Optional[int]:
     sec = int.from_bytes(cdr[4:8], order, signed=True)
     nsec = int.from_bytes(cdr[8:12], order, signed=False)
     return sec * 1_000_000_000 + nsec
+
+
+def message_class(type_name: str) -> Any:
+    """Import the generated Python class of 'pkg/msg/Type' (needs the type's Python package)."""
+    pkg, ns, name = split_type_name(type_name)
+    return getattr(importlib.import_module(f'{pkg}.{ns}'), name)

@@ -9,7 +9,6 @@ kill -9 loses. Counts received and written per topic are logged on close, publis
 """
 
 import datetime
-import importlib
 import json
 import signal
 import sys
@@ -23,14 +22,9 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
 from orthowrist_ros.bag import qos as qos_yaml
-from orthowrist_ros.bag.schema import DefinitionNotFoundError, has_header_first, header_stamp_ns
+from orthowrist_ros.bag.schema import (DefinitionNotFoundError, has_header_first,
+                                       header_stamp_ns, message_class)
 from orthowrist_ros.bag.writer import BagWriteError, Rosbag2McapWriter
-
-
-def message_class(type_name: str) -> Any:
-    """Import the Python class of 'pkg/msg/Type'."""
-    pkg, ns, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.{ns}'), name)
 
 
 def subscription_qos(offered: List[QoSProfile], depth: int) -> QoSProfile:

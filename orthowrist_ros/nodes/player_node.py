@@ -1,0 +1,226 @@
+"""player_node: replay a rosbag2 MCAP bag with its original timing and recorded QoS.
+
+Messages are published as raw CDR bytes, each topic with the QoS recorded in its
+offered_qos_profiles (history/depth that DDS discovery does not carry become keep_last
+`queue_depth`). Optionally /clock (rosgraph_msgs/Clock) carries the bag time for nodes with
+use_sim_time; the bag's own /clock is then not replayed.
+"""
+
+import signal
+import sys
+import time
+from typing import Any, Dict, List, Optional
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from orthowrist_ros.bag import qos as qos_yaml
+from orthowrist_ros.bag.playback import parse_remaps, Playback
+from orthowrist_ros.bag.reader import Channel
+from orthowrist_ros.bag.schema import message_class
+
+CLOCK_TOPIC = '/clock'
+
+
+def replay_qos(qos_profiles_yaml: str, queue_depth: int) -> QoSProfile:
+    """QoS to republish with: the recorded profile(s); reliable/latched only if all were."""
+    try:
+        profiles = qos_yaml.parse_profiles(qos_profiles_yaml)
+    except qos_yaml.QosFormatError:
+        profiles = []
+    if not profiles:
+        return QoSProfile(depth=queue_depth)
+    reliable = all(p['reliability'] != 'best_effort' for p in profiles)
+    latched = all(p['durability'] == 'transient_local' for p in profiles)
+    first = dict(profiles[0])
+    first['reliability'] = 'reliable' if reliable else 'best_effort'
+    first['durability'] = 'transient_local' if latched else 'volatile'
+    if first['history'] not in ('keep_last', 'keep_all'):
+        first['history'] = 'keep_last'
+    if first['depth'] <= 0:
+        first['depth'] = queue_depth
+    for key in ('liveliness',):
+        if first[key] not in ('automatic', 'manual_by_topic'):
+            first[key] = 'automatic'
+    profile = qos_yaml.profile_to_rclpy(first)
+    return profile
+
+
+class PlayerNode(Node):
+    """Node `player`: publishes the messages of `bag` as recorded."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """
+        Declare the parameters and open the bag.
+
+        :param kwargs: forwarded to rclpy.node.Node (context, namespace, parameter_overrides).
+        :raises BagFormatError: not an MCAP bag (names the file). OSError: unreadable file.
+        """
+        super().__init__('player', **kwargs)
+        ro = dict(read_only=True)
+        p = self.declare_parameter
+        bag = p('bag', '', ParameterDescriptor(
+            description='path of the .mcap bag to play', type=ParameterType.PARAMETER_STRING,
+            **ro)).value
+        rate = p('rate', 1.0, ParameterDescriptor(
+            description='playback speed factor (1 = recorded timing)',
+            type=ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=1000.0)],
+            **ro)).value
+        loop = p('loop', False, ParameterDescriptor(
+            description='start again after the last message', type=ParameterType.PARAMETER_BOOL,
+            **ro)).value
+        topics = p('topics', [''], ParameterDescriptor(
+            description='bag topics to play; empty = all',
+            type=ParameterType.PARAMETER_STRING_ARRAY, **ro)).value
+        remap = p('remap', [''], ParameterDescriptor(
+            description="'bag_topic:=published_topic' entries",
+            type=ParameterType.PARAMETER_STRING_ARRAY, **ro)).value
+        start_offset = p('start_offset', 0.0, ParameterDescriptor(
+            description='seconds of bag time skipped from the first message',
+            type=ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)],
+            **ro)).value
+        self.clock_frequency = p('clock_frequency', 0.0, ParameterDescriptor(
+            description='Hz of /clock publishing (bag time); 0 = no /clock',
+            type=ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10000.0)],
+            **ro)).value
+        self.queue_depth = p('queue_depth', 100, ParameterDescriptor(
+            description='history depth (messages) when the bag does not say',
+            type=ParameterType.PARAMETER_INTEGER,
+            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)], **ro)).value
+        tick = p('tick_period', 0.001, ParameterDescriptor(
+            description='seconds between two checks for due messages',
+            type=ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.0001, to_value=1.0)],
+            **ro)).value
+        self.paused = p('start_paused', False, ParameterDescriptor(
+            description='create every publisher, then wait for resume() before playing',
+            type=ParameterType.PARAMETER_BOOL, **ro)).value
+        delay = p('start_delay', 0.0, ParameterDescriptor(
+            description='seconds to wait (for subscribers to match) before playing',
+            type=ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)],
+            **ro)).value
+        if not bag:
+            raise ValueError('parameter bag (path of the .mcap to play) is empty')
+        self.remaps = parse_remaps(remap)
+        exclude = [CLOCK_TOPIC] if self.clock_frequency > 0 else []
+        self.playback = Playback(bag, topics=[t for t in topics if t] or None, rate=rate,
+                                 start_offset=start_offset, loop=loop, exclude=exclude)
+        self._publishers_by_channel: Dict[int, Any] = {}
+        self._reported = 0
+        self._clock_pub = None
+        if self.clock_frequency > 0:
+            from rosgraph_msgs.msg import Clock
+            self._clock_pub = self.create_publisher(
+                Clock, CLOCK_TOPIC, QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                                               reliability=ReliabilityPolicy.RELIABLE,
+                                               durability=DurabilityPolicy.VOLATILE))
+            self.create_timer(1.0 / self.clock_frequency, self.publish_clock)
+        self._start_at = time.monotonic() + delay
+        self.prepare(all_channels=self.paused)
+        self.get_logger().info(f'playing {bag} at rate {rate}')
+        self.create_timer(tick, self.step)
+
+    def resume(self) -> None:
+        """Start playing (after start_paused)."""
+        self.paused = False
+
+    @property
+    def finished(self) -> bool:
+        """Whether every message has been published (never, with loop)."""
+        return self.playback.finished
+
+    @property
+    def damage(self) -> List[str]:
+        """Damage found in the bag so far (file and byte offset)."""
+        return [str(d) for d in self.playback.damage]
+
+    def publisher_for(self, channel: Channel) -> Any:
+        """The publisher of a bag channel (created on first use, remapped, recorded QoS)."""
+        pub = self._publishers_by_channel.get(channel.id)
+        if pub is None:
+            name = self.remaps.get(channel.topic, channel.topic)
+            qos = replay_qos(channel.qos_profiles_yaml, self.queue_depth)
+            pub = self.create_publisher(message_class(channel.type_name), name, qos)
+            self._publishers_by_channel[channel.id] = pub
+        return pub
+
+    def prepare(self, all_channels: bool = False) -> None:
+        """Create publishers up front (so subscribers match early): for the channels declared
+        before the first message, or with `all_channels` for every channel of the bag."""
+        for _ in self.playback.reader.messages():
+            if not all_channels:
+                break
+        for channel in self.playback.reader.channels.values():
+            topics = self.playback.topics
+            if channel.topic in self.playback.exclude or (topics and channel.topic not in topics):
+                continue
+            self.publisher_for(channel)
+
+    def step(self) -> None:
+        """Publish every message that is due now."""
+        now = time.monotonic()
+        if self.paused or now < self._start_at:
+            return
+        for msg in self.playback.due(now):
+            self.publisher_for(msg.channel).publish(msg.data)
+        if len(self.playback.damage) > self._reported:
+            for item in self.playback.damage[self._reported:]:
+                self.get_logger().error(f'bag damaged: {item}; playing the readable part')
+            self._reported = len(self.playback.damage)
+
+    def publish_clock(self) -> None:
+        """Publish the current bag time on /clock."""
+        stamp = self.playback.bag_time_ns(time.monotonic())
+        if self._clock_pub is None or stamp is None or self.finished:
+            return
+        from rosgraph_msgs.msg import Clock
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(stamp, 1_000_000_000)
+        self._clock_pub.publish(msg)
+
+    def report(self) -> dict:
+        """{published: {topic: count}, loops, finished, damage}."""
+        return {'published': dict(self.playback.published), 'loops': self.playback.loops,
+                'finished': self.finished, 'damage': self.damage}
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Play until the bag ends (or SIGINT/SIGTERM); exit code 1 if the bag is damaged."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from orthowrist_ros.bag.reader import BagFormatError
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    signal.signal(signal.SIGINT, lambda s, _f: stop.append(s))
+    signal.signal(signal.SIGTERM, lambda s, _f: stop.append(s))
+    node = None
+    try:
+        try:
+            node = PlayerNode()
+        except (BagFormatError, OSError, ValueError) as exc:
+            print(f'player_node: {exc}', file=sys.stderr)
+            return 1
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop and not node.finished:
+            executor.spin_once(timeout_sec=0.01)
+        for item in node.damage:
+            print(f'player_node: {item}', file=sys.stderr)
+        return 1 if node.damage else 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())
