@@ -173,3 +173,13 @@ def test_cli_bad_config_is_an_error(capsys, tmp_path):
     assert main(['table2', '--config', str(cfg)]) == 2
     err = capsys.readouterr().err
     assert 'terminal.mass' in err and 'bad.yaml' in err
+
+
+def test_cli_bench_model_json_runs(capsys):
+    # shape and agreement only: tests never assert on wall-clock time
+    assert main(['bench', 'model', '--json', '--batch', '2000', '--scalar', '200',
+                 '--repeats', '1']) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result['batch_samples'] == 2000 and result['scalar_samples'] == 200
+    assert result['batch_samples_per_s'] > 0 and result['scalar_us_per_sample'] > 0
+    assert result['max_abs_diff_n_m'] < 1e-9
