@@ -27,6 +27,10 @@ from orthowrist_ros.bag.schema import (DefinitionNotFoundError, has_header_first
 from orthowrist_ros.bag.writer import BagWriteError, Rosbag2McapWriter
 
 
+# Messages taken per subscription callback before the executor runs other callbacks.
+_DRAIN = 2000
+
+
 def subscription_qos(offered: List[QoSProfile], depth: int) -> QoSProfile:
     """QoS matching every offered profile: reliable/transient_local only if all offer it."""
     reliable = bool(offered) and all(
@@ -158,24 +162,41 @@ class RecorderNode(Node):
         channel = self.writer.add_topic(name, type_name, profiles)
         self.received[name] = 0
         header = has_header_first(type_name)
-        self._recorded[name] = self.create_subscription(
-            msg_type, name, self._callback(name, channel, header),
+        holder: List[Any] = []
+        sub = self.create_subscription(
+            msg_type, name, self._callback(name, channel, header, holder),
             subscription_qos(offered, self.queue_depth), raw=True)
+        holder.append(sub)
+        self._recorded[name] = sub
         self.get_logger().info(f'recording {name} [{type_name}]')
 
-    def _callback(self, name: str, channel: int, header: bool):
+    def _callback(self, name: str, channel: int, header: bool, holder: List[Any]):
+        """Write the message, then take whatever else is queued on the topic (up to
+        `_DRAIN` messages): one executor wake-up per burst instead of per message."""
         writer, clock, received = self.writer, self._clock, self.received
 
-        def on_message(data: bytes) -> None:
+        def record(data: bytes) -> bool:
             received[name] += 1
             if self.failed is not None:
-                return
-            now = clock.now().nanoseconds
+                return False
             stamp = header_stamp_ns(data) if header else None
             try:
-                writer.write(channel, data, now, stamp or None)
+                writer.write(channel, data, clock.now().nanoseconds, stamp or None)
             except BagWriteError as exc:
                 self._fail(exc)
+                return False
+            return True
+
+        def on_message(data: bytes) -> None:
+            if not record(data) or not holder:
+                return
+            sub = holder[0]
+            handle, msg_type = sub.handle, sub.msg_type
+            for _ in range(_DRAIN):
+                with handle:
+                    taken = handle.take_message(msg_type, True)
+                if taken is None or not record(taken[0]):
+                    return
 
         return on_message
 
