@@ -1,0 +1,135 @@
+"""Drive model: limits from the parameters, servo law, saturation, friction, RMS, stop."""
+
+import math
+
+import numpy as np
+import pytest
+
+from orthowrist_ros.model.actuators import (
+    DriveLimits, DriveModel, Friction, RmsWindow, ServoGains, stop_profile, VelocityProfile)
+from orthowrist_ros.model.parameters import default_parameters
+
+
+def _drive(**kw) -> DriveModel:
+    limits = DriveLimits.from_parameters(default_parameters().actuators)
+    return DriveModel(limits, ServoGains(400.0, 4.0), **kw)
+
+
+def test_limits_are_motor_speeds_through_the_gear():
+    limits = DriveLimits.from_parameters(default_parameters().actuators)
+    assert limits.max_speed == pytest.approx(6500.0 * 2.0 * math.pi / 60.0 / 80.0)
+    assert limits.max_speed == pytest.approx(8.508, abs=1e-3)
+    assert limits.nominal_speed == pytest.approx(3.272, abs=1e-3)
+    assert (limits.max_torque, limits.continuous_torque) == (74.0, 23.0)
+
+
+def test_servo_law_is_pd_plus_feed_forward():
+    drive = _drive()
+    tau, sat, lim = drive.servo(0.01, 0.5, 1.5, 0.0, 0.25)
+    assert tau == pytest.approx(1.5 + 400.0 * 0.01 + 4.0 * 0.25)
+    assert not sat and not lim
+    no_ff = _drive(feed_forward=False)
+    assert no_ff.servo(0.01, 0.5, 1.5, 0.0, 0.25)[0] == pytest.approx(4.0 + 1.0)
+
+
+def test_servo_saturates_at_peak_torque_both_ways():
+    drive = _drive()
+    assert drive.servo(1.0, 0.0, 0.0, 0.0, 0.0) == (74.0, True, False)
+    assert drive.servo(-1.0, 0.0, 0.0, 0.0, 0.0) == (-74.0, True, False)
+
+
+def test_velocity_reference_clamped_and_speed_limiter():
+    drive = _drive()
+    vmax = drive.limits.max_speed
+    # A reference rate above max speed is clamped before the servo law.
+    tau, _, _ = drive.servo(0.0, 100.0, 0.0, 0.0, 0.0)
+    assert tau == pytest.approx(4.0 * vmax)
+    # Beyond max speed the outward torque becomes a braking one; braking always passes.
+    tau, _, lim = drive.servo(1.0, vmax, 0.0, 0.0, vmax + 0.1)
+    assert tau == pytest.approx(-0.1 * drive.speed_limit_gain) and lim
+    tau, _, lim = drive.servo(-1.0, 0.0, 0.0, 0.0, vmax + 0.1)
+    assert tau == -74.0 and not lim
+    # Close to the limit the outward torque is capped by the limiter's velocity loop.
+    tau, _, lim = drive.servo(1.0, vmax, 0.0, 0.0, vmax - 0.5)
+    assert tau == pytest.approx(0.5 * drive.speed_limit_gain) and lim
+
+
+def test_friction_opposes_motion_viscous_plus_coulomb():
+    f = Friction(viscous=0.05, coulomb=0.3, smoothing_speed=0.01)
+    assert f.torque(2.0) == pytest.approx(0.05 * 2.0 + 0.3, rel=1e-6)
+    assert f.torque(-2.0) == pytest.approx(-(0.05 * 2.0 + 0.3), rel=1e-6)
+    assert f.torque(0.0) == 0.0
+    assert abs(f.torque(0.001)) < 0.3 * 0.11  # smoothed near rest
+    with pytest.raises(ValueError):
+        Friction(viscous=-1.0)
+
+
+def test_gains_refuse_negative():
+    with pytest.raises(ValueError):
+        ServoGains(-1.0, 1.0)
+
+
+def test_rms_constant_and_sine():
+    w = RmsWindow(1.0)
+    for k in range(2001):
+        w.add(k * 1e-3, 3.0)
+    assert w.value == pytest.approx(3.0)
+    s = RmsWindow(1.0)
+    for k in range(3001):
+        t = k * 1e-3
+        s.add(t, 10.0 * math.sin(2.0 * math.pi * 4.0 * t))
+    assert s.value == pytest.approx(10.0 / math.sqrt(2.0), rel=1e-3)
+
+
+def test_rms_window_forgets_old_samples():
+    w = RmsWindow(0.5)
+    for k in range(1000):
+        w.add(k * 1e-3, 20.0)
+    for k in range(1000, 1600):
+        w.add(k * 1e-3, 1.0)
+    assert w.value == pytest.approx(1.0)
+
+
+def test_rms_weights_by_time_not_by_count():
+    w = RmsWindow(10.0)
+    w.add(0.0, 0.0)
+    # 0.9 s of 2.0 in one sample, then 0.1 s of 0.0 sampled ten times.
+    w.add(0.9, 2.0)
+    for k in range(1, 11):
+        w.add(0.9 + 0.01 * k, 0.0)
+    assert w.value == pytest.approx(math.sqrt(0.9 * 4.0 / 1.0))
+
+
+def test_rms_restarts_when_time_goes_back():
+    w = RmsWindow(1.0)
+    for k in range(100):
+        w.add(5.0 + k * 1e-3, 7.0)
+    w.add(0.0, 1.0)
+    w.add(0.001, 1.0)
+    assert w.value == pytest.approx(1.0)
+
+
+def test_stop_profile_is_jerk_limited_and_ends_at_rest():
+    p0, v0, a0 = [0.2, -0.1], [6.0, -3.0], [30.0, 0.0]
+    prof = stop_profile(p0, v0, a0, max_acceleration=40.0, max_jerk=800.0)
+    t = np.linspace(0.0, prof.duration, 2001)
+    states = np.array([np.concatenate(prof.at_time(float(x))) for x in t])
+    pos, vel, acc = states[:, :2], states[:, 2:4], states[:, 4:]
+    assert np.allclose(pos[0], p0) and np.allclose(vel[0], v0) and np.allclose(acc[0], a0)
+    assert np.allclose(vel[-1], 0.0, atol=1e-9) and np.allclose(acc[-1], 0.0, atol=1e-9)
+    assert np.abs(acc).max() <= 40.0 + 1e-6
+    jerk = np.diff(acc, axis=0) / np.diff(t)[:, None]
+    assert np.abs(jerk).max() <= 800.0 * 1.01
+    # Both axes finish together and stay put afterwards.
+    later = prof.at_time(prof.duration + 1.0)
+    assert np.allclose(later[0], pos[-1]) and np.allclose(later[1], 0.0)
+    # It never reverses: the stop is a brake, not a return.
+    assert (vel[:, 0] >= -1e-9).all() and (vel[:, 1] <= 1e-9).all()
+
+
+def test_velocity_profile_to_target_rate():
+    prof = VelocityProfile([0.0], [0.0], [0.0], 2.0, 10.0, target_velocity=[1.0])
+    p, v, a = prof.at_time(prof.duration)
+    assert v[0] == pytest.approx(1.0) and a[0] == pytest.approx(0.0, abs=1e-9)
+    with pytest.raises(ValueError):
+        VelocityProfile([0.0], [0.0], [0.0], 0.0, 10.0)
