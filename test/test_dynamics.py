@@ -11,7 +11,7 @@ import pytest
 
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.model.parameters import WristParameters, default_parameters
+from orthowrist_ros.model.parameters import default_parameters, WristParameters
 from orthowrist_ros.model.trajectories import traj_two
 
 
@@ -52,7 +52,7 @@ SEEDS = (1, 2, 3)
 
 @pytest.fixture(params=SEEDS)
 def model(request) -> dyn.WristModel:
-    """A WristModel from random valid inertial parameters."""
+    """Build a WristModel from random valid inertial parameters."""
     return dyn.WristModel.from_parameters(random_parameters(request.param))
 
 
@@ -135,7 +135,7 @@ def _traj_two_actuator_motion(t, radius=0.15, gamma=math.radians(45.0)):
 @pytest.mark.parametrize('seed', SEEDS)
 @pytest.mark.parametrize('load', [False, True])
 def test_power_balance_along_traj_two(seed, load):
-    """tau . qa' = dE/dt - P_ext, dE/dt by central differences in time."""
+    """Check tau . qa' = dE/dt - P_ext, dE/dt by central differences in time."""
     model = dyn.WristModel.from_parameters(random_parameters(seed))
     period = 2.0 * math.pi * 0.15
     t = np.linspace(0.0, period, 181)

@@ -20,7 +20,7 @@ def cone_directions(n: int, max_tilt: float = MAX_TILT, seed: int = 0) -> np.nda
 
 
 def smooth_path(t: np.ndarray):
-    """A smooth unit tool direction path v(t) inside the cone and its analytic dv/dt, d2v/dt2.
+    """Return a smooth unit tool direction path v(t) in the cone, analytic dv/dt, d2v/dt2.
 
     Spherical angles a(t) (tilt from -z) and b(t) (azimuth), chain rule by hand.
     """
@@ -45,7 +45,7 @@ def smooth_path(t: np.ndarray):
 
 
 def smooth_actuators(t: np.ndarray):
-    """A smooth actuator path qa(t) (N, 2) [rad] inside the workspace, with qa', qa''."""
+    """Return a smooth actuator path qa(t) (N, 2) [rad] in the workspace, qa', qa''."""
     qa = np.stack([0.7 * np.sin(1.1 * t + 0.3), 0.6 * np.cos(1.7 * t) - 0.1], 1)
     qad = np.stack([0.77 * np.cos(1.1 * t + 0.3), -1.02 * np.sin(1.7 * t)], 1)
     qadd = np.stack([-0.847 * np.sin(1.1 * t + 0.3), -1.734 * np.cos(1.7 * t)], 1)

@@ -20,7 +20,7 @@ def assert_same(a: dict, b: dict) -> None:
 
 
 def write_config(tmp_path: Path, body: str, name: str = 'wrist_test.yaml') -> Path:
-    """A `/**: ros__parameters:` file with `body` (indented YAML lines) under it."""
+    """Write a `/**: ros__parameters:` file with `body` (indented YAML lines) under it."""
     path = tmp_path / name
     lines = ['/**:', '  ros__parameters:'] + ['    ' + line for line in body.splitlines()]
     path.write_text('\n'.join(lines) + '\n')

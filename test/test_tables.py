@@ -157,7 +157,7 @@ def test_cli_machining_json_and_text(capsys, tmp_path):
     assert main(['machining']) == 0
     out = capsys.readouterr().out
     assert 'L_c = 0.15 m: first exceeds the continuous 23 N m' in out
-    assert "125 N case" in out
+    assert '125 N case' in out
     # a config with a lower continuous rating changes the verdicts
     cfg = tmp_path / 'weak.yaml'
     cfg.write_text('/**:\n  ros__parameters:\n    actuators:\n      continuous_torque: 10.0\n')

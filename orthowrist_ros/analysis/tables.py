@@ -13,7 +13,7 @@ import numpy as np
 
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
-from ..model.parameters import WristParameters, default_parameters
+from ..model.parameters import default_parameters, WristParameters
 from ..model.trajectories import traj_two
 
 TABLE2_GAMMAS_DEG = (30.0, 45.0, 60.0)

@@ -9,7 +9,7 @@ import json
 from typing import Any, Dict, List, Optional, Sequence
 
 from ..analysis import tables
-from ..model.parameters import WristParameters, default_parameters, load_parameters
+from ..model.parameters import default_parameters, load_parameters, WristParameters
 
 
 def _parameters(path: Optional[str]) -> WristParameters:
@@ -39,13 +39,13 @@ def table2_text(rows: Sequence[Dict[str, Any]], method: str, source: str) -> str
     body = [[f'{r["gamma_deg"]:g}', f'{r["radius_m"]:.3f}']
             + [f'{x:.2f}' for x in r['max_rate'] + r['max_accel'] + r['max_torque']
                + r['max_power']] for r in rows]
-    how = ('101 samples per revolution, numpy.gradient twice (the paper\'s procedure)'
+    how = ("101 samples per revolution, numpy.gradient twice (the paper's procedure)"
            if method == 'paper' else
            f'analytic derivatives, {tables.EXACT_SAMPLES} samples per revolution')
     return '\n'.join([
         'Table 2: peaks along Traj II at V = 1 m/s, no external force',
         f'method: {method} ({how}); parameters: {source}',
-        'rates [rad/s], accelerations [rad/s^2], torques [N m], powers [W] (max |tau q\'|)',
+        "rates [rad/s], accelerations [rad/s^2], torques [N m], powers [W] (max |tau q'|)",
         '', format_table(TABLE2_HEADER, body)])
 
 
@@ -73,7 +73,7 @@ def machining_text(rows: Sequence[Dict[str, Any]], verdicts: Sequence[Dict[str, 
         if at125 is not None and abs(v['lc_m'] - 0.15) < 1e-9:
             over = 'above' if at125 > cont else 'below'
             lines.append(
-                f'  the paper\'s 125 N case at L_c = 0.15 m: {at125:.2f} N m, '
+                f"  the paper's 125 N case at L_c = 0.15 m: {at125:.2f} N m, "
                 f'{100.0 * (at125 / cont - 1.0):+.1f} % ({over}) against {cont:g} N m; the '
                 'paper reports it above. Within a few per cent the verdict depends on the '
                 'force sign convention and the (unpublished) inertial parameters.')
@@ -111,18 +111,18 @@ def register(subparsers: 'argparse._SubParsersAction') -> None:
     """Add the `table2` and `machining` subcommands."""
     p = subparsers.add_parser(
         'table2', help="the paper's Table 2 (Traj II peaks)",
-        description="Peak joint rates, accelerations, actuator torques and powers along "
-                    "Traj II for gamma in (30, 45, 60) deg and R in (0.25, 0.15, 0.10, 0.05) m.")
+        description='Peak joint rates, accelerations, actuator torques and powers along '
+                    'Traj II for gamma in (30, 45, 60) deg and R in (0.25, 0.15, 0.10, 0.05) m.')
     p.add_argument('--config', metavar='FILE', help='wrist parameter file (config/wrist.yaml '
                    'layout); built-in defaults if omitted')
     p.add_argument('--method', choices=tables.METHODS, default='paper',
-                   help="paper: 101 samples and numpy.gradient twice; exact: analytic "
-                        "derivatives on a dense grid (default: paper)")
+                   help='paper: 101 samples and numpy.gradient twice; exact: analytic '
+                        'derivatives on a dense grid (default: paper)')
     p.add_argument('--json', action='store_true', help='print a JSON list of rows')
     p.set_defaults(func=_table2)
 
     p = subparsers.add_parser(
-        'machining', help='actuator torques under the paper\'s cutting force',
+        'machining', help="actuator torques under the paper's cutting force",
         description='Peak actuator torques along Traj II (R = 0.15 m, gamma = 45 deg) for '
                     'L_c in (0.06, 0.11, 0.15) m and F_c from 0 to 150 N.')
     p.add_argument('--config', metavar='FILE', help='wrist parameter file; built-in defaults '

@@ -22,7 +22,7 @@ from typing import Dict, Optional, Sequence, Tuple
 import numpy as np
 
 from . import kinematics as kin
-from .parameters import WristParameters, default_parameters
+from .parameters import default_parameters, WristParameters
 
 # Joints of the closed chain in the Newton-Euler balance: (name, parent, child), bodies
 # indexed as kin.BODY_NAMES (0 p1, 1 p2, 2 terminal, 3 distal), -1 is the base.
@@ -61,7 +61,7 @@ class WristModel:
 # External load at the tool tip
 
 def machining_force(v: np.ndarray, e3: np.ndarray, magnitude: float) -> np.ndarray:
-    """The paper's cutting force f_c = F_c (e3 + v + e3 x v) [N], (N, 3)."""
+    """Return the paper's cutting force f_c = F_c (e3 + v + e3 x v) [N], (N, 3)."""
     v, e3 = np.atleast_2d(v), np.atleast_2d(e3)
     return magnitude * (e3 + v + np.cross(e3, v))
 
@@ -137,9 +137,9 @@ def inverse_dynamics_joints(model: WristModel, q: np.ndarray, qd: np.ndarray,
 
 
 def inverse_dynamics_reference(model: WristModel, q: np.ndarray, qd: np.ndarray,
-                        qdd: np.ndarray,
-                        ext_moment: Optional[np.ndarray] = None) -> np.ndarray:
-    """Reference virtual-power torques (N, 2) [N m] by explicit body matrices and Jacobians.
+                               qdd: np.ndarray,
+                               ext_moment: Optional[np.ndarray] = None) -> np.ndarray:
+    """Compute virtual-power torques (N, 2) [N m] by explicit body matrices and Jacobians.
 
     Slower than inverse_dynamics_joints (einsum over (N, 4, 3, 3) inertias); kept as an
     independent check of the closed-form kernel.
@@ -256,7 +256,7 @@ class PointDynamics:
 
     def torques(self, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float],
                 ext_moment: Optional[Sequence[float]] = None) -> Tuple[float, float]:
-        """Actuator torques (tau1, tau2) [N m] for one sample.
+        """Return the actuator torques [N m] of one sample as a 2-tuple (tau1, tau2).
 
         q [rad], qd [rad/s], qdd [rad/s^2]: 4-sequences (q1, q2, th3, th4) as in
         `joint_commands`; ext_moment: moment about O of the external load on the terminal,
@@ -372,7 +372,7 @@ def forward_dynamics(model: WristModel, qa: np.ndarray, qad: np.ndarray, tau: np
 
 
 def energy(model: WristModel, qa: np.ndarray, qad: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Kinetic and potential energy (each (N,)) [J]; potential zero with the COMs at O."""
+    """Return the kinetic and potential energies [J], each (N,); potential 0 with COMs at O."""
     qa = np.atleast_2d(np.asarray(qa, dtype=float))
     qad = np.atleast_2d(np.asarray(qad, dtype=float))
     m = mass_matrix(model, qa)
