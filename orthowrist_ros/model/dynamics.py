@@ -13,6 +13,11 @@ with M_ext the external moment about O on the terminal (machining force at the t
 `newton_euler` solves the 12 x 12 moment balance of the four bodies instead and also returns
 the joint reaction moments; both must agree. `WristModel` is the constant model; the functions
 take the changing state explicitly.
+
+`inverse_dynamics_joints` (batch, numpy columns) and `PointDynamics.torques` (one sample,
+plain Python floats: the nodes' per-message path) evaluate one closed-form kernel worked in
+body frames; `inverse_dynamics_reference` is the same virtual-power sum written with explicit
+(N, 4, 3, 3) body inertias and Jacobians, kept as an independent check.
 """
 
 from dataclasses import dataclass
