@@ -1,6 +1,5 @@
 """Writer round trips checked by two independent readers: rosbags and mcap-ros2-support."""
 
-import dataclasses
 import math
 from pathlib import Path
 

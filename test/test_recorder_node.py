@@ -95,10 +95,12 @@ def test_records_topics_appearing_later_with_their_qos(ros_context, tmp_path, sp
     assert all(m.log_time > 1_600_000_000 * 10 ** 9 for m, _ in js)
     assert [o.data for t, _, o in decoded if t == '/status_text'] == [m.data for m in texts]
     # DDS discovery carries reliability and durability (not the history depth)
-    (offered,) = qos_yaml.parse_profiles(channels['/status_text'].metadata['offered_qos_profiles'])
-    assert (offered['reliability'], offered['durability']) == ('best_effort', 'transient_local')
-    (offered,) = qos_yaml.parse_profiles(channels['/joint_states'].metadata['offered_qos_profiles'])
-    assert (offered['reliability'], offered['durability']) == ('reliable', 'volatile')
+    def offered(topic):
+        (profile,) = qos_yaml.parse_profiles(channels[topic].metadata['offered_qos_profiles'])
+        return profile['reliability'], profile['durability']
+
+    assert offered('/status_text') == ('best_effort', 'transient_local')
+    assert offered('/joint_states') == ('reliable', 'volatile')
     info = yaml.safe_load(meta.metadata['serialized_metadata'])
     assert json.loads(info['custom_data']['orthowrist.received']) == {
         '/joint_states': 30, '/status_text': 3}

@@ -17,7 +17,7 @@ from typing import Dict, Iterable, Iterator, List, Optional, Tuple, Union
 import yaml
 
 MAGIC = b'\x89MCAP0\r\n'
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x03, 0x04, 0x05, 0x06
 OP_METADATA, OP_DATA_END = 0x0C, 0x0F
 _KNOWN_OPS = range(0x01, 0x10)
 _U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
@@ -209,7 +209,7 @@ class BagReader:
                         if opcode == OP_CHUNK:
                             yield from self._chunk(body, pos)
                         else:
-                            message = self._record(opcode, body, pos + 9, pos)
+                            message = self._record(opcode, body, pos)
                             if message is not None:
                                 yield message
                     except _Corrupt as exc:
@@ -244,12 +244,12 @@ class BagReader:
             end = pos + 9 + length
             if end > len(records):
                 raise _Corrupt(offset, f'record inside chunk runs past it (at {pos})')
-            message = self._record(opcode, records[pos + 9:end], offset, offset)
+            message = self._record(opcode, records[pos + 9:end], offset)
             if message is not None:
                 yield message
             pos = end
 
-    def _record(self, opcode: int, body: bytes, at: int, report: int) -> Optional[RawMessage]:
+    def _record(self, opcode: int, body: bytes, report: int) -> Optional[RawMessage]:
         """Parse one schema/channel/message/metadata record; `report` is the damage offset."""
         state = self._state
         try:

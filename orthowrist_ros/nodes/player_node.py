@@ -42,11 +42,9 @@ def replay_qos(qos_profiles_yaml: str, queue_depth: int) -> QoSProfile:
         first['history'] = 'keep_last'
     if first['depth'] <= 0:
         first['depth'] = queue_depth
-    for key in ('liveliness',):
-        if first[key] not in ('automatic', 'manual_by_topic'):
-            first[key] = 'automatic'
-    profile = qos_yaml.profile_to_rclpy(first)
-    return profile
+    if first['liveliness'] not in ('automatic', 'manual_by_topic'):
+        first['liveliness'] = 'automatic'
+    return qos_yaml.profile_to_rclpy(first)
 
 
 class PlayerNode(Node):
