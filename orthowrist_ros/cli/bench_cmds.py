@@ -6,6 +6,7 @@ and append it to `_SUITES`. The measuring code lives in orthowrist_ros.analysis.
 
 import argparse
 import json
+import os
 from typing import Any, Callable, Dict, List
 
 from ..model.parameters import default_parameters, load_parameters
@@ -51,7 +52,40 @@ def _add_model(suites: 'argparse._SubParsersAction') -> None:
     p.set_defaults(func=_model)
 
 
-_SUITES: List[Callable[['argparse._SubParsersAction'], None]] = [_add_model]
+# --------------------------------------------------------------------------------------------
+# bench recorder
+
+def _recorder(args: argparse.Namespace) -> int:
+    from ..bag.bench import run_recorder_bench
+
+    domain = args.domain_id if args.domain_id is not None else int(
+        os.environ.get('ROS_DOMAIN_ID', '0'))
+    r = run_recorder_bench(args.rate, args.duration, domain)
+    lines = [
+        f'recorder bench: {r["sent"]:,} JointState sent at a target {r["rate_target_hz"]:,.0f}'
+        f'/s for {r["duration_s"]:g} s',
+        f'  published {r["publish_rate_hz"]:,.0f}/s, recorded {r["recorded_rate_hz"]:,.0f}/s,'
+        f' in bag {r["in_bag"]:,}, lost {r["lost"]}, missing {r["missing"]}, '
+        f'out of order {r["out_of_order"]}',
+        f'  recorder CPU {r["recorder_cpu_s"]:.2f} s = {r["recorder_cpu_percent"]:.0f} % of '
+        f'one core; bag {r["bag_bytes"] / 1e6:.1f} MB; {"ok" if r["ok"] else "LOSS"}']
+    _print(r, args.json, lines)
+    return 0 if r['ok'] else 1
+
+
+def _add_recorder(suites: 'argparse._SubParsersAction') -> None:
+    p = suites.add_parser('recorder', help='recorder sustained rate and loss',
+                          description='A publisher subprocess sends JointState at --rate; the '
+                                      'recorder writes them; the bag is checked for loss.')
+    p.add_argument('--rate', type=float, default=20000.0, help='messages/s (default 20000)')
+    p.add_argument('--duration', type=float, default=10.0, help='seconds (default 10)')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(func=_recorder)
+
+
+_SUITES: List[Callable[['argparse._SubParsersAction'], None]] = [_add_model, _add_recorder]
 
 
 def register(subparsers: 'argparse._SubParsersAction') -> None:
