@@ -1,0 +1,208 @@
+"""Diagnostics shared by the nodes: limit monitors, input staleness, the /diagnostics array.
+
+Statuses follow interface.md: one per actuator and limit, named `<node>: actuator_N <limit>`,
+with key-values `value`, `limit`, `margin` (limit - value, negative when exceeded) and counts.
+Levels: WARN above the continuous rating or nominal speed, ERROR above peak torque or max
+speed, STALE when an input stopped arriving. Monitors are updated on the hot path with plain
+floats and latch the worst value until the next publication, so a one-sample spike between two
+publications (10 Hz by default) is not lost.
+"""
+
+from typing import Callable, Dict, List, Optional, Tuple
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+# Levels as ints (the message field itself is a byte).
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}
+
+DIAGNOSTICS_TOPIC = '/diagnostics'
+
+
+def status(name: str, level: int, message: str, values: Dict[str, object],
+           hardware_id: str = 'orthowrist') -> DiagnosticStatus:
+    """A DiagnosticStatus with key-values formatted as strings."""
+    msg = DiagnosticStatus(name=name, level=bytes([level]), message=message,
+                           hardware_id=hardware_id)
+    msg.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
+    return msg
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, float):
+        return f'{v:.6g}'
+    return str(v)
+
+
+def level_of(msg: DiagnosticStatus) -> int:
+    """Level of a status as an int (the message stores a byte)."""
+    lv = msg.level
+    return lv[0] if isinstance(lv, (bytes, bytearray)) else int(lv)
+
+
+class LimitMonitor:
+    """|value| against a WARN limit and an ERROR limit (either may be None), latched.
+
+    update() counts samples above each limit; report() returns the status of the worst
+    sample since the previous report and starts a new latch period.
+    """
+
+    def __init__(self, name: str, unit: str, error_limit: Optional[float],
+                 warn_limit: Optional[float] = None, what: str = 'value') -> None:
+        """Monitor `name` [unit]: ERROR above error_limit, WARN above warn_limit."""
+        self.name = name
+        self.unit = unit
+        self.what = what
+        self.set_limits(error_limit, warn_limit)
+        self.count_error = 0
+        self.count_warn = 0
+        self.samples = 0
+        self.peak = 0.0  # largest |value| since start
+        self._latched = 0.0
+        self._last = 0.0
+
+    def set_limits(self, error_limit: Optional[float], warn_limit: Optional[float]) -> None:
+        """Change the limits (after a parameter change)."""
+        self.error_limit = error_limit
+        self.warn_limit = warn_limit
+
+    def update(self, value: float) -> int:
+        """Record one sample; return its level."""
+        a = abs(value)
+        self._last = a
+        self.samples += 1
+        if a > self._latched:
+            self._latched = a
+        if a > self.peak:
+            self.peak = a
+        if self.error_limit is not None and a > self.error_limit:
+            self.count_error += 1
+            return ERROR
+        if self.warn_limit is not None and a > self.warn_limit:
+            self.count_warn += 1
+            return WARN
+        return OK
+
+    def level(self, value: float) -> int:
+        """Level of a value against the limits, without recording it."""
+        if self.error_limit is not None and value > self.error_limit:
+            return ERROR
+        if self.warn_limit is not None and value > self.warn_limit:
+            return WARN
+        return OK
+
+    def report(self) -> DiagnosticStatus:
+        """Status of the worst sample since the previous report (then reset the latch)."""
+        worst = self._latched
+        self._latched = self._last
+        lv = self.level(worst)
+        values: Dict[str, object] = {'value': worst}
+        limit = self.error_limit if self.error_limit is not None else self.warn_limit
+        if self.error_limit is not None:
+            values['limit'] = self.error_limit
+            values['margin'] = self.error_limit - worst
+        if self.warn_limit is not None:
+            key = 'limit' if self.error_limit is None else 'warn_limit'
+            values[key] = self.warn_limit
+            values['margin' if self.error_limit is None else 'warn_margin'] = (
+                self.warn_limit - worst)
+        values.update({'peak': self.peak, 'count_above_limit': self.count_error,
+                       'count_above_warn': self.count_warn, 'samples': self.samples,
+                       'unit': self.unit})
+        if lv == ERROR:
+            message = f'{self.what} {worst:.4g} {self.unit} above limit {limit:.4g}'
+        elif lv == WARN:
+            message = (f'{self.what} {worst:.4g} {self.unit} above rating '
+                       f'{self.warn_limit:.4g}')
+        else:
+            message = f'{self.what} within limits'
+        return status(self.name, lv, message, values)
+
+
+class InputMonitor:
+    """Whether an input keeps arriving: STALE after `timeout` s without a message.
+
+    Times come from the node clock (use_sim_time aware) as float seconds.
+    """
+
+    def __init__(self, name: str, topic: str, timeout: float) -> None:
+        """Watch `topic` under status `name`."""
+        self.name = name
+        self.topic = topic
+        self.timeout = timeout
+        self.last: Optional[float] = None
+        self.count = 0
+        self.rejected = 0
+        self.last_error = ''
+        self._error_latched = False
+
+    def received(self, now: float) -> None:
+        """A message arrived at time now [s]."""
+        self.last = now
+        self.count += 1
+
+    def reject(self, reason: str) -> None:
+        """A message arrived and was refused for `reason` (ERROR until the next report)."""
+        self.rejected += 1
+        self.last_error = reason
+        self._error_latched = True
+
+    def stale(self, now: float) -> bool:
+        """Whether the input stopped arriving (or never arrived)."""
+        return self.last is None or now - self.last > self.timeout
+
+    def report(self, now: float) -> DiagnosticStatus:
+        """STALE, ERROR (a refused message since the last report) or OK."""
+        age = float('inf') if self.last is None else now - self.last
+        values = {'topic': self.topic, 'messages': self.count, 'rejected': self.rejected,
+                  'age': age, 'timeout': self.timeout}
+        if self._error_latched:
+            self._error_latched = False
+            values['last_error'] = self.last_error
+            return status(self.name, ERROR, f'refused: {self.last_error}', values)
+        if self.last is None:
+            return status(self.name, STALE, f'no {self.topic} received yet', values)
+        if age > self.timeout:
+            return status(self.name, STALE,
+                          f'{self.topic} stopped arriving {age:.3f} s ago', values)
+        return status(self.name, OK, f'{self.topic} arriving', values)
+
+
+class DiagnosticsPublisher:
+    """Publishes the statuses of a node's monitors on /diagnostics at a fixed rate."""
+
+    def __init__(self, node: Node, rate: float,
+                 collect: Callable[[float], List[DiagnosticStatus]]) -> None:
+        """collect(now [s]) -> statuses, called on a timer of `rate` [Hz] on the node clock."""
+        self.node = node
+        self.collect = collect
+        self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                         QoSProfile(depth=10))
+        self.timer = node.create_timer(1.0 / rate, self.publish)
+        self.last: List[DiagnosticStatus] = []
+
+    def set_rate(self, rate: float) -> None:
+        """Change the publication rate [Hz]."""
+        self.node.destroy_timer(self.timer)
+        self.timer = self.node.create_timer(1.0 / rate, self.publish)
+
+    def publish(self) -> None:
+        """Collect and publish now (also called directly for an immediate report)."""
+        now = self.node.get_clock().now()
+        statuses = self.collect(now.nanoseconds * 1e-9)
+        msg = DiagnosticArray()
+        msg.header.stamp = now.to_msg()
+        msg.status = statuses
+        self.last = statuses
+        self.pub.publish(msg)
+
+    def worst(self) -> Tuple[int, str]:
+        """Worst level of the last publication and the name of that status."""
+        best = (OK, '')
+        for s in self.last:
+            lv = level_of(s)
+            if lv > best[0]:
+                best = (lv, s.name)
+        return best

@@ -1,0 +1,95 @@
+"""ik_node: tool_setpoint -> joint_commands (closed-form inverse kinematics, per message).
+
+Subscribes `tool_setpoint` (trajectory_msgs/MultiDOFJointTrajectory) and publishes
+`joint_commands` (trajectory_msgs/JointTrajectory: positions [rad], velocities [rad/s],
+accelerations [rad/s^2] of actuator_1, actuator_2, passive_3, passive_4), stamped with the
+set-point's stamp. A set-point that is malformed, non-finite, has a non-unit orientation or
+points outside the workspace cone (`workspace.max_tilt`) is refused: it is logged
+(throttled), counted and reported as ERROR on /diagnostics, and nothing is published for it,
+so downstream keeps the last valid command.
+"""
+
+from typing import List, Optional, Sequence
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from ..model.kinematics import check_direction_point, ik_point
+from .diagnostics import DiagnosticsPublisher, InputMonitor
+from .messages import (
+    COMMAND_QOS, JOINT_COMMANDS, new_joint_command, read_setpoint, run_main, TOOL_SETPOINT)
+from .parameters import NodeParameters, Spec
+
+SPECS = (
+    Spec('diagnostics_rate', 10.0, 'Rate of /diagnostics publication [Hz]', 0.1, 100.0),
+    Spec('input_timeout', 0.1,
+         'tool_setpoint older than this is reported STALE [s] (node clock)', 0.001, 60.0),
+)
+
+
+class IkNode(Node):
+    """Inverse kinematics of the tool set-point, one message in, one message out."""
+
+    def __init__(self, node_name: str = 'ik_node', **kwargs) -> None:
+        """Declare parameters, create the subscription, the publisher and diagnostics."""
+        super().__init__(node_name, **kwargs)
+        self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
+        self._max_tilt = float(self.params['workspace.max_tilt'])
+        self._out = new_joint_command()
+        self._point = self._out.points[0]
+        self.published = 0
+        self.input = InputMonitor(f'{self.get_name()}: tool_setpoint input', TOOL_SETPOINT,
+                                  self.params['input_timeout'])
+        self.last_rejection: Optional[str] = None
+        self._pub = self.create_publisher(type(self._out), JOINT_COMMANDS, COMMAND_QOS)
+        self._sub = self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
+                                             self.tool_setpoint_callback, COMMAND_QOS)
+        self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
+                                                self._statuses)
+
+    def _parameters_changed(self, names: List[str]) -> None:
+        self._max_tilt = float(self.params['workspace.max_tilt'])
+        self.input.timeout = self.params['input_timeout']
+        if 'diagnostics_rate' in names:
+            self.diagnostics.set_rate(self.params['diagnostics_rate'])
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def tool_setpoint_callback(self, msg: MultiDOFJointTrajectory) -> None:
+        """Convert one set-point; refuse a bad one and keep the last valid command."""
+        self.input.received(self._now())
+        reason, v, vd, vdd = read_setpoint(msg)
+        if reason is None:
+            reason = check_direction_point(v, self._max_tilt)
+        if reason is None:
+            q, qd, qdd = ik_point(v, vd, vdd)
+            point = self._point
+            point.positions = q
+            point.velocities = qd
+            point.accelerations = qdd
+            self._out.header.stamp = msg.header.stamp
+            self._pub.publish(self._out)
+            self.published += 1
+            return
+        self._refuse(reason, msg)
+
+    def _refuse(self, reason: str, msg: MultiDOFJointTrajectory) -> None:
+        stamp = msg.header.stamp
+        text = f'tool_setpoint {stamp.sec}.{stamp.nanosec:09d} refused: {reason}'
+        self.input.reject(reason)
+        self.last_rejection = text
+        self.get_logger().error(text, throttle_duration_sec=1.0)
+
+    def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
+        return [self.input.report(now)]
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run ik_node as its own process."""
+    return run_main(lambda: [IkNode()], args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,256 @@
+"""Message conversion, QoS and the executor loop shared by the nodes.
+
+Conversions are float-only (no numpy) because they run once per message at 1 kHz:
+
+- `tool_setpoint` (trajectory_msgs/MultiDOFJointTrajectory, frame `wrist_base`): one point,
+  joint 'tool'; rotation = terminal orientation R_t with v = R_t (0, 0, -1); translation =
+  tool tip L v [m]; velocities[0].angular = terminal angular velocity w [rad/s];
+  accelerations[0].angular = dw/dt [rad/s^2]. Spin about v carries no information for the
+  2-DOF wrist and drops out of the direction motion.
+- `joint_commands` (trajectory_msgs/JointTrajectory): one point with positions [rad],
+  velocities [rad/s], accelerations [rad/s^2] of actuator_1, actuator_2, passive_3, passive_4.
+"""
+
+import math
+import signal
+import threading
+from typing import Callable, Iterable, Optional, Sequence, Tuple
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Transform, Twist
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from trajectory_msgs.msg import (
+    JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory,
+    MultiDOFJointTrajectoryPoint)
+
+from ..model.kinematics import JOINT_NAMES
+
+Vec = Tuple[float, float, float]
+
+FRAME = 'wrist_base'
+TOOL_JOINT = 'tool'
+TOOL_SETPOINT = 'tool_setpoint'
+TOOL_DIRECTION_GOAL = 'tool_direction_goal'
+JOINT_COMMANDS = 'joint_commands'
+TOOL_WRENCH = 'tool_wrench'
+TORQUE_COMMANDS = 'torque_commands'
+JOINT_STATES = 'joint_states'
+
+# Commands and states: reliable, keep-last, volatile (interface.md).
+COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
+QUATERNION_TOLERANCE = 1e-6  # | |q| - 1 | allowed in a set-point orientation
+
+
+def stamp_seconds(stamp: Time) -> float:
+    """A header stamp as float seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def stamp_nanoseconds(stamp: Time) -> int:
+    """A header stamp as integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def cross(a: Vec, b: Vec) -> Vec:
+    """a x b for 3-tuples."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+# --------------------------------------------------------------------------------------------
+# tool_setpoint
+
+def terminal_point(q: Sequence[float], qd: Sequence[float],
+                   qdd: Sequence[float]) -> Tuple[Tuple[float, ...], Vec, Vec]:
+    """Terminal orientation (x, y, z, w), angular velocity, acceleration from joint motion.
+
+    q, qd, qdd: the four joints (kinematics.ik_point). R_t = Rot(e1, q1) Rot(x, th3), so its
+    quaternion is the product of the two axis rotations; w_t = q1' e1 + th3' e3 and
+    a_t = q1'' e1 + th3'' e3 + th3' (w_p1 x e3), with e1 = -y and e3 = (c1, 0, s1).
+    """
+    q1, th3 = q[0], q[2]
+    ay, aw = -math.sin(0.5 * q1), math.cos(0.5 * q1)  # Rot(-y, q1) = (0, ay, 0, aw)
+    bx, bw = math.sin(0.5 * th3), math.cos(0.5 * th3)  # Rot(x, th3) = (bx, 0, 0, bw)
+    quat = (aw * bx, bw * ay, -ay * bx, aw * bw)
+    s1, c1 = math.sin(q1), math.cos(q1)
+    w1, w3, a1, a3 = qd[0], qd[2], qdd[0], qdd[2]
+    w = (w3 * c1, -w1, w3 * s1)
+    # w_p1 x e3 = (0, -w1, 0) x (c1, 0, s1) = (-w1 s1, 0, w1 c1)
+    a = (a3 * c1 - w3 * w1 * s1, -a1, a3 * s1 + w3 * w1 * c1)
+    return quat, w, a
+
+
+def direction_from_quaternion(x: float, y: float, z: float, w: float) -> Vec:
+    """Tool axis v = R (0, 0, -1) for the quaternion (x, y, z, w) (|v| = |quat|^2)."""
+    return (-2.0 * (x * z + y * w), -2.0 * (y * z - x * w), -(w * w - x * x - y * y + z * z))
+
+
+def new_setpoint_message() -> MultiDOFJointTrajectory:
+    """A tool_setpoint message with its one point preallocated."""
+    msg = MultiDOFJointTrajectory()
+    msg.header.frame_id = FRAME
+    msg.joint_names = [TOOL_JOINT]
+    point = MultiDOFJointTrajectoryPoint()
+    point.transforms = [Transform()]
+    point.velocities = [Twist()]
+    point.accelerations = [Twist()]
+    msg.points = [point]
+    return msg
+
+
+def fill_setpoint(msg: MultiDOFJointTrajectory, quat: Sequence[float], w: Vec, dw: Vec,
+                  v: Vec, tool_length: float) -> None:
+    """Write orientation, tool tip L v [m], w [rad/s], dw/dt [rad/s^2] into the message."""
+    point = msg.points[0]
+    tf = point.transforms[0]
+    tf.rotation.x, tf.rotation.y, tf.rotation.z, tf.rotation.w = quat
+    tf.translation.x = tool_length * v[0]
+    tf.translation.y = tool_length * v[1]
+    tf.translation.z = tool_length * v[2]
+    ang = point.velocities[0].angular
+    ang.x, ang.y, ang.z = w
+    acc = point.accelerations[0].angular
+    acc.x, acc.y, acc.z = dw
+
+
+def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec, Vec]:
+    """(reason or None, v, dv/dt, d2v/dt2) of a tool_setpoint message.
+
+    Refuses a message without exactly one point carrying a transform, a velocity and an
+    acceleration, with a non-finite value or with a non-unit orientation quaternion. The
+    workspace check is left to the caller (it needs the limit).
+    """
+    zero = (0.0, 0.0, 0.0)
+    if len(msg.points) != 1:
+        return f'expected one point, got {len(msg.points)}', zero, zero, zero
+    point = msg.points[0]
+    if not (len(point.transforms) == len(point.velocities) == len(point.accelerations) == 1):
+        return ('expected one transform, velocity and acceleration, got '
+                f'{len(point.transforms)}, {len(point.velocities)}, '
+                f'{len(point.accelerations)}'), zero, zero, zero
+    r = point.transforms[0].rotation
+    wm = point.velocities[0].angular
+    am = point.accelerations[0].angular
+    x, y, z, qw = r.x, r.y, r.z, r.w
+    w = (wm.x, wm.y, wm.z)
+    dw = (am.x, am.y, am.z)
+    values = (x, y, z, qw) + w + dw
+    if not all(math.isfinite(c) for c in values):
+        return f'non-finite value in {[round(c, 6) for c in values]}', zero, zero, zero
+    norm = math.sqrt(x * x + y * y + z * z + qw * qw)
+    if abs(norm - 1.0) > QUATERNION_TOLERANCE:
+        return f'orientation quaternion is not unit (norm {norm:.9g})', zero, zero, zero
+    v = direction_from_quaternion(x, y, z, qw)
+    vd = cross(w, v)
+    vdd_a = cross(dw, v)
+    vdd_b = cross(w, vd)
+    return None, v, vd, (vdd_a[0] + vdd_b[0], vdd_a[1] + vdd_b[1], vdd_a[2] + vdd_b[2])
+
+
+# --------------------------------------------------------------------------------------------
+# joint_commands
+
+def new_joint_command() -> JointTrajectory:
+    """A joint_commands message with its one point preallocated (four joints)."""
+    msg = JointTrajectory()
+    msg.header.frame_id = FRAME
+    msg.joint_names = list(JOINT_NAMES)
+    msg.points = [JointTrajectoryPoint()]
+    return msg
+
+
+def read_joint_command(msg: JointTrajectory
+                       ) -> Tuple[Optional[str], Sequence[float], Sequence[float],
+                                  Sequence[float]]:
+    """(reason or None, q, qd, qdd) of a joint_commands message, in JOINT_NAMES order."""
+    empty: Sequence[float] = ()
+    if len(msg.points) != 1:
+        return f'expected one point, got {len(msg.points)}', empty, empty, empty
+    if list(msg.joint_names) != list(JOINT_NAMES):
+        return (f'expected joints {list(JOINT_NAMES)}, got {list(msg.joint_names)}',
+                empty, empty, empty)
+    p = msg.points[0]
+    if not (len(p.positions) == len(p.velocities) == len(p.accelerations) == 4):
+        return ('expected 4 positions, velocities and accelerations, got '
+                f'{len(p.positions)}, {len(p.velocities)}, {len(p.accelerations)}',
+                empty, empty, empty)
+    for seq in (p.positions, p.velocities, p.accelerations):
+        for c in seq:
+            if not math.isfinite(c):
+                return 'non-finite joint command', empty, empty, empty
+    return None, p.positions, p.velocities, p.accelerations
+
+
+# --------------------------------------------------------------------------------------------
+# Executor loop
+
+def make_executor(context: Context, kind: str = 'events'):
+    """An executor on `context`: 'events' (rclpy.experimental.EventsExecutor) or 'single'."""
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == 'single':
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f"executor must be 'events' or 'single', got {kind!r}")
+
+
+def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
+               until: Optional[Callable[[], bool]] = None, handle_signals: bool = True) -> None:
+    """Spin `nodes` with spin_once until SIGINT/SIGTERM, context shutdown or until().
+
+    EventsExecutor.spin() runs no callbacks in this build and ignores SIGTERM, so the loop is
+    ours: spin_once with a short timeout, and our own signal handlers set a flag.
+    """
+    executor = executor or make_executor(context)
+    nodes = list(nodes)
+    for node in nodes:
+        executor.add_node(node)
+    stop = threading.Event()
+    previous = {}
+    if handle_signals and threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, lambda *_: stop.set())
+    try:
+        while not stop.is_set() and context.ok():
+            if until is not None and until():
+                break
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for node in nodes:
+            executor.remove_node(node)
+        executor.shutdown(timeout_sec=0.5)
+
+
+def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]] = None
+             ) -> int:
+    """Body of every node executable: init (our own signal handling), spin, clean up.
+
+    factory() builds the nodes after rclpy.init (so parameter files apply); a refused start
+    parameter is logged and ends the process with status 2.
+    """
+    import rclpy
+    from rclpy.exceptions import InvalidParameterValueException
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    context = rclpy.get_default_context()
+    nodes: Sequence[Node] = ()
+    try:
+        try:
+            nodes = factory()
+        except (InvalidParameterValueException, ValueError) as exc:
+            rclpy.logging.get_logger('orthowrist').fatal(f'refused to start: {exc}')
+            return 2
+        spin_nodes(nodes, context)
+        return 0
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,204 @@
+"""Declare node parameters from spec tables, with descriptors and validation, in one call.
+
+The shared wrist parameters come from `model.parameters.PARAMETERS` (the single declaration of
+interface.md's table) and are validated by its pure `parameter_reason` / `set_reason`; a node's
+own parameters are `Spec` rows of the same shape (plus string choices). `NodeParameters`
+declares both with a ParameterDescriptor each (description, FloatingPointRange or IntegerRange,
+read-only where asked) and registers one on-set callback that refuses a bad start value (the
+parameter file) or runtime change with the reason, leaving the old value in place, and a
+post-set callback that tells the node what changed.
+"""
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ..model.parameters import (
+    PARAMETERS, ParameterSpec, parameter_reason, set_reason, WristParameters)
+
+SHARED_NAMES = frozenset(spec.name for spec in PARAMETERS)
+
+
+@dataclass(frozen=True)
+class Spec(ParameterSpec):
+    """A node's own parameter: ParameterSpec plus allowed string values and read-only.
+
+    The type follows the default: bool, int, float, str, or a list of floats (length None:
+    any length). lower/upper bound numbers (and every element of a float list).
+    """
+
+    choices: Tuple[str, ...] = ()
+    read_only: bool = False
+
+
+def _kind(default: Any) -> Parameter.Type:
+    if isinstance(default, bool):
+        return Parameter.Type.BOOL
+    if isinstance(default, int):
+        return Parameter.Type.INTEGER
+    if isinstance(default, float):
+        return Parameter.Type.DOUBLE
+    if isinstance(default, str):
+        return Parameter.Type.STRING
+    if isinstance(default, (list, tuple)):
+        if all(isinstance(x, str) for x in default) and default:
+            return Parameter.Type.STRING_ARRAY
+        return Parameter.Type.DOUBLE_ARRAY
+    raise TypeError(f'unsupported parameter default {default!r}')
+
+
+def spec_reason(spec: ParameterSpec, value: Any) -> Optional[str]:
+    """Why `value` is refused for a node's own parameter `spec`, or None."""
+    kind = _kind(spec.default)
+    name = spec.name
+    if kind == Parameter.Type.STRING:
+        choices = getattr(spec, 'choices', ())
+        if choices and value not in choices:
+            return f'{name}: {value!r} is not one of {list(choices)}'
+        return None
+    if kind == Parameter.Type.BOOL:
+        return None if isinstance(value, bool) else f'{name}: expected a bool, got {value!r}'
+    items = list(value) if kind == Parameter.Type.DOUBLE_ARRAY else [value]
+    if spec.length is not None and kind == Parameter.Type.DOUBLE_ARRAY \
+            and len(items) != spec.length:
+        return f'{name}: expected {spec.length} values, got {len(items)}'
+    for i, x in enumerate(items):
+        where = f'{name}[{i}]' if kind == Parameter.Type.DOUBLE_ARRAY else name
+        if not math.isfinite(float(x)):
+            return f'{where}: must be finite, got {x!r}'
+        if spec.lower is not None and x < spec.lower:
+            return f'{where}: {x} is below the minimum {spec.lower}'
+        if spec.upper is not None and x > spec.upper:
+            return f'{where}: {x} is above the maximum {spec.upper}'
+    return None
+
+
+def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    """ParameterDescriptor for a spec: description, type, range, read-only."""
+    kind = _kind(spec.default)
+    desc = ParameterDescriptor(description=spec.description, type=kind.value,
+                               read_only=bool(getattr(spec, 'read_only', False)))
+    if kind == Parameter.Type.DOUBLE and spec.lower is not None and spec.upper is not None:
+        desc.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.lower), to_value=float(spec.upper), step=0.0)]
+    elif kind == Parameter.Type.INTEGER and spec.lower is not None and spec.upper is not None:
+        desc.integer_range = [IntegerRange(
+            from_value=int(spec.lower), to_value=int(spec.upper), step=1)]
+    constraints = []
+    if kind == Parameter.Type.DOUBLE_ARRAY:
+        if spec.length is not None:
+            constraints.append(f'{spec.length} values')
+        if spec.lower is not None:
+            constraints.append(f'each in [{spec.lower}, {spec.upper}]')
+    choices = getattr(spec, 'choices', ())
+    if choices:
+        constraints.append('one of ' + ', '.join(choices))
+    desc.additional_constraints = '; '.join(constraints)
+    return desc
+
+
+class NodeParameters:
+    """The declared parameters of one node and their current (validated) values.
+
+    values[name] holds plain Python values (lists for arrays). on_change(names) runs after
+    every accepted change, so the node can rebuild what depends on them; it may raise
+    ValueError to refuse a change it cannot apply (checked beforehand via `check`).
+    """
+
+    def __init__(self, node: Node, specs: Iterable[ParameterSpec] = (), shared: bool = True,
+                 on_change: Optional[Callable[[List[str]], None]] = None,
+                 check: Optional[Callable[[Dict[str, Any]], Optional[str]]] = None) -> None:
+        """Declare `specs` (and the shared wrist table when `shared`) on `node`.
+
+        check(candidate values) -> reason or None: the node's own cross-parameter rule.
+        Raises rclpy's InvalidParameterValueException naming the reason when a start value
+        (from a parameter file or override) is refused.
+        """
+        self.node = node
+        self.specs: Dict[str, ParameterSpec] = {}
+        for spec in (list(PARAMETERS) if shared else []) + list(specs):
+            if spec.name in self.specs:
+                raise ValueError(f'parameter {spec.name} declared twice')
+            self.specs[spec.name] = spec
+        self.values: Dict[str, Any] = {name: _plain(spec.default)
+                                       for name, spec in self.specs.items()}
+        self._on_change = on_change
+        self._check = check
+        self._starting = True
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._apply)
+        declared = node.declare_parameters('', [
+            (name, spec.default, descriptor(spec)) for name, spec in self.specs.items()])
+        for param in declared:
+            self.values[param.name] = _plain(param.value)
+        self._starting = False
+        reason = self.reason(self.values)
+        if reason:
+            # Each start value passed alone; the complete set is checked here.
+            from rclpy.exceptions import InvalidParameterValueException
+            raise InvalidParameterValueException('parameters', self.values, reason)
+
+    def __getitem__(self, name: str) -> Any:
+        """Current value of parameter `name`."""
+        return self.values[name]
+
+    def wrist(self) -> WristParameters:
+        """The shared wrist parameters as a validated WristParameters."""
+        return WristParameters.from_flat(
+            {k: v for k, v in self.values.items() if k in SHARED_NAMES},
+            source=f'{self.node.get_name()} parameters')
+
+    def reason(self, values: Mapping[str, Any]) -> Optional[str]:
+        """Why a complete candidate set of values is refused (cross-parameter rules)."""
+        if SHARED_NAMES & set(values):
+            r = set_reason(values)
+            if r:
+                return r
+        return self._check(dict(values)) if self._check else None
+
+    def _value_reason(self, name: str, value: Any) -> Optional[str]:
+        spec = self.specs[name]
+        if name in SHARED_NAMES:
+            return parameter_reason(name, value)
+        return spec_reason(spec, value)
+
+    def _validate(self, params: Sequence[Parameter]) -> SetParametersResult:
+        candidate = dict(self.values)
+        for p in params:
+            if p.name not in self.specs:
+                continue
+            value = _plain(p.value)
+            reason = self._value_reason(p.name, value)
+            if reason:
+                return self._refuse(reason)
+            candidate[p.name] = value
+        if not self._starting:
+            reason = self.reason(candidate)
+            if reason:
+                return self._refuse(reason)
+        return SetParametersResult(successful=True)
+
+    def _refuse(self, reason: str) -> SetParametersResult:
+        self.node.get_logger().error(f'parameter refused: {reason}')
+        return SetParametersResult(successful=False, reason=reason)
+
+    def _apply(self, params: Sequence[Parameter]) -> None:
+        changed = []
+        for p in params:
+            if p.name in self.specs:
+                self.values[p.name] = _plain(p.value)
+                changed.append(p.name)
+        if changed and not self._starting and self._on_change is not None:
+            self._on_change(changed)
+
+
+def _plain(value: Any) -> Any:
+    # rclpy hands arrays back as array.array or numpy; keep plain lists.
+    if isinstance(value, (str, bytes, bool, int, float)) or value is None:
+        return value
+    return [x for x in value]
