@@ -1,0 +1,225 @@
+"""dynamics_node: joint_commands (+ tool_wrench) -> torque_commands, with saturation diagnostics.
+
+Subscribes `joint_commands` (trajectory_msgs/JointTrajectory) and `tool_wrench`
+(geometry_msgs/WrenchStamped: force [N] and torque [N m] at the tool tip, frame wrist_base),
+publishes `torque_commands` (sensor_msgs/JointState: actuator_1, actuator_2 with the commanded
+position [rad], velocity [rad/s] and the feed-forward torque at the joint [N m] as effort),
+stamped with the set-point stamp of the command. With `forward_command_topic` set, the two
+torques also go out as std_msgs/Float64MultiArray for a ros2_control
+forward_command_controller (e.g. `effort_controller/commands`).
+
+Diagnostics per actuator (interface.md): `dynamics_node: actuator_N torque` (ERROR above the
+peak torque), `... torque_rms` (WARN above the continuous rating, RMS over `rms_window` s of
+set-point time), `... speed` (WARN above nominal, ERROR above max joint speed = motor rpm /
+gear ratio), plus `workspace` (ERROR for a command outside the cone) and STALE inputs.
+"""
+
+import math
+from typing import List, Optional, Sequence
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+from ..model.actuators import DriveLimits, RmsWindow
+from ..model.dynamics import WristModel
+from ..model.kinematics import ACTUATOR_NAMES
+from ..model.simulator import PointModel
+from .diagnostics import (
+    DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status)
+from .messages import (
+    COMMAND_QOS, FRAME, JOINT_COMMANDS, read_joint_command, run_main, stamp_seconds,
+    TOOL_WRENCH, TORQUE_COMMANDS)
+from .parameters import NodeParameters, Spec
+
+SPECS = (
+    Spec('diagnostics_rate', 10.0, 'Rate of /diagnostics publication [Hz]', 0.1, 100.0),
+    Spec('input_timeout', 0.1,
+         'joint_commands older than this are reported STALE [s] (node clock)', 0.001, 60.0),
+    Spec('wrench_timeout', 0.5,
+         'A tool_wrench older than this no longer counts (zero load) [s]', 0.001, 3600.0),
+    Spec('rms_window', 1.0,
+         'Sliding window of the RMS torque checked against the continuous rating [s]',
+         0.01, 3600.0),
+    Spec('forward_command_topic', '',
+         'Also publish the torques as Float64MultiArray on this topic (empty: off)'),
+)
+
+
+class DynamicsNode(Node):
+    """Feed-forward torques of the commanded motion and their check against the drives."""
+
+    def __init__(self, node_name: str = 'dynamics_node', **kwargs) -> None:
+        """Declare parameters, build the model, create topics and diagnostics."""
+        super().__init__(node_name, **kwargs)
+        self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
+        name = self.get_name()
+        self.torque = [LimitMonitor(f'{name}: {a} torque', 'N m', None, what='torque')
+                       for a in ACTUATOR_NAMES]
+        self.torque_rms = [LimitMonitor(f'{name}: {a} torque_rms', 'N m', None,
+                                        what='RMS torque') for a in ACTUATOR_NAMES]
+        self.speed = [LimitMonitor(f'{name}: {a} speed', 'rad/s', None, what='speed')
+                      for a in ACTUATOR_NAMES]
+        self.commands = InputMonitor(f'{name}: joint_commands input', JOINT_COMMANDS,
+                                     self.params['input_timeout'])
+        self.wrench_input = InputMonitor(f'{name}: tool_wrench input', TOOL_WRENCH,
+                                         self.params['wrench_timeout'])
+        self.outside = 0
+        self._outside_latched: Optional[str] = None
+        self.published = 0
+        self._wrench: Optional[tuple] = None  # (fx, fy, fz, mx, my, mz) in wrist_base
+        self._wrench_time = -math.inf
+        self._build()
+        self._out = JointState()
+        self._out.header.frame_id = FRAME
+        self._out.name = list(ACTUATOR_NAMES)
+        self._forward = Float64MultiArray()
+        self._forward_pub = None
+        self._pub = self.create_publisher(JointState, TORQUE_COMMANDS, COMMAND_QOS)
+        self._set_forward_topic()
+        self.create_subscription(JointTrajectory, JOINT_COMMANDS, self.joint_commands_callback,
+                                 COMMAND_QOS)
+        self.create_subscription(WrenchStamped, TOOL_WRENCH, self.tool_wrench_callback,
+                                 COMMAND_QOS)
+        self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
+                                                self._statuses)
+
+    # ---------------------------------------------------------------------------------------
+    # Parameters
+
+    def _build(self) -> None:
+        wrist = self.params.wrist()
+        self.point = PointModel(WristModel.from_parameters(wrist))
+        self.limits = DriveLimits.from_parameters(wrist.actuators)
+        self.tool_length = wrist.tool_length
+        self.max_tilt = wrist.max_tilt
+        self._cos_max_tilt = math.cos(wrist.max_tilt)
+        lim = self.limits
+        for i in range(2):
+            self.torque[i].set_limits(lim.max_torque, None)
+            self.torque_rms[i].set_limits(None, lim.continuous_torque)
+            self.speed[i].set_limits(lim.max_speed, lim.nominal_speed)
+        self.rms = [RmsWindow(self.params['rms_window']) for _ in range(2)]
+
+    def _set_forward_topic(self) -> None:
+        if self._forward_pub is not None:
+            self.destroy_publisher(self._forward_pub)
+            self._forward_pub = None
+        topic = self.params['forward_command_topic']
+        if topic:
+            self._forward_pub = self.create_publisher(Float64MultiArray, topic, COMMAND_QOS)
+
+    def _parameters_changed(self, names: List[str]) -> None:
+        self.commands.timeout = self.params['input_timeout']
+        self.wrench_input.timeout = self.params['wrench_timeout']
+        if any(n not in ('diagnostics_rate', 'input_timeout', 'wrench_timeout',
+                         'forward_command_topic') for n in names):
+            self._build()
+        if 'forward_command_topic' in names:
+            self._set_forward_topic()
+        if 'diagnostics_rate' in names:
+            self.diagnostics.set_rate(self.params['diagnostics_rate'])
+
+    # ---------------------------------------------------------------------------------------
+    # Callbacks
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def tool_wrench_callback(self, msg: WrenchStamped) -> None:
+        """Store the tool-tip wrench (force [N], torque [N m] in wrist_base)."""
+        now = self._now()
+        f, m = msg.wrench.force, msg.wrench.torque
+        values = (f.x, f.y, f.z, m.x, m.y, m.z)
+        if msg.header.frame_id not in ('', FRAME):
+            self.wrench_input.reject(f'frame {msg.header.frame_id!r} is not {FRAME!r}')
+            return
+        if not all(math.isfinite(c) for c in values):
+            self.wrench_input.reject(f'non-finite wrench {values}')
+            return
+        self.wrench_input.received(now)
+        self._wrench = values
+        self._wrench_time = now
+
+    def joint_commands_callback(self, msg: JointTrajectory) -> None:
+        """Feed-forward torque of one joint command; check it and publish it."""
+        now = self._now()
+        self.commands.received(now)
+        reason, q, qd, qdd = read_joint_command(msg)
+        if reason is not None:
+            self.commands.reject(reason)
+            self.get_logger().error(f'joint_commands refused: {reason}',
+                                    throttle_duration_sec=1.0)
+            return
+        q1, q2, th3 = q[0], q[1], q[2]
+        ext = None
+        if self._wrench is not None and now - self._wrench_time <= self.wrench_input.timeout:
+            # Moment about O of the tool-tip wrench: L v x f + torque, v through chain 1.
+            c3 = math.cos(th3)
+            vx, vy, vz = math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3
+            fx, fy, fz, mx, my, mz = self._wrench
+            length = self.tool_length
+            ext = (length * (vy * fz - vz * fy) + mx, length * (vz * fx - vx * fz) + my,
+                   length * (vx * fy - vy * fx) + mz)
+            # Workspace from the commanded direction: cos(tilt) = -vz.
+            inside = -vz > self._cos_max_tilt
+        else:
+            inside = math.cos(q1) * math.cos(th3) > self._cos_max_tilt
+        if not inside:
+            self.outside += 1
+            self._outside_latched = (f'command at q = {[round(x, 4) for x in q]} rad is '
+                                     f'outside the {math.degrees(self.max_tilt):.1f} deg cone')
+        tau1, tau2 = self.point.inverse(q1, q2, qd[0], qd[1], qdd[0], qdd[1], ext)
+        t = stamp_seconds(msg.header.stamp)
+        self.torque[0].update(tau1)
+        self.torque[1].update(tau2)
+        self.torque_rms[0].update(self.rms[0].add(t, tau1))
+        self.torque_rms[1].update(self.rms[1].add(t, tau2))
+        self.speed[0].update(qd[0])
+        self.speed[1].update(qd[1])
+        out = self._out
+        out.header.stamp = msg.header.stamp
+        out.position = (q1, q2)
+        out.velocity = (qd[0], qd[1])
+        out.effort = (tau1, tau2)
+        self._pub.publish(out)
+        if self._forward_pub is not None:
+            self._forward.data = (tau1, tau2)
+            self._forward_pub.publish(self._forward)
+        self.published += 1
+
+    # ---------------------------------------------------------------------------------------
+    # Diagnostics
+
+    def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
+        out = []
+        for i in range(2):
+            out += [self.torque[i].report(), self.torque_rms[i].report(),
+                    self.speed[i].report()]
+        name = f'{self.get_name()}: workspace'
+        values = {'max_tilt_deg': math.degrees(self.max_tilt), 'count_outside': self.outside}
+        if self._outside_latched:
+            out.append(status(name, ERROR, self._outside_latched, values))
+            self._outside_latched = None
+        else:
+            out.append(status(name, OK, 'commands inside the workspace', values))
+        out.append(self.commands.report(now))
+        wrench = self.wrench_input.report(now)
+        if self.wrench_input.last is None and wrench.level != bytes([ERROR]):
+            # The wrench input is optional: no machining force is a valid state.
+            wrench = status(wrench.name, OK, 'no tool_wrench received (zero load)',
+                            {'topic': TOOL_WRENCH, 'messages': 0})
+        out.append(wrench)
+        return out
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run dynamics_node as its own process."""
+    return run_main(lambda: [DynamicsNode()], args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
