@@ -185,7 +185,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--holdout', type=float, default=0.25, metavar='FRACTION',
                    help='fraction of samples (the last part of each bag) held out for the '
                         'validation (default 0.25)')
-    p.add_argument('--window', type=int, default=31, metavar='N',
+    p.add_argument('--window', type=int, default=15, metavar='N',
                    help='Savitzky-Golay window (samples, odd) for the accelerations')
     _common(p)
     p.set_defaults(func=_identify)

@@ -1,0 +1,534 @@
+"""Identification of the inertial parameters from recorded joint states and efforts.
+
+The actuator torque is linear in the inertial parameters (gravity and the tool load known):
+
+    tau(q, q', q'') = Y(q, q', q'') theta + tau_ext(q, M_ext)
+
+with, per moving body in BODY_NAMES order and in its body frame, theta_b = (m, m c_x, m c_y,
+m c_z, I_O,xx, I_O,yy, I_O,zz, I_O,xy, I_O,xz, I_O,yz) (inertia about the wrist centre O) and
+finally the actuator inertia at the joint J_act: 41 parameters. Column k of Y is the model's
+own inverse dynamics (dynamics.inverse_dynamics_joints) of a model whose theta is the k-th unit
+vector, so Y theta reproduces the model exactly. The masses never enter (every body rotates
+about O, only m c and I_O do), and the closed chain makes more combinations inseparable.
+
+From the data: positions and velocities of joint_states, accelerations by Savitzky-Golay
+differentiation of the measured velocities, efforts of the actuators. A rank-revealing pivoted
+QR of the column-scaled regressor selects the base parameters; the remaining columns are
+linear combinations of them (reported as the combinations the data cannot separate). The
+least-squares solution is mapped back to a full set as the one closest (in parameter units
+scaled by the prior's magnitudes) to the prior config; when that set is not physical (COM
+inertia not positive definite or breaking the triangle inequality) it is moved inside the
+data's null space, which changes no fitted torque, until it is.
+"""
+
+import math
+import textwrap
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import bagdata
+from ..model import dynamics as dyn
+from ..model import kinematics as kin
+from ..model.parameters import (ConfigError, WristParameters, dump_parameters,
+                                inertia_reason)
+
+BODY_PARAMS = ('mass', 'mc_x', 'mc_y', 'mc_z', 'I_O_xx', 'I_O_yy', 'I_O_zz', 'I_O_xy',
+               'I_O_xz', 'I_O_yz')
+PARAM_NAMES = tuple(f'{b}.{p}' for b in kin.BODY_NAMES for p in BODY_PARAMS) + (
+    'actuators.inertia_at_joint',)
+N_PARAMS = len(PARAM_NAMES)
+_SCALE_FLOOR = np.array(([1.0] + [0.02] * 3 + [2e-3] * 6) * 4 + [2e-3])
+RANK_TOLERANCE = 1e-3  # residual column norm / largest column norm (scaled columns)
+
+Progress = Optional[Callable[[str], None]]
+
+
+# --------------------------------------------------------------------------------------------
+# Parameter vector <-> WristParameters
+
+def theta_from_params(params: WristParameters) -> np.ndarray:
+    """The 41 linear parameters (PARAM_NAMES order) of a parameter set, SI units."""
+    model = dyn.WristModel.from_parameters(params)
+    out = []
+    for b in range(4):
+        i = model.inertia_o[b]
+        out += [model.masses[b], *model.first_moment[b],
+                i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
+    out.append(model.actuator_inertia)
+    return np.array(out, dtype=float)
+
+
+def body_values(theta: np.ndarray, body: int) -> Tuple[float, np.ndarray, np.ndarray]:
+    """(mass [kg], com [m] (3,), inertia about the COM [kg m^2] (3, 3)) of one body of theta."""
+    th = theta[10 * body:10 * body + 10]
+    mass = float(th[0])
+    first = th[1:4]
+    ixx, iyy, izz, ixy, ixz, iyz = th[4:10]
+    i_o = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    com = first / mass if mass > 0.0 else np.zeros(3)
+    i_com = i_o - mass * (com @ com * np.eye(3) - np.outer(com, com))
+    return mass, com, i_com
+
+
+def params_from_theta(theta: np.ndarray, template: WristParameters,
+                      source: str = 'identified') -> WristParameters:
+    """WristParameters holding theta's inertial values; the rest from `template`.
+
+    Raises ConfigError when theta is not physical (non-positive mass, COM inertia not positive
+    definite or breaking the triangle inequality).
+    """
+    flat = template.to_flat()
+    for b, body in enumerate(kin.BODY_NAMES):
+        mass, com, i = body_values(theta, b)
+        flat[f'{body}.mass'] = mass
+        flat[f'{body}.com'] = com.tolist()
+        flat[f'{body}.inertia'] = [float(x) for x in (i[0, 0], i[1, 1], i[2, 2], i[0, 1],
+                                                       i[0, 2], i[1, 2])]
+    flat['actuators.inertia_at_joint'] = float(theta[-1])
+    return WristParameters.from_flat(flat, source=source)
+
+
+def physical_violation(theta: np.ndarray) -> float:
+    """How far theta is from a physical set (0 when physical): sum of the violations of
+    positive mass, positive definite COM inertia with the triangle inequality, J_act >= 0."""
+    total = max(0.0, -theta[-1])
+    for b in range(4):
+        mass, _, i_com = body_values(theta, b)
+        if mass <= 0.0:
+            total += 1.0 - mass
+            continue
+        eig = np.linalg.eigvalsh(0.5 * (i_com + i_com.T))
+        total += float(np.sum(np.maximum(0.0, -eig))) + (1e-300 if eig[0] <= 0.0 else 0.0)
+        total += max(0.0, eig[2] - eig[0] - eig[1])
+    return total
+
+
+# --------------------------------------------------------------------------------------------
+# Regressor
+
+def regressor(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+              gravity: Sequence[float] = (0.0, 0.0, -9.81),
+              template: Optional[WristParameters] = None) -> np.ndarray:
+    """Y (N, 2, 41): actuator torques [N m] per unit of each parameter of PARAM_NAMES.
+
+    q [rad], qd [rad/s], qdd [rad/s^2]: all four joints (N, 4), closure-consistent; gravity in
+    wrist_base [m/s^2]. Built from dynamics.inverse_dynamics_joints column by column.
+    """
+    from ..model.parameters import default_parameters
+
+    template = template or default_parameters()
+    g = np.asarray(gravity, dtype=float)
+    q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
+    y = np.zeros((q.shape[0], 2, N_PARAMS))
+    for k in range(N_PARAMS):
+        if k < 40 and k % 10 == 0:
+            continue  # masses never enter (bodies rotate about O): column stays zero
+        theta = np.zeros(N_PARAMS)
+        theta[k] = 1.0
+        y[:, :, k] = dyn.inverse_dynamics_joints(_linear_model(theta, g, template), q, qd, qdd)
+    return y
+
+
+def _linear_model(theta: np.ndarray, gravity: np.ndarray,
+                  template: WristParameters) -> dyn.WristModel:
+    inertia_o, first, masses = [], [], []
+    for b in range(4):
+        th = theta[10 * b:10 * b + 10]
+        ixx, iyy, izz, ixy, ixz, iyz = th[4:10]
+        inertia_o.append([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        first.append(th[1:4])
+        masses.append(th[0])
+    return dyn.WristModel(template, np.array(inertia_o, dtype=float), np.array(first),
+                          np.array(masses), gravity, float(theta[-1]), template.tool_length)
+
+
+def external_torques(q: np.ndarray, ext_moment: Optional[np.ndarray],
+                     template: WristParameters) -> np.ndarray:
+    """Actuator torques (N, 2) [N m] of an external moment about O on the terminal alone."""
+    q = np.atleast_2d(q)
+    if ext_moment is None:
+        return np.zeros((q.shape[0], 2))
+    zero = np.zeros_like(q)
+    model = _linear_model(np.zeros(N_PARAMS), np.zeros(3), template)
+    return dyn.inverse_dynamics_joints(model, q, zero, zero, ext_moment)
+
+
+# --------------------------------------------------------------------------------------------
+# Data from bags
+
+def samples_from_bag(path: str, params: WristParameters, window: int = 15,
+                     order: int = 3) -> Dict[str, np.ndarray]:
+    """Identification samples of one bag: {t [s], q, qd, qdd (N, 4), tau (N, 2), ext (N, 2)}.
+
+    q, qd: measured (joint_states); qdd: Savitzky-Golay derivative of qd over `window`
+    samples; tau: delivered actuator efforts; ext: torques of the recorded tool wrench (if
+    any, held from the last message). Samples within half a window of a segment end or with
+    a missing value are dropped.
+    """
+    data = bagdata.load_bag(path, ['joint_states', 'tool_wrench'])
+    data.require('joint_states')
+    js = data.joint_states
+    t = data.seconds(js.stamp_ns)
+    q, qd = js.position, js.velocity
+    tau = js.third[:, :2]
+    bad = [name for name, arr in (('position', q), ('velocity', qd), ('effort', tau))
+           if np.isnan(arr).all()]
+    if bad:
+        raise bagdata.BagDataError(f'{path}: joint_states carry no {", ".join(bad)}')
+    qdd = bagdata.savgol_derivative(qd, t, window, order)
+    keep = np.isfinite(q).all(1) & np.isfinite(qd).all(1) & np.isfinite(tau).all(1) \
+        & np.isfinite(qdd).all(1)
+    half = window // 2
+    for seg in bagdata.segments(t):
+        keep[seg.start:seg.start + half] = False
+        keep[max(seg.start, seg.stop - half):seg.stop] = False
+    ext = None
+    if data.wrench is not None and np.any(data.wrench != 0.0):
+        idx = np.clip(np.searchsorted(data.wrench_ns, js.stamp_ns, side='right') - 1, 0, None)
+        held = data.wrench[idx]
+        held[js.stamp_ns < data.wrench_ns[0]] = 0.0
+        v, _ = kin.chain_directions(q)
+        ext = dyn.tool_tip_moment(v, held[:, :3], params.tool_length, held[:, 3:])
+    ext_tau = external_torques(q, ext, params)
+    if keep.sum() < 10:
+        raise bagdata.BagDataError(f'{path}: only {int(keep.sum())} usable joint_states '
+                                   'samples (need at least 10)')
+    return {'t': t[keep], 'q': q[keep], 'qd': qd[keep], 'qdd': qdd[keep], 'tau': tau[keep],
+            'ext': ext_tau[keep]}
+
+
+def holdout_mask(t: np.ndarray, fraction: float, block: float = 0.1) -> np.ndarray:
+    """Held-out samples: every round(1 / fraction)-th block of `block` [s] (interleaved)."""
+    if fraction <= 0.0:
+        return np.zeros(t.size, dtype=bool)
+    if fraction >= 1.0:
+        raise ValueError(f'the held-out fraction must lie in [0, 1), got {fraction}')
+    every = max(2, int(round(1.0 / fraction)))
+    blocks = np.floor((t - t.min()) / block).astype(int)
+    return blocks % every == every - 1
+
+
+# --------------------------------------------------------------------------------------------
+# Base parameters and least squares
+
+def base_parameters(y: np.ndarray, scale: np.ndarray,
+                    tolerance: float = RANK_TOLERANCE) -> Dict[str, Any]:
+    """Rank-revealing pivoted QR (greedy Gram-Schmidt) of the column-scaled regressor.
+
+    y: (M, 41) stacked rows; scale: (41,) parameter magnitudes. Returns {base: indices of the
+    independent columns (in selection order), dependent: the others, combination: (len(base),
+    len(dependent)) B with Y_dep = Y_base B (unscaled), rank, singular: relative singular
+    values of the scaled regressor}.
+    """
+    ys = y * scale[None, :]
+    norms = np.linalg.norm(ys, axis=0)
+    top = float(norms.max()) if norms.size else 0.0
+    residual = ys.copy()
+    base: List[int] = []
+    while True:
+        rn = np.linalg.norm(residual, axis=0)
+        rn[base] = 0.0
+        k = int(np.argmax(rn))
+        if top == 0.0 or rn[k] <= tolerance * top:
+            break
+        base.append(k)
+        u = residual[:, k] / rn[k]
+        residual -= np.outer(u, u @ residual)
+    dependent = [k for k in range(y.shape[1]) if k not in base]
+    comb = np.zeros((len(base), len(dependent)))
+    if base and dependent:
+        comb = np.linalg.lstsq(y[:, base], y[:, dependent], rcond=None)[0]
+    sv = np.linalg.svd(ys, compute_uv=False)
+    return {'base': base, 'dependent': dependent, 'combination': comb, 'rank': len(base),
+            'singular': (sv / sv[0]).tolist() if sv.size and sv[0] > 0 else []}
+
+
+def describe_combinations(info: Dict[str, Any], threshold: float = 1e-3) -> Dict[str, Any]:
+    """Human-readable base parameters and the combinations the data cannot separate.
+
+    Returns {base: ['p + 0.5 q - ...' per base parameter], unidentifiable: [dependent
+    parameters with no effect on any torque], absorbed: {dependent: 'enters as ... of base'}}.
+    """
+    base, dep, comb = info['base'], info['dependent'], info['combination']
+    texts = []
+    for i, k in enumerate(base):
+        parts = [PARAM_NAMES[k]]
+        for j, d in enumerate(dep):
+            c = comb[i, j]
+            if abs(c) > threshold:
+                parts.append(f'{"+" if c > 0 else "-"} {abs(c):.6g} {PARAM_NAMES[d]}')
+        texts.append(' '.join(parts))
+    zero = [PARAM_NAMES[d] for j, d in enumerate(dep) if np.all(np.abs(comb[:, j]) <= threshold)]
+    absorbed = {}
+    for j, d in enumerate(dep):
+        terms = [f'{comb[i, j]:+.6g} {PARAM_NAMES[k]}' for i, k in enumerate(base)
+                 if abs(comb[i, j]) > threshold]
+        if terms:
+            absorbed[PARAM_NAMES[d]] = ' '.join(terms)
+    return {'base': texts, 'unidentifiable': zero, 'absorbed': absorbed}
+
+
+PSEUDO_LENGTH = 0.05  # [m]: length scale making the pseudo-inertia entries commensurate
+# [kg]: smallest eigenvalue of a scaled pseudo-inertia: keeps every body a solid (principal
+# moments >= 2 FLOOR L^2 = 5e-5 kg m^2 and as much slack in the triangle inequality).
+PSEUDO_FLOOR = 0.01
+
+
+def _pseudo_blocks(theta: np.ndarray) -> List[np.ndarray]:
+    # Scaled pseudo-inertia per body, J' = S [[Sigma, h], [h^T, m]] S, S = diag(1/L, 1/L,
+    # 1/L, 1), Sigma = tr(I_O) / 2 - I_O: positive semi-definite iff the body is physical
+    # (positive mass, COM inertia positive semi-definite with the triangle inequality).
+    out = []
+    s = np.array([1.0 / PSEUDO_LENGTH] * 3 + [1.0])
+    for b in range(4):
+        th = theta[10 * b:10 * b + 10]
+        ixx, iyy, izz, ixy, ixz, iyz = th[4:10]
+        i_o = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        j = np.zeros((4, 4))
+        j[:3, :3] = 0.5 * np.trace(i_o) * np.eye(3) - i_o
+        j[:3, 3] = j[3, :3] = th[1:4]
+        j[3, 3] = th[0]
+        out.append(s[:, None] * j * s[None, :])
+    return out
+
+
+_TRI = [(0, 0), (1, 1), (2, 2), (3, 3), (0, 1), (0, 2), (1, 2), (0, 3), (1, 3), (2, 3)]
+
+
+def to_pseudo(theta: np.ndarray) -> np.ndarray:
+    """Coordinates x (41,) in which the Euclidean norm is the Frobenius norm of the scaled
+    pseudo-inertias (off-diagonal entries weighted sqrt 2) and J_act / L^2 [kg]."""
+    x = []
+    for j in _pseudo_blocks(theta):
+        x += [j[a, b] * (1.0 if a == b else math.sqrt(2.0)) for a, b in _TRI]
+    x.append(theta[-1] / PSEUDO_LENGTH ** 2)
+    return np.array(x)
+
+
+def _pseudo_matrix() -> np.ndarray:
+    return np.stack([to_pseudo(e) for e in np.eye(N_PARAMS)], axis=1)
+
+
+def from_pseudo(x: np.ndarray) -> np.ndarray:
+    """Inverse of to_pseudo."""
+    return np.linalg.solve(_pseudo_matrix(), x)
+
+
+def _project_cone(x: np.ndarray) -> np.ndarray:
+    # Nearest point with every scaled pseudo-inertia >= PSEUDO_FLOOR (eigenvalue clipping).
+    out = x.copy()
+    for b in range(4):
+        j = np.zeros((4, 4))
+        for k, (r, c) in enumerate(_TRI):
+            j[r, c] = j[c, r] = x[10 * b + k] / (1.0 if r == c else math.sqrt(2.0))
+        w, v = np.linalg.eigh(j)
+        j = (v * np.maximum(w, PSEUDO_FLOOR)) @ v.T
+        out[10 * b:10 * b + 10] = [j[r, c] * (1.0 if r == c else math.sqrt(2.0))
+                                   for r, c in _TRI]
+    out[-1] = max(out[-1], 0.0)
+    return out
+
+
+def physical_projection(theta_ls: np.ndarray, null: np.ndarray, theta_prior: np.ndarray,
+                        iterations: int = 20000, tol: float = 1e-13) -> np.ndarray:
+    """The physical set nearest the prior among those with the same fitted torques.
+
+    Dykstra's alternating projections, in pseudo-inertia coordinates (to_pseudo), between the
+    affine set theta_ls + span(null) (every point there predicts the training torques alike)
+    and the convex cone of physical parameters (scaled pseudo-inertias positive definite).
+    Returns a physical theta; when the two sets do not meet (noise pushed the least-squares
+    solution out of the physical region), the physical point closest to the affine set.
+    """
+    t = _pseudo_matrix()
+    x_ls = t @ theta_ls
+    if null.shape[1]:
+        basis, sv, _ = np.linalg.svd(t @ null, full_matrices=False)
+        basis = basis[:, sv > 1e-12 * sv.max()]
+    else:
+        basis = np.zeros((x_ls.size, 0))
+
+    def project_affine(x: np.ndarray) -> np.ndarray:
+        return x_ls + basis @ (basis.T @ (x - x_ls))
+
+    x = t @ theta_prior
+    p = np.zeros_like(x)
+    q = np.zeros_like(x)
+    for _ in range(iterations):
+        y = project_affine(x + p)
+        p = x + p - y
+        x_new = _project_cone(y + q)
+        q = y + q - x_new
+        change = float(np.linalg.norm(x_new - x))
+        x = x_new
+        if change < tol and np.linalg.norm(x - y) < 1e-9:
+            break
+    y = project_affine(x)
+    if np.allclose(_project_cone(y), y, rtol=0.0, atol=1e-15):
+        x = y
+    return np.linalg.solve(t, x)
+
+
+def _null_space(y: np.ndarray, scale: np.ndarray, rank: int) -> np.ndarray:
+    # Columns: a basis (in parameter units) of the directions no torque of the data sees.
+    _, _, vt = np.linalg.svd(y * scale[None, :], full_matrices=False)
+    if vt.shape[0] < y.shape[1]:  # fewer rows than parameters: complete the basis
+        _, _, vt = np.linalg.svd(np.vstack([y * scale[None, :],
+                                            np.zeros((y.shape[1], y.shape[1]))]),
+                                 full_matrices=False)
+    return scale[:, None] * vt[rank:].T
+
+
+def identify_samples(samples: Sequence[Dict[str, np.ndarray]], prior: WristParameters,
+                     holdout: float = 0.25, progress: Progress = None) -> Dict[str, Any]:
+    """Least-squares identification from prepared samples (see samples_from_bag).
+
+    The last `holdout` share of interleaved 0.1 s blocks of every sample set is kept out of
+    the fit and used to validate it. Returns a dict with the identified parameters, theta,
+    base-parameter information and training / held-out relative RMS errors.
+    """
+    ys, taus, masks = [], [], []
+    for k, s in enumerate(samples):
+        y = regressor(s['q'], s['qd'], s['qdd'], prior.gravity, prior)
+        ys.append(y)
+        taus.append(s['tau'] - s['ext'])
+        masks.append(holdout_mask(s['t'], holdout))
+        if progress is not None:
+            progress(f'identify: regressor {k + 1}/{len(samples)} ({s["t"].size} samples)')
+    y_all = np.concatenate(ys)
+    tau_all = np.concatenate(taus)
+    held = np.concatenate(masks)
+    train = ~held
+    if train.sum() < 10:
+        raise ValueError(f'only {int(train.sum())} training samples; lower --holdout')
+    prior_theta = theta_from_params(prior)
+    scale = np.maximum(np.abs(prior_theta), _SCALE_FLOOR)
+    y_train = y_all[train].reshape(-1, N_PARAMS)
+    t_train = tau_all[train].reshape(-1)
+    info = base_parameters(y_train, scale)
+    rank = info['rank']
+    base = info['base']
+    beta = np.linalg.lstsq(y_train[:, base], t_train, rcond=None)[0]
+    # Closest least-squares solution to the prior in scaled units (truncated SVD).
+    u, s, vt = np.linalg.svd(y_train * scale[None, :], full_matrices=False)
+    rhs = u[:, :rank].T @ (t_train - y_train @ prior_theta)
+    theta = prior_theta + scale * (vt[:rank].T @ (rhs / s[:rank]))
+    if progress is not None:
+        progress(f'identify: rank {rank} of {N_PARAMS}, mapping to a physical set')
+    null = _null_space(y_train, scale, rank)
+    theta_phys = physical_projection(theta, null, prior_theta)
+    physical = physical_violation(theta_phys) == 0.0
+    try:
+        params = params_from_theta(theta_phys, prior, source='identified')
+    except ConfigError as exc:
+        raise ValueError(f'the identified parameters are not physical and no physical set '
+                         f'with the same torques was found: {exc}') from None
+
+    def rel_rms(mask: np.ndarray) -> Dict[str, Any]:
+        if not mask.any():
+            return {'samples': 0, 'relative_rms': None, 'per_actuator': None}
+        pred = np.einsum('nak,k->na', y_all[mask], theta_phys)
+        err = pred - tau_all[mask]
+        per = np.sqrt(np.mean(err ** 2, axis=0)) / np.sqrt(np.mean(tau_all[mask] ** 2, axis=0))
+        tot = math.sqrt(float(np.mean(err ** 2))) / math.sqrt(float(np.mean(tau_all[mask] ** 2)))
+        return {'samples': int(mask.sum()), 'relative_rms': tot, 'per_actuator': per.tolist()}
+
+    return {
+        'params': params, 'theta': theta_phys, 'theta_least_squares': theta,
+        'prior_theta': prior_theta, 'physical': physical, 'rank': rank,
+        'base_indices': base, 'base_values': beta.tolist(),
+        'combinations': describe_combinations(info),
+        'singular_values': info['singular'],
+        'train': rel_rms(train), 'holdout': rel_rms(held), 'holdout_fraction': holdout,
+        'prior': prior.source,
+    }
+
+
+def identify_bags(paths: Sequence[str], prior: WristParameters, holdout: float = 0.25,
+                  window: int = 15, progress: Progress = None) -> Dict[str, Any]:
+    """Identify from bags (joint_states positions, velocities, efforts); see identify_samples."""
+    samples = []
+    for k, path in enumerate(paths):
+        samples.append(samples_from_bag(path, prior, window))
+        if progress is not None:
+            progress(f'identify: read {k + 1}/{len(paths)} {path}')
+    result = identify_samples(samples, prior, holdout, progress)
+    result['bags'] = [str(p) for p in paths]
+    result['window'] = window
+    return result
+
+
+def predict_bag(path: str, params: WristParameters, window: int = 15) -> Dict[str, Any]:
+    """How well `params` predict a bag's efforts: relative RMS error (total, per actuator)."""
+    s = samples_from_bag(path, params, window)
+    model = dyn.WristModel.from_parameters(params)
+    pred = dyn.inverse_dynamics_joints(model, s['q'], s['qd'], s['qdd']) + s['ext']
+    err = pred - s['tau']
+    return {'bag': str(path), 'samples': int(s['t'].size),
+            'relative_rms': math.sqrt(float(np.mean(err ** 2)) / float(np.mean(s['tau'] ** 2))),
+            'per_actuator': (np.sqrt(np.mean(err ** 2, axis=0))
+                             / np.sqrt(np.mean(s['tau'] ** 2, axis=0))).tolist()}
+
+
+# --------------------------------------------------------------------------------------------
+# Output
+
+def summary(result: Dict[str, Any]) -> Dict[str, Any]:
+    """JSON-ready summary of an identification result."""
+    return {
+        'bags': result.get('bags', []), 'out': result.get('out'), 'prior': result['prior'],
+        'rank': result['rank'], 'parameters': N_PARAMS,
+        'base_parameters': result['combinations']['base'],
+        'base_values': result['base_values'],
+        'unidentifiable': result['combinations']['unidentifiable'],
+        'absorbed': result['combinations']['absorbed'],
+        'physical': result['physical'],
+        'train': result['train'], 'holdout': result['holdout'],
+        'holdout_fraction': result['holdout_fraction'],
+        'theta': dict(zip(PARAM_NAMES, result['theta'].tolist())),
+        'mapping': 'full set = least-squares solution closest to the prior (scaled by the '
+                   "prior's magnitudes), moved within the data's null space to a physical set "
+                   'if needed',
+    }
+
+
+def config_text(result: Dict[str, Any]) -> str:
+    """The identified config (interface.md schema) with a header saying how it was made."""
+    h = result['holdout']
+    err = 'n/a' if h['relative_rms'] is None else f'{100.0 * h["relative_rms"]:.3f} %'
+    unident = result['combinations']['unidentifiable']
+    paragraphs = [
+        'Wrist parameters identified by `orthowrist identify` (interface.md schema, SI units).',
+        f'Bags: {", ".join(result.get("bags", []))}',
+        f'Prior (start and tie-break): {result["prior"]}. Regressor rank {result["rank"]} of '
+        f'{N_PARAMS} linear parameters.',
+        'Not identifiable at all (no effect on the torques): '
+        + (', '.join(unident) if unident else 'none') + '.',
+        f'{N_PARAMS - result["rank"] - len(unident)} further parameters enter only in '
+        'combination with the base ones (see `orthowrist identify --json`).',
+        'The full set is the least-squares solution closest to the prior, moved within the '
+        "data's null space (no fitted torque changes) to the nearest physically valid set; "
+        'masses and the split of combined parameters are chosen, not measured.',
+        f'Held-out relative RMS torque error: {err} ({h["samples"]} samples); training: '
+        f'{100.0 * result["train"]["relative_rms"]:.3f} %.',
+    ]
+    header = '\n'.join(textwrap.fill(line, 97, break_on_hyphens=False) for line in paragraphs)
+    return dump_parameters(result['params'], header)
+
+
+def format_text(result: Dict[str, Any]) -> str:
+    """Plain-text report of an identification."""
+    lines = [f'identified from {", ".join(result.get("bags", []))} (prior {result["prior"]})',
+             f'regressor rank {result["rank"]} of {N_PARAMS}; base parameters:']
+    lines += [f'  {t}' for t in result['combinations']['base']]
+    lines.append('not identifiable: ' + (', '.join(result['combinations']['unidentifiable'])
+                                         or 'none'))
+    h = result['holdout']
+    if h['relative_rms'] is not None:
+        lines.append(f'held-out relative RMS error {100 * h["relative_rms"]:.3f} % '
+                     f'({h["samples"]} samples), training '
+                     f'{100 * result["train"]["relative_rms"]:.3f} %')
+    lines.append(f'physical: {result["physical"]}')
+    if result.get('out'):
+        lines.append(f'wrote {result["out"]}')
+    return '\n'.join(lines)
