@@ -149,3 +149,12 @@ def test_controlled_stop_brings_the_wrist_to_rest_within_limits():
     assert np.allclose(sim.position, final, atol=1e-3)
     assert rates.max() <= max(abs(x) for x in qd0) * 1.01
     assert np.abs(taus).max() < LIMITS.max_torque
+
+
+def test_joint_state_matches_actuator_motion():
+    from orthowrist_ros.model import kinematics as kin
+    from orthowrist_ros.model.simulator import joint_state
+    qa, qad = np.array([[0.5, -0.3]]), np.array([[2.0, 4.0]])
+    q, qd, _ = kin.actuator_motion(qa, qad, np.zeros((1, 2)))
+    pos, vel = joint_state(0.5, -0.3, 2.0, 4.0)
+    assert np.allclose(pos, q[0]) and np.allclose(vel, qd[0])

@@ -170,22 +170,27 @@ class PointModel:
 
 
 class CommandReference:
-    """Servo reference from one command: position extrapolated at the commanded rate.
+    """Servo reference from one command: position extrapolated from the command's stamp.
 
-    A drive interpolates between command updates; extrapolating with the commanded rate from
-    the command's own stamp keeps the reference on time whatever the transport delay.
+    A drive interpolates between command updates; extrapolating with the commanded rate (and
+    the acceleration estimated from the previous command, when given) from the command's own
+    stamp keeps the reference on time whatever the transport delay.
     """
 
-    def __init__(self, stamp: float, q: Pair, qd: Pair, tau: Pair) -> None:
-        """Command of time `stamp` [s]: positions [rad], rates [rad/s], torques [N m]."""
+    def __init__(self, stamp: float, q: Pair, qd: Pair, tau: Pair,
+                 qdd: Pair = (0.0, 0.0)) -> None:
+        """Command of time `stamp` [s]: positions [rad], rates [rad/s], torques [N m],
+        accelerations [rad/s^2]."""
         self.stamp = stamp
-        self.q, self.qd, self.tau = q, qd, tau
+        self.q, self.qd, self.tau, self.qdd = q, qd, tau, qdd
 
     def at(self, t: float) -> Tuple[float, float, float, float, float, float]:
         """(q1, q2, qd1, qd2, tau1, tau2) of the reference at time t [s]."""
         dt = t - self.stamp
-        return (self.q[0] + self.qd[0] * dt, self.q[1] + self.qd[1] * dt,
-                self.qd[0], self.qd[1], self.tau[0], self.tau[1])
+        a1, a2 = self.qdd
+        return (self.q[0] + (self.qd[0] + 0.5 * a1 * dt) * dt,
+                self.q[1] + (self.qd[1] + 0.5 * a2 * dt) * dt,
+                self.qd[0] + a1 * dt, self.qd[1] + a2 * dt, self.tau[0], self.tau[1])
 
 
 class StopReference:
@@ -307,3 +312,20 @@ class WristSimulator:
         report.torque_saturated = (sat1, sat2)
         report.speed_limited = (lim1, lim2)
         return report
+
+
+def joint_state(q1: float, q2: float, w1: float, w2: float) -> Tuple[Tuple[float, ...],
+                                                                     Tuple[float, ...]]:
+    """All four joint positions [rad] and rates [rad/s] from the actuator state (floats)."""
+    s1, c1, s2, c2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
+    ux, uy, uz = s1 * c2, c1 * s2, -c1 * c2
+    r = math.sqrt(1.0 - (s1 * s2) ** 2)
+    vx, vy, vz = ux / r, uy / r, uz / r
+    udx = c1 * c2 * w1 - s1 * s2 * w2
+    udy = -s1 * s2 * w1 + c1 * c2 * w2
+    udz = s1 * c2 * w1 + c1 * s2 * w2
+    vud = vx * udx + vy * udy + vz * udz
+    vdx, vdy = (udx - vx * vud) / r, (udy - vy * vud) / r
+    th3, th4 = math.asin(vy), math.asin(vx)
+    return ((q1, q2, th3, th4),
+            (w1, w2, vdy / math.sqrt(1.0 - vy * vy), vdx / math.sqrt(1.0 - vx * vx)))

@@ -1,0 +1,389 @@
+"""motor_node: the simulated harmonic drives and wrist (a lifecycle / managed node).
+
+Subscribes `torque_commands` (sensor_msgs/JointState: actuator_1, actuator_2 commanded
+position [rad], velocity [rad/s], feed-forward torque [N m]) and publishes `joint_states`
+(all four joints: measured position [rad], velocity [rad/s]; effort = torque the drive
+delivers at the joint [N m], passive joints 0).
+
+The wrist's closed-chain forward dynamics run in model/simulator.py at `internal_rate` (>= 5
+kHz), with the drive servo (PD on position and velocity plus the feed-forward, friction
+compensation), torque and speed saturation and gear friction of model/actuators.py.
+
+Time base: the simulation runs on set-point time. A command stamped t_k advances the wrist from
+the previous command's stamp to t_k following the previous command (position extrapolated at
+its commanded rate, as a drive interpolates), then `joint_states` stamped t_k goes out: the
+measured state at the set-point time, so tracking error pairs up by stamp and transport delay
+does not enter the physics. Without commands (before the first one, or after a timeout) a
+timer at `rate` advances the simulation on the node clock.
+
+Command timeout: when no command arrived for `command_timeout` s (node clock), the drives
+stop in a controlled way: a jerk-limited profile (`stop_acceleration`, `stop_jerk`) from the
+reference's position and rate to rest, followed with the model's feed-forward so the wrist
+holds against gravity; diagnostics report the input STALE and the state ERROR until commands
+resume. Commands are only accepted while the node is active.
+"""
+
+import math
+from typing import List, Optional, Sequence
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from sensor_msgs.msg import JointState
+
+from ..model.actuators import DriveLimits, DriveModel, Friction, RmsWindow, ServoGains
+from ..model.actuators import stop_profile
+from ..model.dynamics import WristModel
+from ..model.kinematics import ACTUATOR_NAMES, JOINT_NAMES
+from ..model.simulator import CommandReference, joint_state, StopReference, WristSimulator
+from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, WARN
+from .messages import COMMAND_QOS, FRAME, JOINT_STATES, run_main, stamp_seconds
+from .messages import TORQUE_COMMANDS
+from .parameters import NodeParameters, Spec
+
+SPECS = (
+    Spec('rate', 1000.0, 'Simulation tick and joint_states rate without commands [Hz]',
+         1.0, 10000.0),
+    Spec('internal_rate', 5000.0, 'Integration and drive servo rate [Hz]', 5000.0, 100000.0),
+    Spec('kp', 400.0, 'Drive position gain [N m/rad] (26 Hz, critically damped with the '
+         "default wrist's ~0.015 kg m^2 at the joint)", 0.0, 1.0e6),
+    Spec('kd', 5.0, 'Drive velocity gain [N m s/rad]', 0.0, 1.0e5),
+    Spec('feed_forward', True, 'Add the feed-forward torque of torque_commands'),
+    Spec('friction.viscous', 0.05, 'Gear viscous friction [N m s/rad]', 0.0, 100.0),
+    Spec('friction.coulomb', 0.3, 'Gear Coulomb friction [N m]', 0.0, 100.0),
+    Spec('friction.smoothing_speed', 0.01,
+         'Speed over which the Coulomb friction builds up (tanh) [rad/s]', 1e-5, 10.0),
+    Spec('friction_compensation', True,
+         "Drive adds its identified friction model (the friction.* values) as feed-forward"),
+    Spec('speed_limit_gain', 50.0, 'Gain of the speed limiter on max joint speed [N m s/rad]',
+         0.0, 1.0e4),
+    Spec('command_timeout', 0.05,
+         'No torque_commands for this long [s] (node clock) starts a controlled stop',
+         0.001, 60.0),
+    Spec('stop_acceleration', 20.0, 'Deceleration limit of the controlled stop [rad/s^2]',
+         0.01, 1.0e4),
+    Spec('stop_jerk', 400.0, 'Jerk limit of the controlled stop [rad/s^3]', 0.01, 1.0e6),
+    Spec('max_step', 0.1, 'Longest simulated interval per update [s]; a longer gap in the '
+         'set-point time is a time jump (state held)', 0.001, 10.0),
+    Spec('initial_position', [0.0, 0.0], 'Actuator angles at configure [rad]', -1.5, 1.5, 2),
+    Spec('rms_window', 1.0, 'Window of the delivered RMS torque [s]', 0.01, 3600.0),
+    Spec('diagnostics_rate', 10.0, 'Rate of /diagnostics publication [Hz]', 0.1, 100.0),
+    Spec('autostart', True, 'main(): configure and activate at start'),
+)
+
+FOLLOWING, HOLDING, STOPPING, STOPPED, INACTIVE = (
+    'following commands', 'holding (no command yet)', 'command timeout: stopping',
+    'stopped after command timeout, holding', 'inactive')
+
+
+class _Hold:
+    """Reference holding a position with a constant (gravity) feed-forward."""
+
+    def __init__(self, q, tau) -> None:
+        self.value = (q[0], q[1], 0.0, 0.0, tau[0], tau[1])
+
+    def at(self, t: float):
+        return self.value
+
+
+class MotorNode(LifecycleNode):
+    """Simulated harmonic drives of the two actuators and the wrist they move."""
+
+    def __init__(self, node_name: str = 'motor_node', **kwargs) -> None:
+        """Declare parameters (configuration happens in on_configure)."""
+        super().__init__(node_name, **kwargs)
+        self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
+        self.mode = INACTIVE
+        self.sim: Optional[WristSimulator] = None
+        self._active = False
+        self._js_pub = None
+        self._sub = None
+        self._timer = None
+        self.diagnostics = None
+        self.torque_saturated = [0, 0]  # substeps since configure
+        self.speed_limited = [0, 0]
+        self.published = 0
+        self.received = 0
+        self.stops = 0
+        self.input = InputMonitor(f'{self.get_name()}: torque_commands input',
+                                  TORQUE_COMMANDS, self.params['command_timeout'])
+
+    # ---------------------------------------------------------------------------------------
+    # Lifecycle
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Build the simulator at the initial position; create topics and timers."""
+        try:
+            self._build()
+        except ValueError as exc:
+            self.get_logger().error(f'configure failed: {exc}')
+            return TransitionCallbackReturn.FAILURE
+        q0 = self.params['initial_position']
+        self.sim.reset(self._clock_seconds(), (q0[0], q0[1]))
+        self._reference = self._hold_reference()
+        self._js = JointState()
+        self._js.header.frame_id = FRAME
+        self._js.name = list(JOINT_NAMES)
+        self._js_pub = self.create_lifecycle_publisher(JointState, JOINT_STATES, COMMAND_QOS)
+        self._sub = self.create_subscription(JointState, TORQUE_COMMANDS,
+                                             self.torque_commands_callback, COMMAND_QOS)
+        self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+        self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
+                                                self._statuses)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Accept commands; hold the current position until the first one."""
+        self._active = True
+        self._enter_hold(HOLDING)
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Refuse commands; the simulation pauses (brakes)."""
+        self._active = False
+        self.mode = INACTIVE
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Drop topics, timers and the simulator."""
+        self._teardown()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Same as cleanup."""
+        self._active = False
+        self._teardown()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _teardown(self) -> None:
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        if self._sub is not None:
+            self.destroy_subscription(self._sub)
+            self._sub = None
+        if self._js_pub is not None:
+            self.destroy_lifecycle_publisher(self._js_pub)
+            self._js_pub = None
+        if self.diagnostics is not None:
+            self.destroy_timer(self.diagnostics.timer)
+            self.destroy_publisher(self.diagnostics.pub)
+            self.diagnostics = None
+        self.sim = None
+        self.mode = INACTIVE
+
+    # ---------------------------------------------------------------------------------------
+    # Parameters and model
+
+    def _drive(self) -> DriveModel:
+        p = self.params
+        friction = Friction(p['friction.viscous'], p['friction.coulomb'],
+                            p['friction.smoothing_speed'])
+        return DriveModel(DriveLimits.from_parameters(self.wrist.actuators),
+                          ServoGains(p['kp'], p['kd']), friction, bool(p['feed_forward']),
+                          friction if p['friction_compensation'] else Friction(),
+                          p['speed_limit_gain'])
+
+    def _build(self) -> None:
+        self.wrist = self.params.wrist()
+        self.model = WristModel.from_parameters(self.wrist)
+        drive = self._drive()
+        if self.sim is None:
+            self.sim = WristSimulator(self.model, drive, self.params['internal_rate'])
+        else:
+            # Keep the state; swap the model and the drive.
+            state = (self.sim.t, self.sim.position, self.sim.velocity)
+            self.sim = WristSimulator(self.model, drive, self.params['internal_rate'])
+            self.sim.reset(state[0], state[1], state[2])
+        self.rms = [RmsWindow(self.params['rms_window']) for _ in range(2)]
+        self._period_peak = [0.0, 0.0]
+        self._period_speed = [0.0, 0.0]
+        self._period_sat = [0, 0]
+        self._period_lim = [0, 0]
+
+    def _parameters_changed(self, names: List[str]) -> None:
+        self.input.timeout = self.params['command_timeout']
+        if self.sim is not None and any(n not in ('command_timeout', 'autostart', 'rate',
+                                                  'diagnostics_rate') for n in names):
+            self._build()
+            if self.mode in (HOLDING, STOPPED):
+                self._reference = self._hold_reference()
+        if 'rate' in names and self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+        if 'diagnostics_rate' in names and self.diagnostics is not None:
+            self.diagnostics.set_rate(self.params['diagnostics_rate'])
+
+    # ---------------------------------------------------------------------------------------
+    # Simulation
+
+    def _clock_seconds(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _hold_reference(self) -> _Hold:
+        q = self.sim.position
+        return _Hold(q, self.sim.point.inverse(q[0], q[1], 0.0, 0.0, 0.0, 0.0))
+
+    def _enter_hold(self, mode: str) -> None:
+        self.mode = mode
+        self._reference = self._hold_reference()
+        # Autonomous time: node clock, continuing from the simulation's own time.
+        self._offset = self._clock_seconds() - self.sim.t
+
+    def _advance(self, t_end: float) -> None:
+        sim = self.sim
+        if t_end - sim.t > self.params['max_step']:
+            # A gap longer than max_step (paused clock, first command of a new run): jump.
+            sim.t = t_end
+            return
+        report = sim.advance(t_end, self._reference)
+        for i in range(2):
+            self._period_sat[i] += report.torque_saturated[i]
+            self._period_lim[i] += report.speed_limited[i]
+            self.torque_saturated[i] += report.torque_saturated[i]
+            self.speed_limited[i] += report.speed_limited[i]
+
+    def _publish_state(self, t: float) -> None:
+        sim = self.sim
+        (q1, q2), (w1, w2) = sim.position, sim.velocity
+        pos, vel = joint_state(q1, q2, w1, w2)
+        tau1, tau2 = sim.torque
+        js = self._js
+        js.position = pos
+        js.velocity = vel
+        js.effort = (tau1, tau2, 0.0, 0.0)
+        self._js_pub.publish(js)
+        self.published += 1
+        for i, tau, w in ((0, tau1, w1), (1, tau2, w2)):
+            self.rms[i].add(t, tau)
+            if abs(tau) > self._period_peak[i]:
+                self._period_peak[i] = abs(tau)
+            if abs(w) > self._period_speed[i]:
+                self._period_speed[i] = abs(w)
+
+    def torque_commands_callback(self, msg: JointState) -> None:
+        """Advance the wrist to the command's stamp, publish the state, adopt the command."""
+        if not self._active or self.sim is None:
+            return
+        if len(msg.position) < 2 or len(msg.velocity) < 2 or len(msg.effort) < 2 \
+                or list(msg.name[:2]) != list(ACTUATOR_NAMES):
+            self.input.reject(f'expected {list(ACTUATOR_NAMES)} with position, velocity and '
+                              f'effort, got {list(msg.name)}')
+            return
+        values = (msg.position[0], msg.position[1], msg.velocity[0], msg.velocity[1],
+                  msg.effort[0], msg.effort[1])
+        if not all(math.isfinite(x) for x in values):
+            self.input.reject(f'non-finite command {values}')
+            return
+        self.input.received(self._clock_seconds())
+        self.received += 1
+        t = stamp_seconds(msg.header.stamp)
+        self._advance(t)
+        stamp = self._js.header.stamp
+        stamp.sec, stamp.nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+        self._publish_state(t)
+        # Acceleration from the last two commands (torque_commands carry none): a second
+        # order extrapolation between commands and a continuous start of a timeout stop.
+        acc = (0.0, 0.0)
+        ref = self._reference
+        if self.mode == FOLLOWING and 0.0 < t - ref.stamp <= self.params['max_step']:
+            dt = t - ref.stamp
+            acc = ((values[2] - ref.qd[0]) / dt, (values[3] - ref.qd[1]) / dt)
+        self._reference = CommandReference(t, values[0:2], values[2:4], values[4:6], acc)
+        self.mode = FOLLOWING
+
+    def timer_callback(self) -> None:
+        """Detect a command timeout; advance the wrist on its own while not commanded."""
+        if not self._active or self.sim is None:
+            return
+        now = self._clock_seconds()
+        if self.mode == FOLLOWING:
+            if not self.input.stale(now):
+                return
+            self._start_stop(now)
+        t = now - self._offset
+        self._advance(t)
+        if self.mode == STOPPING and t >= self._reference.end:
+            self.mode = STOPPED
+        # Stamp = simulated time, on the set-point time base (node clock - transport delay).
+        ns = int(round(t * 1e9))
+        self._js.header.stamp.sec, self._js.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        self._publish_state(t)
+
+    def _start_stop(self, now: float) -> None:
+        # Map the node clock onto set-point time with the last command's transport delay,
+        # follow the last command up to the detection, then brake from the reference state.
+        ref = self._reference
+        self._offset = self.input.last - ref.stamp
+        t = now - self._offset
+        self._advance(t)
+        q1, q2, w1, w2, _, _ = ref.at(t)
+        limits = self.params
+        profile = stop_profile((q1, q2), (w1, w2), ref.qdd, limits['stop_acceleration'],
+                               limits['stop_jerk'])
+        self._reference = StopReference(t, profile, self.sim.point)
+        self.mode = STOPPING
+        self.stops += 1
+        self.get_logger().error(
+            f'no torque_commands for {now - self.input.last:.3f} s: controlled stop from '
+            f'{[round(w1, 3), round(w2, 3)]} rad/s in {profile.duration:.3f} s')
+
+    # ---------------------------------------------------------------------------------------
+    # Diagnostics
+
+    def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
+        name = self.get_name()
+        out = []
+        if self.sim is not None:
+            limits = self.sim.drive.limits
+            for i, act in enumerate(ACTUATOR_NAMES):
+                peak, sat = self._period_peak[i], self._period_sat[i]
+                level = ERROR if sat else OK
+                out.append(status(
+                    f'{name}: {act} torque', level,
+                    f'torque saturated at {limits.max_torque:.4g} N m' if sat
+                    else 'torque within limits',
+                    {'value': peak, 'limit': limits.max_torque,
+                     'margin': limits.max_torque - peak, 'saturated_substeps': sat,
+                     'saturated_substeps_total': self.torque_saturated[i], 'unit': 'N m'}))
+                rms = self.rms[i].value
+                out.append(status(
+                    f'{name}: {act} torque_rms', WARN if rms > limits.continuous_torque else OK,
+                    'RMS torque above the continuous rating' if rms > limits.continuous_torque
+                    else 'RMS torque within the continuous rating',
+                    {'value': rms, 'limit': limits.continuous_torque,
+                     'margin': limits.continuous_torque - rms, 'unit': 'N m'}))
+                speed, lim = self._period_speed[i], self._period_lim[i]
+                level = (ERROR if lim or speed > limits.max_speed
+                         else WARN if speed > limits.nominal_speed else OK)
+                out.append(status(
+                    f'{name}: {act} speed', level,
+                    'speed limited at max speed' if level == ERROR
+                    else 'speed above nominal' if level == WARN else 'speed within limits',
+                    {'value': speed, 'limit': limits.max_speed,
+                     'margin': limits.max_speed - speed, 'warn_limit': limits.nominal_speed,
+                     'speed_limited_substeps': lim,
+                     'speed_limited_substeps_total': self.speed_limited[i], 'unit': 'rad/s'}))
+                self._period_peak[i] = self._period_speed[i] = 0.0
+                self._period_sat[i] = self._period_lim[i] = 0
+        out.append(self.input.report(now) if self.mode != HOLDING else status(
+            self.input.name, OK, 'waiting for the first command', {'topic': TORQUE_COMMANDS}))
+        level = ERROR if self.mode in (STOPPING, STOPPED) else OK
+        out.append(status(f'{name}: state', level, self.mode,
+                          {'mode': self.mode, 'stops': self.stops,
+                           'commands': self.received}))
+        return out
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run motor_node as its own process; configure and activate unless autostart is false."""
+    def build():
+        node = MotorNode()
+        if node.params['autostart']:
+            node.trigger_configure()
+            node.trigger_activate()
+        return [node]
+    return run_main(build, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

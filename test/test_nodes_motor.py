@@ -1,0 +1,138 @@
+"""motor_node: lifecycle, following commands, holding, controlled stop on command timeout."""
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model.simulator import PointModel
+from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE
+from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor, stamp_seconds
+from orthowrist_ros.nodes.motor_node import FOLLOWING, HOLDING, MotorNode, STOPPED
+
+pytestmark = pytest.mark.ros
+POINT = PointModel(dyn.WristModel.from_parameters())
+
+
+def _reference(t, amp=0.25, freq=1.0):
+    w = 2.0 * math.pi * freq
+    q = (amp * math.sin(w * t), -0.6 * amp * math.sin(w * t))
+    qd = (amp * w * math.cos(w * t), -0.6 * amp * w * math.cos(w * t))
+    qdd = (-amp * w * w * math.sin(w * t), 0.6 * amp * w * w * math.sin(w * t))
+    return q, qd, qdd
+
+
+class _Harness:
+    def __init__(self, ros_context, **overrides):
+        params = [Parameter(k, value=v) for k, v in overrides.items()]
+        self.motor = MotorNode(context=ros_context, parameter_overrides=params)
+        self.peer = Node('peer', context=ros_context)
+        self.pub = self.peer.create_publisher(JointState, 'torque_commands', COMMAND_QOS)
+        self.states, self.diagnostics, self.sent = [], [], {}
+        self.peer.create_subscription(JointState, 'joint_states', self.states.append,
+                                      COMMAND_QOS)
+        self.peer.create_subscription(DiagnosticArray, '/diagnostics',
+                                      self.diagnostics.append, 10)
+        self.executor = make_executor(ros_context)
+        self.executor.add_node(self.motor)
+        self.executor.add_node(self.peer)
+        self.t0 = None
+        self.sending = False
+        self.peer.create_timer(0.001, self._send)
+
+    def _send(self):
+        if not self.sending:
+            return
+        now = self.peer.get_clock().now()
+        t = now.nanoseconds * 1e-9
+        if self.t0 is None:
+            self.t0 = t
+        q, qd, qdd = _reference(t - self.t0)
+        msg = JointState()
+        msg.header.stamp = now.to_msg()
+        msg.name = ['actuator_1', 'actuator_2']
+        msg.position, msg.velocity = q, qd
+        msg.effort = POINT.inverse(*q, *qd, *qdd)
+        self.sent[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = q
+        self.pub.publish(msg)
+
+    def latest(self, name):
+        for arr in reversed(self.diagnostics):
+            for s in arr.status:
+                if s.name == name:
+                    return s
+        return None
+
+
+def test_commands_refused_until_active(ros_context, spin):
+    h = _Harness(ros_context)
+    h.sending = True
+    spin(h.executor, lambda: False, 0.1)
+    assert h.motor.received == 0 and h.states == []
+    h.motor.trigger_configure()
+    spin(h.executor, lambda: False, 0.05)
+    assert h.motor.received == 0 and h.states == []
+    h.motor.trigger_activate()
+    assert spin(h.executor, lambda: h.motor.received > 20, 5.0)
+    h.motor.trigger_deactivate()
+    n = h.motor.received
+    spin(h.executor, lambda: False, 0.05)
+    assert h.motor.received == n
+
+
+def test_holds_at_rest_then_follows_commands_by_stamp(ros_context, spin):
+    h = _Harness(ros_context, initial_position=[0.3, -0.2])
+    h.motor.trigger_configure()
+    h.motor.trigger_activate()
+    assert spin(h.executor, lambda: len(h.states) > 100, 5.0)
+    assert h.motor.mode == HOLDING
+    last = h.states[-1]
+    # Gravity feed-forward in the hold: the wrist stays where it was configured.
+    assert np.allclose(last.position[:2], [0.3, -0.2], atol=1e-4)
+    assert list(last.name) == ['actuator_1', 'actuator_2', 'passive_3', 'passive_4']
+    h.states.clear()
+    h.sending = True
+    assert spin(h.executor, lambda: len(h.states) > 600, 10.0)
+    assert h.motor.mode == FOLLOWING
+    pairs = [(h.sent[(s.header.stamp.sec, s.header.stamp.nanosec)], s.position[:2])
+             for s in h.states if (s.header.stamp.sec, s.header.stamp.nanosec) in h.sent]
+    assert len(pairs) > 500  # joint_states carry the command stamps
+    # The start jumps from the held pose to the sine: skip its transient.
+    err = np.array([np.subtract(a, b) for a, b in pairs[200:]])
+    assert np.sqrt(np.mean(err ** 2)) < 2e-3
+    assert max(abs(s.velocity[0]) for s in h.states) > 1.0  # it really moved
+
+
+def test_command_timeout_brings_a_controlled_stop(ros_context, spin):
+    h = _Harness(ros_context, command_timeout=0.02, diagnostics_rate=20.0,
+                 stop_acceleration=15.0, stop_jerk=300.0)
+    h.motor.trigger_configure()
+    h.motor.trigger_activate()
+    h.sending = True
+    # Cut the commands while the first actuator moves fast (near the sine's zero crossing).
+    assert spin(h.executor, lambda: h.t0 is not None and len(h.states) > 400
+                and abs(h.states[-1].velocity[0]) > 1.2, 10.0)
+    h.sending = False
+    assert spin(h.executor, lambda: h.motor.mode == STOPPED, 5.0)
+    assert h.motor.stops == 1
+    spin(h.executor, lambda: False, 0.2)
+    after = [s for s in h.states if s.header.stamp.sec * 1e9 + s.header.stamp.nanosec
+             > max(k[0] * 1e9 + k[1] for k in h.sent)]
+    t = np.array([stamp_seconds(s.header.stamp) for s in after])
+    v = np.array([s.velocity[:2] for s in after])
+    effort = np.array([s.effort[:2] for s in after])
+    assert np.abs(v[-1]).max() < 1e-2  # at rest
+    # Braking within the stop limit (or the 9.9 rad/s^2 of the motion it brakes from, ruckig
+    # starts from the current acceleration), the servo tracking adding a little.
+    acc = np.diff(v, axis=0) / np.diff(t)[:, None]
+    assert np.abs(acc).max() < 1.3 * 15.0
+    assert np.abs(effort).max() < 74.0
+    assert h.motor.torque_saturated == [0, 0]
+    assert spin(h.executor, lambda: h.latest('motor_node: state') is not None
+                and level_of(h.latest('motor_node: state')) == ERROR, 5.0)
+    assert level_of(h.latest('motor_node: torque_commands input')) == STALE
