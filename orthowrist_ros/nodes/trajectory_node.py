@@ -1,0 +1,365 @@
+"""trajectory_node: tool set-points at a fixed rate for the chosen trajectory.
+
+Publishes `tool_setpoint` (trajectory_msgs/MultiDOFJointTrajectory, frame wrist_base, see
+messages.py) at `rate` [Hz] on the node clock, stamped with the tick time. The trajectory is
+Traj I, Traj II (`radius`, `gamma`), a list of `waypoints`, or a `tool_direction_goal`
+(geometry_msgs/Vector3Stamped, a unit direction in wrist_base) sent by a user; model/
+trajectories.py plans them. A start first moves, jerk-limited, from where the wrist is (the
+last set-point, else the measured `joint_states`, else the zero pose) to the trajectory's
+start; path trajectories ramp their speed up and down jerk-limited.
+
+Pre-flight: before any set-point of a plan goes out, the whole plan is sampled at `rate` and
+checked against `workspace.max_tilt`; a bad plan is refused with an error log naming the
+sample, time and direction, an ERROR status `trajectory_node: preflight` and a failed service
+response.
+
+Services: `~/start` (std_srvs/Trigger) plans and starts, `~/stop` (Trigger) stops on the path
+(jerk-limited time scaling to rest) and holds there, `~/pause` (std_srvs/SetBool) slows the
+path's time to rest (true) or back to full speed (false), jerk-limited both ways
+(`pause_acceleration` [1/s^2], `pause_jerk` [1/s^3] on the time-scaling rate). After a plan
+ends (or stops) the node keeps publishing the held direction so downstream stays commanded.
+"""
+
+import math
+from typing import Optional, Sequence, Tuple
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from ..model import trajectories as traj
+from ..model.actuators import VelocityProfile
+from ..model.kinematics import check_direction_point, ik_point, WorkspaceError
+from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
+from .messages import (
+    COMMAND_QOS, fill_setpoint, JOINT_STATES, new_setpoint_message, run_main,
+    terminal_point, TOOL_DIRECTION_GOAL, TOOL_SETPOINT)
+from .parameters import NodeParameters, Spec
+
+Vec = Tuple[float, float, float]
+HOME: Vec = (0.0, 0.0, -1.0)
+
+SPECS = (
+    Spec('rate', 1000.0, 'Set-point rate [Hz]', 1.0, 10000.0),
+    Spec('trajectory', 'two', 'Trajectory started by ~/start (none: goals only)',
+         choices=('two', 'one', 'waypoints', 'none')),
+    Spec('radius', 0.15, 'Path radius R of Traj I / II at the tool tip [m]', 0.001, 10.0),
+    Spec('gamma', math.radians(45.0), 'Traj II cone half-angle [rad]', 0.0, 1.5),
+    Spec('speed', 1.0, 'Tool-tip path speed V [m/s]', 0.001, 10.0),
+    Spec('revolutions', 1.0, 'Traj II revolutions at constant speed', 0.01, 1000.0),
+    Spec('form', 'intended', "Traj I form ('literal' is the paper's singular print)",
+         choices=('intended', 'literal')),
+    Spec('waypoints', [0.0, 0.0, -1.0, 0.5, 0.0, -0.8660254037844386,
+                       0.0, 0.5, -0.8660254037844386, 0.0, 0.0, -1.0],
+         'Tool directions x, y, z, x, y, z, ... (unit, wrist_base) of the waypoint trajectory',
+         -1.0, 1.0),
+    Spec('ramp_acceleration', 5.0, 'Path speed ramp: tool-tip acceleration [m/s^2]',
+         0.001, 1.0e4),
+    Spec('ramp_jerk', 250.0, 'Path speed ramp: tool-tip jerk [m/s^3]', 0.001, 1.0e6),
+    Spec('move_velocity', 3.0, 'Point-to-point moves: actuator rate limit [rad/s]',
+         0.001, 100.0),
+    Spec('move_acceleration', 40.0, 'Point-to-point moves: acceleration limit [rad/s^2]',
+         0.001, 1.0e5),
+    Spec('move_jerk', 1500.0, 'Point-to-point moves: jerk limit [rad/s^3]', 0.001, 1.0e7),
+    Spec('pause_acceleration', 4.0, 'Pause/stop: limit of the time-scaling rate change '
+         '[1/s^2]', 0.001, 1.0e4),
+    Spec('pause_jerk', 40.0, 'Pause/stop: jerk of the time scaling [1/s^3]', 0.001, 1.0e6),
+    Spec('autostart', False, 'Start the trajectory as soon as the node is up'),
+    Spec('diagnostics_rate', 10.0, 'Rate of /diagnostics publication [Hz]', 0.1, 100.0),
+)
+
+IDLE, MOVING, PAUSED, HOLDING = 'idle', 'moving', 'paused', 'holding'
+
+
+class TrajectoryNode(Node):
+    """Plans trajectories, checks them before motion, and streams their set-points."""
+
+    def __init__(self, node_name: str = 'trajectory_node', **kwargs) -> None:
+        """Declare parameters; create the publisher, services, subscriptions, timer."""
+        super().__init__(node_name, **kwargs)
+        self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
+        self.state = IDLE
+        self.plan: Optional[traj.ToolTrajectory] = None
+        self.preflight_error: Optional[str] = None
+        self.published = 0
+        self._s = 0.0  # plan time [s]
+        self._sdot = 1.0  # time-scaling rate
+        self._scaling: Optional[Tuple[float, VelocityProfile, str]] = None
+        self._last_tick: Optional[float] = None
+        self._last_v: Optional[Vec] = None
+        self._measured_v: Optional[Vec] = None
+        self._queued_goal: Optional[Vec] = None
+        self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self._msg = new_setpoint_message()
+        self._pub = self.create_publisher(type(self._msg), TOOL_SETPOINT, COMMAND_QOS)
+        self.create_subscription(Vector3Stamped, TOOL_DIRECTION_GOAL,
+                                 self.tool_direction_goal_callback, COMMAND_QOS)
+        self.create_subscription(JointState, JOINT_STATES, self.joint_states_callback,
+                                 COMMAND_QOS)
+        self.create_service(Trigger, '~/start', self.start_callback)
+        self.create_service(Trigger, '~/stop', self.stop_callback)
+        self.create_service(SetBool, '~/pause', self.pause_callback)
+        self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+        self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
+                                                self._statuses)
+        if self.params['autostart']:
+            ok, message = self.start()
+            if not ok:
+                self.get_logger().error(f'autostart refused: {message}')
+
+    def _parameters_changed(self, names) -> None:
+        if 'rate' in names:
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+        if 'diagnostics_rate' in names:
+            self.diagnostics.set_rate(self.params['diagnostics_rate'])
+
+    # ---------------------------------------------------------------------------------------
+    # Planning
+
+    def _joint_limits(self) -> traj.JointLimits:
+        p = self.params
+        return traj.JointLimits(p['move_velocity'], p['move_acceleration'], p['move_jerk'])
+
+    def _current_direction(self) -> Vec:
+        if self._last_v is not None:
+            return self._last_v
+        if self._measured_v is not None:
+            return self._measured_v
+        return HOME
+
+    def _main_trajectory(self) -> traj.ToolTrajectory:
+        p = self.params
+        ramp = traj.RampLimits(p['ramp_acceleration'], p['ramp_jerk'])
+        kind = p['trajectory']
+        if kind == 'two':
+            return traj.traj_two(p['radius'], p['gamma'], p['speed'], p['revolutions'], ramp)
+        if kind == 'one':
+            return traj.traj_one(p['radius'], p['speed'], p['form'], ramp,
+                                 max_tilt=p['workspace.max_tilt'])
+        if kind == 'waypoints':
+            flat = p['waypoints']
+            if len(flat) % 3 or len(flat) < 6:
+                raise ValueError(f'waypoints needs x, y, z triples (at least two), got '
+                                 f'{len(flat)} numbers')
+            dirs = [tuple(flat[i:i + 3]) for i in range(0, len(flat), 3)]
+            return traj.waypoints(dirs, self._joint_limits(), p['workspace.max_tilt'])
+        raise ValueError("trajectory is 'none': send a tool_direction_goal instead")
+
+    def _with_approach(self, main: traj.ToolTrajectory) -> traj.ToolTrajectory:
+        start = main.sample_point(0.0)[0]
+        here = self._current_direction()
+        if math.dist(start, here) < 1e-9:
+            return main
+        move = traj.point_to_point(here, start, self._joint_limits(),
+                                   self.params['workspace.max_tilt'])
+        return traj.Sequence_([move, main], name=main.name)
+
+    def _preflight(self, build) -> Tuple[bool, str]:
+        """Plan with build(), check the whole plan; on success start it."""
+        max_tilt = self.params['workspace.max_tilt']
+        try:
+            plan = build()
+            plan.check(max_tilt, self.params['rate'])
+        except (WorkspaceError, ValueError) as exc:
+            self.preflight_error = str(exc)
+            self.get_logger().error(f'pre-flight refused the trajectory: {exc}')
+            self.diagnostics.publish()
+            return False, str(exc)
+        self.preflight_error = None
+        self.plan = plan
+        self._s = 0.0
+        self._sdot = 1.0
+        self._scaling = None
+        self._last_tick = None
+        self.state = MOVING
+        self.get_logger().info(f'started {plan.name}: {plan.duration:.3f} s')
+        return True, f'started {plan.name} ({plan.duration:.3f} s)'
+
+    def start(self) -> Tuple[bool, str]:
+        """Plan and start the configured trajectory (from idle or holding)."""
+        if self.state in (MOVING, PAUSED):
+            return False, f'already {self.state}; stop first'
+        return self._preflight(lambda: self._with_approach(self._main_trajectory()))
+
+    def go_to(self, v: Vec) -> Tuple[bool, str]:
+        """Plan and start a jerk-limited move to tool direction v (unit, wrist_base)."""
+        limits, max_tilt = self._joint_limits(), self.params['workspace.max_tilt']
+        return self._preflight(lambda: traj.point_to_point(self._current_direction(), v,
+                                                           limits, max_tilt))
+
+    def _scale_to(self, target: float, why: str) -> None:
+        now = self._now()
+        prof = VelocityProfile([self._s], [self._sdot], [self._sddot()],
+                               self.params['pause_acceleration'], self.params['pause_jerk'],
+                               target_velocity=[target])
+        self._scaling = (now, prof, why)
+
+    def _sddot(self) -> float:
+        if self._scaling is None:
+            return 0.0
+        t0, prof, _ = self._scaling
+        return prof.at_time(self._now() - t0)[2][0]
+
+    # ---------------------------------------------------------------------------------------
+    # Callbacks
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def start_callback(self, request: Trigger.Request, response: Trigger.Response
+                       ) -> Trigger.Response:
+        """~/start: plan, pre-flight, start."""
+        response.success, response.message = self.start()
+        return response
+
+    def stop_callback(self, request: Trigger.Request, response: Trigger.Response
+                      ) -> Trigger.Response:
+        """~/stop: jerk-limited stop on the path, then hold."""
+        if self.state not in (MOVING, PAUSED):
+            response.success, response.message = True, f'nothing to stop ({self.state})'
+            return response
+        self._scale_to(0.0, 'stop')
+        response.success, response.message = True, 'stopping'
+        return response
+
+    def pause_callback(self, request: SetBool.Request, response: SetBool.Response
+                       ) -> SetBool.Response:
+        """~/pause: true slows the path to rest, false resumes it."""
+        if self.state not in (MOVING, PAUSED):
+            response.success, response.message = False, f'nothing to pause ({self.state})'
+            return response
+        if request.data:
+            self._scale_to(0.0, 'pause')
+            response.message = 'pausing'
+        else:
+            self._scale_to(1.0, 'resume')
+            self.state = MOVING
+            response.message = 'resuming'
+        response.success = True
+        return response
+
+    def tool_direction_goal_callback(self, msg: Vector3Stamped) -> None:
+        """Move to a user's direction (after a stop on the path if one is running)."""
+        v = (msg.vector.x, msg.vector.y, msg.vector.z)
+        norm = math.sqrt(sum(c * c for c in v))
+        if math.isfinite(norm) and norm > 1e-9:
+            # A direction: its length carries no meaning, so a user need not normalise it.
+            v = (v[0] / norm, v[1] / norm, v[2] / norm)
+        if msg.header.frame_id not in ('', 'wrist_base'):
+            self._refuse_goal(f'frame {msg.header.frame_id!r} is not wrist_base')
+            return
+        reason = check_direction_point(v, self.params['workspace.max_tilt'])
+        if reason:
+            self._refuse_goal(reason)
+            return
+        if self.state in (MOVING, PAUSED):
+            self._queued_goal = v
+            self._scale_to(0.0, 'goal')
+            return
+        self.go_to(v)
+
+    def _refuse_goal(self, reason: str) -> None:
+        self.preflight_error = f'tool_direction_goal refused: {reason}'
+        self.get_logger().error(self.preflight_error)
+
+    def joint_states_callback(self, msg: JointState) -> None:
+        """Remember the measured direction (start point of the first move)."""
+        if self._last_v is not None or len(msg.position) < 4:
+            return
+        q1, th3 = msg.position[0], msg.position[2]
+        c3 = math.cos(th3)
+        # Chain 1: v = (s1 c3, s3, -c1 c3).
+        self._measured_v = (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
+
+    def timer_callback(self) -> None:
+        """Publish one set-point: the plan at its scaled time, or the held direction."""
+        if self.state == IDLE:
+            return
+        now_msg = self.get_clock().now()
+        now = now_msg.nanoseconds * 1e-9
+        if self.state in (MOVING, PAUSED):
+            v, vd, vdd = self._advance(now)
+        else:
+            v, vd, vdd = self._hold
+        self._publish(now_msg, v, vd, vdd)
+
+    def _advance(self, now: float):
+        plan = self.plan
+        dt = 0.0 if self._last_tick is None else now - self._last_tick
+        self._last_tick = now
+        sddot = 0.0
+        if self._scaling is not None:
+            t0, prof, why = self._scaling
+            (s,), (sdot,), (sddot,) = prof.at_time(now - t0)
+            self._s, self._sdot = s, sdot
+            if now - t0 >= prof.duration:
+                self._scaling = None
+                if sdot < 1e-9:  # ruckig ends at rest up to rounding
+                    self._sdot = 0.0
+                    self._at_rest(why)
+        else:
+            self._s += self._sdot * dt
+        s = min(self._s, plan.duration)
+        v, vd, vdd = plan.sample_point(s)
+        sdot = self._sdot
+        vd_out = (vd[0] * sdot, vd[1] * sdot, vd[2] * sdot)
+        vdd_out = tuple(vdd[i] * sdot * sdot + vd[i] * sddot for i in range(3))
+        if self._s >= plan.duration:
+            self._finish(v)
+            return v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        return v, vd_out, vdd_out
+
+    def _at_rest(self, why: str) -> None:
+        v = self.plan.sample_point(min(self._s, self.plan.duration))[0]
+        if why == 'pause':
+            self.state = PAUSED
+            return
+        self._finish(v)
+        if why == 'goal' and self._queued_goal is not None:
+            goal, self._queued_goal = self._queued_goal, None
+            self._last_v = v
+            self.go_to(goal)
+
+    def _finish(self, v: Vec) -> None:
+        self.state = HOLDING
+        self._hold = (v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self._scaling = None
+
+    def _publish(self, now_msg, v: Vec, vd: Vec, vdd: Vec) -> None:
+        q, qd, qdd = ik_point(v, vd, vdd)
+        quat, w, dw = terminal_point(q, qd, qdd)
+        msg = self._msg
+        msg.header.stamp = now_msg.to_msg()
+        fill_setpoint(msg, quat, w, dw, v, self.params['tool.length'])
+        self._pub.publish(msg)
+        self._last_v = v
+        self.published += 1
+
+    # ---------------------------------------------------------------------------------------
+    # Diagnostics
+
+    def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
+        name = self.get_name()
+        if self.preflight_error:
+            pre = status(f'{name}: preflight', ERROR, self.preflight_error,
+                         {'max_tilt_deg': math.degrees(self.params['workspace.max_tilt'])})
+        else:
+            pre = status(f'{name}: preflight', OK, 'last plan inside the workspace',
+                         {'max_tilt_deg': math.degrees(self.params['workspace.max_tilt'])})
+        plan = self.plan
+        values = {'state': self.state, 'published': self.published,
+                  'plan': plan.name if plan else '', 'plan_time': self._s,
+                  'duration': plan.duration if plan else 0.0, 'time_scale': self._sdot}
+        return [pre, status(f'{name}: state', OK, self.state, values)]
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run trajectory_node as its own process."""
+    return run_main(lambda: [TrajectoryNode()], args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
