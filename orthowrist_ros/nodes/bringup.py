@@ -1,0 +1,314 @@
+"""wrist_bringup: the whole node suite in one process and one executor, with a run summary.
+
+    wrist_bringup --ros-args --params-file config/wrist.yaml --params-file config/demo.yaml
+
+builds trajectory_node, ik_node, dynamics_node, motor_node (configured and activated),
+the recorder (when `record` is true and orthowrist_ros.nodes.recorder_node is importable) and
+this node, `wrist_bringup`, which watches the topics for the summary. Parameter files reach
+every node of the process (`/**` sections and per-node sections). It runs until SIGINT /
+SIGTERM or, with `duration` > 0, for that many seconds of node time, then prints the summary:
+messages per topic, peak joint rates and torques, saturation counts, the RMS tracking error
+of the measured actuator angles against the commanded ones (paired by set-point stamp) and
+the set-point to torque-command latency.
+"""
+
+import json
+import math
+from typing import Dict, List, Optional, Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+from ..model.kinematics import JOINT_NAMES
+from .diagnostics import LEVEL_NAMES, level_of
+from .dynamics_node import DynamicsNode
+from .ik_node import IkNode
+from .messages import (
+    COMMAND_QOS, JOINT_COMMANDS, JOINT_STATES, make_executor, spin_nodes, stamp_nanoseconds,
+    TOOL_SETPOINT, TORQUE_COMMANDS)
+from .motor_node import MotorNode
+from .parameters import NodeParameters, Spec
+from .trajectory_node import TrajectoryNode
+
+SPECS = (
+    Spec('duration', 0.0, 'Run time [s] of node time (0: until stopped)', 0.0, 1.0e6),
+    Spec('record', True, 'Record every topic with the recorder node (when available)'),
+    Spec('executor', 'events', 'Executor of the process',
+         choices=('events', 'single')),
+    Spec('summary_json', False, 'Print the summary as JSON instead of text'),
+)
+
+
+class SummaryNode(Node):
+    """Counts messages and collects peaks, tracking error and latency for the summary."""
+
+    def __init__(self, node_name: str = 'wrist_bringup', **kwargs) -> None:
+        """Declare the bringup parameters and subscribe to the suite's topics."""
+        super().__init__(node_name, **kwargs)
+        self.params = NodeParameters(self, SPECS, shared=False)
+        self.counts = {t: 0 for t in (TOOL_SETPOINT, JOINT_COMMANDS, TORQUE_COMMANDS,
+                                      JOINT_STATES, '/diagnostics')}
+        self.cmd_rate_peak = [0.0] * 4
+        self.meas_rate_peak = [0.0] * 4
+        self.ff_peak = [0.0, 0.0]
+        self.delivered_peak = [0.0, 0.0]
+        self._commanded: Dict[int, tuple] = {}
+        self._measured: Dict[int, tuple] = {}
+        self._sq = [0.0, 0.0]
+        self._max_err = [0.0, 0.0]
+        self.pairs = 0
+        self.latency_ns: List[int] = []
+        self.worst: Dict[str, int] = {}
+        self.first_time: Optional[float] = None
+        self.last_time: Optional[float] = None
+        self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
+                                 self.tool_setpoint_callback, COMMAND_QOS)
+        self.create_subscription(JointTrajectory, JOINT_COMMANDS, self.joint_commands_callback,
+                                 COMMAND_QOS)
+        self.create_subscription(JointState, TORQUE_COMMANDS, self.torque_commands_callback,
+                                 COMMAND_QOS)
+        self.create_subscription(JointState, JOINT_STATES, self.joint_states_callback,
+                                 COMMAND_QOS)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics_callback,
+                                 100)
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def tool_setpoint_callback(self, msg: MultiDOFJointTrajectory) -> None:
+        """Count set-points; note the time span of the run."""
+        self.counts[TOOL_SETPOINT] += 1
+        t = self._now_ns() * 1e-9
+        if self.first_time is None:
+            self.first_time = t
+        self.last_time = t
+
+    def joint_commands_callback(self, msg: JointTrajectory) -> None:
+        """Peak commanded joint rates."""
+        self.counts[JOINT_COMMANDS] += 1
+        for i, x in enumerate(msg.points[0].velocities):
+            if abs(x) > self.cmd_rate_peak[i]:
+                self.cmd_rate_peak[i] = abs(x)
+
+    def torque_commands_callback(self, msg: JointState) -> None:
+        """Peak feed-forward torques, latency, the commanded angles by stamp."""
+        self.counts[TORQUE_COMMANDS] += 1
+        stamp = stamp_nanoseconds(msg.header.stamp)
+        self.latency_ns.append(self._now_ns() - stamp)
+        measured = self._measured.pop(stamp, None)
+        if measured is None:
+            self._commanded[stamp] = (msg.position[0], msg.position[1])
+        else:
+            self._pair((msg.position[0], msg.position[1]), measured)
+        for i in range(2):
+            if abs(msg.effort[i]) > self.ff_peak[i]:
+                self.ff_peak[i] = abs(msg.effort[i])
+
+    def joint_states_callback(self, msg: JointState) -> None:
+        """Peak measured rates and torques; tracking error against the command of the stamp."""
+        self.counts[JOINT_STATES] += 1
+        for i, x in enumerate(msg.velocity):
+            if abs(x) > self.meas_rate_peak[i]:
+                self.meas_rate_peak[i] = abs(x)
+        for i in range(2):
+            if abs(msg.effort[i]) > self.delivered_peak[i]:
+                self.delivered_peak[i] = abs(msg.effort[i])
+        # Pair with the command of the same stamp, whichever of the two arrives first.
+        stamp = stamp_nanoseconds(msg.header.stamp)
+        measured = (msg.position[0], msg.position[1])
+        cmd = self._commanded.pop(stamp, None)
+        if cmd is None:
+            self._measured[stamp] = measured
+        else:
+            self._pair(cmd, measured)
+        if len(self._commanded) + len(self._measured) > 20000:
+            # Unpaired (motor inactive, or states of its own timer): keep memory bounded.
+            self._commanded.clear()
+            self._measured.clear()
+
+    def _pair(self, cmd, measured) -> None:
+        self.pairs += 1
+        for i in range(2):
+            e = measured[i] - cmd[i]
+            self._sq[i] += e * e
+            if abs(e) > self._max_err[i]:
+                self._max_err[i] = abs(e)
+
+    def diagnostics_callback(self, msg: DiagnosticArray) -> None:
+        """Worst level seen per status name."""
+        self.counts['/diagnostics'] += 1
+        for s in msg.status:
+            lv = level_of(s)
+            if lv > self.worst.get(s.name, -1):
+                self.worst[s.name] = lv
+
+    @property
+    def tracking_rms(self) -> List[float]:
+        """RMS of measured - commanded actuator angle [rad], per actuator."""
+        if not self.pairs:
+            return [math.nan, math.nan]
+        return [math.sqrt(x / self.pairs) for x in self._sq]
+
+    def summary(self, nodes: Sequence[Node] = ()) -> dict:
+        """The run's summary as a dict (units in the keys)."""
+        span = ((self.last_time - self.first_time) if self.first_time is not None
+                and self.last_time is not None else 0.0)
+        lat = sorted(self.latency_ns)
+        out = {
+            'messages': dict(self.counts),
+            'setpoint_span_s': span,
+            'peak_commanded_rate_rad_s': dict(zip(JOINT_NAMES, self.cmd_rate_peak)),
+            'peak_measured_rate_rad_s': dict(zip(JOINT_NAMES, self.meas_rate_peak)),
+            'peak_feed_forward_torque_Nm': dict(zip(JOINT_NAMES[:2], self.ff_peak)),
+            'peak_delivered_torque_Nm': dict(zip(JOINT_NAMES[:2], self.delivered_peak)),
+            'tracking_rms_rad': dict(zip(JOINT_NAMES[:2], self.tracking_rms)),
+            'tracking_max_rad': dict(zip(JOINT_NAMES[:2], self._max_err)),
+            'tracking_pairs': self.pairs,
+            'latency_setpoint_to_torque_ms': {
+                'p50': _percentile(lat, 50) * 1e-6, 'p99': _percentile(lat, 99) * 1e-6,
+                'max': (lat[-1] * 1e-6 if lat else math.nan)},
+            'worst_diagnostics': {k: LEVEL_NAMES[v] for k, v in sorted(self.worst.items())
+                                  if v > 0},
+        }
+        for node in nodes:
+            if isinstance(node, DynamicsNode):
+                out['dynamics_saturation_counts'] = {
+                    m.name: {'above_limit': m.count_error, 'above_warn': m.count_warn}
+                    for m in node.torque + node.torque_rms + node.speed}
+            if isinstance(node, MotorNode):
+                out['motor_saturated_substeps'] = {
+                    'torque': dict(zip(JOINT_NAMES[:2], node.torque_saturated)),
+                    'speed': dict(zip(JOINT_NAMES[:2], node.speed_limited)),
+                    'controlled_stops': node.stops}
+        return out
+
+
+def _percentile(values: Sequence[int], p: float) -> float:
+    if not values:
+        return math.nan
+    k = min(len(values) - 1, max(0, int(round(p / 100.0 * (len(values) - 1)))))
+    return float(values[k])
+
+
+def format_summary(s: dict) -> str:
+    """Human-readable summary text."""
+    lines = ['wrist_bringup summary', f"  set-point span: {s['setpoint_span_s']:.3f} s",
+             '  messages: ' + ', '.join(f'{k} {v}' for k, v in s['messages'].items())]
+
+    def row(title, d, fmt):
+        return f'  {title}: ' + ', '.join(f'{k} {fmt.format(v)}' for k, v in d.items())
+    lines += [row('peak commanded rate [rad/s]', s['peak_commanded_rate_rad_s'], '{:.3f}'),
+              row('peak measured rate [rad/s]', s['peak_measured_rate_rad_s'], '{:.3f}'),
+              row('peak feed-forward torque [N m]', s['peak_feed_forward_torque_Nm'],
+                  '{:.3f}'),
+              row('peak delivered torque [N m]', s['peak_delivered_torque_Nm'], '{:.3f}'),
+              row('tracking RMS [mrad]', {k: v * 1e3 for k, v in s['tracking_rms_rad'].items()},
+                  '{:.4f}'),
+              row('tracking max [mrad]', {k: v * 1e3 for k, v in s['tracking_max_rad'].items()},
+                  '{:.4f}')]
+    lat = s['latency_setpoint_to_torque_ms']
+    lines.append(f"  latency set-point -> torque command [ms]: p50 {lat['p50']:.3f}, "
+                 f"p99 {lat['p99']:.3f}, max {lat['max']:.3f}")
+    if 'dynamics_saturation_counts' in s:
+        lines.append('  dynamics_node samples above limit / rating: ' + ', '.join(
+            f"{k.split(': ')[1]} {v['above_limit']}/{v['above_warn']}"
+            for k, v in s['dynamics_saturation_counts'].items()))
+    if 'motor_saturated_substeps' in s:
+        m = s['motor_saturated_substeps']
+        lines.append(f"  motor_node saturated substeps: torque {m['torque']}, speed "
+                     f"{m['speed']}, controlled stops {m['controlled_stops']}")
+    worst = s['worst_diagnostics']
+    lines.append('  diagnostics above OK: ' + (', '.join(f'{k} {v}' for k, v in worst.items())
+                                             if worst else 'none'))
+    return '\n'.join(lines)
+
+
+class Suite:
+    """The nodes of one process: build, run, summarise, destroy."""
+
+    def __init__(self, context=None, overrides: Optional[Dict[str, list]] = None,
+                 record: Optional[bool] = None) -> None:
+        """Create every node on `context` (default context when None).
+
+        overrides: {node name: [rclpy Parameter, ...]} on top of the parameter files.
+        record: force the recorder on/off (default: the `record` parameter).
+        """
+        overrides = overrides or {}
+        kw = {} if context is None else {'context': context}
+
+        def args(name):
+            return dict(kw, parameter_overrides=overrides.get(name, []))
+        self.summary_node = SummaryNode(**args('wrist_bringup'))
+        self.motor = MotorNode(**args('motor_node'))
+        self.dynamics = DynamicsNode(**args('dynamics_node'))
+        self.ik = IkNode(**args('ik_node'))
+        self.nodes: List[Node] = [self.summary_node, self.motor, self.dynamics, self.ik]
+        self.recorder = None
+        if record if record is not None else self.summary_node.params['record']:
+            try:
+                from .recorder_node import RecorderNode
+            except ImportError as exc:
+                self.summary_node.get_logger().warning(f'no recorder: {exc}')
+            else:
+                self.recorder = RecorderNode(**args('recorder'))
+                self.nodes.append(self.recorder)
+        self.motor.trigger_configure()
+        self.motor.trigger_activate()
+        # Last, so that an autostart finds the motor holding and everything subscribed.
+        self.trajectory = TrajectoryNode(**args('trajectory_node'))
+        self.nodes.append(self.trajectory)
+
+    def summary(self) -> dict:
+        """Summary of the run so far."""
+        return self.summary_node.summary(self.nodes)
+
+    def destroy(self) -> Optional[dict]:
+        """Close the recorder (returns its report) and destroy every node."""
+        report = None
+        if self.recorder is not None:
+            report = self.recorder.close()
+        for node in self.nodes:
+            node.destroy_node()
+        return report
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run the suite until stopped or for `duration` s; print the summary."""
+    import rclpy
+    from rclpy.exceptions import InvalidParameterValueException
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    context = rclpy.get_default_context()
+    suite = None
+    try:
+        try:
+            suite = Suite()
+        except (InvalidParameterValueException, ValueError) as exc:
+            rclpy.logging.get_logger('wrist_bringup').fatal(f'refused to start: {exc}')
+            return 2
+        node = suite.summary_node
+        duration = node.params['duration']
+        clock = node.get_clock()
+        start = clock.now().nanoseconds
+
+        def done() -> bool:
+            return duration > 0.0 and (clock.now().nanoseconds - start) * 1e-9 >= duration
+        spin_nodes(suite.nodes, context, make_executor(context, node.params['executor']),
+                   until=done)
+        summary = suite.summary()
+        if suite.recorder is not None:
+            summary['bag'] = str(suite.recorder.path)
+        print(json.dumps(summary, indent=1) if node.params['summary_json']
+              else format_summary(summary), flush=True)
+        return 0
+    finally:
+        if suite is not None:
+            suite.destroy()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
