@@ -1,9 +1,7 @@
 """Figures 15-18 from the model: data against the tables, physics sanity, PNG output."""
 
-import io
 import json
 import math
-from contextlib import redirect_stdout
 
 import numpy as np
 import pytest

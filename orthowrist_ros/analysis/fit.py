@@ -184,8 +184,6 @@ def fit_paper(prior: Any, progress: Optional[Callable[[str], None]] = None,
     Returns {params, x, rows (the fitted rows), predictions (gamma 30 / 60 rows),
     rms_relative_error}.
     """
-    from ..model.parameters import WristParameters
-
     radii = [r for r, _, _ in PAPER_GAMMA45]
     targets = np.array([[t1, t2] for _, t1, t2 in PAPER_GAMMA45])
     regs = _paper_regressors([45.0], radii, prior)
@@ -247,7 +245,6 @@ def fit_paper(prior: Any, progress: Optional[Callable[[str], None]] = None,
             raise RuntimeError('paper fit: regressor and table2_rows disagree '
                                f'({row["fit"]} against {c["max_torque"]})')
     rel = np.array([r['residual_pct'] for r in rows]).ravel() / 100.0
-    assert isinstance(params, WristParameters)
     return {'params': params, 'x': best, 'rows': rows, 'predictions': predictions,
             'rms_relative_error': float(np.sqrt(np.mean(rel ** 2))),
             'prior': prior.source, 'actuator_inertia': j_act}

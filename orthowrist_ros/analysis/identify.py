@@ -30,8 +30,7 @@ import numpy as np
 from . import bagdata
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
-from ..model.parameters import (ConfigError, WristParameters, dump_parameters,
-                                inertia_reason)
+from ..model.parameters import ConfigError, WristParameters, dump_parameters
 
 BODY_PARAMS = ('mass', 'mc_x', 'mc_y', 'mc_z', 'I_O_xx', 'I_O_yy', 'I_O_zz', 'I_O_xy',
                'I_O_xz', 'I_O_yz')
