@@ -57,3 +57,19 @@ def test_traj_two_tracked_and_feed_forward_matters(ros_context, spin):
         print(f'{joint}: RMS tracking error {e_on * 1e3:.4f} mrad with feed-forward, '
               f'{e_off * 1e3:.4f} mrad without ({e_off / e_on:.1f}x)')
         assert e_off > 5.0 * e_on
+
+
+def test_pipeline_as_separate_processes(domain_id):
+    """The four executables of .venv/bin as four processes over DDS on loopback."""
+    from orthowrist_ros.analysis.bench_pipeline import run_pipeline_bench
+    result = run_pipeline_bench(1000.0, 1.5, multiprocess=True, executor='events',
+                                domain_id=domain_id)
+    print(result)
+    msgs = result['messages']
+    assert msgs['tool_setpoint'] > 500  # 1.5 s at 1 kHz, minus what a loaded machine drops
+    # Keep-last 10 queues may drop a few when a process of a loaded machine falls behind.
+    assert msgs['torque_commands'] >= 0.95 * msgs['tool_setpoint']
+    assert msgs['joint_states'] >= 0.95 * msgs['torque_commands']
+    # The motor process tracks the commands it receives over DDS (paired by stamp).
+    assert max(result['tracking_rms_rad'].values()) < 1e-4
+    assert result['latency_ms']['p50'] > 0.0

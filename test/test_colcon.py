@@ -1,0 +1,93 @@
+"""colcon build into a temporary tree; start ik_node the way `ros2 run` resolves it."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import ros_env
+
+pytestmark = [pytest.mark.slow, pytest.mark.ros]
+ROOT = Path(__file__).resolve().parents[1]
+EXECUTABLES = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'wrist_bringup')
+
+
+def test_colcon_install_tree_runs_ik_node(tmp_path, domain_id):
+    colcon = Path(sys.executable).parent / 'colcon'
+    build = subprocess.run(
+        [str(colcon), 'build', '--base-paths', str(ROOT), '--build-base',
+         str(tmp_path / 'build'), '--install-base', str(tmp_path / 'install')],
+        cwd=tmp_path, capture_output=True, text=True, timeout=240)
+    assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
+    prefix = tmp_path / 'install' / 'orthowrist_ros'
+    for exe in EXECUTABLES:
+        assert (prefix / 'lib' / 'orthowrist_ros' / exe).is_file(), exe
+    assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages'
+            / 'orthowrist_ros').is_file()
+
+    env = ros_env(domain_id)
+    env['AMENT_PREFIX_PATH'] = os.pathsep.join(
+        [str(prefix)] + [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p])
+    # Resolve as `ros2 run orthowrist_ros ik_node` does, in a fresh interpreter.
+    resolve = subprocess.run(
+        [sys.executable, '-c', 'from ament_index_python.packages import get_package_prefix;'
+         "print(get_package_prefix('orthowrist_ros'))"],
+        env=env, capture_output=True, text=True, timeout=60)
+    assert resolve.returncode == 0, resolve.stderr
+    exe = Path(resolve.stdout.strip()) / 'lib' / 'orthowrist_ros' / 'ik_node'
+    assert exe.resolve() == (prefix / 'lib' / 'orthowrist_ros' / 'ik_node').resolve()
+
+    proc = subprocess.Popen([str(exe)], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        _answers(domain_id, proc)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=5.0)
+    assert proc.returncode == 0, proc.stdout.read()[-2000:]
+
+
+def _answers(domain_id, proc):
+    """Publish set-points to the process until a joint command comes back."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+    from orthowrist_ros.model.kinematics import ik_point
+    from orthowrist_ros.nodes.messages import (
+        COMMAND_QOS, fill_setpoint, make_executor, new_setpoint_message, terminal_point)
+
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    try:
+        node = Node('colcon_probe', context=context)
+        got = []
+        node.create_subscription(JointTrajectory, 'joint_commands', got.append, COMMAND_QOS)
+        pub = node.create_publisher(MultiDOFJointTrajectory, 'tool_setpoint', COMMAND_QOS)
+        v = (0.3, 0.0, -0.9539392014169457)
+        msg = new_setpoint_message()
+        fill_setpoint(msg, *terminal_point(*ik_point(v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))),
+                      v, 0.15)
+        ex = make_executor(context)
+        ex.add_node(node)
+        deadline = time.monotonic() + 30.0
+        while not got and time.monotonic() < deadline and proc.poll() is None:
+            msg.header.stamp = node.get_clock().now().to_msg()
+            pub.publish(msg)
+            end = time.monotonic() + 0.1
+            while time.monotonic() < end and not got:
+                ex.spin_once(timeout_sec=0.01)
+        assert got, 'ik_node from the install tree did not answer'
+        assert got[0].points[0].positions[0] == pytest.approx(0.30469265, abs=1e-6)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
