@@ -112,6 +112,24 @@ def test_predict_bag_from_recorded_efforts(train_bag, truth, tmp_path):
     assert idf.predict_bag(str(held), truth)['relative_rms'] < 0.01
 
 
+def test_gear_friction_is_identified_along(truth, tmp_path):
+    path = tmp_path / 'friction.mcap'
+    bagdata.write_model_bag(path, truth, TRAIN, seed=12, friction=(0.05, 0.3, 0.01))
+    result = idf.identify_bags([str(path)], default_parameters())
+    f = result['friction']
+    for a in (1, 2):
+        assert f[f'actuator_{a}.viscous'] == pytest.approx(0.05, rel=0.05)
+        assert f[f'actuator_{a}.coulomb'] == pytest.approx(0.3, rel=0.05)
+    assert result['holdout']['relative_rms'] < 0.01
+    run = bagdata.model_run(truth, HELD_OUT)
+    pred = dyn.inverse_dynamics_joints(dyn.WristModel.from_parameters(result['params']),
+                                       run['q'], run['qd'], run['qdd'])
+    assert np.sqrt(np.mean((pred - run['tau']) ** 2)) < 0.01 * np.sqrt(np.mean(run['tau'] ** 2))
+    # Without the friction columns the rigid-body model cannot explain the efforts.
+    rigid = idf.identify_bags([str(path)], default_parameters(), friction=False)
+    assert rigid['holdout']['relative_rms'] > 5 * result['holdout']['relative_rms']
+
+
 def test_bad_bags_are_clear_errors(tmp_path, truth):
     empty = tmp_path / 'empty.mcap'
     empty.write_bytes(b'')

@@ -355,7 +355,9 @@ def write_model_bag(path: PathLike, params: WristParameters, trajectories: Seque
                     rate: float = 1000.0, noise: SynthNoise = SynthNoise(), seed: int = 0,
                     start_ns: int = 1_700_000_000_000_000_000,
                     latency_s: Tuple[float, float, float] = (2e-4, 4e-4, 7e-4),
-                    diagnostics_rate: float = 10.0) -> Dict[str, np.ndarray]:
+                    diagnostics_rate: float = 10.0,
+                    friction: Tuple[float, float, float] = (0.0, 0.0, 0.01)
+                    ) -> Dict[str, np.ndarray]:
     """Write joint_commands, torque_commands, joint_states and /diagnostics of a model run.
 
     The commands are the exact inverse kinematics of the trajectories; the feed-forward torque
@@ -365,7 +367,9 @@ def write_model_bag(path: PathLike, params: WristParameters, trajectories: Seque
     `diagnostics_rate` [Hz]: per actuator 'motor_node: actuator_N torque' (WARN above the
     continuous rating, ERROR above the peak) and '... speed' (WARN above nominal, ERROR above
     max speed), from the samples since the previous status. Returns model_run's arrays plus
-    the noisy measurements (q_meas, qd_meas, effort_meas) and stamps (stamp_ns).
+    the noisy measurements (q_meas, qd_meas, effort_meas) and stamps (stamp_ns). friction =
+    (viscous [N m s/rad], Coulomb [N m], tanh speed [rad/s]) of the gears: the delivered effort
+    also overcomes f_v q' + f_c tanh(q' / v_s) (the feed-forward does not include it).
     """
     from mcap_ros2._dynamic import serialize_dynamic
 
@@ -379,7 +383,10 @@ def write_model_bag(path: PathLike, params: WristParameters, trajectories: Seque
     q_meas = run['q'] + rng.normal(0.0, noise.position, (n, 4))
     qd_meas = run['qd'] + rng.normal(0.0, noise.velocity, (n, 4))
     effort = np.zeros((n, 4))
-    effort[:, :2] = run['tau'] + rng.normal(0.0, noise.effort, (n, 2))
+    viscous, coulomb, speed = friction
+    effort[:, :2] = (run['tau'] + viscous * run['qd'][:, :2]
+                     + coulomb * np.tanh(run['qd'][:, :2] / speed)
+                     + rng.normal(0.0, noise.effort, (n, 2)))
     stamp_ns = start_ns + np.round(run['t'] * 1e9).astype(np.int64)
     lat_ns = [np.round((lat + rng.exponential(lat / 5.0, n)) * 1e9).astype(np.int64)
               for lat in latency_s]

@@ -38,6 +38,11 @@ PARAM_NAMES = tuple(f'{b}.{p}' for b in kin.BODY_NAMES for p in BODY_PARAMS) + (
     'actuators.inertia_at_joint',)
 N_PARAMS = len(PARAM_NAMES)
 _SCALE_FLOOR = np.array(([1.0] + [0.02] * 3 + [2e-3] * 6) * 4 + [2e-3])
+# Gear friction per actuator (the motor node's model): tau_f = f_v q' + f_c tanh(q' / v_s).
+FRICTION_NAMES = ('actuator_1.viscous', 'actuator_2.viscous', 'actuator_1.coulomb',
+                  'actuator_2.coulomb')
+_FRICTION_FLOOR = np.array([0.05, 0.05, 0.3, 0.3])  # [N m s/rad], [N m]
+COULOMB_SPEED = 0.01  # [rad/s], v_s
 RANK_TOLERANCE = 1e-3  # residual column norm / largest column norm (scaled columns)
 
 Progress = Optional[Callable[[str], None]]
@@ -243,7 +248,8 @@ def base_parameters(y: np.ndarray, scale: np.ndarray,
             'singular': (sv / sv[0]).tolist() if sv.size and sv[0] > 0 else []}
 
 
-def describe_combinations(info: Dict[str, Any], threshold: float = 1e-3) -> Dict[str, Any]:
+def describe_combinations(info: Dict[str, Any], names: Sequence[str] = PARAM_NAMES,
+                          threshold: float = 1e-3) -> Dict[str, Any]:
     """Human-readable base parameters and the combinations the data cannot separate.
 
     Returns {base: ['p + 0.5 q - ...' per base parameter], unidentifiable: [dependent
@@ -252,19 +258,19 @@ def describe_combinations(info: Dict[str, Any], threshold: float = 1e-3) -> Dict
     base, dep, comb = info['base'], info['dependent'], info['combination']
     texts = []
     for i, k in enumerate(base):
-        parts = [PARAM_NAMES[k]]
+        parts = [names[k]]
         for j, d in enumerate(dep):
             c = comb[i, j]
             if abs(c) > threshold:
-                parts.append(f'{"+" if c > 0 else "-"} {abs(c):.6g} {PARAM_NAMES[d]}')
+                parts.append(f'{"+" if c > 0 else "-"} {abs(c):.6g} {names[d]}')
         texts.append(' '.join(parts))
-    zero = [PARAM_NAMES[d] for j, d in enumerate(dep) if np.all(np.abs(comb[:, j]) <= threshold)]
+    zero = [names[d] for j, d in enumerate(dep) if np.all(np.abs(comb[:, j]) <= threshold)]
     absorbed = {}
     for j, d in enumerate(dep):
-        terms = [f'{comb[i, j]:+.6g} {PARAM_NAMES[k]}' for i, k in enumerate(base)
+        terms = [f'{comb[i, j]:+.6g} {names[k]}' for i, k in enumerate(base)
                  if abs(comb[i, j]) > threshold]
         if terms:
-            absorbed[PARAM_NAMES[d]] = ' '.join(terms)
+            absorbed[names[d]] = ' '.join(terms)
     return {'base': texts, 'unidentifiable': zero, 'absorbed': absorbed}
 
 
@@ -296,22 +302,24 @@ _TRI = [(0, 0), (1, 1), (2, 2), (3, 3), (0, 1), (0, 2), (1, 2), (0, 3), (1, 3), 
 
 
 def to_pseudo(theta: np.ndarray) -> np.ndarray:
-    """Coordinates x (41,) in which the Euclidean norm is the Frobenius norm of the scaled
-    pseudo-inertias (off-diagonal entries weighted sqrt 2) and J_act / L^2 [kg]."""
+    """Coordinates x in which the Euclidean norm is the Frobenius norm of the scaled
+    pseudo-inertias (off-diagonal entries weighted sqrt 2), then J_act / L^2 [kg], then any
+    friction coefficients (theta[41:]) divided by their typical size."""
     x = []
     for j in _pseudo_blocks(theta):
         x += [j[a, b] * (1.0 if a == b else math.sqrt(2.0)) for a, b in _TRI]
-    x.append(theta[-1] / PSEUDO_LENGTH ** 2)
+    x.append(theta[N_PARAMS - 1] / PSEUDO_LENGTH ** 2)
+    x += list(theta[N_PARAMS:] / _FRICTION_FLOOR[:theta.size - N_PARAMS])
     return np.array(x)
 
 
-def _pseudo_matrix() -> np.ndarray:
-    return np.stack([to_pseudo(e) for e in np.eye(N_PARAMS)], axis=1)
+def _pseudo_matrix(n: int = N_PARAMS) -> np.ndarray:
+    return np.stack([to_pseudo(e) for e in np.eye(n)], axis=1)
 
 
 def from_pseudo(x: np.ndarray) -> np.ndarray:
     """Inverse of to_pseudo."""
-    return np.linalg.solve(_pseudo_matrix(), x)
+    return np.linalg.solve(_pseudo_matrix(x.size), x)
 
 
 def _project_cone(x: np.ndarray) -> np.ndarray:
@@ -325,7 +333,7 @@ def _project_cone(x: np.ndarray) -> np.ndarray:
         j = (v * np.maximum(w, PSEUDO_FLOOR)) @ v.T
         out[10 * b:10 * b + 10] = [j[r, c] * (1.0 if r == c else math.sqrt(2.0))
                                    for r, c in _TRI]
-    out[-1] = max(out[-1], 0.0)
+    out[40:] = np.maximum(out[40:], 0.0)  # J_act and friction coefficients >= 0
     return out
 
 
@@ -339,7 +347,7 @@ def physical_projection(theta_ls: np.ndarray, null: np.ndarray, theta_prior: np.
     Returns a physical theta; when the two sets do not meet (noise pushed the least-squares
     solution out of the physical region), the physical point closest to the affine set.
     """
-    t = _pseudo_matrix()
+    t = _pseudo_matrix(theta_ls.size)
     x_ls = t @ theta_ls
     if null.shape[1]:
         basis, sv, _ = np.linalg.svd(t @ null, full_matrices=False)
@@ -378,17 +386,33 @@ def _null_space(y: np.ndarray, scale: np.ndarray, rank: int) -> np.ndarray:
     return scale[:, None] * vt[rank:].T
 
 
+def friction_regressor(qd: np.ndarray) -> np.ndarray:
+    """(N, 2, 4) torques [N m] per unit of FRICTION_NAMES at actuator rates qd (N, >= 2)."""
+    y = np.zeros((qd.shape[0], 2, 4))
+    for a in range(2):
+        y[:, a, a] = qd[:, a]
+        y[:, a, 2 + a] = np.tanh(qd[:, a] / COULOMB_SPEED)
+    return y
+
+
 def identify_samples(samples: Sequence[Dict[str, np.ndarray]], prior: WristParameters,
-                     holdout: float = 0.25, progress: Progress = None) -> Dict[str, Any]:
+                     holdout: float = 0.25, friction: bool = True,
+                     progress: Progress = None) -> Dict[str, Any]:
     """Least-squares identification from prepared samples (see samples_from_bag).
 
-    The last `holdout` share of interleaved 0.1 s blocks of every sample set is kept out of
-    the fit and used to validate it. Returns a dict with the identified parameters, theta,
-    base-parameter information and training / held-out relative RMS errors.
+    Every round(1 / holdout)-th 0.1 s block of every sample set is kept out of the fit and
+    used to validate it. With `friction`, a viscous and a Coulomb coefficient per actuator
+    (FRICTION_NAMES; the efforts are delivered drive torques, which also overcome the gear
+    friction) are identified along. Returns a dict with the identified parameters, theta,
+    friction, base-parameter information and training / held-out relative RMS errors.
     """
+    names = PARAM_NAMES + (FRICTION_NAMES if friction else ())
+    n_par = len(names)
     ys, taus, masks = [], [], []
     for k, s in enumerate(samples):
         y = regressor(s['q'], s['qd'], s['qdd'], prior.gravity, prior)
+        if friction:
+            y = np.concatenate([y, friction_regressor(s['qd'])], axis=2)
         ys.append(y)
         taus.append(s['tau'] - s['ext'])
         masks.append(holdout_mask(s['t'], holdout))
@@ -400,9 +424,10 @@ def identify_samples(samples: Sequence[Dict[str, np.ndarray]], prior: WristParam
     train = ~held
     if train.sum() < 10:
         raise ValueError(f'only {int(train.sum())} training samples; lower --holdout')
-    prior_theta = theta_from_params(prior)
-    scale = np.maximum(np.abs(prior_theta), _SCALE_FLOOR)
-    y_train = y_all[train].reshape(-1, N_PARAMS)
+    prior_theta = np.concatenate([theta_from_params(prior), np.zeros(n_par - N_PARAMS)])
+    scale = np.maximum(np.abs(prior_theta),
+                       np.concatenate([_SCALE_FLOOR, _FRICTION_FLOOR])[:n_par])
+    y_train = y_all[train].reshape(-1, n_par)
     t_train = tau_all[train].reshape(-1)
     info = base_parameters(y_train, scale)
     rank = info['rank']
@@ -413,15 +438,16 @@ def identify_samples(samples: Sequence[Dict[str, np.ndarray]], prior: WristParam
     rhs = u[:, :rank].T @ (t_train - y_train @ prior_theta)
     theta = prior_theta + scale * (vt[:rank].T @ (rhs / s[:rank]))
     if progress is not None:
-        progress(f'identify: rank {rank} of {N_PARAMS}, mapping to a physical set')
+        progress(f'identify: rank {rank} of {n_par}, mapping to a physical set')
     null = _null_space(y_train, scale, rank)
     theta_phys = physical_projection(theta, null, prior_theta)
     physical = physical_violation(theta_phys) == 0.0
     try:
-        params = params_from_theta(theta_phys, prior, source='identified')
+        params = params_from_theta(theta_phys[:N_PARAMS], prior, source='identified')
     except ConfigError as exc:
         raise ValueError(f'the identified parameters are not physical and no physical set '
-                         f'with the same torques was found: {exc}') from None
+                         f'with the same torques was found ({exc}); the model does not '
+                         'explain the efforts (unmodelled friction or load?)') from None
 
     def rel_rms(mask: np.ndarray) -> Dict[str, Any]:
         if not mask.any():
@@ -436,7 +462,9 @@ def identify_samples(samples: Sequence[Dict[str, np.ndarray]], prior: WristParam
         'params': params, 'theta': theta_phys, 'theta_least_squares': theta,
         'prior_theta': prior_theta, 'physical': physical, 'rank': rank,
         'base_indices': base, 'base_values': beta.tolist(),
-        'combinations': describe_combinations(info),
+        'combinations': describe_combinations(info, names),
+        'names': names,
+        'friction': dict(zip(FRICTION_NAMES, theta_phys[N_PARAMS:].tolist())),
         'singular_values': info['singular'],
         'train': rel_rms(train), 'holdout': rel_rms(held), 'holdout_fraction': holdout,
         'prior': prior.source,
@@ -444,24 +472,30 @@ def identify_samples(samples: Sequence[Dict[str, np.ndarray]], prior: WristParam
 
 
 def identify_bags(paths: Sequence[str], prior: WristParameters, holdout: float = 0.25,
-                  window: int = 15, progress: Progress = None) -> Dict[str, Any]:
+                  window: int = 15, friction: bool = True,
+                  progress: Progress = None) -> Dict[str, Any]:
     """Identify from bags (joint_states positions, velocities, efforts); see identify_samples."""
     samples = []
     for k, path in enumerate(paths):
         samples.append(samples_from_bag(path, prior, window))
         if progress is not None:
             progress(f'identify: read {k + 1}/{len(paths)} {path}')
-    result = identify_samples(samples, prior, holdout, progress)
+    result = identify_samples(samples, prior, holdout, friction, progress)
     result['bags'] = [str(p) for p in paths]
     result['window'] = window
     return result
 
 
-def predict_bag(path: str, params: WristParameters, window: int = 15) -> Dict[str, Any]:
-    """How well `params` predict a bag's efforts: relative RMS error (total, per actuator)."""
+def predict_bag(path: str, params: WristParameters, window: int = 15,
+                friction: Optional[Dict[str, float]] = None) -> Dict[str, Any]:
+    """How well `params` (and gear `friction`, FRICTION_NAMES -> value) predict a bag's
+    efforts: relative RMS error (total, per actuator)."""
     s = samples_from_bag(path, params, window)
     model = dyn.WristModel.from_parameters(params)
     pred = dyn.inverse_dynamics_joints(model, s['q'], s['qd'], s['qdd']) + s['ext']
+    if friction:
+        coef = np.array([friction.get(n, 0.0) for n in FRICTION_NAMES])
+        pred = pred + friction_regressor(s['qd']) @ coef
     err = pred - s['tau']
     return {'bag': str(path), 'samples': int(s['t'].size),
             'relative_rms': math.sqrt(float(np.mean(err ** 2)) / float(np.mean(s['tau'] ** 2))),
@@ -476,7 +510,8 @@ def summary(result: Dict[str, Any]) -> Dict[str, Any]:
     """JSON-ready summary of an identification result."""
     return {
         'bags': result.get('bags', []), 'out': result.get('out'), 'prior': result['prior'],
-        'rank': result['rank'], 'parameters': N_PARAMS,
+        'rank': result['rank'], 'parameters': len(result['names']),
+        'friction': result['friction'],
         'base_parameters': result['combinations']['base'],
         'base_values': result['base_values'],
         'unidentifiable': result['combinations']['unidentifiable'],
@@ -484,7 +519,7 @@ def summary(result: Dict[str, Any]) -> Dict[str, Any]:
         'physical': result['physical'],
         'train': result['train'], 'holdout': result['holdout'],
         'holdout_fraction': result['holdout_fraction'],
-        'theta': dict(zip(PARAM_NAMES, result['theta'].tolist())),
+        'theta': dict(zip(result['names'], result['theta'].tolist())),
         'mapping': 'full set = least-squares solution closest to the prior (scaled by the '
                    "prior's magnitudes), moved within the data's null space to a physical set "
                    'if needed',
@@ -500,10 +535,11 @@ def config_text(result: Dict[str, Any]) -> str:
         'Wrist parameters identified by `orthowrist identify` (interface.md schema, SI units).',
         f'Bags: {", ".join(result.get("bags", []))}',
         f'Prior (start and tie-break): {result["prior"]}. Regressor rank {result["rank"]} of '
-        f'{N_PARAMS} linear parameters.',
+        f'{len(result["names"])} linear parameters'
+        + (' (41 inertial, 4 gear friction).' if result['friction'] else '.'),
         'Not identifiable at all (no effect on the torques): '
         + (', '.join(unident) if unident else 'none') + '.',
-        f'{N_PARAMS - result["rank"] - len(unident)} further parameters enter only in '
+        f'{len(result["names"]) - result["rank"] - len(unident)} further parameters enter only in '
         'combination with the base ones (see `orthowrist identify --json`).',
         'The full set is the least-squares solution closest to the prior, moved within the '
         "data's null space (no fitted torque changes) to the nearest physically valid set; "
@@ -511,6 +547,11 @@ def config_text(result: Dict[str, Any]) -> str:
         f'Held-out relative RMS torque error: {err} ({h["samples"]} samples); training: '
         f'{100.0 * result["train"]["relative_rms"]:.3f} %.',
     ]
+    if result['friction']:
+        paragraphs.append(
+            'Gear friction identified along (tau_f = f_v q\' + f_c tanh(q\' / '
+            f'{COULOMB_SPEED:g} rad/s)); not part of this schema, it belongs to the motor '
+            'node: ' + ', '.join(f'{k} {v:.4g}' for k, v in result['friction'].items()) + '.')
     header = '\n'.join(textwrap.fill(line, 97, break_on_hyphens=False) for line in paragraphs)
     return dump_parameters(result['params'], header)
 
@@ -518,7 +559,7 @@ def config_text(result: Dict[str, Any]) -> str:
 def format_text(result: Dict[str, Any]) -> str:
     """Plain-text report of an identification."""
     lines = [f'identified from {", ".join(result.get("bags", []))} (prior {result["prior"]})',
-             f'regressor rank {result["rank"]} of {N_PARAMS}; base parameters:']
+             f'regressor rank {result["rank"]} of {len(result["names"])}; base parameters:']
     lines += [f'  {t}' for t in result['combinations']['base']]
     lines.append('not identifiable: ' + (', '.join(result['combinations']['unidentifiable'])
                                          or 'none'))
@@ -528,6 +569,9 @@ def format_text(result: Dict[str, Any]) -> str:
                      f'({h["samples"]} samples), training '
                      f'{100 * result["train"]["relative_rms"]:.3f} %')
     lines.append(f'physical: {result["physical"]}')
+    if result['friction']:
+        lines.append('gear friction: ' + ', '.join(f'{k} {v:.4g}'
+                                                   for k, v in result['friction'].items()))
     if result.get('out'):
         lines.append(f'wrote {result["out"]}')
     return '\n'.join(lines)

@@ -91,7 +91,7 @@ def _identify(args: argparse.Namespace) -> int:
 
     prior = _load_config(args.config)
     result = identify.identify_bags(args.bags, prior, holdout=args.holdout,
-                                    window=args.window,
+                                    window=args.window, friction=not args.no_friction,
                                     progress=None if args.quiet else _progress)
     Path(args.out).write_text(identify.config_text(result))
     result['out'] = args.out
@@ -185,6 +185,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--holdout', type=float, default=0.25, metavar='FRACTION',
                    help='fraction of samples (the last part of each bag) held out for the '
                         'validation (default 0.25)')
+    p.add_argument('--no-friction', action='store_true',
+                   help='do not identify gear friction (viscous + Coulomb per actuator) along')
     p.add_argument('--window', type=int, default=15, metavar='N',
                    help='Savitzky-Golay window (samples, odd) for the accelerations')
     _common(p)
