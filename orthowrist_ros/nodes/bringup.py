@@ -219,6 +219,8 @@ def format_summary(s: dict) -> str:
         m = s['motor_saturated_substeps']
         lines.append(f"  motor_node saturated substeps: torque {m['torque']}, speed "
                      f"{m['speed']}, controlled stops {m['controlled_stops']}")
+    if 'bag' in s:
+        lines.append(f"  recorded to: {s['bag']}")
     worst = s['worst_diagnostics']
     lines.append('  diagnostics above OK: ' + (', '.join(f'{k} {v}' for k, v in worst.items())
                                              if worst else 'none'))
