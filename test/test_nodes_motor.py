@@ -10,13 +10,12 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from orthowrist_ros.model import dynamics as dyn
-from orthowrist_ros.model.simulator import PointModel
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE
 from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor, stamp_seconds
 from orthowrist_ros.nodes.motor_node import FOLLOWING, HOLDING, MotorNode, STOPPED
 
 pytestmark = pytest.mark.ros
-POINT = PointModel(dyn.WristModel.from_parameters())
+POINT = dyn.PointDynamics(dyn.WristModel.from_parameters())
 
 
 def _reference(t, amp=0.25, freq=1.0):
@@ -129,7 +128,12 @@ def test_command_timeout_brings_a_controlled_stop(ros_context, spin):
     assert np.abs(v[-1]).max() < 1e-2  # at rest
     # Braking within the stop limit (or the 9.9 rad/s^2 of the motion it brakes from, ruckig
     # starts from the current acceleration), the servo tracking adding a little.
-    acc = np.diff(v, axis=0) / np.diff(t)[:, None]
+    # States are stamped on the node clock while the simulation advances in 0.2 ms substeps,
+    # so difference over at least 5 ms to keep that quantisation out of the acceleration.
+    later = np.searchsorted(t, t + 5e-3)
+    ok = later < len(t)
+    acc = (v[later[ok]] - v[ok]) / (t[later[ok]] - t[ok])[:, None]
+    assert ok.sum() > 10
     assert np.abs(acc).max() < 1.3 * 15.0
     assert np.abs(effort).max() < 74.0
     assert h.motor.torque_saturated == [0, 0]

@@ -170,14 +170,14 @@ def inverse_dynamics_reference(model: WristModel, q: np.ndarray, qd: np.ndarray,
 # follow from the closure s3 = s2 c4, s4 = s1 c3:
 #   [c3, s2 s4; s1 s3, c4] (th3', th4') = (c2 c4 q2', c1 c3 q1').
 
-def _kernel_constants(model: WristModel) -> Tuple[float, ...]:
+def _kernel_constants(model: WristModel, gravity: bool = True) -> Tuple[float, ...]:
     """Flat tuple of the constants the kernel reads (inertias about O, m c, g, J_act)."""
     out = []
     for b in range(4):
         i = model.inertia_o[b]
         out += [i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
         out += list(model.first_moment[b])
-    out += list(model.gravity)
+    out += list(model.gravity) if gravity else [0.0, 0.0, 0.0]
     out.append(model.actuator_inertia)
     return tuple(float(x) for x in out)
 
@@ -195,6 +195,13 @@ def _body_moment(inertia, h, w, a, g):
     return (ixx * ax + ixy * ay + ixz * az + wy * iwz - wz * iwy - (hy * gz - hz * gy),
             ixy * ax + iyy * ay + iyz * az + wz * iwx - wx * iwz - (hz * gx - hx * gz),
             ixz * ax + iyz * ay + izz * az + wx * iwy - wy * iwx - (hx * gy - hy * gx))
+
+
+def _passive_jacobian(s1, c1, s2, c2, s3, c3, s4, c4):
+    # d(th3, th4)/d(q1, q2) from the closure s3 = s2 c4, s4 = s1 c3 (floats or columns).
+    inv = 1.0 / (c3 * c4 - s1 * s2 * s3 * s4)
+    return (-s2 * s4 * c1 * c3 * inv, c2 * c4 * c4 * inv,
+            c1 * c3 * c3 * inv, -s1 * s3 * c2 * c4 * inv)
 
 
 def _torque_kernel(k, q, qd, qdd, ext, sin, cos):
@@ -228,12 +235,7 @@ def _torque_kernel(k, q, qd, qdd, ext, sin, cos):
         (c4 * w2, -w4, -s4 * w2),
         (c4 * a2 - s4 * w4 * w2, -a4, -s4 * a2 - c4 * w4 * w2),
         (c4 * gx + s4 * g2z, g2y, c4 * g2z - s4 * gx))
-    # Passive Jacobian d(th3, th4)/d(q1, q2).
-    inv = 1.0 / (c3 * c4 - s1 * s2 * s3 * s4)
-    jp00 = -s2 * s4 * c1 * c3 * inv
-    jp01 = c2 * c4 * c4 * inv
-    jp10 = c1 * c3 * c3 * inv
-    jp11 = -s1 * s3 * c2 * c4 * inv
+    jp00, jp01, jp10, jp11 = _passive_jacobian(s1, c1, s2, c2, s3, c3, s4, c4)
     te3 = mtx
     de4 = -mdy
     if ext is not None:
@@ -246,18 +248,52 @@ def _torque_kernel(k, q, qd, qdd, ext, sin, cos):
 
 
 class PointDynamics:
-    """Lean per-sample inverse dynamics for the nodes: plain Python floats, no numpy.
+    """Lean per-sample dynamics for the nodes and the simulator: plain Python floats.
 
     Built once from a WristModel; `torques` evaluates the same closed-form kernel as
-    inverse_dynamics_joints for one sample.
+    inverse_dynamics_joints for one sample of the four joints, `inverse` and `forward` work
+    in actuator coordinates (the passive joints from the closed-form kinematics), the mass
+    matrix from two gravity-free kernel evaluations.
     """
 
-    __slots__ = ('_k', 'model')
+    __slots__ = ('_k', '_k0', 'model')
 
     def __init__(self, model: Optional[WristModel] = None) -> None:
         """Precompute the constants of `model` (the default model if None)."""
         self.model = model or WristModel.from_parameters()
         self._k = _kernel_constants(self.model)
+        self._k0 = _kernel_constants(self.model, gravity=False)
+
+    def inverse(self, q1: float, q2: float, w1: float, w2: float, a1: float, a2: float,
+                ext: Optional[Sequence[float]] = None) -> Tuple[float, float]:
+        """Actuator torques [N m] for actuator motion (q [rad], q' [rad/s], q'' [rad/s^2]).
+
+        ext: moment about O of the external load on the terminal (wrist_base) [N m].
+        """
+        q, qd, qdd = kin.actuator_motion_point((q1, q2), (w1, w2), (a1, a2))
+        return _torque_kernel(self._k, q, qd, qdd, ext, math.sin, math.cos)
+
+    def mass_matrix(self, q: Sequence[float]) -> Tuple[float, float, float]:
+        """(m11, m12, m22) [kg m^2] of M at the four joint angles q, actuator inertia in."""
+        s1, c1, s2, c2 = math.sin(q[0]), math.cos(q[0]), math.sin(q[1]), math.cos(q[1])
+        s3, c3, s4, c4 = math.sin(q[2]), math.cos(q[2]), math.sin(q[3]), math.cos(q[3])
+        j00, j01, j10, j11 = _passive_jacobian(s1, c1, s2, c2, s3, c3, s4, c4)
+        # Column i of M is the torque of a unit acceleration of actuator i from rest, g = 0.
+        m11, m21 = _torque_kernel(self._k0, q, _REST, (1.0, 0.0, j00, j10), None,
+                                  math.sin, math.cos)
+        m12, m22 = _torque_kernel(self._k0, q, _REST, (0.0, 1.0, j01, j11), None,
+                                  math.sin, math.cos)
+        return m11, 0.5 * (m12 + m21), m22
+
+    def forward(self, q1: float, q2: float, w1: float, w2: float, t1: float, t2: float,
+                ext: Optional[Sequence[float]] = None) -> Tuple[float, float]:
+        """Actuator accelerations [rad/s^2] under actuator torques (t1, t2) [N m]."""
+        q, qd, qdd = kin.actuator_motion_point((q1, q2), (w1, w2), (0.0, 0.0))
+        h1, h2 = _torque_kernel(self._k, q, qd, qdd, ext, math.sin, math.cos)
+        m11, m12, m22 = self.mass_matrix(q)
+        r1, r2 = t1 - h1, t2 - h2
+        det = m11 * m22 - m12 * m12
+        return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
     def torques(self, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float],
                 ext_moment: Optional[Sequence[float]] = None) -> Tuple[float, float]:
@@ -268,6 +304,9 @@ class PointDynamics:
         (mx, my, mz) in wrist_base [N m], e.g. from tool_tip_moment_point.
         """
         return _torque_kernel(self._k, q, qd, qdd, ext_moment, math.sin, math.cos)
+
+
+_REST = (0.0, 0.0, 0.0, 0.0)
 
 
 def tool_tip_moment_point(v: Sequence[float], force: Sequence[float], tool_length: float,

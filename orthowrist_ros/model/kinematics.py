@@ -393,6 +393,42 @@ def ik_point(v: Tuple[float, float, float], vd: Tuple[float, float, float],
     return q, qd, qdd
 
 
+def forward_motion_point(qa: Tuple[float, float], qad: Tuple[float, float],
+                         qadd: Tuple[float, float]) -> Tuple[Tuple[float, ...], ...]:
+    """Tool direction v, dv/dt, d2v/dt2 (3-tuples) from one actuator motion sample.
+
+    Same formulas as forward_motion: v = u / |u|, u = (s1 c2, c1 s2, -c1 c2).
+    """
+    q1, q2 = qa
+    w1, w2 = qad
+    a1, a2 = qadd
+    s1, c1, s2, c2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
+    ux, uy, uz = s1 * c2, c1 * s2, -c1 * c2
+    u1x, u1y, u1z = c1 * c2, -s1 * s2, s1 * c2
+    u2x, u2y, u2z = -s1 * s2, c1 * c2, c1 * s2
+    ww, w12 = w1 * w1 + w2 * w2, 2.0 * w1 * w2
+    udx, udy, udz = u1x * w1 + u2x * w2, u1y * w1 + u2y * w2, u1z * w1 + u2z * w2
+    uddx = u1x * a1 + u2x * a2 - ux * ww - c1 * s2 * w12
+    uddy = u1y * a1 + u2y * a2 - uy * ww - s1 * c2 * w12
+    uddz = u1z * a1 + u2z * a2 - uz * ww - s1 * s2 * w12
+    r = math.sqrt(1.0 - (s1 * s2) ** 2)
+    vx, vy, vz = ux / r, uy / r, uz / r
+    vud = vx * udx + vy * udy + vz * udz
+    vudd = vx * uddx + vy * uddy + vz * uddz
+    k = (udx * udx + udy * udy + udz * udz - 3.0 * vud * vud) / (r * r)
+    c = 2.0 * vud / (r * r)
+    return ((vx, vy, vz),
+            ((udx - vx * vud) / r, (udy - vy * vud) / r, (udz - vz * vud) / r),
+            ((uddx - vx * vudd) / r - c * udx - vx * k, (uddy - vy * vudd) / r - c * udy - vy * k,
+             (uddz - vz * vudd) / r - c * udz - vz * k))
+
+
+def actuator_motion_point(qa: Tuple[float, float], qad: Tuple[float, float],
+                          qadd: Tuple[float, float]) -> Tuple[Tuple[float, ...], ...]:
+    """All four joints' positions, rates, accelerations (4-tuples) from one actuator sample."""
+    return ik_point(*forward_motion_point(qa, qad, qadd))
+
+
 def check_direction_point(v: Tuple[float, float, float], max_tilt: float) -> Optional[str]:
     """Why one tool direction is unusable (non-finite, not unit, outside), or None if fine."""
     vx, vy, vz = v

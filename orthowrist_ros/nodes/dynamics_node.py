@@ -25,9 +25,8 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from ..model.actuators import DriveLimits, RmsWindow
-from ..model.dynamics import WristModel
+from ..model.dynamics import PointDynamics, tool_tip_moment_point, WristModel
 from ..model.kinematics import ACTUATOR_NAMES
-from ..model.simulator import PointModel
 from .diagnostics import (
     DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status)
 from .messages import (
@@ -92,7 +91,7 @@ class DynamicsNode(Node):
 
     def _build(self) -> None:
         wrist = self.params.wrist()
-        self.point = PointModel(WristModel.from_parameters(wrist))
+        self.point = PointDynamics(WristModel.from_parameters(wrist))
         self.limits = DriveLimits.from_parameters(wrist.actuators)
         self.tool_length = wrist.tool_length
         self.max_tilt = wrist.max_tilt
@@ -160,10 +159,8 @@ class DynamicsNode(Node):
             # Moment about O of the tool-tip wrench: L v x f + torque, v through chain 1.
             c3 = math.cos(th3)
             vx, vy, vz = math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3
-            fx, fy, fz, mx, my, mz = self._wrench
-            length = self.tool_length
-            ext = (length * (vy * fz - vz * fy) + mx, length * (vz * fx - vx * fz) + my,
-                   length * (vx * fy - vy * fx) + mz)
+            w = self._wrench
+            ext = tool_tip_moment_point((vx, vy, vz), w[:3], self.tool_length, w[3:])
             # Workspace from the commanded direction: cos(tilt) = -vz.
             inside = -vz > self._cos_max_tilt
         else:
@@ -172,7 +169,7 @@ class DynamicsNode(Node):
             self.outside += 1
             self._outside_latched = (f'command at q = {[round(x, 4) for x in q]} rad is '
                                      f'outside the {math.degrees(self.max_tilt):.1f} deg cone')
-        tau1, tau2 = self.point.inverse(q1, q2, qd[0], qd[1], qdd[0], qdd[1], ext)
+        tau1, tau2 = self.point.torques(q, qd, qdd, ext)
         t = stamp_seconds(msg.header.stamp)
         self.torque[0].update(tau1)
         self.torque[1].update(tau2)
