@@ -287,3 +287,17 @@ def test_wrong_shapes_are_refused():
         kin.inverse_kinematics(np.zeros((5, 2)))
     with pytest.raises(ValueError, match=r'shape \(N, 2\)'):
         kin.forward_kinematics(np.zeros((5, 3)))
+
+
+def test_scalar_forward_motion_matches_batch():
+    rng = np.random.default_rng(11)
+    qa = rng.uniform(-0.8, 0.8, (200, 2))
+    qad = rng.normal(size=(200, 2)) * 4.0
+    qadd = rng.normal(size=(200, 2)) * 40.0
+    v, vd, vdd = kin.forward_motion(qa, qad, qadd)
+    q, qd, qdd = kin.actuator_motion(qa, qad, qadd)
+    for i in range(200):
+        p = kin.forward_motion_point(tuple(qa[i]), tuple(qad[i]), tuple(qadd[i]))
+        np.testing.assert_allclose(np.array(p), np.stack([v[i], vd[i], vdd[i]]), atol=1e-12)
+        j = kin.actuator_motion_point(tuple(qa[i]), tuple(qad[i]), tuple(qadd[i]))
+        np.testing.assert_allclose(np.array(j), np.stack([q[i], qd[i], qdd[i]]), atol=1e-10)
