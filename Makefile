@@ -10,7 +10,7 @@ export ROS_DOMAIN_ID ?= 77
 export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
 export MPLBACKEND ?= Agg
 
-.PHONY: all venv demo test bench clean
+.PHONY: all venv demo test bench reference-bags clean
 
 all: venv
 
@@ -29,6 +29,10 @@ demo: venv
 
 test: venv
 	$(PY) -m pytest -q
+
+# bags/reference_*.mcap: the demo run and two variants (bags/README.md).
+reference-bags: venv
+	$(PY) bags/make_reference_bags.py
 
 bench: venv
 	$(VENV)/bin/orthowrist bench model --json

@@ -1,0 +1,101 @@
+"""Record the reference bags bags/reference_*.mcap (`make reference-bags`).
+
+Each bag is one run of `.venv/bin/wrist_bringup` with config/wrist.yaml and config/demo.yaml
+(Traj II, R = 0.15 m, gamma = 45 deg, 1 kHz, simulated motors) plus a few `-p node:name:=value`
+overrides, recorded by the bringup's recorder node. The wrench case also runs, in this
+process, a publisher of a constant `tool_wrench` (the machining force) on the same ROS domain.
+The parameters the bags were made with are copied to bags/reference_wrist.yaml, which the
+replay regression test loads. Every run ends by itself (`duration`), with a SIGKILL fallback.
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BAGS = ROOT / 'bags'
+BRINGUP = ROOT / '.venv' / 'bin' / 'wrist_bringup'
+BASE = ['--ros-args', '--params-file', 'config/wrist.yaml', '--params-file', 'config/demo.yaml',
+        '-p', 'recorder:output_dir:=bags', '-p', 'recorder:discovery_period:=0.01']
+ONE_REVOLUTION = ['-p', 'trajectory_node:revolutions:=1.0', '-p', 'wrist_bringup:duration:=2.2']
+# Constant force [N] at the tool tip in wrist_base (torque 0): a machining load.
+WRENCH_FORCE = (20.0, 0.0, 40.0)
+WRENCH_RATE = 100.0  # Hz
+CASES = (
+    ('reference_traj2_r015_g45.mcap', [], False),
+    ('reference_traj2_wrench.mcap', ONE_REVOLUTION, True),
+    ('reference_traj2_ff_off.mcap', ONE_REVOLUTION + ['-p', 'motor_node:feed_forward:=false'],
+     False),
+)
+
+
+def _publish_wrench(stop: threading.Event) -> None:
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.context import Context
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('machining_load', context=context)
+    qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+    pub = node.create_publisher(WrenchStamped, 'tool_wrench', qos)
+    msg = WrenchStamped()
+    msg.header.frame_id = 'wrist_base'
+    msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = WRENCH_FORCE
+    try:
+        while not stop.is_set():
+            msg.header.stamp = node.get_clock().now().to_msg()
+            pub.publish(msg)
+            stop.wait(1.0 / WRENCH_RATE)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def record(name: str, extra: list, wrench: bool) -> None:
+    """Run one case; the bag goes to bags/<name>."""
+    (BAGS / name).unlink(missing_ok=True)
+    stop = threading.Event()
+    thread = None
+    if wrench:
+        thread = threading.Thread(target=_publish_wrench, args=(stop,), daemon=True)
+        thread.start()
+        time.sleep(1.0)  # the load is on before the run starts
+    cmd = [str(BRINGUP)] + BASE + ['-p', f'recorder:output:={name}'] + extra
+    print('$', ' '.join(cmd), flush=True)
+    proc = subprocess.Popen(cmd, cwd=ROOT)
+    try:
+        proc.wait(timeout=60.0)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise SystemExit(f'{name}: wrist_bringup did not end within 60 s (killed)')
+    finally:
+        stop.set()
+        if thread is not None:
+            thread.join(timeout=5.0)
+    if proc.returncode != 0 or not (BAGS / name).is_file():
+        raise SystemExit(f'{name}: wrist_bringup failed ({proc.returncode})')
+
+
+def main() -> int:
+    """Record every case and keep the parameters they were made with."""
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('ROS_DOMAIN_ID', '77')
+    for name, extra, wrench in CASES:
+        record(name, extra, wrench)
+    shutil.copyfile(ROOT / 'config' / 'wrist.yaml', BAGS / 'reference_wrist.yaml')
+    for name, _, _ in CASES:
+        print(f'{name}: {(BAGS / name).stat().st_size} bytes')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
