@@ -2,7 +2,10 @@
 
 Each bag is one run of `.venv/bin/wrist_bringup` with config/wrist.yaml and config/demo.yaml
 (Traj II, R = 0.15 m, gamma = 45 deg, 1 kHz, simulated motors) plus a few `-p node:name:=value`
-overrides, recorded by the bringup's recorder node. The wrench case also runs, in this
+overrides, recorded by the bringup's recorder node (it looks for new topics every 10 ms so
+that it catches the first set-points, and flushes only at close: a flush in the middle of the
+run stalls the single-threaded executor for a few ms, a gap in the set-point stream that the
+simulated drives then catch up on). The wrench case also runs, in this
 process, a publisher of a constant `tool_wrench` (the machining force) on the same ROS domain.
 The parameters the bags were made with are copied to bags/reference_wrist.yaml, which the
 replay regression test loads. Every run ends by itself (`duration`), with a SIGKILL fallback.
@@ -18,9 +21,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 BAGS = ROOT / 'bags'
-BRINGUP = ROOT / '.venv' / 'bin' / 'wrist_bringup'
+BRINGUP = Path(sys.executable).parent / 'wrist_bringup'  # the venv's entry script
 BASE = ['--ros-args', '--params-file', 'config/wrist.yaml', '--params-file', 'config/demo.yaml',
-        '-p', 'recorder:output_dir:=bags', '-p', 'recorder:discovery_period:=0.01']
+        '-p', 'recorder:output_dir:=bags', '-p', 'recorder:discovery_period:=0.01',
+        '-p', 'recorder:flush_interval:=10.0']
 ONE_REVOLUTION = ['-p', 'trajectory_node:revolutions:=1.0', '-p', 'wrist_bringup:duration:=2.2']
 # Constant force [N] at the tool tip in wrist_base (torque 0): a machining load.
 WRENCH_FORCE = (20.0, 0.0, 40.0)
