@@ -1,0 +1,91 @@
+"""Command-line parameter precedence for wrist_bringup (README: Parameters on the command line).
+
+rcl collects every --params-file and -p of the command line into one table keyed by node name,
+in the order each node name first appears; `-p name:=value` belongs to `/**`. rclpy applies
+the table's entries in that order, so with config/wrist.yaml (whose `/**` section comes first)
+before config/demo.yaml (`wrist_bringup:` section), a plain `-p record:=false` lands in the
+earlier `/**` entry and demo.yaml's `record: true` wins. `-p wrist_bringup:record:=false`
+(node-name prefix, after the files) goes into the node's own entry, last, and wins.
+"""
+
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+CONFIG = Path(__file__).resolve().parent.parent / 'config'
+FILES = ['--params-file', str(CONFIG / 'wrist.yaml'), '--params-file', str(CONFIG / 'demo.yaml')]
+
+
+def _bringup_parameters(domain_id, *extra):
+    import rclpy
+    from rclpy.context import Context
+
+    from orthowrist_ros.nodes.bringup import SummaryNode
+
+    context = Context()
+    rclpy.init(args=['wrist_bringup', '--ros-args', *FILES, *extra], context=context,
+               domain_id=domain_id)
+    try:
+        node = SummaryNode(context=context)
+        values = (node.params['record'], node.params['duration'])
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    return values
+
+
+def test_demo_files_alone(domain_id):
+    assert _bringup_parameters(domain_id) == (True, 3.5)
+
+
+def test_plain_override_loses_against_the_node_section(domain_id):
+    # the pitfall: '/**' was first created by wrist.yaml, so it is applied before the
+    # wrist_bringup section of demo.yaml
+    assert _bringup_parameters(domain_id, '-p', 'record:=false', '-p', 'duration:=1.0') == \
+        (True, 3.5)
+
+
+def test_node_prefixed_override_wins(domain_id):
+    assert _bringup_parameters(domain_id, '-p', 'wrist_bringup:record:=false',
+                               '-p', 'wrist_bringup:duration:=1.0') == (False, 1.0)
+
+
+def test_node_prefixed_override_before_the_files_loses(domain_id):
+    import rclpy
+    from rclpy.context import Context
+
+    from orthowrist_ros.nodes.bringup import SummaryNode
+
+    context = Context()
+    rclpy.init(args=['wrist_bringup', '--ros-args', '-p', 'wrist_bringup:record:=false',
+                     *FILES], context=context, domain_id=domain_id)
+    try:
+        node = SummaryNode(context=context)
+        assert node.params['record'] is True  # the later file wins within one entry
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_suite_without_recorder(domain_id, tmp_path, monkeypatch):
+    import rclpy
+    from rclpy.context import Context
+
+    from orthowrist_ros.nodes.bringup import Suite
+
+    monkeypatch.chdir(tmp_path)  # a recorder would create bags/ here
+    context = Context()
+    rclpy.init(args=['wrist_bringup', '--ros-args', *FILES, '-p', 'wrist_bringup:record:=false'],
+               context=context, domain_id=domain_id)
+    try:
+        suite = Suite(context=context)
+        try:
+            assert suite.recorder is None
+            assert 'recorder' not in [n.get_name() for n in suite.nodes]
+        finally:
+            suite.destroy()
+    finally:
+        rclpy.shutdown(context=context)
+    assert not (tmp_path / 'bags').exists()
