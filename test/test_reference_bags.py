@@ -228,3 +228,77 @@ def test_report_cli_and_feed_forward_matters():
         print(f'{name}: steady RMS tracking error {e_on * 1e3:.4f} mrad with feed-forward, '
               f'{e_off * 1e3:.4f} mrad without')
         assert e_off > 5.0 * e_on
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_bag_play_cli_rate_loop_selection_remap_offset(ros_context, domain_id, spin):
+    """`orthowrist bag play` on the demo bag, as a process: --rate 2 --loop, --topics, --remap
+    and --start-offset end to end; stopped by SIGINT after two passes."""
+    import signal
+    import subprocess
+    import sys
+
+    from conftest import ros_env
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from orthowrist_ros.bag.reader import BagReader
+
+    offset = 1.0
+    logs = {}
+    for m in BagReader(DEMO).messages():
+        if m.channel.topic == '/tool_setpoint':
+            logs[m.publish_time_ns] = m.log_time_ns
+    first_log = min(logs.values())
+    node = Node('listener', context=ros_context)
+    stamps = []
+    node.create_subscription(
+        MultiDOFJointTrajectory, '/replayed',
+        lambda m: stamps.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec),
+        QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    orthowrist = str(Path(sys.executable).parent / 'orthowrist')
+    cmd = [orthowrist, 'bag', 'play', str(DEMO), '--rate', '2',
+           '--loop', '--topics', '/tool_setpoint', '/joint_states', '--remap',
+           '/tool_setpoint:=/replayed', '--start-offset', str(offset), '--delay', '1.0',
+           '--json']
+    proc = subprocess.Popen(cmd, env=ros_env(domain_id), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+    def wrapped() -> int:
+        # passes so far: a stamp older than its predecessor starts a new one
+        return sum(1 for a, b in zip(stamps, stamps[1:]) if b < a)
+    try:
+        assert spin(executor, lambda: wrapped() >= 2 or proc.poll() is not None, 60.0)
+        publishers = {t: node.count_publishers(t) for t in
+                      ('/replayed', '/tool_setpoint', '/joint_states', '/joint_commands')}
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+    assert proc.returncode == 0, err
+    report = json.loads(out)
+    assert report['interrupted'] and not report['finished'] and report['loops'] >= 2
+    assert set(report['published']) == {'/tool_setpoint', '/joint_states'}
+    assert publishers == {'/replayed': 1, '/tool_setpoint': 0, '/joint_states': 1,
+                          '/joint_commands': 0}
+    # every pass starts `offset` s of bag time after the first message, and plays in order
+    starts = [0] + [i + 1 for i, (a, b) in enumerate(zip(stamps, stamps[1:])) if b < a]
+    assert len(starts) >= 3
+    earliest = min(logs[s] for s in stamps)
+    assert earliest >= first_log + offset * 1e9
+    for i, j in zip(starts, starts[1:]):
+        one_pass = stamps[i:j]
+        assert one_pass == sorted(one_pass)
+        # a full pass: the set-points from the offset to the end (one may be lost at a wrap)
+        assert len(one_pass) >= sum(1 for v in logs.values()
+                                    if v >= first_log + offset * 1e9) - 2
+    assert logs[stamps[starts[1]]] - (first_log + offset * 1e9) < 5_000_000
