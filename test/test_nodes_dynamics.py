@@ -101,7 +101,9 @@ def test_tool_wrench_adds_the_tool_tip_moment(ros_context, spin):
 def _run_and_report(h, spin, qa, qad, qadd, n=5):
     target = len(h.torques) + n
     for k in range(n):
-        h.pub.publish(_command(qa, qad, qadd, stamp_ns=1_000_000_000 + k * 1_000_000)[0])
+        # Stamps go on increasing across calls: a repeated stamp is refused as out of order.
+        stamp = 1_000_000_000 + (len(h.torques) + k) * 1_000_000
+        h.pub.publish(_command(qa, qad, qadd, stamp_ns=stamp)[0])
     assert spin(h.executor, lambda: len(h.torques) == target, 5.0)
     h.diagnostics.clear()
     h.node.diagnostics.publish()

@@ -135,6 +135,7 @@ class InputMonitor:
         self.last: Optional[float] = None
         self.count = 0
         self.rejected = 0
+        self.rejected_by: Dict[str, int] = {}  # per reason class (messages.Refusal.kind)
         self.last_error = ''
         self._error_latched = False
 
@@ -143,8 +144,14 @@ class InputMonitor:
         self.last = now
         self.count += 1
 
-    def reject(self, reason: str) -> None:
-        """A message arrived and was refused for `reason` (ERROR until the next report)."""
+    def reject(self, reason: str, kind: Optional[str] = None) -> None:
+        """A message arrived and was refused for `reason` (ERROR until the next report).
+
+        It is counted under `kind`, else the reason's own `kind` (messages.Refusal), else
+        'invalid', so a flood shows on /diagnostics as `rejected.<kind>` key-values.
+        """
+        kind = kind or getattr(reason, 'kind', None) or 'invalid'
+        self.rejected_by[kind] = self.rejected_by.get(kind, 0) + 1
         self.rejected += 1
         self.last_error = reason
         self._error_latched = True
@@ -158,6 +165,8 @@ class InputMonitor:
         age = float('inf') if self.last is None else now - self.last
         values = {'topic': self.topic, 'messages': self.count, 'rejected': self.rejected,
                   'age': age, 'timeout': self.timeout}
+        for kind in sorted(self.rejected_by):
+            values[f'rejected.{kind}'] = self.rejected_by[kind]
         if self._error_latched:
             self._error_latched = False
             values['last_error'] = self.last_error

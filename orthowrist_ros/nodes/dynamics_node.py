@@ -12,6 +12,9 @@ Diagnostics per actuator (interface.md): `dynamics_node: actuator_N torque` (ERR
 peak torque), `... torque_rms` (WARN above the continuous rating, RMS over `rms_window` s of
 set-point time), `... speed` (WARN above nominal, ERROR above max joint speed = motor rpm /
 gear ratio), plus `workspace` (ERROR for a command outside the cone) and STALE inputs.
+Refused inputs (a malformed, non-finite or out-of-order joint command; a tool_wrench in another
+frame, non-finite or beyond `max_tool_force` / `max_tool_moment`) publish nothing, are logged
+(throttled) and counted per reason class in the input's `rejected.<kind>` key-values.
 """
 
 import math
@@ -30,8 +33,8 @@ from ..model.kinematics import ACTUATOR_NAMES
 from .diagnostics import (
     DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status)
 from .messages import (
-    COMMAND_QOS, FRAME, JOINT_COMMANDS, read_joint_command, run_main, stamp_seconds,
-    TOOL_WRENCH, TORQUE_COMMANDS)
+    COMMAND_QOS, FRAME, JOINT_COMMANDS, read_joint_command, run_main, stamp_nanoseconds,
+    stamp_seconds, StampOrder, TOOL_WRENCH, TORQUE_COMMANDS, wrench_reason)
 from .parameters import NodeParameters, Spec
 
 SPECS = (
@@ -45,6 +48,10 @@ SPECS = (
          0.01, 3600.0),
     Spec('forward_command_topic', '',
          'Also publish the torques as Float64MultiArray on this topic (empty: off)'),
+    Spec('max_tool_force', 2000.0,
+         'A tool_wrench force beyond this is refused as absurd [N]', 0.0, 1.0e6),
+    Spec('max_tool_moment', 200.0,
+         'A tool_wrench torque beyond this is refused as absurd [N m]', 0.0, 1.0e5),
 )
 
 
@@ -66,6 +73,7 @@ class DynamicsNode(Node):
                                      self.params['input_timeout'])
         self.wrench_input = InputMonitor(f'{name}: tool_wrench input', TOOL_WRENCH,
                                          self.params['wrench_timeout'])
+        self._order = StampOrder(self.params['input_timeout'])
         self.outside = 0
         self._outside_latched: Optional[str] = None
         self.published = 0
@@ -112,10 +120,11 @@ class DynamicsNode(Node):
             self._forward_pub = self.create_publisher(Float64MultiArray, topic, COMMAND_QOS)
 
     def _parameters_changed(self, names: List[str]) -> None:
-        self.commands.timeout = self.params['input_timeout']
+        self.commands.timeout = self._order.timeout = self.params['input_timeout']
         self.wrench_input.timeout = self.params['wrench_timeout']
         if any(n not in ('diagnostics_rate', 'input_timeout', 'wrench_timeout',
-                         'forward_command_topic') for n in names):
+                         'forward_command_topic', 'max_tool_force', 'max_tool_moment')
+               for n in names):
             self._build()
         if 'forward_command_topic' in names:
             self._set_forward_topic()
@@ -131,16 +140,16 @@ class DynamicsNode(Node):
     def tool_wrench_callback(self, msg: WrenchStamped) -> None:
         """Store the tool-tip wrench (force [N], torque [N m] in wrist_base)."""
         now = self._now()
+        reason = wrench_reason(msg, self.params['max_tool_force'],
+                               self.params['max_tool_moment'])
+        if reason is not None:
+            # The previous valid wrench stays in force until it times out.
+            self.wrench_input.reject(reason)
+            self.get_logger().error(f'tool_wrench refused: {reason}', throttle_duration_sec=1.0)
+            return
         f, m = msg.wrench.force, msg.wrench.torque
-        values = (f.x, f.y, f.z, m.x, m.y, m.z)
-        if msg.header.frame_id not in ('', FRAME):
-            self.wrench_input.reject(f'frame {msg.header.frame_id!r} is not {FRAME!r}')
-            return
-        if not all(math.isfinite(c) for c in values):
-            self.wrench_input.reject(f'non-finite wrench {values}')
-            return
         self.wrench_input.received(now)
-        self._wrench = values
+        self._wrench = (f.x, f.y, f.z, m.x, m.y, m.z)
         self._wrench_time = now
 
     def joint_commands_callback(self, msg: JointTrajectory) -> None:
@@ -148,11 +157,15 @@ class DynamicsNode(Node):
         now = self._now()
         self.commands.received(now)
         reason, q, qd, qdd = read_joint_command(msg)
+        if reason is None:
+            stamp_ns = stamp_nanoseconds(msg.header.stamp)
+            reason = self._order.reason(stamp_ns, now)
         if reason is not None:
             self.commands.reject(reason)
             self.get_logger().error(f'joint_commands refused: {reason}',
                                     throttle_duration_sec=1.0)
             return
+        self._order.accept(stamp_ns, now)
         q1, q2, th3 = q[0], q[1], q[2]
         ext = None
         if self._wrench is not None and now - self._wrench_time <= self.wrench_input.timeout:
@@ -206,9 +219,10 @@ class DynamicsNode(Node):
         out.append(self.commands.report(now))
         wrench = self.wrench_input.report(now)
         if self.wrench_input.last is None and wrench.level != bytes([ERROR]):
-            # The wrench input is optional: no machining force is a valid state.
+            # The wrench input is optional: no machining force is a valid state (the counts,
+            # refusals per reason among them, stay in the key-values).
             wrench = status(wrench.name, OK, 'no tool_wrench received (zero load)',
-                            {'topic': TOOL_WRENCH, 'messages': 0})
+                            {kv.key: kv.value for kv in wrench.values})
         out.append(wrench)
         return out
 

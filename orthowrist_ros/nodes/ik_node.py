@@ -4,9 +4,11 @@ Subscribes `tool_setpoint` (trajectory_msgs/MultiDOFJointTrajectory) and publish
 `joint_commands` (trajectory_msgs/JointTrajectory: positions [rad], velocities [rad/s],
 accelerations [rad/s^2] of actuator_1, actuator_2, passive_3, passive_4), stamped with the
 set-point's stamp. A set-point that is malformed, non-finite, has a non-unit orientation or
-points outside the workspace cone (`workspace.max_tilt`) is refused: it is logged
-(throttled), counted and reported as ERROR on /diagnostics, and nothing is published for it,
-so downstream keeps the last valid command.
+points outside the workspace cone (`workspace.max_tilt`), has joint names other than
+['tool'], another frame or a stamp not after the last accepted one (messages.StampOrder) is
+refused: it is logged (throttled), counted per reason class (`rejected.<kind>` key-values)
+and reported as ERROR on /diagnostics, and nothing is published for it, so downstream keeps
+the last valid command.
 """
 
 from typing import List, Optional, Sequence
@@ -18,7 +20,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from ..model.kinematics import check_direction_point, ik_point
 from .diagnostics import DiagnosticsPublisher, InputMonitor
 from .messages import (
-    COMMAND_QOS, JOINT_COMMANDS, new_joint_command, read_setpoint, run_main, TOOL_SETPOINT)
+    COMMAND_QOS, JOINT_COMMANDS, new_joint_command, OUTSIDE_WORKSPACE, read_setpoint, Refusal,
+    run_main, stamp_nanoseconds, StampOrder, TOOL_SETPOINT)
 from .parameters import NodeParameters, Spec
 
 SPECS = (
@@ -42,6 +45,7 @@ class IkNode(Node):
         self.input = InputMonitor(f'{self.get_name()}: tool_setpoint input', TOOL_SETPOINT,
                                   self.params['input_timeout'])
         self.last_rejection: Optional[str] = None
+        self._order = StampOrder(self.params['input_timeout'])
         self._pub = self.create_publisher(type(self._out), JOINT_COMMANDS, COMMAND_QOS)
         self._sub = self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
                                              self.tool_setpoint_callback, COMMAND_QOS)
@@ -50,7 +54,7 @@ class IkNode(Node):
 
     def _parameters_changed(self, names: List[str]) -> None:
         self._max_tilt = float(self.params['workspace.max_tilt'])
-        self.input.timeout = self.params['input_timeout']
+        self.input.timeout = self._order.timeout = self.params['input_timeout']
         if 'diagnostics_rate' in names:
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
 
@@ -59,11 +63,18 @@ class IkNode(Node):
 
     def tool_setpoint_callback(self, msg: MultiDOFJointTrajectory) -> None:
         """Convert one set-point; refuse a bad one and keep the last valid command."""
-        self.input.received(self._now())
+        now = self._now()
+        self.input.received(now)
         reason, v, vd, vdd = read_setpoint(msg)
         if reason is None:
             reason = check_direction_point(v, self._max_tilt)
+            if reason is not None:
+                reason = Refusal(reason, OUTSIDE_WORKSPACE)
         if reason is None:
+            stamp_ns = stamp_nanoseconds(msg.header.stamp)
+            reason = self._order.reason(stamp_ns, now)
+        if reason is None:
+            self._order.accept(stamp_ns, now)
             q, qd, qdd = ik_point(v, vd, vdd)
             point = self._point
             point.positions = q

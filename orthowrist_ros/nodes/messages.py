@@ -12,20 +12,22 @@ Conversions are float-only (no numpy) because they run once per message at 1 kHz
 """
 
 import math
+import os
 import signal
 import threading
 from typing import Callable, Iterable, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Transform, Twist
+from geometry_msgs.msg import Transform, Twist, Vector3Stamped, WrenchStamped
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import (
     JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory,
     MultiDOFJointTrajectoryPoint)
 
-from ..model.kinematics import JOINT_NAMES
+from ..model.kinematics import check_direction_point, JOINT_NAMES
 
 Vec = Tuple[float, float, float]
 
@@ -44,6 +46,29 @@ COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          durability=DurabilityPolicy.VOLATILE)
 
 QUATERNION_TOLERANCE = 1e-6  # | |q| - 1 | allowed in a set-point orientation
+
+# Reason classes of a refused message: every node counts its refusals per class on
+# /diagnostics (`rejected.<kind>`), so a flood of one kind of bad input is told from another.
+MALFORMED = 'malformed'  # wrong number of points, transforms or values
+WRONG_JOINTS = 'joint_names'
+NON_FINITE = 'non_finite'
+NOT_UNIT = 'not_unit'  # orientation quaternion (or direction) not of unit length
+OUTSIDE_WORKSPACE = 'outside_workspace'
+OUT_OF_ORDER = 'out_of_order'  # stamp not after the last accepted one
+WRONG_FRAME = 'frame'
+BEYOND_BOUND = 'beyond_bound'  # finite, but beyond a declared bound
+
+
+class Refusal(str):
+    """Why a message is refused: the text (a str, for logs) and its reason class `kind`."""
+
+    kind: str
+
+    def __new__(cls, text: str, kind: str) -> 'Refusal':
+        """Reason `text` of class `kind` (one of the constants above)."""
+        obj = super().__new__(cls, text)
+        obj.kind = kind
+        return obj
 
 
 def stamp_seconds(stamp: Time) -> float:
@@ -126,12 +151,18 @@ def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec
     """
     zero = (0.0, 0.0, 0.0)
     if len(msg.points) != 1:
-        return f'expected one point, got {len(msg.points)}', zero, zero, zero
+        return Refusal(f'expected one point, got {len(msg.points)}', MALFORMED), zero, zero, zero
+    if len(msg.joint_names) != 1 or msg.joint_names[0] != TOOL_JOINT:
+        return (Refusal(f'expected joint_names [{TOOL_JOINT!r}], got {list(msg.joint_names)}',
+                        WRONG_JOINTS), zero, zero, zero)
+    if msg.header.frame_id not in ('', FRAME):
+        return (Refusal(f'frame {msg.header.frame_id!r} is not {FRAME!r}', WRONG_FRAME),
+                zero, zero, zero)
     point = msg.points[0]
     if not (len(point.transforms) == len(point.velocities) == len(point.accelerations) == 1):
-        return ('expected one transform, velocity and acceleration, got '
-                f'{len(point.transforms)}, {len(point.velocities)}, '
-                f'{len(point.accelerations)}'), zero, zero, zero
+        return Refusal('expected one transform, velocity and acceleration, got '
+                       f'{len(point.transforms)}, {len(point.velocities)}, '
+                       f'{len(point.accelerations)}', MALFORMED), zero, zero, zero
     r = point.transforms[0].rotation
     wm = point.velocities[0].angular
     am = point.accelerations[0].angular
@@ -140,10 +171,12 @@ def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec
     dw = (am.x, am.y, am.z)
     values = (x, y, z, qw) + w + dw
     if not all(math.isfinite(c) for c in values):
-        return f'non-finite value in {[round(c, 6) for c in values]}', zero, zero, zero
+        return (Refusal(f'non-finite value in {[round(c, 6) for c in values]}', NON_FINITE),
+                zero, zero, zero)
     norm = math.sqrt(x * x + y * y + z * z + qw * qw)
     if abs(norm - 1.0) > QUATERNION_TOLERANCE:
-        return f'orientation quaternion is not unit (norm {norm:.9g})', zero, zero, zero
+        return (Refusal(f'orientation quaternion is not unit (norm {norm:.9g})', NOT_UNIT),
+                zero, zero, zero)
     v = direction_from_quaternion(x, y, z, qw)
     vd = cross(w, v)
     vdd_a = cross(dw, v)
@@ -169,20 +202,122 @@ def read_joint_command(msg: JointTrajectory
     """(reason or None, q, qd, qdd) of a joint_commands message, in JOINT_NAMES order."""
     empty: Sequence[float] = ()
     if len(msg.points) != 1:
-        return f'expected one point, got {len(msg.points)}', empty, empty, empty
-    if list(msg.joint_names) != list(JOINT_NAMES):
-        return (f'expected joints {list(JOINT_NAMES)}, got {list(msg.joint_names)}',
+        return (Refusal(f'expected one point, got {len(msg.points)}', MALFORMED),
                 empty, empty, empty)
+    if list(msg.joint_names) != list(JOINT_NAMES):
+        return (Refusal(f'expected joints {list(JOINT_NAMES)}, got {list(msg.joint_names)}',
+                        WRONG_JOINTS), empty, empty, empty)
     p = msg.points[0]
     if not (len(p.positions) == len(p.velocities) == len(p.accelerations) == 4):
-        return ('expected 4 positions, velocities and accelerations, got '
-                f'{len(p.positions)}, {len(p.velocities)}, {len(p.accelerations)}',
-                empty, empty, empty)
+        return (Refusal('expected 4 positions, velocities and accelerations, got '
+                        f'{len(p.positions)}, {len(p.velocities)}, {len(p.accelerations)}',
+                        MALFORMED), empty, empty, empty)
     for seq in (p.positions, p.velocities, p.accelerations):
         for c in seq:
             if not math.isfinite(c):
-                return 'non-finite joint command', empty, empty, empty
+                return Refusal('non-finite joint command', NON_FINITE), empty, empty, empty
     return None, p.positions, p.velocities, p.accelerations
+
+
+# --------------------------------------------------------------------------------------------
+# torque_commands, tool_wrench, stamp order
+
+def read_torque_command(msg: JointState, names: Sequence[str]
+                        ) -> Tuple[Optional[Refusal], Tuple[float, ...]]:
+    """(reason or None, (q1, q2, qd1, qd2, tau1, tau2)) of a torque_commands message.
+
+    names: the two actuator names the message must start with, each with a position,
+    velocity and effort; every value finite.
+    """
+    n = len(names)
+    if list(msg.name[:n]) != list(names):
+        return Refusal(f'expected joints {list(names)}, got {list(msg.name)}', WRONG_JOINTS), ()
+    if len(msg.position) < n or len(msg.velocity) < n or len(msg.effort) < n:
+        return Refusal(f'expected {n} positions, velocities and efforts, got '
+                       f'{len(msg.position)}, {len(msg.velocity)}, {len(msg.effort)}',
+                       MALFORMED), ()
+    values = (msg.position[0], msg.position[1], msg.velocity[0], msg.velocity[1],
+              msg.effort[0], msg.effort[1])
+    if not all(math.isfinite(x) for x in values):
+        return Refusal(f'non-finite command {values}', NON_FINITE), ()
+    return None, values
+
+
+def wrench_reason(msg: WrenchStamped, max_force: float, max_moment: float
+                  ) -> Optional[Refusal]:
+    """Why a tool_wrench is refused (frame, non-finite, |f| > max_force [N] or |m| >
+    max_moment [N m]), or None: an absurd load would become an absurd torque command."""
+    if msg.header.frame_id not in ('', FRAME):
+        return Refusal(f'frame {msg.header.frame_id!r} is not {FRAME!r}', WRONG_FRAME)
+    f, m = msg.wrench.force, msg.wrench.torque
+    values = (f.x, f.y, f.z, m.x, m.y, m.z)
+    if not all(math.isfinite(c) for c in values):
+        return Refusal(f'non-finite wrench {values}', NON_FINITE)
+    force = math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)
+    moment = math.sqrt(m.x * m.x + m.y * m.y + m.z * m.z)
+    if force > max_force:
+        return Refusal(f'force {force:.6g} N beyond the bound {max_force:.6g} N', BEYOND_BOUND)
+    if moment > max_moment:
+        return Refusal(f'moment {moment:.6g} N m beyond the bound {max_moment:.6g} N m',
+                       BEYOND_BOUND)
+    return None
+
+
+def read_direction_goal(msg: Vector3Stamped, max_tilt: float
+                        ) -> Tuple[Optional[Refusal], Vec]:
+    """(reason or None, unit direction) of a tool_direction_goal.
+
+    Its length carries no meaning (a user need not normalise it); a zero or non-finite
+    vector, another frame or a direction outside the cone of half-angle max_tilt is refused.
+    """
+    v = (msg.vector.x, msg.vector.y, msg.vector.z)
+    if msg.header.frame_id not in ('', FRAME):
+        return Refusal(f'frame {msg.header.frame_id!r} is not {FRAME!r}', WRONG_FRAME), v
+    if not all(math.isfinite(c) for c in v):
+        return Refusal(f'non-finite direction {list(v)}', NON_FINITE), v
+    norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if not norm > 1e-9:
+        return Refusal(f'direction {list(v)} has no length', NOT_UNIT), v
+    v = (v[0] / norm, v[1] / norm, v[2] / norm)
+    reason = check_direction_point(v, max_tilt)
+    return (None if reason is None else Refusal(reason, OUTSIDE_WORKSPACE)), v
+
+
+def stamp_order_reason(stamp_ns: int, last_ns: Optional[int]) -> Optional[Refusal]:
+    """Why a stamp is out of order: not after the last accepted stamp `last_ns` (None: any)."""
+    if last_ns is None or stamp_ns > last_ns:
+        return None
+    return Refusal(f'stamp {stamp_ns * 1e-9:.9f} s is not after the last accepted '
+                   f'{last_ns * 1e-9:.9f} s', OUT_OF_ORDER)
+
+
+class StampOrder:
+    """Stamps of one input must increase while it is live.
+
+    A stamp not after the last accepted one is refused while that one is younger than
+    `timeout` s (node clock): a late, duplicated or reordered message of the running stream.
+    After a pause (the input went stale) or when the node clock went backwards (a replay
+    started over under use_sim_time), any stamp starts a new sequence, so a restarted
+    publisher or replay is taken up instead of refused for ever.
+    """
+
+    def __init__(self, timeout: float) -> None:
+        """Inputs older than `timeout` [s] no longer bind the order."""
+        self.timeout = timeout
+        self.last_ns: Optional[int] = None
+        self._accepted_at = 0.0
+
+    def reason(self, stamp_ns: int, now: float) -> Optional[Refusal]:
+        """Why a message stamped stamp_ns, arriving at now [s], is out of order, or None."""
+        last = self.last_ns
+        if last is None or not 0.0 <= now - self._accepted_at <= self.timeout:
+            return None
+        return stamp_order_reason(stamp_ns, last)
+
+    def accept(self, stamp_ns: int, now: float) -> None:
+        """The message stamped stamp_ns was accepted at now [s]."""
+        self.last_ns = stamp_ns
+        self._accepted_at = now
 
 
 # --------------------------------------------------------------------------------------------
@@ -233,7 +368,8 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
     """Body of every node executable: init (our own signal handling), spin, clean up.
 
     factory() builds the nodes after rclpy.init (so parameter files apply); a refused start
-    parameter is logged and ends the process with status 2.
+    parameter is logged and ends the process with status 2. $ORTHOWRIST_EXECUTOR chooses the
+    executor ('events', the default, or 'single').
     """
     import rclpy
     from rclpy.exceptions import InvalidParameterValueException
@@ -248,7 +384,9 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
         except (InvalidParameterValueException, ValueError) as exc:
             rclpy.logging.get_logger('orthowrist').fatal(f'refused to start: {exc}')
             return 2
-        spin_nodes(nodes, context)
+        # The executor is a property of the process, not of a node: the environment picks it.
+        spin_nodes(nodes, context, make_executor(
+            context, os.environ.get('ORTHOWRIST_EXECUTOR', 'events')))
         return 0
     finally:
         for node in nodes:

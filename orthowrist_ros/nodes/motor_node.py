@@ -23,7 +23,6 @@ holds against gravity; diagnostics report the input STALE and the state ERROR un
 resume. Commands are only accepted while the node is active.
 """
 
-import math
 from typing import List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -37,7 +36,7 @@ from ..model.kinematics import ACTUATOR_NAMES, JOINT_NAMES
 from ..model.simulator import CommandReference, joint_state, StopReference, WristSimulator
 from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, WARN
 from .messages import COMMAND_QOS, FRAME, JOINT_STATES, run_main, stamp_seconds
-from .messages import TORQUE_COMMANDS
+from .messages import read_torque_command, stamp_nanoseconds, StampOrder, TORQUE_COMMANDS
 from .parameters import NodeParameters, Spec
 
 SPECS = (
@@ -106,6 +105,7 @@ class MotorNode(LifecycleNode):
         self.stops = 0
         self.input = InputMonitor(f'{self.get_name()}: torque_commands input',
                                   TORQUE_COMMANDS, self.params['command_timeout'])
+        self._order = StampOrder(self.params['command_timeout'])
 
     # ---------------------------------------------------------------------------------------
     # Lifecycle
@@ -201,7 +201,7 @@ class MotorNode(LifecycleNode):
         self._period_lim = [0, 0]
 
     def _parameters_changed(self, names: List[str]) -> None:
-        self.input.timeout = self.params['command_timeout']
+        self.input.timeout = self._order.timeout = self.params['command_timeout']
         if self.sim is not None and any(n not in ('command_timeout', 'autostart', 'rate',
                                                   'diagnostics_rate') for n in names):
             self._build()
@@ -264,17 +264,19 @@ class MotorNode(LifecycleNode):
         """Advance the wrist to the command's stamp, publish the state, adopt the command."""
         if not self._active or self.sim is None:
             return
-        if len(msg.position) < 2 or len(msg.velocity) < 2 or len(msg.effort) < 2 \
-                or list(msg.name[:2]) != list(ACTUATOR_NAMES):
-            self.input.reject(f'expected {list(ACTUATOR_NAMES)} with position, velocity and '
-                              f'effort, got {list(msg.name)}')
+        now = self._clock_seconds()
+        reason, values = read_torque_command(msg, ACTUATOR_NAMES)
+        if reason is None:
+            stamp_ns = stamp_nanoseconds(msg.header.stamp)
+            # The simulation cannot go back in time: a late command is dropped, not obeyed.
+            reason = self._order.reason(stamp_ns, now)
+        if reason is not None:
+            self.input.reject(reason)
+            self.get_logger().error(f'torque_commands refused: {reason}',
+                                    throttle_duration_sec=1.0)
             return
-        values = (msg.position[0], msg.position[1], msg.velocity[0], msg.velocity[1],
-                  msg.effort[0], msg.effort[1])
-        if not all(math.isfinite(x) for x in values):
-            self.input.reject(f'non-finite command {values}')
-            return
-        self.input.received(self._clock_seconds())
+        self._order.accept(stamp_ns, now)
+        self.input.received(now)
         self.received += 1
         t = stamp_seconds(msg.header.stamp)
         self._advance(t)

@@ -21,7 +21,7 @@ ends (or stops) the node keeps publishing the held direction so downstream stays
 """
 
 import math
-from typing import Optional, Sequence, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
@@ -31,11 +31,11 @@ from std_srvs.srv import SetBool, Trigger
 
 from ..model import trajectories as traj
 from ..model.actuators import VelocityProfile
-from ..model.kinematics import check_direction_point, ik_point, WorkspaceError
+from ..model.kinematics import ik_point, WorkspaceError
 from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
 from .messages import (
-    COMMAND_QOS, fill_setpoint, JOINT_STATES, new_setpoint_message, run_main,
-    terminal_point, TOOL_DIRECTION_GOAL, TOOL_SETPOINT)
+    COMMAND_QOS, fill_setpoint, JOINT_STATES, new_setpoint_message, read_direction_goal,
+    run_main, terminal_point, TOOL_DIRECTION_GOAL, TOOL_SETPOINT)
 from .parameters import NodeParameters, Spec
 
 Vec = Tuple[float, float, float]
@@ -91,6 +91,7 @@ class TrajectoryNode(Node):
         self._last_v: Optional[Vec] = None
         self._measured_v: Optional[Vec] = None
         self._queued_goal: Optional[Vec] = None
+        self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
         self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self._msg = new_setpoint_message()
         self._pub = self.create_publisher(type(self._msg), TOOL_SETPOINT, COMMAND_QOS)
@@ -243,15 +244,7 @@ class TrajectoryNode(Node):
 
     def tool_direction_goal_callback(self, msg: Vector3Stamped) -> None:
         """Move to a user's direction (after a stop on the path if one is running)."""
-        v = (msg.vector.x, msg.vector.y, msg.vector.z)
-        norm = math.sqrt(sum(c * c for c in v))
-        if math.isfinite(norm) and norm > 1e-9:
-            # A direction: its length carries no meaning, so a user need not normalise it.
-            v = (v[0] / norm, v[1] / norm, v[2] / norm)
-        if msg.header.frame_id not in ('', 'wrist_base'):
-            self._refuse_goal(f'frame {msg.header.frame_id!r} is not wrist_base')
-            return
-        reason = check_direction_point(v, self.params['workspace.max_tilt'])
+        reason, v = read_direction_goal(msg, self.params['workspace.max_tilt'])
         if reason:
             self._refuse_goal(reason)
             return
@@ -262,6 +255,8 @@ class TrajectoryNode(Node):
         self.go_to(v)
 
     def _refuse_goal(self, reason: str) -> None:
+        kind = getattr(reason, 'kind', 'invalid')
+        self.rejected_goals[kind] = self.rejected_goals.get(kind, 0) + 1
         self.preflight_error = f'tool_direction_goal refused: {reason}'
         self.get_logger().error(self.preflight_error)
 
@@ -343,12 +338,14 @@ class TrajectoryNode(Node):
 
     def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
         name = self.get_name()
+        pre_values = {'max_tilt_deg': math.degrees(self.params['workspace.max_tilt']),
+                      'rejected_goals': sum(self.rejected_goals.values())}
+        for kind in sorted(self.rejected_goals):
+            pre_values[f'rejected.{kind}'] = self.rejected_goals[kind]
         if self.preflight_error:
-            pre = status(f'{name}: preflight', ERROR, self.preflight_error,
-                         {'max_tilt_deg': math.degrees(self.params['workspace.max_tilt'])})
+            pre = status(f'{name}: preflight', ERROR, self.preflight_error, pre_values)
         else:
-            pre = status(f'{name}: preflight', OK, 'last plan inside the workspace',
-                         {'max_tilt_deg': math.degrees(self.params['workspace.max_tilt'])})
+            pre = status(f'{name}: preflight', OK, 'last plan inside the workspace', pre_values)
         plan = self.plan
         values = {'state': self.state, 'published': self.published,
                   'plan': plan.name if plan else '', 'plan_time': self._s,
