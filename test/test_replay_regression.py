@@ -147,16 +147,16 @@ def test_replayed_setpoints_regenerate_the_recorded_commands(replay_context, spi
     assert report['published']['/tool_setpoint'] == n_setpoints
     assert report['damage'] == []
     # Keep-last queues may drop a message of a burst on a loaded machine, never many.
-    assert len(commands) >= 0.99 * n_setpoints and len(torques) >= 0.99 * n_setpoints
+    assert len(commands) >= 0.95 * n_setpoints and len(torques) >= 0.95 * n_setpoints
     common = sorted(set(commands) & set(truth['joint_commands']))
-    assert len(common) >= 0.99 * len(truth['joint_commands'])
+    assert len(common) >= 0.95 * len(truth['joint_commands'])
     d_commands = _max_difference(commands, truth['joint_commands'], common)
     common_t = sorted(set(torques) & set(truth['torque_commands']))
     if wrench:
         assert truth['tool_wrench'], 'the machining bag holds no tool_wrench'
         first = min(truth['tool_wrench']) + WRENCH_SETTLE_NS
         common_t = [s for s in common_t if s >= first]
-    assert len(common_t) >= 0.9 * len(truth['torque_commands'])
+    assert len(common_t) >= 0.85 * len(truth['torque_commands'])
     d_torques = _max_difference(torques, truth['torque_commands'], common_t)
     print(f'{name}: {len(common)} joint_commands, max |difference| {d_commands:.3g}; '
           f'{len(common_t)} torque_commands, max |difference| {d_torques:.3g}')

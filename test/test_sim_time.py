@@ -1,6 +1,6 @@
 """use_sim_time: ik_node and dynamics_node follow the /clock the player publishes from a bag.
 
-A bag cut from the reference run holds 0.4 s of its set-points, then a gap of 1.0 s that only
+A bag cut from the reference run holds 0.4 s of its set-points (every 4th), then a gap of 1.0 s that only
 a final marker message closes, so the player's /clock goes on through the gap. Played at rate
 2.0 and at rate 0.5 into ik_node and dynamics_node with use_sim_time = true, every output stamp
 (commands and /diagnostics) lies on the bag's time line, and the STALE timeouts and the
@@ -27,7 +27,7 @@ DIAG_RATE = 10.0  # Hz
 
 @pytest.fixture(scope='module')
 def gap_bag(tmp_path_factory) -> dict:
-    """Set-points of the reference bag for KEEP_NS, then GAP_NS of silence, then a marker."""
+    """Set-points of the reference bag over KEEP_NS, then GAP_NS of silence, then a marker."""
     from rclpy.serialization import serialize_message
     from std_msgs.msg import String
 
@@ -35,7 +35,9 @@ def gap_bag(tmp_path_factory) -> dict:
     reader = BagReader(REFERENCE)
     setpoints = [m for m in reader.messages() if m.channel.topic == '/tool_setpoint']
     t0 = setpoints[0].log_time_ns + SKIP_NS
-    kept = [m for m in setpoints if t0 <= m.log_time_ns < t0 + KEEP_NS]
+    # every 4th (250 Hz): the test is about time, not throughput (at rate 2 in one executor
+    # 2 kHz overruns the depth-10 queues of a loaded machine)
+    kept = [m for m in setpoints if t0 <= m.log_time_ns < t0 + KEEP_NS][::4]
     with Rosbag2McapWriter(path) as writer:
         ch = kept[0].channel
         sp = writer.add_topic(ch.topic, ch.type_name, ch.qos_profiles_yaml, ch.type_hash,
@@ -121,18 +123,19 @@ def test_stamps_and_stale_timeouts_follow_the_bag_clock(ros_context, spin, gap_b
     got, sim_end = _play(ros_context, spin, gap_bag, rate)
     first, last = gap_bag['first_ns'], gap_bag['last_ns']
     end = last + GAP_NS
-    # /clock carries bag time, and the nodes' clocks followed it.
+    # /clock carries bag time, and the nodes' clocks followed it (the player's last /clock
+    # may run a tick past the last message before it notices the end)
     clock = [_ns(c.clock) for c in got['clock']]
-    assert clock and clock == sorted(clock) and first <= clock[0] and clock[-1] <= end
-    assert last < sim_end <= end
-    # Commands carry the set-point stamps (the recorded ones). (Keep-last queues of depth 10
-    # may drop some of a burst at rate 2 in one executor; this test is about time.)
+    slack = 50_000_000
+    assert clock and clock == sorted(clock) and first <= clock[0] and clock[-1] <= end + slack
+    assert last < sim_end <= end + slack
+    # Commands carry the set-point stamps (the recorded ones).
     n = gap_bag['count']
     log_of = gap_bag['log_of_stamp']
     outputs = {}
     for topic in ('joint_commands', 'torque_commands'):
         out = {_ns(m.header.stamp) for m in got[topic]}
-        assert len(out) >= 0.5 * n and out <= set(log_of), topic
+        assert len(out) >= 0.9 * n and out <= set(log_of), topic
         outputs[topic] = out
     # bag time at which each node got its last input: the log time of its last output's stamp
     last_in = {'ik_node: tool_setpoint input': log_of[max(outputs['joint_commands'])],
@@ -141,7 +144,7 @@ def test_stamps_and_stale_timeouts_follow_the_bag_clock(ros_context, spin, gap_b
         reports = [r for r in _statuses(got, name) if r[0] > 0]  # 0: before the first /clock
         assert reports, name
         # every report is stamped with bag time, none with the wall time of the test
-        assert all(first - NS // 10 <= r[0] <= end for r in reports), name
+        assert all(first - NS // 10 <= r[0] <= end + slack for r in reports), name
         # while the set-points arrive: OK (the first report may precede the first one)
         during = [r for r in reports if first + TIMEOUT * NS < r[0] <= last]
         assert during and all(r[1] == 0 for r in during), (name, during)
