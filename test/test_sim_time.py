@@ -1,12 +1,12 @@
 """use_sim_time: ik_node and dynamics_node follow the /clock the player publishes from a bag.
 
-A bag cut from the reference run holds 0.4 s of its set-points (every 4th), then a gap of 1.0 s that only
-a final marker message closes, so the player's /clock goes on through the gap. Played at rate
-2.0 and at rate 0.5 into ik_node and dynamics_node with use_sim_time = true, every output stamp
-(commands and /diagnostics) lies on the bag's time line, and the STALE timeouts and the
-diagnostics period count in bag time: STALE comes input_timeout of bag time after the last
-set-point, and the gap holds the same number of 10 Hz reports at either rate (wall time
-differs by 4x). Nothing is asserted on wall-clock time.
+A bag cut from the reference run holds 0.4 s of its set-points (every 4th), then a gap of
+1.0 s that only a final marker message closes, so the player's /clock goes on through the
+gap. Played at rate 2.0 and at rate 0.5 into ik_node and dynamics_node with use_sim_time =
+true, every output stamp (commands and /diagnostics) lies on the bag's time line, and the
+STALE timeouts and the diagnostics period count in bag time: STALE comes input_timeout of bag
+time after the last set-point, and the gap holds the same number of 10 Hz reports at either
+rate (wall time differs by 4x). Nothing is asserted on wall-clock time.
 """
 
 from pathlib import Path
