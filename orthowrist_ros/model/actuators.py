@@ -251,3 +251,50 @@ def stop_profile(position: Sequence[float], velocity: Sequence[float],
                  max_jerk: float) -> VelocityProfile:
     """Controlled, jerk-limited stop to rest of the actuators from their current state."""
     return VelocityProfile(position, velocity, acceleration, max_acceleration, max_jerk)
+
+
+class PositionProfile:
+    """Jerk-limited motion of n coordinates from a state (p, v, a) to rest at zero (ruckig).
+
+    Used by the drives to rejoin a command stream after a controlled stop: the coordinates
+    are the offset of the wrist from the commands, brought to zero within the limits, all
+    finishing together.
+    """
+
+    def __init__(self, position: Sequence[float], velocity: Sequence[float],
+                 acceleration: Sequence[float], max_velocity: float, max_acceleration: float,
+                 max_jerk: float) -> None:
+        """Plan from (position, velocity, acceleration) to (0, 0, 0) within the limits.
+
+        max_velocity [unit/s], max_acceleration [unit/s^2], max_jerk [unit/s^3] apply to every
+        coordinate; an initial rate or acceleration beyond them is brought back first.
+        """
+        n = len(position)
+        for name, value in (('velocity', max_velocity), ('acceleration', max_acceleration),
+                            ('jerk', max_jerk)):
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f'rejoin {name} limit must be positive, got {value}')
+        inp = InputParameter(n)
+        inp.synchronization = Synchronization.Time
+        inp.current_position = [float(x) for x in position]
+        inp.current_velocity = [float(x) for x in velocity]
+        inp.current_acceleration = [float(x) for x in acceleration]
+        inp.target_position = [0.0] * n
+        inp.target_velocity = [0.0] * n
+        inp.target_acceleration = [0.0] * n
+        inp.max_velocity = [float(max_velocity)] * n
+        inp.max_acceleration = [float(max_acceleration)] * n
+        inp.max_jerk = [float(max_jerk)] * n
+        self._traj = Trajectory(n)
+        result = Ruckig(n).calculate(inp, self._traj)
+        if result not in (Result.Working, Result.Finished):
+            raise ValueError(f'ruckig could not plan the rejoin from {inp}: {result}')
+        self.duration = float(self._traj.duration)
+        self._n = n
+
+    def at_time(self, t: float) -> Tuple[Sequence[float], Sequence[float], Sequence[float]]:
+        """Positions, rates, accelerations at time t [s] since the start (zero after the end)."""
+        if t <= self.duration:
+            return self._traj.at_time(max(t, 0.0))
+        zero = [0.0] * self._n
+        return zero, zero, zero

@@ -20,7 +20,12 @@ Command timeout: when no command arrived for `command_timeout` s (node clock), t
 stop in a controlled way: a jerk-limited profile (`stop_acceleration`, `stop_jerk`) from the
 reference's position and rate to rest, followed with the model's feed-forward so the wrist
 holds against gravity; diagnostics report the input STALE and the state ERROR until commands
-resume. Commands are only accepted while the node is active.
+resume. When commands return after such a stop, the drives do not jump to them: the
+reference is the commands plus an offset (wrist minus command, in position, rate and
+acceleration) that a jerk-limited profile (`rejoin_velocity`, `stop_acceleration`,
+`stop_jerk`) brings to zero, with the model's feed-forward of the blended motion; the state
+reports the rejoin (WARN) and then follows (OK). Commands are only accepted while the node is
+active.
 """
 
 from typing import List, Optional, Sequence
@@ -30,7 +35,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from sensor_msgs.msg import JointState
 
 from ..model.actuators import DriveLimits, DriveModel, Friction, RmsWindow, ServoGains
-from ..model.actuators import stop_profile
+from ..model.actuators import PositionProfile, stop_profile
 from ..model.dynamics import WristModel
 from ..model.kinematics import ACTUATOR_NAMES, JOINT_NAMES
 from ..model.simulator import CommandReference, joint_state, StopReference, WristSimulator
@@ -61,6 +66,8 @@ SPECS = (
     Spec('stop_acceleration', 20.0, 'Deceleration limit of the controlled stop [rad/s^2]',
          0.01, 1.0e4),
     Spec('stop_jerk', 400.0, 'Jerk limit of the controlled stop [rad/s^3]', 0.01, 1.0e6),
+    Spec('rejoin_velocity', 2.0, 'Commands resuming after a stop: rate limit of the catch-up '
+         'onto them [rad/s] (its acceleration and jerk are the stop limits)', 0.01, 100.0),
     Spec('max_step', 0.1, 'Longest simulated interval per update [s]; a longer gap in the '
          'set-point time is a time jump (state held)', 0.001, 10.0),
     Spec('initial_position', [0.0, 0.0], 'Actuator angles at configure [rad]', -1.5, 1.5, 2),
@@ -72,6 +79,8 @@ SPECS = (
 FOLLOWING, HOLDING, STOPPING, STOPPED, INACTIVE = (
     'following commands', 'holding (no command yet)', 'command timeout: stopping',
     'stopped after command timeout, holding', 'inactive')
+RESUMING = 'commands resumed: rejoining them'
+COMMANDED = (FOLLOWING, RESUMING)
 
 
 class _Hold:
@@ -82,6 +91,33 @@ class _Hold:
 
     def at(self, t: float):
         return self.value
+
+
+class _Rejoin:
+    """Reference rejoining the commands: command + an offset a profile brings to zero.
+
+    Feed-forward: the command's own torque (it may carry a tool load the motor cannot know)
+    plus the model's difference between the blended motion and the commanded one.
+    """
+
+    def __init__(self, command: CommandReference, start: float, profile: PositionProfile,
+                 point) -> None:
+        self.command, self.start, self.profile, self.point = command, start, profile, point
+        # What the acceleration estimate and a new stop read from the current reference.
+        self.stamp, self.qd, self.qdd = command.stamp, command.qd, command.qdd
+
+    @property
+    def end(self) -> float:
+        return self.start + self.profile.duration
+
+    def at(self, t: float):
+        q1, q2, w1, w2, f1, f2 = self.command.at(t)
+        (e1, e2), (ed1, ed2), (edd1, edd2) = self.profile.at_time(t - self.start)
+        a1, a2 = self.command.qdd
+        r1, r2, rd1, rd2 = q1 + e1, q2 + e2, w1 + ed1, w2 + ed2
+        b1, b2 = self.point.inverse(r1, r2, rd1, rd2, a1 + edd1, a2 + edd2)
+        c1, c2 = self.point.inverse(q1, q2, w1, w2, a1, a2)
+        return r1, r2, rd1, rd2, f1 + b1 - c1, f2 + b2 - c2
 
 
 class MotorNode(LifecycleNode):
@@ -103,6 +139,7 @@ class MotorNode(LifecycleNode):
         self.published = 0
         self.received = 0
         self.stops = 0
+        self.resumes = 0
         self.input = InputMonitor(f'{self.get_name()}: torque_commands input',
                                   TORQUE_COMMANDS, self.params['command_timeout'])
         self._order = StampOrder(self.params['command_timeout'])
@@ -287,18 +324,41 @@ class MotorNode(LifecycleNode):
         # order extrapolation between commands and a continuous start of a timeout stop.
         acc = (0.0, 0.0)
         ref = self._reference
-        if self.mode == FOLLOWING and 0.0 < t - ref.stamp <= self.params['max_step']:
+        if self.mode in COMMANDED and 0.0 < t - ref.stamp <= self.params['max_step']:
             dt = t - ref.stamp
             acc = ((values[2] - ref.qd[0]) / dt, (values[3] - ref.qd[1]) / dt)
-        self._reference = CommandReference(t, values[0:2], values[2:4], values[4:6], acc)
-        self.mode = FOLLOWING
+        command = CommandReference(t, values[0:2], values[2:4], values[4:6], acc)
+        if self.mode in (STOPPING, STOPPED):
+            self._start_rejoin(t, command)
+        elif self.mode == RESUMING and t < ref.end:
+            self._reference = _Rejoin(command, ref.start, ref.profile, self.sim.point)
+        else:
+            self._reference = command
+            self.mode = FOLLOWING
+
+    def _start_rejoin(self, t: float, command: CommandReference) -> None:
+        # The wrist rests where the stop left it, the commands are elsewhere by now: catch up
+        # within the stop limits instead of a step the servo would answer at peak torque.
+        sim, p = self.sim, self.params
+        q1, q2, w1, w2, _, _ = command.at(t)
+        offset = (sim.position[0] - q1, sim.position[1] - q2)
+        rate = (sim.velocity[0] - w1, sim.velocity[1] - w2)
+        acc = (-command.qdd[0], -command.qdd[1])
+        profile = PositionProfile(offset, rate, acc, p['rejoin_velocity'],
+                                  p['stop_acceleration'], p['stop_jerk'])
+        self._reference = _Rejoin(command, t, profile, sim.point)
+        self.mode = RESUMING
+        self.resumes += 1
+        self.get_logger().warn(
+            f'torque_commands resumed after the controlled stop: rejoining them from an offset '
+            f'of {[round(x, 4) for x in offset]} rad in {profile.duration:.3f} s')
 
     def timer_callback(self) -> None:
         """Detect a command timeout; advance the wrist on its own while not commanded."""
         if not self._active or self.sim is None:
             return
         now = self._clock_seconds()
-        if self.mode == FOLLOWING:
+        if self.mode in COMMANDED:
             if not self.input.stale(now):
                 return
             self._start_stop(now)
@@ -369,9 +429,10 @@ class MotorNode(LifecycleNode):
                 self._period_sat[i] = self._period_lim[i] = 0
         out.append(self.input.report(now) if self.mode != HOLDING else status(
             self.input.name, OK, 'waiting for the first command', {'topic': TORQUE_COMMANDS}))
-        level = ERROR if self.mode in (STOPPING, STOPPED) else OK
+        level = (ERROR if self.mode in (STOPPING, STOPPED)
+                 else WARN if self.mode == RESUMING else OK)
         out.append(status(f'{name}: state', level, self.mode,
-                          {'mode': self.mode, 'stops': self.stops,
+                          {'mode': self.mode, 'stops': self.stops, 'resumes': self.resumes,
                            'commands': self.received}))
         return out
 
