@@ -1,25 +1,457 @@
-"""Pipeline benchmark: rates the nodes sustain and set-point -> torque-command latency.
+"""Pipeline benchmark: rates, missed and late cycles, latency, CPU per node, memory.
 
 `run_pipeline_bench(rate_hz, duration_s, multiprocess, executor)` runs Traj II (R = 0.15 m,
 gamma = 45 deg, enough revolutions to cover the run) through trajectory_node -> ik_node ->
-dynamics_node -> motor_node, either in this process on one executor or as four processes
-(the installed executables) talking over DDS on loopback, on a ROS domain of its own. A probe
-node (bringup.SummaryNode) counts the messages of each topic and measures the latency from
-each torque command's header stamp (= its set-point's stamp) to its arrival at the probe, on
-the node clock (the system clock, shared by the processes of one machine).
+dynamics_node -> motor_node (and the recorder with `record`), either in this process on one
+executor or as separate processes (the installed executables) talking over DDS on loopback,
+on a ROS domain of its own.
+
+A probe node (`StampProbe`) subscribes to the four pipeline topics *raw* (serialized CDR, so
+the probe costs no message conversion) and reads only the header stamp, which every message
+of the chain copies from its set-point. Everything is computed online in constant memory
+(histograms, counters), so the same code serves a 10-minute soak:
+
+- rate per topic from the stamps ((n - 1) / (last - first)) and from the arrivals;
+- missed cycles: set-point ticks absent from the stamp sequence (a gap of more than 1.5
+  periods counts round(gap / period) - 1 ticks);
+- late cycles: set-points of which some message of the chain (joint_commands, torque_commands,
+  joint_states) reached the probe more than one period after the set-point's stamp;
+- latency from the set-point stamp to the arrival of each topic (p50, p99, max);
+- lost messages: set-points whose downstream messages never arrived (after a drain);
+- tracking RMS of the measured actuator angles against the commanded ones, paired by stamp.
+
+CPU per node: in one process every callback (subscriptions, timers, services) is wrapped to
+add its thread CPU time to its node; the rest of the process CPU is the executor and the
+middleware (taking and converting messages, DDS threads). With separate processes each
+process's utime + stime comes from /proc/<pid>/stat. RSS is sampled from /proc/<pid>/statm.
 """
 
 import math
 import os
 import signal
+import struct
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 NODE_EXECUTABLES = ('motor_node', 'dynamics_node', 'ik_node', 'trajectory_node')
+TOPICS = ('tool_setpoint', 'joint_commands', 'torque_commands', 'joint_states')
+_COMPLETE = (1 << len(TOPICS)) - 1
+_SETPOINT_BIT = 1
+_TORQUE, _STATES = 2, 3  # indices into TOPICS
 
+# Latency histogram: 2 us bins up to 200 ms (the tail beyond is kept as an exact maximum).
+_BIN_NS = 2_000
+_BINS = 100_000
+
+# Unmatched stamps kept at most (motor timer states, or a run losing messages massively).
+_PENDING_LIMIT = 100_000
+
+_CLOCK_TICK = os.sysconf('SC_CLK_TCK')
+_PAGE = os.sysconf('SC_PAGE_SIZE')
+
+
+# --------------------------------------------------------------------------------------------
+# Raw CDR reading (little-endian CDR: 4-byte encapsulation, then the message)
+
+def _stamp_ns(data: bytes) -> int:
+    """The header stamp [ns] of a serialized message whose first field is a Header."""
+    sec, nanosec = struct.unpack_from('<iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def _align(offset: int, size: int) -> int:
+    # CDR aligns relative to the end of the 4-byte encapsulation header.
+    return 4 + ((offset - 4 + size - 1) & ~(size - 1))
+
+
+def joint_state_positions(data: bytes, count: int) -> Tuple[float, ...]:
+    """The first `count` positions of a serialized sensor_msgs/JointState."""
+    o = 12  # encapsulation + stamp
+    (n,) = struct.unpack_from('<I', data, o)
+    o = _align(o + 4 + n, 4)  # frame_id
+    (names,) = struct.unpack_from('<I', data, o)
+    o += 4
+    for _ in range(names):
+        o = _align(o, 4)
+        (n,) = struct.unpack_from('<I', data, o)
+        o += 4 + n
+    o = _align(o, 4)
+    (m,) = struct.unpack_from('<I', data, o)
+    o = _align(o + 4, 8)
+    return struct.unpack_from(f'<{min(m, count)}d', data, o)
+
+
+# --------------------------------------------------------------------------------------------
+# Online statistics
+
+class Histogram:
+    """Latencies [ns] in fixed 2 us bins (constant memory), with an exact maximum."""
+
+    def __init__(self) -> None:
+        """Start empty."""
+        self.bins = [0] * (_BINS + 1)
+        self.count = 0
+        self.total = 0
+        self.max = 0
+
+    def add(self, ns: int) -> None:
+        """Add one latency [ns] (negative values, clock steps, count as 0)."""
+        if ns < 0:
+            ns = 0
+        k = ns // _BIN_NS
+        self.bins[k if k < _BINS else _BINS] += 1
+        self.count += 1
+        self.total += ns
+        if ns > self.max:
+            self.max = ns
+
+    def percentile(self, p: float) -> float:
+        """The p-th percentile [ns] (upper edge of its bin, at most the maximum)."""
+        if not self.count:
+            return math.nan
+        rank = max(1, math.ceil(p / 100.0 * self.count))
+        acc = 0
+        for k, n in enumerate(self.bins):
+            acc += n
+            if acc >= rank:
+                return float(min((k + 1) * _BIN_NS, self.max))
+        return float(self.max)
+
+    def summary_ms(self) -> Dict[str, float]:
+        """p50, p99, p99.9, max and mean in ms."""
+        if not self.count:
+            return {k: math.nan for k in ('p50', 'p99', 'p99_9', 'max', 'mean')}
+        return {'p50': self.percentile(50) * 1e-6, 'p99': self.percentile(99) * 1e-6,
+                'p99_9': self.percentile(99.9) * 1e-6, 'max': self.max * 1e-6,
+                'mean': self.total / self.count * 1e-6}
+
+
+class TopicStats:
+    """Count, first/last stamp and arrival of one topic (inside the measured window)."""
+
+    def __init__(self) -> None:
+        """Start empty."""
+        self.count = 0
+        self.first_stamp = self.last_stamp = 0
+        self.first_arrival = self.last_arrival = 0
+        self.latency = Histogram()
+
+    def add(self, stamp: int, arrival: int) -> None:
+        """One message of stamp `stamp` arrived at `arrival` [ns]."""
+        if not self.count:
+            self.first_stamp, self.first_arrival = stamp, arrival
+        self.count += 1
+        if stamp > self.last_stamp:
+            self.last_stamp = stamp
+        self.last_arrival = arrival
+        self.latency.add(arrival - stamp)
+
+    def rates(self) -> Tuple[float, float]:
+        """(rate from the stamps, rate from the arrivals) [Hz]."""
+        if self.count < 2:
+            return math.nan, math.nan
+        span_s = (self.last_stamp - self.first_stamp) * 1e-9
+        arrivals_s = (self.last_arrival - self.first_arrival) * 1e-9
+        return ((self.count - 1) / span_s if span_s > 0 else math.nan,
+                (self.count - 1) / arrivals_s if arrivals_s > 0 else math.nan)
+
+
+def _probe_node_class():
+    from rclpy.node import Node
+
+    class StampProbe(Node):
+        """Raw subscriber of the pipeline topics: stamps, arrivals, pairing, online stats."""
+
+        def __init__(self, rate_hz: float, **kwargs) -> None:
+            """Subscribe raw to the four topics (deep queues: the probe must lose nothing)."""
+            from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+            from sensor_msgs.msg import JointState
+            from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+            super().__init__('bench_probe', **kwargs)
+            self.period_ns = int(round(1e9 / rate_hz))
+            self.stats = [TopicStats() for _ in TOPICS]
+            self.pending: Dict[int, list] = {}  # stamp -> [mask, max latency, cmd, measured]
+            self.complete = 0
+            self.late = 0
+            self.late_by_topic = [0] * len(TOPICS)
+            self.missed = 0
+            self.gaps = 0
+            self.max_gap_ns = 0
+            self.out_of_order = 0
+            self.unmatched = 0
+            self.dropped_pending = 0
+            self.window_start = 0  # first stamp counted
+            self.freeze: Optional[int] = None  # last set-point stamp counted
+            self.outside_window = 0
+            self.cpu_ns = 0
+            self._sq = [0.0, 0.0]
+            self._max_err = [0.0, 0.0]
+            self.pairs = 0
+            self._last_setpoint: Optional[int] = None
+            qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                             reliability=ReliabilityPolicy.RELIABLE)
+            types = (MultiDOFJointTrajectory, JointTrajectory, JointState, JointState)
+            for i, (topic, msg_type) in enumerate(zip(TOPICS, types)):
+                self.create_subscription(msg_type, topic, self._callback(i), qos, raw=True)
+
+        def _callback(self, index: int) -> Callable[[bytes], None]:
+            bit = 1 << index
+
+            def on_message(data: bytes) -> None:
+                arrival = time.time_ns()  # the node clock (system time) without a syscall
+                cpu = time.thread_time_ns()
+                self._on_message(index, bit, data, arrival)
+                self.cpu_ns += time.thread_time_ns() - cpu
+            return on_message
+
+        def _on_message(self, index: int, bit: int, data: bytes, arrival: int) -> None:
+            stamp = _stamp_ns(data)
+            freeze = self.freeze
+            if stamp < self.window_start or (freeze is not None and stamp > freeze):
+                self.outside_window += 1
+                return
+            if index == 0:
+                self._setpoint_gap(stamp)
+            first = self.stats[0].first_stamp if self.stats[0].count else None
+            if index and (first is None or stamp < first):
+                # A joint state of the motor's own timer (before the first command).
+                self.unmatched += 1
+                return
+            self.stats[index].add(stamp, arrival)
+            latency = arrival - stamp
+            entry = self.pending.get(stamp)
+            if entry is None:
+                entry = self.pending[stamp] = [0, 0, None, None]
+                if len(self.pending) > _PENDING_LIMIT:
+                    self.pending.pop(next(iter(self.pending)))
+                    self.dropped_pending += 1
+            if entry[0] & bit:
+                self.unmatched += 1  # a second message of one stamp on one topic
+                return
+            entry[0] |= bit
+            if index and latency > self.period_ns:
+                self.late_by_topic[index] += 1
+            if index and latency > entry[1]:
+                entry[1] = latency
+            if index == _TORQUE:
+                entry[2] = joint_state_positions(data, 2)
+            elif index == _STATES:
+                entry[3] = joint_state_positions(data, 2)
+            if entry[0] == _COMPLETE:
+                del self.pending[stamp]
+                self.complete += 1
+                if entry[1] > self.period_ns:
+                    self.late += 1
+                self._pair(entry[2], entry[3])
+
+        def _setpoint_gap(self, stamp: int) -> None:
+            last = self._last_setpoint
+            if last is not None:
+                gap = stamp - last
+                if gap <= 0:
+                    self.out_of_order += 1
+                    return
+                if gap > 1.5 * self.period_ns:
+                    self.gaps += 1
+                    self.missed += int(round(gap / self.period_ns)) - 1
+                if gap > self.max_gap_ns:
+                    self.max_gap_ns = gap
+            self._last_setpoint = stamp
+
+        def _pair(self, cmd, measured) -> None:
+            self.pairs += 1
+            for i in range(2):
+                e = measured[i] - cmd[i]
+                self._sq[i] += e * e
+                if abs(e) > self._max_err[i]:
+                    self._max_err[i] = abs(e)
+
+        def start_window(self) -> None:
+            """Forget everything so far; count from the next set-point on."""
+            self.window_start = (self._last_setpoint or 0) + 1
+            self.stats = [TopicStats() for _ in TOPICS]
+            self.pending.clear()
+            self.complete = self.late = self.missed = self.gaps = self.max_gap_ns = 0
+            self.late_by_topic = [0] * len(TOPICS)
+            self.out_of_order = self.unmatched = self.dropped_pending = 0
+            self._sq, self._max_err, self.pairs = [0.0, 0.0], [0.0, 0.0], 0
+            self._last_setpoint = None
+            self.cpu_ns = 0
+
+        def stop_window(self) -> None:
+            """Count nothing stamped after the last set-point seen (then drain the rest)."""
+            self.freeze = self._last_setpoint if self._last_setpoint is not None else 0
+
+        def result(self) -> dict:
+            """The probe's figures (see the module docstring)."""
+            sp = self.stats[0]
+            lost = {t: 0 for t in TOPICS[1:]}
+            never_setpoint = 0
+            for mask, *_ in self.pending.values():
+                if not mask & _SETPOINT_BIT:
+                    never_setpoint += 1
+                    continue
+                for i, topic in enumerate(TOPICS[1:], 1):
+                    if not mask & (1 << i):
+                        lost[topic] += 1
+            expected = (int(round((sp.last_stamp - sp.first_stamp) / self.period_ns)) + 1
+                        if sp.count else 0)
+            late_cycles = self.late + self.missed
+            rates = {t: s.rates() for t, s in zip(TOPICS, self.stats)}
+            return {
+                'messages': {t: s.count for t, s in zip(TOPICS, self.stats)},
+                'expected_setpoints': expected,
+                'span_s': (sp.last_stamp - sp.first_stamp) * 1e-9 if sp.count else 0.0,
+                'rate_hz': {t: r[0] for t, r in rates.items()},
+                'arrival_rate_hz': {t: r[1] for t, r in rates.items()},
+                'cycles': {
+                    'complete': self.complete, 'late': self.late, 'missed': self.missed,
+                    'late_or_missed': late_cycles,
+                    'late_or_missed_percent': (100.0 * late_cycles / expected
+                                               if expected else math.nan),
+                    'late_by_topic': dict(zip(TOPICS[1:], self.late_by_topic[1:])),
+                    'gaps_over_1_5_periods': self.gaps, 'max_gap_ms': self.max_gap_ns * 1e-6,
+                    'out_of_order': self.out_of_order},
+                'lost': lost,
+                'lost_total': sum(lost.values()),
+                'unmatched_messages': self.unmatched + never_setpoint,
+                'latency_ms': self.stats[_TORQUE].latency.summary_ms(),
+                'latency_by_topic_ms': {t: s.latency.summary_ms()
+                                        for t, s in zip(TOPICS, self.stats)},
+                'tracking_rms_rad': dict(zip(('actuator_1', 'actuator_2'), [
+                    math.sqrt(x / self.pairs) if self.pairs else math.nan for x in self._sq])),
+                'tracking_max_rad': dict(zip(('actuator_1', 'actuator_2'), self._max_err)),
+            }
+
+    return StampProbe
+
+
+# --------------------------------------------------------------------------------------------
+# CPU and memory
+
+class CallbackCpu:
+    """Thread CPU time spent in each node's callbacks (single process).
+
+    Wraps `callback` of every subscription, timer and service of the nodes; `rewrap()` picks
+    up entities created later (the recorder subscribes as it discovers topics).
+    """
+
+    def __init__(self, nodes: Sequence) -> None:
+        """Account the callbacks of `nodes` under their names."""
+        self.nodes = list(nodes)
+        self.cpu_ns: Dict[str, int] = {n.get_name(): 0 for n in self.nodes}
+        self.calls: Dict[str, int] = {n.get_name(): 0 for n in self.nodes}
+        self.max_ns: Dict[str, int] = {n.get_name(): 0 for n in self.nodes}
+        self.rewrap()
+
+    def rewrap(self) -> None:
+        """Wrap every entity callback not wrapped yet."""
+        for node in self.nodes:
+            name = node.get_name()
+            for entity in list(node.subscriptions) + list(node.timers) + list(node.services):
+                callback = entity.callback
+                if getattr(callback, '_bench_cpu', False):
+                    continue
+                entity.callback = self._wrap(name, callback)
+
+    def reset(self) -> None:
+        """Start the accounting window now."""
+        for name in self.cpu_ns:
+            self.cpu_ns[name] = 0
+            self.calls[name] = 0
+            self.max_ns[name] = 0
+
+    def _wrap(self, name: str, callback: Callable) -> Callable:
+        cpu_ns, calls, max_ns, clock = self.cpu_ns, self.calls, self.max_ns, time.thread_time_ns
+
+        def timed(*args):
+            start = clock()
+            try:
+                return callback(*args)
+            finally:
+                spent = clock() - start
+                cpu_ns[name] += spent
+                calls[name] += 1
+                if spent > max_ns[name]:
+                    max_ns[name] = spent
+        timed._bench_cpu = True
+        return timed
+
+
+def process_cpu_s(pid: int) -> float:
+    """utime + stime [s] of a process (all its threads)."""
+    with open(f'/proc/{pid}/stat') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / _CLOCK_TICK
+
+
+def rss_mb(pid: int) -> float:
+    """Resident set size [MB] of a process."""
+    with open(f'/proc/{pid}/statm') as f:
+        return int(f.read().split()[1]) * _PAGE / 1e6
+
+
+class RssSampler:
+    """RSS of some processes every `interval` s: start, end, max, least-squares slope."""
+
+    def __init__(self, pids: Dict[str, int], interval: float) -> None:
+        """Sample `pids` ({label: pid}) every `interval` seconds."""
+        self.pids = pids
+        self.interval = interval
+        self.samples: List[Tuple[float, Dict[str, float]]] = []
+        self._t0 = time.monotonic()
+        self._next = self._t0
+
+    def poll(self) -> None:
+        """Take a sample when one is due."""
+        now = time.monotonic()
+        if now < self._next:
+            return
+        self._next = now + self.interval
+        row = {}
+        for label, pid in self.pids.items():
+            try:
+                row[label] = rss_mb(pid)
+            except OSError:
+                pass
+        self.samples.append((now - self._t0, row))
+
+    def result(self, warmup_s: float = 0.0) -> dict:
+        """Per process and in total: start, end, max [MB], slope [MB/min] after warmup_s."""
+        out = {}
+        labels = list(self.pids) + ['total']
+        for label in labels:
+            series = [(t, sum(r.values()) if label == 'total' else r[label])
+                      for t, r in self.samples if label == 'total' or label in r]
+            if not series:
+                continue
+            steady = [(t, v) for t, v in series if t >= warmup_s] or series
+            out[label] = {'start_mb': series[0][1], 'end_mb': series[-1][1],
+                          'max_mb': max(v for _, v in series),
+                          'steady_start_mb': steady[0][1],
+                          'growth_after_warmup_mb': steady[-1][1] - steady[0][1],
+                          'slope_mb_per_min': _slope(steady) * 60.0,
+                          'samples': len(series)}
+        return out
+
+
+def _slope(series: Sequence[Tuple[float, float]]) -> float:
+    n = len(series)
+    if n < 2:
+        return 0.0
+    mt = sum(t for t, _ in series) / n
+    mv = sum(v for _, v in series) / n
+    den = sum((t - mt) ** 2 for t, _ in series)
+    return sum((t - mt) * (v - mv) for t, v in series) / den if den > 0 else 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# Running
 
 def _node_overrides(rate_hz: float, duration_s: float, autostart: bool) -> Dict[str, dict]:
     # Traj II of the demo, with revolutions enough for the whole run (0.94 s each at 1 m/s).
@@ -32,25 +464,16 @@ def _node_overrides(rate_hz: float, duration_s: float, autostart: bool) -> Dict[
     }
 
 
-def _stats(summary: dict, span: float) -> dict:
-    lat = summary['latency_setpoint_to_torque_ms']
-    msgs = summary['messages']
-    return {
-        'messages': msgs,
-        'span_s': span,
-        'rate_hz': {topic: (count / span if span > 0 else math.nan)
-                    for topic, count in msgs.items() if topic != '/diagnostics'},
-        'latency_ms': {'p50': lat['p50'], 'p99': lat['p99'], 'max': lat['max']},
-        'tracking_rms_rad': summary['tracking_rms_rad'],
-    }
-
-
-def _spin_for(executor, seconds: float, until=None) -> None:
+def _spin_for(executor, seconds: float, until: Optional[Callable[[], bool]] = None,
+              poll: Optional[Callable[[], None]] = None) -> None:
     end = time.monotonic() + seconds
+    spin_once = executor.spin_once
     while time.monotonic() < end:
         if until is not None and until():
             return
-        executor.spin_once(timeout_sec=0.005)
+        if poll is not None:
+            poll()
+        spin_once(timeout_sec=0.01)
 
 
 def _domain(domain_id: Optional[int]) -> int:
@@ -60,79 +483,275 @@ def _domain(domain_id: Optional[int]) -> int:
     return 200 + os.getpid() % 30
 
 
+def machine() -> dict:
+    """What the figures came from: CPUs, CPU model, Python, rclpy."""
+    model = ''
+    try:
+        with open('/proc/cpuinfo') as f:
+            for line in f:
+                if line.startswith('model name'):
+                    model = line.split(':', 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        from importlib.metadata import version
+        rclpy_version = version('ros-jazzy-rclpy')
+    except Exception:  # noqa: B902 - any metadata failure just leaves it unknown
+        rclpy_version = 'unknown'
+    return {'nproc': os.cpu_count(), 'cpu_model': model,
+            'python': sys.version.split()[0], 'rclpy': rclpy_version}
+
+
 def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                        multiprocess: bool = False, executor: str = 'events',
-                       domain_id: Optional[int] = None,
-                       bin_dir: Optional[str] = None) -> dict:
-    """Run the pipeline for duration_s [s] at rate_hz [Hz]; return rates and latencies.
+                       domain_id: Optional[int] = None, bin_dir: Optional[str] = None,
+                       record: bool = False, rss_interval_s: float = 0.0,
+                       bag_dir: Optional[str] = None, warmup_s: float = 1.0,
+                       recorder_thread: bool = True) -> dict:
+    """Run the pipeline for duration_s [s] at rate_hz [Hz]; return its figures.
 
     executor: 'events' or 'single' (for the single process, and for the node processes).
-    Returns {'mode', 'executor', 'rate_hz_requested', 'messages', 'span_s', 'rate_hz'
-    (per topic, as received by the probe), 'latency_ms' (p50, p99, max), 'tracking_rms_rad'}.
+    record: also run the recorder (bag in bag_dir, default a temporary directory, removed);
+    in one process on an executor of its own in a thread (recorder_thread, the default) or on
+    the pipeline's executor (as wrist_bringup composes it).
+    rss_interval_s > 0: sample the RSS of the pipeline process(es) that often.
+    warmup_s: seconds of running before the measured window starts (start-up transients).
+    Returns the probe figures (`StampProbe.result`), 'cpu' per node, 'recorder' (its
+    received/written counts), 'rss' (when sampled), 'mode', 'executor', 'machine', ...
     """
     import rclpy
     from rclpy.context import Context
-    from rclpy.parameter import Parameter
 
-    from ..nodes.bringup import SummaryNode, Suite
     from ..nodes.messages import make_executor
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     domain = _domain(domain_id)
     context = Context()
     rclpy.init(context=context, domain_id=domain)
-    overrides = _node_overrides(rate_hz, duration_s, autostart=not multiprocess)
-    procs: List[subprocess.Popen] = []
-    try:
-        if not multiprocess:
-            suite = Suite(context=context, record=False, overrides={
-                name: [Parameter(k, value=v) for k, v in values.items()]
-                for name, values in overrides.items()})
-            try:
-                ex = make_executor(context, executor)
-                for node in suite.nodes:
-                    ex.add_node(node)
-                _spin_for(ex, duration_s)
-                probe = suite.summary_node
-                span = _span(probe)
-                result = _stats(probe.summary(suite.nodes), span)
-            finally:
-                suite.destroy()
-        else:
-            probe = SummaryNode('bench_probe', context=context)
-            ex = make_executor(context, executor)
-            ex.add_node(probe)
-            procs = _start_processes(domain, overrides, bin_dir)
-            try:
-                from std_srvs.srv import Trigger
-                client = probe.create_client(Trigger, '/trajectory_node/start')
-                # Everything discovered: the probe sees every node's output, start then.
-                topics = ('tool_setpoint', 'joint_commands', 'torque_commands', 'joint_states')
-                _spin_for(ex, 30.0, lambda: client.service_is_ready() and all(
-                    probe.count_publishers(t) > 0 for t in topics)
-                    and probe.count_subscribers('torque_commands') > 1)
-                if not client.service_is_ready():
-                    raise RuntimeError('node processes did not come up: ' + _tails(procs))
-                future = client.call_async(Trigger.Request())
-                _spin_for(ex, 10.0, future.done)
-                if not (future.done() and future.result().success):
-                    raise RuntimeError(f'trajectory start failed: {future.result()}')
-                _spin_for(ex, duration_s)
-                result = _stats(probe.summary(), _span(probe))
-            finally:
-                _stop_processes(procs)
-                probe.destroy_node()
-    finally:
-        rclpy.shutdown(context=context)
+    overrides = _node_overrides(rate_hz, duration_s + warmup_s + 2.0,
+                                autostart=not multiprocess)
+    with tempfile.TemporaryDirectory(prefix='orthowrist_bench_') as tmp:
+        bags = bag_dir or tmp
+        try:
+            if multiprocess:
+                result = _run_multiprocess(context, rate_hz, duration_s, executor, domain,
+                                           bin_dir, overrides, record, bags, rss_interval_s,
+                                           warmup_s)
+            else:
+                result = _run_single(context, rate_hz, duration_s, executor, overrides,
+                                     record, bags, rss_interval_s, warmup_s, make_executor,
+                                     recorder_thread)
+        finally:
+            rclpy.try_shutdown(context=context)
     result.update({'mode': 'multiprocess' if multiprocess else 'single process',
-                   'executor': executor, 'rate_hz_requested': rate_hz, 'domain_id': domain})
+                   'executor': executor, 'rate_hz_requested': rate_hz,
+                   'duration_s': duration_s, 'record': record, 'domain_id': domain,
+                   'recorder_thread': bool(record and recorder_thread and not multiprocess),
+                   'machine': machine()})
     return result
 
 
-def _span(probe) -> float:
-    if probe.first_time is None or probe.last_time is None:
-        return 0.0
-    return probe.last_time - probe.first_time
+def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str) -> list:
+    """The pipeline nodes in this process, composed as bringup.Suite does (no summary)."""
+    from rclpy.parameter import Parameter
+
+    from ..nodes.dynamics_node import DynamicsNode
+    from ..nodes.ik_node import IkNode
+    from ..nodes.motor_node import MotorNode
+    from ..nodes.trajectory_node import TrajectoryNode
+
+    def args(name):
+        own = [Parameter(k, value=v) for k, v in overrides.get(name, {}).items()]
+        return dict(context=context, parameter_overrides=own)
+    motor = MotorNode(**args('motor_node'))
+    nodes = [motor, DynamicsNode(**args('dynamics_node')), IkNode(**args('ik_node'))]
+    if record:
+        from ..nodes.recorder_node import RecorderNode
+        nodes.append(RecorderNode(context=context, parameter_overrides=[
+            Parameter('output_dir', value=bags)]))
+    motor.trigger_configure()
+    motor.trigger_activate()
+    # Last, so that its autostart finds the motor holding and everything subscribed.
+    nodes.append(TrajectoryNode(**args('trajectory_node')))
+    return nodes
+
+
+class _Spinner:
+    """An executor of its own spinning some nodes in a thread (the recorder's: its chunk
+    compression and fsync would otherwise stall the pipeline's thread)."""
+
+    def __init__(self, executor, nodes: Sequence) -> None:
+        """Spin `nodes` on `executor` until stop()."""
+        import threading
+        self.executor = executor
+        self.nodes = list(nodes)
+        for node in self.nodes:
+            executor.add_node(node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='recorder', daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def stop(self) -> None:
+        """Stop spinning and release the nodes."""
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        for node in self.nodes:
+            self.executor.remove_node(node)
+        self.executor.shutdown(timeout_sec=0.5)
+
+
+def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
+                rss_interval_s, warmup_s, make_executor, recorder_thread) -> dict:
+    probe = _probe_node_class()(rate_hz, context=context)
+    nodes = _build_suite(context, overrides, record, bags)
+    recorder = next((n for n in nodes if n.get_name() == 'recorder'), None)
+    cpu = CallbackCpu(nodes)
+    ex = make_executor(context, executor)
+    spinner = None
+    pipeline = [probe] + nodes
+    if recorder is not None and recorder_thread:
+        pipeline.remove(recorder)
+        spinner = _Spinner(make_executor(context, executor), [recorder])
+    for node in pipeline:
+        ex.add_node(node)
+    rss = RssSampler({'pipeline': os.getpid()}, rss_interval_s) if rss_interval_s else None
+    recorder_report = None
+    try:
+        _spin_for(ex, warmup_s, poll=cpu.rewrap)
+        cpu.rewrap()
+        cpu.reset()
+        probe.start_window()
+        wall0, proc0, thread0 = time.monotonic(), time.process_time(), time.thread_time()
+        next_rewrap = [time.monotonic() + 1.0]
+
+        def poll():
+            if rss is not None:
+                rss.poll()
+            if record and time.monotonic() > next_rewrap[0]:
+                next_rewrap[0] += 1.0
+                cpu.rewrap()
+        _spin_for(ex, duration_s, poll=poll)
+        wall = time.monotonic() - wall0
+        proc = time.process_time() - proc0
+        thread = time.thread_time() - thread0
+        callbacks = {k: v * 1e-9 for k, v in cpu.cpu_ns.items()}
+        calls = dict(cpu.calls)
+        # Count no later set-point, then let the chain deliver what is in flight.
+        probe.stop_window()
+        _spin_for(ex, 0.5)
+        result = probe.result()
+        per_node = {name: {'cpu_s': s, 'cpu_percent': 100.0 * s / wall,
+                           'us_per_call': (1e6 * s / calls[name] if calls[name] else 0.0),
+                           'calls': calls[name], 'max_call_ms': cpu.max_ns[name] * 1e-6}
+                    for name, s in callbacks.items()}
+        probe_s = probe.cpu_ns * 1e-9
+        per_node['bench_probe'] = {'cpu_s': probe_s, 'cpu_percent': 100.0 * probe_s / wall}
+        in_main = sum(s for name, s in callbacks.items()
+                      if not (spinner is not None and name == 'recorder'))
+        rest_main = thread - in_main - probe_s
+        result['cpu'] = {
+            'wall_s': wall, 'process_cpu_s': proc, 'process_cpu_percent': 100.0 * proc / wall,
+            'main_thread_cpu_percent': 100.0 * thread / wall,
+            'nodes': per_node,
+            'executor_overhead_percent': 100.0 * rest_main / wall,
+            'other_threads_percent': 100.0 * (proc - thread) / wall}
+        if rss is not None:
+            result['rss'] = rss.result(warmup_s=60.0 if duration_s >= 300 else 0.0)
+    finally:
+        if spinner is not None:
+            spinner.stop()
+        if recorder is not None:
+            recorder_report = recorder.close()
+        for node in pipeline:
+            ex.remove_node(node)
+        for node in [probe] + nodes:
+            node.destroy_node()
+        ex.shutdown(timeout_sec=0.5)
+    if recorder_report is not None:
+        result['recorder'] = _recorder_figures(recorder_report)
+    return result
+
+
+def _recorder_figures(report: dict) -> dict:
+    topics = {name: t for name, t in report.get('topics', {}).items() if name.lstrip('/')
+              in TOPICS}
+    return {'received': report.get('received'), 'written': report.get('written'),
+            'lost': report.get('lost'), 'error': report.get('error'),
+            'pipeline_topics': {name: {'received': t['received'], 'written': t['written']}
+                                for name, t in topics.items()}}
+
+
+def _run_multiprocess(context, rate_hz, duration_s, executor, domain, bin_dir, overrides,
+                      record, bags, rss_interval_s, warmup_s) -> dict:
+    from std_srvs.srv import Trigger
+
+    from ..nodes.messages import make_executor
+
+    probe = _probe_node_class()(rate_hz, context=context)
+    ex = make_executor(context, executor)
+    ex.add_node(probe)
+    exes = NODE_EXECUTABLES + (('recorder_node',) if record else ())
+    extra = {'recorder_node': {'output_dir': bags}} if record else {}
+    procs = _start_processes(domain, {**overrides, **extra}, bin_dir, exes, executor)
+    recorder_report = None
+    try:
+        client = probe.create_client(Trigger, '/trajectory_node/start')
+        # Everything discovered: the probe sees every node's output, start then.
+        _spin_for(ex, 30.0, lambda: client.service_is_ready() and all(
+            probe.count_publishers(t) > 0 for t in TOPICS)
+            and probe.count_subscribers('torque_commands') > 1)
+        if not client.service_is_ready():
+            raise RuntimeError('node processes did not come up: ' + _tails(procs))
+        future = client.call_async(Trigger.Request())
+        _spin_for(ex, 10.0, future.done)
+        if not (future.done() and future.result().success):
+            raise RuntimeError(f'trajectory start failed: {future.result()}')
+        _spin_for(ex, warmup_s)
+        probe.start_window()
+        pids = {exe: p.pid for exe, p in zip(exes, procs)}
+        cpu0 = {exe: process_cpu_s(pid) for exe, pid in pids.items()}
+        probe0 = time.process_time()
+        wall0 = time.monotonic()
+        rss = RssSampler(pids, rss_interval_s) if rss_interval_s else None
+        _spin_for(ex, duration_s, poll=rss.poll if rss is not None else None)
+        wall = time.monotonic() - wall0
+        cpu = {exe: process_cpu_s(pid) - cpu0[exe] for exe, pid in pids.items()}
+        probe_s = time.process_time() - probe0
+        probe.stop_window()
+        _spin_for(ex, 0.5)
+        result = probe.result()
+        nodes = {exe: {'cpu_s': s, 'cpu_percent': 100.0 * s / wall} for exe, s in cpu.items()}
+        nodes['bench_probe (process)'] = {'cpu_s': probe_s,
+                                          'cpu_percent': 100.0 * probe_s / wall}
+        result['cpu'] = {'wall_s': wall, 'nodes': nodes,
+                         'pipeline_cpu_percent': 100.0 * sum(cpu.values()) / wall}
+        if rss is not None:
+            result['rss'] = rss.result(warmup_s=60.0 if duration_s >= 300 else 0.0)
+    finally:
+        outputs = _stop_processes(procs)
+        probe.destroy_node()
+    if record:
+        recorder_report = _last_json(outputs.get('recorder_node', ''))
+        if recorder_report is not None:
+            result['recorder'] = _recorder_figures(recorder_report)
+    return result
+
+
+def _last_json(text: str) -> Optional[dict]:
+    import json
+    for line in reversed(text.splitlines()):
+        line = line.strip()
+        if line.startswith('{'):
+            try:
+                return json.loads(line)
+            except ValueError:
+                continue
+    return None
 
 
 def _config_file() -> Optional[Path]:
@@ -147,19 +766,21 @@ def _config_file() -> Optional[Path]:
         return None
 
 
-def _start_processes(domain: int, overrides: Dict[str, dict],
-                     bin_dir: Optional[str]) -> List[subprocess.Popen]:
+def _start_processes(domain: int, overrides: Dict[str, dict], bin_dir: Optional[str],
+                     executables: Sequence[str] = NODE_EXECUTABLES,
+                     executor: str = 'events') -> List[subprocess.Popen]:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
+               PYTHONUNBUFFERED='1', ORTHOWRIST_EXECUTOR=executor)
     directory = Path(bin_dir) if bin_dir else Path(sys.executable).parent
     config = _config_file()
     procs = []
-    for exe in NODE_EXECUTABLES:
+    for exe in executables:
         cmd = [str(directory / exe), '--ros-args']
-        if config is not None:
+        if config is not None and exe != 'recorder_node':
             cmd += ['--params-file', str(config)]
         for key, value in overrides.get(exe, {}).items():
-            text = str(value).lower() if isinstance(value, bool) else repr(value)
+            text = str(value).lower() if isinstance(value, bool) else (
+                value if isinstance(value, str) else repr(value))
             cmd += ['-p', f'{key}:={text}']
         procs.append(subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE,
                                       stderr=subprocess.STDOUT, text=True))
@@ -174,24 +795,75 @@ def _tails(procs: List[subprocess.Popen]) -> str:
     return '; '.join(out) or 'all still running'
 
 
-def _stop_processes(procs: List[subprocess.Popen], timeout: float = 10.0) -> None:
-    """SIGINT each process, then SIGKILL whatever is still alive after `timeout` s."""
+def _stop_processes(procs: List[subprocess.Popen], timeout: float = 10.0) -> Dict[str, str]:
+    """SIGINT each process, then SIGKILL whatever is still alive after `timeout` s.
+
+    Returns each process's output by executable name.
+    """
     for p in procs:
         if p.poll() is None:
             p.send_signal(signal.SIGINT)
     deadline = time.monotonic() + timeout
+    outputs = {}
     for p in procs:
         try:
-            p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            out, _ = p.communicate(timeout=max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             p.kill()
-            p.wait(timeout=5.0)
-        if p.stdout is not None:
-            p.stdout.close()
+            out, _ = p.communicate(timeout=5.0)
+        outputs[Path(p.args[0]).name] = out or ''
+    return outputs
+
+
+def max_sustained_rate(rates: Sequence[float], duration_s: float, executor: str = 'events',
+                       multiprocess: bool = False, late_percent: float = 0.1,
+                       rate_tolerance: float = 0.01, domain_id: Optional[int] = None,
+                       log: Optional[Callable[[str], None]] = None) -> dict:
+    """Run each rate (ascending); the highest one sustained: every topic within
+    rate_tolerance of the rate, late or missed cycles <= late_percent %, nothing lost and
+    set-point -> torque command p99 under one period."""
+    runs = []
+    best = None
+    for rate in sorted(rates):
+        r = run_pipeline_bench(rate, duration_s, multiprocess, executor, domain_id=domain_id)
+        ok, why = sustained(r, late_percent, rate_tolerance)
+        runs.append({'rate_hz': rate, 'sustained': ok, 'why_not': why,
+                     'rate_hz_by_topic': r['rate_hz'], 'arrival_rate_hz': r['arrival_rate_hz'],
+                     'cycles': r['cycles'], 'latency_ms': r['latency_ms'],
+                     'lost_total': r['lost_total'],
+                     'process_cpu_percent': r['cpu'].get('process_cpu_percent',
+                                                         r['cpu'].get('pipeline_cpu_percent'))})
+        if log is not None:
+            log(f'{rate:g} Hz: {"sustained" if ok else "NOT sustained: " + why}')
+        if ok:
+            best = rate
+    return {'highest_sustained_hz': best, 'runs': runs, 'executor': executor,
+            'multiprocess': multiprocess, 'duration_s': duration_s, 'machine': machine()}
+
+
+def sustained(r: dict, late_percent: float = 0.1, rate_tolerance: float = 0.01
+              ) -> Tuple[bool, str]:
+    """Whether a run meets the targets (and why not)."""
+    rate = r['rate_hz_requested']
+    why = []
+    for topic, achieved in r['arrival_rate_hz'].items():
+        if not abs(achieved - rate) <= rate_tolerance * rate:
+            why.append(f'{topic} at {achieved:.1f} Hz')
+    for topic, achieved in r['rate_hz'].items():
+        if not abs(achieved - rate) <= rate_tolerance * rate:
+            why.append(f'{topic} stamps at {achieved:.1f} Hz')
+    if not r['cycles']['late_or_missed_percent'] <= late_percent:
+        why.append(f"{r['cycles']['late_or_missed_percent']:.3f} % late or missed")
+    if r['lost_total']:
+        why.append(f"{r['lost_total']} lost")
+    p99 = r['latency_ms']['p99']
+    if not p99 < 1e3 / rate:
+        why.append(f'p99 {p99:.3f} ms >= period {1e3 / rate:.3f} ms')
+    return not why, '; '.join(why)
 
 
 def main() -> int:
-    """Print the four measurements (single/multi-process, events executor) as JSON."""
+    """Print the single and multi-process measurements (events executor) as JSON."""
     import json
     results = [run_pipeline_bench(1000.0, 3.0, mp, 'events') for mp in (False, True)]
     print(json.dumps(results, indent=1))

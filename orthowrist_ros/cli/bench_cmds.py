@@ -85,7 +85,135 @@ def _add_recorder(suites: 'argparse._SubParsersAction') -> None:
     p.set_defaults(func=_recorder)
 
 
-_SUITES: List[Callable[['argparse._SubParsersAction'], None]] = [_add_model, _add_recorder]
+# --------------------------------------------------------------------------------------------
+# bench pipeline, bench soak
+
+def _pipeline_lines(r: Dict[str, Any]) -> List[str]:
+    m, c, cyc = r['machine'], r['cpu'], r['cycles']
+    lines = [f"pipeline bench: {r['mode']}, {r['executor']} executor, "
+             f"{r['rate_hz_requested']:g} Hz for {r['duration_s']:g} s"
+             f"{' with the recorder' if r['record'] else ''} ({m['nproc']} CPUs, "
+             f"{m['cpu_model']}, Python {m['python']}, rclpy {m['rclpy']})"]
+    for topic, n in r['messages'].items():
+        lines.append(f"  {topic:16s} {n:8d} msgs, {r['arrival_rate_hz'][topic]:9.2f} Hz "
+                     f"(stamps {r['rate_hz'][topic]:9.2f} Hz), latency from the set-point "
+                     + '{p50:.3f} / {p99:.3f} / {max:.3f} ms (p50 / p99 / max)'.format(
+                         **r['latency_by_topic_ms'][topic]))
+    lines.append(f"  cycles: {r['expected_setpoints']} expected, {cyc['late']} late, "
+                 f"{cyc['missed']} missed ({cyc['late_or_missed_percent']:.3f} %), "
+                 f"max stamp gap {cyc['max_gap_ms']:.3f} ms; lost {r['lost_total']}")
+    nodes = ', '.join(f"{k} {v['cpu_percent']:.1f} %" for k, v in c['nodes'].items())
+    total = c.get('process_cpu_percent', c.get('pipeline_cpu_percent'))
+    lines.append(f'  CPU (% of one core): {nodes}; total {total:.1f} %'
+                 + (f", executor + middleware {c['executor_overhead_percent']:.1f} %"
+                    if 'executor_overhead_percent' in c else ''))
+    if 'recorder' in r:
+        rec = r['recorder']
+        lines.append(f"  recorder: received {rec['received']}, written {rec['written']}, "
+                     f"lost {rec['lost']}")
+    if 'rss' in r:
+        t = r['rss']['total']
+        lines.append(f"  RSS: start {t['start_mb']:.1f} MB, end {t['end_mb']:.1f} MB, max "
+                     f"{t['max_mb']:.1f} MB, slope {t['slope_mb_per_min']:.3f} MB/min")
+    return lines
+
+
+def _domain_of(args: argparse.Namespace) -> int:
+    return args.domain_id if args.domain_id is not None else int(
+        os.environ.get('ROS_DOMAIN_ID', '0'))
+
+
+def _pipeline(args: argparse.Namespace) -> int:
+    from ..analysis.bench_pipeline import max_sustained_rate, run_pipeline_bench, sustained
+
+    if args.max_rate:
+        rates = [float(x) for x in args.max_rate.split(',')]
+        r = max_sustained_rate(rates, args.duration, args.executor, args.multiprocess,
+                               domain_id=_domain_of(args),
+                               log=None if args.json else print)
+        _print(r, args.json, [f"highest sustained rate: {r['highest_sustained_hz']} Hz"])
+        return 0
+    r = run_pipeline_bench(args.rate, args.duration, args.multiprocess, args.executor,
+                           domain_id=_domain_of(args), record=args.record,
+                           rss_interval_s=args.rss_interval,
+                           recorder_thread=not args.recorder_in_pipeline_executor)
+    ok, why = sustained(r)
+    r['meets_targets'] = ok
+    r['targets_missed'] = why
+    _print(r, args.json, _pipeline_lines(r) + [f"  targets: {'met' if ok else why}"])
+    return 0
+
+
+def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
+    p = suites.add_parser('pipeline', help='pipeline rates, late cycles, latency, CPU',
+                          description='trajectory -> ik -> dynamics -> motor (optionally the '
+                                      'recorder) at --rate for --duration s; figures from '
+                                      'the header stamps of every message.')
+    p.add_argument('--rate', type=float, default=1000.0, help='set-point rate [Hz]')
+    p.add_argument('--duration', type=float, default=10.0, help='measured seconds')
+    p.add_argument('--multiprocess', action='store_true',
+                   help='one process per node (the installed executables) over DDS')
+    p.add_argument('--executor', choices=('events', 'single'), default='events',
+                   help='EventsExecutor (default) or SingleThreadedExecutor')
+    p.add_argument('--record', action='store_true', help='also run the recorder')
+    p.add_argument('--recorder-in-pipeline-executor', action='store_true',
+                   help="one process: spin the recorder on the pipeline's executor (as "
+                        'wrist_bringup does) instead of its own thread')
+    p.add_argument('--rss-interval', type=float, default=0.0,
+                   help='sample the RSS every this many seconds (0: not)')
+    p.add_argument('--max-rate', metavar='HZ,HZ,...',
+                   help='run each rate; report the highest one sustained')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(func=_pipeline)
+
+
+def _soak(args: argparse.Namespace) -> int:
+    from ..analysis.bench_pipeline import run_pipeline_bench
+
+    r = run_pipeline_bench(args.rate, args.duration, args.multiprocess, args.executor,
+                           domain_id=_domain_of(args), record=True,
+                           rss_interval_s=args.rss_interval)
+    rss = r['rss']['total']
+    rec = r['recorder']
+    expected = r['expected_setpoints']
+    counts_ok = all(n == expected for n in r['messages'].values())
+    recorded_ok = rec['received'] == rec['written'] and not rec['error'] and all(
+        t['received'] == t['written'] for t in rec['pipeline_topics'].values())
+    memory_ok = rss['growth_after_warmup_mb'] <= args.max_growth_mb
+    r['soak'] = {'memory_bound_mb': args.max_growth_mb, 'memory_ok': memory_ok,
+                 'counts_equal_expected': counts_ok, 'recorder_received_equals_written':
+                 recorded_ok, 'ok': memory_ok and counts_ok and recorded_ok}
+    lines = _pipeline_lines(r) + [
+        f"  soak: RSS growth after the first minute {rss['growth_after_warmup_mb']:.2f} MB "
+        f"(bound {args.max_growth_mb:g} MB): {'ok' if memory_ok else 'EXCEEDED'}; every "
+        f"topic == {expected} expected set-points: {counts_ok}; recorder received == "
+        f"written: {recorded_ok}"]
+    _print(r, args.json, lines)
+    return 0 if r['soak']['ok'] else 1
+
+
+def _add_soak(suites: 'argparse._SubParsersAction') -> None:
+    p = suites.add_parser('soak', help='long pipeline run with the recorder: memory, loss',
+                          description='The pipeline with the recorder for --duration s: RSS '
+                                      'sampled every --rss-interval s (start, end, max, '
+                                      'slope), no message lost anywhere.')
+    p.add_argument('--rate', type=float, default=1000.0, help='set-point rate [Hz]')
+    p.add_argument('--duration', type=float, default=600.0, help='seconds (default 600)')
+    p.add_argument('--multiprocess', action='store_true', help='one process per node')
+    p.add_argument('--executor', choices=('events', 'single'), default='events')
+    p.add_argument('--rss-interval', type=float, default=5.0, help='RSS sample period [s]')
+    p.add_argument('--max-growth-mb', type=float, default=16.0,
+                   help='allowed RSS growth after the first minute [MB] (default 16)')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(func=_soak)
+
+
+_SUITES: List[Callable[['argparse._SubParsersAction'], None]] = [
+    _add_model, _add_recorder, _add_pipeline, _add_soak]
 
 
 def register(subparsers: 'argparse._SubParsersAction') -> None:

@@ -8,6 +8,7 @@ speed; a machine cannot). Point-to-point moves are planned with ruckig in actuat
 synchronised in both actuators and within their velocity, acceleration and jerk limits.
 """
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Callable, List, NamedTuple, Optional, Sequence, Tuple
@@ -19,6 +20,9 @@ from . import kinematics as kin
 
 Motion = Tuple[np.ndarray, np.ndarray, np.ndarray]  # v, dv/dt, d2v/dt2, each (N, 3)
 PathFunction = Callable[[np.ndarray], Motion]  # d -> v, dv/dd, d2v/dd2
+Vec3 = Tuple[float, float, float]
+PointMotion = Tuple[Vec3, Vec3, Vec3]
+PathPoint = Callable[[float], PointMotion]  # the same path for one float d
 
 
 @dataclass(frozen=True)
@@ -156,6 +160,20 @@ class TimingLaw:
                         d[i], dd[i], ddd[i] = self.d_first + p, vel, acc
         return d, dd, ddd
 
+    def evaluate_point(self, t: float) -> Tuple[float, float, float]:
+        """evaluate() at one time t [s] in floats: the same arithmetic without arrays."""
+        t = min(max(float(t), 0.0), self.duration)
+        d = self.d_first + self.ramp_length + self.rate * (t - self.ramp_time)
+        dd, ddd = self.rate, 0.0
+        if self._ramp is not None:
+            if t < self.ramp_time:
+                (p,), (vel,), (acc,) = self._ramp.at_time(t)
+                d, dd, ddd = self.d_first + p, vel, acc
+            if t > self.duration - self.ramp_time:
+                (p,), (vel,), (acc,) = self._ramp.at_time(self.duration - t)
+                d, dd, ddd = self.d_final - p, vel, -acc
+        return d, dd, ddd
+
 
 def _velocity_ramp(rate: float, max_acc: float, max_jerk: float) -> Trajectory:
     """Ruckig jerk-limited velocity change from rest to `rate` (1 DOF, velocity interface)."""
@@ -179,10 +197,16 @@ class PathTrajectory(ToolTrajectory):
     """A geometric path v(d) traversed with a TimingLaw."""
 
     def __init__(self, name: str, path: PathFunction, timing: TimingLaw,
-                 path_angle: Optional[Callable[[float], float]] = None) -> None:
-        """Combine a path function d -> (v, dv/dd, d2v/dd2) with its timing law."""
+                 path_angle: Optional[Callable[[float], float]] = None,
+                 path_point: Optional[PathPoint] = None) -> None:
+        """Combine a path function d -> (v, dv/dd, d2v/dd2) with its timing law.
+
+        path_point: the same path for one float d (the nodes' per-set-point path, where a
+        one-element numpy evaluation costs ~100 us); None falls back to `path`.
+        """
         self.name = name
         self.path = path
+        self.path_point = path_point
         self.timing = timing
         self.duration = timing.duration
         self.rate = timing.rate
@@ -193,6 +217,17 @@ class PathTrajectory(ToolTrajectory):
         d, dd, ddd = self.timing.evaluate(np.atleast_1d(t))
         v, v1, v2 = self.path(d)
         return v, v1 * dd[:, None], v2 * (dd * dd)[:, None] + v1 * ddd[:, None]
+
+    def sample_point(self, t: float) -> PointMotion:
+        """One sample (v, vd, vdd) at time t [s]: sample()'s arithmetic on floats."""
+        if self.path_point is None:
+            return super().sample_point(t)
+        d, dd, ddd = self.timing.evaluate_point(t)
+        v, v1, v2 = self.path_point(d)
+        dd2 = dd * dd
+        return (v, (v1[0] * dd, v1[1] * dd, v1[2] * dd),
+                (v2[0] * dd2 + v1[0] * ddd, v2[1] * dd2 + v1[1] * ddd,
+                 v2[2] * dd2 + v1[2] * ddd))
 
     def steady_mask(self, t: np.ndarray) -> np.ndarray:
         """Which times t [s] lie in the constant-rate part (outside the ramps)."""
@@ -240,10 +275,14 @@ def traj_two(radius: float, gamma: float, speed: float = 1.0, revolutions: float
         return (np.stack([sg * c, sg * s, np.full_like(d, -cg)], 1),
                 np.stack([-sg * s, sg * c, z], 1), np.stack([-sg * c, -sg * s, z], 1))
 
+    def path_point(d: float) -> PointMotion:
+        s, c = math.sin(d), math.cos(d)
+        return (sg * c, sg * s, -cg), (-sg * s, sg * c, 0.0), (-sg * c, -sg * s, 0.0)
+
     timing = TimingLaw(0.0, 2.0 * math.pi * revolutions, speed / radius,
                        _ramp_in_path_units(ramp, radius), outside=True)
     return PathTrajectory(f'Traj II (R = {radius} m, gamma = {math.degrees(gamma):.1f} deg)',
-                          path, timing)
+                          path, timing, path_point=path_point)
 
 
 TRAJ_ONE_START = math.pi / 6
@@ -268,18 +307,27 @@ def traj_one(radius: float, speed: float = 1.0, form: str = 'intended',
             z = np.zeros_like(d)
             return (np.stack([z, -c, -s], 1), np.stack([z, s, -c], 1),
                     np.stack([z, c, s], 1))
+
+        def path_point(d: float) -> PointMotion:
+            s, c = math.sin(d), math.cos(d)
+            return (0.0, -c, -s), (0.0, s, -c), (0.0, c, s)
     elif form == 'literal':
         def path(d: np.ndarray) -> Motion:
             s, c = np.sin(d), np.cos(d)
             z = np.zeros_like(d)
             return (np.stack([z, -s, -c], 1), np.stack([z, -c, s], 1),
                     np.stack([z, s, c], 1))
+
+        def path_point(d: float) -> PointMotion:
+            s, c = math.sin(d), math.cos(d)
+            return (0.0, -s, -c), (0.0, -c, s), (0.0, s, c)
     else:
         raise ValueError(f"Traj I form must be 'intended' or 'literal', got {form!r}")
     timing = TimingLaw(TRAJ_ONE_START, TRAJ_ONE_END, (2.0 / 3.0) * speed / radius,
                        _ramp_in_path_units(ramp, radius), outside=False)
     traj = PathTrajectory(f'Traj I {form} (R = {radius} m)', path, timing,
-                          path_angle=lambda d: 1.5 * (d - TRAJ_ONE_START))
+                          path_angle=lambda d: 1.5 * (d - TRAJ_ONE_START),
+                          path_point=path_point)
     if max_tilt is not None:
         try:
             traj.check(max_tilt)
@@ -364,6 +412,7 @@ class Sequence_(ToolTrajectory):
             raise ValueError('a trajectory sequence needs at least one segment')
         self.segments = segments
         self.starts = np.cumsum([0.0] + [s.duration for s in segments])
+        self._starts = [float(x) for x in self.starts]
         self.duration = float(self.starts[-1])
         self.name = name
 
@@ -378,6 +427,12 @@ class Sequence_(ToolTrajectory):
             for o, part in zip(out, self.segments[k].sample(t[m] - self.starts[k])):
                 o[m] = part
         return out[0], out[1], out[2]
+
+    def sample_point(self, t: float) -> PointMotion:
+        """One sample (v, vd, vdd) at time t [s]: sample()'s segment choice on floats."""
+        t = min(max(float(t), 0.0), self.duration)
+        k = min(max(bisect.bisect_right(self._starts, t) - 1, 0), len(self.segments) - 1)
+        return self.segments[k].sample_point(t - self._starts[k])
 
 
 def waypoints(directions: Sequence[Sequence[float]], limits: JointLimits = JointLimits(),

@@ -1,7 +1,11 @@
 """trajectory_node: tool set-points at a fixed rate for the chosen trajectory.
 
 Publishes `tool_setpoint` (trajectory_msgs/MultiDOFJointTrajectory, frame wrist_base, see
-messages.py) at `rate` [Hz] on the node clock, stamped with the tick time. The trajectory is
+messages.py) at `rate` [Hz] on the node clock, stamped with the tick time. Ticks lie on an
+absolute grid (the timer's start + k / rate), not at the callbacks' times, so the stamps neither
+drift nor jitter; ticks a late callback missed go out with the next one (at most
+MAX_CATCH_UP; after a longer stall or a clock jump it goes on from the last tick due). The
+trajectory is
 Traj I, Traj II (`radius`, `gamma`), a list of `waypoints`, or a `tool_direction_goal`
 (geometry_msgs/Vector3Stamped, a unit direction in wrist_base) sent by a user; model/
 trajectories.py plans them. A start first moves, jerk-limited, from where the wrist is (the
@@ -72,6 +76,10 @@ SPECS = (
 
 IDLE, MOVING, PAUSED, HOLDING = 'idle', 'moving', 'paused', 'holding'
 
+# Missed ticks sent late at most: half the depth of the command queues (COMMAND_QOS, 10), so
+# a burst of late set-points is not dropped downstream.
+MAX_CATCH_UP = 5
+
 
 class TrajectoryNode(Node):
     """Plans trajectories, checks them before motion, and streams their set-points."""
@@ -97,12 +105,15 @@ class TrajectoryNode(Node):
         self._pub = self.create_publisher(type(self._msg), TOOL_SETPOINT, COMMAND_QOS)
         self.create_subscription(Vector3Stamped, TOOL_DIRECTION_GOAL,
                                  self.tool_direction_goal_callback, COMMAND_QOS)
-        self.create_subscription(JointState, JOINT_STATES, self.joint_states_callback,
-                                 COMMAND_QOS)
+        # Only the first plan needs the measured direction (later ones start from the last
+        # set-point): the subscription goes once a set-point is out, sparing a JointState
+        # conversion per cycle.
+        self._js_sub = self.create_subscription(JointState, JOINT_STATES,
+                                                self.joint_states_callback, COMMAND_QOS)
         self.create_service(Trigger, '~/start', self.start_callback)
         self.create_service(Trigger, '~/stop', self.stop_callback)
         self.create_service(SetBool, '~/pause', self.pause_callback)
-        self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+        self._start_timer()
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
                                                 self._statuses)
         if self.params['autostart']:
@@ -113,7 +124,7 @@ class TrajectoryNode(Node):
     def _parameters_changed(self, names) -> None:
         if 'rate' in names:
             self.destroy_timer(self._timer)
-            self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+            self._start_timer()
         if 'diagnostics_rate' in names:
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
 
@@ -269,17 +280,37 @@ class TrajectoryNode(Node):
         # Chain 1: v = (s1 c3, s3, -c1 c3).
         self._measured_v = (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
 
+    def _start_timer(self) -> None:
+        # rcl schedules the timer at its creation time + k periods; the clock is read just
+        # before, so the grid's ticks fall due no later than the timer's callbacks.
+        start = self.get_clock().now().nanoseconds
+        self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+        self._period_ns = self._timer.timer_period_ns
+        self._next_tick = start + self._period_ns
+        self.skipped_ticks = 0
+
     def timer_callback(self) -> None:
-        """Publish one set-point: the plan at its scaled time, or the held direction."""
-        if self.state == IDLE:
-            return
-        now_msg = self.get_clock().now()
-        now = now_msg.nanoseconds * 1e-9
-        if self.state in (MOVING, PAUSED):
-            v, vd, vdd = self._advance(now)
-        else:
-            v, vd, vdd = self._hold
-        self._publish(now_msg, v, vd, vdd)
+        """Publish the set-points of the ticks due: the plan at its scaled time, or the hold."""
+        now = self.get_clock().now().nanoseconds
+        period = self._period_ns
+        tick = self._next_tick
+        if now - tick >= MAX_CATCH_UP * period or tick - now > 2 * period:
+            # A long stall, or the clock jumped (a replay under use_sim_time started over):
+            # on to the last tick due, on the same grid (its phase is the timer's).
+            skip = (now - tick) // period
+            if 0 < now - tick < 1_000_000_000:
+                self.skipped_ticks += skip
+            tick += skip * period
+        while tick <= now:
+            if self.state != IDLE:
+                t = tick * 1e-9
+                if self.state in (MOVING, PAUSED):
+                    v, vd, vdd = self._advance(t)
+                else:
+                    v, vd, vdd = self._hold
+                self._publish(tick, v, vd, vdd)
+            tick += period
+        self._next_tick = tick
 
     def _advance(self, now: float):
         plan = self.plan
@@ -323,15 +354,19 @@ class TrajectoryNode(Node):
         self._hold = (v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self._scaling = None
 
-    def _publish(self, now_msg, v: Vec, vd: Vec, vdd: Vec) -> None:
+    def _publish(self, stamp_ns: int, v: Vec, vd: Vec, vdd: Vec) -> None:
         q, qd, qdd = ik_point(v, vd, vdd)
         quat, w, dw = terminal_point(q, qd, qdd)
         msg = self._msg
-        msg.header.stamp = now_msg.to_msg()
+        stamp = msg.header.stamp
+        stamp.sec, stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
         fill_setpoint(msg, quat, w, dw, v, self.params['tool.length'])
         self._pub.publish(msg)
         self._last_v = v
         self.published += 1
+        if self._js_sub is not None:
+            self.destroy_subscription(self._js_sub)
+            self._js_sub = None
 
     # ---------------------------------------------------------------------------------------
     # Diagnostics
