@@ -10,10 +10,10 @@ import pytest
 # DDS stays on loopback whatever the caller's environment says.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
-# Domains 100..199 for this pytest process; the offset keeps concurrent runs (CI and a
-# developer) apart when ROS_DOMAIN_ID differs between them.
+# Domains 100..199 for this pytest process, starting at an offset drawn from ROS_DOMAIN_ID and
+# the process id, so that concurrent suites on one machine rarely share a domain at a time.
 _DOMAINS = itertools.cycle(range(100, 200))
-for _ in range(int(os.environ.get('ROS_DOMAIN_ID', '0')) % 100):
+for _ in range((int(os.environ.get('ROS_DOMAIN_ID', '0')) * 37 + os.getpid()) % 100):
     next(_DOMAINS)
 
 
