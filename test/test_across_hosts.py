@@ -99,6 +99,9 @@ def _host_env(domain, peer):
     env = dict(ros_env(domain), PYTHONUNBUFFERED='1')
     # Discovery beyond loopback only towards the other host's address.
     env['ROS_STATIC_PEERS'] = peer
+    # The namespaces share /dev/shm: without this Fast DDS could carry the data through shared
+    # memory and only discovery would cross the veth link. UDPv4 only makes it a network test.
+    env['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
     return env
 
 
