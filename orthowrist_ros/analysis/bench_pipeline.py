@@ -508,13 +508,14 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                        domain_id: Optional[int] = None, bin_dir: Optional[str] = None,
                        record: bool = False, rss_interval_s: float = 0.0,
                        bag_dir: Optional[str] = None, warmup_s: float = 1.0,
-                       recorder_thread: bool = True) -> dict:
+                       recorder_thread: bool = False) -> dict:
     """Run the pipeline for duration_s [s] at rate_hz [Hz]; return its figures.
 
     executor: 'events' or 'single' (for the single process, and for the node processes).
     record: also run the recorder (bag in bag_dir, default a temporary directory, removed);
-    in one process on an executor of its own in a thread (recorder_thread, the default) or on
-    the pipeline's executor (as wrist_bringup composes it).
+    in one process on the pipeline's executor (as wrist_bringup composes it) or, with
+    recorder_thread, on an executor of its own in a thread (slower here: the two threads
+    contend for the GIL and each executor has its own overhead).
     rss_interval_s > 0: sample the RSS of the pipeline process(es) that often.
     warmup_s: seconds of running before the measured window starts (start-up transients).
     Returns the probe figures (`StampProbe.result`), 'cpu' per node, 'recorder' (its
@@ -578,8 +579,8 @@ def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str) -
 
 
 class _Spinner:
-    """An executor of its own spinning some nodes in a thread (the recorder's: its chunk
-    compression and fsync would otherwise stall the pipeline's thread)."""
+    """An executor of its own spinning some nodes in a thread (the recorder's, so that its
+    chunk compression and fsync do not run on the pipeline's thread)."""
 
     def __init__(self, executor, nodes: Sequence) -> None:
         """Spin `nodes` on `executor` until stop()."""

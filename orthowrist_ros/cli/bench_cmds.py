@@ -136,7 +136,7 @@ def _pipeline(args: argparse.Namespace) -> int:
     r = run_pipeline_bench(args.rate, args.duration, args.multiprocess, args.executor,
                            domain_id=_domain_of(args), record=args.record,
                            rss_interval_s=args.rss_interval,
-                           recorder_thread=not args.recorder_in_pipeline_executor)
+                           recorder_thread=args.recorder_thread)
     ok, why = sustained(r)
     r['meets_targets'] = ok
     r['targets_missed'] = why
@@ -156,9 +156,9 @@ def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
     p.add_argument('--executor', choices=('events', 'single'), default='events',
                    help='EventsExecutor (default) or SingleThreadedExecutor')
     p.add_argument('--record', action='store_true', help='also run the recorder')
-    p.add_argument('--recorder-in-pipeline-executor', action='store_true',
-                   help="one process: spin the recorder on the pipeline's executor (as "
-                        'wrist_bringup does) instead of its own thread')
+    p.add_argument('--recorder-thread', action='store_true',
+                   help="one process: spin the recorder on an executor of its own in a "
+                        "thread instead of the pipeline's executor (as wrist_bringup does)")
     p.add_argument('--rss-interval', type=float, default=0.0,
                    help='sample the RSS every this many seconds (0: not)')
     p.add_argument('--max-rate', metavar='HZ,HZ,...',
