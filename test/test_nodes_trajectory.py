@@ -119,7 +119,8 @@ def test_direction_goal_moves_there(ros_context, spin):
     assert spin(h.executor, lambda: h.node.state == MOVING, 5.0)
     assert spin(h.executor, lambda: h.node.state == HOLDING, 10.0)
     target = np.array([0.3, -0.2, -0.9]) / np.linalg.norm([0.3, -0.2, -0.9])
-    assert np.allclose(h.directions()[-1], target, atol=1e-9)
+    # The last set-points may still be in flight when the node reports HOLDING.
+    assert spin(h.executor, lambda: np.allclose(h.directions()[-1], target, atol=1e-9), 2.0)
     # A goal outside the cone is refused and nothing moves.
     goal.vector.x, goal.vector.y, goal.vector.z = 1.0, 0.0, -0.05
     n = h.node.published
