@@ -267,10 +267,10 @@ def test_flood_of_bad_input_never_reaches_the_drives(ros_context, spin):
                 rejected(p.ik.input) == totals['ik']
                 and rejected(p.dyn.commands) == totals['dyn']
                 and rejected(p.motor.input) == totals['motor']
-                and rejected(p.dyn.wrench_input) == totals['wrench']
+                and rejected(p.dyn.wrench.monitor) == totals['wrench']
                 and sum(p.traj.rejected_goals.values()) == totals['goal']), 10.0), (
                     expect, p.ik.input.rejected_by, p.dyn.commands.rejected_by,
-                    p.motor.input.rejected_by, p.dyn.wrench_input.rejected_by,
+                    p.motor.input.rejected_by, p.dyn.wrench.monitor.rejected_by,
                     p.traj.rejected_goals)
         # After the flood a good set-point still goes through: nothing crashed or wedged.
         last = t0 + (2 * ROUNDS + 1) * 1_000_000
@@ -284,7 +284,7 @@ def test_flood_of_bad_input_never_reaches_the_drives(ros_context, spin):
         assert p.ik.input.rejected_by == expect['ik']
         assert p.dyn.commands.rejected_by == expect['dyn']
         assert p.motor.input.rejected_by == expect['motor']
-        assert p.dyn.wrench_input.rejected_by == expect['wrench']
+        assert p.dyn.wrench.monitor.rejected_by == expect['wrench']
         assert p.traj.rejected_goals == expect['goal']
         print('rejected per node and reason:', expect)
         # Only commands derived from good set-points reached the drives, all finite, at home.
@@ -303,7 +303,7 @@ def test_flood_of_bad_input_never_reaches_the_drives(ros_context, spin):
                        + list(s.effort))
             assert max(abs(x) for x in s.position[:2]) < 1e-3
         assert p.motor.torque_saturated == [0, 0]
-        assert p.dyn._wrench is None  # no absurd load entered the feed-forward
+        assert p.dyn.wrench.value is None  # no absurd load entered the feed-forward
         assert p.traj.state == 'idle'  # no refused goal started a move
 
         # The counts per reason are on /diagnostics, as key-values of each input's status.

@@ -85,7 +85,7 @@ def test_tool_wrench_adds_the_tool_tip_moment(ros_context, spin):
     w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = 40.0, -25.0, 10.0
     w.wrench.torque.z = 0.5
     h.wrench.publish(w)
-    assert spin(h.executor, lambda: h.node.wrench_input.count == 1, 5.0)
+    assert spin(h.executor, lambda: h.node.wrench.monitor.count == 1, 5.0)
     msg, (q, qd, qdd) = _command([0.3, 0.5], [1.0, 2.0], [0.0, 0.0])
     h.pub.publish(msg)
     assert spin(h.executor, lambda: len(h.torques) == 1, 5.0)

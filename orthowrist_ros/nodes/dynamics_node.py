@@ -28,30 +28,25 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from ..model.actuators import DriveLimits, RmsWindow
-from ..model.dynamics import PointDynamics, tool_tip_moment_point, WristModel
+from ..model.dynamics import PointDynamics, WristModel
 from ..model.kinematics import ACTUATOR_NAMES
 from .diagnostics import (
     DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status)
 from .messages import (
     COMMAND_QOS, FRAME, JOINT_COMMANDS, read_joint_command, run_main, stamp_nanoseconds,
-    stamp_seconds, StampOrder, TOOL_WRENCH, TORQUE_COMMANDS, wrench_reason)
+    stamp_seconds, StampOrder, TOOL_WRENCH, TORQUE_COMMANDS)
 from .parameters import NodeParameters, Spec
+from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
 SPECS = (
     Spec('diagnostics_rate', 10.0, 'Rate of /diagnostics publication [Hz]', 0.1, 100.0),
     Spec('input_timeout', 0.1,
          'joint_commands older than this are reported STALE [s] (node clock)', 0.001, 60.0),
-    Spec('wrench_timeout', 0.5,
-         'A tool_wrench older than this no longer counts (zero load) [s]', 0.001, 3600.0),
     Spec('rms_window', 1.0,
          'Sliding window of the RMS torque checked against the continuous rating [s]',
          0.01, 3600.0),
     Spec('forward_command_topic', '',
          'Also publish the torques as Float64MultiArray on this topic (empty: off)'),
-    Spec('max_tool_force', 2000.0,
-         'A tool_wrench force beyond this is refused as absurd [N]', 0.0, 1.0e6),
-    Spec('max_tool_moment', 200.0,
-         'A tool_wrench torque beyond this is refused as absurd [N m]', 0.0, 1.0e5),
 )
 
 
@@ -61,7 +56,8 @@ class DynamicsNode(Node):
     def __init__(self, node_name: str = 'dynamics_node', **kwargs) -> None:
         """Declare parameters, build the model, create topics and diagnostics."""
         super().__init__(node_name, **kwargs)
-        self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
+        self.params = NodeParameters(self, SPECS + WRENCH_SPECS,
+                                     on_change=self._parameters_changed)
         name = self.get_name()
         self.torque = [LimitMonitor(f'{name}: {a} torque', 'N m', None, what='torque')
                        for a in ACTUATOR_NAMES]
@@ -71,14 +67,11 @@ class DynamicsNode(Node):
                       for a in ACTUATOR_NAMES]
         self.commands = InputMonitor(f'{name}: joint_commands input', JOINT_COMMANDS,
                                      self.params['input_timeout'])
-        self.wrench_input = InputMonitor(f'{name}: tool_wrench input', TOOL_WRENCH,
-                                         self.params['wrench_timeout'])
+        self.wrench = ToolWrenchInput(name, self.params)
         self._order = StampOrder(self.params['input_timeout'])
         self.outside = 0
         self._outside_latched: Optional[str] = None
         self.published = 0
-        self._wrench: Optional[tuple] = None  # (fx, fy, fz, mx, my, mz) in wrist_base
-        self._wrench_time = -math.inf
         self._build()
         self._out = JointState()
         self._out.header.frame_id = FRAME
@@ -121,10 +114,9 @@ class DynamicsNode(Node):
 
     def _parameters_changed(self, names: List[str]) -> None:
         self.commands.timeout = self._order.timeout = self.params['input_timeout']
-        self.wrench_input.timeout = self.params['wrench_timeout']
-        if any(n not in ('diagnostics_rate', 'input_timeout', 'wrench_timeout',
-                         'forward_command_topic', 'max_tool_force', 'max_tool_moment')
-               for n in names):
+        self.wrench.parameters_changed()
+        if any(n not in ('diagnostics_rate', 'input_timeout', 'forward_command_topic')
+               and n not in WRENCH_PARAMETERS for n in names):
             self._build()
         if 'forward_command_topic' in names:
             self._set_forward_topic()
@@ -139,18 +131,10 @@ class DynamicsNode(Node):
 
     def tool_wrench_callback(self, msg: WrenchStamped) -> None:
         """Store the tool-tip wrench (force [N], torque [N m] in wrist_base)."""
-        now = self._now()
-        reason = wrench_reason(msg, self.params['max_tool_force'],
-                               self.params['max_tool_moment'])
+        reason = self.wrench.update(msg, self._now())
         if reason is not None:
             # The previous valid wrench stays in force until it times out.
-            self.wrench_input.reject(reason)
             self.get_logger().error(f'tool_wrench refused: {reason}', throttle_duration_sec=1.0)
-            return
-        f, m = msg.wrench.force, msg.wrench.torque
-        self.wrench_input.received(now)
-        self._wrench = (f.x, f.y, f.z, m.x, m.y, m.z)
-        self._wrench_time = now
 
     def joint_commands_callback(self, msg: JointTrajectory) -> None:
         """Feed-forward torque of one joint command; check it and publish it."""
@@ -167,18 +151,11 @@ class DynamicsNode(Node):
             return
         self._order.accept(stamp_ns, now)
         q1, q2, th3 = q[0], q[1], q[2]
-        ext = None
-        if self._wrench is not None and now - self._wrench_time <= self.wrench_input.timeout:
-            # Moment about O of the tool-tip wrench: L v x f + torque, v through chain 1.
-            c3 = math.cos(th3)
-            vx, vy, vz = math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3
-            w = self._wrench
-            ext = tool_tip_moment_point((vx, vy, vz), w[:3], self.tool_length, w[3:])
-            # Workspace from the commanded direction: cos(tilt) = -vz.
-            inside = -vz > self._cos_max_tilt
-        else:
-            inside = math.cos(q1) * math.cos(th3) > self._cos_max_tilt
-        if not inside:
+        # The commanded tool direction through chain 1; cos(tilt) = -vz.
+        c3 = math.cos(th3)
+        v = (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
+        ext = self.wrench.moment(v, self.tool_length, now)
+        if -v[2] <= self._cos_max_tilt:
             self.outside += 1
             self._outside_latched = (f'command at q = {[round(x, 4) for x in q]} rad is '
                                      f'outside the {math.degrees(self.max_tilt):.1f} deg cone')
@@ -217,13 +194,7 @@ class DynamicsNode(Node):
         else:
             out.append(status(name, OK, 'commands inside the workspace', values))
         out.append(self.commands.report(now))
-        wrench = self.wrench_input.report(now)
-        if self.wrench_input.last is None and wrench.level != bytes([ERROR]):
-            # The wrench input is optional: no machining force is a valid state (the counts,
-            # refusals per reason among them, stay in the key-values).
-            wrench = status(wrench.name, OK, 'no tool_wrench received (zero load)',
-                            {kv.key: kv.value for kv in wrench.values})
-        out.append(wrench)
+        out.append(self.wrench.report(now))
         return out
 
 

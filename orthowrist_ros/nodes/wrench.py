@@ -1,0 +1,74 @@
+"""The tool-tip wrench as the nodes see it: its parameters, validation, freshness, diagnostics.
+
+`tool_wrench` (geometry_msgs/WrenchStamped, wrist_base, force [N] and torque [N m] at the tool
+tip L v) is an optional input: no machining force is a valid state. dynamics_node adds its
+moment to the feed-forward; motor_node applies it to the simulated plant, as the real cutting
+load acts on the real wrist. Both read it through `ToolWrenchInput`, declared with the same
+`WRENCH_SPECS`.
+"""
+
+import math
+from typing import Optional, Sequence, Tuple
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+
+from ..model.dynamics import tool_tip_moment_point
+from .diagnostics import ERROR, InputMonitor, OK, status
+from .messages import Refusal, TOOL_WRENCH, wrench_reason
+from .parameters import NodeParameters, Spec
+
+WRENCH_SPECS = (
+    Spec('wrench_timeout', 0.5,
+         'A tool_wrench older than this no longer counts (zero load) [s]', 0.001, 3600.0),
+    Spec('max_tool_force', 2000.0,
+         'A tool_wrench force beyond this is refused as absurd [N]', 0.0, 1.0e6),
+    Spec('max_tool_moment', 200.0,
+         'A tool_wrench torque beyond this is refused as absurd [N m]', 0.0, 1.0e5),
+)
+WRENCH_PARAMETERS = frozenset(spec.name for spec in WRENCH_SPECS)
+
+
+class ToolWrenchInput:
+    """The latest valid tool-tip wrench with its time; refusals counted per reason."""
+
+    def __init__(self, node_name: str, params: NodeParameters) -> None:
+        """Monitor `tool_wrench` for node `node_name` with the WRENCH_SPECS in `params`."""
+        self._params = params
+        self.monitor = InputMonitor(f'{node_name}: tool_wrench input', TOOL_WRENCH,
+                                    params['wrench_timeout'])
+        self.value: Optional[Tuple[float, ...]] = None  # (fx, fy, fz, mx, my, mz)
+        self.time = -math.inf
+
+    def parameters_changed(self) -> None:
+        """Take a new wrench_timeout (the bounds are read per message)."""
+        self.monitor.timeout = self._params['wrench_timeout']
+
+    def update(self, msg: WrenchStamped, now: float) -> Optional[Refusal]:
+        """Take a wrench received at `now` [s]; a refused one leaves the previous in force."""
+        reason = wrench_reason(msg, self._params['max_tool_force'],
+                               self._params['max_tool_moment'])
+        if reason is not None:
+            self.monitor.reject(reason)
+            return reason
+        f, m = msg.wrench.force, msg.wrench.torque
+        self.monitor.received(now)
+        self.value = (f.x, f.y, f.z, m.x, m.y, m.z)
+        self.time = now
+        return None
+
+    def moment(self, v: Sequence[float], tool_length: float,
+               now: float) -> Optional[Tuple[float, float, float]]:
+        """Moment about O [N m] of the wrench at the tool tip L v, or None (none or stale)."""
+        w = self.value
+        if w is None or now - self.time > self.monitor.timeout:
+            return None
+        return tool_tip_moment_point(v, w[:3], tool_length, w[3:])
+
+    def report(self, now: float) -> DiagnosticStatus:
+        """The input's status; OK while none ever came (zero load), counts kept."""
+        report = self.monitor.report(now)
+        if self.monitor.last is None and report.level != bytes([ERROR]):
+            report = status(report.name, OK, 'no tool_wrench received (zero load)',
+                            {kv.key: kv.value for kv in report.values})
+        return report
