@@ -32,17 +32,20 @@ from typing import List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from ..model.actuators import DriveLimits, DriveModel, Friction, RmsWindow, ServoGains
 from ..model.actuators import PositionProfile, stop_profile
 from ..model.dynamics import WristModel
-from ..model.kinematics import ACTUATOR_NAMES, JOINT_NAMES
+from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point, JOINT_NAMES
 from ..model.simulator import CommandReference, joint_state, StopReference, WristSimulator
 from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, WARN
 from .messages import COMMAND_QOS, FRAME, JOINT_STATES, run_main, stamp_seconds
-from .messages import read_torque_command, stamp_nanoseconds, StampOrder, TORQUE_COMMANDS
+from .messages import read_torque_command, stamp_nanoseconds, StampOrder, TOOL_WRENCH
+from .messages import TORQUE_COMMANDS
 from .parameters import NodeParameters, Spec
+from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
 SPECS = (
     Spec('rate', 1000.0, 'Simulation tick and joint_states rate without commands [Hz]',
@@ -52,6 +55,8 @@ SPECS = (
          "default wrist's ~0.015 kg m^2 at the joint)", 0.0, 1.0e6),
     Spec('kd', 5.0, 'Drive velocity gain [N m s/rad]', 0.0, 1.0e5),
     Spec('feed_forward', True, 'Add the feed-forward torque of torque_commands'),
+    Spec('plant_wrench', True,
+         'Apply tool_wrench to the simulated wrist, as the cutting load acts on the real one'),
     Spec('friction.viscous', 0.05, 'Gear viscous friction [N m s/rad]', 0.0, 100.0),
     Spec('friction.coulomb', 0.3, 'Gear Coulomb friction [N m]', 0.0, 100.0),
     Spec('friction.smoothing_speed', 0.01,
@@ -126,13 +131,16 @@ class MotorNode(LifecycleNode):
     def __init__(self, node_name: str = 'motor_node', **kwargs) -> None:
         """Declare parameters (configuration happens in on_configure)."""
         super().__init__(node_name, **kwargs)
-        self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
+        self.params = NodeParameters(self, SPECS + WRENCH_SPECS,
+                                     on_change=self._parameters_changed)
         self.mode = INACTIVE
         self.sim: Optional[WristSimulator] = None
         self._active = False
         self._js_pub = None
         self._sub = None
         self._timer = None
+        self._ticking = False  # _timer running (it is cancelled while commands flow)
+        self._watchdog = None
         self.diagnostics = None
         self.torque_saturated = [0, 0]  # substeps since configure
         self.speed_limited = [0, 0]
@@ -143,6 +151,9 @@ class MotorNode(LifecycleNode):
         self.input = InputMonitor(f'{self.get_name()}: torque_commands input',
                                   TORQUE_COMMANDS, self.params['command_timeout'])
         self._order = StampOrder(self.params['command_timeout'])
+        self.wrench = ToolWrenchInput(self.get_name(), self.params)
+        self.create_subscription(WrenchStamped, TOOL_WRENCH, self.tool_wrench_callback,
+                                 COMMAND_QOS)
 
     # ---------------------------------------------------------------------------------------
     # Lifecycle
@@ -164,6 +175,9 @@ class MotorNode(LifecycleNode):
         self._sub = self.create_subscription(JointState, TORQUE_COMMANDS,
                                              self.torque_commands_callback, COMMAND_QOS)
         self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+        self._ticking = True
+        self._watchdog = self.create_timer(self.params['command_timeout'] / 4.0,
+                                           self._watchdog_callback)
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
                                                 self._statuses)
         return TransitionCallbackReturn.SUCCESS
@@ -195,6 +209,10 @@ class MotorNode(LifecycleNode):
         if self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = None
+            self._ticking = False
+        if self._watchdog is not None:
+            self.destroy_timer(self._watchdog)
+            self._watchdog = None
         if self._sub is not None:
             self.destroy_subscription(self._sub)
             self._sub = None
@@ -239,14 +257,21 @@ class MotorNode(LifecycleNode):
 
     def _parameters_changed(self, names: List[str]) -> None:
         self.input.timeout = self._order.timeout = self.params['command_timeout']
+        self.wrench.parameters_changed()
         if self.sim is not None and any(n not in ('command_timeout', 'autostart', 'rate',
-                                                  'diagnostics_rate') for n in names):
+                                                  'diagnostics_rate', 'plant_wrench')
+                                        and n not in WRENCH_PARAMETERS for n in names):
             self._build()
             if self.mode in (HOLDING, STOPPED):
                 self._reference = self._hold_reference()
         if 'rate' in names and self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+            self._ticking = True
+        if 'command_timeout' in names and self._watchdog is not None:
+            self.destroy_timer(self._watchdog)
+            self._watchdog = self.create_timer(self.params['command_timeout'] / 4.0,
+                                               self._watchdog_callback)
         if 'diagnostics_rate' in names and self.diagnostics is not None:
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
 
@@ -262,6 +287,7 @@ class MotorNode(LifecycleNode):
 
     def _enter_hold(self, mode: str) -> None:
         self.mode = mode
+        self._resume_ticks()
         self._reference = self._hold_reference()
         # Autonomous time: node clock, continuing from the simulation's own time.
         self._offset = self._clock_seconds() - self.sim.t
@@ -272,7 +298,14 @@ class MotorNode(LifecycleNode):
             # A gap longer than max_step (paused clock, first command of a new run): jump.
             sim.t = t_end
             return
-        report = sim.advance(t_end, self._reference)
+        ext = None
+        if self.params['plant_wrench'] and self.wrench.value is not None:
+            # The load's moment about O at the wrist's present tool direction, held over the
+            # update (at most a few ms, as the real load changes slowly against it).
+            (q1, q2), (w1, w2) = sim.position, sim.velocity
+            v = forward_motion_point((q1, q2), (w1, w2), (0.0, 0.0))[0]
+            ext = self.wrench.moment(v, self.wrist.tool_length, self._clock_seconds())
+        report = sim.advance(t_end, self._reference, ext)
         for i in range(2):
             self._period_sat[i] += report.torque_saturated[i]
             self._period_lim[i] += report.speed_limited[i]
@@ -296,6 +329,12 @@ class MotorNode(LifecycleNode):
                 self._period_peak[i] = abs(tau)
             if abs(w) > self._period_speed[i]:
                 self._period_speed[i] = abs(w)
+
+    def tool_wrench_callback(self, msg: WrenchStamped) -> None:
+        """Take the load at the tool tip (force [N], torque [N m], wrist_base) for the plant."""
+        reason = self.wrench.update(msg, self._clock_seconds())
+        if reason is not None:
+            self.get_logger().error(f'tool_wrench refused: {reason}', throttle_duration_sec=1.0)
 
     def torque_commands_callback(self, msg: JointState) -> None:
         """Advance the wrist to the command's stamp, publish the state, adopt the command."""
@@ -335,6 +374,26 @@ class MotorNode(LifecycleNode):
         else:
             self._reference = command
             self.mode = FOLLOWING
+        if self._ticking:
+            # Commands drive the simulation now: the 1 kHz timer would only check the
+            # timeout, which the watchdog does at a quarter of the timeout instead.
+            self._timer.cancel()
+            self._ticking = False
+
+    def _resume_ticks(self) -> None:
+        if not self._ticking and self._timer is not None:
+            self._timer.reset()
+            self._ticking = True
+
+    def _watchdog_callback(self) -> None:
+        # Runs at command_timeout / 4: restart the tick timer once the last command is half a
+        # timeout old, so the timeout is detected by the tick as before (at `rate`).
+        if self._ticking or not self._active or self.sim is None:
+            return
+        last = self.input.last
+        if (self.mode not in COMMANDED or last is None
+                or self._clock_seconds() - last > 0.5 * self.input.timeout):
+            self._resume_ticks()
 
     def _start_rejoin(self, t: float, command: CommandReference) -> None:
         # The wrist rests where the stop left it, the commands are elsewhere by now: catch up
@@ -427,6 +486,7 @@ class MotorNode(LifecycleNode):
                      'speed_limited_substeps_total': self.speed_limited[i], 'unit': 'rad/s'}))
                 self._period_peak[i] = self._period_speed[i] = 0.0
                 self._period_sat[i] = self._period_lim[i] = 0
+        out.append(self.wrench.report(now))
         out.append(self.input.report(now) if self.mode != HOLDING else status(
             self.input.name, OK, 'waiting for the first command', {'topic': TORQUE_COMMANDS}))
         level = (ERROR if self.mode in (STOPPING, STOPPED)
