@@ -138,8 +138,7 @@ class MotorNode(LifecycleNode):
         self._active = False
         self._js_pub = None
         self._sub = None
-        self._timer = None
-        self._ticking = False  # _timer running (it is cancelled while commands flow)
+        self._timer = None  # the tick timer; None while commands flow
         self._watchdog = None
         self.diagnostics = None
         self.torque_saturated = [0, 0]  # substeps since configure
@@ -175,7 +174,6 @@ class MotorNode(LifecycleNode):
         self._sub = self.create_subscription(JointState, TORQUE_COMMANDS,
                                              self.torque_commands_callback, COMMAND_QOS)
         self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
-        self._ticking = True
         self._watchdog = self.create_timer(self.params['command_timeout'] / 4.0,
                                            self._watchdog_callback)
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
@@ -209,7 +207,6 @@ class MotorNode(LifecycleNode):
         if self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = None
-            self._ticking = False
         if self._watchdog is not None:
             self.destroy_timer(self._watchdog)
             self._watchdog = None
@@ -267,7 +264,6 @@ class MotorNode(LifecycleNode):
         if 'rate' in names and self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
-            self._ticking = True
         if 'command_timeout' in names and self._watchdog is not None:
             self.destroy_timer(self._watchdog)
             self._watchdog = self.create_timer(self.params['command_timeout'] / 4.0,
@@ -374,21 +370,22 @@ class MotorNode(LifecycleNode):
         else:
             self._reference = command
             self.mode = FOLLOWING
-        if self._ticking:
-            # Commands drive the simulation now: the 1 kHz timer would only check the
-            # timeout, which the watchdog does at a quarter of the timeout instead.
-            self._timer.cancel()
-            self._ticking = False
+        if self._timer is not None:
+            # Commands drive the simulation now: the tick timer would only check the timeout,
+            # which the watchdog does at a quarter of the timeout instead. Destroyed, not
+            # cancelled: a cancelled timer reset later under load sometimes stayed silent
+            # with the EventsExecutor (test_faults_restart).
+            self.destroy_timer(self._timer)
+            self._timer = None
 
     def _resume_ticks(self) -> None:
-        if not self._ticking and self._timer is not None:
-            self._timer.reset()
-            self._ticking = True
+        if self._timer is None and self._watchdog is not None:
+            self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
 
     def _watchdog_callback(self) -> None:
         # Runs at command_timeout / 4: restart the tick timer once the last command is half a
         # timeout old, so the timeout is detected by the tick as before (at `rate`).
-        if self._ticking or not self._active or self.sim is None:
+        if self._timer is not None or not self._active or self.sim is None:
             return
         last = self.input.last
         if (self.mode not in COMMANDED or last is None
