@@ -207,16 +207,24 @@ def _passive_jacobian(s1, c1, s2, c2, s3, c3, s4, c4):
 def _torque_kernel(k, q, qd, qdd, ext, sin, cos):
     # Actuator torques (tau1, tau2) from the kernel constants k and the four joints' motion;
     # works on floats (sin, cos = math.*) and on numpy columns (np.*) alike.
+    q1, q2, q3, q4 = q
+    s1, c1, s2, c2 = sin(q1), cos(q1), sin(q2), cos(q2)
+    s3, c3, s4, c4 = sin(q3), cos(q3), sin(q4), cos(q4)
+    trig = (s1, c1, s2, c2, s3, c3, s4, c4)
+    return _torque_kernel_trig(k, trig, _passive_jacobian(*trig), qd, qdd, ext)
+
+
+def _torque_kernel_trig(k, trig, jp, qd, qdd, ext):
+    # The kernel on the joints' sines and cosines trig and the passive Jacobian jp, so that
+    # forward() evaluates them once for its three kernel calls (same arithmetic, same bits).
     (p1xx, p1yy, p1zz, p1xy, p1xz, p1yz, h1x, h1y, h1z,
      p2xx, p2yy, p2zz, p2xy, p2xz, p2yz, h2x, h2y, h2z,
      txx, tyy, tzz, txy, txz, tyz, htx, hty, htz,
      dxx, dyy, dzz, dxy, dxz, dyz, hdx, hdy, hdz,
      gx, gy, gz, j_act) = k
-    q1, q2, q3, q4 = q
+    s1, c1, s2, c2, s3, c3, s4, c4 = trig
     w1, w2, w3, w4 = qd
     a1, a2, a3, a4 = qdd
-    s1, c1, s2, c2 = sin(q1), cos(q1), sin(q2), cos(q2)
-    s3, c3, s4, c4 = sin(q3), cos(q3), sin(q4), cos(q4)
     # Gravity in the proximal frames (R_p1 = Rot_y(-q1), R_p2 = Rot_x(q2)).
     g1x, g1z = c1 * gx + s1 * gz, c1 * gz - s1 * gx
     g2y, g2z = c2 * gy + s2 * gz, c2 * gz - s2 * gy
@@ -235,7 +243,7 @@ def _torque_kernel(k, q, qd, qdd, ext, sin, cos):
         (c4 * w2, -w4, -s4 * w2),
         (c4 * a2 - s4 * w4 * w2, -a4, -s4 * a2 - c4 * w4 * w2),
         (c4 * gx + s4 * g2z, g2y, c4 * g2z - s4 * gx))
-    jp00, jp01, jp10, jp11 = _passive_jacobian(s1, c1, s2, c2, s3, c3, s4, c4)
+    jp00, jp01, jp10, jp11 = jp
     te3 = mtx
     de4 = -mdy
     if ext is not None:
@@ -245,6 +253,30 @@ def _torque_kernel(k, q, qd, qdd, ext, sin, cos):
     tau1 = tau1 + (s3 * mtz - c3 * mty) + jp00 * te3 + jp10 * de4
     tau2 = tau2 + (c4 * mdx - s4 * mdz) + jp01 * te3 + jp11 * de4
     return tau1, tau2
+
+
+def _mass_column(k, trig, jp, a1, a2, a3, a4):
+    # _torque_kernel_trig at rest without gravity (a column of M): the terms it drops are
+    # exact zeros there, so the sums, and the result, are the same.
+    (p1xx, p1yy, p1zz, p1xy, p1xz, p1yz, h1x, h1y, h1z,
+     p2xx, p2yy, p2zz, p2xy, p2xz, p2yz, h2x, h2y, h2z,
+     txx, tyy, tzz, txy, txz, tyz, htx, hty, htz,
+     dxx, dyy, dzz, dxy, dxz, dyz, hdx, hdy, hdz,
+     gx, gy, gz, j_act) = k
+    s1, c1, s2, c2, s3, c3, s4, c4 = trig
+    jp00, jp01, jp10, jp11 = jp
+    # Terminal and distal body accelerations at rest; M = I a.
+    ax, ay, az = a3, -c3 * a1, s3 * a1
+    mtx = txx * ax + txy * ay + txz * az
+    mty = txy * ax + tyy * ay + tyz * az
+    mtz = txz * ax + tyz * ay + tzz * az
+    ax, ay, az = c4 * a2, -a4, -s4 * a2
+    mdx = dxx * ax + dxy * ay + dxz * az
+    mdy = dxy * ax + dyy * ay + dyz * az
+    mdz = dxz * ax + dyz * ay + dzz * az
+    de4 = -mdy
+    return (p1yy * a1 + j_act * a1 + (s3 * mtz - c3 * mty) + jp00 * mtx + jp10 * de4,
+            p2xx * a2 + j_act * a2 + (c4 * mdx - s4 * mdz) + jp01 * mtx + jp11 * de4)
 
 
 class PointDynamics:
@@ -289,8 +321,17 @@ class PointDynamics:
                 ext: Optional[Sequence[float]] = None) -> Tuple[float, float]:
         """Actuator accelerations [rad/s^2] under actuator torques (t1, t2) [N m]."""
         q, qd, qdd = kin.actuator_motion_point((q1, q2), (w1, w2), (0.0, 0.0))
-        h1, h2 = _torque_kernel(self._k, q, qd, qdd, ext, math.sin, math.cos)
-        m11, m12, m22 = self.mass_matrix(q)
+        # h and M in one pass (the motor node calls this at every substep): trigonometry and
+        # passive Jacobian once, M's columns without the kernel's zero terms.
+        sin, cos = math.sin, math.cos
+        trig = (sin(q[0]), cos(q[0]), sin(q[1]), cos(q[1]), sin(q[2]), cos(q[2]), sin(q[3]),
+                cos(q[3]))
+        jp = _passive_jacobian(*trig)
+        h1, h2 = _torque_kernel_trig(self._k, trig, jp, qd, qdd, ext)
+        j00, j01, j10, j11 = jp
+        m11, m21 = _mass_column(self._k0, trig, jp, 1.0, 0.0, j00, j10)
+        m12, m22 = _mass_column(self._k0, trig, jp, 0.0, 1.0, j01, j11)
+        m12 = 0.5 * (m12 + m21)
         r1, r2 = t1 - h1, t2 - h2
         det = m11 * m22 - m12 * m12
         return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
