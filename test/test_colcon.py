@@ -13,7 +13,8 @@ from conftest import ros_env
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
 ROOT = Path(__file__).resolve().parents[1]
-EXECUTABLES = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'wrist_bringup')
+EXECUTABLES = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node',
+               'player_node', 'wrist_bringup', 'orthowrist')
 
 
 def test_colcon_install_tree_runs_ik_node(tmp_path, domain_id):
