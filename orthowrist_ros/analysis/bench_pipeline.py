@@ -624,6 +624,8 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
     recorder_report = None
     try:
         _spin_for(ex, warmup_s, poll=cpu.rewrap)
+        from ..nodes.messages import settle_gc
+        settle_gc()  # as spin_nodes does in the executables
         cpu.rewrap()
         cpu.reset()
         probe.start_window()

@@ -11,6 +11,7 @@ Conversions are float-only (no numpy) because they run once per message at 1 kHz
   velocities [rad/s], accelerations [rad/s^2] of actuator_1, actuator_2, passive_3, passive_4.
 """
 
+import gc
 import math
 import os
 import signal
@@ -334,6 +335,17 @@ def make_executor(context: Context, kind: str = 'events'):
     raise ValueError(f"executor must be 'events' or 'single', got {kind!r}")
 
 
+def settle_gc() -> None:
+    """Collect once and freeze the survivors (modules, nodes, models: built to stay).
+
+    The cyclic collector then no longer scans them: an older-generation collection during
+    the run costs what the run allocated, not the whole heap (a full one of the one-process
+    pipeline: 14 - 16 ms, several periods at 1 kHz).
+    """
+    gc.collect()
+    gc.freeze()
+
+
 def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
                until: Optional[Callable[[], bool]] = None, handle_signals: bool = True) -> None:
     """Spin `nodes` with spin_once until SIGINT/SIGTERM, context shutdown or until().
@@ -350,6 +362,7 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
     if handle_signals and threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
             previous[sig] = signal.signal(sig, lambda *_: stop.set())
+    settle_gc()
     try:
         while not stop.is_set() and context.ok():
             if until is not None and until():
