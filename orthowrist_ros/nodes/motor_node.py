@@ -295,7 +295,7 @@ class MotorNode(LifecycleNode):
             sim.t = t_end
             return
         ext = None
-        if self.params['plant_wrench'] and self.wrench.value is not None:
+        if self.wrench.value is not None and self.params['plant_wrench']:
             # The load's moment about O at the wrist's present tool direction, held over the
             # update (at most a few ms, as the real load changes slowly against it).
             (q1, q2), (w1, w2) = sim.position, sim.velocity
