@@ -37,6 +37,8 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
+from ..model.actuators import TrackingError
+
 NODE_EXECUTABLES = ('motor_node', 'dynamics_node', 'ik_node', 'trajectory_node')
 TOPICS = ('tool_setpoint', 'joint_commands', 'torque_commands', 'joint_states')
 _COMPLETE = (1 << len(TOPICS)) - 1
@@ -189,9 +191,7 @@ def _probe_node_class():
             self.freeze: Optional[int] = None  # last set-point stamp counted
             self.outside_window = 0
             self.cpu_ns = 0
-            self._sq = [0.0, 0.0]
-            self._max_err = [0.0, 0.0]
-            self.pairs = 0
+            self.tracking = TrackingError()
             self._last_setpoint: Optional[int] = None
             qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                              reliability=ReliabilityPolicy.RELIABLE)
@@ -247,7 +247,7 @@ def _probe_node_class():
                 self.complete += 1
                 if entry[1] > self.period_ns:
                     self.late += 1
-                self._pair(entry[2], entry[3])
+                self.tracking.add(entry[2], entry[3])
 
         def _setpoint_gap(self, stamp: int) -> None:
             last = self._last_setpoint
@@ -263,14 +263,6 @@ def _probe_node_class():
                     self.max_gap_ns = gap
             self._last_setpoint = stamp
 
-        def _pair(self, cmd, measured) -> None:
-            self.pairs += 1
-            for i in range(2):
-                e = measured[i] - cmd[i]
-                self._sq[i] += e * e
-                if abs(e) > self._max_err[i]:
-                    self._max_err[i] = abs(e)
-
         def start_window(self) -> None:
             """Forget everything so far; count from the next set-point on."""
             self.window_start = (self._last_setpoint or 0) + 1
@@ -279,7 +271,7 @@ def _probe_node_class():
             self.complete = self.late = self.missed = self.gaps = self.max_gap_ns = 0
             self.late_by_topic = [0] * len(TOPICS)
             self.out_of_order = self.unmatched = self.dropped_pending = 0
-            self._sq, self._max_err, self.pairs = [0.0, 0.0], [0.0, 0.0], 0
+            self.tracking.reset()
             self._last_setpoint = None
             self.cpu_ns = 0
 
@@ -323,9 +315,8 @@ def _probe_node_class():
                 'latency_ms': self.stats[_TORQUE].latency.summary_ms(),
                 'latency_by_topic_ms': {t: s.latency.summary_ms()
                                         for t, s in zip(TOPICS, self.stats)},
-                'tracking_rms_rad': dict(zip(('actuator_1', 'actuator_2'), [
-                    math.sqrt(x / self.pairs) if self.pairs else math.nan for x in self._sq])),
-                'tracking_max_rad': dict(zip(('actuator_1', 'actuator_2'), self._max_err)),
+                'tracking_rms_rad': dict(zip(('actuator_1', 'actuator_2'), self.tracking.rms)),
+                'tracking_max_rad': dict(zip(('actuator_1', 'actuator_2'), self.tracking.max)),
             }
 
     return StampProbe

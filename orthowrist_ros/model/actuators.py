@@ -19,7 +19,7 @@ delivered torque by the mechanism, not by the servo.
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Deque, Optional, Sequence, Tuple
+from typing import Deque, List, Optional, Sequence, Tuple
 
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
 
@@ -128,6 +128,37 @@ class DriveModel:
         if tau < -peak:
             return -peak, True, speed_limited
         return tau, False, speed_limited
+
+
+class TrackingError:
+    """RMS and maximum of measured - commanded actuator positions [rad] over paired samples."""
+
+    def __init__(self, n: int = 2) -> None:
+        """Start with no pair, for `n` actuators."""
+        self.n = n
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every pair."""
+        self.pairs = 0
+        self._sq = [0.0] * self.n
+        self.max = [0.0] * self.n
+
+    def add(self, commanded: Sequence[float], measured: Sequence[float]) -> None:
+        """Add one pair of commanded and measured positions of the same set-point."""
+        self.pairs += 1
+        for i in range(self.n):
+            e = measured[i] - commanded[i]
+            self._sq[i] += e * e
+            if abs(e) > self.max[i]:
+                self.max[i] = abs(e)
+
+    @property
+    def rms(self) -> List[float]:
+        """RMS error per actuator [rad] (NaN before the first pair)."""
+        if not self.pairs:
+            return [math.nan] * self.n
+        return [math.sqrt(x / self.pairs) for x in self._sq]
 
 
 class RmsWindow:

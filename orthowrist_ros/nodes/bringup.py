@@ -21,6 +21,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
+from ..model.actuators import TrackingError
 from ..model.kinematics import JOINT_NAMES
 from .diagnostics import LEVEL_NAMES, level_of
 from .dynamics_node import DynamicsNode
@@ -56,9 +57,7 @@ class SummaryNode(Node):
         self.delivered_peak = [0.0, 0.0]
         self._commanded: Dict[int, tuple] = {}
         self._measured: Dict[int, tuple] = {}
-        self._sq = [0.0, 0.0]
-        self._max_err = [0.0, 0.0]
-        self.pairs = 0
+        self.tracking = TrackingError()
         self.latency_ns: List[int] = []
         self.worst: Dict[str, int] = {}
         self.first_time: Optional[float] = None
@@ -101,7 +100,7 @@ class SummaryNode(Node):
         if measured is None:
             self._commanded[stamp] = (msg.position[0], msg.position[1])
         else:
-            self._pair((msg.position[0], msg.position[1]), measured)
+            self.tracking.add((msg.position[0], msg.position[1]), measured)
         for i in range(2):
             if abs(msg.effort[i]) > self.ff_peak[i]:
                 self.ff_peak[i] = abs(msg.effort[i])
@@ -122,19 +121,11 @@ class SummaryNode(Node):
         if cmd is None:
             self._measured[stamp] = measured
         else:
-            self._pair(cmd, measured)
+            self.tracking.add(cmd, measured)
         if len(self._commanded) + len(self._measured) > 20000:
             # Unpaired (motor inactive, or states of its own timer): keep memory bounded.
             self._commanded.clear()
             self._measured.clear()
-
-    def _pair(self, cmd, measured) -> None:
-        self.pairs += 1
-        for i in range(2):
-            e = measured[i] - cmd[i]
-            self._sq[i] += e * e
-            if abs(e) > self._max_err[i]:
-                self._max_err[i] = abs(e)
 
     def diagnostics_callback(self, msg: DiagnosticArray) -> None:
         """Worst level seen per status name."""
@@ -143,13 +134,6 @@ class SummaryNode(Node):
             lv = level_of(s)
             if lv > self.worst.get(s.name, -1):
                 self.worst[s.name] = lv
-
-    @property
-    def tracking_rms(self) -> List[float]:
-        """RMS of measured - commanded actuator angle [rad], per actuator."""
-        if not self.pairs:
-            return [math.nan, math.nan]
-        return [math.sqrt(x / self.pairs) for x in self._sq]
 
     def summary(self, nodes: Sequence[Node] = ()) -> dict:
         """The run's summary as a dict (units in the keys)."""
@@ -163,9 +147,9 @@ class SummaryNode(Node):
             'peak_measured_rate_rad_s': dict(zip(JOINT_NAMES, self.meas_rate_peak)),
             'peak_feed_forward_torque_Nm': dict(zip(JOINT_NAMES[:2], self.ff_peak)),
             'peak_delivered_torque_Nm': dict(zip(JOINT_NAMES[:2], self.delivered_peak)),
-            'tracking_rms_rad': dict(zip(JOINT_NAMES[:2], self.tracking_rms)),
-            'tracking_max_rad': dict(zip(JOINT_NAMES[:2], self._max_err)),
-            'tracking_pairs': self.pairs,
+            'tracking_rms_rad': dict(zip(JOINT_NAMES[:2], self.tracking.rms)),
+            'tracking_max_rad': dict(zip(JOINT_NAMES[:2], self.tracking.max)),
+            'tracking_pairs': self.tracking.pairs,
             'latency_setpoint_to_torque_ms': {
                 'p50': _percentile(lat, 50) * 1e-6, 'p99': _percentile(lat, 99) * 1e-6,
                 'max': (lat[-1] * 1e-6 if lat else math.nan)},
