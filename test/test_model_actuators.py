@@ -133,3 +133,16 @@ def test_velocity_profile_to_target_rate():
     assert v[0] == pytest.approx(1.0) and a[0] == pytest.approx(0.0, abs=1e-9)
     with pytest.raises(ValueError):
         VelocityProfile([0.0], [0.0], [0.0], 0.0, 10.0)
+
+
+def test_tracking_error_rms_and_max():
+    from orthowrist_ros.model.actuators import TrackingError
+    acc = TrackingError()
+    assert all(math.isnan(x) for x in acc.rms)
+    for cmd, meas in (((0.0, 1.0), (0.3, 1.0)), ((1.0, 2.0), (0.6, 2.5))):
+        acc.add(cmd, meas)
+    assert acc.pairs == 2
+    assert acc.rms == pytest.approx([math.sqrt((0.09 + 0.16) / 2), math.sqrt(0.25 / 2)])
+    assert acc.max == pytest.approx([0.4, 0.5])
+    acc.reset()
+    assert acc.pairs == 0 and acc.max == [0.0, 0.0]
