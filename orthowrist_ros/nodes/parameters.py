@@ -132,6 +132,7 @@ class NodeParameters:
         self._starting = True
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._apply)
+        self._widen_integer_overrides(node)
         declared = node.declare_parameters('', [
             (name, spec.default, descriptor(spec)) for name, spec in self.specs.items()])
         for param in declared:
@@ -142,6 +143,25 @@ class NodeParameters:
             # Each start value passed alone; the complete set is checked here.
             from rclpy.exceptions import InvalidParameterValueException
             raise InvalidParameterValueException('parameters', self.values, reason)
+
+    def _widen_integer_overrides(self, node: Node) -> None:
+        # `-p duration:=0` or `mass: 1` in a file arrive as INTEGER (or INTEGER_ARRAY); a
+        # floating-point parameter takes them as the number they are instead of refusing
+        # the type. rclpy keeps the start values in Node._parameter_overrides.
+        overrides = getattr(node, '_parameter_overrides', None)
+        if not overrides:
+            return
+        for name, spec in self.specs.items():
+            param = overrides.get(name)
+            if param is None:
+                continue
+            kind = _kind(spec.default)
+            if kind == Parameter.Type.DOUBLE and param.type_ == Parameter.Type.INTEGER:
+                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(param.value))
+            elif kind == Parameter.Type.DOUBLE_ARRAY \
+                    and param.type_ == Parameter.Type.INTEGER_ARRAY:
+                overrides[name] = Parameter(name, Parameter.Type.DOUBLE_ARRAY,
+                                            [float(x) for x in param.value])
 
     def __getitem__(self, name: str) -> Any:
         """Current value of parameter `name`."""

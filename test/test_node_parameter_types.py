@@ -1,0 +1,29 @@
+"""Start values of the right number but the wrong YAML/CLI type are taken as numbers."""
+
+import pytest
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.parameter import Parameter
+
+from orthowrist_ros.nodes.ik_node import IkNode
+
+pytestmark = pytest.mark.ros
+
+
+def test_integer_start_values_of_float_parameters_are_widened(ros_context):
+    node = IkNode(context=ros_context, parameter_overrides=[
+        Parameter('input_timeout', value=1),  # INTEGER, as `-p input_timeout:=1` gives
+        Parameter('gravity', value=[0, 0, -9]),  # INTEGER_ARRAY
+        Parameter('terminal.mass', value=2)])
+    try:
+        assert node.params['input_timeout'] == 1.0
+        assert isinstance(node.params['input_timeout'], float)
+        assert node.params['gravity'] == [0.0, 0.0, -9.0]
+        assert node.params.wrist().bodies[2].mass == 2.0
+        assert node.get_parameter('input_timeout').type_ == Parameter.Type.DOUBLE
+    finally:
+        node.destroy_node()
+
+
+def test_widened_values_are_still_validated(ros_context):
+    with pytest.raises(InvalidParameterValueException, match='terminal.mass'):
+        IkNode(context=ros_context, parameter_overrides=[Parameter('terminal.mass', value=-1)])
