@@ -107,13 +107,13 @@ def test_report_plots_are_pngs_with_the_expected_axes(recorded, tmp_path):
     rep = report.bag_report(path, default_parameters())
     out = report.save_report_plots(path, rep, tmp_path)
     fig13, fig14 = out
-    assert [a['ylabel'] for a in fig13['axes']] == ['position [rad]', 'rate [rad/s]',
-                                                   'acceleration [rad/s^2]']
+    assert [a['ylabel'] for a in fig13['axes']] == [
+        'position [rad]', 'rate [rad/s]', 'acceleration [rad/s^2]']
     assert all(a['xlabel'] == 'time [s]' for a in fig13['axes'] + fig14['axes'])
     assert all(len(a['lines']) == 4 for a in fig13['axes'])
     assert [a['ylabel'] for a in fig14['axes']] == ['T1 [N m]', 'T2 [N m]']
-    assert fig14['axes'][0]['lines'][:2] == ['T1 delivered (joint_states)',
-                                            'T1 feed-forward (torque_commands)']
+    assert fig14['axes'][0]['lines'][:2] == [
+        'T1 delivered (joint_states)', 'T1 feed-forward (torque_commands)']
     for plot in out:
         assert plots.is_png(plot['path'])
         width, height = plots.png_size(plot['path'])

@@ -125,8 +125,8 @@ def test_cli_sizing_json_lists_every_case():
     data = json.loads(out.getvalue())
     assert len(data['trajectories']) == 12
     assert len(data['machining']) == 21
-    assert {c['verdict'] for c in data['trajectories']} <= {'adequate', 'marginal',
-                                                             'inadequate'}
+    verdicts = {c['verdict'] for c in data['trajectories']}
+    assert verdicts <= {'adequate', 'marginal', 'inadequate'}
     assert len(data['summary']) == 2
     assert data['actuator']['inertia_at_joint'] == pytest.approx(1.48)
 

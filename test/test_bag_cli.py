@@ -54,8 +54,8 @@ def test_info_of_a_damaged_bag_names_the_offset(bag, tmp_path, capsys):
     captured = capsys.readouterr()
     report = json.loads(captured.out)
     assert 0 < report['message_count'] < 30 and not report['complete']
-    assert f"{cut}: " in captured.err and f"at byte {report['damage'][0]['offset']}" \
-        in captured.err
+    offset = report['damage'][0]['offset']
+    assert f'{cut}: ' in captured.err and f'at byte {offset}' in captured.err
 
 
 def test_recover_json(bag, tmp_path, capsys):

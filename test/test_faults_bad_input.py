@@ -289,6 +289,7 @@ def test_flood_of_bad_input_never_reaches_the_drives(ros_context, spin):
         print('rejected per node and reason:', expect)
         # Only commands derived from good set-points reached the drives, all finite, at home.
         # (The flooder hears its own torque_commands too: those carry the bad stamps.)
+
         def stamp(m):
             return m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
         derived = [m for m in p.torques if stamp(m) in good]

@@ -70,8 +70,8 @@ def test_runaway_command_saturates_torque_and_speed(ros_context, spin):
         assert motor.speed_limited[0] > 0
 
         def reports(name):
-            return [{kv.key: kv.value for kv in s.values} | {'level': level_of(s),
-                                                              'message': s.message}
+            return [{kv.key: kv.value for kv in s.values}
+                    | {'level': level_of(s), 'message': s.message}
                     for a in diags for s in a.status if s.name == name]
         torque = [r for r in reports('motor_node: actuator_1 torque') if r['level'] == ERROR]
         speed_reports = [r for r in reports('motor_node: actuator_1 speed')

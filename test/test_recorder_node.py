@@ -95,6 +95,7 @@ def test_records_topics_appearing_later_with_their_qos(ros_context, tmp_path, sp
     assert all(m.log_time > 1_600_000_000 * 10 ** 9 for m, _ in js)
     assert [o.data for t, _, o in decoded if t == '/status_text'] == [m.data for m in texts]
     # DDS discovery carries reliability and durability (not the history depth)
+
     def offered(topic):
         (profile,) = qos_yaml.parse_profiles(channels[topic].metadata['offered_qos_profiles'])
         return profile['reliability'], profile['durability']

@@ -143,8 +143,8 @@ def _x_params(x: np.ndarray, template: Any, source: str) -> Any:
         mass, com, i = _body_values(x[10 * b:10 * b + 10])
         flat[f'{body}.mass'] = mass
         flat[f'{body}.com'] = [float(c) for c in com]
-        flat[f'{body}.inertia'] = [float(v) for v in (i[0, 0], i[1, 1], i[2, 2], i[0, 1],
-                                                       i[0, 2], i[1, 2])]
+        flat[f'{body}.inertia'] = [
+            float(v) for v in (i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2])]
     return WristParameters.from_flat(flat, source=source)
 
 

@@ -87,8 +87,8 @@ def params_from_theta(theta: np.ndarray, template: WristParameters,
         mass, com, i = body_values(theta, b)
         flat[f'{body}.mass'] = mass
         flat[f'{body}.com'] = com.tolist()
-        flat[f'{body}.inertia'] = [float(x) for x in (i[0, 0], i[1, 1], i[2, 2], i[0, 1],
-                                                       i[0, 2], i[1, 2])]
+        flat[f'{body}.inertia'] = [
+            float(x) for x in (i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2])]
     flat['actuators.inertia_at_joint'] = float(theta[-1])
     return WristParameters.from_flat(flat, source=source)
 

@@ -157,7 +157,7 @@ def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
                    help='EventsExecutor (default) or SingleThreadedExecutor')
     p.add_argument('--record', action='store_true', help='also run the recorder')
     p.add_argument('--recorder-thread', action='store_true',
-                   help="one process: spin the recorder on an executor of its own in a "
+                   help='one process: spin the recorder on an executor of its own in a '
                         "thread instead of the pipeline's executor (as wrist_bringup does)")
     p.add_argument('--rss-interval', type=float, default=0.0,
                    help='sample the RSS every this many seconds (0: not)')
@@ -188,8 +188,8 @@ def _soak(args: argparse.Namespace) -> int:
     lines = _pipeline_lines(r) + [
         f"  soak: RSS growth after the first minute {rss['growth_after_warmup_mb']:.2f} MB "
         f"(bound {args.max_growth_mb:g} MB): {'ok' if memory_ok else 'EXCEEDED'}; every "
-        f"topic == {expected} expected set-points: {counts_ok}; recorder received == "
-        f"written: {recorded_ok}"]
+        f'topic == {expected} expected set-points: {counts_ok}; recorder received == '
+        f'written: {recorded_ok}']
     _print(r, args.json, lines)
     return 0 if r['soak']['ok'] else 1
 

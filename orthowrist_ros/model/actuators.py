@@ -11,9 +11,10 @@ The drive servo is the usual position/velocity PD with a torque feed-forward,
 limited to the peak torque, with the velocity reference clamped to the maximum joint speed and
 a speed limiter that removes torque pushing the joint further beyond that speed, as a real
 drive's speed limit does (a velocity loop on the limit, gain `speed_limit_gain`). The drive
-may add its own identified friction model as a feed-forward (`compensation`). Friction in the gear (viscous + Coulomb, the Coulomb part smoothed
-with tanh over a small speed so the integrator sees a continuous force) is subtracted from the
-delivered torque by the mechanism, not by the servo.
+may add its own identified friction model as a feed-forward (`compensation`). Friction in the
+gear (viscous + Coulomb, the Coulomb part smoothed with tanh over a small speed so the
+integrator sees a continuous force) is subtracted from the delivered torque by the
+mechanism, not by the servo.
 """
 
 import math

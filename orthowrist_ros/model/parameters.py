@@ -246,8 +246,8 @@ class WristParameters:
         for name, value in values.items():
             if name in SPECS:
                 flat[name] = value
-            elif strict and name.split('.')[0] in BODY_NAMES + ('actuators', 'tool',
-                                                                   'workspace', 'gravity'):
+            elif strict and name.split('.')[0] in (
+                    BODY_NAMES + ('actuators', 'tool', 'workspace', 'gravity')):
                 raise ConfigError(f'{source}: {name}: unknown parameter')
         for name, value in flat.items():
             reason = parameter_reason(name, value)
@@ -276,8 +276,8 @@ class WristParameters:
             i = b.inertia
             flat[f'{b.name}.mass'] = b.mass
             flat[f'{b.name}.com'] = b.com.tolist()
-            flat[f'{b.name}.inertia'] = [float(x) for x in (i[0, 0], i[1, 1], i[2, 2], i[0, 1],
-                                                               i[0, 2], i[1, 2])]
+            flat[f'{b.name}.inertia'] = [
+                float(x) for x in (i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2])]
         for key in ActuatorParameters.__dataclass_fields__:
             flat[f'actuators.{key}'] = getattr(self.actuators, key)
         flat['tool.length'] = self.tool_length

@@ -206,8 +206,8 @@ def format_summary(s: dict) -> str:
     if 'bag' in s:
         lines.append(f"  recorded to: {s['bag']}")
     worst = s['worst_diagnostics']
-    lines.append('  diagnostics above OK: ' + (', '.join(f'{k} {v}' for k, v in worst.items())
-                                             if worst else 'none'))
+    listed = ', '.join(f'{k} {v}' for k, v in worst.items()) if worst else 'none'
+    lines.append('  diagnostics above OK: ' + listed)
     return '\n'.join(lines)
 
 

@@ -62,7 +62,7 @@ SPECS = (
     Spec('friction.smoothing_speed', 0.01,
          'Speed over which the Coulomb friction builds up (tanh) [rad/s]', 1e-5, 10.0),
     Spec('friction_compensation', True,
-         "Drive adds its identified friction model (the friction.* values) as feed-forward"),
+         'Drive adds its identified friction model (the friction.* values) as feed-forward'),
     Spec('speed_limit_gain', 50.0, 'Gain of the speed limiter on max joint speed [N m s/rad]',
          0.0, 1.0e4),
     Spec('command_timeout', 0.05,

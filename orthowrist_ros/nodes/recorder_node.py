@@ -243,8 +243,8 @@ class RecorderNode(Node):
             name='recorder: bag', hardware_id=str(self.path),
             level=DiagnosticStatus.ERROR if s['error'] or s['lost'] else DiagnosticStatus.OK,
             message=s['error'] or f"{s['written']} messages on {len(s['topics'])} topics")
-        status.values = [KeyValue(key=k, value=str(s[k])) for k in ('received', 'written',
-                                                                      'lost')]
+        status.values = [KeyValue(key=k, value=str(s[k]))
+                         for k in ('received', 'written', 'lost')]
         status.values += [KeyValue(key=f'{n} written/received',
                                    value=f"{t['written']}/{t['received']}")
                           for n, t in s['topics'].items()]
