@@ -56,7 +56,7 @@ def spin_until(executor, condition: Callable[[], bool], timeout: float = 5.0,
 
 @pytest.fixture
 def spin() -> Callable[..., bool]:
-    """Bounded spin helper: spin(executor, condition, timeout=5.0)."""
+    """Provide the bounded spin helper; call it with (executor, condition, timeout=5.0)."""
     return spin_until
 
 

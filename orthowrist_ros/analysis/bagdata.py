@@ -68,7 +68,7 @@ class JointSeries:
         return (self.log_ns - self.stamp_ns).astype(float) * 1e-9
 
     def select(self, mask: np.ndarray) -> 'JointSeries':
-        """The messages where `mask` is true."""
+        """Return the messages where `mask` is true."""
         return JointSeries(self.topic, self.names, self.log_ns[mask], self.stamp_ns[mask],
                            self.position[mask], self.velocity[mask], self.third[mask])
 
@@ -255,8 +255,10 @@ def load_bag(path: PathLike, topics: Optional[Sequence[str]] = None) -> BagData:
 # Signal helpers
 
 def segments(t: np.ndarray, gap_factor: float = 3.0) -> List[slice]:
-    """Contiguous runs of a sampled time axis t (N,) [s]: split where a step exceeds
-    gap_factor times the median step."""
+    """Return the contiguous runs of a sampled time axis t (N,) [s].
+
+    The axis is split where a step exceeds gap_factor times the median step.
+    """
     t = np.asarray(t, dtype=float)
     if t.size < 2:
         return [slice(0, t.size)]

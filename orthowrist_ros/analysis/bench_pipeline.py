@@ -60,7 +60,7 @@ _PAGE = os.sysconf('SC_PAGE_SIZE')
 # Raw CDR reading (little-endian CDR: 4-byte encapsulation, then the message)
 
 def _stamp_ns(data: bytes) -> int:
-    """The header stamp [ns] of a serialized message whose first field is a Header."""
+    """Return the header stamp [ns] of a serialized message whose first field is a Header."""
     sec, nanosec = struct.unpack_from('<iI', data, 4)
     return sec * 1_000_000_000 + nanosec
 
@@ -71,7 +71,7 @@ def _align(offset: int, size: int) -> int:
 
 
 def joint_state_positions(data: bytes, count: int) -> Tuple[float, ...]:
-    """The first `count` positions of a serialized sensor_msgs/JointState."""
+    """Return the first `count` positions of a serialized sensor_msgs/JointState."""
     o = 12  # encapsulation + stamp
     (n,) = struct.unpack_from('<I', data, o)
     o = _align(o + 4 + n, 4)  # frame_id
@@ -112,7 +112,7 @@ class Histogram:
             self.max = ns
 
     def percentile(self, p: float) -> float:
-        """The p-th percentile [ns] (upper edge of its bin, at most the maximum)."""
+        """Return the p-th percentile [ns] (upper edge of its bin, at most the maximum)."""
         if not self.count:
             return math.nan
         rank = max(1, math.ceil(p / 100.0 * self.count))
@@ -280,7 +280,7 @@ def _probe_node_class():
             self.freeze = self._last_setpoint if self._last_setpoint is not None else 0
 
         def result(self) -> dict:
-            """The probe's figures (see the module docstring)."""
+            """Return the probe's figures (see the module docstring)."""
             sp = self.stats[0]
             lost = {t: 0 for t in TOPICS[1:]}
             never_setpoint = 0
@@ -375,7 +375,7 @@ class CallbackCpu:
 
 
 def process_cpu_s(pid: int) -> float:
-    """utime + stime [s] of a process (all its threads)."""
+    """Return utime + stime [s] of a process (all its threads)."""
     with open(f'/proc/{pid}/stat') as f:
         fields = f.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / _CLOCK_TICK
@@ -475,7 +475,7 @@ def _domain(domain_id: Optional[int]) -> int:
 
 
 def machine() -> dict:
-    """What the figures came from: CPUs, CPU model, Python, rclpy."""
+    """Describe what the figures came from: CPUs, CPU model, Python, rclpy."""
     model = ''
     try:
         with open('/proc/cpuinfo') as f:
@@ -545,7 +545,7 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
 
 
 def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str) -> list:
-    """The pipeline nodes in this process, composed as bringup.Suite does (no summary)."""
+    """Build the pipeline nodes in this process, composed as bringup.Suite does (no summary)."""
     from rclpy.parameter import Parameter
 
     from ..nodes.dynamics_node import DynamicsNode
@@ -570,8 +570,11 @@ def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str) -
 
 
 class _Spinner:
-    """An executor of its own spinning some nodes in a thread (the recorder's, so that its
-    chunk compression and fsync do not run on the pipeline's thread)."""
+    """An executor of its own spinning some nodes in a thread.
+
+    Used for the recorder's nodes, so that its chunk compression and fsync do not run on the
+    pipeline's thread.
+    """
 
     def __init__(self, executor, nodes: Sequence) -> None:
         """Spin `nodes` on `executor` until stop()."""
@@ -813,9 +816,11 @@ def max_sustained_rate(rates: Sequence[float], duration_s: float, executor: str 
                        multiprocess: bool = False, late_percent: float = 0.1,
                        rate_tolerance: float = 0.01, domain_id: Optional[int] = None,
                        log: Optional[Callable[[str], None]] = None) -> dict:
-    """Run each rate (ascending); the highest one sustained: every topic within
-    rate_tolerance of the rate, late or missed cycles <= late_percent %, nothing lost and
-    set-point -> torque command p99 under one period."""
+    """Run each rate (ascending) and return the highest one sustained.
+
+    Sustained means: every topic within rate_tolerance of the rate, late or missed cycles
+    <= late_percent %, nothing lost and set-point -> torque command p99 under one period.
+    """
     runs = []
     best = None
     for rate in sorted(rates):

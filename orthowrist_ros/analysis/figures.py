@@ -59,7 +59,7 @@ def torque_vs_force(params: WristParameters,
 
 
 def figure_data(params: WristParameters, progress: Progress = None) -> Dict[str, Any]:
-    """Data of Figures 15-18 plus the ratings they are drawn against."""
+    """Return the data of Figures 15-18 plus the ratings they are drawn against."""
     act = params.actuators
     return {'config': params.source,
             'ratings': {'continuous_torque': act.continuous_torque,

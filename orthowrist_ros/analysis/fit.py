@@ -260,7 +260,7 @@ def _bodies_text(params: Any) -> List[str]:
 
 
 def config_text(result: Dict[str, Any]) -> str:
-    """The config/paper_fit.yaml text: header with the residuals and predictions, values."""
+    """Return the config/paper_fit.yaml text: header with the residuals and predictions, values."""
     from ..model.parameters import dump_parameters
 
     lines = [

@@ -52,7 +52,7 @@ Progress = Optional[Callable[[str], None]]
 # Parameter vector <-> WristParameters
 
 def theta_from_params(params: WristParameters) -> np.ndarray:
-    """The 41 linear parameters (PARAM_NAMES order) of a parameter set, SI units."""
+    """Return the 41 linear parameters (PARAM_NAMES order) of a parameter set, SI units."""
     model = dyn.WristModel.from_parameters(params)
     out = []
     for b in range(4):
@@ -77,7 +77,7 @@ def body_values(theta: np.ndarray, body: int) -> Tuple[float, np.ndarray, np.nda
 
 def params_from_theta(theta: np.ndarray, template: WristParameters,
                       source: str = 'identified') -> WristParameters:
-    """WristParameters holding theta's inertial values; the rest from `template`.
+    """Build WristParameters holding theta's inertial values; the rest from `template`.
 
     Raises ConfigError when theta is not physical (non-positive mass, COM inertia not positive
     definite or breaking the triangle inequality).
@@ -94,8 +94,11 @@ def params_from_theta(theta: np.ndarray, template: WristParameters,
 
 
 def physical_violation(theta: np.ndarray) -> float:
-    """How far theta is from a physical set (0 when physical): sum of the violations of
-    positive mass, positive definite COM inertia with the triangle inequality, J_act >= 0."""
+    """Measure how far theta is from a physical set (0 when physical).
+
+    The result is the sum of the violations of positive mass, positive definite COM inertia
+    with the triangle inequality, J_act >= 0.
+    """
     total = max(0.0, -theta[-1])
     for b in range(4):
         mass, _, i_com = body_values(theta, b)
@@ -302,9 +305,12 @@ _TRI = [(0, 0), (1, 1), (2, 2), (3, 3), (0, 1), (0, 2), (1, 2), (0, 3), (1, 3), 
 
 
 def to_pseudo(theta: np.ndarray) -> np.ndarray:
-    """Coordinates x in which the Euclidean norm is the Frobenius norm of the scaled
-    pseudo-inertias (off-diagonal entries weighted sqrt 2), then J_act / L^2 [kg], then any
-    friction coefficients (theta[41:]) divided by their typical size."""
+    """Map theta to coordinates x whose Euclidean norm is a scaled pseudo-inertia norm.
+
+    The first coordinates are the scaled pseudo-inertias, whose Frobenius norm the Euclidean
+    norm becomes (off-diagonal entries weighted sqrt 2), then J_act / L^2 [kg], then any
+    friction coefficients (theta[41:]) divided by their typical size.
+    """
     x = []
     for j in _pseudo_blocks(theta):
         x += [j[a, b] * (1.0 if a == b else math.sqrt(2.0)) for a, b in _TRI]
@@ -339,7 +345,7 @@ def _project_cone(x: np.ndarray) -> np.ndarray:
 
 def physical_projection(theta_ls: np.ndarray, null: np.ndarray, theta_prior: np.ndarray,
                         iterations: int = 20000, tol: float = 1e-13) -> np.ndarray:
-    """The physical set nearest the prior among those with the same fitted torques.
+    """Return the physical set nearest the prior among those with the same fitted torques.
 
     Dykstra's alternating projections, in pseudo-inertia coordinates (to_pseudo), between the
     affine set theta_ls + span(null) (every point there predicts the training torques alike)
@@ -488,8 +494,11 @@ def identify_bags(paths: Sequence[str], prior: WristParameters, holdout: float =
 
 def predict_bag(path: str, params: WristParameters, window: int = 15,
                 friction: Optional[Dict[str, float]] = None) -> Dict[str, Any]:
-    """How well `params` (and gear `friction`, FRICTION_NAMES -> value) predict a bag's
-    efforts: relative RMS error (total, per actuator)."""
+    """Measure how well `params` predict a bag's efforts.
+
+    Gear `friction` (FRICTION_NAMES -> value) is included; the result is the relative RMS
+    error (total, per actuator).
+    """
     s = samples_from_bag(path, params, window)
     model = dyn.WristModel.from_parameters(params)
     pred = dyn.inverse_dynamics_joints(model, s['q'], s['qd'], s['qdd']) + s['ext']
@@ -527,7 +536,7 @@ def summary(result: Dict[str, Any]) -> Dict[str, Any]:
 
 
 def config_text(result: Dict[str, Any]) -> str:
-    """The identified config (interface.md schema) with a header saying how it was made."""
+    """Return the identified config (interface.md schema) with a header saying how it was made."""
     h = result['holdout']
     err = 'n/a' if h['relative_rms'] is None else f'{100.0 * h["relative_rms"]:.3f} %'
     unident = result['combinations']['unidentifiable']

@@ -41,7 +41,7 @@ def _window(t: np.ndarray, start: Optional[float], end: Optional[float]) -> np.n
 
 def load_run(path: PathLike, start: Optional[float] = None,
              end: Optional[float] = None) -> Dict[str, Any]:
-    """The report's arrays of one bag, restricted to [start, end] s (from the first state).
+    """Load the report's arrays of one bag, restricted to [start, end] s (from the first state).
 
     Returns {data (BagData), t, q, qd, qdd (measured, (N, 4)), effort (N, 2), tc/qc/qdc/qddc
     (commands at their stamps), tf/ff (feed-forward torques, or None)}.
@@ -119,7 +119,7 @@ def limit_events(t: np.ndarray, qd: np.ndarray, effort: np.ndarray,
 
 def diagnostic_events(data: bagdata.BagData, start: Optional[float],
                       end: Optional[float]) -> List[Dict[str, Any]]:
-    """Runs of consecutive /diagnostics statuses at WARN or above, per status name."""
+    """Find runs of consecutive /diagnostics statuses at WARN or above, per status name."""
     by_name: Dict[str, List[bagdata.DiagnosticRecord]] = {}
     for rec in data.diagnostics:
         by_name.setdefault(rec.name, []).append(rec)
@@ -181,7 +181,7 @@ def _peak(x: np.ndarray) -> Optional[float]:
 
 def bag_report(path: PathLike, params: WristParameters, start: Optional[float] = None,
                end: Optional[float] = None) -> Dict[str, Any]:
-    """The full report of one bag (see the module docstring); JSON-ready."""
+    """Build the full report of one bag (see the module docstring); JSON-ready."""
     run = load_run(path, start, end)
     data = run['data']
     t = run['t']

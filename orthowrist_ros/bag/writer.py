@@ -204,7 +204,7 @@ class Rosbag2McapWriter:
         return {name: t.written for name, t in self._topics.items()}
 
     def bagfile_information(self, custom_data: Optional[Dict[str, str]] = None) -> dict:
-        """Return rosbag2_bagfile_information (metadata.yaml content) for what was written."""
+        """Return the rosbag2 bagfile information (metadata.yaml content) for what was written."""
         start = self._span.first_ns or 0
         duration = (self._span.last_ns - start) if self._span.count else 0
         return {
@@ -241,7 +241,7 @@ class Rosbag2McapWriter:
 
     def close(self, custom_data: Optional[Dict[str, str]] = None) -> None:
         """
-        Write the rosbag2 metadata record and the summary, fsync and close (idempotent).
+        Write the rosbag2 metadata record and the summary, fsync and close; idempotent.
 
         After a write failure only the file handle is closed: what was flushed stays readable.
         """

@@ -281,7 +281,7 @@ class VelocityProfile:
 def stop_profile(position: Sequence[float], velocity: Sequence[float],
                  acceleration: Sequence[float], max_acceleration: float,
                  max_jerk: float) -> VelocityProfile:
-    """Controlled, jerk-limited stop to rest of the actuators from their current state."""
+    """Plan a controlled, jerk-limited stop to rest of the actuators from their current state."""
     return VelocityProfile(position, velocity, acceleration, max_acceleration, max_jerk)
 
 

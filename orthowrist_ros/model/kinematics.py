@@ -301,8 +301,11 @@ def body_jacobians(qa: np.ndarray) -> np.ndarray:
 
 def terminal_motion(v: np.ndarray, vd: np.ndarray,
                     vdd: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Terminal orientation (N, 3, 3), angular velocity and acceleration (N, 3) for a tool
-    direction motion, as carried by the `tool_setpoint` message (v = R (0, 0, -1))."""
+    """Return the terminal motion for a tool direction motion.
+
+    That is the terminal orientation (N, 3, 3), angular velocity and acceleration (N, 3), as
+    carried by the `tool_setpoint` message (v = R (0, 0, -1)).
+    """
     q, qd, qdd = ik_motion(v, vd, vdd)
     w, a = body_velocities(q, qd, qdd)
     return body_rotations(q)[:, 2], w[:, 2], a[:, 2]
@@ -332,7 +335,7 @@ def quaternion_to_matrix(quat: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_quaternion(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternions (N, 4) as (x, y, z, w), w >= 0, from rotation matrices (N, 3, 3)."""
+    """Convert rotation matrices (N, 3, 3) to unit quaternions (N, 4) as (x, y, z, w), w >= 0."""
     rot = np.asarray(rot, dtype=float).reshape(-1, 3, 3)
     tr = np.trace(rot, axis1=1, axis2=2)
     # Shepperd's method: pick the largest of w, x, y, z for numerical stability.

@@ -286,7 +286,7 @@ class WristParameters:
 
 
 def default_parameters() -> WristParameters:
-    """The representative defaults (the same values as config/wrist.yaml)."""
+    """Return the representative defaults (the same values as config/wrist.yaml)."""
     return WristParameters.from_flat({}, source='defaults')
 
 

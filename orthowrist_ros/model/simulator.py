@@ -32,8 +32,10 @@ class CommandReference:
 
     def __init__(self, stamp: float, q: Pair, qd: Pair, tau: Pair,
                  qdd: Pair = (0.0, 0.0)) -> None:
-        """Command of time `stamp` [s]: positions [rad], rates [rad/s], torques [N m],
-        accelerations [rad/s^2]."""
+        """Hold the command of time `stamp` [s].
+
+        Positions [rad], rates [rad/s], torques [N m], accelerations [rad/s^2].
+        """
         self.stamp = stamp
         self.q, self.qd, self.tau, self.qdd = q, qd, tau, qdd
 

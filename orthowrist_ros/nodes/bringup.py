@@ -136,7 +136,7 @@ class SummaryNode(Node):
                 self.worst[s.name] = lv
 
     def summary(self, nodes: Sequence[Node] = ()) -> dict:
-        """The run's summary as a dict (units in the keys)."""
+        """Return the run's summary as a dict (units in the keys)."""
         span = ((self.last_time - self.first_time) if self.first_time is not None
                 and self.last_time is not None else 0.0)
         lat = sorted(self.latency_ns)

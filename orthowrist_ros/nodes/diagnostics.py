@@ -23,7 +23,7 @@ DIAGNOSTICS_TOPIC = '/diagnostics'
 
 def status(name: str, level: int, message: str, values: Dict[str, object],
            hardware_id: str = 'orthowrist') -> DiagnosticStatus:
-    """A DiagnosticStatus with key-values formatted as strings."""
+    """Build a DiagnosticStatus with key-values formatted as strings."""
     msg = DiagnosticStatus(name=name, level=bytes([level]), message=message,
                            hardware_id=hardware_id)
     msg.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
@@ -94,7 +94,7 @@ class LimitMonitor:
         return OK
 
     def report(self) -> DiagnosticStatus:
-        """Status of the worst sample since the previous report (then reset the latch)."""
+        """Return the status of the worst sample since the previous report; reset the latch."""
         worst = self._latched
         self._latched = self._last
         lv = self.level(worst)
@@ -140,12 +140,12 @@ class InputMonitor:
         self._error_latched = False
 
     def received(self, now: float) -> None:
-        """A message arrived at time now [s]."""
+        """Record that a message arrived at time now [s]."""
         self.last = now
         self.count += 1
 
     def reject(self, reason: str, kind: Optional[str] = None) -> None:
-        """A message arrived and was refused for `reason` (ERROR until the next report).
+        """Note that a message arrived and was refused for `reason` (ERROR until the next report).
 
         It is counted under `kind`, else the reason's own `kind` (messages.Refusal), else
         'invalid', so a flood shows on /diagnostics as `rejected.<kind>` key-values.

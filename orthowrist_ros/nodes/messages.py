@@ -73,17 +73,17 @@ class Refusal(str):
 
 
 def stamp_seconds(stamp: Time) -> float:
-    """A header stamp as float seconds."""
+    """Return a header stamp as float seconds."""
     return stamp.sec + stamp.nanosec * 1e-9
 
 
 def stamp_nanoseconds(stamp: Time) -> int:
-    """A header stamp as integer nanoseconds."""
+    """Return a header stamp as integer nanoseconds."""
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def cross(a: Vec, b: Vec) -> Vec:
-    """a x b for 3-tuples."""
+    """Return the cross product a x b for 3-tuples."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
@@ -116,7 +116,7 @@ def direction_from_quaternion(x: float, y: float, z: float, w: float) -> Vec:
 
 
 def new_setpoint_message() -> MultiDOFJointTrajectory:
-    """A tool_setpoint message with its one point preallocated."""
+    """Create a tool_setpoint message with its one point preallocated."""
     msg = MultiDOFJointTrajectory()
     msg.header.frame_id = FRAME
     msg.joint_names = [TOOL_JOINT]
@@ -189,7 +189,7 @@ def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec
 # joint_commands
 
 def new_joint_command() -> JointTrajectory:
-    """A joint_commands message with its one point preallocated (four joints)."""
+    """Create a joint_commands message with its one point preallocated (four joints)."""
     msg = JointTrajectory()
     msg.header.frame_id = FRAME
     msg.joint_names = list(JOINT_NAMES)
@@ -246,8 +246,11 @@ def read_torque_command(msg: JointState, names: Sequence[str]
 
 def wrench_reason(msg: WrenchStamped, max_force: float, max_moment: float
                   ) -> Optional[Refusal]:
-    """Why a tool_wrench is refused (frame, non-finite, |f| > max_force [N] or |m| >
-    max_moment [N m]), or None: an absurd load would become an absurd torque command."""
+    """Return why a tool_wrench is refused, or None.
+
+    Reasons: frame, non-finite, |f| > max_force [N] or |m| > max_moment [N m]; an absurd load
+    would become an absurd torque command.
+    """
     if msg.header.frame_id not in ('', FRAME):
         return Refusal(f'frame {msg.header.frame_id!r} is not {FRAME!r}', WRONG_FRAME)
     f, m = msg.wrench.force, msg.wrench.torque
@@ -303,7 +306,7 @@ class StampOrder:
     """
 
     def __init__(self, timeout: float) -> None:
-        """Inputs older than `timeout` [s] no longer bind the order."""
+        """Let inputs older than `timeout` [s] no longer bind the order."""
         self.timeout = timeout
         self.last_ns: Optional[int] = None
         self._accepted_at = 0.0
@@ -316,7 +319,7 @@ class StampOrder:
         return stamp_order_reason(stamp_ns, last)
 
     def accept(self, stamp_ns: int, now: float) -> None:
-        """The message stamped stamp_ns was accepted at now [s]."""
+        """Record that the message stamped stamp_ns was accepted at now [s]."""
         self.last_ns = stamp_ns
         self._accepted_at = now
 
@@ -325,7 +328,7 @@ class StampOrder:
 # Executor loop
 
 def make_executor(context: Context, kind: str = 'events'):
-    """An executor on `context`: 'events' (rclpy.experimental.EventsExecutor) or 'single'."""
+    """Make an executor on `context`: 'events' (rclpy.experimental.EventsExecutor) or 'single'."""
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)

@@ -198,7 +198,7 @@ class MotorNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Same as cleanup."""
+        """Do the same as cleanup."""
         self._active = False
         self._teardown()
         return TransitionCallbackReturn.SUCCESS

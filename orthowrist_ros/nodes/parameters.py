@@ -79,7 +79,7 @@ def spec_reason(spec: ParameterSpec, value: Any) -> Optional[str]:
 
 
 def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
-    """ParameterDescriptor for a spec: description, type, range, read-only."""
+    """Build the ParameterDescriptor for a spec: description, type, range, read-only."""
     kind = _kind(spec.default)
     desc = ParameterDescriptor(description=spec.description, type=kind.value,
                                read_only=bool(getattr(spec, 'read_only', False)))
@@ -164,11 +164,11 @@ class NodeParameters:
                                             [float(x) for x in param.value])
 
     def __getitem__(self, name: str) -> Any:
-        """Current value of parameter `name`."""
+        """Return the current value of parameter `name`."""
         return self.values[name]
 
     def wrist(self) -> WristParameters:
-        """The shared wrist parameters as a validated WristParameters."""
+        """Return the shared wrist parameters as a validated WristParameters."""
         return WristParameters.from_flat(
             {k: v for k, v in self.values.items() if k in SHARED_NAMES},
             source=f'{self.node.get_name()} parameters')

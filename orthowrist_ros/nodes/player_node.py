@@ -26,7 +26,7 @@ CLOCK_TOPIC = '/clock'
 
 
 def replay_qos(qos_profiles_yaml: str, queue_depth: int) -> QoSProfile:
-    """QoS to republish with: the recorded profile(s); reliable/latched only if all were."""
+    """Return QoS to republish with: the recorded profile(s); reliable/latched only if all were."""
     try:
         profiles = qos_yaml.parse_profiles(qos_profiles_yaml)
     except qos_yaml.QosFormatError:
@@ -140,7 +140,7 @@ class PlayerNode(Node):
         return [str(d) for d in self.playback.damage]
 
     def publisher_for(self, channel: Channel) -> Any:
-        """The publisher of a bag channel (created on first use, remapped, recorded QoS)."""
+        """Return the publisher of a bag channel (created on first use, remapped, recorded QoS)."""
         pub = self._publishers_by_channel.get(channel.id)
         if pub is None:
             name = self.remaps.get(channel.topic, channel.topic)
@@ -150,8 +150,11 @@ class PlayerNode(Node):
         return pub
 
     def prepare(self, all_channels: bool = False) -> None:
-        """Create publishers up front (so subscribers match early): for the channels declared
-        before the first message, or with `all_channels` for every channel of the bag."""
+        """Create publishers up front (so subscribers match early).
+
+        They are created for the channels declared before the first message, or with
+        `all_channels` for every channel of the bag.
+        """
         for _ in self.playback.reader.messages():
             if not all_channels:
                 break
@@ -184,7 +187,7 @@ class PlayerNode(Node):
         self._clock_pub.publish(msg)
 
     def report(self) -> dict:
-        """{published: {topic: count}, loops, finished, damage}."""
+        """Return {published: {topic: count}, loops, finished, damage}."""
         return {'published': dict(self.playback.published), 'loops': self.playback.loops,
                 'finished': self.finished, 'damage': self.damage}
 

@@ -32,7 +32,7 @@ _DRAIN = 2000
 
 
 def subscription_qos(offered: List[QoSProfile], depth: int) -> QoSProfile:
-    """QoS matching every offered profile: reliable/transient_local only if all offer it."""
+    """Return QoS matching every offered profile: reliable/transient_local only if all offer it."""
     reliable = bool(offered) and all(
         q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
     latched = bool(offered) and all(
@@ -171,8 +171,11 @@ class RecorderNode(Node):
         self.get_logger().info(f'recording {name} [{type_name}]')
 
     def _callback(self, name: str, channel: int, header: bool, holder: List[Any]):
-        """Write the message, then take whatever else is queued on the topic (up to
-        `_DRAIN` messages): one executor wake-up per burst instead of per message."""
+        """Write the message, then take whatever else is queued on the topic.
+
+        Up to `_DRAIN` messages are taken: one executor wake-up per burst instead of per
+        message.
+        """
         writer, clock, received = self.writer, self._clock, self.received
 
         def record(data: bytes) -> bool:
@@ -217,7 +220,7 @@ class RecorderNode(Node):
 
     # -- reporting ----------------------------------------------------------------------------
     def summary(self) -> dict:
-        """Counts per topic: {path, topics: {name: {type, received, written}}, lost, error}."""
+        """Count per topic: {path, topics: {name: {type, received, written}}, lost, error}."""
         written = self.writer.counts()
         topics = {
             name: {'type': rec.type_name, 'received': self.received.get(name, 0),

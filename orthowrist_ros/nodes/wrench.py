@@ -66,7 +66,7 @@ class ToolWrenchInput:
         return tool_tip_moment_point(v, w[:3], tool_length, w[3:])
 
     def report(self, now: float) -> DiagnosticStatus:
-        """The input's status; OK while none ever came (zero load), counts kept."""
+        """Return the input's status; OK while none ever came (zero load), counts kept."""
         report = self.monitor.report(now)
         if self.monitor.last is None and report.level != bytes([ERROR]):
             report = status(report.name, OK, 'no tool_wrench received (zero load)',
