@@ -30,6 +30,9 @@
   <exec_depend>python3-mcap-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-flake8</test_depend>
+  <test_depend>python3-flake8-quotes</test_depend>
+  <test_depend>python3-pydocstyle</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>python3-mcap-ros2-support-pip</test_depend>
 
