@@ -66,3 +66,12 @@ def ros_env(domain: int) -> dict:
     env['ROS_DOMAIN_ID'] = str(domain)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     return env
+
+
+def latest_status(arrays, name: str):
+    """Return the newest DiagnosticStatus called `name` in received DiagnosticArrays, or None."""
+    for arr in reversed(arrays):
+        for s in arr.status:
+            if s.name == name:
+                return s
+    return None

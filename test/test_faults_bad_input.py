@@ -11,6 +11,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
+from conftest import latest_status
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.nodes.diagnostics import level_of, OK
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
@@ -220,11 +221,8 @@ class _Pipeline:
         self.executor.shutdown(timeout_sec=0.5)
 
     def values(self, name):
-        for arr in reversed(self.diagnostics):
-            for s in arr.status:
-                if s.name == name:
-                    return s, {kv.key: kv.value for kv in s.values}
-        return None, {}
+        s = latest_status(self.diagnostics, name)
+        return (s, {kv.key: kv.value for kv in s.values}) if s else (None, {})
 
 
 def test_flood_of_bad_input_never_reaches_the_drives(ros_context, spin):

@@ -12,6 +12,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from conftest import latest_status
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE, WARN
@@ -50,11 +51,7 @@ class _Harness:
         self.executor.add_node(self.peer)
 
     def latest(self, name):
-        for arr in reversed(self.diagnostics):
-            for s in arr.status:
-                if s.name == name:
-                    return s
-        return None
+        return latest_status(self.diagnostics, name)
 
     def values(self, name):
         return {kv.key: kv.value for kv in self.latest(name).values}

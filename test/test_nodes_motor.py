@@ -9,6 +9,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
+from conftest import latest_status
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE
 from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor, stamp_seconds
@@ -61,11 +62,7 @@ class _Harness:
         self.pub.publish(msg)
 
     def latest(self, name):
-        for arr in reversed(self.diagnostics):
-            for s in arr.status:
-                if s.name == name:
-                    return s
-        return None
+        return latest_status(self.diagnostics, name)
 
 
 def test_commands_refused_until_active(ros_context, spin):

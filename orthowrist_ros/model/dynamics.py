@@ -170,14 +170,14 @@ def inverse_dynamics_reference(model: WristModel, q: np.ndarray, qd: np.ndarray,
 # follow from the closure s3 = s2 c4, s4 = s1 c3:
 #   [c3, s2 s4; s1 s3, c4] (th3', th4') = (c2 c4 q2', c1 c3 q1').
 
-def _kernel_constants(model: WristModel, gravity: bool = True) -> Tuple[float, ...]:
+def _kernel_constants(model: WristModel) -> Tuple[float, ...]:
     """Flat tuple of the constants the kernel reads (inertias about O, m c, g, J_act)."""
     out = []
     for b in range(4):
         i = model.inertia_o[b]
         out += [i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
         out += list(model.first_moment[b])
-    out += list(model.gravity) if gravity else [0.0, 0.0, 0.0]
+    out += list(model.gravity)
     out.append(model.actuator_inertia)
     return tuple(float(x) for x in out)
 
@@ -257,7 +257,7 @@ def _torque_kernel_trig(k, trig, jp, qd, qdd, ext):
 
 def _mass_column(k, trig, jp, a1, a2, a3, a4):
     # _torque_kernel_trig at rest without gravity (a column of M): the terms it drops are
-    # exact zeros there, so the sums, and the result, are the same.
+    # exact zeros there, so the sums, and the result, are the same. k's gravity is unused.
     (p1xx, p1yy, p1zz, p1xy, p1xz, p1yz, h1x, h1y, h1z,
      p2xx, p2yy, p2zz, p2xy, p2xz, p2yz, h2x, h2y, h2z,
      txx, tyy, tzz, txy, txz, tyz, htx, hty, htz,
@@ -279,22 +279,36 @@ def _mass_column(k, trig, jp, a1, a2, a3, a4):
             p2xx * a2 + j_act * a2 + (c4 * mdx - s4 * mdz) + jp01 * mtx + jp11 * de4)
 
 
+def _mass(k, trig, jp):
+    # (m11, m12, m22) of M from its two columns (unit acceleration of each actuator).
+    j00, j01, j10, j11 = jp
+    m11, m21 = _mass_column(k, trig, jp, 1.0, 0.0, j00, j10)
+    m12, m22 = _mass_column(k, trig, jp, 0.0, 1.0, j01, j11)
+    return m11, 0.5 * (m12 + m21), m22
+
+
+def _trig_point(q):
+    # Sines and cosines of the four joint angles (floats), in the kernel's order.
+    sin, cos = math.sin, math.cos
+    return (sin(q[0]), cos(q[0]), sin(q[1]), cos(q[1]), sin(q[2]), cos(q[2]), sin(q[3]),
+            cos(q[3]))
+
+
 class PointDynamics:
     """Lean per-sample dynamics for the nodes and the simulator: plain Python floats.
 
     Built once from a WristModel; `torques` evaluates the same closed-form kernel as
     inverse_dynamics_joints for one sample of the four joints, `inverse` and `forward` work
     in actuator coordinates (the passive joints from the closed-form kinematics), the mass
-    matrix from two gravity-free kernel evaluations.
+    matrix from its two columns (unit accelerations from rest).
     """
 
-    __slots__ = ('_k', '_k0', 'model')
+    __slots__ = ('_k', 'model')
 
     def __init__(self, model: Optional[WristModel] = None) -> None:
         """Precompute the constants of `model` (the default model if None)."""
         self.model = model or WristModel.from_parameters()
         self._k = _kernel_constants(self.model)
-        self._k0 = _kernel_constants(self.model, gravity=False)
 
     def inverse(self, q1: float, q2: float, w1: float, w2: float, a1: float, a2: float,
                 ext: Optional[Sequence[float]] = None) -> Tuple[float, float]:
@@ -307,15 +321,8 @@ class PointDynamics:
 
     def mass_matrix(self, q: Sequence[float]) -> Tuple[float, float, float]:
         """(m11, m12, m22) [kg m^2] of M at the four joint angles q, actuator inertia in."""
-        s1, c1, s2, c2 = math.sin(q[0]), math.cos(q[0]), math.sin(q[1]), math.cos(q[1])
-        s3, c3, s4, c4 = math.sin(q[2]), math.cos(q[2]), math.sin(q[3]), math.cos(q[3])
-        j00, j01, j10, j11 = _passive_jacobian(s1, c1, s2, c2, s3, c3, s4, c4)
-        # Column i of M is the torque of a unit acceleration of actuator i from rest, g = 0.
-        m11, m21 = _torque_kernel(self._k0, q, _REST, (1.0, 0.0, j00, j10), None,
-                                  math.sin, math.cos)
-        m12, m22 = _torque_kernel(self._k0, q, _REST, (0.0, 1.0, j01, j11), None,
-                                  math.sin, math.cos)
-        return m11, 0.5 * (m12 + m21), m22
+        trig = _trig_point(q)
+        return _mass(self._k, trig, _passive_jacobian(*trig))
 
     def forward(self, q1: float, q2: float, w1: float, w2: float, t1: float, t2: float,
                 ext: Optional[Sequence[float]] = None) -> Tuple[float, float]:
@@ -323,15 +330,10 @@ class PointDynamics:
         q, qd, qdd = kin.actuator_motion_point((q1, q2), (w1, w2), (0.0, 0.0))
         # h and M in one pass (the motor node calls this at every substep): trigonometry and
         # passive Jacobian once, M's columns without the kernel's zero terms.
-        sin, cos = math.sin, math.cos
-        trig = (sin(q[0]), cos(q[0]), sin(q[1]), cos(q[1]), sin(q[2]), cos(q[2]), sin(q[3]),
-                cos(q[3]))
+        trig = _trig_point(q)
         jp = _passive_jacobian(*trig)
         h1, h2 = _torque_kernel_trig(self._k, trig, jp, qd, qdd, ext)
-        j00, j01, j10, j11 = jp
-        m11, m21 = _mass_column(self._k0, trig, jp, 1.0, 0.0, j00, j10)
-        m12, m22 = _mass_column(self._k0, trig, jp, 0.0, 1.0, j01, j11)
-        m12 = 0.5 * (m12 + m21)
+        m11, m12, m22 = _mass(self._k, trig, jp)
         r1, r2 = t1 - h1, t2 - h2
         det = m11 * m22 - m12 * m12
         return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
@@ -345,9 +347,6 @@ class PointDynamics:
         (mx, my, mz) in wrist_base [N m], e.g. from tool_tip_moment_point.
         """
         return _torque_kernel(self._k, q, qd, qdd, ext_moment, math.sin, math.cos)
-
-
-_REST = (0.0, 0.0, 0.0, 0.0)
 
 
 def tool_tip_moment_point(v: Sequence[float], force: Sequence[float], tool_length: float,
