@@ -122,10 +122,10 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
                         n: probe.levels.get(n) for n in downstream + ('motor_node: state',)}
         # The others kept running: set-points still stream, the motor process still answers.
         during = dict(probe.counts)
-        spin(executor, lambda: False, 0.3)
-        # (counts, not rates: a loaded machine slows the processes down)
-        assert probe.counts['tool_setpoint'] > during['tool_setpoint'] + 10
-        assert probe.counts['joint_states'] > during['joint_states'] + 10  # timer-driven
+        # (counts with a bounded wait, not rates: a loaded machine slows the processes down)
+        assert spin(executor, lambda: probe.counts['tool_setpoint'] > during['tool_setpoint'] + 10
+                    and probe.counts['joint_states'] > during['joint_states'] + 10,  # timer
+                    10.0), (during, probe.counts)
         assert probe.counts['torque_commands'] - during['torque_commands'] <= 2
         assert all(p.poll() is None for n, p in procs.items() if n != victim)
 
@@ -135,9 +135,12 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
         resumed = dict(probe.counts)
         assert spin(executor, lambda: probe.messages.get('motor_node: state') == FOLLOWING,
                     10.0)
-        spin(executor, lambda: False, 0.3)
-        assert probe.counts['torque_commands'] > resumed['torque_commands'] + 10
-        assert probe.counts['joint_states'] > resumed['joint_states'] + 10
+        # The probe is one more subscriber the restarted node must discover; the motor may
+        # have matched it first, so wait (bounded) rather than count over a fixed window.
+        assert spin(executor, lambda: probe.counts['torque_commands']
+                    > resumed['torque_commands'] + 10
+                    and probe.counts['joint_states'] > resumed['joint_states'] + 10, 10.0), (
+                        resumed, probe.counts)
         print(f'{victim} killed after {before} messages; resumed at {resumed}')
         for n in ('motor_node: actuator_1 torque', 'motor_node: actuator_1 speed'):
             assert probe.levels.get(n) == OK, (n, probe.levels.get(n))

@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.nodes.bringup import Suite
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE, WARN
-from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor, stamp_seconds
+from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor, read_setpoint, stamp_seconds
 from orthowrist_ros.nodes.motor_node import FOLLOWING, RESUMING, STOPPED
 
 pytestmark = pytest.mark.ros
@@ -90,9 +90,15 @@ def test_setpoints_stop_then_return(ros_context, spin, capfd):
         msg.header.frame_id = 'wrist_base'
         msg.vector.x, msg.vector.z = math.sin(GOAL_TILT), -math.cos(GOAL_TILT)
         goal.publish(msg)
-        # Cut the set-points mid-move, while actuator_1 runs above 2 rad/s.
-        assert spin(executor, lambda: motor.mode == FOLLOWING and states
-                    and abs(states[-1].velocity[0]) > 2.0, 10.0), traj.preflight_error
+        # Cut the set-points early in the move, by what the source has sent (a loaded machine
+        # delays what the motor shows, not what the source sent): a tenth of the way, where
+        # actuator_1 runs at ~1.8 rad/s and accelerates; enough is left for a rejoin even when
+        # the timeout is detected late (the drives follow the last command until then).
+        def sent_tilt():
+            v = read_setpoint(traj._msg)[1]  # the last set-point sent (home before any)
+            return math.acos(max(-1.0, min(1.0, -v[2])))
+        assert spin(executor, lambda: motor.mode == FOLLOWING
+                    and sent_tilt() > 0.1 * GOAL_TILT, 10.0), traj.preflight_error
         traj._timer.cancel()  # the set-point source hangs: nothing comes any more
         assert spin(executor, lambda: motor.mode == STOPPED
                     and all(level(n) == STALE for n in INPUTS)

@@ -96,7 +96,7 @@ def test_pause_resume_and_stop_on_the_path(ros_context, spin):
     assert h.call(spin, SetBool, 'pause', SetBool.Request(data=True)).success
     assert spin(h.executor, lambda: h.node.state == PAUSED, 5.0)
     n = len(h.setpoints)
-    spin(h.executor, lambda: False, 0.1)
+    assert spin(h.executor, lambda: len(h.setpoints) > n + 10, 5.0)
     v = h.directions()[n:]
     assert len(v) > 10 and np.allclose(v, v[0], atol=1e-12)  # at rest on the path
     # The slow-down was smooth: direction rates fall without a jump.
