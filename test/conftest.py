@@ -1,31 +1,53 @@
 """Shared test fixtures: a private rclpy Context and ROS domain per test, bounded spinning."""
 
+import fcntl
 import itertools
 import os
+import tempfile
 import time
-from typing import Callable, Iterator
+from pathlib import Path
+from typing import Callable, Iterator, Tuple
 
 import pytest
 
 # DDS stays on loopback whatever the caller's environment says.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
-# Domains 100..199 for this pytest process, starting at an offset drawn from ROS_DOMAIN_ID and
-# the process id, so that concurrent suites on one machine rarely share a domain at a time.
-_DOMAINS = itertools.cycle(range(100, 200))
-for _ in range((int(os.environ.get('ROS_DOMAIN_ID', '0')) * 37 + os.getpid()) % 100):
-    next(_DOMAINS)
+# Domains 100..199, leased for the duration of a test with an exclusive lock file, so that
+# concurrent suites on one machine (two clones, a CI job beside a developer) never share one:
+# a test in one would otherwise see the other's nodes. The kernel drops a dead run's locks.
+_LEASES = Path(tempfile.gettempdir()) / 'orthowrist_ros-domains'
+_START = (int(os.environ.get('ROS_DOMAIN_ID', '0')) * 37 + os.getpid()) % 100
+_DOMAINS = itertools.cycle(list(range(100 + _START, 200)) + list(range(100, 100 + _START)))
 
 
-def next_domain_id() -> int:
-    """Return a ROS domain id no other test of this run is using."""
-    return next(_DOMAINS)
+def lease_domain_id(timeout: float = 60.0) -> Tuple[int, Callable[[], None]]:
+    """Lease a ROS domain id no other test on this machine holds; return it and its release."""
+    _LEASES.mkdir(exist_ok=True)
+    deadline = time.monotonic() + timeout
+    while True:
+        for _ in range(100):
+            domain = next(_DOMAINS)
+            fd = os.open(_LEASES / f'{domain}.lock', os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                continue
+            return domain, lambda fd=fd: os.close(fd)  # closing the file drops the lock
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'no free ROS domain in 100..199 (leases in {_LEASES})')
+        time.sleep(0.1)
 
 
 @pytest.fixture
-def domain_id() -> int:
+def domain_id() -> Iterator[int]:
     """Own ROS_DOMAIN_ID for a test (and for the subprocesses it starts)."""
-    return next_domain_id()
+    domain, release = lease_domain_id()
+    try:
+        yield domain
+    finally:
+        release()
 
 
 @pytest.fixture

@@ -5,7 +5,6 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import next_domain_id
 
 from orthowrist_ros.bag.writer import Rosbag2McapWriter
 from orthowrist_ros.cli import bag_cmds
@@ -71,8 +70,8 @@ def test_recover_json(bag, tmp_path, capsys):
 
 
 @pytest.mark.ros
-def test_play_json(bag, capsys, monkeypatch):
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(next_domain_id()))
+def test_play_json(bag, capsys, monkeypatch, domain_id):
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
     assert _run(['bag', 'play', str(bag), '--rate', '10', '--topics', '/a', '--remap',
                  '/a:=/x', '--delay', '0', '--clock', '--json']) == 0
     report = json.loads(capsys.readouterr().out)

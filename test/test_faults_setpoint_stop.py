@@ -90,6 +90,7 @@ def test_setpoints_stop_then_return(ros_context, spin, capfd):
         msg.header.frame_id = 'wrist_base'
         msg.vector.x, msg.vector.z = math.sin(GOAL_TILT), -math.cos(GOAL_TILT)
         goal.publish(msg)
+
         # Cut the set-points early in the move, by what the source has sent (a loaded machine
         # delays what the motor shows, not what the source sent): a tenth of the way, where
         # actuator_1 runs at ~1.8 rad/s and accelerates; enough is left for a rejoin even when
