@@ -16,7 +16,9 @@ measured state at the set-point time, so tracking error pairs up by stamp and tr
 does not enter the physics. Without commands (before the first one, or after a timeout) a
 timer at `rate` advances the simulation on the node clock.
 
-Command timeout: when no command arrived for `command_timeout` s (node clock), the drives
+Command timeout: when no command arrived for `command_timeout` s (node clock) while this
+process could listen (after a stall of this process the silence counts from its end: commands
+sent meanwhile are still queued, or not yet sent by a source in the same process), the drives
 stop in a controlled way: a jerk-limited profile (`stop_acceleration`, `stop_jerk`) from the
 reference's position and rate to rest, followed with the model's feed-forward so the wrist
 holds against gravity; diagnostics report the input STALE and the state ERROR until commands
@@ -28,6 +30,7 @@ reports the rejoin (WARN) and then follows (OK). Commands are only accepted whil
 active.
 """
 
+import math
 from typing import List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -139,6 +142,8 @@ class MotorNode(LifecycleNode):
         self._js_pub = None
         self._sub = None
         self._timer = None  # the tick timer; None while commands flow
+        self._last_check = -math.inf  # node clock [s] of the last command-timeout check
+        self._listen_from = -math.inf  # end of this process's last stall [s] (see _silent)
         self._watchdog = None
         self.diagnostics = None
         self.torque_saturated = [0, 0]  # substeps since configure
@@ -351,7 +356,18 @@ class MotorNode(LifecycleNode):
         self.input.received(now)
         self.received += 1
         t = stamp_seconds(msg.header.stamp)
+        ref = self._reference
+        if self.mode in COMMANDED and t - ref.stamp > self.input.timeout:
+            # A gap in the stream's own time (its source skipped ticks, e.g. after a stall of
+            # this very process): no command covered it, so the drives stop as they would
+            # have, from a timeout after the last command, and then rejoin this one.
+            self._brake(ref.stamp + self.input.timeout,
+                        f'a gap of {t - ref.stamp:.3f} s in the torque_commands stamps')
+            while t - self.sim.t > self.params['max_step']:  # a long gap: integrated through
+                self._advance(self.sim.t + self.params['max_step'])
         self._advance(t)
+        if self.mode == STOPPING and t >= self._reference.end:
+            self.mode = STOPPED
         stamp = self._js.header.stamp
         stamp.sec, stamp.nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
         self._publish_state(t)
@@ -382,14 +398,30 @@ class MotorNode(LifecycleNode):
         if self._timer is None and self._watchdog is not None:
             self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
 
+    def _silent(self, now: float) -> bool:
+        # Whether the commands stopped: silent for command_timeout while this process could
+        # listen. A check that itself comes late (by over half a timeout) means this process
+        # stalled, and commands sent meanwhile may wait in its queue or, in one process, not
+        # be sent yet: the silence is counted afresh from the end of the stall.
+        timeout = self.input.timeout
+        if now - self._last_check > 0.5 * timeout:
+            self._listen_from = now
+        self._last_check = now
+        last = self.input.last
+        return last is None or now - max(last, self._listen_from) > timeout
+
     def _watchdog_callback(self) -> None:
         # Runs at command_timeout / 4: restart the tick timer once the last command is half a
         # timeout old, so the timeout is detected by the tick as before (at `rate`).
         if self._timer is not None or not self._active or self.sim is None:
             return
+        now = self._clock_seconds()
+        if now - self._last_check > 0.5 * self.input.timeout:
+            self._listen_from = now  # this process stalled (see _silent)
+        self._last_check = now
         last = self.input.last
         if (self.mode not in COMMANDED or last is None
-                or self._clock_seconds() - last > 0.5 * self.input.timeout):
+                or now - max(last, self._listen_from) > 0.5 * self.input.timeout):
             self._resume_ticks()
 
     def _start_rejoin(self, t: float, command: CommandReference) -> None:
@@ -415,7 +447,7 @@ class MotorNode(LifecycleNode):
             return
         now = self._clock_seconds()
         if self.mode in COMMANDED:
-            if not self.input.stale(now):
+            if not self._silent(now):
                 return
             self._start_stop(now)
         t = now - self._offset
@@ -430,9 +462,12 @@ class MotorNode(LifecycleNode):
     def _start_stop(self, now: float) -> None:
         # Map the node clock onto set-point time with the last command's transport delay,
         # follow the last command up to the detection, then brake from the reference state.
+        self._offset = self.input.last - self._reference.stamp
+        self._brake(now - self._offset, f'no torque_commands for {now - self.input.last:.3f} s')
+
+    def _brake(self, t: float, why: str) -> None:
+        # Follow the reference up to set-point time t, then stop from its state there.
         ref = self._reference
-        self._offset = self.input.last - ref.stamp
-        t = now - self._offset
         self._advance(t)
         q1, q2, w1, w2, _, _ = ref.at(t)
         limits = self.params
@@ -442,8 +477,8 @@ class MotorNode(LifecycleNode):
         self.mode = STOPPING
         self.stops += 1
         self.get_logger().error(
-            f'no torque_commands for {now - self.input.last:.3f} s: controlled stop from '
-            f'{[round(w1, 3), round(w2, 3)]} rad/s in {profile.duration:.3f} s')
+            f'{why}: controlled stop from {[round(w1, 3), round(w2, 3)]} rad/s in '
+            f'{profile.duration:.3f} s')
 
     # ---------------------------------------------------------------------------------------
     # Diagnostics

@@ -3,9 +3,11 @@
 Publishes `tool_setpoint` (trajectory_msgs/MultiDOFJointTrajectory, frame wrist_base, see
 messages.py) at `rate` [Hz] on the node clock, stamped with the tick time. Ticks lie on an
 absolute grid (the timer's start + k / rate), not at the callbacks' times, so the stamps neither
-drift nor jitter; ticks a late callback missed go out with the next one (at most
-MAX_CATCH_UP; after a longer stall or a clock jump it goes on from the last tick due). The
-trajectory is
+drift nor jitter. Ticks a late callback missed are not dropped: each callback publishes up to
+MAX_CATCH_UP of the ticks due, oldest first, until the stream has caught up, so a stall of the
+process delays set-points but leaves no gap in their stamps (the simulated drives run on those
+stamps). Only a backlog older than `max_backlog` [s] or a clock jump makes the stream go on
+from the last tick due, the ticks in between counted as skipped. The trajectory is
 Traj I, Traj II (`radius`, `gamma`), a list of `waypoints`, or a `tool_direction_goal`
 (geometry_msgs/Vector3Stamped, a unit direction in wrist_base) sent by a user; model/
 trajectories.py plans them. A start first moves, jerk-limited, from where the wrist is (the
@@ -70,6 +72,8 @@ SPECS = (
     Spec('pause_acceleration', 4.0, 'Pause/stop: limit of the time-scaling rate change '
          '[1/s^2]', 0.001, 1.0e4),
     Spec('pause_jerk', 40.0, 'Pause/stop: jerk of the time scaling [1/s^3]', 0.001, 1.0e6),
+    Spec('max_backlog', 0.5, 'Oldest tick a stall may leave to catch up on [s]; beyond it the '
+         'stream skips to the last tick due', 0.0, 10.0),
     Spec('autostart', False, 'Start the trajectory as soon as the node is up'),
     Spec('diagnostics_rate', 10.0, 'Rate of /diagnostics publication [Hz]', 0.1, 100.0),
 )
@@ -96,6 +100,7 @@ class TrajectoryNode(Node):
         self._sdot = 1.0  # time-scaling rate
         self._scaling: Optional[Tuple[float, VelocityProfile, str]] = None
         self._last_tick: Optional[float] = None
+        self._anchor = False  # skip to the last tick due at the next callback (a fresh start)
         self._last_v: Optional[Vec] = None
         self._measured_v: Optional[Vec] = None
         self._queued_goal: Optional[Vec] = None
@@ -122,6 +127,7 @@ class TrajectoryNode(Node):
                 self.get_logger().error(f'autostart refused: {message}')
 
     def _parameters_changed(self, names) -> None:
+        self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)
         if 'rate' in names:
             self.destroy_timer(self._timer)
             self._start_timer()
@@ -181,6 +187,10 @@ class TrajectoryNode(Node):
             self.diagnostics.publish()
             return False, str(exc)
         self.preflight_error = None
+        # From idle, nothing streams yet: the plan starts at the last tick due when the timer
+        # next runs, not on ticks the planning or the start-up delayed (the drives, holding on
+        # their own clock meanwhile, are past those).
+        self._anchor = self.state == IDLE
         self.plan = plan
         self._s = 0.0
         self._sdot = 1.0
@@ -287,6 +297,7 @@ class TrajectoryNode(Node):
         self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
         self._period_ns = self._timer.timer_period_ns
         self._next_tick = start + self._period_ns
+        self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)
         self.skipped_ticks = 0
 
     def timer_callback(self) -> None:
@@ -294,14 +305,19 @@ class TrajectoryNode(Node):
         now = self.get_clock().now().nanoseconds
         period = self._period_ns
         tick = self._next_tick
-        if now - tick >= MAX_CATCH_UP * period or tick - now > 2 * period:
-            # A long stall, or the clock jumped (a replay under use_sim_time started over):
-            # on to the last tick due, on the same grid (its phase is the timer's).
+        if self._anchor:
+            self._anchor = False
+            tick += max(0, (now - tick) // period) * period
+        elif now - tick > self._max_backlog_ns or tick - now > 2 * period:
+            # A stall beyond the backlog, or the clock jumped (a replay under use_sim_time
+            # started over): on to the last tick due, on the same grid (the timer's phase).
             skip = (now - tick) // period
-            if 0 < now - tick < 1_000_000_000:
+            if 0 < now - tick < 10 * self._max_backlog_ns + 1_000_000_000:
                 self.skipped_ticks += skip
             tick += skip * period
-        while tick <= now:
+        # Oldest first and a few per callback: downstream queues (depth 10) take the burst.
+        end = min(now, tick + (MAX_CATCH_UP - 1) * period)
+        while tick <= end:
             if self.state != IDLE:
                 t = tick * 1e-9
                 if self.state in (MOVING, PAUSED):
@@ -384,7 +400,8 @@ class TrajectoryNode(Node):
         plan = self.plan
         values = {'state': self.state, 'published': self.published,
                   'plan': plan.name if plan else '', 'plan_time': self._s,
-                  'duration': plan.duration if plan else 0.0, 'time_scale': self._sdot}
+                  'duration': plan.duration if plan else 0.0, 'time_scale': self._sdot,
+                  'skipped_ticks': self.skipped_ticks}
         return [pre, status(f'{name}: state', OK, self.state, values)]
 
 

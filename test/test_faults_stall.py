@@ -1,0 +1,86 @@
+"""The whole process stalls (no callback runs, as when the VM or the scheduler takes the core):
+the set-points a stall delays still go out, oldest first, with no gap in their stamps, the
+simulated drives (which run on those stamps) track through it and take no controlled stop;
+a stall beyond `max_backlog` skips ticks, counts them, and the drives stop and rejoin."""
+
+import time
+
+import numpy as np
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from orthowrist_ros.nodes.bringup import Suite
+from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor
+from orthowrist_ros.nodes.motor_node import FOLLOWING
+from orthowrist_ros.nodes.trajectory_node import MOVING
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def _ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _stalled_run(ros_context, spin, stall: float, max_backlog: float):
+    overrides = {
+        'trajectory_node': [Parameter('trajectory', value='two'),
+                            Parameter('speed', value=0.5),
+                            Parameter('revolutions', value=20.0),
+                            Parameter('max_backlog', value=max_backlog),
+                            Parameter('autostart', value=True)],
+    }
+    suite = Suite(context=ros_context, overrides=overrides, record=False)
+    peer = Node('observer', context=ros_context)
+    setpoints = []
+    peer.create_subscription(MultiDOFJointTrajectory, 'tool_setpoint',
+                             lambda m: setpoints.append(_ns(m)), COMMAND_QOS)
+    executor = make_executor(ros_context)
+    for node in suite.nodes + [peer]:
+        executor.add_node(node)
+    try:
+        traj, motor = suite.trajectory, suite.motor
+        assert spin(executor, lambda: traj.state == MOVING and traj._s > 1.0
+                    and motor.mode == FOLLOWING, 20.0), traj.preflight_error
+        before = len(setpoints)
+        time.sleep(stall)  # nothing spins: the process is stalled
+        # The ticks of the stall and a little after, all of them through the pipeline.
+        target = setpoints[-1] + int((stall + 0.2) * 1e9)
+        assert spin(executor, lambda: setpoints and setpoints[-1] > target, 20.0)
+        spin(executor, lambda: False, 0.02)
+        status = {s.name: s for s in traj._statuses(0.0)}['trajectory_node: state']
+        values = {v.key: v.value for v in status.values}
+        return suite.summary(), np.diff(np.array(setpoints[before - 1:])), traj, motor, values
+    finally:
+        executor.remove_node(peer)
+        peer.destroy_node()
+        suite.destroy()
+
+
+def test_stall_within_the_backlog_is_caught_up(ros_context, spin):
+    summary, gaps, traj, motor, _ = _stalled_run(ros_context, spin, 0.15, 0.5)
+    period = 1_000_000  # 1 kHz
+    # Every tick of the stall went out: the stamps run on the 1 ms grid without a gap.
+    assert traj.skipped_ticks == 0
+    assert gaps.min() == period and gaps.max() == period, (gaps.min(), gaps.max())
+    # The drives ran on the stamps: no controlled stop, tracking as without a stall.
+    assert motor.stops == 0 and motor.mode == FOLLOWING
+    assert summary['motor_saturated_substeps']['torque'] == {'actuator_1': 0, 'actuator_2': 0}
+    assert max(summary['tracking_max_rad'].values()) < 5e-4, summary['tracking_max_rad']
+    print('stall 0.15 s:', summary['tracking_max_rad'], summary['latency_setpoint_to_torque_ms'])
+
+
+def test_stall_beyond_the_backlog_skips_ticks_drives_stop_and_rejoin(ros_context, spin):
+    summary, gaps, traj, motor, values = _stalled_run(ros_context, spin, 0.3, 0.1)
+    # The stream went on from the last tick due: one gap of about the stall, counted.
+    assert gaps.max() > 0.2e9
+    assert traj.skipped_ticks == pytest.approx(gaps.max() / 1e6 - 1, abs=1)
+    assert values['skipped_ticks'] == str(traj.skipped_ticks)
+    # No command covered the gap: the drives stopped as after a timeout, then rejoined the
+    # stream within their limits rather than stepping onto it.
+    print('stall 0.3 s:', traj.skipped_ticks, 'skipped;', summary['tracking_max_rad'],
+          summary['motor_saturated_substeps'])
+    assert motor.stops == 1 and motor.resumes == 1
+    assert summary['motor_saturated_substeps']['torque'] == {'actuator_1': 0, 'actuator_2': 0}
+    assert summary['motor_saturated_substeps']['speed'] == {'actuator_1': 0, 'actuator_2': 0}
