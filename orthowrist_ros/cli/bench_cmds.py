@@ -212,8 +212,40 @@ def _add_soak(suites: 'argparse._SubParsersAction') -> None:
     p.set_defaults(func=_soak)
 
 
+# --------------------------------------------------------------------------------------------
+# bench wakeup
+
+def _wakeup(args: argparse.Namespace) -> int:
+    from ..analysis.bench_wakeup import run_wakeup_bench
+
+    r = run_wakeup_bench(args.rate, args.duration, args.executor, _domain_of(args))
+    lines = [f'wake-up lateness of an empty process at {args.rate:g} Hz for '
+             f'{args.duration:g} s ({args.executor} executor, {r["machine"]["nproc"]} CPUs):']
+    for way in ('timer', 'deadline'):
+        w = r[way]
+        lines.append(f'  {way:8s}: p50 {w["p50_ms"]:.3f}  p99 {w["p99_ms"]:.3f}  '
+                     f'p99.9 {w["p99_9_ms"]:.3f}  max {w["max_ms"]:.3f} ms; later than a '
+                     f'period {w["later_than_percent"]["period"]:.3f} %, than half '
+                     f'{w["later_than_percent"]["half_period"]:.3f} % ({w["cycles"]} cycles)')
+    _print(r, args.json, lines)
+    return 0
+
+
+def _add_wakeup(suites: 'argparse._SubParsersAction') -> None:
+    p = suites.add_parser('wakeup', help='wake-up lateness of an empty rclpy process',
+                          description='The floor under the pipeline: how late a periodic '
+                                      'callback runs with nothing else to do.')
+    p.add_argument('--rate', type=float, default=1000.0, help='cycle rate [Hz]')
+    p.add_argument('--duration', type=float, default=10.0, help='measured seconds')
+    p.add_argument('--executor', choices=('events', 'single'), default='events')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(func=_wakeup)
+
+
 _SUITES: List[Callable[['argparse._SubParsersAction'], None]] = [
-    _add_model, _add_recorder, _add_pipeline, _add_soak]
+    _add_model, _add_recorder, _add_pipeline, _add_soak, _add_wakeup]
 
 
 def register(subparsers: 'argparse._SubParsersAction') -> None:

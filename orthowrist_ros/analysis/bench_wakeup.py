@@ -1,0 +1,114 @@
+"""Wake-up benchmark: how late a periodic callback runs in an otherwise empty rclpy process.
+
+The floor under the pipeline's late cycles: whatever the nodes cost, a cycle cannot be on
+time more often than the process is woken on time. Two ways of waking are measured at
+`rate_hz` for `duration_s`:
+
+- `timer`: an rclpy timer on a private Context, the executor driven by a spin_once loop (as
+  the nodes are run);
+- `deadline`: no timer, the loop itself calls spin_once with the time left to the next
+  deadline, and runs the cycle when it is due.
+
+Lateness of cycle k is its start minus the grid time t0 + k / rate, with t0 chosen so that the
+earliest cycle has lateness 0 (the rcl timer's phase is not observable from Python). Reported:
+p50, p99, p99.9, max [ms], and the share of cycles later than thresholds (the period, half
+of it and 0.25 ms).
+"""
+
+import time
+from typing import Dict, List, Optional
+
+
+def _summary(lateness_ns: List[int], period_ns: int) -> Dict[str, object]:
+    if not lateness_ns:
+        return {'cycles': 0}
+    base = min(lateness_ns)
+    late = sorted(x - base for x in lateness_ns)
+    n = len(late)
+
+    def pct(p: float) -> float:
+        return late[min(n - 1, int(p / 100.0 * n))] * 1e-6
+
+    def share(limit_ns: float) -> float:
+        return 100.0 * sum(1 for x in late if x > limit_ns) / n
+    return {'cycles': n, 'p50_ms': pct(50), 'p99_ms': pct(99), 'p99_9_ms': pct(99.9),
+            'max_ms': late[-1] * 1e-6,
+            'later_than_percent': {'period': share(period_ns), 'half_period': share(period_ns / 2),
+                                   '0.25_ms': share(250_000)}}
+
+
+def timer_lateness(starts: List[int], period_ns: int) -> List[int]:
+    """Lateness [ns] of timer callbacks started at `starts` [ns] on a grid of `period_ns`.
+
+    The grid starts at the first callback. A callback later than a period makes rcl skip the
+    ticks it passed (the next one falls due at the first grid time after it ran): it counts
+    once, as late as it was, and the grid index moves on past the skipped ticks.
+    """
+    late: List[int] = []
+    if not starts:
+        return late
+    t0, k = starts[0], 0
+    for s in starts:
+        lateness = s - t0 - k * period_ns
+        late.append(lateness)
+        k = (s - t0) // period_ns + 1 if lateness >= period_ns else k + 1
+    return late
+
+
+def run_wakeup_bench(rate_hz: float = 1000.0, duration_s: float = 10.0,
+                     executor: str = 'events', domain_id: Optional[int] = None) -> dict:
+    """Measure timer and deadline-loop wake-up lateness; return the figures (JSON-ready)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from ..nodes.messages import make_executor, settle_gc
+    from .bench_pipeline import _domain, machine
+
+    period_ns = int(round(1e9 / rate_hz))
+    context = Context()
+    rclpy.init(context=context, domain_id=_domain(domain_id))
+    results: Dict[str, object] = {}
+    try:
+        node = Node('wakeup_bench', context=context)
+        ex = make_executor(context, executor)
+        ex.add_node(node)
+        clock = time.monotonic_ns
+        settle_gc()
+
+        # timer
+        starts: List[int] = []
+        timer = node.create_timer(1.0 / rate_hz, lambda: starts.append(clock()))
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:  # warm-up
+            ex.spin_once(timeout_sec=0.01)
+        starts.clear()
+        end = time.monotonic() + duration_s
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+        node.destroy_timer(timer)
+        results['timer'] = _summary(timer_lateness(starts, period_ns), period_ns)
+        results['timer']['rate_hz'] = (len(starts) - 1) / ((starts[-1] - starts[0]) * 1e-9) \
+            if len(starts) > 1 else 0.0
+
+        # deadline loop
+        late = []
+        due = clock() + period_ns
+        end_ns = clock() + int(duration_s * 1e9)
+        while True:
+            now = clock()
+            if now >= end_ns:
+                break
+            if now >= due:
+                late.append(now - due)
+                due += period_ns
+                continue
+            ex.spin_once(timeout_sec=(due - now) * 1e-9)
+        results['deadline'] = _summary(late, period_ns)
+        ex.remove_node(node)
+        node.destroy_node()
+        ex.shutdown(timeout_sec=0.5)
+    finally:
+        rclpy.shutdown(context=context)
+    return {'rate_hz': rate_hz, 'duration_s': duration_s, 'executor': executor,
+            'period_ms': period_ns * 1e-6, 'machine': machine(), **results}

@@ -1,0 +1,38 @@
+"""The wake-up benchmark's lateness on the timer grid, and its command line."""
+
+import json
+
+import pytest
+
+from orthowrist_ros.analysis.bench_wakeup import _summary, timer_lateness
+from orthowrist_ros.cli import main
+
+P = 1_000_000  # 1 ms
+
+
+def test_timer_lateness_on_the_grid():
+    assert timer_lateness([], P) == []
+    # On time, then 0.3 ms late, then on time again: the grid does not move.
+    assert timer_lateness([0, P, 2 * P + 300_000, 3 * P], P) == [0, 0, 300_000, 0]
+
+
+def test_a_late_callback_counts_once_and_the_skipped_ticks_are_not_cycles():
+    # Tick 1 runs 2.4 ms late (at 3.4 ms): rcl skips ticks 2 and 3, the next falls due at 4 ms.
+    late = timer_lateness([0, 3_400_000, 4_000_000, 5_100_000], P)
+    assert late == [0, 2_400_000, 0, 100_000]
+    s = _summary(late, P)
+    assert s['cycles'] == 4 and s['max_ms'] == pytest.approx(2.4)
+    assert s['later_than_percent']['period'] == 25.0
+    assert s['later_than_percent']['0.25_ms'] == 25.0  # 0.1 ms is not
+
+
+@pytest.mark.ros
+def test_bench_wakeup_cli(capfd, monkeypatch, domain_id):
+    # capfd, not capsys: the EventsExecutor enables faulthandler, which needs a real stderr.
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
+    assert main(['bench', 'wakeup', '--duration', '0.3', '--rate', '500', '--json']) == 0
+    r = json.loads(capfd.readouterr().out)
+    for way in ('timer', 'deadline'):
+        assert r[way]['cycles'] > 10
+        assert 0.0 <= r[way]['p50_ms'] <= r[way]['p99_ms'] <= r[way]['max_ms']
+    assert r['period_ms'] == 2.0 and r['machine']['nproc'] >= 1
