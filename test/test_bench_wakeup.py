@@ -26,6 +26,12 @@ def test_a_late_callback_counts_once_and_the_skipped_ticks_are_not_cycles():
     assert s['later_than_percent']['0.25_ms'] == 25.0  # 0.1 ms is not
 
 
+def test_a_timer_that_rephases_after_a_late_call_is_on_time_again():
+    # The EventsExecutor's timer goes on from the late call (3.4 ms): 4.4, 5.4 are on time.
+    assert timer_lateness([0, P, 3_400_000, 4_400_000, 5_450_000], P) == [
+        0, 0, 1_400_000, 0, 50_000]
+
+
 @pytest.mark.ros
 def test_bench_wakeup_cli(capfd, monkeypatch, domain_id):
     # capfd, not capsys: the EventsExecutor enables faulthandler, which needs a real stderr.

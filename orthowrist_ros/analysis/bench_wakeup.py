@@ -9,8 +9,10 @@ time more often than the process is woken on time. Two ways of waking are measur
 - `deadline`: no timer, the loop itself calls spin_once with the time left to the next
   deadline, and runs the cycle when it is due.
 
-Lateness of cycle k is its start minus the grid time t0 + k / rate, with t0 chosen so that the
-earliest cycle has lateness 0 (the rcl timer's phase is not observable from Python). Reported:
+Lateness of a cycle is its start minus its due time: for the deadline loop the grid
+t0 + k / rate; for the timer a period after the previous due time, with the earliest phase
+seen taken as on time (the rcl timer's phase is not observable from Python; see
+`timer_lateness` for what a late callback does to it). Reported:
 p50, p99, p99.9, max [ms], and the share of cycles later than thresholds (the period, half
 of it and 0.25 ms).
 """
@@ -38,20 +40,22 @@ def _summary(lateness_ns: List[int], period_ns: int) -> Dict[str, object]:
 
 
 def timer_lateness(starts: List[int], period_ns: int) -> List[int]:
-    """Lateness [ns] of timer callbacks started at `starts` [ns] on a grid of `period_ns`.
+    """Lateness [ns] of timer callbacks started at `starts` [ns], due every `period_ns`.
 
-    The grid starts at the first callback. A callback later than a period makes rcl skip the
-    ticks it passed (the next one falls due at the first grid time after it ran): it counts
-    once, as late as it was, and the grid index moves on past the skipped ticks.
+    Each callback is due a period after the previous one's due time. One later than a period
+    passed some ticks, and the timer goes on either on its grid (rcl skips the ticks) or from
+    the late call (the EventsExecutor's timers re-phase): it counts once, as late as it was,
+    and the next one is due a period after it; a callback before its due time (the grid case)
+    is on time and due times go on from it.
     """
     late: List[int] = []
-    if not starts:
-        return late
-    t0, k = starts[0], 0
+    due = starts[0] if starts else 0
     for s in starts:
-        lateness = s - t0 - k * period_ns
+        lateness = s - due
+        if lateness < 0:
+            due, lateness = s, 0
         late.append(lateness)
-        k = (s - t0) // period_ns + 1 if lateness >= period_ns else k + 1
+        due = (s if lateness >= period_ns else due) + period_ns
     return late
 
 
