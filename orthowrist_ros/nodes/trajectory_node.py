@@ -80,8 +80,8 @@ SPECS = (
 
 IDLE, MOVING, PAUSED, HOLDING = 'idle', 'moving', 'paused', 'holding'
 
-# Missed ticks sent late at most: half the depth of the command queues (COMMAND_QOS, 10), so
-# a burst of late set-points is not dropped downstream.
+# Ticks a late callback sends at most: a burst well inside the command queues (COMMAND_QOS)
+# that still catches up 4 ticks per period.
 MAX_CATCH_UP = 5
 
 
@@ -315,7 +315,7 @@ class TrajectoryNode(Node):
             if 0 < now - tick < 10 * self._max_backlog_ns + 1_000_000_000:
                 self.skipped_ticks += skip
             tick += skip * period
-        # Oldest first and a few per callback: downstream queues (depth 10) take the burst.
+        # Oldest first and a few per callback: downstream queues take the burst.
         end = min(now, tick + (MAX_CATCH_UP - 1) * period)
         while tick <= end:
             if self.state != IDLE:
