@@ -143,7 +143,7 @@ class MotorNode(LifecycleNode):
         self._sub = None
         self._timer = None  # the tick timer; None while commands flow
         self._last_check = -math.inf  # node clock [s] of the last command-timeout check
-        self._listen_from = -math.inf  # end of this process's last stall [s] (see _silent)
+        self._listen_from = -math.inf  # end of this process's last stall [s] (see _silence)
         self._watchdog = None
         self.diagnostics = None
         self.torque_saturated = [0, 0]  # substeps since configure
@@ -398,30 +398,24 @@ class MotorNode(LifecycleNode):
         if self._timer is None and self._watchdog is not None:
             self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
 
-    def _silent(self, now: float) -> bool:
-        # Whether the commands stopped: silent for command_timeout while this process could
-        # listen. A check that itself comes late (by over half a timeout) means this process
-        # stalled, and commands sent meanwhile may wait in its queue or, in one process, not
-        # be sent yet: the silence is counted afresh from the end of the stall.
-        timeout = self.input.timeout
-        if now - self._last_check > 0.5 * timeout:
+    def _silence(self, now: float) -> float:
+        # How long [s] the commands have been silent while this process could listen (inf
+        # before the first). A check that itself comes late (by over half a timeout) means
+        # this process stalled, and commands sent meanwhile may wait in its queue or, in one
+        # process, not be sent yet: the silence is counted afresh from the end of the stall.
+        if now - self._last_check > 0.5 * self.input.timeout:
             self._listen_from = now
         self._last_check = now
         last = self.input.last
-        return last is None or now - max(last, self._listen_from) > timeout
+        return math.inf if last is None else now - max(last, self._listen_from)
 
     def _watchdog_callback(self) -> None:
-        # Runs at command_timeout / 4: restart the tick timer once the last command is half a
-        # timeout old, so the timeout is detected by the tick as before (at `rate`).
+        # Runs at command_timeout / 4: restart the tick timer once the commands are half a
+        # timeout silent, so the timeout is detected by the tick as before (at `rate`).
         if self._timer is not None or not self._active or self.sim is None:
             return
-        now = self._clock_seconds()
-        if now - self._last_check > 0.5 * self.input.timeout:
-            self._listen_from = now  # this process stalled (see _silent)
-        self._last_check = now
-        last = self.input.last
-        if (self.mode not in COMMANDED or last is None
-                or now - max(last, self._listen_from) > 0.5 * self.input.timeout):
+        silence = self._silence(self._clock_seconds())
+        if self.mode not in COMMANDED or silence > 0.5 * self.input.timeout:
             self._resume_ticks()
 
     def _start_rejoin(self, t: float, command: CommandReference) -> None:
@@ -447,7 +441,7 @@ class MotorNode(LifecycleNode):
             return
         now = self._clock_seconds()
         if self.mode in COMMANDED:
-            if not self._silent(now):
+            if self._silence(now) <= self.input.timeout:
                 return
             self._start_stop(now)
         t = now - self._offset

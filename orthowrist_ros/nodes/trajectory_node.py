@@ -305,9 +305,10 @@ class TrajectoryNode(Node):
         now = self.get_clock().now().nanoseconds
         period = self._period_ns
         tick = self._next_tick
-        if self._anchor:
+        if self._anchor or self.state == IDLE:
+            # Nothing is owed (idle, or a plan just started from idle): the last tick due.
             self._anchor = False
-            tick += max(0, (now - tick) // period) * period
+            tick += ((now - tick) // period) * period
         elif now - tick > self._max_backlog_ns or tick - now > 2 * period:
             # A stall beyond the backlog, or the clock jumped (a replay under use_sim_time
             # started over): on to the last tick due, on the same grid (the timer's phase).
