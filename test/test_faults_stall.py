@@ -51,7 +51,9 @@ def _stalled_run(ros_context, spin, stall: float, max_backlog: float):
         spin(executor, lambda: False, 0.02)
         status = {s.name: s for s in traj._statuses(0.0)}['trajectory_node: state']
         values = {v.key: v.value for v in status.values}
-        return suite.summary(), np.diff(np.array(setpoints[before - 1:])), traj, motor, values
+        # The stamp steps from the last set-point before the stall on (whole run: test 2).
+        steps = np.diff(np.array(setpoints))
+        return suite.summary(), steps[before - 1:], traj, motor, values, steps
     finally:
         executor.remove_node(peer)
         peer.destroy_node()
@@ -59,7 +61,7 @@ def _stalled_run(ros_context, spin, stall: float, max_backlog: float):
 
 
 def test_stall_within_the_backlog_is_caught_up(ros_context, spin):
-    summary, gaps, traj, motor, _ = _stalled_run(ros_context, spin, 0.15, 0.5)
+    summary, gaps, traj, motor, _, _ = _stalled_run(ros_context, spin, 0.15, 0.5)
     period = 1_000_000  # 1 kHz
     # Every tick of the stall went out: the stamps run on the 1 ms grid without a gap.
     assert traj.skipped_ticks == 0
@@ -72,15 +74,17 @@ def test_stall_within_the_backlog_is_caught_up(ros_context, spin):
 
 
 def test_stall_beyond_the_backlog_skips_ticks_drives_stop_and_rejoin(ros_context, spin):
-    summary, gaps, traj, motor, values = _stalled_run(ros_context, spin, 0.3, 0.1)
-    # The stream went on from the last tick due: one gap of about the stall, counted.
-    assert gaps.max() > 0.2e9
-    assert traj.skipped_ticks == pytest.approx(gaps.max() / 1e6 - 1, abs=1)
+    summary, _, traj, motor, values, gaps = _stalled_run(ros_context, spin, 0.3, 0.1)
+    # The stream went on from the last tick due: a gap of about the stall, its ticks counted
+    # (and those of any other stall beyond the backlog a loaded machine adds).
+    period = 1_000_000
+    assert gaps.max() > 0.2e9 and gaps.min() == period
+    assert traj.skipped_ticks == sum(int(g // period) - 1 for g in gaps)
     assert values['skipped_ticks'] == str(traj.skipped_ticks)
-    # No command covered the gap: the drives stopped as after a timeout, then rejoined the
-    # stream within their limits rather than stepping onto it.
+    # No command covered a gap: the drives stopped as after a timeout, then rejoined the
+    # stream within their limits rather than stepping onto it; once per gap over the timeout.
     print('stall 0.3 s:', traj.skipped_ticks, 'skipped;', summary['tracking_max_rad'],
           summary['motor_saturated_substeps'])
-    assert motor.stops == 1 and motor.resumes == 1
+    assert motor.stops == motor.resumes == sum(1 for g in gaps if g > 0.05e9) >= 1
     assert summary['motor_saturated_substeps']['torque'] == {'actuator_1': 0, 'actuator_2': 0}
     assert summary['motor_saturated_substeps']['speed'] == {'actuator_1': 0, 'actuator_2': 0}
