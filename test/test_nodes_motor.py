@@ -137,3 +137,26 @@ def test_command_timeout_brings_a_controlled_stop(ros_context, spin):
     assert spin(h.executor, lambda: h.latest('motor_node: state') is not None
                 and level_of(h.latest('motor_node: state')) == ERROR, 5.0)
     assert level_of(h.latest('motor_node: torque_commands input')) == STALE
+
+
+def test_silence_counts_afresh_after_a_stall_of_this_process_once_per_command(ros_context):
+    # The command-timeout clock, checked at chosen node times (s): a check over half a
+    # timeout after the previous one means this process stalled, and the commands get a
+    # fresh timeout from its end, but only once per command, so a process late at every
+    # check still stops.
+    motor = MotorNode(context=ros_context, parameter_overrides=[
+        Parameter('command_timeout', value=0.05)])
+    try:
+        motor.input.received(10.0)
+        motor._last_check = 9.99  # the watchdog ran just before
+        assert motor._silence(10.0) == 0.0
+        assert motor._silence(10.02) == pytest.approx(0.02)  # on time (checks every 12.5 ms
+        assert motor._silence(10.04) == pytest.approx(0.04)  # at most 25 ms): from 10.0
+        assert motor._silence(10.2) == 0.0  # a 0.16 s stall: listening since 10.2
+        assert motor._silence(10.3) == pytest.approx(0.1)  # late again: not afresh twice
+        motor.input.received(10.31)  # a command: a later stall may count afresh again
+        assert motor._silence(10.5) == 0.0
+        assert motor._silence(10.51) == pytest.approx(0.01)
+        assert motor._silence(10.57) == pytest.approx(0.07)  # > timeout: the stop is due
+    finally:
+        motor.destroy_node()

@@ -144,6 +144,7 @@ class MotorNode(LifecycleNode):
         self._timer = None  # the tick timer; None while commands flow
         self._last_check = -math.inf  # node clock [s] of the last command-timeout check
         self._listen_from = -math.inf  # end of this process's last stall [s] (see _silence)
+        self._afresh_for: Optional[float] = None  # the command that stall was granted for
         self._watchdog = None
         self.diagnostics = None
         self.torque_saturated = [0, 0]  # substeps since configure
@@ -402,11 +403,13 @@ class MotorNode(LifecycleNode):
         # How long [s] the commands have been silent while this process could listen (inf
         # before the first). A check that itself comes late (by over half a timeout) means
         # this process stalled, and commands sent meanwhile may wait in its queue or, in one
-        # process, not be sent yet: the silence is counted afresh from the end of the stall.
-        if now - self._last_check > 0.5 * self.input.timeout:
-            self._listen_from = now
-        self._last_check = now
+        # process, not be sent yet: the silence is counted afresh from the end of the stall,
+        # once per command (a process late at every check still stops, a timeout later).
         last = self.input.last
+        if (last is not None and last != self._afresh_for
+                and now - self._last_check > 0.5 * self.input.timeout):
+            self._listen_from, self._afresh_for = now, last
+        self._last_check = now
         return math.inf if last is None else now - max(last, self._listen_from)
 
     def _watchdog_callback(self) -> None:
