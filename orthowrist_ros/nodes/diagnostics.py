@@ -5,7 +5,7 @@ with key-values `value`, `limit`, `margin` (limit - value, negative when exceede
 Levels: WARN above the continuous rating or nominal speed, ERROR above peak torque or max
 speed, STALE when an input stopped arriving. Monitors are updated on the hot path with plain
 floats and latch the worst value until the next publication, so a one-sample spike between two
-publications (10 Hz by default) is not lost.
+publications (1 Hz by default, `diagnostics_rate`) is not lost.
 """
 
 from typing import Callable, Dict, List, Optional, Tuple

@@ -35,11 +35,11 @@ from .diagnostics import (
 from .messages import (
     COMMAND_QOS, FRAME, JOINT_COMMANDS, read_joint_command, run_main, stamp_nanoseconds,
     stamp_seconds, StampOrder, TOOL_WRENCH, TORQUE_COMMANDS)
-from .parameters import NodeParameters, Spec
+from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
 SPECS = (
-    Spec('diagnostics_rate', 10.0, 'Rate of /diagnostics publication [Hz]', 0.1, 100.0),
+    DIAGNOSTICS_RATE,
     Spec('input_timeout', 0.1,
          'joint_commands older than this are reported STALE [s] (node clock)', 0.001, 60.0),
     Spec('rms_window', 1.0,

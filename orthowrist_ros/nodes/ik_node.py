@@ -22,10 +22,10 @@ from .diagnostics import DiagnosticsPublisher, InputMonitor
 from .messages import (
     COMMAND_QOS, JOINT_COMMANDS, new_joint_command, OUTSIDE_WORKSPACE, read_setpoint, Refusal,
     run_main, stamp_nanoseconds, StampOrder, TOOL_SETPOINT)
-from .parameters import NodeParameters, Spec
+from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
 SPECS = (
-    Spec('diagnostics_rate', 10.0, 'Rate of /diagnostics publication [Hz]', 0.1, 100.0),
+    DIAGNOSTICS_RATE,
     Spec('input_timeout', 0.1,
          'tool_setpoint older than this is reported STALE [s] (node clock)', 0.001, 60.0),
 )

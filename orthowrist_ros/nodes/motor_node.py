@@ -47,7 +47,7 @@ from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, 
 from .messages import COMMAND_QOS, FRAME, JOINT_STATES, run_main, stamp_seconds
 from .messages import read_torque_command, stamp_nanoseconds, StampOrder, TOOL_WRENCH
 from .messages import TORQUE_COMMANDS
-from .parameters import NodeParameters, Spec
+from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
 SPECS = (
@@ -80,7 +80,7 @@ SPECS = (
          'set-point time is a time jump (state held)', 0.001, 10.0),
     Spec('initial_position', [0.0, 0.0], 'Actuator angles at configure [rad]', -1.5, 1.5, 2),
     Spec('rms_window', 1.0, 'Window of the delivered RMS torque [s]', 0.01, 3600.0),
-    Spec('diagnostics_rate', 10.0, 'Rate of /diagnostics publication [Hz]', 0.1, 100.0),
+    DIAGNOSTICS_RATE,
     Spec('autostart', True, 'main(): configure and activate at start'),
 )
 

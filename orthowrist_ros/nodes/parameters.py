@@ -36,6 +36,13 @@ class Spec(ParameterSpec):
     read_only: bool = False
 
 
+# Every node's /diagnostics rate. 1 Hz as diagnostic_updater's default: the monitors latch the
+# worst value between publications, and at 10 Hz the four nodes' publications (0.1 - 0.5 ms
+# each on the one executor thread) made ~2 points of the 1 kHz pipeline's late cycles.
+DIAGNOSTICS_RATE = Spec('diagnostics_rate', 1.0, 'Rate of /diagnostics publication [Hz]',
+                        0.1, 100.0)
+
+
 def _kind(default: Any) -> Parameter.Type:
     if isinstance(default, bool):
         return Parameter.Type.BOOL

@@ -42,7 +42,7 @@ from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
 from .messages import (
     COMMAND_QOS, fill_setpoint, JOINT_STATES, new_setpoint_message, read_direction_goal,
     run_main, terminal_point, TOOL_DIRECTION_GOAL, TOOL_SETPOINT)
-from .parameters import NodeParameters, Spec
+from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
 Vec = Tuple[float, float, float]
 HOME: Vec = (0.0, 0.0, -1.0)
@@ -75,7 +75,7 @@ SPECS = (
     Spec('max_backlog', 0.5, 'Oldest tick a stall may leave to catch up on [s]; beyond it the '
          'stream skips to the last tick due', 0.0, 10.0),
     Spec('autostart', False, 'Start the trajectory as soon as the node is up'),
-    Spec('diagnostics_rate', 10.0, 'Rate of /diagnostics publication [Hz]', 0.1, 100.0),
+    DIAGNOSTICS_RATE,
 )
 
 IDLE, MOVING, PAUSED, HOLDING = 'idle', 'moving', 'paused', 'holding'
