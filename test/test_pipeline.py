@@ -28,6 +28,12 @@ def _run(ros_context, spin, feed_forward):
             executor.add_node(node)
         assert suite.trajectory.state != 'idle', suite.trajectory.preflight_error
         assert spin(executor, lambda: suite.trajectory.state == HOLDING, 30.0)
+        # The source stops (its timer): then every set-point sent is answered, however loaded
+        # the machine (the counts compare exactly).
+        suite.trajectory._timer.cancel()
+        counts = suite.summary_node.counts
+        spin(executor, lambda: counts['tool_setpoint'] == counts['joint_commands']
+             == counts['torque_commands'], 5.0)
         spin(executor, lambda: False, 0.05)
         summary = suite.summary()
         print(format_summary(summary))
@@ -41,9 +47,7 @@ def test_traj_two_tracked_and_feed_forward_matters(ros_context, spin):
     n = s['messages']
     # Every stage answered (set-points cover the approach, the ramps and one revolution).
     assert n['tool_setpoint'] > 1500
-    # (the last one or two may still be in flight when the spinning stops)
-    assert n['tool_setpoint'] - 2 <= n['joint_commands'] <= n['tool_setpoint']
-    assert n['joint_commands'] - 2 <= n['torque_commands'] <= n['joint_commands']
+    assert n['tool_setpoint'] == n['joint_commands'] == n['torque_commands']
     assert s['tracking_pairs'] > 0.95 * n['torque_commands']
     # The commanded motion is Traj II's: peak actuator rate (V/R) tan(g) = 6.67 rad/s.
     assert s['peak_commanded_rate_rad_s']['actuator_1'] == pytest.approx(6.667, rel=2e-3)

@@ -14,7 +14,8 @@ the previous command's stamp to t_k following the previous command (position ext
 its commanded rate, as a drive interpolates), then `joint_states` stamped t_k goes out: the
 measured state at the set-point time, so tracking error pairs up by stamp and transport delay
 does not enter the physics. Without commands (before the first one, or after a timeout) a
-timer at `rate` advances the simulation on the node clock.
+timer at `rate` advances the simulation on the node clock; the first command, stamped at its
+tick and sent a little later, re-bases the resting wrist's time onto the commands' time.
 
 Command timeout: when no command arrived for `command_timeout` s (node clock) while this
 process could listen (after a stall of this process the silence counts from its end: commands
@@ -358,6 +359,12 @@ class MotorNode(LifecycleNode):
         self.received += 1
         t = stamp_seconds(msg.header.stamp)
         ref = self._reference
+        if self.mode == HOLDING and t < self.sim.t:
+            # The first command: the wrist held at rest on the node clock, and the command
+            # (stamped at its tick, sent a little later) is behind that. Re-based onto the
+            # commands' time, or the drives would ignore them until it caught up. (The holding
+            # states' stamps were node time: joint_states steps back once, by that lag.)
+            self.sim.t = t
         if self.mode in COMMANDED and t - ref.stamp > self.input.timeout:
             # A gap in the stream's own time (its source skipped ticks, e.g. after a stall of
             # this very process): no command covered it, so the drives stop as they would
