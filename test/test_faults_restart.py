@@ -142,8 +142,11 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
                     and probe.counts['joint_states'] > resumed['joint_states'] + 10, 10.0), (
                         resumed, probe.counts)
         print(f'{victim} killed after {before} messages; resumed at {resumed}')
-        for n in ('motor_node: actuator_1 torque', 'motor_node: actuator_1 speed'):
-            assert probe.levels.get(n) == OK, (n, probe.levels.get(n))
+        # Back within the drive's ratings once following (a rejoin faster than the stream may
+        # latch a speed WARN into the report that covers it; the next reports are OK).
+        limits = ('motor_node: actuator_1 torque', 'motor_node: actuator_1 speed')
+        assert spin(executor, lambda: all(probe.levels.get(n) == OK for n in limits), 5.0), {
+            n: probe.levels.get(n) for n in limits}
 
         outputs = {n: _stop(p) for n, p in procs.items() if n != 'recorder'}
         report = _stop(procs['recorder'])

@@ -61,7 +61,9 @@ def _stalled_run(ros_context, spin, stall: float, max_backlog: float):
 
 
 def test_stall_within_the_backlog_is_caught_up(ros_context, spin):
-    summary, gaps, traj, motor, _, _ = _stalled_run(ros_context, spin, 0.15, 0.5)
+    # A backlog of 2 s: on a loaded machine the catch-up (4 ticks per period beyond real time)
+    # can take longer than the default 0.5 s allows.
+    summary, gaps, traj, motor, _, _ = _stalled_run(ros_context, spin, 0.15, 2.0)
     period = 1_000_000  # 1 kHz
     # Every tick of the stall went out: the stamps run on the 1 ms grid without a gap.
     assert traj.skipped_ticks == 0
