@@ -75,7 +75,15 @@ def test_next_delay_and_clock(bag):
     assert play.next_delay(10.0) == 0.0
     assert len(play.due(10.0)) == 1
     assert play.next_delay(10.0) == pytest.approx(0.05)
-    assert play.bag_time_ns(10.5) == T0 + 500_000_000
+    assert play.bag_time_ns(10.02) == pytest.approx(T0 + 20_000_000, abs=10)
+    # The clock does not run past a message not yet published (a stalled caller) ...
+    assert play.bag_time_ns(10.5) == T0 + STEP // 2
+    assert len(play.due(10.5)) == 10  # /a 0.1 .. 0.5, /b 0.05 .. 0.45
+    assert play.bag_time_ns(10.5) == pytest.approx(T0 + 500_000_000, abs=10)
+    # ... nor past the last message before it is out (then the bag is finished).
+    play.due(10.9)
+    assert play.bag_time_ns(20.0) == T0 + 9 * STEP + STEP // 2
+    assert len(play.due(20.0)) == 1 and play.finished
 
 
 def test_truncated_bag_plays_readable_part_and_reports(bag, tmp_path):

@@ -93,10 +93,17 @@ class Playback:
             self.finished = True
 
     def bag_time_ns(self, now: float) -> Optional[int]:
-        """Bag time (ns, the recorded log-time scale) corresponding to `now`, for /clock."""
+        """Bag time (ns, the recorded log-time scale) corresponding to `now`, for /clock.
+
+        Never past the next message not yet returned by due(): after a stall of the caller
+        the clock does not run ahead of the messages, nor past the bag's last one at its end.
+        """
         if self._wall0 is None or self._origin_ns is None:
             return None
-        return self._origin_ns + int((now - self._wall0) * self.rate * 1e9)
+        t = self._origin_ns + int((now - self._wall0) * self.rate * 1e9)
+        if self._pending is not None and self._pending.log_time_ns < t:
+            return self._pending.log_time_ns
+        return t
 
     def due(self, now: float, limit: int = 10000) -> List[RawMessage]:
         """Return the messages due at monotonic time `now` (at most `limit`), in order."""
