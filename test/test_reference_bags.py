@@ -241,12 +241,12 @@ def test_bag_play_cli_rate_loop_selection_remap_offset(ros_context, domain_id, s
     import sys
 
     from conftest import ros_env
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
     from orthowrist_ros.bag.reader import BagReader
+    from orthowrist_ros.nodes.messages import make_executor
 
     offset = 1.0
     # unique names: other test runs on the machine may share the ROS domain
@@ -262,7 +262,8 @@ def test_bag_play_cli_rate_loop_selection_remap_offset(ros_context, domain_id, s
         MultiDOFJointTrajectory, f'{ns}/replayed',
         lambda m: stamps.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec),
         QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
-    executor = SingleThreadedExecutor(context=ros_context)
+    # The EventsExecutor: the listener takes 2 kHz of set-points with room to spare.
+    executor = make_executor(ros_context)
     executor.add_node(node)
     orthowrist = str(Path(sys.executable).parent / 'orthowrist')
     cmd = [orthowrist, 'bag', 'play', str(DEMO), '--rate', '2',
