@@ -24,8 +24,7 @@ from typing import Dict, List, Optional
 def _summary(lateness_ns: List[int], period_ns: int) -> Dict[str, object]:
     if not lateness_ns:
         return {'cycles': 0}
-    base = min(lateness_ns)
-    late = sorted(x - base for x in lateness_ns)
+    late = sorted(lateness_ns)
     n = len(late)
 
     def pct(p: float) -> float:

@@ -16,6 +16,13 @@ def _print(result: Dict[str, Any], as_json: bool, lines: List[str]) -> None:
     print(json.dumps(result, indent=2) if as_json else '\n'.join(lines))
 
 
+def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
+    # What every suite that starts ROS takes: its own domain and JSON output.
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+
+
 # --------------------------------------------------------------------------------------------
 # bench model
 
@@ -79,9 +86,7 @@ def _add_recorder(suites: 'argparse._SubParsersAction') -> None:
                                       'recorder writes them; the bag is checked for loss.')
     p.add_argument('--rate', type=float, default=20000.0, help='messages/s (default 20000)')
     p.add_argument('--duration', type=float, default=10.0, help='seconds (default 10)')
-    p.add_argument('--domain-id', type=int, default=None,
-                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)')
-    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    _add_ros_arguments(p)
     p.set_defaults(func=_recorder)
 
 
@@ -163,9 +168,7 @@ def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
                    help='sample the RSS every this many seconds (0: not)')
     p.add_argument('--max-rate', metavar='HZ,HZ,...',
                    help='run each rate; report the highest one sustained')
-    p.add_argument('--domain-id', type=int, default=None,
-                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)')
-    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    _add_ros_arguments(p)
     p.set_defaults(func=_pipeline)
 
 
@@ -206,9 +209,7 @@ def _add_soak(suites: 'argparse._SubParsersAction') -> None:
     p.add_argument('--rss-interval', type=float, default=5.0, help='RSS sample period [s]')
     p.add_argument('--max-growth-mb', type=float, default=16.0,
                    help='allowed RSS growth after the first minute [MB] (default 16)')
-    p.add_argument('--domain-id', type=int, default=None,
-                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)')
-    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    _add_ros_arguments(p)
     p.set_defaults(func=_soak)
 
 
@@ -238,9 +239,7 @@ def _add_wakeup(suites: 'argparse._SubParsersAction') -> None:
     p.add_argument('--rate', type=float, default=1000.0, help='cycle rate [Hz]')
     p.add_argument('--duration', type=float, default=10.0, help='measured seconds')
     p.add_argument('--executor', choices=('events', 'single'), default='events')
-    p.add_argument('--domain-id', type=int, default=None,
-                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)')
-    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    _add_ros_arguments(p)
     p.set_defaults(func=_wakeup)
 
 

@@ -101,6 +101,7 @@ class TrajectoryNode(Node):
         self._scaling: Optional[Tuple[float, VelocityProfile, str]] = None
         self._last_tick: Optional[float] = None
         self._anchor = False  # skip to the last tick due at the next callback (a fresh start)
+        self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)  # (kept by on-change)
         self._last_v: Optional[Vec] = None
         self._measured_v: Optional[Vec] = None
         self._queued_goal: Optional[Vec] = None
@@ -297,7 +298,6 @@ class TrajectoryNode(Node):
         self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
         self._period_ns = self._timer.timer_period_ns
         self._next_tick = start + self._period_ns
-        self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)
         self.skipped_ticks = 0
 
     def timer_callback(self) -> None:
