@@ -207,22 +207,22 @@ def test_report_steady_peaks_match_table2_exact():
     assert rep['damage'] == []
 
 
-def test_report_cli_and_feed_forward_matters():
+def _report_json(bag: Path) -> dict:
+    """`orthowrist report BAG --json` over the bag's steady window."""
     from orthowrist_ros.cli import main
 
-    start, end = steady_window(DEMO)
+    start, end = steady_window(bag)
     out = io.StringIO()
     with redirect_stdout(out):
-        assert main(['report', str(DEMO), '--json', '--config', str(PARAMS), '--start',
+        assert main(['report', str(bag), '--json', '--config', str(PARAMS), '--start',
                      str(start), '--end', str(end)]) == 0
-    on = json.loads(out.getvalue())
+    return json.loads(out.getvalue())
+
+
+def test_report_cli_and_feed_forward_matters():
+    on = _report_json(DEMO)
     assert on['samples'] > 1800
-    start_off, end_off = steady_window(FF_OFF)
-    out = io.StringIO()
-    with redirect_stdout(out):
-        assert main(['report', str(FF_OFF), '--json', '--config', str(PARAMS), '--start',
-                     str(start_off), '--end', str(end_off)]) == 0
-    off = json.loads(out.getvalue())
+    off = _report_json(FF_OFF)
     for name in ('actuator_1', 'actuator_2'):
         e_on = on['tracking_error'][name]['rms_rad']
         e_off = off['tracking_error'][name]['rms_rad']
