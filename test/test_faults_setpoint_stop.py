@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.nodes.bringup import Suite
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE, WARN
-from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor, read_setpoint, stamp_seconds
+from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor, stamp_seconds
 from orthowrist_ros.nodes.motor_node import FOLLOWING, RESUMING, STOPPED
 
 pytestmark = pytest.mark.ros
@@ -96,7 +96,7 @@ def test_setpoints_stop_then_return(ros_context, spin, capfd):
         # actuator_1 runs at ~1.8 rad/s and accelerates; enough is left for a rejoin even when
         # the timeout is detected late (the drives follow the last command until then).
         def sent_tilt():
-            v = read_setpoint(traj._msg)[1]  # the last set-point sent (home before any)
+            v = traj._last_v or (0.0, 0.0, -1.0)  # the last set-point sent (home before any)
             return math.acos(max(-1.0, min(1.0, -v[2])))
         assert spin(executor, lambda: motor.mode == FOLLOWING
                     and sent_tilt() > 0.1 * GOAL_TILT, 10.0), traj.preflight_error
@@ -104,7 +104,7 @@ def test_setpoints_stop_then_return(ros_context, spin, capfd):
         assert spin(executor, lambda: motor.mode == STOPPED
                     and all(level(n) == STALE for n in INPUTS)
                     and level('motor_node: state') == ERROR, 10.0), motor.mode
-        last_cmd_ns = _ns(traj._msg)  # stamp of the last set-point sent (its message object)
+        last_cmd_ns = traj.last_stamp_ns  # stamp of the last set-point sent
         stale_after = {}
         for name in INPUTS:
             first = min(t for t, arr in diags for s in arr.status

@@ -27,8 +27,9 @@ from .diagnostics import LEVEL_NAMES, level_of
 from .dynamics_node import DynamicsNode
 from .ik_node import IkNode
 from .messages import (
-    COMMAND_QOS, JOINT_COMMANDS, JOINT_STATES, make_executor, spin_nodes, stamp_nanoseconds,
-    TOOL_SETPOINT, TORQUE_COMMANDS)
+    COMMAND_QOS, JOINT_COMMANDS, JOINT_STATES, make_executor, read_joint_command_data,
+    read_joint_state_data, read_torque_command_data, spin_nodes, TOOL_SETPOINT,
+    TORQUE_COMMANDS)
 from .motor_node import MotorNode
 from .parameters import NodeParameters, Spec
 from .trajectory_node import TrajectoryNode
@@ -62,21 +63,23 @@ class SummaryNode(Node):
         self.worst: Dict[str, int] = {}
         self.first_time: Optional[float] = None
         self.last_time: Optional[float] = None
+        # As bytes, as the pipeline's nodes take them (messages.read_*_data): this node sees
+        # every message of the chain, four typed conversions a cycle otherwise.
         self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
-                                 self.tool_setpoint_callback, COMMAND_QOS)
+                                 self.tool_setpoint_callback, COMMAND_QOS, raw=True)
         self.create_subscription(JointTrajectory, JOINT_COMMANDS, self.joint_commands_callback,
-                                 COMMAND_QOS)
+                                 COMMAND_QOS, raw=True)
         self.create_subscription(JointState, TORQUE_COMMANDS, self.torque_commands_callback,
-                                 COMMAND_QOS)
+                                 COMMAND_QOS, raw=True)
         self.create_subscription(JointState, JOINT_STATES, self.joint_states_callback,
-                                 COMMAND_QOS)
+                                 COMMAND_QOS, raw=True)
         self.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics_callback,
                                  100)
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def tool_setpoint_callback(self, msg: MultiDOFJointTrajectory) -> None:
+    def tool_setpoint_callback(self, data: bytes) -> None:
         """Count set-points; note the time span of the run."""
         self.counts[TOOL_SETPOINT] += 1
         t = self._now_ns() * 1e-9
@@ -84,39 +87,46 @@ class SummaryNode(Node):
             self.first_time = t
         self.last_time = t
 
-    def joint_commands_callback(self, msg: JointTrajectory) -> None:
+    def joint_commands_callback(self, data: bytes) -> None:
         """Peak commanded joint rates."""
         self.counts[JOINT_COMMANDS] += 1
-        for i, x in enumerate(msg.points[0].velocities):
+        _, _, _, qd, _ = read_joint_command_data(data)  # a refused one: qd = ()
+        for i, x in enumerate(qd):
             if abs(x) > self.cmd_rate_peak[i]:
                 self.cmd_rate_peak[i] = abs(x)
 
-    def torque_commands_callback(self, msg: JointState) -> None:
+    def torque_commands_callback(self, data: bytes) -> None:
         """Peak feed-forward torques, latency, the commanded angles by stamp."""
         self.counts[TORQUE_COMMANDS] += 1
-        stamp = stamp_nanoseconds(msg.header.stamp)
+        reason, (sec, nanosec), values = read_torque_command_data(data)
+        if reason is not None:
+            return
+        stamp = sec * 1_000_000_000 + nanosec
         self.latency_ns.append(self._now_ns() - stamp)
         measured = self._measured.pop(stamp, None)
         if measured is None:
-            self._commanded[stamp] = (msg.position[0], msg.position[1])
+            self._commanded[stamp] = values[0:2]
         else:
-            self.tracking.add((msg.position[0], msg.position[1]), measured)
+            self.tracking.add(values[0:2], measured)
         for i in range(2):
-            if abs(msg.effort[i]) > self.ff_peak[i]:
-                self.ff_peak[i] = abs(msg.effort[i])
+            if abs(values[4 + i]) > self.ff_peak[i]:
+                self.ff_peak[i] = abs(values[4 + i])
 
-    def joint_states_callback(self, msg: JointState) -> None:
+    def joint_states_callback(self, data: bytes) -> None:
         """Peak measured rates and torques; tracking error against the command of the stamp."""
         self.counts[JOINT_STATES] += 1
-        for i, x in enumerate(msg.velocity):
+        reason, (sec, nanosec), position, velocity, effort = read_joint_state_data(data)
+        if reason is not None or len(position) < 2 or len(effort) < 2:
+            return
+        for i, x in enumerate(velocity[:4]):
             if abs(x) > self.meas_rate_peak[i]:
                 self.meas_rate_peak[i] = abs(x)
         for i in range(2):
-            if abs(msg.effort[i]) > self.delivered_peak[i]:
-                self.delivered_peak[i] = abs(msg.effort[i])
+            if abs(effort[i]) > self.delivered_peak[i]:
+                self.delivered_peak[i] = abs(effort[i])
         # Pair with the command of the same stamp, whichever of the two arrives first.
-        stamp = stamp_nanoseconds(msg.header.stamp)
-        measured = (msg.position[0], msg.position[1])
+        stamp = sec * 1_000_000_000 + nanosec
+        measured = (position[0], position[1])
         cmd = self._commanded.pop(stamp, None)
         if cmd is None:
             self._measured[stamp] = measured

@@ -4,9 +4,9 @@ Subscribes `joint_commands` (trajectory_msgs/JointTrajectory) and `tool_wrench`
 (geometry_msgs/WrenchStamped: force [N] and torque [N m] at the tool tip, frame wrist_base),
 publishes `torque_commands` (sensor_msgs/JointState: actuator_1, actuator_2 with the commanded
 position [rad], velocity [rad/s] and the feed-forward torque at the joint [N m] as effort),
-stamped with the set-point stamp of the command. With `forward_command_topic` set, the two
-torques also go out as std_msgs/Float64MultiArray for a ros2_control
-forward_command_controller (e.g. `effort_controller/commands`).
+stamped with the set-point stamp of the command; both as CDR bytes (messages, wire). With
+`forward_command_topic` set, the two torques also go out as std_msgs/Float64MultiArray for a
+ros2_control forward_command_controller (e.g. `effort_controller/commands`).
 
 Diagnostics per actuator (interface.md): `dynamics_node: actuator_N torque` (ERROR above the
 peak torque), `... torque_rms` (WARN above the continuous rating, RMS over `rms_window` s of
@@ -33,8 +33,8 @@ from ..model.kinematics import ACTUATOR_NAMES
 from .diagnostics import (
     DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status)
 from .messages import (
-    COMMAND_QOS, FRAME, JOINT_COMMANDS, read_joint_command, run_main, stamp_nanoseconds,
-    stamp_seconds, StampOrder, TOOL_WRENCH, TORQUE_COMMANDS)
+    COMMAND_QOS, JOINT_COMMANDS, read_joint_command_data, run_main, StampOrder,
+    torque_command_bytes, TOOL_WRENCH, TORQUE_COMMANDS)
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
@@ -73,15 +73,12 @@ class DynamicsNode(Node):
         self._outside_latched: Optional[str] = None
         self.published = 0
         self._build()
-        self._out = JointState()
-        self._out.header.frame_id = FRAME
-        self._out.name = list(ACTUATOR_NAMES)
         self._forward = Float64MultiArray()
         self._forward_pub = None
         self._pub = self.create_publisher(JointState, TORQUE_COMMANDS, COMMAND_QOS)
         self._set_forward_topic()
         self.create_subscription(JointTrajectory, JOINT_COMMANDS, self.joint_commands_callback,
-                                 COMMAND_QOS)
+                                 COMMAND_QOS, raw=True)
         self.create_subscription(WrenchStamped, TOOL_WRENCH, self.tool_wrench_callback,
                                  COMMAND_QOS)
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
@@ -136,13 +133,13 @@ class DynamicsNode(Node):
             # The previous valid wrench stays in force until it times out.
             self.get_logger().error(f'tool_wrench refused: {reason}', throttle_duration_sec=1.0)
 
-    def joint_commands_callback(self, msg: JointTrajectory) -> None:
-        """Feed-forward torque of one joint command; check it and publish it."""
+    def joint_commands_callback(self, data: bytes) -> None:
+        """Feed-forward torque of one serialized joint command; check it and publish it."""
         now = self._now()
         self.commands.received(now)
-        reason, q, qd, qdd = read_joint_command(msg)
+        reason, stamp, q, qd, qdd = read_joint_command_data(data)
         if reason is None:
-            stamp_ns = stamp_nanoseconds(msg.header.stamp)
+            stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
             reason = self._order.reason(stamp_ns, now)
         if reason is not None:
             self.commands.reject(reason)
@@ -160,19 +157,14 @@ class DynamicsNode(Node):
             self._outside_latched = (f'command at q = {[round(x, 4) for x in q]} rad is '
                                      f'outside the {math.degrees(self.max_tilt):.1f} deg cone')
         tau1, tau2 = self.point.torques(q, qd, qdd, ext)
-        t = stamp_seconds(msg.header.stamp)
+        t = stamp_ns * 1e-9
         self.torque[0].update(tau1)
         self.torque[1].update(tau2)
         self.torque_rms[0].update(self.rms[0].add(t, tau1))
         self.torque_rms[1].update(self.rms[1].add(t, tau2))
         self.speed[0].update(qd[0])
         self.speed[1].update(qd[1])
-        out = self._out
-        out.header.stamp = msg.header.stamp
-        out.position = (q1, q2)
-        out.velocity = (qd[0], qd[1])
-        out.effort = (tau1, tau2)
-        self._pub.publish(out)
+        self._pub.publish(torque_command_bytes(stamp, (q1, q2), qd, (tau1, tau2)))
         if self._forward_pub is not None:
             self._forward.data = (tau1, tau2)
             self._forward_pub.publish(self._forward)

@@ -8,20 +8,21 @@ points outside the workspace cone (`workspace.max_tilt`), has joint names other 
 ['tool'], another frame or a stamp not after the last accepted one (messages.StampOrder) is
 refused: it is logged (throttled), counted per reason class (`rejected.<kind>` key-values)
 and reported as ERROR on /diagnostics, and nothing is published for it, so downstream keeps
-the last valid command.
+the last valid command. Both topics go as CDR bytes (messages.read_setpoint_data,
+joint_command_bytes): a typed message costs more to convert than the IK itself.
 """
 
 from typing import List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
-from trajectory_msgs.msg import MultiDOFJointTrajectory
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..model.kinematics import check_direction_point, ik_point
 from .diagnostics import DiagnosticsPublisher, InputMonitor
 from .messages import (
-    COMMAND_QOS, JOINT_COMMANDS, new_joint_command, OUTSIDE_WORKSPACE, read_setpoint, Refusal,
-    run_main, stamp_nanoseconds, StampOrder, TOOL_SETPOINT)
+    COMMAND_QOS, JOINT_COMMANDS, joint_command_bytes, OUTSIDE_WORKSPACE, read_setpoint_data,
+    Refusal, run_main, Stamp, StampOrder, TOOL_SETPOINT)
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
 SPECS = (
@@ -39,16 +40,14 @@ class IkNode(Node):
         super().__init__(node_name, **kwargs)
         self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
         self._max_tilt = float(self.params['workspace.max_tilt'])
-        self._out = new_joint_command()
-        self._point = self._out.points[0]
         self.published = 0
         self.input = InputMonitor(f'{self.get_name()}: tool_setpoint input', TOOL_SETPOINT,
                                   self.params['input_timeout'])
         self.last_rejection: Optional[str] = None
         self._order = StampOrder(self.params['input_timeout'])
-        self._pub = self.create_publisher(type(self._out), JOINT_COMMANDS, COMMAND_QOS)
+        self._pub = self.create_publisher(JointTrajectory, JOINT_COMMANDS, COMMAND_QOS)
         self._sub = self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
-                                             self.tool_setpoint_callback, COMMAND_QOS)
+                                             self.tool_setpoint_callback, COMMAND_QOS, raw=True)
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
                                                 self._statuses)
 
@@ -61,34 +60,28 @@ class IkNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def tool_setpoint_callback(self, msg: MultiDOFJointTrajectory) -> None:
-        """Convert one set-point; refuse a bad one and keep the last valid command."""
+    def tool_setpoint_callback(self, data: bytes) -> None:
+        """Convert one serialized set-point; refuse a bad one and keep the last valid command."""
         now = self._now()
         self.input.received(now)
-        reason, v, vd, vdd = read_setpoint(msg)
+        reason, stamp, v, vd, vdd = read_setpoint_data(data)
         if reason is None:
             reason = check_direction_point(v, self._max_tilt)
             if reason is not None:
                 reason = Refusal(reason, OUTSIDE_WORKSPACE)
         if reason is None:
-            stamp_ns = stamp_nanoseconds(msg.header.stamp)
+            stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
             reason = self._order.reason(stamp_ns, now)
         if reason is None:
             self._order.accept(stamp_ns, now)
             q, qd, qdd = ik_point(v, vd, vdd)
-            point = self._point
-            point.positions = q
-            point.velocities = qd
-            point.accelerations = qdd
-            self._out.header.stamp = msg.header.stamp
-            self._pub.publish(self._out)
+            self._pub.publish(joint_command_bytes(stamp, q, qd, qdd))
             self.published += 1
             return
-        self._refuse(reason, msg)
+        self._refuse(reason, stamp)
 
-    def _refuse(self, reason: str, msg: MultiDOFJointTrajectory) -> None:
-        stamp = msg.header.stamp
-        text = f'tool_setpoint {stamp.sec}.{stamp.nanosec:09d} refused: {reason}'
+    def _refuse(self, reason: str, stamp: Stamp) -> None:
+        text = f'tool_setpoint {stamp[0]}.{stamp[1]:09d} refused: {reason}'
         self.input.reject(reason)
         self.last_rejection = text
         self.get_logger().error(text, throttle_duration_sec=1.0)

@@ -9,6 +9,11 @@ Conversions are float-only (no numpy) because they run once per message at 1 kHz
   2-DOF wrist and drops out of the direction motion.
 - `joint_commands` (trajectory_msgs/JointTrajectory): one point with positions [rad],
   velocities [rad/s], accelerations [rad/s^2] of actuator_1, actuator_2, passive_3, passive_4.
+
+On the 1 kHz chain the nodes send and take these messages as CDR bytes (`wire`): `*_bytes`
+packs what a node sends, `read_*_data` reads what it takes, by the fixed layout when the
+message has it and else deserialized in full and checked field by field (`read_*`, which also
+serve typed messages), so any publisher's message is read and refused alike.
 """
 
 import gc
@@ -23,12 +28,14 @@ from geometry_msgs.msg import Transform, Twist, Vector3Stamped, WrenchStamped
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import (
     JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory,
     MultiDOFJointTrajectoryPoint)
 
-from ..model.kinematics import check_direction_point, JOINT_NAMES
+from ..model.kinematics import ACTUATOR_NAMES, check_direction_point, JOINT_NAMES
+from . import wire
 
 Vec = Tuple[float, float, float]
 
@@ -61,6 +68,16 @@ OUTSIDE_WORKSPACE = 'outside_workspace'
 OUT_OF_ORDER = 'out_of_order'  # stamp not after the last accepted one
 WRONG_FRAME = 'frame'
 BEYOND_BOUND = 'beyond_bound'  # finite, but beyond a declared bound
+
+
+# The fixed CDR layouts of the chain's messages as this suite sends them.
+SETPOINT_LAYOUT = wire.setpoint_layout(FRAME, TOOL_JOINT)
+JOINT_COMMAND_LAYOUT = wire.joint_trajectory_layout(FRAME, JOINT_NAMES)
+TORQUE_COMMAND_LAYOUT = wire.joint_state_layout(FRAME, ACTUATOR_NAMES)
+JOINT_STATE_LAYOUT = wire.joint_state_layout(FRAME, JOINT_NAMES)
+
+Stamp = Tuple[int, int]  # header stamp (sec, nanosec)
+NO_STAMP: Stamp = (0, 0)
 
 
 class Refusal(str):
@@ -146,6 +163,37 @@ def fill_setpoint(msg: MultiDOFJointTrajectory, quat: Sequence[float], w: Vec, d
     acc.x, acc.y, acc.z = dw
 
 
+def setpoint_bytes(stamp_ns: int, quat: Sequence[float], w: Vec, dw: Vec, v: Vec,
+                   tool_length: float) -> bytes:
+    """Pack the tool_setpoint CDR bytes (what fill_setpoint writes), stamped stamp_ns [ns]."""
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    return SETPOINT_LAYOUT.pack(sec, nanosec, tool_length * v[0], tool_length * v[1],
+                                tool_length * v[2], quat[0], quat[1], quat[2], quat[3],
+                                0.0, 0.0, 0.0, w[0], w[1], w[2], 0.0, 0.0, 0.0,
+                                dw[0], dw[1], dw[2], 0, 0)
+
+
+_ZERO = (0.0, 0.0, 0.0)
+
+
+def _setpoint_motion(x: float, y: float, z: float, qw: float, w: Vec, dw: Vec
+                     ) -> Tuple[Optional[str], Vec, Vec, Vec]:
+    # The value checks and the direction motion, shared by the typed and the byte path.
+    values = (x, y, z, qw) + w + dw
+    if not all(math.isfinite(c) for c in values):
+        return (Refusal(f'non-finite value in {[round(c, 6) for c in values]}', NON_FINITE),
+                _ZERO, _ZERO, _ZERO)
+    norm = math.sqrt(x * x + y * y + z * z + qw * qw)
+    if abs(norm - 1.0) > QUATERNION_TOLERANCE:
+        return (Refusal(f'orientation quaternion is not unit (norm {norm:.9g})', NOT_UNIT),
+                _ZERO, _ZERO, _ZERO)
+    v = direction_from_quaternion(x, y, z, qw)
+    vd = cross(w, v)
+    vdd_a = cross(dw, v)
+    vdd_b = cross(w, vd)
+    return None, v, vd, (vdd_a[0] + vdd_b[0], vdd_a[1] + vdd_b[1], vdd_a[2] + vdd_b[2])
+
+
 def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec, Vec]:
     """(reason or None, v, dv/dt, d2v/dt2) of a tool_setpoint message.
 
@@ -153,7 +201,7 @@ def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec
     acceleration, with a non-finite value or with a non-unit orientation quaternion. The
     workspace check is left to the caller (it needs the limit).
     """
-    zero = (0.0, 0.0, 0.0)
+    zero = _ZERO
     if len(msg.points) != 1:
         return Refusal(f'expected one point, got {len(msg.points)}', MALFORMED), zero, zero, zero
     if len(msg.joint_names) != 1 or msg.joint_names[0] != TOOL_JOINT:
@@ -170,22 +218,36 @@ def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec
     r = point.transforms[0].rotation
     wm = point.velocities[0].angular
     am = point.accelerations[0].angular
-    x, y, z, qw = r.x, r.y, r.z, r.w
-    w = (wm.x, wm.y, wm.z)
-    dw = (am.x, am.y, am.z)
-    values = (x, y, z, qw) + w + dw
-    if not all(math.isfinite(c) for c in values):
-        return (Refusal(f'non-finite value in {[round(c, 6) for c in values]}', NON_FINITE),
-                zero, zero, zero)
-    norm = math.sqrt(x * x + y * y + z * z + qw * qw)
-    if abs(norm - 1.0) > QUATERNION_TOLERANCE:
-        return (Refusal(f'orientation quaternion is not unit (norm {norm:.9g})', NOT_UNIT),
-                zero, zero, zero)
-    v = direction_from_quaternion(x, y, z, qw)
-    vd = cross(w, v)
-    vdd_a = cross(dw, v)
-    vdd_b = cross(w, vd)
-    return None, v, vd, (vdd_a[0] + vdd_b[0], vdd_a[1] + vdd_b[1], vdd_a[2] + vdd_b[2])
+    return _setpoint_motion(r.x, r.y, r.z, r.w, (wm.x, wm.y, wm.z), (am.x, am.y, am.z))
+
+
+def _deserialized(data: bytes, msg_type, layout: wire.FixedLayout):
+    # (reason, message): the full deserialization for bytes not of the fixed layout.
+    try:
+        return None, deserialize_message(data, msg_type)
+    except Exception as exc:  # rclpy raises its RMWError (and others) on bad CDR
+        return Refusal(f'{len(data)} bytes do not deserialize as {layout.type_name} '
+                       f'({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ""}'
+                       f'); against the layout this suite sends, '
+                       f'{layout.mismatch(data)}', MALFORMED), None
+
+
+def _stamp_of(msg) -> Stamp:
+    return (msg.header.stamp.sec, msg.header.stamp.nanosec)
+
+
+def read_setpoint_data(data: bytes) -> Tuple[Optional[str], Stamp, Vec, Vec, Vec]:
+    """(reason or None, stamp, v, dv/dt, d2v/dt2) of a serialized tool_setpoint (read_setpoint)."""
+    f = SETPOINT_LAYOUT.unpack(data)
+    if f is not None:
+        reason, v, vd, vdd = _setpoint_motion(f[5], f[6], f[7], f[8], (f[12], f[13], f[14]),
+                                              (f[18], f[19], f[20]))
+        return reason, (f[0], f[1]), v, vd, vdd
+    reason, msg = _deserialized(data, MultiDOFJointTrajectory, SETPOINT_LAYOUT)
+    if reason is not None:
+        return reason, NO_STAMP, _ZERO, _ZERO, _ZERO
+    reason, v, vd, vdd = read_setpoint(msg)
+    return reason, _stamp_of(msg), v, vd, vdd
 
 
 # --------------------------------------------------------------------------------------------
@@ -223,6 +285,32 @@ def read_joint_command(msg: JointTrajectory
     return None, p.positions, p.velocities, p.accelerations
 
 
+def joint_command_bytes(stamp: Stamp, q: Sequence[float], qd: Sequence[float],
+                        qdd: Sequence[float]) -> bytes:
+    """Pack the joint_commands CDR bytes: four joints' q [rad], qd [rad/s], qdd [rad/s^2]."""
+    return JOINT_COMMAND_LAYOUT.pack(stamp[0], stamp[1], q[0], q[1], q[2], q[3],
+                                     qd[0], qd[1], qd[2], qd[3], qdd[0], qdd[1], qdd[2], qdd[3],
+                                     0, 0)
+
+
+def read_joint_command_data(data: bytes
+                            ) -> Tuple[Optional[str], Stamp, Sequence[float], Sequence[float],
+                                       Sequence[float]]:
+    """(reason or None, stamp, q, qd, qdd) of serialized joint_commands (read_joint_command)."""
+    f = JOINT_COMMAND_LAYOUT.unpack(data)
+    if f is not None:
+        q, qd, qdd = f[2:6], f[6:10], f[10:14]
+        for c in f[2:14]:
+            if not math.isfinite(c):
+                return Refusal('non-finite joint command', NON_FINITE), NO_STAMP, (), (), ()
+        return None, (f[0], f[1]), q, qd, qdd
+    reason, msg = _deserialized(data, JointTrajectory, JOINT_COMMAND_LAYOUT)
+    if reason is not None:
+        return reason, NO_STAMP, (), (), ()
+    reason, q, qd, qdd = read_joint_command(msg)
+    return reason, _stamp_of(msg), q, qd, qdd
+
+
 # --------------------------------------------------------------------------------------------
 # torque_commands, tool_wrench, stamp order
 
@@ -245,6 +333,52 @@ def read_torque_command(msg: JointState, names: Sequence[str]
     if not all(math.isfinite(x) for x in values):
         return Refusal(f'non-finite command {values}', NON_FINITE), ()
     return None, values
+
+
+def read_torque_command_data(data: bytes, names: Sequence[str] = ACTUATOR_NAMES
+                             ) -> Tuple[Optional[Refusal], Stamp, Tuple[float, ...]]:
+    """(reason or None, stamp, values) of serialized torque_commands (read_torque_command)."""
+    f = TORQUE_COMMAND_LAYOUT.unpack(data) if tuple(names) == ACTUATOR_NAMES else None
+    if f is not None:
+        values = f[2:8]
+        if not all(math.isfinite(x) for x in values):
+            return Refusal(f'non-finite command {values}', NON_FINITE), NO_STAMP, ()
+        return None, (f[0], f[1]), values
+    reason, msg = _deserialized(data, JointState, TORQUE_COMMAND_LAYOUT)
+    if reason is not None:
+        return reason, NO_STAMP, ()
+    reason, values = read_torque_command(msg, names)
+    return reason, _stamp_of(msg), values
+
+
+def torque_command_bytes(stamp: Stamp, q: Sequence[float], qd: Sequence[float],
+                         tau: Sequence[float]) -> bytes:
+    """Pack the torque_commands CDR bytes: two actuators' q [rad], qd [rad/s], tau [N m]."""
+    return TORQUE_COMMAND_LAYOUT.pack(stamp[0], stamp[1], q[0], q[1], qd[0], qd[1],
+                                      tau[0], tau[1])
+
+
+def joint_state_bytes(stamp: Stamp, q: Sequence[float], qd: Sequence[float],
+                      tau: Sequence[float]) -> bytes:
+    """Pack the joint_states CDR bytes: four joints' q [rad], qd [rad/s], effort [N m]."""
+    return JOINT_STATE_LAYOUT.pack(stamp[0], stamp[1], q[0], q[1], q[2], q[3],
+                                   qd[0], qd[1], qd[2], qd[3], tau[0], tau[1], tau[2], tau[3])
+
+
+def read_joint_state_data(data: bytes) -> Tuple[Optional[Refusal], Stamp, Sequence[float],
+                                                Sequence[float], Sequence[float]]:
+    """(reason or None, stamp, positions, velocities, efforts) of serialized joint_states.
+
+    The values as sent, unchecked (these are measurements to look at, not commands), in the
+    message's joint order; refused only when the bytes do not deserialize.
+    """
+    f = JOINT_STATE_LAYOUT.unpack(data)
+    if f is not None:
+        return None, (f[0], f[1]), f[2:6], f[6:10], f[10:14]
+    reason, msg = _deserialized(data, JointState, JOINT_STATE_LAYOUT)
+    if reason is not None:
+        return reason, NO_STAMP, (), (), ()
+    return None, _stamp_of(msg), msg.position, msg.velocity, msg.effort
 
 
 def wrench_reason(msg: WrenchStamped, max_force: float, max_moment: float

@@ -42,11 +42,11 @@ from sensor_msgs.msg import JointState
 from ..model.actuators import DriveLimits, DriveModel, Friction, RmsWindow, ServoGains
 from ..model.actuators import PositionProfile, stop_profile
 from ..model.dynamics import WristModel
-from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point, JOINT_NAMES
+from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point
 from ..model.simulator import CommandReference, joint_state, StopReference, WristSimulator
 from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, WARN
-from .messages import COMMAND_QOS, FRAME, JOINT_STATES, run_main, stamp_seconds
-from .messages import read_torque_command, stamp_nanoseconds, StampOrder, TOOL_WRENCH
+from .messages import COMMAND_QOS, joint_state_bytes, JOINT_STATES, run_main, Stamp
+from .messages import read_torque_command_data, StampOrder, TOOL_WRENCH
 from .messages import TORQUE_COMMANDS
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
@@ -174,12 +174,10 @@ class MotorNode(LifecycleNode):
         q0 = self.params['initial_position']
         self.sim.reset(self._clock_seconds(), (q0[0], q0[1]))
         self._reference = self._hold_reference()
-        self._js = JointState()
-        self._js.header.frame_id = FRAME
-        self._js.name = list(JOINT_NAMES)
         self._js_pub = self.create_lifecycle_publisher(JointState, JOINT_STATES, COMMAND_QOS)
         self._sub = self.create_subscription(JointState, TORQUE_COMMANDS,
-                                             self.torque_commands_callback, COMMAND_QOS)
+                                             self.torque_commands_callback, COMMAND_QOS,
+                                             raw=True)
         self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
         self._watchdog = self.create_timer(self.params['command_timeout'] / 4.0,
                                            self._watchdog_callback)
@@ -315,16 +313,12 @@ class MotorNode(LifecycleNode):
             self.torque_saturated[i] += report.torque_saturated[i]
             self.speed_limited[i] += report.speed_limited[i]
 
-    def _publish_state(self, t: float) -> None:
+    def _publish_state(self, t: float, stamp: Stamp) -> None:
         sim = self.sim
         (q1, q2), (w1, w2) = sim.position, sim.velocity
         pos, vel = joint_state(q1, q2, w1, w2)
         tau1, tau2 = sim.torque
-        js = self._js
-        js.position = pos
-        js.velocity = vel
-        js.effort = (tau1, tau2, 0.0, 0.0)
-        self._js_pub.publish(js)
+        self._js_pub.publish(joint_state_bytes(stamp, pos, vel, (tau1, tau2, 0.0, 0.0)))
         self.published += 1
         for i, tau, w in ((0, tau1, w1), (1, tau2, w2)):
             self.rms[i].add(t, tau)
@@ -339,14 +333,14 @@ class MotorNode(LifecycleNode):
         if reason is not None:
             self.get_logger().error(f'tool_wrench refused: {reason}', throttle_duration_sec=1.0)
 
-    def torque_commands_callback(self, msg: JointState) -> None:
-        """Advance the wrist to the command's stamp, publish the state, adopt the command."""
+    def torque_commands_callback(self, data: bytes) -> None:
+        """Advance the wrist to the serialized command's stamp, publish, adopt the command."""
         if not self._active or self.sim is None:
             return
         now = self._clock_seconds()
-        reason, values = read_torque_command(msg, ACTUATOR_NAMES)
+        reason, stamp, values = read_torque_command_data(data, ACTUATOR_NAMES)
         if reason is None:
-            stamp_ns = stamp_nanoseconds(msg.header.stamp)
+            stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
             # The simulation cannot go back in time: a late command is dropped, not obeyed.
             reason = self._order.reason(stamp_ns, now)
         if reason is not None:
@@ -357,7 +351,7 @@ class MotorNode(LifecycleNode):
         self._order.accept(stamp_ns, now)
         self.input.received(now)
         self.received += 1
-        t = stamp_seconds(msg.header.stamp)
+        t = stamp[0] + stamp[1] * 1e-9
         ref = self._reference
         if self.mode == HOLDING and t < self.sim.t:
             # The first command: the wrist held at rest on the node clock, and the command
@@ -376,9 +370,7 @@ class MotorNode(LifecycleNode):
         self._advance(t)
         if self.mode == STOPPING and t >= self._reference.end:
             self.mode = STOPPED
-        stamp = self._js.header.stamp
-        stamp.sec, stamp.nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
-        self._publish_state(t)
+        self._publish_state(t, stamp)
         # Acceleration from the last two commands (torque_commands carry none): a second
         # order extrapolation between commands and a continuous start of a timeout stop.
         acc = (0.0, 0.0)
@@ -459,9 +451,7 @@ class MotorNode(LifecycleNode):
         if self.mode == STOPPING and t >= self._reference.end:
             self.mode = STOPPED
         # Stamp = simulated time, on the set-point time base (node clock - transport delay).
-        ns = int(round(t * 1e9))
-        self._js.header.stamp.sec, self._js.header.stamp.nanosec = divmod(ns, 1_000_000_000)
-        self._publish_state(t)
+        self._publish_state(t, divmod(int(round(t * 1e9)), 1_000_000_000))
 
     def _start_stop(self, now: float) -> None:
         # Map the node clock onto set-point time with the last command's transport delay,

@@ -34,14 +34,15 @@ from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..model import trajectories as traj
 from ..model.actuators import VelocityProfile
 from ..model.kinematics import ik_point, WorkspaceError
 from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
 from .messages import (
-    COMMAND_QOS, fill_setpoint, JOINT_STATES, new_setpoint_message, read_direction_goal,
-    run_main, terminal_point, TOOL_DIRECTION_GOAL, TOOL_SETPOINT)
+    COMMAND_QOS, JOINT_STATES, read_direction_goal, run_main, setpoint_bytes, terminal_point,
+    TOOL_DIRECTION_GOAL, TOOL_SETPOINT)
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
 Vec = Tuple[float, float, float]
@@ -103,12 +104,12 @@ class TrajectoryNode(Node):
         self._anchor = False  # skip to the last tick due at the next callback (a fresh start)
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)  # (kept by on-change)
         self._last_v: Optional[Vec] = None
+        self.last_stamp_ns: Optional[int] = None  # of the last set-point sent [ns]
         self._measured_v: Optional[Vec] = None
         self._queued_goal: Optional[Vec] = None
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
         self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        self._msg = new_setpoint_message()
-        self._pub = self.create_publisher(type(self._msg), TOOL_SETPOINT, COMMAND_QOS)
+        self._pub = self.create_publisher(MultiDOFJointTrajectory, TOOL_SETPOINT, COMMAND_QOS)
         self.create_subscription(Vector3Stamped, TOOL_DIRECTION_GOAL,
                                  self.tool_direction_goal_callback, COMMAND_QOS)
         # Only the first plan needs the measured direction (later ones start from the last
@@ -374,12 +375,10 @@ class TrajectoryNode(Node):
     def _publish(self, stamp_ns: int, v: Vec, vd: Vec, vdd: Vec) -> None:
         q, qd, qdd = ik_point(v, vd, vdd)
         quat, w, dw = terminal_point(q, qd, qdd)
-        msg = self._msg
-        stamp = msg.header.stamp
-        stamp.sec, stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
-        fill_setpoint(msg, quat, w, dw, v, self.params['tool.length'])
-        self._pub.publish(msg)
+        self._pub.publish(setpoint_bytes(stamp_ns, quat, w, dw, v,
+                                         self.params['tool.length']))
         self._last_v = v
+        self.last_stamp_ns = stamp_ns
         self.published += 1
         if self._js_sub is not None:
             self.destroy_subscription(self._js_sub)

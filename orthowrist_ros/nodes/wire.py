@@ -1,0 +1,207 @@
+"""CDR encodings of the hot-path messages, packed and unpacked with `struct` (no ROS import).
+
+The four messages of the 1 kHz chain have a fixed shape when this suite sends them: frame
+`wrist_base`, set joint names, one trajectory point, sequences of set length. Their CDR bytes
+(plain CDR, little-endian, as rmw_fastrtps writes them) are then a template with the numbers
+at set byte offsets. Packing and unpacking those numbers costs ~1 us, where building the
+rclpy message and converting it costs 5 - 30 us per message and hop (measured: a
+MultiDOFJointTrajectory hop 50 us typed, 13 us as bytes), a good part of the per-cycle budget.
+
+A received message is only read by its layout when every length, count and name in it is the
+expected one; `FixedLayout.unpack` returns None otherwise and the caller deserializes it in
+full (rclpy) and checks it field by field. Padding bytes are never compared (rmw leaves them
+uninitialised). Offsets here count from the start of the serialized message, including its
+4-byte encapsulation header; CDR aligns from the end of that header.
+"""
+
+import struct
+from typing import List, Optional, Sequence, Tuple
+
+ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR_LE, no options
+_HEADER = len(ENCAPSULATION)
+
+
+class FixedLayout:
+    """A message's CDR bytes when all its strings and sequences have set lengths.
+
+    Built once, field by field in message order (`stamp`, `string`, `strings`, `uint32`,
+    `doubles`); then `pack(*values)` writes the variable fields (int32 / uint32 / float64) in
+    that order and `unpack(data)` returns them, or None when the data has another layout.
+    """
+
+    def __init__(self, type_name: str) -> None:
+        """Start the layout of `type_name` (e.g. 'sensor_msgs/msg/JointState')."""
+        self.type_name = type_name
+        self._template = bytearray(ENCAPSULATION)
+        self._constants: List[Tuple[int, bytes, str]] = [(0, ENCAPSULATION, 'encapsulation')]
+        self._fields: List[Tuple[int, str, str]] = []  # (offset, struct code, field)
+
+    # ---------------------------------------------------------------------------------------
+    # Building
+
+    def _align(self, size: int) -> None:
+        self._template += bytes((-(len(self._template) - _HEADER)) % size)
+
+    def _constant(self, data: bytes, field: str) -> None:
+        self._constants.append((len(self._template), data, field))
+        self._template += data
+
+    def _variable(self, code: str, field: str) -> None:
+        self._fields.append((len(self._template), code, field))
+        self._template += bytes(struct.calcsize(code))
+
+    def uint32(self, value: int, field: str) -> 'FixedLayout':
+        """Add a uint32 that must equal value (a sequence length)."""
+        self._align(4)
+        self._constant(struct.pack('<I', value), field)
+        return self
+
+    def string(self, text: str, field: str) -> 'FixedLayout':
+        """Add a string that must equal text."""
+        data = text.encode()
+        self.uint32(len(data) + 1, f'{field} length')
+        self._constant(data + b'\x00', field)
+        return self
+
+    def strings(self, texts: Sequence[str], field: str) -> 'FixedLayout':
+        """Add a string sequence that must equal texts."""
+        self.uint32(len(texts), f'{field} length')
+        for i, text in enumerate(texts):
+            self.string(text, f'{field}[{i}]')
+        return self
+
+    def time(self, field: str) -> 'FixedLayout':
+        """Add a builtin_interfaces Time or Duration: int32 sec, uint32 nanosec (variables)."""
+        self._align(4)
+        self._variable('i', f'{field}.sec')
+        self._variable('I', f'{field}.nanosec')
+        return self
+
+    def doubles(self, fields: Sequence[str], sequence: Optional[str] = None) -> 'FixedLayout':
+        """Add float64 variables; with `sequence`, as a float64[] of exactly len(fields)."""
+        if sequence is not None:
+            self.uint32(len(fields), f'{sequence} length')
+        if fields:  # an empty float64[] is its length alone
+            self._align(8)
+        for field in fields:
+            self._variable('d', field)
+        return self
+
+    def build(self) -> 'FixedLayout':
+        """Freeze the layout: the byte size, the struct that reads it and the runs it writes."""
+        self.size = len(self._template)
+        self.template = bytes(self._template)
+        fmt, at = ['<'], 0
+        for offset, code, _ in self._fields:
+            if offset > at:
+                fmt.append(f'{offset - at}x')
+            fmt.append(code)
+            at = offset + struct.calcsize(code)
+        self._reader = struct.Struct(''.join(fmt))
+        # Contiguous variables are written by one pack_into each.
+        self._runs: List[Tuple[int, struct.Struct, int, int]] = []
+        start = 0
+        for i in range(1, len(self._fields) + 1):
+            if (i == len(self._fields) or self._fields[i][0] != self._fields[i - 1][0]
+                    + struct.calcsize(self._fields[i - 1][1])):
+                codes = ''.join(code for _, code, _ in self._fields[start:i])
+                self._runs.append((self._fields[start][0], struct.Struct('<' + codes),
+                                   start, i))
+                start = i
+        # Adjacent constants compare as one slice.
+        merged: List[Tuple[int, bytes, str]] = []
+        for offset, data, field in self._constants:
+            if merged and merged[-1][0] + len(merged[-1][1]) == offset:
+                merged[-1] = (merged[-1][0], merged[-1][1] + data, merged[-1][2])
+            else:
+                merged.append((offset, data, field))
+        self._checks = [(offset, offset + len(data), data) for offset, data, _ in merged]
+        self.fields = tuple(field for _, _, field in self._fields)
+        return self
+
+    # ---------------------------------------------------------------------------------------
+    # Use
+
+    def pack(self, *values) -> bytes:
+        """Return the message's bytes with the variable fields = values (in field order)."""
+        buf = bytearray(self.template)
+        for offset, writer, start, end in self._runs:
+            writer.pack_into(buf, offset, *values[start:end])
+        return bytes(buf)
+
+    def unpack(self, data: bytes) -> Optional[tuple]:
+        """Return the variable fields of data, or None when data is not of this layout.
+
+        Bytes after the layout are ignored, as a CDR reader does: rclpy sizes a buffer by an
+        estimate that aligns empty sequences too (a JointTrajectory of 232 bytes in 236).
+        """
+        if len(data) < self.size:
+            return None
+        for start, end, expected in self._checks:
+            if data[start:end] != expected:
+                return None
+        return self._reader.unpack_from(data)
+
+    def mismatch(self, data: bytes) -> str:
+        """Say where data first departs from this layout: the field and its byte offset."""
+        for offset, expected, field in self._constants:
+            got = data[offset:offset + len(expected)]
+            if got != expected:
+                if len(got) < len(expected):
+                    break
+                return (f'{field} at byte {offset} is {got.hex()} where this layout has '
+                        f'{expected.hex()}')
+        if len(data) < self.size:
+            return f'{len(data)} bytes where this layout has {self.size}'
+        return 'none'
+
+
+def _point_doubles(layout: FixedLayout, joints: Sequence[str], kinds: Sequence[str],
+                   point: str) -> None:
+    for kind in kinds:
+        layout.doubles([f'{point}.{kind}[{j}]' for j in range(len(joints))], f'{point}.{kind}')
+
+
+def setpoint_layout(frame: str, joint: str) -> FixedLayout:
+    """trajectory_msgs/MultiDOFJointTrajectory: one point, one transform, velocity, accel.
+
+    Fields: header.stamp (sec, nanosec), translation x y z, rotation x y z w, velocity linear
+    x y z, angular x y z, acceleration linear, angular, time_from_start (sec, nanosec).
+    """
+    p = 'points[0]'
+    layout = FixedLayout('trajectory_msgs/msg/MultiDOFJointTrajectory').time('header.stamp')
+    layout.string(frame, 'header.frame_id').strings([joint], 'joint_names')
+    layout.uint32(1, 'points length').uint32(1, f'{p}.transforms length')
+    layout.doubles([f'{p}.transforms[0].translation.{c}' for c in 'xyz']
+                   + [f'{p}.transforms[0].rotation.{c}' for c in 'xyzw'])
+    for kind in ('velocities', 'accelerations'):
+        layout.uint32(1, f'{p}.{kind} length')
+        layout.doubles([f'{p}.{kind}[0].{part}.{c}' for part in ('linear', 'angular')
+                        for c in 'xyz'])
+    return layout.time(f'{p}.time_from_start').build()
+
+
+def joint_trajectory_layout(frame: str, joints: Sequence[str]) -> FixedLayout:
+    """trajectory_msgs/JointTrajectory: one point, positions, velocities, accelerations.
+
+    Fields: header.stamp (sec, nanosec), positions, velocities, accelerations (one per joint;
+    no efforts), time_from_start (sec, nanosec).
+    """
+    layout = FixedLayout('trajectory_msgs/msg/JointTrajectory').time('header.stamp')
+    layout.string(frame, 'header.frame_id').strings(joints, 'joint_names')
+    layout.uint32(1, 'points length')
+    _point_doubles(layout, joints, ('positions', 'velocities', 'accelerations'), 'points[0]')
+    layout.doubles([], 'points[0].effort')
+    return layout.time('points[0].time_from_start').build()
+
+
+def joint_state_layout(frame: str, joints: Sequence[str]) -> FixedLayout:
+    """sensor_msgs/JointState: a position, velocity and effort per joint.
+
+    Fields: header.stamp (sec, nanosec), positions, velocities, efforts.
+    """
+    layout = FixedLayout('sensor_msgs/msg/JointState').time('header.stamp')
+    layout.string(frame, 'header.frame_id').strings(joints, 'name')
+    for kind in ('position', 'velocity', 'effort'):
+        layout.doubles([f'{kind}[{j}]' for j in range(len(joints))], kind)
+    return layout.build()
