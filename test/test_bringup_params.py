@@ -89,3 +89,39 @@ def test_suite_without_recorder(domain_id, tmp_path, monkeypatch):
     finally:
         rclpy.shutdown(context=context)
     assert not (tmp_path / 'bags').exists()
+
+
+def test_realtime_parameters_are_validated(domain_id):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.exceptions import InvalidParameterValueException
+    from rclpy.parameter import Parameter
+
+    from orthowrist_ros.nodes.bringup import realtime_options, SummaryNode
+    from orthowrist_ros.nodes.realtime import RealtimeOptions
+
+    cpu = sorted(__import__('os').sched_getaffinity(0))[0]
+    context = Context()
+    rclpy.init(args=['wrist_bringup', '--ros-args', '-p', 'wrist_bringup:cpu:=4095'],
+               context=context, domain_id=domain_id)
+    try:
+        with pytest.raises(InvalidParameterValueException, match='CPU .4095. not among'):
+            SummaryNode(context=context)
+    finally:
+        rclpy.shutdown(context=context)
+    context = Context()
+    rclpy.init(args=['wrist_bringup', '--ros-args', '-p', f'wrist_bringup:cpu:={cpu}',
+                     '-p', 'wrist_bringup:busy_poll:=true'], context=context,
+               domain_id=domain_id)
+    try:
+        node = SummaryNode(context=context)
+        assert realtime_options(node.params) == RealtimeOptions((cpu,), True, 0)
+        # A runtime change is validated the same way and refused with the reason.
+        result = node.set_parameters([Parameter('cpu', value=4095)])[0]
+        assert not result.successful and 'not among the CPUs' in result.reason
+        result = node.set_parameters([Parameter('helper_thread_priority', value=100)])[0]
+        assert not result.successful and '100' in result.reason
+        assert node.params['cpu'] == cpu
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

@@ -193,6 +193,8 @@ def _probe_node_class():
             self.cpu_ns = 0
             self.tracking = TrackingError()
             self._last_setpoint: Optional[int] = None
+            self.episodes: Dict[int, int] = {}  # late episodes: length [cycles] -> count
+            self._episode = (None, 0)  # (last late stamp, length) of the episode running
             qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                              reliability=ReliabilityPolicy.RELIABLE)
             types = (MultiDOFJointTrajectory, JointTrajectory, JointState, JointState)
@@ -247,7 +249,36 @@ def _probe_node_class():
                 self.complete += 1
                 if entry[1] > self.period_ns:
                     self.late += 1
+                    self._late_cycle(stamp)
                 self.tracking.add(entry[2], entry[3])
+
+        def _late_cycle(self, stamp: int) -> None:
+            # Late cycles in a row (consecutive stamps) form one episode: a stall and its
+            # catch-up, told apart from scattered late cycles.
+            last, length = self._episode
+            if last is not None and 0 < stamp - last <= 1.5 * self.period_ns:
+                self._episode = (stamp, length + 1)
+                return
+            self._close_episode()
+            self._episode = (stamp, 1)
+
+        def _close_episode(self) -> None:
+            length = self._episode[1]
+            if length:
+                self.episodes[length] = self.episodes.get(length, 0) + 1
+            self._episode = (None, 0)
+
+        def late_episodes(self) -> dict:
+            """Late cycles grouped into runs of consecutive stamps: how long, how many."""
+            self._close_episode()
+            e = self.episodes
+            total = sum(n * k for n, k in e.items())
+            return {'count': sum(e.values()), 'longest_cycles': max(e, default=0),
+                    'isolated': e.get(1, 0),
+                    'cycles_in_runs_of_10_or_more': sum(n * k for n, k in e.items()
+                                                        if n >= 10),
+                    'cycles': total,
+                    'runs_of_10_or_more': sum(k for n, k in e.items() if n >= 10)}
 
         def _setpoint_gap(self, stamp: int) -> None:
             last = self._last_setpoint
@@ -273,6 +304,7 @@ def _probe_node_class():
             self.out_of_order = self.unmatched = self.dropped_pending = 0
             self.tracking.reset()
             self._last_setpoint = None
+            self.episodes, self._episode = {}, (None, 0)
             self.cpu_ns = 0
 
         def stop_window(self) -> None:
@@ -308,7 +340,8 @@ def _probe_node_class():
                                                if expected else math.nan),
                     'late_by_topic': dict(zip(TOPICS[1:], self.late_by_topic[1:])),
                     'gaps_over_1_5_periods': self.gaps, 'max_gap_ms': self.max_gap_ns * 1e-6,
-                    'out_of_order': self.out_of_order},
+                    'out_of_order': self.out_of_order,
+                    'late_episodes': self.late_episodes()},
                 'lost': lost,
                 'lost_total': sum(lost.values()),
                 'unmatched_messages': self.unmatched + never_setpoint,
@@ -456,15 +489,22 @@ def _node_overrides(rate_hz: float, duration_s: float, autostart: bool) -> Dict[
 
 
 def _spin_for(executor, seconds: float, until: Optional[Callable[[], bool]] = None,
-              poll: Optional[Callable[[], None]] = None) -> None:
+              poll: Optional[Callable[[], None]] = None, setup=None) -> None:
+    # setup: a nodes.realtime.RealtimeSetup (its executor wait and helper-thread ticks).
     end = time.monotonic() + seconds
     spin_once = executor.spin_once
-    while time.monotonic() < end:
+    timeout = 0.01 if setup is None else setup.timeout
+    while True:
+        now = time.monotonic()
+        if now >= end:
+            return
+        if setup is not None:
+            setup.tick(now)
         if until is not None and until():
             return
         if poll is not None:
             poll()
-        spin_once(timeout_sec=0.01)
+        spin_once(timeout_sec=timeout)
 
 
 def _domain(domain_id: Optional[int]) -> int:
@@ -499,7 +539,7 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                        domain_id: Optional[int] = None, bin_dir: Optional[str] = None,
                        record: bool = False, rss_interval_s: float = 0.0,
                        bag_dir: Optional[str] = None, warmup_s: float = 1.0,
-                       recorder_thread: bool = False) -> dict:
+                       recorder_thread: bool = False, realtime=None) -> dict:
     """Run the pipeline for duration_s [s] at rate_hz [Hz]; return its figures.
 
     executor: 'events' or 'single' (for the single process, and for the node processes).
@@ -508,6 +548,8 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
     recorder_thread, on an executor of its own in a thread (slower here: the two threads
     contend for the GIL and each executor has its own overhead).
     rss_interval_s > 0: sample the RSS of the pipeline process(es) that often.
+    realtime: nodes.realtime.RealtimeOptions for the one process (CPU affinity, busy polling,
+    helper threads at SCHED_FIFO), as wrist_bringup's parameters of the same names set them.
     warmup_s: seconds of running before the measured window starts (start-up transients).
     Returns the probe figures (`StampProbe.result`), 'cpu' per node, 'recorder' (its
     received/written counts), 'rss' (when sampled), 'mode', 'executor', 'machine', ...
@@ -517,6 +559,13 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
 
     from ..nodes.messages import make_executor
 
+    from ..nodes.realtime import RealtimeOptions, RealtimeSetup
+
+    realtime = realtime or RealtimeOptions()
+    if multiprocess and realtime.active:
+        raise ValueError('the real-time options (--cpus, --busy-poll, --helper-priority) are '
+                         'for the single process; node processes read $ORTHOWRIST_CPUS, ...')
+    setup = RealtimeSetup(realtime)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     domain = _domain(domain_id)
     context = Context()
@@ -533,13 +582,17 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
             else:
                 result = _run_single(context, rate_hz, duration_s, executor, overrides,
                                      record, bags, rss_interval_s, warmup_s, make_executor,
-                                     recorder_thread)
+                                     recorder_thread, setup)
         finally:
             rclpy.try_shutdown(context=context)
     result.update({'mode': 'multiprocess' if multiprocess else 'single process',
                    'executor': executor, 'rate_hz_requested': rate_hz,
                    'duration_s': duration_s, 'record': record, 'domain_id': domain,
                    'recorder_thread': bool(record and recorder_thread and not multiprocess),
+                   'realtime': {'cpus': list(realtime.cpus), 'busy_poll': realtime.busy_poll,
+                                'helper_priority': realtime.helper_priority,
+                                'threads_pinned': setup.pinned,
+                                'helper_threads_raised': setup.raised},
                    'machine': machine()})
     return result
 
@@ -601,7 +654,8 @@ class _Spinner:
 
 
 def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
-                rss_interval_s, warmup_s, make_executor, recorder_thread) -> dict:
+                rss_interval_s, warmup_s, make_executor, recorder_thread, setup) -> dict:
+    setup.start(time.monotonic())  # before the nodes: their threads inherit the affinity
     probe = _probe_node_class()(rate_hz, context=context)
     nodes = _build_suite(context, overrides, record, bags)
     recorder = next((n for n in nodes if n.get_name() == 'recorder'), None)
@@ -617,7 +671,7 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
     rss = RssSampler({'pipeline': os.getpid()}, rss_interval_s) if rss_interval_s else None
     recorder_report = None
     try:
-        _spin_for(ex, warmup_s, poll=cpu.rewrap)
+        _spin_for(ex, warmup_s, poll=cpu.rewrap, setup=setup)
         from ..nodes.messages import settle_gc
         settle_gc()  # as spin_nodes does in the executables
         cpu.rewrap()
@@ -632,7 +686,7 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
             if record and time.monotonic() > next_rewrap[0]:
                 next_rewrap[0] += 1.0
                 cpu.rewrap()
-        _spin_for(ex, duration_s, poll=poll)
+        _spin_for(ex, duration_s, poll=poll, setup=setup)
         wall = time.monotonic() - wall0
         proc = time.process_time() - proc0
         thread = time.thread_time() - thread0
@@ -815,7 +869,7 @@ def _stop_processes(procs: List[subprocess.Popen], timeout: float = 10.0) -> Dic
 def max_sustained_rate(rates: Sequence[float], duration_s: float, executor: str = 'events',
                        multiprocess: bool = False, late_percent: float = 0.1,
                        rate_tolerance: float = 0.01, domain_id: Optional[int] = None,
-                       log: Optional[Callable[[str], None]] = None) -> dict:
+                       log: Optional[Callable[[str], None]] = None, realtime=None) -> dict:
     """Run each rate (ascending) and return the highest one sustained.
 
     Sustained means: every topic within rate_tolerance of the rate, late or missed cycles
@@ -824,7 +878,8 @@ def max_sustained_rate(rates: Sequence[float], duration_s: float, executor: str 
     runs = []
     best = None
     for rate in sorted(rates):
-        r = run_pipeline_bench(rate, duration_s, multiprocess, executor, domain_id=domain_id)
+        r = run_pipeline_bench(rate, duration_s, multiprocess, executor, domain_id=domain_id,
+                               realtime=realtime)
         ok, why = sustained(r, late_percent, rate_tolerance)
         runs.append({'rate_hz': rate, 'sustained': ok, 'why_not': why,
                      'rate_hz_by_topic': r['rate_hz'], 'arrival_rate_hz': r['arrival_rate_hz'],
@@ -837,7 +892,8 @@ def max_sustained_rate(rates: Sequence[float], duration_s: float, executor: str 
         if ok:
             best = rate
     return {'highest_sustained_hz': best, 'runs': runs, 'executor': executor,
-            'multiprocess': multiprocess, 'duration_s': duration_s, 'machine': machine()}
+            'multiprocess': multiprocess, 'duration_s': duration_s,
+            'realtime': r['realtime'] if runs else None, 'machine': machine()}
 
 
 def sustained(r: dict, late_percent: float = 0.1, rate_tolerance: float = 0.01

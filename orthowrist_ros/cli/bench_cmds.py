@@ -107,6 +107,17 @@ def _pipeline_lines(r: Dict[str, Any]) -> List[str]:
     lines.append(f"  cycles: {r['expected_setpoints']} expected, {cyc['late']} late, "
                  f"{cyc['missed']} missed ({cyc['late_or_missed_percent']:.3f} %), "
                  f"max stamp gap {cyc['max_gap_ms']:.3f} ms; lost {r['lost_total']}")
+    ep = cyc.get('late_episodes')
+    if ep and ep['count']:
+        lines.append(f"  late cycles in {ep['count']} runs: {ep['isolated']} alone, "
+                     f"{ep['cycles_in_runs_of_10_or_more']} in {ep['runs_of_10_or_more']} runs "
+                     f"of 10 or more (stalls and their catch-up), longest {ep['longest_cycles']}")
+    rt = r.get('realtime')
+    if rt and (rt['cpus'] or rt['busy_poll'] or rt['helper_priority']):
+        lines.append(f"  real-time set-up: CPUs {rt['cpus'] or 'unchanged'}, busy poll "
+                     f"{rt['busy_poll']}, helper threads SCHED_FIFO {rt['helper_priority']} "
+                     f"({rt['threads_pinned']} threads pinned, {rt['helper_threads_raised']} "
+                     f'raised)')
     nodes = ', '.join(f"{k} {v['cpu_percent']:.1f} %" for k, v in c['nodes'].items())
     total = c.get('process_cpu_percent', c.get('pipeline_cpu_percent'))
     lines.append(f'  CPU (% of one core): {nodes}; total {total:.1f} %'
@@ -123,6 +134,26 @@ def _pipeline_lines(r: Dict[str, Any]) -> List[str]:
     return lines
 
 
+def _add_realtime_arguments(p: argparse.ArgumentParser) -> None:
+    # As wrist_bringup's parameters cpus, busy_poll, helper_thread_priority (nodes/realtime.py).
+    p.add_argument('--cpus', default='', metavar='LIST',
+                   help="CPUs for every thread of the process, e.g. '1' (default: unchanged)")
+    p.add_argument('--busy-poll', action='store_true',
+                   help='the executor polls without sleeping (a whole CPU busy)')
+    p.add_argument('--helper-priority', type=int, default=0, metavar='PRIO',
+                   help="SCHED_FIFO priority of every thread but the executor's (0: off)")
+
+
+def _realtime_of(args: argparse.Namespace):
+    from ..nodes.realtime import parse_cpus, RealtimeOptions
+
+    options = RealtimeOptions(parse_cpus(args.cpus), args.busy_poll, args.helper_priority)
+    reason = options.reason()
+    if reason:
+        raise SystemExit(f'orthowrist bench: {reason}')
+    return options
+
+
 def _domain_of(args: argparse.Namespace) -> int:
     return args.domain_id if args.domain_id is not None else int(
         os.environ.get('ROS_DOMAIN_ID', '0'))
@@ -135,13 +166,13 @@ def _pipeline(args: argparse.Namespace) -> int:
         rates = [float(x) for x in args.max_rate.split(',')]
         r = max_sustained_rate(rates, args.duration, args.executor, args.multiprocess,
                                domain_id=_domain_of(args),
-                               log=None if args.json else print)
+                               log=None if args.json else print, realtime=_realtime_of(args))
         _print(r, args.json, [f"highest sustained rate: {r['highest_sustained_hz']} Hz"])
         return 0
     r = run_pipeline_bench(args.rate, args.duration, args.multiprocess, args.executor,
                            domain_id=_domain_of(args), record=args.record,
                            rss_interval_s=args.rss_interval,
-                           recorder_thread=args.recorder_thread)
+                           recorder_thread=args.recorder_thread, realtime=_realtime_of(args))
     ok, why = sustained(r)
     r['meets_targets'] = ok
     r['targets_missed'] = why
@@ -168,6 +199,7 @@ def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
                    help='sample the RSS every this many seconds (0: not)')
     p.add_argument('--max-rate', metavar='HZ,HZ,...',
                    help='run each rate; report the highest one sustained')
+    _add_realtime_arguments(p)
     _add_ros_arguments(p)
     p.set_defaults(func=_pipeline)
 
@@ -177,7 +209,7 @@ def _soak(args: argparse.Namespace) -> int:
 
     r = run_pipeline_bench(args.rate, args.duration, args.multiprocess, args.executor,
                            domain_id=_domain_of(args), record=True,
-                           rss_interval_s=args.rss_interval)
+                           rss_interval_s=args.rss_interval, realtime=_realtime_of(args))
     rss = r['rss']['total']
     rec = r['recorder']
     expected = r['expected_setpoints']
@@ -209,6 +241,7 @@ def _add_soak(suites: 'argparse._SubParsersAction') -> None:
     p.add_argument('--rss-interval', type=float, default=5.0, help='RSS sample period [s]')
     p.add_argument('--max-growth-mb', type=float, default=16.0,
                    help='allowed RSS growth after the first minute [MB] (default 16)')
+    _add_realtime_arguments(p)
     _add_ros_arguments(p)
     p.set_defaults(func=_soak)
 

@@ -32,6 +32,7 @@ from .messages import (
     TORQUE_COMMANDS)
 from .motor_node import MotorNode
 from .parameters import NodeParameters, Spec
+from .realtime import RealtimeOptions
 from .trajectory_node import TrajectoryNode
 
 SPECS = (
@@ -40,7 +41,22 @@ SPECS = (
     Spec('executor', 'events', 'Executor of the process',
          choices=('events', 'single')),
     Spec('summary_json', False, 'Print the summary as JSON instead of text'),
+    Spec('cpu', -1, 'CPU for every thread of the process (-1: unchanged)', -1, 4095),
+    Spec('busy_poll', False, 'The executor polls without sleeping (a whole CPU busy)'),
+    Spec('helper_thread_priority', 0, 'SCHED_FIFO priority of every thread but the '
+         "executor's (0: unchanged)", 0, 99),
 )
+
+
+def realtime_options(values) -> RealtimeOptions:
+    """Return the process set-up (nodes/realtime.py) of cpu, busy_poll, helper_thread_priority."""
+    cpu = int(values['cpu'])
+    return RealtimeOptions((cpu,) if cpu >= 0 else (), bool(values['busy_poll']),
+                           int(values['helper_thread_priority']))
+
+
+def _realtime_reason(values) -> Optional[str]:
+    return realtime_options(values).reason() or None
 
 
 class SummaryNode(Node):
@@ -49,7 +65,7 @@ class SummaryNode(Node):
     def __init__(self, node_name: str = 'wrist_bringup', **kwargs) -> None:
         """Declare the bringup parameters and subscribe to the suite's topics."""
         super().__init__(node_name, **kwargs)
-        self.params = NodeParameters(self, SPECS, shared=False)
+        self.params = NodeParameters(self, SPECS, shared=False, check=_realtime_reason)
         self.counts = {t: 0 for t in (TOOL_SETPOINT, JOINT_COMMANDS, TORQUE_COMMANDS,
                                       JOINT_STATES, '/diagnostics')}
         self.cmd_rate_peak = [0.0] * 4
@@ -292,8 +308,12 @@ def main(args: Optional[Sequence[str]] = None) -> int:
 
         def done() -> bool:
             return duration > 0.0 and (clock.now().nanoseconds - start) * 1e-9 >= duration
-        spin_nodes(suite.nodes, context, make_executor(context, node.params['executor']),
-                   until=done)
+        try:
+            spin_nodes(suite.nodes, context, make_executor(context, node.params['executor']),
+                       until=done, realtime=realtime_options(node.params))
+        except ValueError as exc:  # a real-time set-up the system refused (permissions)
+            rclpy.logging.get_logger('wrist_bringup').fatal(f'stopped: {exc}')
+            return 2
         summary = suite.summary()
         if suite.recorder is not None:
             summary['bag'] = str(suite.recorder.path)

@@ -21,6 +21,7 @@ import math
 import os
 import signal
 import threading
+import time
 from typing import Callable, Iterable, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
@@ -36,6 +37,7 @@ from trajectory_msgs.msg import (
 
 from ..model.kinematics import ACTUATOR_NAMES, check_direction_point, JOINT_NAMES
 from . import wire
+from .realtime import RealtimeOptions, RealtimeSetup
 
 Vec = Tuple[float, float, float]
 
@@ -487,11 +489,13 @@ def settle_gc() -> None:
 
 
 def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
-               until: Optional[Callable[[], bool]] = None, handle_signals: bool = True) -> None:
+               until: Optional[Callable[[], bool]] = None, handle_signals: bool = True,
+               realtime: Optional[RealtimeOptions] = None) -> None:
     """Spin `nodes` with spin_once until SIGINT/SIGTERM, context shutdown or until().
 
     EventsExecutor.spin() runs no callbacks in this build and ignores SIGTERM, so the loop is
-    ours: spin_once with a short timeout, and our own signal handlers set a flag.
+    ours: spin_once with a short timeout (zero with realtime.busy_poll), and our own signal
+    handlers set a flag. realtime: CPU affinity and helper threads (nodes/realtime.py).
     """
     executor = executor or make_executor(context)
     nodes = list(nodes)
@@ -503,11 +507,16 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
         for sig in (signal.SIGINT, signal.SIGTERM):
             previous[sig] = signal.signal(sig, lambda *_: stop.set())
     settle_gc()
+    setup = RealtimeSetup(realtime or RealtimeOptions())
+    setup.start(time.monotonic())
+    timeout = setup.timeout
+    spin_once = executor.spin_once
     try:
         while not stop.is_set() and context.ok():
             if until is not None and until():
                 break
-            executor.spin_once(timeout_sec=0.01)
+            spin_once(timeout_sec=timeout)
+            setup.tick(time.monotonic())
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
@@ -522,7 +531,8 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
 
     factory() builds the nodes after rclpy.init (so parameter files apply); a refused start
     parameter is logged and ends the process with status 2. $ORTHOWRIST_EXECUTOR chooses the
-    executor ('events', the default, or 'single').
+    executor ('events', the default, or 'single'); $ORTHOWRIST_CPUS, $ORTHOWRIST_BUSY_POLL and
+    $ORTHOWRIST_HELPER_PRIORITY the real-time set-up (realtime.RealtimeOptions.from_environ).
     """
     import rclpy
     from rclpy.exceptions import InvalidParameterValueException
@@ -533,13 +543,18 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
     nodes: Sequence[Node] = ()
     try:
         try:
+            realtime = RealtimeOptions.from_environ(os.environ)
             nodes = factory()
         except (InvalidParameterValueException, ValueError) as exc:
             rclpy.logging.get_logger('orthowrist').fatal(f'refused to start: {exc}')
             return 2
         # The executor is a property of the process, not of a node: the environment picks it.
-        spin_nodes(nodes, context, make_executor(
-            context, os.environ.get('ORTHOWRIST_EXECUTOR', 'events')))
+        try:
+            spin_nodes(nodes, context, make_executor(
+                context, os.environ.get('ORTHOWRIST_EXECUTOR', 'events')), realtime=realtime)
+        except ValueError as exc:  # a real-time set-up the system refused (permissions)
+            rclpy.logging.get_logger('orthowrist').fatal(f'stopped: {exc}')
+            return 2
         return 0
     finally:
         for node in nodes:

@@ -1,0 +1,206 @@
+"""Process set-up for the 1 kHz chain: CPU affinity, busy polling, helper threads (Linux).
+
+What a periodic rclpy pipeline on a shared VM loses time to beyond its own work, measured on
+the 2-vCPU Firecracker VM (README, Performance, has the pipeline's figures):
+
+- Wake-ups on an idle vCPU. A 1 kHz clock_nanosleep loop in C wakes more than 1 ms late in
+  0.07 - 0.17 % of cycles on an idle vCPU, and in none of 30 000 when a busy thread keeps its
+  vCPU running (the hypervisor is slow to resume a halted vCPU). Busy polling (`busy_poll`:
+  the executor waits with a zero timeout, the timer slack at 1 ns so that wait does return)
+  keeps the vCPU running, at the cost of a whole CPU.
+- Wake-ups across CPUs: the executor's timer thread, the DDS threads and the executor wake
+  each other; on one CPU (`cpus`) no wake-up waits for another vCPU.
+- A helper thread woken on a CPU the executor keeps busy waits for the scheduler's slice
+  (EEVDF: ~3 ms); at SCHED_FIFO (`helper_priority`) it runs at once. The executor's own thread
+  stays SCHED_OTHER, so a busy executor never starves the rest of the machine.
+
+Nothing here touches ROS: `RealtimeSetup` is driven by the executor loop (messages.spin_nodes)
+and by the pipeline benchmark.
+"""
+
+import ctypes
+import os
+import threading
+from dataclasses import dataclass
+from typing import Iterable, Mapping, Optional, Sequence, Tuple
+
+_PR_SET_TIMERSLACK = 29
+_PR_GET_TIMERSLACK = 30
+
+
+def parse_cpus(text: str) -> Tuple[int, ...]:
+    """Return the CPUs of a list like '1', '0,1' or '0-1' (empty: none).
+
+    ValueError names a bad entry.
+    """
+    cpus = []
+    for part in (p.strip() for p in text.split(',')):
+        if not part:
+            continue
+        lo, sep, hi = part.partition('-')
+        try:
+            first, last = int(lo), int(hi) if sep else int(lo)
+        except ValueError:
+            raise ValueError(f'CPU list {text!r}: {part!r} is not a CPU number or range')
+        if first < 0 or last < first:
+            raise ValueError(f'CPU list {text!r}: {part!r} is not a CPU number or range')
+        cpus.extend(range(first, last + 1))
+    return tuple(sorted(set(cpus)))
+
+
+def cpus_reason(cpus: Sequence[int]) -> str:
+    """Why the CPUs cannot take this process ('' when they can): absent or not allowed."""
+    allowed = os.sched_getaffinity(0)
+    bad = [c for c in cpus if c not in allowed]
+    if bad:
+        return (f'CPU {bad} not among the CPUs this process may use '
+                f'{sorted(allowed)}')
+    return ''
+
+
+def pin_threads(cpus: Iterable[int]) -> int:
+    """Put every thread of this process on `cpus`; threads started later inherit it.
+
+    Returns the number of threads moved. A thread that ended meanwhile is skipped.
+    """
+    cpus = set(cpus)
+    reason = cpus_reason(sorted(cpus))
+    if reason:
+        raise ValueError(reason)
+    moved = 0
+    for tid in os.listdir('/proc/self/task'):
+        try:
+            os.sched_setaffinity(int(tid), cpus)
+            moved += 1
+        except ProcessLookupError:
+            continue
+    return moved
+
+
+def set_timer_slack(ns: int) -> int:
+    """Set this thread's timer slack [ns] (threads it starts later inherit it); return the old.
+
+    Linux only (prctl); raises OSError where the call fails.
+    """
+    libc = ctypes.CDLL(None, use_errno=True)
+    old = libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0)
+    if libc.prctl(_PR_SET_TIMERSLACK, int(ns), 0, 0, 0) != 0:
+        raise OSError(ctypes.get_errno(), f'prctl(PR_SET_TIMERSLACK, {ns}) failed')
+    return old
+
+
+def helper_priority_reason(priority: int) -> str:
+    """Why a SCHED_FIFO priority is refused ('' when it is not): 0 (off) or 1 - 99."""
+    if not isinstance(priority, int) or isinstance(priority, bool):
+        return f'helper thread priority {priority!r} is not an integer'
+    if priority != 0 and not (os.sched_get_priority_min(os.SCHED_FIFO) <= priority
+                              <= os.sched_get_priority_max(os.SCHED_FIFO)):
+        return f'helper thread priority {priority} is not 0 (off) or a SCHED_FIFO priority 1 - 99'
+    return ''
+
+
+def raise_helper_threads(priority: int, keep: int) -> int:
+    """Run every thread of this process but `keep` (a native id) at SCHED_FIFO `priority`.
+
+    Returns how many threads changed. PermissionError (no CAP_SYS_NICE, RLIMIT_RTPRIO too
+    low) is raised as ValueError saying so.
+    """
+    changed = 0
+    param = os.sched_param(priority)
+    for tid in (int(t) for t in os.listdir('/proc/self/task')):
+        if tid == keep:
+            continue
+        try:
+            if (os.sched_getscheduler(tid) == os.SCHED_FIFO
+                    and os.sched_getparam(tid).sched_priority == priority):
+                continue
+            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+            changed += 1
+        except ProcessLookupError:
+            continue
+        except PermissionError as exc:
+            raise ValueError(f'helper threads at SCHED_FIFO {priority}: not permitted '
+                             f'({exc.strerror}; needs CAP_SYS_NICE or RLIMIT_RTPRIO >= '
+                             f'{priority})') from None
+    return changed
+
+
+@dataclass(frozen=True)
+class RealtimeOptions:
+    """How the process runs its executor loop (all off by default: a plain process).
+
+    cpus: CPUs for every thread of the process (empty: unchanged). busy_poll: the executor
+    waits with a zero timeout (a whole CPU busy). helper_priority: SCHED_FIFO priority of
+    every thread but the executor's (0: unchanged).
+    """
+
+    cpus: Tuple[int, ...] = ()
+    busy_poll: bool = False
+    helper_priority: int = 0
+
+    def reason(self) -> str:
+        """Why these options cannot apply here ('' when they can)."""
+        return (cpus_reason(self.cpus) if self.cpus else '') or helper_priority_reason(
+            self.helper_priority)
+
+    @property
+    def active(self) -> bool:
+        """Whether anything is to be done."""
+        return bool(self.cpus) or self.busy_poll or self.helper_priority != 0
+
+    @classmethod
+    def from_environ(cls, environ: Mapping[str, str]) -> 'RealtimeOptions':
+        """Read $ORTHOWRIST_CPUS, $ORTHOWRIST_BUSY_POLL (0/1), $ORTHOWRIST_HELPER_PRIORITY."""
+        cpus = parse_cpus(environ.get('ORTHOWRIST_CPUS', ''))
+        poll = environ.get('ORTHOWRIST_BUSY_POLL', '0').strip().lower()
+        if poll not in ('0', '1', 'true', 'false', ''):
+            raise ValueError(f'ORTHOWRIST_BUSY_POLL={poll!r}: expected 0 or 1')
+        text = environ.get('ORTHOWRIST_HELPER_PRIORITY', '0').strip() or '0'
+        try:
+            priority = int(text)
+        except ValueError:
+            raise ValueError(f'ORTHOWRIST_HELPER_PRIORITY={text!r}: expected an integer')
+        options = cls(cpus, poll in ('1', 'true'), priority)
+        reason = options.reason()
+        if reason:
+            raise ValueError(reason)
+        return options
+
+
+class RealtimeSetup:
+    """Applies RealtimeOptions to this process from the thread that runs the executor.
+
+    `start()` pins the threads and sets the timer slack; `tick(now)` (every loop iteration;
+    it costs a comparison) raises the helper threads after `settle` s of spinning, when the
+    executor, DDS and timer threads exist, and again every `every` s for threads started
+    later. `timeout` is the executor wait to use.
+    """
+
+    def __init__(self, options: RealtimeOptions, settle: float = 0.2,
+                 every: float = 2.0) -> None:
+        """Prepare to apply options (nothing happens before start)."""
+        reason = options.reason()
+        if reason:
+            raise ValueError(reason)
+        self.options = options
+        self.timeout = 0.0 if options.busy_poll else 0.01
+        self._settle, self._every = settle, every
+        self._next: Optional[float] = None
+        self._thread = threading.get_native_id()
+        self.pinned = self.raised = 0
+
+    def start(self, now: float) -> None:
+        """Pin every thread (if asked) and, for busy polling, set the timer slack to 1 ns."""
+        o = self.options
+        self._thread = threading.get_native_id()
+        if o.cpus:
+            self.pinned = pin_threads(o.cpus)
+        if o.busy_poll:
+            set_timer_slack(1)
+        self._next = now + self._settle if o.helper_priority else None
+
+    def tick(self, now: float) -> None:
+        """Raise helper threads when due (see the class)."""
+        if self._next is not None and now >= self._next:
+            self._next = now + self._every
+            self.raised += raise_helper_threads(self.options.helper_priority, self._thread)

@@ -1,0 +1,112 @@
+"""Process real-time set-up: option parsing and validation, pinning, helper threads."""
+
+import os
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from orthowrist_ros.nodes import realtime as rt
+
+
+def test_parse_cpus():
+    assert rt.parse_cpus('') == ()
+    assert rt.parse_cpus('1') == (1,)
+    assert rt.parse_cpus('0-2, 1') == (0, 1, 2)
+    for bad, part in (('x', "'x'"), ('1,a-2', "'a-2'"), ('3-1', "'3-1'"), ('-1', "'-1'")):
+        with pytest.raises(ValueError, match=part):
+            rt.parse_cpus(bad)
+
+
+def test_options_name_what_is_wrong():
+    allowed = sorted(os.sched_getaffinity(0))
+    assert rt.RealtimeOptions().reason() == ''
+    assert not rt.RealtimeOptions().active
+    assert rt.RealtimeOptions((allowed[0],), True, 50).reason() == ''
+    assert 'CPU [4096] not among the CPUs' in rt.RealtimeOptions((4096,)).reason()
+    reason = rt.RealtimeOptions(helper_priority=100).reason()
+    assert 'not 0 (off) or a SCHED_FIFO priority' in reason
+    env = {'ORTHOWRIST_CPUS': str(allowed[-1]), 'ORTHOWRIST_BUSY_POLL': '1',
+           'ORTHOWRIST_HELPER_PRIORITY': '20'}
+    assert rt.RealtimeOptions.from_environ(env) == rt.RealtimeOptions((allowed[-1],), True, 20)
+    assert rt.RealtimeOptions.from_environ({}) == rt.RealtimeOptions()
+    for key, value, text in (('ORTHOWRIST_BUSY_POLL', 'yes', 'ORTHOWRIST_BUSY_POLL'),
+                             ('ORTHOWRIST_HELPER_PRIORITY', 'high', 'ORTHOWRIST_HELPER_PRIORITY'),
+                             ('ORTHOWRIST_CPUS', '1-x', "'1-x'")):
+        with pytest.raises(ValueError, match=text):
+            rt.RealtimeOptions.from_environ({key: value})
+
+
+_CHILD = r'''
+import os, sys, threading, time, json
+from orthowrist_ros.nodes import realtime as rt
+cpu = int(sys.argv[1])
+stop = threading.Event()
+helper = threading.Thread(target=stop.wait)
+helper.start()
+setup = rt.RealtimeSetup(rt.RealtimeOptions((cpu,), True, int(sys.argv[2])), settle=0.0)
+setup.start(0.0)
+late = threading.Thread(target=stop.wait)  # started after the pinning: inherits it
+late.start()
+try:
+    setup.tick(1.0)
+    error = None
+except ValueError as exc:
+    error = str(exc)
+main = threading.get_native_id()
+out = {'error': error, 'pinned': setup.pinned, 'raised': setup.raised,
+       'timeout': setup.timeout, 'threads': {}}
+for t in (helper, late):
+    out['threads'][t.native_id] = [sorted(os.sched_getaffinity(t.native_id)),
+                                   os.sched_getscheduler(t.native_id)]
+out['main'] = [sorted(os.sched_getaffinity(main)), os.sched_getscheduler(main)]
+stop.set()
+print(json.dumps(out))
+'''
+
+
+def test_setup_pins_every_thread_and_raises_the_helpers():
+    # In a child process, so this test process keeps its own affinity and scheduling.
+    import json
+    cpu = sorted(os.sched_getaffinity(0))[-1]
+    r = subprocess.run([sys.executable, '-c', _CHILD, str(cpu), '10'], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out['timeout'] == 0.0 and out['pinned'] >= 2
+    assert out['main'] == [[cpu], os.SCHED_OTHER]  # the executor's thread stays as it was
+    if out['error'] is not None:
+        assert 'not permitted' in out['error'] and 'CAP_SYS_NICE' in out['error']
+        pytest.skip(f'SCHED_FIFO not permitted here: {out["error"]}')
+    assert out['raised'] >= 2
+    for affinity, policy in out['threads'].values():
+        assert affinity == [cpu] and policy == os.SCHED_FIFO
+
+
+def test_tick_raises_only_when_due():
+    setup = rt.RealtimeSetup(rt.RealtimeOptions(helper_priority=10), settle=0.5, every=2.0)
+    calls = []
+    original = rt.raise_helper_threads
+    rt.raise_helper_threads = lambda priority, keep: calls.append((priority, keep)) or 1
+    try:
+        setup.start(100.0)
+        for now in (100.0, 100.4, 100.5, 101.0, 102.4, 102.5, 104.6):
+            setup.tick(now)
+    finally:
+        rt.raise_helper_threads = original
+    assert [p for p, _ in calls] == [10, 10, 10]  # at 100.5, 102.5, 104.6
+    assert setup.raised == 3 and setup.timeout == 0.01
+    assert calls[0][1] == threading.get_native_id()
+
+
+def test_timer_slack_is_per_thread():
+    result = {}
+
+    def body():
+        result['old'] = rt.set_timer_slack(1)
+        result['now'] = rt.set_timer_slack(result['old'])
+    t = threading.Thread(target=body)
+    t.start()
+    t.join(10.0)
+    assert result['now'] == 1 and result['old'] > 0
