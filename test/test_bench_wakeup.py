@@ -42,3 +42,26 @@ def test_bench_wakeup_cli(capfd, monkeypatch, domain_id):
         assert r[way]['cycles'] > 10
         assert 0.0 <= r[way]['p50_ms'] <= r[way]['p99_ms'] <= r[way]['max_ms']
     assert r['period_ms'] == 2.0 and r['machine']['nproc'] >= 1
+
+
+def test_gap_summary_shares_of_the_time():
+    from orthowrist_ros.analysis.bench_wakeup import gap_summary
+
+    ms = 1_000_000
+    s = gap_summary([300_000, 2 * ms, 7 * ms], 1000 * ms)
+    assert s['max_ms'] == 7.0 and s['span_s'] == 1.0
+    assert s['over_0.2_ms'] == {'count': 3, 'time_percent': pytest.approx(0.93)}
+    assert s['over_1_ms'] == {'count': 2, 'time_percent': pytest.approx(0.9)}
+    assert s['over_5_ms'] == {'count': 1, 'time_percent': pytest.approx(0.7)}
+    assert gap_summary([], 0)['over_1_ms'] == {'count': 0, 'time_percent': 0.0}
+
+
+def test_bench_floor_cli(capsys):
+    import os
+
+    cpu = sorted(os.sched_getaffinity(0))[0]
+    assert main(['bench', 'floor', '--cpus', str(cpu), '--duration', '0.2', '--json']) == 0
+    r = json.loads(capsys.readouterr().out)
+    (loop,) = r['loops']
+    assert loop['cpu'] == cpu and loop['span_s'] >= 0.2  # the loop runs the whole duration
+    assert set(loop) >= {'max_ms', 'over_0.2_ms', 'over_0.5_ms', 'over_1_ms', 'over_5_ms'}

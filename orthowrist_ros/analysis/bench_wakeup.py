@@ -115,3 +115,59 @@ def run_wakeup_bench(rate_hz: float = 1000.0, duration_s: float = 10.0,
         rclpy.shutdown(context=context)
     return {'rate_hz': rate_hz, 'duration_s': duration_s, 'executor': executor,
             'period_ms': period_ns * 1e-6, 'machine': machine(), **results}
+
+
+# --------------------------------------------------------------------------------------------
+# The machine's floor: how long a thread that never sleeps goes without running
+
+GAP_THRESHOLDS_MS = (0.2, 0.5, 1.0, 5.0)
+
+
+def gap_summary(gaps_ns: List[int], span_ns: int) -> Dict[str, object]:
+    """Gaps [ns] of a busy loop over span_ns: count and share of the time above each threshold.
+
+    A gap is the time between two consecutive reads of the clock by a loop that does nothing
+    else: time the CPU was taken from it (the hypervisor or the kernel). A cycle whose deadline
+    falls in a gap longer than a period is late whatever the process does.
+    """
+    out: Dict[str, object] = {'span_s': span_ns * 1e-9,
+                              'max_ms': max(gaps_ns, default=0) * 1e-6}
+    for ms in GAP_THRESHOLDS_MS:
+        above = [g for g in gaps_ns if g > ms * 1e6]
+        out[f'over_{ms:g}_ms'] = {'count': len(above),
+                                  'time_percent': 100.0 * sum(above) / span_ns if span_ns else 0.0}
+    return out
+
+
+def busy_gaps(cpu: Optional[int], duration_s: float, floor_ns: int = 100_000
+              ) -> Dict[str, object]:
+    """Spin for duration_s [s] (on `cpu`, if given) and summarise the gaps over floor_ns."""
+    import os
+
+    if cpu is not None:
+        os.sched_setaffinity(0, {cpu})
+    clock = time.perf_counter_ns
+    gaps: List[int] = []
+    start = last = clock()
+    end = start + int(duration_s * 1e9)
+    while last < end:
+        now = clock()
+        if now - last > floor_ns:
+            gaps.append(now - last)
+        last = now
+    return {'cpu': cpu, **gap_summary(gaps, last - start)}
+
+
+def run_busy_gap_bench(cpus: List[Optional[int]], duration_s: float = 10.0) -> dict:
+    """Busy loops, one process per entry of cpus (None: unpinned), all at once; their gaps.
+
+    Processes, not threads: two Python threads would take the GIL from each other.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing
+
+    from .bench_pipeline import machine
+
+    with ProcessPoolExecutor(len(cpus), mp_context=multiprocessing.get_context('spawn')) as pool:
+        runs = list(pool.map(busy_gaps, cpus, [duration_s] * len(cpus)))
+    return {'duration_s': duration_s, 'loops': runs, 'machine': machine()}

@@ -276,8 +276,37 @@ def _add_wakeup(suites: 'argparse._SubParsersAction') -> None:
     p.set_defaults(func=_wakeup)
 
 
+def _floor(args: argparse.Namespace) -> int:
+    from ..analysis.bench_wakeup import GAP_THRESHOLDS_MS, run_busy_gap_bench
+    from ..nodes.realtime import parse_cpus
+
+    cpus = list(parse_cpus(args.cpus)) or [None]
+    r = run_busy_gap_bench(cpus, args.duration)
+    lines = [f'busy loops without sleeping, {len(cpus)} at once for {args.duration:g} s: time '
+             'the CPU was taken from them']
+    for loop in r['loops']:
+        parts = ', '.join(f"> {ms:g} ms: {loop[f'over_{ms:g}_ms']['count']} "
+                          f"({loop[f'over_{ms:g}_ms']['time_percent']:.3f} % of the time)"
+                          for ms in GAP_THRESHOLDS_MS)
+        where = 'unpinned' if loop['cpu'] is None else f"CPU {loop['cpu']}"
+        lines.append(f"  {where}: {parts}; max {loop['max_ms']:.2f} ms")
+    _print(r, args.json, lines)
+    return 0
+
+
+def _add_floor(suites: 'argparse._SubParsersAction') -> None:
+    p = suites.add_parser('floor', help='time a never-sleeping loop loses (the VM floor)',
+                          description='One busy process per CPU of --cpus (default: one, '
+                                      'unpinned), all at once: the gaps in their clock reads '
+                                      'are time the machine ran something else. No ROS.')
+    p.add_argument('--cpus', default='', metavar='LIST', help="e.g. '0,1' (default: unpinned)")
+    p.add_argument('--duration', type=float, default=10.0, help='seconds')
+    p.add_argument('--json', action='store_true', help='print the figures as JSON')
+    p.set_defaults(func=_floor)
+
+
 _SUITES: List[Callable[['argparse._SubParsersAction'], None]] = [
-    _add_model, _add_recorder, _add_pipeline, _add_soak, _add_wakeup]
+    _add_model, _add_recorder, _add_pipeline, _add_soak, _add_wakeup, _add_floor]
 
 
 def register(subparsers: 'argparse._SubParsersAction') -> None:
