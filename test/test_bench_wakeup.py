@@ -65,3 +65,25 @@ def test_bench_floor_cli(capsys):
     (loop,) = r['loops']
     assert loop['cpu'] == cpu and loop['span_s'] >= 0.2  # the loop runs the whole duration
     assert set(loop) >= {'max_ms', 'over_0.2_ms', 'over_0.5_ms', 'over_1_ms', 'over_5_ms'}
+
+
+def test_c_floor_tool_builds_and_runs(tmp_path):
+    # tools/wakeup_floor.c: the floor without Python (README, Performance).
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    cc = shutil.which('cc') or shutil.which('gcc')
+    if cc is None:
+        pytest.skip('no C compiler')
+    src = Path(__file__).resolve().parent.parent / 'tools' / 'wakeup_floor.c'
+    exe = tmp_path / 'wakeup_floor'
+    subprocess.run([cc, '-O2', '-Wall', '-Werror', '-o', str(exe), str(src)], check=True,
+                   timeout=60)
+    busy = subprocess.run([str(exe), 'busy', '0.1'], capture_output=True, text=True, timeout=30)
+    assert busy.returncode == 0 and 'gaps > 1.0 ms:' in busy.stdout and 'max ' in busy.stdout
+    sleep = subprocess.run([str(exe), 'sleep', '0.1'], capture_output=True, text=True,
+                           timeout=30)
+    assert sleep.returncode == 0 and ' cycles: p50 ' in sleep.stdout
+    assert subprocess.run([str(exe), 'nap', '1'], capture_output=True, timeout=30
+                          ).returncode == 2
