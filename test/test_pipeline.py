@@ -77,3 +77,26 @@ def test_pipeline_as_separate_processes(domain_id):
     # The motor process tracks the commands it receives over DDS (paired by stamp).
     assert max(result['tracking_rms_rad'].values()) < 1e-4
     assert result['latency_ms']['p50'] > 0.0
+
+
+def test_pipeline_bench_real_time_set_up_and_recorder_process(domain_id):
+    """One process pinned and busy-polling, the recorder as a process of its own."""
+    import os
+
+    from orthowrist_ros.analysis.bench_pipeline import run_pipeline_bench
+    from orthowrist_ros.nodes.realtime import RealtimeOptions
+
+    allowed = os.sched_getaffinity(0)
+    cpu = sorted(allowed)[-1]
+    result = run_pipeline_bench(1000.0, 1.0, domain_id=domain_id, record=True,
+                                recorder_process=True,
+                                realtime=RealtimeOptions((cpu,), busy_poll=True))
+    rt = result['realtime']
+    assert rt['cpus'] == [cpu] and rt['busy_poll'] and rt['threads_pinned'] > 0
+    # The bench pinned this very process while it ran, and let it go after.
+    assert os.sched_getaffinity(0) == allowed
+    assert result['recorder_process'] and result['messages']['tool_setpoint'] > 500
+    assert result['lost_total'] == 0
+    rec = result['recorder']
+    assert rec['received'] == rec['written'] > 0 and not rec['error']
+    assert rec['pipeline_topics']['/joint_states']['received'] > 0

@@ -61,6 +61,9 @@ for t in (helper, late):
     out['threads'][t.native_id] = [sorted(os.sched_getaffinity(t.native_id)),
                                    os.sched_getscheduler(t.native_id)]
 out['main'] = [sorted(os.sched_getaffinity(main)), os.sched_getscheduler(main)]
+setup.stop()
+out['after'] = [[sorted(os.sched_getaffinity(t.native_id)), os.sched_getscheduler(t.native_id)]
+                for t in (helper, late)]
 stop.set()
 print(json.dumps(out))
 '''
@@ -82,6 +85,8 @@ def test_setup_pins_every_thread_and_raises_the_helpers():
     assert out['raised'] >= 2
     for affinity, policy in out['threads'].values():
         assert affinity == [cpu] and policy == os.SCHED_FIFO
+    allowed = sorted(os.sched_getaffinity(0))
+    assert out['after'] == [[allowed, os.SCHED_OTHER]] * 2  # stop() undid it all
 
 
 def test_tick_raises_only_when_due():

@@ -539,14 +539,17 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                        domain_id: Optional[int] = None, bin_dir: Optional[str] = None,
                        record: bool = False, rss_interval_s: float = 0.0,
                        bag_dir: Optional[str] = None, warmup_s: float = 1.0,
-                       recorder_thread: bool = False, realtime=None) -> dict:
+                       recorder_thread: bool = False, realtime=None,
+                       recorder_process: bool = False) -> dict:
     """Run the pipeline for duration_s [s] at rate_hz [Hz]; return its figures.
 
     executor: 'events' or 'single' (for the single process, and for the node processes).
     record: also run the recorder (bag in bag_dir, default a temporary directory, removed);
     in one process on the pipeline's executor (as wrist_bringup composes it) or, with
     recorder_thread, on an executor of its own in a thread (slower here: the two threads
-    contend for the GIL and each executor has its own overhead).
+    contend for the GIL and each executor has its own overhead) or, with recorder_process, as
+    the recorder_node executable in a process of its own (on the CPUs the real-time set-up
+    leaves free, if it pins the pipeline).
     rss_interval_s > 0: sample the RSS of the pipeline process(es) that often.
     realtime: nodes.realtime.RealtimeOptions for the one process (CPU affinity, busy polling,
     helper threads at SCHED_FIFO), as wrist_bringup's parameters of the same names set them.
@@ -562,6 +565,8 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
     from ..nodes.realtime import RealtimeOptions, RealtimeSetup
 
     realtime = realtime or RealtimeOptions()
+    if recorder_process and (multiprocess or recorder_thread):
+        raise ValueError('recorder_process is for the single process, without recorder_thread')
     if multiprocess and realtime.active:
         raise ValueError('the real-time options (--cpus, --busy-poll, --helper-priority) are '
                          'for the single process; node processes read $ORTHOWRIST_CPUS, ...')
@@ -580,15 +585,19 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                                            bin_dir, overrides, record, bags, rss_interval_s,
                                            warmup_s)
             else:
+                recorder = None
+                if record and recorder_process:
+                    recorder = (domain, bin_dir, executor)
                 result = _run_single(context, rate_hz, duration_s, executor, overrides,
-                                     record, bags, rss_interval_s, warmup_s, make_executor,
-                                     recorder_thread, setup)
+                                     record and recorder is None, bags, rss_interval_s,
+                                     warmup_s, make_executor, recorder_thread, setup, recorder)
         finally:
             rclpy.try_shutdown(context=context)
     result.update({'mode': 'multiprocess' if multiprocess else 'single process',
                    'executor': executor, 'rate_hz_requested': rate_hz,
                    'duration_s': duration_s, 'record': record, 'domain_id': domain,
                    'recorder_thread': bool(record and recorder_thread and not multiprocess),
+                   'recorder_process': bool(record and recorder_process),
                    'realtime': {'cpus': list(realtime.cpus), 'busy_poll': realtime.busy_poll,
                                 'helper_priority': realtime.helper_priority,
                                 'threads_pinned': setup.pinned,
@@ -654,10 +663,33 @@ class _Spinner:
 
 
 def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
-                rss_interval_s, warmup_s, make_executor, recorder_thread, setup) -> dict:
+                rss_interval_s, warmup_s, make_executor, recorder_thread, setup,
+                recorder_process=None) -> dict:
+    # recorder_process: (domain, bin_dir, executor) to run recorder_node as its own process.
+    procs: List[subprocess.Popen] = []
+    if recorder_process is not None:
+        domain, bin_dir, kind = recorder_process
+        others = sorted(os.sched_getaffinity(0) - set(setup.options.cpus))
+        env = {'ORTHOWRIST_CPUS': ','.join(map(str, others))} if setup.options.cpus and \
+            others else {}
+        procs = _start_processes(domain, {'recorder_node': {'output_dir': bags}}, bin_dir,
+                                 ('recorder_node',), kind, env)
     setup.start(time.monotonic())  # before the nodes: their threads inherit the affinity
     probe = _probe_node_class()(rate_hz, context=context)
-    nodes = _build_suite(context, overrides, record, bags)
+    try:
+        if procs:
+            # The recorder process up (in the graph) before the set-points start.
+            waiter = make_executor(context, executor)
+            waiter.add_node(probe)
+            _spin_for(waiter, 30.0, lambda: 'recorder' in probe.get_node_names())
+            waiter.remove_node(probe)
+            waiter.shutdown(timeout_sec=0.5)
+            if 'recorder' not in probe.get_node_names():
+                raise RuntimeError('the recorder process did not come up: ' + _tails(procs))
+        nodes = _build_suite(context, overrides, record, bags)
+    except BaseException:
+        _stop_processes(procs)
+        raise
     recorder = next((n for n in nodes if n.get_name() == 'recorder'), None)
     cpu = CallbackCpu(nodes)
     ex = make_executor(context, executor)
@@ -723,6 +755,9 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
         for node in [probe] + nodes:
             node.destroy_node()
         ex.shutdown(timeout_sec=0.5)
+        setup.stop()
+        if procs:
+            recorder_report = _last_json(_stop_processes(procs).get('recorder_node', ''))
     if recorder_report is not None:
         result['recorder'] = _recorder_figures(recorder_report)
     return result
@@ -819,9 +854,10 @@ def _config_file() -> Optional[Path]:
 
 def _start_processes(domain: int, overrides: Dict[str, dict], bin_dir: Optional[str],
                      executables: Sequence[str] = NODE_EXECUTABLES,
-                     executor: str = 'events') -> List[subprocess.Popen]:
+                     executor: str = 'events', extra_env: Optional[Dict[str, str]] = None
+                     ) -> List[subprocess.Popen]:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1', ORTHOWRIST_EXECUTOR=executor)
+               PYTHONUNBUFFERED='1', ORTHOWRIST_EXECUTOR=executor, **(extra_env or {}))
     directory = Path(bin_dir) if bin_dir else Path(sys.executable).parent
     config = _config_file()
     procs = []

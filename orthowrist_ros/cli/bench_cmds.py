@@ -172,7 +172,8 @@ def _pipeline(args: argparse.Namespace) -> int:
     r = run_pipeline_bench(args.rate, args.duration, args.multiprocess, args.executor,
                            domain_id=_domain_of(args), record=args.record,
                            rss_interval_s=args.rss_interval,
-                           recorder_thread=args.recorder_thread, realtime=_realtime_of(args))
+                           recorder_thread=args.recorder_thread, realtime=_realtime_of(args),
+                           recorder_process=args.recorder_process)
     ok, why = sustained(r)
     r['meets_targets'] = ok
     r['targets_missed'] = why
@@ -195,6 +196,9 @@ def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
     p.add_argument('--recorder-thread', action='store_true',
                    help='one process: spin the recorder on an executor of its own in a '
                         "thread instead of the pipeline's executor (as wrist_bringup does)")
+    p.add_argument('--recorder-process', action='store_true',
+                   help='one process: run recorder_node as a process of its own (on the CPUs '
+                        'that --cpus leaves free)')
     p.add_argument('--rss-interval', type=float, default=0.0,
                    help='sample the RSS every this many seconds (0: not)')
     p.add_argument('--max-rate', metavar='HZ,HZ,...',
@@ -209,7 +213,8 @@ def _soak(args: argparse.Namespace) -> int:
 
     r = run_pipeline_bench(args.rate, args.duration, args.multiprocess, args.executor,
                            domain_id=_domain_of(args), record=True,
-                           rss_interval_s=args.rss_interval, realtime=_realtime_of(args))
+                           rss_interval_s=args.rss_interval, realtime=_realtime_of(args),
+                           recorder_process=args.recorder_process)
     rss = r['rss']['total']
     rec = r['recorder']
     expected = r['expected_setpoints']
@@ -241,6 +246,9 @@ def _add_soak(suites: 'argparse._SubParsersAction') -> None:
     p.add_argument('--rss-interval', type=float, default=5.0, help='RSS sample period [s]')
     p.add_argument('--max-growth-mb', type=float, default=16.0,
                    help='allowed RSS growth after the first minute [MB] (default 16)')
+    p.add_argument('--recorder-process', action='store_true',
+                   help='run recorder_node as a process of its own (on the CPUs that --cpus '
+                        'leaves free)')
     _add_realtime_arguments(p)
     _add_ros_arguments(p)
     p.set_defaults(func=_soak)

@@ -518,6 +518,7 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
             spin_once(timeout_sec=timeout)
             setup.tick(time.monotonic())
     finally:
+        setup.stop()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         for node in nodes:

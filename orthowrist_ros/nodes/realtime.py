@@ -67,6 +67,10 @@ def pin_threads(cpus: Iterable[int]) -> int:
     reason = cpus_reason(sorted(cpus))
     if reason:
         raise ValueError(reason)
+    return _set_affinity(cpus)
+
+
+def _set_affinity(cpus: set) -> int:
     moved = 0
     for tid in os.listdir('/proc/self/task'):
         try:
@@ -125,6 +129,19 @@ def raise_helper_threads(priority: int, keep: int) -> int:
     return changed
 
 
+def lower_threads(keep: int) -> int:
+    """Put every SCHED_FIFO thread of this process but `keep` back to SCHED_OTHER."""
+    changed = 0
+    for tid in (int(t) for t in os.listdir('/proc/self/task')):
+        try:
+            if tid != keep and os.sched_getscheduler(tid) == os.SCHED_FIFO:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+                changed += 1
+        except ProcessLookupError:
+            continue
+    return changed
+
+
 @dataclass(frozen=True)
 class RealtimeOptions:
     """How the process runs its executor loop (all off by default: a plain process).
@@ -173,7 +190,7 @@ class RealtimeSetup:
     `start()` pins the threads and sets the timer slack; `tick(now)` (every loop iteration;
     it costs a comparison) raises the helper threads after `settle` s of spinning, when the
     executor, DDS and timer threads exist, and again every `every` s for threads started
-    later. `timeout` is the executor wait to use.
+    later; `stop()` undoes both. `timeout` is the executor wait to use.
     """
 
     def __init__(self, options: RealtimeOptions, settle: float = 0.2,
@@ -187,17 +204,31 @@ class RealtimeSetup:
         self._settle, self._every = settle, every
         self._next: Optional[float] = None
         self._thread = threading.get_native_id()
+        self._affinity = os.sched_getaffinity(0)
+        self._slack: Optional[int] = None
         self.pinned = self.raised = 0
 
     def start(self, now: float) -> None:
         """Pin every thread (if asked) and, for busy polling, set the timer slack to 1 ns."""
         o = self.options
         self._thread = threading.get_native_id()
+        self._affinity = os.sched_getaffinity(0)
         if o.cpus:
             self.pinned = pin_threads(o.cpus)
-        if o.busy_poll:
-            set_timer_slack(1)
+        self._slack = set_timer_slack(1) if o.busy_poll else None
         self._next = now + self._settle if o.helper_priority else None
+
+    def stop(self) -> None:
+        """Undo start and tick for every thread still running (the process goes on)."""
+        o = self.options
+        self._next = None
+        if o.helper_priority:
+            lower_threads(self._thread)
+        if o.cpus:
+            _set_affinity(self._affinity)  # what this thread had: allowed, not re-checked
+        if self._slack is not None:
+            set_timer_slack(self._slack)
+            self._slack = None
 
     def tick(self, now: float) -> None:
         """Raise helper threads when due (see the class)."""
