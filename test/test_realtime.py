@@ -52,7 +52,7 @@ late.start()
 try:
     setup.tick(1.0)
     error = None
-except ValueError as exc:
+except rt.RealtimeRefused as exc:
     error = str(exc)
 main = threading.get_native_id()
 out = {'error': error, 'pinned': setup.pinned, 'raised': setup.raised,
@@ -115,3 +115,32 @@ def test_timer_slack_is_per_thread():
     t.start()
     t.join(10.0)
     assert result['now'] == 1 and result['old'] > 0
+
+
+_UNPRIVILEGED = r'''
+import os, resource, threading
+from orthowrist_ros.nodes import realtime as rt
+resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
+os.setgid(65534)
+os.setuid(65534)  # nobody: no CAP_SYS_NICE, and no real-time priority allowed
+stop = threading.Event()
+threading.Thread(target=stop.wait).start()
+setup = rt.RealtimeSetup(rt.RealtimeOptions(helper_priority=10), settle=0.0)
+setup.start(0.0)
+try:
+    setup.tick(1.0)
+    print('raised')
+except rt.RealtimeRefused as exc:
+    print(exc)
+stop.set()
+'''
+
+
+def test_helper_priority_refused_without_the_privilege():
+    if os.geteuid() != 0:
+        pytest.skip('needs root to drop to an unprivileged user')
+    r = subprocess.run([sys.executable, '-c', _UNPRIVILEGED], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert 'helper threads at SCHED_FIFO 10: not permitted' in r.stdout
+    assert 'CAP_SYS_NICE or RLIMIT_RTPRIO >= 10' in r.stdout

@@ -32,7 +32,7 @@ from .messages import (
     TORQUE_COMMANDS)
 from .motor_node import MotorNode
 from .parameters import NodeParameters, Spec
-from .realtime import RealtimeOptions
+from .realtime import RealtimeOptions, RealtimeRefused
 from .trajectory_node import TrajectoryNode
 
 SPECS = (
@@ -311,7 +311,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
         try:
             spin_nodes(suite.nodes, context, make_executor(context, node.params['executor']),
                        until=done, realtime=realtime_options(node.params))
-        except ValueError as exc:  # a real-time set-up the system refused (permissions)
+        except RealtimeRefused as exc:
             rclpy.logging.get_logger('wrist_bringup').fatal(f'stopped: {exc}')
             return 2
         summary = suite.summary()

@@ -157,7 +157,7 @@ class DynamicsNode(Node):
             self._outside_latched = (f'command at q = {[round(x, 4) for x in q]} rad is '
                                      f'outside the {math.degrees(self.max_tilt):.1f} deg cone')
         tau1, tau2 = self.point.torques(q, qd, qdd, ext)
-        t = stamp_ns * 1e-9
+        t = stamp[0] + stamp[1] * 1e-9
         self.torque[0].update(tau1)
         self.torque[1].update(tau2)
         self.torque_rms[0].update(self.rms[0].add(t, tau1))

@@ -37,7 +37,7 @@ from trajectory_msgs.msg import (
 
 from ..model.kinematics import ACTUATOR_NAMES, check_direction_point, JOINT_NAMES
 from . import wire
-from .realtime import RealtimeOptions, RealtimeSetup
+from .realtime import RealtimeOptions, RealtimeRefused, RealtimeSetup
 
 Vec = Tuple[float, float, float]
 
@@ -553,7 +553,7 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
         try:
             spin_nodes(nodes, context, make_executor(
                 context, os.environ.get('ORTHOWRIST_EXECUTOR', 'events')), realtime=realtime)
-        except ValueError as exc:  # a real-time set-up the system refused (permissions)
+        except RealtimeRefused as exc:
             rclpy.logging.get_logger('orthowrist').fatal(f'stopped: {exc}')
             return 2
         return 0

@@ -93,6 +93,10 @@ def set_timer_slack(ns: int) -> int:
     return old
 
 
+class RealtimeRefused(RuntimeError):
+    """The system refused a real-time setting that the options are valid for (permissions)."""
+
+
 def helper_priority_reason(priority: int) -> str:
     """Why a SCHED_FIFO priority is refused ('' when it is not): 0 (off) or 1 - 99."""
     if not isinstance(priority, int) or isinstance(priority, bool):
@@ -107,7 +111,7 @@ def raise_helper_threads(priority: int, keep: int) -> int:
     """Run every thread of this process but `keep` (a native id) at SCHED_FIFO `priority`.
 
     Returns how many threads changed. PermissionError (no CAP_SYS_NICE, RLIMIT_RTPRIO too
-    low) is raised as ValueError saying so.
+    low) is raised as RealtimeRefused saying so.
     """
     changed = 0
     param = os.sched_param(priority)
@@ -123,9 +127,9 @@ def raise_helper_threads(priority: int, keep: int) -> int:
         except ProcessLookupError:
             continue
         except PermissionError as exc:
-            raise ValueError(f'helper threads at SCHED_FIFO {priority}: not permitted '
-                             f'({exc.strerror}; needs CAP_SYS_NICE or RLIMIT_RTPRIO >= '
-                             f'{priority})') from None
+            raise RealtimeRefused(
+                f'helper threads at SCHED_FIFO {priority}: not permitted ({exc.strerror}; '
+                f'needs CAP_SYS_NICE or RLIMIT_RTPRIO >= {priority})') from None
     return changed
 
 
