@@ -688,6 +688,7 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
                 raise RuntimeError('the recorder process did not come up: ' + _tails(procs))
         nodes = _build_suite(context, overrides, record, bags)
     except BaseException:
+        setup.stop()
         _stop_processes(procs)
         raise
     recorder = next((n for n in nodes if n.get_name() == 'recorder'), None)
@@ -909,15 +910,19 @@ def max_sustained_rate(rates: Sequence[float], duration_s: float, executor: str 
     """Run each rate (ascending) and return the highest one sustained.
 
     Sustained means: every topic within rate_tolerance of the rate, late or missed cycles
-    <= late_percent %, nothing lost and set-point -> torque command p99 under one period.
+    <= late_percent %, nothing lost and set-point -> torque command p99 under one period;
+    'highest_p99_under_period_hz' is the highest rate that meets all but the late share.
     """
     runs = []
-    best = None
+    best = best_p99 = None
     for rate in sorted(rates):
         r = run_pipeline_bench(rate, duration_s, multiprocess, executor, domain_id=domain_id,
                                realtime=realtime)
         ok, why = sustained(r, late_percent, rate_tolerance)
+        # The rate held, nothing lost and p99 under a period, late cycles not counted.
+        held = sustained(r, 100.0, rate_tolerance)[0]
         runs.append({'rate_hz': rate, 'sustained': ok, 'why_not': why,
+                     'p99_under_period': held,
                      'rate_hz_by_topic': r['rate_hz'], 'arrival_rate_hz': r['arrival_rate_hz'],
                      'cycles': r['cycles'], 'latency_ms': r['latency_ms'],
                      'lost_total': r['lost_total'],
@@ -927,7 +932,10 @@ def max_sustained_rate(rates: Sequence[float], duration_s: float, executor: str 
             log(f'{rate:g} Hz: {"sustained" if ok else "NOT sustained: " + why}')
         if ok:
             best = rate
-    return {'highest_sustained_hz': best, 'runs': runs, 'executor': executor,
+        if held:
+            best_p99 = rate
+    return {'highest_sustained_hz': best, 'highest_p99_under_period_hz': best_p99,
+            'runs': runs, 'executor': executor,
             'multiprocess': multiprocess, 'duration_s': duration_s,
             'realtime': r['realtime'] if runs else None, 'machine': machine()}
 

@@ -167,7 +167,9 @@ def _pipeline(args: argparse.Namespace) -> int:
         r = max_sustained_rate(rates, args.duration, args.executor, args.multiprocess,
                                domain_id=_domain_of(args),
                                log=None if args.json else print, realtime=_realtime_of(args))
-        _print(r, args.json, [f"highest sustained rate: {r['highest_sustained_hz']} Hz"])
+        _print(r, args.json, [
+            f"highest sustained rate: {r['highest_sustained_hz']} Hz; highest with p99 under "
+            f"a period (late cycles not counted): {r['highest_p99_under_period_hz']} Hz"])
         return 0
     r = run_pipeline_bench(args.rate, args.duration, args.multiprocess, args.executor,
                            domain_id=_domain_of(args), record=args.record,
