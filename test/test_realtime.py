@@ -144,3 +144,33 @@ def test_helper_priority_refused_without_the_privilege():
     assert r.returncode == 0, r.stderr
     assert 'helper threads at SCHED_FIFO 10: not permitted' in r.stdout
     assert 'CAP_SYS_NICE or RLIMIT_RTPRIO >= 10' in r.stdout
+
+
+def test_node_executable_reads_the_environment(domain_id):
+    # $ORTHOWRIST_CPUS / $ORTHOWRIST_BUSY_POLL in a node process; a bad value refused, status 2.
+    from pathlib import Path
+    exe = str(Path(sys.executable).parent / 'ik_node')
+    cpu = sorted(os.sched_getaffinity(0))[-1]
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    bad = subprocess.run([exe], env=dict(env, ORTHOWRIST_CPUS='one'), capture_output=True,
+                         text=True, timeout=60)
+    assert bad.returncode == 2 and "CPU list 'one'" in bad.stdout + bad.stderr
+    p = subprocess.Popen([exe], env=dict(env, ORTHOWRIST_CPUS=str(cpu), ORTHOWRIST_BUSY_POLL='1'),
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        def pinned():
+            tasks = os.listdir(f'/proc/{p.pid}/task')
+            return len(tasks) > 3 and all(
+                os.sched_getaffinity(int(t)) == {cpu} for t in tasks)
+        deadline = 30.0
+        import time
+        start = time.monotonic()
+        while not pinned() and time.monotonic() - start < deadline and p.poll() is None:
+            time.sleep(0.05)
+        assert pinned(), 'the node did not pin its threads'
+        p.send_signal(__import__('signal').SIGINT)
+        assert p.wait(timeout=20) == 0
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(timeout=10)
