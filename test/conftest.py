@@ -19,6 +19,11 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 _LEASES = Path(tempfile.gettempdir()) / 'orthowrist_ros-domains'
 _START = (int(os.environ.get('ROS_DOMAIN_ID', '0')) * 37 + os.getpid()) % 100
 _DOMAINS = itertools.cycle(list(range(100 + _START, 200)) + list(range(100, 100 + _START)))
+# A domain rests this long after its lease ends before anyone leases it again: a participant
+# its test left behind (a process killed mid-run, a context torn down without goodbye) stays
+# in Fast DDS's discovery until its lease duration (20 s) expires, and was seen by the next
+# test on the domain (the recorder test recorded a stray /motor_node/transition_event).
+_REST_S = 25.0
 
 
 def lease_domain_id(timeout: float = 60.0) -> Tuple[int, Callable[[], None]]:
@@ -34,10 +39,28 @@ def lease_domain_id(timeout: float = 60.0) -> Tuple[int, Callable[[], None]]:
             except OSError:
                 os.close(fd)
                 continue
-            return domain, lambda fd=fd: os.close(fd)  # closing the file drops the lock
+            if not _rested(fd):
+                os.close(fd)
+                continue
+            return domain, lambda fd=fd: _release(fd)
         if time.monotonic() > deadline:
             raise RuntimeError(f'no free ROS domain in 100..199 (leases in {_LEASES})')
         time.sleep(0.1)
+
+
+def _rested(fd: int) -> bool:
+    # The lock file holds the wall time its last lease ended (empty: never leased).
+    text = os.pread(fd, 64, 0).decode(errors='replace').strip()
+    try:
+        return time.time() - float(text) >= _REST_S
+    except ValueError:
+        return True
+
+
+def _release(fd: int) -> None:
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f'{time.time():.3f}'.encode(), 0)
+    os.close(fd)  # closing the file drops the lock
 
 
 @pytest.fixture
