@@ -705,6 +705,13 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
     recorder_report = None
     try:
         _spin_for(ex, warmup_s, poll=cpu.rewrap, setup=setup)
+        if procs:
+            # The window starts once the recorder process subscribes to every pipeline topic.
+            def recording() -> bool:
+                topics = {name.lstrip('/') for name, _ in
+                          probe.get_subscriber_names_and_types_by_node('recorder', '/')}
+                return topics >= set(TOPICS)
+            _spin_for(ex, 10.0, until=recording, setup=setup)
         from ..nodes.messages import settle_gc
         settle_gc()  # as spin_nodes does in the executables
         cpu.rewrap()
