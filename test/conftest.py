@@ -19,10 +19,11 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 _LEASES = Path(tempfile.gettempdir()) / 'orthowrist_ros-domains'
 _START = (int(os.environ.get('ROS_DOMAIN_ID', '0')) * 37 + os.getpid()) % 100
 _DOMAINS = itertools.cycle(list(range(100 + _START, 200)) + list(range(100, 100 + _START)))
-# A domain rests this long after its lease ends before anyone leases it again: a participant
-# its test left behind (a process killed mid-run, a context torn down without goodbye) stays
-# in Fast DDS's discovery until its lease duration (20 s) expires, and was seen by the next
-# test on the domain (the recorder test recorded a stray /motor_node/transition_event).
+# A domain rests this long after its lease ends before anyone leases it again. With two suites
+# at once the recorder test twice recorded a /motor_node/transition_event no test of its own
+# had made; the likely source (not proven) is a participant an earlier test left on that
+# domain (a process killed mid-run), which Fast DDS keeps until its liveliness lease (20 s by
+# default) runs out.
 _REST_S = 25.0
 
 

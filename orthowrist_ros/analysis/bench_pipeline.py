@@ -585,12 +585,11 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                                            bin_dir, overrides, record, bags, rss_interval_s,
                                            warmup_s)
             else:
-                recorder = None
-                if record and recorder_process:
-                    recorder = (domain, bin_dir, executor)
+                separate = record and recorder_process
                 result = _run_single(context, rate_hz, duration_s, executor, overrides,
-                                     record and recorder is None, bags, rss_interval_s,
-                                     warmup_s, make_executor, recorder_thread, setup, recorder)
+                                     record and not separate, bags, rss_interval_s,
+                                     warmup_s, make_executor, recorder_thread, setup,
+                                     (domain, bin_dir) if separate else None)
         finally:
             rclpy.try_shutdown(context=context)
     result.update({'mode': 'multiprocess' if multiprocess else 'single process',
@@ -665,15 +664,15 @@ class _Spinner:
 def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
                 rss_interval_s, warmup_s, make_executor, recorder_thread, setup,
                 recorder_process=None) -> dict:
-    # recorder_process: (domain, bin_dir, executor) to run recorder_node as its own process.
+    # recorder_process: (domain, bin_dir) to run recorder_node as its own process.
     procs: List[subprocess.Popen] = []
     if recorder_process is not None:
-        domain, bin_dir, kind = recorder_process
+        domain, bin_dir = recorder_process
         others = sorted(os.sched_getaffinity(0) - set(setup.options.cpus))
         env = {'ORTHOWRIST_CPUS': ','.join(map(str, others))} if setup.options.cpus and \
             others else {}
         procs = _start_processes(domain, {'recorder_node': {'output_dir': bags}}, bin_dir,
-                                 ('recorder_node',), kind, env)
+                                 ('recorder_node',), executor, env)
     setup.start(time.monotonic())  # before the nodes: their threads inherit the affinity
     probe = _probe_node_class()(rate_hz, context=context)
     try:

@@ -17,6 +17,7 @@ p50, p99, p99.9, max [ms], and the share of cycles later than thresholds (the pe
 of it and 0.25 ms).
 """
 
+import os
 import time
 from typing import Dict, List, Optional
 
@@ -142,8 +143,6 @@ def gap_summary(gaps_ns: List[int], span_ns: int) -> Dict[str, object]:
 def busy_gaps(cpu: Optional[int], duration_s: float, floor_ns: int = 100_000
               ) -> Dict[str, object]:
     """Spin for duration_s [s] (on `cpu`, if given) and summarise the gaps over floor_ns."""
-    import os
-
     if cpu is not None:
         os.sched_setaffinity(0, {cpu})
     clock = time.perf_counter_ns

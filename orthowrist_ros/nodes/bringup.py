@@ -28,8 +28,8 @@ from .dynamics_node import DynamicsNode
 from .ik_node import IkNode
 from .messages import (
     COMMAND_QOS, JOINT_COMMANDS, JOINT_STATES, make_executor, read_joint_command_data,
-    read_joint_state_data, read_torque_command_data, spin_nodes, TOOL_SETPOINT,
-    TORQUE_COMMANDS)
+    read_joint_state_data, read_torque_command_data, spin_nodes, stamp_pair_nanoseconds,
+    TOOL_SETPOINT, TORQUE_COMMANDS)
 from .motor_node import MotorNode
 from .parameters import NodeParameters, Spec
 from .realtime import RealtimeOptions, RealtimeRefused
@@ -114,10 +114,10 @@ class SummaryNode(Node):
     def torque_commands_callback(self, data: bytes) -> None:
         """Peak feed-forward torques, latency, the commanded angles by stamp."""
         self.counts[TORQUE_COMMANDS] += 1
-        reason, (sec, nanosec), values = read_torque_command_data(data)
+        reason, pair, values = read_torque_command_data(data)
         if reason is not None:
             return
-        stamp = sec * 1_000_000_000 + nanosec
+        stamp = stamp_pair_nanoseconds(pair)
         self.latency_ns.append(self._now_ns() - stamp)
         measured = self._measured.pop(stamp, None)
         if measured is None:
@@ -131,7 +131,7 @@ class SummaryNode(Node):
     def joint_states_callback(self, data: bytes) -> None:
         """Peak measured rates and torques; tracking error against the command of the stamp."""
         self.counts[JOINT_STATES] += 1
-        reason, (sec, nanosec), position, velocity, effort = read_joint_state_data(data)
+        reason, pair, position, velocity, effort = read_joint_state_data(data)
         if reason is not None or len(position) < 2 or len(effort) < 2:
             return
         for i, x in enumerate(velocity[:4]):
@@ -141,7 +141,7 @@ class SummaryNode(Node):
             if abs(effort[i]) > self.delivered_peak[i]:
                 self.delivered_peak[i] = abs(effort[i])
         # Pair with the command of the same stamp, whichever of the two arrives first.
-        stamp = sec * 1_000_000_000 + nanosec
+        stamp = stamp_pair_nanoseconds(pair)
         measured = (position[0], position[1])
         cmd = self._commanded.pop(stamp, None)
         if cmd is None:

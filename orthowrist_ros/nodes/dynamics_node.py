@@ -33,8 +33,8 @@ from ..model.kinematics import ACTUATOR_NAMES
 from .diagnostics import (
     DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status)
 from .messages import (
-    COMMAND_QOS, JOINT_COMMANDS, read_joint_command_data, run_main, StampOrder,
-    torque_command_bytes, TOOL_WRENCH, TORQUE_COMMANDS)
+    COMMAND_QOS, JOINT_COMMANDS, read_joint_command_data, run_main, stamp_pair_nanoseconds,
+    stamp_pair_seconds, StampOrder, torque_command_bytes, TOOL_WRENCH, TORQUE_COMMANDS)
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
@@ -139,7 +139,7 @@ class DynamicsNode(Node):
         self.commands.received(now)
         reason, stamp, q, qd, qdd = read_joint_command_data(data)
         if reason is None:
-            stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
+            stamp_ns = stamp_pair_nanoseconds(stamp)
             reason = self._order.reason(stamp_ns, now)
         if reason is not None:
             self.commands.reject(reason)
@@ -157,7 +157,7 @@ class DynamicsNode(Node):
             self._outside_latched = (f'command at q = {[round(x, 4) for x in q]} rad is '
                                      f'outside the {math.degrees(self.max_tilt):.1f} deg cone')
         tau1, tau2 = self.point.torques(q, qd, qdd, ext)
-        t = stamp[0] + stamp[1] * 1e-9
+        t = stamp_pair_seconds(stamp)
         self.torque[0].update(tau1)
         self.torque[1].update(tau2)
         self.torque_rms[0].update(self.rms[0].add(t, tau1))

@@ -22,7 +22,7 @@ from ..model.kinematics import check_direction_point, ik_point
 from .diagnostics import DiagnosticsPublisher, InputMonitor
 from .messages import (
     COMMAND_QOS, JOINT_COMMANDS, joint_command_bytes, OUTSIDE_WORKSPACE, read_setpoint_data,
-    Refusal, run_main, Stamp, StampOrder, TOOL_SETPOINT)
+    Refusal, run_main, Stamp, stamp_pair_nanoseconds, StampOrder, TOOL_SETPOINT)
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
 SPECS = (
@@ -70,7 +70,7 @@ class IkNode(Node):
             if reason is not None:
                 reason = Refusal(reason, OUTSIDE_WORKSPACE)
         if reason is None:
-            stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
+            stamp_ns = stamp_pair_nanoseconds(stamp)
             reason = self._order.reason(stamp_ns, now)
         if reason is None:
             self._order.accept(stamp_ns, now)

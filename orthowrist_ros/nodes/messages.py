@@ -78,8 +78,18 @@ JOINT_COMMAND_LAYOUT = wire.joint_trajectory_layout(FRAME, JOINT_NAMES)
 TORQUE_COMMAND_LAYOUT = wire.joint_state_layout(FRAME, ACTUATOR_NAMES)
 JOINT_STATE_LAYOUT = wire.joint_state_layout(FRAME, JOINT_NAMES)
 
-Stamp = Tuple[int, int]  # header stamp (sec, nanosec)
+Stamp = Tuple[int, int]  # header stamp (sec, nanosec), as the byte path reads it
 NO_STAMP: Stamp = (0, 0)
+
+
+def stamp_pair_nanoseconds(stamp: Stamp) -> int:
+    """Return a (sec, nanosec) stamp as integer nanoseconds."""
+    return stamp[0] * 1_000_000_000 + stamp[1]
+
+
+def stamp_pair_seconds(stamp: Stamp) -> float:
+    """Return a (sec, nanosec) stamp as float seconds (as stamp_seconds does a Time)."""
+    return stamp[0] + stamp[1] * 1e-9
 
 
 class Refusal(str):
@@ -340,7 +350,8 @@ def read_torque_command(msg: JointState, names: Sequence[str]
 def read_torque_command_data(data: bytes, names: Sequence[str] = ACTUATOR_NAMES
                              ) -> Tuple[Optional[Refusal], Stamp, Tuple[float, ...]]:
     """(reason or None, stamp, values) of serialized torque_commands (read_torque_command)."""
-    f = TORQUE_COMMAND_LAYOUT.unpack(data) if tuple(names) == ACTUATOR_NAMES else None
+    ours = names is ACTUATOR_NAMES or tuple(names) == ACTUATOR_NAMES
+    f = TORQUE_COMMAND_LAYOUT.unpack(data) if ours else None
     if f is not None:
         values = f[2:8]
         if not all(math.isfinite(x) for x in values):
@@ -511,12 +522,14 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
     setup.start(time.monotonic())
     timeout = setup.timeout
     spin_once = executor.spin_once
+    tick = setup.tick if setup.options.helper_priority else None  # else nothing to do
     try:
         while not stop.is_set() and context.ok():
             if until is not None and until():
                 break
             spin_once(timeout_sec=timeout)
-            setup.tick(time.monotonic())
+            if tick is not None:
+                tick(time.monotonic())
     finally:
         setup.stop()
         for sig, handler in previous.items():

@@ -46,7 +46,8 @@ from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point
 from ..model.simulator import CommandReference, joint_state, StopReference, WristSimulator
 from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, WARN
 from .messages import COMMAND_QOS, joint_state_bytes, JOINT_STATES, run_main, Stamp
-from .messages import read_torque_command_data, StampOrder, TOOL_WRENCH
+from .messages import read_torque_command_data, stamp_pair_nanoseconds, stamp_pair_seconds
+from .messages import StampOrder, TOOL_WRENCH
 from .messages import TORQUE_COMMANDS
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
@@ -340,7 +341,7 @@ class MotorNode(LifecycleNode):
         now = self._clock_seconds()
         reason, stamp, values = read_torque_command_data(data, ACTUATOR_NAMES)
         if reason is None:
-            stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
+            stamp_ns = stamp_pair_nanoseconds(stamp)
             # The simulation cannot go back in time: a late command is dropped, not obeyed.
             reason = self._order.reason(stamp_ns, now)
         if reason is not None:
@@ -351,7 +352,7 @@ class MotorNode(LifecycleNode):
         self._order.accept(stamp_ns, now)
         self.input.received(now)
         self.received += 1
-        t = stamp[0] + stamp[1] * 1e-9
+        t = stamp_pair_seconds(stamp)
         ref = self._reference
         if self.mode == HOLDING and t < self.sim.t:
             # The first command: the wrist held at rest on the node clock, and the command

@@ -10,9 +10,10 @@ the 2-vCPU Firecracker VM (README, Performance, has the pipeline's figures):
   keeps the vCPU running, at the cost of a whole CPU.
 - Wake-ups across CPUs: the executor's timer thread, the DDS threads and the executor wake
   each other; on one CPU (`cpus`) no wake-up waits for another vCPU.
-- A helper thread woken on a CPU the executor keeps busy waits for the scheduler's slice
-  (EEVDF: ~3 ms); at SCHED_FIFO (`helper_priority`) it runs at once. The executor's own thread
-  stays SCHED_OTHER, so a busy executor never starves the rest of the machine.
+- A helper thread woken on a CPU the executor keeps busy waits until the scheduler preempts
+  the executor; at SCHED_FIFO (`helper_priority`) it runs at once (pinned and busy polling
+  without it: p99 1.7 - 2.0 ms in four 20 s runs; with it 0.55 and 1.18 ms in two). The
+  executor's own thread stays SCHED_OTHER, so a busy executor never starves the machine.
 
 Nothing here touches ROS: `RealtimeSetup` is driven by the executor loop (messages.spin_nodes)
 and by the pipeline benchmark.
@@ -207,8 +208,8 @@ class RealtimeSetup:
         self.timeout = 0.0 if options.busy_poll else 0.01
         self._settle, self._every = settle, every
         self._next: Optional[float] = None
-        self._thread = threading.get_native_id()
-        self._affinity = os.sched_getaffinity(0)
+        self._thread = 0  # the executor's thread, set by start
+        self._affinity: Optional[set] = None  # its CPUs before start
         self._slack: Optional[int] = None
         self.pinned = self.raised = 0
 
@@ -228,7 +229,7 @@ class RealtimeSetup:
         self._next = None
         if o.helper_priority:
             lower_threads(self._thread)
-        if o.cpus:
+        if o.cpus and self._affinity:
             _set_affinity(self._affinity)  # what this thread had: allowed, not re-checked
         if self._slack is not None:
             set_timer_slack(self._slack)

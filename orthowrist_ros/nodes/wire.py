@@ -116,7 +116,6 @@ class FixedLayout:
             else:
                 merged.append((offset, data, field))
         self._checks = [(offset, offset + len(data), data) for offset, data, _ in merged]
-        self.fields = tuple(field for _, _, field in self._fields)
         return self
 
     # ---------------------------------------------------------------------------------------
