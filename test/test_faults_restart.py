@@ -130,8 +130,9 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
         assert all(p.poll() is None for n, p in procs.items() if n != victim)
 
         procs[victim] = _start(victim, domain_id)
-        assert spin(executor, lambda: all(probe.levels.get(n) == OK for n in downstream)
-                    and probe.levels.get('motor_node: state') == OK, 30.0), probe.levels
+        watched = downstream + ('motor_node: state',)
+        assert spin(executor, lambda: all(probe.levels.get(n) == OK for n in watched), 30.0), {
+            n: (probe.levels.get(n), probe.messages.get(n)) for n in watched}
         resumed = dict(probe.counts)
         assert spin(executor, lambda: probe.messages.get('motor_node: state') == FOLLOWING,
                     10.0)
