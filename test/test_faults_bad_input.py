@@ -242,8 +242,11 @@ def test_flood_of_bad_input_never_reaches_the_drives(ros_context, spin):
         def rejected(node_monitor):
             return sum(node_monitor.rejected_by.values())
 
+        ns = t0 - 1_000_000
         for k in range(ROUNDS):
-            ns = t0 + (2 * k + 1) * 1_000_000
+            # On the clock (the drive refuses commands stamped over max_command_age in the
+            # past), after the previous round's bad stamps.
+            ns = max(ns + 2_000_000, p.peer.get_clock().now().nanoseconds)
             p.pubs['tool_setpoint'].publish(_setpoint(ns))
             good.add(ns)
             # The good set-point went all the way through before the flood of this round.
@@ -271,7 +274,7 @@ def test_flood_of_bad_input_never_reaches_the_drives(ros_context, spin):
                     p.motor.input.rejected_by, p.dyn.wrench.monitor.rejected_by,
                     p.traj.rejected_goals)
         # After the flood a good set-point still goes through: nothing crashed or wedged.
-        last = t0 + (2 * ROUNDS + 1) * 1_000_000
+        last = max(ns + 2_000_000, p.peer.get_clock().now().nanoseconds)
         p.pubs['tool_setpoint'].publish(_setpoint(last))
         good.add(last)
         assert spin(p.executor, lambda: p.motor.received == len(good)

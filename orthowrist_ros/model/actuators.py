@@ -1,4 +1,4 @@
-"""Harmonic drive actuators: limits, servo law, friction, RMS window, jerk-limited stop.
+"""Harmonic drive actuators: limits, servo law, friction, RMS window, controlled stop.
 
 Plain Python and numpy, no ROS. Everything is joint-side (after the gear): angles [rad], rates
 [rad/s], torques [N m]. The per-sample functions take and return floats so that the simulator
@@ -22,9 +22,8 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Deque, List, Optional, Sequence, Tuple
 
-from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
-
 from .parameters import ActuatorParameters
+from .profiles import plan_velocity_change, PositionProfile, VelocityProfile  # noqa: F401
 
 
 @dataclass(frozen=True)
@@ -227,106 +226,11 @@ class RmsWindow:
         return math.sqrt(max(self._sum, 0.0) / self._weight)
 
 
-class VelocityProfile:
-    """Jerk-limited change of the rates of n coordinates to a target rate (ruckig).
-
-    Used for the drives' controlled stop (target rate 0, from whatever position, rate and
-    acceleration they have) and for pausing a path in time. All coordinates finish together.
-    """
-
-    def __init__(self, position: Sequence[float], velocity: Sequence[float],
-                 acceleration: Sequence[float], max_acceleration: float, max_jerk: float,
-                 target_velocity: Optional[Sequence[float]] = None) -> None:
-        """Plan from the current state to `target_velocity` (default all 0) at rest acceleration.
-
-        max_acceleration [unit/s^2] and max_jerk [unit/s^3] apply to every coordinate; an
-        initial acceleration beyond max_acceleration is brought back within it first.
-        """
-        n = len(position)
-        if not (math.isfinite(max_acceleration) and max_acceleration > 0.0
-                and math.isfinite(max_jerk) and max_jerk > 0.0):
-            raise ValueError(f'stop limits must be positive, got acceleration '
-                             f'{max_acceleration}, jerk {max_jerk}')
-        inp = InputParameter(n)
-        inp.control_interface = ControlInterface.Velocity
-        inp.synchronization = Synchronization.Time
-        inp.current_position = [float(x) for x in position]
-        inp.current_velocity = [float(x) for x in velocity]
-        inp.current_acceleration = [float(x) for x in acceleration]
-        inp.target_velocity = ([0.0] * n if target_velocity is None
-                               else [float(x) for x in target_velocity])
-        inp.target_acceleration = [0.0] * n
-        inp.max_velocity = [1e9] * n  # unused by the velocity interface, but required
-        inp.max_acceleration = [float(max_acceleration)] * n
-        inp.max_jerk = [float(max_jerk)] * n
-        self._traj = Trajectory(n)
-        result = Ruckig(n).calculate(inp, self._traj)
-        if result not in (Result.Working, Result.Finished):
-            raise ValueError(f'ruckig could not plan the rate change from {inp}: {result}')
-        self.duration = float(self._traj.duration)
-        self._end = self._traj.at_time(self.duration)
-
-    def at_time(self, t: float) -> Tuple[Sequence[float], Sequence[float], Sequence[float]]:
-        """Positions, rates, accelerations at time t [s] since the start of the profile.
-
-        After the end the coordinates keep the target rate from the final position.
-        """
-        if t <= self.duration:
-            return self._traj.at_time(max(t, 0.0))
-        p, v, _ = self._end
-        dt = t - self.duration
-        return [pi + vi * dt for pi, vi in zip(p, v)], list(v), [0.0] * len(v)
-
-
 def stop_profile(position: Sequence[float], velocity: Sequence[float],
                  acceleration: Sequence[float], max_acceleration: float,
-                 max_jerk: float) -> VelocityProfile:
-    """Plan a controlled, jerk-limited stop to rest of the actuators from their current state."""
-    return VelocityProfile(position, velocity, acceleration, max_acceleration, max_jerk)
+                 max_jerk: float):
+    """Plan a controlled, jerk-limited stop to rest of the actuators; never raises.
 
-
-class PositionProfile:
-    """Jerk-limited motion of n coordinates from a state (p, v, a) to rest at zero (ruckig).
-
-    Used by the drives to rejoin a command stream after a controlled stop: the coordinates
-    are the offset of the wrist from the commands, brought to zero within the limits, all
-    finishing together.
+    A profile of model/profiles.py: ruckig's, or its bounded fallback (`fallback` says why).
     """
-
-    def __init__(self, position: Sequence[float], velocity: Sequence[float],
-                 acceleration: Sequence[float], max_velocity: float, max_acceleration: float,
-                 max_jerk: float) -> None:
-        """Plan from (position, velocity, acceleration) to (0, 0, 0) within the limits.
-
-        max_velocity [unit/s], max_acceleration [unit/s^2], max_jerk [unit/s^3] apply to every
-        coordinate; an initial rate or acceleration beyond them is brought back first.
-        """
-        n = len(position)
-        for name, value in (('velocity', max_velocity), ('acceleration', max_acceleration),
-                            ('jerk', max_jerk)):
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'rejoin {name} limit must be positive, got {value}')
-        inp = InputParameter(n)
-        inp.synchronization = Synchronization.Time
-        inp.current_position = [float(x) for x in position]
-        inp.current_velocity = [float(x) for x in velocity]
-        inp.current_acceleration = [float(x) for x in acceleration]
-        inp.target_position = [0.0] * n
-        inp.target_velocity = [0.0] * n
-        inp.target_acceleration = [0.0] * n
-        inp.max_velocity = [float(max_velocity)] * n
-        inp.max_acceleration = [float(max_acceleration)] * n
-        inp.max_jerk = [float(max_jerk)] * n
-        self._traj = Trajectory(n)
-        result = Ruckig(n).calculate(inp, self._traj)
-        if result not in (Result.Working, Result.Finished):
-            raise ValueError(f'ruckig could not plan the rejoin from {inp}: {result}')
-        self.duration = float(self._traj.duration)
-        self._n = n
-
-    def at_time(self, t: float) -> Tuple[Sequence[float], Sequence[float], Sequence[float]]:
-        """Positions, rates, accelerations at time t [s] since the start (zero after the end)."""
-        if t <= self.duration:
-            return self._traj.at_time(max(t, 0.0))
-        zero = [0.0] * self._n
-        return zero, zero, zero
+    return plan_velocity_change(position, velocity, acceleration, max_acceleration, max_jerk)

@@ -29,33 +29,53 @@ acceleration) that a jerk-limited profile (`rejoin_velocity`, `stop_acceleration
 `stop_jerk`) brings to zero, with the model's feed-forward of the blended motion; the state
 reports the rejoin (WARN) and then follows (OK). Commands are only accepted while the node is
 active.
+
+The safety envelope (model/envelope.py) is the drive's last line, whatever the commands' source:
+a command is refused (counted per reason, the drive keeps its reference and stops when nothing
+valid arrives) when a value is not finite, its stamp lies outside the window of this node's
+clock (`max_command_lead` ahead, `max_command_age` behind), its position tilts the tool beyond
+the workspace cone plus `envelope.command_margin`, or its rate or implied acceleration exceeds
+the envelope; its feed-forward is limited to the peak torque. Every planned stop and rejoin
+comes from the bounded planners of model/profiles.py (a failed ruckig plan is a constant-
+deceleration stop or a quintic rejoin; a zero offset is a hold). A simulated state that is not
+finite, leaves the cone plus `envelope.state_margin` or moves beyond the state speed bound,
+and any exception in a callback, latch a safe stop: the wrist is braked at its last safe
+position, commands are refused, the state reports ERROR with the reason until
+`~/reset_safe_stop` (std_srvs/Trigger) or a deactivate / activate cycle clears it. joint_states
+stamps never go back: a command older than the last published state is followed but not
+answered.
 """
 
 import math
-from typing import List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
-from ..model.actuators import DriveLimits, DriveModel, Friction, RmsWindow, ServoGains
-from ..model.actuators import PositionProfile, stop_profile
+from ..model.actuators import DriveLimits, DriveModel, Friction, ServoGains
 from ..model.dynamics import WristModel
+from ..model.envelope import DriveEnvelope, SafeStopLatch, stamp_window_reason
 from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point
-from ..model.simulator import CommandReference, joint_state, StopReference, WristSimulator
+from ..model.references import HoldReference, rejoin_reference, RejoinReference
+from ..model.references import stop_reference
+from ..model.simulator import CommandReference, joint_state, WristSimulator
 from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, WARN
+from .drive_statistics import DriveStatistics
+from .guard import guard_lifecycle_service, guarded, guarded_service, trigger_transition
 from .messages import COMMAND_QOS, joint_state_bytes, JOINT_STATES, run_main, Stamp
-from .messages import read_torque_command_data, stamp_pair_nanoseconds, stamp_pair_seconds
-from .messages import StampOrder, TOOL_WRENCH
-from .messages import TORQUE_COMMANDS
+from .messages import read_torque_command_data, stamp_pair_nanoseconds
+from .messages import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder
+from .messages import TOOL_WRENCH, TORQUE_COMMANDS
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
 SPECS = (
     Spec('rate', 1000.0, 'Simulation tick and joint_states rate without commands [Hz]',
-         1.0, 10000.0),
-    Spec('internal_rate', 5000.0, 'Integration and drive servo rate [Hz]', 5000.0, 100000.0),
+         1.0, 2000.0),
+    Spec('internal_rate', 5000.0, 'Integration and drive servo rate [Hz]', 5000.0, 20000.0),
     Spec('kp', 400.0, 'Drive position gain [N m/rad] (26 Hz, critically damped with the '
          "default wrist's ~0.015 kg m^2 at the joint)", 0.0, 1.0e6),
     Spec('kd', 5.0, 'Drive velocity gain [N m s/rad]', 0.0, 1.0e5),
@@ -79,7 +99,21 @@ SPECS = (
     Spec('rejoin_velocity', 2.0, 'Commands resuming after a stop: rate limit of the catch-up '
          'onto them [rad/s] (its acceleration and jerk are the stop limits)', 0.01, 100.0),
     Spec('max_step', 0.1, 'Longest simulated interval per update [s]; a longer gap in the '
-         'set-point time is a time jump (state held)', 0.001, 10.0),
+         'set-point time is a time jump (state held)', 0.001, 1.0),
+    Spec('max_command_lead', 0.1, "A torque command stamped further ahead of this node's "
+         'clock [s] is refused (clock skew allowed)', 0.0, 10.0),
+    Spec('max_command_age', 1.0, 'A torque command stamped further in the past [s] is '
+         "refused (covers a source's stall catch-up, trajectory max_backlog)", 0.01, 10.0),
+    Spec('envelope.command_margin', 0.05, 'Commands tilting the tool beyond '
+         'workspace.max_tilt + this [rad] are refused', 0.0, 0.5),
+    Spec('envelope.state_margin', 0.15, 'A wrist tilting beyond workspace.max_tilt + this '
+         '[rad] latches a safe stop', 0.0, 0.5),
+    Spec('envelope.speed_factor', 2.5, 'Commanded actuator rates beyond this times the max '
+         'joint speed are refused', 1.0, 10.0),
+    Spec('envelope.max_acceleration', 2000.0, 'Actuator accelerations implied by two '
+         'commands beyond this [rad/s^2] are refused', 1.0, 1.0e5),
+    Spec('envelope.state_speed_factor', 4.0, 'A wrist moving faster than this times the max '
+         'joint speed latches a safe stop', 1.0, 20.0),
     Spec('initial_position', [0.0, 0.0], 'Actuator angles at configure [rad]', -1.5, 1.5, 2),
     Spec('rms_window', 1.0, 'Window of the delivered RMS torque [s]', 0.01, 3600.0),
     DIAGNOSTICS_RATE,
@@ -90,44 +124,16 @@ FOLLOWING, HOLDING, STOPPING, STOPPED, INACTIVE = (
     'following commands', 'holding (no command yet)', 'command timeout: stopping',
     'stopped after command timeout, holding', 'inactive')
 RESUMING = 'commands resumed: rejoining them'
+SAFE_STOP = 'safe stop latched'
 COMMANDED = (FOLLOWING, RESUMING)
-
-
-class _Hold:
-    """Reference holding a position with a constant (gravity) feed-forward."""
-
-    def __init__(self, q, tau) -> None:
-        self.value = (q[0], q[1], 0.0, 0.0, tau[0], tau[1])
-
-    def at(self, t: float):
-        return self.value
-
-
-class _Rejoin:
-    """Reference rejoining the commands: command + an offset a profile brings to zero.
-
-    Feed-forward: the command's own torque (it may carry a tool load the motor cannot know)
-    plus the model's difference between the blended motion and the commanded one.
-    """
-
-    def __init__(self, command: CommandReference, start: float, profile: PositionProfile,
-                 point) -> None:
-        self.command, self.start, self.profile, self.point = command, start, profile, point
-        # What the acceleration estimate and a new stop read from the current reference.
-        self.stamp, self.qd, self.qdd = command.stamp, command.qd, command.qdd
-
-    @property
-    def end(self) -> float:
-        return self.start + self.profile.duration
-
-    def at(self, t: float):
-        q1, q2, w1, w2, f1, f2 = self.command.at(t)
-        (e1, e2), (ed1, ed2), (edd1, edd2) = self.profile.at_time(t - self.start)
-        a1, a2 = self.command.qdd
-        r1, r2, rd1, rd2 = q1 + e1, q2 + e2, w1 + ed1, w2 + ed2
-        b1, b2 = self.point.inverse(r1, r2, rd1, rd2, a1 + edd1, a2 + edd2)
-        c1, c2 = self.point.inverse(q1, q2, w1, w2, a1, a2)
-        return r1, r2, rd1, rd2, f1 + b1 - c1, f2 + b2 - c2
+SAFE_STOP_KIND = 'safe_stop'  # refusal class of commands while the safe stop is latched
+STAMP_WINDOW = 'stamp_window'  # refusal class of a stamp outside the node clock's window
+# Parameters the envelope is built from (a change rebuilds it, not the simulator).
+_ENVELOPE = ('max_command_lead', 'max_command_age', 'envelope.command_margin',
+             'envelope.state_margin', 'envelope.speed_factor', 'envelope.max_acceleration',
+             'envelope.state_speed_factor')
+_NO_REBUILD = ('command_timeout', 'autostart', 'rate', 'diagnostics_rate', 'plant_wrench',
+               *_ENVELOPE)
 
 
 class MotorNode(LifecycleNode):
@@ -140,6 +146,8 @@ class MotorNode(LifecycleNode):
                                      on_change=self._parameters_changed)
         self.mode = INACTIVE
         self.sim: Optional[WristSimulator] = None
+        self.envelope: Optional[DriveEnvelope] = None
+        self.safe_stop = SafeStopLatch()
         self._active = False
         self._js_pub = None
         self._sub = None
@@ -147,20 +155,49 @@ class MotorNode(LifecycleNode):
         self._last_check = -math.inf  # node clock [s] of the last command-timeout check
         self._listen_from = -math.inf  # end of this process's last stall [s] (see _silence)
         self._afresh_for: Optional[float] = None  # the command that stall was granted for
+        self._last_state_ns: Optional[int] = None  # stamp of the last joint_states published
         self._watchdog = None
         self.diagnostics = None
-        self.torque_saturated = [0, 0]  # substeps since configure
-        self.speed_limited = [0, 0]
+        self.stats = DriveStatistics(self.params['rms_window'])
         self.published = 0
         self.received = 0
+        self.unanswered = 0  # commands followed without a state (older than the last state)
         self.stops = 0
         self.resumes = 0
+        self.faults = 0  # exceptions caught in callbacks (each latches the safe stop)
         self.input = InputMonitor(f'{self.get_name()}: torque_commands input',
                                   TORQUE_COMMANDS, self.params['command_timeout'])
         self._order = StampOrder(self.params['command_timeout'])
         self.wrench = ToolWrenchInput(self.get_name(), self.params)
-        self.create_subscription(WrenchStamped, TOOL_WRENCH, self.tool_wrench_callback,
-                                 COMMAND_QOS)
+        self.create_subscription(WrenchStamped, TOOL_WRENCH,
+                                 self._guarded(self.tool_wrench_callback), COMMAND_QOS)
+        self.create_service(Trigger, '~/reset_safe_stop',
+                            guarded_service(self.reset_safe_stop_callback, self._fault))
+        guard_lifecycle_service(self)
+
+    # ---------------------------------------------------------------------------------------
+    # Nothing escapes a callback: an exception latches the safe stop and is answered.
+
+    def _guarded(self, callback: Callable) -> Callable:
+        return guarded(callback, self._fault)
+
+    @property
+    def torque_saturated(self) -> List[int]:
+        """Substeps of each drive at its torque limit since configure."""
+        return self.stats.torque_saturated
+
+    @property
+    def speed_limited(self) -> List[int]:
+        """Substeps of each drive at its speed limit since configure."""
+        return self.stats.speed_limited
+
+    def _fault(self, reason: str) -> None:
+        self.faults += 1
+        try:
+            self._trip(reason)
+        except Exception as exc:  # even the trip failed: keep the reason, stop advancing
+            self.safe_stop.trip(f'{reason}; and the safe stop raised {exc!r}')
+            self.mode = SAFE_STOP
 
     # ---------------------------------------------------------------------------------------
     # Lifecycle
@@ -174,21 +211,27 @@ class MotorNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         q0 = self.params['initial_position']
         self.sim.reset(self._clock_seconds(), (q0[0], q0[1]))
+        self.safe_stop.reset()
+        self._safe = (q0[0], q0[1])
+        self._last_state_ns = None
         self._reference = self._hold_reference()
         self._js_pub = self.create_lifecycle_publisher(JointState, JOINT_STATES, COMMAND_QOS)
         self._sub = self.create_subscription(JointState, TORQUE_COMMANDS,
-                                             self.torque_commands_callback, COMMAND_QOS,
-                                             raw=True)
-        self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+                                             self._guarded(self.torque_commands_callback),
+                                             COMMAND_QOS, raw=True)
+        self._timer = self._create_tick_timer()
         self._watchdog = self.create_timer(self.params['command_timeout'] / 4.0,
-                                           self._watchdog_callback)
+                                           self._guarded(self._watchdog_callback))
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
                                                 self._statuses)
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Accept commands; hold the current position until the first one."""
+        """Accept commands; hold the current position until the first one (clears a latch)."""
         self._active = True
+        cleared = self.safe_stop.reset()
+        if cleared is not None:
+            self.get_logger().warn(f'safe stop cleared by activation (it held: {cleared})')
         self._enter_hold(HOLDING)
         return super().on_activate(state)
 
@@ -241,10 +284,18 @@ class MotorNode(LifecycleNode):
                           friction if p['friction_compensation'] else Friction(),
                           p['speed_limit_gain'])
 
+    def _build_envelope(self) -> None:
+        p, act = self.params, self.wrist.actuators
+        self.envelope = DriveEnvelope(
+            self.wrist.max_tilt, p['envelope.command_margin'], p['envelope.state_margin'],
+            p['envelope.speed_factor'] * act.max_joint_speed, p['envelope.max_acceleration'],
+            p['envelope.state_speed_factor'] * act.max_joint_speed, act.max_torque)
+
     def _build(self) -> None:
         self.wrist = self.params.wrist()
         self.model = WristModel.from_parameters(self.wrist)
         drive = self._drive()
+        self._build_envelope()
         if self.sim is None:
             self.sim = WristSimulator(self.model, drive, self.params['internal_rate'])
         else:
@@ -252,28 +303,25 @@ class MotorNode(LifecycleNode):
             state = (self.sim.t, self.sim.position, self.sim.velocity)
             self.sim = WristSimulator(self.model, drive, self.params['internal_rate'])
             self.sim.reset(state[0], state[1], state[2])
-        self.rms = [RmsWindow(self.params['rms_window']) for _ in range(2)]
-        self._period_peak = [0.0, 0.0]
-        self._period_speed = [0.0, 0.0]
-        self._period_sat = [0, 0]
-        self._period_lim = [0, 0]
+        self.stats = DriveStatistics(self.params['rms_window'])
 
     def _parameters_changed(self, names: List[str]) -> None:
         self.input.timeout = self._order.timeout = self.params['command_timeout']
         self.wrench.parameters_changed()
-        if self.sim is not None and any(n not in ('command_timeout', 'autostart', 'rate',
-                                                  'diagnostics_rate', 'plant_wrench')
-                                        and n not in WRENCH_PARAMETERS for n in names):
+        if self.sim is not None and any(n not in _NO_REBUILD and n not in WRENCH_PARAMETERS
+                                        for n in names):
             self._build()
             if self.mode in (HOLDING, STOPPED):
                 self._reference = self._hold_reference()
+        elif self.sim is not None and any(n in _ENVELOPE for n in names):
+            self._build_envelope()
         if 'rate' in names and self._timer is not None:
             self.destroy_timer(self._timer)
-            self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+            self._timer = self._create_tick_timer()
         if 'command_timeout' in names and self._watchdog is not None:
             self.destroy_timer(self._watchdog)
             self._watchdog = self.create_timer(self.params['command_timeout'] / 4.0,
-                                               self._watchdog_callback)
+                                               self._guarded(self._watchdog_callback))
         if 'diagnostics_rate' in names and self.diagnostics is not None:
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
 
@@ -283,9 +331,12 @@ class MotorNode(LifecycleNode):
     def _clock_seconds(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _hold_reference(self) -> _Hold:
+    def _create_tick_timer(self):
+        return self.create_timer(1.0 / self.params['rate'], self._guarded(self.timer_callback))
+
+    def _hold_reference(self) -> HoldReference:
         q = self.sim.position
-        return _Hold(q, self.sim.point.inverse(q[0], q[1], 0.0, 0.0, 0.0, 0.0))
+        return HoldReference(q, self.sim.point.inverse(q[0], q[1], 0.0, 0.0, 0.0, 0.0))
 
     def _enter_hold(self, mode: str) -> None:
         self.mode = mode
@@ -294,12 +345,16 @@ class MotorNode(LifecycleNode):
         # Autonomous time: node clock, continuing from the simulation's own time.
         self._offset = self._clock_seconds() - self.sim.t
 
-    def _advance(self, t_end: float) -> None:
+    def _advance(self, t_end: float) -> bool:
+        # Advance the wrist to t_end [s]; False when the state left the envelope (tripped).
         sim = self.sim
+        if self.safe_stop.latched:
+            sim.t = max(sim.t, t_end)  # braked: time passes, the wrist does not move
+            return False
         if t_end - sim.t > self.params['max_step']:
             # A gap longer than max_step (paused clock, first command of a new run): jump.
             sim.t = t_end
-            return
+            return True
         ext = None
         if self.wrench.value is not None and self.params['plant_wrench']:
             # The load's moment about O at the wrist's present tool direction, held over the
@@ -307,26 +362,69 @@ class MotorNode(LifecycleNode):
             (q1, q2), (w1, w2) = sim.position, sim.velocity
             v = forward_motion_point((q1, q2), (w1, w2), (0.0, 0.0))[0]
             ext = self.wrench.moment(v, self.wrist.tool_length, self._clock_seconds())
-        report = sim.advance(t_end, self._reference, ext)
-        for i in range(2):
-            self._period_sat[i] += report.torque_saturated[i]
-            self._period_lim[i] += report.speed_limited[i]
-            self.torque_saturated[i] += report.torque_saturated[i]
-            self.speed_limited[i] += report.speed_limited[i]
+        safe = sim.position
+        try:
+            report = sim.advance(t_end, self._reference, ext)
+        except (ArithmeticError, ValueError) as exc:  # e.g. a singular mass matrix
+            self._trip(f'the simulation step to {t_end:.6f} s failed: {exc!r}', safe)
+            return False
+        self.stats.add_step(report.torque_saturated, report.speed_limited)
+        reason = self.envelope.state_reason(sim.position, sim.velocity)
+        if reason is not None:
+            self._trip(reason, safe)
+            return False
+        return True
+
+    def _trip(self, reason: str, safe: Optional[Sequence[float]] = None) -> None:
+        # The latched safe stop: brake the wrist at its last safe position (the state before
+        # the step that left the envelope), at rest, the drive torque off.
+        if not self.safe_stop.trip(reason):
+            return
+        sim = self.sim
+        if sim is not None:
+            q = safe if safe is not None else sim.position
+            if not (self.envelope is None
+                    or self.envelope.state_reason(q, (0.0, 0.0)) is None):
+                q = self._safe  # the last position known inside the envelope
+            sim.reset(sim.t if math.isfinite(sim.t) else self._clock_seconds(), q)
+            self._reference = HoldReference(sim.position, (0.0, 0.0))
+            self._offset = self._clock_seconds() - sim.t
+        self.mode = SAFE_STOP
+        self._resume_ticks()
+        self.get_logger().error(f'SAFE STOP latched: {reason}; commands refused until '
+                                f'~/reset_safe_stop or a deactivate / activate cycle')
+
+    def reset_safe_stop_callback(self, request: Trigger.Request,
+                                 response: Trigger.Response) -> Trigger.Response:
+        """Clear a latched safe stop (std_srvs/Trigger); the drives then hold and rejoin."""
+        if not self.safe_stop.latched:
+            response.success, response.message = True, 'no safe stop latched'
+            return response
+        if self.sim is None or not self._active:
+            response.success = False
+            response.message = f'not active ({self.mode}): activate to clear the safe stop'
+            return response
+        reason = self.safe_stop.reset()
+        self._enter_hold(STOPPED)  # commands that arrive now are rejoined, not stepped onto
+        self.get_logger().warn(f'safe stop reset (it held: {reason})')
+        response.success, response.message = True, f'safe stop cleared (it held: {reason})'
+        return response
 
     def _publish_state(self, t: float, stamp: Stamp) -> None:
         sim = self.sim
+        stamp_ns = stamp_pair_nanoseconds(stamp)
+        if self._last_state_ns is not None and stamp_ns <= self._last_state_ns:
+            # joint_states never go back in time (a command older than the state already
+            # published, e.g. after a stop the wrist's clock ran ahead of the commands').
+            self.unanswered += 1
+            return
+        self._last_state_ns = stamp_ns
         (q1, q2), (w1, w2) = sim.position, sim.velocity
         pos, vel = joint_state(q1, q2, w1, w2)
         tau1, tau2 = sim.torque
         self._js_pub.publish(joint_state_bytes(stamp, pos, vel, (tau1, tau2, 0.0, 0.0)))
         self.published += 1
-        for i, tau, w in ((0, tau1, w1), (1, tau2, w2)):
-            self.rms[i].add(t, tau)
-            if abs(tau) > self._period_peak[i]:
-                self._period_peak[i] = abs(tau)
-            if abs(w) > self._period_speed[i]:
-                self._period_speed[i] = abs(w)
+        self.stats.add_state(t, (tau1, tau2), (w1, w2))
 
     def tool_wrench_callback(self, msg: WrenchStamped) -> None:
         """Take the load at the tool tip (force [N], torque [N m], wrist_base) for the plant."""
@@ -334,16 +432,46 @@ class MotorNode(LifecycleNode):
         if reason is not None:
             self.get_logger().error(f'tool_wrench refused: {reason}', throttle_duration_sec=1.0)
 
+    def _command_reason(self, data: bytes, now: float):
+        # (reason, stamp, stamp_ns, values, acceleration) of a serialized torque command.
+        reason, stamp, values = read_torque_command_data(data, ACTUATOR_NAMES)
+        if reason is not None:
+            return reason, None, None, None, None
+        if self.safe_stop.latched:
+            return (Refusal(f'safe stop latched ({self.safe_stop.reason})', SAFE_STOP_KIND),
+                    None, None, None, None)
+        stamp_ns = stamp_pair_nanoseconds(stamp)
+        p = self.params
+        t = stamp_ns * 1e-9
+        why = stamp_window_reason(t, now, p['max_command_lead'], p['max_command_age'])
+        if why is not None:
+            return Refusal(why, STAMP_WINDOW), None, None, None, None
+        # The simulation cannot go back in time: a late command is dropped, not obeyed.
+        reason = self._order.reason(stamp_ns, now)
+        if reason is not None:
+            return reason, None, None, None, None
+        # Acceleration from the last two commands (torque_commands carry none): a second
+        # order extrapolation between commands and a continuous start of a timeout stop.
+        acc, step = (0.0, 0.0), None
+        ref = self._reference
+        if self.mode in COMMANDED and 0.0 < t - ref.stamp <= p['max_step']:
+            dt = t - ref.stamp
+            acc = ((values[2] - ref.qd[0]) / dt, (values[3] - ref.qd[1]) / dt)
+            if dt <= self.input.timeout:  # (a longer gap is a stop and a rejoin)
+                step = ((values[0] - ref.q[0]) / dt, (values[1] - ref.q[1]) / dt)
+        why = self.envelope.command_reason(values[0:2], values[2:4], values[4:6], acc, step)
+        if why is not None:
+            kind = (NON_FINITE if why.startswith('non-finite')
+                    else OUTSIDE_WORKSPACE if 'cone' in why else BEYOND_BOUND)
+            return Refusal(why, kind), None, None, None, None
+        return None, stamp, stamp_ns, values, acc
+
     def torque_commands_callback(self, data: bytes) -> None:
         """Advance the wrist to the serialized command's stamp, publish, adopt the command."""
         if not self._active or self.sim is None:
             return
         now = self._clock_seconds()
-        reason, stamp, values = read_torque_command_data(data, ACTUATOR_NAMES)
-        if reason is None:
-            stamp_ns = stamp_pair_nanoseconds(stamp)
-            # The simulation cannot go back in time: a late command is dropped, not obeyed.
-            reason = self._order.reason(stamp_ns, now)
+        reason, stamp, stamp_ns, values, acc = self._command_reason(data, now)
         if reason is not None:
             self.input.reject(reason)
             self.get_logger().error(f'torque_commands refused: {reason}',
@@ -352,13 +480,12 @@ class MotorNode(LifecycleNode):
         self._order.accept(stamp_ns, now)
         self.input.received(now)
         self.received += 1
-        t = stamp_pair_seconds(stamp)
+        t = stamp_ns * 1e-9
         ref = self._reference
-        if self.mode == HOLDING and t < self.sim.t:
-            # The first command: the wrist held at rest on the node clock, and the command
-            # (stamped at its tick, sent a little later) is behind that. Re-based onto the
-            # commands' time, or the drives would ignore them until it caught up. (The holding
-            # states' stamps were node time: joint_states steps back once, by that lag.)
+        if self.mode in (HOLDING, STOPPED) and t < self.sim.t:
+            # The wrist rests on the node clock and the command (stamped at its tick, sent a
+            # little later) is behind that: re-based onto the commands' time (exact at rest),
+            # or the drives would ignore them until it caught up.
             self.sim.t = t
         if self.mode in COMMANDED and t - ref.stamp > self.input.timeout:
             # A gap in the stream's own time (its source skipped ticks, e.g. after a stall of
@@ -366,27 +493,30 @@ class MotorNode(LifecycleNode):
             # have, from a timeout after the last command, and then rejoin this one.
             self._brake(ref.stamp + self.input.timeout,
                         f'a gap of {t - ref.stamp:.3f} s in the torque_commands stamps')
-            while t - self.sim.t > self.params['max_step']:  # a long gap: integrated through
-                self._advance(self.sim.t + self.params['max_step'])
-        self._advance(t)
+            step = self.params['max_step']
+            # A long gap is integrated through, in at most max_command_age / max_step slices
+            # (the stamp window bounds it), then jumped.
+            for _ in range(int(self.params['max_command_age'] / step) + 2):
+                if not t - self.sim.t > step:
+                    break
+                self._advance(self.sim.t + step)
+        if not self._advance(t):
+            return
         if self.mode == STOPPING and t >= self._reference.end:
             self.mode = STOPPED
         self._publish_state(t, stamp)
-        # Acceleration from the last two commands (torque_commands carry none): a second
-        # order extrapolation between commands and a continuous start of a timeout stop.
-        acc = (0.0, 0.0)
+        clamp = self.envelope.clamp_torque
+        command = CommandReference(t, values[0:2], values[2:4],
+                                   (clamp(values[4]), clamp(values[5])), acc)
         ref = self._reference
-        if self.mode in COMMANDED and 0.0 < t - ref.stamp <= self.params['max_step']:
-            dt = t - ref.stamp
-            acc = ((values[2] - ref.qd[0]) / dt, (values[3] - ref.qd[1]) / dt)
-        command = CommandReference(t, values[0:2], values[2:4], values[4:6], acc)
         if self.mode in (STOPPING, STOPPED):
             self._start_rejoin(t, command)
         elif self.mode == RESUMING and t < ref.end:
-            self._reference = _Rejoin(command, ref.start, ref.profile, self.sim.point)
+            self._reference = RejoinReference(command, ref.start, ref.profile, self.sim.point)
         else:
             self._reference = command
             self.mode = FOLLOWING
+        self._safe = self.sim.position
         if self._timer is not None:
             # Commands drive the simulation now: the tick timer would only check the timeout,
             # which the watchdog does at a quarter of the timeout instead. Destroyed, not
@@ -397,7 +527,7 @@ class MotorNode(LifecycleNode):
 
     def _resume_ticks(self) -> None:
         if self._timer is None and self._watchdog is not None:
-            self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+            self._timer = self._create_tick_timer()
 
     def _silence(self, now: float) -> float:
         # How long [s] the commands have been silent while this process could listen (inf
@@ -424,19 +554,18 @@ class MotorNode(LifecycleNode):
     def _start_rejoin(self, t: float, command: CommandReference) -> None:
         # The wrist rests where the stop left it, the commands are elsewhere by now: catch up
         # within the stop limits instead of a step the servo would answer at peak torque.
-        sim, p = self.sim, self.params
-        q1, q2, w1, w2, _, _ = command.at(t)
-        offset = (sim.position[0] - q1, sim.position[1] - q2)
-        rate = (sim.velocity[0] - w1, sim.velocity[1] - w2)
-        acc = (-command.qdd[0], -command.qdd[1])
-        profile = PositionProfile(offset, rate, acc, p['rejoin_velocity'],
-                                  p['stop_acceleration'], p['stop_jerk'])
-        self._reference = _Rejoin(command, t, profile, sim.point)
+        p = self.params
+        self._reference = rejoin_reference(
+            command, t, self.sim, p['rejoin_velocity'], p['stop_acceleration'], p['stop_jerk'])
         self.mode = RESUMING
         self.resumes += 1
+        profile = self._reference.profile
         self.get_logger().warn(
             f'torque_commands resumed after the controlled stop: rejoining them from an offset '
-            f'of {[round(x, 4) for x in offset]} rad in {profile.duration:.3f} s')
+            f'of {[round(x, 4) for x in profile.at_time(0.0)[0]]} rad in '
+            f'{profile.duration:.3f} s'
+            + (f' (fallback plan: {profile.fallback})' if profile.fallback else ''),
+            throttle_duration_sec=1.0)
 
     def timer_callback(self) -> None:
         """Detect a command timeout; advance the wrist on its own while not commanded."""
@@ -448,7 +577,8 @@ class MotorNode(LifecycleNode):
                 return
             self._start_stop(now)
         t = now - self._offset
-        self._advance(t)
+        if self._advance(t) and self.mode in (HOLDING, STOPPED, STOPPING):
+            self._safe = self.sim.position
         if self.mode == STOPPING and t >= self._reference.end:
             self.mode = STOPPED
         # Stamp = simulated time, on the set-point time base (node clock - transport delay).
@@ -463,17 +593,19 @@ class MotorNode(LifecycleNode):
     def _brake(self, t: float, why: str) -> None:
         # Follow the reference up to set-point time t, then stop from its state there.
         ref = self._reference
-        self._advance(t)
-        q1, q2, w1, w2, _, _ = ref.at(t)
-        limits = self.params
-        profile = stop_profile((q1, q2), (w1, w2), ref.qdd, limits['stop_acceleration'],
-                               limits['stop_jerk'])
-        self._reference = StopReference(t, profile, self.sim.point)
+        if not self._advance(t):
+            return
+        p = self.params
+        self._reference = stop_reference(ref, t, self.sim.point, self.envelope.max_rate,
+                                         p['stop_acceleration'], p['stop_jerk'])
         self.mode = STOPPING
         self.stops += 1
+        profile = self._reference.profile
         self.get_logger().error(
-            f'{why}: controlled stop from {[round(w1, 3), round(w2, 3)]} rad/s in '
-            f'{profile.duration:.3f} s')
+            f'{why}: controlled stop from {[round(w, 3) for w in profile.at_time(0.0)[1]]} '
+            f'rad/s in {profile.duration:.3f} s'
+            + (f' (fallback plan: {profile.fallback})' if profile.fallback else ''),
+            throttle_duration_sec=1.0)
 
     # ---------------------------------------------------------------------------------------
     # Diagnostics
@@ -482,45 +614,32 @@ class MotorNode(LifecycleNode):
         name = self.get_name()
         out = []
         if self.sim is not None:
-            limits = self.sim.drive.limits
-            for i, act in enumerate(ACTUATOR_NAMES):
-                peak, sat = self._period_peak[i], self._period_sat[i]
-                level = ERROR if sat else OK
-                out.append(status(
-                    f'{name}: {act} torque', level,
-                    f'torque saturated at {limits.max_torque:.4g} N m' if sat
-                    else 'torque within limits',
-                    {'value': peak, 'limit': limits.max_torque,
-                     'margin': limits.max_torque - peak, 'saturated_substeps': sat,
-                     'saturated_substeps_total': self.torque_saturated[i], 'unit': 'N m'}))
-                rms = self.rms[i].value
-                out.append(status(
-                    f'{name}: {act} torque_rms', WARN if rms > limits.continuous_torque else OK,
-                    'RMS torque above the continuous rating' if rms > limits.continuous_torque
-                    else 'RMS torque within the continuous rating',
-                    {'value': rms, 'limit': limits.continuous_torque,
-                     'margin': limits.continuous_torque - rms, 'unit': 'N m'}))
-                speed, lim = self._period_speed[i], self._period_lim[i]
-                level = (ERROR if lim or speed > limits.max_speed
-                         else WARN if speed > limits.nominal_speed else OK)
-                out.append(status(
-                    f'{name}: {act} speed', level,
-                    'speed limited at max speed' if level == ERROR
-                    else 'speed above nominal' if level == WARN else 'speed within limits',
-                    {'value': speed, 'limit': limits.max_speed,
-                     'margin': limits.max_speed - speed, 'warn_limit': limits.nominal_speed,
-                     'speed_limited_substeps': lim,
-                     'speed_limited_substeps_total': self.speed_limited[i], 'unit': 'rad/s'}))
-                self._period_peak[i] = self._period_speed[i] = 0.0
-                self._period_sat[i] = self._period_lim[i] = 0
+            out.extend(self.stats.statuses(name, self.sim.drive.limits))
         out.append(self.wrench.report(now))
-        out.append(self.input.report(now) if self.mode != HOLDING else status(
-            self.input.name, OK, 'waiting for the first command', {'topic': TORQUE_COMMANDS}))
-        level = (ERROR if self.mode in (STOPPING, STOPPED)
+        if self.mode == INACTIVE:
+            out.append(status(self.input.name, OK, 'inactive: torque_commands not taken',
+                              {'topic': TORQUE_COMMANDS}))
+        elif self.mode == HOLDING:
+            out.append(status(self.input.name, OK, 'waiting for the first command',
+                              {'topic': TORQUE_COMMANDS}))
+        else:
+            out.append(self.input.report(now))
+        level = (ERROR if self.mode in (STOPPING, STOPPED, SAFE_STOP)
                  else WARN if self.mode == RESUMING else OK)
-        out.append(status(f'{name}: state', level, self.mode,
+        message = self.mode
+        if self.mode == SAFE_STOP:
+            message = (f'{SAFE_STOP}: {self.safe_stop.reason} (call ~/reset_safe_stop or '
+                       'cycle the lifecycle)')
+        elif self.mode in COMMANDED and self.input.last is not None:
+            silence = now - self.input.last
+            if silence > min(0.1, self.input.timeout):
+                level, message = WARN, (f'{self.mode}: no command for {silence:.3f} s '
+                                        f'(timeout {self.input.timeout:.3f} s)')
+        out.append(status(f'{name}: state', level, message,
                           {'mode': self.mode, 'stops': self.stops, 'resumes': self.resumes,
-                           'commands': self.received}))
+                           'commands': self.received, 'unanswered': self.unanswered,
+                           'safe_stops': self.safe_stop.trips, 'faults': self.faults,
+                           'safe_stop_reason': self.safe_stop.reason or ''}))
         return out
 
 
@@ -528,9 +647,8 @@ def main(args: Optional[Sequence[str]] = None) -> int:
     """Run motor_node as its own process; configure and activate unless autostart is false."""
     def build():
         node = MotorNode()
-        if node.params['autostart']:
-            node.trigger_configure()
-            node.trigger_activate()
+        if node.params['autostart'] and trigger_transition(node, 'configure'):
+            trigger_transition(node, 'activate')
         return [node]
     return run_main(build, args)
 

@@ -1,0 +1,81 @@
+"""What motor_node reports of its drives: saturation counts, peaks, RMS torque, per period.
+
+Counts since configure (`torque_saturated`, `speed_limited`, substeps) and, between two
+diagnostics reports, the peak delivered torque [N m] and speed [rad/s] and the substeps
+saturated; the RMS of the delivered torque over a sliding window of set-point time [s].
+"""
+
+from typing import List
+
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from ..model.actuators import DriveLimits, RmsWindow
+from ..model.kinematics import ACTUATOR_NAMES
+from .diagnostics import ERROR, OK, status, WARN
+
+
+class DriveStatistics:
+    """Per-actuator saturation counts, period peaks and the RMS torque of the two drives."""
+
+    def __init__(self, rms_window: float) -> None:
+        """Start empty, with an RMS window of `rms_window` s."""
+        self.torque_saturated = [0, 0]  # substeps since configure
+        self.speed_limited = [0, 0]
+        self.rms = [RmsWindow(rms_window) for _ in range(2)]
+        self._peak = [0.0, 0.0]
+        self._speed = [0.0, 0.0]
+        self._sat = [0, 0]
+        self._lim = [0, 0]
+
+    def add_step(self, torque_saturated, speed_limited) -> None:
+        """Count one simulator advance's saturated and speed-limited substeps per actuator."""
+        for i in range(2):
+            self._sat[i] += torque_saturated[i]
+            self._lim[i] += speed_limited[i]
+            self.torque_saturated[i] += torque_saturated[i]
+            self.speed_limited[i] += speed_limited[i]
+
+    def add_state(self, t: float, torques, speeds) -> None:
+        """Take a published state at time t [s]: delivered torques [N m], rates [rad/s]."""
+        for i in range(2):
+            tau, w = torques[i], speeds[i]
+            self.rms[i].add(t, tau)
+            if abs(tau) > self._peak[i]:
+                self._peak[i] = abs(tau)
+            if abs(w) > self._speed[i]:
+                self._speed[i] = abs(w)
+
+    def statuses(self, name: str, limits: DriveLimits) -> List[DiagnosticStatus]:
+        """Return the torque, torque_rms and speed statuses per actuator; start a new period."""
+        out = []
+        for i, act in enumerate(ACTUATOR_NAMES):
+            peak, sat = self._peak[i], self._sat[i]
+            out.append(status(
+                f'{name}: {act} torque', ERROR if sat else OK,
+                f'torque saturated at {limits.max_torque:.4g} N m' if sat
+                else 'torque within limits',
+                {'value': peak, 'limit': limits.max_torque,
+                 'margin': limits.max_torque - peak, 'saturated_substeps': sat,
+                 'saturated_substeps_total': self.torque_saturated[i], 'unit': 'N m'}))
+            rms = self.rms[i].value
+            over = rms > limits.continuous_torque
+            out.append(status(
+                f'{name}: {act} torque_rms', WARN if over else OK,
+                'RMS torque above the continuous rating' if over
+                else 'RMS torque within the continuous rating',
+                {'value': rms, 'limit': limits.continuous_torque,
+                 'margin': limits.continuous_torque - rms, 'unit': 'N m'}))
+            speed, lim = self._speed[i], self._lim[i]
+            level = (ERROR if lim or speed > limits.max_speed
+                     else WARN if speed > limits.nominal_speed else OK)
+            out.append(status(
+                f'{name}: {act} speed', level,
+                'speed limited at max speed' if level == ERROR
+                else 'speed above nominal' if level == WARN else 'speed within limits',
+                {'value': speed, 'limit': limits.max_speed,
+                 'margin': limits.max_speed - speed, 'warn_limit': limits.nominal_speed,
+                 'speed_limited_substeps': lim,
+                 'speed_limited_substeps_total': self.speed_limited[i], 'unit': 'rad/s'}))
+            self._peak[i] = self._speed[i] = 0.0
+            self._sat[i] = self._lim[i] = 0
+        return out
