@@ -587,8 +587,12 @@ class MotorNode(LifecycleNode):
     def _start_stop(self, now: float) -> None:
         # Map the node clock onto set-point time with the last command's transport delay,
         # follow the last command up to the detection, then brake from the reference state.
+        # The stop starts at most a timeout after the last command (as for a gap in the
+        # stamps): a late detection (a stall of this process) must not extrapolate the last
+        # command further, the wrist would leave at speed what it followed.
         self._offset = self.input.last - self._reference.stamp
-        self._brake(now - self._offset, f'no torque_commands for {now - self.input.last:.3f} s')
+        self._brake(min(now - self._offset, self._reference.stamp + self.input.timeout),
+                    f'no torque_commands for {now - self.input.last:.3f} s')
 
     def _brake(self, t: float, why: str) -> None:
         # Follow the reference up to set-point time t, then stop from its state there.
