@@ -1,8 +1,8 @@
-# Wrist parameters (interface.md schema), SI units and radians: the catalogue-actuator reading.
+# Wrist parameters (docs/interface.md), SI units and radians: the catalogue-actuator reading.
 # Bodies, gravity, tool and workspace: identical to config/wrist.yaml (representative defaults,
-# wrist-model.md: ~1 kg bodies, COM offsets 1-6 cm, inertias near 2e-3 kg m^2).
+# docs/model.md: ~1 kg bodies, COM offsets 1-6 cm, inertias near 2e-3 kg m^2).
 # Actuators: a catalogue actuator of the paper's class, Harmonic Drive CHA-20A-80 as reported in
-# /work/shared/wrist-model.md ("as reported": ratio 80, 74 N m peak, 1.48 kg m^2 reflected to
+# docs/model.md, "Motors" ("as reported": ratio 80, 74 N m peak, 1.48 kg m^2 reflected to
 # the output); not checked against a datasheet here. inertia_at_joint = 1.48 kg m^2 is that
 # output-side (reflected) inertia. For comparison: the paper's printed motor inertia 0.00262
 # kg m^2 reflected through the gear would be J N^2 = 0.00262 * 80^2 = 16.8 kg m^2 at the joint;

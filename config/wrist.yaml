@@ -1,5 +1,5 @@
-# Wrist parameters (interface.md schema), SI units and radians.
-# Inertial values: representative defaults (wrist-model.md: ~1 kg bodies, COM offsets 1-6 cm,
+# Wrist parameters (docs/interface.md schema), SI units and radians.
+# Inertial values: representative defaults (docs/model.md: ~1 kg bodies, COM offsets 1-6 cm,
 # inertias near 2e-3 kg m^2); the paper's CAD values are not published.
 # Actuators: the paper's Table 1 (FFA 20-80), read as the paper does: the printed motor inertia
 # 0.00262 kg m^2 applied at the joint (see config/catalogue_actuator.yaml for the reflected one).

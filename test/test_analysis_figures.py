@@ -29,7 +29,7 @@ def test_figures16_18_force_dominates_linearly():
     params = default_parameters()
     (case,) = figures.torque_vs_force(params, [0.15], [0.0, 75.0, 150.0])
     peaks = np.array(case['max_torque']).max(axis=1)
-    # wrist-model.md: the force alone peaks near 0.85-0.9 sqrt(2) L_c F_c.
+    # docs/model.md: the force alone peaks near 0.85-0.9 sqrt(2) L_c F_c.
     bound = math.sqrt(2.0) * 0.15 * 150.0
     assert 0.8 * bound < peaks[2] < bound + peaks[0] + 1e-9
     # Force-dominated: doubling F_c about doubles the peak (the motion adds ~1 N m).

@@ -202,7 +202,7 @@ def test_body_velocities_and_accelerations_match_finite_differences():
 
 
 def test_traj_two_closed_form_peaks():
-    # exact peaks of wrist-model.md on a dense analytic sampling of the circle
+    # exact peaks of docs/model.md on a dense analytic sampling of the circle
     d = np.linspace(0.0, 2.0 * math.pi, 40001)
     for radius, gamma_deg in ((0.25, 30.0), (0.15, 45.0), (0.05, 60.0)):
         g, rate = math.radians(gamma_deg), 1.0 / radius

@@ -200,7 +200,7 @@ def test_report_steady_peaks_match_table2_exact():
     for a, name in enumerate(('actuator_1', 'actuator_2')):
         assert rep['joints'][name]['peak_feedforward_nm'] == pytest.approx(
             row['max_torque'][a], rel=0.01)
-    # The closed form of wrist-model.md as well: (V / R) tan(gamma), (V / R) sin(gamma).
+    # The closed form of docs/model.md as well: (V / R) tan(gamma), (V / R) sin(gamma).
     peaks = tables.traj_two_closed_form_peaks(RADIUS, math.radians(GAMMA_DEG))
     assert row['max_rate'][0] == pytest.approx(peaks['actuator_rate'], rel=1e-6)
     assert row['max_rate'][2] == pytest.approx(peaks['passive_rate'], rel=1e-6)

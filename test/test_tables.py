@@ -10,7 +10,7 @@ from orthowrist_ros.analysis import tables
 from orthowrist_ros.cli import main
 from orthowrist_ros.model.parameters import default_parameters, WristParameters
 
-# The paper's Table 2, gamma = 45 deg (wrist-model.md): R, 4 rates [rad/s], 4 accelerations
+# The paper's Table 2, gamma = 45 deg (docs/model.md): R, 4 rates [rad/s], 4 accelerations
 # [rad/s^2] in the order q1, q2, th3, th4.
 PUBLISHED_45 = {
     0.25: ([3.99, 3.99, 2.83, 2.83], [13.96, 13.96, 15.92, 15.92]),
@@ -122,7 +122,7 @@ def test_machining_default_config_verdicts(machining):
     assert v15['first_fc_over_continuous'] in (125.0, 150.0)
     assert v15['first_fc_over_peak'] is None
     assert '125' in v15['torque_at_fc'] and v15['torque_at_fc']['150'] == worst[(0.15, 150.0)]
-    # the force alone peaks near 0.85-0.9 sqrt(2) L_c F_c (wrist-model.md)
+    # the force alone peaks near 0.85-0.9 sqrt(2) L_c F_c (docs/model.md)
     ratio = (worst[(0.15, 150.0)] - worst[(0.15, 0.0)]) / (math.sqrt(2.0) * 0.15 * 150.0)
     assert 0.8 < ratio < 0.95
     # the torque grows with force and with tool length

@@ -536,12 +536,12 @@ def summary(result: Dict[str, Any]) -> Dict[str, Any]:
 
 
 def config_text(result: Dict[str, Any]) -> str:
-    """Return the identified config (interface.md schema) with a header saying how it was made."""
+    """Return the identified config (docs/interface.md) with a header saying how it was made."""
     h = result['holdout']
     err = 'n/a' if h['relative_rms'] is None else f'{100.0 * h["relative_rms"]:.3f} %'
     unident = result['combinations']['unidentifiable']
     paragraphs = [
-        'Wrist parameters identified by `orthowrist identify` (interface.md schema, SI units).',
+        'Wrist parameters identified by `orthowrist identify` (docs/interface.md, SI units).',
         f'Bags: {", ".join(result.get("bags", []))}',
         f'Prior (start and tie-break): {result["prior"]}. Regressor rank {result["rank"]} of '
         f'{len(result["names"])} linear parameters'

@@ -1,6 +1,6 @@
 """Run report from a recorded bag: peaks, RMS torque, saturation, tracking error, latency.
 
-Inputs (interface.md): joint_commands (commanded q, q', q'' of the four joints), joint_states
+Inputs (docs/interface.md): joint_commands (commanded q, q', q'' of the four joints), joint_states
 (measured q, q' of the four joints, effort = delivered actuator torque), torque_commands
 (feed-forward torque) and /diagnostics (optional). Times: t [s] from the first joint_states
 header stamp; header stamps carry the stamp of the setpoint each message derives from, so

@@ -90,7 +90,7 @@ def table2_rows(params: Optional[WristParameters] = None, method: str = 'paper',
 
 def traj_two_closed_form_peaks(radius: float, gamma: float,
                                speed: float = 1.0) -> Dict[str, float]:
-    """Exact Traj II peaks (wrist-model.md): |q1'|, |th3'| [rad/s], |th3''| [rad/s^2]."""
+    """Exact Traj II peaks (docs/model.md): |q1'|, |th3'| [rad/s], |th3''| [rad/s^2]."""
     rate = speed / radius
     return {'actuator_rate': rate * math.tan(gamma), 'passive_rate': rate * math.sin(gamma),
             'passive_accel': rate ** 2 * math.tan(gamma)}

@@ -39,7 +39,7 @@ class ParameterSpec:
         return self.length is not None
 
 
-# Representative inertial values (wrist-model.md): ~1 kg bodies, COM offsets of 1-6 cm,
+# Representative inertial values (docs/model.md): ~1 kg bodies, COM offsets of 1-6 cm,
 # inertias near 2e-3 kg m^2. Body frames coincide with wrist_base at the zero configuration.
 _BODY_DEFAULTS = {
     'proximal_1': (1.10, [0.035, -0.040, 0.020], [2.4e-3, 1.6e-3, 2.0e-3, 0.0, 2.0e-4, 0.0]),

@@ -1,6 +1,6 @@
 """Diagnostics shared by the nodes: limit monitors, input staleness, the /diagnostics array.
 
-Statuses follow interface.md: one per actuator and limit, named `<node>: actuator_N <limit>`,
+Statuses follow docs/interface.md: one per actuator and limit, named `<node>: actuator_N <limit>`,
 with key-values `value`, `limit`, `margin` (limit - value, negative when exceeded) and counts.
 Levels: WARN above the continuous rating or nominal speed, ERROR above peak torque or max
 speed, STALE when an input stopped arriving. Monitors are updated on the hot path with plain

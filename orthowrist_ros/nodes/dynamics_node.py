@@ -8,7 +8,7 @@ stamped with the set-point stamp of the command; both as CDR bytes (messages, wi
 `forward_command_topic` set, the two torques also go out as std_msgs/Float64MultiArray for a
 ros2_control forward_command_controller (e.g. `effort_controller/commands`).
 
-Diagnostics per actuator (interface.md): `dynamics_node: actuator_N torque` (ERROR above the
+Diagnostics per actuator (docs/interface.md): `dynamics_node: actuator_N torque` (ERROR above the
 peak torque), `... torque_rms` (WARN above the continuous rating, RMS over `rms_window` s of
 set-point time), `... speed` (WARN above nominal, ERROR above max joint speed = motor rpm /
 gear ratio), plus `workspace` (ERROR for a command outside the cone) and STALE inputs.

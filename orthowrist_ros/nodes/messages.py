@@ -50,7 +50,7 @@ TOOL_WRENCH = 'tool_wrench'
 TORQUE_COMMANDS = 'torque_commands'
 JOINT_STATES = 'joint_states'
 
-# Commands and states: reliable, keep-last, volatile (interface.md). 100 deep: 0.1 s at 1 kHz,
+# Commands and states: reliable, keep-last, volatile (docs/interface.md). 100 deep: 0.1 s at 1 kHz,
 # so a process stalled for tens of ms (common on a shared VM) loses nothing; the drives run on
 # the stamps, so a late command still counts, and old ones are refused by stamp order.
 COMMAND_DEPTH = 100

@@ -1,7 +1,7 @@
 """Declare node parameters from spec tables, with descriptors and validation, in one call.
 
 The shared wrist parameters come from `model.parameters.PARAMETERS` (the single declaration of
-interface.md's table) and are validated by its pure `parameter_reason` / `set_reason`; a node's
+docs/interface.md's list) and are validated by its pure `parameter_reason` / `set_reason`; a node's
 own parameters are `Spec` rows of the same shape (plus string choices). `NodeParameters`
 declares both with a ParameterDescriptor each (description, FloatingPointRange or IntegerRange,
 read-only where asked) and registers one on-set callback that refuses a bad start value (the
