@@ -11,6 +11,7 @@ from sensor_msgs.msg import JointState
 
 from conftest import latest_status
 from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model.watchdog import CommandWatchdog
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE
 from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor, stamp_seconds
 from orthowrist_ros.nodes.motor_node import FOLLOWING, HOLDING, MotorNode, STOPPED
@@ -139,24 +140,22 @@ def test_command_timeout_brings_a_controlled_stop(ros_context, spin):
     assert level_of(h.latest('motor_node: torque_commands input')) == STALE
 
 
-def test_silence_counts_afresh_after_a_stall_of_this_process_once_per_command(ros_context):
+def test_silence_counts_afresh_after_a_stall_of_this_process_once_per_command():
     # The command-timeout clock, checked at chosen node times (s): a check over half a
     # timeout after the previous one means this process stalled, and the commands get a
     # fresh timeout from its end, but only once per command, so a process late at every
     # check still stops.
-    motor = MotorNode(context=ros_context, parameter_overrides=[
-        Parameter('command_timeout', value=0.05)])
-    try:
-        motor.input.received(10.0)
-        motor._last_check = 9.99  # the watchdog ran just before
-        assert motor._silence(10.0) == 0.0
-        assert motor._silence(10.02) == pytest.approx(0.02)  # on time (checks every 12.5 ms
-        assert motor._silence(10.04) == pytest.approx(0.04)  # at most 25 ms): from 10.0
-        assert motor._silence(10.2) == 0.0  # a 0.16 s stall: listening since 10.2
-        assert motor._silence(10.3) == pytest.approx(0.1)  # late again: not afresh twice
-        motor.input.received(10.31)  # a command: a later stall may count afresh again
-        assert motor._silence(10.5) == 0.0
-        assert motor._silence(10.51) == pytest.approx(0.01)
-        assert motor._silence(10.57) == pytest.approx(0.07)  # > timeout: the stop is due
-    finally:
-        motor.destroy_node()
+    watchdog = CommandWatchdog(0.05)
+    assert watchdog.silence(9.975) == math.inf  # before the first command
+    assert watchdog.silence(9.99) == math.inf
+    watchdog.received(10.0)
+    assert watchdog.silence(10.0) == 0.0  # the watchdog ran just before
+    assert watchdog.silence(10.02) == pytest.approx(0.02)  # on time (checks every 12.5 ms
+    assert watchdog.silence(10.04) == pytest.approx(0.04)  # at most 25 ms): from 10.0
+    assert watchdog.silence(10.2) == 0.0  # a 0.16 s stall: listening since 10.2
+    assert watchdog.silence(10.3) == pytest.approx(0.1)  # late again: not afresh twice
+    watchdog.received(10.31)  # a command: a later stall may count afresh again
+    assert watchdog.silence(10.5) == 0.0
+    assert watchdog.silence(10.51) == pytest.approx(0.01)
+    assert watchdog.silence(10.57) == pytest.approx(0.07)  # > timeout: the stop is due
+    assert watchdog.expired(10.58)

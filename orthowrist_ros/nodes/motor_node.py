@@ -62,6 +62,7 @@ from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point
 from ..model.references import HoldReference, rejoin_reference, RejoinReference
 from ..model.references import stop_reference
 from ..model.simulator import CommandReference, joint_state, WristSimulator
+from ..model.watchdog import CommandWatchdog
 from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, WARN
 from .drive_statistics import DriveStatistics
 from .guard import guard_lifecycle_service, guarded, guarded_service, trigger_transition
@@ -152,9 +153,6 @@ class MotorNode(LifecycleNode):
         self._js_pub = None
         self._sub = None
         self._timer = None  # the tick timer; None while commands flow
-        self._last_check = -math.inf  # node clock [s] of the last command-timeout check
-        self._listen_from = -math.inf  # end of this process's last stall [s] (see _silence)
-        self._afresh_for: Optional[float] = None  # the command that stall was granted for
         self._last_state_ns: Optional[int] = None  # stamp of the last joint_states published
         self._watchdog = None
         self.diagnostics = None
@@ -168,6 +166,7 @@ class MotorNode(LifecycleNode):
         self.input = InputMonitor(f'{self.get_name()}: torque_commands input',
                                   TORQUE_COMMANDS, self.params['command_timeout'])
         self._order = StampOrder(self.params['command_timeout'])
+        self.watchdog = CommandWatchdog(self.params['command_timeout'])
         self.wrench = ToolWrenchInput(self.get_name(), self.params)
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
                                  self._guarded(self.tool_wrench_callback), COMMAND_QOS)
@@ -306,7 +305,8 @@ class MotorNode(LifecycleNode):
         self.stats = DriveStatistics(self.params['rms_window'])
 
     def _parameters_changed(self, names: List[str]) -> None:
-        self.input.timeout = self._order.timeout = self.params['command_timeout']
+        timeout = self.params['command_timeout']
+        self.input.timeout = self._order.timeout = self.watchdog.timeout = timeout
         self.wrench.parameters_changed()
         if self.sim is not None and any(n not in _NO_REBUILD and n not in WRENCH_PARAMETERS
                                         for n in names):
@@ -479,6 +479,7 @@ class MotorNode(LifecycleNode):
             return
         self._order.accept(stamp_ns, now)
         self.input.received(now)
+        self.watchdog.received(now)
         self.received += 1
         t = stamp_ns * 1e-9
         ref = self._reference
@@ -529,25 +530,12 @@ class MotorNode(LifecycleNode):
         if self._timer is None and self._watchdog is not None:
             self._timer = self._create_tick_timer()
 
-    def _silence(self, now: float) -> float:
-        # How long [s] the commands have been silent while this process could listen (inf
-        # before the first). A check that itself comes late (by over half a timeout) means
-        # this process stalled, and commands sent meanwhile may wait in its queue or, in one
-        # process, not be sent yet: the silence is counted afresh from the end of the stall,
-        # once per command (a process late at every check still stops, a timeout later).
-        last = self.input.last
-        if (last is not None and last != self._afresh_for
-                and now - self._last_check > 0.5 * self.input.timeout):
-            self._listen_from, self._afresh_for = now, last
-        self._last_check = now
-        return math.inf if last is None else now - max(last, self._listen_from)
-
     def _watchdog_callback(self) -> None:
         # Runs at command_timeout / 4: restart the tick timer once the commands are half a
         # timeout silent, so the timeout is detected by the tick as before (at `rate`).
         if self._timer is not None or not self._active or self.sim is None:
             return
-        silence = self._silence(self._clock_seconds())
+        silence = self.watchdog.silence(self._clock_seconds())
         if self.mode not in COMMANDED or silence > 0.5 * self.input.timeout:
             self._resume_ticks()
 
@@ -573,7 +561,7 @@ class MotorNode(LifecycleNode):
             return
         now = self._clock_seconds()
         if self.mode in COMMANDED:
-            if self._silence(now) <= self.input.timeout:
+            if not self.watchdog.expired(now):
                 return
             self._start_stop(now)
         t = now - self._offset
