@@ -1,4 +1,4 @@
-"""The bounded planners (model/profiles.py) and the drive envelope (model/envelope.py).
+"""The bounded planners (model/profiles.py) and the drive envelope (model/drive_envelope.py).
 
 Every input a controlled stop or a rejoin can be asked to plan from, however degenerate or
 extreme, gives a finite profile within its limits (or its start), never an exception.
@@ -11,8 +11,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.model.envelope import actuator_tilt, DriveEnvelope, SafeStopLatch
-from orthowrist_ros.model.envelope import stamp_window_reason
+from orthowrist_ros.model.drive_envelope import actuator_tilt, DriveEnvelope, SafeStopLatch
+from orthowrist_ros.model.drive_envelope import stamp_window_reason
 from orthowrist_ros.model.profiles import (
     ConstantAccelerationProfile, HoldProfile, plan_to_rest, plan_velocity_change,
     PositionProfile, QuinticToRest)
