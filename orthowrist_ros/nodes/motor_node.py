@@ -30,7 +30,7 @@ acceleration) that a jerk-limited profile (`rejoin_velocity`, `stop_acceleration
 reports the rejoin (WARN) and then follows (OK). Commands are only accepted while the node is
 active.
 
-The safety envelope (model/drive_envelope.py) is the drive's last line, whatever the commands' source:
+The safety envelope (model/drive_envelope.py) is the drive's last line, whatever the source:
 a command is refused (counted per reason, the drive keeps its reference and stops when nothing
 valid arrives) when a value is not finite, its stamp lies outside the window of this node's
 clock (`max_command_lead` ahead, `max_command_age` behind), its position tilts the tool beyond
