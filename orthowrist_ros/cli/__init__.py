@@ -11,6 +11,7 @@ _COMMAND_MODULES = (
     'orthowrist_ros.cli.bag_cmds',
     'orthowrist_ros.cli.analysis_cmds',
     'orthowrist_ros.cli.bench_cmds',
+    'orthowrist_ros.cli.viz_cmds',
 )
 
 
