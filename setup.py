@@ -16,6 +16,7 @@ EXECUTABLES = {
     'recorder_node': 'orthowrist_ros.nodes.recorder_node:main',
     'player_node': 'orthowrist_ros.nodes.player_node:main',
     'wrist_bringup': 'orthowrist_ros.nodes.bringup:main',
+    'visualization_node': 'orthowrist_ros.nodes.visualization_node:main',
     'orthowrist': 'orthowrist_ros.cli:main',
 }
 

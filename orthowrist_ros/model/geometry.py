@@ -48,7 +48,7 @@ class Arc:
     end: Vec
 
     def points(self, n: int = 17) -> np.ndarray:
-        """Return n points (n, 3) along the arc in its body frame [m], start to end."""
+        """Return n samples (n, 3) along the arc in its body frame [m], start to end."""
         t = np.linspace(0.0, math.pi / 2.0, n)[:, None]
         return self.radius * (np.cos(t) * np.array(self.start) + np.sin(t) * np.array(self.end))
 
@@ -94,13 +94,13 @@ HOUSINGS: Tuple[Segment, ...] = (
 
 
 def tool_segment(tool_length: float) -> Segment:
-    """The tool: a cylinder along v (terminal frame) from the terminal arc to the tip [m]."""
+    """Return the tool: a cylinder along v (terminal frame) from the terminal arc to the tip."""
     r0 = min(ARC_OF['terminal'].radius, tool_length)
     return Segment('tool', 'terminal', *_along(MINUS_Z, r0, tool_length), TOOL_DIAMETER)
 
 
 def arc_chords(arc: Arc, count: int = 6) -> Tuple[Segment, ...]:
-    """The arc as `count` straight cylinders (chords) in its body frame, for the URDF."""
+    """Return the arc as `count` straight cylinders (chords) in its body frame (URDF)."""
     p = arc.points(count + 1)
     return tuple(Segment(f'{arc.body}_arc_{i}', arc.body, tuple(p[i]), tuple(p[i + 1]),
                          LINK_THICKNESS) for i in range(count))
@@ -165,7 +165,7 @@ def mechanism_pose(q: Sequence[float], tool_length: float,
 
 
 def workspace_rim(max_tilt: float, length: float, n: int = 48) -> np.ndarray:
-    """Closed rim (n + 1, 3) of the workspace cone (half-angle max_tilt about -z) at `length`."""
+    """Return the closed rim (n + 1, 3) of the workspace cone (half-angle max_tilt) at `length`."""
     d = np.linspace(0.0, 2.0 * math.pi, n + 1)
     s, c = math.sin(max_tilt), math.cos(max_tilt)
     return length * np.stack([s * np.cos(d), s * np.sin(d), np.full_like(d, -c)], axis=1)
@@ -214,11 +214,11 @@ class TipTrail:
             self._points.popleft()
 
     def __len__(self) -> int:
-        """Number of points held."""
+        """Return the number of points held."""
         return len(self._points)
 
     def points(self) -> np.ndarray:
-        """Return the points (n, 3), oldest first."""
+        """Return the trail (n, 3), oldest first."""
         if not self._points:
             return np.zeros((0, 3))
         return np.array([p for _, p in self._points])

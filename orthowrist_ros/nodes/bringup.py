@@ -3,6 +3,7 @@
     wrist_bringup --ros-args --params-file config/wrist.yaml --params-file config/demo.yaml
 
 builds trajectory_node, ik_node, dynamics_node, motor_node (configured and activated),
+visualization_node (when `visualization` is true: markers, tool pose, robot_description),
 the recorder (when `record` is true and orthowrist_ros.nodes.recorder_node is importable) and
 this node, `wrist_bringup`, which watches the topics for the summary. Parameter files reach
 every node of the process (`/**` sections and per-node sections). It runs until SIGINT /
@@ -41,6 +42,8 @@ SPECS = (
     Spec('executor', 'events', 'Executor of the process',
          choices=('events', 'single')),
     Spec('summary_json', False, 'Print the summary as JSON instead of text'),
+    Spec('visualization', True, 'Run visualization_node: wrist_markers, tool_pose and the URDF '
+         'on robot_description'),
     Spec('cpu', -1, 'CPU for every thread of the process (-1: unchanged)', -1, 4095),
     Spec('busy_poll', False, 'The executor polls without sleeping (a whole CPU busy)'),
     Spec('helper_thread_priority', 0, 'SCHED_FIFO priority of every thread but the '
@@ -257,6 +260,9 @@ class Suite:
         self.dynamics = DynamicsNode(**args('dynamics_node'))
         self.ik = IkNode(**args('ik_node'))
         self.nodes: List[Node] = [self.summary_node, self.motor, self.dynamics, self.ik]
+        if self.summary_node.params['visualization']:
+            from .visualization_node import VisualizationNode
+            self.nodes.append(VisualizationNode(**args('visualization_node')))
         self.recorder = None
         if record if record is not None else self.summary_node.params['record']:
             try:

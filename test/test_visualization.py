@@ -1,0 +1,294 @@
+"""Display geometry against the model; visualization_node's markers, pose, URDF; the bag."""
+
+import math
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+
+from orthowrist_ros.model import geometry as geo
+from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.parameters import default_parameters
+
+# Configurations: zero, a Traj II point (gamma 45 deg), one near the rim of the 75 deg cone.
+DIRECTIONS = [(0.0, 0.0, -1.0),
+              (math.sin(math.radians(45)) * math.cos(1.0),
+               math.sin(math.radians(45)) * math.sin(1.0), -math.cos(math.radians(45))),
+              (math.sin(math.radians(74)) * math.cos(-2.3),
+               math.sin(math.radians(74)) * math.sin(-2.3), -math.cos(math.radians(74)))]
+
+
+def _expected(v):
+    """What the model says about the bodies at tool direction v (independent of geometry)."""
+    q = kin.inverse_kinematics(np.array(v))[0]
+    e3, e4 = (a[0] for a in kin.passive_axes(q[None, :]))
+    v_fk = kin.forward_kinematics(q[None, :2])[0]  # from the actuators alone
+    rot = kin.body_rotations(q[None, :])[0]
+    return q, e3, e4, v_fk, rot
+
+
+@pytest.mark.parametrize('v', DIRECTIONS)
+def test_shapes_sit_on_the_models_joint_axes(v):
+    params = default_parameters()
+    q, e3, e4, v_fk, rot = _expected(v)
+    pose = geo.mechanism_pose(q, params.tool_length,
+                              {b.name: b.com for b in params.bodies}, arc_points=9)
+    r = {a.body: a.radius for a in geo.ARCS}
+    # Each arc runs from one joint axis of its body to the other, at its radius about O.
+    ends = {'proximal_1': (kin.E1, e3), 'proximal_2': (kin.E2, e4),
+            'terminal': (e3, v_fk), 'distal': (e4, v_fk)}
+    for body, (a, b) in ends.items():
+        pts = pose.arcs[body]
+        np.testing.assert_allclose(pts[0], r[body] * np.asarray(a), atol=1e-12)
+        np.testing.assert_allclose(pts[-1], r[body] * np.asarray(b), atol=1e-12)
+        np.testing.assert_allclose(np.linalg.norm(pts, axis=1), r[body], atol=1e-12)
+        normal = np.cross(a, b)
+        np.testing.assert_allclose(pts @ normal, 0.0, atol=1e-12)
+    # Pins on the passive axes and on the tool axis; the tool from the terminal arc to L v.
+    for name, axis in (('passive_3', e3), ('passive_4', e4), ('tool_axis', v_fk)):
+        seg = pose.pins[name]
+        np.testing.assert_allclose(np.cross(seg, axis), 0.0, atol=1e-12)
+        assert (seg @ axis > 0).all()
+    np.testing.assert_allclose(pose.tool_tip, params.tool_length * v_fk, atol=1e-12)
+    np.testing.assert_allclose(pose.tool[1], params.tool_length * v_fk, atol=1e-12)
+    np.testing.assert_allclose(pose.distal_direction, v_fk, atol=1e-12)
+    # Housings stay on the base axes; centres of mass turn with their bodies.
+    np.testing.assert_allclose(np.cross(pose.housings['actuator_1'], kin.E1), 0.0, atol=1e-15)
+    np.testing.assert_allclose(np.cross(pose.housings['actuator_2'], kin.E2), 0.0, atol=1e-15)
+    for i, body in enumerate(params.bodies):
+        np.testing.assert_allclose(pose.coms[body.name], rot[i] @ body.com, atol=1e-15)
+
+
+def test_torque_levels_and_the_trail():
+    cont, peak = 23.0, 74.0
+    assert geo.torque_level(10.0, 10.0, cont, peak) == geo.OK
+    assert geo.torque_level(-30.0, 22.9, cont, peak) == geo.OK  # instant over 23: RMS rules
+    assert geo.torque_level(10.0, 23.5, cont, peak) == geo.WARN
+    assert geo.torque_level(-74.5, 5.0, cont, peak) == geo.ERROR
+    assert geo.torque_level(math.nan, 0.0, cont, peak) == geo.ERROR
+    trail = geo.TipTrail(1.0)
+    for k in range(30):
+        trail.add(0.125 * k, (0.125 * k, 0.0, 0.0))  # exact binary times
+    # Points at most 1 s old: t = 2.625 .. 3.625 (9 of them), opacity rising to 1.
+    assert len(trail) == 9
+    np.testing.assert_array_equal(trail.points()[:, 0], 0.125 * np.arange(21, 30))
+    alphas = trail.alphas(3.625)
+    assert alphas[-1] == 1.0 and alphas[0] == pytest.approx(0.0, abs=1e-9)
+    assert np.all(np.diff(alphas) > 0)
+    trail.add(0.5, (0.0, 0.0, 0.0))  # time went back (a replay): the trail restarts
+    assert len(trail) == 1
+
+
+# --------------------------------------------------------------------------------------------
+# The node
+
+def _joint_state(stamp_ns, q, effort, shuffle=False):
+    from sensor_msgs.msg import JointState
+
+    names = list(kin.JOINT_NAMES)
+    values = list(q)
+    efforts = list(effort) + [0.0, 0.0]
+    if shuffle:  # another joint order, read by name
+        names, values, efforts = names[::-1], values[::-1], efforts[::-1]
+    msg = JointState(name=names, position=values, velocity=[0.0] * 4, effort=efforts)
+    msg.header.frame_id = 'wrist_base'
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return msg
+
+
+def _markers_by_ns(array):
+    out = {}
+    for m in array.markers:
+        out.setdefault(m.ns, {})[m.id] = m
+    return out
+
+
+@pytest.mark.ros
+def test_node_markers_pose_levels_and_robot_description(ros_context, spin):
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+    from visualization_msgs.msg import MarkerArray
+
+    from orthowrist_ros.model.urdf import urdf_text
+    from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor
+    from orthowrist_ros.nodes.visualization_node import (
+        DESCRIPTION_QOS, VisualizationNode, z_to_quaternion)
+
+    node = VisualizationNode(context=ros_context, parameter_overrides=[
+        Parameter('rate', value=50.0), Parameter('trail_duration', value=5.0)])
+    probe = Node('visualization_probe', context=ros_context)
+    markers, poses, descriptions = [], [], []
+    probe.create_subscription(MarkerArray, 'wrist_markers', markers.append, 10)
+    probe.create_subscription(PoseStamped, 'tool_pose', poses.append, 10)
+    pub = probe.create_publisher(JointState, 'joint_states', COMMAND_QOS)
+    executor = make_executor(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    try:
+        # A subscriber that comes after the publication still gets the URDF (transient local).
+        spin(executor, lambda: False, 0.2)
+        probe.create_subscription(String, 'robot_description', descriptions.append,
+                                  DESCRIPTION_QOS)
+        assert spin(executor, lambda: descriptions, 10.0)
+        assert descriptions[0].data == urdf_text(
+            node.params.wrist(), source='the parameters of /visualization_node')
+        params = node.params.wrist()
+        t0 = 1_000_000_000_000
+        for k, v in enumerate(DIRECTIONS):
+            q, e3, e4, v_fk, rot = _expected(v)
+            count = len(markers)
+            pub.publish(_joint_state(t0 + k * 10_000_000, q, (1.0, -2.0), shuffle=k == 1))
+            assert spin(executor, lambda: len(markers) > count and len(poses) > count, 10.0)
+            got = _markers_by_ns(markers[-1])
+            assert all(m.header.frame_id == 'wrist_base' for m in markers[-1].markers)
+            assert markers[-1].markers[0].header.stamp.nanosec == (k * 10_000_000)
+            arcs = [np.array([[p.x, p.y, p.z] for p in got['links'][i].points])
+                    for i in range(4)]
+            r = [a.radius for a in geo.ARCS]
+            for i, (a, b) in enumerate(((kin.E1, e3), (kin.E2, e4), (e3, v_fk), (e4, v_fk))):
+                np.testing.assert_allclose(arcs[i][0], r[i] * np.asarray(a), atol=1e-12)
+                np.testing.assert_allclose(arcs[i][-1], r[i] * np.asarray(b), atol=1e-12)
+            tool = got['tool'][0]
+            centre = np.array([tool.pose.position.x, tool.pose.position.y,
+                               tool.pose.position.z])
+            np.testing.assert_allclose(centre, (0.07 + params.tool_length) / 2 * v_fk,
+                                       atol=1e-12)
+            assert tool.scale.z == pytest.approx(params.tool_length - 0.07)
+            o = tool.pose.orientation
+            axis = kin.quaternion_to_matrix(np.array([[o.x, o.y, o.z, o.w]]))[0][:, 2]
+            np.testing.assert_allclose(axis, v_fk, atol=1e-12)
+            coms = np.array([[p.x, p.y, p.z] for p in got['coms'][0].points])
+            np.testing.assert_allclose(coms, [rot[i] @ b.com for i, b in
+                                              enumerate(params.bodies)], atol=1e-15)
+            pose = poses[-1].pose
+            tip = np.array([pose.position.x, pose.position.y, pose.position.z])
+            np.testing.assert_allclose(tip, params.tool_length * v_fk, atol=1e-12)
+            o = pose.orientation
+            np.testing.assert_allclose(
+                kin.quaternion_to_matrix(np.array([[o.x, o.y, o.z, o.w]]))[0], rot[2],
+                atol=1e-12)
+            # Small torques: both housings green.
+            for i in range(2):
+                c = got['actuators'][i].color
+                assert (c.r, c.g, c.b) == pytest.approx(geo.LEVEL_COLOURS[geo.OK][:3])
+        trail = got['trail'][0]
+        assert len(trail.points) == len(DIRECTIONS)
+        assert [c.a for c in trail.colors][-1] == 1.0
+        # 1.2 s of stamps at 30 N m on actuator_1 (RMS above the continuous 23 N m: amber)
+        # and 80 N m on actuator_2 (above the 74 N m peak: red).
+        q = kin.inverse_kinematics(np.array(DIRECTIONS[1]))[0]
+        for k in range(13):
+            pub.publish(_joint_state(t0 + 10**9 + k * 100_000_000, q, (30.0, -80.0)))
+        last = t0 + 10**9 + 12 * 100_000_000
+        assert spin(executor, lambda: markers and markers[-1].markers[0].header.stamp.sec
+                    == last // 10**9 and markers[-1].markers[0].header.stamp.nanosec
+                    == last % 10**9, 10.0)
+        got = _markers_by_ns(markers[-1])
+        for i, level in enumerate((geo.WARN, geo.ERROR)):
+            c = got['actuators'][i].color
+            assert (c.r, c.g, c.b) == pytest.approx(geo.LEVEL_COLOURS[level][:3])
+        assert got['labels'][1].text == 'actuator_2 -80.00 N m'
+        # The same turn as the tool's cylinder for an axis along -z (the singular case).
+        assert z_to_quaternion((0.0, 0.0, -1.0)) == (1.0, 0.0, 0.0, 0.0)
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+        probe.destroy_node()
+        node.destroy_node()
+
+
+@pytest.mark.ros
+def test_node_refuses_a_state_without_every_joint(ros_context, spin):
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import MarkerArray
+
+    from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor
+    from orthowrist_ros.nodes.visualization_node import VisualizationNode
+
+    node = VisualizationNode(context=ros_context,
+                             parameter_overrides=[Parameter('rate', value=50.0)])
+    probe = Node('visualization_probe', context=ros_context)
+    markers = []
+    probe.create_subscription(MarkerArray, 'wrist_markers', markers.append, 10)
+    pub = probe.create_publisher(JointState, 'joint_states', COMMAND_QOS)
+    executor = make_executor(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    try:
+        bad = JointState(name=['actuator_1', 'actuator_2'], position=[0.1, 0.2])
+        pub.publish(bad)
+        assert spin(executor, lambda: node.rejected == 1, 10.0)
+        nan = _joint_state(5, (0.1, math.nan, 0.0, 0.0), (0.0, 0.0))
+        pub.publish(nan)
+        assert spin(executor, lambda: node.rejected == 2, 10.0)
+        spin(executor, lambda: False, 0.1)
+        assert markers == [] and node.published == 0
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+        probe.destroy_node()
+        node.destroy_node()
+
+
+# --------------------------------------------------------------------------------------------
+# A recorded bringup run
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_bringup_records_the_new_topics(tmp_path, domain_id):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import yaml
+    from mcap_ros2._dynamic import generate_dynamic
+
+    from conftest import ros_env
+    from orthowrist_ros.bag.reader import BagReader
+    from orthowrist_ros.model.parameters import load_parameters
+    from orthowrist_ros.model.urdf import urdf_text
+
+    root = Path(__file__).resolve().parents[1]
+    exe = Path(sys.executable).parent / 'wrist_bringup'
+    cmd = [str(exe), '--ros-args', '--params-file', str(root / 'config' / 'wrist.yaml'),
+           '--params-file', str(root / 'config' / 'demo.yaml'),
+           '-p', 'wrist_bringup:duration:=1.5', '-p', f'recorder:output_dir:={tmp_path}',
+           '-p', 'recorder:output:=viz.mcap', '-p', 'recorder:discovery_period:=0.05']
+    proc = subprocess.Popen(cmd, env=ros_env(domain_id), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        out, _ = proc.communicate(timeout=90)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate(timeout=10)
+    assert proc.returncode == 0, out[-3000:]
+    reader = BagReader(tmp_path / 'viz.mcap')
+    raw = list(reader.messages())
+    assert reader.complete and not reader.damage
+    channels = {c.topic: c for c in reader.channels.values()}
+    want = {'/wrist_markers': 'visualization_msgs/msg/MarkerArray',
+            '/tool_pose': 'geometry_msgs/msg/PoseStamped',
+            '/robot_description': 'std_msgs/msg/String'}
+    for topic, type_name in want.items():
+        assert topic in channels, f'{topic} not recorded: {sorted(channels)}'
+        assert channels[topic].type_name == type_name
+    profiles = yaml.safe_load(channels['/robot_description'].qos_profiles_yaml)
+    assert [p['durability'] for p in profiles] == ['transient_local']
+    assert [p['reliability'] for p in profiles] == ['reliable']
+    decoded = {t: [] for t in want}
+    for m in raw:
+        if m.channel.topic not in want:
+            continue
+        decode = generate_dynamic(m.channel.type_name, m.channel.definition)
+        decoded[m.channel.topic].append(decode[m.channel.type_name](m.data))
+    params = load_parameters(root / 'config' / 'wrist.yaml')
+    assert [d.data for d in decoded['/robot_description']] == [
+        urdf_text(params, source='the parameters of /visualization_node')]
+    assert len(decoded['/wrist_markers']) > 5 and len(decoded['/tool_pose']) > 5
+    for msg in decoded['/tool_pose']:
+        p = msg.pose.position
+        assert msg.header.frame_id == 'wrist_base'
+        assert math.sqrt(p.x ** 2 + p.y ** 2 + p.z ** 2) == pytest.approx(params.tool_length)
+    assert {m.header.frame_id for a in decoded['/wrist_markers'] for m in a.markers} == {
+        'wrist_base'}
