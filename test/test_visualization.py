@@ -292,3 +292,23 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
         assert math.sqrt(p.x ** 2 + p.y ** 2 + p.z ** 2) == pytest.approx(params.tool_length)
     assert {m.header.frame_id for a in decoded['/wrist_markers'] for m in a.markers} == {
         'wrist_base'}
+    # Every topic docs/foxglove-layout.json draws is in such a bag (the script's output aside),
+    # and its script reads statuses the bag has.
+    import json
+    layout = json.loads((root / 'docs' / 'foxglove-layout.json').read_text())
+    used = set()
+    for config in layout['configById'].values():
+        used |= {p['value'].split('.')[0] for p in config.get('paths', [])}
+        used |= set(config.get('topics', {}))
+        if 'topicToRender' in config:
+            used.add(config['topicToRender'])
+    assert used - set(channels) == {'/studio_script/torque_limits'}
+    names = set()
+    for m in raw:
+        if m.channel.topic == '/diagnostics':
+            decode = generate_dynamic(m.channel.type_name, m.channel.definition)
+            names |= {s.name for s in decode[m.channel.type_name](m.data).status}
+    script = layout['userNodes']['torque-limits']['sourceCode']
+    assert 'dynamics_node: (actuator_[12]) (torque|torque_rms)' in script
+    assert {f'dynamics_node: actuator_{i} {k}' for i in (1, 2)
+            for k in ('torque', 'torque_rms')} <= names

@@ -41,7 +41,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(args.bag).with_suffix('.gif')
     result = animate.animate_bag(
         args.bag, out, params, start=args.start, end=args.end, fps=args.fps,
-        width=args.width, dpi=args.dpi, title=args.title,
+        width=args.width, dpi=args.dpi, title=args.title, torque=args.torque,
         progress=None if args.quiet else animate.stderr_progress)
     print(f'{result.path}: {result.frames} frames, {result.seconds:.2f} s of the bag '
           f'at {result.fps:g} fps, {result.path.stat().st_size / 1e6:.2f} MB')
@@ -66,7 +66,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--fps', type=float, default=15.0,
                    help='frames per second of bag time (real-time playback; default 15)')
     p.add_argument('--width', type=float, default=8.0, help='figure width [in] (default 8)')
-    p.add_argument('--dpi', type=float, default=80.0, help='dots per inch (default 80)')
+    p.add_argument('--dpi', type=float, default=100.0, help='dots per inch (default 100)')
+    p.add_argument('--torque', choices=('joint_states', 'torque_commands'),
+                   default='joint_states', help='torques drawn: delivered (joint_states '
+                   'effort, default) or feed-forward (torque_commands, with a tool_wrench load)')
     p.add_argument('--title', default=None, help='title line (default: the bag name)')
     p.add_argument('--config', help=f'wrist parameters for the limits and the tool (default: '
                    f'{DEFAULT_CONFIG} when present)')

@@ -1,0 +1,77 @@
+"""`orthowrist animate`: a reference bag to a short GIF whose frames differ; bad arguments."""
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orthowrist_ros.analysis.animate import frame_times
+from orthowrist_ros.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO_BAG = ROOT / 'bags' / 'reference_traj2_r015_g45.mcap'
+WRENCH_BAG = ROOT / 'bags' / 'reference_traj2_wrench.mcap'
+
+
+def _frames(path):
+    from PIL import Image
+
+    with Image.open(path) as im:
+        out = []
+        for k in range(im.n_frames):
+            im.seek(k)
+            out.append(np.asarray(im.convert('RGB'), dtype=np.int16))
+    return out
+
+
+def test_animate_a_reference_bag_to_a_gif_whose_frames_differ(tmp_path, capsys):
+    out = tmp_path / 'demo.gif'
+    # Four frames across the first revolution (0.8 .. 1.4 s), small.
+    assert main(['animate', str(DEMO_BAG), '--out', str(out), '--start', '0.8', '--end',
+                 '1.4', '--fps', '5', '--width', '5', '--dpi', '60']) == 0
+    captured = capsys.readouterr()
+    assert '4/4 frames' in captured.err  # the progress bar
+    assert f'{out}: 4 frames' in captured.out
+    assert out.stat().st_size > 10_000
+    frames = _frames(out)
+    assert len(frames) == 4
+    assert frames[0].shape == (150, 300, 3)
+    for a, b in zip(frames, frames[1:]):
+        # The wrist moved between frames: in the 3D panel (left half, below the clock)
+        # over 2 % of the pixels change (4 - 20 % measured).
+        changed = np.abs(a - b).sum(axis=2) > 60
+        assert changed[30:, :150].mean() > 0.02
+    from PIL import Image
+    with Image.open(out) as im:
+        assert im.info['duration'] == 200  # ms a frame: 5 fps of bag time
+
+
+def test_animate_the_machining_bag_with_the_feed_forward_torques(tmp_path, capsys):
+    out = tmp_path / 'wrench.gif'
+    assert main(['animate', str(WRENCH_BAG), '--out', str(out), '--start', '1.0',
+                 '--end', '1.2', '--fps', '10', '--width', '5', '--dpi', '60', '--quiet',
+                 '--torque', 'torque_commands']) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ''
+    assert len(_frames(out)) == 3
+
+
+def test_frame_times_and_refusals(tmp_path, capsys):
+    t = np.linspace(0.0, 2.0, 2001)
+    np.testing.assert_allclose(frame_times(t, 0.5, 1.0, 10.0), np.linspace(0.5, 1.0, 6))
+    np.testing.assert_allclose(frame_times(t, -1.0, None, 1.0), [0.0, 1.0, 2.0])
+    with pytest.raises(ValueError, match='--start 1.5 must be before --end 1.0'):
+        frame_times(t, 1.5, 1.0, 10.0)
+    with pytest.raises(ValueError, match='outside the joint states'):
+        frame_times(t, 3.0, 4.0, 10.0)
+    with pytest.raises(ValueError, match='--fps must be positive'):
+        frame_times(t, 0.0, 1.0, 0.0)
+    assert main(['animate', str(DEMO_BAG), '--out', str(tmp_path / 'x.avi')]) == 2
+    assert 'must end in .gif or .mp4' in capsys.readouterr().err
+    if shutil.which('ffmpeg') is None:
+        assert main(['animate', str(DEMO_BAG), '--out', str(tmp_path / 'x.mp4')]) == 2
+        assert 'an mp4 needs ffmpeg, which is not on PATH' in capsys.readouterr().err
+    assert main(['animate', str(tmp_path / 'none.mcap'), '--out',
+                 str(tmp_path / 'x.gif')]) == 2
+    assert 'none.mcap: bag file not found' in capsys.readouterr().err
