@@ -211,9 +211,10 @@ class _Scene:
             self.dots[j].set_data([now], [max(abs(value), TORQUE_FLOOR)])
             colour = geo.LEVEL_COLOURS[int(levels[j])][:3]
             self.dots[j].set_color(colour)
+            share = (abs(value) / act.continuous_torque, abs(value) / act.max_torque)
             self.panels[j].set_title(
-                f'actuator_{j + 1}: {value:+.2f} N m {self.torque_label}, {abs(value) / act.continuous_torque:.0%}'
-                f' of continuous, {abs(value) / act.max_torque:.0%} of peak', fontsize=7,
+                f'actuator_{j + 1}: {value:+.2f} N m {self.torque_label}, {share[0]:.0%} of '
+                f'continuous, {share[1]:.0%} of peak', fontsize=7,
                 color=tuple(0.7 * c for c in colour))
 
 
