@@ -14,7 +14,7 @@ from conftest import ros_env
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
 ROOT = Path(__file__).resolve().parents[1]
 EXECUTABLES = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node',
-               'player_node', 'wrist_bringup', 'orthowrist')
+               'player_node', 'wrist_bringup', 'visualization_node', 'orthowrist')
 
 
 def test_colcon_install_tree_runs_ik_node(tmp_path, domain_id):
@@ -29,6 +29,9 @@ def test_colcon_install_tree_runs_ik_node(tmp_path, domain_id):
         assert (prefix / 'lib' / 'orthowrist_ros' / exe).is_file(), exe
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages'
             / 'orthowrist_ros').is_file()
+    # The default URDF, as committed (test_urdf.py keeps it equal to the generator's output).
+    assert ((prefix / 'share' / 'orthowrist_ros' / 'urdf' / 'wrist.urdf').read_text()
+            == (ROOT / 'urdf' / 'wrist.urdf').read_text())
 
     env = ros_env(domain_id)
     env['AMENT_PREFIX_PATH'] = os.pathsep.join(

@@ -312,3 +312,38 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
     assert 'dynamics_node: (actuator_[12]) (torque|torque_rms)' in script
     assert {f'dynamics_node: actuator_{i} {k}' for i in (1, 2)
             for k in ('torque', 'torque_rms')} <= names
+
+
+@pytest.mark.ros
+def test_a_wrist_parameter_change_republishes_the_urdf(ros_context, spin):
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from orthowrist_ros.nodes.messages import make_executor
+    from orthowrist_ros.nodes.visualization_node import DESCRIPTION_QOS, VisualizationNode
+
+    node = VisualizationNode(context=ros_context)
+    probe = Node('visualization_probe', context=ros_context)
+    descriptions = []
+    probe.create_subscription(String, 'robot_description', descriptions.append,
+                              DESCRIPTION_QOS)
+    executor = make_executor(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    try:
+        assert spin(executor, lambda: len(descriptions) == 1, 10.0)
+        assert '<origin xyz="0.0 0.0 -0.15"' in descriptions[0].data
+        result = node.set_parameters([Parameter('tool.length', value=0.2)])[0]
+        assert result.successful, result.reason
+        assert spin(executor, lambda: len(descriptions) == 2, 10.0)
+        assert '<origin xyz="0.0 0.0 -0.2"' in descriptions[1].data
+        # A refused value changes nothing and publishes nothing; a rate change publishes no URDF.
+        bad = node.set_parameters([Parameter('tool.length', value=-1.0)])[0]
+        assert not bad.successful and 'tool.length' in bad.reason
+        assert node.set_parameters([Parameter('rate', value=10.0)])[0].successful
+        spin(executor, lambda: False, 0.2)
+        assert len(descriptions) == 2 and node.wrist.tool_length == 0.2
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+        probe.destroy_node()
+        node.destroy_node()
