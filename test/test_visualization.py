@@ -313,6 +313,29 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
     assert {f'dynamics_node: actuator_{i} {k}' for i in (1, 2)
             for k in ('torque', 'torque_rms')} <= names
 
+    # rosbags (another decoder, with the bag's own rosbag2 metadata and schema texts) reads the
+    # new topics too.
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    with open(tmp_path / 'viz.mcap', 'rb') as stream:
+        meta = [m for m in make_reader(stream).iter_metadata() if m.name == 'rosbag2'][0]
+    info = yaml.safe_load(meta.metadata['serialized_metadata'])
+    bagdir = tmp_path / 'rosbags'
+    bagdir.mkdir()
+    (bagdir / 'viz.mcap').symlink_to(tmp_path / 'viz.mcap')
+    (bagdir / 'metadata.yaml').write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}))
+    seen = {}
+    with AnyReader([bagdir]) as reader:
+        wanted = [c for c in reader.connections if c.topic in want]
+        for conn, _, data in reader.messages(connections=wanted):
+            msg = reader.deserialize(data, conn.msgtype)
+            seen[conn.topic] = msg
+    assert set(seen) == set(want)
+    assert seen['/robot_description'].data.startswith('<?xml')
+    assert {m.ns for m in seen['/wrist_markers'].markers} >= {
+        'links', 'pins', 'tool', 'actuators', 'tool_axis', 'trail', 'workspace', 'coms'}
+
 
 @pytest.mark.ros
 def test_a_wrist_parameter_change_republishes_the_urdf(ros_context, spin):
