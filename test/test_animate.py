@@ -75,3 +75,40 @@ def test_frame_times_and_refusals(tmp_path, capsys):
     assert main(['animate', str(tmp_path / 'none.mcap'), '--out',
                  str(tmp_path / 'x.gif')]) == 2
     assert 'none.mcap: bag file not found' in capsys.readouterr().err
+
+
+def _share_near(frame, rgba, tol=12):
+    """Share of the 3D panel's pixels (the left half) within tol of a level colour."""
+    target = np.array([round(255 * c) for c in rgba[:3]])
+    panel = frame[:, :frame.shape[1] // 2]
+    return float((np.abs(panel - target).max(axis=2) <= tol).mean())
+
+
+def test_housings_take_the_margin_colours(tmp_path, capsys):
+    import math
+
+    from orthowrist_ros.analysis.bagdata import write_model_bag
+    from orthowrist_ros.model.geometry import ERROR, LEVEL_COLOURS, OK
+    from orthowrist_ros.model.parameters import load_parameters
+    from orthowrist_ros.model.trajectories import traj_two
+
+    # The catalogue actuator's reflected inertia on Traj II at R = 0.10 m: ~131 N m, above
+    # the 74 N m peak (docs/sizing.md), so both housings turn red; the demo stays green.
+    config = ROOT / 'config' / 'catalogue_actuator.yaml'
+    bag = tmp_path / 'catalogue.mcap'
+    run = write_model_bag(bag, load_parameters(config),
+                          [traj_two(0.10, math.radians(45.0), revolutions=1.0)], seed=1)
+    assert np.abs(run['tau']).max() > 74.0
+    hot, demo = tmp_path / 'hot.gif', tmp_path / 'demo.gif'
+    assert main(['animate', str(bag), '--config', str(config), '--out', str(hot), '--start',
+                 '0.2', '--end', '0.3', '--fps', '10', '--quiet']) == 0
+    assert main(['animate', str(DEMO_BAG), '--out', str(demo), '--start', '1.0', '--end',
+                 '1.1', '--fps', '10', '--quiet']) == 0
+    capsys.readouterr()
+    # Two housings cover ~0.46 % of the panel (measured); a stray pixel of the palette, <0.03 %.
+    for frame in _frames(hot):
+        assert _share_near(frame, LEVEL_COLOURS[ERROR]) > 2e-3
+        assert _share_near(frame, LEVEL_COLOURS[OK]) < 1e-3
+    for frame in _frames(demo):
+        assert _share_near(frame, LEVEL_COLOURS[OK]) > 2e-3
+        assert _share_near(frame, LEVEL_COLOURS[ERROR]) < 1e-3
