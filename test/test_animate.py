@@ -100,15 +100,17 @@ def test_housings_take_the_margin_colours(tmp_path, capsys):
                           [traj_two(0.10, math.radians(45.0), revolutions=1.0)], seed=1)
     assert np.abs(run['tau']).max() > 74.0
     hot, demo = tmp_path / 'hot.gif', tmp_path / 'demo.gif'
+    # 0.22 - 0.26 s: both actuators near their peaks (between the zero crossings).
     assert main(['animate', str(bag), '--config', str(config), '--out', str(hot), '--start',
-                 '0.2', '--end', '0.3', '--fps', '10', '--quiet']) == 0
+                 '0.22', '--end', '0.26', '--fps', '25', '--quiet']) == 0
     assert main(['animate', str(DEMO_BAG), '--out', str(demo), '--start', '1.0', '--end',
                  '1.1', '--fps', '10', '--quiet']) == 0
     capsys.readouterr()
     # Two housings cover ~0.46 % of the panel (measured); a stray pixel of the palette, <0.03 %.
+    assert len(_frames(hot)) == 2
     for frame in _frames(hot):
-        assert _share_near(frame, LEVEL_COLOURS[ERROR]) > 2e-3
+        assert _share_near(frame, LEVEL_COLOURS[ERROR]) > 3.5e-3
         assert _share_near(frame, LEVEL_COLOURS[OK]) < 1e-3
     for frame in _frames(demo):
-        assert _share_near(frame, LEVEL_COLOURS[OK]) > 2e-3
+        assert _share_near(frame, LEVEL_COLOURS[OK]) > 3.5e-3
         assert _share_near(frame, LEVEL_COLOURS[ERROR]) < 1e-3
