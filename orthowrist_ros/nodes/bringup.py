@@ -26,6 +26,7 @@ from ..model.kinematics import JOINT_NAMES
 from .diagnostics import LEVEL_NAMES, level_of
 from .dynamics_node import DynamicsNode
 from .ik_node import IkNode
+from .launch_args import NodeSpecs
 from .messages import (
     COMMAND_QOS, JOINT_COMMANDS, JOINT_STATES, make_executor, read_joint_command_data,
     read_joint_state_data, read_torque_command_data, spin_nodes, stamp_pair_nanoseconds,
@@ -286,21 +287,39 @@ class Suite:
         return report
 
 
+def node_specs() -> List[NodeSpecs]:
+    """Return the parameters of every node of the process (`--help`, the start check)."""
+    from . import dynamics_node, ik_node, motor_node, recorder_node, trajectory_node
+    return [NodeSpecs('wrist_bringup', SPECS), trajectory_node.NODE_SPECS, ik_node.NODE_SPECS,
+            dynamics_node.NODE_SPECS, motor_node.NODE_SPECS, recorder_node.NODE_SPECS]
+
+
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Run the suite until stopped or for `duration` s; print the summary."""
+    import sys
+
     import rclpy
-    from rclpy.exceptions import InvalidParameterValueException
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.signals import SignalHandlerOptions
 
+    from . import launch_args
+
+    argv = list(sys.argv if args is None else args)
+    specs = node_specs()
+    if launch_args.handle_help('wrist_bringup', specs, __doc__.split('\n\n')[0], argv):
+        return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
     suite = None
     try:
         try:
+            reason = launch_args.check_start('wrist_bringup', context, specs, argv)
+            if reason:
+                return launch_args.refuse('wrist_bringup', reason)
             suite = Suite()
-        except (InvalidParameterValueException, ValueError) as exc:
-            rclpy.logging.get_logger('wrist_bringup').fatal(f'refused to start: {exc}')
-            return 2
+        except (InvalidParameterValueException, InvalidParameterTypeException,
+                ValueError) as exc:
+            return launch_args.refuse('wrist_bringup', str(exc))
         node = suite.summary_node
         duration = node.params['duration']
         clock = node.get_clock()

@@ -35,6 +35,7 @@ from .diagnostics import (
 from .messages import (
     COMMAND_QOS, JOINT_COMMANDS, read_joint_command_data, run_main, stamp_pair_nanoseconds,
     stamp_pair_seconds, StampOrder, torque_command_bytes, TOOL_WRENCH, TORQUE_COMMANDS)
+from .launch_args import NodeSpecs
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
@@ -48,6 +49,8 @@ SPECS = (
     Spec('forward_command_topic', '',
          'Also publish the torques as Float64MultiArray on this topic (empty: off)'),
 )
+# What `dynamics_node --help` prints and the start check knows (launch_args).
+NODE_SPECS = NodeSpecs('dynamics_node', SPECS + WRENCH_SPECS, shared=True)
 
 
 class DynamicsNode(Node):
@@ -192,7 +195,7 @@ class DynamicsNode(Node):
 
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Run dynamics_node as its own process."""
-    return run_main(lambda: [DynamicsNode()], args)
+    return run_main(lambda: [DynamicsNode()], args, [NODE_SPECS], __doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

@@ -23,6 +23,7 @@ from .diagnostics import DiagnosticsPublisher, InputMonitor
 from .messages import (
     COMMAND_QOS, JOINT_COMMANDS, joint_command_bytes, OUTSIDE_WORKSPACE, read_setpoint_data,
     Refusal, run_main, Stamp, stamp_pair_nanoseconds, StampOrder, TOOL_SETPOINT)
+from .launch_args import NodeSpecs
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
 SPECS = (
@@ -30,6 +31,8 @@ SPECS = (
     Spec('input_timeout', 0.1,
          'tool_setpoint older than this is reported STALE [s] (node clock)', 0.001, 60.0),
 )
+# What `ik_node --help` prints and the start check knows (launch_args).
+NODE_SPECS = NodeSpecs('ik_node', SPECS, shared=True)
 
 
 class IkNode(Node):
@@ -92,7 +95,7 @@ class IkNode(Node):
 
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Run ik_node as its own process."""
-    return run_main(lambda: [IkNode()], args)
+    return run_main(lambda: [IkNode()], args, [NODE_SPECS], __doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

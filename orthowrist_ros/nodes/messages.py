@@ -16,13 +16,14 @@ message has it and else deserialized in full and checked field by field (`read_*
 serve typed messages), so any publisher's message is read and refused alike.
 """
 
+import atexit
 import gc
 import math
 import os
 import signal
 import threading
 import time
-from typing import Callable, Iterable, Optional, Sequence, Tuple
+from typing import Any, Callable, Iterable, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Transform, Twist, Vector3Stamped, WrenchStamped
@@ -497,6 +498,19 @@ def settle_gc() -> None:
     """
     gc.collect()
     gc.freeze()
+    atexit.unregister(release_frozen)  # once, however often a process spins
+    atexit.register(release_frozen)
+
+
+def release_frozen() -> None:
+    """Undo settle_gc and collect: free what frozen reference cycles still hold.
+
+    Runs at exit (atexit, before the interpreter tears down its modules): the ruckig
+    trajectories a node's plan holds are nanobind instances, and nanobind reports every one
+    still alive at shutdown as "leaked"; frozen cycles are never collected otherwise.
+    """
+    gc.unfreeze()
+    gc.collect()
 
 
 def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
@@ -539,29 +553,44 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
         executor.shutdown(timeout_sec=0.5)
 
 
-def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]] = None
-             ) -> int:
-    """Body of every node executable: init (our own signal handling), spin, clean up.
+def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]] = None,
+             specs: Sequence[Any] = (), summary: str = '') -> int:
+    """Body of every node executable: help, init (our own signal handling), spin, clean up.
 
-    factory() builds the nodes after rclpy.init (so parameter files apply); a refused start
-    parameter is logged and ends the process with status 2. $ORTHOWRIST_EXECUTOR chooses the
-    executor ('events', the default, or 'single'); $ORTHOWRIST_CPUS, $ORTHOWRIST_BUSY_POLL and
-    $ORTHOWRIST_HELPER_PRIORITY the real-time set-up (realtime.RealtimeOptions.from_environ).
+    specs: the parameters of the nodes factory() builds (launch_args.NodeSpecs): `--help`
+    prints them and exits 0 before anything starts; a start value of the wrong type or an
+    unknown one addressed to a node ends the process with one line and status 2, as does a
+    value factory() refuses. factory() builds the nodes after rclpy.init (so parameter files
+    apply). $ORTHOWRIST_EXECUTOR chooses the executor ('events', the default, or 'single');
+    $ORTHOWRIST_CPUS, $ORTHOWRIST_BUSY_POLL and $ORTHOWRIST_HELPER_PRIORITY the real-time
+    set-up (realtime.RealtimeOptions.from_environ).
     """
+    import sys
+
     import rclpy
-    from rclpy.exceptions import InvalidParameterValueException
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.signals import SignalHandlerOptions
 
+    from . import launch_args
+
+    argv = list(sys.argv if args is None else args)
+    executable = os.path.basename(argv[0]) if argv else 'orthowrist_ros'
+    if specs and launch_args.handle_help(executable, specs, summary, argv):
+        return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
     nodes: Sequence[Node] = ()
     try:
         try:
+            reason = launch_args.check_start(executable, context, specs, argv) if specs \
+                else None
+            if reason:
+                return launch_args.refuse(executable, reason)
             realtime = RealtimeOptions.from_environ(os.environ)
             nodes = factory()
-        except (InvalidParameterValueException, ValueError) as exc:
-            rclpy.logging.get_logger('orthowrist').fatal(f'refused to start: {exc}')
-            return 2
+        except (InvalidParameterValueException, InvalidParameterTypeException,
+                ValueError) as exc:
+            return launch_args.refuse(executable, str(exc))
         # The executor is a property of the process, not of a node: the environment picks it.
         try:
             spin_nodes(nodes, context, make_executor(

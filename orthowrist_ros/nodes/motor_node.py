@@ -49,6 +49,7 @@ from .messages import COMMAND_QOS, joint_state_bytes, JOINT_STATES, run_main, St
 from .messages import read_torque_command_data, stamp_pair_nanoseconds, stamp_pair_seconds
 from .messages import StampOrder, TOOL_WRENCH
 from .messages import TORQUE_COMMANDS
+from .launch_args import NodeSpecs
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
@@ -85,6 +86,8 @@ SPECS = (
     DIAGNOSTICS_RATE,
     Spec('autostart', True, 'main(): configure and activate at start'),
 )
+# What `motor_node --help` prints and the start check knows (launch_args).
+NODE_SPECS = NodeSpecs('motor_node', SPECS + WRENCH_SPECS, shared=True)
 
 FOLLOWING, HOLDING, STOPPING, STOPPED, INACTIVE = (
     'following commands', 'holding (no command yet)', 'command timeout: stopping',
@@ -532,7 +535,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
             node.trigger_configure()
             node.trigger_activate()
         return [node]
-    return run_main(build, args)
+    return run_main(build, args, [NODE_SPECS], __doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

@@ -12,8 +12,6 @@ import time
 from typing import Any, Dict, List, Optional
 
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -21,6 +19,8 @@ from orthowrist_ros.bag import qos as qos_yaml
 from orthowrist_ros.bag.playback import parse_remaps, Playback
 from orthowrist_ros.bag.reader import Channel
 from orthowrist_ros.bag.schema import message_class
+from orthowrist_ros.nodes.launch_args import NodeSpecs
+from orthowrist_ros.nodes.parameters import descriptor, Spec
 
 CLOCK_TOPIC = '/clock'
 
@@ -47,6 +47,30 @@ def replay_qos(qos_profiles_yaml: str, queue_depth: int) -> QoSProfile:
     return qos_yaml.profile_to_rclpy(first)
 
 
+SPECS = (
+    Spec('bag', '', 'path of the .mcap bag to play', read_only=True),
+    Spec('rate', 1.0, 'playback speed factor (1 = recorded timing)', 0.001, 1000.0,
+         read_only=True),
+    Spec('loop', False, 'start again after the last message', read_only=True),
+    Spec('topics', [''], 'bag topics to play; empty = all', read_only=True),
+    Spec('remap', [''], "'bag_topic:=published_topic' entries", read_only=True),
+    Spec('start_offset', 0.0, 'seconds of bag time skipped from the first message', 0.0, 1e9,
+         read_only=True),
+    Spec('clock_frequency', 0.0, 'Hz of /clock publishing (bag time); 0 = no /clock', 0.0,
+         10000.0, read_only=True),
+    Spec('queue_depth', 100, 'history depth (messages) when the bag does not say', 1, 100000,
+         read_only=True),
+    Spec('tick_period', 0.001, 'seconds between two checks for due messages', 0.0001, 1.0,
+         read_only=True),
+    Spec('start_paused', False, 'create every publisher, then wait for resume() before playing',
+         read_only=True),
+    Spec('start_delay', 0.0, 'seconds to wait (for subscribers to match) before playing', 0.0,
+         3600.0, read_only=True),
+)
+# What `player_node --help` prints and the start check knows (launch_args).
+NODE_SPECS = NodeSpecs('player', SPECS)
+
+
 class PlayerNode(Node):
     """Node `player`: publishes the messages of `bag` as recorded."""
 
@@ -58,52 +82,17 @@ class PlayerNode(Node):
         :raises BagFormatError: not an MCAP bag (names the file). OSError: unreadable file.
         """
         super().__init__('player', **kwargs)
-        ro = dict(read_only=True)
-        p = self.declare_parameter
-        bag = p('bag', '', ParameterDescriptor(
-            description='path of the .mcap bag to play', type=ParameterType.PARAMETER_STRING,
-            **ro)).value
-        rate = p('rate', 1.0, ParameterDescriptor(
-            description='playback speed factor (1 = recorded timing)',
-            type=ParameterType.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=1000.0)],
-            **ro)).value
-        loop = p('loop', False, ParameterDescriptor(
-            description='start again after the last message', type=ParameterType.PARAMETER_BOOL,
-            **ro)).value
-        topics = p('topics', [''], ParameterDescriptor(
-            description='bag topics to play; empty = all',
-            type=ParameterType.PARAMETER_STRING_ARRAY, **ro)).value
-        remap = p('remap', [''], ParameterDescriptor(
-            description="'bag_topic:=published_topic' entries",
-            type=ParameterType.PARAMETER_STRING_ARRAY, **ro)).value
-        start_offset = p('start_offset', 0.0, ParameterDescriptor(
-            description='seconds of bag time skipped from the first message',
-            type=ParameterType.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)],
-            **ro)).value
-        self.clock_frequency = p('clock_frequency', 0.0, ParameterDescriptor(
-            description='Hz of /clock publishing (bag time); 0 = no /clock',
-            type=ParameterType.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10000.0)],
-            **ro)).value
-        self.queue_depth = p('queue_depth', 100, ParameterDescriptor(
-            description='history depth (messages) when the bag does not say',
-            type=ParameterType.PARAMETER_INTEGER,
-            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)], **ro)).value
-        tick = p('tick_period', 0.001, ParameterDescriptor(
-            description='seconds between two checks for due messages',
-            type=ParameterType.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.0001, to_value=1.0)],
-            **ro)).value
-        self.paused = p('start_paused', False, ParameterDescriptor(
-            description='create every publisher, then wait for resume() before playing',
-            type=ParameterType.PARAMETER_BOOL, **ro)).value
-        delay = p('start_delay', 0.0, ParameterDescriptor(
-            description='seconds to wait (for subscribers to match) before playing',
-            type=ParameterType.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)],
-            **ro)).value
+        values = {spec.name: self.declare_parameter(spec.name, spec.default,
+                                                    descriptor(spec)).value
+                  for spec in SPECS}
+        bag, rate, loop = values['bag'], values['rate'], values['loop']
+        topics, remap = values['topics'], values['remap']
+        start_offset = values['start_offset']
+        self.clock_frequency = values['clock_frequency']
+        self.queue_depth = values['queue_depth']
+        tick = values['tick_period']
+        self.paused = values['start_paused']
+        delay = values['start_delay']
         if not bag:
             raise ValueError('parameter bag (path of the .mcap to play) is empty')
         self.remaps = parse_remaps(remap)
@@ -194,19 +183,30 @@ class PlayerNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Play until the bag ends (or SIGINT/SIGTERM); exit code 1 if the bag is damaged."""
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from orthowrist_ros.bag.reader import BagFormatError
+    from orthowrist_ros.nodes import launch_args
 
+    argv = list(sys.argv if args is None else args)
+    if launch_args.handle_help('player_node', [NODE_SPECS], __doc__.split('\n\n')[0], argv):
+        return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
     signal.signal(signal.SIGINT, lambda s, _f: stop.append(s))
     signal.signal(signal.SIGTERM, lambda s, _f: stop.append(s))
     node = None
     try:
+        reason = launch_args.check_start('player_node', rclpy.get_default_context(),
+                                         [NODE_SPECS], argv)
+        if reason:
+            return launch_args.refuse('player_node', reason)
         try:
             node = PlayerNode()
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            return launch_args.refuse('player_node', str(exc))
         except (BagFormatError, OSError, ValueError) as exc:
             print(f'player_node: {exc}', file=sys.stderr)
             return 1

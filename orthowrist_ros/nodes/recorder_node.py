@@ -16,8 +16,6 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
@@ -25,6 +23,8 @@ from orthowrist_ros.bag import qos as qos_yaml
 from orthowrist_ros.bag.schema import (DefinitionNotFoundError, has_header_first,
                                        header_stamp_ns, message_class)
 from orthowrist_ros.bag.writer import BagWriteError, Rosbag2McapWriter
+from orthowrist_ros.nodes.launch_args import NodeSpecs
+from orthowrist_ros.nodes.parameters import descriptor, Spec
 
 
 # Messages taken per subscription callback before the executor runs other callbacks.
@@ -43,21 +43,28 @@ def subscription_qos(offered: List[QoSProfile], depth: int) -> QoSProfile:
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
-def _float_descriptor(text: str, low: float, high: float) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=text, type=ParameterType.PARAMETER_DOUBLE, read_only=True,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
-
-
-def _int_descriptor(text: str, low: int, high: int) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=text, type=ParameterType.PARAMETER_INTEGER, read_only=True,
-        integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
-
-
-def _str_descriptor(text: str, array: bool = False) -> ParameterDescriptor:
-    kind = ParameterType.PARAMETER_STRING_ARRAY if array else ParameterType.PARAMETER_STRING
-    return ParameterDescriptor(description=text, type=kind, read_only=True)
+SPECS = (
+    Spec('output_dir', 'bags', 'directory of the bag file, created if missing', read_only=True),
+    Spec('output', '', "bag file name; '' = orthowrist_YYYYmmdd_HHMMSS.mcap (local time)",
+         read_only=True),
+    Spec('discovery_period', 0.25, 'seconds between two looks for new topics', 0.01, 60.0,
+         read_only=True),
+    Spec('flush_interval', 0.5, 'seconds after which the open chunk is written and fsynced '
+         '(bounds the loss of a crash)', 0.0, 10.0, read_only=True),
+    Spec('chunk_size', 1024 * 1024, 'uncompressed chunk size in bytes', 1024, 1 << 30,
+         read_only=True),
+    Spec('compression', 'zstd', 'chunk compression', choices=('zstd', 'lz4', 'none'),
+         read_only=True),
+    Spec('queue_depth', 1000, 'subscription history depth (messages) per topic', 1, 1_000_000,
+         read_only=True),
+    Spec('topics', [''], 'topics to record (relative names resolve in the namespace); '
+         'empty = all', read_only=True),
+    Spec('exclude', [''], 'topics never recorded', read_only=True),
+    Spec('include_hidden', False, 'also record hidden topics (a name part starting with _)',
+         read_only=True),
+)
+# What `recorder_node --help` prints and the start check knows (launch_args).
+NODE_SPECS = NodeSpecs('recorder', SPECS)
 
 
 class RecorderNode(Node):
@@ -71,29 +78,16 @@ class RecorderNode(Node):
         :raises BagWriteError: the output file cannot be created (the message names it).
         """
         super().__init__('recorder', **kwargs)
-        p = self.declare_parameter
-        output_dir = p('output_dir', 'bags', _str_descriptor(
-            'directory of the bag file, created if missing')).value
-        output = p('output', '', _str_descriptor(
-            "bag file name; '' = orthowrist_YYYYmmdd_HHMMSS.mcap (local time)")).value
-        self.discovery_period = p('discovery_period', 0.25, _float_descriptor(
-            'seconds between two looks for new topics', 0.01, 60.0)).value
-        flush_interval = p('flush_interval', 0.5, _float_descriptor(
-            'seconds after which the open chunk is written and fsynced (bounds the loss of a '
-            'crash)', 0.0, 10.0)).value
-        chunk_size = p('chunk_size', 1024 * 1024, _int_descriptor(
-            'uncompressed chunk size in bytes', 1024, 1 << 30)).value
-        self.compression = p('compression', 'zstd', _str_descriptor(
-            'chunk compression: zstd, lz4 or none')).value
-        self.queue_depth = p('queue_depth', 1000, _int_descriptor(
-            'subscription history depth (messages) per topic', 1, 1_000_000)).value
-        topics = p('topics', [''], _str_descriptor(
-            'topics to record (relative names resolve in the namespace); empty = all',
-            array=True)).value
-        exclude = p('exclude', [''], _str_descriptor('topics never recorded', array=True)).value
-        self.include_hidden = p('include_hidden', False, ParameterDescriptor(
-            description='also record hidden topics (a name part starting with _)',
-            type=ParameterType.PARAMETER_BOOL, read_only=True)).value
+        values = {spec.name: self.declare_parameter(spec.name, spec.default,
+                                                    descriptor(spec)).value
+                  for spec in SPECS}
+        output_dir, output = values['output_dir'], values['output']
+        self.discovery_period = values['discovery_period']
+        flush_interval, chunk_size = values['flush_interval'], values['chunk_size']
+        self.compression = values['compression']
+        self.queue_depth = values['queue_depth']
+        topics, exclude = values['topics'], values['exclude']
+        self.include_hidden = values['include_hidden']
         self.topics = {self.resolve_topic_name(t) for t in topics if t}
         self.exclude = {self.resolve_topic_name(t) for t in exclude if t}
 
@@ -276,9 +270,15 @@ class RecorderNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Run the recorder until SIGINT/SIGTERM (or a write error); close the bag; exit code."""
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from orthowrist_ros.nodes import launch_args
+
+    argv = list(sys.argv if args is None else args)
+    if launch_args.handle_help('recorder_node', [NODE_SPECS], __doc__.split('\n\n')[0], argv):
+        return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
 
@@ -289,11 +289,17 @@ def main(args: Optional[List[str]] = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     node = None
     try:
+        reason = launch_args.check_start('recorder_node', rclpy.get_default_context(),
+                                         [NODE_SPECS], argv)
+        if reason:
+            return launch_args.refuse('recorder_node', reason)
         try:
             node = RecorderNode()
         except (BagWriteError, OSError) as exc:
             print(f'recorder_node: {exc}', file=sys.stderr)
             return 1
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            return launch_args.refuse('recorder_node', str(exc))
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop and node.failed is None:

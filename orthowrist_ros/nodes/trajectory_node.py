@@ -43,6 +43,7 @@ from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
 from .messages import (
     COMMAND_QOS, JOINT_STATES, read_direction_goal, run_main, setpoint_bytes, terminal_point,
     TOOL_DIRECTION_GOAL, TOOL_SETPOINT)
+from .launch_args import NodeSpecs
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
 Vec = Tuple[float, float, float]
@@ -78,6 +79,8 @@ SPECS = (
     Spec('autostart', False, 'Start the trajectory as soon as the node is up'),
     DIAGNOSTICS_RATE,
 )
+# What `trajectory_node --help` prints and the start check knows (launch_args).
+NODE_SPECS = NodeSpecs('trajectory_node', SPECS, shared=True)
 
 IDLE, MOVING, PAUSED, HOLDING = 'idle', 'moving', 'paused', 'holding'
 
@@ -407,7 +410,7 @@ class TrajectoryNode(Node):
 
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Run trajectory_node as its own process."""
-    return run_main(lambda: [TrajectoryNode()], args)
+    return run_main(lambda: [TrajectoryNode()], args, [NODE_SPECS], __doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':
