@@ -2,11 +2,13 @@
 # the simulated motors, loaded after config/wrist.yaml. Run time: the approach move from the
 # zero pose (~0.5 s), the jerk-limited speed ramp, two revolutions at 1 m/s (2 x 0.94 s), the
 # ramp down, and a short hold; `duration` bounds it so the demo exits by itself.
-wrist_bringup:
+# Sections keyed `/**/NODE` apply to NODE in any namespace (`-r __ns:=/left`); a bare `NODE:`
+# key would name /NODE only.
+/**/wrist_bringup:
   ros__parameters:
     duration: 3.5
     record: true
-trajectory_node:
+/**/trajectory_node:
   ros__parameters:
     trajectory: two
     radius: 0.15
@@ -15,7 +17,7 @@ trajectory_node:
     revolutions: 2.0
     rate: 1000.0
     autostart: true
-motor_node:
+/**/motor_node:
   ros__parameters:
     rate: 1000.0
     internal_rate: 5000.0

@@ -2,10 +2,13 @@
 
 rcl collects every --params-file and -p of the command line into one table keyed by node name,
 in the order each node name first appears; `-p name:=value` belongs to `/**`. rclpy applies
-the table's entries in that order, so with config/wrist.yaml (whose `/**` section comes first)
-before config/demo.yaml (`wrist_bringup:` section), a plain `-p record:=false` lands in the
-earlier `/**` entry and demo.yaml's `record: true` wins. `-p wrist_bringup:record:=false`
-(node-name prefix, after the files) goes into the node's own entry, last, and wins.
+every entry whose key matches the node's full name (the key with a leading '/', `/*` one name
+part, `/**` any number of them) in that order, so with config/wrist.yaml (whose `/**` section
+comes first) before config/demo.yaml (`/**/wrist_bringup:` section), a plain
+`-p record:=false` lands in the earlier `/**` entry and demo.yaml's `record: true` wins.
+`-p wrist_bringup:record:=false` (node-name prefix, after the files) makes the entry
+`/wrist_bringup`, last, and wins at the root namespace; under a namespace it names no node
+(a `-p` rule takes no wildcard), and a later file keyed `/**/wrist_bringup:` is the way.
 """
 
 from pathlib import Path
@@ -18,14 +21,14 @@ CONFIG = Path(__file__).resolve().parent.parent / 'config'
 FILES = ['--params-file', str(CONFIG / 'wrist.yaml'), '--params-file', str(CONFIG / 'demo.yaml')]
 
 
-def _bringup_parameters(domain_id, *extra):
+def _bringup_parameters(domain_id, *extra, files=FILES):
     import rclpy
     from rclpy.context import Context
 
     from orthowrist_ros.nodes.bringup import SummaryNode
 
     context = Context()
-    rclpy.init(args=['wrist_bringup', '--ros-args', *FILES, *extra], context=context,
+    rclpy.init(args=['wrist_bringup', '--ros-args', *files, *extra], context=context,
                domain_id=domain_id)
     try:
         node = SummaryNode(context=context)
@@ -52,6 +55,56 @@ def test_node_prefixed_override_wins(domain_id):
                                '-p', 'wrist_bringup:duration:=1.0') == (False, 1.0)
 
 
+def test_demo_sections_apply_under_a_namespace(domain_id):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from orthowrist_ros.nodes.bringup import SummaryNode
+
+    context = Context()
+    rclpy.init(args=['wrist_bringup', '--ros-args', *FILES, '-r', '__ns:=/left'],
+               context=context, domain_id=domain_id)
+    try:
+        node = SummaryNode(context=context)
+        assert node.get_fully_qualified_name() == '/left/wrist_bringup'
+        assert (node.params['record'], node.params['duration']) == (True, 3.5)
+        node.destroy_node()
+        # What reaches /left/trajectory_node: demo.yaml's section, over wrist.yaml's /**.
+        probe = Node('trajectory_node', context=context,
+                     automatically_declare_parameters_from_overrides=True)
+        assert probe.get_fully_qualified_name() == '/left/trajectory_node'
+        got = {n: probe.get_parameter(n).value for n in
+               ('revolutions', 'autostart', 'trajectory', 'tool.length')}
+        assert got == {'revolutions': 2.0, 'autostart': True, 'trajectory': 'two',
+                       'tool.length': 0.15}
+        probe.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_bare_node_keys_miss_a_namespaced_node(domain_id, tmp_path):
+    # The issue's silent failure, kept as the reason for the /**/ keys: a section keyed by the
+    # bare node name applies at the root namespace only.
+    bare = tmp_path / 'bare.yaml'
+    bare.write_text('wrist_bringup:\n  ros__parameters:\n    duration: 7.0\n')
+    files = ['--params-file', str(bare)]
+    assert _bringup_parameters(domain_id, files=files) == (True, 7.0)
+    assert _bringup_parameters(domain_id, '-r', '__ns:=/left', files=files) == (True, 0.0)
+
+
+def test_overrides_under_a_namespace(domain_id, tmp_path):
+    # `-p wrist_bringup:...` names /wrist_bringup, not /left/wrist_bringup: no effect there.
+    assert _bringup_parameters(domain_id, '-r', '__ns:=/left',
+                               '-p', 'wrist_bringup:duration:=1.0') == (True, 3.5)
+    # A file after demo.yaml keyed /**/wrist_bringup merges into demo.yaml's entry: it wins.
+    mine = tmp_path / 'mine.yaml'
+    mine.write_text('/**/wrist_bringup:\n  ros__parameters:\n    record: false\n'
+                    '    duration: 1.0\n')
+    assert _bringup_parameters(domain_id, '-r', '__ns:=/left',
+                               files=FILES + ['--params-file', str(mine)]) == (False, 1.0)
+
+
 def test_node_prefixed_override_before_the_files_loses(domain_id):
     import rclpy
     from rclpy.context import Context
@@ -63,7 +116,8 @@ def test_node_prefixed_override_before_the_files_loses(domain_id):
                      *FILES], context=context, domain_id=domain_id)
     try:
         node = SummaryNode(context=context)
-        assert node.params['record'] is True  # the later file wins within one entry
+        # the entry /wrist_bringup comes first; demo.yaml's /**/wrist_bringup, later, wins
+        assert node.params['record'] is True
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
