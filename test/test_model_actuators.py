@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from orthowrist_ros.model.actuators import (
-    DriveLimits, DriveModel, Friction, RmsWindow, ServoGains, stop_profile, VelocityProfile)
+    DriveLimits, DriveModel, Friction, PositionProfile, RmsWindow, ServoGains, stop_profile,
+    VelocityProfile)
 from orthowrist_ros.model.parameters import default_parameters
 
 
@@ -146,3 +147,20 @@ def test_tracking_error_rms_and_max():
     assert acc.max == pytest.approx([0.4, 0.5])
     acc.reset()
     assert acc.pairs == 0 and acc.max == [0.0, 0.0]
+
+
+def test_rejoin_profile_from_a_rounding_offset():
+    # A stop at rest left the wrist 1e-14 rad from the commands (wrist_bringup under load,
+    # 2026-12-16): ruckig raised RuckigError on this input and took motor_node down.
+    position = [2.398081733190338e-14, -2.40918396343659e-14]
+    velocity = [-2.742429328361814e-13, 2.758062417318644e-13]
+    profile = PositionProfile(position, velocity, [-0.0, -0.0], 2.0, 20.0, 400.0)
+    assert profile.duration == 0.0
+    assert [list(x) for x in profile.at_time(0.0)] == [[0.0, 0.0]] * 3
+    # Beside a real offset the rounding-size one is zero: the plan is that of the real one.
+    mixed = PositionProfile([position[0], 1e-3], [velocity[0], 0.0], [0.0, 0.0],
+                            2.0, 20.0, 400.0)
+    alone = PositionProfile([0.0, 1e-3], [0.0, 0.0], [0.0, 0.0], 2.0, 20.0, 400.0)
+    assert mixed.duration == alone.duration > 0.0
+    assert list(mixed.at_time(0.5 * alone.duration)[0]) == \
+        list(alone.at_time(0.5 * alone.duration)[0])

@@ -285,6 +285,15 @@ def stop_profile(position: Sequence[float], velocity: Sequence[float],
     return VelocityProfile(position, velocity, acceleration, max_acceleration, max_jerk)
 
 
+# Below this a coordinate of a rejoin profile is zero [rad, rad/s, rad/s^2]: rounding, not motion.
+ROUNDING = 1e-12
+
+
+def _snap(x: float) -> float:
+    x = float(x)
+    return 0.0 if abs(x) < ROUNDING else x
+
+
 class PositionProfile:
     """Jerk-limited motion of n coordinates from a state (p, v, a) to rest at zero (ruckig).
 
@@ -306,11 +315,17 @@ class PositionProfile:
                             ('jerk', max_jerk)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'rejoin {name} limit must be positive, got {value}')
+        # An offset of rounding size (1e-14 rad after a stop at rest) is no offset: ruckig
+        # 0.19 raises RuckigError on such inputs (step 2, t sync 0) instead of planning.
+        state = [[_snap(x) for x in values] for values in (position, velocity, acceleration)]
+        self._n = n
+        if not any(x != 0.0 for values in state for x in values):
+            self._traj = None
+            self.duration = 0.0
+            return
         inp = InputParameter(n)
         inp.synchronization = Synchronization.Time
-        inp.current_position = [float(x) for x in position]
-        inp.current_velocity = [float(x) for x in velocity]
-        inp.current_acceleration = [float(x) for x in acceleration]
+        inp.current_position, inp.current_velocity, inp.current_acceleration = state
         inp.target_position = [0.0] * n
         inp.target_velocity = [0.0] * n
         inp.target_acceleration = [0.0] * n
@@ -322,11 +337,10 @@ class PositionProfile:
         if result not in (Result.Working, Result.Finished):
             raise ValueError(f'ruckig could not plan the rejoin from {inp}: {result}')
         self.duration = float(self._traj.duration)
-        self._n = n
 
     def at_time(self, t: float) -> Tuple[Sequence[float], Sequence[float], Sequence[float]]:
         """Positions, rates, accelerations at time t [s] since the start (zero after the end)."""
-        if t <= self.duration:
+        if self._traj is not None and t <= self.duration:
             return self._traj.at_time(max(t, 0.0))
         zero = [0.0] * self._n
         return zero, zero, zero

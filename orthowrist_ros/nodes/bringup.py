@@ -28,9 +28,9 @@ from .dynamics_node import DynamicsNode
 from .ik_node import IkNode
 from .launch_args import NodeSpecs
 from .messages import (
-    COMMAND_QOS, JOINT_COMMANDS, JOINT_STATES, make_executor, read_joint_command_data,
-    read_joint_state_data, read_torque_command_data, spin_nodes, stamp_pair_nanoseconds,
-    TOOL_SETPOINT, TORQUE_COMMANDS)
+    COMMAND_QOS, ignore_interrupts, JOINT_COMMANDS, JOINT_STATES, make_executor,
+    read_joint_command_data, read_joint_state_data, read_torque_command_data, spin_nodes,
+    stamp_pair_nanoseconds, TOOL_SETPOINT, TORQUE_COMMANDS)
 from .motor_node import MotorNode
 from .parameters import NodeParameters, Spec
 from .realtime import RealtimeOptions, RealtimeRefused
@@ -327,6 +327,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
 
         def done() -> bool:
             return duration > 0.0 and (clock.now().nanoseconds - start) * 1e-9 >= duration
+        ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
         try:
             spin_nodes(suite.nodes, context, make_executor(context, node.params['executor']),
                        until=done, realtime=realtime_options(node.params))
@@ -340,6 +341,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
               else format_summary(summary), flush=True)
         return 0
     finally:
+        ignore_interrupts()
         if suite is not None:
             suite.destroy()
         rclpy.try_shutdown()

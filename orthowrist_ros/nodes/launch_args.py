@@ -310,3 +310,19 @@ def refuse(executable: str, reason: str) -> int:
     """Print the one line of a refused start to stderr; return the exit status 2."""
     print(f'{executable}: refused to start: {reason}', file=sys.stderr, flush=True)
     return 2
+
+
+def write_override_file(sections: Dict[str, Dict[str, Any]], directory: Optional[str] = None
+                        ) -> str:
+    """Write `{section: {name: value}}` as a ROS 2 parameter file; return its path.
+
+    For the launch files: given after the user's parameter files, a `/**/NODE` section merges
+    into theirs and wins (rcl: within one entry the later value wins), while launch_ros's own
+    dict parameters of a process without one node name become `/**`, the first entry, and lose.
+    """
+    import tempfile
+    doc = {key: {'ros__parameters': values} for key, values in sections.items() if values}
+    with tempfile.NamedTemporaryFile('w', prefix='orthowrist_launch_', suffix='.yaml',
+                                     dir=directory, delete=False) as f:
+        yaml.safe_dump(doc, f, default_flow_style=False)
+        return f.name

@@ -546,11 +546,13 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
                 tick(time.monotonic())
     finally:
         setup.stop()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
         for node in nodes:
             executor.remove_node(node)
         executor.shutdown(timeout_sec=0.5)
+        # Last: a second SIGINT (ros2 launch forwards Ctrl-C to a group that already got it)
+        # must not raise inside the shutdown.
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]] = None,
@@ -592,6 +594,7 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
                 ValueError) as exc:
             return launch_args.refuse(executable, str(exc))
         # The executor is a property of the process, not of a node: the environment picks it.
+        ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
         try:
             spin_nodes(nodes, context, make_executor(
                 context, os.environ.get('ORTHOWRIST_EXECUTOR', 'events')), realtime=realtime)
@@ -600,6 +603,17 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
             return 2
         return 0
     finally:
+        ignore_interrupts()
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def ignore_interrupts() -> None:
+    """Ignore SIGINT from here on, but where spin_nodes handles it (SIGTERM still ends it).
+
+    Ctrl-C on `ros2 launch` reaches every process of the group, and launch sends SIGINT
+    again: the second one would raise KeyboardInterrupt inside the clean-up.
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
