@@ -121,3 +121,31 @@ def latest_status(arrays, name: str):
             if s.name == name:
                 return s
     return None
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope='session')
+def colcon_install(tmp_path_factory) -> Path:
+    """`colcon build` of the package into a temporary tree, once per session: its prefix."""
+    import subprocess
+    import sys
+    colcon = Path(sys.executable).parent / 'colcon'
+    if not colcon.is_file():
+        pytest.skip(f'no colcon beside {sys.executable} (requirements.txt installs it)')
+    base = tmp_path_factory.mktemp('colcon')
+    build = subprocess.run(
+        [str(colcon), 'build', '--base-paths', str(ROOT), '--build-base', str(base / 'build'),
+         '--install-base', str(base / 'install')],
+        cwd=base, capture_output=True, text=True, timeout=240)
+    assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
+    return base / 'install' / 'orthowrist_ros'
+
+
+def install_env(domain: int, prefix: Path) -> dict:
+    """ros_env with the colcon install prefix first on AMENT_PREFIX_PATH (as `source` does)."""
+    env = ros_env(domain)
+    env['AMENT_PREFIX_PATH'] = os.pathsep.join(
+        [str(prefix)] + [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p])
+    return env

@@ -1,6 +1,5 @@
 """colcon build into a temporary tree; start ik_node the way `ros2 run` resolves it."""
 
-import os
 import signal
 import subprocess
 import sys
@@ -9,30 +8,23 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ros_env
+from conftest import install_env
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
-ROOT = Path(__file__).resolve().parents[1]
 EXECUTABLES = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node',
                'player_node', 'wrist_bringup', 'orthowrist')
 
 
-def test_colcon_install_tree_runs_ik_node(tmp_path, domain_id):
-    colcon = Path(sys.executable).parent / 'colcon'
-    build = subprocess.run(
-        [str(colcon), 'build', '--base-paths', str(ROOT), '--build-base',
-         str(tmp_path / 'build'), '--install-base', str(tmp_path / 'install')],
-        cwd=tmp_path, capture_output=True, text=True, timeout=240)
-    assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
-    prefix = tmp_path / 'install' / 'orthowrist_ros'
+def test_colcon_install_tree_runs_ik_node(colcon_install, domain_id):
+    prefix = colcon_install
     for exe in EXECUTABLES:
         assert (prefix / 'lib' / 'orthowrist_ros' / exe).is_file(), exe
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages'
             / 'orthowrist_ros').is_file()
+    for launch_file in ('wrist.launch.py', 'bringup.launch.py'):
+        assert (prefix / 'share' / 'orthowrist_ros' / 'launch' / launch_file).is_file()
 
-    env = ros_env(domain_id)
-    env['AMENT_PREFIX_PATH'] = os.pathsep.join(
-        [str(prefix)] + [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p])
+    env = install_env(domain_id, prefix)
     # Resolve as `ros2 run orthowrist_ros ik_node` does, in a fresh interpreter.
     resolve = subprocess.run(
         [sys.executable, '-c', 'from ament_index_python.packages import get_package_prefix;'

@@ -1,0 +1,242 @@
+"""The real ROS 2 tools against the colcon build: ros2 launch, param, service, lifecycle, topic.
+
+As a user runs them: `ros2 launch orthowrist_ros wrist.launch.py` under a namespace, then
+`ros2 service call` start / pause, `ros2 param set` good and bad values, `ros2 lifecycle set`
+motor_node deactivate / activate (the pipeline recovers), `ros2 topic hz` of joint_states, and
+Ctrl-C (SIGINT to the process group, as a terminal sends it) ends every process cleanly; the
+same for bringup.launch.py. The tools come from a Jazzy install or from
+`make ros-tools` (../shared/vendor/install-ros-tools.sh into .venv); without them the tests
+skip and say so. Every process is bounded in time: SIGINT, then SIGKILL.
+"""
+
+import importlib.util
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import install_env
+
+pytestmark = [pytest.mark.slow, pytest.mark.ros]
+
+# No daemon (it would outlive the test); a fresh process waits this long for discovery (the
+# default 0.5 s missed nodes on a loaded machine: 'Node not found').
+FRESH = ('--no-daemon', '--spin-time', '3')
+PIPELINE = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node')
+
+
+def _ros2() -> str:
+    beside = Path(sys.executable).parent / 'ros2'
+    if beside.is_file() and all(importlib.util.find_spec(m) for m in ('launch_ros', 'ros2cli')):
+        return str(beside)
+    found = shutil.which('ros2')
+    if found:
+        return found
+    pytest.skip('no ros2 command-line tools (ros2cli, launch_ros): install them with '
+                '`make ros-tools` (../shared/vendor/install-ros-tools.sh .venv) or source a '
+                'ROS 2 Jazzy install')
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 20.0) -> None:
+    # SIGINT to the whole group (what Ctrl-C does), then SIGKILL.
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10.0)
+    except ProcessLookupError:
+        proc.wait(timeout=10.0)
+
+
+def _tool(env, *args, timeout: float = 45.0) -> str:
+    """Run `ros2 ARGS...` to its end (bounded); return stdout + stderr."""
+    start = time.monotonic()
+    proc = subprocess.Popen([_ros2(), *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        _stop(proc, 5.0)
+        out, _ = proc.communicate()
+        pytest.fail(f'ros2 {" ".join(args)} did not end in {timeout} s:\n{out[-2000:]}')
+    print(f'ros2 {" ".join(args)}: {time.monotonic() - start:.1f} s', file=sys.stderr)
+    return out
+
+
+class Probe:
+    """A node of the test that watches the launched pipeline's topics (typed messages)."""
+
+    def __init__(self, domain_id: int, namespace: str) -> None:
+        """Subscribe to NAMESPACE/joint_states, torque_commands and /diagnostics."""
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.context import Context
+        from rclpy.node import Node
+        from sensor_msgs.msg import JointState
+
+        from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node('tools_probe', namespace=namespace, context=self.context)
+        self.states, self.torques, self.diagnostics = [], [], []
+        self.node.create_subscription(JointState, 'joint_states', self.states.append,
+                                      COMMAND_QOS)
+        self.node.create_subscription(JointState, 'torque_commands', self.torques.append,
+                                      COMMAND_QOS)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append,
+                                      100)
+        self.executor = make_executor(self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, condition, timeout: float, proc: subprocess.Popen) -> bool:
+        """Spin until condition() holds, `timeout` s pass or the launch ends."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and proc.poll() is None:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return condition()
+
+    def spin_for(self, seconds: float) -> None:
+        """Take what arrives for `seconds` s (so the lists hold the present)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self) -> None:
+        """Destroy the node and shut the context down."""
+        import rclpy
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def _stamp(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _launch(env, tmp_path: Path, launch_file: str, *args: str) -> subprocess.Popen:
+    log = open(tmp_path / f'{launch_file}.log', 'w')
+    try:
+        return subprocess.Popen([_ros2(), 'launch', 'orthowrist_ros', launch_file, *args],
+                                env=env, cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+    finally:
+        log.close()
+
+
+def _log(tmp_path: Path, launch_file: str) -> str:
+    return (tmp_path / f'{launch_file}.log').read_text(errors='replace')
+
+
+def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
+    _ros2()
+    env = install_env(domain_id, colcon_install)
+    # A long Traj II that waits for ~/start, so the services meet it moving.
+    params = tmp_path / 'test.yaml'
+    params.write_text('/**/trajectory_node:\n  ros__parameters:\n    autostart: false\n'
+                      '    revolutions: 100.0\n')
+    proc = _launch(env, tmp_path, 'wrist.launch.py', 'namespace:=left',
+                   f'extra_params_file:={params}', f'bag_dir:={tmp_path / "bags"}')
+    probe = None
+    try:
+        probe = Probe(domain_id, '/left')
+        # motor_node holds (joint_states of its own timer) until commands come.
+        assert probe.spin_until(lambda: len(probe.states) > 10, 60.0, proc), \
+            _log(tmp_path, 'wrist.launch.py')[-3000:]
+        assert not probe.torques, 'commands before ~/start'
+
+        out = _tool(env, 'service', 'call', '/left/trajectory_node/start',
+                    'std_srvs/srv/Trigger')
+        assert 'success=True' in out, out
+        assert probe.spin_until(lambda: len(probe.torques) > 50, 30.0, proc), 'no commands'
+        out = _tool(env, 'service', 'call', '/left/trajectory_node/pause',
+                    'std_srvs/srv/SetBool', '{data: true}')
+        assert 'success=True' in out and 'pausing' in out, out
+        out = _tool(env, 'service', 'call', '/left/trajectory_node/pause',
+                    'std_srvs/srv/SetBool', '{data: false}')
+        assert 'success=True' in out and 'resuming' in out, out
+
+        # Parameters: a good value is taken, a bad one refused with the reason, the old kept.
+        out = _tool(env, 'param', 'set', *FRESH, '/left/ik_node', 'input_timeout', '0.2')
+        assert 'Set parameter successful' in out, out
+        out = _tool(env, 'param', 'set', *FRESH, '/left/ik_node', 'input_timeout',
+                    '100.0')
+        assert 'Setting parameter failed' in out and 'input_timeout' in out, out
+        out = _tool(env, 'param', 'get', *FRESH, '/left/ik_node', 'input_timeout')
+        assert 'Double value is: 0.2' in out, out
+
+        # Lifecycle: deactivate, then activate; the motor follows the commands again.
+        out = _tool(env, 'lifecycle', 'set', *FRESH,
+                    '/left/motor_node', 'deactivate')
+        assert 'Transitioning successful' in out, out
+        out = _tool(env, 'lifecycle', 'get', *FRESH,
+                    '/left/motor_node')
+        assert out.startswith('inactive'), out
+        out = _tool(env, 'lifecycle', 'set', *FRESH,
+                    '/left/motor_node', 'activate')
+        assert 'Transitioning successful' in out, out
+        probe.states.clear()
+        probe.torques.clear()
+
+        def following() -> bool:
+            # joint_states carry the stamps of the torque commands they answer
+            commanded = {_stamp(m) for m in probe.torques}
+            return sum(_stamp(m) in commanded for m in probe.states) > 50
+        assert probe.spin_until(following, 30.0, proc), (len(probe.states), len(probe.torques))
+
+        # ros2 topic hz: it prints its average rate until stopped.
+        hz = subprocess.Popen([_ros2(), 'topic', 'hz', '/left/joint_states', '--window', '200'],
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True, start_new_session=True)
+        try:
+            probe.spin_for(6.0)  # keep the probe's queue drained meanwhile
+        finally:
+            _stop(hz, 10.0)
+        text = hz.stdout.read()
+        rates = [float(x) for x in re.findall(r'average rate: ([0-9.]+)', text)]
+        assert rates, text[-2000:]
+        # 1 kHz sent; a Python subscriber on a shared 2-CPU VM counts fewer, never ~1 Hz.
+        assert 100.0 < max(rates) < 1500.0, rates
+    finally:
+        if probe is not None:
+            probe.close()
+        _stop(proc, 30.0)
+    log = _log(tmp_path, 'wrist.launch.py')
+    assert proc.returncode == 0, log[-3000:]
+    for name in PIPELINE:
+        assert re.search(rf'\[{name}-\d+\]: process has finished cleanly', log), \
+            (name, log[-3000:])
+    assert 'process has died' not in log and 'Traceback' not in log, log[-3000:]
+    assert list((tmp_path / 'bags').glob('*.mcap')), 'the recorder wrote no bag'
+
+
+def test_bringup_launch(colcon_install, domain_id, tmp_path):
+    _ros2()
+    env = install_env(domain_id, colcon_install)
+    proc = _launch(env, tmp_path, 'bringup.launch.py', 'namespace:=right', 'record:=false')
+    probe = None
+    try:
+        probe = Probe(domain_id, '/right')
+        assert probe.spin_until(lambda: len(probe.torques) > 50 and len(probe.states) > 50,
+                                60.0, proc), _log(tmp_path, 'bringup.launch.py')[-3000:]
+    finally:
+        if probe is not None:
+            probe.close()
+        _stop(proc, 30.0)
+    log = _log(tmp_path, 'bringup.launch.py')
+    assert proc.returncode == 0, log[-3000:]
+    assert re.search(r'\[wrist_bringup-\d+\]: process has finished cleanly', log), log[-3000:]
+    assert 'wrist_bringup summary' in log, log[-3000:]
+    assert 'Traceback' not in log and 'leaked' not in log, log[-3000:]
+    assert not (tmp_path / 'bags').exists()  # record:=false reached the namespaced node
