@@ -10,7 +10,7 @@ export ROS_DOMAIN_ID ?= 77
 export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
 export MPLBACKEND ?= Agg
 
-.PHONY: all venv demo test bench reference-bags clean
+.PHONY: all venv ros-tools demo test bench reference-bags clean
 
 all: venv
 
@@ -23,6 +23,21 @@ $(STAMP): requirements.txt constraints.txt setup.py setup.cfg
 	# setup.cfg sends the entry scripts to lib/orthowrist_ros (ros2 run); link them into bin too.
 	for f in $(VENV)/lib/orthowrist_ros/*; do ln -sf ../lib/orthowrist_ros/$${f##*/} $(VENV)/bin/; done
 	touch $(STAMP)
+
+# The ROS 2 tools no wheel provides (ros2cli, launch, launch_ros), from the sources in
+# ../shared/vendor beside the repository (or ROS_TOOLS_VENDOR=DIR); test_ros_tools.py
+# runs them and skips without them. Where a Jazzy install is sourced, its `ros2` is used.
+ROS_TOOLS_VENDOR ?= $(abspath $(CURDIR)/../shared/vendor)
+ROS_TOOLS_STAMP := $(VENV)/.ros-tools
+
+ros-tools: $(ROS_TOOLS_STAMP)
+
+$(ROS_TOOLS_STAMP): | $(STAMP)
+	@test -n "$(ROS_TOOLS_VENDOR)" -a -x "$(ROS_TOOLS_VENDOR)/install-ros-tools.sh" || \
+	  { echo "ros-tools: no shared/vendor/install-ros-tools.sh beside the repository" \
+	    "(set ROS_TOOLS_VENDOR=DIR)" >&2; exit 1; }
+	$(ROS_TOOLS_VENDOR)/install-ros-tools.sh $(VENV)
+	touch $(ROS_TOOLS_STAMP)
 
 demo: venv
 	$(VENV)/bin/wrist_bringup --ros-args --params-file config/wrist.yaml --params-file config/demo.yaml

@@ -4,9 +4,10 @@ As a user runs them: `ros2 launch orthowrist_ros wrist.launch.py` under a namesp
 `ros2 service call` start / pause, `ros2 param set` good and bad values, `ros2 lifecycle set`
 motor_node deactivate / activate (the pipeline recovers), `ros2 topic hz` of joint_states, and
 Ctrl-C (SIGINT to the process group, as a terminal sends it) ends every process cleanly; the
-same for bringup.launch.py. The tools come from a Jazzy install or from
-`make ros-tools` (../shared/vendor/install-ros-tools.sh into .venv); without them the tests
-skip and say so. Every process is bounded in time: SIGINT, then SIGKILL.
+same for bringup.launch.py. The tools come from a Jazzy install or from `make ros-tools`
+(../shared/vendor/install-ros-tools.sh into .venv); without them the tests skip and say so,
+or fail where $ORTHOWRIST_REQUIRE_ROS_TOOLS is 1 (.ci/run). Every process is bounded in
+time: SIGINT, then SIGKILL.
 """
 
 import importlib.util
@@ -25,9 +26,11 @@ from conftest import install_env
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
-# No daemon (it would outlive the test); a fresh process waits this long for discovery (the
-# default 0.5 s missed nodes on a loaded machine: 'Node not found').
-FRESH = ('--no-daemon', '--spin-time', '3')
+# No daemon (it would outlive the test); a fresh process waits this long for discovery, and
+# _tool asks again when it still says 'Node not found' (the default 0.5 s missed the nodes on
+# a loaded machine).
+FRESH = ('--no-daemon', '--spin-time', '1.5')
+RATE = 200.0  # [Hz] set-points and the motor's own ticks in the launch test
 PIPELINE = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node')
 
 
@@ -38,9 +41,12 @@ def _ros2() -> str:
     found = shutil.which('ros2')
     if found:
         return found
-    pytest.skip('no ros2 command-line tools (ros2cli, launch_ros): install them with '
-                '`make ros-tools` (../shared/vendor/install-ros-tools.sh .venv) or source a '
-                'ROS 2 Jazzy install')
+    reason = ('no ros2 command-line tools (ros2cli, launch_ros): install them with '
+              '`make ros-tools` (../shared/vendor/install-ros-tools.sh .venv) or source a '
+              'ROS 2 Jazzy install')
+    if os.environ.get('ORTHOWRIST_REQUIRE_ROS_TOOLS') == '1':  # .ci/run: they must run
+        pytest.fail(reason)
+    pytest.skip(reason)
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 20.0) -> None:
@@ -57,8 +63,19 @@ def _stop(proc: subprocess.Popen, timeout: float = 20.0) -> None:
         proc.wait(timeout=10.0)
 
 
-def _tool(env, *args, timeout: float = 45.0) -> str:
-    """Run `ros2 ARGS...` to its end (bounded); return stdout + stderr."""
+def _tool(env, *args, timeout: float = 45.0, attempts: int = 3) -> str:
+    """Run `ros2 ARGS...` to its end (bounded); return stdout + stderr.
+
+    A call that did not discover its node yet ('Node not found') runs again, `attempts` times.
+    """
+    for _ in range(attempts):
+        out = _tool_once(env, *args, timeout=timeout)
+        if not out.startswith('Node not found'):
+            break
+    return out
+
+
+def _tool_once(env, *args, timeout: float) -> str:
     start = time.monotonic()
     proc = subprocess.Popen([_ros2(), *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, start_new_session=True)
@@ -142,10 +159,13 @@ def _log(tmp_path: Path, launch_file: str) -> str:
 def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
     _ros2()
     env = install_env(domain_id, colcon_install)
-    # A long Traj II that waits for ~/start, so the services meet it moving.
+    # A long Traj II that waits for ~/start, so the services meet it moving; at 200 Hz, so
+    # that five processes leave the tools some CPU (at 1 kHz each call took 5 - 15 s on a
+    # loaded 2-CPU VM).
     params = tmp_path / 'test.yaml'
     params.write_text('/**/trajectory_node:\n  ros__parameters:\n    autostart: false\n'
-                      '    revolutions: 100.0\n')
+                      f'    revolutions: 100.0\n    rate: {RATE}\n'
+                      f'/**/motor_node:\n  ros__parameters:\n    rate: {RATE}\n')
     proc = _launch(env, tmp_path, 'wrist.launch.py', 'namespace:=left',
                    f'extra_params_file:={params}', f'bag_dir:={tmp_path / "bags"}')
     probe = None
@@ -206,8 +226,9 @@ def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
         text = hz.stdout.read()
         rates = [float(x) for x in re.findall(r'average rate: ([0-9.]+)', text)]
         assert rates, text[-2000:]
-        # 1 kHz sent; a Python subscriber on a shared 2-CPU VM counts fewer, never ~1 Hz.
-        assert 100.0 < max(rates) < 1500.0, rates
+        # RATE sent (the motor answers each command, its timer is off meanwhile); a loaded
+        # machine delays some, but the rate is that one, not the 1 Hz of diagnostics.
+        assert 0.5 * RATE < max(rates) < 1.5 * RATE, rates
     finally:
         if probe is not None:
             probe.close()
