@@ -26,15 +26,16 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-ruckig-pip</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- pip only: rosdep has no rule for ruckig, mcap or zstandard (rosdistro rosdep/*.yaml,
+       2026-08); `pip install -r requirements.txt` installs them, pinned (README: For ROS 2
+       users). A key without a rule would make `rosdep install` fail. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-flake8</test_depend>
   <test_depend>python3-flake8-quotes</test_depend>
-  <test_depend>python3-pydocstyle</test_depend>
+  <test_depend>pydocstyle</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
-  <test_depend>python3-mcap-ros2-support-pip</test_depend>
+  <test_depend>mcap-ros2-support</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
