@@ -84,3 +84,20 @@ def _answers(domain_id, proc):
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_package_xml_names_rosdep_keys_and_documents_the_pip_only_ones():
+    import xml.etree.ElementTree as ET
+    root = Path(__file__).resolve().parents[1]
+    keys = [e.text for e in ET.parse(root / 'package.xml').getroot()
+            if e.tag.endswith('depend')]
+    # Keys without a rosdep rule (rosdistro rosdep/*.yaml): `rosdep install` fails on them.
+    for key in ('python3-ruckig-pip', 'python3-mcap-pip', 'python3-mcap-ros2-support-pip',
+                'python3-pydocstyle'):
+        assert key not in keys, key
+    readme = (root / 'README.md').read_text()
+    requirements = (root / 'requirements.txt').read_text()
+    for pip_only in ('ruckig', 'mcap', 'zstandard'):
+        assert f'\n{pip_only}==' in requirements, pip_only
+        assert not any(pip_only in k for k in keys if k != 'mcap-ros2-support'), pip_only
+    assert 'ruckig, mcap and zstandard are **pip only**' in readme
