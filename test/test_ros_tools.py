@@ -261,3 +261,51 @@ def test_bringup_launch(colcon_install, domain_id, tmp_path):
     assert 'wrist_bringup summary' in log, log[-3000:]
     assert 'Traceback' not in log and 'leaked' not in log, log[-3000:]
     assert not (tmp_path / 'bags').exists()  # record:=false reached the namespaced node
+
+
+def _launch_module(name: str):
+    import importlib.util as util
+    if util.find_spec('launch_ros') is None:
+        _ros2()  # skips (or fails in CI) with the reason
+    spec = util.spec_from_file_location(
+        name.replace('.', '_'), Path(__file__).resolve().parents[1] / 'launch' / name)
+    module = util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _evaluate(module, **arguments):
+    from launch import LaunchContext
+    from launch.actions import DeclareLaunchArgument
+
+    written = []
+    module.write_override_file = lambda sections: written.append(sections) or 'x.yaml'
+    context = LaunchContext()
+    for action in module.generate_launch_description().entities:
+        if isinstance(action, DeclareLaunchArgument):
+            context.launch_configurations[action.name] = arguments.get(
+                action.name, action.default_value[0].text)
+    return module._nodes(context), written
+
+
+def test_launch_arguments_become_node_sections(colcon_install, monkeypatch):
+    # The defaults name the installed config/ files: find the package as `ros2 launch` does.
+    monkeypatch.setenv('AMENT_PREFIX_PATH', install_env(0, colcon_install)['AMENT_PREFIX_PATH'])
+    wrist = _launch_module('wrist.launch.py')
+    nodes, (sections,) = _evaluate(wrist, use_sim_time='true', trajectory='one',
+                                   record='false', bag_dir='/tmp/b')
+    assert len(nodes) == 4  # no recorder
+    assert sections['/**/trajectory_node'] == {'use_sim_time': True, 'trajectory': 'one'}
+    assert all(sections[f'/**/{n}']['use_sim_time'] is True for n in wrist.PIPELINE)
+    nodes, (sections,) = _evaluate(wrist)
+    assert len(nodes) == 5
+    assert sections['/**/recorder'] == {'use_sim_time': False, 'output_dir': 'bags'}
+    bringup = _launch_module('bringup.launch.py')
+    nodes, (sections,) = _evaluate(bringup, use_sim_time='true', record='false',
+                                   duration='2.5', trajectory='waypoints')
+    assert len(nodes) == 1
+    assert sections['/**'] == {'use_sim_time': True}
+    assert sections['/**/wrist_bringup'] == {'record': False, 'duration': 2.5}
+    assert sections['/**/trajectory_node'] == {'trajectory': 'waypoints'}
+    with pytest.raises(ValueError, match='record: expected true or false'):
+        _evaluate(bringup, record='maybe')
