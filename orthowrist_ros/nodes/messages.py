@@ -498,19 +498,33 @@ def settle_gc() -> None:
     """
     gc.collect()
     gc.freeze()
-    atexit.unregister(release_frozen)  # once, however often a process spins
-    atexit.register(release_frozen)
 
 
 def release_frozen() -> None:
-    """Undo settle_gc and collect: free what frozen reference cycles still hold.
+    """Before the interpreter exits, let go of what ruckig holds (nanobind instances).
 
-    Runs at exit (atexit, before the interpreter tears down its modules): the ruckig
-    trajectories a node's plan holds are nanobind instances, and nanobind reports every one
-    still alive at shutdown as "leaked"; frozen cycles are never collected otherwise.
+    nanobind reports every instance still alive at shutdown as "leaked": the ruckig
+    trajectories of the plans and profiles of model/ that a node holds. Unfreeze and collect
+    what settle_gc froze; then, for the nodes that stay alive anyway (an executor never shut
+    down holds its nodes from C++, where the collector cannot see the cycle), drop the ruckig
+    Trajectory attributes of every model/ object (`_traj`, `_ramp`). Nothing runs after it.
     """
     gc.unfreeze()
     gc.collect()
+    try:
+        from ruckig import Trajectory
+    except ImportError:
+        return
+    for obj in gc.get_objects():
+        module = type(obj).__dict__.get('__module__')  # a str for classes defined in Python
+        if isinstance(module, str) and module.startswith('orthowrist_ros.model.'):
+            state = getattr(obj, '__dict__', None)
+            if isinstance(state, dict):
+                for name in [k for k, v in state.items() if isinstance(v, Trajectory)]:
+                    state[name] = None
+
+
+atexit.register(release_frozen)  # every process that has nodes
 
 
 def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
