@@ -215,15 +215,21 @@ def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
             return sum(_stamp(m) in commanded for m in probe.states) > 50
         assert probe.spin_until(following, 30.0, proc), (len(probe.states), len(probe.torques))
 
-        # ros2 topic hz: it prints its average rate until stopped.
-        hz = subprocess.Popen([_ros2(), 'topic', 'hz', '/left/joint_states', '--window', '200'],
-                              env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                              text=True, start_new_session=True)
+        # ros2 topic hz: it prints its average rate (once a second, when it has found the
+        # topic) until stopped.
+        hz_log = tmp_path / 'hz.log'
+        with open(hz_log, 'w') as out:
+            hz = subprocess.Popen([_ros2(), 'topic', 'hz', '/left/joint_states', '--window',
+                                   '200'], env=env, stdout=out, stderr=subprocess.STDOUT,
+                                  start_new_session=True)
         try:
-            probe.spin_for(6.0)  # keep the probe's queue drained meanwhile
+            deadline = time.monotonic() + 40.0
+            while time.monotonic() < deadline and hz.poll() is None \
+                    and len(re.findall('average rate', hz_log.read_text())) < 3:
+                probe.spin_for(0.5)  # keep the probe's queue drained meanwhile
         finally:
             _stop(hz, 10.0)
-        text = hz.stdout.read()
+        text = hz_log.read_text()
         rates = [float(x) for x in re.findall(r'average rate: ([0-9.]+)', text)]
         assert rates, text[-2000:]
         # RATE sent (the motor answers each command, its timer is off meanwhile); a loaded
