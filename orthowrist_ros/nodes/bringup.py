@@ -26,11 +26,11 @@ from ..model.kinematics import JOINT_NAMES
 from .diagnostics import LEVEL_NAMES, level_of
 from .dynamics_node import DynamicsNode
 from .ik_node import IkNode
-from .launch_args import NodeSpecs
+from .launch_args import ignore_interrupts, NodeSpecs
 from .messages import (
-    COMMAND_QOS, ignore_interrupts, JOINT_COMMANDS, JOINT_STATES, make_executor,
-    read_joint_command_data, read_joint_state_data, read_torque_command_data, spin_nodes,
-    stamp_pair_nanoseconds, TOOL_SETPOINT, TORQUE_COMMANDS)
+    COMMAND_QOS, JOINT_COMMANDS, JOINT_STATES, make_executor, read_joint_command_data,
+    read_joint_state_data, read_torque_command_data, spin_nodes, stamp_pair_nanoseconds,
+    TOOL_SETPOINT, TORQUE_COMMANDS)
 from .motor_node import MotorNode
 from .parameters import NodeParameters, Spec
 from .realtime import RealtimeOptions, RealtimeRefused

@@ -16,7 +16,6 @@ message has it and else deserialized in full and checked field by field (`read_*
 serve typed messages), so any publisher's message is read and refused alike.
 """
 
-import atexit
 import gc
 import math
 import os
@@ -38,6 +37,7 @@ from trajectory_msgs.msg import (
 
 from ..model.kinematics import ACTUATOR_NAMES, check_direction_point, JOINT_NAMES
 from . import wire
+from .launch_args import ignore_interrupts
 from .realtime import RealtimeOptions, RealtimeRefused, RealtimeSetup
 
 Vec = Tuple[float, float, float]
@@ -500,33 +500,6 @@ def settle_gc() -> None:
     gc.freeze()
 
 
-def release_frozen() -> None:
-    """Before the interpreter exits, let go of what ruckig holds (nanobind instances).
-
-    nanobind reports every instance still alive at shutdown as "leaked": the ruckig
-    trajectories of the plans and profiles of model/ that a node holds. Unfreeze and collect
-    what settle_gc froze; then, for the nodes that stay alive anyway (an executor never shut
-    down holds its nodes from C++, where the collector cannot see the cycle), drop the ruckig
-    Trajectory attributes of every model/ object (`_traj`, `_ramp`). Nothing runs after it.
-    """
-    gc.unfreeze()
-    gc.collect()
-    try:
-        from ruckig import Trajectory
-    except ImportError:
-        return
-    for obj in gc.get_objects():
-        module = type(obj).__dict__.get('__module__')  # a str for classes defined in Python
-        if isinstance(module, str) and module.startswith('orthowrist_ros.model.'):
-            state = getattr(obj, '__dict__', None)
-            if isinstance(state, dict):
-                for name in [k for k, v in state.items() if isinstance(v, Trajectory)]:
-                    state[name] = None
-
-
-atexit.register(release_frozen)  # every process that has nodes
-
-
 def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
                until: Optional[Callable[[], bool]] = None, handle_signals: bool = True,
                realtime: Optional[RealtimeOptions] = None) -> None:
@@ -621,13 +594,3 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-
-
-def ignore_interrupts() -> None:
-    """Ignore SIGINT from here on, but where spin_nodes handles it (SIGTERM still ends it).
-
-    Ctrl-C on `ros2 launch` reaches every process of the group, and launch sends SIGINT
-    again: the second one would raise KeyboardInterrupt inside the clean-up.
-    """
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
