@@ -304,9 +304,12 @@ def plan_to_rest(position: Sequence[float], velocity: Sequence[float],
     if not (_finite(position) and _finite(velocity) and _finite(acceleration)):
         return HoldProfile(n, f'non-finite start or beyond {PLAN_RANGE:g}: {list(position)}, '
                               f'{list(velocity)}, {list(acceleration)}')
-    if (all(abs(x) <= ZERO_POSITION for x in position)
-            and all(abs(x) <= ZERO_VELOCITY for x in velocity)
-            and all(abs(x) <= ZERO_ACCELERATION for x in acceleration)):
+    # Rounding-size coordinates are zero (ruckig raises on offsets of 1e-14 rad, also beside
+    # a real offset in another coordinate).
+    position = [0.0 if abs(x) <= ZERO_POSITION else float(x) for x in position]
+    velocity = [0.0 if abs(x) <= ZERO_VELOCITY else float(x) for x in velocity]
+    acceleration = [0.0 if abs(x) <= ZERO_ACCELERATION else float(x) for x in acceleration]
+    if not any(x != 0.0 for x in (*position, *velocity, *acceleration)):
         return HoldProfile(n)  # already at rest on the target: nothing to plan
     try:
         return PositionProfile(position, velocity, acceleration, max_velocity,
