@@ -11,6 +11,7 @@ import pytest
 from conftest import install_env
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
+ROOT = Path(__file__).resolve().parents[1]
 EXECUTABLES = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node',
                'player_node', 'wrist_bringup', 'visualization_node', 'orthowrist')
 

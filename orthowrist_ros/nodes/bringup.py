@@ -295,9 +295,11 @@ class Suite:
 
 def node_specs() -> List[NodeSpecs]:
     """Return the parameters of every node of the process (`--help`, the start check)."""
-    from . import dynamics_node, ik_node, motor_node, recorder_node, trajectory_node
+    from . import (dynamics_node, ik_node, motor_node, recorder_node, trajectory_node,
+                   visualization_node)
     return [NodeSpecs('wrist_bringup', SPECS), trajectory_node.NODE_SPECS, ik_node.NODE_SPECS,
-            dynamics_node.NODE_SPECS, motor_node.NODE_SPECS, recorder_node.NODE_SPECS]
+            dynamics_node.NODE_SPECS, motor_node.NODE_SPECS, recorder_node.NODE_SPECS,
+            visualization_node.NODE_SPECS]
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:

@@ -41,6 +41,7 @@ from ..model.parameters import WristParameters
 from ..model.urdf import LINK_COLOURS, urdf_text
 from .dynamics_node import SPECS as DYNAMICS_SPECS
 from .messages import COMMAND_QOS, FRAME, JOINT_STATE_LAYOUT, JOINT_STATES, run_main
+from .launch_args import NodeSpecs
 from .parameters import NodeParameters, Spec
 
 WRIST_MARKERS = 'wrist_markers'
@@ -61,6 +62,8 @@ SPECS = (
     Spec('robot_description', True,
          'Publish the URDF of the wrist parameters on robot_description (transient local)'),
 )
+# What `visualization_node --help` prints and the start check knows (launch_args).
+NODE_SPECS = NodeSpecs('visualization_node', SPECS, shared=True)
 
 UNKNOWN = -1  # no effort in the joint state: the margin is not known
 UNKNOWN_COLOUR = (0.6, 0.6, 0.6, 1.0)
@@ -327,7 +330,8 @@ class VisualizationNode(Node):
 
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Run visualization_node as its own process."""
-    return run_main(lambda: [VisualizationNode()], args)
+    return run_main(lambda: [VisualizationNode()], args, [NODE_SPECS],
+                    __doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':
