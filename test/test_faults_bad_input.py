@@ -65,6 +65,12 @@ def _bad_setpoints(ns, last_good_ns):
     m = _setpoint(ns)
     m.header.frame_id = 'tool0'
     out.append(('frame', m))
+    m = _setpoint(ns)  # a field the IK ignores
+    m.points[0].transforms[0].translation.y = NAN
+    out.append(('non_finite', m))
+    m = _setpoint(ns)
+    m.header.stamp.nanosec = 4_000_000_000  # was read as +4 s
+    out.append(('stamp', m))
     return out
 
 
@@ -87,7 +93,21 @@ def _bad_joint_commands(ns, last_good_ns):
     m.points[0].positions = [0.0, 0.0, 0.0]
     out.append(('malformed', m))
     # Valid in content, 2 ms late: a command from the past must not be obeyed.
-    out.append(('out_of_order', _joint_command(last_good_ns - 2_000_000, (0.3, 0.3, 0, 0))))
+    q = kin.actuator_motion_point((0.3, 0.3), (0.0, 0.0), (0.0, 0.0))[0]
+    out.append(('out_of_order', _joint_command(last_good_ns - 2_000_000, q)))
+    # q2 = 3 rad (172 deg tilt): once neither counted nor refused.
+    out.append(('outside_workspace', _joint_command(ns, (0.0, 3.0, 0.0, 0.0))))
+    # passive_4 must be 0.3 rad with q1 = 0.3, q2 = 0.
+    out.append(('inconsistent', _joint_command(ns, (0.3, 0.0, 0.0, 0.0))))
+    m = _joint_command(ns)
+    m.points[0].velocities = [1e3, 0.0, 0.0, 0.0]
+    out.append(('beyond_bound', m))
+    m = _joint_command(ns)
+    m.points[0].effort = [NAN, 0.0, 0.0, 0.0]  # a field dynamics_node ignores
+    out.append(('non_finite', m))
+    m = _joint_command(ns)
+    m.header.stamp.nanosec = 4_000_000_000
+    out.append(('stamp', m))
     return out
 
 

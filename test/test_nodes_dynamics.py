@@ -1,6 +1,5 @@
 """dynamics_node: feed-forward torques, tool wrench, forward command, saturation diagnostics."""
 
-import math
 
 import numpy as np
 import pytest
@@ -139,14 +138,17 @@ def test_torque_peak_error_and_rms_warning(ros_context, spin):
     assert float(h.values('dynamics_node: actuator_1 torque')['margin']) < 0.0
 
 
-def test_outside_workspace_and_stale(ros_context, spin):
+def test_outside_workspace_is_refused_and_stale(ros_context, spin):
     h = _Harness(ros_context, diagnostics_rate=0.1, input_timeout=0.05)
     assert spin(h.executor, lambda: h.pub.get_subscription_count() > 0, 5.0)
-    _run_and_report(h, spin, [1.45, 0.0], [0.0, 0.0], [0.0, 0.0], n=1)
+    h.pub.publish(_command([1.45, 0.0], [0.0, 0.0], [0.0, 0.0])[0])
+    assert spin(h.executor, lambda: h.node.commands.rejected_by.get('outside_workspace'), 5.0)
+    assert h.torques == [] and h.node.outside == 1  # refused, not just flagged
+    h.node.diagnostics.publish()
+    assert spin(h.executor, lambda: h.latest('dynamics_node: workspace') is not None, 5.0)
     assert level_of(h.latest('dynamics_node: workspace')) == ERROR
     spin(h.executor, lambda: False, 0.1)
     h.node.diagnostics.publish()
     assert spin(h.executor, lambda: level_of(
         h.latest('dynamics_node: joint_commands input')) == STALE, 5.0)
     assert level_of(h.latest('dynamics_node: workspace')) == OK
-    assert math.isfinite(h.torques[0].effort[0])

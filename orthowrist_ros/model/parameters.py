@@ -153,7 +153,46 @@ def set_reason(flat: Mapping[str, Any]) -> Optional[str]:
     if nom is not None and top is not None and float(nom) > float(top):
         return (f'actuators.nominal_motor_speed_rpm: {nom} exceeds '
                 f'actuators.max_motor_speed_rpm {top}')
-    return None
+    return inertia_floor_reason(flat)
+
+
+# Smallest eigenvalue of M(q) accepted anywhere in the cone [kg m^2]. The simulated plant steps
+# explicitly: a velocity gain kd on an inertia J is stable for kd dt / J < 2, i.e. J > 5e-4 with
+# the drive's default kd = 5 N m s/rad at 5 kHz; below it the peak torque (74 N m) would also
+# accelerate a joint by > 1.5e5 rad/s^2. Bodies of 1e-6 kg with no actuator inertia gave NaN,
+# 1e-300 a zero determinant. The defaults have 7.5e-3, the actuator alone 2.6e-3.
+MIN_JOINT_INERTIA = 5e-4
+_INERTIA_NAMES = tuple(f'{b}.{k}' for b in BODY_NAMES for k in ('mass', 'com', 'inertia')) + (
+    'actuators.inertia_at_joint', 'workspace.max_tilt')
+
+
+def inertia_floor_reason(flat: Mapping[str, Any]) -> Optional[str]:
+    """Why the mass matrix of a complete parameter set is too small to simulate, or None.
+
+    M(q) is at least the actuator inertia at the joint (the bodies add a positive part), so
+    `actuators.inertia_at_joint` >= MIN_JOINT_INERTIA suffices; below it the smallest
+    eigenvalue of M(q) over a grid of the workspace cone decides. Sets lacking any of the
+    inertial names are not judged here (each value was checked alone).
+    """
+    if any(name not in flat for name in _INERTIA_NAMES):
+        return None
+    actuator = float(flat['actuators.inertia_at_joint'])
+    if actuator >= MIN_JOINT_INERTIA:
+        return None
+    # Lazy: dynamics builds on this module.
+    from .dynamics import PointDynamics, WristModel
+    from .envelope import smallest_inertia
+
+    params = _build(flat, 'inertia check')
+    low, q = smallest_inertia(PointDynamics(WristModel.from_parameters(params)),
+                              params.max_tilt)
+    if low >= MIN_JOINT_INERTIA:
+        return None
+    masses = ', '.join(f'{b}.mass {float(flat[b + ".mass"]):g} kg' for b in BODY_NAMES)
+    return (f'actuators.inertia_at_joint: {actuator:g} kg m^2 with these bodies ({masses}) '
+            f'gives M(q) a smallest eigenvalue of {low:.3g} kg m^2 at q = '
+            f'{[round(x, 3) for x in q]} rad, below the {MIN_JOINT_INERTIA:g} kg m^2 the '
+            f'simulation and the drives need; raise actuators.inertia_at_joint or the bodies')
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:
@@ -256,18 +295,7 @@ class WristParameters:
         reason = set_reason(flat)
         if reason:
             raise ConfigError(f'{source}: {reason}')
-        bodies = []
-        for body in BODY_NAMES:
-            ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in flat[f'{body}.inertia'])
-            bodies.append(BodyParameters(
-                body, float(flat[f'{body}.mass']),
-                np.array(flat[f'{body}.com'], dtype=float),
-                np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])))
-        act = ActuatorParameters(**{
-            key: float(flat[f'actuators.{key}'])
-            for key in ActuatorParameters.__dataclass_fields__})
-        return cls(np.array(flat['gravity'], dtype=float), tuple(bodies), act,
-                   float(flat['tool.length']), float(flat['workspace.max_tilt']), source)
+        return _build(flat, source)
 
     def to_flat(self) -> Dict[str, Any]:
         """Dotted-name parameter values (lists for arrays), the inverse of from_flat."""
@@ -283,6 +311,21 @@ class WristParameters:
         flat['tool.length'] = self.tool_length
         flat['workspace.max_tilt'] = self.max_tilt
         return flat
+
+
+def _build(flat: Mapping[str, Any], source: str) -> WristParameters:
+    # A complete flat set of checked values as WristParameters (validation is the caller's).
+    bodies = []
+    for body in BODY_NAMES:
+        ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in flat[f'{body}.inertia'])
+        bodies.append(BodyParameters(
+            body, float(flat[f'{body}.mass']), np.array(flat[f'{body}.com'], dtype=float),
+            np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])))
+    act = ActuatorParameters(**{
+        key: float(flat[f'actuators.{key}']) for key in ActuatorParameters.__dataclass_fields__})
+    return WristParameters(np.array(flat['gravity'], dtype=float), tuple(bodies), act,
+                           float(flat['tool.length']), float(flat['workspace.max_tilt']),
+                           source)
 
 
 def default_parameters() -> WristParameters:

@@ -12,9 +12,15 @@ Diagnostics per actuator (interface.md): `dynamics_node: actuator_N torque` (ERR
 peak torque), `... torque_rms` (WARN above the continuous rating, RMS over `rms_window` s of
 set-point time), `... speed` (WARN above nominal, ERROR above max joint speed = motor rpm /
 gear ratio), plus `workspace` (ERROR for a command outside the cone) and STALE inputs.
-Refused inputs (a malformed, non-finite or out-of-order joint command; a tool_wrench in another
-frame, non-finite or beyond `max_tool_force` / `max_tool_moment`) publish nothing, are logged
-(throttled) and counted per reason class in the input's `rejected.<kind>` key-values.
+Refused inputs publish nothing, are logged (throttled) and counted per reason class in the
+input's `rejected.<kind>` key-values: a joint command that is malformed, non-finite (any field,
+effort too), out of order, badly stamped or oversize (messages), outside the workspace (the
+tilt of the actuator angles through the FK, `workspace.max_tilt`), with passive joints other
+than the actuators' IK gives (`inconsistent`), with an actuator rate beyond `max_rate_factor`
+times the motor's max joint speed or an acceleration beyond `max_joint_acceleration`
+(`beyond_bound`); a tool_wrench in another frame, non-finite or beyond its bounds (wrench.py).
+What goes out is bounded: torques clamped to +-`actuators.max_torque` (ERROR status
+`torque_commands clamp` naming the clamp), rates within the refusal bound, all finite.
 """
 
 import math
@@ -29,12 +35,14 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..model.actuators import DriveLimits, RmsWindow
 from ..model.dynamics import PointDynamics, WristModel
+from ..model.envelope import clamp, CommandBounds, joint_command_reason
 from ..model.kinematics import ACTUATOR_NAMES
 from .diagnostics import (
     DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status)
 from .messages import (
-    COMMAND_QOS, JOINT_COMMANDS, read_joint_command_data, run_main, stamp_pair_nanoseconds,
-    stamp_pair_seconds, StampOrder, torque_command_bytes, TOOL_WRENCH, TORQUE_COMMANDS)
+    COMMAND_QOS, JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, read_joint_command_data,
+    Refusal, run_main, stamp_pair_nanoseconds, stamp_pair_seconds, StampOrder,
+    torque_command_bytes, TOOL_WRENCH, TORQUE_COMMANDS)
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
@@ -47,7 +55,16 @@ SPECS = (
          0.01, 3600.0),
     Spec('forward_command_topic', '',
          'Also publish the torques as Float64MultiArray on this topic (empty: off)'),
+    Spec('max_rate_factor', 1.5,
+         'A joint command with an actuator rate beyond this times the max joint speed '
+         '(actuators.max_motor_speed_rpm / gear_ratio) is refused [-]', 1.0, 10.0),
+    Spec('max_joint_acceleration', 1.0e4,
+         'A joint command with an actuator acceleration beyond this is refused [rad/s^2] '
+         '(the default: about what the peak torque gives the default wrist\'s smallest '
+         'inertia, 74 / 7.5e-3)', 1.0, 1.0e5),
 )
+_LOCAL = ('diagnostics_rate', 'input_timeout', 'forward_command_topic', 'max_rate_factor',
+          'max_joint_acceleration')
 
 
 class DynamicsNode(Node):
@@ -72,6 +89,8 @@ class DynamicsNode(Node):
         self.outside = 0
         self._outside_latched: Optional[str] = None
         self.published = 0
+        self.clamped = 0  # torque commands sent clamped to the drive's peak torque
+        self._clamp_latched: Optional[str] = None
         self._build()
         self._forward = Float64MultiArray()
         self._forward_pub = None
@@ -100,6 +119,12 @@ class DynamicsNode(Node):
             self.torque_rms[i].set_limits(None, lim.continuous_torque)
             self.speed[i].set_limits(lim.max_speed, lim.nominal_speed)
         self.rms = [RmsWindow(self.params['rms_window']) for _ in range(2)]
+        self._set_bounds()
+
+    def _set_bounds(self) -> None:
+        self.bounds = CommandBounds(self.max_tilt,
+                                    self.params['max_rate_factor'] * self.limits.max_speed,
+                                    self.params['max_joint_acceleration'])
 
     def _set_forward_topic(self) -> None:
         if self._forward_pub is not None:
@@ -112,9 +137,10 @@ class DynamicsNode(Node):
     def _parameters_changed(self, names: List[str]) -> None:
         self.commands.timeout = self._order.timeout = self.params['input_timeout']
         self.wrench.parameters_changed()
-        if any(n not in ('diagnostics_rate', 'input_timeout', 'forward_command_topic')
-               and n not in WRENCH_PARAMETERS for n in names):
+        if any(n not in _LOCAL and n not in WRENCH_PARAMETERS for n in names):
             self._build()
+        else:
+            self._set_bounds()
         if 'forward_command_topic' in names:
             self._set_forward_topic()
         if 'diagnostics_rate' in names:
@@ -136,27 +162,30 @@ class DynamicsNode(Node):
     def joint_commands_callback(self, data: bytes) -> None:
         """Feed-forward torque of one serialized joint command; check it and publish it."""
         now = self._now()
-        self.commands.received(now)
         reason, stamp, q, qd, qdd = read_joint_command_data(data)
+        if reason is None:
+            found = joint_command_reason(q, qd, qdd, self.bounds)
+            if found is not None:
+                reason = Refusal(found[1], found[0])
         if reason is None:
             stamp_ns = stamp_pair_nanoseconds(stamp)
             reason = self._order.reason(stamp_ns, now)
+        if reason is None:
+            q1, q2, th3 = q[0], q[1], q[2]
+            # The commanded tool direction through chain 1; cos(tilt) = -vz.
+            c3 = math.cos(th3)
+            v = (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
+            ext = self.wrench.moment(v, self.tool_length, now)
+            tau1, tau2 = self.point.torques(q, qd, qdd, ext)
+            if not (math.isfinite(tau1) and math.isfinite(tau2)):
+                reason = Refusal(f'feed-forward torque ({tau1}, {tau2}) is not finite',
+                                 NON_FINITE)
         if reason is not None:
-            self.commands.reject(reason)
-            self.get_logger().error(f'joint_commands refused: {reason}',
-                                    throttle_duration_sec=1.0)
+            self._refuse(reason)
             return
         self._order.accept(stamp_ns, now)
-        q1, q2, th3 = q[0], q[1], q[2]
-        # The commanded tool direction through chain 1; cos(tilt) = -vz.
-        c3 = math.cos(th3)
-        v = (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
-        ext = self.wrench.moment(v, self.tool_length, now)
-        if -v[2] <= self._cos_max_tilt:
-            self.outside += 1
-            self._outside_latched = (f'command at q = {[round(x, 4) for x in q]} rad is '
-                                     f'outside the {math.degrees(self.max_tilt):.1f} deg cone')
-        tau1, tau2 = self.point.torques(q, qd, qdd, ext)
+        # Alive only once validated: a flood of bad messages must not hide a stale stream.
+        self.commands.received(now)
         t = stamp_pair_seconds(stamp)
         self.torque[0].update(tau1)
         self.torque[1].update(tau2)
@@ -164,11 +193,24 @@ class DynamicsNode(Node):
         self.torque_rms[1].update(self.rms[1].add(t, tau2))
         self.speed[0].update(qd[0])
         self.speed[1].update(qd[1])
+        limit = self.limits.max_torque
+        if abs(tau1) > limit or abs(tau2) > limit:
+            self.clamped += 1
+            self._clamp_latched = (f'torque ({tau1:.4g}, {tau2:.4g}) N m clamped to the '
+                                   f'drives\' peak +-{limit:.4g} N m (actuators.max_torque)')
+            tau1, tau2 = clamp(tau1, limit), clamp(tau2, limit)
         self._pub.publish(torque_command_bytes(stamp, (q1, q2), qd, (tau1, tau2)))
         if self._forward_pub is not None:
             self._forward.data = (tau1, tau2)
             self._forward_pub.publish(self._forward)
         self.published += 1
+
+    def _refuse(self, reason: str) -> None:
+        self.commands.reject(reason)
+        if getattr(reason, 'kind', None) == OUTSIDE_WORKSPACE:
+            self.outside += 1
+            self._outside_latched = f'refused: {reason}'
+        self.get_logger().error(f'joint_commands refused: {reason}', throttle_duration_sec=1.0)
 
     # ---------------------------------------------------------------------------------------
     # Diagnostics
@@ -180,6 +222,15 @@ class DynamicsNode(Node):
                     self.speed[i].report()]
         name = f'{self.get_name()}: workspace'
         values = {'max_tilt_deg': math.degrees(self.max_tilt), 'count_outside': self.outside}
+        clamp_name = f'{self.get_name()}: torque_commands clamp'
+        clamp_values = {'limit': self.limits.max_torque, 'count_clamped': self.clamped,
+                        'published': self.published, 'unit': 'N m'}
+        if self._clamp_latched:
+            out.append(status(clamp_name, ERROR, self._clamp_latched, clamp_values))
+            self._clamp_latched = None
+        else:
+            out.append(status(clamp_name, OK, 'torque commands within the drives\' peak',
+                              clamp_values))
         if self._outside_latched:
             out.append(status(name, ERROR, self._outside_latched, values))
             self._outside_latched = None

@@ -5,11 +5,13 @@ Subscribes `tool_setpoint` (trajectory_msgs/MultiDOFJointTrajectory) and publish
 accelerations [rad/s^2] of actuator_1, actuator_2, passive_3, passive_4), stamped with the
 set-point's stamp. A set-point that is malformed, non-finite, has a non-unit orientation or
 points outside the workspace cone (`workspace.max_tilt`), has joint names other than
-['tool'], another frame or a stamp not after the last accepted one (messages.StampOrder) is
-refused: it is logged (throttled), counted per reason class (`rejected.<kind>` key-values)
-and reported as ERROR on /diagnostics, and nothing is published for it, so downstream keeps
-the last valid command. Both topics go as CDR bytes (messages.read_setpoint_data,
-joint_command_bytes): a typed message costs more to convert than the IK itself.
+['tool'], another frame, a non-finite translation or linear part, a stamp with nanosec >=
+1e9 or not after the last accepted one (messages.StampOrder), or is above the size bound
+(`oversize`, refused before deserialization) is refused: it is logged (throttled), counted
+per reason class (`rejected.<kind>` key-values) and reported as ERROR on /diagnostics, and
+nothing is published for it, so downstream keeps the last valid command. Both topics go as
+CDR bytes (messages.read_setpoint_data, joint_command_bytes): a typed message costs more to
+convert than the IK itself.
 """
 
 from typing import List, Optional, Sequence
@@ -63,7 +65,6 @@ class IkNode(Node):
     def tool_setpoint_callback(self, data: bytes) -> None:
         """Convert one serialized set-point; refuse a bad one and keep the last valid command."""
         now = self._now()
-        self.input.received(now)
         reason, stamp, v, vd, vdd = read_setpoint_data(data)
         if reason is None:
             reason = check_direction_point(v, self._max_tilt)
@@ -74,6 +75,8 @@ class IkNode(Node):
             reason = self._order.reason(stamp_ns, now)
         if reason is None:
             self._order.accept(stamp_ns, now)
+            # Alive only once validated: a flood of bad messages must not hide a stale stream.
+            self.input.received(now)
             q, qd, qdd = ik_point(v, vd, vdd)
             self._pub.publish(joint_command_bytes(stamp, q, qd, qdd))
             self.published += 1

@@ -70,6 +70,15 @@ OUTSIDE_WORKSPACE = 'outside_workspace'
 OUT_OF_ORDER = 'out_of_order'  # stamp not after the last accepted one
 WRONG_FRAME = 'frame'
 BEYOND_BOUND = 'beyond_bound'  # finite, but beyond a declared bound
+BAD_STAMP = 'stamp'  # header.stamp nanosec not below 1e9
+OVERSIZE = 'oversize'  # serialized message above its topic's size bound, never deserialized
+INCONSISTENT = 'inconsistent'  # passive joints not those of the actuators' IK
+
+# Largest serialized message taken per topic [bytes], checked before any deserialization
+# (a tool_setpoint of 10^5 points, 18 MB, took 7.4 s to deserialize). The chain's messages
+# are one point of a few joints: 232 - 400 bytes as this suite sends them; the bound leaves
+# room for long frame ids and names from other publishers.
+MAX_MESSAGE_BYTES = 16384
 
 
 # The fixed CDR layouts of the chain's messages as this suite sends them.
@@ -90,6 +99,26 @@ def stamp_pair_nanoseconds(stamp: Stamp) -> int:
 def stamp_pair_seconds(stamp: Stamp) -> float:
     """Return a (sec, nanosec) stamp as float seconds (as stamp_seconds does a Time)."""
     return stamp[0] + stamp[1] * 1e-9
+
+
+def stamp_reason(stamp: Stamp) -> Optional['Refusal']:
+    """Why a (sec, nanosec) header stamp is refused (nanosec >= 1e9), or None.
+
+    builtin_interfaces/Time keeps nanosec below one second; 4e9 would otherwise read as +4 s.
+    """
+    if 0 <= stamp[1] < 1_000_000_000:
+        return None
+    return Refusal(f'header.stamp nanosec {stamp[1]} is not below 1e9 (sec {stamp[0]})',
+                   BAD_STAMP)
+
+
+def size_reason(data: bytes, type_name: str, max_bytes: int = MAX_MESSAGE_BYTES
+                ) -> Optional['Refusal']:
+    """Why a serialized message is refused unread (above max_bytes), or None."""
+    if len(data) <= max_bytes:
+        return None
+    return Refusal(f'{len(data)} bytes of {type_name} above the bound of {max_bytes} bytes; '
+                   f'refused before deserialization', OVERSIZE)
 
 
 class Refusal(str):
@@ -188,13 +217,17 @@ def setpoint_bytes(stamp_ns: int, quat: Sequence[float], w: Vec, dw: Vec, v: Vec
 _ZERO = (0.0, 0.0, 0.0)
 
 
-def _setpoint_motion(x: float, y: float, z: float, qw: float, w: Vec, dw: Vec
-                     ) -> Tuple[Optional[str], Vec, Vec, Vec]:
+def _setpoint_motion(x: float, y: float, z: float, qw: float, w: Vec, dw: Vec,
+                     ignored: Sequence[float] = ()) -> Tuple[Optional[str], Vec, Vec, Vec]:
     # The value checks and the direction motion, shared by the typed and the byte path.
+    # ignored: the fields the IK does not use (translation, linear parts), checked alike.
     values = (x, y, z, qw) + w + dw
     if not all(math.isfinite(c) for c in values):
         return (Refusal(f'non-finite value in {[round(c, 6) for c in values]}', NON_FINITE),
                 _ZERO, _ZERO, _ZERO)
+    if not all(math.isfinite(c) for c in ignored):
+        return (Refusal('non-finite translation or linear velocity / acceleration in '
+                        f'{list(ignored)}', NON_FINITE), _ZERO, _ZERO, _ZERO)
     norm = math.sqrt(x * x + y * y + z * z + qw * qw)
     if abs(norm - 1.0) > QUATERNION_TOLERANCE:
         return (Refusal(f'orientation quaternion is not unit (norm {norm:.9g})', NOT_UNIT),
@@ -204,6 +237,10 @@ def _setpoint_motion(x: float, y: float, z: float, qw: float, w: Vec, dw: Vec
     vdd_a = cross(dw, v)
     vdd_b = cross(w, vd)
     return None, v, vd, (vdd_a[0] + vdd_b[0], vdd_a[1] + vdd_b[1], vdd_a[2] + vdd_b[2])
+
+
+def _stamp_of(msg) -> Stamp:
+    return (msg.header.stamp.sec, msg.header.stamp.nanosec)
 
 
 def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec, Vec]:
@@ -222,6 +259,9 @@ def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec
     if msg.header.frame_id not in ('', FRAME):
         return (Refusal(f'frame {msg.header.frame_id!r} is not {FRAME!r}', WRONG_FRAME),
                 zero, zero, zero)
+    reason = stamp_reason(_stamp_of(msg))
+    if reason is not None:
+        return reason, zero, zero, zero
     point = msg.points[0]
     if not (len(point.transforms) == len(point.velocities) == len(point.accelerations) == 1):
         return Refusal('expected one transform, velocity and acceleration, got '
@@ -230,7 +270,11 @@ def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec
     r = point.transforms[0].rotation
     wm = point.velocities[0].angular
     am = point.accelerations[0].angular
-    return _setpoint_motion(r.x, r.y, r.z, r.w, (wm.x, wm.y, wm.z), (am.x, am.y, am.z))
+    tr = point.transforms[0].translation
+    lv = point.velocities[0].linear
+    la = point.accelerations[0].linear
+    return _setpoint_motion(r.x, r.y, r.z, r.w, (wm.x, wm.y, wm.z), (am.x, am.y, am.z),
+                            (tr.x, tr.y, tr.z, lv.x, lv.y, lv.z, la.x, la.y, la.z))
 
 
 def _deserialized(data: bytes, msg_type, layout: wire.FixedLayout):
@@ -244,22 +288,29 @@ def _deserialized(data: bytes, msg_type, layout: wire.FixedLayout):
                        f'{layout.mismatch(data)}', MALFORMED), None
 
 
-def _stamp_of(msg) -> Stamp:
-    return (msg.header.stamp.sec, msg.header.stamp.nanosec)
-
-
 def read_setpoint_data(data: bytes) -> Tuple[Optional[str], Stamp, Vec, Vec, Vec]:
-    """(reason or None, stamp, v, dv/dt, d2v/dt2) of a serialized tool_setpoint (read_setpoint)."""
+    """(reason or None, stamp, v, dv/dt, d2v/dt2) of a serialized tool_setpoint (read_setpoint).
+
+    Bytes above MAX_MESSAGE_BYTES are refused unread, a stamp with nanosec >= 1e9 refused.
+    """
+    reason = size_reason(data, SETPOINT_LAYOUT.type_name)
+    if reason is not None:
+        return reason, NO_STAMP, _ZERO, _ZERO, _ZERO
     f = SETPOINT_LAYOUT.unpack(data)
     if f is not None:
         reason, v, vd, vdd = _setpoint_motion(f[5], f[6], f[7], f[8], (f[12], f[13], f[14]),
-                                              (f[18], f[19], f[20]))
-        return reason, (f[0], f[1]), v, vd, vdd
-    reason, msg = _deserialized(data, MultiDOFJointTrajectory, SETPOINT_LAYOUT)
-    if reason is not None:
-        return reason, NO_STAMP, _ZERO, _ZERO, _ZERO
-    reason, v, vd, vdd = read_setpoint(msg)
-    return reason, _stamp_of(msg), v, vd, vdd
+                                              (f[18], f[19], f[20]),
+                                              f[2:5] + f[9:12] + f[15:18])
+        stamp = (f[0], f[1])
+    else:
+        reason, msg = _deserialized(data, MultiDOFJointTrajectory, SETPOINT_LAYOUT)
+        if reason is not None:
+            return reason, NO_STAMP, _ZERO, _ZERO, _ZERO
+        reason, v, vd, vdd = read_setpoint(msg)
+        stamp = _stamp_of(msg)
+    if reason is None:
+        reason = stamp_reason(stamp)
+    return reason, stamp, v, vd, vdd
 
 
 # --------------------------------------------------------------------------------------------
@@ -285,12 +336,18 @@ def read_joint_command(msg: JointTrajectory
     if list(msg.joint_names) != list(JOINT_NAMES):
         return (Refusal(f'expected joints {list(JOINT_NAMES)}, got {list(msg.joint_names)}',
                         WRONG_JOINTS), empty, empty, empty)
+    reason = stamp_reason(_stamp_of(msg))
+    if reason is not None:
+        return reason, empty, empty, empty
     p = msg.points[0]
     if not (len(p.positions) == len(p.velocities) == len(p.accelerations) == 4):
         return (Refusal('expected 4 positions, velocities and accelerations, got '
                         f'{len(p.positions)}, {len(p.velocities)}, {len(p.accelerations)}',
                         MALFORMED), empty, empty, empty)
-    for seq in (p.positions, p.velocities, p.accelerations):
+    if len(p.effort) not in (0, 4):
+        return (Refusal(f'expected no effort or 4, got {len(p.effort)}', MALFORMED),
+                empty, empty, empty)
+    for seq in (p.positions, p.velocities, p.accelerations, p.effort):
         for c in seq:
             if not math.isfinite(c):
                 return Refusal('non-finite joint command', NON_FINITE), empty, empty, empty
@@ -309,18 +366,23 @@ def read_joint_command_data(data: bytes
                             ) -> Tuple[Optional[str], Stamp, Sequence[float], Sequence[float],
                                        Sequence[float]]:
     """(reason or None, stamp, q, qd, qdd) of serialized joint_commands (read_joint_command)."""
+    reason = size_reason(data, JOINT_COMMAND_LAYOUT.type_name)
+    if reason is not None:
+        return reason, NO_STAMP, (), (), ()
     f = JOINT_COMMAND_LAYOUT.unpack(data)
     if f is not None:
         q, qd, qdd = f[2:6], f[6:10], f[10:14]
         for c in f[2:14]:
             if not math.isfinite(c):
                 return Refusal('non-finite joint command', NON_FINITE), NO_STAMP, (), (), ()
-        return None, (f[0], f[1]), q, qd, qdd
+        stamp = (f[0], f[1])
+        return stamp_reason(stamp), stamp, q, qd, qdd
     reason, msg = _deserialized(data, JointTrajectory, JOINT_COMMAND_LAYOUT)
     if reason is not None:
         return reason, NO_STAMP, (), (), ()
     reason, q, qd, qdd = read_joint_command(msg)
-    return reason, _stamp_of(msg), q, qd, qdd
+    stamp = _stamp_of(msg)
+    return reason, stamp, q, qd, qdd
 
 
 # --------------------------------------------------------------------------------------------
@@ -330,13 +392,13 @@ def read_torque_command(msg: JointState, names: Sequence[str]
                         ) -> Tuple[Optional[Refusal], Tuple[float, ...]]:
     """(reason or None, (q1, q2, qd1, qd2, tau1, tau2)) of a torque_commands message.
 
-    names: the two actuator names the message must start with, each with a position,
-    velocity and effort; every value finite.
+    names: the actuator names the message must carry, exactly (no other, none twice), each
+    with a position, velocity and effort; every value finite.
     """
     n = len(names)
-    if list(msg.name[:n]) != list(names):
+    if list(msg.name) != list(names):
         return Refusal(f'expected joints {list(names)}, got {list(msg.name)}', WRONG_JOINTS), ()
-    if len(msg.position) < n or len(msg.velocity) < n or len(msg.effort) < n:
+    if len(msg.position) != n or len(msg.velocity) != n or len(msg.effort) != n:
         return Refusal(f'expected {n} positions, velocities and efforts, got '
                        f'{len(msg.position)}, {len(msg.velocity)}, {len(msg.effort)}',
                        MALFORMED), ()
@@ -344,24 +406,29 @@ def read_torque_command(msg: JointState, names: Sequence[str]
               msg.effort[0], msg.effort[1])
     if not all(math.isfinite(x) for x in values):
         return Refusal(f'non-finite command {values}', NON_FINITE), ()
-    return None, values
+    return stamp_reason(_stamp_of(msg)), values
 
 
 def read_torque_command_data(data: bytes, names: Sequence[str] = ACTUATOR_NAMES
                              ) -> Tuple[Optional[Refusal], Stamp, Tuple[float, ...]]:
     """(reason or None, stamp, values) of serialized torque_commands (read_torque_command)."""
+    reason = size_reason(data, TORQUE_COMMAND_LAYOUT.type_name)
+    if reason is not None:
+        return reason, NO_STAMP, ()
     ours = names is ACTUATOR_NAMES or tuple(names) == ACTUATOR_NAMES
     f = TORQUE_COMMAND_LAYOUT.unpack(data) if ours else None
     if f is not None:
         values = f[2:8]
         if not all(math.isfinite(x) for x in values):
             return Refusal(f'non-finite command {values}', NON_FINITE), NO_STAMP, ()
-        return None, (f[0], f[1]), values
+        stamp = (f[0], f[1])
+        return stamp_reason(stamp), stamp, values
     reason, msg = _deserialized(data, JointState, TORQUE_COMMAND_LAYOUT)
     if reason is not None:
         return reason, NO_STAMP, ()
     reason, values = read_torque_command(msg, names)
-    return reason, _stamp_of(msg), values
+    stamp = _stamp_of(msg)
+    return reason, stamp, values
 
 
 def torque_command_bytes(stamp: Stamp, q: Sequence[float], qd: Sequence[float],
@@ -385,6 +452,9 @@ def read_joint_state_data(data: bytes) -> Tuple[Optional[Refusal], Stamp, Sequen
     The values as sent, unchecked (these are measurements to look at, not commands), in the
     message's joint order; refused only when the bytes do not deserialize.
     """
+    reason = size_reason(data, JOINT_STATE_LAYOUT.type_name)
+    if reason is not None:
+        return reason, NO_STAMP, (), (), ()
     f = JOINT_STATE_LAYOUT.unpack(data)
     if f is not None:
         return None, (f[0], f[1]), f[2:6], f[6:10], f[10:14]
@@ -394,15 +464,20 @@ def read_joint_state_data(data: bytes) -> Tuple[Optional[Refusal], Stamp, Sequen
     return None, _stamp_of(msg), msg.position, msg.velocity, msg.effort
 
 
-def wrench_reason(msg: WrenchStamped, max_force: float, max_moment: float
-                  ) -> Optional[Refusal]:
+def wrench_reason(msg: WrenchStamped, max_force: float, max_moment: float,
+                  tool_length: float = 0.0, max_total: float = math.inf) -> Optional[Refusal]:
     """Return why a tool_wrench is refused, or None.
 
-    Reasons: frame, non-finite, |f| > max_force [N] or |m| > max_moment [N m]; an absurd load
-    would become an absurd torque command.
+    Reasons: frame, stamp (nanosec >= 1e9), non-finite, |f| > max_force [N], |m| >
+    max_moment [N m] or |m| + tool_length |f| (its largest moment about O [N m], tool
+    length [m]) > max_total (what the drives resist); an absurd load would become an absurd
+    torque command and push the wrist out of its workspace.
     """
     if msg.header.frame_id not in ('', FRAME):
         return Refusal(f'frame {msg.header.frame_id!r} is not {FRAME!r}', WRONG_FRAME)
+    reason = stamp_reason((msg.header.stamp.sec, msg.header.stamp.nanosec))
+    if reason is not None:
+        return reason
     f, m = msg.wrench.force, msg.wrench.torque
     values = (f.x, f.y, f.z, m.x, m.y, m.z)
     if not all(math.isfinite(c) for c in values):
@@ -414,6 +489,12 @@ def wrench_reason(msg: WrenchStamped, max_force: float, max_moment: float
     if moment > max_moment:
         return Refusal(f'moment {moment:.6g} N m beyond the bound {max_moment:.6g} N m',
                        BEYOND_BOUND)
+    total = moment + tool_length * force
+    if total > max_total:
+        return Refusal(f'moment {moment:.6g} N m + tool length {tool_length:.6g} m x force '
+                       f'{force:.6g} N = {total:.6g} N m about O beyond the {max_total:.6g} N m '
+                       f'the drives resist in the workspace (actuators.max_torque less '
+                       f'gravity)', BEYOND_BOUND)
     return None
 
 

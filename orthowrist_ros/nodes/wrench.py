@@ -5,6 +5,14 @@ tip L v) is an optional input: no machining force is a valid state. dynamics_nod
 moment to the feed-forward; motor_node applies it to the simulated plant, as the real cutting
 load acts on the real wrist. Both read it through `ToolWrenchInput`, declared with the same
 `WRENCH_SPECS`.
+
+Accepted: frame wrist_base (or empty), every field finite, |f| <= max_tool_force, |m| <=
+max_tool_moment and, whatever those say, |m| + L |f| (the largest moment about O the wrench
+can make in any tool direction) within the moment the drives can resist everywhere in the
+cone at rest: (actuators.max_torque - the peak gravity torque) / the largest actuator torque
+per N m of external moment (model.envelope.resistible_moment; 43.1 N m with the defaults,
+i.e. 287 N of force at L = 0.15 m). A wrench beyond it would push the wrist out of the cone
+(an accepted 80 N m tilted it to 161 deg).
 """
 
 import math
@@ -13,7 +21,8 @@ from typing import Optional, Sequence, Tuple
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 
-from ..model.dynamics import tool_tip_moment_point
+from ..model.dynamics import PointDynamics, tool_tip_moment_point, WristModel
+from ..model.envelope import resistible_moment
 from .diagnostics import ERROR, InputMonitor, OK, status
 from .messages import Refusal, TOOL_WRENCH, wrench_reason
 from .parameters import NodeParameters, Spec
@@ -22,9 +31,11 @@ WRENCH_SPECS = (
     Spec('wrench_timeout', 0.5,
          'A tool_wrench older than this no longer counts (zero load) [s]', 0.001, 3600.0),
     Spec('max_tool_force', 2000.0,
-         'A tool_wrench force beyond this is refused as absurd [N]', 0.0, 1.0e6),
+         'A tool_wrench force beyond this is refused [N] (and beyond what the drives resist '
+         'at the tool length, whatever this says)', 0.0, 1.0e5),
     Spec('max_tool_moment', 200.0,
-         'A tool_wrench torque beyond this is refused as absurd [N m]', 0.0, 1.0e5),
+         'A tool_wrench torque beyond this is refused [N m] (and beyond what the drives '
+         'resist, whatever this says)', 0.0, 1.0e4),
 )
 WRENCH_PARAMETERS = frozenset(spec.name for spec in WRENCH_SPECS)
 
@@ -39,15 +50,24 @@ class ToolWrenchInput:
                                     params['wrench_timeout'])
         self.value: Optional[Tuple[float, ...]] = None  # (fx, fy, fz, mx, my, mz)
         self.time = -math.inf
+        self._set_resistible()
+
+    def _set_resistible(self) -> None:
+        wrist = self._params.wrist()
+        self.tool_length = wrist.tool_length
+        self.resistible = resistible_moment(PointDynamics(WristModel.from_parameters(wrist)),
+                                            wrist.actuators.max_torque, wrist.max_tilt)
 
     def parameters_changed(self) -> None:
-        """Take a new wrench_timeout (the bounds are read per message)."""
+        """Take a new wrench_timeout and the wrist's (the declared bounds are read per message)."""
         self.monitor.timeout = self._params['wrench_timeout']
+        self._set_resistible()
 
     def update(self, msg: WrenchStamped, now: float) -> Optional[Refusal]:
         """Take a wrench received at `now` [s]; a refused one leaves the previous in force."""
         reason = wrench_reason(msg, self._params['max_tool_force'],
-                               self._params['max_tool_moment'])
+                               self._params['max_tool_moment'], self.tool_length,
+                               self.resistible)
         if reason is not None:
             self.monitor.reject(reason)
             return reason
