@@ -17,6 +17,7 @@ import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
 from . import kinematics as kin
+from .actuators import VelocityProfile
 
 Motion = Tuple[np.ndarray, np.ndarray, np.ndarray]  # v, dv/dt, d2v/dt2, each (N, 3)
 PathFunction = Callable[[np.ndarray], Motion]  # d -> v, dv/dd, d2v/dd2
@@ -60,6 +61,28 @@ class JointLimits:
                 raise ValueError(f'joint {name} limit must be positive and finite, got {value}')
 
 
+@dataclass(frozen=True)
+class MotionLimits:
+    """What the drives can do, per actuator: rate [rad/s], acceleration [rad/s^2], torque [N m].
+
+    `model` (a dynamics.WristModel) turns the motion into torques by inverse dynamics; None
+    skips the torque check.
+    """
+
+    max_rate: float
+    max_acceleration: float
+    max_torque: float
+    model: object = None
+
+
+class LimitError(ValueError):
+    """A plan beyond the drives' rate, acceleration or torque, naming where."""
+
+
+# Pre-flight samples per batch: bounds the memory of the inverse dynamics of long plans.
+_CHECK_CHUNK = 20000
+
+
 class ToolTrajectory:
     """Base of every trajectory: duration, batch and single-sample evaluation, pre-flight."""
 
@@ -75,20 +98,52 @@ class ToolTrajectory:
         v, vd, vdd = self.sample(np.array([float(t)]))
         return tuple(v[0].tolist()), tuple(vd[0].tolist()), tuple(vdd[0].tolist())
 
-    def check(self, max_tilt: float, rate: float = 1000.0) -> None:
-        """Pre-flight: raise WorkspaceError naming where the trajectory leaves the workspace.
+    def check(self, max_tilt: float, rate: float = 1000.0,
+              limits: Optional[MotionLimits] = None) -> None:
+        """Pre-flight: raise naming where the trajectory leaves the workspace or the limits.
 
-        Samples the whole trajectory at `rate` [Hz] (and its end point) before any motion.
+        Samples the whole trajectory at `rate` [Hz] (and its end point) before any motion:
+        WorkspaceError for a direction outside the cone; with `limits`, LimitError for an
+        actuator rate, acceleration or inverse-dynamics torque (no external load) beyond them,
+        naming the sample, its time and the value.
         """
+        if not (math.isfinite(self.duration) and self.duration >= 0.0):
+            raise ValueError(f'{self.name} has no finite duration ({self.duration} s)')
         n = max(2, int(math.ceil(self.duration * rate)) + 1)
-        t = np.linspace(0.0, self.duration, n)
-        v, _, _ = self.sample(t)
-        try:
-            kin.check_directions(v, max_tilt, name=f'{self.name} direction')
-        except kin.WorkspaceError as exc:
-            i = _first_index(exc)
-            where = self.describe_time(t[i]) if i is not None else ''
-            raise kin.WorkspaceError(f'{exc}{where}; refused before any motion') from None
+        t_all = np.linspace(0.0, self.duration, n)
+        for start in range(0, n, _CHECK_CHUNK):
+            t = t_all[start:start + _CHECK_CHUNK]
+            v, vd, vdd = self.sample(t)
+            try:
+                kin.check_directions(v, max_tilt, name=f'{self.name} direction')
+            except kin.WorkspaceError as exc:
+                i = _first_index(exc)
+                where = self.describe_time(t[i]) if i is not None else ''
+                if i is not None:
+                    where += f' (sample {start + i} of the plan)'
+                raise kin.WorkspaceError(f'{exc}{where}; refused before any motion') from None
+            if limits is not None:
+                self._check_limits(t, start, v, vd, vdd, limits)
+
+    def _check_limits(self, t: np.ndarray, start: int, v: np.ndarray, vd: np.ndarray,
+                      vdd: np.ndarray, limits: MotionLimits) -> None:
+        with np.errstate(all='ignore'):
+            q, qd, qdd = kin.ik_motion(v, vd, vdd)
+            checks = [('rate', 'rad/s', qd[:, :2], limits.max_rate),
+                      ('acceleration', 'rad/s^2', qdd[:, :2], limits.max_acceleration)]
+            if limits.model is not None:
+                from .dynamics import inverse_dynamics_joints
+                tau = inverse_dynamics_joints(limits.model, q, qd, qdd)
+                checks.append(('torque (inverse dynamics, no load)', 'N m', tau,
+                               limits.max_torque))
+        for what, unit, values, bound in checks:
+            bad = ~(np.abs(values) <= bound)  # NaN counts as beyond
+            if bad.any():
+                i, j = np.argwhere(bad)[0]
+                raise LimitError(
+                    f'{self.name}: actuator_{j + 1} {what} {values[i, j]:.6g} {unit} beyond the '
+                    f'limit {bound:.6g} {unit} at sample {start + i}{self.describe_time(t[i])}'
+                    f'; refused before any motion')
 
     def describe_time(self, t: float) -> str:
         """Extra words naming where time t [s] lies (overridden by path trajectories)."""
@@ -184,7 +239,10 @@ def _velocity_ramp(rate: float, max_acc: float, max_jerk: float) -> Trajectory:
     inp.max_velocity = [rate * 1.0001]
     inp.max_acceleration, inp.max_jerk = [max_acc], [max_jerk]
     traj = Trajectory(1)
-    result = Ruckig(1).calculate(inp, traj)
+    try:
+        result = Ruckig(1).calculate(inp, traj)
+    except Exception as exc:  # RuckigError (not a ValueError) on inputs it cannot take
+        raise ValueError(f'ruckig could not plan the ramp to {rate} rad/s: {exc}') from None
     if result not in (Result.Working, Result.Finished):
         raise ValueError(f'ruckig could not plan the ramp to {rate} rad/s: {result}')
     return traj
@@ -361,7 +419,11 @@ class JointMove(ToolTrajectory):
         inp.max_acceleration = [limits.acceleration] * 2
         inp.max_jerk = [limits.jerk] * 2
         self._traj = Trajectory(2)
-        result = Ruckig(2).calculate(inp, self._traj)
+        try:
+            result = Ruckig(2).calculate(inp, self._traj)
+        except Exception as exc:  # RuckigError (not a ValueError) on inputs it cannot take
+            raise ValueError(f'ruckig could not plan the move from {list(start)} to '
+                             f'{list(goal)} rad: {exc}'.splitlines()[0]) from None
         if result not in (Result.Working, Result.Finished):
             raise ValueError(f'ruckig could not plan the move from {list(start)} to '
                              f'{list(goal)} rad: {result}')
@@ -445,6 +507,51 @@ def waypoints(directions: Sequence[Sequence[float]], limits: JointLimits = Joint
     kin.check_directions(dirs, math.pi / 2 if max_tilt is None else max_tilt,
                          name='waypoint')
     return Sequence_([point_to_point(a, b, limits, max_tilt) for a, b in zip(dirs, dirs[1:])])
+
+
+# --------------------------------------------------------------------------------------------
+# Time scaling of a running path (pause, stop, resume)
+
+class LinearScaling:
+    """Fallback time scaling: the rate s' goes to its target at constant acceleration.
+
+    Used when ruckig cannot plan the jerk-limited change (it raises on some inputs): bounded,
+    never raising, and with the same at_time / duration interface as VelocityProfile.
+    """
+
+    def __init__(self, position: float, rate: float, target: float, acceleration: float) -> None:
+        """From s [s], s' [-] to s' = target at |s''| = acceleration [1/s^2]."""
+        self.s0 = position if math.isfinite(position) else 0.0
+        self.r0 = rate if math.isfinite(rate) else target
+        a = acceleration if math.isfinite(acceleration) and acceleration > 0.0 else 1.0
+        self.a = math.copysign(a, target - self.r0)
+        self.target = target
+        self.duration = abs(target - self.r0) / a
+
+    def at_time(self, t: float) -> Tuple[List[float], List[float], List[float]]:
+        """([s], [s'], [s'']) at time t [s] since the start."""
+        t = min(max(t, 0.0), self.duration)
+        s = self.s0 + self.r0 * t + 0.5 * self.a * t * t
+        if t >= self.duration:
+            return [s], [self.target], [0.0]
+        return [s], [self.r0 + self.a * t], [self.a]
+
+
+def time_scaling(position: float, rate: float, acceleration: float, target: float,
+                 max_acceleration: float, max_jerk: float):
+    """(profile, fell back) of a change of the path's time rate s' to `target`.
+
+    Jerk-limited with ruckig (VelocityProfile); when ruckig raises or its plan is not finite,
+    LinearScaling at max_acceleration, so a pause or a stop never fails.
+    """
+    try:
+        prof = VelocityProfile([position], [rate], [acceleration], max_acceleration, max_jerk,
+                               target_velocity=[target])
+        if math.isfinite(prof.duration):
+            return prof, False
+    except Exception:  # RuckigError, ValueError: whatever the planner raises
+        pass
+    return LinearScaling(position, rate, target, max_acceleration), True
 
 
 # --------------------------------------------------------------------------------------------

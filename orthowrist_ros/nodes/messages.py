@@ -510,10 +510,13 @@ def read_direction_goal(msg: Vector3Stamped, max_tilt: float
         return Refusal(f'frame {msg.header.frame_id!r} is not {FRAME!r}', WRONG_FRAME), v
     if not all(math.isfinite(c) for c in v):
         return Refusal(f'non-finite direction {list(v)}', NON_FINITE), v
-    norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    if not norm > 1e-9:
+    big = max(abs(v[0]), abs(v[1]), abs(v[2]))
+    if not big > 1e-9:
         return Refusal(f'direction {list(v)} has no length', NOT_UNIT), v
-    v = (v[0] / norm, v[1] / norm, v[2] / norm)
+    # Scaled first, so that 1e308 components neither overflow nor lose the direction.
+    u = (v[0] / big, v[1] / big, v[2] / big)
+    norm = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    v = (u[0] / norm, u[1] / norm, u[2] / norm)
     reason = check_direction_point(v, max_tilt)
     return (None if reason is None else Refusal(reason, OUTSIDE_WORKSPACE)), v
 

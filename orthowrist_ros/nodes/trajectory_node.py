@@ -15,9 +15,12 @@ last set-point, else the measured `joint_states`, else the zero pose) to the tra
 start; path trajectories ramp their speed up and down jerk-limited.
 
 Pre-flight: before any set-point of a plan goes out, the whole plan is sampled at `rate` and
-checked against `workspace.max_tilt`; a bad plan is refused with an error log naming the
-sample, time and direction, an ERROR status `trajectory_node: preflight` and a failed service
-response.
+checked against `workspace.max_tilt` and the drives: actuator rates within the max joint speed
+(actuators.max_motor_speed_rpm / gear_ratio), accelerations within `max_joint_acceleration`,
+inverse-dynamics torques (no load) within actuators.max_torque; a bad plan (or one the planner
+cannot make) is refused with an error log naming the limit, sample, time and value, an ERROR
+status `trajectory_node: preflight` and a failed service response. A pause or stop whose
+jerk-limited time scaling ruckig cannot plan falls back to a constant-deceleration one.
 
 Services: `~/start` (std_srvs/Trigger) plans and starts, `~/stop` (Trigger) stops on the path
 (jerk-limited time scaling to rest) and holds there, `~/pause` (std_srvs/SetBool) slows the
@@ -37,8 +40,8 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..model import trajectories as traj
-from ..model.actuators import VelocityProfile
-from ..model.kinematics import ik_point, WorkspaceError
+from ..model.dynamics import WristModel
+from ..model.kinematics import ik_point
 from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
 from .messages import (
     COMMAND_QOS, JOINT_STATES, read_direction_goal, run_main, setpoint_bytes, terminal_point,
@@ -49,7 +52,9 @@ Vec = Tuple[float, float, float]
 HOME: Vec = (0.0, 0.0, -1.0)
 
 SPECS = (
-    Spec('rate', 1000.0, 'Set-point rate [Hz]', 1.0, 10000.0),
+    # 2500 Hz: the highest rate measured with exact stamps and nothing lost on this 2-CPU VM
+    # (README Performance; 37 % late there), so the chain's work stays within a core.
+    Spec('rate', 1000.0, 'Set-point rate [Hz]', 1.0, 2500.0),
     Spec('trajectory', 'two', 'Trajectory started by ~/start (none: goals only)',
          choices=('two', 'one', 'waypoints', 'none')),
     Spec('radius', 0.15, 'Path radius R of Traj I / II at the tool tip [m]', 0.001, 10.0),
@@ -75,6 +80,8 @@ SPECS = (
     Spec('pause_jerk', 40.0, 'Pause/stop: jerk of the time scaling [1/s^3]', 0.001, 1.0e6),
     Spec('max_backlog', 0.5, 'Oldest tick a stall may leave to catch up on [s]; beyond it the '
          'stream skips to the last tick due', 0.0, 10.0),
+    Spec('max_joint_acceleration', 1.0e4, 'Pre-flight: actuator acceleration bound [rad/s^2] '
+         '(as dynamics_node refuses beyond it)', 1.0, 1.0e5),
     Spec('autostart', False, 'Start the trajectory as soon as the node is up'),
     DIAGNOSTICS_RATE,
 )
@@ -99,7 +106,8 @@ class TrajectoryNode(Node):
         self.published = 0
         self._s = 0.0  # plan time [s]
         self._sdot = 1.0  # time-scaling rate
-        self._scaling: Optional[Tuple[float, VelocityProfile, str]] = None
+        self._scaling: Optional[Tuple[float, object, str]] = None  # (start, profile, why)
+        self.scaling_fallbacks = 0  # time scalings ruckig could not plan (linear instead)
         self._last_tick: Optional[float] = None
         self._anchor = False  # skip to the last tick due at the next callback (a fresh start)
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)  # (kept by on-change)
@@ -181,9 +189,14 @@ class TrajectoryNode(Node):
         """Plan with build(), check the whole plan; on success start it."""
         max_tilt = self.params['workspace.max_tilt']
         try:
+            wrist = self.params.wrist()
+            limits = traj.MotionLimits(wrist.actuators.max_joint_speed,
+                                       self.params['max_joint_acceleration'],
+                                       wrist.actuators.max_torque,
+                                       WristModel.from_parameters(wrist))
             plan = build()
-            plan.check(max_tilt, self.params['rate'])
-        except (WorkspaceError, ValueError) as exc:
+            plan.check(max_tilt, self.params['rate'], limits)
+        except Exception as exc:  # planning must never take the node down (ruckig raises)
             self.preflight_error = str(exc)
             self.get_logger().error(f'pre-flight refused the trajectory: {exc}')
             self.diagnostics.publish()
@@ -216,9 +229,13 @@ class TrajectoryNode(Node):
 
     def _scale_to(self, target: float, why: str) -> None:
         now = self._now()
-        prof = VelocityProfile([self._s], [self._sdot], [self._sddot()],
-                               self.params['pause_acceleration'], self.params['pause_jerk'],
-                               target_velocity=[target])
+        prof, fell_back = traj.time_scaling(self._s, self._sdot, self._sddot(), target,
+                                            self.params['pause_acceleration'],
+                                            self.params['pause_jerk'])
+        if fell_back:
+            self.scaling_fallbacks += 1
+            self.get_logger().warning(f'{why}: ruckig could not plan the time scaling from '
+                                      f's\' = {self._sdot:.6g}; constant deceleration instead')
         self._scaling = (now, prof, why)
 
     def _sddot(self) -> float:
@@ -401,7 +418,8 @@ class TrajectoryNode(Node):
         values = {'state': self.state, 'published': self.published,
                   'plan': plan.name if plan else '', 'plan_time': self._s,
                   'duration': plan.duration if plan else 0.0, 'time_scale': self._sdot,
-                  'skipped_ticks': self.skipped_ticks}
+                  'skipped_ticks': self.skipped_ticks,
+                  'scaling_fallbacks': self.scaling_fallbacks}
         return [pre, status(f'{name}: state', OK, self.state, values)]
 
 
