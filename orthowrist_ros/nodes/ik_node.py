@@ -14,6 +14,7 @@ CDR bytes (messages.read_setpoint_data, joint_command_bytes): a typed message co
 convert than the IK itself.
 """
 
+import math
 from typing import List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -23,7 +24,8 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from ..model.kinematics import check_direction_point, ik_point
 from .diagnostics import DiagnosticsPublisher, InputMonitor
 from .messages import (
-    COMMAND_QOS, JOINT_COMMANDS, joint_command_bytes, OUTSIDE_WORKSPACE, read_setpoint_data,
+    COMMAND_QOS, JOINT_COMMANDS, joint_command_bytes, NON_FINITE, OUTSIDE_WORKSPACE,
+    read_setpoint_data,
     Refusal, run_main, Stamp, stamp_pair_nanoseconds, StampOrder, TOOL_SETPOINT)
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
@@ -74,10 +76,15 @@ class IkNode(Node):
             stamp_ns = stamp_pair_nanoseconds(stamp)
             reason = self._order.reason(stamp_ns, now)
         if reason is None:
+            q, qd, qdd = ik_point(v, vd, vdd)
+            # Finite set-points can still overflow (w = 1e308): nothing non-finite goes out.
+            if not all(math.isfinite(x) for x in q + qd + qdd):
+                reason = Refusal(f'joint motion of the set-point is not finite (q {q}, qd {qd},'
+                                 f' qdd {qdd})', NON_FINITE)
+        if reason is None:
             self._order.accept(stamp_ns, now)
             # Alive only once validated: a flood of bad messages must not hide a stale stream.
             self.input.received(now)
-            q, qd, qdd = ik_point(v, vd, vdd)
             self._pub.publish(joint_command_bytes(stamp, q, qd, qdd))
             self.published += 1
             return
