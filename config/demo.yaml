@@ -15,6 +15,9 @@ trajectory_node:
     revolutions: 2.0
     rate: 1000.0
     autostart: true
+    # ik_node, the bringup's summary and the recorder: the recording starts with the first
+    # set-point (without it the recorder's discovery missed the first ~0.13 s).
+    start_subscribers: 3
 motor_node:
   ros__parameters:
     rate: 1000.0

@@ -353,3 +353,59 @@ def test_ignored_fields_names_and_stamps_are_checked():
     # The fixed layout path (what the suite sends) checks the stamp too.
     data = m.torque_command_bytes((1, 4_000_000_000), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
     assert m.read_torque_command_data(data)[0].kind == m.BAD_STAMP
+
+
+# ------------------------------------------------------------------------------------------
+# 10: the recorder misses no set-point of the start
+
+@pytest.mark.ros
+def test_trajectory_waits_for_the_recorder_before_its_first_setpoint(ros_context, tmp_path,
+                                                                      spin):
+    from orthowrist_ros.nodes.recorder_node import RecorderNode
+
+    traj_node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('autostart', value=True), Parameter('start_subscribers', value=2)])
+    ik = IkNode(context=ros_context)
+    executor = m.make_executor(ros_context)
+    executor.add_node(traj_node)
+    executor.add_node(ik)
+    recorder = None
+    try:
+        # ik alone is one subscription of the two: the stream holds (bounded by start_wait).
+        assert spin(executor, lambda: traj_node._pub.get_subscription_count() == 1, 5.0)
+        spin(executor, lambda: traj_node.published > 0, 0.3)
+        assert traj_node.published == 0 and traj_node.state == 'moving'
+        # The default recorder (discovery every 0.25 s): it sees the very first set-point.
+        recorder = RecorderNode(context=ros_context, parameter_overrides=[
+            Parameter('output_dir', value=str(tmp_path)), Parameter('output', value='r.mcap'),
+            Parameter('topics', value=['tool_setpoint'])])
+        executor.add_node(recorder)
+        assert spin(executor, lambda: recorder.received.get('/tool_setpoint', 0) >= 20, 10.0)
+        assert recorder.summary()['first_stamp_ns']['/tool_setpoint'] == traj_node.first_stamp_ns
+        assert traj_node.start_wait_timeouts == 0
+    finally:
+        if recorder is not None:
+            executor.remove_node(recorder)
+            recorder.close()
+            recorder.destroy_node()
+        traj_node.destroy_node()
+        ik.destroy_node()
+
+
+@pytest.mark.ros
+def test_start_wait_is_bounded(ros_context, spin):
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('autostart', value=True), Parameter('start_subscribers', value=5),
+        Parameter('start_wait', value=0.1)])
+    executor = m.make_executor(ros_context)
+    executor.add_node(node)
+    try:
+        assert spin(executor, lambda: node.published > 0, 10.0)
+        assert node.start_wait_timeouts == 1 and node._pub.get_subscription_count() < 5
+        values = {kv.key: kv.value for kv in
+                  {s.name: s for s in node._statuses(0.0)}['trajectory_node: state'].values}
+        assert values['start_wait_timeouts'] == '1'
+        assert int(values['first_stamp_ns']) == node.first_stamp_ns
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()

@@ -109,6 +109,9 @@ class RecorderNode(Node):
                                         flush_interval=flush_interval,
                                         compression=self.compression)
         self.received: Dict[str, int] = {}
+        # The first header stamp per topic: against the source's first (trajectory_node's
+        # `first_stamp_ns`), what the recording missed before its subscription matched.
+        self.first_stamp_ns: Dict[str, int] = {}
         self.unrecordable: Dict[str, str] = {}
         self.failed: Optional[BaseException] = None
         self._recorded: Dict[str, Any] = {}
@@ -176,13 +179,16 @@ class RecorderNode(Node):
         Up to `_DRAIN` messages are taken: one executor wake-up per burst instead of per
         message.
         """
-        writer, clock, received = self.writer, self._clock, self.received
+        writer, clock, received, first = (self.writer, self._clock, self.received,
+                                          self.first_stamp_ns)
 
         def record(data: bytes) -> bool:
             received[name] += 1
             if self.failed is not None:
                 return False
             stamp = header_stamp_ns(data) if header else None
+            if name not in first and stamp is not None:
+                first[name] = stamp
             try:
                 writer.write(channel, data, clock.now().nanoseconds, stamp or None)
             except BagWriteError as exc:
@@ -220,7 +226,10 @@ class RecorderNode(Node):
 
     # -- reporting ----------------------------------------------------------------------------
     def summary(self) -> dict:
-        """Count per topic: {path, topics: {name: {type, received, written}}, lost, error}."""
+        """Count per topic: {path, topics: {name: {type, received, written}}, lost, error}.
+
+        Also `first_stamp_ns`: the first header stamp received per topic (those with one).
+        """
         written = self.writer.counts()
         topics = {
             name: {'type': rec.type_name, 'received': self.received.get(name, 0),
@@ -233,6 +242,7 @@ class RecorderNode(Node):
             'written': sum(t['written'] for t in topics.values()),
             'lost': sum(t['received'] - t['written'] for t in topics.values()),
             'unrecordable': dict(self.unrecordable),
+            'first_stamp_ns': dict(self.first_stamp_ns),
             'error': str(self.failed) if self.failed else None,
         }
 

@@ -83,6 +83,11 @@ SPECS = (
     Spec('max_joint_acceleration', 1.0e4, 'Pre-flight: actuator acceleration bound [rad/s^2] '
          '(as dynamics_node refuses beyond it)', 1.0, 1.0e5),
     Spec('autostart', False, 'Start the trajectory as soon as the node is up'),
+    Spec('start_subscribers', 0, 'Hold the first set-point until tool_setpoint has this many '
+         'matched subscriptions (e.g. ik_node, a recorder), at most start_wait (0: no wait)',
+         0, 100),
+    Spec('start_wait', 2.0, 'Longest hold for start_subscribers [s]; then the stream starts '
+         'anyway, with a warning and the count in the state status', 0.0, 60.0),
     DIAGNOSTICS_RATE,
 )
 
@@ -113,6 +118,9 @@ class TrajectoryNode(Node):
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)  # (kept by on-change)
         self._last_v: Optional[Vec] = None
         self.last_stamp_ns: Optional[int] = None  # of the last set-point sent [ns]
+        self.first_stamp_ns: Optional[int] = None  # of the first set-point sent [ns]
+        self._wait_since: Optional[int] = None  # node clock [ns] the start hold began
+        self.start_wait_timeouts = 0
         self._measured_v: Optional[Vec] = None
         self._queued_goal: Optional[Vec] = None
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
@@ -318,9 +326,29 @@ class TrajectoryNode(Node):
         self._next_tick = start + self._period_ns
         self.skipped_ticks = 0
 
+    def _holding_start(self, now: int) -> bool:
+        # Before the first set-point: wait for start_subscribers matched subscriptions (a
+        # recorder discovers topics periodically and would miss the first ticks), bounded.
+        need = self.params['start_subscribers']
+        if need <= 0 or self.published or self.state == IDLE or self.start_wait_timeouts:
+            return False
+        if self._pub.get_subscription_count() >= need:
+            return False
+        if self._wait_since is None:
+            self._wait_since = now
+        if now - self._wait_since <= self.params['start_wait'] * 1e9:
+            return True
+        self.start_wait_timeouts += 1  # waited once: go on
+        self.get_logger().warning(
+            f'{self._pub.get_subscription_count()} of {need} tool_setpoint subscriptions '
+            f'after {self.params["start_wait"]} s: starting anyway')
+        return False
+
     def timer_callback(self) -> None:
         """Publish the set-points of the ticks due: the plan at its scaled time, or the hold."""
         now = self.get_clock().now().nanoseconds
+        if self._holding_start(now):
+            return  # the plan's anchor stays set: it starts at the last tick due
         period = self._period_ns
         tick = self._next_tick
         if self._anchor or self.state == IDLE:
@@ -396,6 +424,8 @@ class TrajectoryNode(Node):
                                          self.params['tool.length']))
         self._last_v = v
         self.last_stamp_ns = stamp_ns
+        if self.first_stamp_ns is None:
+            self.first_stamp_ns = stamp_ns
         self.published += 1
         if self._js_sub is not None:
             self.destroy_subscription(self._js_sub)
@@ -419,7 +449,9 @@ class TrajectoryNode(Node):
                   'plan': plan.name if plan else '', 'plan_time': self._s,
                   'duration': plan.duration if plan else 0.0, 'time_scale': self._sdot,
                   'skipped_ticks': self.skipped_ticks,
-                  'scaling_fallbacks': self.scaling_fallbacks}
+                  'scaling_fallbacks': self.scaling_fallbacks,
+                  'first_stamp_ns': self.first_stamp_ns or 0,
+                  'start_wait_timeouts': self.start_wait_timeouts}
         return [pre, status(f'{name}: state', OK, self.state, values)]
 
 
