@@ -359,8 +359,8 @@ def test_ignored_fields_names_and_stamps_are_checked():
 # 10: the recorder misses no set-point of the start
 
 @pytest.mark.ros
-def test_trajectory_waits_for_the_recorder_before_its_first_setpoint(ros_context, tmp_path,
-                                                                      spin):
+def test_trajectory_waits_for_the_recorder_before_its_first_setpoint(
+        ros_context, tmp_path, spin):
     from orthowrist_ros.nodes.recorder_node import RecorderNode
 
     traj_node = TrajectoryNode(context=ros_context, parameter_overrides=[
