@@ -313,6 +313,8 @@ class TrajectoryNode(Node):
         if self._last_v is not None or len(msg.position) < 4:
             return
         q1, th3 = msg.position[0], msg.position[2]
+        if not (math.isfinite(q1) and math.isfinite(th3)):
+            return  # a measurement to start from must be a number (the pre-flight checks it)
         c3 = math.cos(th3)
         # Chain 1: v = (s1 c3, s3, -c1 c3).
         self._measured_v = (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
