@@ -68,13 +68,16 @@ def joint_command_reason(q: Sequence[float], qd: Sequence[float], qdd: Sequence[
             return BEYOND_BOUND, (f'actuator_{i + 1} acceleration {qdd[i]:.6g} rad/s^2 beyond '
                                   f'the bound {bounds.max_acceleration:.6g} rad/s^2')
     full = kin.actuator_motion_point((q1, q2), (qd[0], qd[1]), (qdd[0], qdd[1]))
-    for what, got, want in zip(('position', 'rate', 'acceleration'), (q, qd, qdd), full):
-        for j in (2, 3):
-            if abs(got[j] - want[j]) > CONSISTENCY_TOLERANCE * (1.0 + abs(want[j])):
-                return INCONSISTENT, (
-                    f'passive_{j + 1} {what} {got[j]:.9g} is not the {want[j]:.9g} the '
-                    f'actuators\' inverse kinematics give (tolerance '
-                    f'{CONSISTENCY_TOLERANCE:g} relative)')
+    tol = CONSISTENCY_TOLERANCE
+    for k, got in enumerate((q, qd, qdd)):
+        want = full[k]
+        if (abs(got[2] - want[2]) > tol * (1.0 + abs(want[2]))
+                or abs(got[3] - want[3]) > tol * (1.0 + abs(want[3]))):
+            j = 2 if abs(got[2] - want[2]) > tol * (1.0 + abs(want[2])) else 3
+            what = ('position', 'rate', 'acceleration')[k]
+            return INCONSISTENT, (
+                f'passive_{j + 1} {what} {got[j]:.9g} is not the {want[j]:.9g} the '
+                f'actuators\' inverse kinematics give (tolerance {tol:g} relative)')
     return None
 
 
