@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from conftest import latest_status
 from orthowrist_ros.model import kinematics as kin
@@ -269,9 +269,9 @@ def test_a_flood_of_bad_commands_does_not_hide_stale(ros_context, spin):
 @pytest.mark.ros
 def test_oversize_setpoint_is_refused_unread(ros_context, spin):
     msg = m.new_setpoint_message()
-    msg.points = [MultiDOFJointTrajectoryPoint() for _ in range(1000)]
+    msg.points = [msg.points[0]] * 100_000  # the case: 18.4 MB, 7.4 s to deserialize
     data = serialize_message(msg)
-    assert len(data) > m.MAX_MESSAGE_BYTES
+    assert len(data) > 18_000_000
     reason = m.read_setpoint_data(data)[0]
     assert reason.kind == m.OVERSIZE and f'{len(data)} bytes' in reason
     for reader in (m.read_joint_command_data, m.read_torque_command_data,
@@ -409,3 +409,13 @@ def test_start_wait_is_bounded(ros_context, spin):
     finally:
         executor.remove_node(node)
         node.destroy_node()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('name, value', [('rate', 1000.0), ('clock_frequency', 10000.0),
+                                         ('tick_period', 0.0001)])
+def test_player_rates_that_would_overload_the_host_are_refused(ros_context, name, value):
+    from orthowrist_ros.nodes.player_node import PlayerNode
+
+    with pytest.raises(InvalidParameterValueException, match=name):
+        PlayerNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])

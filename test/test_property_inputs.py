@@ -9,6 +9,7 @@ envelope, and per node accepted + refused per reason == received. The examples a
 derandomized (CI determinism); each test takes a few seconds.
 """
 
+import functools
 import math
 import os
 from typing import List
@@ -52,7 +53,18 @@ SEC = st.integers(-2**31, 2**31 - 1)
 BAD_NANOSEC = st.one_of(st.integers(1_000_000_000, 2**32 - 1),
                         st.sampled_from([1_000_000_000, 4_000_000_000, 2**32 - 1]))
 COUNTS = st.sampled_from([0, 1, 1, 1, 2, 1000])  # 1000 points: ~180 kB, oversize
-RAW = st.one_of(st.binary(max_size=64), st.integers(0, 100_000).map(lambda n: bytes(n)))
+
+
+@functools.lru_cache(maxsize=None)
+def _huge_setpoint() -> bytes:
+    # 10^5 points of the suite's shape: 18.4 MB (1.2 s to build once, 7.4 s to deserialize).
+    msg = m.new_setpoint_message()
+    msg.points = [msg.points[0]] * 100_000
+    return serialize_message(msg)
+
+
+RAW = st.one_of(st.binary(max_size=64), st.integers(0, 100_000).map(lambda n: bytes(n)),
+                st.just(None).map(lambda _: _huge_setpoint()))
 
 
 SPOILS = st.lists(st.sampled_from(['frame', 'names', 'stamp', 'count', 'values', 'shape']),
@@ -243,7 +255,7 @@ def rig(ros_context, spin):
     r._direct = set()
     yield r
     if os.environ.get('ORTHOWRIST_PROPERTY_COUNTS'):
-        print(r.counts())
+        print(r.counts(), _huge_setpoint.cache_info())
     r.close()
 
 

@@ -64,9 +64,10 @@ class PlayerNode(Node):
             description='path of the .mcap bag to play', type=ParameterType.PARAMETER_STRING,
             **ro)).value
         rate = p('rate', 1.0, ParameterDescriptor(
-            description='playback speed factor (1 = recorded timing)',
+            description='playback speed factor (1 = recorded timing); at most 100: a 1 kHz bag '
+                        'at 100 kHz already takes the player a whole core',
             type=ParameterType.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=1000.0)],
+            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=100.0)],
             **ro)).value
         loop = p('loop', False, ParameterDescriptor(
             description='start again after the last message', type=ParameterType.PARAMETER_BOOL,
@@ -83,9 +84,10 @@ class PlayerNode(Node):
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)],
             **ro)).value
         self.clock_frequency = p('clock_frequency', 0.0, ParameterDescriptor(
-            description='Hz of /clock publishing (bag time); 0 = no /clock',
+            description='Hz of /clock publishing (bag time); 0 = no /clock; at most 1000 (the '
+                        'set-point rate: every node under use_sim_time wakes per /clock)',
             type=ParameterType.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10000.0)],
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0)],
             **ro)).value
         self.queue_depth = p('queue_depth', 100, ParameterDescriptor(
             description='history depth (messages) when the bag does not say',
@@ -94,7 +96,7 @@ class PlayerNode(Node):
         tick = p('tick_period', 0.001, ParameterDescriptor(
             description='seconds between two checks for due messages',
             type=ParameterType.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.0001, to_value=1.0)],
+            floating_point_range=[FloatingPointRange(from_value=0.0005, to_value=1.0)],
             **ro)).value
         self.paused = p('start_paused', False, ParameterDescriptor(
             description='create every publisher, then wait for resume() before playing',
