@@ -112,7 +112,6 @@ class DynamicsNode(Node):
         self.limits = DriveLimits.from_parameters(wrist.actuators)
         self.tool_length = wrist.tool_length
         self.max_tilt = wrist.max_tilt
-        self._cos_max_tilt = math.cos(wrist.max_tilt)
         lim = self.limits
         for i in range(2):
             self.torque[i].set_limits(lim.max_torque, None)

@@ -76,7 +76,7 @@ INCONSISTENT = 'inconsistent'  # passive joints not those of the actuators' IK
 
 # Largest serialized message taken per topic [bytes], checked before any deserialization
 # (a tool_setpoint of 10^5 points, 18 MB, took 7.4 s to deserialize). The chain's messages
-# are one point of a few joints: 232 - 400 bytes as this suite sends them; the bound leaves
+# are one point of a few joints, a few hundred bytes as this suite sends them; the bound leaves
 # room for long frame ids and names from other publishers.
 MAX_MESSAGE_BYTES = 16384
 
