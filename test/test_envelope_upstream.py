@@ -112,6 +112,9 @@ def test_direction_goal_huge_zero_and_nan():
     assert m.read_direction_goal(msg, WRIST.max_tilt)[0].kind == m.NOT_UNIT
     msg.vector.x = NAN
     assert m.read_direction_goal(msg, WRIST.max_tilt)[0].kind == m.NON_FINITE
+    msg.vector.x, msg.vector.z = 0.0, -1.0
+    msg.header.stamp.nanosec = 4_000_000_000
+    assert m.read_direction_goal(msg, WRIST.max_tilt)[0].kind == m.BAD_STAMP
 
 
 # ------------------------------------------------------------------------------------------

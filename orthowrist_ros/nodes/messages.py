@@ -508,6 +508,9 @@ def read_direction_goal(msg: Vector3Stamped, max_tilt: float
     v = (msg.vector.x, msg.vector.y, msg.vector.z)
     if msg.header.frame_id not in ('', FRAME):
         return Refusal(f'frame {msg.header.frame_id!r} is not {FRAME!r}', WRONG_FRAME), v
+    reason = stamp_reason(_stamp_of(msg))
+    if reason is not None:
+        return reason, v
     if not all(math.isfinite(c) for c in v):
         return Refusal(f'non-finite direction {list(v)}', NON_FINITE), v
     big = max(abs(v[0]), abs(v[1]), abs(v[2]))
