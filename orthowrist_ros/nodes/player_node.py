@@ -49,18 +49,18 @@ def replay_qos(qos_profiles_yaml: str, queue_depth: int) -> QoSProfile:
 
 SPECS = (
     Spec('bag', '', 'path of the .mcap bag to play', read_only=True),
-    Spec('rate', 1.0, 'playback speed factor (1 = recorded timing)', 0.001, 1000.0,
-         read_only=True),
+    Spec('rate', 1.0, 'playback speed factor (1 = recorded timing); at most 100: a 1 kHz bag '
+         'at 100 kHz already takes the player a whole core', 0.001, 100.0, read_only=True),
     Spec('loop', False, 'start again after the last message', read_only=True),
     Spec('topics', [''], 'bag topics to play; empty = all', read_only=True),
     Spec('remap', [''], "'bag_topic:=published_topic' entries", read_only=True),
     Spec('start_offset', 0.0, 'seconds of bag time skipped from the first message', 0.0, 1e9,
          read_only=True),
     Spec('clock_frequency', 0.0, 'Hz of /clock publishing (bag time); 0 = no /clock', 0.0,
-         10000.0, read_only=True),
+         1000.0, read_only=True),
     Spec('queue_depth', 100, 'history depth (messages) when the bag does not say', 1, 100000,
          read_only=True),
-    Spec('tick_period', 0.001, 'seconds between two checks for due messages', 0.0001, 1.0,
+    Spec('tick_period', 0.001, 'seconds between two checks for due messages', 0.0005, 1.0,
          read_only=True),
     Spec('start_paused', False, 'create every publisher, then wait for resume() before playing',
          read_only=True),

@@ -15,9 +15,12 @@ last set-point, else the measured `joint_states`, else the zero pose) to the tra
 start; path trajectories ramp their speed up and down jerk-limited.
 
 Pre-flight: before any set-point of a plan goes out, the whole plan is sampled at `rate` and
-checked against `workspace.max_tilt`; a bad plan is refused with an error log naming the
-sample, time and direction, an ERROR status `trajectory_node: preflight` and a failed service
-response.
+checked against `workspace.max_tilt` and the drives: actuator rates within the max joint speed
+(actuators.max_motor_speed_rpm / gear_ratio), accelerations within `max_joint_acceleration`,
+inverse-dynamics torques (no load) within actuators.max_torque; a bad plan (or one the planner
+cannot make) is refused with an error log naming the limit, sample, time and value, an ERROR
+status `trajectory_node: preflight` and a failed service response. A pause or stop whose
+jerk-limited time scaling ruckig cannot plan falls back to a constant-deceleration one.
 
 Services: `~/start` (std_srvs/Trigger) plans and starts, `~/stop` (Trigger) stops on the path
 (jerk-limited time scaling to rest) and holds there, `~/pause` (std_srvs/SetBool) slows the
@@ -37,8 +40,8 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..model import trajectories as traj
-from ..model.actuators import VelocityProfile
-from ..model.kinematics import ik_point, WorkspaceError
+from ..model.dynamics import WristModel
+from ..model.kinematics import ik_point
 from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
 from .messages import (
     COMMAND_QOS, JOINT_STATES, read_direction_goal, run_main, setpoint_bytes, terminal_point,
@@ -50,7 +53,9 @@ Vec = Tuple[float, float, float]
 HOME: Vec = (0.0, 0.0, -1.0)
 
 SPECS = (
-    Spec('rate', 1000.0, 'Set-point rate [Hz]', 1.0, 10000.0),
+    # 2500 Hz: the highest rate measured with exact stamps and nothing lost on this 2-CPU VM
+    # (README Performance; 37 % late there), so the chain's work stays within a core.
+    Spec('rate', 1000.0, 'Set-point rate [Hz]', 1.0, 2500.0),
     Spec('trajectory', 'two', 'Trajectory started by ~/start (none: goals only)',
          choices=('two', 'one', 'waypoints', 'none')),
     Spec('radius', 0.15, 'Path radius R of Traj I / II at the tool tip [m]', 0.001, 10.0),
@@ -76,7 +81,14 @@ SPECS = (
     Spec('pause_jerk', 40.0, 'Pause/stop: jerk of the time scaling [1/s^3]', 0.001, 1.0e6),
     Spec('max_backlog', 0.5, 'Oldest tick a stall may leave to catch up on [s]; beyond it the '
          'stream skips to the last tick due', 0.0, 10.0),
+    Spec('max_joint_acceleration', 1.0e4, 'Pre-flight: actuator acceleration bound [rad/s^2] '
+         '(as dynamics_node refuses beyond it)', 1.0, 1.0e5),
     Spec('autostart', False, 'Start the trajectory as soon as the node is up'),
+    Spec('start_subscribers', 0, 'Hold the first set-point until tool_setpoint has this many '
+         'matched subscriptions (e.g. ik_node, a recorder), at most start_wait (0: no wait)',
+         0, 100),
+    Spec('start_wait', 2.0, 'Longest hold for start_subscribers [s]; then the stream starts '
+         'anyway, with a warning and the count in the state status', 0.0, 60.0),
     DIAGNOSTICS_RATE,
 )
 # What `trajectory_node --help` prints and the start check knows (launch_args).
@@ -102,12 +114,16 @@ class TrajectoryNode(Node):
         self.published = 0
         self._s = 0.0  # plan time [s]
         self._sdot = 1.0  # time-scaling rate
-        self._scaling: Optional[Tuple[float, VelocityProfile, str]] = None
+        self._scaling: Optional[Tuple[float, object, str]] = None  # (start, profile, why)
+        self.scaling_fallbacks = 0  # time scalings ruckig could not plan (linear instead)
         self._last_tick: Optional[float] = None
         self._anchor = False  # skip to the last tick due at the next callback (a fresh start)
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)  # (kept by on-change)
         self._last_v: Optional[Vec] = None
         self.last_stamp_ns: Optional[int] = None  # of the last set-point sent [ns]
+        self.first_stamp_ns: Optional[int] = None  # of the first set-point sent [ns]
+        self._wait_since: Optional[int] = None  # node clock [ns] the start hold began
+        self.start_wait_timeouts = 0
         self._measured_v: Optional[Vec] = None
         self._queued_goal: Optional[Vec] = None
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
@@ -184,9 +200,14 @@ class TrajectoryNode(Node):
         """Plan with build(), check the whole plan; on success start it."""
         max_tilt = self.params['workspace.max_tilt']
         try:
+            wrist = self.params.wrist()
+            limits = traj.MotionLimits(wrist.actuators.max_joint_speed,
+                                       self.params['max_joint_acceleration'],
+                                       wrist.actuators.max_torque,
+                                       WristModel.from_parameters(wrist))
             plan = build()
-            plan.check(max_tilt, self.params['rate'])
-        except (WorkspaceError, ValueError) as exc:
+            plan.check(max_tilt, self.params['rate'], limits)
+        except Exception as exc:  # planning must never take the node down (ruckig raises)
             self.preflight_error = str(exc)
             self.get_logger().error(f'pre-flight refused the trajectory: {exc}')
             self.diagnostics.publish()
@@ -219,9 +240,13 @@ class TrajectoryNode(Node):
 
     def _scale_to(self, target: float, why: str) -> None:
         now = self._now()
-        prof = VelocityProfile([self._s], [self._sdot], [self._sddot()],
-                               self.params['pause_acceleration'], self.params['pause_jerk'],
-                               target_velocity=[target])
+        prof, fell_back = traj.time_scaling(self._s, self._sdot, self._sddot(), target,
+                                            self.params['pause_acceleration'],
+                                            self.params['pause_jerk'])
+        if fell_back:
+            self.scaling_fallbacks += 1
+            self.get_logger().warning(f'{why}: ruckig could not plan the time scaling from '
+                                      f's\' = {self._sdot:.6g}; constant deceleration instead')
         self._scaling = (now, prof, why)
 
     def _sddot(self) -> float:
@@ -291,6 +316,8 @@ class TrajectoryNode(Node):
         if self._last_v is not None or len(msg.position) < 4:
             return
         q1, th3 = msg.position[0], msg.position[2]
+        if not (math.isfinite(q1) and math.isfinite(th3)):
+            return  # a measurement to start from must be a number (the pre-flight checks it)
         c3 = math.cos(th3)
         # Chain 1: v = (s1 c3, s3, -c1 c3).
         self._measured_v = (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
@@ -304,9 +331,29 @@ class TrajectoryNode(Node):
         self._next_tick = start + self._period_ns
         self.skipped_ticks = 0
 
+    def _holding_start(self, now: int) -> bool:
+        # Before the first set-point: wait for start_subscribers matched subscriptions (a
+        # recorder discovers topics periodically and would miss the first ticks), bounded.
+        need = self.params['start_subscribers']
+        if need <= 0 or self.published or self.state == IDLE or self.start_wait_timeouts:
+            return False
+        if self._pub.get_subscription_count() >= need:
+            return False
+        if self._wait_since is None:
+            self._wait_since = now
+        if now - self._wait_since <= self.params['start_wait'] * 1e9:
+            return True
+        self.start_wait_timeouts += 1  # waited once: go on
+        self.get_logger().warning(
+            f'{self._pub.get_subscription_count()} of {need} tool_setpoint subscriptions '
+            f'after {self.params["start_wait"]} s: starting anyway')
+        return False
+
     def timer_callback(self) -> None:
         """Publish the set-points of the ticks due: the plan at its scaled time, or the hold."""
         now = self.get_clock().now().nanoseconds
+        if self._holding_start(now):
+            return  # the plan's anchor stays set: it starts at the last tick due
         period = self._period_ns
         tick = self._next_tick
         if self._anchor or self.state == IDLE:
@@ -382,6 +429,8 @@ class TrajectoryNode(Node):
                                          self.params['tool.length']))
         self._last_v = v
         self.last_stamp_ns = stamp_ns
+        if self.first_stamp_ns is None:
+            self.first_stamp_ns = stamp_ns
         self.published += 1
         if self._js_sub is not None:
             self.destroy_subscription(self._js_sub)
@@ -404,7 +453,10 @@ class TrajectoryNode(Node):
         values = {'state': self.state, 'published': self.published,
                   'plan': plan.name if plan else '', 'plan_time': self._s,
                   'duration': plan.duration if plan else 0.0, 'time_scale': self._sdot,
-                  'skipped_ticks': self.skipped_ticks}
+                  'skipped_ticks': self.skipped_ticks,
+                  'scaling_fallbacks': self.scaling_fallbacks,
+                  'first_stamp_ns': self.first_stamp_ns or 0,
+                  'start_wait_timeouts': self.start_wait_timeouts}
         return [pre, status(f'{name}: state', OK, self.state, values)]
 
 
