@@ -21,7 +21,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJ
 from conftest import ros_env
 from orthowrist_ros.model.drive_envelope import actuator_tilt
 from orthowrist_ros.model.parameters import default_parameters
-from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor
+from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 BIN = Path(sys.executable).parent

@@ -59,9 +59,9 @@ def _answers(domain_id, proc):
     from rclpy.node import Node
     from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-    from orthowrist_ros.model.kinematics import ik_point
-    from orthowrist_ros.nodes.messages import (
-        COMMAND_QOS, fill_setpoint, make_executor, new_setpoint_message, terminal_point)
+    from builders import fill_setpoint, new_setpoint_message
+    from orthowrist_ros.model.kinematics import ik_point, terminal_point
+    from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)

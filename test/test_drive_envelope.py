@@ -18,8 +18,9 @@ from std_srvs.srv import Trigger
 from orthowrist_ros.model.drive_envelope import actuator_tilt
 from orthowrist_ros.model.references import stop_reference
 from orthowrist_ros.model.simulator import CommandReference
-from orthowrist_ros.nodes.messages import (
-    make_executor, read_joint_state_data, stamp_pair_nanoseconds, torque_command_bytes)
+from orthowrist_ros.nodes.codec import read_joint_state_data, torque_command_bytes
+from orthowrist_ros.interface import stamp_pair_nanoseconds
+from orthowrist_ros.nodes.runtime import make_executor
 from orthowrist_ros.nodes.motor_node import FOLLOWING, MotorNode, RESUMING, SAFE_STOP, STOPPED
 
 pytestmark = pytest.mark.ros

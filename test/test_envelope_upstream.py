@@ -24,9 +24,12 @@ from conftest import latest_status
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model import trajectories as traj
 from orthowrist_ros.model.dynamics import PointDynamics, WristModel
-from orthowrist_ros.model.envelope import cone_grid, resistible_moment
+from orthowrist_ros.model.command_envelope import cone_grid, resistible_moment
 from orthowrist_ros.model.parameters import BODY_NAMES, default_parameters, reasons
-from orthowrist_ros.nodes import messages as m
+import builders
+from orthowrist_ros.nodes import codec
+from orthowrist_ros import interface
+from orthowrist_ros.nodes import runtime
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from orthowrist_ros.nodes.ik_node import IkNode
@@ -39,7 +42,7 @@ POINT = PointDynamics(WristModel.from_parameters(WRIST))
 
 def _command(qa, qad=(0.0, 0.0), qadd=(0.0, 0.0), ns=1_000_000_000):
     q, qd, qdd = kin.actuator_motion_point(tuple(qa), tuple(qad), tuple(qadd))
-    msg = m.new_joint_command()
+    msg = builders.new_joint_command()
     p = msg.points[0]
     p.positions, p.velocities, p.accelerations = list(q), list(qd), list(qdd)
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
@@ -47,7 +50,7 @@ def _command(qa, qad=(0.0, 0.0), qadd=(0.0, 0.0), ns=1_000_000_000):
 
 
 def _raw_joint_command(q, ns=1_000_000_000):
-    msg = m.new_joint_command()
+    msg = builders.new_joint_command()
     p = msg.points[0]
     p.positions, p.velocities, p.accelerations = list(q), [0.0] * 4, [0.0] * 4
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
@@ -106,15 +109,15 @@ def test_time_scaling_falls_back_when_ruckig_cannot_plan():
 def test_direction_goal_huge_zero_and_nan():
     msg = Vector3Stamped()
     msg.vector.x, msg.vector.z = 1e308, -1e308  # 45 deg, finite: the direction counts
-    reason, v = m.read_direction_goal(msg, WRIST.max_tilt)
+    reason, v = codec.read_direction_goal(msg, WRIST.max_tilt)
     assert reason is None and v == pytest.approx((math.sqrt(0.5), 0.0, -math.sqrt(0.5)))
     msg.vector.x, msg.vector.z = 1e-300, 0.0
-    assert m.read_direction_goal(msg, WRIST.max_tilt)[0].kind == m.NOT_UNIT
+    assert codec.read_direction_goal(msg, WRIST.max_tilt)[0].kind == interface.NOT_UNIT
     msg.vector.x = NAN
-    assert m.read_direction_goal(msg, WRIST.max_tilt)[0].kind == m.NON_FINITE
+    assert codec.read_direction_goal(msg, WRIST.max_tilt)[0].kind == interface.NON_FINITE
     msg.vector.x, msg.vector.z = 0.0, -1.0
     msg.header.stamp.nanosec = 4_000_000_000
-    assert m.read_direction_goal(msg, WRIST.max_tilt)[0].kind == m.BAD_STAMP
+    assert codec.read_direction_goal(msg, WRIST.max_tilt)[0].kind == interface.BAD_STAMP
 
 
 # ------------------------------------------------------------------------------------------
@@ -162,10 +165,10 @@ def test_wrenches_beyond_the_drives_are_refused(ros_context):
             resistible_moment(POINT, WRIST.actuators.max_torque, WRIST.max_tilt))
         for bad in (_wrench(torque=(0.0, 0.0, 200.0)), _wrench(torque=(80.0, 0.0, 0.0)),
                     _wrench(force=(2000.0, 0.0, 0.0)), _wrench(force=(0.0, 300.0, 0.0))):
-            assert w.update(bad, 1.0).kind == m.BEYOND_BOUND
+            assert w.update(bad, 1.0).kind == interface.BEYOND_BOUND
         spoilt = _wrench(force=(10.0, 0.0, 0.0))
         spoilt.header.stamp.nanosec = 4_000_000_000
-        assert w.update(spoilt, 1.0).kind == m.BAD_STAMP
+        assert w.update(spoilt, 1.0).kind == interface.BAD_STAMP
         assert w.value is None and w.monitor.count == 0
         # The machining load of the README (150 N at L = 0.15 m) is accepted.
         assert w.update(_wrench(force=(150.0, 0.0, 0.0)), 1.0) is None
@@ -196,13 +199,14 @@ class _Dynamics:
         self.node = DynamicsNode(context=ros_context, parameter_overrides=[
             Parameter(k, value=v) for k, v in overrides.items()])
         self.peer = Node('peer', context=ros_context)
-        self.pub = self.peer.create_publisher(JointTrajectory, 'joint_commands', m.COMMAND_QOS)
+        self.pub = self.peer.create_publisher(JointTrajectory, 'joint_commands',
+                                              runtime.COMMAND_QOS)
         self.torques, self.diagnostics = [], []
         self.peer.create_subscription(JointState, 'torque_commands', self.torques.append,
-                                      m.COMMAND_QOS)
+                                      runtime.COMMAND_QOS)
         self.peer.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append,
                                       10)
-        self.executor = m.make_executor(ros_context)
+        self.executor = runtime.make_executor(ros_context)
         self.executor.add_node(self.node)
         self.executor.add_node(self.peer)
 
@@ -271,19 +275,19 @@ def test_a_flood_of_bad_commands_does_not_hide_stale(ros_context, spin):
 
 @pytest.mark.ros
 def test_oversize_setpoint_is_refused_unread(ros_context, spin):
-    msg = m.new_setpoint_message()
+    msg = builders.new_setpoint_message()
     msg.points = [msg.points[0]] * 100_000  # the case: 18.4 MB, 7.4 s to deserialize
     data = serialize_message(msg)
     assert len(data) > 18_000_000
-    reason = m.read_setpoint_data(data)[0]
-    assert reason.kind == m.OVERSIZE and f'{len(data)} bytes' in reason
-    for reader in (m.read_joint_command_data, m.read_torque_command_data,
-                   m.read_joint_state_data):
-        assert reader(data)[0].kind == m.OVERSIZE
+    reason = codec.read_setpoint_data(data)[0]
+    assert reason.kind == interface.OVERSIZE and f'{len(data)} bytes' in reason
+    for reader in (codec.read_joint_command_data, codec.read_torque_command_data,
+                   codec.read_joint_state_data):
+        assert reader(data)[0].kind == interface.OVERSIZE
     ik = IkNode(context=ros_context)
     peer = Node('peer', context=ros_context)
-    pub = peer.create_publisher(type(msg), 'tool_setpoint', m.COMMAND_QOS)
-    executor = m.make_executor(ros_context)
+    pub = peer.create_publisher(type(msg), 'tool_setpoint', runtime.COMMAND_QOS)
+    executor = runtime.make_executor(ros_context)
     executor.add_node(ik)
     executor.add_node(peer)
     assert spin(executor, lambda: pub.get_subscription_count() > 0, 5.0)
@@ -317,26 +321,26 @@ def test_trajectory_rate_range(ros_context, rate, ok):
 # 10: the fields the nodes ignore, names, stamps
 
 def test_ignored_fields_names_and_stamps_are_checked():
-    sp = m.new_setpoint_message()
+    sp = builders.new_setpoint_message()
     sp.points[0].transforms[0].rotation.w = 1.0
-    assert m.read_setpoint_data(serialize_message(sp))[0] is None
+    assert codec.read_setpoint_data(serialize_message(sp))[0] is None
     sp.points[0].transforms[0].translation.x = NAN
-    assert m.read_setpoint_data(serialize_message(sp))[0].kind == m.NON_FINITE
+    assert codec.read_setpoint_data(serialize_message(sp))[0].kind == interface.NON_FINITE
     sp.points[0].transforms[0].translation.x = 0.0
     sp.points[0].accelerations[0].linear.z = float('inf')
-    assert m.read_setpoint_data(serialize_message(sp))[0].kind == m.NON_FINITE
+    assert codec.read_setpoint_data(serialize_message(sp))[0].kind == interface.NON_FINITE
     sp.points[0].accelerations[0].linear.z = 0.0
     sp.header.stamp.nanosec = 4_000_000_000
-    assert m.read_setpoint_data(serialize_message(sp))[0].kind == m.BAD_STAMP
+    assert codec.read_setpoint_data(serialize_message(sp))[0].kind == interface.BAD_STAMP
 
     jc = _command((0.1, 0.1))
     jc.points[0].effort = [0.0, NAN, 0.0, 0.0]
-    assert m.read_joint_command_data(serialize_message(jc))[0].kind == m.NON_FINITE
+    assert codec.read_joint_command_data(serialize_message(jc))[0].kind == interface.NON_FINITE
     jc.points[0].effort = [0.0]
-    assert m.read_joint_command_data(serialize_message(jc))[0].kind == m.MALFORMED
+    assert codec.read_joint_command_data(serialize_message(jc))[0].kind == interface.MALFORMED
     jc = _command((0.1, 0.1))
     jc.header.stamp.nanosec = 1_000_000_000
-    assert m.read_joint_command_data(serialize_message(jc))[0].kind == m.BAD_STAMP
+    assert codec.read_joint_command_data(serialize_message(jc))[0].kind == interface.BAD_STAMP
 
     def torque(names, n=2, nanosec=0):
         msg = JointState()
@@ -346,16 +350,16 @@ def test_ignored_fields_names_and_stamps_are_checked():
         msg.position = msg.velocity = msg.effort = [0.0] * n
         return serialize_message(msg)
 
-    assert m.read_torque_command_data(torque(['actuator_1', 'actuator_2']))[0] is None
+    assert codec.read_torque_command_data(torque(['actuator_1', 'actuator_2']))[0] is None
     for names, n in ((['actuator_1', 'actuator_2', 'actuator_3'], 3),
                      (['actuator_1', 'actuator_2', 'actuator_2'], 3),
                      (['actuator_1', 'actuator_1'], 2)):
-        assert m.read_torque_command_data(torque(names, n))[0].kind == m.WRONG_JOINTS
-    assert m.read_torque_command_data(
-        torque(['actuator_1', 'actuator_2'], nanosec=4_000_000_000))[0].kind == m.BAD_STAMP
+        assert codec.read_torque_command_data(torque(names, n))[0].kind == interface.WRONG_JOINTS
+    assert codec.read_torque_command_data(
+        torque(['actuator_1', 'actuator_2'], nanosec=4_000_000_000))[0].kind == interface.BAD_STAMP
     # The fixed layout path (what the suite sends) checks the stamp too.
-    data = m.torque_command_bytes((1, 4_000_000_000), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
-    assert m.read_torque_command_data(data)[0].kind == m.BAD_STAMP
+    data = codec.torque_command_bytes((1, 4_000_000_000), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+    assert codec.read_torque_command_data(data)[0].kind == interface.BAD_STAMP
 
 
 # ------------------------------------------------------------------------------------------
@@ -369,7 +373,7 @@ def test_trajectory_waits_for_the_recorder_before_its_first_setpoint(
     traj_node = TrajectoryNode(context=ros_context, parameter_overrides=[
         Parameter('autostart', value=True), Parameter('start_subscribers', value=2)])
     ik = IkNode(context=ros_context)
-    executor = m.make_executor(ros_context)
+    executor = runtime.make_executor(ros_context)
     executor.add_node(traj_node)
     executor.add_node(ik)
     recorder = None
@@ -400,7 +404,7 @@ def test_start_wait_is_bounded(ros_context, spin):
     node = TrajectoryNode(context=ros_context, parameter_overrides=[
         Parameter('autostart', value=True), Parameter('start_subscribers', value=5),
         Parameter('start_wait', value=0.1)])
-    executor = m.make_executor(ros_context)
+    executor = runtime.make_executor(ros_context)
     executor.add_node(node)
     try:
         assert spin(executor, lambda: node.published > 0, 10.0)

@@ -18,7 +18,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from conftest import ros_env
 from orthowrist_ros.bag.reader import BagReader
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE
-from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor
+from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.motor_node import FOLLOWING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

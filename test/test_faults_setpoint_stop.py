@@ -14,7 +14,8 @@ from sensor_msgs.msg import JointState
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.nodes.bringup import Suite
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE, WARN
-from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor, stamp_seconds
+from builders import stamp_seconds
+from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.motor_node import FOLLOWING, RESUMING, STOPPED
 
 pytestmark = pytest.mark.ros

@@ -12,7 +12,7 @@ from rclpy.parameter import Parameter
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from orthowrist_ros.nodes.bringup import Suite
-from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor
+from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.motor_node import FOLLOWING
 from orthowrist_ros.nodes.trajectory_node import MOVING
 

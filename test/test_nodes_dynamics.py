@@ -16,7 +16,8 @@ from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE, WARN
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
-from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor, new_joint_command
+from builders import new_joint_command
+from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 
 pytestmark = pytest.mark.ros
 MODEL = dyn.WristModel.from_parameters()

@@ -13,9 +13,10 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE
 from orthowrist_ros.nodes.ik_node import IkNode
-from orthowrist_ros.nodes.messages import (
-    COMMAND_QOS, direction_from_quaternion, fill_setpoint, make_executor,
-    new_setpoint_message, read_setpoint, terminal_point)
+from builders import fill_setpoint, new_setpoint_message
+from orthowrist_ros.nodes.codec import read_setpoint
+from orthowrist_ros.model.kinematics import direction_from_quaternion, terminal_point
+from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 
 pytestmark = pytest.mark.ros
 

@@ -13,7 +13,8 @@ from conftest import latest_status
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model.watchdog import CommandWatchdog
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE
-from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor, stamp_seconds
+from builders import stamp_seconds
+from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.motor_node import FOLLOWING, HOLDING, MotorNode, STOPPED
 
 pytestmark = pytest.mark.ros

@@ -12,8 +12,9 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of
-from orthowrist_ros.nodes.messages import (
-    COMMAND_QOS, make_executor, read_setpoint, stamp_seconds)
+from builders import stamp_seconds
+from orthowrist_ros.nodes.codec import read_setpoint
+from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.trajectory_node import HOLDING, MOVING, PAUSED, TrajectoryNode
 
 pytestmark = pytest.mark.ros

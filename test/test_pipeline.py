@@ -6,7 +6,7 @@ import pytest
 from rclpy.parameter import Parameter
 
 from orthowrist_ros.nodes.bringup import format_summary, Suite
-from orthowrist_ros.nodes.messages import make_executor
+from orthowrist_ros.nodes.runtime import make_executor
 from orthowrist_ros.nodes.trajectory_node import HOLDING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

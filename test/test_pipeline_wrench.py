@@ -9,7 +9,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from orthowrist_ros.nodes.bringup import Suite
-from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor
+from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.trajectory_node import HOLDING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

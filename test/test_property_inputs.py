@@ -26,10 +26,13 @@ from trajectory_msgs.msg import (
     MultiDOFJointTrajectoryPoint)
 
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.model.envelope import CONSISTENCY_TOLERANCE
+from orthowrist_ros.model.command_envelope import CONSISTENCY_TOLERANCE
 from orthowrist_ros.model.parameters import (
     BODY_NAMES, reasons, SPECS, WristParameters)
-from orthowrist_ros.nodes import messages as m
+import builders
+from orthowrist_ros.nodes import codec
+from orthowrist_ros.model import kinematics
+from orthowrist_ros.nodes import runtime
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode, SPECS as DYNAMICS_SPECS
 from orthowrist_ros.nodes.ik_node import IkNode
 from orthowrist_ros.nodes.parameters import spec_reason
@@ -58,7 +61,7 @@ COUNTS = st.sampled_from([0, 1, 1, 1, 2, 1000])  # 1000 points: ~180 kB, oversiz
 @functools.lru_cache(maxsize=None)
 def _huge_setpoint() -> bytes:
     # 10^5 points of the suite's shape: 18.4 MB (1.2 s to build once, 7.4 s to deserialize).
-    msg = m.new_setpoint_message()
+    msg = builders.new_setpoint_message()
     msg.points = [msg.points[0]] * 100_000
     return serialize_message(msg)
 
@@ -102,7 +105,7 @@ def setpoints(draw):
         # A unit quaternion of a direction near or beyond the cone's edge.
         a, b = draw(st.floats(-1.5, 1.5)), draw(st.floats(-1.5, 1.5))
         v = tuple(kin.forward_kinematics([[a, b]])[0])
-        quat = m.terminal_point(*kin.ik_point(v, (0.0,) * 3, (0.0,) * 3))[0]
+        quat = kinematics.terminal_point(*kin.ik_point(v, (0.0,) * 3, (0.0,) * 3))[0]
         tf.rotation.x, tf.rotation.y, tf.rotation.z, tf.rotation.w = quat
         if 'values' in spoils and draw(st.booleans()):
             r = tf.rotation
@@ -170,7 +173,7 @@ class _Rig:
         self.ik = IkNode(context=ros_context, parameter_overrides=slow)
         self.dyn = DynamicsNode(context=ros_context, parameter_overrides=slow)
         self.peer = Node('chaos', context=ros_context)
-        qos = m.COMMAND_QOS
+        qos = runtime.COMMAND_QOS
         self.pubs = {
             'tool_setpoint': self.peer.create_publisher(MultiDOFJointTrajectory,
                                                         'tool_setpoint', qos),
@@ -184,7 +187,7 @@ class _Rig:
         self.peer.create_subscription(JointState, 'torque_commands', self.torque_out.append,
                                       qos, raw=True)
         self.sent = {'tool_setpoint': 0, 'joint_commands': 0, 'tool_wrench': 0}
-        self.executor = m.make_executor(ros_context)
+        self.executor = runtime.make_executor(ros_context)
         for node in (self.ik, self.dyn, self.peer):
             self.executor.add_node(node)
         assert spin(self.executor, lambda: all(p.get_subscription_count() >= 1
@@ -227,7 +230,7 @@ class _Rig:
         bounds = self.dyn.bounds
         peak = self.dyn.limits.max_torque
         for data in self.joint_out[self._checked_joint:]:
-            reason, _, q, qd, qdd = m.read_joint_command_data(data)
+            reason, _, q, qd, qdd = codec.read_joint_command_data(data)
             if data in self._direct:
                 continue  # the peer's own messages, looped back
             assert reason is None, reason
@@ -235,7 +238,7 @@ class _Rig:
             assert kin.tilt_angle([kin.forward_kinematics([q[:2]])[0]])[0] < bounds.max_tilt
         self._checked_joint = len(self.joint_out)
         for data in self.torque_out[self._checked_torque:]:
-            reason, _, values = m.read_torque_command_data(data)
+            reason, _, values = codec.read_torque_command_data(data)
             assert reason is None, reason
             q1, q2, w1, w2, t1, t2 = values
             v = kin.forward_kinematics([[q1, q2]])[0]
@@ -286,7 +289,7 @@ def test_counts_cover_every_reason_the_random_inputs_reach(rig):
     # Not random: one message of each refusal class the dynamics node counts, so the
     # properties above are known to exercise refusals and acceptance alike.
     def cmd(q, qd=(0.0,) * 4, qdd=(0.0,) * 4, ns=1_000_000_000):
-        return m.joint_command_bytes(divmod(ns, 1_000_000_000), q, qd, qdd)
+        return codec.joint_command_bytes(divmod(ns, 1_000_000_000), q, qd, qdd)
 
     good = kin.actuator_motion_point((0.2, 0.1), (1.0, 0.0), (0.0, 0.0))
     rig.send('joint_commands', cmd(*good))
@@ -340,7 +343,7 @@ def test_random_parameter_sets_are_refused_or_simulable(flat):
     if found:
         return
     from orthowrist_ros.model.dynamics import PointDynamics, WristModel
-    from orthowrist_ros.model.envelope import cone_grid, smallest_inertia
+    from orthowrist_ros.model.command_envelope import cone_grid, smallest_inertia
     from orthowrist_ros.model.parameters import MIN_JOINT_INERTIA
     params = WristParameters.from_flat(flat, source='random')
     point = PointDynamics(WristModel.from_parameters(params))

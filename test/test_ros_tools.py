@@ -63,12 +63,15 @@ def _stop(proc: subprocess.Popen, timeout: float = 20.0) -> None:
         proc.wait(timeout=10.0)
 
 
-def _tool(env, *args, timeout: float = 45.0, attempts: int = 3) -> str:
+def _tool(env, *args, timeout: float = 45.0, attempts: int = 5) -> str:
     """Run `ros2 ARGS...` to its end (bounded); return stdout + stderr.
 
-    A call that did not discover its node yet ('Node not found') runs again, `attempts` times.
+    A call that did not discover its node yet ('Node not found') runs again, `attempts` times,
+    1.5 s apart (a loaded host discovers slowly; CI once saw three misses in a row).
     """
-    for _ in range(attempts):
+    for attempt in range(attempts):
+        if attempt:
+            time.sleep(1.5)
         out = _tool_once(env, *args, timeout=timeout)
         if not out.startswith('Node not found'):
             break
@@ -100,7 +103,7 @@ class Probe:
         from rclpy.node import Node
         from sensor_msgs.msg import JointState
 
-        from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor
+        from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)

@@ -10,7 +10,10 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from orthowrist_ros.model.kinematics import ACTUATOR_NAMES, ik_point, JOINT_NAMES
-from orthowrist_ros.nodes import messages as m
+import builders
+from orthowrist_ros.nodes import codec
+from orthowrist_ros import interface
+from orthowrist_ros.model import kinematics
 from orthowrist_ros.nodes import wire
 
 RNG = random.Random(7)
@@ -20,15 +23,15 @@ def _setpoint(v=(0.3, -0.2, -0.93), stamp=(17, 123456789)):
     n = math.sqrt(sum(c * c for c in v))
     v = tuple(c / n for c in v)
     q, qd, qdd = ik_point(v, (0.4, 0.1, 0.15), (-1.0, 2.0, 0.5))
-    quat, w, dw = m.terminal_point(q, qd, qdd)
-    msg = m.new_setpoint_message()
+    quat, w, dw = kinematics.terminal_point(q, qd, qdd)
+    msg = builders.new_setpoint_message()
     msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
-    m.fill_setpoint(msg, quat, w, dw, v, 0.15)
+    builders.fill_setpoint(msg, quat, w, dw, v, 0.15)
     return msg, (quat, w, dw, v)
 
 
 def _joint_command(values):
-    msg = m.new_joint_command()
+    msg = builders.new_joint_command()
     msg.header.stamp.sec, msg.header.stamp.nanosec = 5, 6
     p = msg.points[0]
     p.positions, p.velocities, p.accelerations = values[0:4], values[4:8], values[8:12]
@@ -52,29 +55,30 @@ def _random(k):
 def test_packed_bytes_deserialize_to_the_same_message():
     # Our bytes, read by rclpy, and rclpy's bytes, read by us: the same numbers, bit for bit.
     msg, (quat, w, dw, v) = _setpoint()
-    data = m.setpoint_bytes(17 * 1_000_000_000 + 123456789, quat, w, dw, v, 0.15)
+    data = codec.setpoint_bytes(17 * 1_000_000_000 + 123456789, quat, w, dw, v, 0.15)
     assert deserialize_message(data, MultiDOFJointTrajectory) == msg
-    assert m.SETPOINT_LAYOUT.unpack(serialize_message(msg)) == m.SETPOINT_LAYOUT.unpack(data)
+    layout = codec.SETPOINT_LAYOUT
+    assert layout.unpack(serialize_message(msg)) == layout.unpack(data)
 
     for _ in range(20):
         values = _random(12)
         typed = _joint_command(values)
-        data = m.joint_command_bytes((5, 6), values[0:4], values[4:8], values[8:12])
+        data = codec.joint_command_bytes((5, 6), values[0:4], values[4:8], values[8:12])
         assert deserialize_message(data, JointTrajectory) == typed
-        assert m.JOINT_COMMAND_LAYOUT.unpack(serialize_message(typed))[2:14] == tuple(values)
+        assert codec.JOINT_COMMAND_LAYOUT.unpack(serialize_message(typed))[2:14] == tuple(values)
 
         values = _random(6)
         typed = _joint_state(ACTUATOR_NAMES, values)
-        data = m.torque_command_bytes((1_797_000_000, 999_999_999), values[0:2], values[2:4],
-                                      values[4:6])
+        data = codec.torque_command_bytes((1_797_000_000, 999_999_999), values[0:2],
+                                          values[2:4], values[4:6])
         assert deserialize_message(data, JointState) == typed
-        assert m.read_torque_command_data(serialize_message(typed)) == (
+        assert codec.read_torque_command_data(serialize_message(typed)) == (
             None, (1_797_000_000, 999_999_999), tuple(values))
 
         values = _random(12)
         typed = _joint_state(JOINT_NAMES, values)
-        data = m.joint_state_bytes((1_797_000_000, 999_999_999), values[0:4], values[4:8],
-                                   values[8:12])
+        data = codec.joint_state_bytes((1_797_000_000, 999_999_999), values[0:4],
+                                       values[4:8], values[8:12])
         assert deserialize_message(data, JointState) == typed
 
 
@@ -108,9 +112,9 @@ def test_other_shapes_are_not_read_by_the_layout_but_in_full(change):
     data = serialize_message(typed)
     if change == 'endianness':
         data = b'\x00\x00' + data[2:]  # claims big-endian: not our layout
-    assert m.TORQUE_COMMAND_LAYOUT.unpack(data) is None
-    reason, stamp, got = m.read_torque_command_data(data)
-    typed_reason, typed_values = m.read_torque_command(typed, ACTUATOR_NAMES)
+    assert codec.TORQUE_COMMAND_LAYOUT.unpack(data) is None
+    reason, stamp, got = codec.read_torque_command_data(data)
+    typed_reason, typed_values = codec.read_torque_command(typed, ACTUATOR_NAMES)
     if change == 'endianness':
         assert reason is not None  # big-endian read of little-endian numbers: some refusal
         return
@@ -118,7 +122,7 @@ def test_other_shapes_are_not_read_by_the_layout_but_in_full(change):
     if reason is None:
         assert stamp == (1_797_000_000, 999_999_999)
     else:
-        assert reason.kind == m.WRONG_JOINTS
+        assert reason.kind == interface.WRONG_JOINTS
 
 
 def test_byte_path_refuses_as_the_typed_path():
@@ -126,57 +130,58 @@ def test_byte_path_refuses_as_the_typed_path():
     cases = []
     msg, _ = _setpoint()
     msg.points[0].transforms[0].rotation.w = float('nan')
-    cases.append((msg, m.NON_FINITE))
+    cases.append((msg, interface.NON_FINITE))
     msg, _ = _setpoint()
     msg.points[0].transforms[0].rotation.w *= 1.01
-    cases.append((msg, m.NOT_UNIT))
+    cases.append((msg, interface.NOT_UNIT))
     msg, _ = _setpoint()
     msg.header.frame_id = 'world'
-    cases.append((msg, m.WRONG_FRAME))
+    cases.append((msg, interface.WRONG_FRAME))
     msg, _ = _setpoint()
     msg.joint_names = ['wrist']
-    cases.append((msg, m.WRONG_JOINTS))
+    cases.append((msg, interface.WRONG_JOINTS))
     msg, _ = _setpoint()
     msg.points = msg.points * 2
-    cases.append((msg, m.MALFORMED))
+    cases.append((msg, interface.MALFORMED))
     for msg, kind in cases:
-        reason = m.read_setpoint_data(serialize_message(msg))[0]
+        reason = codec.read_setpoint_data(serialize_message(msg))[0]
         assert reason is not None and reason.kind == kind, (kind, reason)
-        assert m.read_setpoint(msg)[0].kind == kind
+        assert codec.read_setpoint(msg)[0].kind == kind
     msg, _ = _setpoint()
-    reason, stamp, v, vd, vdd = m.read_setpoint_data(serialize_message(msg))
+    reason, stamp, v, vd, vdd = codec.read_setpoint_data(serialize_message(msg))
     assert reason is None and stamp == (17, 123456789)
-    assert (v, vd, vdd) == m.read_setpoint(msg)[1:]
+    assert (v, vd, vdd) == codec.read_setpoint(msg)[1:]
 
     values = _random(12)
     values[7] = float('inf')
-    data = m.joint_command_bytes((5, 6), values[0:4], values[4:8], values[8:12])
-    assert m.read_joint_command_data(data)[0].kind == m.NON_FINITE
+    data = codec.joint_command_bytes((5, 6), values[0:4], values[4:8], values[8:12])
+    assert codec.read_joint_command_data(data)[0].kind == interface.NON_FINITE
     typed = _joint_command(values[:12])
     typed.joint_names = list(reversed(JOINT_NAMES))
-    assert m.read_joint_command_data(serialize_message(typed))[0].kind == m.WRONG_JOINTS
+    reason = codec.read_joint_command_data(serialize_message(typed))[0]
+    assert reason.kind == interface.WRONG_JOINTS
 
 
 def test_truncated_bytes_are_refused_naming_the_field_and_byte():
     msg, _ = _setpoint()
     data = serialize_message(msg)
-    reason = m.read_setpoint_data(data[:30])[0]
-    assert reason.kind == m.MALFORMED
+    reason = codec.read_setpoint_data(data[:30])[0]
+    assert reason.kind == interface.MALFORMED
     assert '30 bytes do not deserialize as trajectory_msgs/msg/MultiDOFJointTrajectory' in reason
     assert 'where this layout has 228' in reason
     # A count that is not ours, and the data too short for what it claims.
     bad = bytearray(data)
     bad[44:48] = struct.pack('<I', 1000)
-    reason = m.read_setpoint_data(bytes(bad))[0]
-    assert reason.kind == m.MALFORMED
+    reason = codec.read_setpoint_data(bytes(bad))[0]
+    assert reason.kind == interface.MALFORMED
     assert 'points length at byte 44 is e8030000 where this layout has 01000000' in reason
 
 
 def test_random_damage_never_raises():
     # Every flipped byte gives either a reading or a refusal, never an exception.
-    readers = [(m.read_setpoint_data, serialize_message(_setpoint()[0])),
-               (m.read_joint_command_data, serialize_message(_joint_command(_random(12)))),
-               (m.read_torque_command_data,
+    readers = [(codec.read_setpoint_data, serialize_message(_setpoint()[0])),
+               (codec.read_joint_command_data, serialize_message(_joint_command(_random(12)))),
+               (codec.read_torque_command_data,
                 serialize_message(_joint_state(ACTUATOR_NAMES, _random(6))))]
     refused = 0
     for read, data in readers:

@@ -19,6 +19,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ..bag.reader import BagReader
+from ..interface import (
+    DIAGNOSTICS, JOINT_COMMANDS, JOINT_STATES, LEVEL_NAMES, TOOL_WRENCH, TORQUE_COMMANDS)
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
 from ..model.parameters import WristParameters
@@ -26,13 +28,13 @@ from ..model.parameters import WristParameters
 JOINT_NAMES = kin.JOINT_NAMES
 ACTUATOR_NAMES = kin.ACTUATOR_NAMES
 TOPIC_TYPES = {
-    'joint_commands': 'trajectory_msgs/msg/JointTrajectory',
-    'torque_commands': 'sensor_msgs/msg/JointState',
-    'joint_states': 'sensor_msgs/msg/JointState',
-    'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-    'tool_wrench': 'geometry_msgs/msg/WrenchStamped',
+    JOINT_COMMANDS: 'trajectory_msgs/msg/JointTrajectory',
+    TORQUE_COMMANDS: 'sensor_msgs/msg/JointState',
+    JOINT_STATES: 'sensor_msgs/msg/JointState',
+    DIAGNOSTICS.lstrip('/'): 'diagnostic_msgs/msg/DiagnosticArray',
+    TOOL_WRENCH: 'geometry_msgs/msg/WrenchStamped',
 }
-LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+LEVELS = LEVEL_NAMES
 
 PathLike = Union[str, Path]
 

@@ -560,7 +560,7 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
     import rclpy
     from rclpy.context import Context
 
-    from ..nodes.messages import make_executor
+    from ..nodes.runtime import make_executor
 
     from ..nodes.realtime import RealtimeOptions, RealtimeSetup
 
@@ -711,7 +711,7 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
                           probe.get_subscriber_names_and_types_by_node('recorder', '/')}
                 return topics >= set(TOPICS)
             _spin_for(ex, 10.0, until=recording, setup=setup)
-        from ..nodes.messages import settle_gc
+        from ..nodes.runtime import settle_gc
         settle_gc()  # as spin_nodes does in the executables
         cpu.rewrap()
         cpu.reset()
@@ -783,7 +783,7 @@ def _run_multiprocess(context, rate_hz, duration_s, executor, domain, bin_dir, o
                       record, bags, rss_interval_s, warmup_s) -> dict:
     from std_srvs.srv import Trigger
 
-    from ..nodes.messages import make_executor
+    from ..nodes.runtime import make_executor
 
     probe = _probe_node_class()(rate_hz, context=context)
     ex = make_executor(context, executor)

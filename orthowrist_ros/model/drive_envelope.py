@@ -20,18 +20,7 @@ import math
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
-
-def actuator_tilt(q1: float, q2: float) -> float:
-    """Tilt [rad] of the tool axis from straight down, from the actuator angles (FK).
-
-    v = (s1 c2, c1 s2, -c1 c2) / sqrt(1 - s1^2 s2^2); tilt = acos(-v_z). At the parallel
-    singularity (|s1 s2| = 1) and for non-finite angles the tilt is pi (outside any cone).
-    """
-    s1, c1, s2, c2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
-    d = 1.0 - (s1 * s2) ** 2
-    if not d > 1e-15:  # also False for NaN
-        return math.pi
-    return math.acos(max(-1.0, min(1.0, c1 * c2 / math.sqrt(d))))
+from .kinematics import actuator_tilt  # noqa: F401 (the envelope's tilt, re-exported)
 
 
 @dataclass(frozen=True)

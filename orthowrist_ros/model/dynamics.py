@@ -22,7 +22,7 @@ body frames; `inverse_dynamics_reference` is the same virtual-power sum written 
 
 from dataclasses import dataclass
 import math
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Dict, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -170,8 +170,58 @@ def inverse_dynamics_reference(model: WristModel, q: np.ndarray, qd: np.ndarray,
 # follow from the closure s3 = s2 c4, s4 = s1 c3:
 #   [c3, s2 s4; s1 s3, c4] (th3', th4') = (c2 c4 q2', c1 c3 q1').
 
-def _kernel_constants(model: WristModel) -> Tuple[float, ...]:
-    """Flat tuple of the constants the kernel reads (inertias about O, m c, g, J_act)."""
+class KernelConstants(NamedTuple):
+    """The constants the float kernel reads, by name (a tuple: the kernel unpacks it at once).
+
+    Per moving body (p1 = proximal_1, p2 = proximal_2, t = terminal, d = distal): the inertia
+    about O in its body frame [kg m^2] (xx, yy, zz, xy, xz, yz) and its first moment m c
+    [kg m] (hx, hy, hz); then gravity [m/s^2] and the actuator inertia at the joint [kg m^2].
+    """
+
+    p1xx: float
+    p1yy: float
+    p1zz: float
+    p1xy: float
+    p1xz: float
+    p1yz: float
+    h1x: float
+    h1y: float
+    h1z: float
+    p2xx: float
+    p2yy: float
+    p2zz: float
+    p2xy: float
+    p2xz: float
+    p2yz: float
+    h2x: float
+    h2y: float
+    h2z: float
+    txx: float
+    tyy: float
+    tzz: float
+    txy: float
+    txz: float
+    tyz: float
+    htx: float
+    hty: float
+    htz: float
+    dxx: float
+    dyy: float
+    dzz: float
+    dxy: float
+    dxz: float
+    dyz: float
+    hdx: float
+    hdy: float
+    hdz: float
+    gx: float
+    gy: float
+    gz: float
+    j_act: float
+
+
+def _kernel_constants(model: WristModel) -> KernelConstants:
+    """Return the kernel's constants of a model (inertias about O, m c, g, J_act), by name."""
     out = []
     for b in range(4):
         i = model.inertia_o[b]
@@ -179,7 +229,7 @@ def _kernel_constants(model: WristModel) -> Tuple[float, ...]:
         out += list(model.first_moment[b])
     out += list(model.gravity)
     out.append(model.actuator_inertia)
-    return tuple(float(x) for x in out)
+    return KernelConstants(*(float(x) for x in out))
 
 
 def _body_moment(inertia, h, w, a, g):

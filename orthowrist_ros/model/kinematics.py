@@ -13,9 +13,11 @@ per-sample path for nodes (plain floats, no array allocation).
 """
 
 import math
-from typing import Optional, Tuple
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
+
+Vec = Tuple[float, float, float]
 
 JOINT_NAMES = ('actuator_1', 'actuator_2', 'passive_3', 'passive_4')
 ACTUATOR_NAMES = JOINT_NAMES[:2]
@@ -445,3 +447,46 @@ def check_direction_point(v: Tuple[float, float, float], max_tilt: float) -> Opt
         return (f'tool direction {[round(c, 6) for c in v]} is tilted {math.degrees(tilt):.3f}'
                 f' deg from -z, outside the workspace limit {math.degrees(max_tilt):.3f} deg')
     return None
+
+
+def cross(a: Vec, b: Vec) -> Vec:
+    """Return the cross product a x b for 3-tuples."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def terminal_point(q: Sequence[float], qd: Sequence[float],
+                   qdd: Sequence[float]) -> Tuple[Tuple[float, ...], Vec, Vec]:
+    """Terminal orientation (x, y, z, w), angular velocity, acceleration from joint motion.
+
+    q, qd, qdd: the four joints (kinematics.ik_point). R_t = Rot(e1, q1) Rot(x, th3), so its
+    quaternion is the product of the two axis rotations; w_t = q1' e1 + th3' e3 and
+    a_t = q1'' e1 + th3'' e3 + th3' (w_p1 x e3), with e1 = -y and e3 = (c1, 0, s1).
+    """
+    q1, th3 = q[0], q[2]
+    ay, aw = -math.sin(0.5 * q1), math.cos(0.5 * q1)  # Rot(-y, q1) = (0, ay, 0, aw)
+    bx, bw = math.sin(0.5 * th3), math.cos(0.5 * th3)  # Rot(x, th3) = (bx, 0, 0, bw)
+    quat = (aw * bx, bw * ay, -ay * bx, aw * bw)
+    s1, c1 = math.sin(q1), math.cos(q1)
+    w1, w3, a1, a3 = qd[0], qd[2], qdd[0], qdd[2]
+    w = (w3 * c1, -w1, w3 * s1)
+    # w_p1 x e3 = (0, -w1, 0) x (c1, 0, s1) = (-w1 s1, 0, w1 c1)
+    a = (a3 * c1 - w3 * w1 * s1, -a1, a3 * s1 + w3 * w1 * c1)
+    return quat, w, a
+
+
+def direction_from_quaternion(x: float, y: float, z: float, w: float) -> Vec:
+    """Tool axis v = R (0, 0, -1) for the quaternion (x, y, z, w) (|v| = |quat|^2)."""
+    return (-2.0 * (x * z + y * w), -2.0 * (y * z - x * w), -(w * w - x * x - y * y + z * z))
+
+
+def actuator_tilt(q1: float, q2: float) -> float:
+    """Tilt [rad] of the tool axis from straight down, from the actuator angles (FK).
+
+    v = (s1 c2, c1 s2, -c1 c2) / sqrt(1 - s1^2 s2^2); tilt = acos(-v_z). At the parallel
+    singularity (|s1 s2| = 1) and for non-finite angles the tilt is pi (outside any cone).
+    """
+    s1, c1, s2, c2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
+    d = 1.0 - (s1 * s2) ** 2
+    if not d > 1e-15:  # also False for NaN
+        return math.pi
+    return math.acos(max(-1.0, min(1.0, c1 * c2 / math.sqrt(d))))

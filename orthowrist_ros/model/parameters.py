@@ -181,7 +181,7 @@ def inertia_floor_reason(flat: Mapping[str, Any]) -> Optional[str]:
         return None
     # Lazy: dynamics builds on this module.
     from .dynamics import PointDynamics, WristModel
-    from .envelope import smallest_inertia
+    from .command_envelope import smallest_inertia
 
     params = _build(flat, 'inertia check')
     low, q = smallest_inertia(PointDynamics(WristModel.from_parameters(params)),

@@ -28,10 +28,10 @@ from .diagnostics import LEVEL_NAMES, level_of
 from .dynamics_node import DynamicsNode
 from .ik_node import IkNode
 from .launch_args import ignore_interrupts, NodeSpecs
-from .messages import (
-    COMMAND_QOS, JOINT_COMMANDS, JOINT_STATES, make_executor, read_joint_command_data,
-    read_joint_state_data, read_torque_command_data, spin_nodes, stamp_pair_nanoseconds,
-    TOOL_SETPOINT, TORQUE_COMMANDS)
+from .codec import read_joint_command_data, read_joint_state_data, read_torque_command_data
+from ..interface import (
+    JOINT_COMMANDS, JOINT_STATES, stamp_pair_nanoseconds, TOOL_SETPOINT, TORQUE_COMMANDS)
+from .runtime import COMMAND_QOS, make_executor, spin_nodes
 from .motor_node import MotorNode
 from .parameters import NodeParameters, Spec
 from .realtime import RealtimeOptions, RealtimeRefused
@@ -83,7 +83,7 @@ class SummaryNode(Node):
         self.worst: Dict[str, int] = {}
         self.first_time: Optional[float] = None
         self.last_time: Optional[float] = None
-        # As bytes, as the pipeline's nodes take them (messages.read_*_data): this node sees
+        # As bytes, as the pipeline's nodes take them (codec.read_*_data): this node sees
         # every message of the chain, four typed conversions a cycle otherwise.
         self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
                                  self.tool_setpoint_callback, COMMAND_QOS, raw=True)

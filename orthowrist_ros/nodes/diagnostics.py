@@ -14,11 +14,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-# Levels as ints (the message field itself is a byte).
-OK, WARN, ERROR, STALE = 0, 1, 2, 3
-LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}
-
-DIAGNOSTICS_TOPIC = '/diagnostics'
+from ..interface import DIAGNOSTICS as DIAGNOSTICS_TOPIC  # noqa: F401 (re-exported)
+from ..interface import ERROR, LEVEL_NAMES, OK, STALE, WARN  # noqa: F401 (re-exported)
 
 
 def status(name: str, level: int, message: str, values: Dict[str, object],
@@ -135,7 +132,7 @@ class InputMonitor:
         self.last: Optional[float] = None
         self.count = 0
         self.rejected = 0
-        self.rejected_by: Dict[str, int] = {}  # per reason class (messages.Refusal.kind)
+        self.rejected_by: Dict[str, int] = {}  # per reason class (interface.Refusal.kind)
         self.last_error = ''
         self._error_latched = False
 
@@ -147,7 +144,7 @@ class InputMonitor:
     def reject(self, reason: str, kind: Optional[str] = None) -> None:
         """Note that a message arrived and was refused for `reason` (ERROR until the next report).
 
-        It is counted under `kind`, else the reason's own `kind` (messages.Refusal), else
+        It is counted under `kind`, else the reason's own `kind` (interface.Refusal), else
         'invalid', so a flood shows on /diagnostics as `rejected.<kind>` key-values.
         """
         kind = kind or getattr(reason, 'kind', None) or 'invalid'

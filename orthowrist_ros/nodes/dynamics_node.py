@@ -35,14 +35,15 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..model.actuators import DriveLimits, RmsWindow
 from ..model.dynamics import PointDynamics, WristModel
-from ..model.envelope import clamp, CommandBounds, joint_command_reason
+from ..model.command_envelope import clamp, CommandBounds, joint_command_reason
 from ..model.kinematics import ACTUATOR_NAMES
 from .diagnostics import (
     DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status)
-from .messages import (
-    COMMAND_QOS, JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, read_joint_command_data,
-    Refusal, run_main, stamp_pair_nanoseconds, stamp_pair_seconds, StampOrder,
-    torque_command_bytes, TOOL_WRENCH, TORQUE_COMMANDS)
+from .codec import read_joint_command_data, torque_command_bytes
+from ..interface import (
+    JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, stamp_pair_nanoseconds,
+    stamp_pair_seconds, StampOrder, TOOL_WRENCH, TORQUE_COMMANDS)
+from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS

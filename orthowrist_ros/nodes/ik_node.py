@@ -6,11 +6,11 @@ accelerations [rad/s^2] of actuator_1, actuator_2, passive_3, passive_4), stampe
 set-point's stamp. A set-point that is malformed, non-finite, has a non-unit orientation or
 points outside the workspace cone (`workspace.max_tilt`), has joint names other than
 ['tool'], another frame, a non-finite translation or linear part, a stamp with nanosec >=
-1e9 or not after the last accepted one (messages.StampOrder), or is above the size bound
+1e9 or not after the last accepted one (interface.StampOrder), or is above the size bound
 (`oversize`, refused before deserialization) is refused: it is logged (throttled), counted
 per reason class (`rejected.<kind>` key-values) and reported as ERROR on /diagnostics, and
 nothing is published for it, so downstream keeps the last valid command. Both topics go as
-CDR bytes (messages.read_setpoint_data, joint_command_bytes): a typed message costs more to
+CDR bytes (codec.read_setpoint_data, joint_command_bytes): a typed message costs more to
 convert than the IK itself.
 """
 
@@ -23,10 +23,11 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..model.kinematics import check_direction_point, ik_point
 from .diagnostics import DiagnosticsPublisher, InputMonitor
-from .messages import (
-    COMMAND_QOS, JOINT_COMMANDS, joint_command_bytes, NON_FINITE, OUTSIDE_WORKSPACE,
-    read_setpoint_data,
-    Refusal, run_main, Stamp, stamp_pair_nanoseconds, StampOrder, TOOL_SETPOINT)
+from .codec import joint_command_bytes, read_setpoint_data
+from ..interface import (
+    JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, Stamp, stamp_pair_nanoseconds,
+    StampOrder, TOOL_SETPOINT)
+from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 

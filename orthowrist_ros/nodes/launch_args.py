@@ -340,7 +340,7 @@ def release_frozen() -> None:
 
     nanobind reports every instance still alive at shutdown as "leaked": the ruckig
     trajectories of the plans and profiles of model/ that a node holds. Unfreeze and collect
-    what messages.settle_gc froze; then, for the nodes that stay alive anyway (an executor
+    what runtime.settle_gc froze; then, for the nodes that stay alive anyway (an executor
     never shut down holds its nodes from C++, where the collector cannot see the cycle), drop
     the ruckig Trajectory attributes of every model/ object (`_traj`, `_ramp`). Nothing runs
     after it.

@@ -66,10 +66,13 @@ from ..model.watchdog import CommandWatchdog
 from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, WARN
 from .drive_statistics import DriveStatistics
 from .guard import guard_lifecycle_service, guarded, guarded_service, trigger_transition
-from .messages import COMMAND_QOS, joint_state_bytes, JOINT_STATES, run_main, Stamp
-from .messages import read_torque_command_data, stamp_pair_nanoseconds
-from .messages import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder
-from .messages import TOOL_WRENCH, TORQUE_COMMANDS
+from .codec import joint_state_bytes
+from ..interface import JOINT_STATES, Stamp
+from .runtime import COMMAND_QOS, run_main
+from .codec import read_torque_command_data
+from ..interface import stamp_pair_nanoseconds
+from ..interface import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder
+from ..interface import TOOL_WRENCH, TORQUE_COMMANDS
 from .launch_args import NodeSpecs
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS

@@ -15,7 +15,7 @@ the 2-vCPU Firecracker VM (README, Performance, has the pipeline's figures):
   without it: p99 1.7 - 2.0 ms in four 20 s runs; with it 0.55 and 1.18 ms in two). The
   executor's own thread stays SCHED_OTHER, so a busy executor never starves the machine.
 
-Nothing here touches ROS: `RealtimeSetup` is driven by the executor loop (messages.spin_nodes)
+Nothing here touches ROS: `RealtimeSetup` is driven by the executor loop (runtime.spin_nodes)
 and by the pipeline benchmark.
 """
 

@@ -1,7 +1,7 @@
 """trajectory_node: tool set-points at a fixed rate for the chosen trajectory.
 
 Publishes `tool_setpoint` (trajectory_msgs/MultiDOFJointTrajectory, frame wrist_base, see
-messages.py) at `rate` [Hz] on the node clock, stamped with the tick time. Ticks lie on an
+nodes/codec.py) at `rate` [Hz] on the node clock, stamped with the tick time. Ticks lie on an
 absolute grid (the timer's start + k / rate), not at the callbacks' times, so the stamps neither
 drift nor jitter. Ticks a late callback missed are not dropped: each callback publishes up to
 MAX_CATCH_UP of the ticks due, oldest first, until the stream has caught up, so a stall of the
@@ -43,9 +43,10 @@ from ..model import trajectories as traj
 from ..model.dynamics import WristModel
 from ..model.kinematics import ik_point
 from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
-from .messages import (
-    COMMAND_QOS, JOINT_STATES, read_direction_goal, run_main, setpoint_bytes, terminal_point,
-    TOOL_DIRECTION_GOAL, TOOL_SETPOINT)
+from .codec import read_direction_goal, setpoint_bytes
+from ..interface import JOINT_STATES, TOOL_DIRECTION_GOAL, TOOL_SETPOINT
+from ..model.kinematics import terminal_point
+from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 

@@ -40,7 +40,9 @@ from ..model.kinematics import ACTUATOR_NAMES, JOINT_NAMES, matrix_to_quaternion
 from ..model.parameters import WristParameters
 from ..model.urdf import LINK_COLOURS, urdf_text
 from .dynamics_node import SPECS as DYNAMICS_SPECS
-from .messages import COMMAND_QOS, FRAME, JOINT_STATE_LAYOUT, JOINT_STATES, run_main
+from .codec import JOINT_STATE_LAYOUT
+from ..interface import FRAME, JOINT_STATES
+from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
 from .parameters import NodeParameters, Spec
 

@@ -22,9 +22,10 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 
 from ..model.dynamics import PointDynamics, tool_tip_moment_point, WristModel
-from ..model.envelope import resistible_moment
+from ..model.command_envelope import resistible_moment
 from .diagnostics import ERROR, InputMonitor, OK, status
-from .messages import Refusal, TOOL_WRENCH, wrench_reason
+from .codec import wrench_reason
+from ..interface import Refusal, TOOL_WRENCH
 from .parameters import NodeParameters, Spec
 
 WRENCH_SPECS = (

@@ -18,7 +18,7 @@ from . import kinematics as kin
 # (relative to 1 + |value|): the round trip FK -> IK of ik_node's output is ~1e-15.
 CONSISTENCY_TOLERANCE = 1e-6
 
-# Reason classes (the same strings as nodes/messages.py's constants).
+# Reason classes (the same strings as orthowrist_ros/interface.py).
 NON_FINITE = 'non_finite'
 OUTSIDE_WORKSPACE = 'outside_workspace'
 INCONSISTENT = 'inconsistent'
@@ -52,10 +52,7 @@ def joint_command_reason(q: Sequence[float], qd: Sequence[float], qdd: Sequence[
     if not (abs(q1) < 0.5 * math.pi and abs(q2) < 0.5 * math.pi):
         return OUTSIDE_WORKSPACE, (f'actuator angles ({q1:.6g}, {q2:.6g}) rad are beyond '
                                    f'+-90 deg, outside the workspace')
-    s1, c1, s2, c2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
-    # v = u / |u|, u = (s1 c2, c1 s2, -c1 c2): cos(tilt) = -vz = c1 c2 / |u|.
-    r = math.sqrt(1.0 - (s1 * s2) ** 2)
-    tilt = math.acos(max(-1.0, min(1.0, c1 * c2 / r)))
+    tilt = kin.actuator_tilt(q1, q2)
     if tilt >= bounds.max_tilt:
         return OUTSIDE_WORKSPACE, (
             f'command at actuator angles ({q1:.6g}, {q2:.6g}) rad points {math.degrees(tilt):.3f}'

@@ -1,4 +1,4 @@
-"""Message conversion, QoS and the executor loop shared by the nodes.
+"""The chain's messages: packed and read as CDR bytes, typed ones checked.
 
 Conversions are float-only (no numpy) because they run once per message at 1 kHz:
 
@@ -16,193 +16,29 @@ message has it and else deserialized in full and checked field by field (`read_*
 serve typed messages), so any publisher's message is read and refused alike.
 """
 
-import gc
 import math
-import os
-import signal
-import threading
-import time
-from typing import Any, Callable, Iterable, Optional, Sequence, Tuple
+from typing import Optional, Sequence, Tuple
 
-from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Transform, Twist, Vector3Stamped, WrenchStamped
-from rclpy.context import Context
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import (
-    JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory,
-    MultiDOFJointTrajectoryPoint)
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from ..model.kinematics import ACTUATOR_NAMES, check_direction_point, JOINT_NAMES
+from ..interface import (
+    BEYOND_BOUND, FRAME, MALFORMED, NO_STAMP, NON_FINITE, NOT_UNIT, OUTSIDE_WORKSPACE,
+    QUATERNION_TOLERANCE, Refusal, size_reason, Stamp, stamp_reason, TOOL_JOINT, WRONG_FRAME,
+    WRONG_JOINTS)
+from ..model.kinematics import (
+    ACTUATOR_NAMES, check_direction_point, cross, direction_from_quaternion, JOINT_NAMES)
 from . import wire
-from .launch_args import ignore_interrupts
-from .realtime import RealtimeOptions, RealtimeRefused, RealtimeSetup
 
 Vec = Tuple[float, float, float]
-
-FRAME = 'wrist_base'
-TOOL_JOINT = 'tool'
-TOOL_SETPOINT = 'tool_setpoint'
-TOOL_DIRECTION_GOAL = 'tool_direction_goal'
-JOINT_COMMANDS = 'joint_commands'
-TOOL_WRENCH = 'tool_wrench'
-TORQUE_COMMANDS = 'torque_commands'
-JOINT_STATES = 'joint_states'
-
-# Commands and states: reliable, keep-last, volatile (docs/interface.md). 100 deep: 0.1 s at 1 kHz,
-# so a process stalled for tens of ms (common on a shared VM) loses nothing; the drives run on
-# the stamps, so a late command still counts, and old ones are refused by stamp order.
-COMMAND_DEPTH = 100
-COMMAND_QOS = QoSProfile(depth=COMMAND_DEPTH, history=HistoryPolicy.KEEP_LAST,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-
-QUATERNION_TOLERANCE = 1e-6  # | |q| - 1 | allowed in a set-point orientation
-
-# Reason classes of a refused message: every node counts its refusals per class on
-# /diagnostics (`rejected.<kind>`), so a flood of one kind of bad input is told from another.
-MALFORMED = 'malformed'  # wrong number of points, transforms or values
-WRONG_JOINTS = 'joint_names'
-NON_FINITE = 'non_finite'
-NOT_UNIT = 'not_unit'  # orientation quaternion (or direction) not of unit length
-OUTSIDE_WORKSPACE = 'outside_workspace'
-OUT_OF_ORDER = 'out_of_order'  # stamp not after the last accepted one
-WRONG_FRAME = 'frame'
-BEYOND_BOUND = 'beyond_bound'  # finite, but beyond a declared bound
-BAD_STAMP = 'stamp'  # header.stamp nanosec not below 1e9
-OVERSIZE = 'oversize'  # serialized message above its topic's size bound, never deserialized
-INCONSISTENT = 'inconsistent'  # passive joints not those of the actuators' IK
-
-# Largest serialized message taken per topic [bytes], checked before any deserialization
-# (a tool_setpoint of 10^5 points, 18 MB, took 7.4 s to deserialize). The chain's messages
-# are one point of a few joints, a few hundred bytes as this suite sends them; the bound leaves
-# room for long frame ids and names from other publishers.
-MAX_MESSAGE_BYTES = 16384
-
 
 # The fixed CDR layouts of the chain's messages as this suite sends them.
 SETPOINT_LAYOUT = wire.setpoint_layout(FRAME, TOOL_JOINT)
 JOINT_COMMAND_LAYOUT = wire.joint_trajectory_layout(FRAME, JOINT_NAMES)
 TORQUE_COMMAND_LAYOUT = wire.joint_state_layout(FRAME, ACTUATOR_NAMES)
 JOINT_STATE_LAYOUT = wire.joint_state_layout(FRAME, JOINT_NAMES)
-
-Stamp = Tuple[int, int]  # header stamp (sec, nanosec), as the byte path reads it
-NO_STAMP: Stamp = (0, 0)
-
-
-def stamp_pair_nanoseconds(stamp: Stamp) -> int:
-    """Return a (sec, nanosec) stamp as integer nanoseconds."""
-    return stamp[0] * 1_000_000_000 + stamp[1]
-
-
-def stamp_pair_seconds(stamp: Stamp) -> float:
-    """Return a (sec, nanosec) stamp as float seconds (as stamp_seconds does a Time)."""
-    return stamp[0] + stamp[1] * 1e-9
-
-
-def stamp_reason(stamp: Stamp) -> Optional['Refusal']:
-    """Why a (sec, nanosec) header stamp is refused (nanosec >= 1e9), or None.
-
-    builtin_interfaces/Time keeps nanosec below one second; 4e9 would otherwise read as +4 s.
-    """
-    if 0 <= stamp[1] < 1_000_000_000:
-        return None
-    return Refusal(f'header.stamp nanosec {stamp[1]} is not below 1e9 (sec {stamp[0]})',
-                   BAD_STAMP)
-
-
-def size_reason(data: bytes, type_name: str, max_bytes: int = MAX_MESSAGE_BYTES
-                ) -> Optional['Refusal']:
-    """Why a serialized message is refused unread (above max_bytes), or None."""
-    if len(data) <= max_bytes:
-        return None
-    return Refusal(f'{len(data)} bytes of {type_name} above the bound of {max_bytes} bytes; '
-                   f'refused before deserialization', OVERSIZE)
-
-
-class Refusal(str):
-    """Why a message is refused: the text (a str, for logs) and its reason class `kind`."""
-
-    kind: str
-
-    def __new__(cls, text: str, kind: str) -> 'Refusal':
-        """Reason `text` of class `kind` (one of the constants above)."""
-        obj = super().__new__(cls, text)
-        obj.kind = kind
-        return obj
-
-
-def stamp_seconds(stamp: Time) -> float:
-    """Return a header stamp as float seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def stamp_nanoseconds(stamp: Time) -> int:
-    """Return a header stamp as integer nanoseconds."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def cross(a: Vec, b: Vec) -> Vec:
-    """Return the cross product a x b for 3-tuples."""
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-# --------------------------------------------------------------------------------------------
-# tool_setpoint
-
-def terminal_point(q: Sequence[float], qd: Sequence[float],
-                   qdd: Sequence[float]) -> Tuple[Tuple[float, ...], Vec, Vec]:
-    """Terminal orientation (x, y, z, w), angular velocity, acceleration from joint motion.
-
-    q, qd, qdd: the four joints (kinematics.ik_point). R_t = Rot(e1, q1) Rot(x, th3), so its
-    quaternion is the product of the two axis rotations; w_t = q1' e1 + th3' e3 and
-    a_t = q1'' e1 + th3'' e3 + th3' (w_p1 x e3), with e1 = -y and e3 = (c1, 0, s1).
-    """
-    q1, th3 = q[0], q[2]
-    ay, aw = -math.sin(0.5 * q1), math.cos(0.5 * q1)  # Rot(-y, q1) = (0, ay, 0, aw)
-    bx, bw = math.sin(0.5 * th3), math.cos(0.5 * th3)  # Rot(x, th3) = (bx, 0, 0, bw)
-    quat = (aw * bx, bw * ay, -ay * bx, aw * bw)
-    s1, c1 = math.sin(q1), math.cos(q1)
-    w1, w3, a1, a3 = qd[0], qd[2], qdd[0], qdd[2]
-    w = (w3 * c1, -w1, w3 * s1)
-    # w_p1 x e3 = (0, -w1, 0) x (c1, 0, s1) = (-w1 s1, 0, w1 c1)
-    a = (a3 * c1 - w3 * w1 * s1, -a1, a3 * s1 + w3 * w1 * c1)
-    return quat, w, a
-
-
-def direction_from_quaternion(x: float, y: float, z: float, w: float) -> Vec:
-    """Tool axis v = R (0, 0, -1) for the quaternion (x, y, z, w) (|v| = |quat|^2)."""
-    return (-2.0 * (x * z + y * w), -2.0 * (y * z - x * w), -(w * w - x * x - y * y + z * z))
-
-
-def new_setpoint_message() -> MultiDOFJointTrajectory:
-    """Create a tool_setpoint message with its one point preallocated."""
-    msg = MultiDOFJointTrajectory()
-    msg.header.frame_id = FRAME
-    msg.joint_names = [TOOL_JOINT]
-    point = MultiDOFJointTrajectoryPoint()
-    point.transforms = [Transform()]
-    point.velocities = [Twist()]
-    point.accelerations = [Twist()]
-    msg.points = [point]
-    return msg
-
-
-def fill_setpoint(msg: MultiDOFJointTrajectory, quat: Sequence[float], w: Vec, dw: Vec,
-                  v: Vec, tool_length: float) -> None:
-    """Write orientation, tool tip L v [m], w [rad/s], dw/dt [rad/s^2] into the message."""
-    point = msg.points[0]
-    tf = point.transforms[0]
-    tf.rotation.x, tf.rotation.y, tf.rotation.z, tf.rotation.w = quat
-    tf.translation.x = tool_length * v[0]
-    tf.translation.y = tool_length * v[1]
-    tf.translation.z = tool_length * v[2]
-    ang = point.velocities[0].angular
-    ang.x, ang.y, ang.z = w
-    acc = point.accelerations[0].angular
-    acc.x, acc.y, acc.z = dw
 
 
 def setpoint_bytes(stamp_ns: int, quat: Sequence[float], w: Vec, dw: Vec, v: Vec,
@@ -314,18 +150,6 @@ def read_setpoint_data(data: bytes) -> Tuple[Optional[str], Stamp, Vec, Vec, Vec
     return reason, stamp, v, vd, vdd
 
 
-# --------------------------------------------------------------------------------------------
-# joint_commands
-
-def new_joint_command() -> JointTrajectory:
-    """Create a joint_commands message with its one point preallocated (four joints)."""
-    msg = JointTrajectory()
-    msg.header.frame_id = FRAME
-    msg.joint_names = list(JOINT_NAMES)
-    msg.points = [JointTrajectoryPoint()]
-    return msg
-
-
 def read_joint_command(msg: JointTrajectory
                        ) -> Tuple[Optional[str], Sequence[float], Sequence[float],
                                   Sequence[float]]:
@@ -385,9 +209,6 @@ def read_joint_command_data(data: bytes
     stamp = _stamp_of(msg)
     return reason, stamp, q, qd, qdd
 
-
-# --------------------------------------------------------------------------------------------
-# torque_commands, tool_wrench, stamp order
 
 def read_torque_command(msg: JointState, names: Sequence[str]
                         ) -> Tuple[Optional[Refusal], Tuple[float, ...]]:
@@ -523,161 +344,3 @@ def read_direction_goal(msg: Vector3Stamped, max_tilt: float
     v = (u[0] / norm, u[1] / norm, u[2] / norm)
     reason = check_direction_point(v, max_tilt)
     return (None if reason is None else Refusal(reason, OUTSIDE_WORKSPACE)), v
-
-
-def stamp_order_reason(stamp_ns: int, last_ns: Optional[int]) -> Optional[Refusal]:
-    """Why a stamp is out of order: not after the last accepted stamp `last_ns` (None: any)."""
-    if last_ns is None or stamp_ns > last_ns:
-        return None
-    return Refusal(f'stamp {stamp_ns * 1e-9:.9f} s is not after the last accepted '
-                   f'{last_ns * 1e-9:.9f} s', OUT_OF_ORDER)
-
-
-class StampOrder:
-    """Stamps of one input must increase while it is live.
-
-    A stamp not after the last accepted one is refused while that one is younger than
-    `timeout` s (node clock): a late, duplicated or reordered message of the running stream.
-    After a pause (the input went stale) or when the node clock went backwards (a replay
-    started over under use_sim_time), any stamp starts a new sequence, so a restarted
-    publisher or replay is taken up instead of refused for ever.
-    """
-
-    def __init__(self, timeout: float) -> None:
-        """Let inputs older than `timeout` [s] no longer bind the order."""
-        self.timeout = timeout
-        self.last_ns: Optional[int] = None
-        self._accepted_at = 0.0
-
-    def reason(self, stamp_ns: int, now: float) -> Optional[Refusal]:
-        """Why a message stamped stamp_ns, arriving at now [s], is out of order, or None."""
-        last = self.last_ns
-        if last is None or not 0.0 <= now - self._accepted_at <= self.timeout:
-            return None
-        return stamp_order_reason(stamp_ns, last)
-
-    def accept(self, stamp_ns: int, now: float) -> None:
-        """Record that the message stamped stamp_ns was accepted at now [s]."""
-        self.last_ns = stamp_ns
-        self._accepted_at = now
-
-
-# --------------------------------------------------------------------------------------------
-# Executor loop
-
-def make_executor(context: Context, kind: str = 'events'):
-    """Make an executor on `context`: 'events' (rclpy.experimental.EventsExecutor) or 'single'."""
-    if kind == 'events':
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor(context=context)
-    if kind == 'single':
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor(context=context)
-    raise ValueError(f"executor must be 'events' or 'single', got {kind!r}")
-
-
-def settle_gc() -> None:
-    """Collect once and freeze the survivors (modules, nodes, models: built to stay).
-
-    The cyclic collector then no longer scans them: an older-generation collection during
-    the run costs what the run allocated, not the whole heap (a full one of the one-process
-    pipeline: 14 - 16 ms, several periods at 1 kHz).
-    """
-    gc.collect()
-    gc.freeze()
-
-
-def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
-               until: Optional[Callable[[], bool]] = None, handle_signals: bool = True,
-               realtime: Optional[RealtimeOptions] = None) -> None:
-    """Spin `nodes` with spin_once until SIGINT/SIGTERM, context shutdown or until().
-
-    EventsExecutor.spin() runs no callbacks in this build and ignores SIGTERM, so the loop is
-    ours: spin_once with a short timeout (zero with realtime.busy_poll), and our own signal
-    handlers set a flag. realtime: CPU affinity and helper threads (nodes/realtime.py).
-    """
-    executor = executor or make_executor(context)
-    nodes = list(nodes)
-    for node in nodes:
-        executor.add_node(node)
-    stop = threading.Event()
-    previous = {}
-    if handle_signals and threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, lambda *_: stop.set())
-    settle_gc()
-    setup = RealtimeSetup(realtime or RealtimeOptions())
-    setup.start(time.monotonic())
-    timeout = setup.timeout
-    spin_once = executor.spin_once
-    tick = setup.tick if setup.options.helper_priority else None  # else nothing to do
-    try:
-        while not stop.is_set() and context.ok():
-            if until is not None and until():
-                break
-            spin_once(timeout_sec=timeout)
-            if tick is not None:
-                tick(time.monotonic())
-    finally:
-        setup.stop()
-        for node in nodes:
-            executor.remove_node(node)
-        executor.shutdown(timeout_sec=0.5)
-        # Last: a second SIGINT (ros2 launch forwards Ctrl-C to a group that already got it)
-        # must not raise inside the shutdown.
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]] = None,
-             specs: Sequence[Any] = (), summary: str = '') -> int:
-    """Body of every node executable: help, init (our own signal handling), spin, clean up.
-
-    specs: the parameters of the nodes factory() builds (launch_args.NodeSpecs): `--help`
-    prints them and exits 0 before anything starts; a start value of the wrong type or an
-    unknown one addressed to a node ends the process with one line and status 2, as does a
-    value factory() refuses. factory() builds the nodes after rclpy.init (so parameter files
-    apply). $ORTHOWRIST_EXECUTOR chooses the executor ('events', the default, or 'single');
-    $ORTHOWRIST_CPUS, $ORTHOWRIST_BUSY_POLL and $ORTHOWRIST_HELPER_PRIORITY the real-time
-    set-up (realtime.RealtimeOptions.from_environ).
-    """
-    import sys
-
-    import rclpy
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.signals import SignalHandlerOptions
-
-    from . import launch_args
-
-    argv = list(sys.argv if args is None else args)
-    executable = os.path.basename(argv[0]) if argv else 'orthowrist_ros'
-    if specs and launch_args.handle_help(executable, specs, summary, argv):
-        return 0
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    context = rclpy.get_default_context()
-    nodes: Sequence[Node] = ()
-    try:
-        try:
-            reason = launch_args.check_start(executable, context, specs, argv) if specs \
-                else None
-            if reason:
-                return launch_args.refuse(executable, reason)
-            realtime = RealtimeOptions.from_environ(os.environ)
-            nodes = factory()
-        except (InvalidParameterValueException, InvalidParameterTypeException,
-                ValueError) as exc:
-            return launch_args.refuse(executable, str(exc))
-        # The executor is a property of the process, not of a node: the environment picks it.
-        ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
-        try:
-            spin_nodes(nodes, context, make_executor(
-                context, os.environ.get('ORTHOWRIST_EXECUTOR', 'events')), realtime=realtime)
-        except RealtimeRefused as exc:
-            rclpy.logging.get_logger('orthowrist').fatal(f'stopped: {exc}')
-            return 2
-        return 0
-    finally:
-        ignore_interrupts()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
