@@ -18,5 +18,6 @@ trajectory_node:
 motor_node:
   ros__parameters:
     rate: 1000.0
-    internal_rate: 5000.0
+    internal_rate: 1000.0
+    integrator: rk4
     feed_forward: true

@@ -69,8 +69,10 @@ def test_substeps_follow_internal_rate_and_time_is_explicit():
     assert sim.t == 0.001
     assert sim.advance(0.001, _Zero()).substeps == 0  # no time, no motion
     assert sim.advance(0.0005, _Zero()).substeps == 0  # never backwards
-    with pytest.raises(ValueError):
-        WristSimulator(MODEL, _drive(), 1000.0)
+    with pytest.raises(ValueError, match='internal rate'):
+        WristSimulator(MODEL, _drive(), 500.0)
+    with pytest.raises(ValueError, match='integration method'):
+        WristSimulator(MODEL, _drive(), 1000.0, method='rk2')
 
 
 def _sine_command(t, amp=0.3, freq=1.5):
@@ -158,3 +160,31 @@ def test_joint_state_matches_actuator_motion():
     q, qd, _ = kin.actuator_motion(qa, qad, np.zeros((1, 2)))
     pos, vel = joint_state(0.5, -0.3, 2.0, 4.0)
     assert np.allclose(pos, q[0]) and np.allclose(vel, qd[0])
+
+
+def test_rk4_with_one_substep_per_command_matches_fine_integration():
+    # Second method: RK4 at 1 kHz (motor_node's default) against RK4 at 20 kHz and against
+    # semi-implicit Euler, whose first-order error shrinks with its substeps towards it.
+    from orthowrist_ros.model.actuators import Friction
+    friction = Friction(0.05, 0.3, 0.01)
+    drive = _drive(friction=friction, compensation=friction)
+    finals = {}
+    for rate, method in ((1000.0, 'rk4'), (20000.0, 'rk4'), (5000.0, 'euler'),
+                         (20000.0, 'euler')):
+        sim = WristSimulator(MODEL, drive, rate, q=_sine_command(0.0)[0],
+                             qd=_sine_command(0.0)[1], method=method)
+        worst = 0.0
+        for k in range(1, 401):
+            t = k * 1e-3
+            q, qd, qdd = _sine_command(t - 1e-3)
+            tau = sim.point.inverse(*q, *qd, *qdd)
+            sim.advance(t, CommandReference(t - 1e-3, q, qd, tau, qdd))
+            worst = max(worst, float(np.abs(np.subtract(sim.position, _sine_command(t)[0])).max()))
+        finals[(rate, method)] = (np.array(sim.position + sim.velocity), worst)
+    rk4_fine = finals[(20000.0, 'rk4')][0]
+    assert np.abs(finals[(1000.0, 'rk4')][0][:2] - rk4_fine[:2]).max() < 1e-6
+    e5 = np.abs(finals[(5000.0, 'euler')][0][:2] - rk4_fine[:2]).max()
+    e20 = np.abs(finals[(20000.0, 'euler')][0][:2] - rk4_fine[:2]).max()
+    assert 2.5 < e5 / e20 < 5.5  # first order: 4x the substeps, ~1/4 of the error
+    # It really tracks the sine (to a fraction of a milliradian) with one substep per ms.
+    assert finals[(1000.0, 'rk4')][1] < 1e-3

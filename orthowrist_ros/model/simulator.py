@@ -21,6 +21,9 @@ from .kinematics import actuator_motion_point
 
 Pair = Tuple[float, float]
 
+METHODS = ('euler', 'rk4')
+MIN_INTERNAL_RATE = 1000.0  # [Hz]: one substep per command of the 1 kHz chain
+
 
 class CommandReference:
     """Servo reference from one command: position extrapolated from the command's stamp.
@@ -86,10 +89,19 @@ class WristSimulator:
     """State of the simulated wrist and its drives, advanced to explicit times [s]."""
 
     def __init__(self, model: WristModel, drive: DriveModel, internal_rate: float = 5000.0,
-                 q: Pair = (0.0, 0.0), qd: Pair = (0.0, 0.0), t: float = 0.0) -> None:
-        """Start at time t with actuator angles q [rad] and rates qd [rad/s]."""
-        if not (math.isfinite(internal_rate) and internal_rate >= 5000.0):
-            raise ValueError(f'internal rate must be >= 5000 Hz, got {internal_rate}')
+                 q: Pair = (0.0, 0.0), qd: Pair = (0.0, 0.0), t: float = 0.0,
+                 method: str = 'euler') -> None:
+        """Start at time t with actuator angles q [rad] and rates qd [rad/s].
+
+        method: 'euler' (semi-implicit, one model evaluation per substep) or 'rk4' (classical
+        Runge-Kutta, four per substep).
+        """
+        if method not in METHODS:
+            raise ValueError(f'integration method must be one of {METHODS}, got {method!r}')
+        self.method = method
+        if not (math.isfinite(internal_rate) and internal_rate >= MIN_INTERNAL_RATE):
+            raise ValueError(f'internal rate must be >= {MIN_INTERNAL_RATE:g} Hz, got '
+                             f'{internal_rate}')
         self.point = PointDynamics(model)
         self.drive = drive
         self.internal_rate = float(internal_rate)
@@ -120,7 +132,7 @@ class WristSimulator:
 
     @property
     def torque(self) -> Pair:
-        """Delivered drive torques of the last substep [N m]."""
+        """Delivered drive torques at the current time [N m]."""
         return self.tau1, self.tau2
 
     def advance(self, t_end: float, reference, ext: Optional[Sequence[float]] = None
@@ -138,27 +150,57 @@ class WristSimulator:
         n = int(math.ceil(span * self.internal_rate - 1e-9))
         dt = span / n
         drive, point = self.drive, self.point
-        friction = drive.friction
+        servo, friction = drive.servo, drive.friction.torque
+        forward, at = point.forward, reference.at
         q1, q2, qd1, qd2 = self.q1, self.q2, self.qd1, self.qd2
         sat1 = sat2 = lim1 = lim2 = 0
         t = self.t
         tau1 = tau2 = qdd1 = qdd2 = 0.0
+        rk4 = self.method == 'rk4'
+
+        def acceleration(t, q1, q2, qd1, qd2):
+            # The wrist's accelerations under the servo's torques at state (q, qd), time t.
+            r1, r2, rd1, rd2, ff1, ff2 = at(t)
+            u1 = servo(r1, rd1, ff1, q1, qd1)[0]
+            u2 = servo(r2, rd2, ff2, q2, qd2)[0]
+            return forward(q1, q2, qd1, qd2, u1 - friction(qd1), u2 - friction(qd2), ext)
         for _ in range(n):
-            r1, r2, rd1, rd2, ff1, ff2 = reference.at(t)
-            tau1, s1, l1 = drive.servo(r1, rd1, ff1, q1, qd1)
-            tau2, s2, l2 = drive.servo(r2, rd2, ff2, q2, qd2)
+            r1, r2, rd1, rd2, ff1, ff2 = at(t)
+            tau1, s1, l1 = servo(r1, rd1, ff1, q1, qd1)
+            tau2, s2, l2 = servo(r2, rd2, ff2, q2, qd2)
             sat1 += s1
             sat2 += s2
             lim1 += l1
             lim2 += l2
-            qdd1, qdd2 = point.forward(q1, q2, qd1, qd2, tau1 - friction.torque(qd1),
-                                       tau2 - friction.torque(qd2), ext)
-            # Semi-implicit Euler: rates first, positions with the new rates.
-            qd1 += qdd1 * dt
-            qd2 += qdd2 * dt
-            q1 += qd1 * dt
-            q2 += qd2 * dt
+            qdd1, qdd2 = forward(q1, q2, qd1, qd2, tau1 - friction(qd1), tau2 - friction(qd2),
+                                 ext)
+            if rk4:
+                # Classical Runge-Kutta on (q, qd); the servo sees each stage's state.
+                h = 0.5 * dt
+                b1, b2 = acceleration(t + h, q1 + h * qd1, q2 + h * qd2, qd1 + h * qdd1,
+                                      qd2 + h * qdd2)
+                w1, w2 = qd1 + h * qdd1, qd2 + h * qdd2
+                c1, c2 = acceleration(t + h, q1 + h * w1, q2 + h * w2, qd1 + h * b1,
+                                      qd2 + h * b2)
+                x1, x2 = qd1 + h * b1, qd2 + h * b2
+                y1, y2 = qd1 + dt * c1, qd2 + dt * c2
+                d1, d2 = acceleration(t + dt, q1 + dt * x1, q2 + dt * x2, y1, y2)
+                q1 += dt / 6.0 * (qd1 + 2.0 * w1 + 2.0 * x1 + y1)
+                q2 += dt / 6.0 * (qd2 + 2.0 * w2 + 2.0 * x2 + y2)
+                qd1 += dt / 6.0 * (qdd1 + 2.0 * b1 + 2.0 * c1 + d1)
+                qd2 += dt / 6.0 * (qdd2 + 2.0 * b2 + 2.0 * c2 + d2)
+            else:
+                # Semi-implicit Euler: rates first, positions with the new rates.
+                qd1 += qdd1 * dt
+                qd2 += qdd2 * dt
+                q1 += qd1 * dt
+                q2 += qd2 * dt
             t += dt
+        # The torque the drives deliver at t_end, in the state reached (not that of the last
+        # substep's start, a substep earlier: a whole command period with one substep).
+        r1, r2, rd1, rd2, ff1, ff2 = at(t_end)
+        tau1 = servo(r1, rd1, ff1, q1, qd1)[0]
+        tau2 = servo(r2, rd2, ff2, q2, qd2)[0]
         self.q1, self.q2, self.qd1, self.qd2 = q1, q2, qd1, qd2
         self.qdd1, self.qdd2 = qdd1, qdd2
         self.tau1, self.tau2 = tau1, tau2

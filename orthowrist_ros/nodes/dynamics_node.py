@@ -18,7 +18,7 @@ frame, non-finite or beyond `max_tool_force` / `max_tool_moment`) publish nothin
 """
 
 import math
-from typing import List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
@@ -72,6 +72,8 @@ class DynamicsNode(Node):
         self.outside = 0
         self._outside_latched: Optional[str] = None
         self.published = 0
+        # The next step in this process (chain.py), handed each command's bytes; None: none.
+        self.downstream: Optional[Callable[[bytes], None]] = None
         self._build()
         self._forward = Float64MultiArray()
         self._forward_pub = None
@@ -164,11 +166,14 @@ class DynamicsNode(Node):
         self.torque_rms[1].update(self.rms[1].add(t, tau2))
         self.speed[0].update(qd[0])
         self.speed[1].update(qd[1])
-        self._pub.publish(torque_command_bytes(stamp, (q1, q2), qd, (tau1, tau2)))
+        out = torque_command_bytes(stamp, (q1, q2), qd, (tau1, tau2))
+        self._pub.publish(out)
         if self._forward_pub is not None:
             self._forward.data = (tau1, tau2)
             self._forward_pub.publish(self._forward)
         self.published += 1
+        if self.downstream is not None:
+            self.downstream(out)
 
     # ---------------------------------------------------------------------------------------
     # Diagnostics

@@ -12,7 +12,7 @@ the last valid command. Both topics go as CDR bytes (messages.read_setpoint_data
 joint_command_bytes): a typed message costs more to convert than the IK itself.
 """
 
-from typing import List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
@@ -45,6 +45,8 @@ class IkNode(Node):
                                   self.params['input_timeout'])
         self.last_rejection: Optional[str] = None
         self._order = StampOrder(self.params['input_timeout'])
+        # The next step in this process (chain.py), handed each command's bytes; None: none.
+        self.downstream: Optional[Callable[[bytes], None]] = None
         self._pub = self.create_publisher(JointTrajectory, JOINT_COMMANDS, COMMAND_QOS)
         self._sub = self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
                                              self.tool_setpoint_callback, COMMAND_QOS, raw=True)
@@ -75,8 +77,11 @@ class IkNode(Node):
         if reason is None:
             self._order.accept(stamp_ns, now)
             q, qd, qdd = ik_point(v, vd, vdd)
-            self._pub.publish(joint_command_bytes(stamp, q, qd, qdd))
+            out = joint_command_bytes(stamp, q, qd, qdd)
+            self._pub.publish(out)
             self.published += 1
+            if self.downstream is not None:
+                self.downstream(out)
             return
         self._refuse(reason, stamp)
 

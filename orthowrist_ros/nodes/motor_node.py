@@ -5,9 +5,10 @@ position [rad], velocity [rad/s], feed-forward torque [N m]) and publishes `join
 (all four joints: measured position [rad], velocity [rad/s]; effort = torque the drive
 delivers at the joint [N m], passive joints 0).
 
-The wrist's closed-chain forward dynamics run in model/simulator.py at `internal_rate` (>= 5
-kHz), with the drive servo (PD on position and velocity plus the feed-forward, friction
-compensation), torque and speed saturation and gear friction of model/actuators.py.
+The wrist's closed-chain forward dynamics run in model/simulator.py at `internal_rate` with
+`integrator` (RK4 at 1 kHz by default, chosen by its error: analysis/bench_plant.py), with
+the drive servo (PD on position and velocity plus the feed-forward, friction compensation),
+torque and speed saturation and gear friction of model/actuators.py.
 
 Time base: the simulation runs on set-point time. A command stamped t_k advances the wrist from
 the previous command's stamp to t_k following the previous command (position extrapolated at
@@ -55,7 +56,9 @@ from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 SPECS = (
     Spec('rate', 1000.0, 'Simulation tick and joint_states rate without commands [Hz]',
          1.0, 10000.0),
-    Spec('internal_rate', 5000.0, 'Integration and drive servo rate [Hz]', 5000.0, 100000.0),
+    Spec('internal_rate', 1000.0, 'Integration and drive servo rate [Hz]', 1000.0, 100000.0),
+    Spec('integrator', 'rk4', 'Integration method of the simulated wrist',
+         choices=('rk4', 'euler')),
     Spec('kp', 400.0, 'Drive position gain [N m/rad] (26 Hz, critically damped with the '
          "default wrist's ~0.015 kg m^2 at the joint)", 0.0, 1.0e6),
     Spec('kd', 5.0, 'Drive velocity gain [N m s/rad]', 0.0, 1.0e5),
@@ -246,11 +249,13 @@ class MotorNode(LifecycleNode):
         self.model = WristModel.from_parameters(self.wrist)
         drive = self._drive()
         if self.sim is None:
-            self.sim = WristSimulator(self.model, drive, self.params['internal_rate'])
+            self.sim = WristSimulator(self.model, drive, self.params['internal_rate'],
+                                      method=self.params['integrator'])
         else:
             # Keep the state; swap the model and the drive.
             state = (self.sim.t, self.sim.position, self.sim.velocity)
-            self.sim = WristSimulator(self.model, drive, self.params['internal_rate'])
+            self.sim = WristSimulator(self.model, drive, self.params['internal_rate'],
+                                      method=self.params['integrator'])
             self.sim.reset(state[0], state[1], state[2])
         self.rms = [RmsWindow(self.params['rms_window']) for _ in range(2)]
         self._period_peak = [0.0, 0.0]

@@ -27,7 +27,7 @@ ends (or stops) the node keeps publishing the held direction so downstream stays
 """
 
 import math
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Callable, Dict, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
@@ -109,6 +109,8 @@ class TrajectoryNode(Node):
         self._queued_goal: Optional[Vec] = None
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
         self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        # The next step in this process (chain.py), handed each set-point's bytes; None: none.
+        self.downstream: Optional[Callable[[bytes], None]] = None
         self._pub = self.create_publisher(MultiDOFJointTrajectory, TOOL_SETPOINT, COMMAND_QOS)
         self.create_subscription(Vector3Stamped, TOOL_DIRECTION_GOAL,
                                  self.tool_direction_goal_callback, COMMAND_QOS)
@@ -375,14 +377,16 @@ class TrajectoryNode(Node):
     def _publish(self, stamp_ns: int, v: Vec, vd: Vec, vdd: Vec) -> None:
         q, qd, qdd = ik_point(v, vd, vdd)
         quat, w, dw = terminal_point(q, qd, qdd)
-        self._pub.publish(setpoint_bytes(stamp_ns, quat, w, dw, v,
-                                         self.params['tool.length']))
+        data = setpoint_bytes(stamp_ns, quat, w, dw, v, self.params['tool.length'])
+        self._pub.publish(data)
         self._last_v = v
         self.last_stamp_ns = stamp_ns
         self.published += 1
         if self._js_sub is not None:
             self.destroy_subscription(self._js_sub)
             self._js_sub = None
+        if self.downstream is not None:
+            self.downstream(data)
 
     # ---------------------------------------------------------------------------------------
     # Diagnostics

@@ -1,0 +1,162 @@
+"""The 1 kHz chain's steps called in turn in one process, as ros2_control chains controllers.
+
+Where trajectory_node, ik_node, dynamics_node and motor_node share a process (wrist_bringup,
+the bench), `chain_direct` hands each step's output bytes straight to the next step's topic
+callback: the trajectory tick runs the IK, the dynamics and the motor in that one callback,
+with no DDS take and no executor dispatch between them. Each node still publishes every
+message on its topic (the recorder, other processes and tools see them as before) and its
+callback does the same checks, refusals, stamps and diagnostics as when the message comes
+over the topic.
+
+The copy of each message that DDS delivers to a subscription in the same process must not be
+taken a second time, and it is the copy that costs: a take and an executor dispatch per hop
+(measured, one process, 1 kHz: 55 % of a core with the copies delivered and dropped, 40 %
+without them, the same 52 % as over topics). rclpy 7.1 gives no way to stop the copy
+at the middleware (no ignore-local-publications option, no publisher gid in the message
+info, and the EventsExecutor runs no callback that takes a message info). So a
+`DirectLink` keeps the consumer's subscription only while a publisher other than the chain's
+own is on the topic (another process, a tool, a player): it checks the graph every
+`WATCH_PERIOD` s on the consumer's clock, subscribes when one appears and unsubscribes when
+the last one goes. While subscribed, it knows this process's copies by their content: it
+keeps the bytes it handed on, in order, and drops the first message from the topic equal to
+the oldest of them (the chain's publishers send exactly these bytes and DDS delivers one
+writer's messages in order). A message from anyone else differs (another stamp, at least)
+and is taken as over the topic. A copy that never arrives (the queue overran) is passed over
+when a later one does; at most `COMMAND_DEPTH` copies are awaited. An outside publisher is
+heard from the first check after it is discovered (up to WATCH_PERIOD plus discovery; the
+messages it sends before that are not received, as for any late-joining volatile reader).
+"""
+
+from collections import deque
+from typing import Callable, Deque, List, Sequence
+
+from .messages import COMMAND_DEPTH, JOINT_COMMANDS, TOOL_SETPOINT, TORQUE_COMMANDS
+
+Step = Callable[[bytes], None]
+
+CHAINS = ('direct', 'topics')
+WATCH_PERIOD = 0.1  # [s] between two looks for a publisher outside the chain
+
+
+class DirectLink:
+    """One hop of the chain in one process: producer bytes to the consumer's callback.
+
+    producer: a node with a `downstream` hook and one publisher on `topic`; consumer: the
+    node with a subscription to `topic` whose callback `callback` is. The consumer's
+    subscription then exists only while a publisher outside the chain does (module doc).
+    """
+
+    def __init__(self, producer, consumer, topic: str, callback: Step,
+                 depth: int = COMMAND_DEPTH, watch_period: float = WATCH_PERIOD) -> None:
+        """Chain producer -> consumer on `topic`; look for outside publishers every period."""
+        sub = _subscription(consumer, topic)
+        self.topic = sub.topic_name  # resolved (namespace, remapping)
+        self.consumer = consumer
+        self.callback = callback
+        self.depth = depth
+        self._spec = (sub.msg_type, sub.qos_profile, sub.raw)
+        self._sent: Deque[bytes] = deque()
+        self._subscribed = False
+        self.handed = 0  # messages handed on directly
+        self.echoes = 0  # their copies from the topic, dropped
+        self.never_arrived = 0  # copies given up (a later one arrived, or too many awaited)
+        self.from_topic = 0  # messages of other publishers, taken from the topic
+        self.producer = producer
+        producer.downstream = self.send
+        self.watch()
+        self._timer = consumer.create_timer(watch_period, self.watch)
+
+    @property
+    def subscribed(self) -> bool:
+        """Whether the consumer subscribes to the topic now (an outside publisher is on it)."""
+        return self._subscribed
+
+    def send(self, data: bytes) -> None:
+        """Hand `data` (just published on the topic) to the consumer now."""
+        if self._subscribed:
+            sent = self._sent
+            sent.append(data)
+            if len(sent) > self.depth:
+                sent.popleft()
+                self.never_arrived += 1
+        self.handed += 1
+        self.callback(data)
+
+    def is_echo(self, data: bytes) -> bool:
+        """Whether `data` from the topic is this process's copy of a message handed on."""
+        sent = self._sent
+        if not sent:
+            return False
+        if sent[0] == data:
+            sent.popleft()
+            self.echoes += 1
+            return True
+        if data not in sent:
+            return False
+        # Earlier copies did not arrive (a queue overran): this one did.
+        while sent.popleft() != data:
+            self.never_arrived += 1
+        self.echoes += 1
+        return True
+
+    def topic_callback(self, data: bytes) -> None:
+        """Take a message from the topic unless it is the copy of one handed on."""
+        if self.is_echo(data):
+            return
+        self.from_topic += 1
+        self.callback(data)
+
+    def watch(self) -> None:
+        """Subscribe while a publisher other than the producer is on the topic, else not."""
+        consumer = self.consumer
+        outside = consumer.count_publishers(self.topic) > 1
+        mine = [s for s in consumer.subscriptions if s.topic_name == self.topic]
+        ours = [s for s in mine if s.callback == self.topic_callback]
+        for sub in mine:
+            # The consumer's own (it subscribes again after a lifecycle re-configure).
+            if not outside or sub not in ours:
+                consumer.destroy_subscription(sub)
+        if outside and not ours:
+            msg_type, qos, raw = self._spec
+            self._sent.clear()  # copies of what was sent before it do not come
+            consumer.create_subscription(msg_type, self.topic, self.topic_callback, qos,
+                                         raw=raw)
+        self._subscribed = outside
+
+    def close(self) -> None:
+        """Unchain: the producer no longer hands on; the consumer subscribes as before."""
+        if self.producer.downstream == self.send:
+            self.producer.downstream = None
+        self.consumer.destroy_timer(self._timer)
+        for sub in [s for s in self.consumer.subscriptions if s.topic_name == self.topic]:
+            self.consumer.destroy_subscription(sub)
+        msg_type, qos, raw = self._spec
+        self.consumer.create_subscription(msg_type, self.topic, self.callback, qos, raw=raw)
+        self._subscribed = False
+        self._sent.clear()
+
+    def counts(self) -> dict:
+        """Handed on, copies dropped, copies given up, taken from other publishers."""
+        return {'handed': self.handed, 'echoes': self.echoes,
+                'never_arrived': self.never_arrived, 'from_topic': self.from_topic,
+                'subscribed': self._subscribed}
+
+
+def _subscription(node, topic: str):
+    for sub in node.subscriptions:
+        if sub.topic_name.rsplit('/', 1)[-1] == topic:
+            return sub
+    raise ValueError(f'{node.get_name()} has no subscription to {topic} to chain')
+
+
+def chain_direct(trajectory, ik, dynamics, motor) -> List[DirectLink]:
+    """Chain the four steps in one process (motor_node configured: it subscribes then)."""
+    return [DirectLink(trajectory, ik, TOOL_SETPOINT, ik.tool_setpoint_callback),
+            DirectLink(ik, dynamics, JOINT_COMMANDS, dynamics.joint_commands_callback),
+            DirectLink(dynamics, motor, TORQUE_COMMANDS, motor.torque_commands_callback)]
+
+
+def unchain(links: Sequence[DirectLink]) -> None:
+    """Undo chain_direct: every step takes its input from its topic again."""
+    for hop in links:
+        hop.close()
