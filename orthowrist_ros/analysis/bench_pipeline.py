@@ -361,16 +361,21 @@ def _probe_node_class():
 class CallbackCpu:
     """Thread CPU time spent in each node's callbacks (single process).
 
-    Wraps `callback` of every subscription, timer and service of the nodes; `rewrap()` picks
-    up entities created later (the recorder subscribes as it discovers topics).
+    Wraps `callback` of every subscription, timer and service of the nodes, and the step each
+    DirectLink hands on to (a chained step runs inside its producer's callback); a callback's
+    time excludes the wrapped callbacks it calls, so each step counts only its own work.
+    `rewrap()` picks up entities created later (the recorder subscribes as it discovers).
     """
 
-    def __init__(self, nodes: Sequence) -> None:
-        """Account the callbacks of `nodes` under their names."""
+    def __init__(self, nodes: Sequence, links: Sequence = ()) -> None:
+        """Account the callbacks of `nodes` (and of chained `links`) under their names."""
         self.nodes = list(nodes)
         self.cpu_ns: Dict[str, int] = {n.get_name(): 0 for n in self.nodes}
         self.calls: Dict[str, int] = {n.get_name(): 0 for n in self.nodes}
         self.max_ns: Dict[str, int] = {n.get_name(): 0 for n in self.nodes}
+        self._inner = [0]  # time of wrapped callbacks called by the running one [ns]
+        for hop in links:
+            hop.callback = self._wrap(hop.consumer.get_name(), hop.callback)
         self.rewrap()
 
     def rewrap(self) -> None:
@@ -392,17 +397,22 @@ class CallbackCpu:
 
     def _wrap(self, name: str, callback: Callable) -> Callable:
         cpu_ns, calls, max_ns, clock = self.cpu_ns, self.calls, self.max_ns, time.thread_time_ns
+        inner = self._inner
 
         def timed(*args):
+            outer = inner[0]
+            inner[0] = 0
             start = clock()
             try:
                 return callback(*args)
             finally:
                 spent = clock() - start
-                cpu_ns[name] += spent
+                own = spent - inner[0]
+                inner[0] = outer + spent
+                cpu_ns[name] += own
                 calls[name] += 1
-                if spent > max_ns[name]:
-                    max_ns[name] = spent
+                if own > max_ns[name]:
+                    max_ns[name] = own
         timed._bench_cpu = True
         return timed
 
@@ -540,7 +550,8 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                        record: bool = False, rss_interval_s: float = 0.0,
                        bag_dir: Optional[str] = None, warmup_s: float = 1.0,
                        recorder_thread: bool = False, realtime=None,
-                       recorder_process: bool = False) -> dict:
+                       recorder_process: bool = False, chain: str = 'direct',
+                       floor: bool = False, floor_duration_s: Optional[float] = None) -> dict:
     """Run the pipeline for duration_s [s] at rate_hz [Hz]; return its figures.
 
     executor: 'events' or 'single' (for the single process, and for the node processes).
@@ -554,6 +565,11 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
     realtime: nodes.realtime.RealtimeOptions for the one process (CPU affinity, busy polling,
     helper threads at SCHED_FIFO), as wrist_bringup's parameters of the same names set them.
     warmup_s: seconds of running before the measured window starts (start-up transients).
+    chain: 'direct' (each step hands its output to the next in the process, bringup's
+    default) or 'topics' (for the single process).
+    floor: also run the bare 3-hop chain (bench_floor_chain) before and after the pipeline,
+    floor_duration_s each (default half of duration_s), in this process on the same
+    executor and real-time set-up; 'floor' holds both and the pipeline's ratios to them.
     Returns the probe figures (`StampProbe.result`), 'cpu' per node, 'recorder' (its
     received/written counts), 'rss' (when sampled), 'mode', 'executor', 'machine', ...
     """
@@ -579,7 +595,12 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                                 autostart=not multiprocess)
     with tempfile.TemporaryDirectory(prefix='orthowrist_bench_') as tmp:
         bags = bag_dir or tmp
+        floors = []
+        floor_s = duration_s / 2.0 if floor_duration_s is None else floor_duration_s
         try:
+            if floor:
+                floors.append(_run_floor(context, rate_hz, floor_s, executor, setup,
+                                         make_executor, warmup_s))
             if multiprocess:
                 result = _run_multiprocess(context, rate_hz, duration_s, executor, domain,
                                            bin_dir, overrides, record, bags, rss_interval_s,
@@ -589,10 +610,16 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                 result = _run_single(context, rate_hz, duration_s, executor, overrides,
                                      record and not separate, bags, rss_interval_s,
                                      warmup_s, make_executor, recorder_thread, setup,
-                                     (domain, bin_dir) if separate else None)
+                                     (domain, bin_dir) if separate else None, chain)
+            if floor:
+                floors.append(_run_floor(context, rate_hz, floor_s, executor, setup,
+                                         make_executor, warmup_s))
         finally:
             rclpy.try_shutdown(context=context)
-    result.update({'mode': 'multiprocess' if multiprocess else 'single process',
+    if floors:
+        result['floor'] = _versus_floor(result, floors)
+    result.update({'chain': None if multiprocess else chain,
+                   'mode': 'multiprocess' if multiprocess else 'single process',
                    'executor': executor, 'rate_hz_requested': rate_hz,
                    'duration_s': duration_s, 'record': record, 'domain_id': domain,
                    'recorder_thread': bool(record and recorder_thread and not multiprocess),
@@ -605,29 +632,20 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
     return result
 
 
-def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str) -> list:
-    """Build the pipeline nodes in this process, composed as bringup.Suite does (no summary)."""
+def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str,
+                 chain: str = 'direct'):
+    """Build the pipeline as wrist_bringup composes it (bringup.Suite).
+
+    Without the summary's subscriptions (the probe measures); the recorder writes into `bags`.
+    """
     from rclpy.parameter import Parameter
 
-    from ..nodes.dynamics_node import DynamicsNode
-    from ..nodes.ik_node import IkNode
-    from ..nodes.motor_node import MotorNode
-    from ..nodes.trajectory_node import TrajectoryNode
+    from ..nodes.bringup import Suite
 
-    def args(name):
-        own = [Parameter(k, value=v) for k, v in overrides.get(name, {}).items()]
-        return dict(context=context, parameter_overrides=own)
-    motor = MotorNode(**args('motor_node'))
-    nodes = [motor, DynamicsNode(**args('dynamics_node')), IkNode(**args('ik_node'))]
-    if record:
-        from ..nodes.recorder_node import RecorderNode
-        nodes.append(RecorderNode(context=context, parameter_overrides=[
-            Parameter('output_dir', value=bags)]))
-    motor.trigger_configure()
-    motor.trigger_activate()
-    # Last, so that its autostart finds the motor holding and everything subscribed.
-    nodes.append(TrajectoryNode(**args('trajectory_node')))
-    return nodes
+    own = {name: [Parameter(k, value=v) for k, v in values.items()]
+           for name, values in overrides.items()}
+    own['recorder'] = [Parameter('output_dir', value=bags)]
+    return Suite(context, own, record=record, chain=chain, summary=False)
 
 
 class _Spinner:
@@ -663,7 +681,7 @@ class _Spinner:
 
 def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
                 rss_interval_s, warmup_s, make_executor, recorder_thread, setup,
-                recorder_process=None) -> dict:
+                recorder_process=None, chain='direct') -> dict:
     # recorder_process: (domain, bin_dir) to run recorder_node as its own process.
     procs: List[subprocess.Popen] = []
     if recorder_process is not None:
@@ -685,13 +703,14 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
             waiter.shutdown(timeout_sec=0.5)
             if 'recorder' not in probe.get_node_names():
                 raise RuntimeError('the recorder process did not come up: ' + _tails(procs))
-        nodes = _build_suite(context, overrides, record, bags)
+        suite = _build_suite(context, overrides, record, bags, chain)
     except BaseException:
         setup.stop()
         _stop_processes(procs)
         raise
-    recorder = next((n for n in nodes if n.get_name() == 'recorder'), None)
-    cpu = CallbackCpu(nodes)
+    nodes = suite.nodes
+    recorder = suite.recorder
+    cpu = CallbackCpu(nodes, suite.links)
     ex = make_executor(context, executor)
     spinner = None
     pipeline = [probe] + nodes
@@ -759,8 +778,9 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
             recorder_report = recorder.close()
         for node in pipeline:
             ex.remove_node(node)
-        for node in [probe] + nodes:
-            node.destroy_node()
+        suite.recorder = None  # closed above
+        suite.destroy()
+        probe.destroy_node()
         ex.shutdown(timeout_sec=0.5)
         setup.stop()
         if procs:
@@ -768,6 +788,53 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
     if recorder_report is not None:
         result['recorder'] = _recorder_figures(recorder_report)
     return result
+
+
+def _run_floor(context, rate_hz, duration_s, executor, setup, make_executor,
+               warmup_s) -> dict:
+    """Measure the bare 3-hop chain (bench_floor_chain) with the probe, as the pipeline."""
+    from .bench_floor_chain import build_floor_chain
+
+    setup.start(time.monotonic())
+    probe = _probe_node_class()(rate_hz, context=context)
+    nodes = build_floor_chain(context, rate_hz)
+    ex = make_executor(context, executor)
+    for node in [probe] + nodes:
+        ex.add_node(node)
+    try:
+        _spin_for(ex, warmup_s, setup=setup)
+        from ..nodes.messages import settle_gc
+        settle_gc()
+        probe.start_window()
+        wall0, proc0 = time.monotonic(), time.process_time()
+        _spin_for(ex, duration_s, setup=setup)
+        wall, proc = time.monotonic() - wall0, time.process_time() - proc0
+        probe.stop_window()
+        _spin_for(ex, 0.5)
+        r = probe.result()
+    finally:
+        for node in [probe] + nodes:
+            ex.remove_node(node)
+            node.destroy_node()
+        ex.shutdown(timeout_sec=0.5)
+        setup.stop()
+    return {'duration_s': duration_s, 'cycles': r['cycles'], 'lost_total': r['lost_total'],
+            'latency_ms': r['latency_ms'], 'latency_by_topic_ms': r['latency_by_topic_ms'],
+            'process_cpu_percent': 100.0 * proc / wall}
+
+
+def _versus_floor(result: dict, floors: Sequence[dict]) -> dict:
+    """Put the pipeline's p99 and late share beside the floor's (the worse of before / after)."""
+    p99 = max(f['latency_ms']['p99'] for f in floors)
+    late = max(f['cycles']['late_or_missed_percent'] for f in floors)
+    mine_p99 = result['latency_ms']['p99']
+    mine_late = result['cycles']['late_or_missed_percent']
+    return {'runs': {name: f for name, f in zip(('before', 'after'), floors)},
+            'p99_ms': p99, 'late_or_missed_percent': late,
+            'pipeline_p99_ms': mine_p99, 'pipeline_late_or_missed_percent': mine_late,
+            'p99_ratio': mine_p99 / p99 if p99 > 0 else math.nan,
+            'late_difference_pp': mine_late - late,
+            'late_ratio': mine_late / late if late > 0 else math.nan}
 
 
 def _recorder_figures(report: dict) -> dict:

@@ -95,7 +95,8 @@ def _add_recorder(suites: 'argparse._SubParsersAction') -> None:
 
 def _pipeline_lines(r: Dict[str, Any]) -> List[str]:
     m, c, cyc = r['machine'], r['cpu'], r['cycles']
-    lines = [f"pipeline bench: {r['mode']}, {r['executor']} executor, "
+    chain = f", chain {r['chain']}" if r.get('chain') else ''
+    lines = [f"pipeline bench: {r['mode']}{chain}, {r['executor']} executor, "
              f"{r['rate_hz_requested']:g} Hz for {r['duration_s']:g} s"
              f"{' with the recorder' if r['record'] else ''} ({m['nproc']} CPUs, "
              f"{m['cpu_model']}, Python {m['python']}, rclpy {m['rclpy']})"]
@@ -123,6 +124,19 @@ def _pipeline_lines(r: Dict[str, Any]) -> List[str]:
     lines.append(f'  CPU (% of one core): {nodes}; total {total:.1f} %'
                  + (f", executor + middleware {c['executor_overhead_percent']:.1f} %"
                     if 'executor_overhead_percent' in c else ''))
+    cpu_nodes = [(k, v) for k, v in c['nodes'].items() if v.get('calls')]
+    if cpu_nodes:
+        lines.append('  per step (us per call, own work): ' + ', '.join(
+            f"{k} {v['us_per_call']:.1f}" for k, v in cpu_nodes))
+    if 'floor' in r:
+        f = r['floor']
+        runs = ', '.join(f"{name} p99 {x['latency_ms']['p99']:.3f} ms, "
+                         f"{x['cycles']['late_or_missed_percent']:.3f} % late"
+                         for name, x in f['runs'].items())
+        lines.append(f'  floor (bare 3-hop chain, no work): {runs}')
+        lines.append(f"  pipeline / floor: p99 {f['pipeline_p99_ms']:.3f} / {f['p99_ms']:.3f} "
+                     f"ms = {f['p99_ratio']:.2f}x; late {f['pipeline_late_or_missed_percent']:.3f}"
+                     f" / {f['late_or_missed_percent']:.3f} % ({f['late_difference_pp']:+.3f} pp)")
     if 'recorder' in r:
         rec = r['recorder']
         lines.append(f"  recorder: received {rec['received']}, written {rec['written']}, "
@@ -175,7 +189,8 @@ def _pipeline(args: argparse.Namespace) -> int:
                            domain_id=_domain_of(args), record=args.record,
                            rss_interval_s=args.rss_interval,
                            recorder_thread=args.recorder_thread, realtime=_realtime_of(args),
-                           recorder_process=args.recorder_process)
+                           recorder_process=args.recorder_process, chain=args.chain,
+                           floor=args.floor)
     ok, why = sustained(r)
     r['meets_targets'] = ok
     r['targets_missed'] = why
@@ -205,6 +220,12 @@ def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
                    help='sample the RSS every this many seconds (0: not)')
     p.add_argument('--max-rate', metavar='HZ,HZ,...',
                    help='run each rate; report the highest one sustained')
+    p.add_argument('--chain', choices=('direct', 'topics'), default='direct',
+                   help='one process: each step hands its output to the next (direct, as '
+                        "wrist_bringup's default) or sends it over its topic")
+    p.add_argument('--floor', action='store_true',
+                   help='also run a bare 3-hop chain of the same message sizes, no work, '
+                        'before and after (half the duration each), and report the ratios')
     _add_realtime_arguments(p)
     _add_ros_arguments(p)
     p.set_defaults(func=_pipeline)

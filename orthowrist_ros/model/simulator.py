@@ -23,6 +23,7 @@ Pair = Tuple[float, float]
 
 METHODS = ('euler', 'rk4')
 MIN_INTERNAL_RATE = 1000.0  # [Hz]: one substep per command of the 1 kHz chain
+SPAN_TOLERANCE = 1e-3  # substeps up to 0.1 % longer than 1 / internal_rate
 
 
 class CommandReference:
@@ -147,7 +148,9 @@ class WristSimulator:
         report = StepReport()
         if not span > 0.0:
             return report
-        n = int(math.ceil(span * self.internal_rate - 1e-9))
+        # Stamps as float seconds since the epoch resolve ~0.24 us: a 1 ms span may read as
+        # 1.00024 ms, which must not cost a second substep.
+        n = max(1, int(math.ceil(span * self.internal_rate - SPAN_TOLERANCE)))
         dt = span / n
         drive, point = self.drive, self.point
         servo, friction = drive.servo, drive.friction.torque

@@ -4,12 +4,17 @@
 
 builds trajectory_node, ik_node, dynamics_node, motor_node (configured and activated),
 the recorder (when `record` is true and orthowrist_ros.nodes.recorder_node is importable) and
-this node, `wrist_bringup`, which watches the topics for the summary. Parameter files reach
+this node, `wrist_bringup`, which watches the topics for the summary. With `chain` direct (the
+default) the four steps are chained in the process (nodes/chain.py): the trajectory tick runs
+the IK, the dynamics and the motor in its callback, every topic still published; `topics`
+sends each message over its topic to the next step instead. Parameter files reach
 every node of the process (`/**` sections and per-node sections). It runs until SIGINT /
 SIGTERM or, with `duration` > 0, for that many seconds of node time, then prints the summary:
 messages per topic, peak joint rates and torques, saturation counts, the RMS tracking error
 of the measured actuator angles against the commanded ones (paired by set-point stamp) and
-the set-point to torque-command latency.
+the set-point to torque-command latency, that of the first STARTUP_S of commands (imports,
+discovery, the recorder subscribing, the first pass of every code path) apart from the steady
+state after it.
 """
 
 import json
@@ -23,6 +28,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..model.actuators import TrackingError
 from ..model.kinematics import JOINT_NAMES
+from .chain import chain_direct, CHAINS, DirectLink, unchain
 from .diagnostics import LEVEL_NAMES, level_of
 from .dynamics_node import DynamicsNode
 from .ik_node import IkNode
@@ -40,12 +46,17 @@ SPECS = (
     Spec('record', True, 'Record every topic with the recorder node (when available)'),
     Spec('executor', 'events', 'Executor of the process',
          choices=('events', 'single')),
+    Spec('chain', 'direct', 'direct: each step hands its output to the next in the process; '
+         'topics: over the topics', choices=CHAINS),
     Spec('summary_json', False, 'Print the summary as JSON instead of text'),
     Spec('cpu', -1, 'CPU for every thread of the process (-1: unchanged)', -1, 4095),
     Spec('busy_poll', False, 'The executor polls without sleeping (a whole CPU busy)'),
     Spec('helper_thread_priority', 0, 'SCHED_FIFO priority of every thread but the '
          "executor's (0: unchanged)", 0, 99),
 )
+
+
+STARTUP_S = 1.0  # [s] of torque commands reported apart as the start-up
 
 
 def realtime_options(values) -> RealtimeOptions:
@@ -62,8 +73,9 @@ def _realtime_reason(values) -> Optional[str]:
 class SummaryNode(Node):
     """Counts messages and collects peaks, tracking error and latency for the summary."""
 
-    def __init__(self, node_name: str = 'wrist_bringup', **kwargs) -> None:
-        """Declare the bringup parameters and subscribe to the suite's topics."""
+    def __init__(self, node_name: str = 'wrist_bringup', subscribe: bool = True,
+                 **kwargs) -> None:
+        """Declare the bringup parameters and (subscribe) subscribe to the suite's topics."""
         super().__init__(node_name, **kwargs)
         self.params = NodeParameters(self, SPECS, shared=False, check=_realtime_reason)
         self.counts = {t: 0 for t in (TOOL_SETPOINT, JOINT_COMMANDS, TORQUE_COMMANDS,
@@ -75,10 +87,14 @@ class SummaryNode(Node):
         self._commanded: Dict[int, tuple] = {}
         self._measured: Dict[int, tuple] = {}
         self.tracking = TrackingError()
-        self.latency_ns: List[int] = []
+        self.latency_ns: List[int] = []  # steady state: after the first STARTUP_S
+        self.startup_latency_ns: List[int] = []
+        self._first_command_ns: Optional[int] = None
         self.worst: Dict[str, int] = {}
         self.first_time: Optional[float] = None
         self.last_time: Optional[float] = None
+        if not subscribe:
+            return
         # As bytes, as the pipeline's nodes take them (messages.read_*_data): this node sees
         # every message of the chain, four typed conversions a cycle otherwise.
         self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
@@ -118,7 +134,13 @@ class SummaryNode(Node):
         if reason is not None:
             return
         stamp = stamp_pair_nanoseconds(pair)
-        self.latency_ns.append(self._now_ns() - stamp)
+        if self._first_command_ns is None:
+            self._first_command_ns = stamp
+        latency = self._now_ns() - stamp
+        if stamp - self._first_command_ns < STARTUP_S * 1e9:
+            self.startup_latency_ns.append(latency)
+        else:
+            self.latency_ns.append(latency)
         measured = self._measured.pop(stamp, None)
         if measured is None:
             self._commanded[stamp] = values[0:2]
@@ -166,6 +188,7 @@ class SummaryNode(Node):
         span = ((self.last_time - self.first_time) if self.first_time is not None
                 and self.last_time is not None else 0.0)
         lat = sorted(self.latency_ns)
+        start = sorted(self.startup_latency_ns)
         out = {
             'messages': dict(self.counts),
             'setpoint_span_s': span,
@@ -176,9 +199,9 @@ class SummaryNode(Node):
             'tracking_rms_rad': dict(zip(JOINT_NAMES[:2], self.tracking.rms)),
             'tracking_max_rad': dict(zip(JOINT_NAMES[:2], self.tracking.max)),
             'tracking_pairs': self.tracking.pairs,
-            'latency_setpoint_to_torque_ms': {
-                'p50': _percentile(lat, 50) * 1e-6, 'p99': _percentile(lat, 99) * 1e-6,
-                'max': (lat[-1] * 1e-6 if lat else math.nan)},
+            'latency_setpoint_to_torque_ms': _latency_ms(lat),
+            'startup_latency_setpoint_to_torque_ms': dict(_latency_ms(start),
+                                                          first_s=STARTUP_S),
             'worst_diagnostics': {k: LEVEL_NAMES[v] for k, v in sorted(self.worst.items())
                                   if v > 0},
         }
@@ -193,6 +216,11 @@ class SummaryNode(Node):
                     'speed': dict(zip(JOINT_NAMES[:2], node.speed_limited)),
                     'controlled_stops': node.stops}
         return out
+
+
+def _latency_ms(lat: Sequence[int]) -> dict:
+    return {'p50': _percentile(lat, 50) * 1e-6, 'p99': _percentile(lat, 99) * 1e-6,
+            'max': (lat[-1] * 1e-6 if lat else math.nan), 'count': len(lat)}
 
 
 def _percentile(values: Sequence[int], p: float) -> float:
@@ -219,8 +247,12 @@ def format_summary(s: dict) -> str:
               row('tracking max [mrad]', {k: v * 1e3 for k, v in s['tracking_max_rad'].items()},
                   '{:.4f}')]
     lat = s['latency_setpoint_to_torque_ms']
-    lines.append(f"  latency set-point -> torque command [ms]: p50 {lat['p50']:.3f}, "
-                 f"p99 {lat['p99']:.3f}, max {lat['max']:.3f}")
+    start = s['startup_latency_setpoint_to_torque_ms']
+    lines.append('  latency set-point -> torque command [ms], steady state (after the first '
+                 f"{start['first_s']:g} s): p50 {lat['p50']:.3f}, p99 {lat['p99']:.3f}, "
+                 f"max {lat['max']:.3f}")
+    lines.append(f"  the same in the first {start['first_s']:g} s (start-up): p50 "
+                 f"{start['p50']:.3f}, p99 {start['p99']:.3f}, max {start['max']:.3f}")
     if 'dynamics_saturation_counts' in s:
         lines.append('  dynamics_node samples above limit / rating: ' + ', '.join(
             f"{k.split(': ')[1]} {v['above_limit']}/{v['above_warn']}"
@@ -238,27 +270,35 @@ def format_summary(s: dict) -> str:
 
 
 class Suite:
-    """The nodes of one process: build, run, summarise, destroy."""
+    """The nodes of one process: build, chain, run, summarise, destroy."""
 
     def __init__(self, context=None, overrides: Optional[Dict[str, list]] = None,
-                 record: Optional[bool] = None) -> None:
+                 record: Optional[bool] = None, chain: Optional[str] = None,
+                 summary: bool = True) -> None:
         """Create every node on `context` (default context when None).
 
         overrides: {node name: [rclpy Parameter, ...]} on top of the parameter files.
         record: force the recorder on/off (default: the `record` parameter).
+        chain: 'direct' or 'topics' (default: the `chain` parameter).
+        summary: False leaves the summary's subscriptions out (the bench has its probe); the
+        node still holds the bringup parameters.
         """
         overrides = overrides or {}
         kw = {} if context is None else {'context': context}
 
         def args(name):
             return dict(kw, parameter_overrides=overrides.get(name, []))
-        self.summary_node = SummaryNode(**args('wrist_bringup'))
+        self.summary_node = SummaryNode(**args('wrist_bringup'), subscribe=summary)
+        params = self.summary_node.params
+        self.chain = params['chain'] if chain is None else chain
+        if self.chain not in CHAINS:
+            raise ValueError(f'chain must be one of {CHAINS}, got {self.chain!r}')
         self.motor = MotorNode(**args('motor_node'))
         self.dynamics = DynamicsNode(**args('dynamics_node'))
         self.ik = IkNode(**args('ik_node'))
         self.nodes: List[Node] = [self.summary_node, self.motor, self.dynamics, self.ik]
         self.recorder = None
-        if record if record is not None else self.summary_node.params['record']:
+        if record if record is not None else params['record']:
             try:
                 from .recorder_node import RecorderNode
             except ImportError as exc:
@@ -268,19 +308,29 @@ class Suite:
                 self.nodes.append(self.recorder)
         self.motor.trigger_configure()
         self.motor.trigger_activate()
-        # Last, so that an autostart finds the motor holding and everything subscribed.
+        # Last, so that an autostart finds the motor holding and everything subscribed; the
+        # chain before its first tick can run (the timer runs only when spun).
         self.trajectory = TrajectoryNode(**args('trajectory_node'))
         self.nodes.append(self.trajectory)
+        self.links: List[DirectLink] = []
+        if self.chain == 'direct':
+            self.links = chain_direct(self.trajectory, self.ik, self.dynamics, self.motor)
 
     def summary(self) -> dict:
         """Summary of the run so far."""
-        return self.summary_node.summary(self.nodes)
+        out = self.summary_node.summary(self.nodes)
+        out['chain'] = self.chain
+        if self.links:
+            out['direct_links'] = {hop.topic: hop.counts() for hop in self.links}
+        return out
 
     def destroy(self) -> Optional[dict]:
         """Close the recorder (returns its report) and destroy every node."""
         report = None
         if self.recorder is not None:
             report = self.recorder.close()
+        unchain(self.links)
+        self.links = []
         for node in self.nodes:
             node.destroy_node()
         return report
