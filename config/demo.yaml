@@ -19,5 +19,5 @@ motor_node:
   ros__parameters:
     rate: 1000.0
     internal_rate: 1000.0
-    integrator: rk4
+    integrator: rk2
     feed_forward: true

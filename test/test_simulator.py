@@ -72,7 +72,7 @@ def test_substeps_follow_internal_rate_and_time_is_explicit():
     with pytest.raises(ValueError, match='internal rate'):
         WristSimulator(MODEL, _drive(), 500.0)
     with pytest.raises(ValueError, match='integration method'):
-        WristSimulator(MODEL, _drive(), 1000.0, method='rk2')
+        WristSimulator(MODEL, _drive(), 1000.0, method='rk3')
 
 
 def _sine_command(t, amp=0.3, freq=1.5):
@@ -170,7 +170,7 @@ def test_rk4_with_one_substep_per_command_matches_fine_integration():
     drive = _drive(friction=friction, compensation=friction)
     finals = {}
     for rate, method in ((1000.0, 'rk4'), (20000.0, 'rk4'), (5000.0, 'euler'),
-                         (20000.0, 'euler')):
+                         (20000.0, 'euler'), (1000.0, 'rk2')):
         sim = WristSimulator(MODEL, drive, rate, q=_sine_command(0.0)[0],
                              qd=_sine_command(0.0)[1], method=method)
         worst = 0.0
@@ -183,8 +183,29 @@ def test_rk4_with_one_substep_per_command_matches_fine_integration():
         finals[(rate, method)] = (np.array(sim.position + sim.velocity), worst)
     rk4_fine = finals[(20000.0, 'rk4')][0]
     assert np.abs(finals[(1000.0, 'rk4')][0][:2] - rk4_fine[:2]).max() < 1e-6
+    # Heun (motor_node's default) closer to it than 20 Euler substeps.
+    e_rk2 = np.abs(finals[(1000.0, 'rk2')][0][:2] - rk4_fine[:2]).max()
     e5 = np.abs(finals[(5000.0, 'euler')][0][:2] - rk4_fine[:2]).max()
     e20 = np.abs(finals[(20000.0, 'euler')][0][:2] - rk4_fine[:2]).max()
     assert 2.5 < e5 / e20 < 5.5  # first order: 4x the substeps, ~1/4 of the error
+    assert e_rk2 < e20
     # It really tracks the sine (to a fraction of a milliradian) with one substep per ms.
     assert finals[(1000.0, 'rk4')][1] < 1e-3
+
+
+@pytest.mark.parametrize('method', ['rk2', 'rk4'])
+def test_one_substep_per_command_settles_at_rest_without_ringing(method):
+    # The Coulomb friction's tanh is stiff near rest (0.3 N m over 0.01 rad/s on ~0.015 kg m^2):
+    # one RK step per ms there rings; the simulator takes two while a rate is near zero.
+    from orthowrist_ros.model.actuators import Friction
+    friction = Friction(0.05, 0.3, 0.01)
+    drive = _drive(friction=friction, compensation=friction)
+    sim = WristSimulator(MODEL, drive, 1000.0, q=(0.2, -0.1), qd=(0.5, -0.4), method=method)
+    point = sim.point
+    hold = (0.25, -0.15)
+    tau = point.inverse(*hold, 0.0, 0.0, 0.0, 0.0)
+    ref = CommandReference(0.0, hold, (0.0, 0.0), tau)
+    substeps = [sim.advance(k * 1e-3, ref).substeps for k in range(1, 1001)]
+    assert max(abs(w) for w in sim.velocity) < 1e-6  # at rest, not a limit cycle
+    assert np.abs(np.subtract(sim.position, hold)).max() < 1e-3
+    assert 1 in substeps and 2 in substeps  # one while moving, two near rest

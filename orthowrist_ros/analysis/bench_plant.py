@@ -14,11 +14,10 @@ delivered torques [N m]. Cases:
 - `stop`: the commands cease at full speed; a command timeout later the drives brake along
   the controlled stop's jerk-limited profile (StopReference) and hold against gravity 0.5 s.
 
-Also the CPU time per 1 ms advance of each (median of repeats, this machine). Semi-implicit
-Euler is first order: 5 substeps leave 4.8e-5 rad, as much as the tracking error itself. RK4
-with one substep per command is within 1.6e-5 rad of 20 Euler substeps on the paths (the
-reference's own error: 5e-7 rad against RK4 at 20 kHz) at a quarter of the cost; motor_node
-uses it (`integrator` rk4, `internal_rate` 1000 Hz).
+Every candidate is also compared with a second method, RK4 at 20 kHz, against which the
+20-substep Euler reference is itself 1.6e-5 rad off (Euler is first order: the former default,
+5 substeps, is 4.8e-5 rad off, as much as the tracking error). Also the CPU time per 1 ms
+advance of each (median of repeats, this machine). The numbers are in the README.
 """
 
 import math
@@ -33,9 +32,9 @@ from ..model.simulator import CommandReference, StopReference, WristSimulator
 from ..model.trajectories import RampLimits, traj_two
 
 REFERENCE_RATE = 20000.0  # [Hz]: 20 substeps per 1 kHz command
-# (internal rate [Hz], method): 5 kHz Euler was the default before; rk4 at 1 kHz is now.
-CANDIDATES = ((1000.0, 'euler'), (2000.0, 'euler'), (5000.0, 'euler'), (1000.0, 'rk4'),
-              (2000.0, 'rk4'))
+# (internal rate [Hz], method): Euler at 5 kHz was the default before; Heun (rk2) at 1 kHz is.
+CANDIDATES = ((1000.0, 'euler'), (2000.0, 'euler'), (5000.0, 'euler'), (1000.0, 'rk2'),
+              (2000.0, 'rk2'), (1000.0, 'rk4'), (2000.0, 'rk4'))
 MACHINING_FORCE = (20.0, 0.0, 40.0)  # [N] in wrist_base, as bags/make_reference_bags.py
 COMMAND_RATE = 1000.0  # [Hz]
 STOP_AFTER = 1.0  # [s] of commands before the stop case's commands cease
@@ -140,17 +139,19 @@ def bench_plant(candidates: Sequence[tuple] = CANDIDATES) -> dict:
         'stop': (_commands(model, None, length, until=STOP_AFTER), None, 0.5),
     }
     out: Dict[str, dict] = {'reference_rate_hz': REFERENCE_RATE, 'reference_method': 'euler',
-                            'cases': {}}
+                            'second_method': 'rk4', 'cases': {}}
     for name, (commands, force, hold) in cases.items():
         truth = _run(model, drive, REFERENCE_RATE, commands, force, length, hold)
         second = _run(model, drive, REFERENCE_RATE, commands, force, length, hold, 'rk4')
         peak = max(max(abs(s[0]), abs(s[1])) for s in truth)
         rows = {}
         for rate, method in candidates:
-            rows[f'{method} {rate:g} Hz'] = _errors(
-                _run(model, drive, rate, commands, force, length, hold, method), truth)
+            states = _run(model, drive, rate, commands, force, length, hold, method)
+            rows[f'{method} {rate:g} Hz'] = {'vs_20_substeps': _errors(states, truth),
+                                             'vs_rk4_20_khz': _errors(states, second)}
         out['cases'][name] = {'commands': len(commands), 'peak_angle_rad': peak,
-                              'reference_error': _errors(truth, second), 'candidates': rows}
+                              'reference_vs_rk4_20_khz': _errors(truth, second),
+                              'candidates': rows}
     short = cases['traj2'][0][:500]
     out['cpu_us_per_command'] = {f'{method} {rate:g} Hz': _cpu_us(model, drive, rate, short,
                                                                   method)

@@ -21,9 +21,10 @@ from .kinematics import actuator_motion_point
 
 Pair = Tuple[float, float]
 
-METHODS = ('euler', 'rk4')
+METHODS = ('euler', 'rk2', 'rk4')
 MIN_INTERNAL_RATE = 1000.0  # [Hz]: one substep per command of the 1 kHz chain
 SPAN_TOLERANCE = 1e-3  # substeps up to 0.1 % longer than 1 / internal_rate
+STIFF_BAND = 3.0  # rates within this many friction smoothing speeds of zero: twice the substeps
 
 
 class CommandReference:
@@ -94,8 +95,8 @@ class WristSimulator:
                  method: str = 'euler') -> None:
         """Start at time t with actuator angles q [rad] and rates qd [rad/s].
 
-        method: 'euler' (semi-implicit, one model evaluation per substep) or 'rk4' (classical
-        Runge-Kutta, four per substep).
+        method: 'euler' (semi-implicit, one model evaluation per substep), 'rk2' (Heun, two)
+        or 'rk4' (classical Runge-Kutta, four).
         """
         if method not in METHODS:
             raise ValueError(f'integration method must be one of {METHODS}, got {method!r}')
@@ -151,6 +152,11 @@ class WristSimulator:
         # Stamps as float seconds since the epoch resolve ~0.24 us: a 1 ms span may read as
         # 1.00024 ms, which must not cost a second substep.
         n = max(1, int(math.ceil(span * self.internal_rate - SPAN_TOLERANCE)))
+        stiff = STIFF_BAND * self.drive.friction.smoothing_speed
+        if self.method != 'euler' and (-stiff < self.qd1 < stiff or -stiff < self.qd2 < stiff):
+            # Near rest the Coulomb friction's tanh is stiff (slope coulomb / smoothing speed,
+            # ~2000 1/s on the joint inertia): one RK step per ms rings there, two do not.
+            n *= 2
         dt = span / n
         drive, point = self.drive, self.point
         servo, friction = drive.servo, drive.friction.torque
@@ -159,7 +165,7 @@ class WristSimulator:
         sat1 = sat2 = lim1 = lim2 = 0
         t = self.t
         tau1 = tau2 = qdd1 = qdd2 = 0.0
-        rk4 = self.method == 'rk4'
+        rk4, rk2 = self.method == 'rk4', self.method == 'rk2'
 
         def acceleration(t, q1, q2, qd1, qd2):
             # The wrist's accelerations under the servo's torques at state (q, qd), time t.
@@ -192,6 +198,14 @@ class WristSimulator:
                 q2 += dt / 6.0 * (qd2 + 2.0 * w2 + 2.0 * x2 + y2)
                 qd1 += dt / 6.0 * (qdd1 + 2.0 * b1 + 2.0 * c1 + d1)
                 qd2 += dt / 6.0 * (qdd2 + 2.0 * b2 + 2.0 * c2 + d2)
+            elif rk2:
+                # Heun: an Euler predictor to the substep's end, then the mean slope.
+                e1, e2 = qd1 + dt * qdd1, qd2 + dt * qdd2
+                b1, b2 = acceleration(t + dt, q1 + dt * qd1, q2 + dt * qd2, e1, e2)
+                q1 += 0.5 * dt * (qd1 + e1)
+                q2 += 0.5 * dt * (qd2 + e2)
+                qd1 += 0.5 * dt * (qdd1 + b1)
+                qd2 += 0.5 * dt * (qdd2 + b2)
             else:
                 # Semi-implicit Euler: rates first, positions with the new rates.
                 qd1 += qdd1 * dt

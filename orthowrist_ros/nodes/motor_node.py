@@ -6,7 +6,7 @@ position [rad], velocity [rad/s], feed-forward torque [N m]) and publishes `join
 delivers at the joint [N m], passive joints 0).
 
 The wrist's closed-chain forward dynamics run in model/simulator.py at `internal_rate` with
-`integrator` (RK4 at 1 kHz by default, chosen by its error: analysis/bench_plant.py), with
+`integrator` (Heun at 1 kHz by default, chosen by its error: analysis/bench_plant.py), with
 the drive servo (PD on position and velocity plus the feed-forward, friction compensation),
 torque and speed saturation and gear friction of model/actuators.py.
 
@@ -57,8 +57,8 @@ SPECS = (
     Spec('rate', 1000.0, 'Simulation tick and joint_states rate without commands [Hz]',
          1.0, 10000.0),
     Spec('internal_rate', 1000.0, 'Integration and drive servo rate [Hz]', 1000.0, 100000.0),
-    Spec('integrator', 'rk4', 'Integration method of the simulated wrist',
-         choices=('rk4', 'euler')),
+    Spec('integrator', 'rk2', 'Integration method of the simulated wrist (rk2: Heun)',
+         choices=('rk2', 'rk4', 'euler')),
     Spec('kp', 400.0, 'Drive position gain [N m/rad] (26 Hz, critically damped with the '
          "default wrist's ~0.015 kg m^2 at the joint)", 0.0, 1.0e6),
     Spec('kd', 5.0, 'Drive velocity gain [N m s/rad]', 0.0, 1.0e5),
