@@ -1,0 +1,279 @@
+"""The chain's steps called in turn in one process (nodes/chain.py) against the same over topics.
+
+A feeder node stands in for trajectory_node: it publishes a reference bag's recorded
+set-point bytes on tool_setpoint and, chained, hands each to ik_node's callback as
+trajectory_node does. Direct and topic modes must regenerate the same torque_commands and
+joint_states, bit for bit; refusals stop the chain for that message alone and are counted once;
+a publisher outside the chain is still heard, once per message; and the bringup suite in
+direct mode still records every topic, one message per set-point on each.
+"""
+
+import itertools
+import os
+import struct
+from pathlib import Path
+from typing import Dict, List
+
+import pytest
+from rclpy.parameter import Parameter
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+BAG = Path(__file__).resolve().parent.parent / 'bags' / 'reference_traj2_r015_g45.mcap'
+_RUNS = itertools.count()
+BURST = 20  # set-points sent between two spins (well inside the 100-deep queues)
+
+
+def _stamp(data: bytes) -> int:
+    sec, nanosec = struct.unpack_from('<iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def _setpoints(n: int) -> List[bytes]:
+    from orthowrist_ros.bag.reader import BagReader
+
+    out = [m.data for m in BagReader(BAG).messages()
+           if m.channel.topic.lstrip('/') == 'tool_setpoint']
+    assert len(out) >= n
+    return out[:n]
+
+
+class _Chain:
+    """ik_node, dynamics_node, motor_node, a feeder and a collector in their own namespace."""
+
+    def __init__(self, context, direct: bool) -> None:
+        from rclpy.node import Node
+        from sensor_msgs.msg import JointState
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+        from orthowrist_ros.nodes.chain import chain_direct
+        from orthowrist_ros.nodes.dynamics_node import DynamicsNode
+        from orthowrist_ros.nodes.ik_node import IkNode
+        from orthowrist_ros.nodes.messages import COMMAND_QOS, make_executor
+        from orthowrist_ros.nodes.motor_node import MotorNode
+
+        # Own namespace: another test run on the machine may share the domain.
+        self.ns = f'/chain_{os.getpid()}_{next(_RUNS)}'
+        iso = {'context': context, 'namespace': self.ns,
+               'cli_args': ['--ros-args', '-r', f'/diagnostics:={self.ns}/diagnostics']}
+        self.ik = IkNode(**iso)
+        self.dynamics = DynamicsNode(**iso)
+        # A machine stalled for 50 ms must not stop one run's drives and not the other's.
+        self.motor = MotorNode(**iso, parameter_overrides=[
+            Parameter('command_timeout', value=10.0)])
+        self.motor.trigger_configure()
+        self.motor.trigger_activate()
+        self.feeder = Node('feeder', **iso)
+        self.feeder.downstream = None
+        self._pub = self.feeder.create_publisher(MultiDOFJointTrajectory, 'tool_setpoint',
+                                                 COMMAND_QOS)
+        self.sink = Node('sink', **iso)
+        self.torques: Dict[int, bytes] = {}
+        self.states: Dict[int, bytes] = {}
+        deep = 10000
+        self.sink.create_subscription(JointState, 'torque_commands',
+                                      lambda d: self.torques.__setitem__(_stamp(d), d), deep,
+                                      raw=True)
+        self.sink.create_subscription(JointState, 'joint_states',
+                                      lambda d: self.states.__setitem__(_stamp(d), d), deep,
+                                      raw=True)
+        self.links = (chain_direct(self.feeder, self.ik, self.dynamics, self.motor)
+                      if direct else [])
+        self.nodes = [self.ik, self.dynamics, self.motor, self.feeder, self.sink]
+        self.executor = make_executor(context)
+        for node in self.nodes:
+            self.executor.add_node(node)
+
+    def send(self, data: bytes) -> None:
+        """Publish one set-point and, chained, hand it on: what trajectory_node does."""
+        self._pub.publish(data)
+        if self.feeder.downstream is not None:
+            self.feeder.downstream(data)
+
+    def feed(self, spin, setpoints: List[bytes]) -> None:
+        """Send in bursts; after each, spin until the sink has the burst's answers."""
+        # The motor holding on its own ticks first, as in any run (the first command's
+        # joint_states carry the holding torque).
+        assert spin(self.executor, lambda: self.sink.count_publishers('joint_states') == 1
+                    and self.ik.count_publishers('tool_setpoint') >= 1
+                    and len(self.states) >= 2, 10.0)
+        for i in range(0, len(setpoints), BURST):
+            burst = setpoints[i:i + BURST]
+            for data in burst:
+                self.send(data)
+            stamps = [_stamp(d) for d in burst]
+            assert spin(self.executor, lambda: all(
+                s in self.torques and s in self.states for s in stamps), 10.0)
+
+    def destroy(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        for node in self.nodes:
+            node.destroy_node()
+
+
+def _values(chain: _Chain, stamps) -> Dict[int, tuple]:
+    from orthowrist_ros.nodes.messages import read_joint_state_data, read_torque_command_data
+
+    out = {}
+    for s in stamps:
+        reason, _, tau = read_torque_command_data(chain.torques[s])
+        assert reason is None
+        reason, _, pos, vel, eff = read_joint_state_data(chain.states[s])
+        assert reason is None
+        out[s] = (tuple(tau), tuple(pos), tuple(vel), tuple(eff))
+    return out
+
+
+def test_direct_and_topic_modes_give_the_same_commands_and_states(ros_context, spin):
+    setpoints = _setpoints(1500)
+    stamps = [_stamp(d) for d in setpoints]
+    results = {}
+    for direct in (False, True):
+        chain = _Chain(ros_context, direct)
+        try:
+            chain.feed(spin, setpoints)
+            results[direct] = _values(chain, stamps)
+            assert chain.dynamics.published == chain.motor.received == len(setpoints)
+            if direct:
+                # Nothing outside the chain publishes set-points: no subscription, no copy.
+                assert [hop.counts()['subscribed'] for hop in chain.links] == [False] * 3
+                assert all(hop.handed == len(setpoints) for hop in chain.links)
+        finally:
+            chain.destroy()
+    assert results[True] == results[False]  # exact, every value of every message
+    moving = [v for v in results[True].values() if abs(v[1][0]) > 0.1]
+    assert len(moving) > 500  # the bag's Traj II, not a resting wrist
+
+
+@pytest.mark.parametrize('direct', [False, True])
+def test_a_refused_setpoint_stops_the_chain_for_that_message_and_counts_once(
+        ros_context, domain_id, spin, direct):
+    import rclpy
+    from rclpy.context import Context
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from orthowrist_ros.nodes.messages import COMMAND_QOS
+
+    setpoints = _setpoints(200)
+    chain = _Chain(ros_context, direct)
+    # A publisher outside the chain (another participant): chained, ik_node subscribes, so
+    # this process's copies of the set-points reach it too and must not be taken again.
+    other = Context()
+    rclpy.init(context=other, domain_id=domain_id)
+    outsider = rclpy.create_node('outsider', namespace=chain.ns, context=other)
+    outsider.create_publisher(MultiDOFJointTrajectory, 'tool_setpoint', COMMAND_QOS)
+    try:
+        if direct:
+            assert spin(chain.executor, lambda: chain.links[0].subscribed, 10.0)
+        chain.feed(spin, setpoints[:100])
+        # The 50th set-point again: out of order now, refused by ik_node.
+        chain.send(setpoints[49])
+        chain.feed(spin, setpoints[100:])
+        spin(chain.executor, lambda: False, 0.3)  # any late copy would arrive meanwhile
+        assert chain.ik.input.rejected == 1, chain.ik.input.rejected_by
+        assert chain.ik.input.rejected_by == {'out_of_order': 1}
+        assert chain.ik.published == chain.dynamics.published == 200
+        assert chain.motor.received == 200 and len(chain.torques) == 200
+        assert chain.dynamics.commands.rejected == chain.motor.input.rejected == 0
+        if direct:
+            hop = chain.links[0]
+            assert hop.handed == 201 and hop.from_topic == 0
+            assert hop.echoes + hop.never_arrived == 201
+    finally:
+        outsider.destroy_node()
+        rclpy.shutdown(context=other)
+        chain.destroy()
+
+
+def test_an_outside_setpoint_is_taken_once(ros_context, domain_id, spin):
+    import rclpy
+    from rclpy.context import Context
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from orthowrist_ros.nodes.messages import COMMAND_QOS
+
+    setpoints = _setpoints(150)
+    chain = _Chain(ros_context, direct=True)
+    other = Context()
+    rclpy.init(context=other, domain_id=domain_id)
+    outsider = rclpy.create_node('outsider', namespace=chain.ns, context=other)
+    pub = outsider.create_publisher(MultiDOFJointTrajectory, 'tool_setpoint', COMMAND_QOS)
+    hop = chain.links[0]
+    try:
+        assert spin(chain.executor, lambda: hop.subscribed, 10.0)
+        assert spin(chain.executor, lambda: pub.get_subscription_count() >= 1, 10.0)
+        for i in range(0, len(setpoints), BURST):
+            burst = setpoints[i:i + BURST]
+            for data in burst:
+                pub.publish(data)
+            stamps = [_stamp(d) for d in burst]
+            assert spin(chain.executor, lambda: all(s in chain.torques for s in stamps), 10.0)
+        spin(chain.executor, lambda: False, 0.3)
+        assert hop.from_topic == len(setpoints) and hop.handed == 0
+        assert chain.ik.published == chain.dynamics.published == len(setpoints)
+        assert chain.motor.received == len(setpoints) == len(chain.torques)
+        # ik_node's output went on directly: dynamics_node heard no copy of it.
+        assert not chain.links[1].subscribed and chain.links[1].handed == len(setpoints)
+        assert chain.ik.input.rejected == 0
+        # The outsider gone, the subscription goes too (checked every WATCH_PERIOD).
+        outsider.destroy_node()
+        outsider = None
+        assert spin(chain.executor, lambda: not hop.subscribed, 10.0)
+        assert not any(s.topic_name.endswith('/tool_setpoint')
+                       for s in chain.ik.subscriptions)
+    finally:
+        if outsider is not None:
+            outsider.destroy_node()
+        rclpy.shutdown(context=other)
+        chain.destroy()
+
+
+def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, spin,
+                                                                   tmp_path):
+    from orthowrist_ros.bag.reader import BagReader
+    from orthowrist_ros.nodes.bringup import Suite
+    from orthowrist_ros.nodes.messages import make_executor
+    from orthowrist_ros.nodes.trajectory_node import HOLDING
+
+    overrides = {
+        'trajectory_node': [Parameter('revolutions', value=0.3)],
+        'recorder': [Parameter('output_dir', value=str(tmp_path)),
+                     Parameter('discovery_period', value=0.05)],
+    }
+    chained = {'/tool_setpoint', '/joint_commands', '/torque_commands', '/joint_states'}
+    suite = Suite(context=ros_context, overrides=overrides, record=True, chain='direct')
+    assert suite.chain == 'direct' and len(suite.links) == 3
+    executor = make_executor(ros_context)
+    try:
+        for node in suite.nodes:
+            executor.add_node(node)
+        # The recorder subscribed to every topic first (it discovers them), then the start.
+        assert spin(executor, lambda: chained <= {
+            sub.topic_name for sub in suite.recorder.subscriptions}, 10.0)
+        assert suite.trajectory.start()[0]
+        assert spin(executor, lambda: suite.trajectory.state == HOLDING, 30.0)
+        suite.trajectory._timer.cancel()
+        spin(executor, lambda: False, 0.3)  # the recorder takes what is in flight
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        report = suite.destroy()
+    assert report is not None and report['received'] == report['written']
+    counts: Dict[str, int] = {}
+    stamps: Dict[str, set] = {}
+    for m in BagReader(Path(report['path'])).messages():
+        topic = m.channel.topic.lstrip('/')
+        counts[topic] = counts.get(topic, 0) + 1
+        if '/' + topic in chained:
+            stamps.setdefault(topic, set()).add(_stamp(m.data))
+    n = suite.trajectory.published
+    assert n > 500
+    assert counts['tool_setpoint'] == counts['joint_commands'] == counts['torque_commands'] == n
+    assert suite.ik.published == suite.dynamics.published == suite.motor.received == n
+    # The same stamps on all four; joint_states also has the motor's own ticks before the
+    # first command (those from before the recorder subscribed are not in the bag).
+    assert stamps['tool_setpoint'] == stamps['joint_commands'] == stamps['torque_commands']
+    assert stamps['tool_setpoint'] <= stamps['joint_states']
+    assert n < counts['joint_states'] <= suite.motor.published
+    summary = suite.summary()
+    assert summary['messages']['torque_commands'] == n
+    assert summary['startup_latency_setpoint_to_torque_ms']['count'] > 0
