@@ -1,6 +1,6 @@
-"""The rate sweep's verdicts, on synthetic runs (bench_pipeline.max_sustained_rate)."""
+"""The rate sweep's verdicts, on synthetic runs (bench.pipeline.max_sustained_rate)."""
 
-from orthowrist_ros.analysis import bench_pipeline as bp
+from orthowrist_ros.bench import pipeline as bp
 
 
 def _run(rate, late_percent, p99_ms, lost=0, slow_topic=False):

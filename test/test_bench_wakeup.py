@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from orthowrist_ros.analysis.bench_wakeup import _summary, timer_lateness
+from orthowrist_ros.bench.wakeup import _summary, timer_lateness
 from orthowrist_ros.cli import main
 
 P = 1_000_000  # 1 ms
@@ -45,7 +45,7 @@ def test_bench_wakeup_cli(capfd, monkeypatch, domain_id):
 
 
 def test_gap_summary_shares_of_the_time():
-    from orthowrist_ros.analysis.bench_wakeup import gap_summary
+    from orthowrist_ros.bench.wakeup import gap_summary
 
     ms = 1_000_000
     s = gap_summary([300_000, 2 * ms, 7 * ms], 1000 * ms)

@@ -27,7 +27,7 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
 # bench model
 
 def _model(args: argparse.Namespace) -> int:
-    from ..analysis.bench_model import bench_model
+    from ..bench.model import bench_model
 
     params = default_parameters() if args.config is None else load_parameters(args.config)
     r = bench_model(params, batch=args.batch, scalar=args.scalar, repeats=args.repeats)
@@ -63,7 +63,7 @@ def _add_model(suites: 'argparse._SubParsersAction') -> None:
 # bench recorder
 
 def _recorder(args: argparse.Namespace) -> int:
-    from ..bag.bench import run_recorder_bench
+    from ..bench.recorder import run_recorder_bench
 
     domain = args.domain_id if args.domain_id is not None else int(
         os.environ.get('ROS_DOMAIN_ID', '0'))
@@ -174,7 +174,7 @@ def _domain_of(args: argparse.Namespace) -> int:
 
 
 def _pipeline(args: argparse.Namespace) -> int:
-    from ..analysis.bench_pipeline import max_sustained_rate, run_pipeline_bench, sustained
+    from ..bench.pipeline import max_sustained_rate, run_pipeline_bench, sustained
 
     if args.max_rate:
         rates = [float(x) for x in args.max_rate.split(',')]
@@ -232,7 +232,7 @@ def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
 
 
 def _soak(args: argparse.Namespace) -> int:
-    from ..analysis.bench_pipeline import run_pipeline_bench
+    from ..bench.pipeline import run_pipeline_bench
 
     r = run_pipeline_bench(args.rate, args.duration, args.multiprocess, args.executor,
                            domain_id=_domain_of(args), record=True,
@@ -281,7 +281,7 @@ def _add_soak(suites: 'argparse._SubParsersAction') -> None:
 # bench wakeup
 
 def _wakeup(args: argparse.Namespace) -> int:
-    from ..analysis.bench_wakeup import run_wakeup_bench
+    from ..bench.wakeup import run_wakeup_bench
 
     r = run_wakeup_bench(args.rate, args.duration, args.executor, _domain_of(args))
     lines = [f'wake-up lateness of an empty process at {args.rate:g} Hz for '
@@ -308,7 +308,7 @@ def _add_wakeup(suites: 'argparse._SubParsersAction') -> None:
 
 
 def _floor(args: argparse.Namespace) -> int:
-    from ..analysis.bench_wakeup import GAP_THRESHOLDS_MS, run_busy_gap_bench
+    from ..bench.wakeup import GAP_THRESHOLDS_MS, run_busy_gap_bench
     from ..nodes.realtime import parse_cpus
 
     cpus = list(parse_cpus(args.cpus)) or [None]

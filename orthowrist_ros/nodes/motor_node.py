@@ -6,7 +6,7 @@ position [rad], velocity [rad/s], feed-forward torque [N m]) and publishes `join
 delivers at the joint [N m], passive joints 0).
 
 The wrist's closed-chain forward dynamics run in model/simulator.py at `internal_rate` with
-`integrator` (Heun at 1 kHz by default, chosen by its error: analysis/bench_plant.py), with
+`integrator` (Heun at 1 kHz by default, chosen by its error: bench/plant.py), with
 the drive servo (PD on position and velocity plus the feed-forward, friction compensation),
 torque and speed saturation and gear friction of model/actuators.py.
 

@@ -10,7 +10,6 @@ pipeline, on the same executor, so the ratio of the two in one run is what the p
 above what rclpy and DDS cost on this machine at that moment.
 """
 
-import struct
 from typing import List
 
 MAX_CATCH_UP = 5  # as trajectory_node
@@ -22,6 +21,7 @@ def build_floor_chain(context, rate_hz: float) -> List:
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
+    from ..nodes.wire import header_stamp_ns
     from ..nodes.messages import (
         COMMAND_QOS, JOINT_COMMAND_LAYOUT, JOINT_COMMANDS, JOINT_STATE_LAYOUT, JOINT_STATES,
         SETPOINT_LAYOUT, TOOL_SETPOINT, TORQUE_COMMAND_LAYOUT, TORQUE_COMMANDS)
@@ -66,7 +66,7 @@ def build_floor_chain(context, rate_hz: float) -> List:
                                      raw=True)
 
         def relay_callback(self, data: bytes) -> None:
-            sec, nanosec = struct.unpack_from('<iI', data, 4)
+            sec, nanosec = divmod(header_stamp_ns(data), 1_000_000_000)
             self._pub.publish(self._layout.pack(sec, nanosec, *self._zeros))
 
     return [FloorRelay('floor_ik', TOOL_SETPOINT, MultiDOFJointTrajectory, JOINT_COMMANDS,

@@ -15,7 +15,7 @@ import textwrap
 import time
 from pathlib import Path
 
-from .reader import BagReader
+from ..bag.reader import BagReader
 
 TOPIC = '/bench_joint_states'
 

@@ -67,7 +67,7 @@ def run_wakeup_bench(rate_hz: float = 1000.0, duration_s: float = 10.0,
     from rclpy.node import Node
 
     from ..nodes.messages import make_executor, settle_gc
-    from .bench_pipeline import _domain, machine
+    from .pipeline import _domain, machine
 
     period_ns = int(round(1e9 / rate_hz))
     context = Context()
@@ -165,7 +165,7 @@ def run_busy_gap_bench(cpus: List[Optional[int]], duration_s: float = 10.0) -> d
     from concurrent.futures import ProcessPoolExecutor
     import multiprocessing
 
-    from .bench_pipeline import machine
+    from .pipeline import machine
 
     with ProcessPoolExecutor(len(cpus), mp_context=multiprocessing.get_context('spawn')) as pool:
         runs = list(pool.map(busy_gaps, cpus, [duration_s] * len(cpus)))

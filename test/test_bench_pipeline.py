@@ -1,0 +1,67 @@
+"""The pipeline benchmark (bench/pipeline.py) run briefly: modes, the floor, the set-ups."""
+
+import math
+
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def test_pipeline_bench_direct_chain_beside_its_floor(domain_id):
+    """One process, the steps chained (the default), the bare 3-hop chain before and after."""
+    from orthowrist_ros.bench.pipeline import run_pipeline_bench
+    result = run_pipeline_bench(1000.0, 1.0, domain_id=domain_id, floor=True,
+                                floor_duration_s=0.5, warmup_s=0.5)
+    assert result['chain'] == 'direct' and result['lost_total'] == 0
+    n = result['messages']['tool_setpoint']
+    assert n > 500 and result['messages']['joint_states'] == n
+    floor = result['floor']
+    for run in ('before', 'after'):
+        f = floor['runs'][run]
+        assert f['lost_total'] == 0 and f['latency_ms']['p99'] > 0.0
+        assert set(f['latency_by_topic_ms']) == set(result['latency_by_topic_ms'])
+    assert floor['p99_ms'] == max(f['latency_ms']['p99'] for f in floor['runs'].values())
+    assert math.isclose(floor['p99_ratio'], result['latency_ms']['p99'] / floor['p99_ms'])
+    # Each chained step is accounted on its own, inside the trajectory's tick.
+    nodes = result['cpu']['nodes']
+    for name in ('ik_node', 'dynamics_node', 'motor_node'):
+        assert nodes[name]['calls'] >= 0.95 * n and nodes[name]['us_per_call'] > 0.0
+
+
+def test_pipeline_as_separate_processes(domain_id):
+    """The four executables of .venv/bin as four processes over DDS on loopback."""
+    from orthowrist_ros.bench.pipeline import run_pipeline_bench
+    result = run_pipeline_bench(1000.0, 1.5, multiprocess=True, executor='events',
+                                domain_id=domain_id)
+    print(result)
+    msgs = result['messages']
+    assert msgs['tool_setpoint'] > 500  # 1.5 s at 1 kHz, minus what a loaded machine drops
+    # Keep-last 10 queues may drop a few when a process of a loaded machine falls behind.
+    assert msgs['torque_commands'] >= 0.95 * msgs['tool_setpoint']
+    assert msgs['joint_states'] >= 0.95 * msgs['torque_commands']
+    # The motor process tracks the commands it receives over DDS (paired by stamp).
+    assert max(result['tracking_rms_rad'].values()) < 1e-4
+    assert result['latency_ms']['p50'] > 0.0
+
+
+def test_pipeline_bench_real_time_set_up_and_recorder_process(domain_id):
+    """One process pinned and busy-polling, the recorder as a process of its own."""
+    import os
+
+    from orthowrist_ros.bench.pipeline import run_pipeline_bench
+    from orthowrist_ros.nodes.realtime import RealtimeOptions
+
+    allowed = os.sched_getaffinity(0)
+    cpu = sorted(allowed)[-1]
+    result = run_pipeline_bench(1000.0, 1.0, domain_id=domain_id, record=True,
+                                recorder_process=True,
+                                realtime=RealtimeOptions((cpu,), busy_poll=True))
+    rt = result['realtime']
+    assert rt['cpus'] == [cpu] and rt['busy_poll'] and rt['threads_pinned'] > 0
+    # The bench pinned this very process while it ran, and let it go after.
+    assert os.sched_getaffinity(0) == allowed
+    assert result['recorder_process'] and result['messages']['tool_setpoint'] > 500
+    assert result['lost_total'] == 0
+    rec = result['recorder']
+    assert rec['received'] == rec['written'] > 0 and not rec['error']
+    assert rec['pipeline_topics']['/joint_states']['received'] > 0
