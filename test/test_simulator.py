@@ -196,7 +196,7 @@ def test_rk4_with_one_substep_per_command_matches_fine_integration():
 @pytest.mark.parametrize('method', ['rk2', 'rk4'])
 def test_one_substep_per_command_settles_at_rest_without_ringing(method):
     # The Coulomb friction's tanh is stiff near rest (0.3 N m over 0.01 rad/s on ~0.015 kg m^2):
-    # one RK step per ms there rings; the simulator takes two while a rate is near zero.
+    # one RK step per ms there rings; the simulator takes more while a rate is near zero.
     from orthowrist_ros.model.actuators import Friction
     friction = Friction(0.05, 0.3, 0.01)
     drive = _drive(friction=friction, compensation=friction)
@@ -208,4 +208,4 @@ def test_one_substep_per_command_settles_at_rest_without_ringing(method):
     substeps = [sim.advance(k * 1e-3, ref).substeps for k in range(1, 1001)]
     assert max(abs(w) for w in sim.velocity) < 1e-6  # at rest, not a limit cycle
     assert np.abs(np.subtract(sim.position, hold)).max() < 1e-3
-    assert 1 in substeps and 2 in substeps  # one while moving, two near rest
+    assert min(substeps) == 1 and max(substeps) > 1  # one while moving, more near rest

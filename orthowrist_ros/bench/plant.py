@@ -12,12 +12,15 @@ delivered torques [N m]. Cases:
 - `machining`: the same with the reference bags' constant tool-tip force (20, 0, 40) N in the
   feed-forward and on the plant (its moment at the plant's present direction, as motor_node);
 - `stop`: the commands cease at full speed; a command timeout later the drives brake along
-  the controlled stop's jerk-limited profile (StopReference) and hold against gravity 0.5 s.
+  the controlled stop's jerk-limited profile (StopReference) and hold against gravity 0.5 s;
+- `saturation`: a runaway command (20 rad/s, 200 N m), clamped at the peak torque and held at
+  max speed by the speed limiter.
 
 Every candidate is also compared with a second method, RK4 at 20 kHz, against which the
-20-substep Euler reference is itself 1.6e-5 rad off (Euler is first order: the former default,
-5 substeps, is 4.8e-5 rad off, as much as the tracking error). Also the CPU time per 1 ms
-advance of each (median of repeats, this machine). The numbers are in the README.
+20-substep Euler reference is itself 1.6e-5 rad off on the paths (Euler is first order: the
+former default, 5 substeps, is 4.8e-5 rad off, as much as the tracking error). The RK
+schemes add substeps where the damping is stiff (model/simulator.py). Also the CPU time per
+1 ms advance on the path (median of repeats, this machine). The numbers are in the README.
 """
 
 import math
@@ -63,6 +66,13 @@ def _commands(model: WristModel, force: Optional[Sequence[float]], tool_length: 
         ext = None if force is None else tool_tip_moment_point(v, force, tool_length)
         out.append((t, (q[0], q[1]), (qd[0], qd[1]), point.torques(q, qd, qdd, ext)))
     return out
+
+
+def _runaway_commands() -> List[tuple]:
+    """Return a runaway command (test_faults_saturation): 20 rad/s, 200 N m for 2 ms, 60 ms."""
+    rate = 20.0  # [rad/s], 2.4 times the max joint speed
+    return [(k / COMMAND_RATE, (rate * k / COMMAND_RATE, 0.0), (rate, 0.0),
+             (200.0 if k < 2 else 0.0, 0.0)) for k in range(61)]
 
 
 def _run(model, drive, rate: float, commands: List[tuple], force, tool_length: float,
@@ -137,6 +147,7 @@ def bench_plant(candidates: Sequence[tuple] = CANDIDATES) -> dict:
         'traj2': (_commands(model, None, length), None, None),
         'machining': (_commands(model, MACHINING_FORCE, length), MACHINING_FORCE, None),
         'stop': (_commands(model, None, length, until=STOP_AFTER), None, 0.5),
+        'saturation': (_runaway_commands(), None, None),
     }
     out: Dict[str, dict] = {'reference_rate_hz': REFERENCE_RATE, 'reference_method': 'euler',
                             'second_method': 'rk4', 'cases': {}}

@@ -5,8 +5,13 @@ chain of dynamics.py (generalised coordinates qa = (q1, q2)),
 
     M(qa) qa'' = tau_drive - tau_friction(qa') - h(qa, qa') + J_t^T M_ext
 
-integrated by semi-implicit (symplectic) Euler at `internal_rate` [Hz] (>= 5 kHz), the drive
-servo evaluated at every substep as a drive's inner loop does. M and h are evaluated afresh at
+integrated at `internal_rate` [Hz] (>= 1 kHz) by semi-implicit (symplectic) Euler, Heun
+('rk2') or classical Runge-Kutta ('rk4'), the drive servo evaluated at every stage as a
+drive's inner loop does. The explicit RK schemes ring where the damping is stiff: near rest
+(the Coulomb friction's tanh, coulomb / smoothing_speed, ~30 N m s/rad on ~0.01 kg m^2) and
+near max speed (the speed limiter's gain); there a step takes as many substeps as keep
+substep x damping / inertia within STEP_STIFFNESS, the damping judged from the rates at the
+step's start and, with the last acceleration held, at its end. M and h are evaluated afresh at
 every substep by `dynamics.PointDynamics`, the float-only evaluation of the same closed-form
 model as the batch functions (which cost ~0.6 ms per call at N = 1).
 """
@@ -24,7 +29,8 @@ Pair = Tuple[float, float]
 METHODS = ('euler', 'rk2', 'rk4')
 MIN_INTERNAL_RATE = 1000.0  # [Hz]: one substep per command of the 1 kHz chain
 SPAN_TOLERANCE = 1e-3  # substeps up to 0.1 % longer than 1 / internal_rate
-STIFF_BAND = 3.0  # rates within this many friction smoothing speeds of zero: twice the substeps
+STIFF_BAND = 3.0  # rates within this many friction smoothing speeds of zero: friction stiff
+STEP_STIFFNESS = 1.5  # largest substep [s] x damping [N m s/rad] / inertia [kg m^2], RK
 
 
 class CommandReference:
@@ -107,6 +113,7 @@ class WristSimulator:
         self.point = PointDynamics(model)
         self.drive = drive
         self.internal_rate = float(internal_rate)
+        self._min_inertia = _least_inertia(self.point)
         self.reset(t, q, qd)
 
     def reset(self, t: float, q: Pair, qd: Pair = (0.0, 0.0)) -> None:
@@ -116,6 +123,22 @@ class WristSimulator:
         self.qd1, self.qd2 = float(qd[0]), float(qd[1])
         self.qdd1 = self.qdd2 = 0.0
         self.tau1 = self.tau2 = 0.0  # delivered drive torques [N m]
+
+    def _damping(self, start: float, end: float) -> float:
+        # The velocity stiffness [N m s/rad] an actuator meets while its rate goes from start
+        # to end (the last acceleration held): the servo's kd and the gear's viscous friction;
+        # near or through rest the Coulomb tanh's slope; near max speed the speed limiter's
+        # gain (it acts within max_torque / gain of the limit).
+        drive = self.drive
+        friction, limits = drive.friction, drive.limits
+        d = drive.gains.kd + friction.viscous
+        low, high = min(abs(start), abs(end)), max(abs(start), abs(end))
+        if low < STIFF_BAND * friction.smoothing_speed or start * end < 0.0:
+            d += friction.coulomb / friction.smoothing_speed
+        if drive.speed_limit_gain > 0.0 and (
+                high > limits.max_speed - limits.max_torque / drive.speed_limit_gain):
+            d += drive.speed_limit_gain
+        return d
 
     @property
     def position(self) -> Pair:
@@ -152,11 +175,13 @@ class WristSimulator:
         # Stamps as float seconds since the epoch resolve ~0.24 us: a 1 ms span may read as
         # 1.00024 ms, which must not cost a second substep.
         n = max(1, int(math.ceil(span * self.internal_rate - SPAN_TOLERANCE)))
-        stiff = STIFF_BAND * self.drive.friction.smoothing_speed
-        if self.method != 'euler' and (-stiff < self.qd1 < stiff or -stiff < self.qd2 < stiff):
-            # Near rest the Coulomb friction's tanh is stiff (slope coulomb / smoothing speed,
-            # ~2000 1/s on the joint inertia): one RK step per ms rings there, two do not.
-            n *= 2
+        if self.method != 'euler':
+            # Explicit RK steps ring (or diverge) where the damping is stiff: keep h * D / m
+            # within STEP_STIFFNESS (module doc).
+            damping = max(self._damping(self.qd1, self.qd1 + self.qdd1 * span),
+                          self._damping(self.qd2, self.qd2 + self.qdd2 * span))
+            n = max(n, int(math.ceil(span * damping / self._min_inertia / STEP_STIFFNESS
+                                     - SPAN_TOLERANCE)))
         dt = span / n
         drive, point = self.drive, self.point
         servo, friction = drive.servo, drive.friction.torque
@@ -226,6 +251,20 @@ class WristSimulator:
         report.torque_saturated = (sat1, sat2)
         report.speed_limited = (lim1, lim2)
         return report
+
+
+def _least_inertia(point: PointDynamics) -> float:
+    # The smallest eigenvalue of M [kg m^2] over the actuators' range (a 9 x 9 grid of
+    # +-1.2 rad): the inertia the stiffest damping acts on.
+    least = math.inf
+    for i in range(9):
+        for j in range(9):
+            qa = (-1.2 + 0.3 * i, -1.2 + 0.3 * j)
+            q = actuator_motion_point(qa, (0.0, 0.0), (0.0, 0.0))[0]
+            m11, m12, m22 = point.mass_matrix(q)
+            mean, half = 0.5 * (m11 + m22), math.hypot(0.5 * (m11 - m22), m12)
+            least = min(least, mean - half)
+    return least
 
 
 def joint_state(q1: float, q2: float, w1: float, w2: float) -> Tuple[Tuple[float, ...],
