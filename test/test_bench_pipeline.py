@@ -20,7 +20,7 @@ def test_pipeline_bench_direct_chain_beside_its_floor(domain_id):
         f = floor['runs'][run]
         assert f['lost_total'] == 0 and f['latency_ms']['p99'] > 0.0
         assert set(f['latency_by_topic_ms']) == set(result['latency_by_topic_ms'])
-    assert floor['p99_ms'] == max(f['latency_ms']['p99'] for f in floor['runs'].values())
+    assert floor['p99_ms'] == min(f['latency_ms']['p99'] for f in floor['runs'].values())
     assert math.isclose(floor['p99_ratio'], result['latency_ms']['p99'] / floor['p99_ms'])
     # Each chained step is accounted on its own, inside the trajectory's tick.
     nodes = result['cpu']['nodes']

@@ -264,7 +264,8 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
     default) or 'topics' (for the single process).
     floor: also run the bare 3-hop chain (floor_chain.py) before and after the pipeline,
     floor_duration_s each (default half of duration_s), in this process on the same
-    executor and real-time set-up; 'floor' holds both and the pipeline's ratios to them.
+    executor and real-time set-up; 'floor' holds both and the pipeline's ratios to the
+    better of them.
     Returns the probe figures (`StampProbe.result`), 'cpu' per node, 'recorder' (its
     received/written counts), 'rss' (when sampled), 'mode', 'executor', 'machine', ...
     """
@@ -519,9 +520,13 @@ def _run_floor(context, rate_hz, duration_s, executor, setup, make_executor,
 
 
 def _versus_floor(result: dict, floors: Sequence[dict]) -> dict:
-    """Put the pipeline's p99 and late share beside the floor's (the worse of before / after)."""
-    p99 = max(f['latency_ms']['p99'] for f in floors)
-    late = max(f['cycles']['late_or_missed_percent'] for f in floors)
+    """Put the pipeline's p99 and late share beside the floor's.
+
+    Against the better of the floor runs before and after (the lower p99, the lower late
+    share): a floor run that met a busy moment of the machine must not flatter the pipeline.
+    """
+    p99 = min(f['latency_ms']['p99'] for f in floors)
+    late = min(f['cycles']['late_or_missed_percent'] for f in floors)
     mine_p99 = result['latency_ms']['p99']
     mine_late = result['cycles']['late_or_missed_percent']
     return {'runs': {name: f for name, f in zip(('before', 'after'), floors)},

@@ -134,9 +134,10 @@ def _pipeline_lines(r: Dict[str, Any]) -> List[str]:
                          f"{x['cycles']['late_or_missed_percent']:.3f} % late"
                          for name, x in f['runs'].items())
         lines.append(f'  floor (bare 3-hop chain, no work): {runs}')
-        lines.append(f"  pipeline / floor: p99 {f['pipeline_p99_ms']:.3f} / {f['p99_ms']:.3f} "
-                     f"ms = {f['p99_ratio']:.2f}x; late {f['pipeline_late_or_missed_percent']:.3f}"
-                     f" / {f['late_or_missed_percent']:.3f} % ({f['late_difference_pp']:+.3f} pp)")
+        lines.append(f"  pipeline / floor (the better run): p99 {f['pipeline_p99_ms']:.3f} / "
+                     f"{f['p99_ms']:.3f} ms = {f['p99_ratio']:.2f}x; late "
+                     f"{f['pipeline_late_or_missed_percent']:.3f} / "
+                     f"{f['late_or_missed_percent']:.3f} % ({f['late_difference_pp']:+.3f} pp)")
     if 'recorder' in r:
         rec = r['recorder']
         lines.append(f"  recorder: received {rec['received']}, written {rec['written']}, "
