@@ -337,8 +337,42 @@ def _add_floor(suites: 'argparse._SubParsersAction') -> None:
     p.set_defaults(func=_floor)
 
 
+# --------------------------------------------------------------------------------------------
+# bench plant
+
+def _plant(args: argparse.Namespace) -> int:
+    from ..bench.plant import bench_plant
+
+    r = bench_plant()
+    lines = [f"plant bench: error of each integrator against {r['reference_rate_hz']:g} Hz "
+             f"semi-implicit Euler (20 substeps per 1 kHz command) and RK4 at the same rate; "
+             f'max |error| of the joint_states at every command']
+    for name, case in r['cases'].items():
+        ref = case['reference_vs_rk4_20_khz']
+        lines.append(f"  {name} ({case['commands']} commands): 20 Euler substeps vs RK4 "
+                     f"{ref['max_position_error_rad']:.2e} rad")
+        for key, e in case['candidates'].items():
+            a, b = e['vs_20_substeps'], e['vs_rk4_20_khz']
+            lines.append(f'    {key:16s} {a["max_position_error_rad"]:.2e} rad, '
+                         f'{a["max_rate_error_rad_s"]:.2e} rad/s, {a["max_torque_error_Nm"]:.2e}'
+                         f' N m (vs RK4: {b["max_position_error_rad"]:.2e} rad)')
+    lines.append('  CPU per command on the path [us]: ' + ', '.join(
+        f'{k} {v:.1f}' for k, v in r['cpu_us_per_command'].items()))
+    _print(r, args.json, lines)
+    return 0
+
+
+def _add_plant(suites: 'argparse._SubParsersAction') -> None:
+    p = suites.add_parser('plant', help="the simulated plant's error against its substeps",
+                          description='Traj II, the machining load, a controlled stop and '
+                                      'a runaway command through the simulated drives at '
+                                      'each integrator and rate, against 20 substeps.')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(func=_plant)
+
+
 _SUITES: List[Callable[['argparse._SubParsersAction'], None]] = [
-    _add_model, _add_recorder, _add_pipeline, _add_soak, _add_wakeup, _add_floor]
+    _add_model, _add_plant, _add_recorder, _add_pipeline, _add_soak, _add_wakeup, _add_floor]
 
 
 def register(subparsers: 'argparse._SubParsersAction') -> None:
