@@ -345,8 +345,8 @@ def _plant(args: argparse.Namespace) -> int:
 
     r = bench_plant()
     lines = [f"plant bench: error of each integrator against {r['reference_rate_hz']:g} Hz "
-             f"semi-implicit Euler (20 substeps per 1 kHz command) and RK4 at the same rate; "
-             f'max |error| of the joint_states at every command']
+             'semi-implicit Euler (20 substeps per 1 kHz command) and RK4 at the same rate; '
+             'max |error| of the joint_states at every command']
     for name, case in r['cases'].items():
         ref = case['reference_vs_rk4_20_khz']
         lines.append(f"  {name} ({case['commands']} commands): 20 Euler substeps vs RK4 "
