@@ -277,3 +277,25 @@ def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, 
     summary = suite.summary()
     assert summary['messages']['torque_commands'] == n
     assert summary['startup_latency_setpoint_to_torque_ms']['count'] > 0
+
+
+def test_a_reconfigured_motor_stays_chained_without_its_own_subscription(ros_context, spin):
+    setpoints = _setpoints(120)
+    chain = _Chain(ros_context, direct=True)
+    try:
+        chain.feed(spin, setpoints[:60])
+        motor = chain.motor
+        motor.trigger_deactivate()
+        motor.trigger_cleanup()
+        motor.trigger_configure()  # subscribes to torque_commands again
+        motor.trigger_activate()
+        assert any(s.topic_name.endswith('/torque_commands') for s in motor.subscriptions)
+        # The link's next look drops it: the chain hands the commands on, no copy is taken.
+        assert spin(chain.executor, lambda: not any(
+            s.topic_name.endswith('/torque_commands') for s in motor.subscriptions), 5.0)
+        received = motor.received
+        chain.feed(spin, setpoints[60:])
+        assert motor.received - received == 60 and motor.input.rejected == 0
+        assert chain.links[2].handed == 120 and chain.links[2].from_topic == 0
+    finally:
+        chain.destroy()

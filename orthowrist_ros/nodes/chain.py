@@ -9,9 +9,8 @@ callback does the same checks, refusals, stamps and diagnostics as when the mess
 over the topic.
 
 The copy of each message that DDS delivers to a subscription in the same process must not be
-taken a second time, and it is the copy that costs: a take and an executor dispatch per hop
-(measured, one process, 1 kHz: 55 % of a core with the copies delivered and dropped, 40 %
-without them, the same 52 % as over topics). rclpy 7.1 gives no way to stop the copy
+taken a second time, and it is the copy that costs: a take and an executor dispatch per hop,
+as much as the hop it replaces (README, Performance). rclpy 7.1 gives no way to stop the copy
 at the middleware (no ignore-local-publications option, no publisher gid in the message
 info, and the EventsExecutor runs no callback that takes a message info). So a
 `DirectLink` keeps the consumer's subscription only while a publisher other than the chain's
@@ -57,6 +56,7 @@ class DirectLink:
         self._spec = (sub.msg_type, sub.qos_profile, sub.raw)
         self._sent: Deque[bytes] = deque()
         self._subscribed = False
+        self._sub = None  # the link's own subscription, while an outside publisher is on
         self.handed = 0  # messages handed on directly
         self.echoes = 0  # their copies from the topic, dropped
         self.never_arrived = 0  # copies given up (a later one arrived, or too many awaited)
@@ -110,17 +110,18 @@ class DirectLink:
         """Subscribe while a publisher other than the producer is on the topic, else not."""
         consumer = self.consumer
         outside = consumer.count_publishers(self.topic) > 1
-        mine = [s for s in consumer.subscriptions if s.topic_name == self.topic]
-        ours = [s for s in mine if s.callback == self.topic_callback]
-        for sub in mine:
-            # The consumer's own (it subscribes again after a lifecycle re-configure).
-            if not outside or sub not in ours:
+        for sub in [s for s in consumer.subscriptions if s.topic_name == self.topic]:
+            # The consumer's own (it subscribes again after a lifecycle re-configure), and
+            # the link's when no one outside publishes.
+            if not outside or sub is not self._sub:
                 consumer.destroy_subscription(sub)
-        if outside and not ours:
+        if not outside:
+            self._sub = None
+        elif self._sub is None:
             msg_type, qos, raw = self._spec
             self._sent.clear()  # copies of what was sent before it do not come
-            consumer.create_subscription(msg_type, self.topic, self.topic_callback, qos,
-                                         raw=raw)
+            self._sub = consumer.create_subscription(msg_type, self.topic, self.topic_callback,
+                                                     qos, raw=raw)
         self._subscribed = outside
 
     def close(self) -> None:
@@ -132,6 +133,7 @@ class DirectLink:
             self.consumer.destroy_subscription(sub)
         msg_type, qos, raw = self._spec
         self.consumer.create_subscription(msg_type, self.topic, self.callback, qos, raw=raw)
+        self._sub = None
         self._subscribed = False
         self._sent.clear()
 
