@@ -299,3 +299,33 @@ def test_a_reconfigured_motor_stays_chained_without_its_own_subscription(ros_con
         assert chain.links[2].handed == 120 and chain.links[2].from_topic == 0
     finally:
         chain.destroy()
+
+
+def test_a_remapped_hop_is_not_chained(ros_context):
+    from rclpy.node import Node
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from orthowrist_ros.nodes.chain import chain_direct
+    from orthowrist_ros.nodes.dynamics_node import DynamicsNode
+    from orthowrist_ros.nodes.ik_node import IkNode
+    from orthowrist_ros.nodes.messages import COMMAND_QOS
+    from orthowrist_ros.nodes.motor_node import MotorNode
+
+    ns = f'/remap_{os.getpid()}_{next(_RUNS)}'
+    iso = {'context': ros_context, 'namespace': ns}
+    # ik_node takes its set-points from another topic than the source publishes on.
+    ik = IkNode(**iso, cli_args=['--ros-args', '-r', 'tool_setpoint:=planned_setpoint'])
+    dynamics, motor = DynamicsNode(**iso), MotorNode(**iso)
+    motor.trigger_configure()
+    source = Node('source', **iso)
+    source.downstream = None
+    source.create_publisher(MultiDOFJointTrajectory, 'tool_setpoint', COMMAND_QOS)
+    nodes = [ik, dynamics, motor, source]
+    try:
+        links = chain_direct(source, ik, dynamics, motor)
+        assert [hop.topic for hop in links] == [f'{ns}/joint_commands', f'{ns}/torque_commands']
+        assert source.downstream is None
+        assert any(s.topic_name == f'{ns}/planned_setpoint' for s in ik.subscriptions)
+    finally:
+        for node in nodes:
+            node.destroy_node()

@@ -47,8 +47,11 @@ class DirectLink:
 
     def __init__(self, producer, consumer, topic: str, callback: Step,
                  depth: int = COMMAND_DEPTH, watch_period: float = WATCH_PERIOD) -> None:
-        """Chain producer -> consumer on `topic`; look for outside publishers every period."""
-        sub = _subscription(consumer, topic)
+        """Chain producer -> consumer (`topic` as named in the code, remapped or not).
+
+        Look for outside publishers every watch_period [s]; await at most `depth` copies.
+        """
+        sub = _subscription(consumer, callback)
         self.topic = sub.topic_name  # resolved (namespace, remapping)
         self.consumer = consumer
         self.callback = callback
@@ -144,18 +147,30 @@ class DirectLink:
                 'subscribed': self._subscribed}
 
 
-def _subscription(node, topic: str):
+def _subscription(node, callback: Step):
+    # The consumer's subscription of the chained input: the one its callback serves (its topic
+    # may be remapped).
     for sub in node.subscriptions:
-        if sub.topic_name.rsplit('/', 1)[-1] == topic:
+        if sub.callback == callback:
             return sub
-    raise ValueError(f'{node.get_name()} has no subscription to {topic} to chain')
+    raise ValueError(f'{node.get_name()} has no subscription with {callback.__name__} to chain')
 
 
 def chain_direct(trajectory, ik, dynamics, motor) -> List[DirectLink]:
-    """Chain the four steps in one process (motor_node configured: it subscribes then)."""
-    return [DirectLink(trajectory, ik, TOOL_SETPOINT, ik.tool_setpoint_callback),
-            DirectLink(ik, dynamics, JOINT_COMMANDS, dynamics.joint_commands_callback),
-            DirectLink(dynamics, motor, TORQUE_COMMANDS, motor.torque_commands_callback)]
+    """Chain the four steps in one process (motor_node configured: it subscribes then).
+
+    A hop whose producer publishes on another topic than its consumer takes (a remapping)
+    is not chained: those two talk over their topics as before.
+    """
+    hops = ((trajectory, ik, TOOL_SETPOINT, ik.tool_setpoint_callback),
+            (ik, dynamics, JOINT_COMMANDS, dynamics.joint_commands_callback),
+            (dynamics, motor, TORQUE_COMMANDS, motor.torque_commands_callback))
+    return [DirectLink(*hop) for hop in hops if _same_topic(hop[0], hop[1], hop[3])]
+
+
+def _same_topic(producer, consumer, callback: Step) -> bool:
+    taken = _subscription(consumer, callback).topic_name
+    return any(pub.topic_name == taken for pub in producer.publishers)
 
 
 def unchain(links: Sequence[DirectLink]) -> None:
