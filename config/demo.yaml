@@ -23,5 +23,6 @@
 /**/motor_node:
   ros__parameters:
     rate: 1000.0
-    internal_rate: 5000.0
+    internal_rate: 1000.0
+    integrator: rk2
     feed_forward: true

@@ -27,7 +27,7 @@ def _add_ros_arguments(p: argparse.ArgumentParser) -> None:
 # bench model
 
 def _model(args: argparse.Namespace) -> int:
-    from ..analysis.bench_model import bench_model
+    from ..bench.model import bench_model
 
     params = default_parameters() if args.config is None else load_parameters(args.config)
     r = bench_model(params, batch=args.batch, scalar=args.scalar, repeats=args.repeats)
@@ -63,7 +63,7 @@ def _add_model(suites: 'argparse._SubParsersAction') -> None:
 # bench recorder
 
 def _recorder(args: argparse.Namespace) -> int:
-    from ..bag.bench import run_recorder_bench
+    from ..bench.recorder import run_recorder_bench
 
     domain = args.domain_id if args.domain_id is not None else int(
         os.environ.get('ROS_DOMAIN_ID', '0'))
@@ -95,7 +95,8 @@ def _add_recorder(suites: 'argparse._SubParsersAction') -> None:
 
 def _pipeline_lines(r: Dict[str, Any]) -> List[str]:
     m, c, cyc = r['machine'], r['cpu'], r['cycles']
-    lines = [f"pipeline bench: {r['mode']}, {r['executor']} executor, "
+    chain = f", chain {r['chain']}" if r.get('chain') else ''
+    lines = [f"pipeline bench: {r['mode']}{chain}, {r['executor']} executor, "
              f"{r['rate_hz_requested']:g} Hz for {r['duration_s']:g} s"
              f"{' with the recorder' if r['record'] else ''} ({m['nproc']} CPUs, "
              f"{m['cpu_model']}, Python {m['python']}, rclpy {m['rclpy']})"]
@@ -123,6 +124,20 @@ def _pipeline_lines(r: Dict[str, Any]) -> List[str]:
     lines.append(f'  CPU (% of one core): {nodes}; total {total:.1f} %'
                  + (f", executor + middleware {c['executor_overhead_percent']:.1f} %"
                     if 'executor_overhead_percent' in c else ''))
+    cpu_nodes = [(k, v) for k, v in c['nodes'].items() if v.get('calls')]
+    if cpu_nodes:
+        lines.append('  per step (us per call, own work): ' + ', '.join(
+            f"{k} {v['us_per_call']:.1f}" for k, v in cpu_nodes))
+    if 'floor' in r:
+        f = r['floor']
+        runs = ', '.join(f"{name} p99 {x['latency_ms']['p99']:.3f} ms, "
+                         f"{x['cycles']['late_or_missed_percent']:.3f} % late"
+                         for name, x in f['runs'].items())
+        lines.append(f'  floor (bare 3-hop chain, no work): {runs}')
+        lines.append(f"  pipeline / floor (the better run): p99 {f['pipeline_p99_ms']:.3f} / "
+                     f"{f['p99_ms']:.3f} ms = {f['p99_ratio']:.2f}x; late "
+                     f"{f['pipeline_late_or_missed_percent']:.3f} / "
+                     f"{f['late_or_missed_percent']:.3f} % ({f['late_difference_pp']:+.3f} pp)")
     if 'recorder' in r:
         rec = r['recorder']
         lines.append(f"  recorder: received {rec['received']}, written {rec['written']}, "
@@ -160,7 +175,7 @@ def _domain_of(args: argparse.Namespace) -> int:
 
 
 def _pipeline(args: argparse.Namespace) -> int:
-    from ..analysis.bench_pipeline import max_sustained_rate, run_pipeline_bench, sustained
+    from ..bench.pipeline import max_sustained_rate, run_pipeline_bench, sustained
 
     if args.max_rate:
         rates = [float(x) for x in args.max_rate.split(',')]
@@ -175,7 +190,8 @@ def _pipeline(args: argparse.Namespace) -> int:
                            domain_id=_domain_of(args), record=args.record,
                            rss_interval_s=args.rss_interval,
                            recorder_thread=args.recorder_thread, realtime=_realtime_of(args),
-                           recorder_process=args.recorder_process)
+                           recorder_process=args.recorder_process, chain=args.chain,
+                           floor=args.floor)
     ok, why = sustained(r)
     r['meets_targets'] = ok
     r['targets_missed'] = why
@@ -205,13 +221,19 @@ def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
                    help='sample the RSS every this many seconds (0: not)')
     p.add_argument('--max-rate', metavar='HZ,HZ,...',
                    help='run each rate; report the highest one sustained')
+    p.add_argument('--chain', choices=('direct', 'topics'), default='direct',
+                   help='one process: each step hands its output to the next (direct, as '
+                        "wrist_bringup's default) or sends it over its topic")
+    p.add_argument('--floor', action='store_true',
+                   help='also run a bare 3-hop chain of the same message sizes, no work, '
+                        'before and after (half the duration each), and report the ratios')
     _add_realtime_arguments(p)
     _add_ros_arguments(p)
     p.set_defaults(func=_pipeline)
 
 
 def _soak(args: argparse.Namespace) -> int:
-    from ..analysis.bench_pipeline import run_pipeline_bench
+    from ..bench.pipeline import run_pipeline_bench
 
     r = run_pipeline_bench(args.rate, args.duration, args.multiprocess, args.executor,
                            domain_id=_domain_of(args), record=True,
@@ -260,7 +282,7 @@ def _add_soak(suites: 'argparse._SubParsersAction') -> None:
 # bench wakeup
 
 def _wakeup(args: argparse.Namespace) -> int:
-    from ..analysis.bench_wakeup import run_wakeup_bench
+    from ..bench.wakeup import run_wakeup_bench
 
     r = run_wakeup_bench(args.rate, args.duration, args.executor, _domain_of(args))
     lines = [f'wake-up lateness of an empty process at {args.rate:g} Hz for '
@@ -287,7 +309,7 @@ def _add_wakeup(suites: 'argparse._SubParsersAction') -> None:
 
 
 def _floor(args: argparse.Namespace) -> int:
-    from ..analysis.bench_wakeup import GAP_THRESHOLDS_MS, run_busy_gap_bench
+    from ..bench.wakeup import GAP_THRESHOLDS_MS, run_busy_gap_bench
     from ..nodes.realtime import parse_cpus
 
     cpus = list(parse_cpus(args.cpus)) or [None]
@@ -315,8 +337,42 @@ def _add_floor(suites: 'argparse._SubParsersAction') -> None:
     p.set_defaults(func=_floor)
 
 
+# --------------------------------------------------------------------------------------------
+# bench plant
+
+def _plant(args: argparse.Namespace) -> int:
+    from ..bench.plant import bench_plant
+
+    r = bench_plant()
+    lines = [f"plant bench: error of each integrator against {r['reference_rate_hz']:g} Hz "
+             'semi-implicit Euler (20 substeps per 1 kHz command) and RK4 at the same rate; '
+             'max |error| of the joint_states at every command']
+    for name, case in r['cases'].items():
+        ref = case['reference_vs_rk4_20_khz']
+        lines.append(f"  {name} ({case['commands']} commands): 20 Euler substeps vs RK4 "
+                     f"{ref['max_position_error_rad']:.2e} rad")
+        for key, e in case['candidates'].items():
+            a, b = e['vs_20_substeps'], e['vs_rk4_20_khz']
+            lines.append(f'    {key:16s} {a["max_position_error_rad"]:.2e} rad, '
+                         f'{a["max_rate_error_rad_s"]:.2e} rad/s, {a["max_torque_error_Nm"]:.2e}'
+                         f' N m (vs RK4: {b["max_position_error_rad"]:.2e} rad)')
+    lines.append('  CPU per command on the path [us]: ' + ', '.join(
+        f'{k} {v:.1f}' for k, v in r['cpu_us_per_command'].items()))
+    _print(r, args.json, lines)
+    return 0
+
+
+def _add_plant(suites: 'argparse._SubParsersAction') -> None:
+    p = suites.add_parser('plant', help="the simulated plant's error against its substeps",
+                          description='Traj II, the machining load, a controlled stop and '
+                                      'a runaway command through the simulated drives at '
+                                      'each integrator and rate, against 20 substeps.')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(func=_plant)
+
+
 _SUITES: List[Callable[['argparse._SubParsersAction'], None]] = [
-    _add_model, _add_recorder, _add_pipeline, _add_soak, _add_wakeup, _add_floor]
+    _add_model, _add_plant, _add_recorder, _add_pipeline, _add_soak, _add_wakeup, _add_floor]
 
 
 def register(subparsers: 'argparse._SubParsersAction') -> None:

@@ -5,8 +5,13 @@ chain of dynamics.py (generalised coordinates qa = (q1, q2)),
 
     M(qa) qa'' = tau_drive - tau_friction(qa') - h(qa, qa') + J_t^T M_ext
 
-integrated by semi-implicit (symplectic) Euler at `internal_rate` [Hz] (>= 5 kHz), the drive
-servo evaluated at every substep as a drive's inner loop does. M and h are evaluated afresh at
+integrated at `internal_rate` [Hz] (>= 1 kHz) by semi-implicit (symplectic) Euler, Heun
+('rk2') or classical Runge-Kutta ('rk4'), the drive servo evaluated at every stage as a
+drive's inner loop does. The explicit RK schemes ring where the damping is stiff: near rest
+(the Coulomb friction's tanh, coulomb / smoothing_speed, ~30 N m s/rad on ~0.01 kg m^2) and
+near max speed (the speed limiter's gain); there a step takes as many substeps as keep
+substep x damping / inertia within STEP_STIFFNESS, the damping judged from the rates at the
+step's start and, with the last acceleration held, at its end. M and h are evaluated afresh at
 every substep by `dynamics.PointDynamics`, the float-only evaluation of the same closed-form
 model as the batch functions (which cost ~0.6 ms per call at N = 1).
 """
@@ -20,6 +25,12 @@ from .dynamics import PointDynamics, WristModel
 from .kinematics import actuator_motion_point
 
 Pair = Tuple[float, float]
+
+METHODS = ('euler', 'rk2', 'rk4')
+MIN_INTERNAL_RATE = 1000.0  # [Hz]: one substep per command of the 1 kHz chain
+SPAN_TOLERANCE = 1e-3  # substeps up to 0.1 % longer than 1 / internal_rate
+STIFF_BAND = 3.0  # rates within this many friction smoothing speeds of zero: friction stiff
+STEP_STIFFNESS = 1.5  # largest substep [s] x damping [N m s/rad] / inertia [kg m^2], RK
 
 
 class CommandReference:
@@ -86,13 +97,23 @@ class WristSimulator:
     """State of the simulated wrist and its drives, advanced to explicit times [s]."""
 
     def __init__(self, model: WristModel, drive: DriveModel, internal_rate: float = 5000.0,
-                 q: Pair = (0.0, 0.0), qd: Pair = (0.0, 0.0), t: float = 0.0) -> None:
-        """Start at time t with actuator angles q [rad] and rates qd [rad/s]."""
-        if not (math.isfinite(internal_rate) and internal_rate >= 5000.0):
-            raise ValueError(f'internal rate must be >= 5000 Hz, got {internal_rate}')
+                 q: Pair = (0.0, 0.0), qd: Pair = (0.0, 0.0), t: float = 0.0,
+                 method: str = 'euler') -> None:
+        """Start at time t with actuator angles q [rad] and rates qd [rad/s].
+
+        method: 'euler' (semi-implicit, one model evaluation per substep), 'rk2' (Heun, two)
+        or 'rk4' (classical Runge-Kutta, four).
+        """
+        if method not in METHODS:
+            raise ValueError(f'integration method must be one of {METHODS}, got {method!r}')
+        self.method = method
+        if not (math.isfinite(internal_rate) and internal_rate >= MIN_INTERNAL_RATE):
+            raise ValueError(f'internal rate must be >= {MIN_INTERNAL_RATE:g} Hz, got '
+                             f'{internal_rate}')
         self.point = PointDynamics(model)
         self.drive = drive
         self.internal_rate = float(internal_rate)
+        self._min_inertia = _least_inertia(self.point)
         self.reset(t, q, qd)
 
     def reset(self, t: float, q: Pair, qd: Pair = (0.0, 0.0)) -> None:
@@ -102,6 +123,22 @@ class WristSimulator:
         self.qd1, self.qd2 = float(qd[0]), float(qd[1])
         self.qdd1 = self.qdd2 = 0.0
         self.tau1 = self.tau2 = 0.0  # delivered drive torques [N m]
+
+    def _damping(self, start: float, end: float) -> float:
+        # The velocity stiffness [N m s/rad] an actuator meets while its rate goes from start
+        # to end (the last acceleration held): the servo's kd and the gear's viscous friction;
+        # near or through rest the Coulomb tanh's slope; near max speed the speed limiter's
+        # gain (it acts within max_torque / gain of the limit).
+        drive = self.drive
+        friction, limits = drive.friction, drive.limits
+        d = drive.gains.kd + friction.viscous
+        low, high = min(abs(start), abs(end)), max(abs(start), abs(end))
+        if low < STIFF_BAND * friction.smoothing_speed or start * end < 0.0:
+            d += friction.coulomb / friction.smoothing_speed
+        if drive.speed_limit_gain > 0.0 and (
+                high > limits.max_speed - limits.max_torque / drive.speed_limit_gain):
+            d += drive.speed_limit_gain
+        return d
 
     @property
     def position(self) -> Pair:
@@ -120,7 +157,7 @@ class WristSimulator:
 
     @property
     def torque(self) -> Pair:
-        """Delivered drive torques of the last substep [N m]."""
+        """Delivered drive torques at the current time [N m]."""
         return self.tau1, self.tau2
 
     def advance(self, t_end: float, reference, ext: Optional[Sequence[float]] = None
@@ -135,30 +172,77 @@ class WristSimulator:
         report = StepReport()
         if not span > 0.0:
             return report
-        n = int(math.ceil(span * self.internal_rate - 1e-9))
+        # Stamps as float seconds since the epoch resolve ~0.24 us: a 1 ms span may read as
+        # 1.00024 ms, which must not cost a second substep.
+        n = max(1, int(math.ceil(span * self.internal_rate - SPAN_TOLERANCE)))
+        if self.method != 'euler':
+            # Explicit RK steps ring (or diverge) where the damping is stiff: keep h * D / m
+            # within STEP_STIFFNESS (module doc).
+            damping = max(self._damping(self.qd1, self.qd1 + self.qdd1 * span),
+                          self._damping(self.qd2, self.qd2 + self.qdd2 * span))
+            n = max(n, int(math.ceil(span * damping / self._min_inertia / STEP_STIFFNESS
+                                     - SPAN_TOLERANCE)))
         dt = span / n
         drive, point = self.drive, self.point
-        friction = drive.friction
+        servo, friction = drive.servo, drive.friction.torque
+        forward, at = point.forward, reference.at
         q1, q2, qd1, qd2 = self.q1, self.q2, self.qd1, self.qd2
         sat1 = sat2 = lim1 = lim2 = 0
         t = self.t
         tau1 = tau2 = qdd1 = qdd2 = 0.0
+        rk4, rk2 = self.method == 'rk4', self.method == 'rk2'
+
+        def acceleration(t, q1, q2, qd1, qd2):
+            # The wrist's accelerations under the servo's torques at state (q, qd), time t.
+            r1, r2, rd1, rd2, ff1, ff2 = at(t)
+            u1 = servo(r1, rd1, ff1, q1, qd1)[0]
+            u2 = servo(r2, rd2, ff2, q2, qd2)[0]
+            return forward(q1, q2, qd1, qd2, u1 - friction(qd1), u2 - friction(qd2), ext)
         for _ in range(n):
-            r1, r2, rd1, rd2, ff1, ff2 = reference.at(t)
-            tau1, s1, l1 = drive.servo(r1, rd1, ff1, q1, qd1)
-            tau2, s2, l2 = drive.servo(r2, rd2, ff2, q2, qd2)
+            r1, r2, rd1, rd2, ff1, ff2 = at(t)
+            tau1, s1, l1 = servo(r1, rd1, ff1, q1, qd1)
+            tau2, s2, l2 = servo(r2, rd2, ff2, q2, qd2)
             sat1 += s1
             sat2 += s2
             lim1 += l1
             lim2 += l2
-            qdd1, qdd2 = point.forward(q1, q2, qd1, qd2, tau1 - friction.torque(qd1),
-                                       tau2 - friction.torque(qd2), ext)
-            # Semi-implicit Euler: rates first, positions with the new rates.
-            qd1 += qdd1 * dt
-            qd2 += qdd2 * dt
-            q1 += qd1 * dt
-            q2 += qd2 * dt
+            qdd1, qdd2 = forward(q1, q2, qd1, qd2, tau1 - friction(qd1), tau2 - friction(qd2),
+                                 ext)
+            if rk4:
+                # Classical Runge-Kutta on (q, qd); the servo sees each stage's state.
+                h = 0.5 * dt
+                b1, b2 = acceleration(t + h, q1 + h * qd1, q2 + h * qd2, qd1 + h * qdd1,
+                                      qd2 + h * qdd2)
+                w1, w2 = qd1 + h * qdd1, qd2 + h * qdd2
+                c1, c2 = acceleration(t + h, q1 + h * w1, q2 + h * w2, qd1 + h * b1,
+                                      qd2 + h * b2)
+                x1, x2 = qd1 + h * b1, qd2 + h * b2
+                y1, y2 = qd1 + dt * c1, qd2 + dt * c2
+                d1, d2 = acceleration(t + dt, q1 + dt * x1, q2 + dt * x2, y1, y2)
+                q1 += dt / 6.0 * (qd1 + 2.0 * w1 + 2.0 * x1 + y1)
+                q2 += dt / 6.0 * (qd2 + 2.0 * w2 + 2.0 * x2 + y2)
+                qd1 += dt / 6.0 * (qdd1 + 2.0 * b1 + 2.0 * c1 + d1)
+                qd2 += dt / 6.0 * (qdd2 + 2.0 * b2 + 2.0 * c2 + d2)
+            elif rk2:
+                # Heun: an Euler predictor to the substep's end, then the mean slope.
+                e1, e2 = qd1 + dt * qdd1, qd2 + dt * qdd2
+                b1, b2 = acceleration(t + dt, q1 + dt * qd1, q2 + dt * qd2, e1, e2)
+                q1 += 0.5 * dt * (qd1 + e1)
+                q2 += 0.5 * dt * (qd2 + e2)
+                qd1 += 0.5 * dt * (qdd1 + b1)
+                qd2 += 0.5 * dt * (qdd2 + b2)
+            else:
+                # Semi-implicit Euler: rates first, positions with the new rates.
+                qd1 += qdd1 * dt
+                qd2 += qdd2 * dt
+                q1 += qd1 * dt
+                q2 += qd2 * dt
             t += dt
+        # The torque the drives deliver at t_end, in the state reached (not that of the last
+        # substep's start, a substep earlier: a whole command period with one substep).
+        r1, r2, rd1, rd2, ff1, ff2 = at(t_end)
+        tau1 = servo(r1, rd1, ff1, q1, qd1)[0]
+        tau2 = servo(r2, rd2, ff2, q2, qd2)[0]
         self.q1, self.q2, self.qd1, self.qd2 = q1, q2, qd1, qd2
         self.qdd1, self.qdd2 = qdd1, qdd2
         self.tau1, self.tau2 = tau1, tau2
@@ -167,6 +251,20 @@ class WristSimulator:
         report.torque_saturated = (sat1, sat2)
         report.speed_limited = (lim1, lim2)
         return report
+
+
+def _least_inertia(point: PointDynamics) -> float:
+    # The smallest eigenvalue of M [kg m^2] over the actuators' range (a 9 x 9 grid of
+    # +-1.2 rad): the inertia the stiffest damping acts on.
+    least = math.inf
+    for i in range(9):
+        for j in range(9):
+            qa = (-1.2 + 0.3 * i, -1.2 + 0.3 * j)
+            q = actuator_motion_point(qa, (0.0, 0.0), (0.0, 0.0))[0]
+            m11, m12, m22 = point.mass_matrix(q)
+            mean, half = 0.5 * (m11 + m22), math.hypot(0.5 * (m11 - m22), m12)
+            least = min(least, mean - half)
+    return least
 
 
 def joint_state(q1: float, q2: float, w1: float, w2: float) -> Tuple[Tuple[float, ...],

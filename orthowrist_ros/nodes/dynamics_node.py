@@ -24,7 +24,7 @@ What goes out is bounded: torques clamped to +-`actuators.max_torque` (ERROR sta
 """
 
 import math
-from typing import List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
@@ -95,6 +95,8 @@ class DynamicsNode(Node):
         self.published = 0
         self.clamped = 0  # torque commands sent clamped to the drive's peak torque
         self._clamp_latched: Optional[str] = None
+        # The next step in this process (chain.py), handed each command's bytes; None: none.
+        self.downstream: Optional[Callable[[bytes], None]] = None
         self._build()
         self._forward = Float64MultiArray()
         self._forward_pub = None
@@ -202,11 +204,14 @@ class DynamicsNode(Node):
             self._clamp_latched = (f'torque ({tau1:.4g}, {tau2:.4g}) N m clamped to the '
                                    f'drives\' peak +-{limit:.4g} N m (actuators.max_torque)')
             tau1, tau2 = clamp(tau1, limit), clamp(tau2, limit)
-        self._pub.publish(torque_command_bytes(stamp, (q1, q2), qd, (tau1, tau2)))
+        out = torque_command_bytes(stamp, (q1, q2), qd, (tau1, tau2))
+        self._pub.publish(out)
         if self._forward_pub is not None:
             self._forward.data = (tau1, tau2)
             self._forward_pub.publish(self._forward)
         self.published += 1
+        if self.downstream is not None:
+            self.downstream(out)
 
     def _refuse(self, reason: str) -> None:
         self.commands.reject(reason)
