@@ -30,12 +30,24 @@ def _stamp(data: bytes) -> int:
 
 
 def _setpoints(n: int) -> List[bytes]:
+    """The bag's first n set-points, their stamps moved to start 5 s from now.
+
+    The drive refuses commands stamped outside a window of its clock (max_command_lead and
+    max_command_age, widened to 10 s by _Chain): the bag's own stamps are days old.
+    """
+    import time
+
     from orthowrist_ros.bag.reader import BagReader
 
     out = [m.data for m in BagReader(BAG).messages()
            if m.channel.topic.lstrip('/') == 'tool_setpoint']
     assert len(out) >= n
-    return out[:n]
+    shift = time.time_ns() + 5_000_000_000 - _stamp(out[0])
+    moved = []
+    for data in out[:n]:
+        sec, nanosec = divmod(_stamp(data) + shift, 1_000_000_000)
+        moved.append(data[:4] + struct.pack('<iI', sec, nanosec) + data[12:])
+    return moved
 
 
 class _Chain:
@@ -60,7 +72,8 @@ class _Chain:
         self.dynamics = DynamicsNode(**iso)
         # A machine stalled for 50 ms must not stop one run's drives and not the other's.
         self.motor = MotorNode(**iso, parameter_overrides=[
-            Parameter('command_timeout', value=10.0)])
+            Parameter('command_timeout', value=10.0), Parameter('max_command_lead', value=10.0),
+            Parameter('max_command_age', value=10.0)])
         self.motor.trigger_configure()
         self.motor.trigger_activate()
         self.feeder = Node('feeder', **iso)

@@ -54,7 +54,9 @@ class DirectLink:
         sub = _subscription(consumer, callback)
         self.topic = sub.topic_name  # resolved (namespace, remapping)
         self.consumer = consumer
-        self.callback = callback
+        # The subscription's own callback: where the consumer guards it (guard.py), a step
+        # handed on directly is guarded alike.
+        self.callback = sub.callback
         self.depth = depth
         self._spec = (sub.msg_type, sub.qos_profile, sub.raw)
         self._sent: Deque[bytes] = deque()
@@ -151,7 +153,7 @@ def _subscription(node, callback: Step):
     # The consumer's subscription of the chained input: the one its callback serves (its topic
     # may be remapped).
     for sub in node.subscriptions:
-        if sub.callback == callback:
+        if sub.callback == callback or getattr(sub.callback, '__wrapped__', None) == callback:
             return sub
     raise ValueError(f'{node.get_name()} has no subscription with {callback.__name__} to chain')
 

@@ -18,6 +18,7 @@ def guarded(callback: Callable, on_fault: Callable[[str], None]) -> Callable:
             on_fault(f'{callback.__name__} raised {type(exc).__name__}: {exc}')
         return None
     wrapper.__name__ = callback.__name__
+    wrapper.__wrapped__ = callback  # what it guards (chain.py finds a subscription by it)
     return wrapper
 
 
