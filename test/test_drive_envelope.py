@@ -42,6 +42,7 @@ class _Drive:
             publish(data)
         self.motor._js_pub.publish = keep
         self.t = self.now()
+        self.first_state = None  # index of the first command's state
 
     def now(self) -> float:
         return self.motor.get_clock().now().nanoseconds * 1e-9
@@ -51,7 +52,10 @@ class _Drive:
         stamp = divmod(ns, 1_000_000_000)
         if nanosec is not None:
             stamp = (stamp[0], nanosec)
+        before, received = len(self.states), self.motor.received
         self.motor.torque_commands_callback(torque_command_bytes(stamp, q, qd, tau))
+        if self.first_state is None and self.motor.received > received and received == 0:
+            self.first_state = before
 
     def follow(self, n=20, q=(0.0, 0.0), dt=0.001):
         # n commands at q, at rest with the gravity feed-forward, 1 ms apart, ending now.
@@ -65,15 +69,16 @@ class _Drive:
         return self.motor.input.rejected_by.get(kind, 0)
 
     def assert_states_safe(self):
+        # Safe, and in time order after the first command (its state may step back once).
         env = self.motor.envelope
         last = -1
-        for reason, stamp, pos, vel, eff in self.states:
+        for k, (reason, stamp, pos, vel, eff) in enumerate(self.states):
             assert reason is None
             assert all(math.isfinite(x) for x in (*pos, *vel, *eff)), (pos, vel, eff)
             assert env.state_reason(pos[:2], vel[:2]) is None
             assert all(abs(x) <= env.max_torque for x in eff)
             ns = stamp_pair_nanoseconds(stamp)
-            assert ns > last, 'joint_states went back in time'
+            assert ns > last or k == self.first_state, 'joint_states went back in time'
             last = ns
 
     def close(self):

@@ -43,7 +43,8 @@ finite, leaves the cone plus `envelope.state_margin` or moves beyond the state s
 and any exception in a callback, latch a safe stop: the wrist is braked at its last safe
 position, commands are refused, the state reports ERROR with the reason until
 `~/reset_safe_stop` (std_srvs/Trigger) or a deactivate / activate cycle clears it. joint_states
-stamps never go back: a command older than the last published state is followed but not
+stamps never go back but once, from the holding states (node clock) to the first command's
+(set-point time): later, a command older than the last published state is followed but not
 answered.
 """
 
@@ -422,12 +423,14 @@ class MotorNode(LifecycleNode):
         response.success, response.message = True, f'safe stop cleared (it held: {reason})'
         return response
 
-    def _publish_state(self, t: float, stamp: Stamp) -> None:
+    def _publish_state(self, t: float, stamp: Stamp, first: bool = False) -> None:
         sim = self.sim
         stamp_ns = stamp_pair_nanoseconds(stamp)
-        if self._last_state_ns is not None and stamp_ns <= self._last_state_ns:
+        if not first and self._last_state_ns is not None and stamp_ns <= self._last_state_ns:
             # joint_states never go back in time (a command older than the state already
-            # published, e.g. after a stop the wrist's clock ran ahead of the commands').
+            # published, e.g. after a stop the wrist's clock ran ahead of the commands'), but
+            # for the first command of a stream, answered as every command is: the holding
+            # states before it were stamped on the node clock, it on its set-point's.
             self.unanswered += 1
             return
         self._last_state_ns = stamp_ns
@@ -495,6 +498,7 @@ class MotorNode(LifecycleNode):
         self.received += 1
         t = stamp_ns * 1e-9
         ref = self._reference
+        first = self.mode == HOLDING
         if self.mode in (HOLDING, STOPPED) and t < self.sim.t:
             # The wrist rests on the node clock and the command (stamped at its tick, sent a
             # little later) is behind that: re-based onto the commands' time (exact at rest),
@@ -517,7 +521,7 @@ class MotorNode(LifecycleNode):
             return
         if self.mode == STOPPING and t >= self._reference.end:
             self.mode = STOPPED
-        self._publish_state(t, stamp)
+        self._publish_state(t, stamp, first)
         clamp = self.envelope.clamp_torque
         command = CommandReference(t, values[0:2], values[2:4],
                                    (clamp(values[4]), clamp(values[5])), acc)

@@ -1,0 +1,40 @@
+"""What every node of the chain does the same way: its clock, guarded callbacks, refusals.
+
+A mixin for rclpy Node (and LifecycleNode) subclasses, so that a node module holds only what
+is its own. `guarded` wraps a topic, timer or service callback so that no exception reaches
+the executor (guard.py): the node's `on_fault` logs it and counts it in `faults`, and a node
+with a safe state to go to (motor_node: the latched safe stop) overrides it. `refuse` counts a
+refused message under its reason class on the input's monitor and logs it, throttled.
+"""
+
+from typing import Any, Callable
+
+from .guard import guarded, guarded_service
+
+
+class NodeBase:
+    """Mixin: node clock in seconds, guarded callbacks, counted and throttled refusals."""
+
+    faults = 0  # exceptions caught in callbacks (class default; set per instance on a fault)
+
+    def clock_seconds(self) -> float:
+        """Return the node clock [s] (use_sim_time aware)."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def guarded(self, callback: Callable) -> Callable:
+        """Return `callback` wrapped so that an exception goes to on_fault."""
+        return guarded(callback, self.on_fault)
+
+    def guarded_service(self, callback: Callable) -> Callable:
+        """Return a std_srvs-style service callback that answers an exception as a failure."""
+        return guarded_service(callback, self.on_fault)
+
+    def on_fault(self, reason: str) -> None:
+        """Count and log an exception a callback raised (the callback's work is dropped)."""
+        self.faults += 1
+        self.get_logger().error(f'fault #{self.faults}: {reason}', throttle_duration_sec=1.0)
+
+    def refuse(self, monitor: Any, what: str, reason: str) -> None:
+        """Count `reason` on the input's monitor and log '<what> refused: <reason>' (throttled)."""
+        monitor.reject(reason)
+        self.get_logger().error(f'{what} refused: {reason}', throttle_duration_sec=1.0)
