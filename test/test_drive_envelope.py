@@ -307,3 +307,29 @@ def test_random_commands_never_break_the_envelope(drive):
     assert m.received + m.input.rejected == sent[0], m.input.rejected_by
     assert m.input.rejected > 0 and m.received > 0
     drive.assert_states_safe()
+
+
+def test_a_raising_callback_of_any_chain_node_is_caught_counted_and_reported(ros_context):
+    # Nothing on the control path may raise: ik, dynamics and trajectory callbacks are
+    # guarded too (NodeBase); the fault shows on /diagnostics as `<node>: faults` ERROR.
+    from orthowrist_ros.nodes.dynamics_node import DynamicsNode
+    from orthowrist_ros.nodes.ik_node import IkNode
+    from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
+
+    nodes = [IkNode(context=ros_context), DynamicsNode(context=ros_context),
+             TrajectoryNode(context=ros_context)]
+    try:
+        for node in nodes:
+            node.get_clock = None  # every callback reads the clock first: now it raises
+            callbacks = [s.callback for s in node.subscriptions]
+            assert callbacks and all(getattr(c, '__wrapped__', None) for c in callbacks)
+            for callback in callbacks:
+                assert callback(b'\x00' * 8) is None
+            del node.get_clock
+            assert node.faults == len(callbacks), node.get_name()
+            report = node.fault_report()
+            assert report.level == b'\x02' and ' raised ' in report.message
+            assert node.fault_report().level == b'\x00'  # reported once
+    finally:
+        for node in nodes:
+            node.destroy_node()

@@ -107,7 +107,7 @@ def test_holds_at_rest_then_follows_commands_by_stamp(ros_context, spin):
 
 
 def test_command_timeout_brings_a_controlled_stop(ros_context, spin):
-    h = _Harness(ros_context, command_timeout=0.02, diagnostics_rate=20.0,
+    h = _Harness(ros_context, command_timeout=0.05, diagnostics_rate=20.0,
                  stop_acceleration=15.0, stop_jerk=300.0)
     h.motor.trigger_configure()
     h.motor.trigger_activate()

@@ -45,6 +45,7 @@ from ..interface import (
     stamp_pair_seconds, StampOrder, TOOL_WRENCH, TORQUE_COMMANDS)
 from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
+from .node_base import NodeBase
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
@@ -71,7 +72,7 @@ _LOCAL = ('diagnostics_rate', 'input_timeout', 'forward_command_topic', 'max_rat
           'max_joint_acceleration')
 
 
-class DynamicsNode(Node):
+class DynamicsNode(NodeBase, Node):
     """Feed-forward torques of the commanded motion and their check against the drives."""
 
     def __init__(self, node_name: str = 'dynamics_node', **kwargs) -> None:
@@ -102,9 +103,11 @@ class DynamicsNode(Node):
         self._forward_pub = None
         self._pub = self.create_publisher(JointState, TORQUE_COMMANDS, COMMAND_QOS)
         self._set_forward_topic()
-        self.create_subscription(JointTrajectory, JOINT_COMMANDS, self.joint_commands_callback,
+        self.create_subscription(JointTrajectory, JOINT_COMMANDS,
+                                 self.guarded(self.joint_commands_callback),
                                  COMMAND_QOS, raw=True)
-        self.create_subscription(WrenchStamped, TOOL_WRENCH, self.tool_wrench_callback,
+        self.create_subscription(WrenchStamped, TOOL_WRENCH,
+                                 self.guarded(self.tool_wrench_callback),
                                  COMMAND_QOS)
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
                                                 self._statuses)
@@ -154,19 +157,16 @@ class DynamicsNode(Node):
     # ---------------------------------------------------------------------------------------
     # Callbacks
 
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
     def tool_wrench_callback(self, msg: WrenchStamped) -> None:
         """Store the tool-tip wrench (force [N], torque [N m] in wrist_base)."""
-        reason = self.wrench.update(msg, self._now())
+        reason = self.wrench.update(msg, self.clock_seconds())
         if reason is not None:
             # The previous valid wrench stays in force until it times out.
             self.get_logger().error(f'tool_wrench refused: {reason}', throttle_duration_sec=1.0)
 
     def joint_commands_callback(self, data: bytes) -> None:
         """Feed-forward torque of one serialized joint command; check it and publish it."""
-        now = self._now()
+        now = self.clock_seconds()
         reason, stamp, q, qd, qdd = read_joint_command_data(data)
         if reason is None:
             found = joint_command_reason(q, qd, qdd, self.bounds)
@@ -246,6 +246,7 @@ class DynamicsNode(Node):
             out.append(status(name, OK, 'commands inside the workspace', values))
         out.append(self.commands.report(now))
         out.append(self.wrench.report(now))
+        out.append(self.fault_report())
         return out
 
 

@@ -29,6 +29,7 @@ from ..interface import (
     StampOrder, TOOL_SETPOINT)
 from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
+from .node_base import NodeBase
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
 SPECS = (
@@ -40,7 +41,7 @@ SPECS = (
 NODE_SPECS = NodeSpecs('ik_node', SPECS, shared=True)
 
 
-class IkNode(Node):
+class IkNode(NodeBase, Node):
     """Inverse kinematics of the tool set-point, one message in, one message out."""
 
     def __init__(self, node_name: str = 'ik_node', **kwargs) -> None:
@@ -57,7 +58,8 @@ class IkNode(Node):
         self.downstream: Optional[Callable[[bytes], None]] = None
         self._pub = self.create_publisher(JointTrajectory, JOINT_COMMANDS, COMMAND_QOS)
         self._sub = self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
-                                             self.tool_setpoint_callback, COMMAND_QOS, raw=True)
+                                             self.guarded(self.tool_setpoint_callback),
+                                             COMMAND_QOS, raw=True)
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
                                                 self._statuses)
 
@@ -67,12 +69,9 @@ class IkNode(Node):
         if 'diagnostics_rate' in names:
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
 
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
     def tool_setpoint_callback(self, data: bytes) -> None:
         """Convert one serialized set-point; refuse a bad one and keep the last valid command."""
-        now = self._now()
+        now = self.clock_seconds()
         reason, stamp, v, vd, vdd = read_setpoint_data(data)
         if reason is None:
             reason = check_direction_point(v, self._max_tilt)
@@ -106,7 +105,7 @@ class IkNode(Node):
         self.get_logger().error(text, throttle_duration_sec=1.0)
 
     def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
-        return [self.input.report(now)]
+        return [self.input.report(now), self.fault_report()]
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:

@@ -49,7 +49,7 @@ answered.
 """
 
 import math
-from typing import Callable, List, Optional, Sequence
+from typing import List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -67,7 +67,7 @@ from ..model.simulator import CommandReference, joint_state, WristSimulator
 from ..model.watchdog import CommandWatchdog
 from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, WARN
 from .drive_statistics import DriveStatistics
-from .guard import guard_lifecycle_service, guarded, guarded_service, trigger_transition
+from .guard import guard_lifecycle_service, trigger_transition
 from .codec import joint_state_bytes
 from ..interface import JOINT_STATES, Stamp
 from .runtime import COMMAND_QOS, run_main
@@ -76,6 +76,7 @@ from ..interface import stamp_pair_nanoseconds
 from ..interface import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder
 from ..interface import TOOL_WRENCH, TORQUE_COMMANDS
 from .launch_args import NodeSpecs
+from .node_base import NodeBase
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
@@ -148,7 +149,7 @@ _NO_REBUILD = ('command_timeout', 'autostart', 'rate', 'diagnostics_rate', 'plan
                *_ENVELOPE)
 
 
-class MotorNode(LifecycleNode):
+class MotorNode(NodeBase, LifecycleNode):
     """Simulated harmonic drives of the two actuators and the wrist they move."""
 
     def __init__(self, node_name: str = 'motor_node', **kwargs) -> None:
@@ -180,16 +181,13 @@ class MotorNode(LifecycleNode):
         self.watchdog = CommandWatchdog(self.params['command_timeout'])
         self.wrench = ToolWrenchInput(self.get_name(), self.params)
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
-                                 self._guarded(self.tool_wrench_callback), COMMAND_QOS)
+                                 self.guarded(self.tool_wrench_callback), COMMAND_QOS)
         self.create_service(Trigger, '~/reset_safe_stop',
-                            guarded_service(self.reset_safe_stop_callback, self._fault))
+                            self.guarded_service(self.reset_safe_stop_callback))
         guard_lifecycle_service(self)
 
     # ---------------------------------------------------------------------------------------
     # Nothing escapes a callback: an exception latches the safe stop and is answered.
-
-    def _guarded(self, callback: Callable) -> Callable:
-        return guarded(callback, self._fault)
 
     @property
     def torque_saturated(self) -> List[int]:
@@ -201,7 +199,8 @@ class MotorNode(LifecycleNode):
         """Substeps of each drive at its speed limit since configure."""
         return self.stats.speed_limited
 
-    def _fault(self, reason: str) -> None:
+    def on_fault(self, reason: str) -> None:
+        """Latch the safe stop on an exception a callback raised (NodeBase.guarded)."""
         self.faults += 1
         try:
             self._trip(reason)
@@ -220,18 +219,18 @@ class MotorNode(LifecycleNode):
             self.get_logger().error(f'configure failed: {exc}')
             return TransitionCallbackReturn.FAILURE
         q0 = self.params['initial_position']
-        self.sim.reset(self._clock_seconds(), (q0[0], q0[1]))
+        self.sim.reset(self.clock_seconds(), (q0[0], q0[1]))
         self.safe_stop.reset()
         self._safe = (q0[0], q0[1])
         self._last_state_ns = None
         self._reference = self._hold_reference()
         self._js_pub = self.create_lifecycle_publisher(JointState, JOINT_STATES, COMMAND_QOS)
         self._sub = self.create_subscription(JointState, TORQUE_COMMANDS,
-                                             self._guarded(self.torque_commands_callback),
+                                             self.guarded(self.torque_commands_callback),
                                              COMMAND_QOS, raw=True)
         self._timer = self._create_tick_timer()
         self._watchdog = self.create_timer(self.params['command_timeout'] / 4.0,
-                                           self._guarded(self._watchdog_callback))
+                                           self.guarded(self._watchdog_callback))
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
                                                 self._statuses)
         return TransitionCallbackReturn.SUCCESS
@@ -334,18 +333,15 @@ class MotorNode(LifecycleNode):
         if 'command_timeout' in names and self._watchdog is not None:
             self.destroy_timer(self._watchdog)
             self._watchdog = self.create_timer(self.params['command_timeout'] / 4.0,
-                                               self._guarded(self._watchdog_callback))
+                                               self.guarded(self._watchdog_callback))
         if 'diagnostics_rate' in names and self.diagnostics is not None:
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
 
     # ---------------------------------------------------------------------------------------
     # Simulation
 
-    def _clock_seconds(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
     def _create_tick_timer(self):
-        return self.create_timer(1.0 / self.params['rate'], self._guarded(self.timer_callback))
+        return self.create_timer(1.0 / self.params['rate'], self.guarded(self.timer_callback))
 
     def _hold_reference(self) -> HoldReference:
         q = self.sim.position
@@ -356,7 +352,7 @@ class MotorNode(LifecycleNode):
         self._resume_ticks()
         self._reference = self._hold_reference()
         # Autonomous time: node clock, continuing from the simulation's own time.
-        self._offset = self._clock_seconds() - self.sim.t
+        self._offset = self.clock_seconds() - self.sim.t
 
     def _advance(self, t_end: float) -> bool:
         # Advance the wrist to t_end [s]; False when the state left the envelope (tripped).
@@ -374,7 +370,7 @@ class MotorNode(LifecycleNode):
             # update (at most a few ms, as the real load changes slowly against it).
             (q1, q2), (w1, w2) = sim.position, sim.velocity
             v = forward_motion_point((q1, q2), (w1, w2), (0.0, 0.0))[0]
-            ext = self.wrench.moment(v, self.wrist.tool_length, self._clock_seconds())
+            ext = self.wrench.moment(v, self.wrist.tool_length, self.clock_seconds())
         safe = sim.position
         try:
             report = sim.advance(t_end, self._reference, ext)
@@ -399,9 +395,9 @@ class MotorNode(LifecycleNode):
             if not (self.envelope is None
                     or self.envelope.state_reason(q, (0.0, 0.0)) is None):
                 q = self._safe  # the last position known inside the envelope
-            sim.reset(sim.t if math.isfinite(sim.t) else self._clock_seconds(), q)
+            sim.reset(sim.t if math.isfinite(sim.t) else self.clock_seconds(), q)
             self._reference = HoldReference(sim.position, (0.0, 0.0))
-            self._offset = self._clock_seconds() - sim.t
+            self._offset = self.clock_seconds() - sim.t
         self.mode = SAFE_STOP
         self._resume_ticks()
         self.get_logger().error(f'SAFE STOP latched: {reason}; commands refused until '
@@ -443,7 +439,7 @@ class MotorNode(LifecycleNode):
 
     def tool_wrench_callback(self, msg: WrenchStamped) -> None:
         """Take the load at the tool tip (force [N], torque [N m], wrist_base) for the plant."""
-        reason = self.wrench.update(msg, self._clock_seconds())
+        reason = self.wrench.update(msg, self.clock_seconds())
         if reason is not None:
             self.get_logger().error(f'tool_wrench refused: {reason}', throttle_duration_sec=1.0)
 
@@ -485,7 +481,7 @@ class MotorNode(LifecycleNode):
         """Advance the wrist to the serialized command's stamp, publish, adopt the command."""
         if not self._active or self.sim is None:
             return
-        now = self._clock_seconds()
+        now = self.clock_seconds()
         reason, stamp, stamp_ns, values, acc = self._command_reason(data, now)
         if reason is not None:
             self.input.reject(reason)
@@ -551,7 +547,7 @@ class MotorNode(LifecycleNode):
         # timeout silent, so the timeout is detected by the tick as before (at `rate`).
         if self._timer is not None or not self._active or self.sim is None:
             return
-        silence = self.watchdog.silence(self._clock_seconds())
+        silence = self.watchdog.silence(self.clock_seconds())
         if self.mode not in COMMANDED or silence > 0.5 * self.input.timeout:
             self._resume_ticks()
 
@@ -575,7 +571,7 @@ class MotorNode(LifecycleNode):
         """Detect a command timeout; advance the wrist on its own while not commanded."""
         if not self._active or self.sim is None:
             return
-        now = self._clock_seconds()
+        now = self.clock_seconds()
         if self.mode in COMMANDED:
             if not self.watchdog.expired(now):
                 return

@@ -9,6 +9,9 @@ refused message under its reason class on the input's monitor and logs it, throt
 
 from typing import Any, Callable
 
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from .diagnostics import ERROR, OK, status
 from .guard import guarded, guarded_service
 
 
@@ -16,6 +19,8 @@ class NodeBase:
     """Mixin: node clock in seconds, guarded callbacks, counted and throttled refusals."""
 
     faults = 0  # exceptions caught in callbacks (class default; set per instance on a fault)
+    _faults_reported = 0
+    _last_fault = ''
 
     def clock_seconds(self) -> float:
         """Return the node clock [s] (use_sim_time aware)."""
@@ -32,7 +37,17 @@ class NodeBase:
     def on_fault(self, reason: str) -> None:
         """Count and log an exception a callback raised (the callback's work is dropped)."""
         self.faults += 1
+        self._last_fault = reason
         self.get_logger().error(f'fault #{self.faults}: {reason}', throttle_duration_sec=1.0)
+
+    def fault_report(self) -> DiagnosticStatus:
+        """Return `<node>: faults`: ERROR when a callback raised since the last report."""
+        new = self.faults - self._faults_reported
+        self._faults_reported = self.faults
+        return status(f'{self.get_name()}: faults', ERROR if new else OK,
+                      f'{new} callback exception(s): {self._last_fault}' if new
+                      else 'no callback exception', {'faults': self.faults,
+                                                     'last_fault': self._last_fault})
 
     def refuse(self, monitor: Any, what: str, reason: str) -> None:
         """Count `reason` on the input's monitor and log '<what> refused: <reason>' (throttled)."""

@@ -48,6 +48,7 @@ from ..interface import JOINT_STATES, TOOL_DIRECTION_GOAL, TOOL_SETPOINT
 from ..model.kinematics import terminal_point
 from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
+from .node_base import NodeBase
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
 Vec = Tuple[float, float, float]
@@ -102,7 +103,7 @@ IDLE, MOVING, PAUSED, HOLDING = 'idle', 'moving', 'paused', 'holding'
 MAX_CATCH_UP = 5
 
 
-class TrajectoryNode(Node):
+class TrajectoryNode(NodeBase, Node):
     """Plans trajectories, checks them before motion, and streams their set-points."""
 
     def __init__(self, node_name: str = 'trajectory_node', **kwargs) -> None:
@@ -133,15 +134,16 @@ class TrajectoryNode(Node):
         self.downstream: Optional[Callable[[bytes], None]] = None
         self._pub = self.create_publisher(MultiDOFJointTrajectory, TOOL_SETPOINT, COMMAND_QOS)
         self.create_subscription(Vector3Stamped, TOOL_DIRECTION_GOAL,
-                                 self.tool_direction_goal_callback, COMMAND_QOS)
+                                 self.guarded(self.tool_direction_goal_callback), COMMAND_QOS)
         # Only the first plan needs the measured direction (later ones start from the last
         # set-point): the subscription goes once a set-point is out, sparing a JointState
         # conversion per cycle.
         self._js_sub = self.create_subscription(JointState, JOINT_STATES,
-                                                self.joint_states_callback, COMMAND_QOS)
-        self.create_service(Trigger, '~/start', self.start_callback)
-        self.create_service(Trigger, '~/stop', self.stop_callback)
-        self.create_service(SetBool, '~/pause', self.pause_callback)
+                                                self.guarded(self.joint_states_callback),
+                                                COMMAND_QOS)
+        self.create_service(Trigger, '~/start', self.guarded_service(self.start_callback))
+        self.create_service(Trigger, '~/stop', self.guarded_service(self.stop_callback))
+        self.create_service(SetBool, '~/pause', self.guarded_service(self.pause_callback))
         self._start_timer()
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
                                                 self._statuses)
@@ -242,7 +244,7 @@ class TrajectoryNode(Node):
                                                            limits, max_tilt))
 
     def _scale_to(self, target: float, why: str) -> None:
-        now = self._now()
+        now = self.clock_seconds()
         prof, fell_back = traj.time_scaling(self._s, self._sdot, self._sddot(), target,
                                             self.params['pause_acceleration'],
                                             self.params['pause_jerk'])
@@ -256,13 +258,10 @@ class TrajectoryNode(Node):
         if self._scaling is None:
             return 0.0
         t0, prof, _ = self._scaling
-        return prof.at_time(self._now() - t0)[2][0]
+        return prof.at_time(self.clock_seconds() - t0)[2][0]
 
     # ---------------------------------------------------------------------------------------
     # Callbacks
-
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
 
     def start_callback(self, request: Trigger.Request, response: Trigger.Response
                        ) -> Trigger.Response:
@@ -329,7 +328,8 @@ class TrajectoryNode(Node):
         # rcl schedules the timer at its creation time + k periods; the clock is read just
         # before, so the grid's ticks fall due no later than the timer's callbacks.
         start = self.get_clock().now().nanoseconds
-        self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
+        self._timer = self.create_timer(1.0 / self.params['rate'],
+                                        self.guarded(self.timer_callback))
         self._period_ns = self._timer.timer_period_ns
         self._next_tick = start + self._period_ns
         self.skipped_ticks = 0
@@ -462,7 +462,7 @@ class TrajectoryNode(Node):
                   'scaling_fallbacks': self.scaling_fallbacks,
                   'first_stamp_ns': self.first_stamp_ns or 0,
                   'start_wait_timeouts': self.start_wait_timeouts}
-        return [pre, status(f'{name}: state', OK, self.state, values)]
+        return [pre, status(f'{name}: state', OK, self.state, values), self.fault_report()]
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:
