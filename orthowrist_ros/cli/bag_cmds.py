@@ -3,7 +3,6 @@
 import argparse
 import datetime
 import json
-import signal
 import sys
 import time
 from typing import Any, List
@@ -123,32 +122,25 @@ def cmd_play(args: argparse.Namespace) -> int:
     """Replay a bag until it ends (or SIGINT/SIGTERM); exit 1 if it is damaged."""
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from orthowrist_ros.bag.playback import parse_remaps
     from orthowrist_ros.nodes.player_node import PlayerNode
+    from orthowrist_ros.nodes.runtime import make_executor, spin_nodes
 
     parse_remaps(args.remap)
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    stop: List[int] = []
-    previous = {s: signal.signal(s, lambda n, _f: stop.append(n))
-                for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
         node = PlayerNode(context=context, parameter_overrides=_play_parameters(args))
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
         started = time.monotonic()
-        while not stop and not node.finished:
-            executor.spin_once(timeout_sec=0.01)
+        interrupted = spin_nodes([node], context, make_executor(context, 'single'),
+                                 until=lambda: node.finished, timeout=0.01)
         report = node.report()
         report['wall_time_s'] = time.monotonic() - started
-        report['interrupted'] = bool(stop)
+        report['interrupted'] = interrupted
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -6,7 +6,6 @@ offered_qos_profiles (history/depth that DDS discovery does not carry become kee
 use_sim_time; the bag's own /clock is then not replayed.
 """
 
-import signal
 import sys
 import time
 from typing import Any, Dict, List, Optional
@@ -19,7 +18,8 @@ from orthowrist_ros.bag import qos as qos_yaml
 from orthowrist_ros.bag.playback import parse_remaps, Playback
 from orthowrist_ros.bag.reader import Channel
 from orthowrist_ros.bag.schema import message_class
-from orthowrist_ros.nodes.launch_args import NodeSpecs
+from orthowrist_ros.nodes.launch_args import ignore_interrupts, NodeSpecs
+from orthowrist_ros.nodes.runtime import make_executor, spin_nodes
 from orthowrist_ros.nodes.parameters import descriptor, Spec
 
 CLOCK_TOPIC = '/clock'
@@ -184,7 +184,6 @@ class PlayerNode(Node):
 def main(args: Optional[List[str]] = None) -> int:
     """Play until the bag ends (or SIGINT/SIGTERM); exit code 1 if the bag is damaged."""
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from orthowrist_ros.bag.reader import BagFormatError
@@ -194,12 +193,10 @@ def main(args: Optional[List[str]] = None) -> int:
     if launch_args.handle_help('player_node', [NODE_SPECS], __doc__.split('\n\n')[0], argv):
         return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-    signal.signal(signal.SIGINT, lambda s, _f: stop.append(s))
-    signal.signal(signal.SIGTERM, lambda s, _f: stop.append(s))
+    context = rclpy.get_default_context()
     node = None
     try:
-        reason = launch_args.check_start('player_node', rclpy.get_default_context(),
+        reason = launch_args.check_start('player_node', context,
                                          [NODE_SPECS], argv)
         if reason:
             return launch_args.refuse('player_node', reason)
@@ -210,10 +207,9 @@ def main(args: Optional[List[str]] = None) -> int:
         except (BagFormatError, OSError, ValueError) as exc:
             print(f'player_node: {exc}', file=sys.stderr)
             return 1
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop and not node.finished:
-            executor.spin_once(timeout_sec=0.01)
+        ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
+        spin_nodes([node], context, make_executor(context, 'single'),
+                   until=lambda: node.finished, timeout=0.01)
         for item in node.damage:
             print(f'player_node: {item}', file=sys.stderr)
         return 1 if node.damage else 0

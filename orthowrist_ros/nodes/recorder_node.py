@@ -10,7 +10,6 @@ kill -9 loses. Counts received and written per topic are logged on close, publis
 
 import datetime
 import json
-import signal
 import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional
@@ -23,7 +22,8 @@ from orthowrist_ros.bag import qos as qos_yaml
 from orthowrist_ros.bag.schema import (DefinitionNotFoundError, has_header_first,
                                        header_stamp_ns, message_class)
 from orthowrist_ros.bag.writer import BagWriteError, Rosbag2McapWriter
-from orthowrist_ros.nodes.launch_args import NodeSpecs
+from orthowrist_ros.nodes.launch_args import ignore_interrupts, NodeSpecs
+from orthowrist_ros.nodes.runtime import make_executor, spin_nodes
 from orthowrist_ros.nodes.parameters import descriptor, Spec
 
 
@@ -281,7 +281,6 @@ class RecorderNode(Node):
 def main(args: Optional[List[str]] = None) -> int:
     """Run the recorder until SIGINT/SIGTERM (or a write error); close the bag; exit code."""
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from orthowrist_ros.nodes import launch_args
@@ -290,16 +289,10 @@ def main(args: Optional[List[str]] = None) -> int:
     if launch_args.handle_help('recorder_node', [NODE_SPECS], __doc__.split('\n\n')[0], argv):
         return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-
-    def on_signal(signum, _frame) -> None:
-        stop.append(signum)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    context = rclpy.get_default_context()
     node = None
     try:
-        reason = launch_args.check_start('recorder_node', rclpy.get_default_context(),
+        reason = launch_args.check_start('recorder_node', context,
                                          [NODE_SPECS], argv)
         if reason:
             return launch_args.refuse('recorder_node', reason)
@@ -310,10 +303,9 @@ def main(args: Optional[List[str]] = None) -> int:
             return 1
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             return launch_args.refuse('recorder_node', str(exc))
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop and node.failed is None:
-            executor.spin_once(timeout_sec=0.05)
+        ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
+        spin_nodes([node], context, make_executor(context, 'single'),
+                   until=lambda: node.failed is not None, timeout=0.05)
         result = node.close()
         print(json.dumps(result), flush=True)
         return 1 if result['error'] else 0

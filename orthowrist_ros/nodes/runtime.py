@@ -49,8 +49,12 @@ def settle_gc() -> None:
 
 def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
                until: Optional[Callable[[], bool]] = None, handle_signals: bool = True,
-               realtime: Optional[RealtimeOptions] = None) -> None:
+               realtime: Optional[RealtimeOptions] = None, timeout: Optional[float] = None
+               ) -> bool:
     """Spin `nodes` with spin_once until SIGINT/SIGTERM, context shutdown or until().
+
+    Return whether a signal ended it. timeout: of each spin_once [s] (default the real-time
+    set-up's: short, or zero with busy polling).
 
     EventsExecutor.spin() runs no callbacks in this build and ignores SIGTERM, so the loop is
     ours: spin_once with a short timeout (zero with realtime.busy_poll), and our own signal
@@ -68,7 +72,7 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
     settle_gc()
     setup = RealtimeSetup(realtime or RealtimeOptions())
     setup.start(time.monotonic())
-    timeout = setup.timeout
+    timeout = setup.timeout if timeout is None else timeout
     spin_once = executor.spin_once
     tick = setup.tick if setup.options.helper_priority else None  # else nothing to do
     try:
@@ -87,6 +91,7 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
         # must not raise inside the shutdown.
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+    return stop.is_set()
 
 
 def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]] = None,

@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from conftest import ros_env
+from helpers import ROOT, ros_env
 from orthowrist_ros.bag.reader import BagReader
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
@@ -23,7 +23,7 @@ from orthowrist_ros.nodes.motor_node import FOLLOWING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 BIN = Path(sys.executable).parent
-CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'wrist.yaml'
+CONFIG = ROOT / 'config' / 'wrist.yaml'
 TOPICS = ('tool_setpoint', 'joint_commands', 'torque_commands', 'joint_states')
 # Per victim: the statuses that must go STALE while it is down (its downstream inputs).
 DOWNSTREAM = {

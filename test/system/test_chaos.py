@@ -18,14 +18,14 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory
 
-from conftest import ros_env
+from helpers import ROOT, ros_env
 from orthowrist_ros.model.drive_envelope import actuator_tilt
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 BIN = Path(sys.executable).parent
-CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'wrist.yaml'
+CONFIG = ROOT / 'config' / 'wrist.yaml'
 WRIST = default_parameters()
 STATE_TILT = WRIST.max_tilt + 0.15  # motor_node envelope.state_margin default
 MAX_TORQUE = WRIST.actuators.max_torque

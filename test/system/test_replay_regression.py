@@ -16,10 +16,11 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 import pytest
+from helpers import ROOT
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-BAGS = Path(__file__).resolve().parent.parent / 'bags'
+BAGS = ROOT / 'bags'
 PARAMS = BAGS / 'reference_wrist.yaml'
 TOLERANCE = 1e-9
 # Machining bag: the recorded torques include the wrench once it reached dynamics_node;

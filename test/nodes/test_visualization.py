@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
+from helpers import ROOT
+
 from orthowrist_ros.model import geometry as geo
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.parameters import default_parameters
@@ -244,12 +246,12 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
     import yaml
     from mcap_ros2._dynamic import generate_dynamic
 
-    from conftest import ros_env
+    from helpers import ros_env
     from orthowrist_ros.bag.reader import BagReader
     from orthowrist_ros.model.parameters import load_parameters
     from orthowrist_ros.model.urdf import urdf_text
 
-    root = Path(__file__).resolve().parents[1]
+    root = ROOT
     exe = Path(sys.executable).parent / 'wrist_bringup'
     cmd = [str(exe), '--ros-args', '--params-file', str(root / 'config' / 'wrist.yaml'),
            '--params-file', str(root / 'config' / 'demo.yaml'),

@@ -1,14 +1,11 @@
 """The numpy optimisers and the paper_fit preset (residuals, constraints, stated predictions)."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from helpers import ROOT
 from orthowrist_ros.analysis import fit, tables
 from orthowrist_ros.model.parameters import default_parameters, inertia_reason, load_parameters
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_levenberg_marquardt_solves_rosenbrock():

@@ -1,15 +1,14 @@
 """`orthowrist animate`: a reference bag to a short GIF whose frames differ; bad arguments."""
 
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from helpers import ROOT
 from orthowrist_ros.analysis.animate import frame_times
 from orthowrist_ros.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
 DEMO_BAG = ROOT / 'bags' / 'reference_traj2_r015_g45.mcap'
 WRENCH_BAG = ROOT / 'bags' / 'reference_traj2_wrench.mcap'
 

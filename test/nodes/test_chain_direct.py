@@ -15,11 +15,12 @@ from pathlib import Path
 from typing import Dict, List
 
 import pytest
+from helpers import ROOT
 from rclpy.parameter import Parameter
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-BAG = Path(__file__).resolve().parent.parent / 'bags' / 'reference_traj2_r015_g45.mcap'
+BAG = ROOT / 'bags' / 'reference_traj2_r015_g45.mcap'
 _RUNS = itertools.count()
 BURST = 20  # set-points sent between two spins (well inside the 100-deep queues)
 

@@ -9,7 +9,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from conftest import latest_status
+from helpers import latest_status
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model.watchdog import CommandWatchdog
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE

@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from helpers import ROOT
 from orthowrist_ros.bench.wakeup import _summary, timer_lateness
 from orthowrist_ros.cli import main
 
@@ -71,12 +72,11 @@ def test_c_floor_tool_builds_and_runs(tmp_path):
     # tools/wakeup_floor.c: the floor without Python (README, Performance).
     import shutil
     import subprocess
-    from pathlib import Path
 
     cc = shutil.which('cc') or shutil.which('gcc')
     if cc is None:
         pytest.skip('no C compiler')
-    src = Path(__file__).resolve().parent.parent / 'tools' / 'wakeup_floor.c'
+    src = ROOT / 'tools' / 'wakeup_floor.c'
     exe = tmp_path / 'wakeup_floor'
     subprocess.run([cc, '-O2', '-Wall', '-Werror', '-o', str(exe), str(src)], check=True,
                    timeout=60)

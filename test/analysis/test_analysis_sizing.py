@@ -4,16 +4,14 @@ import io
 import json
 import math
 from contextlib import redirect_stdout
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from helpers import ROOT
 from orthowrist_ros.analysis import sizing
 from orthowrist_ros.cli import main
 from orthowrist_ros.model.parameters import WristParameters, default_parameters, load_parameters
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _actuator_only(inertia: float, **actuators) -> WristParameters:

@@ -11,16 +11,16 @@ rate (wall time differs by 4x). Nothing is asserted on wall-clock time.
 
 import itertools
 import os
-from pathlib import Path
 
 import pytest
 
+from helpers import ROOT
 from orthowrist_ros.bag.reader import BagReader
 from orthowrist_ros.bag.writer import Rosbag2McapWriter
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-REFERENCE = Path(__file__).resolve().parent.parent / 'bags' / 'reference_traj2_r015_g45.mcap'
+REFERENCE = ROOT / 'bags' / 'reference_traj2_r015_g45.mcap'
 NS = 1_000_000_000
 SKIP_NS, KEEP_NS, GAP_NS = NS // 2, 8 * NS // 10, NS
 TIMEOUT = 0.3  # input_timeout [s] of both nodes: a stall of a loaded machine is not STALE

@@ -1,6 +1,5 @@
 """dynamics_node: feed-forward torques, tool wrench, forward command, saturation diagnostics."""
 
-
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -11,7 +10,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from conftest import latest_status
+from helpers import latest_status
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE, WARN

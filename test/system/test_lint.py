@@ -2,9 +2,9 @@
 
 import subprocess
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
+
 PATHS = [str(ROOT / 'orthowrist_ros'), str(ROOT / 'test'), str(ROOT / 'setup.py')]
 
 

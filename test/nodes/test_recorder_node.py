@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import ros_env, spin_until
+from helpers import ROOT, ros_env, spin_until
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -20,7 +20,6 @@ from orthowrist_ros.bag.recover import recover
 from orthowrist_ros.bag.writer import BagWriteError
 
 pytestmark = pytest.mark.ros
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _joint_state(i: int):

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ros_env
+from helpers import ROOT, ros_env
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 BIN = Path(sys.executable).parent
-CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'wrist.yaml'
+CONFIG = ROOT / 'config' / 'wrist.yaml'
 ADDRESSES = ('10.231.7.1', '10.231.7.2')
 
 PROBE = r'''

@@ -19,7 +19,9 @@ import numpy as np
 import pytest
 import yaml
 
-BAGS = Path(__file__).resolve().parent.parent / 'bags'
+from helpers import ROOT
+
+BAGS = ROOT / 'bags'
 PARAMS = BAGS / 'reference_wrist.yaml'
 DEMO = BAGS / 'reference_traj2_r015_g45.mcap'
 WRENCH = BAGS / 'reference_traj2_wrench.mcap'
@@ -240,7 +242,7 @@ def test_bag_play_cli_rate_loop_selection_remap_offset(ros_context, domain_id, s
     import subprocess
     import sys
 
-    from conftest import ros_env
+    from helpers import ros_env
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from trajectory_msgs.msg import MultiDOFJointTrajectory

@@ -11,13 +11,12 @@ comes first) before config/demo.yaml (`/**/wrist_bringup:` section), a plain
 (a `-p` rule takes no wildcard), and a later file keyed `/**/wrist_bringup:` is the way.
 """
 
-from pathlib import Path
-
 import pytest
+from helpers import ROOT
 
 pytestmark = pytest.mark.ros
 
-CONFIG = Path(__file__).resolve().parent.parent / 'config'
+CONFIG = ROOT / 'config'
 FILES = ['--params-file', str(CONFIG / 'wrist.yaml'), '--params-file', str(CONFIG / 'demo.yaml')]
 
 

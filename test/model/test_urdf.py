@@ -1,11 +1,11 @@
 """The generated URDF, read by an independent library (yourdfpy): structure, FK, inertials."""
 
 import io
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from helpers import ROOT
 from orthowrist_ros.cli import main
 from orthowrist_ros.model import geometry as geo
 from orthowrist_ros.model import kinematics as kin
@@ -14,7 +14,6 @@ from orthowrist_ros.model.urdf import urdf_text
 
 yourdfpy = pytest.importorskip('yourdfpy')
 
-ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config' / 'wrist.yaml'
 
 

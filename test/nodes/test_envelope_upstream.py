@@ -20,7 +20,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from conftest import latest_status
+from helpers import latest_status
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model import trajectories as traj
 from orthowrist_ros.model.dynamics import PointDynamics, WristModel

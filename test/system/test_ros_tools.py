@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import install_env
+from helpers import install_env, ROOT
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
@@ -277,7 +277,7 @@ def _launch_module(name: str):
     if util.find_spec('launch_ros') is None:
         _ros2()  # skips (or fails in CI) with the reason
     spec = util.spec_from_file_location(
-        name.replace('.', '_'), Path(__file__).resolve().parents[1] / 'launch' / name)
+        name.replace('.', '_'), ROOT / 'launch' / name)
     module = util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

@@ -6,10 +6,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import ROOT
 from orthowrist_ros.model import parameters as par
 from orthowrist_ros.model.parameters import ConfigError
 
-CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'wrist.yaml'
+CONFIG = ROOT / 'config' / 'wrist.yaml'
 
 
 def assert_same(a: dict, b: dict) -> None:

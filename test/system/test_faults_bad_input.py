@@ -11,7 +11,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from conftest import latest_status
+from helpers import latest_status
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.nodes.diagnostics import level_of, OK
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode

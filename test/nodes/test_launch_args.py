@@ -12,13 +12,12 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ros_env
+from helpers import ROOT, ros_env
 
 from orthowrist_ros.model.parameters import PARAMETERS
 from orthowrist_ros.nodes import launch_args
 from orthowrist_ros.nodes.launch_args import Override, section_matches, start_reason
 
-ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
 BIN = Path(sys.executable).parent
 EXECUTABLES = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node',

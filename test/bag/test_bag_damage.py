@@ -10,6 +10,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from helpers import ROOT
 from orthowrist_ros.bag.reader import BagFormatError, BagReader, bag_info
 from orthowrist_ros.bag.recover import recover
 from orthowrist_ros.bag.writer import BagWriteError, Rosbag2McapWriter
@@ -151,7 +152,7 @@ def test_disk_full_mid_recording_names_file_and_keeps_data(tmp_path):
     path = tmp_path / 'full.mcap'
     script = textwrap.dedent(f'''
         import resource, signal, sys
-        sys.path.insert(0, {str(Path(__file__).resolve().parents[1])!r})
+        sys.path[:0] = [{str(ROOT)!r}, {str(ROOT / 'test')!r}]
         from test_bag_damage import _cdr
         from orthowrist_ros.bag.writer import BagWriteError, Rosbag2McapWriter
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)

@@ -8,10 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from conftest import install_env
+from helpers import install_env, ROOT
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
-ROOT = Path(__file__).resolve().parents[1]
 EXECUTABLES = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node',
                'player_node', 'wrist_bringup', 'visualization_node', 'orthowrist')
 
@@ -92,7 +91,7 @@ def _answers(domain_id, proc):
 
 def test_package_xml_names_rosdep_keys_and_documents_the_pip_only_ones():
     import xml.etree.ElementTree as ET
-    root = Path(__file__).resolve().parents[1]
+    root = ROOT
     keys = [e.text for e in ET.parse(root / 'package.xml').getroot()
             if e.tag.endswith('depend')]
     # Keys without a rosdep rule (rosdistro rosdep/*.yaml): `rosdep install` fails on them.

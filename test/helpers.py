@@ -1,0 +1,102 @@
+"""Helpers the tests share (plain functions; the fixtures are in conftest.py).
+
+ROOT is the repository; lease_domain_id gives a test a ROS domain no other test on the
+machine holds; spin_until spins an executor until a condition or a bounded timeout; ros_env
+and install_env are the environments of ROS subprocesses (loopback only, own domain).
+"""
+
+import fcntl
+import itertools
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable, Tuple
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Domains 100..199, leased for the duration of a test with an exclusive lock file, so that
+# concurrent suites on one machine (two clones, a CI job beside a developer) never share one:
+# a test in one would otherwise see the other's nodes. The kernel drops a dead run's locks.
+_LEASES = Path(tempfile.gettempdir()) / 'orthowrist_ros-domains'
+_START = (int(os.environ.get('ROS_DOMAIN_ID', '0')) * 37 + os.getpid()) % 100
+_DOMAINS = itertools.cycle(list(range(100 + _START, 200)) + list(range(100, 100 + _START)))
+# A domain rests this long after its lease ends before anyone leases it again. With two suites
+# at once the recorder test twice recorded a /motor_node/transition_event no test of its own
+# had made; the likely source (not proven) is a participant an earlier test left on that
+# domain (a process killed mid-run), which Fast DDS keeps until its liveliness lease (20 s by
+# default) runs out.
+_REST_S = 25.0
+
+
+def lease_domain_id(timeout: float = 60.0) -> Tuple[int, Callable[[], None]]:
+    """Lease a ROS domain id no other test on this machine holds; return it and its release."""
+    _LEASES.mkdir(exist_ok=True)
+    deadline = time.monotonic() + timeout
+    while True:
+        for _ in range(100):
+            domain = next(_DOMAINS)
+            fd = os.open(_LEASES / f'{domain}.lock', os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                continue
+            if not _rested(fd):
+                os.close(fd)
+                continue
+            return domain, lambda fd=fd: _release(fd)
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'no free ROS domain in 100..199 (leases in {_LEASES})')
+        time.sleep(0.1)
+
+
+def _rested(fd: int) -> bool:
+    # The lock file holds the wall time its last lease ended (empty: never leased).
+    text = os.pread(fd, 64, 0).decode(errors='replace').strip()
+    try:
+        return time.time() - float(text) >= _REST_S
+    except ValueError:
+        return True
+
+
+def _release(fd: int) -> None:
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f'{time.time():.3f}'.encode(), 0)
+    os.close(fd)  # closing the file drops the lock
+
+
+def spin_until(executor, condition: Callable[[], bool], timeout: float = 5.0,
+               step: float = 0.005) -> bool:
+    """Spin `executor` with spin_once until `condition()` holds or `timeout` s pass."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        executor.spin_once(timeout_sec=step)
+    return condition()
+
+
+def ros_env(domain: int) -> dict:
+    """Environment for a ROS subprocess on its own domain, loopback only."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    return env
+
+
+def latest_status(arrays, name: str):
+    """Return the newest DiagnosticStatus called `name` in received DiagnosticArrays, or None."""
+    for arr in reversed(arrays):
+        for s in arr.status:
+            if s.name == name:
+                return s
+    return None
+
+
+def install_env(domain: int, prefix: Path) -> dict:
+    """ros_env with the colcon install prefix first on AMENT_PREFIX_PATH (as `source` does)."""
+    env = ros_env(domain)
+    env['AMENT_PREFIX_PATH'] = os.pathsep.join(
+        [str(prefix)] + [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p])
+    return env
