@@ -3,16 +3,17 @@
     .venv/bin/python tools/parameter_tables.py > /tmp/tables.md
 
 The shared wrist parameters come from model/parameters.PARAMETERS, each node's own from its
-module's SPECS (and nodes/wrench.WRENCH_SPECS where the node declares them). The recorder and
-the player declare theirs directly; docs/interface.md lists those by hand.
+module's NODE_SPECS (the rows its --help prints); test/system/test_docs.py checks that
+docs/interface.md holds every list as printed here.
 """
 
 import math
 import textwrap
 
 from orthowrist_ros.model.parameters import PARAMETERS
-from orthowrist_ros.nodes import bringup, dynamics_node, ik_node, motor_node, trajectory_node
-from orthowrist_ros.nodes.wrench import WRENCH_SPECS
+from orthowrist_ros.nodes import (
+    bringup, dynamics_node, ik_node, motor_node, player_node, recorder_node, trajectory_node,
+    visualization_node)
 
 
 def _number(x) -> str:
@@ -72,10 +73,11 @@ def main() -> None:
     """Print every table with a heading."""
     print('### Shared wrist parameters\n')
     print(table(PARAMETERS))
-    nodes = (('trajectory_node', trajectory_node.SPECS), ('ik_node', ik_node.SPECS),
-             ('dynamics_node', dynamics_node.SPECS + WRENCH_SPECS),
-             ('motor_node', motor_node.SPECS + WRENCH_SPECS),
-             ('wrist_bringup', bringup.SPECS))
+    nodes = [(m.NODE_SPECS.name, m.NODE_SPECS.specs)
+             for m in (trajectory_node, ik_node, dynamics_node, motor_node)]
+    nodes += [('wrist_bringup', bringup.SPECS)]
+    nodes += [(m.NODE_SPECS.name, m.NODE_SPECS.specs)
+              for m in (recorder_node, player_node, visualization_node)]
     for name, specs in nodes:
         print(f'\n### {name}\n')
         print(table(specs))
