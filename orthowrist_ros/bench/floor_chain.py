@@ -12,7 +12,8 @@ above what rclpy and DDS cost on this machine at that moment.
 
 from typing import List
 
-MAX_CATCH_UP = 5  # as trajectory_node
+from ..model.ticks import TickGrid
+from ..nodes.trajectory_node import MAX_CATCH_UP
 
 
 def build_floor_chain(context, rate_hz: float) -> List:
@@ -27,7 +28,7 @@ def build_floor_chain(context, rate_hz: float) -> List:
     from ..interface import JOINT_COMMANDS, JOINT_STATES, TOOL_SETPOINT, TORQUE_COMMANDS
     from ..nodes.runtime import COMMAND_QOS
 
-    # Variable fields after the stamp of each layout (as messages.*_bytes pack them).
+    # Variable fields after the stamp of each layout (as codec.*_bytes pack them).
     arity = {id(SETPOINT_LAYOUT): 21, id(JOINT_COMMAND_LAYOUT): 14,
              id(TORQUE_COMMAND_LAYOUT): 6, id(JOINT_STATE_LAYOUT): 12}
 
@@ -43,17 +44,13 @@ def build_floor_chain(context, rate_hz: float) -> List:
                                               COMMAND_QOS)
             start = self.get_clock().now().nanoseconds
             self._timer = self.create_timer(1.0 / rate_hz, self.timer_callback)
-            self._period = self._timer.timer_period_ns
-            self._next = start + self._period
+            # trajectory_node's grid and catch-up, without its backlog skip.
+            self._grid = TickGrid(self._timer.timer_period_ns, 10 ** 18, MAX_CATCH_UP)
+            self._grid.start(start)
 
         def timer_callback(self) -> None:
-            now = self.get_clock().now().nanoseconds
-            tick, period = self._next, self._period
-            end = min(now, tick + (MAX_CATCH_UP - 1) * period)
-            while tick <= end:
+            for tick in self._grid.due(self.get_clock().now().nanoseconds):
                 self._pub.publish(zeros(SETPOINT_LAYOUT, *divmod(tick, 1_000_000_000)))
-                tick += period
-            self._next = tick
 
     class FloorRelay(Node):
         """Takes one topic raw, publishes the next with the same stamp, nothing else."""

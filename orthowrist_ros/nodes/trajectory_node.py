@@ -41,6 +41,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..model import trajectories as traj
 from ..model.dynamics import WristModel
+from ..model.ticks import TickGrid
 from ..model.kinematics import ik_point
 from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
 from .codec import read_direction_goal, setpoint_bytes
@@ -154,6 +155,8 @@ class TrajectoryNode(NodeBase, Node):
 
     def _parameters_changed(self, names) -> None:
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)
+        if getattr(self, '_grid', None) is not None:
+            self._grid.max_backlog_ns = self._max_backlog_ns
         if 'rate' in names:
             self.destroy_timer(self._timer)
             self._start_timer()
@@ -330,9 +333,8 @@ class TrajectoryNode(NodeBase, Node):
         start = self.get_clock().now().nanoseconds
         self._timer = self.create_timer(1.0 / self.params['rate'],
                                         self.guarded(self.timer_callback))
-        self._period_ns = self._timer.timer_period_ns
-        self._next_tick = start + self._period_ns
-        self.skipped_ticks = 0
+        self._grid = TickGrid(self._timer.timer_period_ns, self._max_backlog_ns, MAX_CATCH_UP)
+        self._grid.start(start)
 
     def _holding_start(self, now: int) -> bool:
         # Before the first set-point: wait for start_subscribers matched subscriptions (a
@@ -352,27 +354,21 @@ class TrajectoryNode(NodeBase, Node):
             f'after {self.params["start_wait"]} s: starting anyway')
         return False
 
+    @property
+    def skipped_ticks(self) -> int:
+        """Ticks skipped after stalls beyond max_backlog since the timer started."""
+        grid = getattr(self, '_grid', None)
+        return 0 if grid is None else grid.skipped
+
     def timer_callback(self) -> None:
         """Publish the set-points of the ticks due: the plan at its scaled time, or the hold."""
         now = self.get_clock().now().nanoseconds
         if self._holding_start(now):
             return  # the plan's anchor stays set: it starts at the last tick due
-        period = self._period_ns
-        tick = self._next_tick
-        if self._anchor or self.state == IDLE:
-            # Nothing is owed (idle, or a plan just started from idle): the last tick due.
-            self._anchor = False
-            tick += ((now - tick) // period) * period
-        elif now - tick > self._max_backlog_ns or tick - now > 2 * period:
-            # A stall beyond the backlog, or the clock jumped (a replay under use_sim_time
-            # started over): on to the last tick due, on the same grid (the timer's phase).
-            skip = (now - tick) // period
-            if 0 < now - tick < 10 * self._max_backlog_ns + 1_000_000_000:
-                self.skipped_ticks += skip
-            tick += skip * period
-        # Oldest first and a few per callback: downstream queues take the burst.
-        end = min(now, tick + (MAX_CATCH_UP - 1) * period)
-        while tick <= end:
+        # Nothing is owed when idle, or when a plan just started from idle: the last tick due.
+        fresh = self._anchor or self.state == IDLE
+        self._anchor = False
+        for tick in self._grid.due(now, fresh):
             if self.state != IDLE:
                 t = tick * 1e-9
                 if self.state in (MOVING, PAUSED):
@@ -380,8 +376,6 @@ class TrajectoryNode(NodeBase, Node):
                 else:
                     v, vd, vdd = self._hold
                 self._publish(tick, v, vd, vdd)
-            tick += period
-        self._next_tick = tick
 
     def _advance(self, now: float):
         plan = self.plan
