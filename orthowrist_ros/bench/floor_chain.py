@@ -22,7 +22,7 @@ def build_floor_chain(context, rate_hz: float) -> List:
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-    from ..nodes.wire import header_stamp_ns
+    from ..bag.schema import header_stamp_ns
     from ..nodes.codec import (
         JOINT_COMMAND_LAYOUT, JOINT_STATE_LAYOUT, SETPOINT_LAYOUT, TORQUE_COMMAND_LAYOUT)
     from ..interface import JOINT_COMMANDS, JOINT_STATES, TOOL_SETPOINT, TORQUE_COMMANDS

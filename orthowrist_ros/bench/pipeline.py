@@ -332,7 +332,8 @@ def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str,
                  chain: str = 'direct'):
     """Build the pipeline as wrist_bringup composes it (bringup.Suite).
 
-    Without the summary's subscriptions (the probe measures); the recorder writes into `bags`.
+    Without the summary's subscriptions (the probe measures) and without visualization_node
+    (not a step of the chain: the figures are the chain's); the recorder writes into `bags`.
     """
     from rclpy.parameter import Parameter
 
@@ -341,7 +342,7 @@ def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str,
     own = {name: [Parameter(k, value=v) for k, v in values.items()]
            for name, values in overrides.items()}
     own['recorder'] = [Parameter('output_dir', value=bags)]
-    return Suite(context, own, record=record, chain=chain, summary=False)
+    return Suite(context, own, record=record, chain=chain, summary=False, visualization=False)
 
 
 class _Spinner:

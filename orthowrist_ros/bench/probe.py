@@ -19,7 +19,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..model.actuators import TrackingError
 from ..nodes.codec import read_joint_state_data, read_torque_command_data
-from ..nodes.wire import header_stamp_ns
+from ..bag.schema import header_stamp_ns
 
 TOPICS = ('tool_setpoint', 'joint_commands', 'torque_commands', 'joint_states')
 _COMPLETE = (1 << len(TOPICS)) - 1

@@ -278,7 +278,7 @@ class Suite:
 
     def __init__(self, context=None, overrides: Optional[Dict[str, list]] = None,
                  record: Optional[bool] = None, chain: Optional[str] = None,
-                 summary: bool = True) -> None:
+                 summary: bool = True, visualization: Optional[bool] = None) -> None:
         """Create every node on `context` (default context when None).
 
         overrides: {node name: [rclpy Parameter, ...]} on top of the parameter files.
@@ -286,6 +286,7 @@ class Suite:
         chain: 'direct' or 'topics' (default: the `chain` parameter).
         summary: False leaves the summary's subscriptions out (the bench has its probe); the
         node still holds the bringup parameters.
+        visualization: force visualization_node on/off (default: the `visualization` parameter).
         """
         overrides = overrides or {}
         kw = {} if context is None else {'context': context}
@@ -301,7 +302,7 @@ class Suite:
         self.dynamics = DynamicsNode(**args('dynamics_node'))
         self.ik = IkNode(**args('ik_node'))
         self.nodes: List[Node] = [self.summary_node, self.motor, self.dynamics, self.ik]
-        if self.summary_node.params['visualization']:
+        if params['visualization'] if visualization is None else visualization:
             from .visualization_node import VisualizationNode
             self.nodes.append(VisualizationNode(**args('visualization_node')))
         self.recorder = None

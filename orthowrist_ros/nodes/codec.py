@@ -135,10 +135,12 @@ def read_setpoint_data(data: bytes) -> Tuple[Optional[str], Stamp, Vec, Vec, Vec
         return reason, NO_STAMP, _ZERO, _ZERO, _ZERO
     f = SETPOINT_LAYOUT.unpack(data)
     if f is not None:
-        reason, v, vd, vdd = _setpoint_motion(f[5], f[6], f[7], f[8], (f[12], f[13], f[14]),
-                                              (f[18], f[19], f[20]),
-                                              f[2:5] + f[9:12] + f[15:18])
-        stamp = (f[0], f[1])
+        # The layout's fields in message order (setpoint_bytes packs them).
+        (sec, nanosec, tx, ty, tz, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz, lx, ly, lz,
+         ax, ay, az, _, _) = f
+        reason, v, vd, vdd = _setpoint_motion(qx, qy, qz, qw, (wx, wy, wz), (ax, ay, az),
+                                              (tx, ty, tz, vx, vy, vz, lx, ly, lz))
+        stamp = (sec, nanosec)
     else:
         reason, msg = _deserialized(data, MultiDOFJointTrajectory, SETPOINT_LAYOUT)
         if reason is not None:

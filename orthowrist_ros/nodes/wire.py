@@ -19,13 +19,6 @@ from typing import List, Optional, Sequence, Tuple
 
 ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR_LE, no options
 _HEADER = len(ENCAPSULATION)
-_STAMP = struct.Struct('<iI')
-
-
-def header_stamp_ns(data: bytes) -> int:
-    """Return the header stamp [ns] of CDR bytes whose first field is a std_msgs/Header."""
-    sec, nanosec = _STAMP.unpack_from(data, _HEADER)
-    return sec * 1_000_000_000 + nanosec
 
 
 class FixedLayout:
