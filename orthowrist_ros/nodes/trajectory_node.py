@@ -342,7 +342,10 @@ class TrajectoryNode(NodeBase, Node):
         need = self.params['start_subscribers']
         if need <= 0 or self.published or self.state == IDLE or self.start_wait_timeouts:
             return False
-        if self._pub.get_subscription_count() >= need:
+        # A step chained in this process (bringup's direct chain) takes the set-points without
+        # subscribing: it counts as one.
+        have = self._pub.get_subscription_count() + (self.downstream is not None)
+        if have >= need:
             return False
         if self._wait_since is None:
             self._wait_since = now
@@ -350,7 +353,7 @@ class TrajectoryNode(NodeBase, Node):
             return True
         self.start_wait_timeouts += 1  # waited once: go on
         self.get_logger().warning(
-            f'{self._pub.get_subscription_count()} of {need} tool_setpoint subscriptions '
+            f'{have} of {need} tool_setpoint subscriptions (a chained step counting as one) '
             f'after {self.params["start_wait"]} s: starting anyway')
         return False
 

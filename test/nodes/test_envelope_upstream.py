@@ -419,6 +419,25 @@ def test_start_wait_is_bounded(ros_context, spin):
 
 
 @pytest.mark.ros
+def test_a_chained_step_counts_as_a_subscriber_of_the_start_wait(ros_context, spin):
+    # In wrist_bringup's direct chain ik_node takes the set-points without subscribing: the
+    # wait for ik, the summary and the recorder (demo.yaml: 3) must not miss it and time out.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('autostart', value=True), Parameter('start_subscribers', value=1),
+        Parameter('start_wait', value=30.0)])
+    handed = []
+    node.downstream = handed.append
+    executor = runtime.make_executor(ros_context)
+    executor.add_node(node)
+    try:
+        assert spin(executor, lambda: len(handed) > 10, 10.0)
+        assert node.start_wait_timeouts == 0 and node._pub.get_subscription_count() == 0
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+
+
+@pytest.mark.ros
 @pytest.mark.parametrize('name, value', [('rate', 1000.0), ('clock_frequency', 10000.0),
                                          ('tick_period', 0.0001)])
 def test_player_rates_that_would_overload_the_host_are_refused(ros_context, name, value):
