@@ -214,11 +214,10 @@ class DynamicsNode(NodeBase, Node):
             self.downstream(out)
 
     def _refuse(self, reason: str) -> None:
-        self.commands.reject(reason)
         if getattr(reason, 'kind', None) == OUTSIDE_WORKSPACE:
             self.outside += 1
             self._outside_latched = f'refused: {reason}'
-        self.get_logger().error(f'joint_commands refused: {reason}', throttle_duration_sec=1.0)
+        self.refuse(self.commands, 'joint_commands', reason)
 
     # ---------------------------------------------------------------------------------------
     # Diagnostics

@@ -99,10 +99,9 @@ class IkNode(NodeBase, Node):
         self._refuse(reason, stamp)
 
     def _refuse(self, reason: str, stamp: Stamp) -> None:
-        text = f'tool_setpoint {stamp[0]}.{stamp[1]:09d} refused: {reason}'
-        self.input.reject(reason)
-        self.last_rejection = text
-        self.get_logger().error(text, throttle_duration_sec=1.0)
+        what = f'tool_setpoint {stamp[0]}.{stamp[1]:09d}'
+        self.last_rejection = f'{what} refused: {reason}'
+        self.refuse(self.input, what, reason)
 
     def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
         return [self.input.report(now), self.fault_report()]

@@ -484,9 +484,7 @@ class MotorNode(NodeBase, LifecycleNode):
         now = self.clock_seconds()
         reason, stamp, stamp_ns, values, acc = self._command_reason(data, now)
         if reason is not None:
-            self.input.reject(reason)
-            self.get_logger().error(f'torque_commands refused: {reason}',
-                                    throttle_duration_sec=1.0)
+            self.refuse(self.input, 'torque_commands', reason)
             return
         self._order.accept(stamp_ns, now)
         self.input.received(now)
