@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import Deque, List, Optional, Sequence, Tuple
 
 from .parameters import ActuatorParameters
-from .profiles import plan_velocity_change, PositionProfile, VelocityProfile  # noqa: F401
+from .profiles import plan_velocity_change
 
 
 @dataclass(frozen=True)

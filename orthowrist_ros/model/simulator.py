@@ -20,7 +20,8 @@ import math
 from dataclasses import dataclass
 from typing import Optional, Sequence, Tuple
 
-from .actuators import DriveModel, VelocityProfile
+from .actuators import DriveModel
+from .profiles import VelocityProfile
 from .dynamics import PointDynamics, WristModel
 from .kinematics import actuator_motion_point
 

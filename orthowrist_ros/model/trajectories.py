@@ -17,7 +17,7 @@ import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
 from . import kinematics as kin
-from .actuators import VelocityProfile
+from .profiles import ConstantAccelerationProfile, VelocityProfile
 
 Motion = Tuple[np.ndarray, np.ndarray, np.ndarray]  # v, dv/dt, d2v/dt2, each (N, 3)
 PathFunction = Callable[[np.ndarray], Motion]  # d -> v, dv/dd, d2v/dd2
@@ -512,46 +512,26 @@ def waypoints(directions: Sequence[Sequence[float]], limits: JointLimits = Joint
 # --------------------------------------------------------------------------------------------
 # Time scaling of a running path (pause, stop, resume)
 
-class LinearScaling:
-    """Fallback time scaling: the rate s' goes to its target at constant acceleration.
-
-    Used when ruckig cannot plan the jerk-limited change (it raises on some inputs): bounded,
-    never raising, and with the same at_time / duration interface as VelocityProfile.
-    """
-
-    def __init__(self, position: float, rate: float, target: float, acceleration: float) -> None:
-        """From s [s], s' [-] to s' = target at |s''| = acceleration [1/s^2]."""
-        self.s0 = position if math.isfinite(position) else 0.0
-        self.r0 = rate if math.isfinite(rate) else target
-        a = acceleration if math.isfinite(acceleration) and acceleration > 0.0 else 1.0
-        self.a = math.copysign(a, target - self.r0)
-        self.target = target
-        self.duration = abs(target - self.r0) / a
-
-    def at_time(self, t: float) -> Tuple[List[float], List[float], List[float]]:
-        """([s], [s'], [s'']) at time t [s] since the start."""
-        t = min(max(t, 0.0), self.duration)
-        s = self.s0 + self.r0 * t + 0.5 * self.a * t * t
-        if t >= self.duration:
-            return [s], [self.target], [0.0]
-        return [s], [self.r0 + self.a * t], [self.a]
-
-
 def time_scaling(position: float, rate: float, acceleration: float, target: float,
                  max_acceleration: float, max_jerk: float):
     """(profile, fell back) of a change of the path's time rate s' to `target`.
 
     Jerk-limited with ruckig (VelocityProfile); when ruckig raises or its plan is not finite,
-    LinearScaling at max_acceleration, so a pause or a stop never fails.
+    the constant-acceleration profile of profiles.py at max_acceleration (a non-finite s or s'
+    starting from 0 or the target), so a pause or a stop never fails.
     """
     try:
         prof = VelocityProfile([position], [rate], [acceleration], max_acceleration, max_jerk,
                                target_velocity=[target])
         if math.isfinite(prof.duration):
             return prof, False
-    except Exception:  # RuckigError, ValueError: whatever the planner raises
-        pass
-    return LinearScaling(position, rate, target, max_acceleration), True
+        why = f'ruckig planned {prof.duration} s'
+    except Exception as exc:  # RuckigError, ValueError: whatever the planner raises
+        why = str(exc)
+    s0 = position if math.isfinite(position) else 0.0
+    r0 = rate if math.isfinite(rate) else target
+    amax = max_acceleration if math.isfinite(max_acceleration) and max_acceleration > 0 else 1.0
+    return ConstantAccelerationProfile([s0], [r0], [target], amax, why), True
 
 
 # --------------------------------------------------------------------------------------------

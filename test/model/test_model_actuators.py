@@ -6,10 +6,9 @@ import numpy as np
 import pytest
 
 from orthowrist_ros.model.actuators import (
-    DriveLimits, DriveModel, Friction, PositionProfile, RmsWindow, ServoGains, stop_profile,
-    VelocityProfile)
+    DriveLimits, DriveModel, Friction, RmsWindow, ServoGains, stop_profile)
 from orthowrist_ros.model.parameters import default_parameters
-from orthowrist_ros.model.profiles import plan_to_rest
+from orthowrist_ros.model.profiles import plan_to_rest, PositionProfile, VelocityProfile
 
 
 def _drive(**kw) -> DriveModel:
