@@ -41,6 +41,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..model import trajectories as traj
 from ..model.dynamics import WristModel
+from ..model.path_time import PathTime
 from ..model.ticks import TickGrid
 from ..model.kinematics import ik_point
 from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
@@ -115,11 +116,8 @@ class TrajectoryNode(NodeBase, Node):
         self.plan: Optional[traj.ToolTrajectory] = None
         self.preflight_error: Optional[str] = None
         self.published = 0
-        self._s = 0.0  # plan time [s]
-        self._sdot = 1.0  # time-scaling rate
-        self._scaling: Optional[Tuple[float, object, str]] = None  # (start, profile, why)
+        self._path = PathTime()  # the plan's time s [s] and its rate s'
         self.scaling_fallbacks = 0  # time scalings ruckig could not plan (linear instead)
-        self._last_tick: Optional[float] = None
         self._anchor = False  # skip to the last tick due at the next callback (a fresh start)
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)  # (kept by on-change)
         self._last_v: Optional[Vec] = None
@@ -226,10 +224,7 @@ class TrajectoryNode(NodeBase, Node):
         # their own clock meanwhile, are past those).
         self._anchor = self.state == IDLE
         self.plan = plan
-        self._s = 0.0
-        self._sdot = 1.0
-        self._scaling = None
-        self._last_tick = None
+        self._path.reset()
         self.state = MOVING
         self.get_logger().info(f'started {plan.name}: {plan.duration:.3f} s')
         return True, f'started {plan.name} ({plan.duration:.3f} s)'
@@ -247,21 +242,13 @@ class TrajectoryNode(NodeBase, Node):
                                                            limits, max_tilt))
 
     def _scale_to(self, target: float, why: str) -> None:
-        now = self.clock_seconds()
-        prof, fell_back = traj.time_scaling(self._s, self._sdot, self._sddot(), target,
-                                            self.params['pause_acceleration'],
-                                            self.params['pause_jerk'])
-        if fell_back:
+        p = self.params
+        if self._path.change_rate(self.clock_seconds(), target, p['pause_acceleration'],
+                                  p['pause_jerk'], why):
             self.scaling_fallbacks += 1
             self.get_logger().warning(f'{why}: ruckig could not plan the time scaling from '
-                                      f's\' = {self._sdot:.6g}; constant deceleration instead')
-        self._scaling = (now, prof, why)
-
-    def _sddot(self) -> float:
-        if self._scaling is None:
-            return 0.0
-        t0, prof, _ = self._scaling
-        return prof.at_time(self.clock_seconds() - t0)[2][0]
+                                      f"s' = {self._path.rate:.6g}; constant deceleration "
+                                      'instead')
 
     # ---------------------------------------------------------------------------------------
     # Callbacks
@@ -358,6 +345,16 @@ class TrajectoryNode(NodeBase, Node):
         return False
 
     @property
+    def plan_time(self) -> float:
+        """The plan's own time s [s] (slows and stops while pausing or stopping)."""
+        return self._path.s
+
+    @property
+    def time_scale(self) -> float:
+        """The rate s' of the plan's time [-]: 1 moving, 0 paused."""
+        return self._path.rate
+
+    @property
     def skipped_ticks(self) -> int:
         """Ticks skipped after stalls beyond max_backlog since the timer started."""
         grid = getattr(self, '_grid', None)
@@ -381,33 +378,21 @@ class TrajectoryNode(NodeBase, Node):
                 self._publish(tick, v, vd, vdd)
 
     def _advance(self, now: float):
-        plan = self.plan
-        dt = 0.0 if self._last_tick is None else now - self._last_tick
-        self._last_tick = now
-        sddot = 0.0
-        if self._scaling is not None:
-            t0, prof, why = self._scaling
-            (s,), (sdot,), (sddot,) = prof.at_time(now - t0)
-            self._s, self._sdot = s, sdot
-            if now - t0 >= prof.duration:
-                self._scaling = None
-                if sdot < 1e-9:  # ruckig ends at rest up to rounding
-                    self._sdot = 0.0
-                    self._at_rest(why)
-        else:
-            self._s += self._sdot * dt
-        s = min(self._s, plan.duration)
-        v, vd, vdd = plan.sample_point(s)
-        sdot = self._sdot
+        _, _, sddot, rested = self._path.advance(now)
+        if rested is not None:
+            self._at_rest(rested)  # may finish the plan, or start the move to a queued goal
+        plan, path = self.plan, self._path
+        v, vd, vdd = plan.sample_point(min(path.s, plan.duration))
+        sdot = path.rate
         vd_out = (vd[0] * sdot, vd[1] * sdot, vd[2] * sdot)
         vdd_out = tuple(vdd[i] * sdot * sdot + vd[i] * sddot for i in range(3))
-        if self._s >= plan.duration:
+        if path.s >= plan.duration:
             self._finish(v)
             return v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
         return v, vd_out, vdd_out
 
     def _at_rest(self, why: str) -> None:
-        v = self.plan.sample_point(min(self._s, self.plan.duration))[0]
+        v = self.plan.sample_point(min(self._path.s, self.plan.duration))[0]
         if why == 'pause':
             self.state = PAUSED
             return
@@ -420,7 +405,7 @@ class TrajectoryNode(NodeBase, Node):
     def _finish(self, v: Vec) -> None:
         self.state = HOLDING
         self._hold = (v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        self._scaling = None
+        self._path.cancel()
 
     def _publish(self, stamp_ns: int, v: Vec, vd: Vec, vdd: Vec) -> None:
         q, qd, qdd = ik_point(v, vd, vdd)
@@ -453,8 +438,8 @@ class TrajectoryNode(NodeBase, Node):
             pre = status(f'{name}: preflight', OK, 'last plan inside the workspace', pre_values)
         plan = self.plan
         values = {'state': self.state, 'published': self.published,
-                  'plan': plan.name if plan else '', 'plan_time': self._s,
-                  'duration': plan.duration if plan else 0.0, 'time_scale': self._sdot,
+                  'plan': plan.name if plan else '', 'plan_time': self._path.s,
+                  'duration': plan.duration if plan else 0.0, 'time_scale': self._path.rate,
                   'skipped_ticks': self.skipped_ticks,
                   'scaling_fallbacks': self.scaling_fallbacks,
                   'first_stamp_ns': self.first_stamp_ns or 0,

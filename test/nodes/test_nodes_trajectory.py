@@ -93,7 +93,7 @@ def test_preflight_refuses_before_any_setpoint(ros_context, spin, overrides, wor
 def test_pause_resume_and_stop_on_the_path(ros_context, spin):
     h = _Harness(ros_context, trajectory='two', revolutions=3.0)
     assert h.call(spin, Trigger, 'start', Trigger.Request()).success
-    assert spin(h.executor, lambda: h.node._s > 1.2, 10.0)  # past the approach, at speed
+    assert spin(h.executor, lambda: h.node.plan_time > 1.2, 10.0)  # past the approach, at speed
     assert h.call(spin, SetBool, 'pause', SetBool.Request(data=True)).success
     assert spin(h.executor, lambda: h.node.state == PAUSED, 5.0)
     n = len(h.setpoints)
@@ -104,10 +104,10 @@ def test_pause_resume_and_stop_on_the_path(ros_context, spin):
     rates = [np.linalg.norm(read_setpoint(m)[2]) for m in h.setpoints]
     assert np.abs(np.diff(rates)).max() < 0.05 * max(rates)
     assert h.call(spin, SetBool, 'pause', SetBool.Request(data=False)).success
-    assert spin(h.executor, lambda: h.node.state == MOVING and h.node._sdot > 0.99, 5.0)
+    assert spin(h.executor, lambda: h.node.state == MOVING and h.node.time_scale > 0.99, 5.0)
     assert h.call(spin, Trigger, 'stop', Trigger.Request()).success
     assert spin(h.executor, lambda: h.node.state == HOLDING, 5.0)
-    assert h.node._s < h.node.plan.duration  # stopped early, on the path
+    assert h.node.plan_time < h.node.plan.duration  # stopped early, on the path
 
 
 def test_direction_goal_moves_there(ros_context, spin):

@@ -41,7 +41,7 @@ def _stalled_run(ros_context, spin, stall: float, max_backlog: float):
         executor.add_node(node)
     try:
         traj, motor = suite.trajectory, suite.motor
-        assert spin(executor, lambda: traj.state == MOVING and traj._s > 1.0
+        assert spin(executor, lambda: traj.state == MOVING and traj.plan_time > 1.0
                     and motor.mode == FOLLOWING, 20.0), traj.preflight_error
         before = len(setpoints)
         time.sleep(stall)  # nothing spins: the process is stalled

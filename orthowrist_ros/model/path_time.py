@@ -1,0 +1,72 @@
+"""A plan's own time: s [s] advancing at the rate s' [-], with jerk-limited rate changes.
+
+Plain Python, no ROS; times [s] on the node clock, passed in. trajectory_node samples its plan
+at s; a pause, a stop or a resume changes s' (to 0 or 1) along a jerk-limited profile of
+trajectories.time_scaling (ruckig, or its constant-acceleration fallback), so the set-points
+slow down and speed up smoothly instead of jumping.
+"""
+
+from typing import Optional, Tuple
+
+from . import trajectories as traj
+
+
+class PathTime:
+    """Plan time s and its rate s', advanced to explicit times; at most one rate change on."""
+
+    def __init__(self) -> None:
+        """Start at s = 0 with s' = 1."""
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to s = 0, s' = 1, no rate change, no previous time."""
+        self.s = 0.0
+        self.rate = 1.0
+        self._change: Optional[Tuple[float, object, str]] = None  # (start, profile, why)
+        self._last: Optional[float] = None
+
+    @property
+    def changing(self) -> Optional[str]:
+        """Why the rate is changing now (e.g. 'pause'), or None."""
+        return None if self._change is None else self._change[2]
+
+    def acceleration(self, now: float) -> float:
+        """Return the rate's derivative s'' [1/s] at time now (0 without a rate change)."""
+        if self._change is None:
+            return 0.0
+        t0, prof, _ = self._change
+        return prof.at_time(now - t0)[2][0]
+
+    def change_rate(self, now: float, target: float, max_acceleration: float,
+                    max_jerk: float, why: str) -> bool:
+        """Start a change of s' to `target` at time now; return whether it fell back.
+
+        max_acceleration [1/s^2] and max_jerk [1/s^3] bound the change; `why` is returned by
+        advance() when the change ends at rest.
+        """
+        prof, fell_back = traj.time_scaling(self.s, self.rate, self.acceleration(now), target,
+                                            max_acceleration, max_jerk)
+        self._change = (now, prof, why)
+        return fell_back
+
+    def cancel(self) -> None:
+        """Drop a rate change under way (the plan ended)."""
+        self._change = None
+
+    def advance(self, now: float) -> Tuple[float, float, float, Optional[str]]:
+        """Advance to time now; return (s, s', s'', why a change just ended at rest or None)."""
+        dt = 0.0 if self._last is None else now - self._last
+        self._last = now
+        if self._change is None:
+            self.s += self.rate * dt
+            return self.s, self.rate, 0.0, None
+        t0, prof, why = self._change
+        (s,), (rate,), (acc,) = prof.at_time(now - t0)
+        self.s, self.rate = s, rate
+        rested = None
+        if now - t0 >= prof.duration:
+            self._change = None
+            if rate < 1e-9:  # the profile ends at rest up to rounding
+                self.rate = 0.0
+                rested = why
+        return self.s, self.rate, acc, rested

@@ -1,0 +1,48 @@
+"""A plan's own time (model/path_time.py) on chosen clock times: steady, paused, resumed."""
+
+import pytest
+
+from orthowrist_ros.model.path_time import PathTime
+
+
+def test_steady_time_advances_with_the_clock():
+    path = PathTime()
+    assert path.advance(10.0) == (0.0, 1.0, 0.0, None)  # the first call sets the time base
+    s, rate, acc, rested = path.advance(10.25)
+    assert (s, rate, acc, rested) == (pytest.approx(0.25), 1.0, 0.0, None)
+
+
+def test_a_pause_slows_to_rest_and_says_so_once_then_resume_speeds_up():
+    path = PathTime()
+    path.advance(0.0)
+    path.advance(1.0)
+    assert not path.change_rate(1.0, 0.0, 4.0, 40.0, 'pause')
+    assert path.changing == 'pause'
+    seen, t = [], 1.0
+    while t < 3.0:
+        t += 0.001
+        s, rate, acc, rested = path.advance(t)
+        assert -1e-9 <= rate <= 1.0 + 1e-9 and abs(acc) <= 4.0 + 1e-6
+        if rested:
+            seen.append((t, rested))
+    assert [why for _, why in seen] == ['pause'] and path.rate == 0.0
+    stopped_at = path.s
+    assert 1.0 < stopped_at < 1.0 + 1.0  # slowed from s' = 1 at <= 4 /s^2: under 1 s more
+    path.advance(t + 1.0)
+    assert path.s == stopped_at  # at rest: the plan's time stands still
+    assert not path.change_rate(t + 1.0, 1.0, 4.0, 40.0, 'resume')
+    for k in range(1, 2000):
+        path.advance(t + 1.0 + k * 0.001)
+    assert path.rate == pytest.approx(1.0) and path.changing is None
+    assert path.s > stopped_at
+
+
+def test_a_change_ruckig_cannot_plan_falls_back_and_a_reset_starts_over():
+    path = PathTime()
+    path.advance(0.0)
+    path.rate = float('nan')  # no state to plan from: the fallback starts from the target
+    assert path.change_rate(0.0, 0.0, 4.0, 40.0, 'stop')
+    s, rate, _, _ = path.advance(0.1)
+    assert rate == 0.0 and s == s  # finite
+    path.reset()
+    assert (path.s, path.rate, path.changing) == (0.0, 1.0, None)
