@@ -133,11 +133,16 @@ SPECS = (
 # What `motor_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('motor_node', SPECS + WRENCH_SPECS, shared=True)
 
+# The drive's modes (the `mode` key of `motor_node: state`) and what its message says of each.
 FOLLOWING, HOLDING, STOPPING, STOPPED, INACTIVE = (
-    'following commands', 'holding (no command yet)', 'command timeout: stopping',
-    'stopped after command timeout, holding', 'inactive')
-RESUMING = 'commands resumed: rejoining them'
-SAFE_STOP = 'safe stop latched'
+    'following', 'holding', 'stopping', 'stopped', 'inactive')
+RESUMING = 'rejoining'
+SAFE_STOP = 'safe_stop'
+MODE_TEXT = {
+    FOLLOWING: 'following commands', HOLDING: 'holding (no command yet)',
+    STOPPING: 'command timeout: stopping', STOPPED: 'stopped after command timeout, holding',
+    INACTIVE: 'inactive', RESUMING: 'commands resumed: rejoining them',
+    SAFE_STOP: 'safe stop latched'}
 COMMANDED = (FOLLOWING, RESUMING)
 SAFE_STOP_KIND = 'safe_stop'  # refusal class of commands while the safe stop is latched
 STAMP_WINDOW = 'stamp_window'  # refusal class of a stamp outside the node clock's window
@@ -628,14 +633,14 @@ class MotorNode(NodeBase, LifecycleNode):
             out.append(self.input.report(now))
         level = (ERROR if self.mode in (STOPPING, STOPPED, SAFE_STOP)
                  else WARN if self.mode == RESUMING else OK)
-        message = self.mode
+        message = MODE_TEXT[self.mode]
         if self.mode == SAFE_STOP:
-            message = (f'{SAFE_STOP}: {self.safe_stop.reason} (call ~/reset_safe_stop or '
+            message = (f'{message}: {self.safe_stop.reason} (call ~/reset_safe_stop or '
                        'cycle the lifecycle)')
         elif self.mode in COMMANDED and self.input.last is not None:
             silence = now - self.input.last
             if silence > min(0.1, self.input.timeout):
-                level, message = WARN, (f'{self.mode}: no command for {silence:.3f} s '
+                level, message = WARN, (f'{message}: no command for {silence:.3f} s '
                                         f'(timeout {self.input.timeout:.3f} s)')
         out.append(status(f'{name}: state', level, message,
                           {'mode': self.mode, 'stops': self.stops, 'resumes': self.resumes,

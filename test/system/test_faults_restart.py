@@ -19,7 +19,7 @@ from helpers import ROOT, ros_env
 from orthowrist_ros.bag.reader import BagReader
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
-from orthowrist_ros.nodes.motor_node import FOLLOWING
+from orthowrist_ros.nodes.motor_node import FOLLOWING, MODE_TEXT
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 BIN = Path(sys.executable).parent
@@ -110,8 +110,9 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
                     and probe.count_subscribers('tool_setpoint') >= 3, 30.0)
         future = probe.start.call_async(Trigger.Request())
         assert spin(executor, future.done, 10.0) and future.result().success, future.result()
+        following = MODE_TEXT[FOLLOWING]  # the status message of the mode
         assert spin(executor, lambda: alive() and probe.counts['torque_commands'] > 300
-                    and probe.messages.get('motor_node: state') == FOLLOWING, 20.0), probe.levels
+                    and probe.messages.get('motor_node: state') == following, 20.0), probe.levels
 
         procs[victim].kill()  # SIGKILL: no clean shutdown, no goodbye to the graph
         procs[victim].communicate(timeout=5.0)
@@ -134,7 +135,7 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
         assert spin(executor, lambda: all(probe.levels.get(n) == OK for n in watched), 30.0), {
             n: (probe.levels.get(n), probe.messages.get(n)) for n in watched}
         resumed = dict(probe.counts)
-        assert spin(executor, lambda: probe.messages.get('motor_node: state') == FOLLOWING,
+        assert spin(executor, lambda: probe.messages.get('motor_node: state') == following,
                     10.0)
         # The probe is one more subscriber the restarted node must discover; the motor may
         # have matched it first, so wait (bounded) rather than count over a fixed window.
