@@ -68,7 +68,7 @@ class _Harness:
 
 
 def test_commands_refused_until_active(ros_context, spin):
-    h = _Harness(ros_context)
+    h = _Harness(ros_context, command_timeout=0.5)  # (see the next test)
     h.sending = True
     spin(h.executor, lambda: False, 0.1)
     assert h.motor.received == 0 and h.states == []
@@ -84,7 +84,9 @@ def test_commands_refused_until_active(ros_context, spin):
 
 
 def test_holds_at_rest_then_follows_commands_by_stamp(ros_context, spin):
-    h = _Harness(ros_context, initial_position=[0.3, -0.2])
+    # A long timeout: this test follows commands by stamp; a stall of the test's own 1 ms
+    # publisher (52 ms seen on a loaded VM) must not read as a gap that stops the drives.
+    h = _Harness(ros_context, initial_position=[0.3, -0.2], command_timeout=0.5)
     h.motor.trigger_configure()
     h.motor.trigger_activate()
     assert spin(h.executor, lambda: len(h.states) > 100, 5.0)
