@@ -459,7 +459,7 @@ class MotorNode(NodeBase, LifecycleNode):
         stamp_ns = stamp_pair_nanoseconds(stamp)
         p = self.params
         t = stamp_ns * 1e-9
-        why = stamp_window_reason(t, now, p['max_command_lead'], p['max_command_age'])
+        why = stamp_window_reason(t, now, p.max_command_lead, p.max_command_age)
         if why is not None:
             return Refusal(why, STAMP_WINDOW), None, None, None, None
         # The simulation cannot go back in time: a late command is dropped, not obeyed.
@@ -470,7 +470,7 @@ class MotorNode(NodeBase, LifecycleNode):
         # order extrapolation between commands and a continuous start of a timeout stop.
         acc, step = (0.0, 0.0), None
         ref = self._reference
-        if self.mode in COMMANDED and 0.0 < t - ref.stamp <= p['max_step']:
+        if self.mode in COMMANDED and 0.0 < t - ref.stamp <= p.max_step:
             dt = t - ref.stamp
             acc = ((values[2] - ref.qd[0]) / dt, (values[3] - ref.qd[1]) / dt)
             if dt <= self.input.timeout:  # (a longer gap is a stop and a rejoin)
@@ -559,7 +559,7 @@ class MotorNode(NodeBase, LifecycleNode):
         # within the stop limits instead of a step the servo would answer at peak torque.
         p = self.params
         self._reference = rejoin_reference(
-            command, t, self.sim, p['rejoin_velocity'], p['stop_acceleration'], p['stop_jerk'])
+            command, t, self.sim, p.rejoin_velocity, p.stop_acceleration, p.stop_jerk)
         self.mode = RESUMING
         self.resumes += 1
         profile = self._reference.profile
@@ -604,7 +604,7 @@ class MotorNode(NodeBase, LifecycleNode):
             return
         p = self.params
         self._reference = stop_reference(ref, t, self.sim.point, self.envelope.max_rate,
-                                         p['stop_acceleration'], p['stop_jerk'])
+                                         p.stop_acceleration, p.stop_jerk)
         self.mode = STOPPING
         self.stops += 1
         profile = self._reference.profile

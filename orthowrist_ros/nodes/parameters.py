@@ -174,6 +174,18 @@ class NodeParameters:
         """Return the current value of parameter `name`."""
         return self.values[name]
 
+    def __getattr__(self, attr: str) -> Any:
+        """Return the current value of a parameter as an attribute: p.stop_jerk.
+
+        A dot of the name is a double underscore here (p.friction__viscous); a name no spec
+        declares is an AttributeError that names it.
+        """
+        values = self.__dict__.get('values')
+        name = attr.replace('__', '.')
+        if values is not None and name in values:
+            return values[name]
+        raise AttributeError(f'no parameter {name!r} declared')
+
     def wrist(self) -> WristParameters:
         """Return the shared wrist parameters as a validated WristParameters."""
         return WristParameters.from_flat(

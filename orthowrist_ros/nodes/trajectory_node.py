@@ -243,8 +243,8 @@ class TrajectoryNode(NodeBase, Node):
 
     def _scale_to(self, target: float, why: str) -> None:
         p = self.params
-        if self._path.change_rate(self.clock_seconds(), target, p['pause_acceleration'],
-                                  p['pause_jerk'], why):
+        if self._path.change_rate(self.clock_seconds(), target, p.pause_acceleration,
+                                  p.pause_jerk, why):
             self.scaling_fallbacks += 1
             self.get_logger().warning(f'{why}: ruckig could not plan the time scaling from '
                                       f"s' = {self._path.rate:.6g}; constant deceleration "

@@ -27,3 +27,18 @@ def test_integer_start_values_of_float_parameters_are_widened(ros_context):
 def test_widened_values_are_still_validated(ros_context):
     with pytest.raises(InvalidParameterValueException, match='terminal.mass'):
         IkNode(context=ros_context, parameter_overrides=[Parameter('terminal.mass', value=-1)])
+
+
+def test_parameters_read_as_attributes_follow_runtime_changes(ros_context):
+    node = IkNode(context=ros_context, parameter_overrides=[
+        Parameter('input_timeout', value=0.25)])
+    try:
+        p = node.params
+        assert p.input_timeout == p['input_timeout'] == 0.25
+        assert p.terminal__mass == p['terminal.mass']  # a dot of the name as '__'
+        assert node.set_parameters([Parameter('input_timeout', value=0.5)])[0].successful
+        assert p.input_timeout == 0.5
+        with pytest.raises(AttributeError, match="'no_such'"):
+            p.no_such
+    finally:
+        node.destroy_node()
