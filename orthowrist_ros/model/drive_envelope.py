@@ -18,9 +18,10 @@ the downward tool axis):
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Tuple
 
-from .kinematics import actuator_tilt  # noqa: F401 (the envelope's tilt, re-exported)
+from ..interface import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE
+from .kinematics import actuator_tilt
 
 
 @dataclass(frozen=True)
@@ -49,8 +50,12 @@ class DriveEnvelope:
 
     def command_reason(self, q: Sequence[float], qd: Sequence[float], tau: Sequence[float],
                        qdd: Optional[Sequence[float]] = None,
-                       step_rate: Optional[Sequence[float]] = None) -> Optional[str]:
-        """Why the actuator command is refused, or None.
+                       step_rate: Optional[Sequence[float]] = None
+                       ) -> Optional[Tuple[str, str]]:
+        """(reason class, text) why the actuator command is refused, or None.
+
+        The classes are those of orthowrist_ros/interface.py (non_finite, outside_workspace,
+        beyond_bound), so a node counts the refusal without reading the text.
 
         q, qd, tau: the command's positions, rates and feed-forward torques; qdd: the
         acceleration implied by the last two commands' rates, step_rate: the rate implied by
@@ -58,25 +63,27 @@ class DriveEnvelope:
         """
         values = (*q, *qd, *tau)
         if not all(math.isfinite(x) for x in values):
-            return f'non-finite command {[float(x) for x in values]}'
+            return NON_FINITE, f'non-finite command {[float(x) for x in values]}'
         tilt = actuator_tilt(q[0], q[1])
         if tilt > self.max_tilt + self.command_margin:
-            return (f'position ({q[0]:.6g}, {q[1]:.6g}) rad tilts the tool '
-                    f'{math.degrees(tilt):.2f} deg, beyond the cone of '
-                    f'{math.degrees(self.max_tilt):.2f} + {math.degrees(self.command_margin):.2f}'
-                    ' deg')
+            return OUTSIDE_WORKSPACE, (
+                f'position ({q[0]:.6g}, {q[1]:.6g}) rad tilts the tool '
+                f'{math.degrees(tilt):.2f} deg, beyond the cone of '
+                f'{math.degrees(self.max_tilt):.2f} + {math.degrees(self.command_margin):.2f} deg')
         for i, w in enumerate(qd):
             if abs(w) > self.max_rate:
-                return (f'actuator_{i + 1} rate {w:.6g} rad/s beyond the bound '
-                        f'{self.max_rate:.6g} rad/s')
+                return BEYOND_BOUND, (f'actuator_{i + 1} rate {w:.6g} rad/s beyond the bound '
+                                      f'{self.max_rate:.6g} rad/s')
         for i, w in enumerate(step_rate or ()):
             if not abs(w) <= self.max_rate:
-                return (f'actuator_{i + 1} position steps at {w:.6g} rad/s from the last '
-                        f'command, beyond the bound {self.max_rate:.6g} rad/s')
+                return BEYOND_BOUND, (f'actuator_{i + 1} position steps at {w:.6g} rad/s from '
+                                      f'the last command, beyond the bound {self.max_rate:.6g}'
+                                      ' rad/s')
         for i, a in enumerate(qdd or ()):
             if not abs(a) <= self.max_acceleration:  # also an infinite or NaN estimate
-                return (f'actuator_{i + 1} acceleration {a:.6g} rad/s^2 (from the last two '
-                        f'commands) beyond the bound {self.max_acceleration:.6g} rad/s^2')
+                return BEYOND_BOUND, (
+                    f'actuator_{i + 1} acceleration {a:.6g} rad/s^2 (from the last two commands) '
+                    f'beyond the bound {self.max_acceleration:.6g} rad/s^2')
         return None
 
     def state_reason(self, q: Sequence[float], qd: Sequence[float]) -> Optional[str]:

@@ -73,7 +73,7 @@ from ..interface import JOINT_STATES, Stamp
 from .runtime import COMMAND_QOS, run_main
 from .codec import read_torque_command_data
 from ..interface import stamp_pair_nanoseconds
-from ..interface import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder
+from ..interface import Refusal, StampOrder
 from ..interface import TOOL_WRENCH, TORQUE_COMMANDS
 from .launch_args import NodeSpecs
 from .node_base import NodeBase
@@ -424,9 +424,9 @@ class MotorNode(NodeBase, LifecycleNode):
         response.success, response.message = True, f'safe stop cleared (it held: {reason})'
         return response
 
-    def _publish_state(self, t: float, stamp: Stamp, first: bool = False) -> None:
+    def _publish_state(self, t: float, stamp: Stamp, stamp_ns: int, first: bool = False
+                       ) -> None:
         sim = self.sim
-        stamp_ns = stamp_pair_nanoseconds(stamp)
         if not first and self._last_state_ns is not None and stamp_ns <= self._last_state_ns:
             # joint_states never go back in time (a command older than the state already
             # published, e.g. after a stop the wrist's clock ran ahead of the commands'), but
@@ -475,10 +475,9 @@ class MotorNode(NodeBase, LifecycleNode):
             acc = ((values[2] - ref.qd[0]) / dt, (values[3] - ref.qd[1]) / dt)
             if dt <= self.input.timeout:  # (a longer gap is a stop and a rejoin)
                 step = ((values[0] - ref.q[0]) / dt, (values[1] - ref.q[1]) / dt)
-        why = self.envelope.command_reason(values[0:2], values[2:4], values[4:6], acc, step)
-        if why is not None:
-            kind = (NON_FINITE if why.startswith('non-finite')
-                    else OUTSIDE_WORKSPACE if 'cone' in why else BEYOND_BOUND)
+        refused = self.envelope.command_reason(values[0:2], values[2:4], values[4:6], acc, step)
+        if refused is not None:
+            kind, why = refused
             return Refusal(why, kind), None, None, None, None
         return None, stamp, stamp_ns, values, acc
 
@@ -520,7 +519,7 @@ class MotorNode(NodeBase, LifecycleNode):
             return
         if self.mode == STOPPING and t >= self._reference.end:
             self.mode = STOPPED
-        self._publish_state(t, stamp, first)
+        self._publish_state(t, stamp, stamp_ns, first)
         clamp = self.envelope.clamp_torque
         command = CommandReference(t, values[0:2], values[2:4],
                                    (clamp(values[4]), clamp(values[5])), acc)
@@ -585,7 +584,8 @@ class MotorNode(NodeBase, LifecycleNode):
         if self.mode == STOPPING and t >= self._reference.end:
             self.mode = STOPPED
         # Stamp = simulated time, on the set-point time base (node clock - transport delay).
-        self._publish_state(t, divmod(int(round(t * 1e9)), 1_000_000_000))
+        stamp_ns = int(round(t * 1e9))
+        self._publish_state(t, divmod(stamp_ns, 1_000_000_000), stamp_ns)
 
     def _start_stop(self, now: float) -> None:
         # Map the node clock onto set-point time with the last command's transport delay,

@@ -1,5 +1,7 @@
 """A plan's own time (model/path_time.py) on chosen clock times: steady, paused, resumed."""
 
+import math
+
 import pytest
 
 from orthowrist_ros.model.path_time import PathTime
@@ -43,6 +45,6 @@ def test_a_change_ruckig_cannot_plan_falls_back_and_a_reset_starts_over():
     path.rate = float('nan')  # no state to plan from: the fallback starts from the target
     assert path.change_rate(0.0, 0.0, 4.0, 40.0, 'stop')
     s, rate, _, _ = path.advance(0.1)
-    assert rate == 0.0 and s == s  # finite
+    assert rate == 0.0 and math.isfinite(s)
     path.reset()
     assert (path.s, path.rate, path.changing) == (0.0, 1.0, None)

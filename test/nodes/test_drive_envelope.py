@@ -15,7 +15,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from orthowrist_ros.model.drive_envelope import actuator_tilt
+from orthowrist_ros.model.kinematics import actuator_tilt
 from orthowrist_ros.model.references import stop_reference
 from orthowrist_ros.model.simulator import CommandReference
 from orthowrist_ros.nodes.codec import read_joint_state_data, torque_command_bytes

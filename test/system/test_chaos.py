@@ -19,7 +19,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory
 
 from helpers import ROOT, ros_env
-from orthowrist_ros.model.drive_envelope import actuator_tilt
+from orthowrist_ros.model.kinematics import actuator_tilt
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 
