@@ -18,6 +18,10 @@ does not enter the physics. Without commands (before the first one, or after a t
 timer at `rate` advances the simulation on the node clock; the first command, stamped at its
 tick and sent a little later, re-bases the resting wrist's time onto the commands' time.
 
+The drive's modes (holding, following, stopping, stopped, rejoining, safe stop) are the plain
+state machine of model/drive_modes.py; this node converts the messages, keeps the clocks and
+timers, publishes, logs and reports.
+
 Command timeout: when no command arrived for `command_timeout` s (node clock) while this
 process could listen (after a stall of this process the silence counts from its end: commands
 sent meanwhile are still queued, or not yet sent by a source in the same process), the drives
@@ -48,36 +52,31 @@ stamps never go back but once, from the holding states (node clock) to the first
 answered.
 """
 
-import math
 from typing import List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from geometry_msgs.msg import WrenchStamped
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from ..interface import JOINT_STATES, Refusal, Stamp, stamp_pair_nanoseconds, StampOrder
+from ..interface import TOOL_WRENCH, TORQUE_COMMANDS
 from ..model.actuators import DriveLimits, DriveModel, Friction, ServoGains
-from ..model.dynamics import WristModel
 from ..model.drive_envelope import DriveEnvelope, SafeStopLatch, stamp_window_reason
+from ..model.drive_modes import DriveModes, HOLDING, INACTIVE, MODE_TEXT, ModeLimits
+from ..model.drive_modes import SAFE_STOP, SAFE_STOP_KIND
+from ..model.dynamics import WristModel
 from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point
-from ..model.references import HoldReference, rejoin_reference, RejoinReference
-from ..model.references import stop_reference
-from ..model.simulator import CommandReference, joint_state, WristSimulator
-from ..model.watchdog import CommandWatchdog
-from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, WARN
+from ..model.simulator import joint_state, WristSimulator
+from .codec import joint_state_bytes, read_torque_command_data
+from .diagnostics import DiagnosticsPublisher, InputMonitor, OK, status
 from .drive_statistics import DriveStatistics
 from .guard import guard_lifecycle_service, trigger_transition
-from .codec import joint_state_bytes
-from ..interface import JOINT_STATES, Stamp
-from .runtime import COMMAND_QOS, run_main
-from .codec import read_torque_command_data
-from ..interface import stamp_pair_nanoseconds
-from ..interface import Refusal, StampOrder
-from ..interface import TOOL_WRENCH, TORQUE_COMMANDS
 from .launch_args import NodeSpecs
 from .node_base import NodeBase
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from .runtime import COMMAND_QOS, run_main
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
 SPECS = (
@@ -133,18 +132,6 @@ SPECS = (
 # What `motor_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('motor_node', SPECS + WRENCH_SPECS, shared=True)
 
-# The drive's modes (the `mode` key of `motor_node: state`) and what its message says of each.
-FOLLOWING, HOLDING, STOPPING, STOPPED, INACTIVE = (
-    'following', 'holding', 'stopping', 'stopped', 'inactive')
-RESUMING = 'rejoining'
-SAFE_STOP = 'safe_stop'
-MODE_TEXT = {
-    FOLLOWING: 'following commands', HOLDING: 'holding (no command yet)',
-    STOPPING: 'command timeout: stopping', STOPPED: 'stopped after command timeout, holding',
-    INACTIVE: 'inactive', RESUMING: 'commands resumed: rejoining them',
-    SAFE_STOP: 'safe stop latched'}
-COMMANDED = (FOLLOWING, RESUMING)
-SAFE_STOP_KIND = 'safe_stop'  # refusal class of commands while the safe stop is latched
 STAMP_WINDOW = 'stamp_window'  # refusal class of a stamp outside the node clock's window
 # Parameters the envelope is built from (a change rebuilds it, not the simulator).
 _ENVELOPE = ('max_command_lead', 'max_command_age', 'envelope.command_margin',
@@ -162,10 +149,9 @@ class MotorNode(NodeBase, LifecycleNode):
         super().__init__(node_name, **kwargs)
         self.params = NodeParameters(self, SPECS + WRENCH_SPECS,
                                      on_change=self._parameters_changed)
-        self.mode = INACTIVE
-        self.sim: Optional[WristSimulator] = None
+        self.modes: Optional[DriveModes] = None  # the mode machine, from configure
         self.envelope: Optional[DriveEnvelope] = None
-        self.safe_stop = SafeStopLatch()
+        self.safe_stop = SafeStopLatch()  # shared with the modes; outlives a rebuild
         self._active = False
         self._js_pub = None
         self._sub = None
@@ -177,13 +163,10 @@ class MotorNode(NodeBase, LifecycleNode):
         self.published = 0
         self.received = 0
         self.unanswered = 0  # commands followed without a state (older than the last state)
-        self.stops = 0
-        self.resumes = 0
         self.faults = 0  # exceptions caught in callbacks (each latches the safe stop)
         self.input = InputMonitor(f'{self.get_name()}: torque_commands input',
                                   TORQUE_COMMANDS, self.params['command_timeout'])
         self._order = StampOrder(self.params['command_timeout'])
-        self.watchdog = CommandWatchdog(self.params['command_timeout'])
         self.wrench = ToolWrenchInput(self.get_name(), self.params)
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
                                  self.guarded(self.tool_wrench_callback), COMMAND_QOS)
@@ -192,7 +175,27 @@ class MotorNode(NodeBase, LifecycleNode):
         guard_lifecycle_service(self)
 
     # ---------------------------------------------------------------------------------------
-    # Nothing escapes a callback: an exception latches the safe stop and is answered.
+    # What the modes hold, read by the diagnostics and the tests
+
+    @property
+    def mode(self) -> str:
+        """Give the drive's mode of model/drive_modes.py; inactive before configure."""
+        return INACTIVE if self.modes is None else self.modes.mode
+
+    @property
+    def sim(self) -> Optional[WristSimulator]:
+        """The simulated wrist, None before configure."""
+        return None if self.modes is None else self.modes.sim
+
+    @property
+    def stops(self) -> int:
+        """Controlled stops since configure."""
+        return 0 if self.modes is None else self.modes.stops
+
+    @property
+    def resumes(self) -> int:
+        """Rejoins of the commands after a stop, since configure."""
+        return 0 if self.modes is None else self.modes.resumes
 
     @property
     def torque_saturated(self) -> List[int]:
@@ -204,14 +207,39 @@ class MotorNode(NodeBase, LifecycleNode):
         """Substeps of each drive at its speed limit since configure."""
         return self.stats.speed_limited
 
+    # ---------------------------------------------------------------------------------------
+    # Nothing escapes a callback: an exception latches the safe stop and is answered.
+
     def on_fault(self, reason: str) -> None:
         """Latch the safe stop on an exception a callback raised (NodeBase.guarded)."""
         self.faults += 1
         try:
-            self._trip(reason)
+            self.trip(reason)
         except Exception as exc:  # even the trip failed: keep the reason, stop advancing
             self.safe_stop.trip(f'{reason}; and the safe stop raised {exc!r}')
-            self.mode = SAFE_STOP
+            if self.modes is not None:
+                self.modes.mode = SAFE_STOP
+
+    def trip(self, reason: str) -> None:
+        """Latch the safe stop with `reason`: the wrist braked at its last safe position."""
+        if self.modes is None:
+            if self.safe_stop.trip(reason):
+                self.get_logger().error(f'SAFE STOP latched: {reason}')
+            return
+        self.modes.trip(reason, self.clock_seconds())
+        self._resume_ticks()
+        self._log_events()
+
+    def _log_events(self) -> None:
+        events, self.modes.events = self.modes.events, []
+        logger = self.get_logger()
+        for event in events:  # one call site per kind: rclpy keys its throttle on the site
+            if not event.throttled:
+                logger.error(event.text)
+            elif event.level == 'error':
+                logger.error(event.text, throttle_duration_sec=1.0)
+            else:
+                logger.warn(event.text, throttle_duration_sec=1.0)
 
     # ---------------------------------------------------------------------------------------
     # Lifecycle
@@ -224,11 +252,8 @@ class MotorNode(NodeBase, LifecycleNode):
             self.get_logger().error(f'configure failed: {exc}')
             return TransitionCallbackReturn.FAILURE
         q0 = self.params['initial_position']
-        self.sim.reset(self.clock_seconds(), (q0[0], q0[1]))
-        self.safe_stop.reset()
-        self._safe = (q0[0], q0[1])
+        self.modes.reset(self.clock_seconds(), (q0[0], q0[1]))
         self._last_state_ns = None
-        self._reference = self._hold_reference()
         self._js_pub = self.create_lifecycle_publisher(JointState, JOINT_STATES, COMMAND_QOS)
         self._sub = self.create_subscription(JointState, TORQUE_COMMANDS,
                                              self.guarded(self.torque_commands_callback),
@@ -243,16 +268,16 @@ class MotorNode(NodeBase, LifecycleNode):
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Accept commands; hold the current position until the first one (clears a latch)."""
         self._active = True
-        cleared = self.safe_stop.reset()
+        cleared = self.modes.activate(self.clock_seconds())
         if cleared is not None:
             self.get_logger().warn(f'safe stop cleared by activation (it held: {cleared})')
-        self._enter_hold(HOLDING)
+        self._resume_ticks()
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Refuse commands; the simulation pauses (brakes)."""
         self._active = False
-        self.mode = INACTIVE
+        self.modes.deactivate()
         return super().on_deactivate(state)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -283,8 +308,7 @@ class MotorNode(NodeBase, LifecycleNode):
             self.destroy_timer(self.diagnostics.timer)
             self.destroy_publisher(self.diagnostics.pub)
             self.diagnostics = None
-        self.sim = None
-        self.mode = INACTIVE
+        self.modes = None
 
     # ---------------------------------------------------------------------------------------
     # Parameters and model
@@ -298,40 +322,55 @@ class MotorNode(NodeBase, LifecycleNode):
                           friction if p['friction_compensation'] else Friction(),
                           p['speed_limit_gain'])
 
-    def _build_envelope(self) -> None:
+    def _build_envelope(self) -> DriveEnvelope:
         p, act = self.params, self.wrist.actuators
         self.envelope = DriveEnvelope(
             self.wrist.max_tilt, p['envelope.command_margin'], p['envelope.state_margin'],
             p['envelope.speed_factor'] * act.max_joint_speed, p['envelope.max_acceleration'],
             p['envelope.state_speed_factor'] * act.max_joint_speed, act.max_torque)
+        return self.envelope
+
+    def _limits(self) -> ModeLimits:
+        p = self.params
+        return ModeLimits(p.command_timeout, p.max_step, p.max_command_age, p.rejoin_velocity,
+                          p.stop_acceleration, p.stop_jerk)
 
     def _build(self) -> None:
         self.wrist = self.params.wrist()
         self.model = WristModel.from_parameters(self.wrist)
-        drive = self._drive()
-        self._build_envelope()
-        if self.sim is None:
-            self.sim = WristSimulator(self.model, drive, self.params['internal_rate'],
-                                      method=self.params['integrator'])
+        sim = WristSimulator(self.model, self._drive(), self.params['internal_rate'],
+                             method=self.params['integrator'])
+        envelope = self._build_envelope()
+        self.stats = DriveStatistics(self.params['rms_window'])
+        if self.modes is None:
+            self.modes = DriveModes(sim, envelope, self._limits(), self._load,
+                                    self.stats.add_step, self.safe_stop)
         else:
             # Keep the state; swap the model and the drive.
-            state = (self.sim.t, self.sim.position, self.sim.velocity)
-            self.sim = WristSimulator(self.model, drive, self.params['internal_rate'],
-                                      method=self.params['integrator'])
-            self.sim.reset(state[0], state[1], state[2])
-        self.stats = DriveStatistics(self.params['rms_window'])
+            old = self.modes.sim
+            sim.reset(old.t, old.position, old.velocity)
+            self.modes.on_step = self.stats.add_step
+            self.modes.rebind(sim, envelope)
+
+    def _load(self, position, velocity) -> Optional[Sequence[float]]:
+        # The load's moment about O at the wrist's present tool direction, held over the
+        # update (at most a few ms, as the real load changes slowly against it).
+        if self.wrench.value is None or not self.params['plant_wrench']:
+            return None
+        v = forward_motion_point(position, velocity, (0.0, 0.0))[0]
+        return self.wrench.moment(v, self.wrist.tool_length, self.clock_seconds())
 
     def _parameters_changed(self, names: List[str]) -> None:
         timeout = self.params['command_timeout']
-        self.input.timeout = self._order.timeout = self.watchdog.timeout = timeout
+        self.input.timeout = self._order.timeout = timeout
         self.wrench.parameters_changed()
-        if self.sim is not None and any(n not in _NO_REBUILD and n not in WRENCH_PARAMETERS
-                                        for n in names):
+        if self.modes is not None:
+            self.modes.set_limits(self._limits())
+        if self.modes is not None and any(n not in _NO_REBUILD and n not in WRENCH_PARAMETERS
+                                          for n in names):
             self._build()
-            if self.mode in (HOLDING, STOPPED):
-                self._reference = self._hold_reference()
-        elif self.sim is not None and any(n in _ENVELOPE for n in names):
-            self._build_envelope()
+        elif self.modes is not None and any(n in _ENVELOPE for n in names):
+            self.modes.envelope = self._build_envelope()
         if 'rate' in names and self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = self._create_tick_timer()
@@ -343,70 +382,14 @@ class MotorNode(NodeBase, LifecycleNode):
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
 
     # ---------------------------------------------------------------------------------------
-    # Simulation
+    # Topics, timers, services
 
     def _create_tick_timer(self):
         return self.create_timer(1.0 / self.params['rate'], self.guarded(self.timer_callback))
 
-    def _hold_reference(self) -> HoldReference:
-        q = self.sim.position
-        return HoldReference(q, self.sim.point.inverse(q[0], q[1], 0.0, 0.0, 0.0, 0.0))
-
-    def _enter_hold(self, mode: str) -> None:
-        self.mode = mode
-        self._resume_ticks()
-        self._reference = self._hold_reference()
-        # Autonomous time: node clock, continuing from the simulation's own time.
-        self._offset = self.clock_seconds() - self.sim.t
-
-    def _advance(self, t_end: float) -> bool:
-        # Advance the wrist to t_end [s]; False when the state left the envelope (tripped).
-        sim = self.sim
-        if self.safe_stop.latched:
-            sim.t = max(sim.t, t_end)  # braked: time passes, the wrist does not move
-            return False
-        if t_end - sim.t > self.params['max_step']:
-            # A gap longer than max_step (paused clock, first command of a new run): jump.
-            sim.t = t_end
-            return True
-        ext = None
-        if self.wrench.value is not None and self.params['plant_wrench']:
-            # The load's moment about O at the wrist's present tool direction, held over the
-            # update (at most a few ms, as the real load changes slowly against it).
-            (q1, q2), (w1, w2) = sim.position, sim.velocity
-            v = forward_motion_point((q1, q2), (w1, w2), (0.0, 0.0))[0]
-            ext = self.wrench.moment(v, self.wrist.tool_length, self.clock_seconds())
-        safe = sim.position
-        try:
-            report = sim.advance(t_end, self._reference, ext)
-        except (ArithmeticError, ValueError) as exc:  # e.g. a singular mass matrix
-            self._trip(f'the simulation step to {t_end:.6f} s failed: {exc!r}', safe)
-            return False
-        self.stats.add_step(report.torque_saturated, report.speed_limited)
-        reason = self.envelope.state_reason(sim.position, sim.velocity)
-        if reason is not None:
-            self._trip(reason, safe)
-            return False
-        return True
-
-    def _trip(self, reason: str, safe: Optional[Sequence[float]] = None) -> None:
-        # The latched safe stop: brake the wrist at its last safe position (the state before
-        # the step that left the envelope), at rest, the drive torque off.
-        if not self.safe_stop.trip(reason):
-            return
-        sim = self.sim
-        if sim is not None:
-            q = safe if safe is not None else sim.position
-            if not (self.envelope is None
-                    or self.envelope.state_reason(q, (0.0, 0.0)) is None):
-                q = self._safe  # the last position known inside the envelope
-            sim.reset(sim.t if math.isfinite(sim.t) else self.clock_seconds(), q)
-            self._reference = HoldReference(sim.position, (0.0, 0.0))
-            self._offset = self.clock_seconds() - sim.t
-        self.mode = SAFE_STOP
-        self._resume_ticks()
-        self.get_logger().error(f'SAFE STOP latched: {reason}; commands refused until '
-                                f'~/reset_safe_stop or a deactivate / activate cycle')
+    def _resume_ticks(self) -> None:
+        if self._timer is None and self._watchdog is not None:
+            self._timer = self._create_tick_timer()
 
     def reset_safe_stop_callback(self, request: Trigger.Request,
                                  response: Trigger.Response) -> Trigger.Response:
@@ -414,19 +397,19 @@ class MotorNode(NodeBase, LifecycleNode):
         if not self.safe_stop.latched:
             response.success, response.message = True, 'no safe stop latched'
             return response
-        if self.sim is None or not self._active:
+        if self.modes is None or not self._active:
             response.success = False
             response.message = f'not active ({self.mode}): activate to clear the safe stop'
             return response
-        reason = self.safe_stop.reset()
-        self._enter_hold(STOPPED)  # commands that arrive now are rejoined, not stepped onto
+        reason = self.modes.reset_safe_stop(self.clock_seconds())
+        self._resume_ticks()
         self.get_logger().warn(f'safe stop reset (it held: {reason})')
         response.success, response.message = True, f'safe stop cleared (it held: {reason})'
         return response
 
     def _publish_state(self, t: float, stamp: Stamp, stamp_ns: int, first: bool = False
                        ) -> None:
-        sim = self.sim
+        sim = self.modes.sim
         if not first and self._last_state_ns is not None and stamp_ns <= self._last_state_ns:
             # joint_states never go back in time (a command older than the state already
             # published, e.g. after a stop the wrist's clock ran ahead of the commands'), but
@@ -466,16 +449,7 @@ class MotorNode(NodeBase, LifecycleNode):
         reason = self._order.reason(stamp_ns, now)
         if reason is not None:
             return reason, None, None, None, None
-        # Acceleration from the last two commands (torque_commands carry none): a second
-        # order extrapolation between commands and a continuous start of a timeout stop.
-        acc, step = (0.0, 0.0), None
-        ref = self._reference
-        if self.mode in COMMANDED and 0.0 < t - ref.stamp <= p.max_step:
-            dt = t - ref.stamp
-            acc = ((values[2] - ref.qd[0]) / dt, (values[3] - ref.qd[1]) / dt)
-            if dt <= self.input.timeout:  # (a longer gap is a stop and a rejoin)
-                step = ((values[0] - ref.q[0]) / dt, (values[1] - ref.q[1]) / dt)
-        refused = self.envelope.command_reason(values[0:2], values[2:4], values[4:6], acc, step)
+        refused, acc = self.modes.command_reason(t, values)
         if refused is not None:
             kind, why = refused
             return Refusal(why, kind), None, None, None, None
@@ -483,7 +457,8 @@ class MotorNode(NodeBase, LifecycleNode):
 
     def torque_commands_callback(self, data: bytes) -> None:
         """Advance the wrist to the serialized command's stamp, publish, adopt the command."""
-        if not self._active or self.sim is None:
+        modes = self.modes
+        if not self._active or modes is None:
             return
         now = self.clock_seconds()
         reason, stamp, stamp_ns, values, acc = self._command_reason(data, now)
@@ -492,46 +467,15 @@ class MotorNode(NodeBase, LifecycleNode):
             return
         self._order.accept(stamp_ns, now)
         self.input.received(now)
-        self.watchdog.received(now)
         self.received += 1
         t = stamp_ns * 1e-9
-        ref = self._reference
-        first = self.mode == HOLDING
-        if self.mode in (HOLDING, STOPPED) and t < self.sim.t:
-            # The wrist rests on the node clock and the command (stamped at its tick, sent a
-            # little later) is behind that: re-based onto the commands' time (exact at rest),
-            # or the drives would ignore them until it caught up.
-            self.sim.t = t
-        if self.mode in COMMANDED and t - ref.stamp > self.input.timeout:
-            # A gap in the stream's own time (its source skipped ticks, e.g. after a stall of
-            # this very process): no command covered it, so the drives stop as they would
-            # have, from a timeout after the last command, and then rejoin this one.
-            self._brake(ref.stamp + self.input.timeout,
-                        f'a gap of {t - ref.stamp:.3f} s in the torque_commands stamps')
-            step = self.params['max_step']
-            # A long gap is integrated through, in at most max_command_age / max_step slices
-            # (the stamp window bounds it), then jumped.
-            for _ in range(int(self.params['max_command_age'] / step) + 2):
-                if not t - self.sim.t > step:
-                    break
-                self._advance(self.sim.t + step)
-        if not self._advance(t):
+        first = modes.command(t, values, acc, now)
+        if modes.events:
+            self._log_events()
+        if first is None:  # the safe stop latched: the wrist is braked, the ticks report it
+            self._resume_ticks()
             return
-        if self.mode == STOPPING and t >= self._reference.end:
-            self.mode = STOPPED
         self._publish_state(t, stamp, stamp_ns, first)
-        clamp = self.envelope.clamp_torque
-        command = CommandReference(t, values[0:2], values[2:4],
-                                   (clamp(values[4]), clamp(values[5])), acc)
-        ref = self._reference
-        if self.mode in (STOPPING, STOPPED):
-            self._start_rejoin(t, command)
-        elif self.mode == RESUMING and t < ref.end:
-            self._reference = RejoinReference(command, ref.start, ref.profile, self.sim.point)
-        else:
-            self._reference = command
-            self.mode = FOLLOWING
-        self._safe = self.sim.position
         if self._timer is not None:
             # Commands drive the simulation now: the tick timer would only check the timeout,
             # which the watchdog does at a quarter of the timeout instead. Destroyed, not
@@ -540,79 +484,26 @@ class MotorNode(NodeBase, LifecycleNode):
             self.destroy_timer(self._timer)
             self._timer = None
 
-    def _resume_ticks(self) -> None:
-        if self._timer is None and self._watchdog is not None:
-            self._timer = self._create_tick_timer()
-
     def _watchdog_callback(self) -> None:
         # Runs at command_timeout / 4: restart the tick timer once the commands are half a
         # timeout silent, so the timeout is detected by the tick as before (at `rate`).
-        if self._timer is not None or not self._active or self.sim is None:
+        if self._timer is not None or not self._active or self.modes is None:
             return
-        silence = self.watchdog.silence(self.clock_seconds())
-        if self.mode not in COMMANDED or silence > 0.5 * self.input.timeout:
+        if self.modes.ticks_due(self.clock_seconds()):
             self._resume_ticks()
-
-    def _start_rejoin(self, t: float, command: CommandReference) -> None:
-        # The wrist rests where the stop left it, the commands are elsewhere by now: catch up
-        # within the stop limits instead of a step the servo would answer at peak torque.
-        p = self.params
-        self._reference = rejoin_reference(
-            command, t, self.sim, p.rejoin_velocity, p.stop_acceleration, p.stop_jerk)
-        self.mode = RESUMING
-        self.resumes += 1
-        profile = self._reference.profile
-        self.get_logger().warn(
-            f'torque_commands resumed after the controlled stop: rejoining them from an offset '
-            f'of {[round(x, 4) for x in profile.at_time(0.0)[0]]} rad in '
-            f'{profile.duration:.3f} s'
-            + (f' (fallback plan: {profile.fallback})' if profile.fallback else ''),
-            throttle_duration_sec=1.0)
 
     def timer_callback(self) -> None:
         """Detect a command timeout; advance the wrist on its own while not commanded."""
-        if not self._active or self.sim is None:
+        modes = self.modes
+        if not self._active or modes is None:
             return
-        now = self.clock_seconds()
-        if self.mode in COMMANDED:
-            if not self.watchdog.expired(now):
-                return
-            self._start_stop(now)
-        t = now - self._offset
-        if self._advance(t) and self.mode in (HOLDING, STOPPED, STOPPING):
-            self._safe = self.sim.position
-        if self.mode == STOPPING and t >= self._reference.end:
-            self.mode = STOPPED
-        # Stamp = simulated time, on the set-point time base (node clock - transport delay).
-        stamp_ns = int(round(t * 1e9))
-        self._publish_state(t, divmod(stamp_ns, 1_000_000_000), stamp_ns)
-
-    def _start_stop(self, now: float) -> None:
-        # Map the node clock onto set-point time with the last command's transport delay,
-        # follow the last command up to the detection, then brake from the reference state.
-        # The stop starts at most a timeout after the last command (as for a gap in the
-        # stamps): a late detection (a stall of this process) must not extrapolate the last
-        # command further, the wrist would leave at speed what it followed.
-        self._offset = self.input.last - self._reference.stamp
-        self._brake(min(now - self._offset, self._reference.stamp + self.input.timeout),
-                    f'no torque_commands for {now - self.input.last:.3f} s')
-
-    def _brake(self, t: float, why: str) -> None:
-        # Follow the reference up to set-point time t, then stop from its state there.
-        ref = self._reference
-        if not self._advance(t):
-            return
-        p = self.params
-        self._reference = stop_reference(ref, t, self.sim.point, self.envelope.max_rate,
-                                         p.stop_acceleration, p.stop_jerk)
-        self.mode = STOPPING
-        self.stops += 1
-        profile = self._reference.profile
-        self.get_logger().error(
-            f'{why}: controlled stop from {[round(w, 3) for w in profile.at_time(0.0)[1]]} '
-            f'rad/s in {profile.duration:.3f} s'
-            + (f' (fallback plan: {profile.fallback})' if profile.fallback else ''),
-            throttle_duration_sec=1.0)
+        t = modes.tick(self.clock_seconds())
+        if modes.events:
+            self._log_events()
+        if t is not None:
+            # Stamp = simulated time, on the set-point time base (node clock - transport delay).
+            stamp_ns = int(round(t * 1e9))
+            self._publish_state(t, divmod(stamp_ns, 1_000_000_000), stamp_ns)
 
     # ---------------------------------------------------------------------------------------
     # Diagnostics
@@ -620,30 +511,24 @@ class MotorNode(NodeBase, LifecycleNode):
     def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
         name = self.get_name()
         out = []
-        if self.sim is not None:
-            out.extend(self.stats.statuses(name, self.sim.drive.limits))
+        if self.modes is not None:
+            out.extend(self.stats.statuses(name, self.modes.sim.drive.limits))
         out.append(self.wrench.report(now))
-        if self.mode == INACTIVE:
+        mode = self.mode
+        if mode == INACTIVE:
             out.append(status(self.input.name, OK, 'inactive: torque_commands not taken',
                               {'topic': TORQUE_COMMANDS}))
-        elif self.mode == HOLDING:
+        elif mode == HOLDING:
             out.append(status(self.input.name, OK, 'waiting for the first command',
                               {'topic': TORQUE_COMMANDS}))
         else:
             out.append(self.input.report(now))
-        level = (ERROR if self.mode in (STOPPING, STOPPED, SAFE_STOP)
-                 else WARN if self.mode == RESUMING else OK)
-        message = MODE_TEXT[self.mode]
-        if self.mode == SAFE_STOP:
-            message = (f'{message}: {self.safe_stop.reason} (call ~/reset_safe_stop or '
-                       'cycle the lifecycle)')
-        elif self.mode in COMMANDED and self.input.last is not None:
-            silence = now - self.input.last
-            if silence > min(0.1, self.input.timeout):
-                level, message = WARN, (f'{message}: no command for {silence:.3f} s '
-                                        f'(timeout {self.input.timeout:.3f} s)')
+        if self.modes is None:
+            level, message = OK, MODE_TEXT[INACTIVE]
+        else:
+            level, message = self.modes.describe(now)
         out.append(status(f'{name}: state', level, message,
-                          {'mode': self.mode, 'stops': self.stops, 'resumes': self.resumes,
+                          {'mode': mode, 'stops': self.stops, 'resumes': self.resumes,
                            'commands': self.received, 'unanswered': self.unanswered,
                            'safe_stops': self.safe_stop.trips, 'faults': self.faults,
                            'safe_stop_reason': self.safe_stop.reason or ''}))

@@ -21,7 +21,8 @@ from orthowrist_ros.model.simulator import CommandReference
 from orthowrist_ros.nodes.codec import read_joint_state_data, torque_command_bytes
 from orthowrist_ros.interface import stamp_pair_nanoseconds
 from orthowrist_ros.nodes.runtime import make_executor
-from orthowrist_ros.nodes.motor_node import FOLLOWING, MotorNode, RESUMING, SAFE_STOP, STOPPED
+from orthowrist_ros.model.drive_modes import FOLLOWING, RESUMING, SAFE_STOP, STOPPED
+from orthowrist_ros.nodes.motor_node import MotorNode
 
 pytestmark = pytest.mark.ros
 
@@ -108,13 +109,14 @@ def test_rejoin_from_rest_with_a_zero_offset_is_a_hold(ros_context):
         t = drive.follow(30)
         assert drive.motor.mode == FOLLOWING
         # A 90 ms gap in the stamps: more than the 50 ms timeout.
-        drive.send(t + 0.09, tau=drive.motor._reference.tau)
+        drive.send(t + 0.09, tau=drive.motor.modes.reference.tau)
         m = drive.motor
         assert m.stops == 1 and m.resumes == 1 and m.faults == 0
         assert m.mode in (RESUMING, FOLLOWING) and not m.safe_stop.latched
-        offset = m._reference.profile.at_time(0.0)[0]
+        profile = m.modes.reference.profile
+        offset = profile.at_time(0.0)[0]
         assert max(abs(x) for x in offset) < 1e-12, offset
-        assert m._reference.profile.duration == 0.0 and m._reference.profile.fallback is None
+        assert profile.duration == 0.0 and profile.fallback is None
         drive.assert_states_safe()
     finally:
         drive.close()
@@ -170,7 +172,7 @@ def test_non_finite_and_outside_commands_are_refused(drive):
     assert actuator_tilt(0.0, 1.4) > math.radians(77.9)
     drive.send(t + 0.001, tau=(1e298, 0.0))  # a feed-forward beyond the motor: clamped
     assert drive.rejected('beyond_bound') == 1 and drive.rejected('outside_workspace') == 2
-    assert drive.motor._reference.tau == (74.0, 0.0)
+    assert drive.motor.modes.reference.tau == (74.0, 0.0)
     drive.assert_states_safe()
 
 
@@ -211,7 +213,7 @@ def test_a_diverging_simulation_latches_a_safe_stop_until_reset(drive, ros_conte
 
 
 def test_a_lifecycle_cycle_clears_the_safe_stop(drive):
-    drive.motor._trip('test fault')
+    drive.motor.trip('test fault')
     assert drive.motor.mode == SAFE_STOP
     drive.motor.trigger_deactivate()
     drive.motor.trigger_activate()

@@ -15,7 +15,8 @@ from orthowrist_ros.model.watchdog import CommandWatchdog
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE
 from builders import stamp_seconds
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
-from orthowrist_ros.nodes.motor_node import FOLLOWING, HOLDING, MotorNode, STOPPED
+from orthowrist_ros.model.drive_modes import FOLLOWING, HOLDING, STOPPED
+from orthowrist_ros.nodes.motor_node import MotorNode
 
 pytestmark = pytest.mark.ros
 POINT = dyn.PointDynamics(dyn.WristModel.from_parameters())

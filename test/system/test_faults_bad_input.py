@@ -22,7 +22,8 @@ from orthowrist_ros.nodes.codec import (
 from orthowrist_ros.interface import stamp_order_reason, StampOrder
 from orthowrist_ros.model.kinematics import terminal_point
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
-from orthowrist_ros.nodes.motor_node import FOLLOWING, MotorNode
+from orthowrist_ros.model.drive_modes import FOLLOWING
+from orthowrist_ros.nodes.motor_node import MotorNode
 from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
 
 pytestmark = pytest.mark.ros

@@ -19,7 +19,7 @@ from helpers import ROOT, ros_env
 from orthowrist_ros.bag.reader import BagReader
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
-from orthowrist_ros.nodes.motor_node import FOLLOWING, MODE_TEXT
+from orthowrist_ros.model.drive_modes import FOLLOWING, MODE_TEXT
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 BIN = Path(sys.executable).parent

@@ -16,7 +16,7 @@ from orthowrist_ros.nodes.bringup import Suite
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE, WARN
 from builders import stamp_seconds
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
-from orthowrist_ros.nodes.motor_node import FOLLOWING, RESUMING, STOPPED
+from orthowrist_ros.model.drive_modes import FOLLOWING, RESUMING, STOPPED
 
 pytestmark = pytest.mark.ros
 STOP_ACC, STOP_JERK, REJOIN_V = 20.0, 400.0, 2.0

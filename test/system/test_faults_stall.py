@@ -13,7 +13,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from orthowrist_ros.nodes.bringup import Suite
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
-from orthowrist_ros.nodes.motor_node import FOLLOWING
+from orthowrist_ros.model.drive_modes import FOLLOWING
 from orthowrist_ros.nodes.trajectory_node import MOVING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
