@@ -10,7 +10,6 @@ import sys
 import time
 from typing import Any, Dict, List, Optional
 
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -18,8 +17,8 @@ from orthowrist_ros.bag import qos as qos_yaml
 from orthowrist_ros.bag.playback import parse_remaps, Playback
 from orthowrist_ros.bag.reader import Channel
 from orthowrist_ros.bag.schema import message_class
-from orthowrist_ros.nodes.launch_args import ignore_interrupts, NodeSpecs
-from orthowrist_ros.nodes.runtime import make_executor, spin_nodes
+from orthowrist_ros.nodes.launch_args import NodeSpecs
+from orthowrist_ros.nodes.runtime import run_until_done
 from orthowrist_ros.nodes.parameters import descriptor, Spec
 
 CLOCK_TOPIC = '/clock'
@@ -183,40 +182,15 @@ class PlayerNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Play until the bag ends (or SIGINT/SIGTERM); exit code 1 if the bag is damaged."""
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.signals import SignalHandlerOptions
-
     from orthowrist_ros.bag.reader import BagFormatError
-    from orthowrist_ros.nodes import launch_args
 
-    argv = list(sys.argv if args is None else args)
-    if launch_args.handle_help('player_node', [NODE_SPECS], __doc__.split('\n\n')[0], argv):
-        return 0
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    context = rclpy.get_default_context()
-    node = None
-    try:
-        reason = launch_args.check_start('player_node', context,
-                                         [NODE_SPECS], argv)
-        if reason:
-            return launch_args.refuse('player_node', reason)
-        try:
-            node = PlayerNode()
-        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
-            return launch_args.refuse('player_node', str(exc))
-        except (BagFormatError, OSError, ValueError) as exc:
-            print(f'player_node: {exc}', file=sys.stderr)
-            return 1
-        ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
-        spin_nodes([node], context, make_executor(context, 'single'),
-                   until=lambda: node.finished, timeout=0.01)
+    def finish(node: PlayerNode) -> int:
         for item in node.damage:
             print(f'player_node: {item}', file=sys.stderr)
         return 1 if node.damage else 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_until_done('player_node', PlayerNode, [NODE_SPECS], __doc__.split('\n\n')[0],
+                          args, lambda node: node.finished, finish,
+                          fatal=(BagFormatError, OSError, ValueError), poll=0.01)
 
 
 if __name__ == '__main__':

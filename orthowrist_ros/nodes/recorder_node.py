@@ -14,7 +14,6 @@ import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
@@ -22,8 +21,8 @@ from orthowrist_ros.bag import qos as qos_yaml
 from orthowrist_ros.bag.schema import (DefinitionNotFoundError, has_header_first,
                                        header_stamp_ns, message_class)
 from orthowrist_ros.bag.writer import BagWriteError, Rosbag2McapWriter
-from orthowrist_ros.nodes.launch_args import ignore_interrupts, NodeSpecs
-from orthowrist_ros.nodes.runtime import make_executor, spin_nodes
+from orthowrist_ros.nodes.launch_args import NodeSpecs
+from orthowrist_ros.nodes.runtime import run_until_done
 from orthowrist_ros.nodes.parameters import descriptor, Spec
 
 
@@ -280,39 +279,13 @@ class RecorderNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Run the recorder until SIGINT/SIGTERM (or a write error); close the bag; exit code."""
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.signals import SignalHandlerOptions
-
-    from orthowrist_ros.nodes import launch_args
-
-    argv = list(sys.argv if args is None else args)
-    if launch_args.handle_help('recorder_node', [NODE_SPECS], __doc__.split('\n\n')[0], argv):
-        return 0
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    context = rclpy.get_default_context()
-    node = None
-    try:
-        reason = launch_args.check_start('recorder_node', context,
-                                         [NODE_SPECS], argv)
-        if reason:
-            return launch_args.refuse('recorder_node', reason)
-        try:
-            node = RecorderNode()
-        except (BagWriteError, OSError) as exc:
-            print(f'recorder_node: {exc}', file=sys.stderr)
-            return 1
-        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
-            return launch_args.refuse('recorder_node', str(exc))
-        ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
-        spin_nodes([node], context, make_executor(context, 'single'),
-                   until=lambda: node.failed is not None, timeout=0.05)
+    def finish(node: RecorderNode) -> int:
         result = node.close()
         print(json.dumps(result), flush=True)
         return 1 if result['error'] else 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_until_done('recorder_node', RecorderNode, [NODE_SPECS],
+                          __doc__.split('\n\n')[0], args, lambda node: node.failed is not None,
+                          finish, fatal=(BagWriteError, OSError), poll=0.05)
 
 
 if __name__ == '__main__':

@@ -146,3 +146,49 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def run_until_done(executable: str, factory: Callable[[], Node], specs: Sequence[Any],
+                   summary: str, args: Optional[Sequence[str]], done: Callable[[Node], bool],
+                   finish: Callable[[Node], int], fatal: Sequence[type] = (),
+                   poll: float = 0.05) -> int:
+    """Body of a tool executable (recorder_node, player_node): one node that ends by itself.
+
+    As run_main for help, the start check and a refused parameter (status 2); an exception of
+    a `fatal` class from factory() is printed on one line and is status 1. The node spins on
+    a SingleThreadedExecutor, polling every `poll` s, until done(node) or SIGINT / SIGTERM;
+    finish(node) gives the exit status.
+    """
+    import sys
+
+    import rclpy
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    from rclpy.signals import SignalHandlerOptions
+
+    from . import launch_args
+
+    argv = list(sys.argv if args is None else args)
+    if launch_args.handle_help(executable, specs, summary, argv):
+        return 0
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    context = rclpy.get_default_context()
+    node = None
+    try:
+        reason = launch_args.check_start(executable, context, specs, argv)
+        if reason:
+            return launch_args.refuse(executable, reason)
+        try:
+            node = factory()
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            return launch_args.refuse(executable, str(exc))
+        except tuple(fatal) as exc:
+            print(f'{executable}: {exc}', file=sys.stderr)
+            return 1
+        ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
+        spin_nodes([node], context, make_executor(context, 'single'),
+                   until=lambda: done(node), timeout=poll)
+        return finish(node)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

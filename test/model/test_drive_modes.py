@@ -46,6 +46,15 @@ def _command(modes, t, q=(0.0, 0.0), qd=(0.0, 0.0), now=None):
     return modes.command(t, values, acc, t + 0.0002 if now is None else now)
 
 
+class _Broken:
+    # The wrist's point dynamics with another forward dynamics (a fault to provoke).
+    def __init__(self, point, forward):
+        self.point, self.forward = point, forward
+
+    def __getattr__(self, name):
+        return getattr(self.point, name)
+
+
 def _follow(modes, t0, n, rate=0.5):
     # A ramp at `rate` rad/s on actuator 1, one command per ms from t0.
     for k in range(n):
@@ -161,18 +170,7 @@ def test_a_state_outside_the_envelope_latches_the_safe_stop_at_the_last_safe_pos
     modes.activate(10.0)
     last = _follow(modes, 10.0, 50)
     safe = modes.sim.position
-
-    class Broken:
-        def __init__(self, point):
-            self.point = point
-
-        def __getattr__(self, name):
-            return getattr(self.point, name)
-
-        def forward(self, *args):
-            return (math.nan, 0.0)
-
-    modes.sim.point = Broken(modes.sim.point)
+    modes.sim.point = _Broken(modes.sim.point, lambda *args: (math.nan, 0.0))
     assert _command(modes, last + DT, (0.5 * (last + DT - 10.0), 0.0), (0.5, 0.0)) is None
     assert modes.mode == SAFE_STOP and 'non-finite' in modes.safe_stop.reason
     assert modes.sim.position == safe and modes.sim.velocity == (0.0, 0.0)
@@ -193,17 +191,9 @@ def test_a_failing_step_trips_instead_of_raising():
     modes = _modes()
     modes.activate(10.0)
 
-    class Singular:
-        def __init__(self, point):
-            self.point = point
-
-        def __getattr__(self, name):
-            return getattr(self.point, name)
-
-        def forward(self, *args):
-            raise ZeroDivisionError('singular mass matrix')
-
-    modes.sim.point = Singular(modes.sim.point)
+    def singular(*args):
+        raise ZeroDivisionError('singular mass matrix')
+    modes.sim.point = _Broken(modes.sim.point, singular)
     assert modes.tick(10.001) is not None
     assert modes.mode == SAFE_STOP and 'ZeroDivisionError' in modes.safe_stop.reason
 
