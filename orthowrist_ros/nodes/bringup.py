@@ -295,18 +295,18 @@ class Suite:
             return dict(kw, parameter_overrides=overrides.get(name, []))
         self.summary_node = SummaryNode(**args('wrist_bringup'), subscribe=summary)
         params = self.summary_node.params
-        self.chain = params['chain'] if chain is None else chain
+        self.chain = params.chain if chain is None else chain
         if self.chain not in CHAINS:
             raise ValueError(f'chain must be one of {CHAINS}, got {self.chain!r}')
         self.motor = MotorNode(**args('motor_node'))
         self.dynamics = DynamicsNode(**args('dynamics_node'))
         self.ik = IkNode(**args('ik_node'))
         self.nodes: List[Node] = [self.summary_node, self.motor, self.dynamics, self.ik]
-        if params['visualization'] if visualization is None else visualization:
+        if params.visualization if visualization is None else visualization:
             from .visualization_node import VisualizationNode
             self.nodes.append(VisualizationNode(**args('visualization_node')))
         self.recorder = None
-        if record if record is not None else params['record']:
+        if record if record is not None else params.record:
             try:
                 from .recorder_node import RecorderNode
             except ImportError as exc:
@@ -380,7 +380,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
                 ValueError) as exc:
             return launch_args.refuse('wrist_bringup', str(exc))
         node = suite.summary_node
-        duration = node.params['duration']
+        duration = node.params.duration
         clock = node.get_clock()
         start = clock.now().nanoseconds
 
@@ -388,7 +388,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
             return duration > 0.0 and (clock.now().nanoseconds - start) * 1e-9 >= duration
         ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
         try:
-            spin_nodes(suite.nodes, context, make_executor(context, node.params['executor']),
+            spin_nodes(suite.nodes, context, make_executor(context, node.params.executor),
                        until=done, realtime=realtime_options(node.params))
         except RealtimeRefused as exc:
             rclpy.logging.get_logger('wrist_bringup').fatal(f'stopped: {exc}')
@@ -396,7 +396,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
         summary = suite.summary()
         if suite.recorder is not None:
             summary['bag'] = str(suite.recorder.path)
-        print(json.dumps(summary, indent=1) if node.params['summary_json']
+        print(json.dumps(summary, indent=1) if node.params.summary_json
               else format_summary(summary), flush=True)
         return 0
     finally:

@@ -159,14 +159,14 @@ class MotorNode(NodeBase, LifecycleNode):
         self._last_state_ns: Optional[int] = None  # stamp of the last joint_states published
         self._watchdog = None
         self.diagnostics = None
-        self.stats = DriveStatistics(self.params['rms_window'])
+        self.stats = DriveStatistics(self.params.rms_window)
         self.published = 0
         self.received = 0
         self.unanswered = 0  # commands followed without a state (older than the last state)
         self.faults = 0  # exceptions caught in callbacks (each latches the safe stop)
         self.input = InputMonitor(f'{self.get_name()}: torque_commands input',
-                                  TORQUE_COMMANDS, self.params['command_timeout'])
-        self._order = StampOrder(self.params['command_timeout'])
+                                  TORQUE_COMMANDS, self.params.command_timeout)
+        self._order = StampOrder(self.params.command_timeout)
         self.wrench = ToolWrenchInput(self.get_name(), self.params)
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
                                  self.guarded(self.tool_wrench_callback), COMMAND_QOS)
@@ -251,7 +251,7 @@ class MotorNode(NodeBase, LifecycleNode):
         except ValueError as exc:
             self.get_logger().error(f'configure failed: {exc}')
             return TransitionCallbackReturn.FAILURE
-        q0 = self.params['initial_position']
+        q0 = self.params.initial_position
         self.modes.reset(self.clock_seconds(), (q0[0], q0[1]))
         self._last_state_ns = None
         self._js_pub = self.create_lifecycle_publisher(JointState, JOINT_STATES, COMMAND_QOS)
@@ -259,9 +259,9 @@ class MotorNode(NodeBase, LifecycleNode):
                                              self.guarded(self.torque_commands_callback),
                                              COMMAND_QOS, raw=True)
         self._timer = self._create_tick_timer()
-        self._watchdog = self.create_timer(self.params['command_timeout'] / 4.0,
+        self._watchdog = self.create_timer(self.params.command_timeout / 4.0,
                                            self.guarded(self._watchdog_callback))
-        self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
+        self.diagnostics = DiagnosticsPublisher(self, self.params.diagnostics_rate,
                                                 self._statuses)
         return TransitionCallbackReturn.SUCCESS
 
@@ -318,9 +318,9 @@ class MotorNode(NodeBase, LifecycleNode):
         friction = Friction(p['friction.viscous'], p['friction.coulomb'],
                             p['friction.smoothing_speed'])
         return DriveModel(DriveLimits.from_parameters(self.wrist.actuators),
-                          ServoGains(p['kp'], p['kd']), friction, bool(p['feed_forward']),
-                          friction if p['friction_compensation'] else Friction(),
-                          p['speed_limit_gain'])
+                          ServoGains(p.kp, p.kd), friction, bool(p.feed_forward),
+                          friction if p.friction_compensation else Friction(),
+                          p.speed_limit_gain)
 
     def _build_envelope(self) -> DriveEnvelope:
         p, act = self.params, self.wrist.actuators
@@ -338,10 +338,10 @@ class MotorNode(NodeBase, LifecycleNode):
     def _build(self) -> None:
         self.wrist = self.params.wrist()
         self.model = WristModel.from_parameters(self.wrist)
-        sim = WristSimulator(self.model, self._drive(), self.params['internal_rate'],
-                             method=self.params['integrator'])
+        sim = WristSimulator(self.model, self._drive(), self.params.internal_rate,
+                             method=self.params.integrator)
         envelope = self._build_envelope()
-        self.stats = DriveStatistics(self.params['rms_window'])
+        self.stats = DriveStatistics(self.params.rms_window)
         if self.modes is None:
             self.modes = DriveModes(sim, envelope, self._limits(), self._load,
                                     self.stats.add_step, self.safe_stop)
@@ -355,13 +355,13 @@ class MotorNode(NodeBase, LifecycleNode):
     def _load(self, position, velocity) -> Optional[Sequence[float]]:
         # The load's moment about O at the wrist's present tool direction, held over the
         # update (at most a few ms, as the real load changes slowly against it).
-        if self.wrench.value is None or not self.params['plant_wrench']:
+        if self.wrench.value is None or not self.params.plant_wrench:
             return None
         v = forward_motion_point(position, velocity, (0.0, 0.0))[0]
         return self.wrench.moment(v, self.wrist.tool_length, self.clock_seconds())
 
     def _parameters_changed(self, names: List[str]) -> None:
-        timeout = self.params['command_timeout']
+        timeout = self.params.command_timeout
         self.input.timeout = self._order.timeout = timeout
         self.wrench.parameters_changed()
         if self.modes is not None:
@@ -376,16 +376,16 @@ class MotorNode(NodeBase, LifecycleNode):
             self._timer = self._create_tick_timer()
         if 'command_timeout' in names and self._watchdog is not None:
             self.destroy_timer(self._watchdog)
-            self._watchdog = self.create_timer(self.params['command_timeout'] / 4.0,
+            self._watchdog = self.create_timer(self.params.command_timeout / 4.0,
                                                self.guarded(self._watchdog_callback))
         if 'diagnostics_rate' in names and self.diagnostics is not None:
-            self.diagnostics.set_rate(self.params['diagnostics_rate'])
+            self.diagnostics.set_rate(self.params.diagnostics_rate)
 
     # ---------------------------------------------------------------------------------------
     # Topics, timers, services
 
     def _create_tick_timer(self):
-        return self.create_timer(1.0 / self.params['rate'], self.guarded(self.timer_callback))
+        return self.create_timer(1.0 / self.params.rate, self.guarded(self.timer_callback))
 
     def _resume_ticks(self) -> None:
         if self._timer is None and self._watchdog is not None:
@@ -539,7 +539,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
     """Run motor_node as its own process; configure and activate unless autostart is false."""
     def build():
         node = MotorNode()
-        if node.params['autostart'] and trigger_transition(node, 'configure'):
+        if node.params.autostart and trigger_transition(node, 'configure'):
             trigger_transition(node, 'activate')
         return [node]
     return run_main(build, args, [NODE_SPECS], __doc__.split('\n\n')[0])

@@ -271,12 +271,12 @@ class VisualizationNode(Node):
         self.wrist = self.params.wrist()
         self.limits = (self.wrist.actuators.continuous_torque, self.wrist.actuators.max_torque)
         self.builder = MarkerBuilder(self.wrist)
-        self.trail = geo.TipTrail(self.params['trail_duration'])
-        self.rms = [RmsWindow(self.params['rms_window']) for _ in ACTUATOR_NAMES]
+        self.trail = geo.TipTrail(self.params.trail_duration)
+        self.rms = [RmsWindow(self.params.rms_window) for _ in ACTUATOR_NAMES]
         if self._timer is not None:
             self.destroy_timer(self._timer)
-        self._timer = self.create_timer(1.0 / self.params['rate'], self.timer_callback)
-        if description and self.params['robot_description']:
+        self._timer = self.create_timer(1.0 / self.params.rate, self.timer_callback)
+        if description and self.params.robot_description:
             self._description_pub = publish_robot_description(self, self.wrist,
                                                               self._description_pub)
 

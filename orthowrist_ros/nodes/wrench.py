@@ -48,7 +48,7 @@ class ToolWrenchInput:
         """Monitor `tool_wrench` for node `node_name` with the WRENCH_SPECS in `params`."""
         self._params = params
         self.monitor = InputMonitor(f'{node_name}: tool_wrench input', TOOL_WRENCH,
-                                    params['wrench_timeout'])
+                                    params.wrench_timeout)
         self.value: Optional[Tuple[float, ...]] = None  # (fx, fy, fz, mx, my, mz)
         self.time = -math.inf
         self._set_resistible()
@@ -61,13 +61,13 @@ class ToolWrenchInput:
 
     def parameters_changed(self) -> None:
         """Take a new wrench_timeout and the wrist's (the declared bounds are read per message)."""
-        self.monitor.timeout = self._params['wrench_timeout']
+        self.monitor.timeout = self._params.wrench_timeout
         self._set_resistible()
 
     def update(self, msg: WrenchStamped, now: float) -> Optional[Refusal]:
         """Take a wrench received at `now` [s]; a refused one leaves the previous in force."""
-        reason = wrench_reason(msg, self._params['max_tool_force'],
-                               self._params['max_tool_moment'], self.tool_length,
+        reason = wrench_reason(msg, self._params.max_tool_force,
+                               self._params.max_tool_moment, self.tool_length,
                                self.resistible)
         if reason is not None:
             self.monitor.reject(reason)
