@@ -30,7 +30,7 @@ def _modes(q0=(0.0, 0.0), now=10.0) -> DriveModes:
     drive = DriveModel(DriveLimits.from_parameters(ACT), ServoGains(400.0, 5.0), friction,
                        True, friction, 50.0)
     steps = []
-    modes = DriveModes(WristSimulator(MODEL, drive, 1000.0), ENVELOPE, LIMITS,
+    modes = DriveModes(WristSimulator(MODEL, drive, 1000.0, method='rk2'), ENVELOPE, LIMITS,
                        on_step=lambda sat, lim: steps.append((tuple(sat), tuple(lim))))
     modes.steps = steps
     modes.reset(now, q0)
@@ -113,12 +113,11 @@ def test_timeout_stops_then_stopped_then_rejoins_and_follows():
     for _ in range(100):  # the servo settles on the end of the stop
         t += DT
         modes.tick(t)
-    # At rest on the stop's end (within about the friction's smoothing speed, 0.01 rad/s:
-    # the explicit step chatters on the Coulomb tanh there).
+    # At rest on the stop's end.
     end = modes.reference.at(t - modes.offset)
     assert modes.mode == STOPPED and end[2:4] == (0.0, 0.0)
     assert modes.sim.position == pytest.approx(end[0:2], abs=2e-4)
-    assert max(abs(w) for w in modes.sim.velocity) < 0.02
+    assert max(abs(w) for w in modes.sim.velocity) < 1e-3
     stopped_at = modes.sim.position
     # Commands resume elsewhere: rejoined from the offset, not stepped onto.
     t0 = t + 0.01 - modes.offset  # set-point time of the node clock t + 10 ms
