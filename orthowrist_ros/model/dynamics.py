@@ -344,6 +344,98 @@ def _trig_point(q):
             cos(q[3]))
 
 
+def _forward_point(k: KernelConstants):
+    """Return forward(q1, q2, w1, w2, t1, t2, ext) -> (a1, a2) with k's constants bound.
+
+    PointDynamics.forward's float path in one function: the passive joints' trigonometry and
+    motion in closed form from s1, c1, s2, c2 (kinematics.passive_motion_point: with
+    r = sqrt(1 - s1^2 s2^2), s3 = c1 s2 / r, c3 = c2 / r, s4 = s1 c2 / r, c4 = c1 / r), then
+    _torque_kernel_trig at zero actuator acceleration (h) and _mass (M) term by term in their
+    order, and the 2 x 2 solve. The constants are closure cells, read without unpacking.
+    """
+    (p1xx, p1yy, p1zz, p1xy, p1xz, p1yz, h1x, h1y, h1z,
+     p2xx, p2yy, p2zz, p2xy, p2xz, p2yz, h2x, h2y, h2z,
+     txx, tyy, tzz, txy, txz, tyz, htx, hty, htz,
+     dxx, dyy, dzz, dxy, dxz, dyz, hdx, hdy, hdz,
+     gx, gy, gz, j_act) = k
+    m1, m2 = p1yy + j_act, p2xx + j_act
+    sin, cos, sqrt = math.sin, math.cos, math.sqrt
+
+    def forward(q1: float, q2: float, w1: float, w2: float, t1: float, t2: float,
+                ext: Optional[Sequence[float]] = None) -> Tuple[float, float]:
+        s1, c1, s2, c2 = sin(q1), cos(q1), sin(q2), cos(q2)
+        s12 = s1 * s2
+        rr = 1.0 - s12 * s12
+        r = sqrt(rr)
+        s3, c3, s4, c4 = c1 * s2 / r, c2 / r, s1 * c2 / r, c1 / r
+        # Passive Jacobian d(th3, th4)/d(q1, q2) and the passive rates and accelerations at
+        # zero actuator acceleration.
+        jp00, jp01 = -s12 * c2 / rr, c1 / rr
+        jp10, jp11 = c2 / rr, -s12 * c1 / rr
+        w12 = w1 * w2
+        w3 = jp00 * w1 + jp01 * w2
+        w4 = jp10 * w1 + jp11 * w2
+        drr = -2.0 * s12 * (c1 * s2 * w1 + s1 * c2 * w2)
+        b3 = (-s1 * w12 - c1 * s2 * c2 * w1 * w1 - s1 * (c2 * c2 - s2 * s2) * w12
+              - w3 * drr) / rr
+        b4 = (-s2 * w12 - (c1 * c1 - s1 * s1) * s2 * w12 - s1 * c1 * c2 * w2 * w2
+              - w4 * drr) / rr
+        # Gravity in the proximal frames; the proximals' moments along their axes.
+        g1x, g1z = c1 * gx + s1 * gz, c1 * gz - s1 * gx
+        g2y, g2z = c2 * gy + s2 * gz, c2 * gz - s2 * gy
+        h1 = h1z * g1x - h1x * g1z
+        h2 = -(h2y * g2z - h2z * g2y)
+        # Terminal: M = I a + w x (I w) - h x g in its frame.
+        wx, wy, wz = w3, -c3 * w1, s3 * w1
+        ax, ay, az = b3, s3 * w3 * w1, c3 * w3 * w1
+        gtx, gty, gtz = g1x, c3 * gy + s3 * g1z, c3 * g1z - s3 * gy
+        iwx = txx * wx + txy * wy + txz * wz
+        iwy = txy * wx + tyy * wy + tyz * wz
+        iwz = txz * wx + tyz * wy + tzz * wz
+        mtx = txx * ax + txy * ay + txz * az + wy * iwz - wz * iwy - (hty * gtz - htz * gty)
+        mty = txy * ax + tyy * ay + tyz * az + wz * iwx - wx * iwz - (htz * gtx - htx * gtz)
+        mtz = txz * ax + tyz * ay + tzz * az + wx * iwy - wy * iwx - (htx * gty - hty * gtx)
+        # Distal.
+        wx, wy, wz = c4 * w2, -w4, -s4 * w2
+        ax, ay, az = -s4 * w4 * w2, -b4, -c4 * w4 * w2
+        gdx, gdy, gdz = c4 * gx + s4 * g2z, g2y, c4 * g2z - s4 * gx
+        iwx = dxx * wx + dxy * wy + dxz * wz
+        iwy = dxy * wx + dyy * wy + dyz * wz
+        iwz = dxz * wx + dyz * wy + dzz * wz
+        mdx = dxx * ax + dxy * ay + dxz * az + wy * iwz - wz * iwy - (hdy * gdz - hdz * gdy)
+        mdy = dxy * ax + dyy * ay + dyz * az + wz * iwx - wx * iwz - (hdz * gdx - hdx * gdz)
+        mdz = dxz * ax + dyz * ay + dzz * az + wx * iwy - wy * iwx - (hdx * gdy - hdy * gdx)
+        te3, de4 = mtx, -mdy
+        if ext is not None:
+            mx, my, mz = ext
+            te3 = te3 - (c1 * mx + s1 * mz)  # e3 = (c1, 0, s1) in wrist_base
+            h1 = h1 + my  # - e1 . M_ext, e1 = (0, -1, 0)
+        h1 = h1 + (s3 * mtz - c3 * mty) + jp00 * te3 + jp10 * de4
+        h2 = h2 + (c4 * mdx - s4 * mdz) + jp01 * te3 + jp11 * de4
+        # M from its columns (unit actuator accelerations from rest, as _mass_column).
+        ax, ay, az = jp00, -c3, s3
+        mtx = txx * ax + txy * ay + txz * az
+        mty = txy * ax + tyy * ay + tyz * az
+        mtz = txz * ax + tyz * ay + tzz * az
+        de4 = -(dyy * -jp10)
+        m11 = m1 + (s3 * mtz - c3 * mty) + jp00 * mtx + jp10 * de4
+        m21 = (c4 * (dxy * -jp10) - s4 * (dyz * -jp10)) + jp01 * mtx + jp11 * de4
+        mtx, mty, mtz = txx * jp01, txy * jp01, txz * jp01
+        ax, ay, az = c4, -jp11, -s4
+        mdx = dxx * ax + dxy * ay + dxz * az
+        mdy = dxy * ax + dyy * ay + dyz * az
+        mdz = dxz * ax + dyz * ay + dzz * az
+        de4 = -mdy
+        m12 = (s3 * mtz - c3 * mty) + jp00 * mtx + jp10 * de4
+        m22 = m2 + (c4 * mdx - s4 * mdz) + jp01 * mtx + jp11 * de4
+        m12 = 0.5 * (m12 + m21)
+        r1, r2 = t1 - h1, t2 - h2
+        det = m11 * m22 - m12 * m12
+        return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+    return forward
+
+
 class PointDynamics:
     """Lean per-sample dynamics for the nodes and the simulator: plain Python floats.
 
@@ -353,12 +445,13 @@ class PointDynamics:
     matrix from its two columns (unit accelerations from rest).
     """
 
-    __slots__ = ('_k', 'model')
+    __slots__ = ('_k', 'model', '_forward')
 
     def __init__(self, model: Optional[WristModel] = None) -> None:
         """Precompute the constants of `model` (the default model if None)."""
         self.model = model or WristModel.from_parameters()
         self._k = _kernel_constants(self.model)
+        self._forward = _forward_point(self._k)
 
     def inverse(self, q1: float, q2: float, w1: float, w2: float, a1: float, a2: float,
                 ext: Optional[Sequence[float]] = None) -> Tuple[float, float]:
@@ -376,10 +469,23 @@ class PointDynamics:
 
     def forward(self, q1: float, q2: float, w1: float, w2: float, t1: float, t2: float,
                 ext: Optional[Sequence[float]] = None) -> Tuple[float, float]:
-        """Actuator accelerations [rad/s^2] under actuator torques (t1, t2) [N m]."""
+        """Actuator accelerations [rad/s^2] under actuator torques (t1, t2) [N m].
+
+        q [rad], w [rad/s] of the actuators (|q1|, |q2| < pi / 2); ext: moment about O of the
+        external load on the terminal (wrist_base) [N m]. M qa'' + h = tau solved with h and
+        M in one pass, the passive joints in closed form (_forward_point); the same as
+        forward_general to rounding.
+        """
+        return self._forward(q1, q2, w1, w2, t1, t2, ext)
+
+    def forward_general(self, q1: float, q2: float, w1: float, w2: float, t1: float,
+                        t2: float, ext: Optional[Sequence[float]] = None) -> Tuple[float, float]:
+        """Return forward's accelerations [rad/s^2], the passive joints through v (ik_point).
+
+        The general path: kinematics.actuator_motion_point, then _torque_kernel_trig and
+        _mass; kept as the second method forward is tested against.
+        """
         q, qd, qdd = kin.actuator_motion_point((q1, q2), (w1, w2), (0.0, 0.0))
-        # h and M in one pass (the motor node calls this at every substep): trigonometry and
-        # passive Jacobian once, M's columns without the kernel's zero terms.
         trig = _trig_point(q)
         jp = _passive_jacobian(*trig)
         h1, h2 = _torque_kernel_trig(self._k, trig, jp, qd, qdd, ext)

@@ -434,6 +434,34 @@ def actuator_motion_point(qa: Tuple[float, float], qad: Tuple[float, float],
     return ik_point(*forward_motion_point(qa, qad, qadd))
 
 
+def passive_motion_point(q1: float, q2: float, w1: float, w2: float, a1: float = 0.0,
+                         a2: float = 0.0) -> Tuple[float, float, float, float, float, float]:
+    """Passive joints (th3, th4) [rad], rates [rad/s], accelerations [rad/s^2] in closed form.
+
+    From one actuator sample q [rad], q' [rad/s], q'' [rad/s^2] (floats), without the tool
+    direction: with r^2 = 1 - s1^2 s2^2, sin th3 = c1 s2 / r, cos th3 = c2 / r,
+    sin th4 = s1 c2 / r, cos th4 = c1 / r, so th3 = atan2(c1 s2, c2), th4 = atan2(s1 c2, c1)
+    and th3' = (c1 q2' - s1 s2 c2 q1') / r^2, th4' = (c2 q1' - s1 c1 s2 q2') / r^2. Returns
+    (th3, th4, th3', th4', th3'', th4''). The same motion as actuator_motion_point for
+    |q1|, |q2| < pi / 2 (the lower hemisphere's assembly mode), to rounding.
+    """
+    s1, c1, s2, c2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
+    s12 = s1 * s2
+    rr = 1.0 - s12 * s12
+    n3 = c1 * w2 - s12 * c2 * w1
+    n4 = c2 * w1 - s12 * c1 * w2
+    d3, d4 = n3 / rr, n4 / rr
+    # d(r^2)/dt and the numerators' derivatives, for the accelerations.
+    drr = -2.0 * s12 * (c1 * s2 * w1 + s1 * c2 * w2)
+    w12 = w1 * w2
+    dn3 = (c1 * a2 - s1 * w12 - c1 * s2 * c2 * w1 * w1 - s1 * (c2 * c2 - s2 * s2) * w12
+           - s12 * c2 * a1)
+    dn4 = (c2 * a1 - s2 * w12 - (c1 * c1 - s1 * s1) * s2 * w12 - s1 * c1 * c2 * w2 * w2
+           - s12 * c1 * a2)
+    return (math.atan2(c1 * s2, c2), math.atan2(s1 * c2, c1), d3, d4,
+            (dn3 - d3 * drr) / rr, (dn4 - d4 * drr) / rr)
+
+
 def check_direction_point(v: Tuple[float, float, float], max_tilt: float) -> Optional[str]:
     """Why one tool direction is unusable (non-finite, not unit, outside), or None if fine."""
     vx, vy, vz = v
