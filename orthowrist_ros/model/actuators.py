@@ -20,7 +20,7 @@ mechanism, not by the servo.
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Deque, List, Optional, Sequence, Tuple
+from typing import Callable, Deque, List, Optional, Sequence, Tuple
 
 from .parameters import ActuatorParameters
 from .profiles import plan_velocity_change
@@ -129,6 +129,48 @@ class DriveModel:
             return -peak, True, speed_limited
         return tau, False, speed_limited
 
+    def servo_function(self) -> Callable[[float, float, float, float, float],
+                                         Tuple[float, bool, bool]]:
+        """Return servo as a function with this drive's constants bound (the same bits).
+
+        servo_function()(q_ref, qd_ref, tau_ff, q, qd) == servo(q_ref, qd_ref, tau_ff, q, qd):
+        the same arithmetic in the same order, without the attribute look-ups (the simulator
+        calls it several times per substep). The drive is frozen, so the constants hold.
+        """
+        vmax, peak = self.limits.max_speed, self.limits.max_torque
+        kp, kd, gain = self.gains.kp, self.gains.kd, self.speed_limit_gain
+        cv, cc = self.compensation.viscous, self.compensation.coulomb
+        cs = self.compensation.smoothing_speed
+        feed_forward = self.feed_forward
+        tanh = math.tanh
+
+        def servo(q_ref: float, qd_ref: float, tau_ff: float, q: float,
+                  qd: float) -> Tuple[float, bool, bool]:
+            if qd_ref > vmax:
+                qd_ref = vmax
+            elif qd_ref < -vmax:
+                qd_ref = -vmax
+            tau = kp * (q_ref - q) + kd * (qd_ref - qd) + (cv * qd_ref + cc * tanh(qd_ref / cs))
+            if feed_forward:
+                tau += tau_ff
+            speed_limited = False
+            cap = gain * (vmax - qd)
+            if tau > cap:
+                tau = cap
+                speed_limited = True
+            else:
+                cap = -gain * (vmax + qd)
+                if tau < cap:
+                    tau = cap
+                    speed_limited = True
+            if tau > peak:
+                return peak, True, speed_limited
+            if tau < -peak:
+                return -peak, True, speed_limited
+            return tau, False, speed_limited
+
+        return servo
+
 
 class TrackingError:
     """RMS and maximum of measured - commanded actuator positions [rad] over paired samples."""
@@ -198,25 +240,32 @@ class RmsWindow:
             self._samples.append((t, 0.0, 0.0))
             self._last_x2 = x * x
             return abs(x)
-        dt = min(t - self._last_t, self.window)
+        window = self.window
+        dt = t - self._last_t
+        if window < dt:  # min(t - last, window), the same bits
+            dt = window
         self._last_t = t
-        entry = (t, dt, dt * x * x)
-        self._samples.append(entry)
-        self._sum += entry[2]
-        self._weight += dt
-        start = t - self.window
+        s = dt * x * x
         samples = self._samples
+        samples.append((t, dt, s))
+        total = self._sum + s
+        weight = self._weight + dt
+        start = t - window
         while samples and samples[0][0] <= start:
             _, w, s = samples.popleft()
-            self._sum -= s
-            self._weight -= w
+            total -= s
+            weight -= w
         self._updates += 1
         if self._updates >= max(len(samples), 64):
             self._updates = 0
-            self._sum = sum(s for _, _, s in samples)
-            self._weight = sum(w for _, w, _ in samples)
-        self._last_x2 = x * x
-        return self.value
+            total = sum(s for _, _, s in samples)
+            weight = sum(w for _, w, _ in samples)
+        self._sum, self._weight = total, weight
+        self._last_x2 = x2 = x * x
+        # self.value, inline.
+        if weight <= 0.0:
+            return math.sqrt(x2)
+        return math.sqrt((0.0 if 0.0 > total else total) / weight)  # max(total, 0.0)
 
     @property
     def value(self) -> float:

@@ -26,6 +26,7 @@ from .dynamics import PointDynamics, WristModel
 from .kinematics import actuator_motion_point
 
 Pair = Tuple[float, float]
+_sin, _cos, _atan2 = math.sin, math.cos, math.atan2  # joint_state's, as globals
 
 METHODS = ('euler', 'rk2', 'rk4')
 MIN_INTERNAL_RATE = 1000.0  # [Hz]: one substep per command of the 1 kHz chain
@@ -112,7 +113,17 @@ class WristSimulator:
             raise ValueError(f'internal rate must be >= {MIN_INTERNAL_RATE:g} Hz, got '
                              f'{internal_rate}')
         self.point = PointDynamics(model)
-        self.drive = drive
+        self._drive = drive
+        self._servo = drive.servo_function()
+        friction, limits = drive.friction, drive.limits
+        self._friction = (friction.viscous, friction.coulomb, friction.smoothing_speed)
+        # _damping's constants: the drive is frozen, so they hold for the simulator's life.
+        self._base_damping = drive.gains.kd + friction.viscous
+        self._stiff_speed = STIFF_BAND * friction.smoothing_speed
+        self._coulomb_damping = friction.coulomb / friction.smoothing_speed
+        self._limit_gain = drive.speed_limit_gain
+        self._limit_speed = (limits.max_speed - limits.max_torque / drive.speed_limit_gain
+                             if drive.speed_limit_gain > 0.0 else math.inf)
         self.internal_rate = float(internal_rate)
         self._min_inertia = _least_inertia(self.point)
         self.reset(t, q, qd)
@@ -125,20 +136,22 @@ class WristSimulator:
         self.qdd1 = self.qdd2 = 0.0
         self.tau1 = self.tau2 = 0.0  # delivered drive torques [N m]
 
+    @property
+    def drive(self) -> DriveModel:
+        """The drives' model (fixed for the simulator's life: its constants are cached)."""
+        return self._drive
+
     def _damping(self, start: float, end: float) -> float:
         # The velocity stiffness [N m s/rad] an actuator meets while its rate goes from start
         # to end (the last acceleration held): the servo's kd and the gear's viscous friction;
         # near or through rest the Coulomb tanh's slope; near max speed the speed limiter's
         # gain (it acts within max_torque / gain of the limit).
-        drive = self.drive
-        friction, limits = drive.friction, drive.limits
-        d = drive.gains.kd + friction.viscous
-        low, high = min(abs(start), abs(end)), max(abs(start), abs(end))
-        if low < STIFF_BAND * friction.smoothing_speed or start * end < 0.0:
-            d += friction.coulomb / friction.smoothing_speed
-        if drive.speed_limit_gain > 0.0 and (
-                high > limits.max_speed - limits.max_torque / drive.speed_limit_gain):
-            d += drive.speed_limit_gain
+        d = self._base_damping
+        a, b = abs(start), abs(end)
+        if (b if b < a else a) < self._stiff_speed or start * end < 0.0:
+            d += self._coulomb_damping
+        if (b if b > a else a) > self._limit_speed:
+            d += self._limit_gain
         return d
 
     @property
@@ -165,18 +178,19 @@ class WristSimulator:
                 ) -> StepReport:
         """Integrate from the current time to t_end [s] following `reference`.
 
-        reference.at(t) -> (q1, q2, qd1, qd2, tau1, tau2) is evaluated at every substep.
+        reference.at(t) -> (q1, q2, qd1, qd2, tau1, tau2) is evaluated at every substep and
+        stage time (a function of t alone: a sample at t_end is reused for the torque there).
         ext: external moment about O on the terminal [N m], held over the interval.
         Nothing happens when t_end is not after the current time.
         """
         span = t_end - self.t
-        report = StepReport()
         if not span > 0.0:
-            return report
+            return StepReport()
         # Stamps as float seconds since the epoch resolve ~0.24 us: a 1 ms span may read as
         # 1.00024 ms, which must not cost a second substep.
         n = max(1, int(math.ceil(span * self.internal_rate - SPAN_TOLERANCE)))
-        if self.method != 'euler':
+        method = self.method
+        if method != 'euler':
             # Explicit RK steps ring (or diverge) where the damping is stiff: keep h * D / m
             # within STEP_STIFFNESS (module doc).
             damping = max(self._damping(self.qd1, self.qd1 + self.qdd1 * span),
@@ -184,21 +198,22 @@ class WristSimulator:
             n = max(n, int(math.ceil(span * damping / self._min_inertia / STEP_STIFFNESS
                                      - SPAN_TOLERANCE)))
         dt = span / n
-        drive, point = self.drive, self.point
-        servo, friction = drive.servo, drive.friction.torque
-        forward, at = point.forward, reference.at
+        # The gear friction (Friction.torque) inline, its constants in locals.
+        servo, (fv, fc, fs), tanh = self._servo, self._friction, math.tanh
+        forward, at = self.point.forward, reference.at
         q1, q2, qd1, qd2 = self.q1, self.q2, self.qd1, self.qd2
         sat1 = sat2 = lim1 = lim2 = 0
         t = self.t
-        tau1 = tau2 = qdd1 = qdd2 = 0.0
-        rk4, rk2 = self.method == 'rk4', self.method == 'rk2'
+        qdd1 = qdd2 = 0.0
+        sample = None  # the reference at the last stage's time t + dt
+        rk4, rk2 = method == 'rk4', method == 'rk2'
 
         def acceleration(t, q1, q2, qd1, qd2):
             # The wrist's accelerations under the servo's torques at state (q, qd), time t.
             r1, r2, rd1, rd2, ff1, ff2 = at(t)
-            u1 = servo(r1, rd1, ff1, q1, qd1)[0]
-            u2 = servo(r2, rd2, ff2, q2, qd2)[0]
-            return forward(q1, q2, qd1, qd2, u1 - friction(qd1), u2 - friction(qd2), ext)
+            u1 = servo(r1, rd1, ff1, q1, qd1)[0] - (fv * qd1 + fc * tanh(qd1 / fs))
+            u2 = servo(r2, rd2, ff2, q2, qd2)[0] - (fv * qd2 + fc * tanh(qd2 / fs))
+            return forward(q1, q2, qd1, qd2, u1, u2, ext)
         for _ in range(n):
             r1, r2, rd1, rd2, ff1, ff2 = at(t)
             tau1, s1, l1 = servo(r1, rd1, ff1, q1, qd1)
@@ -207,9 +222,22 @@ class WristSimulator:
             sat2 += s2
             lim1 += l1
             lim2 += l2
-            qdd1, qdd2 = forward(q1, q2, qd1, qd2, tau1 - friction(qd1), tau2 - friction(qd2),
-                                 ext)
-            if rk4:
+            qdd1, qdd2 = forward(q1, q2, qd1, qd2, tau1 - (fv * qd1 + fc * tanh(qd1 / fs)),
+                                 tau2 - (fv * qd2 + fc * tanh(qd2 / fs)), ext)
+            if rk2:
+                # Heun: an Euler predictor to the substep's end, then the mean slope.
+                e1, e2 = qd1 + dt * qdd1, qd2 + dt * qdd2
+                p1, p2 = q1 + dt * qd1, q2 + dt * qd2
+                sample = at(t + dt)
+                r1, r2, rd1, rd2, ff1, ff2 = sample
+                u1 = servo(r1, rd1, ff1, p1, e1)[0] - (fv * e1 + fc * tanh(e1 / fs))
+                u2 = servo(r2, rd2, ff2, p2, e2)[0] - (fv * e2 + fc * tanh(e2 / fs))
+                b1, b2 = forward(p1, p2, e1, e2, u1, u2, ext)
+                q1 += 0.5 * dt * (qd1 + e1)
+                q2 += 0.5 * dt * (qd2 + e2)
+                qd1 += 0.5 * dt * (qdd1 + b1)
+                qd2 += 0.5 * dt * (qdd2 + b2)
+            elif rk4:
                 # Classical Runge-Kutta on (q, qd); the servo sees each stage's state.
                 h = 0.5 * dt
                 b1, b2 = acceleration(t + h, q1 + h * qd1, q2 + h * qd2, qd1 + h * qdd1,
@@ -224,14 +252,6 @@ class WristSimulator:
                 q2 += dt / 6.0 * (qd2 + 2.0 * w2 + 2.0 * x2 + y2)
                 qd1 += dt / 6.0 * (qdd1 + 2.0 * b1 + 2.0 * c1 + d1)
                 qd2 += dt / 6.0 * (qdd2 + 2.0 * b2 + 2.0 * c2 + d2)
-            elif rk2:
-                # Heun: an Euler predictor to the substep's end, then the mean slope.
-                e1, e2 = qd1 + dt * qdd1, qd2 + dt * qdd2
-                b1, b2 = acceleration(t + dt, q1 + dt * qd1, q2 + dt * qd2, e1, e2)
-                q1 += 0.5 * dt * (qd1 + e1)
-                q2 += 0.5 * dt * (qd2 + e2)
-                qd1 += 0.5 * dt * (qdd1 + b1)
-                qd2 += 0.5 * dt * (qdd2 + b2)
             else:
                 # Semi-implicit Euler: rates first, positions with the new rates.
                 qd1 += qdd1 * dt
@@ -241,17 +261,15 @@ class WristSimulator:
             t += dt
         # The torque the drives deliver at t_end, in the state reached (not that of the last
         # substep's start, a substep earlier: a whole command period with one substep).
-        r1, r2, rd1, rd2, ff1, ff2 = at(t_end)
-        tau1 = servo(r1, rd1, ff1, q1, qd1)[0]
-        tau2 = servo(r2, rd2, ff2, q2, qd2)[0]
+        if sample is None or t != t_end:
+            sample = at(t_end)
+        r1, r2, rd1, rd2, ff1, ff2 = sample
+        self.tau1 = servo(r1, rd1, ff1, q1, qd1)[0]
+        self.tau2 = servo(r2, rd2, ff2, q2, qd2)[0]
         self.q1, self.q2, self.qd1, self.qd2 = q1, q2, qd1, qd2
         self.qdd1, self.qdd2 = qdd1, qdd2
-        self.tau1, self.tau2 = tau1, tau2
         self.t = t_end
-        report.substeps = n
-        report.torque_saturated = (sat1, sat2)
-        report.speed_limited = (lim1, lim2)
-        return report
+        return StepReport(n, (sat1, sat2), (lim1, lim2))
 
 
 def _least_inertia(point: PointDynamics) -> float:
@@ -270,6 +288,13 @@ def _least_inertia(point: PointDynamics) -> float:
 
 def joint_state(q1: float, q2: float, w1: float, w2: float) -> Tuple[Tuple[float, ...],
                                                                      Tuple[float, ...]]:
-    """All four joint positions [rad] and rates [rad/s] from the actuator state (floats)."""
-    q, qd, _ = actuator_motion_point((q1, q2), (w1, w2), (0.0, 0.0))
-    return (q1, q2, q[2], q[3]), (w1, w2, qd[2], qd[3])
+    """All four joint positions [rad] and rates [rad/s] from the actuator state (floats).
+
+    The passive joints in closed form, kinematics.passive_motion_point's arithmetic (the same
+    bits) without its accelerations; |q1|, |q2| < pi / 2.
+    """
+    s1, c1, s2, c2 = _sin(q1), _cos(q1), _sin(q2), _cos(q2)
+    s12 = s1 * s2
+    rr = 1.0 - s12 * s12
+    return ((q1, q2, _atan2(c1 * s2, c2), _atan2(s1 * c2, c1)),
+            (w1, w2, (c1 * w2 - s12 * c2 * w1) / rr, (c2 * w1 - s12 * c1 * w2) / rr))

@@ -29,21 +29,38 @@ class DriveStatistics:
 
     def add_step(self, torque_saturated, speed_limited) -> None:
         """Count one simulator advance's saturated and speed-limited substeps per actuator."""
-        for i in range(2):
-            self._sat[i] += torque_saturated[i]
-            self._lim[i] += speed_limited[i]
-            self.torque_saturated[i] += torque_saturated[i]
-            self.speed_limited[i] += speed_limited[i]
+        s1, s2 = torque_saturated
+        l1, l2 = speed_limited
+        if s1 or s2:
+            sat, total = self._sat, self.torque_saturated
+            sat[0] += s1
+            sat[1] += s2
+            total[0] += s1
+            total[1] += s2
+        if l1 or l2:
+            lim, total = self._lim, self.speed_limited
+            lim[0] += l1
+            lim[1] += l2
+            total[0] += l1
+            total[1] += l2
 
     def add_state(self, t: float, torques, speeds) -> None:
         """Take a published state at time t [s]: delivered torques [N m], rates [rad/s]."""
-        for i in range(2):
-            tau, w = torques[i], speeds[i]
-            self.rms[i].add(t, tau)
-            if abs(tau) > self._peak[i]:
-                self._peak[i] = abs(tau)
-            if abs(w) > self._speed[i]:
-                self._speed[i] = abs(w)
+        tau1, tau2 = torques
+        w1, w2 = speeds
+        rms = self.rms
+        rms[0].add(t, tau1)
+        rms[1].add(t, tau2)
+        peak, speed = self._peak, self._speed
+        # Unrolled over the two actuators (once per published state).
+        if abs(tau1) > peak[0]:
+            peak[0] = abs(tau1)
+        if abs(tau2) > peak[1]:
+            peak[1] = abs(tau2)
+        if abs(w1) > speed[0]:
+            speed[0] = abs(w1)
+        if abs(w2) > speed[1]:
+            speed[1] = abs(w2)
 
     def statuses(self, name: str, limits: DriveLimits) -> List[DiagnosticStatus]:
         """Return the torque, torque_rms and speed statuses per actuator; start a new period."""
