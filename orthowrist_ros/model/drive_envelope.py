@@ -47,6 +47,11 @@ class DriveEnvelope:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'envelope {name} must be >= 0 and finite, got {value}')
+        # The cone tests compare cosines (no acos per check); not fields, so not compared.
+        object.__setattr__(self, '_cos_command', math.cos(self.max_tilt + self.command_margin))
+        object.__setattr__(self, '_cos_state', math.cos(self.max_tilt + self.state_margin))
+        object.__setattr__(self, '_open_command', self.max_tilt + self.command_margin >= math.pi)
+        object.__setattr__(self, '_open_state', self.max_tilt + self.state_margin >= math.pi)
 
     def command_reason(self, q: Sequence[float], qd: Sequence[float], tau: Sequence[float],
                        qdd: Optional[Sequence[float]] = None,
@@ -61,44 +66,58 @@ class DriveEnvelope:
         acceleration implied by the last two commands' rates, step_rate: the rate implied by
         their positions (both None for a command that has no predecessor in the stream).
         """
-        values = (*q, *qd, *tau)
-        if not all(math.isfinite(x) for x in values):
+        q1, q2 = q
+        w1, w2 = qd
+        f1, f2 = tau
+        # x - x is 0.0 exactly for a finite x and NaN for an infinite or NaN one.
+        if not (q1 - q1) + (q2 - q2) + (w1 - w1) + (w2 - w2) + (f1 - f1) + (f2 - f2) == 0.0:
+            values = (*q, *qd, *tau)
             return NON_FINITE, f'non-finite command {[float(x) for x in values]}'
-        tilt = actuator_tilt(q[0], q[1])
-        if tilt > self.max_tilt + self.command_margin:
+        if not (self._open_command or _within(q1, q2, self._cos_command)):
+            tilt = actuator_tilt(q1, q2)
             return OUTSIDE_WORKSPACE, (
-                f'position ({q[0]:.6g}, {q[1]:.6g}) rad tilts the tool '
+                f'position ({q1:.6g}, {q2:.6g}) rad tilts the tool '
                 f'{math.degrees(tilt):.2f} deg, beyond the cone of '
                 f'{math.degrees(self.max_tilt):.2f} + {math.degrees(self.command_margin):.2f} deg')
-        for i, w in enumerate(qd):
-            if abs(w) > self.max_rate:
-                return BEYOND_BOUND, (f'actuator_{i + 1} rate {w:.6g} rad/s beyond the bound '
-                                      f'{self.max_rate:.6g} rad/s')
-        for i, w in enumerate(step_rate or ()):
-            if not abs(w) <= self.max_rate:
-                return BEYOND_BOUND, (f'actuator_{i + 1} position steps at {w:.6g} rad/s from '
-                                      f'the last command, beyond the bound {self.max_rate:.6g}'
-                                      ' rad/s')
-        for i, a in enumerate(qdd or ()):
-            if not abs(a) <= self.max_acceleration:  # also an infinite or NaN estimate
-                return BEYOND_BOUND, (
-                    f'actuator_{i + 1} acceleration {a:.6g} rad/s^2 (from the last two commands) '
-                    f'beyond the bound {self.max_acceleration:.6g} rad/s^2')
+        max_rate = self.max_rate
+        if not (abs(w1) <= max_rate and abs(w2) <= max_rate):
+            for i, w in enumerate(qd):
+                if abs(w) > max_rate:
+                    return BEYOND_BOUND, (f'actuator_{i + 1} rate {w:.6g} rad/s beyond the '
+                                          f'bound {max_rate:.6g} rad/s')
+        if step_rate is not None and not (abs(step_rate[0]) <= max_rate
+                                          and abs(step_rate[1]) <= max_rate):
+            for i, w in enumerate(step_rate):
+                if not abs(w) <= max_rate:
+                    return BEYOND_BOUND, (f'actuator_{i + 1} position steps at {w:.6g} rad/s '
+                                          f'from the last command, beyond the bound '
+                                          f'{max_rate:.6g} rad/s')
+        bound = self.max_acceleration
+        if qdd is not None and not (abs(qdd[0]) <= bound and abs(qdd[1]) <= bound):
+            for i, a in enumerate(qdd):
+                if not abs(a) <= bound:  # also an infinite or NaN estimate
+                    return BEYOND_BOUND, (
+                        f'actuator_{i + 1} acceleration {a:.6g} rad/s^2 (from the last two '
+                        f'commands) beyond the bound {bound:.6g} rad/s^2')
         return None
 
     def state_reason(self, q: Sequence[float], qd: Sequence[float]) -> Optional[str]:
         """Why the wrist's state (actuator angles q, rates qd) is a fault, or None."""
-        if not all(math.isfinite(x) for x in (*q, *qd)):
+        q1, q2 = q
+        w1, w2 = qd
+        if not (q1 - q1) + (q2 - q2) + (w1 - w1) + (w2 - w2) == 0.0:
             return f'non-finite state q = {list(q)}, qd = {list(qd)}'
-        tilt = actuator_tilt(q[0], q[1])
-        if tilt > self.max_tilt + self.state_margin:
-            return (f'the wrist tilts {math.degrees(tilt):.2f} deg at q = ({q[0]:.6g}, '
-                    f'{q[1]:.6g}) rad, beyond the cone of {math.degrees(self.max_tilt):.2f} + '
+        if not (self._open_state or _within(q1, q2, self._cos_state)):
+            tilt = actuator_tilt(q1, q2)
+            return (f'the wrist tilts {math.degrees(tilt):.2f} deg at q = ({q1:.6g}, '
+                    f'{q2:.6g}) rad, beyond the cone of {math.degrees(self.max_tilt):.2f} + '
                     f'{math.degrees(self.state_margin):.2f} deg')
-        for i, w in enumerate(qd):
-            if abs(w) > self.max_state_rate:
-                return (f'actuator_{i + 1} moves at {w:.6g} rad/s, beyond '
-                        f'{self.max_state_rate:.6g} rad/s')
+        bound = self.max_state_rate
+        if not (abs(w1) <= bound and abs(w2) <= bound):
+            for i, w in enumerate(qd):
+                if abs(w) > bound:
+                    return (f'actuator_{i + 1} moves at {w:.6g} rad/s, beyond '
+                            f'{bound:.6g} rad/s')
         return None
 
     def clamp_torque(self, tau: float) -> float:
@@ -108,6 +127,15 @@ class DriveEnvelope:
     def clamp_rate(self, w: float) -> float:
         """Limit a finite rate [rad/s] to +-max_rate (planning inputs)."""
         return max(-self.max_rate, min(self.max_rate, w))
+
+
+def _within(q1: float, q2: float, cos_bound: float) -> bool:
+    # Whether the tool tilt of actuator angles (q1, q2) (finite) is at most the bound whose
+    # cosine is cos_bound: -v_z = c1 c2 / sqrt(1 - s1^2 s2^2) >= cos_bound, as
+    # kinematics.actuator_tilt computes it (the parallel singularity is outside).
+    s1, s2 = math.sin(q1), math.sin(q2)
+    d = 1.0 - (s1 * s2) ** 2
+    return d > 1e-15 and math.cos(q1) * math.cos(q2) >= cos_bound * math.sqrt(d)
 
 
 def stamp_window_reason(stamp: float, now: float, max_lead: float,

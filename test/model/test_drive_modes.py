@@ -3,6 +3,7 @@
 import math
 
 from hypothesis import given, settings, strategies as st
+from hypothesis.stateful import invariant, rule, RuleBasedStateMachine
 import pytest
 
 from orthowrist_ros.model.actuators import DriveLimits, DriveModel, Friction, ServoGains
@@ -237,3 +238,86 @@ def test_any_sequence_of_commands_and_ticks_keeps_the_wrist_bounded(operations):
         if modes.mode != SAFE_STOP:
             assert ENVELOPE.state_reason(q, w) is None
         assert all(abs(x) <= ACT.max_torque + 1e-9 for x in modes.sim.torque)
+
+
+class DriveModesMachine(RuleBasedStateMachine):
+    """Any sequence of what a node may do to the modes: nothing raises, the wrist stays bounded."""
+
+    def __init__(self):
+        super().__init__()
+        self.modes = _modes()
+        self.now = 10.0
+        self.counts = (0, 0)
+
+    @rule()
+    def activate(self):
+        self.modes.activate(self.now)
+        assert self.modes.mode == HOLDING and not self.modes.safe_stop.latched
+
+    @rule()
+    def deactivate(self):
+        self.modes.deactivate()
+
+    @rule(dt=st.floats(0.0, 0.2), lead=st.floats(-0.3, 0.3), values=st.lists(
+        _VALUE, min_size=6, max_size=6))
+    def command(self, dt, lead, values):
+        self.now += dt
+        if self.modes.mode in (INACTIVE, SAFE_STOP):
+            return  # the node refuses these before the modes see them
+        t = self.now + lead
+        refused, acc = self.modes.command_reason(t, values)
+        if refused is None:
+            assert all(math.isfinite(x) for x in values + list(acc))
+            self.modes.command(t, values, acc, self.now)
+        else:
+            kind, text = refused
+            assert kind and text
+
+    @rule(dt=st.floats(0.0, 0.3))
+    def tick(self, dt):
+        self.now += dt
+        if self.modes.mode != INACTIVE:
+            self.modes.ticks_due(self.now)
+            self.modes.tick(self.now)
+
+    @rule()
+    def trip(self):
+        latched = self.modes.safe_stop.latched
+        assert self.modes.trip('a fault the node reports', self.now) is not latched
+        assert self.modes.safe_stop.latched
+        assert self.modes.mode == SAFE_STOP or latched  # (inactive stays so)
+
+    @rule()
+    def reset_safe_stop(self):
+        if self.modes.safe_stop.latched:
+            self.modes.reset_safe_stop(self.now)
+            assert self.modes.mode == STOPPED
+
+    @rule(timeout=st.floats(0.001, 1.0), stop_acceleration=st.floats(0.01, 1e4),
+          stop_jerk=st.floats(0.01, 1e6), rejoin_velocity=st.floats(0.01, 100.0))
+    def set_limits(self, timeout, stop_acceleration, stop_jerk, rejoin_velocity):
+        self.modes.set_limits(LIMITS._replace(
+            timeout=timeout, stop_acceleration=stop_acceleration, stop_jerk=stop_jerk,
+            rejoin_velocity=rejoin_velocity))
+
+    @invariant()
+    def bounded(self):
+        modes = self.modes
+        sim = modes.sim
+        assert all(math.isfinite(x) for x in sim.position + sim.velocity + sim.torque)
+        assert modes.mode in MODE_TEXT
+        assert (modes.mode == SAFE_STOP) == modes.safe_stop.latched or modes.mode == INACTIVE
+        if modes.mode != SAFE_STOP:
+            assert ENVELOPE.state_reason(sim.position, sim.velocity) is None
+        assert all(abs(x) <= ACT.max_torque + 1e-9 for x in sim.torque)
+        assert (modes.stops, modes.resumes) >= self.counts
+        self.counts = (modes.stops, modes.resumes)
+        level, text = modes.describe(self.now)
+        assert level in (OK, WARN, ERROR) and text
+        assert all(e.level in ('warn', 'error') and e.text for e in modes.events)
+        modes.events.clear()
+
+
+DriveModesMachine.TestCase.settings = settings(max_examples=100, stateful_step_count=40,
+                                               deadline=None)
+test_drive_modes_machine = DriveModesMachine.TestCase
