@@ -362,7 +362,7 @@ class TrajectoryNode(NodeBase, Node):
 
     def timer_callback(self) -> None:
         """Publish the set-points of the ticks due: the plan at its scaled time, or the hold."""
-        now = self.get_clock().now().nanoseconds
+        now = self.clock_ns()
         if self._holding_start(now):
             return  # the plan's anchor stays set: it starts at the last tick due
         # Nothing is owed when idle, or when a plan just started from idle: the last tick due.
