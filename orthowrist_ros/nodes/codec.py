@@ -13,11 +13,13 @@ Conversions are float-only (no numpy) because they run once per message at 1 kHz
 On the 1 kHz chain the nodes send and take these messages as CDR bytes (`wire`): `*_bytes`
 packs what a node sends, `read_*_data` reads what it takes, by the fixed layout when the
 message has it and else deserialized in full and checked field by field (`read_*`, which also
-serve typed messages), so any publisher's message is read and refused alike.
+serve typed messages), so any publisher's message is read and refused alike. `SETPOINT`,
+`JOINT_COMMAND`, `TORQUE_COMMAND` and `JOINT_STATE` name where each group of fields lies in
+a layout's values: the one vocabulary of each `*_bytes` and `read_*_data` pair.
 """
 
 import math
-from typing import Optional, Sequence, Tuple
+from typing import NamedTuple, Optional, Sequence, Tuple
 
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.serialization import deserialize_message
@@ -25,14 +27,16 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..interface import (
-    BEYOND_BOUND, FRAME, MALFORMED, NO_STAMP, NON_FINITE, NOT_UNIT, OUTSIDE_WORKSPACE,
-    QUATERNION_TOLERANCE, Refusal, size_reason, Stamp, stamp_reason, TOOL_JOINT, WRONG_FRAME,
-    WRONG_JOINTS)
+    BEYOND_BOUND, FRAME, MALFORMED, MAX_MESSAGE_BYTES, NO_STAMP, NON_FINITE, NOT_UNIT,
+    OUTSIDE_WORKSPACE, QUATERNION_TOLERANCE, Refusal, size_reason, Stamp, stamp_reason,
+    TOOL_JOINT, WRONG_FRAME, WRONG_JOINTS)
 from ..model.kinematics import (
-    ACTUATOR_NAMES, check_direction_point, cross, direction_from_quaternion, JOINT_NAMES)
+    ACTUATOR_NAMES, check_direction_point, direction_from_quaternion, JOINT_NAMES)
 from . import wire
 
 Vec = Tuple[float, float, float]
+Quat = Tuple[float, float, float, float]
+_isfinite = math.isfinite
 
 # The fixed CDR layouts of the chain's messages as this suite sends them.
 SETPOINT_LAYOUT = wire.setpoint_layout(FRAME, TOOL_JOINT)
@@ -41,9 +45,79 @@ TORQUE_COMMAND_LAYOUT = wire.joint_state_layout(FRAME, ACTUATOR_NAMES)
 JOINT_STATE_LAYOUT = wire.joint_state_layout(FRAME, JOINT_NAMES)
 
 
+# Each layout's values by name: where each group of fields lies in the values its `*_bytes`
+# packs and its `read_*_data` reads (the layout's groups, wire.FixedLayout.span), in value
+# order, so that the packing order is this tuple's order.
+
+class SetpointFields(NamedTuple):
+    """The groups of SETPOINT_LAYOUT's values (slices): tool_setpoint's one point."""
+
+    stamp: slice  # header.stamp: sec, nanosec
+    translation: slice  # tool tip x, y, z [m]
+    rotation: slice  # terminal orientation x, y, z, w
+    linear_velocity: slice  # x, y, z (0: unused)
+    angular_velocity: slice  # w x, y, z [rad/s]
+    linear_acceleration: slice  # x, y, z (0: unused)
+    angular_acceleration: slice  # dw/dt x, y, z [rad/s^2]
+    time_from_start: slice  # sec, nanosec (0)
+
+
+class JointTrajectoryFields(NamedTuple):
+    """The groups of JOINT_COMMAND_LAYOUT's values (slices): joint_commands' one point."""
+
+    stamp: slice  # header.stamp: sec, nanosec
+    positions: slice  # [rad], JOINT_NAMES order
+    velocities: slice  # [rad/s]
+    accelerations: slice  # [rad/s^2]
+    time_from_start: slice  # sec, nanosec (0)
+
+
+class JointStateFields(NamedTuple):
+    """The groups of a JointState layout's values (slices): torque_commands, joint_states."""
+
+    stamp: slice  # header.stamp: sec, nanosec
+    position: slice  # [rad], the layout's joint order
+    velocity: slice  # [rad/s]
+    effort: slice  # [N m]
+
+
+def _tiling(kind, layout: wire.FixedLayout, *groups: str):
+    # kind's slices: the layout's groups, checked to tile its values in kind's order.
+    spans = [layout.span(group) for group in groups]
+    if spans[0].start != 0 or spans[-1].stop != layout.arity or \
+            any(a.stop != b.start for a, b in zip(spans, spans[1:])):
+        raise ValueError(f'{kind.__name__} does not tile {layout.type_name} in order')
+    return kind(*spans)
+
+
+_P = 'points[0]'
+SETPOINT = _tiling(SetpointFields, SETPOINT_LAYOUT, 'header.stamp',
+                   f'{_P}.transforms[0].translation', f'{_P}.transforms[0].rotation',
+                   f'{_P}.velocities[0].linear', f'{_P}.velocities[0].angular',
+                   f'{_P}.accelerations[0].linear', f'{_P}.accelerations[0].angular',
+                   f'{_P}.time_from_start')
+JOINT_COMMAND = _tiling(JointTrajectoryFields, JOINT_COMMAND_LAYOUT, 'header.stamp',
+                        f'{_P}.positions', f'{_P}.velocities', f'{_P}.accelerations',
+                        f'{_P}.time_from_start')
+TORQUE_COMMAND = _tiling(JointStateFields, TORQUE_COMMAND_LAYOUT, 'header.stamp', 'position',
+                         'velocity', 'effort')
+JOINT_STATE = _tiling(JointStateFields, JOINT_STATE_LAYOUT, 'header.stamp', 'position',
+                      'velocity', 'effort')
+# Every double of a set-point, every joint value of a joint command (positions to
+# accelerations) and every value of a torque command: each checked finite at once.
+_SETPOINT_DOUBLES = slice(SETPOINT.translation.start, SETPOINT.angular_acceleration.stop)
+_JOINT_COMMAND_VALUES = slice(JOINT_COMMAND.positions.start, JOINT_COMMAND.accelerations.stop)
+_TORQUE_COMMAND_VALUES = slice(TORQUE_COMMAND.position.start, TORQUE_COMMAND.effort.stop)
+
+
 def setpoint_bytes(stamp_ns: int, quat: Sequence[float], w: Vec, dw: Vec, v: Vec,
                    tool_length: float) -> bytes:
-    """Pack the tool_setpoint CDR bytes (what fill_setpoint writes), stamped stamp_ns [ns]."""
+    """Pack the tool_setpoint CDR bytes (what fill_setpoint writes), stamped stamp_ns [ns].
+
+    quat: terminal orientation (x, y, z, w); w [rad/s], dw [rad/s^2]: its angular velocity
+    and acceleration; v: the tool direction (translation = tool_length [m] v); all in
+    wrist_base. The values go in SETPOINT's order.
+    """
     sec, nanosec = divmod(stamp_ns, 1_000_000_000)
     return SETPOINT_LAYOUT.pack(sec, nanosec, tool_length * v[0], tool_length * v[1],
                                 tool_length * v[2], quat[0], quat[1], quat[2], quat[3],
@@ -54,26 +128,36 @@ def setpoint_bytes(stamp_ns: int, quat: Sequence[float], w: Vec, dw: Vec, v: Vec
 _ZERO = (0.0, 0.0, 0.0)
 
 
-def _setpoint_motion(x: float, y: float, z: float, qw: float, w: Vec, dw: Vec,
-                     ignored: Sequence[float] = ()) -> Tuple[Optional[str], Vec, Vec, Vec]:
-    # The value checks and the direction motion, shared by the typed and the byte path.
-    # ignored: the fields the IK does not use (translation, linear parts), checked alike.
-    values = (x, y, z, qw) + w + dw
-    if not all(math.isfinite(c) for c in values):
-        return (Refusal(f'non-finite value in {[round(c, 6) for c in values]}', NON_FINITE),
-                _ZERO, _ZERO, _ZERO)
-    if not all(math.isfinite(c) for c in ignored):
-        return (Refusal('non-finite translation or linear velocity / acceleration in '
-                        f'{list(ignored)}', NON_FINITE), _ZERO, _ZERO, _ZERO)
+def _finite_reason(rotation: Quat, w: Vec, dw: Vec, ignored: Sequence[float]
+                   ) -> Optional[Refusal]:
+    # Why a set-point's values are not all finite, or None; shared by the typed and the byte
+    # path. ignored: the fields the IK does not use (translation, linear parts), checked alike.
+    values = rotation + w + dw
+    if not all(map(_isfinite, values)):
+        return Refusal(f'non-finite value in {[round(c, 6) for c in values]}', NON_FINITE)
+    if not all(map(_isfinite, ignored)):
+        return Refusal('non-finite translation or linear velocity / acceleration in '
+                       f'{list(ignored)}', NON_FINITE)
+    return None
+
+
+def _direction_motion(rotation: Quat, w: Vec, dw: Vec
+                      ) -> Tuple[Optional[Refusal], Vec, Vec, Vec]:
+    # The unit check and the direction motion of finite values: v = R (0, 0, -1),
+    # v' = w x v, v'' = dw x v + w x v' (kinematics.cross written out, the same bits).
+    x, y, z, qw = rotation
     norm = math.sqrt(x * x + y * y + z * z + qw * qw)
     if abs(norm - 1.0) > QUATERNION_TOLERANCE:
         return (Refusal(f'orientation quaternion is not unit (norm {norm:.9g})', NOT_UNIT),
                 _ZERO, _ZERO, _ZERO)
     v = direction_from_quaternion(x, y, z, qw)
-    vd = cross(w, v)
-    vdd_a = cross(dw, v)
-    vdd_b = cross(w, vd)
-    return None, v, vd, (vdd_a[0] + vdd_b[0], vdd_a[1] + vdd_b[1], vdd_a[2] + vdd_b[2])
+    vx, vy, vz = v
+    wx, wy, wz = w
+    ax, ay, az = dw
+    dx, dy, dz = wy * vz - wz * vy, wz * vx - wx * vz, wx * vy - wy * vx
+    return None, v, (dx, dy, dz), ((ay * vz - az * vy) + (wy * dz - wz * dy),
+                                   (az * vx - ax * vz) + (wz * dx - wx * dz),
+                                   (ax * vy - ay * vx) + (wx * dy - wy * dx))
 
 
 def _stamp_of(msg) -> Stamp:
@@ -110,8 +194,12 @@ def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec
     tr = point.transforms[0].translation
     lv = point.velocities[0].linear
     la = point.accelerations[0].linear
-    return _setpoint_motion(r.x, r.y, r.z, r.w, (wm.x, wm.y, wm.z), (am.x, am.y, am.z),
+    rotation, w, dw = (r.x, r.y, r.z, r.w), (wm.x, wm.y, wm.z), (am.x, am.y, am.z)
+    reason = _finite_reason(rotation, w, dw,
                             (tr.x, tr.y, tr.z, lv.x, lv.y, lv.z, la.x, la.y, la.z))
+    if reason is not None:
+        return reason, zero, zero, zero
+    return _direction_motion(rotation, w, dw)
 
 
 def _deserialized(data: bytes, msg_type, layout: wire.FixedLayout):
@@ -130,17 +218,20 @@ def read_setpoint_data(data: bytes) -> Tuple[Optional[str], Stamp, Vec, Vec, Vec
 
     Bytes above MAX_MESSAGE_BYTES are refused unread, a stamp with nanosec >= 1e9 refused.
     """
-    reason = size_reason(data, SETPOINT_LAYOUT.type_name)
-    if reason is not None:
-        return reason, NO_STAMP, _ZERO, _ZERO, _ZERO
+    if len(data) > MAX_MESSAGE_BYTES:
+        return size_reason(data, SETPOINT_LAYOUT.type_name), NO_STAMP, _ZERO, _ZERO, _ZERO
     f = SETPOINT_LAYOUT.unpack(data)
     if f is not None:
-        # The layout's fields in message order (setpoint_bytes packs them).
-        (sec, nanosec, tx, ty, tz, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz, lx, ly, lz,
-         ax, ay, az, _, _) = f
-        reason, v, vd, vdd = _setpoint_motion(qx, qy, qz, qw, (wx, wy, wz), (ax, ay, az),
-                                              (tx, ty, tz, vx, vy, vz, lx, ly, lz))
-        stamp = (sec, nanosec)
+        sp = SETPOINT
+        stamp, rotation = f[sp.stamp], f[sp.rotation]
+        w, dw = f[sp.angular_velocity], f[sp.angular_acceleration]
+        # All the doubles finite (the common case) checked at once; else which, as typed.
+        if all(map(_isfinite, f[_SETPOINT_DOUBLES])):
+            reason, v, vd, vdd = _direction_motion(rotation, w, dw)
+        else:
+            reason, v, vd, vdd = _finite_reason(
+                rotation, w, dw, f[sp.translation] + f[sp.linear_velocity]
+                + f[sp.linear_acceleration]), _ZERO, _ZERO, _ZERO
     else:
         reason, msg = _deserialized(data, MultiDOFJointTrajectory, SETPOINT_LAYOUT)
         if reason is not None:
@@ -183,7 +274,10 @@ def read_joint_command(msg: JointTrajectory
 
 def joint_command_bytes(stamp: Stamp, q: Sequence[float], qd: Sequence[float],
                         qdd: Sequence[float]) -> bytes:
-    """Pack the joint_commands CDR bytes: four joints' q [rad], qd [rad/s], qdd [rad/s^2]."""
+    """Pack the joint_commands CDR bytes: four joints' q [rad], qd [rad/s], qdd [rad/s^2].
+
+    In JOINT_NAMES order; the values go in JOINT_COMMAND's order.
+    """
     return JOINT_COMMAND_LAYOUT.pack(stamp[0], stamp[1], q[0], q[1], q[2], q[3],
                                      qd[0], qd[1], qd[2], qd[3], qdd[0], qdd[1], qdd[2], qdd[3],
                                      0, 0)
@@ -193,17 +287,16 @@ def read_joint_command_data(data: bytes
                             ) -> Tuple[Optional[str], Stamp, Sequence[float], Sequence[float],
                                        Sequence[float]]:
     """(reason or None, stamp, q, qd, qdd) of serialized joint_commands (read_joint_command)."""
-    reason = size_reason(data, JOINT_COMMAND_LAYOUT.type_name)
-    if reason is not None:
-        return reason, NO_STAMP, (), (), ()
+    if len(data) > MAX_MESSAGE_BYTES:
+        return size_reason(data, JOINT_COMMAND_LAYOUT.type_name), NO_STAMP, (), (), ()
     f = JOINT_COMMAND_LAYOUT.unpack(data)
     if f is not None:
-        q, qd, qdd = f[2:6], f[6:10], f[10:14]
-        for c in f[2:14]:
-            if not math.isfinite(c):
-                return Refusal('non-finite joint command', NON_FINITE), NO_STAMP, (), (), ()
-        stamp = (f[0], f[1])
-        return stamp_reason(stamp), stamp, q, qd, qdd
+        if not all(map(_isfinite, f[_JOINT_COMMAND_VALUES])):
+            return Refusal('non-finite joint command', NON_FINITE), NO_STAMP, (), (), ()
+        jc = JOINT_COMMAND
+        stamp = f[jc.stamp]
+        return (stamp_reason(stamp), stamp, f[jc.positions], f[jc.velocities],
+                f[jc.accelerations])
     reason, msg = _deserialized(data, JointTrajectory, JOINT_COMMAND_LAYOUT)
     if reason is not None:
         return reason, NO_STAMP, (), (), ()
@@ -236,16 +329,15 @@ def read_torque_command(msg: JointState, names: Sequence[str]
 def read_torque_command_data(data: bytes, names: Sequence[str] = ACTUATOR_NAMES
                              ) -> Tuple[Optional[Refusal], Stamp, Tuple[float, ...]]:
     """(reason or None, stamp, values) of serialized torque_commands (read_torque_command)."""
-    reason = size_reason(data, TORQUE_COMMAND_LAYOUT.type_name)
-    if reason is not None:
-        return reason, NO_STAMP, ()
+    if len(data) > MAX_MESSAGE_BYTES:
+        return size_reason(data, TORQUE_COMMAND_LAYOUT.type_name), NO_STAMP, ()
     ours = names is ACTUATOR_NAMES or tuple(names) == ACTUATOR_NAMES
     f = TORQUE_COMMAND_LAYOUT.unpack(data) if ours else None
     if f is not None:
-        values = f[2:8]
-        if not all(math.isfinite(x) for x in values):
+        values = f[_TORQUE_COMMAND_VALUES]  # position, velocity, effort: two actuators each
+        if not all(map(_isfinite, values)):
             return Refusal(f'non-finite command {values}', NON_FINITE), NO_STAMP, ()
-        stamp = (f[0], f[1])
+        stamp = f[TORQUE_COMMAND.stamp]
         return stamp_reason(stamp), stamp, values
     reason, msg = _deserialized(data, JointState, TORQUE_COMMAND_LAYOUT)
     if reason is not None:
@@ -257,14 +349,20 @@ def read_torque_command_data(data: bytes, names: Sequence[str] = ACTUATOR_NAMES
 
 def torque_command_bytes(stamp: Stamp, q: Sequence[float], qd: Sequence[float],
                          tau: Sequence[float]) -> bytes:
-    """Pack the torque_commands CDR bytes: two actuators' q [rad], qd [rad/s], tau [N m]."""
+    """Pack the torque_commands CDR bytes: two actuators' q [rad], qd [rad/s], tau [N m].
+
+    In ACTUATOR_NAMES order; the values go in TORQUE_COMMAND's order.
+    """
     return TORQUE_COMMAND_LAYOUT.pack(stamp[0], stamp[1], q[0], q[1], qd[0], qd[1],
                                       tau[0], tau[1])
 
 
 def joint_state_bytes(stamp: Stamp, q: Sequence[float], qd: Sequence[float],
                       tau: Sequence[float]) -> bytes:
-    """Pack the joint_states CDR bytes: four joints' q [rad], qd [rad/s], effort [N m]."""
+    """Pack the joint_states CDR bytes: four joints' q [rad], qd [rad/s], effort [N m].
+
+    In JOINT_NAMES order; the values go in JOINT_STATE's order.
+    """
     return JOINT_STATE_LAYOUT.pack(stamp[0], stamp[1], q[0], q[1], q[2], q[3],
                                    qd[0], qd[1], qd[2], qd[3], tau[0], tau[1], tau[2], tau[3])
 
@@ -276,12 +374,12 @@ def read_joint_state_data(data: bytes) -> Tuple[Optional[Refusal], Stamp, Sequen
     The values as sent, unchecked (these are measurements to look at, not commands), in the
     message's joint order; refused only when the bytes do not deserialize.
     """
-    reason = size_reason(data, JOINT_STATE_LAYOUT.type_name)
-    if reason is not None:
-        return reason, NO_STAMP, (), (), ()
+    if len(data) > MAX_MESSAGE_BYTES:
+        return size_reason(data, JOINT_STATE_LAYOUT.type_name), NO_STAMP, (), (), ()
     f = JOINT_STATE_LAYOUT.unpack(data)
     if f is not None:
-        return None, (f[0], f[1]), f[2:6], f[6:10], f[10:14]
+        js = JOINT_STATE
+        return None, f[js.stamp], f[js.position], f[js.velocity], f[js.effort]
     reason, msg = _deserialized(data, JointState, JOINT_STATE_LAYOUT)
     if reason is not None:
         return reason, NO_STAMP, (), (), ()

@@ -15,7 +15,7 @@ uninitialised). Offsets here count from the start of the serialized message, inc
 """
 
 import struct
-from typing import List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR_LE, no options
 _HEADER = len(ENCAPSULATION)
@@ -24,9 +24,11 @@ _HEADER = len(ENCAPSULATION)
 class FixedLayout:
     """A message's CDR bytes when all its strings and sequences have set lengths.
 
-    Built once, field by field in message order (`stamp`, `string`, `strings`, `uint32`,
+    Built once, field by field in message order (`time`, `string`, `strings`, `uint32`,
     `doubles`); then `pack(*values)` writes the variable fields (int32 / uint32 / float64) in
     that order and `unpack(data)` returns them, or None when the data has another layout.
+    `span(name)` is where a named group of variables (a `time`, or `doubles` given a name)
+    lies in the values that pack takes and unpack returns.
     """
 
     def __init__(self, type_name: str) -> None:
@@ -35,6 +37,7 @@ class FixedLayout:
         self._template = bytearray(ENCAPSULATION)
         self._constants: List[Tuple[int, bytes, str]] = [(0, ENCAPSULATION, 'encapsulation')]
         self._fields: List[Tuple[int, str, str]] = []  # (offset, struct code, field)
+        self._spans: Dict[str, slice] = {}  # group name: its values' slice
 
     # ---------------------------------------------------------------------------------------
     # Building
@@ -49,6 +52,12 @@ class FixedLayout:
     def _variable(self, code: str, field: str) -> None:
         self._fields.append((len(self._template), code, field))
         self._template += bytes(struct.calcsize(code))
+
+    def _group(self, name: Optional[str], start: int) -> None:
+        if name is not None:
+            if name in self._spans:
+                raise ValueError(f'{self.type_name} has a group {name!r} already')
+            self._spans[name] = slice(start, len(self._fields))
 
     def uint32(self, value: int, field: str) -> 'FixedLayout':
         """Add a uint32 that must equal value (a sequence length)."""
@@ -71,62 +80,72 @@ class FixedLayout:
         return self
 
     def time(self, field: str) -> 'FixedLayout':
-        """Add a builtin_interfaces Time or Duration: int32 sec, uint32 nanosec (variables)."""
+        """Add a builtin_interfaces Time or Duration: int32 sec, uint32 nanosec (variables).
+
+        Its two values are the group `field` (span).
+        """
         self._align(4)
+        start = len(self._fields)
         self._variable('i', f'{field}.sec')
         self._variable('I', f'{field}.nanosec')
+        self._group(field, start)
         return self
 
-    def doubles(self, fields: Sequence[str], sequence: Optional[str] = None) -> 'FixedLayout':
-        """Add float64 variables; with `sequence`, as a float64[] of exactly len(fields)."""
+    def doubles(self, fields: Sequence[str], sequence: Optional[str] = None,
+                group: Optional[str] = None) -> 'FixedLayout':
+        """Add float64 variables; with `sequence`, as a float64[] of exactly len(fields).
+
+        Their values are the group `group` (default: `sequence`; none without either).
+        """
         if sequence is not None:
             self.uint32(len(fields), f'{sequence} length')
         if fields:  # an empty float64[] is its length alone
             self._align(8)
+        start = len(self._fields)
         for field in fields:
             self._variable('d', field)
+        self._group(group if group is not None else sequence, start)
         return self
 
     def build(self) -> 'FixedLayout':
-        """Freeze the layout: the byte size, the struct that reads it and the runs it writes."""
+        """Freeze the layout: the byte size, the structs that read and write it."""
         self.size = len(self._template)
         self.template = bytes(self._template)
-        fmt, at = ['<'], 0
-        for offset, code, _ in self._fields:
-            if offset > at:
-                fmt.append(f'{offset - at}x')
-            fmt.append(code)
-            at = offset + struct.calcsize(code)
-        self._reader = struct.Struct(''.join(fmt))
-        # Contiguous variables are written by one pack_into each.
-        self._runs: List[Tuple[int, struct.Struct, int, int]] = []
-        start = 0
-        for i in range(1, len(self._fields) + 1):
-            if (i == len(self._fields) or self._fields[i][0] != self._fields[i - 1][0]
-                    + struct.calcsize(self._fields[i - 1][1])):
-                codes = ''.join(code for _, code, _ in self._fields[start:i])
-                self._runs.append((self._fields[start][0], struct.Struct('<' + codes),
-                                   start, i))
-                start = i
-        # Adjacent constants compare as one slice.
+        self.arity = len(self._fields)  # the number of values
+        # Adjacent constants compare, and are written, as one run.
         merged: List[Tuple[int, bytes, str]] = []
         for offset, data, field in self._constants:
             if merged and merged[-1][0] + len(merged[-1][1]) == offset:
                 merged[-1] = (merged[-1][0], merged[-1][1] + data, merged[-1][2])
             else:
                 merged.append((offset, data, field))
-        self._checks = [(offset, offset + len(data), data) for offset, data, _ in merged]
+        variables = [(offset, code, None) for offset, code, _ in self._fields]
+        constants = [(offset, f'{len(data)}s', data) for offset, data, _ in merged]
+        self._reader = _struct(variables, self.size)
+        # The constants read by one struct and compared as one tuple.
+        self._constant_reader = _struct(constants, self.size)
+        self._constant_values = tuple(data for _, data, _ in merged)
+        self.pack = _packer(sorted(variables + constants), self.size)
         return self
 
     # ---------------------------------------------------------------------------------------
     # Use
 
+    def span(self, name: str) -> slice:
+        """Return where group `name` lies in the values pack takes and unpack returns."""
+        try:
+            return self._spans[name]
+        except KeyError:
+            raise KeyError(f'{self.type_name} layout has no group {name!r} (groups: '
+                           f'{", ".join(self._spans)})') from None
+
     def pack(self, *values) -> bytes:
-        """Return the message's bytes with the variable fields = values (in field order)."""
-        buf = bytearray(self.template)
-        for offset, writer, start, end in self._runs:
-            writer.pack_into(buf, offset, *values[start:end])
-        return bytes(buf)
+        """Return the message's bytes with the variable fields = values (in field order).
+
+        (build() replaces this with a function of exactly that many arguments that packs them
+        with one struct call.)
+        """
+        raise RuntimeError(f'{self.type_name} layout is not built')
 
     def unpack(self, data: bytes) -> Optional[tuple]:
         """Return the variable fields of data, or None when data is not of this layout.
@@ -134,11 +153,9 @@ class FixedLayout:
         Bytes after the layout are ignored, as a CDR reader does: rclpy sizes a buffer by an
         estimate that aligns empty sequences too (a JointTrajectory of 232 bytes in 236).
         """
-        if len(data) < self.size:
+        if len(data) < self.size or \
+                self._constant_reader.unpack_from(data) != self._constant_values:
             return None
-        for start, end, expected in self._checks:
-            if data[start:end] != expected:
-                return None
         return self._reader.unpack_from(data)
 
     def mismatch(self, data: bytes) -> str:
@@ -155,6 +172,39 @@ class FixedLayout:
         return 'none'
 
 
+def _struct(items: Sequence[Tuple[int, str, object]], size: int) -> struct.Struct:
+    # A little-endian struct of (offset, code, _) items, sorted, the bytes between them (and
+    # up to size) skipped: read as nothing, written as zeros (as the template has them).
+    fmt, at = ['<'], 0
+    for offset, code, _ in items:
+        if offset > at:
+            fmt.append(f'{offset - at}x')
+        fmt.append(code)
+        at = offset + struct.calcsize(code)
+    if size > at:
+        fmt.append(f'{size - at}x')
+    return struct.Struct(''.join(fmt))
+
+
+def _packer(items: Sequence[Tuple[int, str, Optional[bytes]]], size: int) -> Callable:
+    # pack(v0, ..., vN-1): the whole message by one struct call, the variables (items without
+    # data) from the arguments, the constants (items with data) filled in. Generated, as a
+    # struct call cannot interleave fixed arguments: 1 us a message against 2.1 for a
+    # template copy and one pack_into per run of variables (timeit, a tool_setpoint).
+    whole = _struct(items, size)
+    names, arguments, scope = [], [], {'_pack': whole.pack}
+    for _, _, data in items:
+        if data is None:
+            names.append(f'v{len(names)}')
+            arguments.append(names[-1])
+        else:
+            key = f'_c{len(scope)}'
+            scope[key] = data
+            arguments.append(key)
+    exec(f'def pack({", ".join(names)}):\n    return _pack({", ".join(arguments)})\n', scope)
+    return scope['pack']
+
+
 def _point_doubles(layout: FixedLayout, joints: Sequence[str], kinds: Sequence[str],
                    point: str) -> None:
     for kind in kinds:
@@ -164,27 +214,30 @@ def _point_doubles(layout: FixedLayout, joints: Sequence[str], kinds: Sequence[s
 def setpoint_layout(frame: str, joint: str) -> FixedLayout:
     """trajectory_msgs/MultiDOFJointTrajectory: one point, one transform, velocity, accel.
 
-    Fields: header.stamp (sec, nanosec), translation x y z, rotation x y z w, velocity linear
-    x y z, angular x y z, acceleration linear, angular, time_from_start (sec, nanosec).
+    Fields (groups): header.stamp (sec, nanosec), points[0].transforms[0].translation (x y z),
+    .rotation (x y z w), points[0].velocities[0].linear (x y z), .angular (x y z),
+    points[0].accelerations[0].linear, .angular, points[0].time_from_start (sec, nanosec).
     """
     p = 'points[0]'
     layout = FixedLayout('trajectory_msgs/msg/MultiDOFJointTrajectory').time('header.stamp')
     layout.string(frame, 'header.frame_id').strings([joint], 'joint_names')
     layout.uint32(1, 'points length').uint32(1, f'{p}.transforms length')
-    layout.doubles([f'{p}.transforms[0].translation.{c}' for c in 'xyz']
-                   + [f'{p}.transforms[0].rotation.{c}' for c in 'xyzw'])
+    for part, axes in (('translation', 'xyz'), ('rotation', 'xyzw')):
+        group = f'{p}.transforms[0].{part}'
+        layout.doubles([f'{group}.{c}' for c in axes], group=group)
     for kind in ('velocities', 'accelerations'):
         layout.uint32(1, f'{p}.{kind} length')
-        layout.doubles([f'{p}.{kind}[0].{part}.{c}' for part in ('linear', 'angular')
-                        for c in 'xyz'])
+        for part in ('linear', 'angular'):
+            group = f'{p}.{kind}[0].{part}'
+            layout.doubles([f'{group}.{c}' for c in 'xyz'], group=group)
     return layout.time(f'{p}.time_from_start').build()
 
 
 def joint_trajectory_layout(frame: str, joints: Sequence[str]) -> FixedLayout:
     """trajectory_msgs/JointTrajectory: one point, positions, velocities, accelerations.
 
-    Fields: header.stamp (sec, nanosec), positions, velocities, accelerations (one per joint;
-    no efforts), time_from_start (sec, nanosec).
+    Fields (groups): header.stamp (sec, nanosec), points[0].positions, .velocities,
+    .accelerations (one per joint; no efforts), points[0].time_from_start (sec, nanosec).
     """
     layout = FixedLayout('trajectory_msgs/msg/JointTrajectory').time('header.stamp')
     layout.string(frame, 'header.frame_id').strings(joints, 'joint_names')
@@ -197,7 +250,7 @@ def joint_trajectory_layout(frame: str, joints: Sequence[str]) -> FixedLayout:
 def joint_state_layout(frame: str, joints: Sequence[str]) -> FixedLayout:
     """sensor_msgs/JointState: a position, velocity and effort per joint.
 
-    Fields: header.stamp (sec, nanosec), positions, velocities, efforts.
+    Fields (groups): header.stamp (sec, nanosec), position, velocity, effort (one per joint).
     """
     layout = FixedLayout('sensor_msgs/msg/JointState').time('header.stamp')
     layout.string(frame, 'header.frame_id').strings(joints, 'name')

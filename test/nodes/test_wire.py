@@ -65,7 +65,9 @@ def test_packed_bytes_deserialize_to_the_same_message():
         typed = _joint_command(values)
         data = codec.joint_command_bytes((5, 6), values[0:4], values[4:8], values[8:12])
         assert deserialize_message(data, JointTrajectory) == typed
-        assert codec.JOINT_COMMAND_LAYOUT.unpack(serialize_message(typed))[2:14] == tuple(values)
+        f = codec.JOINT_COMMAND_LAYOUT.unpack(serialize_message(typed))
+        jc = codec.JOINT_COMMAND
+        assert f[jc.positions] + f[jc.velocities] + f[jc.accelerations] == tuple(values)
 
         values = _random(6)
         typed = _joint_state(ACTUATOR_NAMES, values)
@@ -80,6 +82,44 @@ def test_packed_bytes_deserialize_to_the_same_message():
         data = codec.joint_state_bytes((1_797_000_000, 999_999_999), values[0:4],
                                        values[4:8], values[8:12])
         assert deserialize_message(data, JointState) == typed
+
+
+def test_each_pack_and_read_pair_names_the_same_fields():
+    # What each *_bytes packs, read back by the names of codec's *Fields (the readers'
+    # vocabulary), group by group; the names tile the values in packing order.
+    sp = codec.SETPOINT
+    f = codec.SETPOINT_LAYOUT.unpack(codec.setpoint_bytes(
+        17 * 1_000_000_000 + 5, (0.1, 0.2, 0.3, 0.9), (1.0, 2.0, 3.0), (4.0, 5.0, 6.0),
+        (0.5, 0.25, -0.75), 2.0))
+    assert f[sp.stamp] == (17, 5) and f[sp.time_from_start] == (0, 0)
+    assert f[sp.translation] == (1.0, 0.5, -1.5) and f[sp.rotation] == (0.1, 0.2, 0.3, 0.9)
+    assert f[sp.angular_velocity] == (1.0, 2.0, 3.0)
+    assert f[sp.angular_acceleration] == (4.0, 5.0, 6.0)
+    assert f[sp.linear_velocity] == f[sp.linear_acceleration] == (0.0, 0.0, 0.0)
+    jc = codec.JOINT_COMMAND
+    f = codec.JOINT_COMMAND_LAYOUT.unpack(codec.joint_command_bytes(
+        (3, 4), (1.0, 2.0, 3.0, 4.0), (5.0, 6.0, 7.0, 8.0), (9.0, 10.0, 11.0, 12.0)))
+    assert (f[jc.stamp], f[jc.positions], f[jc.velocities], f[jc.accelerations],
+            f[jc.time_from_start]) == ((3, 4), (1.0, 2.0, 3.0, 4.0), (5.0, 6.0, 7.0, 8.0),
+                                       (9.0, 10.0, 11.0, 12.0), (0, 0))
+    for fields, layout, pack, k in (
+            (codec.TORQUE_COMMAND, codec.TORQUE_COMMAND_LAYOUT, codec.torque_command_bytes, 2),
+            (codec.JOINT_STATE, codec.JOINT_STATE_LAYOUT, codec.joint_state_bytes, 4)):
+        q, qd, tau = ([float(i + j * k) for i in range(k)] for j in range(3))
+        f = layout.unpack(pack((7, 8), q, qd, tau))
+        assert (f[fields.stamp], f[fields.position], f[fields.velocity], f[fields.effort]) == (
+            (7, 8), tuple(q), tuple(qd), tuple(tau))
+    for fields, layout in ((codec.SETPOINT, codec.SETPOINT_LAYOUT),
+                           (codec.JOINT_COMMAND, codec.JOINT_COMMAND_LAYOUT),
+                           (codec.TORQUE_COMMAND, codec.TORQUE_COMMAND_LAYOUT),
+                           (codec.JOINT_STATE, codec.JOINT_STATE_LAYOUT)):
+        assert [i for span in fields for i in range(span.start, span.stop)] == list(
+            range(layout.arity))
+    with pytest.raises(KeyError, match='no group'):
+        codec.JOINT_STATE_LAYOUT.span('positions')
+    with pytest.raises(ValueError, match='does not tile'):
+        codec._tiling(codec.JointStateFields, codec.JOINT_STATE_LAYOUT, 'header.stamp',
+                      'velocity', 'position', 'effort')
 
 
 def test_layout_offsets_follow_cdr_alignment():
