@@ -24,6 +24,8 @@ OUTSIDE_WORKSPACE = 'outside_workspace'
 INCONSISTENT = 'inconsistent'
 BEYOND_BOUND = 'beyond_bound'
 
+_isfinite = math.isfinite
+
 
 @dataclass(frozen=True)
 class CommandBounds:
@@ -43,11 +45,9 @@ def joint_command_reason(q: Sequence[float], qd: Sequence[float], qdd: Sequence[
     bounds.max_tilt from -z; |q1'|, |q2'| <= max_rate; |q1''|, |q2''| <= max_acceleration;
     the passive positions, rates and accelerations equal to the actuators' IK.
     """
-    for seq in (q, qd, qdd):
-        for x in seq:
-            if not math.isfinite(x):
-                return NON_FINITE, (f'non-finite joint command q = {list(q)}, '
-                                    f'qd = {list(qd)}, qdd = {list(qdd)}')
+    if not (all(map(_isfinite, q)) and all(map(_isfinite, qd)) and all(map(_isfinite, qdd))):
+        return NON_FINITE, (f'non-finite joint command q = {list(q)}, '
+                            f'qd = {list(qd)}, qdd = {list(qdd)}')
     q1, q2 = q[0], q[1]
     if not (abs(q1) < 0.5 * math.pi and abs(q2) < 0.5 * math.pi):
         return OUTSIDE_WORKSPACE, (f'actuator angles ({q1:.6g}, {q2:.6g}) rad are beyond '
@@ -57,15 +57,29 @@ def joint_command_reason(q: Sequence[float], qd: Sequence[float], qdd: Sequence[
         return OUTSIDE_WORKSPACE, (
             f'command at actuator angles ({q1:.6g}, {q2:.6g}) rad points {math.degrees(tilt):.3f}'
             f' deg from -z, outside the {math.degrees(bounds.max_tilt):.3f} deg cone')
-    for i in range(2):
-        if abs(qd[i]) > bounds.max_rate:
-            return BEYOND_BOUND, (f'actuator_{i + 1} rate {qd[i]:.6g} rad/s beyond the bound '
-                                  f'{bounds.max_rate:.6g} rad/s')
-        if abs(qdd[i]) > bounds.max_acceleration:
-            return BEYOND_BOUND, (f'actuator_{i + 1} acceleration {qdd[i]:.6g} rad/s^2 beyond '
-                                  f'the bound {bounds.max_acceleration:.6g} rad/s^2')
-    full = kin.actuator_motion_point((q1, q2), (qd[0], qd[1]), (qdd[0], qdd[1]))
+    w1, w2, a1, a2 = qd[0], qd[1], qdd[0], qdd[1]
+    max_rate, max_acceleration = bounds.max_rate, bounds.max_acceleration
+    # Within every bound (the common case) at once; else the first one left, in order.
+    if not (abs(w1) <= max_rate and abs(a1) <= max_acceleration and abs(w2) <= max_rate
+            and abs(a2) <= max_acceleration):
+        for i in range(2):
+            if abs(qd[i]) > max_rate:
+                return BEYOND_BOUND, (f'actuator_{i + 1} rate {qd[i]:.6g} rad/s beyond the '
+                                      f'bound {max_rate:.6g} rad/s')
+            if abs(qdd[i]) > max_acceleration:
+                return BEYOND_BOUND, (f'actuator_{i + 1} acceleration {qdd[i]:.6g} rad/s^2 '
+                                      f'beyond the bound {max_acceleration:.6g} rad/s^2')
+    full = kin.actuator_motion_point((q1, q2), (w1, w2), (a1, a2))
     tol = CONSISTENCY_TOLERANCE
+    (_, _, p3, p4), (_, _, r3, r4), (_, _, c3, c4) = full
+    # Consistent (the common case) at once; else the first joint that is not, in order.
+    # (A NaN of the IK compares as consistent either way, as it always did.)
+    if (abs(q[2] - p3) <= tol * (1.0 + abs(p3)) and abs(q[3] - p4) <= tol * (1.0 + abs(p4))
+            and abs(qd[2] - r3) <= tol * (1.0 + abs(r3))
+            and abs(qd[3] - r4) <= tol * (1.0 + abs(r4))
+            and abs(qdd[2] - c3) <= tol * (1.0 + abs(c3))
+            and abs(qdd[3] - c4) <= tol * (1.0 + abs(c4))):
+        return None
     for k, got in enumerate((q, qd, qdd)):
         want = full[k]
         if (abs(got[2] - want[2]) > tol * (1.0 + abs(want[2]))

@@ -41,8 +41,8 @@ from .diagnostics import (
     DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status)
 from .codec import read_joint_command_data, torque_command_bytes
 from ..interface import (
-    JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, stamp_pair_nanoseconds,
-    stamp_pair_seconds, StampOrder, TOOL_WRENCH, TORQUE_COMMANDS)
+    JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder, TOOL_WRENCH,
+    TORQUE_COMMANDS)
 from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
 from .node_base import NodeBase
@@ -173,7 +173,7 @@ class DynamicsNode(NodeBase, Node):
             if found is not None:
                 reason = Refusal(found[1], found[0])
         if reason is None:
-            stamp_ns = stamp_pair_nanoseconds(stamp)
+            stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
             reason = self._order.reason(stamp_ns, now)
         if reason is None:
             q1, q2, th3 = q[0], q[1], q[2]
@@ -191,7 +191,7 @@ class DynamicsNode(NodeBase, Node):
         self._order.accept(stamp_ns, now)
         # Alive only once validated: a flood of bad messages must not hide a stale stream.
         self.commands.received(now)
-        t = stamp_pair_seconds(stamp)
+        t = stamp[0] + stamp[1] * 1e-9  # interface.stamp_pair_seconds
         self.torque[0].update(tau1)
         self.torque[1].update(tau2)
         self.torque_rms[0].update(self.rms[0].add(t, tau1))

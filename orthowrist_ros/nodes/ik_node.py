@@ -25,8 +25,7 @@ from ..model.kinematics import check_direction_point, ik_point
 from .diagnostics import DiagnosticsPublisher, InputMonitor
 from .codec import joint_command_bytes, read_setpoint_data
 from ..interface import (
-    JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, Stamp, stamp_pair_nanoseconds,
-    StampOrder, TOOL_SETPOINT)
+    JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, Stamp, StampOrder, TOOL_SETPOINT)
 from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
 from .node_base import NodeBase
@@ -39,6 +38,7 @@ SPECS = (
 )
 # What `ik_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('ik_node', SPECS, shared=True)
+_isfinite = math.isfinite
 
 
 class IkNode(NodeBase, Node):
@@ -78,12 +78,12 @@ class IkNode(NodeBase, Node):
             if reason is not None:
                 reason = Refusal(reason, OUTSIDE_WORKSPACE)
         if reason is None:
-            stamp_ns = stamp_pair_nanoseconds(stamp)
+            stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
             reason = self._order.reason(stamp_ns, now)
         if reason is None:
             q, qd, qdd = ik_point(v, vd, vdd)
             # Finite set-points can still overflow (w = 1e308): nothing non-finite goes out.
-            if not all(math.isfinite(x) for x in q + qd + qdd):
+            if not all(map(_isfinite, q + qd + qdd)):
                 reason = Refusal(f'joint motion of the set-point is not finite (q {q}, qd {qd},'
                                  f' qdd {qdd})', NON_FINITE)
         if reason is None:

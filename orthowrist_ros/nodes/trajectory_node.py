@@ -43,11 +43,9 @@ from ..model import trajectories as traj
 from ..model.dynamics import WristModel
 from ..model.path_time import PathTime
 from ..model.ticks import TickGrid
-from ..model.kinematics import ik_point
 from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
 from .codec import read_direction_goal, setpoint_bytes
 from ..interface import JOINT_STATES, TOOL_DIRECTION_GOAL, TOOL_SETPOINT
-from ..model.kinematics import terminal_point
 from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
 from .node_base import NodeBase
@@ -383,13 +381,14 @@ class TrajectoryNode(NodeBase, Node):
             self._at_rest(rested)  # may finish the plan, or start the move to a queued goal
         plan, path = self.plan, self._path
         v, vd, vdd = plan.sample_point(min(path.s, plan.duration))
-        sdot = path.rate
-        vd_out = (vd[0] * sdot, vd[1] * sdot, vd[2] * sdot)
-        vdd_out = tuple(vdd[i] * sdot * sdot + vd[i] * sddot for i in range(3))
         if path.s >= plan.duration:
             self._finish(v)
             return v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-        return v, vd_out, vdd_out
+        # The plan's motion at the scaled time s(t): v' = v_s s', v'' = v_ss s'^2 + v_s s''.
+        sdot = path.rate
+        return v, (vd[0] * sdot, vd[1] * sdot, vd[2] * sdot), (
+            vdd[0] * sdot * sdot + vd[0] * sddot, vdd[1] * sdot * sdot + vd[1] * sddot,
+            vdd[2] * sdot * sdot + vd[2] * sddot)
 
     def _at_rest(self, why: str) -> None:
         v = self.plan.sample_point(min(self._path.s, self.plan.duration))[0]
@@ -408,8 +407,7 @@ class TrajectoryNode(NodeBase, Node):
         self._path.cancel()
 
     def _publish(self, stamp_ns: int, v: Vec, vd: Vec, vdd: Vec) -> None:
-        q, qd, qdd = ik_point(v, vd, vdd)
-        quat, w, dw = terminal_point(q, qd, qdd)
+        quat, w, dw = traj.terminal_point_of_direction(v, vd, vdd)
         data = setpoint_bytes(stamp_ns, quat, w, dw, v, self.params['tool.length'])
         self._pub.publish(data)
         self._last_v = v
