@@ -69,9 +69,9 @@ def joint_command_reason(q: Sequence[float], qd: Sequence[float], qdd: Sequence[
             if abs(qdd[i]) > max_acceleration:
                 return BEYOND_BOUND, (f'actuator_{i + 1} acceleration {qdd[i]:.6g} rad/s^2 '
                                       f'beyond the bound {max_acceleration:.6g} rad/s^2')
-    full = kin.actuator_motion_point((q1, q2), (w1, w2), (a1, a2))
+    # The actuators' IK of the passive joints in closed form (|q1|, |q2| < pi / 2 here).
+    p3, p4, r3, r4, c3, c4 = kin.passive_motion_point(q1, q2, w1, w2, a1, a2)
     tol = CONSISTENCY_TOLERANCE
-    (_, _, p3, p4), (_, _, r3, r4), (_, _, c3, c4) = full
     # Consistent (the common case) at once; else the first joint that is not, in order.
     # (A NaN of the IK compares as consistent either way, as it always did.)
     if (abs(q[2] - p3) <= tol * (1.0 + abs(p3)) and abs(q[3] - p4) <= tol * (1.0 + abs(p4))
@@ -80,6 +80,7 @@ def joint_command_reason(q: Sequence[float], qd: Sequence[float], qdd: Sequence[
             and abs(qdd[2] - c3) <= tol * (1.0 + abs(c3))
             and abs(qdd[3] - c4) <= tol * (1.0 + abs(c4))):
         return None
+    full = ((q1, q2, p3, p4), (w1, w2, r3, r4), (a1, a2, c3, c4))
     for k, got in enumerate((q, qd, qdd)):
         want = full[k]
         if (abs(got[2] - want[2]) > tol * (1.0 + abs(want[2]))
