@@ -143,25 +143,78 @@ def segment_points(seg: Segment, rotations: np.ndarray) -> np.ndarray:
     return np.array([seg.a, seg.b]) @ _rotation(rotations, seg.body).T
 
 
+def body_rotation_values(q: Sequence[float]) -> Tuple[float, ...]:
+    """Return the 36 entries of kin.body_rotations for one q (body, row, column order).
+
+    R_p1 = Ry(-q1), R_p2 = Rx(q2), R_t = R_p1 Rx(th3), R_d = R_p2 Ry(-th4), multiplied out.
+    """
+    q1, q2, q3, q4 = (float(x) for x in q)
+    c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
+    c3, s3, c4, s4 = math.cos(q3), math.sin(q3), math.cos(q4), math.sin(q4)
+    return (c1, 0.0, -s1, 0.0, 1.0, 0.0, s1, 0.0, c1,
+            1.0, 0.0, 0.0, 0.0, c2, -s2, 0.0, s2, c2,
+            c1, -s1 * s3, -s1 * c3, 0.0, c3, -s3, s1, c1 * s3, c1 * c3,
+            c4, 0.0, -s4, -s2 * s4, c2, -s2 * c4, c2 * s4, s2, c2 * c4)
+
+
+class Mechanism:
+    """The drawn shapes of one wrist, placed for any joint angles by `pose`.
+
+    Every body-frame point (arc samples, the segment the body carries, its centre of mass,
+    the tool axis -z) is stacked once, so a pose is one batched product.
+    """
+
+    def __init__(self, tool_length: float, coms: Dict[str, Sequence[float]] = None,
+                 arc_points: int = 17) -> None:
+        """Stack the shapes for `tool_length` [m], optional centres of mass (body frames)."""
+        self.tool_length = float(tool_length)
+        self.arc_points = n = int(arc_points)
+        self.coms = {b: np.asarray(c, dtype=float) for b, c in (coms or {}).items()}
+        unknown = set(self.coms) - set(BODY_INDEX)
+        if unknown:
+            raise ValueError(f'centres of mass of unknown bodies {sorted(unknown)}')
+        tool = tool_segment(self.tool_length)
+        # Each body carries one segment: a pin, or the tool.
+        self.segments = {seg.body: seg for seg in PINS + (tool,)}
+        local = np.zeros((len(kin.BODY_NAMES), n + 4, 3))
+        for i, body in enumerate(kin.BODY_NAMES):
+            seg = self.segments[body]
+            local[i, :n] = ARC_OF[body].points(n)
+            local[i, n:n + 2] = seg.a, seg.b
+            if body in self.coms:
+                local[i, n + 2] = self.coms[body]
+            local[i, n + 3] = MINUS_Z
+        self._local = local
+        self.housings = {seg.name: segment_points(seg, None) for seg in HOUSINGS}
+        for ends in self.housings.values():
+            ends.setflags(write=False)  # shared by every pose
+
+    def pose(self, q: Sequence[float]) -> MechanismPose:
+        """Place every shape for joint angles q = (q1, q2, th3, th4) [rad]."""
+        n = self.arc_points
+        rot = np.array(body_rotation_values(q)).reshape(4, 3, 3)
+        # Rows of local @ R^T are R p: every point of every body at once.
+        world = np.matmul(self._local, rot.transpose(0, 2, 1))
+        ends = {body: world[i, n:n + 2] for i, body in enumerate(kin.BODY_NAMES)}
+        terminal, distal = BODY_INDEX['terminal'], BODY_INDEX['distal']
+        return MechanismPose(
+            tuple(float(x) for x in q), rot,
+            {body: world[i, :n] for i, body in enumerate(kin.BODY_NAMES)},
+            {seg.name: ends[seg.body] for seg in PINS}, self.housings,
+            ends['terminal'], world[terminal, n + 1], world[terminal, n + 3],
+            world[distal, n + 3], {b: world[BODY_INDEX[b], n + 2] for b in self.coms})
+
+
 def mechanism_pose(q: Sequence[float], tool_length: float,
                    coms: Dict[str, Sequence[float]] = None, arc_points: int = 17
                    ) -> MechanismPose:
     """Place every shape for joint angles q = (q1, q2, th3, th4) [rad].
 
     coms: body -> centre of mass in its body frame [m] (WristParameters.bodies), optional.
+    (Mechanism keeps the stacked shapes for many poses of one wrist.)
     """
     q4 = np.asarray(q, dtype=float).reshape(4)
-    rot = kin.body_rotations(q4[None, :])[0]
-    arcs = {arc.body: arc.points(arc_points) @ rot[BODY_INDEX[arc.body]].T for arc in ARCS}
-    pins = {seg.name: segment_points(seg, rot) for seg in PINS}
-    housings = {seg.name: segment_points(seg, rot) for seg in HOUSINGS}
-    tool = segment_points(tool_segment(tool_length), rot)
-    axis = np.array(MINUS_Z)
-    v = rot[BODY_INDEX['terminal']] @ axis
-    return MechanismPose(
-        tuple(float(x) for x in q4), rot, arcs, pins, housings, tool, tool_length * v, v,
-        rot[BODY_INDEX['distal']] @ axis,
-        {b: rot[BODY_INDEX[b]] @ np.asarray(c, dtype=float) for b, c in (coms or {}).items()})
+    return Mechanism(tool_length, coms, arc_points).pose(q4)
 
 
 def workspace_rim(max_tilt: float, length: float, n: int = 48) -> np.ndarray:
@@ -203,31 +256,39 @@ class TipTrail:
         if not (math.isfinite(duration) and duration >= 0.0):
             raise ValueError(f'trail duration must be finite and >= 0, got {duration}')
         self.duration = float(duration)
-        self._points: Deque[Tuple[float, np.ndarray]] = deque(maxlen=max(1, int(max_points)))
+        # (t, x, y, z) as plain floats; one array of them is made when asked for.
+        self._points: Deque[Tuple[float, float, float, float]] = deque(
+            maxlen=max(1, int(max_points)))
+        self._array = None  # (n, 4) of _points, until the next add
 
     def add(self, t: float, point: Sequence[float]) -> None:
         """Add the tip at time t [s]; a time before the last restarts the trail (a replay)."""
+        t = float(t)
         if self._points and t < self._points[-1][0]:
             self._points.clear()
-        self._points.append((float(t), np.asarray(point, dtype=float)))
-        while self._points and self._points[0][0] < t - self.duration:
+        x, y, z = point
+        self._points.append((t, float(x), float(y), float(z)))
+        start = t - self.duration
+        while self._points[0][0] < start:
             self._points.popleft()
+        self._array = None
 
     def __len__(self) -> int:
         """Return the number of points held."""
         return len(self._points)
 
+    def _rows(self) -> np.ndarray:
+        if self._array is None:
+            self._array = (np.array(self._points) if self._points else np.zeros((0, 4)))
+        return self._array
+
     def points(self) -> np.ndarray:
         """Return the trail (n, 3), oldest first."""
-        if not self._points:
-            return np.zeros((0, 3))
-        return np.array([p for _, p in self._points])
+        return self._rows()[:, 1:]
 
     def alphas(self, now: float) -> np.ndarray:
         """Opacity (n,) of each point: 1 for a point at `now`, fading to 0 at `duration` old."""
-        if not self._points:
-            return np.zeros(0)
-        age = now - np.array([t for t, _ in self._points])
+        age = now - self._rows()[:, 0]
         if self.duration <= 0.0:
             return np.ones(age.size)
         return np.clip(1.0 - age / self.duration, 0.0, 1.0)

@@ -61,6 +61,29 @@ def test_shapes_sit_on_the_models_joint_axes(v):
         np.testing.assert_allclose(pose.coms[body.name], rot[i] @ body.com, atol=1e-15)
 
 
+def test_plain_body_rotations_and_a_mechanism_of_many_poses():
+    params = default_parameters()
+    coms = {b.name: b.com for b in params.bodies}
+    mechanism = geo.Mechanism(params.tool_length, coms, arc_points=9)
+    rng = np.random.default_rng(12)
+    for q in rng.uniform(-math.pi, math.pi, (50, 4)):
+        rot = kin.body_rotations(q[None, :])[0]
+        np.testing.assert_allclose(np.reshape(geo.body_rotation_values(q), (4, 3, 3)), rot,
+                                   rtol=0.0, atol=1e-15)
+        # One Mechanism for many poses places the shapes as a fresh one does.
+        once, fresh = mechanism.pose(q), geo.mechanism_pose(q, params.tool_length, coms, 9)
+        for name in ('arcs', 'pins', 'housings', 'coms'):
+            a, b = getattr(once, name), getattr(fresh, name)
+            assert list(a) == list(b)
+            for key in a:
+                np.testing.assert_array_equal(a[key], b[key])
+        np.testing.assert_allclose(once.tool_direction, rot[2] @ (0.0, 0.0, -1.0), atol=1e-15)
+        np.testing.assert_allclose(once.distal_direction, rot[3] @ (0.0, 0.0, -1.0),
+                                   atol=1e-15)
+    with pytest.raises(ValueError, match='unknown bodies'):
+        geo.Mechanism(0.15, {'elbow': (0.0, 0.0, 0.0)})
+
+
 def test_torque_levels_and_the_trail():
     cont, peak = 23.0, 74.0
     assert geo.torque_level(10.0, 10.0, cont, peak) == geo.OK
