@@ -514,16 +514,22 @@ class VisualizationNode(Node):
 
     def joint_states_callback(self, data: bytes) -> None:
         """Keep the newest state and feed the RMS windows (set-point time)."""
-        reason, stamp, q, effort = read_joint_state(data)
-        if reason is not None:
-            self.rejected += 1
-            self.get_logger().warning(f'joint_states refused: {reason}',
-                                      throttle_duration_sec=1.0)
-            return
+        f = JOINT_STATE_LAYOUT.unpack(data)
+        # The 1 kHz common case inline: the layout's bytes, finite angles (x - x is 0).
+        if f is not None and (f[2] - f[2]) + (f[3] - f[3]) + (f[4] - f[4]) \
+                + (f[5] - f[5]) == 0.0:
+            stamp, q, effort = f[0:2], f[2:6], f[10:12]
+        else:
+            reason, stamp, q, effort = read_joint_state(data)
+            if reason is not None:
+                self.rejected += 1
+                self.get_logger().warning(f'joint_states refused: {reason}',
+                                          throttle_duration_sec=1.0)
+                return
         t = stamp[0] + stamp[1] * 1e-9
-        for i, tau in enumerate(effort):
-            if math.isfinite(tau):
-                self.rms[i].add(t, tau)
+        for rms, tau in zip(self.rms, effort):
+            if tau - tau == 0.0:  # finite
+                rms.add(t, tau)
         self._latest = (stamp, q, effort)
 
     def levels(self, effort: Sequence[float]) -> List[int]:
