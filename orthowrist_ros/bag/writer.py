@@ -9,13 +9,22 @@ Durability: a chunk is closed when it exceeds `chunk_size` bytes or when `flush_
 seconds have passed since the last flush (checked on every write and by `tick()`); a flush
 writes the chunk and its message indexes and fsyncs the file. After a crash the file is readable
 up to its last complete chunk, so at most `flush_interval` s (or one chunk) of data is lost.
+
+With `background=True` a writer thread owns the mcap Writer and the file: `write()` and
+`add_topic()` only append to a bounded queue (never blocking; a message that finds the queue
+full is dropped and counted in `dropped`), and the thread adds the queued messages every
+`POLL_S` s, closes chunks, flushes and fsyncs as above, and on `close()` writes the metadata
+record and the summary. A crash then also loses what is still queued (at most `POLL_S` s when
+the thread keeps up). A write error stops the thread; the next `write()` or `tick()` raises it.
 """
 
 import os
+import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Dict, Optional, Union
+from typing import Any, Callable, Deque, Dict, Optional, Tuple, Union
 
 import yaml
 from mcap.writer import CompressionType, Writer
@@ -28,6 +37,12 @@ METADATA_VERSION = 9
 ROS_DISTRO = 'jazzy'
 _COMPRESSION = {'none': CompressionType.NONE, 'lz4': CompressionType.LZ4,
                 'zstd': CompressionType.ZSTD}
+# Seconds between two looks of the writer thread at its queue.
+POLL_S = 0.01
+# Queue items: (channel_id, data, log_time_ns, publish_time_ns) for a message; channel id 0
+# marks a call (0, function, args, expected result) that must run in order with the messages.
+_CALL = 0
+_Item = Tuple[Any, Any, Any, Any]
 
 
 class BagWriteError(OSError):
@@ -60,7 +75,8 @@ class Rosbag2McapWriter:
 
     def __init__(self, path: Union[str, Path], chunk_size: int = 1024 * 1024,
                  flush_interval: float = 0.5, compression: str = 'zstd',
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, background: bool = False,
+                 queue_size: int = 100_000, close_timeout: float = 10.0) -> None:
         """
         Open `path` (truncating it) and write the MCAP header; fsync it at once.
 
@@ -70,6 +86,9 @@ class Rosbag2McapWriter:
             fsynced; 0 flushes after every message.
         :param compression: chunk compression, 'zstd', 'lz4' or 'none'.
         :param clock: monotonic clock in seconds used for the flush interval.
+        :param background: write from a thread of its own (see the module docstring).
+        :param queue_size: with `background`, messages the queue holds at most.
+        :param close_timeout: with `background`, seconds `close()` waits for the thread.
         :raises BagWriteError: the file cannot be created or written.
         """
         if chunk_size <= 0:
@@ -78,8 +97,12 @@ class Rosbag2McapWriter:
             raise ValueError(f'flush_interval must be >= 0 s, got {flush_interval}')
         if compression not in _COMPRESSION:
             raise ValueError(f'compression must be one of {sorted(_COMPRESSION)}')
+        if queue_size <= 0:
+            raise ValueError(f'queue_size must be positive, got {queue_size}')
         self.path = Path(path)
         self.flush_interval = float(flush_interval)
+        self.queue_size = int(queue_size)
+        self.close_timeout = float(close_timeout)
         self._clock = clock
         self._topics: Dict[str, TopicRecord] = {}
         self._by_channel: Dict[int, TopicRecord] = {}
@@ -87,6 +110,14 @@ class Rosbag2McapWriter:
         self._span = _Span()
         self._closed = False
         self._failed: Optional[BaseException] = None
+        self._error: Optional[BagWriteError] = None
+        self._queue: Deque[_Item] = deque()
+        self._accepted = 0
+        self._dropped = 0
+        self._unflushed = False
+        self._thread: Optional[threading.Thread] = None
+        self._stop = threading.Event()
+        self._custom_data: Optional[Dict[str, str]] = None
         try:
             self._stream = open(self.path, 'wb')
         except OSError as exc:
@@ -96,24 +127,44 @@ class Rosbag2McapWriter:
                               compression=_COMPRESSION[compression])
         self._guard(self._writer.start, 'ros2', LIBRARY)
         self.flush()
+        if background:
+            self._thread = threading.Thread(target=self._run, name=f'bag writer {self.path.name}',
+                                            daemon=True)
+            self._thread.start()
 
     # -- errors -------------------------------------------------------------------------------
     def _guard(self, func: Callable, *args, **kwargs):
-        if self._failed is not None:
-            raise BagWriteError(f'bag {self.path} is no longer writable: {self._failed}')
-        if self._closed:
-            raise BagWriteError(f'bag {self.path} is closed')
+        self._check()
         try:
             return func(*args, **kwargs)
         except OSError as exc:
-            self._failed = exc
-            raise BagWriteError(exc.errno, f'writing bag {self.path} failed: {exc.strerror}',
-                                str(self.path)) from None
+            self._set_failed(exc)
+            raise self._error from None
+
+    def _check(self) -> None:
+        if self._error is not None:
+            raise BagWriteError(f'bag {self.path} is no longer writable: {self._failed}')
+        if self._closed:
+            raise BagWriteError(f'bag {self.path} is closed')
+
+    def _set_failed(self, exc: BaseException) -> None:
+        if isinstance(exc, OSError):
+            error = BagWriteError(exc.errno, f'writing bag {self.path} failed: {exc.strerror}',
+                                  str(self.path))
+        else:
+            error = BagWriteError(f'writing bag {self.path} failed: {exc!r}')
+        self._failed = exc
+        self._error = error
 
     @property
     def failed(self) -> Optional[BaseException]:
-        """The OSError that made the bag unwritable, or None."""
+        """The exception (an OSError but for a bug) that made the bag unwritable, or None."""
         return self._failed
+
+    @property
+    def error(self) -> Optional[BagWriteError]:
+        """The BagWriteError naming the file for `failed`, or None."""
+        return self._error
 
     # -- topics and messages ------------------------------------------------------------------
     def add_topic(self, name: str, type_name: str, qos_profiles_yaml: str = '',
@@ -136,32 +187,66 @@ class Rosbag2McapWriter:
         schema_id = self._schemas.get(type_name)
         if schema_id is None:
             text = full_definition(type_name) if definition is None else definition
-            schema_id = self._guard(self._writer.register_schema, type_name, 'ros2msg',
-                                    text.encode('utf-8'))
+            # the mcap Writer numbers schemas and channels 1, 2, ... in registration order
+            schema_id = self._call(len(self._schemas) + 1, self._writer.register_schema,
+                                   type_name, 'ros2msg', text.encode('utf-8'))
             self._schemas[type_name] = schema_id
-        channel_id = self._guard(
-            self._writer.register_channel, name, 'cdr', schema_id,
+        channel_id = self._call(
+            len(self._by_channel) + 1, self._writer.register_channel, name, 'cdr', schema_id,
             {'offered_qos_profiles': qos_profiles_yaml, 'topic_type_hash': type_hash})
         record = TopicRecord(name, type_name, qos_profiles_yaml, type_hash, channel_id)
         self._topics[name] = record
         self._by_channel[channel_id] = record
         return channel_id
 
+    def _call(self, expected: int, func: Callable, *args) -> int:
+        """Run `func(*args)` (returning `expected`) now, or queue it for the thread."""
+        if self._thread is None:
+            got = self._guard(func, *args)
+            if got != expected:
+                raise RuntimeError(f'mcap Writer returned id {got}, expected {expected}')
+            return got
+        self._check()
+        # never dropped: the messages after it need it
+        self._queue.append((_CALL, func, args, expected))
+        return expected
+
     def write(self, channel_id: int, data: bytes, log_time_ns: int,
-              publish_time_ns: Optional[int] = None) -> None:
+              publish_time_ns: Optional[int] = None) -> bool:
         """
-        Append one serialised message.
+        Append one serialised message (with `background`: queue it).
 
         :param channel_id: from `add_topic`.
         :param data: CDR bytes.
         :param log_time_ns: receive time in ns.
         :param publish_time_ns: header stamp in ns; the receive time when None.
+        :returns: False when the queue was full and the message dropped (counted in `dropped`).
         :raises BagWriteError: the file cannot be written (the message is not counted).
         """
+        if channel_id not in self._by_channel:
+            raise KeyError(f'no channel {channel_id} in bag {self.path}')
+        if self._thread is None:
+            self._guard(self._add, (channel_id, data, log_time_ns, publish_time_ns))
+            if self._clock() - self._last_flush >= self.flush_interval:
+                self.flush()
+            return True
+        if self._error is not None or self._closed:
+            self._check()
+        queue = self._queue
+        if len(queue) >= self.queue_size:
+            self._dropped += 1
+            return False
+        queue.append((channel_id, data, log_time_ns, publish_time_ns))
+        self._accepted += 1
+        return True
+
+    def _add(self, item: _Item) -> None:
+        channel_id, data, log_time_ns, publish_time_ns = item
         record = self._by_channel[channel_id]
-        self._guard(self._writer.add_message, channel_id, log_time_ns, data,
-                    log_time_ns if publish_time_ns is None else publish_time_ns,
-                    record.written)
+        self._writer.add_message(channel_id, log_time_ns, data,
+                                 log_time_ns if publish_time_ns is None else publish_time_ns,
+                                 record.written)
+        self._unflushed = True
         record.written += 1
         if record.first_ns is None or log_time_ns < record.first_ns:
             record.first_ns = log_time_ns
@@ -173,20 +258,88 @@ class Rosbag2McapWriter:
             span.first_ns = log_time_ns
         if span.last_ns is None or log_time_ns > span.last_ns:
             span.last_ns = log_time_ns
-        if self._clock() - self._last_flush >= self.flush_interval:
-            self.flush()
 
     def tick(self) -> None:
-        """Flush if `flush_interval` s have passed since the last flush (call periodically)."""
-        if not self._closed and self._failed is None \
+        """
+        Flush if `flush_interval` s have passed since the last flush (call periodically).
+
+        With `background` the thread flushes by itself; this only reports its failure.
+
+        :raises BagWriteError: the bag is no longer writable.
+        """
+        if self._error is not None:
+            self._check()
+        if self._thread is None and not self._closed \
                 and self._clock() - self._last_flush >= self.flush_interval:
             self.flush()
 
     def flush(self) -> None:
-        """Close the open chunk, write it with its message indexes and fsync the file."""
+        """Close the open chunk, write it with its message indexes and fsync the file.
+
+        With `background` the thread does it at its next look at the queue.
+        """
+        if self._thread is not None:
+            self._check()
+            self._last_flush = float('-inf')
+            return
+        self._flush_now()
+
+    def _flush_now(self) -> None:
         self._guard(self._writer.flush)
         self._guard(os.fsync, self._stream.fileno())
+        self._unflushed = False
         self._last_flush = self._clock()
+
+    # -- the writer thread --------------------------------------------------------------------
+    def _run(self) -> None:
+        """Add what is queued every POLL_S s, flush every flush_interval s; finish on close."""
+        queue, add, clock = self._queue, self._add, self._clock
+        try:
+            while True:
+                stopping = self._stop.wait(POLL_S)
+                while True:
+                    try:
+                        item = queue.popleft()
+                    except IndexError:
+                        break
+                    if item[0] == _CALL:
+                        _, func, args, expected = item
+                        got = func(*args)
+                        if got != expected:
+                            raise RuntimeError(f'mcap Writer returned id {got}, '
+                                               f'expected {expected}')
+                    else:
+                        add(item)
+                    if clock() - self._last_flush >= self.flush_interval:
+                        self._sync()
+                if stopping:
+                    self._finish()
+                    return
+                if clock() - self._last_flush >= self.flush_interval:
+                    self._sync()
+        except BaseException as exc:  # reported by write(), tick() and close()
+            self._set_failed(exc)
+        finally:
+            try:
+                self._stream.close()
+            except OSError:
+                pass
+
+    def _sync(self) -> None:
+        """Flush and fsync in the thread (the file only when something was added)."""
+        if self._unflushed:
+            self._writer.flush()
+            os.fsync(self._stream.fileno())
+            self._unflushed = False
+        self._last_flush = self._clock()
+
+    def _finish(self) -> None:
+        text = yaml.safe_dump(self.bagfile_information(self._custom_data),
+                              default_flow_style=False, sort_keys=False)
+        self._writer.add_metadata('rosbag2', {'serialized_metadata': text})
+        self._writer.finish()
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
 
     # -- summary ------------------------------------------------------------------------------
     @property
@@ -198,6 +351,26 @@ class Rosbag2McapWriter:
     def message_count(self) -> int:
         """Messages written so far."""
         return self._span.count
+
+    @property
+    def accepted(self) -> int:
+        """Messages `write()` took (with `background`: queued, written or not)."""
+        return self._span.count if self._thread is None else self._accepted
+
+    @property
+    def running(self) -> bool:
+        """Whether the writer thread is alive (messages queued may still be written)."""
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def pending(self) -> int:
+        """Messages queued and not written yet; 0 once the thread ended (or without one)."""
+        return max(self._accepted - self._span.count, 0) if self.running else 0
+
+    @property
+    def dropped(self) -> int:
+        """Messages `write()` dropped because the queue was full."""
+        return self._dropped
 
     def counts(self) -> Dict[str, int]:
         """Messages written per topic."""
@@ -243,9 +416,28 @@ class Rosbag2McapWriter:
         """
         Write the rosbag2 metadata record and the summary, fsync and close; idempotent.
 
-        After a write failure only the file handle is closed: what was flushed stays readable.
+        With `background` the thread writes what is queued first; close waits for it at most
+        `close_timeout` s. After a write failure only the file handle is closed: what was
+        flushed stays readable.
+
+        :raises BagWriteError: the end could not be written, or the thread did not finish.
         """
         if self._closed:
+            return
+        if self._thread is not None:
+            failed_before = self._error is not None
+            self._custom_data = custom_data
+            self._closed = True
+            self._stop.set()
+            self._thread.join(self.close_timeout)
+            if self._thread.is_alive():
+                # the thread still owns the file: leave it to the thread (a daemon)
+                self._set_failed(TimeoutError(
+                    f'the writer thread did not finish within {self.close_timeout:g} s, '
+                    f'{self._accepted - self._span.count} queued messages not written'))
+                raise self._error
+            if self._error is not None and not failed_before:
+                raise self._error
             return
         try:
             if self._failed is None:

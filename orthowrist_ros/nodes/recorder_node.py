@@ -3,9 +3,12 @@
 Topics are discovered every `discovery_period` s (so topics appearing later are recorded too),
 subscribed with raw=True and a QoS compatible with all their publishers, and written with
 log_time = receive time (node clock, ns) and publish_time = header stamp (or receive time).
-The open chunk is closed, written and fsynced every `flush_interval` s, which bounds what a
-kill -9 loses. Counts received and written per topic are logged on close, published on
-/diagnostics and stored in the bag's rosbag2 custom_data (`orthowrist.received`).
+The callbacks only queue the messages: a writer thread (Rosbag2McapWriter with `background`)
+adds them to the bag, and closes, writes and fsyncs the open chunk every `flush_interval` s,
+which bounds what a kill -9 loses (that, the queue of the last `POLL_S` s and one chunk).
+A write error in the thread stops the recording at the next message or tick (<= 0.1 s).
+Counts received and written per topic are logged on close, published on /diagnostics and
+stored in the bag's rosbag2 custom_data (`orthowrist.received`).
 """
 
 import datetime
@@ -28,6 +31,10 @@ from orthowrist_ros.nodes.parameters import descriptor, Spec
 
 # Messages taken per subscription callback before the executor runs other callbacks.
 _DRAIN = 2000
+# Messages the writer thread's queue holds (about 25 s of the 1 kHz pipeline's four topics).
+WRITE_QUEUE = 100_000
+# Seconds close() waits for the writer thread before reporting it stuck.
+CLOSE_TIMEOUT = 10.0
 
 
 def subscription_qos(offered: List[QoSProfile], depth: int) -> QoSProfile:
@@ -100,7 +107,8 @@ class RecorderNode(Node):
                                            f'for {self.path}: {exc.strerror}') from None
         self.writer = Rosbag2McapWriter(self.path, chunk_size=chunk_size,
                                         flush_interval=flush_interval,
-                                        compression=self.compression)
+                                        compression=self.compression, background=True,
+                                        queue_size=WRITE_QUEUE, close_timeout=CLOSE_TIMEOUT)
         self.received: Dict[str, int] = {}
         # The first header stamp per topic: against the source's first (trajectory_node's
         # `first_stamp_ns`), what the recording missed before its subscription matched.
@@ -183,7 +191,10 @@ class RecorderNode(Node):
             if name not in first and stamp is not None:
                 first[name] = stamp
             try:
-                writer.write(channel, data, clock.now().nanoseconds, stamp or None)
+                if not writer.write(channel, data, clock.now().nanoseconds, stamp or None):
+                    self.get_logger().warning(
+                        f'write queue full ({writer.queue_size} messages): dropping messages',
+                        throttle_duration_sec=5.0)
             except BagWriteError as exc:
                 self._fail(exc)
                 return False
@@ -203,6 +214,7 @@ class RecorderNode(Node):
         return on_message
 
     def _tick(self) -> None:
+        # also how a failure of the writer thread reaches the node when no message arrives
         if self.failed is None:
             try:
                 self.writer.tick()
@@ -221,19 +233,28 @@ class RecorderNode(Node):
     def summary(self) -> dict:
         """Count per topic: {path, topics: {name: {type, received, written}}, lost, error}.
 
-        Also `first_stamp_ns`: the first header stamp received per topic (those with one).
+        Also `queued` (handed to the writer thread, not written yet), `dropped` (the queue was
+        full; part of `lost`) and `first_stamp_ns`: the first header stamp received per topic
+        (those with one).
         """
-        written = self.writer.counts()
+        writer = self.writer
+        # while the thread runs, what it took is not lost; once it ended, what it did not write
+        running, accepted = writer.running, writer.accepted
+        written = writer.counts()
         topics = {
             name: {'type': rec.type_name, 'received': self.received.get(name, 0),
                    'written': written.get(name, 0)}
-            for name, rec in self.writer.topics.items()
+            for name, rec in writer.topics.items()
         }
+        received = sum(t['received'] for t in topics.values())
+        total = sum(t['written'] for t in topics.values())
+        kept = accepted if running else total
         return {
             'path': str(self.path), 'topics': topics,
-            'received': sum(t['received'] for t in topics.values()),
-            'written': sum(t['written'] for t in topics.values()),
-            'lost': sum(t['received'] - t['written'] for t in topics.values()),
+            'received': received, 'written': total,
+            'queued': max(accepted - total, 0) if running else 0,
+            'dropped': writer.dropped,
+            'lost': received - kept,
             'unrecordable': dict(self.unrecordable),
             'first_stamp_ns': dict(self.first_stamp_ns),
             'error': str(self.failed) if self.failed else None,
@@ -263,17 +284,23 @@ class RecorderNode(Node):
         for sub in self._recorded.values():
             self.destroy_subscription(sub)
         self._recorded.clear()
+        if self.writer.closed:
+            return self.summary()
+        received = {n: self.received.get(n, 0) for n in self.writer.topics}
+        error = None
+        try:
+            # waits for the writer thread (at most CLOSE_TIMEOUT s)
+            self.writer.close(custom_data={'orthowrist.received': json.dumps(received)})
+        except BagWriteError as exc:
+            self.failed = self.failed or exc
+            error = exc
         result = self.summary()
-        if not self.writer.closed:
-            received = {n: t['received'] for n, t in result['topics'].items()}
-            try:
-                self.writer.close(custom_data={'orthowrist.received': json.dumps(received)})
-            except BagWriteError as exc:
-                self.failed = self.failed or exc
-                result['error'] = str(exc)
-            self.get_logger().info(
-                f"closed {self.path}: {result['written']} of {result['received']} received "
-                f"messages written, {result['lost']} lost")
+        if error is not None:
+            result['error'] = str(error)
+            self.get_logger().error(f'closing {self.path} failed: {error}')
+        self.get_logger().info(
+            f"closed {self.path}: {result['written']} of {result['received']} received "
+            f"messages written, {result['lost']} lost")
         return result
 
 
