@@ -19,6 +19,7 @@ the thread keeps up). A write error stops the thread; the next `write()` or `tic
 """
 
 import os
+import struct
 import threading
 import time
 from collections import deque
@@ -27,6 +28,9 @@ from pathlib import Path
 from typing import Any, Callable, Deque, Dict, Optional, Tuple, Union
 
 import yaml
+from mcap._chunk_builder import ChunkBuilder
+from mcap.opcode import Opcode
+from mcap.records import Message, MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from . import qos as qos_yaml
@@ -43,6 +47,56 @@ POLL_S = 0.01
 # marks a call (0, function, args, expected result) that must run in order with the messages.
 _CALL = 0
 _Item = Tuple[Any, Any, Any, Any]
+
+
+# A Message record up to its data: opcode, length, channel id, sequence, log and publish time.
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')
+# The same up to the record list of a MessageIndex record: opcode, length, channel id, length.
+_INDEX_HEAD = struct.Struct('<BQHI')
+
+
+class _MessageIndex(MessageIndex):
+    """MessageIndex writing its records with one struct.pack (mcap's: two calls per message)."""
+
+    def write(self, stream) -> None:
+        flat = [value for record in self.records for value in record]
+        stream.write(_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + 8 * len(flat), self.channel_id,
+                                      8 * len(flat)))
+        stream.write(struct.pack(f'<{len(flat)}Q', *flat))
+
+
+class _ChunkBuilder(ChunkBuilder):
+    """mcap's ChunkBuilder writing the same bytes with fewer Python calls per message.
+
+    It also makes the writer thread hold the GIL for shorter stretches.
+    """
+
+    def add_message(self, message: Message) -> None:
+        log_time = message.log_time
+        if self.num_messages == 0:
+            self.message_start_time = log_time
+        elif log_time < self.message_start_time:
+            self.message_start_time = log_time
+        if log_time > self.message_end_time:
+            self.message_end_time = log_time
+        index = self.message_indices.get(message.channel_id)
+        if index is None:
+            index = self.message_indices[message.channel_id] = _MessageIndex(
+                channel_id=message.channel_id, records=[])
+        buffer = self.record_writer._buffer
+        index.records.append((log_time, buffer.tell()))
+        self.num_messages += 1
+        data = message.data
+        buffer.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), message.channel_id,
+                                        message.sequence, log_time, message.publish_time))
+        buffer.write(data)
+
+
+def _speed_up(writer: Writer) -> None:
+    """Give `writer` the faster chunk builder (when this mcap version has the one replaced)."""
+    if type(getattr(writer, '_Writer__chunk_builder', None)) is ChunkBuilder \
+            and hasattr(ChunkBuilder(), 'record_writer'):
+        writer._Writer__chunk_builder = _ChunkBuilder()
 
 
 class BagWriteError(OSError):
@@ -125,6 +179,7 @@ class Rosbag2McapWriter:
                                 str(self.path)) from None
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=_COMPRESSION[compression])
+        _speed_up(self._writer)
         self._guard(self._writer.start, 'ros2', LIBRARY)
         self.flush()
         if background:
@@ -148,11 +203,12 @@ class Rosbag2McapWriter:
             raise BagWriteError(f'bag {self.path} is closed')
 
     def _set_failed(self, exc: BaseException) -> None:
-        if isinstance(exc, OSError):
+        if isinstance(exc, OSError) and exc.errno is not None:
             error = BagWriteError(exc.errno, f'writing bag {self.path} failed: {exc.strerror}',
                                   str(self.path))
         else:
-            error = BagWriteError(f'writing bag {self.path} failed: {exc!r}')
+            detail = exc if isinstance(exc, OSError) else repr(exc)
+            error = BagWriteError(f'writing bag {self.path} failed: {detail}')
         self._failed = exc
         self._error = error
 

@@ -93,13 +93,13 @@ def _stamp(msg):
     return None if header is None else header.stamp.sec * 10 ** 9 + header.stamp.nanosec
 
 
-@pytest.fixture
-def recorded(tmp_path: Path):
+@pytest.fixture(params=[False, True], ids=['inline', 'background'])
+def recorded(tmp_path: Path, request):
     """Write messages with rclpy's CDR; return (path, [(topic, type, msg, log_ns, cdr)])."""
     path = tmp_path / 'run.mcap'
     written = []
     profiles = qos.dump_profiles([qos.default_profile('reliable', 'volatile', 10)])
-    with Rosbag2McapWriter(path, chunk_size=2048) as writer:
+    with Rosbag2McapWriter(path, chunk_size=2048, background=request.param) as writer:
         channels = {}
         for n, (topic, type_name, msg) in enumerate(_messages()):
             if topic not in channels:
@@ -109,7 +109,9 @@ def recorded(tmp_path: Path):
             data = serialize_message(msg)
             writer.write(channels[topic], data, log_ns, stamp if stamp else None)
             written.append((topic, type_name, msg, log_ns, data))
-        assert writer.counts()['/joint_states'] == 5
+        if not request.param:
+            assert writer.counts()['/joint_states'] == 5
+    assert writer.counts()['/joint_states'] == 5
     return path, written
 
 
