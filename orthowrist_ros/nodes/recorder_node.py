@@ -14,9 +14,11 @@ stored in the bag's rosbag2 custom_data (`orthowrist.received`).
 import datetime
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
@@ -117,6 +119,7 @@ class RecorderNode(Node):
         self.failed: Optional[BaseException] = None
         self._recorded: Dict[str, Any] = {}
         self._clock = self.get_clock()
+        self._now_ns = self._clock_now_ns()
         self.get_logger().info(f'recording to {self.path}')
 
         self._diag_pub = None
@@ -127,6 +130,7 @@ class RecorderNode(Node):
             pass
         self.create_timer(self.discovery_period, self.discover)
         self.create_timer(max(min(flush_interval / 2.0, 0.1), 0.01), self._tick)
+        self.add_post_set_parameters_callback(lambda _: self._refresh_clock())
         self.create_timer(1.0, self.publish_diagnostics)
         self.discover()
 
@@ -180,8 +184,7 @@ class RecorderNode(Node):
         Up to `_DRAIN` messages are taken: one executor wake-up per burst instead of per
         message.
         """
-        writer, clock, received, first = (self.writer, self._clock, self.received,
-                                          self.first_stamp_ns)
+        writer, received, first = self.writer, self.received, self.first_stamp_ns
 
         def record(data: bytes) -> bool:
             received[name] += 1
@@ -191,7 +194,7 @@ class RecorderNode(Node):
             if name not in first and stamp is not None:
                 first[name] = stamp
             try:
-                if not writer.write(channel, data, clock.now().nanoseconds, stamp or None):
+                if not writer.write(channel, data, self._now_ns(), stamp or None):
                     self.get_logger().warning(
                         f'write queue full ({writer.queue_size} messages): dropping messages',
                         throttle_duration_sec=5.0)
@@ -213,7 +216,19 @@ class RecorderNode(Node):
 
         return on_message
 
+    def _clock_now_ns(self):
+        """Return the receive-time function: time.time_ns unless ROS time (sim time) is on."""
+        clock = self._clock
+        if clock.clock_type == ClockType.ROS_TIME and not clock.ros_time_is_active:
+            # what the ROS clock returns then (the system clock), without its Time objects
+            return time.time_ns
+        return lambda: clock.now().nanoseconds
+
+    def _refresh_clock(self) -> None:
+        self._now_ns = self._clock_now_ns()
+
     def _tick(self) -> None:
+        self._refresh_clock()  # use_sim_time may have changed
         # also how a failure of the writer thread reaches the node when no message arrives
         if self.failed is None:
             try:

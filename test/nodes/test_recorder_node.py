@@ -231,3 +231,57 @@ def test_unwritable_output_subprocess_exits_with_the_path(domain_id, tmp_path):
             proc.communicate(timeout=10)
     assert proc.returncode == 1
     assert str(blocker / 'x') in stderr
+
+
+def test_receive_time_follows_use_sim_time(ros_context, tmp_path):
+    from rclpy.parameter import Parameter
+
+    recorder = _recorder(ros_context, tmp_path, use_sim_time=True)
+    try:
+        assert recorder._now_ns is not time.time_ns  # the ROS clock (its /clock time)
+        recorder.set_parameters([Parameter('use_sim_time', value=False)])
+        assert recorder._now_ns is time.time_ns  # what the ROS clock gives without sim time
+        recorder.close()
+    finally:
+        recorder.destroy_node()
+
+
+def test_write_error_in_the_writer_thread_stops_the_recording(ros_context, tmp_path, spin,
+                                                              monkeypatch):
+    import errno
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from orthowrist_ros.bag import writer as writer_module
+
+    recorder = _recorder(ros_context, tmp_path, flush_interval=0.05, topics=['/joint_states'])
+    source = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        pub = source.create_publisher(JointState, 'joint_states', 100)
+        assert spin(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+        for i in range(20):
+            pub.publish(_joint_state(i))
+        assert spin(executor, lambda: recorder.writer.message_count == 20, 10.0)
+
+        def full(fd):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        monkeypatch.setattr(writer_module.os, 'fsync', full)
+        pub.publish(_joint_state(20))
+        # reported through the tick timer even when no further message arrives
+        assert spin(executor, lambda: recorder.failed is not None, 10.0)
+        monkeypatch.undo()
+        result = recorder.close()
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        recorder.destroy_node()
+        source.destroy_node()
+    assert 'No space left' in result['error'] and str(tmp_path / 'r.mcap') in result['error']
+    assert result['received'] == 21 and 20 <= result['written'] <= 21
+    assert result['lost'] == result['received'] - result['written'] and result['queued'] == 0
+    got = [m for m in BagReader(tmp_path / 'r.mcap').messages()]
+    assert [m.publish_time_ns for m in got[:20]] == [(1000 + i) * 10 ** 9 + 17 for i in range(20)]
