@@ -43,6 +43,11 @@ _COMPRESSION = {'none': CompressionType.NONE, 'lz4': CompressionType.LZ4,
                 'zstd': CompressionType.ZSTD}
 # Seconds between two looks of the writer thread at its queue.
 POLL_S = 0.01
+# Queue items the thread adds before it pauses for _PAUSE_S: a waiting executor thread takes
+# the GIL then, instead of after the interpreter's switch interval (5 ms) when the thread has
+# a backlog to write (64 items are ~0.15 ms of Python).
+_BATCH = 64
+_PAUSE_S = 0.0001
 # Queue items: (channel_id, data, log_time_ns, publish_time_ns) for a message; channel id 0
 # marks a call (0, function, args, expected result) that must run in order with the messages.
 _CALL = 0
@@ -353,11 +358,16 @@ class Rosbag2McapWriter:
         try:
             while True:
                 stopping = self._stop.wait(POLL_S)
+                batch = 0
                 while True:
                     try:
                         item = queue.popleft()
                     except IndexError:
                         break
+                    batch += 1
+                    if batch == _BATCH:
+                        batch = 0
+                        time.sleep(_PAUSE_S)
                     if item[0] == _CALL:
                         _, func, args, expected = item
                         got = func(*args)
