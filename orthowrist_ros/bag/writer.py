@@ -16,6 +16,8 @@ full is dropped and counted in `dropped`), and the thread adds the queued messag
 `POLL_S` s, closes chunks, flushes and fsyncs as above, and on `close()` writes the metadata
 record and the summary. A crash then also loses what is still queued (at most `POLL_S` s when
 the thread keeps up). A write error stops the thread; the next `write()` or `tick()` raises it.
+`close()` waits at most `close_timeout` s for the thread and raises BagWriteError if it is
+still running (stuck in a write or an fsync); the thread, a daemon, then keeps the file.
 """
 
 import os
