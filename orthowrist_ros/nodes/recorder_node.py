@@ -3,17 +3,22 @@
 Topics are discovered every `discovery_period` s (so topics appearing later are recorded too),
 subscribed with raw=True and a QoS compatible with all their publishers, and written with
 log_time = receive time (node clock, ns) and publish_time = header stamp (or receive time).
-The open chunk is closed, written and fsynced every `flush_interval` s, which bounds what a
-kill -9 loses. Counts received and written per topic are logged on close, published on
-/diagnostics and stored in the bag's rosbag2 custom_data (`orthowrist.received`).
+The callbacks only queue the messages: a writer thread (Rosbag2McapWriter with `background`)
+adds them to the bag, and closes, writes and fsyncs the open chunk every `flush_interval` s,
+which bounds what a kill -9 loses (that, the queue of the last `POLL_S` s and one chunk).
+A write error in the thread stops the recording at the next message or tick (<= 0.1 s).
+Counts received and written per topic are logged on close, published on /diagnostics and
+stored in the bag's rosbag2 custom_data (`orthowrist.received`).
 """
 
 import datetime
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
@@ -28,6 +33,10 @@ from orthowrist_ros.nodes.parameters import descriptor, Spec
 
 # Messages taken per subscription callback before the executor runs other callbacks.
 _DRAIN = 2000
+# Messages the writer thread's queue holds (about 25 s of the 1 kHz pipeline's four topics).
+WRITE_QUEUE = 100_000
+# Seconds close() waits for the writer thread before reporting it stuck.
+CLOSE_TIMEOUT = 10.0
 
 
 def subscription_qos(offered: List[QoSProfile], depth: int) -> QoSProfile:
@@ -100,7 +109,8 @@ class RecorderNode(Node):
                                            f'for {self.path}: {exc.strerror}') from None
         self.writer = Rosbag2McapWriter(self.path, chunk_size=chunk_size,
                                         flush_interval=flush_interval,
-                                        compression=self.compression)
+                                        compression=self.compression, background=True,
+                                        queue_size=WRITE_QUEUE, close_timeout=CLOSE_TIMEOUT)
         self.received: Dict[str, int] = {}
         # The first header stamp per topic: against the source's first (trajectory_node's
         # `first_stamp_ns`), what the recording missed before its subscription matched.
@@ -109,6 +119,7 @@ class RecorderNode(Node):
         self.failed: Optional[BaseException] = None
         self._recorded: Dict[str, Any] = {}
         self._clock = self.get_clock()
+        self._now_ns = self._clock_now_ns()
         self.get_logger().info(f'recording to {self.path}')
 
         self._diag_pub = None
@@ -119,6 +130,7 @@ class RecorderNode(Node):
             pass
         self.create_timer(self.discovery_period, self.discover)
         self.create_timer(max(min(flush_interval / 2.0, 0.1), 0.01), self._tick)
+        self.add_post_set_parameters_callback(lambda _: self._refresh_clock())
         self.create_timer(1.0, self.publish_diagnostics)
         self.discover()
 
@@ -172,8 +184,7 @@ class RecorderNode(Node):
         Up to `_DRAIN` messages are taken: one executor wake-up per burst instead of per
         message.
         """
-        writer, clock, received, first = (self.writer, self._clock, self.received,
-                                          self.first_stamp_ns)
+        writer, received, first = self.writer, self.received, self.first_stamp_ns
 
         def record(data: bytes) -> bool:
             received[name] += 1
@@ -183,7 +194,10 @@ class RecorderNode(Node):
             if name not in first and stamp is not None:
                 first[name] = stamp
             try:
-                writer.write(channel, data, clock.now().nanoseconds, stamp or None)
+                if not writer.write(channel, data, self._now_ns(), stamp or None):
+                    self.get_logger().warning(
+                        f'write queue full ({writer.queue_size} messages): dropping messages',
+                        throttle_duration_sec=5.0)
             except BagWriteError as exc:
                 self._fail(exc)
                 return False
@@ -202,7 +216,20 @@ class RecorderNode(Node):
 
         return on_message
 
+    def _clock_now_ns(self):
+        """Return the receive-time function: time.time_ns unless ROS time (sim time) is on."""
+        clock = self._clock
+        if clock.clock_type == ClockType.ROS_TIME and not clock.ros_time_is_active:
+            # what the ROS clock returns then (the system clock), without its Time objects
+            return time.time_ns
+        return lambda: clock.now().nanoseconds
+
+    def _refresh_clock(self) -> None:
+        self._now_ns = self._clock_now_ns()
+
     def _tick(self) -> None:
+        self._refresh_clock()  # use_sim_time may have changed
+        # also how a failure of the writer thread reaches the node when no message arrives
         if self.failed is None:
             try:
                 self.writer.tick()
@@ -221,19 +248,28 @@ class RecorderNode(Node):
     def summary(self) -> dict:
         """Count per topic: {path, topics: {name: {type, received, written}}, lost, error}.
 
-        Also `first_stamp_ns`: the first header stamp received per topic (those with one).
+        Also `queued` (handed to the writer thread, not written yet), `dropped` (the queue was
+        full; part of `lost`) and `first_stamp_ns`: the first header stamp received per topic
+        (those with one).
         """
-        written = self.writer.counts()
+        writer = self.writer
+        # while the thread runs, what it took is not lost; once it ended, what it did not write
+        running, accepted = writer.running, writer.accepted
+        written = writer.counts()
         topics = {
             name: {'type': rec.type_name, 'received': self.received.get(name, 0),
                    'written': written.get(name, 0)}
-            for name, rec in self.writer.topics.items()
+            for name, rec in writer.topics.items()
         }
+        received = sum(t['received'] for t in topics.values())
+        total = sum(t['written'] for t in topics.values())
+        kept = accepted if running else total
         return {
             'path': str(self.path), 'topics': topics,
-            'received': sum(t['received'] for t in topics.values()),
-            'written': sum(t['written'] for t in topics.values()),
-            'lost': sum(t['received'] - t['written'] for t in topics.values()),
+            'received': received, 'written': total,
+            'queued': max(accepted - total, 0) if running else 0,
+            'dropped': writer.dropped,
+            'lost': received - kept,
             'unrecordable': dict(self.unrecordable),
             'first_stamp_ns': dict(self.first_stamp_ns),
             'error': str(self.failed) if self.failed else None,
@@ -263,17 +299,23 @@ class RecorderNode(Node):
         for sub in self._recorded.values():
             self.destroy_subscription(sub)
         self._recorded.clear()
+        if self.writer.closed:
+            return self.summary()
+        received = {n: self.received.get(n, 0) for n in self.writer.topics}
+        error = None
+        try:
+            # waits for the writer thread (at most CLOSE_TIMEOUT s)
+            self.writer.close(custom_data={'orthowrist.received': json.dumps(received)})
+        except BagWriteError as exc:
+            self.failed = self.failed or exc
+            error = exc
         result = self.summary()
-        if not self.writer.closed:
-            received = {n: t['received'] for n, t in result['topics'].items()}
-            try:
-                self.writer.close(custom_data={'orthowrist.received': json.dumps(received)})
-            except BagWriteError as exc:
-                self.failed = self.failed or exc
-                result['error'] = str(exc)
-            self.get_logger().info(
-                f"closed {self.path}: {result['written']} of {result['received']} received "
-                f"messages written, {result['lost']} lost")
+        if error is not None:
+            result['error'] = str(error)
+            self.get_logger().error(f'closing {self.path} failed: {error}')
+        self.get_logger().info(
+            f"closed {self.path}: {result['written']} of {result['received']} received "
+            f"messages written, {result['lost']} lost")
         return result
 
 
