@@ -20,6 +20,7 @@ the thread keeps up). A write error stops the thread; the next `write()` or `tic
 still running (stuck in a write or an fsync); the thread, a daemon, then keeps the file.
 """
 
+import operator
 import os
 import struct
 import threading
@@ -54,6 +55,16 @@ _PAUSE_S = 0.0001
 # marks a call (0, function, args, expected result) that must run in order with the messages.
 _CALL = 0
 _Item = Tuple[Any, Any, Any, Any]
+# MCAP times are uint64 ns.
+_U64 = (1 << 64) - 1
+
+
+def _checked_time(value: Any, name: str) -> int:
+    """Return `value` as an int in MCAP's uint64 ns range; ValueError/TypeError otherwise."""
+    value = operator.index(value)
+    if not 0 <= value <= _U64:
+        raise ValueError(f'{name} must be in [0, 2**64) ns, got {value}')
+    return value
 
 
 # A Message record up to its data: opcode, length, channel id, sequence, log and publish time.
@@ -187,8 +198,15 @@ class Rosbag2McapWriter:
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=_COMPRESSION[compression])
         _speed_up(self._writer)
-        self._guard(self._writer.start, 'ros2', LIBRARY)
-        self.flush()
+        try:
+            self._guard(self._writer.start, 'ros2', LIBRARY)
+            self.flush()
+        except BagWriteError:
+            try:
+                self._stream.close()
+            except OSError:
+                pass
+            raise
         if background:
             self._thread = threading.Thread(target=self._run, name=f'bag writer {self.path.name}',
                                             daemon=True)
@@ -285,9 +303,20 @@ class Rosbag2McapWriter:
         :param publish_time_ns: header stamp in ns; the receive time when None.
         :returns: False when the queue was full and the message dropped (counted in `dropped`).
         :raises BagWriteError: the file cannot be written (the message is not counted).
+        :raises ValueError: a time is outside MCAP's uint64 ns (the message is not counted).
+        :raises TypeError: `data` is not bytes-like, or a time is not an integer.
         """
         if channel_id not in self._by_channel:
             raise KeyError(f'no channel {channel_id} in bag {self.path}')
+        # checked here, not in the mcap Writer: there a bad value corrupts the chunk (or, in
+        # the thread, ends the recording)
+        if not (log_time_ns.__class__ is int and 0 <= log_time_ns <= _U64):
+            log_time_ns = _checked_time(log_time_ns, 'log_time_ns')
+        if publish_time_ns is not None and not (
+                publish_time_ns.__class__ is int and 0 <= publish_time_ns <= _U64):
+            publish_time_ns = _checked_time(publish_time_ns, 'publish_time_ns')
+        if data.__class__ is not bytes:
+            data = memoryview(data).tobytes()  # TypeError for a str; a copy of a bytearray
         if self._thread is None:
             self._guard(self._add, (channel_id, data, log_time_ns, publish_time_ns))
             if self._clock() - self._last_flush >= self.flush_interval:
@@ -299,7 +328,17 @@ class Rosbag2McapWriter:
         if len(queue) >= self.queue_size:
             self._dropped += 1
             return False
-        queue.append((channel_id, data, log_time_ns, publish_time_ns))
+        item = (channel_id, data, log_time_ns, publish_time_ns)
+        queue.append(item)
+        if self._closed:
+            # close() (another thread) ran since the check: the thread may have ended without
+            # this message; take it back unless the thread took it
+            try:
+                queue.remove(item)
+            except ValueError:
+                pass
+            else:
+                self._check()
         self._accepted += 1
         return True
 
@@ -349,9 +388,13 @@ class Rosbag2McapWriter:
 
     def _flush_now(self) -> None:
         self._guard(self._writer.flush)
-        self._guard(os.fsync, self._stream.fileno())
+        self._guard(self._fsync)
         self._unflushed = False
         self._last_flush = self._clock()
+
+    def _fsync(self) -> None:
+        # fileno() inside the guard too: its OSError is a write error like fsync's
+        os.fsync(self._stream.fileno())
 
     # -- the writer thread --------------------------------------------------------------------
     def _run(self) -> None:
@@ -514,7 +557,7 @@ class Rosbag2McapWriter:
                 self._guard(self._writer.add_metadata, 'rosbag2', {'serialized_metadata': text})
                 self._guard(self._writer.finish)
                 self._guard(self._stream.flush)
-                self._guard(os.fsync, self._stream.fileno())
+                self._guard(self._fsync)
         finally:
             self._closed = True
             try:

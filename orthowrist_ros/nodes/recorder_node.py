@@ -194,7 +194,9 @@ class RecorderNode(Node):
             if name not in first and stamp is not None:
                 first[name] = stamp
             try:
-                if not writer.write(channel, data, self._now_ns(), stamp or None):
+                # a stamp before 1970 (sec < 0) is not an MCAP time: the receive time then
+                if not writer.write(channel, data, self._now_ns(),
+                                    stamp if stamp is not None and stamp > 0 else None):
                     self.get_logger().warning(
                         f'write queue full ({writer.queue_size} messages): dropping messages',
                         throttle_duration_sec=5.0)

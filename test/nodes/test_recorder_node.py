@@ -285,3 +285,36 @@ def test_write_error_in_the_writer_thread_stops_the_recording(ros_context, tmp_p
     assert result['lost'] == result['received'] - result['written'] and result['queued'] == 0
     got = [m for m in BagReader(tmp_path / 'r.mcap').messages()]
     assert [m.publish_time_ns for m in got[:20]] == [(1000 + i) * 10 ** 9 + 17 for i in range(20)]
+
+
+def test_header_stamp_before_1970_is_recorded_with_receive_time(ros_context, tmp_path, spin):
+    """A negative stamp (sec < 0) is no MCAP time: it used to end the recording."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    recorder = _recorder(ros_context, tmp_path, flush_interval=0.05, topics=['/joint_states'])
+    source = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        pub = source.create_publisher(JointState, 'joint_states', 100)
+        assert spin(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+        early = _joint_state(0)
+        early.header.stamp.sec = -5
+        pub.publish(early)
+        pub.publish(_joint_state(1))
+        assert spin(executor, lambda: recorder.writer.message_count == 2, 10.0)
+        spin(executor, lambda: False, 0.1)  # a tick of the writer thread's report
+        assert recorder.failed is None
+        result = recorder.close()
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        recorder.destroy_node()
+        source.destroy_node()
+    assert result['error'] is None and result['received'] == result['written'] == 2
+    assert result['lost'] == 0
+    got = list(BagReader(tmp_path / 'r.mcap', strict=True).messages())
+    assert got[0].publish_time_ns == got[0].log_time_ns
+    assert got[1].publish_time_ns == 1001 * 10 ** 9 + 17
