@@ -1,5 +1,6 @@
 """recorder_node: records late topics with their QoS, survives kill -9, closes on SIGTERM."""
 
+import contextlib
 import json
 import os
 import signal
@@ -29,6 +30,28 @@ def _joint_state(i: int):
                      velocity=[float(i), -1.0], effort=[0.1, 0.2])
     msg.header.stamp.sec, msg.header.stamp.nanosec = 1000 + i, 17
     return msg
+
+
+@contextlib.contextmanager
+def _recording_joint_states(ros_context, tmp_path, spin):
+    """Yield (recorder of /joint_states, its executor, a publisher matched to it)."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    recorder = _recorder(ros_context, tmp_path, flush_interval=0.05, topics=['/joint_states'])
+    source = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        pub = source.create_publisher(JointState, 'joint_states', 100)
+        assert spin(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+        yield recorder, executor, pub
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        recorder.destroy_node()
+        source.destroy_node()
 
 
 def _recorder(ros_context, tmp_path, **params):
@@ -250,20 +273,9 @@ def test_write_error_in_the_writer_thread_stops_the_recording(ros_context, tmp_p
                                                               monkeypatch):
     import errno
 
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from sensor_msgs.msg import JointState
-
     from orthowrist_ros.bag import writer as writer_module
 
-    recorder = _recorder(ros_context, tmp_path, flush_interval=0.05, topics=['/joint_states'])
-    source = Node('source', context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(recorder)
-    executor.add_node(source)
-    try:
-        pub = source.create_publisher(JointState, 'joint_states', 100)
-        assert spin(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+    with _recording_joint_states(ros_context, tmp_path, spin) as (recorder, executor, pub):
         for i in range(20):
             pub.publish(_joint_state(i))
         assert spin(executor, lambda: recorder.writer.message_count == 20, 10.0)
@@ -276,10 +288,6 @@ def test_write_error_in_the_writer_thread_stops_the_recording(ros_context, tmp_p
         assert spin(executor, lambda: recorder.failed is not None, 10.0)
         monkeypatch.undo()
         result = recorder.close()
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        recorder.destroy_node()
-        source.destroy_node()
     assert 'No space left' in result['error'] and str(tmp_path / 'r.mcap') in result['error']
     assert result['received'] == 21 and 20 <= result['written'] <= 21
     assert result['lost'] == result['received'] - result['written'] and result['queued'] == 0
@@ -289,18 +297,7 @@ def test_write_error_in_the_writer_thread_stops_the_recording(ros_context, tmp_p
 
 def test_header_stamp_before_1970_is_recorded_with_receive_time(ros_context, tmp_path, spin):
     """A negative stamp (sec < 0) is no MCAP time: it used to end the recording."""
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from sensor_msgs.msg import JointState
-
-    recorder = _recorder(ros_context, tmp_path, flush_interval=0.05, topics=['/joint_states'])
-    source = Node('source', context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(recorder)
-    executor.add_node(source)
-    try:
-        pub = source.create_publisher(JointState, 'joint_states', 100)
-        assert spin(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+    with _recording_joint_states(ros_context, tmp_path, spin) as (recorder, executor, pub):
         early = _joint_state(0)
         early.header.stamp.sec = -5
         pub.publish(early)
@@ -309,10 +306,6 @@ def test_header_stamp_before_1970_is_recorded_with_receive_time(ros_context, tmp
         spin(executor, lambda: False, 0.1)  # a tick of the writer thread's report
         assert recorder.failed is None
         result = recorder.close()
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        recorder.destroy_node()
-        source.destroy_node()
     assert result['error'] is None and result['received'] == result['written'] == 2
     assert result['lost'] == 0
     got = list(BagReader(tmp_path / 'r.mcap', strict=True).messages())
