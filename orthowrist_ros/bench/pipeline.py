@@ -189,8 +189,25 @@ def _node_overrides(rate_hz: float, duration_s: float, autostart: bool) -> Dict[
         'trajectory_node': {'trajectory': 'two', 'radius': 0.15, 'gamma': math.radians(45.0),
                             'revolutions': revolutions, 'rate': float(rate_hz),
                             'autostart': autostart},
-        'motor_node': {'rate': float(rate_hz)},
+        # The motor's own tick (without commands) within its range: it follows the commands.
+        'motor_node': {'rate': min(float(rate_hz), _upper('motor_node', 'rate'))},
     }
+
+
+def _upper(node: str, name: str) -> float:
+    # The upper bound of a node parameter, from the node's Spec table.
+    from ..nodes import motor_node, trajectory_node
+    specs = {'motor_node': motor_node.SPECS, 'trajectory_node': trajectory_node.SPECS}[node]
+    return next(spec.upper for spec in specs if spec.name == name)
+
+
+def rate_reason(rate_hz: float) -> Optional[str]:
+    """Why the set-point rate [Hz] cannot be benchmarked (trajectory_node's range), or None."""
+    upper = _upper('trajectory_node', 'rate')
+    if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= upper):
+        return (f'set-point rate {rate_hz:g} Hz is outside trajectory_node rate [1, '
+                f'{upper:g}] Hz')
+    return None
 
 
 def _spin_for(executor, seconds: float, until: Optional[Callable[[], bool]] = None,

@@ -7,6 +7,7 @@ and append it to `_SUITES`. The measuring code lives in orthowrist_ros.analysis.
 import argparse
 import json
 import os
+import sys
 from typing import Any, Callable, Dict, List
 
 from ..model.parameters import default_parameters, load_parameters
@@ -175,10 +176,20 @@ def _domain_of(args: argparse.Namespace) -> int:
 
 
 def _pipeline(args: argparse.Namespace) -> int:
-    from ..bench.pipeline import max_sustained_rate, run_pipeline_bench, sustained
+    from ..bench.pipeline import max_sustained_rate, rate_reason, run_pipeline_bench, sustained
 
+    try:
+        rates = [float(x) for x in args.max_rate.split(',')] if args.max_rate else [args.rate]
+    except ValueError:
+        print(f'bench pipeline: --max-rate {args.max_rate!r}: not a comma-separated list of '
+              'rates [Hz]', file=sys.stderr)
+        return 2
+    for rate in rates:
+        reason = rate_reason(rate)
+        if reason is not None:
+            print(f'bench pipeline: {reason}', file=sys.stderr)
+            return 2
     if args.max_rate:
-        rates = [float(x) for x in args.max_rate.split(',')]
         r = max_sustained_rate(rates, args.duration, args.executor, args.multiprocess,
                                domain_id=_domain_of(args),
                                log=None if args.json else print, realtime=_realtime_of(args))

@@ -1,8 +1,10 @@
 """The pipeline benchmark (bench/pipeline.py) run briefly: modes, the floor, the set-ups."""
 
 import math
+import subprocess
 
 import pytest
+from helpers import ROOT, ros_env
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -65,3 +67,20 @@ def test_pipeline_bench_real_time_set_up_and_recorder_process(domain_id):
     rec = result['recorder']
     assert rec['received'] == rec['written'] > 0 and not rec['error']
     assert rec['pipeline_topics']['/joint_states']['received'] > 0
+
+
+def test_rates_beyond_the_nodes_ranges_are_refused_before_anything_runs(domain_id):
+    from orthowrist_ros.bench.pipeline import _node_overrides, rate_reason
+
+    # The motor's own tick stays within its range while the set-points go faster.
+    assert _node_overrides(2500.0, 1.0, True)['motor_node']['rate'] == 2000.0
+    assert _node_overrides(1000.0, 1.0, True)['motor_node']['rate'] == 1000.0
+    assert rate_reason(2500.0) is None
+    assert '3000 Hz' in rate_reason(3000.0) and 'trajectory_node' in rate_reason(3000.0)
+    assert rate_reason(float('nan')) is not None
+    exe = ROOT / '.venv' / 'bin' / 'orthowrist'
+    for args, what in ((['--max-rate', '1000,3000'], '3000 Hz'), (['--max-rate', '1,x'], "'1,x'"),
+                       (['--rate', '0'], '0 Hz')):
+        proc = subprocess.run([str(exe), 'bench', 'pipeline', '--duration', '1', *args],
+                              capture_output=True, text=True, timeout=60, env=ros_env(domain_id))
+        assert proc.returncode == 2 and what in proc.stderr, proc.stderr
