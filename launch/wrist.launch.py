@@ -10,35 +10,22 @@ keyed `/**/NODE`, so they apply under any namespace. The launch arguments come l
 same way, and win. motor_node configures and activates itself (its `autostart`).
 """
 
-import os
-
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from orthowrist_ros.nodes.launch_args import write_override_file
+from orthowrist_ros.nodes.launch_description import flag, PACKAGE, shared_arguments
 
-PACKAGE = 'orthowrist_ros'
 PIPELINE = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node')
-
-
-def _config(name: str) -> str:
-    return os.path.join(get_package_share_directory(PACKAGE), 'config', name)
-
-
-def _flag(text: str, name: str) -> bool:
-    if text.lower() not in ('true', 'false'):
-        raise ValueError(f'launch argument {name}: expected true or false, got {text!r}')
-    return text.lower() == 'true'
 
 
 def _nodes(context):
     arg = {name: LaunchConfiguration(name).perform(context) for name in (
         'namespace', 'params_file', 'extra_params_file', 'use_sim_time', 'record',
         'trajectory', 'bag_dir')}
-    use_sim_time = _flag(arg['use_sim_time'], 'use_sim_time')
+    use_sim_time = flag(arg['use_sim_time'], 'use_sim_time')
     sections = {f'/**/{name}': {'use_sim_time': use_sim_time} for name in PIPELINE}
     sections['/**/trajectory_node']['trajectory'] = arg['trajectory']
     sections['/**/recorder'] = {'use_sim_time': use_sim_time, 'output_dir': arg['bag_dir']}
@@ -46,7 +33,7 @@ def _nodes(context):
     files.append(write_override_file(sections))
     actions = [Node(package=PACKAGE, executable=name, name=name, namespace=arg['namespace'],
                     parameters=files, output='screen') for name in PIPELINE]
-    if _flag(arg['record'], 'record'):
+    if flag(arg['record'], 'record'):
         actions.append(Node(package=PACKAGE, executable='recorder_node', name='recorder',
                             namespace=arg['namespace'], parameters=files, output='screen'))
     return actions
@@ -54,21 +41,5 @@ def _nodes(context):
 
 def generate_launch_description() -> LaunchDescription:
     """Declare the launch arguments; the nodes are made from their values."""
-    return LaunchDescription([
-        DeclareLaunchArgument('namespace', default_value='',
-                              description='namespace of every node and topic'),
-        DeclareLaunchArgument('params_file', default_value=_config('wrist.yaml'),
-                              description='wrist parameters (interface.md schema)'),
-        DeclareLaunchArgument('extra_params_file', default_value=_config('demo.yaml'),
-                              description="parameter file read after params_file ('': none)"),
-        DeclareLaunchArgument('use_sim_time', default_value='false',
-                              description='every node follows /clock'),
-        DeclareLaunchArgument('record', default_value='true',
-                              description='start the recorder (every topic to an MCAP bag)'),
-        DeclareLaunchArgument('trajectory', default_value='two',
-                              choices=['one', 'two', 'waypoints', 'none'],
-                              description='plan of trajectory_node'),
-        DeclareLaunchArgument('bag_dir', default_value='bags',
-                              description="the recorder's output directory"),
-        OpaqueFunction(function=_nodes),
-    ])
+    return LaunchDescription(shared_arguments('start the recorder (every topic to an MCAP bag)')
+                             + [OpaqueFunction(function=_nodes)])
