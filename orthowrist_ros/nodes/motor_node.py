@@ -167,6 +167,7 @@ class MotorNode(NodeBase, LifecycleNode):
         self.input = InputMonitor(f'{self.get_name()}: torque_commands input',
                                   TORQUE_COMMANDS, self.params.command_timeout)
         self._order = StampOrder(self.params.command_timeout)
+        self._per_message_parameters()
         self.wrench = ToolWrenchInput(self.get_name(), self.params)
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
                                  self.guarded(self.tool_wrench_callback), COMMAND_QOS)
@@ -355,12 +356,19 @@ class MotorNode(NodeBase, LifecycleNode):
     def _load(self, position, velocity) -> Optional[Sequence[float]]:
         # The load's moment about O at the wrist's present tool direction, held over the
         # update (at most a few ms, as the real load changes slowly against it).
-        if self.wrench.value is None or not self.params.plant_wrench:
+        if self.wrench.value is None or not self._plant_wrench:
             return None
         v = forward_motion_point(position, velocity, (0.0, 0.0))[0]
         return self.wrench.moment(v, self.wrist.tool_length, self.clock_seconds())
 
+    def _per_message_parameters(self) -> None:
+        # What every command or update reads, kept as plain values (set again on a change).
+        p = self.params
+        self._stamp_window = (p.max_command_lead, p.max_command_age)
+        self._plant_wrench = bool(p.plant_wrench)
+
     def _parameters_changed(self, names: List[str]) -> None:
+        self._per_message_parameters()
         timeout = self.params.command_timeout
         self.input.timeout = self._order.timeout = timeout
         self.wrench.parameters_changed()
@@ -440,9 +448,8 @@ class MotorNode(NodeBase, LifecycleNode):
             return (Refusal(f'safe stop latched ({self.safe_stop.reason})', SAFE_STOP_KIND),
                     None, None, None, None)
         stamp_ns = stamp_pair_nanoseconds(stamp)
-        p = self.params
         t = stamp_ns * 1e-9
-        why = stamp_window_reason(t, now, p.max_command_lead, p.max_command_age)
+        why = stamp_window_reason(t, now, *self._stamp_window)
         if why is not None:
             return Refusal(why, STAMP_WINDOW), None, None, None, None
         # The simulation cannot go back in time: a late command is dropped, not obeyed.

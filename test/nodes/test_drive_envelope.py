@@ -138,6 +138,18 @@ def test_future_and_bad_stamps_are_refused_without_integrating(drive):
     assert drive.motor.faults == 0 and drive.motor.mode == FOLLOWING
 
 
+def test_a_changed_stamp_window_applies_to_the_next_command(drive):
+    # The window is read per command from values kept per parameter change.
+    last = drive.follow(5)
+    drive.send(last + 0.3)  # 0.3 s ahead: beyond max_command_lead 0.1
+    assert drive.rejected('stamp_window') == 1
+    result = drive.motor.set_parameters([Parameter('max_command_lead', value=0.5)])
+    assert result[0].successful
+    received = drive.motor.received
+    drive.send(last + 0.3)
+    assert drive.rejected('stamp_window') == 1 and drive.motor.received == received + 1
+
+
 def test_huge_rates_are_refused_and_the_stop_after_them_is_planned(drive, spin):
     # Item 3: w = 1e3 rad/s, then silence: the stop planning raised. A velocity step of
     # 11 rad/s within one command (11000 rad/s^2) was enough.
