@@ -39,14 +39,17 @@ class PathTime:
 
     def change_rate(self, now: float, target: float, max_acceleration: float,
                     max_jerk: float, why: str) -> bool:
-        """Start a change of s' to `target` at time now; return whether it fell back.
+        """Start a change of s' to `target`, asked for at time now; return whether it fell back.
 
+        The change starts where s and s' were last advanced (the last tick, on the plan's own
+        time grid, which the clock at a service call is ahead of), else at now.
         max_acceleration [1/s^2] and max_jerk [1/s^3] bound the change; `why` is returned by
         advance() when the change ends at rest.
         """
-        prof, fell_back = traj.time_scaling(self.s, self.rate, self.acceleration(now), target,
+        start = now if self._last is None else self._last
+        prof, fell_back = traj.time_scaling(self.s, self.rate, self.acceleration(start), target,
                                             max_acceleration, max_jerk)
-        self._change = (now, prof, why)
+        self._change = (start, prof, why)
         return fell_back
 
     def cancel(self) -> None:
@@ -55,6 +58,9 @@ class PathTime:
 
     def advance(self, now: float) -> Tuple[float, float, float, Optional[str]]:
         """Advance to time now; return (s, s', s'', why a change just ended at rest or None)."""
+        # Never backwards (the tick grid may re-anchor after a clock jump): s only advances.
+        if self._last is not None and now < self._last:
+            now = self._last
         dt = 0.0 if self._last is None else now - self._last
         self._last = now
         if self._change is None:

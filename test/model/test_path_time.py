@@ -48,3 +48,17 @@ def test_a_change_ruckig_cannot_plan_falls_back_and_a_reset_starts_over():
     assert rate == 0.0 and math.isfinite(s)
     path.reset()
     assert (path.s, path.rate, path.changing) == (0.0, 1.0, None)
+
+
+def test_a_change_asked_between_ticks_starts_at_the_last_tick():
+    # The service call's clock is ahead of the tick grid: the ticks after it must carry on
+    # from where the plan was, not stand still until the clock time of the call.
+    path = PathTime()
+    path.advance(10.0)
+    path.advance(10.001)
+    path.change_rate(10.0015, 0.0, 4.0, 40.0, 'pause')
+    s, rate, _, _ = path.advance(10.002)
+    assert s == pytest.approx(0.002, abs=1e-6) and rate == pytest.approx(1.0, abs=1e-4)
+    before = path.s
+    s, _, _, _ = path.advance(10.0015)  # a tick grid re-anchored behind: never backwards
+    assert s >= before
