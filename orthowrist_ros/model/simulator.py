@@ -33,6 +33,11 @@ MIN_INTERNAL_RATE = 1000.0  # [Hz]: one substep per command of the 1 kHz chain
 SPAN_TOLERANCE = 1e-3  # substeps up to 0.1 % longer than 1 / internal_rate
 STIFF_BAND = 3.0  # rates within this many friction smoothing speeds of zero: friction stiff
 STEP_STIFFNESS = 1.5  # largest substep [s] x damping [N m s/rad] / inertia [kg m^2], RK
+# At most this many substeps per update for stiffness (a 1 ms command: 64 kHz): the friction
+# parameters allow a tanh slope of 1e7 N m s/rad, which would ask for ~1e6 substeps (seconds
+# of CPU in one callback). Beyond it the step may ring; a state that leaves the envelope
+# latches the drive's safe stop.
+MAX_STIFF_SUBSTEPS = 64
 
 
 class CommandReference:
@@ -195,8 +200,9 @@ class WristSimulator:
             # within STEP_STIFFNESS (module doc).
             damping = max(self._damping(self.qd1, self.qd1 + self.qdd1 * span),
                           self._damping(self.qd2, self.qd2 + self.qdd2 * span))
-            n = max(n, int(math.ceil(span * damping / self._min_inertia / STEP_STIFFNESS
-                                     - SPAN_TOLERANCE)))
+            stiff = int(min(math.ceil(span * damping / self._min_inertia / STEP_STIFFNESS
+                                      - SPAN_TOLERANCE), MAX_STIFF_SUBSTEPS))
+            n = max(n, stiff)
         dt = span / n
         # The gear friction (Friction.torque) inline, its constants in locals.
         servo, (fv, fc, fs), tanh = self._servo, self._friction, math.tanh

@@ -209,3 +209,21 @@ def test_one_substep_per_command_settles_at_rest_without_ringing(method):
     assert max(abs(w) for w in sim.velocity) < 1e-6  # at rest, not a limit cycle
     assert np.abs(np.subtract(sim.position, hold)).max() < 1e-3
     assert min(substeps) == 1 and max(substeps) > 1  # one while moving, more near rest
+
+
+@pytest.mark.parametrize('method', ['rk2', 'rk4'])
+def test_the_stiffness_substeps_are_bounded_for_any_friction_in_range(method):
+    # Coulomb 100 N m over 1e-5 rad/s (both within motor_node's ranges) asked for ~8e5
+    # substeps of one 1 ms command; the count is capped, the state stays finite and bounded.
+    from orthowrist_ros.model.actuators import Friction
+    from orthowrist_ros.model.simulator import MAX_STIFF_SUBSTEPS
+    friction = Friction(0.05, 100.0, 1e-5)
+    drive = _drive(friction=friction, compensation=friction)
+    sim = WristSimulator(MODEL, drive, 1000.0, q=(0.2, -0.1), method=method)
+    hold = (0.2, -0.1)
+    ref = CommandReference(0.0, hold, (0.0, 0.0), sim.point.inverse(*hold, 0.0, 0.0, 0.0, 0.0))
+    for k in range(1, 101):
+        report = sim.advance(k * 1e-3, ref)
+        assert 1 <= report.substeps <= MAX_STIFF_SUBSTEPS
+    assert all(math.isfinite(x) for x in sim.position + sim.velocity + sim.torque)
+    assert all(abs(x) <= LIMITS.max_torque for x in sim.torque)
