@@ -12,17 +12,13 @@ import math
 from dataclasses import dataclass
 from typing import Optional, Sequence, Tuple
 
+from ..interface import BEYOND_BOUND, INCONSISTENT, NON_FINITE, OUTSIDE_WORKSPACE
 from . import kinematics as kin
 
 # Passive joints of a command must match the actuators' IK to this [rad, rad/s, rad/s^2]
 # (relative to 1 + |value|): the round trip FK -> IK of ik_node's output is ~1e-15.
 CONSISTENCY_TOLERANCE = 1e-6
 
-# Reason classes (the same strings as orthowrist_ros/interface.py).
-NON_FINITE = 'non_finite'
-OUTSIDE_WORKSPACE = 'outside_workspace'
-INCONSISTENT = 'inconsistent'
-BEYOND_BOUND = 'beyond_bound'
 
 _isfinite = math.isfinite
 

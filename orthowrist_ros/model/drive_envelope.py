@@ -124,10 +124,6 @@ class DriveEnvelope:
         """Limit a finite feed-forward torque [N m] to +-max_torque."""
         return max(-self.max_torque, min(self.max_torque, tau))
 
-    def clamp_rate(self, w: float) -> float:
-        """Limit a finite rate [rad/s] to +-max_rate (planning inputs)."""
-        return max(-self.max_rate, min(self.max_rate, w))
-
 
 def _within(q1: float, q2: float, cos_bound: float) -> bool:
     # Whether the tool tilt of actuator angles (q1, q2) (finite) is at most the bound whose

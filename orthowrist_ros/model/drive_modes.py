@@ -65,17 +65,17 @@ class Event(NamedTuple):
     throttled: bool
 
 
-Load = Callable[[Pair, Pair], Optional[Sequence[float]]]
+Load = Callable[[Pair, Pair, float], Optional[Sequence[float]]]
 
 
-def _no_load(position: Pair, velocity: Pair) -> None:
+def _no_load(position: Pair, velocity: Pair, now: float) -> None:
     return None
 
 
 class DriveModes:
     """The drives' reference and mode over a simulated wrist (constant limits, changing state).
 
-    `load(position, velocity)` gives the external moment on the wrist at its present state
+    `load(position, velocity, now)` gives the external moment on the wrist at its present state
     (or None); `on_step(torque_saturated, speed_limited)` receives each update's counts.
     """
 
@@ -248,7 +248,7 @@ class DriveModes:
             return True
         safe = sim.position
         try:
-            report = sim.advance(t_end, self.reference, self.load(safe, sim.velocity))
+            report = sim.advance(t_end, self.reference, self.load(safe, sim.velocity, now))
         except (ArithmeticError, ValueError) as exc:  # e.g. a singular mass matrix
             self.trip(f'the simulation step to {t_end:.6f} s failed: {exc!r}', now, safe)
             return False

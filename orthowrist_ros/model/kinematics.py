@@ -477,11 +477,6 @@ def check_direction_point(v: Tuple[float, float, float], max_tilt: float) -> Opt
     return None
 
 
-def cross(a: Vec, b: Vec) -> Vec:
-    """Return the cross product a x b for 3-tuples."""
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
 def terminal_point(q: Sequence[float], qd: Sequence[float],
                    qdd: Sequence[float]) -> Tuple[Tuple[float, ...], Vec, Vec]:
     """Terminal orientation (x, y, z, w), angular velocity, acceleration from joint motion.

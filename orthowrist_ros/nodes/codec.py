@@ -144,7 +144,7 @@ def _finite_reason(rotation: Quat, w: Vec, dw: Vec, ignored: Sequence[float]
 def _direction_motion(rotation: Quat, w: Vec, dw: Vec
                       ) -> Tuple[Optional[Refusal], Vec, Vec, Vec]:
     # The unit check and the direction motion of finite values: v = R (0, 0, -1),
-    # v' = w x v, v'' = dw x v + w x v' (kinematics.cross written out, the same bits).
+    # v' = w x v, v'' = dw x v + w x v' (the cross products written out).
     x, y, z, qw = rotation
     norm = math.sqrt(x * x + y * y + z * z + qw * qw)
     if abs(norm - 1.0) > QUATERNION_TOLERANCE:

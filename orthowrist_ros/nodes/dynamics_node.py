@@ -177,10 +177,12 @@ class DynamicsNode(NodeBase, Node):
             reason = self._order.reason(stamp_ns, now)
         if reason is None:
             q1, q2, th3 = q[0], q[1], q[2]
-            # The commanded tool direction through chain 1; cos(tilt) = -vz.
-            c3 = math.cos(th3)
-            v = (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
-            ext = self.wrench.moment(v, self.tool_length, now)
+            ext = None
+            if self.wrench.value is not None:
+                # The commanded tool direction through chain 1; cos(tilt) = -vz.
+                c3 = math.cos(th3)
+                v = (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
+                ext = self.wrench.moment(v, self.tool_length, now)
             tau1, tau2 = self.point.torques(q, qd, qdd, ext)
             if not (math.isfinite(tau1) and math.isfinite(tau2)):
                 reason = Refusal(f'feed-forward torque ({tau1}, {tau2}) is not finite',

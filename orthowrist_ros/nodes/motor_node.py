@@ -353,13 +353,13 @@ class MotorNode(NodeBase, LifecycleNode):
             self.modes.on_step = self.stats.add_step
             self.modes.rebind(sim, envelope)
 
-    def _load(self, position, velocity) -> Optional[Sequence[float]]:
+    def _load(self, position, velocity, now: float) -> Optional[Sequence[float]]:
         # The load's moment about O at the wrist's present tool direction, held over the
         # update (at most a few ms, as the real load changes slowly against it).
         if self.wrench.value is None or not self._plant_wrench:
             return None
         v = forward_motion_point(position, velocity, (0.0, 0.0))[0]
-        return self.wrench.moment(v, self.wrist.tool_length, self.clock_seconds())
+        return self.wrench.moment(v, self.wrist.tool_length, now)
 
     def _per_message_parameters(self) -> None:
         # What every command or update reads, kept as plain values (set again on a change).

@@ -33,9 +33,7 @@ class NodeBase:
 
     def clock_seconds(self) -> float:
         """Return the node clock [s] (use_sim_time aware)."""
-        handle = self.get_clock().handle
-        with handle:
-            return handle.get_now().nanoseconds * 1e-9
+        return self.clock_ns() * 1e-9
 
     def guarded(self, callback: Callable) -> Callable:
         """Return `callback` wrapped so that an exception goes to on_fault."""

@@ -324,8 +324,10 @@ class TrajectoryNode(NodeBase, Node):
     def _holding_start(self, now: int) -> bool:
         # Before the first set-point: wait for start_subscribers matched subscriptions (a
         # recorder discovers topics periodically and would miss the first ticks), bounded.
+        if self.published or self.state == IDLE or self.start_wait_timeouts:
+            return False
         need = self.params['start_subscribers']
-        if need <= 0 or self.published or self.state == IDLE or self.start_wait_timeouts:
+        if need <= 0:
             return False
         # A step chained in this process (bringup's direct chain) takes the set-points without
         # subscribing: it counts as one.

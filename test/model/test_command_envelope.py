@@ -4,10 +4,10 @@ import math
 
 from hypothesis import assume, given, settings, strategies as st
 
+from orthowrist_ros.interface import BEYOND_BOUND, INCONSISTENT, NON_FINITE, OUTSIDE_WORKSPACE
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.command_envelope import (
-    BEYOND_BOUND, CommandBounds, CONSISTENCY_TOLERANCE, INCONSISTENT, joint_command_reason,
-    NON_FINITE, OUTSIDE_WORKSPACE)
+    CommandBounds, CONSISTENCY_TOLERANCE, joint_command_reason)
 
 BOUNDS = CommandBounds(math.radians(75.0), 12.8, 1e4)
 ANY = st.one_of(st.floats(-3.0, 3.0), st.floats(allow_nan=True, allow_infinity=True),
