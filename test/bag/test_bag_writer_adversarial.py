@@ -8,6 +8,7 @@ message (topic, log time, publish time, bytes) with what `write()` accepted; the
 import errno
 import os
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -200,13 +201,11 @@ def test_write_racing_close_is_written_or_refused_never_silently_lost(tmp_path):
     ch = _add(writer, 0)
     assert writer.write(ch, b'first', 1)
     writer.queue_size = _CloseWhileWriting(writer)
-    try:
-        ok = writer.write(ch, b'racing', 2)
-    except BagWriteError as exc:
-        ok = False
-        assert 'closed' in str(exc)
+    # close() runs to its end inside write(), before the message is queued: it is refused.
+    with pytest.raises(BagWriteError, match='closed'):
+        writer.write(ch, b'racing', 2)
     assert writer.queue_size.close_error is None and writer.closed and not writer.running
-    want = [b'first', b'racing'] if ok else [b'first']
+    want = [b'first']
     assert writer.accepted == writer.message_count == len(want)
     assert [m[3] for m in _read_all(path, tmp_path)] == want
 
@@ -214,7 +213,9 @@ def test_write_racing_close_is_written_or_refused_never_silently_lost(tmp_path):
 def test_writes_from_threads_racing_close(tmp_path):
     """Every write that returned True is in the file; the others raised BagWriteError."""
     path = tmp_path / 'threads.mcap'
-    writer = Rosbag2McapWriter(path, background=True, flush_interval=0.001, chunk_size=512)
+    # A queue longer than all the producers can write: nothing is dropped, whatever the GIL.
+    writer = Rosbag2McapWriter(path, background=True, flush_interval=0.001, chunk_size=512,
+                               queue_size=500_000)
     channels = [_add(writer, k) for k in range(4)]
     accepted = [[] for _ in channels]
     start = threading.Barrier(len(channels) + 1)
@@ -231,7 +232,9 @@ def test_writes_from_threads_racing_close(tmp_path):
     for thread in threads:
         thread.start()
     start.wait()
-    while sum(map(len, accepted)) < 2000:
+    deadline = time.monotonic() + 20.0  # a failure bound: producers that all stopped early
+    while (sum(map(len, accepted)) < 2000 and any(t.is_alive() for t in threads)
+           and time.monotonic() < deadline):
         threading.Event().wait(0.001)
     writer.close()
     for thread in threads:

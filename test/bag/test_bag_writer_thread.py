@@ -1,5 +1,6 @@
 """Rosbag2McapWriter with `background`: the writer thread, its errors, its bounds, kill -9."""
 
+import contextlib
 import errno
 import io
 import os
@@ -56,9 +57,17 @@ def _mcap_bytes(fast: bool) -> bytes:
     return stream.getvalue()
 
 
-def test_fast_chunk_builder_writes_the_same_bytes_as_mcap():
+def test_fast_chunk_builder_writes_the_same_bytes_as_mcap(tmp_path):
     assert type(Writer(io.BytesIO())._Writer__chunk_builder) is not writer_module._ChunkBuilder
     assert _mcap_bytes(fast=True) == _mcap_bytes(fast=False)
+    # The fast builder is the one in use (an mcap without the private hook would compare
+    # mcap's builder with itself above): the pinned mcap has it, and the bag writer takes it.
+    sped = Writer(io.BytesIO())
+    writer_module._speed_up(sped)
+    assert type(sped._Writer__chunk_builder) is writer_module._ChunkBuilder
+    bag = Rosbag2McapWriter(tmp_path / 'b.mcap')
+    assert type(bag._writer._Writer__chunk_builder) is writer_module._ChunkBuilder
+    bag.close()
 
 
 def test_thread_writes_everything_and_ends_on_close(tmp_path):
@@ -73,7 +82,7 @@ def test_thread_writes_everything_and_ends_on_close(tmp_path):
     writer.write(late, b'\x00\x01\x00\x00\x01\x00\x00\x00\x00', 2 * 10 ** 9)
     writer.close()
     assert writer.closed and not writer.running and writer.pending == 0
-    assert not any(t.name.startswith('bag writer') for t in threading.enumerate())
+    assert not writer._thread.is_alive()
     assert writer.counts() == {'/joint_states': n, '/late': 1}
     assert writer.accepted == writer.message_count == n + 1 and writer.dropped == 0
     reader = BagReader(path, strict=True)
@@ -130,14 +139,16 @@ def test_disk_full_in_the_thread_names_file_and_keeps_data(tmp_path):
         w = Rosbag2McapWriter({str(path)!r}, chunk_size=2048, flush_interval=0.01,
                               background=True)
         ch = w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        error = None
         try:
             for i in range(1000000):
                 w.write(ch, _cdr(i), 10 ** 9 + i)
                 if i % 100 == 0:
                     time.sleep(0.001)
         except BagWriteError as exc:
-            print('ERROR', w.message_count, w.running, exc)
-        w.close()
+            error = exc
+        w.close()  # joins the thread (it reports the error before it closes the file)
+        print('ERROR', w.message_count, w.running, error)
     ''')
     env = {'PYTHONPATH': str(Path(__file__).parent)}
     proc = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
@@ -153,26 +164,33 @@ def test_disk_full_in_the_thread_names_file_and_keeps_data(tmp_path):
     assert reader.damage and not reader.complete
 
 
+@contextlib.contextmanager
+def _fsync_held(monkeypatch):
+    """Make the writer's fsync wait until released; yield the event set once it is waiting."""
+    entered, release = threading.Event(), threading.Event()
+    real_fsync = os.fsync
+
+    def held_fsync(fd):
+        entered.set()
+        release.wait(60.0)
+        real_fsync(fd)
+    monkeypatch.setattr(writer_module.os, 'fsync', held_fsync)
+    try:
+        yield entered
+    finally:
+        release.set()
+
+
 def test_full_queue_drops_counts_and_never_blocks(tmp_path, monkeypatch):
     path = tmp_path / 'q.mcap'
     writer = Rosbag2McapWriter(path, flush_interval=0.0, background=True, queue_size=10)
     ch = writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
-    entered, release = threading.Event(), threading.Event()
-    real_fsync = os.fsync
-
-    def slow_fsync(fd):
-        entered.set()
-        release.wait(30.0)
-        real_fsync(fd)
-    monkeypatch.setattr(writer_module.os, 'fsync', slow_fsync)
-    try:
+    with _fsync_held(monkeypatch) as entered:
         writer.write(ch, _cdr(0), 10 ** 9)
         assert entered.wait(20.0)  # the thread is stuck in the fsync after message 0
         accepted = [writer.write(ch, _cdr(i), 10 ** 9 + i) for i in range(1, 16)]
         assert accepted == [True] * 10 + [False] * 5
         assert writer.dropped == 5 and writer.accepted == 11 and writer.pending == 10
-    finally:
-        release.set()
     writer.close()
     monkeypatch.undo()
     assert writer.message_count == 11 and writer.pending == 0
@@ -184,23 +202,13 @@ def test_stuck_thread_does_not_block_close_forever(tmp_path, monkeypatch):
     path = tmp_path / 'stuck.mcap'
     writer = Rosbag2McapWriter(path, flush_interval=0.0, background=True, close_timeout=0.2)
     ch = writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
-    entered, release = threading.Event(), threading.Event()
-    real_fsync = os.fsync
-
-    def hung_fsync(fd):
-        entered.set()
-        release.wait(60.0)
-        real_fsync(fd)
-    monkeypatch.setattr(writer_module.os, 'fsync', hung_fsync)
-    try:
+    with _fsync_held(monkeypatch) as entered:
         for i in range(5):
             writer.write(ch, _cdr(i), 10 ** 9 + i)
         assert entered.wait(20.0)
         with pytest.raises(BagWriteError, match=rf'{path}.*did not finish within 0.2 s'):
             writer.close()
         assert writer.closed and writer.error is not None
-    finally:
-        release.set()
     assert _wait(lambda: not writer.running)
 
 
