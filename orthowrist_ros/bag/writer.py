@@ -131,8 +131,6 @@ class TopicRecord:
     type_hash: str
     channel_id: int
     written: int = 0
-    first_ns: Optional[int] = None
-    last_ns: Optional[int] = None
 
 
 @dataclass
@@ -350,10 +348,6 @@ class Rosbag2McapWriter:
                                  record.written)
         self._unflushed = True
         record.written += 1
-        if record.first_ns is None or log_time_ns < record.first_ns:
-            record.first_ns = log_time_ns
-        if record.last_ns is None or log_time_ns > record.last_ns:
-            record.last_ns = log_time_ns
         span = self._span
         span.count += 1
         if span.first_ns is None or log_time_ns < span.first_ns:

@@ -230,7 +230,7 @@ class RecorderNode(Node):
         self._now_ns = self._clock_now_ns()
 
     def _tick(self) -> None:
-        self._refresh_clock()  # use_sim_time may have changed
+        # (use_sim_time changes reach _now_ns through the post-set-parameters callback)
         # also how a failure of the writer thread reaches the node when no message arrives
         if self.failed is None:
             try:

@@ -185,9 +185,13 @@ def run_until_done(executable: str, factory: Callable[[], Node], specs: Sequence
             print(f'{executable}: {exc}', file=sys.stderr)
             return 1
         ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
-        spin_nodes([node], context, make_executor(context, 'single'),
-                   until=lambda: done(node), timeout=poll)
-        return finish(node)
+        try:
+            spin_nodes([node], context, make_executor(context, 'single'),
+                       until=lambda: done(node), timeout=poll)
+        finally:
+            # Also when a callback raised: the bag is closed with what it holds.
+            status = finish(node)
+        return status
     finally:
         if node is not None:
             node.destroy_node()

@@ -173,3 +173,36 @@ def test_executables_are_the_setup_ones():
     names = set(re.findall(r"'(\w+)': 'orthowrist_ros\.", text)) - {'orthowrist'}
     assert names == set(EXECUTABLES)
     assert os.access(BIN / 'wrist_bringup', os.X_OK)
+
+
+_RAISING_TOOL = '''
+import sys
+from rclpy.node import Node
+from orthowrist_ros.nodes.runtime import run_until_done
+
+
+class Boom(Node):
+    def __init__(self):
+        super().__init__('boom')
+        self.create_timer(0.01, self.timer_callback)
+
+    def timer_callback(self):
+        raise RuntimeError('boom in a callback')
+
+
+def finish(node):
+    print('FINISHED', flush=True)
+    return 0
+
+
+sys.exit(run_until_done('boom', Boom, [], 'a node that raises', ['boom'], lambda n: False,
+                        finish))
+'''
+
+
+def test_a_tool_whose_callback_raises_still_finishes(domain_id):
+    # recorder_node's finish closes the bag: an exception out of the spin must not skip it.
+    proc = subprocess.run([sys.executable, '-c', _RAISING_TOOL], capture_output=True,
+                          text=True, timeout=60, env=ros_env(domain_id))
+    assert proc.returncode == 1 and 'boom in a callback' in proc.stderr
+    assert proc.stdout.strip() == 'FINISHED'
