@@ -17,7 +17,7 @@ import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
 from . import kinematics as kin
-from .profiles import ConstantAccelerationProfile, VelocityProfile
+from .profiles import plan_velocity_change
 
 Motion = Tuple[np.ndarray, np.ndarray, np.ndarray]  # v, dv/dt, d2v/dt2, each (N, 3)
 PathFunction = Callable[[np.ndarray], Motion]  # d -> v, dv/dd, d2v/dd2
@@ -516,22 +516,13 @@ def time_scaling(position: float, rate: float, acceleration: float, target: floa
                  max_acceleration: float, max_jerk: float):
     """(profile, fell back) of a change of the path's time rate s' to `target`.
 
-    Jerk-limited with ruckig (VelocityProfile); when ruckig raises or its plan is not finite,
-    the constant-acceleration profile of profiles.py at max_acceleration (a non-finite s or s'
-    starting from 0 or the target), so a pause or a stop never fails.
+    profiles.plan_velocity_change on the one coordinate s: jerk-limited with ruckig, its
+    inputs cleaned, and a bounded fallback when it cannot plan, so a pause or a stop never
+    fails.
     """
-    try:
-        prof = VelocityProfile([position], [rate], [acceleration], max_acceleration, max_jerk,
-                               target_velocity=[target])
-        if math.isfinite(prof.duration):
-            return prof, False
-        why = f'ruckig planned {prof.duration} s'
-    except Exception as exc:  # RuckigError, ValueError: whatever the planner raises
-        why = str(exc)
-    s0 = position if math.isfinite(position) else 0.0
-    r0 = rate if math.isfinite(rate) else target
-    amax = max_acceleration if math.isfinite(max_acceleration) and max_acceleration > 0 else 1.0
-    return ConstantAccelerationProfile([s0], [r0], [target], amax, why), True
+    prof = plan_velocity_change([position], [rate], [acceleration], max_acceleration, max_jerk,
+                                [target])
+    return prof, prof.fallback is not None
 
 
 # --------------------------------------------------------------------------------------------

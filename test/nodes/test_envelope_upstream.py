@@ -95,15 +95,16 @@ def test_preflight_torque_and_acceleration_against_inverse_dynamics():
         plan.check(WRIST.max_tilt, 1000.0, traj.MotionLimits(100.0, 1.0, 1e4, model))
 
 
-def test_time_scaling_falls_back_when_ruckig_cannot_plan():
-    # An acceleration of 1e300 makes ruckig raise RuckigError (not a result code).
-    prof, fell_back = traj.time_scaling(0.3, 1.0, 1e300, 0.0, 4.0, 40.0)
-    assert fell_back
-    assert prof.duration == pytest.approx(0.25)  # s' from 1 to 0 at 4 /s^2
-    (s,), (sdot,), (sddot,) = prof.at_time(prof.duration)
-    assert sdot == 0.0 and sddot == 0.0 and s == pytest.approx(0.3 + 0.5 * 0.25)
-    prof, fell_back = traj.time_scaling(0.3, 1.0, 0.0, 0.0, 4.0, 40.0)
-    assert not fell_back and prof.at_time(prof.duration)[1][0] == pytest.approx(0.0, abs=1e-9)
+def test_time_scaling_is_bounded_when_ruckig_cannot_plan():
+    # An acceleration of 1e300 made ruckig raise RuckigError: the planner cleans it (a
+    # rate change from zero acceleration), and a state it cannot plan from falls back.
+    for acc in (1e300, 0.0):
+        prof, fell_back = traj.time_scaling(0.3, 1.0, acc, 0.0, 4.0, 40.0)
+        assert not fell_back and math.isfinite(prof.duration)
+        (s,), (sdot,), (sddot,) = prof.at_time(prof.duration)
+        assert sdot == pytest.approx(0.0, abs=1e-9) and abs(sddot) < 1e-6 and s > 0.3
+    prof, fell_back = traj.time_scaling(0.3, float('nan'), 0.0, 0.0, 4.0, 40.0)
+    assert fell_back and prof.at_time(prof.duration)[1][0] == 0.0
 
 
 def test_direction_goal_huge_zero_and_nan():
