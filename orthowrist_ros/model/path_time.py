@@ -2,8 +2,8 @@
 
 Plain Python, no ROS; times [s] on the node clock, passed in. trajectory_node samples its plan
 at s; a pause, a stop or a resume changes s' (to 0 or 1) along a jerk-limited profile of
-trajectories.time_scaling (profiles.plan_velocity_change: ruckig or its bounded fallback), so the set-points
-slow down and speed up smoothly instead of jumping.
+trajectories.time_scaling (profiles.plan_velocity_change: ruckig or its bounded fallback), so
+the set-points slow down and speed up smoothly instead of jumping.
 """
 
 from typing import Optional, Tuple
