@@ -10,7 +10,7 @@ import os
 import signal
 import threading
 import time
-from typing import Any, Callable, Iterable, Optional, Sequence
+from typing import Any, Callable, Iterable, Optional, Sequence, Tuple
 
 from rclpy.context import Context
 from rclpy.node import Node
@@ -94,6 +94,48 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
     return stop.is_set()
 
 
+def _begin(executable: Optional[str], specs: Sequence[Any], summary: str,
+           args: Optional[Sequence[str]], factory: Callable[[], Any], refused: tuple = (),
+           fatal: tuple = ()) -> Tuple[Optional[int], Any]:
+    """Start an executable: --help, rclpy.init (our own signal handling), the start check, build.
+
+    Return (None, what factory() built) to go on, or (exit status, None) when the process ends
+    here, rclpy shut down again: 0 after --help; 2 for a start value refused by the check or
+    by factory() (an rclpy parameter exception, or one of `refused`); 1 for one of `fatal`,
+    printed on one line. The executable's name is argv[0]'s unless given.
+    """
+    import sys
+
+    import rclpy
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    from rclpy.signals import SignalHandlerOptions
+
+    from . import launch_args
+
+    argv = list(sys.argv if args is None else args)
+    if executable is None:
+        executable = os.path.basename(argv[0]) if argv else 'orthowrist_ros'
+    if specs and launch_args.handle_help(executable, specs, summary, argv):
+        return 0, None
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        reason = launch_args.check_start(executable, rclpy.get_default_context(), specs,
+                                         argv) if specs else None
+        if not reason:
+            return None, factory()
+        status = launch_args.refuse(executable, reason)
+    except (InvalidParameterValueException, InvalidParameterTypeException, *refused) as exc:
+        status = launch_args.refuse(executable, str(exc))
+    except tuple(fatal) as exc:
+        print(f'{executable}: {exc}', file=sys.stderr)
+        status = 1
+    except BaseException:
+        rclpy.try_shutdown()
+        raise
+    rclpy.try_shutdown()
+    return status, None
+
+
 def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]] = None,
              specs: Sequence[Any] = (), summary: str = '') -> int:
     """Body of every node executable: help, init (our own signal handling), spin, clean up.
@@ -106,32 +148,16 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
     $ORTHOWRIST_CPUS, $ORTHOWRIST_BUSY_POLL and $ORTHOWRIST_HELPER_PRIORITY the real-time
     set-up (realtime.RealtimeOptions.from_environ).
     """
-    import sys
-
     import rclpy
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.signals import SignalHandlerOptions
 
-    from . import launch_args
-
-    argv = list(sys.argv if args is None else args)
-    executable = os.path.basename(argv[0]) if argv else 'orthowrist_ros'
-    if specs and launch_args.handle_help(executable, specs, summary, argv):
-        return 0
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    context = rclpy.get_default_context()
-    nodes: Sequence[Node] = ()
+    def build():
+        return RealtimeOptions.from_environ(os.environ), factory()
+    status, built = _begin(None, specs, summary, args, build, refused=(ValueError,))
+    if status is not None:
+        return status
+    realtime, nodes = built
     try:
-        try:
-            reason = launch_args.check_start(executable, context, specs, argv) if specs \
-                else None
-            if reason:
-                return launch_args.refuse(executable, reason)
-            realtime = RealtimeOptions.from_environ(os.environ)
-            nodes = factory()
-        except (InvalidParameterValueException, InvalidParameterTypeException,
-                ValueError) as exc:
-            return launch_args.refuse(executable, str(exc))
+        context = rclpy.get_default_context()
         # The executor is a property of the process, not of a node: the environment picks it.
         ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
         try:
@@ -157,33 +183,15 @@ def run_until_done(executable: str, factory: Callable[[], Node], specs: Sequence
     As run_main for help, the start check and a refused parameter (status 2); an exception of
     a `fatal` class from factory() is printed on one line and is status 1. The node spins on
     a SingleThreadedExecutor, polling every `poll` s, until done(node) or SIGINT / SIGTERM;
-    finish(node) gives the exit status.
+    finish(node) gives the exit status, also when a callback's exception ended the spin.
     """
-    import sys
-
     import rclpy
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.signals import SignalHandlerOptions
 
-    from . import launch_args
-
-    argv = list(sys.argv if args is None else args)
-    if launch_args.handle_help(executable, specs, summary, argv):
-        return 0
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    context = rclpy.get_default_context()
-    node = None
+    status, node = _begin(executable, specs, summary, args, factory, fatal=tuple(fatal))
+    if status is not None:
+        return status
     try:
-        reason = launch_args.check_start(executable, context, specs, argv)
-        if reason:
-            return launch_args.refuse(executable, reason)
-        try:
-            node = factory()
-        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
-            return launch_args.refuse(executable, str(exc))
-        except tuple(fatal) as exc:
-            print(f'{executable}: {exc}', file=sys.stderr)
-            return 1
+        context = rclpy.get_default_context()
         ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
         try:
             spin_nodes([node], context, make_executor(context, 'single'),
@@ -193,6 +201,5 @@ def run_until_done(executable: str, factory: Callable[[], Node], specs: Sequence
             status = finish(node)
         return status
     finally:
-        if node is not None:
-            node.destroy_node()
+        node.destroy_node()
         rclpy.try_shutdown()
