@@ -202,8 +202,11 @@ def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec
     return _direction_motion(rotation, w, dw)
 
 
-def _deserialized(data: bytes, msg_type, layout: wire.FixedLayout):
-    # (reason, message): the full deserialization for bytes not of the fixed layout.
+def deserialized(data: bytes, msg_type, layout: wire.FixedLayout):
+    """(reason, message) of bytes not of the fixed layout: rclpy's deserialization, or why not.
+
+    The reason names where the bytes leave `layout` (the field and the byte offset).
+    """
     try:
         return None, deserialize_message(data, msg_type)
     except Exception as exc:  # rclpy raises its RMWError (and others) on bad CDR
@@ -233,7 +236,7 @@ def read_setpoint_data(data: bytes) -> Tuple[Optional[str], Stamp, Vec, Vec, Vec
                 rotation, w, dw, f[sp.translation] + f[sp.linear_velocity]
                 + f[sp.linear_acceleration]), _ZERO, _ZERO, _ZERO
     else:
-        reason, msg = _deserialized(data, MultiDOFJointTrajectory, SETPOINT_LAYOUT)
+        reason, msg = deserialized(data, MultiDOFJointTrajectory, SETPOINT_LAYOUT)
         if reason is not None:
             return reason, NO_STAMP, _ZERO, _ZERO, _ZERO
         reason, v, vd, vdd = read_setpoint(msg)
@@ -297,7 +300,7 @@ def read_joint_command_data(data: bytes
         stamp = f[jc.stamp]
         return (stamp_reason(stamp), stamp, f[jc.positions], f[jc.velocities],
                 f[jc.accelerations])
-    reason, msg = _deserialized(data, JointTrajectory, JOINT_COMMAND_LAYOUT)
+    reason, msg = deserialized(data, JointTrajectory, JOINT_COMMAND_LAYOUT)
     if reason is not None:
         return reason, NO_STAMP, (), (), ()
     reason, q, qd, qdd = read_joint_command(msg)
@@ -339,7 +342,7 @@ def read_torque_command_data(data: bytes, names: Sequence[str] = ACTUATOR_NAMES
             return Refusal(f'non-finite command {values}', NON_FINITE), NO_STAMP, ()
         stamp = f[TORQUE_COMMAND.stamp]
         return stamp_reason(stamp), stamp, values
-    reason, msg = _deserialized(data, JointState, TORQUE_COMMAND_LAYOUT)
+    reason, msg = deserialized(data, JointState, TORQUE_COMMAND_LAYOUT)
     if reason is not None:
         return reason, NO_STAMP, ()
     reason, values = read_torque_command(msg, names)
@@ -380,7 +383,7 @@ def read_joint_state_data(data: bytes) -> Tuple[Optional[Refusal], Stamp, Sequen
     if f is not None:
         js = JOINT_STATE
         return None, f[js.stamp], f[js.position], f[js.velocity], f[js.effort]
-    reason, msg = _deserialized(data, JointState, JOINT_STATE_LAYOUT)
+    reason, msg = deserialized(data, JointState, JOINT_STATE_LAYOUT)
     if reason is not None:
         return reason, NO_STAMP, (), (), ()
     return None, _stamp_of(msg), msg.position, msg.velocity, msg.effort

@@ -30,7 +30,6 @@ import numpy as np
 from geometry_msgs.msg import Point, PoseStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
@@ -41,9 +40,9 @@ from ..model.kinematics import ACTUATOR_NAMES, JOINT_NAMES
 from ..model.parameters import WristParameters
 from ..model.urdf import LINK_COLOURS, urdf_text
 from .dynamics_node import SPECS as DYNAMICS_SPECS
-from .codec import JOINT_STATE_LAYOUT
+from .codec import deserialized, JOINT_STATE, JOINT_STATE_LAYOUT
 from . import wire
-from ..interface import FRAME, JOINT_STATES
+from ..interface import FRAME, JOINT_STATES, size_reason
 from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
 from .parameters import NodeParameters, Spec
@@ -98,6 +97,11 @@ def publish_robot_description(node: Node, params: WristParameters, publisher=Non
     return publisher
 
 
+# The joint_states layout's fields (codec.JOINT_STATE), the actuators' efforts first.
+_JS_STAMP, _JS_POSITION = JOINT_STATE.stamp, JOINT_STATE.position
+_JS_EFFORT = slice(JOINT_STATE.effort.start, JOINT_STATE.effort.start + len(ACTUATOR_NAMES))
+
+
 def read_joint_state(data: bytes) -> Tuple[Optional[str], Tuple[int, int], tuple, tuple]:
     """Return (reason or None, stamp, q of JOINT_NAMES [rad], actuator efforts [N m] or ()).
 
@@ -106,12 +110,13 @@ def read_joint_state(data: bytes) -> Tuple[Optional[str], Tuple[int, int], tuple
     """
     f = JOINT_STATE_LAYOUT.unpack(data)
     if f is not None:
-        stamp, q, effort = (f[0], f[1]), f[2:6], f[10:12]
+        stamp, q, effort = f[_JS_STAMP], f[_JS_POSITION], f[_JS_EFFORT]
     else:
-        try:
-            msg = deserialize_message(data, JointState)
-        except Exception as exc:  # rclpy raises its RMWError (and others) on bad CDR
-            return f'{len(data)} bytes do not deserialize as JointState ({exc})', (0, 0), (), ()
+        reason = size_reason(data, JOINT_STATE_LAYOUT.type_name)
+        if reason is None:
+            reason, msg = deserialized(data, JointState, JOINT_STATE_LAYOUT)
+        if reason is not None:
+            return reason, (0, 0), (), ()
         index = {name: i for i, name in enumerate(msg.name)}
         missing = [n for n in JOINT_NAMES if n not in index]
         if missing or len(msg.position) != len(msg.name):
@@ -516,9 +521,10 @@ class VisualizationNode(Node):
         """Keep the newest state and feed the RMS windows (set-point time)."""
         f = JOINT_STATE_LAYOUT.unpack(data)
         # The 1 kHz common case inline: the layout's bytes, finite angles (x - x is 0).
-        if f is not None and (f[2] - f[2]) + (f[3] - f[3]) + (f[4] - f[4]) \
-                + (f[5] - f[5]) == 0.0:
-            stamp, q, effort = f[0:2], f[2:6], f[10:12]
+        q = f[_JS_POSITION] if f is not None else None
+        if q is not None and (q[0] - q[0]) + (q[1] - q[1]) + (q[2] - q[2]) \
+                + (q[3] - q[3]) == 0.0:
+            stamp, effort = f[_JS_STAMP], f[_JS_EFFORT]
         else:
             reason, stamp, q, effort = read_joint_state(data)
             if reason is not None:
