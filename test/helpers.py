@@ -100,3 +100,13 @@ def install_env(domain: int, prefix: Path) -> dict:
     env['AMENT_PREFIX_PATH'] = os.pathsep.join(
         [str(prefix)] + [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p])
     return env
+
+
+def stop_process(proc, timeout: float = 10.0) -> None:
+    """Kill `proc` if it still runs and reap it; close its pipes (a test's clean-up)."""
+    if proc.poll() is None:
+        proc.kill()
+        proc.communicate(timeout=timeout)
+    for stream in (proc.stdin, proc.stdout, proc.stderr):
+        if stream is not None and not stream.closed:
+            stream.close()

@@ -16,7 +16,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-from helpers import ROOT
+from helpers import ROOT, stop_process
 from orthowrist_ros.bag import writer as writer_module
 from orthowrist_ros.bag.reader import BagReader
 from orthowrist_ros.bag.recover import recover
@@ -252,11 +252,7 @@ def test_kill_between_flushes_loses_at_most_what_came_after_the_last_flush(tmp_p
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=20)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=20)
-        for stream in (proc.stdin, proc.stdout, proc.stderr):
-            stream.close()
+        stop_process(proc, 20.0)
     report = recover(path)
     assert 500 <= report['messages'] <= 800
     got = [m.publish_time_ns for m in BagReader(path, strict=True).messages()]

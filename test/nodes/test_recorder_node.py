@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from helpers import ROOT, ros_env, spin_until
+from helpers import ROOT, ros_env, spin_until, stop_process
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -188,11 +188,7 @@ def test_kill_9_then_recover(ros_context, domain_id, tmp_path):
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=10)
-        proc.stdout.close()
-        proc.stderr.close()
+        stop_process(proc)
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
     damaged = BagReader(out)
@@ -225,9 +221,7 @@ def test_sigterm_closes_the_bag(ros_context, domain_id, tmp_path):
         proc.send_signal(signal.SIGTERM)
         stdout, stderr = proc.communicate(timeout=15)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate(timeout=10)
+        stop_process(proc)
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
     assert proc.returncode == 0, stderr
@@ -249,9 +243,7 @@ def test_unwritable_output_subprocess_exits_with_the_path(domain_id, tmp_path):
     try:
         _, stderr = proc.communicate(timeout=20)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate(timeout=10)
+        stop_process(proc)
     assert proc.returncode == 1
     assert str(blocker / 'x') in stderr
 

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import yaml
 
-from helpers import ROOT
+from helpers import ROOT, stop_process
 
 BAGS = ROOT / 'bags'
 PARAMS = BAGS / 'reference_wrist.yaml'
@@ -286,9 +286,7 @@ def test_bag_play_cli_rate_loop_selection_remap_offset(ros_context, domain_id, s
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=20.0)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
+        stop_process(proc)
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
     assert proc.returncode == 0, err
