@@ -162,7 +162,7 @@ class DynamicsNode(NodeBase, Node):
         reason = self.wrench.update(msg, self.clock_seconds())
         if reason is not None:
             # The previous valid wrench stays in force until it times out.
-            self.get_logger().error(f'tool_wrench refused: {reason}', throttle_duration_sec=1.0)
+            self.log_throttle.error('tool_wrench', f'tool_wrench refused: {reason}')
 
     def joint_commands_callback(self, data: bytes) -> None:
         """Feed-forward torque of one serialized joint command; check it and publish it."""

@@ -41,6 +41,8 @@ def guarded_service(callback: Callable, on_fault: Callable[[str], None]) -> Call
 def guard_lifecycle_service(node: Any) -> None:
     """Answer a transition the lifecycle state machine refuses with success = False.
 
+    node: a NodeBase (its log_throttle logs the refusals, one a second).
+
     rclpy (7.1.6) lets the RCLError of a transition the current state does not have (e.g.
     activate while unconfigured, or an unknown id) escape the change_state service callback,
     which ends the spin. The service's callback is wrapped so it answers instead.
@@ -55,9 +57,9 @@ def guard_lifecycle_service(node: Any) -> None:
             return inner(request, response)
         except Exception as exc:
             first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            node.get_logger().error(
-                f'lifecycle transition {request.transition.id} {request.transition.label!r} '
-                f'refused: {first}', throttle_duration_sec=1.0)
+            node.log_throttle.error(
+                'lifecycle', f'lifecycle transition {request.transition.id} '
+                f'{request.transition.label!r} refused: {first}')
             response.success = False
             return response
     service.callback = change_state

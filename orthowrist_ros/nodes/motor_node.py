@@ -234,13 +234,13 @@ class MotorNode(NodeBase, LifecycleNode):
     def _log_events(self) -> None:
         events, self.modes.events = self.modes.events, []
         logger = self.get_logger()
-        for event in events:  # one call site per kind: rclpy keys its throttle on the site
+        for event in events:
             if not event.throttled:
                 logger.error(event.text)
-            elif event.level == 'error':
-                logger.error(event.text, throttle_duration_sec=1.0)
+            elif event.level == 'error':  # one line a second per level (log_throttle.py)
+                self.log_throttle.error('event.error', event.text)
             else:
-                logger.warn(event.text, throttle_duration_sec=1.0)
+                self.log_throttle.warning('event.warn', event.text)
 
     # ---------------------------------------------------------------------------------------
     # Lifecycle
@@ -437,7 +437,7 @@ class MotorNode(NodeBase, LifecycleNode):
         """Take the load at the tool tip (force [N], torque [N m], wrist_base) for the plant."""
         reason = self.wrench.update(msg, self.clock_seconds())
         if reason is not None:
-            self.get_logger().error(f'tool_wrench refused: {reason}', throttle_duration_sec=1.0)
+            self.log_throttle.error('tool_wrench', f'tool_wrench refused: {reason}')
 
     def _command_reason(self, data: bytes, now: float):
         # (reason, stamp, stamp_ns, values, acceleration) of a serialized torque command.

@@ -5,7 +5,8 @@ is its own. `clock_ns` and `clock_seconds` read the node clock as get_clock().no
 `guarded` wraps a topic, timer or service callback so that no exception reaches the
 executor (guard.py): the node's `on_fault` logs it and counts it in `faults`, and a node
 with a safe state to go to (motor_node: the latched safe stop) overrides it. `refuse` counts a
-refused message under its reason class on the input's monitor and logs it, throttled.
+refused message under its reason class on the input's monitor and logs it, throttled by
+`log_throttle` (log_throttle.py: a dropped line costs a clock read, not rclpy's frame search).
 """
 
 from typing import Any, Callable
@@ -14,6 +15,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from .diagnostics import ERROR, OK, status
 from .guard import guarded, guarded_service
+from .log_throttle import LogThrottle
 
 
 class NodeBase:
@@ -22,6 +24,15 @@ class NodeBase:
     faults = 0  # exceptions caught in callbacks (class default; set per instance on a fault)
     _faults_reported = 0
     _last_fault = ''
+    _log_throttle = None
+
+    @property
+    def log_throttle(self) -> LogThrottle:
+        """The node's throttled log: one line per key and second (built on first use)."""
+        throttle = self._log_throttle
+        if throttle is None:
+            throttle = self._log_throttle = LogThrottle(self.get_logger())
+        return throttle
 
     def clock_ns(self) -> int:
         """Return the node clock [ns] (use_sim_time aware): get_clock().now().nanoseconds."""
@@ -47,7 +58,7 @@ class NodeBase:
         """Count and log an exception a callback raised (the callback's work is dropped)."""
         self.faults += 1
         self._last_fault = reason
-        self.get_logger().error(f'fault #{self.faults}: {reason}', throttle_duration_sec=1.0)
+        self.log_throttle.error('fault', f'fault #{self.faults}: {reason}')
 
     def fault_report(self) -> DiagnosticStatus:
         """Return `<node>: faults`: ERROR when a callback raised since the last report."""
@@ -59,6 +70,9 @@ class NodeBase:
                                                      'last_fault': self._last_fault})
 
     def refuse(self, monitor: Any, what: str, reason: str) -> None:
-        """Count `reason` on the input's monitor and log '<what> refused: <reason>' (throttled)."""
+        """Count `reason` on the input's monitor and log '<what> refused: <reason>' (throttled).
+
+        One line a second per input (the monitor), whatever `what` names (a stamp, say).
+        """
         monitor.reject(reason)
-        self.get_logger().error(f'{what} refused: {reason}', throttle_duration_sec=1.0)
+        self.log_throttle.error(monitor.name, f'{what} refused: {reason}')

@@ -27,6 +27,7 @@ from orthowrist_ros.bag.schema import (DefinitionNotFoundError, has_header_first
                                        header_stamp_ns, message_class)
 from orthowrist_ros.bag.writer import BagWriteError, Rosbag2McapWriter
 from orthowrist_ros.nodes.launch_args import NodeSpecs
+from orthowrist_ros.nodes.log_throttle import LogThrottle
 from orthowrist_ros.nodes.runtime import run_until_done
 from orthowrist_ros.nodes.parameters import descriptor, Spec
 
@@ -86,6 +87,7 @@ class RecorderNode(Node):
         :raises BagWriteError: the output file cannot be created (the message names it).
         """
         super().__init__('recorder', **kwargs)
+        self._log = LogThrottle(self.get_logger(), 5.0)
         values = {spec.name: self.declare_parameter(spec.name, spec.default,
                                                     descriptor(spec)).value
                   for spec in SPECS}
@@ -197,9 +199,8 @@ class RecorderNode(Node):
                 # a stamp before 1970 (sec < 0) is not an MCAP time: the receive time then
                 if not writer.write(channel, data, self._now_ns(),
                                     stamp if stamp is not None and stamp > 0 else None):
-                    self.get_logger().warning(
-                        f'write queue full ({writer.queue_size} messages): dropping messages',
-                        throttle_duration_sec=5.0)
+                    self._log.warning('queue', f'write queue full ({writer.queue_size} '
+                                      'messages): dropping messages')
             except BagWriteError as exc:
                 self._fail(exc)
                 return False

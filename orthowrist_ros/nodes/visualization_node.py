@@ -45,6 +45,7 @@ from . import wire
 from ..interface import FRAME, JOINT_STATES, size_reason
 from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
+from .log_throttle import LogThrottle
 from .parameters import NodeParameters, Spec
 
 WRIST_MARKERS = 'wrist_markers'
@@ -492,6 +493,7 @@ class VisualizationNode(Node):
         self._drawn_stamp: Optional[Tuple[int, int]] = None
         self.rejected = 0
         self.published = 0
+        self._log = LogThrottle(self.get_logger())
         self._description_pub = None
         self._markers_pub = self.create_publisher(MarkerArray, WRIST_MARKERS, 10)
         self._pose_pub = self.create_publisher(PoseStamped, TOOL_POSE, 10)
@@ -529,8 +531,7 @@ class VisualizationNode(Node):
             reason, stamp, q, effort = read_joint_state(data)
             if reason is not None:
                 self.rejected += 1
-                self.get_logger().warning(f'joint_states refused: {reason}',
-                                          throttle_duration_sec=1.0)
+                self._log.warning('joint_states', f'joint_states refused: {reason}')
                 return
         t = stamp[0] + stamp[1] * 1e-9
         for rms, tau in zip(self.rms, effort):
