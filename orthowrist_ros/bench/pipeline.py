@@ -485,6 +485,9 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
             'other_threads_percent': 100.0 * (proc - thread) / wall}
         if rss is not None:
             result['rss'] = rss.result(warmup_s=60.0 if duration_s >= 300 else 0.0)
+        if not record and not procs:
+            result['cpu_without_readers'] = _cpu_without_readers(
+                ex, probe, cpu, min(5.0, max(1.0, 0.25 * duration_s)), setup)
     finally:
         if spinner is not None:
             spinner.stop()
@@ -502,6 +505,29 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
     if recorder_report is not None:
         result['recorder'] = _recorder_figures(recorder_report)
     return result
+
+
+def _cpu_without_readers(ex, probe, cpu: CallbackCpu, seconds: float, setup) -> dict:
+    """Measure the pipeline's CPU with no reader of its topics (the probe's destroyed).
+
+    The probe's four readers cost the process a take and a dispatch each per cycle besides
+    their callbacks; with them gone the process runs the chain alone (its publications then
+    have no reader in the process, as in wrist_bringup without recorder or visualization).
+    """
+    for sub in list(probe.subscriptions):
+        probe.destroy_subscription(sub)
+    _spin_for(ex, 0.5, setup=setup)
+    cpu.reset()
+    wall0, proc0, thread0 = time.monotonic(), time.process_time(), time.thread_time()
+    _spin_for(ex, seconds, setup=setup)
+    wall = time.monotonic() - wall0
+    proc = time.process_time() - proc0
+    thread = time.thread_time() - thread0
+    steps = {name: (1e-3 * cpu.cpu_ns[name] / cpu.calls[name] if cpu.calls[name] else 0.0)
+             for name in cpu.cpu_ns}
+    return {'wall_s': wall, 'process_cpu_percent': 100.0 * proc / wall,
+            'main_thread_cpu_percent': 100.0 * thread / wall, 'us_per_call': steps,
+            'cycle_us': sum(steps.get(n, 0.0) for n in STEPS)}
 
 
 def _run_floor(context, rate_hz, duration_s, executor, setup, make_executor,
@@ -553,6 +579,47 @@ def _versus_floor(result: dict, floors: Sequence[dict]) -> dict:
             'p99_ratio': mine_p99 / p99 if p99 > 0 else math.nan,
             'late_difference_pp': mine_late - late,
             'late_ratio': mine_late / late if late > 0 else math.nan}
+
+
+# The chained cycle's targets (a benchmark's, not a test's): one process, defaults.
+CYCLE_TARGETS = {'p99_ratio': 2.0, 'late_difference_pp': 0.1, 'pipeline_cpu_percent': 35.0,
+                 'cycle_us': 250.0, 'motor_us': 60.0}
+STEPS = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node')
+
+
+def cycle_figures(r: dict) -> dict:
+    """Return the chained cycle's cost of a single-process run: CPU net of the bench, per step.
+
+    pipeline_cpu_percent: the process's CPU less the probe's callbacks (the bench's own
+    readers, not the pipeline's); cycle_us: the four steps' own CPU per set-point, summed.
+    """
+    cpu, nodes = r['cpu'], r['cpu']['nodes']
+    probe = nodes.get('bench_probe', {}).get('cpu_percent', 0.0)
+    steps = {n: nodes[n]['us_per_call'] for n in STEPS if nodes.get(n, {}).get('calls')}
+    return {'pipeline_cpu_percent': cpu['process_cpu_percent'] - probe,
+            'cycle_us': sum(steps.values()) if len(steps) == len(STEPS) else math.nan,
+            'motor_us': steps.get('motor_node', math.nan), 'steps_us': steps}
+
+
+def cycle_targets(r: dict, targets: Optional[Dict[str, float]] = None
+                  ) -> Tuple[Dict[str, bool], str]:
+    """Each target of the chained cycle met or not, and what missed, of a --floor run.
+
+    p99 at most 2x the floor's, late share at most the floor's + 0.1 pp, the pipeline at most
+    35 % of a core, the cycle at most 250 us of CPU, motor_node at most 60 us per command.
+    A figure that is missing or not finite misses its target.
+    """
+    t = dict(CYCLE_TARGETS, **(targets or {}))
+    f, c = r['floor'], cycle_figures(r)
+    got = {'p99_ratio': f['p99_ratio'], 'late_difference_pp': f['late_difference_pp'],
+           'pipeline_cpu_percent': c['pipeline_cpu_percent'], 'cycle_us': c['cycle_us'],
+           'motor_us': c['motor_us']}
+    met = {k: bool(got[k] <= t[k]) for k in t}  # NaN compares False: missed
+    units = {'p99_ratio': "x the floor's p99", 'late_difference_pp': 'pp late over the floor',
+             'pipeline_cpu_percent': '% of a core', 'cycle_us': 'us per cycle',
+             'motor_us': 'us per motor command'}
+    why = '; '.join(f'{k} {got[k]:.3g} > {t[k]:g} {units[k]}' for k in t if not met[k])
+    return met, why
 
 
 def _recorder_figures(report: dict) -> dict:

@@ -206,7 +206,25 @@ def _pipeline(args: argparse.Namespace) -> int:
     ok, why = sustained(r)
     r['meets_targets'] = ok
     r['targets_missed'] = why
-    _print(r, args.json, _pipeline_lines(r) + [f"  targets: {'met' if ok else why}"])
+    lines = [f"  targets: {'met' if ok else why}"]
+    if 'floor' in r and 'nodes' in r['cpu']:
+        from ..bench.pipeline import cycle_figures, cycle_targets
+        met, missed = cycle_targets(r)
+        fig = cycle_figures(r)
+        r['cycle'] = dict(fig, met=met, missed=missed)
+        lines.append(f"  chained cycle: pipeline CPU {fig['pipeline_cpu_percent']:.1f} % (the "
+                     f"process less the probe), steps {fig['cycle_us']:.0f} us per cycle, "
+                     f"motor {fig['motor_us']:.0f} us; targets (one process, defaults, 1 kHz): "
+                     + ('all met' if all(met.values()) else f'missed {missed}'))
+    if 'cpu_without_readers' in r:
+        w = r['cpu_without_readers']
+        lines.append(f"  without the probe's readers ({w['wall_s']:.0f} s after the window): "
+                     f"process CPU {w['process_cpu_percent']:.1f} %, steps "
+                     f"{w['cycle_us']:.0f} us per cycle (" + ', '.join(
+                         f'{k} {v:.1f}' for k, v in w['us_per_call'].items()
+                         if k in ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node'))
+                     + ')')
+    _print(r, args.json, _pipeline_lines(r) + lines)
     return 0
 
 

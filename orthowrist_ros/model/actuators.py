@@ -207,8 +207,12 @@ class RmsWindow:
     """RMS of a signal over a sliding time window [s], O(1) per sample.
 
     Each sample is weighted by the time since the previous one (zero-order hold), so uneven
-    sample spacing does not bias the RMS. The running sum is rebuilt from the stored samples
-    every `len` updates so floating-point drift cannot accumulate.
+    sample spacing does not bias the RMS. Floating-point drift of the running sum (it adds and
+    subtracts) cannot accumulate: a second sum adds only the samples that arrive after a
+    checkpoint, and once every sample from before it has left the window, that sum (of exactly
+    the window's samples, in order, with no subtraction) replaces the running one and a new
+    checkpoint starts. So the sum is renewed once a window at the cost of one addition per
+    sample, not rebuilt in one O(window) pass (a 40-100 us stall of the 1 kHz chain).
     """
 
     def __init__(self, window: float) -> None:
@@ -221,7 +225,8 @@ class RmsWindow:
         self._weight = 0.0
         self._last_t: Optional[float] = None
         self._last_x2 = 0.0
-        self._updates = 0
+        self._fresh = self._fresh_weight = 0.0  # sums of the samples since the checkpoint
+        self._before = 0  # samples from before the checkpoint still in the window
 
     def reset(self) -> None:
         """Forget every sample."""
@@ -229,7 +234,8 @@ class RmsWindow:
         self._sum = self._weight = 0.0
         self._last_t = None
         self._last_x2 = 0.0
-        self._updates = 0
+        self._fresh = self._fresh_weight = 0.0
+        self._before = 0
 
     def add(self, t: float, x: float) -> float:
         """Add sample x at time t [s] (non-decreasing) and return the current RMS."""
@@ -238,6 +244,7 @@ class RmsWindow:
             self.reset()
             self._last_t = t
             self._samples.append((t, 0.0, 0.0))
+            self._before = 1  # the checkpoint: now
             self._last_x2 = x * x
             return abs(x)
         window = self.window
@@ -250,16 +257,22 @@ class RmsWindow:
         samples.append((t, dt, s))
         total = self._sum + s
         weight = self._weight + dt
+        self._fresh += s
+        self._fresh_weight += dt
         start = t - window
-        while samples and samples[0][0] <= start:
+        # The newest sample (t > start) stays: the window is never empty here, and `_before`
+        # never reaches zero outside this loop.
+        while samples[0][0] <= start:
             _, w, s = samples.popleft()
             total -= s
             weight -= w
-        self._updates += 1
-        if self._updates >= max(len(samples), 64):
-            self._updates = 0
-            total = sum(s for _, _, s in samples)
-            weight = sum(w for _, w, _ in samples)
+            self._before -= 1
+            if not self._before:
+                # Only samples since the checkpoint remain: their plain sum replaces the
+                # running one; the next checkpoint is now.
+                total, weight = self._fresh, self._fresh_weight
+                self._fresh = self._fresh_weight = 0.0
+                self._before = len(samples)
         self._sum, self._weight = total, weight
         self._last_x2 = x2 = x * x
         # self.value, inline.

@@ -26,8 +26,9 @@ heard from the first check after it is discovered (up to WATCH_PERIOD plus disco
 messages it sends before that are not received, as for any late-joining volatile reader).
 """
 
+import time
 from collections import deque
-from typing import Callable, Deque, List, Sequence
+from typing import Callable, Deque, List, Optional, Sequence, Tuple
 
 from ..interface import COMMAND_DEPTH, JOINT_COMMANDS, TOOL_SETPOINT, TORQUE_COMMANDS
 
@@ -62,6 +63,7 @@ class DirectLink:
         self._sent: Deque[bytes] = deque()
         self._subscribed = False
         self._sub = None  # the link's own subscription, while an outside publisher is on
+        self.slack: Optional[CycleSlack] = None  # the chain's (on its first link)
         self.handed = 0  # messages handed on directly
         self.echoes = 0  # their copies from the topic, dropped
         self.never_arrived = 0  # copies given up (a later one arrived, or too many awaited)
@@ -131,6 +133,9 @@ class DirectLink:
 
     def close(self) -> None:
         """Unchain: the producer no longer hands on; the consumer subscribes as before."""
+        if self.slack is not None:
+            self.slack.detach()
+            self.slack = None
         if self.producer.downstream == self.send:
             self.producer.downstream = None
         self.consumer.destroy_timer(self._timer)
@@ -147,6 +152,89 @@ class DirectLink:
         return {'handed': self.handed, 'echoes': self.echoes,
                 'never_arrived': self.never_arrived, 'from_topic': self.from_topic,
                 'subscribed': self._subscribed}
+
+
+class CycleSlack:
+    """Work that can wait a few ms, run in the slack after a cycle of the direct chain.
+
+    A step's diagnostics publication costs 0.3 - 0.9 ms once the caches are cold; on its own
+    timer it fires at any phase of the 1 kHz grid, often just before a tick, which it then
+    delays (a late cycle each time). The trajectory tick runs the whole cycle in one callback,
+    so right after it comes the most slack a period has: each step's DiagnosticsPublisher
+    submits its publication here, and `after_cycle` (trajectory_node.after_tick) runs one
+    submitted job per cycle, the oldest first; an exception goes to the job's on_fault.
+
+    The reports matter most when the chain stops (a hung source: every input goes STALE), so a
+    job never waits for cycles that do not come: it runs at once when no cycle ended within
+    `max_wait_ns` (clock_ns, steady), and a job submitted again while it still waits (its
+    publisher's next period came first) runs then. The queue holds at most one job per
+    publisher.
+    """
+
+    def __init__(self, max_wait_ns: int = 50_000_000,
+                 clock_ns: Callable[[], int] = time.monotonic_ns) -> None:
+        """Start with no job; jobs wait for a cycle while one ended within max_wait_ns."""
+        self._jobs: Deque[Tuple[Callable[[], None], Callable[[Exception], None]]] = deque()
+        self.max_wait_ns = max_wait_ns
+        self.clock_ns = clock_ns
+        self._last_cycle_ns: Optional[int] = None
+        self.run = 0  # jobs run after a cycle
+        self.run_at_once = 0  # jobs run when submitted: no cycle to wait for
+        self.publishers: List = []
+        self.trajectory = None
+
+    def submit(self, job: Callable[[], None], on_fault: Callable[[Exception], None]) -> None:
+        """Run `job` after the next cycle, or now if the chain is not cycling."""
+        for k, (queued, _) in enumerate(self._jobs):
+            if queued == job:  # still waiting a whole period later: no cycle comes
+                del self._jobs[k]
+                self._run_at_once(job, on_fault)
+                return
+        last = self._last_cycle_ns
+        if last is None or self.clock_ns() - last > self.max_wait_ns:
+            self._run_at_once(job, on_fault)
+            return
+        self._jobs.append((job, on_fault))
+
+    def after_cycle(self) -> None:
+        """Note that a cycle ended; run the oldest job waiting, if any."""
+        self._last_cycle_ns = self.clock_ns()
+        if not self._jobs:
+            return
+        job, on_fault = self._jobs.popleft()
+        self.run += 1
+        self._call(job, on_fault)
+
+    def _run_at_once(self, job, on_fault) -> None:
+        self.run_at_once += 1
+        self._call(job, on_fault)
+
+    @staticmethod
+    def _call(job, on_fault) -> None:
+        try:
+            job()
+        except Exception as exc:  # the trajectory's tick must not fail for a report
+            on_fault(exc)
+
+    def attach(self, trajectory, steps: Sequence) -> None:
+        """Run after each cycle of `trajectory`'s tick; take the steps' diagnostics."""
+        trajectory.after_tick = self.after_cycle
+        self.trajectory = trajectory
+        self.publishers = [node.diagnostics for node in steps
+                           if getattr(node, 'diagnostics', None) is not None]
+        for publisher in self.publishers:
+            publisher.slack = self
+
+    def detach(self) -> None:
+        """Give each publisher its own timer's publication back; run what waits now."""
+        if self.publishers and self.trajectory.after_tick == self.after_cycle:
+            self.trajectory.after_tick = None
+        for publisher in self.publishers:
+            if publisher.slack is self:
+                publisher.slack = None
+        self.publishers = []
+        while self._jobs:
+            self.after_cycle()
 
 
 def _subscription(node, callback: Step):
@@ -167,7 +255,14 @@ def chain_direct(trajectory, ik, dynamics, motor) -> List[DirectLink]:
     hops = ((trajectory, ik, TOOL_SETPOINT, ik.tool_setpoint_callback),
             (ik, dynamics, JOINT_COMMANDS, dynamics.joint_commands_callback),
             (dynamics, motor, TORQUE_COMMANDS, motor.torque_commands_callback))
-    return [DirectLink(*hop) for hop in hops if _same_topic(hop[0], hop[1], hop[3])]
+    links = [DirectLink(*hop) for hop in hops if _same_topic(hop[0], hop[1], hop[3])]
+    if len(links) == len(hops) and hasattr(trajectory, 'after_tick'):
+        # The whole cycle runs in the trajectory's tick: its end is the cycle's end (a
+        # producer without the hook, a test's feeder, leaves the reports on their timers).
+        slack = CycleSlack()
+        slack.attach(trajectory, (trajectory, ik, dynamics, motor))
+        links[0].slack = slack
+    return links
 
 
 def _same_topic(producer, consumer, callback: Step) -> bool:

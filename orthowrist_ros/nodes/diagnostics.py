@@ -6,25 +6,71 @@ Levels: WARN above the continuous rating or nominal speed, ERROR above peak torq
 speed, STALE when an input stopped arriving. Monitors are updated on the hot path with plain
 floats and latch the worst value until the next publication, so a one-sample spike between two
 publications (1 Hz by default, `diagnostics_rate`) is not lost.
+
+The statuses are plain `Status` objects (the fields of diagnostic_msgs/DiagnosticStatus) and
+the array goes out as CDR bytes written here: building the rclpy messages and converting them
+cost 0.4 - 0.9 ms per node and publication once the caches are cold, on the thread of the
+1 kHz chain (a late cycle each time); the bytes cost a fifth of that.
 """
 
-from typing import Callable, Dict, List, Optional, Tuple
+from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from ..interface import DIAGNOSTICS as DIAGNOSTICS_TOPIC  # noqa: F401 (re-exported)
 from ..interface import ERROR, LEVEL_NAMES, OK, STALE, WARN  # noqa: F401 (re-exported)
+from .wire import CdrWriter, ENCAPSULATION
+
+
+class KeyValue(NamedTuple):
+    """One key-value of a status (diagnostic_msgs/KeyValue's fields)."""
+
+    key: str
+    value: str
+
+
+class Status:
+    """One diagnostic status: diagnostic_msgs/DiagnosticStatus's fields, plain Python.
+
+    level: one byte (bytes([OK .. STALE])), as the message stores it; values: KeyValue list.
+    """
+
+    __slots__ = ('level', 'name', 'message', 'hardware_id', 'values')
+
+    def __init__(self, level: bytes, name: str, message: str, hardware_id: str,
+                 values: List[KeyValue]) -> None:
+        """Hold the fields as given."""
+        self.level, self.name, self.message = level, name, message
+        self.hardware_id, self.values = hardware_id, values
+
+    def __repr__(self) -> str:
+        """Show the fields."""
+        return (f'Status(level={self.level!r}, name={self.name!r}, message={self.message!r}, '
+                f'hardware_id={self.hardware_id!r}, values={self.values!r})')
+
+
+_LEVEL_BYTES = tuple(bytes([k]) for k in range(256))
 
 
 def status(name: str, level: int, message: str, values: Dict[str, object],
-           hardware_id: str = 'orthowrist') -> DiagnosticStatus:
-    """Build a DiagnosticStatus with key-values formatted as strings."""
-    msg = DiagnosticStatus(name=name, level=bytes([level]), message=message,
-                           hardware_id=hardware_id)
-    msg.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
-    return msg
+           hardware_id: str = 'orthowrist') -> Status:
+    """Build a status with key-values formatted as strings."""
+    return Status(_LEVEL_BYTES[level], name, message, hardware_id,
+                  [KeyValue(k, _fmt(v)) for k, v in values.items()])
+
+
+def diagnostic_array_bytes(stamp_ns: int, statuses: Sequence[Status]) -> bytes:
+    """CDR bytes of a diagnostic_msgs/DiagnosticArray: header stamp_ns [ns], no frame."""
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    w = CdrWriter().i32(sec).u32(nanosec).string('').u32(len(statuses))
+    for s in statuses:
+        w.octet(s.level[0]).string(s.name).string(s.message).string(s.hardware_id)
+        w.u32(len(s.values))
+        for key, value in s.values:
+            w.string(key).string(value)
+    return ENCAPSULATION + w.bytes()
 
 
 def _fmt(v: object) -> str:
@@ -33,8 +79,8 @@ def _fmt(v: object) -> str:
     return str(v)
 
 
-def level_of(msg: DiagnosticStatus) -> int:
-    """Level of a status as an int (the message stores a byte)."""
+def level_of(msg) -> int:
+    """Level of a status (Status or DiagnosticStatus) as an int (they store a byte)."""
     lv = msg.level
     return lv[0] if isinstance(lv, (bytes, bytearray)) else int(lv)
 
@@ -90,7 +136,7 @@ class LimitMonitor:
             return WARN
         return OK
 
-    def report(self) -> DiagnosticStatus:
+    def report(self) -> Status:
         """Return the status of the worst sample since the previous report; reset the latch."""
         worst = self._latched
         self._latched = self._last
@@ -157,7 +203,7 @@ class InputMonitor:
         """Whether the input stopped arriving (or never arrived)."""
         return self.last is None or now - self.last > self.timeout
 
-    def report(self, now: float) -> DiagnosticStatus:
+    def report(self, now: float) -> Status:
         """STALE, ERROR (a refused message since the last report) or OK."""
         age = float('inf') if self.last is None else now - self.last
         values = {'topic': self.topic, 'messages': self.count, 'rejected': self.rejected,
@@ -180,29 +226,48 @@ class DiagnosticsPublisher:
     """Publishes the statuses of a node's monitors on /diagnostics at a fixed rate."""
 
     def __init__(self, node: Node, rate: float,
-                 collect: Callable[[float], List[DiagnosticStatus]]) -> None:
+                 collect: Callable[[float], List[Status]]) -> None:
         """collect(now [s]) -> statuses, called on a timer of `rate` [Hz] on the node clock."""
         self.node = node
         self.collect = collect
         self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                          QoSProfile(depth=10))
-        self.timer = node.create_timer(1.0 / rate, self.publish)
-        self.last: List[DiagnosticStatus] = []
+        # A chain.CycleSlack while the node is a step of bringup's direct chain: the timer
+        # then only asks for a publication, made in the slack after a cycle of the chain.
+        self.slack = None
+        self.timer = node.create_timer(1.0 / rate, self.timer_callback)
+        self.last: List[Status] = []
 
     def set_rate(self, rate: float) -> None:
         """Change the publication rate [Hz]."""
         self.node.destroy_timer(self.timer)
-        self.timer = self.node.create_timer(1.0 / rate, self.publish)
+        self.timer = self.node.create_timer(1.0 / rate, self.timer_callback)
+
+    def timer_callback(self) -> None:
+        """Publish now, or in the chain's slack (never raises: a fault goes to the node)."""
+        if self.slack is not None:
+            self.slack.submit(self.publish, self.fault)
+            return
+        try:
+            self.publish()
+        except Exception as exc:  # a report must not end the spin of the control path
+            self.fault(exc)
+
+    def fault(self, exc: Exception) -> None:
+        """Report an exception of a publication to the node's on_fault, else log it."""
+        reason = f'diagnostics publication raised {type(exc).__name__}: {exc}'
+        on_fault = getattr(self.node, 'on_fault', None)
+        if on_fault is not None:
+            on_fault(reason)
+        else:
+            self.node.get_logger().error(reason)
 
     def publish(self) -> None:
         """Collect and publish now (also called directly for an immediate report)."""
-        now = self.node.get_clock().now()
-        statuses = self.collect(now.nanoseconds * 1e-9)
-        msg = DiagnosticArray()
-        msg.header.stamp = now.to_msg()
-        msg.status = statuses
+        now = self.node.get_clock().now().nanoseconds
+        statuses = self.collect(now * 1e-9)
         self.last = statuses
-        self.pub.publish(msg)
+        self.pub.publish(diagnostic_array_bytes(now, statuses))
 
     def worst(self) -> Tuple[int, str]:
         """Worst level of the last publication and the name of that status."""

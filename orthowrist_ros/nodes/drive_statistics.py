@@ -7,11 +7,10 @@ saturated; the RMS of the delivered torque over a sliding window of set-point ti
 
 from typing import List
 
-from diagnostic_msgs.msg import DiagnosticStatus
 
 from ..model.actuators import DriveLimits, RmsWindow
 from ..model.kinematics import ACTUATOR_NAMES
-from .diagnostics import ERROR, OK, status, WARN
+from .diagnostics import ERROR, OK, status, Status, WARN
 
 
 class DriveStatistics:
@@ -62,7 +61,7 @@ class DriveStatistics:
         if abs(w2) > speed[1]:
             speed[1] = abs(w2)
 
-    def statuses(self, name: str, limits: DriveLimits) -> List[DiagnosticStatus]:
+    def statuses(self, name: str, limits: DriveLimits) -> List[Status]:
         """Return the torque, torque_rms and speed statuses per actuator; start a new period."""
         out = []
         for i, act in enumerate(ACTUATOR_NAMES):

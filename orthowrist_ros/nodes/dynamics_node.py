@@ -26,7 +26,6 @@ What goes out is bounded: torques clamped to +-`actuators.max_torque` (ERROR sta
 import math
 from typing import Callable, List, Optional, Sequence
 
-from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -38,7 +37,7 @@ from ..model.dynamics import PointDynamics, WristModel
 from ..model.command_envelope import clamp, CommandBounds, joint_command_reason
 from ..model.kinematics import ACTUATOR_NAMES
 from .diagnostics import (
-    DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status)
+    DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status, Status)
 from .codec import read_joint_command_data, torque_command_bytes
 from ..interface import (
     JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder, TOOL_WRENCH,
@@ -224,7 +223,7 @@ class DynamicsNode(NodeBase, Node):
     # ---------------------------------------------------------------------------------------
     # Diagnostics
 
-    def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
+    def _statuses(self, now: float) -> Sequence[Status]:
         out = []
         for i in range(2):
             out += [self.torque[i].report(), self.torque_rms[i].report(),

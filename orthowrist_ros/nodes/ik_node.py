@@ -17,12 +17,11 @@ convert than the IK itself.
 import math
 from typing import Callable, List, Optional, Sequence
 
-from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..model.kinematics import check_direction_point, ik_point
-from .diagnostics import DiagnosticsPublisher, InputMonitor
+from .diagnostics import DiagnosticsPublisher, InputMonitor, Status
 from .codec import joint_command_bytes, read_setpoint_data
 from ..interface import (
     JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, Stamp, StampOrder, TOOL_SETPOINT)
@@ -103,7 +102,7 @@ class IkNode(NodeBase, Node):
         self.last_rejection = f'{what} refused: {reason}'
         self.refuse(self.input, what, reason)
 
-    def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
+    def _statuses(self, now: float) -> Sequence[Status]:
         return [self.input.report(now), self.fault_report()]
 
 

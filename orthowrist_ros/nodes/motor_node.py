@@ -54,7 +54,6 @@ answered.
 
 from typing import List, Optional, Sequence
 
-from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
@@ -70,7 +69,7 @@ from ..model.dynamics import WristModel
 from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point
 from ..model.simulator import joint_state, WristSimulator
 from .codec import joint_state_bytes, read_torque_command_data
-from .diagnostics import DiagnosticsPublisher, InputMonitor, OK, status
+from .diagnostics import DiagnosticsPublisher, InputMonitor, OK, status, Status
 from .drive_statistics import DriveStatistics
 from .guard import guard_lifecycle_service, trigger_transition
 from .launch_args import NodeSpecs
@@ -515,7 +514,7 @@ class MotorNode(NodeBase, LifecycleNode):
     # ---------------------------------------------------------------------------------------
     # Diagnostics
 
-    def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
+    def _statuses(self, now: float) -> Sequence[Status]:
         name = self.get_name()
         out = []
         if self.modes is not None:

@@ -11,9 +11,8 @@ refused message under its reason class on the input's monitor and logs it, throt
 
 from typing import Any, Callable
 
-from diagnostic_msgs.msg import DiagnosticStatus
 
-from .diagnostics import ERROR, OK, status
+from .diagnostics import ERROR, OK, status, Status
 from .guard import guarded, guarded_service
 from .log_throttle import LogThrottle
 
@@ -60,7 +59,7 @@ class NodeBase:
         self._last_fault = reason
         self.log_throttle.error('fault', f'fault #{self.faults}: {reason}')
 
-    def fault_report(self) -> DiagnosticStatus:
+    def fault_report(self) -> Status:
         """Return `<node>: faults`: ERROR when a callback raised since the last report."""
         new = self.faults - self._faults_reported
         self._faults_reported = self.faults

@@ -32,7 +32,6 @@ ends (or stops) the node keeps publishing the held direction so downstream stays
 import math
 from typing import Callable, Dict, Optional, Sequence, Tuple
 
-from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -43,7 +42,7 @@ from ..model import trajectories as traj
 from ..model.dynamics import WristModel
 from ..model.path_time import PathTime
 from ..model.ticks import TickGrid
-from .diagnostics import DiagnosticsPublisher, ERROR, OK, status
+from .diagnostics import DiagnosticsPublisher, ERROR, OK, status, Status
 from .codec import read_direction_goal, setpoint_bytes
 from ..interface import JOINT_STATES, TOOL_DIRECTION_GOAL, TOOL_SETPOINT
 from .runtime import COMMAND_QOS, run_main
@@ -129,6 +128,7 @@ class TrajectoryNode(NodeBase, Node):
         self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         # The next step in this process (chain.py), handed each set-point's bytes; None: none.
         self.downstream: Optional[Callable[[bytes], None]] = None
+        self.after_tick: Optional[Callable[[], None]] = None  # chain.CycleSlack.after_cycle
         self._pub = self.create_publisher(MultiDOFJointTrajectory, TOOL_SETPOINT, COMMAND_QOS)
         self.create_subscription(Vector3Stamped, TOOL_DIRECTION_GOAL,
                                  self.guarded(self.tool_direction_goal_callback), COMMAND_QOS)
@@ -361,8 +361,16 @@ class TrajectoryNode(NodeBase, Node):
         return 0 if grid is None else grid.skipped
 
     def timer_callback(self) -> None:
-        """Publish the set-points of the ticks due: the plan at its scaled time, or the hold."""
-        now = self.clock_ns()
+        """Publish the set-points of the ticks due: the plan at its scaled time, or the hold.
+
+        Then, in bringup's direct chain (the cycle ran inside this callback), the after_tick
+        hook: work deferred to the slack after a cycle (chain.CycleSlack).
+        """
+        self._ticks(self.clock_ns())
+        if self.after_tick is not None:
+            self.after_tick()
+
+    def _ticks(self, now: int) -> None:
         if self._holding_start(now):
             return  # the plan's anchor stays set: it starts at the last tick due
         # Nothing is owed when idle, or when a plan just started from idle: the last tick due.
@@ -426,7 +434,7 @@ class TrajectoryNode(NodeBase, Node):
     # ---------------------------------------------------------------------------------------
     # Diagnostics
 
-    def _statuses(self, now: float) -> Sequence[DiagnosticStatus]:
+    def _statuses(self, now: float) -> Sequence[Status]:
         name = self.get_name()
         pre_values = {'max_tilt_deg': math.degrees(self.params['workspace.max_tilt']),
                       'rejected_goals': sum(self.rejected_goals.values())}

@@ -217,34 +217,6 @@ _PADS = tuple(bytes(k) for k in range(8))
 _ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR little-endian, as rmw_fastrtps writes
 
 
-class _Cdr:
-    # Constant CDR bytes written from byte `at` of the message body (alignment counts from
-    # the end of the encapsulation header).
-
-    def __init__(self, at: int = 0) -> None:
-        self.at, self.data = at, bytearray()
-
-    def align(self, size: int) -> '_Cdr':
-        self.data += bytes(-(self.at + len(self.data)) % size)
-        return self
-
-    def u32(self, value: int) -> '_Cdr':
-        self.align(4).data += _U32.pack(value)
-        return self
-
-    def i32(self, value: int) -> '_Cdr':
-        self.align(4).data += _I32.pack(value)
-        return self
-
-    def string(self, text: str) -> '_Cdr':
-        data = text.encode()
-        self.u32(len(data) + 1).data += data + b'\x00'
-        return self
-
-    def bytes(self) -> bytes:
-        return bytes(self.data)
-
-
 class _MarkerWire:
     """One Marker's CDR pieces: constants from the typed marker, the rest set per frame.
 
@@ -258,18 +230,20 @@ class _MarkerWire:
         if any(len(x) for x in empty):
             raise ValueError('a marker with texture, uv or mesh data has no wire form here')
         # header.frame_id, ns, id, type: after the 8-byte stamp, at a 4-aligned offset.
-        self.ids = _Cdr().string(m.header.frame_id).string(m.ns).i32(m.id).i32(m.type).bytes()
+        self.ids = (wire.CdrWriter().string(m.header.frame_id).string(m.ns).i32(m.id)
+                    .i32(m.type).bytes())
         # lifetime, frame_locked, and the padding to the points' length (4-aligned).
-        self.locked = (_Cdr().i32(m.lifetime.sec).u32(m.lifetime.nanosec).bytes()
+        self.locked = (wire.CdrWriter().i32(m.lifetime.sec).u32(m.lifetime.nanosec).bytes()
                        + bytes((1 if m.frame_locked else 0,)) + bytes(3))
         t = m.texture
         # texture_resource .. uv_coordinates: always from a 4-aligned offset.
-        self.texture = (_Cdr().string(m.texture_resource).i32(t.header.stamp.sec)
+        self.texture = (wire.CdrWriter().string(m.texture_resource).i32(t.header.stamp.sec)
                         .u32(t.header.stamp.nanosec).string(t.header.frame_id)
                         .string(t.format).u32(0).u32(0).bytes())
         # mesh_resource .. mesh_use_embedded_materials, by the offset modulo 4 after the text.
-        self.mesh = tuple(_Cdr(k).string(m.mesh_resource).string(m.mesh_file.filename).u32(0)
-                          .bytes() + bytes((1 if m.mesh_use_embedded_materials else 0,))
+        self.mesh = tuple(wire.CdrWriter(k).string(m.mesh_resource)
+                          .string(m.mesh_file.filename).u32(0).bytes()
+                          + bytes((1 if m.mesh_use_embedded_materials else 0,))
                           for k in range(4))
         self.action = m.action
         p, o, c = m.pose.position, m.pose.orientation, m.color
@@ -290,7 +264,7 @@ class _MarkerWire:
 
     def set_text(self, text: str) -> None:
         """Set the text."""
-        self.text = _Cdr().string(text).bytes()
+        self.text = wire.CdrWriter().string(text).bytes()
 
 
 def serialize_markers(markers: Sequence[_MarkerWire], stamp: Tuple[int, int]) -> bytes:

@@ -19,6 +19,50 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR_LE, no options
 _HEADER = len(ENCAPSULATION)
+_U32 = struct.Struct('<I')
+_I32 = struct.Struct('<i')
+
+
+class CdrWriter:
+    """CDR bytes of a message body written field by field, from byte `at` of the body.
+
+    Alignment counts from the end of the encapsulation header (`at` = 0 there); padding is
+    zeros. For messages of variable shape (markers, diagnostics) built without rclpy.
+    """
+
+    def __init__(self, at: int = 0) -> None:
+        """Start writing at body offset `at`."""
+        self.at, self.data = at, bytearray()
+
+    def align(self, size: int) -> 'CdrWriter':
+        """Pad to a multiple of `size` bytes."""
+        self.data += bytes(-(self.at + len(self.data)) % size)
+        return self
+
+    def octet(self, value: int) -> 'CdrWriter':
+        """Write one byte (0..255)."""
+        self.data.append(value)
+        return self
+
+    def u32(self, value: int) -> 'CdrWriter':
+        """Write a uint32 (aligned to 4)."""
+        self.align(4).data += _U32.pack(value)
+        return self
+
+    def i32(self, value: int) -> 'CdrWriter':
+        """Write an int32 (aligned to 4)."""
+        self.align(4).data += _I32.pack(value)
+        return self
+
+    def string(self, text: str) -> 'CdrWriter':
+        """Write a string: its UTF-8 length + 1 (uint32), the bytes and a NUL."""
+        data = text.encode()
+        self.u32(len(data) + 1).data += data + b'\x00'
+        return self
+
+    def bytes(self) -> bytes:
+        """Return the bytes written."""
+        return bytes(self.data)
 
 
 class FixedLayout:

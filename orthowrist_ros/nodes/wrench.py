@@ -18,12 +18,11 @@ i.e. 287 N of force at L = 0.15 m). A wrench beyond it would push the wrist out 
 import math
 from typing import Optional, Sequence, Tuple
 
-from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 
 from ..model.dynamics import PointDynamics, tool_tip_moment_point, WristModel
 from ..model.command_envelope import resistible_moment
-from .diagnostics import ERROR, InputMonitor, OK, status
+from .diagnostics import ERROR, InputMonitor, OK, status, Status
 from .codec import wrench_reason
 from ..interface import Refusal, TOOL_WRENCH
 from .parameters import NodeParameters, Spec
@@ -86,7 +85,7 @@ class ToolWrenchInput:
             return None
         return tool_tip_moment_point(v, w[:3], tool_length, w[3:])
 
-    def report(self, now: float) -> DiagnosticStatus:
+    def report(self, now: float) -> Status:
         """Return the input's status; OK while none ever came (zero load), counts kept."""
         report = self.monitor.report(now)
         if self.monitor.last is None and report.level != bytes([ERROR]):

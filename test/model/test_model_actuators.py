@@ -165,3 +165,15 @@ def test_rejoin_profile_from_a_rounding_offset():
     assert mixed.duration == alone.duration > 0.0
     assert list(mixed.at_time(0.5 * alone.duration)[0]) == \
         list(alone.at_time(0.5 * alone.duration)[0])
+
+
+def test_rms_window_sheds_the_rounding_of_large_samples_that_left():
+    # 2 s of 1e4 then 2 s of 1e-3 at 1 kHz in a 0.5 s window: the running sum subtracted
+    # 1e8-sized squares; the renewed sum holds only the small ones, so the RMS is 1e-3 to
+    # rounding (the subtractions alone would leave ~1e-5 of the large squares' rounding).
+    w = RmsWindow(0.5)
+    for k in range(2000):
+        w.add(k * 1e-3, 1e4)
+    values = [w.add((2000 + k) * 1e-3, 1e-3) for k in range(2000)]
+    assert values[-1] == pytest.approx(1e-3, rel=1e-9)
+    assert all(v == pytest.approx(1e-3, rel=1e-9) for v in values[1000:])

@@ -1,0 +1,39 @@
+"""The chained cycle's targets on synthetic runs (bench.pipeline.cycle_targets)."""
+
+import math
+
+from orthowrist_ros.bench import pipeline as bp
+
+
+def _run(p99_ratio=1.5, late_pp=0.05, process=40.0, probe=6.0, steps=(50.0, 30, 40, 55)):
+    nodes = {name: {'cpu_percent': us / 10.0, 'us_per_call': us, 'calls': 1000}
+             for name, us in zip(bp.STEPS, steps)}
+    nodes['bench_probe'] = {'cpu_percent': probe}
+    return {'cpu': {'process_cpu_percent': process, 'nodes': nodes},
+            'floor': {'p99_ratio': p99_ratio, 'late_difference_pp': late_pp}}
+
+
+def test_all_met():
+    met, why = bp.cycle_targets(_run())
+    assert all(met.values()) and why == ''
+    fig = bp.cycle_figures(_run())
+    assert fig['pipeline_cpu_percent'] == 34.0 and fig['cycle_us'] == 175.0
+    assert fig['motor_us'] == 55.0
+
+
+def test_each_target_missed_alone_names_itself():
+    cases = {'p99_ratio': _run(p99_ratio=2.01), 'late_difference_pp': _run(late_pp=0.11),
+             'pipeline_cpu_percent': _run(probe=4.9),
+             'cycle_us': _run(steps=(100.0, 60, 40, 55)), 'motor_us': _run(steps=(40, 30, 40, 61))}
+    for name, r in cases.items():
+        met, why = bp.cycle_targets(r)
+        assert [k for k, ok in met.items() if not ok] == [name], (name, met)
+        assert why.startswith(name), why
+
+
+def test_missing_or_nan_figures_miss():
+    r = _run(p99_ratio=math.nan)
+    del r['cpu']['nodes']['motor_node']
+    met, why = bp.cycle_targets(r)
+    assert not met['p99_ratio'] and not met['cycle_us'] and not met['motor_us']
+    assert met['pipeline_cpu_percent'] and 'motor_us nan' in why

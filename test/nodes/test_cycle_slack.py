@@ -1,0 +1,141 @@
+"""CycleSlack: the steps' diagnostics published after a cycle of the direct chain, one a cycle."""
+
+import pytest
+
+from orthowrist_ros.nodes.chain import CycleSlack
+
+
+class _Publisher:
+    def __init__(self):
+        self.slack = None
+
+
+class _Node:
+    def __init__(self):
+        self.diagnostics = _Publisher()
+        self.after_tick = None
+
+
+class _Clock:
+    def __init__(self):
+        self.ns = 0
+
+    def __call__(self):
+        return self.ns
+
+
+def _cycling():
+    # A slack whose chain has just ended a cycle (clock at 0 ns).
+    clock = _Clock()
+    slack = CycleSlack(50_000_000, clock)
+    slack.after_cycle()
+    return slack, clock
+
+
+def test_one_job_per_cycle_oldest_first():
+    (slack, clock), ran, faults = _cycling(), [], []
+    a, b = (lambda: ran.append('a')), (lambda: ran.append('b'))
+    slack.submit(a, faults.append)
+    slack.submit(b, faults.append)
+    assert ran == []
+    clock.ns += 1_000_000
+    slack.after_cycle()
+    assert ran == ['a']
+    slack.after_cycle()
+    slack.after_cycle()  # nothing left
+    assert ran == ['a', 'b'] and slack.run == 2 and slack.run_at_once == 0 and not faults
+
+
+def test_no_wait_when_the_chain_does_not_cycle():
+    # Never cycled; then cycling; then the source hangs: jobs run when submitted.
+    clock, ran = _Clock(), []
+    slack = CycleSlack(50_000_000, clock)
+
+    def job():
+        ran.append(clock.ns)
+    slack.submit(job, print)
+    assert ran == [0] and slack.run_at_once == 1
+    slack.after_cycle()
+    slack.submit(job, print)  # waits for the next cycle, which does not come
+    assert ran == [0]
+    clock.ns = 30_000_000
+    slack.submit(job, print)  # submitted again while waiting: runs now, once
+    assert ran == [0, 30_000_000] and not slack._jobs
+    clock.ns = 60_000_000  # no cycle for more than max_wait
+    slack.submit(job, print)
+    assert ran == [0, 30_000_000, 60_000_000] and slack.run == 0
+
+
+def test_a_failing_job_goes_to_its_fault_handler_and_the_next_still_runs():
+    (slack, _), faults, ran = _cycling(), [], []
+
+    def bad():
+        raise ZeroDivisionError('boom')
+    slack.submit(bad, faults.append)
+    slack.submit(lambda: ran.append(1), faults.append)
+    slack.after_cycle()
+    slack.after_cycle()
+    assert [type(f) for f in faults] == [ZeroDivisionError] and ran == [1]
+
+
+def test_attach_and_detach():
+    slack, traj, steps = CycleSlack(), _Node(), [_Node(), _Node()]
+    steps.append(type('Unconfigured', (), {'diagnostics': None})())
+    slack.attach(traj, [traj] + steps)
+    assert traj.after_tick == slack.after_cycle
+    assert all(n.diagnostics.slack is slack for n in [traj] + steps[:2])
+    ran = []
+    slack.after_cycle()
+    slack.submit(lambda: ran.append(1), print)
+    assert ran == []
+    slack.detach()  # what waits runs now; the publishers have their timers back
+    assert ran == [1] and traj.after_tick is None
+    assert all(n.diagnostics.slack is None for n in [traj] + steps[:2])
+
+
+@pytest.mark.ros
+def test_bringup_direct_publishes_the_steps_diagnostics_after_cycles(ros_context, spin):
+    # Direct chain: the steps' diagnostics timers submit to the slack, trajectory ticks run
+    # them; every step still reports on /diagnostics. Unchained: back on their own timers.
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from orthowrist_ros.nodes.bringup import Suite
+    from orthowrist_ros.nodes.chain import unchain
+    from orthowrist_ros.nodes.runtime import make_executor
+
+    rate = [Parameter('diagnostics_rate', value=20.0)]
+    suite = Suite(ros_context, {name: rate for name in ('trajectory_node', 'ik_node',
+                                                        'dynamics_node', 'motor_node')},
+                  record=False, chain='direct', summary=False, visualization=False)
+    listener = Node('listener', context=ros_context)
+    seen = set()
+    listener.create_subscription(DiagnosticArray, '/diagnostics',
+                                 lambda m: seen.update(s.name.split(':')[0] for s in m.status),
+                                 10)
+    ex = make_executor(ros_context)
+    for node in suite.nodes + [listener]:
+        ex.add_node(node)
+    try:
+        slack = suite.links[0].slack
+        assert slack is not None and suite.trajectory.after_tick == slack.after_cycle
+        steps = {'trajectory_node', 'ik_node', 'dynamics_node', 'motor_node'}
+        assert spin(ex, lambda: steps <= seen, timeout=10.0), seen
+        assert slack.run >= 4
+        unchain(suite.links)
+        assert suite.trajectory.after_tick is None
+        assert suite.ik.diagnostics.slack is None
+        before, seen_after = slack.run, set()
+        listener.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: seen_after.update(s.name.split(':')[0] for s in m.status), 10)
+        assert spin(ex, lambda: steps <= seen_after, timeout=10.0), seen_after
+        assert slack.run == before
+        suite.links = []
+    finally:
+        for node in suite.nodes + [listener]:
+            ex.remove_node(node)
+        suite.destroy()
+        listener.destroy_node()
+        ex.shutdown(timeout_sec=0.5)
