@@ -52,7 +52,7 @@ stamps never go back but once, from the holding states (node clock) to the first
 answered.
 """
 
-from typing import List, Optional, Sequence
+from typing import Any, List, Mapping, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
@@ -68,6 +68,7 @@ from ..model.drive_modes import DriveModes, HOLDING, INACTIVE, MODE_TEXT, ModeLi
 from ..model.drive_modes import SAFE_STOP, SAFE_STOP_KIND
 from ..model.dynamics import WristModel
 from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point
+from ..model.parameters import WristParameters
 from ..model.simulator import joint_state, WristSimulator
 from .codec import joint_state_bytes, read_torque_command_data
 from .diagnostics import DiagnosticsPublisher, InputMonitor, OK, status
@@ -75,7 +76,7 @@ from .drive_statistics import DriveStatistics
 from .guard import guard_lifecycle_service, trigger_transition
 from .launch_args import NodeSpecs
 from .node_base import NodeBase
-from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from .parameters import DIAGNOSTICS_RATE, NodeParameters, SHARED_NAMES, Spec
 from .runtime import COMMAND_QOS, run_main
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
@@ -148,7 +149,8 @@ class MotorNode(NodeBase, LifecycleNode):
         """Declare parameters (configuration happens in on_configure)."""
         super().__init__(node_name, **kwargs)
         self.params = NodeParameters(self, SPECS + WRENCH_SPECS,
-                                     on_change=self._parameters_changed)
+                                     on_change=self._parameters_changed,
+                                     check=_envelope_reason)
         self.modes: Optional[DriveModes] = None  # the mode machine, from configure
         self.envelope: Optional[DriveEnvelope] = None
         self.safe_stop = SafeStopLatch()  # shared with the modes; outlives a rebuild
@@ -324,11 +326,7 @@ class MotorNode(NodeBase, LifecycleNode):
                           p.speed_limit_gain)
 
     def _build_envelope(self) -> DriveEnvelope:
-        p, act = self.params, self.wrist.actuators
-        self.envelope = DriveEnvelope(
-            self.wrist.max_tilt, p['envelope.command_margin'], p['envelope.state_margin'],
-            p['envelope.speed_factor'] * act.max_joint_speed, p['envelope.max_acceleration'],
-            p['envelope.state_speed_factor'] * act.max_joint_speed, act.max_torque)
+        self.envelope = _envelope(self.wrist, self.params.values)
         return self.envelope
 
     def _limits(self) -> ModeLimits:
@@ -540,6 +538,29 @@ class MotorNode(NodeBase, LifecycleNode):
                            'safe_stops': self.safe_stop.trips, 'faults': self.faults,
                            'safe_stop_reason': self.safe_stop.reason or ''}))
         return out
+
+
+def _envelope(wrist: WristParameters, values: Mapping[str, Any]) -> DriveEnvelope:
+    # The drive's envelope of the wrist and the node's parameter values (ValueError if none).
+    act = wrist.actuators
+    return DriveEnvelope(
+        wrist.max_tilt, values['envelope.command_margin'], values['envelope.state_margin'],
+        values['envelope.speed_factor'] * act.max_joint_speed,
+        values['envelope.max_acceleration'],
+        values['envelope.state_speed_factor'] * act.max_joint_speed, act.max_torque)
+
+
+def _envelope_reason(values: Mapping[str, Any]) -> Optional[str]:
+    # Why no envelope can be built from a candidate set of values, or None. Each value in its
+    # range may still give none (workspace.max_tilt, actuators.max_torque or the max motor
+    # speed at 0): the rebuild after the change would raise in rclpy's post-set callback, out
+    # of the parameter service into the executor (the process dies, the value stays set).
+    try:
+        _envelope(WristParameters.from_flat(
+            {k: v for k, v in values.items() if k in SHARED_NAMES}), values)
+    except ValueError as exc:
+        return str(exc)
+    return None
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:

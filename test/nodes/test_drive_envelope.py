@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, HealthCheck, settings, strategies as st
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
+from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
@@ -279,6 +280,40 @@ def test_rates_that_overload_the_host_are_refused(ros_context):
             assert not result.successful and name in result.reason
     finally:
         motor.destroy_node()
+
+
+@pytest.mark.parametrize('values', [
+    {'workspace.max_tilt': 0.0},
+    {'actuators.continuous_torque': 0.0, 'actuators.max_torque': 0.0},
+    {'actuators.nominal_motor_speed_rpm': 0.0, 'actuators.max_motor_speed_rpm': 0.0},
+])
+def test_a_change_no_envelope_can_take_is_refused_over_the_service(ros_context, spin,
+                                                                   values):
+    # Each value in its range, but no envelope has a zero cone, torque or rate: the rebuild
+    # raised in the post-set callback, out of the parameter service into the executor (the
+    # spin ended) with the value set and the old envelope in force.
+    drive = _Drive(ros_context)
+    peer = Node('peer', context=ros_context)
+    client = peer.create_client(SetParametersAtomically, 'motor_node/set_parameters_atomically')
+    executor = make_executor(ros_context)
+    executor.add_node(drive.motor)
+    executor.add_node(peer)
+    try:
+        assert spin(executor, client.service_is_ready, 10.0)
+        before = {name: drive.motor.params[name] for name in values}
+        envelope = drive.motor.envelope
+        future = client.call_async(SetParametersAtomically.Request(parameters=[
+            Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]))
+        assert spin(executor, future.done, 10.0)
+        result = future.result().result
+        assert not result.successful and 'envelope' in result.reason
+        assert {name: drive.motor.params[name] for name in values} == before
+        assert drive.motor.envelope is envelope and drive.motor.faults == 0
+        drive.follow(5)
+        assert drive.motor.mode == FOLLOWING
+    finally:
+        peer.destroy_node()
+        drive.close()
 
 
 def test_a_silent_command_stream_is_not_reported_ok(ros_context):
