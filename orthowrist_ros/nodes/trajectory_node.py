@@ -213,7 +213,8 @@ class TrajectoryNode(NodeBase, Node):
             plan.check(max_tilt, self.params['rate'], limits)
         except Exception as exc:  # planning must never take the node down (ruckig raises)
             self.preflight_error = str(exc)
-            self.get_logger().error(f'pre-flight refused the trajectory: {exc}')
+            # Throttled: each tool_direction_goal of a flood may be refused here.
+            self.log_throttle.error('preflight', f'pre-flight refused the trajectory: {exc}')
             self.diagnostics.publish()
             return False, str(exc)
         self.preflight_error = None
@@ -299,7 +300,7 @@ class TrajectoryNode(NodeBase, Node):
         kind = getattr(reason, 'kind', 'invalid')
         self.rejected_goals[kind] = self.rejected_goals.get(kind, 0) + 1
         self.preflight_error = f'tool_direction_goal refused: {reason}'
-        self.get_logger().error(self.preflight_error)
+        self.log_throttle.error(TOOL_DIRECTION_GOAL, self.preflight_error)
 
     def joint_states_callback(self, msg: JointState) -> None:
         """Remember the measured direction (start point of the first move)."""

@@ -126,3 +126,38 @@ def test_refusal_flood_logs_once_and_counts_every_message(ros_context):
     finally:
         for node in (ik, dyn, motor):
             node.destroy_node()
+
+
+@pytest.mark.ros
+def test_a_flood_of_refused_direction_goals_logs_once_per_kind(ros_context):
+    # Each refused tool_direction_goal, and each a pre-flight refused, was one unthrottled
+    # rclpy error (its frame search ~0.2 ms): a flood of goals cost the 1 kHz stream.
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.parameter import Parameter
+
+    from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
+    # Moves far beyond the drives' rate and acceleration: every goal fails its pre-flight.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter(name, value=value) for name, value in (
+            ('trajectory', 'none'), ('move_velocity', 100.0), ('move_acceleration', 1.0e5),
+            ('move_jerk', 1.0e7))])
+    try:
+        node.log_throttle.logger = logger = _Logger()
+        node.log_throttle.clock_ns = _Clock(7)
+        goal = Vector3Stamped()
+        goal.header.frame_id = 'tool0'
+        goal.vector.z = -1.0
+        for _ in range(500):
+            node.tool_direction_goal_callback(goal)
+        goal.header.frame_id = 'wrist_base'
+        goal.vector.x = 0.5
+        for _ in range(20):
+            node.tool_direction_goal_callback(goal)
+        assert node.rejected_goals == {'frame': 500} and node.published == 0
+        assert node.preflight_error and 'beyond the limit' in node.preflight_error
+        assert [line[0] for line in logger.lines] == ['error', 'error']
+        assert 'tool_direction_goal refused' in logger.lines[0][1]
+        assert 'pre-flight refused' in logger.lines[1][1]
+        assert node.log_throttle.dropped == 499 + 19 and node.faults == 0
+    finally:
+        node.destroy_node()
