@@ -81,6 +81,12 @@ class LimitError(ValueError):
 
 # Pre-flight samples per batch: bounds the memory of the inverse dynamics of long plans.
 _CHECK_CHUNK = 20000
+# Pre-flight samples of one plan at most (1000 s of plan at 1 kHz; 0.4 - 1.6 us a sample on
+# the development VM). The check runs in the callback that starts the plan, before its first
+# set-point: in range parameters make plans of days (Traj II at 0.001 m/s, 1000 revolutions:
+# 9.4e8 samples, 7.5 GB and minutes of checking), which would stall the node and every node
+# of its process. Such a plan is refused unsampled.
+MAX_CHECK_SAMPLES = 1_000_000
 
 
 class ToolTrajectory:
@@ -105,11 +111,16 @@ class ToolTrajectory:
         Samples the whole trajectory at `rate` [Hz] (and its end point) before any motion:
         WorkspaceError for a direction outside the cone; with `limits`, LimitError for an
         actuator rate, acceleration or inverse-dynamics torque (no external load) beyond them,
-        naming the sample, its time and the value.
+        naming the sample, its time and the value; ValueError, unsampled, for a plan of more
+        than MAX_CHECK_SAMPLES samples.
         """
         if not (math.isfinite(self.duration) and self.duration >= 0.0):
             raise ValueError(f'{self.name} has no finite duration ({self.duration} s)')
         n = max(2, int(math.ceil(self.duration * rate)) + 1)
+        if n > MAX_CHECK_SAMPLES:
+            raise ValueError(f'{self.name}: {self.duration:.6g} s at {rate:g} Hz is {n} '
+                             f'set-points, more than the {MAX_CHECK_SAMPLES} a pre-flight '
+                             'checks; refused before any motion')
         t_all = np.linspace(0.0, self.duration, n)
         for start in range(0, n, _CHECK_CHUNK):
             t = t_all[start:start + _CHECK_CHUNK]

@@ -141,6 +141,21 @@ def test_waypoints_chain_moves_through_each_direction():
         tr.waypoints([[0, 0, -1]])
 
 
+def test_a_plan_too_long_to_check_is_refused_unsampled(monkeypatch):
+    # Traj II at 0.001 m/s and 1000 revolutions (each in range) is 9.4e8 set-points: its
+    # pre-flight took 7.5 GB and minutes in the callback of ~/start. The bound refuses it
+    # before a sample is taken; one within it is checked as before.
+    plan = tr.traj_two(0.15, math.radians(45), 0.001, 1000.0, tr.RampLimits())
+    monkeypatch.setattr(plan, 'sample', lambda t: pytest.fail('sampled'))
+    with pytest.raises(ValueError, match='more than the 1000000 a pre-flight checks'):
+        plan.check(MAX_TILT)
+    plan = tr.traj_two(0.15, math.radians(45), 1.0, 1.0, tr.RampLimits())
+    rate = (tr.MAX_CHECK_SAMPLES - 1) / plan.duration  # [Hz] at which it is the bound
+    plan.check(MAX_TILT, 0.999 * rate)
+    with pytest.raises(ValueError, match='pre-flight'):
+        plan.check(MAX_TILT, 1.001 * rate)
+
+
 def test_setpoint_table_round_trips_to_the_direction_motion():
     traj = tr.traj_two(0.15, math.radians(45), ramp=tr.RampLimits())
     table = tr.setpoint_table(traj, 1000.0, 0.15)

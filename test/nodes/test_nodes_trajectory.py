@@ -78,6 +78,8 @@ def test_traj_two_streams_from_home_and_follows_the_circle(ros_context, spin):
 @pytest.mark.parametrize('overrides, words', [
     ({'trajectory': 'one', 'form': 'literal'}, 'singular'),
     ({'trajectory': 'two', 'gamma': math.radians(80.0)}, 'leaves the workspace'),
+    # 9.4e8 set-points: checking them all took minutes and 7.5 GB in the service callback.
+    ({'trajectory': 'two', 'speed': 0.001, 'revolutions': 1000.0}, 'a pre-flight checks'),
 ])
 def test_preflight_refuses_before_any_setpoint(ros_context, spin, overrides, words):
     h = _Harness(ros_context, diagnostics_rate=0.1, **overrides)
