@@ -13,7 +13,9 @@ Conversions are float-only (no numpy) because they run once per message at 1 kHz
 On the 1 kHz chain the nodes send and take these messages as CDR bytes (`wire`): `*_bytes`
 packs what a node sends, `read_*_data` reads what it takes, by the fixed layout when the
 message has it and else deserialized in full and checked field by field (`read_*`, which also
-serve typed messages), so any publisher's message is read and refused alike. `SETPOINT`,
+serve typed messages), so any publisher's message is read and refused alike; one whose
+counts alone refuse it (points, a set-point's transforms, more than 64 names) is not
+deserialized. `SETPOINT`,
 `JOINT_COMMAND`, `TORQUE_COMMAND` and `JOINT_STATE` name where each group of fields lies in
 a layout's values: the one vocabulary of each `*_bytes` and `read_*_data` pair.
 """
@@ -216,6 +218,34 @@ def deserialized(data: bytes, msg_type, layout: wire.FixedLayout):
                        f'{layout.mismatch(data)}', MALFORMED), None
 
 
+# Joint names walked to reach a trajectory's points' count before deserializing it; more are
+# refused as such (wrong joints) unread.
+_MAX_WALKED_NAMES = 64
+
+
+def _counts_reason(data: bytes, joints: Sequence[str], layout: wire.FixedLayout,
+                   multi_dof: bool) -> Optional[Refusal]:
+    # Why a trajectory's bytes are refused by their counts alone, or None (deserialize them):
+    # rclpy takes 11 - 25 us a point (a 60-point tool_setpoint of 11 kB, under the size bound,
+    # cost 1.5 ms, 100 times a set-point), 0.2 us a name. Points before names, as read_* do;
+    # the text says where the bytes leave `layout`, as a failed deserialization's does.
+    names, points, at = wire.trajectory_counts(data, _MAX_WALKED_NAMES)
+    if points is None:
+        if names is not None and names > _MAX_WALKED_NAMES:
+            return Refusal(f'expected joint_names {list(joints)}, got {names} names; '
+                           f'{layout.mismatch(data)}', WRONG_JOINTS)
+        return None  # the data ends first: the deserialization says where
+    if points != 1:
+        return Refusal(f'expected one point, got {points}; {layout.mismatch(data)}',
+                       MALFORMED)
+    counts = wire.multi_dof_point_counts(data, at) if multi_dof else None
+    if counts is not None and counts != (1, 1, 1):
+        return Refusal('expected one transform, velocity and acceleration, got '
+                       f'{counts[0]}, {counts[1]}, {counts[2]}; {layout.mismatch(data)}',
+                       MALFORMED)
+    return None
+
+
 def read_setpoint_data(data: bytes) -> Tuple[Optional[str], Stamp, Vec, Vec, Vec]:
     """(reason or None, stamp, v, dv/dt, d2v/dt2) of a serialized tool_setpoint (read_setpoint).
 
@@ -236,7 +266,9 @@ def read_setpoint_data(data: bytes) -> Tuple[Optional[str], Stamp, Vec, Vec, Vec
                 rotation, w, dw, f[sp.translation] + f[sp.linear_velocity]
                 + f[sp.linear_acceleration]), _ZERO, _ZERO, _ZERO
     else:
-        reason, msg = deserialized(data, MultiDOFJointTrajectory, SETPOINT_LAYOUT)
+        reason = _counts_reason(data, (TOOL_JOINT,), SETPOINT_LAYOUT, True)
+        if reason is None:
+            reason, msg = deserialized(data, MultiDOFJointTrajectory, SETPOINT_LAYOUT)
         if reason is not None:
             return reason, NO_STAMP, _ZERO, _ZERO, _ZERO
         reason, v, vd, vdd = read_setpoint(msg)
@@ -300,7 +332,9 @@ def read_joint_command_data(data: bytes
         stamp = f[jc.stamp]
         return (stamp_reason(stamp), stamp, f[jc.positions], f[jc.velocities],
                 f[jc.accelerations])
-    reason, msg = deserialized(data, JointTrajectory, JOINT_COMMAND_LAYOUT)
+    reason = _counts_reason(data, JOINT_NAMES, JOINT_COMMAND_LAYOUT, False)
+    if reason is None:
+        reason, msg = deserialized(data, JointTrajectory, JOINT_COMMAND_LAYOUT)
     if reason is not None:
         return reason, NO_STAMP, (), (), ()
     reason, q, qd, qdd = read_joint_command(msg)
@@ -342,6 +376,11 @@ def read_torque_command_data(data: bytes, names: Sequence[str] = ACTUATOR_NAMES
             return Refusal(f'non-finite command {values}', NON_FINITE), NO_STAMP, ()
         stamp = f[TORQUE_COMMAND.stamp]
         return stamp_reason(stamp), stamp, values
+    count = wire.names_count(data)[0]
+    if count is not None and count > _MAX_WALKED_NAMES:
+        # Refused unread, as read_torque_command would (0.2 us a name deserialized).
+        return (Refusal(f'expected joints {list(names)}, got {count} names; '
+                        f'{TORQUE_COMMAND_LAYOUT.mismatch(data)}', WRONG_JOINTS), NO_STAMP, ())
     reason, msg = deserialized(data, JointState, TORQUE_COMMAND_LAYOUT)
     if reason is not None:
         return reason, NO_STAMP, ()

@@ -205,6 +205,74 @@ def _packer(items: Sequence[Tuple[int, str, Optional[bytes]]], size: int) -> Cal
     return scope['pack']
 
 
+# ---------------------------------------------------------------------------------------------
+# Counts read before a deserialization
+
+_U32 = struct.Struct('<I')
+
+
+def _count(data: bytes, at: int) -> Tuple[Optional[int], int]:
+    # The uint32 at `at` aligned to 4 (from the end of the header), and the offset after it;
+    # None when the data ends first.
+    at += (-(at - _HEADER)) % 4
+    if at + 4 > len(data):
+        return None, at
+    return _U32.unpack_from(data, at)[0], at + 4
+
+
+def names_count(data: bytes) -> Tuple[Optional[int], int]:
+    """(count, offset after it) of the string[] that follows a message's std_msgs/Header.
+
+    The joint names of a JointTrajectory or MultiDOFJointTrajectory, the names of a
+    JointState; None when the data ends first.
+    """
+    length, at = _count(data, _HEADER + 8)  # after header.stamp: header.frame_id's length
+    if length is None:
+        return None, at
+    return _count(data, at + length)
+
+
+def trajectory_counts(data: bytes, max_names: int) -> Tuple[Optional[int], Optional[int], int]:
+    """(joint names, points, offset after the points' count) of a trajectory's CDR bytes.
+
+    A JointTrajectory or MultiDOFJointTrajectory, read without deserializing it (rclpy takes
+    ~11 us a JointTrajectoryPoint, ~25 us a MultiDOFJointTrajectoryPoint: 60 points in 11 kB
+    cost 1.5 ms). A count is None where the data ends first; the points' also when there are
+    more than `max_names` names (not walked).
+    """
+    names, at = names_count(data)
+    if names is None or names > max_names:
+        return names, None, at
+    for _ in range(names):
+        length, at = _count(data, at)
+        if length is None:
+            return names, None, at
+        at += length
+    points, at = _count(data, at)
+    return names, points, at
+
+
+# Bytes of the sequence elements of a MultiDOFJointTrajectoryPoint (all float64, 8-aligned).
+_TRANSFORM, _TWIST = 56, 48
+
+
+def multi_dof_point_counts(data: bytes, at: int) -> Optional[Tuple[int, int, int]]:
+    """Count the transforms, velocities and accelerations of the point at offset `at`.
+
+    A MultiDOFJointTrajectoryPoint; `at`: the offset after the points' count
+    (trajectory_counts). None when the data ends first.
+    """
+    counts = []
+    for size in (_TRANSFORM, _TWIST, _TWIST):
+        n, at = _count(data, at)
+        if n is None:
+            return None
+        counts.append(n)
+        if n:
+            at += (-(at - _HEADER)) % 8 + n * size
+    return counts[0], counts[1], counts[2]
+
+
 def _point_doubles(layout: FixedLayout, joints: Sequence[str], kinds: Sequence[str],
                    point: str) -> None:
     for kind in kinds:

@@ -5,9 +5,13 @@ import random
 import struct
 
 import pytest
+from geometry_msgs.msg import Transform, Twist
+from hypothesis import given, settings, strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+from trajectory_msgs.msg import (
+    JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory,
+    MultiDOFJointTrajectoryPoint)
 
 from orthowrist_ros.model.kinematics import ACTUATOR_NAMES, ik_point, JOINT_NAMES
 import builders
@@ -233,3 +237,69 @@ def test_random_damage_never_raises():
             reason = read(bytes(bad[:cut]))[0]
             refused += reason is not None
     assert refused > 300  # many of the damaged messages were refused (not all: pads, values)
+
+
+_TEXT = st.text(max_size=9)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(_TEXT, st.lists(_TEXT, max_size=6), st.integers(0, 3), st.integers(0, 3),
+       st.integers(0, 3), st.integers(0, 3))
+def test_counts_read_before_deserializing_are_rclpys(frame, names, points, transforms,
+                                                     velocities, accelerations):
+    # The counts of the byte path's pre-check against rclpy's serialization, and every cut of
+    # those bytes read without an exception.
+    msg = MultiDOFJointTrajectory()
+    msg.header.frame_id, msg.joint_names = frame, names
+    point = MultiDOFJointTrajectoryPoint()
+    point.transforms = [Transform()] * transforms
+    point.velocities, point.accelerations = [Twist()] * velocities, [Twist()] * accelerations
+    msg.points = [point] * points
+    data = serialize_message(msg)
+    assert wire.names_count(data)[0] == len(names)
+    count, got, at = wire.trajectory_counts(data, 6)
+    assert (count, got) == (len(names), points)
+    if points:
+        assert wire.multi_dof_point_counts(data, at) == (transforms, velocities, accelerations)
+    if names:
+        assert wire.trajectory_counts(data, len(names) - 1)[1] is None  # not walked
+    typed = JointTrajectory()
+    typed.header.frame_id, typed.joint_names = frame, names
+    typed.points = [JointTrajectoryPoint(positions=[1.0] * transforms)] * points
+    assert wire.trajectory_counts(serialize_message(typed), 6)[:2] == (len(names), points)
+    for cut in range(len(data)):
+        wire.multi_dof_point_counts(data[:cut], wire.trajectory_counts(data[:cut], 6)[2])
+
+
+def test_many_points_or_names_are_refused_by_their_counts_undeserialized(monkeypatch):
+    # 60 points of a tool_setpoint (11 kB, under the size bound) took rclpy 1.5 ms to
+    # deserialize, 150 of a joint command 1.7 ms, 1800 joint names 0.4 ms: a hundred times a
+    # message of the chain. Their counts refuse them first, in the typed path's classes.
+    calls = []
+    monkeypatch.setattr(codec, 'deserialize_message',
+                        lambda *args: calls.append(args) or pytest.fail('deserialized'))
+    cases = []
+    msg, _ = _setpoint()
+    msg.points = msg.points * 60
+    cases.append((codec.read_setpoint_data, msg, interface.MALFORMED, 'got 60'))
+    msg, _ = _setpoint()
+    msg.points[0].transforms = msg.points[0].transforms * 150
+    cases.append((codec.read_setpoint_data, msg, interface.MALFORMED, 'got 150, 1, 1'))
+    msg, _ = _setpoint()
+    msg.joint_names = ['tool'] * 1200
+    cases.append((codec.read_setpoint_data, msg, interface.WRONG_JOINTS, 'got 1200 names'))
+    msg = _joint_command(_random(12))
+    msg.points = msg.points * 100
+    cases.append((codec.read_joint_command_data, msg, interface.MALFORMED, 'got 100'))
+    msg = _joint_command(_random(12))
+    msg.joint_names = ['abc'] * 1800
+    cases.append((codec.read_joint_command_data, msg, interface.WRONG_JOINTS, 'got 1800'))
+    msg = _joint_state(ACTUATOR_NAMES, _random(6))
+    msg.name = ['b'] * 1500
+    cases.append((codec.read_torque_command_data, msg, interface.WRONG_JOINTS, 'got 1500'))
+    for read, msg, kind, words in cases:
+        data = serialize_message(msg)
+        assert len(data) <= interface.MAX_MESSAGE_BYTES
+        reason = read(data)[0]
+        assert reason.kind == kind and words in reason, reason
+    assert calls == []
