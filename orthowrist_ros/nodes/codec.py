@@ -162,6 +162,14 @@ def _direction_motion(rotation: Quat, w: Vec, dw: Vec
                                    (ax * vy - ay * vx) + (wx * dy - wy * dx))
 
 
+def _shown(text: str, most: int = 64) -> str:
+    # repr of at most `most` characters of a received string: a refusal text of a 1 MB frame
+    # id (typed subscriptions have no size bound) cost 2.5 ms a message, and it is kept.
+    if len(text) <= most:
+        return repr(text)
+    return f'{text[:most]!r}... ({len(text)} characters)'
+
+
 def _stamp_of(msg) -> Stamp:
     return (msg.header.stamp.sec, msg.header.stamp.nanosec)
 
@@ -180,7 +188,7 @@ def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec
         return (Refusal(f'expected joint_names [{TOOL_JOINT!r}], got {list(msg.joint_names)}',
                         WRONG_JOINTS), zero, zero, zero)
     if msg.header.frame_id not in ('', FRAME):
-        return (Refusal(f'frame {msg.header.frame_id!r} is not {FRAME!r}', WRONG_FRAME),
+        return (Refusal(f'frame {_shown(msg.header.frame_id)} is not {FRAME!r}', WRONG_FRAME),
                 zero, zero, zero)
     reason = stamp_reason(_stamp_of(msg))
     if reason is not None:
@@ -438,7 +446,7 @@ def wrench_reason(msg: WrenchStamped, max_force: float, max_moment: float,
     torque command and push the wrist out of its workspace.
     """
     if msg.header.frame_id not in ('', FRAME):
-        return Refusal(f'frame {msg.header.frame_id!r} is not {FRAME!r}', WRONG_FRAME)
+        return Refusal(f'frame {_shown(msg.header.frame_id)} is not {FRAME!r}', WRONG_FRAME)
     reason = stamp_reason((msg.header.stamp.sec, msg.header.stamp.nanosec))
     if reason is not None:
         return reason
@@ -471,7 +479,7 @@ def read_direction_goal(msg: Vector3Stamped, max_tilt: float
     """
     v = (msg.vector.x, msg.vector.y, msg.vector.z)
     if msg.header.frame_id not in ('', FRAME):
-        return Refusal(f'frame {msg.header.frame_id!r} is not {FRAME!r}', WRONG_FRAME), v
+        return Refusal(f'frame {_shown(msg.header.frame_id)} is not {FRAME!r}', WRONG_FRAME), v
     reason = stamp_reason(_stamp_of(msg))
     if reason is not None:
         return reason, v

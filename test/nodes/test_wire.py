@@ -303,3 +303,18 @@ def test_many_points_or_names_are_refused_by_their_counts_undeserialized(monkeyp
         reason = read(data)[0]
         assert reason.kind == kind and words in reason, reason
     assert calls == []
+
+
+def test_a_long_frame_id_is_refused_with_a_short_text():
+    # The typed inputs (tool_wrench, tool_direction_goal) have no size bound: a 1 MB frame id
+    # was repeated whole in the refusal text (2.5 ms a message, kept on the monitor).
+    from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+    frame = 'x' * 1_000_000
+    wrench, goal = WrenchStamped(), Vector3Stamped()
+    wrench.header.frame_id = goal.header.frame_id = frame
+    setpoint, _ = _setpoint()
+    setpoint.header.frame_id = frame
+    for reason in (codec.wrench_reason(wrench, 1.0, 1.0),
+                   codec.read_direction_goal(goal, 1.0)[0], codec.read_setpoint(setpoint)[0]):
+        assert reason.kind == interface.WRONG_FRAME and len(reason) < 200, reason[:200]
+        assert '(1000000 characters)' in reason
