@@ -17,8 +17,7 @@ model as the batch functions (which cost ~0.6 ms per call at N = 1).
 """
 
 import math
-from dataclasses import dataclass
-from typing import Optional, Sequence, Tuple
+from typing import NamedTuple, Optional, Sequence, Tuple
 
 from .actuators import DriveModel
 from .profiles import VelocityProfile
@@ -91,13 +90,16 @@ class StopReference:
         return p1, p2, v1, v2, tau1, tau2
 
 
-@dataclass
-class StepReport:
+class StepReport(NamedTuple):
     """What happened during one advance: substeps and how many saturated, per actuator."""
 
     substeps: int = 0
     torque_saturated: Tuple[int, int] = (0, 0)
     speed_limited: Tuple[int, int] = (0, 0)
+
+
+_NO_STEP = StepReport()
+_ONE_STEP = StepReport(1)  # the 1 kHz chain's common report, not built per command
 
 
 class WristSimulator:
@@ -190,7 +192,7 @@ class WristSimulator:
         """
         span = t_end - self.t
         if not span > 0.0:
-            return StepReport()
+            return _NO_STEP
         # Stamps as float seconds since the epoch resolve ~0.24 us: a 1 ms span may read as
         # 1.00024 ms, which must not cost a second substep.
         n = max(1, int(math.ceil(span * self.internal_rate - SPAN_TOLERANCE)))
@@ -214,12 +216,13 @@ class WristSimulator:
         sample = None  # the reference at the last stage's time t + dt
         rk4, rk2 = method == 'rk4', method == 'rk2'
 
-        def acceleration(t, q1, q2, qd1, qd2):
-            # The wrist's accelerations under the servo's torques at state (q, qd), time t.
-            r1, r2, rd1, rd2, ff1, ff2 = at(t)
-            u1 = servo(r1, rd1, ff1, q1, qd1)[0] - (fv * qd1 + fc * tanh(qd1 / fs))
-            u2 = servo(r2, rd2, ff2, q2, qd2)[0] - (fv * qd2 + fc * tanh(qd2 / fs))
-            return forward(q1, q2, qd1, qd2, u1, u2, ext)
+        if rk4:
+            def acceleration(t, q1, q2, qd1, qd2):
+                # The wrist's accelerations under the servo's torques at (q, qd), time t.
+                r1, r2, rd1, rd2, ff1, ff2 = at(t)
+                u1 = servo(r1, rd1, ff1, q1, qd1)[0] - (fv * qd1 + fc * tanh(qd1 / fs))
+                u2 = servo(r2, rd2, ff2, q2, qd2)[0] - (fv * qd2 + fc * tanh(qd2 / fs))
+                return forward(q1, q2, qd1, qd2, u1, u2, ext)
         for _ in range(n):
             r1, r2, rd1, rd2, ff1, ff2 = at(t)
             tau1, s1, l1 = servo(r1, rd1, ff1, q1, qd1)
@@ -275,6 +278,8 @@ class WristSimulator:
         self.q1, self.q2, self.qd1, self.qd2 = q1, q2, qd1, qd2
         self.qdd1, self.qdd2 = qdd1, qdd2
         self.t = t_end
+        if n == 1 and not (sat1 or sat2 or lim1 or lim2):
+            return _ONE_STEP
         return StepReport(n, (sat1, sat2), (lim1, lim2))
 
 

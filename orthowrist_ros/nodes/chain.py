@@ -26,6 +26,7 @@ heard from the first check after it is discovered (up to WATCH_PERIOD plus disco
 messages it sends before that are not received, as for any late-joining volatile reader).
 """
 
+import gc
 import time
 from collections import deque
 from typing import Callable, Deque, List, Optional, Sequence, Tuple
@@ -63,7 +64,7 @@ class DirectLink:
         self._sent: Deque[bytes] = deque()
         self._subscribed = False
         self._sub = None  # the link's own subscription, while an outside publisher is on
-        self.slack: Optional[CycleSlack] = None  # the chain's (on its first link)
+        self.slack: Optional[CycleSlack] = None  # the chain's, once the whole cycle is direct
         self.handed = 0  # messages handed on directly
         self.echoes = 0  # their copies from the topic, dropped
         self.never_arrived = 0  # copies given up (a later one arrived, or too many awaited)
@@ -71,7 +72,7 @@ class DirectLink:
         self.producer = producer
         producer.downstream = self.send
         self.watch()
-        self._timer = consumer.create_timer(watch_period, self.watch)
+        self._timer = consumer.create_timer(watch_period, self.watch_callback)
 
     @property
     def subscribed(self) -> bool:
@@ -112,6 +113,22 @@ class DirectLink:
             return
         self.from_topic += 1
         self.callback(data)
+
+    def watch_callback(self) -> None:
+        """Look for outside publishers now, or in the chain's slack.
+
+        A graph query costs ~0.2 ms once the caches are cold: the three links' timers, due
+        together, would delay a tick.
+        """
+        if self.slack is not None:
+            self.slack.submit(self.watch, self._watch_fault)
+        else:
+            self.watch()
+
+    def _watch_fault(self, exc: Exception) -> None:
+        on_fault = getattr(self.consumer, 'on_fault', None)
+        if on_fault is not None:
+            on_fault(f'{self.topic} link watch raised {type(exc).__name__}: {exc}')
 
     def watch(self) -> None:
         """Subscribe while a publisher other than the producer is on the topic, else not."""
@@ -154,6 +171,9 @@ class DirectLink:
                 'subscribed': self._subscribed}
 
 
+GC_OVERDUE = 10  # a collection waits for a cycle without a job up to this many thresholds
+
+
 class CycleSlack:
     """Work that can wait a few ms, run in the slack after a cycle of the direct chain.
 
@@ -169,6 +189,15 @@ class CycleSlack:
     `max_wait_ns` (clock_ns, steady), and a job submitted again while it still waits (its
     publisher's next period came first) runs then. The queue holds at most one job per
     publisher.
+
+    The cyclic garbage collector is the other stall: its young-generation passes cost 0.1 -
+    1.6 ms and the middle one 1.5 - 2.7 ms on the one-process pipeline, at any point of a
+    cycle (bench pipeline: the late share over the floor's fell from +0.6 - 0.8 pp to +0.1
+    with it off). While attached, the slack turns automatic collection off and, after a cycle
+    that ran no job, collects the generation CPython would have (by gc's own counts and
+    thresholds). A chain that stops cycling gives collection back to CPython at the next job
+    submitted (within a report period), and the next cycle takes it again; detach gives it
+    back for good.
     """
 
     def __init__(self, max_wait_ns: int = 50_000_000,
@@ -182,6 +211,8 @@ class CycleSlack:
         self.run_at_once = 0  # jobs run when submitted: no cycle to wait for
         self.publishers: List = []
         self.trajectory = None
+        self.collections = [0, 0, 0]  # collections run in the slack, per generation
+        self._gc_taken = False
 
     def submit(self, job: Callable[[], None], on_fault: Callable[[Exception], None]) -> None:
         """Run `job` after the next cycle, or now if the chain is not cycling."""
@@ -192,18 +223,37 @@ class CycleSlack:
                 return
         last = self._last_cycle_ns
         if last is None or self.clock_ns() - last > self.max_wait_ns:
+            if self._gc_taken:
+                gc.enable()  # no cycle to collect after: CPython's own collection again
             self._run_at_once(job, on_fault)
             return
         self._jobs.append((job, on_fault))
 
     def after_cycle(self) -> None:
-        """Note that a cycle ended; run the oldest job waiting, if any."""
+        """Note that a cycle ended; run the oldest job waiting, or collect garbage if due."""
         self._last_cycle_ns = self.clock_ns()
-        if not self._jobs:
+        ran = False
+        if self._jobs:
+            job, on_fault = self._jobs.popleft()
+            self.run += 1
+            self._call(job, on_fault)
+            ran = True
+        if self._gc_taken:
+            if gc.isenabled():
+                gc.disable()
+            # After a job only when far overdue (a slow tick rate with jobs every cycle).
+            self._collect_if_due(GC_OVERDUE if ran else 1)
+
+    def _collect_if_due(self, factor: int) -> None:
+        # CPython's choice (gcmodule.c, collect_generations) by gc's counts and thresholds:
+        # the oldest generation whose count exceeds its threshold, once the youngest's does.
+        t0, t1, t2 = self._thresholds
+        c0, c1, c2 = gc.get_count()
+        if t0 <= 0 or c0 <= factor * t0:
             return
-        job, on_fault = self._jobs.popleft()
-        self.run += 1
-        self._call(job, on_fault)
+        generation = 2 if (c1 > t1 and c2 > t2) else 1 if c1 > t1 else 0
+        gc.collect(generation)
+        self.collections[generation] += 1
 
     def _run_at_once(self, job, on_fault) -> None:
         self.run_at_once += 1
@@ -224,9 +274,16 @@ class CycleSlack:
                            if getattr(node, 'diagnostics', None) is not None]
         for publisher in self.publishers:
             publisher.slack = self
+        if gc.isenabled():  # a process with collection off keeps it off: not ours to run
+            self._thresholds = gc.get_threshold()
+            self._gc_taken = True
+            gc.disable()
 
     def detach(self) -> None:
-        """Give each publisher its own timer's publication back; run what waits now."""
+        """Give each publisher its timer's publication and CPython its collection back."""
+        if self._gc_taken:
+            self._gc_taken = False
+            gc.enable()
         if self.publishers and self.trajectory.after_tick == self.after_cycle:
             self.trajectory.after_tick = None
         for publisher in self.publishers:
@@ -261,7 +318,8 @@ def chain_direct(trajectory, ik, dynamics, motor) -> List[DirectLink]:
         # producer without the hook, a test's feeder, leaves the reports on their timers).
         slack = CycleSlack()
         slack.attach(trajectory, (trajectory, ik, dynamics, motor))
-        links[0].slack = slack
+        for hop in links:
+            hop.slack = slack
     return links
 
 

@@ -139,3 +139,41 @@ def test_bringup_direct_publishes_the_steps_diagnostics_after_cycles(ros_context
         suite.destroy()
         listener.destroy_node()
         ex.shutdown(timeout_sec=0.5)
+
+
+def test_garbage_collected_in_the_slack_while_attached():
+    import gc
+    was_enabled, thresholds = gc.isenabled(), gc.get_threshold()
+    try:
+        gc.enable()
+        gc.set_threshold(50, 5, 5)
+        clock = _Clock()
+        slack, traj = CycleSlack(50_000_000, clock), _Node()
+        slack.attach(traj, [traj])
+        assert not gc.isenabled()  # taken: CPython no longer collects on its own
+        keep = [[k] for k in range(500)]  # tracked containers: gc's count grows
+        assert gc.get_count()[0] > 50
+        slack.after_cycle()  # a cycle without a job: the young generation collected
+        assert sum(slack.collections) == 1 and gc.get_count()[0] <= 50
+        for _ in range(20):  # a generation 1 and later a generation 2 collection come due
+            keep += [[k] for k in range(100)]
+            slack.after_cycle()
+        assert slack.collections[1] >= 1 and slack.collections[2] >= 1
+        clock.ns += 100_000_000  # the chain stopped: the next job gives collection back
+        slack.submit(lambda: None, print)
+        assert gc.isenabled()
+        slack.after_cycle()  # cycling again: taken again
+        assert not gc.isenabled()
+        slack.detach()
+        assert gc.isenabled()
+        gc.disable()  # a process that runs without collection keeps it so
+        other = CycleSlack(50_000_000, clock)
+        other.attach(traj, [traj])
+        other.detach()
+        assert not gc.isenabled() and len(keep) == 2500
+    finally:
+        gc.set_threshold(*thresholds)
+        if was_enabled:
+            gc.enable()
+        else:
+            gc.disable()
