@@ -14,6 +14,13 @@ trajectories.py plans them. A start first moves, jerk-limited, from where the wr
 last set-point, else the measured `joint_states`, else the zero pose) to the trajectory's
 start; path trajectories ramp their speed up and down jerk-limited.
 
+Goals: the tool_direction_goal callback only checks the goal (a few us) and keeps the newest;
+a newer goal, a ~/start or a ~/stop supersedes one not yet planned (counted,
+`superseded_goals`). The timer callback, after its set-points are out, takes the kept goal: at
+most one per tick and one per `goal_interval` [s], so a flood of goals costs the set-point
+stream at most one plan (1 - 2.5 ms) per interval and the latest goal wins. A goal that comes
+while a plan runs stops it on the path, and the move to the goal starts from where it rests.
+
 Pre-flight: before any set-point of a plan goes out, the whole plan is sampled at `rate` and
 checked against `workspace.max_tilt` and the drives: actuator rates within the max joint speed
 (actuators.max_motor_speed_rpm / gear_ratio), accelerations within `max_joint_acceleration`,
@@ -82,6 +89,9 @@ SPECS = (
     Spec('pause_jerk', 40.0, 'Pause/stop: jerk of the time scaling [1/s^3]', 0.001, 1.0e6),
     Spec('max_backlog', 0.5, 'Oldest tick a stall may leave to catch up on [s]; beyond it the '
          'stream skips to the last tick due', 0.0, 10.0),
+    Spec('goal_interval', 0.02, 'Shortest time between two tool_direction_goal plans [s]; '
+         'goals coming faster are replaced by the newest (0: one plan per tick at most)',
+         0.0, 10.0),
     Spec('max_joint_acceleration', 1.0e4, 'Pre-flight: actuator acceleration bound [rad/s^2] '
          '(as dynamics_node refuses beyond it)', 1.0, 1.0e5),
     Spec('autostart', False, 'Start the trajectory as soon as the node is up'),
@@ -117,13 +127,18 @@ class TrajectoryNode(NodeBase, Node):
         self.scaling_fallbacks = 0  # time scalings ruckig could not plan (linear instead)
         self._anchor = False  # skip to the last tick due at the next callback (a fresh start)
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)  # (kept by on-change)
+        self._goal_interval_ns = int(self.params['goal_interval'] * 1e9)  # (kept by on-change)
         self._last_v: Optional[Vec] = None
         self.last_stamp_ns: Optional[int] = None  # of the last set-point sent [ns]
         self.first_stamp_ns: Optional[int] = None  # of the first set-point sent [ns]
         self._wait_since: Optional[int] = None  # node clock [ns] the start hold began
         self.start_wait_timeouts = 0
         self._measured_v: Optional[Vec] = None
-        self._queued_goal: Optional[Vec] = None
+        self._queued_goal: Optional[Vec] = None  # planned once the running plan rests
+        self._pending_goal: Optional[Vec] = None  # received, for the next tick to take
+        self._next_goal_ns: Optional[int] = None  # node clock [ns] the next goal may be taken
+        self.superseded_goals = 0  # goals dropped unplanned: a newer goal, a start or a stop
+        self.goals_taken = 0  # goals the ticks took (planned, or queued behind a plan)
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
         self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         # The next step in this process (chain.py), handed each set-point's bytes; None: none.
@@ -151,6 +166,7 @@ class TrajectoryNode(NodeBase, Node):
 
     def _parameters_changed(self, names) -> None:
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)
+        self._goal_interval_ns = int(self.params['goal_interval'] * 1e9)
         if getattr(self, '_grid', None) is not None:
             self._grid.max_backlog_ns = self._max_backlog_ns
         if 'rate' in names:
@@ -232,7 +248,16 @@ class TrajectoryNode(NodeBase, Node):
         """Plan and start the configured trajectory (from idle or holding)."""
         if self.state in (MOVING, PAUSED):
             return False, f'already {self.state}; stop first'
-        return self._preflight(lambda: self._with_approach(self._main_trajectory()))
+        ok, message = self._preflight(lambda: self._with_approach(self._main_trajectory()))
+        if ok:
+            self._drop_goals()  # the start came after them: it wins
+        return ok, message
+
+    def _drop_goals(self) -> None:
+        for goal in (self._pending_goal, self._queued_goal):
+            if goal is not None:
+                self.superseded_goals += 1
+        self._pending_goal = self._queued_goal = None
 
     def go_to(self, v: Vec) -> Tuple[bool, str]:
         """Plan and start a jerk-limited move to tool direction v (unit, wrist_base)."""
@@ -260,7 +285,8 @@ class TrajectoryNode(NodeBase, Node):
 
     def stop_callback(self, request: Trigger.Request, response: Trigger.Response
                       ) -> Trigger.Response:
-        """~/stop: jerk-limited stop on the path, then hold."""
+        """~/stop: jerk-limited stop on the path, then hold (goals not yet planned dropped)."""
+        self._drop_goals()
         if self.state not in (MOVING, PAUSED):
             response.success, response.message = True, f'nothing to stop ({self.state})'
             return response
@@ -285,16 +311,44 @@ class TrajectoryNode(NodeBase, Node):
         return response
 
     def tool_direction_goal_callback(self, msg: Vector3Stamped) -> None:
-        """Move to a user's direction (after a stop on the path if one is running)."""
+        """Check a user's direction and keep it for the next tick (the newest goal wins).
+
+        Planning (1 - 2.5 ms) waits for plan_pending_goal: a flood of goals costs this
+        callback a few us each, not a plan each.
+        """
         reason, v = read_direction_goal(msg, self.params['workspace.max_tilt'])
         if reason:
             self._refuse_goal(reason)
             return
+        if self._pending_goal is not None:
+            self.superseded_goals += 1
+        self._pending_goal = v
+
+    def plan_pending_goal(self, now_ns: int) -> bool:
+        """Take the kept goal if one is due at node time now_ns [ns]; return whether taken.
+
+        Idle or holding: plan and start the move to it (refused by the pre-flight as any
+        plan). Moving or paused: stop on the path; the move to the goal starts at rest (a later
+        goal replaces it, counted). At most one goal per goal_interval.
+        """
+        v = self._pending_goal
+        if v is None:
+            return False
+        # A clock jumping back (sim time restarted) must not hold goals for the jump's length.
+        due = self._next_goal_ns
+        if due is not None and now_ns < due and due - now_ns <= self._goal_interval_ns:
+            return False
+        self._pending_goal = None
+        self._next_goal_ns = now_ns + self._goal_interval_ns
+        self.goals_taken += 1
         if self.state in (MOVING, PAUSED):
+            if self._queued_goal is not None:
+                self.superseded_goals += 1
             self._queued_goal = v
             self._scale_to(0.0, 'goal')
-            return
+            return True
         self.go_to(v)
+        return True
 
     def _refuse_goal(self, reason: str) -> None:
         kind = getattr(reason, 'kind', 'invalid')
@@ -364,10 +418,14 @@ class TrajectoryNode(NodeBase, Node):
     def timer_callback(self) -> None:
         """Publish the set-points of the ticks due: the plan at its scaled time, or the hold.
 
-        Then, in bringup's direct chain (the cycle ran inside this callback), the after_tick
-        hook: work deferred to the slack after a cycle (chain.CycleSlack).
+        Then, with the set-points out, the kept tool_direction_goal if one is due; then, in
+        bringup's direct chain (the cycle ran inside this callback), the after_tick hook: work
+        deferred to the slack after a cycle (chain.CycleSlack).
         """
-        self._ticks(self.clock_ns())
+        now = self.clock_ns()
+        self._ticks(now)
+        if self._pending_goal is not None:
+            self.plan_pending_goal(now)
         if self.after_tick is not None:
             self.after_tick()
 
@@ -451,6 +509,7 @@ class TrajectoryNode(NodeBase, Node):
                   'duration': plan.duration if plan else 0.0, 'time_scale': self._path.rate,
                   'skipped_ticks': self.skipped_ticks,
                   'scaling_fallbacks': self.scaling_fallbacks,
+                  'goals_taken': self.goals_taken, 'superseded_goals': self.superseded_goals,
                   'first_stamp_ns': self.first_stamp_ns or 0,
                   'start_wait_timeouts': self.start_wait_timeouts}
         return [pre, status(f'{name}: state', OK, self.state, values), self.fault_report()]

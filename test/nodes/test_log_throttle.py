@@ -151,9 +151,12 @@ def test_a_flood_of_refused_direction_goals_logs_once_per_kind(ros_context):
             node.tool_direction_goal_callback(goal)
         goal.header.frame_id = 'wrist_base'
         goal.vector.x = 0.5
-        for _ in range(20):
+        # Each goal planned (by the tick's planning step, a goal_interval apart) and refused.
+        for i in range(20):
             node.tool_direction_goal_callback(goal)
+            assert node.plan_pending_goal(i * 10 ** 9)
         assert node.rejected_goals == {'frame': 500} and node.published == 0
+        assert node.goals_taken == 20 and node.superseded_goals == 0
         assert node.preflight_error and 'beyond the limit' in node.preflight_error
         assert [line[0] for line in logger.lines] == ['error', 'error']
         assert 'tool_direction_goal refused' in logger.lines[0][1]

@@ -132,3 +132,101 @@ def test_direction_goal_moves_there(ros_context, spin):
     assert 'outside the workspace' in h.node.preflight_error
     assert h.node.state == HOLDING
     assert np.allclose(h.directions()[n:], target, atol=1e-9)
+
+
+def _goal_message(v, frame='wrist_base'):
+    msg = Vector3Stamped()
+    msg.header.frame_id = frame
+    msg.vector.x, msg.vector.y, msg.vector.z = v
+    return msg
+
+
+def _burst(n):
+    # n distinct directions in the cone (tilt 0.1 - 0.6 rad, all azimuths).
+    return [(math.sin(0.1 + 0.5 * i / n) * math.cos(2.4 * i),
+             math.sin(0.1 + 0.5 * i / n) * math.sin(2.4 * i), -math.cos(0.1 + 0.5 * i / n))
+            for i in range(n)]
+
+
+def _near(got, want):
+    # The goal as the node keeps it: normalised again (an ulp from the message's numbers).
+    return len(got) == len(want) and np.allclose(got, want, rtol=0.0, atol=1e-15)
+
+
+def _count_plans(node):
+    # go_to is what plans a goal (a point-to-point move and its pre-flight).
+    planned = []
+    go_to = node.go_to
+
+    def counted(v):
+        planned.append(v)
+        return go_to(v)
+    node.go_to = counted
+    return planned
+
+
+@pytest.mark.parametrize('start', [False, True], ids=['from idle', 'while moving'])
+def test_a_burst_of_goals_plans_once_and_ends_at_the_last_goal(ros_context, spin, start):
+    # Each goal was planned in its callback (1 - 2.5 ms): a flood stalled the 1 kHz stream.
+    # Now the callback keeps the newest goal; a tick takes it once its set-points are out.
+    h = _Harness(ros_context, trajectory='two' if start else 'none')
+    if start:
+        assert h.call(spin, Trigger, 'start', Trigger.Request()).success
+        assert spin(h.executor, lambda: h.node.plan_time > 0.3, 10.0)
+    planned = _count_plans(h.node)
+    state = h.node.state
+    goals = _burst(1000)
+    for v in goals:  # between two spins: as the executor hands over a burst
+        h.node.tool_direction_goal_callback(_goal_message(v))
+    assert h.node.state == state and planned == [] and h.node.goals_taken == 0
+    assert h.node.superseded_goals == len(goals) - 1
+    # While moving the plan stops on the path first; then the one move to the last goal.
+    assert spin(h.executor, lambda: len(planned) == 1 and h.node.state == HOLDING, 15.0)
+    assert h.node.goals_taken == 1 and h.node.rejected_goals == {}
+    assert np.allclose(planned[0], goals[-1], atol=1e-12)
+    assert spin(h.executor, lambda: np.allclose(h.directions()[-1], goals[-1], atol=1e-9), 2.0)
+    spin(h.executor, lambda: False, 0.05)
+    assert len(planned) == 1 and h.node.goals_taken == 1
+
+
+def test_goals_over_the_topic_end_at_the_last_one(ros_context, spin):
+    h = _Harness(ros_context, trajectory='none')
+    assert spin(h.executor, lambda: h.goal.get_subscription_count() > 0, 5.0)
+    planned = _count_plans(h.node)
+    goals = _burst(50)
+    for v in goals:
+        h.goal.publish(_goal_message(v))
+    last = np.array(goals[-1])
+    assert spin(h.executor, lambda: h.node.state == HOLDING and len(h.setpoints) > 0
+                and np.allclose(h.directions()[-1], last, atol=1e-9), 15.0)
+    # Every goal received was taken or superseded; only taken ones were planned.
+    assert len(planned) <= h.node.goals_taken <= len(goals)
+    assert h.node.goals_taken + h.node.superseded_goals <= len(goals)
+    assert np.allclose(planned[-1], last, atol=1e-12)
+
+
+def test_goals_are_taken_at_most_once_per_goal_interval(ros_context):
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.02)])
+    try:
+        planned = _count_plans(node)
+        a, b, c, d = _burst(4)
+        t0 = 10 ** 12  # node clock [ns], passed in: no wall-clock in the way
+        assert not node.plan_pending_goal(t0)  # nothing kept
+        node.tool_direction_goal_callback(_goal_message(a))
+        assert node.plan_pending_goal(t0) and _near(planned, [a]) and node.state == MOVING
+        node.tool_direction_goal_callback(_goal_message(b))
+        assert not node.plan_pending_goal(t0 + 19_999_999)  # inside the interval: kept
+        assert node.plan_pending_goal(t0 + 20_000_000)  # moving: queued behind a stop
+        assert _near([node._queued_goal], [b]) and len(planned) == 1
+        node.tool_direction_goal_callback(_goal_message(c))
+        # The node clock jumped back (beyond the interval): the goal is not held for the jump.
+        assert node.plan_pending_goal(t0 - 10 ** 9)
+        assert _near([node._queued_goal], [c]) and node.superseded_goals == 1  # b, never planned
+        # ~/stop drops what is not yet planned: a kept and a queued goal.
+        node.tool_direction_goal_callback(_goal_message(d))
+        node.stop_callback(Trigger.Request(), Trigger.Response())
+        assert node._pending_goal is None and node._queued_goal is None
+        assert node.superseded_goals == 3 and node.goals_taken == 3
+    finally:
+        node.destroy_node()

@@ -1,0 +1,109 @@
+r"""CPU per tool_direction_goal in trajectory_node's callback: a flood of goals (issue 12).
+
+Calls TrajectoryNode.tool_direction_goal_callback straight (no spinning) with `n` valid goals
+(default 200) in a private rclpy Context, and times each call alone (thread CPU), for:
+goals that each fail their pre-flight (moves beyond the drives: the node stays idle), goals
+from holding (the node is put back to holding between the timed calls), goals while a move
+runs, and a burst of goals back to back. Beside each, the per-tick planning of the newest goal
+(TrajectoryNode.plan_pending_goal), where the node has it. Run it on its own domain:
+
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=72 \
+        .venv/bin/python tools/profile_goals.py [n]
+"""
+
+import math
+import os
+import statistics
+import sys
+import time
+
+import rclpy
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+
+from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
+
+
+def _goals(n: int):
+    out = []
+    for i in range(n):
+        msg = Vector3Stamped()
+        msg.header.frame_id = 'wrist_base'
+        tilt, azimuth = 0.2 + 0.4 * (i % 7) / 7.0, 0.9 * i
+        msg.vector.x, msg.vector.y = math.sin(tilt) * math.cos(azimuth), math.sin(
+            tilt) * math.sin(azimuth)
+        msg.vector.z = -math.cos(tilt)
+        out.append(msg)
+    return out
+
+
+def _timed(call) -> int:
+    clock = time.thread_time_ns
+    start = clock()
+    call()
+    return clock() - start
+
+
+def _case(context, overrides, goals, before=None, after=None):
+    """Median and max thread CPU [us] of the callback per goal, and of the planning step."""
+    node = TrajectoryNode(context=context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in overrides.items()])
+    # No throttled log lines in the figures' way (each refusal is counted, one line a second).
+    node.log_throttle.clock_ns = lambda: 0
+    try:
+        per_goal, per_plan = [], []
+        plan_step = getattr(node, 'plan_pending_goal', None)
+        for i, msg in enumerate(goals):
+            if before is not None:
+                before(node)
+            per_goal.append(_timed(lambda: node.tool_direction_goal_callback(msg)))
+            if plan_step is not None:
+                per_plan.append(_timed(lambda: plan_step(node.clock_ns() + (i + 1) * 10 ** 10)))
+            if after is not None:
+                after(node)
+        text = (f'callback median {statistics.median(per_goal) * 1e-3:.1f} us, '
+                f'max {max(per_goal) * 1e-3:.1f} us')
+        if per_plan:
+            text += (f'; planning step median {statistics.median(per_plan) * 1e-3:.1f} us, '
+                     f'max {max(per_plan) * 1e-3:.1f} us')
+        return text
+    finally:
+        node.destroy_node()
+
+
+def _to_holding(node) -> None:
+    node._finish(node._current_direction())
+
+
+def main(argv) -> None:
+    """Print the CPU per goal of each case."""
+    n = int(argv[0]) if argv else 200
+    context = Context()
+    rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '72')))
+    try:
+        goals = _goals(n)
+        fast = {'trajectory': 'none', 'move_velocity': 100.0, 'move_acceleration': 1.0e5,
+                'move_jerk': 1.0e7}
+        print('goals refused by the pre-flight (idle): ' + _case(context, fast, goals))
+        print('goals from holding: ' + _case(context, {'trajectory': 'none'}, goals,
+                                             before=_to_holding))
+        print('goals while moving: ' + _case(context, {'trajectory': 'two'}, goals,
+                                             before=lambda node: node.start()
+                                             if node.state != 'moving' else None))
+        node = TrajectoryNode(context=context, parameter_overrides=[
+            Parameter('trajectory', value='none')])
+        try:
+            # Back to back, no tick between: what a burst the executor hands over costs.
+            callback = node.tool_direction_goal_callback
+            total = _timed(lambda: [callback(msg) for msg in goals])
+            print(f'a burst of {n} goals from idle, no tick between: '
+                  f'{total / n * 1e-3:.1f} us per goal')
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+if __name__ == '__main__':
+    main(sys.argv[1:])
