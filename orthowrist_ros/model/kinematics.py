@@ -428,6 +428,42 @@ def forward_motion_point(qa: Tuple[float, float], qad: Tuple[float, float],
              (uddz - vz * vudd) / r - c * udz - vz * k))
 
 
+def forward_motion_values(q1: float, q2: float, w1: float, w2: float, a1: float, a2: float
+                          ) -> Tuple[Tuple[float, float, float], ...]:
+    """forward_motion of one sample on floats: the batch's arithmetic, operation for operation.
+
+    (v, dv/dt, d2v/dt2) as 3-tuples from actuator angles q [rad], rates w [rad/s] and
+    accelerations a [rad/s^2]. Every product, sum and quotient is forward_motion's in its
+    order (numpy's three-term sums and norms add left to right), so the bits are the batch's
+    wherever numpy's sin and cos are the C library's (test_trajectory_point checks both).
+    forward_motion_point is the cheaper form with |u| = sqrt(1 - s1^2 s2^2), to rounding.
+    """
+    s1, c1, s2, c2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
+    ux, uy, uz = s1 * c2, c1 * s2, -c1 * c2
+    u1x, u1y, u1z = c1 * c2, -s1 * s2, s1 * c2
+    u2x, u2y, u2z = -s1 * s2, c1 * c2, c1 * s2
+    u12x, u12y, u12z = -c1 * s2, -s1 * c2, -s1 * s2
+    udx, udy, udz = u1x * w1 + u2x * w2, u1y * w1 + u2y * w2, u1z * w1 + u2z * w2
+    ww = w1 * w1 + w2 * w2
+    uddx = u1x * a1 + u2x * a2 - ux * ww + 2.0 * u12x * w1 * w2
+    uddy = u1y * a1 + u2y * a2 - uy * ww + 2.0 * u12y * w1 * w2
+    uddz = u1z * a1 + u2z * a2 - uz * ww + 2.0 * u12z * w1 * w2
+    r = math.sqrt(ux * ux + uy * uy + uz * uz)
+    vx, vy, vz = ux / r, uy / r, uz / r
+    vud = vx * udx + vy * udy + vz * udz
+    vudd = vx * uddx + vy * uddy + vz * uddz
+    udud = udx * udx + udy * udy + udz * udz
+    rr = r * r
+    return ((vx, vy, vz),
+            ((udx - vx * vud) / r, (udy - vy * vud) / r, (udz - vz * vud) / r),
+            ((uddx - vx * vudd) / r
+             - (2.0 * udx * vud + vx * udud - 3.0 * vx * vud * vud) / rr,
+             (uddy - vy * vudd) / r
+             - (2.0 * udy * vud + vy * udud - 3.0 * vy * vud * vud) / rr,
+             (uddz - vz * vudd) / r
+             - (2.0 * udz * vud + vz * udud - 3.0 * vz * vud * vud) / rr))
+
+
 def actuator_motion_point(qa: Tuple[float, float], qad: Tuple[float, float],
                           qadd: Tuple[float, float]) -> Tuple[Tuple[float, ...], ...]:
     """All four joints' positions, rates, accelerations (4-tuples) from one actuator sample."""

@@ -456,6 +456,15 @@ class JointMove(ToolTrajectory):
         """Tool direction v, dv/dt, d2v/dt2 (each (N, 3)) at times t (N,) [s]."""
         return kin.forward_motion(*self.joint_sample(t))
 
+    def sample_point(self, t: float) -> PointMotion:
+        """One sample (v, vd, vdd) at time t [s]: sample()'s arithmetic on floats.
+
+        The node's per-set-point path: a one-element numpy evaluation cost 60 - 100 us a tick.
+        """
+        t = min(max(float(t), 0.0), self.duration)
+        (q1, q2), (w1, w2), (a1, a2) = self._traj.at_time(t)
+        return kin.forward_motion_values(q1, q2, w1, w2, a1, a2)
+
 
 def point_to_point(v_start: Sequence[float], v_goal: Sequence[float],
                    limits: JointLimits = JointLimits(), max_tilt: Optional[float] = None,

@@ -4,7 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
+from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model import trajectories as tr
 
 
@@ -51,3 +53,66 @@ def test_terminal_point_of_direction_is_the_ik_and_terminal_point_bit_for_bit():
         # repr: float for float, exact (-0.0 apart from 0.0).
         assert repr(tr.terminal_point_of_direction(v, vd, vdd)) == repr(kin.terminal_point(
             *kin.ik_point(v, vd, vdd)))
+
+
+# Point-to-point moves: JointMove.sample_point is forward_motion's arithmetic on floats
+# (kinematics.forward_motion_values), not a numpy evaluation of one sample (60 - 100 us a
+# tick). Bit for bit it rests on numpy's sin and cos being the C library's, checked here.
+
+def _direction(tilt, azimuth):
+    return (math.sin(tilt) * math.cos(azimuth), math.sin(tilt) * math.sin(azimuth),
+            -math.cos(tilt))
+
+
+TILT, AZIMUTH = st.floats(0.0, 1.2), st.floats(-math.pi, math.pi)
+
+
+def test_numpys_sin_and_cos_are_the_c_librarys_over_the_actuator_range():
+    # The premise of the float moves' bit equality: should a numpy build (e.g. SIMD kernels)
+    # round sin or cos otherwise, this names the cause of the bit tests' failures.
+    q = np.random.default_rng(3).uniform(-1.6, 1.6, 200_000)
+    assert np.sin(q).tolist() == [math.sin(x) for x in q.tolist()]
+    assert np.cos(q).tolist() == [math.cos(x) for x in q.tolist()]
+
+
+@settings(max_examples=200, deadline=None)
+@given(TILT, AZIMUTH, TILT, AZIMUTH, st.floats(0.5, 10.0), st.floats(5.0, 200.0),
+       st.floats(100.0, 5000.0), st.lists(st.floats(0.0, 1.0), min_size=8, max_size=8))
+def test_a_random_move_samples_bit_for_bit_as_the_batch(
+        tilt0, az0, tilt1, az1, velocity, acceleration, jerk, fractions):
+    start, goal = _direction(tilt0, az0), _direction(tilt1, az1)
+    move = tr.point_to_point(start, goal, tr.JointLimits(velocity, acceleration, jerk))
+    t = np.array([f * move.duration for f in fractions] + [0.0, move.duration, -1.0,
+                                                           move.duration + 1.0])
+    v, vd, vdd = move.sample(t)
+    for i, ti in enumerate(t.tolist()):
+        # repr: float for float, exact (-0.0 apart from 0.0).
+        assert repr(move.sample_point(ti)) == repr(
+            (tuple(v[i].tolist()), tuple(vd[i].tolist()), tuple(vdd[i].tolist())))
+    # FK of the IK of the ends: the float FK returns the directions the move was planned from
+    # (a few ulps); the move starts and ends there, at rest, to ruckig's end precision (its
+    # tiny moves, 1e-7 rad, end up to ~1e-8 rad off their target; larger ones ~1e-14).
+    for ti, want in ((0.0, start), (move.duration, goal)):
+        q = kin.inverse_kinematics(np.array([want]))[0]
+        fk = kin.forward_motion_values(q[0], q[1], 0.0, 0.0, 0.0, 0.0)
+        assert np.allclose(fk[0], want, rtol=0.0, atol=1e-15) and fk[1:] == ((0.0,) * 3,) * 2
+        pv, pvd, pvdd = move.sample_point(ti)
+        assert np.allclose(pv, want, rtol=0.0, atol=1e-7)
+        assert np.allclose(pvd, 0.0, rtol=0.0, atol=1e-12)
+        assert np.allclose(pvdd, 0.0, rtol=0.0, atol=1e-9)
+
+
+def test_a_moves_setpoint_table_is_what_the_node_publishes():
+    # setpoint_table (batch, the recorded reference) against the node's per-tick path:
+    # sample_point, then terminal_point_of_direction (the encoded orientation and motion).
+    move = tr.point_to_point((0.0, 0.0, -1.0), _direction(0.9, 2.0), tr.JointLimits())
+    table = tr.setpoint_table(move, 1000.0, 0.15)
+    for i, ti in enumerate(table.time.tolist()):
+        v, vd, vdd = move.sample_point(ti)
+        assert v == tuple(table.direction[i].tolist())
+        quat, w, dw = tr.terminal_point_of_direction(v, vd, vdd)
+        assert np.allclose(quat, table.quaternion[i], rtol=0.0, atol=1e-14)
+        assert np.allclose(w, table.angular_velocity[i], rtol=0.0, atol=1e-12)
+        assert np.allclose(dw, table.angular_acceleration[i], rtol=0.0, atol=1e-9)
+    assert np.allclose(kin.forward_kinematics(kin.inverse_kinematics(table.direction)[:, :2]),
+                       table.direction, rtol=0.0, atol=1e-14)
