@@ -155,9 +155,11 @@ def test_garbage_collected_in_the_slack_while_attached():
         assert gc.get_count()[0] > 50
         slack.after_cycle()  # a cycle without a job: the young generation collected
         assert sum(slack.collections) == 1 and gc.get_count()[0] <= 50
-        for _ in range(20):  # a generation 1 and later a generation 2 collection come due
-            keep += [[k] for k in range(100)]
+        for _ in range(400):  # generation 1 and then 2 collections come due (bounded)
+            keep += [[k] for k in range(60)]
             slack.after_cycle()
+            if slack.collections[2]:
+                break
         assert slack.collections[1] >= 1 and slack.collections[2] >= 1
         clock.ns += 100_000_000  # the chain stopped: the next job gives collection back
         slack.submit(lambda: None, print)
@@ -170,7 +172,7 @@ def test_garbage_collected_in_the_slack_while_attached():
         other = CycleSlack(50_000_000, clock)
         other.attach(traj, [traj])
         other.detach()
-        assert not gc.isenabled() and len(keep) == 2500
+        assert not gc.isenabled() and len(keep) >= 560
     finally:
         gc.set_threshold(*thresholds)
         if was_enabled:
