@@ -171,53 +171,55 @@ class DirectLink:
                 'subscribed': self._subscribed}
 
 
-GC_OVERDUE = 10  # a collection waits for a cycle without a job up to this many thresholds
+GC_OVERDUE = 10  # a collection waits for a slot without a job up to this many thresholds
+SLOT_PERIOD = 0.01  # [s] about: the slack's slots come every this many ticks' periods
 
 
 class CycleSlack:
-    """Work that can wait a few ms, run in the slack after a cycle of the direct chain.
+    """Work that can wait a few ms, run in the slack of the direct chain's period.
 
-    A step's diagnostics publication costs 0.3 - 0.9 ms once the caches are cold; on its own
-    timer it fires at any phase of the 1 kHz grid, often just before a tick, which it then
-    delays (a late cycle each time). The trajectory tick runs the whole cycle in one callback,
-    so right after it comes the most slack a period has: each step's DiagnosticsPublisher
-    submits its publication here, and `after_cycle` (trajectory_node.after_tick) runs one
-    submitted job per cycle, the oldest first; an exception goes to the job's on_fault.
+    What it takes off the 1 kHz path: a step's diagnostics publication (0.3 - 0.9 ms once the
+    caches are cold), a link's graph watch (0.1 - 0.6 ms cold) and the cyclic collector's
+    passes (0.1 - 1.6 ms young, 1.5 - 3.4 ms middle generation). On their own timers they fire
+    at any phase of the tick grid, often just before or inside a cycle, which they delay.
+
+    The slack runs them in *slots*: a timer of about SLOT_PERIOD, a whole number of the
+    trajectory's tick periods, created right after a cycle ended, so that it fires at that
+    phase of every tenth tick or so: after the cycle and after the executor has handed its
+    messages to the process's own readers (a job run inside the tick would delay those). Each
+    slot runs the oldest job waiting, or else a garbage collection that is due; an exception
+    goes to the job's on_fault. The timers of the diagnostics publishers and of the links
+    submit here while attached.
 
     The reports matter most when the chain stops (a hung source: every input goes STALE), so a
     job never waits for cycles that do not come: it runs at once when no cycle ended within
-    `max_wait_ns` (clock_ns, steady), and a job submitted again while it still waits (its
-    publisher's next period came first) runs then. The queue holds at most one job per
-    publisher.
-
-    The cyclic garbage collector is the other stall: its young-generation passes cost 0.1 -
-    1.6 ms and the middle one 1.5 - 2.7 ms on the one-process pipeline, at any point of a
-    cycle (bench pipeline: the late share over the floor's fell from +0.6 - 0.8 pp to +0.1
-    with it off). While attached, the slack turns automatic collection off and, after a cycle
-    that ran no job, collects the generation CPython would have (by gc's own counts and
-    thresholds). A chain that stops cycling gives collection back to CPython at the next job
-    submitted (within a report period), and the next cycle takes it again; detach gives it
-    back for good.
+    `max_wait_ns` (clock_ns, steady), and a job submitted again while it still waits runs
+    then. The queue holds at most one job per submitter. While attached the slack turns
+    automatic collection off and collects, in slots without a job, the generation CPython
+    would have (gc's own counts and thresholds); a chain that stops cycling gives collection
+    back at the next job submitted, the next cycle takes it again, and detach gives it back.
     """
 
     def __init__(self, max_wait_ns: int = 50_000_000,
                  clock_ns: Callable[[], int] = time.monotonic_ns) -> None:
-        """Start with no job; jobs wait for a cycle while one ended within max_wait_ns."""
+        """Start with no job; jobs wait for a slot while a cycle ended within max_wait_ns."""
         self._jobs: Deque[Tuple[Callable[[], None], Callable[[Exception], None]]] = deque()
         self.max_wait_ns = max_wait_ns
         self.clock_ns = clock_ns
         self._last_cycle_ns: Optional[int] = None
-        self.run = 0  # jobs run after a cycle
+        self.run = 0  # jobs run in a slot
         self.run_at_once = 0  # jobs run when submitted: no cycle to wait for
         self.publishers: List = []
         self.trajectory = None
         self.collections = [0, 0, 0]  # collections run in the slack, per generation
         self._gc_taken = False
+        self._slot_timer = None
+        self._tick_ns = 0  # the tick period the slot timer was made for [ns]
 
     def submit(self, job: Callable[[], None], on_fault: Callable[[Exception], None]) -> None:
-        """Run `job` after the next cycle, or now if the chain is not cycling."""
+        """Run `job` in a coming slot, or now if the chain is not cycling."""
         for k, (queued, _) in enumerate(self._jobs):
-            if queued == job:  # still waiting a whole period later: no cycle comes
+            if queued == job:  # still waiting a whole period later: no slot comes
                 del self._jobs[k]
                 self._run_at_once(job, on_fault)
                 return
@@ -230,18 +232,29 @@ class CycleSlack:
         self._jobs.append((job, on_fault))
 
     def after_cycle(self) -> None:
-        """Note that a cycle ended; run the oldest job waiting, or collect garbage if due."""
+        """Note that a cycle ended (trajectory_node.after_tick); start the slots if not yet."""
         self._last_cycle_ns = self.clock_ns()
+        if self._gc_taken and gc.isenabled():
+            gc.disable()
+        tick = getattr(getattr(self.trajectory, '_timer', None), 'timer_period_ns', 0)
+        if tick != self._tick_ns and hasattr(self.trajectory, 'create_timer'):
+            # First cycle, or the tick rate changed: slots at this phase of the new grid.
+            if self._slot_timer is not None:
+                self.trajectory.destroy_timer(self._slot_timer)
+            self._tick_ns = tick
+            period = tick * max(1, round(SLOT_PERIOD * 1e9 / tick)) if tick > 0 else 1e7
+            self._slot_timer = self.trajectory.create_timer(period * 1e-9, self.slot)
+
+    def slot(self) -> None:
+        """Run the oldest job waiting, or collect garbage if due."""
         ran = False
         if self._jobs:
             job, on_fault = self._jobs.popleft()
             self.run += 1
             self._call(job, on_fault)
             ran = True
-        if self._gc_taken:
-            if gc.isenabled():
-                gc.disable()
-            # After a job only when far overdue (a slow tick rate with jobs every cycle).
+        if self._gc_taken and not gc.isenabled():
+            # After a job only when far overdue (jobs in every slot).
             self._collect_if_due(GC_OVERDUE if ran else 1)
 
     def _collect_if_due(self, factor: int) -> None:
@@ -263,11 +276,11 @@ class CycleSlack:
     def _call(job, on_fault) -> None:
         try:
             job()
-        except Exception as exc:  # the trajectory's tick must not fail for a report
+        except Exception as exc:  # a slot must not fail for a report
             on_fault(exc)
 
     def attach(self, trajectory, steps: Sequence) -> None:
-        """Run after each cycle of `trajectory`'s tick; take the steps' diagnostics."""
+        """Hear each cycle of `trajectory`'s tick; take the steps' diagnostics."""
         trajectory.after_tick = self.after_cycle
         self.trajectory = trajectory
         self.publishers = [node.diagnostics for node in steps
@@ -284,6 +297,9 @@ class CycleSlack:
         if self._gc_taken:
             self._gc_taken = False
             gc.enable()
+        if self._slot_timer is not None:
+            self.trajectory.destroy_timer(self._slot_timer)
+            self._slot_timer = None
         if self.publishers and self.trajectory.after_tick == self.after_cycle:
             self.trajectory.after_tick = None
         for publisher in self.publishers:
@@ -291,7 +307,7 @@ class CycleSlack:
                 publisher.slack = None
         self.publishers = []
         while self._jobs:
-            self.after_cycle()
+            self.slot()
 
 
 def _subscription(node, callback: Step):

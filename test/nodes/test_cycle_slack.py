@@ -1,4 +1,4 @@
-"""CycleSlack: the steps' diagnostics published after a cycle of the direct chain, one a cycle."""
+"""CycleSlack: the steps' reports, the links' watches and collections in the chain's slots."""
 
 import pytest
 
@@ -39,10 +39,12 @@ def test_one_job_per_cycle_oldest_first():
     slack.submit(b, faults.append)
     assert ran == []
     clock.ns += 1_000_000
-    slack.after_cycle()
+    slack.after_cycle()  # notes the cycle: the jobs wait for a slot
+    assert ran == []
+    slack.slot()
     assert ran == ['a']
-    slack.after_cycle()
-    slack.after_cycle()  # nothing left
+    slack.slot()
+    slack.slot()  # nothing left
     assert ran == ['a', 'b'] and slack.run == 2 and slack.run_at_once == 0 and not faults
 
 
@@ -73,8 +75,8 @@ def test_a_failing_job_goes_to_its_fault_handler_and_the_next_still_runs():
         raise ZeroDivisionError('boom')
     slack.submit(bad, faults.append)
     slack.submit(lambda: ran.append(1), faults.append)
-    slack.after_cycle()
-    slack.after_cycle()
+    slack.slot()
+    slack.slot()
     assert [type(f) for f in faults] == [ZeroDivisionError] and ran == [1]
 
 
@@ -120,10 +122,15 @@ def test_bringup_direct_publishes_the_steps_diagnostics_after_cycles(ros_context
     try:
         slack = suite.links[0].slack
         assert slack is not None and suite.trajectory.after_tick == slack.after_cycle
+        assert all(hop.slack is slack for hop in suite.links)
         steps = {'trajectory_node', 'ik_node', 'dynamics_node', 'motor_node'}
         assert spin(ex, lambda: steps <= seen, timeout=10.0), seen
-        assert slack.run >= 4
+        assert slack.run >= 4 and slack._slot_timer is not None
+        # The slots are phase-locked to the ticks: a whole number of tick periods.
+        tick = suite.trajectory._timer.timer_period_ns
+        assert slack._slot_timer.timer_period_ns % tick == 0
         unchain(suite.links)
+        assert slack._slot_timer is None
         assert suite.trajectory.after_tick is None
         assert suite.ik.diagnostics.slack is None
         before, seen_after = slack.run, set()
@@ -153,14 +160,16 @@ def test_garbage_collected_in_the_slack_while_attached():
         assert not gc.isenabled()  # taken: CPython no longer collects on its own
         keep = [[k] for k in range(500)]  # tracked containers: gc's count grows
         assert gc.get_count()[0] > 50
-        slack.after_cycle()  # a cycle without a job: the young generation collected
+        slack.after_cycle()
+        slack.slot()  # a slot without a job: the young generation collected
         assert sum(slack.collections) == 1 and gc.get_count()[0] <= 50
         for _ in range(400):  # generation 1 and then 2 collections come due (bounded)
             keep += [[k] for k in range(60)]
-            slack.after_cycle()
+            slack.slot()
             if slack.collections[2]:
                 break
         assert slack.collections[1] >= 1 and slack.collections[2] >= 1
+        slack.after_cycle()
         clock.ns += 100_000_000  # the chain stopped: the next job gives collection back
         slack.submit(lambda: None, print)
         assert gc.isenabled()
