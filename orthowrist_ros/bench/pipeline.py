@@ -48,6 +48,9 @@ _PAGE = os.sysconf('SC_PAGE_SIZE')
 # --------------------------------------------------------------------------------------------
 # CPU and memory
 
+SLACK = 'chain_slack'  # CallbackCpu's name for the direct chain's slack slots
+
+
 class CallbackCpu:
     """Thread CPU time spent in each node's callbacks (single process).
 
@@ -69,14 +72,22 @@ class CallbackCpu:
         self.rewrap()
 
     def rewrap(self) -> None:
-        """Wrap every entity callback not wrapped yet."""
+        """Wrap every entity callback not wrapped yet.
+
+        The direct chain's slack slots (chain.CycleSlack.slot, a timer of trajectory_node)
+        are accounted as `chain_slack`: the reports and watches of every step, not a step.
+        """
         for node in self.nodes:
             name = node.get_name()
             for entity in list(node.subscriptions) + list(node.timers) + list(node.services):
                 callback = entity.callback
                 if getattr(callback, '_bench_cpu', False):
                     continue
-                entity.callback = self._wrap(name, callback)
+                owner = SLACK if type(getattr(callback, '__self__', None)).__name__ \
+                    == 'CycleSlack' else name
+                for table in (self.cpu_ns, self.calls, self.max_ns):
+                    table.setdefault(owner, 0)
+                entity.callback = self._wrap(owner, callback)
 
     def reset(self) -> None:
         """Start the accounting window now."""
@@ -593,10 +604,11 @@ def cycle_figures(r: dict) -> dict:
     pipeline_cpu_percent: the process's CPU less the probe's callbacks (the bench's own
     readers, not the pipeline's); cycle_us: the four steps' own CPU per set-point, summed.
     """
-    cpu, nodes = r['cpu'], r['cpu']['nodes']
+    cpu = r['cpu']
+    nodes = cpu.get('nodes', {})
     probe = nodes.get('bench_probe', {}).get('cpu_percent', 0.0)
     steps = {n: nodes[n]['us_per_call'] for n in STEPS if nodes.get(n, {}).get('calls')}
-    return {'pipeline_cpu_percent': cpu['process_cpu_percent'] - probe,
+    return {'pipeline_cpu_percent': cpu.get('process_cpu_percent', math.nan) - probe,
             'cycle_us': sum(steps.values()) if len(steps) == len(STEPS) else math.nan,
             'motor_us': steps.get('motor_node', math.nan), 'steps_us': steps}
 

@@ -207,7 +207,7 @@ def _pipeline(args: argparse.Namespace) -> int:
     r['meets_targets'] = ok
     r['targets_missed'] = why
     lines = [f"  targets: {'met' if ok else why}"]
-    if 'floor' in r and 'nodes' in r['cpu']:
+    if 'floor' in r and r['mode'] == 'single process':
         from ..bench.pipeline import cycle_figures, cycle_targets
         met, missed = cycle_targets(r)
         fig = cycle_figures(r)

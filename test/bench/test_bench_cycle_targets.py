@@ -37,3 +37,11 @@ def test_missing_or_nan_figures_miss():
     met, why = bp.cycle_targets(r)
     assert not met['p99_ratio'] and not met['cycle_us'] and not met['motor_us']
     assert met['pipeline_cpu_percent'] and 'motor_us nan' in why
+
+
+def test_a_run_without_process_cpu_misses_the_cpu_target():
+    # A multiprocess run has no one-process CPU: its figure is NaN, the target missed.
+    r = _run()
+    del r['cpu']['process_cpu_percent']
+    met, why = bp.cycle_targets(r)
+    assert not met['pipeline_cpu_percent'] and 'pipeline_cpu_percent nan' in why
