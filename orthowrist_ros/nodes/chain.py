@@ -184,12 +184,13 @@ class CycleSlack:
     at any phase of the tick grid, often just before or inside a cycle, which they delay.
 
     The slack runs them in *slots*: a timer of about SLOT_PERIOD, a whole number of the
-    trajectory's tick periods, created right after a cycle ended, so that it fires at that
-    phase of every tenth tick or so: after the cycle and after the executor has handed its
-    messages to the process's own readers (a job run inside the tick would delay those). Each
-    slot runs the oldest job waiting, or else a garbage collection that is due; an exception
-    goes to the job's on_fault. The timers of the diagnostics publishers and of the links
-    submit here while attached.
+    trajectory's tick periods, created right after a cycle that ended within the first half of
+    its period, so that it fires at that phase of every tenth tick or so: after the cycle and
+    after the executor has handed its messages to the process's own readers (a job run inside
+    the tick would delay those). Each slot runs the oldest job waiting, or else a garbage
+    collection that is due; an exception goes to the job's on_fault. A slot that comes more
+    than half a tick after the last cycle ended runs nothing and has the slots set anew. The
+    timers of the diagnostics publishers and of the links submit here while attached.
 
     The reports matter most when the chain stops (a hung source: every input goes STALE), so a
     job never waits for cycles that do not come: it runs at once when no cycle ended within
@@ -215,6 +216,8 @@ class CycleSlack:
         self._gc_taken = False
         self._slot_timer = None
         self._tick_ns = 0  # the tick period the slot timer was made for [ns]
+        self._rephase = False
+        self.missed_slots = 0  # slots that came too long after a cycle, skipped
 
     def submit(self, job: Callable[[], None], on_fault: Callable[[Exception], None]) -> None:
         """Run `job` in a coming slot, or now if the chain is not cycling."""
@@ -236,17 +239,30 @@ class CycleSlack:
         self._last_cycle_ns = self.clock_ns()
         if self._gc_taken and gc.isenabled():
             gc.disable()
-        tick = getattr(getattr(self.trajectory, '_timer', None), 'timer_period_ns', 0)
-        if tick != self._tick_ns and hasattr(self.trajectory, 'create_timer'):
-            # First cycle, or the tick rate changed: slots at this phase of the new grid.
+        traj = self.trajectory
+        tick = getattr(traj, 'tick_period_ns', 0)
+        if (tick != self._tick_ns or self._rephase) and hasattr(traj, 'create_timer'):
+            # First cycle, a new tick rate, or slots that came at a bad phase: new slots at
+            # this phase, if this cycle ended early in its period (a late one would put the
+            # slots just before the next tick).
+            stamp = traj.last_stamp_ns
+            if tick > 0 and stamp is not None and traj.clock_ns() - stamp > tick // 2:
+                return
             if self._slot_timer is not None:
-                self.trajectory.destroy_timer(self._slot_timer)
-            self._tick_ns = tick
+                traj.destroy_timer(self._slot_timer)
+            self._tick_ns, self._rephase = tick, False
             period = tick * max(1, round(SLOT_PERIOD * 1e9 / tick)) if tick > 0 else 1e7
-            self._slot_timer = self.trajectory.create_timer(period * 1e-9, self.slot)
+            self._slot_timer = traj.create_timer(period * 1e-9, self.slot)
 
     def slot(self) -> None:
-        """Run the oldest job waiting, or collect garbage if due."""
+        """Run the oldest job waiting, or collect garbage if due (right after a cycle only)."""
+        last = self._last_cycle_ns
+        if self._tick_ns > 0 and (last is None or self.clock_ns() - last > self._tick_ns // 2):
+            # Not just after a cycle (the slot's phase drifted, the chain stalled): nothing
+            # now; the next cycle that ends early sets the slots anew.
+            self.missed_slots += 1
+            self._rephase = True
+            return
         ran = False
         if self._jobs:
             job, on_fault = self._jobs.popleft()

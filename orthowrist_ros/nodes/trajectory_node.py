@@ -410,6 +410,12 @@ class TrajectoryNode(NodeBase, Node):
         return self._path.rate
 
     @property
+    def tick_period_ns(self) -> int:
+        """The tick timer's period [ns] (0 before it runs)."""
+        timer = getattr(self, '_timer', None)
+        return 0 if timer is None else timer.timer_period_ns
+
+    @property
     def skipped_ticks(self) -> int:
         """Ticks skipped after stalls beyond max_backlog since the timer started."""
         grid = getattr(self, '_grid', None)
