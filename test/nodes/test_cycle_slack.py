@@ -166,8 +166,8 @@ def test_garbage_collected_in_the_slack_while_attached():
         for _ in range(400):  # generation 1 and then 2 collections come due (bounded)
             keep += [[k] for k in range(60)]
             slack.slot()
-            if slack.collections[2]:
-                break
+            if slack.collections[1] and slack.collections[2]:
+                break  # (gc's generation-2 count may be due already: a full one first)
         assert slack.collections[1] >= 1 and slack.collections[2] >= 1
         slack.after_cycle()
         clock.ns += 100_000_000  # the chain stopped: the next job gives collection back
