@@ -210,6 +210,7 @@ class CycleSlack:
         self.run = 0  # jobs run in a slot
         self.run_at_once = 0  # jobs run when submitted: no cycle to wait for
         self.publishers: List = []
+        self.steps: List = []
         self.trajectory = None
         self.collections = [0, 0, 0]  # collections run in the slack, per generation
         self._gc_taken = False
@@ -283,6 +284,9 @@ class CycleSlack:
         """Hear each cycle of `trajectory`'s tick; take the steps' diagnostics."""
         trajectory.after_tick = self.after_cycle
         self.trajectory = trajectory
+        self.steps = list(steps)
+        for node in self.steps:
+            node.cycle_slack = self  # a DiagnosticsPublisher made later takes it
         self.publishers = [node.diagnostics for node in steps
                            if getattr(node, 'diagnostics', None) is not None]
         for publisher in self.publishers:
@@ -302,10 +306,16 @@ class CycleSlack:
             self._slot_timer = None
         if self.publishers and self.trajectory.after_tick == self.after_cycle:
             self.trajectory.after_tick = None
+        for node in self.steps:
+            if getattr(node, 'cycle_slack', None) is self:
+                node.cycle_slack = None
+            publisher = getattr(node, 'diagnostics', None)
+            if publisher is not None and publisher.slack is self:
+                publisher.slack = None  # one made since attach (motor_node's configure)
         for publisher in self.publishers:
             if publisher.slack is self:
                 publisher.slack = None
-        self.publishers = []
+        self.publishers, self.steps = [], []
         while self._jobs:
             self.slot()
 

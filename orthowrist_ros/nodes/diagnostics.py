@@ -233,8 +233,9 @@ class DiagnosticsPublisher:
         self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                          QoSProfile(depth=10))
         # A chain.CycleSlack while the node is a step of bringup's direct chain: the timer
-        # then only asks for a publication, made in the slack after a cycle of the chain.
-        self.slack = None
+        # then only asks for a publication, made in the slack after a cycle of the chain. The
+        # node's (CycleSlack.attach), so a publisher made again (motor_node's configure) joins.
+        self.slack = getattr(node, 'cycle_slack', None)
         self.timer = node.create_timer(1.0 / rate, self.timer_callback)
         self.last: List[Status] = []
 
@@ -242,6 +243,12 @@ class DiagnosticsPublisher:
         """Change the publication rate [Hz]."""
         self.node.destroy_timer(self.timer)
         self.timer = self.node.create_timer(1.0 / rate, self.timer_callback)
+
+    def destroy(self) -> None:
+        """Destroy the timer and the publisher; a publication waiting in the slack is dropped."""
+        self.node.destroy_timer(self.timer)
+        self.node.destroy_publisher(self.pub)
+        self.pub = None
 
     def timer_callback(self) -> None:
         """Publish now, or in the chain's slack (never raises: a fault goes to the node)."""
@@ -264,6 +271,8 @@ class DiagnosticsPublisher:
 
     def publish(self) -> None:
         """Collect and publish now (also called directly for an immediate report)."""
+        if self.pub is None:
+            return  # destroyed while the publication waited in the slack (motor's cleanup)
         now = self.node.get_clock().now().nanoseconds
         statuses = self.collect(now * 1e-9)
         self.last = statuses

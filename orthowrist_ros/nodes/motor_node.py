@@ -307,8 +307,7 @@ class MotorNode(NodeBase, LifecycleNode):
             self.destroy_lifecycle_publisher(self._js_pub)
             self._js_pub = None
         if self.diagnostics is not None:
-            self.destroy_timer(self.diagnostics.timer)
-            self.destroy_publisher(self.diagnostics.pub)
+            self.diagnostics.destroy()
             self.diagnostics = None
         self.modes = None
 

@@ -188,3 +188,46 @@ def test_garbage_collected_in_the_slack_while_attached():
             gc.enable()
         else:
             gc.disable()
+
+
+@pytest.mark.ros
+def test_a_reconfigured_motor_keeps_its_diagnostics_in_the_slack_without_a_fault(ros_context,
+                                                                                 spin):
+    # A publication waiting in the slack when motor_node is cleaned up must not run on the
+    # destroyed publisher (InvalidHandle: a fault, and the safe stop latched); the publisher
+    # the next configure makes reports in the slack as the first did, until unchained.
+    from orthowrist_ros.nodes.bringup import Suite
+    from orthowrist_ros.nodes.chain import unchain
+    from orthowrist_ros.nodes.runtime import make_executor
+
+    suite = Suite(ros_context, record=False, chain='direct', summary=False,
+                  visualization=False)
+    ex = make_executor(ros_context)
+    for node in suite.nodes:
+        ex.add_node(node)
+    try:
+        slack, motor = suite.links[0].slack, suite.motor
+        assert spin(ex, lambda: slack.run >= 2, timeout=10.0)
+        while slack._jobs:
+            slack.slot()
+        slack.after_cycle()
+        motor.diagnostics.timer_callback()  # the motor's report waits for a slot
+        assert len(slack._jobs) == 1
+        assert motor.trigger_deactivate() and motor.trigger_cleanup()
+        slack.slot()
+        assert motor.faults == 0 and motor.safe_stop.trips == 0, motor.safe_stop.reason
+        motor.trigger_configure()
+        motor.trigger_activate()
+        assert motor.diagnostics.slack is slack
+        unchain(suite.links)
+        suite.links = []
+        assert motor.diagnostics.slack is None
+        motor.trigger_deactivate()
+        motor.trigger_cleanup()
+        motor.trigger_configure()
+        assert motor.diagnostics.slack is None
+    finally:
+        for node in suite.nodes:
+            ex.remove_node(node)
+        suite.destroy()
+        ex.shutdown(timeout_sec=0.5)
