@@ -172,6 +172,9 @@ class DirectLink:
 
 
 GC_OVERDUE = 10  # a collection waits for a slot without a job up to this many thresholds
+# The slacks that hold the cyclic collector now: one gc per process, so with two chains
+# (two suites) off is theirs while any of them holds it, and every holder collects.
+_GC_HOLDERS: List['CycleSlack'] = []
 SLOT_PERIOD = 0.01  # [s] about: the slack's slots come every this many ticks' periods
 
 
@@ -291,16 +294,21 @@ class CycleSlack:
                            if getattr(node, 'diagnostics', None) is not None]
         for publisher in self.publishers:
             publisher.slack = self
-        if gc.isenabled():  # a process with collection off keeps it off: not ours to run
+        # A process with collection off keeps it off (not ours to run), unless another slack
+        # turned it off.
+        if gc.isenabled() or _GC_HOLDERS:
             self._thresholds = gc.get_threshold()
             self._gc_taken = True
+            _GC_HOLDERS.append(self)
             gc.disable()
 
     def detach(self) -> None:
         """Give each publisher its timer's publication and CPython its collection back."""
         if self._gc_taken:
             self._gc_taken = False
-            gc.enable()
+            _GC_HOLDERS.remove(self)
+            if not _GC_HOLDERS:  # else another chain's slots collect
+                gc.enable()
         if self._slot_timer is not None:
             self.trajectory.destroy_timer(self._slot_timer)
             self._slot_timer = None

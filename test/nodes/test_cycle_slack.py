@@ -231,3 +231,37 @@ def test_a_reconfigured_motor_keeps_its_diagnostics_in_the_slack_without_a_fault
             ex.remove_node(node)
         suite.destroy()
         ex.shutdown(timeout_sec=0.5)
+
+
+def test_two_slacks_in_one_process_share_the_collector():
+    # Two direct chains (two suites) in one process: the second must collect in its slots
+    # too (collection is off, by the first: not the process's choice), and the first one's
+    # detach must not turn CPython's collection on under the second.
+    import gc
+    was_enabled, thresholds = gc.isenabled(), gc.get_threshold()
+    try:
+        gc.enable()
+        gc.set_threshold(50, 5, 5)
+        clock = _Clock()
+        (first, t1), (second, t2) = [(CycleSlack(50_000_000, clock), _Node()) for _ in '12']
+        first.attach(t1, [t1])
+        second.attach(t2, [t2])
+        assert not gc.isenabled()
+        keep = [[k] for k in range(500)]
+        second.after_cycle()
+        second.slot()  # the first chain does not cycle (never spun, or stopped)
+        assert sum(second.collections) == 1 and gc.get_count()[0] <= 50
+        first.detach()
+        assert not gc.isenabled()
+        keep += [[k] for k in range(500)]
+        second.after_cycle()
+        second.slot()
+        assert sum(second.collections) == 2
+        second.detach()
+        assert gc.isenabled() and len(keep) == 1000
+    finally:
+        gc.set_threshold(*thresholds)
+        if was_enabled:
+            gc.enable()
+        else:
+            gc.disable()
