@@ -239,16 +239,17 @@ class RmsWindow:
 
     def add(self, t: float, x: float) -> float:
         """Add sample x at time t [s] (non-decreasing) and return the current RMS."""
-        if self._last_t is None or t < self._last_t:
-            # First sample (or time went backwards, e.g. a replayed clock): restart.
+        last, window = self._last_t, self.window
+        if last is None or not (last <= t and t - window < t):
+            # First sample, time went backwards (e.g. a replayed clock), or a time the window
+            # cannot hold (NaN never leaves it; inf, or t - window == t, empties it): restart.
             self.reset()
             self._last_t = t
             self._samples.append((t, 0.0, 0.0))
             self._before = 1  # the checkpoint: now
             self._last_x2 = x * x
             return abs(x)
-        window = self.window
-        dt = t - self._last_t
+        dt = t - last
         if window < dt:  # min(t - last, window), the same bits
             dt = window
         self._last_t = t

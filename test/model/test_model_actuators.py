@@ -110,6 +110,20 @@ def test_rms_restarts_when_time_goes_back():
     assert w.value == pytest.approx(1.0)
 
 
+@pytest.mark.parametrize('bad_t', [math.inf, math.nan, 1e18])
+def test_rms_restarts_on_a_time_it_cannot_window(bad_t):
+    # inf, or a time so large that t - window == t: every sample, the newest too, left the
+    # window (IndexError on the empty deque); NaN: its sample never left, the window grew
+    # without bound. Each restarts the window, as a time going back does.
+    w = RmsWindow(1.0)
+    for k in range(100):
+        w.add(5.0 + k * 1e-3, 7.0)
+    assert w.add(bad_t, 3.0) == 3.0
+    for k in range(3000):
+        w.add(10.0 + k * 1e-3, 1.0)
+    assert w.value == pytest.approx(1.0) and len(w._samples) <= 1001
+
+
 def test_stop_profile_is_jerk_limited_and_ends_at_rest():
     p0, v0, a0 = [0.2, -0.1], [6.0, -3.0], [30.0, 0.0]
     prof = stop_profile(p0, v0, a0, max_acceleration=40.0, max_jerk=800.0)
