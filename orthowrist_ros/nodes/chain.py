@@ -312,7 +312,7 @@ class CycleSlack:
         if self._slot_timer is not None:
             self.trajectory.destroy_timer(self._slot_timer)
             self._slot_timer = None
-        if self.publishers and self.trajectory.after_tick == self.after_cycle:
+        if self.trajectory is not None and self.trajectory.after_tick == self.after_cycle:
             self.trajectory.after_tick = None
         for node in self.steps:
             if getattr(node, 'cycle_slack', None) is self:

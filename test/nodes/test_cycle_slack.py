@@ -265,3 +265,13 @@ def test_two_slacks_in_one_process_share_the_collector():
             gc.enable()
         else:
             gc.disable()
+
+
+def test_detach_unhooks_a_trajectory_without_diagnostics():
+    # No step with a diagnostics publisher: detach still unhooks the cycle (it kept
+    # after_tick, and a tick rate change then made a slot timer for a detached slack).
+    slack, traj = CycleSlack(), type('Bare', (), {'after_tick': None})()
+    slack.attach(traj, [traj])
+    assert traj.after_tick == slack.after_cycle
+    slack.detach()
+    assert traj.after_tick is None
