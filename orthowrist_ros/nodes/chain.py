@@ -172,6 +172,9 @@ class DirectLink:
 
 
 GC_OVERDUE = 10  # a collection waits for a slot without a job up to this many thresholds
+# The slacks that hold the cyclic collector now: one gc per process, so with two chains
+# (two suites) off is theirs while any of them holds it, and every holder collects.
+_GC_HOLDERS: List['CycleSlack'] = []
 SLOT_PERIOD = 0.01  # [s] about: the slack's slots come every this many ticks' periods
 
 
@@ -211,6 +214,7 @@ class CycleSlack:
         self.run = 0  # jobs run in a slot
         self.run_at_once = 0  # jobs run when submitted: no cycle to wait for
         self.publishers: List = []
+        self.steps: List = []
         self.trajectory = None
         self.collections = [0, 0, 0]  # collections run in the slack, per generation
         self._gc_taken = False
@@ -299,29 +303,43 @@ class CycleSlack:
         """Hear each cycle of `trajectory`'s tick; take the steps' diagnostics."""
         trajectory.after_tick = self.after_cycle
         self.trajectory = trajectory
+        self.steps = list(steps)
+        for node in self.steps:
+            node.cycle_slack = self  # a DiagnosticsPublisher made later takes it
         self.publishers = [node.diagnostics for node in steps
                            if getattr(node, 'diagnostics', None) is not None]
         for publisher in self.publishers:
             publisher.slack = self
-        if gc.isenabled():  # a process with collection off keeps it off: not ours to run
+        # A process with collection off keeps it off (not ours to run), unless another slack
+        # turned it off.
+        if gc.isenabled() or _GC_HOLDERS:
             self._thresholds = gc.get_threshold()
             self._gc_taken = True
+            _GC_HOLDERS.append(self)
             gc.disable()
 
     def detach(self) -> None:
         """Give each publisher its timer's publication and CPython its collection back."""
         if self._gc_taken:
             self._gc_taken = False
-            gc.enable()
+            _GC_HOLDERS.remove(self)
+            if not _GC_HOLDERS:  # else another chain's slots collect
+                gc.enable()
         if self._slot_timer is not None:
             self.trajectory.destroy_timer(self._slot_timer)
             self._slot_timer = None
-        if self.publishers and self.trajectory.after_tick == self.after_cycle:
+        if self.trajectory is not None and self.trajectory.after_tick == self.after_cycle:
             self.trajectory.after_tick = None
+        for node in self.steps:
+            if getattr(node, 'cycle_slack', None) is self:
+                node.cycle_slack = None
+            publisher = getattr(node, 'diagnostics', None)
+            if publisher is not None and publisher.slack is self:
+                publisher.slack = None  # one made since attach (motor_node's configure)
         for publisher in self.publishers:
             if publisher.slack is self:
                 publisher.slack = None
-        self.publishers = []
+        self.publishers, self.steps = [], []
         while self._jobs:
             self.slot()
 

@@ -166,8 +166,8 @@ def test_garbage_collected_in_the_slack_while_attached():
         for _ in range(400):  # generation 1 and then 2 collections come due (bounded)
             keep += [[k] for k in range(60)]
             slack.slot()
-            if slack.collections[2]:
-                break
+            if slack.collections[1] and slack.collections[2]:
+                break  # (gc's generation-2 count may be due already: a full one first)
         assert slack.collections[1] >= 1 and slack.collections[2] >= 1
         slack.after_cycle()
         clock.ns += 100_000_000  # the chain stopped: the next job gives collection back
@@ -188,3 +188,90 @@ def test_garbage_collected_in_the_slack_while_attached():
             gc.enable()
         else:
             gc.disable()
+
+
+@pytest.mark.ros
+def test_a_reconfigured_motor_keeps_its_diagnostics_in_the_slack_without_a_fault(ros_context,
+                                                                                 spin):
+    # A publication waiting in the slack when motor_node is cleaned up must not run on the
+    # destroyed publisher (InvalidHandle: a fault, and the safe stop latched); the publisher
+    # the next configure makes reports in the slack as the first did, until unchained.
+    from orthowrist_ros.nodes.bringup import Suite
+    from orthowrist_ros.nodes.chain import unchain
+    from orthowrist_ros.nodes.runtime import make_executor
+
+    suite = Suite(ros_context, record=False, chain='direct', summary=False,
+                  visualization=False)
+    ex = make_executor(ros_context)
+    for node in suite.nodes:
+        ex.add_node(node)
+    try:
+        slack, motor = suite.links[0].slack, suite.motor
+        assert spin(ex, lambda: slack.run >= 2, timeout=10.0)
+        while slack._jobs:
+            slack.slot()
+        slack.after_cycle()
+        motor.diagnostics.timer_callback()  # the motor's report waits for a slot
+        assert len(slack._jobs) == 1
+        assert motor.trigger_deactivate() and motor.trigger_cleanup()
+        slack.slot()
+        assert motor.faults == 0 and motor.safe_stop.trips == 0, motor.safe_stop.reason
+        motor.trigger_configure()
+        motor.trigger_activate()
+        assert motor.diagnostics.slack is slack
+        unchain(suite.links)
+        suite.links = []
+        assert motor.diagnostics.slack is None
+        motor.trigger_deactivate()
+        motor.trigger_cleanup()
+        motor.trigger_configure()
+        assert motor.diagnostics.slack is None
+    finally:
+        for node in suite.nodes:
+            ex.remove_node(node)
+        suite.destroy()
+        ex.shutdown(timeout_sec=0.5)
+
+
+def test_two_slacks_in_one_process_share_the_collector():
+    # Two direct chains (two suites) in one process: the second must collect in its slots
+    # too (collection is off, by the first: not the process's choice), and the first one's
+    # detach must not turn CPython's collection on under the second.
+    import gc
+    was_enabled, thresholds = gc.isenabled(), gc.get_threshold()
+    try:
+        gc.enable()
+        gc.set_threshold(50, 5, 5)
+        clock = _Clock()
+        (first, t1), (second, t2) = [(CycleSlack(50_000_000, clock), _Node()) for _ in '12']
+        first.attach(t1, [t1])
+        second.attach(t2, [t2])
+        assert not gc.isenabled()
+        keep = [[k] for k in range(500)]
+        second.after_cycle()
+        second.slot()  # the first chain does not cycle (never spun, or stopped)
+        assert sum(second.collections) == 1 and gc.get_count()[0] <= 50
+        first.detach()
+        assert not gc.isenabled()
+        keep += [[k] for k in range(500)]
+        second.after_cycle()
+        second.slot()
+        assert sum(second.collections) == 2
+        second.detach()
+        assert gc.isenabled() and len(keep) == 1000
+    finally:
+        gc.set_threshold(*thresholds)
+        if was_enabled:
+            gc.enable()
+        else:
+            gc.disable()
+
+
+def test_detach_unhooks_a_trajectory_without_diagnostics():
+    # No step with a diagnostics publisher: detach still unhooks the cycle (it kept
+    # after_tick, and a tick rate change then made a slot timer for a detached slack).
+    slack, traj = CycleSlack(), type('Bare', (), {'after_tick': None})()
+    slack.attach(traj, [traj])
+    assert traj.after_tick == slack.after_cycle
+    slack.detach()
+    assert traj.after_tick is None
