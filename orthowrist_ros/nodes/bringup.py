@@ -335,12 +335,15 @@ class Suite:
     def destroy(self) -> Optional[dict]:
         """Close the recorder (returns its report) and destroy every node."""
         report = None
-        if self.recorder is not None:
-            report = self.recorder.close()
-        unchain(self.links)
-        self.links = []
-        for node in self.nodes:
-            node.destroy_node()
+        try:
+            if self.recorder is not None:
+                report = self.recorder.close()
+        finally:
+            # Whatever the recorder did: the chain's slack gives the collector back.
+            unchain(self.links)
+            self.links = []
+            for node in self.nodes:
+                node.destroy_node()
         return report
 
 

@@ -340,8 +340,9 @@ class CycleSlack:
             if publisher.slack is self:
                 publisher.slack = None
         self.publishers, self.steps = [], []
-        while self._jobs:
-            self.slot()
+        while self._jobs:  # what waits runs now (not through slot(): it may skip at any phase)
+            job, on_fault = self._jobs.popleft()
+            self._run_at_once(job, on_fault)
 
 
 def _subscription(node, callback: Step):

@@ -275,3 +275,20 @@ def test_detach_unhooks_a_trajectory_without_diagnostics():
     assert traj.after_tick == slack.after_cycle
     slack.detach()
     assert traj.after_tick is None
+
+
+def test_detach_runs_what_waits_whatever_the_phase():
+    # Slots skip when they come long after a cycle; detach must still run (and end) the queue.
+    clock = _Clock()
+    slack, traj = CycleSlack(50_000_000, clock), _Node()
+    traj.tick_period_ns = 1_000_000
+    slack.attach(traj, [traj])
+    slack.after_cycle()
+    slack._tick_ns = 1_000_000  # as after the slots were set on a real trajectory node
+    ran = []
+    slack.submit(lambda: ran.append(1), print)
+    clock.ns += 5_000_000  # long after the cycle: a slot now skips
+    slack.slot()
+    assert ran == [] and slack.missed_slots == 1
+    slack.detach()
+    assert ran == [1]
