@@ -69,6 +69,12 @@ class CallbackCpu:
         self._inner = [0]  # time of wrapped callbacks called by the running one [ns]
         for hop in links:
             hop.callback = self._wrap(hop.consumer.get_name(), hop.callback)
+        slacks = {id(hop.slack): hop.slack for hop in links if hop.slack is not None}
+        for slack in slacks.values():
+            # Slot timers made later (a re-phase) take the wrapped callback too.
+            for table in (self.cpu_ns, self.calls, self.max_ns):
+                table.setdefault(SLACK, 0)
+            slack.slot_callback = self._wrap(SLACK, slack.slot)
         self.rewrap()
 
     def rewrap(self) -> None:
@@ -84,7 +90,7 @@ class CallbackCpu:
                 if getattr(callback, '_bench_cpu', False):
                     continue
                 owner = SLACK if type(getattr(callback, '__self__', None)).__name__ \
-                    == 'CycleSlack' else name
+                    == 'CycleSlack' else name  # a slot timer made before the accounting
                 for table in (self.cpu_ns, self.calls, self.max_ns):
                     table.setdefault(owner, 0)
                 entity.callback = self._wrap(owner, callback)

@@ -222,6 +222,8 @@ class CycleSlack:
         self._tick_ns = 0  # the tick period the slot timer was made for [ns]
         self._rephase = False
         self.missed_slots = 0  # slots that came too long after a cycle, skipped
+        self.slot_callback: Callable[[], None] = self.slot  # what the slot timers call (the
+        # bench wraps it to account the slots' CPU; each new slot timer takes it)
 
     def submit(self, job: Callable[[], None], on_fault: Callable[[Exception], None]) -> None:
         """Run `job` in a coming slot, or now if the chain is not cycling."""
@@ -256,7 +258,7 @@ class CycleSlack:
                 traj.destroy_timer(self._slot_timer)
             self._tick_ns, self._rephase = tick, False
             period = tick * max(1, round(SLOT_PERIOD * 1e9 / tick)) if tick > 0 else 1e7
-            self._slot_timer = traj.create_timer(period * 1e-9, self.slot)
+            self._slot_timer = traj.create_timer(period * 1e-9, self.slot_callback)
 
     def slot(self) -> None:
         """Run the oldest job waiting, or collect garbage if due (right after a cycle only)."""
