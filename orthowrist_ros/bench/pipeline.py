@@ -69,9 +69,8 @@ class CallbackCpu:
         self._inner = [0]  # time of wrapped callbacks called by the running one [ns]
         for hop in links:
             hop.callback = self._wrap(hop.consumer.get_name(), hop.callback)
-        slacks = {id(hop.slack): hop.slack for hop in links if hop.slack is not None}
-        for slack in slacks.values():
-            # Slot timers made later (a re-phase) take the wrapped callback too.
+        for slack in {hop.slack for hop in links} - {None}:
+            # Every slot timer (the first is made at the first cycle, after this) calls it.
             for table in (self.cpu_ns, self.calls, self.max_ns):
                 table.setdefault(SLACK, 0)
             slack.slot_callback = self._wrap(SLACK, slack.slot)
@@ -80,8 +79,9 @@ class CallbackCpu:
     def rewrap(self) -> None:
         """Wrap every entity callback not wrapped yet.
 
-        The direct chain's slack slots (chain.CycleSlack.slot, a timer of trajectory_node)
-        are accounted as `chain_slack`: the reports and watches of every step, not a step.
+        The direct chain's slack slots (a timer of trajectory_node calling the wrapped
+        CycleSlack.slot_callback) are accounted as `chain_slack`: every step's reports and
+        watches, not a step.
         """
         for node in self.nodes:
             name = node.get_name()
@@ -89,11 +89,7 @@ class CallbackCpu:
                 callback = entity.callback
                 if getattr(callback, '_bench_cpu', False):
                     continue
-                owner = SLACK if type(getattr(callback, '__self__', None)).__name__ \
-                    == 'CycleSlack' else name  # a slot timer made before the accounting
-                for table in (self.cpu_ns, self.calls, self.max_ns):
-                    table.setdefault(owner, 0)
-                entity.callback = self._wrap(owner, callback)
+                entity.callback = self._wrap(name, callback)
 
     def reset(self) -> None:
         """Start the accounting window now."""

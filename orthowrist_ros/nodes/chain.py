@@ -213,8 +213,7 @@ class CycleSlack:
         self._last_cycle_ns: Optional[int] = None
         self.run = 0  # jobs run in a slot
         self.run_at_once = 0  # jobs run when submitted: no cycle to wait for
-        self.publishers: List = []
-        self.steps: List = []
+        self.steps: List = []  # nodes whose diagnostics publish in the slots
         self.trajectory = None
         self.collections = [0, 0, 0]  # collections run in the slack, per generation
         self._gc_taken = False
@@ -307,11 +306,7 @@ class CycleSlack:
         self.trajectory = trajectory
         self.steps = list(steps)
         for node in self.steps:
-            node.cycle_slack = self  # a DiagnosticsPublisher made later takes it
-        self.publishers = [node.diagnostics for node in steps
-                           if getattr(node, 'diagnostics', None) is not None]
-        for publisher in self.publishers:
-            publisher.slack = self
+            node.cycle_slack = self  # what their DiagnosticsPublisher reads (now or made later)
         # A process with collection off keeps it off (not ours to run), unless another slack
         # turned it off.
         if gc.isenabled() or _GC_HOLDERS:
@@ -335,13 +330,7 @@ class CycleSlack:
         for node in self.steps:
             if getattr(node, 'cycle_slack', None) is self:
                 node.cycle_slack = None
-            publisher = getattr(node, 'diagnostics', None)
-            if publisher is not None and publisher.slack is self:
-                publisher.slack = None  # one made since attach (motor_node's configure)
-        for publisher in self.publishers:
-            if publisher.slack is self:
-                publisher.slack = None
-        self.publishers, self.steps = [], []
+        self.steps = []
         while self._jobs:  # what waits runs now (not through slot(): it may skip at any phase)
             job, on_fault = self._jobs.popleft()
             self._run_at_once(job, on_fault)

@@ -8,9 +8,10 @@ floats and latch the worst value until the next publication, so a one-sample spi
 publications (1 Hz by default, `diagnostics_rate`) is not lost.
 
 The statuses are plain `Status` objects (the fields of diagnostic_msgs/DiagnosticStatus) and
-the array goes out as CDR bytes written here: building the rclpy messages and converting them
-cost 0.4 - 0.9 ms per node and publication once the caches are cold, on the thread of the
-1 kHz chain (a late cycle each time); the bytes cost a fifth of that.
+the array goes out as CDR bytes written here, not as an rclpy message: for dynamics_node's 11
+statuses, converting the typed array cost 71 us (warm) of a 205 us publication, which is now
+139 us. Cold, between two ticks, a publication still costs 0.3 - 0.9 ms: in bringup's direct
+chain it runs in the chain's slack (chain.CycleSlack).
 """
 
 from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
@@ -232,10 +233,6 @@ class DiagnosticsPublisher:
         self.collect = collect
         self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                          QoSProfile(depth=10))
-        # A chain.CycleSlack while the node is a step of bringup's direct chain: the timer
-        # then only asks for a publication, made in the slack after a cycle of the chain. The
-        # node's (CycleSlack.attach), so a publisher made again (motor_node's configure) joins.
-        self.slack = getattr(node, 'cycle_slack', None)
         self.timer = node.create_timer(1.0 / rate, self.timer_callback)
         self.last: List[Status] = []
 
@@ -249,6 +246,16 @@ class DiagnosticsPublisher:
         self.node.destroy_timer(self.timer)
         self.node.destroy_publisher(self.pub)
         self.pub = None
+
+    @property
+    def slack(self):
+        """The node's chain.CycleSlack while it is a step of bringup's direct chain, or None.
+
+        The timer then only asks for a publication, made in a slot of the chain's slack. Read
+        from the node (CycleSlack.attach sets it there), so a publisher made again (motor_node's
+        configure) is in the slack too.
+        """
+        return getattr(self.node, 'cycle_slack', None)
 
     def timer_callback(self) -> None:
         """Publish now, or in the chain's slack (never raises: a fault goes to the node)."""

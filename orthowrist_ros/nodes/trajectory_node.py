@@ -373,7 +373,9 @@ class TrajectoryNode(NodeBase, Node):
         start = self.get_clock().now().nanoseconds
         self._timer = self.create_timer(1.0 / self.params['rate'],
                                         self.guarded(self.timer_callback))
-        self._grid = TickGrid(self._timer.timer_period_ns, self._max_backlog_ns, MAX_CATCH_UP)
+        # The period [ns], a plain value: the chain's slack reads it after every tick.
+        self.tick_period_ns = self._timer.timer_period_ns
+        self._grid = TickGrid(self.tick_period_ns, self._max_backlog_ns, MAX_CATCH_UP)
         self._grid.start(start)
 
     def _holding_start(self, now: int) -> bool:
@@ -408,12 +410,6 @@ class TrajectoryNode(NodeBase, Node):
     def time_scale(self) -> float:
         """The rate s' of the plan's time [-]: 1 moving, 0 paused."""
         return self._path.rate
-
-    @property
-    def tick_period_ns(self) -> int:
-        """The tick timer's period [ns] (0 before it runs)."""
-        timer = getattr(self, '_timer', None)
-        return 0 if timer is None else timer.timer_period_ns
 
     @property
     def skipped_ticks(self) -> int:

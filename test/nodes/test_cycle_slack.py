@@ -6,14 +6,33 @@ from orthowrist_ros.nodes.chain import CycleSlack
 
 
 class _Publisher:
-    def __init__(self):
-        self.slack = None
+    # DiagnosticsPublisher's slack: the node's.
+    def __init__(self, node):
+        self.node = node
+
+    @property
+    def slack(self):
+        return getattr(self.node, 'cycle_slack', None)
 
 
 class _Node:
     def __init__(self):
-        self.diagnostics = _Publisher()
+        self.diagnostics = _Publisher(self)
         self.after_tick = None
+
+
+@pytest.fixture
+def small_gc():
+    """Collection on with small thresholds (a few hundred lists make it due); restored after."""
+    import gc
+    was_enabled, thresholds = gc.isenabled(), gc.get_threshold()
+    gc.enable()
+    gc.set_threshold(50, 5, 5)
+    try:
+        yield gc
+    finally:
+        gc.set_threshold(*thresholds)
+        (gc.enable if was_enabled else gc.disable)()
 
 
 class _Clock:
@@ -148,46 +167,36 @@ def test_bringup_direct_publishes_the_steps_diagnostics_after_cycles(ros_context
         ex.shutdown(timeout_sec=0.5)
 
 
-def test_garbage_collected_in_the_slack_while_attached():
-    import gc
-    was_enabled, thresholds = gc.isenabled(), gc.get_threshold()
-    try:
-        gc.enable()
-        gc.set_threshold(50, 5, 5)
-        clock = _Clock()
-        slack, traj = CycleSlack(50_000_000, clock), _Node()
-        slack.attach(traj, [traj])
-        assert not gc.isenabled()  # taken: CPython no longer collects on its own
-        keep = [[k] for k in range(500)]  # tracked containers: gc's count grows
-        assert gc.get_count()[0] > 50
-        slack.after_cycle()
-        slack.slot()  # a slot without a job: the young generation collected
-        assert sum(slack.collections) == 1 and gc.get_count()[0] <= 50
-        for _ in range(400):  # generation 1 and then 2 collections come due (bounded)
-            keep += [[k] for k in range(60)]
-            slack.slot()
-            if slack.collections[1] and slack.collections[2]:
-                break  # (gc's generation-2 count may be due already: a full one first)
-        assert slack.collections[1] >= 1 and slack.collections[2] >= 1
-        slack.after_cycle()
-        clock.ns += 100_000_000  # the chain stopped: the next job gives collection back
-        slack.submit(lambda: None, print)
-        assert gc.isenabled()
-        slack.after_cycle()  # cycling again: taken again
-        assert not gc.isenabled()
-        slack.detach()
-        assert gc.isenabled()
-        gc.disable()  # a process that runs without collection keeps it so
-        other = CycleSlack(50_000_000, clock)
-        other.attach(traj, [traj])
-        other.detach()
-        assert not gc.isenabled() and len(keep) >= 560
-    finally:
-        gc.set_threshold(*thresholds)
-        if was_enabled:
-            gc.enable()
-        else:
-            gc.disable()
+def test_garbage_collected_in_the_slack_while_attached(small_gc):
+    gc = small_gc
+    clock = _Clock()
+    slack, traj = CycleSlack(50_000_000, clock), _Node()
+    slack.attach(traj, [traj])
+    assert not gc.isenabled()  # taken: CPython no longer collects on its own
+    keep = [[k] for k in range(500)]  # tracked containers: gc's count grows
+    assert gc.get_count()[0] > 50
+    slack.after_cycle()
+    slack.slot()  # a slot without a job: the young generation collected
+    assert sum(slack.collections) == 1 and gc.get_count()[0] <= 50
+    for _ in range(400):  # generation 1 and then 2 collections come due (bounded)
+        keep += [[k] for k in range(60)]
+        slack.slot()
+        if slack.collections[1] and slack.collections[2]:
+            break  # (gc's generation-2 count may be due already: a full one first)
+    assert slack.collections[1] >= 1 and slack.collections[2] >= 1
+    slack.after_cycle()
+    clock.ns += 100_000_000  # the chain stopped: the next job gives collection back
+    slack.submit(lambda: None, print)
+    assert gc.isenabled()
+    slack.after_cycle()  # cycling again: taken again
+    assert not gc.isenabled()
+    slack.detach()
+    assert gc.isenabled()
+    gc.disable()  # a process that runs without collection keeps it so
+    other = CycleSlack(50_000_000, clock)
+    other.attach(traj, [traj])
+    other.detach()
+    assert not gc.isenabled() and len(keep) >= 560
 
 
 @pytest.mark.ros
@@ -233,38 +242,28 @@ def test_a_reconfigured_motor_keeps_its_diagnostics_in_the_slack_without_a_fault
         ex.shutdown(timeout_sec=0.5)
 
 
-def test_two_slacks_in_one_process_share_the_collector():
+def test_two_slacks_in_one_process_share_the_collector(small_gc):
     # Two direct chains (two suites) in one process: the second must collect in its slots
     # too (collection is off, by the first: not the process's choice), and the first one's
     # detach must not turn CPython's collection on under the second.
-    import gc
-    was_enabled, thresholds = gc.isenabled(), gc.get_threshold()
-    try:
-        gc.enable()
-        gc.set_threshold(50, 5, 5)
-        clock = _Clock()
-        (first, t1), (second, t2) = [(CycleSlack(50_000_000, clock), _Node()) for _ in '12']
-        first.attach(t1, [t1])
-        second.attach(t2, [t2])
-        assert not gc.isenabled()
-        keep = [[k] for k in range(500)]
-        second.after_cycle()
-        second.slot()  # the first chain does not cycle (never spun, or stopped)
-        assert sum(second.collections) == 1 and gc.get_count()[0] <= 50
-        first.detach()
-        assert not gc.isenabled()
-        keep += [[k] for k in range(500)]
-        second.after_cycle()
-        second.slot()
-        assert sum(second.collections) == 2
-        second.detach()
-        assert gc.isenabled() and len(keep) == 1000
-    finally:
-        gc.set_threshold(*thresholds)
-        if was_enabled:
-            gc.enable()
-        else:
-            gc.disable()
+    gc = small_gc
+    clock = _Clock()
+    (first, t1), (second, t2) = [(CycleSlack(50_000_000, clock), _Node()) for _ in '12']
+    first.attach(t1, [t1])
+    second.attach(t2, [t2])
+    assert not gc.isenabled()
+    keep = [[k] for k in range(500)]
+    second.after_cycle()
+    second.slot()  # the first chain does not cycle (never spun, or stopped)
+    assert sum(second.collections) == 1 and gc.get_count()[0] <= 50
+    first.detach()
+    assert not gc.isenabled()
+    keep += [[k] for k in range(500)]
+    second.after_cycle()
+    second.slot()
+    assert sum(second.collections) == 2
+    second.detach()
+    assert gc.isenabled() and len(keep) == 1000
 
 
 def test_detach_unhooks_a_trajectory_without_diagnostics():
