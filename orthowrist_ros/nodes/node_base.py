@@ -9,6 +9,7 @@ refused message under its reason class on the input's monitor and logs it, throt
 `log_throttle` (log_throttle.py: a dropped line costs a clock read, not rclpy's frame search).
 """
 
+from time import time_ns as _time_ns
 from typing import Any, Callable
 
 
@@ -35,11 +36,15 @@ class NodeBase:
 
     def clock_ns(self) -> int:
         """Return the node clock [ns] (use_sim_time aware): get_clock().now().nanoseconds."""
-        # The rcl clock read without the rclpy Time it would wrap (a third of the cost, 1 us
-        # against 2.3: every step of the chain reads it per message).
+        # Every step of the chain reads it per message. A node clock is ROS time: while no
+        # override is set (use_sim_time false) rcl reads the system clock, CLOCK_REALTIME,
+        # as time.time_ns() does through the vDSO: 0.5 us against 1.8 for the rcl read,
+        # whose time point is a new pybind object (against 4.3 for rclpy's Time).
         handle = self.get_clock().handle
-        with handle:
-            return handle.get_now().nanoseconds
+        if handle.get_ros_time_override_is_enabled():
+            with handle:
+                return handle.get_now().nanoseconds
+        return _time_ns()
 
     def clock_seconds(self) -> float:
         """Return the node clock [s] (use_sim_time aware)."""
