@@ -3,8 +3,9 @@ r"""CPU per step of the chained 1 kHz cycle, without DDS readers or an executor 
 Builds the four steps as wrist_bringup composes them in one process (bringup.Suite, chain
 direct, Traj II of the bench) in a private rclpy Context and calls trajectory_node's timer
 callback once per period, paced by sleeping to the next period as the executor would; the
-bench's CallbackCpu accounts each step's own thread CPU. Without the probe's subscriptions
-the publishers have no reader: the figures are the steps' work, not the transport's.
+bench's CallbackCpu accounts each step's own thread CPU (a random eighth of the ticks timed).
+Without the probe's subscriptions the publishers have no reader: the figures are the steps'
+work, not the transport's.
 `--prof` profiles the run instead (cProfile, by own time). Run it on its own domain:
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=63 \
@@ -58,10 +59,9 @@ def main(argv) -> None:
         if profile is not None:
             profile.disable()
             pstats.Stats(profile).sort_stats('tottime').print_stats(40)
-        for name in cpu.cpu_ns:
-            calls = cpu.calls[name]
-            us = cpu.cpu_ns[name] / calls * 1e-3 if calls else 0.0
-            print(f'{name:16s} {us:6.1f} us per call ({calls} calls)')
+        for name, calls in cpu.calls.items():
+            print(f'{name:16s} {cpu.us_per_call(name):6.1f} us per call ({calls} calls, '
+                  f'{cpu.timed[name]} timed)')
         traj_calls = cpu.calls['trajectory_node']
         print(f'chained cycle: {sum(cpu.cpu_ns.values()) / max(traj_calls, 1) * 1e-3:.1f} us '
               f'of CPU per tick')

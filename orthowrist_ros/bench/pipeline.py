@@ -38,153 +38,10 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
+from .cpu import CallbackCpu, process_cpu_s, RssSampler
 from .probe import TOPICS
 
 NODE_EXECUTABLES = ('motor_node', 'dynamics_node', 'ik_node', 'trajectory_node')
-_CLOCK_TICK = os.sysconf('SC_CLK_TCK')
-_PAGE = os.sysconf('SC_PAGE_SIZE')
-
-
-# --------------------------------------------------------------------------------------------
-# CPU and memory
-
-SLACK = 'chain_slack'  # CallbackCpu's name for the direct chain's slack slots
-
-
-class CallbackCpu:
-    """Thread CPU time spent in each node's callbacks (single process).
-
-    Wraps `callback` of every subscription, timer and service of the nodes, and the step each
-    DirectLink hands on to (a chained step runs inside its producer's callback); a callback's
-    time excludes the wrapped callbacks it calls, so each step counts only its own work.
-    `rewrap()` picks up entities created later (the recorder subscribes as it discovers).
-    """
-
-    def __init__(self, nodes: Sequence, links: Sequence = ()) -> None:
-        """Account the callbacks of `nodes` (and of chained `links`) under their names."""
-        self.nodes = list(nodes)
-        self.cpu_ns: Dict[str, int] = {n.get_name(): 0 for n in self.nodes}
-        self.calls: Dict[str, int] = {n.get_name(): 0 for n in self.nodes}
-        self.max_ns: Dict[str, int] = {n.get_name(): 0 for n in self.nodes}
-        self._inner = [0]  # time of wrapped callbacks called by the running one [ns]
-        for hop in links:
-            hop.callback = self._wrap(hop.consumer.get_name(), hop.callback)
-        for slack in {hop.slack for hop in links} - {None}:
-            # Every slot timer (the first is made at the first cycle, after this) calls it.
-            for table in (self.cpu_ns, self.calls, self.max_ns):
-                table.setdefault(SLACK, 0)
-            slack.slot_callback = self._wrap(SLACK, slack.slot)
-        self.rewrap()
-
-    def rewrap(self) -> None:
-        """Wrap every entity callback not wrapped yet.
-
-        The direct chain's slack slots (a timer of trajectory_node calling the wrapped
-        CycleSlack.slot_callback) are accounted as `chain_slack`: every step's reports and
-        watches, not a step.
-        """
-        for node in self.nodes:
-            name = node.get_name()
-            for entity in list(node.subscriptions) + list(node.timers) + list(node.services):
-                callback = entity.callback
-                if getattr(callback, '_bench_cpu', False):
-                    continue
-                entity.callback = self._wrap(name, callback)
-
-    def reset(self) -> None:
-        """Start the accounting window now."""
-        for name in self.cpu_ns:
-            self.cpu_ns[name] = 0
-            self.calls[name] = 0
-            self.max_ns[name] = 0
-
-    def _wrap(self, name: str, callback: Callable) -> Callable:
-        cpu_ns, calls, max_ns, clock = self.cpu_ns, self.calls, self.max_ns, time.thread_time_ns
-        inner = self._inner
-
-        def timed(*args):
-            outer = inner[0]
-            inner[0] = 0
-            start = clock()
-            try:
-                return callback(*args)
-            finally:
-                spent = clock() - start
-                own = spent - inner[0]
-                inner[0] = outer + spent
-                cpu_ns[name] += own
-                calls[name] += 1
-                if own > max_ns[name]:
-                    max_ns[name] = own
-        timed._bench_cpu = True
-        return timed
-
-
-def process_cpu_s(pid: int) -> float:
-    """Return utime + stime [s] of a process (all its threads)."""
-    with open(f'/proc/{pid}/stat') as f:
-        fields = f.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / _CLOCK_TICK
-
-
-def rss_mb(pid: int) -> float:
-    """Resident set size [MB] of a process."""
-    with open(f'/proc/{pid}/statm') as f:
-        return int(f.read().split()[1]) * _PAGE / 1e6
-
-
-class RssSampler:
-    """RSS of some processes every `interval` s: start, end, max, least-squares slope."""
-
-    def __init__(self, pids: Dict[str, int], interval: float) -> None:
-        """Sample `pids` ({label: pid}) every `interval` seconds."""
-        self.pids = pids
-        self.interval = interval
-        self.samples: List[Tuple[float, Dict[str, float]]] = []
-        self._t0 = time.monotonic()
-        self._next = self._t0
-
-    def poll(self) -> None:
-        """Take a sample when one is due."""
-        now = time.monotonic()
-        if now < self._next:
-            return
-        self._next = now + self.interval
-        row = {}
-        for label, pid in self.pids.items():
-            try:
-                row[label] = rss_mb(pid)
-            except OSError:
-                pass
-        self.samples.append((now - self._t0, row))
-
-    def result(self, warmup_s: float = 0.0) -> dict:
-        """Per process and in total: start, end, max [MB], slope [MB/min] after warmup_s."""
-        out = {}
-        labels = list(self.pids) + ['total']
-        for label in labels:
-            series = [(t, sum(r.values()) if label == 'total' else r[label])
-                      for t, r in self.samples if label == 'total' or label in r]
-            if not series:
-                continue
-            steady = [(t, v) for t, v in series if t >= warmup_s] or series
-            out[label] = {'start_mb': series[0][1], 'end_mb': series[-1][1],
-                          'max_mb': max(v for _, v in series),
-                          'steady_start_mb': steady[0][1],
-                          'growth_after_warmup_mb': steady[-1][1] - steady[0][1],
-                          'slope_mb_per_min': _slope(steady) * 60.0,
-                          'samples': len(series)}
-        return out
-
-
-def _slope(series: Sequence[Tuple[float, float]]) -> float:
-    n = len(series)
-    if n < 2:
-        return 0.0
-    mt = sum(t for t, _ in series) / n
-    mv = sum(v for _, v in series) / n
-    den = sum((t - mt) ** 2 for t, _ in series)
-    return sum((t - mt) * (v - mv) for t, v in series) / den if den > 0 else 0.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -483,7 +340,8 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
         result = probe.result()
         per_node = {name: {'cpu_s': s, 'cpu_percent': 100.0 * s / wall,
                            'us_per_call': (1e6 * s / calls[name] if calls[name] else 0.0),
-                           'calls': calls[name], 'max_call_ms': cpu.max_ns[name] * 1e-6}
+                           'calls': calls[name], 'timed_calls': cpu.timed[name],
+                           'max_call_ms': cpu.max_ns[name] * 1e-6}
                     for name, s in callbacks.items()}
         probe_s = probe.cpu_ns * 1e-9
         per_node['bench_probe'] = {'cpu_s': probe_s, 'cpu_percent': 100.0 * probe_s / wall}
@@ -536,8 +394,7 @@ def _cpu_without_readers(ex, probe, cpu: CallbackCpu, seconds: float, setup) -> 
     wall = time.monotonic() - wall0
     proc = time.process_time() - proc0
     thread = time.thread_time() - thread0
-    steps = {name: (1e-3 * cpu.cpu_ns[name] / cpu.calls[name] if cpu.calls[name] else 0.0)
-             for name in cpu.cpu_ns}
+    steps = {name: cpu.us_per_call(name) for name in cpu.calls}
     return {'wall_s': wall, 'process_cpu_percent': 100.0 * proc / wall,
             'main_thread_cpu_percent': 100.0 * thread / wall, 'us_per_call': steps,
             'cycle_us': sum(steps.get(n, 0.0) for n in STEPS)}

@@ -1,0 +1,149 @@
+"""bench.cpu.CallbackCpu: own CPU per step, nested steps excluded, sampled without bias.
+
+A fake CPU clock that the callbacks themselves advance makes every figure exact: the tests
+know what each call cost. No ROS: the nodes, entities and links are stand-ins with the
+attributes CallbackCpu reads.
+"""
+
+import random
+
+import pytest
+
+from orthowrist_ros.bench.cpu import CallbackCpu, SLACK
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.ns = 0
+
+    def __call__(self) -> int:
+        return self.ns
+
+    def burn(self, ns: int) -> None:
+        self.ns += ns
+
+
+class _Entity:
+    def __init__(self, callback) -> None:
+        self.callback = callback
+
+
+class _Node:
+    def __init__(self, name: str, timers=(), subscriptions=()) -> None:
+        self._name = name
+        self.timers = list(timers)
+        self.subscriptions = list(subscriptions)
+        self.services = []
+
+    def get_name(self) -> str:
+        return self._name
+
+
+class _Link:
+    def __init__(self, consumer, callback, slack=None) -> None:
+        self.consumer, self.callback, self.slack = consumer, callback, slack
+
+
+class _Chain:
+    """trajectory tick -> ik step -> motor step, costs in fake ns, as a chained cycle."""
+
+    def __init__(self, clock: _Clock, costs=(300, 200, 500)) -> None:
+        self.clock, self.costs, self.ticks = clock, costs, 0
+        self.tick_timer = _Entity(self.tick)
+        self.traj = _Node('trajectory_node', timers=[self.tick_timer])
+        self.ik, self.motor = _Node('ik_node'), _Node('motor_node')
+        self.to_ik = _Link(self.ik, self.ik_step)
+        self.to_motor = _Link(self.motor, self.motor_step)
+
+    def tick(self) -> None:
+        self.ticks += 1
+        self.clock.burn(self.costs[0])
+        self.to_ik.callback(b'setpoint')
+
+    def ik_step(self, data: bytes) -> None:
+        self.clock.burn(self.costs[1])
+        self.to_motor.callback(data)
+
+    def motor_step(self, data: bytes) -> None:
+        # A slow command every 10th cycle: periodic work that a regular sampling could alias.
+        self.clock.burn(self.costs[2] + (5000 if self.ticks % 10 == 0 else 0))
+
+    def accounted(self, **kwargs) -> CallbackCpu:
+        return CallbackCpu([self.traj, self.ik, self.motor], [self.to_ik, self.to_motor],
+                           clock=self.clock, **kwargs)
+
+
+def test_every_call_timed_gives_each_step_its_own_work_exactly():
+    clock = _Clock()
+    chain = _Chain(clock)
+    cpu = chain.accounted(sample=1.0)
+    for _ in range(100):
+        chain.tick_timer.callback()
+    assert cpu.calls == {'trajectory_node': 100, 'ik_node': 100, 'motor_node': 100}
+    assert cpu.timed == cpu.calls
+    # Own work only: the tick's 300 without the chained steps it runs.
+    assert cpu.cpu_ns == {'trajectory_node': 30000, 'ik_node': 20000,
+                          'motor_node': 100 * 500 + 10 * 5000}
+    assert cpu.us_per_call('motor_node') == pytest.approx(1e-3 * 1000)
+    assert cpu.max_ns['motor_node'] == 5500 and cpu.max_ns['trajectory_node'] == 300
+    assert sum(cpu.cpu_ns.values()) == clock.ns  # nothing counted twice, nothing lost
+    cpu.reset()
+    assert set(cpu.cpu_ns.values()) == {0} and set(cpu.calls.values()) == {0}
+
+
+def test_sampled_steps_are_timed_with_their_cycle_and_estimated_without_bias():
+    clock = _Clock()
+    chain = _Chain(clock)
+    cpu = chain.accounted(sample=0.125, draw=random.Random(12).random)
+    n = 20000
+    for _ in range(n):
+        chain.tick_timer.callback()
+    assert all(calls == n for calls in cpu.calls.values())  # every call counted
+    # A chained step is timed exactly when its cycle is.
+    assert cpu.timed['ik_node'] == cpu.timed['motor_node'] == cpu.timed['trajectory_node']
+    assert 0.1 * n < cpu.timed['trajectory_node'] < 0.15 * n
+    # The tick's and the IK's cost is constant: their estimate is exact whatever was drawn.
+    assert cpu.us_per_call('trajectory_node') == pytest.approx(0.3)
+    assert cpu.us_per_call('ik_node') == pytest.approx(0.2)
+    # The motor's slow tenth (mean 1000 ns) is neither always nor never drawn.
+    true_total = n * 500 + n // 10 * 5000
+    assert cpu.cpu_ns['motor_node'] == pytest.approx(true_total, rel=0.1)
+    assert cpu.max_ns['motor_node'] == 5500
+
+
+def test_an_exception_leaves_the_accounting_ready_for_the_next_cycle():
+    clock = _Clock()
+
+    def failing(data: bytes) -> None:
+        clock.burn(40)
+        raise RuntimeError('step failed')
+
+    node = _Node('ik_node', subscriptions=[_Entity(failing)])
+    draws = iter([0.9, 0.0, 0.9])  # untimed, timed, untimed
+    cpu = CallbackCpu([node], sample=0.5, draw=lambda: next(draws), clock=clock)
+    for _ in range(3):
+        with pytest.raises(RuntimeError):
+            node.subscriptions[0].callback(b'x')
+    assert cpu.calls['ik_node'] == 3 and cpu.timed['ik_node'] == 1
+    assert cpu.timed_ns['ik_node'] == 40
+
+
+def test_the_chain_slack_is_accounted_under_its_own_name():
+    clock = _Clock()
+
+    class _Slack:
+        def slot(self) -> None:
+            clock.burn(70)
+
+    slack = _Slack()
+    consumer = _Node('ik_node')
+    link = _Link(consumer, lambda data: clock.burn(10), slack)
+    cpu = CallbackCpu([consumer], [link], sample=1.0, clock=clock)
+    slack.slot_callback()
+    assert cpu.cpu_ns[SLACK] == 70 and cpu.calls[SLACK] == 1
+
+
+@pytest.mark.parametrize('sample', [0.0, -0.5, 1.5, float('nan'), '0.5'])
+def test_a_sample_outside_zero_to_one_is_refused_by_name(sample):
+    with pytest.raises(ValueError, match='CallbackCpu sample must be in'):
+        CallbackCpu([], sample=sample)
