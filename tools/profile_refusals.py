@@ -4,7 +4,9 @@ A node that refuses a message counts it and logs it, throttled to once a second.
 the thread CPU of one refused message, called straight into the callbacks (no spinning), for:
 ik_node given set-points outside the workspace, dynamics_node given non-finite joint commands,
 and motor_node given commands while its safe stop is latched. Each case runs `n` messages
-(default 2000) in a private rclpy Context. Run it on its own domain:
+(default 2000) in a private rclpy Context. Then the CPU of one line a node logs (each logged,
+to the console and /rosout), through rclpy's logger and through the nodes' FastLogger
+(fast_log.py), n / 10 lines each. Run it on its own domain:
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=62 \
         .venv/bin/python tools/profile_refusals.py [n]
@@ -68,6 +70,15 @@ def main(argv) -> None:
         print(f'motor_node, command while the safe stop is latched: '
               f'{_per_message(motor.torque_commands_callback, data):.1f} us per message')
         motor.destroy_node()
+
+        node = IkNode(context=context)
+        lines = max(1, n // 10)
+        rclpy_logger = node.get_logger()
+        print(f'a logged line, rclpy logger: '
+              f'{_per_message(rclpy_logger.info, ["profile line"] * lines):.1f} us per line')
+        print(f'a logged line, FastLogger: '
+              f'{_per_message(node.log.info, ["profile line"] * lines):.1f} us per line')
+        node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
 

@@ -22,6 +22,7 @@ from rclpy.qos import QoSProfile
 
 from ..interface import DIAGNOSTICS as DIAGNOSTICS_TOPIC  # noqa: F401 (re-exported)
 from ..interface import ERROR, LEVEL_NAMES, OK, STALE, WARN  # noqa: F401 (re-exported)
+from .fast_log import logger_of
 from .wire import CdrWriter, ENCAPSULATION
 
 
@@ -274,7 +275,7 @@ class DiagnosticsPublisher:
         if on_fault is not None:
             on_fault(reason)
         else:
-            self.node.get_logger().error(reason)
+            logger_of(self.node).error(reason)
 
     def publish(self) -> None:
         """Collect and publish now (also called directly for an immediate report)."""

@@ -8,6 +8,8 @@ the error instead of leaving the client waiting.
 
 from typing import Any, Callable
 
+from .fast_log import logger_of
+
 
 def guarded(callback: Callable, on_fault: Callable[[str], None]) -> Callable:
     """Wrap a topic or timer callback: an exception goes to on_fault(reason), not the executor."""
@@ -70,6 +72,6 @@ def trigger_transition(node: Any, name: str) -> bool:
     try:
         node.__getattribute__(f'trigger_{name}')()
     except Exception as exc:
-        node.get_logger().error(f'{name} refused: {exc}'.splitlines()[0])
+        logger_of(node).error(f'{name} refused: {exc}'.splitlines()[0])
         return False
     return True

@@ -6,8 +6,9 @@ development VM, whether the line is logged or not. A node refusing a flood of ba
 1 kHz through it spends half a core on lines it drops, and falls behind on the good ones
 (tools/profile_refusals.py). `LogThrottle` decides first, on a steady clock, per key: the first
 line of a key is logged at once, the next ones of that key within `period_s` are only counted,
-and the first logged after them says how many were dropped. The rclpy logger is then called
-without filters, at most once per period and key.
+and the first logged after them says how many were dropped. The logger is then called without
+filters, at most once per period and key: the nodes pass a fast_log.FastLogger (skip=1, so the
+line names the throttle's caller), whose logged line costs ~10 us, not rclpy's ~0.5 ms.
 """
 
 import time

@@ -226,7 +226,7 @@ class MotorNode(NodeBase, LifecycleNode):
         """Latch the safe stop with `reason`: the wrist braked at its last safe position."""
         if self.modes is None:
             if self.safe_stop.trip(reason):
-                self.get_logger().error(f'SAFE STOP latched: {reason}')
+                self.log.error(f'SAFE STOP latched: {reason}')
             return
         self.modes.trip(reason, self.clock_seconds())
         self._resume_ticks()
@@ -234,7 +234,7 @@ class MotorNode(NodeBase, LifecycleNode):
 
     def _log_events(self) -> None:
         events, self.modes.events = self.modes.events, []
-        logger = self.get_logger()
+        logger = self.log
         for event in events:
             if not event.throttled:
                 logger.error(event.text)
@@ -251,7 +251,7 @@ class MotorNode(NodeBase, LifecycleNode):
         try:
             self._build()
         except ValueError as exc:
-            self.get_logger().error(f'configure failed: {exc}')
+            self.log.error(f'configure failed: {exc}')
             return TransitionCallbackReturn.FAILURE
         q0 = self.params.initial_position
         self.modes.reset(self.clock_seconds(), (q0[0], q0[1]))
@@ -272,7 +272,7 @@ class MotorNode(NodeBase, LifecycleNode):
         self._active = True
         cleared = self.modes.activate(self.clock_seconds())
         if cleared is not None:
-            self.get_logger().warn(f'safe stop cleared by activation (it held: {cleared})')
+            self.log.warn(f'safe stop cleared by activation (it held: {cleared})')
         self._resume_ticks()
         return super().on_activate(state)
 
@@ -407,7 +407,7 @@ class MotorNode(NodeBase, LifecycleNode):
             return response
         reason = self.modes.reset_safe_stop(self.clock_seconds())
         self._resume_ticks()
-        self.get_logger().warn(f'safe stop reset (it held: {reason})')
+        self.log.warn(f'safe stop reset (it held: {reason})')
         response.success, response.message = True, f'safe stop cleared (it held: {reason})'
         return response
 

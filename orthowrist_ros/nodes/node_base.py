@@ -6,7 +6,8 @@ is its own. `clock_ns` and `clock_seconds` read the node clock as get_clock().no
 executor (guard.py): the node's `on_fault` logs it and counts it in `faults`, and a node
 with a safe state to go to (motor_node: the latched safe stop) overrides it. `refuse` counts a
 refused message under its reason class on the input's monitor and logs it, throttled by
-`log_throttle` (log_throttle.py: a dropped line costs a clock read, not rclpy's frame search).
+`log_throttle` (log_throttle.py: a dropped line costs a clock read); `log` and the throttle's lines
+skip rclpy's search for the caller's source line (fast_log.py: ~16 us a line, not ~0.7 ms).
 """
 
 from time import time_ns as _time_ns
@@ -14,6 +15,7 @@ from typing import Any, Callable
 
 
 from .diagnostics import ERROR, OK, status, Status
+from .fast_log import FastLogger
 from .guard import guarded, guarded_service
 from .log_throttle import LogThrottle
 
@@ -25,13 +27,22 @@ class NodeBase:
     _faults_reported = 0
     _last_fault = ''
     _log_throttle = None
+    _fast_log = None
+
+    @property
+    def log(self) -> FastLogger:
+        """The node's logger without rclpy's caller search (fast_log.py; built on first use)."""
+        log = self._fast_log
+        if log is None:
+            log = self._fast_log = FastLogger(self.get_logger())
+        return log
 
     @property
     def log_throttle(self) -> LogThrottle:
         """The node's throttled log: one line per key and second (built on first use)."""
         throttle = self._log_throttle
         if throttle is None:
-            throttle = self._log_throttle = LogThrottle(self.get_logger())
+            throttle = self._log_throttle = LogThrottle(FastLogger(self.get_logger(), skip=1))
         return throttle
 
     def clock_ns(self) -> int:

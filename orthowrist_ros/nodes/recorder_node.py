@@ -27,6 +27,7 @@ from orthowrist_ros.bag.schema import (DefinitionNotFoundError, has_header_first
                                        header_stamp_ns, message_class)
 from orthowrist_ros.bag.writer import BagWriteError, Rosbag2McapWriter
 from orthowrist_ros.nodes.launch_args import NodeSpecs
+from orthowrist_ros.nodes.fast_log import FastLogger
 from orthowrist_ros.nodes.log_throttle import LogThrottle
 from orthowrist_ros.nodes.runtime import run_until_done
 from orthowrist_ros.nodes.parameters import descriptor, Spec
@@ -87,7 +88,7 @@ class RecorderNode(Node):
         :raises BagWriteError: the output file cannot be created (the message names it).
         """
         super().__init__('recorder', **kwargs)
-        self._log = LogThrottle(self.get_logger(), 5.0)
+        self._log = LogThrottle(FastLogger(self.get_logger(), skip=1), 5.0)
         values = {spec.name: self.declare_parameter(spec.name, spec.default,
                                                     descriptor(spec)).value
                   for spec in SPECS}

@@ -162,7 +162,7 @@ class TrajectoryNode(NodeBase, Node):
         if self.params['autostart']:
             ok, message = self.start()
             if not ok:
-                self.get_logger().error(f'autostart refused: {message}')
+                self.log.error(f'autostart refused: {message}')
 
     def _parameters_changed(self, names) -> None:
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)
@@ -241,7 +241,7 @@ class TrajectoryNode(NodeBase, Node):
         self.plan = plan
         self._path.reset()
         self.state = MOVING
-        self.get_logger().info(f'started {plan.name}: {plan.duration:.3f} s')
+        self.log.info(f'started {plan.name}: {plan.duration:.3f} s')
         return True, f'started {plan.name} ({plan.duration:.3f} s)'
 
     def start(self) -> Tuple[bool, str]:
@@ -270,9 +270,8 @@ class TrajectoryNode(NodeBase, Node):
         if self._path.change_rate(self.clock_seconds(), target, p.pause_acceleration,
                                   p.pause_jerk, why):
             self.scaling_fallbacks += 1
-            self.get_logger().warning(f'{why}: ruckig could not plan the time scaling from '
-                                      f"s' = {self._path.rate:.6g}; constant deceleration "
-                                      'instead')
+            self.log.warning(f'{why}: ruckig could not plan the time scaling from '
+                             f"s' = {self._path.rate:.6g}; constant deceleration instead")
 
     # ---------------------------------------------------------------------------------------
     # Callbacks
@@ -396,7 +395,7 @@ class TrajectoryNode(NodeBase, Node):
         if now - self._wait_since <= self.params['start_wait'] * 1e9:
             return True
         self.start_wait_timeouts += 1  # waited once: go on
-        self.get_logger().warning(
+        self.log.warning(
             f'{have} of {need} tool_setpoint subscriptions (a chained step counting as one) '
             f'after {self.params["start_wait"]} s: starting anyway')
         return False

@@ -45,6 +45,7 @@ from . import wire
 from ..interface import FRAME, JOINT_STATES, size_reason
 from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
+from .fast_log import FastLogger
 from .log_throttle import LogThrottle
 from .parameters import NodeParameters, Spec
 
@@ -467,7 +468,7 @@ class VisualizationNode(Node):
         self._drawn_stamp: Optional[Tuple[int, int]] = None
         self.rejected = 0
         self.published = 0
-        self._log = LogThrottle(self.get_logger())
+        self._log = LogThrottle(FastLogger(self.get_logger(), skip=1))
         self._description_pub = None
         self._markers_pub = self.create_publisher(MarkerArray, WRIST_MARKERS, 10)
         self._pose_pub = self.create_publisher(PoseStamped, TOOL_POSE, 10)
