@@ -446,11 +446,11 @@ class JointMove(ToolTrajectory):
     def joint_sample(self, t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Actuator positions, rates, accelerations (each (N, 2)) at times t [s]."""
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        out = np.empty((3, t.size, 2))
-        for i, ti in enumerate(t):
-            p, v, a = self._traj.at_time(float(ti))
-            out[0, i], out[1, i], out[2, i] = p, v, a
-        return out[0], out[1], out[2]
+        at = self._traj.at_time
+        # One array from ruckig's lists (0.56 ms for 221 samples, against 0.86 assigning
+        # each sample's rows into a preallocated array).
+        out = np.array([at(ti) for ti in t.tolist()], dtype=float).reshape(t.size, 3, 2)
+        return out[:, 0], out[:, 1], out[:, 2]
 
     def sample(self, t: np.ndarray) -> Motion:
         """Tool direction v, dv/dt, d2v/dt2 (each (N, 3)) at times t (N,) [s]."""
@@ -469,10 +469,13 @@ class JointMove(ToolTrajectory):
 def point_to_point(v_start: Sequence[float], v_goal: Sequence[float],
                    limits: JointLimits = JointLimits(), max_tilt: Optional[float] = None,
                    start_rate: Sequence[float] = (0.0, 0.0),
-                   start_accel: Sequence[float] = (0.0, 0.0)) -> JointMove:
+                   start_accel: Sequence[float] = (0.0, 0.0),
+                   check_path: bool = True) -> JointMove:
     """Smooth move from tool direction v_start to rest at v_goal (unit vectors, wrist_base).
 
-    With max_tilt [rad] both ends and the whole move are checked before it is returned.
+    With max_tilt [rad] both ends and (check_path) the whole move are checked before it is
+    returned; check_path=False where the caller pre-flights the move itself (the node samples
+    it at its rate against the limits too: checking it here first doubled a goal's planning).
     start_rate / start_accel: actuator rates [rad/s] and accelerations at the start.
     """
     ends = np.array([v_start, v_goal], dtype=float)
@@ -480,7 +483,7 @@ def point_to_point(v_start: Sequence[float], v_goal: Sequence[float],
                          name='move end point (0 start, 1 goal)')
     qa = kin.inverse_kinematics(ends)[:, :2]
     move = JointMove(qa[0], qa[1], limits, start_rate, start_accel)
-    if max_tilt is not None:
+    if max_tilt is not None and check_path:
         move.check(max_tilt)
     return move
 

@@ -20,6 +20,7 @@ from rclpy.parameter import Parameter
 
 from ..model.parameters import (
     PARAMETERS, ParameterSpec, parameter_reason, set_reason, WristParameters)
+from .fast_log import logger_of
 
 SHARED_NAMES = frozenset(spec.name for spec in PARAMETERS)
 
@@ -127,6 +128,7 @@ class NodeParameters:
         (from a parameter file or override) is refused.
         """
         self.node = node
+        self._wrist: Optional[Tuple[tuple, WristParameters]] = None  # (its values, it)
         self.specs: Dict[str, ParameterSpec] = {}
         for spec in (list(PARAMETERS) if shared else []) + list(specs):
             if spec.name in self.specs:
@@ -187,10 +189,19 @@ class NodeParameters:
         raise AttributeError(f'no parameter {name!r} declared')
 
     def wrist(self) -> WristParameters:
-        """Return the shared wrist parameters as a validated WristParameters."""
-        return WristParameters.from_flat(
-            {k: v for k, v in self.values.items() if k in SHARED_NAMES},
-            source=f'{self.node.get_name()} parameters')
+        """Return the shared wrist parameters as a validated WristParameters.
+
+        Built and validated again only when a shared value changed (WristParameters is
+        frozen, so the same object is handed out): ~0.5 ms a build, once per plan before.
+        """
+        shared = {k: v for k, v in self.values.items() if k in SHARED_NAMES}
+        key = tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in shared.items())
+        cached = self._wrist
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        wrist = WristParameters.from_flat(shared, source=f'{self.node.get_name()} parameters')
+        self._wrist = (key, wrist)
+        return wrist
 
     def reason(self, values: Mapping[str, Any]) -> Optional[str]:
         """Why a complete candidate set of values is refused (cross-parameter rules)."""
@@ -223,7 +234,7 @@ class NodeParameters:
         return SetParametersResult(successful=True)
 
     def _refuse(self, reason: str) -> SetParametersResult:
-        self.node.get_logger().error(f'parameter refused: {reason}')
+        logger_of(self.node).error(f'parameter refused: {reason}')
         return SetParametersResult(successful=False, reason=reason)
 
     def _apply(self, params: Sequence[Parameter]) -> None:

@@ -121,6 +121,7 @@ class TrajectoryNode(NodeBase, Node):
         self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
         self.state = IDLE
         self.plan: Optional[traj.ToolTrajectory] = None
+        self._limits = None  # (wrist parameters, max_joint_acceleration, their MotionLimits)
         self.preflight_error: Optional[str] = None
         self.published = 0
         self._path = PathTime()  # the plan's time s [s] and its rate s'
@@ -212,19 +213,28 @@ class TrajectoryNode(NodeBase, Node):
         here = self._current_direction()
         if math.dist(start, here) < 1e-9:
             return main
+        # The ends checked here, the whole approach with the plan by the pre-flight.
         move = traj.point_to_point(here, start, self._joint_limits(),
-                                   self.params['workspace.max_tilt'])
+                                   self.params['workspace.max_tilt'], check_path=False)
         return traj.Sequence_([move, main], name=main.name)
+
+    def _motion_limits(self) -> traj.MotionLimits:
+        # The pre-flight's limits and model, built again only when a parameter they come
+        # from changed (params.wrist() hands out the same object until then).
+        wrist, acceleration = self.params.wrist(), self.params['max_joint_acceleration']
+        cached = self._limits
+        if cached is not None and cached[0] is wrist and cached[1] == acceleration:
+            return cached[2]
+        limits = traj.MotionLimits(wrist.actuators.max_joint_speed, acceleration,
+                                   wrist.actuators.max_torque, WristModel.from_parameters(wrist))
+        self._limits = (wrist, acceleration, limits)
+        return limits
 
     def _preflight(self, build) -> Tuple[bool, str]:
         """Plan with build(), check the whole plan; on success start it."""
         max_tilt = self.params['workspace.max_tilt']
         try:
-            wrist = self.params.wrist()
-            limits = traj.MotionLimits(wrist.actuators.max_joint_speed,
-                                       self.params['max_joint_acceleration'],
-                                       wrist.actuators.max_torque,
-                                       WristModel.from_parameters(wrist))
+            limits = self._motion_limits()
             plan = build()
             plan.check(max_tilt, self.params['rate'], limits)
         except Exception as exc:  # planning must never take the node down (ruckig raises)
@@ -263,7 +273,7 @@ class TrajectoryNode(NodeBase, Node):
         """Plan and start a jerk-limited move to tool direction v (unit, wrist_base)."""
         limits, max_tilt = self._joint_limits(), self.params['workspace.max_tilt']
         return self._preflight(lambda: traj.point_to_point(self._current_direction(), v,
-                                                           limits, max_tilt))
+                                                           limits, max_tilt, check_path=False))
 
     def _scale_to(self, target: float, why: str) -> None:
         p = self.params

@@ -167,3 +167,22 @@ def test_setpoint_table_round_trips_to_the_direction_motion():
     np.testing.assert_allclose(vd, vd0, atol=1e-9)
     np.testing.assert_allclose(vdd, vdd0, atol=1e-7)
     np.testing.assert_allclose(table.tool_tip, 0.15 * v0, atol=1e-12)
+
+
+def test_point_to_point_without_the_path_check_still_checks_its_ends():
+    # Two ends 0.01 mrad inside a 50 deg cone: the actuator-space move bulges out of it.
+    max_tilt = math.radians(50.0)
+
+    def at(tilt, azimuth):
+        return (math.sin(tilt) * math.cos(azimuth), math.sin(tilt) * math.sin(azimuth),
+                -math.cos(tilt))
+
+    a, b = at(max_tilt - 2e-4, 3.665), at(max_tilt - 2e-4, 3.403)
+    with pytest.raises(kin.WorkspaceError, match='point-to-point move direction'):
+        tr.point_to_point(a, b, tr.JointLimits(), max_tilt)
+    move = tr.point_to_point(a, b, tr.JointLimits(), max_tilt, check_path=False)
+    with pytest.raises(kin.WorkspaceError, match='sample'):
+        move.check(max_tilt)  # what the node's pre-flight then finds
+    with pytest.raises(kin.WorkspaceError, match='move end point'):
+        tr.point_to_point(a, at(max_tilt + 1e-3, 3.403), tr.JointLimits(), max_tilt,
+                          check_path=False)

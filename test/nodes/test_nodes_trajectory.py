@@ -230,3 +230,52 @@ def test_goals_are_taken_at_most_once_per_goal_interval(ros_context):
         assert node.superseded_goals == 3 and node.goals_taken == 3
     finally:
         node.destroy_node()
+
+
+def _at_tilt(tilt: float, azimuth: float):
+    return (math.sin(tilt) * math.cos(azimuth), math.sin(tilt) * math.sin(azimuth),
+            -math.cos(tilt))
+
+
+def test_a_goal_whose_move_leaves_the_cone_is_refused_though_both_ends_are_inside(ros_context):
+    # Two ends just inside a 50 deg cone: the actuator-space move between them bulges out by
+    # ~0.1 deg. point_to_point no longer samples the path for the node (check_path=False);
+    # the pre-flight does, at the node's rate, and must refuse it.
+    max_tilt = math.radians(50.0)
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none'), Parameter('workspace.max_tilt', value=max_tilt)])
+    try:
+        start, goal = _at_tilt(max_tilt - 2e-4, 3.665), _at_tilt(max_tilt - 2e-4, 3.403)
+        node._finish(start)
+        node._last_v = start
+        ok, message = node.go_to(goal)
+        assert not ok and 'direction' in message and 'refused before any motion' in message
+        assert node.state == HOLDING and node.preflight_error == message
+        # Both ends further inside: the same move is fine.
+        inside = _at_tilt(max_tilt - 0.01, 3.665)
+        node._finish(inside)
+        node._last_v = inside
+        ok, message = node.go_to(_at_tilt(max_tilt - 0.01, 3.403))
+        assert ok, message
+    finally:
+        node.destroy_node()
+
+
+def test_the_preflight_limits_follow_a_changed_wrist_parameter(ros_context):
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none')])
+    try:
+        first = node._motion_limits()
+        assert node._motion_limits() is first and node.params.wrist() is node.params.wrist()
+        torque = first.max_torque
+        assert node.set_parameters([Parameter('actuators.max_torque', value=torque / 2)])[0] \
+            .successful
+        second = node._motion_limits()
+        assert second is not first and second.max_torque == pytest.approx(torque / 2)
+        assert node.params.wrist().actuators.max_torque == pytest.approx(torque / 2)
+        assert node.set_parameters([Parameter('max_joint_acceleration',
+                                              value=first.max_acceleration / 2)])[0].successful
+        assert node._motion_limits().max_acceleration == pytest.approx(
+            first.max_acceleration / 2)
+    finally:
+        node.destroy_node()
