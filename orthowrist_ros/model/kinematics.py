@@ -62,31 +62,33 @@ def singularity_margin(v: np.ndarray) -> np.ndarray:
 
 
 def check_directions(v: np.ndarray, max_tilt: float = math.pi / 2,
-                     name: str = 'tool direction') -> np.ndarray:
+                     name: str = 'tool direction', first: int = 0) -> np.ndarray:
     """Validate (N, 3) tool directions; return them as a float array.
 
     Raises WorkspaceError naming the first offending sample index and its direction when a
     direction is non-finite, not of unit length, or tilted max_tilt [rad] or more from -z.
+    first: the index of v[0] in the caller's samples (a chunk of a longer plan), so that the
+    index named is the caller's.
     """
     v = _as_rows(v, 3, name)
     finite = np.isfinite(v).all(axis=1)
     if not finite.all():
         i = int(np.flatnonzero(~finite)[0])
-        raise WorkspaceError(f'{name} sample {i} is not finite: {v[i].tolist()}')
+        raise WorkspaceError(f'{name} sample {first + i} is not finite: {v[i].tolist()}')
     norm = np.linalg.norm(v, axis=1)
     bad = np.abs(norm - 1.0) > UNIT_TOLERANCE
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise WorkspaceError(
-            f'{name} sample {i} is not a unit vector: {v[i].tolist()} (norm {norm[i]:.9g})')
+        raise WorkspaceError(f'{name} sample {first + i} is not a unit vector: '
+                             f'{v[i].tolist()} (norm {norm[i]:.9g})')
     tilt = np.arccos(np.clip(-v[:, 2], -1.0, 1.0))
     out = tilt >= max_tilt
     if out.any():
         i = int(np.flatnonzero(out)[0])
         raise WorkspaceError(
-            f'{name} sample {i} leaves the workspace: {np.round(v[i], 6).tolist()} is tilted '
-            f'{math.degrees(tilt[i]):.3f} deg from -z, limit {math.degrees(max_tilt):.3f} deg'
-            f' (singular circle vz = 0 at 90 deg)')
+            f'{name} sample {first + i} leaves the workspace: {np.round(v[i], 6).tolist()} is '
+            f'tilted {math.degrees(tilt[i]):.3f} deg from -z, limit '
+            f'{math.degrees(max_tilt):.3f} deg (singular circle vz = 0 at 90 deg)')
     return v
 
 

@@ -11,7 +11,7 @@ synchronised in both actuators and within their velocity, acceleration and jerk 
 import bisect
 import math
 from dataclasses import dataclass
-from typing import Callable, List, NamedTuple, Optional, Sequence, Tuple
+from typing import Callable, Iterator, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
@@ -114,47 +114,71 @@ class ToolTrajectory:
         naming the sample, its time and the value; ValueError, unsampled, for a plan of more
         than MAX_CHECK_SAMPLES samples.
         """
+        for _ in self.check_steps(max_tilt, rate, limits, _CHECK_CHUNK):
+            pass
+
+    def check_steps(self, max_tilt: float, rate: float = 1000.0,
+                    limits: Optional[MotionLimits] = None, chunk: int = _CHECK_CHUNK
+                    ) -> Iterator[str]:
+        """check() in steps: yields between its stages, so that a caller can spread it.
+
+        Per `chunk` of samples: the sampling (then the directions), the IK and the rate and
+        acceleration limits, the inverse dynamics and the torque limit; the name of the
+        stage just done is yielded after each but the plan's last. Exhausted without raising:
+        the whole plan passed, with the same checks and words as check(). The node's goals
+        are checked so, a step per tick after its set-points are out (stepwise_plan.py).
+        """
         if not (math.isfinite(self.duration) and self.duration >= 0.0):
             raise ValueError(f'{self.name} has no finite duration ({self.duration} s)')
+        if not (isinstance(chunk, int) and chunk >= 1):
+            raise ValueError(f'pre-flight chunk must be a positive number of samples, got '
+                             f'{chunk!r}')
         n = max(2, int(math.ceil(self.duration * rate)) + 1)
         if n > MAX_CHECK_SAMPLES:
             raise ValueError(f'{self.name}: {self.duration:.6g} s at {rate:g} Hz is {n} '
                              f'set-points, more than the {MAX_CHECK_SAMPLES} a pre-flight '
                              'checks; refused before any motion')
         t_all = np.linspace(0.0, self.duration, n)
-        for start in range(0, n, _CHECK_CHUNK):
-            t = t_all[start:start + _CHECK_CHUNK]
+        dynamics = limits is not None and limits.model is not None
+        for start in range(0, n, chunk):
+            if start:
+                yield 'chunk'
+            t = t_all[start:start + chunk]
             v, vd, vdd = self.sample(t)
             try:
-                kin.check_directions(v, max_tilt, name=f'{self.name} direction')
+                kin.check_directions(v, max_tilt, name=f'{self.name} direction', first=start)
             except kin.WorkspaceError as exc:
-                i = _first_index(exc)
-                where = self.describe_time(t[i]) if i is not None else ''
-                if i is not None:
-                    where += f' (sample {start + i} of the plan)'
+                i = _first_index(exc)  # of the plan
+                where = ''
+                if i is not None and 0 <= i - start < t.size:
+                    where = f'{self.describe_time(t[i - start])} (sample {i} of the plan)'
                 raise kin.WorkspaceError(f'{exc}{where}; refused before any motion') from None
-            if limits is not None:
-                self._check_limits(t, start, v, vd, vdd, limits)
-
-    def _check_limits(self, t: np.ndarray, start: int, v: np.ndarray, vd: np.ndarray,
-                      vdd: np.ndarray, limits: MotionLimits) -> None:
-        with np.errstate(all='ignore'):
-            q, qd, qdd = kin.ik_motion(v, vd, vdd)
-            checks = [('rate', 'rad/s', qd[:, :2], limits.max_rate),
-                      ('acceleration', 'rad/s^2', qdd[:, :2], limits.max_acceleration)]
-            if limits.model is not None:
-                from .dynamics import inverse_dynamics_joints
+            if limits is None:
+                continue
+            yield 'directions'
+            with np.errstate(all='ignore'):
+                q, qd, qdd = kin.ik_motion(v, vd, vdd)
+            self._check_bound(t, start, 'rate', 'rad/s', qd[:, :2], limits.max_rate)
+            self._check_bound(t, start, 'acceleration', 'rad/s^2', qdd[:, :2],
+                              limits.max_acceleration)
+            if not dynamics:
+                continue
+            yield 'kinematics'
+            from .dynamics import inverse_dynamics_joints
+            with np.errstate(all='ignore'):
                 tau = inverse_dynamics_joints(limits.model, q, qd, qdd)
-                checks.append(('torque (inverse dynamics, no load)', 'N m', tau,
-                               limits.max_torque))
-        for what, unit, values, bound in checks:
-            bad = ~(np.abs(values) <= bound)  # NaN counts as beyond
-            if bad.any():
-                i, j = np.argwhere(bad)[0]
-                raise LimitError(
-                    f'{self.name}: actuator_{j + 1} {what} {values[i, j]:.6g} {unit} beyond the '
-                    f'limit {bound:.6g} {unit} at sample {start + i}{self.describe_time(t[i])}'
-                    f'; refused before any motion')
+            self._check_bound(t, start, 'torque (inverse dynamics, no load)', 'N m', tau,
+                              limits.max_torque)
+
+    def _check_bound(self, t: np.ndarray, start: int, what: str, unit: str,
+                     values: np.ndarray, bound: float) -> None:
+        bad = ~(np.abs(values) <= bound)  # NaN counts as beyond
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise LimitError(
+                f'{self.name}: actuator_{j + 1} {what} {values[i, j]:.6g} {unit} beyond the '
+                f'limit {bound:.6g} {unit} at sample {start + i}{self.describe_time(t[i])}'
+                f'; refused before any motion')
 
     def describe_time(self, t: float) -> str:
         """Extra words naming where time t [s] lies (overridden by path trajectories)."""

@@ -17,9 +17,12 @@ start; path trajectories ramp their speed up and down jerk-limited.
 Goals: the tool_direction_goal callback only checks the goal (a few us) and keeps the newest;
 a newer goal, a ~/start or a ~/stop supersedes one not yet planned (counted,
 `superseded_goals`). The timer callback, after its set-points are out, takes the kept goal: at
-most one per tick and one per `goal_interval` [s], so a flood of goals costs the set-point
-stream at most one plan (1 - 2.5 ms) per interval and the latest goal wins. A goal that comes
-while a plan runs stops it on the path, and the move to the goal starts from where it rests.
+most one per tick and one per `goal_interval` [s], and the latest goal wins. Its move is then
+planned a step per tick, after that tick's set-points (model/stepwise_plan.py: the ruckig move,
+then the pre-flight 64 samples a step, ~0.4 ms each), and starts once wholly checked; the node
+holds where it is meanwhile, and a newer goal, a start or a stop ends a planning not yet done
+(counted, `superseded_plans`). A goal that comes while a plan runs stops it on the path, and
+the move to the goal is planned from where it rests. `go_to` plans at once (a caller's own).
 
 Pre-flight: before any set-point of a plan goes out, the whole plan is sampled at `rate` and
 checked against `workspace.max_tilt` and the drives: actuator rates within the max joint speed
@@ -48,6 +51,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from ..model import trajectories as traj
 from ..model.dynamics import WristModel
 from ..model.path_time import PathTime
+from ..model.stepwise_plan import StepwisePlan
 from ..model.ticks import TickGrid
 from .diagnostics import DiagnosticsPublisher, ERROR, OK, status, Status
 from .codec import read_direction_goal, setpoint_bytes
@@ -136,10 +140,12 @@ class TrajectoryNode(NodeBase, Node):
         self.start_wait_timeouts = 0
         self._measured_v: Optional[Vec] = None
         self._queued_goal: Optional[Vec] = None  # planned once the running plan rests
+        self._planning: Optional[StepwisePlan] = None  # a goal's move, planned a step a tick
         self._pending_goal: Optional[Vec] = None  # received, for the next tick to take
         self._next_goal_ns: Optional[int] = None  # node clock [ns] the next goal may be taken
         self.superseded_goals = 0  # goals dropped unplanned: a newer goal, a start or a stop
         self.goals_taken = 0  # goals the ticks took (planned, or queued behind a plan)
+        self.superseded_plans = 0  # taken goals whose planning a newer goal, start, stop cut
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
         self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         # The next step in this process (chain.py), handed each set-point's bytes; None: none.
@@ -238,11 +244,17 @@ class TrajectoryNode(NodeBase, Node):
             plan = build()
             plan.check(max_tilt, self.params['rate'], limits)
         except Exception as exc:  # planning must never take the node down (ruckig raises)
-            self.preflight_error = str(exc)
-            # Throttled: each tool_direction_goal of a flood may be refused here.
-            self.log_throttle.error('preflight', f'pre-flight refused the trajectory: {exc}')
-            self.diagnostics.publish()
-            return False, str(exc)
+            return self._refuse_plan(exc)
+        return self._start_plan(plan)
+
+    def _refuse_plan(self, exc: Exception) -> Tuple[bool, str]:
+        self.preflight_error = str(exc)
+        # Throttled: each tool_direction_goal of a flood may be refused here.
+        self.log_throttle.error('preflight', f'pre-flight refused the trajectory: {exc}')
+        self.diagnostics.publish()
+        return False, str(exc)
+
+    def _start_plan(self, plan: traj.ToolTrajectory) -> Tuple[bool, str]:
         self.preflight_error = None
         # From idle, nothing streams yet: the plan starts at the last tick due when the timer
         # next runs, not on ticks the planning or the start-up delayed (the drives, holding on
@@ -268,12 +280,58 @@ class TrajectoryNode(NodeBase, Node):
             if goal is not None:
                 self.superseded_goals += 1
         self._pending_goal = self._queued_goal = None
+        if self._planning is not None:
+            self.superseded_plans += 1
+            self._planning = None
+
+    def _goal_move(self, v: Vec) -> traj.ToolTrajectory:
+        # The move to a goal from where the wrist is: its ends checked here, the whole move by
+        # the pre-flight (at the node's rate, against the limits).
+        return traj.point_to_point(self._current_direction(), v, self._joint_limits(),
+                                   self.params['workspace.max_tilt'], check_path=False)
 
     def go_to(self, v: Vec) -> Tuple[bool, str]:
-        """Plan and start a jerk-limited move to tool direction v (unit, wrist_base)."""
-        limits, max_tilt = self._joint_limits(), self.params['workspace.max_tilt']
-        return self._preflight(lambda: traj.point_to_point(self._current_direction(), v,
-                                                           limits, max_tilt, check_path=False))
+        """Plan and start a jerk-limited move to tool direction v (unit, wrist_base), now."""
+        return self._preflight(lambda: self._goal_move(v))
+
+    def _begin_goal(self, v: Vec) -> None:
+        # Plan the move to v a step per tick (plan_step); a goal still being planned yields.
+        if self._planning is not None:
+            self.superseded_plans += 1
+        try:
+            self._planning = StepwisePlan(lambda: self._goal_move(v),
+                                          self.params['workspace.max_tilt'],
+                                          self.params['rate'], self._motion_limits())
+        except Exception as exc:  # the limits' model from the parameters
+            self._planning = None
+            self._refuse_plan(exc)
+
+    @property
+    def planning(self) -> bool:
+        """Whether a goal's move is being planned (a step per tick) and not yet started."""
+        return self._planning is not None
+
+    def plan_step(self) -> bool:
+        """Run one step of the goal being planned; return whether one is still in progress.
+
+        The timer runs it once per callback, after the set-points are out (stepwise_plan.py):
+        the move is built, then pre-flighted GOAL_CHECK_CHUNK samples a step, then started;
+        a refusal is reported as the pre-flight's.
+        """
+        planning = self._planning
+        if planning is None:
+            return False
+        try:
+            done = planning.step()
+        except Exception as exc:  # ruckig, an end outside the cone, a limit: refused
+            self._planning = None
+            self._refuse_plan(exc)
+            return False
+        if not done:
+            return True
+        self._planning = None
+        self._start_plan(planning.plan)
+        return False
 
     def _scale_to(self, target: float, why: str) -> None:
         p = self.params
@@ -356,7 +414,7 @@ class TrajectoryNode(NodeBase, Node):
             self._queued_goal = v
             self._scale_to(0.0, 'goal')
             return True
-        self.go_to(v)
+        self._begin_goal(v)
         return True
 
     def _refuse_goal(self, reason: str) -> None:
@@ -437,6 +495,8 @@ class TrajectoryNode(NodeBase, Node):
         self._ticks(now)
         if self._pending_goal is not None:
             self.plan_pending_goal(now)
+        if self._planning is not None:
+            self.plan_step()
         if self.after_tick is not None:
             self.after_tick()
 
@@ -479,7 +539,7 @@ class TrajectoryNode(NodeBase, Node):
         if why == 'goal' and self._queued_goal is not None:
             goal, self._queued_goal = self._queued_goal, None
             self._last_v = v
-            self.go_to(goal)
+            self._begin_goal(goal)
 
     def _finish(self, v: Vec) -> None:
         self.state = HOLDING
@@ -521,6 +581,7 @@ class TrajectoryNode(NodeBase, Node):
                   'skipped_ticks': self.skipped_ticks,
                   'scaling_fallbacks': self.scaling_fallbacks,
                   'goals_taken': self.goals_taken, 'superseded_goals': self.superseded_goals,
+                  'superseded_plans': self.superseded_plans, 'planning': self.planning,
                   'first_stamp_ns': self.first_stamp_ns or 0,
                   'start_wait_timeouts': self.start_wait_timeouts}
         return [pre, status(f'{name}: state', OK, self.state, values), self.fault_report()]

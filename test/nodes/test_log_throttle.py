@@ -155,6 +155,8 @@ def test_a_flood_of_refused_direction_goals_logs_once_per_kind(ros_context):
         for i in range(20):
             node.tool_direction_goal_callback(goal)
             assert node.plan_pending_goal(i * 10 ** 9)
+            while node.plan_step():  # the ticks' planning steps, up to the refusal
+                pass
         assert node.rejected_goals == {'frame': 500} and node.published == 0
         assert node.goals_taken == 20 and node.superseded_goals == 0
         assert node.preflight_error and 'beyond the limit' in node.preflight_error

@@ -154,15 +154,24 @@ def _near(got, want):
 
 
 def _count_plans(node):
-    # go_to is what plans a goal (a point-to-point move and its pre-flight).
+    # _goal_move builds a goal's move (go_to's, and the first step of a goal's planning).
     planned = []
-    go_to = node.go_to
+    goal_move = node._goal_move
 
     def counted(v):
         planned.append(v)
-        return go_to(v)
-    node.go_to = counted
+        return goal_move(v)
+    node._goal_move = counted
     return planned
+
+
+def _plan_through(node) -> int:
+    # The steps the ticks would run, here without a timer; how many it took.
+    steps = 0
+    while node.plan_step():
+        steps += 1
+        assert steps < 10_000
+    return steps + 1
 
 
 @pytest.mark.parametrize('start', [False, True], ids=['from idle', 'while moving'])
@@ -214,7 +223,9 @@ def test_goals_are_taken_at_most_once_per_goal_interval(ros_context):
         t0 = 10 ** 12  # node clock [ns], passed in: no wall-clock in the way
         assert not node.plan_pending_goal(t0)  # nothing kept
         node.tool_direction_goal_callback(_goal_message(a))
-        assert node.plan_pending_goal(t0) and _near(planned, [a]) and node.state == MOVING
+        assert node.plan_pending_goal(t0) and node.planning and planned == []
+        assert _plan_through(node) >= 2  # built, then checked: steps, not one call
+        assert _near(planned, [a]) and node.state == MOVING and not node.planning
         node.tool_direction_goal_callback(_goal_message(b))
         assert not node.plan_pending_goal(t0 + 19_999_999)  # inside the interval: kept
         assert node.plan_pending_goal(t0 + 20_000_000)  # moving: queued behind a stop
@@ -277,5 +288,81 @@ def test_the_preflight_limits_follow_a_changed_wrist_parameter(ros_context):
                                               value=first.max_acceleration / 2)])[0].successful
         assert node._motion_limits().max_acceleration == pytest.approx(
             first.max_acceleration / 2)
+    finally:
+        node.destroy_node()
+
+
+def _holding_at(node, v):
+    node._finish(v)
+    node._last_v = v
+
+
+def test_a_goal_is_planned_a_step_per_tick_while_the_node_holds(ros_context, spin):
+    h = _Harness(ros_context, trajectory='none')
+    try:
+        start, goal = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5)
+        _holding_at(h.node, start)
+        steps = []
+        real_step = h.node.plan_step
+
+        def counted():
+            steps.append(h.node.published)
+            return real_step()
+        h.node.plan_step = counted
+        h.node.tool_direction_goal_callback(_goal_message(goal))
+        assert spin(h.executor, lambda: h.node.state == MOVING, 5.0)
+        # Several ticks planned it, each after its own set-point: one step a tick.
+        assert len(steps) >= 3 and steps == sorted(set(steps))
+        held = [read_setpoint(m)[1] for m in h.setpoints[:steps[-1]]]
+        assert held and np.allclose(held, [start] * len(held), rtol=0.0, atol=1e-15)
+        assert h.node.preflight_error is None and not h.node.planning
+        assert spin(h.executor, lambda: h.node.state == HOLDING, 10.0)
+        assert spin(h.executor, lambda: np.allclose(h.directions()[-1], goal, atol=1e-9), 2.0)
+    finally:
+        h.executor.shutdown()
+
+
+def test_a_newer_goal_or_a_stop_ends_a_planning_not_yet_done(ros_context):
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.02)])
+    try:
+        planned = _count_plans(node)
+        start, a, b = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5), _at_tilt(0.5, -1.0)
+        _holding_at(node, start)
+        t0 = 10 ** 12
+        node.tool_direction_goal_callback(_goal_message(a))
+        assert node.plan_pending_goal(t0) and node.plan_step()  # built, not yet checked
+        node.tool_direction_goal_callback(_goal_message(b))
+        assert node.plan_pending_goal(t0 + 20_000_000)  # a's planning yields to b
+        assert node.superseded_plans == 1 and node.planning and node.state == HOLDING
+        _plan_through(node)
+        assert _near(planned, [a, b]) and node.state == MOVING
+        assert node.goals_taken == 2 and node.superseded_goals == 0
+        # A stop while a goal is being planned: the planning ends, nothing moves.
+        node._finish(node._current_direction())
+        node.tool_direction_goal_callback(_goal_message(a))
+        assert node.plan_pending_goal(t0 + 40_000_000) and node.plan_step()
+        node.stop_callback(Trigger.Request(), Trigger.Response())
+        assert not node.planning and node.superseded_plans == 2 and node.state == HOLDING
+        assert not node.plan_step()
+    finally:
+        node.destroy_node()
+
+
+def test_a_goal_leaving_the_cone_is_refused_by_a_later_step_and_nothing_moves(ros_context):
+    max_tilt = math.radians(50.0)
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none'), Parameter('workspace.max_tilt', value=max_tilt)])
+    try:
+        start, goal = _at_tilt(max_tilt - 2e-4, 3.665), _at_tilt(max_tilt - 2e-4, 3.403)
+        _holding_at(node, start)
+        node.tool_direction_goal_callback(_goal_message(goal))
+        assert node.plan_pending_goal(10 ** 12)
+        assert node.plan_step() and node.preflight_error is None  # the build: ends inside
+        while node.plan_step():
+            pass
+        assert 'leaves the workspace' in node.preflight_error and not node.planning
+        assert node.state == HOLDING and node._current_direction() == start
+        assert level_of(node._statuses(0.0)[0]) == ERROR
     finally:
         node.destroy_node()

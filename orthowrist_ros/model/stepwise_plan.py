@@ -1,0 +1,68 @@
+"""A plan made and pre-flighted a step at a time, so that no single call carries it whole.
+
+Planning a tool_direction_goal (a ruckig move, then the pre-flight of every sample at the
+node's rate: directions, actuator rates, accelerations and inverse-dynamics torques) costs
+1 - 2 ms on the development VMs; in the tick of the 1 kHz chain that made late cycles per
+goal. trajectory_node runs one step per tick instead, after the tick's set-points are out:
+the first builds the plan, each next runs a stage of its pre-flight on `chunk` samples
+(ToolTrajectory.check_steps), and the plan starts once the last stage passed. Nothing streams
+differently meanwhile (the node holds where it is). Plain Python, no ROS; the caller decides
+what a step costs by `chunk`.
+"""
+
+from typing import Callable, Iterator, Optional
+
+from .trajectories import MotionLimits, ToolTrajectory
+
+# Samples per chunk of a goal's pre-flight. Each chunk takes three steps (the sampling, the IK
+# and rate limits, the inverse dynamics); each batch function has a fixed numpy cost, so a
+# smaller chunk costs more in all (measured: README, Performance). 128 keep each step under
+# ~0.5 ms on the development VMs, in the slack after a ~0.3 ms cycle at 1 kHz.
+GOAL_CHECK_CHUNK = 128
+
+
+class StepwisePlan:
+    """build() then the pre-flight of its plan, a chunk of samples per step().
+
+    build: makes the plan (it may raise: ruckig, an end outside the workspace); max_tilt
+    [rad], rate [Hz] and limits: as ToolTrajectory.check. `plan` is the built plan (None
+    before the first step), `steps` the steps run, `stage` the last stage done ('built',
+    then check_steps' stage names).
+    """
+
+    def __init__(self, build: Callable[[], ToolTrajectory], max_tilt: float, rate: float,
+                 limits: Optional[MotionLimits], chunk: int = GOAL_CHECK_CHUNK) -> None:
+        """Hold what to build and check; nothing runs before the first step."""
+        if not (isinstance(chunk, int) and chunk >= 1):
+            raise ValueError(f'stepwise plan chunk must be a positive number of samples, '
+                             f'got {chunk!r}')
+        self._build = build
+        self._check = (max_tilt, rate, limits, chunk)
+        self.plan: Optional[ToolTrajectory] = None
+        self._steps: Optional[Iterator[str]] = None
+        self.steps = 0
+        self.stage = ''
+
+    def step(self) -> bool:
+        """Run the next step; return True once the plan is built and wholly checked.
+
+        Raises what the planner or the pre-flight raises: the plan is then refused, and a
+        further step raises RuntimeError.
+        """
+        if self._build is None:
+            raise RuntimeError('stepwise plan already refused or done')
+        self.steps += 1
+        try:
+            if self.plan is None:
+                self.plan = self._build()
+                self._steps = self.plan.check_steps(*self._check)
+                self.stage = 'built'
+                return False
+            for stage in self._steps:
+                self.stage = stage
+                return False
+        except BaseException:
+            self._build = None
+            raise
+        self._build = None
+        return True
