@@ -13,6 +13,7 @@ skip rclpy's search for the caller's source line (fast_log.py: ~16 us a line, no
 from time import time_ns as _time_ns
 from typing import Any, Callable
 
+from rclpy.clock import ClockType
 
 from .diagnostics import ERROR, OK, status, Status
 from .fast_log import FastLogger
@@ -51,8 +52,11 @@ class NodeBase:
         # override is set (use_sim_time false) rcl reads the system clock, CLOCK_REALTIME,
         # as time.time_ns() does through the vDSO: 0.5 us against 1.8 for the rcl read,
         # whose time point is a new pybind object (against 4.3 for rclpy's Time).
-        handle = self.get_clock().handle
-        if handle.get_ros_time_override_is_enabled():
+        # A clock of another type (a node's clock replaced by a steady one) has no override
+        # for rcl to query (RCLError) and is read through rcl.
+        clock = self.get_clock()
+        handle = clock.handle
+        if clock.clock_type != ClockType.ROS_TIME or handle.get_ros_time_override_is_enabled():
             with handle:
                 return handle.get_now().nanoseconds
         return _time_ns()
