@@ -58,10 +58,24 @@ class FastLogger:
         except Exception:  # rclpy changed, a frame too shallow, a text rcutils refuses
             self.fallbacks += 1
         try:
-            return bool(self.logger.log(text, severity))
+            return bool(self._fallback(severity, text))
         except Exception:  # a line is never worth a callback: counted, not raised
             self.failures += 1
             return False
+
+    def _fallback(self, severity: LoggingSeverity, text: str) -> bool:
+        # rclpy keeps a context per call site that holds the severity of its first line and
+        # refuses another one there (ValueError): one call site per severity.
+        logger = self.logger
+        if severity == DEBUG:
+            return logger.log(text, DEBUG)
+        if severity == INFO:
+            return logger.log(text, INFO)
+        if severity == WARN:
+            return logger.log(text, WARN)
+        if severity == ERROR:
+            return logger.log(text, ERROR)
+        return logger.log(text, severity)
 
     def debug(self, text: str) -> bool:
         """Log `text` at DEBUG."""

@@ -90,6 +90,9 @@ def test_below_the_loggers_level_nothing_is_logged(ros_context):
         assert not node.log.info('not logged') and not node.log.warning('not logged')
         assert node.log.error('logged')
     finally:
+        # rcutils keeps a logger's level by name for the process: the later tests' ik_node
+        # must log at the default level again.
+        node.get_logger().set_level(LoggingSeverity.UNSET)
         node.destroy_node()
 
 
@@ -128,3 +131,26 @@ def test_logger_of_reuses_a_nodes_fast_logger(ros_context):
     finally:
         plain.destroy_node()
         node.destroy_node()
+
+
+def test_the_fallback_logs_every_severity_not_only_the_first(rosout, monkeypatch):
+    # rclpy keys a call site's context on the severity of its first line and refuses another
+    # one there (ValueError): one fallback call site for all severities lost every line of a
+    # second severity, counted as a failure, though rclpy logs it.
+    monkeypatch.setattr(fast_log, '_ENABLED', None)  # as in an rclpy without the call
+    log = FastLogger(rosout.node.get_logger())
+    for i, (method, level) in enumerate((('info', Log.INFO), ('error', Log.ERROR),
+                                         ('warning', Log.WARN), ('fatal', Log.FATAL),
+                                         ('info', Log.INFO))):
+        text = f'fallback {method} line {i}'
+        assert getattr(log, method)(text), text
+        assert rosout.line(text).level == level
+    assert log.fallbacks == 5 and log.failures == 0
+
+
+def test_a_skip_beyond_the_stack_falls_back_for_every_severity(rosout):
+    log = FastLogger(rosout.node.get_logger(), skip=10**6)
+    assert log.info('too deep info') and log.error('too deep error')
+    assert rosout.line('too deep info').level == Log.INFO
+    assert rosout.line('too deep error').level == Log.ERROR
+    assert (log.fallbacks, log.failures) == (2, 0)
