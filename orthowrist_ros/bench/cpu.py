@@ -11,6 +11,7 @@ that no periodic work (a 1 Hz report, a collection every N cycles) aliases with 
 
 import os
 import random
+import threading
 import time
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -28,10 +29,10 @@ class CallbackCpu:
     time excludes the wrapped callbacks it calls, so each step counts only its own work.
     An outermost call is timed with probability `sample` (1.0: every call), drawn from
     `draw` (a seeded random.Random(...).random for a reproducible run); the calls it makes are
-    timed with it. `cpu_ns` is the estimated CPU of all calls, `calls` counts all of them,
-    `timed` those timed, `max_ns` the longest timed call (a sample's: a rare long call may go
-    untimed). `rewrap()` picks up entities created later (the recorder subscribes as it
-    discovers).
+    timed with it (each thread's calls nest on their own). `cpu_ns` is the estimated CPU of
+    all calls, `calls` counts all of them, `timed` those timed, `max_ns` the longest timed
+    call (a sample's: a rare long call may go untimed). `rewrap()` picks up entities created
+    later (the recorder subscribes as it discovers).
     """
 
     def __init__(self, nodes: Sequence, links: Sequence = (), sample: float = SAMPLE,
@@ -52,9 +53,11 @@ class CallbackCpu:
         self.calls: Dict[str, int] = {n: 0 for n in names}
         self.timed: Dict[str, int] = {n: 0 for n in names}
         self.max_ns: Dict[str, int] = {n: 0 for n in names}
-        # [time of wrapped callbacks called by the running one [ns], whether the running
-        # outermost call is timed (None outside any)]
-        self._state: List = [0, None]
+        # Per thread (the bench may spin the recorder on its own thread): [time of wrapped
+        # callbacks called by the running one [ns], whether the running outermost call is
+        # timed (None outside any)]. Shared, another thread's call nested in the running one
+        # and its end could leave it timed for good.
+        self._threads = threading.local()
         for hop in links:
             hop.callback = self._wrap(hop.consumer.get_name(), hop.callback)
         for slack in {hop.slack for hop in links} - {None}:
@@ -98,10 +101,14 @@ class CallbackCpu:
 
     def _wrap(self, name: str, callback: Callable) -> Callable:
         timed_ns, calls, timed_calls, max_ns = self.timed_ns, self.calls, self.timed, self.max_ns
-        clock, state, draw, sample = self._clock, self._state, self._draw, self.sample
+        clock, threads, draw, sample = self._clock, self._threads, self._draw, self.sample
 
         def timed(*args):
             calls[name] += 1
+            try:
+                state = threads.state
+            except AttributeError:  # the thread's first call
+                state = threads.state = [0, None]
             on = state[1]
             if on is None:  # outermost: drawn
                 on = sample >= 1.0 or draw() < sample

@@ -6,6 +6,7 @@ attributes CallbackCpu reads.
 """
 
 import random
+import threading
 
 import pytest
 
@@ -147,3 +148,51 @@ def test_the_chain_slack_is_accounted_under_its_own_name():
 def test_a_sample_outside_zero_to_one_is_refused_by_name(sample):
     with pytest.raises(ValueError, match='CallbackCpu sample must be in'):
         CallbackCpu([], sample=sample)
+
+
+def test_a_callback_of_another_thread_is_neither_nested_in_nor_sampled_with_the_main_ones():
+    # The bench spins the recorder on a thread of its own (recorder_thread) with its
+    # callbacks accounted by the same CallbackCpu. Each thread's calls nest on their own: a
+    # main-thread call overlapping a recorder call is drawn for itself, neither takes the
+    # other's time, and the later sampling of the main thread is its own draws'.
+    clocks = {}  # a fake thread CPU clock per thread
+
+    def clock() -> int:
+        return clocks.setdefault(threading.get_ident(), 0)
+
+    def burn(ns: int) -> None:
+        clocks[threading.get_ident()] = clock() + ns
+
+    main = threading.get_ident()
+    inside, done = threading.Event(), threading.Event()
+
+    def record(data: bytes) -> None:
+        burn(100)
+        inside.set()
+        assert done.wait(10.0)
+        burn(100)
+
+    def step(data: bytes) -> None:
+        burn(50)
+        if not done.is_set():  # the first call: the recorder's call ends during it
+            done.set()
+            thread.join(10.0)
+
+    recorder = _Node('recorder', subscriptions=[_Entity(record)])
+    ik = _Node('ik_node', subscriptions=[_Entity(step)])
+    # The recorder's calls drawn timed, the main thread's drawn untimed.
+    cpu = CallbackCpu([recorder, ik], sample=0.5, clock=clock,
+                      draw=lambda: 0.0 if threading.get_ident() != main else 0.9)
+    thread = threading.Thread(target=recorder.subscriptions[0].callback, args=(b'x',))
+    thread.start()
+    try:
+        assert inside.wait(10.0)
+        for _ in range(4):
+            ik.subscriptions[0].callback(b'x')  # the first while the recorder's call runs
+    finally:
+        done.set()
+        thread.join(10.0)
+    assert not thread.is_alive()
+    assert cpu.calls == {'recorder': 1, 'ik_node': 4}
+    assert cpu.timed == {'recorder': 1, 'ik_node': 0}
+    assert cpu.timed_ns['recorder'] == 200
