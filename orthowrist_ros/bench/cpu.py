@@ -103,8 +103,9 @@ class CallbackCpu:
         timed_ns, calls, timed_calls, max_ns = self.timed_ns, self.calls, self.timed, self.max_ns
         clock, threads, draw, sample = self._clock, self._threads, self._draw, self.sample
 
+        # A call is counted as it ends, timed or not: one that a reset() (another thread's)
+        # overtakes is the window's, whole, never timed in it without being one of its calls.
         def timed(*args):
-            calls[name] += 1
             try:
                 state = threads.state
             except AttributeError:  # the thread's first call
@@ -118,8 +119,12 @@ class CallbackCpu:
                         return callback(*args)
                     finally:
                         state[1] = None
+                        calls[name] += 1
             elif not on:  # inside an untimed call
-                return callback(*args)
+                try:
+                    return callback(*args)
+                finally:
+                    calls[name] += 1
             outer, was = state
             state[0], state[1] = 0, True
             start = clock()
@@ -129,6 +134,7 @@ class CallbackCpu:
                 spent = clock() - start
                 own = spent - state[0]
                 state[0], state[1] = outer + spent, was
+                calls[name] += 1
                 timed_ns[name] += own
                 timed_calls[name] += 1
                 if own > max_ns[name]:

@@ -196,3 +196,20 @@ def test_a_callback_of_another_thread_is_neither_nested_in_nor_sampled_with_the_
     assert cpu.calls == {'recorder': 1, 'ik_node': 4}
     assert cpu.timed == {'recorder': 1, 'ik_node': 0}
     assert cpu.timed_ns['recorder'] == 200
+
+
+def test_a_reset_during_a_call_keeps_the_timed_calls_among_the_calls():
+    clock = _Clock()
+    cpu = None
+
+    def step(data: bytes) -> None:
+        clock.burn(30)
+        cpu.reset()  # the window starts while this call runs (a reset from another thread)
+        clock.burn(70)
+
+    node = _Node('ik_node', subscriptions=[_Entity(step)])
+    cpu = CallbackCpu([node], sample=1.0, clock=clock)
+    node.subscriptions[0].callback(b'x')
+    assert cpu.timed['ik_node'] <= cpu.calls['ik_node']
+    # The call that ended in the window is accounted in it, whole: the estimate is its time.
+    assert cpu.cpu_ns['ik_node'] == cpu.timed_ns['ik_node'] == 100
