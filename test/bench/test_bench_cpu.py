@@ -8,6 +8,7 @@ attributes CallbackCpu reads.
 import random
 import threading
 
+from hypothesis import given, settings, strategies as st
 import pytest
 
 from orthowrist_ros.bench.cpu import CallbackCpu, SLACK
@@ -213,3 +214,76 @@ def test_a_reset_during_a_call_keeps_the_timed_calls_among_the_calls():
     assert cpu.timed['ik_node'] <= cpu.calls['ik_node']
     # The call that ended in the window is accounted in it, whole: the estimate is its time.
     assert cpu.cpu_ns['ik_node'] == cpu.timed_ns['ik_node'] == 100
+
+
+_NAMES = ('trajectory_node', 'ik_node', 'motor_node')
+
+
+def _call_tree(depth: int = 3):
+    # (name index, work before the nested calls, work after, nested calls, raises)
+    nested = st.lists(st.deferred(lambda: _call_tree(depth - 1)), max_size=3) if depth else \
+        st.just([])
+    return st.tuples(st.integers(0, 2), st.integers(0, 1000), st.integers(0, 1000), nested,
+                     st.booleans())
+
+
+def _own_work(tree, into: dict) -> None:
+    name, before, after, nested, _ = tree
+    into[_NAMES[name]] += before + after
+    for call in nested:
+        _own_work(call, into)
+
+
+def _calls(tree, into: dict) -> None:
+    into[_NAMES[tree[0]]] += 1
+    for call in tree[3]:
+        _calls(call, into)
+
+
+@settings(max_examples=200, deadline=None)
+@given(trees=st.lists(_call_tree(), min_size=1, max_size=8),
+       sample=st.sampled_from([1.0, 0.5, 0.125]), seed=st.integers(0, 2**32 - 1))
+def test_any_nesting_of_calls_and_exceptions_is_accounted_exactly_when_timed(
+        trees, sample, seed):
+    # Callbacks of three nodes calling each other's, some raising: each name's timed own
+    # work is exactly the work of its calls in the timed outermost calls, every call counted.
+    clock = _Clock()
+    wrapped = {}
+
+    def body(tree) -> None:
+        _, before, after, nested, raises = tree
+        clock.burn(before)
+        for call in nested:
+            try:
+                wrapped[_NAMES[call[0]]](call)
+            except RuntimeError:
+                pass
+        clock.burn(after)
+        if raises:
+            raise RuntimeError('callback failed')
+
+    nodes = [_Node(name, subscriptions=[_Entity(body)]) for name in _NAMES]
+    rng, drawn = random.Random(seed), []
+
+    def draw() -> float:
+        drawn.append(rng.random())
+        return drawn[-1]
+
+    cpu = CallbackCpu(nodes, sample=sample, draw=draw, clock=clock)
+    cpu.rewrap()  # twice: nothing wrapped again
+    wrapped.update({node.get_name(): node.subscriptions[0].callback for node in nodes})
+    for tree in trees:
+        try:
+            wrapped[_NAMES[tree[0]]](tree)
+        except RuntimeError:
+            pass
+    calls, own, timed = ({name: 0 for name in _NAMES} for _ in range(3))
+    for i, tree in enumerate(trees):
+        _calls(tree, calls)
+        if sample >= 1.0 or drawn[i] < sample:
+            _own_work(tree, own)
+            _calls(tree, timed)
+    assert len(drawn) == (0 if sample >= 1.0 else len(trees))  # outermost calls only
+    assert cpu.calls == calls and cpu.timed == timed and cpu.timed_ns == own
+    if sample >= 1.0:
+        assert sum(cpu.cpu_ns.values()) == clock.ns
