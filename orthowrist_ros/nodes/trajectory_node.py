@@ -215,8 +215,15 @@ class TrajectoryNode(NodeBase, Node):
             return main
         # The ends checked here, the whole approach with the plan by the pre-flight.
         move = traj.point_to_point(here, start, self._joint_limits(),
-                                   self.params['workspace.max_tilt'], check_path=False)
+                                   self.params['workspace.max_tilt'],
+                                   check_path=self._check_moves())
         return traj.Sequence_([move, main], name=main.name)
+
+    def _check_moves(self) -> bool:
+        # Whether point_to_point checks a move's path itself: it samples it at 1 kHz (the
+        # default rate of ToolTrajectory.check), the pre-flight at `rate`; below 1 kHz the
+        # pre-flight is the coarser, and a move leaving the cone between its samples passed.
+        return self.params['rate'] < 1000.0
 
     def _motion_limits(self) -> traj.MotionLimits:
         # The pre-flight's limits and model, built again only when a parameter they come
@@ -272,8 +279,10 @@ class TrajectoryNode(NodeBase, Node):
     def go_to(self, v: Vec) -> Tuple[bool, str]:
         """Plan and start a jerk-limited move to tool direction v (unit, wrist_base)."""
         limits, max_tilt = self._joint_limits(), self.params['workspace.max_tilt']
+        check_path = self._check_moves()
         return self._preflight(lambda: traj.point_to_point(self._current_direction(), v,
-                                                           limits, max_tilt, check_path=False))
+                                                           limits, max_tilt,
+                                                           check_path=check_path))
 
     def _scale_to(self, target: float, why: str) -> None:
         p = self.params

@@ -279,3 +279,33 @@ def test_the_preflight_limits_follow_a_changed_wrist_parameter(ros_context):
             first.max_acceleration / 2)
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize('rate', [1.0, 10.0])
+def test_a_move_leaving_the_cone_is_refused_at_a_slow_rate_too(ros_context, rate):
+    # The pre-flight samples a plan at the node's rate: at 10 Hz the 0.18 s move bulging out
+    # of the cone gets three samples, all inside, and set-points on the tick grid may still be
+    # out. point_to_point's own 1 kHz check of the path must stay where the pre-flight is the
+    # coarser (as before 9731b98): for a goal and for the approach of a start.
+    max_tilt = math.radians(50.0)
+    start, goal = _at_tilt(max_tilt - 2e-4, 3.665), _at_tilt(max_tilt - 2e-4, 3.403)
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='waypoints'), Parameter('rate', value=rate),
+        Parameter('workspace.max_tilt', value=max_tilt),
+        Parameter('waypoints', value=list(goal) + [0.0, 0.0, -1.0])])
+    try:
+        node._finish(start)
+        node._last_v = start
+        ok, message = node.go_to(goal)
+        assert not ok and 'direction' in message and 'refused before any motion' in message
+        assert node.state == HOLDING
+        ok, message = node.start()  # its approach: the same move
+        assert not ok and 'direction' in message and 'refused before any motion' in message
+        assert node.state == HOLDING
+        inside = _at_tilt(max_tilt - 0.01, 3.665)
+        node._finish(inside)
+        node._last_v = inside
+        ok, message = node.go_to(_at_tilt(max_tilt - 0.01, 3.403))
+        assert ok, message
+    finally:
+        node.destroy_node()
