@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+from hypothesis import given, settings, strategies as st
 import pytest
 
 from orthowrist_ros.model import kinematics as kin
@@ -186,3 +187,25 @@ def test_point_to_point_without_the_path_check_still_checks_its_ends():
     with pytest.raises(kin.WorkspaceError, match='move end point'):
         tr.point_to_point(a, at(max_tilt + 1e-3, 3.403), tr.JointLimits(), max_tilt,
                           check_path=False)
+
+
+_MOVE = tr.point_to_point((0.0, 0.0, -1.0), (0.5, 0.0, -0.8660254037844386))
+_TIMES = st.floats(-1.0, 2.0, allow_nan=False) | st.sampled_from([0.0, -0.0, _MOVE.duration])
+
+
+@settings(max_examples=200, deadline=None)
+@given(times=st.lists(_TIMES, max_size=50) | _TIMES)
+def test_joint_sample_is_ruckigs_at_time_bit_for_bit(times):
+    # Any times: none, one scalar, unsorted, repeated, before the start or after the end
+    # (clamped), each sample ruckig's at_time exactly.
+    q, qd, qdd = _MOVE.joint_sample(times)
+    flat = np.clip(np.atleast_1d(np.asarray(times, dtype=float)), 0.0, _MOVE.duration)
+    assert q.shape == qd.shape == qdd.shape == (flat.size, 2)
+    for i, t in enumerate(flat.tolist()):
+        p, v, a = _MOVE._traj.at_time(min(max(t, 0.0), _MOVE.duration))
+        assert q[i].tolist() == list(p) and qd[i].tolist() == list(v)
+        assert qdd[i].tolist() == list(a)
+    v, vd, vdd = _MOVE.sample(flat)
+    for i, t in enumerate(flat.tolist()):  # the node's per-tick path: the same motion
+        np.testing.assert_allclose(np.array([v[i], vd[i], vdd[i]]),
+                                   np.array(_MOVE.sample_point(t)), rtol=0, atol=1e-9)
