@@ -309,3 +309,63 @@ def test_a_move_leaving_the_cone_is_refused_at_a_slow_rate_too(ros_context, rate
         assert ok, message
     finally:
         node.destroy_node()
+
+
+def test_the_cached_wrist_follows_every_accepted_change_and_no_refused_one(ros_context):
+    # params.wrist() and the pre-flight's limits are built again only when a shared value
+    # changed: arrays, several at once, atomically or one by one, a refusal in between.
+    from orthowrist_ros.model.parameters import WristParameters
+    from orthowrist_ros.nodes.parameters import SHARED_NAMES
+
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none')])
+
+    def current() -> dict:
+        # What the node's parameters hold, rebuilt from scratch.
+        values = {name: node.get_parameter(name).value for name in SHARED_NAMES}
+        return WristParameters.from_flat({k: list(v) if not isinstance(v, (int, float)) else v
+                                          for k, v in values.items()}).to_flat()
+
+    def held(before=None) -> object:
+        wrist = node.params.wrist()
+        assert wrist.to_flat() == current()
+        limits = node._motion_limits()
+        assert limits.max_torque == wrist.actuators.max_torque
+        assert limits.max_rate == wrist.actuators.max_joint_speed
+        if before is not None:
+            assert wrist is before  # nothing changed: the cached one
+        return wrist
+
+    try:
+        wrist = held()
+        assert node.params.wrist() is wrist  # cached while nothing changed
+        ok = node.set_parameters([Parameter('gravity', value=[0.0, 1.0, -5.0])])
+        assert ok[0].successful
+        wrist = held()
+        assert wrist.gravity.tolist() == [0.0, 1.0, -5.0]
+        assert not node.set_parameters([Parameter('proximal_1.inertia', value=[
+            1e-3, 1e-3, 1e-3, 5e-3, 0.0, 0.0])])[0].successful  # not positive definite
+        wrist = held(wrist)
+        assert node.set_parameters_atomically([
+            Parameter('actuators.max_torque', value=30.0),
+            Parameter('actuators.gear_ratio', value=100.0),
+            Parameter('proximal_1.com', value=[0.01, 0.02, 0.03])]).successful
+        wrist = held()
+        assert wrist.actuators.max_torque == 30.0 and wrist.bodies[0].com.tolist() == [
+            0.01, 0.02, 0.03]
+        assert not node.set_parameters_atomically([
+            Parameter('actuators.max_torque', value=20.0),
+            Parameter('terminal.mass', value=-1.0)]).successful
+        wrist = held(wrist)
+        assert wrist.actuators.max_torque == 30.0
+        results = node.set_parameters([Parameter('tool.length', value=0.2),
+                                       Parameter('terminal.mass', value=-1.0)])
+        assert [r.successful for r in results] == [True, False]
+        wrist = held()
+        assert wrist.tool_length == 0.2
+        # Back to the first gravity: a change again, not the stale object.
+        assert node.set_parameters([Parameter('gravity', value=[0.0, 0.0, -9.81])])[0] \
+            .successful
+        held()
+    finally:
+        node.destroy_node()
