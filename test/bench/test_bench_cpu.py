@@ -6,7 +6,9 @@ attributes CallbackCpu reads.
 """
 
 import random
+import threading
 
+from hypothesis import given, settings, strategies as st
 import pytest
 
 from orthowrist_ros.bench.cpu import CallbackCpu, SLACK
@@ -147,3 +149,141 @@ def test_the_chain_slack_is_accounted_under_its_own_name():
 def test_a_sample_outside_zero_to_one_is_refused_by_name(sample):
     with pytest.raises(ValueError, match='CallbackCpu sample must be in'):
         CallbackCpu([], sample=sample)
+
+
+def test_a_callback_of_another_thread_is_neither_nested_in_nor_sampled_with_the_main_ones():
+    # The bench spins the recorder on a thread of its own (recorder_thread) with its
+    # callbacks accounted by the same CallbackCpu. Each thread's calls nest on their own: a
+    # main-thread call overlapping a recorder call is drawn for itself, neither takes the
+    # other's time, and the later sampling of the main thread is its own draws'.
+    clocks = {}  # a fake thread CPU clock per thread
+
+    def clock() -> int:
+        return clocks.setdefault(threading.get_ident(), 0)
+
+    def burn(ns: int) -> None:
+        clocks[threading.get_ident()] = clock() + ns
+
+    main = threading.get_ident()
+    inside, done = threading.Event(), threading.Event()
+
+    def record(data: bytes) -> None:
+        burn(100)
+        inside.set()
+        assert done.wait(10.0)
+        burn(100)
+
+    def step(data: bytes) -> None:
+        burn(50)
+        if not done.is_set():  # the first call: the recorder's call ends during it
+            done.set()
+            thread.join(10.0)
+
+    recorder = _Node('recorder', subscriptions=[_Entity(record)])
+    ik = _Node('ik_node', subscriptions=[_Entity(step)])
+    # The recorder's calls drawn timed, the main thread's drawn untimed.
+    cpu = CallbackCpu([recorder, ik], sample=0.5, clock=clock,
+                      draw=lambda: 0.0 if threading.get_ident() != main else 0.9)
+    thread = threading.Thread(target=recorder.subscriptions[0].callback, args=(b'x',))
+    thread.start()
+    try:
+        assert inside.wait(10.0)
+        for _ in range(4):
+            ik.subscriptions[0].callback(b'x')  # the first while the recorder's call runs
+    finally:
+        done.set()
+        thread.join(10.0)
+    assert not thread.is_alive()
+    assert cpu.calls == {'recorder': 1, 'ik_node': 4}
+    assert cpu.timed == {'recorder': 1, 'ik_node': 0}
+    assert cpu.timed_ns['recorder'] == 200
+
+
+def test_a_reset_during_a_call_keeps_the_timed_calls_among_the_calls():
+    clock = _Clock()
+    cpu = None
+
+    def step(data: bytes) -> None:
+        clock.burn(30)
+        cpu.reset()  # the window starts while this call runs (a reset from another thread)
+        clock.burn(70)
+
+    node = _Node('ik_node', subscriptions=[_Entity(step)])
+    cpu = CallbackCpu([node], sample=1.0, clock=clock)
+    node.subscriptions[0].callback(b'x')
+    assert cpu.timed['ik_node'] <= cpu.calls['ik_node']
+    # The call that ended in the window is accounted in it, whole: the estimate is its time.
+    assert cpu.cpu_ns['ik_node'] == cpu.timed_ns['ik_node'] == 100
+
+
+_NAMES = ('trajectory_node', 'ik_node', 'motor_node')
+
+
+def _call_tree(depth: int = 3):
+    # (name index, work before the nested calls, work after, nested calls, raises)
+    nested = st.lists(st.deferred(lambda: _call_tree(depth - 1)), max_size=3) if depth else \
+        st.just([])
+    return st.tuples(st.integers(0, 2), st.integers(0, 1000), st.integers(0, 1000), nested,
+                     st.booleans())
+
+
+def _own_work(tree, into: dict) -> None:
+    name, before, after, nested, _ = tree
+    into[_NAMES[name]] += before + after
+    for call in nested:
+        _own_work(call, into)
+
+
+def _calls(tree, into: dict) -> None:
+    into[_NAMES[tree[0]]] += 1
+    for call in tree[3]:
+        _calls(call, into)
+
+
+@settings(max_examples=200, deadline=None)
+@given(trees=st.lists(_call_tree(), min_size=1, max_size=8),
+       sample=st.sampled_from([1.0, 0.5, 0.125]), seed=st.integers(0, 2**32 - 1))
+def test_any_nesting_of_calls_and_exceptions_is_accounted_exactly_when_timed(
+        trees, sample, seed):
+    # Callbacks of three nodes calling each other's, some raising: each name's timed own
+    # work is exactly the work of its calls in the timed outermost calls, every call counted.
+    clock = _Clock()
+    wrapped = {}
+
+    def body(tree) -> None:
+        _, before, after, nested, raises = tree
+        clock.burn(before)
+        for call in nested:
+            try:
+                wrapped[_NAMES[call[0]]](call)
+            except RuntimeError:
+                pass
+        clock.burn(after)
+        if raises:
+            raise RuntimeError('callback failed')
+
+    nodes = [_Node(name, subscriptions=[_Entity(body)]) for name in _NAMES]
+    rng, drawn = random.Random(seed), []
+
+    def draw() -> float:
+        drawn.append(rng.random())
+        return drawn[-1]
+
+    cpu = CallbackCpu(nodes, sample=sample, draw=draw, clock=clock)
+    cpu.rewrap()  # twice: nothing wrapped again
+    wrapped.update({node.get_name(): node.subscriptions[0].callback for node in nodes})
+    for tree in trees:
+        try:
+            wrapped[_NAMES[tree[0]]](tree)
+        except RuntimeError:
+            pass
+    calls, own, timed = ({name: 0 for name in _NAMES} for _ in range(3))
+    for i, tree in enumerate(trees):
+        _calls(tree, calls)
+        if sample >= 1.0 or drawn[i] < sample:
+            _own_work(tree, own)
+            _calls(tree, timed)
+    assert len(drawn) == (0 if sample >= 1.0 else len(trees))  # outermost calls only
+    assert cpu.calls == calls and cpu.timed == timed and cpu.timed_ns == own
+    if sample >= 1.0:
+        assert sum(cpu.cpu_ns.values()) == clock.ns

@@ -302,18 +302,22 @@ def test_a_goal_is_planned_a_step_per_tick_while_the_node_holds(ros_context, spi
     try:
         start, goal = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5)
         _holding_at(h.node, start)
-        steps = []
+        steps, callbacks = [], []
         real_step = h.node.plan_step
 
         def counted():
-            steps.append(h.node.published)
+            steps.append((len(callbacks), h.node.published))
             return real_step()
         h.node.plan_step = counted
+        # The timer callback's last call (the chain's slack hook, unused here): counts them.
+        h.node.after_tick = lambda: callbacks.append(h.node.published)
         h.node.tool_direction_goal_callback(_goal_message(goal))
         assert spin(h.executor, lambda: h.node.state == MOVING, 5.0)
-        # Several ticks planned it, each after its own set-point: one step a tick.
-        assert len(steps) >= 3 and steps == sorted(set(steps))
-        held = [read_setpoint(m)[1] for m in h.setpoints[:steps[-1]]]
+        # Several timer callbacks planned it, one step each, after that callback's set-points.
+        order = [k for k, _ in steps]
+        assert len(steps) >= 3 and order == sorted(set(order))
+        assert all(callbacks[k] == published for k, published in steps)
+        held = [read_setpoint(m)[1] for m in h.setpoints[:steps[-1][1]]]
         assert held and np.allclose(held, [start] * len(held), rtol=0.0, atol=1e-15)
         assert h.node.preflight_error is None and not h.node.planning
         assert spin(h.executor, lambda: h.node.state == HOLDING, 10.0)
@@ -364,5 +368,95 @@ def test_a_goal_leaving_the_cone_is_refused_by_a_later_step_and_nothing_moves(ro
         assert 'leaves the workspace' in node.preflight_error and not node.planning
         assert node.state == HOLDING and node._current_direction() == start
         assert level_of(node._statuses(0.0)[0]) == ERROR
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('rate', [1.0, 10.0])
+def test_a_move_leaving_the_cone_is_refused_at_a_slow_rate_too(ros_context, rate):
+    # The pre-flight samples a plan at the node's rate: at 10 Hz the 0.18 s move bulging out
+    # of the cone gets three samples, all inside, and set-points on the tick grid may still be
+    # out. point_to_point's own 1 kHz check of the path must stay where the pre-flight is the
+    # coarser (as before 9731b98): for a goal and for the approach of a start.
+    max_tilt = math.radians(50.0)
+    start, goal = _at_tilt(max_tilt - 2e-4, 3.665), _at_tilt(max_tilt - 2e-4, 3.403)
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='waypoints'), Parameter('rate', value=rate),
+        Parameter('workspace.max_tilt', value=max_tilt),
+        Parameter('waypoints', value=list(goal) + [0.0, 0.0, -1.0])])
+    try:
+        node._finish(start)
+        node._last_v = start
+        ok, message = node.go_to(goal)
+        assert not ok and 'direction' in message and 'refused before any motion' in message
+        assert node.state == HOLDING
+        ok, message = node.start()  # its approach: the same move
+        assert not ok and 'direction' in message and 'refused before any motion' in message
+        assert node.state == HOLDING
+        inside = _at_tilt(max_tilt - 0.01, 3.665)
+        node._finish(inside)
+        node._last_v = inside
+        ok, message = node.go_to(_at_tilt(max_tilt - 0.01, 3.403))
+        assert ok, message
+    finally:
+        node.destroy_node()
+
+
+def test_the_cached_wrist_follows_every_accepted_change_and_no_refused_one(ros_context):
+    # params.wrist() and the pre-flight's limits are built again only when a shared value
+    # changed: arrays, several at once, atomically or one by one, a refusal in between.
+    from orthowrist_ros.model.parameters import WristParameters
+    from orthowrist_ros.nodes.parameters import SHARED_NAMES
+
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none')])
+
+    def current() -> dict:
+        # What the node's parameters hold, rebuilt from scratch.
+        values = {name: node.get_parameter(name).value for name in SHARED_NAMES}
+        return WristParameters.from_flat({k: list(v) if not isinstance(v, (int, float)) else v
+                                          for k, v in values.items()}).to_flat()
+
+    def held(before=None) -> object:
+        wrist = node.params.wrist()
+        assert wrist.to_flat() == current()
+        limits = node._motion_limits()
+        assert limits.max_torque == wrist.actuators.max_torque
+        assert limits.max_rate == wrist.actuators.max_joint_speed
+        if before is not None:
+            assert wrist is before  # nothing changed: the cached one
+        return wrist
+
+    try:
+        wrist = held()
+        assert node.params.wrist() is wrist  # cached while nothing changed
+        ok = node.set_parameters([Parameter('gravity', value=[0.0, 1.0, -5.0])])
+        assert ok[0].successful
+        wrist = held()
+        assert wrist.gravity.tolist() == [0.0, 1.0, -5.0]
+        assert not node.set_parameters([Parameter('proximal_1.inertia', value=[
+            1e-3, 1e-3, 1e-3, 5e-3, 0.0, 0.0])])[0].successful  # not positive definite
+        wrist = held(wrist)
+        assert node.set_parameters_atomically([
+            Parameter('actuators.max_torque', value=30.0),
+            Parameter('actuators.gear_ratio', value=100.0),
+            Parameter('proximal_1.com', value=[0.01, 0.02, 0.03])]).successful
+        wrist = held()
+        assert wrist.actuators.max_torque == 30.0 and wrist.bodies[0].com.tolist() == [
+            0.01, 0.02, 0.03]
+        assert not node.set_parameters_atomically([
+            Parameter('actuators.max_torque', value=20.0),
+            Parameter('terminal.mass', value=-1.0)]).successful
+        wrist = held(wrist)
+        assert wrist.actuators.max_torque == 30.0
+        results = node.set_parameters([Parameter('tool.length', value=0.2),
+                                       Parameter('terminal.mass', value=-1.0)])
+        assert [r.successful for r in results] == [True, False]
+        wrist = held()
+        assert wrist.tool_length == 0.2
+        # Back to the first gravity: a change again, not the stale object.
+        assert node.set_parameters([Parameter('gravity', value=[0.0, 0.0, -9.81])])[0] \
+            .successful
+        held()
     finally:
         node.destroy_node()
