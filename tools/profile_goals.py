@@ -4,8 +4,9 @@ Calls TrajectoryNode.tool_direction_goal_callback straight (no spinning) with `n
 (default 200) in a private rclpy Context, and times each call alone (thread CPU), for:
 goals that each fail their pre-flight (moves beyond the drives: the node stays idle), goals
 from holding (the node is put back to holding between the timed calls), goals while a move
-runs, and a burst of goals back to back. Beside each, the per-tick planning of the newest goal
-(TrajectoryNode.plan_pending_goal), where the node has it. Run it on its own domain:
+runs, and a burst of goals back to back. Beside each, what the ticks do with the newest goal:
+taking it (TrajectoryNode.plan_pending_goal), then each step of its planning (plan_step, one
+a tick), each timed alone. Run it on its own domain:
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=72 \
         .venv/bin/python tools/profile_goals.py [n]
@@ -52,21 +53,31 @@ def _case(context, overrides, goals, before=None, after=None):
     # No throttled log lines in the figures' way (each refusal is counted, one line a second).
     node.log_throttle.clock_ns = lambda: 0
     try:
-        per_goal, per_plan = [], []
-        plan_step = getattr(node, 'plan_pending_goal', None)
+        per_goal, per_take, per_step, worst, whole = [], [], [], [], []
         for i, msg in enumerate(goals):
             if before is not None:
                 before(node)
             per_goal.append(_timed(lambda: node.tool_direction_goal_callback(msg)))
-            if plan_step is not None:
-                per_plan.append(_timed(lambda: plan_step(node.clock_ns() + (i + 1) * 10 ** 10)))
+            now = node.clock_ns() + (i + 1) * 10 ** 10
+            per_take.append(_timed(lambda: node.plan_pending_goal(now)))
+            # The ticks' planning steps of the goal taken, each timed alone.
+            steps = [per_take[-1]]
+            while node.planning:
+                steps.append(_timed(node.plan_step))
+            per_step.extend(steps[1:])
+            worst.append(max(steps))
+            whole.append(sum(steps))
             if after is not None:
                 after(node)
         text = (f'callback median {statistics.median(per_goal) * 1e-3:.1f} us, '
-                f'max {max(per_goal) * 1e-3:.1f} us')
-        if per_plan:
-            text += (f'; planning step median {statistics.median(per_plan) * 1e-3:.1f} us, '
-                     f'max {max(per_plan) * 1e-3:.1f} us')
+                f'max {max(per_goal) * 1e-3:.1f} us; taking it (a tick) median '
+                f'{statistics.median(per_take) * 1e-3:.1f} us')
+        if per_step:
+            text += (f'; planning {len(per_step) / len(goals):.1f} steps a goal, a step median '
+                     f'{statistics.median(per_step) * 1e-3:.0f} us, the worst step of a goal '
+                     f'median {statistics.median(worst) * 1e-3:.0f} us, max '
+                     f'{max(worst) * 1e-3:.0f} us; a whole plan median '
+                     f'{statistics.median(whole) * 1e-3:.0f} us')
         return text
     finally:
         node.destroy_node()
