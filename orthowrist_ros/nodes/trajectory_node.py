@@ -50,6 +50,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..model import trajectories as traj
 from ..model.dynamics import WristModel
+from ..model.goal_intake import GoalIntake
 from ..model.path_time import PathTime
 from ..model.stepwise_plan import StepwisePlan
 from ..model.ticks import TickGrid
@@ -132,20 +133,14 @@ class TrajectoryNode(NodeBase, Node):
         self.scaling_fallbacks = 0  # time scalings ruckig could not plan (linear instead)
         self._anchor = False  # skip to the last tick due at the next callback (a fresh start)
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)  # (kept by on-change)
-        self._goal_interval_ns = int(self.params['goal_interval'] * 1e9)  # (kept by on-change)
         self._last_v: Optional[Vec] = None
         self.last_stamp_ns: Optional[int] = None  # of the last set-point sent [ns]
         self.first_stamp_ns: Optional[int] = None  # of the first set-point sent [ns]
         self._wait_since: Optional[int] = None  # node clock [ns] the start hold began
         self.start_wait_timeouts = 0
         self._measured_v: Optional[Vec] = None
-        self._queued_goal: Optional[Vec] = None  # planned once the running plan rests
-        self._planning: Optional[StepwisePlan] = None  # a goal's move, planned a step a tick
-        self._pending_goal: Optional[Vec] = None  # received, for the next tick to take
-        self._next_goal_ns: Optional[int] = None  # node clock [ns] the next goal may be taken
-        self.superseded_goals = 0  # goals dropped unplanned: a newer goal, a start or a stop
-        self.goals_taken = 0  # goals the ticks took (planned, or queued behind a plan)
-        self.superseded_plans = 0  # taken goals whose planning a newer goal, start, stop cut
+        # Goals received and not yet started: pending, queued behind a stop, being planned.
+        self.goals = GoalIntake(int(self.params['goal_interval'] * 1e9))
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
         self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         # The next step in this process (chain.py), handed each set-point's bytes; None: none.
@@ -173,7 +168,7 @@ class TrajectoryNode(NodeBase, Node):
 
     def _parameters_changed(self, names) -> None:
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)
-        self._goal_interval_ns = int(self.params['goal_interval'] * 1e9)
+        self.goals.interval_ns = int(self.params['goal_interval'] * 1e9)
         if getattr(self, '_grid', None) is not None:
             self._grid.max_backlog_ns = self._max_backlog_ns
         if 'rate' in names:
@@ -279,17 +274,8 @@ class TrajectoryNode(NodeBase, Node):
             return False, f'already {self.state}; stop first'
         ok, message = self._preflight(lambda: self._with_approach(self._main_trajectory()))
         if ok:
-            self._drop_goals()  # the start came after them: it wins
+            self.goals.drop()  # the start came after them: it wins
         return ok, message
-
-    def _drop_goals(self) -> None:
-        for goal in (self._pending_goal, self._queued_goal):
-            if goal is not None:
-                self.superseded_goals += 1
-        self._pending_goal = self._queued_goal = None
-        if self._planning is not None:
-            self.superseded_plans += 1
-            self._planning = None
 
     def _goal_move(self, v: Vec) -> traj.ToolTrajectory:
         # The move to a goal from where the wrist is: its ends checked here, the whole move by
@@ -304,20 +290,19 @@ class TrajectoryNode(NodeBase, Node):
 
     def _begin_goal(self, v: Vec) -> None:
         # Plan the move to v a step per tick (plan_step); a goal still being planned yields.
-        if self._planning is not None:
-            self.superseded_plans += 1
         try:
-            self._planning = StepwisePlan(lambda: self._goal_move(v),
-                                          self.params['workspace.max_tilt'],
-                                          self.params['rate'], self._motion_limits())
+            plan = StepwisePlan(lambda: self._goal_move(v), self.params['workspace.max_tilt'],
+                                self.params['rate'], self._motion_limits())
         except Exception as exc:  # the limits' model from the parameters
-            self._planning = None
+            self.goals.begin(None)
             self._refuse_plan(exc)
+            return
+        self.goals.begin(plan)
 
     @property
     def planning(self) -> bool:
         """Whether a goal's move is being planned (a step per tick) and not yet started."""
-        return self._planning is not None
+        return self.goals.planning is not None
 
     def plan_step(self) -> bool:
         """Run one step of the goal being planned; return whether one is still in progress.
@@ -326,18 +311,18 @@ class TrajectoryNode(NodeBase, Node):
         the move is built, then pre-flighted GOAL_CHECK_CHUNK samples a step, then started;
         a refusal is reported as the pre-flight's.
         """
-        planning = self._planning
+        planning = self.goals.planning
         if planning is None:
             return False
         try:
             done = planning.step()
         except Exception as exc:  # ruckig, an end outside the cone, a limit: refused
-            self._planning = None
+            self.goals.finish()
             self._refuse_plan(exc)
             return False
         if not done:
             return True
-        self._planning = None
+        self.goals.finish()
         self._start_plan(planning.plan)
         return False
 
@@ -361,7 +346,7 @@ class TrajectoryNode(NodeBase, Node):
     def stop_callback(self, request: Trigger.Request, response: Trigger.Response
                       ) -> Trigger.Response:
         """~/stop: jerk-limited stop on the path, then hold (goals not yet planned dropped)."""
-        self._drop_goals()
+        self.goals.drop()
         if self.state not in (MOVING, PAUSED):
             response.success, response.message = True, f'nothing to stop ({self.state})'
             return response
@@ -388,38 +373,28 @@ class TrajectoryNode(NodeBase, Node):
     def tool_direction_goal_callback(self, msg: Vector3Stamped) -> None:
         """Check a user's direction and keep it for the next tick (the newest goal wins).
 
-        Planning (1 - 2.5 ms) waits for plan_pending_goal: a flood of goals costs this
-        callback a few us each, not a plan each.
+        Planning (1 - 2 ms in all) waits for the ticks (plan_pending_goal, plan_step): a
+        flood of goals costs this callback a few us each, not a plan each.
         """
         reason, v = read_direction_goal(msg, self.params['workspace.max_tilt'])
         if reason:
             self._refuse_goal(reason)
             return
-        if self._pending_goal is not None:
-            self.superseded_goals += 1
-        self._pending_goal = v
+        self.goals.offer(v)
 
     def plan_pending_goal(self, now_ns: int) -> bool:
         """Take the kept goal if one is due at node time now_ns [ns]; return whether taken.
 
-        Idle or holding: plan and start the move to it (refused by the pre-flight as any
-        plan). Moving or paused: stop on the path; the move to the goal starts at rest (a later
-        goal replaces it, counted). At most one goal per goal_interval.
+        Idle or holding: begin planning the move to it, a step per tick (refused by the
+        pre-flight as any plan). Moving or paused: stop on the path; the move to the goal is
+        planned at rest (a later goal replaces it, counted). At most one goal per
+        goal_interval (model/goal_intake.py).
         """
-        v = self._pending_goal
+        v = self.goals.take(now_ns)
         if v is None:
             return False
-        # A clock jumping back (sim time restarted) must not hold goals for the jump's length.
-        due = self._next_goal_ns
-        if due is not None and now_ns < due and due - now_ns <= self._goal_interval_ns:
-            return False
-        self._pending_goal = None
-        self._next_goal_ns = now_ns + self._goal_interval_ns
-        self.goals_taken += 1
         if self.state in (MOVING, PAUSED):
-            if self._queued_goal is not None:
-                self.superseded_goals += 1
-            self._queued_goal = v
+            self.goals.queue(v)
             self._scale_to(0.0, 'goal')
             return True
         self._begin_goal(v)
@@ -501,9 +476,10 @@ class TrajectoryNode(NodeBase, Node):
         """
         now = self.clock_ns()
         self._ticks(now)
-        if self._pending_goal is not None:
+        goals = self.goals
+        if goals.pending is not None:
             self.plan_pending_goal(now)
-        if self._planning is not None:
+        if goals.planning is not None:
             self.plan_step()
         if self.after_tick is not None:
             self.after_tick()
@@ -544,8 +520,8 @@ class TrajectoryNode(NodeBase, Node):
             self.state = PAUSED
             return
         self._finish(v)
-        if why == 'goal' and self._queued_goal is not None:
-            goal, self._queued_goal = self._queued_goal, None
+        goal = self.goals.pop_queued() if why == 'goal' else None
+        if goal is not None:
             self._last_v = v
             self._begin_goal(goal)
 
@@ -588,8 +564,9 @@ class TrajectoryNode(NodeBase, Node):
                   'duration': plan.duration if plan else 0.0, 'time_scale': self._path.rate,
                   'skipped_ticks': self.skipped_ticks,
                   'scaling_fallbacks': self.scaling_fallbacks,
-                  'goals_taken': self.goals_taken, 'superseded_goals': self.superseded_goals,
-                  'superseded_plans': self.superseded_plans, 'planning': self.planning,
+                  'goals_taken': self.goals.goals_taken,
+                  'superseded_goals': self.goals.superseded_goals,
+                  'superseded_plans': self.goals.superseded_plans, 'planning': self.planning,
                   'first_stamp_ns': self.first_stamp_ns or 0,
                   'start_wait_timeouts': self.start_wait_timeouts}
         return [pre, status(f'{name}: state', OK, self.state, values), self.fault_report()]

@@ -158,7 +158,7 @@ def test_a_flood_of_refused_direction_goals_logs_once_per_kind(ros_context):
             while node.plan_step():  # the ticks' planning steps, up to the refusal
                 pass
         assert node.rejected_goals == {'frame': 500} and node.published == 0
-        assert node.goals_taken == 20 and node.superseded_goals == 0
+        assert node.goals.goals_taken == 20 and node.goals.superseded_goals == 0
         assert node.preflight_error and 'beyond the limit' in node.preflight_error
         assert [line[0] for line in logger.lines] == ['error', 'error']
         assert 'tool_direction_goal refused' in logger.lines[0][1]

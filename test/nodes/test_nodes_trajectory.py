@@ -187,15 +187,15 @@ def test_a_burst_of_goals_plans_once_and_ends_at_the_last_goal(ros_context, spin
     goals = _burst(1000)
     for v in goals:  # between two spins: as the executor hands over a burst
         h.node.tool_direction_goal_callback(_goal_message(v))
-    assert h.node.state == state and planned == [] and h.node.goals_taken == 0
-    assert h.node.superseded_goals == len(goals) - 1
+    assert h.node.state == state and planned == [] and h.node.goals.goals_taken == 0
+    assert h.node.goals.superseded_goals == len(goals) - 1
     # While moving the plan stops on the path first; then the one move to the last goal.
     assert spin(h.executor, lambda: len(planned) == 1 and h.node.state == HOLDING, 15.0)
-    assert h.node.goals_taken == 1 and h.node.rejected_goals == {}
+    assert h.node.goals.goals_taken == 1 and h.node.rejected_goals == {}
     assert np.allclose(planned[0], goals[-1], atol=1e-12)
     assert spin(h.executor, lambda: np.allclose(h.directions()[-1], goals[-1], atol=1e-9), 2.0)
     spin(h.executor, lambda: False, 0.05)
-    assert len(planned) == 1 and h.node.goals_taken == 1
+    assert len(planned) == 1 and h.node.goals.goals_taken == 1
 
 
 def test_goals_over_the_topic_end_at_the_last_one(ros_context, spin):
@@ -209,8 +209,8 @@ def test_goals_over_the_topic_end_at_the_last_one(ros_context, spin):
     assert spin(h.executor, lambda: h.node.state == HOLDING and len(h.setpoints) > 0
                 and np.allclose(h.directions()[-1], last, atol=1e-9), 15.0)
     # Every goal received was taken or superseded; only taken ones were planned.
-    assert len(planned) <= h.node.goals_taken <= len(goals)
-    assert h.node.goals_taken + h.node.superseded_goals <= len(goals)
+    assert len(planned) <= h.node.goals.goals_taken <= len(goals)
+    assert h.node.goals.goals_taken + h.node.goals.superseded_goals <= len(goals)
     assert np.allclose(planned[-1], last, atol=1e-12)
 
 
@@ -229,16 +229,17 @@ def test_goals_are_taken_at_most_once_per_goal_interval(ros_context):
         node.tool_direction_goal_callback(_goal_message(b))
         assert not node.plan_pending_goal(t0 + 19_999_999)  # inside the interval: kept
         assert node.plan_pending_goal(t0 + 20_000_000)  # moving: queued behind a stop
-        assert _near([node._queued_goal], [b]) and len(planned) == 1
+        assert _near([node.goals.queued], [b]) and len(planned) == 1
         node.tool_direction_goal_callback(_goal_message(c))
         # The node clock jumped back (beyond the interval): the goal is not held for the jump.
         assert node.plan_pending_goal(t0 - 10 ** 9)
-        assert _near([node._queued_goal], [c]) and node.superseded_goals == 1  # b, never planned
+        # b, never planned:
+        assert _near([node.goals.queued], [c]) and node.goals.superseded_goals == 1
         # ~/stop drops what is not yet planned: a kept and a queued goal.
         node.tool_direction_goal_callback(_goal_message(d))
         node.stop_callback(Trigger.Request(), Trigger.Response())
-        assert node._pending_goal is None and node._queued_goal is None
-        assert node.superseded_goals == 3 and node.goals_taken == 3
+        assert node.goals.pending is None and node.goals.queued is None
+        assert node.goals.superseded_goals == 3 and node.goals.goals_taken == 3
     finally:
         node.destroy_node()
 
@@ -338,16 +339,16 @@ def test_a_newer_goal_or_a_stop_ends_a_planning_not_yet_done(ros_context):
         assert node.plan_pending_goal(t0) and node.plan_step()  # built, not yet checked
         node.tool_direction_goal_callback(_goal_message(b))
         assert node.plan_pending_goal(t0 + 20_000_000)  # a's planning yields to b
-        assert node.superseded_plans == 1 and node.planning and node.state == HOLDING
+        assert node.goals.superseded_plans == 1 and node.planning and node.state == HOLDING
         _plan_through(node)
         assert _near(planned, [a, b]) and node.state == MOVING
-        assert node.goals_taken == 2 and node.superseded_goals == 0
+        assert node.goals.goals_taken == 2 and node.goals.superseded_goals == 0
         # A stop while a goal is being planned: the planning ends, nothing moves.
         node._finish(node._current_direction())
         node.tool_direction_goal_callback(_goal_message(a))
         assert node.plan_pending_goal(t0 + 40_000_000) and node.plan_step()
         node.stop_callback(Trigger.Request(), Trigger.Response())
-        assert not node.planning and node.superseded_plans == 2 and node.state == HOLDING
+        assert not node.planning and node.goals.superseded_plans == 2 and node.state == HOLDING
         assert not node.plan_step()
     finally:
         node.destroy_node()
