@@ -39,6 +39,7 @@ from ..interface import (
     JOINT_COMMANDS, JOINT_STATES, stamp_pair_nanoseconds, TOOL_SETPOINT, TORQUE_COMMANDS)
 from .runtime import COMMAND_QOS, make_executor, spin_nodes
 from .motor_node import MotorNode
+from .node_base import node_clock_ns
 from .parameters import NodeParameters, Spec
 from .realtime import RealtimeOptions, RealtimeRefused
 from .trajectory_node import TrajectoryNode
@@ -113,7 +114,7 @@ class SummaryNode(Node):
                                  100)
 
     def _now_ns(self) -> int:
-        return self.get_clock().now().nanoseconds
+        return node_clock_ns(self)  # per message of the chain: the cheap read
 
     def tool_setpoint_callback(self, data: bytes) -> None:
         """Count set-points; note the time span of the run."""
@@ -384,11 +385,10 @@ def main(args: Optional[Sequence[str]] = None) -> int:
             return launch_args.refuse('wrist_bringup', str(exc))
         node = suite.summary_node
         duration = node.params.duration
-        clock = node.get_clock()
-        start = clock.now().nanoseconds
+        start = node_clock_ns(node)
 
         def done() -> bool:
-            return duration > 0.0 and (clock.now().nanoseconds - start) * 1e-9 >= duration
+            return duration > 0.0 and (node_clock_ns(node) - start) * 1e-9 >= duration
         ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
         try:
             spin_nodes(suite.nodes, context, make_executor(context, node.params.executor),

@@ -48,18 +48,7 @@ class NodeBase:
 
     def clock_ns(self) -> int:
         """Return the node clock [ns] (use_sim_time aware): get_clock().now().nanoseconds."""
-        # Every step of the chain reads it per message. A node clock is ROS time: while no
-        # override is set (use_sim_time false) rcl reads the system clock, CLOCK_REALTIME,
-        # as time.time_ns() does through the vDSO: 0.5 us against 1.8 for the rcl read,
-        # whose time point is a new pybind object (against 4.3 for rclpy's Time).
-        # A clock of another type (a node's clock replaced by a steady one) has no override
-        # for rcl to query (RCLError) and is read through rcl.
-        clock = self.get_clock()
-        handle = clock.handle
-        if clock.clock_type != ClockType.ROS_TIME or handle.get_ros_time_override_is_enabled():
-            with handle:
-                return handle.get_now().nanoseconds
-        return _time_ns()
+        return node_clock_ns(self)
 
     def clock_seconds(self) -> float:
         """Return the node clock [s] (use_sim_time aware)."""
@@ -95,3 +84,19 @@ class NodeBase:
         """
         monitor.reject(reason)
         self.log_throttle.error(monitor.name, f'{what} refused: {reason}')
+
+
+def node_clock_ns(node: Any) -> int:
+    """Return an rclpy node's clock [ns] as get_clock().now().nanoseconds, cheaply."""
+    # Every step of the chain reads it per message. A node clock is ROS time: while no
+    # override is set (use_sim_time false) rcl reads the system clock, CLOCK_REALTIME,
+    # as time.time_ns() does through the vDSO: 0.5 us against 1.8 for the rcl read,
+    # whose time point is a new pybind object (against 4.3 for rclpy's Time).
+    # A clock of another type (a node's clock replaced by a steady one) has no override
+    # for rcl to query (RCLError) and is read through rcl.
+    clock = node.get_clock()
+    handle = clock.handle
+    if clock.clock_type != ClockType.ROS_TIME or handle.get_ros_time_override_is_enabled():
+        with handle:
+            return handle.get_now().nanoseconds
+    return _time_ns()

@@ -47,20 +47,25 @@ def settle_gc() -> None:
     gc.freeze()
 
 
+CHECK_PERIOD = 0.01  # [s] between two looks of spin_nodes at the context and until()
+
+
 def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
                until: Optional[Callable[[], bool]] = None, handle_signals: bool = True,
                realtime: Optional[RealtimeOptions] = None, timeout: Optional[float] = None
                ) -> bool:
     """Spin `nodes` with spin_once until SIGINT/SIGTERM, context shutdown or until().
 
-    Return whether a signal ended it. timeout: of each spin_once [s] (default the real-time
-    set-up's: short, or zero with busy polling).
+    The context and until() are looked at every CHECK_PERIOD s (a signal at once); a context
+    shut down in between ends the loop too. Return whether a signal ended it. timeout: of each
+    spin_once [s] (default the real-time set-up's: short, or zero with busy polling).
 
     EventsExecutor.spin() runs no callbacks in this build and ignores SIGTERM, so the loop is
     ours: spin_once with a short timeout (zero with realtime.busy_poll), and our own signal
     handlers set a flag. realtime: CPU affinity and helper threads (nodes/realtime.py).
     """
     executor = executor or make_executor(context)
+    from rclpy.executors import ExternalShutdownException
     nodes = list(nodes)
     for node in nodes:
         executor.add_node(node)
@@ -73,15 +78,29 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
     setup = RealtimeSetup(realtime or RealtimeOptions())
     setup.start(time.monotonic())
     timeout = setup.timeout if timeout is None else timeout
-    spin_once = executor.spin_once
+    spin_once, monotonic = executor.spin_once, time.monotonic
     tick = setup.tick if setup.options.helper_priority else None  # else nothing to do
+    check_at = 0.0
     try:
-        while not stop.is_set() and context.ok():
-            if until is not None and until():
-                break
-            spin_once(timeout_sec=timeout)
+        while not stop.is_set():
+            # The context and until() every CHECK_PERIOD, not after every callback: read per
+            # callback (a node clock's rclpy Time, rcl's context lock) they took ~15 % of
+            # wrist_bringup's main thread in the demo (py-spy).
+            now = monotonic()
+            if now >= check_at:
+                check_at = now + CHECK_PERIOD
+                if not context.ok() or (until is not None and until()):
+                    break
+            try:
+                spin_once(timeout_sec=timeout)
+            except ExternalShutdownException:
+                break  # the context went down since the last look
+            except Exception:
+                if context.ok():
+                    raise
+                break  # the single-threaded executor's RCLError of a context shut down
             if tick is not None:
-                tick(time.monotonic())
+                tick(monotonic())
     finally:
         setup.stop()
         for node in nodes:
