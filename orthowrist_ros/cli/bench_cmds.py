@@ -242,7 +242,8 @@ def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
     p.add_argument('--record', action='store_true', help='also run the recorder')
     p.add_argument('--recorder-thread', action='store_true',
                    help='one process: spin the recorder on an executor of its own in a '
-                        "thread instead of the pipeline's executor (as wrist_bringup does)")
+                        "thread instead of the pipeline's executor (wrist_bringup spins it on "
+                        "the pipeline's, its bag writer in a thread of its own)")
     p.add_argument('--recorder-process', action='store_true',
                    help='one process: run recorder_node as a process of its own (on the CPUs '
                         'that --cpus leaves free)')

@@ -249,30 +249,6 @@ def _at_tilt(tilt: float, azimuth: float):
             -math.cos(tilt))
 
 
-def test_a_goal_whose_move_leaves_the_cone_is_refused_though_both_ends_are_inside(ros_context):
-    # Two ends just inside a 50 deg cone: the actuator-space move between them bulges out by
-    # ~0.1 deg. point_to_point no longer samples the path for the node (check_path=False);
-    # the pre-flight does, at the node's rate, and must refuse it.
-    max_tilt = math.radians(50.0)
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none'), Parameter('workspace.max_tilt', value=max_tilt)])
-    try:
-        start, goal = _at_tilt(max_tilt - 2e-4, 3.665), _at_tilt(max_tilt - 2e-4, 3.403)
-        node._finish(start)
-        node._last_v = start
-        ok, message = node.go_to(goal)
-        assert not ok and 'direction' in message and 'refused before any motion' in message
-        assert node.state == HOLDING and node.preflight_error == message
-        # Both ends further inside: the same move is fine.
-        inside = _at_tilt(max_tilt - 0.01, 3.665)
-        node._finish(inside)
-        node._last_v = inside
-        ok, message = node.go_to(_at_tilt(max_tilt - 0.01, 3.403))
-        assert ok, message
-    finally:
-        node.destroy_node()
-
-
 def test_the_preflight_limits_follow_a_changed_wrist_parameter(ros_context):
     node = TrajectoryNode(context=ros_context, parameter_overrides=[
         Parameter('trajectory', value='none')])
@@ -294,6 +270,7 @@ def test_the_preflight_limits_follow_a_changed_wrist_parameter(ros_context):
 
 
 def _holding_at(node, v):
+    # Holding at direction v, as after a plan that ended there.
     node._finish(v)
     node._last_v = v
 
@@ -373,12 +350,13 @@ def test_a_goal_leaving_the_cone_is_refused_by_a_later_step_and_nothing_moves(ro
         node.destroy_node()
 
 
-@pytest.mark.parametrize('rate', [1.0, 10.0])
+@pytest.mark.parametrize('rate', [1.0, 10.0, 1000.0])
 def test_a_move_leaving_the_cone_is_refused_at_a_slow_rate_too(ros_context, rate):
-    # The pre-flight samples a plan at the node's rate: at 10 Hz the 0.18 s move bulging out
-    # of the cone gets three samples, all inside, and set-points on the tick grid may still be
-    # out. point_to_point's own 1 kHz check of the path must stay where the pre-flight is the
-    # coarser (as before 9731b98): for a goal and for the approach of a start.
+    # Two ends just inside a 50 deg cone: the actuator-space move between them bulges out by
+    # ~0.1 deg. At 1 kHz the pre-flight finds it (point_to_point no longer samples the path
+    # for the node). It samples at the node's rate, though: at 10 Hz the 0.18 s move gets
+    # three samples, all inside, and set-points on the tick grid may still be out, so
+    # point_to_point's own 1 kHz check stays below 1 kHz: for a goal and a start's approach.
     max_tilt = math.radians(50.0)
     start, goal = _at_tilt(max_tilt - 2e-4, 3.665), _at_tilt(max_tilt - 2e-4, 3.403)
     node = TrajectoryNode(context=ros_context, parameter_overrides=[
@@ -386,8 +364,7 @@ def test_a_move_leaving_the_cone_is_refused_at_a_slow_rate_too(ros_context, rate
         Parameter('workspace.max_tilt', value=max_tilt),
         Parameter('waypoints', value=list(goal) + [0.0, 0.0, -1.0])])
     try:
-        node._finish(start)
-        node._last_v = start
+        _holding_at(node, start)
         ok, message = node.go_to(goal)
         assert not ok and 'direction' in message and 'refused before any motion' in message
         assert node.state == HOLDING
@@ -395,8 +372,7 @@ def test_a_move_leaving_the_cone_is_refused_at_a_slow_rate_too(ros_context, rate
         assert not ok and 'direction' in message and 'refused before any motion' in message
         assert node.state == HOLDING
         inside = _at_tilt(max_tilt - 0.01, 3.665)
-        node._finish(inside)
-        node._last_v = inside
+        _holding_at(node, inside)
         ok, message = node.go_to(_at_tilt(max_tilt - 0.01, 3.403))
         assert ok, message
     finally:
