@@ -303,9 +303,11 @@ class Suite:
         self.dynamics = DynamicsNode(**args('dynamics_node'))
         self.ik = IkNode(**args('ik_node'))
         self.nodes: List[Node] = [self.summary_node, self.motor, self.dynamics, self.ik]
+        self.visualization = None
         if params.visualization if visualization is None else visualization:
             from .visualization_node import VisualizationNode
-            self.nodes.append(VisualizationNode(**args('visualization_node')))
+            self.visualization = VisualizationNode(**args('visualization_node'))
+            self.nodes.append(self.visualization)
         self.recorder = None
         if record if record is not None else params.record:
             try:
@@ -324,6 +326,9 @@ class Suite:
         self.links: List[DirectLink] = []
         if self.chain == 'direct':
             self.links = chain_direct(self.trajectory, self.ik, self.dynamics, self.motor)
+            slack = self.links[0].slack if self.links else None
+            if slack is not None and self.visualization is not None:
+                slack.serve(self.visualization)  # its drawing just after a cycle
 
     def summary(self) -> dict:
         """Summary of the run so far."""

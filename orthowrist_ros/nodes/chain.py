@@ -315,6 +315,12 @@ class CycleSlack:
             _GC_HOLDERS.append(self)
             gc.disable()
 
+    def serve(self, node) -> None:
+        """Also run `node`'s slack-aware work in the slots (visualization_node's drawing)."""
+        if node not in self.steps:
+            self.steps.append(node)
+        node.cycle_slack = self  # cleared by detach, as the steps'
+
     def detach(self) -> None:
         """Give each publisher its timer's publication and CPython its collection back."""
         if self._gc_taken:

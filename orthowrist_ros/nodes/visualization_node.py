@@ -460,6 +460,9 @@ class MarkerBuilder:
 class VisualizationNode(Node):
     """Markers and tool pose of the measured joint states, the URDF on robot_description."""
 
+    cycle_slack = None  # the direct chain's chain.CycleSlack when composed with it (serve)
+    faults = 0  # drawings that raised in the slack (class default; per instance once set)
+
     def __init__(self, node_name: str = 'visualization_node', **kwargs) -> None:
         """Declare parameters, publish the URDF, subscribe joint_states, start the timer."""
         super().__init__(node_name, **kwargs)
@@ -523,7 +526,26 @@ class VisualizationNode(Node):
                 for i, tau in enumerate(effort)]
 
     def timer_callback(self) -> None:
-        """Publish the markers and the tool pose of the newest joint state, if any is new."""
+        """Publish the markers and the tool pose of the newest joint state, if any is new.
+
+        Composed with the direct chain (wrist_bringup), the drawing (~0.3 - 1 ms with a
+        reader) runs in the chain's slack, just after a cycle (chain.CycleSlack), not at
+        whatever phase the timer has against the ticks.
+        """
+        if self._latest is None or self._latest[0] == self._drawn_stamp:
+            return
+        slack = self.cycle_slack
+        if slack is not None:
+            slack.submit(self.draw, self._draw_fault)
+        else:
+            self.draw()
+
+    def _draw_fault(self, exc: Exception) -> None:
+        self.faults += 1
+        self._log.error('draw', f'drawing raised {type(exc).__name__}: {exc}')
+
+    def draw(self) -> None:
+        """Publish the markers and the tool pose of the newest joint state, if not drawn."""
         if self._latest is None or self._latest[0] == self._drawn_stamp:
             return
         stamp, q, effort = self._latest

@@ -143,8 +143,9 @@ def test_bringup_direct_publishes_the_steps_diagnostics_after_cycles(ros_context
         assert slack is not None and suite.trajectory.after_tick == slack.after_cycle
         assert all(hop.slack is slack for hop in suite.links)
         steps = {'trajectory_node', 'ik_node', 'dynamics_node', 'motor_node'}
-        assert spin(ex, lambda: steps <= seen, timeout=10.0), seen
-        assert slack.run >= 4 and slack._slot_timer is not None
+        # Some reports may run at once (no cycle for 50 ms on a loaded host): wait for slots.
+        assert spin(ex, lambda: steps <= seen and slack.run >= 4, timeout=10.0), seen
+        assert slack._slot_timer is not None
         # The slots are phase-locked to the ticks: a whole number of tick periods.
         tick = suite.trajectory._timer.timer_period_ns
         assert slack._slot_timer.timer_period_ns % tick == 0
@@ -291,3 +292,47 @@ def test_detach_runs_what_waits_whatever_the_phase():
     assert ran == [] and slack.missed_slots == 1
     slack.detach()
     assert ran == [1]
+
+
+def test_bringup_direct_draws_the_visualization_in_the_slack(ros_context, spin):
+    # wrist_bringup composes visualization_node with the direct chain: its timer hands the
+    # drawing to the chain's slack, which draws in a slot after a cycle; a drawing that
+    # raises goes to the node's fault count, not the executor. Unchained: drawn by its timer.
+    from rclpy.parameter import Parameter
+
+    from orthowrist_ros.nodes.bringup import Suite
+    from orthowrist_ros.nodes.chain import unchain
+    from orthowrist_ros.nodes.runtime import make_executor
+
+    suite = Suite(ros_context, {'trajectory_node': [Parameter('trajectory', value='two'),
+                                                    Parameter('autostart', value=True)]},
+                  record=False, chain='direct', summary=False, visualization=True)
+    viz = suite.visualization
+    ex = make_executor(ros_context)
+    for node in suite.nodes:
+        ex.add_node(node)
+    try:
+        slack = suite.links[0].slack
+        assert viz.cycle_slack is slack and viz in slack.steps
+        drawn_in_slots = []
+        draw = viz.draw
+        viz.draw = lambda: (drawn_in_slots.append(slack._last_cycle_ns), draw())
+        assert spin(ex, lambda: viz.published >= 5, timeout=10.0)
+        assert len(drawn_in_slots) >= 5 and None not in drawn_in_slots
+        # A drawing that raises: counted and logged, the chain goes on.
+        viz.draw = lambda: 1 / 0
+        published = suite.trajectory.published
+        viz._latest = (viz._latest[0][0] + 1, 0), viz._latest[1], viz._latest[2]
+        assert spin(ex, lambda: viz.faults >= 1, timeout=10.0)
+        assert spin(ex, lambda: suite.trajectory.published > published + 50, timeout=10.0)
+        viz.draw = draw
+        unchain(suite.links)
+        suite.links = []
+        assert viz.cycle_slack is None
+        before = viz.published
+        assert spin(ex, lambda: viz.published > before, timeout=10.0)  # by its own timer
+    finally:
+        for node in suite.nodes:
+            ex.remove_node(node)
+        suite.destroy()
+        ex.shutdown(timeout_sec=0.5)
