@@ -314,11 +314,20 @@ def test_bringup_direct_draws_the_visualization_in_the_slack(ros_context, spin):
     try:
         slack = suite.links[0].slack
         assert viz.cycle_slack is slack and viz in slack.steps
-        drawn_in_slots = []
+        in_slack, at_once = [], []
         draw = viz.draw
-        viz.draw = lambda: (drawn_in_slots.append(slack._last_cycle_ns), draw())
-        assert spin(ex, lambda: viz.published >= 5, timeout=10.0)
-        assert len(drawn_in_slots) >= 5 and None not in drawn_in_slots
+
+        def counted():
+            draw()
+        viz.draw = counted
+        call, run_at_once = slack._call, slack._run_at_once
+        # Every job the slack runs goes through _call: in a slot, or at once (before the first
+        # cycle, the motor's holding states drawn).
+        slack._call = lambda job, on_fault: (in_slack.append(job), call(job, on_fault))
+        slack._run_at_once = lambda job, on_fault: (at_once.append(job),
+                                                    run_at_once(job, on_fault))
+        assert spin(ex, lambda: in_slack.count(counted) - at_once.count(counted) >= 5,
+                    timeout=10.0)
         # A drawing that raises: counted and logged, the chain goes on.
         viz.draw = lambda: 1 / 0
         published = suite.trajectory.published
