@@ -63,6 +63,8 @@ def main(argv) -> None:
             print(f'{name:16s} {cpu.us_per_call(name):6.1f} us per call ({calls} calls, '
                   f'{cpu.timed[name]} timed)')
         traj_calls = cpu.calls['trajectory_node']
+        print(f"the tick timed whole: {cpu.whole_us_per_call('trajectory_node'):.1f} us "
+              f"({cpu.whole['trajectory_node']} ticks)")
         print(f'chained cycle: {sum(cpu.cpu_ns.values()) / max(traj_calls, 1) * 1e-3:.1f} us '
               f'of CPU per tick')
         suite.destroy()

@@ -9,6 +9,7 @@ step's CPU is estimated as its timed calls' mean times its calls: unbiased, and 
 that no periodic work (a 1 Hz report, a collection every N cycles) aliases with the sampling.
 """
 
+import math
 import os
 import random
 import threading
@@ -31,8 +32,11 @@ class CallbackCpu:
     `draw` (a seeded random.Random(...).random for a reproducible run); the calls it makes are
     timed with it (each thread's calls nest on their own). `cpu_ns` is the estimated CPU of
     all calls, `calls` counts all of them, `timed` those timed, `max_ns` the longest timed
-    call (a sample's: a rare long call may go untimed). `rewrap()` picks up entities created
-    later (the recorder subscribes as it discovers).
+    call (a sample's: a rare long call may go untimed). Another `sample` of the outermost
+    calls is timed whole (`whole_ns`, `whole`: one clock pair, the calls inside untimed), so
+    that the direct chain's cycle is measured without the clock reads of the steps inside
+    it (~4 us a chained step, warm: each step's own time holds its callees' clock reads).
+    `rewrap()` picks up entities created later (the recorder subscribes as it discovers).
     """
 
     def __init__(self, nodes: Sequence, links: Sequence = (), sample: float = SAMPLE,
@@ -53,6 +57,9 @@ class CallbackCpu:
         self.calls: Dict[str, int] = {n: 0 for n in names}
         self.timed: Dict[str, int] = {n: 0 for n in names}
         self.max_ns: Dict[str, int] = {n: 0 for n in names}
+        # Outermost calls timed whole (their chained steps inside, untimed): one clock pair.
+        self.whole_ns: Dict[str, int] = {n: 0 for n in names}
+        self.whole: Dict[str, int] = {n: 0 for n in names}
         # Per thread (the bench may spin the recorder on its own thread): [time of wrapped
         # callbacks called by the running one [ns], whether the running outermost call is
         # timed (None outside any)]. Shared, another thread's call nested in the running one
@@ -62,7 +69,7 @@ class CallbackCpu:
             hop.callback = self._wrap(hop.consumer.get_name(), hop.callback)
         for slack in {hop.slack for hop in links} - {None}:
             # Every slot timer (the first is made at the first cycle, after this) calls it.
-            for table in (self.timed_ns, self.calls, self.timed, self.max_ns):
+            for table in self._tables():
                 table.setdefault(SLACK, 0)
             slack.slot_callback = self._wrap(SLACK, slack.slot)
         self.rewrap()
@@ -77,6 +84,18 @@ class CallbackCpu:
         """Mean thread CPU [us] of one call of `name`'s callbacks (0 when none was timed)."""
         timed = self.timed[name]
         return 1e-3 * self.timed_ns[name] / timed if timed else 0.0
+
+    def whole_us_per_call(self, name: str) -> float:
+        """Mean thread CPU [us] of an outermost call of `name`'s, with what it chains (NaN: none).
+
+        Timed with one clock pair and nothing nested timed: the direct chain's whole cycle as
+        the trajectory tick's, free of the per-step accounting's own cost inside it.
+        """
+        whole = self.whole[name]
+        return 1e-3 * self.whole_ns[name] / whole if whole else math.nan
+
+    def _tables(self):
+        return (self.timed_ns, self.calls, self.timed, self.max_ns, self.whole_ns, self.whole)
 
     def rewrap(self) -> None:
         """Wrap every entity callback not wrapped yet.
@@ -95,13 +114,16 @@ class CallbackCpu:
 
     def reset(self) -> None:
         """Start the accounting window now."""
-        for table in (self.timed_ns, self.calls, self.timed, self.max_ns):
+        for table in self._tables():
             for name in table:
                 table[name] = 0
 
     def _wrap(self, name: str, callback: Callable) -> Callable:
         timed_ns, calls, timed_calls, max_ns = self.timed_ns, self.calls, self.timed, self.max_ns
+        whole_ns, whole_calls = self.whole_ns, self.whole
         clock, threads, draw, sample = self._clock, self._threads, self._draw, self.sample
+        # Draws in [sample, 2 sample) time an outermost call whole instead (none at 1.0).
+        whole_band = sample if sample >= 1.0 else min(1.0, 2.0 * sample)
 
         # A call is counted as it ends, timed or not: one that a reset() (another thread's)
         # overtakes is the window's, whole, never timed in it without being one of its calls.
@@ -112,9 +134,20 @@ class CallbackCpu:
                 state = threads.state = [0, None]
             on = state[1]
             if on is None:  # outermost: drawn
-                on = sample >= 1.0 or draw() < sample
+                u = 0.0 if sample >= 1.0 else draw()
+                on = u < sample
                 if not on:
                     state[1] = False
+                    if u < whole_band:  # timed whole: one clock pair, nothing inside timed
+                        start = clock()
+                        try:
+                            return callback(*args)
+                        finally:
+                            spent = clock() - start
+                            state[1] = None
+                            calls[name] += 1
+                            whole_ns[name] += spent
+                            whole_calls[name] += 1
                     try:
                         return callback(*args)
                     finally:

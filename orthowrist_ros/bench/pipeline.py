@@ -341,7 +341,9 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
         per_node = {name: {'cpu_s': s, 'cpu_percent': 100.0 * s / wall,
                            'us_per_call': (1e6 * s / calls[name] if calls[name] else 0.0),
                            'calls': calls[name], 'timed_calls': cpu.timed[name],
-                           'max_call_ms': cpu.max_ns[name] * 1e-6}
+                           'max_call_ms': cpu.max_ns[name] * 1e-6,
+                           'whole_us_per_call': cpu.whole_us_per_call(name),
+                           'whole_calls': cpu.whole[name]}
                     for name, s in callbacks.items()}
         probe_s = probe.cpu_ns * 1e-9
         per_node['bench_probe'] = {'cpu_s': probe_s, 'cpu_percent': 100.0 * probe_s / wall}
@@ -397,7 +399,8 @@ def _cpu_without_readers(ex, probe, cpu: CallbackCpu, seconds: float, setup) -> 
     steps = {name: cpu.us_per_call(name) for name in cpu.calls}
     return {'wall_s': wall, 'process_cpu_percent': 100.0 * proc / wall,
             'main_thread_cpu_percent': 100.0 * thread / wall, 'us_per_call': steps,
-            'cycle_us': sum(steps.get(n, 0.0) for n in STEPS)}
+            'cycle_us': sum(steps.get(n, 0.0) for n in STEPS),
+            'tick_whole_us': cpu.whole_us_per_call('trajectory_node')}
 
 
 def _run_floor(context, rate_hz, duration_s, executor, setup, make_executor,
@@ -461,14 +464,19 @@ def cycle_figures(r: dict) -> dict:
     """Return the chained cycle's cost of a single-process run: CPU net of the bench, per step.
 
     pipeline_cpu_percent: the process's CPU less the probe's callbacks (the bench's own
-    readers, not the pipeline's); cycle_us: the four steps' own CPU per set-point, summed.
+    readers, not the pipeline's); steps_sum_us: the four steps' own CPU per set-point, summed
+    (each holds the clock reads of the steps it chains); cycle_us: with the direct chain the
+    trajectory tick timed whole (the cycle, one clock pair: CallbackCpu.whole), else the sum.
     """
     cpu = r['cpu']
     nodes = cpu.get('nodes', {})
     probe = nodes.get('bench_probe', {}).get('cpu_percent', 0.0)
     steps = {n: nodes[n]['us_per_call'] for n in STEPS if nodes.get(n, {}).get('calls')}
+    total = sum(steps.values()) if len(steps) == len(STEPS) else math.nan
+    whole = nodes.get('trajectory_node', {}).get('whole_us_per_call', math.nan)
+    direct = r.get('chain') == 'direct' and whole == whole  # (NaN: none timed whole)
     return {'pipeline_cpu_percent': cpu.get('process_cpu_percent', math.nan) - probe,
-            'cycle_us': sum(steps.values()) if len(steps) == len(STEPS) else math.nan,
+            'cycle_us': whole if direct else total, 'steps_sum_us': total,
             'motor_us': steps.get('motor_node', math.nan), 'steps_us': steps}
 
 

@@ -6,6 +6,7 @@ and append it to `_SUITES`. The measuring code lives in orthowrist_ros.analysis.
 
 import argparse
 import json
+import math
 import os
 import sys
 from typing import Any, Callable, Dict, List
@@ -213,13 +214,15 @@ def _pipeline(args: argparse.Namespace) -> int:
         fig = cycle_figures(r)
         r['cycle'] = dict(fig, met=met, missed=missed)
         lines.append(f"  chained cycle: pipeline CPU {fig['pipeline_cpu_percent']:.1f} % (the "
-                     f"process less the probe), steps {fig['cycle_us']:.0f} us per cycle, "
-                     f"motor {fig['motor_us']:.0f} us; targets (one process, defaults, 1 kHz): "
+                     f"process less the probe), cycle {fig['cycle_us']:.0f} us (steps summed "
+                     f"{fig['steps_sum_us']:.0f}), motor {fig['motor_us']:.0f} us; targets (one "
+                     'process, defaults, 1 kHz): '
                      + ('all met' if all(met.values()) else f'missed {missed}'))
     if 'cpu_without_readers' in r:
         w = r['cpu_without_readers']
         lines.append(f"  without the probe's readers ({w['wall_s']:.0f} s after the window): "
-                     f"process CPU {w['process_cpu_percent']:.1f} %, steps "
+                     f"process CPU {w['process_cpu_percent']:.1f} %, the tick whole "
+                     f"{w.get('tick_whole_us', math.nan):.0f} us, steps "
                      f"{w['cycle_us']:.0f} us per cycle (" + ', '.join(
                          f'{k} {v:.1f}' for k, v in w['us_per_call'].items()
                          if k in ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node'))

@@ -5,6 +5,7 @@ know what each call cost. No ROS: the nodes, entities and links are stand-ins wi
 attributes CallbackCpu reads.
 """
 
+import math
 import random
 import threading
 
@@ -111,6 +112,38 @@ def test_sampled_steps_are_timed_with_their_cycle_and_estimated_without_bias():
     true_total = n * 500 + n // 10 * 5000
     assert cpu.cpu_ns['motor_node'] == pytest.approx(true_total, rel=0.1)
     assert cpu.max_ns['motor_node'] == 5500
+
+
+def test_another_sample_of_cycles_is_timed_whole_with_one_clock_pair():
+    # Draws in [sample, 2 sample) time the tick alone, with its chained steps inside it and
+    # none of them timed: the whole cycle, as one clock pair sees it.
+    clock = _Clock()
+    chain = _Chain(clock)
+    reads = []
+
+    def counting_clock():
+        reads.append(1)
+        return clock()
+    cpu = CallbackCpu([chain.traj, chain.ik, chain.motor], [chain.to_ik, chain.to_motor],
+                      clock=counting_clock, sample=0.125, draw=random.Random(3).random)
+    n = 20000
+    for _ in range(n):
+        chain.tick_timer.callback()
+    whole, timed = cpu.whole['trajectory_node'], cpu.timed['trajectory_node']
+    assert 0.1 * n < whole < 0.15 * n and 0.1 * n < timed < 0.15 * n
+    assert cpu.whole['ik_node'] == cpu.whole['motor_node'] == 0  # never outermost
+    assert len(reads) == 2 * whole + 2 * 3 * timed  # a pair a whole cycle, three a broken one
+    # The whole cycle: the three steps' work (the motor's slow tenth drawn as often as not).
+    assert cpu.whole_us_per_call('trajectory_node') == pytest.approx(1.5, rel=0.1)
+    assert math.isnan(cpu.whole_us_per_call('ik_node'))
+    other = _Chain(_Clock())
+    exact = other.accounted(sample=1.0)
+    for _ in range(10):
+        other.tick_timer.callback()
+    # Every call broken down: no whole band.
+    assert exact.timed['trajectory_node'] == 10 and exact.whole['trajectory_node'] == 0
+    cpu.reset()
+    assert cpu.whole['trajectory_node'] == cpu.whole_ns['trajectory_node'] == 0
 
 
 def test_an_exception_leaves_the_accounting_ready_for_the_next_cycle():

@@ -45,3 +45,20 @@ def test_a_run_without_process_cpu_misses_the_cpu_target():
     del r['cpu']['process_cpu_percent']
     met, why = bp.cycle_targets(r)
     assert not met['pipeline_cpu_percent'] and 'pipeline_cpu_percent nan' in why
+
+
+def test_the_direct_chain_is_judged_by_its_tick_timed_whole():
+    # The steps' own times each hold the clock reads of the steps they chain: with the direct
+    # chain the cycle is the trajectory tick timed whole (one clock pair), the sum reported.
+    r = _run(steps=(90.0, 60, 70, 55))  # 275 us summed
+    r['chain'] = 'direct'
+    r['cpu']['nodes']['trajectory_node']['whole_us_per_call'] = 240.0
+    fig = bp.cycle_figures(r)
+    assert fig['cycle_us'] == 240.0 and fig['steps_sum_us'] == 275.0
+    assert bp.cycle_targets(r)[0]['cycle_us']
+    # Over topics the tick holds its own step only: the sum; no whole figure: the sum too.
+    r['chain'] = 'topics'
+    assert bp.cycle_figures(r)['cycle_us'] == 275.0 and not bp.cycle_targets(r)[0]['cycle_us']
+    r['chain'] = 'direct'
+    r['cpu']['nodes']['trajectory_node']['whole_us_per_call'] = math.nan
+    assert bp.cycle_figures(r)['cycle_us'] == 275.0
