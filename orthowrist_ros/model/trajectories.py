@@ -112,7 +112,9 @@ class ToolTrajectory:
         WorkspaceError for a direction outside the cone; with `limits`, LimitError for an
         actuator rate, acceleration or inverse-dynamics torque (no external load) beyond them,
         naming the sample, its time and the value; ValueError, unsampled, for a plan of more
-        than MAX_CHECK_SAMPLES samples.
+        than MAX_CHECK_SAMPLES samples. The refusal names the plan's first failing sample (at
+        one sample: direction, rate, acceleration, torque, actuator_1 first), whatever the
+        samples' chunks.
         """
         for _ in self.check_steps(max_tilt, rate, limits, _CHECK_CHUNK):
             pass
@@ -145,6 +147,10 @@ class ToolTrajectory:
                 yield 'chunk'
             t = t_all[start:start + chunk]
             v, vd, vdd = self.sample(t)
+            # The plan's first failing sample whatever the chunk (a later stage looks only
+            # before the failures found so far; at one sample directions, rate, acceleration,
+            # torque in this order): (index in the chunk, the exception) or None.
+            failure = None
             try:
                 kin.check_directions(v, max_tilt, name=f'{self.name} direction', first=start)
             except kin.WorkspaceError as exc:
@@ -152,33 +158,38 @@ class ToolTrajectory:
                 where = ''
                 if i is not None and 0 <= i - start < t.size:
                     where = f'{self.describe_time(t[i - start])} (sample {i} of the plan)'
-                raise kin.WorkspaceError(f'{exc}{where}; refused before any motion') from None
-            if limits is None:
-                continue
-            yield 'directions'
-            with np.errstate(all='ignore'):
-                q, qd, qdd = kin.ik_motion(v, vd, vdd)
-            self._check_bound(t, start, 'rate', 'rad/s', qd[:, :2], limits.max_rate)
-            self._check_bound(t, start, 'acceleration', 'rad/s^2', qdd[:, :2],
-                              limits.max_acceleration)
-            if not dynamics:
-                continue
-            yield 'kinematics'
-            from .dynamics import inverse_dynamics_joints
-            with np.errstate(all='ignore'):
-                tau = inverse_dynamics_joints(limits.model, q, qd, qdd)
-            self._check_bound(t, start, 'torque (inverse dynamics, no load)', 'N m', tau,
-                              limits.max_torque)
+                failure = (i - start if where else 0,
+                           kin.WorkspaceError(f'{exc}{where}; refused before any motion'))
+            if limits is not None and (failure is None or failure[0] > 0):
+                yield 'directions'
+                with np.errstate(all='ignore'):
+                    q, qd, qdd = kin.ik_motion(v, vd, vdd)
+                failure = self._bound_failure(t, start, 'rate', 'rad/s', qd[:, :2],
+                                              limits.max_rate, failure)
+                failure = self._bound_failure(t, start, 'acceleration', 'rad/s^2', qdd[:, :2],
+                                              limits.max_acceleration, failure)
+                if dynamics and (failure is None or failure[0] > 0):
+                    yield 'kinematics'
+                    from .dynamics import inverse_dynamics_joints
+                    with np.errstate(all='ignore'):
+                        tau = inverse_dynamics_joints(limits.model, q, qd, qdd)
+                    failure = self._bound_failure(t, start, 'torque (inverse dynamics, no load)',
+                                                  'N m', tau, limits.max_torque, failure)
+            if failure is not None:
+                raise failure[1]
 
-    def _check_bound(self, t: np.ndarray, start: int, what: str, unit: str,
-                     values: np.ndarray, bound: float) -> None:
-        bad = ~(np.abs(values) <= bound)  # NaN counts as beyond
-        if bad.any():
-            i, j = np.argwhere(bad)[0]
-            raise LimitError(
-                f'{self.name}: actuator_{j + 1} {what} {values[i, j]:.6g} {unit} beyond the '
-                f'limit {bound:.6g} {unit} at sample {start + i}{self.describe_time(t[i])}'
-                f'; refused before any motion')
+    def _bound_failure(self, t: np.ndarray, start: int, what: str, unit: str,
+                       values: np.ndarray, bound: float, failure):
+        # The first sample of the chunk beyond `bound` before failure's (or failure).
+        end = t.size if failure is None else failure[0]
+        bad = ~(np.abs(values[:end]) <= bound)  # NaN counts as beyond
+        if not bad.any():
+            return failure
+        i, j = np.argwhere(bad)[0]
+        return i, LimitError(
+            f'{self.name}: actuator_{j + 1} {what} {values[i, j]:.6g} {unit} beyond the '
+            f'limit {bound:.6g} {unit} at sample {start + i}{self.describe_time(t[i])}'
+            f'; refused before any motion')
 
     def describe_time(self, t: float) -> str:
         """Extra words naming where time t [s] lies (overridden by path trajectories)."""

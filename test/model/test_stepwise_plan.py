@@ -98,8 +98,12 @@ def test_the_refusing_chunk_is_the_one_holding_the_sample():
         assert not plan.step() and plan.stage == 'directions'
         assert not plan.step() and plan.stage == 'kinematics'
         assert not plan.step() and plan.stage == 'chunk'
+    # Its steps: the sampling, then (the samples before it might fail a later check) the IK
+    # and the inverse dynamics of those; the refusal comes before any step of the next chunk.
     with pytest.raises(kin.WorkspaceError, match=f'sample {sample} of the plan'):
-        plan.step()  # its sampling step
+        for _ in range(3):
+            assert not plan.step() and plan.stage in ('directions', 'kinematics')
+    assert plan.steps == 1 + 3 * (sample // chunk) + (1 if sample % chunk == 0 else 3)
 
 
 def test_a_build_that_raises_refuses_at_the_first_step():
@@ -123,3 +127,123 @@ def test_a_chunk_that_is_not_a_positive_count_is_refused(chunk):
     with pytest.raises(ValueError, match='chunk must be a positive number'):
         for _ in _move(*INSIDE).check_steps(MAX_TILT, RATE, None, chunk):
             pass
+
+
+_RAMP = tr.RampLimits(5.0, 250.0)
+_WIDE = math.radians(89.0)
+
+
+def _plan(kind):
+    # Each plan type the node pre-flights: Traj I / II (with a start's approach: Sequence_),
+    # the waypoints (a Sequence_ of moves) and a goal's JointMove.
+    if kind == 'two':
+        return tr.traj_two(0.15, math.radians(45.0), 1.0, 1.0, _RAMP)
+    if kind == 'one':
+        return tr.traj_one(0.15, 1.0, 'intended', _RAMP, max_tilt=_WIDE)
+    if kind == 'waypoints':
+        return tr.waypoints([(0.0, 0.0, -1.0), _at(0.5, 0.0), _at(0.5, 1.6), (0.0, 0.0, -1.0)],
+                            tr.JointLimits(), _WIDE)
+    if kind == 'move':
+        return tr.point_to_point(_at(0.1, 0.0), _at(0.7, 2.0), tr.JointLimits(), _WIDE,
+                                 check_path=False)
+    main = _plan(kind.split('+')[0])
+    approach = tr.point_to_point(_at(0.2, 1.0), main.sample_point(0.0)[0], tr.JointLimits(),
+                                 _WIDE, check_path=False)
+    return tr.Sequence_([approach, main], name=main.name)
+
+
+def _first_failure(plan, max_tilt, rate, limits):
+    # The second method: the whole plan at once, every check on every sample; the first
+    # failing (sample, check, actuator), checks in the order directions, rate, acceleration,
+    # torque at one sample. None: it passes.
+    from orthowrist_ros.model.dynamics import inverse_dynamics_joints
+    import numpy as np
+    n = max(2, int(math.ceil(plan.duration * rate)) + 1)
+    v, vd, vdd = plan.sample(np.linspace(0.0, plan.duration, n))
+    found = []
+    try:
+        kin.check_directions(v, max_tilt)
+    except kin.WorkspaceError as exc:
+        found.append((int(str(exc).split('sample ')[1].split()[0]), 0, 0))
+    with np.errstate(all='ignore'):
+        q, qd, qdd = kin.ik_motion(v, vd, vdd)
+        tau = inverse_dynamics_joints(limits.model, q, qd, qdd)
+    for stage, (values, bound) in enumerate(((qd[:, :2], limits.max_rate),
+                                             (qdd[:, :2], limits.max_acceleration),
+                                             (tau, limits.max_torque)), 1):
+        bad = np.argwhere(~(np.abs(values) <= bound))
+        if bad.size:
+            found.append((int(bad[0][0]), stage, int(bad[0][1])))
+    return min(found) if found else None
+
+
+def _names(message, failure):
+    # Whether a refusal's words name that failure: its sample, check and actuator.
+    sample, stage, actuator = failure
+    if stage == 0:
+        return f'(sample {sample} of the plan)' in message and 'direction' in message
+    what = ('rate', 'acceleration', 'torque')[stage - 1]
+    return f'actuator_{actuator + 1} {what} ' in message and f'at sample {sample} (' in message
+
+
+@settings(max_examples=60, deadline=None)
+@given(kind=st.sampled_from(['two', 'one', 'waypoints', 'move', 'two+approach',
+                             'one+approach']),
+       rate=st.sampled_from([250.0, 1000.0, 2500.0]),
+       tilt=st.floats(0.85, 1.1), fractions=st.tuples(*[st.floats(0.3, 1.3)] * 3),
+       chunk=st.one_of(st.integers(1, 12), st.integers(13, 5000)))
+def test_any_chunk_refuses_at_the_plans_first_failing_sample_as_check_does(
+        kind, rate, tilt, fractions, chunk):
+    # Limits below the plan's own peaks fail in several checks at different samples, often in
+    # different chunks: check() and every chunking name the plan's first failing sample
+    # (directions, then rate, acceleration, torque at one sample), not the first chunk's
+    # first failing check. A chunk of 128 named an acceleration at sample 2 where check()
+    # named a rate at sample 168 of the same move.
+    import numpy as np
+    plan = _plan(kind)
+    base = _limits()
+    n = max(2, int(math.ceil(plan.duration * rate)) + 1)
+    t = np.linspace(0.0, plan.duration, n)
+    v, vd, vdd = plan.sample(t)
+    q, qd, qdd = kin.ik_motion(v, vd, vdd)
+    from orthowrist_ros.model.dynamics import inverse_dynamics_joints
+    tau = inverse_dynamics_joints(base.model, q, qd, qdd)
+    max_tilt = min(float(np.arccos(-v[:, 2]).max()) * tilt, math.radians(89.9))
+    limits = tr.MotionLimits(float(np.abs(qd[:, :2]).max()) * fractions[0],
+                             float(np.abs(qdd[:, :2]).max()) * fractions[1],
+                             float(np.abs(tau).max()) * fractions[2], base.model)
+    want = _first_failure(plan, max_tilt, rate, limits)
+    if want is None:
+        plan.check(max_tilt, rate, limits)
+        steps = StepwisePlan(lambda: plan, max_tilt, rate, limits, chunk)
+        _steps(steps)
+        return
+    whole = _refusal(lambda: plan.check(max_tilt, rate, limits))
+    assert _names(whole[1], want), (whole, want)
+    steps = StepwisePlan(lambda: plan, max_tilt, rate, limits, chunk)
+    assert _refusal(lambda: _steps(steps)) == whole
+
+
+@pytest.mark.parametrize('chunk', [128, 7000, 19999, 20000, 20001, 50000])
+@pytest.mark.parametrize('fractions', [(1.3, 0.9, 1.3), (0.999, 0.6, 1.3), (1.3, 1.3, 0.9)])
+def test_a_plan_over_one_check_chunk_refuses_at_its_first_failing_sample(chunk, fractions):
+    # Traj II of 12 revolutions at 2500 Hz: ~33000 samples, two of check()'s own chunks.
+    import numpy as np
+    from orthowrist_ros.model.dynamics import inverse_dynamics_joints
+    plan = tr.traj_two(0.15, math.radians(45.0), 1.0, 12.0, _RAMP)
+    rate = 2500.0
+    n = max(2, int(math.ceil(plan.duration * rate)) + 1)
+    assert n > 20000
+    v, vd, vdd = plan.sample(np.linspace(0.0, plan.duration, n))
+    q, qd, qdd = kin.ik_motion(v, vd, vdd)
+    base = _limits()
+    tau = inverse_dynamics_joints(base.model, q, qd, qdd)
+    limits = tr.MotionLimits(float(np.abs(qd[:, :2]).max()) * fractions[0],
+                             float(np.abs(qdd[:, :2]).max()) * fractions[1],
+                             float(np.abs(tau).max()) * fractions[2], base.model)
+    want = _first_failure(plan, _WIDE, rate, limits)
+    assert want is not None
+    whole = _refusal(lambda: plan.check(_WIDE, rate, limits))
+    assert _names(whole[1], want), (whole, want)
+    steps = StepwisePlan(lambda: plan, _WIDE, rate, limits, chunk)
+    assert _refusal(lambda: _steps(steps)) == whole
