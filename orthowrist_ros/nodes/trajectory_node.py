@@ -19,10 +19,11 @@ a newer goal, a ~/start or a ~/stop supersedes one not yet planned (counted,
 `superseded_goals`). The timer callback, after its set-points are out, takes the kept goal: at
 most one per tick and one per `goal_interval` [s], and the latest goal wins. Its move is then
 planned a step per tick, after that tick's set-points (model/stepwise_plan.py: the ruckig move,
-then the pre-flight 64 samples a step, ~0.4 ms each), and starts once wholly checked; the node
-holds where it is meanwhile, and a newer goal, a start or a stop ends a planning not yet done
-(counted, `superseded_plans`). A goal that comes while a plan runs stops it on the path, and
-the move to the goal is planned from where it rests. `go_to` plans at once (a caller's own).
+then the pre-flight GOAL_CHECK_CHUNK samples a step, ~0.4 ms each), and starts once wholly
+checked; the node holds where it is meanwhile, and a newer goal, a start or a stop ends a
+planning not yet done (counted, `superseded_plans`). A goal that comes while a plan runs
+stops it on the path, and the move to the goal is planned from where it rests (or where the
+plan ends, if sooner). `go_to` plans at once (a caller's own).
 
 Pre-flight: before any set-point of a plan goes out, the whole plan is sampled at `rate` and
 checked against `workspace.max_tilt` and the drives: actuator rates within the max joint speed
@@ -507,6 +508,7 @@ class TrajectoryNode(NodeBase, Node):
         v, vd, vdd = plan.sample_point(min(path.s, plan.duration))
         if path.s >= plan.duration:
             self._finish(v)
+            self._plan_queued(v)  # a goal's stop that the plan's end came before
             return v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
         # The plan's motion at the scaled time s(t): v' = v_s s', v'' = v_ss s'^2 + v_s s''.
         sdot = path.rate
@@ -520,7 +522,11 @@ class TrajectoryNode(NodeBase, Node):
             self.state = PAUSED
             return
         self._finish(v)
-        goal = self.goals.pop_queued() if why == 'goal' else None
+        self._plan_queued(v)
+
+    def _plan_queued(self, v: Vec) -> None:
+        # At rest at v, the plan done: begin planning the goal queued behind its stop, if any.
+        goal = self.goals.pop_queued()
         if goal is not None:
             self._last_v = v
             self._begin_goal(goal)

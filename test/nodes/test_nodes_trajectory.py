@@ -437,3 +437,63 @@ def test_the_cached_wrist_follows_every_accepted_change_and_no_refused_one(ros_c
         held()
     finally:
         node.destroy_node()
+
+
+class _Ticks:
+    """The node's timer callbacks on a fake node clock, one period apart: no wall clock."""
+
+    def __init__(self, node):
+        self.node, self.now = node, 10 ** 12
+        node.clock_ns = lambda: self.now
+        node._grid.start(self.now)
+        self.sent = []  # (stamp [ns], direction) of every set-point
+        node.downstream = self._sent
+
+    def _sent(self, data):
+        from orthowrist_ros.nodes.codec import read_setpoint_data
+        reason, stamp, v, _, _ = read_setpoint_data(data)
+        assert reason is None
+        self.sent.append((stamp[0] * 10 ** 9 + stamp[1], v))
+
+    def run(self, count=1, until=None):
+        for _ in range(count):
+            if until is not None and until():
+                return True
+            self.now += self.node.tick_period_ns
+            self.node.timer_callback()
+        return until is None or until()
+
+
+def _accounted(node, started):
+    # Every goal taken is started (or refused), superseded while queued or being planned, or
+    # still queued or being planned; here none waits and none was refused or superseded.
+    goals = node.goals
+    assert goals.pending is None and goals.queued is None and not node.planning
+    assert goals.goals_taken == started and node.faults == 0
+
+
+def test_a_goal_near_the_end_of_a_plan_is_planned_where_the_plan_ends(ros_context):
+    # The goal stops the plan on the path; a stop that the plan's end comes before ended in
+    # HOLDING with the goal still queued: never planned, never counted, the node held at the
+    # old end whatever goals came before the next.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.0)])
+    try:
+        ticks = _Ticks(node)
+        a, b = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5)
+        _holding_at(node, _at_tilt(0.0, 0.0))
+        node.tool_direction_goal_callback(_goal_message(a))
+        assert ticks.run(1000, lambda: node.state == MOVING)
+        end = node.plan.duration
+        assert ticks.run(10_000, lambda: node.plan_time >= end - 0.02)
+        node.tool_direction_goal_callback(_goal_message(b))
+        ticks.run(1)
+        assert node.goals.queued is not None  # stopping on the path for b
+        assert ticks.run(10_000, lambda: node.state == HOLDING and not node.planning
+                         and node.goals.queued is None and np.allclose(
+                             ticks.sent[-1][1], b, rtol=0.0, atol=1e-9))
+        _accounted(node, 2)
+        stamps = [s for s, _ in ticks.sent]
+        assert np.all(np.diff(stamps) == node.tick_period_ns)  # no gap, on the grid
+    finally:
+        node.destroy_node()
