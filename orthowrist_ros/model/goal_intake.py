@@ -3,7 +3,7 @@
 A goal passes through at most three places: `pending` (received, the newest wins), then taken
 by a tick at most once per `interval_ns` of node time, then either `queued` behind the stop of
 a running plan or `planning` (its move built and pre-flighted a step per tick,
-stepwise_plan.py), and the plan starts. What a newer goal, a ~/start or a ~/stop replaces
+stepwise_plan.py), and the plan starts. What a newer goal, a ~/start, ~/stop or ~/pause replaces
 before it started is counted: `superseded_goals` (dropped pending or queued, never planned),
 `superseded_plans` (dropped while being planned). `goals_taken` counts the goals the ticks
 took. Plain Python, no ROS; time is passed in [ns].
@@ -73,7 +73,7 @@ class GoalIntake:
         return plan
 
     def drop(self) -> None:
-        """Forget every goal not yet started (a ~/start or ~/stop came after them), counted."""
+        """Forget every goal not yet started (a ~/start, ~/stop, ~/pause came after them)."""
         for goal in (self.pending, self.queued):
             if goal is not None:
                 self.superseded_goals += 1

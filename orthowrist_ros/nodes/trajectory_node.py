@@ -15,7 +15,7 @@ last set-point, else the measured `joint_states`, else the zero pose) to the tra
 start; path trajectories ramp their speed up and down jerk-limited.
 
 Goals: the tool_direction_goal callback only checks the goal (a few us) and keeps the newest;
-a newer goal, a ~/start or a ~/stop supersedes one not yet planned (counted,
+a newer goal, a ~/start, a ~/stop or a ~/pause supersedes one not yet planned (counted,
 `superseded_goals`). The timer callback, after its set-points are out, takes the kept goal: at
 most one per tick and one per `goal_interval` [s], and the latest goal wins. Its move is then
 planned a step per tick, after that tick's set-points (model/stepwise_plan.py: the ruckig move,
@@ -357,10 +357,13 @@ class TrajectoryNode(NodeBase, Node):
 
     def pause_callback(self, request: SetBool.Request, response: SetBool.Response
                        ) -> SetBool.Response:
-        """~/pause: true slows the path to rest, false resumes it."""
+        """~/pause: true slows the path to rest, false resumes it (drops goals not planned)."""
         if self.state not in (MOVING, PAUSED):
             response.success, response.message = False, f'nothing to pause ({self.state})'
             return response
+        # It came after them: a goal queued behind its stop would wait for a rest that the
+        # pause holds or the resume ends.
+        self.goals.drop()
         if request.data:
             self._scale_to(0.0, 'pause')
             response.message = 'pausing'

@@ -497,3 +497,36 @@ def test_a_goal_near_the_end_of_a_plan_is_planned_where_the_plan_ends(ros_contex
         assert np.all(np.diff(stamps) == node.tick_period_ns)  # no gap, on the grid
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize('resume', [False, True], ids=['paused', 'resumed'])
+def test_a_pause_during_a_goals_stop_supersedes_the_goal(ros_context, resume):
+    # A pause (or a resume) while the plan stops for a queued goal replaced the goal's stop:
+    # the goal stayed queued, never planned nor counted, and the plan ran on to its end or
+    # stayed paused.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.0)])
+    try:
+        ticks = _Ticks(node)
+        a, b = _at_tilt(0.6, 2.5), _at_tilt(0.3, 0.2)
+        _holding_at(node, _at_tilt(0.0, 0.0))
+        node.tool_direction_goal_callback(_goal_message(a))
+        assert ticks.run(1000, lambda: node.state == MOVING)
+        ticks.run(20)
+        node.tool_direction_goal_callback(_goal_message(b))
+        ticks.run(1)
+        assert node.goals.queued is not None
+        reply = node.pause_callback(SetBool.Request(data=True), SetBool.Response())
+        assert reply.success
+        if resume:
+            assert node.pause_callback(SetBool.Request(data=False), SetBool.Response()).success
+        assert node.goals.queued is None and node.goals.superseded_goals == 1
+        want = (PAUSED, ) if not resume else (HOLDING, )
+        assert ticks.run(10_000, lambda: node.state in want)
+        ticks.run(50)
+        assert node.state in want and not node.planning and node.goals.queued is None
+        assert node.goals.goals_taken == 2 and node.faults == 0
+        if resume:  # the plan went on to its own end: a
+            assert np.allclose(ticks.sent[-1][1], a, rtol=0.0, atol=1e-9)
+    finally:
+        node.destroy_node()
