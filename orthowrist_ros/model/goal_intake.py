@@ -25,6 +25,7 @@ class GoalIntake:
         self.pending: Optional[Vec] = None
         self.queued: Optional[Vec] = None
         self.planning: Optional[StepwisePlan] = None
+        self.planning_goal: Optional[Vec] = None  # the goal `planning` moves to
         self._next_ns: Optional[int] = None  # node time the next goal may be taken [ns]
         self.goals_taken = 0
         self.superseded_goals = 0
@@ -61,15 +62,17 @@ class GoalIntake:
         v, self.queued = self.queued, None
         return v
 
-    def begin(self, plan: Optional[StepwisePlan]) -> None:
+    def begin(self, plan: Optional[StepwisePlan], goal: Optional[Vec] = None) -> None:
         """Plan a taken goal stepwise (None: its planning could not begin); it ends another."""
         if self.planning is not None:
             self.superseded_plans += 1
         self.planning = plan
+        self.planning_goal = goal if plan is not None else None
 
     def finish(self) -> Optional[StepwisePlan]:
         """Return and forget the goal being planned (done or refused)."""
         plan, self.planning = self.planning, None
+        self.planning_goal = None
         return plan
 
     def drop(self) -> None:
@@ -80,4 +83,4 @@ class GoalIntake:
         self.pending = self.queued = None
         if self.planning is not None:
             self.superseded_plans += 1
-            self.planning = None
+            self.planning = self.planning_goal = None

@@ -21,7 +21,8 @@ most one per tick and one per `goal_interval` [s], and the latest goal wins. Its
 planned a step per tick, after that tick's set-points (model/stepwise_plan.py: the ruckig move,
 then the pre-flight GOAL_CHECK_CHUNK samples a step, ~0.4 ms each), and starts once wholly
 checked; the node holds where it is meanwhile, and a newer goal, a start or a stop ends a
-planning not yet done (counted, `superseded_plans`). A goal that comes while a plan runs
+planning not yet done (counted, `superseded_plans`); a change of a parameter the move or its
+pre-flight is made of (PLAN_NAMES) plans it again. A goal that comes while a plan runs
 stops it on the path, and the move to the goal is planned from where it rests (or where the
 plan ends, if sooner). `go_to` plans at once (a caller's own).
 
@@ -61,7 +62,7 @@ from ..interface import JOINT_STATES, TOOL_DIRECTION_GOAL, TOOL_SETPOINT
 from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
 from .node_base import NodeBase
-from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from .parameters import DIAGNOSTICS_RATE, NodeParameters, SHARED_NAMES, Spec
 
 Vec = Tuple[float, float, float]
 HOME: Vec = (0.0, 0.0, -1.0)
@@ -112,6 +113,11 @@ SPECS = (
 NODE_SPECS = NodeSpecs('trajectory_node', SPECS, shared=True)
 
 IDLE, MOVING, PAUSED, HOLDING = 'idle', 'moving', 'paused', 'holding'
+
+# What a goal's move and its pre-flight are made of: a change of one while the move is being
+# planned plans it again (the plan starts wholly checked with the values in force).
+PLAN_NAMES = SHARED_NAMES | {'rate', 'move_velocity', 'move_acceleration', 'move_jerk',
+                             'max_joint_acceleration'}
 
 # Ticks a late callback sends at most: a burst well inside the command queues (COMMAND_QOS)
 # that still catches up 4 ticks per period.
@@ -177,6 +183,10 @@ class TrajectoryNode(NodeBase, Node):
             self._start_timer()
         if 'diagnostics_rate' in names:
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
+        goal = self.goals.planning_goal
+        if goal is not None and not PLAN_NAMES.isdisjoint(names):
+            self.goals.finish()  # the same goal, planned again: not a superseded plan
+            self._begin_goal(goal)
 
     # ---------------------------------------------------------------------------------------
     # Planning
@@ -298,7 +308,7 @@ class TrajectoryNode(NodeBase, Node):
             self.goals.begin(None)
             self._refuse_plan(exc)
             return
-        self.goals.begin(plan)
+        self.goals.begin(plan, v)
 
     @property
     def planning(self) -> bool:

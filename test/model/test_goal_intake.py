@@ -61,7 +61,7 @@ def test_every_goal_is_in_one_place_and_counted_once(ops):
                     if where == 'taken-planning':
                         fate[j] = 'superseded-planning'
                 fate[k] = 'taken-planning'
-                goals.begin(k)  # the plan itself is opaque to the intake
+                goals.begin(k, v)  # the plan itself is opaque to the intake
         elif op == 'finish':
             plan = goals.finish()
             planning = [k for k, where in fate.items() if where == 'taken-planning']
@@ -87,6 +87,10 @@ def test_every_goal_is_in_one_place_and_counted_once(ops):
         assert (goals.pending is not None) == ('pending' in places)
         assert (goals.queued is not None) == ('taken-queued' in places)
         assert (goals.planning is not None) == ('taken-planning' in places)
+        # The goal being planned goes with its plan (trajectory_node plans it again after a
+        # parameter change).
+        assert goals.planning_goal == (None if goals.planning is None
+                                       else (float(goals.planning), 0.0, 0.0))
         assert goals.superseded_goals == (places.count('superseded-pending')
                                           + places.count('superseded-queued'))
         assert goals.superseded_plans == places.count('superseded-planning')

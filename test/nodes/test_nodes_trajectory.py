@@ -14,6 +14,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of
 from builders import stamp_seconds
 from orthowrist_ros.nodes.codec import read_setpoint
+from orthowrist_ros.model import trajectories as traj
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.trajectory_node import HOLDING, MOVING, PAUSED, TrajectoryNode
 
@@ -528,5 +529,43 @@ def test_a_pause_during_a_goals_stop_supersedes_the_goal(ros_context, resume):
         assert node.goals.goals_taken == 2 and node.faults == 0
         if resume:  # the plan went on to its own end: a
             assert np.allclose(ticks.sent[-1][1], a, rtol=0.0, atol=1e-9)
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('values, refused', [
+    ({'workspace.max_tilt': 0.5}, 'workspace'),
+    ({'max_joint_acceleration': 1.0}, 'acceleration'),
+    ({'actuators.continuous_torque': 1e-3, 'actuators.max_torque': 1e-3}, 'torque'),
+    ({'move_velocity': 0.5}, None)], ids=['max_tilt', 'acceleration', 'torque', 'velocity'])
+def test_a_parameter_changed_while_a_goal_is_planned_plans_it_again(ros_context, values,
+                                                                    refused):
+    # The planning pre-flighted with the values its first step found: a workspace cone
+    # narrowed (or a drive's limit lowered) during it still started a move to a goal outside
+    # it (to 0.6 rad with max_tilt 0.5), and a move planned for the old move limits.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none')])
+    try:
+        ticks = _Ticks(node)
+        start, goal = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5)
+        _holding_at(node, start)
+        node.tool_direction_goal_callback(_goal_message(goal))
+        ticks.run(1)
+        assert node.planning and node.state == HOLDING
+        assert node.set_parameters_atomically([
+            Parameter(k, value=v) for k, v in values.items()]).successful
+        assert ticks.run(1000, lambda: not node.planning)
+        assert node.goals.goals_taken == 1 and node.goals.superseded_plans == 0
+        assert node.faults == 0
+        if refused:
+            assert node.state == HOLDING and refused in node.preflight_error
+            assert node._current_direction() == start
+            return
+        assert node.state == MOVING and node.preflight_error is None
+        p = node.params
+        want = traj.point_to_point(start, goal, traj.JointLimits(
+            p['move_velocity'], p['move_acceleration'], p['move_jerk']), p['workspace.max_tilt'])
+        assert node.plan.duration == want.duration
+        node.plan.check(p['workspace.max_tilt'], p['rate'], node._motion_limits())
     finally:
         node.destroy_node()
