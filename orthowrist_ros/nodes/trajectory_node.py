@@ -297,7 +297,10 @@ class TrajectoryNode(NodeBase, Node):
 
     def go_to(self, v: Vec) -> Tuple[bool, str]:
         """Plan and start a jerk-limited move to tool direction v (unit, wrist_base), now."""
-        return self._preflight(lambda: self._goal_move(v))
+        ok, message = self._preflight(lambda: self._goal_move(v))
+        if ok:
+            self.goals.drop()  # as start(): a goal's planning would start over this move
+        return ok, message
 
     def _begin_goal(self, v: Vec) -> None:
         # Plan the move to v a step per tick (plan_step); a goal still being planned yields.

@@ -569,3 +569,27 @@ def test_a_parameter_changed_while_a_goal_is_planned_plans_it_again(ros_context,
         node.plan.check(p['workspace.max_tilt'], p['rate'], node._motion_limits())
     finally:
         node.destroy_node()
+
+
+def test_go_to_during_a_goals_planning_ends_that_planning(ros_context):
+    # go_to started its move and left the goal's planning on: when that planning passed, its
+    # move (from where the node held) started over go_to's, mid-motion, and the node ended at
+    # the goal, not where go_to sent it.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none')])
+    try:
+        ticks = _Ticks(node)
+        start, goal, there = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5), _at_tilt(0.5, -1.0)
+        _holding_at(node, start)
+        node.tool_direction_goal_callback(_goal_message(goal))
+        ticks.run(1)
+        assert node.planning
+        ok, message = node.go_to(there)
+        assert ok, message
+        plan = node.plan
+        assert not node.planning and node.goals.superseded_plans == 1
+        assert ticks.run(10_000, lambda: node.state == HOLDING)
+        assert node.plan is plan and np.allclose(ticks.sent[-1][1], there, rtol=0.0, atol=1e-9)
+        assert node.faults == 0
+    finally:
+        node.destroy_node()
