@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, HealthCheck, settings, strategies as st
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
@@ -591,5 +592,57 @@ def test_go_to_during_a_goals_planning_ends_that_planning(ros_context):
         assert ticks.run(10_000, lambda: node.state == HOLDING)
         assert node.plan is plan and np.allclose(ticks.sent[-1][1], there, rtol=0.0, atol=1e-9)
         assert node.faults == 0
+    finally:
+        node.destroy_node()
+
+
+_OPS = st.lists(st.tuples(st.sampled_from(['goal', 'ticks', 'start', 'stop', 'pause',
+                                           'resume', 'max_tilt']),
+                          st.integers(0, 400), st.floats(0.05, 0.9)), min_size=1, max_size=14)
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(ops=_OPS)
+def test_any_interleaving_of_goals_and_services_keeps_the_stream_and_goals(ros_context, ops):
+    # Goals, ~/start, ~/stop, ~/pause and a cone change between ticks on a fake node clock:
+    # no callback raises; the set-points lie on the tick grid without a gap; while a goal is
+    # planned the node publishes where it holds; no goal waits behind a stop that is over.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='two'), Parameter('revolutions', value=0.05),
+        Parameter('goal_interval', value=0.005)])
+    try:
+        ticks = _Ticks(node)
+        _holding_at(node, _at_tilt(0.2, 0.0))
+        for op, count, x in ops:
+            if op == 'goal':
+                node.tool_direction_goal_callback(_goal_message(_at_tilt(x, 7.0 * x)))
+            elif op == 'start':
+                node.start_callback(Trigger.Request(), Trigger.Response())
+            elif op == 'stop':
+                node.stop_callback(Trigger.Request(), Trigger.Response())
+            elif op in ('pause', 'resume'):
+                node.pause_callback(SetBool.Request(data=op == 'pause'), SetBool.Response())
+            elif op == 'max_tilt':
+                node.set_parameters([Parameter('workspace.max_tilt', value=0.5 + x)])
+            for _ in range(count if op == 'ticks' else 1):
+                ticks.run(1)
+                if node.planning:
+                    assert node.state == HOLDING
+                    assert np.allclose(ticks.sent[-1][1], node._hold[0], rtol=0.0,
+                                       atol=1e-12)  # (as the codec reads it back)
+                if node.state == HOLDING and not node.planning:
+                    assert node.goals.queued is None  # nothing left behind a stop
+        if node.state in (MOVING, PAUSED):  # a pause under way would hold for ever
+            node.pause_callback(SetBool.Request(data=False), SetBool.Response())
+        assert ticks.run(20_000, lambda: node.state == HOLDING and not node.planning
+                         and node.goals.pending is None)
+        assert node.goals.queued is None and node.faults == 0
+        stamps = np.array([s for s, _ in ticks.sent])
+        assert np.all(np.diff(stamps) == node.tick_period_ns)
+        values = node._statuses(0.0)[1].values
+        state = {kv.key: kv.value for kv in values}
+        assert state['planning'] == 'False'
+        assert int(state['goals_taken']) == node.goals.goals_taken
     finally:
         node.destroy_node()
