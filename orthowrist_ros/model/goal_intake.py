@@ -3,7 +3,7 @@
 A goal passes through at most three places: `pending` (received, the newest wins), then taken
 by a tick at most once per `interval_ns` of node time, then either `queued` behind the stop of
 a running plan or `planning` (its move built and pre-flighted a step per tick,
-stepwise_plan.py), and the plan starts. What a newer goal, a ~/start or a ~/stop replaces
+stepwise_plan.py), and the plan starts. What a newer goal, a ~/start, ~/stop or ~/pause replaces
 before it started is counted: `superseded_goals` (dropped pending or queued, never planned),
 `superseded_plans` (dropped while being planned). `goals_taken` counts the goals the ticks
 took. Plain Python, no ROS; time is passed in [ns].
@@ -25,6 +25,7 @@ class GoalIntake:
         self.pending: Optional[Vec] = None
         self.queued: Optional[Vec] = None
         self.planning: Optional[StepwisePlan] = None
+        self.planning_goal: Optional[Vec] = None  # the goal `planning` moves to
         self._next_ns: Optional[int] = None  # node time the next goal may be taken [ns]
         self.goals_taken = 0
         self.superseded_goals = 0
@@ -61,23 +62,25 @@ class GoalIntake:
         v, self.queued = self.queued, None
         return v
 
-    def begin(self, plan: Optional[StepwisePlan]) -> None:
+    def begin(self, plan: Optional[StepwisePlan], goal: Optional[Vec] = None) -> None:
         """Plan a taken goal stepwise (None: its planning could not begin); it ends another."""
         if self.planning is not None:
             self.superseded_plans += 1
         self.planning = plan
+        self.planning_goal = goal if plan is not None else None
 
     def finish(self) -> Optional[StepwisePlan]:
         """Return and forget the goal being planned (done or refused)."""
         plan, self.planning = self.planning, None
+        self.planning_goal = None
         return plan
 
     def drop(self) -> None:
-        """Forget every goal not yet started (a ~/start or ~/stop came after them), counted."""
+        """Forget every goal not yet started (a ~/start, ~/stop, ~/pause came after them)."""
         for goal in (self.pending, self.queued):
             if goal is not None:
                 self.superseded_goals += 1
         self.pending = self.queued = None
         if self.planning is not None:
             self.superseded_plans += 1
-            self.planning = None
+            self.planning = self.planning_goal = None

@@ -15,14 +15,16 @@ last set-point, else the measured `joint_states`, else the zero pose) to the tra
 start; path trajectories ramp their speed up and down jerk-limited.
 
 Goals: the tool_direction_goal callback only checks the goal (a few us) and keeps the newest;
-a newer goal, a ~/start or a ~/stop supersedes one not yet planned (counted,
+a newer goal, a ~/start, a ~/stop or a ~/pause supersedes one not yet planned (counted,
 `superseded_goals`). The timer callback, after its set-points are out, takes the kept goal: at
 most one per tick and one per `goal_interval` [s], and the latest goal wins. Its move is then
 planned a step per tick, after that tick's set-points (model/stepwise_plan.py: the ruckig move,
-then the pre-flight 64 samples a step, ~0.4 ms each), and starts once wholly checked; the node
-holds where it is meanwhile, and a newer goal, a start or a stop ends a planning not yet done
-(counted, `superseded_plans`). A goal that comes while a plan runs stops it on the path, and
-the move to the goal is planned from where it rests. `go_to` plans at once (a caller's own).
+then the pre-flight GOAL_CHECK_CHUNK samples a step, ~0.4 ms each), and starts once wholly
+checked; the node holds where it is meanwhile, and a newer goal, a start or a stop ends a
+planning not yet done (counted, `superseded_plans`); a change of a parameter the move or its
+pre-flight is made of (PLAN_NAMES) plans it again. A goal that comes while a plan runs
+stops it on the path, and the move to the goal is planned from where it rests (or where the
+plan ends, if sooner). `go_to` plans at once (a caller's own).
 
 Pre-flight: before any set-point of a plan goes out, the whole plan is sampled at `rate` and
 checked against `workspace.max_tilt` and the drives: actuator rates within the max joint speed
@@ -60,7 +62,7 @@ from ..interface import JOINT_STATES, TOOL_DIRECTION_GOAL, TOOL_SETPOINT
 from .runtime import COMMAND_QOS, run_main
 from .launch_args import NodeSpecs
 from .node_base import NodeBase
-from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from .parameters import DIAGNOSTICS_RATE, NodeParameters, SHARED_NAMES, Spec
 
 Vec = Tuple[float, float, float]
 HOME: Vec = (0.0, 0.0, -1.0)
@@ -111,6 +113,11 @@ SPECS = (
 NODE_SPECS = NodeSpecs('trajectory_node', SPECS, shared=True)
 
 IDLE, MOVING, PAUSED, HOLDING = 'idle', 'moving', 'paused', 'holding'
+
+# What a goal's move and its pre-flight are made of: a change of one while the move is being
+# planned plans it again (the plan starts wholly checked with the values in force).
+PLAN_NAMES = SHARED_NAMES | {'rate', 'move_velocity', 'move_acceleration', 'move_jerk',
+                             'max_joint_acceleration'}
 
 # Ticks a late callback sends at most: a burst well inside the command queues (COMMAND_QOS)
 # that still catches up 4 ticks per period.
@@ -176,6 +183,10 @@ class TrajectoryNode(NodeBase, Node):
             self._start_timer()
         if 'diagnostics_rate' in names:
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
+        goal = self.goals.planning_goal
+        if goal is not None and not PLAN_NAMES.isdisjoint(names):
+            self.goals.finish()  # the same goal, planned again: not a superseded plan
+            self._begin_goal(goal)
 
     # ---------------------------------------------------------------------------------------
     # Planning
@@ -286,7 +297,10 @@ class TrajectoryNode(NodeBase, Node):
 
     def go_to(self, v: Vec) -> Tuple[bool, str]:
         """Plan and start a jerk-limited move to tool direction v (unit, wrist_base), now."""
-        return self._preflight(lambda: self._goal_move(v))
+        ok, message = self._preflight(lambda: self._goal_move(v))
+        if ok:
+            self.goals.drop()  # as start(): a goal's planning would start over this move
+        return ok, message
 
     def _begin_goal(self, v: Vec) -> None:
         # Plan the move to v a step per tick (plan_step); a goal still being planned yields.
@@ -297,7 +311,7 @@ class TrajectoryNode(NodeBase, Node):
             self.goals.begin(None)
             self._refuse_plan(exc)
             return
-        self.goals.begin(plan)
+        self.goals.begin(plan, v)
 
     @property
     def planning(self) -> bool:
@@ -356,10 +370,13 @@ class TrajectoryNode(NodeBase, Node):
 
     def pause_callback(self, request: SetBool.Request, response: SetBool.Response
                        ) -> SetBool.Response:
-        """~/pause: true slows the path to rest, false resumes it."""
+        """~/pause: true slows the path to rest, false resumes it (drops goals not planned)."""
         if self.state not in (MOVING, PAUSED):
             response.success, response.message = False, f'nothing to pause ({self.state})'
             return response
+        # It came after them: a goal queued behind its stop would wait for a rest that the
+        # pause holds or the resume ends.
+        self.goals.drop()
         if request.data:
             self._scale_to(0.0, 'pause')
             response.message = 'pausing'
@@ -507,6 +524,7 @@ class TrajectoryNode(NodeBase, Node):
         v, vd, vdd = plan.sample_point(min(path.s, plan.duration))
         if path.s >= plan.duration:
             self._finish(v)
+            self._plan_queued(v)  # a goal's stop that the plan's end came before
             return v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
         # The plan's motion at the scaled time s(t): v' = v_s s', v'' = v_ss s'^2 + v_s s''.
         sdot = path.rate
@@ -520,7 +538,11 @@ class TrajectoryNode(NodeBase, Node):
             self.state = PAUSED
             return
         self._finish(v)
-        goal = self.goals.pop_queued() if why == 'goal' else None
+        self._plan_queued(v)
+
+    def _plan_queued(self, v: Vec) -> None:
+        # At rest at v, the plan done: begin planning the goal queued behind its stop, if any.
+        goal = self.goals.pop_queued()
         if goal is not None:
             self._last_v = v
             self._begin_goal(goal)

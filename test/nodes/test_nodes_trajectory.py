@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, HealthCheck, settings, strategies as st
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
@@ -14,6 +15,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of
 from builders import stamp_seconds
 from orthowrist_ros.nodes.codec import read_setpoint
+from orthowrist_ros.model import trajectories as traj
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.trajectory_node import HOLDING, MOVING, PAUSED, TrajectoryNode
 
@@ -435,5 +437,212 @@ def test_the_cached_wrist_follows_every_accepted_change_and_no_refused_one(ros_c
         assert node.set_parameters([Parameter('gravity', value=[0.0, 0.0, -9.81])])[0] \
             .successful
         held()
+    finally:
+        node.destroy_node()
+
+
+class _Ticks:
+    """The node's timer callbacks on a fake node clock, one period apart: no wall clock."""
+
+    def __init__(self, node):
+        self.node, self.now = node, 10 ** 12
+        node.clock_ns = lambda: self.now
+        node._grid.start(self.now)
+        self.sent = []  # (stamp [ns], direction) of every set-point
+        node.downstream = self._sent
+
+    def _sent(self, data):
+        from orthowrist_ros.nodes.codec import read_setpoint_data
+        reason, stamp, v, _, _ = read_setpoint_data(data)
+        assert reason is None
+        self.sent.append((stamp[0] * 10 ** 9 + stamp[1], v))
+
+    def run(self, count=1, until=None):
+        for _ in range(count):
+            if until is not None and until():
+                return True
+            self.now += self.node.tick_period_ns
+            self.node.timer_callback()
+        return until is None or until()
+
+
+def _accounted(node, started):
+    # Every goal taken is started (or refused), superseded while queued or being planned, or
+    # still queued or being planned; here none waits and none was refused or superseded.
+    goals = node.goals
+    assert goals.pending is None and goals.queued is None and not node.planning
+    assert goals.goals_taken == started and node.faults == 0
+
+
+def test_a_goal_near_the_end_of_a_plan_is_planned_where_the_plan_ends(ros_context):
+    # The goal stops the plan on the path; a stop that the plan's end comes before ended in
+    # HOLDING with the goal still queued: never planned, never counted, the node held at the
+    # old end whatever goals came before the next.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.0)])
+    try:
+        ticks = _Ticks(node)
+        a, b = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5)
+        _holding_at(node, _at_tilt(0.0, 0.0))
+        node.tool_direction_goal_callback(_goal_message(a))
+        assert ticks.run(1000, lambda: node.state == MOVING)
+        end = node.plan.duration
+        assert ticks.run(10_000, lambda: node.plan_time >= end - 0.02)
+        node.tool_direction_goal_callback(_goal_message(b))
+        ticks.run(1)
+        assert node.goals.queued is not None  # stopping on the path for b
+        assert ticks.run(10_000, lambda: node.state == HOLDING and not node.planning
+                         and node.goals.queued is None and np.allclose(
+                             ticks.sent[-1][1], b, rtol=0.0, atol=1e-9))
+        _accounted(node, 2)
+        stamps = [s for s, _ in ticks.sent]
+        assert np.all(np.diff(stamps) == node.tick_period_ns)  # no gap, on the grid
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('resume', [False, True], ids=['paused', 'resumed'])
+def test_a_pause_during_a_goals_stop_supersedes_the_goal(ros_context, resume):
+    # A pause (or a resume) while the plan stops for a queued goal replaced the goal's stop:
+    # the goal stayed queued, never planned nor counted, and the plan ran on to its end or
+    # stayed paused.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.0)])
+    try:
+        ticks = _Ticks(node)
+        a, b = _at_tilt(0.6, 2.5), _at_tilt(0.3, 0.2)
+        _holding_at(node, _at_tilt(0.0, 0.0))
+        node.tool_direction_goal_callback(_goal_message(a))
+        assert ticks.run(1000, lambda: node.state == MOVING)
+        ticks.run(20)
+        node.tool_direction_goal_callback(_goal_message(b))
+        ticks.run(1)
+        assert node.goals.queued is not None
+        reply = node.pause_callback(SetBool.Request(data=True), SetBool.Response())
+        assert reply.success
+        if resume:
+            assert node.pause_callback(SetBool.Request(data=False), SetBool.Response()).success
+        assert node.goals.queued is None and node.goals.superseded_goals == 1
+        want = (PAUSED, ) if not resume else (HOLDING, )
+        assert ticks.run(10_000, lambda: node.state in want)
+        ticks.run(50)
+        assert node.state in want and not node.planning and node.goals.queued is None
+        assert node.goals.goals_taken == 2 and node.faults == 0
+        if resume:  # the plan went on to its own end: a
+            assert np.allclose(ticks.sent[-1][1], a, rtol=0.0, atol=1e-9)
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('values, refused', [
+    ({'workspace.max_tilt': 0.5}, 'workspace'),
+    ({'max_joint_acceleration': 1.0}, 'acceleration'),
+    ({'actuators.continuous_torque': 1e-3, 'actuators.max_torque': 1e-3}, 'torque'),
+    ({'move_velocity': 0.5}, None)], ids=['max_tilt', 'acceleration', 'torque', 'velocity'])
+def test_a_parameter_changed_while_a_goal_is_planned_plans_it_again(ros_context, values,
+                                                                    refused):
+    # The planning pre-flighted with the values its first step found: a workspace cone
+    # narrowed (or a drive's limit lowered) during it still started a move to a goal outside
+    # it (to 0.6 rad with max_tilt 0.5), and a move planned for the old move limits.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none')])
+    try:
+        ticks = _Ticks(node)
+        start, goal = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5)
+        _holding_at(node, start)
+        node.tool_direction_goal_callback(_goal_message(goal))
+        ticks.run(1)
+        assert node.planning and node.state == HOLDING
+        assert node.set_parameters_atomically([
+            Parameter(k, value=v) for k, v in values.items()]).successful
+        assert ticks.run(1000, lambda: not node.planning)
+        assert node.goals.goals_taken == 1 and node.goals.superseded_plans == 0
+        assert node.faults == 0
+        if refused:
+            assert node.state == HOLDING and refused in node.preflight_error
+            assert node._current_direction() == start
+            return
+        assert node.state == MOVING and node.preflight_error is None
+        p = node.params
+        want = traj.point_to_point(start, goal, traj.JointLimits(
+            p['move_velocity'], p['move_acceleration'], p['move_jerk']), p['workspace.max_tilt'])
+        assert node.plan.duration == want.duration
+        node.plan.check(p['workspace.max_tilt'], p['rate'], node._motion_limits())
+    finally:
+        node.destroy_node()
+
+
+def test_go_to_during_a_goals_planning_ends_that_planning(ros_context):
+    # go_to started its move and left the goal's planning on: when that planning passed, its
+    # move (from where the node held) started over go_to's, mid-motion, and the node ended at
+    # the goal, not where go_to sent it.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none')])
+    try:
+        ticks = _Ticks(node)
+        start, goal, there = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5), _at_tilt(0.5, -1.0)
+        _holding_at(node, start)
+        node.tool_direction_goal_callback(_goal_message(goal))
+        ticks.run(1)
+        assert node.planning
+        ok, message = node.go_to(there)
+        assert ok, message
+        plan = node.plan
+        assert not node.planning and node.goals.superseded_plans == 1
+        assert ticks.run(10_000, lambda: node.state == HOLDING)
+        assert node.plan is plan and np.allclose(ticks.sent[-1][1], there, rtol=0.0, atol=1e-9)
+        assert node.faults == 0
+    finally:
+        node.destroy_node()
+
+
+_OPS = st.lists(st.tuples(st.sampled_from(['goal', 'ticks', 'start', 'stop', 'pause',
+                                           'resume', 'max_tilt']),
+                          st.integers(0, 400), st.floats(0.05, 0.9)), min_size=1, max_size=14)
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(ops=_OPS)
+def test_any_interleaving_of_goals_and_services_keeps_the_stream_and_goals(ros_context, ops):
+    # Goals, ~/start, ~/stop, ~/pause and a cone change between ticks on a fake node clock:
+    # no callback raises; the set-points lie on the tick grid without a gap; while a goal is
+    # planned the node publishes where it holds; no goal waits behind a stop that is over.
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='two'), Parameter('revolutions', value=0.05),
+        Parameter('goal_interval', value=0.005)])
+    try:
+        ticks = _Ticks(node)
+        _holding_at(node, _at_tilt(0.2, 0.0))
+        for op, count, x in ops:
+            if op == 'goal':
+                node.tool_direction_goal_callback(_goal_message(_at_tilt(x, 7.0 * x)))
+            elif op == 'start':
+                node.start_callback(Trigger.Request(), Trigger.Response())
+            elif op == 'stop':
+                node.stop_callback(Trigger.Request(), Trigger.Response())
+            elif op in ('pause', 'resume'):
+                node.pause_callback(SetBool.Request(data=op == 'pause'), SetBool.Response())
+            elif op == 'max_tilt':
+                node.set_parameters([Parameter('workspace.max_tilt', value=0.5 + x)])
+            for _ in range(count if op == 'ticks' else 1):
+                ticks.run(1)
+                if node.planning:
+                    assert node.state == HOLDING
+                    assert np.allclose(ticks.sent[-1][1], node._hold[0], rtol=0.0,
+                                       atol=1e-12)  # (as the codec reads it back)
+                if node.state == HOLDING and not node.planning:
+                    assert node.goals.queued is None  # nothing left behind a stop
+        if node.state in (MOVING, PAUSED):  # a pause under way would hold for ever
+            node.pause_callback(SetBool.Request(data=False), SetBool.Response())
+        assert ticks.run(20_000, lambda: node.state == HOLDING and not node.planning
+                         and node.goals.pending is None)
+        assert node.goals.queued is None and node.faults == 0
+        stamps = np.array([s for s, _ in ticks.sent])
+        assert np.all(np.diff(stamps) == node.tick_period_ns)
+        values = node._statuses(0.0)[1].values
+        state = {kv.key: kv.value for kv in values}
+        assert state['planning'] == 'False'
+        assert int(state['goals_taken']) == node.goals.goals_taken
     finally:
         node.destroy_node()
