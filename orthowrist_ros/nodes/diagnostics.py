@@ -260,6 +260,15 @@ class DiagnosticsPublisher:
 
     def timer_callback(self) -> None:
         """Publish now, or in the chain's slack (never raises: a fault goes to the node)."""
+        self.publish_soon()
+
+    def publish_soon(self) -> None:
+        """Publish now, or in the chain's next slot when in it (never raises, as the timer).
+
+        What a callback of the control path calls for an immediate report: a publication
+        (0.14 ms warm, dearer cold: README, the chain's slack) in the direct chain's tick
+        would delay the next cycle.
+        """
         if self.slack is not None:
             self.slack.submit(self.publish, self.fault)
             return

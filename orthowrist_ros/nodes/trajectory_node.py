@@ -264,7 +264,9 @@ class TrajectoryNode(NodeBase, Node):
         self.preflight_error = str(exc)
         # Throttled: each tool_direction_goal of a flood may be refused here.
         self.log_throttle.error('preflight', f'pre-flight refused the trajectory: {exc}')
-        self.diagnostics.publish()
+        # A goal is refused in a tick (plan_step): its report in the chain's slack, never
+        # raising into the planning's own fallback.
+        self.diagnostics.publish_soon()
         return False, str(exc)
 
     def _start_plan(self, plan: traj.ToolTrajectory) -> Tuple[bool, str]:

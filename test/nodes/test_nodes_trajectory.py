@@ -646,3 +646,44 @@ def test_any_interleaving_of_goals_and_services_keeps_the_stream_and_goals(ros_c
         assert int(state['goals_taken']) == node.goals.goals_taken
     finally:
         node.destroy_node()
+
+
+def test_a_goal_refused_in_a_tick_reports_in_the_slack_and_never_raises(ros_context):
+    # The refusal's immediate report: in the direct chain's slot (not in the tick), and a
+    # publication that raises goes to the node's faults, not out of the planning step.
+    max_tilt = math.radians(50.0)
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none'), Parameter('workspace.max_tilt', value=max_tilt)])
+
+    class _Slack:
+        def __init__(self):
+            self.jobs = []
+
+        def submit(self, job, on_fault):
+            self.jobs.append(job)
+
+    def refuse_a_goal():
+        _holding_at(node, _at_tilt(max_tilt - 2e-4, 3.665))
+        node.tool_direction_goal_callback(_goal_message(_at_tilt(max_tilt - 2e-4, 3.403)))
+        assert node.plan_pending_goal(10 ** 12 + node.goals.goals_taken * 10 ** 9)
+        while node.plan_step():
+            pass
+        assert 'leaves the workspace' in node.preflight_error
+
+    try:
+        published = []
+        real = node.diagnostics.publish
+        node.diagnostics.publish = lambda: (published.append(1), real())
+        node.cycle_slack = slack = _Slack()
+        refuse_a_goal()
+        assert published == [] and slack.jobs == [node.diagnostics.publish]
+        node.cycle_slack = None
+
+        def broken():
+            published.append(1)
+            raise RuntimeError('publication failed')
+        node.diagnostics.publish = broken
+        refuse_a_goal()  # raises nothing
+        assert published == [1] and node.faults == 1
+    finally:
+        node.destroy_node()
