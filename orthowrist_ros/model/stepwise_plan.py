@@ -16,13 +16,14 @@ from .trajectories import MotionLimits, ToolTrajectory
 
 # Samples per chunk of a goal's pre-flight. Each chunk takes three steps (the sampling, the IK
 # and rate limits, the inverse dynamics); each batch function has a fixed numpy cost, so a
-# smaller chunk costs more in all (measured: README, Performance). 128 keep each step under
-# ~0.5 ms on the development VMs, in the slack after a ~0.3 ms cycle at 1 kHz.
+# smaller chunk costs more in all. With 128 a step took 0.28 ms median and a goal's worst step
+# 0.58 ms median (tools/profile_goals.py, README Performance): most fit the slack after a
+# ~0.3 ms cycle at 1 kHz.
 GOAL_CHECK_CHUNK = 128
 
 
 class StepwisePlan:
-    """build() then the pre-flight of its plan, a chunk of samples per step().
+    """build() then the pre-flight of its plan, one stage of a chunk of samples per step().
 
     build: makes the plan (it may raise: ruckig, an end outside the workspace); max_tilt
     [rad], rate [Hz] and limits: as ToolTrajectory.check. `plan` is the built plan (None

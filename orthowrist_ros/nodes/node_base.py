@@ -6,8 +6,8 @@ is its own. `clock_ns` and `clock_seconds` read the node clock as get_clock().no
 executor (guard.py): the node's `on_fault` logs it and counts it in `faults`, and a node
 with a safe state to go to (motor_node: the latched safe stop) overrides it. `refuse` counts a
 refused message under its reason class on the input's monitor and logs it, throttled by
-`log_throttle` (log_throttle.py: a dropped line costs a clock read); `log` and the throttle's lines
-skip rclpy's search for the caller's source line (fast_log.py: ~16 us a line, not ~0.7 ms).
+`log_throttle` (log_throttle.py: a dropped line costs a clock read); `log` and the throttle's
+lines skip rclpy's search for the caller's source line (fast_log.py: 9.9 us a line, not 536).
 """
 
 from time import time_ns as _time_ns
@@ -90,8 +90,8 @@ def node_clock_ns(node: Any) -> int:
     """Return an rclpy node's clock [ns] as get_clock().now().nanoseconds, cheaply."""
     # Every step of the chain reads it per message. A node clock is ROS time: while no
     # override is set (use_sim_time false) rcl reads the system clock, CLOCK_REALTIME,
-    # as time.time_ns() does through the vDSO: 0.5 us against 1.8 for the rcl read,
-    # whose time point is a new pybind object (against 4.3 for rclpy's Time).
+    # as time.time_ns() does through the vDSO: 0.47 us against 1.8 for the rcl read,
+    # whose time point is a new pybind object.
     # A clock of another type (a node's clock replaced by a steady one) has no override
     # for rcl to query (RCLError) and is read through rcl.
     clock = node.get_clock()

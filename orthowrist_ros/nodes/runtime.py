@@ -13,6 +13,7 @@ import time
 from typing import Any, Callable, Iterable, Optional, Sequence, Tuple
 
 from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -65,7 +66,6 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
     handlers set a flag. realtime: CPU affinity and helper threads (nodes/realtime.py).
     """
     executor = executor or make_executor(context)
-    from rclpy.executors import ExternalShutdownException
     nodes = list(nodes)
     for node in nodes:
         executor.add_node(node)

@@ -19,7 +19,7 @@ a newer goal, a ~/start, a ~/stop or a ~/pause supersedes one not yet planned (c
 `superseded_goals`). The timer callback, after its set-points are out, takes the kept goal: at
 most one per tick and one per `goal_interval` [s], and the latest goal wins. Its move is then
 planned a step per tick, after that tick's set-points (model/stepwise_plan.py: the ruckig move,
-then the pre-flight GOAL_CHECK_CHUNK samples a step, ~0.4 ms each), and starts once wholly
+then a stage of the pre-flight of GOAL_CHECK_CHUNK samples a step), and starts once wholly
 checked; the node holds where it is meanwhile, and a newer goal, a start or a stop ends a
 planning not yet done (counted, `superseded_plans`); a change of a parameter the move or its
 pre-flight is made of (PLAN_NAMES) plans it again. A goal that comes while a plan runs
@@ -324,7 +324,8 @@ class TrajectoryNode(NodeBase, Node):
         """Run one step of the goal being planned; return whether one is still in progress.
 
         The timer runs it once per callback, after the set-points are out (stepwise_plan.py):
-        the move is built, then pre-flighted GOAL_CHECK_CHUNK samples a step, then started;
+        the move is built, then pre-flighted a stage of GOAL_CHECK_CHUNK samples a step, then
+        started;
         a refusal is reported as the pre-flight's.
         """
         planning = self.goals.planning
@@ -392,7 +393,7 @@ class TrajectoryNode(NodeBase, Node):
     def tool_direction_goal_callback(self, msg: Vector3Stamped) -> None:
         """Check a user's direction and keep it for the next tick (the newest goal wins).
 
-        Planning (1 - 2 ms in all) waits for the ticks (plan_pending_goal, plan_step): a
+        Planning (1 - 2.5 ms in all) waits for the ticks (plan_pending_goal, plan_step): a
         flood of goals costs this callback a few us each, not a plan each.
         """
         reason, v = read_direction_goal(msg, self.params['workspace.max_tilt'])

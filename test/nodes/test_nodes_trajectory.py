@@ -333,20 +333,31 @@ def test_a_newer_goal_or_a_stop_ends_a_planning_not_yet_done(ros_context):
         node.destroy_node()
 
 
+CONE = math.radians(50.0)  # the cone of the bulging move's tests
+BULGING_START = _at_tilt(CONE - 2e-4, 3.665)  # and its ends: its move leaves the cone
+
+
+def _cone_node(ros_context):
+    return TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none'), Parameter('workspace.max_tilt', value=CONE)])
+
+
+def _refuse_the_bulging_goal(node) -> None:
+    # Holding at one end, the goal at the other taken and planned up to its refusal.
+    _holding_at(node, BULGING_START)
+    node.tool_direction_goal_callback(_goal_message(_at_tilt(CONE - 2e-4, 3.403)))
+    assert node.plan_pending_goal(10 ** 12 + node.goals.goals_taken * 10 ** 9)
+    assert node.plan_step() and node.planning  # the build: its ends are inside
+    while node.plan_step():
+        pass
+    assert 'leaves the workspace' in node.preflight_error and not node.planning
+
+
 def test_a_goal_leaving_the_cone_is_refused_by_a_later_step_and_nothing_moves(ros_context):
-    max_tilt = math.radians(50.0)
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none'), Parameter('workspace.max_tilt', value=max_tilt)])
+    node = _cone_node(ros_context)
     try:
-        start, goal = _at_tilt(max_tilt - 2e-4, 3.665), _at_tilt(max_tilt - 2e-4, 3.403)
-        _holding_at(node, start)
-        node.tool_direction_goal_callback(_goal_message(goal))
-        assert node.plan_pending_goal(10 ** 12)
-        assert node.plan_step() and node.preflight_error is None  # the build: ends inside
-        while node.plan_step():
-            pass
-        assert 'leaves the workspace' in node.preflight_error and not node.planning
-        assert node.state == HOLDING and node._current_direction() == start
+        _refuse_the_bulging_goal(node)
+        assert node.state == HOLDING and node._current_direction() == BULGING_START
         assert level_of(node._statuses(0.0)[0]) == ERROR
     finally:
         node.destroy_node()
@@ -465,6 +476,12 @@ class _Ticks:
             self.node.timer_callback()
         return until is None or until()
 
+    def moving_to(self, v):
+        # Holding at the zero pose, then a goal to v taken, planned and its move running.
+        _holding_at(self.node, _at_tilt(0.0, 0.0))
+        self.node.tool_direction_goal_callback(_goal_message(v))
+        assert self.run(1000, lambda: self.node.state == MOVING)
+
 
 def _accounted(node, started):
     # Every goal taken is started (or refused), superseded while queued or being planned, or
@@ -483,9 +500,7 @@ def test_a_goal_near_the_end_of_a_plan_is_planned_where_the_plan_ends(ros_contex
     try:
         ticks = _Ticks(node)
         a, b = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5)
-        _holding_at(node, _at_tilt(0.0, 0.0))
-        node.tool_direction_goal_callback(_goal_message(a))
-        assert ticks.run(1000, lambda: node.state == MOVING)
+        ticks.moving_to(a)
         end = node.plan.duration
         assert ticks.run(10_000, lambda: node.plan_time >= end - 0.02)
         node.tool_direction_goal_callback(_goal_message(b))
@@ -511,9 +526,7 @@ def test_a_pause_during_a_goals_stop_supersedes_the_goal(ros_context, resume):
     try:
         ticks = _Ticks(node)
         a, b = _at_tilt(0.6, 2.5), _at_tilt(0.3, 0.2)
-        _holding_at(node, _at_tilt(0.0, 0.0))
-        node.tool_direction_goal_callback(_goal_message(a))
-        assert ticks.run(1000, lambda: node.state == MOVING)
+        ticks.moving_to(a)
         ticks.run(20)
         node.tool_direction_goal_callback(_goal_message(b))
         ticks.run(1)
@@ -651,9 +664,7 @@ def test_any_interleaving_of_goals_and_services_keeps_the_stream_and_goals(ros_c
 def test_a_goal_refused_in_a_tick_reports_in_the_slack_and_never_raises(ros_context):
     # The refusal's immediate report: in the direct chain's slot (not in the tick), and a
     # publication that raises goes to the node's faults, not out of the planning step.
-    max_tilt = math.radians(50.0)
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none'), Parameter('workspace.max_tilt', value=max_tilt)])
+    node = _cone_node(ros_context)
 
     class _Slack:
         def __init__(self):
@@ -662,20 +673,12 @@ def test_a_goal_refused_in_a_tick_reports_in_the_slack_and_never_raises(ros_cont
         def submit(self, job, on_fault):
             self.jobs.append(job)
 
-    def refuse_a_goal():
-        _holding_at(node, _at_tilt(max_tilt - 2e-4, 3.665))
-        node.tool_direction_goal_callback(_goal_message(_at_tilt(max_tilt - 2e-4, 3.403)))
-        assert node.plan_pending_goal(10 ** 12 + node.goals.goals_taken * 10 ** 9)
-        while node.plan_step():
-            pass
-        assert 'leaves the workspace' in node.preflight_error
-
     try:
         published = []
         real = node.diagnostics.publish
         node.diagnostics.publish = lambda: (published.append(1), real())
         node.cycle_slack = slack = _Slack()
-        refuse_a_goal()
+        _refuse_the_bulging_goal(node)
         assert published == [] and slack.jobs == [node.diagnostics.publish]
         node.cycle_slack = None
 
@@ -683,7 +686,7 @@ def test_a_goal_refused_in_a_tick_reports_in_the_slack_and_never_raises(ros_cont
             published.append(1)
             raise RuntimeError('publication failed')
         node.diagnostics.publish = broken
-        refuse_a_goal()  # raises nothing
+        _refuse_the_bulging_goal(node)  # raises nothing
         assert published == [1] and node.faults == 1
     finally:
         node.destroy_node()
