@@ -218,9 +218,15 @@ def test_a_reconfigured_motor_keeps_its_diagnostics_in_the_slack_without_a_fault
     try:
         slack, motor = suite.links[0].slack, suite.motor
         assert spin(ex, lambda: slack.run >= 2, timeout=10.0)
-        while slack._jobs:
-            slack.slot()
+        # From here on the slack reads a held clock, just after a cycle: a slot runs its job
+        # however long the test takes (on the steady clock a slot more than half a tick after
+        # the cycle runs nothing, and a loaded host made this loop spin for ever in CI).
+        clock = _Clock()
+        slack.clock_ns = clock
         slack.after_cycle()
+        for _ in range(len(slack._jobs)):
+            slack.slot()
+        assert not slack._jobs
         motor.diagnostics.timer_callback()  # the motor's report waits for a slot
         assert len(slack._jobs) == 1
         assert motor.trigger_deactivate() and motor.trigger_cleanup()
