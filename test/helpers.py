@@ -8,6 +8,7 @@ and install_env are the environments of ROS subprocesses (loopback only, own dom
 import fcntl
 import itertools
 import os
+import signal
 import tempfile
 import time
 from pathlib import Path
@@ -110,3 +111,34 @@ def stop_process(proc, timeout: float = 10.0) -> None:
     for stream in (proc.stdin, proc.stdout, proc.stderr):
         if stream is not None and not stream.closed:
             stream.close()
+
+
+def dump_stacks(pids, settle: float = 0.5) -> None:
+    """Ask node processes for their threads' stacks (SIGUSR1, runtime.STACKS_SIGNAL).
+
+    Each prints them to its stderr and goes on; a test calls this before it reads the output
+    of processes that did not come up or did not stop, so that the failure shows where they
+    were. Processes already gone are passed over.
+    """
+    for pid in pids:
+        try:
+            os.kill(pid, signal.SIGUSR1)
+        except (ProcessLookupError, PermissionError):
+            pass
+    time.sleep(settle)
+
+
+def pids_running(needle: str):
+    """Pids of this user's processes whose command line contains `needle` (from /proc)."""
+    found = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit() or int(entry) == os.getpid():
+            continue
+        try:
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                cmdline = f.read().replace(b'\0', b' ').decode(errors='replace')
+        except OSError:
+            continue
+        if needle in cmdline:
+            found.append(int(entry))
+    return found

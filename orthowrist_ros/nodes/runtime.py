@@ -113,6 +113,26 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
     return stop.is_set()
 
 
+# `kill -USR1 <pid>` makes a node process print every thread's Python stack to stderr and go
+# on: faulthandler writes it from the signal handler itself, so a process whose main thread is
+# stuck in C (a DDS call that never returns) still answers. The system tests ask for it from a
+# process that does not come up or does not stop.
+STACKS_SIGNAL = getattr(signal, 'SIGUSR1', None)
+
+
+def dump_stacks_on(signum: Optional[int]) -> bool:
+    """Have signal `signum` print every thread's stack to stderr (faulthandler); False if not."""
+    import faulthandler
+    import sys
+    if signum is None or not hasattr(faulthandler, 'register') or sys.stderr is None:
+        return False
+    try:
+        faulthandler.register(signum, file=sys.stderr, all_threads=True, chain=False)
+    except (OSError, RuntimeError, ValueError, AttributeError):  # no usable stderr fd
+        return False
+    return True
+
+
 def _begin(executable: Optional[str], specs: Sequence[Any], summary: str,
            args: Optional[Sequence[str]], factory: Callable[[], Any], refused: tuple = (),
            fatal: tuple = ()) -> Tuple[Optional[int], Any]:
@@ -125,6 +145,7 @@ def _begin(executable: Optional[str], specs: Sequence[Any], summary: str,
     """
     import sys
 
+    dump_stacks_on(STACKS_SIGNAL)
     import rclpy
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.signals import SignalHandlerOptions

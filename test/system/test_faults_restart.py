@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from helpers import ROOT, ros_env
+from helpers import dump_stacks, ROOT, ros_env
 from orthowrist_ros.bag.reader import BagReader
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE
 from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
@@ -63,6 +63,18 @@ def _stop(proc, timeout=10.0):
     return out or ''
 
 
+def _stacks(procs) -> dict:
+    # A failure's message: each process's stacks (SIGUSR1), then its output (it is ended).
+    dump_stacks([p.pid for p in procs.values() if p.poll() is None])
+    out = {}
+    for name, proc in procs.items():
+        try:
+            out[name] = _stop(proc, 2.0)[-3000:]
+        except (ValueError, OSError) as exc:  # its output already read (the victim)
+            out[name] = repr(exc)
+    return out
+
+
 class _Probe(Node):
     """Counts the pipeline's topics and keeps the latest level of every status."""
 
@@ -107,7 +119,7 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
             return True
         assert spin(executor, lambda: alive() and probe.start.service_is_ready()
                     and probe.count_subscribers('torque_commands') >= 3  # motor, recorder, us
-                    and probe.count_subscribers('tool_setpoint') >= 3, 30.0)
+                    and probe.count_subscribers('tool_setpoint') >= 3, 30.0), _stacks(procs)
         future = probe.start.call_async(Trigger.Request())
         assert spin(executor, future.done, 10.0) and future.result().success, future.result()
         following = MODE_TEXT[FOLLOWING]  # the status message of the mode
@@ -132,8 +144,8 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
 
         procs[victim] = _start(victim, domain_id)
         watched = downstream + ('motor_node: state',)
-        assert spin(executor, lambda: all(probe.levels.get(n) == OK for n in watched), 30.0), {
-            n: (probe.levels.get(n), probe.messages.get(n)) for n in watched}
+        assert spin(executor, lambda: all(probe.levels.get(n) == OK for n in watched), 30.0), (
+            {n: (probe.levels.get(n), probe.messages.get(n)) for n in watched}, _stacks(procs))
         resumed = dict(probe.counts)
         assert spin(executor, lambda: probe.messages.get('motor_node: state') == following,
                     10.0)
@@ -142,7 +154,7 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
         assert spin(executor, lambda: probe.counts['torque_commands']
                     > resumed['torque_commands'] + 10
                     and probe.counts['joint_states'] > resumed['joint_states'] + 10, 10.0), (
-                        resumed, probe.counts)
+                        resumed, probe.counts, _stacks(procs))
         print(f'{victim} killed after {before} messages; resumed at {resumed}')
         # Back within the drive's ratings once following (a rejoin faster than the stream may
         # latch a speed WARN into the report that covers it; the next reports are OK).

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import install_env, ROOT
+from helpers import dump_stacks, install_env, pids_running, ROOT
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
@@ -159,6 +159,13 @@ def _log(tmp_path: Path, launch_file: str) -> str:
     return (tmp_path / f'{launch_file}.log').read_text(errors='replace')
 
 
+def _stuck(tmp_path: Path, launch_file: str, prefix: Path) -> str:
+    # A failure's message: the launched nodes' stacks (SIGUSR1; launch logs their stderr),
+    # then the log's end.
+    dump_stacks(pids_running(str(prefix / 'lib' / 'orthowrist_ros')))
+    return _log(tmp_path, launch_file)[-6000:]
+
+
 def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
     _ros2()
     env = install_env(domain_id, colcon_install)
@@ -176,13 +183,14 @@ def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
         probe = Probe(domain_id, '/left')
         # motor_node holds (joint_states of its own timer) until commands come.
         assert probe.spin_until(lambda: len(probe.states) > 10, 60.0, proc), \
-            _log(tmp_path, 'wrist.launch.py')[-3000:]
+            _stuck(tmp_path, 'wrist.launch.py', colcon_install)
         assert not probe.torques, 'commands before ~/start'
 
         out = _tool(env, 'service', 'call', '/left/trajectory_node/start',
                     'std_srvs/srv/Trigger')
         assert 'success=True' in out, out
-        assert probe.spin_until(lambda: len(probe.torques) > 50, 30.0, proc), 'no commands'
+        assert probe.spin_until(lambda: len(probe.torques) > 50, 30.0, proc), \
+            'no commands: ' + _stuck(tmp_path, 'wrist.launch.py', colcon_install)
         out = _tool(env, 'service', 'call', '/left/trajectory_node/pause',
                     'std_srvs/srv/SetBool', '{data: true}')
         assert 'success=True' in out and 'pausing' in out, out
@@ -216,7 +224,9 @@ def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
             # joint_states carry the stamps of the torque commands they answer
             commanded = {_stamp(m) for m in probe.torques}
             return sum(_stamp(m) in commanded for m in probe.states) > 50
-        assert probe.spin_until(following, 30.0, proc), (len(probe.states), len(probe.torques))
+        assert probe.spin_until(following, 30.0, proc), (
+            len(probe.states), len(probe.torques), _stuck(tmp_path, 'wrist.launch.py',
+                                                          colcon_install))
 
         # ros2 topic hz: it prints its average rate (once a second, when it has found the
         # topic) until stopped.
@@ -259,7 +269,8 @@ def test_bringup_launch(colcon_install, domain_id, tmp_path):
     try:
         probe = Probe(domain_id, '/right')
         assert probe.spin_until(lambda: len(probe.torques) > 50 and len(probe.states) > 50,
-                                60.0, proc), _log(tmp_path, 'bringup.launch.py')[-3000:]
+                                60.0, proc), _stuck(tmp_path, 'bringup.launch.py',
+                                                    colcon_install)
     finally:
         if probe is not None:
             probe.close()

@@ -1,0 +1,57 @@
+"""SIGUSR1 makes a node process print every thread's stack and go on (runtime.STACKS_SIGNAL).
+
+What a user (and the system tests) asks of a node that does not come up or does not stop: the
+stack of each of its threads on stderr, the process left running.
+"""
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rclpy.node import Node
+
+from helpers import dump_stacks, pids_running, ros_env
+from orthowrist_ros.nodes.runtime import dump_stacks_on, STACKS_SIGNAL
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+BIN = Path(sys.executable).parent
+
+
+def test_a_running_node_prints_its_stacks_and_goes_on(ros_context, domain_id, tmp_path):
+    err_path = tmp_path / 'ik_node.err'
+    with open(err_path, 'w') as err:
+        proc = subprocess.Popen([str(BIN / 'ik_node')], env=ros_env(domain_id),
+                                stdout=subprocess.DEVNULL, stderr=err)
+    probe = Node('stack_probe', context=ros_context)
+    try:
+        deadline = time.monotonic() + 30.0  # a failure bound: the node comes up
+        while probe.count_publishers('/joint_commands') < 1:
+            assert proc.poll() is None and time.monotonic() < deadline, err_path.read_text()
+            time.sleep(0.02)
+        time.sleep(0.3)  # past the build, into the spin loop
+        assert proc.pid in pids_running(str(BIN / 'ik_node'))
+        dump_stacks([proc.pid], settle=0.0)
+        deadline = time.monotonic() + 10.0
+        while 'spin_nodes' not in err_path.read_text():
+            assert time.monotonic() < deadline, err_path.read_text()
+            time.sleep(0.02)
+        text = err_path.read_text()
+        assert 'Current thread' in text and 'run_main' in text, text
+        # It went on: still there, still published, and it ends cleanly on SIGINT.
+        assert proc.poll() is None and probe.count_publishers('/joint_commands') == 1
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20.0) == 0, err_path.read_text()
+    finally:
+        probe.destroy_node()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10.0)
+
+
+def test_dump_stacks_on_refuses_what_it_cannot_register():
+    assert dump_stacks_on(None) is False
+    assert STACKS_SIGNAL == signal.SIGUSR1
+    assert pids_running('no process has this in its command line \x01') == []
