@@ -30,6 +30,28 @@ def test_pipeline_bench_direct_chain_beside_its_floor(domain_id):
         assert nodes[name]['calls'] >= 0.95 * n and nodes[name]['us_per_call'] > 0.0
 
 
+def test_the_settling_collection_stays_outside_the_window(domain_id, monkeypatch):
+    """settle_gc's stall before the window (here 0.3 s, 60 ticks at 200 Hz) is not counted."""
+    import time
+
+    import orthowrist_ros.nodes.runtime as runtime
+    from orthowrist_ros.bench.pipeline import run_pipeline_bench
+    settled = []
+
+    def slow_settle():
+        settled.append(time.monotonic())
+        time.sleep(0.3)  # a full collection of a big heap
+    monkeypatch.setattr(runtime, 'settle_gc', slow_settle)
+    result = run_pipeline_bench(200.0, 1.0, domain_id=domain_id, warmup_s=0.3)
+    assert len(settled) == 1 and result['lost_total'] == 0
+    n = result['messages']['tool_setpoint']
+    assert n > 150 and result['messages']['joint_states'] == n
+    # Counted from right after it, the held-up ticks (stamped 0.3 s before they went out)
+    # would make a latency of at least 0.3 s; a host stall of half that in one second is not
+    # what this machine does.
+    assert result['latency_ms']['max'] < 150.0, result['cycles']
+
+
 def test_pipeline_as_separate_processes(domain_id):
     """The four executables of .venv/bin as four processes over DDS on loopback."""
     from orthowrist_ros.bench.pipeline import run_pipeline_bench
