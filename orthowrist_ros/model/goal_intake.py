@@ -6,7 +6,8 @@ a running plan or `planning` (its move built and pre-flighted a step per tick,
 stepwise_plan.py), and the plan starts. What a newer goal, a ~/start, ~/stop or ~/pause replaces
 before it started is counted: `superseded_goals` (dropped pending or queued, never planned),
 `superseded_plans` (dropped while being planned). `goals_taken` counts the goals the ticks
-took. Plain Python, no ROS; time is passed in [ns].
+took, `goals_started` those whose plan started and `goals_refused` those whose planning
+refused them (the pre-flight, ruckig, the limits). Plain Python, no ROS; time is passed in [ns].
 """
 
 from typing import Optional, Tuple
@@ -14,6 +15,9 @@ from typing import Optional, Tuple
 from .stepwise_plan import StepwisePlan
 
 Vec = Tuple[float, float, float]
+# How a planning ended (GoalIntake.finish): its plan started, it was refused, or it is planned
+# again with changed parameters (not an end of the goal: counted nowhere).
+STARTED, REFUSED, REPLANNED = 'started', 'refused', 'replanned'
 
 
 class GoalIntake:
@@ -30,6 +34,8 @@ class GoalIntake:
         self.goals_taken = 0
         self.superseded_goals = 0
         self.superseded_plans = 0
+        self.goals_started = 0
+        self.goals_refused = 0
 
     def offer(self, v: Vec) -> None:
         """Keep a checked goal for a tick to take; it replaces one not yet taken."""
@@ -63,16 +69,33 @@ class GoalIntake:
         return v
 
     def begin(self, plan: Optional[StepwisePlan], goal: Optional[Vec] = None) -> None:
-        """Plan a taken goal stepwise (None: its planning could not begin); it ends another."""
+        """Plan a taken goal stepwise (None: its planning could not begin, a refusal).
+
+        It ends a planning in progress (a superseded plan).
+        """
         if self.planning is not None:
             self.superseded_plans += 1
+        if plan is None:
+            self.goals_refused += 1
         self.planning = plan
         self.planning_goal = goal if plan is not None else None
 
-    def finish(self) -> Optional[StepwisePlan]:
-        """Return and forget the goal being planned (done or refused)."""
+    def finish(self, result: str) -> Optional[StepwisePlan]:
+        """Return and forget the plan in progress, which ended as `result`.
+
+        result: STARTED, REFUSED or REPLANNED (counted as the first two; any other value is a
+        ValueError, nothing forgotten). Without a planning nothing is counted.
+        """
+        if result not in (STARTED, REFUSED, REPLANNED):
+            raise ValueError(f'a planning ends {STARTED!r}, {REFUSED!r} or {REPLANNED!r}, '
+                             f'not {result!r}')
         plan, self.planning = self.planning, None
         self.planning_goal = None
+        if plan is not None:
+            if result == STARTED:
+                self.goals_started += 1
+            elif result == REFUSED:
+                self.goals_refused += 1
         return plan
 
     def drop(self) -> None:

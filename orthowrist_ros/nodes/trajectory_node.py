@@ -52,7 +52,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..model import trajectories as traj
 from ..model.dynamics import WristModel
-from ..model.goal_intake import GoalIntake
+from ..model.goal_intake import GoalIntake, REFUSED, REPLANNED, STARTED
 from ..model.path_time import PathTime
 from ..model.stepwise_plan import StepwisePlan
 from ..model.ticks import TickGrid
@@ -185,7 +185,7 @@ class TrajectoryNode(NodeBase, Node):
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
         goal = self.goals.planning_goal
         if goal is not None and not PLAN_NAMES.isdisjoint(names):
-            self.goals.finish()  # the same goal, planned again: not a superseded plan
+            self.goals.finish(REPLANNED)  # the same goal again: not a superseded plan
             self._begin_goal(goal)
 
     # ---------------------------------------------------------------------------------------
@@ -334,12 +334,12 @@ class TrajectoryNode(NodeBase, Node):
         try:
             done = planning.step()
         except Exception as exc:  # ruckig, an end outside the cone, a limit: refused
-            self.goals.finish()
+            self.goals.finish(REFUSED)
             self._refuse_plan(exc)
             return False
         if not done:
             return True
-        self.goals.finish()
+        self.goals.finish(STARTED)
         self._start_plan(planning.plan)
         return False
 
@@ -590,6 +590,8 @@ class TrajectoryNode(NodeBase, Node):
                   'skipped_ticks': self.skipped_ticks,
                   'scaling_fallbacks': self.scaling_fallbacks,
                   'goals_taken': self.goals.goals_taken,
+                  'goals_started': self.goals.goals_started,
+                  'goals_refused': self.goals.goals_refused,
                   'superseded_goals': self.goals.superseded_goals,
                   'superseded_plans': self.goals.superseded_plans, 'planning': self.planning,
                   'first_stamp_ns': self.first_stamp_ns or 0,

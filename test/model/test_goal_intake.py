@@ -8,7 +8,9 @@ method the counters and places are checked against after every step.
 
 from hypothesis import given, settings, strategies as st
 
-from orthowrist_ros.model.goal_intake import GoalIntake
+import pytest
+
+from orthowrist_ros.model.goal_intake import GoalIntake, REFUSED, REPLANNED, STARTED
 
 INTERVAL = 20
 
@@ -25,7 +27,23 @@ def test_the_interval_holds_goals_and_a_clock_jump_back_does_not():
     assert goals.take(120 - 10 ** 9) == (3.0, 0.0, 0.0)  # the clock went back a second
 
 
-_OPS = st.lists(st.tuples(st.sampled_from(['offer', 'take', 'finish', 'pop', 'drop']),
+def test_a_planning_ends_started_refused_or_replanned():
+    goals = GoalIntake(INTERVAL)
+    with pytest.raises(ValueError, match="'started', 'refused' or 'replanned', not 'done'"):
+        goals.finish('done')
+    assert goals.finish(STARTED) is None and goals.goals_started == 0  # nothing planned
+    goals.begin(None)  # its planning could not begin
+    assert goals.goals_refused == 1 and goals.planning is None
+    goals.begin('plan', (1.0, 0.0, 0.0))
+    with pytest.raises(ValueError):
+        goals.finish('')
+    assert goals.planning == 'plan'  # a refused result forgets nothing
+    assert goals.finish(REPLANNED) == 'plan'
+    assert (goals.goals_started, goals.goals_refused, goals.superseded_plans) == (0, 1, 0)
+
+
+_OPS = st.lists(st.tuples(st.sampled_from(['offer', 'take', 'finish', 'pop', 'drop',
+                                           'begin_failed']),
                           st.integers(-50, 200), st.booleans()), max_size=60)
 
 
@@ -62,20 +80,29 @@ def test_every_goal_is_in_one_place_and_counted_once(ops):
                         fate[j] = 'superseded-planning'
                 fate[k] = 'taken-planning'
                 goals.begin(k, v)  # the plan itself is opaque to the intake
-        elif op == 'finish':
-            plan = goals.finish()
+        elif op == 'finish':  # the planning passed (flag) or was refused
+            plan = goals.finish(STARTED if flag else REFUSED)
             planning = [k for k, where in fate.items() if where == 'taken-planning']
             assert (plan is None) == (not planning)
             if plan is not None:
                 assert planning == [plan]
-                fate[plan] = 'started'
+                fate[plan] = 'started' if flag else 'refused'
+        elif op == 'begin_failed':  # a taken goal whose planning could not even begin
+            v = goals.take(now)
+            if v is None:
+                continue
+            for j, where in fate.items():
+                if where == 'taken-planning':
+                    fate[j] = 'superseded-planning'
+            fate[int(v[0])] = 'refused'
+            goals.begin(None)
         elif op == 'pop':
             v = goals.pop_queued()
             queued = [k for k, where in fate.items() if where == 'taken-queued']
             assert (v is None) == (not queued)
             if v is not None:
                 assert queued == [int(v[0])]
-                fate[int(v[0])] = 'started'  # planned at rest, as good as started here
+                fate[int(v[0])] = 'popped'  # the node begins its planning (not modelled)
         else:  # a ~/start or ~/stop
             goals.drop()
             for k, where in fate.items():
@@ -94,6 +121,8 @@ def test_every_goal_is_in_one_place_and_counted_once(ops):
         assert goals.superseded_goals == (places.count('superseded-pending')
                                           + places.count('superseded-queued'))
         assert goals.superseded_plans == places.count('superseded-planning')
+        assert goals.goals_started == places.count('started')
+        assert goals.goals_refused == places.count('refused')
         taken = [p for p in places if p not in ('pending', 'superseded-pending')]
         assert goals.goals_taken == len(taken)
         assert goals.goals_taken + places.count('superseded-pending') + (

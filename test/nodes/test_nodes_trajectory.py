@@ -346,11 +346,15 @@ def _refuse_the_bulging_goal(node) -> None:
     # Holding at one end, the goal at the other taken and planned up to its refusal.
     _holding_at(node, BULGING_START)
     node.tool_direction_goal_callback(_goal_message(_at_tilt(CONE - 2e-4, 3.403)))
+    refused, started = node.goals.goals_refused, node.goals.goals_started
     assert node.plan_pending_goal(10 ** 12 + node.goals.goals_taken * 10 ** 9)
     assert node.plan_step() and node.planning  # the build: its ends are inside
     while node.plan_step():
         pass
     assert 'leaves the workspace' in node.preflight_error and not node.planning
+    assert (node.goals.goals_refused, node.goals.goals_started) == (refused + 1, started)
+    state = {kv.key: kv.value for kv in node._statuses(0.0)[1].values}
+    assert int(state['goals_refused']) == refused + 1
 
 
 def test_a_goal_leaving_the_cone_is_refused_by_a_later_step_and_nothing_moves(ros_context):
@@ -489,6 +493,7 @@ def _accounted(node, started):
     goals = node.goals
     assert goals.pending is None and goals.queued is None and not node.planning
     assert goals.goals_taken == started and node.faults == 0
+    assert goals.goals_started == started and goals.goals_refused == 0
 
 
 def test_a_goal_near_the_end_of_a_plan_is_planned_where_the_plan_ends(ros_context):
@@ -656,7 +661,13 @@ def test_any_interleaving_of_goals_and_services_keeps_the_stream_and_goals(ros_c
         values = node._statuses(0.0)[1].values
         state = {kv.key: kv.value for kv in values}
         assert state['planning'] == 'False'
-        assert int(state['goals_taken']) == node.goals.goals_taken
+        goals = node.goals
+        for key in ('goals_taken', 'goals_started', 'goals_refused', 'superseded_plans'):
+            assert int(state[key]) == getattr(goals, key)
+        # Nothing waits now: each goal taken was started, refused, or superseded while being
+        # planned or queued (superseded_goals also counts the pending ones never taken).
+        ended = goals.goals_started + goals.goals_refused + goals.superseded_plans
+        assert ended <= goals.goals_taken <= ended + goals.superseded_goals
     finally:
         node.destroy_node()
 
