@@ -98,6 +98,13 @@ class GoalIntake:
                 self.goals_refused += 1
         return plan
 
+    def ended_whole(self, started: bool) -> None:
+        """Count a goal planned whole at once after its planning ended (REPLANNED)."""
+        if started:
+            self.goals_started += 1
+        else:
+            self.goals_refused += 1
+
     def drop(self) -> None:
         """Forget every goal not yet started (a ~/start, ~/stop, ~/pause came after them)."""
         for goal in (self.pending, self.queued):

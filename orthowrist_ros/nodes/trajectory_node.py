@@ -118,6 +118,9 @@ IDLE, MOVING, PAUSED, HOLDING = 'idle', 'moving', 'paused', 'holding'
 # planned plans it again (the plan starts wholly checked with the values in force).
 PLAN_NAMES = SHARED_NAMES | {'rate', 'move_velocity', 'move_acceleration', 'move_jerk',
                              'max_joint_acceleration'}
+# A goal's planning restarted by plan-parameter changes at most this often; at the next change
+# it is planned whole in that callback (as ~/go_to: 1 - 2.5 ms), so that it ends.
+MAX_REPLANS = 3
 
 # Ticks a late callback sends at most: a burst well inside the command queues (COMMAND_QOS)
 # that still catches up 4 ticks per period.
@@ -148,6 +151,7 @@ class TrajectoryNode(NodeBase, Node):
         self._measured_v: Optional[Vec] = None
         # Goals received and not yet started: pending, queued behind a stop, being planned.
         self.goals = GoalIntake(int(self.params['goal_interval'] * 1e9))
+        self._replans = 0  # of the goal being planned (MAX_REPLANS)
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
         self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         # The next step in this process (chain.py), handed each set-point's bytes; None: none.
@@ -186,7 +190,11 @@ class TrajectoryNode(NodeBase, Node):
         goal = self.goals.planning_goal
         if goal is not None and not PLAN_NAMES.isdisjoint(names):
             self.goals.finish(REPLANNED)  # the same goal again: not a superseded plan
-            self._begin_goal(goal)
+            self._replans += 1
+            if self._replans <= MAX_REPLANS:
+                self._begin_goal(goal, replan=True)
+            else:  # changes faster than a planning would restart it for ever: whole, now
+                self.goals.ended_whole(self._preflight(lambda: self._goal_move(goal))[0])
 
     # ---------------------------------------------------------------------------------------
     # Planning
@@ -304,8 +312,10 @@ class TrajectoryNode(NodeBase, Node):
             self.goals.drop()  # as start(): a goal's planning would start over this move
         return ok, message
 
-    def _begin_goal(self, v: Vec) -> None:
+    def _begin_goal(self, v: Vec, replan: bool = False) -> None:
         # Plan the move to v a step per tick (plan_step); a goal still being planned yields.
+        if not replan:
+            self._replans = 0
         try:
             plan = StepwisePlan(lambda: self._goal_move(v), self.params['workspace.max_tilt'],
                                 self.params['rate'], self._motion_limits())

@@ -590,6 +590,43 @@ def test_a_parameter_changed_while_a_goal_is_planned_plans_it_again(ros_context,
         node.destroy_node()
 
 
+def test_a_stream_of_parameter_changes_cannot_keep_a_goal_from_ending(ros_context):
+    # Each change of a plan parameter restarts the goal's planning; changes faster than a
+    # planning (here one per tick) kept it from ever starting. After MAX_REPLANS restarts the
+    # next change plans it whole at once; a new goal may restart again.
+    from orthowrist_ros.nodes.trajectory_node import MAX_REPLANS
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none')])
+    try:
+        ticks = _Ticks(node)
+        start, goal = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5)
+        for k, target in enumerate((goal, start)):
+            if k:
+                assert ticks.run(5000, lambda: node.state == HOLDING)
+            else:
+                _holding_at(node, start)
+            origin = node._current_direction()
+            node.tool_direction_goal_callback(_goal_message(target))
+            ticks.run(1)
+            for change in range(MAX_REPLANS + 1):
+                assert node.planning and node.state == HOLDING, change
+                velocity = 0.4 + 0.01 * (change + 4 * k)
+                assert node.set_parameters([Parameter('move_velocity', value=velocity)])[0] \
+                    .successful
+                ticks.run(1)
+            # The last change planned it whole: moving now, with the values in force.
+            assert not node.planning and node.state == MOVING and node.preflight_error is None
+            p = node.params
+            want = traj.point_to_point(origin, target, traj.JointLimits(
+                p['move_velocity'], p['move_acceleration'], p['move_jerk']),
+                p['workspace.max_tilt'])
+            assert node.plan.duration == want.duration
+            assert node.goals.goals_started == k + 1 and node.goals.superseded_plans == 0
+        assert node.goals.goals_refused == 0 and node.faults == 0
+    finally:
+        node.destroy_node()
+
+
 def test_go_to_during_a_goals_planning_ends_that_planning(ros_context):
     # go_to started its move and left the goal's planning on: when that planning passed, its
     # move (from where the node held) started over go_to's, mid-motion, and the node ended at
