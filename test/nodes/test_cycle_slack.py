@@ -100,7 +100,9 @@ def test_a_failing_job_goes_to_its_fault_handler_and_the_next_still_runs():
 
 
 def test_attach_and_detach():
-    slack, traj, steps = CycleSlack(), _Node(), [_Node(), _Node()]
+    # A held clock: on the steady one a report submitted more than max_wait (50 ms) after
+    # the cycle runs at once, and a loaded host made `ran == []` fail.
+    slack, traj, steps = CycleSlack(50_000_000, _Clock()), _Node(), [_Node(), _Node()]
     steps.append(type('Unconfigured', (), {'diagnostics': None})())
     slack.attach(traj, [traj] + steps)
     assert traj.after_tick == slack.after_cycle
