@@ -9,6 +9,7 @@ import fcntl
 import itertools
 import os
 import signal
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -113,28 +114,54 @@ def stop_process(proc, timeout: float = 10.0) -> None:
             stream.close()
 
 
-def dump_stacks(pids, settle: float = 0.5) -> None:
+def catches(pid: int, signum: int) -> bool:
+    """Whether process `pid` has a handler for `signum` (SigCgt of /proc/PID/status)."""
+    try:
+        with open(f'/proc/{pid}/status') as f:
+            for line in f:
+                if line.startswith('SigCgt:'):
+                    return bool(int(line.split()[1], 16) >> (signum - 1) & 1)
+    except (OSError, ValueError, IndexError):
+        pass
+    return False
+
+
+def dump_stacks(pids, settle: float = 0.5) -> list:
     """Ask node processes for their threads' stacks (SIGUSR1, runtime.STACKS_SIGNAL).
 
     Each prints them to its stderr and goes on; a test calls this before it reads the output
     of processes that did not come up or did not stop, so that the failure shows where they
-    were. Processes already gone are passed over.
+    were. Only a process that catches SIGUSR1 is asked: the signal's default action ends a
+    process, and a node still importing (before runtime._begin registers the dump) or any
+    other process is left alone. Returns the pids left alone (gone ones are passed over).
     """
+    left = []
     for pid in pids:
+        if not catches(pid, signal.SIGUSR1):
+            left.append(pid)
+            continue
         try:
             os.kill(pid, signal.SIGUSR1)
         except (ProcessLookupError, PermissionError):
             pass
+    if left:
+        print(f'dump_stacks: left alone (SIGUSR1 not caught yet): {left}', file=sys.stderr)
     time.sleep(settle)
+    return left
 
 
 def pids_running(needle: str):
-    """Pids of this user's processes whose command line contains `needle` (from /proc)."""
-    found = []
+    """Pids of this user's processes whose command line contains `needle` (from /proc).
+
+    Not this process nor its ancestors (the shell or `timeout` that started the tests).
+    """
+    found, uid, mine = [], os.getuid(), _ancestors()
     for entry in os.listdir('/proc'):
-        if not entry.isdigit() or int(entry) == os.getpid():
+        if not entry.isdigit() or int(entry) in mine:
             continue
         try:
+            if os.stat(f'/proc/{entry}').st_uid != uid:
+                continue
             with open(f'/proc/{entry}/cmdline', 'rb') as f:
                 cmdline = f.read().replace(b'\0', b' ').decode(errors='replace')
         except OSError:
@@ -142,3 +169,15 @@ def pids_running(needle: str):
         if needle in cmdline:
             found.append(int(entry))
     return found
+
+
+def _ancestors() -> set:
+    pids, pid = set(), os.getpid()
+    while pid > 1 and pid not in pids:
+        pids.add(pid)
+        try:
+            with open(f'/proc/{pid}/stat') as f:
+                pid = int(f.read().rsplit(')', 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            break
+    return pids

@@ -4,6 +4,7 @@ What a user (and the system tests) asks of a node that does not come up or does 
 stack of each of its threads on stderr, the process left running.
 """
 
+import os
 import signal
 import subprocess
 import sys
@@ -55,3 +56,22 @@ def test_dump_stacks_on_refuses_what_it_cannot_register():
     assert dump_stacks_on(None) is False
     assert STACKS_SIGNAL == signal.SIGUSR1
     assert pids_running('no process has this in its command line \x01') == []
+
+
+def test_dump_stacks_leaves_a_process_that_does_not_catch_sigusr1_alone(tmp_path):
+    # Its default action ends a process: a node still importing (before _begin registers
+    # the dump), or a shell or a `timeout` whose command line names the node, would die.
+    marker = str(tmp_path / 'lib' / 'orthowrist_ros' / 'ik_node')
+    proc = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(30)', marker])
+    try:
+        deadline = time.monotonic() + 10.0
+        while proc.pid not in pids_running(marker):
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.02)
+        left = dump_stacks(pids_running(marker), settle=0.2)
+        assert proc.poll() is None, proc.returncode  # -10 (SIGUSR1) when it was signalled
+        assert left == [proc.pid]
+    finally:
+        proc.kill()
+        proc.wait(timeout=10.0)
+    assert os.getpid() not in pids_running('pytest') and os.getppid() not in pids_running('')
