@@ -32,13 +32,13 @@ def test_a_running_node_prints_its_stacks_and_goes_on(ros_context, domain_id, tm
         while probe.count_publishers('/joint_commands') < 1:
             assert proc.poll() is None and time.monotonic() < deadline, err_path.read_text()
             time.sleep(0.02)
-        time.sleep(0.3)  # past the build, into the spin loop
         assert proc.pid in pids_running(str(BIN / 'ik_node'))
-        dump_stacks([proc.pid], settle=0.0)
-        deadline = time.monotonic() + 10.0
+        # The publisher exists once the node is built, before spin_nodes: a loaded host may
+        # take longer than any fixed pause to get there, so ask again until a dump shows it.
+        deadline = time.monotonic() + 20.0  # a failure bound
         while 'spin_nodes' not in err_path.read_text():
             assert time.monotonic() < deadline, err_path.read_text()
-            time.sleep(0.02)
+            assert dump_stacks([proc.pid], settle=0.5) == [], 'SIGUSR1 not caught once built'
         text = err_path.read_text()
         assert 'Current thread' in text and 'run_main' in text, text
         # It went on: still there, still published, and it ends cleanly on SIGINT.
