@@ -52,6 +52,26 @@ def test_the_settling_collection_stays_outside_the_window(domain_id, monkeypatch
     assert result['latency_ms']['max'] < 150.0, result['cycles']
 
 
+def test_the_floor_runs_settle_outside_their_windows_too(domain_id, monkeypatch):
+    """Both floor runs (before and after the pipeline) settle as the pipeline, once each."""
+    import time
+
+    import orthowrist_ros.nodes.runtime as runtime
+    from orthowrist_ros.bench.pipeline import run_pipeline_bench
+    settled = []
+
+    def slow_settle():
+        settled.append(time.monotonic())
+        time.sleep(0.3)
+    monkeypatch.setattr(runtime, 'settle_gc', slow_settle)
+    result = run_pipeline_bench(200.0, 1.0, domain_id=domain_id, warmup_s=0.3, floor=True)
+    assert len(settled) == 3  # floor, pipeline, floor: each once
+    for name, run in result['floor']['runs'].items():
+        assert run['lost_total'] == 0 and run['cycles']['complete'] > 50, (name, run['cycles'])
+        # As for the pipeline: counted from right after the stall, at least 0.3 s.
+        assert run['latency_ms']['max'] < 150.0, (name, run['cycles'])
+
+
 def test_pipeline_as_separate_processes(domain_id):
     """The four executables of .venv/bin as four processes over DDS on loopback."""
     from orthowrist_ros.bench.pipeline import run_pipeline_bench
