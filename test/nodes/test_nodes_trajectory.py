@@ -252,8 +252,7 @@ def _at_tilt(tilt: float, azimuth: float):
 
 
 def test_the_preflight_limits_follow_a_changed_wrist_parameter(ros_context):
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none')])
+    node = _idle_node(ros_context)
     try:
         first = node._motion_limits()
         assert node._motion_limits() is first and node.params.wrist() is node.params.wrist()
@@ -269,6 +268,12 @@ def test_the_preflight_limits_follow_a_changed_wrist_parameter(ros_context):
             first.max_acceleration / 2)
     finally:
         node.destroy_node()
+
+
+def _idle_node(ros_context):
+    # A trajectory_node with no trajectory of its own: it moves to goals only.
+    return TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none')])
 
 
 def _holding_at(node, v):
@@ -402,8 +407,7 @@ def test_the_cached_wrist_follows_every_accepted_change_and_no_refused_one(ros_c
     from orthowrist_ros.model.parameters import WristParameters
     from orthowrist_ros.nodes.parameters import SHARED_NAMES
 
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none')])
+    node = _idle_node(ros_context)
 
     def current() -> dict:
         # What the node's parameters hold, rebuilt from scratch.
@@ -552,6 +556,14 @@ def test_a_pause_during_a_goals_stop_supersedes_the_goal(ros_context, resume):
         node.destroy_node()
 
 
+def _planned_with_the_values_in_force(node, start, goal) -> None:
+    # The running move is the one the node's present move limits make from start to goal.
+    p = node.params
+    want = traj.point_to_point(start, goal, traj.JointLimits(
+        p['move_velocity'], p['move_acceleration'], p['move_jerk']), p['workspace.max_tilt'])
+    assert node.plan.duration == want.duration
+
+
 @pytest.mark.parametrize('values, refused', [
     ({'workspace.max_tilt': 0.5}, 'workspace'),
     ({'max_joint_acceleration': 1.0}, 'acceleration'),
@@ -562,8 +574,7 @@ def test_a_parameter_changed_while_a_goal_is_planned_plans_it_again(ros_context,
     # The planning pre-flighted with the values its first step found: a workspace cone
     # narrowed (or a drive's limit lowered) during it still started a move to a goal outside
     # it (to 0.6 rad with max_tilt 0.5), and a move planned for the old move limits.
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none')])
+    node = _idle_node(ros_context)
     try:
         ticks = _Ticks(node)
         start, goal = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5)
@@ -581,10 +592,8 @@ def test_a_parameter_changed_while_a_goal_is_planned_plans_it_again(ros_context,
             assert node._current_direction() == start
             return
         assert node.state == MOVING and node.preflight_error is None
+        _planned_with_the_values_in_force(node, start, goal)
         p = node.params
-        want = traj.point_to_point(start, goal, traj.JointLimits(
-            p['move_velocity'], p['move_acceleration'], p['move_jerk']), p['workspace.max_tilt'])
-        assert node.plan.duration == want.duration
         node.plan.check(p['workspace.max_tilt'], p['rate'], node._motion_limits())
     finally:
         node.destroy_node()
@@ -595,8 +604,7 @@ def test_a_stream_of_parameter_changes_cannot_keep_a_goal_from_ending(ros_contex
     # planning (here one per tick) kept it from ever starting. After MAX_REPLANS restarts the
     # next change plans it whole at once; a new goal may restart again.
     from orthowrist_ros.nodes.trajectory_node import MAX_REPLANS
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none')])
+    node = _idle_node(ros_context)
     try:
         ticks = _Ticks(node)
         start, goal = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5)
@@ -616,11 +624,7 @@ def test_a_stream_of_parameter_changes_cannot_keep_a_goal_from_ending(ros_contex
                 ticks.run(1)
             # The last change planned it whole: moving now, with the values in force.
             assert not node.planning and node.state == MOVING and node.preflight_error is None
-            p = node.params
-            want = traj.point_to_point(origin, target, traj.JointLimits(
-                p['move_velocity'], p['move_acceleration'], p['move_jerk']),
-                p['workspace.max_tilt'])
-            assert node.plan.duration == want.duration
+            _planned_with_the_values_in_force(node, origin, target)
             assert node.goals.goals_started == k + 1 and node.goals.superseded_plans == 0
         assert node.goals.goals_refused == 0 and node.faults == 0
     finally:
@@ -631,8 +635,7 @@ def test_go_to_during_a_goals_planning_ends_that_planning(ros_context):
     # go_to started its move and left the goal's planning on: when that planning passed, its
     # move (from where the node held) started over go_to's, mid-motion, and the node ended at
     # the goal, not where go_to sent it.
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none')])
+    node = _idle_node(ros_context)
     try:
         ticks = _Ticks(node)
         start, goal, there = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5), _at_tilt(0.5, -1.0)
