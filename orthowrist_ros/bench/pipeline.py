@@ -30,18 +30,15 @@ process's utime + stime comes from /proc/<pid>/stat. RSS is sampled from /proc/<
 
 import math
 import os
-import signal
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from .cpu import CallbackCpu, process_cpu_s, RssSampler
+from .processes import last_json, NODE_EXECUTABLES, start_processes, stop_processes, tails
 from .probe import TOPICS
-
-NODE_EXECUTABLES = ('motor_node', 'dynamics_node', 'ik_node', 'trajectory_node')
 
 
 # --------------------------------------------------------------------------------------------
@@ -289,8 +286,8 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
         others = sorted(os.sched_getaffinity(0) - set(setup.options.cpus))
         env = {'ORTHOWRIST_CPUS': ','.join(map(str, others))} if setup.options.cpus and \
             others else {}
-        procs = _start_processes(domain, {'recorder_node': {'output_dir': bags}}, bin_dir,
-                                 ('recorder_node',), executor, env)
+        procs = start_processes(domain, {'recorder_node': {'output_dir': bags}}, bin_dir,
+                                ('recorder_node',), executor, env)
     setup.start(time.monotonic())  # before the nodes: their threads inherit the affinity
     probe = _probe(rate_hz, context)
     try:
@@ -302,11 +299,11 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
             waiter.remove_node(probe)
             waiter.shutdown(timeout_sec=0.5)
             if 'recorder' not in probe.get_node_names():
-                raise RuntimeError('the recorder process did not come up: ' + _tails(procs))
+                raise RuntimeError('the recorder process did not come up: ' + tails(procs))
         suite = _build_suite(context, overrides, record, bags, chain)
     except BaseException:
         setup.stop()
-        _stop_processes(procs)
+        stop_processes(procs)
         raise
     nodes = suite.nodes
     recorder = suite.recorder
@@ -389,7 +386,7 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
         ex.shutdown(timeout_sec=0.5)
         setup.stop()
         if procs:
-            recorder_report = _last_json(_stop_processes(procs).get('recorder_node', ''))
+            recorder_report = last_json(stop_processes(procs).get('recorder_node', ''))
     if recorder_report is not None:
         result['recorder'] = _recorder_figures(recorder_report)
     return result
@@ -535,7 +532,7 @@ def _run_multiprocess(context, rate_hz, duration_s, executor, domain, bin_dir, o
     ex.add_node(probe)
     exes = NODE_EXECUTABLES + (('recorder_node',) if record else ())
     extra = {'recorder_node': {'output_dir': bags}} if record else {}
-    procs = _start_processes(domain, {**overrides, **extra}, bin_dir, exes, executor)
+    procs = start_processes(domain, {**overrides, **extra}, bin_dir, exes, executor)
     recorder_report = None
     try:
         client = probe.create_client(Trigger, '/trajectory_node/start')
@@ -544,7 +541,7 @@ def _run_multiprocess(context, rate_hz, duration_s, executor, domain, bin_dir, o
             probe.count_publishers(t) > 0 for t in TOPICS)
             and probe.count_subscribers('torque_commands') > 1)
         if not client.service_is_ready():
-            raise RuntimeError('node processes did not come up: ' + _tails(procs))
+            raise RuntimeError('node processes did not come up: ' + tails(procs))
         future = client.call_async(Trigger.Request())
         _spin_for(ex, 10.0, future.done)
         if not (future.done() and future.result().success):
@@ -571,87 +568,13 @@ def _run_multiprocess(context, rate_hz, duration_s, executor, domain, bin_dir, o
         if rss is not None:
             result['rss'] = rss.result(warmup_s=60.0 if duration_s >= 300 else 0.0)
     finally:
-        outputs = _stop_processes(procs)
+        outputs = stop_processes(procs)
         probe.destroy_node()
     if record:
-        recorder_report = _last_json(outputs.get('recorder_node', ''))
+        recorder_report = last_json(outputs.get('recorder_node', ''))
         if recorder_report is not None:
             result['recorder'] = _recorder_figures(recorder_report)
     return result
-
-
-def _last_json(text: str) -> Optional[dict]:
-    import json
-    for line in reversed(text.splitlines()):
-        line = line.strip()
-        if line.startswith('{'):
-            try:
-                return json.loads(line)
-            except ValueError:
-                continue
-    return None
-
-
-def _config_file() -> Optional[Path]:
-    here = Path(__file__).resolve().parents[2] / 'config' / 'wrist.yaml'
-    if here.exists():
-        return here
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        share = Path(get_package_share_directory('orthowrist_ros')) / 'config' / 'wrist.yaml'
-        return share if share.exists() else None
-    except (ImportError, LookupError, ValueError):
-        return None
-
-
-def _start_processes(domain: int, overrides: Dict[str, dict], bin_dir: Optional[str],
-                     executables: Sequence[str] = NODE_EXECUTABLES,
-                     executor: str = 'events', extra_env: Optional[Dict[str, str]] = None
-                     ) -> List[subprocess.Popen]:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1', ORTHOWRIST_EXECUTOR=executor, **(extra_env or {}))
-    directory = Path(bin_dir) if bin_dir else Path(sys.executable).parent
-    config = _config_file()
-    procs = []
-    for exe in executables:
-        cmd = [str(directory / exe), '--ros-args']
-        if config is not None and exe != 'recorder_node':
-            cmd += ['--params-file', str(config)]
-        for key, value in overrides.get(exe, {}).items():
-            text = str(value).lower() if isinstance(value, bool) else (
-                value if isinstance(value, str) else repr(value))
-            cmd += ['-p', f'{key}:={text}']
-        procs.append(subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE,
-                                      stderr=subprocess.STDOUT, text=True))
-    return procs
-
-
-def _tails(procs: List[subprocess.Popen]) -> str:
-    out = []
-    for p in procs:
-        if p.poll() is not None and p.stdout is not None:
-            out.append(f'{p.args[0]} exited {p.returncode}: {p.stdout.read()[-2000:]}')
-    return '; '.join(out) or 'all still running'
-
-
-def _stop_processes(procs: List[subprocess.Popen], timeout: float = 10.0) -> Dict[str, str]:
-    """SIGINT each process, then SIGKILL whatever is still alive after `timeout` s.
-
-    Returns each process's output by executable name.
-    """
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
-    deadline = time.monotonic() + timeout
-    outputs = {}
-    for p in procs:
-        try:
-            out, _ = p.communicate(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            p.kill()
-            out, _ = p.communicate(timeout=5.0)
-        outputs[Path(p.args[0]).name] = out or ''
-    return outputs
 
 
 def max_sustained_rate(rates: Sequence[float], duration_s: float, executor: str = 'events',

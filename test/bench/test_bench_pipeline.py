@@ -84,7 +84,11 @@ def test_pipeline_as_separate_processes(domain_id):
     assert msgs['torque_commands'] >= 0.95 * msgs['tool_setpoint']
     assert msgs['joint_states'] >= 0.95 * msgs['torque_commands']
     # The motor process tracks the commands it receives over DDS (paired by stamp).
-    assert max(result['tracking_rms_rad'].values()) < 1e-4
+    # (NaN: no set-point whose torque command and joint state both arrived with its stamp,
+    # e.g. a motor process that refused every command; the counts say which.)
+    assert max(result['tracking_rms_rad'].values()) < 1e-4, (
+        result['tracking_rms_rad'], msgs, result['cycles'], result['unmatched_messages'],
+        result['lost'])
     assert result['latency_ms']['p50'] > 0.0
 
 
