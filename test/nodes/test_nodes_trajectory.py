@@ -741,3 +741,88 @@ def test_a_goal_refused_in_a_tick_reports_in_the_slack_and_never_raises(ros_cont
         assert published == [1] and node.faults == 1
     finally:
         node.destroy_node()
+
+
+_PARAM_OPS = st.lists(st.tuples(st.sampled_from(['goal', 'goal', 'ticks', 'start', 'stop',
+                                                 'pause', 'resume', 'go_to', 'max_tilt',
+                                                 'velocity', 'rate', 'acceleration',
+                                                 'interval']),
+                                st.integers(0, 400), st.floats(0.05, 0.9)),
+                      min_size=1, max_size=24)
+# A change of a plan parameter (the value from x, 0.05 - 0.95), made 1 - 6 times a tick apart.
+_CHANGES = {'max_tilt': lambda x: ('workspace.max_tilt', 0.3 + x),
+            'acceleration': lambda x: ('max_joint_acceleration', 10.0 ** (1.0 + 4.0 * x)),
+            'velocity': lambda x: ('move_velocity', 0.3 + 3.0 * x),
+            'rate': lambda x: ('rate', 500.0 + 1000.0 * round(x)),
+            'interval': lambda x: ('goal_interval', 0.01 * round(x))}
+
+
+def _offered_are_accounted(node, offered):
+    # Each goal offered is pending, queued, being planned, started, refused or superseded:
+    # once, never twice, never lost.
+    g = node.goals
+    where = (g.pending is not None) + (g.queued is not None) + (g.planning is not None)
+    assert offered == where + g.goals_started + g.goals_refused + g.superseded_goals \
+        + g.superseded_plans, vars(g)
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(ops=_PARAM_OPS, idle=st.booleans())
+def test_any_interleaving_with_plan_parameter_changes_counts_each_goal_once(ros_context, ops,
+                                                                            idle):
+    # Goals, services, go_to and changes of plan parameters (move_velocity, the cone, rate)
+    # between ticks: every goal offered is accounted for once after every step; a change
+    # never raises, starts a move only for a goal being planned (from rest, past MAX_REPLANS
+    # restarts, checked with the values in force); a goal's planning begins with no restarts.
+    from orthowrist_ros.nodes.trajectory_node import IDLE, MAX_REPLANS
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='two'), Parameter('revolutions', value=0.05),
+        Parameter('goal_interval', value=0.0)])
+    try:
+        ticks = _Ticks(node)
+        if not idle:  # else from idle: nothing streams before the first plan
+            _holding_at(node, _at_tilt(0.2, 0.0))
+        offered = 0
+        for op, count, x in ops:
+            if op == 'goal':
+                rejected = sum(node.rejected_goals.values())
+                node.tool_direction_goal_callback(_goal_message(_at_tilt(x, 7.0 * x)))
+                offered += sum(node.rejected_goals.values()) == rejected  # (outside the cone)
+            elif op == 'start':
+                node.start_callback(Trigger.Request(), Trigger.Response())
+            elif op == 'stop':
+                node.stop_callback(Trigger.Request(), Trigger.Response())
+            elif op in ('pause', 'resume'):
+                node.pause_callback(SetBool.Request(data=op == 'pause'), SetBool.Response())
+            elif op == 'go_to':
+                node.go_to(_at_tilt(x, -3.0 * x))
+            for change in range(count % 6 + 1 if op in _CHANGES else 0):
+                name, value = _CHANGES[op](x + 0.01 * change)
+                before = (node.state, node.plan, node.planning, node._replans)
+                result = node.set_parameters([Parameter(name, value=value)])[0]
+                assert result.successful, result.reason
+                if op == 'rate':
+                    node._grid.start(ticks.now)  # the new timer's grid on the fake clock
+                if node.plan is not before[1]:  # a move started by the change: planned whole
+                    assert before[0] in (IDLE, HOLDING) and before[2], before
+                    assert before[3] == MAX_REPLANS and node.state == MOVING
+                    p = node.params
+                    node.plan.check(p['workspace.max_tilt'], p['rate'], node._motion_limits())
+                if node.planning:
+                    assert node._replans <= MAX_REPLANS
+                _offered_are_accounted(node, offered)
+                if change < count % 6:
+                    ticks.run(1)
+            _offered_are_accounted(node, offered)
+            for _ in range(count if op == 'ticks' else 1):
+                taken = node.goals.goals_taken
+                ticks.run(1)
+                if node.goals.goals_taken > taken and node.planning:
+                    assert node._replans == 0  # a new goal's planning: no restarts yet
+                if node.planning:
+                    assert node.state in (IDLE, HOLDING)
+                _offered_are_accounted(node, offered)
+        assert node.faults == 0
+    finally:
+        node.destroy_node()
