@@ -47,7 +47,8 @@ IDLE, MOVING, PAUSED, HOLDING = 'idle', 'moving', 'paused', 'holding'
 PLAN_NAMES = SHARED_NAMES | {'rate', 'move_velocity', 'move_acceleration', 'move_jerk',
                              'max_joint_acceleration'}
 # A goal's planning restarted by plan-parameter changes at most this often; at the next change
-# it is planned whole in that callback (as ~/go_to: 1 - 2.5 ms), so that it ends.
+# it is planned whole in that callback (as ~/go_to: 1 - 2.5 ms), so that it ends; not while a
+# newer goal waits (the tick taking that one ends it).
 MAX_REPLANS = 3
 
 
@@ -255,7 +256,9 @@ class TrajectoryPlanning:
             return
         self.goals.finish(REPLANNED)  # the same goal again: not a superseded plan
         self._replans += 1
-        if self._replans <= MAX_REPLANS:
+        # A newer goal waiting supersedes this one when a tick takes it (within goal_interval,
+        # so the restarts end): started whole now, the wrist would set off towards the old.
+        if self._replans <= MAX_REPLANS or self.goals.pending is not None:
             self._begin_goal(goal, replan=True)
         else:  # changes faster than a planning would restart it for ever: whole, now
             self.goals.ended_whole(self._preflight(lambda: self._goal_move(goal))[0])

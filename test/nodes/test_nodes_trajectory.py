@@ -826,3 +826,34 @@ def test_any_interleaving_with_plan_parameter_changes_counts_each_goal_once(ros_
         assert node.faults == 0
     finally:
         node.destroy_node()
+
+
+def test_a_change_past_max_replans_never_starts_a_goal_a_newer_one_replaces(ros_context):
+    # The change after MAX_REPLANS restarts planned goal a whole and started it although a
+    # newer goal b waited: the next tick took b, stopped a's move on the path, and the wrist
+    # set off towards a, superseded, before going to b (a stepwise planning yields to b).
+    from orthowrist_ros.nodes.trajectory_node import MAX_REPLANS
+    node = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.0)])
+    try:
+        ticks = _Ticks(node)
+        start, a, b = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5), _at_tilt(0.5, -1.0)
+        _holding_at(node, start)
+        node.tool_direction_goal_callback(_goal_message(a))
+        ticks.run(1)
+        for change in range(MAX_REPLANS):
+            assert node.set_parameters([Parameter('move_velocity', value=0.4 + 0.01 * change)])[
+                0].successful
+        node.tool_direction_goal_callback(_goal_message(b))
+        assert node.set_parameters([Parameter('move_velocity', value=0.5)])[0].successful
+        assert node.state == HOLDING and node.planning  # a still planned, stepwise
+        ticks.run(1)
+        assert node.goals.superseded_plans == 1 and node.goals.goals_started == 0
+        target = node.goals.planning_goal  # b, as the node keeps it (normalised again)
+        assert _near(target, b)
+        assert ticks.run(10_000, lambda: node.state == MOVING)
+        _planned_with_the_values_in_force(node, start, target)
+        assert all(np.allclose(v, start, rtol=0.0, atol=1e-12) for _, v in ticks.sent)
+        assert node.goals.goals_started == 1 and node.faults == 0
+    finally:
+        node.destroy_node()
