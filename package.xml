@@ -31,6 +31,7 @@
        users). A key without a rule would make `rosdep install` fail. -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-flake8</test_depend>
   <test_depend>python3-flake8-quotes</test_depend>
   <test_depend>pydocstyle</test_depend>
