@@ -30,6 +30,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.ros]
 # _tool asks again when it still says 'Node not found' (the default 0.5 s missed the nodes on
 # a loaded machine).
 FRESH = ('--no-daemon', '--spin-time', '1.5')
+MAX_SPIN_TIME = 10.0  # [s] the longest discovery a retried call waits (_tool)
 RATE = 200.0  # [Hz] set-points and the motor's own ticks in the launch test
 PIPELINE = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node')
 
@@ -67,11 +68,18 @@ def _tool(env, *args, timeout: float = 45.0, attempts: int = 5) -> str:
     """Run `ros2 ARGS...` to its end (bounded); return stdout + stderr.
 
     A call that did not discover its node yet ('Node not found') runs again, `attempts` times,
-    1.5 s apart (a loaded host discovers slowly; CI once saw three misses in a row).
+    1.5 s apart, each time with twice the `--spin-time` (at most MAX_SPIN_TIME s): a fresh
+    participant of a loaded host may need more than 1.5 s to discover the launched nodes'
+    services (CI once saw three misses in a row; a clean-clone CI run here, five in a row of
+    `ros2 lifecycle get` right after a `lifecycle set` that found the node).
     """
+    args = list(args)
     for attempt in range(attempts):
         if attempt:
             time.sleep(1.5)
+            if '--spin-time' in args:
+                k = args.index('--spin-time') + 1
+                args[k] = f'{min(MAX_SPIN_TIME, 2.0 * float(args[k])):g}'
         out = _tool_once(env, *args, timeout=timeout)
         if not out.startswith('Node not found'):
             break
@@ -329,3 +337,22 @@ def test_launch_arguments_become_node_sections(colcon_install, monkeypatch):
     assert sections['/**/trajectory_node'] == {'trajectory': 'waypoints'}
     with pytest.raises(ValueError, match='record: expected true or false'):
         _evaluate(bringup, record='maybe')
+
+
+def test_a_call_that_did_not_discover_its_node_retries_with_a_longer_spin(monkeypatch):
+    # (No ros2 needed: the calls are recorded, the first three 'not found'.)
+    import test_ros_tools as me
+    calls = []
+
+    def once(env, *args, timeout):
+        calls.append(args)
+        return 'Node not found\n' if len(calls) <= 3 else 'inactive [2]\n'
+    monkeypatch.setattr(me, '_tool_once', once)
+    monkeypatch.setattr(me.time, 'sleep', lambda s: None)
+    out = me._tool({}, 'lifecycle', 'get', *FRESH, '/left/motor_node')
+    assert out.startswith('inactive')
+    assert [c[c.index('--spin-time') + 1] for c in calls] == ['1.5', '3', '6', '10']
+    assert all(c[-1] == '/left/motor_node' and c[0] == 'lifecycle' for c in calls)
+    calls.clear()
+    assert me._tool({}, 'topic', 'list', attempts=2).startswith('Node not found')
+    assert calls == [('topic', 'list'), ('topic', 'list')]  # without a spin time: as given
