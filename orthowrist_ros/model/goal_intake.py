@@ -36,6 +36,7 @@ class GoalIntake:
         self.superseded_plans = 0
         self.goals_started = 0
         self.goals_refused = 0
+        self.replans = 0  # restarts of the planning in progress (REPLANNED ends)
 
     def offer(self, v: Vec) -> None:
         """Keep a checked goal for a tick to take; it replaces one not yet taken."""
@@ -68,41 +69,45 @@ class GoalIntake:
         v, self.queued = self.queued, None
         return v
 
-    def begin(self, plan: Optional[StepwisePlan], goal: Optional[Vec] = None) -> None:
+    def begin(self, plan: Optional[StepwisePlan], goal: Optional[Vec] = None,
+              replan: bool = False) -> None:
         """Plan a taken goal stepwise (None: its planning could not begin, a refusal).
 
-        It ends a planning in progress (a superseded plan).
+        It ends a planning in progress (a superseded plan). replan: the same goal again after
+        a REPLANNED end (its `replans` kept; a new goal starts them at 0).
         """
         if self.planning is not None:
             self.superseded_plans += 1
+        if not replan:
+            self.replans = 0
         if plan is None:
-            self.goals_refused += 1
+            self._count(REFUSED)
         self.planning = plan
         self.planning_goal = goal if plan is not None else None
 
     def finish(self, result: str) -> Optional[StepwisePlan]:
         """Return and forget the plan in progress, which ended as `result`.
 
-        result: STARTED, REFUSED or REPLANNED (counted as the first two; any other value is a
-        ValueError, nothing forgotten). Without a planning nothing is counted.
+        result: STARTED or REFUSED (counted), REPLANNED (a restart: `replans` + 1; any other
+        value counts nothing). Without a planning nothing is counted.
         """
-        if result not in (STARTED, REFUSED, REPLANNED):
-            raise ValueError(f'a planning ends {STARTED!r}, {REFUSED!r} or {REPLANNED!r}, '
-                             f'not {result!r}')
         plan, self.planning = self.planning, None
         self.planning_goal = None
         if plan is not None:
-            if result == STARTED:
-                self.goals_started += 1
-            elif result == REFUSED:
-                self.goals_refused += 1
+            if result == REPLANNED:
+                self.replans += 1
+            else:
+                self._count(result)
         return plan
 
     def ended_whole(self, started: bool) -> None:
         """Count a goal planned whole at once after its planning ended (REPLANNED)."""
-        if started:
+        self._count(STARTED if started else REFUSED)
+
+    def _count(self, result: str) -> None:
+        if result == STARTED:
             self.goals_started += 1
-        else:
+        elif result == REFUSED:
             self.goals_refused += 1
 
     def drop(self) -> None:

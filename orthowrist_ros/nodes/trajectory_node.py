@@ -122,7 +122,6 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         self._measured_v: Optional[Vec] = None
         # Goals received and not yet started: pending, queued behind a stop, being planned.
         self.goals = GoalIntake(int(self.params['goal_interval'] * 1e9))
-        self._replans = 0  # of the goal being planned (MAX_REPLANS)
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
         self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         # The next step in this process (chain.py), handed each set-point's bytes; None: none.

@@ -170,16 +170,14 @@ class TrajectoryPlanning:
 
     def _begin_goal(self, v: Vec, replan: bool = False) -> None:
         # Plan the move to v a step per tick (plan_step); a goal still being planned yields.
-        if not replan:
-            self._replans = 0
         try:
             plan = StepwisePlan(lambda: self._goal_move(v), self.params['workspace.max_tilt'],
                                 self.params['rate'], self._motion_limits())
         except Exception as exc:  # the limits' model from the parameters
-            self.goals.begin(None)
+            self.goals.begin(None, replan=replan)
             self._refuse_plan(exc)
             return
-        self.goals.begin(plan, v)
+        self.goals.begin(plan, v, replan)
 
     @property
     def planning(self) -> bool:
@@ -255,10 +253,9 @@ class TrajectoryPlanning:
         if goal is None or PLAN_NAMES.isdisjoint(names):
             return
         self.goals.finish(REPLANNED)  # the same goal again: not a superseded plan
-        self._replans += 1
         # A newer goal waiting supersedes this one when a tick takes it (within goal_interval,
         # so the restarts end): started whole now, the wrist would set off towards the old.
-        if self._replans <= MAX_REPLANS or self.goals.pending is not None:
+        if self.goals.replans <= MAX_REPLANS or self.goals.pending is not None:
             self._begin_goal(goal, replan=True)
         else:  # changes faster than a planning would restart it for ever: whole, now
             self.goals.ended_whole(self._preflight(lambda: self._goal_move(goal))[0])

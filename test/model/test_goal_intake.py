@@ -8,8 +8,6 @@ method the counters and places are checked against after every step.
 
 from hypothesis import given, settings, strategies as st
 
-import pytest
-
 from orthowrist_ros.model.goal_intake import GoalIntake, REFUSED, REPLANNED, STARTED
 
 INTERVAL = 20
@@ -29,17 +27,19 @@ def test_the_interval_holds_goals_and_a_clock_jump_back_does_not():
 
 def test_a_planning_ends_started_refused_or_replanned():
     goals = GoalIntake(INTERVAL)
-    with pytest.raises(ValueError, match="'started', 'refused' or 'replanned', not 'done'"):
-        goals.finish('done')
     assert goals.finish(STARTED) is None and goals.goals_started == 0  # nothing planned
     goals.begin(None)  # its planning could not begin
     assert goals.goals_refused == 1 and goals.planning is None
     goals.begin('plan', (1.0, 0.0, 0.0))
-    with pytest.raises(ValueError):
-        goals.finish('')
-    assert goals.planning == 'plan'  # a refused result forgets nothing
-    assert goals.finish(REPLANNED) == 'plan'
+    for k in range(1, 3):  # restarts of the same goal are counted in `replans`, nothing else
+        assert goals.finish(REPLANNED) == 'plan' and goals.replans == k
+        goals.begin('plan', (1.0, 0.0, 0.0), replan=True)
+    assert goals.finish('done') == 'plan'  # no such end: forgotten, counted nowhere
     assert (goals.goals_started, goals.goals_refused, goals.superseded_plans) == (0, 1, 0)
+    assert goals.replans == 2
+    goals.begin('other', (0.0, 1.0, 0.0))  # a new goal: no restarts yet
+    assert goals.replans == 0 and goals.finish(STARTED) == 'other'
+    assert goals.goals_started == 1
 
 
 _OPS = st.lists(st.tuples(st.sampled_from(['offer', 'take', 'finish', 'pop', 'drop',

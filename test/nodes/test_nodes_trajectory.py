@@ -799,7 +799,7 @@ def test_any_interleaving_with_plan_parameter_changes_counts_each_goal_once(ros_
                 node.go_to(_at_tilt(x, -3.0 * x))
             for change in range(count % 6 + 1 if op in _CHANGES else 0):
                 name, value = _CHANGES[op](x + 0.01 * change)
-                before = (node.state, node.plan, node.planning, node._replans)
+                before = (node.state, node.plan, node.planning, node.goals.replans)
                 result = node.set_parameters([Parameter(name, value=value)])[0]
                 assert result.successful, result.reason
                 if op == 'rate':
@@ -810,7 +810,7 @@ def test_any_interleaving_with_plan_parameter_changes_counts_each_goal_once(ros_
                     p = node.params
                     node.plan.check(p['workspace.max_tilt'], p['rate'], node._motion_limits())
                 if node.planning:
-                    assert node._replans <= MAX_REPLANS
+                    assert node.goals.replans <= MAX_REPLANS
                 _offered_are_accounted(node, offered)
                 if change < count % 6:
                     ticks.run(1)
@@ -819,7 +819,7 @@ def test_any_interleaving_with_plan_parameter_changes_counts_each_goal_once(ros_
                 taken = node.goals.goals_taken
                 ticks.run(1)
                 if node.goals.goals_taken > taken and node.planning:
-                    assert node._replans == 0  # a new goal's planning: no restarts yet
+                    assert node.goals.replans == 0  # a new goal's planning: no restarts yet
                 if node.planning:
                     assert node.state in (IDLE, HOLDING)
                 _offered_are_accounted(node, offered)
