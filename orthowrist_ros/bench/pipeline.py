@@ -96,20 +96,24 @@ def _spin_for(executor, seconds: float, until: Optional[Callable[[], bool]] = No
         spin_once(timeout_sec=timeout)
 
 
-SETTLE_S = 0.2  # [s] spun after settle_gc before a window starts
+SETTLE_MAX_S = 2.0  # [s] the longest wait for the stream to catch up after settle_gc
 
 
-def _settle(executor, setup=None) -> None:
-    """Collect and freeze (runtime.settle_gc), then spin SETTLE_S s before the window.
+def _settle(executor, probe, setup=None) -> None:
+    """Collect and freeze (runtime.settle_gc), then spin until the stream has caught up.
 
     The collection is a full one (15 - 30 ms of the one-process pipeline on the 2-core VMs)
     and the ticks it holds up come late. The probe counts from the set-point after the last
     one it saw, so a window started right after it counted that stall (a run of 15 - 40 late
-    cycles in every run, the floor's too): the start-up's cost, not the steady state's.
+    cycles in every run, the floor's too): the start-up's cost, not the steady state's. The
+    window opens once the probe has seen a set-point due after the collection (the held-up
+    ticks go out oldest first), at most SETTLE_MAX_S s later.
     """
     from ..nodes.runtime import settle_gc
     settle_gc()
-    _spin_for(executor, SETTLE_S, setup=setup)
+    after_ns = time.time_ns()  # the set-points' clock: the node clock, system time
+    _spin_for(executor, SETTLE_MAX_S, until=lambda: probe.last_setpoint_ns >= after_ns,
+              setup=setup)
 
 
 def _domain(domain_id: Optional[int]) -> int:
@@ -327,7 +331,7 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
                           probe.get_subscriber_names_and_types_by_node('recorder', '/')}
                 return topics >= set(TOPICS)
             _spin_for(ex, 10.0, until=recording, setup=setup)
-        _settle(ex, setup)  # as spin_nodes does in the executables, outside the window
+        _settle(ex, probe, setup)  # as spin_nodes does in the executables; not counted
         cpu.rewrap()
         cpu.reset()
         probe.start_window()
@@ -428,7 +432,7 @@ def _run_floor(context, rate_hz, duration_s, executor, setup, make_executor,
         ex.add_node(node)
     try:
         _spin_for(ex, warmup_s, setup=setup)
-        _settle(ex, setup)
+        _settle(ex, probe, setup)
         probe.start_window()
         wall0, proc0 = time.monotonic(), time.process_time()
         _spin_for(ex, duration_s, setup=setup)

@@ -241,6 +241,11 @@ class StampProbe(Node):
                 self.max_gap_ns = gap
         self._last_setpoint = stamp
 
+    @property
+    def last_setpoint_ns(self) -> int:
+        """Stamp [ns] of the newest set-point seen (0 before any, or since start_window)."""
+        return self._last_setpoint or 0
+
     def start_window(self) -> None:
         """Forget everything so far; count from the next set-point on."""
         self.window_start = (self._last_setpoint or 0) + 1

@@ -30,46 +30,50 @@ def test_pipeline_bench_direct_chain_beside_its_floor(domain_id):
         assert nodes[name]['calls'] >= 0.95 * n and nodes[name]['us_per_call'] > 0.0
 
 
-def test_the_settling_collection_stays_outside_the_window(domain_id, monkeypatch):
-    """settle_gc's stall before the window (here 0.3 s, 60 ticks at 200 Hz) is not counted."""
+def _slow_settles(monkeypatch):
+    # settle_gc made a 0.3 s stall (a full collection of a big heap); each window's start
+    # recorded with the newest set-point stamp the probe had seen then.
     import time
 
     import orthowrist_ros.nodes.runtime as runtime
-    from orthowrist_ros.bench.pipeline import run_pipeline_bench
-    settled = []
+    from orthowrist_ros.bench.probe import StampProbe
+    settled, windows = [], []
 
     def slow_settle():
-        settled.append(time.monotonic())
-        time.sleep(0.3)  # a full collection of a big heap
+        time.sleep(0.3)
+        settled.append(time.time_ns())  # the set-points' clock
+    real_start = StampProbe.start_window
+
+    def start_window(probe):
+        windows.append(probe.last_setpoint_ns)
+        real_start(probe)
     monkeypatch.setattr(runtime, 'settle_gc', slow_settle)
+    monkeypatch.setattr(StampProbe, 'start_window', start_window)
+    return settled, windows
+
+
+def test_the_settling_collection_stays_outside_the_window(domain_id, monkeypatch):
+    """The window opens once a set-point due after settle_gc's stall was seen (not before)."""
+    from orthowrist_ros.bench.pipeline import run_pipeline_bench
+    settled, windows = _slow_settles(monkeypatch)
     result = run_pipeline_bench(200.0, 1.0, domain_id=domain_id, warmup_s=0.3)
-    assert len(settled) == 1 and result['lost_total'] == 0
+    assert len(settled) == 1 and len(windows) == 1 and result['lost_total'] == 0
     n = result['messages']['tool_setpoint']
     assert n > 150 and result['messages']['joint_states'] == n
-    # Counted from right after it, the held-up ticks (stamped 0.3 s before they went out)
-    # would make a latency of at least 0.3 s; a host stall of half that in one second is not
-    # what this machine does.
-    assert result['latency_ms']['max'] < 150.0, result['cycles']
+    # Opened right after the stall, the window counted the ticks it held up (stamped before
+    # its end); now every set-point counted is due after it.
+    assert windows[0] >= settled[0], (windows, settled)
 
 
 def test_the_floor_runs_settle_outside_their_windows_too(domain_id, monkeypatch):
     """Both floor runs (before and after the pipeline) settle as the pipeline, once each."""
-    import time
-
-    import orthowrist_ros.nodes.runtime as runtime
     from orthowrist_ros.bench.pipeline import run_pipeline_bench
-    settled = []
-
-    def slow_settle():
-        settled.append(time.monotonic())
-        time.sleep(0.3)
-    monkeypatch.setattr(runtime, 'settle_gc', slow_settle)
+    settled, windows = _slow_settles(monkeypatch)
     result = run_pipeline_bench(200.0, 1.0, domain_id=domain_id, warmup_s=0.3, floor=True)
-    assert len(settled) == 3  # floor, pipeline, floor: each once
+    assert len(settled) == len(windows) == 3  # floor, pipeline, floor: each once
     for name, run in result['floor']['runs'].items():
         assert run['lost_total'] == 0 and run['cycles']['complete'] > 50, (name, run['cycles'])
-        # As for the pipeline: counted from right after the stall, at least 0.3 s.
-        assert run['latency_ms']['max'] < 150.0, (name, run['cycles'])
+    assert all(w >= t for w, t in zip(windows, settled)), (windows, settled)
 
 
 def test_pipeline_as_separate_processes(domain_id):
