@@ -217,8 +217,7 @@ def test_goals_over_the_topic_end_at_the_last_one(ros_context, spin):
 
 
 def test_goals_are_taken_at_most_once_per_goal_interval(ros_context):
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.02)])
+    node = _idle_node(ros_context, goal_interval=0.02)
     try:
         planned = _count_plans(node)
         a, b, c, d = _burst(4)
@@ -270,10 +269,11 @@ def test_the_preflight_limits_follow_a_changed_wrist_parameter(ros_context):
         node.destroy_node()
 
 
-def _idle_node(ros_context):
-    # A trajectory_node with no trajectory of its own: it moves to goals only.
-    return TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none')])
+def _idle_node(ros_context, **values):
+    # A trajectory_node with no trajectory of its own (it moves to goals only), and `values`.
+    overrides = [Parameter('trajectory', value='none')]
+    return TrajectoryNode(context=ros_context, parameter_overrides=overrides + [
+        Parameter(k, value=v) for k, v in values.items()])
 
 
 def _holding_at(node, v):
@@ -312,8 +312,7 @@ def test_a_goal_is_planned_a_step_per_tick_while_the_node_holds(ros_context, spi
 
 
 def test_a_newer_goal_or_a_stop_ends_a_planning_not_yet_done(ros_context):
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.02)])
+    node = _idle_node(ros_context, goal_interval=0.02)
     try:
         planned = _count_plans(node)
         start, a, b = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5), _at_tilt(0.5, -1.0)
@@ -504,8 +503,7 @@ def test_a_goal_near_the_end_of_a_plan_is_planned_where_the_plan_ends(ros_contex
     # The goal stops the plan on the path; a stop that the plan's end comes before ended in
     # HOLDING with the goal still queued: never planned, never counted, the node held at the
     # old end whatever goals came before the next.
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.0)])
+    node = _idle_node(ros_context, goal_interval=0.0)
     try:
         ticks = _Ticks(node)
         a, b = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5)
@@ -530,8 +528,7 @@ def test_a_pause_during_a_goals_stop_supersedes_the_goal(ros_context, resume):
     # A pause (or a resume) while the plan stops for a queued goal replaced the goal's stop:
     # the goal stayed queued, never planned nor counted, and the plan ran on to its end or
     # stayed paused.
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.0)])
+    node = _idle_node(ros_context, goal_interval=0.0)
     try:
         ticks = _Ticks(node)
         a, b = _at_tilt(0.6, 2.5), _at_tilt(0.3, 0.2)
@@ -833,8 +830,7 @@ def test_a_change_past_max_replans_never_starts_a_goal_a_newer_one_replaces(ros_
     # newer goal b waited: the next tick took b, stopped a's move on the path, and the wrist
     # set off towards a, superseded, before going to b (a stepwise planning yields to b).
     from orthowrist_ros.nodes.trajectory_node import MAX_REPLANS
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none'), Parameter('goal_interval', value=0.0)])
+    node = _idle_node(ros_context, goal_interval=0.0)
     try:
         ticks = _Ticks(node)
         start, a, b = _at_tilt(0.3, 0.2), _at_tilt(0.6, 2.5), _at_tilt(0.5, -1.0)
