@@ -75,6 +75,10 @@ class DriveEnvelope:
             return NON_FINITE, f'non-finite command {[float(x) for x in values]}'
         if not (self._open_command or _within(q1, q2, self._cos_command)):
             tilt = actuator_tilt(q1, q2)
+            if tilt <= self.max_tilt + self.command_margin:  # pointing inside, off the branch
+                return OUTSIDE_WORKSPACE, (
+                    f'position ({q1:.6g}, {q2:.6g}) rad is off the working branch '
+                    '|q1|, |q2| < pi/2 (the drives would cross the singular circle)')
             return OUTSIDE_WORKSPACE, (
                 f'position ({q1:.6g}, {q2:.6g}) rad tilts the tool '
                 f'{math.degrees(tilt):.2f} deg, beyond the cone of '
@@ -109,6 +113,9 @@ class DriveEnvelope:
             return f'non-finite state q = {list(q)}, qd = {list(qd)}'
         if not (self._open_state or _within(q1, q2, self._cos_state)):
             tilt = actuator_tilt(q1, q2)
+            if tilt <= self.max_tilt + self.state_margin:
+                return (f'the wrist is off the working branch |q1|, |q2| < pi/2 at q = '
+                        f'({q1:.6g}, {q2:.6g}) rad')
             return (f'the wrist tilts {math.degrees(tilt):.2f} deg at q = ({q1:.6g}, '
                     f'{q2:.6g}) rad, beyond the cone of {math.degrees(self.max_tilt):.2f} + '
                     f'{math.degrees(self.state_margin):.2f} deg')
@@ -120,6 +127,10 @@ class DriveEnvelope:
                             f'{bound:.6g} rad/s')
         return None
 
+    def in_command_cone(self, q1: float, q2: float) -> bool:
+        """Whether actuator angles q1, q2 [rad] tilt the tool within the commands' cone."""
+        return self._open_command or _within(q1, q2, self._cos_command)
+
     def clamp_torque(self, tau: float) -> float:
         """Limit a finite feed-forward torque [N m] to +-max_torque."""
         return max(-self.max_torque, min(self.max_torque, tau))
@@ -128,10 +139,19 @@ class DriveEnvelope:
 def _within(q1: float, q2: float, cos_bound: float) -> bool:
     # Whether the tool tilt of actuator angles (q1, q2) (finite) is at most the bound whose
     # cosine is cos_bound: -v_z = c1 c2 / sqrt(1 - s1^2 s2^2) >= cos_bound, as
-    # kinematics.actuator_tilt computes it (the parallel singularity is outside).
+    # kinematics.actuator_tilt computes it (the parallel singularity is outside); a cone below
+    # 90 deg only on the branch |q1|, |q2| < pi/2 the wrist works on: (pi, pi) points the tool
+    # straight down too, but no drive gets there without crossing the singular circle. There
+    # tan^2 tilt = tan^2 q1 + tan^2 q2, a convex function: the cone is convex in actuator
+    # space, so a segment (or a blend) of two points inside stays inside.
+    if cos_bound > 0.0 and not (abs(q1) < _HALF_PI and abs(q2) < _HALF_PI):
+        return False
     s1, s2 = math.sin(q1), math.sin(q2)
     d = 1.0 - (s1 * s2) ** 2
     return d > 1e-15 and math.cos(q1) * math.cos(q2) >= cos_bound * math.sqrt(d)
+
+
+_HALF_PI = 0.5 * math.pi
 
 
 def stamp_window_reason(stamp: float, now: float, max_lead: float,

@@ -21,9 +21,9 @@ What a transition has to say is queued in `events` for the node to log.
 import math
 from typing import Callable, List, NamedTuple, Optional, Sequence, Tuple
 
-from ..interface import ERROR, OK, WARN
+from ..interface import BEYOND_BOUND, ERROR, OK, WARN
 from .drive_envelope import DriveEnvelope, SafeStopLatch
-from .references import HoldReference, rejoin_reference, RejoinReference, stop_reference
+from .references import HoldReference, plan_rejoin, plan_stop, RejoinReference
 from .simulator import CommandReference, WristSimulator
 from .watchdog import CommandWatchdog
 
@@ -40,6 +40,9 @@ MODE_TEXT = {
 COMMANDED = (FOLLOWING, RESUMING)
 RESTING = (HOLDING, STOPPED)
 SAFE_STOP_KIND = 'safe_stop'  # refusal class of commands while the safe stop is latched
+# A position step between two commands may span at most this many periods of the stream (its
+# shortest stamp gap) at the envelope's rate bound, however far apart their stamps are.
+STEP_PERIODS = 3
 
 
 class ModeLimits(NamedTuple):
@@ -96,7 +99,9 @@ class DriveModes:
         self.offset = 0.0  # node clock - simulation time while the drives run on their own
         self.safe = sim.position  # the last position known inside the envelope
         self.stops = 0
-        self.resumes = 0
+        self.resumes = 0  # rejoins after a stop
+        self.takeups = 0  # blends onto a first command that is not where the wrist rests
+        self.period: Optional[float] = None  # the stream's shortest stamp gap [s] while followed
         self.events: List[Event] = []
 
     # ---------------------------------------------------------------------------------------
@@ -163,9 +168,31 @@ class DriveModes:
         if 0.0 < dt <= self.limits.max_step:
             acc = ((values[2] - ref.qd[0]) / dt, (values[3] - ref.qd[1]) / dt)
             if dt <= self.limits.timeout:  # (a longer gap is a stop and a rejoin)
-                step = ((values[0] - ref.q[0]) / dt, (values[1] - ref.q[1]) / dt)
+                window = dt if self.period is None else min(dt, STEP_PERIODS * self.period)
+                step = ((values[0] - ref.q[0]) / window, (values[1] - ref.q[1]) / window)
+                if window < dt:
+                    refused = self._step_reason(values, dt, window)
+                    if refused is not None:
+                        return refused, acc
+                    step = None  # (within the window: the plain bound is weaker)
         return self.envelope.command_reason(values[0:2], values[2:4], values[4:6], acc,
                                             step), acc
+
+    def _step_reason(self, values: Sequence[float], dt: float, window: float
+                     ) -> Optional[Tuple[str, str]]:
+        # A position step over a gap of several periods: a stream that skipped commands
+        # moved at most the bound over a few periods; one from a second source, stamped ahead
+        # (inside the stamp window), can be anywhere.
+        bound = self.envelope.max_rate * window
+        for i in (0, 1):
+            change = values[i] - self.reference.q[i]
+            if not abs(change) <= bound:
+                return BEYOND_BOUND, (
+                    f'actuator_{i + 1} position steps {change:.6g} rad in {dt * 1e3:.3f} ms '
+                    f'from the last command: more than {self.envelope.max_rate:.6g} rad/s '
+                    f'over {STEP_PERIODS} periods of the stream ({window * 1e3:.3f} ms) allow '
+                    '(a second source on torque_commands?)')
+        return None
 
     def command(self, t: float, values: Sequence[float], acc: Pair, now: float
                 ) -> Optional[bool]:
@@ -177,6 +204,11 @@ class DriveModes:
         self.watchdog.received(now)
         sim, limits, ref = self.sim, self.limits, self.reference
         first = self.mode == HOLDING
+        if self.mode in COMMANDED and 0.0 < t - ref.stamp <= limits.timeout:
+            gap = t - ref.stamp
+            self.period = gap if self.period is None else min(self.period, gap)
+        elif self.mode not in COMMANDED:
+            self.period = None  # a new stream: its period is learnt anew
         if self.mode in RESTING and t < sim.t:
             # The wrist rests on the node clock and the command (stamped at its tick, sent a
             # little later) is behind that: re-based onto the commands' time (exact at rest),
@@ -202,10 +234,11 @@ class DriveModes:
         command = CommandReference(t, values[0:2], values[2:4],
                                    (clamp(values[4]), clamp(values[5])), acc)
         ref = self.reference
-        if self.mode in (STOPPING, STOPPED):
-            self._start_rejoin(t, command)
+        if self.mode in (STOPPING, STOPPED) or first:
+            self._start_rejoin(t, command, first)
         elif self.mode == RESUMING and t < ref.end:
-            self.reference = RejoinReference(command, ref.start, ref.profile, sim.point)
+            self.reference = RejoinReference(ref.own, command, ref.start, ref.profile,
+                                             sim.point)
         else:
             self.reference = command
             self.mode = FOLLOWING
@@ -289,35 +322,62 @@ class DriveModes:
                     f'no torque_commands for {now - last:.3f} s', now)
 
     def _brake(self, t: float, why: str, now: float) -> None:
-        # Follow the reference up to set-point time t, then stop from its state there.
-        ref = self.reference
-        if not self.advance(t, now):
+        # Follow the reference up to set-point time t at most, then stop from its state: the
+        # stop (and the extrapolation before it) chosen inside the cone (references.plan_stop).
+        ref, limits = self.reference, self.limits
+        plan = plan_stop(ref, min(self.sim.t, t), t, self.sim.point, self.envelope,
+                         limits.stop_acceleration, limits.stop_jerk)
+        if not self.advance(plan.start, now):
             return
-        limits = self.limits
-        self.reference = stop_reference(ref, t, self.sim.point, self.envelope.max_rate,
-                                        limits.stop_acceleration, limits.stop_jerk)
+        self.reference = plan.reference
         self.mode = STOPPING
         self.stops += 1
         profile = self.reference.profile
+        how = []
+        if plan.start < t:
+            how.append(f'braking {t - plan.start:.3f} s early')
+        if plan.escalation > 1.0:
+            how.append(f'{plan.escalation:g} x stop_acceleration to stay in the cone')
+        if not plan.inside:
+            how.append(f'no stop stays in the cone: the least tilt, '
+                       f'{math.degrees(plan.max_tilt):.2f} deg')
+        if profile.fallback:
+            how.append(f'fallback plan: {profile.fallback}')
         self.events.append(Event(
-            'error', f'{why}: controlled stop from '
+            'error' if self._moving(profile) else 'warn', f'{why}: controlled stop from '
             f'{[round(w, 3) for w in profile.at_time(0.0)[1]]} rad/s in {profile.duration:.3f} s'
-            + (f' (fallback plan: {profile.fallback})' if profile.fallback else ''), True))
+            + (f' ({"; ".join(how)})' if how else ''), True))
 
-    def _start_rejoin(self, t: float, command: CommandReference) -> None:
-        # The wrist rests where the stop left it, the commands are elsewhere by now: catch up
-        # within the stop limits instead of a step the servo would answer at peak torque.
-        limits = self.limits
-        self.reference = rejoin_reference(command, t, self.sim, limits.rejoin_velocity,
-                                          limits.stop_acceleration, limits.stop_jerk)
+    @staticmethod
+    def _moving(profile) -> bool:
+        # Whether a stop brakes a motion (an error) or only confirms a rest (a warning).
+        return any(abs(w) > 1e-6 for w in profile.at_time(0.0)[1])
+
+    def _start_rejoin(self, t: float, command: CommandReference, first: bool) -> None:
+        # The wrist rests (or stops) where its own reference has it, the commands are
+        # elsewhere by now: blend onto them within the stop limits, inside the cone, instead
+        # of a step the servo would answer at peak torque.
+        limits, own = self.limits, self.reference
+        blend = plan_rejoin(own, command, t, self.sim.point, self.envelope,
+                            limits.rejoin_velocity, limits.stop_acceleration, limits.stop_jerk)
+        if not first:
+            self.resumes += 1
+        if blend is None:  # the commands are where the wrist rests: follow them
+            self.reference = command
+            self.mode = FOLLOWING
+            return
+        self.reference = blend
         self.mode = RESUMING
-        self.resumes += 1
-        profile = self.reference.profile
+        if first:
+            self.takeups += 1
+        p1, p2 = own.motion(t)[0:2]
         self.events.append(Event(
-            'warn', 'torque_commands resumed after the controlled stop: rejoining them from an '
-            f'offset of {[round(x, 4) for x in profile.at_time(0.0)[0]]} rad in '
-            f'{profile.duration:.3f} s'
-            + (f' (fallback plan: {profile.fallback})' if profile.fallback else ''), True))
+            'warn', f'torque_commands {"taken up" if first else "resumed after the stop"}: '
+            'rejoining them from a distance of '
+            f'{[round(command.q[0] - p1, 4), round(command.q[1] - p2, 4)]} rad in '
+            f'{blend.profile.duration:.3f} s'
+            + (f' (fallback plan: {blend.profile.fallback})' if blend.profile.fallback else ''),
+            True))
 
     # ---------------------------------------------------------------------------------------
     # Report

@@ -197,6 +197,7 @@ class QuinticToRest:
         rate = max([abs(v) for _, v, _ in self.start] + [0.0])
         duration = max(1.875 * scale / max_velocity, math.sqrt(5.8 * scale / max_acceleration),
                        2.0 * rate / max_acceleration, 1e-3)
+        duration = min(duration, 1e6)  # the bound of the doubling below
         for _ in range(40):
             self._set(duration)
             if duration >= 1e6 or self._within(max_velocity, max_acceleration):

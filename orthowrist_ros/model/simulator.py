@@ -56,6 +56,14 @@ class CommandReference:
         self.stamp = stamp
         self.q, self.qd, self.tau, self.qdd = q, qd, tau, qdd
 
+    def motion(self, t: float) -> Tuple[float, float, float, float, float, float]:
+        """(q1, q2, qd1, qd2, qdd1, qdd2) of the reference at time t [s]."""
+        dt = t - self.stamp
+        a1, a2 = self.qdd
+        return (self.q[0] + (self.qd[0] + 0.5 * a1 * dt) * dt,
+                self.q[1] + (self.qd[1] + 0.5 * a2 * dt) * dt,
+                self.qd[0] + a1 * dt, self.qd[1] + a2 * dt, a1, a2)
+
     def at(self, t: float) -> Tuple[float, float, float, float, float, float]:
         """(q1, q2, qd1, qd2, tau1, tau2) of the reference at time t [s]."""
         dt = t - self.stamp
@@ -82,6 +90,11 @@ class StopReference:
     def end(self) -> float:
         """Time [s] the stop is complete."""
         return self.start + self.profile.duration
+
+    def motion(self, t: float) -> Tuple[float, float, float, float, float, float]:
+        """(q1, q2, qd1, qd2, qdd1, qdd2) of the reference at time t [s]."""
+        (p1, p2), (v1, v2), (a1, a2) = self.profile.at_time(t - self.start)
+        return p1, p2, v1, v2, a1, a2
 
     def at(self, t: float) -> Tuple[float, float, float, float, float, float]:
         """(q1, q2, qd1, qd2, tau1, tau2) of the reference at time t [s]."""

@@ -17,7 +17,8 @@ def _reference_command_kind(e, q, qd, tau, qdd, step):
     # The checks written plainly, in the same order (the kinds only).
     if not all(math.isfinite(x) for x in (*q, *qd, *tau)):
         return NON_FINITE
-    if actuator_tilt(*q) > e.max_tilt + e.command_margin:
+    if (actuator_tilt(*q) > e.max_tilt + e.command_margin
+            or not all(abs(x) < math.pi / 2 for x in q)):
         return OUTSIDE_WORKSPACE
     if any(abs(w) > e.max_rate for w in qd):
         return BEYOND_BOUND
@@ -35,8 +36,21 @@ def _near_cone(q, bound):
 @settings(max_examples=3000, deadline=None)
 @given(st.floats(-3.2, 3.2), st.floats(-3.2, 3.2), st.floats(0.05, 3.1))
 def test_cone_test_on_cosines_agrees_with_the_fk_tilt(q1, q2, bound):
+    # A cone below 90 deg holds only the branch |q| < pi/2 ((pi, pi) also points down).
     assume(abs(actuator_tilt(q1, q2) - bound) > 1e-9)
-    assert _within(q1, q2, math.cos(bound)) == (actuator_tilt(q1, q2) <= bound)
+    branch = bound >= math.pi / 2 or (abs(q1) < math.pi / 2 and abs(q2) < math.pi / 2)
+    assert _within(q1, q2, math.cos(bound)) == (actuator_tilt(q1, q2) <= bound and branch)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.floats(-1.6, 1.6), st.floats(-1.6, 1.6), st.floats(-1.6, 1.6), st.floats(-1.6, 1.6),
+       st.floats(0.0, 1.0), st.floats(0.05, 1.55))
+def test_the_cone_is_convex_in_actuator_space(a1, a2, b1, b2, s, bound):
+    # What the rejoin's blend relies on: a point between two points inside is inside.
+    cos_bound = math.cos(bound)
+    assume(_within(a1, a2, cos_bound) and _within(b1, b2, cos_bound))
+    q1, q2 = (1.0 - s) * a1 + s * b1, (1.0 - s) * a2 + s * b2
+    assert _within(q1, q2, cos_bound) or actuator_tilt(q1, q2) <= bound + 1e-12
 
 
 @settings(max_examples=3000, deadline=None)
@@ -59,6 +73,7 @@ def test_state_reason_agrees_with_the_plain_checks(values):
     assume(not _near_cone(q, ENVELOPE.max_tilt + ENVELOPE.state_margin))
     plain = (not all(map(math.isfinite, values))
              or actuator_tilt(*q) > ENVELOPE.max_tilt + ENVELOPE.state_margin
+             or not all(abs(x) < math.pi / 2 for x in q)
              or any(abs(w) > ENVELOPE.max_state_rate for w in qd))
     assert (ENVELOPE.state_reason(q, qd) is not None) == plain
 

@@ -57,10 +57,15 @@ class _Broken:
 
 
 def _follow(modes, t0, n, rate=0.5):
-    # A ramp at `rate` rad/s on actuator 1, one command per ms from t0.
+    # A ramp at `rate` rad/s on actuator 1, one command per ms from t0. A wrist at rest takes
+    # it up with a blend (its rate is not the ramp's): that event is checked and dropped.
+    first = modes.mode == HOLDING and rate != 0.0
     for k in range(n):
         t = t0 + k * DT
         assert _command(modes, t, (rate * (t - t0), 0.0), (rate, 0.0)) is not None
+    if first:
+        assert modes.takeups == 1 and 'taken up' in modes.events[0].text, modes.events
+        del modes.events[0]
     return t0 + (n - 1) * DT
 
 

@@ -113,11 +113,9 @@ def test_rejoin_from_rest_with_a_zero_offset_is_a_hold(ros_context):
         drive.send(t + 0.09, tau=drive.motor.modes.reference.tau)
         m = drive.motor
         assert m.stops == 1 and m.resumes == 1 and m.faults == 0
-        assert m.mode in (RESUMING, FOLLOWING) and not m.safe_stop.latched
-        profile = m.modes.reference.profile
-        offset = profile.at_time(0.0)[0]
-        assert max(abs(x) for x in offset) < 1e-12, offset
-        assert profile.duration == 0.0 and profile.fallback is None
+        # Nothing to blend: the commands are where the wrist rests, followed at once.
+        assert m.mode == FOLLOWING and not m.safe_stop.latched
+        assert isinstance(m.modes.reference, CommandReference)
         drive.assert_states_safe()
     finally:
         drive.close()

@@ -98,13 +98,13 @@ def test_holds_at_rest_then_follows_commands_by_stamp(ros_context, spin):
     assert list(last.name) == ['actuator_1', 'actuator_2', 'passive_3', 'passive_4']
     h.states.clear()
     h.sending = True
-    assert spin(h.executor, lambda: len(h.states) > 600, 10.0)
-    assert h.motor.mode == FOLLOWING
+    assert spin(h.executor, lambda: len(h.states) > 1000, 10.0)
+    assert h.motor.mode == FOLLOWING and h.motor.modes.takeups == 1
     pairs = [(h.sent[(s.header.stamp.sec, s.header.stamp.nanosec)], s.position[:2])
              for s in h.states if (s.header.stamp.sec, s.header.stamp.nanosec) in h.sent]
-    assert len(pairs) > 500  # joint_states carry the command stamps
-    # The start jumps from the held pose to the sine: skip its transient.
-    err = np.array([np.subtract(a, b) for a, b in pairs[200:]])
+    assert len(pairs) > 900  # joint_states carry the command stamps
+    # The start blends from the held pose onto the sine (jerk-limited, ~0.45 s): skip it.
+    err = np.array([np.subtract(a, b) for a, b in pairs[600:]])
     assert np.sqrt(np.mean(err ** 2)) < 2e-3
     assert max(abs(s.velocity[0]) for s in h.states) > 1.0  # it really moved
 
