@@ -18,8 +18,17 @@ record and the summary. A crash then also loses what is still queued (at most `P
 the thread keeps up). A write error stops the thread; the next `write()` or `tick()` raises it.
 `close()` waits at most `close_timeout` s for the thread and raises BagWriteError if it is
 still running (stuck in a write or an fsync); the thread, a daemon, then keeps the file.
+
+What the writer counts as written is what the file holds. A write error (a full disk, a file
+size limit) leaves the file as it was after the last chunk or flush handed to it whole: it is
+cut back to there, and `counts()` / `message_count` go back to what it held then, so they equal
+what a reader finds in the file afterwards. Each flush also checks that the file is still at
+`path` (not removed, its directory not removed, not replaced): a file that is gone is a write
+error too, and then nothing of it is written (counts 0). With `exclusive` the file is created
+with O_EXCL: a path that exists is refused, so two writers never share one file.
 """
 
+import errno
 import operator
 import os
 import struct
@@ -131,6 +140,8 @@ class TopicRecord:
     type_hash: str
     channel_id: int
     written: int = 0
+    # written as of the last flush to the file that succeeded (what the file holds)
+    in_file: int = 0
 
 
 @dataclass
@@ -146,9 +157,12 @@ class Rosbag2McapWriter:
     def __init__(self, path: Union[str, Path], chunk_size: int = 1024 * 1024,
                  flush_interval: float = 0.5, compression: str = 'zstd',
                  clock: Callable[[], float] = time.monotonic, background: bool = False,
-                 queue_size: int = 100_000, close_timeout: float = 10.0) -> None:
+                 queue_size: int = 100_000, close_timeout: float = 10.0,
+                 exclusive: bool = False) -> None:
         """
-        Open `path` (truncating it) and write the MCAP header; fsync it at once.
+        Open `path` (truncating it, or with `exclusive` creating it) and write the MCAP header.
+
+        The header is fsynced at once.
 
         :param path: output .mcap file; its directory must exist.
         :param chunk_size: uncompressed chunk size in bytes after which a chunk is closed.
@@ -159,7 +173,10 @@ class Rosbag2McapWriter:
         :param background: write from a thread of its own (see the module docstring).
         :param queue_size: with `background`, messages the queue holds at most.
         :param close_timeout: with `background`, seconds `close()` waits for the thread.
-        :raises BagWriteError: the file cannot be created or written.
+        :param exclusive: create the file (O_EXCL): a path that exists is refused (errno
+            EEXIST) instead of written over.
+        :raises BagWriteError: the file cannot be created or written, or it exists and
+            `exclusive` is set.
         """
         if chunk_size <= 0:
             raise ValueError(f'chunk_size must be positive, got {chunk_size}')
@@ -188,14 +205,29 @@ class Rosbag2McapWriter:
         self._thread: Optional[threading.Thread] = None
         self._stop = threading.Event()
         self._custom_data: Optional[Dict[str, str]] = None
+        # what the last flush that succeeded left in the file: its size and message count
+        self._file_end = 0
+        self._file_count = 0
+        self._gone = False
+        self._absolute = os.path.abspath(self.path)
         try:
-            self._stream = open(self.path, 'wb')
+            self._stream = open(self.path, 'xb' if exclusive else 'wb')
+        except FileExistsError:
+            raise BagWriteError(errno.EEXIST, f'cannot create bag {self.path}: it exists (a bag '
+                                'is never written over)', str(self.path)) from None
         except OSError as exc:
             raise BagWriteError(exc.errno, f'cannot create bag {self.path}: {exc.strerror}',
                                 str(self.path)) from None
+        try:
+            self._identity = self._file_identity()
+        except OSError:
+            self._identity = None
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=_COMPRESSION[compression])
         _speed_up(self._writer)
+        # the mcap Writer's statistics: its chunk count tells when add_message closed a chunk
+        self._stats = getattr(self._writer, '_Writer__statistics', None)
+        self._chunks = 0
         try:
             self._guard(self._writer.start, 'ros2', LIBRARY)
             self.flush()
@@ -216,6 +248,7 @@ class Rosbag2McapWriter:
         try:
             return func(*args, **kwargs)
         except OSError as exc:
+            self._roll_back()
             self._set_failed(exc)
             raise self._error from None
 
@@ -224,6 +257,61 @@ class Rosbag2McapWriter:
             raise BagWriteError(f'bag {self.path} is no longer writable: {self._failed}')
         if self._closed:
             raise BagWriteError(f'bag {self.path} is closed')
+
+    def _file_identity(self) -> Tuple[int, int]:
+        st = os.stat(self._absolute)
+        return st.st_dev, st.st_ino
+
+    def _check_in_place(self) -> None:
+        """Raise OSError when the file is no longer at `path` (removed, or replaced)."""
+        if self._identity is None:
+            return
+        try:
+            identity = self._file_identity()
+        except FileNotFoundError:
+            identity = None
+        if identity != self._identity:
+            self._gone = True
+            raise OSError(errno.ENOENT, 'the file is gone (removed, its directory removed, or '
+                                        'replaced): nothing of it is left at that path')
+
+    def _mark_in_file(self) -> None:
+        """After a flush to the file that succeeded: the file holds what was written so far."""
+        self._file_end = self._stream.tell()
+        self._file_count = self._span.count
+        for record in self._topics.values():
+            record.in_file = record.written
+
+    def _roll_back(self) -> None:
+        """After a write error: count only what the last flush that succeeded left in the file.
+
+        (The file itself is cut back to that flush once it is closed, `_cut_back`.) A file that
+        is gone holds nothing.
+        """
+        if self._gone:
+            self._file_count = 0
+            for record in self._topics.values():
+                record.in_file = 0
+        self._span.count = self._file_count
+        for record in self._topics.values():
+            record.written = record.in_file
+
+    def _close_stream(self) -> None:
+        """Close the file; after a write error, cut it back to the last flush that succeeded."""
+        try:
+            self._stream.close()
+        except OSError:
+            pass
+        if self._error is None or self._gone:
+            return
+        # by path, once closed (closing may still write what the file object buffered), and
+        # only while the path is still this file
+        try:
+            if self._file_identity() == self._identity \
+                    and os.stat(self._absolute).st_size > self._file_end:
+                os.truncate(self._absolute, self._file_end)
+        except OSError:
+            pass
 
     def _set_failed(self, exc: BaseException) -> None:
         if isinstance(exc, OSError) and exc.errno is not None:
@@ -354,6 +442,13 @@ class Rosbag2McapWriter:
             span.first_ns = log_time_ns
         if span.last_ns is None or log_time_ns > span.last_ns:
             span.last_ns = log_time_ns
+        stats = self._stats
+        if stats is not None and stats.chunk_count != self._chunks:
+            # the message closed a chunk (chunk_size): hand it to the file now, so that a
+            # later write error keeps it (the file is cut back to the last such point)
+            self._chunks = stats.chunk_count
+            self._stream.flush()
+            self._mark_in_file()
 
     def tick(self) -> None:
         """
@@ -383,6 +478,8 @@ class Rosbag2McapWriter:
     def _flush_now(self) -> None:
         self._guard(self._writer.flush)
         self._guard(self._fsync)
+        self._guard(self._check_in_place)
+        self._mark_in_file()
         self._unflushed = False
         self._last_flush = self._clock()
 
@@ -423,19 +520,21 @@ class Rosbag2McapWriter:
                 if clock() - self._last_flush >= self.flush_interval:
                     self._sync()
         except BaseException as exc:  # reported by write(), tick() and close()
+            self._roll_back()  # before the error shows: counts exact once it does
             self._set_failed(exc)
         finally:
-            try:
-                self._stream.close()
-            except OSError:
-                pass
+            self._close_stream()
 
     def _sync(self) -> None:
         """Flush and fsync in the thread (the file only when something was added)."""
         if self._unflushed:
             self._writer.flush()
             os.fsync(self._stream.fileno())
+            self._check_in_place()
+            self._mark_in_file()
             self._unflushed = False
+        else:
+            self._check_in_place()
         self._last_flush = self._clock()
 
     def _finish(self) -> None:
@@ -445,6 +544,8 @@ class Rosbag2McapWriter:
         self._writer.finish()
         self._stream.flush()
         os.fsync(self._stream.fileno())
+        self._check_in_place()
+        self._mark_in_file()
 
     # -- summary ------------------------------------------------------------------------------
     @property
@@ -552,12 +653,11 @@ class Rosbag2McapWriter:
                 self._guard(self._writer.finish)
                 self._guard(self._stream.flush)
                 self._guard(self._fsync)
+                self._guard(self._check_in_place)
+                self._mark_in_file()
         finally:
             self._closed = True
-            try:
-                self._stream.close()
-            except OSError:
-                pass
+            self._close_stream()
 
     @property
     def closed(self) -> bool:
