@@ -279,6 +279,9 @@ class Rosbag2McapWriter:
         """After a flush to the file that succeeded: the file holds what was written so far."""
         self._file_end = self._stream.tell()
         self._file_count = self._span.count
+        if self._stats is not None:
+            # (a flush closes the open chunk too: the next message is in a new one)
+            self._chunks = self._stats.chunk_count
         for record in self._topics.values():
             record.in_file = record.written
 
@@ -446,7 +449,6 @@ class Rosbag2McapWriter:
         if stats is not None and stats.chunk_count != self._chunks:
             # the message closed a chunk (chunk_size): hand it to the file now, so that a
             # later write error keeps it (the file is cut back to the last such point)
-            self._chunks = stats.chunk_count
             self._stream.flush()
             self._mark_in_file()
 

@@ -31,6 +31,8 @@ _LIMITED = textwrap.dedent('''
                 accepted += 1
             if {background} and i % 100 == 0:
                 time.sleep(0.001)
+            if i % {flush_every} == {flush_every} - 1:
+                w.flush()
     except BagWriteError as exc:
         error = exc
     try:
@@ -63,20 +65,26 @@ def _rosbags_counts(path: Path) -> dict:
         storage.close()
 
 
-@pytest.mark.parametrize('background,flush', [(True, 0.01), (False, 0.05), (True, 60.0),
-                                              (False, 60.0)])
-def test_a_file_size_limit_leaves_exact_counts(tmp_path, background, flush):
+@pytest.mark.parametrize('background,flush,flush_every,limit', [
+    (True, 0.01, 10 ** 9, 60000), (False, 0.05, 10 ** 9, 60000), (True, 60.0, 10 ** 9, 60000),
+    (False, 60.0, 10 ** 9, 60000)] + [(False, 60.0, 30, limit) for limit in range(
+        20000, 24000, 500)])
+def test_a_file_size_limit_leaves_exact_counts(tmp_path, background, flush, flush_every,
+                                               limit):
     """RLIMIT_FSIZE (EFBIG, as a full disk's ENOSPC): the counts are what the file holds.
 
     They used to count every message handed to the chunk, also those of the chunk whose
-    write failed, and the chunks written by size since the last flush.
+    write failed, and the chunks written by size since the last flush. flush_every: explicit
+    flushes between the chunks closed by size (the first message after a flush is in no chunk
+    of the file yet).
     """
     import json
 
     path = tmp_path / 'limited.mcap'
     script = _LIMITED.format(root=str(ROOT), test=str(ROOT / 'test'), path=str(path),
                              here=str(Path(__file__).parent),
-                             limit=60000, chunk=2048, flush=flush, background=background)
+                             limit=limit, chunk=2048, flush=flush, background=background,
+                             flush_every=flush_every)
     proc = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
@@ -84,7 +92,7 @@ def test_a_file_size_limit_leaves_exact_counts(tmp_path, background, flush):
     assert 'File too large' in result['error'] and str(path) in result['error']
     assert result['total'] < result['accepted']
     reader = BagReader(path)
-    assert not reader.complete and os.path.getsize(path) <= 60000
+    assert not reader.complete and os.path.getsize(path) <= limit
     got = _read_counts(path)
     assert got == {k: v for k, v in result['counts'].items() if v} and result['total'] > 0
     assert sum(got.values()) == result['total']
