@@ -6,12 +6,22 @@ log_time = receive time (node clock, ns) and publish_time = header stamp (or rec
 The callbacks only queue the messages: a writer thread (Rosbag2McapWriter with `background`)
 adds them to the bag, and closes, writes and fsyncs the open chunk every `flush_interval` s,
 which bounds what a kill -9 loses (that, the queue of the last `POLL_S` s and one chunk).
-A write error in the thread stops the recording at the next message or tick (<= 0.1 s).
-Counts received and written per topic are logged on close, published on /diagnostics and
-stored in the bag's rosbag2 custom_data (`orthowrist.received`).
+A write error in the thread (a full disk, a file size limit, the file or its directory
+removed) stops the recording at the next message or tick (<= 0.1 s): the bag keeps what was in
+it then, `written` counts exactly that, the rest of what was received is `lost`, and an ERROR
+status names the error and the file. Counts received and written per topic are logged on
+close, published on /diagnostics and stored in the bag's rosbag2 custom_data
+(`orthowrist.received`).
+
+The bag file is created with O_EXCL, never written over: the default name carries the
+namespace and the time to the microsecond (orthowrist[_NS]_YYYYmmdd_HHMMSS_ffffff.mcap) and
+takes a suffix _1, _2, ... if that exists; a given `output` that exists is refused. In a
+namespace the recorder records that namespace's topics and the global ones (GLOBAL_TOPICS),
+not other wrists' (`all_namespaces` records every namespace).
 """
 
 import datetime
+import errno
 import json
 import sys
 import time
@@ -39,6 +49,22 @@ _DRAIN = 2000
 WRITE_QUEUE = 100_000
 # Seconds close() waits for the writer thread before reporting it stuck.
 CLOSE_TIMEOUT = 10.0
+# Topics outside every wrist's namespace that a namespaced recorder records too.
+GLOBAL_TOPICS = ('/diagnostics', '/clock', '/tf', '/tf_static', '/rosout', '/parameter_events')
+# Suffixes a default bag name tries (_1, _2, ...) when the name exists.
+NAME_TRIES = 1000
+
+
+def default_bag_name(namespace: str, now: datetime.datetime, suffix: int = 0) -> str:
+    """Return orthowrist[_NS]_YYYYmmdd_HHMMSS_ffffff[_SUFFIX].mcap for a node namespace.
+
+    The namespace's parts are joined by '_' ('/left' -> 'left', '/a/b' -> 'a_b').
+    """
+    parts = ['orthowrist'] + [p for p in namespace.split('/') if p]
+    parts.append(now.strftime('%Y%m%d_%H%M%S_%f'))
+    if suffix:
+        parts.append(str(suffix))
+    return '_'.join(parts) + '.mcap'
 
 
 def subscription_qos(offered: List[QoSProfile], depth: int) -> QoSProfile:
@@ -55,8 +81,9 @@ def subscription_qos(offered: List[QoSProfile], depth: int) -> QoSProfile:
 
 SPECS = (
     Spec('output_dir', 'bags', 'directory of the bag file, created if missing', read_only=True),
-    Spec('output', '', "bag file name; '' = orthowrist_YYYYmmdd_HHMMSS.mcap (local time)",
-         read_only=True),
+    Spec('output', '', "bag file name, refused if it exists; '' = "
+         'orthowrist[_NS]_YYYYmmdd_HHMMSS_ffffff.mcap (namespace, local time; _1, _2, ... '
+         'if it exists)', read_only=True),
     Spec('discovery_period', 0.25, 'seconds between two looks for new topics', 0.01, 60.0,
          read_only=True),
     Spec('flush_interval', 0.5, 'seconds after which the open chunk is written and fsynced '
@@ -71,6 +98,9 @@ SPECS = (
          'empty = all', read_only=True),
     Spec('exclude', [''], 'topics never recorded', read_only=True),
     Spec('include_hidden', False, 'also record hidden topics (a name part starting with _)',
+         read_only=True),
+    Spec('all_namespaces', False, "in a namespace, also record other namespaces' topics "
+         '(else only its own and the global ones: ' + ', '.join(GLOBAL_TOPICS) + ')',
          read_only=True),
 )
 # What `recorder_node --help` prints and the start check knows (launch_args).
@@ -99,27 +129,28 @@ class RecorderNode(Node):
         self.queue_depth = values['queue_depth']
         topics, exclude = values['topics'], values['exclude']
         self.include_hidden = values['include_hidden']
+        self.all_namespaces = values['all_namespaces']
         self.topics = {self.resolve_topic_name(t) for t in topics if t}
         self.exclude = {self.resolve_topic_name(t) for t in exclude if t}
 
-        if not output:
-            output = datetime.datetime.now().strftime('orthowrist_%Y%m%d_%H%M%S.mcap')
-        self.path = Path(output_dir) / output
+        directory = Path(output_dir)
+        first = directory / (output or default_bag_name(self.get_namespace(), self._now()))
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
+            directory.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise BagWriteError(exc.errno, f'cannot create bag directory {self.path.parent} '
-                                           f'for {self.path}: {exc.strerror}') from None
-        self.writer = Rosbag2McapWriter(self.path, chunk_size=chunk_size,
-                                        flush_interval=flush_interval,
-                                        compression=self.compression, background=True,
-                                        queue_size=WRITE_QUEUE, close_timeout=CLOSE_TIMEOUT)
+            raise BagWriteError(exc.errno, f'cannot create bag directory {directory} '
+                                           f'for {first}: {exc.strerror}') from None
+        self.path, self.writer = self._create(directory, output, first, dict(
+            chunk_size=chunk_size, flush_interval=flush_interval, compression=self.compression,
+            background=True, queue_size=WRITE_QUEUE, close_timeout=CLOSE_TIMEOUT,
+            exclusive=True))
         self.received: Dict[str, int] = {}
         # The first header stamp per topic: against the source's first (trajectory_node's
         # `first_stamp_ns`), what the recording missed before its subscription matched.
         self.first_stamp_ns: Dict[str, int] = {}
         self.unrecordable: Dict[str, str] = {}
         self.failed: Optional[BaseException] = None
+        self._closed_logged = False
         self._recorded: Dict[str, Any] = {}
         self._clock = self.get_clock()
         self._now_ns = self._clock_now_ns()
@@ -137,12 +168,37 @@ class RecorderNode(Node):
         self.create_timer(1.0, self.publish_diagnostics)
         self.discover()
 
+    @staticmethod
+    def _now() -> datetime.datetime:
+        return datetime.datetime.now()
+
+    def _create(self, directory: Path, output: str, first: Path, options: Dict[str, Any]):
+        """Create the bag exclusively: `first`, or for a default name the next free suffix."""
+        path = first
+        for suffix in range(1, NAME_TRIES + 1):
+            try:
+                return path, Rosbag2McapWriter(path, **options)
+            except BagWriteError as exc:
+                if exc.errno != errno.EEXIST:
+                    raise
+                if output:
+                    raise BagWriteError(errno.EEXIST, f'bag {path} exists: the recorder never '
+                                        'writes over a bag (remove it, or give another '
+                                        "output; '' picks a new name)", str(path)) from None
+            path = directory / (first.stem + f'_{suffix}' + first.suffix)
+        raise BagWriteError(errno.EEXIST, f'bag {first} and its suffixes _1 to '
+                            f'_{NAME_TRIES} exist', str(first))
+
     # -- discovery ----------------------------------------------------------------------------
     def _wanted(self, name: str) -> bool:
         if name in self.exclude or name in self._recorded or name in self.unrecordable:
             return False
         if self.topics:
             return name in self.topics
+        namespace = self.get_namespace()
+        if not self.all_namespaces and namespace != '/' and name not in GLOBAL_TOPICS \
+                and not name.startswith(namespace + '/'):
+            return False  # another wrist's
         return self.include_hidden or not any(part.startswith('_') for part in name.split('/'))
 
     def discover(self) -> None:
@@ -241,12 +297,23 @@ class RecorderNode(Node):
                 self._fail(exc)
 
     def _fail(self, exc: BaseException) -> None:
+        """Stop recording: drop the subscriptions, end the writer, report ERROR with the counts."""
         if self.failed is None:
             self.failed = exc
-            self.get_logger().error(f'recording stopped: {exc}')
             for sub in self._recorded.values():
                 self.destroy_subscription(sub)
             self._recorded.clear()
+            try:
+                # after a write error this only waits for the thread to end (its counts are
+                # then what the file holds) and closes the file
+                self.writer.close()
+            except BagWriteError:
+                pass
+            s = self.summary()
+            self.get_logger().error(
+                f"recording stopped: {exc}; {s['written']} of {s['received']} received "
+                f"messages are in {self.path}, {s['lost']} lost")
+            self.publish_diagnostics()
 
     # -- reporting ----------------------------------------------------------------------------
     def summary(self) -> dict:
@@ -304,7 +371,12 @@ class RecorderNode(Node):
             self.destroy_subscription(sub)
         self._recorded.clear()
         if self.writer.closed:
-            return self.summary()
+            result = self.summary()
+            if not self._closed_logged:
+                self._closed_logged = True
+                self._log_closed(result)
+            return result
+        self._closed_logged = True
         received = {n: self.received.get(n, 0) for n in self.writer.topics}
         error = None
         try:
@@ -317,18 +389,26 @@ class RecorderNode(Node):
         if error is not None:
             result['error'] = str(error)
             self.get_logger().error(f'closing {self.path} failed: {error}')
-        self.get_logger().info(
-            f"closed {self.path}: {result['written']} of {result['received']} received "
-            f"messages written, {result['lost']} lost")
+            self.publish_diagnostics()
+        self._log_closed(result)
         return result
+
+    def _log_closed(self, result: dict) -> None:
+        log = self.get_logger().error if result['error'] or result['lost'] else \
+            self.get_logger().info
+        log(f"closed {self.path}: {result['written']} of {result['received']} received "
+            f"messages written, {result['lost']} lost")
 
 
 def main(args: Optional[List[str]] = None) -> int:
-    """Run the recorder until SIGINT/SIGTERM (or a write error); close the bag; exit code."""
+    """Run until SIGINT / SIGTERM / SIGHUP or a write error; close the bag; the exit status.
+
+    0, or 1 when the bag holds less than was received (a write error, messages lost).
+    """
     def finish(node: RecorderNode) -> int:
         result = node.close()
         print(json.dumps(result), flush=True)
-        return 1 if result['error'] else 0
+        return 1 if result['error'] or result['lost'] else 0
     return run_until_done('recorder_node', RecorderNode, [NODE_SPECS],
                           __doc__.split('\n\n')[0], args, lambda node: node.failed is not None,
                           finish, fatal=(BagWriteError, OSError), poll=0.05)

@@ -270,7 +270,8 @@ def test_write_error_in_the_writer_thread_stops_the_recording(ros_context, tmp_p
     with _recording_joint_states(ros_context, tmp_path, spin) as (recorder, executor, pub):
         for i in range(20):
             pub.publish(_joint_state(i))
-        assert spin(executor, lambda: recorder.writer.message_count == 20, 10.0)
+        # in the file: flushed and fsynced (the fsync that fails keeps nothing it covers)
+        assert spin(executor, lambda: _count(tmp_path / 'r.mcap') == 20, 10.0)
 
         def full(fd):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
@@ -281,10 +282,10 @@ def test_write_error_in_the_writer_thread_stops_the_recording(ros_context, tmp_p
         monkeypatch.undo()
         result = recorder.close()
     assert 'No space left' in result['error'] and str(tmp_path / 'r.mcap') in result['error']
-    assert result['received'] == 21 and 20 <= result['written'] <= 21
-    assert result['lost'] == result['received'] - result['written'] and result['queued'] == 0
+    assert result['received'] == 21 and result['written'] == 20
+    assert result['lost'] == 1 and result['queued'] == 0
     got = [m for m in BagReader(tmp_path / 'r.mcap').messages()]
-    assert [m.publish_time_ns for m in got[:20]] == [(1000 + i) * 10 ** 9 + 17 for i in range(20)]
+    assert [m.publish_time_ns for m in got] == [(1000 + i) * 10 ** 9 + 17 for i in range(20)]
 
 
 def test_header_stamp_before_1970_is_recorded_with_receive_time(ros_context, tmp_path, spin):
@@ -303,3 +304,191 @@ def test_header_stamp_before_1970_is_recorded_with_receive_time(ros_context, tmp
     got = list(BagReader(tmp_path / 'r.mcap', strict=True).messages())
     assert got[0].publish_time_ns == got[0].log_time_ns
     assert got[1].publish_time_ns == 1001 * 10 ** 9 + 17
+
+
+class _FixedNow:
+    """Stands for the datetime module: every recorder starts in the same microsecond."""
+
+    class datetime:  # noqa: N801 (the module's class name)
+        @staticmethod
+        def now():
+            import datetime
+            return datetime.datetime(2026, 1, 2, 3, 4, 5, 678901)
+
+
+def _recorder_in(ros_context, directory: Path, namespace: str, **params):
+    from rclpy.parameter import Parameter
+
+    from orthowrist_ros.nodes.recorder_node import RecorderNode
+
+    overrides = [Parameter('output_dir', value=str(directory)),
+                 Parameter('discovery_period', value=0.05)]
+    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    return RecorderNode(context=ros_context, namespace=namespace,
+                        parameter_overrides=overrides)
+
+
+def test_two_wrists_side_by_side_record_their_own_topics_into_their_own_bags(
+        ros_context, tmp_path, spin, monkeypatch):
+    """Same directory, same second (here the same microsecond), namespaces left and right.
+
+    Both used to write one file (orthowrist_YYYYmmdd_HHMMSS.mcap, opened truncating), which
+    ended DAMAGED with nothing recoverable, and each recorded the other wrist's topics too.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from orthowrist_ros.nodes import recorder_node
+
+    monkeypatch.setattr(recorder_node, 'datetime', _FixedNow)
+    left = _recorder_in(ros_context, tmp_path, 'left')
+    right = _recorder_in(ros_context, tmp_path, 'right')
+    again = _recorder_in(ros_context, tmp_path, 'left')  # a second left one, same name first
+    everything = _recorder_in(ros_context, tmp_path, 'left', all_namespaces=True,
+                              output='all.mcap')
+    recorders = [left, right, again, everything]
+    source = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    for node in recorders + [source]:
+        executor.add_node(node)
+    try:
+        pubs = {side: source.create_publisher(JointState, f'/{side}/joint_states', 100)
+                for side in ('left', 'right')}
+        diag = source.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        assert spin(executor, lambda: pubs['left'].get_subscription_count() == 3
+                    and pubs['right'].get_subscription_count() == 2, 15.0)
+        for i in range(10):
+            pubs['left'].publish(_joint_state(i))
+            pubs['right'].publish(_joint_state(100 + i))
+        diag.publish(DiagnosticArray())
+        assert spin(executor, lambda: all(
+            r.received.get(f'{r.get_namespace()}/joint_states') == 10
+            and r.received.get('/diagnostics', 0) >= 1 for r in recorders), 15.0)
+        results = [r.close() for r in recorders]
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for node in recorders + [source]:
+            node.destroy_node()
+    names = [Path(r['path']).name for r in results]
+    assert names == ['orthowrist_left_20260102_030405_678901.mcap',
+                     'orthowrist_right_20260102_030405_678901.mcap',
+                     'orthowrist_left_20260102_030405_678901_1.mcap', 'all.mcap']
+    for result, own, other in ((results[0], 'left', 'right'), (results[1], 'right', 'left'),
+                               (results[2], 'left', 'right')):
+        reader = BagReader(result['path'], strict=True)
+        got = {}
+        for m in reader.messages():
+            got.setdefault(m.channel.topic, []).append(m.data)
+        assert reader.complete and result['lost'] == 0 and result['error'] is None
+        assert f'/{other}/joint_states' not in got and '/diagnostics' in got
+        assert len(got[f'/{own}/joint_states']) == 10
+        assert all(t == '/diagnostics' or t.startswith(f'/{own}/') or t in (
+            '/rosout', '/parameter_events') for t in got), sorted(got)
+    assert {'/left/joint_states', '/right/joint_states'} <= set(results[3]['topics'])
+
+
+def test_an_existing_output_is_refused_and_left_as_it_was(ros_context, tmp_path):
+    (tmp_path / 'r.mcap').write_bytes(b'an earlier run')
+    with pytest.raises(BagWriteError, match=rf'{tmp_path / "r.mcap"} exists'):
+        _recorder(ros_context, tmp_path)
+    assert (tmp_path / 'r.mcap').read_bytes() == b'an earlier run'
+
+
+def test_the_directory_removed_mid_run_is_an_error_with_exact_counts(
+        ros_context, tmp_path, spin):
+    """It used to say 'N of N written, 0 lost' and leave no file."""
+    import shutil
+
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    directory = tmp_path / 'bags'
+    with _recording_joint_states(ros_context, directory, spin) as (recorder, executor, pub):
+        statuses = []
+        recorder_diag = recorder.create_subscription(  # on the recorder's own executor
+            DiagnosticArray, '/diagnostics',
+            lambda m: statuses.extend(s for s in m.status if s.name == 'recorder: bag'), 10)
+        for i in range(20):
+            pub.publish(_joint_state(i))
+        assert spin(executor, lambda: recorder.writer.message_count == 20, 10.0)
+        shutil.rmtree(directory)
+        n = _publish_until(executor, pub, lambda: recorder.failed is not None, 15.0, start=20)
+        assert spin(executor, lambda: any(s.level == b'\x02' for s in statuses), 10.0)
+        result = recorder.close()
+        recorder.destroy_subscription(recorder_diag)
+    path = directory / 'r.mcap'
+    assert not path.exists()
+    assert str(path) in result['error'] and 'gone' in result['error']
+    assert result['written'] == 0 and result['topics']['/joint_states']['written'] == 0
+    assert result['lost'] == result['received'] and 20 < result['received'] <= n
+    error = [s for s in statuses if s.level == b'\x02'][-1]
+    assert str(path) in error.message and 'gone' in error.message
+    assert error.hardware_id == str(path)
+    assert {kv.key: kv.value for kv in error.values}['lost'] == str(result['received'])
+
+
+def test_a_file_size_limit_stops_with_exact_counts_and_status_1(
+        ros_context, domain_id, tmp_path):
+    """RLIMIT_FSIZE (as a full disk): written = what the file holds, the rest lost, exit 1.
+
+    The counts used to include the chunk whose write failed (4533 said, 2405 readable).
+    """
+    import resource
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    limit = 4 << 20
+
+    def limited():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # so that write() raises EFBIG
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    out = tmp_path / 'limited.mcap'
+    cmd = [sys.executable, '-m', 'orthowrist_ros.nodes.recorder_node', '--ros-args',
+           '-p', f'output_dir:={tmp_path}', '-p', f'output:={out.name}',
+           '-p', 'discovery_period:=0.05', '-p', 'flush_interval:=0.05',
+           '-p', 'compression:=none', '-p', 'chunk_size:=65536',
+           '-p', 'topics:=[/joint_states]']
+    env = ros_env(domain_id)
+    env['PYTHONPATH'] = str(ROOT) + os.pathsep + env.get('PYTHONPATH', '')
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, preexec_fn=limited)
+    node = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    try:
+        pub = node.create_publisher(JointState, 'joint_states', 1000)
+        assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 20.0)
+        big = _joint_state(0)
+        big.position = [0.5] * 1000  # 8 kB a message: the limit in ~500 of them
+        deadline = time.monotonic() + 60.0
+        sent = 0
+        while proc.poll() is None and time.monotonic() < deadline:
+            big.header.stamp.sec = 1000 + sent
+            pub.publish(big)
+            sent += 1
+            executor.spin_once(timeout_sec=0.002)
+        stdout, stderr = proc.communicate(timeout=20)
+    finally:
+        stop_process(proc)
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+    assert proc.returncode == 1, stderr
+    result = json.loads(stdout.strip().splitlines()[-1])
+    assert 'File too large' in result['error'] and str(out) in result['error']
+    readable = sum(1 for m in BagReader(out).messages() if m.channel.topic == '/joint_states')
+    assert result['written'] == result['topics']['/joint_states']['written'] == readable > 0
+    assert result['lost'] == result['received'] - readable > 0
+    assert os.path.getsize(out) <= limit and 'recording stopped' in stderr
+    fixed = recover(out, tmp_path / 'fixed.mcap')
+    assert fixed['topics'] == {'/joint_states': readable}
+    from rosbags.rosbag2.storage_mcap import McapReader
+    storage = McapReader(tmp_path / 'fixed.mcap')
+    storage.open()
+    try:
+        assert sum(1 for _ in storage.messages(storage.connections)) == readable
+    finally:
+        storage.close()
