@@ -17,7 +17,7 @@ import shutil
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional, Union
+from typing import Callable, Optional, Tuple, Union
 
 import numpy as np
 
@@ -42,6 +42,7 @@ class AnimationResult:
     frames: int
     seconds: float
     fps: float
+    damage: Tuple[str, ...] = ()  # the bag's damage (bagdata.BagData.damage): drawn as read
 
 
 def stderr_progress(done: int, total: int) -> None:
@@ -276,4 +277,5 @@ def animate_bag(bag: Union[str, Path], out: Union[str, Path], params: WristParam
                     progress(k + 1, len(times))
     finally:
         plt.close(scene.fig)
-    return AnimationResult(out, len(times), float(times[-1] - times[0]), fps)
+    return AnimationResult(out, len(times), float(times[-1] - times[0]), fps,
+                           tuple(data.damage))

@@ -18,7 +18,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ..bag.reader import BagReader
+from ..bag.reader import bag_damage, BagReader
 from ..interface import (
     DIAGNOSTICS, JOINT_COMMANDS, JOINT_STATES, LEVEL_NAMES, TOOL_WRENCH, TORQUE_COMMANDS)
 from ..model import dynamics as dyn
@@ -100,6 +100,8 @@ class BagData:
     diagnostics: List[DiagnosticRecord] = field(default_factory=list)
     wrench_ns: Optional[np.ndarray] = None
     wrench: Optional[np.ndarray] = None  # (N, 6) force [N], torque [N m] at the tool tip
+    # one line per damage: unreadable records or chunks, a file not closed, topics short
+    # of what the bag lists or the recorder received (bag.reader.bag_damage)
     damage: List[str] = field(default_factory=list)
 
     @property
@@ -173,7 +175,8 @@ def load_bag(path: PathLike, topics: Optional[Sequence[str]] = None) -> BagData:
     """Decode the analysis topics of one bag (all of TOPIC_TYPES, or only `topics`).
 
     Raises BagDataError (naming the file) when the file is missing, not a bag or holds no
-    messages; missing topics are reported by BagData.require.
+    messages; missing topics are reported by BagData.require. A damaged bag is read up to its
+    damage: BagData.damage says what is missing (the commands exit 1 unless told to accept it).
     """
     from mcap_ros2._dynamic import generate_dynamic
 
@@ -191,7 +194,7 @@ def load_bag(path: PathLike, topics: Optional[Sequence[str]] = None) -> BagData:
     counts: Dict[str, int] = {}
     for m in raw:
         counts[m.channel.topic] = counts.get(m.channel.topic, 0) + 1
-    data = BagData(str(path), recorded, counts, damage=[str(d) for d in reader.damage])
+    data = BagData(str(path), recorded, counts, damage=bag_damage(reader, counts))
     if not raw:
         raise BagDataError(f'{path}: the bag holds no messages'
                            + (f' ({data.damage[0]})' if data.damage else ''))

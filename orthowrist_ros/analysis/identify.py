@@ -171,7 +171,7 @@ def samples_from_bag(path: str, params: WristParameters, window: int = 15,
     q, qd: measured (joint_states); qdd: Savitzky-Golay derivative of qd over `window`
     samples; tau: delivered actuator efforts; ext: torques of the recorded tool wrench (if
     any, held from the last message). Samples within half a window of a segment end or with
-    a missing value are dropped.
+    a missing value are dropped. 'damage': the bag's damage lines (bagdata.BagData.damage).
     """
     data = bagdata.load_bag(path, ['joint_states', 'tool_wrench'])
     data.require('joint_states')
@@ -202,7 +202,7 @@ def samples_from_bag(path: str, params: WristParameters, window: int = 15,
         raise bagdata.BagDataError(f'{path}: only {int(keep.sum())} usable joint_states '
                                    'samples (need at least 10)')
     return {'t': t[keep], 'q': q[keep], 'qd': qd[keep], 'qdd': qdd[keep], 'tau': tau[keep],
-            'ext': ext_tau[keep]}
+            'ext': ext_tau[keep], 'damage': list(data.damage)}
 
 
 def holdout_mask(t: np.ndarray, fraction: float, block: float = 0.1) -> np.ndarray:
@@ -488,6 +488,7 @@ def identify_bags(paths: Sequence[str], prior: WristParameters, holdout: float =
             progress(f'identify: read {k + 1}/{len(paths)} {path}')
     result = identify_samples(samples, prior, holdout, friction, progress)
     result['bags'] = [str(p) for p in paths]
+    result['damage'] = [line for s in samples for line in s['damage']]
     result['window'] = window
     return result
 
@@ -519,6 +520,7 @@ def summary(result: Dict[str, Any]) -> Dict[str, Any]:
     """JSON-ready summary of an identification result."""
     return {
         'bags': result.get('bags', []), 'out': result.get('out'), 'prior': result['prior'],
+        'damage': result.get('damage', []),
         'rank': result['rank'], 'parameters': len(result['names']),
         'friction': result['friction'],
         'base_parameters': result['combinations']['base'],
@@ -543,6 +545,8 @@ def config_text(result: Dict[str, Any]) -> str:
     paragraphs = [
         'Wrist parameters identified by `orthowrist identify` (docs/interface.md, SI units).',
         f'Bags: {", ".join(result.get("bags", []))}',
+        *(f'DAMAGED (identified from the readable part): {line}'
+          for line in result.get('damage', [])),
         f'Prior (start and tie-break): {result["prior"]}. Regressor rank {result["rank"]} of '
         f'{len(result["names"])} linear parameters'
         + (' (41 inertial, 4 gear friction).' if result['friction'] else '.'),
@@ -568,6 +572,7 @@ def config_text(result: Dict[str, Any]) -> str:
 def format_text(result: Dict[str, Any]) -> str:
     """Plain-text report of an identification."""
     lines = [f'identified from {", ".join(result.get("bags", []))} (prior {result["prior"]})',
+             *(f'DAMAGED: {line}' for line in result.get('damage', [])),
              f'regressor rank {result["rank"]} of {len(result["names"])}; base parameters:']
     lines += [f'  {t}' for t in result['combinations']['base']]
     lines.append('not identifiable: ' + (', '.join(result['combinations']['unidentifiable'])

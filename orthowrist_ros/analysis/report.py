@@ -249,9 +249,10 @@ def format_text(report: Dict[str, Any]) -> str:
     """Plain-text rendering of bag_report."""
     w = report['window_s']
     lines = [f'bag {report["bag"]} ({report["samples"]} joint states, t {w[0]:.3f} to '
-             f'{w[1]:.3f} s), limits from {report["config"]}',
-             'joint       |q|max [rad] |q\'|max [rad/s] |q\'\'|max [rad/s^2] |T|max [N m] '
-             'T RMS [N m] |P|max [W]']
+             f'{w[1]:.3f} s), limits from {report["config"]}']
+    lines += [f'DAMAGED: {line}' for line in report['damage']]
+    lines.append('joint       |q|max [rad] |q\'|max [rad/s] |q\'\'|max [rad/s^2] |T|max [N m] '
+                 'T RMS [N m] |P|max [W]')
     for name, j in report['joints'].items():
         lines.append(f'{name:11s} {_fmt(j["peak_position_rad"]):>12s} '
                      f'{_fmt(j["peak_rate_rad_s"]):>15s} {_fmt(j["peak_accel_rad_s2"]):>17s} '

@@ -285,7 +285,8 @@ class BagReader:
         return None
 
 
-def _serialized_metadata(reader: BagReader) -> Optional[dict]:
+def rosbag2_metadata(reader: BagReader) -> Optional[dict]:
+    """Return the rosbag2 bagfile information of the last scan (written on close)."""
     text = reader.metadata.get('rosbag2', {}).get('serialized_metadata')
     if not text:
         return None
@@ -294,6 +295,65 @@ def _serialized_metadata(reader: BagReader) -> Optional[dict]:
     except yaml.YAMLError:
         return None
     return data if isinstance(data, dict) else None
+
+
+def _received(meta: dict) -> Optional[Dict[str, int]]:
+    """Return the received count per topic (custom_data `orthowrist.received`).
+
+    {} when the bag has none; None when it has them but they do not parse.
+    """
+    custom = meta.get('custom_data') or {}
+    try:
+        received = yaml.safe_load(custom.get('orthowrist.received') or '{}')
+    except yaml.YAMLError:
+        return None
+    if not isinstance(received, dict) or not all(isinstance(v, int)
+                                                 for v in received.values()):
+        return None
+    return {str(k): v for k, v in received.items()}
+
+
+def _listed(meta: dict) -> Dict[str, int]:
+    """Return the messages per topic the rosbag2 metadata lists (written), or {}."""
+    listed: Dict[str, int] = {}
+    for entry in meta.get('topics_with_message_count') or []:
+        try:
+            listed[str(entry['topic_metadata']['name'])] = int(entry['message_count'])
+        except (KeyError, TypeError, ValueError):
+            continue
+    return listed
+
+
+def count_damage(reader: BagReader, counts: Dict[str, int]) -> List[str]:
+    """Return one line per topic whose readable messages fall short of what the bag says.
+
+    counts: the readable messages per topic of the last scan of `reader`. A topic is short of
+    the count its rosbag2 metadata lists (written, not readable: a damaged chunk), or of what
+    the recorder received (custom_data `orthowrist.received`: lost before they were written,
+    a full queue or a write error).
+    """
+    meta = rosbag2_metadata(reader) or {}
+    lines = []
+    received, listed = _received(meta), _listed(meta)
+    if received is None:
+        lines.append(f'{reader.path}: the received counts (orthowrist.received) do not parse: '
+                     'what the recorder lost is unknown')
+        received = {}
+    for name in sorted(set(received) | set(listed)):
+        have = counts.get(name, 0)
+        written = listed.get(name, have)
+        if have < written:
+            lines.append(f'{reader.path}: {name}: {have} of the {written} messages the bag '
+                         f'lists are readable ({written - have} unreadable)')
+        if name in received and written < received[name]:
+            lines.append(f'{reader.path}: {name}: {written} of {received[name]} received '
+                         f'messages recorded ({received[name] - written} lost)')
+    return lines
+
+
+def bag_damage(reader: BagReader, counts: Dict[str, int]) -> List[str]:
+    """Every damage of a scanned bag, one line each: the reader's, then count_damage's."""
+    return [str(d) for d in reader.damage] + count_damage(reader, counts)
 
 
 def bag_info(path: Union[str, Path]) -> dict:
@@ -315,14 +375,9 @@ def bag_info(path: Union[str, Path]) -> dict:
             first[cid] = msg.log_time_ns
         if cid not in last or msg.log_time_ns > last[cid]:
             last[cid] = msg.log_time_ns
-    meta = _serialized_metadata(reader) or {}
+    meta = rosbag2_metadata(reader) or {}
     custom = meta.get('custom_data') or {}
-    received = {}
-    if 'orthowrist.received' in custom:
-        try:
-            received = yaml.safe_load(custom['orthowrist.received']) or {}
-        except yaml.YAMLError:
-            received = {}
+    received = _received(meta) or {}
     topics = []
     for cid, channel in sorted(reader.channels.items()):
         topics.append({

@@ -4,7 +4,7 @@ import os
 from pathlib import Path
 from typing import Optional, Union
 
-from .reader import BagReader
+from .reader import BagReader, rosbag2_metadata
 from .writer import Rosbag2McapWriter
 
 
@@ -43,6 +43,11 @@ def recover(path: Union[str, Path], output: Optional[Union[str, Path]] = None) -
         custom = {'orthowrist.recovered_from': source.name}
         if old:
             custom['orthowrist.had_rosbag2_metadata'] = 'true'
+        # what the recorder received, kept: the recovered bag still says what is missing
+        received = ((rosbag2_metadata(reader) or {}).get('custom_data') or {}).get(
+            'orthowrist.received')
+        if received:
+            custom['orthowrist.received'] = received
         writer.close(custom_data=custom)
         counts = writer.counts()
         total = writer.message_count

@@ -1,7 +1,9 @@
 """`orthowrist report | figures | sizing | identify | paper-fit`: analysis subcommands.
 
 Thin glue: argument parsing, progress lines on stderr, text or `--json` output on stdout; the
-work is done by the pure functions of orthowrist_ros.analysis.
+work is done by the pure functions of orthowrist_ros.analysis. A command that reads bags
+(report, identify, and animate in viz_cmds) analyses the readable part of a damaged one, says
+what is missing (DAMAGED lines on stdout and stderr) and exits 1 unless `--accept-damaged`.
 """
 
 import argparse
@@ -9,7 +11,7 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
 DEFAULT_CONFIG = 'config/wrist.yaml'
 
@@ -43,6 +45,28 @@ def _clean(obj: Any) -> Any:
 
 def _dump_json(data: Any) -> None:
     print(json.dumps(_clean(json.loads(json.dumps(data, default=_json_default))), indent=2))
+
+
+def damage_status(command: str, damage: Sequence[str], accept: bool) -> int:
+    """Say a bag's damage on stderr; the exit status of a command that read it: 1, or 0.
+
+    0 when nothing is damaged or `accept` (--accept-damaged); the normal output carries the
+    DAMAGED lines (each command's text or JSON).
+    """
+    for line in damage:
+        print(f'orthowrist {command}: DAMAGED: {line}', file=sys.stderr)
+    if damage and not accept:
+        print(f'orthowrist {command}: the bag is damaged, the result covers its readable '
+              'part only (exit 1; --accept-damaged to accept it)', file=sys.stderr)
+        return 1
+    return 0
+
+
+def add_accept_damaged(parser: argparse.ArgumentParser) -> None:
+    """Add --accept-damaged to a command that reads bags."""
+    parser.add_argument('--accept-damaged', action='store_true',
+                        help='exit 0 on a damaged bag (lost or unreadable messages, a file '
+                             'not closed): the result of its readable part, damage reported')
 
 
 def _load_config(path: Optional[str]):
@@ -99,7 +123,7 @@ def _identify(args: argparse.Namespace) -> int:
         _dump_json(identify.summary(result))
     else:
         print(identify.format_text(result))
-    return 0
+    return damage_status('identify', result['damage'], args.accept_damaged)
 
 
 def _paper_fit(args: argparse.Namespace) -> int:
@@ -129,7 +153,7 @@ def _report(args: argparse.Namespace) -> int:
         _dump_json(data)
     else:
         print(report.format_text(data))
-    return 0
+    return damage_status('report', data['damage'], args.accept_damaged)
 
 
 # --------------------------------------------------------------------------------------------
@@ -157,6 +181,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='analyse from S seconds after the first joint state')
     p.add_argument('--end', type=float, default=None, metavar='S',
                    help='analyse up to S seconds after the first joint state')
+    add_accept_damaged(p)
     _common(p)
     p.set_defaults(func=_report)
 
@@ -189,6 +214,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='do not identify gear friction (viscous + Coulomb per actuator) along')
     p.add_argument('--window', type=int, default=15, metavar='N',
                    help='Savitzky-Golay window (samples, odd) for the accelerations')
+    add_accept_damaged(p)
     _common(p)
     p.set_defaults(func=_identify)
 

@@ -33,8 +33,9 @@ def cmd_urdf(args: argparse.Namespace) -> int:
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
-    """Render the mechanism from a bag's joint_states into a GIF or an mp4."""
+    """Render the mechanism from a bag's joint_states into a GIF or an mp4; 1 if damaged."""
     from ..analysis import animate
+    from .analysis_cmds import damage_status
 
     params = _parameters(args.config if args.config else
                          (DEFAULT_CONFIG if Path(DEFAULT_CONFIG).is_file() else None))
@@ -45,11 +46,15 @@ def cmd_animate(args: argparse.Namespace) -> int:
         progress=None if args.quiet else animate.stderr_progress)
     print(f'{result.path}: {result.frames} frames, {result.seconds:.2f} s of the bag '
           f'at {result.fps:g} fps, {result.path.stat().st_size / 1e6:.2f} MB')
-    return 0
+    for line in result.damage:
+        print(f'DAMAGED: {line}')
+    return damage_status('animate', result.damage, args.accept_damaged)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add `urdf` and `animate` to the `orthowrist` parser."""
+    from .analysis_cmds import add_accept_damaged
+
     p = sub.add_parser('urdf', help='print the URDF of the wrist (from a parameter file)')
     p.add_argument('--config', help='ROS 2 parameter file (default: built-in = '
                    'config/wrist.yaml)')
@@ -74,4 +79,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--config', help=f'wrist parameters for the limits and the tool (default: '
                    f'{DEFAULT_CONFIG} when present)')
     p.add_argument('--quiet', action='store_true', help='no progress bar on stderr')
+    add_accept_damaged(p)
     p.set_defaults(func=cmd_animate)
