@@ -119,7 +119,7 @@ def _play_parameters(args: argparse.Namespace) -> List[Any]:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
-    """Replay a bag until it ends (or SIGINT/SIGTERM); exit 1 if it is damaged."""
+    """Replay a bag until it ends (or SIGINT / SIGTERM / SIGHUP); exit 1 if it is damaged."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions

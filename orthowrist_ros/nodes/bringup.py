@@ -10,7 +10,8 @@ default) the four steps are chained in the process (nodes/chain.py): the traject
 the IK, the dynamics and the motor in its callback, every topic still published; `topics`
 sends each message over its topic to the next step instead. Parameter files reach
 every node of the process (`/**` sections and per-node sections). It runs until SIGINT /
-SIGTERM or, with `duration` > 0, for that many seconds of node time, then prints the summary:
+SIGTERM / SIGHUP or, with `duration` > 0, for that many seconds of node time, then closes the
+bag and prints the summary (with the recording's counts; status 1 when it lost messages):
 messages per topic, peak joint rates and torques, saturation counts, the RMS tracking error
 of the measured actuator angles against the commanded ones (paired by set-point stamp) and
 the set-point to torque-command latency, that of the first STARTUP_S of commands (imports,
@@ -267,7 +268,10 @@ def format_summary(s: dict) -> str:
         lines.append(f"  motor_node saturated substeps: torque {m['torque']}, speed "
                      f"{m['speed']}, controlled stops {m['controlled_stops']}")
     if 'bag' in s:
-        lines.append(f"  recorded to: {s['bag']}")
+        rec = s.get('recording')
+        lines.append(f"  recorded to: {s['bag']}" + (
+            f" ({rec['written']} of {rec['received']} messages written, {rec['lost']} lost"
+            + (f": {rec['error']})" if rec['error'] else ')') if rec else ''))
     worst = s['worst_diagnostics']
     listed = ', '.join(f'{k} {v}' for k, v in worst.items()) if worst else 'none'
     lines.append('  diagnostics above OK: ' + listed)
@@ -363,7 +367,11 @@ def node_specs() -> List[NodeSpecs]:
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:
-    """Run the suite until stopped or for `duration` s; print the summary."""
+    """Run the suite until stopped or for `duration` s; print the summary; the exit status.
+
+    0; 2 for a start value refused; 1 when the recording lost messages (a write error, a
+    full disk: the recorder stopped, the wrist ran on) or its bag could not be created.
+    """
     import sys
 
     import rclpy
@@ -388,25 +396,33 @@ def main(args: Optional[Sequence[str]] = None) -> int:
         except (InvalidParameterValueException, InvalidParameterTypeException,
                 ValueError) as exc:
             return launch_args.refuse('wrist_bringup', str(exc))
+        except OSError as exc:  # the recorder's BagWriteError: the bag cannot be created
+            print(f'wrist_bringup: {exc}', file=sys.stderr)
+            return 1
         node = suite.summary_node
         duration = node.params.duration
         start = node_clock_ns(node)
 
         def done() -> bool:
             return duration > 0.0 and (node_clock_ns(node) - start) * 1e-9 >= duration
-        ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
+        ignore_interrupts()  # spin_nodes handles the stop signals, then leaves them ignored
         try:
             spin_nodes(suite.nodes, context, make_executor(context, node.params.executor),
                        until=done, realtime=realtime_options(node.params))
         except RealtimeRefused as exc:
             rclpy.logging.get_logger('wrist_bringup').fatal(f'stopped: {exc}')
             return 2
+        # the bag closed first: the summary has its counts (what the file holds)
+        report = suite.recorder.close() if suite.recorder is not None else None
         summary = suite.summary()
-        if suite.recorder is not None:
-            summary['bag'] = str(suite.recorder.path)
+        if report is not None:
+            summary['bag'] = report['path']
+            summary['recording'] = {k: report[k] for k in ('received', 'written', 'lost',
+                                                           'error')}
         print(json.dumps(summary, indent=1) if node.params.summary_json
               else format_summary(summary), flush=True)
-        return 0
+        # 1: the bag holds less than the recorder received (a write error, messages lost)
+        return 1 if report is not None and (report['error'] or report['lost']) else 0
     finally:
         ignore_interrupts()
         if suite is not None:

@@ -364,10 +364,14 @@ atexit.register(release_frozen)  # every process that has nodes
 
 
 def ignore_interrupts() -> None:
-    """Ignore SIGINT from here on, but where spin_nodes handles it (SIGTERM still ends it).
+    """Ignore SIGINT and SIGHUP from here on, but where spin_nodes handles them.
 
-    Ctrl-C on `ros2 launch` reaches every process of the group, and launch sends SIGINT
-    again: the second one would raise KeyboardInterrupt inside the clean-up.
+    (SIGTERM still ends it.) Ctrl-C on `ros2 launch` reaches every process of the group, and
+    launch sends SIGINT again: the second one would raise KeyboardInterrupt inside the
+    clean-up; a terminal that closes may send SIGHUP more than once, and a second one would
+    end the process before its bag is closed.
     """
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if hasattr(signal, 'SIGHUP'):
+            signal.signal(signal.SIGHUP, signal.SIG_IGN)

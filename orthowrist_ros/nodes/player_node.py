@@ -181,7 +181,7 @@ class PlayerNode(Node):
 
 
 def main(args: Optional[List[str]] = None) -> int:
-    """Play until the bag ends (or SIGINT/SIGTERM); exit code 1 if the bag is damaged."""
+    """Play until the bag ends (or SIGINT / SIGTERM / SIGHUP); exit 1 if the bag is damaged."""
     from orthowrist_ros.bag.reader import BagFormatError
 
     def finish(node: PlayerNode) -> int:

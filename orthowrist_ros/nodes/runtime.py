@@ -49,13 +49,17 @@ def settle_gc() -> None:
 
 
 CHECK_PERIOD = 0.01  # [s] between two looks of spin_nodes at the context and until()
+# The signals that end the spin of every executable, as Ctrl-C does (SIGHUP: the terminal
+# closed), so that what follows the spin (closing the bag, the summary) runs for each.
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ('SIGINT', 'SIGTERM', 'SIGHUP')
+                     if hasattr(signal, name))
 
 
 def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
                until: Optional[Callable[[], bool]] = None, handle_signals: bool = True,
                realtime: Optional[RealtimeOptions] = None, timeout: Optional[float] = None
                ) -> bool:
-    """Spin `nodes` with spin_once until SIGINT/SIGTERM, context shutdown or until().
+    """Spin `nodes` with spin_once until SIGINT / SIGTERM / SIGHUP, context shutdown or until().
 
     The context and until() are looked at every CHECK_PERIOD s (a signal at once); a context
     shut down in between ends the loop too. Return whether a signal ended it. timeout: of each
@@ -72,7 +76,7 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
     stop = threading.Event()
     previous = {}
     if handle_signals and threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in STOP_SIGNALS:
             previous[sig] = signal.signal(sig, lambda *_: stop.set())
     settle_gc()
     setup = RealtimeSetup(realtime or RealtimeOptions())
@@ -199,7 +203,7 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
     try:
         context = rclpy.get_default_context()
         # The executor is a property of the process, not of a node: the environment picks it.
-        ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
+        ignore_interrupts()  # spin_nodes handles the stop signals, then leaves them ignored
         try:
             spin_nodes(nodes, context, make_executor(
                 context, os.environ.get('ORTHOWRIST_EXECUTOR', 'events')), realtime=realtime)
@@ -222,7 +226,7 @@ def run_until_done(executable: str, factory: Callable[[], Node], specs: Sequence
 
     As run_main for help, the start check and a refused parameter (status 2); an exception of
     a `fatal` class from factory() is printed on one line and is status 1. The node spins on
-    a SingleThreadedExecutor, polling every `poll` s, until done(node) or SIGINT / SIGTERM;
+    a SingleThreadedExecutor, polling every `poll` s, until done(node) or a STOP_SIGNALS one;
     finish(node) gives the exit status, also when a callback's exception ended the spin.
     """
     import rclpy
@@ -232,7 +236,7 @@ def run_until_done(executable: str, factory: Callable[[], Node], specs: Sequence
         return status
     try:
         context = rclpy.get_default_context()
-        ignore_interrupts()  # spin_nodes handles SIGINT, then leaves it ignored for the end
+        ignore_interrupts()  # spin_nodes handles the stop signals, then leaves them ignored
         try:
             spin_nodes([node], context, make_executor(context, 'single'),
                        until=lambda: done(node), timeout=poll)
