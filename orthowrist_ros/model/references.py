@@ -73,7 +73,7 @@ class RejoinReference:
                 u * b2 + s * a2 + 2.0 * sd * (w2 - v2) + sdd * (c2 - p2))
 
     def blend(self, t: float) -> float:
-        """The share s in [0, 1] of the commands in the reference at t [s]."""
+        """Return the share s in [0, 1] of the commands in the reference at t [s]."""
         return 1.0 + self.profile.at_time(t - self.start)[0][0]
 
     def at(self, t: float) -> Sample:
