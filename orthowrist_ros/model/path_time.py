@@ -3,7 +3,8 @@
 Plain Python, no ROS; times [s] on the node clock, passed in. trajectory_node samples its plan
 at s; a pause, a stop or a resume changes s' (to 0 or 1) along a jerk-limited profile of
 trajectories.time_scaling (profiles.plan_velocity_change: ruckig or its bounded fallback), so
-the set-points slow down and speed up smoothly instead of jumping.
+the set-points slow down and speed up smoothly instead of jumping. A clock that jumped is
+taken up with `rebase`: the plan continues from its present time.
 """
 
 from typing import Optional, Tuple
@@ -51,6 +52,21 @@ class PathTime:
                                             max_acceleration, max_jerk)
         self._change = (start, prof, why)
         return fell_back
+
+    def rebase(self, last: float) -> None:
+        """Take `last` [s] as the time of the last advance: the clock jumped (back, or far on).
+
+        s and s' stay where they are and a rate change under way keeps its progress, so the
+        next advance continues the plan from its present time instead of holding it until the
+        clock is back past the old times (or leaping ahead by the jump).
+        """
+        if self._last is None:
+            return
+        shift = last - self._last
+        self._last = last
+        if self._change is not None:
+            t0, prof, why = self._change
+            self._change = (t0 + shift, prof, why)
 
     def cancel(self) -> None:
         """Drop a rate change under way (the plan ended)."""

@@ -62,3 +62,31 @@ def test_a_change_asked_between_ticks_starts_at_the_last_tick():
     before = path.s
     s, _, _, _ = path.advance(10.0015)  # a tick grid re-anchored behind: never backwards
     assert s >= before
+
+
+def test_a_clock_that_jumps_back_is_rebased_and_the_plan_goes_on():
+    # The node clock looped back to 0.13 s (a replay under use_sim_time): s held until the
+    # clock passed the old times again, which a looping replay never does.
+    path = PathTime()
+    for k in range(2001):
+        path.advance(k * 0.001)
+    assert path.s == pytest.approx(2.0)
+    path.rebase(0.129)
+    for k in range(130, 631):
+        path.advance(k * 0.001)
+    assert path.s == pytest.approx(2.501)  # one period from the rebase, then 0.5 s
+
+
+def test_a_rebase_keeps_a_pause_under_way_where_it_was():
+    path, reference = PathTime(), PathTime()
+    for p in (path, reference):
+        p.advance(0.0)
+        p.advance(1.0)
+        p.change_rate(1.0, 0.0, 4.0, 40.0, 'pause')
+        p.advance(1.2)
+    path.rebase(50.0)  # far on
+    for k in range(1, 1000):
+        a = path.advance(50.0 + k * 0.001)
+        b = reference.advance(1.2 + k * 0.001)
+        assert a[:3] == pytest.approx(b[:3], abs=1e-9)  # s, s', s'' as without the jump
+    assert path.rate == reference.rate == 0.0 and path.s == pytest.approx(reference.s)
