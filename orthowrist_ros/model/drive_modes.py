@@ -338,3 +338,29 @@ class DriveModes:
                 level, message = WARN, (f'{message}: no command for {silence:.3f} s '
                                         f'(timeout {timeout:.3f} s)')
         return level, message
+
+    # ---------------------------------------------------------------------------------------
+    # The node clock
+
+    def clock_jumped(self, now: float) -> None:
+        """Take up a node clock that jumped (back, or sim time switched on or off) at now [s].
+
+        Every node-clock time kept here (`offset`, the watchdog's) belongs to the old time line.
+        The wrist is put at rest where it is (at its last safe position if that is outside the
+        envelope) at simulation time now, and the next command is the first of a new stream:
+        holding. Inactive and a latched safe stop stay so, braked at rest on the new time line.
+        """
+        sim = self.sim
+        q = sim.position
+        if self.envelope.state_reason(q, (0.0, 0.0)) is not None:
+            q = self.safe
+        sim.reset(now, q)
+        self.safe = sim.position
+        self.watchdog.restart()
+        self.offset = 0.0
+        if self.mode == SAFE_STOP:
+            self.reference = HoldReference(sim.position, (0.0, 0.0))  # braked, as trip()
+        elif self.mode == INACTIVE:
+            self.reference = self.hold_reference()
+        else:
+            self.hold(HOLDING, now)

@@ -22,6 +22,13 @@ class CommandWatchdog:
         self._listen_from = -math.inf  # end of this process's last stall
         self._afresh_for: Optional[float] = None  # the command that stall was granted for
 
+    def restart(self) -> None:
+        """Forget every time noted (the node clock jumped): as new, no command yet."""
+        self.last = None
+        self._last_check = -math.inf
+        self._listen_from = -math.inf
+        self._afresh_for = None
+
     def received(self, now: float) -> None:
         """Note a command arriving at now [s]."""
         self.last = now

@@ -321,3 +321,47 @@ class DriveModesMachine(RuleBasedStateMachine):
 DriveModesMachine.TestCase.settings = settings(max_examples=100, stateful_step_count=40,
                                                deadline=None)
 test_drive_modes_machine = DriveModesMachine.TestCase
+
+
+def test_a_clock_that_jumps_back_holds_at_rest_and_the_next_command_starts_a_new_stream():
+    # A replay's /clock looped from 100.3 s back to 5 s while the drives followed: their
+    # node-clock times (offset, the watchdog's) were 95 s ahead, the states after the loop
+    # went unpublished (stamps behind the last) and a silence would not have timed out.
+    modes = _modes(now=100.0)
+    modes.activate(100.0)
+    last = _follow(modes, 100.0, 200)
+    # A check that came late (a stall of the process): the silence counts from 100.3 s.
+    assert modes.tick(last + 0.03) is None
+    here = modes.sim.position
+    modes.clock_jumped(5.0)
+    assert modes.mode == HOLDING and modes.sim.t == 5.0 and modes.offset == 0.0
+    assert modes.sim.position == here and modes.sim.velocity == (0.0, 0.0)
+    assert modes.tick(5.001) == pytest.approx(5.001)  # the held states on the new time line
+    assert modes.sim.position == pytest.approx(here, abs=1e-5)
+    # The new stream, from where the wrist is: its first command, then followed.
+    assert _command(modes, 5.002, here, now=5.0022) is True
+    assert _command(modes, 5.003, here, now=5.0032) is False
+    assert modes.mode == FOLLOWING and modes.events == []
+    # Its silence times out a timeout later, on the new time line.
+    now = 5.0032
+    while modes.tick(now) is None:
+        now += DT
+        assert now < 5.2
+    assert modes.stops == 1 and modes.mode in (STOPPING, STOPPED)  # (from rest: at once)
+    assert now - 5.0032 == pytest.approx(LIMITS.timeout, abs=1.5 * DT)
+
+
+def test_a_clock_jump_keeps_a_latched_safe_stop_and_inactive_as_they_are():
+    modes = _modes(now=100.0)
+    modes.activate(100.0)
+    _follow(modes, 100.0, 50)
+    assert modes.trip('a test', 100.06)
+    braked = modes.sim.position
+    modes.clock_jumped(3.0)
+    assert modes.mode == SAFE_STOP and modes.safe_stop.latched
+    assert modes.tick(3.01) == pytest.approx(3.01) and modes.sim.position == braked
+    modes.deactivate()
+    modes.clock_jumped(1.0)
+    assert modes.mode == INACTIVE and modes.sim.t == 1.0
+    assert modes.activate(1.0) == 'a test' and modes.mode == HOLDING
+    assert modes.tick(1.001) == pytest.approx(1.001)
