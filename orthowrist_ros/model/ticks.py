@@ -3,10 +3,11 @@
 Plain Python, no ROS; integer nanoseconds of the node clock. Ticks lie on an absolute grid
 (start + k period), not at the callbacks' times, so the stamps neither drift nor jitter. A
 callback that comes late owes the ticks it missed: it returns them oldest first, at most
-`max_catch_up` a callback, and on a clock coarser than the grid the ticks one step of the
-clock brings and max_catch_up - 1 more (downstream queues take the burst), until the stream has caught up. The clock's step is the smallest advance of
-the last STEP_WINDOW callbacks: a coarse clock (a /clock of 100 Hz under a 1 kHz grid) brings
-10 ticks a callback, every callback, where a stall brings many once. Only a backlog older than
+`max_catch_up` a callback, on a clock coarser than the grid the ticks one step of the clock
+brings and max_catch_up - 1 more (downstream queues take the burst), until the stream has
+caught up. The clock's step is the smallest advance of the last STEP_WINDOW callbacks: a
+coarse clock (a /clock of 100 Hz under a 1 kHz grid) brings 10 ticks a callback, every
+callback, where a stall brings many once. Only a backlog older than
 `max_backlog` skips ahead to the last tick due, counted in `skipped`; so does a clock step
 above `max_step_ticks` periods (`coarse` says so). A clock that jumped (back by over two
 periods, or forward by more than a stall could be: a replay under use_sim_time started over,
