@@ -17,6 +17,17 @@ TOOL_WRENCH = 'tool_wrench'
 TORQUE_COMMANDS = 'torque_commands'
 JOINT_STATES = 'joint_states'
 DIAGNOSTICS = '/diagnostics'
+# motor_node's drive state (diagnostic_msgs/DiagnosticStatus, reliable, transient local,
+# depth 1), sent on every change of its mode or lifecycle state: keys 'mode' and 'reason'.
+DRIVE_STATE = 'drive_state'
+# Lifecycle states of motor_node beyond the drive's modes (model/drive_modes.py).
+UNCONFIGURED, FINALIZED = 'unconfigured', 'finalized'
+# The drive states in which the drive cannot follow commands: trajectory_node refuses a start,
+# a resume and a direction goal while the last drive state is one of them.
+CANNOT_FOLLOW_MODES = frozenset({'inactive', 'safe_stop', UNCONFIGURED, FINALIZED})
+# A backward jump of the node clock beyond this [ns] is a new time line for motor_node (its
+# drives hold where they are; the next command starts a new stream); less is waited out.
+CLOCK_JUMP_BACK_NS = 10_000_000
 
 # Diagnostic levels as ints (the message field itself is a byte).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -42,6 +53,7 @@ BEYOND_BOUND = 'beyond_bound'  # finite, but beyond a declared bound
 BAD_STAMP = 'stamp'  # header.stamp nanosec not below 1e9
 OVERSIZE = 'oversize'  # serialized message above its topic's size bound, never deserialized
 INCONSISTENT = 'inconsistent'  # passive joints not those of the actuators' IK
+CANNOT_FOLLOW = 'cannot_follow'  # a start, resume or goal while the drive cannot follow
 
 # Largest serialized message taken per topic [bytes], checked before any deserialization
 # (a tool_setpoint of 10^5 points, 18 MB, took 7.4 s to deserialize). The chain's messages

@@ -52,31 +52,35 @@ stamps never go back but once, from the holding states (node clock) to the first
 answered.
 """
 
-from typing import Any, List, Mapping, Optional, Sequence
+from typing import Any, List, Mapping, Optional, Sequence, Tuple
 
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import ClockChange, JumpThreshold, TimeJump
+from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ..interface import JOINT_STATES, Refusal, Stamp, stamp_pair_nanoseconds, StampOrder
 from ..interface import TOOL_WRENCH, TORQUE_COMMANDS
+from ..interface import CLOCK_JUMP_BACK_NS, DRIVE_STATE, FINALIZED, UNCONFIGURED
 from ..model.actuators import DriveLimits, DriveModel, Friction, ServoGains
 from ..model.drive_envelope import DriveEnvelope, SafeStopLatch, stamp_window_reason
 from ..model.drive_modes import DriveModes, HOLDING, INACTIVE, MODE_TEXT, ModeLimits
-from ..model.drive_modes import SAFE_STOP, SAFE_STOP_KIND
+from ..model.drive_modes import RESUMING, SAFE_STOP, SAFE_STOP_KIND, STOPPED, STOPPING
 from ..model.dynamics import WristModel
 from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point
 from ..model.parameters import WristParameters
 from ..model.simulator import joint_state, WristSimulator
 from .codec import joint_state_bytes, read_torque_command_data
-from .diagnostics import DiagnosticsPublisher, InputMonitor, OK, status, Status
+from .diagnostics import DiagnosticsPublisher, ERROR, InputMonitor, OK, status, Status, WARN
 from .drive_statistics import DriveStatistics
 from .guard import guard_lifecycle_service, trigger_transition
 from .launch_args import NodeSpecs
 from .node_base import NodeBase
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, SHARED_NAMES, Spec
-from .runtime import COMMAND_QOS, run_main
+from .runtime import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
 SPECS = (
@@ -175,6 +179,7 @@ class MotorNode(NodeBase, LifecycleNode):
         self.create_service(Trigger, '~/reset_safe_stop',
                             self.guarded_service(self.reset_safe_stop_callback))
         guard_lifecycle_service(self)
+        self._drive_state_setup()
 
     # ---------------------------------------------------------------------------------------
     # What the modes hold, read by the diagnostics and the tests
@@ -242,6 +247,7 @@ class MotorNode(NodeBase, LifecycleNode):
                 self.log_throttle.error('event.error', event.text)
             else:
                 self.log_throttle.warning('event.warn', event.text)
+        self.publish_drive_state()  # each mode change with an event (stops, the safe stop)
 
     # ---------------------------------------------------------------------------------------
     # Lifecycle
@@ -252,6 +258,7 @@ class MotorNode(NodeBase, LifecycleNode):
             self._build()
         except ValueError as exc:
             self.log.error(f'configure failed: {exc}')
+            self.publish_drive_state()
             return TransitionCallbackReturn.FAILURE
         q0 = self.params.initial_position
         self.modes.reset(self.clock_seconds(), (q0[0], q0[1]))
@@ -265,6 +272,7 @@ class MotorNode(NodeBase, LifecycleNode):
                                            self.guarded(self._watchdog_callback))
         self.diagnostics = DiagnosticsPublisher(self, self.params.diagnostics_rate,
                                                 self._statuses)
+        self.publish_drive_state()
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -274,23 +282,28 @@ class MotorNode(NodeBase, LifecycleNode):
         if cleared is not None:
             self.log.warn(f'safe stop cleared by activation (it held: {cleared})')
         self._resume_ticks()
+        self.publish_drive_state()
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Refuse commands; the simulation pauses (brakes)."""
         self._active = False
         self.modes.deactivate()
+        self.publish_drive_state()
         return super().on_deactivate(state)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Drop topics, timers and the simulator."""
         self._teardown()
+        self.publish_drive_state()
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Do the same as cleanup."""
         self._active = False
         self._teardown()
+        self._finalized = True
+        self.publish_drive_state()
         return TransitionCallbackReturn.SUCCESS
 
     def _teardown(self) -> None:
@@ -408,6 +421,7 @@ class MotorNode(NodeBase, LifecycleNode):
         reason = self.modes.reset_safe_stop(self.clock_seconds())
         self._resume_ticks()
         self.log.warn(f'safe stop reset (it held: {reason})')
+        self.publish_drive_state()
         response.success, response.message = True, f'safe stop cleared (it held: {reason})'
         return response
 
@@ -530,12 +544,76 @@ class MotorNode(NodeBase, LifecycleNode):
             level, message = OK, MODE_TEXT[INACTIVE]
         else:
             level, message = self.modes.describe(now)
+        self.publish_drive_state()  # the mode changes no event reports (holding -> following)
         out.append(status(f'{name}: state', level, message,
                           {'mode': mode, 'stops': self.stops, 'resumes': self.resumes,
                            'commands': self.received, 'unanswered': self.unanswered,
                            'safe_stops': self.safe_stop.trips, 'faults': self.faults,
                            'safe_stop_reason': self.safe_stop.reason or ''}))
         return out
+
+    # ---------------------------------------------------------------------------------------
+    # The drive's state for the upstream nodes, and the node clock's jumps
+
+    def _drive_state_setup(self) -> None:
+        # drive_state from construction (unconfigured) on; the clock's jumps taken up.
+        self._finalized = False
+        self._drive_state_sent: Optional[Tuple[str, str]] = None
+        self._drive_state_pub = self.create_publisher(DiagnosticStatus, DRIVE_STATE,
+                                                      DRIVE_STATE_QOS)
+        self.publish_drive_state()
+        # Kept: the handler is unregistered when the handle goes.
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-CLOCK_JUMP_BACK_NS),
+                          on_clock_change=True), post_callback=self.guarded(self._clock_jumped))
+
+    @property
+    def drive_state(self) -> Tuple[str, str]:
+        """Give (mode, reason) as drive_state says: the mode or lifecycle state, and the reason.
+
+        The reason is that of a latched safe stop, whatever the mode (it holds inactive and
+        unconfigured too; activation, ~/reset_safe_stop and configure clear it), else ''.
+        """
+        if self._finalized:
+            mode = FINALIZED
+        elif self.modes is None:
+            mode = UNCONFIGURED
+        else:
+            mode = self.modes.mode
+        return mode, (self.safe_stop.reason or '') if self.safe_stop.latched else ''
+
+    def publish_drive_state(self) -> None:
+        """Publish drive_state when the mode, the lifecycle state or the reason changed."""
+        state = self.drive_state
+        if state == self._drive_state_sent:
+            return
+        self._drive_state_sent = state
+        mode, reason = state
+        level = (ERROR if mode in (STOPPING, STOPPED, SAFE_STOP) else WARN if mode == RESUMING
+                 else OK)
+        self._drive_state_pub.publish(DiagnosticStatus(
+            level=bytes((level,)), name=f'{self.get_fully_qualified_name()}: state',
+            message=MODE_TEXT.get(mode, mode), hardware_id='orthowrist',
+            values=[KeyValue(key='mode', value=mode), KeyValue(key='reason', value=reason)]))
+
+    def _clock_jumped(self, jump: TimeJump) -> None:
+        # The node clock went back (beyond CLOCK_JUMP_BACK_NS) or sim time was switched on or
+        # off: the drives hold where they are, the next command starts a new stream.
+        modes = self.modes
+        if modes is None:
+            return
+        modes.clock_jumped(self.clock_seconds())
+        self._last_state_ns = None  # the states of the new time line are published
+        if self._active:
+            self._resume_ticks()
+        switched = jump.clock_change in (ClockChange.ROS_TIME_ACTIVATED,
+                                         ClockChange.ROS_TIME_DEACTIVATED)
+        what = ('sim time switched ' + ('on' if jump.clock_change
+                                        == ClockChange.ROS_TIME_ACTIVATED else 'off')
+                if switched else f'the node clock jumped by {jump.delta.nanoseconds * 1e-9:.3f} s')
+        self.log.warn(f'{what}: the drives hold where they are; the next command starts a new '
+                      'stream')
+        self.publish_drive_state()
 
 
 def _envelope(wrist: WristParameters, values: Mapping[str, Any]) -> DriveEnvelope:

@@ -24,6 +24,10 @@ from .realtime import RealtimeOptions, RealtimeRefused, RealtimeSetup
 COMMAND_QOS = QoSProfile(depth=COMMAND_DEPTH, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+# drive_state: the last one kept for a later subscriber (trajectory_node started after motor).
+DRIVE_STATE_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def make_executor(context: Context, kind: str = 'events'):

@@ -25,8 +25,9 @@ ends (or stops) the node keeps publishing the held direction so downstream stays
 """
 
 import math
-from typing import Callable, Dict, Optional, Sequence
+from typing import Callable, Dict, Optional, Sequence, Tuple
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -37,10 +38,11 @@ from ..model import trajectories as traj
 from ..model.goal_intake import GoalIntake
 from ..model.path_time import PathTime
 from ..model.ticks import TickGrid
-from .diagnostics import DiagnosticsPublisher, ERROR, OK, status, Status
+from .diagnostics import DiagnosticsPublisher, ERROR, OK, status, Status, WARN
 from .codec import read_direction_goal, setpoint_bytes
-from ..interface import JOINT_STATES, TOOL_DIRECTION_GOAL, TOOL_SETPOINT
-from .runtime import COMMAND_QOS, run_main
+from ..interface import CANNOT_FOLLOW, CANNOT_FOLLOW_MODES, DRIVE_STATE, JOINT_STATES, Refusal
+from ..interface import TOOL_DIRECTION_GOAL, TOOL_SETPOINT
+from .runtime import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from .launch_args import NodeSpecs
 from .node_base import NodeBase
 from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
@@ -136,6 +138,14 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         self._js_sub = self.create_subscription(JointState, JOINT_STATES,
                                                 self.guarded(self.joint_states_callback),
                                                 COMMAND_QOS)
+        # The drives' states (motor_node's drive_state, per status name): a start, a resume or
+        # a goal is refused while one cannot follow (drive_refusal); none received: accepted.
+        self.drive_states: Dict[str, Tuple[str, str]] = {}
+        self.drive_refusal: Optional[str] = None
+        self.rejected_requests: Dict[str, int] = {}  # refused ~/start, ~/pause resume per kind
+        self.create_subscription(DiagnosticStatus, DRIVE_STATE,
+                                 self.guarded(self.drive_state_callback), DRIVE_STATE_QOS)
+        self._jumps_reported = 0  # clock jumps (TickGrid.jumps) in a report already
         self.create_service(Trigger, '~/start', self.guarded_service(self.start_callback))
         self.create_service(Trigger, '~/stop', self.guarded_service(self.stop_callback))
         self.create_service(SetBool, '~/pause', self.guarded_service(self.pause_callback))
@@ -185,6 +195,9 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         if self.state not in (MOVING, PAUSED):
             response.success, response.message = False, f'nothing to pause ({self.state})'
             return response
+        if not request.data and self.drive_refusal is not None:
+            response.success, response.message = False, self._refuse_request('resume')
+            return response
         # It came after them: a goal queued behind its stop would wait for a rest that the
         # pause holds or the resume ends.
         self.goals.drop()
@@ -208,7 +221,50 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         if reason:
             self._refuse_goal(reason)
             return
+        if self.drive_refusal is not None:
+            self._refuse_goal(Refusal(self.drive_refusal, CANNOT_FOLLOW))
+            return
         self.goals.offer(v)
+
+    def drive_state_callback(self, msg: DiagnosticStatus) -> None:
+        """Keep a drive's state (motor_node's drive_state); pause the path when it cannot follow.
+
+        While the last state of a drive is one that cannot follow (CANNOT_FOLLOW_MODES:
+        inactive, unconfigured, finalized, safe_stop) a start, a resume and a goal are refused
+        with that reason. A running plan is paused on the path (jerk-limited) and goals not yet
+        started are dropped, so that the drive, reset or activated again, rejoins a stream that
+        holds near where it braked; ~/pause false then resumes the plan.
+        """
+        values = {kv.key: kv.value for kv in msg.values}
+        drive = msg.name[:-len(': state')] if msg.name.endswith(': state') else msg.name
+        self.drive_states[drive] = (values.get('mode', ''), values.get('reason', ''))
+        refusal = None
+        for name in sorted(self.drive_states):
+            mode, why = self.drive_states[name]
+            if mode in CANNOT_FOLLOW_MODES:
+                refusal = f'the drive cannot follow: {name} is {mode}' + (f': {why}' if why
+                                                                          else '')
+                break
+        was, self.drive_refusal = self.drive_refusal, refusal
+        if refusal is None or was is not None:
+            if refusal is None and was is not None:
+                self.log.info(f'the drive follows again ({drive}: {values.get("mode", "")})')
+            return
+        self.goals.drop()
+        if self.state == MOVING and self._path.changing not in ('pause', 'stop', 'goal'):
+            self._scale_to(0.0, 'pause')
+            self.log.warning(f'{refusal}: pausing the path (~/pause false resumes it once the '
+                             'drive follows again)')
+        else:
+            self.log.warning(f'{refusal}: starts, resumes and goals are refused')
+
+    def _refuse_request(self, what: str) -> str:
+        # A ~/start or ~/pause resume while the drive cannot follow: counted, logged, the reason.
+        reason = self.drive_refusal
+        self.rejected_requests[CANNOT_FOLLOW] = self.rejected_requests.get(CANNOT_FOLLOW, 0) + 1
+        self.preflight_error = f'{what} refused: {reason}'
+        self.log_throttle.error('drive_state', self.preflight_error)
+        return reason
 
     def joint_states_callback(self, msg: JointState) -> None:
         """Remember the measured direction (start point of the first move)."""
@@ -294,7 +350,12 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         # Nothing is owed when idle, or when a plan just started from idle: the last tick due.
         fresh = self._anchor or self.state == IDLE
         self._anchor = False
-        for tick in self._grid.due(now, fresh):
+        grid = self._grid
+        jumps = grid.jumps
+        ticks = grid.due(now, fresh)
+        if grid.jumps != jumps:
+            self._clock_jumped(ticks[0] if ticks else now)
+        for tick in ticks:
             if self.state != IDLE:
                 t = tick * 1e-9
                 if self.state in (MOVING, PAUSED):
@@ -302,6 +363,19 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
                 else:
                     v, vd, vdd = self._hold
                 self._publish(tick, v, vd, vdd)
+
+    def _clock_jumped(self, tick: int) -> None:
+        # The grid re-anchored at tick [ns] (the clock went back, or far on): the plan goes on
+        # from its present time, one period later at this tick; the start hold starts over.
+        period = self.tick_period_ns
+        self._path.rebase((tick - period) * 1e-9)
+        self._wait_since = None
+        jump = self._grid.last_jump_ns * 1e-9
+        self.log.warning(
+            f'the node clock jumped {"back" if jump < 0 else "forward"} by {abs(jump):.3f} s: '
+            f'the set-points go on from the present one ({self.state}, plan time '
+            f'{self._path.s:.3f} s) on a tick grid re-anchored at {tick * 1e-9:.3f} s')
+        self.diagnostics.publish_soon()
 
     def _advance(self, now: float):
         _, _, sddot, rested = self._path.advance(now)
@@ -353,9 +427,11 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
     def _statuses(self, now: float) -> Sequence[Status]:
         name = self.get_name()
         pre_values = {'max_tilt_deg': math.degrees(self.params['workspace.max_tilt']),
-                      'rejected_goals': sum(self.rejected_goals.values())}
-        for kind in sorted(self.rejected_goals):
-            pre_values[f'rejected.{kind}'] = self.rejected_goals[kind]
+                      'rejected_goals': sum(self.rejected_goals.values()),
+                      'rejected_requests': sum(self.rejected_requests.values())}
+        for kind in sorted(set(self.rejected_goals) | set(self.rejected_requests)):
+            pre_values[f'rejected.{kind}'] = (self.rejected_goals.get(kind, 0)
+                                              + self.rejected_requests.get(kind, 0))
         if self.preflight_error:
             pre = status(f'{name}: preflight', ERROR, self.preflight_error, pre_values)
         else:
@@ -372,8 +448,31 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
                   'superseded_goals': self.goals.superseded_goals,
                   'superseded_plans': self.goals.superseded_plans, 'planning': self.planning,
                   'first_stamp_ns': self.first_stamp_ns or 0,
-                  'start_wait_timeouts': self.start_wait_timeouts}
-        return [pre, status(f'{name}: state', OK, self.state, values), self.fault_report()]
+                  'start_wait_timeouts': self.start_wait_timeouts,
+                  'drive': self.drive_refusal or ''}
+        return [pre, status(f'{name}: state', OK, self.state, values), self._clock_status(name),
+                self.fault_report()]
+
+    def _clock_status(self, name: str) -> Status:
+        # `<node>: clock`: WARN once after the clock jumped, and while it is too coarse.
+        grid = self._grid
+        values = {'jumps': grid.jumps, 'last_jump': grid.last_jump_ns * 1e-9,
+                  'step': grid.step_ns * 1e-9, 'coarse': grid.coarse}
+        # (a new grid, after a change of rate, counts from 0 again)
+        new = grid.jumps - min(self._jumps_reported, grid.jumps)
+        self._jumps_reported = grid.jumps
+        if new:
+            jump = grid.last_jump_ns * 1e-9
+            return status(f'{name}: clock', WARN,
+                          f'the clock jumped {"back" if jump < 0 else "forward"} by '
+                          f'{abs(jump):.3f} s: the set-points went on from the present one '
+                          'on a re-anchored tick grid', values)
+        if grid.coarse:
+            return status(f'{name}: clock', WARN,
+                          f'the clock steps by {grid.step_ns * 1e-9:.3f} s, over '
+                          f'{grid.max_step_ticks} set-point periods: the stream skips to the '
+                          'last tick due at each step', values)
+        return status(f'{name}: clock', OK, 'steady', values)
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:

@@ -146,7 +146,12 @@ class TrajectoryPlanning:
         return True, f'started {plan.name} ({plan.duration:.3f} s)'
 
     def start(self) -> Tuple[bool, str]:
-        """Plan and start the configured trajectory (from idle or holding)."""
+        """Plan and start the configured trajectory (from idle or holding).
+
+        Refused while the drive cannot follow (drive_state: inactive, safe stop latched, ...).
+        """
+        if self.drive_refusal is not None:
+            return False, self._refuse_request('start')
         if self.state in (MOVING, PAUSED):
             return False, f'already {self.state}; stop first'
         ok, message = self._preflight(lambda: self._with_approach(self._main_trajectory()))
@@ -162,7 +167,12 @@ class TrajectoryPlanning:
                                    check_path=self._check_moves())
 
     def go_to(self, v: Vec) -> Tuple[bool, str]:
-        """Plan and start a jerk-limited move to tool direction v (unit, wrist_base), now."""
+        """Plan and start a jerk-limited move to tool direction v (unit, wrist_base), now.
+
+        Refused, as a goal, while the drive cannot follow.
+        """
+        if self.drive_refusal is not None:
+            return False, self._refuse_request('go_to')
         ok, message = self._preflight(lambda: self._goal_move(v))
         if ok:
             self.goals.drop()  # as start(): a goal's planning would start over this move

@@ -365,3 +365,9 @@ def test_a_clock_jump_keeps_a_latched_safe_stop_and_inactive_as_they_are():
     assert modes.mode == INACTIVE and modes.sim.t == 1.0
     assert modes.activate(1.0) == 'a test' and modes.mode == HOLDING
     assert modes.tick(1.001) == pytest.approx(1.001)
+
+
+def test_the_modes_the_upstream_nodes_refuse_in_are_the_drive_modes_own():
+    from orthowrist_ros.interface import CANNOT_FOLLOW_MODES, FINALIZED, UNCONFIGURED
+    assert CANNOT_FOLLOW_MODES == {INACTIVE, SAFE_STOP, UNCONFIGURED, FINALIZED}
+    assert not CANNOT_FOLLOW_MODES & set(MODE_TEXT) - {INACTIVE, SAFE_STOP}

@@ -343,3 +343,37 @@ def test_a_remapped_hop_is_not_chained(ros_context):
     finally:
         for node in nodes:
             node.destroy_node()
+
+
+def test_bringup_wires_the_drive_state_to_the_trajectory(ros_context, spin):
+    # In one process too, a start while the motor cannot follow is refused, and a safe stop
+    # mid-run pauses the path; the direct chain hands the commands on, drive_state is a topic.
+    from orthowrist_ros.nodes.bringup import Suite
+    from orthowrist_ros.nodes.runtime import make_executor
+    from orthowrist_ros.nodes.trajectory_node import MOVING, PAUSED
+
+    overrides = {'trajectory_node': [Parameter('revolutions', value=5.0)]}
+    suite = Suite(context=ros_context, overrides=overrides, record=False, chain='direct',
+                  visualization=False)
+    executor = make_executor(ros_context)
+    trajectory, motor = suite.trajectory, suite.motor
+    try:
+        for node in suite.nodes:
+            executor.add_node(node)
+        assert spin(executor, lambda: trajectory.drive_states, 5.0)
+        assert trajectory.drive_refusal is None
+        motor.trigger_deactivate()
+        assert spin(executor, lambda: trajectory.drive_refusal is not None, 5.0)
+        ok, message = trajectory.start()
+        assert not ok and message == 'the drive cannot follow: /motor_node is inactive'
+        motor.trigger_activate()
+        assert spin(executor, lambda: trajectory.drive_refusal is None, 5.0)
+        assert trajectory.start()[0]
+        assert spin(executor, lambda: trajectory.plan_time > 0.6 and motor.mode == 'following',
+                    10.0)
+        motor.trip('a test fault')
+        assert spin(executor, lambda: trajectory.state == PAUSED, 5.0)
+        assert trajectory.state != MOVING and motor.mode == 'safe_stop'
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        suite.destroy()

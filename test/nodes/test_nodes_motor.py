@@ -163,3 +163,53 @@ def test_silence_counts_afresh_after_a_stall_of_this_process_once_per_command():
     assert watchdog.silence(10.51) == pytest.approx(0.01)
     assert watchdog.silence(10.57) == pytest.approx(0.07)  # > timeout: the stop is due
     assert watchdog.expired(10.58)
+
+
+def test_drive_state_says_each_mode_and_a_late_subscriber_gets_the_last(ros_context, spin):
+    # The upstream nodes refuse starts and goals on it: one message per change (mode,
+    # lifecycle state, safe-stop reason), reliable and transient local.
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from orthowrist_ros.interface import DRIVE_STATE
+    from orthowrist_ros.nodes.runtime import DRIVE_STATE_QOS
+
+    def modes(msgs):
+        return [({kv.key: kv.value for kv in m.values}['mode'],
+                 {kv.key: kv.value for kv in m.values}['reason']) for m in msgs]
+
+    h = _Harness(ros_context)
+    early = []
+    h.peer.create_subscription(DiagnosticStatus, DRIVE_STATE, early.append, DRIVE_STATE_QOS)
+    assert spin(h.executor, lambda: modes(early) == [('unconfigured', '')], 5.0)
+    assert early[0].name == '/motor_node: state' and level_of(early[0]) == 0
+    # Depth 1: a state is the last one; each transition is taken before the next.
+    h.motor.trigger_configure()
+    assert spin(h.executor, lambda: modes(early)[-1:] == [('inactive', '')], 5.0)
+    h.motor.trigger_activate()
+    assert spin(h.executor, lambda: modes(early)[-1:] == [('holding', '')], 5.0)
+    h.sending = True
+    assert spin(h.executor, lambda: modes(early)[-1:] == [('following', '')], 5.0)
+    h.motor.trip('a test fault')
+    assert spin(h.executor, lambda: modes(early)[-1:] == [('safe_stop', 'a test fault')], 5.0)
+    assert level_of(early[-1]) == ERROR
+    assert modes(early) == [('unconfigured', ''), ('inactive', ''), ('holding', ''),
+                            ('following', ''), ('safe_stop', 'a test fault')]
+    late_node = Node('late', context=ros_context)
+    late = []
+    late_node.create_subscription(DiagnosticStatus, DRIVE_STATE, late.append, DRIVE_STATE_QOS)
+    h.executor.add_node(late_node)
+    try:
+        assert spin(h.executor, lambda: late, 5.0)
+        spin(h.executor, lambda: False, 0.1)
+        assert modes(late) == [('safe_stop', 'a test fault')]  # the last only
+        h.sending = False
+        # The reason stays while the latch does (activate, reset or configure clear it).
+        for trigger, mode in ((h.motor.trigger_deactivate, 'inactive'),
+                              (h.motor.trigger_cleanup, 'unconfigured'),
+                              (h.motor.trigger_shutdown, 'finalized')):
+            trigger()
+            assert spin(h.executor,
+                        lambda: modes(late)[-1:] == [(mode, 'a test fault')], 5.0), mode
+        assert [mode for mode, _ in modes(late)] == ['safe_stop', 'inactive', 'unconfigured',
+                                                     'finalized']
+    finally:
+        late_node.destroy_node()

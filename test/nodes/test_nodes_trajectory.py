@@ -12,6 +12,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from helpers import latest_status
 from orthowrist_ros.nodes.diagnostics import ERROR, level_of
 from builders import stamp_seconds
 from orthowrist_ros.nodes.codec import read_setpoint
@@ -853,3 +854,92 @@ def test_a_change_past_max_replans_never_starts_a_goal_a_newer_one_replaces(ros_
         assert node.goals.goals_started == 1 and node.faults == 0
     finally:
         node.destroy_node()
+
+
+def _drive_mode(node):
+    states = node.drive_states
+    return next(iter(states.values()))[0] if states else None
+
+
+def test_start_resume_and_goals_are_refused_while_the_drive_cannot_follow(ros_context, spin):
+    # ~/start and goals answered success while the motor refused every command (inactive,
+    # or its safe stop latched); now they are refused with the drive's state, and counted.
+    from orthowrist_ros.nodes.motor_node import MotorNode
+    h = _Harness(ros_context, trajectory='two', revolutions=3.0, diagnostics_rate=20.0)
+    motor = MotorNode(context=ros_context)
+    h.executor.add_node(motor)
+    try:
+        node = h.node
+        assert spin(h.executor, lambda: _drive_mode(node) == 'unconfigured', 5.0)
+        reply = h.call(spin, Trigger, 'start', Trigger.Request())
+        assert not reply.success
+        assert reply.message == 'the drive cannot follow: /motor_node is unconfigured'
+        motor.trigger_configure()
+        assert spin(h.executor, lambda: _drive_mode(node) == 'inactive', 5.0)
+        assert not h.call(spin, Trigger, 'start', Trigger.Request()).success
+        assert spin(h.executor, lambda: h.goal.get_subscription_count() > 0, 5.0)
+        h.goal.publish(_goal_message(_at_tilt(0.3, 0.0)))
+        assert spin(h.executor, lambda: node.rejected_goals.get('cannot_follow') == 1, 5.0)
+        assert node.state == 'idle' and node.goals.pending is None and node.published == 0
+        motor.trigger_activate()
+        assert spin(h.executor, lambda: _drive_mode(node) == 'holding', 5.0)
+        reply = h.call(spin, Trigger, 'start', Trigger.Request())
+        assert reply.success, reply.message
+        assert spin(h.executor, lambda: node.plan_time > 0.3, 10.0)
+        # A safe stop latched mid-run: the path pauses (jerk-limited), and holds.
+        motor.trip('a test fault')
+        assert spin(h.executor, lambda: node.state == PAUSED, 5.0)
+        reply = h.call(spin, SetBool, 'pause', SetBool.Request(data=False))
+        assert not reply.success and reply.message == (
+            'the drive cannot follow: /motor_node is safe_stop: a test fault')
+        assert not h.call(spin, Trigger, 'start', Trigger.Request()).success
+        h.goal.publish(_goal_message(_at_tilt(0.2, 1.0)))
+        assert spin(h.executor, lambda: node.rejected_goals.get('cannot_follow') == 2, 5.0)
+        n = len(h.setpoints)
+        assert spin(h.executor, lambda: len(h.setpoints) > n + 10, 5.0)
+        assert np.allclose(h.directions()[n:], h.directions()[-1], atol=1e-12)  # at rest
+        # Counted as refusals in the preflight status: four requests, two goals.
+        assert spin(h.executor, lambda: (lambda s: s is not None and {
+            kv.key: kv.value for kv in s.values}.get('rejected.cannot_follow') == '6')(
+            latest_status(h.diagnostics, 'trajectory_node: preflight')), 5.0)
+        # Reset: the drive follows again, the resume is accepted.
+        client = h.peer.create_client(Trigger, '/motor_node/reset_safe_stop')
+        assert spin(h.executor, client.service_is_ready, 5.0)
+        future = client.call_async(Trigger.Request())
+        assert spin(h.executor, future.done, 5.0) and future.result().success
+        assert spin(h.executor, lambda: node.drive_refusal is None, 5.0)
+        assert h.call(spin, SetBool, 'pause', SetBool.Request(data=False)).success
+        assert spin(h.executor, lambda: node.state == MOVING and node.time_scale > 0.99, 5.0)
+        # Deactivated: refused again; activated: accepted.
+        motor.trigger_deactivate()
+        assert spin(h.executor, lambda: node.state == PAUSED, 5.0)
+        assert not h.call(spin, SetBool, 'pause', SetBool.Request(data=False)).success
+        motor.trigger_activate()
+        assert spin(h.executor, lambda: node.drive_refusal is None, 5.0)
+        assert h.call(spin, SetBool, 'pause', SetBool.Request(data=False)).success
+    finally:
+        motor.destroy_node()
+
+
+def test_a_trajectory_node_started_after_the_motor_knows_its_safe_stop(ros_context, spin):
+    # drive_state is transient local: a trajectory_node that joins after the safe stop
+    # latched refuses a start and an autostart with the reason it never saw published.
+    from orthowrist_ros.nodes.motor_node import MotorNode
+    motor = MotorNode(context=ros_context)
+    motor.trigger_configure()
+    motor.trigger_activate()
+    motor.trip('a test fault')
+    assert motor.drive_state == ('safe_stop', 'a test fault')
+    h = _Harness(ros_context, trajectory='two', revolutions=1.0)
+    h.executor.add_node(motor)
+    try:
+        node = h.node
+        assert spin(h.executor, lambda: node.drive_refusal is not None, 5.0)
+        assert node.drive_states == {'/motor_node': ('safe_stop', 'a test fault')}
+        reply = h.call(spin, Trigger, 'start', Trigger.Request())
+        assert not reply.success and reply.message == (
+            'the drive cannot follow: /motor_node is safe_stop: a test fault')
+        assert node.state == 'idle' and node.published == 0
+        assert node.rejected_requests == {'cannot_follow': 1}
+    finally:
+        motor.destroy_node()
