@@ -232,6 +232,7 @@ class MotorNode(NodeBase, LifecycleNode):
         if self.modes is None:
             if self.safe_stop.trip(reason):
                 self.log.error(f'SAFE STOP latched: {reason}')
+                self.publish_drive_state()  # unconfigured, with the reason
             return
         self.modes.trip(reason, self.clock_seconds())
         self._resume_ticks()

@@ -923,7 +923,7 @@ def test_start_resume_and_goals_are_refused_while_the_drive_cannot_follow(ros_co
 
 def test_a_trajectory_node_started_after_the_motor_knows_its_safe_stop(ros_context, spin):
     # drive_state is transient local: a trajectory_node that joins after the safe stop
-    # latched refuses a start and an autostart with the reason it never saw published.
+    # latched refuses a start with the reason it never saw published.
     from orthowrist_ros.nodes.motor_node import MotorNode
     motor = MotorNode(context=ros_context)
     motor.trigger_configure()
@@ -941,5 +941,101 @@ def test_a_trajectory_node_started_after_the_motor_knows_its_safe_stop(ros_conte
             'the drive cannot follow: /motor_node is safe_stop: a test fault')
         assert node.state == 'idle' and node.published == 0
         assert node.rejected_requests == {'cannot_follow': 1}
+    finally:
+        motor.destroy_node()
+
+
+def test_an_autostart_before_the_latched_drive_state_arrives_pauses_on_it(ros_context, spin):
+    # At construction nothing is known of the drive (no drive_state taken yet): the autostart
+    # goes ahead; the latched safe stop, delivered after (transient local), pauses the plan
+    # on its path, in the cone, and refuses the resume.
+    from orthowrist_ros.nodes.motor_node import MotorNode
+    motor = MotorNode(context=ros_context)
+    motor.trigger_configure()
+    motor.trigger_activate()
+    motor.trip('a test fault')
+    h = _Harness(ros_context, trajectory='two', revolutions=1.0, autostart=True)
+    h.executor.add_node(motor)
+    try:
+        node = h.node
+        assert node.drive_states == {} and node.state == MOVING
+        assert spin(h.executor, lambda: node.state == PAUSED, 10.0)
+        assert node.drive_refusal == (
+            'the drive cannot follow: /motor_node is safe_stop: a test fault')
+        n = len(h.setpoints)
+        assert spin(h.executor, lambda: len(h.setpoints) > n + 10, 5.0)
+        v = h.directions()
+        assert np.allclose(v[n:], v[-1], atol=1e-12)  # at rest on the path
+        tilt = np.degrees(np.arccos(-v[:, 2]))
+        assert tilt.max() <= 45.0 + 1e-6
+        reply = h.call(spin, SetBool, 'pause', SetBool.Request(data=False))
+        assert not reply.success and reply.message == node.drive_refusal
+    finally:
+        motor.destroy_node()
+
+
+def test_start_answers_the_motor_state_through_its_lifecycle(ros_context, spin):
+    # ~/start is refused with the drive's reason at each lifecycle state or safe stop in which
+    # the motor cannot follow, and accepted again once it has recovered (a reset, or the
+    # deactivate / activate cycle that clears the latch).
+    from orthowrist_ros.nodes.motor_node import MotorNode
+    h = _Harness(ros_context, trajectory='two', revolutions=1.0)
+    motor = MotorNode(context=ros_context)
+    h.executor.add_node(motor)
+    node = h.node
+    refused = 'the drive cannot follow: /motor_node is '
+
+    def drive(state):
+        return spin(h.executor, lambda: node.drive_states.get('/motor_node') == state, 5.0)
+
+    def start():
+        return h.call(spin, Trigger, 'start', Trigger.Request())
+
+    def start_and_stop():
+        reply = start()
+        assert reply.success, reply.message
+        assert spin(h.executor, lambda: node.plan_time > 0.1, 10.0)
+        assert h.call(spin, Trigger, 'stop', Trigger.Request()).success
+        assert spin(h.executor, lambda: node.state == HOLDING, 5.0)
+
+    try:
+        assert drive(('unconfigured', ''))
+        assert start().message == refused + 'unconfigured'
+        motor.trigger_configure()
+        assert drive(('inactive', ''))
+        assert start().message == refused + 'inactive'
+        motor.trigger_activate()
+        assert drive(('holding', ''))
+        start_and_stop()
+        # A safe stop latched while holding: refused with its reason; reset: accepted.
+        motor.trip('a test fault')
+        assert drive(('safe_stop', 'a test fault'))
+        reply = start()
+        assert not reply.success and reply.message == refused + 'safe_stop: a test fault'
+        assert node.state == HOLDING
+        client = h.peer.create_client(Trigger, '/motor_node/reset_safe_stop')
+        assert spin(h.executor, client.service_is_ready, 5.0)
+        future = client.call_async(Trigger.Request())
+        assert spin(h.executor, future.done, 5.0) and future.result().success
+        assert drive(('stopped', ''))  # held where braked, rejoining the next commands
+        start_and_stop()
+        # Latched again, then deactivated: the reason stays; activating clears it.
+        motor.trip('another test fault')
+        motor.trigger_deactivate()
+        assert drive(('inactive', 'another test fault'))
+        assert start().message == refused + 'inactive: another test fault'
+        motor.trigger_activate()
+        assert drive(('holding', ''))
+        start_and_stop()
+        # Cleaned up and shut down: refused.
+        motor.trigger_deactivate()
+        assert drive(('inactive', ''))
+        motor.trigger_cleanup()
+        assert drive(('unconfigured', ''))
+        assert start().message == refused + 'unconfigured'
+        motor.trigger_shutdown()
+        assert drive(('finalized', ''))
+        assert start().message == refused + 'finalized'
+        assert node.rejected_requests == {'cannot_follow': 6}
     finally:
         motor.destroy_node()
