@@ -54,6 +54,7 @@ BAD_STAMP = 'stamp'  # header.stamp nanosec not below 1e9
 OVERSIZE = 'oversize'  # serialized message above its topic's size bound, never deserialized
 INCONSISTENT = 'inconsistent'  # passive joints not those of the actuators' IK
 CANNOT_FOLLOW = 'cannot_follow'  # a start, resume or goal while the drive cannot follow
+NO_CLOCK = 'no_clock'  # a start, resume or goal under sim time before the first /clock
 
 # Largest serialized message taken per topic [bytes], checked before any deserialization
 # (a tool_setpoint of 10^5 points, 18 MB, took 7.4 s to deserialize). The chain's messages

@@ -40,7 +40,8 @@ from ..model.path_time import PathTime
 from ..model.ticks import TickGrid
 from .diagnostics import DiagnosticsPublisher, ERROR, OK, status, Status, WARN
 from .codec import read_direction_goal, setpoint_bytes
-from ..interface import CANNOT_FOLLOW, CANNOT_FOLLOW_MODES, DRIVE_STATE, JOINT_STATES, Refusal
+from ..interface import CANNOT_FOLLOW, CANNOT_FOLLOW_MODES, DRIVE_STATE, JOINT_STATES, NO_CLOCK
+from ..interface import Refusal
 from ..interface import TOOL_DIRECTION_GOAL, TOOL_SETPOINT
 from .runtime import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from .launch_args import NodeSpecs
@@ -152,10 +153,21 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         self._start_timer()
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
                                                 self._statuses)
-        if self.params['autostart']:
-            ok, message = self.start()
-            if not ok:
-                self.log.error(f'autostart refused: {message}')
+        self._autostart_due = bool(self.params['autostart'])
+        self._autostart()
+
+    def _autostart(self) -> None:
+        # The autostart, once: at construction, or under sim time before the first /clock at
+        # the first tick once the clock runs (a start would be refused: no_clock).
+        if not self._autostart_due:
+            return
+        refusal = self.request_refusal()
+        if refusal is not None and refusal.kind == NO_CLOCK:
+            return
+        self._autostart_due = False
+        ok, message = self.start()
+        if not ok:
+            self.log.error(f'autostart refused: {message}')
 
     def _parameters_changed(self, names) -> None:
         self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)
@@ -195,8 +207,9 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         if self.state not in (MOVING, PAUSED):
             response.success, response.message = False, f'nothing to pause ({self.state})'
             return response
-        if not request.data and self.drive_refusal is not None:
-            response.success, response.message = False, self._refuse_request('resume')
+        refusal = None if request.data else self.request_refusal()
+        if refusal is not None:
+            response.success, response.message = False, self._refuse_request('resume', refusal)
             return response
         # It came after them: a goal queued behind its stop would wait for a rest that the
         # pause holds or the resume ends.
@@ -221,8 +234,9 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         if reason:
             self._refuse_goal(reason)
             return
-        if self.drive_refusal is not None:
-            self._refuse_goal(Refusal(self.drive_refusal, CANNOT_FOLLOW))
+        refusal = self.request_refusal()
+        if refusal is not None:
+            self._refuse_goal(refusal)
             return
         self.goals.offer(v)
 
@@ -258,13 +272,28 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         else:
             self.log.warning(f'{refusal}: starts, resumes and goals are refused')
 
-    def _refuse_request(self, what: str) -> str:
-        # A ~/start or ~/pause resume while the drive cannot follow: counted, logged, the reason.
-        reason = self.drive_refusal
-        self.rejected_requests[CANNOT_FOLLOW] = self.rejected_requests.get(CANNOT_FOLLOW, 0) + 1
-        self.preflight_error = f'{what} refused: {reason}'
-        self.log_throttle.error('drive_state', self.preflight_error)
-        return reason
+    def request_refusal(self) -> Optional[Refusal]:
+        """Give why a start, a resume or a goal is refused now, or None.
+
+        While the drive cannot follow (drive_state, `cannot_follow`), and under sim time before
+        the first /clock (`no_clock`: the node clock stands at 0, no set-point would go out).
+        """
+        if self.drive_refusal is not None:
+            return Refusal(self.drive_refusal, CANNOT_FOLLOW)
+        clock = self.get_clock()
+        if getattr(clock, 'ros_time_is_active', False) and clock.now().nanoseconds == 0:
+            return Refusal('sim time is on and no /clock has come yet: the node clock stands at '
+                           '0', NO_CLOCK)
+        return None
+
+    def _refuse_request(self, what: str, refusal: Refusal) -> str:
+        # A ~/start, ~/go_to or ~/pause resume refused (request_refusal): counted, logged.
+        kind = refusal.kind
+        self.rejected_requests[kind] = self.rejected_requests.get(kind, 0) + 1
+        self.preflight_error = f'{what} refused: {refusal}'
+        self.log_throttle.error('request', self.preflight_error)
+        self.diagnostics.publish_soon()
+        return str(refusal)
 
     def joint_states_callback(self, msg: JointState) -> None:
         """Remember the measured direction (start point of the first move)."""
@@ -335,6 +364,7 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         deferred to the slack after a cycle (chain.CycleSlack).
         """
         now = self.clock_ns()
+        self._autostart()
         self._ticks(now)
         goals = self.goals
         if goals.pending is not None:

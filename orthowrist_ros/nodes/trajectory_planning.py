@@ -148,10 +148,12 @@ class TrajectoryPlanning:
     def start(self) -> Tuple[bool, str]:
         """Plan and start the configured trajectory (from idle or holding).
 
-        Refused while the drive cannot follow (drive_state: inactive, safe stop latched, ...).
+        Refused while the drive cannot follow (drive_state: inactive, safe stop latched, ...)
+        and under sim time before the first /clock (request_refusal).
         """
-        if self.drive_refusal is not None:
-            return False, self._refuse_request('start')
+        refusal = self.request_refusal()
+        if refusal is not None:
+            return False, self._refuse_request('start', refusal)
         if self.state in (MOVING, PAUSED):
             return False, f'already {self.state}; stop first'
         ok, message = self._preflight(lambda: self._with_approach(self._main_trajectory()))
@@ -171,8 +173,9 @@ class TrajectoryPlanning:
 
         Refused, as a goal, while the drive cannot follow.
         """
-        if self.drive_refusal is not None:
-            return False, self._refuse_request('go_to')
+        refusal = self.request_refusal()
+        if refusal is not None:
+            return False, self._refuse_request('go_to', refusal)
         ok, message = self._preflight(lambda: self._goal_move(v))
         if ok:
             self.goals.drop()  # as start(): a goal's planning would start over this move
