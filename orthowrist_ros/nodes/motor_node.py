@@ -50,6 +50,12 @@ position, commands are refused, the state reports ERROR with the reason until
 stamps never go back but once, from the holding states (node clock) to the first command's
 (set-point time): later, a command older than the last published state is followed but not
 answered.
+
+`drive_state` (diagnostic_msgs/DiagnosticStatus, reliable, transient local, depth 1) says the
+mode or lifecycle state and a latched safe stop's reason on each change, for the upstream
+nodes. A node clock that jumps back beyond CLOCK_JUMP_BACK_NS, or a switch of use_sim_time,
+puts the drives at rest where they are on the new time line (DriveModes.clock_jumped): the
+next command starts a new stream.
 """
 
 from typing import Any, List, Mapping, Optional, Sequence, Tuple

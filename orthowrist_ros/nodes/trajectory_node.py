@@ -22,6 +22,13 @@ Services: `~/start` (std_srvs/Trigger) plans and starts, `~/stop` (Trigger) stop
 path's time to rest (true) or back to full speed (false), jerk-limited both ways
 (`pause_acceleration` [1/s^2], `pause_jerk` [1/s^3] on the time-scaling rate). After a plan
 ends (or stops) the node keeps publishing the held direction so downstream stays commanded.
+
+The drive: `drive_state` (motor_node's, transient local) says whether the drive can follow.
+While it cannot (unconfigured, inactive, a safe stop latched) a start, a resume and a goal are
+refused with its reason and a running plan pauses on the path. Under sim time before the
+first /clock they are refused too (the clock stands at 0), and an autostart waits for it. A
+clock jump re-anchors the tick grid and the plan's time goes on from where it was
+(`<node>: clock` status).
 """
 
 import math
