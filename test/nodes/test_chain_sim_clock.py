@@ -126,8 +126,8 @@ def _gaps(stamps):
 
 
 def test_a_100_hz_clock_gives_a_gap_free_stream_and_no_controlled_stop(chain, spin):
-    # 10 ticks due at every /clock step, at most 5 sent: the backlog reached max_backlog
-    # after a second of sim time and the stream skipped 0.5 s (a 'gap of 0.505 s' stop).
+    # 10 ticks due at every /clock step, at most 5 sent: the backlog grew to max_backlog
+    # and the stream skipped it (the motor's 'gap ... controlled stop').
     c = chain(trajectory='two', revolutions=2.0)
     assert c.run_until(spin, START_NS + 20 * STEP_NS)
     ok, message = c.trajectory.start()
@@ -165,8 +165,8 @@ def test_a_clock_too_coarse_to_catch_up_on_skips_counted_and_reported(chain, spi
 
 
 def test_a_clock_that_loops_back_re_anchors_the_stream_and_the_drives(chain, spin):
-    # The player's /clock went back to the bag's start: the plan's time stuck (at 0.13 s
-    # after the start there) and the motor's states, behind the last one, were never sent.
+    # The player's /clock went back to the bag's start: the plan's time stuck until the
+    # clock passed the old times and the motor's states, behind the last one, were never sent.
     c = chain(trajectory='two', revolutions=3.0)
     assert c.run_until(spin, START_NS + 20 * STEP_NS)
     assert c.trajectory.start()[0]
