@@ -146,7 +146,14 @@ class TrajectoryPlanning:
         return True, f'started {plan.name} ({plan.duration:.3f} s)'
 
     def start(self) -> Tuple[bool, str]:
-        """Plan and start the configured trajectory (from idle or holding)."""
+        """Plan and start the configured trajectory (from idle or holding).
+
+        Refused while the drive cannot follow (drive_state: inactive, safe stop latched, ...)
+        and under sim time before the first /clock (request_refusal).
+        """
+        refusal = self.request_refusal()
+        if refusal is not None:
+            return False, self._refuse_request('start', refusal)
         if self.state in (MOVING, PAUSED):
             return False, f'already {self.state}; stop first'
         ok, message = self._preflight(lambda: self._with_approach(self._main_trajectory()))
@@ -162,7 +169,13 @@ class TrajectoryPlanning:
                                    check_path=self._check_moves())
 
     def go_to(self, v: Vec) -> Tuple[bool, str]:
-        """Plan and start a jerk-limited move to tool direction v (unit, wrist_base), now."""
+        """Plan and start a jerk-limited move to tool direction v (unit, wrist_base), now.
+
+        Refused, as a goal, while the drive cannot follow.
+        """
+        refusal = self.request_refusal()
+        if refusal is not None:
+            return False, self._refuse_request('go_to', refusal)
         ok, message = self._preflight(lambda: self._goal_move(v))
         if ok:
             self.goals.drop()  # as start(): a goal's planning would start over this move
