@@ -177,10 +177,16 @@ def test_a_clock_that_loops_back_re_anchors_the_stream_and_the_drives(chain, spi
     # The plan went on from where it was (a second of the new time line, less start-up).
     assert c.trajectory.plan_time > plan_time + 0.8
     assert c.trajectory._grid.jumps == 1 and c.trajectory.skipped_ticks == 0
-    # The joint_states came back on the new time line, the drives following, no stop.
+    # The joint_states came back on the new time line; the drives, put at rest where they
+    # were, take the moving stream up again with a blend (no step onto it), no stop.
     after = [s for s in c.stamps() if s < before]
     assert len(after) > 800 and max(_gaps(after)) <= STEP_NS
+    for _ in range(8):
+        if c.motor.mode == 'following':
+            break
+        c.run_until(spin, c.sim_ns + NS // 2)
     assert c.motor.mode == 'following' and c.motor.stops == 0 and c.in_the_cone()
+    assert c.motor.modes.takeups == 1  # the stream after the jump (the start is at rest)
     # Reported once, WARN, on /diagnostics.
     assert spin(c.executor, lambda: any(
         s.name == 'trajectory_node: clock' and level_of(s) == WARN and 'back' in s.message

@@ -191,8 +191,10 @@ def test_drive_state_says_each_mode_and_a_late_subscriber_gets_the_last(ros_cont
     h.motor.trip('a test fault')
     assert spin(h.executor, lambda: modes(early)[-1:] == [('safe_stop', 'a test fault')], 5.0)
     assert level_of(early[-1]) == ERROR
-    assert modes(early) == [('unconfigured', ''), ('inactive', ''), ('holding', ''),
-                            ('following', ''), ('safe_stop', 'a test fault')]
+    # A first command away from where the wrist rests is taken up by a blend (rejoining).
+    assert [m for m in modes(early) if m != ('rejoining', '')] == [
+        ('unconfigured', ''), ('inactive', ''), ('holding', ''), ('following', ''),
+        ('safe_stop', 'a test fault')]
     late_node = Node('late', context=ros_context)
     late = []
     late_node.create_subscription(DiagnosticStatus, DRIVE_STATE, late.append, DRIVE_STATE_QOS)
