@@ -195,16 +195,15 @@ class WristSimulator:
             return _NO_STEP
         # Stamps as float seconds since the epoch resolve ~0.24 us: a 1 ms span may read as
         # 1.00024 ms, which must not cost a second substep.
-        n = max(1, int(math.ceil(span * self.internal_rate - SPAN_TOLERANCE)))
         method = self.method
         if method != 'euler':
             # Explicit RK steps ring (or diverge) where the damping is stiff: keep h * D / m
             # within STEP_STIFFNESS (module doc).
             damping = max(self._damping(self.qd1, self.qd1 + self.qdd1 * span),
                           self._damping(self.qd2, self.qd2 + self.qdd2 * span))
-            stiff = int(min(math.ceil(span * damping / self._min_inertia / STEP_STIFFNESS
-                                      - SPAN_TOLERANCE), MAX_STIFF_SUBSTEPS))
-            n = max(n, stiff)
+            n = substep_count(span, self.internal_rate, damping, self._min_inertia, method)
+        else:
+            n = max(1, int(math.ceil(span * self.internal_rate - SPAN_TOLERANCE)))
         dt = span / n
         # The gear friction (Friction.torque) inline, its constants in locals.
         servo, (fv, fc, fs), tanh = self._servo, self._friction, math.tanh
@@ -281,6 +280,27 @@ class WristSimulator:
         if n == 1 and not (sat1 or sat2 or lim1 or lim2):
             return _ONE_STEP
         return StepReport(n, (sat1, sat2), (lim1, lim2))
+
+
+def substep_count(span: float, internal_rate: float, damping: float, inertia: float,
+                  method: str) -> int:
+    """Substeps of an update of `span` [s]: at most 1 / internal_rate each, fewer if stiff.
+
+    For the explicit RK schemes ('rk2', 'rk4') the count is raised until substep x damping
+    [N m s/rad] / inertia [kg m^2] <= STEP_STIFFNESS, by at most MAX_STIFF_SUBSTEPS; 'euler'
+    takes the plain count.
+    """
+    n = max(1, int(math.ceil(span * internal_rate - SPAN_TOLERANCE)))
+    if method == 'euler':
+        return n
+    stiff = int(min(math.ceil(span * damping / inertia / STEP_STIFFNESS - SPAN_TOLERANCE),
+                    MAX_STIFF_SUBSTEPS))
+    return max(n, stiff)
+
+
+def least_inertia(point: PointDynamics) -> float:
+    """Smallest eigenvalue of M [kg m^2] on the simulator's grid (substeps are sized on it)."""
+    return _least_inertia(point)
 
 
 def _least_inertia(point: PointDynamics) -> float:

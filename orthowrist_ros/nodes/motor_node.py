@@ -68,7 +68,8 @@ from ..model.drive_modes import SAFE_STOP, SAFE_STOP_KIND
 from ..model.dynamics import WristModel
 from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point
 from ..model.parameters import WristParameters
-from ..model.simulator import joint_state, WristSimulator
+from ..model.servo_stability import inertia_range, servo_reason, ServoPlant
+from ..model.simulator import joint_state, least_inertia, WristSimulator
 from .codec import joint_state_bytes, read_torque_command_data
 from .diagnostics import DiagnosticsPublisher, InputMonitor, OK, status, Status
 from .drive_statistics import DriveStatistics
@@ -87,8 +88,10 @@ SPECS = (
     Spec('integrator', 'rk2', 'Integration method of the simulated wrist (rk2: Heun)',
          choices=('rk2', 'rk4', 'euler')),
     Spec('kp', 400.0, 'Drive position gain [N m/rad] (26 Hz, critically damped with the '
-         "default wrist's ~0.015 kg m^2 at the joint)", 0.0, 1.0e6),
-    Spec('kd', 5.0, 'Drive velocity gain [N m s/rad]', 0.0, 1.0e5),
+         "default wrist's ~0.015 kg m^2 at the joint); with kd, speed_limit_gain and "
+         "friction.viscous it must keep the integrator stable on the wrist's inertia "
+         '(model/servo_stability.py)', 0.0, 1.0e6),
+    Spec('kd', 5.0, 'Drive velocity gain [N m s/rad] (stability: see kp)', 0.0, 1.0e5),
     Spec('feed_forward', True, 'Add the feed-forward torque of torque_commands'),
     Spec('plant_wrench', True,
          'Apply tool_wrench to the simulated wrist, as the cutting load acts on the real one'),
@@ -149,7 +152,7 @@ class MotorNode(NodeBase, LifecycleNode):
         super().__init__(node_name, **kwargs)
         self.params = NodeParameters(self, SPECS + WRENCH_SPECS,
                                      on_change=self._parameters_changed,
-                                     check=_envelope_reason)
+                                     check=_parameters_reason)
         self.modes: Optional[DriveModes] = None  # the mode machine, from configure
         self.envelope: Optional[DriveEnvelope] = None
         self.safe_stop = SafeStopLatch()  # shared with the modes; outlives a rebuild
@@ -559,6 +562,48 @@ def _envelope_reason(values: Mapping[str, Any]) -> Optional[str]:
     except ValueError as exc:
         return str(exc)
     return None
+
+
+_PLANTS: dict = {}  # the inertias of a wrist (its flat values as the key): one entry or so
+
+
+def _servo_plant(wrist: WristParameters, values: Mapping[str, Any]) -> ServoPlant:
+    # The inertias are grid searches over M(q) (~20 ms): computed once per wrist.
+    key = tuple(sorted((k, tuple(v) if isinstance(v, list) else v)
+                       for k, v in wrist.to_flat().items()))
+    inertias = _PLANTS.get(key)
+    if inertias is None:
+        from ..model.dynamics import PointDynamics
+
+        point = PointDynamics(WristModel.from_parameters(wrist))
+        inertias = (inertia_range(point, wrist.max_tilt), least_inertia(point))
+        _PLANTS.clear()  # a wrist's parameters change rarely: keep the last one only
+        _PLANTS[key] = inertias
+    return ServoPlant(inertias[0], inertias[1], float(values['friction.viscous']),
+                      float(values['internal_rate']), str(values['integrator']))
+
+
+def _servo_reason(wrist: WristParameters, values: Mapping[str, Any]) -> Optional[str]:
+    # Why the servo gains are unstable for the integrator, its step and the wrist, or None.
+    plant = _servo_plant(wrist, values)
+    return servo_reason(plant, float(values['kp']), float(values['kd']),
+                        float(values['speed_limit_gain']),
+                        f'; actuators.inertia_at_joint {wrist.actuators.inertia_at_joint:g} '
+                        'kg m^2 and the bodies')
+
+
+def _parameters_reason(values: Mapping[str, Any]) -> Optional[str]:
+    # The node's cross-parameter rule on a complete candidate set: an envelope can be built,
+    # and the drive servo is stable on the simulated wrist (start values and changes alike).
+    reason = _envelope_reason(values)
+    if reason is not None:
+        return reason
+    try:
+        wrist = WristParameters.from_flat(
+            {k: v for k, v in values.items() if k in SHARED_NAMES})
+    except ValueError as exc:
+        return str(exc)
+    return _servo_reason(wrist, values)
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:

@@ -163,3 +163,42 @@ def test_silence_counts_afresh_after_a_stall_of_this_process_once_per_command():
     assert watchdog.silence(10.51) == pytest.approx(0.01)
     assert watchdog.silence(10.57) == pytest.approx(0.07)  # > timeout: the stop is due
     assert watchdog.expired(10.58)
+
+
+def test_unstable_servo_gains_are_refused_at_start_and_on_a_change(ros_context):
+    # kp 1e5 N m/rad at 1 kHz with Heun chattered at the peak torque (issue 20, finding 4):
+    # inside the declared range, outside the integrator's stable region.
+    from rclpy.exceptions import InvalidParameterValueException
+
+    with pytest.raises(InvalidParameterValueException, match='kp 100000 N m/rad with kd 5 '
+                       r'N m s/rad is unstable for the Heun \(rk2\) step 1 ms.*kp at most'):
+        MotorNode(context=ros_context, parameter_overrides=[Parameter('kp', value=1.0e5)])
+    motor = MotorNode(context=ros_context, parameter_overrides=[
+        Parameter('integrator', value='rk4'), Parameter('kp', value=30000.0)])
+    try:
+        result = motor.set_parameters([Parameter('kp', value=1.0e5)])[0]
+        assert not result.successful and 'RK4 (rk4)' in result.reason
+        # RK4's region holds kp 30000 at 1 ms, Heun's does not: the step changes under them.
+        result = motor.set_parameters([Parameter('integrator', value='rk2')])[0]
+        assert not result.successful and 'kp 30000 N m/rad' in result.reason
+        assert 'Heun (rk2)' in result.reason
+        assert (motor.params.kp, motor.params.integrator) == (30000.0, 'rk4')
+        assert motor.set_parameters([Parameter('internal_rate', value=4000.0)])[0].successful
+        assert motor.set_parameters([Parameter('integrator', value='rk2')])[0].successful
+    finally:
+        motor.destroy_node()
+
+
+def test_an_inertia_change_that_makes_the_gains_unstable_is_refused(ros_context):
+    # A heavy actuator admits a stiffer servo; going back to the light one must not keep it.
+    motor = MotorNode(context=ros_context, parameter_overrides=[
+        Parameter('actuators.inertia_at_joint', value=0.05), Parameter('kp', value=25000.0)])
+    try:
+        result = motor.set_parameters([Parameter('actuators.inertia_at_joint',
+                                                 value=0.00262)])[0]
+        assert not result.successful
+        assert 'kp 25000 N m/rad' in result.reason
+        assert 'actuators.inertia_at_joint' in result.reason
+        assert motor.params['actuators.inertia_at_joint'] == 0.05
+    finally:
+        motor.destroy_node()
