@@ -15,11 +15,12 @@ messages per topic, peak joint rates and torques, saturation counts, the RMS tra
 of the measured actuator angles against the commanded ones (paired by set-point stamp) and
 the set-point to torque-command latency, that of the first STARTUP_S of commands (imports,
 discovery, the recorder subscribing, the first pass of every code path) apart from the steady
-state after it.
+state after it. Its memory does not grow with the run: the latencies are streaming statistics
+(streaming_stats.py: p50 and p99 within 0.5 %, max and count exact), the pairing of commands
+and states by stamp holds at most 20000 of each, the worst levels at most MAX_STATUS_NAMES.
 """
 
 import json
-import math
 from typing import Dict, List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -42,6 +43,7 @@ from .motor_node import MotorNode
 from .node_base import node_clock_ns
 from .parameters import NodeParameters, Spec
 from .realtime import RealtimeOptions, RealtimeRefused
+from .streaming_stats import percentile_ms, StreamStats
 from .trajectory_node import TrajectoryNode
 
 SPECS = (
@@ -62,6 +64,8 @@ SPECS = (
 
 
 STARTUP_S = 1.0  # [s] of torque commands reported apart as the start-up
+MAX_STATUS_NAMES = 1000  # status names whose worst level the summary keeps; the rest:
+OTHER_STATUSES = '(other statuses)'
 
 
 def realtime_options(values) -> RealtimeOptions:
@@ -92,8 +96,10 @@ class SummaryNode(Node):
         self._commanded: Dict[int, tuple] = {}
         self._measured: Dict[int, tuple] = {}
         self.tracking = TrackingError()
-        self.latency_ns: List[int] = []  # steady state: after the first STARTUP_S
-        self.startup_latency_ns: List[int] = []
+        # Latencies [ns] in fixed memory (streaming_stats.py): steady state, after the first
+        # STARTUP_S, and the start-up.
+        self.latency_ns = StreamStats()
+        self.startup_latency_ns = StreamStats()
         self._first_command_ns: Optional[int] = None
         self.worst: Dict[str, int] = {}
         self.first_time: Optional[float] = None
@@ -143,9 +149,9 @@ class SummaryNode(Node):
             self._first_command_ns = stamp
         latency = self._now_ns() - stamp
         if stamp - self._first_command_ns < STARTUP_S * 1e9:
-            self.startup_latency_ns.append(latency)
+            self.startup_latency_ns.add(latency)
         else:
-            self.latency_ns.append(latency)
+            self.latency_ns.add(latency)
         measured = self._measured.pop(stamp, None)
         if measured is None:
             self._commanded[stamp] = values[0:2]
@@ -185,15 +191,16 @@ class SummaryNode(Node):
         self.counts['/diagnostics'] += 1
         for s in msg.status:
             lv = level_of(s)
-            if lv > self.worst.get(s.name, -1):
-                self.worst[s.name] = lv
+            name = s.name
+            if name not in self.worst and len(self.worst) >= MAX_STATUS_NAMES:
+                name = OTHER_STATUSES  # names without end (a source naming by stamp): bounded
+            if lv > self.worst.get(name, -1):
+                self.worst[name] = lv
 
     def summary(self, nodes: Sequence[Node] = ()) -> dict:
         """Return the run's summary as a dict (units in the keys)."""
         span = ((self.last_time - self.first_time) if self.first_time is not None
                 and self.last_time is not None else 0.0)
-        lat = sorted(self.latency_ns)
-        start = sorted(self.startup_latency_ns)
         out = {
             'messages': dict(self.counts),
             'setpoint_span_s': span,
@@ -204,8 +211,8 @@ class SummaryNode(Node):
             'tracking_rms_rad': dict(zip(JOINT_NAMES[:2], self.tracking.rms)),
             'tracking_max_rad': dict(zip(JOINT_NAMES[:2], self.tracking.max)),
             'tracking_pairs': self.tracking.pairs,
-            'latency_setpoint_to_torque_ms': _latency_ms(lat),
-            'startup_latency_setpoint_to_torque_ms': dict(_latency_ms(start),
+            'latency_setpoint_to_torque_ms': percentile_ms(self.latency_ns),
+            'startup_latency_setpoint_to_torque_ms': dict(percentile_ms(self.startup_latency_ns),
                                                           first_s=STARTUP_S),
             'worst_diagnostics': {k: LEVEL_NAMES[v] for k, v in sorted(self.worst.items())
                                   if v > 0},
@@ -221,18 +228,6 @@ class SummaryNode(Node):
                     'speed': dict(zip(JOINT_NAMES[:2], node.speed_limited)),
                     'controlled_stops': node.stops}
         return out
-
-
-def _latency_ms(lat: Sequence[int]) -> dict:
-    return {'p50': _percentile(lat, 50) * 1e-6, 'p99': _percentile(lat, 99) * 1e-6,
-            'max': (lat[-1] * 1e-6 if lat else math.nan), 'count': len(lat)}
-
-
-def _percentile(values: Sequence[int], p: float) -> float:
-    if not values:
-        return math.nan
-    k = min(len(values) - 1, max(0, int(round(p / 100.0 * (len(values) - 1)))))
-    return float(values[k])
 
 
 def format_summary(s: dict) -> str:
