@@ -14,6 +14,7 @@ statuses, converting the typed array cost 71 us (warm) of a 205 us publication, 
 chain it runs in the chain's slack (chain.CycleSlack).
 """
 
+from collections import Counter
 from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -57,22 +58,104 @@ _LEVEL_BYTES = tuple(bytes([k]) for k in range(256))
 
 
 def status(name: str, level: int, message: str, values: Dict[str, object],
-           hardware_id: str = 'orthowrist') -> Status:
-    """Build a status with key-values formatted as strings."""
+           hardware_id: str = '') -> Status:
+    """Build a status with key-values formatted as strings.
+
+    An empty hardware_id is the publishing node's full name (DiagnosticsPublisher).
+    """
     return Status(_LEVEL_BYTES[level], name, message, hardware_id,
                   [KeyValue(k, _fmt(v)) for k, v in values.items()])
 
 
-def diagnostic_array_bytes(stamp_ns: int, statuses: Sequence[Status]) -> bytes:
-    """CDR bytes of a diagnostic_msgs/DiagnosticArray: header stamp_ns [ns], no frame."""
+def diagnostic_array_bytes(stamp_ns: int, statuses: Sequence[Status],
+                           hardware_id: str = '') -> bytes:
+    """CDR bytes of a diagnostic_msgs/DiagnosticArray: header stamp_ns [ns], no frame.
+
+    A status without a hardware_id gets `hardware_id`.
+    """
     sec, nanosec = divmod(stamp_ns, 1_000_000_000)
     w = CdrWriter().i32(sec).u32(nanosec).string('').u32(len(statuses))
     for s in statuses:
-        w.octet(s.level[0]).string(s.name).string(s.message).string(s.hardware_id)
+        hw = s.hardware_id or hardware_id
+        w.octet(s.level[0]).string(s.name).string(s.message).string(hw)
         w.u32(len(s.values))
         for key, value in s.values:
             w.string(key).string(value)
     return ENCAPSULATION + w.bytes()
+
+
+def diagnostic_prefix(node) -> str:
+    """Return the prefix of a node's status names: its full name without the leading '/'.
+
+    diagnostic_updater names a status '<node name>: <task>'; with the namespace in it two
+    wrists side by side ('left/motor_node: state', 'right/motor_node: state') do not share
+    names, and in the root namespace the name is the node's ('motor_node: state').
+    """
+    return node.get_fully_qualified_name().lstrip('/')
+
+
+class GraphWatch:
+    """What the graph says about a node: another node of its full name, its inputs' sources.
+
+    Asked at each diagnostics publication (DiagnosticsPublisher, off the control path: in the
+    direct chain's slack): `<node>: name` is ERROR while another node of the same full name is
+    on the graph (two simulations would interleave on one topic), logged once when it
+    appears; `<node>: sources` is ERROR while a command topic of `topics` has more than one
+    publisher, naming their nodes and counts (get_publishers_info_by_topic), OK with one.
+    """
+
+    def __init__(self, node: Node, topics: Sequence[str] = ()) -> None:
+        """Watch `node` and its command `topics` (names as in the code; resolved here)."""
+        self.node = node
+        self.topics = tuple(node.resolve_topic_name(t) for t in topics)
+        self.duplicates = 0  # other nodes of this full name at the last look
+        self.sources: Dict[str, Dict[str, int]] = {}  # topic -> publisher node -> count
+        self._logged = False
+
+    def statuses(self) -> List[Status]:
+        """Look at the graph now; return the name status and, with topics, the sources one."""
+        node = self.node
+        prefix = diagnostic_prefix(node)
+        full = node.get_fully_qualified_name()
+        name, namespace = node.get_name(), node.get_namespace()
+        same = sum(1 for n, ns in node.get_node_names_and_namespaces()
+                   if n == name and ns == namespace)
+        self.duplicates = max(0, same - 1)
+        if self.duplicates:
+            text = (f'{self.duplicates} other node(s) named {full} on the graph: two '
+                    'instances of one node (their topics interleave)')
+            if not self._logged:
+                logger_of(node).error(text)
+                self._logged = True
+            out = [status(f'{prefix}: name', ERROR, text,
+                          {'name': full, 'nodes_of_this_name': same})]
+        else:
+            self._logged = False
+            out = [status(f'{prefix}: name', OK, f'no other node named {full}',
+                          {'name': full, 'nodes_of_this_name': same})]
+        if not self.topics:
+            return out
+        values: Dict[str, object] = {}
+        crowded = []
+        for topic in self.topics:
+            counts = Counter(_full_name(i.node_namespace, i.node_name)
+                             for i in node.get_publishers_info_by_topic(topic))
+            self.sources[topic] = dict(counts)
+            values[f'publishers.{topic}'] = sum(counts.values())
+            values[f'nodes.{topic}'] = ', '.join(f'{k} ({v})' for k, v in sorted(counts.items()))
+            if sum(counts.values()) > 1:
+                crowded.append(f'{topic} has {sum(counts.values())} publishers: '
+                               + ', '.join(f'{k} ({v})' for k, v in sorted(counts.items())))
+        if crowded:
+            out.append(status(f'{prefix}: sources', ERROR, '; '.join(crowded), values))
+        else:
+            out.append(status(f'{prefix}: sources', OK, 'at most one publisher per command '
+                              'topic', values))
+        return out
+
+
+def _full_name(namespace: str, name: str) -> str:
+    return f'{namespace.rstrip("/")}/{name}'
 
 
 def _fmt(v: object) -> str:
@@ -228,10 +311,17 @@ class DiagnosticsPublisher:
     """Publishes the statuses of a node's monitors on /diagnostics at a fixed rate."""
 
     def __init__(self, node: Node, rate: float,
-                 collect: Callable[[float], List[Status]]) -> None:
-        """collect(now [s]) -> statuses, called on a timer of `rate` [Hz] on the node clock."""
+                 collect: Callable[[float], List[Status]], sources: Sequence[str] = ()) -> None:
+        """collect(now [s]) -> statuses, called on a timer of `rate` [Hz] on the node clock.
+
+        The graph's statuses (GraphWatch: the node's name, the publishers of its command
+        topics `sources`) are added to them; a status without a hardware_id gets the node's
+        full name.
+        """
         self.node = node
         self.collect = collect
+        self.graph = GraphWatch(node, sources)
+        self.hardware_id = node.get_fully_qualified_name()
         self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                          QoSProfile(depth=10))
         self.timer = node.create_timer(1.0 / rate, self.timer_callback)
@@ -291,9 +381,9 @@ class DiagnosticsPublisher:
         if self.pub is None:
             return  # destroyed while the publication waited in the slack (motor's cleanup)
         now = self.node.get_clock().now().nanoseconds
-        statuses = self.collect(now * 1e-9)
+        statuses = list(self.collect(now * 1e-9)) + self.graph.statuses()
         self.last = statuses
-        self.pub.publish(diagnostic_array_bytes(now, statuses))
+        self.pub.publish(diagnostic_array_bytes(now, statuses, self.hardware_id))
 
     def worst(self) -> Tuple[int, str]:
         """Worst level of the last publication and the name of that status."""

@@ -37,7 +37,7 @@ from ..model.dynamics import PointDynamics, WristModel
 from ..model.command_envelope import clamp, CommandBounds, joint_command_reason
 from ..model.kinematics import ACTUATOR_NAMES
 from .diagnostics import (
-    DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status, Status)
+    diagnostic_prefix, DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status, Status)
 from .codec import read_joint_command_data, torque_command_bytes
 from ..interface import (
     JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder, TOOL_WRENCH,
@@ -79,7 +79,7 @@ class DynamicsNode(NodeBase, Node):
         super().__init__(node_name, **kwargs)
         self.params = NodeParameters(self, SPECS + WRENCH_SPECS,
                                      on_change=self._parameters_changed)
-        name = self.get_name()
+        name = diagnostic_prefix(self)
         self.torque = [LimitMonitor(f'{name}: {a} torque', 'N m', None, what='torque')
                        for a in ACTUATOR_NAMES]
         self.torque_rms = [LimitMonitor(f'{name}: {a} torque_rms', 'N m', None,
@@ -109,7 +109,7 @@ class DynamicsNode(NodeBase, Node):
                                  self.guarded(self.tool_wrench_callback),
                                  COMMAND_QOS)
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
-                                                self._statuses)
+                                                self._statuses, (JOINT_COMMANDS, TOOL_WRENCH))
 
     # ---------------------------------------------------------------------------------------
     # Parameters
@@ -228,9 +228,9 @@ class DynamicsNode(NodeBase, Node):
         for i in range(2):
             out += [self.torque[i].report(), self.torque_rms[i].report(),
                     self.speed[i].report()]
-        name = f'{self.get_name()}: workspace'
+        name = f'{diagnostic_prefix(self)}: workspace'
         values = {'max_tilt_deg': math.degrees(self.max_tilt), 'count_outside': self.outside}
-        clamp_name = f'{self.get_name()}: torque_commands clamp'
+        clamp_name = f'{diagnostic_prefix(self)}: torque_commands clamp'
         clamp_values = {'limit': self.limits.max_torque, 'count_clamped': self.clamped,
                         'published': self.published, 'unit': 'N m'}
         if self._clamp_latched:

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..model.kinematics import check_direction_point, ik_point
-from .diagnostics import DiagnosticsPublisher, InputMonitor, Status
+from .diagnostics import diagnostic_prefix, DiagnosticsPublisher, InputMonitor, Status
 from .codec import joint_command_bytes, read_setpoint_data
 from ..interface import (
     JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, Stamp, StampOrder, TOOL_SETPOINT)
@@ -49,7 +49,7 @@ class IkNode(NodeBase, Node):
         self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
         self._max_tilt = float(self.params['workspace.max_tilt'])
         self.published = 0
-        self.input = InputMonitor(f'{self.get_name()}: tool_setpoint input', TOOL_SETPOINT,
+        self.input = InputMonitor(f'{diagnostic_prefix(self)}: tool_setpoint input', TOOL_SETPOINT,
                                   self.params['input_timeout'])
         self.last_rejection: Optional[str] = None
         self._order = StampOrder(self.params['input_timeout'])
@@ -60,7 +60,7 @@ class IkNode(NodeBase, Node):
                                              self.guarded(self.tool_setpoint_callback),
                                              COMMAND_QOS, raw=True)
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
-                                                self._statuses)
+                                                self._statuses, (TOOL_SETPOINT,))
 
     def _parameters_changed(self, names: List[str]) -> None:
         self._max_tilt = float(self.params['workspace.max_tilt'])

@@ -71,7 +71,8 @@ from ..model.parameters import WristParameters
 from ..model.servo_stability import inertia_range, servo_reason, ServoPlant
 from ..model.simulator import joint_state, least_inertia, WristSimulator
 from .codec import joint_state_bytes, read_torque_command_data
-from .diagnostics import DiagnosticsPublisher, InputMonitor, OK, status, Status
+from .diagnostics import diagnostic_prefix, DiagnosticsPublisher, InputMonitor, OK, status
+from .diagnostics import Status
 from .drive_statistics import DriveStatistics
 from .guard import guard_lifecycle_service, trigger_transition
 from .launch_args import NodeSpecs
@@ -168,11 +169,11 @@ class MotorNode(NodeBase, LifecycleNode):
         self.received = 0
         self.unanswered = 0  # commands followed without a state (older than the last state)
         self.faults = 0  # exceptions caught in callbacks (each latches the safe stop)
-        self.input = InputMonitor(f'{self.get_name()}: torque_commands input',
+        self.input = InputMonitor(f'{diagnostic_prefix(self)}: torque_commands input',
                                   TORQUE_COMMANDS, self.params.command_timeout)
         self._order = StampOrder(self.params.command_timeout)
         self._per_message_parameters()
-        self.wrench = ToolWrenchInput(self.get_name(), self.params)
+        self.wrench = ToolWrenchInput(diagnostic_prefix(self), self.params)
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
                                  self.guarded(self.tool_wrench_callback), COMMAND_QOS)
         self.create_service(Trigger, '~/reset_safe_stop',
@@ -267,7 +268,7 @@ class MotorNode(NodeBase, LifecycleNode):
         self._watchdog = self.create_timer(self.params.command_timeout / 4.0,
                                            self.guarded(self._watchdog_callback))
         self.diagnostics = DiagnosticsPublisher(self, self.params.diagnostics_rate,
-                                                self._statuses)
+                                                self._statuses, (TORQUE_COMMANDS, TOOL_WRENCH))
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -515,7 +516,7 @@ class MotorNode(NodeBase, LifecycleNode):
     # Diagnostics
 
     def _statuses(self, now: float) -> Sequence[Status]:
-        name = self.get_name()
+        name = diagnostic_prefix(self)
         out = []
         if self.modes is not None:
             out.extend(self.stats.statuses(name, self.modes.sim.drive.limits))

@@ -15,7 +15,7 @@ from typing import Any, Callable
 
 from rclpy.clock import ClockType
 
-from .diagnostics import ERROR, OK, status, Status
+from .diagnostics import diagnostic_prefix, ERROR, OK, status, Status
 from .fast_log import FastLogger
 from .guard import guarded, guarded_service
 from .log_throttle import LogThrottle
@@ -72,7 +72,7 @@ class NodeBase:
         """Return `<node>: faults`: ERROR when a callback raised since the last report."""
         new = self.faults - self._faults_reported
         self._faults_reported = self.faults
-        return status(f'{self.get_name()}: faults', ERROR if new else OK,
+        return status(f'{diagnostic_prefix(self)}: faults', ERROR if new else OK,
                       f'{new} callback exception(s): {self._last_fault}' if new
                       else 'no callback exception', {'faults': self.faults,
                                                      'last_fault': self._last_fault})

@@ -37,7 +37,7 @@ from ..model import trajectories as traj
 from ..model.goal_intake import GoalIntake
 from ..model.path_time import PathTime
 from ..model.ticks import TickGrid
-from .diagnostics import DiagnosticsPublisher, ERROR, OK, status, Status
+from .diagnostics import diagnostic_prefix, DiagnosticsPublisher, ERROR, OK, status, Status
 from .codec import read_direction_goal, setpoint_bytes
 from ..interface import JOINT_STATES, TOOL_DIRECTION_GOAL, TOOL_SETPOINT
 from .runtime import COMMAND_QOS, run_main
@@ -141,7 +141,7 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         self.create_service(SetBool, '~/pause', self.guarded_service(self.pause_callback))
         self._start_timer()
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
-                                                self._statuses)
+                                                self._statuses, (TOOL_DIRECTION_GOAL,))
         if self.params['autostart']:
             ok, message = self.start()
             if not ok:
@@ -351,7 +351,7 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
     # Diagnostics
 
     def _statuses(self, now: float) -> Sequence[Status]:
-        name = self.get_name()
+        name = diagnostic_prefix(self)
         pre_values = {'max_tilt_deg': math.degrees(self.params['workspace.max_tilt']),
                       'rejected_goals': sum(self.rejected_goals.values())}
         for kind in sorted(self.rejected_goals):
