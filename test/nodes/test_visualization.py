@@ -337,6 +337,16 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
     assert 'dynamics_node: (actuator_[12]) (torque|torque_rms)' in script
     assert {f'dynamics_node: actuator_{i} {k}' for i in (1, 2)
             for k in ('torque', 'torque_rms')} <= names
+    # The script's pattern (the same syntax in JavaScript and Python) takes the statuses of a
+    # namespaced wrist too ('left/dynamics_node: ...'), and no other node's.
+    import re
+    pattern = re.compile(re.search(r'const match = /(.*?)/\.exec', script).group(1))
+    assert {n for n in names if pattern.match(n)} == {
+        f'dynamics_node: actuator_{i} {k}' for i in (1, 2) for k in ('torque', 'torque_rms')}
+    assert pattern.match('left/dynamics_node: actuator_2 torque_rms').groups() == (
+        'actuator_2', 'torque_rms')
+    assert not pattern.match('motor_node: actuator_1 torque')
+    assert not pattern.match('left/dynamics_node: actuator_1 speed')
 
     # rosbags (another decoder, with the bag's own rosbag2 metadata and schema texts) reads the
     # new topics too.
