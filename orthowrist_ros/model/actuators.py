@@ -213,13 +213,25 @@ class RmsWindow:
     the window's samples, in order, with no subtraction) replaces the running one and a new
     checkpoint starts. So the sum is renewed once a window at the cost of one addition per
     sample, not rebuilt in one O(window) pass (a 40-100 us stall of the 1 kHz chain).
+
+    Memory is bounded whatever the samples' times: a sample at the previous one's time (a
+    repeated stamp; it has no weight) is taken without a new entry, exactly; and once the window
+    holds MAX_SAMPLES entries a sample joins the newest entry when both fall in the same
+    quantum of window / MAX_SAMPLES seconds (their weights and sums added, the entry leaving at
+    its newest time), so at most about 2 MAX_SAMPLES entries are held. Up to MAX_SAMPLES
+    samples per window (a 1 s window at up to 8 kHz, 8 s at 1 kHz) nothing is merged and the
+    RMS is unchanged; beyond, a merged entry stays in the window at most one quantum longer
+    than its oldest part would, a relative error of the window's weight below 1 / MAX_SAMPLES.
     """
+
+    MAX_SAMPLES = 8192  # entries before samples of one quantum share one
 
     def __init__(self, window: float) -> None:
         """Start empty with a window of `window` seconds (> 0)."""
         if not (math.isfinite(window) and window > 0.0):
             raise ValueError(f'RMS window must be positive and finite, got {window}')
         self.window = float(window)
+        self._quantum = self.window / self.MAX_SAMPLES
         self._samples: Deque[Tuple[float, float, float]] = deque()  # (t, weight, w x^2)
         self._sum = 0.0
         self._weight = 0.0
@@ -255,7 +267,16 @@ class RmsWindow:
         self._last_t = t
         s = dt * x * x
         samples = self._samples
-        samples.append((t, dt, s))
+        if dt == 0.0:
+            pass  # a repeated time: no weight, nothing to hold (the newest entry is at t)
+        elif len(samples) < self.MAX_SAMPLES or len(samples) <= self._before or (
+                samples[-1][0] // self._quantum != t // self._quantum):
+            samples.append((t, dt, s))
+        else:
+            # Full, and the newest entry (after the checkpoint: its sums are in the fresh
+            # ones) is of this quantum: the sample joins it.
+            _, w, s0 = samples[-1]
+            samples[-1] = (t, w + dt, s0 + s)
         total = self._sum + s
         weight = self._weight + dt
         self._fresh += s

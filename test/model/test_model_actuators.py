@@ -191,3 +191,59 @@ def test_rms_window_sheds_the_rounding_of_large_samples_that_left():
     values = [w.add((2000 + k) * 1e-3, 1e-3) for k in range(2000)]
     assert values[-1] == pytest.approx(1e-3, rel=1e-9)
     assert all(v == pytest.approx(1e-3, rel=1e-9) for v in values[1000:])
+
+
+def _windowed_rms(times, values, t, window):
+    # The RMS of the samples in (t - window, t], each weighted by the time since the one
+    # before (at most the window), as RmsWindow keeps it without merging.
+    times, values = np.asarray(times), np.asarray(values)
+    dt = np.minimum(np.diff(times, prepend=times[0]), window)
+    inside = times > t - window
+    return math.sqrt(np.sum(dt[inside] * values[inside] ** 2) / np.sum(dt[inside]))
+
+
+def test_rms_window_holds_one_entry_for_a_repeated_time():
+    # A stuck stamp: each sample used to add an entry that never left (the time not
+    # advancing), without end; it has no weight, so the RMS is that of the samples before.
+    w, ref = RmsWindow(1.0), RmsWindow(1.0)
+    for k in range(500):
+        w.add(k * 1e-3, 2.0 + k % 3)
+        ref.add(k * 1e-3, 2.0 + k % 3)
+    held = len(w._samples)
+    for k in range(20000):
+        assert w.add(0.499, 5.0) == ref.value
+    assert len(w._samples) == held
+    w.add(0.5, 1.0)
+    ref.add(0.5, 1.0)
+    assert w.value == ref.value
+
+
+def test_rms_window_merges_nothing_up_to_max_samples_per_window():
+    w = RmsWindow(1.0)
+    rate = RmsWindow.MAX_SAMPLES - 100  # [Hz]
+    times = [k / rate for k in range(3 * rate)]
+    values = [math.sin(0.7 * k) for k in range(len(times))]
+    for t, x in zip(times, values):
+        w.add(t, x)
+    assert len(w._samples) == sum(1 for t in times if t > times[-1] - 1.0)
+    assert w.value == pytest.approx(_windowed_rms(times, values, times[-1], 1.0), rel=1e-12)
+
+
+def test_rms_window_holds_at_most_twice_max_samples_for_any_sample_times():
+    # Stamps 1 us apart (a source whose stamps advance at any pace): ~1e6 samples a window.
+    # Held, they grew with every sample for the window's 1e6; merged within a quantum of
+    # window / MAX_SAMPLES, at most about 2 MAX_SAMPLES stay, and the RMS is within about
+    # 1 / MAX_SAMPLES of the exact one.
+    w = RmsWindow(0.1)
+    n = 150_000
+    times = [k * 1e-6 for k in range(n)]
+    values = [1.0 + (k // 5000) % 2 for k in range(n)]  # 1 and 2 in 5 ms stretches
+    most = 0
+    for t, x in zip(times, values):
+        w.add(t, x)
+        most = max(most, len(w._samples))
+    assert RmsWindow.MAX_SAMPLES < most <= 2 * RmsWindow.MAX_SAMPLES + 2
+    exact = _windowed_rms(times, values, times[-1], 0.1)
+    # A merged entry stays at most one quantum too long: 1 / MAX_SAMPLES of the window's
+    # weight, of a square within 1..4 times the mean one.
+    assert w.value == pytest.approx(exact, rel=2.0 / RmsWindow.MAX_SAMPLES)
