@@ -17,10 +17,12 @@ the set-point to torque-command latency, that of the first STARTUP_S of commands
 discovery, the recorder subscribing, the first pass of every code path) apart from the steady
 state after it. Its memory does not grow with the run: the latencies are streaming statistics
 (streaming_stats.py: p50 and p99 within 0.5 %, max and count exact), the pairing of commands
-and states by stamp holds at most 20000 of each, the worst levels at most MAX_STATUS_NAMES.
+and states by stamp holds at most MAX_UNPAIRED of each awaiting its pair (the oldest given up
+first), the worst levels at most MAX_STATUS_NAMES.
 """
 
 import json
+from collections import OrderedDict
 from typing import Dict, List, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -66,6 +68,7 @@ SPECS = (
 STARTUP_S = 1.0  # [s] of torque commands reported apart as the start-up
 MAX_STATUS_NAMES = 1000  # status names whose worst level the summary keeps; the rest:
 OTHER_STATUSES = '(other statuses)'
+MAX_UNPAIRED = 10000  # commands, and states, held awaiting their pair; the oldest go first
 
 
 def realtime_options(values) -> RealtimeOptions:
@@ -93,8 +96,10 @@ class SummaryNode(Node):
         self.meas_rate_peak = [0.0] * 4
         self.ff_peak = [0.0, 0.0]
         self.delivered_peak = [0.0, 0.0]
-        self._commanded: Dict[int, tuple] = {}
-        self._measured: Dict[int, tuple] = {}
+        # Awaiting their pair, by stamp, oldest first (_hold).
+        self._commanded: 'OrderedDict[int, tuple]' = OrderedDict()
+        self._measured: 'OrderedDict[int, tuple]' = OrderedDict()
+        self.unpaired = 0  # commands and states given up unpaired (MAX_UNPAIRED)
         self.tracking = TrackingError()
         # Latencies [ns] in fixed memory (streaming_stats.py): steady state, after the first
         # STARTUP_S, and the start-up.
@@ -154,7 +159,7 @@ class SummaryNode(Node):
             self.latency_ns.add(latency)
         measured = self._measured.pop(stamp, None)
         if measured is None:
-            self._commanded[stamp] = values[0:2]
+            self._hold(self._commanded, stamp, values[0:2])
         else:
             self.tracking.add(values[0:2], measured)
         for i in range(2):
@@ -178,13 +183,18 @@ class SummaryNode(Node):
         measured = (position[0], position[1])
         cmd = self._commanded.pop(stamp, None)
         if cmd is None:
-            self._measured[stamp] = measured
+            self._hold(self._measured, stamp, measured)
         else:
             self.tracking.add(cmd, measured)
-        if len(self._commanded) + len(self._measured) > 20000:
-            # Unpaired (motor inactive, or states of its own timer): keep memory bounded.
-            self._commanded.clear()
-            self._measured.clear()
+
+    def _hold(self, held: 'OrderedDict[int, tuple]', stamp: int, values: tuple) -> None:
+        # Keep `values` until the pair of `stamp` arrives. Unpaired ones (the motor inactive,
+        # states of its own timer, commands with no motor) would pile up for ever: past
+        # MAX_UNPAIRED the oldest is given up.
+        held[stamp] = values
+        if len(held) > MAX_UNPAIRED:
+            held.popitem(last=False)
+            self.unpaired += 1
 
     def diagnostics_callback(self, msg: DiagnosticArray) -> None:
         """Worst level seen per status name."""
