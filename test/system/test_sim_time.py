@@ -113,7 +113,7 @@ def _play(ros_context, spin, bag: dict, rate: float):
         executor.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
-    return got, sim_end
+    return got, sim_end, ns
 
 
 def _statuses(got, name):
@@ -130,7 +130,7 @@ def _statuses(got, name):
 
 @pytest.mark.parametrize('rate', [2.0, 0.5])
 def test_stamps_and_stale_timeouts_follow_the_bag_clock(ros_context, spin, gap_bag, rate):
-    got, sim_end = _play(ros_context, spin, gap_bag, rate)
+    got, sim_end, ns = _play(ros_context, spin, gap_bag, rate)
     first, last = gap_bag['first_ns'], gap_bag['last_ns']
     end = last + GAP_NS
     # /clock carries bag time, and the nodes' clocks followed it (the player's last /clock
@@ -149,8 +149,11 @@ def test_stamps_and_stale_timeouts_follow_the_bag_clock(ros_context, spin, gap_b
         assert len(out) >= 0.3 * n and out <= set(log_of), topic
         outputs[topic] = out
     # bag time at which each node got its last input: the log time of its last output's stamp
-    last_in = {'ik_node: tool_setpoint input': log_of[max(outputs['joint_commands'])],
-               'dynamics_node: joint_commands input': log_of[max(outputs['torque_commands'])]}
+    # Status names carry the node's full name (diagnostics.diagnostic_prefix): the namespace.
+    prefix = ns.lstrip('/')
+    last_in = {f'{prefix}/ik_node: tool_setpoint input': log_of[max(outputs['joint_commands'])],
+               f'{prefix}/dynamics_node: joint_commands input':
+               log_of[max(outputs['torque_commands'])]}
     for name, last in last_in.items():
         reports = [r for r in _statuses(got, name) if r[0] > 0]  # 0: before the first /clock
         assert reports, name
