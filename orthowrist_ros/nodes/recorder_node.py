@@ -280,13 +280,25 @@ class RecorderNode(Node):
         }
 
     def publish_diagnostics(self) -> None:
-        """Publish one /diagnostics status `recorder: bag` with the counts."""
+        """Publish one /diagnostics status `<node>: bag` with the counts (bag_status)."""
         if self._diag_pub is None:
             return
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        from diagnostic_msgs.msg import DiagnosticArray
+        msg = DiagnosticArray(status=[self.bag_status()])
+        msg.header.stamp = self._clock.now().to_msg()
+        self._diag_pub.publish(msg)
+
+    def bag_status(self):
+        """Return the DiagnosticStatus of the recording: `<node>: bag`, the bag path its id.
+
+        `<node>`: the node's full name without the leading '/' as the other nodes' statuses
+        (diagnostics.diagnostic_prefix): `recorder: bag`, `left/recorder: bag` in a namespace.
+        """
+        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
         s = self.summary()
         status = DiagnosticStatus(
-            name='recorder: bag', hardware_id=str(self.path),
+            name=f"{self.get_fully_qualified_name().lstrip('/')}: bag",
+            hardware_id=str(self.path),
             level=DiagnosticStatus.ERROR if s['error'] or s['lost'] else DiagnosticStatus.OK,
             message=s['error'] or f"{s['written']} messages on {len(s['topics'])} topics")
         status.values = [KeyValue(key=k, value=str(s[k]))
@@ -294,9 +306,7 @@ class RecorderNode(Node):
         status.values += [KeyValue(key=f'{n} written/received',
                                    value=f"{t['written']}/{t['received']}")
                           for n, t in s['topics'].items()]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self._clock.now().to_msg()
-        self._diag_pub.publish(msg)
+        return status
 
     def close(self) -> dict:
         """Stop recording, close the bag (metadata record, summary) and return `summary()`."""

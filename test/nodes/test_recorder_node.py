@@ -54,7 +54,7 @@ def _recording_joint_states(ros_context, tmp_path, spin):
         source.destroy_node()
 
 
-def _recorder(ros_context, tmp_path, **params):
+def _recorder(ros_context, tmp_path, namespace='/', **params):
     from rclpy.parameter import Parameter
 
     from orthowrist_ros.nodes.recorder_node import RecorderNode
@@ -62,7 +62,7 @@ def _recorder(ros_context, tmp_path, **params):
     overrides = [Parameter('output_dir', value=str(tmp_path)), Parameter('output', value='r.mcap'),
                  Parameter('discovery_period', value=0.05)]
     overrides += [Parameter(k, value=v) for k, v in params.items()]
-    return RecorderNode(context=ros_context, parameter_overrides=overrides)
+    return RecorderNode(context=ros_context, namespace=namespace, parameter_overrides=overrides)
 
 
 def test_records_topics_appearing_later_with_their_qos(ros_context, tmp_path, spin):
@@ -256,6 +256,21 @@ def test_receive_time_follows_use_sim_time(ros_context, tmp_path):
         assert recorder._now_ns is not time.time_ns  # the ROS clock (its /clock time)
         recorder.set_parameters([Parameter('use_sim_time', value=False)])
         assert recorder._now_ns is time.time_ns  # what the ROS clock gives without sim time
+        recorder.close()
+    finally:
+        recorder.destroy_node()
+
+
+@pytest.mark.parametrize('namespace, name', [('/', 'recorder: bag'),
+                                             ('/left', 'left/recorder: bag')])
+def test_the_bag_status_is_named_by_the_nodes_full_name(ros_context, tmp_path, namespace,
+                                                        name):
+    # As the other nodes' statuses (diagnostics.diagnostic_prefix): the recorders of two
+    # wrists side by side do not share a status name; the bag path stays the hardware_id.
+    recorder = _recorder(ros_context, tmp_path, namespace=namespace)
+    try:
+        status = recorder.bag_status()
+        assert status.name == name and status.hardware_id == str(tmp_path / 'r.mcap')
         recorder.close()
     finally:
         recorder.destroy_node()
