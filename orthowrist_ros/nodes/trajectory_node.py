@@ -45,7 +45,8 @@ from ..model import trajectories as traj
 from ..model.goal_intake import GoalIntake
 from ..model.path_time import PathTime
 from ..model.ticks import TickGrid
-from .diagnostics import DiagnosticsPublisher, ERROR, OK, status, Status, WARN
+from .diagnostics import (
+    diagnostic_prefix, DiagnosticsPublisher, ERROR, OK, status, Status, WARN)
 from .codec import read_direction_goal, setpoint_bytes
 from ..interface import CANNOT_FOLLOW, CANNOT_FOLLOW_MODES, DRIVE_STATE, JOINT_STATES, NO_CLOCK
 from ..interface import Refusal
@@ -159,7 +160,7 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         self.create_service(SetBool, '~/pause', self.guarded_service(self.pause_callback))
         self._start_timer()
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
-                                                self._statuses)
+                                                self._statuses, (TOOL_DIRECTION_GOAL,))
         self._autostart_due = bool(self.params['autostart'])
         self._autostart()
 
@@ -462,7 +463,7 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
     # Diagnostics
 
     def _statuses(self, now: float) -> Sequence[Status]:
-        name = self.get_name()
+        name = diagnostic_prefix(self)
         pre_values = {'max_tilt_deg': math.degrees(self.params['workspace.max_tilt']),
                       'rejected_goals': sum(self.rejected_goals.values()),
                       'rejected_requests': sum(self.rejected_requests.values())}

@@ -84,6 +84,10 @@ class _Chain:
         spin(self.executor, lambda: False, 0.05)
         return ok
 
+    def status_name(self, name):
+        # The status names carry the node's namespace (diagnostics.diagnostic_prefix).
+        return f'{self.ns[1:]}/{name}'
+
     def stamps(self, after_ns=0):
         return [s.header.stamp.sec * NS + s.header.stamp.nanosec for s in self.states
                 if s.header.stamp.sec * NS + s.header.stamp.nanosec > after_ns]
@@ -142,7 +146,7 @@ def test_a_100_hz_clock_gives_a_gap_free_stream_and_no_controlled_stop(chain, sp
     assert len(stamps) > 2000 and max(_gaps(stamps)) <= STEP_NS
     assert stamps[-1] >= c.sim_ns - 3 * STEP_NS
     assert c.in_the_cone()
-    assert level_of(latest_status(c.diagnostics, 'trajectory_node: clock')) == 0
+    assert level_of(latest_status(c.diagnostics, c.status_name('trajectory_node: clock'))) == 0
 
 
 def test_a_clock_too_coarse_to_catch_up_on_skips_counted_and_reported(chain, spin):
@@ -158,7 +162,7 @@ def test_a_clock_too_coarse_to_catch_up_on_skips_counted_and_reported(chain, spi
     assert c.trajectory.skipped_ticks > 0 and c.trajectory._grid.coarse
     assert spin(c.executor, lambda: (lambda s: s is not None and level_of(s) == WARN
                                      and 'steps by 0.060 s' in s.message)(
-        latest_status(c.diagnostics, 'trajectory_node: clock')), 5.0)
+        latest_status(c.diagnostics, c.status_name('trajectory_node: clock'))), 5.0)
     stamps = c.stamps(started)
     assert len(stamps) > 20 and stamps[-1] >= c.sim_ns - 3 * coarse
     assert c.motor.mode != 'safe_stop' and c.in_the_cone()
@@ -188,11 +192,12 @@ def test_a_clock_that_loops_back_re_anchors_the_stream_and_the_drives(chain, spi
     assert c.motor.mode == 'following' and c.motor.stops == 0 and c.in_the_cone()
     assert c.motor.modes.takeups == 1  # the stream after the jump (the start is at rest)
     # Reported once, WARN, on /diagnostics.
+    name = c.status_name('trajectory_node: clock')
     assert spin(c.executor, lambda: any(
-        s.name == 'trajectory_node: clock' and level_of(s) == WARN and 'back' in s.message
+        s.name == name and level_of(s) == WARN and 'back' in s.message
         for a in c.diagnostics for s in a.status), 5.0)
     c.run_until(spin, c.sim_ns + NS // 2)
-    assert level_of(latest_status(c.diagnostics, 'trajectory_node: clock')) == 0
+    assert level_of(latest_status(c.diagnostics, c.status_name('trajectory_node: clock'))) == 0
 
 
 def test_sim_time_switched_on_and_off_brings_the_joint_states_back(chain, spin):
@@ -233,7 +238,7 @@ def test_before_the_first_clock_a_start_is_refused_with_a_diagnostic(chain, spin
     assert node.go_to((0.0, 0.0, -1.0)) == (False, reason)
     assert node.rejected_requests == {'no_clock': 2} and node.state == 'idle'
     assert c.run_until(spin, START_NS + 50 * STEP_NS)
-    status = latest_status(c.diagnostics, 'trajectory_node: preflight')
+    status = latest_status(c.diagnostics, c.status_name('trajectory_node: preflight'))
     assert level_of(status) == ERROR and status.message == 'go_to refused: ' + reason
     assert node.published == 0
     assert node.start()[0] and node.rejected_requests == {'no_clock': 2}
