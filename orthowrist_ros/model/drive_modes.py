@@ -40,9 +40,13 @@ MODE_TEXT = {
 COMMANDED = (FOLLOWING, RESUMING)
 RESTING = (HOLDING, STOPPED)
 SAFE_STOP_KIND = 'safe_stop'  # refusal class of commands while the safe stop is latched
-# A position step between two commands may span at most this many periods of the stream (its
-# shortest stamp gap) at the envelope's rate bound, however far apart their stamps are.
+# Over a gap in the stamps, a position step may differ from what the two commands' rates give
+# by at most this many periods of the stream (its shortest recent stamp gap, at least the
+# nominal period) at the envelope's rate bound, however far apart their stamps are.
 STEP_PERIODS = 3
+# The learnt period relaxes by this factor per command, so one short gap (a burst, a faster
+# start) does not narrow the window of the stream for good.
+PERIOD_RELAX = 1.05
 
 
 class ModeLimits(NamedTuple):
@@ -54,6 +58,7 @@ class ModeLimits(NamedTuple):
     rejoin_velocity: float  # rate limit of the rejoin's offset [rad/s]
     stop_acceleration: float  # [rad/s^2], of the stop and the rejoin
     stop_jerk: float  # [rad/s^3], of the stop and the rejoin
+    period: float = 0.0  # the nominal command period [s] (1 / rate): the step window's floor
 
 
 class Event(NamedTuple):
@@ -101,7 +106,7 @@ class DriveModes:
         self.stops = 0
         self.resumes = 0  # rejoins after a stop
         self.takeups = 0  # blends onto a first command that is not where the wrist rests
-        self.period: Optional[float] = None  # the stream's shortest stamp gap [s] while followed
+        self.period: Optional[float] = None  # the stream's recent shortest stamp gap [s]
         self.events: List[Event] = []
 
     # ---------------------------------------------------------------------------------------
@@ -168,30 +173,33 @@ class DriveModes:
         if 0.0 < dt <= self.limits.max_step:
             acc = ((values[2] - ref.qd[0]) / dt, (values[3] - ref.qd[1]) / dt)
             if dt <= self.limits.timeout:  # (a longer gap is a stop and a rejoin)
-                window = dt if self.period is None else min(dt, STEP_PERIODS * self.period)
-                step = ((values[0] - ref.q[0]) / window, (values[1] - ref.q[1]) / window)
+                period = max(self.limits.period, self.period or 0.0)
+                window = dt if period <= 0.0 else min(dt, STEP_PERIODS * period)
+                step = ((values[0] - ref.q[0]) / dt, (values[1] - ref.q[1]) / dt)
                 if window < dt:
                     refused = self._step_reason(values, dt, window)
                     if refused is not None:
                         return refused, acc
-                    step = None  # (within the window: the plain bound is weaker)
         return self.envelope.command_reason(values[0:2], values[2:4], values[4:6], acc,
                                             step), acc
 
     def _step_reason(self, values: Sequence[float], dt: float, window: float
                      ) -> Optional[Tuple[str, str]]:
-        # A position step over a gap of several periods: a stream that skipped commands
-        # moved at most the bound over a few periods; one from a second source, stamped ahead
-        # (inside the stamp window), can be anywhere.
-        bound = self.envelope.max_rate * window
+        # A gap of several periods: a stream that skipped commands moved as its rates say
+        # (the trapezoid of the two rates over the gap); one from a second source, stamped
+        # ahead inside the stamp window, can be anywhere. The step may differ from what the
+        # rates give by what the rate bound covers in a few periods, however long the gap.
+        ref, bound = self.reference, self.envelope.max_rate * window
         for i in (0, 1):
-            change = values[i] - self.reference.q[i]
-            if not abs(change) <= bound:
+            change = values[i] - ref.q[i]
+            off = change - 0.5 * (ref.qd[i] + values[2 + i]) * dt
+            if not abs(off) <= bound:
                 return BEYOND_BOUND, (
                     f'actuator_{i + 1} position steps {change:.6g} rad in {dt * 1e3:.3f} ms '
-                    f'from the last command: more than {self.envelope.max_rate:.6g} rad/s '
-                    f'over {STEP_PERIODS} periods of the stream ({window * 1e3:.3f} ms) allow '
-                    '(a second source on torque_commands?)')
+                    f'from the last command, {off:.6g} rad off what the two rates give: more '
+                    f'than {self.envelope.max_rate:.6g} rad/s over {STEP_PERIODS} periods of '
+                    f'the stream ({window * 1e3:.3f} ms) allow (a second source on '
+                    'torque_commands?)')
         return None
 
     def command(self, t: float, values: Sequence[float], acc: Pair, now: float
@@ -206,7 +214,7 @@ class DriveModes:
         first = self.mode == HOLDING
         if self.mode in COMMANDED and 0.0 < t - ref.stamp <= limits.timeout:
             gap = t - ref.stamp
-            self.period = gap if self.period is None else min(self.period, gap)
+            self.period = gap if self.period is None else min(PERIOD_RELAX * self.period, gap)
         elif self.mode not in COMMANDED:
             self.period = None  # a new stream: its period is learnt anew
         if self.mode in RESTING and t < sim.t:

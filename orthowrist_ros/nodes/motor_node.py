@@ -354,7 +354,7 @@ class MotorNode(NodeBase, LifecycleNode):
     def _limits(self) -> ModeLimits:
         p = self.params
         return ModeLimits(p.command_timeout, p.max_step, p.max_command_age, p.rejoin_velocity,
-                          p.stop_acceleration, p.stop_jerk)
+                          p.stop_acceleration, p.stop_jerk, 1.0 / p.rate)
 
     def _build(self) -> None:
         self.wrist = self.params.wrist()

@@ -237,3 +237,33 @@ def test_the_step_bound_learns_the_period_of_each_stream():
         assert run.send(t + 0.1 + 0.01 * k) is None
     assert run.modes.period == pytest.approx(0.01)
     assert run.modes.mode in (RESUMING, FOLLOWING, STOPPING)
+
+
+def test_a_faster_start_or_one_short_gap_does_not_narrow_the_window_for_good():
+    # The runaway test's stream: 0.1 ms apart at first, then 1 ms at full Traj II speed. The
+    # nominal period (1 / rate) is the window's floor.
+    run = _Run()
+    run.modes.set_limits(LIMITS._replace(period=DT))
+    t = run.follow(T0, T0 + 1.0)
+    for k in range(20):
+        assert run.send(t + 1e-4 * k) is None
+    assert run.modes.period == pytest.approx(1e-4)
+    t += 2e-3
+    for k in range(200):
+        assert run.send(t + DT * k) is None, k
+    # A stream at rest at 100 Hz with one gap of 1 ms: the learnt period relaxes back to the
+    # stream's 10 ms within about 50 commands (1.05 per command).
+    modes, q = run.modes, run.modes.sim.position
+    modes.deactivate()
+    t += 1.0
+    modes.activate(t)
+    tau = modes.sim.point.inverse(q[0], q[1], 0.0, 0.0, 0.0, 0.0)
+    for k in range(120):
+        stamp = t + 0.01 * k + (0.009 if k == 40 else 0.0)
+        values = (q[0], q[1], 0.0, 0.0, tau[0], tau[1])
+        refused, acc = modes.command_reason(stamp, values)
+        assert refused is None, (k, refused)
+        modes.command(stamp, values, acc, stamp + 2e-4)
+        if k == 41:
+            assert modes.period == pytest.approx(0.001)
+    assert modes.period == pytest.approx(0.01)

@@ -20,7 +20,9 @@ LIMITS = DriveLimits.from_parameters(default_parameters().actuators)
 def test_runaway_command_saturates_torque_and_speed(ros_context, spin):
     motor = MotorNode(context=ros_context, parameter_overrides=[
         # Long timeout: the commands are paced by this test, not by a clock.
-        Parameter('command_timeout', value=5.0), Parameter('diagnostics_rate', value=0.1)])
+        Parameter('command_timeout', value=5.0), Parameter('diagnostics_rate', value=0.1),
+        # The envelope lets the runaway's rate rise in 0.2 ms: this is the drive's own clamp.
+        Parameter('envelope.max_acceleration', value=1.0e5)])
     peer = Node('commander', context=ros_context)
     pub = peer.create_publisher(JointState, 'torque_commands', COMMAND_QOS)
     states, diags = [], []
@@ -34,22 +36,29 @@ def test_runaway_command_saturates_torque_and_speed(ros_context, spin):
         motor.trigger_activate()
         assert spin(executor, lambda: pub.get_subscription_count() > 0, 10.0)
         t0 = peer.get_clock().now().nanoseconds
-        rate = 20.0  # rad/s: 2.4 times the 8.51 rad/s max joint speed
+        rate, ramp = 20.0, 0.99e5  # rad/s: 2.4 times the 8.51 rad/s max joint speed
+        q0, q2 = motor.sim.position
         sent = 0
-        # A runaway ramp: the first 2 ms every 0.1 ms with a 200 N m feed-forward (the
-        # joint states sample the clamp before the speed limiter takes over at ~7 rad/s),
-        # then 58 ms, one command per ms, at 20 rad/s.
-        offsets = [k * 100_000 for k in range(20)] + [2_000_000 + k * 1_000_000
-                                                      for k in range(58)]
+        # A runaway from where the wrist rests (the first command there, at rest, so there is
+        # nothing to take up): the rate ramps to 20 rad/s in 0.2 ms; the first 2 ms every 0.1 ms with a 200 N m feed-forward (the joint states
+        # sample the clamp before the speed limiter takes over at ~7 rad/s), then one command
+        # per ms for 58 ms.
+        offsets = [k * 100_000 for k in range(21)] + [2_000_000 + k * 1_000_000
+                                                      for k in range(1, 59)]
         for dt in offsets:
+            s = dt * 1e-9
+            t_top = rate / ramp  # [s] at the top rate
+            w = min(rate, ramp * s)
+            q = q0 + (0.5 * ramp * s * s if s <= t_top
+                      else 0.5 * rate * t_top + rate * (s - t_top))
             msg = JointState()
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t0 + dt, 1_000_000_000)
             msg.name = ['actuator_1', 'actuator_2']
-            msg.position, msg.velocity = [rate * dt * 1e-9, 0.0], [rate, 0.0]
-            msg.effort = [200.0 if dt < 2_000_000 else 0.0, 0.0]
+            msg.position, msg.velocity = [q, q2], [w, 0.0]
+            msg.effort = [200.0 if 0 < dt <= 2_000_000 else 0.0, 0.0]
             pub.publish(msg)
             sent += 1
-            assert spin(executor, lambda: motor.received == sent, 5.0)
+            assert spin(executor, lambda: motor.received == sent, 5.0), (dt, motor.received)
         assert spin(executor, lambda: len(states) >= sent, 5.0)
         motor.diagnostics.publish()
         assert spin(executor, lambda: any(
