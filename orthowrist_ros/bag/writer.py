@@ -41,6 +41,7 @@ from typing import Any, Callable, Deque, Dict, Optional, Tuple, Union
 
 import yaml
 from mcap._chunk_builder import ChunkBuilder
+from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import Message, MessageIndex
 from mcap.writer import CompressionType, Writer
@@ -119,11 +120,53 @@ class _ChunkBuilder(ChunkBuilder):
         buffer.write(data)
 
 
+class _ChunkIndexRecords:
+    """mcap's list of chunk indexes, kept as their serialized records until the summary.
+
+    The Writer holds one ChunkIndex per chunk until close (the summary section lists them): as
+    Python objects about a kilobyte each, a chunk every `flush_interval`, so a long recording
+    grew by megabytes an hour; as the record's bytes a tenth of that. The Writer only appends
+    and, for the summary, iterates writing each one.
+    """
+
+    def __init__(self) -> None:
+        self._records = bytearray()
+        self._count = 0
+
+    def append(self, index: Any) -> None:
+        builder = RecordBuilder()
+        index.write(builder)
+        self._records += builder.end()
+        self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __iter__(self):
+        if self._count:
+            yield _RawRecords(bytes(self._records))
+
+
+class _RawRecords:
+    """Serialized records written as they are (what the Writer calls .write on)."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    def write(self, builder: RecordBuilder) -> None:
+        builder.write(self.data)
+
+
 def _speed_up(writer: Writer) -> None:
-    """Give `writer` the faster chunk builder (when this mcap version has the one replaced)."""
+    """Give `writer` the faster chunk builder and the compact chunk index list.
+
+    Each only when this mcap version has the attribute replaced, as the type it replaces.
+    """
     if type(getattr(writer, '_Writer__chunk_builder', None)) is ChunkBuilder \
             and hasattr(ChunkBuilder(), 'record_writer'):
         writer._Writer__chunk_builder = _ChunkBuilder()
+    if getattr(writer, '_Writer__chunk_indices', None) == []:
+        writer._Writer__chunk_indices = _ChunkIndexRecords()
 
 
 class BagWriteError(OSError):

@@ -156,3 +156,41 @@ def test_exclusive_refuses_an_existing_path_and_leaves_it(tmp_path):
         writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
     reader = BagReader(tmp_path / 'new.mcap', strict=True)
     assert list(reader.messages()) == [] and reader.complete
+
+
+def test_a_long_recording_holds_little_per_chunk_and_its_summary_indexes_every_chunk(
+        tmp_path):
+    # The writer holds each chunk's index until the summary: as the record's bytes, not as
+    # mcap's objects (a kilobyte each: a chunk every flush_interval grew a day's run by
+    # hundreds of megabytes).
+    import tracemalloc
+
+    from mcap.reader import make_reader
+
+    path = tmp_path / 'long.mcap'
+    writer = Rosbag2McapWriter(path, background=False)
+    channels = [writer.add_topic(f'/t{i}', 'std_msgs/msg/String')
+                for i in range(5)]
+    data = bytes(range(100))
+
+    def chunks(n, start):
+        for k in range(n * 50):
+            t = start + k * 1000
+            writer.write(channels[k % 5], data, t, t)
+            if k % 50 == 49:
+                writer.flush()  # one chunk, a message of each topic in it ten times
+        return start + n * 50 * 1000
+
+    t = chunks(20, 0)
+    tracemalloc.start()
+    before = tracemalloc.get_traced_memory()[0]
+    t = chunks(2000, t)
+    held = tracemalloc.get_traced_memory()[0] - before
+    tracemalloc.stop()
+    writer.close()
+    assert held < 2000 * 250, held  # the index record of 5 channels is ~130 bytes
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    assert len(summary.chunk_indexes) == 2020
+    assert summary.statistics.message_count == 2020 * 50
+    assert sum(1 for _ in BagReader(path).messages()) == 2020 * 50
