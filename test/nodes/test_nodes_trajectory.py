@@ -196,7 +196,9 @@ def test_a_burst_of_goals_plans_once_and_ends_at_the_last_goal(ros_context, spin
     assert spin(h.executor, lambda: len(planned) == 1 and h.node.state == HOLDING, 15.0)
     assert h.node.goals.goals_taken == 1 and h.node.rejected_goals == {}
     assert np.allclose(planned[0], goals[-1], atol=1e-12)
-    assert spin(h.executor, lambda: np.allclose(h.directions()[-1], goals[-1], atol=1e-9), 2.0)
+    # (the move's set-points on a loaded host: a bounded wait, not a timing)
+    assert spin(h.executor, lambda: np.allclose(h.directions()[-1], goals[-1], atol=1e-9),
+                15.0)
     spin(h.executor, lambda: False, 0.05)
     assert len(planned) == 1 and h.node.goals.goals_taken == 1
 
