@@ -32,6 +32,7 @@ import errno
 import operator
 import os
 import struct
+import tempfile
 import threading
 import time
 from collections import deque
@@ -121,30 +122,41 @@ class _ChunkBuilder(ChunkBuilder):
 
 
 class _ChunkIndexRecords:
-    """mcap's list of chunk indexes, kept as their serialized records until the summary.
+    """mcap's list of chunk indexes, spilled as their records' bytes to an unnamed file.
 
-    The Writer holds one ChunkIndex per chunk until close (the summary section lists them): as
-    Python objects about a kilobyte each, a chunk every `flush_interval`, so a long recording
-    grew by megabytes an hour; as the record's bytes a tenth of that. The Writer only appends
-    and, for the summary, iterates writing each one.
+    The Writer holds one ChunkIndex per chunk until close, for the summary section: about a
+    kilobyte each as Python objects, a chunk every `flush_interval`, so a recording's memory
+    grew with its length. Here each record (~130 bytes) goes to an unnamed temporary file
+    beside the bag as it comes and is read back in blocks for the summary: bounded memory
+    whatever the length. The Writer only appends and, for the summary, iterates writing each.
     """
 
-    def __init__(self) -> None:
-        self._records = bytearray()
+    BLOCK = 1 << 16  # bytes read back at a time
+
+    def __init__(self, spill) -> None:
+        self._file = spill
         self._count = 0
 
     def append(self, index: Any) -> None:
         builder = RecordBuilder()
         index.write(builder)
-        self._records += builder.end()
+        self._file.write(builder.end())
         self._count += 1
 
     def __len__(self) -> int:
         return self._count
 
     def __iter__(self):
-        if self._count:
-            yield _RawRecords(bytes(self._records))
+        self._file.flush()
+        self._file.seek(0)
+        while True:
+            block = self._file.read(self.BLOCK)
+            if not block:
+                return
+            yield _RawRecords(block)
+
+    def close(self) -> None:
+        self._file.close()
 
 
 class _RawRecords:
@@ -157,16 +169,21 @@ class _RawRecords:
         builder.write(self.data)
 
 
-def _speed_up(writer: Writer) -> None:
-    """Give `writer` the faster chunk builder and the compact chunk index list.
+def _speed_up(writer: Writer, directory: str) -> None:
+    """Give `writer` the faster chunk builder and the chunk index list spilled to a file.
 
-    Each only when this mcap version has the attribute replaced, as the type it replaces.
+    Each only when this mcap version has the attribute replaced, as the type it replaces; the
+    spill file in `directory` (the bag's), else none when it cannot be made there.
     """
     if type(getattr(writer, '_Writer__chunk_builder', None)) is ChunkBuilder \
             and hasattr(ChunkBuilder(), 'record_writer'):
         writer._Writer__chunk_builder = _ChunkBuilder()
     if getattr(writer, '_Writer__chunk_indices', None) == []:
-        writer._Writer__chunk_indices = _ChunkIndexRecords()
+        try:
+            spill = tempfile.TemporaryFile(dir=directory)
+        except OSError:
+            return
+        writer._Writer__chunk_indices = _ChunkIndexRecords(spill)
 
 
 class BagWriteError(OSError):
@@ -267,7 +284,7 @@ class Rosbag2McapWriter:
             self._identity = None
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=_COMPRESSION[compression])
-        _speed_up(self._writer)
+        _speed_up(self._writer, os.path.dirname(self._absolute))
         # the mcap Writer's statistics: its chunk count tells when add_message closed a chunk
         self._stats = getattr(self._writer, '_Writer__statistics', None)
         self._chunks = 0
@@ -348,6 +365,9 @@ class Rosbag2McapWriter:
             self._stream.close()
         except OSError:
             pass
+        indices = getattr(self._writer, '_Writer__chunk_indices', None)
+        if isinstance(indices, _ChunkIndexRecords):
+            indices.close()
         if self._error is None or self._gone:
             return
         # by path, once closed (closing may still write what the file object buffered), and

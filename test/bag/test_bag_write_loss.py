@@ -160,9 +160,9 @@ def test_exclusive_refuses_an_existing_path_and_leaves_it(tmp_path):
 
 def test_a_long_recording_holds_little_per_chunk_and_its_summary_indexes_every_chunk(
         tmp_path):
-    # The writer holds each chunk's index until the summary: as the record's bytes, not as
-    # mcap's objects (a kilobyte each: a chunk every flush_interval grew a day's run by
-    # hundreds of megabytes).
+    # The writer needs each chunk's index for the summary: spilled as the record's bytes to
+    # an unnamed file, not held as mcap's objects (750 bytes each: a chunk every
+    # flush_interval grew a day's run by a hundred megabytes).
     import tracemalloc
 
     from mcap.reader import make_reader
@@ -188,7 +188,7 @@ def test_a_long_recording_holds_little_per_chunk_and_its_summary_indexes_every_c
     held = tracemalloc.get_traced_memory()[0] - before
     tracemalloc.stop()
     writer.close()
-    assert held < 2000 * 250, held  # the index record of 5 channels is ~130 bytes
+    assert held < 2000 * 20, held  # (mcap's objects: ~1.5 MB)
     with open(path, 'rb') as f:
         summary = make_reader(f).get_summary()
     assert len(summary.chunk_indexes) == 2020

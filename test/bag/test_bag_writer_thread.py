@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 import threading
 import time
@@ -43,7 +44,7 @@ def _mcap_bytes(fast: bool) -> bytes:
     stream = io.BytesIO()
     writer = Writer(stream, chunk_size=3000, compression=CompressionType.NONE)
     if fast:
-        writer_module._speed_up(writer)
+        writer_module._speed_up(writer, tempfile.gettempdir())
     writer.start('ros2', 'x')
     schema = writer.register_schema('sensor_msgs/msg/JointState', 'ros2msg', b'x')
     channels = [writer.register_channel(f'/t{i}', 'cdr', schema, {'k': 'v'}) for i in range(3)]
@@ -63,8 +64,10 @@ def test_fast_chunk_builder_writes_the_same_bytes_as_mcap(tmp_path):
     # The fast builder is the one in use (an mcap without the private hook would compare
     # mcap's builder with itself above): the pinned mcap has it, and the bag writer takes it.
     sped = Writer(io.BytesIO())
-    writer_module._speed_up(sped)
+    writer_module._speed_up(sped, str(tmp_path))
     assert type(sped._Writer__chunk_builder) is writer_module._ChunkBuilder
+    # and the chunk indexes spilled (the summary's bytes the same as mcap's, above)
+    assert type(sped._Writer__chunk_indices) is writer_module._ChunkIndexRecords
     bag = Rosbag2McapWriter(tmp_path / 'b.mcap')
     assert type(bag._writer._Writer__chunk_builder) is writer_module._ChunkBuilder
     bag.close()
