@@ -26,6 +26,7 @@ from ..model.actuators import RmsWindow
 from ..model.parameters import WristParameters
 from ..model.urdf import LINK_COLOURS
 from .bagdata import BagDataError, load_bag
+from ..errors import InputError
 
 TRAIL_SECONDS = 0.6  # tool-tip history drawn behind the tool [s of bag time]
 RMS_WINDOW = 1.0  # as dynamics_node's rms_window default [s]
@@ -59,16 +60,16 @@ def stderr_progress(done: int, total: int) -> None:
 def frame_times(t: np.ndarray, start: float, end: Optional[float], fps: float) -> np.ndarray:
     """Frame times [s] from start to end (default: the last sample) every 1 / fps.
 
-    Raises ValueError naming the bad argument when the span is empty or outside the data.
+    Raises InputError naming the bad argument when the span is empty or outside the data.
     """
     if not (math.isfinite(fps) and fps > 0.0):
-        raise ValueError(f'--fps must be positive, got {fps}')
+        raise InputError(f'--fps must be positive, got {fps}')
     first, last = float(t[0]), float(t[-1])
     end = last if end is None else float(end)
     if not math.isfinite(start) or not math.isfinite(end) or end <= start:
-        raise ValueError(f'--start {start} must be before --end {end}')
+        raise InputError(f'--start {start} must be before --end {end}')
     if start > last or end < first:
-        raise ValueError(f'--start {start} .. --end {end} s is outside the joint states, '
+        raise InputError(f'--start {start} .. --end {end} s is outside the joint states, '
                          f'{first:.3f} .. {last:.3f} s from the first stamp')
     start, end = max(start, first), min(end, last)
     return start + np.arange(int(math.floor((end - start) * fps + 1e-9)) + 1) / fps
@@ -82,11 +83,11 @@ def _writer(out: Path, fps: float):
         return animation.PillowWriter(fps=fps)
     if suffix == '.mp4':
         if shutil.which('ffmpeg') is None:
-            raise ValueError(f'{out}: an mp4 needs ffmpeg, which is not on PATH here; '
+            raise InputError(f'{out}: an mp4 needs ffmpeg, which is not on PATH here; '
                              'write a GIF instead (--out FILE.gif)')
         return animation.FFMpegWriter(fps=fps, codec='libx264',
                                       extra_args=['-pix_fmt', 'yuv420p'])
-    raise ValueError(f'{out}: the output must end in .gif or .mp4')
+    raise InputError(f'{out}: the output must end in .gif or .mp4')
 
 
 def _torque_levels(t: np.ndarray, tau: np.ndarray, cont: float, peak: float) -> np.ndarray:
@@ -233,12 +234,12 @@ def animate_bag(bag: Union[str, Path], out: Union[str, Path], params: WristParam
     from the first joint state stamp. torque: the torques drawn and coloured, the delivered
     ones ('joint_states' effort) or the feed-forward commands ('torque_commands' effort,
     which carry a tool_wrench load that the simulated plant does not see). Raises
-    BagDataError for a bag without those topics and ValueError for a bad span, frame rate,
+    BagDataError for a bag without those topics and InputError for a bad span, frame rate,
     torque source or output name.
     """
     out = Path(out)
     if torque not in TORQUE_SOURCES:
-        raise ValueError(f'torque source must be one of {list(TORQUE_SOURCES)}, got {torque!r}')
+        raise InputError(f'torque source must be one of {list(TORQUE_SOURCES)}, got {torque!r}')
     writer = _writer(out, fps)
     data = load_bag(bag, topics=sorted({'joint_states', torque}))
     data.require('joint_states', torque)

@@ -24,6 +24,7 @@ from ..interface import (
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
 from ..model.parameters import WristParameters
+from ..errors import InputError, OrthowristError
 
 JOINT_NAMES = kin.JOINT_NAMES
 ACTUATOR_NAMES = kin.ACTUATOR_NAMES
@@ -39,7 +40,7 @@ LEVELS = LEVEL_NAMES
 PathLike = Union[str, Path]
 
 
-class BagDataError(ValueError):
+class BagDataError(OrthowristError, ValueError):
     """A bag that cannot be analysed: names the file and what is missing or wrong."""
 
 
@@ -285,7 +286,7 @@ def savgol_derivative(x: np.ndarray, t: np.ndarray, window: int = 31,
     x = np.asarray(x, dtype=float)
     t = np.asarray(t, dtype=float)
     if window % 2 == 0 or window < order + 2:
-        raise ValueError(f'Savitzky-Golay window must be odd and > order + 1, got {window}')
+        raise InputError(f'Savitzky-Golay window must be odd and > order + 1, got {window}')
     out = np.full_like(x, np.nan)
     for seg in segments(t):
         xs, ts = x[seg], t[seg]

@@ -31,6 +31,7 @@ from . import bagdata
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
 from ..model.parameters import ConfigError, WristParameters, dump_parameters
+from ..errors import InputError
 
 BODY_PARAMS = ('mass', 'mc_x', 'mc_y', 'mc_z', 'I_O_xx', 'I_O_yy', 'I_O_zz', 'I_O_xy',
                'I_O_xz', 'I_O_yz')
@@ -210,7 +211,7 @@ def holdout_mask(t: np.ndarray, fraction: float, block: float = 0.1) -> np.ndarr
     if fraction <= 0.0:
         return np.zeros(t.size, dtype=bool)
     if fraction >= 1.0:
-        raise ValueError(f'the held-out fraction must lie in [0, 1), got {fraction}')
+        raise InputError(f'the held-out fraction must lie in [0, 1), got {fraction}')
     every = max(2, int(round(1.0 / fraction)))
     blocks = np.floor((t - t.min()) / block).astype(int)
     return blocks % every == every - 1
@@ -429,7 +430,7 @@ def identify_samples(samples: Sequence[Dict[str, np.ndarray]], prior: WristParam
     held = np.concatenate(masks)
     train = ~held
     if train.sum() < 10:
-        raise ValueError(f'only {int(train.sum())} training samples; lower --holdout')
+        raise InputError(f'only {int(train.sum())} training samples; lower --holdout')
     prior_theta = np.concatenate([theta_from_params(prior), np.zeros(n_par - N_PARAMS)])
     scale = np.maximum(np.abs(prior_theta),
                        np.concatenate([_SCALE_FLOOR, _FRICTION_FLOOR])[:n_par])
@@ -451,7 +452,7 @@ def identify_samples(samples: Sequence[Dict[str, np.ndarray]], prior: WristParam
     try:
         params = params_from_theta(theta_phys[:N_PARAMS], prior, source='identified')
     except ConfigError as exc:
-        raise ValueError(f'the identified parameters are not physical and no physical set '
+        raise InputError(f'the identified parameters are not physical and no physical set '
                          f'with the same torques was found ({exc}); the model does not '
                          'explain the efforts (unmodelled friction or load?)') from None
 

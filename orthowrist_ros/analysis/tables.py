@@ -15,6 +15,7 @@ from ..model import dynamics as dyn
 from ..model import kinematics as kin
 from ..model.parameters import default_parameters, WristParameters
 from ..model.trajectories import traj_two
+from ..errors import InputError
 
 TABLE2_GAMMAS_DEG = (30.0, 45.0, 60.0)
 TABLE2_RADII_M = (0.25, 0.15, 0.10, 0.05)
@@ -48,11 +49,11 @@ def traj_two_joint_motion(radius: float, gamma: float, method: str = 'exact',
     procedure); 'exact': analytic rates and accelerations on `samples` (default 20001) points.
     """
     if method not in METHODS:
-        raise ValueError(f'method must be one of {METHODS}, got {method!r}')
+        raise InputError(f'method must be one of {METHODS}, got {method!r}')
     traj = traj_two(radius, gamma, speed=speed)
     n = samples or (PAPER_SAMPLES if method == 'paper' else EXACT_SAMPLES)
     if n < 3:
-        raise ValueError(f'need at least 3 samples per revolution, got {n}')
+        raise InputError(f'need at least 3 samples per revolution, got {n}')
     d = np.linspace(0.0, 2.0 * math.pi, n)
     t = d / traj.rate
     v, v1, v2 = traj.path(d)

@@ -10,17 +10,18 @@ from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Optional, Union
 
 from .reader import BagDamage, BagReader, RawMessage
+from ..errors import InputError
 
 
 def parse_remaps(remaps: Iterable[str]) -> Dict[str, str]:
-    """Parse 'from:=to' strings into {from: to}; raises ValueError on a malformed entry."""
+    """Parse 'from:=to' strings into {from: to}; raises InputError on a malformed entry."""
     out: Dict[str, str] = {}
     for item in remaps:
         if not item:
             continue
         src, sep, dst = item.partition(':=')
         if not sep or not src or not dst:
-            raise ValueError(f"remap {item!r} is not of the form 'from:=to'")
+            raise InputError(f"remap {item!r} is not of the form 'from:=to'")
         out[src] = dst
     return out
 
@@ -43,9 +44,9 @@ class Playback:
         :raises BagFormatError: not an MCAP bag. OSError: unreadable file.
         """
         if not rate > 0.0:
-            raise ValueError(f'rate must be > 0, got {rate}')
+            raise InputError(f'rate must be > 0, got {rate}')
         if start_offset < 0.0:
-            raise ValueError(f'start_offset must be >= 0 s, got {start_offset}')
+            raise InputError(f'start_offset must be >= 0 s, got {start_offset}')
         self.path = Path(path)
         self.reader = BagReader(self.path)
         self.topics = set(topics) if topics else None

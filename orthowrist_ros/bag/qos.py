@@ -11,6 +11,8 @@ from typing import Any, Dict, List
 
 import yaml
 
+from ..errors import OrthowristError
+
 INFINITE_NS = 2 ** 63 - 1
 _FIELDS = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan', 'liveliness',
            'liveliness_lease_duration', 'avoid_ros_namespace_conventions')
@@ -24,7 +26,7 @@ _ENUMS = {
 }
 
 
-class QosFormatError(ValueError):
+class QosFormatError(OrthowristError, ValueError):
     """An offered_qos_profiles text is not a list of rosbag2 QoS profiles."""
 
 

@@ -16,6 +16,8 @@ from typing import Dict, Iterable, Iterator, List, Optional, Tuple, Union
 
 import yaml
 
+from ..errors import BagReadError, OrthowristError
+
 MAGIC = b'\x89MCAP0\r\n'
 OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x03, 0x04, 0x05, 0x06
 OP_METADATA, OP_DATA_END = 0x0C, 0x0F
@@ -25,7 +27,7 @@ _MSG_HEAD = struct.Struct('<HIQQ')
 _CHUNK_HEAD = struct.Struct('<QQQI')
 
 
-class BagFormatError(ValueError):
+class BagFormatError(OrthowristError, ValueError):
     """A bag is not readable as MCAP (or, strict, is damaged); names the file and offset."""
 
     def __init__(self, path: Union[str, Path], offset: int, reason: str) -> None:
@@ -132,17 +134,23 @@ class BagReader:
         :param path: the .mcap file.
         :param strict: raise BagFormatError on damage (after yielding what precedes it).
         :raises BagFormatError: not an MCAP file, or no ros2 profile header.
-        :raises OSError: the file cannot be opened.
+        :raises BagReadError: the file does not exist or cannot be read (an OSError).
         """
         self.path = Path(path)
         self.strict = strict
         self._state = _State()
-        with open(self.path, 'rb') as stream:
+        with self._open() as stream:
             head = stream.read(8)
             if head != MAGIC:
                 reason = 'empty file' if not head else 'no MCAP magic'
                 raise BagFormatError(self.path, 0, reason)
         self.size = self.path.stat().st_size
+
+    def _open(self):
+        try:
+            return open(self.path, 'rb')
+        except OSError as exc:
+            raise BagReadError(self.path, exc) from None
 
     @property
     def channels(self) -> Dict[int, Channel]:
@@ -180,7 +188,7 @@ class BagReader:
 
     def _scan(self) -> Iterator[RawMessage]:
         self._state = _State()
-        with open(self.path, 'rb') as stream:
+        with self._open() as stream:
             pos = 8
             stream.seek(pos)
             while True:

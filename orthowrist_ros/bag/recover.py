@@ -5,7 +5,7 @@ from pathlib import Path
 from typing import Optional, Union
 
 from .reader import BagReader, rosbag2_metadata
-from .writer import Rosbag2McapWriter
+from .writer import BagWriteError, Rosbag2McapWriter
 
 
 def recover(path: Union[str, Path], output: Optional[Union[str, Path]] = None) -> dict:
@@ -54,8 +54,12 @@ def recover(path: Union[str, Path], output: Optional[Union[str, Path]] = None) -
     kept = None
     if output is None:
         kept = source.with_name(source.name + '.damaged')
-        os.replace(source, kept)
-        os.replace(target, source)
+        try:
+            os.replace(source, kept)
+            os.replace(target, source)
+        except OSError as exc:
+            raise BagWriteError(exc.errno, f'cannot put the recovered bag in place of {source}: '
+                                f'{exc.strerror}', str(source)) from None
         target = source
     return {
         'path': str(source), 'output': str(target), 'messages': total, 'topics': counts,

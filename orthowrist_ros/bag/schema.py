@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 from typing import Any, List, Optional, Tuple
 
+from ..errors import InputError, OrthowristError
+
 DELIMITER = '=' * 80
 
 PRIMITIVE_TYPES = frozenset({
@@ -30,7 +32,7 @@ _TYPE_NAME = re.compile(rf'^({_ROS_NAME})/(?:({_ROS_NAME})/)?({_ROS_NAME})$')
 _MAX_DEPTH = 50
 
 
-class DefinitionNotFoundError(LookupError):
+class DefinitionNotFoundError(OrthowristError, LookupError):
     """No interface file for a type was found under any prefix."""
 
 
@@ -38,7 +40,7 @@ def split_type_name(type_name: str) -> Tuple[str, str, str]:
     """Split 'pkg/msg/Type' or 'pkg/Type' into (pkg, 'msg', Type)."""
     match = _TYPE_NAME.match(type_name)
     if match is None:
-        raise ValueError(f'not a ROS interface type name: {type_name!r}')
+        raise InputError(f'not a ROS interface type name: {type_name!r}')
     return match.group(1), match.group(2) or 'msg', match.group(3)
 
 

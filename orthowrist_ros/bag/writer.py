@@ -48,6 +48,7 @@ from mcap.writer import CompressionType, Writer
 
 from . import qos as qos_yaml
 from .schema import full_definition, type_hash as installed_type_hash
+from ..errors import InputError, OrthowristError
 
 LIBRARY = 'orthowrist_ros rosbag2-mcap writer'
 METADATA_VERSION = 9
@@ -70,10 +71,10 @@ _U64 = (1 << 64) - 1
 
 
 def _checked_time(value: Any, name: str) -> int:
-    """Return `value` as an int in MCAP's uint64 ns range; ValueError/TypeError otherwise."""
+    """Return `value` as an int in MCAP's uint64 ns range; InputError/TypeError otherwise."""
     value = operator.index(value)
     if not 0 <= value <= _U64:
-        raise ValueError(f'{name} must be in [0, 2**64) ns, got {value}')
+        raise InputError(f'{name} must be in [0, 2**64) ns, got {value}')
     return value
 
 
@@ -169,7 +170,7 @@ def _speed_up(writer: Writer) -> None:
         writer._Writer__chunk_indices = _ChunkIndexRecords()
 
 
-class BagWriteError(OSError):
+class BagWriteError(OrthowristError, OSError):
     """Writing the bag failed (unwritable path, full disk, ...); the message names the file."""
 
 
@@ -222,13 +223,13 @@ class Rosbag2McapWriter:
             `exclusive` is set.
         """
         if chunk_size <= 0:
-            raise ValueError(f'chunk_size must be positive, got {chunk_size}')
+            raise InputError(f'chunk_size must be positive, got {chunk_size}')
         if flush_interval < 0:
-            raise ValueError(f'flush_interval must be >= 0 s, got {flush_interval}')
+            raise InputError(f'flush_interval must be >= 0 s, got {flush_interval}')
         if compression not in _COMPRESSION:
-            raise ValueError(f'compression must be one of {sorted(_COMPRESSION)}')
+            raise InputError(f'compression must be one of {sorted(_COMPRESSION)}')
         if queue_size <= 0:
-            raise ValueError(f'queue_size must be positive, got {queue_size}')
+            raise InputError(f'queue_size must be positive, got {queue_size}')
         self.path = Path(path)
         self.flush_interval = float(flush_interval)
         self.queue_size = int(queue_size)
@@ -435,7 +436,7 @@ class Rosbag2McapWriter:
         :param publish_time_ns: header stamp in ns; the receive time when None.
         :returns: False when the queue was full and the message dropped (counted in `dropped`).
         :raises BagWriteError: the file cannot be written (the message is not counted).
-        :raises ValueError: a time is outside MCAP's uint64 ns (the message is not counted).
+        :raises InputError: a time is outside MCAP's uint64 ns (the message is not counted).
         :raises TypeError: `data` is not bytes-like, or a time is not an integer.
         """
         if channel_id not in self._by_channel:

@@ -16,6 +16,8 @@ import threading
 import time
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
+from ..errors import InputError
+
 SLACK = 'chain_slack'  # CallbackCpu's name for the direct chain's slack slots
 SAMPLE = 0.125  # share of the outermost callbacks timed by default
 _CLOCK_TICK = os.sysconf('SC_CLK_TCK')
@@ -47,7 +49,7 @@ class CallbackCpu:
         clock: the CPU clock [ns] (the thread's; a test passes its own).
         """
         if not (isinstance(sample, (int, float)) and 0.0 < sample <= 1.0):
-            raise ValueError(f'CallbackCpu sample must be in (0, 1], got {sample!r}')
+            raise InputError(f'CallbackCpu sample must be in (0, 1], got {sample!r}')
         self.sample = float(sample)
         self._draw = draw if draw is not None else random.random
         self._clock = clock

@@ -39,6 +39,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 from .cpu import CallbackCpu, process_cpu_s, RssSampler
 from .processes import last_json, NODE_EXECUTABLES, start_processes, stop_processes, tails
 from .probe import TOPICS
+from ..errors import InputError
 
 
 # --------------------------------------------------------------------------------------------
@@ -182,9 +183,9 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
 
     realtime = realtime or RealtimeOptions()
     if recorder_process and (multiprocess or recorder_thread):
-        raise ValueError('recorder_process is for the single process, without recorder_thread')
+        raise InputError('recorder_process is for the single process, without recorder_thread')
     if multiprocess and realtime.active:
-        raise ValueError('the real-time options (--cpus, --busy-poll, --helper-priority) are '
+        raise InputError('the real-time options (--cpus, --busy-poll, --helper-priority) are '
                          'for the single process; node processes read $ORTHOWRIST_CPUS, ...')
     setup = RealtimeSetup(realtime)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -1,9 +1,18 @@
-"""The `orthowrist` command: model tables, reports, sizing, bags and benchmarks."""
+"""The `orthowrist` command: model tables, reports, sizing, bags and benchmarks.
+
+A refusal of the package (an OrthowristError: bad input, a missing or unreadable file, a bag
+that cannot be read or written) is one line on stderr and exit 2; any other exception is a bug
+and propagates with its traceback.
+"""
 
 import argparse
+import contextlib
 import importlib
 import sys
-from typing import List, Optional
+from pathlib import Path
+from typing import Iterator, List, Optional, Union
+
+from ..errors import OrthowristError, OutputError
 
 # Each module registers its own subcommands; a missing optional one is skipped, not fatal.
 _COMMAND_MODULES = (
@@ -33,13 +42,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def writing(path: Union[str, Path]) -> Iterator[None]:
+    """Turn an OSError of writing `path` (a file or a directory of plots) into an OutputError."""
+    try:
+        yield
+    except OrthowristError:
+        raise
+    except OSError as exc:
+        raise OutputError(path, exc) from None
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     """Run `orthowrist`; returns the process exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, OSError) as exc:
+    except OrthowristError as exc:
         print(f'orthowrist: error: {exc}', file=sys.stderr)
         return 2
 

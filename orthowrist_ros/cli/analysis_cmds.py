@@ -13,6 +13,8 @@ import sys
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
+from . import writing
+
 DEFAULT_CONFIG = 'config/wrist.yaml'
 
 
@@ -70,14 +72,14 @@ def add_accept_damaged(parser: argparse.ArgumentParser) -> None:
 
 
 def _load_config(path: Optional[str]):
-    from ..model.parameters import default_parameters, load_parameters
+    from ..model.parameters import ConfigError, default_parameters, load_parameters
 
     if path is None:
         if Path(DEFAULT_CONFIG).is_file():
             return load_parameters(DEFAULT_CONFIG)
         return default_parameters()
     if not Path(path).is_file():
-        raise ValueError(f'{path}: config file not found')
+        raise ConfigError(f'{path}: config file not found')
     return load_parameters(path)
 
 
@@ -102,7 +104,8 @@ def _figures(args: argparse.Namespace) -> int:
     params = _load_config(args.config)
     data = figures.figure_data(params, progress=None if args.quiet else _progress)
     if args.plots:
-        data['plots'] = figures.save_figures(data, params, args.plots)
+        with writing(args.plots):
+            data['plots'] = figures.save_figures(data, params, args.plots)
     if args.json:
         _dump_json(data)
     else:
@@ -117,7 +120,8 @@ def _identify(args: argparse.Namespace) -> int:
     result = identify.identify_bags(args.bags, prior, holdout=args.holdout,
                                     window=args.window, friction=not args.no_friction,
                                     progress=None if args.quiet else _progress)
-    Path(args.out).write_text(identify.config_text(result))
+    with writing(args.out):
+        Path(args.out).write_text(identify.config_text(result))
     result['out'] = args.out
     if args.json:
         _dump_json(identify.summary(result))
@@ -132,7 +136,8 @@ def _paper_fit(args: argparse.Namespace) -> int:
     prior = _load_config(args.config)
     result = fit.fit_paper(prior, progress=None if args.quiet else _progress)
     if args.out:
-        Path(args.out).write_text(fit.config_text(result))
+        with writing(args.out):
+            Path(args.out).write_text(fit.config_text(result))
         result['out'] = args.out
     if args.json:
         _dump_json(fit.summary(result))
@@ -147,8 +152,9 @@ def _report(args: argparse.Namespace) -> int:
     params = _load_config(args.config)
     data = report.bag_report(args.bag, params, start=args.start, end=args.end)
     if args.plots:
-        data['plots'] = report.save_report_plots(args.bag, data, args.plots, start=args.start,
-                                                 end=args.end)
+        with writing(args.plots):
+            data['plots'] = report.save_report_plots(args.bag, data, args.plots,
+                                                     start=args.start, end=args.end)
     if args.json:
         _dump_json(data)
     else:

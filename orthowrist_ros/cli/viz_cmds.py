@@ -9,16 +9,18 @@ import sys
 from pathlib import Path
 from typing import Optional
 
+from . import writing
+
 DEFAULT_CONFIG = 'config/wrist.yaml'
 
 
 def _parameters(path: Optional[str]):
-    from ..model.parameters import default_parameters, load_parameters
+    from ..model.parameters import ConfigError, default_parameters, load_parameters
 
     if path is None:
         return default_parameters()
     if not Path(path).is_file():
-        raise ValueError(f'{path}: config file not found')
+        raise ConfigError(f'{path}: config file not found')
     return load_parameters(path)
 
 
@@ -40,10 +42,11 @@ def cmd_animate(args: argparse.Namespace) -> int:
     params = _parameters(args.config if args.config else
                          (DEFAULT_CONFIG if Path(DEFAULT_CONFIG).is_file() else None))
     out = Path(args.out) if args.out else Path(args.bag).with_suffix('.gif')
-    result = animate.animate_bag(
-        args.bag, out, params, start=args.start, end=args.end, fps=args.fps,
-        width=args.width, dpi=args.dpi, title=args.title, torque=args.torque,
-        progress=None if args.quiet else animate.stderr_progress)
+    with writing(out):
+        result = animate.animate_bag(
+            args.bag, out, params, start=args.start, end=args.end, fps=args.fps,
+            width=args.width, dpi=args.dpi, title=args.title, torque=args.torque,
+            progress=None if args.quiet else animate.stderr_progress)
     print(f'{result.path}: {result.frames} frames, {result.seconds:.2f} s of the bag '
           f'at {result.fps:g} fps, {result.path.stat().st_size / 1e6:.2f} MB')
     for line in result.damage:

@@ -24,6 +24,7 @@ from typing import Callable, Deque, List, Optional, Sequence, Tuple
 
 from .parameters import ActuatorParameters
 from .profiles import plan_velocity_change
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,7 @@ class ServoGains:
         for name in ('kp', 'kd'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'servo gain {name} must be finite and >= 0, got {value}')
+                raise InputError(f'servo gain {name} must be finite and >= 0, got {value}')
 
 
 @dataclass(frozen=True)
@@ -68,9 +69,9 @@ class Friction:
     def __post_init__(self) -> None:
         """Refuse negative coefficients and a non-positive smoothing speed."""
         if not (self.viscous >= 0.0 and self.coulomb >= 0.0):
-            raise ValueError(f'friction coefficients must be >= 0, got {self}')
+            raise InputError(f'friction coefficients must be >= 0, got {self}')
         if not self.smoothing_speed > 0.0:
-            raise ValueError(f'friction smoothing speed must be > 0, got {self.smoothing_speed}')
+            raise InputError(f'friction smoothing speed must be > 0, got {self.smoothing_speed}')
 
     def torque(self, qd: float) -> float:
         """Friction torque [N m] opposing motion at joint rate qd [rad/s] (same sign as qd)."""
@@ -229,7 +230,7 @@ class RmsWindow:
     def __init__(self, window: float) -> None:
         """Start empty with a window of `window` seconds (> 0)."""
         if not (math.isfinite(window) and window > 0.0):
-            raise ValueError(f'RMS window must be positive and finite, got {window}')
+            raise InputError(f'RMS window must be positive and finite, got {window}')
         self.window = float(window)
         self._quantum = self.window / self.MAX_SAMPLES
         self._samples: Deque[Tuple[float, float, float]] = deque()  # (t, weight, w x^2)

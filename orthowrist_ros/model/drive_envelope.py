@@ -22,6 +22,7 @@ from typing import Optional, Sequence, Tuple
 
 from ..interface import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE
 from .kinematics import actuator_tilt
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -42,11 +43,11 @@ class DriveEnvelope:
                      'max_torque'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'envelope {name} must be positive and finite, got {value}')
+                raise InputError(f'envelope {name} must be positive and finite, got {value}')
         for name in ('command_margin', 'state_margin'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'envelope {name} must be >= 0 and finite, got {value}')
+                raise InputError(f'envelope {name} must be >= 0 and finite, got {value}')
         # The cone tests compare cosines (no acos per check); not fields, so not compared.
         object.__setattr__(self, '_cos_command', math.cos(self.max_tilt + self.command_margin))
         object.__setattr__(self, '_cos_state', math.cos(self.max_tilt + self.state_margin))

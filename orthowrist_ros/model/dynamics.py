@@ -31,6 +31,7 @@ from .parameters import default_parameters, WristParameters
 # The kernel and its per-sample path (dynamics_kernel.py), importable from here as before.
 from .dynamics_kernel import (  # noqa: F401
     _kernel_constants, _torque_kernel, PointDynamics, tool_tip_moment_point)
+from ..errors import InputError
 
 # Joints of the closed chain in the Newton-Euler balance: (name, parent, child), bodies
 # indexed as kin.BODY_NAMES (0 p1, 1 p2, 2 terminal, 3 distal), -1 is the base.
@@ -135,7 +136,7 @@ def inverse_dynamics_joints(model: WristModel, q: np.ndarray, qd: np.ndarray,
     q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
     for name, x in (('q', q), ('qd', qd), ('qdd', qdd)):
         if x.ndim != 2 or x.shape[1] != 4:
-            raise ValueError(f'{name} must have shape (N, 4), got {x.shape}')
+            raise InputError(f'{name} must have shape (N, 4), got {x.shape}')
     ext = _external(model, q, ext_moment)
     tau = np.empty((q.shape[0], 2))
     tau[:, 0], tau[:, 1] = _torque_kernel(

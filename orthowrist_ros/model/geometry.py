@@ -25,6 +25,7 @@ from typing import Deque, Dict, Sequence, Tuple
 import numpy as np
 
 from . import kinematics as kin
+from ..errors import InputError
 
 Vec = Tuple[float, float, float]
 
@@ -172,7 +173,7 @@ class Mechanism:
         self.coms = {b: np.asarray(c, dtype=float) for b, c in (coms or {}).items()}
         unknown = set(self.coms) - set(BODY_INDEX)
         if unknown:
-            raise ValueError(f'centres of mass of unknown bodies {sorted(unknown)}')
+            raise InputError(f'centres of mass of unknown bodies {sorted(unknown)}')
         tool = tool_segment(self.tool_length)
         # Each body carries one segment: a pin, or the tool.
         self.segments = {seg.body: seg for seg in PINS + (tool,)}
@@ -254,7 +255,7 @@ class TipTrail:
     def __init__(self, duration: float, max_points: int = 2000) -> None:
         """Keep points younger than `duration` [s], at most `max_points` of them."""
         if not (math.isfinite(duration) and duration >= 0.0):
-            raise ValueError(f'trail duration must be finite and >= 0, got {duration}')
+            raise InputError(f'trail duration must be finite and >= 0, got {duration}')
         self.duration = float(duration)
         # (t, x, y, z) as plain floats; one array of them is made when asked for.
         self._points: Deque[Tuple[float, float, float, float]] = deque(

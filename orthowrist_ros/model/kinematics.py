@@ -17,6 +17,8 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..errors import InputError, OrthowristError
+
 Vec = Tuple[float, float, float]
 
 JOINT_NAMES = ('actuator_1', 'actuator_2', 'passive_3', 'passive_4')
@@ -32,7 +34,7 @@ E4_BODY = np.array([0.0, -1.0, 0.0])  # passive 4 axis in proximal_2
 UNIT_TOLERANCE = 1e-6  # |v| must be 1 to this (absolute) tolerance
 
 
-class WorkspaceError(ValueError):
+class WorkspaceError(OrthowristError, ValueError):
     """A tool direction that is non-finite, not a unit vector, or outside the workspace."""
 
 
@@ -41,7 +43,7 @@ def _as_rows(a: np.ndarray, width: int, name: str) -> np.ndarray:
     if a.ndim == 1:
         a = a[None, :]
     if a.ndim != 2 or a.shape[1] != width:
-        raise ValueError(f'{name} must have shape (N, {width}), got {np.shape(a)}')
+        raise InputError(f'{name} must have shape (N, {width}), got {np.shape(a)}')
     return a
 
 

@@ -14,11 +14,12 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from .kinematics import BODY_NAMES
+from ..errors import OrthowristError
 
 Number = Union[int, float]
 
 
-class ConfigError(ValueError):
+class ConfigError(OrthowristError, ValueError):
     """A configuration value refused by validation; the message names the parameter."""
 
 
@@ -214,6 +215,9 @@ def read_ros_parameters(path: Union[str, Path], node: str = '/**') -> Dict[str, 
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f'{path}: cannot read the parameter file ({exc.strerror or exc})'
+                          ) from None
     except yaml.YAMLError as exc:
         raise ConfigError(f'{path}: not valid YAML: {exc}') from exc
     if not isinstance(doc, Mapping):

@@ -4,7 +4,7 @@ Plain Python, no ROS. Units are those of the coordinates (rad for the drives, th
 parameter for the trajectory's time scaling): positions [u], rates [u/s], accelerations
 [u/s^2], jerks [u/s^3]; times [s] since the start of a profile.
 
-`VelocityProfile` and `PositionProfile` are thin ruckig wrappers that raise ValueError when
+`VelocityProfile` and `PositionProfile` are thin ruckig wrappers that raise InputError when
 ruckig cannot plan. The control path calls `plan_velocity_change` and `plan_to_rest` instead:
 they clean their inputs, try ruckig, check what it returns (a finite duration within
 `MAX_DURATION`), and otherwise fall back on a closed-form profile that always exists: a
@@ -18,6 +18,8 @@ import math
 from typing import List, Optional, Sequence, Tuple
 
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
+
+from ..errors import InputError
 
 Triple = Tuple[Sequence[float], Sequence[float], Sequence[float]]
 
@@ -51,12 +53,12 @@ class VelocityProfile:
 
         max_acceleration [u/s^2] and max_jerk [u/s^3] apply to every coordinate; an initial
         acceleration beyond max_acceleration is brought back within it first. Raises
-        ValueError when the limits are not positive or ruckig cannot plan.
+        InputError when the limits are not positive or ruckig cannot plan.
         """
         n = len(position)
         reason = _limits_reason(acceleration=max_acceleration, jerk=max_jerk)
         if reason is not None:
-            raise ValueError(f'stop limits: {reason}')
+            raise InputError(f'stop limits: {reason}')
         inp = InputParameter(n)
         inp.control_interface = ControlInterface.Velocity
         inp.synchronization = Synchronization.Time
@@ -102,13 +104,13 @@ class PositionProfile:
 
         max_velocity [u/s], max_acceleration [u/s^2], max_jerk [u/s^3] apply to every
         coordinate; an initial rate or acceleration beyond them is brought back first. Raises
-        ValueError when the limits are not positive or ruckig cannot plan.
+        InputError when the limits are not positive or ruckig cannot plan.
         """
         n = len(position)
         reason = _limits_reason(velocity=max_velocity, acceleration=max_acceleration,
                                 jerk=max_jerk)
         if reason is not None:
-            raise ValueError(f'rejoin limits: {reason}')
+            raise InputError(f'rejoin limits: {reason}')
         inp = InputParameter(n)
         inp.synchronization = Synchronization.Time
         inp.current_position = [float(x) for x in position]
@@ -137,11 +139,11 @@ def _calculate(inp: InputParameter, n: int, what: str) -> Trajectory:
     try:
         result = Ruckig(n).calculate(inp, traj)
     except Exception as exc:  # RuckigError, or ValueError for a result code the enum lacks
-        raise ValueError(f'ruckig could not plan {what}: {exc}'.splitlines()[0]) from None
+        raise InputError(f'ruckig could not plan {what}: {exc}'.splitlines()[0]) from None
     if result not in (Result.Working, Result.Finished):
-        raise ValueError(f'ruckig could not plan {what}: {result}')
+        raise InputError(f'ruckig could not plan {what}: {result}')
     if not (math.isfinite(traj.duration) and 0.0 <= traj.duration <= MAX_DURATION):
-        raise ValueError(f'ruckig planned {what} over {traj.duration} s '
+        raise InputError(f'ruckig planned {what} over {traj.duration} s '
                          f'(more than {MAX_DURATION} s)')
     return traj
 

@@ -35,6 +35,7 @@ import math
 from typing import NamedTuple, Optional, Sequence, Tuple
 
 from .simulator import METHODS, substep_count
+from ..errors import InputError
 
 STEP_MARGIN = 1.25  # the loop must stay stable with a step this many times longer
 INERTIA_SAMPLES = 9  # eigenvalues of M checked between the smallest and the largest
@@ -51,7 +52,7 @@ def step_map(method: str, stiffness: float, damping: float, inertia: float,
     stiffness k [N m/rad], damping d [N m s/rad], inertia J [kg m^2]; state (e, e').
     """
     if method not in METHODS:
-        raise ValueError(f'integration method must be one of {METHODS}, got {method!r}')
+        raise InputError(f'integration method must be one of {METHODS}, got {method!r}')
     a, b = -stiffness / inertia, -damping / inertia  # A = [[0, 1], [a, b]]
     if method == 'euler':
         return ((1.0 + h * h * a, h + h * h * b), (h * a, 1.0 + h * b))

@@ -23,6 +23,7 @@ from .actuators import DriveModel
 from .profiles import VelocityProfile
 from .dynamics import PointDynamics, WristModel
 from .kinematics import actuator_motion_point
+from ..errors import InputError
 
 Pair = Tuple[float, float]
 _sin, _cos, _atan2 = math.sin, math.cos, math.atan2  # joint_state's, as globals
@@ -127,10 +128,10 @@ class WristSimulator:
         or 'rk4' (classical Runge-Kutta, four).
         """
         if method not in METHODS:
-            raise ValueError(f'integration method must be one of {METHODS}, got {method!r}')
+            raise InputError(f'integration method must be one of {METHODS}, got {method!r}')
         self.method = method
         if not (math.isfinite(internal_rate) and internal_rate >= MIN_INTERNAL_RATE):
-            raise ValueError(f'internal rate must be >= {MIN_INTERNAL_RATE:g} Hz, got '
+            raise InputError(f'internal rate must be >= {MIN_INTERNAL_RATE:g} Hz, got '
                              f'{internal_rate}')
         self.point = PointDynamics(model)
         self._drive = drive

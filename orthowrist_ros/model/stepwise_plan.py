@@ -13,6 +13,7 @@ what a step costs by `chunk`.
 from typing import Callable, Iterator, Optional
 
 from .trajectories import MotionLimits, ToolTrajectory
+from ..errors import InputError
 
 # Samples per chunk of a goal's pre-flight. Each chunk takes three steps (the sampling, the IK
 # and rate limits, the inverse dynamics); each batch function has a fixed numpy cost, so a
@@ -35,7 +36,7 @@ class StepwisePlan:
                  limits: Optional[MotionLimits], chunk: int = GOAL_CHECK_CHUNK) -> None:
         """Hold what to build and check; nothing runs before the first step."""
         if not (isinstance(chunk, int) and chunk >= 1):
-            raise ValueError(f'stepwise plan chunk must be a positive number of samples, '
+            raise InputError(f'stepwise plan chunk must be a positive number of samples, '
                              f'got {chunk!r}')
         self._build = build
         self._check = (max_tilt, rate, limits, chunk)

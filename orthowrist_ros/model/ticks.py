@@ -17,6 +17,8 @@ jump is counted in `jumps`, its size in `last_jump_ns`.
 
 from typing import List, Optional
 
+from ..errors import InputError
+
 # Callbacks whose smallest clock advance is the clock's step.
 STEP_WINDOW = 8
 # Ticks one step of the clock may bring and still be caught up on, beyond max_catch_up: half
@@ -31,7 +33,7 @@ class TickGrid:
                  max_step_ticks: int = MAX_STEP_TICKS) -> None:
         """Grid of period_ns [ns]; backlogs beyond max_backlog_ns [ns] are skipped."""
         if period_ns <= 0 or max_catch_up < 1 or max_step_ticks < 1:
-            raise ValueError(f'tick period {period_ns} ns, catch-up {max_catch_up} and step '
+            raise InputError(f'tick period {period_ns} ns, catch-up {max_catch_up} and step '
                              f'{max_step_ticks} ticks must be positive')
         self.period_ns = int(period_ns)
         self.max_backlog_ns = int(max_backlog_ns)

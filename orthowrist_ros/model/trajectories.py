@@ -18,6 +18,7 @@ from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
 from . import kinematics as kin
 from .profiles import plan_velocity_change
+from ..errors import InputError, OrthowristError
 
 Motion = Tuple[np.ndarray, np.ndarray, np.ndarray]  # v, dv/dt, d2v/dt2, each (N, 3)
 PathFunction = Callable[[np.ndarray], Motion]  # d -> v, dv/dd, d2v/dd2
@@ -42,7 +43,7 @@ class RampLimits:
         for name in ('acceleration', 'jerk'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'ramp {name} must be positive and finite, got {value}')
+                raise InputError(f'ramp {name} must be positive and finite, got {value}')
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,7 @@ class JointLimits:
         for name in ('velocity', 'acceleration', 'jerk'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'joint {name} limit must be positive and finite, got {value}')
+                raise InputError(f'joint {name} limit must be positive and finite, got {value}')
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,7 @@ class MotionLimits:
     model: object = None
 
 
-class LimitError(ValueError):
+class LimitError(OrthowristError, ValueError):
     """A plan beyond the drives' rate, acceleration or torque, naming where."""
 
 
@@ -111,7 +112,7 @@ class ToolTrajectory:
         Samples the whole trajectory at `rate` [Hz] (and its end point) before any motion:
         WorkspaceError for a direction outside the cone; with `limits`, LimitError for an
         actuator rate, acceleration or inverse-dynamics torque (no external load) beyond them,
-        naming the sample, its time and the value; ValueError, unsampled, for a plan of more
+        naming the sample, its time and the value; InputError, unsampled, for a plan of more
         than MAX_CHECK_SAMPLES samples. The refusal names the plan's first failing sample (at
         one sample: direction, rate, acceleration, torque, actuator_1 first), whatever the
         samples' chunks.
@@ -131,13 +132,13 @@ class ToolTrajectory:
         are checked so, a step per tick after its set-points are out (stepwise_plan.py).
         """
         if not (math.isfinite(self.duration) and self.duration >= 0.0):
-            raise ValueError(f'{self.name} has no finite duration ({self.duration} s)')
+            raise InputError(f'{self.name} has no finite duration ({self.duration} s)')
         if not (isinstance(chunk, int) and chunk >= 1):
-            raise ValueError(f'pre-flight chunk must be a positive number of samples, got '
+            raise InputError(f'pre-flight chunk must be a positive number of samples, got '
                              f'{chunk!r}')
         n = max(2, int(math.ceil(self.duration * rate)) + 1)
         if n > MAX_CHECK_SAMPLES:
-            raise ValueError(f'{self.name}: {self.duration:.6g} s at {rate:g} Hz is {n} '
+            raise InputError(f'{self.name}: {self.duration:.6g} s at {rate:g} Hz is {n} '
                              f'set-points, more than the {MAX_CHECK_SAMPLES} a pre-flight '
                              'checks; refused before any motion')
         t_all = np.linspace(0.0, self.duration, n)
@@ -219,9 +220,9 @@ class TimingLaw:
                  ramp: Optional[Tuple[float, float]] = None, outside: bool = False) -> None:
         """Plan the timing; ramp = (max d'' [rad/s^2], max d''' [rad/s^3]) or None."""
         if not (math.isfinite(rate) and rate > 0.0):
-            raise ValueError(f'path rate must be positive and finite, got {rate}')
+            raise InputError(f'path rate must be positive and finite, got {rate}')
         if not d_end > d_start:
-            raise ValueError(f'path end {d_end} must lie after its start {d_start}')
+            raise InputError(f'path end {d_end} must lie after its start {d_start}')
         self.rate = rate
         self.ramp_time = 0.0
         self.ramp_length = 0.0
@@ -235,7 +236,7 @@ class TimingLaw:
         else:
             self.d_first, self.d_final = d_start, d_end
             if d_end - d_start < 2.0 * self.ramp_length:
-                raise ValueError(
+                raise InputError(
                     f'path of {d_end - d_start:.4f} rad is too short for start and stop ramps '
                     f'of {self.ramp_length:.4f} rad each at rate {rate:.4f} rad/s')
         cruise = (self.d_final - self.d_first - 2.0 * self.ramp_length) / rate
@@ -288,9 +289,9 @@ def _velocity_ramp(rate: float, max_acc: float, max_jerk: float) -> Trajectory:
     try:
         result = Ruckig(1).calculate(inp, traj)
     except Exception as exc:  # RuckigError (not a ValueError) on inputs it cannot take
-        raise ValueError(f'ruckig could not plan the ramp to {rate} rad/s: {exc}') from None
+        raise InputError(f'ruckig could not plan the ramp to {rate} rad/s: {exc}') from None
     if result not in (Result.Working, Result.Finished):
-        raise ValueError(f'ruckig could not plan the ramp to {rate} rad/s: {result}')
+        raise InputError(f'ruckig could not plan the ramp to {rate} rad/s: {result}')
     return traj
 
 
@@ -353,9 +354,9 @@ def _ramp_in_path_units(ramp: Optional[RampLimits], radius: float):
 
 def _check_radius_speed(radius: float, speed: float) -> None:
     if not (math.isfinite(radius) and radius > 0.0):
-        raise ValueError(f'trajectory radius must be positive and finite, got {radius} m')
+        raise InputError(f'trajectory radius must be positive and finite, got {radius} m')
     if not (math.isfinite(speed) and speed > 0.0):
-        raise ValueError(f'tool-tip speed must be positive and finite, got {speed} m/s')
+        raise InputError(f'tool-tip speed must be positive and finite, got {speed} m/s')
 
 
 def traj_two(radius: float, gamma: float, speed: float = 1.0, revolutions: float = 1.0,
@@ -367,10 +368,10 @@ def traj_two(radius: float, gamma: float, speed: float = 1.0, revolutions: float
     """
     _check_radius_speed(radius, speed)
     if not (math.isfinite(gamma) and 0.0 <= gamma < math.pi / 2):
-        raise ValueError(f'Traj II cone half-angle must lie in [0, 90) deg, got '
+        raise InputError(f'Traj II cone half-angle must lie in [0, 90) deg, got '
                          f'{math.degrees(gamma)} deg')
     if not (math.isfinite(revolutions) and revolutions > 0.0):
-        raise ValueError(f'revolutions must be positive, got {revolutions}')
+        raise InputError(f'revolutions must be positive, got {revolutions}')
     sg, cg = math.sin(gamma), math.cos(gamma)
 
     def path(d: np.ndarray) -> Motion:
@@ -426,7 +427,7 @@ def traj_one(radius: float, speed: float = 1.0, form: str = 'intended',
             s, c = math.sin(d), math.cos(d)
             return (0.0, -s, -c), (0.0, -c, s), (0.0, s, c)
     else:
-        raise ValueError(f"Traj I form must be 'intended' or 'literal', got {form!r}")
+        raise InputError(f"Traj I form must be 'intended' or 'literal', got {form!r}")
     timing = TimingLaw(TRAJ_ONE_START, TRAJ_ONE_END, (2.0 / 3.0) * speed / radius,
                        _ramp_in_path_units(ramp, radius), outside=False)
     traj = PathTrajectory(f'Traj I {form} (R = {radius} m)', path, timing,
@@ -468,10 +469,10 @@ class JointMove(ToolTrajectory):
         try:
             result = Ruckig(2).calculate(inp, self._traj)
         except Exception as exc:  # RuckigError (not a ValueError) on inputs it cannot take
-            raise ValueError(f'ruckig could not plan the move from {list(start)} to '
+            raise InputError(f'ruckig could not plan the move from {list(start)} to '
                              f'{list(goal)} rad: {exc}'.splitlines()[0]) from None
         if result not in (Result.Working, Result.Finished):
-            raise ValueError(f'ruckig could not plan the move from {list(start)} to '
+            raise InputError(f'ruckig could not plan the move from {list(start)} to '
                              f'{list(goal)} rad: {result}')
         self.duration = self._traj.duration
         self.limits = limits
@@ -529,7 +530,7 @@ class Sequence_(ToolTrajectory):
     def __init__(self, segments: List[ToolTrajectory], name: str = 'waypoints') -> None:
         """Chain `segments` in time."""
         if not segments:
-            raise ValueError('a trajectory sequence needs at least one segment')
+            raise InputError('a trajectory sequence needs at least one segment')
         self.segments = segments
         self.starts = np.cumsum([0.0] + [s.duration for s in segments])
         self._starts = [float(x) for x in self.starts]
@@ -560,7 +561,7 @@ def waypoints(directions: Sequence[Sequence[float]], limits: JointLimits = Joint
     """Stop-and-go moves through a list of tool directions (at least two)."""
     dirs = np.asarray(directions, dtype=float)
     if dirs.ndim != 2 or dirs.shape[1] != 3 or dirs.shape[0] < 2:
-        raise ValueError(f'waypoints must be a list of at least two 3-vectors, got shape '
+        raise InputError(f'waypoints must be a list of at least two 3-vectors, got shape '
                          f'{dirs.shape}')
     kin.check_directions(dirs, math.pi / 2 if max_tilt is None else max_tilt,
                          name='waypoint')
@@ -601,7 +602,7 @@ def setpoint_table(trajectory: ToolTrajectory, rate: float,
                    tool_length: float) -> SetpointTable:
     """Sample `trajectory` at `rate` [Hz] from 0 to its end (inclusive), vectorised."""
     if not (math.isfinite(rate) and rate > 0.0):
-        raise ValueError(f'set-point rate must be positive, got {rate} Hz')
+        raise InputError(f'set-point rate must be positive, got {rate} Hz')
     n = int(math.floor(trajectory.duration * rate + 1e-9)) + 1
     t = np.arange(n) / rate
     if t[-1] < trajectory.duration:

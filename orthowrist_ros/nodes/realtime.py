@@ -25,6 +25,8 @@ import threading
 from dataclasses import dataclass
 from typing import Iterable, Mapping, Optional, Sequence, Tuple
 
+from ..errors import OrthowristError
+
 _PR_SET_TIMERSLACK = 29
 _PR_GET_TIMERSLACK = 30
 
@@ -94,7 +96,7 @@ def set_timer_slack(ns: int) -> int:
     return old
 
 
-class RealtimeRefused(RuntimeError):
+class RealtimeRefused(OrthowristError, RuntimeError):
     """The system refused a real-time setting that the options are valid for (permissions)."""
 
 

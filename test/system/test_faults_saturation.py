@@ -40,9 +40,9 @@ def test_runaway_command_saturates_torque_and_speed(ros_context, spin):
         q0, q2 = motor.sim.position
         sent = 0
         # A runaway from where the wrist rests (the first command there, at rest, so there is
-        # nothing to take up): the rate ramps to 20 rad/s in 0.2 ms; the first 2 ms every 0.1 ms with a 200 N m feed-forward (the joint states
-        # sample the clamp before the speed limiter takes over at ~7 rad/s), then one command
-        # per ms for 58 ms.
+        # nothing to take up): the rate ramps to 20 rad/s in 0.2 ms; the first 2 ms every
+        # 0.1 ms with a 200 N m feed-forward (the joint states sample the clamp before the
+        # speed limiter takes over at ~7 rad/s), then one command per ms for 58 ms.
         offsets = [k * 100_000 for k in range(21)] + [2_000_000 + k * 1_000_000
                                                       for k in range(1, 59)]
         for dt in offsets:
