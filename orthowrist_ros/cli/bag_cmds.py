@@ -7,6 +7,8 @@ import sys
 import time
 from typing import Any, List
 
+from ..errors import InputError
+
 
 def register(subparsers: Any) -> None:
     """Add the `bag` subcommand and its `info`, `play` and `recover` subcommands."""
@@ -122,6 +124,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     """Replay a bag until it ends (or SIGINT / SIGTERM / SIGHUP); exit 1 if it is damaged."""
     import rclpy
     from rclpy.context import Context
+    from rclpy.exceptions import ParameterException
     from rclpy.signals import SignalHandlerOptions
 
     from orthowrist_ros.bag.playback import parse_remaps
@@ -133,7 +136,10 @@ def cmd_play(args: argparse.Namespace) -> int:
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        node = PlayerNode(context=context, parameter_overrides=_play_parameters(args))
+        try:
+            node = PlayerNode(context=context, parameter_overrides=_play_parameters(args))
+        except ParameterException as exc:
+            raise InputError(f'bag play: {exc}') from None
         started = time.monotonic()
         interrupted = spin_nodes([node], context, make_executor(context, 'single'),
                                  until=lambda: node.finished, timeout=0.01)

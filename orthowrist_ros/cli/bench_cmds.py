@@ -11,6 +11,7 @@ import os
 import sys
 from typing import Any, Callable, Dict, List
 
+from ..errors import InputError
 from ..model.parameters import default_parameters, load_parameters
 
 
@@ -161,13 +162,27 @@ def _add_realtime_arguments(p: argparse.ArgumentParser) -> None:
                    help="SCHED_FIFO priority of every thread but the executor's (0: off)")
 
 
-def _realtime_of(args: argparse.Namespace):
-    from ..nodes.realtime import parse_cpus, RealtimeOptions
+def _cpus(text: str) -> List[int]:
+    # --cpus as CPU numbers this process may use; a bad list is an InputError.
+    from ..nodes.realtime import cpus_reason, parse_cpus
 
-    options = RealtimeOptions(parse_cpus(args.cpus), args.busy_poll, args.helper_priority)
+    try:
+        cpus = list(parse_cpus(text))
+    except ValueError as exc:
+        raise InputError(f'--cpus: {exc}') from None
+    reason = cpus_reason(cpus)
+    if reason:
+        raise InputError(f'--cpus {text!r}: {reason}')
+    return cpus
+
+
+def _realtime_of(args: argparse.Namespace):
+    from ..nodes.realtime import RealtimeOptions
+
+    options = RealtimeOptions(tuple(_cpus(args.cpus)), args.busy_poll, args.helper_priority)
     reason = options.reason()
     if reason:
-        raise SystemExit(f'orthowrist bench: {reason}')
+        raise InputError(f'bench: {reason}')
     return options
 
 
@@ -343,9 +358,7 @@ def _add_wakeup(suites: 'argparse._SubParsersAction') -> None:
 
 def _floor(args: argparse.Namespace) -> int:
     from ..bench.wakeup import GAP_THRESHOLDS_MS, run_busy_gap_bench
-    from ..nodes.realtime import parse_cpus
-
-    cpus = list(parse_cpus(args.cpus)) or [None]
+    cpus = _cpus(args.cpus) or [None]
     r = run_busy_gap_bench(cpus, args.duration)
     lines = [f'busy loops without sleeping, {len(cpus)} at once for {args.duration:g} s: time '
              'the CPU was taken from them']
