@@ -240,6 +240,9 @@ def animate_bag(bag: Union[str, Path], out: Union[str, Path], params: WristParam
     out = Path(out)
     if torque not in TORQUE_SOURCES:
         raise InputError(f'torque source must be one of {list(TORQUE_SOURCES)}, got {torque!r}')
+    for name, value in (('--width', width), ('--dpi', dpi)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise InputError(f'{name} must be positive and finite, got {value}')
     writer = _writer(out, fps)
     data = load_bag(bag, topics=sorted({'joint_states', torque}))
     data.require('joint_states', torque)

@@ -173,6 +173,10 @@ def _speed_up(writer: Writer) -> None:
 class BagWriteError(OrthowristError, OSError):
     """Writing the bag failed (unwritable path, full disk, ...); the message names the file."""
 
+    def __str__(self) -> str:
+        """Return the message alone (it names the file), not OSError's '[Errno n] ...' form."""
+        return self.strerror if self.strerror else super().__str__()
+
 
 @dataclass
 class TopicRecord:

@@ -15,6 +15,20 @@ from ..errors import InputError
 from ..model.parameters import default_parameters, load_parameters
 
 
+def _positive(kind: Callable[[str], Any]) -> Callable[[str], Any]:
+    # An argparse type: a positive, finite int or float (argparse's own error, exit 2, if not).
+    def parse(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+        if not (math.isfinite(value) and value > 0):
+            raise argparse.ArgumentTypeError(f'must be positive, got {text!r}')
+        return value
+    parse.__name__ = kind.__name__
+    return parse
+
+
 def _print(result: Dict[str, Any], as_json: bool, lines: List[str]) -> None:
     print(json.dumps(result, indent=2) if as_json else '\n'.join(lines))
 
@@ -55,9 +69,10 @@ def _add_model(suites: 'argparse._SubParsersAction') -> None:
                           description='Vectorised samples per second and the per-sample '
                                       'cost of the scalar node path.')
     p.add_argument('--config', metavar='FILE', help='wrist parameter file (defaults if omitted)')
-    p.add_argument('--batch', type=int, default=100_000, help='vectorised batch size')
-    p.add_argument('--scalar', type=int, default=5_000, help='scalar samples per run')
-    p.add_argument('--repeats', type=int, default=7, help='runs; the median is reported')
+    p.add_argument('--batch', type=_positive(int), default=100_000, help='vectorised batch size')
+    p.add_argument('--scalar', type=_positive(int), default=5_000, help='scalar samples per run')
+    p.add_argument('--repeats', type=_positive(int), default=7,
+                   help='runs; the median is reported')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(func=_model)
 
@@ -87,8 +102,9 @@ def _add_recorder(suites: 'argparse._SubParsersAction') -> None:
     p = suites.add_parser('recorder', help='recorder sustained rate and loss',
                           description='A publisher subprocess sends JointState at --rate; the '
                                       'recorder writes them; the bag is checked for loss.')
-    p.add_argument('--rate', type=float, default=20000.0, help='messages/s (default 20000)')
-    p.add_argument('--duration', type=float, default=10.0, help='seconds (default 10)')
+    p.add_argument('--rate', type=_positive(float), default=20000.0,
+                   help='messages/s (default 20000)')
+    p.add_argument('--duration', type=_positive(float), default=10.0, help='seconds (default 10)')
     _add_ros_arguments(p)
     p.set_defaults(func=_recorder)
 
@@ -252,7 +268,7 @@ def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
                                       'recorder) at --rate for --duration s; figures from '
                                       'the header stamps of every message.')
     p.add_argument('--rate', type=float, default=1000.0, help='set-point rate [Hz]')
-    p.add_argument('--duration', type=float, default=10.0, help='measured seconds')
+    p.add_argument('--duration', type=_positive(float), default=10.0, help='measured seconds')
     p.add_argument('--multiprocess', action='store_true',
                    help='one process per node (the installed executables) over DDS')
     p.add_argument('--executor', choices=('events', 'single'), default='events',
@@ -312,7 +328,8 @@ def _add_soak(suites: 'argparse._SubParsersAction') -> None:
                                       'sampled every --rss-interval s (start, end, max, '
                                       'slope), no message lost anywhere.')
     p.add_argument('--rate', type=float, default=1000.0, help='set-point rate [Hz]')
-    p.add_argument('--duration', type=float, default=600.0, help='seconds (default 600)')
+    p.add_argument('--duration', type=_positive(float), default=600.0,
+                   help='seconds (default 600)')
     p.add_argument('--multiprocess', action='store_true', help='one process per node')
     p.add_argument('--executor', choices=('events', 'single'), default='events')
     p.add_argument('--rss-interval', type=float, default=5.0, help='RSS sample period [s]')
@@ -349,8 +366,8 @@ def _add_wakeup(suites: 'argparse._SubParsersAction') -> None:
     p = suites.add_parser('wakeup', help='wake-up lateness of an empty rclpy process',
                           description='The floor under the pipeline: how late a periodic '
                                       'callback runs with nothing else to do.')
-    p.add_argument('--rate', type=float, default=1000.0, help='cycle rate [Hz]')
-    p.add_argument('--duration', type=float, default=10.0, help='measured seconds')
+    p.add_argument('--rate', type=_positive(float), default=1000.0, help='cycle rate [Hz]')
+    p.add_argument('--duration', type=_positive(float), default=10.0, help='measured seconds')
     p.add_argument('--executor', choices=('events', 'single'), default='events')
     _add_ros_arguments(p)
     p.set_defaults(func=_wakeup)
@@ -378,7 +395,7 @@ def _add_floor(suites: 'argparse._SubParsersAction') -> None:
                                       'unpinned), all at once: the gaps in their clock reads '
                                       'are time the machine ran something else. No ROS.')
     p.add_argument('--cpus', default='', metavar='LIST', help="e.g. '0,1' (default: unpinned)")
-    p.add_argument('--duration', type=float, default=10.0, help='seconds')
+    p.add_argument('--duration', type=_positive(float), default=10.0, help='seconds')
     p.add_argument('--json', action='store_true', help='print the figures as JSON')
     p.set_defaults(func=_floor)
 

@@ -208,6 +208,14 @@ def flatten(tree: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:
     return out
 
 
+def _yaml_problem(exc: Exception) -> str:
+    # One line: the problem and where, not the YAML error's quoted excerpt.
+    problem, mark = getattr(exc, 'problem', None), getattr(exc, 'problem_mark', None)
+    if problem and mark is not None:
+        return f'{problem} (line {mark.line + 1}, column {mark.column + 1})'
+    return (str(exc).splitlines() or [type(exc).__name__])[0]
+
+
 def read_ros_parameters(path: Union[str, Path], node: str = '/**') -> Dict[str, Any]:
     """Flat parameters for `node` from a ROS 2 parameter file (wildcard section first)."""
     import yaml
@@ -219,7 +227,7 @@ def read_ros_parameters(path: Union[str, Path], node: str = '/**') -> Dict[str, 
         raise ConfigError(f'{path}: cannot read the parameter file ({exc.strerror or exc})'
                           ) from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: not valid YAML: {exc}') from exc
+        raise ConfigError(f'{path}: not valid YAML: {_yaml_problem(exc)}') from exc
     if not isinstance(doc, Mapping):
         raise ConfigError(f'{path}: expected a mapping of node names to ros__parameters')
     flat: Dict[str, Any] = {}

@@ -97,3 +97,21 @@ def test_cli_bad_cpu_lists_are_one_line(capsys):
         assert main(['bench', 'floor', '--cpus', cpus, '--duration', '0.1']) == 2
         err = capsys.readouterr().err
         assert err.startswith('orthowrist: error: --cpus') and what in err, err
+
+
+def test_cli_bad_values_that_libraries_would_refuse_are_one_line(tmp_path, capsys):
+    bag = ROOT / 'bags' / 'reference_traj2_r015_g45.mcap'
+    for flag in ('--width', '--dpi'):
+        assert main(['animate', str(bag), '--out', str(tmp_path / 'a.gif'), flag, '0']) == 2
+        assert capsys.readouterr().err == (
+            f'orthowrist: error: {flag} must be positive and finite, got 0.0\n')
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('/**:\n  ros__parameters: [unclosed\n')
+    assert main(['table2', '--config', str(broken)]) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and 'broken.yaml: not valid YAML' in err
+    assert main(['bag', 'recover', str(bag), '-o', str(tmp_path / 'no' / 'x.mcap')]) == 2
+    assert capsys.readouterr().err.startswith('orthowrist: error: cannot create bag ')
+    with pytest.raises(SystemExit) as info:  # argparse's refusal of a non-positive count
+        main(['bench', 'model', '--repeats', '0'])
+    assert info.value.code == 2 and '--repeats: must be positive' in capsys.readouterr().err
