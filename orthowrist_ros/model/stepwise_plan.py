@@ -18,7 +18,7 @@ from ..errors import InputError
 # Samples per chunk of a goal's pre-flight. Each chunk takes three steps (the sampling, the IK
 # and rate limits, the inverse dynamics); each batch function has a fixed numpy cost, so a
 # smaller chunk costs more in all. With 128 a step took 0.28 ms median and a goal's worst step
-# 0.58 ms median (tools/profile_goals.py, README Performance): most fit the slack after a
+# 0.58 ms median (tools/profile_goals.py, docs/performance.md): most fit the slack after a
 # ~0.3 ms cycle at 1 kHz.
 GOAL_CHECK_CHUNK = 128
 

@@ -10,7 +10,7 @@ over the topic.
 
 The copy of each message that DDS delivers to a subscription in the same process must not be
 taken a second time, and it is the copy that costs: a take and an executor dispatch per hop,
-as much as the hop it replaces (README, Performance). rclpy 7.1 gives no way to stop the copy
+as much as the hop it replaces (docs/performance.md). rclpy 7.1 gives no way to stop the copy
 at the middleware (no ignore-local-publications option, no publisher gid in the message
 info, and the EventsExecutor runs no callback that takes a message info). So a
 `DirectLink` keeps the consumer's subscription only while a publisher other than the chain's

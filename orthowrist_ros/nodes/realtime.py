@@ -1,7 +1,7 @@
 """Process set-up for the 1 kHz chain: CPU affinity, busy polling, helper threads (Linux).
 
 What a periodic rclpy pipeline on a shared VM loses time to beyond its own work, measured on
-the 2-vCPU Firecracker VM (README, Performance, has the pipeline's figures):
+the 2-vCPU Firecracker VM (docs/performance.md has the pipeline's figures):
 
 - Wake-ups on an idle vCPU. A 1 kHz clock_nanosleep loop in C wakes more than 1 ms late in
   0.07 - 0.17 % of cycles on an idle vCPU, and in none of 30 000 when a busy thread keeps its

@@ -61,7 +61,7 @@ from .trajectory_planning import (  # noqa: F401
 
 SPECS = (
     # 2500 Hz: the highest rate measured with exact stamps and nothing lost on this 2-CPU VM
-    # (README Performance; 37 % late there), so the chain's work stays within a core.
+    # (docs/performance.md; 37 % late there), so the chain's work stays within a core.
     Spec('rate', 1000.0, 'Set-point rate [Hz]', 1.0, 2500.0),
     Spec('trajectory', 'two', 'Trajectory started by ~/start (none: goals only)',
          choices=('two', 'one', 'waypoints', 'none')),

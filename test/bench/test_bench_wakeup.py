@@ -69,7 +69,7 @@ def test_bench_floor_cli(capsys):
 
 
 def test_c_floor_tool_builds_and_runs(tmp_path):
-    # tools/wakeup_floor.c: the floor without Python (README, Performance).
+    # tools/wakeup_floor.c: the floor without Python (docs/performance.md).
     import shutil
     import subprocess
 
