@@ -923,14 +923,20 @@ def test_start_resume_and_goals_are_refused_while_the_drive_cannot_follow(ros_co
         motor.destroy_node()
 
 
-def test_a_trajectory_node_started_after_the_motor_knows_its_safe_stop(ros_context, spin):
-    # drive_state is transient local: a trajectory_node that joins after the safe stop
-    # latched refuses a start with the reason it never saw published.
+def _tripped_motor(ros_context):
+    # An active motor_node with its safe stop latched ('a test fault').
     from orthowrist_ros.nodes.motor_node import MotorNode
     motor = MotorNode(context=ros_context)
     motor.trigger_configure()
     motor.trigger_activate()
     motor.trip('a test fault')
+    return motor
+
+
+def test_a_trajectory_node_started_after_the_motor_knows_its_safe_stop(ros_context, spin):
+    # drive_state is transient local: a trajectory_node that joins after the safe stop
+    # latched refuses a start with the reason it never saw published.
+    motor = _tripped_motor(ros_context)
     assert motor.drive_state == ('safe_stop', 'a test fault')
     h = _Harness(ros_context, trajectory='two', revolutions=1.0)
     h.executor.add_node(motor)
@@ -951,11 +957,7 @@ def test_an_autostart_before_the_latched_drive_state_arrives_pauses_on_it(ros_co
     # At construction nothing is known of the drive (no drive_state taken yet): the autostart
     # goes ahead; the latched safe stop, delivered after (transient local), pauses the plan
     # on its path, in the cone, and refuses the resume.
-    from orthowrist_ros.nodes.motor_node import MotorNode
-    motor = MotorNode(context=ros_context)
-    motor.trigger_configure()
-    motor.trigger_activate()
-    motor.trip('a test fault')
+    motor = _tripped_motor(ros_context)
     h = _Harness(ros_context, trajectory='two', revolutions=1.0, autostart=True)
     h.executor.add_node(motor)
     try:
