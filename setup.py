@@ -15,7 +15,7 @@ EXECUTABLES = {
     'motor_node': 'orthowrist_ros.nodes.motor_node:main',
     'recorder_node': 'orthowrist_ros.nodes.recorder_node:main',
     'player_node': 'orthowrist_ros.nodes.player_node:main',
-    'wrist_bringup': 'orthowrist_ros.nodes.bringup:main',
+    'wrist_bringup': 'orthowrist_ros.bringup.wrist_bringup:main',
     'visualization_node': 'orthowrist_ros.nodes.visualization_node:main',
     'orthowrist': 'orthowrist_ros.cli:main',
 }

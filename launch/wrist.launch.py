@@ -15,8 +15,8 @@ from launch.actions import OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from orthowrist_ros.nodes.launch_args import write_override_file
-from orthowrist_ros.nodes.launch_description import flag, PACKAGE, shared_arguments
+from orthowrist_ros.runtime.launch_args import write_override_file
+from orthowrist_ros.runtime.launch_description import flag, PACKAGE, shared_arguments
 
 PIPELINE = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node')
 

@@ -11,8 +11,9 @@ import math
 import textwrap
 
 from orthowrist_ros.model.parameters import PARAMETERS
+from orthowrist_ros.bringup import wrist_bringup as bringup
 from orthowrist_ros.nodes import (
-    bringup, dynamics_node, ik_node, motor_node, player_node, recorder_node, trajectory_node,
+    dynamics_node, ik_node, motor_node, player_node, recorder_node, trajectory_node,
     visualization_node)
 
 

@@ -23,7 +23,7 @@ from rclpy.context import Context
 from orthowrist_ros.bench.plant import _commands
 from orthowrist_ros.model.dynamics import WristModel
 from orthowrist_ros.model.parameters import default_parameters
-from orthowrist_ros.nodes.codec import torque_command_bytes
+from orthowrist_ros.wire.codec import torque_command_bytes
 from orthowrist_ros.nodes.motor_node import MotorNode
 
 LEAD_NS = 90_000_000  # how far ahead of the node clock a command is sent

@@ -20,7 +20,7 @@ import time
 import rclpy
 from rclpy.context import Context
 
-from orthowrist_ros.nodes.codec import joint_command_bytes, setpoint_bytes, torque_command_bytes
+from orthowrist_ros.wire.codec import joint_command_bytes, setpoint_bytes, torque_command_bytes
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from orthowrist_ros.nodes.ik_node import IkNode
 from orthowrist_ros.nodes.motor_node import MotorNode

@@ -23,10 +23,10 @@ def build_floor_chain(context, rate_hz: float) -> List:
     from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
     from ..bag.schema import header_stamp_ns
-    from ..nodes.codec import (
+    from ..wire.codec import (
         JOINT_COMMAND_LAYOUT, JOINT_STATE_LAYOUT, SETPOINT_LAYOUT, TORQUE_COMMAND_LAYOUT)
     from ..interface import JOINT_COMMANDS, JOINT_STATES, TOOL_SETPOINT, TORQUE_COMMANDS
-    from ..nodes.runtime import COMMAND_QOS
+    from ..runtime.spin import COMMAND_QOS
 
     # Variable fields after the stamp of each layout (as codec.*_bytes pack them).
     arity = {id(SETPOINT_LAYOUT): 21, id(JOINT_COMMAND_LAYOUT): 14,

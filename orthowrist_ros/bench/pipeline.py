@@ -110,7 +110,7 @@ def _settle(executor, probe, setup=None) -> None:
     window opens once the probe has seen a set-point due after the collection (the held-up
     ticks go out oldest first), at most SETTLE_MAX_S s later.
     """
-    from ..nodes.runtime import settle_gc
+    from ..runtime.spin import settle_gc
     settle_gc()
     after_ns = time.time_ns()  # the set-points' clock: the node clock, system time
     _spin_for(executor, SETTLE_MAX_S, until=lambda: probe.last_setpoint_ns >= after_ns,
@@ -177,9 +177,9 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
     import rclpy
     from rclpy.context import Context
 
-    from ..nodes.runtime import make_executor
+    from ..runtime.spin import make_executor
 
-    from ..nodes.realtime import RealtimeOptions, RealtimeSetup
+    from ..runtime.realtime import RealtimeOptions, RealtimeSetup
 
     realtime = realtime or RealtimeOptions()
     if recorder_process and (multiprocess or recorder_thread):
@@ -242,7 +242,7 @@ def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str,
     """
     from rclpy.parameter import Parameter
 
-    from ..nodes.bringup import Suite
+    from ..bringup.wrist_bringup import Suite
 
     own = {name: [Parameter(k, value=v) for k, v in values.items()]
            for name, values in overrides.items()}
@@ -530,7 +530,7 @@ def _run_multiprocess(context, rate_hz, duration_s, executor, domain, bin_dir, o
                       record, bags, rss_interval_s, warmup_s) -> dict:
     from std_srvs.srv import Trigger
 
-    from ..nodes.runtime import make_executor
+    from ..runtime.spin import make_executor
 
     probe = _probe(rate_hz, context)
     ex = make_executor(context, executor)

@@ -3,7 +3,7 @@
 `StampProbe` subscribes to tool_setpoint, joint_commands, torque_commands and joint_states
 *raw* (serialized CDR, so the probe costs no message conversion) and reads the header stamp,
 which every message of the chain copies from its set-point, with the suite's own byte readers
-(nodes/wire.py through codec.read_*_data). Everything is computed online in constant
+(wire/cdr.py through codec.read_*_data). Everything is computed online in constant
 memory (histograms, counters), so the same code serves a 10-minute soak; see pipeline.py for
 the definitions of late, missed and lost cycles.
 """
@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..model.actuators import TrackingError
-from ..nodes.codec import read_joint_state_data, read_torque_command_data
+from ..wire.codec import read_joint_state_data, read_torque_command_data
 from ..bag.schema import header_stamp_ns
 
 TOPICS = ('tool_setpoint', 'joint_commands', 'torque_commands', 'joint_states')

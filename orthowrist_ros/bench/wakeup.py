@@ -66,7 +66,7 @@ def run_wakeup_bench(rate_hz: float = 1000.0, duration_s: float = 10.0,
     from rclpy.context import Context
     from rclpy.node import Node
 
-    from ..nodes.runtime import make_executor, settle_gc
+    from ..runtime.spin import make_executor, settle_gc
     from .pipeline import _domain, machine
 
     period_ns = int(round(1e9 / rate_hz))

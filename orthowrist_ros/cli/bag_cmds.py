@@ -129,7 +129,7 @@ def cmd_play(args: argparse.Namespace) -> int:
 
     from orthowrist_ros.bag.playback import parse_remaps
     from orthowrist_ros.nodes.player_node import PlayerNode
-    from orthowrist_ros.nodes.runtime import make_executor, spin_nodes
+    from orthowrist_ros.runtime.spin import make_executor, spin_nodes
 
     parse_remaps(args.remap)
     context = Context()

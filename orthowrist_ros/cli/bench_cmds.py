@@ -169,7 +169,7 @@ def _pipeline_lines(r: Dict[str, Any]) -> List[str]:
 
 
 def _add_realtime_arguments(p: argparse.ArgumentParser) -> None:
-    # As wrist_bringup's parameters cpus, busy_poll, helper_thread_priority (nodes/realtime.py).
+    # As wrist_bringup's parameters cpus, busy_poll, helper_thread_priority (runtime/realtime.py).
     p.add_argument('--cpus', default='', metavar='LIST',
                    help="CPUs for every thread of the process, e.g. '1' (default: unchanged)")
     p.add_argument('--busy-poll', action='store_true',
@@ -180,7 +180,7 @@ def _add_realtime_arguments(p: argparse.ArgumentParser) -> None:
 
 def _cpus(text: str) -> List[int]:
     # --cpus as CPU numbers this process may use; a bad list is an InputError.
-    from ..nodes.realtime import cpus_reason, parse_cpus
+    from ..runtime.realtime import cpus_reason, parse_cpus
 
     try:
         cpus = list(parse_cpus(text))
@@ -193,7 +193,7 @@ def _cpus(text: str) -> List[int]:
 
 
 def _realtime_of(args: argparse.Namespace):
-    from ..nodes.realtime import RealtimeOptions
+    from ..runtime.realtime import RealtimeOptions
 
     options = RealtimeOptions(tuple(_cpus(args.cpus)), args.busy_poll, args.helper_priority)
     reason = options.reason()

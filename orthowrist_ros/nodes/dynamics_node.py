@@ -36,17 +36,17 @@ from ..model.actuators import DriveLimits, RmsWindow
 from ..model.dynamics import PointDynamics, WristModel
 from ..model.command_envelope import clamp, CommandBounds, joint_command_reason
 from ..model.kinematics import ACTUATOR_NAMES
-from .diagnostics import (
+from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status, Status)
-from .codec import read_joint_command_data, torque_command_bytes
+from ..wire.codec import read_joint_command_data, torque_command_bytes
 from ..interface import (
     JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder, TOOL_WRENCH,
     TORQUE_COMMANDS)
-from .runtime import COMMAND_QOS, run_main
-from .launch_args import NodeSpecs
-from .node_base import NodeBase
-from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
-from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
+from ..runtime.spin import COMMAND_QOS, run_main
+from ..runtime.launch_args import NodeSpecs
+from ..runtime.node_base import NodeBase
+from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.wrench_input import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
 SPECS = (
     DIAGNOSTICS_RATE,

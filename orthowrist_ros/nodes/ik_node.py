@@ -21,14 +21,14 @@ from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..model.kinematics import check_direction_point, ik_point
-from .diagnostics import diagnostic_prefix, DiagnosticsPublisher, InputMonitor, Status
-from .codec import joint_command_bytes, read_setpoint_data
+from ..runtime.diagnostics import diagnostic_prefix, DiagnosticsPublisher, InputMonitor, Status
+from ..wire.codec import joint_command_bytes, read_setpoint_data
 from ..interface import (
     JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, Stamp, StampOrder, TOOL_SETPOINT)
-from .runtime import COMMAND_QOS, run_main
-from .launch_args import NodeSpecs
-from .node_base import NodeBase
-from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.spin import COMMAND_QOS, run_main
+from ..runtime.launch_args import NodeSpecs
+from ..runtime.node_base import NodeBase
+from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
 SPECS = (
     DIAGNOSTICS_RATE,

@@ -80,16 +80,16 @@ from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point
 from ..model.parameters import WristParameters
 from ..model.servo_stability import inertia_range, servo_reason, ServoPlant
 from ..model.simulator import joint_state, least_inertia, WristSimulator
-from .codec import joint_state_bytes, read_torque_command_data
-from .diagnostics import (
+from ..wire.codec import joint_state_bytes, read_torque_command_data
+from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, ERROR, InputMonitor, OK, status, Status, WARN)
-from .drive_statistics import DriveStatistics
-from .guard import guard_lifecycle_service, trigger_transition
-from .launch_args import NodeSpecs
-from .node_base import NodeBase
-from .parameters import DIAGNOSTICS_RATE, NodeParameters, SHARED_NAMES, Spec
-from .runtime import COMMAND_QOS, DRIVE_STATE_QOS, run_main
-from .wrench import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
+from ..runtime.drive_statistics import DriveStatistics
+from ..runtime.guard import guard_lifecycle_service, trigger_transition
+from ..runtime.launch_args import NodeSpecs
+from ..runtime.node_base import NodeBase
+from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, SHARED_NAMES, Spec
+from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
+from ..runtime.wrench_input import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
 SPECS = (
     Spec('rate', 1000.0, 'Simulation tick and joint_states rate without commands [Hz]',

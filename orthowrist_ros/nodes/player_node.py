@@ -17,9 +17,9 @@ from orthowrist_ros.bag import qos as qos_yaml
 from orthowrist_ros.bag.playback import parse_remaps, Playback
 from orthowrist_ros.bag.reader import Channel
 from orthowrist_ros.bag.schema import message_class
-from orthowrist_ros.nodes.launch_args import NodeSpecs
-from orthowrist_ros.nodes.runtime import run_until_done
-from orthowrist_ros.nodes.parameters import descriptor, Spec
+from orthowrist_ros.runtime.launch_args import NodeSpecs
+from orthowrist_ros.runtime.spin import run_until_done
+from orthowrist_ros.runtime.parameters import descriptor, Spec
 
 CLOCK_TOPIC = '/clock'
 

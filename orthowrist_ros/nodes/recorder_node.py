@@ -36,11 +36,11 @@ from orthowrist_ros.bag import qos as qos_yaml
 from orthowrist_ros.bag.schema import (DefinitionNotFoundError, has_header_first,
                                        header_stamp_ns, message_class)
 from orthowrist_ros.bag.writer import BagWriteError, Rosbag2McapWriter
-from orthowrist_ros.nodes.launch_args import NodeSpecs
-from orthowrist_ros.nodes.fast_log import FastLogger
-from orthowrist_ros.nodes.log_throttle import LogThrottle
-from orthowrist_ros.nodes.runtime import run_until_done
-from orthowrist_ros.nodes.parameters import descriptor, Spec
+from orthowrist_ros.runtime.launch_args import NodeSpecs
+from orthowrist_ros.runtime.fast_log import FastLogger
+from orthowrist_ros.runtime.log_throttle import LogThrottle
+from orthowrist_ros.runtime.spin import run_until_done
+from orthowrist_ros.runtime.parameters import descriptor, Spec
 
 
 # Messages taken per subscription callback before the executor runs other callbacks.

@@ -1,7 +1,7 @@
 """trajectory_node: tool set-points at a fixed rate for the chosen trajectory.
 
 Publishes `tool_setpoint` (trajectory_msgs/MultiDOFJointTrajectory, frame wrist_base, see
-nodes/codec.py) at `rate` [Hz] on the node clock, stamped with the tick time. Ticks lie on an
+wire/codec.py) at `rate` [Hz] on the node clock, stamped with the tick time. Ticks lie on an
 absolute grid (the timer's start + k / rate), not at the callbacks' times, so the stamps neither
 drift nor jitter. Ticks a late callback missed are not dropped: each callback publishes up to
 MAX_CATCH_UP of the ticks due, oldest first, until the stream has caught up, so a stall of the
@@ -45,16 +45,16 @@ from ..model import trajectories as traj
 from ..model.goal_intake import GoalIntake
 from ..model.path_time import PathTime
 from ..model.ticks import TickGrid
-from .diagnostics import (
+from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, ERROR, OK, status, Status, WARN)
-from .codec import read_direction_goal, setpoint_bytes
+from ..wire.codec import read_direction_goal, setpoint_bytes
 from ..interface import CANNOT_FOLLOW, CANNOT_FOLLOW_MODES, DRIVE_STATE, JOINT_STATES, NO_CLOCK
 from ..interface import Refusal
 from ..interface import TOOL_DIRECTION_GOAL, TOOL_SETPOINT
-from .runtime import COMMAND_QOS, DRIVE_STATE_QOS, run_main
-from .launch_args import NodeSpecs
-from .node_base import NodeBase
-from .parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
+from ..runtime.launch_args import NodeSpecs
+from ..runtime.node_base import NodeBase
+from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 # The states and what the planning half defines, importable from here as before.
 from .trajectory_planning import (  # noqa: F401
     HOLDING, HOME, IDLE, MAX_REPLANS, MOVING, PAUSED, PLAN_NAMES, TrajectoryPlanning, Vec)

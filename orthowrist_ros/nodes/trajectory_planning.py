@@ -35,7 +35,7 @@ from ..model.dynamics import WristModel
 from ..model.goal_intake import REFUSED, REPLANNED, STARTED
 from ..model.stepwise_plan import StepwisePlan
 from ..interface import TOOL_DIRECTION_GOAL
-from .parameters import SHARED_NAMES
+from ..runtime.parameters import SHARED_NAMES
 
 Vec = Tuple[float, float, float]
 HOME: Vec = (0.0, 0.0, -1.0)

@@ -40,14 +40,14 @@ from ..model.kinematics import ACTUATOR_NAMES, JOINT_NAMES
 from ..model.parameters import WristParameters
 from ..model.urdf import LINK_COLOURS, urdf_text
 from .dynamics_node import SPECS as DYNAMICS_SPECS
-from .codec import deserialized, JOINT_STATE, JOINT_STATE_LAYOUT
-from . import wire
+from ..wire.codec import deserialized, JOINT_STATE, JOINT_STATE_LAYOUT
+from ..wire import cdr
 from ..interface import FRAME, JOINT_STATES, size_reason
-from .runtime import COMMAND_QOS, run_main
-from .launch_args import NodeSpecs
-from .fast_log import FastLogger
-from .log_throttle import LogThrottle
-from .parameters import NodeParameters, Spec
+from ..runtime.spin import COMMAND_QOS, run_main
+from ..runtime.launch_args import NodeSpecs
+from ..runtime.fast_log import FastLogger
+from ..runtime.log_throttle import LogThrottle
+from ..runtime.parameters import NodeParameters, Spec
 
 WRIST_MARKERS = 'wrist_markers'
 TOOL_POSE = 'tool_pose'
@@ -58,7 +58,7 @@ DESCRIPTION_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 # tool_pose's CDR bytes: the stamp, the position and the orientation vary.
-TOOL_POSE_LAYOUT = (wire.FixedLayout('geometry_msgs/msg/PoseStamped').time('header.stamp')
+TOOL_POSE_LAYOUT = (cdr.FixedLayout('geometry_msgs/msg/PoseStamped').time('header.stamp')
                     .string(FRAME, 'header.frame_id')
                     .doubles([f'pose.{c}' for c in ('position.x', 'position.y', 'position.z',
                                                     'orientation.x', 'orientation.y',
@@ -231,18 +231,18 @@ class _MarkerWire:
         if any(len(x) for x in empty):
             raise ValueError('a marker with texture, uv or mesh data has no wire form here')
         # header.frame_id, ns, id, type: after the 8-byte stamp, at a 4-aligned offset.
-        self.ids = (wire.CdrWriter().string(m.header.frame_id).string(m.ns).i32(m.id)
+        self.ids = (cdr.CdrWriter().string(m.header.frame_id).string(m.ns).i32(m.id)
                     .i32(m.type).bytes())
         # lifetime, frame_locked, and the padding to the points' length (4-aligned).
-        self.locked = (wire.CdrWriter().i32(m.lifetime.sec).u32(m.lifetime.nanosec).bytes()
+        self.locked = (cdr.CdrWriter().i32(m.lifetime.sec).u32(m.lifetime.nanosec).bytes()
                        + bytes((1 if m.frame_locked else 0,)) + bytes(3))
         t = m.texture
         # texture_resource .. uv_coordinates: always from a 4-aligned offset.
-        self.texture = (wire.CdrWriter().string(m.texture_resource).i32(t.header.stamp.sec)
+        self.texture = (cdr.CdrWriter().string(m.texture_resource).i32(t.header.stamp.sec)
                         .u32(t.header.stamp.nanosec).string(t.header.frame_id)
                         .string(t.format).u32(0).u32(0).bytes())
         # mesh_resource .. mesh_use_embedded_materials, by the offset modulo 4 after the text.
-        self.mesh = tuple(wire.CdrWriter(k).string(m.mesh_resource)
+        self.mesh = tuple(cdr.CdrWriter(k).string(m.mesh_resource)
                           .string(m.mesh_file.filename).u32(0).bytes()
                           + bytes((1 if m.mesh_use_embedded_materials else 0,))
                           for k in range(4))
@@ -265,7 +265,7 @@ class _MarkerWire:
 
     def set_text(self, text: str) -> None:
         """Set the text."""
-        self.text = wire.CdrWriter().string(text).bytes()
+        self.text = cdr.CdrWriter().string(text).bytes()
 
 
 def serialize_markers(markers: Sequence[_MarkerWire], stamp: Tuple[int, int]) -> bytes:

@@ -35,7 +35,7 @@ def _slow_settles(monkeypatch):
     # recorded with the newest set-point stamp the probe had seen then.
     import time
 
-    import orthowrist_ros.nodes.runtime as runtime
+    import orthowrist_ros.runtime.spin as runtime
     from orthowrist_ros.bench.probe import StampProbe
     settled, windows = [], []
 
@@ -101,7 +101,7 @@ def test_pipeline_bench_real_time_set_up_and_recorder_process(domain_id):
     import os
 
     from orthowrist_ros.bench.pipeline import run_pipeline_bench
-    from orthowrist_ros.nodes.realtime import RealtimeOptions
+    from orthowrist_ros.runtime.realtime import RealtimeOptions
 
     allowed = os.sched_getaffinity(0)
     cpu = sorted(allowed)[-1]

@@ -20,7 +20,7 @@ from orthowrist_ros.model.actuators import (
     DriveLimits, DriveModel, Friction, RmsWindow, ServoGains)
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.model.simulator import CommandReference, joint_state, WristSimulator
-from orthowrist_ros.nodes.drive_statistics import DriveStatistics
+from orthowrist_ros.runtime.drive_statistics import DriveStatistics
 
 PARAMS = default_parameters()
 MODEL = dyn.WristModel.from_parameters(PARAMS)

@@ -15,7 +15,7 @@ from typing import Callable
 import pytest
 
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.nodes.codec import joint_command_bytes, joint_state_bytes, \
+from orthowrist_ros.wire.codec import joint_command_bytes, joint_state_bytes, \
     torque_command_bytes
 
 SLACK = 16_384  # bytes: allocator and interning noise; a per-message entry is ~150 B
@@ -92,7 +92,7 @@ def test_the_summary_node_holds_at_most_max_unpaired_of_one_stream(ros_context, 
                                                                    stream):
     # Commands with no state of their stamp (no motor), or states with none (the motor's own
     # timer): each is held awaiting its pair, the oldest given up past MAX_UNPAIRED.
-    from orthowrist_ros.nodes import bringup
+    from orthowrist_ros.bringup import wrist_bringup as bringup
 
     monkeypatch.setattr(bringup, 'MAX_UNPAIRED', 1000)
     node = bringup.SummaryNode(context=ros_context, subscribe=False)

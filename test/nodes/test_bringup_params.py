@@ -24,7 +24,7 @@ def _bringup_parameters(domain_id, *extra, files=FILES):
     import rclpy
     from rclpy.context import Context
 
-    from orthowrist_ros.nodes.bringup import SummaryNode
+    from orthowrist_ros.bringup.wrist_bringup import SummaryNode
 
     context = Context()
     rclpy.init(args=['wrist_bringup', '--ros-args', *files, *extra], context=context,
@@ -59,7 +59,7 @@ def test_demo_sections_apply_under_a_namespace(domain_id):
     from rclpy.context import Context
     from rclpy.node import Node
 
-    from orthowrist_ros.nodes.bringup import SummaryNode
+    from orthowrist_ros.bringup.wrist_bringup import SummaryNode
 
     context = Context()
     rclpy.init(args=['wrist_bringup', '--ros-args', *FILES, '-r', '__ns:=/left'],
@@ -108,7 +108,7 @@ def test_node_prefixed_override_before_the_files_loses(domain_id):
     import rclpy
     from rclpy.context import Context
 
-    from orthowrist_ros.nodes.bringup import SummaryNode
+    from orthowrist_ros.bringup.wrist_bringup import SummaryNode
 
     context = Context()
     rclpy.init(args=['wrist_bringup', '--ros-args', '-p', 'wrist_bringup:record:=false',
@@ -126,7 +126,7 @@ def test_suite_without_recorder(domain_id, tmp_path, monkeypatch):
     import rclpy
     from rclpy.context import Context
 
-    from orthowrist_ros.nodes.bringup import Suite
+    from orthowrist_ros.bringup.wrist_bringup import Suite
 
     monkeypatch.chdir(tmp_path)  # a recorder would create bags/ here
     context = Context()
@@ -150,8 +150,8 @@ def test_realtime_parameters_are_validated(domain_id):
     from rclpy.exceptions import InvalidParameterValueException
     from rclpy.parameter import Parameter
 
-    from orthowrist_ros.nodes.bringup import realtime_options, SummaryNode
-    from orthowrist_ros.nodes.realtime import RealtimeOptions
+    from orthowrist_ros.bringup.wrist_bringup import realtime_options, SummaryNode
+    from orthowrist_ros.runtime.realtime import RealtimeOptions
 
     cpu = sorted(__import__('os').sched_getaffinity(0))[0]
     context = Context()

@@ -1,4 +1,4 @@
-"""The chain's steps called in turn in one process (nodes/chain.py) against the same over topics.
+"""The chain's steps called in turn in one process (runtime/direct_link.py) against topics.
 
 A feeder node stands in for trajectory_node: it publishes a reference bag's recorded
 set-point bytes on tool_setpoint and, chained, hands each to ik_node's callback as
@@ -59,10 +59,10 @@ class _Chain:
         from sensor_msgs.msg import JointState
         from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-        from orthowrist_ros.nodes.chain import chain_direct
+        from orthowrist_ros.runtime.direct_link import chain_direct
         from orthowrist_ros.nodes.dynamics_node import DynamicsNode
         from orthowrist_ros.nodes.ik_node import IkNode
-        from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+        from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
         from orthowrist_ros.nodes.motor_node import MotorNode
 
         # Own namespace: another test run on the machine may share the domain.
@@ -126,7 +126,7 @@ class _Chain:
 
 
 def _values(chain: _Chain, stamps) -> Dict[int, tuple]:
-    from orthowrist_ros.nodes.codec import read_joint_state_data, read_torque_command_data
+    from orthowrist_ros.wire.codec import read_joint_state_data, read_torque_command_data
 
     out = {}
     for s in stamps:
@@ -166,7 +166,7 @@ def test_a_refused_setpoint_stops_the_chain_for_that_message_and_counts_once(
     from rclpy.context import Context
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from orthowrist_ros.nodes.runtime import COMMAND_QOS
+    from orthowrist_ros.runtime.spin import COMMAND_QOS
 
     setpoints = _setpoints(200)
     chain = _Chain(ros_context, direct)
@@ -204,7 +204,7 @@ def test_an_outside_setpoint_is_taken_once(ros_context, domain_id, spin):
     from rclpy.context import Context
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from orthowrist_ros.nodes.runtime import COMMAND_QOS
+    from orthowrist_ros.runtime.spin import COMMAND_QOS
 
     setpoints = _setpoints(150)
     chain = _Chain(ros_context, direct=True)
@@ -245,8 +245,8 @@ def test_an_outside_setpoint_is_taken_once(ros_context, domain_id, spin):
 def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, spin,
                                                                    tmp_path):
     from orthowrist_ros.bag.reader import BagReader
-    from orthowrist_ros.nodes.bringup import Suite
-    from orthowrist_ros.nodes.runtime import make_executor
+    from orthowrist_ros.bringup.wrist_bringup import Suite
+    from orthowrist_ros.runtime.spin import make_executor
     from orthowrist_ros.nodes.trajectory_node import HOLDING
 
     overrides = {
@@ -319,10 +319,10 @@ def test_a_remapped_hop_is_not_chained(ros_context):
     from rclpy.node import Node
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from orthowrist_ros.nodes.chain import chain_direct
+    from orthowrist_ros.runtime.direct_link import chain_direct
     from orthowrist_ros.nodes.dynamics_node import DynamicsNode
     from orthowrist_ros.nodes.ik_node import IkNode
-    from orthowrist_ros.nodes.runtime import COMMAND_QOS
+    from orthowrist_ros.runtime.spin import COMMAND_QOS
     from orthowrist_ros.nodes.motor_node import MotorNode
 
     ns = f'/remap_{os.getpid()}_{next(_RUNS)}'
@@ -348,8 +348,8 @@ def test_a_remapped_hop_is_not_chained(ros_context):
 def test_bringup_wires_the_drive_state_to_the_trajectory(ros_context, spin):
     # In one process too, a start while the motor cannot follow is refused, and a safe stop
     # mid-run pauses the path; the direct chain hands the commands on, drive_state is a topic.
-    from orthowrist_ros.nodes.bringup import Suite
-    from orthowrist_ros.nodes.runtime import make_executor
+    from orthowrist_ros.bringup.wrist_bringup import Suite
+    from orthowrist_ros.runtime.spin import make_executor
     from orthowrist_ros.nodes.trajectory_node import MOVING, PAUSED
 
     overrides = {'trajectory_node': [Parameter('revolutions', value=5.0)]}

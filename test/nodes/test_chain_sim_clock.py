@@ -22,11 +22,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from helpers import latest_status
-from orthowrist_ros.nodes.diagnostics import ERROR, level_of, WARN
+from orthowrist_ros.runtime.diagnostics import ERROR, level_of, WARN
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from orthowrist_ros.nodes.ik_node import IkNode
 from orthowrist_ros.nodes.motor_node import MotorNode
-from orthowrist_ros.nodes.runtime import make_executor
+from orthowrist_ros.runtime.spin import make_executor
 from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
 
 pytestmark = pytest.mark.ros

@@ -2,7 +2,7 @@
 
 import pytest
 
-from orthowrist_ros.nodes.chain import CycleSlack
+from orthowrist_ros.runtime.cycle_slack import CycleSlack
 
 
 class _Publisher:
@@ -124,9 +124,9 @@ def test_bringup_direct_publishes_the_steps_diagnostics_after_cycles(ros_context
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
-    from orthowrist_ros.nodes.bringup import Suite
-    from orthowrist_ros.nodes.chain import unchain
-    from orthowrist_ros.nodes.runtime import make_executor
+    from orthowrist_ros.bringup.wrist_bringup import Suite
+    from orthowrist_ros.runtime.direct_link import unchain
+    from orthowrist_ros.runtime.spin import make_executor
 
     rate = [Parameter('diagnostics_rate', value=20.0)]
     suite = Suite(ros_context, {name: rate for name in ('trajectory_node', 'ik_node',
@@ -208,9 +208,9 @@ def test_a_reconfigured_motor_keeps_its_diagnostics_in_the_slack_without_a_fault
     # A publication waiting in the slack when motor_node is cleaned up must not run on the
     # destroyed publisher (InvalidHandle: a fault, and the safe stop latched); the publisher
     # the next configure makes reports in the slack as the first did, until unchained.
-    from orthowrist_ros.nodes.bringup import Suite
-    from orthowrist_ros.nodes.chain import unchain
-    from orthowrist_ros.nodes.runtime import make_executor
+    from orthowrist_ros.bringup.wrist_bringup import Suite
+    from orthowrist_ros.runtime.direct_link import unchain
+    from orthowrist_ros.runtime.spin import make_executor
 
     suite = Suite(ros_context, record=False, chain='direct', summary=False,
                   visualization=False)
@@ -308,9 +308,9 @@ def test_bringup_direct_draws_the_visualization_in_the_slack(ros_context, spin):
     # raises goes to the node's fault count, not the executor. Unchained: drawn by its timer.
     from rclpy.parameter import Parameter
 
-    from orthowrist_ros.nodes.bringup import Suite
-    from orthowrist_ros.nodes.chain import unchain
-    from orthowrist_ros.nodes.runtime import make_executor
+    from orthowrist_ros.bringup.wrist_bringup import Suite
+    from orthowrist_ros.runtime.direct_link import unchain
+    from orthowrist_ros.runtime.spin import make_executor
 
     suite = Suite(ros_context, {'trajectory_node': [Parameter('trajectory', value='two'),
                                                     Parameter('autostart', value=True)]},

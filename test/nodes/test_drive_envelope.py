@@ -19,9 +19,9 @@ from std_srvs.srv import Trigger
 from orthowrist_ros.model.kinematics import actuator_tilt
 from orthowrist_ros.model.references import stop_reference
 from orthowrist_ros.model.simulator import CommandReference
-from orthowrist_ros.nodes.codec import read_joint_state_data, torque_command_bytes
+from orthowrist_ros.wire.codec import read_joint_state_data, torque_command_bytes
 from orthowrist_ros.interface import stamp_pair_nanoseconds
-from orthowrist_ros.nodes.runtime import make_executor
+from orthowrist_ros.runtime.spin import make_executor
 from orthowrist_ros.model.drive_modes import FOLLOWING, RESUMING, SAFE_STOP, STOPPED
 from orthowrist_ros.nodes.motor_node import MotorNode
 

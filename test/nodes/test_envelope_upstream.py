@@ -27,10 +27,10 @@ from orthowrist_ros.model.dynamics import PointDynamics, WristModel
 from orthowrist_ros.model.command_envelope import cone_grid, resistible_moment
 from orthowrist_ros.model.parameters import BODY_NAMES, default_parameters, reasons
 import builders
-from orthowrist_ros.nodes import codec
+from orthowrist_ros.wire import codec
 from orthowrist_ros import interface
-from orthowrist_ros.nodes import runtime
-from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE
+from orthowrist_ros.runtime import spin as runtime
+from orthowrist_ros.runtime.diagnostics import ERROR, level_of, STALE
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from orthowrist_ros.nodes.ik_node import IkNode
 from orthowrist_ros.nodes.trajectory_node import TrajectoryNode

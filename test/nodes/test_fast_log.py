@@ -13,11 +13,11 @@ from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from orthowrist_ros.nodes import fast_log
-from orthowrist_ros.nodes.fast_log import FastLogger, logger_of
+from orthowrist_ros.runtime import fast_log
+from orthowrist_ros.runtime.fast_log import FastLogger, logger_of
 from orthowrist_ros.nodes.ik_node import IkNode
-from orthowrist_ros.nodes.log_throttle import LogThrottle
-from orthowrist_ros.nodes.runtime import make_executor
+from orthowrist_ros.runtime.log_throttle import LogThrottle
+from orthowrist_ros.runtime.spin import make_executor
 
 pytestmark = pytest.mark.ros
 

@@ -6,10 +6,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK
+from orthowrist_ros.runtime.diagnostics import ERROR, level_of, OK
 from orthowrist_ros.nodes.ik_node import IkNode
 from orthowrist_ros.nodes.motor_node import MotorNode
-from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 
 pytestmark = pytest.mark.ros
 

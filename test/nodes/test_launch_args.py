@@ -15,8 +15,8 @@ import pytest
 from helpers import ROOT, ros_env
 
 from orthowrist_ros.model.parameters import PARAMETERS
-from orthowrist_ros.nodes import launch_args
-from orthowrist_ros.nodes.launch_args import Override, section_matches, start_reason
+from orthowrist_ros.runtime import launch_args
+from orthowrist_ros.runtime.launch_args import Override, section_matches, start_reason
 
 CONFIG = ROOT / 'config'
 BIN = Path(sys.executable).parent
@@ -25,9 +25,10 @@ EXECUTABLES = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'rec
 
 
 def _specs(executable):
+    from orthowrist_ros.bringup import wrist_bringup as bringup
     from orthowrist_ros.nodes import (
-        bringup, dynamics_node, ik_node, motor_node, player_node, recorder_node,
-        trajectory_node, visualization_node)
+        dynamics_node, ik_node, motor_node, player_node, recorder_node, trajectory_node,
+        visualization_node)
     return {'trajectory_node': [trajectory_node.NODE_SPECS], 'ik_node': [ik_node.NODE_SPECS],
             'dynamics_node': [dynamics_node.NODE_SPECS], 'motor_node': [motor_node.NODE_SPECS],
             'recorder_node': [recorder_node.NODE_SPECS],
@@ -178,7 +179,7 @@ def test_executables_are_the_setup_ones():
 _RAISING_TOOL = '''
 import sys
 from rclpy.node import Node
-from orthowrist_ros.nodes.runtime import run_until_done
+from orthowrist_ros.runtime.spin import run_until_done
 
 
 class Boom(Node):

@@ -5,8 +5,8 @@ import math
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from orthowrist_ros.nodes.codec import joint_command_bytes, setpoint_bytes, torque_command_bytes
-from orthowrist_ros.nodes.log_throttle import LogThrottle
+from orthowrist_ros.wire.codec import joint_command_bytes, setpoint_bytes, torque_command_bytes
+from orthowrist_ros.runtime.log_throttle import LogThrottle
 
 
 class _Logger:

@@ -12,7 +12,7 @@ from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from orthowrist_ros.nodes.ik_node import IkNode
-from orthowrist_ros.nodes.runtime import make_executor
+from orthowrist_ros.runtime.spin import make_executor
 
 pytestmark = pytest.mark.ros
 

@@ -11,12 +11,12 @@ from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE
+from orthowrist_ros.runtime.diagnostics import ERROR, level_of, STALE
 from orthowrist_ros.nodes.ik_node import IkNode
 from builders import fill_setpoint, new_setpoint_message
-from orthowrist_ros.nodes.codec import read_setpoint
+from orthowrist_ros.wire.codec import read_setpoint
 from orthowrist_ros.model.kinematics import direction_from_quaternion, terminal_point
-from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 
 pytestmark = pytest.mark.ros
 

@@ -12,9 +12,9 @@ from sensor_msgs.msg import JointState
 from helpers import latest_status
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model.watchdog import CommandWatchdog
-from orthowrist_ros.nodes.diagnostics import ERROR, level_of, STALE
+from orthowrist_ros.runtime.diagnostics import ERROR, level_of, STALE
 from builders import stamp_seconds
-from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.model.drive_modes import FOLLOWING, HOLDING, STOPPED
 from orthowrist_ros.nodes.motor_node import MotorNode
 
@@ -170,7 +170,7 @@ def test_drive_state_says_each_mode_and_a_late_subscriber_gets_the_last(ros_cont
     # lifecycle state, safe-stop reason), reliable and transient local.
     from diagnostic_msgs.msg import DiagnosticStatus
     from orthowrist_ros.interface import DRIVE_STATE
-    from orthowrist_ros.nodes.runtime import DRIVE_STATE_QOS
+    from orthowrist_ros.runtime.spin import DRIVE_STATE_QOS
 
     def modes(msgs):
         return [({kv.key: kv.value for kv in m.values}['mode'],

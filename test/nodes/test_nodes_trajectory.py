@@ -13,11 +13,11 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from helpers import latest_status
-from orthowrist_ros.nodes.diagnostics import ERROR, level_of
+from orthowrist_ros.runtime.diagnostics import ERROR, level_of
 from builders import stamp_seconds
-from orthowrist_ros.nodes.codec import read_setpoint
+from orthowrist_ros.wire.codec import read_setpoint
 from orthowrist_ros.model import trajectories as traj
-from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.trajectory_node import HOLDING, MOVING, PAUSED, TrajectoryNode
 
 pytestmark = pytest.mark.ros
@@ -407,7 +407,7 @@ def test_the_cached_wrist_follows_every_accepted_change_and_no_refused_one(ros_c
     # params.wrist() and the pre-flight's limits are built again only when a shared value
     # changed: arrays, several at once, atomically or one by one, a refusal in between.
     from orthowrist_ros.model.parameters import WristParameters
-    from orthowrist_ros.nodes.parameters import SHARED_NAMES
+    from orthowrist_ros.runtime.parameters import SHARED_NAMES
 
     node = _idle_node(ros_context)
 
@@ -473,7 +473,7 @@ class _Ticks:
         node.downstream = self._sent
 
     def _sent(self, data):
-        from orthowrist_ros.nodes.codec import read_setpoint_data
+        from orthowrist_ros.wire.codec import read_setpoint_data
         reason, stamp, v, _, _ = read_setpoint_data(data)
         assert reason is None
         self.sent.append((stamp[0] * 10 ** 9 + stamp[1], v))

@@ -30,14 +30,14 @@ from orthowrist_ros.model.command_envelope import CONSISTENCY_TOLERANCE
 from orthowrist_ros.model.parameters import (
     BODY_NAMES, reasons, SPECS, WristParameters)
 import builders
-from orthowrist_ros.nodes import codec
+from orthowrist_ros.wire import codec
 from orthowrist_ros.model import kinematics
-from orthowrist_ros.nodes import runtime
+from orthowrist_ros.runtime import spin as runtime
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode, SPECS as DYNAMICS_SPECS
 from orthowrist_ros.nodes.ik_node import IkNode
-from orthowrist_ros.nodes.parameters import spec_reason
+from orthowrist_ros.runtime.parameters import spec_reason
 from orthowrist_ros.nodes.trajectory_node import SPECS as TRAJECTORY_SPECS
-from orthowrist_ros.nodes.wrench import WRENCH_SPECS
+from orthowrist_ros.runtime.wrench_input import WRENCH_SPECS
 
 pytestmark = pytest.mark.ros
 SETTINGS = settings(max_examples=60, deadline=None, derandomize=True,

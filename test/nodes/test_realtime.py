@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from orthowrist_ros.nodes import realtime as rt
+from orthowrist_ros.runtime import realtime as rt
 
 
 def test_parse_cpus():
@@ -40,7 +40,7 @@ def test_options_name_what_is_wrong():
 
 _CHILD = r'''
 import os, sys, threading, time, json
-from orthowrist_ros.nodes import realtime as rt
+from orthowrist_ros.runtime import realtime as rt
 cpu = int(sys.argv[1])
 stop = threading.Event()
 helper = threading.Thread(target=stop.wait)
@@ -119,7 +119,7 @@ def test_timer_slack_is_per_thread():
 
 _UNPRIVILEGED = r'''
 import os, resource, threading
-from orthowrist_ros.nodes import realtime as rt
+from orthowrist_ros.runtime import realtime as rt
 resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
 os.setgid(65534)
 os.setuid(65534)  # nobody: no CAP_SYS_NICE, and no real-time priority allowed

@@ -11,7 +11,7 @@ import types
 import pytest
 import rclpy
 
-from orthowrist_ros.nodes import runtime
+from orthowrist_ros.runtime import spin as runtime
 
 pytestmark = pytest.mark.ros
 

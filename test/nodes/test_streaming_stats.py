@@ -6,7 +6,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from orthowrist_ros.nodes.streaming_stats import percentile_ms, RESOLUTION, StreamStats
+from orthowrist_ros.runtime.streaming_stats import percentile_ms, RESOLUTION, StreamStats
 
 
 @pytest.mark.parametrize('seed', [1, 2, 3])
@@ -66,7 +66,7 @@ def test_the_holder_does_not_grow_with_the_number_of_samples():
 def _summary_held(node, start, n):
     # Bytes still held after n paired torque commands and joint states through the summary's
     # callbacks (stamps 1 ms apart from `start` s, as the 1 kHz chain sends them).
-    from orthowrist_ros.nodes.codec import joint_state_bytes, torque_command_bytes
+    from orthowrist_ros.wire.codec import joint_state_bytes, torque_command_bytes
 
     tracemalloc.start()
     try:
@@ -84,7 +84,7 @@ def _summary_held(node, start, n):
 
 def test_the_summary_node_holds_the_same_memory_after_ten_times_the_commands(ros_context):
     # The trial's 2.15 MB/min: one latency kept per set-point. Summary fields unchanged.
-    from orthowrist_ros.nodes.bringup import SummaryNode
+    from orthowrist_ros.bringup.wrist_bringup import SummaryNode
 
     node = SummaryNode(context=ros_context, subscribe=False)
     try:

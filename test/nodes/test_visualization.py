@@ -137,7 +137,7 @@ def test_node_markers_pose_levels_and_robot_description(ros_context, spin):
     from visualization_msgs.msg import MarkerArray
 
     from orthowrist_ros.model.urdf import urdf_text
-    from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+    from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
     from orthowrist_ros.nodes.visualization_node import (
         DESCRIPTION_QOS, VisualizationNode, z_to_quaternion)
 
@@ -229,7 +229,7 @@ def test_node_refuses_a_state_without_every_joint(ros_context, spin):
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import MarkerArray
 
-    from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+    from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
     from orthowrist_ros.nodes.visualization_node import VisualizationNode
 
     node = VisualizationNode(context=ros_context,
@@ -377,7 +377,7 @@ def test_a_wrist_parameter_change_republishes_the_urdf(ros_context, spin):
     from rclpy.node import Node
     from std_msgs.msg import String
 
-    from orthowrist_ros.nodes.runtime import make_executor
+    from orthowrist_ros.runtime.spin import make_executor
     from orthowrist_ros.nodes.visualization_node import DESCRIPTION_QOS, VisualizationNode
 
     node = VisualizationNode(context=ros_context)

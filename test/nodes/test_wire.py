@@ -15,10 +15,10 @@ from trajectory_msgs.msg import (
 
 from orthowrist_ros.model.kinematics import ACTUATOR_NAMES, ik_point, JOINT_NAMES
 import builders
-from orthowrist_ros.nodes import codec
+from orthowrist_ros.wire import codec
 from orthowrist_ros import interface
 from orthowrist_ros.model import kinematics
-from orthowrist_ros.nodes import wire
+from orthowrist_ros.wire import cdr as wire
 
 RNG = random.Random(7)
 

@@ -24,7 +24,7 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
-from orthowrist_ros.nodes.runtime import COMMAND_QOS
+from orthowrist_ros.runtime.spin import COMMAND_QOS
 
 rclpy.init()
 node = Node('host_b_probe')

@@ -27,7 +27,7 @@ from builders import fill_setpoint, new_setpoint_message
 from helpers import ROOT, ros_env
 from orthowrist_ros.model.kinematics import actuator_tilt, ik_point, terminal_point
 from orthowrist_ros.model.parameters import default_parameters
-from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 BIN = Path(sys.executable).parent

@@ -60,7 +60,7 @@ def _answers(domain_id, proc):
 
     from builders import fill_setpoint, new_setpoint_message
     from orthowrist_ros.model.kinematics import ik_point, terminal_point
-    from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+    from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)

@@ -12,10 +12,10 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.nodes.bringup import Suite
-from orthowrist_ros.nodes.diagnostics import ERROR, level_of, OK, STALE, WARN
+from orthowrist_ros.bringup.wrist_bringup import Suite
+from orthowrist_ros.runtime.diagnostics import ERROR, level_of, OK, STALE, WARN
 from builders import stamp_seconds
-from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.model.drive_modes import FOLLOWING, RESUMING, STOPPED
 
 pytestmark = pytest.mark.ros

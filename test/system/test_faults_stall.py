@@ -11,8 +11,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from orthowrist_ros.nodes.bringup import Suite
-from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+from orthowrist_ros.bringup.wrist_bringup import Suite
+from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.model.drive_modes import FOLLOWING
 from orthowrist_ros.nodes.trajectory_node import MOVING
 

@@ -18,8 +18,8 @@ from sensor_msgs.msg import JointState
 
 from orthowrist_ros.model.drive_modes import FOLLOWING, SAFE_STOP
 from orthowrist_ros.model.kinematics import actuator_tilt
-from orthowrist_ros.nodes.bringup import Suite
-from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+from orthowrist_ros.bringup.wrist_bringup import Suite
+from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.trajectory_node import MOVING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

@@ -5,8 +5,8 @@ import math
 import pytest
 from rclpy.parameter import Parameter
 
-from orthowrist_ros.nodes.bringup import format_summary, Suite
-from orthowrist_ros.nodes.runtime import make_executor
+from orthowrist_ros.bringup.wrist_bringup import format_summary, Suite
+from orthowrist_ros.runtime.spin import make_executor
 from orthowrist_ros.nodes.trajectory_node import HOLDING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

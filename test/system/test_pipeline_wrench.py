@@ -8,8 +8,8 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from orthowrist_ros.nodes.bringup import Suite
-from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+from orthowrist_ros.bringup.wrist_bringup import Suite
+from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.trajectory_node import HOLDING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

@@ -163,7 +163,7 @@ def steady_window(path: Path):
 
     from orthowrist_ros.analysis import bagdata
     from orthowrist_ros.bag.reader import BagReader
-    from orthowrist_ros.nodes.codec import read_setpoint
+    from orthowrist_ros.wire.codec import read_setpoint
 
     stamps, speed = [], []
     for m in BagReader(path).messages():
@@ -248,7 +248,7 @@ def test_bag_play_cli_rate_loop_selection_remap_offset(ros_context, domain_id, s
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
     from orthowrist_ros.bag.reader import BagReader
-    from orthowrist_ros.nodes.runtime import make_executor
+    from orthowrist_ros.runtime.spin import make_executor
 
     offset = 1.0
     # unique names: other test runs on the machine may share the ROS domain

@@ -92,7 +92,7 @@ def replay(context, spin, bag: Path, topics: List[str], rate: float = 1.0
 
     from orthowrist_ros.nodes.dynamics_node import DynamicsNode
     from orthowrist_ros.nodes.ik_node import IkNode
-    from orthowrist_ros.nodes.runtime import make_executor
+    from orthowrist_ros.runtime.spin import make_executor
     from orthowrist_ros.nodes.player_node import PlayerNode
 
     # Own namespace, /diagnostics remapped into it: other test runs on the machine may share

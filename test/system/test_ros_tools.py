@@ -111,7 +111,7 @@ class Probe:
         from rclpy.node import Node
         from sensor_msgs.msg import JointState
 
-        from orthowrist_ros.nodes.runtime import COMMAND_QOS, make_executor
+        from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)

@@ -15,7 +15,7 @@ import pytest
 from rclpy.node import Node
 
 from helpers import dump_stacks, pids_running, ros_env
-from orthowrist_ros.nodes.runtime import dump_stacks_on, STACKS_SIGNAL
+from orthowrist_ros.runtime.spin import dump_stacks_on, STACKS_SIGNAL
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 BIN = Path(sys.executable).parent

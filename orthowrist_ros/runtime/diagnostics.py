@@ -24,7 +24,7 @@ from rclpy.qos import QoSProfile
 from ..interface import DIAGNOSTICS as DIAGNOSTICS_TOPIC  # noqa: F401 (re-exported)
 from ..interface import ERROR, LEVEL_NAMES, OK, STALE, WARN  # noqa: F401 (re-exported)
 from .fast_log import logger_of
-from .wire import CdrWriter, ENCAPSULATION
+from ..wire.cdr import CdrWriter, ENCAPSULATION
 
 
 class KeyValue(NamedTuple):

@@ -1,7 +1,7 @@
 """The node executables' command line (`--help`, start-parameter checks) and their exit.
 
 `--help` / `-h` (before `--ros-args`) prints every parameter a process declares (name, type,
-default, range, description: the Spec rows of nodes/parameters.py and the node modules, the
+default, range, description: the Spec rows of runtime/parameters.py and the node modules, the
 shared wrist table of model/parameters.py) and exits 0 before rclpy starts anything.
 
 Before a node is built, `start_reason` checks the start values that reach it:

@@ -71,7 +71,7 @@ def spin_nodes(nodes: Iterable[Node], context: Context, executor=None,
 
     EventsExecutor.spin() runs no callbacks in this build and ignores SIGTERM, so the loop is
     ours: spin_once with a short timeout (zero with realtime.busy_poll), and our own signal
-    handlers set a flag. realtime: CPU affinity and helper threads (nodes/realtime.py).
+    handlers set a flag. realtime: CPU affinity and helper threads (runtime/realtime.py).
     """
     executor = executor or make_executor(context)
     nodes = list(nodes)

@@ -6,8 +6,8 @@ builds trajectory_node, ik_node, dynamics_node, motor_node (configured and activ
 visualization_node (when `visualization` is true: markers, tool pose, robot_description),
 the recorder (when `record` is true and orthowrist_ros.nodes.recorder_node is importable) and
 this node, `wrist_bringup`, which watches the topics for the summary. With `chain` direct (the
-default) the four steps are chained in the process (nodes/chain.py): the trajectory tick runs
-the IK, the dynamics and the motor in its callback, every topic still published; `topics`
+default) the four steps are chained in the process (runtime/direct_link.py): the trajectory tick
+runs the IK, the dynamics and the motor in its callback, every topic still published; `topics`
 sends each message over its topic to the next step instead. Parameter files reach
 every node of the process (`/**` sections and per-node sections). It runs until SIGINT /
 SIGTERM / SIGHUP or, with `duration` > 0, for that many seconds of node time, then closes the
@@ -33,21 +33,21 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..model.actuators import TrackingError
 from ..model.kinematics import JOINT_NAMES
-from .chain import chain_direct, CHAINS, DirectLink, unchain
-from .diagnostics import LEVEL_NAMES, level_of
-from .dynamics_node import DynamicsNode
-from .ik_node import IkNode
-from .launch_args import ignore_interrupts, NodeSpecs
-from .codec import read_joint_command_data, read_joint_state_data, read_torque_command_data
+from ..runtime.direct_link import chain_direct, CHAINS, DirectLink, unchain
+from ..runtime.diagnostics import LEVEL_NAMES, level_of
+from ..nodes.dynamics_node import DynamicsNode
+from ..nodes.ik_node import IkNode
+from ..runtime.launch_args import ignore_interrupts, NodeSpecs
+from ..wire.codec import read_joint_command_data, read_joint_state_data, read_torque_command_data
 from ..interface import (
     JOINT_COMMANDS, JOINT_STATES, stamp_pair_nanoseconds, TOOL_SETPOINT, TORQUE_COMMANDS)
-from .runtime import COMMAND_QOS, make_executor, spin_nodes
-from .motor_node import MotorNode
-from .node_base import node_clock_ns
-from .parameters import NodeParameters, Spec
-from .realtime import RealtimeOptions, RealtimeRefused
-from .streaming_stats import percentile_ms, StreamStats
-from .trajectory_node import TrajectoryNode
+from ..runtime.spin import COMMAND_QOS, make_executor, spin_nodes
+from ..nodes.motor_node import MotorNode
+from ..runtime.node_base import node_clock_ns
+from ..runtime.parameters import NodeParameters, Spec
+from ..runtime.realtime import RealtimeOptions, RealtimeRefused
+from ..runtime.streaming_stats import percentile_ms, StreamStats
+from ..nodes.trajectory_node import TrajectoryNode
 
 SPECS = (
     Spec('duration', 0.0, 'Run time [s] of node time (0: until stopped)', 0.0, 1.0e6),
@@ -73,7 +73,7 @@ MAX_UNPAIRED = 10000  # commands, and states, held awaiting their pair; the olde
 
 
 def realtime_options(values) -> RealtimeOptions:
-    """Return the process set-up (nodes/realtime.py) of cpu, busy_poll, helper_thread_priority."""
+    """Return the process set-up (runtime/realtime.py): cpu, busy_poll, helper priority."""
     cpu = int(values['cpu'])
     return RealtimeOptions((cpu,) if cpu >= 0 else (), bool(values['busy_poll']),
                            int(values['helper_thread_priority']))
@@ -314,13 +314,13 @@ class Suite:
         self.nodes: List[Node] = [self.summary_node, self.motor, self.dynamics, self.ik]
         self.visualization = None
         if params.visualization if visualization is None else visualization:
-            from .visualization_node import VisualizationNode
+            from ..nodes.visualization_node import VisualizationNode
             self.visualization = VisualizationNode(**args('visualization_node'))
             self.nodes.append(self.visualization)
         self.recorder = None
         if record if record is not None else params.record:
             try:
-                from .recorder_node import RecorderNode
+                from ..nodes.recorder_node import RecorderNode
             except ImportError as exc:
                 self.summary_node.get_logger().warning(f'no recorder: {exc}')
             else:
@@ -364,8 +364,8 @@ class Suite:
 
 def node_specs() -> List[NodeSpecs]:
     """Return the parameters of every node of the process (`--help`, the start check)."""
-    from . import (dynamics_node, ik_node, motor_node, recorder_node, trajectory_node,
-                   visualization_node)
+    from ..nodes import (dynamics_node, ik_node, motor_node, recorder_node, trajectory_node,
+                         visualization_node)
     return [NodeSpecs('wrist_bringup', SPECS), trajectory_node.NODE_SPECS, ik_node.NODE_SPECS,
             dynamics_node.NODE_SPECS, motor_node.NODE_SPECS, recorder_node.NODE_SPECS,
             visualization_node.NODE_SPECS]
@@ -383,7 +383,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.signals import SignalHandlerOptions
 
-    from . import launch_args
+    from ..runtime import launch_args
 
     argv = list(sys.argv if args is None else args)
     specs = node_specs()

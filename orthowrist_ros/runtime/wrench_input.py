@@ -23,7 +23,7 @@ from geometry_msgs.msg import WrenchStamped
 from ..model.dynamics import PointDynamics, tool_tip_moment_point, WristModel
 from ..model.command_envelope import resistible_moment
 from .diagnostics import ERROR, InputMonitor, OK, status, Status
-from .codec import wrench_reason
+from ..wire.codec import wrench_reason
 from ..interface import Refusal, TOOL_WRENCH
 from .parameters import NodeParameters, Spec
 

@@ -34,21 +34,21 @@ from ..interface import (
     TOOL_JOINT, WRONG_FRAME, WRONG_JOINTS)
 from ..model.kinematics import (
     ACTUATOR_NAMES, check_direction_point, direction_from_quaternion, JOINT_NAMES)
-from . import wire
+from . import cdr
 
 Vec = Tuple[float, float, float]
 Quat = Tuple[float, float, float, float]
 _isfinite = math.isfinite
 
 # The fixed CDR layouts of the chain's messages as this suite sends them.
-SETPOINT_LAYOUT = wire.setpoint_layout(FRAME, TOOL_JOINT)
-JOINT_COMMAND_LAYOUT = wire.joint_trajectory_layout(FRAME, JOINT_NAMES)
-TORQUE_COMMAND_LAYOUT = wire.joint_state_layout(FRAME, ACTUATOR_NAMES)
-JOINT_STATE_LAYOUT = wire.joint_state_layout(FRAME, JOINT_NAMES)
+SETPOINT_LAYOUT = cdr.setpoint_layout(FRAME, TOOL_JOINT)
+JOINT_COMMAND_LAYOUT = cdr.joint_trajectory_layout(FRAME, JOINT_NAMES)
+TORQUE_COMMAND_LAYOUT = cdr.joint_state_layout(FRAME, ACTUATOR_NAMES)
+JOINT_STATE_LAYOUT = cdr.joint_state_layout(FRAME, JOINT_NAMES)
 
 
 # Each layout's values by name: where each group of fields lies in the values its `*_bytes`
-# packs and its `read_*_data` reads (the layout's groups, wire.FixedLayout.span), in value
+# packs and its `read_*_data` reads (the layout's groups, cdr.FixedLayout.span), in value
 # order, so that the packing order is this tuple's order.
 
 class SetpointFields(NamedTuple):
@@ -83,7 +83,7 @@ class JointStateFields(NamedTuple):
     effort: slice  # [N m]
 
 
-def _tiling(kind, layout: wire.FixedLayout, *groups: str):
+def _tiling(kind, layout: cdr.FixedLayout, *groups: str):
     # kind's slices: the layout's groups, checked to tile its values in kind's order.
     spans = [layout.span(group) for group in groups]
     if spans[0].start != 0 or spans[-1].stop != layout.arity or \
@@ -212,7 +212,7 @@ def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec
     return _direction_motion(rotation, w, dw)
 
 
-def deserialized(data: bytes, msg_type, layout: wire.FixedLayout):
+def deserialized(data: bytes, msg_type, layout: cdr.FixedLayout):
     """(reason, message) of bytes not of the fixed layout: rclpy's deserialization, or why not.
 
     The reason names where the bytes leave `layout` (the field and the byte offset).
@@ -231,13 +231,13 @@ def deserialized(data: bytes, msg_type, layout: wire.FixedLayout):
 _MAX_WALKED_NAMES = 64
 
 
-def _counts_reason(data: bytes, joints: Sequence[str], layout: wire.FixedLayout,
+def _counts_reason(data: bytes, joints: Sequence[str], layout: cdr.FixedLayout,
                    multi_dof: bool) -> Optional[Refusal]:
     # Why a trajectory's bytes are refused by their counts alone, or None (deserialize them):
     # rclpy takes 11 - 25 us a point (a 60-point tool_setpoint of 11 kB, under the size bound,
     # cost 1.5 ms, 100 times a set-point), 0.2 us a name. Points before names, as read_* do;
     # the text says where the bytes leave `layout`, as a failed deserialization's does.
-    names, points, at = wire.trajectory_counts(data, _MAX_WALKED_NAMES)
+    names, points, at = cdr.trajectory_counts(data, _MAX_WALKED_NAMES)
     if points is None:
         if names is not None and names > _MAX_WALKED_NAMES:
             return Refusal(f'expected joint_names {list(joints)}, got {names} names; '
@@ -246,7 +246,7 @@ def _counts_reason(data: bytes, joints: Sequence[str], layout: wire.FixedLayout,
     if points != 1:
         return Refusal(f'expected one point, got {points}; {layout.mismatch(data)}',
                        MALFORMED)
-    counts = wire.multi_dof_point_counts(data, at) if multi_dof else None
+    counts = cdr.multi_dof_point_counts(data, at) if multi_dof else None
     if counts is not None and counts != (1, 1, 1):
         return Refusal('expected one transform, velocity and acceleration, got '
                        f'{counts[0]}, {counts[1]}, {counts[2]}; {layout.mismatch(data)}',
@@ -384,7 +384,7 @@ def read_torque_command_data(data: bytes, names: Sequence[str] = ACTUATOR_NAMES
             return Refusal(f'non-finite command {values}', NON_FINITE), NO_STAMP, ()
         stamp = f[TORQUE_COMMAND.stamp]
         return stamp_reason(stamp), stamp, values
-    count = wire.names_count(data)[0]
+    count = cdr.names_count(data)[0]
     if count is not None and count > _MAX_WALKED_NAMES:
         # Refused unread, as read_torque_command would (0.2 us a name deserialized).
         return (Refusal(f'expected joints {list(names)}, got {count} names; '
