@@ -6,7 +6,7 @@ per reason class (`Refusal.kind`), the constants below. Stamps travel as (sec, n
 of integers; a stream's stamps must increase while it is live (`StampOrder`).
 """
 
-from typing import Optional, Tuple
+from typing import NamedTuple, Optional, Tuple
 
 FRAME = 'wrist_base'
 TOOL_JOINT = 'tool'
@@ -64,6 +64,45 @@ MAX_MESSAGE_BYTES = 16384
 
 Stamp = Tuple[int, int]  # header stamp (sec, nanosec), as the byte path reads it
 NO_STAMP: Stamp = (0, 0)
+Vec3 = Tuple[float, float, float]
+
+
+# The values the chain's steps hand each other (typed; bytes only at the edges, wire/codec).
+
+class Setpoint(NamedTuple):
+    """A tool-direction set-point (tool_setpoint), in wrist_base.
+
+    v: the unit tool direction; vd [1/s], vdd [1/s^2]: its first two time derivatives.
+    """
+
+    stamp: Stamp
+    v: Vec3
+    vd: Vec3
+    vdd: Vec3
+
+
+class JointCommand(NamedTuple):
+    """Joint motion of one set-point (joint_commands), JOINT_NAMES order (4 joints).
+
+    q [rad], qd [rad/s], qdd [rad/s^2]; the set-point's stamp.
+    """
+
+    stamp: Stamp
+    q: Tuple[float, ...]
+    qd: Tuple[float, ...]
+    qdd: Tuple[float, ...]
+
+
+class TorqueCommand(NamedTuple):
+    """Actuator command of one set-point (torque_commands), ACTUATOR_NAMES order (2 joints).
+
+    q [rad], qd [rad/s]: the reference; tau [N m]: the feed-forward torque.
+    """
+
+    stamp: Stamp
+    q: Tuple[float, ...]
+    qd: Tuple[float, ...]
+    tau: Tuple[float, ...]
 
 
 def stamp_pair_nanoseconds(stamp: Stamp) -> int:
