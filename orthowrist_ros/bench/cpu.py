@@ -68,7 +68,7 @@ class CallbackCpu:
         # and its end could leave it timed for good.
         self._threads = threading.local()
         for hop in links:
-            hop.callback = self._wrap(hop.consumer.get_name(), hop.callback)
+            hop.take = self._wrap(hop.consumer.get_name(), hop.take)
         for slack in {hop.slack for hop in links} - {None}:
             # Every slot timer (the first is made at the first cycle, after this) calls it.
             for table in self._tables():

@@ -542,6 +542,17 @@ def direction_from_quaternion(x: float, y: float, z: float, w: float) -> Vec:
     return (-2.0 * (x * z + y * w), -2.0 * (y * z - x * w), -(w * w - x * x - y * y + z * z))
 
 
+def tool_direction_point(q: Sequence[float]) -> Vec:
+    """Tool axis v (unit, wrist_base) of the four joints q [rad] through chain 1.
+
+    v = Rot(-y, q1) Rot(x, th3) (0, 0, -1) = (s1 c3, s3, -c1 c3), q1 = q[0], th3 = q[2] (the
+    joint order of JOINT_NAMES); what the actuators' FK gives where q is consistent.
+    """
+    q1, th3 = q[0], q[2]
+    c3 = math.cos(th3)
+    return (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
+
+
 def actuator_tilt(q1: float, q2: float) -> float:
     """Tilt [rad] of the tool axis from straight down, from the actuator angles (FK).
 

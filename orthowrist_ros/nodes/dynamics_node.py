@@ -24,7 +24,7 @@ What goes out is bounded: torques clamped to +-`actuators.max_torque` (ERROR sta
 """
 
 import math
-from typing import Callable, List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence, Union
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
@@ -35,13 +35,13 @@ from trajectory_msgs.msg import JointTrajectory
 from ..model.actuators import DriveLimits, RmsWindow
 from ..model.dynamics import PointDynamics, WristModel
 from ..model.command_envelope import clamp, CommandBounds, joint_command_reason
-from ..model.kinematics import ACTUATOR_NAMES
+from ..model.kinematics import ACTUATOR_NAMES, tool_direction_point
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status, Status)
-from ..wire.codec import read_joint_command_data, torque_command_bytes
+from ..wire.codec import joint_command_value, torque_command_data
 from ..interface import (
-    JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder, TOOL_WRENCH,
-    TORQUE_COMMANDS)
+    JOINT_COMMANDS, JointCommand, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder, TOOL_WRENCH,
+    TORQUE_COMMANDS, TorqueCommand)
 from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
@@ -95,8 +95,9 @@ class DynamicsNode(NodeBase, Node):
         self.published = 0
         self.clamped = 0  # torque commands sent clamped to the drive's peak torque
         self._clamp_latched: Optional[str] = None
-        # The next step in this process (chain.py), handed each command's bytes; None: none.
-        self.downstream: Optional[Callable[[bytes], None]] = None
+        # The next step in this process (runtime/direct_link.py), handed each command and its
+        # bytes; None: none.
+        self.downstream: Optional[Callable[[TorqueCommand, bytes], None]] = None
         self._build()
         self._forward = Float64MultiArray()
         self._forward_pub = None
@@ -165,30 +166,46 @@ class DynamicsNode(NodeBase, Node):
 
     def joint_commands_callback(self, data: bytes) -> None:
         """Feed-forward torque of one serialized joint command; check it and publish it."""
-        now = self.clock_seconds()
-        reason, stamp, q, qd, qdd = read_joint_command_data(data)
-        if reason is None:
-            found = joint_command_reason(q, qd, qdd, self.bounds)
-            if found is not None:
-                reason = Refusal(found[1], found[0])
-        if reason is None:
-            stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
-            reason = self._order.reason(stamp_ns, now)
-        if reason is None:
-            q1, q2, th3 = q[0], q[1], q[2]
-            ext = None
-            if self.wrench.value is not None:
-                # The commanded tool direction through chain 1; cos(tilt) = -vz.
-                c3 = math.cos(th3)
-                v = (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
-                ext = self.wrench.moment(v, self.tool_length, now)
-            tau1, tau2 = self.point.torques(q, qd, qdd, ext)
-            if not (math.isfinite(tau1) and math.isfinite(tau2)):
-                reason = Refusal(f'feed-forward torque ({tau1}, {tau2}) is not finite',
-                                 NON_FINITE)
-        if reason is not None:
-            self._refuse(reason)
+        self.take(joint_command_value(data), self.clock_seconds())
+
+    def take(self, command: Union[JointCommand, Refusal], now: float) -> None:
+        """Step one joint command (or the refusal its reading gave); send its torque command.
+
+        now [s]: the node clock. What the direct chain (runtime/direct_link.py) hands on.
+        """
+        out = command if type(command) is Refusal else self.step(command, now)
+        if type(out) is Refusal:
+            self._refuse(out)
             return
+        data = torque_command_data(out)
+        self._pub.publish(data)
+        if self._forward_pub is not None:
+            self._forward.data = out.tau
+            self._forward_pub.publish(self._forward)
+        self.published += 1
+        if self.downstream is not None:
+            self.downstream(out, data)
+
+    def step(self, command: JointCommand, now: float) -> Union[TorqueCommand, Refusal]:
+        """Return the torque command of a joint command at now [s] (node clock), or why not.
+
+        The torque is clamped to the drives' peak (counted, reported); statistics updated.
+        """
+        q, qd, qdd = command.q, command.qd, command.qdd
+        found = joint_command_reason(q, qd, qdd, self.bounds)
+        if found is not None:
+            return Refusal(found[1], found[0])
+        stamp = command.stamp
+        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
+        reason = self._order.reason(stamp_ns, now)
+        if reason is not None:
+            return reason
+        ext = None
+        if self.wrench.value is not None:
+            ext = self.wrench.moment(tool_direction_point(q), self.tool_length, now)
+        tau1, tau2 = self.point.torques(q, qd, qdd, ext)
+        if not (math.isfinite(tau1) and math.isfinite(tau2)):
+            return Refusal(f'feed-forward torque ({tau1}, {tau2}) is not finite', NON_FINITE)
         self._order.accept(stamp_ns, now)
         # Alive only once validated: a flood of bad messages must not hide a stale stream.
         self.commands.received(now)
@@ -205,14 +222,7 @@ class DynamicsNode(NodeBase, Node):
             self._clamp_latched = (f'torque ({tau1:.4g}, {tau2:.4g}) N m clamped to the '
                                    f'drives\' peak +-{limit:.4g} N m (actuators.max_torque)')
             tau1, tau2 = clamp(tau1, limit), clamp(tau2, limit)
-        out = torque_command_bytes(stamp, (q1, q2), qd, (tau1, tau2))
-        self._pub.publish(out)
-        if self._forward_pub is not None:
-            self._forward.data = (tau1, tau2)
-            self._forward_pub.publish(self._forward)
-        self.published += 1
-        if self.downstream is not None:
-            self.downstream(out)
+        return TorqueCommand(stamp, q[:2], qd[:2], (tau1, tau2))
 
     def _refuse(self, reason: str) -> None:
         if getattr(reason, 'kind', None) == OUTSIDE_WORKSPACE:

@@ -10,21 +10,22 @@ points outside the workspace cone (`workspace.max_tilt`), has joint names other 
 (`oversize`, refused before deserialization) is refused: it is logged (throttled), counted
 per reason class (`rejected.<kind>` key-values) and reported as ERROR on /diagnostics, and
 nothing is published for it, so downstream keeps the last valid command. Both topics go as
-CDR bytes (codec.read_setpoint_data, joint_command_bytes): a typed message costs more to
-convert than the IK itself.
+CDR bytes (wire/codec); between the bytes, the step works on typed values (interface.Setpoint
+in, JointCommand out), which the direct chain hands on without packing them again.
 """
 
 import math
-from typing import Callable, List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence, Union
 
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..model.kinematics import check_direction_point, ik_point
 from ..runtime.diagnostics import diagnostic_prefix, DiagnosticsPublisher, InputMonitor, Status
-from ..wire.codec import joint_command_bytes, read_setpoint_data
+from ..wire.codec import joint_command_data, setpoint_value
 from ..interface import (
-    JOINT_COMMANDS, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, Stamp, StampOrder, TOOL_SETPOINT)
+    JOINT_COMMANDS, JointCommand, NO_STAMP, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, Setpoint,
+    Stamp, StampOrder, TOOL_SETPOINT)
 from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
@@ -53,8 +54,9 @@ class IkNode(NodeBase, Node):
                                   self.params['input_timeout'])
         self.last_rejection: Optional[str] = None
         self._order = StampOrder(self.params['input_timeout'])
-        # The next step in this process (chain.py), handed each command's bytes; None: none.
-        self.downstream: Optional[Callable[[bytes], None]] = None
+        # The next step in this process (runtime/direct_link.py), handed each command and its
+        # bytes; None: none.
+        self.downstream: Optional[Callable[[JointCommand, bytes], None]] = None
         self._pub = self.create_publisher(JointTrajectory, JOINT_COMMANDS, COMMAND_QOS)
         self._sub = self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
                                              self.guarded(self.tool_setpoint_callback),
@@ -70,32 +72,43 @@ class IkNode(NodeBase, Node):
 
     def tool_setpoint_callback(self, data: bytes) -> None:
         """Convert one serialized set-point; refuse a bad one and keep the last valid command."""
-        now = self.clock_seconds()
-        reason, stamp, v, vd, vdd = read_setpoint_data(data)
-        if reason is None:
-            reason = check_direction_point(v, self._max_tilt)
-            if reason is not None:
-                reason = Refusal(reason, OUTSIDE_WORKSPACE)
-        if reason is None:
-            stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
-            reason = self._order.reason(stamp_ns, now)
-        if reason is None:
-            q, qd, qdd = ik_point(v, vd, vdd)
-            # Finite set-points can still overflow (w = 1e308): nothing non-finite goes out.
-            if not all(map(_isfinite, q + qd + qdd)):
-                reason = Refusal(f'joint motion of the set-point is not finite (q {q}, qd {qd},'
-                                 f' qdd {qdd})', NON_FINITE)
-        if reason is None:
-            self._order.accept(stamp_ns, now)
-            # Alive only once validated: a flood of bad messages must not hide a stale stream.
-            self.input.received(now)
-            out = joint_command_bytes(stamp, q, qd, qdd)
-            self._pub.publish(out)
-            self.published += 1
-            if self.downstream is not None:
-                self.downstream(out)
+        self.take(setpoint_value(data), self.clock_seconds())
+
+    def take(self, setpoint: Union[Setpoint, Refusal], now: float) -> None:
+        """Step one set-point (or the refusal its reading gave) and send its joint command.
+
+        now [s]: the node clock. What the direct chain (runtime/direct_link.py) hands on.
+        """
+        out = setpoint if type(setpoint) is Refusal else self.step(setpoint, now)
+        if type(out) is Refusal:
+            self._refuse(out, getattr(setpoint, 'stamp', NO_STAMP))
             return
-        self._refuse(reason, stamp)
+        data = joint_command_data(out)
+        self._pub.publish(data)
+        self.published += 1
+        if self.downstream is not None:
+            self.downstream(out, data)
+
+    def step(self, setpoint: Setpoint, now: float) -> Union[JointCommand, Refusal]:
+        """Return the joint command of a set-point at now [s] (node clock), or why not."""
+        v = setpoint.v
+        reason = check_direction_point(v, self._max_tilt)
+        if reason is not None:
+            return Refusal(reason, OUTSIDE_WORKSPACE)
+        stamp = setpoint.stamp
+        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
+        reason = self._order.reason(stamp_ns, now)
+        if reason is not None:
+            return reason
+        q, qd, qdd = ik_point(v, setpoint.vd, setpoint.vdd)
+        # Finite set-points can still overflow (w = 1e308): nothing non-finite goes out.
+        if not all(map(_isfinite, q + qd + qdd)):
+            return Refusal(f'joint motion of the set-point is not finite (q {q}, qd {qd}, '
+                           f'qdd {qdd})', NON_FINITE)
+        self._order.accept(stamp_ns, now)
+        # Alive only once validated: a flood of bad messages must not hide a stale stream.
+        self.input.received(now)
+        return JointCommand(stamp, q, qd, qdd)
 
     def _refuse(self, reason: str, stamp: Stamp) -> None:
         what = f'tool_setpoint {stamp[0]}.{stamp[1]:09d}'

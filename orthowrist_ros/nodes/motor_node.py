@@ -58,7 +58,7 @@ puts the drives at rest where they are on the new time line (DriveModes.clock_ju
 next command starts a new stream.
 """
 
-from typing import Any, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, List, Mapping, Optional, Sequence, Tuple, Union
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
@@ -68,7 +68,8 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ..interface import JOINT_STATES, Refusal, Stamp, stamp_pair_nanoseconds, StampOrder
+from ..interface import JOINT_STATES, Refusal, Stamp, StampOrder
+from ..interface import TorqueCommand
 from ..interface import TOOL_WRENCH, TORQUE_COMMANDS
 from ..interface import CLOCK_JUMP_BACK_NS, DRIVE_STATE, FINALIZED, UNCONFIGURED
 from ..model.actuators import DriveLimits, DriveModel, Friction, ServoGains
@@ -76,11 +77,11 @@ from ..model.drive_envelope import DriveEnvelope, SafeStopLatch, stamp_window_re
 from ..model.drive_modes import DriveModes, HOLDING, INACTIVE, MODE_TEXT, ModeLimits
 from ..model.drive_modes import RESUMING, SAFE_STOP, SAFE_STOP_KIND, STOPPED, STOPPING
 from ..model.dynamics import WristModel
-from ..model.kinematics import ACTUATOR_NAMES, forward_motion_point
+from ..model.kinematics import forward_motion_point
 from ..model.parameters import WristParameters
 from ..model.servo_stability import inertia_range, servo_reason, ServoPlant
 from ..model.simulator import joint_state, least_inertia, WristSimulator
-from ..wire.codec import joint_state_bytes, read_torque_command_data
+from ..wire.codec import joint_state_bytes, torque_command_value
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, ERROR, InputMonitor, OK, status, Status, WARN)
 from ..runtime.drive_statistics import DriveStatistics
@@ -157,6 +158,11 @@ _NO_REBUILD = ('command_timeout', 'autostart', 'rate', 'diagnostics_rate', 'plan
 
 class MotorNode(NodeBase, LifecycleNode):
     """Simulated harmonic drives of the two actuators and the wrist they move."""
+
+    # The command being taken: (q1, q2, qd1, qd2, tau1, tau2) and the acceleration it implies
+    # [rad/s^2], set by _command_reason once it passed.
+    _values: Tuple[float, ...] = ()
+    _acceleration: Tuple[float, float] = (0.0, 0.0)
 
     def __init__(self, node_name: str = 'motor_node', **kwargs) -> None:
         """Declare parameters (configuration happens in on_configure)."""
@@ -460,44 +466,30 @@ class MotorNode(NodeBase, LifecycleNode):
         if reason is not None:
             self.log_throttle.error('tool_wrench', f'tool_wrench refused: {reason}')
 
-    def _command_reason(self, data: bytes, now: float):
-        # (reason, stamp, stamp_ns, values, acceleration) of a serialized torque command.
-        reason, stamp, values = read_torque_command_data(data, ACTUATOR_NAMES)
-        if reason is not None:
-            return reason, None, None, None, None
-        if self.safe_stop.latched:
-            return (Refusal(f'safe stop latched ({self.safe_stop.reason})', SAFE_STOP_KIND),
-                    None, None, None, None)
-        stamp_ns = stamp_pair_nanoseconds(stamp)
-        t = stamp_ns * 1e-9
-        why = stamp_window_reason(t, now, *self._stamp_window)
-        if why is not None:
-            return Refusal(why, STAMP_WINDOW), None, None, None, None
-        # The simulation cannot go back in time: a late command is dropped, not obeyed.
-        reason = self._order.reason(stamp_ns, now)
-        if reason is not None:
-            return reason, None, None, None, None
-        refused, acc = self.modes.command_reason(t, values)
-        if refused is not None:
-            kind, why = refused
-            return Refusal(why, kind), None, None, None, None
-        return None, stamp, stamp_ns, values, acc
-
     def torque_commands_callback(self, data: bytes) -> None:
         """Advance the wrist to the serialized command's stamp, publish, adopt the command."""
+        if self._active and self.modes is not None:
+            self.take(torque_command_value(data), self.clock_seconds())
+
+    def take(self, command: Union[TorqueCommand, Refusal], now: float) -> None:
+        """Step one torque command (or the refusal its reading gave); publish joint_states.
+
+        now [s]: the node clock. What the direct chain (runtime/direct_link.py) hands on.
+        """
         modes = self.modes
         if not self._active or modes is None:
             return
-        now = self.clock_seconds()
-        reason, stamp, stamp_ns, values, acc = self._command_reason(data, now)
+        reason = command if type(command) is Refusal else self._command_reason(command, now)
         if reason is not None:
             self.refuse(self.input, 'torque_commands', reason)
             return
+        stamp = command.stamp
+        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
         self._order.accept(stamp_ns, now)
         self.input.received(now)
         self.received += 1
         t = stamp_ns * 1e-9
-        first = modes.command(t, values, acc, now)
+        first = modes.command(t, self._values, self._acceleration, now)
         if modes.events:
             self._log_events()
         if first is None:  # the safe stop latched: the wrist is braked, the ticks report it
@@ -511,6 +503,29 @@ class MotorNode(NodeBase, LifecycleNode):
             # with the EventsExecutor (test_faults_restart).
             self.destroy_timer(self._timer)
             self._timer = None
+
+    def _command_reason(self, command: TorqueCommand, now: float) -> Optional[Refusal]:
+        # Why a torque command is refused now [s], or None (then its values and acceleration
+        # are in _values and _acceleration).
+        if self.safe_stop.latched:
+            return Refusal(f'safe stop latched ({self.safe_stop.reason})', SAFE_STOP_KIND)
+        stamp = command.stamp
+        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
+        t = stamp_ns * 1e-9
+        why = stamp_window_reason(t, now, *self._stamp_window)
+        if why is not None:
+            return Refusal(why, STAMP_WINDOW)
+        # The simulation cannot go back in time: a late command is dropped, not obeyed.
+        reason = self._order.reason(stamp_ns, now)
+        if reason is not None:
+            return reason
+        values = command.q + command.qd + command.tau
+        refused, acc = self.modes.command_reason(t, values)
+        if refused is not None:
+            kind, why = refused
+            return Refusal(why, kind)
+        self._values, self._acceleration = values, acc
+        return None
 
     def _watchdog_callback(self) -> None:
         # Runs at command_timeout / 4: restart the tick timer once the commands are half a

@@ -44,12 +44,13 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from ..model import trajectories as traj
 from ..model.goal_intake import GoalIntake
 from ..model.path_time import PathTime
+from ..model.kinematics import tool_direction_point
 from ..model.ticks import TickGrid
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, ERROR, OK, status, Status, WARN)
-from ..wire.codec import read_direction_goal, setpoint_bytes
+from ..wire.codec import read_direction_goal, setpoint_data
 from ..interface import CANNOT_FOLLOW, CANNOT_FOLLOW_MODES, DRIVE_STATE, JOINT_STATES, NO_CLOCK
-from ..interface import Refusal
+from ..interface import Refusal, Setpoint
 from ..interface import TOOL_DIRECTION_GOAL, TOOL_SETPOINT
 from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
@@ -135,9 +136,10 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         self.goals = GoalIntake(int(self.params['goal_interval'] * 1e9))
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
         self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        # The next step in this process (chain.py), handed each set-point's bytes; None: none.
-        self.downstream: Optional[Callable[[bytes], None]] = None
-        self.after_tick: Optional[Callable[[], None]] = None  # chain.CycleSlack.after_cycle
+        # The next step in this process (runtime/direct_link.py), handed each set-point and its
+        # bytes; None: none.
+        self.downstream: Optional[Callable[[Setpoint, bytes], None]] = None
+        self.after_tick: Optional[Callable[[], None]] = None  # CycleSlack.after_cycle
         self._pub = self.create_publisher(MultiDOFJointTrajectory, TOOL_SETPOINT, COMMAND_QOS)
         self.create_subscription(Vector3Stamped, TOOL_DIRECTION_GOAL,
                                  self.guarded(self.tool_direction_goal_callback), COMMAND_QOS)
@@ -310,9 +312,7 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         q1, th3 = msg.position[0], msg.position[2]
         if not (math.isfinite(q1) and math.isfinite(th3)):
             return  # a measurement to start from must be a number (the pre-flight checks it)
-        c3 = math.cos(th3)
-        # Chain 1: v = (s1 c3, s3, -c1 c3).
-        self._measured_v = (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
+        self._measured_v = tool_direction_point(msg.position)
 
     def _start_timer(self) -> None:
         # rcl schedules the timer at its creation time + k periods; the clock is read just
@@ -445,8 +445,8 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         self._path.cancel()
 
     def _publish(self, stamp_ns: int, v: Vec, vd: Vec, vdd: Vec) -> None:
-        quat, w, dw = traj.terminal_point_of_direction(v, vd, vdd)
-        data = setpoint_bytes(stamp_ns, quat, w, dw, v, self.params['tool.length'])
+        setpoint = Setpoint(divmod(stamp_ns, 1_000_000_000), v, vd, vdd)
+        data = setpoint_data(setpoint, self.params['tool.length'])
         self._pub.publish(data)
         self._last_v = v
         self.last_stamp_ns = stamp_ns
@@ -457,7 +457,7 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
             self.destroy_subscription(self._js_sub)
             self._js_sub = None
         if self.downstream is not None:
-            self.downstream(data)
+            self.downstream(setpoint, data)
 
     # ---------------------------------------------------------------------------------------
     # Diagnostics

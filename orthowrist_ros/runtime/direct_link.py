@@ -1,12 +1,13 @@
 """The 1 kHz chain's steps called in turn in one process, as ros2_control chains controllers.
 
 Where trajectory_node, ik_node, dynamics_node and motor_node share a process (wrist_bringup,
-the bench), `chain_direct` hands each step's output bytes straight to the next step's topic
-callback: the trajectory tick runs the IK, the dynamics and the motor in that one callback,
-with no DDS take and no executor dispatch between them. Each node still publishes every
-message on its topic (the recorder, other processes and tools see them as before) and its
-callback does the same checks, refusals, stamps and diagnostics as when the message comes
-over the topic.
+the bench), `chain_direct` hands each step's typed output (interface.Setpoint, JointCommand,
+TorqueCommand) straight to the next step's `take(value, now)`: the trajectory tick runs the IK,
+the dynamics and the motor in that one callback, with no DDS take, no executor dispatch and no
+unpacking between them. Each node still publishes every message on its topic (the recorder,
+other processes and tools see them as before) and its step does the same checks, refusals,
+stamps and diagnostics as when the message comes over the topic (its callback reads the bytes
+into the typed value, or the refusal, and takes that).
 
 The copy of each message that DDS delivers to a subscription in the same process must not be
 taken a second time, and it is the copy that costs: a take and an executor dispatch per hop,
@@ -17,9 +18,9 @@ info, and the EventsExecutor runs no callback that takes a message info). So a
 own is on the topic (another process, a tool, a player): it checks the graph every
 `WATCH_PERIOD` s on the consumer's clock, subscribes when one appears and unsubscribes when
 the last one goes. While subscribed, it knows this process's copies by their content: it
-keeps the bytes it handed on, in order, and drops the first message from the topic equal to
-the oldest of them (the chain's publishers send exactly these bytes and DDS delivers one
-writer's messages in order). A message from anyone else differs (another stamp, at least)
+keeps the bytes of what it handed on, in order, and drops the first message from the topic
+equal to the oldest of them (the chain's publishers send exactly these bytes and DDS delivers
+one writer's messages in order). A message from anyone else differs (another stamp, at least)
 and is taken as over the topic. A copy that never arrives (the queue overran) is passed over
 when a later one does; at most `COMMAND_DEPTH` copies are awaited. An outside publisher is
 heard from the first check after it is discovered (up to WATCH_PERIOD plus discovery; the
@@ -27,12 +28,13 @@ messages it sends before that are not received, as for any late-joining volatile
 """
 
 from collections import deque
-from typing import Callable, Deque, List, Optional, Sequence
+from typing import Any, Callable, Deque, List, Optional, Sequence
 
 from ..interface import COMMAND_DEPTH, JOINT_COMMANDS, TOOL_SETPOINT, TORQUE_COMMANDS
 from .cycle_slack import CycleSlack
 
-Step = Callable[[bytes], None]
+Step = Callable[[bytes], None]  # a consumer's topic callback: the serialized message
+Take = Callable[[Any, float], None]  # a consumer's take(value, now [s]): the typed value
 
 CHAINS = ('direct', 'topics')
 WATCH_PERIOD = 0.1  # [s] between two looks for a publisher outside the chain
@@ -41,12 +43,13 @@ WATCH_PERIOD = 0.1  # [s] between two looks for a publisher outside the chain
 class DirectLink:
     """One hop of the chain in one process: producer bytes to the consumer's callback.
 
-    producer: a node with a `downstream` hook and one publisher on `topic`; consumer: the
-    node with a subscription to `topic` whose callback `callback` is. The consumer's
-    subscription then exists only while a publisher outside the chain does (module doc).
+    producer: a node with a `downstream` hook (called with each value and its bytes) and one
+    publisher on `topic`; consumer: the node with a subscription to `topic` whose callback
+    `callback` is, and `take`, the step it calls with the value and its own clock [s]. The
+    consumer's subscription then exists only while a publisher outside the chain does.
     """
 
-    def __init__(self, producer, consumer, topic: str, callback: Step,
+    def __init__(self, producer, consumer, topic: str, callback: Step, take: Take,
                  depth: int = COMMAND_DEPTH, watch_period: float = WATCH_PERIOD) -> None:
         """Chain producer -> consumer (`topic` as named in the code, remapped or not).
 
@@ -58,6 +61,10 @@ class DirectLink:
         # The subscription's own callback: where the consumer guards it (guard.py), a step
         # handed on directly is guarded alike.
         self.callback = sub.callback
+        guarded = getattr(consumer, 'guarded', None)
+        self.take = guarded(take) if guarded is not None and sub.callback is not callback \
+            else take
+        self._clock_seconds = consumer.clock_seconds
         self.depth = depth
         self._spec = (sub.msg_type, sub.qos_profile, sub.raw)
         self._sent: Deque[bytes] = deque()
@@ -78,8 +85,8 @@ class DirectLink:
         """Whether the consumer subscribes to the topic now (an outside publisher is on it)."""
         return self._subscribed
 
-    def send(self, data: bytes) -> None:
-        """Hand `data` (just published on the topic) to the consumer now."""
+    def send(self, value: Any, data: bytes) -> None:
+        """Hand `value` (its bytes `data` just published on the topic) to the consumer now."""
         if self._subscribed:
             sent = self._sent
             sent.append(data)
@@ -87,7 +94,7 @@ class DirectLink:
                 sent.popleft()
                 self.never_arrived += 1
         self.handed += 1
-        self.callback(data)
+        self.take(value, self._clock_seconds())
 
     def is_echo(self, data: bytes) -> bool:
         """Whether `data` from the topic is this process's copy of a message handed on."""
@@ -185,9 +192,9 @@ def chain_direct(trajectory, ik, dynamics, motor) -> List[DirectLink]:
     A hop whose producer publishes on another topic than its consumer takes (a remapping)
     is not chained: those two talk over their topics as before.
     """
-    hops = ((trajectory, ik, TOOL_SETPOINT, ik.tool_setpoint_callback),
-            (ik, dynamics, JOINT_COMMANDS, dynamics.joint_commands_callback),
-            (dynamics, motor, TORQUE_COMMANDS, motor.torque_commands_callback))
+    hops = ((trajectory, ik, TOOL_SETPOINT, ik.tool_setpoint_callback, ik.take),
+            (ik, dynamics, JOINT_COMMANDS, dynamics.joint_commands_callback, dynamics.take),
+            (dynamics, motor, TORQUE_COMMANDS, motor.torque_commands_callback, motor.take))
     links = [DirectLink(*hop) for hop in hops if _same_topic(hop[0], hop[1], hop[3])]
     if len(links) == len(hops) and hasattr(trajectory, 'after_tick'):
         # The whole cycle runs in the trajectory's tick: its end is the cycle's end (a

@@ -21,7 +21,7 @@ a layout's values: the one vocabulary of each `*_bytes` and `read_*_data` pair.
 """
 
 import math
-from typing import NamedTuple, Optional, Sequence, Tuple
+from typing import NamedTuple, Optional, Sequence, Tuple, Union
 
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.serialization import deserialize_message
@@ -29,11 +29,12 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..interface import (
-    BEYOND_BOUND, FRAME, MALFORMED, MAX_MESSAGE_BYTES, NO_STAMP, NON_FINITE, NOT_UNIT,
-    OUTSIDE_WORKSPACE, QUATERNION_TOLERANCE, Refusal, size_reason, Stamp, stamp_reason,
-    TOOL_JOINT, WRONG_FRAME, WRONG_JOINTS)
+    BEYOND_BOUND, FRAME, JointCommand, MALFORMED, MAX_MESSAGE_BYTES, NO_STAMP, NON_FINITE,
+    NOT_UNIT, OUTSIDE_WORKSPACE, QUATERNION_TOLERANCE, Refusal, Setpoint, size_reason, Stamp,
+    stamp_reason, TOOL_JOINT, TorqueCommand, WRONG_FRAME, WRONG_JOINTS)
 from ..model.kinematics import (
     ACTUATOR_NAMES, check_direction_point, direction_from_quaternion, JOINT_NAMES)
+from ..model.trajectories import terminal_point_of_direction
 from . import cdr
 
 Vec = Tuple[float, float, float]
@@ -494,3 +495,53 @@ def read_direction_goal(msg: Vector3Stamped, max_tilt: float
     v = (u[0] / norm, u[1] / norm, u[2] / norm)
     reason = check_direction_point(v, max_tilt)
     return (None if reason is None else Refusal(reason, OUTSIDE_WORKSPACE)), v
+
+
+# The typed values of the chain (interface.Setpoint, JointCommand, TorqueCommand): what a
+# step reads from its topic's bytes (or why they are refused) and the bytes it sends.
+
+def setpoint_value(data: bytes) -> Union[Setpoint, Refusal]:
+    """Return the set-point of serialized tool_setpoint bytes, or why they are refused."""
+    reason, stamp, v, vd, vdd = read_setpoint_data(data)
+    return Setpoint(stamp, v, vd, vdd) if reason is None else reason
+
+
+def setpoint_data(setpoint: Setpoint, tool_length: float) -> bytes:
+    """Pack a set-point as tool_setpoint CDR bytes (its orientation from the direction motion).
+
+    tool_length [m]: the translation is the tool tip, tool_length v (wrist_base).
+    """
+    stamp, v = setpoint.stamp, setpoint.v
+    quat, w, dw = terminal_point_of_direction(v, setpoint.vd, setpoint.vdd)
+    return SETPOINT_LAYOUT.pack(stamp[0], stamp[1], tool_length * v[0], tool_length * v[1],
+                                tool_length * v[2], quat[0], quat[1], quat[2], quat[3],
+                                0.0, 0.0, 0.0, w[0], w[1], w[2], 0.0, 0.0, 0.0,
+                                dw[0], dw[1], dw[2], 0, 0)
+
+
+def joint_command_value(data: bytes) -> Union[JointCommand, Refusal]:
+    """Return the joint command of serialized joint_commands bytes, or why they are refused."""
+    reason, stamp, q, qd, qdd = read_joint_command_data(data)
+    return JointCommand(stamp, tuple(q), tuple(qd), tuple(qdd)) if reason is None else reason
+
+
+def joint_command_data(command: JointCommand) -> bytes:
+    """Pack a joint command as joint_commands CDR bytes."""
+    return joint_command_bytes(command.stamp, command.q, command.qd, command.qdd)
+
+
+def torque_command_value(data: bytes, names: Sequence[str] = ACTUATOR_NAMES
+                         ) -> Union[TorqueCommand, Refusal]:
+    """Return the torque command of serialized torque_commands bytes, or why refused.
+
+    names: the actuator names the message must carry, exactly (read_torque_command).
+    """
+    reason, stamp, values = read_torque_command_data(data, names)
+    if reason is not None:
+        return reason
+    return TorqueCommand(stamp, values[0:2], values[2:4], values[4:6])
+
+
+def torque_command_data(command: TorqueCommand) -> bytes:
+    """Pack a torque command as torque_commands CDR bytes."""
+    return torque_command_bytes(command.stamp, command.q, command.qd, command.tau)

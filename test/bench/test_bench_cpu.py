@@ -43,8 +43,8 @@ class _Node:
 
 
 class _Link:
-    def __init__(self, consumer, callback, slack=None) -> None:
-        self.consumer, self.callback, self.slack = consumer, callback, slack
+    def __init__(self, consumer, take, slack=None) -> None:
+        self.consumer, self.take, self.slack = consumer, take, slack
 
 
 class _Chain:
@@ -61,13 +61,13 @@ class _Chain:
     def tick(self) -> None:
         self.ticks += 1
         self.clock.burn(self.costs[0])
-        self.to_ik.callback(b'setpoint')
+        self.to_ik.take('setpoint', 0.0)
 
-    def ik_step(self, data: bytes) -> None:
+    def ik_step(self, value, now: float) -> None:
         self.clock.burn(self.costs[1])
-        self.to_motor.callback(data)
+        self.to_motor.take(value, now)
 
-    def motor_step(self, data: bytes) -> None:
+    def motor_step(self, value, now: float) -> None:
         # A slow command every 10th cycle: periodic work that a regular sampling could alias.
         self.clock.burn(self.costs[2] + (5000 if self.ticks % 10 == 0 else 0))
 

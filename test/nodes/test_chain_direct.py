@@ -102,7 +102,8 @@ class _Chain:
         """Publish one set-point and, chained, hand it on: what trajectory_node does."""
         self._pub.publish(data)
         if self.feeder.downstream is not None:
-            self.feeder.downstream(data)
+            from orthowrist_ros.wire.codec import setpoint_value
+            self.feeder.downstream(setpoint_value(data), data)
 
     def feed(self, spin, setpoints: List[bytes]) -> None:
         """Send in bursts; after each, spin until the sink has the burst's answers."""

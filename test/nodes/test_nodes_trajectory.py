@@ -472,10 +472,12 @@ class _Ticks:
         self.sent = []  # (stamp [ns], direction) of every set-point
         node.downstream = self._sent
 
-    def _sent(self, data):
+    def _sent(self, setpoint, data):
         from orthowrist_ros.wire.codec import read_setpoint_data
         reason, stamp, v, _, _ = read_setpoint_data(data)
-        assert reason is None
+        # The bytes carry v through the orientation quaternion: equal to the value to ~1 ulp.
+        assert reason is None and stamp == setpoint.stamp
+        assert max(abs(a - b) for a, b in zip(v, setpoint.v)) < 1e-12
         self.sent.append((stamp[0] * 10 ** 9 + stamp[1], v))
 
     def run(self, count=1, until=None):
