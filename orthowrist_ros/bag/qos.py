@@ -48,7 +48,8 @@ def default_profile(reliability: str = 'reliable', durability: str = 'volatile',
     }
 
 
-def _normalise(item: Any) -> Dict[str, Any]:
+def normalised(item: Any) -> Dict[str, Any]:
+    """Return a profile dict with every field, enums as lower-case names; refuse a bad one."""
     if not isinstance(item, dict):
         raise QosFormatError(f'QoS profile is not a mapping: {item!r}')
     missing = [key for key in _FIELDS if key not in item]
@@ -82,7 +83,7 @@ def dump_profiles(profiles: List[Dict[str, Any]]) -> str:
     """Serialise profile dicts to the offered_qos_profiles YAML text (a block sequence)."""
     if not profiles:
         return ''
-    return yaml.safe_dump([_normalise(p) for p in profiles], default_flow_style=False,
+    return yaml.safe_dump([normalised(p) for p in profiles], default_flow_style=False,
                           sort_keys=False).rstrip('\n')
 
 
@@ -96,7 +97,7 @@ def parse_profiles(text: str) -> List[Dict[str, Any]]:
         raise QosFormatError(f'offered_qos_profiles is not YAML: {exc}') from None
     if not isinstance(data, list):
         raise QosFormatError('offered_qos_profiles is not a YAML sequence')
-    return [_normalise(item) for item in data]
+    return [normalised(item) for item in data]
 
 
 def profile_from_rclpy(qos: Any) -> Dict[str, Any]:
@@ -104,7 +105,7 @@ def profile_from_rclpy(qos: Any) -> Dict[str, Any]:
     def enum_name(value: Any) -> str:
         return value.name.lower()
 
-    return _normalise({
+    return normalised({
         'history': enum_name(qos.history), 'depth': qos.depth,
         'reliability': enum_name(qos.reliability), 'durability': enum_name(qos.durability),
         'deadline': duration_dict(qos.deadline.nanoseconds),
@@ -113,28 +114,3 @@ def profile_from_rclpy(qos: Any) -> Dict[str, Any]:
         'liveliness_lease_duration': duration_dict(qos.liveliness_lease_duration.nanoseconds),
         'avoid_ros_namespace_conventions': qos.avoid_ros_namespace_conventions,
     })
-
-
-def profile_to_rclpy(profile: Dict[str, Any]) -> Any:
-    """Convert a profile dict to an rclpy.qos.QoSProfile (durations saturate at infinite)."""
-    from rclpy.duration import Duration
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                           ReliabilityPolicy)
-
-    p = _normalise(profile)
-
-    def duration(key: str) -> Duration:
-        ns = p[key]['sec'] * 1_000_000_000 + p[key]['nsec']
-        return Duration(nanoseconds=min(ns, INFINITE_NS))
-
-    def enum(cls: Any, key: str) -> Any:
-        return cls[p[key].upper()]
-
-    return QoSProfile(
-        history=enum(HistoryPolicy, 'history'), depth=max(p['depth'], 1),
-        reliability=enum(ReliabilityPolicy, 'reliability'),
-        durability=enum(DurabilityPolicy, 'durability'),
-        deadline=duration('deadline'), lifespan=duration('lifespan'),
-        liveliness=enum(LivelinessPolicy, 'liveliness'),
-        liveliness_lease_duration=duration('liveliness_lease_duration'),
-        avoid_ros_namespace_conventions=p['avoid_ros_namespace_conventions'])

@@ -45,16 +45,14 @@ from ..interface import (
 from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
-from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, RMS_WINDOW, Spec
 from ..runtime.wrench_input import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
 SPECS = (
     DIAGNOSTICS_RATE,
     Spec('input_timeout', 0.1,
          'joint_commands older than this are reported STALE [s] (node clock)', 0.001, 60.0),
-    Spec('rms_window', 1.0,
-         'Sliding window of the RMS torque checked against the continuous rating [s]',
-         0.01, 3600.0),
+    RMS_WINDOW,
     Spec('forward_command_topic', '',
          'Also publish the torques as Float64MultiArray on this topic (empty: off)'),
     Spec('max_rate_factor', 1.5,

@@ -17,6 +17,7 @@ from orthowrist_ros.bag import qos as qos_yaml
 from orthowrist_ros.bag.playback import parse_remaps, Playback
 from orthowrist_ros.bag.reader import Channel
 from orthowrist_ros.bag.schema import message_class
+from orthowrist_ros.runtime.bag_qos import profile_to_rclpy
 from orthowrist_ros.runtime.launch_args import NodeSpecs
 from orthowrist_ros.runtime.spin import run_until_done
 from orthowrist_ros.runtime.parameters import descriptor, Spec
@@ -43,7 +44,7 @@ def replay_qos(qos_profiles_yaml: str, queue_depth: int) -> QoSProfile:
         first['depth'] = queue_depth
     if first['liveliness'] not in ('automatic', 'manual_by_topic'):
         first['liveliness'] = 'automatic'
-    return qos_yaml.profile_to_rclpy(first)
+    return profile_to_rclpy(first)
 
 
 SPECS = (

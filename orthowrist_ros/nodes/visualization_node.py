@@ -39,7 +39,6 @@ from ..model.actuators import RmsWindow
 from ..model.kinematics import ACTUATOR_NAMES, JOINT_NAMES
 from ..model.parameters import WristParameters
 from ..model.urdf import LINK_COLOURS, urdf_text
-from .dynamics_node import SPECS as DYNAMICS_SPECS
 from ..wire.codec import deserialized, JOINT_STATE, JOINT_STATE_LAYOUT
 from ..wire import cdr
 from ..interface import FRAME, JOINT_STATES, size_reason
@@ -47,7 +46,7 @@ from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.fast_log import FastLogger
 from ..runtime.log_throttle import LogThrottle
-from ..runtime.parameters import NodeParameters, Spec
+from ..runtime.parameters import NodeParameters, RMS_WINDOW, Spec
 
 WRIST_MARKERS = 'wrist_markers'
 TOOL_POSE = 'tool_pose'
@@ -65,8 +64,6 @@ TOOL_POSE_LAYOUT = (cdr.FixedLayout('geometry_msgs/msg/PoseStamped').time('heade
                                                     'orientation.z', 'orientation.w')],
                              group='pose').build())
 
-# The same window as dynamics_node's torque_rms status (declared there, once).
-RMS_WINDOW = next(s for s in DYNAMICS_SPECS if s.name == 'rms_window')
 SPECS = (
     Spec('rate', 30.0, 'Rate of wrist_markers and tool_pose [Hz]', 0.1, 200.0),
     Spec('trail_duration', 2.0, 'Age of the oldest tool-tip point of the trail [s]', 0.0,

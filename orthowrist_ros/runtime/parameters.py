@@ -42,6 +42,10 @@ class Spec(ParameterSpec):
 # each on the one executor thread) made ~2 points of the 1 kHz pipeline's late cycles.
 DIAGNOSTICS_RATE = Spec('diagnostics_rate', 1.0, 'Rate of /diagnostics publication [Hz]',
                         0.1, 100.0)
+# The torque_rms window of dynamics_node's status and of visualization_node's colours.
+RMS_WINDOW = Spec('rms_window', 1.0,
+                  'Sliding window of the RMS torque checked against the continuous rating [s]',
+                  0.01, 3600.0)
 
 
 def _kind(default: Any) -> Parameter.Type:

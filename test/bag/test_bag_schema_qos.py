@@ -119,7 +119,8 @@ def test_qos_rclpy_round_trip():
                          deadline=Duration(seconds=1, nanoseconds=250))
     as_dict = qos.profile_from_rclpy(profile)
     assert as_dict['deadline'] == {'sec': 1, 'nsec': 250}
-    back = qos.profile_to_rclpy(as_dict)
+    from orthowrist_ros.runtime.bag_qos import profile_to_rclpy
+    back = profile_to_rclpy(as_dict)
     assert back.depth == 42 and back.reliability == ReliabilityPolicy.BEST_EFFORT
     assert back.durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert back.deadline.nanoseconds == 1_000_000_250
