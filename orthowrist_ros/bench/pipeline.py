@@ -80,7 +80,7 @@ def rate_reason(rate_hz: float) -> Optional[str]:
 
 def _spin_for(executor, seconds: float, until: Optional[Callable[[], bool]] = None,
               poll: Optional[Callable[[], None]] = None, setup=None) -> None:
-    # setup: a nodes.realtime.RealtimeSetup (its executor wait and helper-thread ticks).
+    # setup: a runtime.realtime.RealtimeSetup (its executor wait and helper-thread ticks).
     end = time.monotonic() + seconds
     spin_once = executor.spin_once
     timeout = 0.01 if setup is None else setup.timeout
@@ -162,7 +162,7 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
     the recorder_node executable in a process of its own (on the CPUs the real-time set-up
     leaves free, if it pins the pipeline).
     rss_interval_s > 0: sample the RSS of the pipeline process(es) that often.
-    realtime: nodes.realtime.RealtimeOptions for the one process (CPU affinity, busy polling,
+    realtime: runtime.realtime.RealtimeOptions for the one process (CPU affinity, busy polling,
     helper threads at SCHED_FIFO), as wrist_bringup's parameters of the same names set them.
     warmup_s: seconds of running before the measured window starts (start-up transients).
     chain: 'direct' (each step hands its output to the next in the process, bringup's
