@@ -31,8 +31,6 @@ with O_EXCL: a path that exists is refused, so two writers never share one file.
 import errno
 import operator
 import os
-import struct
-import tempfile
 import threading
 import time
 from collections import deque
@@ -41,19 +39,15 @@ from pathlib import Path
 from typing import Any, Callable, Deque, Dict, Optional, Tuple, Union
 
 import yaml
-from mcap._chunk_builder import ChunkBuilder
-from mcap.data_stream import RecordBuilder
-from mcap.opcode import Opcode
-from mcap.records import Message, MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from . import qos as qos_yaml
+from .mcap_fast import ChunkIndexRecords, speed_up
+from .metadata import bagfile_information
 from .schema import full_definition, type_hash as installed_type_hash
 from ..errors import InputError, OrthowristError
 
 LIBRARY = 'orthowrist_ros rosbag2-mcap writer'
-METADATA_VERSION = 9
-ROS_DISTRO = 'jazzy'
 _COMPRESSION = {'none': CompressionType.NONE, 'lz4': CompressionType.LZ4,
                 'zstd': CompressionType.ZSTD}
 # Seconds between two looks of the writer thread at its queue.
@@ -77,114 +71,6 @@ def _checked_time(value: Any, name: str) -> int:
     if not 0 <= value <= _U64:
         raise InputError(f'{name} must be in [0, 2**64) ns, got {value}')
     return value
-
-
-# A Message record up to its data: opcode, length, channel id, sequence, log and publish time.
-_MESSAGE_HEAD = struct.Struct('<BQHIQQ')
-# The same up to the record list of a MessageIndex record: opcode, length, channel id, length.
-_INDEX_HEAD = struct.Struct('<BQHI')
-
-
-class _MessageIndex(MessageIndex):
-    """MessageIndex writing its records with one struct.pack (mcap's: two calls per message)."""
-
-    def write(self, stream) -> None:
-        flat = [value for record in self.records for value in record]
-        stream.write(_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + 8 * len(flat), self.channel_id,
-                                      8 * len(flat)))
-        stream.write(struct.pack(f'<{len(flat)}Q', *flat))
-
-
-class _ChunkBuilder(ChunkBuilder):
-    """mcap's ChunkBuilder writing the same bytes with fewer Python calls per message.
-
-    It also makes the writer thread hold the GIL for shorter stretches.
-    """
-
-    def add_message(self, message: Message) -> None:
-        log_time = message.log_time
-        if self.num_messages == 0:
-            self.message_start_time = log_time
-        elif log_time < self.message_start_time:
-            self.message_start_time = log_time
-        if log_time > self.message_end_time:
-            self.message_end_time = log_time
-        index = self.message_indices.get(message.channel_id)
-        if index is None:
-            index = self.message_indices[message.channel_id] = _MessageIndex(
-                channel_id=message.channel_id, records=[])
-        buffer = self.record_writer._buffer
-        index.records.append((log_time, buffer.tell()))
-        self.num_messages += 1
-        data = message.data
-        buffer.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), message.channel_id,
-                                        message.sequence, log_time, message.publish_time))
-        buffer.write(data)
-
-
-class _ChunkIndexRecords:
-    """mcap's list of chunk indexes, spilled as their records' bytes to an unnamed file.
-
-    The Writer holds one ChunkIndex per chunk until close, for the summary section: about a
-    kilobyte each as Python objects, a chunk every `flush_interval`, so a recording's memory
-    grew with its length. Here each record (~130 bytes) goes to an unnamed temporary file
-    beside the bag as it comes and is read back in blocks for the summary: bounded memory
-    whatever the length. The Writer only appends and, for the summary, iterates writing each.
-    """
-
-    BLOCK = 1 << 16  # bytes read back at a time
-
-    def __init__(self, spill) -> None:
-        self._file = spill
-        self._count = 0
-
-    def append(self, index: Any) -> None:
-        builder = RecordBuilder()
-        index.write(builder)
-        self._file.write(builder.end())
-        self._count += 1
-
-    def __len__(self) -> int:
-        return self._count
-
-    def __iter__(self):
-        self._file.flush()
-        self._file.seek(0)
-        while True:
-            block = self._file.read(self.BLOCK)
-            if not block:
-                return
-            yield _RawRecords(block)
-
-    def close(self) -> None:
-        self._file.close()
-
-
-class _RawRecords:
-    """Serialized records written as they are (what the Writer calls .write on)."""
-
-    def __init__(self, data: bytes) -> None:
-        self.data = data
-
-    def write(self, builder: RecordBuilder) -> None:
-        builder.write(self.data)
-
-
-def _speed_up(writer: Writer, directory: str) -> None:
-    """Give `writer` the faster chunk builder and the chunk index list spilled to a file.
-
-    Each only when this mcap version has the attribute replaced, as the type it replaces; the
-    spill file in `directory` (the bag's), else none when it cannot be made there.
-    """
-    if type(getattr(writer, '_Writer__chunk_builder', None)) is ChunkBuilder \
-            and hasattr(ChunkBuilder(), 'record_writer'):
-        writer._Writer__chunk_builder = _ChunkBuilder()
-    if getattr(writer, '_Writer__chunk_indices', None) == []:
-        try:
-            spill = tempfile.TemporaryFile(dir=directory)
-        except OSError:
-            return
-        writer._Writer__chunk_indices = _ChunkIndexRecords(spill)
 
 
 class BagWriteError(OrthowristError, OSError):
@@ -289,7 +175,7 @@ class Rosbag2McapWriter:
             self._identity = None
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=_COMPRESSION[compression])
-        _speed_up(self._writer, os.path.dirname(self._absolute))
+        speed_up(self._writer, os.path.dirname(self._absolute))
         # the mcap Writer's statistics: its chunk count tells when add_message closed a chunk
         self._stats = getattr(self._writer, '_Writer__statistics', None)
         self._chunks = 0
@@ -371,7 +257,7 @@ class Rosbag2McapWriter:
         except OSError:
             pass
         indices = getattr(self._writer, '_Writer__chunk_indices', None)
-        if isinstance(indices, _ChunkIndexRecords):
+        if isinstance(indices, ChunkIndexRecords):
             indices.close()
         if self._error is None or self._gone:
             return
@@ -654,39 +540,10 @@ class Rosbag2McapWriter:
 
     def bagfile_information(self, custom_data: Optional[Dict[str, str]] = None) -> dict:
         """Return the rosbag2 bagfile information (metadata.yaml content) for what was written."""
-        start = self._span.first_ns or 0
-        duration = (self._span.last_ns - start) if self._span.count else 0
-        return {
-            'version': METADATA_VERSION,
-            'storage_identifier': 'mcap',
-            'duration': {'nanoseconds': duration},
-            'starting_time': {'nanoseconds_since_epoch': start},
-            'message_count': self._span.count,
-            'topics_with_message_count': [
-                {
-                    'topic_metadata': {
-                        'name': t.name,
-                        'type': t.type_name,
-                        'serialization_format': 'cdr',
-                        'offered_qos_profiles': qos_yaml.parse_profiles(t.qos_profiles_yaml),
-                        'type_description_hash': t.type_hash,
-                    },
-                    'message_count': t.written,
-                }
-                for t in self._topics.values()
-            ],
-            'compression_format': '',
-            'compression_mode': '',
-            'relative_file_paths': [self.path.name],
-            'files': [{
-                'path': self.path.name,
-                'starting_time': {'nanoseconds_since_epoch': start},
-                'duration': {'nanoseconds': duration},
-                'message_count': self._span.count,
-            }],
-            'custom_data': dict(custom_data) if custom_data else None,
-            'ros_distro': ROS_DISTRO,
-        }
+        span = self._span
+        return bagfile_information(self.path.name, span.first_ns or 0,
+                                   (span.last_ns - (span.first_ns or 0)) if span.count else 0,
+                                   span.count, self._topics.values(), custom_data)
 
     def close(self, custom_data: Optional[Dict[str, str]] = None) -> None:
         """

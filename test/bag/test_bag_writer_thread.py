@@ -18,6 +18,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from helpers import ROOT, stop_process
+from orthowrist_ros.bag import mcap_fast
 from orthowrist_ros.bag import writer as writer_module
 from orthowrist_ros.bag.reader import BagReader
 from orthowrist_ros.bag.recover import recover
@@ -44,7 +45,7 @@ def _mcap_bytes(fast: bool) -> bytes:
     stream = io.BytesIO()
     writer = Writer(stream, chunk_size=3000, compression=CompressionType.NONE)
     if fast:
-        writer_module._speed_up(writer, tempfile.gettempdir())
+        mcap_fast.speed_up(writer, tempfile.gettempdir())
     writer.start('ros2', 'x')
     schema = writer.register_schema('sensor_msgs/msg/JointState', 'ros2msg', b'x')
     channels = [writer.register_channel(f'/t{i}', 'cdr', schema, {'k': 'v'}) for i in range(3)]
@@ -59,17 +60,17 @@ def _mcap_bytes(fast: bool) -> bytes:
 
 
 def test_fast_chunk_builder_writes_the_same_bytes_as_mcap(tmp_path):
-    assert type(Writer(io.BytesIO())._Writer__chunk_builder) is not writer_module._ChunkBuilder
+    assert type(Writer(io.BytesIO())._Writer__chunk_builder) is not mcap_fast.ChunkBuilderFast
     assert _mcap_bytes(fast=True) == _mcap_bytes(fast=False)
     # The fast builder is the one in use (an mcap without the private hook would compare
     # mcap's builder with itself above): the pinned mcap has it, and the bag writer takes it.
     sped = Writer(io.BytesIO())
-    writer_module._speed_up(sped, str(tmp_path))
-    assert type(sped._Writer__chunk_builder) is writer_module._ChunkBuilder
+    mcap_fast.speed_up(sped, str(tmp_path))
+    assert type(sped._Writer__chunk_builder) is mcap_fast.ChunkBuilderFast
     # and the chunk indexes spilled (the summary's bytes the same as mcap's, above)
-    assert type(sped._Writer__chunk_indices) is writer_module._ChunkIndexRecords
+    assert type(sped._Writer__chunk_indices) is mcap_fast.ChunkIndexRecords
     bag = Rosbag2McapWriter(tmp_path / 'b.mcap')
-    assert type(bag._writer._Writer__chunk_builder) is writer_module._ChunkBuilder
+    assert type(bag._writer._Writer__chunk_builder) is mcap_fast.ChunkBuilderFast
     bag.close()
 
 
