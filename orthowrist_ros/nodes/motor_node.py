@@ -10,55 +10,14 @@ The wrist's closed-chain forward dynamics run in model/simulator.py at `internal
 the drive servo (PD on position and velocity plus the feed-forward, friction compensation),
 torque and speed saturation and gear friction of model/actuators.py.
 
-Time base: the simulation runs on set-point time. A command stamped t_k advances the wrist from
-the previous command's stamp to t_k following the previous command (position extrapolated at
-its commanded rate, as a drive interpolates), then `joint_states` stamped t_k goes out: the
-measured state at the set-point time, so tracking error pairs up by stamp and transport delay
-does not enter the physics. Without commands (before the first one, or after a timeout) a
-timer at `rate` advances the simulation on the node clock; the first command, stamped at its
-tick and sent a little later, re-bases the resting wrist's time onto the commands' time.
-
 The drive's modes (holding, following, stopping, stopped, rejoining, safe stop) are the plain
-state machine of model/drive_modes.py; this node converts the messages, keeps the clocks and
-timers, publishes, logs and reports.
-
-Command timeout: when no command arrived for `command_timeout` s (node clock) while this
-process could listen (after a stall of this process the silence counts from its end: commands
-sent meanwhile are still queued, or not yet sent by a source in the same process), the drives
-stop in a controlled way: a jerk-limited profile (`stop_acceleration`, `stop_jerk`) from the
-reference's position and rate to rest, followed with the model's feed-forward so the wrist
-holds against gravity; diagnostics report the input STALE and the state ERROR until commands
-resume. When commands return after such a stop, the drives do not jump to them: the
-reference is the commands plus an offset (wrist minus command, in position, rate and
-acceleration) that a jerk-limited profile (`rejoin_velocity`, `stop_acceleration`,
-`stop_jerk`) brings to zero, with the model's feed-forward of the blended motion; the state
-reports the rejoin (WARN) and then follows (OK). Commands are only accepted while the node is
-active.
-
-The safety envelope (model/drive_envelope.py) is the drive's last line, whatever the source:
-a command is refused (counted per reason, the drive keeps its reference and stops when nothing
-valid arrives) when a value is not finite, its stamp lies outside the window of this node's
-clock (`max_command_lead` ahead, `max_command_age` behind), its position tilts the tool beyond
-the workspace cone plus `envelope.command_margin`, or its rate or implied acceleration exceeds
-the envelope; its feed-forward is limited to the peak torque. Every planned stop and rejoin
-comes from the bounded planners of model/profiles.py (a failed ruckig plan is a constant-
-deceleration stop or a quintic rejoin; a zero offset is a hold). A simulated state that is not
-finite, leaves the cone plus `envelope.state_margin` or moves beyond the state speed bound,
-and any exception in a callback, latch a safe stop: the wrist is braked at its last safe
-position, commands are refused, the state reports ERROR with the reason until
-`~/reset_safe_stop` (std_srvs/Trigger) or a deactivate / activate cycle clears it. joint_states
-stamps never go back but once, from the holding states (node clock) to the first command's
-(set-point time): later, a command older than the last published state is followed but not
-answered.
-
-`drive_state` (diagnostic_msgs/DiagnosticStatus, reliable, transient local, depth 1) says the
-mode or lifecycle state and a latched safe stop's reason on each change, for the upstream
-nodes. A node clock that jumps back beyond CLOCK_JUMP_BACK_NS, or a switch of use_sim_time,
-puts the drives at rest where they are on the new time line (DriveModes.clock_jumped): the
-next command starts a new stream.
+state machine of model/drive_modes.py, its envelope model/drive_envelope.py; this node
+converts the messages, keeps the clocks and timers, publishes, logs and reports. The time base,
+the command timeout and the rejoin, the envelope and the safe stop, `drive_state` and clock
+jumps: docs/interface.md, "motor_node: how the drive behaves".
 """
 
-from typing import Any, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import List, Optional, Sequence, Tuple, Union
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
@@ -76,11 +35,10 @@ from ..model.actuators import DriveLimits, DriveModel, Friction, ServoGains
 from ..model.drive_envelope import DriveEnvelope, SafeStopLatch, stamp_window_reason
 from ..model.drive_modes import DriveModes, HOLDING, INACTIVE, MODE_TEXT, ModeLimits
 from ..model.drive_modes import RESUMING, SAFE_STOP, SAFE_STOP_KIND, STOPPED, STOPPING
+from ..model.drive_config import drive_envelope, drive_parameters_reason
 from ..model.dynamics import WristModel
 from ..model.kinematics import forward_motion_point
-from ..model.parameters import WristParameters
-from ..model.servo_stability import inertia_range, servo_reason, ServoPlant
-from ..model.simulator import joint_state, least_inertia, WristSimulator
+from ..model.simulator import joint_state, WristSimulator
 from ..wire.codec import joint_state_bytes, torque_command_value
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, ERROR, InputMonitor, OK, status, Status, WARN)
@@ -88,7 +46,7 @@ from ..runtime.drive_statistics import DriveStatistics
 from ..runtime.guard import guard_lifecycle_service, trigger_transition
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
-from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, SHARED_NAMES, Spec
+from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from ..runtime.wrench_input import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
@@ -169,7 +127,7 @@ class MotorNode(NodeBase, LifecycleNode):
         super().__init__(node_name, **kwargs)
         self.params = NodeParameters(self, SPECS + WRENCH_SPECS,
                                      on_change=self._parameters_changed,
-                                     check=_parameters_reason)
+                                     check=drive_parameters_reason)
         self.modes: Optional[DriveModes] = None  # the mode machine, from configure
         self.envelope: Optional[DriveEnvelope] = None
         self.safe_stop = SafeStopLatch()  # shared with the modes; outlives a rebuild
@@ -354,7 +312,7 @@ class MotorNode(NodeBase, LifecycleNode):
                           p.speed_limit_gain)
 
     def _build_envelope(self) -> DriveEnvelope:
-        self.envelope = _envelope(self.wrist, self.params.values)
+        self.envelope = drive_envelope(self.wrist, self.params.values)
         return self.envelope
 
     def _limits(self) -> ModeLimits:
@@ -640,71 +598,6 @@ class MotorNode(NodeBase, LifecycleNode):
         self.log.warn(f'{what}: the drives hold where they are; the next command starts a new '
                       'stream')
         self.publish_drive_state()
-
-
-def _envelope(wrist: WristParameters, values: Mapping[str, Any]) -> DriveEnvelope:
-    # The drive's envelope of the wrist and the node's parameter values (ValueError if none).
-    act = wrist.actuators
-    return DriveEnvelope(
-        wrist.max_tilt, values['envelope.command_margin'], values['envelope.state_margin'],
-        values['envelope.speed_factor'] * act.max_joint_speed,
-        values['envelope.max_acceleration'],
-        values['envelope.state_speed_factor'] * act.max_joint_speed, act.max_torque)
-
-
-def _envelope_reason(values: Mapping[str, Any]) -> Optional[str]:
-    # Why no envelope can be built from a candidate set of values, or None. Each value in its
-    # range may still give none (workspace.max_tilt, actuators.max_torque or the max motor
-    # speed at 0): the rebuild after the change would raise in rclpy's post-set callback, out
-    # of the parameter service into the executor (the process dies, the value stays set).
-    try:
-        _envelope(WristParameters.from_flat(
-            {k: v for k, v in values.items() if k in SHARED_NAMES}), values)
-    except ValueError as exc:
-        return str(exc)
-    return None
-
-
-_PLANTS: dict = {}  # the inertias of a wrist (its flat values as the key): one entry or so
-
-
-def _servo_plant(wrist: WristParameters, values: Mapping[str, Any]) -> ServoPlant:
-    # The inertias are grid searches over M(q) (~20 ms): computed once per wrist.
-    key = tuple(sorted((k, tuple(v) if isinstance(v, list) else v)
-                       for k, v in wrist.to_flat().items()))
-    inertias = _PLANTS.get(key)
-    if inertias is None:
-        from ..model.dynamics import PointDynamics
-
-        point = PointDynamics(WristModel.from_parameters(wrist))
-        inertias = (inertia_range(point, wrist.max_tilt), least_inertia(point))
-        _PLANTS.clear()  # a wrist's parameters change rarely: keep the last one only
-        _PLANTS[key] = inertias
-    return ServoPlant(inertias[0], inertias[1], float(values['friction.viscous']),
-                      float(values['internal_rate']), str(values['integrator']))
-
-
-def _servo_reason(wrist: WristParameters, values: Mapping[str, Any]) -> Optional[str]:
-    # Why the servo gains are unstable for the integrator, its step and the wrist, or None.
-    plant = _servo_plant(wrist, values)
-    return servo_reason(plant, float(values['kp']), float(values['kd']),
-                        float(values['speed_limit_gain']),
-                        f'; actuators.inertia_at_joint {wrist.actuators.inertia_at_joint:g} '
-                        'kg m^2 and the bodies')
-
-
-def _parameters_reason(values: Mapping[str, Any]) -> Optional[str]:
-    # The node's cross-parameter rule on a complete candidate set: an envelope can be built,
-    # and the drive servo is stable on the simulated wrist (start values and changes alike).
-    reason = _envelope_reason(values)
-    if reason is not None:
-        return reason
-    try:
-        wrist = WristParameters.from_flat(
-            {k: v for k, v in values.items() if k in SHARED_NAMES})
-    except ValueError as exc:
-        return str(exc)
-    return _servo_reason(wrist, values)
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:
