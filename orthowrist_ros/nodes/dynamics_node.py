@@ -93,9 +93,9 @@ class DynamicsNode(NodeBase, Node):
         self.published = 0
         self.clamped = 0  # torque commands sent clamped to the drive's peak torque
         self._clamp_latched: Optional[str] = None
-        # The next step in this process (runtime/direct_link.py), handed each command and its
-        # bytes; None: none.
-        self.downstream: Optional[Callable[[TorqueCommand, bytes], None]] = None
+        # The next step in this process (runtime/direct_link.py), handed each command, its
+        # bytes and the clock it was taken at; None: none.
+        self.downstream: Optional[Callable[[TorqueCommand, bytes, float], None]] = None
         self._build()
         self._forward = Float64MultiArray()
         self._forward_pub = None
@@ -182,7 +182,7 @@ class DynamicsNode(NodeBase, Node):
             self._forward_pub.publish(self._forward)
         self.published += 1
         if self.downstream is not None:
-            self.downstream(out, data)
+            self.downstream(out, data, now)
 
     def step(self, command: JointCommand, now: float) -> Union[TorqueCommand, Refusal]:
         """Return the torque command of a joint command at now [s] (node clock), or why not.

@@ -54,9 +54,9 @@ class IkNode(NodeBase, Node):
                                   self.params['input_timeout'])
         self.last_rejection: Optional[str] = None
         self._order = StampOrder(self.params['input_timeout'])
-        # The next step in this process (runtime/direct_link.py), handed each command and its
-        # bytes; None: none.
-        self.downstream: Optional[Callable[[JointCommand, bytes], None]] = None
+        # The next step in this process (runtime/direct_link.py), handed each command, its
+        # bytes and the clock it was taken at; None: none.
+        self.downstream: Optional[Callable[[JointCommand, bytes, float], None]] = None
         self._pub = self.create_publisher(JointTrajectory, JOINT_COMMANDS, COMMAND_QOS)
         self._sub = self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
                                              self.guarded(self.tool_setpoint_callback),
@@ -87,7 +87,7 @@ class IkNode(NodeBase, Node):
         self._pub.publish(data)
         self.published += 1
         if self.downstream is not None:
-            self.downstream(out, data)
+            self.downstream(out, data, now)
 
     def step(self, setpoint: Setpoint, now: float) -> Union[JointCommand, Refusal]:
         """Return the joint command of a set-point at now [s] (node clock), or why not."""

@@ -30,6 +30,8 @@ messages it sends before that are not received, as for any late-joining volatile
 from collections import deque
 from typing import Any, Callable, Deque, List, Optional, Sequence
 
+from rclpy.clock import ClockType, JumpThreshold
+
 from ..interface import COMMAND_DEPTH, JOINT_COMMANDS, TOOL_SETPOINT, TORQUE_COMMANDS
 from .cycle_slack import CycleSlack
 
@@ -65,6 +67,12 @@ class DirectLink:
         self.take = guarded(take) if guarded is not None and sub.callback is not callback \
             else take
         self._clock_seconds = consumer.clock_seconds
+        self._same_clock = _same_clock(producer, consumer)
+        # A switch of use_sim_time on either node: look again at once.
+        self._jump_handles = [node.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=None, on_clock_change=True),
+            post_callback=self._clock_changed)
+            for node in (producer, consumer) if hasattr(node, 'get_clock')]
         self.depth = depth
         self._spec = (sub.msg_type, sub.qos_profile, sub.raw)
         self._sent: Deque[bytes] = deque()
@@ -85,8 +93,13 @@ class DirectLink:
         """Whether the consumer subscribes to the topic now (an outside publisher is on it)."""
         return self._subscribed
 
-    def send(self, value: Any, data: bytes) -> None:
-        """Hand `value` (its bytes `data` just published on the topic) to the consumer now."""
+    def send(self, value: Any, data: bytes, now: Optional[float] = None) -> None:
+        """Hand `value` (its bytes `data` just published on the topic) to the consumer now.
+
+        now [s]: the producer's clock when it took its input; the consumer's step takes it as
+        its own (one time for the cycle, as ros2_control gives every chained controller) while
+        the two clocks read the same source, else reads its own.
+        """
         if self._subscribed:
             sent = self._sent
             sent.append(data)
@@ -94,7 +107,7 @@ class DirectLink:
                 sent.popleft()
                 self.never_arrived += 1
         self.handed += 1
-        self.take(value, self._clock_seconds())
+        self.take(value, now if now is not None and self._same_clock else self._clock_seconds())
 
     def is_echo(self, data: bytes) -> bool:
         """Whether `data` from the topic is this process's copy of a message handed on."""
@@ -136,6 +149,9 @@ class DirectLink:
         if on_fault is not None:
             on_fault(f'{self.topic} link watch raised {type(exc).__name__}: {exc}')
 
+    def _clock_changed(self, jump) -> None:
+        self._same_clock = _same_clock(self.producer, self.consumer)
+
     def watch(self) -> None:
         """Subscribe while a publisher other than the producer is on the topic, else not."""
         consumer = self.consumer
@@ -161,6 +177,9 @@ class DirectLink:
             self.slack = None
         if self.producer.downstream == self.send:
             self.producer.downstream = None
+        for handle in self._jump_handles:
+            handle.unregister()
+        self._jump_handles = []
         self.consumer.destroy_timer(self._timer)
         for sub in [s for s in self.consumer.subscriptions if s.topic_name == self.topic]:
             self.consumer.destroy_subscription(sub)
@@ -175,6 +194,20 @@ class DirectLink:
         return {'handed': self.handed, 'echoes': self.echoes,
                 'never_arrived': self.never_arrived, 'from_topic': self.from_topic,
                 'subscribed': self._subscribed}
+
+
+def _same_clock(producer, consumer) -> bool:
+    # Whether the two nodes' clocks read one source: both ROS time, both with sim time or both
+    # without, and neither node's clock_ns replaced on the instance (a test's fake clock).
+    clocks = []
+    for node in (producer, consumer):
+        if 'clock_ns' in vars(node) or not hasattr(node, 'get_clock'):
+            return False
+        clock = node.get_clock()
+        if clock.clock_type != ClockType.ROS_TIME:
+            return False
+        clocks.append(clock.handle.get_ros_time_override_is_enabled())
+    return clocks[0] == clocks[1]
 
 
 def _subscription(node, callback: Step):

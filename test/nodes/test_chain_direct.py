@@ -378,3 +378,47 @@ def test_bringup_wires_the_drive_state_to_the_trajectory(ros_context, spin):
     finally:
         executor.shutdown(timeout_sec=1.0)
         suite.destroy()
+
+
+def test_a_chained_step_takes_the_cycle_time_only_while_the_clocks_agree(ros_context):
+    # The producer's time is the consumer's while both read one source; a use_sim_time
+    # switch of either is seen at once (a clock-change jump callback), not at the next watch.
+    from rclpy.node import Node
+    from trajectory_msgs.msg import JointTrajectory
+
+    from orthowrist_ros.interface import JOINT_COMMANDS
+    from orthowrist_ros.runtime.direct_link import DirectLink
+    from orthowrist_ros.runtime.node_base import NodeBase
+    from orthowrist_ros.runtime.spin import COMMAND_QOS
+
+    class Step(NodeBase, Node):
+        downstream = None
+
+    ns = f'/clocks_{os.getpid()}_{next(_RUNS)}'
+    producer = Step('producer', namespace=ns, context=ros_context)
+    producer.create_publisher(JointTrajectory, JOINT_COMMANDS, COMMAND_QOS)
+    consumer = Step('consumer', namespace=ns, context=ros_context)
+    taken = []
+
+    def callback(data):
+        pass
+
+    consumer.create_subscription(JointTrajectory, JOINT_COMMANDS, callback, COMMAND_QOS,
+                                 raw=True)
+    link = DirectLink(producer, consumer, JOINT_COMMANDS, callback,
+                      lambda value, now: taken.append(now))
+    try:
+        link.send('value', b'x', 123.0)
+        assert taken == [123.0]
+        assert consumer.set_parameters([Parameter('use_sim_time', value=True)])[0].successful
+        link.send('value', b'x', 124.0)
+        assert taken[-1] == 0.0  # the consumer's sim clock, no /clock yet
+        assert producer.set_parameters([Parameter('use_sim_time', value=True)])[0].successful
+        link.send('value', b'x', 125.0)
+        assert taken[-1] == 125.0
+        link.send('value', b'x')  # no time from the producer: the consumer's own
+        assert taken[-1] == 0.0
+    finally:
+        link.close()
+        producer.destroy_node()
+        consumer.destroy_node()
