@@ -553,6 +553,22 @@ def tool_direction_point(q: Sequence[float]) -> Vec:
     return (math.sin(q1) * c3, math.sin(th3), -math.cos(q1) * c3)
 
 
+def direction_motion_point(quat: Sequence[float], w: Vec, dw: Vec) -> Tuple[Vec, Vec, Vec]:
+    """Tool direction v, dv/dt [1/s], d2v/dt2 [1/s^2] of one orientation sample (wrist_base).
+
+    quat: terminal orientation (x, y, z, w), unit; w [rad/s], dw [rad/s^2]: its angular
+    velocity and acceleration. v = R (0, 0, -1), v' = w x v, v'' = dw x v + w x v'
+    (direction_motion for one sample, the cross products written out).
+    """
+    vx, vy, vz = v = direction_from_quaternion(quat[0], quat[1], quat[2], quat[3])
+    wx, wy, wz = w
+    ax, ay, az = dw
+    dx, dy, dz = wy * vz - wz * vy, wz * vx - wx * vz, wx * vy - wy * vx
+    return v, (dx, dy, dz), ((ay * vz - az * vy) + (wy * dz - wz * dy),
+                             (az * vx - ax * vz) + (wz * dx - wx * dz),
+                             (ax * vy - ay * vx) + (wx * dy - wy * dx))
+
+
 def actuator_tilt(q1: float, q2: float) -> float:
     """Tilt [rad] of the tool axis from straight down, from the actuator angles (FK).
 

@@ -33,7 +33,7 @@ from ..interface import (
     NOT_UNIT, OUTSIDE_WORKSPACE, QUATERNION_TOLERANCE, Refusal, Setpoint, size_reason, Stamp,
     stamp_reason, TOOL_JOINT, TorqueCommand, WRONG_FRAME, WRONG_JOINTS)
 from ..model.kinematics import (
-    ACTUATOR_NAMES, check_direction_point, direction_from_quaternion, JOINT_NAMES)
+    ACTUATOR_NAMES, check_direction_point, direction_motion_point, JOINT_NAMES)
 from ..model.trajectories import terminal_point_of_direction
 from . import cdr
 
@@ -146,21 +146,13 @@ def _finite_reason(rotation: Quat, w: Vec, dw: Vec, ignored: Sequence[float]
 
 def _direction_motion(rotation: Quat, w: Vec, dw: Vec
                       ) -> Tuple[Optional[Refusal], Vec, Vec, Vec]:
-    # The unit check and the direction motion of finite values: v = R (0, 0, -1),
-    # v' = w x v, v'' = dw x v + w x v' (the cross products written out).
+    # The unit check, then the direction motion of finite values (kinematics).
     x, y, z, qw = rotation
     norm = math.sqrt(x * x + y * y + z * z + qw * qw)
     if abs(norm - 1.0) > QUATERNION_TOLERANCE:
         return (Refusal(f'orientation quaternion is not unit (norm {norm:.9g})', NOT_UNIT),
                 _ZERO, _ZERO, _ZERO)
-    v = direction_from_quaternion(x, y, z, qw)
-    vx, vy, vz = v
-    wx, wy, wz = w
-    ax, ay, az = dw
-    dx, dy, dz = wy * vz - wz * vy, wz * vx - wx * vz, wx * vy - wy * vx
-    return None, v, (dx, dy, dz), ((ay * vz - az * vy) + (wy * dz - wz * dy),
-                                   (az * vx - ax * vz) + (wz * dx - wx * dz),
-                                   (ax * vy - ay * vx) + (wx * dy - wy * dx))
+    return (None,) + direction_motion_point(rotation, w, dw)
 
 
 def _shown(text: str, most: int = 64) -> str:

@@ -245,6 +245,23 @@ def test_terminal_motion_round_trip_and_quaternions():
     np.testing.assert_allclose(kin.quaternion_to_matrix(quat), rot, atol=1e-12)
 
 
+def test_point_direction_motion_and_tool_direction_equal_the_batch_forms():
+    # The per-message forms (the codec's read, dynamics' wrench lever, the trajectory's start
+    # point) against the vectorised ones on the same samples.
+    v, vd, vdd = smooth_path(np.linspace(0.0, 6.0, 41))
+    rot, w, dw = kin.terminal_motion(v, vd, vdd)
+    quat = kin.matrix_to_quaternion(rot)
+    for k in range(len(v)):
+        pv, pvd, pvdd = kin.direction_motion_point(tuple(quat[k]), tuple(w[k]), tuple(dw[k]))
+        np.testing.assert_allclose(pv, v[k], atol=1e-12)
+        np.testing.assert_allclose(pvd, vd[k], atol=1e-12)
+        np.testing.assert_allclose(pvdd, vdd[k], atol=1e-11)
+    q = kin.inverse_kinematics(v)
+    for k in range(len(v)):
+        np.testing.assert_allclose(kin.tool_direction_point(tuple(q[k])), v[k], atol=1e-12)
+    np.testing.assert_allclose(kin.forward_kinematics(q[:, :2]), v, atol=1e-12)
+
+
 # --------------------------------------------------------------------------------------------
 # Bad input
 
