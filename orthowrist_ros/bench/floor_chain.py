@@ -16,8 +16,14 @@ from ..model.ticks import TickGrid
 from ..nodes.trajectory_node import MAX_CATCH_UP
 
 
-def build_floor_chain(context, rate_hz: float) -> List:
-    """Build the source and three relays on `context` (topics as the pipeline's)."""
+ROLES = ('ik', 'dynamics', 'motor', 'source')  # the relays in chain order, then the source
+
+
+def build_floor_chain(context, rate_hz: float, roles=ROLES) -> List:
+    """Build the source and three relays on `context` (topics as the pipeline's).
+
+    roles: which of them (ROLES), for a process that runs one of the chain's steps.
+    """
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -67,10 +73,57 @@ def build_floor_chain(context, rate_hz: float) -> List:
             sec, nanosec = divmod(header_stamp_ns(data), 1_000_000_000)
             self._pub.publish(self._layout.pack(sec, nanosec, *self._zeros))
 
-    return [FloorRelay('floor_ik', TOOL_SETPOINT, MultiDOFJointTrajectory, JOINT_COMMANDS,
-                       JointTrajectory, JOINT_COMMAND_LAYOUT),
-            FloorRelay('floor_dynamics', JOINT_COMMANDS, JointTrajectory, TORQUE_COMMANDS,
-                       JointState, TORQUE_COMMAND_LAYOUT),
-            FloorRelay('floor_motor', TORQUE_COMMANDS, JointState, JOINT_STATES, JointState,
-                       JOINT_STATE_LAYOUT),
-            FloorSource()]
+    makers = {
+        'ik': lambda: FloorRelay('floor_ik', TOOL_SETPOINT, MultiDOFJointTrajectory,
+                                 JOINT_COMMANDS, JointTrajectory, JOINT_COMMAND_LAYOUT),
+        'dynamics': lambda: FloorRelay('floor_dynamics', JOINT_COMMANDS, JointTrajectory,
+                                       TORQUE_COMMANDS, JointState, TORQUE_COMMAND_LAYOUT),
+        'motor': lambda: FloorRelay('floor_motor', TORQUE_COMMANDS, JointState, JOINT_STATES,
+                                    JointState, JOINT_STATE_LAYOUT),
+        'source': FloorSource}
+    return [makers[role]() for role in roles]
+
+
+def main(argv=None) -> int:
+    """Run one step of the floor chain as a process: `python -m ...floor_chain ROLE RATE`.
+
+    Spins on the executor $ORTHOWRIST_EXECUTOR names (as the node executables) until
+    SIGINT or SIGTERM; the bench's multi-process floor starts one per role.
+    """
+    import os
+    import signal
+    import sys
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    from ..runtime.spin import make_executor
+
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 2 or args[0] not in ROLES:
+        print(f'usage: python -m orthowrist_ros.bench.floor_chain {{{",".join(ROLES)}}} RATE',
+              file=sys.stderr)
+        return 2
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.append(True))
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        nodes = build_floor_chain(context, float(args[1]), (args[0],))
+        executor = make_executor(context, os.environ.get('ORTHOWRIST_EXECUTOR', 'events'))
+        for node in nodes:
+            executor.add_node(node)
+        while not stop:
+            executor.spin_once(timeout_sec=0.05)
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -168,9 +168,9 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
     chain: 'direct' (each step hands its output to the next in the process, bringup's
     default) or 'topics' (for the single process).
     floor: also run the bare 3-hop chain (floor_chain.py) before and after the pipeline,
-    floor_duration_s each (default half of duration_s), in this process on the same
-    executor and real-time set-up; 'floor' holds both and the pipeline's ratios to the
-    better of them.
+    floor_duration_s each (default half of duration_s), of the pipeline's shape: in this
+    process on the same executor and real-time set-up, or with multiprocess as four
+    processes of their own; 'floor' holds both and the pipeline's ratios to the better.
     Returns the probe figures (`StampProbe.result`), 'cpu' per node, 'recorder' (its
     received/written counts), 'rss' (when sampled), 'mode', 'executor', 'machine', ...
     """
@@ -200,7 +200,9 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
         floor_s = duration_s / 2.0 if floor_duration_s is None else floor_duration_s
         try:
             if floor:
-                floors.append(_run_floor(context, rate_hz, floor_s, executor, setup,
+                floors.append(_run_floor_processes(context, rate_hz, floor_s, executor, domain,
+                                                   warmup_s) if multiprocess else
+                              _run_floor(context, rate_hz, floor_s, executor, setup,
                                          make_executor, warmup_s))
             if multiprocess:
                 result = _run_multiprocess(context, rate_hz, duration_s, executor, domain,
@@ -213,7 +215,9 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                                      warmup_s, make_executor, recorder_thread, setup,
                                      (domain, bin_dir) if separate else None, chain)
             if floor:
-                floors.append(_run_floor(context, rate_hz, floor_s, executor, setup,
+                floors.append(_run_floor_processes(context, rate_hz, floor_s, executor, domain,
+                                                   warmup_s) if multiprocess else
+                              _run_floor(context, rate_hz, floor_s, executor, setup,
                                          make_executor, warmup_s))
         finally:
             rclpy.try_shutdown(context=context)
@@ -450,6 +454,44 @@ def _run_floor(context, rate_hz, duration_s, executor, setup, make_executor,
     return {'duration_s': duration_s, 'cycles': r['cycles'], 'lost_total': r['lost_total'],
             'latency_ms': r['latency_ms'], 'latency_by_topic_ms': r['latency_by_topic_ms'],
             'process_cpu_percent': 100.0 * proc / wall}
+
+
+def _run_floor_processes(context, rate_hz, duration_s, executor, domain, warmup_s) -> dict:
+    """Measure the bare 3-hop chain as four processes (the shape of --multiprocess)."""
+    from .floor_chain import ROLES
+    from ..runtime.spin import make_executor
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1', ORTHOWRIST_EXECUTOR=executor)
+    procs = [subprocess.Popen([sys.executable, '-m', 'orthowrist_ros.bench.floor_chain', role,
+                               repr(float(rate_hz))], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True) for role in ROLES]
+    probe = _probe(rate_hz, context)
+    ex = make_executor(context, executor)
+    ex.add_node(probe)
+    try:
+        _spin_for(ex, 30.0, lambda: all(probe.count_publishers(t) > 0 for t in TOPICS)
+                  and probe.count_subscribers('torque_commands') > 1)
+        if not all(probe.count_publishers(t) > 0 for t in TOPICS):
+            raise RuntimeError('floor processes did not come up: ' + tails(procs))
+        _spin_for(ex, warmup_s + 1.0)
+        probe.start_window()
+        cpu0 = [process_cpu_s(p.pid) for p in procs]
+        wall0 = time.monotonic()
+        _spin_for(ex, duration_s)
+        wall = time.monotonic() - wall0
+        cpu = sum(process_cpu_s(p.pid) - c for p, c in zip(procs, cpu0))
+        probe.stop_window()
+        _spin_for(ex, 0.5)
+        r = probe.result()
+    finally:
+        stop_processes(procs)
+        ex.remove_node(probe)
+        probe.destroy_node()
+        ex.shutdown(timeout_sec=0.5)
+    return {'duration_s': duration_s, 'cycles': r['cycles'], 'lost_total': r['lost_total'],
+            'latency_ms': r['latency_ms'], 'latency_by_topic_ms': r['latency_by_topic_ms'],
+            'process_cpu_percent': 100.0 * cpu / wall, 'processes': len(procs)}
 
 
 def _versus_floor(result: dict, floors: Sequence[dict]) -> dict:

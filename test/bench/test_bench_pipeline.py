@@ -96,6 +96,27 @@ def test_pipeline_as_separate_processes(domain_id):
     assert result['latency_ms']['p50'] > 0.0
 
 
+def test_the_multiprocess_floor_is_four_relay_processes_measured_by_the_probe(domain_id):
+    """--multiprocess --floor: the bare chain of the same shape, each step a process."""
+    import rclpy
+    from rclpy.context import Context
+
+    from orthowrist_ros.bench.pipeline import _run_floor_processes
+
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    try:
+        floor = _run_floor_processes(context, 1000.0, 1.0, 'events', domain_id, 0.2)
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert floor['processes'] == 4
+    # Every topic of the chain came through the relay processes, stamps copied on.
+    assert floor['cycles']['complete'] > 300, floor['cycles']
+    assert floor['latency_by_topic_ms']['joint_states']['p50'] >= \
+        floor['latency_by_topic_ms']['tool_setpoint']['p50']
+    assert floor['process_cpu_percent'] > 0.0
+
+
 def test_pipeline_bench_real_time_set_up_and_recorder_process(domain_id):
     """One process pinned and busy-polling, the recorder as a process of its own."""
     import os
