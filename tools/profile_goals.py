@@ -84,7 +84,7 @@ def _case(context, overrides, goals, before=None, after=None):
 
 
 def _to_holding(node) -> None:
-    node._finish(node._current_direction())
+    node.stream.hold(node.stream.current_direction())
 
 
 def main(argv) -> None:

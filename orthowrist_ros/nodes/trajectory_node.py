@@ -14,8 +14,9 @@ trajectories.py plans them. A start first moves, jerk-limited, from where the wr
 last set-point, else the measured `joint_states`, else the zero pose) to the trajectory's
 start; path trajectories ramp their speed up and down jerk-limited.
 
-Goals and the pre-flight: trajectory_planning.py (TrajectoryPlanning, the planning half of
-this node: what is planned, checked and started, and when).
+The stream itself (its states, plans, pre-flight, goals, tick grid and hold) is
+model/setpoint_stream.py (SetpointStream); this node is its ROS glue: the parameters, the
+services and topics, the drive_state gate, the logs and diagnostics.
 
 Services: `~/start` (std_srvs/Trigger) plans and starts, `~/stop` (Trigger) stops on the path
 (jerk-limited time scaling to rest) and holds there, `~/pause` (std_srvs/SetBool) slows the
@@ -41,24 +42,21 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from ..model import trajectories as traj
 from ..model.goal_intake import GoalIntake
-from ..model.path_time import PathTime
 from ..model.kinematics import tool_direction_point
-from ..model.ticks import TickGrid
+from ..model.setpoint_stream import (
+    CLOCK_JUMP, PLAN_REFUSED, PLAN_STARTED, SetpointStream, START_WAIT_OVER, StreamSettings)
+from ..model.trajectories import ToolTrajectory
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, ERROR, OK, status, Status, WARN)
 from ..wire.codec import read_direction_goal, setpoint_data
 from ..interface import CANNOT_FOLLOW, CANNOT_FOLLOW_MODES, DRIVE_STATE, JOINT_STATES, NO_CLOCK
-from ..interface import Refusal, Setpoint
+from ..interface import Refusal, Setpoint, stamp_pair_nanoseconds, Vec3
 from ..interface import TOOL_DIRECTION_GOAL, TOOL_SETPOINT
 from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
-from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
-# The states and what the planning half defines, importable from here as before.
-from .trajectory_planning import (  # noqa: F401
-    HOLDING, HOME, IDLE, MAX_REPLANS, MOVING, PAUSED, PLAN_NAMES, TrajectoryPlanning, Vec)
+from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, SHARED_NAMES, Spec
 
 SPECS = (
     # 2500 Hz: the highest rate measured with exact stamps and nothing lost on this 2-CPU VM
@@ -105,37 +103,28 @@ SPECS = (
 # What `trajectory_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('trajectory_node', SPECS, shared=True)
 
+# What a goal's move and its pre-flight are made of: a change of one while the move is being
+# planned plans it again (the plan starts wholly checked with the values in force).
+PLAN_NAMES = SHARED_NAMES | {'rate', 'move_velocity', 'move_acceleration', 'move_jerk',
+                             'max_joint_acceleration'}
+
 # Ticks a late callback sends at most: a burst well inside the command queues (COMMAND_QOS)
 # that still catches up 4 ticks per period.
 MAX_CATCH_UP = 5
 
 
-class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
-    """Plans trajectories, checks them before motion, and streams their set-points."""
+class TrajectoryNode(NodeBase, Node):
+    """Streams the set-points of model/setpoint_stream.py: its ROS glue (see the module doc)."""
 
     def __init__(self, node_name: str = 'trajectory_node', **kwargs) -> None:
         """Declare parameters; create the publisher, services, subscriptions, timer."""
         super().__init__(node_name, **kwargs)
         self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
-        self.state = IDLE
-        self.plan: Optional[traj.ToolTrajectory] = None
-        self._limits = None  # (wrist parameters, max_joint_acceleration, their MotionLimits)
         self.preflight_error: Optional[str] = None
         self.published = 0
-        self._path = PathTime()  # the plan's time s [s] and its rate s'
-        self.scaling_fallbacks = 0  # time scalings ruckig could not plan (linear instead)
-        self._anchor = False  # skip to the last tick due at the next callback (a fresh start)
-        self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)  # (kept by on-change)
-        self._last_v: Optional[Vec] = None
         self.last_stamp_ns: Optional[int] = None  # of the last set-point sent [ns]
         self.first_stamp_ns: Optional[int] = None  # of the first set-point sent [ns]
-        self._wait_since: Optional[int] = None  # node clock [ns] the start hold began
-        self.start_wait_timeouts = 0
-        self._measured_v: Optional[Vec] = None
-        # Goals received and not yet started: pending, queued behind a stop, being planned.
-        self.goals = GoalIntake(int(self.params['goal_interval'] * 1e9))
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
-        self._hold = (HOME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         # The next step in this process (runtime/direct_link.py), handed each set-point and its
         # bytes; None: none.
         self.downstream: Optional[Callable[[Setpoint, bytes], None]] = None
@@ -160,11 +149,56 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         self.create_service(Trigger, '~/start', self.guarded_service(self.start_callback))
         self.create_service(Trigger, '~/stop', self.guarded_service(self.stop_callback))
         self.create_service(SetBool, '~/pause', self.guarded_service(self.pause_callback))
+        self.stream: Optional[SetpointStream] = None
         self._start_timer()
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
                                                 self._statuses, (TOOL_DIRECTION_GOAL,))
         self._autostart_due = bool(self.params['autostart'])
         self._autostart()
+
+    def _settings(self) -> StreamSettings:
+        return StreamSettings.from_values(self.params.values, self.params.wrist())
+
+    # The stream's state, as the bring-up, the benchmarks and the tests read it.
+    @property
+    def state(self) -> str:
+        """IDLE, MOVING, PAUSED or HOLDING (model/setpoint_stream.py)."""
+        return self.stream.state
+
+    @property
+    def plan(self) -> Optional[ToolTrajectory]:
+        """The plan started last (None before the first)."""
+        return self.stream.plan
+
+    @property
+    def goals(self) -> GoalIntake:
+        """The tool_direction_goals received and not yet started, and their counts."""
+        return self.stream.goals
+
+    @property
+    def planning(self) -> bool:
+        """Whether a goal's move is being planned (a step per tick) and not yet started."""
+        return self.stream.planning
+
+    @property
+    def plan_time(self) -> float:
+        """The plan's own time s [s] (slows and stops while pausing or stopping)."""
+        return self.stream.path.s
+
+    @property
+    def time_scale(self) -> float:
+        """The rate s' of the plan's time [-]: 1 moving, 0 paused."""
+        return self.stream.path.rate
+
+    @property
+    def skipped_ticks(self) -> int:
+        """Ticks skipped after stalls beyond max_backlog since the timer started."""
+        return self.stream.grid.skipped
+
+    @property
+    def start_wait_timeouts(self) -> int:
+        """Start waits given up (start_subscribers not matched within start_wait)."""
+        return self.stream.start_wait_timeouts
 
     def _autostart(self) -> None:
         # The autostart, once: at construction, or under sim time before the first /clock at
@@ -180,16 +214,83 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
             self.log.error(f'autostart refused: {message}')
 
     def _parameters_changed(self, names) -> None:
-        self._max_backlog_ns = int(self.params['max_backlog'] * 1e9)
-        self.goals.interval_ns = int(self.params['goal_interval'] * 1e9)
-        if getattr(self, '_grid', None) is not None:
-            self._grid.max_backlog_ns = self._max_backlog_ns
+        self.stream.configure(self._settings())
         if 'rate' in names:
             self.destroy_timer(self._timer)
             self._start_timer()
         if 'diagnostics_rate' in names:
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
-        self._replan_goal(names)
+        if not PLAN_NAMES.isdisjoint(names):
+            # A goal being planned: again with the values in force.
+            self.stream.replan_goal()
+            self._report()
+
+    # ---------------------------------------------------------------------------------------
+    # Requests
+
+    def start(self) -> Tuple[bool, str]:
+        """Plan and start the configured trajectory (from idle or holding): (ok, message).
+
+        Refused while the drive cannot follow (drive_state: inactive, safe stop latched, ...)
+        and under sim time before the first /clock (request_refusal).
+        """
+        refusal = self.request_refusal()
+        if refusal is not None:
+            return False, self._refuse_request('start', refusal)
+        return self._started(self.stream.start())
+
+    def go_to(self, v: Vec3) -> Tuple[bool, str]:
+        """Plan and start a jerk-limited move to tool direction v (unit, wrist_base), now.
+
+        Refused, as a goal, while the drive cannot follow.
+        """
+        refusal = self.request_refusal()
+        if refusal is not None:
+            return False, self._refuse_request('go_to', refusal)
+        return self._started(self.stream.go_to(v))
+
+    def _started(self, refusal: Optional[Refusal]) -> Tuple[bool, str]:
+        self._report()
+        if refusal is not None:
+            return False, str(refusal)
+        plan = self.stream.plan
+        return True, f'started {plan.name} ({plan.duration:.3f} s)'
+
+    def plan_pending_goal(self, now_ns: int) -> bool:
+        """Take the kept goal if one is due at node time now_ns [ns]; return whether taken."""
+        taken = self.stream.plan_pending_goal(now_ns)
+        if self.stream.events:
+            self._report()
+        return taken
+
+    def plan_step(self) -> bool:
+        """Run one step of the goal being planned; return whether one is still in progress."""
+        busy = self.stream.plan_step()
+        if self.stream.events:
+            self._report()
+        return busy
+
+    def _report(self) -> None:
+        # The stream's events as log lines, the pre-flight's status and immediate reports.
+        for kind, text in self.stream.take_events():
+            if kind == PLAN_STARTED:
+                self.preflight_error = None
+                self.log.info(text)
+            elif kind == PLAN_REFUSED:
+                self.preflight_error = text
+                # Throttled: each tool_direction_goal of a flood may be refused here.
+                self.log_throttle.error('preflight', f'pre-flight refused the trajectory: {text}')
+                # A goal is refused in a tick (plan_step): its report in the chain's slack,
+                # never raising into the planning's own fallback.
+                self.diagnostics.publish_soon()
+            elif kind == CLOCK_JUMP:
+                self.log.warning(text)
+                self.diagnostics.publish_soon()
+            elif kind == START_WAIT_OVER:
+                self.log.warning(f'tool_setpoint (a chained step counting as a subscription): '
+                                 f'{text}')
+            else:
+                self.log.warning(text)
 
     # ---------------------------------------------------------------------------------------
     # Callbacks
@@ -203,41 +304,31 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
     def stop_callback(self, request: Trigger.Request, response: Trigger.Response
                       ) -> Trigger.Response:
         """~/stop: jerk-limited stop on the path, then hold (goals not yet planned dropped)."""
-        self.goals.drop()
-        if self.state not in (MOVING, PAUSED):
-            response.success, response.message = True, f'nothing to stop ({self.state})'
-            return response
-        self._scale_to(0.0, 'stop')
-        response.success, response.message = True, 'stopping'
+        refusal = self.stream.stop(self.clock_ns())
+        self._report()
+        response.success = True
+        response.message = 'stopping' if refusal is None else str(refusal)
         return response
 
     def pause_callback(self, request: SetBool.Request, response: SetBool.Response
                        ) -> SetBool.Response:
         """~/pause: true slows the path to rest, false resumes it (drops goals not planned)."""
-        if self.state not in (MOVING, PAUSED):
-            response.success, response.message = False, f'nothing to pause ({self.state})'
-            return response
-        refusal = None if request.data else self.request_refusal()
+        stream = self.stream
+        refusal = None if request.data or not stream.running else self.request_refusal()
         if refusal is not None:
             response.success, response.message = False, self._refuse_request('resume', refusal)
             return response
-        # It came after them: a goal queued behind its stop would wait for a rest that the
-        # pause holds or the resume ends.
-        self.goals.drop()
-        if request.data:
-            self._scale_to(0.0, 'pause')
-            response.message = 'pausing'
-        else:
-            self._scale_to(1.0, 'resume')
-            self.state = MOVING
-            response.message = 'resuming'
-        response.success = True
+        now = self.clock_ns()
+        refusal = stream.pause(now) if request.data else stream.resume(now)
+        self._report()
+        response.success = refusal is None
+        response.message = str(refusal or ('pausing' if request.data else 'resuming'))
         return response
 
     def tool_direction_goal_callback(self, msg: Vector3Stamped) -> None:
         """Check a user's direction and keep it for the next tick (the newest goal wins).
 
-        Planning (1 - 2.5 ms in all) waits for the ticks (plan_pending_goal, plan_step): a
+        Planning (a few ms in all) waits for the ticks (plan_pending_goal, plan_step): a
         flood of goals costs this callback a few us each, not a plan each.
         """
         reason, v = read_direction_goal(msg, self.params['workspace.max_tilt'])
@@ -248,7 +339,13 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         if refusal is not None:
             self._refuse_goal(refusal)
             return
-        self.goals.offer(v)
+        self.stream.offer_goal(v)
+
+    def _refuse_goal(self, reason: str) -> None:
+        kind = getattr(reason, 'kind', 'invalid')
+        self.rejected_goals[kind] = self.rejected_goals.get(kind, 0) + 1
+        self.preflight_error = f'tool_direction_goal refused: {reason}'
+        self.log_throttle.error(TOOL_DIRECTION_GOAL, self.preflight_error)
 
     def drive_state_callback(self, msg: DiagnosticStatus) -> None:
         """Keep a drive's state (motor_node's drive_state); pause the path when it cannot follow.
@@ -274,9 +371,9 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
             if refusal is None and was is not None:
                 self.log.info(f'the drive follows again ({drive}: {values.get("mode", "")})')
             return
-        self.goals.drop()
-        if self.state == MOVING and self._path.changing not in ('pause', 'stop', 'goal'):
-            self._scale_to(0.0, 'pause')
+        paused = self.stream.pause_for_drive(self.clock_ns())
+        self._report()
+        if paused:
             self.log.warning(f'{refusal}: pausing the path (~/pause false resumes it once the '
                              'drive follows again)')
         else:
@@ -307,12 +404,15 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
 
     def joint_states_callback(self, msg: JointState) -> None:
         """Remember the measured direction (start point of the first move)."""
-        if self._last_v is not None or len(msg.position) < 4:
+        if self.stream.last_v is not None or len(msg.position) < 4:
             return
         q1, th3 = msg.position[0], msg.position[2]
         if not (math.isfinite(q1) and math.isfinite(th3)):
             return  # a measurement to start from must be a number (the pre-flight checks it)
-        self._measured_v = tool_direction_point(msg.position)
+        self.stream.measured_v = tool_direction_point(msg.position)
+
+    # ---------------------------------------------------------------------------------------
+    # Ticks
 
     def _start_timer(self) -> None:
         # rcl schedules the timer at its creation time + k periods; the clock is read just
@@ -322,47 +422,16 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
                                         self.guarded(self.timer_callback))
         # The period [ns], a plain value: the chain's slack reads it after every tick.
         self.tick_period_ns = self._timer.timer_period_ns
-        self._grid = TickGrid(self.tick_period_ns, self._max_backlog_ns, MAX_CATCH_UP)
-        self._grid.start(start)
+        if self.stream is None:
+            self.stream = SetpointStream(self._settings(), self.tick_period_ns, start,
+                                         MAX_CATCH_UP)
+        else:
+            self.stream.restart_grid(self.tick_period_ns, start)
 
-    def _holding_start(self, now: int) -> bool:
-        # Before the first set-point: wait for start_subscribers matched subscriptions (a
-        # recorder discovers topics periodically and would miss the first ticks), bounded.
-        if self.published or self.state == IDLE or self.start_wait_timeouts:
-            return False
-        need = self.params['start_subscribers']
-        if need <= 0:
-            return False
-        # A step chained in this process (bringup's direct chain) takes the set-points without
-        # subscribing: it counts as one.
-        have = self._pub.get_subscription_count() + (self.downstream is not None)
-        if have >= need:
-            return False
-        if self._wait_since is None:
-            self._wait_since = now
-        if now - self._wait_since <= self.params['start_wait'] * 1e9:
-            return True
-        self.start_wait_timeouts += 1  # waited once: go on
-        self.log.warning(
-            f'{have} of {need} tool_setpoint subscriptions (a chained step counting as one) '
-            f'after {self.params["start_wait"]} s: starting anyway')
-        return False
-
-    @property
-    def plan_time(self) -> float:
-        """The plan's own time s [s] (slows and stops while pausing or stopping)."""
-        return self._path.s
-
-    @property
-    def time_scale(self) -> float:
-        """The rate s' of the plan's time [-]: 1 moving, 0 paused."""
-        return self._path.rate
-
-    @property
-    def skipped_ticks(self) -> int:
-        """Ticks skipped after stalls beyond max_backlog since the timer started."""
-        grid = getattr(self, '_grid', None)
-        return 0 if grid is None else grid.skipped
+    def _setpoint_takers(self) -> int:
+        # Who takes the set-points (the start wait): the matched subscriptions, and a step
+        # chained in this process (bringup's direct chain) that takes them without subscribing.
+        return self._pub.get_subscription_count() + (self.downstream is not None)
 
     def timer_callback(self) -> None:
         """Publish the set-points of the ticks due: the plan at its scaled time, or the hold.
@@ -373,8 +442,12 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         """
         now = self.clock_ns()
         self._autostart()
-        self._ticks(now)
-        goals = self.goals
+        stream = self.stream
+        for setpoint in stream.tick(now, self._setpoint_takers):
+            self._publish(setpoint)
+        if stream.events:
+            self._report()
+        goals = stream.goals
         if goals.pending is not None:
             self.plan_pending_goal(now)
         if goals.planning is not None:
@@ -382,73 +455,10 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
         if self.after_tick is not None:
             self.after_tick()
 
-    def _ticks(self, now: int) -> None:
-        if self._holding_start(now):
-            return  # the plan's anchor stays set: it starts at the last tick due
-        # Nothing is owed when idle, or when a plan just started from idle: the last tick due.
-        fresh = self._anchor or self.state == IDLE
-        self._anchor = False
-        grid = self._grid
-        jumps = grid.jumps
-        ticks = grid.due(now, fresh)
-        if grid.jumps != jumps:
-            self._clock_jumped(ticks[0] if ticks else now)
-        for tick in ticks:
-            if self.state != IDLE:
-                t = tick * 1e-9
-                if self.state in (MOVING, PAUSED):
-                    v, vd, vdd = self._advance(t)
-                else:
-                    v, vd, vdd = self._hold
-                self._publish(tick, v, vd, vdd)
-
-    def _clock_jumped(self, tick: int) -> None:
-        # The grid re-anchored at tick [ns] (the clock went back, or far on): the plan goes on
-        # from its present time, one period later at this tick; the start hold starts over.
-        period = self.tick_period_ns
-        self._path.rebase((tick - period) * 1e-9)
-        self._wait_since = None
-        jump = self._grid.last_jump_ns * 1e-9
-        self.log.warning(
-            f'the node clock jumped {"back" if jump < 0 else "forward"} by {abs(jump):.3f} s: '
-            f'the set-points go on from the present one ({self.state}, plan time '
-            f'{self._path.s:.3f} s) on a tick grid re-anchored at {tick * 1e-9:.3f} s')
-        self.diagnostics.publish_soon()
-
-    def _advance(self, now: float):
-        _, _, sddot, rested = self._path.advance(now)
-        if rested is not None:
-            self._at_rest(rested)  # may finish the plan, or start the move to a queued goal
-        plan, path = self.plan, self._path
-        v, vd, vdd = plan.sample_point(min(path.s, plan.duration))
-        if path.s >= plan.duration:
-            self._finish(v)
-            self._plan_queued(v)  # a goal's stop that the plan's end came before
-            return v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-        # The plan's motion at the scaled time s(t): v' = v_s s', v'' = v_ss s'^2 + v_s s''.
-        sdot = path.rate
-        return v, (vd[0] * sdot, vd[1] * sdot, vd[2] * sdot), (
-            vdd[0] * sdot * sdot + vd[0] * sddot, vdd[1] * sdot * sdot + vd[1] * sddot,
-            vdd[2] * sdot * sdot + vd[2] * sddot)
-
-    def _at_rest(self, why: str) -> None:
-        v = self.plan.sample_point(min(self._path.s, self.plan.duration))[0]
-        if why == 'pause':
-            self.state = PAUSED
-            return
-        self._finish(v)
-        self._plan_queued(v)
-
-    def _finish(self, v: Vec) -> None:
-        self.state = HOLDING
-        self._hold = (v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        self._path.cancel()
-
-    def _publish(self, stamp_ns: int, v: Vec, vd: Vec, vdd: Vec) -> None:
-        setpoint = Setpoint(divmod(stamp_ns, 1_000_000_000), v, vd, vdd)
+    def _publish(self, setpoint: Setpoint) -> None:
+        stamp_ns = stamp_pair_nanoseconds(setpoint.stamp)
         data = setpoint_data(setpoint, self.params['tool.length'])
         self._pub.publish(data)
-        self._last_v = v
         self.last_stamp_ns = stamp_ns
         if self.first_stamp_ns is None:
             self.first_stamp_ns = stamp_ns
@@ -474,12 +484,13 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
             pre = status(f'{name}: preflight', ERROR, self.preflight_error, pre_values)
         else:
             pre = status(f'{name}: preflight', OK, 'last plan inside the workspace', pre_values)
-        plan = self.plan
-        values = {'state': self.state, 'published': self.published,
-                  'plan': plan.name if plan else '', 'plan_time': self._path.s,
-                  'duration': plan.duration if plan else 0.0, 'time_scale': self._path.rate,
+        stream = self.stream
+        plan = stream.plan
+        values = {'state': stream.state, 'published': self.published,
+                  'plan': plan.name if plan else '', 'plan_time': stream.path.s,
+                  'duration': plan.duration if plan else 0.0, 'time_scale': stream.path.rate,
                   'skipped_ticks': self.skipped_ticks,
-                  'scaling_fallbacks': self.scaling_fallbacks,
+                  'scaling_fallbacks': stream.scaling_fallbacks,
                   'goals_taken': self.goals.goals_taken,
                   'goals_started': self.goals.goals_started,
                   'goals_refused': self.goals.goals_refused,
@@ -493,7 +504,7 @@ class TrajectoryNode(TrajectoryPlanning, NodeBase, Node):
 
     def _clock_status(self, name: str) -> Status:
         # `<node>: clock`: WARN once after the clock jumped, and while it is too coarse.
-        grid = self._grid
+        grid = self.stream.grid
         values = {'jumps': grid.jumps, 'last_jump': grid.last_jump_ns * 1e-9,
                   'step': grid.step_ns * 1e-9, 'coarse': grid.coarse}
         # (a new grid, after a change of rate, counts from 0 again)

@@ -17,7 +17,7 @@ BUILTIN_BASES = {
     'QosFormatError': ValueError, 'DefinitionNotFoundError': LookupError,
     'BagFormatError': ValueError, 'BagWriteError': OSError, 'RealtimeRefused': RuntimeError,
     'BagDataError': ValueError, 'InputError': ValueError, 'BagReadError': OSError,
-    'OutputError': OSError,
+    'OutputError': OSError, 'TransitionError': RuntimeError,
 }
 
 

@@ -248,7 +248,7 @@ def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, 
     from orthowrist_ros.bag.reader import BagReader
     from orthowrist_ros.bringup.wrist_bringup import Suite
     from orthowrist_ros.runtime.spin import make_executor
-    from orthowrist_ros.nodes.trajectory_node import HOLDING
+    from orthowrist_ros.model.setpoint_stream import HOLDING
 
     overrides = {
         'trajectory_node': [Parameter('revolutions', value=0.3)],
@@ -351,7 +351,7 @@ def test_bringup_wires_the_drive_state_to_the_trajectory(ros_context, spin):
     # mid-run pauses the path; the direct chain hands the commands on, drive_state is a topic.
     from orthowrist_ros.bringup.wrist_bringup import Suite
     from orthowrist_ros.runtime.spin import make_executor
-    from orthowrist_ros.nodes.trajectory_node import MOVING, PAUSED
+    from orthowrist_ros.model.setpoint_stream import MOVING, PAUSED
 
     overrides = {'trajectory_node': [Parameter('revolutions', value=5.0)]}
     suite = Suite(context=ros_context, overrides=overrides, record=False, chain='direct',

@@ -159,7 +159,7 @@ def test_a_clock_too_coarse_to_catch_up_on_skips_counted_and_reported(chain, spi
     assert c.trajectory.start()[0]
     started = c.sim_ns
     assert c.run_until(spin, started + 2 * NS)
-    assert c.trajectory.skipped_ticks > 0 and c.trajectory._grid.coarse
+    assert c.trajectory.skipped_ticks > 0 and c.trajectory.stream.grid.coarse
     assert spin(c.executor, lambda: (lambda s: s is not None and level_of(s) == WARN
                                      and 'steps by 0.060 s' in s.message)(
         latest_status(c.diagnostics, c.status_name('trajectory_node: clock'))), 5.0)
@@ -180,7 +180,7 @@ def test_a_clock_that_loops_back_re_anchors_the_stream_and_the_drives(chain, spi
     assert c.run_until(spin, START_NS + 13 * STEP_NS + NS)
     # The plan went on from where it was (a second of the new time line, less start-up).
     assert c.trajectory.plan_time > plan_time + 0.8
-    assert c.trajectory._grid.jumps == 1 and c.trajectory.skipped_ticks == 0
+    assert c.trajectory.stream.grid.jumps == 1 and c.trajectory.skipped_ticks == 0
     # The joint_states came back on the new time line; the drives, put at rest where they
     # were, take the moving stream up again with a blend (no step onto it), no stop.
     after = [s for s in c.stamps() if s < before]
@@ -224,7 +224,7 @@ def test_sim_time_switched_on_and_off_brings_the_joint_states_back(chain, spin):
                 and c.motor.mode == 'following', 10.0)
     assert len(c.states) > n and c.motor.stops == 0 and c.in_the_cone()
     # Each switch a jump of trajectory_node's clock, re-anchored on (not a skip).
-    assert c.trajectory._grid.jumps >= 2 and c.trajectory.skipped_ticks == 0
+    assert c.trajectory.stream.grid.jumps >= 2 and c.trajectory.skipped_ticks == 0
 
 
 def test_before_the_first_clock_a_start_is_refused_with_a_diagnostic(chain, spin):

@@ -18,7 +18,8 @@ from builders import stamp_seconds
 from orthowrist_ros.wire.codec import read_setpoint
 from orthowrist_ros.model import trajectories as traj
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
-from orthowrist_ros.nodes.trajectory_node import HOLDING, MOVING, PAUSED, TrajectoryNode
+from orthowrist_ros.model.setpoint_stream import HOLDING, MOVING, PAUSED
+from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
 
 pytestmark = pytest.mark.ros
 
@@ -157,14 +158,14 @@ def _near(got, want):
 
 
 def _count_plans(node):
-    # _goal_move builds a goal's move (go_to's, and the first step of a goal's planning).
+    # goal_move builds a goal's move (go_to's, and the first step of a goal's planning).
     planned = []
-    goal_move = node._goal_move
+    goal_move = node.stream.goal_move
 
     def counted(v):
         planned.append(v)
         return goal_move(v)
-    node._goal_move = counted
+    node.stream.goal_move = counted
     return planned
 
 
@@ -256,17 +257,17 @@ def _at_tilt(tilt: float, azimuth: float):
 def test_the_preflight_limits_follow_a_changed_wrist_parameter(ros_context):
     node = _idle_node(ros_context)
     try:
-        first = node._motion_limits()
-        assert node._motion_limits() is first and node.params.wrist() is node.params.wrist()
+        first = node.stream.motion_limits()
+        assert node.stream.motion_limits() is first and node.params.wrist() is node.params.wrist()
         torque = first.max_torque
         assert node.set_parameters([Parameter('actuators.max_torque', value=torque / 2)])[0] \
             .successful
-        second = node._motion_limits()
+        second = node.stream.motion_limits()
         assert second is not first and second.max_torque == pytest.approx(torque / 2)
         assert node.params.wrist().actuators.max_torque == pytest.approx(torque / 2)
         assert node.set_parameters([Parameter('max_joint_acceleration',
                                               value=first.max_acceleration / 2)])[0].successful
-        assert node._motion_limits().max_acceleration == pytest.approx(
+        assert node.stream.motion_limits().max_acceleration == pytest.approx(
             first.max_acceleration / 2)
     finally:
         node.destroy_node()
@@ -281,8 +282,7 @@ def _idle_node(ros_context, **values):
 
 def _holding_at(node, v):
     # Holding at direction v, as after a plan that ended there.
-    node._finish(v)
-    node._last_v = v
+    node.stream.hold(v)
 
 
 def test_a_goal_is_planned_a_step_per_tick_while_the_node_holds(ros_context, spin):
@@ -330,7 +330,7 @@ def test_a_newer_goal_or_a_stop_ends_a_planning_not_yet_done(ros_context):
         assert _near(planned, [a, b]) and node.state == MOVING
         assert node.goals.goals_taken == 2 and node.goals.superseded_goals == 0
         # A stop while a goal is being planned: the planning ends, nothing moves.
-        node._finish(node._current_direction())
+        node.stream.hold(node.stream.current_direction())
         node.tool_direction_goal_callback(_goal_message(a))
         assert node.plan_pending_goal(t0 + 40_000_000) and node.plan_step()
         node.stop_callback(Trigger.Request(), Trigger.Response())
@@ -368,7 +368,7 @@ def test_a_goal_leaving_the_cone_is_refused_by_a_later_step_and_nothing_moves(ro
     node = _cone_node(ros_context)
     try:
         _refuse_the_bulging_goal(node)
-        assert node.state == HOLDING and node._current_direction() == BULGING_START
+        assert node.state == HOLDING and node.stream.current_direction() == BULGING_START
         assert level_of(node._statuses(0.0)[0]) == ERROR
     finally:
         node.destroy_node()
@@ -420,7 +420,7 @@ def test_the_cached_wrist_follows_every_accepted_change_and_no_refused_one(ros_c
     def held(before=None) -> object:
         wrist = node.params.wrist()
         assert wrist.to_flat() == current()
-        limits = node._motion_limits()
+        limits = node.stream.motion_limits()
         assert limits.max_torque == wrist.actuators.max_torque
         assert limits.max_rate == wrist.actuators.max_joint_speed
         if before is not None:
@@ -468,7 +468,7 @@ class _Ticks:
     def __init__(self, node):
         self.node, self.now = node, 10 ** 12
         node.clock_ns = lambda: self.now
-        node._grid.start(self.now)
+        node.stream.grid.start(self.now)
         self.sent = []  # (stamp [ns], direction) of every set-point
         node.downstream = self._sent
 
@@ -591,12 +591,12 @@ def test_a_parameter_changed_while_a_goal_is_planned_plans_it_again(ros_context,
         assert node.faults == 0
         if refused:
             assert node.state == HOLDING and refused in node.preflight_error
-            assert node._current_direction() == start
+            assert node.stream.current_direction() == start
             return
         assert node.state == MOVING and node.preflight_error is None
         _planned_with_the_values_in_force(node, start, goal)
         p = node.params
-        node.plan.check(p['workspace.max_tilt'], p['rate'], node._motion_limits())
+        node.plan.check(p['workspace.max_tilt'], p['rate'], node.stream.motion_limits())
     finally:
         node.destroy_node()
 
@@ -605,7 +605,7 @@ def test_a_stream_of_parameter_changes_cannot_keep_a_goal_from_ending(ros_contex
     # Each change of a plan parameter restarts the goal's planning; changes faster than a
     # planning (here one per tick) kept it from ever starting. After MAX_REPLANS restarts the
     # next change plans it whole at once; a new goal may restart again.
-    from orthowrist_ros.nodes.trajectory_node import MAX_REPLANS
+    from orthowrist_ros.model.setpoint_stream import MAX_REPLANS
     node = _idle_node(ros_context)
     try:
         ticks = _Ticks(node)
@@ -615,7 +615,7 @@ def test_a_stream_of_parameter_changes_cannot_keep_a_goal_from_ending(ros_contex
                 assert ticks.run(5000, lambda: node.state == HOLDING)
             else:
                 _holding_at(node, start)
-            origin = node._current_direction()
+            origin = node.stream.current_direction()
             node.tool_direction_goal_callback(_goal_message(target))
             ticks.run(1)
             for change in range(MAX_REPLANS + 1):
@@ -689,7 +689,7 @@ def test_any_interleaving_of_goals_and_services_keeps_the_stream_and_goals(ros_c
                 ticks.run(1)
                 if node.planning:
                     assert node.state == HOLDING
-                    assert np.allclose(ticks.sent[-1][1], node._hold[0], rtol=0.0,
+                    assert np.allclose(ticks.sent[-1][1], node.stream.hold_point[0], rtol=0.0,
                                        atol=1e-12)  # (as the codec reads it back)
                 if node.state == HOLDING and not node.planning:
                     assert node.goals.queued is None  # nothing left behind a stop
@@ -777,7 +777,7 @@ def test_any_interleaving_with_plan_parameter_changes_counts_each_goal_once(ros_
     # between ticks: every goal offered is accounted for once after every step; a change
     # never raises, starts a move only for a goal being planned (from rest, past MAX_REPLANS
     # restarts, checked with the values in force); a goal's planning begins with no restarts.
-    from orthowrist_ros.nodes.trajectory_node import IDLE, MAX_REPLANS
+    from orthowrist_ros.model.setpoint_stream import IDLE, MAX_REPLANS
     node = TrajectoryNode(context=ros_context, parameter_overrides=[
         Parameter('trajectory', value='two'), Parameter('revolutions', value=0.05),
         Parameter('goal_interval', value=0.0)])
@@ -805,12 +805,13 @@ def test_any_interleaving_with_plan_parameter_changes_counts_each_goal_once(ros_
                 result = node.set_parameters([Parameter(name, value=value)])[0]
                 assert result.successful, result.reason
                 if op == 'rate':
-                    node._grid.start(ticks.now)  # the new timer's grid on the fake clock
+                    node.stream.grid.start(ticks.now)  # the new timer's grid on the fake clock
                 if node.plan is not before[1]:  # a move started by the change: planned whole
                     assert before[0] in (IDLE, HOLDING) and before[2], before
                     assert before[3] == MAX_REPLANS and node.state == MOVING
                     p = node.params
-                    node.plan.check(p['workspace.max_tilt'], p['rate'], node._motion_limits())
+                    node.plan.check(p['workspace.max_tilt'], p['rate'],
+                                    node.stream.motion_limits())
                 if node.planning:
                     assert node.goals.replans <= MAX_REPLANS
                 _offered_are_accounted(node, offered)
@@ -834,7 +835,7 @@ def test_a_change_past_max_replans_never_starts_a_goal_a_newer_one_replaces(ros_
     # The change after MAX_REPLANS restarts planned goal a whole and started it although a
     # newer goal b waited: the next tick took b, stopped a's move on the path, and the wrist
     # set off towards a, superseded, before going to b (a stepwise planning yields to b).
-    from orthowrist_ros.nodes.trajectory_node import MAX_REPLANS
+    from orthowrist_ros.model.setpoint_stream import MAX_REPLANS
     node = _idle_node(ros_context, goal_interval=0.0)
     try:
         ticks = _Ticks(node)

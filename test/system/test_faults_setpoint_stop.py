@@ -97,7 +97,7 @@ def test_setpoints_stop_then_return(ros_context, spin, capfd):
         # actuator_1 runs at ~1.8 rad/s and accelerates; enough is left for a rejoin even when
         # the timeout is detected late (the drives follow the last command until then).
         def sent_tilt():
-            v = traj._last_v or (0.0, 0.0, -1.0)  # the last set-point sent (home before any)
+            v = traj.stream.last_v or (0.0, 0.0, -1.0)  # the last set-point sent (home before any)
             return math.acos(max(-1.0, min(1.0, -v[2])))
         assert spin(executor, lambda: motor.mode == FOLLOWING
                     and sent_tilt() > 0.1 * GOAL_TILT, 10.0), traj.preflight_error

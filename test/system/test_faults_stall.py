@@ -14,7 +14,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from orthowrist_ros.bringup.wrist_bringup import Suite
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.model.drive_modes import FOLLOWING
-from orthowrist_ros.nodes.trajectory_node import MOVING
+from orthowrist_ros.model.setpoint_stream import MOVING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -20,7 +20,7 @@ from orthowrist_ros.model.drive_modes import FOLLOWING, SAFE_STOP
 from orthowrist_ros.model.kinematics import actuator_tilt
 from orthowrist_ros.bringup.wrist_bringup import Suite
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
-from orthowrist_ros.nodes.trajectory_node import MOVING
+from orthowrist_ros.model.setpoint_stream import MOVING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 PHASES = 24
@@ -85,7 +85,7 @@ def _sweep(ros_context, spin, how: str, cut_for: float, phases=VISITED):
             target = k / PHASES
             # Wait for the phase (within a 1/96 of the circle: the period is 0.94 s).
             assert spin(executor, lambda: motor.mode == FOLLOWING and abs(
-                (_phase(traj._last_v) - target + 0.5) % 1.0 - 0.5) < 1.0 / 96, 30.0), (
+                (_phase(traj.stream.last_v) - target + 0.5) % 1.0 - 0.5) < 1.0 / 96, 30.0), (
                     k, motor.mode)
             stops, tilt = motor.stops, seen['max_tilt']
             cut.begin()

@@ -7,7 +7,7 @@ from rclpy.parameter import Parameter
 
 from orthowrist_ros.bringup.wrist_bringup import format_summary, Suite
 from orthowrist_ros.runtime.spin import make_executor
-from orthowrist_ros.nodes.trajectory_node import HOLDING
+from orthowrist_ros.model.setpoint_stream import HOLDING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
