@@ -14,7 +14,7 @@ import numpy as np
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
 from ..model.parameters import default_parameters, WristParameters
-from ..model.trajectories import traj_two
+from ..model.path_laws import traj_two
 from ..errors import InputError
 
 TABLE2_GAMMAS_DEG = (30.0, 45.0, 60.0)

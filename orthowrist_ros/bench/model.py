@@ -19,7 +19,7 @@ import numpy as np
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
 from ..model.parameters import default_parameters, WristParameters
-from ..model.trajectories import traj_two
+from ..model.path_laws import traj_two
 
 BATCH_TARGET = 1.0e6  # samples/s
 SCALAR_TARGET_US = 30.0  # us per sample

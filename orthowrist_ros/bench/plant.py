@@ -32,7 +32,8 @@ from ..model.dynamics import PointDynamics, tool_tip_moment_point, WristModel
 from ..model.kinematics import forward_motion_point, ik_point
 from ..model.parameters import default_parameters
 from ..model.simulator import CommandReference, StopReference, WristSimulator
-from ..model.trajectories import RampLimits, traj_two
+from ..model.limits import RampLimits
+from ..model.path_laws import traj_two
 
 REFERENCE_RATE = 20000.0  # [Hz]: 20 substeps per 1 kHz command
 # (internal rate [Hz], method): Euler at 5 kHz was the default before; Heun (rk2) at 1 kHz is.

@@ -537,6 +537,35 @@ def terminal_point(q: Sequence[float], qd: Sequence[float],
     return quat, w, a
 
 
+def terminal_point_of_direction(v: Vec, vd: Vec, vdd: Vec
+                                ) -> Tuple[Tuple[float, float, float, float], Vec, Vec]:
+    """Terminal orientation (x, y, z, w), angular velocity [rad/s], acceleration [rad/s^2].
+
+    Of one tool direction sample v (unit, wrist_base), dv/dt [1/s], d2v/dt2 [1/s^2], as a
+    `tool_setpoint` carries it: terminal_point(*ik_point(v, vd, vdd))
+    bit for bit, computing only the joints it needs (actuator_1, passive_3: R_t = Rot(e1, q1)
+    Rot(x, th3)), with the same arithmetic. The caller keeps v inside the workspace.
+    """
+    vx, vy, vz = v
+    dx, dy, dz = vd
+    ax, ay, az = vdd
+    # ik_point's q1, th3 and their rates and accelerations.
+    q1, th3 = math.atan2(vx, -vz), math.asin(vy)
+    d1 = vx * vx + vz * vz
+    n1 = vx * dz - vz * dx
+    c3s = 1.0 - vy * vy
+    c3 = math.sqrt(c3s)
+    w1, w3 = n1 / d1, dy / c3
+    a1 = ((vx * az - vz * ax) * d1 - n1 * 2.0 * (vx * dx + vz * dz)) / (d1 * d1)
+    a3 = ay / c3 + dy * dy * vy / (c3s * c3)
+    # terminal_point: the quaternion of Rot(-y, q1) Rot(x, th3), w_t and a_t.
+    qy, qw = -math.sin(0.5 * q1), math.cos(0.5 * q1)
+    bx, bw = math.sin(0.5 * th3), math.cos(0.5 * th3)
+    s1, c1 = math.sin(q1), math.cos(q1)
+    return ((qw * bx, bw * qy, -qy * bx, qw * bw), (w3 * c1, -w1, w3 * s1),
+            (a3 * c1 - w3 * w1 * s1, -a1, a3 * s1 + w3 * w1 * c1))
+
+
 def direction_from_quaternion(x: float, y: float, z: float, w: float) -> Vec:
     """Tool axis v = R (0, 0, -1) for the quaternion (x, y, z, w) (|v| = |quat|^2)."""
     return (-2.0 * (x * z + y * w), -2.0 * (y * z - x * w), -(w * w - x * x - y * y + z * z))

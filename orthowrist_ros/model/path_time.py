@@ -2,14 +2,14 @@
 
 Plain Python, no ROS; times [s] on the node clock, passed in. trajectory_node samples its plan
 at s; a pause, a stop or a resume changes s' (to 0 or 1) along a jerk-limited profile of
-trajectories.time_scaling (profiles.plan_velocity_change: ruckig or its bounded fallback), so
+moves.time_scaling (profiles.plan_velocity_change: ruckig or its bounded fallback), so
 the set-points slow down and speed up smoothly instead of jumping. A clock that jumped is
 taken up with `rebase`: the plan continues from its present time.
 """
 
 from typing import Optional, Tuple
 
-from . import trajectories as traj
+from .moves import time_scaling
 
 
 class PathTime:
@@ -48,8 +48,8 @@ class PathTime:
         advance() when the change ends at rest.
         """
         start = now if self._last is None else self._last
-        prof, fell_back = traj.time_scaling(self.s, self.rate, self.acceleration(start), target,
-                                            max_acceleration, max_jerk)
+        prof, fell_back = time_scaling(self.s, self.rate, self.acceleration(start), target,
+                                       max_acceleration, max_jerk)
         self._change = (start, prof, why)
         return fell_back
 

@@ -41,7 +41,10 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Dict, FrozenSet, List, Mapping, NamedTuple, Optional, Tuple
 
-from . import trajectories as traj
+from .limits import JointLimits, MotionLimits, RampLimits
+from .moves import point_to_point, Sequence_, waypoints
+from .path_laws import traj_one, traj_two
+from .tool_trajectory import ToolTrajectory
 from .dynamics import WristModel
 from .goal_intake import GoalIntake, REFUSED, REPLANNED, STARTED
 from .parameters import WristParameters
@@ -156,7 +159,7 @@ class SetpointStream:
         """Idle, with a tick grid of period_ns [ns] started at start_ns [ns] (node clock)."""
         self.settings = settings
         self._state = IDLE
-        self.plan: Optional[traj.ToolTrajectory] = None
+        self.plan: Optional[ToolTrajectory] = None
         self.path = PathTime()  # the plan's time s [s] and its rate s'
         self.goals = GoalIntake(_ns(settings.goal_interval))
         self.hold_point: Tuple[Vec3, Vec3, Vec3] = (HOME, REST, REST)
@@ -461,11 +464,11 @@ class SetpointStream:
         else:  # changes faster than a planning would restart it for ever: whole, now
             self.goals.ended_whole(self._preflight(lambda: self.goal_move(goal)) is None)
 
-    def goal_move(self, v: Vec3) -> traj.ToolTrajectory:
+    def goal_move(self, v: Vec3) -> ToolTrajectory:
         """Plan the move to v from where the wrist is (its ends checked; its path below 1 kHz)."""
         s = self.settings
-        return traj.point_to_point(self.current_direction(), v, self._joint_limits(),
-                                   s.max_tilt, check_path=self._check_moves())
+        return point_to_point(self.current_direction(), v, self._joint_limits(),
+                              s.max_tilt, check_path=self._check_moves())
 
     def _begin_goal(self, v: Vec3, replan: bool = False) -> None:
         # Plan the move to v a step per tick (plan_step); a goal still being planned yields.
@@ -489,36 +492,36 @@ class SetpointStream:
     # ---------------------------------------------------------------------------------------
     # Plans and the pre-flight
 
-    def _joint_limits(self) -> traj.JointLimits:
+    def _joint_limits(self) -> JointLimits:
         s = self.settings
-        return traj.JointLimits(s.move_velocity, s.move_acceleration, s.move_jerk)
+        return JointLimits(s.move_velocity, s.move_acceleration, s.move_jerk)
 
-    def _main_trajectory(self) -> traj.ToolTrajectory:
+    def _main_trajectory(self) -> ToolTrajectory:
         s = self.settings
-        ramp = traj.RampLimits(s.ramp_acceleration, s.ramp_jerk)
+        ramp = RampLimits(s.ramp_acceleration, s.ramp_jerk)
         kind = s.trajectory
         if kind == 'two':
-            return traj.traj_two(s.radius, s.gamma, s.speed, s.revolutions, ramp)
+            return traj_two(s.radius, s.gamma, s.speed, s.revolutions, ramp)
         if kind == 'one':
-            return traj.traj_one(s.radius, s.speed, s.form, ramp, max_tilt=s.max_tilt)
+            return traj_one(s.radius, s.speed, s.form, ramp, max_tilt=s.max_tilt)
         if kind == 'waypoints':
             flat = s.waypoints
             if len(flat) % 3 or len(flat) < 6:
                 raise ValueError(f'waypoints needs x, y, z triples (at least two), got '
                                  f'{len(flat)} numbers')
             dirs = [tuple(flat[i:i + 3]) for i in range(0, len(flat), 3)]
-            return traj.waypoints(dirs, self._joint_limits(), s.max_tilt)
+            return waypoints(dirs, self._joint_limits(), s.max_tilt)
         raise ValueError("trajectory is 'none': send a tool_direction_goal instead")
 
-    def _with_approach(self, main: traj.ToolTrajectory) -> traj.ToolTrajectory:
+    def _with_approach(self, main: ToolTrajectory) -> ToolTrajectory:
         start = main.sample_point(0.0)[0]
         here = self.current_direction()
         if math.dist(start, here) < 1e-9:
             return main
         # The ends checked here, the whole approach with the plan by the pre-flight.
-        move = traj.point_to_point(here, start, self._joint_limits(), self.settings.max_tilt,
-                                   check_path=self._check_moves())
-        return traj.Sequence_([move, main], name=main.name)
+        move = point_to_point(here, start, self._joint_limits(), self.settings.max_tilt,
+                              check_path=self._check_moves())
+        return Sequence_([move, main], name=main.name)
 
     def _check_moves(self) -> bool:
         # Whether point_to_point checks a move's path itself: it samples it at 1 kHz (the
@@ -526,7 +529,7 @@ class SetpointStream:
         # pre-flight is the coarser, and a move leaving the cone between its samples passed.
         return self.settings.rate < 1000.0
 
-    def motion_limits(self) -> traj.MotionLimits:
+    def motion_limits(self) -> MotionLimits:
         """Return the pre-flight's limits and model (built again only when their sources change).
 
         The same wrist parameters object and max_joint_acceleration: the same limits.
@@ -536,12 +539,12 @@ class SetpointStream:
         cached = self._limits
         if cached is not None and cached[0] is wrist and cached[1] == acceleration:
             return cached[2]
-        limits = traj.MotionLimits(wrist.actuators.max_joint_speed, acceleration,
-                                   wrist.actuators.max_torque, WristModel.from_parameters(wrist))
+        limits = MotionLimits(wrist.actuators.max_joint_speed, acceleration,
+                              wrist.actuators.max_torque, WristModel.from_parameters(wrist))
         self._limits = (wrist, acceleration, limits)
         return limits
 
-    def _preflight(self, build: Callable[[], traj.ToolTrajectory]) -> Optional[Refusal]:
+    def _preflight(self, build: Callable[[], ToolTrajectory]) -> Optional[Refusal]:
         # Plan with build(), check the whole plan; on success start it.
         s = self.settings
         try:
@@ -557,7 +560,7 @@ class SetpointStream:
         self._events.append(Event(PLAN_REFUSED, str(exc)))
         return Refusal(str(exc), PREFLIGHT)
 
-    def _start_plan(self, plan: traj.ToolTrajectory) -> None:
+    def _start_plan(self, plan: ToolTrajectory) -> None:
         # From idle, nothing streams yet: the plan starts at the last tick due when the ticks
         # next run, not on ticks the planning or the start-up delayed (the drives, holding on
         # their own clock meanwhile, are past those).

@@ -12,7 +12,8 @@ what a step costs by `chunk`.
 
 from typing import Callable, Iterator, Optional
 
-from .trajectories import MotionLimits, ToolTrajectory
+from .limits import MotionLimits
+from .tool_trajectory import ToolTrajectory
 from ..errors import InputError
 
 # Samples per chunk of a goal's pre-flight. Each chunk takes three steps (the sampling, the IK

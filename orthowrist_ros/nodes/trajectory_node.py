@@ -10,9 +10,9 @@ stamps). Only a backlog older than `max_backlog` [s] or a clock jump makes the s
 from the last tick due, the ticks in between counted as skipped. The trajectory is
 Traj I, Traj II (`radius`, `gamma`), a list of `waypoints`, or a `tool_direction_goal`
 (geometry_msgs/Vector3Stamped, a unit direction in wrist_base) sent by a user; model/
-trajectories.py plans them. A start first moves, jerk-limited, from where the wrist is (the
-last set-point, else the measured `joint_states`, else the zero pose) to the trajectory's
-start; path trajectories ramp their speed up and down jerk-limited.
+path_laws.py and model/moves.py plan them. A start first moves, jerk-limited, from where the
+wrist is (the last set-point, else the measured `joint_states`, else the zero pose) to the
+trajectory's start; path trajectories ramp their speed up and down jerk-limited.
 
 The stream itself (its states, plans, pre-flight, goals, tick grid and hold) is
 model/setpoint_stream.py (SetpointStream); this node is its ROS glue: the parameters, the
@@ -46,7 +46,7 @@ from ..model.goal_intake import GoalIntake
 from ..model.kinematics import tool_direction_point
 from ..model.setpoint_stream import (
     CLOCK_JUMP, PLAN_REFUSED, PLAN_STARTED, SetpointStream, START_WAIT_OVER, StreamSettings)
-from ..model.trajectories import ToolTrajectory
+from ..model.tool_trajectory import ToolTrajectory
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, ERROR, OK, status, Status, WARN)
 from ..wire.codec import read_direction_goal, setpoint_data

@@ -33,8 +33,8 @@ from ..interface import (
     NOT_UNIT, OUTSIDE_WORKSPACE, QUATERNION_TOLERANCE, Refusal, Setpoint, size_reason, Stamp,
     stamp_reason, TOOL_JOINT, TorqueCommand, WRONG_FRAME, WRONG_JOINTS)
 from ..model.kinematics import (
-    ACTUATOR_NAMES, check_direction_point, direction_from_quaternion, JOINT_NAMES)
-from ..model.trajectories import terminal_point_of_direction
+    ACTUATOR_NAMES, check_direction_point, direction_from_quaternion, JOINT_NAMES,
+    terminal_point_of_direction)
 from . import cdr
 
 Vec = Tuple[float, float, float]

@@ -16,7 +16,8 @@ from orthowrist_ros.bag.recover import recover
 from orthowrist_ros.bag.writer import Rosbag2McapWriter
 from orthowrist_ros.cli import main
 from orthowrist_ros.model.parameters import default_parameters
-from orthowrist_ros.model.trajectories import RampLimits, traj_two
+from orthowrist_ros.model.limits import RampLimits
+from orthowrist_ros.model.path_laws import traj_two
 
 TRAJ = traj_two(0.15, math.radians(45.0), ramp=RampLimits())
 

@@ -14,7 +14,9 @@ from orthowrist_ros.cli import main
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.parameters import WristParameters, default_parameters, load_parameters
-from orthowrist_ros.model.trajectories import RampLimits, traj_two, waypoints
+from orthowrist_ros.model.limits import RampLimits
+from orthowrist_ros.model.moves import waypoints
+from orthowrist_ros.model.path_laws import traj_two
 
 
 def _random_params(rng: np.random.Generator) -> WristParameters:

@@ -11,7 +11,8 @@ import pytest
 from orthowrist_ros.analysis import bagdata, plots, report, tables
 from orthowrist_ros.cli import main
 from orthowrist_ros.model.parameters import WristParameters, default_parameters
-from orthowrist_ros.model.trajectories import RampLimits, traj_two
+from orthowrist_ros.model.limits import RampLimits
+from orthowrist_ros.model.path_laws import traj_two
 
 RADIUS, GAMMA = 0.15, math.radians(45.0)
 TRAJ = traj_two(RADIUS, GAMMA, ramp=RampLimits())

@@ -89,7 +89,7 @@ def test_housings_take_the_margin_colours(tmp_path, capsys):
     from orthowrist_ros.analysis.bagdata import write_model_bag
     from orthowrist_ros.model.geometry import ERROR, LEVEL_COLOURS, OK
     from orthowrist_ros.model.parameters import load_parameters
-    from orthowrist_ros.model.trajectories import traj_two
+    from orthowrist_ros.model.path_laws import traj_two
 
     # The catalogue actuator's reflected inertia on Traj II at R = 0.10 m: ~131 N m, above
     # the 74 N m peak (docs/sizing.md), so both housings turn red; the demo stays green.

@@ -12,7 +12,7 @@ import pytest
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.parameters import default_parameters, WristParameters
-from orthowrist_ros.model.trajectories import traj_two
+from orthowrist_ros.model.path_laws import traj_two
 
 
 def random_parameters(seed: int, gravity=(0.0, 0.0, -9.81),

@@ -301,3 +301,25 @@ def test_scalar_forward_motion_matches_batch():
         np.testing.assert_allclose(np.array(p), np.stack([v[i], vd[i], vdd[i]]), atol=1e-12)
         j = kin.actuator_motion_point(tuple(qa[i]), tuple(qad[i]), tuple(qadd[i]))
         np.testing.assert_allclose(np.array(j), np.stack([q[i], qd[i], qdd[i]]), atol=1e-10)
+
+
+def test_terminal_point_of_direction_is_the_ik_and_terminal_point_bit_for_bit():
+    # What trajectory_node encodes per tick: the same bits as the full IK's terminal point,
+    # over random directions in the cone with random rates and accelerations, and over plans.
+    from orthowrist_ros.model.limits import RampLimits
+    from orthowrist_ros.model.path_laws import traj_two
+
+    rng = np.random.default_rng(5)
+    samples = []
+    for _ in range(3000):
+        tilt, azimuth = rng.uniform(0.0, 1.4), rng.uniform(-math.pi, math.pi)
+        v = (math.sin(tilt) * math.cos(azimuth), math.sin(tilt) * math.sin(azimuth),
+             -math.cos(tilt))
+        samples.append((v, tuple(rng.normal(0.0, 3.0, 3).tolist()),
+                        tuple(rng.normal(0.0, 50.0, 3).tolist())))
+    plan = traj_two(0.15, math.radians(45.0), ramp=RampLimits(5.0, 250.0))
+    samples += [plan.sample_point(t) for t in np.linspace(0.0, plan.duration, 500)]
+    for v, vd, vdd in samples:
+        # repr: float for float, exact (-0.0 apart from 0.0).
+        assert repr(kin.terminal_point_of_direction(v, vd, vdd)) == repr(kin.terminal_point(
+            *kin.ik_point(v, vd, vdd)))

@@ -18,7 +18,8 @@ from orthowrist_ros.model.setpoint_stream import (
     BUSY, CLOCK_JUMP, HOLDING, HOME, IDLE, MAX_REPLANS, MOVING, NOT_RUNNING, PAUSED,
     PLAN_REFUSED, PLAN_STARTED, PREFLIGHT, SCALING_FALLBACK, SetpointStream, START_WAIT_OVER,
     StreamSettings, TRANSITIONS)
-from orthowrist_ros.model.trajectories import JointLimits, point_to_point
+from orthowrist_ros.model.limits import JointLimits
+from orthowrist_ros.model.moves import point_to_point
 
 PERIOD = 1_000_000  # [ns]: 1 kHz
 T0 = 10 ** 12  # node clock at the grid's start [ns]

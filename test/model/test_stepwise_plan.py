@@ -11,7 +11,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.model import trajectories as tr
+from orthowrist_ros.model.limits import JointLimits, MotionLimits, RampLimits
+from orthowrist_ros.model.moves import point_to_point, Sequence_, waypoints
+from orthowrist_ros.model.path_laws import traj_one, traj_two
 from orthowrist_ros.model.dynamics import WristModel
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.model.stepwise_plan import GOAL_CHECK_CHUNK, StepwisePlan
@@ -28,13 +30,13 @@ def _at(tilt, azimuth):
 def _limits(max_torque=None):
     params = default_parameters()
     act = params.actuators
-    return tr.MotionLimits(act.max_joint_speed, 1.0e4,
-                           act.max_torque if max_torque is None else max_torque,
-                           WristModel.from_parameters(params))
+    return MotionLimits(act.max_joint_speed, 1.0e4,
+                        act.max_torque if max_torque is None else max_torque,
+                        WristModel.from_parameters(params))
 
 
 def _move(a, b):
-    return tr.point_to_point(a, b, tr.JointLimits(), MAX_TILT, check_path=False)
+    return point_to_point(a, b, JointLimits(), MAX_TILT, check_path=False)
 
 
 INSIDE = (_at(0.3, 0.2), _at(0.6, 2.5))  # a move well inside the cone
@@ -63,7 +65,7 @@ def test_a_passing_plan_takes_a_build_step_and_three_steps_per_chunk():
     # No limits: a step per chunk; limits without a model: two.
     plan = StepwisePlan(lambda: _move(*INSIDE), MAX_TILT, RATE, None, 7)
     assert _steps(plan) == 1 + math.ceil(n / 7)
-    kinematic = tr.MotionLimits(10.0, 1e4, 74.0, None)
+    kinematic = MotionLimits(10.0, 1e4, 74.0, None)
     plan = StepwisePlan(lambda: _move(*INSIDE), MAX_TILT, RATE, kinematic, 7)
     assert _steps(plan) == 1 + 2 * math.ceil(n / 7)
 
@@ -129,7 +131,7 @@ def test_a_chunk_that_is_not_a_positive_count_is_refused(chunk):
             pass
 
 
-_RAMP = tr.RampLimits(5.0, 250.0)
+_RAMP = RampLimits(5.0, 250.0)
 _WIDE = math.radians(89.0)
 
 
@@ -137,19 +139,19 @@ def _plan(kind):
     # Each plan type the node pre-flights: Traj I / II (with a start's approach: Sequence_),
     # the waypoints (a Sequence_ of moves) and a goal's JointMove.
     if kind == 'two':
-        return tr.traj_two(0.15, math.radians(45.0), 1.0, 1.0, _RAMP)
+        return traj_two(0.15, math.radians(45.0), 1.0, 1.0, _RAMP)
     if kind == 'one':
-        return tr.traj_one(0.15, 1.0, 'intended', _RAMP, max_tilt=_WIDE)
+        return traj_one(0.15, 1.0, 'intended', _RAMP, max_tilt=_WIDE)
     if kind == 'waypoints':
-        return tr.waypoints([(0.0, 0.0, -1.0), _at(0.5, 0.0), _at(0.5, 1.6), (0.0, 0.0, -1.0)],
-                            tr.JointLimits(), _WIDE)
+        return waypoints([(0.0, 0.0, -1.0), _at(0.5, 0.0), _at(0.5, 1.6), (0.0, 0.0, -1.0)],
+                         JointLimits(), _WIDE)
     if kind == 'move':
-        return tr.point_to_point(_at(0.1, 0.0), _at(0.7, 2.0), tr.JointLimits(), _WIDE,
-                                 check_path=False)
+        return point_to_point(_at(0.1, 0.0), _at(0.7, 2.0), JointLimits(), _WIDE,
+                              check_path=False)
     main = _plan(kind.split('+')[0])
-    approach = tr.point_to_point(_at(0.2, 1.0), main.sample_point(0.0)[0], tr.JointLimits(),
-                                 _WIDE, check_path=False)
-    return tr.Sequence_([approach, main], name=main.name)
+    approach = point_to_point(_at(0.2, 1.0), main.sample_point(0.0)[0], JointLimits(),
+                              _WIDE, check_path=False)
+    return Sequence_([approach, main], name=main.name)
 
 
 def _first_failure(plan, max_tilt, rate, limits):
@@ -209,9 +211,9 @@ def test_any_chunk_refuses_at_the_plans_first_failing_sample_as_check_does(
     from orthowrist_ros.model.dynamics import inverse_dynamics_joints
     tau = inverse_dynamics_joints(base.model, q, qd, qdd)
     max_tilt = min(float(np.arccos(-v[:, 2]).max()) * tilt, math.radians(89.9))
-    limits = tr.MotionLimits(float(np.abs(qd[:, :2]).max()) * fractions[0],
-                             float(np.abs(qdd[:, :2]).max()) * fractions[1],
-                             float(np.abs(tau).max()) * fractions[2], base.model)
+    limits = MotionLimits(float(np.abs(qd[:, :2]).max()) * fractions[0],
+                          float(np.abs(qdd[:, :2]).max()) * fractions[1],
+                          float(np.abs(tau).max()) * fractions[2], base.model)
     want = _first_failure(plan, max_tilt, rate, limits)
     if want is None:
         plan.check(max_tilt, rate, limits)
@@ -230,7 +232,7 @@ def test_a_plan_over_one_check_chunk_refuses_at_its_first_failing_sample(chunk, 
     # Traj II of 12 revolutions at 2500 Hz: ~33000 samples, two of check()'s own chunks.
     import numpy as np
     from orthowrist_ros.model.dynamics import inverse_dynamics_joints
-    plan = tr.traj_two(0.15, math.radians(45.0), 1.0, 12.0, _RAMP)
+    plan = traj_two(0.15, math.radians(45.0), 1.0, 12.0, _RAMP)
     rate = 2500.0
     n = max(2, int(math.ceil(plan.duration * rate)) + 1)
     assert n > 20000
@@ -238,9 +240,9 @@ def test_a_plan_over_one_check_chunk_refuses_at_its_first_failing_sample(chunk, 
     q, qd, qdd = kin.ik_motion(v, vd, vdd)
     base = _limits()
     tau = inverse_dynamics_joints(base.model, q, qd, qdd)
-    limits = tr.MotionLimits(float(np.abs(qd[:, :2]).max()) * fractions[0],
-                             float(np.abs(qdd[:, :2]).max()) * fractions[1],
-                             float(np.abs(tau).max()) * fractions[2], base.model)
+    limits = MotionLimits(float(np.abs(qd[:, :2]).max()) * fractions[0],
+                          float(np.abs(qdd[:, :2]).max()) * fractions[1],
+                          float(np.abs(tau).max()) * fractions[2], base.model)
     want = _first_failure(plan, _WIDE, rate, limits)
     assert want is not None
     whole = _refusal(lambda: plan.check(_WIDE, rate, limits))

@@ -7,7 +7,11 @@ from hypothesis import given, settings, strategies as st
 import pytest
 
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.model import trajectories as tr
+from orthowrist_ros.model.limits import JointLimits, RampLimits
+from orthowrist_ros.model.moves import point_to_point, waypoints
+from orthowrist_ros.model.path_laws import traj_one, traj_two
+from orthowrist_ros.model.setpoint_tables import setpoint_table
+from orthowrist_ros.model.tool_trajectory import MAX_CHECK_SAMPLES
 
 MAX_TILT = math.radians(75.0)
 
@@ -20,7 +24,7 @@ def _dense(traj, n=40001):
 @pytest.mark.parametrize('gamma_deg, radius', [(30, 0.25), (45, 0.15), (60, 0.05)])
 def test_traj_two_steady_peaks_match_closed_form(gamma_deg, radius):
     g = math.radians(gamma_deg)
-    traj = tr.traj_two(radius, g, ramp=tr.RampLimits())
+    traj = traj_two(radius, g, ramp=RampLimits())
     t, (v, vd, vdd) = _dense(traj)
     q, qd, qdd = kin.ik_motion(v, vd, vdd, max_tilt=MAX_TILT)
     steady = traj.steady_mask(t)
@@ -36,7 +40,7 @@ def test_traj_two_steady_peaks_match_closed_form(gamma_deg, radius):
 
 
 def test_timing_law_derivatives_against_finite_differences():
-    traj = tr.traj_two(0.15, math.radians(45), ramp=tr.RampLimits(acceleration=4.0, jerk=300.0))
+    traj = traj_two(0.15, math.radians(45), ramp=RampLimits(acceleration=4.0, jerk=300.0))
     t, (v, vd, vdd) = _dense(traj)
     h = t[1] - t[0]
     inner = slice(3, -3)
@@ -45,9 +49,9 @@ def test_timing_law_derivatives_against_finite_differences():
 
 
 def test_ramp_respects_its_limits_and_starts_and_stops_at_rest():
-    ramp = tr.RampLimits(acceleration=5.0, jerk=250.0)
+    ramp = RampLimits(acceleration=5.0, jerk=250.0)
     radius = 0.15
-    traj = tr.traj_two(radius, math.radians(45), ramp=ramp)
+    traj = traj_two(radius, math.radians(45), ramp=ramp)
     t = np.linspace(0.0, traj.duration, 200001)
     d, dd, ddd = traj.timing.evaluate(t)
     assert dd[0] == pytest.approx(0.0, abs=1e-12) and dd[-1] == pytest.approx(0.0, abs=1e-12)
@@ -64,7 +68,7 @@ def test_ramp_respects_its_limits_and_starts_and_stops_at_rest():
 
 
 def test_unramped_traj_two_is_the_papers_constant_speed_circle():
-    traj = tr.traj_two(0.25, math.radians(30))
+    traj = traj_two(0.25, math.radians(30))
     assert traj.duration == pytest.approx(2 * math.pi * 0.25)
     v, vd, _ = traj.sample(np.array([0.0]))
     np.testing.assert_allclose(v[0], [0.5, 0.0, -math.cos(math.radians(30))], atol=1e-15)
@@ -72,7 +76,7 @@ def test_unramped_traj_two_is_the_papers_constant_speed_circle():
 
 
 def test_traj_one_intended_sweeps_120_deg_and_stays_30_deg_clear():
-    traj = tr.traj_one(0.15, ramp=tr.RampLimits(), max_tilt=MAX_TILT)
+    traj = traj_one(0.15, ramp=RampLimits(), max_tilt=MAX_TILT)
     t, (v, vd, vdd) = _dense(traj)
     margin = np.degrees(kin.singularity_margin(v))
     assert margin.min() == pytest.approx(30.0, abs=1e-6)
@@ -86,7 +90,7 @@ def test_traj_one_intended_sweeps_120_deg_and_stays_30_deg_clear():
 
 def test_traj_one_literal_is_refused_with_where_it_leaves():
     with pytest.raises(kin.WorkspaceError) as err:
-        tr.traj_one(0.15, form='literal', max_tilt=MAX_TILT)
+        traj_one(0.15, form='literal', max_tilt=MAX_TILT)
     text = str(err.value)
     assert 'sample' in text and 'd = 1.309' in text and 'psi' in text
     assert '(0, -1, 0)' in text and 'before any motion' in text
@@ -94,22 +98,22 @@ def test_traj_one_literal_is_refused_with_where_it_leaves():
 
 def test_traj_one_unknown_form_and_bad_radius():
     with pytest.raises(ValueError, match='form'):
-        tr.traj_one(0.1, form='upside-down')
+        traj_one(0.1, form='upside-down')
     with pytest.raises(ValueError, match='radius'):
-        tr.traj_two(0.0, 0.5)
+        traj_two(0.0, 0.5)
     with pytest.raises(ValueError, match='half-angle'):
-        tr.traj_two(0.1, math.radians(95))
+        traj_two(0.1, math.radians(95))
 
 
 def test_traj_one_too_short_for_its_ramps():
     with pytest.raises(ValueError, match='too short'):
-        tr.traj_one(0.01, speed=5.0, ramp=tr.RampLimits(acceleration=0.5, jerk=10.0))
+        traj_one(0.01, speed=5.0, ramp=RampLimits(acceleration=0.5, jerk=10.0))
 
 
 def test_point_to_point_is_synchronised_and_within_limits():
-    limits = tr.JointLimits(velocity=2.0, acceleration=30.0, jerk=1000.0)
+    limits = JointLimits(velocity=2.0, acceleration=30.0, jerk=1000.0)
     goal = np.array([0.4, -0.3, -math.sqrt(1 - 0.25)])
-    move = tr.point_to_point([0.0, 0.0, -1.0], goal, limits, max_tilt=MAX_TILT)
+    move = point_to_point([0.0, 0.0, -1.0], goal, limits, max_tilt=MAX_TILT)
     t = np.linspace(0.0, move.duration, 20001)
     qa, qad, qadd = move.joint_sample(t)
     assert np.abs(qad).max() <= limits.velocity * (1 + 1e-9)
@@ -128,38 +132,38 @@ def test_point_to_point_is_synchronised_and_within_limits():
 
 def test_point_to_point_refuses_goals_outside_the_workspace():
     with pytest.raises(kin.WorkspaceError, match='sample 1'):
-        tr.point_to_point([0, 0, -1], [1.0, 0.0, 0.0], max_tilt=MAX_TILT)
+        point_to_point([0, 0, -1], [1.0, 0.0, 0.0], max_tilt=MAX_TILT)
     with pytest.raises(kin.WorkspaceError, match='not a unit vector'):
-        tr.point_to_point([0, 0, -1], [0.3, 0.0, -0.3], max_tilt=MAX_TILT)
+        point_to_point([0, 0, -1], [0.3, 0.0, -0.3], max_tilt=MAX_TILT)
 
 
 def test_waypoints_chain_moves_through_each_direction():
     dirs = [[0, 0, -1], [0.5, 0, -math.sqrt(0.75)], [0, 0.5, -math.sqrt(0.75)]]
-    seq = tr.waypoints(dirs, max_tilt=MAX_TILT)
+    seq = waypoints(dirs, max_tilt=MAX_TILT)
     v, _, _ = seq.sample(seq.starts)
     np.testing.assert_allclose(v, dirs, atol=1e-9)
     with pytest.raises(ValueError, match='at least two'):
-        tr.waypoints([[0, 0, -1]])
+        waypoints([[0, 0, -1]])
 
 
 def test_a_plan_too_long_to_check_is_refused_unsampled(monkeypatch):
     # Traj II at 0.001 m/s and 1000 revolutions (each in range) is 9.4e8 set-points: its
     # pre-flight took 7.5 GB and minutes in the callback of ~/start. The bound refuses it
     # before a sample is taken; one within it is checked as before.
-    plan = tr.traj_two(0.15, math.radians(45), 0.001, 1000.0, tr.RampLimits())
+    plan = traj_two(0.15, math.radians(45), 0.001, 1000.0, RampLimits())
     monkeypatch.setattr(plan, 'sample', lambda t: pytest.fail('sampled'))
     with pytest.raises(ValueError, match='more than the 1000000 a pre-flight checks'):
         plan.check(MAX_TILT)
-    plan = tr.traj_two(0.15, math.radians(45), 1.0, 1.0, tr.RampLimits())
-    rate = (tr.MAX_CHECK_SAMPLES - 1) / plan.duration  # [Hz] at which it is the bound
+    plan = traj_two(0.15, math.radians(45), 1.0, 1.0, RampLimits())
+    rate = (MAX_CHECK_SAMPLES - 1) / plan.duration  # [Hz] at which it is the bound
     plan.check(MAX_TILT, 0.999 * rate)
     with pytest.raises(ValueError, match='pre-flight'):
         plan.check(MAX_TILT, 1.001 * rate)
 
 
 def test_setpoint_table_round_trips_to_the_direction_motion():
-    traj = tr.traj_two(0.15, math.radians(45), ramp=tr.RampLimits())
-    table = tr.setpoint_table(traj, 1000.0, 0.15)
+    traj = traj_two(0.15, math.radians(45), ramp=RampLimits())
+    table = setpoint_table(traj, 1000.0, 0.15)
     assert table.time[-1] == pytest.approx(traj.duration)
     rot = kin.quaternion_to_matrix(table.quaternion)
     v, vd, vdd = kin.direction_motion(rot, table.angular_velocity, table.angular_acceleration)
@@ -180,16 +184,16 @@ def test_point_to_point_without_the_path_check_still_checks_its_ends():
 
     a, b = at(max_tilt - 2e-4, 3.665), at(max_tilt - 2e-4, 3.403)
     with pytest.raises(kin.WorkspaceError, match='point-to-point move direction'):
-        tr.point_to_point(a, b, tr.JointLimits(), max_tilt)
-    move = tr.point_to_point(a, b, tr.JointLimits(), max_tilt, check_path=False)
+        point_to_point(a, b, JointLimits(), max_tilt)
+    move = point_to_point(a, b, JointLimits(), max_tilt, check_path=False)
     with pytest.raises(kin.WorkspaceError, match='sample'):
         move.check(max_tilt)  # what the node's pre-flight then finds
     with pytest.raises(kin.WorkspaceError, match='move end point'):
-        tr.point_to_point(a, at(max_tilt + 1e-3, 3.403), tr.JointLimits(), max_tilt,
-                          check_path=False)
+        point_to_point(a, at(max_tilt + 1e-3, 3.403), JointLimits(), max_tilt,
+                       check_path=False)
 
 
-_MOVE = tr.point_to_point((0.0, 0.0, -1.0), (0.5, 0.0, -0.8660254037844386))
+_MOVE = point_to_point((0.0, 0.0, -1.0), (0.5, 0.0, -0.8660254037844386))
 _TIMES = st.floats(-1.0, 2.0, allow_nan=False) | st.sampled_from([0.0, -0.0, _MOVE.duration])
 
 

@@ -7,20 +7,23 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.model import trajectories as tr
+from orthowrist_ros.model.limits import JointLimits, RampLimits
+from orthowrist_ros.model.moves import point_to_point, Sequence_, waypoints
+from orthowrist_ros.model.path_laws import traj_one, traj_two
+from orthowrist_ros.model.setpoint_tables import setpoint_table
 
 
 def _plans():
-    ramp = tr.RampLimits(5.0, 250.0)
-    two = tr.traj_two(0.15, math.radians(45.0), 1.0, 1.0, ramp)
+    ramp = RampLimits(5.0, 250.0)
+    two = traj_two(0.15, math.radians(45.0), 1.0, 1.0, ramp)
     yield two
-    yield tr.traj_two(0.1, math.radians(20.0), 0.5, 0.3)
-    yield tr.traj_one(0.15, 1.0, 'intended', ramp)
-    yield tr.traj_one(0.15, 1.0, 'literal')
-    move = tr.point_to_point((0.0, 0.0, -1.0), two.sample_point(0.0)[0])
-    yield tr.Sequence_([move, two], name='approach + Traj II')
-    yield tr.waypoints([(0.0, 0.0, -1.0), (0.5, 0.0, -math.sqrt(0.75)),
-                        (0.0, 0.5, -math.sqrt(0.75))])
+    yield traj_two(0.1, math.radians(20.0), 0.5, 0.3)
+    yield traj_one(0.15, 1.0, 'intended', ramp)
+    yield traj_one(0.15, 1.0, 'literal')
+    move = point_to_point((0.0, 0.0, -1.0), two.sample_point(0.0)[0])
+    yield Sequence_([move, two], name='approach + Traj II')
+    yield waypoints([(0.0, 0.0, -1.0), (0.5, 0.0, -math.sqrt(0.75)),
+                     (0.0, 0.5, -math.sqrt(0.75))])
 
 
 @pytest.mark.parametrize('plan', list(_plans()), ids=lambda p: p.name)
@@ -32,27 +35,6 @@ def test_sample_point_equals_the_batch_sample_bit_for_bit(plan):
         assert pv == tuple(v[i].tolist())
         assert pvd == tuple(vd[i].tolist())
         assert pvdd == tuple(vdd[i].tolist())
-
-
-def test_terminal_point_of_direction_is_the_ik_and_terminal_point_bit_for_bit():
-    # What trajectory_node encodes per tick: the same bits as the full IK's terminal point,
-    # over random directions in the cone with random rates and accelerations, and over plans.
-    from orthowrist_ros.model import kinematics as kin
-
-    rng = np.random.default_rng(5)
-    samples = []
-    for _ in range(3000):
-        tilt, azimuth = rng.uniform(0.0, 1.4), rng.uniform(-math.pi, math.pi)
-        v = (math.sin(tilt) * math.cos(azimuth), math.sin(tilt) * math.sin(azimuth),
-             -math.cos(tilt))
-        samples.append((v, tuple(rng.normal(0.0, 3.0, 3).tolist()),
-                        tuple(rng.normal(0.0, 50.0, 3).tolist())))
-    plan = tr.traj_two(0.15, math.radians(45.0), ramp=tr.RampLimits(5.0, 250.0))
-    samples += [plan.sample_point(t) for t in np.linspace(0.0, plan.duration, 500)]
-    for v, vd, vdd in samples:
-        # repr: float for float, exact (-0.0 apart from 0.0).
-        assert repr(tr.terminal_point_of_direction(v, vd, vdd)) == repr(kin.terminal_point(
-            *kin.ik_point(v, vd, vdd)))
 
 
 # Point-to-point moves: JointMove.sample_point is forward_motion's arithmetic on floats
@@ -81,7 +63,7 @@ def test_numpys_sin_and_cos_are_the_c_librarys_over_the_actuator_range():
 def test_a_random_move_samples_bit_for_bit_as_the_batch(
         tilt0, az0, tilt1, az1, velocity, acceleration, jerk, fractions):
     start, goal = _direction(tilt0, az0), _direction(tilt1, az1)
-    move = tr.point_to_point(start, goal, tr.JointLimits(velocity, acceleration, jerk))
+    move = point_to_point(start, goal, JointLimits(velocity, acceleration, jerk))
     t = np.array([f * move.duration for f in fractions] + [0.0, move.duration, -1.0,
                                                            move.duration + 1.0])
     v, vd, vdd = move.sample(t)
@@ -105,12 +87,12 @@ def test_a_random_move_samples_bit_for_bit_as_the_batch(
 def test_a_moves_setpoint_table_is_what_the_node_publishes():
     # setpoint_table (batch, the recorded reference) against the node's per-tick path:
     # sample_point, then terminal_point_of_direction (the encoded orientation and motion).
-    move = tr.point_to_point((0.0, 0.0, -1.0), _direction(0.9, 2.0), tr.JointLimits())
-    table = tr.setpoint_table(move, 1000.0, 0.15)
+    move = point_to_point((0.0, 0.0, -1.0), _direction(0.9, 2.0), JointLimits())
+    table = setpoint_table(move, 1000.0, 0.15)
     for i, ti in enumerate(table.time.tolist()):
         v, vd, vdd = move.sample_point(ti)
         assert v == tuple(table.direction[i].tolist())
-        quat, w, dw = tr.terminal_point_of_direction(v, vd, vdd)
+        quat, w, dw = kin.terminal_point_of_direction(v, vd, vdd)
         assert np.allclose(quat, table.quaternion[i], rtol=0.0, atol=1e-14)
         assert np.allclose(w, table.angular_velocity[i], rtol=0.0, atol=1e-12)
         assert np.allclose(dw, table.angular_acceleration[i], rtol=0.0, atol=1e-9)

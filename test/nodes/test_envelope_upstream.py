@@ -22,7 +22,9 @@ from trajectory_msgs.msg import JointTrajectory
 
 from helpers import latest_status
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.model import trajectories as traj
+from orthowrist_ros.model.limits import LimitError, MotionLimits, RampLimits
+from orthowrist_ros.model.moves import time_scaling
+from orthowrist_ros.model.path_laws import traj_two
 from orthowrist_ros.model.dynamics import PointDynamics, WristModel
 from orthowrist_ros.model.command_envelope import cone_grid, resistible_moment
 from orthowrist_ros.model.parameters import BODY_NAMES, default_parameters, reasons
@@ -77,33 +79,33 @@ def test_preflight_refuses_a_plan_beyond_the_drives(ros_context, spin):
 
 
 def test_preflight_torque_and_acceleration_against_inverse_dynamics():
-    plan = traj.traj_two(0.15, math.radians(45.0), 1.0, 1.0, traj.RampLimits())
+    plan = traj_two(0.15, math.radians(45.0), 1.0, 1.0, RampLimits())
     model = WristModel.from_parameters(WRIST)
     act = WRIST.actuators
-    limits = traj.MotionLimits(act.max_joint_speed, 1e4, act.max_torque, model)
+    limits = MotionLimits(act.max_joint_speed, 1e4, act.max_torque, model)
     plan.check(WRIST.max_tilt, 1000.0, limits)
     # The demo's peak torque is a few N m: a 1 N m limit must be met, by the inverse
     # dynamics (the same sample's torque computed here by PointDynamics).
-    with pytest.raises(traj.LimitError, match='torque') as err:
-        plan.check(WRIST.max_tilt, 1000.0, traj.MotionLimits(100.0, 1e4, 1.0, model))
+    with pytest.raises(LimitError, match='torque') as err:
+        plan.check(WRIST.max_tilt, 1000.0, MotionLimits(100.0, 1e4, 1.0, model))
     i = int(str(err.value).split('at sample ')[1].split()[0])
     n = max(2, int(math.ceil(plan.duration * 1000.0)) + 1)
     t = np.linspace(0.0, plan.duration, n)[i]
     q, qd, qdd = kin.ik_point(*plan.sample_point(t))
     assert max(abs(x) for x in POINT.torques(q, qd, qdd)) > 1.0
-    with pytest.raises(traj.LimitError, match='acceleration'):
-        plan.check(WRIST.max_tilt, 1000.0, traj.MotionLimits(100.0, 1.0, 1e4, model))
+    with pytest.raises(LimitError, match='acceleration'):
+        plan.check(WRIST.max_tilt, 1000.0, MotionLimits(100.0, 1.0, 1e4, model))
 
 
 def test_time_scaling_is_bounded_when_ruckig_cannot_plan():
     # An acceleration of 1e300 made ruckig raise RuckigError: the planner cleans it (a
     # rate change from zero acceleration), and a state it cannot plan from falls back.
     for acc in (1e300, 0.0):
-        prof, fell_back = traj.time_scaling(0.3, 1.0, acc, 0.0, 4.0, 40.0)
+        prof, fell_back = time_scaling(0.3, 1.0, acc, 0.0, 4.0, 40.0)
         assert not fell_back and math.isfinite(prof.duration)
         (s,), (sdot,), (sddot,) = prof.at_time(prof.duration)
         assert sdot == pytest.approx(0.0, abs=1e-9) and abs(sddot) < 1e-6 and s > 0.3
-    prof, fell_back = traj.time_scaling(0.3, float('nan'), 0.0, 0.0, 4.0, 40.0)
+    prof, fell_back = time_scaling(0.3, float('nan'), 0.0, 0.0, 4.0, 40.0)
     assert fell_back and prof.at_time(prof.duration)[1][0] == 0.0
 
 

@@ -16,7 +16,8 @@ from helpers import latest_status
 from orthowrist_ros.runtime.diagnostics import ERROR, level_of
 from builders import stamp_seconds
 from orthowrist_ros.wire.codec import read_setpoint
-from orthowrist_ros.model import trajectories as traj
+from orthowrist_ros.model.limits import JointLimits
+from orthowrist_ros.model.moves import point_to_point
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.model.setpoint_stream import HOLDING, MOVING, PAUSED
 from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
@@ -561,7 +562,7 @@ def test_a_pause_during_a_goals_stop_supersedes_the_goal(ros_context, resume):
 def _planned_with_the_values_in_force(node, start, goal) -> None:
     # The running move is the one the node's present move limits make from start to goal.
     p = node.params
-    want = traj.point_to_point(start, goal, traj.JointLimits(
+    want = point_to_point(start, goal, JointLimits(
         p['move_velocity'], p['move_acceleration'], p['move_jerk']), p['workspace.max_tilt'])
     assert node.plan.duration == want.duration
 
