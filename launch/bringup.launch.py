@@ -1,12 +1,13 @@
 """The whole suite in one process and one executor: wrist_bringup.
 
     ros2 launch orthowrist_ros bringup.launch.py [namespace:=left] [record:=false]
-        [trajectory:=one|two|waypoints|none] [use_sim_time:=true] [duration:=S]
+        [trajectory:=one|two|waypoints|none] [autostart:=false] [use_sim_time:=true]
+        [duration:=S]
         [params_file:=FILE] [extra_params_file:=FILE|''] [bag_dir:=DIR]
 
 The process reads `params_file` (default config/wrist.yaml), then `extra_params_file`
 (default config/demo.yaml), then the launch arguments keyed `/**/NODE` (they win, under any
-namespace). `duration` (default 0: until Ctrl-C, where demo.yaml says 3.5 s) bounds the run;
+namespace: `autostart`, and the tool_setpoint subscribers trajectory_node waits for). `duration` (default 0: until Ctrl-C, where demo.yaml says 3.5 s) bounds the run;
 when the process ends, by itself or by Ctrl-C, the launch ends and the summary is printed.
 """
 
@@ -22,17 +23,21 @@ from orthowrist_ros.runtime.launch_description import flag, PACKAGE, shared_argu
 def _nodes(context):
     arg = {name: LaunchConfiguration(name).perform(context) for name in (
         'namespace', 'params_file', 'extra_params_file', 'use_sim_time', 'record',
-        'trajectory', 'duration', 'bag_dir')}
+        'trajectory', 'duration', 'bag_dir', 'autostart')}
     try:
         duration = float(arg['duration'])
     except ValueError:
         raise ValueError('launch argument duration: expected seconds, got '
                          f"{arg['duration']!r}") from None
+    record = flag(arg['record'], 'record')
     files = [f for f in (arg['params_file'], arg['extra_params_file']) if f]
     files.append(write_override_file({
         '/**': {'use_sim_time': flag(arg['use_sim_time'], 'use_sim_time')},
-        '/**/wrist_bringup': {'record': flag(arg['record'], 'record'), 'duration': duration},
-        '/**/trajectory_node': {'trajectory': arg['trajectory']},
+        '/**/wrist_bringup': {'record': record, 'duration': duration},
+        # tool_setpoint's subscribers in the process: ik_node, the summary, the recorder.
+        '/**/trajectory_node': {'trajectory': arg['trajectory'],
+                                'autostart': flag(arg['autostart'], 'autostart'),
+                                'start_subscribers': 2 + int(record)},
         '/**/recorder': {'output_dir': arg['bag_dir']},
     }))
     # No `name`: it would rename every node of the process (`-r __node:=`).

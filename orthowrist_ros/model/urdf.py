@@ -14,7 +14,8 @@ parameters; visuals are the display shapes of model.geometry (arcs as chords of 
 """
 
 import math
-from typing import List, Optional, Sequence
+from dataclasses import dataclass
+from typing import List, Optional, Sequence, Tuple
 
 from . import geometry as geo
 from .kinematics import BODY_NAMES
@@ -40,6 +41,38 @@ JOINTS = (
     ('passive_4', 'proximal_2', 'distal', (0.0, -1.0, 0.0)),
 )
 TOOL_JOINT = 'tool_tip'
+ROOT_LINK = 'wrist_base'
+ZERO = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """One joint of the URDF: what its <joint> element says.
+
+    kind: 'revolute' or 'fixed'; xyz [m] and rpy [rad] of the origin in the parent link's
+    frame; axis: unit rotation axis in the joint frame (revolute; ZERO for a fixed joint).
+    """
+
+    name: str
+    kind: str
+    parent: str
+    child: str
+    xyz: Tuple[float, float, float] = ZERO
+    rpy: Tuple[float, float, float] = ZERO
+    axis: Tuple[float, float, float] = ZERO
+
+
+def urdf_joints(params: WristParameters) -> Tuple[UrdfJoint, ...]:
+    """Return the joints the URDF of `params` has, in its order (the moving ones first)."""
+    moving = tuple(UrdfJoint(name, 'revolute', parent, child, axis=axis)
+                   for name, parent, child, axis in JOINTS)
+    return moving + (UrdfJoint(TOOL_JOINT, 'fixed', 'terminal', 'tool',
+                               xyz=(0.0, 0.0, -params.tool_length)),)
+
+
+def link_names() -> Tuple[str, ...]:
+    """Return the URDF's link names, the root first (the TF frames have these names)."""
+    return tuple(LINK_COLOURS)
 
 
 def _f(x: float) -> str:
@@ -113,30 +146,27 @@ def urdf_text(params: WristParameters, source: Optional[str] = None,
             if seg.body == name:
                 lines += _cylinder(seg)
         lines.append('  </link>')
-    # The tool frame is at the tip; its cylinder runs back along +z of that frame.
+    # The tool frame is at the tip (tool_tip's origin); its cylinder runs back along +z.
     tip = (0.0, 0.0, -params.tool_length)
     lines.append('  <link name="tool">')
     if params.tool_length > geo.ARC_OF['terminal'].radius:
         lines += _cylinder(geo.tool_segment(params.tool_length), frame_offset=tip,
                            material='tool')
     lines.append('  </link>')
-    for name, parent, child, axis in JOINTS:
-        actuated = name.startswith('actuator')
-        # Passive joints carry no drive torque; every joint moves within the cone's tilt
-        # (|q_i| <= tilt < max_tilt for each of the four closed-form angles).
-        lines += [f'  <joint name="{name}" type="revolute">',
-                  f'    <parent link="{parent}"/>',
-                  f'    <child link="{child}"/>',
-                  '    <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>',
-                  f'    <axis xyz="{_v(axis)}"/>',
-                  f'    <limit lower="{_f(-params.max_tilt)}" upper="{_f(params.max_tilt)}" '
-                  f'effort="{_f(act.max_torque if actuated else 0.0)}" '
-                  f'velocity="{_f(act.max_joint_speed)}"/>',
-                  '  </joint>']
-    lines += [f'  <joint name="{TOOL_JOINT}" type="fixed">',
-              '    <parent link="terminal"/>',
-              '    <child link="tool"/>',
-              f'    <origin xyz="{_v(tip)}" rpy="0.0 0.0 0.0"/>',
-              '  </joint>',
-              '</robot>']
+    for joint in urdf_joints(params):
+        lines += [f'  <joint name="{joint.name}" type="{joint.kind}">',
+                  f'    <parent link="{joint.parent}"/>',
+                  f'    <child link="{joint.child}"/>',
+                  f'    <origin xyz="{_v(joint.xyz)}" rpy="{_v(joint.rpy)}"/>']
+        if joint.kind == 'revolute':
+            actuated = joint.name.startswith('actuator')
+            # Passive joints carry no drive torque; every joint moves within the cone's
+            # tilt (|q_i| <= tilt < max_tilt for each of the four closed-form angles).
+            lines += [f'    <axis xyz="{_v(joint.axis)}"/>',
+                      f'    <limit lower="{_f(-params.max_tilt)}" '
+                      f'upper="{_f(params.max_tilt)}" '
+                      f'effort="{_f(act.max_torque if actuated else 0.0)}" '
+                      f'velocity="{_f(act.max_joint_speed)}"/>']
+        lines.append('  </joint>')
+    lines.append('</robot>')
     return '\n'.join(lines) + '\n'

@@ -16,6 +16,12 @@ Subscribes `joint_states` (sensor_msgs/JointState, all four joints) and publishe
   change of a wrist parameter) when `robot_description` is true: the URDF of the node's wrist
   parameters (model.urdf), so the description and the model never disagree and every bag has
   it. `publish_robot_description` does the same for any node.
+- `/tf_static` and `/tf` (tf2_msgs/TFMessage) when `tf` is true, as robot_state_publisher sends
+  them from the same URDF (model.tf_tree): the fixed joint (tool_tip) once on /tf_static
+  (reliable, transient local: a later subscriber gets it; again after a change of a wrist
+  parameter), the four revolute joints on /tf, decimated from joint_states to at most
+  `tf_rate` by the joint states' stamps (a stamp that goes back publishes at once). Frames
+  are the URDF's link names, so RViz's RobotModel and Foxglove's 3D panel move the URDF.
 
 Stamps are those of the joint state drawn (the set-point stamp, interface.md). Times of the
 trail and the RMS window are those stamps.
@@ -27,18 +33,20 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, PoseStamped, TransformStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..model import geometry as geo
 from ..model.actuators import RmsWindow
 from ..model.kinematics import ACTUATOR_NAMES, JOINT_NAMES
 from ..model.parameters import WristParameters
-from ..model.urdf import LINK_COLOURS, urdf_text
+from ..model.tf_tree import TfTree
+from ..model.urdf import LINK_COLOURS, urdf_joints, urdf_text
 from ..wire.codec import deserialized, JOINT_STATE, JOINT_STATE_LAYOUT
 from ..wire import cdr
 from ..interface import FRAME, JOINT_STATES, size_reason
@@ -51,10 +59,17 @@ from ..runtime.parameters import NodeParameters, RMS_WINDOW, Spec
 WRIST_MARKERS = 'wrist_markers'
 TOOL_POSE = 'tool_pose'
 ROBOT_DESCRIPTION = 'robot_description'
+# tf2_ros's topics: absolute, as every TF listener subscribes them.
+TF, TF_STATIC = '/tf', '/tf_static'
 # As robot_state_publisher offers it: a late subscriber (RViz, the recorder) still gets it.
 DESCRIPTION_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# tf2_ros's StaticTransformBroadcaster and TransformBroadcaster QoS (robot_state_publisher's).
+TF_STATIC_QOS = DESCRIPTION_QOS
+TF_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE)
 
 # tool_pose's CDR bytes: the stamp, the position and the orientation vary.
 TOOL_POSE_LAYOUT = (cdr.FixedLayout('geometry_msgs/msg/PoseStamped').time('header.stamp')
@@ -71,6 +86,10 @@ SPECS = (
     RMS_WINDOW,
     Spec('robot_description', True,
          'Publish the URDF of the wrist parameters on robot_description (transient local)'),
+    Spec('tf', True, "Publish the URDF's joints on /tf (moving) and /tf_static (fixed, "
+         'transient local), as robot_state_publisher'),
+    Spec('tf_rate', 50.0, 'Most /tf messages per second, decimated from joint_states by '
+         'their stamps [Hz]', 1.0, 1000.0),
 )
 # What `visualization_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('visualization_node', SPECS, shared=True)
@@ -472,6 +491,9 @@ class VisualizationNode(Node):
         self._description_pub = None
         self._markers_pub = self.create_publisher(MarkerArray, WRIST_MARKERS, 10)
         self._pose_pub = self.create_publisher(PoseStamped, TOOL_POSE, 10)
+        self._tf_pub = self._tf_static_pub = None
+        self._tf_last = None  # stamp [ns] of the last /tf (None: publish the next state)
+        self.tf_published = 0
         self._timer = None
         self._build(description=True)
         self.create_subscription(JointState, JOINT_STATES, self.joint_states_callback,
@@ -489,10 +511,50 @@ class VisualizationNode(Node):
         if description and self.params.robot_description:
             self._description_pub = publish_robot_description(self, self.wrist,
                                                               self._description_pub)
+        self._build_tf(static=description)
+
+    def _build_tf(self, static: bool) -> None:
+        # The tree and its layout from the URDF's joints; tf_rate only changes the period.
+        self._tf_period = round(1e9 / self.params.tf_rate)  # [ns]
+        self._tf_last = None
+        if not self.params.tf:
+            self._tf_layout = None
+            return
+        self.tf_tree = TfTree(urdf_joints(self.wrist), JOINT_NAMES)
+        self._tf_layout = cdr.tf_message_layout(self.tf_tree.moving_frames())
+        if self._tf_pub is None:
+            self._tf_pub = self.create_publisher(TFMessage, TF, TF_QOS)
+        if static or self._tf_static_pub is None:
+            if self._tf_static_pub is None:
+                self._tf_static_pub = self.create_publisher(TFMessage, TF_STATIC,
+                                                            TF_STATIC_QOS)
+            self._tf_static_pub.publish(self.static_tf_message())
+
+    def static_tf_message(self) -> TFMessage:
+        """Return /tf_static's message: every fixed joint of the URDF, stamped now."""
+        now = self.get_clock().now().to_msg()
+        msg = TFMessage()
+        for parent, child, ((x, y, z), (qx, qy, qz, qw)) in self.tf_tree.static_transforms():
+            t = TransformStamped(child_frame_id=child)
+            t.header.stamp, t.header.frame_id = now, parent
+            tr, r = t.transform.translation, t.transform.rotation
+            tr.x, tr.y, tr.z, r.x, r.y, r.z, r.w = x, y, z, qx, qy, qz, qw
+            msg.transforms.append(t)
+        return msg
+
+    def publish_tf(self, stamp: Tuple[int, int], q: Sequence[float]) -> None:
+        """Publish the moving joints' transforms for q (JOINT_NAMES order [rad]) on /tf."""
+        values = self.tf_tree.moving_values(q)
+        sec, nanosec = int(stamp[0]), int(stamp[1])
+        packed = []
+        for k in range(len(self.tf_tree.moving)):
+            packed += (sec, nanosec, *values[7 * k:7 * k + 7])
+        self._tf_pub.publish(self._tf_layout.pack(*packed))
+        self.tf_published += 1
 
     def _parameters_changed(self, names: List[str]) -> None:
-        self._build(description=any(n not in ('rate', 'trail_duration', 'rms_window')
-                                    for n in names))
+        self._build(description=any(n not in ('rate', 'trail_duration', 'rms_window',
+                                              'tf_rate') for n in names))
 
     def joint_states_callback(self, data: bytes) -> None:
         """Keep the newest state and feed the RMS windows (set-point time)."""
@@ -513,6 +575,13 @@ class VisualizationNode(Node):
             if tau - tau == 0.0:  # finite
                 rms.add(t, tau)
         self._latest = (stamp, q, effort)
+        # /tf decimated by the stamps (set-point time: a replay or sim time alike); a stamp
+        # that goes back (a looping replay) publishes at once.
+        if self._tf_layout is not None:
+            ns = stamp[0] * 1_000_000_000 + stamp[1]  # integers: exact periods
+            if self._tf_last is None or not 0 <= ns - self._tf_last < self._tf_period:
+                self._tf_last = ns
+                self.publish_tf(stamp, q)
 
     def levels(self, effort: Sequence[float]) -> List[int]:
         """Margin level of each actuator for the newest efforts (UNKNOWN without effort)."""

@@ -39,6 +39,9 @@ def shared_arguments(record_description: str, extra: Sequence = ()) -> List:
         DeclareLaunchArgument('trajectory', default_value='two',
                               choices=['one', 'two', 'waypoints', 'none'],
                               description='plan of trajectory_node'),
+        DeclareLaunchArgument('autostart', default_value='true',
+                              description='trajectory_node starts its plan by itself (over '
+                              'any parameter file)'),
         *extra,
         DeclareLaunchArgument('bag_dir', default_value='bags',
                               description="the recorder's output directory"),

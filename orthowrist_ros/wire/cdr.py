@@ -369,3 +369,20 @@ def joint_state_layout(frame: str, joints: Sequence[str]) -> FixedLayout:
     for kind in ('position', 'velocity', 'effort'):
         layout.doubles([f'{kind}[{j}]' for j in range(len(joints))], kind)
     return layout.build()
+
+
+def tf_message_layout(frames: Sequence[Tuple[str, str]]) -> FixedLayout:
+    """tf2_msgs/TFMessage: one TransformStamped per (parent frame, child frame).
+
+    Fields per transform k (groups transforms[k].header.stamp, transforms[k].transform):
+    the stamp (sec, nanosec), then translation (x y z) and rotation (x y z w).
+    """
+    layout = FixedLayout('tf2_msgs/msg/TFMessage').uint32(len(frames), 'transforms length')
+    for k, (parent, child) in enumerate(frames):
+        at = f'transforms[{k}]'
+        layout.time(f'{at}.header.stamp').string(parent, f'{at}.header.frame_id')
+        layout.string(child, f'{at}.child_frame_id')
+        layout.doubles([f'{at}.transform.{part}.{c}' for part, axes in
+                        (('translation', 'xyz'), ('rotation', 'xyzw')) for c in axes],
+                       group=f'{at}.transform')
+    return layout.build()

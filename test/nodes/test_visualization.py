@@ -256,6 +256,103 @@ def test_node_refuses_a_state_without_every_joint(ros_context, spin):
         node.destroy_node()
 
 
+def _tf_poses(static, moving):
+    """Every frame's rotation (3, 3) and origin (3,) in wrist_base from TFMessages, by hand."""
+    edges = {}
+    for msg in (static, moving):
+        for t in msg.transforms:
+            r, p = t.transform.rotation, t.transform.translation
+            edges[t.child_frame_id] = (t.header.frame_id, kin.quaternion_to_matrix(
+                np.array([[r.x, r.y, r.z, r.w]]))[0], np.array([p.x, p.y, p.z]))
+    poses = {'wrist_base': (np.eye(3), np.zeros(3))}
+
+    def pose(frame):
+        if frame not in poses:
+            parent, rot, origin = edges[frame]
+            pr, po = pose(parent)
+            poses[frame] = (pr @ rot, po + pr @ origin)
+        return poses[frame]
+    for frame in edges:
+        pose(frame)
+    return poses
+
+
+def _check_tf_against_the_model(poses, q, tool_length):
+    """Return the largest deviation of the TF frames from the model at joint angles q."""
+    v = kin.forward_kinematics(np.asarray(q[:2])[None, :])[0]  # the actuators alone
+    rot = kin.body_rotations(np.asarray(q)[None, :])[0]
+    assert set(poses) == {'wrist_base', 'tool', *kin.BODY_NAMES}
+    err = [np.abs(poses['wrist_base'][0] - np.eye(3)).max()]
+    for b, link in enumerate(kin.BODY_NAMES):
+        err += [np.abs(poses[link][0] - rot[b]).max(), np.abs(poses[link][1]).max()]
+    for link in ('terminal', 'distal', 'tool'):
+        err.append(np.abs(-poses[link][0][:, 2] - v).max())
+    err.append(np.abs(poses['tool'][1] - tool_length * v).max())
+    return max(err)
+
+
+@pytest.mark.ros
+def test_node_tf_static_latched_and_tf_decimated_by_stamp(ros_context, spin):
+    from rclpy.node import Node
+    from tf2_msgs.msg import TFMessage
+
+    from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
+    from orthowrist_ros.nodes.visualization_node import (
+        TF_QOS, TF_STATIC_QOS, VisualizationNode)
+    from sensor_msgs.msg import JointState
+
+    node = VisualizationNode(context=ros_context,
+                             parameter_overrides=[Parameter('tf_rate', value=50.0)])
+    probe = Node('visualization_probe', context=ros_context)
+    tf, static = [], []
+    probe.create_subscription(TFMessage, '/tf', tf.append, TF_QOS)
+    pub = probe.create_publisher(JointState, 'joint_states', COMMAND_QOS)
+    executor = make_executor(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    try:
+        spin(executor, lambda: False, 0.2)
+        # A subscriber that comes after the publication gets /tf_static (transient local).
+        probe.create_subscription(TFMessage, '/tf_static', static.append, TF_STATIC_QOS)
+        assert spin(executor, lambda: static, 10.0)
+        assert [(t.header.frame_id, t.child_frame_id) for t in static[0].transforms] == [
+            ('terminal', 'tool')]
+        assert spin(executor, lambda: pub.get_subscription_count() > 0 and
+                    probe.count_publishers('/tf') > 0, 10.0)
+        # 100 states 1 ms apart (0.1 s of stamps): /tf at 50 Hz by the stamps, 5 messages.
+        params = node.params.wrist()
+        t0 = 2_000_000_000_000
+        sent = {}
+        for k in range(100):
+            v = np.array([0.3 * math.sin(0.05 * k), 0.2 * math.cos(0.07 * k), -1.0])
+            q = kin.inverse_kinematics(v / np.linalg.norm(v))[0]
+            sent[t0 + k * 1_000_000] = q
+            pub.publish(_joint_state(t0 + k * 1_000_000, q, (1.0, 2.0)))
+            spin(executor, lambda: False, 0.002)
+        assert spin(executor, lambda: len(tf) >= 5, 10.0)
+        spin(executor, lambda: False, 0.3)
+        stamps = [t.transforms[0].header.stamp.sec * 10**9
+                  + t.transforms[0].header.stamp.nanosec for t in tf]
+        assert stamps == [t0 + k * 20_000_000 for k in range(5)]
+        for msg, stamp in zip(tf, stamps):
+            assert [(t.header.frame_id, t.child_frame_id) for t in msg.transforms] == [
+                ('wrist_base', 'proximal_1'), ('proximal_1', 'terminal'),
+                ('wrist_base', 'proximal_2'), ('proximal_2', 'distal')]
+            assert {t.header.stamp.nanosec for t in msg.transforms} == {stamp % 10**9}
+            worst = _check_tf_against_the_model(_tf_poses(static[0], msg), sent[stamp],
+                                                params.tool_length)
+            assert worst < 1e-9
+        # A stamp that goes back (a looping replay) is published at once.
+        pub.publish(_joint_state(t0 - 10**9, sent[t0], (0.0, 0.0)))
+        assert spin(executor, lambda: len(tf) == 6, 10.0)
+        assert tf[-1].transforms[0].header.stamp.sec == (t0 - 10**9) // 10**9
+        assert node.tf_published == 6
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+        probe.destroy_node()
+        node.destroy_node()
+
+
 # --------------------------------------------------------------------------------------------
 # A recorded bringup run
 
@@ -279,7 +376,8 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
     cmd = [str(exe), '--ros-args', '--params-file', str(root / 'config' / 'wrist.yaml'),
            '--params-file', str(root / 'config' / 'demo.yaml'),
            '-p', 'wrist_bringup:duration:=1.5', '-p', f'recorder:output_dir:={tmp_path}',
-           '-p', 'recorder:output:=viz.mcap', '-p', 'recorder:discovery_period:=0.05']
+           '-p', 'recorder:output:=viz.mcap', '-p', 'recorder:discovery_period:=0.05',
+           '-p', 'visualization_node:tf_rate:=200.0']
     proc = subprocess.Popen(cmd, env=ros_env(domain_id), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:
@@ -294,13 +392,16 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
     channels = {c.topic: c for c in reader.channels.values()}
     want = {'/wrist_markers': 'visualization_msgs/msg/MarkerArray',
             '/tool_pose': 'geometry_msgs/msg/PoseStamped',
-            '/robot_description': 'std_msgs/msg/String'}
+            '/robot_description': 'std_msgs/msg/String',
+            '/tf': 'tf2_msgs/msg/TFMessage', '/tf_static': 'tf2_msgs/msg/TFMessage',
+            '/joint_states': 'sensor_msgs/msg/JointState'}
     for topic, type_name in want.items():
         assert topic in channels, f'{topic} not recorded: {sorted(channels)}'
         assert channels[topic].type_name == type_name
-    profiles = yaml.safe_load(channels['/robot_description'].qos_profiles_yaml)
-    assert [p['durability'] for p in profiles] == ['transient_local']
-    assert [p['reliability'] for p in profiles] == ['reliable']
+    for topic in ('/robot_description', '/tf_static'):
+        profiles = yaml.safe_load(channels[topic].qos_profiles_yaml)
+        assert [p['durability'] for p in profiles] == ['transient_local'], topic
+        assert [p['reliability'] for p in profiles] == ['reliable'], topic
     decoded = {t: [] for t in want}
     for m in raw:
         if m.channel.topic not in want:
@@ -317,6 +418,22 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
         assert math.sqrt(p.x ** 2 + p.y ** 2 + p.z ** 2) == pytest.approx(params.tool_length)
     assert {m.header.frame_id for a in decoded['/wrist_markers'] for m in a.markers} == {
         'wrist_base'}
+    # A TF buffer filled from the bag alone: /tf_static once, each /tf composed with it by
+    # hand gives the model at the joint state of the same stamp, every link of the URDF.
+    assert len(decoded['/tf_static']) == 1
+    states = {(m.header.stamp.sec, m.header.stamp.nanosec): dict(zip(m.name, m.position))
+              for m in decoded['/joint_states']}
+    tf = [(msg, (msg.transforms[0].header.stamp.sec, msg.transforms[0].header.stamp.nanosec))
+          for msg in decoded['/tf']]
+    # visualization_node may see the first states before the recorder subscribed to them;
+    # from the first recorded one on, every /tf has its state in the bag.
+    first = next(k for k, (_, stamp) in enumerate(tf) if stamp in states)
+    assert first < 50 and len(tf) - first >= 200, (first, len(tf))
+    for msg, stamp in tf[first:]:
+        joints = states[stamp]
+        q = [joints[n] for n in kin.JOINT_NAMES]
+        poses = _tf_poses(decoded['/tf_static'][0], msg)
+        assert _check_tf_against_the_model(poses, q, params.tool_length) < 1e-9
     # Every topic docs/foxglove-layout.json draws is in such a bag (the script's output aside),
     # and its script reads statuses the bag has.
     import json
@@ -327,7 +444,16 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
         used |= set(config.get('topics', {}))
         if 'topicToRender' in config:
             used.add(config['topicToRender'])
+        used |= {layer['topic'] for layer in config.get('layers', {}).values()
+                 if 'topic' in layer}
     assert used - set(channels) == {'/studio_script/torque_limits'}
+    # The 3D panel draws the URDF of robot_description, moved by the recorded TF frames.
+    panel = layout['configById']['3D!wrist']
+    assert [(layer['sourceType'], layer['topic']) for layer in panel['layers'].values()
+            if layer['layerId'] == 'foxglove.Urdf'] == [('topic', '/robot_description')]
+    assert panel['followTf'] == 'wrist_base'
+    assert {k.split(':', 1)[1] for k in panel['transforms']} == {'wrist_base', 'tool',
+                                                                 *kin.BODY_NAMES}
     names = set()
     for m in raw:
         if m.channel.topic == '/diagnostics':
@@ -368,6 +494,7 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
             seen[conn.topic] = msg
     assert set(seen) == set(want)
     assert seen['/robot_description'].data.startswith('<?xml')
+    assert seen['/tf'].transforms[0].child_frame_id == 'proximal_1'
     assert {m.ns for m in seen['/wrist_markers'].markers} >= {
         'links', 'pins', 'tool', 'actuators', 'tool_axis', 'trail', 'workspace', 'coms'}
 

@@ -35,5 +35,5 @@ def test_every_topic_name_is_documented():
     for name in ('TOOL_SETPOINT', 'TOOL_DIRECTION_GOAL', 'JOINT_COMMANDS', 'TOOL_WRENCH',
                  'TORQUE_COMMANDS', 'JOINT_STATES', 'DIAGNOSTICS', 'DRIVE_STATE'):
         assert f'`{getattr(interface, name)}`' in DOC, name
-    for topic in ('wrist_markers', 'tool_pose', 'robot_description'):
+    for topic in ('wrist_markers', 'tool_pose', 'robot_description', '/tf', '/tf_static'):
         assert f'`{topic}`' in DOC, topic

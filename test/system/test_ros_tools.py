@@ -32,7 +32,8 @@ pytestmark = [pytest.mark.slow, pytest.mark.ros]
 FRESH = ('--no-daemon', '--spin-time', '1.5')
 MAX_SPIN_TIME = 10.0  # [s] the longest discovery a retried call waits (_tool)
 RATE = 200.0  # [Hz] set-points and the motor's own ticks in the launch test
-PIPELINE = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node')
+PIPELINE = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'visualization_node',
+            'recorder_node')
 
 
 def _ros2() -> str:
@@ -104,14 +105,21 @@ class Probe:
     """A node of the test that watches the launched pipeline's topics (typed messages)."""
 
     def __init__(self, domain_id: int, namespace: str) -> None:
-        """Subscribe to NAMESPACE/joint_states, torque_commands and /diagnostics."""
+        """Subscribe to NAMESPACE/joint_states, torque_commands and /diagnostics.
+
+        And to what visualization_node publishes: robot_description, wrist_markers, /tf.
+        """
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
         from rclpy.node import Node
         from sensor_msgs.msg import JointState
+        from std_msgs.msg import String
+        from tf2_msgs.msg import TFMessage
+        from visualization_msgs.msg import MarkerArray
 
         from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
+        from orthowrist_ros.nodes.visualization_node import DESCRIPTION_QOS, TF_QOS
 
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
@@ -123,6 +131,11 @@ class Probe:
                                       COMMAND_QOS)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append,
                                       100)
+        self.descriptions, self.markers, self.tf = [], [], []
+        self.node.create_subscription(String, 'robot_description', self.descriptions.append,
+                                      DESCRIPTION_QOS)
+        self.node.create_subscription(MarkerArray, 'wrist_markers', self.markers.append, 10)
+        self.node.create_subscription(TFMessage, '/tf', self.tf.append, TF_QOS)
         self.executor = make_executor(self.context)
         self.executor.add_node(self.node)
 
@@ -181,10 +194,10 @@ def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
     # that five processes leave the tools some CPU (at 1 kHz each call took 5 - 15 s on a
     # loaded 2-CPU VM).
     params = tmp_path / 'test.yaml'
-    params.write_text('/**/trajectory_node:\n  ros__parameters:\n    autostart: false\n'
+    params.write_text('/**/trajectory_node:\n  ros__parameters:\n'
                       f'    revolutions: 100.0\n    rate: {RATE}\n'
                       f'/**/motor_node:\n  ros__parameters:\n    rate: {RATE}\n')
-    proc = _launch(env, tmp_path, 'wrist.launch.py', 'namespace:=left',
+    proc = _launch(env, tmp_path, 'wrist.launch.py', 'namespace:=left', 'autostart:=false',
                    f'extra_params_file:={params}', f'bag_dir:={tmp_path / "bags"}')
     probe = None
     try:
@@ -193,6 +206,12 @@ def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
         assert probe.spin_until(lambda: len(probe.states) > 10, 60.0, proc), \
             _stuck(tmp_path, 'wrist.launch.py', colcon_install)
         assert not probe.torques, 'commands before ~/start'
+        # visualization_node: the URDF (transient local), the markers and /tf of the states.
+        assert probe.spin_until(lambda: probe.descriptions and probe.markers and probe.tf,
+                                30.0, proc), _stuck(tmp_path, 'wrist.launch.py', colcon_install)
+        assert probe.descriptions[0].data.startswith('<?xml')
+        assert [t.child_frame_id for t in probe.tf[-1].transforms] == [
+            'proximal_1', 'terminal', 'proximal_2', 'distal']
 
         out = _tool(env, 'service', 'call', '/left/trajectory_node/start',
                     'std_srvs/srv/Trigger')
@@ -322,19 +341,27 @@ def test_launch_arguments_become_node_sections(colcon_install, monkeypatch):
     wrist = _launch_module('wrist.launch.py')
     nodes, (sections,) = _evaluate(wrist, use_sim_time='true', trajectory='one',
                                    record='false', bag_dir='/tmp/b')
-    assert len(nodes) == 4  # no recorder
-    assert sections['/**/trajectory_node'] == {'use_sim_time': True, 'trajectory': 'one'}
-    assert all(sections[f'/**/{n}']['use_sim_time'] is True for n in wrist.PIPELINE)
+    assert len(nodes) == 5  # no recorder; visualization_node
+    # autostart whatever file replaces demo.yaml; the launch's own tool_setpoint subscribers.
+    assert sections['/**/trajectory_node'] == {'use_sim_time': True, 'trajectory': 'one',
+                                               'autostart': True, 'start_subscribers': 1}
+    assert all(sections[f'/**/{n}']['use_sim_time'] is True
+               for n in wrist.PIPELINE + (wrist.VISUALIZATION,))
     nodes, (sections,) = _evaluate(wrist)
-    assert len(nodes) == 5
+    assert len(nodes) == 6
     assert sections['/**/recorder'] == {'use_sim_time': False, 'output_dir': 'bags'}
+    assert sections['/**/trajectory_node']['start_subscribers'] == 2
+    nodes, (sections,) = _evaluate(wrist, autostart='false', visualization='false')
+    assert len(nodes) == 5 and '/**/visualization_node' not in sections
+    assert sections['/**/trajectory_node']['autostart'] is False
     bringup = _launch_module('bringup.launch.py')
     nodes, (sections,) = _evaluate(bringup, use_sim_time='true', record='false',
                                    duration='2.5', trajectory='waypoints')
     assert len(nodes) == 1
     assert sections['/**'] == {'use_sim_time': True}
     assert sections['/**/wrist_bringup'] == {'record': False, 'duration': 2.5}
-    assert sections['/**/trajectory_node'] == {'trajectory': 'waypoints'}
+    assert sections['/**/trajectory_node'] == {'trajectory': 'waypoints', 'autostart': True,
+                                               'start_subscribers': 2}
     with pytest.raises(ValueError, match='record: expected true or false'):
         _evaluate(bringup, record='maybe')
 
