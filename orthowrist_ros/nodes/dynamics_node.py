@@ -45,11 +45,13 @@ from ..interface import (
 from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
+from ..runtime.cycle_timing import TIMING_SPECS
 from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, RMS_WINDOW, Spec
 from ..runtime.wrench_input import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
 
 SPECS = (
     DIAGNOSTICS_RATE,
+    *TIMING_SPECS,
     Spec('input_timeout', 0.1,
          'joint_commands older than this are reported STALE [s] (node clock)', 0.001, 60.0),
     RMS_WINDOW,

@@ -29,10 +29,12 @@ from ..interface import (
 from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
+from ..runtime.cycle_timing import TIMING_SPECS
 from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 
 SPECS = (
     DIAGNOSTICS_RATE,
+    *TIMING_SPECS,
     Spec('input_timeout', 0.1,
          'tool_setpoint older than this is reported STALE [s] (node clock)', 0.001, 60.0),
 )

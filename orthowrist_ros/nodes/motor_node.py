@@ -46,6 +46,7 @@ from ..runtime.drive_statistics import DriveStatistics
 from ..runtime.guard import guard_lifecycle_service, trigger_transition
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
+from ..runtime.cycle_timing import TIMING_SPECS
 from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from ..runtime.wrench_input import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
@@ -100,6 +101,7 @@ SPECS = (
     Spec('initial_position', [0.0, 0.0], 'Actuator angles at configure [rad]', -1.5, 1.5, 2),
     Spec('rms_window', 1.0, 'Window of the delivered RMS torque [s]', 0.01, 3600.0),
     DIAGNOSTICS_RATE,
+    *TIMING_SPECS,
     Spec('autostart', True, 'main(): configure and activate at start'),
 )
 # What `motor_node --help` prints and the start check knows (launch_args).

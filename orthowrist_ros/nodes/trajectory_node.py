@@ -55,6 +55,7 @@ from ..interface import TOOL_DIRECTION_GOAL, TOOL_SETPOINT
 from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
+from ..runtime.cycle_timing import TIMING_SPECS
 from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
 # The states and what the planning half defines, importable from here as before.
 from .trajectory_planning import (  # noqa: F401
@@ -101,6 +102,7 @@ SPECS = (
     Spec('start_wait', 2.0, 'Longest hold for start_subscribers [s]; then the stream starts '
          'anyway, with a warning and the count in the state status', 0.0, 60.0),
     DIAGNOSTICS_RATE,
+    *TIMING_SPECS,
 )
 # What `trajectory_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('trajectory_node', SPECS, shared=True)

@@ -315,8 +315,8 @@ class DiagnosticsPublisher:
         """collect(now [s]) -> statuses, called on a timer of `rate` [Hz] on the node clock.
 
         The graph's statuses (GraphWatch: the node's name, the publishers of its command
-        topics `sources`) are added to them; a status without a hardware_id gets the node's
-        full name.
+        topics `sources`) and a chain node's `<node>: timing` (NodeBase.timing_report) are
+        added to them; a status without a hardware_id gets the node's full name.
         """
         self.node = node
         self.collect = collect
@@ -382,6 +382,10 @@ class DiagnosticsPublisher:
             return  # destroyed while the publication waited in the slack (motor's cleanup)
         now = self.node.get_clock().now().nanoseconds
         statuses = list(self.collect(now * 1e-9)) + self.graph.statuses()
+        timing = getattr(self.node, 'timing_report', None)  # a chain node's cycle (NodeBase)
+        report = timing() if timing is not None else None
+        if report is not None:
+            statuses.append(report)
         self.last = statuses
         self.pub.publish(diagnostic_array_bytes(now, statuses, self.hardware_id))
 

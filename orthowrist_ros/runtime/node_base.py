@@ -8,22 +8,33 @@ with a safe state to go to (motor_node: the latched safe stop) overrides it. `re
 refused message under its reason class on the input's monitor and logs it, throttled by
 `log_throttle` (log_throttle.py: a dropped line costs a clock read); `log` and the throttle's
 lines skip rclpy's search for the caller's source line (fast_log.py: 9.9 us a line, not 536).
+The callbacks of a node's cycle (TIMED_CALLBACKS, by name) are timed too (cycle_timing.py), and
+`timing_report` gives the `<node>: timing` status when the node declares TIMING_SPECS.
 """
 
 from time import time_ns as _time_ns
-from typing import Any, Callable
+from typing import Any, Callable, Optional
 
 from rclpy.clock import ClockType
 
+from .cycle_timing import CycleTiming, timed_guarded, timing_level, timing_message, timing_values
 from .diagnostics import diagnostic_prefix, ERROR, OK, status, Status
 from .fast_log import FastLogger
 from .guard import guarded, guarded_service
 from .log_throttle import LogThrottle
 
 
+# The callbacks that make a chain node's cycle: trajectory_node's and motor_node's ticks, the
+# set-point, joint command and torque command callbacks.
+TIMED_CALLBACKS = frozenset(('timer_callback', 'tool_setpoint_callback',
+                             'joint_commands_callback', 'torque_commands_callback'))
+
+
 class NodeBase:
     """Mixin: node clock in seconds, guarded callbacks, counted and throttled refusals."""
 
+    timed_callbacks = TIMED_CALLBACKS
+    _cycle_timing: Optional[CycleTiming] = None
     faults = 0  # exceptions caught in callbacks (class default; set per instance on a fault)
     _faults_reported = 0
     _last_fault = ''
@@ -55,8 +66,41 @@ class NodeBase:
         return self.clock_ns() * 1e-9
 
     def guarded(self, callback: Callable) -> Callable:
-        """Return `callback` wrapped so that an exception goes to on_fault."""
+        """Return `callback` wrapped so that an exception goes to on_fault.
+
+        A callback of the node's cycle (timed_callbacks) is timed into `cycle_timing`.
+        """
+        if callback.__name__ in self.timed_callbacks:
+            return timed_guarded(callback, self.on_fault, self.cycle_timing)
         return guarded(callback, self.on_fault)
+
+    @property
+    def cycle_timing(self) -> CycleTiming:
+        """The node's cycle timing (cycle_timing.py; built on first use)."""
+        timing = self._cycle_timing
+        if timing is None:
+            deadline = self.params['timing.deadline'] if self._declares_timing() else 0.001
+            timing = self._cycle_timing = CycleTiming(deadline)
+        return timing
+
+    def _declares_timing(self) -> bool:
+        params = getattr(self, 'params', None)
+        return params is not None and 'timing.deadline' in getattr(params, 'specs', ())
+
+    def timing_report(self) -> Optional[Status]:
+        """Return `<node>: timing` for the cycles since the last report (None: no TIMING_SPECS).
+
+        The deadline, when changed, counts from the next report's window on.
+        """
+        if not self._declares_timing():
+            return None
+        timing, params = self.cycle_timing, self.params
+        deadline = timing._deadline_ns * 1e-9
+        stats = timing.take()
+        timing.set_deadline(params['timing.deadline'])
+        level, reason = timing_level(stats, params)
+        return status(f'{diagnostic_prefix(self)}: timing', level,
+                      timing_message(stats, reason), timing_values(stats, timing, deadline))
 
     def guarded_service(self, callback: Callable) -> Callable:
         """Return a std_srvs-style service callback that answers an exception as a failure."""
