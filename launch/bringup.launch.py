@@ -2,13 +2,13 @@
 
     ros2 launch orthowrist_ros bringup.launch.py [namespace:=left] [record:=false]
         [trajectory:=one|two|waypoints|none] [autostart:=false] [use_sim_time:=true]
-        [duration:=S]
-        [params_file:=FILE] [extra_params_file:=FILE|''] [bag_dir:=DIR]
+        [duration:=S] [params_file:=FILE] [extra_params_file:=FILE|''] [bag_dir:=DIR]
 
 The process reads `params_file` (default config/wrist.yaml), then `extra_params_file`
 (default config/demo.yaml), then the launch arguments keyed `/**/NODE` (they win, under any
-namespace: `autostart`, and the tool_setpoint subscribers trajectory_node waits for). `duration` (default 0: until Ctrl-C, where demo.yaml says 3.5 s) bounds the run;
-when the process ends, by itself or by Ctrl-C, the launch ends and the summary is printed.
+namespace: `autostart`, and the tool_setpoint subscribers trajectory_node waits for).
+`duration` (default 0: until Ctrl-C, where demo.yaml says 3.5 s) bounds the run; when the
+process ends, by itself or by Ctrl-C, the launch ends and the summary is printed.
 """
 
 from launch import LaunchDescription

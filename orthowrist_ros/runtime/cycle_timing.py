@@ -1,9 +1,10 @@
 """Timing statistics of a node's cycle, as controller_manager reports them.
 
 Each cycle of a chain node (trajectory_node's tick, the set-point, joint command or torque
-command callback of ik_node, dynamics_node and motor_node, motor_node's own tick while it
-holds) is timed by two monotonic clock reads around its callback (NodeBase.guarded). A cycle
-costs `CycleTiming.add`: two stores into preallocated arrays, a counter and two comparisons, no
+command callback of ik_node, dynamics_node and motor_node or, in the direct chain, their
+`take` of the value handed on, motor_node's own tick while it holds) is timed by two
+monotonic clock reads around its callback (NodeBase.guarded). A cycle costs
+`CycleTiming.add`: two stores into preallocated arrays, a counter and two comparisons, no
 allocation. At each diagnostics report `take` turns the window since the last report into
 statistics (numpy, off the control path): the periodicity (the intervals between the cycles'
 starts: mean, standard deviation, p99, max, and the mean rate) and the execution time (mean,

@@ -25,9 +25,10 @@ from .log_throttle import LogThrottle
 
 
 # The callbacks that make a chain node's cycle: trajectory_node's and motor_node's ticks, the
-# set-point, joint command and torque command callbacks.
+# set-point, joint command and torque command callbacks, and `take`, the step the direct chain
+# hands the typed value to (direct_link.py guards it with the consumer's `guarded`).
 TIMED_CALLBACKS = frozenset(('timer_callback', 'tool_setpoint_callback',
-                             'joint_commands_callback', 'torque_commands_callback'))
+                             'joint_commands_callback', 'torque_commands_callback', 'take'))
 
 
 class NodeBase:

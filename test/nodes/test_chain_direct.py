@@ -149,6 +149,13 @@ def test_direct_and_topic_modes_give_the_same_commands_and_states(ros_context, s
             chain.feed(spin, setpoints)
             results[direct] = _values(chain, stamps)
             assert chain.dynamics.published == chain.motor.received == len(setpoints)
+            # Each set-point is one timed cycle of ik_node and dynamics_node, whether it came
+            # over the topic or was handed on (the `take` the link guards); the motor's own
+            # ticks while it held come on top.
+            total = {node: int({kv.key: kv.value for kv in node.timing_report().values}[
+                'cycles_total']) for node in (chain.ik, chain.dynamics, chain.motor)}
+            assert total[chain.ik] == total[chain.dynamics] == len(setpoints), total
+            assert total[chain.motor] > len(setpoints)
             if direct:
                 # Nothing outside the chain publishes set-points: no subscription, no copy.
                 assert [hop.counts()['subscribed'] for hop in chain.links] == [False] * 3
