@@ -30,6 +30,7 @@ setup(
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
         ('share/' + PACKAGE + '/urdf', glob('urdf/*.urdf')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
+        ('share/' + PACKAGE + '/docs', ['docs/foxglove-layout.json']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -93,6 +93,11 @@ class Playback:
         if self._pending is None:
             self.finished = True
 
+    def delay(self, seconds: float) -> None:
+        """Move what is left of the schedule `seconds` later (a pause of that long)."""
+        if self._wall0 is not None:
+            self._wall0 += seconds
+
     def bag_time_ns(self, now: float) -> Optional[int]:
         """Bag time (ns, the recorded log-time scale) corresponding to `now`, for /clock.
 

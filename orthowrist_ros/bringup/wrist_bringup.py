@@ -381,7 +381,6 @@ def main(args: Optional[Sequence[str]] = None) -> int:
 
     import rclpy
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.signals import SignalHandlerOptions
 
     from ..runtime import launch_args
 
@@ -389,7 +388,9 @@ def main(args: Optional[Sequence[str]] = None) -> int:
     specs = node_specs()
     if launch_args.handle_help('wrist_bringup', specs, __doc__.split('\n\n')[0], argv):
         return 0
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    status = launch_args.init_ros('wrist_bringup', args)
+    if status is not None:
+        return status
     context = rclpy.get_default_context()
     suite = None
     try:

@@ -3,7 +3,10 @@
 Messages are published as raw CDR bytes, each topic with the QoS recorded in its
 offered_qos_profiles (history/depth that DDS discovery does not carry become keep_last
 `queue_depth`). Optionally /clock (rosgraph_msgs/Clock) carries the bag time for nodes with
-use_sim_time; the bag's own /clock is then not replayed.
+use_sim_time; the bag's own /clock is then not replayed. `~/pause` and `~/resume`
+(std_srvs/srv/Trigger, as rosbag2's player names them) hold and continue the playback: a
+player started with `start_paused` waits for `~/resume`; while paused /clock stands still, and
+the rest of the bag plays on from where it paused, with its timing.
 """
 
 import sys
@@ -12,6 +15,7 @@ from typing import Any, Dict, List, Optional
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
 
 from orthowrist_ros.bag import qos as qos_yaml
 from orthowrist_ros.bag.playback import parse_remaps, Playback
@@ -62,7 +66,7 @@ SPECS = (
          read_only=True),
     Spec('tick_period', 0.001, 'seconds between two checks for due messages', 0.0005, 1.0,
          read_only=True),
-    Spec('start_paused', False, 'create every publisher, then wait for resume() before playing',
+    Spec('start_paused', False, 'create every publisher, then wait for ~/resume before playing',
          read_only=True),
     Spec('start_delay', 0.0, 'seconds to wait (for subscribers to match) before playing', 0.0,
          3600.0, read_only=True),
@@ -92,6 +96,7 @@ class PlayerNode(Node):
         self.queue_depth = values['queue_depth']
         tick = values['tick_period']
         self.paused = values['start_paused']
+        self._paused_at: Optional[float] = None  # monotonic [s] a pause of the playing began
         delay = values['start_delay']
         if not bag:
             raise ValueError('parameter bag (path of the .mcap to play) is empty')
@@ -113,10 +118,40 @@ class PlayerNode(Node):
         self.prepare(all_channels=self.paused)
         self.get_logger().info(f'playing {bag} at rate {rate}')
         self.create_timer(tick, self.step)
+        self.create_service(Trigger, '~/pause', self.pause_callback)
+        self.create_service(Trigger, '~/resume', self.resume_callback)
 
-    def resume(self) -> None:
-        """Start playing (after start_paused)."""
+    def pause(self) -> bool:
+        """Hold the playback where it is; False when already paused."""
+        if self.paused:
+            return False
+        self.paused = True
+        self._paused_at = time.monotonic()
+        return True
+
+    def resume(self) -> bool:
+        """Start playing (after start_paused) or go on after a pause; False when playing."""
+        if not self.paused:
+            return False
+        if self._paused_at is not None:
+            self.playback.delay(time.monotonic() - self._paused_at)
+            self._paused_at = None
         self.paused = False
+        return True
+
+    def pause_callback(self, request: Trigger.Request, response: Trigger.Response
+                       ) -> Trigger.Response:
+        """Serve ~/pause."""
+        response.success = self.pause()
+        response.message = 'paused' if response.success else 'already paused'
+        return response
+
+    def resume_callback(self, request: Trigger.Request, response: Trigger.Response
+                        ) -> Trigger.Response:
+        """Serve ~/resume."""
+        response.success = self.resume()
+        response.message = 'playing' if response.success else 'not paused'
+        return response
 
     @property
     def finished(self) -> bool:
@@ -167,7 +202,8 @@ class PlayerNode(Node):
 
     def publish_clock(self) -> None:
         """Publish the current bag time on /clock."""
-        stamp = self.playback.bag_time_ns(time.monotonic())
+        now = self._paused_at if self._paused_at is not None else time.monotonic()
+        stamp = self.playback.bag_time_ns(now)
         if self._clock_pub is None or stamp is None or self.finished:
             return
         from rosgraph_msgs.msg import Clock

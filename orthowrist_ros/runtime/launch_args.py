@@ -310,6 +310,35 @@ def handle_help(executable: str, nodes: Sequence[NodeSpecs], summary: str,
     return True
 
 
+def init_ros(executable: str, args: Optional[Sequence[str]]) -> Optional[int]:
+    """rclpy.init with the process's own signal handling; 2 (one line) if rcl refuses argv.
+
+    rcl's argument parser refuses, for one, a `-p` value that is not YAML it can read
+    (`-p "remap:=[/a:=/b]"`: a flow sequence whose item holds `:=`); rclpy.init then raises
+    RCLError with rcl's source locations. Returns None once initialised.
+    """
+    import rclpy
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.signals import SignalHandlerOptions
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.RCLError as exc:
+        return refuse(executable, init_reason(str(exc)))
+    return None
+
+
+def init_reason(text: str) -> str:
+    """Return the one line of an rcl argument error (rclpy.init's RCLError text)."""
+    line = text.splitlines()[0] if text else 'rcl refused the arguments'
+    line = line.replace('failed to initialize rcl: ', '')
+    line = re.sub(r'(\. Error: |, at ).*$', '', line)  # rcl's parser state and source lines
+    hint = ''
+    if re.search(r"-p \S+:=\[[^'\"]*:=", line):
+        hint = (" (quote the items of a list that hold ':=' as YAML strings: "
+                "-p \"remap:=['/a:=/b']\")")
+    return f'the ROS arguments are not understood: {line}{hint}'
+
+
 def refuse(executable: str, reason: str) -> int:
     """Print the one line of a refused start to stderr; return the exit status 2."""
     print(f'{executable}: refused to start: {reason}', file=sys.stderr, flush=True)

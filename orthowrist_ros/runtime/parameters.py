@@ -143,6 +143,8 @@ class NodeParameters:
         self._on_change = on_change
         self._check = check
         self._starting = True
+        # `ros2 param set NODE rate 1000` sends an INTEGER: taken for a double as at start.
+        node.add_pre_set_parameters_callback(self._widen_integers)
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._apply)
         self._widen_integer_overrides(node)
@@ -175,6 +177,22 @@ class NodeParameters:
                     and param.type_ == Parameter.Type.INTEGER_ARRAY:
                 overrides[name] = Parameter(name, Parameter.Type.DOUBLE_ARRAY,
                                             [float(x) for x in param.value])
+
+    def _widen_integers(self, params: Sequence[Parameter]) -> List[Parameter]:
+        # rclpy's pre-set callback (before its type check): an integer (array) for a
+        # floating-point parameter becomes the double (array) of the same number.
+        out = []
+        for param in params:
+            spec = self.specs.get(param.name)
+            kind = _kind(spec.default) if spec is not None else None
+            if kind == Parameter.Type.DOUBLE and param.type_ == Parameter.Type.INTEGER:
+                param = Parameter(param.name, Parameter.Type.DOUBLE, float(param.value))
+            elif kind == Parameter.Type.DOUBLE_ARRAY \
+                    and param.type_ == Parameter.Type.INTEGER_ARRAY:
+                param = Parameter(param.name, Parameter.Type.DOUBLE_ARRAY,
+                                  [float(x) for x in param.value])
+            out.append(param)
+        return out
 
     def __getitem__(self, name: str) -> Any:
         """Return the current value of parameter `name`."""

@@ -156,7 +156,6 @@ def _begin(executable: Optional[str], specs: Sequence[Any], summary: str,
     dump_stacks_on(STACKS_SIGNAL)
     import rclpy
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.signals import SignalHandlerOptions
 
     from . import launch_args
 
@@ -165,7 +164,9 @@ def _begin(executable: Optional[str], specs: Sequence[Any], summary: str,
         executable = os.path.basename(argv[0]) if argv else 'orthowrist_ros'
     if specs and launch_args.handle_help(executable, specs, summary, argv):
         return 0, None
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    status = launch_args.init_ros(executable, args)
+    if status is not None:
+        return status, None
     try:
         reason = launch_args.check_start(executable, rclpy.get_default_context(), specs,
                                          argv) if specs else None

@@ -155,6 +155,37 @@ def test_refused_start_parameter(executable, rule, words, tmp_path, domain_id):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize('executable', ['player_node', 'wrist_bringup'])
+def test_arguments_rcl_cannot_parse_end_in_one_line(executable, tmp_path, domain_id):
+    # rclpy.init raised RCLError with rcl's parser locations: a traceback, status 1.
+    code, out, err = _run([str(BIN / executable), '--ros-args', '-p', 'bag:=x.mcap', '-p',
+                           'remap:=[/a:=/b]'], tmp_path, domain_id)
+    assert code == 2 and 'Traceback' not in err, err
+    ours = [line for line in err.splitlines() if 'refused to start' in line]
+    assert ours == [f'{executable}: refused to start: the ROS arguments are not understood: '
+                    "Couldn't parse parameter override rule: '-p remap:=[/a:=/b]' (quote the "
+                    "items of a list that hold ':=' as YAML strings: -p \"remap:=['/a:=/b']\")"]
+    # rcl's own log line is the only other one.
+    assert [line for line in err.splitlines() if line.strip() and line not in ours
+            and 'Failed to parse global arguments' not in line] == []
+
+
+def test_the_reason_of_an_rcl_argument_error():
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+    with pytest.raises(_rclpy.RCLError) as raised:
+        rclpy.init(context=Context(), args=['x', '--ros-args', '-p', 'remap:=[/a:=/b]'])
+    reason = launch_args.init_reason(str(raised.value))
+    assert reason.startswith("the ROS arguments are not understood: Couldn't parse parameter "
+                             "override rule: '-p remap:=[/a:=/b]' (quote")
+    assert 'parse.c' not in reason and 'arguments.c' not in reason
+    assert launch_args.init_reason('failed to initialize rcl: something else, at x.c:1') == (
+        'the ROS arguments are not understood: something else')
+
+
+@pytest.mark.slow
 def test_no_leak_report_at_exit(tmp_path, domain_id):
     # `make demo` as it runs, bounded to 1 s and without the bag: ruckig plans are made (the
     # approach move, Traj II), and nanobind reported them "leaked" at every exit.

@@ -42,3 +42,23 @@ def test_parameters_read_as_attributes_follow_runtime_changes(ros_context):
             p.no_such
     finally:
         node.destroy_node()
+
+
+def test_integer_runtime_values_of_float_parameters_are_widened_as_at_start(ros_context):
+    # `ros2 param set /ik_node input_timeout 1` sends an INTEGER, as -p does at start.
+    node = IkNode(context=ros_context)
+    try:
+        result = node.set_parameters([Parameter('input_timeout', value=1)])[0]
+        assert result.successful, result.reason
+        assert node.params['input_timeout'] == 1.0
+        assert node.get_parameter('input_timeout').type_ == Parameter.Type.DOUBLE
+        assert node.set_parameters_atomically(
+            [Parameter('gravity', value=[0, 0, -9])]).successful
+        assert node.params['gravity'] == [0.0, 0.0, -9.0]
+        # Still validated; a string stays a wrong type; an integer parameter is not widened.
+        bad = node.set_parameters([Parameter('input_timeout', value=100)])[0]
+        assert not bad.successful and 'input_timeout' in bad.reason
+        assert not node.set_parameters([Parameter('input_timeout', value='x')])[0].successful
+        assert node.params['input_timeout'] == 1.0
+    finally:
+        node.destroy_node()

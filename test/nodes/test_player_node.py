@@ -124,3 +124,61 @@ def test_topic_selection_and_damaged_bag(ros_context, bag, tmp_path, spin):
     assert report['published'] == {'/joint_states': readable}
     assert report['damage'] and str(cut) in report['damage'][0]
     assert 'at byte' in report['damage'][0]
+
+
+def test_resume_and_pause_services(ros_context, bag, spin):
+    # start_paused waits for ~/resume; ~/pause holds the playback and /clock; resumed, the
+    # rest plays on, every message once.
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+
+    from orthowrist_ros.nodes.player_node import PlayerNode
+
+    player = PlayerNode(context=ros_context, parameter_overrides=[
+        Parameter('bag', value=str(bag)), Parameter('rate', value=0.25),
+        Parameter('topics', value=['/joint_states']), Parameter('clock_frequency', value=100.0),
+        Parameter('start_paused', value=True)])
+    sink = Node('sink', context=ros_context)
+    states, clocks = [], []
+    sink.create_subscription(JointState, '/joint_states', states.append, 100)
+    sink.create_subscription(Clock, '/clock', clocks.append, 100)
+    clients = {name: sink.create_client(Trigger, f'/player/{name}')
+               for name in ('pause', 'resume')}
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(player)
+    executor.add_node(sink)
+
+    def call(name):
+        future = clients[name].call_async(Trigger.Request())
+        assert spin(executor, future.done, 10.0)
+        return future.result()
+    try:
+        assert spin(executor, lambda: all(c.service_is_ready() for c in clients.values())
+                    and sink.count_publishers('/joint_states') == 1, 10.0)
+        spin(executor, lambda: False, 0.2)
+        assert states == [] and player.paused
+        assert (call('pause').success, call('pause').message) == (False, 'already paused')
+        answer = call('resume')
+        assert (answer.success, answer.message) == (True, 'playing')
+        assert spin(executor, lambda: len(states) >= 3, 10.0)
+        assert call('pause').success
+        spin(executor, lambda: False, 0.05)  # what was sent before the pause arrives
+        held, ticks = len(states), len(clocks)
+        assert spin(executor, lambda: len(clocks) >= ticks + 10, 10.0)  # 0.1 s of /clock
+        assert len(states) == held < 20
+        standing = {c.clock.sec * 10 ** 9 + c.clock.nanosec for c in clocks[ticks:]}
+        assert len(standing) == 1  # the bag time stands while paused
+        assert not call('pause').success
+        assert call('resume').success and not call('resume').success
+        assert spin(executor, lambda: player.finished and len(states) == 20, 15.0)
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        player.destroy_node()
+        sink.destroy_node()
+    assert [m.header.stamp.sec for m in states] == list(range(20))
+    stamps = [c.clock.sec * 10 ** 9 + c.clock.nanosec for c in clocks]
+    assert stamps == sorted(stamps)  # a pause holds the clock; it never goes back

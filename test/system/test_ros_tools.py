@@ -285,6 +285,8 @@ def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
         assert re.search(rf'\[{name}-\d+\]: process has finished cleanly', log), \
             (name, log[-3000:])
     assert 'process has died' not in log and 'Traceback' not in log, log[-3000:]
+    # The launch counts its own tool_setpoint subscribers (ik_node, the recorder).
+    assert 'tool_setpoint subscriptions' not in log, log[-3000:]
     assert list((tmp_path / 'bags').glob('*.mcap')), 'the recorder wrote no bag'
 
 
@@ -307,6 +309,7 @@ def test_bringup_launch(colcon_install, domain_id, tmp_path):
     assert re.search(r'\[wrist_bringup-\d+\]: process has finished cleanly', log), log[-3000:]
     assert 'wrist_bringup summary' in log, log[-3000:]
     assert 'Traceback' not in log and 'leaked' not in log, log[-3000:]
+    assert 'tool_setpoint subscriptions' not in log, log[-3000:]  # ik_node and the summary
     assert not (tmp_path / 'bags').exists()  # record:=false reached the namespaced node
 
 
