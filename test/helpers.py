@@ -2,7 +2,9 @@
 
 ROOT is the repository; lease_domain_id gives a test a ROS domain no other test on the
 machine holds; spin_until spins an executor until a condition or a bounded timeout; ros_env
-and install_env are the environments of ROS subprocesses (loopback only, own domain).
+and install_env are the environments of ROS subprocesses (loopback only, own domain);
+vendored_package says whether a message package of ../shared/vendor (`make ros-tools`) is
+installed, and fails the test where CI requires it.
 """
 
 import fcntl
@@ -181,3 +183,30 @@ def _ancestors() -> set:
         except (OSError, ValueError, IndexError):
             break
     return pids
+
+
+def vendored_package(module: str) -> bool:
+    """Whether `module` (tf2_msgs.msg, control_msgs.action) imports; fails the test if not in CI.
+
+    The message packages no wheel has come from `make ros-tools` (../shared/vendor) or a ROS 2
+    install; .ci/run installs them and sets ORTHOWRIST_REQUIRE_ROS_TOOLS=1, so a test that
+    finds none fails there instead of leaving out what needs them.
+    """
+    import importlib
+
+    import pytest
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        if os.environ.get('ORTHOWRIST_REQUIRE_ROS_TOOLS') == '1':
+            pytest.fail(f'{module} is not installed (make ros-tools) and CI requires it')
+        return False
+    return True
+
+
+def require_vendored_package(module: str) -> None:
+    """Skip the test without `module` (make ros-tools), fail it in CI (vendored_package)."""
+    import pytest
+    if not vendored_package(module):
+        pytest.skip(f'{module} is not installed: `make ros-tools` builds it from '
+                    '../shared/vendor (a ROS 2 install has it)')

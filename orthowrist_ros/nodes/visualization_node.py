@@ -22,6 +22,7 @@ Subscribes `joint_states` (sensor_msgs/JointState, all four joints) and publishe
   parameter), the four revolute joints on /tf, decimated from joint_states to at most
   `tf_rate` by the joint states' stamps (a stamp that goes back publishes at once). Frames
   are the URDF's link names, so RViz's RobotModel and Foxglove's 3D panel move the URDF.
+  Without the tf2_msgs package both are off, and one warning says so.
 
 Stamps are those of the joint state drawn (the set-point stamp, interface.md). Times of the
 trail and the RMS window are those stamps.
@@ -38,8 +39,12 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
-from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
+
+try:  # a ROS 2 install has it; here `make ros-tools` builds it (../shared/vendor)
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # no /tf then: one line says so (_build_tf)
+    TFMessage = None
 
 from ..model import geometry as geo
 from ..model.actuators import RmsWindow
@@ -65,6 +70,8 @@ TF, TF_STATIC = '/tf', '/tf_static'
 DESCRIPTION_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TF_MISSING = ('the tf2_msgs package is not installed, so /tf and /tf_static are off (a ROS 2 '
+              'install has it; here `make ros-tools` builds it from ../shared/vendor)')
 # tf2_ros's StaticTransformBroadcaster and TransformBroadcaster QoS (robot_state_publisher's).
 TF_STATIC_QOS = DESCRIPTION_QOS
 TF_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
@@ -517,8 +524,11 @@ class VisualizationNode(Node):
         # The tree and its layout from the URDF's joints; tf_rate only changes the period.
         self._tf_period = round(1e9 / self.params.tf_rate)  # [ns]
         self._tf_last = None
+        self._tf_layout = None
         if not self.params.tf:
-            self._tf_layout = None
+            return
+        if TFMessage is None:
+            self._log.warning('tf', TF_MISSING)
             return
         self.tf_tree = TfTree(urdf_joints(self.wrist), JOINT_NAMES)
         self._tf_layout = cdr.tf_message_layout(self.tf_tree.moving_frames())
@@ -530,7 +540,7 @@ class VisualizationNode(Node):
                                                             TF_STATIC_QOS)
             self._tf_static_pub.publish(self.static_tf_message())
 
-    def static_tf_message(self) -> TFMessage:
+    def static_tf_message(self) -> 'TFMessage':
         """Return /tf_static's message: every fixed joint of the URDF, stamped now."""
         now = self.get_clock().now().to_msg()
         msg = TFMessage()

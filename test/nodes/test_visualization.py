@@ -293,6 +293,8 @@ def _check_tf_against_the_model(poses, q, tool_length):
 
 @pytest.mark.ros
 def test_node_tf_static_latched_and_tf_decimated_by_stamp(ros_context, spin):
+    from helpers import require_vendored_package
+    require_vendored_package('tf2_msgs.msg')
     from rclpy.node import Node
     from tf2_msgs.msg import TFMessage
 
@@ -353,6 +355,41 @@ def test_node_tf_static_latched_and_tf_decimated_by_stamp(ros_context, spin):
         node.destroy_node()
 
 
+@pytest.mark.ros
+def test_without_tf2_msgs_tf_is_off_and_said_once(ros_context, spin, monkeypatch):
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import MarkerArray
+
+    from orthowrist_ros.nodes import visualization_node as viz
+    from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
+
+    monkeypatch.setattr(viz, 'TFMessage', None)
+    warned = []
+    node = viz.VisualizationNode(context=ros_context,
+                                 parameter_overrides=[Parameter('rate', value=50.0)])
+    monkeypatch.setattr(node._log, 'warning', lambda key, text: warned.append(text))
+    node.set_parameters([Parameter('tf_rate', value=20.0)])  # builds the TF part again
+    probe = Node('visualization_probe', context=ros_context)
+    markers = []
+    probe.create_subscription(MarkerArray, 'wrist_markers', markers.append, 10)
+    pub = probe.create_publisher(JointState, 'joint_states', COMMAND_QOS)
+    executor = make_executor(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    try:
+        q = kin.inverse_kinematics(np.array(DIRECTIONS[1]))[0]
+        assert spin(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+        pub.publish(_joint_state(10**12, q, (1.0, 2.0)))
+        assert spin(executor, lambda: markers, 10.0)  # the markers go on
+        assert warned == [viz.TF_MISSING] and 'tf2_msgs' in warned[0]
+        assert node.tf_published == 0 and node.count_publishers('/tf') == 0
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+        probe.destroy_node()
+        node.destroy_node()
+
+
 # --------------------------------------------------------------------------------------------
 # A recorded bringup run
 
@@ -366,7 +403,7 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
     import yaml
     from mcap_ros2._dynamic import generate_dynamic
 
-    from helpers import ros_env
+    from helpers import ros_env, vendored_package
     from orthowrist_ros.bag.reader import BagReader
     from orthowrist_ros.model.parameters import load_parameters
     from orthowrist_ros.model.urdf import urdf_text
@@ -393,12 +430,14 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
     want = {'/wrist_markers': 'visualization_msgs/msg/MarkerArray',
             '/tool_pose': 'geometry_msgs/msg/PoseStamped',
             '/robot_description': 'std_msgs/msg/String',
-            '/tf': 'tf2_msgs/msg/TFMessage', '/tf_static': 'tf2_msgs/msg/TFMessage',
             '/joint_states': 'sensor_msgs/msg/JointState'}
+    have_tf = vendored_package('tf2_msgs.msg')  # else no /tf: the rest stands (CI has it)
+    if have_tf:
+        want.update({'/tf': 'tf2_msgs/msg/TFMessage', '/tf_static': 'tf2_msgs/msg/TFMessage'})
     for topic, type_name in want.items():
         assert topic in channels, f'{topic} not recorded: {sorted(channels)}'
         assert channels[topic].type_name == type_name
-    for topic in ('/robot_description', '/tf_static'):
+    for topic in ('/robot_description', '/tf_static')[:2 if have_tf else 1]:
         profiles = yaml.safe_load(channels[topic].qos_profiles_yaml)
         assert [p['durability'] for p in profiles] == ['transient_local'], topic
         assert [p['reliability'] for p in profiles] == ['reliable'], topic
@@ -420,15 +459,16 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
         'wrist_base'}
     # A TF buffer filled from the bag alone: /tf_static once, each /tf composed with it by
     # hand gives the model at the joint state of the same stamp, every link of the URDF.
-    assert len(decoded['/tf_static']) == 1
+    assert have_tf or not any(m.channel.topic in ('/tf', '/tf_static') for m in raw)
+    assert not have_tf or len(decoded['/tf_static']) == 1
     states = {(m.header.stamp.sec, m.header.stamp.nanosec): dict(zip(m.name, m.position))
               for m in decoded['/joint_states']}
     tf = [(msg, (msg.transforms[0].header.stamp.sec, msg.transforms[0].header.stamp.nanosec))
-          for msg in decoded['/tf']]
+          for msg in decoded.get('/tf', [])]
     # visualization_node may see the first states before the recorder subscribed to them;
     # from the first recorded one on, every /tf has its state in the bag.
-    first = next(k for k, (_, stamp) in enumerate(tf) if stamp in states)
-    assert first < 50 and len(tf) - first >= 200, (first, len(tf))
+    first = next((k for k, (_, stamp) in enumerate(tf) if stamp in states), 0)
+    assert not have_tf or (first < 50 and len(tf) - first >= 200), (first, len(tf))
     for msg, stamp in tf[first:]:
         joints = states[stamp]
         q = [joints[n] for n in kin.JOINT_NAMES]
@@ -494,7 +534,8 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
             seen[conn.topic] = msg
     assert set(seen) == set(want)
     assert seen['/robot_description'].data.startswith('<?xml')
-    assert seen['/tf'].transforms[0].child_frame_id == 'proximal_1'
+    if have_tf:
+        assert seen['/tf'].transforms[0].child_frame_id == 'proximal_1'
     assert {m.ns for m in seen['/wrist_markers'].markers} >= {
         'links', 'pins', 'tool', 'actuators', 'tool_axis', 'trail', 'workspace', 'coms'}
 
