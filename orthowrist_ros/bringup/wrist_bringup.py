@@ -24,7 +24,7 @@ first), the worst levels at most MAX_STATUS_NAMES.
 
 import json
 from collections import OrderedDict
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Union
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -44,7 +44,7 @@ from ..interface import (
 from ..runtime.spin import COMMAND_QOS, make_executor, spin_nodes
 from ..nodes.motor_node import MotorNode
 from ..runtime.node_base import node_clock_ns
-from ..runtime.parameters import NodeParameters, Spec
+from ..runtime.parameters import NodeParameters, ParameterValues, Spec
 from ..runtime.realtime import RealtimeOptions, RealtimeRefused
 from ..runtime.streaming_stats import percentile_ms, StreamStats
 from ..nodes.trajectory_node import TrajectoryNode
@@ -72,14 +72,14 @@ OTHER_STATUSES = '(other statuses)'
 MAX_UNPAIRED = 10000  # commands, and states, held awaiting their pair; the oldest go first
 
 
-def realtime_options(values) -> RealtimeOptions:
+def realtime_options(values: Union[NodeParameters, ParameterValues]) -> RealtimeOptions:
     """Return the process set-up (runtime/realtime.py): cpu, busy_poll, helper priority."""
-    cpu = int(values['cpu'])
-    return RealtimeOptions((cpu,) if cpu >= 0 else (), bool(values['busy_poll']),
-                           int(values['helper_thread_priority']))
+    cpu = values.cpu
+    return RealtimeOptions((cpu,) if cpu >= 0 else (), values.busy_poll,
+                           values.helper_thread_priority)
 
 
-def _realtime_reason(values) -> Optional[str]:
+def _realtime_reason(values: ParameterValues) -> Optional[str]:
     return realtime_options(values).reason() or None
 
 

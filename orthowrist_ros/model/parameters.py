@@ -7,7 +7,7 @@ pure function returning the reason a value is refused, or None.
 """
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -25,7 +25,11 @@ class ConfigError(OrthowristError, ValueError):
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """One parameter: SI default, description, closed range [lower, upper], array length."""
+    """One parameter: SI default, description, closed range [lower, upper], array length.
+
+    `rebuilds` names what a change of the value rebuilds: the groups (one name, or a tuple of
+    names) a node registers one handler for; () when the value is read where it is used.
+    """
 
     name: str
     default: Any
@@ -33,6 +37,12 @@ class ParameterSpec:
     lower: Optional[float] = None
     upper: Optional[float] = None
     length: Optional[int] = None  # None: scalar
+    rebuilds: Union[str, Tuple[str, ...]] = ()
+
+    def __post_init__(self) -> None:
+        """Hold `rebuilds` as a tuple of group names."""
+        if isinstance(self.rebuilds, str):
+            object.__setattr__(self, 'rebuilds', (self.rebuilds,) if self.rebuilds else ())
 
     @property
     def is_array(self) -> bool:
@@ -48,6 +58,11 @@ _BODY_DEFAULTS = {
     'terminal': (0.90, [0.000, 0.000, -0.050], [2.2e-3, 2.2e-3, 1.0e-3, 0.0, 0.0, 0.0]),
     'distal': (1.00, [0.030, -0.030, -0.040], [2.0e-3, 2.0e-3, 1.4e-3, 0.0, 0.0, 0.0]),
 }
+
+
+# The group a change of any shared wrist parameter rebuilds (ParameterSpec.rebuilds): the
+# nodes' models of the wrist.
+WRIST = 'wrist'
 
 
 def _build_table() -> Tuple[ParameterSpec, ...]:
@@ -85,7 +100,7 @@ def _build_table() -> Tuple[ParameterSpec, ...]:
                       'Half-angle of the usable cone about -z [rad] (singular circle at pi/2)',
                       0.0, math.radians(89.0)),
     ]
-    return tuple(specs)
+    return tuple(replace(spec, rebuilds=WRIST) for spec in specs)
 
 
 PARAMETERS: Tuple[ParameterSpec, ...] = _build_table()

@@ -24,7 +24,7 @@ What goes out is bounded: torques clamped to +-`actuators.max_torque` (ERROR sta
 """
 
 import math
-from typing import Callable, List, Optional, Sequence, Union
+from typing import Callable, Optional, Sequence, Union
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
@@ -46,29 +46,32 @@ from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.cycle_timing import TIMING_SPECS
-from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, RMS_WINDOW, Spec
-from ..runtime.wrench_input import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
+from ..model.parameters import WRIST
+from ..runtime.parameters import (
+    DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, RMS_WINDOW, Spec)
+from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
 
 SPECS = (
     DIAGNOSTICS_RATE,
     *TIMING_SPECS,
     Spec('input_timeout', 0.1,
-         'joint_commands older than this are reported STALE [s] (node clock)', 0.001, 60.0),
+         'joint_commands older than this are reported STALE [s] (node clock)', 0.001, 60.0,
+         rebuilds='timeouts'),
     RMS_WINDOW,
     Spec('forward_command_topic', '',
-         'Also publish the torques as Float64MultiArray on this topic (empty: off)'),
+         'Also publish the torques as Float64MultiArray on this topic (empty: off)',
+         rebuilds='forward_topic'),
     Spec('max_rate_factor', 1.5,
          'A joint command with an actuator rate beyond this times the max joint speed '
-         '(actuators.max_motor_speed_rpm / gear_ratio) is refused [-]', 1.0, 10.0),
+         '(actuators.max_motor_speed_rpm / gear_ratio) is refused [-]', 1.0, 10.0,
+         rebuilds='motion_bounds'),
     Spec('max_joint_acceleration', 1.0e4,
          'A joint command with an actuator acceleration beyond this is refused [rad/s^2] '
          '(the default: about what the peak torque gives the default wrist\'s smallest '
-         'inertia, 74 / 7.5e-3)', 1.0, 1.0e5),
+         'inertia, 74 / 7.5e-3)', 1.0, 1.0e5, rebuilds='motion_bounds'),
 )
 # What `dynamics_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('dynamics_node', SPECS + WRENCH_SPECS, shared=True)
-_LOCAL = ('diagnostics_rate', 'input_timeout', 'forward_command_topic', 'max_rate_factor',
-          'max_joint_acceleration')
 
 
 class DynamicsNode(NodeBase, Node):
@@ -77,8 +80,10 @@ class DynamicsNode(NodeBase, Node):
     def __init__(self, node_name: str = 'dynamics_node', **kwargs) -> None:
         """Declare parameters, build the model, create topics and diagnostics."""
         super().__init__(node_name, **kwargs)
-        self.params = NodeParameters(self, SPECS + WRENCH_SPECS,
-                                     on_change=self._parameters_changed)
+        self.params = NodeParameters(self, SPECS + WRENCH_SPECS, handlers={
+            WRIST: self._wrist_changed, 'rms': self._set_rms, 'motion_bounds': self._set_bounds,
+            'timeouts': self._timeouts_changed, 'forward_topic': self._set_forward_topic,
+            WRENCH: self._wrench_timeout_changed, DIAGNOSTICS: self._diagnostics_rate_changed})
         name = diagnostic_prefix(self)
         self.torque = [LimitMonitor(f'{name}: {a} torque', 'N m', None, what='torque')
                        for a in ACTUATOR_NAMES]
@@ -87,9 +92,9 @@ class DynamicsNode(NodeBase, Node):
         self.speed = [LimitMonitor(f'{name}: {a} speed', 'rad/s', None, what='speed')
                       for a in ACTUATOR_NAMES]
         self.commands = InputMonitor(f'{name}: joint_commands input', JOINT_COMMANDS,
-                                     self.params['input_timeout'])
+                                     self.params.input_timeout)
         self.wrench = ToolWrenchInput(name, self.params)
-        self._order = StampOrder(self.params['input_timeout'])
+        self._order = StampOrder(self.params.input_timeout)
         self.outside = 0
         self._outside_latched: Optional[str] = None
         self.published = 0
@@ -109,11 +114,11 @@ class DynamicsNode(NodeBase, Node):
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
                                  self.guarded(self.tool_wrench_callback),
                                  COMMAND_QOS)
-        self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
+        self.diagnostics = DiagnosticsPublisher(self, self.params.diagnostics_rate,
                                                 self._statuses, (JOINT_COMMANDS, TOOL_WRENCH))
 
     # ---------------------------------------------------------------------------------------
-    # Parameters
+    # Parameters: what a change rebuilds (Spec.rebuilds), one handler a group
 
     def _build(self) -> None:
         wrist = self.params.wrist()
@@ -126,33 +131,37 @@ class DynamicsNode(NodeBase, Node):
             self.torque[i].set_limits(lim.max_torque, None)
             self.torque_rms[i].set_limits(None, lim.continuous_torque)
             self.speed[i].set_limits(lim.max_speed, lim.nominal_speed)
-        self.rms = [RmsWindow(self.params['rms_window']) for _ in range(2)]
+        self._set_rms()
         self._set_bounds()
+
+    def _wrist_changed(self) -> None:
+        self._build()
+        self.wrench.wrist_changed()
+
+    def _set_rms(self) -> None:
+        self.rms = [RmsWindow(self.params.rms_window) for _ in range(2)]
 
     def _set_bounds(self) -> None:
         self.bounds = CommandBounds(self.max_tilt,
-                                    self.params['max_rate_factor'] * self.limits.max_speed,
-                                    self.params['max_joint_acceleration'])
+                                    self.params.max_rate_factor * self.limits.max_speed,
+                                    self.params.max_joint_acceleration)
 
     def _set_forward_topic(self) -> None:
         if self._forward_pub is not None:
             self.destroy_publisher(self._forward_pub)
             self._forward_pub = None
-        topic = self.params['forward_command_topic']
+        topic = self.params.forward_command_topic
         if topic:
             self._forward_pub = self.create_publisher(Float64MultiArray, topic, COMMAND_QOS)
 
-    def _parameters_changed(self, names: List[str]) -> None:
-        self.commands.timeout = self._order.timeout = self.params['input_timeout']
-        self.wrench.parameters_changed()
-        if any(n not in _LOCAL and n not in WRENCH_PARAMETERS for n in names):
-            self._build()
-        else:
-            self._set_bounds()
-        if 'forward_command_topic' in names:
-            self._set_forward_topic()
-        if 'diagnostics_rate' in names:
-            self.diagnostics.set_rate(self.params['diagnostics_rate'])
+    def _timeouts_changed(self) -> None:
+        self.commands.timeout = self._order.timeout = self.params.input_timeout
+
+    def _wrench_timeout_changed(self) -> None:
+        self.wrench.timeout_changed()
+
+    def _diagnostics_rate_changed(self) -> None:
+        self.diagnostics.set_rate(self.params.diagnostics_rate)
 
     # ---------------------------------------------------------------------------------------
     # Callbacks

@@ -15,7 +15,7 @@ in, JointCommand out), which the direct chain hands on without packing them agai
 """
 
 import math
-from typing import Callable, List, Optional, Sequence, Union
+from typing import Callable, Optional, Sequence, Union
 
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -30,13 +30,15 @@ from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.cycle_timing import TIMING_SPECS
-from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..model.parameters import WRIST
+from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
 
 SPECS = (
     DIAGNOSTICS_RATE,
     *TIMING_SPECS,
     Spec('input_timeout', 0.1,
-         'tool_setpoint older than this is reported STALE [s] (node clock)', 0.001, 60.0),
+         'tool_setpoint older than this is reported STALE [s] (node clock)', 0.001, 60.0,
+         rebuilds='timeouts'),
 )
 # What `ik_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('ik_node', SPECS, shared=True)
@@ -49,13 +51,15 @@ class IkNode(NodeBase, Node):
     def __init__(self, node_name: str = 'ik_node', **kwargs) -> None:
         """Declare parameters, create the subscription, the publisher and diagnostics."""
         super().__init__(node_name, **kwargs)
-        self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
-        self._max_tilt = float(self.params['workspace.max_tilt'])
+        self.params = NodeParameters(self, SPECS, handlers={
+            WRIST: self._wrist_changed, 'timeouts': self._timeouts_changed,
+            DIAGNOSTICS: self._diagnostics_rate_changed})
+        self._max_tilt = self.params.workspace.max_tilt
         self.published = 0
         self.input = InputMonitor(f'{diagnostic_prefix(self)}: tool_setpoint input', TOOL_SETPOINT,
-                                  self.params['input_timeout'])
+                                  self.params.input_timeout)
         self.last_rejection: Optional[str] = None
-        self._order = StampOrder(self.params['input_timeout'])
+        self._order = StampOrder(self.params.input_timeout)
         # The next step in this process (runtime/direct_link.py), handed each command, its
         # bytes and the clock it was taken at; None: none.
         self.downstream: Optional[Callable[[JointCommand, bytes, float], None]] = None
@@ -63,14 +67,19 @@ class IkNode(NodeBase, Node):
         self._sub = self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
                                              self.guarded(self.tool_setpoint_callback),
                                              COMMAND_QOS, raw=True)
-        self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
+        self.diagnostics = DiagnosticsPublisher(self, self.params.diagnostics_rate,
                                                 self._statuses, (TOOL_SETPOINT,))
 
-    def _parameters_changed(self, names: List[str]) -> None:
-        self._max_tilt = float(self.params['workspace.max_tilt'])
-        self.input.timeout = self._order.timeout = self.params['input_timeout']
-        if 'diagnostics_rate' in names:
-            self.diagnostics.set_rate(self.params['diagnostics_rate'])
+    # What a parameter change rebuilds (Spec.rebuilds), one handler a group.
+
+    def _wrist_changed(self) -> None:
+        self._max_tilt = self.params.workspace.max_tilt
+
+    def _timeouts_changed(self) -> None:
+        self.input.timeout = self._order.timeout = self.params.input_timeout
+
+    def _diagnostics_rate_changed(self) -> None:
+        self.diagnostics.set_rate(self.params.diagnostics_rate)
 
     def tool_setpoint_callback(self, data: bytes) -> None:
         """Convert one serialized set-point; refuse a bad one and keep the last valid command."""

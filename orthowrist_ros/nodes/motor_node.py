@@ -38,6 +38,7 @@ from ..model.drive_modes import RESUMING, SAFE_STOP, SAFE_STOP_KIND, STOPPED, ST
 from ..model.drive_config import drive_envelope, drive_parameters_reason
 from ..model.dynamics import WristModel
 from ..model.kinematics import forward_motion_point
+from ..model.parameters import WRIST
 from ..model.simulator import joint_state, WristSimulator
 from ..wire.codec import joint_state_bytes, torque_command_value
 from ..runtime.diagnostics import (
@@ -47,59 +48,78 @@ from ..runtime.guard import guard_lifecycle_service, trigger_transition
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.cycle_timing import TIMING_SPECS
-from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
 from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
-from ..runtime.wrench_input import ToolWrenchInput, WRENCH_PARAMETERS, WRENCH_SPECS
+from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
+
+# What a parameter change rebuilds (Spec.rebuilds), each group one handler of MotorNode.
+DRIVE = 'drive'  # the simulator and its drive model (the state kept)
+MODE_LIMITS = 'mode_limits'  # the mode machine's timeouts, stop and rejoin limits
+PER_MESSAGE = 'per_message'  # the plain values every command reads
+ENVELOPE = 'envelope'  # the safety envelope
+TICK_TIMER = 'tick_timer'  # the timer of the ticks without commands
+WATCHDOG = 'watchdog'  # the command timeout's timer and the input monitors
+STATISTICS = 'statistics'  # the delivered-torque statistics
 
 SPECS = (
     Spec('rate', 1000.0, 'Simulation tick and joint_states rate without commands [Hz]',
-         1.0, 2000.0),
+         1.0, 2000.0, rebuilds=(MODE_LIMITS, TICK_TIMER)),
     # At most 20 kHz: 20 integration substeps per 1 kHz command, well within a core.
-    Spec('internal_rate', 1000.0, 'Integration and drive servo rate [Hz]', 1000.0, 20000.0),
+    Spec('internal_rate', 1000.0, 'Integration and drive servo rate [Hz]', 1000.0, 20000.0,
+         rebuilds=DRIVE),
     Spec('integrator', 'rk2', 'Integration method of the simulated wrist (rk2: Heun)',
-         choices=('rk2', 'rk4', 'euler')),
+         choices=('rk2', 'rk4', 'euler'), rebuilds=DRIVE),
     Spec('kp', 400.0, 'Drive position gain [N m/rad] (26 Hz, critically damped with the '
          "default wrist's ~0.015 kg m^2 at the joint); with kd, speed_limit_gain and "
          "friction.viscous it must keep the integrator stable on the wrist's inertia "
-         '(model/servo_stability.py)', 0.0, 1.0e6),
-    Spec('kd', 5.0, 'Drive velocity gain [N m s/rad] (stability: see kp)', 0.0, 1.0e5),
-    Spec('feed_forward', True, 'Add the feed-forward torque of torque_commands'),
+         '(model/servo_stability.py)', 0.0, 1.0e6, rebuilds=DRIVE),
+    Spec('kd', 5.0, 'Drive velocity gain [N m s/rad] (stability: see kp)', 0.0, 1.0e5,
+         rebuilds=DRIVE),
+    Spec('feed_forward', True, 'Add the feed-forward torque of torque_commands', rebuilds=DRIVE),
     Spec('plant_wrench', True,
-         'Apply tool_wrench to the simulated wrist, as the cutting load acts on the real one'),
-    Spec('friction.viscous', 0.05, 'Gear viscous friction [N m s/rad]', 0.0, 100.0),
-    Spec('friction.coulomb', 0.3, 'Gear Coulomb friction [N m]', 0.0, 100.0),
+         'Apply tool_wrench to the simulated wrist, as the cutting load acts on the real one',
+         rebuilds=PER_MESSAGE),
+    Spec('friction.viscous', 0.05, 'Gear viscous friction [N m s/rad]', 0.0, 100.0,
+         rebuilds=DRIVE),
+    Spec('friction.coulomb', 0.3, 'Gear Coulomb friction [N m]', 0.0, 100.0, rebuilds=DRIVE),
     Spec('friction.smoothing_speed', 0.01,
-         'Speed over which the Coulomb friction builds up (tanh) [rad/s]', 1e-5, 10.0),
+         'Speed over which the Coulomb friction builds up (tanh) [rad/s]', 1e-5, 10.0,
+         rebuilds=DRIVE),
     Spec('friction_compensation', True,
-         'Drive adds its identified friction model (the friction.* values) as feed-forward'),
+         'Drive adds its identified friction model (the friction.* values) as feed-forward',
+         rebuilds=DRIVE),
     Spec('speed_limit_gain', 50.0, 'Gain of the speed limiter on max joint speed [N m s/rad]',
-         0.0, 1.0e4),
+         0.0, 1.0e4, rebuilds=DRIVE),
     Spec('command_timeout', 0.05,
          'No torque_commands for this long [s] (node clock) starts a controlled stop',
-         0.001, 60.0),
+         0.001, 60.0, rebuilds=(MODE_LIMITS, WATCHDOG)),
     Spec('stop_acceleration', 20.0, 'Deceleration limit of the controlled stop [rad/s^2]',
-         0.01, 1.0e4),
-    Spec('stop_jerk', 400.0, 'Jerk limit of the controlled stop [rad/s^3]', 0.01, 1.0e6),
+         0.01, 1.0e4, rebuilds=MODE_LIMITS),
+    Spec('stop_jerk', 400.0, 'Jerk limit of the controlled stop [rad/s^3]', 0.01, 1.0e6,
+         rebuilds=MODE_LIMITS),
     Spec('rejoin_velocity', 2.0, 'Commands resuming after a stop: rate limit of the catch-up '
-         'onto them [rad/s] (its acceleration and jerk are the stop limits)', 0.01, 100.0),
+         'onto them [rad/s] (its acceleration and jerk are the stop limits)', 0.01, 100.0,
+         rebuilds=MODE_LIMITS),
     Spec('max_step', 0.1, 'Longest simulated interval per update [s]; a longer gap in the '
-         'set-point time is a time jump (state held)', 0.001, 1.0),
+         'set-point time is a time jump (state held)', 0.001, 1.0, rebuilds=MODE_LIMITS),
     Spec('max_command_lead', 0.1, "A torque command stamped further ahead of this node's "
-         'clock [s] is refused (clock skew allowed)', 0.0, 10.0),
+         'clock [s] is refused (clock skew allowed)', 0.0, 10.0, rebuilds=PER_MESSAGE),
     Spec('max_command_age', 1.0, 'A torque command stamped further in the past [s] is '
-         "refused (covers a source's stall catch-up, trajectory max_backlog)", 0.01, 10.0),
+         "refused (covers a source's stall catch-up, trajectory max_backlog)", 0.01, 10.0,
+         rebuilds=(MODE_LIMITS, PER_MESSAGE)),
     Spec('envelope.command_margin', 0.05, 'Commands tilting the tool beyond '
-         'workspace.max_tilt + this [rad] are refused', 0.0, 0.5),
+         'workspace.max_tilt + this [rad] are refused', 0.0, 0.5, rebuilds=ENVELOPE),
     Spec('envelope.state_margin', 0.15, 'A wrist tilting beyond workspace.max_tilt + this '
-         '[rad] latches a safe stop', 0.0, 0.5),
+         '[rad] latches a safe stop', 0.0, 0.5, rebuilds=ENVELOPE),
     Spec('envelope.speed_factor', 2.5, 'Commanded actuator rates beyond this times the max '
-         'joint speed are refused', 1.0, 10.0),
+         'joint speed are refused', 1.0, 10.0, rebuilds=ENVELOPE),
     Spec('envelope.max_acceleration', 2000.0, 'Actuator accelerations implied by two '
-         'commands beyond this [rad/s^2] are refused', 1.0, 1.0e5),
+         'commands beyond this [rad/s^2] are refused', 1.0, 1.0e5, rebuilds=ENVELOPE),
     Spec('envelope.state_speed_factor', 4.0, 'A wrist moving faster than this times the max '
-         'joint speed latches a safe stop', 1.0, 20.0),
+         'joint speed latches a safe stop', 1.0, 20.0, rebuilds=ENVELOPE),
     Spec('initial_position', [0.0, 0.0], 'Actuator angles at configure [rad]', -1.5, 1.5, 2),
-    Spec('rms_window', 1.0, 'Window of the delivered RMS torque [s]', 0.01, 3600.0),
+    Spec('rms_window', 1.0, 'Window of the delivered RMS torque [s]', 0.01, 3600.0,
+         rebuilds=STATISTICS),
     DIAGNOSTICS_RATE,
     *TIMING_SPECS,
     Spec('autostart', True, 'main(): configure and activate at start'),
@@ -108,12 +128,6 @@ SPECS = (
 NODE_SPECS = NodeSpecs('motor_node', SPECS + WRENCH_SPECS, shared=True)
 
 STAMP_WINDOW = 'stamp_window'  # refusal class of a stamp outside the node clock's window
-# Parameters the envelope is built from (a change rebuilds it, not the simulator).
-_ENVELOPE = ('max_command_lead', 'max_command_age', 'envelope.command_margin',
-             'envelope.state_margin', 'envelope.speed_factor', 'envelope.max_acceleration',
-             'envelope.state_speed_factor')
-_NO_REBUILD = ('command_timeout', 'autostart', 'rate', 'diagnostics_rate', 'plant_wrench',
-               *_ENVELOPE)
 
 
 class MotorNode(NodeBase, LifecycleNode):
@@ -127,9 +141,12 @@ class MotorNode(NodeBase, LifecycleNode):
     def __init__(self, node_name: str = 'motor_node', **kwargs) -> None:
         """Declare parameters (configuration happens in on_configure)."""
         super().__init__(node_name, **kwargs)
-        self.params = NodeParameters(self, SPECS + WRENCH_SPECS,
-                                     on_change=self._parameters_changed,
-                                     check=drive_parameters_reason)
+        self.params = NodeParameters(self, SPECS + WRENCH_SPECS, handlers={
+            WRIST: self._wrist_changed, DRIVE: self._rebuild, ENVELOPE: self._envelope_changed,
+            MODE_LIMITS: self._mode_limits_changed, PER_MESSAGE: self._per_message_parameters,
+            STATISTICS: self._statistics_changed, TICK_TIMER: self._tick_timer_changed,
+            WATCHDOG: self._watchdog_changed, WRENCH: self._wrench_timeout_changed,
+            DIAGNOSTICS: self._diagnostics_rate_changed}, check=drive_parameters_reason)
         self.modes: Optional[DriveModes] = None  # the mode machine, from configure
         self.envelope: Optional[DriveEnvelope] = None
         self.safe_stop = SafeStopLatch()  # shared with the modes; outlives a rebuild
@@ -306,8 +323,7 @@ class MotorNode(NodeBase, LifecycleNode):
 
     def _drive(self) -> DriveModel:
         p = self.params
-        friction = Friction(p['friction.viscous'], p['friction.coulomb'],
-                            p['friction.smoothing_speed'])
+        friction = Friction(p.friction.viscous, p.friction.coulomb, p.friction.smoothing_speed)
         return DriveModel(DriveLimits.from_parameters(self.wrist.actuators),
                           ServoGains(p.kp, p.kd), friction, bool(p.feed_forward),
                           friction if p.friction_compensation else Friction(),
@@ -353,26 +369,47 @@ class MotorNode(NodeBase, LifecycleNode):
         self._stamp_window = (p.max_command_lead, p.max_command_age)
         self._plant_wrench = bool(p.plant_wrench)
 
-    def _parameters_changed(self, names: List[str]) -> None:
-        self._per_message_parameters()
-        timeout = self.params.command_timeout
-        self.input.timeout = self._order.timeout = timeout
-        self.wrench.parameters_changed()
+    # What a parameter change rebuilds (Spec.rebuilds), one handler a group. Before configure
+    # (no modes) there is nothing to rebuild: on_configure builds from the values then.
+
+    def _wrist_changed(self) -> None:
+        self.wrench.wrist_changed()
+        self._rebuild()
+
+    def _rebuild(self) -> None:
+        if self.modes is not None:
+            self._build()
+
+    def _envelope_changed(self) -> None:
+        if self.modes is not None:
+            self.modes.envelope = self._build_envelope()
+
+    def _mode_limits_changed(self) -> None:
         if self.modes is not None:
             self.modes.set_limits(self._limits())
-        if self.modes is not None and any(n not in _NO_REBUILD and n not in WRENCH_PARAMETERS
-                                          for n in names):
-            self._build()
-        elif self.modes is not None and any(n in _ENVELOPE for n in names):
-            self.modes.envelope = self._build_envelope()
-        if 'rate' in names and self._timer is not None:
+
+    def _statistics_changed(self) -> None:
+        self.stats = DriveStatistics(self.params.rms_window)
+        if self.modes is not None:
+            self.modes.on_step = self.stats.add_step
+
+    def _tick_timer_changed(self) -> None:
+        if self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = self._create_tick_timer()
-        if 'command_timeout' in names and self._watchdog is not None:
+
+    def _watchdog_changed(self) -> None:
+        self.input.timeout = self._order.timeout = self.params.command_timeout
+        if self._watchdog is not None:
             self.destroy_timer(self._watchdog)
             self._watchdog = self.create_timer(self.params.command_timeout / 4.0,
                                                self.guarded(self._watchdog_callback))
-        if 'diagnostics_rate' in names and self.diagnostics is not None:
+
+    def _wrench_timeout_changed(self) -> None:
+        self.wrench.timeout_changed()
+
+    def _diagnostics_rate_changed(self) -> None:
+        if self.diagnostics is not None:
             self.diagnostics.set_rate(self.params.diagnostics_rate)
 
     # ---------------------------------------------------------------------------------------

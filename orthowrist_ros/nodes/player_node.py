@@ -24,7 +24,7 @@ from orthowrist_ros.bag.schema import message_class
 from orthowrist_ros.runtime.bag_qos import profile_to_rclpy
 from orthowrist_ros.runtime.launch_args import NodeSpecs
 from orthowrist_ros.runtime.spin import run_until_done
-from orthowrist_ros.runtime.parameters import descriptor, Spec
+from orthowrist_ros.runtime.parameters import NodeParameters, Spec
 
 CLOCK_TOPIC = '/clock'
 
@@ -86,18 +86,16 @@ class PlayerNode(Node):
         :raises BagFormatError: not an MCAP bag (names the file). OSError: unreadable file.
         """
         super().__init__('player', **kwargs)
-        values = {spec.name: self.declare_parameter(spec.name, spec.default,
-                                                    descriptor(spec)).value
-                  for spec in SPECS}
-        bag, rate, loop = values['bag'], values['rate'], values['loop']
-        topics, remap = values['topics'], values['remap']
-        start_offset = values['start_offset']
-        self.clock_frequency = values['clock_frequency']
-        self.queue_depth = values['queue_depth']
-        tick = values['tick_period']
-        self.paused = values['start_paused']
+        self.params = p = NodeParameters(self, SPECS, shared=False)  # all read-only
+        bag, rate, loop = p.bag, p.rate, p.loop
+        topics, remap = p.topics, p.remap
+        start_offset = p.start_offset
+        self.clock_frequency = p.clock_frequency
+        self.queue_depth = p.queue_depth
+        tick = p.tick_period
+        self.paused = p.start_paused
         self._paused_at: Optional[float] = None  # monotonic [s] a pause of the playing began
-        delay = values['start_delay']
+        delay = p.start_delay
         if not bag:
             raise ValueError('parameter bag (path of the .mcap to play) is empty')
         self.remaps = parse_remaps(remap)

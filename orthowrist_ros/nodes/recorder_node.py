@@ -40,7 +40,7 @@ from orthowrist_ros.runtime.launch_args import NodeSpecs
 from orthowrist_ros.runtime.fast_log import FastLogger
 from orthowrist_ros.runtime.log_throttle import LogThrottle
 from orthowrist_ros.runtime.spin import run_until_done
-from orthowrist_ros.runtime.parameters import descriptor, Spec
+from orthowrist_ros.runtime.parameters import NodeParameters, Spec
 
 
 # Messages taken per subscription callback before the executor runs other callbacks.
@@ -119,17 +119,15 @@ class RecorderNode(Node):
         """
         super().__init__('recorder', **kwargs)
         self._log = LogThrottle(FastLogger(self.get_logger(), skip=1), 5.0)
-        values = {spec.name: self.declare_parameter(spec.name, spec.default,
-                                                    descriptor(spec)).value
-                  for spec in SPECS}
-        output_dir, output = values['output_dir'], values['output']
-        self.discovery_period = values['discovery_period']
-        flush_interval, chunk_size = values['flush_interval'], values['chunk_size']
-        self.compression = values['compression']
-        self.queue_depth = values['queue_depth']
-        topics, exclude = values['topics'], values['exclude']
-        self.include_hidden = values['include_hidden']
-        self.all_namespaces = values['all_namespaces']
+        self.params = p = NodeParameters(self, SPECS, shared=False)  # all read-only
+        output_dir, output = p.output_dir, p.output
+        self.discovery_period = p.discovery_period
+        flush_interval, chunk_size = p.flush_interval, p.chunk_size
+        self.compression = p.compression
+        self.queue_depth = p.queue_depth
+        topics, exclude = p.topics, p.exclude
+        self.include_hidden = p.include_hidden
+        self.all_namespaces = p.all_namespaces
         self.topics = {self.resolve_topic_name(t) for t in topics if t}
         self.exclude = {self.resolve_topic_name(t) for t in exclude if t}
 

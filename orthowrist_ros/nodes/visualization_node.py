@@ -43,13 +43,13 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 try:  # a ROS 2 install has it; here `make ros-tools` builds it (../shared/vendor)
     from tf2_msgs.msg import TFMessage
-except ImportError:  # no /tf then: one line says so (_build_tf)
+except ImportError:  # no /tf then: one line says so (_set_tf)
     TFMessage = None
 
 from ..model import geometry as geo
 from ..model.actuators import RmsWindow
 from ..model.kinematics import ACTUATOR_NAMES, JOINT_NAMES
-from ..model.parameters import WristParameters
+from ..model.parameters import WRIST, WristParameters
 from ..model.tf_tree import TfTree
 from ..model.urdf import LINK_COLOURS, urdf_joints, urdf_text
 from ..wire.codec import deserialized, JOINT_STATE, JOINT_STATE_LAYOUT
@@ -87,16 +87,18 @@ TOOL_POSE_LAYOUT = (cdr.FixedLayout('geometry_msgs/msg/PoseStamped').time('heade
                              group='pose').build())
 
 SPECS = (
-    Spec('rate', 30.0, 'Rate of wrist_markers and tool_pose [Hz]', 0.1, 200.0),
+    Spec('rate', 30.0, 'Rate of wrist_markers and tool_pose [Hz]', 0.1, 200.0,
+         rebuilds='timer'),
     Spec('trail_duration', 2.0, 'Age of the oldest tool-tip point of the trail [s]', 0.0,
-         60.0),
-    RMS_WINDOW,
+         60.0, rebuilds='trail'),
+    RMS_WINDOW,  # the same window as dynamics_node's torque_rms status
     Spec('robot_description', True,
-         'Publish the URDF of the wrist parameters on robot_description (transient local)'),
+         'Publish the URDF of the wrist parameters on robot_description (transient local)',
+         rebuilds='description'),
     Spec('tf', True, "Publish the URDF's joints on /tf (moving) and /tf_static (fixed, "
-         'transient local), as robot_state_publisher'),
+         'transient local), as robot_state_publisher', rebuilds='tf'),
     Spec('tf_rate', 50.0, 'Most /tf messages per second, decimated from joint_states by '
-         'their stamps [Hz]', 1.0, 1000.0),
+         'their stamps [Hz]', 1.0, 1000.0, rebuilds='tf_rate'),
 )
 # What `visualization_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('visualization_node', SPECS, shared=True)
@@ -489,7 +491,10 @@ class VisualizationNode(Node):
     def __init__(self, node_name: str = 'visualization_node', **kwargs) -> None:
         """Declare parameters, publish the URDF, subscribe joint_states, start the timer."""
         super().__init__(node_name, **kwargs)
-        self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
+        self.params = NodeParameters(self, SPECS, handlers={
+            WRIST: self._wrist_changed, 'rms': self._set_rms, 'trail': self._set_trail,
+            'timer': self._set_timer, 'description': self._set_description,
+            'tf': self._set_tf, 'tf_rate': self._set_tf_rate})
         self._latest: Optional[tuple] = None  # (stamp, q, effort)
         self._drawn_stamp: Optional[Tuple[int, int]] = None
         self.rejected = 0
@@ -502,28 +507,45 @@ class VisualizationNode(Node):
         self._tf_last = None  # stamp [ns] of the last /tf (None: publish the next state)
         self.tf_published = 0
         self._timer = None
-        self._build(description=True)
+        self._wrist_changed()
         self.create_subscription(JointState, JOINT_STATES, self.joint_states_callback,
                                  COMMAND_QOS, raw=True)
 
-    def _build(self, description: bool) -> None:
+    # What a parameter change rebuilds (Spec.rebuilds), one handler a group.
+
+    def _wrist_changed(self) -> None:
         self.wrist = self.params.wrist()
         self.limits = (self.wrist.actuators.continuous_torque, self.wrist.actuators.max_torque)
         self.builder = MarkerBuilder(self.wrist)
+        self._set_trail()
+        self._set_rms()
+        self._set_timer()
+        self._set_description()
+        self._set_tf()
+
+    def _set_trail(self) -> None:
         self.trail = geo.TipTrail(self.params.trail_duration)
+
+    def _set_rms(self) -> None:
         self.rms = [RmsWindow(self.params.rms_window) for _ in ACTUATOR_NAMES]
+
+    def _set_timer(self) -> None:
         if self._timer is not None:
             self.destroy_timer(self._timer)
         self._timer = self.create_timer(1.0 / self.params.rate, self.timer_callback)
-        if description and self.params.robot_description:
+
+    def _set_description(self) -> None:
+        if self.params.robot_description:
             self._description_pub = publish_robot_description(self, self.wrist,
                                                               self._description_pub)
-        self._build_tf(static=description)
 
-    def _build_tf(self, static: bool) -> None:
-        # The tree and its layout from the URDF's joints; tf_rate only changes the period.
+    def _set_tf_rate(self) -> None:
         self._tf_period = round(1e9 / self.params.tf_rate)  # [ns]
         self._tf_last = None
+
+    def _set_tf(self) -> None:
+        # The tree and its layout from the URDF's joints, /tf_static sent again.
+        self._set_tf_rate()
         self._tf_layout = None
         if not self.params.tf:
             return
@@ -534,11 +556,9 @@ class VisualizationNode(Node):
         self._tf_layout = cdr.tf_message_layout(self.tf_tree.moving_frames())
         if self._tf_pub is None:
             self._tf_pub = self.create_publisher(TFMessage, TF, TF_QOS)
-        if static or self._tf_static_pub is None:
-            if self._tf_static_pub is None:
-                self._tf_static_pub = self.create_publisher(TFMessage, TF_STATIC,
-                                                            TF_STATIC_QOS)
-            self._tf_static_pub.publish(self.static_tf_message())
+        if self._tf_static_pub is None:
+            self._tf_static_pub = self.create_publisher(TFMessage, TF_STATIC, TF_STATIC_QOS)
+        self._tf_static_pub.publish(self.static_tf_message())
 
     def static_tf_message(self) -> 'TFMessage':
         """Return /tf_static's message: every fixed joint of the URDF, stamped now."""
@@ -561,10 +581,6 @@ class VisualizationNode(Node):
             packed += (sec, nanosec, *values[7 * k:7 * k + 7])
         self._tf_pub.publish(self._tf_layout.pack(*packed))
         self.tf_published += 1
-
-    def _parameters_changed(self, names: List[str]) -> None:
-        self._build(description=any(n not in ('rate', 'trail_duration', 'rms_window',
-                                              'tf_rate') for n in names))
 
     def joint_states_callback(self, data: bytes) -> None:
         """Keep the newest state and feed the RMS windows (set-point time)."""

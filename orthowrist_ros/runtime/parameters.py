@@ -6,12 +6,16 @@ own parameters are `Spec` rows of the same shape (plus string choices). `NodePar
 declares both with a ParameterDescriptor each (description, FloatingPointRange or IntegerRange,
 read-only where asked) and registers one on-set callback that refuses a bad start value (the
 parameter file) or runtime change with the reason, leaving the old value in place, and a
-post-set callback that tells the node what changed.
+post-set callback that runs, once each, the handlers of the groups the changed specs rebuild.
+
+Values read as attributes, typed by their spec, the way generate_parameter_library's Params
+struct reads (`params.input_timeout`; a dotted name nests: `params.workspace.max_tilt`).
 """
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from typing import (
+    Any, Callable, Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, Tuple)
 
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
@@ -37,15 +41,20 @@ class Spec(ParameterSpec):
     read_only: bool = False
 
 
+# The group of DIAGNOSTICS_RATE: a node's handler sets its DiagnosticsPublisher's rate.
+DIAGNOSTICS = 'diagnostics'
+
 # Every node's /diagnostics rate. 1 Hz as diagnostic_updater's default: the monitors latch the
-# worst value between publications, and at 10 Hz the four nodes' publications (0.1 - 0.5 ms
-# each on the one executor thread) made ~2 points of the 1 kHz pipeline's late cycles.
+# worst value between publications, and faster publications (on the one executor thread) add
+# late cycles to the 1 kHz pipeline (`orthowrist bench pipeline` measures them).
 DIAGNOSTICS_RATE = Spec('diagnostics_rate', 1.0, 'Rate of /diagnostics publication [Hz]',
-                        0.1, 100.0)
-# The torque_rms window of dynamics_node's status and of visualization_node's colours.
+                        0.1, 100.0, rebuilds=DIAGNOSTICS)
+
+# dynamics_node's sliding window of the RMS torque, whose torque_rms status visualization_node's
+# colours follow: one declaration for both. A change rebuilds the nodes' windows.
 RMS_WINDOW = Spec('rms_window', 1.0,
                   'Sliding window of the RMS torque checked against the continuous rating [s]',
-                  0.01, 3600.0)
+                  0.01, 3600.0, rebuilds='rms')
 
 
 def _kind(default: Any) -> Parameter.Type:
@@ -75,6 +84,10 @@ def spec_reason(spec: ParameterSpec, value: Any) -> Optional[str]:
         return None
     if kind == Parameter.Type.BOOL:
         return None if isinstance(value, bool) else f'{name}: expected a bool, got {value!r}'
+    if kind == Parameter.Type.STRING_ARRAY:
+        if isinstance(value, str) or not all(isinstance(x, str) for x in value):
+            return f'{name}: expected a list of strings, got {value!r}'
+        return None
     items = list(value) if kind == Parameter.Type.DOUBLE_ARRAY else [value]
     if spec.length is not None and kind == Parameter.Type.DOUBLE_ARRAY \
             and len(items) != spec.length:
@@ -114,22 +127,117 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     return desc
 
 
-class NodeParameters:
-    """The declared parameters of one node and their current (validated) values.
+class ParameterValues(Mapping):
+    """Read-only attribute access to a flat mapping of dotted parameter names.
 
-    values[name] holds plain Python values (lists for arrays). on_change(names) runs after
-    every accepted change, so the node can rebuild what depends on them; it may raise
-    ValueError to refuse a change it cannot apply (checked beforehand via `check`).
+    values.input_timeout is values['input_timeout']; a dotted name nests, values.workspace is
+    the group of the names under 'workspace.' and values.workspace.max_tilt its value. A name
+    that is neither a value nor a group is an AttributeError naming it. The mapping is held,
+    not copied: a NodeParameters' view follows its changes.
+    """
+
+    __slots__ = ('_values', '_prefix', '_groups')
+
+    def __init__(self, values: Mapping[str, Any], prefix: str = '',
+                 groups: Optional[Dict[str, 'ParameterValues']] = None) -> None:
+        """View `values` (names under `prefix`, e.g. 'workspace.'), its `groups` by name."""
+        self._values = values
+        self._prefix = prefix
+        self._groups = groups if groups is not None else _groups_of(values, prefix)
+
+    def __getattr__(self, attr: str) -> Any:
+        """Return the value of parameter prefix + attr, or the group of that name."""
+        try:
+            return self._values[self._prefix + attr]
+        except KeyError:
+            pass
+        group = self._groups.get(attr)
+        if group is None:
+            raise AttributeError(f'no parameter {self._prefix + attr!r} declared')
+        return group
+
+    def __getitem__(self, name: str) -> Any:
+        """Return the value of parameter prefix + `name` (the full dotted name at the top)."""
+        return self._values[self._prefix + name]
+
+    def __iter__(self) -> Iterator[str]:
+        """Iterate the names under the prefix (without it)."""
+        n = len(self._prefix)
+        return (k[n:] for k in self._values if k.startswith(self._prefix))
+
+    def __len__(self) -> int:
+        """Count the names under the prefix."""
+        return sum(1 for k in self._values if k.startswith(self._prefix))
+
+    def __dir__(self) -> List[str]:
+        """List the attribute names: the values and groups right under the prefix."""
+        n = len(self._prefix)
+        return sorted({k[n:].split('.')[0] for k in self._values if k.startswith(self._prefix)})
+
+    def __repr__(self) -> str:
+        """Show the prefix and the values."""
+        return f'ParameterValues({self._prefix!r}, {dict(self)!r})'
+
+
+def _groups_of(values: Mapping[str, Any], prefix: str) -> Dict[str, ParameterValues]:
+    # The groups right under `prefix`: 'a' of 'a.b' and 'a.c.d', each a view of its names.
+    n = len(prefix)
+    heads = sorted({k[n:].split('.')[0] for k in values
+                    if k.startswith(prefix) and '.' in k[n:]})
+    for head in heads:
+        if prefix + head in values:
+            raise ValueError(f'parameter {prefix + head} is also the group of '
+                             f'{prefix + head}.*: a name is a value or a group')
+    return {head: ParameterValues(values, f'{prefix}{head}.') for head in heads}
+
+
+def value_type(spec: ParameterSpec) -> type:
+    """Return the Python type of the spec's values (list for arrays): its default's."""
+    return {Parameter.Type.BOOL: bool, Parameter.Type.INTEGER: int,
+            Parameter.Type.DOUBLE: float, Parameter.Type.STRING: str}.get(
+                _kind(spec.default), list)
+
+
+def typed(spec: ParameterSpec, value: Any) -> Any:
+    """Return an accepted `value` as the spec's type: float, int, bool, str, list of them."""
+    kind = _kind(spec.default)
+    if kind == Parameter.Type.DOUBLE:
+        return float(value)
+    if kind == Parameter.Type.INTEGER:
+        return int(value)
+    if kind == Parameter.Type.DOUBLE_ARRAY:
+        return [float(x) for x in value]
+    if kind == Parameter.Type.STRING_ARRAY:
+        return [str(x) for x in value]
+    return _plain(value)
+
+
+Handler = Callable[[], None]
+
+
+class NodeParameters:
+    """The declared parameters of one node and their current (validated, typed) values.
+
+    params.name (params.group.name for a dotted one) or params['dotted.name'] reads a value,
+    typed by its spec (value_type); `values` is the flat dict of them. After every accepted
+    change the handler of each group the changed specs rebuild (Spec.rebuilds) runs once, in
+    the order of the `handlers` table; a group without a handler, or a handler without a
+    group, is refused at construction (ValueError), so the table is the node's whole on-change
+    code. A handler may raise ValueError to refuse a change it cannot apply (checked
+    beforehand via `check`).
     """
 
     def __init__(self, node: Node, specs: Iterable[ParameterSpec] = (), shared: bool = True,
-                 on_change: Optional[Callable[[List[str]], None]] = None,
-                 check: Optional[Callable[[Dict[str, Any]], Optional[str]]] = None) -> None:
+                 handlers: Optional[Mapping[str, Handler]] = None,
+                 check: Optional[Callable[[ParameterValues], Optional[str]]] = None,
+                 on_change: Optional[Callable[[List[str]], None]] = None) -> None:
         """Declare `specs` (and the shared wrist table when `shared`) on `node`.
 
-        check(candidate values) -> reason or None: the node's own cross-parameter rule.
-        Raises rclpy's InvalidParameterValueException naming the reason when a start value
-        (from a parameter file or override) is refused.
+        handlers: group name -> handler of a change (Spec.rebuilds). on_change(names): the
+        older form, one callable handed the changed names (trajectory_node's), instead of
+        handlers. check(candidate values, a ParameterValues) -> reason or None: the node's
+        own cross-parameter rule. Raises rclpy's InvalidParameterValueException naming the
+        reason when a start value (from a parameter file or override) is refused.
         """
         self.node = node
         self._wrist: Optional[Tuple[tuple, WristParameters]] = None  # (its values, it)
@@ -138,8 +246,16 @@ class NodeParameters:
             if spec.name in self.specs:
                 raise ValueError(f'parameter {spec.name} declared twice')
             self.specs[spec.name] = spec
-        self.values: Dict[str, Any] = {name: _plain(spec.default)
+        self.values: Dict[str, Any] = {name: typed(spec, spec.default)
                                        for name, spec in self.specs.items()}
+        self._view = ParameterValues(self.values)
+        for name in self.specs:
+            _check_attribute_names(name)
+        if handlers is not None and on_change is not None:
+            raise ValueError('give handlers or on_change, not both')
+        self.handlers: Dict[str, Handler] = dict(handlers or {})
+        if handlers is not None:
+            _check_handlers(self.specs.values(), self.handlers)
         self._on_change = on_change
         self._check = check
         self._starting = True
@@ -151,7 +267,7 @@ class NodeParameters:
         declared = node.declare_parameters('', [
             (name, spec.default, descriptor(spec)) for name, spec in self.specs.items()])
         for param in declared:
-            self.values[param.name] = _plain(param.value)
+            self.values[param.name] = typed(self.specs[param.name], param.value)
         self._starting = False
         reason = self.reason(self.values)
         if reason:
@@ -195,27 +311,29 @@ class NodeParameters:
         return out
 
     def __getitem__(self, name: str) -> Any:
-        """Return the current value of parameter `name`."""
+        """Return the current value of parameter `name` (the full dotted name)."""
         return self.values[name]
 
     def __getattr__(self, attr: str) -> Any:
-        """Return the current value of a parameter as an attribute: p.stop_jerk.
+        """Return the current value of a parameter, or a group of them, as an attribute.
 
-        A dot of the name is a double underscore here (p.friction__viscous); a name no spec
-        declares is an AttributeError that names it.
+        p.stop_jerk; a dotted name nests: p.friction.viscous. A name no spec declares is an
+        AttributeError that names it.
         """
-        values = self.__dict__.get('values')
-        name = attr.replace('__', '.')
-        if values is not None and name in values:
-            return values[name]
-        raise AttributeError(f'no parameter {name!r} declared')
+        view = self.__dict__.get('_view')
+        if view is None:
+            raise AttributeError(attr)
+        return getattr(view, attr)
+
+    def __dir__(self) -> List[str]:
+        """List the methods and the parameters (and groups) read as attributes."""
+        return sorted(set(super().__dir__()) | set(dir(self._view)))
 
     def wrist(self) -> WristParameters:
         """Return the shared wrist parameters as a validated WristParameters.
 
         Built and validated again only when a shared value changed (WristParameters is
-        frozen, so the same object is handed out): 0.5 ms a build in cProfile, once per plan
-        before.
+        frozen, so the same object is handed out, and a build costs more than the lookup).
         """
         shared = {k: v for k, v in self.values.items() if k in SHARED_NAMES}
         key = tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in shared.items())
@@ -232,7 +350,12 @@ class NodeParameters:
             r = set_reason(values)
             if r:
                 return r
-        return self._check(dict(values)) if self._check else None
+        return self._check(ParameterValues(values)) if self._check else None
+
+    def rebuilt_by(self, names: Iterable[str]) -> List[str]:
+        """Return the groups a change of `names` rebuilds, in the order of the handlers."""
+        groups = {g for n in names if n in self.specs for g in self.specs[n].rebuilds}
+        return [g for g in self.handlers if g in groups]
 
     def _value_reason(self, name: str, value: Any) -> Optional[str]:
         spec = self.specs[name]
@@ -249,7 +372,7 @@ class NodeParameters:
             reason = self._value_reason(p.name, value)
             if reason:
                 return self._refuse(reason)
-            candidate[p.name] = value
+            candidate[p.name] = typed(self.specs[p.name], value)
         if not self._starting:
             reason = self.reason(candidate)
             if reason:
@@ -264,10 +387,41 @@ class NodeParameters:
         changed = []
         for p in params:
             if p.name in self.specs:
-                self.values[p.name] = _plain(p.value)
+                self.values[p.name] = typed(self.specs[p.name], p.value)
                 changed.append(p.name)
-        if changed and not self._starting and self._on_change is not None:
+        if not changed or self._starting:
+            return
+        if self._on_change is not None:
             self._on_change(changed)
+        for group in self.rebuilt_by(changed):
+            self.handlers[group]()
+
+
+_OWN = ('node', 'specs', 'values', 'handlers')
+
+
+def _check_attribute_names(name: str) -> None:
+    # A parameter (or group) named as an attribute of the views would read as that attribute.
+    parts = name.split('.')
+    if hasattr(NodeParameters, parts[0]) or parts[0] in _OWN:
+        raise ValueError(f'parameter {name}: {parts[0]} is an attribute of NodeParameters')
+    for part in parts:
+        if hasattr(ParameterValues, part):
+            raise ValueError(f'parameter {name}: {part} is an attribute of ParameterValues')
+
+
+def _check_handlers(specs: Iterable[ParameterSpec], handlers: Mapping[str, Handler]) -> None:
+    # Every group a spec rebuilds has a handler and every handler a group: the table is whole.
+    named: Dict[str, str] = {}
+    for spec in specs:
+        for group in spec.rebuilds:
+            named.setdefault(group, spec.name)
+    for group, name in named.items():
+        if group not in handlers:
+            raise ValueError(f'parameter {name} rebuilds {group!r}, which has no handler')
+    for group in handlers:
+        if group not in named:
+            raise ValueError(f'handler {group!r}: no parameter rebuilds it')
 
 
 def _plain(value: Any) -> Any:

@@ -27,9 +27,13 @@ from ..wire.codec import wrench_reason
 from ..interface import Refusal, TOOL_WRENCH
 from .parameters import NodeParameters, Spec
 
+# The group wrench_timeout rebuilds (Spec.rebuilds): a node's handler is
+# ToolWrenchInput.timeout_changed. The bounds are read per message.
+WRENCH = 'wrench'
 WRENCH_SPECS = (
     Spec('wrench_timeout', 0.5,
-         'A tool_wrench older than this no longer counts (zero load) [s]', 0.001, 3600.0),
+         'A tool_wrench older than this no longer counts (zero load) [s]', 0.001, 3600.0,
+         rebuilds=WRENCH),
     Spec('max_tool_force', 2000.0,
          'A tool_wrench force beyond this is refused [N] (and beyond what the drives resist '
          'at the tool length, whatever this says)', 0.0, 1.0e5),
@@ -37,7 +41,6 @@ WRENCH_SPECS = (
          'A tool_wrench torque beyond this is refused [N m] (and beyond what the drives '
          'resist, whatever this says)', 0.0, 1.0e4),
 )
-WRENCH_PARAMETERS = frozenset(spec.name for spec in WRENCH_SPECS)
 
 
 class ToolWrenchInput:
@@ -58,9 +61,12 @@ class ToolWrenchInput:
         self.resistible = resistible_moment(PointDynamics(WristModel.from_parameters(wrist)),
                                             wrist.actuators.max_torque, wrist.max_tilt)
 
-    def parameters_changed(self) -> None:
-        """Take a new wrench_timeout and the wrist's (the declared bounds are read per message)."""
+    def timeout_changed(self) -> None:
+        """Take a new wrench_timeout (the group WRENCH's handler)."""
         self.monitor.timeout = self._params.wrench_timeout
+
+    def wrist_changed(self) -> None:
+        """Take the new wrist: the tool length and the moment the drives resist."""
         self._set_resistible()
 
     def update(self, msg: WrenchStamped, now: float) -> Optional[Refusal]:

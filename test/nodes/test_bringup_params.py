@@ -31,7 +31,7 @@ def _bringup_parameters(domain_id, *extra, files=FILES):
                domain_id=domain_id)
     try:
         node = SummaryNode(context=context)
-        values = (node.params['record'], node.params['duration'])
+        values = (node.params.record, node.params.duration)
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
@@ -67,7 +67,7 @@ def test_demo_sections_apply_under_a_namespace(domain_id):
     try:
         node = SummaryNode(context=context)
         assert node.get_fully_qualified_name() == '/left/wrist_bringup'
-        assert (node.params['record'], node.params['duration']) == (True, 3.5)
+        assert (node.params.record, node.params.duration) == (True, 3.5)
         node.destroy_node()
         # What reaches /left/trajectory_node: demo.yaml's section, over wrist.yaml's /**.
         probe = Node('trajectory_node', context=context,
@@ -116,7 +116,7 @@ def test_node_prefixed_override_before_the_files_loses(domain_id):
     try:
         node = SummaryNode(context=context)
         # the entry /wrist_bringup comes first; demo.yaml's /**/wrist_bringup, later, wins
-        assert node.params['record'] is True
+        assert node.params.record is True
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
@@ -174,7 +174,7 @@ def test_realtime_parameters_are_validated(domain_id):
         assert not result.successful and 'not among the CPUs' in result.reason
         result = node.set_parameters([Parameter('helper_thread_priority', value=100)])[0]
         assert not result.successful and '100' in result.reason
-        assert node.params['cpu'] == cpu
+        assert node.params.cpu == cpu
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)

@@ -315,7 +315,7 @@ def test_trajectory_rate_range(ros_context, rate, ok):
     try:
         result = node.set_parameters([Parameter('rate', value=10000.0)])[0]
         assert not result.successful and 'rate' in result.reason
-        assert node.params['rate'] == rate
+        assert node.params.rate == rate
     finally:
         node.destroy_node()
 

@@ -15,9 +15,11 @@ def test_integer_start_values_of_float_parameters_are_widened(ros_context):
         Parameter('gravity', value=[0, 0, -9]),  # INTEGER_ARRAY
         Parameter('terminal.mass', value=2)])
     try:
-        assert node.params['input_timeout'] == 1.0
-        assert isinstance(node.params['input_timeout'], float)
-        assert node.params['gravity'] == [0.0, 0.0, -9.0]
+        assert node.params.input_timeout == 1.0
+        assert isinstance(node.params.input_timeout, float)
+        assert node.params.gravity == [0.0, 0.0, -9.0]
+        assert all(isinstance(x, float) for x in node.params.gravity)
+        assert isinstance(node.params.terminal.mass, float)
         assert node.params.wrist().bodies[2].mass == 2.0
         assert node.get_parameter('input_timeout').type_ == Parameter.Type.DOUBLE
     finally:
@@ -35,11 +37,16 @@ def test_parameters_read_as_attributes_follow_runtime_changes(ros_context):
     try:
         p = node.params
         assert p.input_timeout == p['input_timeout'] == 0.25
-        assert p.terminal__mass == p['terminal.mass']  # a dot of the name as '__'
-        assert node.set_parameters([Parameter('input_timeout', value=0.5)])[0].successful
+        assert p.workspace.max_tilt == p['workspace.max_tilt']  # a dotted name nests
+        assert p.actuators['max_torque'] == p.actuators.max_torque == 74.0
+        assert node.set_parameters([Parameter('input_timeout', value=0.5),
+                                    Parameter('workspace.max_tilt', value=1.0)])[0].successful
         assert p.input_timeout == 0.5
+        assert p.workspace.max_tilt == 1.0
         with pytest.raises(AttributeError, match="'no_such'"):
             p.no_such
+        with pytest.raises(AttributeError, match="'workspace.no_such'"):
+            p.workspace.no_such
     finally:
         node.destroy_node()
 

@@ -251,6 +251,6 @@ def test_an_inertia_change_that_makes_the_gains_unstable_is_refused(ros_context)
         assert not result.successful
         assert 'kp 25000 N m/rad' in result.reason
         assert 'actuators.inertia_at_joint' in result.reason
-        assert motor.params['actuators.inertia_at_joint'] == 0.05
+        assert motor.params.actuators.inertia_at_joint == 0.05
     finally:
         motor.destroy_node()
