@@ -48,7 +48,7 @@ from ..runtime.node_base import NodeBase
 from ..runtime.cycle_timing import TIMING_SPECS
 from ..model.parameters import WRIST
 from ..runtime.parameters import (
-    DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, RMS_WINDOW, Spec)
+    DIAGNOSTICS, DIAGNOSTICS_RATE, MAX_JOINT_ACCELERATION, NodeParameters, RMS_WINDOW, Spec)
 from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
 
 SPECS = (
@@ -65,10 +65,7 @@ SPECS = (
          'A joint command with an actuator rate beyond this times the max joint speed '
          '(actuators.max_motor_speed_rpm / gear_ratio) is refused [-]', 1.0, 10.0,
          rebuilds='motion_bounds'),
-    Spec('max_joint_acceleration', 1.0e4,
-         'A joint command with an actuator acceleration beyond this is refused [rad/s^2] '
-         '(the default: about what the peak torque gives the default wrist\'s smallest '
-         'inertia, 74 / 7.5e-3)', 1.0, 1.0e5, rebuilds='motion_bounds'),
+    MAX_JOINT_ACCELERATION,
 )
 # What `dynamics_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('dynamics_node', SPECS + WRENCH_SPECS, shared=True)

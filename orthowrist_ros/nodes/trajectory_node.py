@@ -57,7 +57,8 @@ from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.cycle_timing import TIMING_SPECS
-from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, SHARED_NAMES, Spec
+from ..runtime.parameters import (
+    DIAGNOSTICS_RATE, MAX_JOINT_ACCELERATION, NodeParameters, SHARED_NAMES, Spec)
 
 SPECS = (
     # 2500 Hz: the highest rate measured with exact stamps and nothing lost on this 2-CPU VM
@@ -91,8 +92,7 @@ SPECS = (
     Spec('goal_interval', 0.02, 'Shortest time between two tool_direction_goal plans [s]; '
          'goals coming faster are replaced by the newest (0: one plan per tick at most)',
          0.0, 10.0),
-    Spec('max_joint_acceleration', 1.0e4, 'Pre-flight: actuator acceleration bound [rad/s^2] '
-         '(as dynamics_node refuses beyond it)', 1.0, 1.0e5),
+    MAX_JOINT_ACCELERATION,
     Spec('autostart', False, 'Start the trajectory as soon as the node is up'),
     Spec('start_subscribers', 0, 'Hold the first set-point until tool_setpoint has this many '
          'matched subscriptions (e.g. ik_node, a recorder), at most start_wait (0: no wait)',

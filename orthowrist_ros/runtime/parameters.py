@@ -56,6 +56,15 @@ RMS_WINDOW = Spec('rms_window', 1.0,
                   'Sliding window of the RMS torque checked against the continuous rating [s]',
                   0.01, 3600.0, rebuilds='rms')
 
+# The actuator acceleration bound trajectory_node's plans keep (pre-flight) and dynamics_node
+# enforces (it refuses a joint command beyond it): one declaration, so the two agree.
+MAX_JOINT_ACCELERATION = Spec(
+    'max_joint_acceleration', 1.0e4,
+    'Actuator acceleration bound [rad/s^2]: trajectory_node plans within it (pre-flight), '
+    'dynamics_node refuses a joint command beyond it (the default: about what the peak torque '
+    "gives the default wrist's smallest inertia, 74 / 7.5e-3)", 1.0, 1.0e5,
+    rebuilds='motion_bounds')
+
 
 def _kind(default: Any) -> Parameter.Type:
     if isinstance(default, bool):

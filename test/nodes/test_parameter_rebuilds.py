@@ -178,3 +178,14 @@ def test_each_node_runs_the_handler_of_each_group_once(ros_context, cls):
             assert params[spec.name] == pytest.approx(value)
     finally:
         node.destroy_node()
+
+
+def test_parameters_of_several_nodes_are_declared_once():
+    from orthowrist_ros.nodes import dynamics_node, trajectory_node, visualization_node
+
+    def spec(module, name):
+        return next(s for s in module.SPECS if s.name == name)
+
+    assert spec(dynamics_node, 'max_joint_acceleration') is spec(
+        trajectory_node, 'max_joint_acceleration')
+    assert spec(dynamics_node, 'rms_window') is spec(visualization_node, 'rms_window')
