@@ -55,6 +55,7 @@ OVERSIZE = 'oversize'  # serialized message above its topic's size bound, never 
 INCONSISTENT = 'inconsistent'  # passive joints not those of the actuators' IK
 CANNOT_FOLLOW = 'cannot_follow'  # a start, resume or goal while the drive cannot follow
 NO_CLOCK = 'no_clock'  # a start, resume or goal under sim time before the first /clock
+STAMP_WINDOW = 'stamp_window'  # a stamp outside the drive clock's window (lead, age)
 
 # Largest serialized message taken per topic [bytes], checked before any deserialization
 # (a tool_setpoint of 10^5 points, 18 MB, took 7.4 s to deserialize). The chain's messages

@@ -40,6 +40,7 @@ from .cpu import CallbackCpu, process_cpu_s, RssSampler
 from .processes import last_json, NODE_EXECUTABLES, start_processes, stop_processes, tails
 from .probe import TOPICS
 from ..errors import InputError
+from ..interface import BEYOND_BOUND, Refusal
 
 
 # --------------------------------------------------------------------------------------------
@@ -69,12 +70,12 @@ def _upper(node: str, name: str) -> float:
     return next(spec.upper for spec in specs if spec.name == name)
 
 
-def rate_reason(rate_hz: float) -> Optional[str]:
+def rate_reason(rate_hz: float) -> Optional[Refusal]:
     """Why the set-point rate [Hz] cannot be benchmarked (trajectory_node's range), or None."""
     upper = _upper('trajectory_node', 'rate')
     if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= upper):
-        return (f'set-point rate {rate_hz:g} Hz is outside trajectory_node rate [1, '
-                f'{upper:g}] Hz')
+        return Refusal(f'set-point rate {rate_hz:g} Hz is outside trajectory_node rate [1, '
+                       f'{upper:g}] Hz', BEYOND_BOUND)
     return None
 
 

@@ -40,7 +40,8 @@ from ..nodes.ik_node import IkNode
 from ..runtime.launch_args import ignore_interrupts, NodeSpecs
 from ..wire.codec import read_joint_command_data, read_joint_state_data, read_torque_command_data
 from ..interface import (
-    JOINT_COMMANDS, JOINT_STATES, stamp_pair_nanoseconds, TOOL_SETPOINT, TORQUE_COMMANDS)
+    JOINT_COMMANDS, JOINT_STATES, Refusal, stamp_pair_nanoseconds, TOOL_SETPOINT,
+    TORQUE_COMMANDS)
 from ..runtime.spin import COMMAND_QOS, make_executor, spin_nodes
 from ..nodes.motor_node import MotorNode
 from ..runtime.node_base import node_clock_ns
@@ -79,8 +80,8 @@ def realtime_options(values: Union[NodeParameters, ParameterValues]) -> Realtime
                            values.helper_thread_priority)
 
 
-def _realtime_reason(values: ParameterValues) -> Optional[str]:
-    return realtime_options(values).reason() or None
+def _realtime_reason(values: ParameterValues) -> Optional[Refusal]:
+    return realtime_options(values).reason()
 
 
 class SummaryNode(Node):

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Optional, Sequence, Tuple
 
-from ..interface import BEYOND_BOUND, INCONSISTENT, NON_FINITE, OUTSIDE_WORKSPACE
+from ..interface import BEYOND_BOUND, INCONSISTENT, NON_FINITE, OUTSIDE_WORKSPACE, Refusal
 from . import kinematics as kin
 
 # Passive joints of a command must match the actuators' IK to this [rad, rad/s, rad/s^2]
@@ -33,8 +33,8 @@ class CommandBounds:
 
 
 def joint_command_reason(q: Sequence[float], qd: Sequence[float], qdd: Sequence[float],
-                         bounds: CommandBounds) -> Optional[Tuple[str, str]]:
-    """(reason class, text) why a four-joint command leaves the envelope, or None.
+                         bounds: CommandBounds) -> Optional[Refusal]:
+    """Why a four-joint command leaves the envelope (a Refusal of its class), or None.
 
     q [rad], qd [rad/s], qdd [rad/s^2]: 4-sequences in joint_commands order. Checks, in
     order: finite; |q1|, |q2| < pi/2 and the FK direction of (q1, q2) tilted less than
@@ -42,17 +42,18 @@ def joint_command_reason(q: Sequence[float], qd: Sequence[float], qdd: Sequence[
     the passive positions, rates and accelerations equal to the actuators' IK.
     """
     if not (all(map(_isfinite, q)) and all(map(_isfinite, qd)) and all(map(_isfinite, qdd))):
-        return NON_FINITE, (f'non-finite joint command q = {list(q)}, '
-                            f'qd = {list(qd)}, qdd = {list(qdd)}')
+        return Refusal(f'non-finite joint command q = {list(q)}, '
+                       f'qd = {list(qd)}, qdd = {list(qdd)}', NON_FINITE)
     q1, q2 = q[0], q[1]
     if not (abs(q1) < 0.5 * math.pi and abs(q2) < 0.5 * math.pi):
-        return OUTSIDE_WORKSPACE, (f'actuator angles ({q1:.6g}, {q2:.6g}) rad are beyond '
-                                   f'+-90 deg, outside the workspace')
+        return Refusal(f'actuator angles ({q1:.6g}, {q2:.6g}) rad are beyond '
+                       f'+-90 deg, outside the workspace', OUTSIDE_WORKSPACE)
     tilt = kin.actuator_tilt(q1, q2)
     if tilt >= bounds.max_tilt:
-        return OUTSIDE_WORKSPACE, (
+        return Refusal(
             f'command at actuator angles ({q1:.6g}, {q2:.6g}) rad points {math.degrees(tilt):.3f}'
-            f' deg from -z, outside the {math.degrees(bounds.max_tilt):.3f} deg cone')
+            f' deg from -z, outside the {math.degrees(bounds.max_tilt):.3f} deg cone',
+            OUTSIDE_WORKSPACE)
     w1, w2, a1, a2 = qd[0], qd[1], qdd[0], qdd[1]
     max_rate, max_acceleration = bounds.max_rate, bounds.max_acceleration
     # Within every bound (the common case) at once; else the first one left, in order.
@@ -60,11 +61,11 @@ def joint_command_reason(q: Sequence[float], qd: Sequence[float], qdd: Sequence[
             and abs(a2) <= max_acceleration):
         for i in range(2):
             if abs(qd[i]) > max_rate:
-                return BEYOND_BOUND, (f'actuator_{i + 1} rate {qd[i]:.6g} rad/s beyond the '
-                                      f'bound {max_rate:.6g} rad/s')
+                return Refusal(f'actuator_{i + 1} rate {qd[i]:.6g} rad/s beyond the '
+                               f'bound {max_rate:.6g} rad/s', BEYOND_BOUND)
             if abs(qdd[i]) > max_acceleration:
-                return BEYOND_BOUND, (f'actuator_{i + 1} acceleration {qdd[i]:.6g} rad/s^2 '
-                                      f'beyond the bound {max_acceleration:.6g} rad/s^2')
+                return Refusal(f'actuator_{i + 1} acceleration {qdd[i]:.6g} rad/s^2 '
+                               f'beyond the bound {max_acceleration:.6g} rad/s^2', BEYOND_BOUND)
     # The actuators' IK of the passive joints in closed form (|q1|, |q2| < pi / 2 here).
     p3, p4, r3, r4, c3, c4 = kin.passive_motion_point(q1, q2, w1, w2, a1, a2)
     tol = CONSISTENCY_TOLERANCE
@@ -83,9 +84,9 @@ def joint_command_reason(q: Sequence[float], qd: Sequence[float], qdd: Sequence[
                 or abs(got[3] - want[3]) > tol * (1.0 + abs(want[3]))):
             j = 2 if abs(got[2] - want[2]) > tol * (1.0 + abs(want[2])) else 3
             what = ('position', 'rate', 'acceleration')[k]
-            return INCONSISTENT, (
+            return Refusal(
                 f'passive_{j + 1} {what} {got[j]:.9g} is not the {want[j]:.9g} the '
-                f'actuators\' inverse kinematics give (tolerance {tol:g} relative)')
+                f'actuators\' inverse kinematics give (tolerance {tol:g} relative)', INCONSISTENT)
     return None
 
 

@@ -11,6 +11,7 @@ from .dynamics import PointDynamics, WristModel
 from .parameters import PARAMETERS, WristParameters
 from .servo_stability import inertia_range, servo_reason, ServoPlant
 from .simulator import least_inertia
+from ..interface import INCONSISTENT, Refusal
 
 _SHARED = frozenset(spec.name for spec in PARAMETERS)  # the wrist's own parameters
 
@@ -25,7 +26,7 @@ def drive_envelope(wrist: WristParameters, values: Mapping[str, Any]) -> DriveEn
         values['envelope.state_speed_factor'] * act.max_joint_speed, act.max_torque)
 
 
-def _envelope_reason(values: Mapping[str, Any]) -> Optional[str]:
+def _envelope_reason(values: Mapping[str, Any]) -> Optional[Refusal]:
     # Why no envelope can be built from a candidate set of values, or None. Each value in its
     # range may still give none (workspace.max_tilt, actuators.max_torque or the max motor
     # speed at 0): the rebuild after the change would raise in rclpy's post-set callback, out
@@ -34,7 +35,7 @@ def _envelope_reason(values: Mapping[str, Any]) -> Optional[str]:
         drive_envelope(WristParameters.from_flat(
             {k: v for k, v in values.items() if k in _SHARED}), values)
     except ValueError as exc:
-        return str(exc)
+        return Refusal(str(exc), INCONSISTENT)
     return None
 
 
@@ -55,7 +56,7 @@ def _servo_plant(wrist: WristParameters, values: Mapping[str, Any]) -> ServoPlan
                       float(values['internal_rate']), str(values['integrator']))
 
 
-def _servo_reason(wrist: WristParameters, values: Mapping[str, Any]) -> Optional[str]:
+def _servo_reason(wrist: WristParameters, values: Mapping[str, Any]) -> Optional[Refusal]:
     # Why the servo gains are unstable for the integrator, its step and the wrist, or None.
     plant = _servo_plant(wrist, values)
     return servo_reason(plant, float(values['kp']), float(values['kd']),
@@ -64,7 +65,7 @@ def _servo_reason(wrist: WristParameters, values: Mapping[str, Any]) -> Optional
                         'kg m^2 and the bodies')
 
 
-def drive_parameters_reason(values: Mapping[str, Any]) -> Optional[str]:
+def drive_parameters_reason(values: Mapping[str, Any]) -> Optional[Refusal]:
     """Return why a complete candidate set of motor_node's values is refused, or None.
 
     The node's cross-parameter rule: an envelope can be built, and the drive servo is stable
@@ -77,5 +78,5 @@ def drive_parameters_reason(values: Mapping[str, Any]) -> Optional[str]:
         wrist = WristParameters.from_flat(
             {k: v for k, v in values.items() if k in _SHARED})
     except ValueError as exc:
-        return str(exc)
+        return Refusal(str(exc), INCONSISTENT)
     return _servo_reason(wrist, values)

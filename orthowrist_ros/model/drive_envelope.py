@@ -18,9 +18,9 @@ the downward tool axis):
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence, Tuple
+from typing import Optional, Sequence
 
-from ..interface import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE
+from ..interface import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, STAMP_WINDOW
 from .kinematics import actuator_tilt
 from ..errors import InputError
 
@@ -57,11 +57,11 @@ class DriveEnvelope:
     def command_reason(self, q: Sequence[float], qd: Sequence[float], tau: Sequence[float],
                        qdd: Optional[Sequence[float]] = None,
                        step_rate: Optional[Sequence[float]] = None
-                       ) -> Optional[Tuple[str, str]]:
-        """(reason class, text) why the actuator command is refused, or None.
+                       ) -> Optional[Refusal]:
+        """Why the actuator command is refused, or None.
 
-        The classes are those of orthowrist_ros/interface.py (non_finite, outside_workspace,
-        beyond_bound), so a node counts the refusal without reading the text.
+        The Refusal's kind is a class of orthowrist_ros/interface.py (non_finite,
+        outside_workspace, beyond_bound), so a node counts the refusal without reading the text.
 
         q, qd, tau: the command's positions, rates and feed-forward torques; qdd: the
         acceleration implied by the last two commands' rates, step_rate: the rate implied by
@@ -73,59 +73,61 @@ class DriveEnvelope:
         # x - x is 0.0 exactly for a finite x and NaN for an infinite or NaN one.
         if not (q1 - q1) + (q2 - q2) + (w1 - w1) + (w2 - w2) + (f1 - f1) + (f2 - f2) == 0.0:
             values = (*q, *qd, *tau)
-            return NON_FINITE, f'non-finite command {[float(x) for x in values]}'
+            return Refusal(f'non-finite command {[float(x) for x in values]}', NON_FINITE)
         if not (self._open_command or _within(q1, q2, self._cos_command)):
             tilt = actuator_tilt(q1, q2)
             if tilt <= self.max_tilt + self.command_margin:  # pointing inside, off the branch
-                return OUTSIDE_WORKSPACE, (
+                return Refusal(
                     f'position ({q1:.6g}, {q2:.6g}) rad is off the working branch '
-                    '|q1|, |q2| < pi/2 (the drives would cross the singular circle)')
-            return OUTSIDE_WORKSPACE, (
+                    '|q1|, |q2| < pi/2 (the drives would cross the singular circle)',
+                    OUTSIDE_WORKSPACE)
+            return Refusal(
                 f'position ({q1:.6g}, {q2:.6g}) rad tilts the tool '
                 f'{math.degrees(tilt):.2f} deg, beyond the cone of '
-                f'{math.degrees(self.max_tilt):.2f} + {math.degrees(self.command_margin):.2f} deg')
+                f'{math.degrees(self.max_tilt):.2f} + {math.degrees(self.command_margin):.2f} deg',
+                OUTSIDE_WORKSPACE)
         max_rate = self.max_rate
         if not (abs(w1) <= max_rate and abs(w2) <= max_rate):
             for i, w in enumerate(qd):
                 if abs(w) > max_rate:
-                    return BEYOND_BOUND, (f'actuator_{i + 1} rate {w:.6g} rad/s beyond the '
-                                          f'bound {max_rate:.6g} rad/s')
+                    return Refusal(f'actuator_{i + 1} rate {w:.6g} rad/s beyond the '
+                                   f'bound {max_rate:.6g} rad/s', BEYOND_BOUND)
         if step_rate is not None and not (abs(step_rate[0]) <= max_rate
                                           and abs(step_rate[1]) <= max_rate):
             for i, w in enumerate(step_rate):
                 if not abs(w) <= max_rate:
-                    return BEYOND_BOUND, (f'actuator_{i + 1} position steps at {w:.6g} rad/s '
-                                          f'from the last command, beyond the bound '
-                                          f'{max_rate:.6g} rad/s')
+                    return Refusal(f'actuator_{i + 1} position steps at {w:.6g} rad/s '
+                                   f'from the last command, beyond the bound '
+                                   f'{max_rate:.6g} rad/s', BEYOND_BOUND)
         bound = self.max_acceleration
         if qdd is not None and not (abs(qdd[0]) <= bound and abs(qdd[1]) <= bound):
             for i, a in enumerate(qdd):
                 if not abs(a) <= bound:  # also an infinite or NaN estimate
-                    return BEYOND_BOUND, (
+                    return Refusal(
                         f'actuator_{i + 1} acceleration {a:.6g} rad/s^2 (from the last two '
-                        f'commands) beyond the bound {bound:.6g} rad/s^2')
+                        f'commands) beyond the bound {bound:.6g} rad/s^2', BEYOND_BOUND)
         return None
 
-    def state_reason(self, q: Sequence[float], qd: Sequence[float]) -> Optional[str]:
+    def state_reason(self, q: Sequence[float], qd: Sequence[float]) -> Optional[Refusal]:
         """Why the wrist's state (actuator angles q, rates qd) is a fault, or None."""
         q1, q2 = q
         w1, w2 = qd
         if not (q1 - q1) + (q2 - q2) + (w1 - w1) + (w2 - w2) == 0.0:
-            return f'non-finite state q = {list(q)}, qd = {list(qd)}'
+            return Refusal(f'non-finite state q = {list(q)}, qd = {list(qd)}', NON_FINITE)
         if not (self._open_state or _within(q1, q2, self._cos_state)):
             tilt = actuator_tilt(q1, q2)
             if tilt <= self.max_tilt + self.state_margin:
-                return (f'the wrist is off the working branch |q1|, |q2| < pi/2 at q = '
-                        f'({q1:.6g}, {q2:.6g}) rad')
-            return (f'the wrist tilts {math.degrees(tilt):.2f} deg at q = ({q1:.6g}, '
-                    f'{q2:.6g}) rad, beyond the cone of {math.degrees(self.max_tilt):.2f} + '
-                    f'{math.degrees(self.state_margin):.2f} deg')
+                return Refusal(f'the wrist is off the working branch |q1|, |q2| < pi/2 at q = '
+                               f'({q1:.6g}, {q2:.6g}) rad', OUTSIDE_WORKSPACE)
+            return Refusal(f'the wrist tilts {math.degrees(tilt):.2f} deg at q = ({q1:.6g}, '
+                           f'{q2:.6g}) rad, beyond the cone of {math.degrees(self.max_tilt):.2f}'
+                           f' + {math.degrees(self.state_margin):.2f} deg', OUTSIDE_WORKSPACE)
         bound = self.max_state_rate
         if not (abs(w1) <= bound and abs(w2) <= bound):
             for i, w in enumerate(qd):
                 if abs(w) > bound:
-                    return (f'actuator_{i + 1} moves at {w:.6g} rad/s, beyond '
-                            f'{bound:.6g} rad/s')
+                    return Refusal(f'actuator_{i + 1} moves at {w:.6g} rad/s, beyond '
+                                   f'{bound:.6g} rad/s', BEYOND_BOUND)
         return None
 
     def in_command_cone(self, q1: float, q2: float) -> bool:
@@ -156,7 +158,7 @@ _HALF_PI = 0.5 * math.pi
 
 
 def stamp_window_reason(stamp: float, now: float, max_lead: float,
-                        max_age: float) -> Optional[str]:
+                        max_age: float) -> Optional[Refusal]:
     """Why a command stamped `stamp` [s] is outside the drive's window around `now` [s], or None.
 
     A command from the future (beyond `max_lead`, the clock skew allowed) would make the drive
@@ -164,10 +166,11 @@ def stamp_window_reason(stamp: float, now: float, max_lead: float,
     has left. Both are refused rather than followed.
     """
     if stamp > now + max_lead:
-        return (f"stamped {stamp - now:.6g} s ahead of this node's clock (more than "
-                f'{max_lead:.6g} s)')
+        return Refusal(f"stamped {stamp - now:.6g} s ahead of this node's clock (more than "
+                       f'{max_lead:.6g} s)', STAMP_WINDOW)
     if stamp < now - max_age:
-        return f'stamped {now - stamp:.6g} s in the past (more than {max_age:.6g} s)'
+        return Refusal(f'stamped {now - stamp:.6g} s in the past (more than {max_age:.6g} s)',
+                       STAMP_WINDOW)
     return None
 
 

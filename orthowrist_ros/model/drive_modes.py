@@ -21,7 +21,7 @@ What a transition has to say is queued in `events` for the node to log.
 import math
 from typing import Callable, List, NamedTuple, Optional, Sequence, Tuple
 
-from ..interface import BEYOND_BOUND, ERROR, OK, WARN
+from ..interface import BEYOND_BOUND, ERROR, OK, Refusal, WARN
 from .drive_envelope import DriveEnvelope, SafeStopLatch
 from .references import HoldReference, plan_rejoin, plan_stop, RejoinReference
 from .simulator import CommandReference, WristSimulator
@@ -161,10 +161,10 @@ class DriveModes:
     # Commands
 
     def command_reason(self, t: float, values: Sequence[float]
-                       ) -> Tuple[Optional[Tuple[str, str]], Pair]:
+                       ) -> Tuple[Optional[Refusal], Pair]:
         """Check a command stamped t [s] (q1, q2, qd1, qd2, tau1, tau2) against the envelope.
 
-        Return ((kind, text) or None, the acceleration [rad/s^2] the last two commands imply,
+        Return (the Refusal or None, the acceleration [rad/s^2] the last two commands imply,
         zero unless following within max_step).
         """
         acc, step = (0.0, 0.0), None
@@ -184,7 +184,7 @@ class DriveModes:
                                             step), acc
 
     def _step_reason(self, values: Sequence[float], dt: float, window: float
-                     ) -> Optional[Tuple[str, str]]:
+                     ) -> Optional[Refusal]:
         # A gap of several periods: a stream that skipped commands moved as its rates say
         # (the trapezoid of the two rates over the gap); one from a second source, stamped
         # ahead inside the stamp window, can be anywhere. The step may differ from what the
@@ -194,12 +194,12 @@ class DriveModes:
             change = values[i] - ref.q[i]
             off = change - 0.5 * (ref.qd[i] + values[2 + i]) * dt
             if not abs(off) <= bound:
-                return BEYOND_BOUND, (
+                return Refusal(
                     f'actuator_{i + 1} position steps {change:.6g} rad in {dt * 1e3:.3f} ms '
                     f'from the last command, {off:.6g} rad off what the two rates give: more '
                     f'than {self.envelope.max_rate:.6g} rad/s over {STEP_PERIODS} periods of '
                     f'the stream ({window * 1e3:.3f} ms) allow (a second source on '
-                    'torque_commands?)')
+                    'torque_commands?)', BEYOND_BOUND)
         return None
 
     def command(self, t: float, values: Sequence[float], acc: Pair, now: float

@@ -18,6 +18,7 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 
 from ..errors import InputError, OrthowristError
+from ..interface import NON_FINITE, NOT_UNIT, OUTSIDE_WORKSPACE, Refusal
 
 Vec = Tuple[float, float, float]
 
@@ -502,18 +503,21 @@ def passive_motion_point(q1: float, q2: float, w1: float, w2: float, a1: float =
             (dn3 - d3 * drr) / rr, (dn4 - d4 * drr) / rr)
 
 
-def check_direction_point(v: Tuple[float, float, float], max_tilt: float) -> Optional[str]:
+def check_direction_point(v: Tuple[float, float, float], max_tilt: float
+                          ) -> Optional[Refusal]:
     """Why one tool direction is unusable (non-finite, not unit, outside), or None if fine."""
     vx, vy, vz = v
     if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(vz)):
-        return f'tool direction {list(v)} is not finite'
+        return Refusal(f'tool direction {list(v)} is not finite', NON_FINITE)
     norm = math.sqrt(vx * vx + vy * vy + vz * vz)
     if abs(norm - 1.0) > UNIT_TOLERANCE:
-        return f'tool direction {list(v)} is not a unit vector (norm {norm:.9g})'
+        return Refusal(f'tool direction {list(v)} is not a unit vector (norm {norm:.9g})',
+                       NOT_UNIT)
     tilt = math.acos(max(-1.0, min(1.0, -vz)))
     if tilt >= max_tilt:
-        return (f'tool direction {[round(c, 6) for c in v]} is tilted {math.degrees(tilt):.3f}'
-                f' deg from -z, outside the workspace limit {math.degrees(max_tilt):.3f} deg')
+        return Refusal(f'tool direction {[round(c, 6) for c in v]} is tilted '
+                       f'{math.degrees(tilt):.3f} deg from -z, outside the workspace limit '
+                       f'{math.degrees(max_tilt):.3f} deg', OUTSIDE_WORKSPACE)
     return None
 
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from .kinematics import BODY_NAMES
 from ..errors import OrthowristError
+from ..interface import BEYOND_BOUND, INCONSISTENT, MALFORMED, NON_FINITE, Refusal
 
 Number = Union[int, float]
 
@@ -111,64 +112,79 @@ def _is_number(x: Any) -> bool:
     return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
 
 
-def inertia_reason(values: Sequence[float]) -> Optional[str]:
+def inertia_reason(values: Sequence[float]) -> Optional[Refusal]:
     """Why [ixx, iyy, izz, ixy, ixz, iyz] is not a physical inertia tensor, or None."""
     ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in values)
     tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     eig = np.linalg.eigvalsh(tensor)
     if eig[0] <= 0.0:
-        return f'is not positive definite (principal moments {eig.tolist()})'
+        return Refusal(f'is not positive definite (principal moments {eig.tolist()})',
+                       INCONSISTENT)
     a, b, c = eig
     slack = 1e-12 * max(c, 1e-30)
     if a + b < c - slack:
-        return (f'breaks the triangle inequality of principal moments '
-                f'({a:.6g} + {b:.6g} < {c:.6g})')
+        return Refusal(f'breaks the triangle inequality of principal moments '
+                       f'({a:.6g} + {b:.6g} < {c:.6g})', INCONSISTENT)
     return None
 
 
-def parameter_reason(name: str, value: Any) -> Optional[str]:
-    """Why `value` is refused for parameter `name` (unknown, type, length, range), or None."""
-    spec = SPECS.get(name)
-    if spec is None:
-        return f'{name}: unknown parameter'
-    if spec.is_array:
+def value_reason(name: str, value: Any, lower: Optional[float], upper: Optional[float],
+                 length: Optional[int]) -> Optional[Refusal]:
+    """Why `value` is refused for a number or an array of `length` numbers in [lower, upper].
+
+    `name` names it in the reason; None when it is fine.
+    """
+    if length is not None:
         if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
-            return f'{name}: expected an array of {spec.length} numbers, got {value!r}'
-        if len(value) != spec.length:
-            return f'{name}: expected {spec.length} values, got {len(value)}'
+            return Refusal(f'{name}: expected an array of {length} numbers, got {value!r}',
+                           MALFORMED)
+        if len(value) != length:
+            return Refusal(f'{name}: expected {length} values, got {len(value)}', MALFORMED)
         items = list(value)
     else:
         items = [value]
     for i, x in enumerate(items):
-        where = f'{name}[{i}]' if spec.is_array else name
+        where = f'{name}[{i}]' if length is not None else name
         if not _is_number(x):
-            return f'{where}: expected a number, got {x!r}'
+            return Refusal(f'{where}: expected a number, got {x!r}', MALFORMED)
         if not math.isfinite(float(x)):
-            return f'{where}: must be finite, got {x!r}'
-        if spec.lower is not None and float(x) < spec.lower:
-            return f'{where}: {x} is below the minimum {spec.lower}'
-        if spec.upper is not None and float(x) > spec.upper:
-            return f'{where}: {x} is above the maximum {spec.upper}'
-    if name.endswith('.mass') and float(value) <= 0.0:
-        return f'{name}: mass must be positive, got {value}'
-    if name.endswith('.inertia'):
-        reason = inertia_reason(items)
-        if reason:
-            return f'{name}: {reason}'
+            return Refusal(f'{where}: must be finite, got {x!r}', NON_FINITE)
+        if lower is not None and float(x) < lower:
+            return Refusal(f'{where}: {x} is below the minimum {lower}', BEYOND_BOUND)
+        if upper is not None and float(x) > upper:
+            return Refusal(f'{where}: {x} is above the maximum {upper}', BEYOND_BOUND)
     return None
 
 
-def set_reason(flat: Mapping[str, Any]) -> Optional[str]:
+def parameter_reason(name: str, value: Any) -> Optional[Refusal]:
+    """Why `value` is refused for parameter `name` (unknown, type, length, range), or None."""
+    spec = SPECS.get(name)
+    if spec is None:
+        return Refusal(f'{name}: unknown parameter', MALFORMED)
+    reason = value_reason(name, value, spec.lower, spec.upper, spec.length)
+    if reason is not None:
+        return reason
+    if name.endswith('.mass') and float(value) <= 0.0:
+        return Refusal(f'{name}: mass must be positive, got {value}', BEYOND_BOUND)
+    if name.endswith('.inertia'):
+        reason = inertia_reason(value)
+        if reason:
+            return Refusal(f'{name}: {reason}', reason.kind)
+    return None
+
+
+def set_reason(flat: Mapping[str, Any]) -> Optional[Refusal]:
     """Why a complete parameter set is inconsistent across parameters, or None."""
     cont = flat.get('actuators.continuous_torque')
     peak = flat.get('actuators.max_torque')
     if cont is not None and peak is not None and float(cont) > float(peak):
-        return (f'actuators.continuous_torque: {cont} exceeds actuators.max_torque {peak}')
+        return Refusal(f'actuators.continuous_torque: {cont} exceeds actuators.max_torque '
+                       f'{peak}', INCONSISTENT)
     nom = flat.get('actuators.nominal_motor_speed_rpm')
     top = flat.get('actuators.max_motor_speed_rpm')
     if nom is not None and top is not None and float(nom) > float(top):
-        return (f'actuators.nominal_motor_speed_rpm: {nom} exceeds '
-                f'actuators.max_motor_speed_rpm {top}')
+        return Refusal(f'actuators.nominal_motor_speed_rpm: {nom} exceeds '
+                       f'actuators.max_motor_speed_rpm {top}', INCONSISTENT)
     return inertia_floor_reason(flat)
 
 
@@ -182,7 +198,7 @@ _INERTIA_NAMES = tuple(f'{b}.{k}' for b in BODY_NAMES for k in ('mass', 'com', '
     'actuators.inertia_at_joint', 'workspace.max_tilt')
 
 
-def inertia_floor_reason(flat: Mapping[str, Any]) -> Optional[str]:
+def inertia_floor_reason(flat: Mapping[str, Any]) -> Optional[Refusal]:
     """Why the mass matrix of a complete parameter set is too small to simulate, or None.
 
     M(q) is at least the actuator inertia at the joint (the bodies add a positive part), so
@@ -205,10 +221,11 @@ def inertia_floor_reason(flat: Mapping[str, Any]) -> Optional[str]:
     if low >= MIN_JOINT_INERTIA:
         return None
     masses = ', '.join(f'{b}.mass {float(flat[b + ".mass"]):g} kg' for b in BODY_NAMES)
-    return (f'actuators.inertia_at_joint: {actuator:g} kg m^2 with these bodies ({masses}) '
-            f'gives M(q) a smallest eigenvalue of {low:.3g} kg m^2 at q = '
-            f'{[round(x, 3) for x in q]} rad, below the {MIN_JOINT_INERTIA:g} kg m^2 the '
-            f'simulation and the drives need; raise actuators.inertia_at_joint or the bodies')
+    return Refusal(
+        f'actuators.inertia_at_joint: {actuator:g} kg m^2 with these bodies ({masses}) gives '
+        f'M(q) a smallest eigenvalue of {low:.3g} kg m^2 at q = {[round(x, 3) for x in q]} '
+        f'rad, below the {MIN_JOINT_INERTIA:g} kg m^2 the simulation and the drives need; '
+        'raise actuators.inertia_at_joint or the bodies', INCONSISTENT)
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:
@@ -394,7 +411,7 @@ def dump_parameters(params: WristParameters, header: str = '') -> str:
     return '\n'.join(lines + [body]) if lines else body
 
 
-def reasons(values: Mapping[str, Any]) -> List[str]:
+def reasons(values: Mapping[str, Any]) -> List[Refusal]:
     """Every reason a flat parameter mapping is refused (empty when it is valid)."""
     out = [r for name, value in values.items() if (r := parameter_reason(name, value))]
     if not out:

@@ -20,6 +20,7 @@ from typing import List, Optional, Sequence, Tuple
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
 
 from ..errors import InputError
+from ..interface import BEYOND_BOUND, Refusal
 
 Triple = Tuple[Sequence[float], Sequence[float], Sequence[float]]
 
@@ -30,10 +31,11 @@ ZERO_POSITION, ZERO_VELOCITY, ZERO_ACCELERATION = 1e-12, 1e-9, 1e-6
 PLAN_RANGE = 1e6
 
 
-def _limits_reason(**limits: float) -> Optional[str]:
+def _limits_reason(**limits: float) -> Optional[Refusal]:
     for name, value in limits.items():
         if not (math.isfinite(value) and value > 0.0):
-            return f'{name} limit must be positive and finite, got {value}'
+            return Refusal(f'{name} limit must be positive and finite, got {value}',
+                           BEYOND_BOUND)
     return None
 
 

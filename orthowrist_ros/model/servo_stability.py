@@ -36,6 +36,7 @@ from typing import NamedTuple, Optional, Sequence, Tuple
 
 from .simulator import METHODS, substep_count
 from ..errors import InputError
+from ..interface import INCONSISTENT, Refusal
 
 STEP_MARGIN = 1.25  # the loop must stay stable with a step this many times longer
 INERTIA_SAMPLES = 9  # eigenvalues of M checked between the smallest and the largest
@@ -198,7 +199,7 @@ def max_stable_limit_gain(plant: ServoPlant, kd: float, upper: float = 1.0e4) ->
 
 
 def servo_reason(plant: ServoPlant, kp: float, kd: float, speed_limit_gain: float,
-                 depends: str = '') -> Optional[str]:
+                 depends: str = '') -> Optional[Refusal]:
     """Why the servo gains are unstable on this plant and step, naming the bound, or None.
 
     depends: what the inertia comes from, for the message (e.g. the parameters' names).
@@ -214,18 +215,21 @@ def servo_reason(plant: ServoPlant, kp: float, kd: float, speed_limit_gain: floa
              f'{(STEP_MARGIN - 1.0) * 100:g} % longer step')
     if worst.regime == SPEED_LIMITED:
         bound = max_stable_limit_gain(plant, kd)
-        return (f'speed_limit_gain {speed_limit_gain:g} N m s/rad (+ friction.viscous '
-                f'{plant.viscous:g}) is unstable while the speed limiter acts, for {step} on '
-                f'{on}: {where}; at this kd, step and inertia speed_limit_gain at most '
-                f'{bound:.4g} N m s/rad (or raise internal_rate)')
+        return Refusal(
+            f'speed_limit_gain {speed_limit_gain:g} N m s/rad (+ friction.viscous '
+            f'{plant.viscous:g}) is unstable while the speed limiter acts, for {step} on '
+            f'{on}: {where}; at this kd, step and inertia speed_limit_gain at most '
+            f'{bound:.4g} N m s/rad (or raise internal_rate)', INCONSISTENT)
     kp_max = max_stable_kp(plant, kd)
     if kp_max <= 0.0:
-        return (f'kd {kd:g} N m s/rad (+ friction.viscous {plant.viscous:g}) is unstable for '
-                f'{step} on {on}: {where}; at this step and inertia kd at most '
-                f'{max_stable_kd(plant):.4g} N m s/rad (or raise internal_rate)')
-    return (f'kp {kp:g} N m/rad with kd {kd:g} N m s/rad is unstable for {step} on {on}: '
-            f'{where}; at this kd, step and inertia kp at most {kp_max:.4g} N m/rad (or raise '
-            'internal_rate)')
+        return Refusal(
+            f'kd {kd:g} N m s/rad (+ friction.viscous {plant.viscous:g}) is unstable for '
+            f'{step} on {on}: {where}; at this step and inertia kd at most '
+            f'{max_stable_kd(plant):.4g} N m s/rad (or raise internal_rate)', INCONSISTENT)
+    return Refusal(
+        f'kp {kp:g} N m/rad with kd {kd:g} N m s/rad is unstable for {step} on {on}: '
+        f'{where}; at this kd, step and inertia kp at most {kp_max:.4g} N m/rad (or raise '
+        'internal_rate)', INCONSISTENT)
 
 
 def method_text(method: str) -> str:

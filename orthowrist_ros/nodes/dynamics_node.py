@@ -198,9 +198,9 @@ class DynamicsNode(NodeBase, Node):
         The torque is clamped to the drives' peak (counted, reported); statistics updated.
         """
         q, qd, qdd = command.q, command.qd, command.qdd
-        found = joint_command_reason(q, qd, qdd, self.bounds)
-        if found is not None:
-            return Refusal(found[1], found[0])
+        reason = joint_command_reason(q, qd, qdd, self.bounds)
+        if reason is not None:
+            return reason
         stamp = command.stamp
         stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
         reason = self._order.reason(stamp_ns, now)

@@ -127,8 +127,6 @@ SPECS = (
 # What `motor_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('motor_node', SPECS + WRENCH_SPECS, shared=True)
 
-STAMP_WINDOW = 'stamp_window'  # refusal class of a stamp outside the node clock's window
-
 
 class MotorNode(NodeBase, LifecycleNode):
     """Simulated harmonic drives of the two actuators and the wrist they move."""
@@ -509,18 +507,17 @@ class MotorNode(NodeBase, LifecycleNode):
         stamp = command.stamp
         stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
         t = stamp_ns * 1e-9
-        why = stamp_window_reason(t, now, *self._stamp_window)
-        if why is not None:
-            return Refusal(why, STAMP_WINDOW)
+        reason = stamp_window_reason(t, now, *self._stamp_window)
+        if reason is not None:
+            return reason
         # The simulation cannot go back in time: a late command is dropped, not obeyed.
         reason = self._order.reason(stamp_ns, now)
         if reason is not None:
             return reason
         values = command.q + command.qd + command.tau
-        refused, acc = self.modes.command_reason(t, values)
-        if refused is not None:
-            kind, why = refused
-            return Refusal(why, kind)
+        reason, acc = self.modes.command_reason(t, values)
+        if reason is not None:
+            return reason
         self._values, self._acceleration = values, acc
         return None
 

@@ -33,6 +33,7 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 
 import yaml
 
+from ..interface import MALFORMED, Refusal
 from ..model.parameters import PARAMETERS, ParameterSpec
 from .parameters import _kind
 
@@ -211,7 +212,7 @@ def section_matches(section: str, fqn: str) -> bool:
     return re.fullmatch(pattern, fqn) is not None
 
 
-def _value_type_reason(spec: ParameterSpec, value: Any) -> Optional[str]:
+def _value_type_reason(spec: ParameterSpec, value: Any) -> Optional[Refusal]:
     kind = _kind(spec.default).name
     if kind == 'BOOL':
         ok = isinstance(value, bool)
@@ -228,11 +229,11 @@ def _value_type_reason(spec: ParameterSpec, value: Any) -> Optional[str]:
         ok = isinstance(value, list) and all(isinstance(x, str) for x in value)
     if ok:
         return None
-    return f'{value!r} is not of type {_type_name(spec)}'
+    return Refusal(f'{value!r} is not of type {_type_name(spec)}', MALFORMED)
 
 
 def start_reason(overrides: Iterable[Override], nodes: Sequence[Tuple[str, NodeSpecs]]
-                 ) -> Tuple[Optional[str], List[str]]:
+                 ) -> Tuple[Optional[Refusal], List[str]]:
     """(reason to refuse the start or None, warnings) for the nodes (fqn, specs) of a process.
 
     The reason names the parameter, the node and where the value came from.
@@ -250,9 +251,10 @@ def start_reason(overrides: Iterable[Override], nodes: Sequence[Tuple[str, NodeS
             if section_matches(item.node, fqn):
                 final[item.name] = item
                 if '*' not in item.node and item.name not in specs:
-                    return (f'{fqn}: unknown parameter {item.name!r} (from {item.source}); '
-                            f'{node.name} declares no such parameter (--help lists them)',
-                            warnings)
+                    return Refusal(
+                        f'{fqn}: unknown parameter {item.name!r} (from {item.source}); '
+                        f'{node.name} declares no such parameter (--help lists them)',
+                        MALFORMED), warnings
             elif item.node == base and fqn != base:
                 warnings.append(f'{fqn}: {item.source} sets {item.name!r} for {base}, which is '
                                 f'not this node (under a namespace key it /**{base}:)')
@@ -263,13 +265,14 @@ def start_reason(overrides: Iterable[Override], nodes: Sequence[Tuple[str, NodeS
                 continue
             reason = _value_type_reason(specs[item.name], item.value)
             if reason:
-                return (f'{fqn}: parameter {item.name!r}: {reason} (from {item.source})',
-                        warnings)
+                return Refusal(f'{fqn}: parameter {item.name!r}: {reason} (from '
+                               f'{item.source})', reason.kind), warnings
     for item in overrides:
         if item.plain_rule and item.name not in declared_anywhere:
             names = ', '.join(n.name for _, n in nodes)
-            return (f'unknown parameter {item.name!r} (from {item.source}): no node of this '
-                    f'process ({names}) declares it (--help lists them)', warnings)
+            return Refusal(f'unknown parameter {item.name!r} (from {item.source}): no node of '
+                           f'this process ({names}) declares it (--help lists them)',
+                           MALFORMED), warnings
     return None, sorted(set(warnings))
 
 
@@ -290,7 +293,7 @@ def fully_qualified_names(context: Any, names: Sequence[str]) -> List[str]:
 
 
 def check_start(executable: str, context: Any, nodes: Sequence[NodeSpecs],
-                argv: Optional[Sequence[str]] = None) -> Optional[str]:
+                argv: Optional[Sequence[str]] = None) -> Optional[Refusal]:
     """Check the start values of a process's nodes; print warnings; return a refusal or None."""
     argv = sys.argv if argv is None else argv
     fqns = fully_qualified_names(context, [n.name for n in nodes])

@@ -12,7 +12,6 @@ Values read as attributes, typed by their spec, the way generate_parameter_libra
 struct reads (`params.input_timeout`; a dotted name nests: `params.workspace.max_tilt`).
 """
 
-import math
 from dataclasses import dataclass
 from typing import (
     Any, Callable, Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, Tuple)
@@ -22,8 +21,9 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ..interface import MALFORMED, Refusal
 from ..model.parameters import (
-    PARAMETERS, ParameterSpec, parameter_reason, set_reason, WristParameters)
+    PARAMETERS, ParameterSpec, parameter_reason, set_reason, value_reason, WristParameters)
 from .fast_log import logger_of
 
 SHARED_NAMES = frozenset(spec.name for spec in PARAMETERS)
@@ -82,34 +82,27 @@ def _kind(default: Any) -> Parameter.Type:
     raise TypeError(f'unsupported parameter default {default!r}')
 
 
-def spec_reason(spec: ParameterSpec, value: Any) -> Optional[str]:
+def spec_reason(spec: ParameterSpec, value: Any) -> Optional[Refusal]:
     """Why `value` is refused for a node's own parameter `spec`, or None."""
     kind = _kind(spec.default)
     name = spec.name
     if kind == Parameter.Type.STRING:
         choices = getattr(spec, 'choices', ())
         if choices and value not in choices:
-            return f'{name}: {value!r} is not one of {list(choices)}'
+            return Refusal(f'{name}: {value!r} is not one of {list(choices)}', MALFORMED)
         return None
     if kind == Parameter.Type.BOOL:
-        return None if isinstance(value, bool) else f'{name}: expected a bool, got {value!r}'
+        if isinstance(value, bool):
+            return None
+        return Refusal(f'{name}: expected a bool, got {value!r}', MALFORMED)
     if kind == Parameter.Type.STRING_ARRAY:
         if isinstance(value, str) or not all(isinstance(x, str) for x in value):
-            return f'{name}: expected a list of strings, got {value!r}'
+            return Refusal(f'{name}: expected a list of strings, got {value!r}', MALFORMED)
         return None
-    items = list(value) if kind == Parameter.Type.DOUBLE_ARRAY else [value]
-    if spec.length is not None and kind == Parameter.Type.DOUBLE_ARRAY \
-            and len(items) != spec.length:
-        return f'{name}: expected {spec.length} values, got {len(items)}'
-    for i, x in enumerate(items):
-        where = f'{name}[{i}]' if kind == Parameter.Type.DOUBLE_ARRAY else name
-        if not math.isfinite(float(x)):
-            return f'{where}: must be finite, got {x!r}'
-        if spec.lower is not None and x < spec.lower:
-            return f'{where}: {x} is below the minimum {spec.lower}'
-        if spec.upper is not None and x > spec.upper:
-            return f'{where}: {x} is above the maximum {spec.upper}'
-    return None
+    # An array of any length when the spec says none (length None).
+    length = (spec.length if spec.length is not None else len(value)) \
+        if kind == Parameter.Type.DOUBLE_ARRAY else None
+    return value_reason(name, value, spec.lower, spec.upper, length)
 
 
 def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
@@ -238,7 +231,7 @@ class NodeParameters:
 
     def __init__(self, node: Node, specs: Iterable[ParameterSpec] = (), shared: bool = True,
                  handlers: Optional[Mapping[str, Handler]] = None,
-                 check: Optional[Callable[[ParameterValues], Optional[str]]] = None,
+                 check: Optional[Callable[[ParameterValues], Optional[Refusal]]] = None,
                  on_change: Optional[Callable[[List[str]], None]] = None) -> None:
         """Declare `specs` (and the shared wrist table when `shared`) on `node`.
 
@@ -353,7 +346,7 @@ class NodeParameters:
         self._wrist = (key, wrist)
         return wrist
 
-    def reason(self, values: Mapping[str, Any]) -> Optional[str]:
+    def reason(self, values: Mapping[str, Any]) -> Optional[Refusal]:
         """Why a complete candidate set of values is refused (cross-parameter rules)."""
         if SHARED_NAMES & set(values):
             r = set_reason(values)
@@ -366,7 +359,7 @@ class NodeParameters:
         groups = {g for n in names if n in self.specs for g in self.specs[n].rebuilds}
         return [g for g in self.handlers if g in groups]
 
-    def _value_reason(self, name: str, value: Any) -> Optional[str]:
+    def _value_reason(self, name: str, value: Any) -> Optional[Refusal]:
         spec = self.specs[name]
         if name in SHARED_NAMES:
             return parameter_reason(name, value)

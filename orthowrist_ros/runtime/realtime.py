@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Iterable, Mapping, Optional, Sequence, Tuple
 
 from ..errors import OrthowristError
+from ..interface import BEYOND_BOUND, MALFORMED, Refusal
 
 _PR_SET_TIMERSLACK = 29
 _PR_GET_TIMERSLACK = 30
@@ -51,14 +52,14 @@ def parse_cpus(text: str) -> Tuple[int, ...]:
     return tuple(sorted(set(cpus)))
 
 
-def cpus_reason(cpus: Sequence[int]) -> str:
-    """Why the CPUs cannot take this process ('' when they can): absent or not allowed."""
+def cpus_reason(cpus: Sequence[int]) -> Optional[Refusal]:
+    """Why the CPUs cannot take this process (None when they can): absent or not allowed."""
     allowed = os.sched_getaffinity(0)
     bad = [c for c in cpus if c not in allowed]
     if bad:
-        return (f'CPU {bad} not among the CPUs this process may use '
-                f'{sorted(allowed)}')
-    return ''
+        return Refusal(f'CPU {bad} not among the CPUs this process may use {sorted(allowed)}',
+                       BEYOND_BOUND)
+    return None
 
 
 def pin_threads(cpus: Iterable[int]) -> int:
@@ -100,14 +101,15 @@ class RealtimeRefused(OrthowristError, RuntimeError):
     """The system refused a real-time setting that the options are valid for (permissions)."""
 
 
-def helper_priority_reason(priority: int) -> str:
-    """Why a SCHED_FIFO priority is refused ('' when it is not): 0 (off) or 1 - 99."""
+def helper_priority_reason(priority: int) -> Optional[Refusal]:
+    """Why a SCHED_FIFO priority is refused (None when it is not): 0 (off) or 1 - 99."""
     if not isinstance(priority, int) or isinstance(priority, bool):
-        return f'helper thread priority {priority!r} is not an integer'
+        return Refusal(f'helper thread priority {priority!r} is not an integer', MALFORMED)
     if priority != 0 and not (os.sched_get_priority_min(os.SCHED_FIFO) <= priority
                               <= os.sched_get_priority_max(os.SCHED_FIFO)):
-        return f'helper thread priority {priority} is not 0 (off) or a SCHED_FIFO priority 1 - 99'
-    return ''
+        return Refusal(f'helper thread priority {priority} is not 0 (off) or a SCHED_FIFO '
+                       'priority 1 - 99', BEYOND_BOUND)
+    return None
 
 
 def raise_helper_threads(priority: int, keep: int) -> int:
@@ -162,9 +164,9 @@ class RealtimeOptions:
     busy_poll: bool = False
     helper_priority: int = 0
 
-    def reason(self) -> str:
-        """Why these options cannot apply here ('' when they can)."""
-        return (cpus_reason(self.cpus) if self.cpus else '') or helper_priority_reason(
+    def reason(self) -> Optional[Refusal]:
+        """Why these options cannot apply here (None when they can)."""
+        return (cpus_reason(self.cpus) if self.cpus else None) or helper_priority_reason(
             self.helper_priority)
 
     @property

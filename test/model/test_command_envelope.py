@@ -4,7 +4,8 @@ import math
 
 from hypothesis import assume, given, settings, strategies as st
 
-from orthowrist_ros.interface import BEYOND_BOUND, INCONSISTENT, NON_FINITE, OUTSIDE_WORKSPACE
+from orthowrist_ros.interface import (
+    BEYOND_BOUND, INCONSISTENT, NON_FINITE, OUTSIDE_WORKSPACE, Refusal)
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.command_envelope import (
     CommandBounds, CONSISTENCY_TOLERANCE, joint_command_reason)
@@ -52,7 +53,7 @@ def test_consistent_commands_and_perturbed_ones_agree_with_the_plain_checks(
                for d, v in zip(near, [x[j] for x in (q, qd, qdd) for j in (2, 3)])))
     assume(abs(kin.actuator_tilt(q1, q2) - BOUNDS.max_tilt) > 1e-9)
     found = joint_command_reason(q, qd, qdd, BOUNDS)
-    assert (found and found[0]) == _plain_kind(q, qd, qdd, BOUNDS), found
+    assert (found and found.kind) == _plain_kind(q, qd, qdd, BOUNDS), found
 
 
 @settings(max_examples=1500, deadline=None)
@@ -62,6 +63,6 @@ def test_any_values_get_the_kind_of_the_plain_checks(values):
     if all(math.isfinite(x) for x in q[:2]) and max(abs(q[0]), abs(q[1])) < math.pi / 2:
         assume(abs(kin.actuator_tilt(q[0], q[1]) - BOUNDS.max_tilt) > 1e-9)
     found = joint_command_reason(q, qd, qdd, BOUNDS)
-    assert (found and found[0]) == _plain_kind(q, qd, qdd, BOUNDS), found
+    assert (found and found.kind) == _plain_kind(q, qd, qdd, BOUNDS), found
     if found is not None:
-        assert found[1]
+        assert isinstance(found, Refusal) and found

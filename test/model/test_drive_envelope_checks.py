@@ -4,7 +4,7 @@ import math
 
 from hypothesis import assume, given, settings, strategies as st
 
-from orthowrist_ros.interface import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE
+from orthowrist_ros.interface import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE, Refusal
 from orthowrist_ros.model.drive_envelope import _within, DriveEnvelope
 from orthowrist_ros.model.kinematics import actuator_tilt
 
@@ -61,9 +61,9 @@ def test_command_reason_gives_the_kind_of_the_plain_checks(values, qdd, step):
     assume(not _near_cone(q, ENVELOPE.max_tilt + ENVELOPE.command_margin))
     found = ENVELOPE.command_reason(q, qd, tau, qdd, step)
     expected = _reference_command_kind(ENVELOPE, q, qd, tau, qdd, step)
-    assert (found and found[0]) == expected, found
+    assert (found and found.kind) == expected, found
     if found is not None:
-        assert found[1]  # a text naming the value
+        assert isinstance(found, Refusal) and found  # a text naming the value
 
 
 @settings(max_examples=3000, deadline=None)
@@ -83,6 +83,6 @@ def test_the_singularity_and_the_cone_edge():
     assert ENVELOPE.state_reason((math.pi / 2, math.pi / 2), (0.0, 0.0)) is not None
     edge = ENVELOPE.max_tilt + ENVELOPE.command_margin
     assert ENVELOPE.command_reason((edge - 1e-9, 0.0), (0.0, 0.0), (0.0, 0.0)) is None
-    assert ENVELOPE.command_reason((edge + 1e-9, 0.0), (0.0, 0.0), (0.0, 0.0))[0] == \
+    assert ENVELOPE.command_reason((edge + 1e-9, 0.0), (0.0, 0.0), (0.0, 0.0)).kind == \
         OUTSIDE_WORKSPACE
     assert ENVELOPE == DriveEnvelope(math.radians(75.0), 0.05, 0.15, 21.3, 2000.0, 34.0, 74.0)

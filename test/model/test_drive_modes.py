@@ -163,7 +163,7 @@ def test_acceleration_and_step_rate_come_from_the_last_command():
     assert refused is None and acc == pytest.approx((100.0, 0.0))
     # A position jump between two consecutive valid commands: refused as a rate.
     refused, _ = modes.command_reason(last + DT, (0.5, 0.0, 0.5, 0.0, 0.0, 0.0))
-    assert refused is not None and refused[0] == 'beyond_bound'
+    assert refused is not None and refused.kind == 'beyond_bound'
     # While holding, no acceleration is implied.
     modes.deactivate()
     modes.activate(11.0)
@@ -275,8 +275,7 @@ class DriveModesMachine(RuleBasedStateMachine):
             assert all(math.isfinite(x) for x in values + list(acc))
             self.modes.command(t, values, acc, self.now)
         else:
-            kind, text = refused
-            assert kind and text
+            assert refused.kind and refused
 
     @rule(dt=st.floats(0.0, 0.3))
     def tick(self, dt):

@@ -115,16 +115,16 @@ def test_actuator_tilt_is_the_fk_tilt():
 
 def test_envelope_reasons_name_the_value_and_the_bound():
     assert ENVELOPE.command_reason((0.1, 0.2), (1.0, -1.0), (3.0, 4.0), (10.0, 0.0)) is None
-    kind, why = ENVELOPE.command_reason((0.1, 0.2), (1.7e308 * 10, 0.0), (0, 0))
-    assert kind == 'non_finite' and 'non-finite' in why
-    kind, why = ENVELOPE.command_reason((0.0, 3.0), (0.0, 0.0), (0.0, 0.0))
-    assert kind == 'outside_workspace' and '75.00 + 2.86 deg' in why
-    kind, why = ENVELOPE.command_reason((0.0, 0.0), (0.0, 1e3), (0.0, 0.0))
-    assert kind == 'beyond_bound' and 'actuator_2 rate 1000' in why and '21.3' in why
-    kind, why = ENVELOPE.command_reason((0.0, 0.0), (1.0, 0.0), (0.0, 0.0), (11000.0, 0.0))
-    assert kind == 'beyond_bound' and 'actuator_1 acceleration 11000' in why
-    kind, why = ENVELOPE.command_reason((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), None, (500.0, 0.0))
-    assert kind == 'beyond_bound' and 'position steps at 500' in why
+    why = ENVELOPE.command_reason((0.1, 0.2), (1.7e308 * 10, 0.0), (0, 0))
+    assert why.kind == 'non_finite' and 'non-finite' in why
+    why = ENVELOPE.command_reason((0.0, 3.0), (0.0, 0.0), (0.0, 0.0))
+    assert why.kind == 'outside_workspace' and '75.00 + 2.86 deg' in why
+    why = ENVELOPE.command_reason((0.0, 0.0), (0.0, 1e3), (0.0, 0.0))
+    assert why.kind == 'beyond_bound' and 'actuator_2 rate 1000' in why and '21.3' in why
+    why = ENVELOPE.command_reason((0.0, 0.0), (1.0, 0.0), (0.0, 0.0), (11000.0, 0.0))
+    assert why.kind == 'beyond_bound' and 'actuator_1 acceleration 11000' in why
+    why = ENVELOPE.command_reason((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), None, (500.0, 0.0))
+    assert why.kind == 'beyond_bound' and 'position steps at 500' in why
     assert 'cone' in ENVELOPE.state_reason((0.0, 1.6), (0.0, 0.0))
     assert 'non-finite' in ENVELOPE.state_reason((math.nan, 0.0), (0.0, 0.0))
     assert 'moves at' in ENVELOPE.state_reason((0.0, 0.0), (0.0, 40.0))

@@ -218,7 +218,7 @@ def test_a_second_source_stamped_ahead_is_refused_not_stepped_to():
             run.send(t + 0.045, shift=0.045 + 0.3)  # its own phase, stamped ahead
         run.send(t)
         t += DT
-    texts = [text for _, text in run.refused]
+    texts = [str(text) for text in run.refused]
     assert len(texts) == 30 and all('second source' in x for x in texts), texts[:2]
     assert not run.modes.safe_stop.latched and run.modes.stops == 0
     assert run.max_tilt <= math.radians(46.0) and run.max_torque < 0.5 * ACT.max_torque

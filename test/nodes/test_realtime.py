@@ -21,9 +21,9 @@ def test_parse_cpus():
 
 def test_options_name_what_is_wrong():
     allowed = sorted(os.sched_getaffinity(0))
-    assert rt.RealtimeOptions().reason() == ''
+    assert rt.RealtimeOptions().reason() is None
     assert not rt.RealtimeOptions().active
-    assert rt.RealtimeOptions((allowed[0],), True, 50).reason() == ''
+    assert rt.RealtimeOptions((allowed[0],), True, 50).reason() is None
     assert 'CPU [4096] not among the CPUs' in rt.RealtimeOptions((4096,)).reason()
     reason = rt.RealtimeOptions(helper_priority=100).reason()
     assert 'not 0 (off) or a SCHED_FIFO priority' in reason
