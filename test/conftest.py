@@ -7,6 +7,10 @@ from typing import Callable, Iterator
 import pytest
 
 from helpers import lease_domain_id, ROOT, spin_until
+from orthowrist_ros.runtime.process_exit import release_at_exit
+
+# The test session is a process that holds the model's ruckig plans, as an executable is.
+release_at_exit()
 
 # DDS stays on loopback whatever the caller's environment says.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

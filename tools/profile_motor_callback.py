@@ -79,4 +79,6 @@ def main(argv) -> None:
 
 
 if __name__ == '__main__':
+    from orthowrist_ros.runtime.process_exit import release_at_exit
+    release_at_exit()
     main(sys.argv[1:])

@@ -99,4 +99,6 @@ def main(mode: str = 'time') -> None:
 
 
 if __name__ == '__main__':
+    from orthowrist_ros.runtime.process_exit import release_at_exit
+    release_at_exit()
     main(*sys.argv[1:2])

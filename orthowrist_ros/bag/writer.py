@@ -53,8 +53,8 @@ _COMPRESSION = {'none': CompressionType.NONE, 'lz4': CompressionType.LZ4,
 # Seconds between two looks of the writer thread at its queue.
 POLL_S = 0.01
 # Queue items the thread adds before it pauses for _PAUSE_S: a waiting executor thread takes
-# the GIL then, instead of after the interpreter's switch interval (5 ms) when the thread has
-# a backlog to write (64 items are ~0.15 ms of Python).
+# the GIL then, instead of after the interpreter's switch interval (sys.getswitchinterval)
+# when the thread has a backlog to write (`orthowrist bench pipeline --record` measures it).
 _BATCH = 64
 _PAUSE_S = 0.0001
 # Queue items: (channel_id, data, log_time_ns, publish_time_ns) for a message; channel id 0

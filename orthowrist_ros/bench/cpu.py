@@ -1,9 +1,9 @@
 """CPU and memory of the benchmarked processes: per-callback thread CPU, /proc figures, RSS.
 
 `CallbackCpu` accounts the thread CPU of each node's callbacks in one process. The thread CPU
-clock is a system call (CLOCK_THREAD_CPUTIME_ID has no vDSO path): ~1 us a read on the AMD
-VM, two per callback, eight per cycle of the direct chain; timing every call charged the
-bench's own accounting to the steps it measures. So an outermost callback is timed at random
+clock is a system call (CLOCK_THREAD_CPUTIME_ID has no vDSO path), two reads per callback,
+eight per cycle of the direct chain; timing every call charged the bench's own accounting to
+the steps it measures. So an outermost callback is timed at random
 with probability `sample` (its nested, chained steps with it), every call is counted, and a
 step's CPU is estimated as its timed calls' mean times its calls: unbiased, and random so
 that no periodic work (a 1 Hz report, a collection every N cycles) aliases with the sampling.
@@ -37,7 +37,7 @@ class CallbackCpu:
     call (a sample's: a rare long call may go untimed). Another `sample` of the outermost
     calls is timed whole (`whole_ns`, `whole`: one clock pair, the calls inside untimed), so
     that the direct chain's cycle is measured without the clock reads of the steps inside
-    it (~4 us a chained step, warm: each step's own time holds its callees' clock reads).
+    it (each step's own time holds its callees' clock reads; docs/performance.md).
     `rewrap()` picks up entities created later (the recorder subscribes as it discovers).
     """
 

@@ -17,6 +17,7 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 
 from ..model import dynamics as dyn
+from ..model.dynamics_kernel import PointDynamics
 from ..model import kinematics as kin
 from ..model.parameters import default_parameters, WristParameters
 from ..model.path_laws import traj_two
@@ -54,7 +55,7 @@ def bench_model(params: Optional[WristParameters] = None, batch: int = 100_000,
         run_batch()
         batch_times.append(time.perf_counter() - t0)
 
-    point = dyn.PointDynamics(model)
+    point = PointDynamics(model)
     sv, svd, svdd = _samples(scalar)
     items = [(tuple(a), tuple(b), tuple(c)) for a, b, c in
              zip(sv.tolist(), svd.tolist(), svdd.tolist())]

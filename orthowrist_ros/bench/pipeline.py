@@ -104,8 +104,8 @@ SETTLE_MAX_S = 2.0  # [s] the longest wait for the stream to catch up after sett
 def _settle(executor, probe, setup=None) -> None:
     """Collect and freeze (runtime.settle_gc), then spin until the stream has caught up.
 
-    The collection is a full one (15 - 30 ms of the one-process pipeline on the 2-core VMs)
-    and the ticks it holds up come late. The probe counts from the set-point after the last
+    The collection is a full one (several periods of the one-process pipeline) and the ticks
+    it holds up come late. The probe counts from the set-point after the last
     one it saw, so a window started right after it counted that stall (a run of 15 - 40 late
     cycles in every run, the floor's too): the start-up's cost, not the steady state's. The
     window opens once the probe has seen a set-point due after the collection (the held-up
@@ -686,6 +686,9 @@ def sustained(r: dict, late_percent: float = 0.1, rate_tolerance: float = 0.01
 def main() -> int:
     """Print the single and multi-process measurements (events executor) as JSON."""
     import json
+
+    from ..runtime.process_exit import release_at_exit
+    release_at_exit()
     results = [run_pipeline_bench(1000.0, 3.0, mp, 'events') for mp in (False, True)]
     print(json.dumps(results, indent=1))
     return 0

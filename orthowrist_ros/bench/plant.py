@@ -20,7 +20,8 @@ Every candidate is also compared with a second method, RK4 at 20 kHz, against wh
 20-substep Euler reference is itself 1.6e-5 rad off on the paths (Euler is first order: the
 former default, 5 substeps, is 4.8e-5 rad off, as much as the tracking error). The RK
 schemes add substeps where the damping is stiff (model/simulator.py). Also the CPU time per
-1 ms advance on the path (median of repeats, this machine). The numbers are in the README.
+1 ms advance on the path (median of repeats, this machine); docs/performance.md has the
+figures.
 """
 
 import math
@@ -28,7 +29,8 @@ import time
 from typing import Dict, List, Optional, Sequence
 
 from ..model.actuators import DriveLimits, DriveModel, Friction, ServoGains, stop_profile
-from ..model.dynamics import PointDynamics, tool_tip_moment_point, WristModel
+from ..model.dynamics import WristModel
+from ..model.dynamics_kernel import PointDynamics, tool_tip_moment_point
 from ..model.kinematics import forward_motion_point, ik_point
 from ..model.parameters import default_parameters
 from ..model.simulator import CommandReference, StopReference, WristSimulator

@@ -34,7 +34,8 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from ..model.actuators import TrackingError
 from ..model.kinematics import JOINT_NAMES
 from ..runtime.direct_link import chain_direct, CHAINS, DirectLink, unchain
-from ..runtime.diagnostics import LEVEL_NAMES, level_of
+from ..interface import LEVEL_NAMES
+from ..runtime.diagnostics import level_of
 from ..nodes.dynamics_node import DynamicsNode
 from ..nodes.ik_node import IkNode
 from ..runtime.launch_args import ignore_interrupts, NodeSpecs
@@ -384,7 +385,9 @@ def main(args: Optional[Sequence[str]] = None) -> int:
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
     from ..runtime import launch_args
+    from ..runtime.process_exit import release_at_exit
 
+    release_at_exit()
     argv = list(sys.argv if args is None else args)
     specs = node_specs()
     if launch_args.handle_help('wrist_bringup', specs, __doc__.split('\n\n')[0], argv):

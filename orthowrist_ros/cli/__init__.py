@@ -55,6 +55,9 @@ def writing(path: Union[str, Path]) -> Iterator[None]:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Run `orthowrist`; returns the process exit code."""
+    from ..runtime.process_exit import release_at_exit
+
+    release_at_exit()  # the bench and the model commands hold ruckig plans
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

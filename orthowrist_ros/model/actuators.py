@@ -213,7 +213,7 @@ class RmsWindow:
     checkpoint, and once every sample from before it has left the window, that sum (of exactly
     the window's samples, in order, with no subtraction) replaces the running one and a new
     checkpoint starts. So the sum is renewed once a window at the cost of one addition per
-    sample, not rebuilt in one O(window) pass (a 40-100 us stall of the 1 kHz chain).
+    sample, not rebuilt in one O(window) pass (a stall of the 1 kHz chain).
 
     Memory is bounded whatever the samples' times: a sample at the previous one's time (a
     repeated stamp; it has no weight) is taken without a new entry, exactly; and once the window

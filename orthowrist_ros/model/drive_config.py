@@ -7,7 +7,8 @@ name), so that a refused change names its reason before the node rebuilds anythi
 from typing import Any, Mapping, Optional
 
 from .drive_envelope import DriveEnvelope
-from .dynamics import PointDynamics, WristModel
+from .dynamics import WristModel
+from .dynamics_kernel import PointDynamics
 from .parameters import PARAMETERS, WristParameters
 from .servo_stability import inertia_range, servo_reason, ServoPlant
 from .simulator import least_inertia
@@ -43,7 +44,8 @@ _PLANTS: dict = {}  # the inertias of a wrist (its flat values as the key): one 
 
 
 def _servo_plant(wrist: WristParameters, values: Mapping[str, Any]) -> ServoPlant:
-    # The inertias are grid searches over M(q) (~20 ms): computed once per wrist.
+    # The inertias are grid searches over M(q), dear for a parameter check: computed once per
+    # wrist.
     key = tuple(sorted((k, tuple(v) if isinstance(v, list) else v)
                        for k, v in wrist.to_flat().items()))
     inertias = _PLANTS.get(key)

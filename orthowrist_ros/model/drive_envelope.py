@@ -1,8 +1,8 @@
 """The drive's safety envelope: what a command may ask and what the wrist may do.
 
 Plain Python, no ROS; floats in, a reason (or None) out, so the drive can check every command
-and every simulated state in a few microseconds. Angles [rad], rates [rad/s], accelerations
-[rad/s^2], torques [N m], times [s].
+and every simulated state cheaply (tools/profile_motor_callback.py). Angles [rad], rates
+[rad/s], accelerations [rad/s^2], torques [N m], times [s].
 
 Two layers, each with its own margin beyond the workspace cone (half-angle `max_tilt` about
 the downward tool axis):

@@ -28,9 +28,7 @@ import numpy as np
 
 from . import kinematics as kin
 from .parameters import default_parameters, WristParameters
-# The kernel and its per-sample path (dynamics_kernel.py), importable from here as before.
-from .dynamics_kernel import (  # noqa: F401
-    _kernel_constants, _torque_kernel, PointDynamics, tool_tip_moment_point)
+from .dynamics_kernel import _kernel_constants, _torque_kernel
 from ..errors import InputError
 
 # Joints of the closed chain in the Newton-Euler balance: (name, parent, child), bodies

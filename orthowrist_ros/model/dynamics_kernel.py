@@ -4,8 +4,7 @@ One kernel, worked in body frames, serves the batch path (dynamics.py
 `inverse_dynamics_joints`, numpy columns) and the per-message path (`PointDynamics`, plain
 Python floats: the nodes and the simulator, every command). dynamics.py holds the model
 (`WristModel`), the batch functions and the independent checks the kernel is tested against
-(virtual power with explicit body matrices, Newton-Euler); it re-exports `PointDynamics` and
-`tool_tip_moment_point`.
+(virtual power with explicit body matrices, Newton-Euler).
 """
 
 import math

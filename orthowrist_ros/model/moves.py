@@ -54,8 +54,8 @@ class JointMove(ToolTrajectory):
         """Actuator positions, rates, accelerations (each (N, 2)) at times t [s]."""
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         at = self._traj.at_time
-        # One array from ruckig's lists (0.56 ms for 221 samples, against 0.86 assigning
-        # each sample's rows into a preallocated array).
+        # One array from ruckig's lists: cheaper than assigning each sample's rows into a
+        # preallocated array (tools/profile_goals.py).
         out = np.array([at(ti) for ti in t.tolist()], dtype=float).reshape(t.size, 3, 2)
         return out[:, 0], out[:, 1], out[:, 2]
 
@@ -66,7 +66,8 @@ class JointMove(ToolTrajectory):
     def sample_point(self, t: float) -> PointMotion:
         """One sample (v, vd, vdd) at time t [s]: sample()'s arithmetic on floats.
 
-        The node's per-set-point path: a one-element numpy evaluation cost 60 - 100 us a tick.
+        The node's per-set-point path, where a one-element numpy evaluation costs more than
+        the float arithmetic (tools/profile_cycle.py).
         """
         t = min(max(float(t), 0.0), self.duration)
         (q1, q2), (w1, w2), (a1, a2) = self._traj.at_time(t)

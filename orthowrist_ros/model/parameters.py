@@ -212,7 +212,8 @@ def inertia_floor_reason(flat: Mapping[str, Any]) -> Optional[Refusal]:
     if actuator >= MIN_JOINT_INERTIA:
         return None
     # Lazy: dynamics builds on this module.
-    from .dynamics import PointDynamics, WristModel
+    from .dynamics import WristModel
+    from .dynamics_kernel import PointDynamics
     from .command_envelope import smallest_inertia
 
     params = _build(flat, 'inertia check')

@@ -116,7 +116,8 @@ class PathTrajectory(ToolTrajectory):
         """Combine a path function d -> (v, dv/dd, d2v/dd2) with its timing law.
 
         path_point: the same path for one float d (the nodes' per-set-point path, where a
-        one-element numpy evaluation costs ~100 us); None falls back to `path`.
+        one-element numpy evaluation costs more than the float arithmetic); None falls back to
+        `path`.
         """
         self.name = name
         self.path = path

@@ -9,7 +9,7 @@ import math
 from typing import NamedTuple, Optional, Sequence, Tuple
 
 from .drive_envelope import DriveEnvelope
-from .dynamics import PointDynamics
+from .dynamics_kernel import PointDynamics
 from .kinematics import actuator_tilt
 from .profiles import plan_to_rest, plan_velocity_change
 from .simulator import CommandReference, StopReference

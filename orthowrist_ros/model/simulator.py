@@ -13,7 +13,7 @@ near max speed (the speed limiter's gain); there a step takes as many substeps a
 substep x damping / inertia within STEP_STIFFNESS, the damping judged from the rates at the
 step's start and, with the last acceleration held, at its end. M and h are evaluated afresh at
 every substep by `dynamics.PointDynamics`, the float-only evaluation of the same closed-form
-model as the batch functions (which cost ~0.6 ms per call at N = 1).
+model as the batch functions (whose numpy overhead dominates at N = 1; tools/profile_plant.py).
 """
 
 import math
@@ -21,7 +21,8 @@ from typing import NamedTuple, Optional, Sequence, Tuple
 
 from .actuators import DriveModel
 from .profiles import VelocityProfile
-from .dynamics import PointDynamics, WristModel
+from .dynamics import WristModel
+from .dynamics_kernel import PointDynamics
 from .kinematics import actuator_motion_point
 from ..errors import InputError
 

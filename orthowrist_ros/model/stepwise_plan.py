@@ -2,9 +2,9 @@
 
 Planning a tool_direction_goal (a ruckig move, then the pre-flight of every sample at the
 node's rate: directions, actuator rates, accelerations and inverse-dynamics torques) costs
-1 - 2 ms on the development VMs; in the tick of the 1 kHz chain that made late cycles per
-goal. trajectory_node runs one step per tick instead, after the tick's set-points are out:
-the first builds the plan, each next runs a stage of its pre-flight on `chunk` samples
+more than a period of the 1 kHz chain (tools/profile_goals.py); in its tick that made late
+cycles per goal. trajectory_node runs one step per tick instead, after the tick's set-points
+are out: the first builds the plan, each next runs a stage of its pre-flight on `chunk` samples
 (ToolTrajectory.check_steps), and the plan starts once the last stage passed. Nothing streams
 differently meanwhile (the node holds where it is). Plain Python, no ROS; the caller decides
 what a step costs by `chunk`.
@@ -18,9 +18,8 @@ from ..errors import InputError
 
 # Samples per chunk of a goal's pre-flight. Each chunk takes three steps (the sampling, the IK
 # and rate limits, the inverse dynamics); each batch function has a fixed numpy cost, so a
-# smaller chunk costs more in all. With 128 a step took 0.28 ms median and a goal's worst step
-# 0.58 ms median (tools/profile_goals.py, docs/performance.md): most fit the slack after a
-# ~0.3 ms cycle at 1 kHz.
+# smaller chunk costs more in all. 128: most steps fit the slack after a cycle at 1 kHz
+# (tools/profile_goals.py measures the steps, docs/performance.md has the figures).
 GOAL_CHECK_CHUNK = 128
 
 

@@ -23,8 +23,8 @@ PointMotion = Tuple[Vec3, Vec3, Vec3]
 
 # Pre-flight samples per batch: bounds the memory of the inverse dynamics of long plans.
 _CHECK_CHUNK = 20000
-# Pre-flight samples of one plan at most (1000 s of plan at 1 kHz; 0.4 - 1.6 us a sample on
-# the development VM). The check runs in the callback that starts the plan, before its first
+# Pre-flight samples of one plan at most (1000 s of plan at 1 kHz; tools/profile_goals.py
+# times the check). The check runs in the callback that starts the plan, before its first
 # set-point: in range parameters make plans of days (Traj II at 0.001 m/s, 1000 revolutions:
 # 9.4e8 samples, 7.5 GB and minutes of checking), which would stall the node and every node
 # of its process. Such a plan is refused unsampled.

@@ -33,11 +33,13 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from ..model.actuators import DriveLimits, RmsWindow
-from ..model.dynamics import PointDynamics, WristModel
+from ..model.dynamics import WristModel
+from ..model.dynamics_kernel import PointDynamics
 from ..model.command_envelope import clamp, CommandBounds, joint_command_reason
 from ..model.kinematics import ACTUATOR_NAMES, tool_direction_point
+from ..interface import ERROR, OK
 from ..runtime.diagnostics import (
-    diagnostic_prefix, DiagnosticsPublisher, ERROR, InputMonitor, LimitMonitor, OK, status, Status)
+    diagnostic_prefix, DiagnosticsPublisher, InputMonitor, LimitMonitor, status, Status)
 from ..wire.codec import joint_command_value, torque_command_data
 from ..interface import (
     JOINT_COMMANDS, JointCommand, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, StampOrder, TOOL_WRENCH,

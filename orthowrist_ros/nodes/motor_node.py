@@ -41,8 +41,9 @@ from ..model.kinematics import forward_motion_point
 from ..model.parameters import WRIST
 from ..model.simulator import joint_state, WristSimulator
 from ..wire.codec import joint_state_bytes, torque_command_value
+from ..interface import ERROR, OK, WARN
 from ..runtime.diagnostics import (
-    diagnostic_prefix, DiagnosticsPublisher, ERROR, InputMonitor, OK, status, Status, WARN)
+    diagnostic_prefix, DiagnosticsPublisher, InputMonitor, status, Status)
 from ..runtime.drive_statistics import DriveStatistics
 from ..runtime.guard import guard_lifecycle_service, trigger_transition
 from ..runtime.launch_args import NodeSpecs

@@ -620,9 +620,9 @@ class VisualizationNode(Node):
     def timer_callback(self) -> None:
         """Publish the markers and the tool pose of the newest joint state, if any is new.
 
-        Composed with the direct chain (wrist_bringup), the drawing (0.26 ms median warm
-        with a reader, 0.66 at most) runs in the chain's slack, just after a cycle
-        (chain.CycleSlack), not at whatever phase the timer has against the ticks.
+        Composed with the direct chain (wrist_bringup), the drawing (a fraction of a period;
+        docs/performance.md) runs in the chain's slack, just after a cycle
+        (runtime/cycle_slack.CycleSlack), not at whatever phase the timer has against the ticks.
         """
         if self._latest is None or self._latest[0] == self._drawn_stamp:
             return

@@ -20,9 +20,9 @@ SLOT_PERIOD = 0.01  # [s] about: the slack's slots come every this many ticks' p
 class CycleSlack:
     """Work that can wait a few ms, run in the slack of the direct chain's period.
 
-    What it takes off the 1 kHz path: a step's diagnostics publication (0.3 - 0.9 ms once the
-    caches are cold), a link's graph watch (0.1 - 0.6 ms cold) and the cyclic collector's
-    passes (0.1 - 1.6 ms young, 1.5 - 3.4 ms middle generation). On their own timers they fire
+    What it takes off the 1 kHz path: a step's diagnostics publication, a link's graph watch
+    and the cyclic collector's passes, each a good part of a period once the caches are cold
+    (docs/performance.md, "The chain's slack"). On their own timers they fire
     at any phase of the tick grid, often just before or inside a cycle, which they delay.
 
     The slack runs them in *slots*: a timer of about SLOT_PERIOD, a whole number of the

@@ -8,10 +8,10 @@ floats and latch the worst value until the next publication, so a one-sample spi
 publications (1 Hz by default, `diagnostics_rate`) is not lost.
 
 The statuses are plain `Status` objects (the fields of diagnostic_msgs/DiagnosticStatus) and
-the array goes out as CDR bytes written here, not as an rclpy message: for dynamics_node's 11
-statuses, converting the typed array cost 71 us (warm) of a 205 us publication, which is now
-139 us. Cold, between two ticks, a publication still costs 0.3 - 0.9 ms: in bringup's direct
-chain it runs in the chain's slack (chain.CycleSlack).
+the array goes out as CDR bytes written here, not as an rclpy message: converting the typed
+array was a third of a publication. Cold, between two ticks, a publication still costs a good
+part of a period (docs/performance.md): in bringup's direct chain it runs in the chain's slack
+(runtime/cycle_slack.CycleSlack).
 """
 
 from collections import Counter
@@ -21,8 +21,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-from ..interface import DIAGNOSTICS as DIAGNOSTICS_TOPIC  # noqa: F401 (re-exported)
-from ..interface import ERROR, LEVEL_NAMES, OK, STALE, WARN  # noqa: F401 (re-exported)
+from ..interface import DIAGNOSTICS as DIAGNOSTICS_TOPIC
+from ..interface import ERROR, OK, STALE, WARN
 from .fast_log import logger_of
 from ..wire.cdr import CdrWriter, ENCAPSULATION
 
@@ -356,8 +356,8 @@ class DiagnosticsPublisher:
         """Publish now, or in the chain's next slot when in it (never raises, as the timer).
 
         What a callback of the control path calls for an immediate report: a publication
-        (0.14 ms warm, dearer cold: README, the chain's slack) in the direct chain's tick
-        would delay the next cycle.
+        (docs/performance.md, the chain's slack) in the direct chain's tick would delay the
+        next cycle.
         """
         if self.slack is not None:
             self.slack.submit(self.publish, self.fault)

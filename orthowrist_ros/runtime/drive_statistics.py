@@ -10,7 +10,8 @@ from typing import List
 
 from ..model.actuators import DriveLimits, RmsWindow
 from ..model.kinematics import ACTUATOR_NAMES
-from .diagnostics import ERROR, OK, status, Status, WARN
+from ..interface import ERROR, OK, WARN
+from .diagnostics import status, Status
 
 
 class DriveStatistics:

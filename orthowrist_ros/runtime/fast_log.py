@@ -2,8 +2,8 @@
 
 rclpy's logger builds a `CallerId` for every line it logs: `inspect.getframeinfo` on the
 caller's frame and its parents, which reads the source file and resolves paths
-(os.path.realpath). On the development VMs that costs 0.45 - 0.7 ms a line, logged or
-filtered (tools/profile_refusals.py), so each line a node of the 1 kHz chain logs from a
+(os.path.realpath). That costs a good part of a 1 kHz period a line, logged or filtered
+(tools/profile_refusals.py measures it), so each line a node of the 1 kHz chain logs from a
 callback (a safe stop latched, a plan started, the first refusal of a flood) made a late
 cycle. `FastLogger` does what rclpy's `log` does once its filters have passed, for a logger
 with no filters: the level check, then the same rcutils call with the caller's function, file

@@ -1,4 +1,4 @@
-"""The node executables' command line (`--help`, start-parameter checks) and their exit.
+"""The node executables' command line (`--help`, start-parameter checks) and their signals.
 
 `--help` / `-h` (before `--ros-args`) prints every parameter a process declares (name, type,
 default, range, description: the Spec rows of runtime/parameters.py and the node modules, the
@@ -22,8 +22,6 @@ The parsing mirrors rcl (arguments.c: `--params-file`, `-p`/`--param` inside `--
 where `/*` is one name part and `/**` any number).
 """
 
-import atexit
-import gc
 import re
 import signal
 import sys
@@ -362,37 +360,6 @@ def write_override_file(sections: Dict[str, Dict[str, Any]], directory: Optional
                                      dir=directory, delete=False) as f:
         yaml.safe_dump(doc, f, default_flow_style=False)
         return f.name
-
-
-# --------------------------------------------------------------------------------------------
-# The end of the process
-
-def release_frozen() -> None:
-    """Before the interpreter exits, let go of what ruckig holds (nanobind instances).
-
-    nanobind reports every instance still alive at shutdown as "leaked": the ruckig
-    trajectories of the plans and profiles of model/ that a node holds. Unfreeze and collect
-    what runtime.settle_gc froze; then, for the nodes that stay alive anyway (an executor
-    never shut down holds its nodes from C++, where the collector cannot see the cycle), drop
-    the ruckig Trajectory attributes of every model/ object (`_traj`, `_ramp`). Nothing runs
-    after it.
-    """
-    gc.unfreeze()
-    gc.collect()
-    try:
-        from ruckig import Trajectory
-    except ImportError:
-        return
-    for obj in gc.get_objects():
-        module = type(obj).__dict__.get('__module__')  # a str for classes defined in Python
-        if isinstance(module, str) and module.startswith('orthowrist_ros.model.'):
-            state = getattr(obj, '__dict__', None)
-            if isinstance(state, dict):
-                for name in [k for k, v in state.items() if isinstance(v, Trajectory)]:
-                    state[name] = None
-
-
-atexit.register(release_frozen)  # every process that has nodes
 
 
 def ignore_interrupts() -> None:

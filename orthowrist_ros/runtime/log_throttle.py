@@ -1,14 +1,14 @@
 """Throttled logging that costs a clock read when it drops a line.
 
 rclpy's `throttle_duration_sec` decides whether to log only after it has found the caller's
-frame (inspect.getframeinfo reads the source and stats files): about 0.45 ms per call on the
-development VM, whether the line is logged or not. A node refusing a flood of bad messages at
+frame (inspect.getframeinfo reads the source and stats files), whether the line is logged or
+not. A node refusing a flood of bad messages at
 1 kHz through it spends half a core on lines it drops, and falls behind on the good ones
 (tools/profile_refusals.py). `LogThrottle` decides first, on a steady clock, per key: the first
 line of a key is logged at once, the next ones of that key within `period_s` are only counted,
 and the first logged after them says how many were dropped. The logger is then called without
 filters, at most once per period and key: the nodes pass a fast_log.FastLogger (skip=1, so the
-line names the throttle's caller), whose logged line costs ~10 us, not rclpy's ~0.5 ms.
+line names the throttle's caller), which skips that search (tools/profile_refusals.py).
 """
 
 import time

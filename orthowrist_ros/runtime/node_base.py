@@ -7,7 +7,7 @@ executor (guard.py): the node's `on_fault` logs it and counts it in `faults`, an
 with a safe state to go to (motor_node: the latched safe stop) overrides it. `refuse` counts a
 refused message under its reason class on the input's monitor and logs it, throttled by
 `log_throttle` (log_throttle.py: a dropped line costs a clock read); `log` and the throttle's
-lines skip rclpy's search for the caller's source line (fast_log.py: 9.9 us a line, not 536).
+lines skip rclpy's search for the caller's source line (fast_log.py).
 The callbacks of a node's cycle (TIMED_CALLBACKS, by name) are timed too (cycle_timing.py), and
 `timing_report` gives the `<node>: timing` status when the node declares TIMING_SPECS.
 """
@@ -18,7 +18,8 @@ from typing import Any, Callable, Optional
 from rclpy.clock import ClockType
 
 from .cycle_timing import CycleTiming, timed_guarded, timing_level, timing_message, timing_values
-from .diagnostics import diagnostic_prefix, ERROR, OK, status, Status
+from ..interface import ERROR, OK
+from .diagnostics import diagnostic_prefix, status, Status
 from .fast_log import FastLogger
 from .guard import guarded, guarded_service
 from .log_throttle import LogThrottle
@@ -135,8 +136,8 @@ def node_clock_ns(node: Any) -> int:
     """Return an rclpy node's clock [ns] as get_clock().now().nanoseconds, cheaply."""
     # Every step of the chain reads it per message. A node clock is ROS time: while no
     # override is set (use_sim_time false) rcl reads the system clock, CLOCK_REALTIME,
-    # as time.time_ns() does through the vDSO: 0.47 us against 1.8 for the rcl read,
-    # whose time point is a new pybind object.
+    # as time.time_ns() does through the vDSO, cheaper than the rcl read, whose time point
+    # is a new pybind object.
     # A clock of another type (a node's clock replaced by a steady one) has no override
     # for rcl to query (RCLError) and is read through rcl.
     clock = node.get_clock()

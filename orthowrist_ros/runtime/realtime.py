@@ -1,18 +1,18 @@
 """Process set-up for the 1 kHz chain: CPU affinity, busy polling, helper threads (Linux).
 
-What a periodic rclpy pipeline on a shared VM loses time to beyond its own work, measured on
-the 2-vCPU Firecracker VM (docs/performance.md has the pipeline's figures):
+What a periodic rclpy pipeline on a shared VM loses time to beyond its own work
+(docs/performance.md, "The real-time set-up", has the figures and how they are measured):
 
-- Wake-ups on an idle vCPU. A 1 kHz clock_nanosleep loop in C wakes more than 1 ms late in
-  0.07 - 0.17 % of cycles on an idle vCPU, and in none of 30 000 when a busy thread keeps its
-  vCPU running (the hypervisor is slow to resume a halted vCPU). Busy polling (`busy_poll`:
-  the executor waits with a zero timeout, the timer slack at 1 ns so that wait does return)
-  keeps the vCPU running, at the cost of a whole CPU.
+- Wake-ups on an idle vCPU. A 1 kHz clock_nanosleep loop in C (tools/wakeup_floor.c) wakes
+  more than a period late in some cycles on an idle vCPU, and in none when a busy thread
+  keeps its vCPU running (the hypervisor is slow to resume a halted vCPU). Busy polling
+  (`busy_poll`: the executor waits with a zero timeout, the timer slack at 1 ns so that wait
+  does return) keeps the vCPU running, at the cost of a whole CPU.
 - Wake-ups across CPUs: the executor's timer thread, the DDS threads and the executor wake
   each other; on one CPU (`cpus`) no wake-up waits for another vCPU.
 - A helper thread woken on a CPU the executor keeps busy waits until the scheduler preempts
-  the executor; at SCHED_FIFO (`helper_priority`) it runs at once (pinned and busy polling
-  without it: p99 1.7 - 2.0 ms in four 20 s runs; with it 0.55 and 1.18 ms in two). The
+  the executor; at SCHED_FIFO (`helper_priority`) it runs at once (`orthowrist bench
+  pipeline --cpus 1 --busy-poll --helper-priority 50` against the same without it). The
   executor's own thread stays SCHED_OTHER, so a busy executor never starves the machine.
 
 Nothing here touches ROS: `RealtimeSetup` is driven by the executor loop (runtime.spin_nodes)

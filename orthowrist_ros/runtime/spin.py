@@ -19,6 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ..interface import COMMAND_DEPTH
 from .launch_args import ignore_interrupts
+from .process_exit import release_at_exit
 from .realtime import RealtimeOptions, RealtimeRefused, RealtimeSetup
 
 COMMAND_QOS = QoSProfile(depth=COMMAND_DEPTH, history=HistoryPolicy.KEEP_LAST,
@@ -46,7 +47,7 @@ def settle_gc() -> None:
 
     The cyclic collector then no longer scans them: an older-generation collection during
     the run costs what the run allocated, not the whole heap (a full one of the one-process
-    pipeline: 14 - 16 ms, several periods at 1 kHz).
+    pipeline takes several periods at 1 kHz).
     """
     gc.collect()
     gc.freeze()
@@ -154,6 +155,7 @@ def _begin(executable: Optional[str], specs: Sequence[Any], summary: str,
     import sys
 
     dump_stacks_on(STACKS_SIGNAL)
+    release_at_exit()
     import rclpy
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 

@@ -20,9 +20,11 @@ from typing import Optional, Sequence, Tuple
 
 from geometry_msgs.msg import WrenchStamped
 
-from ..model.dynamics import PointDynamics, tool_tip_moment_point, WristModel
+from ..model.dynamics import WristModel
+from ..model.dynamics_kernel import PointDynamics, tool_tip_moment_point
 from ..model.command_envelope import resistible_moment
-from .diagnostics import ERROR, InputMonitor, OK, status, Status
+from ..interface import ERROR, OK
+from .diagnostics import InputMonitor, status, Status
 from ..wire.codec import wrench_reason
 from ..interface import Refusal, TOOL_WRENCH
 from .parameters import NodeParameters, Spec

@@ -3,9 +3,9 @@
 The four messages of the 1 kHz chain have a fixed shape when this suite sends them: frame
 `wrist_base`, set joint names, one trajectory point, sequences of set length. Their CDR bytes
 (plain CDR, little-endian, as rmw_fastrtps writes them) are then a template with the numbers
-at set byte offsets. Packing and unpacking those numbers costs ~1 us, where building the
-rclpy message and converting it costs 5 - 30 us per message and hop (measured: a
-MultiDOFJointTrajectory hop 50 us typed, 13 us as bytes), a good part of the per-cycle budget.
+at set byte offsets. Packing and unpacking those numbers costs a fraction of building the
+rclpy message and converting it per message and hop, which was a good part of the per-cycle
+budget (tools/profile_cycle.py, docs/performance.md).
 
 A received message is only read by its layout when every length, count and name in it is the
 expected one; `FixedLayout.unpack` returns None otherwise and the caller deserializes it in
@@ -233,8 +233,8 @@ def _struct(items: Sequence[Tuple[int, str, object]], size: int) -> struct.Struc
 def _packer(items: Sequence[Tuple[int, str, Optional[bytes]]], size: int) -> Callable:
     # pack(v0, ..., vN-1): the whole message by one struct call, the variables (items without
     # data) from the arguments, the constants (items with data) filled in. Generated, as a
-    # struct call cannot interleave fixed arguments: 1 us a message against 2.1 for a
-    # template copy and one pack_into per run of variables (timeit, a tool_setpoint).
+    # struct call cannot interleave fixed arguments: about half what a template copy and one
+    # pack_into per run of variables cost (timeit a tool_setpoint to see it).
     whole = _struct(items, size)
     names, arguments, scope = [], [], {'_pack': whole.pack}
     for _, _, data in items:
@@ -279,10 +279,10 @@ def names_count(data: bytes) -> Tuple[Optional[int], int]:
 def trajectory_counts(data: bytes, max_names: int) -> Tuple[Optional[int], Optional[int], int]:
     """(joint names, points, offset after the points' count) of a trajectory's CDR bytes.
 
-    A JointTrajectory or MultiDOFJointTrajectory, read without deserializing it (rclpy takes
-    ~11 us a JointTrajectoryPoint, ~25 us a MultiDOFJointTrajectoryPoint: 60 points in 11 kB
-    cost 1.5 ms). A count is None where the data ends first; the points' also when there are
-    more than `max_names` names (not walked).
+    A JointTrajectory or MultiDOFJointTrajectory, read without deserializing it (rclpy's
+    deserialization costs per point: a large message under the size bound would take more
+    than a 1 kHz period; tools/profile_refusals.py). A count is None where the data ends
+    first; the points' also when there are more than `max_names` names (not walked).
     """
     names, at = names_count(data)
     if names is None or names > max_names:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model.dynamics_kernel import PointDynamics, tool_tip_moment_point
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.parameters import default_parameters, WristParameters
 from orthowrist_ros.model.path_laws import traj_two
@@ -97,7 +98,7 @@ def test_point_dynamics_equals_batch(model):
     qa, qad, qadd = random_state(300, 13)
     q, qd, qdd = kin.actuator_motion(qa, qad, qadd)
     ext = np.random.default_rng(7).normal(0.0, 10.0, (300, 3))
-    point = dyn.PointDynamics(model)
+    point = PointDynamics(model)
     for e in (None, ext):
         batch = dyn.inverse_dynamics_joints(model, q, qd, qdd, e)
         scalar = np.array([
@@ -118,8 +119,8 @@ def test_tool_tip_moment_point_equals_batch():
     v, f, m = rng.normal(size=(3, 20, 3))
     for torque in (None, m):
         ref = dyn.tool_tip_moment(v, f, 0.13, torque)
-        got = [dyn.tool_tip_moment_point(tuple(v[i]), tuple(f[i]), 0.13,
-                                         None if torque is None else tuple(torque[i]))
+        got = [tool_tip_moment_point(tuple(v[i]), tuple(f[i]), 0.13,
+                                     None if torque is None else tuple(torque[i]))
                for i in range(20)]
         np.testing.assert_allclose(got, ref, rtol=1e-15, atol=1e-15)
 

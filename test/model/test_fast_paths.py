@@ -15,6 +15,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.actuators import (
     DriveLimits, DriveModel, Friction, RmsWindow, ServoGains)
@@ -24,7 +25,7 @@ from orthowrist_ros.runtime.drive_statistics import DriveStatistics
 
 PARAMS = default_parameters()
 MODEL = dyn.WristModel.from_parameters(PARAMS)
-POINT = dyn.PointDynamics(MODEL)
+POINT = PointDynamics(MODEL)
 # The envelope trips the state beyond max_tilt + state_margin (75 + 8.6 deg): test to 85 deg.
 CONE = math.radians(85.0)
 TOL = 1e-12

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from orthowrist_ros.model.actuators import DriveLimits, DriveModel, Friction, ServoGains
-from orthowrist_ros.model.dynamics import PointDynamics, WristModel
+from orthowrist_ros.model.dynamics import WristModel
+from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.model.servo_stability import (
     inertia_range, instability, max_stable_kd, max_stable_kp, servo_reason, ServoPlant,

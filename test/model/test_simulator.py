@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model.actuators import (
     DriveLimits, DriveModel, Friction, ServoGains, stop_profile)
 from orthowrist_ros.model.parameters import default_parameters
@@ -21,7 +22,7 @@ def _drive(kp=400.0, kd=5.0, **kw) -> DriveModel:
 
 
 def test_point_model_matches_batch_dynamics():
-    point = dyn.PointDynamics(MODEL)
+    point = PointDynamics(MODEL)
     rng = np.random.default_rng(7)
     for _ in range(20):
         qa, qad = rng.uniform(-0.9, 0.9, 2), rng.uniform(-8.0, 8.0, 2)
@@ -84,7 +85,7 @@ def _sine_command(t, amp=0.3, freq=1.5):
 
 
 def _track(drive, friction_ff=True, rate=1000.0, duration=1.5):
-    point = dyn.PointDynamics(MODEL)
+    point = PointDynamics(MODEL)
     q0, _, _ = _sine_command(0.0)
     sim = WristSimulator(MODEL, drive, 5000.0, q=q0, qd=_sine_command(0.0)[1])
     errors = []
@@ -131,7 +132,7 @@ def test_torque_saturation_and_speed_limit():
 
 
 def test_controlled_stop_brings_the_wrist_to_rest_within_limits():
-    point = dyn.PointDynamics(MODEL)
+    point = PointDynamics(MODEL)
     drive = _drive(friction=Friction(0.05, 0.3), compensation=Friction(0.05, 0.3))
     q0, qd0 = (0.5, -0.2), (5.0, -3.0)
     sim = WristSimulator(MODEL, drive, 5000.0, q=q0, qd=qd0)

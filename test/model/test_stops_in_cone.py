@@ -19,7 +19,8 @@ from orthowrist_ros.model.actuators import DriveLimits, DriveModel, Friction, Se
 from orthowrist_ros.model.drive_envelope import DriveEnvelope
 from orthowrist_ros.model.drive_modes import (
     DriveModes, FOLLOWING, ModeLimits, RESUMING, STOPPING)
-from orthowrist_ros.model.dynamics import PointDynamics, WristModel
+from orthowrist_ros.model.dynamics import WristModel
+from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model.kinematics import actuator_tilt
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.model.references import HoldReference, plan_rejoin, plan_stop

@@ -22,7 +22,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from helpers import latest_status
-from orthowrist_ros.runtime.diagnostics import ERROR, level_of, WARN
+from orthowrist_ros.interface import ERROR, WARN
+from orthowrist_ros.runtime.diagnostics import level_of
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from orthowrist_ros.nodes.ik_node import IkNode
 from orthowrist_ros.nodes.motor_node import MotorNode

@@ -4,8 +4,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue as R
 from hypothesis import given, settings, strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 
-from orthowrist_ros.runtime.diagnostics import (diagnostic_array_bytes, ERROR, level_of, OK,
-                                                status, STALE, WARN)
+from orthowrist_ros.interface import ERROR, OK, STALE, WARN
+from orthowrist_ros.runtime.diagnostics import diagnostic_array_bytes, level_of, status
 
 _text = st.text(st.characters(blacklist_categories=('Cs',), blacklist_characters='\x00'),
                 max_size=12)

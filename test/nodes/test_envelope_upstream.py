@@ -25,14 +25,16 @@ from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.limits import LimitError, MotionLimits, RampLimits
 from orthowrist_ros.model.moves import time_scaling
 from orthowrist_ros.model.path_laws import traj_two
-from orthowrist_ros.model.dynamics import PointDynamics, WristModel
+from orthowrist_ros.model.dynamics import WristModel
+from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model.command_envelope import cone_grid, resistible_moment
 from orthowrist_ros.model.parameters import BODY_NAMES, default_parameters, reasons
 import builders
 from orthowrist_ros.wire import codec
 from orthowrist_ros import interface
 from orthowrist_ros.runtime import spin as runtime
-from orthowrist_ros.runtime.diagnostics import ERROR, level_of, STALE
+from orthowrist_ros.interface import ERROR, STALE
+from orthowrist_ros.runtime.diagnostics import level_of
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from orthowrist_ros.nodes.ik_node import IkNode
 from orthowrist_ros.nodes.trajectory_node import TrajectoryNode

@@ -6,7 +6,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from orthowrist_ros.runtime.diagnostics import ERROR, level_of, OK
+from orthowrist_ros.interface import ERROR, OK
+from orthowrist_ros.runtime.diagnostics import level_of
 from orthowrist_ros.nodes.ik_node import IkNode
 from orthowrist_ros.nodes.motor_node import MotorNode
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor

@@ -238,3 +238,18 @@ def test_a_tool_whose_callback_raises_still_finishes(domain_id):
                           text=True, timeout=60, env=ros_env(domain_id))
     assert proc.returncode == 1 and 'boom in a callback' in proc.stderr
     assert proc.stdout.strip() == 'FINISHED'
+
+
+def test_importing_the_modules_registers_nothing_at_exit():
+    # The release of the ruckig plans is registered when an executable starts, not on import
+    # (a test of model/ alone, which imports none of it, ended with a leak report).
+    import subprocess
+    code = ('import atexit; seen = []; register = atexit.register\n'
+            'atexit.register = lambda f, *a, **k: (seen.append(getattr(f, "__module__", "")),'
+            ' register(f, *a, **k))[1]\n'
+            'import orthowrist_ros.runtime.spin, orthowrist_ros.bringup.wrist_bringup\n'
+            'import orthowrist_ros.cli, orthowrist_ros.nodes.motor_node\n'
+            'print([m for m in seen if (m or "").startswith("orthowrist_ros")])')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=60, check=True).stdout.strip()
+    assert out == '[]', out

@@ -13,7 +13,8 @@ from trajectory_msgs.msg import JointTrajectory
 from helpers import latest_status
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.runtime.diagnostics import ERROR, level_of, OK, STALE, WARN
+from orthowrist_ros.interface import ERROR, OK, STALE, WARN
+from orthowrist_ros.runtime.diagnostics import level_of
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from builders import new_joint_command
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor

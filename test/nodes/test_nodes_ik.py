@@ -11,7 +11,8 @@ from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.runtime.diagnostics import ERROR, level_of, STALE
+from orthowrist_ros.interface import ERROR, STALE
+from orthowrist_ros.runtime.diagnostics import level_of
 from orthowrist_ros.nodes.ik_node import IkNode
 from builders import fill_setpoint, new_setpoint_message
 from orthowrist_ros.wire.codec import read_setpoint

@@ -11,15 +11,17 @@ from sensor_msgs.msg import JointState
 
 from helpers import latest_status
 from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model.watchdog import CommandWatchdog
-from orthowrist_ros.runtime.diagnostics import ERROR, level_of, STALE
+from orthowrist_ros.interface import ERROR, STALE
+from orthowrist_ros.runtime.diagnostics import level_of
 from builders import stamp_seconds
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.model.drive_modes import FOLLOWING, HOLDING, STOPPED
 from orthowrist_ros.nodes.motor_node import MotorNode
 
 pytestmark = pytest.mark.ros
-POINT = dyn.PointDynamics(dyn.WristModel.from_parameters())
+POINT = PointDynamics(dyn.WristModel.from_parameters())
 
 
 def _reference(t, amp=0.25, freq=1.0):

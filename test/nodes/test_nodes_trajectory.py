@@ -13,7 +13,8 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from helpers import latest_status
-from orthowrist_ros.runtime.diagnostics import ERROR, level_of
+from orthowrist_ros.interface import ERROR
+from orthowrist_ros.runtime.diagnostics import level_of
 from builders import stamp_seconds
 from orthowrist_ros.wire.codec import read_setpoint
 from orthowrist_ros.model.limits import JointLimits

@@ -342,7 +342,8 @@ def test_random_parameter_sets_are_refused_or_simulable(flat):
     assert all(isinstance(r, str) and r for r in found)
     if found:
         return
-    from orthowrist_ros.model.dynamics import PointDynamics, WristModel
+    from orthowrist_ros.model.dynamics import WristModel
+    from orthowrist_ros.model.dynamics_kernel import PointDynamics
     from orthowrist_ros.model.command_envelope import cone_grid, smallest_inertia
     from orthowrist_ros.model.parameters import MIN_JOINT_INERTIA
     params = WristParameters.from_flat(flat, source='random')

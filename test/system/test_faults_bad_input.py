@@ -13,7 +13,8 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from helpers import latest_status
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.runtime.diagnostics import level_of, OK
+from orthowrist_ros.interface import OK
+from orthowrist_ros.runtime.diagnostics import level_of
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from orthowrist_ros.nodes.ik_node import IkNode
 from builders import fill_setpoint, new_joint_command, new_setpoint_message, stamp_nanoseconds

@@ -17,7 +17,8 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from helpers import dump_stacks, ROOT, ros_env
 from orthowrist_ros.bag.reader import BagReader
-from orthowrist_ros.runtime.diagnostics import ERROR, level_of, OK, STALE
+from orthowrist_ros.interface import ERROR, OK, STALE
+from orthowrist_ros.runtime.diagnostics import level_of
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.model.drive_modes import FOLLOWING, MODE_TEXT
 

@@ -9,7 +9,8 @@ from sensor_msgs.msg import JointState
 
 from orthowrist_ros.model.actuators import DriveLimits
 from orthowrist_ros.model.parameters import default_parameters
-from orthowrist_ros.runtime.diagnostics import ERROR, level_of
+from orthowrist_ros.interface import ERROR
+from orthowrist_ros.runtime.diagnostics import level_of
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.nodes.motor_node import MotorNode
 

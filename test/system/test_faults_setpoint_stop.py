@@ -13,7 +13,8 @@ from sensor_msgs.msg import JointState
 
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.bringup.wrist_bringup import Suite
-from orthowrist_ros.runtime.diagnostics import ERROR, level_of, OK, STALE, WARN
+from orthowrist_ros.interface import ERROR, OK, STALE, WARN
+from orthowrist_ros.runtime.diagnostics import level_of
 from builders import stamp_seconds
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.model.drive_modes import FOLLOWING, RESUMING, STOPPED
