@@ -54,7 +54,7 @@ from ..model.tf_tree import TfTree
 from ..model.urdf import LINK_COLOURS, urdf_joints, urdf_text
 from ..wire.codec import deserialized, JOINT_STATE, JOINT_STATE_LAYOUT
 from ..wire import cdr
-from ..interface import FRAME, JOINT_STATES, size_reason
+from ..interface import FRAME, JOINT_STATES, MALFORMED, NON_FINITE, Refusal, size_reason
 from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.fast_log import FastLogger
@@ -129,7 +129,7 @@ _JS_STAMP, _JS_POSITION = JOINT_STATE.stamp, JOINT_STATE.position
 _JS_EFFORT = slice(JOINT_STATE.effort.start, JOINT_STATE.effort.start + len(ACTUATOR_NAMES))
 
 
-def read_joint_state(data: bytes) -> Tuple[Optional[str], Tuple[int, int], tuple, tuple]:
+def read_joint_state(data: bytes) -> Tuple[Optional[Refusal], Tuple[int, int], tuple, tuple]:
     """Return (reason or None, stamp, q of JOINT_NAMES [rad], actuator efforts [N m] or ()).
 
     Any joint order and extra joints are read by name; missing joints, non-finite angles or
@@ -147,14 +147,15 @@ def read_joint_state(data: bytes) -> Tuple[Optional[str], Tuple[int, int], tuple
         index = {name: i for i, name in enumerate(msg.name)}
         missing = [n for n in JOINT_NAMES if n not in index]
         if missing or len(msg.position) != len(msg.name):
-            return (f'joint_states without a position for {missing or "every joint"} '
-                    f'(names {list(msg.name)}, {len(msg.position)} positions)'), (0, 0), (), ()
+            return Refusal(f'joint_states without a position for {missing or "every joint"} '
+                           f'(names {list(msg.name)}, {len(msg.position)} positions)',
+                           MALFORMED), (0, 0), (), ()
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         q = tuple(msg.position[index[n]] for n in JOINT_NAMES)
         effort = (tuple(msg.effort[index[n]] for n in ACTUATOR_NAMES)
                   if len(msg.effort) == len(msg.name) else ())
     if not all(math.isfinite(x) for x in q):
-        return f'joint_states position {list(q)} is not finite', stamp, (), ()
+        return Refusal(f'joint_states position {list(q)} is not finite', NON_FINITE), stamp, (), ()
     return None, stamp, tuple(q), tuple(effort)
 
 
