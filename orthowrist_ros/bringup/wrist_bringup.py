@@ -24,7 +24,7 @@ first), the worst levels at most MAX_STATUS_NAMES.
 
 import json
 from collections import OrderedDict
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Union
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -34,17 +34,19 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from ..model.actuators import TrackingError
 from ..model.kinematics import JOINT_NAMES
 from ..runtime.direct_link import chain_direct, CHAINS, DirectLink, unchain
-from ..runtime.diagnostics import LEVEL_NAMES, level_of
+from ..interface import LEVEL_NAMES
+from ..runtime.diagnostics import level_of
 from ..nodes.dynamics_node import DynamicsNode
 from ..nodes.ik_node import IkNode
 from ..runtime.launch_args import ignore_interrupts, NodeSpecs
 from ..wire.codec import read_joint_command_data, read_joint_state_data, read_torque_command_data
 from ..interface import (
-    JOINT_COMMANDS, JOINT_STATES, stamp_pair_nanoseconds, TOOL_SETPOINT, TORQUE_COMMANDS)
+    JOINT_COMMANDS, JOINT_STATES, Refusal, stamp_pair_nanoseconds, TOOL_SETPOINT,
+    TORQUE_COMMANDS)
 from ..runtime.spin import COMMAND_QOS, make_executor, spin_nodes
 from ..nodes.motor_node import MotorNode
 from ..runtime.node_base import node_clock_ns
-from ..runtime.parameters import NodeParameters, Spec
+from ..runtime.parameters import NodeParameters, ParameterValues, Spec
 from ..runtime.realtime import RealtimeOptions, RealtimeRefused
 from ..runtime.streaming_stats import percentile_ms, StreamStats
 from ..nodes.trajectory_node import TrajectoryNode
@@ -72,15 +74,15 @@ OTHER_STATUSES = '(other statuses)'
 MAX_UNPAIRED = 10000  # commands, and states, held awaiting their pair; the oldest go first
 
 
-def realtime_options(values) -> RealtimeOptions:
+def realtime_options(values: Union[NodeParameters, ParameterValues]) -> RealtimeOptions:
     """Return the process set-up (runtime/realtime.py): cpu, busy_poll, helper priority."""
-    cpu = int(values['cpu'])
-    return RealtimeOptions((cpu,) if cpu >= 0 else (), bool(values['busy_poll']),
-                           int(values['helper_thread_priority']))
+    cpu = values.cpu
+    return RealtimeOptions((cpu,) if cpu >= 0 else (), values.busy_poll,
+                           values.helper_thread_priority)
 
 
-def _realtime_reason(values) -> Optional[str]:
-    return realtime_options(values).reason() or None
+def _realtime_reason(values: ParameterValues) -> Optional[Refusal]:
+    return realtime_options(values).reason()
 
 
 class SummaryNode(Node):
@@ -383,7 +385,9 @@ def main(args: Optional[Sequence[str]] = None) -> int:
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
     from ..runtime import launch_args
+    from ..runtime.process_exit import release_at_exit
 
+    release_at_exit()
     argv = list(sys.argv if args is None else args)
     specs = node_specs()
     if launch_args.handle_help('wrist_bringup', specs, __doc__.split('\n\n')[0], argv):

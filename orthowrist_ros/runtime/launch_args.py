@@ -1,4 +1,4 @@
-"""The node executables' command line (`--help`, start-parameter checks) and their exit.
+"""The node executables' command line (`--help`, start-parameter checks) and their signals.
 
 `--help` / `-h` (before `--ros-args`) prints every parameter a process declares (name, type,
 default, range, description: the Spec rows of runtime/parameters.py and the node modules, the
@@ -22,8 +22,6 @@ The parsing mirrors rcl (arguments.c: `--params-file`, `-p`/`--param` inside `--
 where `/*` is one name part and `/**` any number).
 """
 
-import atexit
-import gc
 import re
 import signal
 import sys
@@ -33,6 +31,7 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 
 import yaml
 
+from ..interface import MALFORMED, Refusal
 from ..model.parameters import PARAMETERS, ParameterSpec
 from .parameters import _kind
 
@@ -211,7 +210,7 @@ def section_matches(section: str, fqn: str) -> bool:
     return re.fullmatch(pattern, fqn) is not None
 
 
-def _value_type_reason(spec: ParameterSpec, value: Any) -> Optional[str]:
+def _value_type_reason(spec: ParameterSpec, value: Any) -> Optional[Refusal]:
     kind = _kind(spec.default).name
     if kind == 'BOOL':
         ok = isinstance(value, bool)
@@ -228,11 +227,11 @@ def _value_type_reason(spec: ParameterSpec, value: Any) -> Optional[str]:
         ok = isinstance(value, list) and all(isinstance(x, str) for x in value)
     if ok:
         return None
-    return f'{value!r} is not of type {_type_name(spec)}'
+    return Refusal(f'{value!r} is not of type {_type_name(spec)}', MALFORMED)
 
 
 def start_reason(overrides: Iterable[Override], nodes: Sequence[Tuple[str, NodeSpecs]]
-                 ) -> Tuple[Optional[str], List[str]]:
+                 ) -> Tuple[Optional[Refusal], List[str]]:
     """(reason to refuse the start or None, warnings) for the nodes (fqn, specs) of a process.
 
     The reason names the parameter, the node and where the value came from.
@@ -250,9 +249,10 @@ def start_reason(overrides: Iterable[Override], nodes: Sequence[Tuple[str, NodeS
             if section_matches(item.node, fqn):
                 final[item.name] = item
                 if '*' not in item.node and item.name not in specs:
-                    return (f'{fqn}: unknown parameter {item.name!r} (from {item.source}); '
-                            f'{node.name} declares no such parameter (--help lists them)',
-                            warnings)
+                    return Refusal(
+                        f'{fqn}: unknown parameter {item.name!r} (from {item.source}); '
+                        f'{node.name} declares no such parameter (--help lists them)',
+                        MALFORMED), warnings
             elif item.node == base and fqn != base:
                 warnings.append(f'{fqn}: {item.source} sets {item.name!r} for {base}, which is '
                                 f'not this node (under a namespace key it /**{base}:)')
@@ -263,13 +263,14 @@ def start_reason(overrides: Iterable[Override], nodes: Sequence[Tuple[str, NodeS
                 continue
             reason = _value_type_reason(specs[item.name], item.value)
             if reason:
-                return (f'{fqn}: parameter {item.name!r}: {reason} (from {item.source})',
-                        warnings)
+                return Refusal(f'{fqn}: parameter {item.name!r}: {reason} (from '
+                               f'{item.source})', reason.kind), warnings
     for item in overrides:
         if item.plain_rule and item.name not in declared_anywhere:
             names = ', '.join(n.name for _, n in nodes)
-            return (f'unknown parameter {item.name!r} (from {item.source}): no node of this '
-                    f'process ({names}) declares it (--help lists them)', warnings)
+            return Refusal(f'unknown parameter {item.name!r} (from {item.source}): no node of '
+                           f'this process ({names}) declares it (--help lists them)',
+                           MALFORMED), warnings
     return None, sorted(set(warnings))
 
 
@@ -290,7 +291,7 @@ def fully_qualified_names(context: Any, names: Sequence[str]) -> List[str]:
 
 
 def check_start(executable: str, context: Any, nodes: Sequence[NodeSpecs],
-                argv: Optional[Sequence[str]] = None) -> Optional[str]:
+                argv: Optional[Sequence[str]] = None) -> Optional[Refusal]:
     """Check the start values of a process's nodes; print warnings; return a refusal or None."""
     argv = sys.argv if argv is None else argv
     fqns = fully_qualified_names(context, [n.name for n in nodes])
@@ -359,37 +360,6 @@ def write_override_file(sections: Dict[str, Dict[str, Any]], directory: Optional
                                      dir=directory, delete=False) as f:
         yaml.safe_dump(doc, f, default_flow_style=False)
         return f.name
-
-
-# --------------------------------------------------------------------------------------------
-# The end of the process
-
-def release_frozen() -> None:
-    """Before the interpreter exits, let go of what ruckig holds (nanobind instances).
-
-    nanobind reports every instance still alive at shutdown as "leaked": the ruckig
-    trajectories of the plans and profiles of model/ that a node holds. Unfreeze and collect
-    what runtime.settle_gc froze; then, for the nodes that stay alive anyway (an executor
-    never shut down holds its nodes from C++, where the collector cannot see the cycle), drop
-    the ruckig Trajectory attributes of every model/ object (`_traj`, `_ramp`). Nothing runs
-    after it.
-    """
-    gc.unfreeze()
-    gc.collect()
-    try:
-        from ruckig import Trajectory
-    except ImportError:
-        return
-    for obj in gc.get_objects():
-        module = type(obj).__dict__.get('__module__')  # a str for classes defined in Python
-        if isinstance(module, str) and module.startswith('orthowrist_ros.model.'):
-            state = getattr(obj, '__dict__', None)
-            if isinstance(state, dict):
-                for name in [k for k, v in state.items() if isinstance(v, Trajectory)]:
-                    state[name] = None
-
-
-atexit.register(release_frozen)  # every process that has nodes
 
 
 def ignore_interrupts() -> None:
