@@ -43,7 +43,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 try:  # a ROS 2 install has it; here `make ros-tools` builds it (../shared/vendor)
     from tf2_msgs.msg import TFMessage
-except ImportError:  # no /tf then: one line says so (_set_tf)
+except ImportError:  # no /tf then: one line says so (_build_tf)
     TFMessage = None
 
 from ..model import geometry as geo
@@ -522,7 +522,7 @@ class VisualizationNode(Node):
         self._set_rms()
         self._set_timer()
         self._set_description()
-        self._set_tf()
+        self._build_tf(static=True)
 
     def _set_trail(self) -> None:
         self.trail = geo.TipTrail(self.params.trail_duration)
@@ -540,13 +540,17 @@ class VisualizationNode(Node):
             self._description_pub = publish_robot_description(self, self.wrist,
                                                               self._description_pub)
 
+    def _set_tf(self) -> None:
+        self._build_tf(static=True)
+
     def _set_tf_rate(self) -> None:
+        self._build_tf(static=False)
+
+    def _build_tf(self, static: bool) -> None:
+        # The tree and its layout from the URDF's joints; tf_rate only changes the period.
+        # static: /tf_static sent again (else only when it never was).
         self._tf_period = round(1e9 / self.params.tf_rate)  # [ns]
         self._tf_last = None
-
-    def _set_tf(self) -> None:
-        # The tree and its layout from the URDF's joints, /tf_static sent again.
-        self._set_tf_rate()
         self._tf_layout = None
         if not self.params.tf:
             return
@@ -557,9 +561,11 @@ class VisualizationNode(Node):
         self._tf_layout = cdr.tf_message_layout(self.tf_tree.moving_frames())
         if self._tf_pub is None:
             self._tf_pub = self.create_publisher(TFMessage, TF, TF_QOS)
-        if self._tf_static_pub is None:
-            self._tf_static_pub = self.create_publisher(TFMessage, TF_STATIC, TF_STATIC_QOS)
-        self._tf_static_pub.publish(self.static_tf_message())
+        if static or self._tf_static_pub is None:
+            if self._tf_static_pub is None:
+                self._tf_static_pub = self.create_publisher(TFMessage, TF_STATIC,
+                                                            TF_STATIC_QOS)
+            self._tf_static_pub.publish(self.static_tf_message())
 
     def static_tf_message(self) -> 'TFMessage':
         """Return /tf_static's message: every fixed joint of the URDF, stamped now."""

@@ -81,7 +81,7 @@ class NodeBase:
         """The node's cycle timing (cycle_timing.py; built on first use)."""
         timing = self._cycle_timing
         if timing is None:
-            deadline = self.params['timing.deadline'] if self._declares_timing() else 0.001
+            deadline = self.params.timing.deadline if self._declares_timing() else 0.001
             timing = self._cycle_timing = CycleTiming(deadline)
         return timing
 
@@ -99,7 +99,7 @@ class NodeBase:
         timing, params = self.cycle_timing, self.params
         deadline = timing._deadline_ns * 1e-9
         stats = timing.take()
-        timing.set_deadline(params['timing.deadline'])
+        timing.set_deadline(params.timing.deadline)
         level, reason = timing_level(stats, params)
         return status(f'{diagnostic_prefix(self)}: timing', level,
                       timing_message(stats, reason), timing_values(stats, timing, deadline))
