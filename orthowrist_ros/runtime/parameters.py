@@ -181,6 +181,10 @@ class ParameterValues(Mapping):
         return f'ParameterValues({self._prefix!r}, {dict(self)!r})'
 
 
+class _Group(ParameterValues):
+    """A group of NodeParameters: its values also plain attributes, kept by NodeParameters."""
+
+
 def _groups_of(values: Mapping[str, Any], prefix: str) -> Dict[str, ParameterValues]:
     # The groups right under `prefix`: 'a' of 'a.b' and 'a.c.d', each a view of its names.
     n = len(prefix)
@@ -250,9 +254,11 @@ class NodeParameters:
             self.specs[spec.name] = spec
         self.values: Dict[str, Any] = {name: typed(spec, spec.default)
                                        for name, spec in self.specs.items()}
-        self._view = ParameterValues(self.values)
         for name in self.specs:
             _check_attribute_names(name)
+        self._view = ParameterValues(self.values)
+        for name, value in self.values.items():
+            self._store(name, value)
         if handlers is not None and on_change is not None:
             raise ValueError('give handlers or on_change, not both')
         self.handlers: Dict[str, Handler] = dict(handlers or {})
@@ -269,7 +275,7 @@ class NodeParameters:
         declared = node.declare_parameters('', [
             (name, spec.default, descriptor(spec)) for name, spec in self.specs.items()])
         for param in declared:
-            self.values[param.name] = typed(self.specs[param.name], param.value)
+            self._store(param.name, typed(self.specs[param.name], param.value))
         self._starting = False
         reason = self.reason(self.values)
         if reason:
@@ -316,11 +322,24 @@ class NodeParameters:
         """Return the current value of parameter `name` (the full dotted name)."""
         return self.values[name]
 
-    def __getattr__(self, attr: str) -> Any:
-        """Return the current value of a parameter, or a group of them, as an attribute.
+    def _store(self, name: str, value: Any) -> None:
+        # The value in `values` and as a plain attribute (p.name, p.group.name: a dict lookup
+        # a level, as a generated Params struct's field), groups made on first use.
+        self.values[name] = value
+        *parents, leaf = name.split('.')
+        holder, prefix = self, ''
+        for part in parents:
+            prefix += part + '.'
+            group = holder.__dict__.get(part)
+            if group is None:
+                group = holder.__dict__[part] = _Group(self.values, prefix)
+            holder = group
+        holder.__dict__[leaf] = value
 
-        p.stop_jerk; a dotted name nests: p.friction.viscous. A name no spec declares is an
-        AttributeError that names it.
+    def __getattr__(self, attr: str) -> Any:
+        """Name a parameter no spec declares in the AttributeError (the declared are attributes).
+
+        p.stop_jerk; a dotted name nests: p.friction.viscous.
         """
         view = self.__dict__.get('_view')
         if view is None:
@@ -389,7 +408,7 @@ class NodeParameters:
         changed = []
         for p in params:
             if p.name in self.specs:
-                self.values[p.name] = typed(self.specs[p.name], p.value)
+                self._store(p.name, typed(self.specs[p.name], p.value))
                 changed.append(p.name)
         if not changed or self._starting:
             return
