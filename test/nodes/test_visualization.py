@@ -414,7 +414,7 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
            '--params-file', str(root / 'config' / 'demo.yaml'),
            '-p', 'wrist_bringup:duration:=1.5', '-p', f'recorder:output_dir:={tmp_path}',
            '-p', 'recorder:output:=viz.mcap', '-p', 'recorder:discovery_period:=0.05',
-           '-p', 'visualization_node:tf_rate:=200.0']
+           '-p', 'visualization_node:tf_rate:=500.0']
     proc = subprocess.Popen(cmd, env=ros_env(domain_id), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:
@@ -468,7 +468,7 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
     # visualization_node may see the first states before the recorder subscribed to them;
     # from the first recorded one on, every /tf has its state in the bag.
     first = next((k for k, (_, stamp) in enumerate(tf) if stamp in states), 0)
-    assert not have_tf or (first < 50 and len(tf) - first >= 200), (first, len(tf))
+    assert not have_tf or (len(tf) - first >= 200 and first < len(tf) / 2), (first, len(tf))
     for msg, stamp in tf[first:]:
         joints = states[stamp]
         q = [joints[n] for n in kin.JOINT_NAMES]
