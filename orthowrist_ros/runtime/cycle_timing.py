@@ -48,7 +48,6 @@ TIMING_SPECS = (
     Spec('timing.deadline_misses.error', 0.25, 'ERROR when more than this fraction of a '
          "report's cycles missed the deadline [-]", 0.0, 1.0),
 )
-TIMING_NAMES = frozenset(spec.name for spec in TIMING_SPECS)
 
 
 @dataclass(frozen=True)
@@ -96,6 +95,11 @@ class CycleTiming:
         self.cycles_total = 0
         self.max_ns = 0  # largest execution of the window [ns]
         self.max_total_ns = 0
+
+    @property
+    def deadline(self) -> float:
+        """The deadline [s] the cycles are checked against now."""
+        return self._deadline_ns * 1e-9
 
     def set_deadline(self, deadline: float) -> None:
         """Set the deadline [s] the next cycles are checked against."""

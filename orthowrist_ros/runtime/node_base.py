@@ -96,7 +96,7 @@ class NodeBase:
         if not self._declares_timing():
             return None
         timing, params = self.cycle_timing, self.params
-        deadline = timing._deadline_ns * 1e-9
+        deadline = timing.deadline
         stats = timing.take()
         timing.set_deadline(params['timing.deadline'])
         level, reason = timing_level(stats, params)
