@@ -3,7 +3,7 @@
 A benchmark, not a test: it measures wall-clock time on the current machine. The samples are
 Traj II (R = 0.15 m, gamma = 45 deg, V = 1 m/s) tool directions with their analytic
 derivatives; the vectorised path is kinematics.ik_motion + dynamics.inverse_dynamics_joints,
-the scalar path kinematics.ik_point + dynamics.PointDynamics.torques, one sample at a time,
+the scalar path kinematics.ik_point + dynamics_kernel.PointDynamics.torques, one sample at a time,
 as the nodes call them per message.
 """
 

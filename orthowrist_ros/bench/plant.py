@@ -2,7 +2,7 @@
 
 Plain model code, no ROS. Each case streams 1 kHz commands as the chain makes them (Traj II, R
 = 0.15 m, gamma = 45 deg, V = 1 m/s, ramps included: kinematics.ik_point, the feed-forward of
-dynamics.PointDynamics.torques) into a WristSimulator as motor_node does (a CommandReference per
+PointDynamics.torques) into a WristSimulator as motor_node does (a CommandReference per
 command, its acceleration from the last two commands' rates), once at the reference rate
 (20 substeps per command, 20 kHz) and once per candidate rate, and compares the joint_states
 the motor would publish at every command stamp: actuator angles [rad], rates [rad/s] and

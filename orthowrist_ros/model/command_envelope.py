@@ -111,7 +111,7 @@ def cone_grid(max_tilt: float, tilts: int = 8, azimuths: int = 24
 def resistible_moment(dynamics, max_torque: float, max_tilt: float) -> float:
     """Largest external moment about O [N m] the drives hold anywhere in the cone, at rest.
 
-    dynamics: a model.dynamics.PointDynamics. Over a grid of the cone: the actuator torque per
+    dynamics: a dynamics_kernel.PointDynamics. Over a grid of the cone: the actuator torque per
     N m of external moment (the largest row norm of d tau / d m, i.e. any direction of the
     moment) and the gravity torque at rest; the moment that keeps gravity plus load within
     max_torque [N m] everywhere, 0 when gravity alone needs all of it.

@@ -27,8 +27,8 @@ from typing import Dict, Optional, Tuple
 import numpy as np
 
 from . import kinematics as kin
+from .dynamics_kernel import _kernel_constants, _torque_kernel, inertial_model
 from .parameters import default_parameters, WristParameters
-from .dynamics_kernel import _kernel_constants, _torque_kernel
 from ..errors import InputError
 
 # Joints of the closed chain in the Newton-Euler balance: (name, parent, child), bodies
@@ -53,15 +53,9 @@ class WristModel:
     def from_parameters(cls, params: Optional[WristParameters] = None) -> 'WristModel':
         """Precompute the constant model from validated parameters (defaults if None)."""
         params = params or default_parameters()
-        inertia_o, first, masses = [], [], []
-        for b in params.bodies:
-            c = b.com
-            # Parallel-axis theorem: I_O = I_com + m (|c|^2 1 - c c^T).
-            inertia_o.append(b.inertia + b.mass * (c @ c * np.eye(3) - np.outer(c, c)))
-            first.append(b.mass * c)
-            masses.append(b.mass)
-        return cls(params, np.array(inertia_o), np.array(first), np.array(masses),
-                   params.gravity.copy(), params.actuators.inertia_at_joint, params.tool_length)
+        bodies = inertial_model(params.bodies, params.gravity, params.actuators.inertia_at_joint)
+        return cls(params, bodies.inertia_o, bodies.first_moment, bodies.masses, bodies.gravity,
+                   bodies.actuator_inertia, params.tool_length)
 
 
 # --------------------------------------------------------------------------------------------

@@ -4,16 +4,55 @@ One kernel, worked in body frames, serves the batch path (dynamics.py
 `inverse_dynamics_joints`, numpy columns) and the per-message path (`PointDynamics`, plain
 Python floats: the nodes and the simulator, every command). dynamics.py holds the model
 (`WristModel`), the batch functions and the independent checks the kernel is tested against
-(virtual power with explicit body matrices, Newton-Euler).
+(virtual power with explicit body matrices, Newton-Euler). `inertial_model` gives the bodies'
+constants about O, for WristModel and for the parameters' inertia check (parameters.py), which
+this module needs no model for.
 """
 
 import math
-from typing import NamedTuple, Optional, Sequence, Tuple, TYPE_CHECKING
+from typing import Any, NamedTuple, Optional, Protocol, Sequence, Tuple
+
+import numpy as np
 
 from . import kinematics as kin
 
-if TYPE_CHECKING:  # dynamics.py imports this module
-    from .dynamics import WristModel
+
+class InertialModel(Protocol):
+    """What the kernel reads of a model (dynamics.WristModel, or an Inertias)."""
+
+    inertia_o: np.ndarray  # (4, 3, 3) about O, body frames [kg m^2]
+    first_moment: np.ndarray  # (4, 3) m c in body frames [kg m]
+    gravity: np.ndarray  # (3,) [m/s^2]
+    actuator_inertia: float  # at the joint [kg m^2]
+
+
+class Inertias(NamedTuple):
+    """The moving bodies' inertial constants about O (an InertialModel), from inertial_model."""
+
+    inertia_o: np.ndarray  # (4, 3, 3) about O, body frames [kg m^2]
+    first_moment: np.ndarray  # (4, 3) m c in body frames [kg m]
+    masses: np.ndarray  # (4,) [kg]
+    gravity: np.ndarray  # (3,) [m/s^2]
+    actuator_inertia: float  # at the joint [kg m^2]
+
+
+def inertial_model(bodies: Sequence[Any], gravity: np.ndarray,
+                   actuator_inertia: float) -> Inertias:
+    """Return the inertial constants about O of the four moving bodies (kin.BODY_NAMES order).
+
+    bodies: each with mass [kg], com (3,) [m] and inertia (3, 3) about the COM [kg m^2], in
+    its body frame (parameters.BodyParameters); gravity (3,) [m/s^2] in wrist_base;
+    actuator_inertia [kg m^2] at the joint.
+    """
+    inertia_o, first, masses = [], [], []
+    for b in bodies:
+        c = b.com
+        # Parallel-axis theorem: I_O = I_com + m (|c|^2 1 - c c^T).
+        inertia_o.append(b.inertia + b.mass * (c @ c * np.eye(3) - np.outer(c, c)))
+        first.append(b.mass * c)
+        masses.append(b.mass)
+    return Inertias(np.array(inertia_o), np.array(first), np.array(masses), gravity.copy(),
+                    actuator_inertia)
 
 
 # --------------------------------------------------------------------------------------------
@@ -77,7 +116,7 @@ class KernelConstants(NamedTuple):
     j_act: float
 
 
-def _kernel_constants(model: 'WristModel') -> KernelConstants:
+def _kernel_constants(model: InertialModel) -> KernelConstants:
     """Return the kernel's constants of a model (inertias about O, m c, g, J_act), by name."""
     out = []
     for b in range(4):
@@ -304,11 +343,8 @@ class PointDynamics:
 
     __slots__ = ('_k', 'model', '_forward')
 
-    def __init__(self, model: Optional['WristModel'] = None) -> None:
-        """Precompute the constants of `model` (the default model if None)."""
-        if model is None:
-            from .dynamics import WristModel
-            model = WristModel.from_parameters()
+    def __init__(self, model: InertialModel) -> None:
+        """Precompute the constants of `model` (a dynamics.WristModel, or an Inertias)."""
         self.model = model
         self._k = _kernel_constants(self.model)
         self._forward = _forward_point(self._k)

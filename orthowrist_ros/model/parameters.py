@@ -13,6 +13,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from .command_envelope import smallest_inertia
+from .dynamics_kernel import inertial_model, PointDynamics
 from .kinematics import BODY_NAMES
 from ..errors import OrthowristError
 from ..interface import BEYOND_BOUND, INCONSISTENT, MALFORMED, NON_FINITE, Refusal
@@ -211,14 +213,9 @@ def inertia_floor_reason(flat: Mapping[str, Any]) -> Optional[Refusal]:
     actuator = float(flat['actuators.inertia_at_joint'])
     if actuator >= MIN_JOINT_INERTIA:
         return None
-    # Lazy: dynamics builds on this module.
-    from .dynamics import WristModel
-    from .dynamics_kernel import PointDynamics
-    from .command_envelope import smallest_inertia
-
     params = _build(flat, 'inertia check')
-    low, q = smallest_inertia(PointDynamics(WristModel.from_parameters(params)),
-                              params.max_tilt)
+    bodies = inertial_model(params.bodies, params.gravity, params.actuators.inertia_at_joint)
+    low, q = smallest_inertia(PointDynamics(bodies), params.max_tilt)
     if low >= MIN_JOINT_INERTIA:
         return None
     masses = ', '.join(f'{b}.mass {float(flat[b + ".mass"]):g} kg' for b in BODY_NAMES)

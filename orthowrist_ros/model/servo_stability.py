@@ -34,6 +34,7 @@ simulator also sub-steps for, is not a gain of the servo and is left out.
 import math
 from typing import NamedTuple, Optional, Sequence, Tuple
 
+from .command_envelope import cone_grid
 from .simulator import METHODS, substep_count
 from ..errors import InputError
 from ..interface import INCONSISTENT, Refusal
@@ -240,10 +241,8 @@ def method_text(method: str) -> str:
 def inertia_range(point, max_tilt: float) -> Tuple[float, float]:
     """Smallest and largest eigenvalue of M(q) [kg m^2] over a grid of the cone.
 
-    point: a dynamics.PointDynamics.
+    point: a dynamics_kernel.PointDynamics.
     """
-    from .command_envelope import cone_grid  # lazy: it builds on the kinematics only
-
     low, high = math.inf, 0.0
     for q in cone_grid(max_tilt):
         m11, m12, m22 = point.mass_matrix(q)

@@ -12,8 +12,9 @@ drive's inner loop does. The explicit RK schemes ring where the damping is stiff
 near max speed (the speed limiter's gain); there a step takes as many substeps as keep
 substep x damping / inertia within STEP_STIFFNESS, the damping judged from the rates at the
 step's start and, with the last acceleration held, at its end. M and h are evaluated afresh at
-every substep by `dynamics.PointDynamics`, the float-only evaluation of the same closed-form
-model as the batch functions (whose numpy overhead dominates at N = 1; tools/profile_plant.py).
+every substep by `dynamics_kernel.PointDynamics`, the float-only evaluation of the same
+closed-form model as the batch functions (whose numpy overhead dominates at N = 1;
+tools/profile_plant.py).
 """
 
 import math
