@@ -3,7 +3,8 @@
 Each process gets the loopback-only discovery range and the bench's ROS domain, the package's
 config/wrist.yaml (from the source tree or the installed share) and the bench's parameter
 overrides; `stop_processes` ends them with SIGINT, then SIGKILL after a timeout, and returns
-their output, of which `last_json` reads the recorder's final report.
+their output, of which `last_json` reads the recorder's final report. `bench_domain` is a
+bench run's ROS domain, `machine` what its figures came from.
 """
 
 import os
@@ -15,6 +16,34 @@ import time
 from typing import Dict, List, Optional, Sequence
 
 NODE_EXECUTABLES = ('motor_node', 'dynamics_node', 'ik_node', 'trajectory_node')
+
+
+def bench_domain(domain_id: Optional[int]) -> int:
+    """Return the ROS domain of a bench run: domain_id, else one of 200..229 by process id."""
+    if domain_id is not None:
+        return int(domain_id)
+    # Outside pytest's 100..199: 200..229, by process id.
+    return 200 + os.getpid() % 30
+
+
+def machine() -> dict:
+    """Describe what the figures came from: CPUs, CPU model, Python, rclpy."""
+    model = ''
+    try:
+        with open('/proc/cpuinfo') as f:
+            for line in f:
+                if line.startswith('model name'):
+                    model = line.split(':', 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        from importlib.metadata import version
+        rclpy_version = version('ros-jazzy-rclpy')
+    except Exception:  # noqa: B902 - any metadata failure just leaves it unknown
+        rclpy_version = 'unknown'
+    return {'nproc': os.cpu_count(), 'cpu_model': model,
+            'python': sys.version.split()[0], 'rclpy': rclpy_version}
 
 
 def last_json(text: str) -> Optional[dict]:

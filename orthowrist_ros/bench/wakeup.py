@@ -21,6 +21,8 @@ import os
 import time
 from typing import Dict, List, Optional
 
+from .processes import bench_domain, machine
+
 
 def _summary(lateness_ns: List[int], period_ns: int) -> Dict[str, object]:
     if not lateness_ns:
@@ -67,11 +69,10 @@ def run_wakeup_bench(rate_hz: float = 1000.0, duration_s: float = 10.0,
     from rclpy.node import Node
 
     from ..runtime.spin import make_executor, settle_gc
-    from .pipeline import _domain, machine
 
     period_ns = int(round(1e9 / rate_hz))
     context = Context()
-    rclpy.init(context=context, domain_id=_domain(domain_id))
+    rclpy.init(context=context, domain_id=bench_domain(domain_id))
     results: Dict[str, object] = {}
     try:
         node = Node('wakeup_bench', context=context)
@@ -164,8 +165,6 @@ def run_busy_gap_bench(cpus: List[Optional[int]], duration_s: float = 10.0) -> d
     """
     from concurrent.futures import ProcessPoolExecutor
     import multiprocessing
-
-    from .pipeline import machine
 
     with ProcessPoolExecutor(len(cpus), mp_context=multiprocessing.get_context('spawn')) as pool:
         runs = list(pool.map(busy_gaps, cpus, [duration_s] * len(cpus)))

@@ -208,7 +208,8 @@ def _domain_of(args: argparse.Namespace) -> int:
 
 
 def _pipeline(args: argparse.Namespace) -> int:
-    from ..bench.pipeline import max_sustained_rate, rate_reason, run_pipeline_bench, sustained
+    from ..bench.pipeline import max_sustained_rate, rate_reason, run_pipeline_bench
+    from ..bench.verdicts import sustained
 
     try:
         rates = [float(x) for x in args.max_rate.split(',')] if args.max_rate else [args.rate]
@@ -240,7 +241,7 @@ def _pipeline(args: argparse.Namespace) -> int:
     r['targets_missed'] = why
     lines = [f"  targets: {'met' if ok else why}"]
     if 'floor' in r and r['mode'] == 'single process':
-        from ..bench.pipeline import cycle_figures, cycle_targets
+        from ..bench.verdicts import cycle_figures, cycle_targets
         met, missed = cycle_targets(r)
         fig = cycle_figures(r)
         r['cycle'] = dict(fig, met=met, missed=missed)

@@ -1,8 +1,8 @@
-"""The chained cycle's targets on synthetic runs (bench.pipeline.cycle_targets)."""
+"""The chained cycle's targets on synthetic runs (bench.verdicts.cycle_targets)."""
 
 import math
 
-from orthowrist_ros.bench import pipeline as bp
+from orthowrist_ros.bench import verdicts as bp
 
 
 def _run(p99_ratio=1.5, late_pp=0.05, process=40.0, probe=6.0, steps=(50.0, 30, 40, 55)):

@@ -1,6 +1,6 @@
 """The rate sweep's verdicts, on synthetic runs (bench.pipeline.max_sustained_rate)."""
 
-from orthowrist_ros.bench import pipeline as bp
+from orthowrist_ros.bench import pipeline as bp, verdicts
 
 
 def _run(rate, late_percent, p99_ms, lost=0, slow_topic=False):
@@ -29,5 +29,5 @@ def test_sweep_separates_the_late_share_from_p99_under_a_period(monkeypatch):
 
 
 def test_a_rate_not_held_is_not_sustained():
-    ok, why = bp.sustained(_run(1000, 0.0, 0.5, slow_topic=True), 100.0)
+    ok, why = verdicts.sustained(_run(1000, 0.0, 0.5, slow_topic=True), 100.0)
     assert not ok and 'joint_states at 900.0 Hz' in why
