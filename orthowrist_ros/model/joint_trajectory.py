@@ -1,0 +1,630 @@
+"""A joint trajectory as joint_trajectory_controller (JTC) takes and plays it (plain numpy).
+
+The semantics of ros2_controllers' joint_trajectory_controller (Jazzy) on the two actuated
+joints actuator_1, actuator_2 (kinematics.ACTUATOR_NAMES), without ROS: the goal's points are
+checked (`actuator_points`: joint names, sizes, times, finite values, the passive joints), the
+trajectory is interpolated between them as JTC does (`JointTrajectory`: linear with positions
+only, cubic with velocities, quintic with accelerations; the segment from the state the wrist
+is in to the first point interpolated alike) and sampled before anything moves against the
+workspace cone, the rate, acceleration and inverse-dynamics torque limits (`check`); the
+tolerances are JTC's (`Tolerances`, `goal_tolerances`: defaults, overrides of the goal, -1
+erases) and the decision to go on, succeed or abort is a pure function of the desired and
+actual state and the time (`tolerance_verdict`). Error codes are control_msgs' (the
+FollowJointTrajectory result).
+
+Times are seconds passed explicitly: a trajectory's time 0 is the instant of the state it
+starts from (`before`), the time its first set-point is played; `start_offset` places the
+points' time_from_start 0 on that time line (the header stamp less that instant, 0 for a
+trajectory stamped 0, which starts now).
+
+Passive joints (passive_3, passive_4) follow from the actuators: a goal may name them, and is
+then accepted only if each point's passive positions are those of the actuators' closure
+(kinematics.passive_motion_point) within `passive_tolerance` [rad]; their velocities and
+accelerations are not used. A goal without both actuators is refused (INVALID_JOINTS).
+"""
+
+import bisect
+import math
+from dataclasses import dataclass
+from typing import List, NamedTuple, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import kinematics as kin
+from .tool_trajectory import ToolTrajectory
+from ..errors import InputError
+
+# control_msgs/action/FollowJointTrajectory result codes.
+SUCCESSFUL = 0
+INVALID_GOAL = -1
+INVALID_JOINTS = -2
+OLD_HEADER_TIMESTAMP = -3
+PATH_TOLERANCE_VIOLATED = -4
+GOAL_TOLERANCE_VIOLATED = -5
+CODE_NAMES = {SUCCESSFUL: 'SUCCESSFUL', INVALID_GOAL: 'INVALID_GOAL',
+              INVALID_JOINTS: 'INVALID_JOINTS', OLD_HEADER_TIMESTAMP: 'OLD_HEADER_TIMESTAMP',
+              PATH_TOLERANCE_VIOLATED: 'PATH_TOLERANCE_VIOLATED',
+              GOAL_TOLERANCE_VIOLATED: 'GOAL_TOLERANCE_VIOLATED'}
+
+ACTUATORS = kin.ACTUATOR_NAMES
+PASSIVE = kin.JOINT_NAMES[2:]
+# JTC's test for a zero velocity at the trajectory's end (std::numeric_limits<float>::epsilon).
+FLOAT_EPSILON = 1.1920929e-07
+
+Pair = Tuple[float, float]
+# A check samples a trajectory at most this often (1000 s at 1 kHz), in chunks of this many
+# samples (its memory bounded): as the node's pre-flight (tool_trajectory.py).
+MAX_CHECK_SAMPLES = 1_000_000
+CHECK_CHUNK = 20_000
+
+
+class GoalRefusal(NamedTuple):
+    """Why a goal is refused: a control_msgs error code and the error_string naming where."""
+
+    code: int
+    message: str
+
+
+@dataclass(frozen=True)
+class TrajectoryPoint:
+    """One point of a trajectory: time_from_start [s], positions [rad] and their rates.
+
+    velocities [rad/s] and accelerations [rad/s^2] may be empty (as in trajectory_msgs), which
+    chooses the interpolation of the segments the point bounds.
+    """
+
+    time_from_start: float
+    positions: Tuple[float, ...]
+    velocities: Tuple[float, ...] = ()
+    accelerations: Tuple[float, ...] = ()
+    effort: Tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class ActuatorState:
+    """The actuators' positions [rad], rates [rad/s] and accelerations [rad/s^2]."""
+
+    q: Pair
+    qd: Pair = (0.0, 0.0)
+    qdd: Pair = (0.0, 0.0)
+
+
+def _finite(values: Sequence[float]) -> bool:
+    return all(math.isfinite(x) for x in values)
+
+
+def header_refusal(stamp: float, last_time_from_start: float, now: float
+                   ) -> Optional[GoalRefusal]:
+    """OLD_HEADER_TIMESTAMP for a stamped trajectory that ends before now, as JTC; or None.
+
+    stamp [s] (0: start now, never old), the last point's time_from_start [s], now [s]: all on
+    the node clock.
+    """
+    if stamp != 0.0 and stamp + last_time_from_start < now:
+        return GoalRefusal(OLD_HEADER_TIMESTAMP,
+                           f'the trajectory stamped {stamp:.6f} s ends at '
+                           f'{stamp + last_time_from_start:.6f} s, before now ({now:.6f} s)')
+    return None
+
+
+def actuator_points(joint_names: Sequence[str], points: Sequence[TrajectoryPoint],
+                    passive_tolerance: float = 1e-3,
+                    allow_nonzero_velocity_at_trajectory_end: bool = False
+                    ) -> Tuple[Optional[GoalRefusal], List[TrajectoryPoint]]:
+    """Check a goal's names and points; return (refusal or None, the points on the actuators).
+
+    As JTC's validate_trajectory_msg (no partial goals, no integration, no effort): unknown,
+    repeated or missing joints INVALID_JOINTS; no points, a size that is not the names',
+    times not strictly increasing (or negative), non-finite values, accelerations without
+    velocities, a last point that still moves, passive positions off the actuators' closure
+    INVALID_GOAL. The points returned hold actuator_1, actuator_2 in that order.
+    """
+    names = list(joint_names)
+    if not names:
+        return GoalRefusal(INVALID_JOINTS, 'the trajectory names no joints'), []
+    for name in names:
+        if name not in kin.JOINT_NAMES:
+            return GoalRefusal(INVALID_JOINTS, f'unknown joint {name!r}: the wrist has '
+                               f'{", ".join(kin.JOINT_NAMES)}'), []
+        if names.count(name) > 1:
+            return GoalRefusal(INVALID_JOINTS, f'joint {name!r} named twice'), []
+    missing = [a for a in ACTUATORS if a not in names]
+    if missing:
+        return GoalRefusal(INVALID_JOINTS, f'the trajectory misses {", ".join(missing)}: '
+                           f'it must command {" and ".join(ACTUATORS)} (partial goals are '
+                           'refused, as allow_partial_joints_goal false)'), []
+    if not points:
+        return GoalRefusal(INVALID_GOAL, 'the trajectory has no points'), []
+    n = len(names)
+    index = [names.index(a) for a in ACTUATORS]
+    passive = [(names.index(p), k) for k, p in enumerate(PASSIVE) if p in names]
+    out: List[TrajectoryPoint] = []
+    previous = None
+    for i, p in enumerate(points):
+        t = p.time_from_start
+        if not math.isfinite(t) or t < 0.0:
+            return GoalRefusal(INVALID_GOAL, f'point {i}: time_from_start {t} s is not a '
+                               'finite time at or after the start'), []
+        if previous is not None and t <= previous:
+            return GoalRefusal(INVALID_GOAL, f'time_from_start is not strictly increasing: '
+                               f'point {i - 1} at {previous} s, point {i} at {t} s'), []
+        previous = t
+        for field, values, required in (('positions', p.positions, True),
+                                        ('velocities', p.velocities, False),
+                                        ('accelerations', p.accelerations, False)):
+            if (required or values) and len(values) != n:
+                return GoalRefusal(INVALID_GOAL, f'point {i}: {len(values)} {field} for {n} '
+                                   'joint names'), []
+            if not _finite(values):
+                return GoalRefusal(INVALID_GOAL, f'point {i}: {field} {list(values)} are not '
+                                   'all finite'), []
+        if p.effort:
+            return GoalRefusal(INVALID_GOAL, f'point {i}: effort is given; the wrist takes '
+                               'positions (with velocities, accelerations) only'), []
+        if p.accelerations and not p.velocities:
+            return GoalRefusal(INVALID_GOAL, f'point {i}: accelerations without velocities '
+                               '(JTC interpolates no such segment)'), []
+        q = tuple(float(p.positions[j]) for j in index)
+        qd = tuple(float(p.velocities[j]) for j in index) if p.velocities else ()
+        qdd = tuple(float(p.accelerations[j]) for j in index) if p.accelerations else ()
+        if passive:
+            closure = kin.passive_motion_point(q[0], q[1], 0.0, 0.0)[:2]
+            for j, k in passive:
+                off = float(p.positions[j]) - closure[k]
+                if not abs(off) <= passive_tolerance:
+                    return GoalRefusal(INVALID_GOAL, (
+                        f'point {i}: {PASSIVE[k]} at {p.positions[j]:.6g} rad is not where the '
+                        f'actuators put it ({closure[k]:.6g} rad, off by {off:.3g} rad, beyond '
+                        f'passive_tolerance {passive_tolerance:g} rad)')), []
+        out.append(TrajectoryPoint(float(t), q, qd, qdd))
+    last = out[-1]
+    if not allow_nonzero_velocity_at_trajectory_end:
+        for j, w in enumerate(last.velocities):
+            if abs(w) > FLOAT_EPSILON:
+                return GoalRefusal(INVALID_GOAL, f'the last point (point {len(out) - 1}) has '
+                                   f'{ACTUATORS[j]} velocity {w:.6g} rad/s, not 0'), []
+    return None, out
+
+
+# --------------------------------------------------------------------------------------------
+# Interpolation (JTC's Trajectory::interpolate_between_points)
+
+def segment_coefficients(a: TrajectoryPoint, b: TrajectoryPoint, duration: float) -> np.ndarray:
+    """Polynomial coefficients (6, 2) of the segment from a to b over duration [s], as JTC.
+
+    Linear when either point has no velocities, cubic with velocities, quintic with velocities
+    and accelerations at both ends; position p(tau) = sum_k c[k] tau^k from a's time.
+    """
+    c = np.zeros((6, 2))
+    pa, pb = np.asarray(a.positions, float), np.asarray(b.positions, float)
+    c[0] = pa
+    has_velocity = bool(a.velocities) and bool(b.velocities)
+    has_acceleration = has_velocity and bool(a.accelerations) and bool(b.accelerations)
+    T = duration
+    if not has_velocity:
+        if T != 0.0:
+            c[1] = (pb - pa) / T
+        return c
+    va, vb = np.asarray(a.velocities, float), np.asarray(b.velocities, float)
+    c[1] = va
+    if not has_acceleration:
+        if T != 0.0:
+            c[2] = (-3.0 * pa + 3.0 * pb - 2.0 * va * T - vb * T) / T ** 2
+            c[3] = (2.0 * pa - 2.0 * pb + va * T + vb * T) / T ** 3
+        return c
+    aa, ab = np.asarray(a.accelerations, float), np.asarray(b.accelerations, float)
+    c[2] = 0.5 * aa
+    if T != 0.0:
+        T2 = T * T
+        c[3] = (-20.0 * pa + 20.0 * pb - 3.0 * aa * T2 + ab * T2 - 12.0 * va * T
+                - 8.0 * vb * T) / (2.0 * T ** 3)
+        c[4] = (30.0 * pa - 30.0 * pb + 3.0 * aa * T2 - 2.0 * ab * T2 + 16.0 * va * T
+                + 14.0 * vb * T) / (2.0 * T ** 4)
+        c[5] = (-12.0 * pa + 12.0 * pb - aa * T2 + ab * T2 - 6.0 * va * T
+                - 6.0 * vb * T) / (2.0 * T ** 5)
+    return c
+
+
+_D1 = np.arange(6.0)  # k: d/dtau of tau^k
+_D2 = np.arange(6.0) * np.arange(-1.0, 5.0)  # k (k - 1)
+
+
+class JointTrajectory:
+    """The actuators' trajectory from the state `before` (time 0) through `points`.
+
+    points: on the actuators (actuator_points), time_from_start strictly increasing;
+    start_offset [s]: where their time_from_start 0 lies after time 0 (a header stamp less
+    the instant of `before`; 0 for an unstamped trajectory). Segments ending at or before
+    time 0 are never played (JTC samples from now); the first one played starts at `before`
+    when the first point lies ahead, else wherever time 0 falls in the points' segments.
+    """
+
+    def __init__(self, points: Sequence[TrajectoryPoint], before: ActuatorState,
+                 start_offset: float = 0.0) -> None:
+        """Interpolate the segments (JTC's degrees) on the time line of `before`."""
+        if not points:
+            raise InputError('a joint trajectory needs at least one point')
+        if not math.isfinite(start_offset):
+            raise InputError(f'start_offset must be finite, got {start_offset}')
+        self.points = list(points)
+        self.before = before
+        self.start_offset = float(start_offset)
+        times = [start_offset + p.time_from_start for p in self.points]
+        self.times = times  # of the points, on the time line of `before` [s]
+        first = TrajectoryPoint(0.0, tuple(before.q), tuple(before.qd), tuple(before.qdd))
+        if not self.points[0].velocities:
+            first = TrajectoryPoint(0.0, tuple(before.q))  # JTC: the first point's degree
+        elif not self.points[0].accelerations:
+            first = TrajectoryPoint(0.0, tuple(before.q), tuple(before.qd))
+        # Segments (start time, duration, coefficients, index of the point it ends at).
+        self.segments: List[Tuple[float, float, np.ndarray, int]] = []
+        if times[0] > 0.0:
+            self.segments.append((0.0, times[0], segment_coefficients(
+                first, self.points[0], times[0]), 0))
+        for i in range(1, len(self.points)):
+            t0, t1 = times[i - 1], times[i]
+            if t1 <= 0.0:
+                continue
+            self.segments.append((t0, t1 - t0, segment_coefficients(
+                self.points[i - 1], self.points[i], t1 - t0), i))
+        self.duration = max(0.0, times[-1])  # of the play, from time 0 [s]
+        self._starts = np.array([s[0] for s in self.segments]) if self.segments else None
+        self._start_list = [float(seg[0]) for seg in self.segments]
+        self._coefficients = [tuple(tuple(float(x) for x in seg[2][:, j]) for j in range(2))
+                              for seg in self.segments]
+        last = self.points[-1]
+        self._end = (np.asarray(last.positions, float),
+                     np.asarray(last.velocities or (0.0, 0.0), float),
+                     np.asarray(last.accelerations or (0.0, 0.0), float))
+        self._end_point = tuple(tuple(float(x) for x in e) for e in self._end)
+
+    def segment_index(self, t: np.ndarray) -> np.ndarray:
+        """Index of the segment each time t [s] lies in (-1 past the last point)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self._starts is None:
+            return np.full(t.shape, -1)
+        k = np.clip(np.searchsorted(self._starts, t, side='right') - 1, 0, None)
+        return np.where(t >= self.duration, -1, k)
+
+    def sample(self, t) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Actuator q, qd, qdd (each (N, 2)) at times t (N,) [s] from the start state's time.
+
+        Past the last point the last point is held (its velocities, zero when not given).
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        q, qd, qdd = (np.empty((t.size, 2)) for _ in range(3))
+        k = self.segment_index(t)
+        end = k < 0
+        q[end], qd[end], qdd[end] = self._end
+        for j in np.unique(k[~end]):
+            m = k == j
+            t0, _, c, _ = self.segments[j]
+            tau = t[m] - t0
+            powers = tau[:, None] ** np.arange(6.0)  # (n, 6)
+            q[m] = powers @ c
+            qd[m] = powers[:, :5] @ (c[1:] * _D1[1:, None])
+            qdd[m] = powers[:, :4] @ (c[2:] * _D2[2:, None])
+        return q, qd, qdd
+
+    def sample_point(self, t: float) -> Tuple[Pair, Pair, Pair]:
+        """sample() at one time t [s] on floats: (q, qd, qdd) as 2-tuples.
+
+        The per-set-point path (Horner's rule on the segment's coefficients, no arrays).
+        """
+        t = float(t)
+        if not t < self.duration or not self._coefficients:
+            return self._end_point
+        k = max(bisect.bisect_right(self._start_list, t) - 1, 0)
+        tau = t - self._start_list[k]
+        out = []
+        for c0, c1, c2, c3, c4, c5 in self._coefficients[k]:
+            out.append((((((c5 * tau + c4) * tau + c3) * tau + c2) * tau + c1) * tau + c0,
+                        (((5.0 * c5 * tau + 4.0 * c4) * tau + 3.0 * c3) * tau + 2.0 * c2) * tau
+                        + c1,
+                        ((20.0 * c5 * tau + 12.0 * c4) * tau + 6.0 * c3) * tau + 2.0 * c2))
+        (q1, w1, a1), (q2, w2, a2) = out
+        return (q1, q2), (w1, w2), (a1, a2)
+
+    def describe(self, t: float) -> str:
+        """Name where time t [s] lies: the points the segment joins, the time."""
+        k = int(self.segment_index(np.array([t]))[0])
+        if k < 0:
+            return f'at the last point (point {len(self.points) - 1}, t = {t:.4f} s)'
+        end = self.segments[k][3]
+        if k == 0 and self.times[0] > 0.0:
+            return f'between the start and point 0 (t = {t:.4f} s)'
+        return f'between points {end - 1} and {end} (t = {t:.4f} s)'
+
+    def check(self, max_tilt: float, rate: float, max_rate: float, max_acceleration: float,
+              max_torque: float, model=None, where: Sequence[Tuple[str, Pair]] = (),
+              start_tolerance: float = math.inf) -> Optional[GoalRefusal]:
+        """Sample the whole trajectory before anything moves; INVALID_GOAL naming where, or None.
+
+        At `rate` [Hz] (and the end): the tool direction (FK) tilted less than max_tilt [rad],
+        |qd| <= max_rate [rad/s], |qdd| <= max_acceleration [rad/s^2] and, with `model` (a
+        dynamics.WristModel), the inverse-dynamics torques (no load) within max_torque [N m];
+        a step of the rates at a point (a linear segment's corner, the start) taken as the
+        acceleration of one period 1 / rate within max_acceleration; and the trajectory's
+        position at time 0 within start_tolerance [rad] of each (name, q) of `where` (the wrist
+        measured, the set-point streamed).
+        """
+        q0 = self.sample_point(0.0)[0]
+        for name, here in where:
+            for j in range(2):
+                off = q0[j] - here[j]
+                if not abs(off) <= start_tolerance:
+                    return GoalRefusal(INVALID_GOAL, (
+                        f'the trajectory starts {abs(off):.4g} rad from where the wrist is: '
+                        f'{ACTUATORS[j]} at {q0[j]:.6g} rad at its start, {here[j]:.6g} rad '
+                        f'{name}, beyond start_tolerance {start_tolerance:g} rad'))
+        n = max(2, int(math.ceil(self.duration * rate)) + 1)
+        if n > MAX_CHECK_SAMPLES:
+            return GoalRefusal(INVALID_GOAL, (
+                f'the trajectory of {self.duration:.6g} s at {rate:g} Hz is {n} set-points, more '
+                f'than the {MAX_CHECK_SAMPLES} a check samples'))
+        t_all = np.linspace(0.0, self.duration, n)
+        steps = self._rate_steps(rate, max_acceleration)
+        # Chunk by chunk (bounded memory), the first failure in time: a sample's or a step's.
+        for start in range(0, n, CHECK_CHUNK):
+            t = t_all[start:start + CHECK_CHUNK]
+            if steps is not None and steps[0] < t[0]:
+                return steps[1]
+            failure = self._chunk_failure(t, max_tilt, max_rate, max_acceleration, max_torque,
+                                          model)
+            if failure is not None and (steps is None or steps[0] > failure[0]):
+                return failure[1]
+        return None if steps is None else steps[1]
+
+    def _chunk_failure(self, t, max_tilt, max_rate, max_acceleration, max_torque, model
+                       ) -> Optional[Tuple[float, GoalRefusal]]:
+        # The first sample of times t beyond a limit: (its time, the refusal), or None.
+        q, qd, qdd = self.sample(t)
+        with np.errstate(all='ignore'):
+            v = kin.forward_kinematics(q)
+            tilt = np.arccos(np.clip(-v[:, 2], -1.0, 1.0))
+        bad_tilt = ~(tilt < max_tilt)
+        bad_rate = ~(np.abs(qd) <= max_rate)
+        bad_acc = ~(np.abs(qdd) <= max_acceleration)
+        tau = None
+        if model is not None:
+            from .dynamics import inverse_dynamics
+            with np.errstate(all='ignore'):
+                tau = inverse_dynamics(model, q, qd, qdd)
+        bad_tau = np.zeros_like(bad_rate) if tau is None else ~(np.abs(tau) <= max_torque)
+        any_bad = bad_tilt | bad_rate.any(1) | bad_acc.any(1) | bad_tau.any(1)
+        if not any_bad.any():
+            return None
+        i = int(np.flatnonzero(any_bad)[0])
+        return t[i], self._sample_refusal(t[i], q[i], qd[i], qdd[i], tilt[i], tau, i, max_tilt,
+                                          max_rate, max_acceleration, max_torque)
+
+    def _sample_refusal(self, t, q, qd, qdd, tilt, tau, i, max_tilt, max_rate,
+                        max_acceleration, max_torque) -> GoalRefusal:
+        where = self.describe(t)
+        if not tilt < max_tilt:
+            return GoalRefusal(INVALID_GOAL, (
+                f'{where}: the tool axis leaves the workspace cone, tilted '
+                f'{math.degrees(tilt):.3f} deg from -z (actuators at {q[0]:.6g}, {q[1]:.6g} rad'
+                f'), limit workspace.max_tilt {math.degrees(max_tilt):.3f} deg'))
+        for what, unit, values, bound in (('rate', 'rad/s', qd, max_rate),
+                                          ('acceleration', 'rad/s^2', qdd, max_acceleration),
+                                          ('torque (inverse dynamics, no load)', 'N m',
+                                           None if tau is None else tau[i], max_torque)):
+            if values is None:
+                continue
+            for j in range(2):
+                if not abs(values[j]) <= bound:
+                    return GoalRefusal(INVALID_GOAL, (
+                        f'{where}: {ACTUATORS[j]} {what} {values[j]:.6g} {unit} beyond the '
+                        f'limit {bound:.6g} {unit}'))
+        raise AssertionError('a sample refused without a reason')  # pragma: no cover
+
+    def _rate_steps(self, rate: float, max_acceleration: float
+                    ) -> Optional[Tuple[float, GoalRefusal]]:
+        # The first step of the rates (at time 0 from the start state, at each point between
+        # two segments) steeper than max_acceleration over one period: (time, refusal).
+        corners = [(0.0, np.asarray(self.before.qd, float), 'at the start')]
+        for k in range(1, len(self.segments)):
+            t0, dt, c, end = self.segments[k - 1]
+            left = sum(c[m] * m * dt ** (m - 1) for m in range(1, 6))
+            corners.append((t0 + dt, left, f'at point {end}'))
+        if self.segments and self.duration > 0.0:
+            t0, dt, c, end = self.segments[-1]
+            left = sum(c[m] * m * dt ** (m - 1) for m in range(1, 6))
+            corners.append((self.duration, left, f'at the last point, point {end}'))
+        for t, left, name in corners:
+            right = (self.sample(np.array([t]))[1][0] if t < self.duration
+                     else self._end[1])
+            for j in range(2):
+                step = float(right[j] - left[j])
+                if not abs(step) * rate <= max_acceleration:
+                    return t, GoalRefusal(INVALID_GOAL, (
+                        f'{name} (t = {t:.4f} s): {ACTUATORS[j]} rate steps by {step:.6g} rad/s,'
+                        f' {abs(step) * rate:.6g} rad/s^2 over one set-point period (1 / '
+                        f'{rate:g} Hz), beyond the acceleration limit {max_acceleration:.6g} '
+                        'rad/s^2'))
+        return None
+
+
+# --------------------------------------------------------------------------------------------
+# Tolerances (JTC's tolerances.hpp)
+
+@dataclass(frozen=True)
+class StateTolerance:
+    """|error| bounds of one joint [rad], [rad/s], [rad/s^2]; 0 is not enforced."""
+
+    position: float = 0.0
+    velocity: float = 0.0
+    acceleration: float = 0.0
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Path (while moving) and goal (after the last point) tolerances per actuator.
+
+    goal_time [s]: how long after the last point the goal tolerance may take to be met (0:
+    not bounded by the goal, bounded by the caller's settle limit, see tolerance_verdict).
+    """
+
+    path: Tuple[StateTolerance, StateTolerance]
+    goal: Tuple[StateTolerance, StateTolerance]
+    goal_time: float = 0.0
+
+
+def default_tolerances(trajectory: Pair, goal: Pair, stopped_velocity: float,
+                       goal_time: float) -> Tolerances:
+    """Build JTC's default tolerances from its parameters.
+
+    trajectory, goal: constraints.<joint>.trajectory / .goal [rad] per actuator;
+    stopped_velocity: stopped_velocity_tolerance [rad/s] (the goal's velocity bound);
+    goal_time: constraints.goal_time [s].
+    """
+    return Tolerances(tuple(StateTolerance(position=p) for p in trajectory),
+                      tuple(StateTolerance(position=p, velocity=stopped_velocity)
+                            for p in goal), goal_time)
+
+
+ERASE = -1.0
+
+
+def resolve_tolerance(default: float, value: float) -> float:
+    """Resolve a goal's tolerance over its default, as JTC: > 0 it, 0 the default, -1 none.
+
+    Any other negative value raises InputError (JTC: an illegal tolerance).
+    """
+    if value > 0.0:
+        return value
+    if abs(value - ERASE) < FLOAT_EPSILON:
+        return 0.0
+    if value < 0.0 or not math.isfinite(value):
+        raise InputError(f'illegal tolerance {value}')
+    return default
+
+
+JointTolerance = Tuple[str, float, float, float]  # name, position, velocity, acceleration
+
+
+def goal_tolerances(defaults: Tolerances, path: Sequence[JointTolerance],
+                    goal: Sequence[JointTolerance], goal_time: float
+                    ) -> Tuple[Tolerances, Optional[str]]:
+    """Give the goal's tolerances over the defaults (JTC's get_segment_tolerances of a goal).
+
+    Returns (tolerances, why the defaults were kept or None). As JTC, an illegal value or a
+    joint that is not the controller's makes the whole goal use the defaults; passive joints
+    are passed over (they follow from the actuators).
+    """
+    try:
+        time = resolve_tolerance(defaults.goal_time, goal_time)
+    except InputError:
+        return defaults, f'illegal goal_time_tolerance {goal_time} s: the default tolerances'
+    result = {}
+    for which, given, base in (('path_tolerance', path, defaults.path),
+                               ('goal_tolerance', goal, defaults.goal)):
+        tol = list(base)
+        for name, position, velocity, acceleration in given:
+            if name in PASSIVE:
+                continue
+            if name not in ACTUATORS:
+                return defaults, (f"joint '{name}' in goal.{which} does not exist: the "
+                                  'default tolerances')
+            j = ACTUATORS.index(name)
+            try:
+                tol[j] = StateTolerance(
+                    resolve_tolerance(base[j].position, position),
+                    resolve_tolerance(base[j].velocity, velocity),
+                    resolve_tolerance(base[j].acceleration, acceleration))
+            except InputError as exc:
+                return defaults, (f"joint '{name}' in goal.{which}: {exc}: the default "
+                                  'tolerances')
+        result[which] = tuple(tol)
+    return Tolerances(result['path_tolerance'], result['goal_tolerance'], time), None
+
+
+def within(error_q: Sequence[float], error_qd: Sequence[float],
+           tolerance: Sequence[StateTolerance]) -> Optional[str]:
+    """Which bound an error breaks (naming the joint, error and tolerance), or None.
+
+    Accelerations are not measured (joint_states has none): their tolerances are not checked.
+    """
+    for j, tol in enumerate(tolerance):
+        if tol.position > 0.0 and not abs(error_q[j]) <= tol.position:
+            return (f'{ACTUATORS[j]} position error {error_q[j]:.6g} rad beyond '
+                    f'{tol.position:g} rad')
+        if tol.velocity > 0.0 and not abs(error_qd[j]) <= tol.velocity:
+            return (f'{ACTUATORS[j]} velocity error {error_qd[j]:.6g} rad/s beyond '
+                    f'{tol.velocity:g} rad/s')
+    return None
+
+
+class Verdict(NamedTuple):
+    """What a goal comes to now: code None goes on; else its result code and error_string."""
+
+    code: Optional[int]
+    message: str = ''
+
+
+def tolerance_verdict(desired_q: Sequence[float], desired_qd: Sequence[float],
+                      actual_q: Sequence[float], actual_qd: Sequence[float],
+                      past_end: Optional[float], tolerances: Tolerances,
+                      settle_timeout: float, first_sample: bool = False) -> Verdict:
+    """Go on, succeed or abort, as JTC's update decides, from the state and the time.
+
+    desired / actual: the actuators' q [rad], qd [rad/s]; past_end [s]: time since the last
+    point (None before it). Before it (and at the first sample) the path tolerance holds,
+    else PATH_TOLERANCE_VIOLATED. From it: inside the goal tolerance SUCCESSFUL; outside
+    GOAL_TOLERANCE_VIOLATED once past_end exceeds goal_time, or, with goal_time 0 (which JTC
+    waits on for ever), settle_timeout [s]; else go on.
+    """
+    eq = (desired_q[0] - actual_q[0], desired_q[1] - actual_q[1])
+    eqd = (desired_qd[0] - actual_qd[0], desired_qd[1] - actual_qd[1])
+    if past_end is None or first_sample:
+        broken = within(eq, eqd, tolerances.path)
+        if broken is not None:
+            return Verdict(PATH_TOLERANCE_VIOLATED,
+                           f'Aborted due to path tolerance violation: {broken}')
+    if past_end is None:
+        return Verdict(None)
+    broken = within(eq, eqd, tolerances.goal)
+    if broken is None:
+        return Verdict(SUCCESSFUL, 'Goal successfully reached!')
+    limit = tolerances.goal_time if tolerances.goal_time > 0.0 else settle_timeout
+    if past_end > limit:
+        which = 'goal_time_tolerance' if tolerances.goal_time > 0.0 else 'settle_timeout'
+        return Verdict(GOAL_TOLERANCE_VIOLATED,
+                       f'Aborted due to {which} exceeding by {past_end - limit:.6f} seconds '
+                       f'({past_end:.6f} s after the last point): {broken}')
+    return Verdict(None)
+
+
+# --------------------------------------------------------------------------------------------
+# The plan trajectory_node plays: the tool direction of the actuators' trajectory
+
+class JointTrajectoryPlan(ToolTrajectory):
+    """A JointTrajectory as trajectory_node plays its plans: the tool direction by FK.
+
+    sample_point(t) / sample(t) give v, dv/dt, d2v/dt2 (kinematics.forward_motion) of the
+    actuators' trajectory at its time t [s]; `last_time` is the latest time sample_point was
+    asked for (the time the node has played, None before its first set-point) and `desired`
+    that sample's actuator (q, qd, qdd): what the follower compares the measured state with.
+    """
+
+    def __init__(self, trajectory: JointTrajectory, name: str = 'follow_joint_trajectory'
+                 ) -> None:
+        """Play `trajectory` from its time 0."""
+        self.trajectory = trajectory
+        self.duration = trajectory.duration
+        self.name = name
+        self.last_time: Optional[float] = None
+        self.desired: Optional[Tuple[Pair, Pair, Pair]] = None
+
+    def sample(self, t: np.ndarray):
+        """Tool direction v, dv/dt, d2v/dt2 (each (N, 3)) at times t (N,) [s]."""
+        return kin.forward_motion(*self.trajectory.sample(t))
+
+    def sample_point(self, t: float):
+        """One sample (v, vd, vdd) as 3-tuples at time t [s]; kept as the played time."""
+        t = min(max(float(t), 0.0), self.duration)
+        desired = self.trajectory.sample_point(t)
+        self.last_time, self.desired = t, desired
+        (q1, q2), (w1, w2), (a1, a2) = desired
+        return kin.forward_motion_values(q1, q2, w1, w2, a1, a2)
