@@ -20,6 +20,12 @@ DIAGNOSTICS = '/diagnostics'
 # motor_node's drive state (diagnostic_msgs/DiagnosticStatus, reliable, transient local,
 # depth 1), sent on every change of its mode or lifecycle state: keys 'mode' and 'reason'.
 DRIVE_STATE = 'drive_state'
+# trajectory_node's joint_trajectory_controller interface (private names, as JTC's):
+# control_msgs/action/FollowJointTrajectory, trajectory_msgs/JointTrajectory in, and
+# control_msgs/msg/JointTrajectoryControllerState out.
+FOLLOW_JOINT_TRAJECTORY = '~/follow_joint_trajectory'
+JOINT_TRAJECTORY = '~/joint_trajectory'
+CONTROLLER_STATE = '~/controller_state'
 # Lifecycle states of motor_node beyond the drive's modes (model/drive_modes.py).
 UNCONFIGURED, FINALIZED = 'unconfigured', 'finalized'
 # The drive states in which the drive cannot follow commands: trajectory_node refuses a start,

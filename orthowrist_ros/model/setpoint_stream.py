@@ -353,6 +353,14 @@ class SetpointStream:
             self.goals.drop()  # as start(): a goal's planning would start over this move
         return refusal
 
+    def play(self, plan: ToolTrajectory) -> None:
+        """Start a plan its caller checked (a FollowJointTrajectory goal) at the next tick.
+
+        From any state; goals not yet started are dropped (it came after them).
+        """
+        self.goals.drop()
+        self._start_plan(plan)
+
     def stop(self, now_ns: int) -> Optional[Refusal]:
         """Stop on the path (jerk-limited time scaling to rest), then hold; drop goals.
 

@@ -47,6 +47,7 @@ from ..model.kinematics import tool_direction_point
 from ..model.setpoint_stream import (
     CLOCK_JUMP, PLAN_REFUSED, PLAN_STARTED, SetpointStream, START_WAIT_OVER, StreamSettings)
 from ..model.tool_trajectory import ToolTrajectory
+from ..runtime import follow_joint_trajectory as fjt
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, ERROR, OK, status, Status, WARN)
 from ..wire.codec import read_direction_goal, setpoint_data
@@ -101,7 +102,7 @@ SPECS = (
          'anyway, with a warning and the count in the state status', 0.0, 60.0),
     DIAGNOSTICS_RATE,
     *TIMING_SPECS,
-)
+) + fjt.SPECS  # ~/follow_joint_trajectory's (runtime/follow_joint_trajectory.py)
 # What `trajectory_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('trajectory_node', SPECS, shared=True)
 
@@ -155,8 +156,29 @@ class TrajectoryNode(NodeBase, Node):
         self._start_timer()
         self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
                                                 self._statuses, (TOOL_DIRECTION_GOAL,))
+        self._last_motion: Optional[Tuple[Vec3, Vec3, Vec3]] = None  # of the last set-point
+        # FollowJointTrajectory (JTC's action, topic and state) on this node's stream.
+        self.follow = fjt.FollowJointTrajectory(self, fjt.StreamHooks(
+            start=self._play,
+            stop=lambda: self.stop_callback(Trigger.Request(), Trigger.Response()),
+            setpoint=lambda: self._last_motion or (self.stream.current_direction(), fjt.ZERO,
+                                                   fjt.ZERO),
+            status=lambda: (self.stream.plan, self.stream.state, self.stream.path.changing),
+            refusal=self.request_refusal, last_stamp_ns=lambda: self.last_stamp_ns,
+            time_scale=lambda: self.time_scale))
         self._autostart_due = bool(self.params['autostart'])
         self._autostart()
+
+    def _play(self, plan: ToolTrajectory) -> Tuple[bool, str]:
+        # A FollowJointTrajectory goal's plan (checked by the action), from the next tick.
+        self.stream.play(plan)
+        self._report()
+        return True, ''
+
+    def destroy_node(self) -> None:
+        """Destroy the action server (rclpy's destroy_node leaves it), then the node."""
+        self.follow.destroy()
+        super().destroy_node()
 
     def _settings(self) -> StreamSettings:
         return StreamSettings.from_values(self.params.values, self.params.wrist())
@@ -222,6 +244,7 @@ class TrajectoryNode(NodeBase, Node):
             self._start_timer()
         if 'diagnostics_rate' in names:
             self.diagnostics.set_rate(self.params['diagnostics_rate'])
+        self.follow.parameters_changed(names)
         if not PLAN_NAMES.isdisjoint(names):
             # A goal being planned: again with the values in force.
             self.stream.replan_goal()
@@ -462,6 +485,7 @@ class TrajectoryNode(NodeBase, Node):
         data = setpoint_data(setpoint, self.params['tool.length'])
         self._pub.publish(data)
         self.last_stamp_ns = stamp_ns
+        self._last_motion = (setpoint.v, setpoint.vd, setpoint.vdd)
         if self.first_stamp_ns is None:
             self.first_stamp_ns = stamp_ns
         self.published += 1
@@ -502,7 +526,7 @@ class TrajectoryNode(NodeBase, Node):
                   'start_wait_timeouts': self.start_wait_timeouts,
                   'drive': self.drive_refusal or ''}
         return [pre, status(f'{name}: state', OK, self.state, values), self._clock_status(name),
-                self.fault_report()]
+                self.fault_report(), self.follow.status(name)]
 
     def _clock_status(self, name: str) -> Status:
         # `<node>: clock`: WARN once after the clock jumped, and while it is too coarse.

@@ -357,3 +357,21 @@ def test_any_interleaving_keeps_the_grid_the_transitions_and_the_goals(ops):
     states = clock.states
     for a, b in zip(states, states[1:]):
         assert a == b or b in TRANSITIONS[a], (a, b)
+
+
+def test_play_starts_a_plan_checked_elsewhere_at_the_next_tick_and_drops_goals():
+    # A FollowJointTrajectory goal's plan, checked by the action: played from any state.
+    stream = _stream(revolutions=1.0)
+    clock = _Clock(stream)
+    assert stream.start() is None and clock.run(50)
+    stream.offer_goal(_at_tilt(0.2, 0.0))  # kept for a tick to take
+    move = point_to_point(stream.current_direction(), _at_tilt(0.3, 1.0), JointLimits())
+    stream.play(move)
+    assert stream.state == MOVING and stream.plan is move and stream.goals.pending is None
+    assert _kinds(stream)[-1] == PLAN_STARTED
+    n = len(clock.sent)
+    clock.run(1)
+    assert clock.sent[n].v == pytest.approx(move.sample_point(0.0)[0], abs=1e-12)
+    assert clock.run(20_000, lambda: stream.state == HOLDING)
+    assert clock.sent[-1].v == pytest.approx(move.sample_point(move.duration)[0], abs=1e-12)
+    assert np.all(np.diff(clock.stamps()) == PERIOD)  # on the grid, no gap

@@ -37,6 +37,10 @@ def test_every_topic_name_is_documented():
         assert f'`{getattr(interface, name)}`' in DOC, name
     for topic in ('wrist_markers', 'tool_pose', 'robot_description', '/tf', '/tf_static'):
         assert f'`{topic}`' in DOC, topic
+    # trajectory_node's joint_trajectory_controller names, each with its full name.
+    for name in ('FOLLOW_JOINT_TRAJECTORY', 'JOINT_TRAJECTORY', 'CONTROLLER_STATE'):
+        private = getattr(interface, name)
+        assert f'**`{private}`** (`/trajectory_node/{private[2:]}`)' in DOC, name
 
 
 README = (ROOT / 'README.md').read_text()
@@ -68,6 +72,9 @@ def test_every_service_named_exists():
     # `~/name` in the docs: the nodes' own services (create_service) or rclpy's lifecycle ones.
     source = '\n'.join(p.read_text() for p in (ROOT / 'orthowrist_ros').rglob('*.py'))
     served = set(re.findall(r"create_service\(\w+, '~/(\w+)'", source))
+    # trajectory_node's action and JTC's topics, private names too (interface.py).
+    served |= {getattr(interface, name)[2:] for name in (
+        'FOLLOW_JOINT_TRAJECTORY', 'JOINT_TRAJECTORY', 'CONTROLLER_STATE')}
     lifecycle = {'change_state', 'get_state', 'get_available_states',
                  'get_available_transitions', 'get_transition_graph'}
     assert {'start', 'stop', 'pause', 'resume', 'reset_safe_stop'} <= served

@@ -1,0 +1,520 @@
+"""The FollowJointTrajectory action of trajectory_node, as joint_trajectory_controller has it.
+
+`FollowJointTrajectory` is the ROS glue of model/joint_trajectory.py, attached to the node
+that streams the set-points: the action server `~/follow_joint_trajectory`
+(control_msgs/action/FollowJointTrajectory), the topic `~/joint_trajectory`
+(trajectory_msgs/JointTrajectory) and `~/controller_state`
+(control_msgs/msg/JointTrajectoryControllerState, at `controller_state_rate`), on the
+actuated joints actuator_1, actuator_2. The node hands it `StreamHooks`: how to play a plan,
+stop on the path, where the set-points are, what it plays.
+
+A goal is taken (every goal is accepted by the server, so that its refusal reaches the
+client as a result: JTC rejects a bad goal with a log line only), checked before anything
+moves (model/joint_trajectory.py: names, points, the stamp, the drive, the start against the
+measured wrist and the streamed set-point, the interpolated trajectory sampled at `rate`
+against the cone and the rate, acceleration and torque limits) and refused with its code and
+error_string, or played: the node samples the plan (the actuators' trajectory as tool
+directions, FK) at its ticks through the chain (IK rates, feed-forward, envelope). Each
+joint_states message is compared with the desired state at its stamp (tolerance_verdict):
+PATH_TOLERANCE_VIOLATED, SUCCESSFUL, GOAL_TOLERANCE_VIOLATED (after goal_time, or
+settle_timeout when goal_time is 0). The monitor (`action_monitor_rate`) sends the feedback
+and ends a goal whose plant went silent (no joint_states for `state_timeout`), whose plan
+something else replaced, paused or stopped, or that was never played. An abort, a cancel and
+a preemption by a topic trajectory stop on the path (jerk-limited time scaling, the node's
+~/stop) and hold there, inside the checked trajectory; a cancel's result comes once at rest
+(bounded by `stop_timeout`). A new goal preempts the active one (INVALID_GOAL, as JTC) and
+starts from the set-point's state without a jump.
+"""
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Dict, Optional, Sequence, Tuple
+
+from control_msgs.action import FollowJointTrajectory as FollowJT
+from control_msgs.msg import JointTrajectoryControllerState
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from ..interface import (
+    CONTROLLER_STATE, FOLLOW_JOINT_TRAJECTORY, JOINT_STATES, JOINT_TRAJECTORY)
+from ..model import joint_trajectory as jt
+from ..model import kinematics as kin
+from ..model.dynamics import WristModel
+from ..wire.codec import read_joint_state_data
+from .diagnostics import OK, status, Status, WARN
+from .parameters import Spec
+from .spin import COMMAND_QOS
+
+Vec = Tuple[float, float, float]
+Pair = Tuple[float, float]
+ZERO: Vec = (0.0, 0.0, 0.0)
+
+SPECS = (
+    Spec('action_monitor_rate', 20.0, 'FollowJointTrajectory: feedback and watch rate [Hz]',
+         0.1, 1000.0),
+    Spec('controller_state_rate', 50.0, 'Rate of ~/controller_state [Hz]', 0.1, 1000.0),
+    Spec('constraints.goal_time', 0.5, 'Goal time tolerance [s]: how long after the last '
+         'point the goal tolerance may take (0: up to settle_timeout)', 0.0, 60.0),
+    Spec('constraints.stopped_velocity_tolerance', 0.01, 'Goal velocity tolerance [rad/s] '
+         '(0: not enforced)', 0.0, 10.0),
+    Spec('constraints.actuator_1.trajectory', 0.05, 'Path position tolerance of actuator_1 '
+         '[rad] (0: not enforced)', 0.0, math.pi),
+    Spec('constraints.actuator_1.goal', 0.01, 'Goal position tolerance of actuator_1 [rad] '
+         '(0: not enforced)', 0.0, math.pi),
+    Spec('constraints.actuator_2.trajectory', 0.05, 'Path position tolerance of actuator_2 '
+         '[rad] (0: not enforced)', 0.0, math.pi),
+    Spec('constraints.actuator_2.goal', 0.01, 'Goal position tolerance of actuator_2 [rad] '
+         '(0: not enforced)', 0.0, math.pi),
+    Spec('settle_timeout', 5.0, 'Longest wait for the goal tolerance after the last point '
+         'when the goal time tolerance is 0 [s]', 0.01, 600.0),
+    Spec('start_tolerance', 0.01, 'Largest distance of a trajectory\'s start from where the '
+         'wrist is (measured, and the set-point) [rad]', 0.0, math.pi),
+    Spec('passive_tolerance', 1.0e-3, 'Passive joints in a trajectory: largest distance of '
+         'their positions from the actuators\' closure [rad]', 0.0, math.pi),
+    Spec('state_timeout', 0.5, 'A goal aborts when the newest joint_states lag the '
+         'set-points by more [s] (stamps); a goal is refused without joint_states this recent',
+         0.01, 10.0),
+    Spec('stop_timeout', 3.0, 'Longest wait for the stop of a cancel before its result [s]',
+         0.1, 60.0),
+    Spec('allow_nonzero_velocity_at_trajectory_end', False, 'Accept a last point that still '
+         'moves (as JTC\'s parameter)'),
+)
+FJT_NAMES = frozenset(spec.name for spec in SPECS)
+
+
+@dataclass
+class StreamHooks:
+    """What the set-point stream's owner gives the action (trajectory_node's few lines).
+
+    start(plan) plays a checked plan from the next tick, (ok, message); stop() stops on the
+    path, jerk-limited, and holds; setpoint() the motion (v, dv/dt, d2v/dt2) of the last
+    set-point (or where the stream would start, at rest); status() (plan played, state
+    'idle' / 'moving' / 'paused' / 'holding', why its rate changes or None); refusal() why
+    a goal cannot start now (the drive, the clock) or None; last_stamp_ns() the stamp of the
+    last set-point [ns] or None; time_scale() the plan's time rate [-].
+    """
+
+    start: Callable[[object], Tuple[bool, str]]
+    stop: Callable[[], None]
+    setpoint: Callable[[], Tuple[Vec, Vec, Vec]]
+    status: Callable[[], Tuple[object, str, Optional[str]]]
+    refusal: Callable[[], Optional[object]]
+    last_stamp_ns: Callable[[], Optional[int]]
+    time_scale: Callable[[], float]
+
+
+class _Run:
+    """One trajectory being followed: its plan, tolerances, goal handle and end."""
+
+    def __init__(self, plan: jt.JointTrajectoryPlan, tolerances: jt.Tolerances, goal_handle,
+                 started_ns: int) -> None:
+        self.plan = plan
+        self.tolerances = tolerances
+        self.goal_handle = goal_handle  # None: from ~/joint_trajectory
+        self.started_ns = started_ns
+        self.future = Future()
+        self.checked = False  # the first comparison done (the path tolerance at it, as JTC)
+        self.end_ns: Optional[int] = None  # node clock when the last point was played
+        self.stopping: Optional[int] = None  # node clock a cancel's stop began
+        self.done = False
+        self.last = None  # (desired q, qd, actual q, qd) of the last comparison
+        self.origin_ns: Optional[int] = None  # stamp of the plan's time 0 [ns]
+
+
+def _seconds(duration) -> float:
+    return duration.sec + duration.nanosec * 1e-9
+
+
+def _points(msg: JointTrajectoryMsg):
+    return [jt.TrajectoryPoint(_seconds(p.time_from_start), tuple(p.positions),
+                               tuple(p.velocities), tuple(p.accelerations), tuple(p.effort))
+            for p in msg.points]
+
+
+def _tolerances(items) -> Sequence[jt.JointTolerance]:
+    return [(t.name, t.position, t.velocity, t.acceleration) for t in items]
+
+
+def _point(q, qd, qdd=None, t: float = 0.0) -> JointTrajectoryPoint:
+    p = JointTrajectoryPoint()
+    p.positions = [float(x) for x in q]
+    p.velocities = [float(x) for x in qd]
+    if qdd is not None:
+        p.accelerations = [float(x) for x in qdd]
+    sec = math.floor(t)
+    p.time_from_start.sec, p.time_from_start.nanosec = int(sec), int((t - sec) * 1e9)
+    return p
+
+
+class FollowJointTrajectory:
+    """The action server, the trajectory topic and the controller state of one node."""
+
+    def __init__(self, node, hooks: StreamHooks) -> None:
+        """Create the action server, subscriptions, publisher and timers on `node`.
+
+        node: a NodeBase node whose `params` hold SPECS (and the wrist's, `rate`,
+        `max_joint_acceleration`).
+        """
+        self.node = node
+        self.hooks = hooks
+        self.params = node.params
+        self.active: Optional[_Run] = None
+        self._refused: Dict[bytes, jt.GoalRefusal] = {}
+        self._runs: Dict[bytes, _Run] = {}
+        self._model = None  # (wrist parameters, WristModel)
+        # The newest joint_states: (node clock at receipt [ns], q, qd, stamp [ns]).
+        self._measured: Optional[Tuple[int, Pair, Pair, int]] = None
+        self.results: Dict[str, int] = {}  # goals ended per code name
+        self.last_result: Tuple[str, str] = ('', '')  # (code name, error_string)
+        # (plan time [s], last set-point stamp [ns]) when the last stop on the path began
+        self.stop_started: Optional[Tuple[Optional[float], Optional[int]]] = None
+        self.rejected_topic = 0
+        self._server = ActionServer(
+            node, FollowJT, FOLLOW_JOINT_TRAJECTORY, self.execute_callback,
+            goal_callback=self.goal_callback, handle_accepted_callback=self.accepted_callback,
+            cancel_callback=self.cancel_callback)
+        node.create_subscription(JointTrajectoryMsg, JOINT_TRAJECTORY,
+                                 node.guarded(self.joint_trajectory_callback), 10)
+        node.create_subscription(JointState, JOINT_STATES,
+                                 node.guarded(self.joint_states_callback), COMMAND_QOS,
+                                 raw=True)
+        self._state_pub = node.create_publisher(JointTrajectoryControllerState,
+                                                CONTROLLER_STATE, 10)
+        self._timers = []
+        self._start_timers()
+
+    def _start_timers(self) -> None:
+        for timer in self._timers:
+            self.node.destroy_timer(timer)
+        self._timers = [
+            self.node.create_timer(1.0 / self.params['action_monitor_rate'],
+                                   self.node.guarded(self.monitor_callback)),
+            self.node.create_timer(1.0 / self.params['controller_state_rate'],
+                                   self.node.guarded(self.controller_state_callback))]
+
+    def parameters_changed(self, names) -> None:
+        """Follow a change of the rates (the tolerances are read at each goal)."""
+        if {'action_monitor_rate', 'controller_state_rate'} & set(names):
+            self._start_timers()
+
+    def destroy(self) -> None:
+        """Destroy the action server (the node destroys the rest)."""
+        self._server.destroy()
+
+    # ---------------------------------------------------------------------------------------
+    # Goals
+
+    def goal_callback(self, goal) -> GoalResponse:
+        """Accept every goal: its checks come next, their refusal as the goal's result."""
+        return GoalResponse.ACCEPT
+
+    def accepted_callback(self, goal_handle) -> None:
+        """Check the goal and play it (preempting the active goal), or refuse it as a result."""
+        goal = goal_handle.request
+        key = bytes(goal_handle.goal_id.uuid)
+        try:
+            refusal, run = self._prepare(goal.trajectory, goal.path_tolerance,
+                                         goal.goal_tolerance,
+                                         _seconds(goal.goal_time_tolerance), goal_handle)
+        except Exception as exc:  # a goal the checks did not foresee: refused, never hanging
+            self.node.on_fault(f'follow_joint_trajectory goal: {exc!r}')
+            refusal, run = jt.GoalRefusal(jt.INVALID_GOAL, f'goal not checked: {exc}'), None
+        if refusal is not None:
+            self._refused[key] = refusal
+        else:
+            self._runs[key] = run
+        goal_handle.execute()
+
+    async def execute_callback(self, goal_handle):
+        """Wait (without blocking the executor) for the goal's end; give its result."""
+        key = bytes(goal_handle.goal_id.uuid)
+        refusal = self._refused.pop(key, None)
+        result = FollowJT.Result()
+        if refusal is not None:
+            result.error_code, result.error_string = refusal.code, refusal.message
+            self._count(refusal.code, refusal.message)
+            self.node.log_throttle.error('follow_joint_trajectory', (
+                f'follow_joint_trajectory goal refused ({jt.CODE_NAMES[refusal.code]}): '
+                f'{refusal.message}'))
+            goal_handle.abort()
+            return result
+        run = self._runs.pop(key, None)
+        if run is None:  # never prepared (cannot happen: accepted_callback fills one)
+            result.error_code, result.error_string = jt.INVALID_GOAL, 'goal not checked'
+            goal_handle.abort()
+            return result
+        code, message, canceled = await run.future
+        result.error_code, result.error_string = code, message
+        if canceled and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        elif code == jt.SUCCESSFUL:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
+
+    def cancel_callback(self, goal_handle) -> CancelResponse:
+        """Accept the cancel of the active goal: stop on the path; the result once at rest."""
+        run = self.active
+        if run is None or run.goal_handle is None or run.done \
+                or bytes(run.goal_handle.goal_id.uuid) != bytes(goal_handle.goal_id.uuid):
+            return CancelResponse.REJECT
+        if run.stopping is None:
+            run.stopping = self.node.clock_ns()
+            try:
+                self._stop_if_playing(run)
+            except Exception as exc:  # the monitor still ends the cancel (stop_timeout)
+                self.node.on_fault(f'follow_joint_trajectory cancel: {exc!r}')
+        return CancelResponse.ACCEPT
+
+    def joint_trajectory_callback(self, msg: JointTrajectoryMsg) -> None:
+        """~/joint_trajectory: check and play it as a goal without a client (JTC's topic)."""
+        refusal, _ = self._prepare(msg, (), (), 0.0, None)
+        if refusal is not None:
+            self.rejected_topic += 1
+            self.last_result = (jt.CODE_NAMES[refusal.code], refusal.message)
+            self.node.log_throttle.error('joint_trajectory', (
+                f'~/joint_trajectory refused ({jt.CODE_NAMES[refusal.code]}): '
+                f'{refusal.message}'))
+
+    def _prepare(self, msg: JointTrajectoryMsg, path_tolerance, goal_tolerance,
+                 goal_time: float, goal_handle):
+        # Check a trajectory and start it: (refusal, None) or (None, the run playing it).
+        p = self.params
+        refusal, points = jt.actuator_points(
+            msg.joint_names, _points(msg), p['passive_tolerance'],
+            p['allow_nonzero_velocity_at_trajectory_end'])
+        if refusal is not None:
+            return refusal, None
+        now_ns = self.node.clock_ns()
+        stamp = _seconds(msg.header.stamp)
+        refusal = jt.header_refusal(stamp, points[-1].time_from_start, now_ns * 1e-9)
+        if refusal is not None:
+            return refusal, None
+        why = self.hooks.refusal()
+        if why is not None:
+            return jt.GoalRefusal(jt.INVALID_GOAL, str(why)), None
+        measured = self._measured
+        if measured is None or now_ns - measured[0] > p['state_timeout'] * 1e9:
+            return jt.GoalRefusal(jt.INVALID_GOAL, (
+                'no joint_states for state_timeout '
+                f'({p["state_timeout"]:g} s): where the wrist is is not known')), None
+        v, vd, vdd = self.hooks.setpoint()
+        q, qd, qdd = kin.ik_point(v, vd, vdd)
+        before = jt.ActuatorState(q[:2], qd[:2], qdd[:2])
+        offset = stamp - now_ns * 1e-9 if stamp != 0.0 else 0.0
+        trajectory = jt.JointTrajectory(points, before, offset)
+        wrist = p.wrist()
+        refusal = trajectory.check(
+            p['workspace.max_tilt'], p['rate'], wrist.actuators.max_joint_speed,
+            p['max_joint_acceleration'], wrist.actuators.max_torque, self._wrist_model(wrist),
+            where=[('measured', measured[1]), ('streamed', before.q)],
+            start_tolerance=p['start_tolerance'])
+        if refusal is not None:
+            return refusal, None
+        tolerances, fallback = jt.goal_tolerances(self._default_tolerances(),
+                                                  _tolerances(path_tolerance),
+                                                  _tolerances(goal_tolerance), goal_time)
+        if fallback is not None:
+            self.node.log.warning(f'follow_joint_trajectory: {fallback}')
+        plan = jt.JointTrajectoryPlan(trajectory)
+        ok, message = self.hooks.start(plan)
+        if not ok:
+            return jt.GoalRefusal(jt.INVALID_GOAL, message), None
+        previous, self.active = self.active, _Run(plan, tolerances, goal_handle, now_ns)
+        if previous is not None and not previous.done:
+            self._end(previous, jt.INVALID_GOAL, 'Current goal preempted by new incoming '
+                      'action.', stop=False)
+        self.node.log.info(f'following a trajectory of {len(points)} points, '
+                           f'{trajectory.duration:.3f} s')
+        return None, self.active
+
+    def _wrist_model(self, wrist) -> WristModel:
+        cached = self._model
+        if cached is None or cached[0] is not wrist:
+            cached = self._model = (wrist, WristModel.from_parameters(wrist))
+        return cached[1]
+
+    def _default_tolerances(self) -> jt.Tolerances:
+        p = self.params
+        return jt.default_tolerances(
+            tuple(p[f'constraints.{a}.trajectory'] for a in jt.ACTUATORS),
+            tuple(p[f'constraints.{a}.goal'] for a in jt.ACTUATORS),
+            p['constraints.stopped_velocity_tolerance'], p['constraints.goal_time'])
+
+    # ---------------------------------------------------------------------------------------
+    # Following
+
+    def joint_states_callback(self, data: bytes) -> None:
+        """Keep the measured actuators; compare them with the desired state at their stamp."""
+        reason, stamp, q, qd, _ = read_joint_state_data(data)
+        if reason is not None or len(q) < 2 or len(qd) < 2:
+            return
+        now = self.node.clock_ns()
+        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
+        self._measured = (now, (q[0], q[1]), (qd[0], qd[1]), stamp_ns)
+        run = self.active
+        if run is None or run.done or run.stopping is not None:
+            return
+        plan = run.plan
+        if run.origin_ns is None:
+            played, last_ns = plan.last_time, self.hooks.last_stamp_ns()
+            if played is None or last_ns is None:
+                return
+            # The stamp of the plan's time 0: played at full rate, the last set-point's stamp
+            # less the plan's time at it.
+            run.origin_ns = last_ns - int(round(played * 1e9))
+        # The desired state at the measurement's stamp (that of the set-point it follows).
+        t = (stamp_ns - run.origin_ns) * 1e-9
+        if t < 0.0:
+            return  # measured before the plan's first set-point
+        desired_q, desired_qd, _ = plan.trajectory.sample_point(t)
+        past_end = None
+        if t >= plan.duration:
+            if run.end_ns is None:
+                run.end_ns = now
+            past_end = (now - run.end_ns) * 1e-9
+        run.last = (desired_q, desired_qd, (q[0], q[1]), (qd[0], qd[1]))
+        verdict = jt.tolerance_verdict(desired_q, desired_qd, (q[0], q[1]), (qd[0], qd[1]),
+                                       past_end, run.tolerances, self.params['settle_timeout'],
+                                       first_sample=not run.checked)
+        run.checked = True
+        if verdict.code is not None:
+            self._end(run, verdict.code, verdict.message, stop=verdict.code != jt.SUCCESSFUL)
+
+    def monitor_callback(self) -> None:
+        """Send the feedback; end a goal the plant, the stream or a cancel has ended."""
+        run = self.active
+        if run is None or run.done:
+            return
+        now = self.node.clock_ns()
+        plan, state, changing = self.hooks.status()
+        p = self.params
+        if run.stopping is not None:
+            if plan is not run.plan or state != 'moving' \
+                    or now - run.stopping > p['stop_timeout'] * 1e9:
+                self._end(run, jt.SUCCESSFUL, 'canceled: stopped on the path and holding',
+                          stop=False, canceled=True)
+            return
+        age = self._plant_lag(now)
+        if age > p['state_timeout']:
+            code = jt.PATH_TOLERANCE_VIOLATED if run.end_ns is None \
+                else jt.GOAL_TOLERANCE_VIOLATED
+            self._end(run, code, f'no joint_states for {age:.3f} s of set-points '
+                      f'(state_timeout {p["state_timeout"]:g} s): the plant is not following',
+                      stop=True)
+            return
+        if plan is not run.plan:
+            self._end(run, jt.INVALID_GOAL, 'another plan of the node replaced the trajectory',
+                      stop=False)
+            return
+        if state == 'paused' or changing is not None:
+            what = 'pauses' if state == 'paused' or changing == 'pause' else 'stops'
+            self._end(run, jt.INVALID_GOAL, f'the node {what} the trajectory (~/pause, ~/stop, '
+                      'a tool_direction_goal or the drive)', stop=False)
+            return
+        if state == 'holding' and (plan.last_time or 0.0) < plan.duration:
+            self._end(run, jt.INVALID_GOAL, 'the node stopped the trajectory', stop=False)
+            return
+        if plan.last_time is None and now - run.started_ns > max(
+                1.0, 10.0 / p['rate']) * 1e9:
+            self._end(run, jt.INVALID_GOAL, 'the node did not play the trajectory', stop=True)
+            return
+        self._feedback(run, now)
+
+    def _plant_lag(self, now: int) -> float:
+        # How far [s] the newest joint_states lag the set-points streamed (their stamps): a
+        # stall of this process delays both alike and is no lag; without a set-point yet,
+        # how long ago the newest joint_states came.
+        measured = self._measured
+        if measured is None:
+            return math.inf
+        last = self.hooks.last_stamp_ns()
+        if last is None:
+            return (now - measured[0]) * 1e-9
+        return max(0.0, (last - measured[3]) * 1e-9)
+
+    def _feedback(self, run: _Run, now: int) -> None:
+        if run.goal_handle is None or run.last is None:
+            return
+        desired_q, desired_qd, actual_q, actual_qd = run.last
+        fb = FollowJT.Feedback()
+        fb.header.stamp.sec, fb.header.stamp.nanosec = divmod(now, 1_000_000_000)
+        fb.header.frame_id = ''
+        fb.joint_names = list(jt.ACTUATORS)
+        t = run.plan.last_time or 0.0
+        fb.desired = _point(desired_q, desired_qd, t=t)
+        fb.actual = _point(actual_q, actual_qd, t=t)
+        fb.error = _point([d - a for d, a in zip(desired_q, actual_q)],
+                          [d - a for d, a in zip(desired_qd, actual_qd)], t=t)
+        run.goal_handle.publish_feedback(fb)
+
+    def _stop_if_playing(self, run: _Run) -> None:
+        plan, state, _ = self.hooks.status()
+        if plan is run.plan and state == 'moving':
+            self.stop_started = (plan.last_time, self.hooks.last_stamp_ns())
+            self.hooks.stop()
+
+    def _end(self, run: _Run, code: int, message: str, stop: bool,
+             canceled: bool = False) -> None:
+        # End a run once: stop on the path (an abort), give the goal its result.
+        if run.done:
+            return
+        run.done = True
+        if stop:
+            self._stop_if_playing(run)
+        self._count(-100 if canceled else code, message)
+        log = self.node.log.info if code == jt.SUCCESSFUL else self.node.log.warning
+        log(f'follow_joint_trajectory: {"canceled" if canceled else jt.CODE_NAMES[code]}: '
+            f'{message}')
+        if not run.future.done():
+            run.future.set_result((code, message, canceled))
+        if self.active is run:
+            self.active = None
+
+    def _count(self, code: int, message: str = '') -> None:
+        name = 'CANCELED' if code == -100 else jt.CODE_NAMES.get(code, str(code))
+        self.results[name] = self.results.get(name, 0) + 1
+        self.last_result = (name, message)
+
+    def status(self, prefix: str) -> Status:
+        """`<node>: follow_joint_trajectory`: the active goal, the goals' ends per code.
+
+        WARN when the last goal did not succeed (its code and reason), else OK.
+        """
+        run = self.active
+        values = {f'results.{name}': count for name, count in sorted(self.results.items())}
+        values.update(active=run is not None, rejected_topic=self.rejected_topic,
+                      last=self.last_result[0])
+        if run is not None:
+            values['duration'] = run.plan.duration
+            values['time'] = run.plan.last_time or 0.0
+        code, message = self.last_result
+        level = OK if code in ('', 'SUCCESSFUL', 'CANCELED') else WARN
+        text = f'following a trajectory of {run.plan.duration:.3f} s' if run is not None \
+            else 'no goal' if not code else f'last goal {code}: {message}'
+        return status(f'{prefix}: follow_joint_trajectory', level, text, values)
+
+    # ---------------------------------------------------------------------------------------
+    # Controller state
+
+    def controller_state_callback(self) -> None:
+        """~/controller_state: the set-point's actuators (reference), measured, error."""
+        v, vd, vdd = self.hooks.setpoint()
+        q, qd, qdd = kin.ik_point(v, vd, vdd)
+        msg = JointTrajectoryControllerState()
+        now = self.node.clock_ns()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
+        msg.joint_names = list(jt.ACTUATORS)
+        msg.reference = _point(q[:2], qd[:2], qdd[:2])
+        msg.output = _point(q[:2], qd[:2], qdd[:2])
+        measured = self._measured
+        if measured is not None:
+            msg.feedback = _point(measured[1], measured[2])
+            msg.error = _point([a - b for a, b in zip(q[:2], measured[1])],
+                               [a - b for a, b in zip(qd[:2], measured[2])])
+        msg.speed_scaling_factor = float(self.hooks.time_scale())
+        self._state_pub.publish(msg)
