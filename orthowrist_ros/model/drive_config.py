@@ -10,6 +10,7 @@ from .drive_envelope import DriveEnvelope
 from .dynamics import WristModel
 from .dynamics_kernel import PointDynamics
 from .parameters import PARAMETERS, WristParameters
+from .plant import plant_model, PlantSpec
 from .servo_stability import inertia_range, servo_reason, ServoPlant
 from .simulator import least_inertia
 from ..interface import INCONSISTENT, Refusal
@@ -45,12 +46,14 @@ _PLANTS: dict = {}  # the inertias of a wrist (its flat values as the key): one 
 
 def _servo_plant(wrist: WristParameters, values: Mapping[str, Any]) -> ServoPlant:
     # The inertias are grid searches over M(q), dear for a parameter check: computed once per
-    # wrist.
+    # wrist and plant.
+    spec = PlantSpec.from_values(values) if 'plant.mass_scale' in values else PlantSpec()
     key = tuple(sorted((k, tuple(v) if isinstance(v, list) else v)
-                       for k, v in wrist.to_flat().items()))
+                       for k, v in wrist.to_flat().items())) + (spec,)
     inertias = _PLANTS.get(key)
     if inertias is None:
-        point = PointDynamics(WristModel.from_parameters(wrist))
+        # The servo acts on the plant's inertia (the model's unless plant.* differ).
+        point = PointDynamics(plant_model(WristModel.from_parameters(wrist), spec))
         inertias = (inertia_range(point, wrist.max_tilt), least_inertia(point))
         _PLANTS.clear()  # a wrist's parameters change rarely: keep the last one only
         _PLANTS[key] = inertias

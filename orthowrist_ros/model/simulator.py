@@ -14,6 +14,8 @@ substep x damping / inertia within STEP_STIFFNESS, the damping judged from the r
 step's start and, with the last acceleration held, at its end. M and h are evaluated afresh at
 every substep by `dynamics.PointDynamics`, the float-only evaluation of the same closed-form
 model as the batch functions (whose numpy overhead dominates at N = 1; tools/profile_plant.py).
+M and h are the plant's (`plant`, model/plant.py) when the mechanism is not the model the
+drives believe.
 """
 
 import math
@@ -122,11 +124,13 @@ class WristSimulator:
 
     def __init__(self, model: WristModel, drive: DriveModel, internal_rate: float = 5000.0,
                  q: Pair = (0.0, 0.0), qd: Pair = (0.0, 0.0), t: float = 0.0,
-                 method: str = 'euler') -> None:
+                 method: str = 'euler', plant: Optional[WristModel] = None) -> None:
         """Start at time t with actuator angles q [rad] and rates qd [rad/s].
 
         method: 'euler' (semi-implicit, one model evaluation per substep), 'rk2' (Heun, two)
-        or 'rk4' (classical Runge-Kutta, four).
+        or 'rk4' (classical Runge-Kutta, four). plant: the mechanism's own model when it is
+        not `model` (model/plant.py); `model` stays what the drives believe (`point`: the
+        feed-forward of holds, stops and rejoins).
         """
         if method not in METHODS:
             raise InputError(f'integration method must be one of {METHODS}, got {method!r}')
@@ -135,6 +139,9 @@ class WristSimulator:
             raise InputError(f'internal rate must be >= {MIN_INTERNAL_RATE:g} Hz, got '
                              f'{internal_rate}')
         self.point = PointDynamics(model)
+        # The mechanism's dynamics: the model's (`point`, looked up at each step) unless a
+        # plant differs from it.
+        self._plant = None if plant is None else PointDynamics(plant)
         self._drive = drive
         self._servo = drive.servo_function()
         friction, limits = drive.friction, drive.limits
@@ -147,7 +154,7 @@ class WristSimulator:
         self._limit_speed = (limits.max_speed - limits.max_torque / drive.speed_limit_gain
                              if drive.speed_limit_gain > 0.0 else math.inf)
         self.internal_rate = float(internal_rate)
-        self._min_inertia = _least_inertia(self.point)
+        self._min_inertia = _least_inertia(self.plant)
         self.reset(t, q, qd)
 
     def reset(self, t: float, q: Pair, qd: Pair = (0.0, 0.0)) -> None:
@@ -157,6 +164,11 @@ class WristSimulator:
         self.qd1, self.qd2 = float(qd[0]), float(qd[1])
         self.qdd1 = self.qdd2 = 0.0
         self.tau1 = self.tau2 = 0.0  # delivered drive torques [N m]
+
+    @property
+    def plant(self) -> PointDynamics:
+        """The mechanism's dynamics: `point` (the model's) unless a plant was given."""
+        return self.point if self._plant is None else self._plant
 
     @property
     def drive(self) -> DriveModel:
@@ -184,6 +196,16 @@ class WristSimulator:
     @property
     def velocity(self) -> Pair:
         """Actuator rates [rad/s]."""
+        return self.qd1, self.qd2
+
+    @property
+    def true_position(self) -> Pair:
+        """Actuator angles [rad] of the mechanism (position: what the drives report)."""
+        return self.q1, self.q2
+
+    @property
+    def true_velocity(self) -> Pair:
+        """Actuator rates [rad/s] of the mechanism (velocity: what the drives report)."""
         return self.qd1, self.qd2
 
     @property
@@ -222,7 +244,8 @@ class WristSimulator:
         dt = span / n
         # The gear friction (Friction.torque) inline, its constants in locals.
         servo, (fv, fc, fs), tanh = self._servo, self._friction, math.tanh
-        forward, at = self.point.forward, reference.at
+        forward = (self.point if self._plant is None else self._plant).forward
+        at = reference.at
         q1, q2, qd1, qd2 = self.q1, self.q2, self.qd1, self.qd2
         sat1 = sat2 = lim1 = lim2 = 0
         t = self.t

@@ -17,6 +17,7 @@ the command timeout and the rejoin, the envelope and the safe stop, `drive_state
 jumps: docs/interface.md, "motor_node: how the drive behaves".
 """
 
+from dataclasses import replace
 from typing import List, Optional, Sequence, Tuple, Union
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -39,6 +40,8 @@ from ..model.drive_config import drive_envelope, drive_parameters_reason
 from ..model.dynamics import WristModel
 from ..model.kinematics import forward_motion_point
 from ..model.parameters import WRIST
+from ..model.plant import (
+    DriveSensor, plant_friction, plant_model, PlantSpec, SensedSimulator)
 from ..model.simulator import joint_state, WristSimulator
 from ..wire.codec import joint_state_bytes, torque_command_value
 from ..interface import ERROR, OK, WARN
@@ -124,7 +127,35 @@ SPECS = (
     DIAGNOSTICS_RATE,
     *TIMING_SPECS,
     Spec('autostart', True, 'main(): configure and activate at start'),
-)
+) + tuple(replace(spec, rebuilds=DRIVE) for spec in (
+    # The simulated wrist as it is (model/plant.py); the defaults make it the model.
+    Spec('plant.mass_scale', [1.0, 1.0, 1.0, 1.0], 'Plant: factor of each body\'s mass, its '
+         'centre of mass kept (proximal_1, proximal_2, terminal, distal) [-]', 0.1, 10.0, 4),
+    Spec('plant.inertia_scale', [1.0, 1.0, 1.0, 1.0], 'Plant: factor of each body\'s inertia '
+         'about its centre of mass (proximal_1, proximal_2, terminal, distal) [-]',
+         0.1, 10.0, 4),
+    Spec('plant.actuator_inertia_scale', 1.0,
+         'Plant: factor of actuators.inertia_at_joint [-]', 0.1, 10.0),
+    Spec('plant.payload.mass', 0.0, 'Plant: tool payload, a point mass on the tool axis [kg] '
+         '(a change at runtime is a payload step)', 0.0, 20.0),
+    Spec('plant.payload.distance', 0.0,
+         'Plant: distance of the payload from O along the tool axis [m]', 0.0, 1.0),
+    Spec('plant.own_friction', False, 'Plant: the gear friction is plant.friction.* '
+         '(false: the friction.* the compensation uses)'),
+    Spec('plant.friction.viscous', 0.05,
+         'Plant: gear viscous friction with plant.own_friction [N m s/rad]', 0.0, 100.0),
+    Spec('plant.friction.coulomb', 0.3,
+         'Plant: gear Coulomb friction with plant.own_friction [N m]', 0.0, 100.0),
+    Spec('plant.encoder_counts', 0, 'Plant: encoder counts per motor revolution, read '
+         'through actuators.gear_ratio (0: exact positions)', 0, 1 << 30),
+    Spec('plant.velocity_estimate', False, 'Plant: report the rate as a drive estimates it '
+         '(backward difference of the encoder positions, low-passed; false: exact)'),
+    Spec('plant.velocity_filter', 0.0005,
+         'Plant: time constant of the rate estimate\'s low-pass [s]', 0.0, 0.1),
+    Spec('plant.effort_noise', 0.0, 'Plant: standard deviation of Gaussian noise on the '
+         'reported effort [N m] (0: none)', 0.0, 10.0),
+    Spec('plant.noise_seed', 0, 'Plant: seed of the effort noise', 0, (1 << 31) - 1),
+))
 # What `motor_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('motor_node', SPECS + WRENCH_SPECS, shared=True)
 
@@ -323,8 +354,10 @@ class MotorNode(NodeBase, LifecycleNode):
     def _drive(self) -> DriveModel:
         p = self.params
         friction = Friction(p.friction.viscous, p.friction.coulomb, p.friction.smoothing_speed)
+        # The gear's true friction is the plant's; the compensation is the drive's model.
         return DriveModel(DriveLimits.from_parameters(self.wrist.actuators),
-                          ServoGains(p.kp, p.kd), friction, bool(p.feed_forward),
+                          ServoGains(p.kp, p.kd), plant_friction(friction, self.plant_spec),
+                          bool(p.feed_forward),
                           friction if p.friction_compensation else Friction(),
                           p.speed_limit_gain)
 
@@ -340,8 +373,17 @@ class MotorNode(NodeBase, LifecycleNode):
     def _build(self) -> None:
         self.wrist = self.params.wrist()
         self.model = WristModel.from_parameters(self.wrist)
-        sim = WristSimulator(self.model, self._drive(), self.params.internal_rate,
-                             method=self.params.integrator)
+        self.plant_spec = spec = PlantSpec.from_values(self.params.values)
+        plant = None if spec.same_body else plant_model(self.model, spec)
+        args = (self.model, self._drive(), self.params.internal_rate)
+        if spec.ideal_sensors:
+            sim = WristSimulator(*args, method=self.params.integrator, plant=plant)
+        else:
+            sensor = self.sim.sensor if isinstance(self.sim, SensedSimulator) else None
+            if sensor is None or not sensor.same_sensors(spec, self.wrist.actuators.gear_ratio):
+                sensor = DriveSensor(spec, self.wrist.actuators.gear_ratio)
+            sim = SensedSimulator(*args, method=self.params.integrator, plant=plant,
+                                  sensor=sensor)
         envelope = self._build_envelope()
         self.stats = DriveStatistics(self.params.rms_window)
         if self.modes is None:
@@ -350,7 +392,7 @@ class MotorNode(NodeBase, LifecycleNode):
         else:
             # Keep the state; swap the model and the drive.
             old = self.modes.sim
-            sim.reset(old.t, old.position, old.velocity)
+            sim.reset(old.t, old.true_position, old.true_velocity)
             self.modes.on_step = self.stats.add_step
             self.modes.rebind(sim, envelope)
 
