@@ -23,7 +23,7 @@ data's null space, which changes no fitted torque, until it is.
 
 import math
 import textwrap
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Optional, Sequence
 
 import numpy as np
 
@@ -31,85 +31,17 @@ from . import bagdata
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
 from ..model.parameters import ConfigError, WristParameters, dump_parameters
+# The parameter vector, base-parameter selection and physical checks the online identifier
+# shares (model/identification.py), importable from here as before.
+from ..model.identification import (  # noqa: F401
+    _FRICTION_FLOOR, _null_space, _project_cone, _pseudo_blocks, _pseudo_matrix, _SCALE_FLOOR,
+    _TRI, base_parameters, body_values, BODY_PARAMS, COULOMB_SPEED, FRICTION_NAMES,
+    friction_regressor, from_pseudo, N_PARAMS, PARAM_NAMES, params_from_theta,
+    physical_projection, physical_violation, PSEUDO_FLOOR, PSEUDO_LENGTH, RANK_TOLERANCE,
+    theta_from_params, to_pseudo)
 from ..errors import InputError
 
-BODY_PARAMS = ('mass', 'mc_x', 'mc_y', 'mc_z', 'I_O_xx', 'I_O_yy', 'I_O_zz', 'I_O_xy',
-               'I_O_xz', 'I_O_yz')
-PARAM_NAMES = tuple(f'{b}.{p}' for b in kin.BODY_NAMES for p in BODY_PARAMS) + (
-    'actuators.inertia_at_joint',)
-N_PARAMS = len(PARAM_NAMES)
-_SCALE_FLOOR = np.array(([1.0] + [0.02] * 3 + [2e-3] * 6) * 4 + [2e-3])
-# Gear friction per actuator (the motor node's model): tau_f = f_v q' + f_c tanh(q' / v_s).
-FRICTION_NAMES = ('actuator_1.viscous', 'actuator_2.viscous', 'actuator_1.coulomb',
-                  'actuator_2.coulomb')
-_FRICTION_FLOOR = np.array([0.05, 0.05, 0.3, 0.3])  # [N m s/rad], [N m]
-COULOMB_SPEED = 0.01  # [rad/s], v_s
-RANK_TOLERANCE = 1e-3  # residual column norm / largest column norm (scaled columns)
-
 Progress = Optional[Callable[[str], None]]
-
-
-# --------------------------------------------------------------------------------------------
-# Parameter vector <-> WristParameters
-
-def theta_from_params(params: WristParameters) -> np.ndarray:
-    """Return the 41 linear parameters (PARAM_NAMES order) of a parameter set, SI units."""
-    model = dyn.WristModel.from_parameters(params)
-    out = []
-    for b in range(4):
-        i = model.inertia_o[b]
-        out += [model.masses[b], *model.first_moment[b],
-                i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
-    out.append(model.actuator_inertia)
-    return np.array(out, dtype=float)
-
-
-def body_values(theta: np.ndarray, body: int) -> Tuple[float, np.ndarray, np.ndarray]:
-    """(mass [kg], com [m] (3,), inertia about the COM [kg m^2] (3, 3)) of one body of theta."""
-    th = theta[10 * body:10 * body + 10]
-    mass = float(th[0])
-    first = th[1:4]
-    ixx, iyy, izz, ixy, ixz, iyz = th[4:10]
-    i_o = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    com = first / mass if mass > 0.0 else np.zeros(3)
-    i_com = i_o - mass * (com @ com * np.eye(3) - np.outer(com, com))
-    return mass, com, i_com
-
-
-def params_from_theta(theta: np.ndarray, template: WristParameters,
-                      source: str = 'identified') -> WristParameters:
-    """Build WristParameters holding theta's inertial values; the rest from `template`.
-
-    Raises ConfigError when theta is not physical (non-positive mass, COM inertia not positive
-    definite or breaking the triangle inequality).
-    """
-    flat = template.to_flat()
-    for b, body in enumerate(kin.BODY_NAMES):
-        mass, com, i = body_values(theta, b)
-        flat[f'{body}.mass'] = mass
-        flat[f'{body}.com'] = com.tolist()
-        flat[f'{body}.inertia'] = [
-            float(x) for x in (i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2])]
-    flat['actuators.inertia_at_joint'] = float(theta[-1])
-    return WristParameters.from_flat(flat, source=source)
-
-
-def physical_violation(theta: np.ndarray) -> float:
-    """Measure how far theta is from a physical set (0 when physical).
-
-    The result is the sum of the violations of positive mass, positive definite COM inertia
-    with the triangle inequality, J_act >= 0.
-    """
-    total = max(0.0, -theta[-1])
-    for b in range(4):
-        mass, _, i_com = body_values(theta, b)
-        if mass <= 0.0:
-            total += 1.0 - mass
-            continue
-        eig = np.linalg.eigvalsh(0.5 * (i_com + i_com.T))
-        total += float(np.sum(np.maximum(0.0, -eig))) + (1e-300 if eig[0] <= 0.0 else 0.0)
-        total += max(0.0, eig[2] - eig[0] - eig[1])
-    return total
 
 
 # --------------------------------------------------------------------------------------------
@@ -220,38 +152,6 @@ def holdout_mask(t: np.ndarray, fraction: float, block: float = 0.1) -> np.ndarr
 # --------------------------------------------------------------------------------------------
 # Base parameters and least squares
 
-def base_parameters(y: np.ndarray, scale: np.ndarray,
-                    tolerance: float = RANK_TOLERANCE) -> Dict[str, Any]:
-    """Rank-revealing pivoted QR (greedy Gram-Schmidt) of the column-scaled regressor.
-
-    y: (M, 41) stacked rows; scale: (41,) parameter magnitudes. Returns {base: indices of the
-    independent columns (in selection order), dependent: the others, combination: (len(base),
-    len(dependent)) B with Y_dep = Y_base B (unscaled), rank, singular: relative singular
-    values of the scaled regressor}.
-    """
-    ys = y * scale[None, :]
-    norms = np.linalg.norm(ys, axis=0)
-    top = float(norms.max()) if norms.size else 0.0
-    residual = ys.copy()
-    base: List[int] = []
-    while True:
-        rn = np.linalg.norm(residual, axis=0)
-        rn[base] = 0.0
-        k = int(np.argmax(rn))
-        if top == 0.0 or rn[k] <= tolerance * top:
-            break
-        base.append(k)
-        u = residual[:, k] / rn[k]
-        residual -= np.outer(u, u @ residual)
-    dependent = [k for k in range(y.shape[1]) if k not in base]
-    comb = np.zeros((len(base), len(dependent)))
-    if base and dependent:
-        comb = np.linalg.lstsq(y[:, base], y[:, dependent], rcond=None)[0]
-    sv = np.linalg.svd(ys, compute_uv=False)
-    return {'base': base, 'dependent': dependent, 'combination': comb, 'rank': len(base),
-            'singular': (sv / sv[0]).tolist() if sv.size and sv[0] > 0 else []}
-
-
 def describe_combinations(info: Dict[str, Any], names: Sequence[str] = PARAM_NAMES,
                           threshold: float = 1e-3) -> Dict[str, Any]:
     """Human-readable base parameters and the combinations the data cannot separate.
@@ -276,130 +176,6 @@ def describe_combinations(info: Dict[str, Any], names: Sequence[str] = PARAM_NAM
         if terms:
             absorbed[names[d]] = ' '.join(terms)
     return {'base': texts, 'unidentifiable': zero, 'absorbed': absorbed}
-
-
-PSEUDO_LENGTH = 0.05  # [m]: length scale making the pseudo-inertia entries commensurate
-# [kg]: smallest eigenvalue of a scaled pseudo-inertia: keeps every body a solid (principal
-# moments >= 2 FLOOR L^2 = 5e-5 kg m^2 and as much slack in the triangle inequality).
-PSEUDO_FLOOR = 0.01
-
-
-def _pseudo_blocks(theta: np.ndarray) -> List[np.ndarray]:
-    # Scaled pseudo-inertia per body, J' = S [[Sigma, h], [h^T, m]] S, S = diag(1/L, 1/L,
-    # 1/L, 1), Sigma = tr(I_O) / 2 - I_O: positive semi-definite iff the body is physical
-    # (positive mass, COM inertia positive semi-definite with the triangle inequality).
-    out = []
-    s = np.array([1.0 / PSEUDO_LENGTH] * 3 + [1.0])
-    for b in range(4):
-        th = theta[10 * b:10 * b + 10]
-        ixx, iyy, izz, ixy, ixz, iyz = th[4:10]
-        i_o = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        j = np.zeros((4, 4))
-        j[:3, :3] = 0.5 * np.trace(i_o) * np.eye(3) - i_o
-        j[:3, 3] = j[3, :3] = th[1:4]
-        j[3, 3] = th[0]
-        out.append(s[:, None] * j * s[None, :])
-    return out
-
-
-_TRI = [(0, 0), (1, 1), (2, 2), (3, 3), (0, 1), (0, 2), (1, 2), (0, 3), (1, 3), (2, 3)]
-
-
-def to_pseudo(theta: np.ndarray) -> np.ndarray:
-    """Map theta to coordinates x whose Euclidean norm is a scaled pseudo-inertia norm.
-
-    The first coordinates are the scaled pseudo-inertias, whose Frobenius norm the Euclidean
-    norm becomes (off-diagonal entries weighted sqrt 2), then J_act / L^2 [kg], then any
-    friction coefficients (theta[41:]) divided by their typical size.
-    """
-    x = []
-    for j in _pseudo_blocks(theta):
-        x += [j[a, b] * (1.0 if a == b else math.sqrt(2.0)) for a, b in _TRI]
-    x.append(theta[N_PARAMS - 1] / PSEUDO_LENGTH ** 2)
-    x += list(theta[N_PARAMS:] / _FRICTION_FLOOR[:theta.size - N_PARAMS])
-    return np.array(x)
-
-
-def _pseudo_matrix(n: int = N_PARAMS) -> np.ndarray:
-    return np.stack([to_pseudo(e) for e in np.eye(n)], axis=1)
-
-
-def from_pseudo(x: np.ndarray) -> np.ndarray:
-    """Inverse of to_pseudo."""
-    return np.linalg.solve(_pseudo_matrix(x.size), x)
-
-
-def _project_cone(x: np.ndarray) -> np.ndarray:
-    # Nearest point with every scaled pseudo-inertia >= PSEUDO_FLOOR (eigenvalue clipping).
-    out = x.copy()
-    for b in range(4):
-        j = np.zeros((4, 4))
-        for k, (r, c) in enumerate(_TRI):
-            j[r, c] = j[c, r] = x[10 * b + k] / (1.0 if r == c else math.sqrt(2.0))
-        w, v = np.linalg.eigh(j)
-        j = (v * np.maximum(w, PSEUDO_FLOOR)) @ v.T
-        out[10 * b:10 * b + 10] = [j[r, c] * (1.0 if r == c else math.sqrt(2.0))
-                                   for r, c in _TRI]
-    out[40:] = np.maximum(out[40:], 0.0)  # J_act and friction coefficients >= 0
-    return out
-
-
-def physical_projection(theta_ls: np.ndarray, null: np.ndarray, theta_prior: np.ndarray,
-                        iterations: int = 20000, tol: float = 1e-13) -> np.ndarray:
-    """Return the physical set nearest the prior among those with the same fitted torques.
-
-    Dykstra's alternating projections, in pseudo-inertia coordinates (to_pseudo), between the
-    affine set theta_ls + span(null) (every point there predicts the training torques alike)
-    and the convex cone of physical parameters (scaled pseudo-inertias positive definite).
-    Returns a physical theta; when the two sets do not meet (noise pushed the least-squares
-    solution out of the physical region), the physical point closest to the affine set.
-    """
-    t = _pseudo_matrix(theta_ls.size)
-    x_ls = t @ theta_ls
-    if null.shape[1]:
-        basis, sv, _ = np.linalg.svd(t @ null, full_matrices=False)
-        basis = basis[:, sv > 1e-12 * sv.max()]
-    else:
-        basis = np.zeros((x_ls.size, 0))
-
-    def project_affine(x: np.ndarray) -> np.ndarray:
-        return x_ls + basis @ (basis.T @ (x - x_ls))
-
-    x = t @ theta_prior
-    p = np.zeros_like(x)
-    q = np.zeros_like(x)
-    for _ in range(iterations):
-        y = project_affine(x + p)
-        p = x + p - y
-        x_new = _project_cone(y + q)
-        q = y + q - x_new
-        change = float(np.linalg.norm(x_new - x))
-        x = x_new
-        if change < tol and np.linalg.norm(x - y) < 1e-9:
-            break
-    y = project_affine(x)
-    if np.allclose(_project_cone(y), y, rtol=0.0, atol=1e-15):
-        x = y
-    return np.linalg.solve(t, x)
-
-
-def _null_space(y: np.ndarray, scale: np.ndarray, rank: int) -> np.ndarray:
-    # Columns: a basis (in parameter units) of the directions no torque of the data sees.
-    _, _, vt = np.linalg.svd(y * scale[None, :], full_matrices=False)
-    if vt.shape[0] < y.shape[1]:  # fewer rows than parameters: complete the basis
-        _, _, vt = np.linalg.svd(np.vstack([y * scale[None, :],
-                                            np.zeros((y.shape[1], y.shape[1]))]),
-                                 full_matrices=False)
-    return scale[:, None] * vt[rank:].T
-
-
-def friction_regressor(qd: np.ndarray) -> np.ndarray:
-    """(N, 2, 4) torques [N m] per unit of FRICTION_NAMES at actuator rates qd (N, >= 2)."""
-    y = np.zeros((qd.shape[0], 2, 4))
-    for a in range(2):
-        y[:, a, a] = qd[:, a]
-        y[:, a, 2 + a] = np.tanh(qd[:, a] / COULOMB_SPEED)
-    return y
 
 
 def identify_samples(samples: Sequence[Dict[str, np.ndarray]], prior: WristParameters,
