@@ -33,9 +33,10 @@ from ..errors import InputError
 
 N_FULL = idf.N_PARAMS + len(idf.FRICTION_NAMES)  # 45: inertial, then gear friction
 FULL_NAMES = idf.PARAM_NAMES + idf.FRICTION_NAMES
-# Largest condition number of the (column-normalised) information matrix an estimate is
-# trusted at; beyond it the data leave some combination of base parameters undetermined.
-MAX_CONDITION = 1.0e4
+# Largest condition number of the (column-normalised) weighted regressor an estimate is
+# trusted at (the square root of its information matrix's); beyond it the data leave some
+# combination of base parameters undetermined.
+MAX_CONDITION = 1.0e3
 
 
 @dataclass(frozen=True)
@@ -122,7 +123,8 @@ class Estimate:
     values, std: the estimate and its standard deviation per base parameter (NaN when not
     excited); condition: of the column-normalised information matrix (inf when singular);
     samples: the effective (forgetting-weighted) number of torque rows; residual_rms [N m];
-    excited: condition <= the estimator's max_condition and more rows than parameters.
+    excited: condition <= the estimator's max_condition and more rows than parameters;
+    precision: the inverse of the estimate's covariance, R / sigma^2 (None when not excited).
     """
 
     values: np.ndarray
@@ -131,6 +133,7 @@ class Estimate:
     samples: float
     residual_rms: float
     excited: bool
+    precision: Optional[np.ndarray] = None
 
     @property
     def reason(self) -> str:
@@ -196,12 +199,15 @@ class RecursiveLeastSquares:
         return taken
 
     def condition(self) -> float:
-        """Condition number of the information matrix, columns normalised (inf: singular)."""
+        """Give the weighted regressor's condition number, columns normalised (inf: singular).
+
+        The square root of the column-normalised information matrix's.
+        """
         d = np.sqrt(np.diag(self.info))
         if not (d > 0.0).all():
             return math.inf
         s = np.linalg.eigvalsh(self.info / np.outer(d, d))
-        return math.inf if s[0] <= 0.0 else float(s[-1] / s[0])
+        return math.inf if s[0] <= 0.0 else math.sqrt(float(s[-1] / s[0]))
 
     def estimate(self) -> Estimate:
         """Solve for the parameters, with their uncertainty and the excitation's condition."""
@@ -218,5 +224,5 @@ class RecursiveLeastSquares:
         sigma2 = residual / max(self.weight - self.n, 1.0)
         inv = np.linalg.inv(scaled) / np.outer(d, d)
         std = np.sqrt(np.maximum(np.diag(inv), 0.0) * sigma2)
-        return Estimate(theta, std, cond, self.weight,
-                        math.sqrt(residual / self.weight), True)
+        return Estimate(theta, std, cond, self.weight, math.sqrt(residual / self.weight), True,
+                        self.info / max(sigma2, 1e-300))

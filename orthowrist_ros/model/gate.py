@@ -1,0 +1,149 @@
+"""The safety gate between an online estimate and the feed-forward (no ROS).
+
+An estimate of the base parameters (model/estimator.py) becomes a parameter set the
+feed-forward may use only when every rule holds, checked in this order (the first that fails
+is the reason):
+
+1. **excited**: the estimator trusts it (the excitation's condition number within bound);
+2. **finite**: every value and its uncertainty finite;
+3. **physically consistent**: some physical full set has these base values. The base values
+   with the dependent parameters of the set in force are projected (the offline
+   identification's Dykstra projection in pseudo-inertia coordinates, model/identification.py)
+   within the null space, which changes no torque, onto the physical sets (every scaled
+   pseudo-inertia at least PSEUDO_FLOOR); the result must predict the held-out torques as
+   the estimate does, within `consistency` of their RMS (noise may put an estimate just
+   outside the physical sets; a set no physical one is near is refused). The result then
+   passes the shared parameter validators (model/parameters.py: masses, positive definite
+   inertias with the triangle inequality, the inertia floor), its friction is non-negative,
+   and the mass matrix is positive definite with margin over the whole cone (its least
+   eigenvalue on the cone grid at least `min_inertia`);
+4. **bounded step**: no base parameter moves by more than `max_step` times its magnitude
+   (its value in force, at least the typical magnitude of the parameter it is selected by)
+   from the set in force;
+5. **better**: on recent held-out data (never used to fit it; at least `min_holdout`
+   torque rows, else refused first) its torque prediction's RMS error is at most
+   (1 - `margin`) times that of the set in force.
+
+Every decision, accepted or refused, carries the numbers it was judged on.
+"""
+
+import math
+from dataclasses import dataclass, field
+from typing import Dict, Optional, Tuple
+
+import numpy as np
+
+from . import identification as idf
+from .command_envelope import smallest_inertia
+from .dynamics import PointDynamics, WristModel
+from .estimator import BaseParameters, Estimate
+from .parameters import ConfigError, MIN_JOINT_INERTIA, WristParameters
+
+Friction4 = Tuple[float, float, float, float]  # FRICTION_NAMES order
+
+
+@dataclass(frozen=True)
+class GateLimits:
+    """The gate's bounds (module doc): fractions [-], inertia [kg m^2], rows."""
+
+    margin: float = 0.1
+    max_step: float = 2.0
+    min_inertia: float = 2.0 * MIN_JOINT_INERTIA
+    consistency: float = 0.05
+    min_holdout: int = 200
+    iterations: int = 2000
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the gate decided about one estimate, and the numbers it judged.
+
+    accepted: whether `params` and `friction` may replace the set in force; rule: the first
+    rule that failed ('' when accepted), reason: why, in words; theta: the full physical set
+    (45,) judged (None when the rule failed before it existed).
+    """
+
+    accepted: bool
+    rule: str
+    reason: str
+    params: Optional[WristParameters] = None
+    friction: Optional[Friction4] = None
+    theta: Optional[np.ndarray] = None
+    numbers: Dict[str, float] = field(default_factory=dict)
+
+
+def _refuse(rule: str, reason: str, numbers: Dict[str, float],
+            theta: Optional[np.ndarray] = None) -> Decision:
+    return Decision(False, rule, reason, theta=theta, numbers=numbers)
+
+
+def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
+          template: WristParameters, y_hold: np.ndarray, tau_hold: np.ndarray,
+          limits: GateLimits = GateLimits()) -> Decision:
+    """Judge an estimate against the full set in force (45,) on held-out data.
+
+    y_hold (N, m, len(base)) base regressor rows and tau_hold (N, m) [N m] torques of recent
+    samples the estimate was not fitted on; template: the parameters in force (the
+    non-inertial values and max_tilt the cone check uses).
+    """
+    numbers: Dict[str, float] = {'condition': float(estimate.condition),
+                                 'samples': float(estimate.samples)}
+    if not estimate.excited:
+        return _refuse('excitation', estimate.reason, numbers)
+    beta = np.asarray(estimate.values, dtype=float)
+    if not (np.isfinite(beta).all() and np.isfinite(estimate.std).all()):
+        return _refuse('finite', 'the estimate is not finite', numbers)
+    scale_b = base.scale[list(base.base)]
+    y = np.asarray(y_hold, dtype=float).reshape(-1, base.size)
+    tau = np.asarray(tau_hold, dtype=float).reshape(-1)
+    keep = np.isfinite(tau) & np.isfinite(y).all(axis=1)
+    y, tau = y[keep], tau[keep]
+    numbers['holdout_rows'] = float(tau.size)
+    if tau.size < limits.min_holdout:
+        return _refuse('holdout', f'only {tau.size} held-out torque rows (at least '
+                       f'{limits.min_holdout})', numbers)
+    # 3. Physically consistent.
+    naive = base.full(beta, in_force)
+    theta = idf.physical_projection(naive, base.null(), in_force, iterations=limits.iterations)
+    rms = math.sqrt(float(np.mean(tau ** 2)))
+    shift = math.sqrt(float(np.mean((y @ (base.beta(theta) - beta)) ** 2))) / max(rms, 1e-12)
+    numbers['physical_shift'] = shift
+    numbers['pseudo_min'] = idf.smallest_pseudo_eigenvalue(theta)
+    if not (np.isfinite(theta).all() and shift <= limits.consistency):
+        return _refuse('physical', f'not physically consistent: the nearest physical set '
+                       f'predicts the held-out torques {100 * shift:.3g} % (RMS) away from the '
+                       f'estimate (at most {100 * limits.consistency:g} %)', numbers, theta)
+    try:
+        params = idf.params_from_theta(theta[:idf.N_PARAMS], template, source='identified')
+    except ConfigError as exc:
+        return _refuse('physical', f'not physically consistent: {exc}', numbers, theta)
+    friction = tuple(float(x) for x in theta[idf.N_PARAMS:])
+    if not all(x >= 0.0 for x in friction):
+        return _refuse('physical', f'negative gear friction {friction}', numbers, theta)
+    low, where = smallest_inertia(PointDynamics(WristModel.from_parameters(params)),
+                                  template.max_tilt)
+    numbers['min_inertia'] = float(low)
+    if not low >= limits.min_inertia:
+        return _refuse('mass_matrix', f"the mass matrix's least eigenvalue {low:.3g} kg m^2 "
+                       f'at q = {[round(x, 3) for x in where]} rad is below '
+                       f'{limits.min_inertia:g} kg m^2', numbers, theta)
+    # 4. Bounded step.
+    old_beta = base.beta(in_force)
+    moves = np.abs(base.beta(theta) - old_beta) / np.maximum(np.abs(old_beta), scale_b)
+    step = float(np.max(moves))
+    numbers['step'] = step
+    if not step <= limits.max_step:
+        k = int(np.argmax(moves))
+        return _refuse('step', f'the step from the parameters in force is {step:.3g} times '
+                       f"{base.names()[k]}'s magnitude (at most {limits.max_step:g})",
+                       numbers, theta)
+    # 5. Better on held-out data.
+    new = math.sqrt(float(np.mean((tau - y @ base.beta(theta)) ** 2)))
+    old = math.sqrt(float(np.mean((tau - y @ base.beta(in_force)) ** 2)))
+    numbers.update(holdout_rms=new, in_force_rms=old, torque_rms=rms)
+    if not new <= (1.0 - limits.margin) * old:
+        return _refuse('better', f'held-out RMS error {new:.4g} N m does not beat the '
+                       f'parameters in force ({old:.4g} N m) by {100 * limits.margin:g} %',
+                       numbers, theta)
+    return Decision(True, '', f'held-out RMS error {new:.4g} N m against {old:.4g} N m in '
+                    'force', params, friction, theta, numbers)

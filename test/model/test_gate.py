@@ -1,0 +1,165 @@
+"""The safety gate (model/gate.py): each rule refusing; a fuzz in which nothing unsafe passes."""
+
+import dataclasses
+import math
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model import identification as idf
+from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.command_envelope import smallest_inertia
+from orthowrist_ros.model.estimator import (
+    BaseParameters, full_theta, RecursiveLeastSquares)
+from orthowrist_ros.model.gate import GateLimits, judge
+from orthowrist_ros.model.parameters import (
+    default_parameters, MIN_JOINT_INERTIA, reasons, WristParameters)
+from orthowrist_ros.model.plant import plant_model, PlantSpec
+
+PARAMS = default_parameters()
+BASE = BaseParameters.structural(PARAMS)
+NOMINAL = full_theta(PARAMS, (0.05, 0.05, 0.3, 0.3))
+SPEC = PlantSpec(mass_scale=(1.1, 0.9, 1.1, 0.9), inertia_scale=(1.3, 0.7, 1.3, 0.7),
+                 payload_mass=0.5, payload_distance=0.1, friction=(0.1, 0.6))
+
+
+def _theta(model, friction):
+    out = []
+    for b in range(4):
+        i = model.inertia_o[b]
+        out += [model.masses[b], *model.first_moment[b],
+                i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
+    return np.array(out + [model.actuator_inertia] + list(friction))
+
+
+TRUE = _theta(plant_model(dyn.WristModel.from_parameters(PARAMS), SPEC), (0.1, 0.1, 0.6, 0.6))
+
+
+def _rows(n, seed, still=False):
+    rng = np.random.default_rng(seed)
+    if still:
+        qa = np.tile(rng.uniform(-0.5, 0.5, (1, 2)), (n, 1))
+        q, qd, qdd = kin.actuator_motion(qa, np.zeros((n, 2)), np.zeros((n, 2)))
+    else:
+        # A random Fourier series of four harmonics per actuator (a rich excitation).
+        t = np.arange(n) * 0.004
+        w = 2 * np.pi * 0.4 * np.arange(1, 5)
+        a, b = rng.uniform(-0.15, 0.15, (2, 4, 2))
+        arg = np.einsum('n,h->nh', t, w)
+        qa = np.einsum('nh,ha->na', np.sin(arg), a) + np.einsum('nh,ha->na', np.cos(arg), b)
+        qad = (np.einsum('nh,ha->na', np.cos(arg) * w, a)
+               - np.einsum('nh,ha->na', np.sin(arg) * w, b))
+        qadd = -(np.einsum('nh,ha->na', np.sin(arg) * w ** 2, a)
+                 + np.einsum('nh,ha->na', np.cos(arg) * w ** 2, b))
+        q, qd, qdd = kin.actuator_motion(qa, qad, qadd)
+    return BASE.reduce(idf.full_regressor(idf.regressor_fast(q, qd, qdd, PARAMS.gravity), qd))
+
+
+def _fit(y, tau, forgetting=1.0):
+    rls = RecursiveLeastSquares(BASE.size, forgetting)
+    rls.add_batch(y, tau)
+    return rls.estimate()
+
+
+def _good(noise=0.02, seed=1):
+    rng = np.random.default_rng(seed)
+    y, h = _rows(1500, seed), _rows(400, seed + 100)
+    tau = y @ BASE.beta(TRUE) + noise * rng.standard_normal((1500, 2))
+    tau_h = h @ BASE.beta(TRUE) + noise * rng.standard_normal((400, 2))
+    return _fit(y, tau), h, tau_h
+
+
+def _judge(est, h, tau_h, in_force=NOMINAL, **limits):
+    return judge(est, BASE, in_force, PARAMS, h, tau_h, GateLimits(**limits))
+
+
+def test_a_good_estimate_is_accepted_and_predicts_the_plant():
+    est, h, tau_h = _good()
+    d = _judge(est, h, tau_h)
+    assert d.accepted and d.rule == '' and d.params is not None, d.reason
+    assert d.numbers['holdout_rms'] < 0.2 * d.numbers['in_force_rms']
+    np.testing.assert_allclose(d.friction, (0.1, 0.1, 0.6, 0.6), atol=0.02)
+    assert reasons(d.params.to_flat()) == []
+
+
+def test_an_estimate_from_holding_still_is_refused_as_not_exciting_enough():
+    y = _rows(800, 2, still=True)
+    est = _fit(y, y @ BASE.beta(TRUE))
+    d = _judge(est, *_good()[1:])
+    assert not d.accepted and d.rule == 'excitation' and 'not exciting enough' in d.reason
+
+
+def test_a_non_finite_estimate_is_refused():
+    est, h, tau_h = _good()
+    bad = dataclasses.replace(est, values=np.where(np.arange(BASE.size) == 3, math.nan,
+                                                   est.values))
+    assert _judge(bad, h, tau_h).rule == 'finite'
+
+
+def test_base_values_no_physical_set_has_are_refused():
+    # Every inertia negative: no physical set, whatever the dependent parameters.
+    est, h, tau_h = _good()
+    d = _judge(dataclasses.replace(est, values=-est.values), h, tau_h)
+    assert not d.accepted and d.rule == 'physical'
+    assert 'not physically consistent' in d.reason
+
+
+def test_a_mass_matrix_below_the_margin_is_refused():
+    est, h, tau_h = _good()
+    d = _judge(est, h, tau_h, min_inertia=0.05)
+    assert not d.accepted and d.rule == 'mass_matrix' and 'least eigenvalue' in d.reason
+
+
+def test_a_step_beyond_the_bound_is_refused():
+    est, h, tau_h = _good()
+    d = _judge(est, h, tau_h, max_step=0.05)
+    assert not d.accepted and d.rule == 'step' and 'magnitude' in d.reason
+
+
+def test_an_estimate_no_better_than_the_set_in_force_is_refused():
+    est, h, tau_h = _good()
+    d = _judge(est, h, tau_h, in_force=TRUE)
+    assert not d.accepted and d.rule == 'better' and 'does not beat' in d.reason
+    d = _judge(est, h[:50], tau_h[:50])
+    assert not d.accepted and d.rule == 'holdout'
+
+
+def _safe(params: WristParameters) -> None:
+    assert reasons(params.to_flat()) == []
+    low, _ = smallest_inertia(dyn.PointDynamics(dyn.WristModel.from_parameters(params)),
+                              params.max_tilt)
+    assert low >= MIN_JOINT_INERTIA
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), noise=st.floats(0.0, 0.5),
+       outliers=st.floats(0.0, 0.2), outlier_size=st.floats(1.0, 500.0),
+       nans=st.floats(0.0, 0.1), stall=st.floats(0.0, 1.0), still=st.booleans(),
+       wrench=st.floats(-20.0, 20.0), forgetting=st.sampled_from([1.0, 0.999, 0.99]))
+def test_fuzz_every_accepted_set_passes_the_validators_and_the_mass_matrix_check(
+        seed, noise, outliers, outlier_size, nans, stall, still, wrench, forgetting):
+    rng = np.random.default_rng(seed)
+    n = 1500
+    y = _rows(n, seed, still=still)
+    tau = y @ BASE.beta(TRUE) + noise * rng.standard_normal((n, 2))
+    # Outliers, NaN, a stall (the same sample repeated: a frozen sensor) and an unannounced
+    # wrench (a constant torque the model does not know of).
+    hit = rng.random((n, 2)) < outliers
+    tau[hit] += outlier_size * rng.choice([-1.0, 1.0], hit.sum())
+    tau[rng.random((n, 2)) < nans] = math.nan
+    k = int(stall * n)
+    if k:
+        y[n - k:] = y[n - k]
+        tau[n - k:] = tau[n - k]
+    tau += wrench * np.array([0.3, -0.2])
+    h = _rows(300, seed + 1, still=still)
+    tau_h = h @ BASE.beta(TRUE) + noise * rng.standard_normal((300, 2))
+    tau_h += wrench * np.array([0.3, -0.2])
+    tau_h[rng.random((300, 2)) < nans] = math.nan
+    d = judge(_fit(y, tau, forgetting), BASE, NOMINAL, PARAMS, h, tau_h)
+    if d.accepted:
+        _safe(d.params)
+        assert all(x >= 0.0 for x in d.friction)
+    else:
+        assert d.rule and d.reason
