@@ -22,7 +22,9 @@ is the reason):
    from the set in force;
 5. **better**: on recent held-out data (never used to fit it; at least `min_holdout`
    torque rows, else refused first) its torque prediction's RMS error is at most
-   (1 - `margin`) times that of the set in force.
+   (1 - `margin`) times that of the set in force, and significantly so: the mean of the
+   per-row reductions of the squared error at least `significance` standard errors (a
+   paired test, so that noise on the efforts does not pass for an improvement).
 
 Every decision, accepted or refused, carries the numbers it was judged on.
 """
@@ -46,12 +48,13 @@ Friction4 = Tuple[float, float, float, float]  # FRICTION_NAMES order
 class GateLimits:
     """The gate's bounds (module doc): fractions [-], inertia [kg m^2], rows."""
 
-    margin: float = 0.1
+    margin: float = 0.02
+    significance: float = 3.0
     max_step: float = 2.0
     min_inertia: float = 2.0 * MIN_JOINT_INERTIA
     consistency: float = 0.05
-    min_holdout: int = 200
-    iterations: int = 2000
+    min_holdout: int = 100
+    iterations: int = 300
 
 
 @dataclass(frozen=True)
@@ -70,6 +73,29 @@ class Decision:
     friction: Optional[Friction4] = None
     theta: Optional[np.ndarray] = None
     numbers: Dict[str, float] = field(default_factory=dict)
+
+
+def _enough_mass(theta: np.ndarray) -> np.ndarray:
+    """Raise each body's mass to what its first moment and inertia about O need.
+
+    The masses enter no torque (every body rotates about O): raising one is a move in the
+    null space. A body's scaled pseudo-inertia [[S, h / L], [h^T / L, m]] (S = (tr(I_O) / 2 -
+    I_O) / L^2) has its least eigenvalue at least PSEUDO_FLOOR when S - FLOOR 1 is positive
+    definite and m >= FLOOR + (h / L)^T (S - FLOOR 1)^-1 (h / L) (the Schur complement).
+    """
+    out = np.array(theta, dtype=float)
+    floor, length = idf.PSEUDO_FLOOR, idf.PSEUDO_LENGTH
+    for b in range(4):
+        th = out[10 * b:10 * b + 10]
+        ixx, iyy, izz, ixy, ixz, iyz = th[4:10]
+        i_o = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        sigma = (0.5 * np.trace(i_o) * np.eye(3) - i_o) / length ** 2 - floor * np.eye(3)
+        if not np.linalg.eigvalsh(sigma)[0] > 0.0:
+            continue  # no mass makes this body physical: the projection decides
+        h = th[1:4] / length
+        need = floor + float(h @ np.linalg.solve(sigma, h))
+        out[10 * b] = max(th[0], need * (1.0 + 1e-6) + 1e-12)
+    return out
 
 
 def _refuse(rule: str, reason: str, numbers: Dict[str, float],
@@ -103,8 +129,13 @@ def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
         return _refuse('holdout', f'only {tau.size} held-out torque rows (at least '
                        f'{limits.min_holdout})', numbers)
     # 3. Physically consistent.
-    naive = base.full(beta, in_force)
-    theta = idf.physical_projection(naive, base.null(), in_force, iterations=limits.iterations)
+    naive = _enough_mass(base.full(beta, in_force))
+    if idf.smallest_pseudo_eigenvalue(naive) >= idf.PSEUDO_FLOOR and naive[idf.N_PARAMS - 1:] \
+            .min() >= 0.0:
+        theta = naive  # physical with the dependent parameters in force: nothing to move
+    else:
+        theta = idf.physical_projection(naive, base.null(), in_force,
+                                        iterations=limits.iterations)
     rms = math.sqrt(float(np.mean(tau ** 2)))
     shift = math.sqrt(float(np.mean((y @ (base.beta(theta) - beta)) ** 2))) / max(rms, 1e-12)
     numbers['physical_shift'] = shift
@@ -137,13 +168,18 @@ def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
         return _refuse('step', f'the step from the parameters in force is {step:.3g} times '
                        f"{base.names()[k]}'s magnitude (at most {limits.max_step:g})",
                        numbers, theta)
-    # 5. Better on held-out data.
-    new = math.sqrt(float(np.mean((tau - y @ base.beta(theta)) ** 2)))
-    old = math.sqrt(float(np.mean((tau - y @ base.beta(in_force)) ** 2)))
-    numbers.update(holdout_rms=new, in_force_rms=old, torque_rms=rms)
-    if not new <= (1.0 - limits.margin) * old:
+    # 5. Better on held-out data: by `margin`, and significantly (a paired test of the
+    # squared errors: noise on the efforts must not pass for an improvement).
+    e_new = (tau - y @ base.beta(theta)) ** 2
+    e_old = (tau - y @ base.beta(in_force)) ** 2
+    new, old = math.sqrt(float(np.mean(e_new))), math.sqrt(float(np.mean(e_old)))
+    gain = e_old - e_new
+    z = float(np.mean(gain)) / max(float(np.std(gain)) / math.sqrt(gain.size), 1e-300)
+    numbers.update(holdout_rms=new, in_force_rms=old, torque_rms=rms, significance=z)
+    if not (new <= (1.0 - limits.margin) * old and z >= limits.significance):
         return _refuse('better', f'held-out RMS error {new:.4g} N m does not beat the '
-                       f'parameters in force ({old:.4g} N m) by {100 * limits.margin:g} %',
-                       numbers, theta)
+                       f'parameters in force ({old:.4g} N m) by {100 * limits.margin:g} % '
+                       f'with significance {limits.significance:g} (z = {z:.3g})', numbers,
+                       theta)
     return Decision(True, '', f'held-out RMS error {new:.4g} N m against {old:.4g} N m in '
-                    'force', params, friction, theta, numbers)
+                    f'force (z = {z:.3g})', params, friction, theta, numbers)

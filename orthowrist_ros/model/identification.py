@@ -195,17 +195,22 @@ def from_pseudo(x: np.ndarray) -> np.ndarray:
     return np.linalg.solve(_pseudo_matrix(x.size), x)
 
 
+_ROWS = np.array([r for r, _ in _TRI])
+_COLS = np.array([c for _, c in _TRI])
+_WEIGHT = np.array([1.0 if r == c else math.sqrt(2.0) for r, c in _TRI])
+
+
 def _project_cone(x: np.ndarray) -> np.ndarray:
-    # Nearest point with every scaled pseudo-inertia >= PSEUDO_FLOOR (eigenvalue clipping).
+    # Nearest point with every scaled pseudo-inertia >= PSEUDO_FLOOR (eigenvalue clipping),
+    # the four bodies' 4 x 4 blocks at once.
     out = x.copy()
-    for b in range(4):
-        j = np.zeros((4, 4))
-        for k, (r, c) in enumerate(_TRI):
-            j[r, c] = j[c, r] = x[10 * b + k] / (1.0 if r == c else math.sqrt(2.0))
-        w, v = np.linalg.eigh(j)
-        j = (v * np.maximum(w, PSEUDO_FLOOR)) @ v.T
-        out[10 * b:10 * b + 10] = [j[r, c] * (1.0 if r == c else math.sqrt(2.0))
-                                   for r, c in _TRI]
+    vals = x[:40].reshape(4, 10) / _WEIGHT
+    j = np.zeros((4, 4, 4))
+    j[:, _ROWS, _COLS] = vals
+    j[:, _COLS, _ROWS] = vals
+    w, v = np.linalg.eigh(j)
+    j = np.einsum('bik,bk,bjk->bij', v, np.maximum(w, PSEUDO_FLOOR), v)
+    out[:40] = (j[:, _ROWS, _COLS] * _WEIGHT).reshape(-1)
     out[40:] = np.maximum(out[40:], 0.0)  # J_act and friction coefficients >= 0
     return out
 

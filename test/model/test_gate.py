@@ -121,7 +121,7 @@ def test_an_estimate_no_better_than_the_set_in_force_is_refused():
     est, h, tau_h = _good()
     d = _judge(est, h, tau_h, in_force=TRUE)
     assert not d.accepted and d.rule == 'better' and 'does not beat' in d.reason
-    d = _judge(est, h[:50], tau_h[:50])
+    d = _judge(est, h[:40], tau_h[:40])
     assert not d.accepted and d.rule == 'holdout'
 
 
