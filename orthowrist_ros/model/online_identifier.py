@@ -1,0 +1,290 @@
+"""Online identification of the wrist from its measured states and efforts (no ROS).
+
+Fed one joint_states sample at a time (time [s], actuator positions [rad], rates [rad/s],
+efforts [N m], and the actuator torques of a known external load), `OnlineIdentifier`
+
+1. estimates the actuator motion causally from the encoder positions (not the drive's rate
+   estimate, which lags): central differences of the last three samples give the rate and
+   acceleration of the middle one, whose base-parameter regressor it builds in closed form
+   (model/identification.py, the passive joints from the closure);
+2. low-passes the regressor rows and the efforts by one Gaussian over the last
+   2 `half_window` + 1 samples (standard deviation half_window / 4 samples), every
+   `decimation`-th sample: the regressor is linear in the parameters, so the filtered
+   efforts are the filtered rows times them, whatever the drive's fast torque ripple (a
+   delay of `half_window` samples, no look-ahead);
+3. sends the sample either to the recursive estimator (model/estimator.py) or, in every
+   `holdout_every`-th block of `holdout_block` s, to the held-out set of the last
+   `holdout_span` s, which is never fitted;
+4. every `update_period` s asks the estimator for an estimate and the gate (model/gate.py)
+   for a decision against the parameters in force.
+
+A sample that is not finite, or not later than the one before, is dropped; a gap of more than
+`max_gap` s restarts the acceleration window. When the parameters in force predict the latest
+`change_window` s of held-out data `change_ratio` times worse than the older held-out data,
+the plant changed (a payload step): the estimator's memory is discounted by
+`change_discount` and the older held-out rows are dropped, so the new plant is learned from
+its own data and judged on it. The caller applies an accepted decision and then
+calls `adopt` (the identifier does not assume an application succeeded). `rollback` puts the
+configured parameters back in force.
+"""
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Deque, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import identification as idf
+from .dynamics import PointDynamics, WristModel
+from .estimator import BaseParameters, Estimate, full_theta, N_FULL, RecursiveLeastSquares
+from .gate import Decision, GateLimits, judge
+from .kinematics import actuator_motion_point
+from .parameters import WristParameters
+from ..errors import InputError
+
+
+@dataclass(frozen=True)
+class IdentifierSettings:
+    """How the identifier samples, remembers and decides (module doc); times in seconds."""
+
+    half_window: int = 12
+    decimation: int = 4
+    memory: float = 10.0
+    holdout_every: int = 3
+    holdout_block: float = 0.1
+    holdout_span: float = 4.0
+    update_period: float = 1.0
+    max_gap: float = 0.02
+    change_window: float = 1.0
+    change_ratio: float = 1.3
+    change_discount: float = 0.02
+    gate: GateLimits = field(default_factory=GateLimits)
+
+    def __post_init__(self) -> None:
+        """Refuse settings no identifier can run with, naming the field."""
+        for name in ('half_window', 'decimation', 'holdout_every'):
+            if getattr(self, name) < 1 or (name == 'holdout_every' and self.holdout_every < 2):
+                raise InputError(f'identifier {name}: {getattr(self, name)} is too small')
+        for name in ('memory', 'holdout_block', 'holdout_span', 'update_period', 'max_gap'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise InputError(f'identifier {name}: {value!r} must be positive')
+
+
+def external_torques(q: Sequence[float],
+                     moment: Optional[Sequence[float]]) -> Tuple[float, float]:
+    """Return the actuator torques [N m] an external moment about O (wrist_base) asks for.
+
+    q: the four joint angles [rad]; the kernel of a massless wrist, so only the load enters.
+    """
+    if moment is None:
+        return 0.0, 0.0
+    return _MASSLESS.torques(q, (0.0,) * 4, (0.0,) * 4, moment)
+
+
+def _massless() -> PointDynamics:
+    z = np.zeros((4, 3))
+    return PointDynamics(WristModel(None, np.zeros((4, 3, 3)), z, np.zeros(4), np.zeros(3),
+                                    0.0, 0.0))
+
+
+_MASSLESS = _massless()
+
+
+class OnlineIdentifier:
+    """The online identification's state: the window, the estimator, the held-out set."""
+
+    def __init__(self, configured: WristParameters, friction: Sequence[float],
+                 settings: IdentifierSettings = IdentifierSettings(),
+                 base: Optional[BaseParameters] = None) -> None:
+        """Start from the configured parameters and gear friction (FRICTION_NAMES order)."""
+        self.settings = settings
+        self.configured = configured
+        self.configured_theta = full_theta(configured, friction)
+        self.base = base or BaseParameters.structural(configured)
+        self.gravity = tuple(float(x) for x in configured.gravity)
+        self.in_force = self.configured_theta.copy()
+        self.params = configured  # the parameters in force
+        self._rate: Optional[float] = None  # samples per second, learned from the stream
+        self.estimator = RecursiveLeastSquares(self.base.size, 1.0)
+        self.holdout: Deque[Tuple[float, np.ndarray, np.ndarray]] = deque()
+        self._raw: Deque[Tuple[float, float, float, float, float]] = deque(maxlen=3)
+        self.window: Deque[tuple] = deque(maxlen=2 * settings.half_window + 1)
+        self._base_index = list(self.base.base)
+        k = np.arange(-settings.half_window, settings.half_window + 1)
+        kernel = np.exp(-0.5 * (k / (settings.half_window / 4.0)) ** 2)
+        self._kernel = kernel / kernel.sum()
+        self.samples = 0  # taken
+        self.dropped = 0  # not finite or not later
+        self.fitted = 0
+        self.held = 0
+        self._count = 0
+        self._last_t: Optional[float] = None
+        self._next_update: Optional[float] = None
+        self.last_estimate: Optional[Estimate] = None
+        self.last_decision: Optional[Decision] = None
+        self.applied = 0
+        self.refused = 0
+        self.changes = 0  # plant changes detected
+
+    # ---------------------------------------------------------------------------------------
+
+    def add(self, t: float, q: Sequence[float], qd: Sequence[float], tau: Sequence[float],
+            ext: Sequence[float] = (0.0, 0.0)) -> Optional[Decision]:
+        """Take one sample; return a decision when one is due, else None.
+
+        t [s]; q, qd: the actuator angles [rad] and rates [rad/s] (the rates are not used:
+        the drive's estimate lags); tau: the delivered efforts [N m]; ext: the actuator
+        torques of the known external load [N m].
+        """
+        values = (t, q[0], q[1], tau[0] - ext[0], tau[1] - ext[1])
+        if not all(math.isfinite(x) for x in values) or (
+                self._last_t is not None and not t > self._last_t):
+            self.dropped += 1
+            return None
+        if self._last_t is not None and t - self._last_t > self.settings.max_gap:
+            self._raw.clear()
+            self.window.clear()
+        self._last_t = t
+        self.samples += 1
+        self._raw.append(values)
+        s = self.settings
+        if len(self._raw) == 3:
+            self._row()
+            if len(self.window) == self.window.maxlen:
+                self._count += 1
+                if self._count % s.decimation == 0:
+                    self._take_middle()
+        if self._next_update is None:
+            self._next_update = t + s.update_period
+        if t >= self._next_update:
+            self._next_update = t + s.update_period
+            return self.decide()
+        return None
+
+    def _row(self) -> None:
+        # The regressor of the middle of the last three samples: its position, the central
+        # difference rate and the second difference acceleration (uneven times allowed).
+        (t0, a0, b0, _, _), (t1, a1, b1, u1, v1), (t2, a2, b2, _, _) = self._raw
+        h0, h1 = t1 - t0, t2 - t1
+        w1, w2 = (a2 - a0) / (h0 + h1), (b2 - b0) / (h0 + h1)
+        c = 2.0 / (h0 + h1)
+        acc = (c * ((a2 - a1) / h1 - (a1 - a0) / h0), c * ((b2 - b1) / h1 - (b1 - b0) / h0))
+        q, qd, qdd = actuator_motion_point((a1, b1), (w1, w2), acc)
+        r1, r2 = idf.regressor_rows(q, qd, qdd, self.gravity)
+        tanh, vs = math.tanh, idf.COULOMB_SPEED
+        f1, f2 = tanh(w1 / vs), tanh(w2 / vs)
+        r1 += [w1, 0.0, f1, 0.0]
+        r2 += [0.0, w2, 0.0, f2]
+        k = self._base_index
+        self.window.append((t1, [r1[i] for i in k], [r2[i] for i in k], u1, v1))
+
+    def _take_middle(self) -> None:
+        # The window's rows and efforts low-passed by one Gaussian: the regressor is linear
+        # in the parameters, so the filtered torque is the filtered regressor times them
+        # (filtering the motion first and then building the regressor is not: the Coulomb
+        # tanh and the rate products are not linear in the motion).
+        w = self.window
+        h = self._kernel
+        y = np.array([(x[1], x[2]) for x in w])  # (n, 2, n_base)
+        rows = np.tensordot(h, y, axes=1)
+        tau = np.array((sum(g * x[3] for g, x in zip(h, w)),
+                        sum(g * x[4] for g, x in zip(h, w))))
+        self._use(w[len(w) // 2][0], rows, tau)
+
+    def _use(self, t: float, rows: np.ndarray, tau: np.ndarray) -> None:
+        # A filtered sample (time [s], base rows (2, n), efforts [N m]): held out or fitted.
+        s = self.settings
+        w = self.window
+        block = int(math.floor(t / s.holdout_block))
+        if block % s.holdout_every == s.holdout_every - 1:
+            self.holdout.append((t, rows, tau))
+            self.held += 1
+            while self.holdout and self.holdout[0][0] < t - s.holdout_span:
+                self.holdout.popleft()
+            return
+        if self._rate is None and w[-1][0] > w[0][0]:
+            # Forgetting per fitted sample from the memory [s] and the fitted rate.
+            rate = (len(w) - 1) / (w[-1][0] - w[0][0]) / s.decimation
+            self._rate = rate
+            self.estimator.forgetting = math.exp(-1.0 / (s.memory * rate))
+        if self.estimator.add(rows, tau):
+            self.fitted += 1
+
+    def _detect_change(self) -> bool:
+        # The plant changed (a payload step) when the parameters in force predict the latest
+        # change_window s of held-out data change_ratio times worse than the older ones:
+        # what the estimator and the held-out set remember of the old plant is discounted,
+        # the held-out rows before the change dropped.
+        s = self.settings
+        if len(self.holdout) < 4:
+            return False
+        t_end = self.holdout[-1][0]
+        beta = self.base.beta(self.in_force)
+        recent = [h for h in self.holdout if h[0] > t_end - s.change_window]
+        older = [h for h in self.holdout if h[0] <= t_end - s.change_window]
+        if len(recent) < 25 or len(older) < 25:
+            return False
+
+        def rms(rows):
+            y = np.concatenate([h[1] for h in rows])
+            tau = np.concatenate([h[2] for h in rows])
+            return math.sqrt(float(np.mean((tau - y @ beta) ** 2)))
+
+        if not rms(recent) > s.change_ratio * rms(older):
+            return False
+        self.changes += 1
+        self.estimator.info *= s.change_discount
+        self.estimator.rhs *= s.change_discount
+        self.estimator.energy *= s.change_discount
+        self.estimator.weight *= s.change_discount
+        while self.holdout and self.holdout[0][0] <= t_end - s.change_window:
+            self.holdout.popleft()
+        return True
+
+    def decide(self) -> Decision:
+        """Estimate now and judge the estimate against the parameters in force."""
+        self._detect_change()
+        est = self.estimator.estimate()
+        self.last_estimate = est
+        if self.holdout:
+            y_hold = np.stack([h[1] for h in self.holdout])
+            tau_hold = np.stack([h[2] for h in self.holdout])
+        else:
+            y_hold = np.zeros((0, 2, self.base.size))
+            tau_hold = np.zeros((0, 2))
+        decision = judge(est, self.base, self.in_force, self.params, y_hold, tau_hold,
+                         self.settings.gate)
+        self.last_decision = decision
+        if decision.accepted:
+            self.applied += 1
+        else:
+            self.refused += 1
+        return decision
+
+    def adopt(self, decision: Decision) -> None:
+        """Put an accepted decision's parameters in force (after they were applied)."""
+        if not decision.accepted or decision.theta is None or decision.params is None:
+            raise InputError('only an accepted decision can be adopted')
+        self.in_force = np.array(decision.theta, dtype=float)
+        self.params = decision.params
+
+    def rollback(self) -> None:
+        """Put the configured parameters back in force (the estimator keeps its data)."""
+        self.in_force = self.configured_theta.copy()
+        self.params = self.configured
+
+    def prediction(self, theta: Optional[np.ndarray] = None) -> float:
+        """Return the held-out relative RMS torque error of theta (default: in force) [-]."""
+        if not self.holdout:
+            return math.nan
+        y = np.concatenate([h[1] for h in self.holdout])
+        tau = np.concatenate([h[2] for h in self.holdout])
+        beta = self.base.beta(self.in_force if theta is None else theta)
+        return math.sqrt(float(np.mean((tau - y @ beta) ** 2)) / float(np.mean(tau ** 2)))
+
+    @property
+    def friction(self) -> Tuple[float, ...]:
+        """The gear friction in force (FRICTION_NAMES order)."""
+        return tuple(float(x) for x in self.in_force[idf.N_PARAMS:N_FULL])
