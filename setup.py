@@ -17,6 +17,7 @@ EXECUTABLES = {
     'player_node': 'orthowrist_ros.nodes.player_node:main',
     'wrist_bringup': 'orthowrist_ros.bringup.wrist_bringup:main',
     'visualization_node': 'orthowrist_ros.nodes.visualization_node:main',
+    'identifier_node': 'orthowrist_ros.nodes.identifier_node:main',
     'orthowrist': 'orthowrist_ros.cli:main',
 }
 

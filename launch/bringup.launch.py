@@ -3,6 +3,7 @@
     ros2 launch orthowrist_ros bringup.launch.py [namespace:=left] [record:=false]
         [trajectory:=one|two|waypoints|none] [autostart:=false] [use_sim_time:=true]
         [duration:=S] [params_file:=FILE] [extra_params_file:=FILE|''] [bag_dir:=DIR]
+        [identification:=true]
 
 The process reads `params_file` (default config/wrist.yaml), then `extra_params_file`
 (default config/demo.yaml), then the launch arguments keyed `/**/NODE` (they win, under any
@@ -23,7 +24,7 @@ from orthowrist_ros.runtime.launch_description import flag, PACKAGE, shared_argu
 def _nodes(context):
     arg = {name: LaunchConfiguration(name).perform(context) for name in (
         'namespace', 'params_file', 'extra_params_file', 'use_sim_time', 'record',
-        'trajectory', 'duration', 'bag_dir', 'autostart')}
+        'trajectory', 'duration', 'bag_dir', 'autostart', 'identification')}
     try:
         duration = float(arg['duration'])
     except ValueError:
@@ -33,7 +34,9 @@ def _nodes(context):
     files = [f for f in (arg['params_file'], arg['extra_params_file']) if f]
     files.append(write_override_file({
         '/**': {'use_sim_time': flag(arg['use_sim_time'], 'use_sim_time')},
-        '/**/wrist_bringup': {'record': record, 'duration': duration},
+        '/**/wrist_bringup': {'record': record, 'duration': duration,
+                              'identification': flag(arg['identification'],
+                                                     'identification')},
         # tool_setpoint's subscribers in the process: ik_node, the summary, the recorder.
         '/**/trajectory_node': {'trajectory': arg['trajectory'],
                                 'autostart': flag(arg['autostart'], 'autostart'),

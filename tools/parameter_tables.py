@@ -13,8 +13,8 @@ import textwrap
 from orthowrist_ros.model.parameters import PARAMETERS
 from orthowrist_ros.bringup import wrist_bringup as bringup
 from orthowrist_ros.nodes import (
-    dynamics_node, ik_node, motor_node, player_node, recorder_node, trajectory_node,
-    visualization_node)
+    dynamics_node, identifier_node, ik_node, motor_node, player_node, recorder_node,
+    trajectory_node, visualization_node)
 
 
 def _number(x) -> str:
@@ -78,7 +78,7 @@ def main() -> None:
              for m in (trajectory_node, ik_node, dynamics_node, motor_node)]
     nodes += [('wrist_bringup', bringup.SPECS)]
     nodes += [(m.NODE_SPECS.name, m.NODE_SPECS.specs)
-              for m in (recorder_node, player_node, visualization_node)]
+              for m in (recorder_node, player_node, visualization_node, identifier_node)]
     for name, specs in nodes:
         print(f'\n### {name}\n')
         print(table(specs))

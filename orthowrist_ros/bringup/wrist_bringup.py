@@ -4,6 +4,7 @@
 
 builds trajectory_node, ik_node, dynamics_node, motor_node (configured and activated),
 visualization_node (when `visualization` is true: markers, tool pose, robot_description),
+identifier_node (when `identification` is true: online identification, docs/interface.md),
 the recorder (when `record` is true and orthowrist_ros.nodes.recorder_node is importable) and
 this node, `wrist_bringup`, which watches the topics for the summary. With `chain` direct (the
 default) the four steps are chained in the process (runtime/direct_link.py): the trajectory tick
@@ -65,6 +66,8 @@ SPECS = (
     Spec('busy_poll', False, 'The executor polls without sleeping (a whole CPU busy)'),
     Spec('helper_thread_priority', 0, 'SCHED_FIFO priority of every thread but the '
          "executor's (0: unchanged)", 0, 99),
+    Spec('identification', False, 'Run identifier_node: online identification, a gated '
+         "update of dynamics_node's wrist parameters (its worker a thread of its own)"),
 )
 
 
@@ -328,6 +331,11 @@ class Suite:
             else:
                 self.recorder = RecorderNode(**args('recorder'))
                 self.nodes.append(self.recorder)
+        self.identifier = None
+        if params.identification:
+            from ..nodes.identifier_node import IdentifierNode
+            self.identifier = IdentifierNode(**args('identifier_node'))
+            self.nodes.append(self.identifier)
         self.motor.trigger_configure()
         self.motor.trigger_activate()
         # Last, so that an autostart finds the motor holding and everything subscribed; the
@@ -366,11 +374,11 @@ class Suite:
 
 def node_specs() -> List[NodeSpecs]:
     """Return the parameters of every node of the process (`--help`, the start check)."""
-    from ..nodes import (dynamics_node, ik_node, motor_node, recorder_node, trajectory_node,
-                         visualization_node)
+    from ..nodes import (dynamics_node, identifier_node, ik_node, motor_node, recorder_node,
+                         trajectory_node, visualization_node)
     return [NodeSpecs('wrist_bringup', SPECS), trajectory_node.NODE_SPECS, ik_node.NODE_SPECS,
             dynamics_node.NODE_SPECS, motor_node.NODE_SPECS, recorder_node.NODE_SPECS,
-            visualization_node.NODE_SPECS]
+            visualization_node.NODE_SPECS, identifier_node.NODE_SPECS]
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:

@@ -42,6 +42,10 @@ def shared_arguments(record_description: str, extra: Sequence = ()) -> List:
         DeclareLaunchArgument('autostart', default_value='true',
                               description='trajectory_node starts its plan by itself (over '
                               'any parameter file)'),
+        DeclareLaunchArgument('identification', default_value='false',
+                              choices=['true', 'false'],
+                              description='add identifier_node: online identification, a '
+                              "gated update of dynamics_node's wrist parameters"),
         *extra,
         DeclareLaunchArgument('bag_dir', default_value='bags',
                               description="the recorder's output directory"),

@@ -21,20 +21,21 @@ from orthowrist_ros.runtime.launch_args import Override, section_matches, start_
 CONFIG = ROOT / 'config'
 BIN = Path(sys.executable).parent
 EXECUTABLES = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node',
-               'player_node', 'wrist_bringup', 'visualization_node')
+               'player_node', 'wrist_bringup', 'visualization_node', 'identifier_node')
 
 
 def _specs(executable):
     from orthowrist_ros.bringup import wrist_bringup as bringup
     from orthowrist_ros.nodes import (
-        dynamics_node, ik_node, motor_node, player_node, recorder_node, trajectory_node,
-        visualization_node)
+        dynamics_node, identifier_node, ik_node, motor_node, player_node, recorder_node,
+        trajectory_node, visualization_node)
     return {'trajectory_node': [trajectory_node.NODE_SPECS], 'ik_node': [ik_node.NODE_SPECS],
             'dynamics_node': [dynamics_node.NODE_SPECS], 'motor_node': [motor_node.NODE_SPECS],
             'recorder_node': [recorder_node.NODE_SPECS],
             'player_node': [player_node.NODE_SPECS],
             'wrist_bringup': bringup.node_specs(),
-            'visualization_node': [visualization_node.NODE_SPECS]}[executable]
+            'visualization_node': [visualization_node.NODE_SPECS],
+            'identifier_node': [identifier_node.NODE_SPECS]}[executable]
 
 
 SECTIONS = ('/**', '/**/trajectory_node', '/trajectory_node', '/left/trajectory_node',

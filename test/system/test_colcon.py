@@ -12,7 +12,8 @@ from helpers import install_env, ROOT
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
 EXECUTABLES = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'recorder_node',
-               'player_node', 'wrist_bringup', 'visualization_node', 'orthowrist')
+               'player_node', 'wrist_bringup', 'visualization_node', 'identifier_node',
+               'orthowrist')
 
 
 def test_colcon_install_tree_runs_ik_node(colcon_install, domain_id):

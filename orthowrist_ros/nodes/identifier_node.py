@@ -1,0 +1,361 @@
+"""identifier_node: online identification of the wrist, a gated update of the feed-forward.
+
+Subscribes `joint_states` (the drive's measured positions [rad] and efforts [N m]) and
+`tool_wrench` (a known load, taken off the efforts) and runs model/online_identifier.py on them
+in a worker thread of its own, off the executor: the callback only queues the sample (a queue
+of `queue_size` samples, the oldest dropped and counted when the worker falls behind), the
+worker keeps to `max_cpu` of one core (it sleeps for what it used beyond it). Every
+`update_period` s the worker estimates and the gate (model/gate.py) decides; an accepted set
+is applied, from the executor, to `dynamics_node`'s wrist parameters (its inertial ones: each
+body's mass, com, inertia and actuators.inertia_at_joint) in one
+`set_parameters_atomically` call, so `ros2 param get` shows what is in force, and the gear
+friction it learned to `motor_node`'s friction.* (the drive's compensation; '' leaves it);
+the identifier takes the set as in force only once dynamics_node accepted it. Every decision
+(applied, refused and the rule and why, with its numbers) goes to /diagnostics at once
+(`identifier_node: decision`), as do the estimate (`... estimate`: condition number, samples,
+residual, "not exciting enough"), the input and the worker's CPU and queue. `~/rollback`
+(std_srvs/Trigger) puts the configured parameters (this node's own wrist parameters and
+friction.*, the same files as the others) back on both nodes.
+
+With `apply` false it decides and reports, and changes nothing.
+"""
+
+import math
+import threading
+import time
+from collections import deque
+from typing import Any, Deque, List, Optional, Sequence, Tuple
+
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from ..interface import JOINT_STATES, stamp_pair_nanoseconds, TOOL_WRENCH
+from ..model.gate import Decision, GateLimits
+from ..model.kinematics import BODY_NAMES, tool_direction_point
+from ..model.online_identifier import external_torques, IdentifierSettings, OnlineIdentifier
+from ..model.parameters import WristParameters
+from ..runtime.diagnostics import (
+    diagnostic_prefix, DiagnosticsPublisher, InputMonitor, OK, status, Status, WARN)
+from ..runtime.launch_args import NodeSpecs
+from ..runtime.node_base import NodeBase
+from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.spin import COMMAND_QOS, run_main
+from ..runtime.wrench_input import ToolWrenchInput, WRENCH_SPECS
+from ..wire.codec import read_joint_state_data
+
+SPECS = (
+    DIAGNOSTICS_RATE,
+    Spec('dynamics_node', 'dynamics_node', 'Node whose wrist parameters an accepted set '
+         'replaces (relative: in this namespace)'),
+    Spec('motor_node', 'motor_node', "Node whose friction.* (the drive's compensation) the "
+         "learned gear friction replaces ('': none)"),
+    Spec('apply', True, 'Apply accepted sets (false: decide and report only)'),
+    Spec('friction.viscous', 0.05, "Configured gear viscous friction (the drive's "
+         'compensation, motor_node friction.viscous) [N m s/rad]', 0.0, 100.0),
+    Spec('friction.coulomb', 0.3, 'Configured gear Coulomb friction (motor_node '
+         'friction.coulomb) [N m]', 0.0, 100.0),
+    Spec('update_period', 1.0, 'Time between estimates and decisions [s] (sample time)',
+         0.1, 60.0),
+    Spec('memory', 10.0, 'Memory of the recursive estimator (forgetting) [s]', 0.5, 1000.0),
+    Spec('decimation', 4, 'Every this-many-th filtered sample enters the estimator', 1, 100),
+    Spec('half_window', 12, 'Half-width of the low-pass of the regressor and efforts '
+         '[samples]', 2, 200),
+    Spec('margin', 0.02, 'An estimate must beat the set in force on held-out data by this '
+         'share of its RMS error [-]', 0.0, 0.9),
+    Spec('max_step', 2.0, 'Largest move of a base parameter, in its magnitudes [-]',
+         0.01, 100.0),
+    Spec('max_cpu', 0.1, 'Share of one core the worker may take [-]', 0.01, 1.0),
+    Spec('queue_size', 5000, 'joint_states samples waiting for the worker at most',
+         10, 1000000),
+    Spec('input_timeout', 0.5, 'joint_states older than this are reported STALE [s]',
+         0.001, 60.0),
+)
+NODE_SPECS = NodeSpecs('identifier_node', SPECS + WRENCH_SPECS, shared=True)
+_MODEL_PREFIXES = tuple(BODY_NAMES) + ('actuators', 'friction', 'gravity')
+_RESTART = ('update_period', 'memory', 'decimation', 'half_window', 'margin', 'max_step')
+
+
+def inertial_parameters(params: WristParameters) -> List[Parameter]:
+    """Return the inertial parameters of a set as rclpy Parameters (what the gate changes)."""
+    flat = params.to_flat()
+    names = [f'{b}.{k}' for b in BODY_NAMES for k in ('mass', 'com', 'inertia')]
+    names.append('actuators.inertia_at_joint')
+    return [Parameter(n, value=flat[n] if not isinstance(flat[n], list)
+                      else [float(x) for x in flat[n]]) for n in names]
+
+
+def friction_parameters(friction: Sequence[float]) -> List[Parameter]:
+    """Return motor_node's friction.* of learned per-actuator friction (their means, >= 0)."""
+    return [Parameter('friction.viscous', value=max(0.0, 0.5 * (friction[0] + friction[1]))),
+            Parameter('friction.coulomb', value=max(0.0, 0.5 * (friction[2] + friction[3])))]
+
+
+class IdentifierNode(NodeBase, Node):
+    """Online identification in a worker thread; accepted sets applied through parameters."""
+
+    def __init__(self, node_name: str = 'identifier_node', start_worker: bool = True,
+                 **kwargs) -> None:
+        """Declare parameters, subscribe, create the services' clients and the worker."""
+        super().__init__(node_name, **kwargs)
+        self.params = NodeParameters(self, SPECS + WRENCH_SPECS,
+                                     on_change=self._parameters_changed)
+        name = diagnostic_prefix(self)
+        self.input = InputMonitor(f'{name}: joint_states input', JOINT_STATES,
+                                  self.params.input_timeout)
+        self.wrench = ToolWrenchInput(name, self.params)
+        self._lock = threading.Lock()  # the identifier: the worker's and the executor's
+        self._queue: Deque[tuple] = deque(maxlen=int(self.params.queue_size))
+        self._decisions: Deque[Decision] = deque()
+        self.queued = self.overflowed = 0
+        self.applied = self.refused = self.failed = 0
+        self.last_decision: Optional[Decision] = None
+        self.decision_text = 'no decision yet'
+        self._pending: Optional[Any] = None  # the future of an application in flight
+        self.cpu_share = 0.0
+        self._stop = threading.Event()
+        self._build()
+        self._dyn_client = self.create_client(
+            SetParametersAtomically,
+            f'{self.params["dynamics_node"]}/set_parameters_atomically')
+        motor = self.params['motor_node']
+        self._motor_client = (self.create_client(
+            SetParametersAtomically, f'{motor}/set_parameters_atomically') if motor else None)
+        self.create_subscription(JointState, JOINT_STATES,
+                                 self.guarded(self.joint_states_callback), COMMAND_QOS,
+                                 raw=True)
+        self.create_subscription(WrenchStamped, TOOL_WRENCH,
+                                 self.guarded(self.tool_wrench_callback), COMMAND_QOS)
+        self.create_service(Trigger, '~/rollback', self.guarded_service(self.rollback_callback))
+        self.create_timer(0.02, self.guarded(self._apply_timer))
+        self.diagnostics = DiagnosticsPublisher(self, self.params.diagnostics_rate,
+                                                self._statuses, ())
+        self._worker: Optional[threading.Thread] = None
+        if start_worker:
+            self._worker = threading.Thread(target=self._work, name='identifier',
+                                            daemon=True)
+            self._worker.start()
+
+    # ---------------------------------------------------------------------------------------
+    # Parameters
+
+    def _settings(self) -> IdentifierSettings:
+        p = self.params
+        return IdentifierSettings(
+            half_window=int(p.half_window), decimation=int(p.decimation), memory=p.memory,
+            update_period=p.update_period,
+            gate=GateLimits(margin=p.margin, max_step=p.max_step))
+
+    def _configured_friction(self) -> Tuple[float, float, float, float]:
+        v, c = self.params['friction.viscous'], self.params['friction.coulomb']
+        return (v, v, c, c)
+
+    def _build(self) -> None:
+        with self._lock:
+            self.identifier = OnlineIdentifier(self.params.wrist(), self._configured_friction(),
+                                               self._settings())
+
+    def _parameters_changed(self, names: List[str]) -> None:
+        self.input.timeout = self.params.input_timeout
+        self.wrench.parameters_changed()
+        if 'diagnostics_rate' in names:
+            self.diagnostics.set_rate(self.params.diagnostics_rate)
+        if any(n in _RESTART or n.startswith(_MODEL_PREFIXES) for n in names):
+            self._build()  # a new configuration: learn afresh from it
+
+    # ---------------------------------------------------------------------------------------
+    # Inputs (executor): queue only
+
+    def joint_states_callback(self, data: bytes) -> None:
+        """Queue one serialized joint_states sample for the worker (positions and efforts)."""
+        reason, pair, position, velocity, effort = read_joint_state_data(data)
+        if reason is not None or len(position) < 4 or len(effort) < 2:
+            return
+        now = self.clock_seconds()
+        self.input.received(now)
+        ext = (0.0, 0.0)
+        if self.wrench.value is not None:
+            moment = self.wrench.moment(tool_direction_point(position), self.wrench.tool_length,
+                                        now)
+            if moment is not None:
+                ext = external_torques(tuple(position[:4]), moment)
+        if len(self._queue) == self._queue.maxlen:
+            self.overflowed += 1
+        self._queue.append((stamp_pair_nanoseconds(pair) * 1e-9, (position[0], position[1]),
+                            (velocity[0], velocity[1]) if len(velocity) >= 2 else (0.0, 0.0),
+                            (effort[0], effort[1]), ext))
+        self.queued += 1
+
+    def tool_wrench_callback(self, msg: WrenchStamped) -> None:
+        """Take the known load at the tool tip (taken off the efforts)."""
+        reason = self.wrench.update(msg, self.clock_seconds())
+        if reason is not None:
+            self.log_throttle.error('tool_wrench', f'tool_wrench refused: {reason}')
+
+    # ---------------------------------------------------------------------------------------
+    # The worker thread: the identification, within max_cpu of a core
+
+    def _work(self) -> None:
+        wall0, cpu0 = time.monotonic(), time.thread_time()
+        while not self._stop.is_set():
+            if not self._queue:
+                time.sleep(0.005)
+                continue
+            try:
+                self.step_worker(200)
+            except Exception as exc:  # the worker never dies silently: the node reports it
+                self.failed += 1
+                self.decision_text = f'the worker raised {type(exc).__name__}: {exc}'
+            wall, cpu = time.monotonic() - wall0, time.thread_time() - cpu0
+            if wall > 1.0:
+                self.cpu_share = cpu / wall
+                wall0, cpu0 = time.monotonic(), time.thread_time()
+                continue
+            over = cpu / self.params.max_cpu - wall
+            time.sleep(min(max(over, 0.0), 0.5) + 0.0005)  # also hands the GIL over
+
+    def step_worker(self, batch: int) -> int:
+        """Feed up to `batch` queued samples to the identifier (the worker's step; tests)."""
+        done = 0
+        while self._queue and done < batch:
+            sample = self._queue.popleft()
+            with self._lock:
+                decision = self.identifier.add(*sample)
+            done += 1
+            if decision is not None:
+                self._decisions.append(decision)
+        return done
+
+    # ---------------------------------------------------------------------------------------
+    # Decisions (executor): apply, report
+
+    def _apply_timer(self) -> None:
+        if self._pending is not None or not self._decisions:
+            return
+        decision = self._decisions.popleft()
+        self.last_decision = decision
+        if not decision.accepted:
+            self.refused += 1
+            self._report(f'refused ({decision.rule}): {decision.reason}')
+            return
+        if not self.params.apply:
+            self._report(f'accepted, not applied (apply false): {decision.reason}')
+            return
+        if not self._dyn_client.service_is_ready():
+            self.failed += 1
+            self._report(f'accepted, not applied: {self.params["dynamics_node"]} '
+                         'set_parameters_atomically is not available')
+            return
+        request = SetParametersAtomically.Request(
+            parameters=[p.to_parameter_msg() for p in inertial_parameters(decision.params)])
+        self._pending = self._dyn_client.call_async(request)
+        self._pending.add_done_callback(lambda f: self._applied(f, decision))
+
+    def _applied(self, future, decision: Decision) -> None:
+        self._pending = None
+        result = future.result()
+        if result is None or not result.result.successful:
+            self.failed += 1
+            why = 'no answer' if result is None else result.result.reason
+            self._report(f'accepted, refused by {self.params["dynamics_node"]}: {why}')
+            return
+        with self._lock:
+            self.identifier.adopt(decision)
+        self.applied += 1
+        self._set_friction(decision.friction)
+        self._report(f'applied: {decision.reason}')
+
+    def _set_friction(self, friction: Sequence[float]) -> None:
+        if self._motor_client is None or not self._motor_client.service_is_ready():
+            return
+        self._motor_client.call_async(SetParametersAtomically.Request(
+            parameters=[p.to_parameter_msg() for p in friction_parameters(friction)]))
+
+    def _report(self, text: str) -> None:
+        self.decision_text = text
+        self.log_throttle.info('decision', text)
+        self.diagnostics.publish_soon()
+
+    def rollback_callback(self, request: Trigger.Request,
+                          response: Trigger.Response) -> Trigger.Response:
+        """Put the configured parameters back on dynamics_node (and motor_node's friction)."""
+        if not self._dyn_client.service_is_ready():
+            response.success = False
+            response.message = f'{self.params["dynamics_node"]} is not available'
+            return response
+        with self._lock:
+            configured = self.identifier.configured
+        params: List[ParameterMsg] = [p.to_parameter_msg()
+                                      for p in inertial_parameters(configured)]
+        future = self._dyn_client.call_async(SetParametersAtomically.Request(
+            parameters=params))
+
+        def done(f) -> None:
+            result = f.result()
+            if result is not None and result.result.successful:
+                with self._lock:
+                    self.identifier.rollback()
+                self._set_friction(self._configured_friction())
+                self._report('rolled back to the configured parameters')
+            else:
+                self._report('rollback refused by '
+                             f'{self.params["dynamics_node"]}: '
+                             f'{"no answer" if result is None else result.result.reason}')
+        future.add_done_callback(done)
+        response.success = True
+        response.message = 'rolling back to the configured parameters'
+        return response
+
+    # ---------------------------------------------------------------------------------------
+    # Diagnostics
+
+    def _statuses(self, now: float) -> Sequence[Status]:
+        name = diagnostic_prefix(self)
+        with self._lock:
+            ident = self.identifier
+            est = ident.last_estimate
+            stats = {'samples': ident.samples, 'dropped': ident.dropped,
+                     'fitted': ident.fitted, 'held_out': ident.held,
+                     'changes_detected': ident.changes}
+            prediction = ident.prediction()
+        out = [self.input.report(now), self.wrench.report(now)]
+        if est is None:
+            out.append(status(f'{name}: estimate', OK, 'no estimate yet', stats))
+        else:
+            values = dict(stats, condition=est.condition, rows=est.samples,
+                          residual_rms=est.residual_rms,
+                          holdout_relative_error=prediction)
+            out.append(status(f'{name}: estimate', OK if est.excited else WARN,
+                              'estimate trusted' if est.excited else est.reason, values))
+        d = self.last_decision
+        values = {'applied': self.applied, 'refused': self.refused, 'failed': self.failed,
+                  'rule': d.rule if d is not None else ''}
+        if d is not None:
+            values.update({k: v for k, v in d.numbers.items() if math.isfinite(v)})
+        level = OK if d is None or d.accepted or d.rule == 'excitation' else WARN
+        out.append(status(f'{name}: decision', level, self.decision_text, values))
+        out.append(status(f'{name}: worker', OK, f'cpu {100 * self.cpu_share:.1f} % of a core',
+                          {'cpu_share': self.cpu_share, 'queued': self.queued,
+                           'overflowed': self.overflowed, 'waiting': len(self._queue)}))
+        out.append(self.fault_report())
+        return out
+
+    def destroy_node(self) -> None:
+        """Stop the worker, then destroy the node."""
+        self._stop.set()
+        if self._worker is not None:
+            self._worker.join(timeout=2.0)
+        super().destroy_node()
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run identifier_node as its own process."""
+    return run_main(lambda: [IdentifierNode()], args, [NODE_SPECS], __doc__.split('\n\n')[0])
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,136 @@
+"""identifier_node: a gated set applied to dynamics_node atomically, reported, rolled back."""
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from helpers import latest_status
+from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.excitation import ExcitationTrajectory
+from orthowrist_ros.model.parameters import default_parameters
+from orthowrist_ros.model.plant import plant_model, PlantSpec
+from orthowrist_ros.nodes.dynamics_node import DynamicsNode
+from orthowrist_ros.nodes.identifier_node import IdentifierNode
+from orthowrist_ros.runtime.spin import make_executor
+from orthowrist_ros.wire.codec import joint_state_bytes
+
+pytestmark = pytest.mark.ros
+PARAMS = default_parameters()
+PLANT = plant_model(dyn.WristModel.from_parameters(PARAMS), PlantSpec(
+    mass_scale=(1.1, 0.9, 1.1, 0.9), inertia_scale=(1.3, 0.7, 1.3, 0.7), payload_mass=0.5,
+    payload_distance=0.1))
+
+
+def _states(seconds=8.0, seed=0):
+    # joint_states of the plant along the excitation: its exact torques (and gear friction
+    # 0.1 / 0.6) with a little noise, as the drive would report them with a perfect servo.
+    tr = ExcitationTrajectory(cycles=(seconds - 2.0) / 1.25)
+    t = np.arange(0.0, tr.duration, 0.001)
+    q, qd, qdd = kin.ik_motion(*tr.sample(t))
+    tau = dyn.inverse_dynamics_joints(PLANT, q, qd, qdd)
+    tau += 0.1 * qd[:, :2] + 0.6 * np.tanh(qd[:, :2] / 0.01)
+    tau += 0.02 * np.random.default_rng(seed).standard_normal(tau.shape)
+    for k in range(t.size):
+        ns = 1_000_000_000 + k * 1_000_000
+        yield joint_state_bytes(divmod(ns, 1_000_000_000), q[k], qd[k],
+                                (tau[k, 0], tau[k, 1], 0.0, 0.0))
+
+
+class _Harness:
+    def __init__(self, ros_context):
+        self.dynamics = DynamicsNode(context=ros_context)
+        self.ident = IdentifierNode(context=ros_context, start_worker=False)
+        self.peer = Node('peer', context=ros_context)
+        self.diagnostics = []
+        self.peer.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append,
+                                      100)
+        self.rollback = self.peer.create_client(Trigger, 'identifier_node/rollback')
+        self.executor = make_executor(ros_context)
+        for n in (self.dynamics, self.ident, self.peer):
+            self.executor.add_node(n)
+
+    def destroy(self):
+        for n in (self.ident, self.dynamics, self.peer):
+            n.destroy_node()
+
+
+def _dynamics_torque(node):
+    q, qd, qdd = kin.actuator_motion(np.array([[0.3, -0.2]]), np.array([[2.0, 1.0]]),
+                                     np.array([[30.0, -20.0]]))
+    return np.array(node.point.torques(q[0], qd[0], qdd[0]))
+
+
+def test_an_accepted_set_reaches_dynamics_node_and_rollback_restores_it(ros_context, spin):
+    h = _Harness(ros_context)
+    try:
+        assert spin(h.executor, lambda: h.ident._dyn_client.service_is_ready(), 10.0)
+        configured = _dynamics_torque(h.dynamics)
+        q, qd, qdd = kin.actuator_motion(np.array([[0.3, -0.2]]), np.array([[2.0, 1.0]]),
+                                         np.array([[30.0, -20.0]]))
+        truth = dyn.inverse_dynamics_joints(PLANT, q, qd, qdd)[0]
+        for data in _states():
+            h.ident.joint_states_callback(data)
+            h.ident.step_worker(10)
+            if h.ident._decisions:
+                h.executor.spin_once(timeout_sec=0.0)
+        assert spin(h.executor, lambda: h.ident.applied >= 1 and h.ident._pending is None,
+                    10.0)
+        learned = _dynamics_torque(h.dynamics)
+        # What dynamics_node believes moved toward the plant, by a ratio.
+        assert np.abs(learned - truth).max() < 0.2 * np.abs(configured - truth).max()
+        assert h.dynamics.get_parameter('terminal.mass').value != PARAMS.bodies[2].mass
+        assert spin(h.executor, lambda: (latest_status(h.diagnostics,
+                                                       'identifier_node: decision')
+                                         is not None), 10.0)
+        # Every decision is on /diagnostics, the last one with its rule and numbers.
+        texts = [s.message for a in h.diagnostics for s in a.status
+                 if s.name == 'identifier_node: decision']
+        assert any(t.startswith('applied: ') for t in texts)
+        # Roll back: the configured parameters again.
+        assert spin(h.executor, lambda: h.rollback.service_is_ready(), 10.0)
+        future = h.rollback.call_async(Trigger.Request())
+        assert spin(h.executor, lambda: future.done(), 10.0) and future.result().success
+        assert spin(h.executor, lambda: np.allclose(_dynamics_torque(h.dynamics), configured,
+                                                    rtol=0.0, atol=1e-12), 10.0)
+        ident = h.ident.identifier
+        assert spin(h.executor, lambda: (ident.in_force == ident.configured_theta).all(), 10.0)
+        assert 'rolled back' in h.ident.decision_text
+    finally:
+        h.destroy()
+
+
+def test_holding_still_changes_nothing_and_says_not_exciting_enough(ros_context, spin):
+    h = _Harness(ros_context)
+    try:
+        tau = dyn.PointDynamics(PLANT).inverse(0.2, -0.1, 0.0, 0.0, 0.0, 0.0)
+        q = kin.actuator_motion_point((0.2, -0.1), (0.0, 0.0), (0.0, 0.0))[0]
+        configured = _dynamics_torque(h.dynamics)
+        for k in range(3000):
+            ns = 1_000_000_000 + k * 1_000_000
+            h.ident.joint_states_callback(joint_state_bytes(
+                divmod(ns, 1_000_000_000), q, (0.0,) * 4, (tau[0], tau[1], 0.0, 0.0)))
+        h.ident.step_worker(10_000)
+        assert spin(h.executor, lambda: not h.ident._decisions and h.ident.refused >= 1, 5.0)
+        assert h.ident.applied == 0
+        assert 'not exciting enough' in h.ident.decision_text
+        assert (_dynamics_torque(h.dynamics) == configured).all()
+    finally:
+        h.destroy()
+
+
+def test_wrist_bringup_adds_the_identifier_only_when_asked(ros_context):
+    from rclpy.parameter import Parameter
+
+    from orthowrist_ros.bringup.wrist_bringup import Suite
+
+    for on in (False, True):
+        suite = Suite(ros_context, {'wrist_bringup': [Parameter('identification', value=on)]},
+                      record=False, visualization=False)
+        try:
+            assert (suite.identifier is not None) == on
+            assert any(isinstance(n, IdentifierNode) for n in suite.nodes) == on
+        finally:
+            suite.destroy()
