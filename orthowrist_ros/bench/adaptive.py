@@ -55,10 +55,10 @@ def mismatch_spec(path: Optional[str] = None) -> PlantSpec:
     """Return the PlantSpec of a parameter file's motor_node section (config/mismatch.yaml)."""
     from pathlib import Path
 
-    from ..nodes.motor_node import SPECS
+    from ..runtime.plant_parameters import PLANT_SPECS
 
     path = path or str(Path(__file__).resolve().parents[2] / 'config' / 'mismatch.yaml')
-    values = {s.name: s.default for s in SPECS if s.name.startswith('plant.')}
+    values = {s.name: s.default for s in PLANT_SPECS}
     values.update({k: v for k, v in read_ros_parameters(path, '/**/motor_node').items()
                    if k.startswith('plant.')})
     return PlantSpec.from_values(values)

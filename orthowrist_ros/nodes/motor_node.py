@@ -53,6 +53,7 @@ from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.cycle_timing import TIMING_SPECS
 from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.plant_parameters import PLANT_SPECS
 from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
 
@@ -127,35 +128,9 @@ SPECS = (
     DIAGNOSTICS_RATE,
     *TIMING_SPECS,
     Spec('autostart', True, 'main(): configure and activate at start'),
-) + tuple(replace(spec, rebuilds=DRIVE) for spec in (
-    # The simulated wrist as it is (model/plant.py); the defaults make it the model.
-    Spec('plant.mass_scale', [1.0, 1.0, 1.0, 1.0], 'Plant: factor of each body\'s mass, its '
-         'centre of mass kept (proximal_1, proximal_2, terminal, distal) [-]', 0.1, 10.0, 4),
-    Spec('plant.inertia_scale', [1.0, 1.0, 1.0, 1.0], 'Plant: factor of each body\'s inertia '
-         'about its centre of mass (proximal_1, proximal_2, terminal, distal) [-]',
-         0.1, 10.0, 4),
-    Spec('plant.actuator_inertia_scale', 1.0,
-         'Plant: factor of actuators.inertia_at_joint [-]', 0.1, 10.0),
-    Spec('plant.payload.mass', 0.0, 'Plant: tool payload, a point mass on the tool axis [kg] '
-         '(a change at runtime is a payload step)', 0.0, 20.0),
-    Spec('plant.payload.distance', 0.0,
-         'Plant: distance of the payload from O along the tool axis [m]', 0.0, 1.0),
-    Spec('plant.own_friction', False, 'Plant: the gear friction is plant.friction.* '
-         '(false: the friction.* the compensation uses)'),
-    Spec('plant.friction.viscous', 0.05,
-         'Plant: gear viscous friction with plant.own_friction [N m s/rad]', 0.0, 100.0),
-    Spec('plant.friction.coulomb', 0.3,
-         'Plant: gear Coulomb friction with plant.own_friction [N m]', 0.0, 100.0),
-    Spec('plant.encoder_counts', 0, 'Plant: encoder counts per motor revolution, read '
-         'through actuators.gear_ratio (0: exact positions)', 0, 1 << 30),
-    Spec('plant.velocity_estimate', False, 'Plant: report the rate as a drive estimates it '
-         '(backward difference of the encoder positions, low-passed; false: exact)'),
-    Spec('plant.velocity_filter', 0.0005,
-         'Plant: time constant of the rate estimate\'s low-pass [s]', 0.0, 0.1),
-    Spec('plant.effort_noise', 0.0, 'Plant: standard deviation of Gaussian noise on the '
-         'reported effort [N m] (0: none)', 0.0, 10.0),
-    Spec('plant.noise_seed', 0, 'Plant: seed of the effort noise', 0, (1 << 31) - 1),
-))
+)
+# The simulated wrist as it is (runtime/plant_parameters.py): a change rebuilds the drive.
+SPECS += tuple(replace(spec, rebuilds=DRIVE) for spec in PLANT_SPECS)
 # What `motor_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('motor_node', SPECS + WRENCH_SPECS, shared=True)
 
