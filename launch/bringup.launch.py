@@ -1,7 +1,7 @@
 """The whole suite in one process and one executor: wrist_bringup.
 
     ros2 launch orthowrist_ros bringup.launch.py [namespace:=left] [record:=false]
-        [trajectory:=one|two|waypoints|none] [autostart:=false] [use_sim_time:=true]
+        [trajectory:=one|two|waypoints|excitation|none] [autostart:=false] [use_sim_time:=true]
         [duration:=S] [params_file:=FILE] [extra_params_file:=FILE|''] [bag_dir:=DIR]
         [identification:=true]
 

@@ -1,7 +1,7 @@
 """The pipeline as separate processes: trajectory, ik, dynamics, motor, visualization, recorder.
 
     ros2 launch orthowrist_ros wrist.launch.py [namespace:=left] [record:=false]
-        [trajectory:=one|two|waypoints|none] [autostart:=false] [visualization:=false]
+        [trajectory:=one|two|waypoints|excitation|none] [autostart:=false] [visualization:=false]
         [use_sim_time:=true] [params_file:=FILE] [extra_params_file:=FILE|''] [bag_dir:=DIR]
         [identification:=true]
 

@@ -43,7 +43,8 @@ from ..model.parameters import (
     default_parameters, MIN_JOINT_INERTIA, read_ros_parameters, reasons, WristParameters)
 from ..model.plant import DriveSensor, plant_friction, plant_model, PlantSpec, SensedSimulator
 from ..model.simulator import CommandReference
-from ..model.trajectories import RampLimits, traj_two
+from ..model.limits import RampLimits
+from ..model.path_laws import traj_two
 
 RATE = 1000.0  # [Hz]
 KP, KD = 400.0, 5.0  # motor_node's defaults

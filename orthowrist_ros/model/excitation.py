@@ -20,7 +20,7 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 
 from . import kinematics as kin
-from .trajectories import Motion, ToolTrajectory
+from .tool_trajectory import Motion, ToolTrajectory
 from ..errors import InputError
 
 PERIOD = 1.25  # [s]

@@ -46,6 +46,7 @@ from .moves import point_to_point, Sequence_, waypoints
 from .path_laws import traj_one, traj_two
 from .tool_trajectory import ToolTrajectory
 from .dynamics import WristModel
+from .excitation import ExcitationTrajectory
 from .goal_intake import GoalIntake, REFUSED, REPLANNED, STARTED
 from .parameters import WristParameters
 from .path_time import PathTime
@@ -101,14 +102,14 @@ class TransitionError(OrthowristError, RuntimeError):
 class StreamSettings:
     """What the stream's plans, checks and ticks are made of (trajectory_node's parameters).
 
-    trajectory: 'two', 'one', 'waypoints' or 'none'; radius [m], gamma [rad], speed [m/s],
-    revolutions, form: Traj I / II; waypoints: flat x, y, z triples (wrist_base); ramp_* [m/s^2,
-    m/s^3]: path speed ramps; move_* [rad/s, rad/s^2, rad/s^3]: point-to-point limits;
-    pause_* [1/s^2, 1/s^3]: the time scaling of a pause or stop; max_backlog [s]; goal_interval
-    [s]; max_joint_acceleration [rad/s^2]; start_subscribers, start_wait [s]: the start wait;
-    rate [Hz]: the pre-flight's sampling; wrist: the wrist's parameters (the workspace cone
-    max_tilt [rad], the pre-flight's drives and dynamics). The values and their ranges are
-    trajectory_node's parameters (declared there, once).
+    trajectory: 'two', 'one', 'waypoints', 'excitation' or 'none'; radius [m], gamma [rad],
+    speed [m/s], revolutions, form: Traj I / II; waypoints: flat x, y, z triples (wrist_base);
+    ramp_* [m/s^2, m/s^3]: path speed ramps; move_* [rad/s, rad/s^2, rad/s^3]: point-to-point
+    limits; pause_* [1/s^2, 1/s^3]: the time scaling of a pause or stop; max_backlog [s];
+    goal_interval [s]; max_joint_acceleration [rad/s^2]; start_subscribers, start_wait [s]: the
+    start wait; rate [Hz]: the pre-flight's sampling; wrist: the wrist's parameters (the
+    workspace cone max_tilt [rad], the pre-flight's drives and dynamics). The values and their
+    ranges are trajectory_node's parameters (declared there, once).
     """
 
     wrist: WristParameters
@@ -504,6 +505,8 @@ class SetpointStream:
             return traj_two(s.radius, s.gamma, s.speed, s.revolutions, ramp)
         if kind == 'one':
             return traj_one(s.radius, s.speed, s.form, ramp, max_tilt=s.max_tilt)
+        if kind == 'excitation':  # for identification (model/excitation.py)
+            return ExcitationTrajectory()
         if kind == 'waypoints':
             flat = s.waypoints
             if len(flat) % 3 or len(flat) < 6:

@@ -65,7 +65,7 @@ SPECS = (
     # (docs/performance.md; 37 % late there), so the chain's work stays within a core.
     Spec('rate', 1000.0, 'Set-point rate [Hz]', 1.0, 2500.0),
     Spec('trajectory', 'two', 'Trajectory started by ~/start (none: goals only)',
-         choices=('two', 'one', 'waypoints', 'none')),
+         choices=('two', 'one', 'waypoints', 'excitation', 'none')),
     Spec('radius', 0.15, 'Path radius R of Traj I / II at the tool tip [m]', 0.001, 10.0),
     Spec('gamma', math.radians(45.0), 'Traj II cone half-angle [rad]', 0.0, 1.5),
     Spec('speed', 1.0, 'Tool-tip path speed V [m/s]', 0.001, 10.0),

@@ -37,7 +37,7 @@ def shared_arguments(record_description: str, extra: Sequence = ()) -> List:
                               description='every node follows /clock'),
         DeclareLaunchArgument('record', default_value='true', description=record_description),
         DeclareLaunchArgument('trajectory', default_value='two',
-                              choices=['one', 'two', 'waypoints', 'none'],
+                              choices=['one', 'two', 'waypoints', 'excitation', 'none'],
                               description='plan of trajectory_node'),
         DeclareLaunchArgument('autostart', default_value='true',
                               description='trajectory_node starts its plan by itself (over '

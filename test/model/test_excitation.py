@@ -11,7 +11,7 @@ from orthowrist_ros.model.dynamics import WristModel
 from orthowrist_ros.model.excitation import (
     ExcitationTrajectory, MAX_ACCELERATION, MAX_RATE, regressor_condition)
 from orthowrist_ros.model.parameters import default_parameters
-from orthowrist_ros.model.trajectories import MotionLimits
+from orthowrist_ros.model.limits import MotionLimits
 
 
 def test_it_starts_and_ends_at_rest_pointing_down():
