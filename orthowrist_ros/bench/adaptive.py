@@ -194,8 +194,11 @@ def _compensation(friction: Sequence[float]) -> Friction:
 def bench_adaptive(spec: Optional[PlantSpec] = None, excitation_s: float = 30.0,
                    payload_step: float = 0.5, after_step_s: float = 12.0,
                    settings: IdentifierSettings = IdentifierSettings(),
-                   plot: Optional[str] = None) -> Dict[str, Any]:
-    """Run the phases of the module doc; return the measured numbers (and write the plot)."""
+                   plot: Optional[str] = None, revolutions: float = 2.0) -> Dict[str, Any]:
+    """Run the phases of the module doc; return the measured numbers (and write the plot).
+
+    revolutions: of each Traj II run.
+    """
     params = default_parameters()
     spec = spec or mismatch_spec()
     loop = _Loop(params, spec)
@@ -240,7 +243,7 @@ def bench_adaptive(spec: Optional[PlantSpec] = None, excitation_s: float = 30.0,
     learned = ident.params, ident.friction
     learned_theta = ident.in_force.copy()
     # Phase 2: Traj II under each belief (the identifier does not run here).
-    traj = traj_two(0.15, math.radians(45.0), 1.0, 2.0, RampLimits(5.0, 250.0))
+    traj = traj_two(0.15, math.radians(45.0), 1.0, revolutions, RampLimits(5.0, 250.0))
     cases = {'none': (params, Friction(), False), 'nominal': (params, FRICTION, True),
              'learned': (learned[0], _compensation(learned[1]), True),
              'oracle': (None, Friction(true_fr.viscous, true_fr.coulomb,

@@ -434,8 +434,60 @@ def _add_plant(suites: 'argparse._SubParsersAction') -> None:
     p.set_defaults(func=_plant)
 
 
+# --------------------------------------------------------------------------------------------
+# bench adaptive
+
+def _adaptive(args: argparse.Namespace) -> int:
+    from ..bench.adaptive import bench_adaptive, mismatch_spec
+
+    r = bench_adaptive(mismatch_spec(args.mismatch), excitation_s=args.excitation,
+                       payload_step=args.payload_step, after_step_s=args.after_step,
+                       plot=args.plot)
+    if not args.history:
+        r.pop('history')
+    t = r['tracking_rms_mrad']
+    lines = [f'adaptive bench: the plant of {args.mismatch or "config/mismatch.yaml"}, '
+             f'{r["excitation_s"]:g} s of excitation, then Traj II (R 0.15 m, 45 deg, 1 m/s)',
+             '  tracking RMS [mrad] per actuator: ' + ', '.join(
+                 f'{k} {v[0]:.4f} / {v[1]:.4f}' for k, v in t.items()),
+             f'  held-out Traj II torque prediction error: learned '
+             f'{r["prediction_error_percent"]:.2f} % (nominal '
+             f'{r["nominal_prediction_error_percent"]:.2f} %)',
+             f'  after a {r["payload_step_kg"]:g} kg payload step: under 5 % again after '
+             f'{r["payload_step_reconverge_s"]} s',
+             f'  applied {r["applied"]}, refused {r["refused"]}, unsafe {r["unsafe_updates"]}; '
+             f'identifier CPU {r["cpu_percent"]:.1f} % of a core at 1 kHz']
+    if r.get('plot'):
+        lines.append(f'  convergence plot: {r["plot"]}')
+    _print(r, args.json, lines)
+    return 0
+
+
+def _add_adaptive(suites: 'argparse._SubParsersAction') -> None:
+    p = suites.add_parser('adaptive', help='what online identification buys under a plant '
+                          'that is not the model',
+                          description='The chain without transport on a mismatched plant: '
+                                      'excitation with the identifier, then Traj II with no, '
+                                      'the nominal, the learned and the oracle feed-forward, '
+                                      'then a payload step (bench/adaptive.py).')
+    p.add_argument('--mismatch', default=None, help='parameter file of the plant (motor_node '
+                   'plant.*; default config/mismatch.yaml)')
+    p.add_argument('--excitation', type=_positive(float), default=30.0,
+                   help='seconds of excitation before the tracking runs')
+    p.add_argument('--payload-step', type=_positive(float), default=0.5,
+                   help='payload mass added without notice [kg]')
+    p.add_argument('--after-step', type=_positive(float), default=12.0,
+                   help='seconds of excitation after the payload step')
+    p.add_argument('--plot', default=None, help='write the convergence PNG here')
+    p.add_argument('--history', action='store_true',
+                   help='include the per-decision history in the JSON')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(func=_adaptive)
+
+
 _SUITES: List[Callable[['argparse._SubParsersAction'], None]] = [
-    _add_model, _add_plant, _add_recorder, _add_pipeline, _add_soak, _add_wakeup, _add_floor]
+    _add_model, _add_plant, _add_recorder, _add_pipeline, _add_soak, _add_wakeup, _add_floor,
+    _add_adaptive]
 
 
 def register(subparsers: 'argparse._SubParsersAction') -> None:
