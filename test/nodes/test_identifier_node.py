@@ -134,3 +134,44 @@ def test_wrist_bringup_adds_the_identifier_only_when_asked(ros_context):
             assert any(isinstance(n, IdentifierNode) for n in suite.nodes) == on
         finally:
             suite.destroy()
+
+
+def test_the_bag_holds_every_decision(ros_context, spin, tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rclpy.parameter import Parameter
+
+    from orthowrist_ros.nodes.recorder_node import RecorderNode
+
+    recorder = RecorderNode(context=ros_context, parameter_overrides=[
+        Parameter('output_dir', value=str(tmp_path)), Parameter('output', value='r.mcap'),
+        Parameter('discovery_period', value=0.05)])
+    h = _Harness(ros_context)
+    h.executor.add_node(recorder)
+    try:
+        assert spin(h.executor, lambda: h.ident._dyn_client.service_is_ready(), 10.0)
+        assert spin(h.executor, lambda: recorder.received.get('/diagnostics', 0) > 0, 10.0)
+        for data in _states(6.0):
+            h.ident.joint_states_callback(data)
+            h.ident.step_worker(10)
+            if h.ident._decisions:
+                h.executor.spin_once(timeout_sec=0.0)
+        assert spin(h.executor, lambda: not h.ident._decisions and h.ident._pending is None,
+                    10.0)
+        decided = h.ident.applied + h.ident.refused
+        assert decided >= 3
+        spin(h.executor, lambda: False, 0.5)
+        recorder.close()
+    finally:
+        recorder.destroy_node()
+        h.destroy()
+    with open(tmp_path / 'r.mcap', 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        texts = [s.message for _, c, _, m in reader.iter_decoded_messages()
+                 if c.topic == '/diagnostics' for s in m.status
+                 if s.name == 'identifier_node: decision']
+    # Each decision was published at once: the bag has at least one status per decision, the
+    # refusals with their rule and the applied sets.
+    assert len([t for t in texts if t != 'no decision yet']) >= decided
+    assert any(t.startswith('refused (excitation)') for t in texts)
+    assert any(t.startswith('applied: ') for t in texts)
