@@ -4,7 +4,8 @@
 
 builds trajectory_node, ik_node, dynamics_node, motor_node (configured and activated),
 visualization_node (when `visualization` is true: markers, tool pose, robot_description),
-identifier_node (when `identification` is true: online identification, docs/interface.md),
+identifier_node (when `identification` is true: online identification, docs/interface.md; a
+process of its own, started and ended with the suite),
 the recorder (when `record` is true and orthowrist_ros.nodes.recorder_node is importable) and
 this node, `wrist_bringup`, which watches the topics for the summary. With `chain` direct (the
 default) the four steps are chained in the process (runtime/direct_link.py): the trajectory tick
@@ -25,7 +26,7 @@ first), the worst levels at most MAX_STATUS_NAMES.
 
 import json
 from collections import OrderedDict
-from typing import Dict, List, Optional, Sequence, Union
+from typing import Any, Dict, List, Optional, Sequence, Union
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -67,7 +68,7 @@ SPECS = (
     Spec('helper_thread_priority', 0, 'SCHED_FIFO priority of every thread but the '
          "executor's (0: unchanged)", 0, 99),
     Spec('identification', False, 'Run identifier_node: online identification, a gated '
-         "update of dynamics_node's wrist parameters (its worker a thread of its own)"),
+         "update of dynamics_node's wrist parameters (a process of its own)"),
 )
 
 
@@ -331,11 +332,10 @@ class Suite:
             else:
                 self.recorder = RecorderNode(**args('recorder'))
                 self.nodes.append(self.recorder)
-        self.identifier = None
+        self.identifier = None  # identifier_node: a process of its own (start_identifier)
         if params.identification:
-            from ..nodes.identifier_node import IdentifierNode
-            self.identifier = IdentifierNode(**args('identifier_node'))
-            self.nodes.append(self.identifier)
+            self.identifier = start_identifier(self.dynamics, overrides.get('identifier_node',
+                                                                            []), context)
         self.motor.trigger_configure()
         self.motor.trigger_activate()
         # Last, so that an autostart finds the motor holding and everything subscribed; the
@@ -369,7 +369,65 @@ class Suite:
             self.links = []
             for node in self.nodes:
                 node.destroy_node()
+            if self.identifier is not None:
+                stop_identifier(self.identifier)
+                self.identifier = None
         return report
+
+
+def start_identifier(dynamics: Node, own: Sequence[Any], context=None):
+    """Start identifier_node as a process of its own; return its subprocess.Popen.
+
+    Its numerics would hold the interpreter the 1 kHz chain needs (in this process the chain's
+    late cycles and latency grew several times with the identifier as a thread). Its
+    parameters: what the process's parameter files and `own` (rclpy Parameters) give a node
+    named identifier_node in dynamics' namespace, on top of dynamics' wrist parameters (the
+    configured ones, for the rollback) and its use_sim_time; the process's domain and
+    namespace.
+    """
+    import os
+    import subprocess
+    import sys
+
+    from ..runtime.launch_args import write_override_file
+    from ..runtime.parameters import SHARED_NAMES
+
+    kw = {} if context is None else {'context': context}
+    ns = dynamics.get_namespace()
+    probe = Node('identifier_node', namespace=ns, parameter_overrides=list(own),
+                 allow_undeclared_parameters=True,
+                 automatically_declare_parameters_from_overrides=True, **kw)
+    try:
+        values = {k: v for k, v in dynamics.params.values.items() if k in SHARED_NAMES}
+        values['use_sim_time'] = dynamics.get_parameter('use_sim_time').value
+        values.update({name: p.value for name, p in probe.get_parameters_by_prefix('').items()
+                       if name != 'use_sim_time' or p.value})
+    finally:
+        probe.destroy_node()
+    path = write_override_file({'/**/identifier_node': values})
+    domain = (context or rclpy_default_context()).get_domain_id()
+    cmd = [sys.executable, '-m', 'orthowrist_ros.nodes.identifier_node', '--ros-args',
+           '--params-file', path] + (['-r', f'__ns:={ns}'] if ns != '/' else [])
+    return subprocess.Popen(cmd, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)))
+
+
+def stop_identifier(process, timeout: float = 5.0) -> None:
+    """End identifier_node's process: SIGTERM (its clean end), SIGKILL after `timeout` s."""
+    import subprocess
+
+    if process.poll() is None:
+        process.terminate()
+        try:
+            process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout)
+
+
+def rclpy_default_context():
+    """Return rclpy's default context (the process's)."""
+    import rclpy
+    return rclpy.get_default_context()
 
 
 def node_specs() -> List[NodeSpecs]:

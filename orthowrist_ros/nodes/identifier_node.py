@@ -2,9 +2,11 @@
 
 Subscribes `joint_states` (the drive's measured positions [rad] and efforts [N m]) and
 `tool_wrench` (a known load, taken off the efforts) and runs model/online_identifier.py on them
-in a worker thread of its own, off the executor: the callback only queues the sample (a queue
-of `queue_size` samples, the oldest dropped and counted when the worker falls behind), the
-worker keeps to `max_cpu` of one core (it sleeps for what it used beyond it). Every
+in a worker thread of its own (at the lowest priority), off the executor: the callback only
+queues the sample (a queue of `queue_size` samples, the oldest dropped and counted when the
+worker falls behind), the worker keeps to `max_cpu` of one core (it sleeps for what it used
+beyond it). It runs as a process of its own (wrist.launch.py, and wrist_bringup starts it as
+one): its numerics must not hold the interpreter of the 1 kHz chain. Every
 `update_period` s the worker estimates and the gate (model/gate.py) decides; an accepted set
 is applied, from the executor, to `dynamics_node`'s wrist parameters (its inertial ones: each
 body's mass, com, inertia and actuators.inertia_at_joint) in one
@@ -21,6 +23,7 @@ With `apply` false it decides and reports, and changes nothing.
 """
 
 import math
+import os
 import threading
 import time
 from collections import deque
@@ -200,6 +203,11 @@ class IdentifierNode(NodeBase, Node):
     # The worker thread: the identification, within max_cpu of a core
 
     def _work(self) -> None:
+        try:
+            # The lowest priority for this thread: the executor's callbacks go first.
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+        except (AttributeError, OSError):
+            pass  # not Linux, or not allowed: the CPU bound still holds
         wall0, cpu0 = time.monotonic(), time.thread_time()
         while not self._stop.is_set():
             if not self._queue:
@@ -228,6 +236,8 @@ class IdentifierNode(NodeBase, Node):
             done += 1
             if decision is not None:
                 self._decisions.append(decision)
+            if done % 50 == 0:
+                time.sleep(0.0)  # the executor takes the interpreter between batches
         return done
 
     # ---------------------------------------------------------------------------------------

@@ -121,19 +121,33 @@ def test_holding_still_changes_nothing_and_says_not_exciting_enough(ros_context,
         h.destroy()
 
 
-def test_wrist_bringup_adds_the_identifier_only_when_asked(ros_context):
+def test_wrist_bringup_adds_the_identifier_as_a_process_only_when_asked(ros_context, spin):
     from rclpy.parameter import Parameter
 
     from orthowrist_ros.bringup.wrist_bringup import Suite
 
-    for on in (False, True):
-        suite = Suite(ros_context, {'wrist_bringup': [Parameter('identification', value=on)]},
-                      record=False, visualization=False)
-        try:
-            assert (suite.identifier is not None) == on
-            assert any(isinstance(n, IdentifierNode) for n in suite.nodes) == on
-        finally:
-            suite.destroy()
+    suite = Suite(ros_context, {'wrist_bringup': [Parameter('identification', value=False)]},
+                  record=False, visualization=False)
+    try:
+        assert suite.identifier is None
+    finally:
+        suite.destroy()
+    suite = Suite(ros_context, {'wrist_bringup': [Parameter('identification', value=True)],
+                                'identifier_node': [Parameter('apply', value=False)]},
+                  record=False, visualization=False)
+    executor = make_executor(ros_context)
+    executor.add_node(suite.summary_node)
+    process = suite.identifier
+    try:
+        assert process is not None and process.poll() is None
+        # Its own process on the suite's domain: on the graph, with the suite's values.
+        assert spin(executor, lambda: 'identifier_node' in
+                    suite.summary_node.get_node_names(), 30.0)
+        client = suite.summary_node.create_client(Trigger, 'identifier_node/rollback')
+        assert spin(executor, client.service_is_ready, 30.0)
+    finally:
+        suite.destroy()
+    assert process.wait(10.0) is not None and suite.identifier is None
 
 
 def test_the_bag_holds_every_decision(ros_context, spin, tmp_path):
