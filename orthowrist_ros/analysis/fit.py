@@ -223,9 +223,9 @@ def fit_paper(prior: Any, progress: Optional[Callable[[str], None]] = None,
         if cost < best_cost:
             best, best_cost = x, cost
     params = _rounded(_x_params(best, prior, 'paper fit'))
-    from . import identify
+    from ..model.identification import theta_from_params
 
-    th = identify.theta_from_params(params)
+    th = theta_from_params(params)
     fitted = np.array([np.abs(y @ th).max(axis=0) for y in ys])
     rows = []
     for (radius, t1, t2), got in zip(PAPER_GAMMA45, fitted):

@@ -32,13 +32,11 @@ from ..model import dynamics as dyn
 from ..model import kinematics as kin
 from ..model.parameters import ConfigError, WristParameters, dump_parameters
 # The parameter vector, base-parameter selection and physical checks the online identifier
-# shares (model/identification.py), importable from here as before.
-from ..model.identification import (  # noqa: F401
-    _FRICTION_FLOOR, _null_space, _project_cone, _pseudo_blocks, _pseudo_matrix, _SCALE_FLOOR,
-    _TRI, base_parameters, body_values, BODY_PARAMS, COULOMB_SPEED, FRICTION_NAMES,
-    friction_regressor, from_pseudo, N_PARAMS, PARAM_NAMES, params_from_theta,
-    physical_projection, physical_violation, PSEUDO_FLOOR, PSEUDO_LENGTH, RANK_TOLERANCE,
-    theta_from_params, to_pseudo)
+# shares (model/identification.py).
+from ..model.identification import (
+    _FRICTION_FLOOR, _null_space, _SCALE_FLOOR, base_parameters, COULOMB_SPEED, FRICTION_NAMES,
+    friction_regressor, N_PARAMS, PARAM_NAMES, params_from_theta, physical_projection,
+    physical_violation, theta_from_params)
 from ..errors import InputError
 
 Progress = Optional[Callable[[str], None]]

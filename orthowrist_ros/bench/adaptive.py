@@ -34,7 +34,8 @@ import numpy as np
 from ..model import identification as idf
 from ..model.actuators import DriveLimits, DriveModel, Friction, ServoGains
 from ..model.command_envelope import smallest_inertia
-from ..model.dynamics import PointDynamics, WristModel
+from ..model.dynamics import WristModel
+from ..model.dynamics_kernel import PointDynamics
 from ..model.estimator import full_theta
 from ..model.excitation import ExcitationTrajectory, PERIOD
 from ..model.kinematics import ik_point

@@ -37,7 +37,8 @@ import numpy as np
 
 from . import identification as idf
 from .command_envelope import smallest_inertia
-from .dynamics import PointDynamics, WristModel
+from .dynamics import WristModel
+from .dynamics_kernel import PointDynamics
 from .estimator import BaseParameters, Estimate
 from .parameters import ConfigError, MIN_JOINT_INERTIA, WristParameters
 

@@ -36,7 +36,8 @@ from typing import Deque, Optional, Sequence, Tuple
 import numpy as np
 
 from . import identification as idf
-from .dynamics import PointDynamics, WristModel
+from .dynamics import WristModel
+from .dynamics_kernel import PointDynamics
 from .estimator import BaseParameters, Estimate, full_theta, N_FULL, RecursiveLeastSquares
 from .gate import Decision, GateLimits, judge
 from .kinematics import actuator_motion_point

@@ -10,6 +10,7 @@ import pytest
 
 from orthowrist_ros.analysis import bagdata
 from orthowrist_ros.analysis import identify as idf
+from orthowrist_ros.model import identification as pv
 from orthowrist_ros.cli import main
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model import kinematics as kin
@@ -62,21 +63,21 @@ def test_regressor_reproduces_the_inverse_dynamics():
         params = _random_params(rng)
         y = idf.regressor(q, qd, qdd, params.gravity, params)
         tau = dyn.inverse_dynamics_joints(dyn.WristModel.from_parameters(params), q, qd, qdd)
-        np.testing.assert_allclose(y @ idf.theta_from_params(params), tau, rtol=0, atol=1e-10)
-        back = idf.params_from_theta(idf.theta_from_params(params), params)
-        np.testing.assert_allclose(idf.theta_from_params(back), idf.theta_from_params(params),
+        np.testing.assert_allclose(y @ pv.theta_from_params(params), tau, rtol=0, atol=1e-10)
+        back = pv.params_from_theta(pv.theta_from_params(params), params)
+        np.testing.assert_allclose(pv.theta_from_params(back), pv.theta_from_params(params),
                                    rtol=0, atol=1e-14)
     # The mass columns are zero (bodies rotate about O): masses are never identifiable.
     assert np.all(y[:, :, [0, 10, 20, 30]] == 0.0)
 
 
 def test_pseudo_inertia_coordinates_round_trip_and_flag_unphysical():
-    theta = idf.theta_from_params(default_parameters())
-    np.testing.assert_allclose(idf.from_pseudo(idf.to_pseudo(theta)), theta, atol=1e-15)
-    assert idf.physical_violation(theta) == 0.0
+    theta = pv.theta_from_params(default_parameters())
+    np.testing.assert_allclose(pv.from_pseudo(pv.to_pseudo(theta)), theta, atol=1e-15)
+    assert pv.physical_violation(theta) == 0.0
     bad = theta.copy()
     bad[4] = 10.0  # proximal_1 I_O_xx far above the other two: triangle inequality broken
-    assert idf.physical_violation(bad) > 0.0
+    assert pv.physical_violation(bad) > 0.0
 
 
 def test_identified_config_predicts_held_out_motion_within_one_percent(train_bag, truth,
@@ -88,7 +89,7 @@ def test_identified_config_predicts_held_out_motion_within_one_percent(train_bag
     assert code == 0
     report = json.loads(out.getvalue())
     assert report['physical'] is True
-    assert report['rank'] < idf.N_PARAMS
+    assert report['rank'] < pv.N_PARAMS
     for body in kin.BODY_NAMES:
         assert f'{body}.mass' in report['unidentifiable']
     assert report['holdout']['relative_rms'] < 0.01

@@ -7,6 +7,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model import identification as idf
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.command_envelope import smallest_inertia
@@ -127,7 +128,7 @@ def test_an_estimate_no_better_than_the_set_in_force_is_refused():
 
 def _safe(params: WristParameters) -> None:
     assert reasons(params.to_flat()) == []
-    low, _ = smallest_inertia(dyn.PointDynamics(dyn.WristModel.from_parameters(params)),
+    low, _ = smallest_inertia(PointDynamics(dyn.WristModel.from_parameters(params)),
                               params.max_tilt)
     assert low >= MIN_JOINT_INERTIA
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.estimator import BaseParameters
 from orthowrist_ros.model.excitation import ExcitationTrajectory
@@ -71,7 +72,7 @@ def test_bad_samples_are_dropped_and_holding_still_changes_nothing():
     ident.add(0.001, (0.1, 0.0), (0.0, 0.0), (0.2, 0.0))
     ident.add(0.001, (0.1, 0.0), (0.0, 0.0), (0.2, 0.0))  # not later
     assert ident.dropped == 2 and ident.samples == 1
-    tau = dyn.PointDynamics(PLANT).inverse(0.1, 0.0, 0.0, 0.0, 0.0, 0.0)
+    tau = PointDynamics(PLANT).inverse(0.1, 0.0, 0.0, 0.0, 0.0, 0.0)
     for k in range(2, 5000):
         d = ident.add(k * 0.001, (0.1, 0.0), (0.0, 0.0), tau)
         assert d is None or (not d.accepted and d.rule == 'excitation')

@@ -8,6 +8,7 @@ from std_srvs.srv import Trigger
 
 from helpers import latest_status
 from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.excitation import ExcitationTrajectory
 from orthowrist_ros.model.parameters import default_parameters
@@ -105,7 +106,7 @@ def test_an_accepted_set_reaches_dynamics_node_and_rollback_restores_it(ros_cont
 def test_holding_still_changes_nothing_and_says_not_exciting_enough(ros_context, spin):
     h = _Harness(ros_context)
     try:
-        tau = dyn.PointDynamics(PLANT).inverse(0.2, -0.1, 0.0, 0.0, 0.0, 0.0)
+        tau = PointDynamics(PLANT).inverse(0.2, -0.1, 0.0, 0.0, 0.0, 0.0)
         q = kin.actuator_motion_point((0.2, -0.1), (0.0, 0.0), (0.0, 0.0))[0]
         configured = _dynamics_torque(h.dynamics)
         for k in range(3000):
