@@ -17,6 +17,7 @@ the command timeout and the rejoin, the envelope and the safe stop, `drive_state
 jumps: docs/interface.md, "motor_node: how the drive behaves".
 """
 
+from dataclasses import replace
 from typing import List, Optional, Sequence, Tuple, Union
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -39,6 +40,8 @@ from ..model.drive_config import drive_envelope, drive_parameters_reason
 from ..model.dynamics import WristModel
 from ..model.kinematics import forward_motion_point
 from ..model.parameters import WRIST
+from ..model.plant import (
+    DriveSensor, plant_friction, plant_model, PlantSpec, SensedSimulator)
 from ..model.simulator import joint_state, WristSimulator
 from ..wire.codec import joint_state_bytes, torque_command_value
 from ..interface import ERROR, OK, WARN
@@ -50,6 +53,7 @@ from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.cycle_timing import TIMING_SPECS
 from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.plant_parameters import PLANT_SPECS
 from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
 
@@ -125,6 +129,8 @@ SPECS = (
     *TIMING_SPECS,
     Spec('autostart', True, 'main(): configure and activate at start'),
 )
+# The simulated wrist as it is (runtime/plant_parameters.py): a change rebuilds the drive.
+SPECS += tuple(replace(spec, rebuilds=DRIVE) for spec in PLANT_SPECS)
 # What `motor_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('motor_node', SPECS + WRENCH_SPECS, shared=True)
 
@@ -323,8 +329,10 @@ class MotorNode(NodeBase, LifecycleNode):
     def _drive(self) -> DriveModel:
         p = self.params
         friction = Friction(p.friction.viscous, p.friction.coulomb, p.friction.smoothing_speed)
+        # The gear's true friction is the plant's; the compensation is the drive's model.
         return DriveModel(DriveLimits.from_parameters(self.wrist.actuators),
-                          ServoGains(p.kp, p.kd), friction, bool(p.feed_forward),
+                          ServoGains(p.kp, p.kd), plant_friction(friction, self.plant_spec),
+                          bool(p.feed_forward),
                           friction if p.friction_compensation else Friction(),
                           p.speed_limit_gain)
 
@@ -340,8 +348,17 @@ class MotorNode(NodeBase, LifecycleNode):
     def _build(self) -> None:
         self.wrist = self.params.wrist()
         self.model = WristModel.from_parameters(self.wrist)
-        sim = WristSimulator(self.model, self._drive(), self.params.internal_rate,
-                             method=self.params.integrator)
+        self.plant_spec = spec = PlantSpec.from_values(self.params.values)
+        plant = None if spec.same_body else plant_model(self.model, spec)
+        args = (self.model, self._drive(), self.params.internal_rate)
+        if spec.ideal_sensors:
+            sim = WristSimulator(*args, method=self.params.integrator, plant=plant)
+        else:
+            sensor = self.sim.sensor if isinstance(self.sim, SensedSimulator) else None
+            if sensor is None or not sensor.same_sensors(spec, self.wrist.actuators.gear_ratio):
+                sensor = DriveSensor(spec, self.wrist.actuators.gear_ratio)
+            sim = SensedSimulator(*args, method=self.params.integrator, plant=plant,
+                                  sensor=sensor)
         envelope = self._build_envelope()
         self.stats = DriveStatistics(self.params.rms_window)
         if self.modes is None:
@@ -350,7 +367,7 @@ class MotorNode(NodeBase, LifecycleNode):
         else:
             # Keep the state; swap the model and the drive.
             old = self.modes.sim
-            sim.reset(old.t, old.position, old.velocity)
+            sim.reset(old.t, old.true_position, old.true_velocity)
             self.modes.on_step = self.stats.add_step
             self.modes.rebind(sim, envelope)
 

@@ -37,11 +37,15 @@ def shared_arguments(record_description: str, extra: Sequence = ()) -> List:
                               description='every node follows /clock'),
         DeclareLaunchArgument('record', default_value='true', description=record_description),
         DeclareLaunchArgument('trajectory', default_value='two',
-                              choices=['one', 'two', 'waypoints', 'none'],
+                              choices=['one', 'two', 'waypoints', 'excitation', 'none'],
                               description='plan of trajectory_node'),
         DeclareLaunchArgument('autostart', default_value='true',
                               description='trajectory_node starts its plan by itself (over '
                               'any parameter file)'),
+        DeclareLaunchArgument('identification', default_value='false',
+                              choices=['true', 'false'],
+                              description='add identifier_node: online identification, a '
+                              "gated update of dynamics_node's wrist parameters"),
         *extra,
         DeclareLaunchArgument('bag_dir', default_value='bags',
                               description="the recorder's output directory"),
