@@ -41,15 +41,17 @@ from ..interface import JOINT_STATES, stamp_pair_nanoseconds, TOOL_WRENCH
 from ..model.gate import Decision, GateLimits
 from ..model.kinematics import BODY_NAMES, tool_direction_point
 from ..model.online_identifier import external_torques, IdentifierSettings, OnlineIdentifier
-from ..model.parameters import WristParameters
+from ..model.parameters import WRIST, WristParameters
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, InputMonitor, OK, status, Status, WARN)
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
-from ..runtime.parameters import DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
 from ..runtime.spin import COMMAND_QOS, run_main
-from ..runtime.wrench_input import ToolWrenchInput, WRENCH_SPECS
+from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
 from ..wire.codec import read_joint_state_data
+
+IDENTIFIER = 'identifier'  # what a change rebuilds: the identifier, learning afresh
 
 SPECS = (
     DIAGNOSTICS_RATE,
@@ -59,28 +61,29 @@ SPECS = (
          "learned gear friction replaces ('': none)"),
     Spec('apply', True, 'Apply accepted sets (false: decide and report only)'),
     Spec('friction.viscous', 0.05, "Configured gear viscous friction (the drive's "
-         'compensation, motor_node friction.viscous) [N m s/rad]', 0.0, 100.0),
+         'compensation, motor_node friction.viscous) [N m s/rad]', 0.0, 100.0,
+         rebuilds=IDENTIFIER),
     Spec('friction.coulomb', 0.3, 'Configured gear Coulomb friction (motor_node '
-         'friction.coulomb) [N m]', 0.0, 100.0),
+         'friction.coulomb) [N m]', 0.0, 100.0, rebuilds=IDENTIFIER),
     Spec('update_period', 1.0, 'Time between estimates and decisions [s] (sample time)',
-         0.1, 60.0),
-    Spec('memory', 10.0, 'Memory of the recursive estimator (forgetting) [s]', 0.5, 1000.0),
-    Spec('decimation', 4, 'Every this-many-th filtered sample enters the estimator', 1, 100),
+         0.1, 60.0, rebuilds=IDENTIFIER),
+    Spec('memory', 10.0, 'Memory of the recursive estimator (forgetting) [s]', 0.5, 1000.0,
+         rebuilds=IDENTIFIER),
+    Spec('decimation', 4, 'Every this-many-th filtered sample enters the estimator', 1, 100,
+         rebuilds=IDENTIFIER),
     Spec('half_window', 12, 'Half-width of the low-pass of the regressor and efforts '
-         '[samples]', 2, 200),
+         '[samples]', 2, 200, rebuilds=IDENTIFIER),
     Spec('margin', 0.02, 'An estimate must beat the set in force on held-out data by this '
-         'share of its RMS error [-]', 0.0, 0.9),
+         'share of its RMS error [-]', 0.0, 0.9, rebuilds=IDENTIFIER),
     Spec('max_step', 2.0, 'Largest move of a base parameter, in its magnitudes [-]',
-         0.01, 100.0),
+         0.01, 100.0, rebuilds=IDENTIFIER),
     Spec('max_cpu', 0.1, 'Share of one core the worker may take [-]', 0.01, 1.0),
     Spec('queue_size', 5000, 'joint_states samples waiting for the worker at most',
          10, 1000000),
     Spec('input_timeout', 0.5, 'joint_states older than this are reported STALE [s]',
-         0.001, 60.0),
+         0.001, 60.0, rebuilds='timeouts'),
 )
 NODE_SPECS = NodeSpecs('identifier_node', SPECS + WRENCH_SPECS, shared=True)
-_MODEL_PREFIXES = tuple(BODY_NAMES) + ('actuators', 'friction', 'gravity')
-_RESTART = ('update_period', 'memory', 'decimation', 'half_window', 'margin', 'max_step')
 
 
 def inertial_parameters(params: WristParameters) -> List[Parameter]:
@@ -105,8 +108,10 @@ class IdentifierNode(NodeBase, Node):
                  **kwargs) -> None:
         """Declare parameters, subscribe, create the services' clients and the worker."""
         super().__init__(node_name, **kwargs)
-        self.params = NodeParameters(self, SPECS + WRENCH_SPECS,
-                                     on_change=self._parameters_changed)
+        self.params = NodeParameters(self, SPECS + WRENCH_SPECS, handlers={
+            WRIST: self._wrist_changed, IDENTIFIER: self._build,
+            'timeouts': self._timeouts_changed, WRENCH: self._wrench_timeout_changed,
+            DIAGNOSTICS: self._diagnostics_rate_changed})
         name = diagnostic_prefix(self)
         self.input = InputMonitor(f'{name}: joint_states input', JOINT_STATES,
                                   self.params.input_timeout)
@@ -162,13 +167,21 @@ class IdentifierNode(NodeBase, Node):
             self.identifier = OnlineIdentifier(self.params.wrist(), self._configured_friction(),
                                                self._settings())
 
-    def _parameters_changed(self, names: List[str]) -> None:
+    # What a parameter change rebuilds (Spec.rebuilds), one handler a group. The wrist or the
+    # identifier's settings: a new configuration, learned afresh (_build).
+
+    def _timeouts_changed(self) -> None:
         self.input.timeout = self.params.input_timeout
-        self.wrench.parameters_changed()
-        if 'diagnostics_rate' in names:
-            self.diagnostics.set_rate(self.params.diagnostics_rate)
-        if any(n in _RESTART or n.startswith(_MODEL_PREFIXES) for n in names):
-            self._build()  # a new configuration: learn afresh from it
+
+    def _wrench_timeout_changed(self) -> None:
+        self.wrench.timeout_changed()
+
+    def _wrist_changed(self) -> None:
+        self.wrench.wrist_changed()
+        self._build()
+
+    def _diagnostics_rate_changed(self) -> None:
+        self.diagnostics.set_rate(self.params.diagnostics_rate)
 
     # ---------------------------------------------------------------------------------------
     # Inputs (executor): queue only

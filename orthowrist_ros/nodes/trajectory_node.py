@@ -58,58 +58,66 @@ from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.cycle_timing import TIMING_SPECS
+from ..model.parameters import WRIST
 from ..runtime.parameters import (
-    DIAGNOSTICS_RATE, MAX_JOINT_ACCELERATION, NodeParameters, SHARED_NAMES, Spec)
+    DIAGNOSTICS, DIAGNOSTICS_RATE, MAX_JOINT_ACCELERATION, MOTION_BOUNDS, NodeParameters, Spec)
+
+# What a change rebuilds (Spec.rebuilds): the stream's settings, the tick timer, and a goal's
+# move being planned (planned again with the values in force: its pre-flight is made of them).
+STREAM, TIMER, PLAN = 'stream', 'timer', 'plan'
 
 SPECS = (
     # 2500 Hz: the highest rate measured with exact stamps and nothing lost on this 2-CPU VM
-    # (docs/performance.md; 37 % late there), so the chain's work stays within a core.
-    Spec('rate', 1000.0, 'Set-point rate [Hz]', 1.0, 2500.0),
+    # (docs/performance.md), so the chain's work stays within a core.
+    Spec('rate', 1000.0, 'Set-point rate [Hz]', 1.0, 2500.0, rebuilds=(TIMER, STREAM, PLAN)),
     Spec('trajectory', 'two', 'Trajectory started by ~/start (none: goals only)',
-         choices=('two', 'one', 'waypoints', 'excitation', 'none')),
-    Spec('radius', 0.15, 'Path radius R of Traj I / II at the tool tip [m]', 0.001, 10.0),
-    Spec('gamma', math.radians(45.0), 'Traj II cone half-angle [rad]', 0.0, 1.5),
-    Spec('speed', 1.0, 'Tool-tip path speed V [m/s]', 0.001, 10.0),
-    Spec('revolutions', 1.0, 'Traj II revolutions at constant speed', 0.01, 1000.0),
+         choices=('two', 'one', 'waypoints', 'excitation', 'none'), rebuilds=STREAM),
+    Spec('radius', 0.15, 'Path radius R of Traj I / II at the tool tip [m]', 0.001, 10.0,
+         rebuilds=STREAM),
+    Spec('gamma', math.radians(45.0), 'Traj II cone half-angle [rad]', 0.0, 1.5,
+         rebuilds=STREAM),
+    Spec('speed', 1.0, 'Tool-tip path speed V [m/s]', 0.001, 10.0, rebuilds=STREAM),
+    Spec('revolutions', 1.0, 'Traj II revolutions at constant speed', 0.01, 1000.0,
+         rebuilds=STREAM),
     Spec('form', 'intended', "Traj I form ('literal' is the paper's singular print)",
-         choices=('intended', 'literal')),
+         choices=('intended', 'literal'), rebuilds=STREAM),
     Spec('waypoints', [0.0, 0.0, -1.0, 0.5, 0.0, -0.8660254037844386,
                        0.0, 0.5, -0.8660254037844386, 0.0, 0.0, -1.0],
          'Tool directions x, y, z, x, y, z, ... (unit, wrist_base) of the waypoint trajectory',
-         -1.0, 1.0),
+         -1.0, 1.0, rebuilds=STREAM),
     Spec('ramp_acceleration', 5.0, 'Path speed ramp: tool-tip acceleration [m/s^2]',
-         0.001, 1.0e4),
-    Spec('ramp_jerk', 250.0, 'Path speed ramp: tool-tip jerk [m/s^3]', 0.001, 1.0e6),
+         0.001, 1.0e4, rebuilds=STREAM),
+    Spec('ramp_jerk', 250.0, 'Path speed ramp: tool-tip jerk [m/s^3]', 0.001, 1.0e6,
+         rebuilds=STREAM),
     Spec('move_velocity', 3.0, 'Point-to-point moves: actuator rate limit [rad/s]',
-         0.001, 100.0),
+         0.001, 100.0, rebuilds=(STREAM, PLAN)),
     Spec('move_acceleration', 40.0, 'Point-to-point moves: acceleration limit [rad/s^2]',
-         0.001, 1.0e5),
-    Spec('move_jerk', 1500.0, 'Point-to-point moves: jerk limit [rad/s^3]', 0.001, 1.0e7),
+         0.001, 1.0e5, rebuilds=(STREAM, PLAN)),
+    Spec('move_jerk', 1500.0, 'Point-to-point moves: jerk limit [rad/s^3]', 0.001, 1.0e7,
+         rebuilds=(STREAM, PLAN)),
     Spec('pause_acceleration', 4.0, 'Pause/stop: limit of the time-scaling rate change '
-         '[1/s^2]', 0.001, 1.0e4),
-    Spec('pause_jerk', 40.0, 'Pause/stop: jerk of the time scaling [1/s^3]', 0.001, 1.0e6),
+         '[1/s^2]', 0.001, 1.0e4, rebuilds=STREAM),
+    Spec('pause_jerk', 40.0, 'Pause/stop: jerk of the time scaling [1/s^3]', 0.001, 1.0e6,
+         rebuilds=STREAM),
     Spec('max_backlog', 0.5, 'Oldest tick a stall may leave to catch up on [s]; beyond it the '
-         'stream skips to the last tick due', 0.0, 10.0),
+         'stream skips to the last tick due', 0.0, 10.0, rebuilds=STREAM),
     Spec('goal_interval', 0.02, 'Shortest time between two tool_direction_goal plans [s]; '
          'goals coming faster are replaced by the newest (0: one plan per tick at most)',
-         0.0, 10.0),
+         0.0, 10.0, rebuilds=STREAM),
     MAX_JOINT_ACCELERATION,
     Spec('autostart', False, 'Start the trajectory as soon as the node is up'),
     Spec('start_subscribers', 0, 'Hold the first set-point until tool_setpoint has this many '
          'matched subscriptions (e.g. ik_node, a recorder), at most start_wait (0: no wait)',
-         0, 100),
+         0, 100, rebuilds=STREAM),
     Spec('start_wait', 2.0, 'Longest hold for start_subscribers [s]; then the stream starts '
-         'anyway, with a warning and the count in the state status', 0.0, 60.0),
+         'anyway, with a warning and the count in the state status', 0.0, 60.0,
+         rebuilds=STREAM),
     DIAGNOSTICS_RATE,
     *TIMING_SPECS,
 ) + fjt.SPECS  # ~/follow_joint_trajectory's (runtime/follow_joint_trajectory.py)
 # What `trajectory_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('trajectory_node', SPECS, shared=True)
 
-# What a goal's move and its pre-flight are made of: a change of one while the move is being
-# planned plans it again (the plan starts wholly checked with the values in force).
-PLAN_NAMES = SHARED_NAMES | {'rate', 'move_velocity', 'move_acceleration', 'move_jerk',
-                             'max_joint_acceleration'}
 
 # Ticks a late callback sends at most: a burst well inside the command queues (COMMAND_QOS)
 # that still catches up 4 ticks per period.
@@ -122,7 +130,11 @@ class TrajectoryNode(NodeBase, Node):
     def __init__(self, node_name: str = 'trajectory_node', **kwargs) -> None:
         """Declare parameters; create the publisher, services, subscriptions, timer."""
         super().__init__(node_name, **kwargs)
-        self.params = NodeParameters(self, SPECS, on_change=self._parameters_changed)
+        self.params = NodeParameters(self, SPECS, handlers={
+            WRIST: self._bounds_changed, STREAM: self._stream_changed,
+            MOTION_BOUNDS: self._bounds_changed, TIMER: self._timer_changed,
+            PLAN: self._plan_changed, DIAGNOSTICS: self._diagnostics_rate_changed,
+            fjt.RATES: self._follow_rates_changed})
         self.preflight_error: Optional[str] = None
         self.published = 0
         self.last_stamp_ns: Optional[int] = None  # of the last set-point sent [ns]
@@ -154,7 +166,7 @@ class TrajectoryNode(NodeBase, Node):
         self.create_service(SetBool, '~/pause', self.guarded_service(self.pause_callback))
         self.stream: Optional[SetpointStream] = None
         self._start_timer()
-        self.diagnostics = DiagnosticsPublisher(self, self.params['diagnostics_rate'],
+        self.diagnostics = DiagnosticsPublisher(self, self.params.diagnostics_rate,
                                                 self._statuses, (TOOL_DIRECTION_GOAL,))
         self._last_motion: Optional[Tuple[Vec3, Vec3, Vec3]] = None  # of the last set-point
         # FollowJointTrajectory (JTC's action, topic and state) on this node's stream.
@@ -166,7 +178,7 @@ class TrajectoryNode(NodeBase, Node):
             status=lambda: (self.stream.plan, self.stream.state, self.stream.path.changing),
             refusal=self.request_refusal, last_stamp_ns=lambda: self.last_stamp_ns,
             time_scale=lambda: self.time_scale))
-        self._autostart_due = bool(self.params['autostart'])
+        self._autostart_due = self.params.autostart
         self._autostart()
 
     def _play(self, plan: ToolTrajectory) -> Tuple[bool, str]:
@@ -237,18 +249,30 @@ class TrajectoryNode(NodeBase, Node):
         if not ok:
             self.log.error(f'autostart refused: {message}')
 
-    def _parameters_changed(self, names) -> None:
+    # What a parameter change rebuilds (Spec.rebuilds), one handler a group, in this order.
+
+    def _bounds_changed(self) -> None:
+        # The wrist or the motion bounds: the stream's settings and a goal being planned.
+        self._stream_changed()
+        self._plan_changed()
+
+    def _stream_changed(self) -> None:
         self.stream.configure(self._settings())
-        if 'rate' in names:
-            self.destroy_timer(self._timer)
-            self._start_timer()
-        if 'diagnostics_rate' in names:
-            self.diagnostics.set_rate(self.params['diagnostics_rate'])
-        self.follow.parameters_changed(names)
-        if not PLAN_NAMES.isdisjoint(names):
-            # A goal being planned: again with the values in force.
-            self.stream.replan_goal()
-            self._report()
+
+    def _timer_changed(self) -> None:
+        self.destroy_timer(self._timer)
+        self._start_timer()
+
+    def _plan_changed(self) -> None:
+        # A goal being planned: again with the values in force.
+        self.stream.replan_goal()
+        self._report()
+
+    def _diagnostics_rate_changed(self) -> None:
+        self.diagnostics.set_rate(self.params.diagnostics_rate)
+
+    def _follow_rates_changed(self) -> None:
+        self.follow.rates_changed()
 
     # ---------------------------------------------------------------------------------------
     # Requests
@@ -356,7 +380,7 @@ class TrajectoryNode(NodeBase, Node):
         Planning (a few ms in all) waits for the ticks (plan_pending_goal, plan_step): a
         flood of goals costs this callback a few us each, not a plan each.
         """
-        reason, v = read_direction_goal(msg, self.params['workspace.max_tilt'])
+        reason, v = read_direction_goal(msg, self.params.workspace.max_tilt)
         if reason:
             self._refuse_goal(reason)
             return
@@ -443,7 +467,7 @@ class TrajectoryNode(NodeBase, Node):
         # rcl schedules the timer at its creation time + k periods; the clock is read just
         # before, so the grid's ticks fall due no later than the timer's callbacks.
         start = self.get_clock().now().nanoseconds
-        self._timer = self.create_timer(1.0 / self.params['rate'],
+        self._timer = self.create_timer(1.0 / self.params.rate,
                                         self.guarded(self.timer_callback))
         # The period [ns], a plain value: the chain's slack reads it after every tick.
         self.tick_period_ns = self._timer.timer_period_ns
@@ -482,7 +506,7 @@ class TrajectoryNode(NodeBase, Node):
 
     def _publish(self, setpoint: Setpoint) -> None:
         stamp_ns = stamp_pair_nanoseconds(setpoint.stamp)
-        data = setpoint_data(setpoint, self.params['tool.length'])
+        data = setpoint_data(setpoint, self.params.tool.length)
         self._pub.publish(data)
         self.last_stamp_ns = stamp_ns
         self._last_motion = (setpoint.v, setpoint.vd, setpoint.vdd)
@@ -500,7 +524,7 @@ class TrajectoryNode(NodeBase, Node):
 
     def _statuses(self, now: float) -> Sequence[Status]:
         name = diagnostic_prefix(self)
-        pre_values = {'max_tilt_deg': math.degrees(self.params['workspace.max_tilt']),
+        pre_values = {'max_tilt_deg': math.degrees(self.params.workspace.max_tilt),
                       'rejected_goals': sum(self.rejected_goals.values()),
                       'rejected_requests': sum(self.rejected_requests.values())}
         for kind in sorted(set(self.rejected_goals) | set(self.rejected_requests)):

@@ -52,10 +52,13 @@ Vec = Tuple[float, float, float]
 Pair = Tuple[float, float]
 ZERO: Vec = (0.0, 0.0, 0.0)
 
+RATES = 'follow_rates'  # what a change of the two rates rebuilds: the timers
+
 SPECS = (
     Spec('action_monitor_rate', 20.0, 'FollowJointTrajectory: feedback and watch rate [Hz]',
-         0.1, 1000.0),
-    Spec('controller_state_rate', 50.0, 'Rate of ~/controller_state [Hz]', 0.1, 1000.0),
+         0.1, 1000.0, rebuilds=RATES),
+    Spec('controller_state_rate', 50.0, 'Rate of ~/controller_state [Hz]', 0.1, 1000.0,
+         rebuilds=RATES),
     Spec('constraints.goal_time', 0.5, 'Goal time tolerance [s]: how long after the last '
          'point the goal tolerance may take (0: up to settle_timeout)', 0.0, 60.0),
     Spec('constraints.stopped_velocity_tolerance', 0.01, 'Goal velocity tolerance [rad/s] '
@@ -195,10 +198,9 @@ class FollowJointTrajectory:
             self.node.create_timer(1.0 / self.params['controller_state_rate'],
                                    self.node.guarded(self.controller_state_callback))]
 
-    def parameters_changed(self, names) -> None:
+    def rates_changed(self) -> None:
         """Follow a change of the rates (the tolerances are read at each goal)."""
-        if {'action_monitor_rate', 'controller_state_rate'} & set(names):
-            self._start_timers()
+        self._start_timers()
 
     def destroy(self) -> None:
         """Destroy the action server (the node destroys the rest)."""

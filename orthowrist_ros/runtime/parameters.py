@@ -58,12 +58,13 @@ RMS_WINDOW = Spec('rms_window', 1.0,
 
 # The actuator acceleration bound trajectory_node's plans keep (pre-flight) and dynamics_node
 # enforces (it refuses a joint command beyond it): one declaration, so the two agree.
+MOTION_BOUNDS = 'motion_bounds'  # the command bounds of a joint command or a move
 MAX_JOINT_ACCELERATION = Spec(
     'max_joint_acceleration', 1.0e4,
     'Actuator acceleration bound [rad/s^2]: trajectory_node plans within it (pre-flight), '
     'dynamics_node refuses a joint command beyond it (the default: about what the peak torque '
     "gives the default wrist's smallest inertia, 74 / 7.5e-3)", 1.0, 1.0e5,
-    rebuilds='motion_bounds')
+    rebuilds=MOTION_BOUNDS)
 
 
 def _kind(default: Any) -> Parameter.Type:
@@ -235,15 +236,15 @@ class NodeParameters:
 
     def __init__(self, node: Node, specs: Iterable[ParameterSpec] = (), shared: bool = True,
                  handlers: Optional[Mapping[str, Handler]] = None,
-                 check: Optional[Callable[[ParameterValues], Optional[Refusal]]] = None,
-                 on_change: Optional[Callable[[List[str]], None]] = None) -> None:
+                 check: Optional[Callable[[ParameterValues], Optional[Refusal]]] = None
+                 ) -> None:
         """Declare `specs` (and the shared wrist table when `shared`) on `node`.
 
-        handlers: group name -> handler of a change (Spec.rebuilds). on_change(names): the
-        older form, one callable handed the changed names (trajectory_node's), instead of
-        handlers. check(candidate values, a ParameterValues) -> reason or None: the node's
-        own cross-parameter rule. Raises rclpy's InvalidParameterValueException naming the
-        reason when a start value (from a parameter file or override) is refused.
+        handlers: group name -> handler of a change (Spec.rebuilds), the whole table (none:
+        no spec may rebuild anything). check(candidate values, a ParameterValues) -> reason
+        or None: the node's own cross-parameter rule. Raises rclpy's
+        InvalidParameterValueException naming the reason when a start value (from a parameter
+        file or override) is refused.
         """
         self.node = node
         self._wrist: Optional[Tuple[tuple, WristParameters]] = None  # (its values, it)
@@ -259,12 +260,8 @@ class NodeParameters:
         self._view = ParameterValues(self.values)
         for name, value in self.values.items():
             self._store(name, value)
-        if handlers is not None and on_change is not None:
-            raise ValueError('give handlers or on_change, not both')
         self.handlers: Dict[str, Handler] = dict(handlers or {})
-        if handlers is not None:
-            _check_handlers(self.specs.values(), self.handlers)
-        self._on_change = on_change
+        _check_handlers(self.specs.values(), self.handlers)
         self._check = check
         self._starting = True
         # `ros2 param set NODE rate 1000` sends an INTEGER: taken for a double as at start.
@@ -412,8 +409,6 @@ class NodeParameters:
                 changed.append(p.name)
         if not changed or self._starting:
             return
-        if self._on_change is not None:
-            self._on_change(changed)
         for group in self.rebuilt_by(changed):
             self.handlers[group]()
 

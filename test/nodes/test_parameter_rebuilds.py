@@ -13,8 +13,10 @@ from rclpy.parameter import Parameter
 
 from orthowrist_ros.model.parameters import PARAMETERS, WRIST
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
+from orthowrist_ros.nodes.identifier_node import IdentifierNode
 from orthowrist_ros.nodes.ik_node import IkNode
 from orthowrist_ros.nodes.motor_node import MotorNode
+from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
 from orthowrist_ros.nodes.visualization_node import VisualizationNode
 from orthowrist_ros.runtime.parameters import NodeParameters, ParameterValues, Spec
 
@@ -150,13 +152,14 @@ def _another(spec):
 
 
 def _node(cls, ros_context):
-    node = cls(context=ros_context)
+    node = cls(context=ros_context, **({'start_worker': False} if cls is IdentifierNode else {}))
     if isinstance(node, MotorNode):
         node.trigger_configure()  # the handlers rebuild what configure built
     return node
 
 
-@pytest.mark.parametrize('cls', [IkNode, DynamicsNode, MotorNode, VisualizationNode])
+@pytest.mark.parametrize('cls', [IkNode, DynamicsNode, MotorNode, VisualizationNode,
+                                 TrajectoryNode, IdentifierNode])
 def test_each_node_runs_the_handler_of_each_group_once(ros_context, cls):
     node = _node(cls, ros_context)
     try:
