@@ -24,7 +24,7 @@ from ..model.kinematics import check_direction_point, ik_point
 from ..runtime.diagnostics import diagnostic_prefix, DiagnosticsPublisher, InputMonitor, Status
 from ..wire.codec import joint_command_data, setpoint_value
 from ..interface import (
-    JOINT_COMMANDS, JointCommand, NO_STAMP, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, Setpoint,
+    JOINT_COMMANDS, JointCommand, NO_STAMP, NON_FINITE, Refusal, Setpoint,
     Stamp, StampOrder, TOOL_SETPOINT)
 from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
@@ -105,7 +105,7 @@ class IkNode(NodeBase, Node):
         v = setpoint.v
         reason = check_direction_point(v, self._max_tilt)
         if reason is not None:
-            return Refusal(reason, OUTSIDE_WORKSPACE)
+            return reason
         stamp = setpoint.stamp
         stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
         reason = self._order.reason(stamp_ns, now)

@@ -136,8 +136,8 @@ class DirectLink:
     def watch_callback(self) -> None:
         """Look for outside publishers now, or in the chain's slack.
 
-        A graph query costs ~0.2 ms once the caches are cold: the three links' timers, due
-        together, would delay a tick.
+        A graph query is slow once the caches are cold (orthowrist bench pipeline: chain_slack):
+        the three links' timers, due together, would delay a tick.
         """
         if self.slack is not None:
             self.slack.submit(self.watch, self._watch_fault)

@@ -30,7 +30,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..interface import (
     BEYOND_BOUND, FRAME, JointCommand, MALFORMED, MAX_MESSAGE_BYTES, NO_STAMP, NON_FINITE,
-    NOT_UNIT, OUTSIDE_WORKSPACE, QUATERNION_TOLERANCE, Refusal, Setpoint, size_reason, Stamp,
+    NOT_UNIT, QUATERNION_TOLERANCE, Refusal, Setpoint, size_reason, Stamp,
     stamp_reason, TOOL_JOINT, TorqueCommand, WRONG_FRAME, WRONG_JOINTS)
 from ..model.kinematics import (
     ACTUATOR_NAMES, check_direction_point, direction_motion_point, JOINT_NAMES,
@@ -156,8 +156,8 @@ def _direction_motion(rotation: Quat, w: Vec, dw: Vec
 
 
 def _shown(text: str, most: int = 64) -> str:
-    # repr of at most `most` characters of a received string: a refusal text of a 1 MB frame
-    # id (typed subscriptions have no size bound) cost 2.5 ms a message, and it is kept.
+    # repr of at most `most` characters of a received string: the refusal text of a huge frame
+    # id (typed subscriptions have no size bound) is kept and logged (tools/profile_refusals.py).
     if len(text) <= most:
         return repr(text)
     return f'{text[:most]!r}... ({len(text)} characters)'
@@ -167,7 +167,7 @@ def _stamp_of(msg) -> Stamp:
     return (msg.header.stamp.sec, msg.header.stamp.nanosec)
 
 
-def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[str], Vec, Vec, Vec]:
+def read_setpoint(msg: MultiDOFJointTrajectory) -> Tuple[Optional[Refusal], Vec, Vec, Vec]:
     """(reason or None, v, dv/dt, d2v/dt2) of a tool_setpoint message.
 
     Refuses a message without exactly one point carrying a transform, a velocity and an
@@ -227,9 +227,9 @@ _MAX_WALKED_NAMES = 64
 def _counts_reason(data: bytes, joints: Sequence[str], layout: cdr.FixedLayout,
                    multi_dof: bool) -> Optional[Refusal]:
     # Why a trajectory's bytes are refused by their counts alone, or None (deserialize them):
-    # rclpy takes 11 - 25 us a point (a 60-point tool_setpoint of 11 kB, under the size bound,
-    # cost 1.5 ms, 100 times a set-point), 0.2 us a name. Points before names, as read_* do;
-    # the text says where the bytes leave `layout`, as a failed deserialization's does.
+    # rclpy's deserialization costs by the point, so a many-point message under the size bound
+    # would cost many set-points (tools/profile_refusals.py). Points before names, as read_*
+    # do; the text says where the bytes leave `layout`, as a failed deserialization's does.
     names, points, at = cdr.trajectory_counts(data, _MAX_WALKED_NAMES)
     if points is None:
         if names is not None and names > _MAX_WALKED_NAMES:
@@ -247,7 +247,7 @@ def _counts_reason(data: bytes, joints: Sequence[str], layout: cdr.FixedLayout,
     return None
 
 
-def read_setpoint_data(data: bytes) -> Tuple[Optional[str], Stamp, Vec, Vec, Vec]:
+def read_setpoint_data(data: bytes) -> Tuple[Optional[Refusal], Stamp, Vec, Vec, Vec]:
     """(reason or None, stamp, v, dv/dt, d2v/dt2) of a serialized tool_setpoint (read_setpoint).
 
     Bytes above MAX_MESSAGE_BYTES are refused unread, a stamp with nanosec >= 1e9 refused.
@@ -280,7 +280,7 @@ def read_setpoint_data(data: bytes) -> Tuple[Optional[str], Stamp, Vec, Vec, Vec
 
 
 def read_joint_command(msg: JointTrajectory
-                       ) -> Tuple[Optional[str], Sequence[float], Sequence[float],
+                       ) -> Tuple[Optional[Refusal], Sequence[float], Sequence[float],
                                   Sequence[float]]:
     """(reason or None, q, qd, qdd) of a joint_commands message, in JOINT_NAMES order."""
     empty: Sequence[float] = ()
@@ -320,7 +320,7 @@ def joint_command_bytes(stamp: Stamp, q: Sequence[float], qd: Sequence[float],
 
 
 def read_joint_command_data(data: bytes
-                            ) -> Tuple[Optional[str], Stamp, Sequence[float], Sequence[float],
+                            ) -> Tuple[Optional[Refusal], Stamp, Sequence[float], Sequence[float],
                                        Sequence[float]]:
     """(reason or None, stamp, q, qd, qdd) of serialized joint_commands (read_joint_command)."""
     if len(data) > MAX_MESSAGE_BYTES:
@@ -379,7 +379,7 @@ def read_torque_command_data(data: bytes, names: Sequence[str] = ACTUATOR_NAMES
         return stamp_reason(stamp), stamp, values
     count = cdr.names_count(data)[0]
     if count is not None and count > _MAX_WALKED_NAMES:
-        # Refused unread, as read_torque_command would (0.2 us a name deserialized).
+        # Refused unread, as read_torque_command would (deserializing costs by the name).
         return (Refusal(f'expected joints {list(names)}, got {count} names; '
                         f'{TORQUE_COMMAND_LAYOUT.mismatch(data)}', WRONG_JOINTS), NO_STAMP, ())
     reason, msg = deserialized(data, JointState, TORQUE_COMMAND_LAYOUT)
@@ -485,8 +485,7 @@ def read_direction_goal(msg: Vector3Stamped, max_tilt: float
     u = (v[0] / big, v[1] / big, v[2] / big)
     norm = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
     v = (u[0] / norm, u[1] / norm, u[2] / norm)
-    reason = check_direction_point(v, max_tilt)
-    return (None if reason is None else Refusal(reason, OUTSIDE_WORKSPACE)), v
+    return check_direction_point(v, max_tilt), v
 
 
 # The typed values of the chain (interface.Setpoint, JointCommand, TorqueCommand): what a
