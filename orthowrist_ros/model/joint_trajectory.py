@@ -31,6 +31,7 @@ from typing import List, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from . import kinematics as kin
+from ..interface import Refusal
 from .tool_trajectory import ToolTrajectory
 from ..errors import InputError
 
@@ -58,11 +59,25 @@ MAX_CHECK_SAMPLES = 1_000_000
 CHECK_CHUNK = 20_000
 
 
-class GoalRefusal(NamedTuple):
-    """Why a goal is refused: a control_msgs error code and the error_string naming where."""
+class GoalRefusal(Refusal):
+    """Why a goal is refused: a Refusal of kind the control_msgs result's name, lower case.
+
+    code: the result's error code (control_msgs FollowJointTrajectory.Result); the text is
+    its error_string, naming where.
+    """
 
     code: int
-    message: str
+
+    def __new__(cls, code: int, message: str) -> 'GoalRefusal':
+        """Refuse with result `code` (one of CODE_NAMES) and error_string `message`."""
+        obj = super().__new__(cls, message, CODE_NAMES[code].lower())
+        obj.code = code
+        return obj
+
+    @property
+    def message(self) -> str:
+        """The error_string: the refusal's text."""
+        return str(self)
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from orthowrist_ros.interface import Refusal
 from orthowrist_ros.model import joint_trajectory as jt
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.dynamics import WristModel
@@ -135,6 +136,9 @@ def test_a_trajectory_inside_every_limit_passes_and_each_limit_is_named():
     out = JointTrajectory([P(1.0, (1.25, 1.25), (0.0, 0.0))], REST)
     refusal = _check(out)
     assert refusal.code == jt.INVALID_GOAL
+    # The one refusal type: its kind the result's name, its text the error_string.
+    assert isinstance(refusal, Refusal) and refusal.kind == 'invalid_goal'
+    assert refusal == refusal.message
     assert 'between the start and point 0' in refusal.message
     assert 'workspace.max_tilt 75.000 deg' in refusal.message
     fast = JointTrajectory([P(0.1, (0.9, 0.0), (0.0, 0.0))], REST)  # 13.5 rad/s at mid-way
