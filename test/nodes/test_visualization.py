@@ -138,8 +138,8 @@ def test_node_markers_pose_levels_and_robot_description(ros_context, spin):
 
     from orthowrist_ros.model.urdf import urdf_text
     from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
-    from orthowrist_ros.nodes.visualization_node import (
-        DESCRIPTION_QOS, VisualizationNode, z_to_quaternion)
+    from orthowrist_ros.nodes.visualization_node import DESCRIPTION_QOS, VisualizationNode
+    from orthowrist_ros.wire.markers import z_to_quaternion
 
     node = VisualizationNode(context=ros_context, parameter_overrides=[
         Parameter('rate', value=50.0), Parameter('trail_duration', value=5.0)])

@@ -35,7 +35,7 @@ def test_serialized_markers_are_the_built_ones(q, tool_length, arc_points, trail
     from std_msgs.msg import Header
     from visualization_msgs.msg import MarkerArray
 
-    from orthowrist_ros.nodes.visualization_node import MarkerBuilder
+    from orthowrist_ros.wire.markers import MarkerBuilder
 
     params = dataclasses.replace(default_parameters(), tool_length=tool_length)
     builder = MarkerBuilder(params, arc_points=arc_points)
@@ -66,7 +66,8 @@ def test_tool_pose_bytes_and_the_plain_quaternion(q):
     from geometry_msgs.msg import PoseStamped
     from rclpy.serialization import deserialize_message
 
-    from orthowrist_ros.nodes.visualization_node import TOOL_POSE_LAYOUT, rotation_quaternion
+    from orthowrist_ros.nodes.visualization_node import TOOL_POSE_LAYOUT
+    from orthowrist_ros.wire.markers import rotation_quaternion
 
     rot = kin.body_rotations(np.array([q]))[0]
     for r in rot:
@@ -85,7 +86,7 @@ def test_tool_pose_bytes_and_the_plain_quaternion(q):
 @pytest.mark.parametrize('rot', [np.eye(3), np.diag([1.0, -1.0, -1.0]),
                                  np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])])
 def test_the_plain_quaternion_on_every_branch(rot):
-    from orthowrist_ros.nodes.visualization_node import rotation_quaternion
+    from orthowrist_ros.wire.markers import rotation_quaternion
 
     np.testing.assert_array_equal(rotation_quaternion(rot.ravel().tolist()),
                                   kin.matrix_to_quaternion(rot)[0])
