@@ -175,7 +175,7 @@ def pids_running(needle: str):
 
 def _ancestors() -> set:
     pids, pid = set(), os.getpid()
-    while pid > 1 and pid not in pids:
+    while pid >= 1 and pid not in pids:  # init too, when it is the parent (nohup)
         pids.add(pid)
         try:
             with open(f'/proc/{pid}/stat') as f:

@@ -19,7 +19,10 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from . import identification as idf
 from . import kinematics as kin
+from .estimator import BaseParameters
+from .parameters import default_parameters
 from .tool_trajectory import Motion, ToolTrajectory
 from ..errors import InputError
 
@@ -110,10 +113,6 @@ def regressor_condition(trajectory: ExcitationTrajectory, params=None, rate: flo
 
     Sampled at `rate` [Hz] between the ramps; the base parameters of `params` (defaults).
     """
-    from .estimator import BaseParameters
-    from . import identification as idf
-    from .parameters import default_parameters
-
     params = params or default_parameters()
     base = base or BaseParameters.structural(params)
     t = np.arange(trajectory.ramp, trajectory.duration - trajectory.ramp, 1.0 / rate)
@@ -133,9 +132,6 @@ def design(seed: int = 0, candidates: int = 200, harmonics: int = HARMONICS,
     actuator rates and accelerations (one period, 100 Hz) are within MAX_RATE and
     MAX_ACCELERATION. Returns (coefficients, condition number).
     """
-    from .estimator import BaseParameters
-    from .parameters import default_parameters
-
     params = params or default_parameters()
     base = BaseParameters.structural(params)
     rng = np.random.default_rng(seed)

@@ -31,6 +31,7 @@ from typing import List, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from . import kinematics as kin
+from .dynamics import inverse_dynamics
 from ..interface import Refusal
 from .tool_trajectory import ToolTrajectory
 from ..errors import InputError
@@ -402,7 +403,6 @@ class JointTrajectory:
         bad_acc = ~(np.abs(qdd) <= max_acceleration)
         tau = None
         if model is not None:
-            from .dynamics import inverse_dynamics
             with np.errstate(all='ignore'):
                 tau = inverse_dynamics(model, q, qd, qdd)
         bad_tau = np.zeros_like(bad_rate) if tau is None else ~(np.abs(tau) <= max_torque)

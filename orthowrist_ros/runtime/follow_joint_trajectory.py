@@ -352,10 +352,10 @@ class FollowJointTrajectory:
 
     def joint_states_callback(self, data: bytes) -> None:
         """Keep the measured actuators; compare them with the desired state at their stamp."""
+        now = self.node.clock_ns()
         reason, stamp, q, qd, _ = read_joint_state_data(data)
         if reason is not None or len(q) < 2 or len(qd) < 2:
             return
-        now = self.node.clock_ns()
         stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
         self._measured = (now, (q[0], q[1]), (qd[0], qd[1]), stamp_ns)
         run = self.active

@@ -362,7 +362,8 @@ def test_launch_arguments_become_node_sections(colcon_install, monkeypatch):
                                    duration='2.5', trajectory='waypoints')
     assert len(nodes) == 1
     assert sections['/**'] == {'use_sim_time': True}
-    assert sections['/**/wrist_bringup'] == {'record': False, 'duration': 2.5}
+    assert sections['/**/wrist_bringup'] == {'record': False, 'duration': 2.5,
+                                             'identification': False}
     assert sections['/**/trajectory_node'] == {'trajectory': 'waypoints', 'autostart': True,
                                                'start_subscribers': 2}
     with pytest.raises(ValueError, match='record: expected true or false'):
