@@ -108,11 +108,19 @@ class CallbackCpu:
         """
         for node in self.nodes:
             name = node.get_name()
+            cycle = getattr(node, 'timed_callbacks', None)
             for entity in list(node.subscriptions) + list(node.timers) + list(node.services):
                 callback = entity.callback
                 if getattr(callback, '_bench_cpu', False):
                     continue
-                entity.callback = self._wrap(name, callback)
+                # A chain node's callbacks outside its cycle (trajectory_node's joint_states
+                # and action timers, its services) apart: the step's figures are its cycle's.
+                account = name
+                if cycle is not None and _callback_name(callback) not in cycle:
+                    account = f'{name} {OTHER}'
+                    for table in self._tables():
+                        table.setdefault(account, 0)
+                entity.callback = self._wrap(account, callback)
 
     def reset(self) -> None:
         """Start the accounting window now."""
@@ -176,6 +184,16 @@ class CallbackCpu:
                     max_ns[name] = own
         timed._bench_cpu = True
         return timed
+
+
+OTHER = '(other callbacks)'  # the name suffix of a chain node's callbacks outside its cycle
+
+
+def _callback_name(callback: Callable) -> str:
+    # The name of what a (guarded, timed) wrapper calls at last.
+    while getattr(callback, '__wrapped__', None) is not None:
+        callback = callback.__wrapped__
+    return getattr(callback, '__name__', '')
 
 
 def process_cpu_s(pid: int) -> float:

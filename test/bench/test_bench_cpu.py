@@ -320,3 +320,26 @@ def test_any_nesting_of_calls_and_exceptions_is_accounted_exactly_when_timed(
     assert cpu.calls == calls and cpu.timed == timed and cpu.timed_ns == own
     if sample >= 1.0:
         assert sum(cpu.cpu_ns.values()) == clock.ns
+
+
+def test_a_chain_nodes_callbacks_outside_its_cycle_are_accounted_apart():
+    # trajectory_node's joint_states and action timers must not dilute its tick's figures.
+    clock = _Clock()
+
+    def timer_callback():
+        clock.burn(300)
+
+    def joint_states_callback(data):
+        clock.burn(10)
+
+    tick, states = _Entity(timer_callback), _Entity(joint_states_callback)
+    node = _Node('trajectory_node', timers=[tick], subscriptions=[states])
+    node.timed_callbacks = frozenset(('timer_callback',))
+    cpu = CallbackCpu([node], clock=clock, sample=1.0)
+    for _ in range(10):
+        tick.callback()
+        states.callback(b'x')
+    other = 'trajectory_node (other callbacks)'
+    assert cpu.calls == {'trajectory_node': 10, other: 10}
+    assert cpu.us_per_call('trajectory_node') == pytest.approx(0.3)
+    assert cpu.us_per_call(other) == pytest.approx(0.01)
