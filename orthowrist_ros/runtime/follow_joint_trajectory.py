@@ -387,7 +387,29 @@ class FollowJointTrajectory:
         if verdict.code is not None:
             self._end(run, verdict.code, verdict.message, stop=verdict.code != jt.SUCCESSFUL)
 
+    def _soon(self, job) -> None:
+        # Now, or in the direct chain's next slot when trajectory_node is a step of it: a
+        # timer of its own fires at any phase of the tick grid and would delay a tick.
+        slack = getattr(self.node, 'cycle_slack', None)
+        if slack is None:
+            job()
+        else:
+            slack.submit(job, self._slack_fault)
+
+    def _slack_fault(self, exc: Exception) -> None:
+        self.node.on_fault(f'follow_joint_trajectory raised {type(exc).__name__}: {exc}')
+
     def monitor_callback(self) -> None:
+        """Send the feedback and end a finished goal now, or in the chain's next slot."""
+        run = self.active
+        if run is not None and not run.done:  # else nothing to watch (no slot taken)
+            self._soon(self.monitor)
+
+    def controller_state_callback(self) -> None:
+        """Publish ~/controller_state now, or in the chain's next slot."""
+        self._soon(self.publish_controller_state)
+
+    def monitor(self) -> None:
         """Send the feedback; end a goal the plant, the stream or a cancel has ended."""
         run = self.active
         if run is None or run.done:
@@ -503,7 +525,7 @@ class FollowJointTrajectory:
     # ---------------------------------------------------------------------------------------
     # Controller state
 
-    def controller_state_callback(self) -> None:
+    def publish_controller_state(self) -> None:
         """~/controller_state: the set-point's actuators (reference), measured, error."""
         v, vd, vdd = self.hooks.setpoint()
         q, qd, qdd = kin.ik_point(v, vd, vdd)

@@ -401,3 +401,28 @@ def test_ros2_action_send_goal_of_a_multi_point_trajectory_succeeds(wrist, spin,
     assert proc.returncode == 0, out
     assert 'error_code: 0' in out and 'SUCCEEDED' in out, out
     assert np.allclose(wrist.measured(), (0.0, 0.05), atol=0.01)
+
+
+def test_the_action_timers_work_in_the_chains_slack_when_it_has_one(ros_context):
+    # In the direct chain a timer of trajectory_node's own, firing at any phase of the tick
+    # grid, would delay a tick: its work goes to a slot of the chain's slack (CycleSlack).
+    from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
+
+    class Slack:
+        def __init__(self):
+            self.jobs = []
+
+        def submit(self, job, on_fault):
+            self.jobs.append(job)
+
+    node = TrajectoryNode(context=ros_context)
+    try:
+        follow = node.follow
+        follow.controller_state_callback()  # no slack: published now
+        node.cycle_slack = slack = Slack()
+        follow.controller_state_callback()
+        follow.monitor_callback()  # no goal: nothing to watch, no slot taken
+        assert slack.jobs == [follow.publish_controller_state]
+        slack.jobs[0]()  # what the slot runs
+    finally:
+        node.destroy_node()
