@@ -140,10 +140,13 @@ def test_setpoints_stop_then_return(ros_context, spin, capfd):
         assert np.abs(offset).max() > 0.2  # a step the servo would answer at peak torque
         # Resume once the plan is over in its own time, so the set-points return holding the
         # goal (not mid-move): the rejoin is then all the motion there is.
+        # (What is left of the plan, and a little: a longer silence, over
+        # 10 max_backlog + 1 s, would be taken for a clock jump, on which the plan goes on
+        # from where it stopped instead of being over.)
         assert traj.plan is not None
+        left = max(0.0, traj.plan.duration - traj.plan_time) + 0.3
         peer_ns = peer.get_clock().now().nanoseconds
-        spin(executor, lambda: peer.get_clock().now().nanoseconds - peer_ns
-             > traj.plan.duration * 1e9, 10.0)
+        spin(executor, lambda: peer.get_clock().now().nanoseconds - peer_ns > left * 1e9, 10.0)
         resumed_from = len(states)
         before_ns = _ns(states[-1])
         traj._timer.reset()
