@@ -1,5 +1,6 @@
 """Shared test fixtures: a private rclpy Context and ROS domain per test, bounded spinning."""
 
+import gc
 import os
 from pathlib import Path
 from typing import Callable, Iterator
@@ -23,6 +24,11 @@ def domain_id() -> Iterator[int]:
     try:
         yield domain
     finally:
+        # A test's nodes and context hold reference cycles: their DDS participant lives until
+        # they are collected, and a later test leasing the domain would see its nodes and
+        # their transient-local messages (a finalized /motor_node's drive_state). Collected
+        # here, after ros_context's teardown let go of the context, before the domain is free.
+        gc.collect()
         release()
 
 
