@@ -18,9 +18,13 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 
 @pytest.fixture
-def domain_id() -> Iterator[int]:
-    """Own ROS_DOMAIN_ID for a test (and for the subprocesses it starts)."""
-    domain, release = lease_domain_id()
+def domain_id(request) -> Iterator[int]:
+    """Own ROS_DOMAIN_ID for a test (and for the subprocesses it starts).
+
+    A test marked fresh_domain gets one no earlier test of this process has used.
+    """
+    domain, release = lease_domain_id(fresh=request.node.get_closest_marker('fresh_domain')
+                                      is not None)
     try:
         yield domain
     finally:

@@ -33,13 +33,29 @@ _DOMAINS = itertools.cycle(list(range(100 + _START, 200)) + list(range(100, 100 
 _REST_S = 25.0
 
 
-def lease_domain_id(timeout: float = 60.0) -> Tuple[int, Callable[[], None]]:
-    """Lease a ROS domain id no other test on this machine holds; return it and its release."""
+# Domains 200..232 for the tests marked fresh_domain: each leased once per process at most. A
+# node of an earlier test can outlive it in this process (its participant kept by a reference
+# not found yet), and a later test leasing that domain sees its nodes and its transient-local
+# messages; a test that must see no other /motor_node gets a domain no test here has used.
+_FRESH = list(range(200, 233))
+
+
+def lease_domain_id(timeout: float = 60.0, fresh: bool = False
+                    ) -> Tuple[int, Callable[[], None]]:
+    """Lease a ROS domain id no other test on this machine holds; return it and its release.
+
+    fresh: one this process has not leased before (from 200..232).
+    """
     _LEASES.mkdir(exist_ok=True)
     deadline = time.monotonic() + timeout
     while True:
         for _ in range(100):
-            domain = next(_DOMAINS)
+            if fresh:
+                if not _FRESH:
+                    raise RuntimeError('no fresh ROS domain left in 200..232 for this process')
+                domain = _FRESH.pop(0)
+            else:
+                domain = next(_DOMAINS)
             fd = os.open(_LEASES / f'{domain}.lock', os.O_RDWR | os.O_CREAT, 0o666)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

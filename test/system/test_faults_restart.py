@@ -101,6 +101,7 @@ class _Probe(Node):
             self.messages[s.name] = s.message
 
 
+@pytest.mark.fresh_domain  # a /motor_node of an earlier test must not answer for the drive
 @pytest.mark.parametrize('victim', ['ik_node', 'dynamics_node'])
 def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victim):
     probe = _Probe(ros_context)

@@ -44,6 +44,7 @@ def _accelerations(states, after_ns=0):
     return np.diff(v, axis=0) / np.diff(t)[:, None], v
 
 
+@pytest.mark.fresh_domain  # a /motor_node of an earlier test must not answer for the drive
 def test_setpoints_stop_then_return(ros_context, spin, capfd):
     p = {'diagnostics_rate': 20.0}
     overrides = {
