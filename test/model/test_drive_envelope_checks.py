@@ -2,7 +2,7 @@
 
 import math
 
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 from orthowrist_ros.interface import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE, Refusal
 from orthowrist_ros.model.drive_envelope import _within, DriveEnvelope
@@ -42,7 +42,8 @@ def test_cone_test_on_cosines_agrees_with_the_fk_tilt(q1, q2, bound):
     assert _within(q1, q2, math.cos(bound)) == (actuator_tilt(q1, q2) <= bound and branch)
 
 
-@settings(max_examples=400, deadline=None)
+# Most random pairs fall outside the cone and are assumed away: that filtering is the test's.
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(st.floats(-1.6, 1.6), st.floats(-1.6, 1.6), st.floats(-1.6, 1.6), st.floats(-1.6, 1.6),
        st.floats(0.0, 1.0), st.floats(0.05, 1.55))
 def test_the_cone_is_convex_in_actuator_space(a1, a2, b1, b2, s, bound):

@@ -122,8 +122,15 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
         assert spin(executor, lambda: alive() and probe.start.service_is_ready()
                     and probe.count_subscribers('torque_commands') >= 3  # motor, recorder, us
                     and probe.count_subscribers('tool_setpoint') >= 3, 30.0), _stacks(procs)
-        future = probe.start.call_async(Trigger.Request())
-        assert spin(executor, future.done, 10.0) and future.result().success, future.result()
+        # motor_node's drive_state (transient local) reaches trajectory_node a little after
+        # the drive subscribes: a start before it is refused (cannot_follow); asked again.
+        for _ in range(20):
+            future = probe.start.call_async(Trigger.Request())
+            assert spin(executor, future.done, 10.0)
+            if future.result().success:
+                break
+            spin(executor, lambda: False, 0.25)
+        assert future.result().success, future.result()
         following = MODE_TEXT[FOLLOWING]  # the status message of the mode
         assert spin(executor, lambda: alive() and probe.counts['torque_commands'] > 300
                     and probe.messages.get('motor_node: state') == following, 20.0), probe.levels
