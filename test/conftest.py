@@ -1,13 +1,13 @@
 """Shared test fixtures: a private rclpy Context and ROS domain per test, bounded spinning."""
 
-import gc
 import os
 from pathlib import Path
 from typing import Callable, Iterator
 
 import pytest
 
-from helpers import lease_domain_id, ROOT, spin_until
+from helpers import LEAKS, lease_domain_id, release_when_clear, ROOT, settle_leases
+from helpers import spin_until, watch_context
 from orthowrist_ros.runtime.process_exit import release_at_exit
 
 # The test session is a process that holds the model's ruckig plans, as an executable is.
@@ -23,27 +23,26 @@ def domain_id(request) -> Iterator[int]:
 
     A test marked fresh_domain gets one no earlier test of this process has used.
     """
+    # The earlier test's lease goes back now (pytest let go of its fixture values), its
+    # context's nodes destroyed first if they outlived it (helpers.settle_leases).
+    settle_leases()
     domain, release = lease_domain_id(fresh=request.node.get_closest_marker('fresh_domain')
                                       is not None)
     try:
         yield domain
     finally:
-        # A test's nodes and context hold reference cycles: their DDS participant lives until
-        # they are collected, and a later test leasing the domain would see its nodes and
-        # their transient-local messages (a finalized /motor_node's drive_state). Collected
-        # here, after ros_context's teardown let go of the context, before the domain is free.
-        gc.collect()
-        release()
+        release_when_clear(domain, release)
 
 
 @pytest.fixture
-def ros_context(domain_id: int) -> Iterator['object']:
+def ros_context(request, domain_id: int) -> Iterator['object']:
     """Private rclpy Context initialised on the test's own domain, shut down after it."""
     import rclpy
     from rclpy.context import Context
 
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
+    watch_context(context, domain_id, request.node.nodeid)
     try:
         yield context
     finally:
@@ -72,3 +71,11 @@ def colcon_install(tmp_path_factory) -> Path:
         cwd=base, capture_output=True, text=True, timeout=240)
     assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
     return base / 'install' / 'orthowrist_ros'
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """Name the tests whose ROS context outlived them (helpers.settle_leases)."""
+    if LEAKS:
+        terminalreporter.write_sep('-', f'{len(LEAKS)} test(s) left ROS nodes alive')
+        for test, domain, what in LEAKS:
+            terminalreporter.write_line(f'{test} (domain {domain}): {what}')

@@ -8,14 +8,16 @@ installed, and fails the test where CI requires it.
 """
 
 import fcntl
+import gc
 import itertools
 import os
 import signal
 import sys
 import tempfile
 import time
+import weakref
 from pathlib import Path
-from typing import Callable, Tuple
+from typing import Callable, Dict, List, Set, Tuple
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -33,11 +35,68 @@ _DOMAINS = itertools.cycle(list(range(100 + _START, 200)) + list(range(100, 100 
 _REST_S = 25.0
 
 
-# Domains 200..232 for the tests marked fresh_domain: each leased once per process at most. A
-# node of an earlier test can outlive it in this process (its participant kept by a reference
-# not found yet), and a later test leasing that domain sees its nodes and its transient-local
-# messages; a test that must see no other /motor_node gets a domain no test here has used.
+# Domains 200..232 for the tests marked fresh_domain: each leased once per process at most.
 _FRESH = list(range(200, 233))
+
+# A node that outlives its test in this process (held by a reference cycle through an
+# executor, which the collector cannot see through) keeps its context's DDS participant, and a
+# later test on that domain, of this suite or another one, would see it and its
+# transient-local messages (a finalized /motor_node's drive_state). So each test's context is
+# watched (watch_context) and its domain's lease given back only at the next test's start
+# (release_when_clear, settle_leases), when pytest has let go of the test's fixture values: a
+# context still alive then has its nodes destroyed and its handle released first; a domain
+# where that failed stays leased until this process ends. LEAKS says which test left what.
+_WATCHED: Dict[int, Tuple['weakref.ref', str]] = {}  # domain: (its test's context, the test)
+_HELD: List[Tuple[int, Callable[[], None]]] = []  # (domain, release) awaiting settle_leases
+_TAINTED: Set[int] = set()
+LEAKS: List[Tuple[str, int, str]] = []  # (test, domain, what was left: the nodes or an error)
+
+
+def watch_context(context, domain: int, test: str) -> None:
+    """Watch `context` (of `test`, on `domain`) for outliving its test."""
+    _WATCHED[domain] = (weakref.ref(context), test)
+
+
+def release_when_clear(domain: int, release: Callable[[], None]) -> None:
+    """Give the lease of `domain` back at settle_leases, once no context of it is alive."""
+    _HELD.append((domain, release))
+
+
+def settle_leases() -> None:
+    """Release the held leases; first destroy the nodes of a context that outlived its test."""
+    from rclpy.node import Node
+    gc.unfreeze()  # what a runtime.settle_gc of an earlier test froze can be collected again
+    gc.collect()
+    for domain, release in _HELD:
+        ref, test = _WATCHED.pop(domain, (lambda: None, ''))
+        context = ref()
+        if context is None:
+            release()
+            continue
+        left = [obj for obj in gc.get_objects() if isinstance(obj, Node)
+                and obj.context is context]
+        names, error = [], ''
+        for node in left:
+            try:
+                name = node.get_fully_qualified_name()
+            except Exception:  # destroyed already: the context's destroy lets go of it
+                continue
+            try:
+                node.destroy_node()
+                names.append(name)
+            except Exception as exc:
+                error = error or f'{name}: {type(exc).__name__}: {exc}'
+        try:
+            context.destroy()
+        except Exception as exc:
+            error = error or f'{type(exc).__name__}: {exc}'
+        del left, context
+        LEAKS.append((test, domain, error or 'destroyed ' + ', '.join(names)))
+        if error:
+            _TAINTED.add(domain)  # its lease is never released
+        else:
+            release()
+    _HELD.clear()
 
 
 def lease_domain_id(timeout: float = 60.0, fresh: bool = False
@@ -56,6 +115,8 @@ def lease_domain_id(timeout: float = 60.0, fresh: bool = False
                 domain = _FRESH.pop(0)
             else:
                 domain = next(_DOMAINS)
+                if domain in _TAINTED:
+                    continue
             fd = os.open(_LEASES / f'{domain}.lock', os.O_RDWR | os.O_CREAT, 0o666)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -67,7 +128,8 @@ def lease_domain_id(timeout: float = 60.0, fresh: bool = False
                 continue
             return domain, lambda fd=fd: _release(fd)
         if time.monotonic() > deadline:
-            raise RuntimeError(f'no free ROS domain in 100..199 (leases in {_LEASES})')
+            raise RuntimeError(f'no free ROS domain in 100..199 (leases in {_LEASES}; '
+                               f'{len(_TAINTED)} tainted by nodes that outlived their test)')
         time.sleep(0.1)
 
 

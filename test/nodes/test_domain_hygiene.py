@@ -56,3 +56,49 @@ def test_a_destroyed_node_leaves_the_domain_once_collected():
     finally:
         gc.collect()
         release()
+
+
+def _locked(domain: int) -> bool:
+    # Whether a lease of `domain` is held (by any open file description: this process too).
+    import fcntl
+    import os
+
+    import helpers
+    fd = os.open(helpers._LEASES / f'{domain}.lock', os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return True
+    finally:
+        os.close(fd)  # also drops the lock just taken
+    return False
+
+
+def test_the_nodes_of_a_context_that_outlives_its_test_leave_its_domain():
+    # conftest gives a test's lease back at the next test's start: a context still referenced
+    # then (its nodes in a cycle through an executor) has its nodes destroyed and its handle
+    # released first, so no later test, of this suite or another, sees them; and it is named.
+    # (The graph of a new context may still list the node a while: not asserted here.)
+    import rclpy
+    from rclpy.context import Context
+
+    import helpers
+    from orthowrist_ros.nodes.motor_node import MotorNode
+
+    domain, release = lease_domain_id()
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    helpers.watch_context(context, domain, 'a test that keeps its node')
+    kept = MotorNode(context=context)
+    rclpy.shutdown(context=context)
+    helpers.release_when_clear(domain, release)
+    assert _locked(domain) and 'motor_node' in _names(domain)
+    helpers.settle_leases()
+    try:
+        assert ('a test that keeps its node', domain, 'destroyed /motor_node') in helpers.LEAKS
+        assert not _locked(domain)
+        with pytest.raises(Exception):  # its handle is gone: nothing of it on the graph
+            kept.get_fully_qualified_name()
+    finally:
+        helpers.LEAKS.remove(('a test that keeps its node', domain, 'destroyed /motor_node'))
+        del kept

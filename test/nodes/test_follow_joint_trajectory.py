@@ -130,6 +130,7 @@ class _Wrist:
         return self.node.follow._measured[1]
 
     def destroy(self) -> None:
+        self.c.executor.shutdown(timeout_sec=1.0)
         self.c.node.destroy_node()
         self.suite.destroy()
 
