@@ -6,7 +6,7 @@ per reason class (`Refusal.kind`), the constants below. Stamps travel as (sec, n
 of integers; a stream's stamps must increase while it is live (`StampOrder`).
 """
 
-from typing import NamedTuple, Optional, Tuple
+from typing import NamedTuple, Optional, Sequence, Tuple
 
 FRAME = 'wrist_base'
 TOOL_JOINT = 'tool'
@@ -110,6 +110,19 @@ class TorqueCommand(NamedTuple):
     q: Tuple[float, ...]
     qd: Tuple[float, ...]
     tau: Tuple[float, ...]
+
+
+class MeasuredState(NamedTuple):
+    """The wrist's measured state (joint_states), in the message's joint order.
+
+    q [rad], qd [rad/s], effort [N m]: as sent (measurements, unchecked); the stamp of the
+    command they answer.
+    """
+
+    stamp: Stamp
+    q: Sequence[float]
+    qd: Sequence[float]
+    effort: Sequence[float]
 
 
 def stamp_pair_nanoseconds(stamp: Stamp) -> int:

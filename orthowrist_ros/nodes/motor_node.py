@@ -18,7 +18,7 @@ jumps: docs/interface.md, "motor_node: how the drive behaves".
 """
 
 from dataclasses import replace
-from typing import List, Optional, Sequence, Tuple, Union
+from typing import Callable, List, Optional, Sequence, Tuple, Union
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
@@ -29,7 +29,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ..interface import JOINT_STATES, Refusal, Stamp, StampOrder
-from ..interface import TorqueCommand
+from ..interface import MeasuredState, TorqueCommand
 from ..interface import TOOL_WRENCH, TORQUE_COMMANDS
 from ..interface import CLOCK_JUMP_BACK_NS, DRIVE_STATE, FINALIZED, UNCONFIGURED
 from ..model.actuators import DriveLimits, DriveModel, Friction, ServoGains
@@ -92,6 +92,9 @@ class MotorNode(NodeBase, LifecycleNode):
         self.safe_stop = SafeStopLatch()  # shared with the modes; outlives a rebuild
         self._active = False
         self._js_pub = None
+        # The measured state's reader in this process (runtime/direct_link.py: trajectory_node's
+        # take_measured), handed each state, its bytes and the clock [s]; None: none.
+        self.downstream: Optional[Callable[[MeasuredState, bytes, float], None]] = None
         self._sub = None
         self._timer = None  # the tick timer; None while commands flow
         self._last_state_ns: Optional[int] = None  # stamp of the last joint_states published
@@ -390,8 +393,8 @@ class MotorNode(NodeBase, LifecycleNode):
         response.success, response.message = True, f'safe stop cleared (it held: {reason})'
         return response
 
-    def _publish_state(self, t: float, stamp: Stamp, stamp_ns: int, first: bool = False
-                       ) -> None:
+    def _publish_state(self, t: float, stamp: Stamp, stamp_ns: int, now: float,
+                       first: bool = False) -> None:
         sim = self.modes.sim
         if not first and self._last_state_ns is not None and stamp_ns <= self._last_state_ns:
             # joint_states never go back in time (a command older than the state already
@@ -404,9 +407,13 @@ class MotorNode(NodeBase, LifecycleNode):
         (q1, q2), (w1, w2) = sim.position, sim.velocity
         pos, vel = joint_state(q1, q2, w1, w2)
         tau1, tau2 = sim.torque
-        self._js_pub.publish(joint_state_bytes(stamp, pos, vel, (tau1, tau2, 0.0, 0.0)))
+        effort = (tau1, tau2, 0.0, 0.0)
+        data = joint_state_bytes(stamp, pos, vel, effort)
+        self._js_pub.publish(data)
         self.published += 1
         self.stats.add_state(t, (tau1, tau2), (w1, w2))
+        if self.downstream is not None:
+            self.downstream(MeasuredState(stamp, pos, vel, effort), data, now)
 
     def tool_wrench_callback(self, msg: WrenchStamped) -> None:
         """Take the load at the tool tip (force [N], torque [N m], wrist_base) for the plant."""
@@ -443,7 +450,7 @@ class MotorNode(NodeBase, LifecycleNode):
         if first is None:  # the safe stop latched: the wrist is braked, the ticks report it
             self._resume_ticks()
             return
-        self._publish_state(t, stamp, stamp_ns, first)
+        self._publish_state(t, stamp, stamp_ns, now, first)
         if self._timer is not None:
             # Commands drive the simulation now: the tick timer would only check the timeout,
             # which the watchdog does at a quarter of the timeout instead. Destroyed, not
@@ -487,13 +494,14 @@ class MotorNode(NodeBase, LifecycleNode):
         modes = self.modes
         if not self._active or modes is None:
             return
-        t = modes.tick(self.clock_seconds())
+        now = self.clock_seconds()
+        t = modes.tick(now)
         if modes.events:
             self._log_events()
         if t is not None:
             # Stamp = simulated time, on the set-point time base (node clock - transport delay).
             stamp_ns = int(round(t * 1e9))
-            self._publish_state(t, divmod(stamp_ns, 1_000_000_000), stamp_ns)
+            self._publish_state(t, divmod(stamp_ns, 1_000_000_000), stamp_ns, now)
 
     # ---------------------------------------------------------------------------------------
     # Diagnostics

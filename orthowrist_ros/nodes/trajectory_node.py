@@ -33,7 +33,7 @@ clock jump re-anchors the tick grid and the plan's time goes on from where it wa
 """
 
 import math
-from typing import Callable, Dict, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
@@ -50,9 +50,9 @@ from ..model.tool_trajectory import ToolTrajectory
 from ..runtime import follow_joint_trajectory as fjt
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, ERROR, OK, status, Status, WARN)
-from ..wire.codec import read_direction_goal, setpoint_data
+from ..wire.codec import measured_state_value, read_direction_goal, setpoint_data
 from ..interface import CANNOT_FOLLOW, CANNOT_FOLLOW_MODES, DRIVE_STATE, JOINT_STATES, NO_CLOCK
-from ..interface import Refusal, Setpoint, stamp_pair_nanoseconds, Vec3
+from ..interface import MeasuredState, Refusal, Setpoint, stamp_pair_nanoseconds, Vec3
 from ..interface import TOOL_DIRECTION_GOAL, TOOL_SETPOINT
 from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
@@ -147,12 +147,14 @@ class TrajectoryNode(NodeBase, Node):
         self._pub = self.create_publisher(MultiDOFJointTrajectory, TOOL_SETPOINT, COMMAND_QOS)
         self.create_subscription(Vector3Stamped, TOOL_DIRECTION_GOAL,
                                  self.guarded(self.tool_direction_goal_callback), COMMAND_QOS)
-        # Only the first plan needs the measured direction (later ones start from the last
-        # set-point): the subscription goes once a set-point is out, sparing a JointState
-        # conversion per cycle.
-        self._js_sub = self.create_subscription(JointState, JOINT_STATES,
-                                                self.guarded(self.joint_states_callback),
-                                                COMMAND_QOS)
+        # The measured wrist: where the first plan starts, and what a FollowJointTrajectory
+        # goal is checked against. In bringup's direct chain motor_node hands its states on
+        # (runtime/direct_link.py) and this subscription exists only while another publisher
+        # is on the topic.
+        self.create_subscription(JointState, JOINT_STATES,
+                                 self.guarded(self.joint_states_callback), COMMAND_QOS, raw=True)
+        self._in_tick = False
+        self._measured_in_tick: List[Tuple[MeasuredState, float]] = []
         # The drives' states (motor_node's drive_state, per status name): a start, a resume or
         # a goal is refused while one cannot follow (drive_refusal); none received: accepted.
         self.drive_states: Dict[str, Tuple[str, str]] = {}
@@ -451,14 +453,29 @@ class TrajectoryNode(NodeBase, Node):
         self.diagnostics.publish_soon()
         return str(refusal)
 
-    def joint_states_callback(self, msg: JointState) -> None:
-        """Remember the measured direction (start point of the first move)."""
-        if self.stream.last_v is not None or len(msg.position) < 4:
+    def joint_states_callback(self, data: bytes) -> None:
+        """Take the serialized joint_states (a message that does not deserialize is ignored)."""
+        state = measured_state_value(data)
+        if type(state) is not Refusal:
+            self.take_measured(state, self.clock_seconds())
+
+    def take_measured(self, state: MeasuredState, now: float) -> None:
+        """Hand the measured state to the action; keep the direction until the first plan.
+
+        now [s]: the node clock (the direct chain hands on motor_node's). A state handed on
+        inside this node's tick (the direct chain) waits for the tick's end: the action's
+        verdict may stop the path, which must not happen between two set-points of a tick.
+        """
+        if self._in_tick:
+            self._measured_in_tick.append((state, now))
             return
-        q1, th3 = msg.position[0], msg.position[2]
-        if not (math.isfinite(q1) and math.isfinite(th3)):
+        self.follow.take_measured(state, int(now * 1e9))
+        position = state.q
+        if self.stream.last_v is not None or len(position) < 4:
+            return  # later plans start from the last set-point
+        if not (math.isfinite(position[0]) and math.isfinite(position[2])):
             return  # a measurement to start from must be a number (the pre-flight checks it)
-        self.stream.measured_v = tool_direction_point(msg.position)
+        self.stream.measured_v = tool_direction_point(position)
 
     # ---------------------------------------------------------------------------------------
     # Ticks
@@ -492,8 +509,17 @@ class TrajectoryNode(NodeBase, Node):
         now = self.clock_ns()
         self._autostart()
         stream = self.stream
-        for setpoint in stream.tick(now, self._setpoint_takers):
-            self._publish(setpoint)
+        self._in_tick = True
+        try:
+            for setpoint in stream.tick(now, self._setpoint_takers):
+                self._publish(setpoint)
+        finally:
+            self._in_tick = False
+        measured = self._measured_in_tick
+        if measured:
+            for state, at in measured:
+                self.take_measured(state, at)
+            measured.clear()
         if stream.events:
             self._report()
         goals = stream.goals
@@ -513,9 +539,6 @@ class TrajectoryNode(NodeBase, Node):
         if self.first_stamp_ns is None:
             self.first_stamp_ns = stamp_ns
         self.published += 1
-        if self._js_sub is not None:
-            self.destroy_subscription(self._js_sub)
-            self._js_sub = None
         if self.downstream is not None:
             self.downstream(setpoint, data)
 

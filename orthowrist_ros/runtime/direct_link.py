@@ -2,8 +2,9 @@
 
 Where trajectory_node, ik_node, dynamics_node and motor_node share a process (wrist_bringup,
 the bench), `chain_direct` hands each step's typed output (interface.Setpoint, JointCommand,
-TorqueCommand) straight to the next step's `take(value, now)`: the trajectory tick runs the IK,
-the dynamics and the motor in that one callback, with no DDS take, no executor dispatch and no
+TorqueCommand) straight to the next step's `take(value, now)`, and motor_node's measured state
+(MeasuredState) back to trajectory_node's: the trajectory tick runs the IK, the dynamics and
+the motor in that one callback, with no DDS take, no executor dispatch and no
 unpacking between them. Each node still publishes every message on its topic (the recorder,
 other processes and tools see them as before) and its step does the same checks, refusals,
 stamps and diagnostics as when the message comes over the topic (its callback reads the bytes
@@ -32,7 +33,8 @@ from typing import Any, Callable, Deque, List, Optional, Sequence
 
 from rclpy.clock import ClockType, JumpThreshold
 
-from ..interface import COMMAND_DEPTH, JOINT_COMMANDS, TOOL_SETPOINT, TORQUE_COMMANDS
+from ..interface import (
+    COMMAND_DEPTH, JOINT_COMMANDS, JOINT_STATES, TOOL_SETPOINT, TORQUE_COMMANDS)
 from .cycle_slack import CycleSlack
 
 Step = Callable[[bytes], None]  # a consumer's topic callback: the serialized message
@@ -229,7 +231,14 @@ def chain_direct(trajectory, ik, dynamics, motor) -> List[DirectLink]:
             (ik, dynamics, JOINT_COMMANDS, dynamics.joint_commands_callback, dynamics.take),
             (dynamics, motor, TORQUE_COMMANDS, motor.torque_commands_callback, motor.take))
     links = [DirectLink(*hop) for hop in hops if _same_topic(hop[0], hop[1], hop[3])]
-    if len(links) == len(hops) and hasattr(trajectory, 'after_tick'):
+    cycle = len(links) == len(hops)
+    # The feedback: motor_node's states to trajectory_node's one reader of them (the action's
+    # tolerances, the first plan's start), in the motor's step instead of a dispatch a cycle.
+    if hasattr(trajectory, 'take_measured') and _same_topic(
+            motor, trajectory, trajectory.joint_states_callback):
+        links.append(DirectLink(motor, trajectory, JOINT_STATES,
+                                trajectory.joint_states_callback, trajectory.take_measured))
+    if cycle and hasattr(trajectory, 'after_tick'):
         # The whole cycle runs in the trajectory's tick: its end is the cycle's end (a
         # producer without the hook, a test's feeder, leaves the reports on their timers).
         slack = CycleSlack()

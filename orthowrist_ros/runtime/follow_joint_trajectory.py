@@ -15,7 +15,8 @@ measured wrist and the streamed set-point, the interpolated trajectory sampled a
 against the cone and the rate, acceleration and torque limits) and refused with its code and
 error_string, or played: the node samples the plan (the actuators' trajectory as tool
 directions, FK) at its ticks through the chain (IK rates, feed-forward, envelope). Each
-joint_states message is compared with the desired state at its stamp (tolerance_verdict):
+measured state (the node's joint_states reader hands it on: take_measured) is compared with
+the desired state at its stamp (tolerance_verdict):
 PATH_TOLERANCE_VIOLATED, SUCCESSFUL, GOAL_TOLERANCE_VIOLATED (after goal_time, or
 settle_timeout when goal_time is 0). The monitor (`action_monitor_rate`) sends the feedback
 and ends a goal whose plant went silent (no joint_states for `state_timeout`), whose plan
@@ -34,19 +35,16 @@ from control_msgs.action import FollowJointTrajectory as FollowJT
 from control_msgs.msg import JointTrajectoryControllerState
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.task import Future
-from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from ..interface import (
-    CONTROLLER_STATE, FOLLOW_JOINT_TRAJECTORY, JOINT_STATES, JOINT_TRAJECTORY)
+    CONTROLLER_STATE, FOLLOW_JOINT_TRAJECTORY, JOINT_TRAJECTORY, MeasuredState)
 from ..model import joint_trajectory as jt
 from ..model import kinematics as kin
 from ..model.dynamics import WristModel
-from ..wire.codec import read_joint_state_data
 from .diagnostics import OK, status, Status, WARN
 from .parameters import Spec
-from .spin import COMMAND_QOS
 
 Vec = Tuple[float, float, float]
 Pair = Tuple[float, float]
@@ -181,9 +179,6 @@ class FollowJointTrajectory:
             cancel_callback=self.cancel_callback)
         node.create_subscription(JointTrajectoryMsg, JOINT_TRAJECTORY,
                                  node.guarded(self.joint_trajectory_callback), 10)
-        node.create_subscription(JointState, JOINT_STATES,
-                                 node.guarded(self.joint_states_callback), COMMAND_QOS,
-                                 raw=True)
         self._state_pub = node.create_publisher(JointTrajectoryControllerState,
                                                 CONTROLLER_STATE, 10)
         self._timers = []
@@ -350,11 +345,14 @@ class FollowJointTrajectory:
     # ---------------------------------------------------------------------------------------
     # Following
 
-    def joint_states_callback(self, data: bytes) -> None:
-        """Keep the measured actuators; compare them with the desired state at their stamp."""
-        now = self.node.clock_ns()
-        reason, stamp, q, qd, _ = read_joint_state_data(data)
-        if reason is not None or len(q) < 2 or len(qd) < 2:
+    def take_measured(self, state: MeasuredState, now: int) -> None:
+        """Keep the measured actuators; compare them with the desired state at their stamp.
+
+        state: the node's joint_states (its one reader: trajectory_node.take_measured);
+        now [ns]: the node clock.
+        """
+        q, qd, stamp = state.q, state.qd, state.stamp
+        if len(q) < 2 or len(qd) < 2:
             return
         stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
         self._measured = (now, (q[0], q[1]), (qd[0], qd[1]), stamp_ns)

@@ -29,8 +29,8 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from ..interface import (
-    BEYOND_BOUND, FRAME, JointCommand, MALFORMED, MAX_MESSAGE_BYTES, NO_STAMP, NON_FINITE,
-    NOT_UNIT, QUATERNION_TOLERANCE, Refusal, Setpoint, size_reason, Stamp,
+    BEYOND_BOUND, FRAME, JointCommand, MALFORMED, MAX_MESSAGE_BYTES, MeasuredState, NO_STAMP,
+    NON_FINITE, NOT_UNIT, QUATERNION_TOLERANCE, Refusal, Setpoint, size_reason, Stamp,
     stamp_reason, TOOL_JOINT, TorqueCommand, WRONG_FRAME, WRONG_JOINTS)
 from ..model.kinematics import (
     ACTUATOR_NAMES, check_direction_point, direction_motion_point, JOINT_NAMES,
@@ -536,3 +536,11 @@ def torque_command_value(data: bytes, names: Sequence[str] = ACTUATOR_NAMES
 def torque_command_data(command: TorqueCommand) -> bytes:
     """Pack a torque command as torque_commands CDR bytes."""
     return torque_command_bytes(command.stamp, command.q, command.qd, command.tau)
+
+
+def measured_state_value(data: bytes) -> Union[MeasuredState, Refusal]:
+    """Return the measured state of serialized joint_states bytes, or why they are refused."""
+    reason, stamp, q, qd, effort = read_joint_state_data(data)
+    if reason is not None:
+        return reason
+    return MeasuredState(stamp, q, qd, effort)

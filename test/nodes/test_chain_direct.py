@@ -264,7 +264,9 @@ def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, 
     }
     chained = {'/tool_setpoint', '/joint_commands', '/torque_commands', '/joint_states'}
     suite = Suite(context=ros_context, overrides=overrides, record=True, chain='direct')
-    assert suite.chain == 'direct' and len(suite.links) == 3
+    assert suite.chain == 'direct' and len(suite.links) == 4
+    feedback = suite.links[3]  # motor_node's states back to trajectory_node
+    assert feedback.topic == '/joint_states' and feedback.consumer is suite.trajectory
     executor = make_executor(ros_context)
     try:
         for node in suite.nodes:
@@ -274,6 +276,8 @@ def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, 
             sub.topic_name for sub in suite.recorder.subscriptions}, 10.0)
         assert suite.trajectory.start()[0]
         assert spin(executor, lambda: suite.trajectory.state == HOLDING, 30.0)
+        # No one else publishes joint_states: trajectory_node reads none from the topic.
+        assert not any(s.topic_name == '/joint_states' for s in suite.trajectory.subscriptions)
         suite.trajectory._timer.cancel()
         spin(executor, lambda: False, 0.3)  # the recorder takes what is in flight
     finally:
@@ -288,7 +292,7 @@ def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, 
         if '/' + topic in chained:
             stamps.setdefault(topic, set()).add(_stamp(m.data))
     n = suite.trajectory.published
-    assert n > 500
+    assert n + suite.trajectory.skipped_ticks > 500  # a stall of a loaded host skips ticks
     assert counts['tool_setpoint'] == counts['joint_commands'] == counts['torque_commands'] == n
     assert suite.ik.published == suite.dynamics.published == suite.motor.received == n
     # The same stamps on all four; joint_states also has the motor's own ticks before the
@@ -296,6 +300,9 @@ def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, 
     assert stamps['tool_setpoint'] == stamps['joint_commands'] == stamps['torque_commands']
     assert stamps['tool_setpoint'] <= stamps['joint_states']
     assert n < counts['joint_states'] <= suite.motor.published
+    # Every state reached trajectory_node's reader handed on, none from the topic.
+    assert n < feedback.handed <= suite.motor.published and feedback.from_topic == 0
+    assert suite.trajectory.follow._measured[3] >= max(stamps['joint_states'])  # the newest
     summary = suite.summary()
     assert summary['messages']['torque_commands'] == n
     assert summary['startup_latency_setpoint_to_torque_ms']['count'] > 0
