@@ -1,5 +1,6 @@
 """Display geometry against the model; visualization_node's markers, pose, URDF; the bag."""
 
+import contextlib
 import math
 
 import numpy as np
@@ -128,30 +129,47 @@ def _markers_by_ns(array):
     return out
 
 
-@pytest.mark.ros
-def test_node_markers_pose_levels_and_robot_description(ros_context, spin):
-    from geometry_msgs.msg import PoseStamped
+@contextlib.contextmanager
+def _visualization_rig(ros_context, **params):
+    """Yield (visualization_node, a probe, its joint_states publisher, the markers it got,
+    the executor spinning both); `params` are the node's parameter overrides."""
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import String
     from visualization_msgs.msg import MarkerArray
 
-    from orthowrist_ros.model.urdf import urdf_text
+    from orthowrist_ros.nodes.visualization_node import VisualizationNode
     from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
-    from orthowrist_ros.nodes.visualization_node import DESCRIPTION_QOS, VisualizationNode
-    from orthowrist_ros.wire.markers import z_to_quaternion
 
     node = VisualizationNode(context=ros_context, parameter_overrides=[
-        Parameter('rate', value=50.0), Parameter('trail_duration', value=5.0)])
+        Parameter(name, value=value) for name, value in params.items()])
     probe = Node('visualization_probe', context=ros_context)
-    markers, poses, descriptions = [], [], []
+    markers = []
     probe.create_subscription(MarkerArray, 'wrist_markers', markers.append, 10)
-    probe.create_subscription(PoseStamped, 'tool_pose', poses.append, 10)
     pub = probe.create_publisher(JointState, 'joint_states', COMMAND_QOS)
     executor = make_executor(ros_context)
     executor.add_node(node)
     executor.add_node(probe)
     try:
+        yield node, probe, pub, markers, executor
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+        probe.destroy_node()
+        node.destroy_node()
+
+
+@pytest.mark.ros
+def test_node_markers_pose_levels_and_robot_description(ros_context, spin):
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import String
+
+    from orthowrist_ros.model.urdf import urdf_text
+    from orthowrist_ros.nodes.visualization_node import DESCRIPTION_QOS
+    from orthowrist_ros.wire.markers import z_to_quaternion
+
+    with _visualization_rig(ros_context, rate=50.0, trail_duration=5.0) as (
+            node, probe, pub, markers, executor):
+        poses, descriptions = [], []
+        probe.create_subscription(PoseStamped, 'tool_pose', poses.append, 10)
         # A subscriber that comes after the publication still gets the URDF (transient local).
         spin(executor, lambda: False, 0.2)
         probe.create_subscription(String, 'robot_description', descriptions.append,
@@ -217,31 +235,13 @@ def test_node_markers_pose_levels_and_robot_description(ros_context, spin):
         assert got['labels'][1].text == 'actuator_2 -80.00 N m'
         # The same turn as the tool's cylinder for an axis along -z (the singular case).
         assert z_to_quaternion((0.0, 0.0, -1.0)) == (1.0, 0.0, 0.0, 0.0)
-    finally:
-        executor.shutdown(timeout_sec=0.5)
-        probe.destroy_node()
-        node.destroy_node()
 
 
 @pytest.mark.ros
 def test_node_refuses_a_state_without_every_joint(ros_context, spin):
-    from rclpy.node import Node
     from sensor_msgs.msg import JointState
-    from visualization_msgs.msg import MarkerArray
 
-    from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
-    from orthowrist_ros.nodes.visualization_node import VisualizationNode
-
-    node = VisualizationNode(context=ros_context,
-                             parameter_overrides=[Parameter('rate', value=50.0)])
-    probe = Node('visualization_probe', context=ros_context)
-    markers = []
-    probe.create_subscription(MarkerArray, 'wrist_markers', markers.append, 10)
-    pub = probe.create_publisher(JointState, 'joint_states', COMMAND_QOS)
-    executor = make_executor(ros_context)
-    executor.add_node(node)
-    executor.add_node(probe)
-    try:
+    with _visualization_rig(ros_context, rate=50.0) as (node, probe, pub, markers, executor):
         bad = JointState(name=['actuator_1', 'actuator_2'], position=[0.1, 0.2])
         pub.publish(bad)
         assert spin(executor, lambda: node.rejected == 1, 10.0)
@@ -250,10 +250,6 @@ def test_node_refuses_a_state_without_every_joint(ros_context, spin):
         assert spin(executor, lambda: node.rejected == 2, 10.0)
         spin(executor, lambda: False, 0.1)
         assert markers == [] and node.published == 0
-    finally:
-        executor.shutdown(timeout_sec=0.5)
-        probe.destroy_node()
-        node.destroy_node()
 
 
 def _tf_poses(static, moving):
@@ -295,24 +291,13 @@ def _check_tf_against_the_model(poses, q, tool_length):
 def test_node_tf_static_latched_and_tf_decimated_by_stamp(ros_context, spin):
     from helpers import require_vendored_package
     require_vendored_package('tf2_msgs.msg')
-    from rclpy.node import Node
     from tf2_msgs.msg import TFMessage
 
-    from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
-    from orthowrist_ros.nodes.visualization_node import (
-        TF_QOS, TF_STATIC_QOS, VisualizationNode)
-    from sensor_msgs.msg import JointState
+    from orthowrist_ros.nodes.visualization_node import TF_QOS, TF_STATIC_QOS
 
-    node = VisualizationNode(context=ros_context,
-                             parameter_overrides=[Parameter('tf_rate', value=50.0)])
-    probe = Node('visualization_probe', context=ros_context)
-    tf, static = [], []
-    probe.create_subscription(TFMessage, '/tf', tf.append, TF_QOS)
-    pub = probe.create_publisher(JointState, 'joint_states', COMMAND_QOS)
-    executor = make_executor(ros_context)
-    executor.add_node(node)
-    executor.add_node(probe)
-    try:
+    with _visualization_rig(ros_context, tf_rate=50.0) as (node, probe, pub, _, executor):
+        tf, static = [], []
+        probe.create_subscription(TFMessage, '/tf', tf.append, TF_QOS)
         spin(executor, lambda: False, 0.2)
         # A subscriber that comes after the publication gets /tf_static (transient local).
         probe.create_subscription(TFMessage, '/tf_static', static.append, TF_STATIC_QOS)
@@ -349,45 +334,23 @@ def test_node_tf_static_latched_and_tf_decimated_by_stamp(ros_context, spin):
         assert spin(executor, lambda: len(tf) == 6, 10.0)
         assert tf[-1].transforms[0].header.stamp.sec == (t0 - 10**9) // 10**9
         assert node.tf_published == 6
-    finally:
-        executor.shutdown(timeout_sec=0.5)
-        probe.destroy_node()
-        node.destroy_node()
 
 
 @pytest.mark.ros
 def test_without_tf2_msgs_tf_is_off_and_said_once(ros_context, spin, monkeypatch):
-    from rclpy.node import Node
-    from sensor_msgs.msg import JointState
-    from visualization_msgs.msg import MarkerArray
-
     from orthowrist_ros.nodes import visualization_node as viz
-    from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 
     monkeypatch.setattr(viz, 'TFMessage', None)
     warned = []
-    node = viz.VisualizationNode(context=ros_context,
-                                 parameter_overrides=[Parameter('rate', value=50.0)])
-    monkeypatch.setattr(node._log, 'warning', lambda key, text: warned.append(text))
-    node.set_parameters([Parameter('tf_rate', value=20.0)])  # builds the TF part again
-    probe = Node('visualization_probe', context=ros_context)
-    markers = []
-    probe.create_subscription(MarkerArray, 'wrist_markers', markers.append, 10)
-    pub = probe.create_publisher(JointState, 'joint_states', COMMAND_QOS)
-    executor = make_executor(ros_context)
-    executor.add_node(node)
-    executor.add_node(probe)
-    try:
+    with _visualization_rig(ros_context, rate=50.0) as (node, probe, pub, markers, executor):
+        monkeypatch.setattr(node._log, 'warning', lambda key, text: warned.append(text))
+        node.set_parameters([Parameter('tf_rate', value=20.0)])  # builds the TF part again
         q = kin.inverse_kinematics(np.array(DIRECTIONS[1]))[0]
         assert spin(executor, lambda: pub.get_subscription_count() > 0, 10.0)
         pub.publish(_joint_state(10**12, q, (1.0, 2.0)))
         assert spin(executor, lambda: markers, 10.0)  # the markers go on
         assert warned == [viz.TF_MISSING] and 'tf2_msgs' in warned[0]
         assert node.tf_published == 0 and node.count_publishers('/tf') == 0
-    finally:
-        executor.shutdown(timeout_sec=0.5)
-        probe.destroy_node()
-        node.destroy_node()
 
 
 # --------------------------------------------------------------------------------------------
