@@ -22,6 +22,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Callable, Deque, List, Optional, Sequence, Tuple
 
+from .limits import check_bounds
 from .parameters import ActuatorParameters
 from .profiles import plan_velocity_change
 from ..errors import InputError
@@ -52,10 +53,8 @@ class ServoGains:
 
     def __post_init__(self) -> None:
         """Refuse negative or non-finite gains."""
-        for name in ('kp', 'kd'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise InputError(f'servo gain {name} must be finite and >= 0, got {value}')
+        check_bounds(self, ('kp', 'kd'), 'servo gain {name} must be finite and >= 0, got {value}',
+                     zero=True)
 
 
 @dataclass(frozen=True)

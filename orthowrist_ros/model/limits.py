@@ -7,8 +7,21 @@ tool_trajectory.py) and LimitError (a plan beyond them). Plain values, no ROS.
 
 import math
 from dataclasses import dataclass
+from typing import Iterable
 
 from ..errors import InputError, OrthowristError
+
+
+def check_bounds(owner: object, names: Iterable[str], message: str,
+                 zero: bool = False) -> None:
+    """Refuse the first field of `owner` in `names` not finite and > 0 (>= 0 with `zero`).
+
+    Raise InputError(message.format(name=..., value=...)): the message names the field.
+    """
+    for name in names:
+        value = getattr(owner, name)
+        if not (math.isfinite(value) and (value >= 0.0 if zero else value > 0.0)):
+            raise InputError(message.format(name=name, value=value))
 
 
 @dataclass(frozen=True)
@@ -24,10 +37,8 @@ class RampLimits:
 
     def __post_init__(self) -> None:
         """Refuse non-positive or non-finite limits."""
-        for name in ('acceleration', 'jerk'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise InputError(f'ramp {name} must be positive and finite, got {value}')
+        check_bounds(self, ('acceleration', 'jerk'),
+                     'ramp {name} must be positive and finite, got {value}')
 
 
 @dataclass(frozen=True)
@@ -40,10 +51,8 @@ class JointLimits:
 
     def __post_init__(self) -> None:
         """Refuse non-positive or non-finite limits."""
-        for name in ('velocity', 'acceleration', 'jerk'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise InputError(f'joint {name} limit must be positive and finite, got {value}')
+        check_bounds(self, ('velocity', 'acceleration', 'jerk'),
+                     'joint {name} limit must be positive and finite, got {value}')
 
 
 @dataclass(frozen=True)
