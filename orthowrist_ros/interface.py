@@ -170,13 +170,34 @@ class StampOrder:
     After a pause (the input went stale) or when the node clock went backwards (a replay
     started over under use_sim_time), any stamp starts a new sequence, so a restarted
     publisher or replay is taken up instead of refused for ever.
+
+    A step checks a message's stamp with `check` and, once it has accepted the message,
+    `take`s it; `reason` and `accept` do the same with the stamp in nanoseconds.
     """
 
     def __init__(self, timeout: float) -> None:
         """Let inputs older than `timeout` [s] no longer bind the order."""
         self.timeout = timeout
         self.last_ns: Optional[int] = None
+        self.checked_ns = 0  # the stamp of the last `check`, what `take` accepts
         self._accepted_at = 0.0
+
+    def check(self, stamp: Stamp, now: float) -> Optional[Refusal]:
+        """Why a message stamped (sec, nanosec) `stamp`, arriving at now [s], is out of order.
+
+        None if it is in order; its stamp is kept for `take` either way.
+        """
+        # reason() with the stamp converted here: one call a message on the 1 kHz path.
+        stamp_ns = self.checked_ns = stamp[0] * 1_000_000_000 + stamp[1]
+        last = self.last_ns
+        if last is None or not 0.0 <= now - self._accepted_at <= self.timeout:
+            return None
+        return stamp_order_reason(stamp_ns, last)
+
+    def take(self, now: float) -> None:
+        """Record that the message `check` saw last was accepted at now [s]."""
+        self.last_ns = self.checked_ns
+        self._accepted_at = now
 
     def reason(self, stamp_ns: int, now: float) -> Optional[Refusal]:
         """Why a message stamped stamp_ns, arriving at now [s], is out of order, or None."""

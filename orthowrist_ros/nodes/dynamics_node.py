@@ -204,8 +204,7 @@ class DynamicsNode(NodeBase, Node):
         if reason is not None:
             return reason
         stamp = command.stamp
-        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
-        reason = self._order.reason(stamp_ns, now)
+        reason = self._order.check(stamp, now)
         if reason is not None:
             return reason
         ext = None
@@ -214,7 +213,7 @@ class DynamicsNode(NodeBase, Node):
         tau1, tau2 = self.point.torques(q, qd, qdd, ext)
         if not (math.isfinite(tau1) and math.isfinite(tau2)):
             return Refusal(f'feed-forward torque ({tau1}, {tau2}) is not finite', NON_FINITE)
-        self._order.accept(stamp_ns, now)
+        self._order.take(now)
         # Alive only once validated: a flood of bad messages must not hide a stale stream.
         self.commands.received(now)
         t = stamp[0] + stamp[1] * 1e-9  # interface.stamp_pair_seconds

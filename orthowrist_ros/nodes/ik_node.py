@@ -106,9 +106,7 @@ class IkNode(NodeBase, Node):
         reason = check_direction_point(v, self._max_tilt)
         if reason is not None:
             return reason
-        stamp = setpoint.stamp
-        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
-        reason = self._order.reason(stamp_ns, now)
+        reason = self._order.check(setpoint.stamp, now)
         if reason is not None:
             return reason
         q, qd, qdd = ik_point(v, setpoint.vd, setpoint.vdd)
@@ -116,10 +114,10 @@ class IkNode(NodeBase, Node):
         if not all(map(_isfinite, q + qd + qdd)):
             return Refusal(f'joint motion of the set-point is not finite (q {q}, qd {qd}, '
                            f'qdd {qdd})', NON_FINITE)
-        self._order.accept(stamp_ns, now)
+        self._order.take(now)
         # Alive only once validated: a flood of bad messages must not hide a stale stream.
         self.input.received(now)
-        return JointCommand(stamp, q, qd, qdd)
+        return JointCommand(setpoint.stamp, q, qd, qdd)
 
     def _refuse(self, reason: str, stamp: Stamp) -> None:
         what = f'tool_setpoint {stamp[0]}.{stamp[1]:09d}'

@@ -198,6 +198,19 @@ def test_validators_classify_each_reason():
     assert order.reason(999, 10.05).kind == 'out_of_order'
     assert order.reason(999, 10.2) is None  # the input paused: a new sequence may start
     assert order.reason(999, 9.0) is None  # the clock went back: a replay started over
+    # check/take (the stamp as (sec, nanosec)) agree with reason/accept, and take accepts
+    # the stamp check saw last, not one it refused before.
+    order = StampOrder(0.1)
+    assert order.check((3, 1000), 10.0) is None
+    order.take(10.0)
+    assert order.last_ns == 3_000_001_000
+    assert order.check((3, 999), 10.05).kind == 'out_of_order'
+    assert order.check((2, 999_999_999), 10.05) == order.reason(2_999_999_999, 10.05)
+    assert order.check((3, 999), 10.2) is None and order.check((3, 999), 9.0) is None
+    assert order.check((3, 1001), 10.06) is None
+    order.take(10.06)
+    assert order.last_ns == 3_000_001_001 and order.check((3, 1001), 10.07).kind == (
+        'out_of_order')
 
 
 class _Pipeline:
