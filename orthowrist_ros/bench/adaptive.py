@@ -207,8 +207,8 @@ def bench_adaptive(spec: Optional[PlantSpec] = None, excitation_s: float = 30.0,
     ident = OnlineIdentifier(params, friction0, settings)
     plant = plant_model(loop.model, spec)
     true_fr = plant_friction(FRICTION, spec)
-    theta_true = np.concatenate([_theta(plant), [true_fr.viscous, true_fr.viscous,
-                                                 true_fr.coulomb, true_fr.coulomb]])
+    theta_true = np.concatenate([idf.theta_from_model(plant), [
+        true_fr.viscous, true_fr.viscous, true_fr.coulomb, true_fr.coulomb]])
     history: List[Dict[str, float]] = []
     unsafe = [0]
     cpu = [0.0]
@@ -265,8 +265,8 @@ def bench_adaptive(spec: Optional[PlantSpec] = None, excitation_s: float = 30.0,
     # Phase 3: the payload step during more excitation, the identifier running on.
     step_t = loop.sim.t
     loop.payload(spec.payload_mass + payload_step)
-    truth[0] = ident.base.beta(np.concatenate([_theta(plant_model(loop.model, loop.spec)),
-                                               theta_true[idf.N_PARAMS:]]))
+    truth[0] = ident.base.beta(np.concatenate([
+        idf.theta_from_model(plant_model(loop.model, loop.spec)), theta_true[idf.N_PARAMS:]]))
     loop.run(ExcitationTrajectory(cycles=max(1.0, (after_step_s - 2.0) / PERIOD)), on_state)
     reconverge = None
     after = [h for h in history if h['t'] > step_t]
@@ -291,16 +291,6 @@ def bench_adaptive(spec: Optional[PlantSpec] = None, excitation_s: float = 30.0,
         _plot(history, step_t, plot)
         result['plot'] = plot
     return result
-
-
-def _theta(model: WristModel) -> np.ndarray:
-    out = []
-    for b in range(4):
-        i = model.inertia_o[b]
-        out += [model.masses[b], *model.first_moment[b],
-                i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
-    out.append(model.actuator_inertia)
-    return np.array(out)
 
 
 def _plot(history: List[Dict[str, float]], step_t: float, path: str) -> None:

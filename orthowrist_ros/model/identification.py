@@ -45,7 +45,11 @@ RANK_TOLERANCE = 1e-3  # residual column norm / largest column norm (scaled colu
 
 def theta_from_params(params: WristParameters) -> np.ndarray:
     """Return the 41 linear parameters (PARAM_NAMES order) of a parameter set, SI units."""
-    model = dyn.WristModel.from_parameters(params)
+    return theta_from_model(dyn.WristModel.from_parameters(params))
+
+
+def theta_from_model(model: dyn.WristModel) -> np.ndarray:
+    """Return the 41 linear parameters (PARAM_NAMES order) of a WristModel, SI units."""
     out = []
     for b in range(4):
         i = model.inertia_o[b]
