@@ -42,14 +42,21 @@ def test_the_regressor_times_theta_is_the_plants_inverse_dynamics():
     plant = plant_model(dyn.WristModel.from_parameters(PARAMS), PlantSpec(
         mass_scale=(1.2, 0.8, 1.1, 0.9), inertia_scale=(1.3, 0.7, 1.2, 0.6),
         payload_mass=0.5, payload_distance=0.1))
-    theta = []
-    for b in range(4):
-        i = plant.inertia_o[b]
-        theta += [plant.masses[b], *plant.first_moment[b],
-                  i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
-    theta.append(plant.actuator_inertia)
+    # theta built here by name, not with idf.theta_from_model: an independent construction,
+    # so an order wrong alike in the regressor and theta_from_model still fails (and
+    # theta_from_model is checked against it).
+    value = {'actuators.inertia_at_joint': plant.actuator_inertia}
+    for b, body in enumerate(kin.BODY_NAMES):
+        (mx, my, mz), i = plant.first_moment[b], plant.inertia_o[b]
+        value.update({f'{body}.mass': plant.masses[b], f'{body}.mc_x': mx, f'{body}.mc_y': my,
+                      f'{body}.mc_z': mz, f'{body}.I_O_xx': i[0, 0], f'{body}.I_O_yy': i[1, 1],
+                      f'{body}.I_O_zz': i[2, 2], f'{body}.I_O_xy': i[0, 1],
+                      f'{body}.I_O_xz': i[0, 2], f'{body}.I_O_yz': i[1, 2]})
+    assert len(value) == idf.N_PARAMS
+    theta = np.array([value[name] for name in idf.PARAM_NAMES])
+    np.testing.assert_array_equal(idf.theta_from_model(plant), theta)
     q, qd, qdd = _motion(40)
-    tau = idf.regressor_fast(q, qd, qdd, PARAMS.gravity) @ np.array(theta)
+    tau = idf.regressor_fast(q, qd, qdd, PARAMS.gravity) @ theta
     np.testing.assert_allclose(tau, dyn.inverse_dynamics_joints(plant, q, qd, qdd),
                                rtol=1e-12, atol=1e-12)
 
