@@ -26,23 +26,18 @@ class DriveStatistics:
         self._speed = [0.0, 0.0]
         self._sat = [0, 0]
         self._lim = [0, 0]
+        # What each kind of count adds to: this period's and the total (lists kept, not rebound).
+        self._counts = ((self._sat, self.torque_saturated), (self._lim, self.speed_limited))
 
     def add_step(self, torque_saturated, speed_limited) -> None:
         """Count one simulator advance's saturated and speed-limited substeps per actuator."""
         s1, s2 = torque_saturated
         l1, l2 = speed_limited
-        if s1 or s2:
-            sat, total = self._sat, self.torque_saturated
-            sat[0] += s1
-            sat[1] += s2
-            total[0] += s1
-            total[1] += s2
-        if l1 or l2:
-            lim, total = self._lim, self.speed_limited
-            lim[0] += l1
-            lim[1] += l2
-            total[0] += l1
-            total[1] += l2
+        if s1 or s2 or l1 or l2:  # else nothing to count: the usual advance stops here
+            for counts, (a1, a2) in zip(self._counts, (torque_saturated, speed_limited)):
+                for count in counts:
+                    count[0] += a1
+                    count[1] += a2
 
     def add_state(self, t: float, torques, speeds) -> None:
         """Take a published state at time t [s]: delivered torques [N m], rates [rad/s]."""
