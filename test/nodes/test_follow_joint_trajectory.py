@@ -313,9 +313,9 @@ class _StalledPlant:
         self.pub.publish(msg)
 
 
-@pytest.mark.parametrize('silent', [False, True])
-def test_a_stalled_plant_aborts_the_goal_and_the_node_holds_on_the_path(ros_context, spin,
-                                                                        silent):
+@pytest.fixture
+def stalled(ros_context, spin):
+    """Yield (trajectory_node without a trajectory, a _StalledPlant, a _Client of both)."""
     from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
     node = TrajectoryNode(context=ros_context, parameter_overrides=[
         Parameter('trajectory', value='none')])
@@ -323,51 +323,46 @@ def test_a_stalled_plant_aborts_the_goal_and_the_node_holds_on_the_path(ros_cont
     c = _Client(ros_context, [node, plant.node])
     try:
         assert c.spin(spin, lambda: node.follow._measured is not None)
-        goal = _goal([(1.0, (0.3, -0.2)), (2.0, (0.0, 0.0))])
-        if silent:  # a path tolerance the stalled wrist keeps to: only the silence aborts
-            goal.path_tolerance = [JointTolerance(name=n, position=1.0) for n in NAMES]
-        handle = c.send(spin, goal)
-        if silent:
-            assert c.spin(spin, lambda: node.plan_time > 0.1)
-            plant.silent = True
-        reply = c.result(spin, handle)
-        assert reply.status == GoalStatus.STATUS_ABORTED
-        assert reply.result.error_code == jt.PATH_TOLERANCE_VIOLATED
-        words = 'no joint_states for' if silent else 'actuator_1 position error'
-        assert words in reply.result.error_string, reply.result.error_string
-        # The node stops on the path and holds there, long before the trajectory's end.
-        assert c.spin(spin, lambda: node.state == 'holding')
-        assert node.plan_time < node.plan.duration
+        yield node, plant, c
     finally:
         c.node.destroy_node()
         plant.node.destroy_node()
         node.destroy_node()
 
 
-def test_a_goal_the_stalled_plant_never_reaches_violates_the_goal_tolerance(
-        ros_context, spin):
+@pytest.mark.parametrize('silent', [False, True])
+def test_a_stalled_plant_aborts_the_goal_and_the_node_holds_on_the_path(stalled, spin, silent):
+    node, plant, c = stalled
+    goal = _goal([(1.0, (0.3, -0.2)), (2.0, (0.0, 0.0))])
+    if silent:  # a path tolerance the stalled wrist keeps to: only the silence aborts
+        goal.path_tolerance = [JointTolerance(name=n, position=1.0) for n in NAMES]
+    handle = c.send(spin, goal)
+    if silent:
+        assert c.spin(spin, lambda: node.plan_time > 0.1)
+        plant.silent = True
+    reply = c.result(spin, handle)
+    assert reply.status == GoalStatus.STATUS_ABORTED
+    assert reply.result.error_code == jt.PATH_TOLERANCE_VIOLATED
+    words = 'no joint_states for' if silent else 'actuator_1 position error'
+    assert words in reply.result.error_string, reply.result.error_string
+    # The node stops on the path and holds there, long before the trajectory's end.
+    assert c.spin(spin, lambda: node.state == 'holding')
+    assert node.plan_time < node.plan.duration
+
+
+def test_a_goal_the_stalled_plant_never_reaches_violates_the_goal_tolerance(stalled, spin):
     # The path tolerance erased (-1, as JTC): the goal waits goal_time_tolerance after the
     # last point, then aborts GOAL_TOLERANCE_VIOLATED; the node holds at the end.
-    from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
-    node = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('trajectory', value='none')])
-    plant = _StalledPlant(ros_context)
-    c = _Client(ros_context, [node, plant.node])
-    try:
-        assert c.spin(spin, lambda: node.follow._measured is not None)
-        goal = _goal([(0.5, (0.1, 0.0))])
-        goal.path_tolerance = [JointTolerance(name=n, position=-1.0) for n in NAMES]
-        goal.goal_time_tolerance = _duration(0.3)
-        reply = c.result(spin, c.send(spin, goal))
-        assert reply.result.error_code == jt.GOAL_TOLERANCE_VIOLATED, reply.result.error_string
-        text = reply.result.error_string
-        assert text.startswith('Aborted due to goal_time_tolerance exceeding by ')
-        assert 'actuator_1 position error 0.1 rad beyond 0.01 rad' in text
-        assert node.state == 'holding' and node.plan_time == node.plan.duration
-    finally:
-        c.node.destroy_node()
-        plant.node.destroy_node()
-        node.destroy_node()
+    node, _, c = stalled
+    goal = _goal([(0.5, (0.1, 0.0))])
+    goal.path_tolerance = [JointTolerance(name=n, position=-1.0) for n in NAMES]
+    goal.goal_time_tolerance = _duration(0.3)
+    reply = c.result(spin, c.send(spin, goal))
+    assert reply.result.error_code == jt.GOAL_TOLERANCE_VIOLATED, reply.result.error_string
+    text = reply.result.error_string
+    assert text.startswith('Aborted due to goal_time_tolerance exceeding by ')
+    assert 'actuator_1 position error 0.1 rad beyond 0.01 rad' in text
+    assert node.state == 'holding' and node.plan_time == node.plan.duration
 
 
 def _ros2() -> str:
