@@ -10,9 +10,12 @@ import contextlib
 import importlib
 import sys
 from pathlib import Path
-from typing import Iterator, List, Optional, Union
+from typing import Iterator, List, Optional, TYPE_CHECKING, Union
 
 from ..errors import OrthowristError, OutputError
+
+if TYPE_CHECKING:  # the model is imported when a command needs it
+    from ..model.parameters import WristParameters
 
 # Each module registers its own subcommands; a missing optional one is skipped, not fatal.
 _COMMAND_MODULES = (
@@ -22,6 +25,7 @@ _COMMAND_MODULES = (
     'orthowrist_ros.cli.bench_cmds',
     'orthowrist_ros.cli.viz_cmds',
 )
+DEFAULT_CONFIG = 'config/wrist.yaml'
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,6 +55,23 @@ def writing(path: Union[str, Path]) -> Iterator[None]:
         raise
     except OSError as exc:
         raise OutputError(path, exc) from None
+
+
+def config_parameters(path: Optional[str], default: Optional[str] = None
+                      ) -> 'WristParameters':
+    """Return the wrist parameters of the file `path` (a ConfigError if it is not a file).
+
+    None: those of the file `default` if it is one, else the built-in defaults.
+    """
+    from ..model.parameters import ConfigError, default_parameters, load_parameters
+
+    if path is None:
+        if default is not None and Path(default).is_file():
+            return load_parameters(default)
+        return default_parameters()
+    if not Path(path).is_file():
+        raise ConfigError(f'{path}: config file not found')
+    return load_parameters(path)
 
 
 def main(argv: Optional[List[str]] = None) -> int:

@@ -11,11 +11,9 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, Sequence
 
-from . import writing
-
-DEFAULT_CONFIG = 'config/wrist.yaml'
+from . import config_parameters, DEFAULT_CONFIG, writing
 
 
 def _progress(line: str) -> None:
@@ -71,25 +69,13 @@ def add_accept_damaged(parser: argparse.ArgumentParser) -> None:
                              'not closed): the result of its readable part, damage reported')
 
 
-def _load_config(path: Optional[str]):
-    from ..model.parameters import ConfigError, default_parameters, load_parameters
-
-    if path is None:
-        if Path(DEFAULT_CONFIG).is_file():
-            return load_parameters(DEFAULT_CONFIG)
-        return default_parameters()
-    if not Path(path).is_file():
-        raise ConfigError(f'{path}: config file not found')
-    return load_parameters(path)
-
-
 # --------------------------------------------------------------------------------------------
 # Handlers
 
 def _sizing(args: argparse.Namespace) -> int:
     from ..analysis import sizing
 
-    params = _load_config(args.config)
+    params = config_parameters(args.config, DEFAULT_CONFIG)
     report = sizing.sizing_report(params, progress=None if args.quiet else _progress)
     if args.json:
         _dump_json(report)
@@ -101,7 +87,7 @@ def _sizing(args: argparse.Namespace) -> int:
 def _figures(args: argparse.Namespace) -> int:
     from ..analysis import figures
 
-    params = _load_config(args.config)
+    params = config_parameters(args.config, DEFAULT_CONFIG)
     data = figures.figure_data(params, progress=None if args.quiet else _progress)
     if args.plots:
         with writing(args.plots):
@@ -116,7 +102,7 @@ def _figures(args: argparse.Namespace) -> int:
 def _identify(args: argparse.Namespace) -> int:
     from ..analysis import identify
 
-    prior = _load_config(args.config)
+    prior = config_parameters(args.config, DEFAULT_CONFIG)
     result = identify.identify_bags(args.bags, prior, holdout=args.holdout,
                                     window=args.window, friction=not args.no_friction,
                                     progress=None if args.quiet else _progress)
@@ -133,7 +119,7 @@ def _identify(args: argparse.Namespace) -> int:
 def _paper_fit(args: argparse.Namespace) -> int:
     from ..analysis import fit
 
-    prior = _load_config(args.config)
+    prior = config_parameters(args.config, DEFAULT_CONFIG)
     result = fit.fit_paper(prior, progress=None if args.quiet else _progress)
     if args.out:
         with writing(args.out):
@@ -149,7 +135,7 @@ def _paper_fit(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from ..analysis import report
 
-    params = _load_config(args.config)
+    params = config_parameters(args.config, DEFAULT_CONFIG)
     data = report.bag_report(args.bag, params, start=args.start, end=args.end)
     if args.plots:
         with writing(args.plots):

@@ -7,28 +7,15 @@ frames from orthowrist_ros.analysis.animate.
 import argparse
 import sys
 from pathlib import Path
-from typing import Optional
 
-from . import writing
-
-DEFAULT_CONFIG = 'config/wrist.yaml'
-
-
-def _parameters(path: Optional[str]):
-    from ..model.parameters import ConfigError, default_parameters, load_parameters
-
-    if path is None:
-        return default_parameters()
-    if not Path(path).is_file():
-        raise ConfigError(f'{path}: config file not found')
-    return load_parameters(path)
+from . import config_parameters, DEFAULT_CONFIG, writing
 
 
 def cmd_urdf(args: argparse.Namespace) -> int:
     """Print the URDF of the wrist described by --config (or the built-in defaults)."""
     from ..model.urdf import urdf_text
 
-    params = _parameters(args.config)
+    params = config_parameters(args.config)
     source = args.config or 'the built-in defaults (= config/wrist.yaml)'
     sys.stdout.write(urdf_text(params, source=source))
     return 0
@@ -39,8 +26,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     from ..analysis import animate
     from .analysis_cmds import damage_status
 
-    params = _parameters(args.config if args.config else
-                         (DEFAULT_CONFIG if Path(DEFAULT_CONFIG).is_file() else None))
+    params = config_parameters(args.config or None, DEFAULT_CONFIG)
     out = Path(args.out) if args.out else Path(args.bag).with_suffix('.gif')
     with writing(out):
         result = animate.animate_bag(
