@@ -22,7 +22,7 @@ from typing import Optional, Sequence
 
 from ..interface import BEYOND_BOUND, NON_FINITE, OUTSIDE_WORKSPACE, Refusal, STAMP_WINDOW
 from .kinematics import actuator_tilt
-from ..errors import InputError
+from .limits import check_bounds
 
 
 @dataclass(frozen=True)
@@ -39,15 +39,11 @@ class DriveEnvelope:
 
     def __post_init__(self) -> None:
         """Refuse bounds that are not positive and finite."""
-        for name in ('max_tilt', 'max_rate', 'max_acceleration', 'max_state_rate',
-                     'max_torque'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise InputError(f'envelope {name} must be positive and finite, got {value}')
-        for name in ('command_margin', 'state_margin'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise InputError(f'envelope {name} must be >= 0 and finite, got {value}')
+        check_bounds(self, ('max_tilt', 'max_rate', 'max_acceleration', 'max_state_rate',
+                            'max_torque'),
+                     'envelope {name} must be positive and finite, got {value}')
+        check_bounds(self, ('command_margin', 'state_margin'),
+                     'envelope {name} must be >= 0 and finite, got {value}', zero=True)
         # The cone tests compare cosines (no acos per check); not fields, so not compared.
         object.__setattr__(self, '_cos_command', math.cos(self.max_tilt + self.command_margin))
         object.__setattr__(self, '_cos_state', math.cos(self.max_tilt + self.state_margin))

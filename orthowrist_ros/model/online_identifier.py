@@ -41,6 +41,7 @@ from .dynamics_kernel import PointDynamics
 from .estimator import BaseParameters, Estimate, full_theta, N_FULL, RecursiveLeastSquares
 from .gate import Decision, GateLimits, judge
 from .kinematics import actuator_motion_point
+from .limits import check_bounds
 from .parameters import WristParameters
 from ..errors import InputError
 
@@ -67,10 +68,8 @@ class IdentifierSettings:
         for name in ('half_window', 'decimation', 'holdout_every'):
             if getattr(self, name) < 1 or (name == 'holdout_every' and self.holdout_every < 2):
                 raise InputError(f'identifier {name}: {getattr(self, name)} is too small')
-        for name in ('memory', 'holdout_block', 'holdout_span', 'update_period', 'max_gap'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise InputError(f'identifier {name}: {value!r} must be positive')
+        check_bounds(self, ('memory', 'holdout_block', 'holdout_span', 'update_period',
+                            'max_gap'), 'identifier {name}: {value!r} must be positive')
 
 
 def external_torques(q: Sequence[float],
