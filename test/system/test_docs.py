@@ -97,7 +97,7 @@ def test_every_launch_argument_is_documented():
 def test_the_foxglove_layout_is_installed():
     setup = (ROOT / 'setup.py').read_text()
     assert "['docs/foxglove-layout.json']" in setup
-    assert 'share/orthowrist_ros/docs' in README
+    assert 'share/orthowrist_ros/docs' in DOC
 
 
 def test_every_status_the_chain_nodes_publish_is_documented(ros_context):
