@@ -125,7 +125,7 @@ def test_every_status_the_chain_nodes_publish_is_documented(ros_context):
         assert f'`{node}: {what}`' in DOC or f'`<node>: {what}`' in DOC, name
 
 
-def test_the_readme_ros2_param_set_lines_are_what_ros2_param_prints(ros_context):
+def test_the_ros2_param_set_lines_are_what_ros2_param_prints(ros_context):
     # ros2param's `set` verb: 'Set parameter successful' or 'Setting parameter failed', then
     # ': ' and the result's reason if any; the value read as YAML, as it does.
     import yaml
@@ -134,7 +134,7 @@ def test_the_readme_ros2_param_set_lines_are_what_ros2_param_prints(ros_context)
     from orthowrist_ros.nodes.ik_node import IkNode
     from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
 
-    calls = re.findall(r'^ *\$ ros2 param set (/\w+) (\S+) (\S+)\n *(.+)$', README, flags=re.M)
+    calls = re.findall(r'^ *\$ ros2 param set (/\w+) (\S+) (\S+)\n *(.+)$', DOC, flags=re.M)
     assert len(calls) >= 3
     nodes = {'/ik_node': IkNode(context=ros_context),
              '/trajectory_node': TrajectoryNode(context=ros_context)}
