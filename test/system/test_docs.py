@@ -150,3 +150,33 @@ def test_the_ros2_param_set_lines_are_what_ros2_param_prints(ros_context):
     finally:
         for n in nodes.values():
             n.destroy_node()
+
+
+def _anchors(text):
+    """The anchors GitHub gives a markdown text's headings (duplicates get -1, -2, ...)."""
+    seen = {}
+    anchors = set()
+    for heading in re.findall(r'^#+ (.+)$', re.sub(r'^    .*$', '', text, flags=re.M), re.M):
+        slug = re.sub(r'[^\w\- ]', '', heading.strip().lower()).replace(' ', '-')
+        count = seen.get(slug, 0)
+        seen[slug] = count + 1
+        anchors.add(slug if count == 0 else f'{slug}-{count}')
+    return anchors
+
+
+def test_every_relative_link_and_its_section_exist():
+    # The README points into docs/ by link and section: a moved or renamed section breaks it.
+    pages = [ROOT / 'README.md', ROOT / 'bags' / 'README.md', *(ROOT / 'docs').glob('*.md')]
+    links = 0
+    for page in pages:
+        text = page.read_text()
+        for target in re.findall(r'\]\(([^)\s]+)\)', text):
+            if re.match(r'[a-z]+:', target):
+                continue
+            path, _, anchor = target.partition('#')
+            where = (page.parent / path).resolve() if path else page
+            assert where.is_file(), f'{page.relative_to(ROOT)}: {target}'
+            if anchor:
+                assert anchor in _anchors(where.read_text()), f'{page.relative_to(ROOT)}: {target}'
+            links += 1
+    assert links >= 20
