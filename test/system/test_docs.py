@@ -97,7 +97,7 @@ def test_every_launch_argument_is_documented():
 def test_the_foxglove_layout_is_installed():
     setup = (ROOT / 'setup.py').read_text()
     assert "['docs/foxglove-layout.json']" in setup
-    assert 'share/orthowrist_ros/docs' in README
+    assert 'share/orthowrist_ros/docs' in DOC
 
 
 def test_every_status_the_chain_nodes_publish_is_documented(ros_context):
@@ -125,7 +125,7 @@ def test_every_status_the_chain_nodes_publish_is_documented(ros_context):
         assert f'`{node}: {what}`' in DOC or f'`<node>: {what}`' in DOC, name
 
 
-def test_the_readme_ros2_param_set_lines_are_what_ros2_param_prints(ros_context):
+def test_the_ros2_param_set_lines_are_what_ros2_param_prints(ros_context):
     # ros2param's `set` verb: 'Set parameter successful' or 'Setting parameter failed', then
     # ': ' and the result's reason if any; the value read as YAML, as it does.
     import yaml
@@ -134,7 +134,7 @@ def test_the_readme_ros2_param_set_lines_are_what_ros2_param_prints(ros_context)
     from orthowrist_ros.nodes.ik_node import IkNode
     from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
 
-    calls = re.findall(r'^ *\$ ros2 param set (/\w+) (\S+) (\S+)\n *(.+)$', README, flags=re.M)
+    calls = re.findall(r'^ *\$ ros2 param set (/\w+) (\S+) (\S+)\n *(.+)$', DOC, flags=re.M)
     assert len(calls) >= 3
     nodes = {'/ik_node': IkNode(context=ros_context),
              '/trajectory_node': TrajectoryNode(context=ros_context)}
@@ -150,3 +150,33 @@ def test_the_readme_ros2_param_set_lines_are_what_ros2_param_prints(ros_context)
     finally:
         for n in nodes.values():
             n.destroy_node()
+
+
+def _anchors(text):
+    """The anchors GitHub gives a markdown text's headings (duplicates get -1, -2, ...)."""
+    seen = {}
+    anchors = set()
+    for heading in re.findall(r'^#+ (.+)$', re.sub(r'^    .*$', '', text, flags=re.M), re.M):
+        slug = re.sub(r'[^\w\- ]', '', heading.strip().lower()).replace(' ', '-')
+        count = seen.get(slug, 0)
+        seen[slug] = count + 1
+        anchors.add(slug if count == 0 else f'{slug}-{count}')
+    return anchors
+
+
+def test_every_relative_link_and_its_section_exist():
+    # The README points into docs/ by link and section: a moved or renamed section breaks it.
+    pages = [ROOT / 'README.md', ROOT / 'bags' / 'README.md', *(ROOT / 'docs').glob('*.md')]
+    links = 0
+    for page in pages:
+        text = page.read_text()
+        for target in re.findall(r'\]\(([^)\s]+)\)', text):
+            if re.match(r'[a-z]+:', target):
+                continue
+            path, _, anchor = target.partition('#')
+            where = (page.parent / path).resolve() if path else page
+            assert where.is_file(), f'{page.relative_to(ROOT)}: {target}'
+            if anchor:
+                assert anchor in _anchors(where.read_text()), f'{page.relative_to(ROOT)}: {target}'
+            links += 1
+    assert links >= 20
