@@ -1,4 +1,4 @@
-"""Command-line parameter precedence for wrist_bringup (README: Parameters on the command line).
+"""Command-line parameter precedence for wrist_bringup (docs/interface.md: "Setting them").
 
 rcl collects every --params-file and -p of the command line into one table keyed by node name,
 in the order each node name first appears; `-p name:=value` belongs to `/**`. rclpy applies

@@ -175,7 +175,7 @@ def test_wrenches_beyond_the_drives_are_refused(ros_context):
         spoilt.header.stamp.nanosec = 4_000_000_000
         assert w.update(spoilt, 1.0).kind == interface.BAD_STAMP
         assert w.value is None and w.monitor.count == 0
-        # The machining load of the README (150 N at L = 0.15 m) is accepted.
+        # The README's machining load ("What the model finds": 150 N, L = 0.15 m) is taken.
         assert w.update(_wrench(force=(150.0, 0.0, 0.0)), 1.0) is None
         assert w.monitor.rejected_by == {'beyond_bound': 4, 'stamp': 1}
     finally:

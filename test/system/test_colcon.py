@@ -27,7 +27,7 @@ def test_colcon_install_tree_runs_ik_node(colcon_install, domain_id):
             == (ROOT / 'urdf' / 'wrist.urdf').read_text())
     for launch_file in ('wrist.launch.py', 'bringup.launch.py'):
         assert (prefix / 'share' / 'orthowrist_ros' / 'launch' / launch_file).is_file()
-    # The Foxglove layout the README points a user of the install to.
+    # The Foxglove layout docs/interface.md ("Foxglove") points a user of the install to.
     assert ((prefix / 'share' / 'orthowrist_ros' / 'docs' / 'foxglove-layout.json').read_text()
             == (ROOT / 'docs' / 'foxglove-layout.json').read_text())
 

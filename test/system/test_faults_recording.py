@@ -47,7 +47,7 @@ def _commands(tmp: Path) -> dict:
         out[f'recorder_node {tag}'] = ([
             str(BIN / 'recorder_node'), *files, '-r', f'__ns:=/{tag}',
             '-p', f'output_dir:={tmp}', '-p', f'output:=recorder_{tag}.mcap'], sig)
-        # under a namespace a -p NODE:... reaches no node: a file keyed /**/NODE (README)
+        # under a namespace -p NODE:... reaches no node: a file keyed /**/NODE (docs/interface.md)
         overrides = tmp / f'bringup_{tag}.yaml'
         overrides.write_text(yaml.safe_dump({
             '/**/wrist_bringup': {'ros__parameters': {'visualization': False}},
