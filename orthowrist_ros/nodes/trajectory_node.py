@@ -455,9 +455,10 @@ class TrajectoryNode(NodeBase, Node):
 
     def joint_states_callback(self, data: bytes) -> None:
         """Take the serialized joint_states (a message that does not deserialize is ignored)."""
+        now = self.clock_seconds()
         state = measured_state_value(data)
         if type(state) is not Refusal:
-            self.take_measured(state, self.clock_seconds())
+            self.take_measured(state, now)
 
     def take_measured(self, state: MeasuredState, now: float) -> None:
         """Hand the measured state to the action; keep the direction until the first plan.
