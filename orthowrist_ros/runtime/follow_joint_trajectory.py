@@ -261,10 +261,7 @@ class FollowJointTrajectory:
             return CancelResponse.REJECT
         if run.stopping is None:
             run.stopping = self.node.clock_ns()
-            try:
-                self._stop_if_playing(run)
-            except Exception as exc:  # the monitor still ends the cancel (stop_timeout)
-                self.node.on_fault(f'follow_joint_trajectory cancel: {exc!r}')
+            self._stop_if_playing(run)  # never raises: the monitor ends the cancel
         return CancelResponse.ACCEPT
 
     def joint_trajectory_callback(self, msg: JointTrajectoryMsg) -> None:
@@ -475,10 +472,15 @@ class FollowJointTrajectory:
         run.goal_handle.publish_feedback(fb)
 
     def _stop_if_playing(self, run: _Run) -> None:
-        plan, state, _ = self.hooks.status()
-        if plan is run.plan and state == 'moving':
-            self.stop_started = (plan.last_time, self.hooks.last_stamp_ns())
-            self.hooks.stop()
+        # Stop on the path; a stop that raises is a fault, never the end of the caller: the
+        # goal still gets its result (an abort's, or a cancel's from the monitor).
+        try:
+            plan, state, _ = self.hooks.status()
+            if plan is run.plan and state == 'moving':
+                self.stop_started = (plan.last_time, self.hooks.last_stamp_ns())
+                self.hooks.stop()
+        except Exception as exc:
+            self.node.on_fault(f'follow_joint_trajectory stop: {exc!r}')
 
     def _end(self, run: _Run, code: int, message: str, stop: bool,
              canceled: bool = False) -> None:

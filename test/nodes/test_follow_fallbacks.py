@@ -1,0 +1,83 @@
+"""FollowJointTrajectory's own fallbacks, without an executor: every goal ends, truthfully.
+
+The follower is built around stand-ins (a node with a clock, logs and on_fault; StreamHooks
+whose stop may raise), so that what a failed stop, a stop that does not come to rest within
+stop_timeout, or a plan played to its end without a measurement compared after it do to a goal
+is checked deterministically: the goal gets a result each time, and the result says what
+happened.
+"""
+
+import types
+
+import pytest
+
+from orthowrist_ros.model import joint_trajectory as jt
+from orthowrist_ros.runtime import follow_joint_trajectory as fjt
+
+pytestmark = pytest.mark.ros  # control_msgs, rclpy.task
+
+PARAMS = {'state_timeout': 0.5, 'stop_timeout': 3.0, 'settle_timeout': 5.0, 'rate': 1000.0}
+
+
+class _Log:
+    def __init__(self) -> None:
+        self.lines = []
+
+    def info(self, text: str) -> None:
+        self.lines.append(text)
+
+    warning = error = info
+
+
+class _Node:
+    def __init__(self) -> None:
+        self.now = 0
+        self.faults = []
+        self.log = _Log()
+
+    def clock_ns(self) -> int:
+        return self.now
+
+    def on_fault(self, reason: str) -> None:
+        self.faults.append(reason)
+
+
+class _Plan:
+    def __init__(self, duration: float) -> None:
+        self.duration = duration
+        self.last_time = None
+
+
+def _follower(hooks_stop, plan, state='moving'):
+    follow = object.__new__(fjt.FollowJointTrajectory)
+    node = _Node()
+    stream = types.SimpleNamespace(plan=plan, state=state, last_ns=None)
+    follow.node, follow.params = node, dict(PARAMS)
+    follow.hooks = fjt.StreamHooks(
+        start=lambda p: (True, ''), stop=hooks_stop, setpoint=lambda: (fjt.ZERO,) * 3,
+        status=lambda: (stream.plan, stream.state, None), refusal=lambda: None,
+        last_stamp_ns=lambda: stream.last_ns, time_scale=lambda: 1.0)
+    follow.active, follow.results, follow.last_result = None, {}, ('', '')
+    follow.stop_started, follow._measured = None, None
+    return follow, node, stream
+
+
+def _run(follow, plan, goal_time=0.0):
+    tol = jt.default_tolerances((0.05, 0.05), (0.01, 0.01), 0.01, goal_time)
+    run = fjt._Run(plan, tol, None, follow.node.clock_ns())
+    follow.active = run
+    return run
+
+
+def test_an_abort_whose_stop_raises_still_gives_the_goal_its_result():
+    def stop():
+        raise RuntimeError('stop failed')
+
+    plan = _Plan(1.0)
+    follow, node, _ = _follower(stop, plan)
+    run = _run(follow, plan)
+    follow._end(run, jt.PATH_TOLERANCE_VIOLATED, 'path', stop=True)
+    assert run.future.done(), 'the goal would wait for ever on its result'
+    assert run.future.result()[0] == jt.PATH_TOLERANCE_VIOLATED
+    assert follow.active is None
+    assert node.faults and 'stop failed' in node.faults[0]
