@@ -51,6 +51,9 @@ Pair = Tuple[float, float]
 ZERO: Vec = (0.0, 0.0, 0.0)
 
 RATES = 'follow_rates'  # what a change of the two rates rebuilds: the timers
+# The goals' ends counted besides the result codes: a cancel at rest, a cancel whose stop was
+# still moving at stop_timeout (WARN: the result came before the rest).
+CANCELED, CANCEL_TIMEOUT = 'CANCELED', 'CANCEL_TIMEOUT'
 
 SPECS = (
     Spec('action_monitor_rate', 20.0, 'FollowJointTrajectory: feedback and watch rate [Hz]',
@@ -413,10 +416,14 @@ class FollowJointTrajectory:
         plan, state, changing = self.hooks.status()
         p = self.params
         if run.stopping is not None:
-            if plan is not run.plan or state != 'moving' \
-                    or now - run.stopping > p['stop_timeout'] * 1e9:
+            if plan is not run.plan or state != 'moving':
                 self._end(run, jt.SUCCESSFUL, 'canceled: stopped on the path and holding',
                           stop=False, canceled=True)
+            elif now - run.stopping > p['stop_timeout'] * 1e9:
+                self._end(run, jt.SUCCESSFUL, (
+                    f'canceled: still moving after stop_timeout ({p["stop_timeout"]:g} s); '
+                    'the stop on the path goes on'), stop=False, canceled=True,
+                    count_as=CANCEL_TIMEOUT)
             return
         age = self._plant_lag(now)
         if age > p['state_timeout']:
@@ -483,15 +490,17 @@ class FollowJointTrajectory:
             self.node.on_fault(f'follow_joint_trajectory stop: {exc!r}')
 
     def _end(self, run: _Run, code: int, message: str, stop: bool,
-             canceled: bool = False) -> None:
-        # End a run once: stop on the path (an abort), give the goal its result.
+             canceled: bool = False, count_as: Optional[str] = None) -> None:
+        # End a run once: stop on the path (an abort), give the goal its result. count_as:
+        # the name the goals' ends count it under (default CANCELED or the code's name).
         if run.done:
             return
         run.done = True
         if stop:
             self._stop_if_playing(run)
-        self._count(-100 if canceled else code, message)
-        log = self.node.log.info if code == jt.SUCCESSFUL else self.node.log.warning
+        self._count(code, message, count_as or (CANCELED if canceled else None))
+        clean = code == jt.SUCCESSFUL and count_as is None
+        log = self.node.log.info if clean else self.node.log.warning
         log(f'follow_joint_trajectory: {"canceled" if canceled else jt.CODE_NAMES[code]}: '
             f'{message}')
         if not run.future.done():
@@ -499,8 +508,8 @@ class FollowJointTrajectory:
         if self.active is run:
             self.active = None
 
-    def _count(self, code: int, message: str = '') -> None:
-        name = 'CANCELED' if code == -100 else jt.CODE_NAMES.get(code, str(code))
+    def _count(self, code: int, message: str = '', name: Optional[str] = None) -> None:
+        name = name or jt.CODE_NAMES.get(code, str(code))
         self.results[name] = self.results.get(name, 0) + 1
         self.last_result = (name, message)
 
@@ -517,7 +526,7 @@ class FollowJointTrajectory:
             values['duration'] = run.plan.duration
             values['time'] = run.plan.last_time or 0.0
         code, message = self.last_result
-        level = OK if code in ('', 'SUCCESSFUL', 'CANCELED') else WARN
+        level = OK if code in ('', 'SUCCESSFUL', CANCELED) else WARN
         text = f'following a trajectory of {run.plan.duration:.3f} s' if run is not None \
             else 'no goal' if not code else f'last goal {code}: {message}'
         return status(f'{prefix}: follow_joint_trajectory', level, text, values)

@@ -13,6 +13,7 @@ import pytest
 
 from orthowrist_ros.model import joint_trajectory as jt
 from orthowrist_ros.runtime import follow_joint_trajectory as fjt
+from orthowrist_ros.runtime.diagnostics import level_of, OK, WARN
 
 pytestmark = pytest.mark.ros  # control_msgs, rclpy.task
 
@@ -58,7 +59,7 @@ def _follower(hooks_stop, plan, state='moving'):
         status=lambda: (stream.plan, stream.state, None), refusal=lambda: None,
         last_stamp_ns=lambda: stream.last_ns, time_scale=lambda: 1.0)
     follow.active, follow.results, follow.last_result = None, {}, ('', '')
-    follow.stop_started, follow._measured = None, None
+    follow.stop_started, follow._measured, follow.rejected_topic = None, None, 0
     return follow, node, stream
 
 
@@ -81,3 +82,35 @@ def test_an_abort_whose_stop_raises_still_gives_the_goal_its_result():
     assert run.future.result()[0] == jt.PATH_TOLERANCE_VIOLATED
     assert follow.active is None
     assert node.faults and 'stop failed' in node.faults[0]
+
+
+def test_a_cancel_whose_stop_does_not_come_to_rest_says_so():
+    plan = _Plan(10.0)
+    plan.last_time = 1.0
+    follow, node, stream = _follower(lambda: None, plan)
+    run = _run(follow, plan)
+    run.stopping = node.now
+    node.now = int(1e9)
+    follow.monitor()  # still moving within stop_timeout: the cancel waits
+    assert not run.future.done()
+    node.now = int((PARAMS['stop_timeout'] + 0.1) * 1e9)
+    follow.monitor()  # still moving past stop_timeout: the result comes, saying so
+    code, message, canceled = run.future.result()
+    assert canceled and 'holding' not in message and 'stop_timeout' in message
+    assert follow.last_result[0] == 'CANCEL_TIMEOUT'
+    assert level_of(follow.status('trajectory_node')) == WARN
+
+
+def test_a_cancel_that_comes_to_rest_is_a_clean_cancel():
+    plan = _Plan(10.0)
+    plan.last_time = 1.0
+    follow, node, stream = _follower(lambda: None, plan)
+    run = _run(follow, plan)
+    run.stopping = node.now
+    stream.state = 'holding'
+    node.now = int(0.5e9)
+    follow.monitor()
+    _, message, canceled = run.future.result()
+    assert canceled and message == 'canceled: stopped on the path and holding'
+    assert follow.last_result[0] == 'CANCELED'
+    assert level_of(follow.status('trajectory_node')) == OK
