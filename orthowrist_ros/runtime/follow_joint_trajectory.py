@@ -126,6 +126,7 @@ class _Run:
         self.done = False
         self.last = None  # (desired q, qd, actual q, qd) of the last comparison
         self.origin_ns: Optional[int] = None  # stamp of the plan's time 0 [ns]
+        self.held_ns: Optional[int] = None  # node clock it was first seen held at its end
 
 
 def _seconds(duration) -> float:
@@ -445,11 +446,29 @@ class FollowJointTrajectory:
         if state == 'holding' and (plan.last_time or 0.0) < plan.duration:
             self._end(run, jt.INVALID_GOAL, 'the node stopped the trajectory', stop=False)
             return
+        if state == 'holding' and run.end_ns is None and self._unmeasured_end(run, now):
+            return
         if plan.last_time is None and now - run.started_ns > max(
                 1.0, 10.0 / p['rate']) * 1e9:
             self._end(run, jt.INVALID_GOAL, 'the node did not play the trajectory', stop=True)
             return
         self._feedback(run, now)
+
+    def _unmeasured_end(self, run: _Run, now: int) -> bool:
+        # Played to its end (the stream holds there) and no joint_states compared after it
+        # yet (their stamps before the plan's origin, after a clock that jumped back): the
+        # wait is bounded as the goal tolerance's, plus state_timeout for the measurement.
+        p = self.params
+        if run.held_ns is None:
+            run.held_ns = now
+        limit = (run.tolerances.goal_time or p['settle_timeout']) + p['state_timeout']
+        if now - run.held_ns <= limit * 1e9:
+            return False
+        self._end(run, jt.GOAL_TOLERANCE_VIOLATED, (
+            f'the trajectory was played to its end {limit:g} s ago and no joint_states were '
+            'compared with it after its end (their stamps are not on its time line)'),
+            stop=False)
+        return True
 
     def _plant_lag(self, now: int) -> float:
         # How far [s] the newest joint_states lag the set-points streamed (their stamps): a

@@ -114,3 +114,25 @@ def test_a_cancel_that_comes_to_rest_is_a_clean_cancel():
     assert canceled and message == 'canceled: stopped on the path and holding'
     assert follow.last_result[0] == 'CANCELED'
     assert level_of(follow.status('trajectory_node')) == OK
+
+
+def test_a_plan_played_to_its_end_without_a_comparison_after_it_ends_the_goal():
+    # The measurements never come past the plan's end on the plan's time line (a clock that
+    # jumped back puts their stamps before its origin): the goal ends, bounded, not waiting.
+    plan = _Plan(1.0)
+    plan.last_time = 1.0
+    follow, node, stream = _follower(lambda: None, plan, state='holding')
+    follow._measured = (0, (0.0, 0.0), (0.0, 0.0), 0)
+    stream.last_ns = 0
+    run = _run(follow, plan, goal_time=0.5)
+    limit = 0.5 + PARAMS['state_timeout']
+    for t in (0.1, limit - 0.1):
+        node.now = int(t * 1e9)
+        follow._measured = (node.now, (0.0, 0.0), (0.0, 0.0), 0)
+        follow.monitor()
+        assert not run.future.done()
+    node.now = int((limit + 0.2) * 1e9)
+    follow._measured = (node.now, (0.0, 0.0), (0.0, 0.0), 0)
+    follow.monitor()
+    code, message, _ = run.future.result()
+    assert code == jt.GOAL_TOLERANCE_VIOLATED and 'compared' in message
