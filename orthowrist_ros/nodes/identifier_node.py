@@ -101,6 +101,23 @@ def friction_parameters(friction: Sequence[float]) -> List[Parameter]:
             Parameter('friction.coulomb', value=max(0.0, 0.5 * (friction[2] + friction[3])))]
 
 
+def _answer(future) -> Tuple[Any, Optional[str]]:
+    """Return (the response, why it is not a success or None) of a parameters call's future.
+
+    A call that raised (its client destroyed, the context shut down) is a failure as a
+    refusal is: its done callback must not raise into the executor.
+    """
+    try:
+        response = future.result()
+    except Exception as exc:
+        return None, f'the call failed: {type(exc).__name__}: {exc}'
+    if response is None:
+        return None, 'no answer'
+    if not response.result.successful:
+        return response, response.result.reason or 'refused without a reason'
+    return response, None
+
+
 class IdentifierNode(NodeBase, Node):
     """Online identification in a worker thread; accepted sets applied through parameters."""
 
@@ -276,14 +293,13 @@ class IdentifierNode(NodeBase, Node):
         request = SetParametersAtomically.Request(
             parameters=[p.to_parameter_msg() for p in inertial_parameters(decision.params)])
         self._pending = self._dyn_client.call_async(request)
-        self._pending.add_done_callback(lambda f: self._applied(f, decision))
+        self._pending.add_done_callback(self.guarded(lambda f: self._applied(f, decision)))
 
     def _applied(self, future, decision: Decision) -> None:
         self._pending = None
-        result = future.result()
-        if result is None or not result.result.successful:
+        result, why = _answer(future)
+        if why is not None:
             self.failed += 1
-            why = 'no answer' if result is None else result.result.reason
             self._report(f'accepted, refused by {self.params["dynamics_node"]}: {why}')
             return
         with self._lock:
@@ -318,17 +334,16 @@ class IdentifierNode(NodeBase, Node):
             parameters=params))
 
         def done(f) -> None:
-            result = f.result()
-            if result is not None and result.result.successful:
+            _, why = _answer(f)
+            if why is None:
                 with self._lock:
                     self.identifier.rollback()
                 self._set_friction(self._configured_friction())
                 self._report('rolled back to the configured parameters')
             else:
-                self._report('rollback refused by '
-                             f'{self.params["dynamics_node"]}: '
-                             f'{"no answer" if result is None else result.result.reason}')
-        future.add_done_callback(done)
+                self.failed += 1
+                self._report(f'rollback refused by {self.params["dynamics_node"]}: {why}')
+        future.add_done_callback(self.guarded(done))
         response.success = True
         response.message = 'rolling back to the configured parameters'
         return response

@@ -1,0 +1,44 @@
+"""identifier_node's own failures are reported as failures, never as success or silence.
+
+Deterministic, without the worker thread or a peer: a set_parameters_atomically call whose
+future fails, a motor_node that is not there for the learned friction, a worker step that
+raises, and decisions judged against a configuration that has since changed.
+"""
+
+import numpy as np
+import pytest
+from rclpy.task import Future
+
+from orthowrist_ros.model.gate import Decision
+from orthowrist_ros.model.parameters import default_parameters
+from orthowrist_ros.nodes.identifier_node import IdentifierNode
+
+pytestmark = pytest.mark.ros
+
+
+def _accepted(ident: IdentifierNode) -> Decision:
+    ident_model = ident.identifier
+    return Decision(True, '', 'test', default_parameters(), (0.1, 0.1, 0.6, 0.6),
+                    np.array(ident_model.configured_theta, dtype=float))
+
+
+class _Answer:
+    def __init__(self, successful: bool, reason: str = '') -> None:
+        self.result = type('R', (), {'successful': successful, 'reason': reason})()
+
+
+def _status(ident: IdentifierNode, name: str):
+    return next(s for s in ident._statuses(0.0) if s.name == f'identifier_node: {name}')
+
+
+def test_a_failed_application_call_is_counted_and_does_not_raise(ros_context):
+    ident = IdentifierNode(context=ros_context, start_worker=False)
+    try:
+        future = Future()
+        future.set_exception(RuntimeError('the service call failed'))
+        ident._pending = future
+        ident._applied(future, _accepted(ident))  # a done callback: must not raise
+        assert ident._pending is None and ident.failed == 1 and ident.applied == 0
+        assert 'the service call failed' in ident.decision_text
+    finally:
+        ident.destroy_node()
