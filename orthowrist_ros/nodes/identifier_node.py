@@ -137,7 +137,9 @@ class IdentifierNode(NodeBase, Node):
         self._queue: Deque[tuple] = deque(maxlen=int(self.params.queue_size))
         self._decisions: Deque[Decision] = deque()
         self.queued = self.overflowed = 0
-        self.applied = self.refused = self.failed = 0
+        self.applied = self.refused = self.failed = 0  # failed: applications, rollbacks
+        self.worker_errors = 0  # worker steps that raised (the samples of the batch lost)
+        self.worker_error = ''
         self.last_decision: Optional[Decision] = None
         self.decision_text = 'no decision yet'
         self._pending: Optional[Any] = None  # the future of an application in flight
@@ -243,11 +245,7 @@ class IdentifierNode(NodeBase, Node):
             if not self._queue:
                 time.sleep(0.005)
                 continue
-            try:
-                self.step_worker(200)
-            except Exception as exc:  # the worker never dies silently: the node reports it
-                self.failed += 1
-                self.decision_text = f'the worker raised {type(exc).__name__}: {exc}'
+            self.work_step(200)
             wall, cpu = time.monotonic() - wall0, time.thread_time() - cpu0
             if wall > 1.0:
                 self.cpu_share = cpu / wall
@@ -255,6 +253,14 @@ class IdentifierNode(NodeBase, Node):
                 continue
             over = cpu / self.params.max_cpu - wall
             time.sleep(min(max(over, 0.0), 0.5) + 0.0005)  # also hands the GIL over
+
+    def work_step(self, batch: int) -> None:
+        """Run one step of the worker loop: step_worker, an exception counted, never raised."""
+        try:
+            self.step_worker(batch)
+        except Exception as exc:  # the worker never dies silently: the node reports it
+            self.worker_errors += 1
+            self.worker_error = f'the worker raised {type(exc).__name__}: {exc}'
 
     def step_worker(self, batch: int) -> int:
         """Feed up to `batch` queued samples to the identifier (the worker's step; tests)."""
@@ -305,14 +311,29 @@ class IdentifierNode(NodeBase, Node):
         with self._lock:
             self.identifier.adopt(decision)
         self.applied += 1
-        self._set_friction(decision.friction)
-        self._report(f'applied: {decision.reason}')
+        why = self._set_friction(decision.friction)
+        self._report(f'applied: {decision.reason}' + (
+            '' if why is None else f'; friction not applied: {why}'))
 
-    def _set_friction(self, friction: Sequence[float]) -> None:
-        if self._motor_client is None or not self._motor_client.service_is_ready():
-            return
-        self._motor_client.call_async(SetParametersAtomically.Request(
+    def _set_friction(self, friction: Sequence[float]) -> Optional[str]:
+        # Send the friction to motor_node ('' for motor_node: none to send); return why it
+        # could not be sent, or None. Its refusal comes later (_friction_set).
+        if self._motor_client is None:
+            return None
+        if not self._motor_client.service_is_ready():
+            self.failed += 1
+            return f'{self.params["motor_node"]} set_parameters_atomically is not available'
+        future = self._motor_client.call_async(SetParametersAtomically.Request(
             parameters=[p.to_parameter_msg() for p in friction_parameters(friction)]))
+        future.add_done_callback(self.guarded(self._friction_set))
+        return None
+
+    def _friction_set(self, future) -> None:
+        _, why = _answer(future)
+        if why is not None:
+            self.failed += 1
+            self._report(f'{self.decision_text}; friction refused by '
+                         f'{self.params["motor_node"]}: {why}')
 
     def _report(self, text: str) -> None:
         self.decision_text = text
@@ -338,8 +359,9 @@ class IdentifierNode(NodeBase, Node):
             if why is None:
                 with self._lock:
                     self.identifier.rollback()
-                self._set_friction(self._configured_friction())
-                self._report('rolled back to the configured parameters')
+                why = self._set_friction(self._configured_friction())
+                self._report('rolled back to the configured parameters' + (
+                    '' if why is None else f'; friction not rolled back: {why}'))
             else:
                 self.failed += 1
                 self._report(f'rollback refused by {self.params["dynamics_node"]}: {why}')
@@ -376,9 +398,14 @@ class IdentifierNode(NodeBase, Node):
             values.update({k: v for k, v in d.numbers.items() if math.isfinite(v)})
         level = OK if d is None or d.accepted or d.rule == 'excitation' else WARN
         out.append(status(f'{name}: decision', level, self.decision_text, values))
-        out.append(status(f'{name}: worker', OK, f'cpu {100 * self.cpu_share:.1f} % of a core',
+        errors = self.worker_errors
+        out.append(status(f'{name}: worker', WARN if errors else OK,
+                          f'cpu {100 * self.cpu_share:.1f} % of a core' + (
+                              f'; {errors} step(s) raised, the last: {self.worker_error}'
+                              if errors else ''),
                           {'cpu_share': self.cpu_share, 'queued': self.queued,
-                           'overflowed': self.overflowed, 'waiting': len(self._queue)}))
+                           'overflowed': self.overflowed, 'waiting': len(self._queue),
+                           'errors': errors}))
         out.append(self.fault_report())
         return out
 

@@ -12,6 +12,7 @@ from rclpy.task import Future
 from orthowrist_ros.model.gate import Decision
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.nodes.identifier_node import IdentifierNode
+from orthowrist_ros.runtime.diagnostics import level_of, WARN
 
 pytestmark = pytest.mark.ros
 
@@ -40,5 +41,33 @@ def test_a_failed_application_call_is_counted_and_does_not_raise(ros_context):
         ident._applied(future, _accepted(ident))  # a done callback: must not raise
         assert ident._pending is None and ident.failed == 1 and ident.applied == 0
         assert 'the service call failed' in ident.decision_text
+    finally:
+        ident.destroy_node()
+
+
+def test_friction_not_delivered_is_not_reported_as_applied(ros_context):
+    ident = IdentifierNode(context=ros_context, start_worker=False)
+    try:
+        future = Future()
+        future.set_result(type('A', (), {'result': _Answer(True).result})())
+        ident._applied(future, _accepted(ident))
+        # No motor_node serves set_parameters_atomically: the friction did not go.
+        assert ident.applied == 1 and ident.failed == 1
+        assert 'friction not applied' in ident.decision_text
+    finally:
+        ident.destroy_node()
+
+
+def test_a_worker_that_raises_is_reported_as_not_ok(ros_context):
+    ident = IdentifierNode(context=ros_context, start_worker=False)
+    try:
+        def broken(*_):
+            raise FloatingPointError('numerics')
+
+        ident.identifier.add = broken
+        ident._queue.append((1.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)))
+        ident.work_step(10)
+        worker = _status(ident, 'worker')
+        assert level_of(worker) == WARN and 'FloatingPointError' in worker.message
     finally:
         ident.destroy_node()
