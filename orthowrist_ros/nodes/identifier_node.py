@@ -135,7 +135,11 @@ class IdentifierNode(NodeBase, Node):
         self.wrench = ToolWrenchInput(name, self.params)
         self._lock = threading.Lock()  # the identifier: the worker's and the executor's
         self._queue: Deque[tuple] = deque(maxlen=int(self.params.queue_size))
-        self._decisions: Deque[Decision] = deque()
+        # Decisions waiting for the executor, with the generation of the identifier that made
+        # them: one of a configuration since replaced (_build) was judged against sets no
+        # longer configured and is dropped.
+        self._decisions: Deque[Tuple[int, Decision]] = deque()
+        self.generation = 0
         self.queued = self.overflowed = 0
         self.applied = self.refused = self.failed = 0  # failed: applications, rollbacks
         self.worker_errors = 0  # worker steps that raised (the samples of the batch lost)
@@ -185,6 +189,8 @@ class IdentifierNode(NodeBase, Node):
         with self._lock:
             self.identifier = OnlineIdentifier(self.params.wrist(), self._configured_friction(),
                                                self._settings())
+            self.generation += 1
+            self._decisions.clear()
 
     # What a parameter change rebuilds (Spec.rebuilds), one handler a group. The wrist or the
     # identifier's settings: a new configuration, learned afresh (_build).
@@ -269,9 +275,10 @@ class IdentifierNode(NodeBase, Node):
             sample = self._queue.popleft()
             with self._lock:
                 decision = self.identifier.add(*sample)
+                generation = self.generation
             done += 1
             if decision is not None:
-                self._decisions.append(decision)
+                self._decisions.append((generation, decision))
             if done % 50 == 0:
                 time.sleep(0.0)  # the executor takes the interpreter between batches
         return done
@@ -282,7 +289,9 @@ class IdentifierNode(NodeBase, Node):
     def _apply_timer(self) -> None:
         if self._pending is not None or not self._decisions:
             return
-        decision = self._decisions.popleft()
+        generation, decision = self._decisions.popleft()
+        if generation != self.generation:
+            return  # made before a reconfiguration (the worker's race with _build)
         self.last_decision = decision
         if not decision.accepted:
             self.refused += 1
@@ -299,14 +308,22 @@ class IdentifierNode(NodeBase, Node):
         request = SetParametersAtomically.Request(
             parameters=[p.to_parameter_msg() for p in inertial_parameters(decision.params)])
         self._pending = self._dyn_client.call_async(request)
-        self._pending.add_done_callback(self.guarded(lambda f: self._applied(f, decision)))
+        self._pending.add_done_callback(self.guarded(
+            lambda f: self._applied(f, decision, generation)))
 
-    def _applied(self, future, decision: Decision) -> None:
+    def _applied(self, future, decision: Decision, generation: int) -> None:
         self._pending = None
         result, why = _answer(future)
         if why is not None:
             self.failed += 1
             self._report(f'accepted, refused by {self.params["dynamics_node"]}: {why}')
+            return
+        if generation != self.generation:
+            # dynamics_node took a set judged against the configuration before: the identifier
+            # (rebuilt, learning afresh) keeps the configured set in force, ~/rollback aligns.
+            self.failed += 1
+            self._report(f'applied to {self.params["dynamics_node"]} but not adopted: '
+                         'identifier_node was reconfigured meanwhile')
             return
         with self._lock:
             self.identifier.adopt(decision)

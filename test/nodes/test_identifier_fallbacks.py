@@ -7,6 +7,7 @@ raises, and decisions judged against a configuration that has since changed.
 
 import numpy as np
 import pytest
+from rclpy.parameter import Parameter
 from rclpy.task import Future
 
 from orthowrist_ros.model.gate import Decision
@@ -38,7 +39,8 @@ def test_a_failed_application_call_is_counted_and_does_not_raise(ros_context):
         future = Future()
         future.set_exception(RuntimeError('the service call failed'))
         ident._pending = future
-        ident._applied(future, _accepted(ident))  # a done callback: must not raise
+        # A done callback: it must not raise.
+        ident._applied(future, _accepted(ident), ident.generation)
         assert ident._pending is None and ident.failed == 1 and ident.applied == 0
         assert 'the service call failed' in ident.decision_text
     finally:
@@ -50,7 +52,7 @@ def test_friction_not_delivered_is_not_reported_as_applied(ros_context):
     try:
         future = Future()
         future.set_result(type('A', (), {'result': _Answer(True).result})())
-        ident._applied(future, _accepted(ident))
+        ident._applied(future, _accepted(ident), ident.generation)
         # No motor_node serves set_parameters_atomically: the friction did not go.
         assert ident.applied == 1 and ident.failed == 1
         assert 'friction not applied' in ident.decision_text
@@ -69,5 +71,33 @@ def test_a_worker_that_raises_is_reported_as_not_ok(ros_context):
         ident.work_step(10)
         worker = _status(ident, 'worker')
         assert level_of(worker) == WARN and 'FloatingPointError' in worker.message
+    finally:
+        ident.destroy_node()
+
+
+def test_decisions_of_a_configuration_that_changed_are_dropped(ros_context):
+    ident = IdentifierNode(context=ros_context, start_worker=False)
+    try:
+        ident._decisions.append((ident.generation, _accepted(ident)))
+        ident.set_parameters([Parameter('memory', value=20.0)])  # the identifier is rebuilt
+        assert not ident._decisions
+        ident._apply_timer()
+        assert ident._pending is None and ident.applied == 0
+    finally:
+        ident.destroy_node()
+
+
+def test_an_application_in_flight_across_a_rebuild_is_not_adopted(ros_context):
+    ident = IdentifierNode(context=ros_context, start_worker=False)
+    try:
+        decision = _accepted(ident)
+        generation = ident.generation
+        ident.set_parameters([Parameter('memory', value=20.0)])
+        assert ident.generation != generation
+        future = Future()
+        future.set_result(type('A', (), {'result': _Answer(True).result})())
+        ident._applied(future, decision, generation)
+        assert ident.applied == 0 and ident.failed == 1
+        assert 'reconfigured' in ident.decision_text
     finally:
         ident.destroy_node()
