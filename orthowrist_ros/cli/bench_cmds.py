@@ -447,6 +447,7 @@ def _adaptive(args: argparse.Namespace) -> int:
     if not args.history:
         r.pop('history')
     t = r['tracking_rms_mrad']
+    reconverge, cpu = r['payload_step_reconverge_s'], r['cpu_percent']
     lines = [f'adaptive bench: the plant of {args.mismatch or "config/mismatch.yaml"}, '
              f'{r["excitation_s"]:g} s of excitation, then Traj II (R 0.15 m, 45 deg, 1 m/s)',
              '  tracking RMS [mrad] per actuator: ' + ', '.join(
@@ -454,14 +455,23 @@ def _adaptive(args: argparse.Namespace) -> int:
              f'  held-out Traj II torque prediction error: learned '
              f'{r["prediction_error_percent"]:.2f} % (nominal '
              f'{r["nominal_prediction_error_percent"]:.2f} %)',
-             f'  after a {r["payload_step_kg"]:g} kg payload step: under 5 % again after '
-             f'{r["payload_step_reconverge_s"]} s',
+             f'  after a {r["payload_step_kg"]:g} kg payload step: ' + (
+                 'not under 5 % again before the end' if reconverge is None
+                 else f'under 5 % again after {reconverge} s'),
              f'  applied {r["applied"]}, refused {r["refused"]}, unsafe {r["unsafe_updates"]}; '
-             f'identifier CPU {r["cpu_percent"]:.1f} % of a core at 1 kHz']
+             + ('identifier CPU not measured' if cpu is None
+                else f'identifier CPU {cpu:.1f} % of a core at 1 kHz')]
     if r.get('plot'):
         lines.append(f'  convergence plot: {r["plot"]}')
+    # An unsafe set applied, or a payload step never learned, is the bench failing.
+    failed = [why for why, bad in (
+        (f'{r["unsafe_updates"]} unsafe update(s) applied', r['unsafe_updates']),
+        ('no reconvergence after the payload step', reconverge is None)) if bad]
+    r['failed'] = failed
+    if failed:
+        lines.append(f'  FAILED: {"; ".join(failed)}')
     _print(r, args.json, lines)
-    return 0
+    return 1 if failed else 0
 
 
 def _add_adaptive(suites: 'argparse._SubParsersAction') -> None:
