@@ -216,13 +216,9 @@ class FollowJointTrajectory:
         """Check the goal and play it (preempting the active goal), or refuse it as a result."""
         goal = goal_handle.request
         key = bytes(goal_handle.goal_id.uuid)
-        try:
-            refusal, run = self._prepare(goal.trajectory, goal.path_tolerance,
-                                         goal.goal_tolerance,
-                                         _seconds(goal.goal_time_tolerance), goal_handle)
-        except Exception as exc:  # a goal the checks did not foresee: refused, never hanging
-            self.node.on_fault(f'follow_joint_trajectory goal: {exc!r}')
-            refusal, run = jt.GoalRefusal(jt.INVALID_GOAL, f'goal not checked: {exc}'), None
+        refusal, run = self._checked(goal.trajectory, goal.path_tolerance,
+                                     goal.goal_tolerance, _seconds(goal.goal_time_tolerance),
+                                     goal_handle)
         if refusal is not None:
             self._refused[key] = refusal
         else:
@@ -270,13 +266,22 @@ class FollowJointTrajectory:
 
     def joint_trajectory_callback(self, msg: JointTrajectoryMsg) -> None:
         """~/joint_trajectory: check and play it as a goal without a client (JTC's topic)."""
-        refusal, _ = self._prepare(msg, (), (), 0.0, None)
+        refusal, _ = self._checked(msg, (), (), 0.0, None)
         if refusal is not None:
             self.rejected_topic += 1
             self.last_result = (jt.CODE_NAMES[refusal.code], refusal.message)
             self.node.log_throttle.error('joint_trajectory', (
                 f'~/joint_trajectory refused ({jt.CODE_NAMES[refusal.code]}): '
                 f'{refusal.message}'))
+
+    def _checked(self, msg, path_tolerance, goal_tolerance, goal_time: float, goal_handle):
+        # _prepare, whatever it raises: a trajectory the checks did not foresee is refused
+        # (a goal never left hanging, a topic trajectory counted), the exception a fault.
+        try:
+            return self._prepare(msg, path_tolerance, goal_tolerance, goal_time, goal_handle)
+        except Exception as exc:
+            self.node.on_fault(f'follow_joint_trajectory trajectory: {exc!r}')
+            return jt.GoalRefusal(jt.INVALID_GOAL, f'trajectory not checked: {exc}'), None
 
     def _prepare(self, msg: JointTrajectoryMsg, path_tolerance, goal_tolerance,
                  goal_time: float, goal_handle):

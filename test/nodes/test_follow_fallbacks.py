@@ -35,6 +35,7 @@ class _Node:
         self.now = 0
         self.faults = []
         self.log = _Log()
+        self.log_throttle = types.SimpleNamespace(error=lambda key, text: self.log.error(text))
 
     def clock_ns(self) -> int:
         return self.now
@@ -136,3 +137,16 @@ def test_a_plan_played_to_its_end_without_a_comparison_after_it_ends_the_goal():
     follow.monitor()
     code, message, _ = run.future.result()
     assert code == jt.GOAL_TOLERANCE_VIOLATED and 'compared' in message
+
+
+def test_a_topic_trajectory_whose_check_raises_is_counted_refused():
+    follow, node, _ = _follower(lambda: None, None)
+
+    def broken(*_):
+        raise FloatingPointError('numerics')
+
+    follow._prepare = broken
+    follow.joint_trajectory_callback(object())
+    assert follow.rejected_topic == 1
+    assert follow.last_result[0] == 'INVALID_GOAL' and 'numerics' in follow.last_result[1]
+    assert node.faults
