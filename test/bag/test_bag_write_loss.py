@@ -8,6 +8,8 @@ import textwrap
 from pathlib import Path
 
 import pytest
+# requirements.txt pins rosbags: a missing one fails, never skips the second reader's count.
+from rosbags.rosbag2 import storage_mcap
 
 from helpers import ROOT
 from orthowrist_ros.bag.reader import BagReader
@@ -53,7 +55,6 @@ def _read_counts(path: Path) -> dict:
 
 def _rosbags_counts(path: Path) -> dict:
     """Per-topic counts rosbags' own MCAP reader finds in `path` (a closed bag)."""
-    storage_mcap = pytest.importorskip('rosbags.rosbag2.storage_mcap')
     storage = storage_mcap.McapReader(path)
     storage.open()
     try:

@@ -4,6 +4,7 @@ import io
 
 import numpy as np
 import pytest
+import yourdfpy  # requirements.txt pins it: a missing one fails, never skips the checks
 
 from helpers import ROOT
 from orthowrist_ros.cli import main
@@ -11,8 +12,6 @@ from orthowrist_ros.model import geometry as geo
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.parameters import load_parameters
 from orthowrist_ros.model.urdf import urdf_text
-
-yourdfpy = pytest.importorskip('yourdfpy')
 
 CONFIG = ROOT / 'config' / 'wrist.yaml'
 
