@@ -61,11 +61,13 @@ class ChunkBuilderFast(ChunkBuilder):
 class ChunkIndexRecords:
     """mcap's list of chunk indexes, spilled as their records' bytes to an unnamed file.
 
-    The Writer holds one ChunkIndex per chunk until close, for the summary section: about a
-    kilobyte each as Python objects, a chunk every `flush_interval`, so a recording's memory
-    grew with its length. Here each record (~130 bytes) goes to an unnamed temporary file
-    beside the bag as it comes and is read back in blocks for the summary: bounded memory
-    whatever the length. The Writer only appends and, for the summary, iterates writing each.
+    The Writer holds one ChunkIndex per chunk until close, for the summary section: a Python
+    object each (with a dict of its channels' message index offsets), a chunk every
+    `flush_interval`, so a recording's memory grew with its length. Here each record (its
+    MCAP bytes: 73, 10 per channel and the compression's name) goes to an unnamed temporary
+    file beside the bag as it comes and is read back in blocks for the summary: bounded
+    memory whatever the length. The Writer only appends and, for the summary, iterates
+    writing each.
     """
 
     BLOCK = 1 << 16  # bytes read back at a time
