@@ -33,7 +33,7 @@ import numpy as np
 from . import kinematics as kin
 from .dynamics import inverse_dynamics
 from ..interface import Refusal
-from .tool_trajectory import ToolTrajectory
+from .tool_trajectory import CHECK_CHUNK, MAX_CHECK_SAMPLES, ToolTrajectory
 from ..errors import InputError
 
 # control_msgs/action/FollowJointTrajectory result codes.
@@ -54,10 +54,8 @@ PASSIVE = kin.JOINT_NAMES[2:]
 FLOAT_EPSILON = 1.1920929e-07
 
 Pair = Tuple[float, float]
-# A check samples a trajectory at most this often (1000 s at 1 kHz), in chunks of this many
-# samples (its memory bounded): as the node's pre-flight (tool_trajectory.py).
-MAX_CHECK_SAMPLES = 1_000_000
-CHECK_CHUNK = 20_000
+# A check samples a trajectory at most MAX_CHECK_SAMPLES times, in chunks of CHECK_CHUNK
+# samples (its memory bounded): the bounds of the node's pre-flight (tool_trajectory.py).
 
 
 class GoalRefusal(Refusal):
@@ -619,8 +617,8 @@ class JointTrajectoryPlan(ToolTrajectory):
 
     sample_point(t) / sample(t) give v, dv/dt, d2v/dt2 (kinematics.forward_motion) of the
     actuators' trajectory at its time t [s]; `last_time` is the latest time sample_point was
-    asked for (the time the node has played, None before its first set-point) and `desired`
-    that sample's actuator (q, qd, qdd): what the follower compares the measured state with.
+    asked for (the time the node has played, None before its first set-point). The follower
+    compares a measurement with `trajectory` at the measurement's own stamp.
     """
 
     def __init__(self, trajectory: JointTrajectory, name: str = 'follow_joint_trajectory'
@@ -630,7 +628,6 @@ class JointTrajectoryPlan(ToolTrajectory):
         self.duration = trajectory.duration
         self.name = name
         self.last_time: Optional[float] = None
-        self.desired: Optional[Tuple[Pair, Pair, Pair]] = None
 
     def sample(self, t: np.ndarray):
         """Tool direction v, dv/dt, d2v/dt2 (each (N, 3)) at times t (N,) [s]."""
@@ -639,7 +636,6 @@ class JointTrajectoryPlan(ToolTrajectory):
     def sample_point(self, t: float):
         """One sample (v, vd, vdd) as 3-tuples at time t [s]; kept as the played time."""
         t = min(max(float(t), 0.0), self.duration)
-        desired = self.trajectory.sample_point(t)
-        self.last_time, self.desired = t, desired
-        (q1, q2), (w1, w2), (a1, a2) = desired
+        self.last_time = t
+        (q1, q2), (w1, w2), (a1, a2) = self.trajectory.sample_point(t)
         return kin.forward_motion_values(q1, q2, w1, w2, a1, a2)

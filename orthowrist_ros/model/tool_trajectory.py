@@ -22,7 +22,7 @@ Vec3 = Tuple[float, float, float]
 PointMotion = Tuple[Vec3, Vec3, Vec3]
 
 # Pre-flight samples per batch: bounds the memory of the inverse dynamics of long plans.
-_CHECK_CHUNK = 20000
+CHECK_CHUNK = 20000
 # Pre-flight samples of one plan at most (1000 s of plan at 1 kHz; tools/profile_goals.py
 # times the check). The check runs in the callback that starts the plan, before its first
 # set-point: in range parameters make plans of days (Traj II at 0.001 m/s, 1000 revolutions:
@@ -58,11 +58,11 @@ class ToolTrajectory:
         one sample: direction, rate, acceleration, torque, actuator_1 first), whatever the
         samples' chunks.
         """
-        for _ in self.check_steps(max_tilt, rate, limits, _CHECK_CHUNK):
+        for _ in self.check_steps(max_tilt, rate, limits, CHECK_CHUNK):
             pass
 
     def check_steps(self, max_tilt: float, rate: float = 1000.0,
-                    limits: Optional[MotionLimits] = None, chunk: int = _CHECK_CHUNK
+                    limits: Optional[MotionLimits] = None, chunk: int = CHECK_CHUNK
                     ) -> Iterator[str]:
         """check() in steps: yields between its stages, so that a caller can spread it.
 

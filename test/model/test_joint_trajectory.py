@@ -225,7 +225,13 @@ def test_the_plan_is_the_tool_direction_of_the_actuators_trajectory():
         ahead, behind = plan.sample_point(ti + h)[0], plan.sample_point(ti - h)[0]
         assert np.allclose((np.array(ahead) - behind) / (2 * h), point[1], atol=1e-6)
     assert plan.last_time == pytest.approx(1.3 - h)
-    assert plan.desired == traj.sample_point(1.3 - h)
+
+
+def test_one_sampling_bound_for_both_pre_flights():
+    # The follower's check and the node's pre-flight refuse the same plans unsampled.
+    from orthowrist_ros.model import tool_trajectory
+    assert jt.MAX_CHECK_SAMPLES is tool_trajectory.MAX_CHECK_SAMPLES
+    assert jt.CHECK_CHUNK is tool_trajectory.CHECK_CHUNK
 
 
 def test_the_per_point_path_is_the_batch_sample():
