@@ -70,11 +70,6 @@ def urdf_joints(params: WristParameters) -> Tuple[UrdfJoint, ...]:
                                xyz=(0.0, 0.0, -params.tool_length)),)
 
 
-def link_names() -> Tuple[str, ...]:
-    """Return the URDF's link names, the root first (the TF frames have these names)."""
-    return tuple(LINK_COLOURS)
-
-
 def _f(x: float) -> str:
     # Shortest text that reads back as the same double (the FK test asks 1e-9); no '-0'.
     x = float(x)
