@@ -259,8 +259,32 @@ def _pipeline(args: argparse.Namespace) -> int:
                          f'{k} {v:.1f}' for k, v in w['us_per_call'].items()
                          if k in ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node'))
                      + ')')
+    # A lost message fails the run (exit 1), whatever the latency targets (figures of the
+    # machine, reported above): the chain's, or the recorder's (its loss, error, no report).
+    losses = _losses(r)
+    r['losses'] = losses
+    if losses:
+        lines.append(f"  LOSS: {'; '.join(losses)}")
     _print(r, args.json, _pipeline_lines(r) + lines)
-    return 0
+    return 1 if losses else 0
+
+
+def _losses(r: Dict[str, Any]) -> List[str]:
+    # What a pipeline run lost: the probe's messages, the recorder's (with `record`).
+    out = []
+    if r.get('lost_total'):
+        out.append(f"{r['lost_total']} message(s) of the chain lost")
+    rec = r.get('recorder')
+    if r.get('record') and rec is None:
+        out.append('no recorder report')
+    elif rec is not None:
+        if rec.get('error'):
+            out.append(f"the recorder failed: {rec['error']}")
+        lost = rec.get('lost')
+        if lost is None or lost:
+            out.append(f"the recorder lost {'an unknown number of' if lost is None else lost}"
+                       ' message(s)')
+    return out
 
 
 def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
