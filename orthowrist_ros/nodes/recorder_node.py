@@ -361,13 +361,17 @@ class RecorderNode(Node):
         """
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
         s = self.summary()
+        missing = s['unrecordable']  # wanted, never subscribed: not in the bag
+        level = DiagnosticStatus.ERROR if s['error'] or s['lost'] else \
+            DiagnosticStatus.WARN if missing else DiagnosticStatus.OK
+        message = s['error'] or f"{s['written']} messages on {len(s['topics'])} topics" + (
+            f"; not recorded: {', '.join(sorted(missing))}" if missing else '')
         status = DiagnosticStatus(
             name=f"{self.get_fully_qualified_name().lstrip('/')}: bag",
-            hardware_id=str(self.path),
-            level=DiagnosticStatus.ERROR if s['error'] or s['lost'] else DiagnosticStatus.OK,
-            message=s['error'] or f"{s['written']} messages on {len(s['topics'])} topics")
+            hardware_id=str(self.path), level=level, message=message)
         status.values = [KeyValue(key=k, value=str(s[k]))
                          for k in ('received', 'written', 'lost')]
+        status.values.append(KeyValue(key='unrecordable', value=str(len(missing))))
         status.values += [KeyValue(key=f'{n} written/received',
                                    value=f"{t['written']}/{t['received']}")
                           for n, t in s['topics'].items()]
