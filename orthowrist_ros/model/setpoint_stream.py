@@ -81,7 +81,8 @@ PREFLIGHT = 'preflight'  # the planner or the pre-flight refused the plan
 
 # What an Event reports (Event.kind).
 PLAN_STARTED = 'plan_started'  # text: 'started <plan>: <duration> s'
-PLAN_REFUSED = 'plan_refused'  # text: why (the planner's or the pre-flight's error)
+PLAN_REFUSED = 'plan_refused'  # text: why (the planner's, the pre-flight's, or a plan
+# that raised while played: the stream holds at the last set-point)
 SCALING_FALLBACK = 'scaling_fallback'  # a pause or stop at constant deceleration instead
 CLOCK_JUMP = 'clock_jump'  # the tick grid re-anchored on a jump of the node clock
 START_WAIT_OVER = 'start_wait_over'  # the start wait ended without all the subscribers
@@ -263,7 +264,7 @@ class SetpointStream:
             if self._state == IDLE:
                 continue
             if self._state in RUNNING:
-                v, vd, vdd = self._advance(tick * 1e-9)
+                v, vd, vdd = self._advance_or_hold(tick * 1e-9)
             else:
                 v, vd, vdd = self.hold_point
             out.append(Setpoint(divmod(tick, 1_000_000_000), v, vd, vdd))
@@ -302,6 +303,20 @@ class SetpointStream:
             f'the node clock jumped {"back" if jump < 0 else "forward"} by {abs(jump):.3f} s: '
             f'the set-points go on from the present one ({self._state}, plan time '
             f'{self.path.s:.3f} s) on a tick grid re-anchored at {tick * 1e-9:.3f} s')))
+
+    def _advance_or_hold(self, now: float) -> Tuple[Vec3, Vec3, Vec3]:
+        # The plan at time now [s]; a plan that raises there (a sampling the pre-flight did
+        # not meet) ends: the stream holds at the last set-point (streamed, so inside the
+        # cone), reported as a refused plan, instead of raising at every tick for ever.
+        try:
+            return self._advance(now)
+        except Exception as exc:
+            v = self.current_direction()
+            self._finish(v)
+            self._events.append(Event(PLAN_REFUSED, (
+                f'{self.plan.name} raised at plan time {self.path.s:.4f} s '
+                f'({type(exc).__name__}: {exc}): holding at the last set-point')))
+            return self.hold_point
 
     def _advance(self, now: float) -> Tuple[Vec3, Vec3, Vec3]:
         _, _, sddot, rested = self.path.advance(now)

@@ -375,3 +375,35 @@ def test_play_starts_a_plan_checked_elsewhere_at_the_next_tick_and_drops_goals()
     assert clock.run(20_000, lambda: stream.state == HOLDING)
     assert clock.sent[-1].v == pytest.approx(move.sample_point(move.duration)[0], abs=1e-12)
     assert np.all(np.diff(clock.stamps()) == PERIOD)  # on the grid, no gap
+
+
+class _Failing:
+    """A plan whose sampling raises from `after` [s] of its time on (a numeric failure)."""
+
+    name = 'failing'
+
+    def __init__(self, plan, after: float) -> None:
+        self.plan, self.after, self.duration = plan, after, plan.duration
+
+    def sample_point(self, t: float):
+        if t >= self.after:
+            raise FloatingPointError('the plan cannot be sampled')
+        return self.plan.sample_point(t)
+
+
+def test_a_plan_that_raises_while_played_holds_at_the_last_set_point():
+    stream = _stream()
+    clock = _Clock(stream)
+    move = point_to_point(HOME, _at_tilt(0.3, 1.0), JointLimits())
+    stream.play(_Failing(move, 0.5 * move.duration))
+    assert clock.run(20_000, lambda: stream.state == HOLDING)  # bounded, never raising
+    last_moving = clock.sent[-2]
+    held = clock.sent[-1]
+    assert held.v == last_moving.v and held.vd == (0.0, 0.0, 0.0)
+    kinds = _kinds(stream)
+    assert PLAN_REFUSED in kinds
+    clock.run(5)  # and it holds there
+    assert all(p.v == held.v for p in clock.sent[-5:])
+    states = clock.states
+    for a, b in zip(states, states[1:]):
+        assert a == b or b in TRANSITIONS[a], (a, b)
