@@ -101,6 +101,23 @@ def friction_parameters(friction: Sequence[float]) -> List[Parameter]:
             Parameter('friction.coulomb', value=max(0.0, 0.5 * (friction[2] + friction[3])))]
 
 
+def _answer(future) -> Tuple[Any, Optional[str]]:
+    """Return (the response, why it is not a success or None) of a parameters call's future.
+
+    A call that raised (its client destroyed, the context shut down) is a failure as a
+    refusal is: its done callback must not raise into the executor.
+    """
+    try:
+        response = future.result()
+    except Exception as exc:
+        return None, f'the call failed: {type(exc).__name__}: {exc}'
+    if response is None:
+        return None, 'no answer'
+    if not response.result.successful:
+        return response, response.result.reason or 'refused without a reason'
+    return response, None
+
+
 class IdentifierNode(NodeBase, Node):
     """Online identification in a worker thread; accepted sets applied through parameters."""
 
@@ -118,9 +135,15 @@ class IdentifierNode(NodeBase, Node):
         self.wrench = ToolWrenchInput(name, self.params)
         self._lock = threading.Lock()  # the identifier: the worker's and the executor's
         self._queue: Deque[tuple] = deque(maxlen=int(self.params.queue_size))
-        self._decisions: Deque[Decision] = deque()
+        # Decisions waiting for the executor, with the generation of the identifier that made
+        # them: one of a configuration since replaced (_build) was judged against sets no
+        # longer configured and is dropped.
+        self._decisions: Deque[Tuple[int, Decision]] = deque()
+        self.generation = 0
         self.queued = self.overflowed = 0
-        self.applied = self.refused = self.failed = 0
+        self.applied = self.refused = self.failed = 0  # failed: applications, rollbacks
+        self.worker_errors = 0  # worker steps that raised (the samples of the batch lost)
+        self.worker_error = ''
         self.last_decision: Optional[Decision] = None
         self.decision_text = 'no decision yet'
         self._pending: Optional[Any] = None  # the future of an application in flight
@@ -166,6 +189,8 @@ class IdentifierNode(NodeBase, Node):
         with self._lock:
             self.identifier = OnlineIdentifier(self.params.wrist(), self._configured_friction(),
                                                self._settings())
+            self.generation += 1
+            self._decisions.clear()
 
     # What a parameter change rebuilds (Spec.rebuilds), one handler a group. The wrist or the
     # identifier's settings: a new configuration, learned afresh (_build).
@@ -226,11 +251,7 @@ class IdentifierNode(NodeBase, Node):
             if not self._queue:
                 time.sleep(0.005)
                 continue
-            try:
-                self.step_worker(200)
-            except Exception as exc:  # the worker never dies silently: the node reports it
-                self.failed += 1
-                self.decision_text = f'the worker raised {type(exc).__name__}: {exc}'
+            self.work_step(200)
             wall, cpu = time.monotonic() - wall0, time.thread_time() - cpu0
             if wall > 1.0:
                 self.cpu_share = cpu / wall
@@ -239,6 +260,14 @@ class IdentifierNode(NodeBase, Node):
             over = cpu / self.params.max_cpu - wall
             time.sleep(min(max(over, 0.0), 0.5) + 0.0005)  # also hands the GIL over
 
+    def work_step(self, batch: int) -> None:
+        """Run one step of the worker loop: step_worker, an exception counted, never raised."""
+        try:
+            self.step_worker(batch)
+        except Exception as exc:  # the worker never dies silently: the node reports it
+            self.worker_errors += 1
+            self.worker_error = f'the worker raised {type(exc).__name__}: {exc}'
+
     def step_worker(self, batch: int) -> int:
         """Feed up to `batch` queued samples to the identifier (the worker's step; tests)."""
         done = 0
@@ -246,9 +275,10 @@ class IdentifierNode(NodeBase, Node):
             sample = self._queue.popleft()
             with self._lock:
                 decision = self.identifier.add(*sample)
+                generation = self.generation
             done += 1
             if decision is not None:
-                self._decisions.append(decision)
+                self._decisions.append((generation, decision))
             if done % 50 == 0:
                 time.sleep(0.0)  # the executor takes the interpreter between batches
         return done
@@ -259,7 +289,9 @@ class IdentifierNode(NodeBase, Node):
     def _apply_timer(self) -> None:
         if self._pending is not None or not self._decisions:
             return
-        decision = self._decisions.popleft()
+        generation, decision = self._decisions.popleft()
+        if generation != self.generation:
+            return  # made before a reconfiguration (the worker's race with _build)
         self.last_decision = decision
         if not decision.accepted:
             self.refused += 1
@@ -276,27 +308,49 @@ class IdentifierNode(NodeBase, Node):
         request = SetParametersAtomically.Request(
             parameters=[p.to_parameter_msg() for p in inertial_parameters(decision.params)])
         self._pending = self._dyn_client.call_async(request)
-        self._pending.add_done_callback(lambda f: self._applied(f, decision))
+        self._pending.add_done_callback(self.guarded(
+            lambda f: self._applied(f, decision, generation)))
 
-    def _applied(self, future, decision: Decision) -> None:
+    def _applied(self, future, decision: Decision, generation: int) -> None:
         self._pending = None
-        result = future.result()
-        if result is None or not result.result.successful:
+        result, why = _answer(future)
+        if why is not None:
             self.failed += 1
-            why = 'no answer' if result is None else result.result.reason
             self._report(f'accepted, refused by {self.params["dynamics_node"]}: {why}')
+            return
+        if generation != self.generation:
+            # dynamics_node took a set judged against the configuration before: the identifier
+            # (rebuilt, learning afresh) keeps the configured set in force, ~/rollback aligns.
+            self.failed += 1
+            self._report(f'applied to {self.params["dynamics_node"]} but not adopted: '
+                         'identifier_node was reconfigured meanwhile')
             return
         with self._lock:
             self.identifier.adopt(decision)
         self.applied += 1
-        self._set_friction(decision.friction)
-        self._report(f'applied: {decision.reason}')
+        why = self._set_friction(decision.friction)
+        self._report(f'applied: {decision.reason}' + (
+            '' if why is None else f'; friction not applied: {why}'))
 
-    def _set_friction(self, friction: Sequence[float]) -> None:
-        if self._motor_client is None or not self._motor_client.service_is_ready():
-            return
-        self._motor_client.call_async(SetParametersAtomically.Request(
+    def _set_friction(self, friction: Sequence[float]) -> Optional[str]:
+        # Send the friction to motor_node ('' for motor_node: none to send); return why it
+        # could not be sent, or None. Its refusal comes later (_friction_set).
+        if self._motor_client is None:
+            return None
+        if not self._motor_client.service_is_ready():
+            self.failed += 1
+            return f'{self.params["motor_node"]} set_parameters_atomically is not available'
+        future = self._motor_client.call_async(SetParametersAtomically.Request(
             parameters=[p.to_parameter_msg() for p in friction_parameters(friction)]))
+        future.add_done_callback(self.guarded(self._friction_set))
+        return None
+
+    def _friction_set(self, future) -> None:
+        _, why = _answer(future)
+        if why is not None:
+            self.failed += 1
+            self._report(f'{self.decision_text}; friction refused by '
+                         f'{self.params["motor_node"]}: {why}')
 
     def _report(self, text: str) -> None:
         self.decision_text = text
@@ -318,17 +372,17 @@ class IdentifierNode(NodeBase, Node):
             parameters=params))
 
         def done(f) -> None:
-            result = f.result()
-            if result is not None and result.result.successful:
+            _, why = _answer(f)
+            if why is None:
                 with self._lock:
                     self.identifier.rollback()
-                self._set_friction(self._configured_friction())
-                self._report('rolled back to the configured parameters')
+                why = self._set_friction(self._configured_friction())
+                self._report('rolled back to the configured parameters' + (
+                    '' if why is None else f'; friction not rolled back: {why}'))
             else:
-                self._report('rollback refused by '
-                             f'{self.params["dynamics_node"]}: '
-                             f'{"no answer" if result is None else result.result.reason}')
-        future.add_done_callback(done)
+                self.failed += 1
+                self._report(f'rollback refused by {self.params["dynamics_node"]}: {why}')
+        future.add_done_callback(self.guarded(done))
         response.success = True
         response.message = 'rolling back to the configured parameters'
         return response
@@ -361,9 +415,14 @@ class IdentifierNode(NodeBase, Node):
             values.update({k: v for k, v in d.numbers.items() if math.isfinite(v)})
         level = OK if d is None or d.accepted or d.rule == 'excitation' else WARN
         out.append(status(f'{name}: decision', level, self.decision_text, values))
-        out.append(status(f'{name}: worker', OK, f'cpu {100 * self.cpu_share:.1f} % of a core',
+        errors = self.worker_errors
+        out.append(status(f'{name}: worker', WARN if errors else OK,
+                          f'cpu {100 * self.cpu_share:.1f} % of a core' + (
+                              f'; {errors} step(s) raised, the last: {self.worker_error}'
+                              if errors else ''),
                           {'cpu_share': self.cpu_share, 'queued': self.queued,
-                           'overflowed': self.overflowed, 'waiting': len(self._queue)}))
+                           'overflowed': self.overflowed, 'waiting': len(self._queue),
+                           'errors': errors}))
         out.append(self.fault_report())
         return out
 

@@ -51,6 +51,9 @@ Pair = Tuple[float, float]
 ZERO: Vec = (0.0, 0.0, 0.0)
 
 RATES = 'follow_rates'  # what a change of the two rates rebuilds: the timers
+# The goals' ends counted besides the result codes: a cancel at rest, a cancel whose stop was
+# still moving at stop_timeout (WARN: the result came before the rest).
+CANCELED, CANCEL_TIMEOUT = 'CANCELED', 'CANCEL_TIMEOUT'
 
 SPECS = (
     Spec('action_monitor_rate', 20.0, 'FollowJointTrajectory: feedback and watch rate [Hz]',
@@ -123,6 +126,7 @@ class _Run:
         self.done = False
         self.last = None  # (desired q, qd, actual q, qd) of the last comparison
         self.origin_ns: Optional[int] = None  # stamp of the plan's time 0 [ns]
+        self.held_ns: Optional[int] = None  # node clock it was first seen held at its end
 
 
 def _seconds(duration) -> float:
@@ -212,13 +216,9 @@ class FollowJointTrajectory:
         """Check the goal and play it (preempting the active goal), or refuse it as a result."""
         goal = goal_handle.request
         key = bytes(goal_handle.goal_id.uuid)
-        try:
-            refusal, run = self._prepare(goal.trajectory, goal.path_tolerance,
-                                         goal.goal_tolerance,
-                                         _seconds(goal.goal_time_tolerance), goal_handle)
-        except Exception as exc:  # a goal the checks did not foresee: refused, never hanging
-            self.node.on_fault(f'follow_joint_trajectory goal: {exc!r}')
-            refusal, run = jt.GoalRefusal(jt.INVALID_GOAL, f'goal not checked: {exc}'), None
+        refusal, run = self._checked(goal.trajectory, goal.path_tolerance,
+                                     goal.goal_tolerance, _seconds(goal.goal_time_tolerance),
+                                     goal_handle)
         if refusal is not None:
             self._refused[key] = refusal
         else:
@@ -261,21 +261,27 @@ class FollowJointTrajectory:
             return CancelResponse.REJECT
         if run.stopping is None:
             run.stopping = self.node.clock_ns()
-            try:
-                self._stop_if_playing(run)
-            except Exception as exc:  # the monitor still ends the cancel (stop_timeout)
-                self.node.on_fault(f'follow_joint_trajectory cancel: {exc!r}')
+            self._stop_if_playing(run)  # never raises: the monitor ends the cancel
         return CancelResponse.ACCEPT
 
     def joint_trajectory_callback(self, msg: JointTrajectoryMsg) -> None:
         """~/joint_trajectory: check and play it as a goal without a client (JTC's topic)."""
-        refusal, _ = self._prepare(msg, (), (), 0.0, None)
+        refusal, _ = self._checked(msg, (), (), 0.0, None)
         if refusal is not None:
             self.rejected_topic += 1
             self.last_result = (jt.CODE_NAMES[refusal.code], refusal.message)
             self.node.log_throttle.error('joint_trajectory', (
                 f'~/joint_trajectory refused ({jt.CODE_NAMES[refusal.code]}): '
                 f'{refusal.message}'))
+
+    def _checked(self, msg, path_tolerance, goal_tolerance, goal_time: float, goal_handle):
+        # _prepare, whatever it raises: a trajectory the checks did not foresee is refused
+        # (a goal never left hanging, a topic trajectory counted), the exception a fault.
+        try:
+            return self._prepare(msg, path_tolerance, goal_tolerance, goal_time, goal_handle)
+        except Exception as exc:
+            self.node.on_fault(f'follow_joint_trajectory trajectory: {exc!r}')
+            return jt.GoalRefusal(jt.INVALID_GOAL, f'trajectory not checked: {exc}'), None
 
     def _prepare(self, msg: JointTrajectoryMsg, path_tolerance, goal_tolerance,
                  goal_time: float, goal_handle):
@@ -416,10 +422,14 @@ class FollowJointTrajectory:
         plan, state, changing = self.hooks.status()
         p = self.params
         if run.stopping is not None:
-            if plan is not run.plan or state != 'moving' \
-                    or now - run.stopping > p['stop_timeout'] * 1e9:
+            if plan is not run.plan or state != 'moving':
                 self._end(run, jt.SUCCESSFUL, 'canceled: stopped on the path and holding',
                           stop=False, canceled=True)
+            elif now - run.stopping > p['stop_timeout'] * 1e9:
+                self._end(run, jt.SUCCESSFUL, (
+                    f'canceled: still moving after stop_timeout ({p["stop_timeout"]:g} s); '
+                    'the stop on the path goes on'), stop=False, canceled=True,
+                    count_as=CANCEL_TIMEOUT)
             return
         age = self._plant_lag(now)
         if age > p['state_timeout']:
@@ -441,11 +451,29 @@ class FollowJointTrajectory:
         if state == 'holding' and (plan.last_time or 0.0) < plan.duration:
             self._end(run, jt.INVALID_GOAL, 'the node stopped the trajectory', stop=False)
             return
+        if state == 'holding' and run.end_ns is None and self._unmeasured_end(run, now):
+            return
         if plan.last_time is None and now - run.started_ns > max(
                 1.0, 10.0 / p['rate']) * 1e9:
             self._end(run, jt.INVALID_GOAL, 'the node did not play the trajectory', stop=True)
             return
         self._feedback(run, now)
+
+    def _unmeasured_end(self, run: _Run, now: int) -> bool:
+        # Played to its end (the stream holds there) and no joint_states compared after it
+        # yet (their stamps before the plan's origin, after a clock that jumped back): the
+        # wait is bounded as the goal tolerance's, plus state_timeout for the measurement.
+        p = self.params
+        if run.held_ns is None:
+            run.held_ns = now
+        limit = (run.tolerances.goal_time or p['settle_timeout']) + p['state_timeout']
+        if now - run.held_ns <= limit * 1e9:
+            return False
+        self._end(run, jt.GOAL_TOLERANCE_VIOLATED, (
+            f'the trajectory was played to its end {limit:g} s ago and no joint_states were '
+            'compared with it after its end (their stamps are not on its time line)'),
+            stop=False)
+        return True
 
     def _plant_lag(self, now: int) -> float:
         # How far [s] the newest joint_states lag the set-points streamed (their stamps): a
@@ -475,21 +503,28 @@ class FollowJointTrajectory:
         run.goal_handle.publish_feedback(fb)
 
     def _stop_if_playing(self, run: _Run) -> None:
-        plan, state, _ = self.hooks.status()
-        if plan is run.plan and state == 'moving':
-            self.stop_started = (plan.last_time, self.hooks.last_stamp_ns())
-            self.hooks.stop()
+        # Stop on the path; a stop that raises is a fault, never the end of the caller: the
+        # goal still gets its result (an abort's, or a cancel's from the monitor).
+        try:
+            plan, state, _ = self.hooks.status()
+            if plan is run.plan and state == 'moving':
+                self.stop_started = (plan.last_time, self.hooks.last_stamp_ns())
+                self.hooks.stop()
+        except Exception as exc:
+            self.node.on_fault(f'follow_joint_trajectory stop: {exc!r}')
 
     def _end(self, run: _Run, code: int, message: str, stop: bool,
-             canceled: bool = False) -> None:
-        # End a run once: stop on the path (an abort), give the goal its result.
+             canceled: bool = False, count_as: Optional[str] = None) -> None:
+        # End a run once: stop on the path (an abort), give the goal its result. count_as:
+        # the name the goals' ends count it under (default CANCELED or the code's name).
         if run.done:
             return
         run.done = True
         if stop:
             self._stop_if_playing(run)
-        self._count(-100 if canceled else code, message)
-        log = self.node.log.info if code == jt.SUCCESSFUL else self.node.log.warning
+        self._count(code, message, count_as or (CANCELED if canceled else None))
+        clean = code == jt.SUCCESSFUL and count_as is None
+        log = self.node.log.info if clean else self.node.log.warning
         log(f'follow_joint_trajectory: {"canceled" if canceled else jt.CODE_NAMES[code]}: '
             f'{message}')
         if not run.future.done():
@@ -497,8 +532,8 @@ class FollowJointTrajectory:
         if self.active is run:
             self.active = None
 
-    def _count(self, code: int, message: str = '') -> None:
-        name = 'CANCELED' if code == -100 else jt.CODE_NAMES.get(code, str(code))
+    def _count(self, code: int, message: str = '', name: Optional[str] = None) -> None:
+        name = name or jt.CODE_NAMES.get(code, str(code))
         self.results[name] = self.results.get(name, 0) + 1
         self.last_result = (name, message)
 
@@ -515,7 +550,7 @@ class FollowJointTrajectory:
             values['duration'] = run.plan.duration
             values['time'] = run.plan.last_time or 0.0
         code, message = self.last_result
-        level = OK if code in ('', 'SUCCESSFUL', 'CANCELED') else WARN
+        level = OK if code in ('', 'SUCCESSFUL', CANCELED) else WARN
         text = f'following a trajectory of {run.plan.duration:.3f} s' if run is not None \
             else 'no goal' if not code else f'last goal {code}: {message}'
         return status(f'{prefix}: follow_joint_trajectory', level, text, values)

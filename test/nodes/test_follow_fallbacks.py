@@ -1,0 +1,152 @@
+"""FollowJointTrajectory's own fallbacks, without an executor: every goal ends, truthfully.
+
+The follower is built around stand-ins (a node with a clock, logs and on_fault; StreamHooks
+whose stop may raise), so that what a failed stop, a stop that does not come to rest within
+stop_timeout, or a plan played to its end without a measurement compared after it do to a goal
+is checked deterministically: the goal gets a result each time, and the result says what
+happened.
+"""
+
+import types
+
+import pytest
+
+from orthowrist_ros.model import joint_trajectory as jt
+from orthowrist_ros.runtime import follow_joint_trajectory as fjt
+from orthowrist_ros.runtime.diagnostics import level_of, OK, WARN
+
+pytestmark = pytest.mark.ros  # control_msgs, rclpy.task
+
+PARAMS = {'state_timeout': 0.5, 'stop_timeout': 3.0, 'settle_timeout': 5.0, 'rate': 1000.0}
+
+
+class _Log:
+    def __init__(self) -> None:
+        self.lines = []
+
+    def info(self, text: str) -> None:
+        self.lines.append(text)
+
+    warning = error = info
+
+
+class _Node:
+    def __init__(self) -> None:
+        self.now = 0
+        self.faults = []
+        self.log = _Log()
+        self.log_throttle = types.SimpleNamespace(error=lambda key, text: self.log.error(text))
+
+    def clock_ns(self) -> int:
+        return self.now
+
+    def on_fault(self, reason: str) -> None:
+        self.faults.append(reason)
+
+
+class _Plan:
+    def __init__(self, duration: float) -> None:
+        self.duration = duration
+        self.last_time = None
+
+
+def _follower(hooks_stop, plan, state='moving'):
+    follow = object.__new__(fjt.FollowJointTrajectory)
+    node = _Node()
+    stream = types.SimpleNamespace(plan=plan, state=state, last_ns=None)
+    follow.node, follow.params = node, dict(PARAMS)
+    follow.hooks = fjt.StreamHooks(
+        start=lambda p: (True, ''), stop=hooks_stop, setpoint=lambda: (fjt.ZERO,) * 3,
+        status=lambda: (stream.plan, stream.state, None), refusal=lambda: None,
+        last_stamp_ns=lambda: stream.last_ns, time_scale=lambda: 1.0)
+    follow.active, follow.results, follow.last_result = None, {}, ('', '')
+    follow.stop_started, follow._measured, follow.rejected_topic = None, None, 0
+    return follow, node, stream
+
+
+def _run(follow, plan, goal_time=0.0):
+    tol = jt.default_tolerances((0.05, 0.05), (0.01, 0.01), 0.01, goal_time)
+    run = fjt._Run(plan, tol, None, follow.node.clock_ns())
+    follow.active = run
+    return run
+
+
+def test_an_abort_whose_stop_raises_still_gives_the_goal_its_result():
+    def stop():
+        raise RuntimeError('stop failed')
+
+    plan = _Plan(1.0)
+    follow, node, _ = _follower(stop, plan)
+    run = _run(follow, plan)
+    follow._end(run, jt.PATH_TOLERANCE_VIOLATED, 'path', stop=True)
+    assert run.future.done(), 'the goal would wait for ever on its result'
+    assert run.future.result()[0] == jt.PATH_TOLERANCE_VIOLATED
+    assert follow.active is None
+    assert node.faults and 'stop failed' in node.faults[0]
+
+
+def test_a_cancel_whose_stop_does_not_come_to_rest_says_so():
+    plan = _Plan(10.0)
+    plan.last_time = 1.0
+    follow, node, stream = _follower(lambda: None, plan)
+    run = _run(follow, plan)
+    run.stopping = node.now
+    node.now = int(1e9)
+    follow.monitor()  # still moving within stop_timeout: the cancel waits
+    assert not run.future.done()
+    node.now = int((PARAMS['stop_timeout'] + 0.1) * 1e9)
+    follow.monitor()  # still moving past stop_timeout: the result comes, saying so
+    code, message, canceled = run.future.result()
+    assert canceled and 'holding' not in message and 'stop_timeout' in message
+    assert follow.last_result[0] == 'CANCEL_TIMEOUT'
+    assert level_of(follow.status('trajectory_node')) == WARN
+
+
+def test_a_cancel_that_comes_to_rest_is_a_clean_cancel():
+    plan = _Plan(10.0)
+    plan.last_time = 1.0
+    follow, node, stream = _follower(lambda: None, plan)
+    run = _run(follow, plan)
+    run.stopping = node.now
+    stream.state = 'holding'
+    node.now = int(0.5e9)
+    follow.monitor()
+    _, message, canceled = run.future.result()
+    assert canceled and message == 'canceled: stopped on the path and holding'
+    assert follow.last_result[0] == 'CANCELED'
+    assert level_of(follow.status('trajectory_node')) == OK
+
+
+def test_a_plan_played_to_its_end_without_a_comparison_after_it_ends_the_goal():
+    # The measurements never come past the plan's end on the plan's time line (a clock that
+    # jumped back puts their stamps before its origin): the goal ends, bounded, not waiting.
+    plan = _Plan(1.0)
+    plan.last_time = 1.0
+    follow, node, stream = _follower(lambda: None, plan, state='holding')
+    follow._measured = (0, (0.0, 0.0), (0.0, 0.0), 0)
+    stream.last_ns = 0
+    run = _run(follow, plan, goal_time=0.5)
+    limit = 0.5 + PARAMS['state_timeout']
+    for t in (0.1, limit - 0.1):
+        node.now = int(t * 1e9)
+        follow._measured = (node.now, (0.0, 0.0), (0.0, 0.0), 0)
+        follow.monitor()
+        assert not run.future.done()
+    node.now = int((limit + 0.2) * 1e9)
+    follow._measured = (node.now, (0.0, 0.0), (0.0, 0.0), 0)
+    follow.monitor()
+    code, message, _ = run.future.result()
+    assert code == jt.GOAL_TOLERANCE_VIOLATED and 'compared' in message
+
+
+def test_a_topic_trajectory_whose_check_raises_is_counted_refused():
+    follow, node, _ = _follower(lambda: None, None)
+
+    def broken(*_):
+        raise FloatingPointError('numerics')
+
+    follow._prepare = broken
+    follow.joint_trajectory_callback(object())
+    assert follow.rejected_topic == 1
+    assert follow.last_result[0] == 'INVALID_GOAL' and 'numerics' in follow.last_result[1]
+    assert node.faults

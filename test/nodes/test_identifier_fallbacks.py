@@ -1,0 +1,103 @@
+"""identifier_node's own failures are reported as failures, never as success or silence.
+
+Deterministic, without the worker thread or a peer: a set_parameters_atomically call whose
+future fails, a motor_node that is not there for the learned friction, a worker step that
+raises, and decisions judged against a configuration that has since changed.
+"""
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+
+from orthowrist_ros.model.gate import Decision
+from orthowrist_ros.model.parameters import default_parameters
+from orthowrist_ros.nodes.identifier_node import IdentifierNode
+from orthowrist_ros.runtime.diagnostics import level_of, WARN
+
+pytestmark = pytest.mark.ros
+
+
+def _accepted(ident: IdentifierNode) -> Decision:
+    ident_model = ident.identifier
+    return Decision(True, '', 'test', default_parameters(), (0.1, 0.1, 0.6, 0.6),
+                    np.array(ident_model.configured_theta, dtype=float))
+
+
+class _Answer:
+    def __init__(self, successful: bool, reason: str = '') -> None:
+        self.result = type('R', (), {'successful': successful, 'reason': reason})()
+
+
+def _status(ident: IdentifierNode, name: str):
+    return next(s for s in ident._statuses(0.0) if s.name == f'identifier_node: {name}')
+
+
+def test_a_failed_application_call_is_counted_and_does_not_raise(ros_context):
+    ident = IdentifierNode(context=ros_context, start_worker=False)
+    try:
+        future = Future()
+        future.set_exception(RuntimeError('the service call failed'))
+        ident._pending = future
+        # A done callback: it must not raise.
+        ident._applied(future, _accepted(ident), ident.generation)
+        assert ident._pending is None and ident.failed == 1 and ident.applied == 0
+        assert 'the service call failed' in ident.decision_text
+    finally:
+        ident.destroy_node()
+
+
+def test_friction_not_delivered_is_not_reported_as_applied(ros_context):
+    ident = IdentifierNode(context=ros_context, start_worker=False)
+    try:
+        future = Future()
+        future.set_result(type('A', (), {'result': _Answer(True).result})())
+        ident._applied(future, _accepted(ident), ident.generation)
+        # No motor_node serves set_parameters_atomically: the friction did not go.
+        assert ident.applied == 1 and ident.failed == 1
+        assert 'friction not applied' in ident.decision_text
+    finally:
+        ident.destroy_node()
+
+
+def test_a_worker_that_raises_is_reported_as_not_ok(ros_context):
+    ident = IdentifierNode(context=ros_context, start_worker=False)
+    try:
+        def broken(*_):
+            raise FloatingPointError('numerics')
+
+        ident.identifier.add = broken
+        ident._queue.append((1.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)))
+        ident.work_step(10)
+        worker = _status(ident, 'worker')
+        assert level_of(worker) == WARN and 'FloatingPointError' in worker.message
+    finally:
+        ident.destroy_node()
+
+
+def test_decisions_of_a_configuration_that_changed_are_dropped(ros_context):
+    ident = IdentifierNode(context=ros_context, start_worker=False)
+    try:
+        ident._decisions.append((ident.generation, _accepted(ident)))
+        ident.set_parameters([Parameter('memory', value=20.0)])  # the identifier is rebuilt
+        assert not ident._decisions
+        ident._apply_timer()
+        assert ident._pending is None and ident.applied == 0
+    finally:
+        ident.destroy_node()
+
+
+def test_an_application_in_flight_across_a_rebuild_is_not_adopted(ros_context):
+    ident = IdentifierNode(context=ros_context, start_worker=False)
+    try:
+        decision = _accepted(ident)
+        generation = ident.generation
+        ident.set_parameters([Parameter('memory', value=20.0)])
+        assert ident.generation != generation
+        future = Future()
+        future.set_result(type('A', (), {'result': _Answer(True).result})())
+        ident._applied(future, decision, generation)
+        assert ident.applied == 0 and ident.failed == 1
+        assert 'reconfigured' in ident.decision_text
+    finally:
+        ident.destroy_node()
