@@ -20,6 +20,10 @@ DIAGNOSTICS = '/diagnostics'
 # motor_node's drive state (diagnostic_msgs/DiagnosticStatus, reliable, transient local,
 # depth 1), sent on every change of its mode or lifecycle state: keys 'mode' and 'reason'.
 DRIVE_STATE = 'drive_state'
+# Each model node's model set (rcl_interfaces/ParameterEvent, its parameters as
+# new_parameters; reliable, transient local, depth 1), sent at start and on each change of it
+# (runtime/model_sync.py).
+MODEL_PARAMETERS = 'model_parameters'
 # trajectory_node's joint_trajectory_controller interface (private names, as JTC's):
 # control_msgs/action/FollowJointTrajectory, trajectory_msgs/JointTrajectory in, and
 # control_msgs/msg/JointTrajectoryControllerState out.

@@ -51,6 +51,7 @@ from ..runtime.cycle_timing import TIMING_SPECS
 from ..model.parameters import WRIST
 from ..runtime.parameters import (
     DIAGNOSTICS, DIAGNOSTICS_RATE, MAX_JOINT_ACCELERATION, NodeParameters, RMS_WINDOW, Spec)
+from ..runtime.model_sync import ModelSync
 from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
 
 SPECS = (
@@ -83,6 +84,7 @@ class DynamicsNode(NodeBase, Node):
             WRIST: self._wrist_changed, 'rms': self._set_rms, 'motion_bounds': self._set_bounds,
             'timeouts': self._timeouts_changed, 'forward_topic': self._set_forward_topic,
             WRENCH: self._wrench_timeout_changed, DIAGNOSTICS: self._diagnostics_rate_changed})
+        self.model_sync = ModelSync(self, self.params)  # the model set alike on its peers
         name = diagnostic_prefix(self)
         self.torque = [LimitMonitor(f'{name}: {a} torque', 'N m', None, what='torque')
                        for a in ACTUATOR_NAMES]

@@ -32,6 +32,7 @@ from ..runtime.node_base import NodeBase
 from ..runtime.cycle_timing import TIMING_SPECS
 from ..model.parameters import WRIST
 from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.model_sync import ModelSync
 
 SPECS = (
     DIAGNOSTICS_RATE,
@@ -54,6 +55,7 @@ class IkNode(NodeBase, Node):
         self.params = NodeParameters(self, SPECS, handlers={
             WRIST: self._wrist_changed, 'timeouts': self._timeouts_changed,
             DIAGNOSTICS: self._diagnostics_rate_changed})
+        self.model_sync = ModelSync(self, self.params)  # the model set alike on its peers
         self._max_tilt = self.params.workspace.max_tilt
         self.published = 0
         self.input = InputMonitor(f'{diagnostic_prefix(self)}: tool_setpoint input', TOOL_SETPOINT,

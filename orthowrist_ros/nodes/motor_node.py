@@ -53,6 +53,7 @@ from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.cycle_timing import TIMING_SPECS
 from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.model_sync import ModelSync
 from ..runtime.drive_parameters import (
     DRIVE, DRIVE_SPECS, ENVELOPE, MODE_LIMITS, PER_MESSAGE, STATISTICS, TICK_TIMER, WATCHDOG)
 from ..runtime.plant_parameters import PLANT_SPECS
@@ -87,6 +88,10 @@ class MotorNode(NodeBase, LifecycleNode):
             STATISTICS: self._statistics_changed, TICK_TIMER: self._tick_timer_changed,
             WATCHDOG: self._watchdog_changed, WRENCH: self._wrench_timeout_changed,
             DIAGNOSTICS: self._diagnostics_rate_changed}, check=drive_parameters_reason)
+        self.model_sync = ModelSync(self, self.params)  # the model set alike on its peers
+        # The simulated wrist: the model it started with, changed by plant.* only (a later
+        # change of the model is what the controller believes, not what the wrist is).
+        self._plant_wrist = self.params.wrist()
         self.modes: Optional[DriveModes] = None  # the mode machine, from configure
         self.envelope: Optional[DriveEnvelope] = None
         self.safe_stop = SafeStopLatch()  # shared with the modes; outlives a rebuild
@@ -287,7 +292,9 @@ class MotorNode(NodeBase, LifecycleNode):
         self.wrist = self.params.wrist()
         self.model = WristModel.from_parameters(self.wrist)
         self.plant_spec = spec = PlantSpec.from_values(self.params.values)
-        plant = None if spec.same_body else plant_model(self.model, spec)
+        body = self.model if self.wrist is self._plant_wrist else \
+            WristModel.from_parameters(self._plant_wrist)
+        plant = None if spec.same_body and body is self.model else plant_model(body, spec)
         args = (self.model, self._drive(), self.params.internal_rate)
         if spec.ideal_sensors:
             sim = WristSimulator(*args, method=self.params.integrator, plant=plant)

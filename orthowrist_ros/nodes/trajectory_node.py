@@ -61,6 +61,7 @@ from ..runtime.cycle_timing import TIMING_SPECS
 from ..model.parameters import WRIST
 from ..runtime.parameters import (
     DIAGNOSTICS, DIAGNOSTICS_RATE, MAX_JOINT_ACCELERATION, MOTION_BOUNDS, NodeParameters, Spec)
+from ..runtime.model_sync import ModelSync
 
 # What a change rebuilds (Spec.rebuilds): the stream's settings, the tick timer, and a goal's
 # move being planned (planned again with the values in force: its pre-flight is made of them).
@@ -135,6 +136,7 @@ class TrajectoryNode(NodeBase, Node):
             MOTION_BOUNDS: self._bounds_changed, TIMER: self._timer_changed,
             PLAN: self._plan_changed, DIAGNOSTICS: self._diagnostics_rate_changed,
             fjt.RATES: self._follow_rates_changed})
+        self.model_sync = ModelSync(self, self.params)  # the model set alike on its peers
         self.preflight_error: Optional[str] = None
         self.published = 0
         self.last_stamp_ns: Optional[int] = None  # of the last set-point sent [ns]

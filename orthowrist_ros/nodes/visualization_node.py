@@ -58,6 +58,7 @@ from ..runtime.launch_args import NodeSpecs
 from ..runtime.fast_log import FastLogger
 from ..runtime.log_throttle import LogThrottle
 from ..runtime.parameters import NodeParameters, RMS_WINDOW, Spec
+from ..runtime.model_sync import ModelSync
 
 WRIST_MARKERS = 'wrist_markers'
 TOOL_POSE = 'tool_pose'
@@ -163,6 +164,8 @@ class VisualizationNode(Node):
             WRIST: self._wrist_changed, 'rms': self._set_rms, 'trail': self._set_trail,
             'timer': self._set_timer, 'description': self._set_description,
             'tf': self._set_tf, 'tf_rate': self._set_tf_rate})
+        # The model set alike on its peers; its `<node>: model` on a publisher of its own.
+        self.model_sync = ModelSync(self, self.params, diagnostics=True)
         self._latest: Optional[tuple] = None  # (stamp, q, effort)
         self._drawn_stamp: Optional[Tuple[int, int]] = None
         self.rejected = 0

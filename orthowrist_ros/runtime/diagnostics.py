@@ -315,8 +315,9 @@ class DiagnosticsPublisher:
         """collect(now [s]) -> statuses, called on a timer of `rate` [Hz] on the node clock.
 
         The graph's statuses (GraphWatch: the node's name, the publishers of its command
-        topics `sources`) and a chain node's `<node>: timing` (NodeBase.timing_report) are
-        added to them; a status without a hardware_id gets the node's full name.
+        topics `sources`), a chain node's `<node>: timing` (NodeBase.timing_report) and a
+        model node's `<node>: model` (its `model_sync`, runtime/model_sync.py) are added to
+        them; a status without a hardware_id gets the node's full name.
         """
         self.node = node
         self.collect = collect
@@ -386,6 +387,9 @@ class DiagnosticsPublisher:
         report = timing() if timing is not None else None
         if report is not None:
             statuses.append(report)
+        sync = getattr(self.node, 'model_sync', None)  # `<node>: model` (runtime/model_sync)
+        if sync is not None:
+            statuses.append(sync.report())
         self.last = statuses
         self.pub.publish(diagnostic_array_bytes(now, statuses, self.hardware_id))
 

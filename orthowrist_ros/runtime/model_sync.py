@@ -1,0 +1,198 @@
+"""A node's model parameters kept alike with its peers' (model/model_set.py): the ROS glue.
+
+Each node that holds the model set (trajectory_node, ik_node, dynamics_node, motor_node,
+visualization_node) registers one `ModelSync` after its NodeParameters. It
+
+- subscribes `/parameter_events` (rcl_interfaces/ParameterEvent, which rclpy publishes for
+  every set): when a peer (a model node of the same namespace) changed model parameters, it
+  applies those whose value differs from its own to itself in one
+  `set_parameters_atomically` call, so its own validators run and `ros2 param get` shows what
+  is in force. An atomic set (the identification gate's) is one event, applied as one. An
+  equal value is ignored (no echo); a refused one leaves the node's values as they were and
+  is reported, as is a parameter followed too often (model_set.FollowGuard);
+- publishes its model set on `model_parameters` (a ParameterEvent listing them as
+  new_parameters, reliable and transient local) at start and after each change of it, and
+  reads its peers' there: transient local, so a node started later (or a peer started later)
+  gets each peer's last set whatever the start order, which /parameter_events (volatile,
+  published at declaration, before a later peer subscribes) does not give;
+- reports `<node>: model` on /diagnostics (model_set.ModelView.status) with the node's other
+  statuses (DiagnosticsPublisher reads `node.model_sync`), or with a publisher of its own for
+  a node that has none (visualization_node).
+
+Nothing of it runs on the control path: its callbacks run on the rare parameter events and
+model messages, its status at the diagnostics' rate. The plant's own parameters (`plant.*`)
+are not in the set: never followed, never compared.
+"""
+
+import time
+from typing import Any, Dict, List, Sequence
+
+from rcl_interfaces.msg import ParameterEvent
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.qos import (
+    DurabilityPolicy, HistoryPolicy, qos_profile_parameter_events, QoSProfile, ReliabilityPolicy)
+
+from ..interface import ERROR, MODEL_PARAMETERS
+from ..model.model_set import (
+    FollowGuard, is_model_parameter, is_peer, model_values, ModelView, refusal, SETTLE_S,
+    to_follow)
+from .diagnostics import diagnostic_prefix, DiagnosticsPublisher, status, Status
+from .fast_log import logger_of
+from .guard import guarded
+from .parameters import DIAGNOSTICS_RATE, NodeParameters
+
+PARAMETER_EVENTS = '/parameter_events'
+# model_parameters: each node's last set kept for a later subscriber (the writer's depth 1).
+MODEL_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The reader's depth: the topic has no key, so a reader of depth 1 keeps one sample of all its
+# writers together, and the peers' last sets, delivered at once to a node that starts, would
+# overwrite one another (its own among them) before a callback takes them.
+MODEL_READER_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
+                              reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _value(msg: Any) -> Any:
+    # A ParameterValue message as a plain Python value (arrays as lists).
+    value = parameter_value_to_python(msg)
+    if isinstance(value, (str, bytes, bool, int, float)) or value is None:
+        return value
+    return list(value)
+
+
+class ModelSync:
+    """Keep a node's model parameters alike with its peers'; report `<node>: model`."""
+
+    def __init__(self, node: Node, params: NodeParameters, diagnostics: bool = False,
+                 clock=time.monotonic) -> None:
+        """Register on `node` (whose parameters `params` are); publish its model set.
+
+        diagnostics: publish `<node>: model` with a DiagnosticsPublisher of its own (at
+        the default diagnostics_rate), for a node that has none. clock() -> [s]: the
+        monotonic clock of the settling and follow bounds (not the node clock: a paused
+        /clock must not hold a status).
+        """
+        self.node = node
+        self.params = params
+        self.name = node.get_fully_qualified_name()
+        self.clock = clock
+        self.view = ModelView(model_values(params.values))
+        self.guard = FollowGuard()
+        self.faults = 0
+        self._logged = ''
+        node.add_post_set_parameters_callback(self._post_set)
+        self._pub = node.create_publisher(ParameterEvent, MODEL_PARAMETERS, MODEL_QOS)
+        node.create_subscription(ParameterEvent, MODEL_PARAMETERS,
+                                 guarded(self.model_parameters_callback, self._fault),
+                                 MODEL_READER_QOS)
+        node.create_subscription(ParameterEvent, PARAMETER_EVENTS,
+                                 guarded(self.parameter_events_callback, self._fault),
+                                 qos_profile_parameter_events)
+        self._diagnostics = (DiagnosticsPublisher(node, DIAGNOSTICS_RATE.default,
+                                                  lambda now: [])
+                             if diagnostics else None)
+        self.publish()
+
+    # ---------------------------------------------------------------------------------------
+    # Peers
+
+    def parameter_events_callback(self, msg: ParameterEvent) -> None:
+        """Apply a peer's change of model parameters to this node (atomically), or report it."""
+        if not is_peer(self.name, msg.node):
+            return
+        now = self.clock()
+        declared = {p.name: _value(p.value) for p in msg.new_parameters
+                    if is_model_parameter(p.name)}
+        if declared:  # a peer declaring after this node subscribed: its start values
+            self.view.hear(msg.node, declared, now)
+        changed = {p.name: _value(p.value) for p in msg.changed_parameters
+                   if is_model_parameter(p.name)}
+        if not changed:
+            return
+        self.view.hear(msg.node, changed, now)
+        self._follow(msg.node, changed, now)
+
+    def _follow(self, peer: str, changed: Dict[str, Any], now: float) -> None:
+        own = self.params.values
+        asked = to_follow(own, changed)
+        if not asked:
+            return  # equal values: this node's own change coming back, or already taken
+        blocked = self.guard.blocked(asked, now)
+        if blocked:
+            self._refused(refusal(peer, {n: asked[n] for n in blocked}, own, (
+                f'followed {self.guard.limit} times within {self.guard.window:g} s (peers '
+                'set different values at once?): not followed; set one value on one node')))
+            return
+        result = self.node.set_parameters_atomically(
+            [Parameter(name, value=value) for name, value in asked.items()])
+        if result.successful:
+            self.view.followed += 1
+            logger_of(self.node).info(f'model: took {", ".join(asked)} from {peer}')
+        else:
+            self._refused(refusal(peer, asked, own, result.reason))
+
+    def _refused(self, record) -> None:
+        self.view.refuse(record)
+        logger_of(self.node).error(f'model: {record.text()}')
+        diagnostics = self._diagnostics or getattr(self.node, 'diagnostics', None)
+        if diagnostics is not None:
+            diagnostics.publish_soon()  # at once (in the chain's slack when in it)
+
+    def model_parameters_callback(self, msg: ParameterEvent) -> None:
+        """Take a peer's whole model set (its start values, or those after a change)."""
+        if not is_peer(self.name, msg.node):
+            return
+        self.view.hear(msg.node, {p.name: _value(p.value) for p in msg.new_parameters},
+                       self.clock(), whole=True)
+
+    # ---------------------------------------------------------------------------------------
+    # This node
+
+    def _post_set(self, params: Sequence[Parameter]) -> None:
+        # After an accepted set: rclpy calls the post-set callbacks last registered first, so
+        # NodeParameters may not hold the new values yet; they are the parameters given.
+        changed = {p.name: p.value for p in params if is_model_parameter(p.name)}
+        if changed:
+            self.view.set_own({**self.view.own, **changed}, self.clock())
+            self.publish()
+
+    def publish(self) -> None:
+        """Publish this node's model set on `model_parameters` (transient local)."""
+        msg = ParameterEvent(node=self.name, stamp=self.node.get_clock().now().to_msg())
+        msg.new_parameters = [Parameter(name, value=value).to_parameter_msg()
+                              for name, value in self.view.own.items()]
+        self._pub.publish(msg)
+
+    def _fault(self, reason: str) -> None:
+        # A callback of this helper raised: counted and logged, never the node's on_fault
+        # (motor_node's latches a safe stop; a parameter message is no reason to stop).
+        self.faults += 1
+        logger_of(self.node).error(f'model: {reason}')
+
+    def _forget_gone(self, now: float) -> None:
+        # A peer destroyed keeps no transient-local message for later nodes; forget it here
+        # too once it is off the graph (and first heard of long enough ago: a peer just
+        # started may not be on this node's graph yet).
+        live = {f'{ns.rstrip("/")}/{n}' for n, ns in self.node.get_node_names_and_namespaces()}
+        for peer in list(self.view.peers):
+            if peer not in live and now - self.view.seen.get(peer, now) >= SETTLE_S:
+                self.view.forget(peer)
+
+    def report(self) -> Status:
+        """Return `<node>: model` (model_set.ModelView.status); log an ERROR once per text."""
+        now = self.clock()
+        self._forget_gone(now)
+        level, text, values = self.view.status(now)
+        values['faults'] = self.faults
+        if level == ERROR and text != self._logged:
+            logger_of(self.node).error(f'model: {text}')
+        self._logged = text if level == ERROR else ''
+        return status(f'{diagnostic_prefix(self.node)}: model', level, text, values)
+
+    @property
+    def peers(self) -> List[str]:
+        """The peers heard of, by full name."""
+        return sorted(self.view.peers)

@@ -1,0 +1,261 @@
+"""One model set on every node (runtime/model_sync.py): a change on one is applied by its peers.
+
+Nodes in one executor on a private context: `set_parameters` on one (a single change, and an
+atomic multi-parameter set as identifier_node's gate makes) and the others show the same
+values through get_parameter; a value a peer refuses leaves it as it was with an ERROR
+`<node>: model` naming the parameter, the peer and both values; a node started with another
+tool.length is an ERROR at once and nothing follows; motor_node's plant.* differing is OK.
+And in wrist_bringup's one process, the direct chain.
+"""
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from helpers import latest_status
+from orthowrist_ros.interface import ERROR, OK
+from orthowrist_ros.model.model_set import digest, FOLLOW_LIMIT, FRICTION_NAMES, SETTLE_S
+from orthowrist_ros.model.parameters import default_parameters, WristParameters
+from orthowrist_ros.nodes.dynamics_node import DynamicsNode
+from orthowrist_ros.nodes.identifier_node import inertial_parameters
+from orthowrist_ros.nodes.ik_node import IkNode
+from orthowrist_ros.nodes.motor_node import MotorNode
+from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
+from orthowrist_ros.nodes.visualization_node import VisualizationNode
+from orthowrist_ros.runtime.drive_parameters import DRIVE_SPECS
+from orthowrist_ros.runtime.spin import make_executor
+
+pytestmark = pytest.mark.ros
+LEVEL = {OK: b'\x00', ERROR: b'\x02'}
+
+
+class _Nodes:
+    """Nodes in one executor, destroyed together; a peer that collects /diagnostics."""
+
+    def __init__(self, ros_context, *nodes):
+        self.nodes = list(nodes)
+        self.executor = make_executor(ros_context)
+        self.arrays = []
+        self.peer = Node('peer', context=ros_context)
+        self.peer.create_subscription(DiagnosticArray, '/diagnostics', self.arrays.append, 100)
+        for node in self.nodes + [self.peer]:
+            self.executor.add_node(node)
+
+    def destroy(self):
+        for node in self.nodes + [self.peer]:
+            node.destroy_node()
+
+
+@pytest.fixture
+def made(ros_context):
+    made = []
+
+    def make(*nodes):
+        made.append(_Nodes(ros_context, *nodes))
+        return made[-1]
+    yield make
+    for group in made:
+        group.destroy()
+
+
+def _value(node, name):
+    value = node.get_parameter(name).value
+    return value if isinstance(value, (float, bool, str)) else [float(x) for x in value]
+
+
+def _agree(nodes, peers):
+    """Whether every node reports OK, with the same digest, every other node as agreeing."""
+    reports = [n.model_sync.report() for n in nodes]
+    values = [dict((kv.key, kv.value) for kv in r.values) for r in reports]
+    return (all(r.level == LEVEL[OK] for r in reports)
+            and len({v['digest'] for v in values}) == 1
+            and all(len(v['agreeing'].split(', ')) == peers for v in values))
+
+
+def test_a_change_on_one_node_is_applied_by_its_peers_and_their_statuses_agree(
+        made, ros_context, spin):
+    dynamics, ik = DynamicsNode(context=ros_context), IkNode(context=ros_context)
+    vis = VisualizationNode(context=ros_context)
+    # A wrist in another namespace is no peer of these.
+    other = IkNode(context=ros_context, namespace='left')
+    g = made(dynamics, ik, vis, other)
+    chain = (dynamics, ik, vis)
+    assert spin(g.executor, lambda: all(len(n.model_sync.peers) == 2 for n in chain), 10.0)
+    assert spin(g.executor, lambda: _agree(chain, 2), 10.0)
+    # The issue's first case: dynamics_node's max_torque set alone.
+    assert dynamics.set_parameters([Parameter('actuators.max_torque', value=50.0)])[0].successful
+    assert spin(g.executor, lambda: all(_value(n, 'actuators.max_torque') == 50.0
+                                        for n in (ik, vis)), 10.0)
+    assert ik.params.wrist().actuators.max_torque == 50.0  # in force, not only declared
+    assert vis.limits == (23.0, 50.0)  # its torque colours' peak rating
+    # The second: visualization_node's tool.length, and the URDF it publishes with it.
+    assert vis.set_parameters([Parameter('tool.length', value=0.25)])[0].successful
+    assert spin(g.executor, lambda: all(_value(n, 'tool.length') == 0.25
+                                        for n in (dynamics, ik)), 10.0)
+    assert spin(g.executor, lambda: _agree(chain, 2), 10.0)
+    flat = dict(default_parameters().to_flat(), **{'actuators.max_torque': 50.0,
+                                                   'tool.length': 0.25})
+    report = dynamics.model_sync.report()
+    assert report.message.startswith(f'model {digest(flat)}, as on /ik_node, '
+                                     '/visualization_node')
+    # Each follower applied each change once; nothing came back (no echo), nothing reached
+    # the other namespace.
+    spin(g.executor, lambda: False, 0.3)
+    assert [n.model_sync.view.followed for n in chain] == [1, 2, 1]
+    assert _value(other, 'actuators.max_torque') == 74.0 and _value(other, 'tool.length') == 0.15
+    assert other.model_sync.peers == []
+
+
+def _learned():
+    flat = default_parameters().to_flat()
+    flat.update({'terminal.mass': 1.2, 'distal.com': [0.03, -0.02, -0.045],
+                 'proximal_1.inertia': [2.6e-3, 1.5e-3, 2.1e-3, 0.0, 1.5e-4, 0.0],
+                 'actuators.inertia_at_joint': 0.003})
+    return WristParameters.from_flat(flat)
+
+
+def test_the_gates_atomic_set_is_applied_by_each_peer_as_one_and_the_plant_stays(
+        made, ros_context, spin):
+    dynamics = DynamicsNode(context=ros_context)
+    motor = MotorNode(context=ros_context)
+    trajectory = TrajectoryNode(context=ros_context)
+    g = made(dynamics, motor, trajectory)
+    motor.trigger_configure()
+    plant_before = motor.sim.plant.inverse(0.3, -0.2, 1.0, 0.5, 10.0, -5.0)
+    point_before = motor.sim.point.inverse(0.3, -0.2, 1.0, 0.5, 10.0, -5.0)
+    assert spin(g.executor, lambda: len(dynamics.model_sync.peers) == 2, 10.0)
+    learned = inertial_parameters(_learned())
+    result = dynamics.set_parameters_atomically(learned)  # as identifier_node's gate does
+    assert result.successful, result.reason
+    expected = {p.name: p.value for p in learned}
+    assert spin(g.executor, lambda: all(_value(n, k) == v for n in (motor, trajectory)
+                                        for k, v in expected.items()), 10.0)
+    # One atomic set each (one event, one apply).
+    assert motor.model_sync.view.followed == trajectory.model_sync.view.followed == 1
+    # motor_node's drive believes the new model; the simulated wrist is what it was.
+    assert motor.sim.point.inverse(0.3, -0.2, 1.0, 0.5, 10.0, -5.0) != point_before
+    assert motor.sim.plant.inverse(0.3, -0.2, 1.0, 0.5, 10.0, -5.0) == plant_before
+    assert spin(g.executor, lambda: _agree((dynamics, motor, trajectory), 2), 10.0)
+
+
+def test_a_value_a_peer_refuses_leaves_it_as_it_was_with_an_error_naming_it(
+        made, ros_context, spin):
+    # A heavy actuator with a stiff servo: motor_node refuses the light one back (its servo
+    # would be unstable), dynamics_node and ik_node take it.
+    heavy = [Parameter('actuators.inertia_at_joint', value=0.05)]
+    dynamics = DynamicsNode(context=ros_context, parameter_overrides=heavy)
+    ik = IkNode(context=ros_context, parameter_overrides=heavy)
+    motor = MotorNode(context=ros_context,
+                      parameter_overrides=heavy + [Parameter('kp', value=25000.0)])
+    g = made(dynamics, ik, motor)
+    motor.trigger_configure()  # its /diagnostics
+    assert spin(g.executor, lambda: len(motor.model_sync.peers) == 2, 10.0)
+    assert dynamics.set_parameters([Parameter('actuators.inertia_at_joint',
+                                              value=0.00262)])[0].successful
+    assert spin(g.executor, lambda: _value(ik, 'actuators.inertia_at_joint') == 0.00262, 10.0)
+    assert spin(g.executor, lambda: motor.model_sync.view.refusals == 1, 10.0)
+    assert _value(motor, 'actuators.inertia_at_joint') == 0.05
+    assert motor.params.wrist().actuators.inertia_at_joint == 0.05
+    report = motor.model_sync.report()
+    assert report.level == LEVEL[ERROR]
+    assert report.message.startswith("refused /dynamics_node's actuators.inertia_at_joint = "
+                                     '0.00262 (here 0.05): ')
+    assert 'kp 25000 N m/rad' in report.message  # motor_node's own validator's reason
+    # On /diagnostics at once, and the others see motor_node differ once settled.
+    assert spin(g.executor, lambda: (latest_status(g.arrays, 'motor_node: model') is not None
+                                     and latest_status(g.arrays, 'motor_node: model').level
+                                     == LEVEL[ERROR]), 10.0)
+    assert spin(g.executor, lambda: ik.model_sync.report().message == (
+        'differs from /motor_node: actuators.inertia_at_joint 0.05 (here 0.00262)'),
+        SETTLE_S + 10.0)
+
+
+def test_a_node_started_with_another_tool_length_is_an_error_and_nothing_follows(
+        made, ros_context, spin):
+    dynamics = DynamicsNode(context=ros_context)
+    g = made(dynamics)
+    spin(g.executor, lambda: False, 0.2)
+    vis = VisualizationNode(context=ros_context,
+                            parameter_overrides=[Parameter('tool.length', value=0.25)])
+    g.executor.add_node(vis)
+    g.nodes.append(vis)
+    assert spin(g.executor, lambda: vis.model_sync.report().level == LEVEL[ERROR], 10.0)
+    assert vis.model_sync.report().message == \
+        'differs from /dynamics_node: tool.length 0.15 (here 0.25)'
+    assert spin(g.executor, lambda: dynamics.model_sync.report().message == (
+        'differs from /visualization_node: tool.length 0.25 (here 0.15)'), 10.0)
+    values = {kv.key: kv.value for kv in dynamics.model_sync.report().values}
+    assert values['differing'] == '/visualization_node: tool.length'
+    # Start values are no change: each keeps its own.
+    assert _value(dynamics, 'tool.length') == 0.15 and _value(vis, 'tool.length') == 0.25
+    # visualization_node's status is on /diagnostics (its own publisher).
+    assert spin(g.executor, lambda: (latest_status(g.arrays, 'visualization_node: model')
+                                     is not None and latest_status(
+                                         g.arrays, 'visualization_node: model').message
+                                     == vis.model_sync.report().message), 10.0)
+
+
+def test_the_plant_parameters_differing_is_ok_and_never_followed(made, ros_context, spin):
+    dynamics = DynamicsNode(context=ros_context)
+    motor = MotorNode(context=ros_context, parameter_overrides=[
+        Parameter('plant.payload.mass', value=0.5), Parameter('plant.payload.distance',
+                                                              value=0.1),
+        Parameter('plant.mass_scale', value=[1.1, 0.9, 1.1, 0.9])])
+    g = made(dynamics, motor)
+    assert spin(g.executor, lambda: _agree((dynamics, motor), 1), SETTLE_S + 10.0)
+    assert motor.set_parameters([Parameter('plant.payload.mass', value=1.0)])[0].successful
+    spin(g.executor, lambda: False, 0.3)
+    assert _agree((dynamics, motor), 1)
+    assert dynamics.model_sync.view.followed == motor.model_sync.view.followed == 0
+    # The friction compensation is in motor_node's model set (only it holds it here).
+    values = {kv.key: kv.value for kv in motor.model_sync.report().values}
+    assert {n for n in FRICTION_NAMES} <= set(values)
+    assert {n for n in FRICTION_NAMES} <= {s.name for s in DRIVE_SPECS}
+
+
+def test_two_peers_set_to_different_values_at_once_stop_following_within_the_bound(
+        made, ros_context, spin):
+    dynamics, ik = DynamicsNode(context=ros_context), IkNode(context=ros_context)
+    g = made(dynamics, ik)
+    assert spin(g.executor, lambda: len(ik.model_sync.peers) == 1, 10.0)
+    # Both set before either hears the other: each follows the other's, and again.
+    assert dynamics.set_parameters([Parameter('tool.length', value=0.2)])[0].successful
+    assert ik.set_parameters([Parameter('tool.length', value=0.3)])[0].successful
+    spin(g.executor, lambda: False, 1.0)
+    follows = [n.model_sync.view.followed for n in (dynamics, ik)]
+    spin(g.executor, lambda: False, 1.0)
+    # The loop ended: no follow in the last second, none beyond the bound.
+    assert [n.model_sync.view.followed for n in (dynamics, ik)] == follows
+    assert max(follows) <= FOLLOW_LIMIT
+    reports = [n.model_sync.report() for n in (dynamics, ik)]
+    if _value(dynamics, 'tool.length') != _value(ik, 'tool.length'):
+        assert all(r.level == LEVEL[ERROR] and 'tool.length' in r.message for r in reports)
+
+
+def test_in_wrist_bringup_one_change_reaches_every_node_of_the_direct_chain(
+        ros_context, spin):
+    from orthowrist_ros.bringup.wrist_bringup import Suite
+
+    suite = Suite(context=ros_context, record=False, chain='direct', visualization=True)
+    executor = make_executor(ros_context)
+    chain = (suite.trajectory, suite.ik, suite.dynamics, suite.motor, suite.visualization)
+    try:
+        assert suite.chain == 'direct' and suite.links
+        for node in suite.nodes:
+            executor.add_node(node)
+        assert spin(executor, lambda: _agree(chain, 4), SETTLE_S + 20.0)
+        assert suite.visualization.set_parameters(
+            [Parameter('tool.length', value=0.25)])[0].successful
+        assert suite.dynamics.set_parameters(
+            [Parameter('actuators.max_torque', value=50.0)])[0].successful
+        assert spin(executor, lambda: all(
+            _value(n, 'tool.length') == 0.25 and _value(n, 'actuators.max_torque') == 50.0
+            for n in chain), 20.0)
+        # In force: the drive's saturation, the feed-forward's clamp, the IK's tool.
+        assert suite.motor.sim.drive.limits.max_torque == 50.0
+        assert suite.dynamics.params.wrist().actuators.max_torque == 50.0
+        assert suite.ik.params.wrist().tool_length == 0.25
+        assert spin(executor, lambda: _agree(chain, 4), SETTLE_S + 20.0)
+    finally:
+        suite.destroy()
