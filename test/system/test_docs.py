@@ -33,7 +33,8 @@ def test_every_node_parameter_list_is_in_the_interface_doc(capsys):
 
 def test_every_topic_name_is_documented():
     for name in ('TOOL_SETPOINT', 'TOOL_DIRECTION_GOAL', 'JOINT_COMMANDS', 'TOOL_WRENCH',
-                 'TORQUE_COMMANDS', 'JOINT_STATES', 'DIAGNOSTICS', 'DRIVE_STATE'):
+                 'TORQUE_COMMANDS', 'JOINT_STATES', 'DIAGNOSTICS', 'DRIVE_STATE',
+                 'MODEL_PARAMETERS'):
         assert f'`{getattr(interface, name)}`' in DOC, name
     for topic in ('wrist_markers', 'tool_pose', 'robot_description', '/tf', '/tf_static'):
         assert f'`{topic}`' in DOC, topic
