@@ -17,6 +17,7 @@ monotonic clock of the caller's.
 
 import hashlib
 import json
+import math
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Deque, Dict, Iterable, List, Mapping, NamedTuple, Tuple
@@ -198,6 +199,8 @@ class ModelView:
     refused: Dict[str, Refused] = field(default_factory=dict)
     followed: int = 0  # peers' changes applied
     refusals: int = 0  # peers' changes refused
+    version: int = 0  # counts the changes of the view (the status is kept between them)
+    _kept: Any = None  # (version, counts, valid until [s], the status)
 
     def set_own(self, values: Mapping[str, Any], now: float) -> None:
         """Take the node's model values after a change at `now` [s]."""
@@ -206,6 +209,7 @@ class ModelView:
             if self.own.get(name) != value:
                 self.changed[name] = now
         self.own = new
+        self.version += 1
         self._forget_settled()
 
     def hear(self, peer: str, values: Mapping[str, Any], now: float,
@@ -216,6 +220,7 @@ class ModelView:
         other node following it), and at once with the values a peer is first heard with.
         """
         new = model_values(values)
+        self.version += 1
         if peer not in self.peers:
             # Its start values (or those it holds when this node starts): no change on its
             # way, so a difference is one at once.
@@ -231,6 +236,7 @@ class ModelView:
 
     def forget(self, peer: str) -> None:
         """Drop a peer that left the graph."""
+        self.version += 1
         self.peers.pop(peer, None)
         self.seen.pop(peer, None)
         self.heard.pop(peer, None)
@@ -240,6 +246,7 @@ class ModelView:
         """Keep a peer's change not applied (the status names it until the values agree)."""
         self.refused[record.peer] = record
         self.refusals += 1
+        self.version += 1
 
     def _forget_settled(self) -> None:
         # A refusal ends when the peer and this node hold the same values again.
@@ -248,15 +255,21 @@ class ModelView:
             if all(values.get(n, self.own.get(n)) == self.own.get(n) for n in record.asked):
                 del self.refused[peer]
 
+    def _settles_at(self, peer: str, diff: List[Difference]) -> float:
+        # When a difference with `peer` stops being a change on its way [s].
+        return SETTLE_S + max([self.heard.get(peer, -math.inf)]
+                              + [self.changed.get(d.name, -math.inf) for d in diff])
+
     def disagreements(self, now: float) -> Dict[str, List[Difference]]:
         """Return peer -> its differences not settling (SETTLE_S after a change) or refused."""
+        return {peer: diff for peer, diff in self._differences().items()
+                if peer in self.refused or now >= self._settles_at(peer, diff)}
+
+    def _differences(self) -> Dict[str, List[Difference]]:
         out = {}
         for peer, values in self.peers.items():
             diff = differences(self.own, values)
-            record = self.refused.get(peer)
-            last = max([self.heard.get(peer, -float('inf'))]
-                       + [self.changed.get(d.name, -float('inf')) for d in diff])
-            if diff and (record is not None or now - last >= SETTLE_S):
+            if diff:
                 out[peer] = diff
         return out
 
@@ -265,13 +278,32 @@ class ModelView:
 
         ERROR naming each refused change (the peer, the parameters and both values, the
         reason) and each peer that differs (the parameters, both values); else OK with the
-        digest of the model in force and the peers that hold the same.
+        digest of the model in force and the peers that hold the same. Computed again only
+        after a change of the view or the end of a settling window.
         """
+        kept = self._kept
+        counts = (self.version, self.followed, self.refusals)
+        if kept is not None and kept[0] == counts and now < kept[1]:
+            return kept[2]
+        differing = self._differences()
+        disagree = {}
+        settling = []
+        until = math.inf
+        for peer, diff in differing.items():
+            end = self._settles_at(peer, diff)
+            if peer in self.refused or now >= end:
+                disagree[peer] = diff
+            else:
+                settling.append(peer)
+                until = min(until, end)
+        result = self._status(disagree, sorted(settling))
+        self._kept = (counts, until, result)
+        return result
+
+    def _status(self, disagree: Dict[str, List[Difference]],
+                settling: List[str]) -> Tuple[int, str, Dict[str, Any]]:
         own_digest = digest(self.own)
-        disagree = self.disagreements(now)
-        agreeing = sorted(p for p in self.peers if p not in disagree
-                          and not differences(self.own, self.peers[p]))
-        settling = sorted(p for p in self.peers if p not in disagree and p not in agreeing)
+        agreeing = sorted(p for p in self.peers if p not in disagree and p not in settling)
         values: Dict[str, Any] = {
             'digest': own_digest, 'peers': len(self.peers), 'agreeing': ', '.join(agreeing),
             'followed': self.followed, 'refused': self.refusals,

@@ -85,9 +85,9 @@ class ModelSync:
         self._logged = ''
         node.add_post_set_parameters_callback(self._post_set)
         self._pub = node.create_publisher(ParameterEvent, MODEL_PARAMETERS, MODEL_QOS)
-        node.create_subscription(ParameterEvent, MODEL_PARAMETERS,
-                                 guarded(self.model_parameters_callback, self._fault),
-                                 MODEL_READER_QOS)
+        self._sub = node.create_subscription(
+            ParameterEvent, MODEL_PARAMETERS,
+            guarded(self.model_parameters_callback, self._fault), MODEL_READER_QOS)
         node.create_subscription(ParameterEvent, PARAMETER_EVENTS,
                                  guarded(self.parameter_events_callback, self._fault),
                                  qos_profile_parameter_events)
@@ -176,6 +176,8 @@ class ModelSync:
         # A peer destroyed keeps no transient-local message for later nodes; forget it here
         # too once it is off the graph (and first heard of long enough ago: a peer just
         # started may not be on this node's graph yet).
+        if self._sub.get_publisher_count() > len(self.view.peers):
+            return  # each peer's writer still matched (and this node's own): none left
         live = {f'{ns.rstrip("/")}/{n}' for n, ns in self.node.get_node_names_and_namespaces()}
         for peer in list(self.view.peers):
             if peer not in live and now - self.view.seen.get(peer, now) >= SETTLE_S:
@@ -186,7 +188,7 @@ class ModelSync:
         now = self.clock()
         self._forget_gone(now)
         level, text, values = self.view.status(now)
-        values['faults'] = self.faults
+        values = dict(values, faults=self.faults)
         if level == ERROR and text != self._logged:
             logger_of(self.node).error(f'model: {text}')
         self._logged = text if level == ERROR else ''

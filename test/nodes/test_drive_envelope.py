@@ -368,12 +368,19 @@ def test_a_raising_callback_of_any_chain_node_is_caught_counted_and_reported(ros
     try:
         for node in nodes:
             node.get_clock = None  # every callback reads the clock first: now it raises
-            callbacks = [s.callback for s in node.subscriptions]
+            # The model set's subscriptions (runtime/model_sync.py) are off the control path
+            # and count their faults in `<node>: model`.
+            model = {'/parameter_events', '/model_parameters'}
+            callbacks = [s.callback for s in node.subscriptions if s.topic_name not in model]
             assert callbacks and all(getattr(c, '__wrapped__', None) for c in callbacks)
             for callback in callbacks:
                 assert callback(b'\x00' * 8) is None
+            own = [s.callback for s in node.subscriptions if s.topic_name in model]
+            for callback in own:
+                assert callback(b'\x00' * 8) is None
             del node.get_clock
             assert node.faults == len(callbacks), node.get_name()
+            assert node.model_sync.faults == len(own) == 2, node.get_name()
             report = node.fault_report()
             assert report.level == b'\x02' and ' raised ' in report.message
             assert node.fault_report().level == b'\x00'  # reported once
