@@ -20,7 +20,7 @@ import json
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, Deque, Dict, Iterable, List, Mapping, NamedTuple, Tuple
+from typing import Any, Deque, Dict, Iterable, List, Mapping, NamedTuple, Optional, Tuple
 
 from ..interface import ERROR, OK
 from .parameters import PARAMETERS
@@ -43,9 +43,14 @@ _ORDER = {name: i for i, name in enumerate(WRIST_NAMES + FRICTION_NAMES)}
 SETTLE_S = 1.0
 # At most FOLLOW_LIMIT follows of one parameter within FOLLOW_WINDOW_S [s]: two peers set to
 # different values at once would otherwise follow each other for ever. The gate sets at most
-# ten times a second (identifier_node update_period >= 0.1 s).
+# ten times a second (identifier_node update_period >= 0.1 s), new values each time.
 FOLLOW_LIMIT = 20
 FOLLOW_WINDOW_S = 1.0
+# At most RETURN_LIMIT follows back to a value held within RETURN_WINDOW_S [s]: the same loop
+# turning slowly (each follow a rebuild of tens of ms, across processes) alternates between the
+# two values.
+RETURN_LIMIT = 2
+RETURN_WINDOW_S = 10.0
 _LISTED = 3  # differing names named per peer in a status message
 
 
@@ -131,30 +136,68 @@ def to_follow(own: Mapping[str, Any], changes: Mapping[str, Any]) -> Dict[str, A
 
 
 class FollowGuard:
-    """A bound on following: at most `limit` follows of one parameter within `window` [s]."""
+    """Bounds on following one parameter: a rate, and how often it returns to a value.
 
-    def __init__(self, limit: int = FOLLOW_LIMIT, window: float = FOLLOW_WINDOW_S) -> None:
-        """Allow `limit` follows of a parameter in any `window` s (times: the caller's clock)."""
+    At most `limit` follows of a parameter within `window` [s] (a loop turning fast), and at
+    most `returns` follows back to a value the node held within `memory` [s] (two peers set
+    to different values at once follow each other between the two, however slowly). A gate
+    sets new values each time; a rollback returns once.
+    """
+
+    def __init__(self, limit: int = FOLLOW_LIMIT, window: float = FOLLOW_WINDOW_S,
+                 returns: int = RETURN_LIMIT, memory: float = RETURN_WINDOW_S) -> None:
+        """Set the bounds (times: the caller's clock [s])."""
         self.limit, self.window = int(limit), float(window)
-        self._times: Dict[str, Deque[float]] = {}
+        self.returns, self.memory = int(returns), float(memory)
+        self._times: Dict[str, Deque[float]] = {}  # name -> times followed
+        self._returned: Dict[str, Deque[float]] = {}  # name -> times followed back
+        self._held: Dict[str, Deque[Tuple[float, Any]]] = {}  # name -> (since, value)
 
-    def blocked(self, names: Iterable[str], now: float) -> List[str]:
-        """Return those of `names` followed `limit` times within the window before `now`.
+    def held(self, name: str, value: Any, now: float) -> None:
+        """Note that the node holds `value` for `name` from `now` on (a set or a follow)."""
+        history = self._held.setdefault(name, deque())
+        history.append((now, plain(value)))
+        while len(history) > 1 and now - history[1][0] >= self.memory:
+            history.popleft()  # held until the next one came: out of memory once that is
 
-        The others are counted as followed at `now`; a name once blocked is allowed again
-        when its follows fall out of the window.
+    def why_blocked(self, name: str, value: Any, now: float) -> Optional[str]:
+        """Return why following `value` for `name` at `now` is past a bound, or None."""
+        times = self._times.setdefault(name, deque())
+        while times and now - times[0] >= self.window:
+            times.popleft()
+        if len(times) >= self.limit:
+            return f'followed {self.limit} times within {self.window:g} s'
+        if self._is_return(name, value, now):
+            back = self._returned.setdefault(name, deque())
+            while back and now - back[0] >= self.memory:
+                back.popleft()
+            if len(back) >= self.returns:
+                return (f'back to a value held within {self.memory:g} s for the '
+                        f'{self.returns + 1}. time')
+        return None
+
+    def _is_return(self, name: str, value: Any, now: float) -> bool:
+        # Whether `value` is one held before the present one, until less than memory ago.
+        history = list(self._held.get(name, ()))
+        value = plain(value)
+        return any(v == value and now - history[i + 1][0] < self.memory
+                   for i, (_, v) in enumerate(history[:-1]))
+
+    def blocked(self, asked: Mapping[str, Any], now: float) -> Dict[str, str]:
+        """Return name -> why, for those of `asked` (name -> value) past a bound at `now`.
+
+        When none is, each is counted as followed at `now`.
         """
-        out = []
-        names = list(names)
-        for name in names:
-            times = self._times.setdefault(name, deque())
-            while times and now - times[0] >= self.window:
-                times.popleft()
-            if len(times) >= self.limit:
-                out.append(name)
+        out = {}
+        for name, value in asked.items():
+            why = self.why_blocked(name, value, now)
+            if why is not None:
+                out[name] = why
         if not out:
-            for name in names:
-                self._times[name].append(now)
+            for name, value in asked.items():
+                self._times.setdefault(name, deque()).append(now)
+                if self._is_return(name, value, now):
+                    self._returned.setdefault(name, deque()).append(now)
         return out
 
 
@@ -200,7 +243,8 @@ class ModelView:
     followed: int = 0  # peers' changes applied
     refusals: int = 0  # peers' changes refused
     version: int = 0  # counts the changes of the view (the status is kept between them)
-    _kept: Any = None  # (version, counts, valid until [s], the status)
+    # The last status: ((version, followed, refusals), valid until [s], the status).
+    _kept: Any = field(default=None, repr=False, compare=False)
 
     def set_own(self, values: Mapping[str, Any], now: float) -> None:
         """Take the node's model values after a change at `now` [s]."""

@@ -27,7 +27,7 @@ are not in the set: never followed, never compared.
 import time
 from typing import Any, Dict, List, Sequence
 
-from rcl_interfaces.msg import ParameterEvent
+from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import (
@@ -43,6 +43,7 @@ from .guard import guarded
 from .parameters import DIAGNOSTICS_RATE, NodeParameters
 
 PARAMETER_EVENTS = '/parameter_events'
+NOT_SET = 0  # rcl_interfaces/ParameterType PARAMETER_NOT_SET: no value to take
 # model_parameters: each node's last set kept for a later subscriber (the writer's depth 1).
 MODEL_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                        reliability=ReliabilityPolicy.RELIABLE,
@@ -81,6 +82,8 @@ class ModelSync:
         self.clock = clock
         self.view = ModelView(model_values(params.values))
         self.guard = FollowGuard()
+        for name, value in self.view.own.items():
+            self.guard.held(name, value, clock())
         self.faults = 0
         self._logged = ''
         node.add_post_set_parameters_callback(self._post_set)
@@ -105,11 +108,11 @@ class ModelSync:
             return
         now = self.clock()
         declared = {p.name: _value(p.value) for p in msg.new_parameters
-                    if is_model_parameter(p.name)}
+                    if is_model_parameter(p.name) and p.value.type != NOT_SET}
         if declared:  # a peer declaring after this node subscribed: its start values
             self.view.hear(msg.node, declared, now)
         changed = {p.name: _value(p.value) for p in msg.changed_parameters
-                   if is_model_parameter(p.name)}
+                   if is_model_parameter(p.name) and p.value.type != NOT_SET}
         if not changed:
             return
         self.view.hear(msg.node, changed, now)
@@ -122,12 +125,17 @@ class ModelSync:
             return  # equal values: this node's own change coming back, or already taken
         blocked = self.guard.blocked(asked, now)
         if blocked:
+            why = '; '.join(sorted(set(blocked.values())))
             self._refused(refusal(peer, {n: asked[n] for n in blocked}, own, (
-                f'followed {self.guard.limit} times within {self.guard.window:g} s (peers '
-                'set different values at once?): not followed; set one value on one node')))
+                f'{why} (peers set different values at once?): not followed; set one value '
+                'on one node')))
             return
-        result = self.node.set_parameters_atomically(
-            [Parameter(name, value=value) for name, value in asked.items()])
+        try:
+            result = self.node.set_parameters_atomically(
+                [Parameter(name, value=value) for name, value in asked.items()])
+        except Exception as exc:  # rclpy's own refusals (a type) raise instead of answering
+            result = SetParametersResult(successful=False,
+                                         reason=f'{type(exc).__name__}: {exc}')
         if result.successful:
             self.view.followed += 1
             logger_of(self.node).info(f'model: took {", ".join(asked)} from {peer}')
@@ -156,7 +164,10 @@ class ModelSync:
         # NodeParameters may not hold the new values yet; they are the parameters given.
         changed = {p.name: p.value for p in params if is_model_parameter(p.name)}
         if changed:
-            self.view.set_own({**self.view.own, **changed}, self.clock())
+            now = self.clock()
+            for name, value in changed.items():
+                self.guard.held(name, value, now)
+            self.view.set_own({**self.view.own, **changed}, now)
             self.publish()
 
     def publish(self) -> None:

@@ -15,7 +15,8 @@ from orthowrist_ros.interface import ERROR, OK
 from orthowrist_ros.model.model_set import (
     differences, digest, FOLLOW_LIMIT, FOLLOW_WINDOW_S, FollowGuard, format_value,
     FRICTION_NAMES, is_model_parameter, is_peer, MODEL_NAMES, MODEL_NODES, model_values,
-    ModelView, refusal, SETTLE_S, split_name, to_follow, WRIST_NAMES)
+    ModelView, refusal, RETURN_LIMIT, RETURN_WINDOW_S, SETTLE_S, split_name, to_follow,
+    WRIST_NAMES)
 from orthowrist_ros.model.parameters import default_parameters, PARAMETERS
 
 DEFAULTS = default_parameters().to_flat()
@@ -98,15 +99,50 @@ def test_a_peer_change_asks_for_what_differs_and_is_declared_here_only():
 
 def test_following_one_parameter_is_bounded_in_a_window():
     guard = FollowGuard(limit=3, window=1.0)
-    assert [guard.blocked(['tool.length'], t) for t in (0.0, 0.1, 0.2)] == [[], [], []]
-    assert guard.blocked(['tool.length', 'gravity'], 0.3) == ['tool.length']
-    assert guard.blocked(['gravity'], 0.3) == []  # each name its own count
-    assert guard.blocked(['tool.length'], 1.05) == []  # the first follow left the window
-    assert guard.blocked(['tool.length'], 1.06) == ['tool.length']
-    # The defaults let the gate through (at most ten sets a second) and end a loop.
+    assert [guard.blocked({'tool.length': 0.2 + 0.01 * k}, 0.1 * k) for k in range(3)] == \
+        [{}, {}, {}]
+    assert guard.blocked({'tool.length': 0.3, 'gravity': [0, 0, -9.8]}, 0.3) == {
+        'tool.length': 'followed 3 times within 1 s'}
+    assert guard.blocked({'gravity': [0, 0, -9.8]}, 0.3) == {}  # each name its own count
+    assert guard.blocked({'tool.length': 0.4}, 1.05) == {}  # the first left the window
+    assert guard.blocked({'tool.length': 0.5}, 1.06) == {
+        'tool.length': 'followed 3 times within 1 s'}
+    # The defaults let the gate through (at most ten sets a second, new values each).
     assert FOLLOW_LIMIT / FOLLOW_WINDOW_S > 10.0
     default = FollowGuard()
-    assert all(not default.blocked(['terminal.mass'], 0.1 * k) for k in range(30))
+    for k in range(100):
+        assert not default.blocked({'terminal.mass': 1.0 + 0.001 * k}, 0.1 * k)
+        default.held('terminal.mass', 1.0 + 0.001 * k, 0.1 * k)
+
+
+def test_following_back_to_a_value_held_is_bounded_however_slow():
+    # Two peers set 0.2 and 0.3 at once: a node follows one, then the other, and back.
+    guard = FollowGuard()
+    guard.held('tool.length', 0.15, 0.0)
+    guard.held('tool.length', 0.2, 0.0)  # its own set
+    t = 0.0
+    follows = 0
+    for value in [0.3, 0.2, 0.3, 0.2, 0.3, 0.2]:
+        t += 2.0  # slower than the rate bound sees
+        if guard.blocked({'tool.length': value}, t):
+            break
+        guard.held('tool.length', value, t)
+        follows += 1
+    assert follows == 1 + RETURN_LIMIT
+    why = guard.blocked({'tool.length': 0.3 if value == 0.2 else 0.2}, t)['tool.length']
+    assert why == f'back to a value held within 10 s for the {RETURN_LIMIT + 1}. time'
+    # A rollback (back to the configured values once) passes; so does the same much later.
+    rollback = FollowGuard()
+    rollback.held('terminal.mass', 0.9, 0.0)
+    assert not rollback.blocked({'terminal.mass': 1.2}, 1.0)
+    rollback.held('terminal.mass', 1.2, 1.0)
+    assert not rollback.blocked({'terminal.mass': 0.9}, 2.0)
+    rollback.held('terminal.mass', 0.9, 2.0)
+    later = FollowGuard(returns=0)
+    later.held('tool.length', 0.15, 0.0)
+    later.held('tool.length', 0.25, 1.0)
+    assert later.blocked({'tool.length': 0.15}, 5.0)
+    assert not later.blocked({'tool.length': 0.15}, 1.0 + RETURN_WINDOW_S)
 
 
 def _view():

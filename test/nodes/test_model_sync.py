@@ -15,7 +15,7 @@ from rclpy.parameter import Parameter
 
 from helpers import latest_status
 from orthowrist_ros.interface import ERROR, OK
-from orthowrist_ros.model.model_set import digest, FOLLOW_LIMIT, FRICTION_NAMES, SETTLE_S
+from orthowrist_ros.model.model_set import digest, FRICTION_NAMES, RETURN_LIMIT, SETTLE_S
 from orthowrist_ros.model.parameters import default_parameters, WristParameters
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from orthowrist_ros.nodes.identifier_node import inertial_parameters
@@ -225,9 +225,10 @@ def test_two_peers_set_to_different_values_at_once_stop_following_within_the_bou
     spin(g.executor, lambda: False, 1.0)
     follows = [n.model_sync.view.followed for n in (dynamics, ik)]
     spin(g.executor, lambda: False, 1.0)
-    # The loop ended: no follow in the last second, none beyond the bound.
+    # The loop ended: no follow in the last second, none beyond the bound (the first follow,
+    # then at most RETURN_LIMIT back to a value held).
     assert [n.model_sync.view.followed for n in (dynamics, ik)] == follows
-    assert max(follows) <= FOLLOW_LIMIT
+    assert max(follows) <= 1 + RETURN_LIMIT
     reports = [n.model_sync.report() for n in (dynamics, ik)]
     if _value(dynamics, 'tool.length') != _value(ik, 'tool.length'):
         assert all(r.level == LEVEL[ERROR] and 'tool.length' in r.message for r in reports)

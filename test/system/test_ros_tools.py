@@ -233,6 +233,12 @@ def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
         assert 'Setting parameter failed' in out and 'input_timeout' in out, out
         out = _tool(env, 'param', 'get', *FRESH, '/left/ik_node', 'input_timeout')
         assert 'Double value is: 0.2' in out, out
+        # A model parameter set on one process is followed by its peers (runtime/model_sync).
+        out = _tool(env, 'param', 'set', *FRESH, '/left/visualization_node', 'tool.length',
+                    '0.25')
+        assert 'Set parameter successful' in out, out
+        out = _tool(env, 'param', 'get', *FRESH, '/left/dynamics_node', 'tool.length')
+        assert 'Double value is: 0.25' in out, out
 
         # Lifecycle: deactivate, then activate; the motor follows the commands again.
         out = _tool(env, 'lifecycle', 'set', *FRESH,
