@@ -63,7 +63,7 @@ def colcon_install(tmp_path_factory) -> Path:
     import sys
     colcon = Path(sys.executable).parent / 'colcon'
     if not colcon.is_file():
-        pytest.skip(f'no colcon beside {sys.executable} (requirements.txt installs it)')
+        pytest.fail(f'no colcon beside {sys.executable}: requirements.txt installs it')
     base = tmp_path_factory.mktemp('colcon')
     build = subprocess.run(
         [str(colcon), 'build', '--base-paths', str(ROOT), '--build-base', str(base / 'build'),

@@ -138,7 +138,12 @@ def test_ik_node_reports_its_cycles_and_takes_a_new_deadline(ros_context):
     from orthowrist_ros.nodes.ik_node import IkNode
     from orthowrist_ros.wire.codec import setpoint_bytes
 
-    node = IkNode(context=ros_context)
+    # Thresholds no host can cross (a loaded one may take more than 1 ms for a callback or
+    # jitter between two), so the level says the report's logic, not the host's speed.
+    lenient = [Parameter(f'timing.{name}.{level}', value=limit)
+               for name, limit in (('period_jitter', 10.0), ('execution_time', 10.0),
+                                   ('deadline_misses', 1.0)) for level in ('warn', 'error')]
+    node = IkNode(context=ros_context, parameter_overrides=lenient)
     t0 = node.clock_ns()
 
     def setpoint(k):
