@@ -26,6 +26,11 @@ def parse_remaps(remaps: Iterable[str]) -> Dict[str, str]:
     return out
 
 
+def parameter_topic(topic: str) -> bool:
+    """Whether `topic` carries parameter changes: /parameter_events, a model_parameters."""
+    return topic == '/parameter_events' or topic.rsplit('/', 1)[-1] == 'model_parameters'
+
+
 class Playback:
     """Schedule the messages of one bag against a monotonic clock."""
 
@@ -36,7 +41,9 @@ class Playback:
         Prepare to play `path`.
 
         :param path: the .mcap bag.
-        :param topics: bag topic names to play; None or empty = all.
+        :param topics: bag topic names to play; None or empty = all but the parameter topics
+            (parameter_topic), played only when named: the model nodes would take a replayed
+            parameter change for a live one (runtime/model_sync.py).
         :param rate: playback speed factor (> 0); 2.0 plays twice as fast.
         :param start_offset: seconds of bag time skipped from the first message.
         :param loop: start again after the last message.
@@ -63,10 +70,16 @@ class Playback:
         self._origin_ns: Optional[int] = None
         self._wall0: Optional[float] = None
 
+    def plays(self, topic: str) -> bool:
+        """Whether the bag topic `topic` is played (topics, exclude, the parameter topics)."""
+        if topic in self.exclude:
+            return False
+        return topic in self.topics if self.topics is not None else not parameter_topic(topic)
+
     def _messages(self) -> Iterator[RawMessage]:
         for msg in self.reader.messages():
             topic = msg.channel.topic
-            if topic in self.exclude or (self.topics is not None and topic not in self.topics):
+            if not self.plays(topic):
                 continue
             yield msg
         for item in self.reader.damage:

@@ -26,7 +26,8 @@ def register(subparsers: Any) -> None:
     play.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
     play.add_argument('--loop', action='store_true', help='start again at the end')
     play.add_argument('--topics', nargs='+', default=[], metavar='TOPIC',
-                      help='bag topics to play (default all)')
+                      help='bag topics to play (default all but /parameter_events and '
+                      'model_parameters, played only when named)')
     play.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO',
                       help='publish bag topic FROM as TO')
     play.add_argument('--start-offset', type=float, default=0.0, metavar='S',

@@ -56,7 +56,8 @@ SPECS = (
     Spec('rate', 1.0, 'playback speed factor (1 = recorded timing); at most 100: a 1 kHz bag '
          'at 100 kHz already takes the player a whole core', 0.001, 100.0, read_only=True),
     Spec('loop', False, 'start again after the last message', read_only=True),
-    Spec('topics', [''], 'bag topics to play; empty = all', read_only=True),
+    Spec('topics', [''], 'bag topics to play; empty = all but /parameter_events and '
+         'model_parameters (played only when named)', read_only=True),
     Spec('remap', [''], "'bag_topic:=published_topic' entries", read_only=True),
     Spec('start_offset', 0.0, 'seconds of bag time skipped from the first message', 0.0, 1e9,
          read_only=True),
@@ -181,10 +182,8 @@ class PlayerNode(Node):
             if not all_channels:
                 break
         for channel in self.playback.reader.channels.values():
-            topics = self.playback.topics
-            if channel.topic in self.playback.exclude or (topics and channel.topic not in topics):
-                continue
-            self.publisher_for(channel)
+            if self.playback.plays(channel.topic):
+                self.publisher_for(channel)
 
     def step(self) -> None:
         """Publish every message that is due now."""

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from orthowrist_ros.bag.playback import parse_remaps, Playback
+from orthowrist_ros.bag.playback import parameter_topic, parse_remaps, Playback
 from orthowrist_ros.bag.writer import Rosbag2McapWriter
 
 T0 = 1_700_000_000 * 10 ** 9
@@ -103,3 +103,23 @@ def test_remaps():
         parse_remaps(['/a=/x'])
     with pytest.raises(ValueError):
         Playback('unused', rate=0.0)
+
+
+def test_parameter_topics_are_played_only_when_named(tmp_path):
+    # A replayed /parameter_events or model_parameters would be taken by the running model
+    # nodes for a live change of the model: played only when `topics` names it.
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    path = tmp_path / 'params.mcap'
+    names = ('/a', '/parameter_events', '/model_parameters', '/left/model_parameters',
+             '/left/model_parameters_log')
+    with Rosbag2McapWriter(path, chunk_size=1024) as writer:
+        ids = [writer.add_topic(n, 'std_msgs/msg/String') for n in names]
+        for k, channel in enumerate(ids):
+            writer.write(channel, serialize_message(String(data=str(k))), T0 + k * STEP)
+    assert [parameter_topic(n) for n in names] == [False, True, True, True, False]
+    assert [t for _, t, _ in _times(Playback(path), 0.01, 1.0)] == [
+        '/a', '/left/model_parameters_log']
+    named = ['/a', '/parameter_events', '/left/model_parameters']
+    assert [t for _, t, _ in _times(Playback(path, topics=named), 0.01, 1.0)] == named
