@@ -345,6 +345,12 @@ class Suite:
         self.links: List[DirectLink] = []
         if self.chain == 'direct':
             self.links = chain_direct(self.trajectory, self.ik, self.dynamics, self.motor)
+            # The readers that only look (the summary, visualization_node) are handed each
+            # message's bytes by its link: no DDS copy and dispatch of it to them.
+            for hop in self.links:
+                for node in (self.summary_node, self.visualization):
+                    if node is not None:
+                        hop.observe(node)
             slack = self.links[0].slack if self.links else None
             if slack is not None and self.visualization is not None:
                 slack.serve(self.visualization)  # its drawing just after a cycle

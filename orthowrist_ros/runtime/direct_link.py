@@ -26,6 +26,10 @@ and is taken as over the topic. A copy that never arrives (the queue overran) is
 when a later one does; at most `COMMAND_DEPTH` copies are awaited. An outside publisher is
 heard from the first check after it is discovered (up to WATCH_PERIOD plus discovery; the
 messages it sends before that are not received, as for any late-joining volatile reader).
+
+Readers in the process that only look (bringup's summary, visualization_node) are handed the
+bytes by the link too (`observe`): their subscription, a DDS copy and a dispatch per message,
+goes; they get what the consumer gets, in order.
 """
 
 from collections import deque
@@ -85,6 +89,9 @@ class DirectLink:
         self.echoes = 0  # their copies from the topic, dropped
         self.never_arrived = 0  # copies given up (a later one arrived, or too many awaited)
         self.from_topic = 0  # messages of other publishers, taken from the topic
+        # Other readers of the topic in this process, handed the bytes instead (observe).
+        self._observers: List[Step] = []
+        self._observed: List[Any] = []  # (node, msg_type, qos, raw, callback) to re-subscribe
         self.producer = producer
         producer.downstream = self.send
         self.watch()
@@ -110,6 +117,23 @@ class DirectLink:
                 self.never_arrived += 1
         self.handed += 1
         self.take(value, now if now is not None and self._same_clock else self._clock_seconds())
+        for observe in self._observers:
+            observe(data)
+
+    def observe(self, node) -> bool:
+        """Hand `node`'s reader of the topic the bytes instead of its subscription's copy.
+
+        A reader that only looks (bringup's summary, visualization_node): its callback gets
+        every message the consumer gets, handed on or from another publisher, in order, after
+        the consumer's step. Return whether `node` had a raw subscription to the topic.
+        """
+        subs = [sub for sub in node.subscriptions
+                if sub.topic_name == self.topic and sub.raw]
+        for sub in subs:
+            self._observed.append((node, sub.msg_type, sub.qos_profile, sub.callback))
+            self._observers.append(sub.callback)
+            node.destroy_subscription(sub)
+        return bool(subs)
 
     def is_echo(self, data: bytes) -> bool:
         """Whether `data` from the topic is this process's copy of a message handed on."""
@@ -134,6 +158,8 @@ class DirectLink:
             return
         self.from_topic += 1
         self.callback(data)
+        for observe in self._observers:
+            observe(data)
 
     def watch_callback(self) -> None:
         """Look for outside publishers now, or in the chain's slack.
@@ -187,6 +213,9 @@ class DirectLink:
             self.consumer.destroy_subscription(sub)
         msg_type, qos, raw = self._spec
         self.consumer.create_subscription(msg_type, self.topic, self.callback, qos, raw=raw)
+        for node, msg_type, qos, callback in self._observed:
+            node.create_subscription(msg_type, self.topic, callback, qos, raw=True)
+        self._observers, self._observed = [], []
         self._sub = None
         self._subscribed = False
         self._sent.clear()

@@ -276,8 +276,13 @@ def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, 
             sub.topic_name for sub in suite.recorder.subscriptions}, 10.0)
         assert suite.trajectory.start()[0]
         assert spin(executor, lambda: suite.trajectory.state == HOLDING, 30.0)
-        # No one else publishes joint_states: trajectory_node reads none from the topic.
+        # No one else publishes joint_states: trajectory_node reads none from the topic; the
+        # summary and visualization_node read the chain's topics through the links.
         assert not any(s.topic_name == '/joint_states' for s in suite.trajectory.subscriptions)
+        for node in (suite.summary_node, suite.visualization):
+            assert not chained & {s.topic_name for s in node.subscriptions}, node.get_name()
+        assert suite.visualization._latest[0] == divmod(suite.trajectory.follow._measured[3],
+                                                        1_000_000_000)
         suite.trajectory._timer.cancel()
         spin(executor, lambda: False, 0.3)  # the recorder takes what is in flight
     finally:
