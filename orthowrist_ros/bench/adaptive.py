@@ -13,7 +13,8 @@ plant of config/mismatch.yaml and its sensors). Phases:
    feed-forward (and no friction compensation), the nominal one, the learned one and the
    oracle (the plant's own parameters and friction): tracking RMS and max per actuator;
    the learned parameters' torque prediction on that held-out run (the measured efforts
-   against Y theta with the accelerations estimated as the identifier does);
+   against Y theta with the accelerations estimated as the identifier does, on the rows it
+   keeps: none across a rate reversal), and the plant's own parameters' (the floor);
 3. a payload step (the payload's mass up by `payload_step` kg, unannounced) during more
    excitation, the identifier running on: the time until the held-out prediction error of
    the parameters in force is back under 5 %.
@@ -171,6 +172,9 @@ def _prediction_error(samples: Sequence[tuple], theta: np.ndarray, params: Wrist
             rows.add(x[0], (x[1], x[2]), (x[3], x[4]), (x[col], x[col + 1]))
         y = np.array([r[0] for r in rows.rows])
         ref = np.array([r[1] for r in rows.rows])
+        # The rows the identifier leaves out (rate reversals: NaN) are left out here too.
+        keep = np.isfinite(ref).all(axis=1)
+        y, ref = y[keep], ref[keep]
         err = y @ base.beta(theta) - ref
         per = np.sqrt(np.mean(err ** 2, axis=0)) / np.sqrt(np.mean(ref ** 2, axis=0))
         total = math.sqrt(float(np.mean(err ** 2)) / float(np.mean(ref ** 2)))
@@ -262,6 +266,9 @@ def bench_adaptive(spec: Optional[PlantSpec] = None, excitation_s: float = 30.0,
     prediction = _prediction_error(learned_run, learned_theta, params, ident.base)
     nominal_prediction = _prediction_error(learned_run, full_theta(params, friction0), params,
                                            ident.base)
+    # The plant's own parameters through the same rows: the floor of the measurement (the
+    # rows' finite differences and filtering, the integration of the plant).
+    truth_prediction = _prediction_error(learned_run, theta_true, params, ident.base)
     # Phase 3: the payload step during more excitation, the identifier running on.
     step_t = loop.sim.t
     loop.payload(spec.payload_mass + payload_step)
@@ -280,6 +287,7 @@ def bench_adaptive(spec: Optional[PlantSpec] = None, excitation_s: float = 30.0,
         'prediction_error_percent_per_actuator': prediction['delivered']['per_actuator'],
         'prediction_error_percent_measured': prediction['measured']['total'],
         'nominal_prediction_error_percent': nominal_prediction['delivered']['total'],
+        'truth_prediction_error_percent': truth_prediction['delivered']['total'],
         'payload_step_kg': payload_step, 'payload_step_reconverge_s': reconverge,
         'unsafe_updates': unsafe[0], 'applied': ident.applied, 'refused': ident.refused,
         'cpu_percent': 100.0 * cpu[0] / (fed[0] / RATE) if fed[0] else None,

@@ -6,12 +6,21 @@ efforts [N m], and the actuator torques of a known external load), `OnlineIdenti
 1. estimates the actuator motion causally from the encoder positions (not the drive's rate
    estimate, which lags): central differences of the last three samples give the rate and
    acceleration of the middle one, whose base-parameter regressor it builds in closed form
-   (model/identification.py, the passive joints from the closure);
+   (model/identification.py, the passive joints from the closure). The effort paired with
+   that motion is the one `effort_alignment` sample periods later, interpolated: the drives
+   hold each command over a period and report the effort at its end, under that period's
+   command, while the central differences average the periods on both sides of the sample;
+   so the effort consistent with them is the mean of the sample's and the next one's (0.5).
+   Paired with the sample's own effort, the feed-forward's step at every command reads as
+   half a period of lag, which least squares takes for inertia and viscous friction;
 2. low-passes the regressor rows and the efforts by one Gaussian over the last
    2 `half_window` + 1 samples (standard deviation half_window / 4 samples), every
    `decimation`-th sample: the regressor is linear in the parameters, so the filtered
    efforts are the filtered rows times them, whatever the drive's fast torque ripple (a
-   delay of `half_window` samples, no look-ahead);
+   delay of `half_window` samples, no look-ahead). An actuator's row is left out (NaN) when
+   its rate changes sign or comes within `reversal_band` of zero in the window: there the
+   Coulomb friction's tanh (model/identification.COULOMB_SPEED) turns within a fraction of a
+   sample period, which no row built from 1 kHz samples resolves;
 3. sends the sample either to the recursive estimator (model/estimator.py) or, in every
    `holdout_every`-th block of `holdout_block` s, to the held-out set of the last
    `holdout_span` s, which is never fitted;
@@ -61,6 +70,8 @@ class IdentifierSettings:
     change_window: float = 1.0
     change_ratio: float = 1.3
     change_discount: float = 0.02
+    effort_alignment: float = 0.5  # [sample periods]
+    reversal_band: float = 0.05  # [rad/s]
     gate: GateLimits = field(default_factory=GateLimits)
 
     def __post_init__(self) -> None:
@@ -70,6 +81,11 @@ class IdentifierSettings:
                 raise InputError(f'identifier {name}: {getattr(self, name)} is too small')
         check_bounds(self, ('memory', 'holdout_block', 'holdout_span', 'update_period',
                             'max_gap'), 'identifier {name}: {value!r} must be positive')
+        if not (math.isfinite(self.effort_alignment) and 0.0 <= self.effort_alignment <= 1.0):
+            raise InputError(f'identifier effort_alignment: {self.effort_alignment!r} must lie '
+                             'in [0, 1] sample periods')
+        if not (math.isfinite(self.reversal_band) and self.reversal_band >= 0.0):
+            raise InputError(f'identifier reversal_band: {self.reversal_band!r} must be >= 0')
 
 
 def external_torques(q: Sequence[float],
@@ -90,6 +106,17 @@ def _massless() -> PointDynamics:
 
 
 _MASSLESS = _massless()
+
+
+def _finite_rows(entries) -> Tuple[np.ndarray, np.ndarray]:
+    # The (time, rows (2, n), efforts (2,)) entries' torque rows, stacked, the left-out
+    # (NaN) ones dropped: y (M, n), tau (M,).
+    if not entries:
+        return np.zeros((0, 0)), np.zeros(0)
+    y = np.concatenate([h[1] for h in entries])
+    tau = np.concatenate([h[2] for h in entries])
+    keep = np.isfinite(tau)
+    return y[keep], tau[keep]
 
 
 class OnlineIdentifier:
@@ -166,7 +193,7 @@ class OnlineIdentifier:
     def _row(self) -> None:
         # The regressor of the middle of the last three samples: its position, the central
         # difference rate and the second difference acceleration (uneven times allowed).
-        (t0, a0, b0, _, _), (t1, a1, b1, u1, v1), (t2, a2, b2, _, _) = self._raw
+        (t0, a0, b0, _, _), (t1, a1, b1, u1, v1), (t2, a2, b2, u2, v2) = self._raw
         h0, h1 = t1 - t0, t2 - t1
         w1, w2 = (a2 - a0) / (h0 + h1), (b2 - b0) / (h0 + h1)
         c = 2.0 / (h0 + h1)
@@ -178,7 +205,9 @@ class OnlineIdentifier:
         r1 += [w1, 0.0, f1, 0.0]
         r2 += [0.0, w2, 0.0, f2]
         k = self._base_index
-        self.window.append((t1, [r1[i] for i in k], [r2[i] for i in k], u1, v1))
+        c = self.settings.effort_alignment
+        self.window.append((t1, [r1[i] for i in k], [r2[i] for i in k], u1 + c * (u2 - u1),
+                            v1 + c * (v2 - v1), w1, w2))
 
     def _take_middle(self) -> None:
         # The window's rows and efforts low-passed by one Gaussian: the regressor is linear
@@ -191,6 +220,12 @@ class OnlineIdentifier:
         rows = np.tensordot(h, y, axes=1)
         tau = np.array((sum(g * x[3] for g, x in zip(h, w)),
                         sum(g * x[4] for g, x in zip(h, w))))
+        band = self.settings.reversal_band
+        for a in range(2):
+            rates = [x[5 + a] for x in w]
+            if min(rates) < band and max(rates) > -band:  # a reversal or near rest
+                rows[a, :] = math.nan
+                tau[a] = math.nan
         self._use(w[len(w) // 2][0], rows, tau)
 
     def _use(self, t: float, rows: np.ndarray, tau: np.ndarray) -> None:
@@ -209,7 +244,8 @@ class OnlineIdentifier:
             rate = (len(w) - 1) / (w[-1][0] - w[0][0]) / s.decimation
             self._rate = rate
             self.estimator.forgetting = math.exp(-1.0 / (s.memory * rate))
-        if self.estimator.add(rows, tau):
+        keep = np.isfinite(tau)
+        if keep.any() and self.estimator.add(rows[keep], tau[keep]):
             self.fitted += 1
 
     def _detect_change(self) -> bool:
@@ -228,9 +264,8 @@ class OnlineIdentifier:
             return False
 
         def rms(rows):
-            y = np.concatenate([h[1] for h in rows])
-            tau = np.concatenate([h[2] for h in rows])
-            return math.sqrt(float(np.mean((tau - y @ beta) ** 2)))
+            y, tau = _finite_rows(rows)
+            return math.sqrt(float(np.mean((tau - y @ beta) ** 2))) if tau.size else 0.0
 
         if not rms(recent) > s.change_ratio * rms(older):
             return False
@@ -277,10 +312,9 @@ class OnlineIdentifier:
 
     def prediction(self, theta: Optional[np.ndarray] = None) -> float:
         """Return the held-out relative RMS torque error of theta (default: in force) [-]."""
-        if not self.holdout:
+        y, tau = _finite_rows(self.holdout)
+        if not tau.size:
             return math.nan
-        y = np.concatenate([h[1] for h in self.holdout])
-        tau = np.concatenate([h[2] for h in self.holdout])
         beta = self.base.beta(self.in_force if theta is None else theta)
         return math.sqrt(float(np.mean((tau - y @ beta) ** 2)) / float(np.mean(tau ** 2)))
 

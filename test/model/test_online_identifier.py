@@ -108,3 +108,104 @@ def test_an_external_load_is_taken_off_the_efforts():
         dyn.WristModel.from_parameters(PARAMS), q[None], np.zeros((1, 4)), np.zeros((1, 4)))
     assert got == pytest.approx(tuple(want[0]), abs=1e-12)
     assert external_torques(tuple(q), None) == (0.0, 0.0)
+
+
+class _Rows(OnlineIdentifier):
+    # The filtered rows and efforts as the identifier would use them, none fitted or judged.
+    def __init__(self, settings):
+        super().__init__(PARAMS, FRICTION, settings, BASE)
+        self.rows = []
+
+    def _use(self, t, rows, tau):
+        self.rows.append((t, rows, tau))
+
+
+def _closed_loop(seconds):
+    # The drives of motor_node (Heun at 1 kHz, each command held over its period, the effort
+    # reported at its end; the reference's acceleration from successive commands) following
+    # the excitation with the exact feed-forward of PLANT.
+    from orthowrist_ros.model.actuators import DriveLimits, DriveModel, Friction, ServoGains
+    from orthowrist_ros.model.simulator import CommandReference, WristSimulator
+
+    gear = Friction(0.1, 0.6, 0.01)
+    drive = DriveModel(DriveLimits.from_parameters(PARAMS.actuators), ServoGains(400.0, 5.0),
+                       gear, True, gear, 50.0)
+    model = dyn.WristModel.from_parameters(PARAMS)
+    sim = WristSimulator(model, drive, 1000.0, method='rk2', plant=PLANT)
+    ff = PointDynamics(PLANT)
+    tr = ExcitationTrajectory(cycles=max(1.0, (seconds - 2.0) / 1.25))
+    q0 = kin.ik_point(*tr.sample_point(0.0))[0]
+    sim.reset(0.0, (q0[0], q0[1]))
+    out, ref = [], None
+    for k in range(int(tr.duration * 1000.0)):
+        t = k / 1000.0
+        q, qd, qdd = kin.ik_point(*tr.sample_point(t))
+        if ref is not None:
+            sim.advance(t, ref)
+            out.append((t, sim.position, sim.velocity, sim.torque))
+        # The reference's acceleration from successive commands, as motor_node's.
+        acc = (0.0, 0.0) if ref is None else ((qd[0] - ref.qd[0]) * 1000.0,
+                                              (qd[1] - ref.qd[1]) * 1000.0)
+        ref = CommandReference(t, (q[0], q[1]), (qd[0], qd[1]), ff.torques(q, qd, qdd), acc)
+    return out
+
+
+def _truth_residual(samples, settings):
+    rows = _Rows(settings)
+    for t, q, qd, tau in samples:
+        rows.add(t, q, qd, tau)
+    theta = np.concatenate([_theta(PLANT), (0.1, 0.1, 0.6, 0.6)])
+    y = np.concatenate([r[1] for r in rows.rows])
+    tau = np.concatenate([r[2] for r in rows.rows])
+    keep = np.isfinite(tau)
+    return math.sqrt(float(np.mean((tau[keep] - y[keep] @ BASE.beta(theta)) ** 2)))
+
+
+def _theta(model):
+    out = []
+    for b in range(4):
+        i = model.inertia_o[b]
+        out += [model.masses[b], *model.first_moment[b],
+                i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
+    return np.array(out + [model.actuator_inertia])
+
+
+@pytest.mark.slow
+def test_the_efforts_of_held_commands_are_paired_half_a_period_later():
+    # With the plant's own parameters, the rows predict the efforts of the closed loop (held
+    # commands, the effort at the end of each period) far better when each sample's motion is
+    # paired with the mean of its and the next effort than with its own: the feed-forward's
+    # step at every command otherwise reads as half a period of lag.
+    samples = _closed_loop(4.0)
+    aligned = _truth_residual(samples, IdentifierSettings())
+    own = _truth_residual(samples, IdentifierSettings(effort_alignment=0.0))
+    assert aligned < 0.5 * own
+
+
+def test_rows_are_left_out_around_a_rate_reversal_only():
+    # Actuator 1 swings (its rate 0.5 cos(t) crosses zero at pi / 2 s); actuator 2 turns at
+    # a constant 0.5 rad/s. Only actuator 1's rows whose window holds a rate within the band
+    # of zero are left out.
+    s = IdentifierSettings(update_period=1e9)
+    rows = _Rows(s)
+    t = np.arange(0.0, 3.0, 0.001)
+    for k in range(t.size):
+        rows.add(t[k], (0.5 * math.sin(t[k]), 0.5 * t[k]), (0.0, 0.0), (0.1, 0.2))
+    times = np.array([r[0] for r in rows.rows])
+    out1 = np.array([not math.isfinite(r[2][0]) for r in rows.rows])
+    out2 = np.array([not math.isfinite(r[2][1]) for r in rows.rows])
+    assert not out2.any() and out1.any()
+    assert np.isnan(np.array([r[1][0] for r in rows.rows])[out1]).all()
+    # |0.5 cos t| < band within asin(band / 0.5) of pi / 2; the window reaches half_window
+    # samples either side of the row's time.
+    reach = math.asin(s.reversal_band / 0.5) + (s.half_window + 1) * 0.001
+    assert (np.abs(times[out1] - math.pi / 2) < reach).all()
+    near = np.abs(times - math.pi / 2) < reach - 0.003
+    assert out1[near].all()
+
+
+def test_settings_refuse_an_alignment_outside_a_period_and_a_negative_band():
+    with pytest.raises(ValueError, match='effort_alignment'):
+        IdentifierSettings(effort_alignment=1.5)
+    with pytest.raises(ValueError, match='reversal_band'):
+        IdentifierSettings(reversal_band=-0.1)
