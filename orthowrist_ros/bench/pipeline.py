@@ -127,7 +127,8 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                        bag_dir: Optional[str] = None, warmup_s: float = 1.0,
                        recorder_thread: bool = False, realtime=None,
                        recorder_process: bool = False, chain: str = 'direct',
-                       floor: bool = False, floor_duration_s: Optional[float] = None) -> dict:
+                       floor: bool = False, floor_duration_s: Optional[float] = None,
+                       identification: bool = False) -> dict:
     """Run the pipeline for duration_s [s] at rate_hz [Hz]; return its figures.
 
     executor: 'events' or 'single' (for the single process, and for the node processes).
@@ -147,6 +148,10 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
     floor_duration_s each (default half of duration_s), of the pipeline's shape: in this
     process on the same executor and real-time set-up, or with multiprocess as four
     processes of their own; 'floor' holds both and the pipeline's ratios to the better.
+    identification: also run identifier_node (for the single process), as wrist_bringup's
+    `identification` does: a process of its own reading joint_states and applying accepted
+    sets to dynamics_node; the window starts once it subscribes; 'identifier' holds its
+    process CPU over the window.
     Returns the probe figures (`StampProbe.result`), 'cpu' per node, 'recorder' (its
     received/written counts), 'rss' (when sampled), 'mode', 'executor', 'machine', ...
     """
@@ -160,6 +165,9 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
     realtime = realtime or RealtimeOptions()
     if recorder_process and (multiprocess or recorder_thread):
         raise InputError('recorder_process is for the single process, without recorder_thread')
+    if identification and multiprocess:
+        raise InputError('identification is for the single process (wrist_bringup starts '
+                         'identifier_node as a process of its own)')
     if multiprocess and realtime.active:
         raise InputError('the real-time options (--cpus, --busy-poll, --helper-priority) are '
                          'for the single process; node processes read $ORTHOWRIST_CPUS, ...')
@@ -189,7 +197,8 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                 result = _run_single(context, rate_hz, duration_s, executor, overrides,
                                      record and not separate, bags, rss_interval_s,
                                      warmup_s, make_executor, recorder_thread, setup,
-                                     (domain, bin_dir) if separate else None, chain)
+                                     (domain, bin_dir) if separate else None, chain,
+                                     identification)
             if floor:
                 floors.append(_run_floor_processes(context, rate_hz, floor_s, executor, domain,
                                                    warmup_s) if multiprocess else
@@ -203,6 +212,7 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                    'mode': 'multiprocess' if multiprocess else 'single process',
                    'executor': executor, 'rate_hz_requested': rate_hz,
                    'duration_s': duration_s, 'record': record, 'domain_id': domain,
+                   'identification': bool(identification),
                    'recorder_thread': bool(record and recorder_thread and not multiprocess),
                    'recorder_process': bool(record and recorder_process),
                    'realtime': {'cpus': list(realtime.cpus), 'busy_poll': realtime.busy_poll,
@@ -214,11 +224,12 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
 
 
 def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str,
-                 chain: str = 'direct'):
+                 chain: str = 'direct', identification: bool = False):
     """Build the pipeline as wrist_bringup composes it (bringup.Suite).
 
     Without the summary's subscriptions (the probe measures) and without visualization_node
-    (not a step of the chain: the figures are the chain's); the recorder writes into `bags`.
+    (not a step of the chain: the figures are the chain's); the recorder writes into `bags`;
+    identification: with identifier_node (wrist_bringup's `identification`).
     """
     from rclpy.parameter import Parameter
 
@@ -227,6 +238,8 @@ def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str,
     own = {name: [Parameter(k, value=v) for k, v in values.items()]
            for name, values in overrides.items()}
     own['recorder'] = [Parameter('output_dir', value=bags)]
+    if identification:
+        own.setdefault('wrist_bringup', []).append(Parameter('identification', value=True))
     return Suite(context, own, record=record, chain=chain, summary=False, visualization=False)
 
 
@@ -263,7 +276,7 @@ class _Spinner:
 
 def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
                 rss_interval_s, warmup_s, make_executor, recorder_thread, setup,
-                recorder_process=None, chain='direct') -> dict:
+                recorder_process=None, chain='direct', identification=False) -> dict:
     # recorder_process: (domain, bin_dir) to run recorder_node as its own process.
     procs: List[subprocess.Popen] = []
     if recorder_process is not None:
@@ -285,7 +298,9 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
             waiter.shutdown(timeout_sec=0.5)
             if 'recorder' not in probe.get_node_names():
                 raise RuntimeError('the recorder process did not come up: ' + tails(procs))
-        suite = _build_suite(context, overrides, record, bags, chain)
+        suite = _build_suite(context, overrides, record, bags, chain, identification)
+        if suite.identifier is not None:
+            _wait_for_identifier(context, executor, make_executor, probe, suite)
     except BaseException:
         setup.stop()
         stop_processes(procs)
@@ -317,6 +332,7 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
         cpu.reset()
         probe.start_window()
         wall0, proc0, thread0 = time.monotonic(), time.process_time(), time.thread_time()
+        ident0 = None if suite.identifier is None else process_cpu_s(suite.identifier.pid)
         next_rewrap = [time.monotonic() + 1.0]
 
         def poll():
@@ -329,6 +345,10 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
         wall = time.monotonic() - wall0
         proc = time.process_time() - proc0
         thread = time.thread_time() - thread0
+        if ident0 is not None:
+            # A process of its own: its whole CPU over the window, and whether it lived on.
+            alive = suite.identifier.poll() is None
+            ident_s = process_cpu_s(suite.identifier.pid) - ident0 if alive else math.nan
         callbacks = {k: v * 1e-9 for k, v in cpu.cpu_ns.items()}
         calls = dict(cpu.calls)
         # Count no later set-point, then let the chain deliver what is in flight.
@@ -353,6 +373,9 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
             'nodes': per_node,
             'executor_overhead_percent': 100.0 * rest_main / wall,
             'other_threads_percent': 100.0 * (proc - thread) / wall}
+        if ident0 is not None:
+            result['identifier'] = {'cpu_s': ident_s, 'cpu_percent': 100.0 * ident_s / wall,
+                                    'alive': alive}
         if rss is not None:
             result['rss'] = rss.result(warmup_s=60.0 if duration_s >= 300 else 0.0)
         if not record and not procs:
@@ -375,6 +398,33 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
     if recorder_report is not None:
         result['recorder'] = recorder_figures(recorder_report)
     return result
+
+
+def _wait_for_identifier(context, executor, make_executor, probe, suite,
+                         timeout_s: float = 30.0) -> None:
+    # identifier_node's process up and subscribed to joint_states before the chain starts
+    # (its start-up, the imports, is not the chain's to pay in the window); bounded.
+    waiter = make_executor(context, executor)
+    waiter.add_node(probe)
+
+    def subscribed() -> bool:
+        if suite.identifier.poll() is not None:
+            return True  # it ended: said below
+        names = probe.get_node_names_and_namespaces()
+        if not any(n == 'identifier_node' for n, _ in names):
+            return False
+        topics = {t.lstrip('/') for t, _ in probe.get_subscriber_names_and_types_by_node(
+            'identifier_node', '/')}
+        return 'joint_states' in topics
+    try:
+        _spin_for(waiter, timeout_s, subscribed)
+    finally:
+        waiter.remove_node(probe)
+        waiter.shutdown(timeout_sec=0.5)
+    if suite.identifier.poll() is not None or not subscribed():
+        suite.destroy()
+        raise RuntimeError('identifier_node did not come up (subscribed to joint_states) '
+                           f'within {timeout_s:g} s')
 
 
 def _cpu_without_readers(ex, probe, cpu: CallbackCpu, seconds: float, setup) -> dict:

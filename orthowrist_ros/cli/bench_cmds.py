@@ -235,7 +235,7 @@ def _pipeline(args: argparse.Namespace) -> int:
                            rss_interval_s=args.rss_interval,
                            recorder_thread=args.recorder_thread, realtime=_realtime_of(args),
                            recorder_process=args.recorder_process, chain=args.chain,
-                           floor=args.floor)
+                           floor=args.floor, identification=args.identification)
     ok, why = sustained(r)
     r['meets_targets'] = ok
     r['targets_missed'] = why
@@ -250,6 +250,10 @@ def _pipeline(args: argparse.Namespace) -> int:
                      f"{fig['steps_sum_us']:.0f}), motor {fig['motor_us']:.0f} us; targets (one "
                      'process, defaults, 1 kHz): '
                      + ('all met' if all(met.values()) else f'missed {missed}'))
+    if 'identifier' in r:
+        i = r['identifier']
+        lines.append(f"  identifier_node (a process of its own): CPU {i['cpu_percent']:.1f} % of "
+                     f"a core over the window{'' if i['alive'] else ' (it ENDED)'}")
     if 'cpu_without_readers' in r:
         w = r['cpu_without_readers']
         lines.append(f"  without the probe's readers ({w['wall_s']:.0f} s after the window): "
@@ -316,6 +320,10 @@ def _add_pipeline(suites: 'argparse._SubParsersAction') -> None:
     p.add_argument('--floor', action='store_true',
                    help='also run a bare 3-hop chain of the same message sizes, no work, '
                         'before and after (half the duration each), and report the ratios')
+    p.add_argument('--identification', action='store_true',
+                   help="one process: also run identifier_node, as wrist_bringup's "
+                        'identification:=true does (a process of its own, applying accepted '
+                        'sets to dynamics_node); its CPU is reported')
     _add_realtime_arguments(p)
     _add_ros_arguments(p)
     p.set_defaults(func=_pipeline)

@@ -155,3 +155,19 @@ def test_rates_beyond_the_nodes_ranges_are_refused_before_anything_runs(domain_i
         proc = subprocess.run([str(exe), 'bench', 'pipeline', '--duration', '1', *args],
                               capture_output=True, text=True, timeout=60, env=ros_env(domain_id))
         assert proc.returncode == 2 and what in proc.stderr, proc.stderr
+
+
+def test_pipeline_bench_with_the_identifier_running(domain_id):
+    """identifier_node as wrist_bringup's identification starts it: its CPU over the window."""
+    from orthowrist_ros.bench.pipeline import run_pipeline_bench
+    from orthowrist_ros.errors import InputError
+
+    with pytest.raises(InputError, match='identification'):
+        run_pipeline_bench(1000.0, 1.0, multiprocess=True, domain_id=domain_id,
+                           identification=True)
+    result = run_pipeline_bench(1000.0, 1.0, domain_id=domain_id, warmup_s=0.5,
+                                identification=True)
+    assert result['identification'] and result['lost_total'] == 0
+    assert result['messages']['joint_states'] > 500
+    ident = result['identifier']
+    assert ident['alive'] and ident['cpu_s'] > 0.0
