@@ -9,6 +9,7 @@ simulated drives then catch up on). The wrench case also runs, in this
 process, a publisher of a constant `tool_wrench` (the machining force) on the same ROS domain.
 The parameters the bags were made with are copied to bags/reference_wrist.yaml, which the
 replay regression test loads. Every run ends by itself (`duration`), with a SIGKILL fallback.
+Names on the command line (e.g. reference_traj2_wrench.mcap) record only those cases.
 """
 
 import os
@@ -90,13 +91,19 @@ def record(name: str, extra: list, wrench: bool) -> None:
 
 
 def main() -> int:
-    """Record every case and keep the parameters they were made with."""
+    """Record every case (or those named) and keep the parameters they were made with."""
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', '77')
-    for name, extra, wrench in CASES:
+    names = sys.argv[1:] or [name for name, _, _ in CASES]
+    unknown = sorted(set(names) - {name for name, _, _ in CASES})
+    if unknown:
+        raise SystemExit(f'no such case: {", ".join(unknown)} (the cases: '
+                         f'{", ".join(name for name, _, _ in CASES)})')
+    cases = [case for case in CASES if case[0] in names]
+    for name, extra, wrench in cases:
         record(name, extra, wrench)
     shutil.copyfile(ROOT / 'config' / 'wrist.yaml', BAGS / 'reference_wrist.yaml')
-    for name, _, _ in CASES:
+    for name, _, _ in cases:
         print(f'{name}: {(BAGS / name).stat().st_size} bytes')
     return 0
 
