@@ -125,7 +125,9 @@ def test_pipeline_topics_have_consistent_counts_and_stamps(path):
     # one or two may still be in flight through the pipeline when the run ends
     assert n - 5 <= counts['/tool_setpoint'] <= n + 2
     assert counts['/joint_states'] >= n  # one per command, plus the motor timer's
-    assert counts['/diagnostics'] > 10
+    # Every node's report at least once: 1 Hz per node (10 Hz in the bags recorded before
+    # that default, bags/README.md).
+    assert counts['/diagnostics'] >= 5
     assert ('/tool_wrench' in counts) == (path == WRENCH)
     data = bagdata.load_bag(path)
     jc, tc, js = data.joint_commands.stamp_ns, data.torque_commands.stamp_ns, \
