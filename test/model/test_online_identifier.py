@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from orthowrist_ros.model import dynamics as dyn
+from orthowrist_ros.model import identification as idf
 from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.estimator import BaseParameters
@@ -154,20 +155,11 @@ def _truth_residual(samples, settings):
     rows = _Rows(settings)
     for t, q, qd, tau in samples:
         rows.add(t, q, qd, tau)
-    theta = np.concatenate([_theta(PLANT), (0.1, 0.1, 0.6, 0.6)])
+    theta = np.concatenate([idf.theta_from_model(PLANT), (0.1, 0.1, 0.6, 0.6)])
     y = np.concatenate([r[1] for r in rows.rows])
     tau = np.concatenate([r[2] for r in rows.rows])
     keep = np.isfinite(tau)
     return math.sqrt(float(np.mean((tau[keep] - y[keep] @ BASE.beta(theta)) ** 2)))
-
-
-def _theta(model):
-    out = []
-    for b in range(4):
-        i = model.inertia_o[b]
-        out += [model.masses[b], *model.first_moment[b],
-                i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
-    return np.array(out + [model.actuator_inertia])
 
 
 @pytest.mark.slow
