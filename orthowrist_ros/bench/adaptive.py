@@ -8,9 +8,15 @@ plant of config/mismatch.yaml and its sensors). Phases:
 1. `excitation` (model/excitation.py) with the nominal (mismatched) feed-forward, the online
    identifier (model/online_identifier.py) fed every joint_states sample as identifier_node
    is; each accepted decision replaces the feed-forward and the drive's friction
-   compensation at once, as the node's parameter update does;
-2. Traj II (R = 0.15 m, gamma = 45 deg, 1 m/s, two revolutions with ramps) four times: no
-   feed-forward (and no friction compensation), the nominal one, the learned one and the
+   compensation at once, as the node's parameter update does ('learned': what is in force
+   at its end); then `task_revolutions` of Traj II, the identifier running on ('learned_task':
+   what is in force then). The excitation leaves some combinations of base parameters
+   poorly determined (its condition number ~130) that Traj II's torques depend on: the set
+   learned on the excitation alone predicts the excitation's held-out torques at the
+   measurement's floor but Traj II's several times worse, and the task's own data pin
+   those combinations down;
+2. Traj II (R = 0.15 m, gamma = 45 deg, 1 m/s, two revolutions with ramps) under each belief:
+   no feed-forward (and no friction compensation), the nominal one, the learned ones and the
    oracle (the plant's own parameters and friction): tracking RMS and max per actuator;
    the learned parameters' torque prediction on that held-out run (the measured efforts
    against Y theta with the accelerations estimated as the identifier does, on the rows it
@@ -199,10 +205,12 @@ def _compensation(friction: Sequence[float]) -> Friction:
 def bench_adaptive(spec: Optional[PlantSpec] = None, excitation_s: float = 30.0,
                    payload_step: float = 0.5, after_step_s: float = 12.0,
                    settings: IdentifierSettings = IdentifierSettings(),
-                   plot: Optional[str] = None, revolutions: float = 2.0) -> Dict[str, Any]:
+                   plot: Optional[str] = None, revolutions: float = 2.0,
+                   task_revolutions: float = 10.0) -> Dict[str, Any]:
     """Run the phases of the module doc; return the measured numbers (and write the plot).
 
-    revolutions: of each Traj II run.
+    revolutions: of each Traj II run; task_revolutions: of Traj II the identifier runs on
+    after the excitation, before the 'learned_task' run (0: none).
     """
     params = default_parameters()
     spec = spec or mismatch_spec()
@@ -247,13 +255,24 @@ def bench_adaptive(spec: Optional[PlantSpec] = None, excitation_s: float = 30.0,
     loop.run(exc, on_state)
     learned = ident.params, ident.friction
     learned_theta = ident.in_force.copy()
+    # Phase 1b: the task itself (Traj II) with the identifier on: what the excitation leaves
+    # poorly determined, in the directions Traj II uses, its own data pin down.
+    task = None
+    if task_revolutions > 0.0:
+        loop.start_at(traj_two(0.15, math.radians(45.0), 1.0, task_revolutions,
+                               RampLimits(5.0, 250.0)))
+        loop.run(traj_two(0.15, math.radians(45.0), 1.0, task_revolutions,
+                          RampLimits(5.0, 250.0)), on_state)
+        task = ident.params, ident.friction, ident.in_force.copy()
     # Phase 2: Traj II under each belief (the identifier does not run here).
     traj = traj_two(0.15, math.radians(45.0), 1.0, revolutions, RampLimits(5.0, 250.0))
     cases = {'none': (params, Friction(), False), 'nominal': (params, FRICTION, True),
              'learned': (learned[0], _compensation(learned[1]), True),
              'oracle': (None, Friction(true_fr.viscous, true_fr.coulomb,
                                        FRICTION.smoothing_speed), True)}
-    tracking, tracking_max, learned_run = {}, {}, None
+    if task is not None:
+        cases['learned_task'] = (task[0], _compensation(task[1]), True)
+    tracking, tracking_max, learned_run, task_run = {}, {}, None, None
     for k, (name, (p, comp, ff)) in enumerate(cases.items()):
         runner = _Loop(params, spec, seed_offset=10 + k)
         runner.belief(p, comp, ff, plant)
@@ -263,12 +282,17 @@ def bench_adaptive(spec: Optional[PlantSpec] = None, excitation_s: float = 30.0,
         tracking_max[name] = [1e3 * x for x in r['max']]
         if name == 'learned':
             learned_run = r['samples']
+        if name == 'learned_task':
+            task_run = r['samples']
     prediction = _prediction_error(learned_run, learned_theta, params, ident.base)
     nominal_prediction = _prediction_error(learned_run, full_theta(params, friction0), params,
                                            ident.base)
     # The plant's own parameters through the same rows: the floor of the measurement (the
     # rows' finite differences and filtering, the integration of the plant).
     truth_prediction = _prediction_error(learned_run, theta_true, params, ident.base)
+    # Traj II's own data fitted: a new run of the same path (other noise), not held out.
+    task_prediction = (None if task is None else _prediction_error(
+        task_run, task[2], params, ident.base)['delivered']['total'])
     # Phase 3: the payload step during more excitation, the identifier running on.
     step_t = loop.sim.t
     loop.payload(spec.payload_mass + payload_step)
@@ -288,6 +312,8 @@ def bench_adaptive(spec: Optional[PlantSpec] = None, excitation_s: float = 30.0,
         'prediction_error_percent_measured': prediction['measured']['total'],
         'nominal_prediction_error_percent': nominal_prediction['delivered']['total'],
         'truth_prediction_error_percent': truth_prediction['delivered']['total'],
+        'task_prediction_error_percent': task_prediction,
+        'task_revolutions': task_revolutions,
         'payload_step_kg': payload_step, 'payload_step_reconverge_s': reconverge,
         'unsafe_updates': unsafe[0], 'applied': ident.applied, 'refused': ident.refused,
         'cpu_percent': 100.0 * cpu[0] / (fed[0] / RATE) if fed[0] else None,

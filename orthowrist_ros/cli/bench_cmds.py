@@ -475,7 +475,7 @@ def _adaptive(args: argparse.Namespace) -> int:
 
     r = bench_adaptive(mismatch_spec(args.mismatch), excitation_s=args.excitation,
                        payload_step=args.payload_step, after_step_s=args.after_step,
-                       plot=args.plot)
+                       plot=args.plot, task_revolutions=args.task_revolutions)
     if not args.history:
         r.pop('history')
     t = r['tracking_rms_mrad']
@@ -521,6 +521,9 @@ def _add_adaptive(suites: 'argparse._SubParsersAction') -> None:
                    help='payload mass added without notice [kg]')
     p.add_argument('--after-step', type=_positive(float), default=12.0,
                    help='seconds of excitation after the payload step')
+    p.add_argument('--task-revolutions', type=float, default=10.0,
+                   help='revolutions of Traj II the identifier runs on after the excitation, '
+                        "before the 'learned_task' run (0: none)")
     p.add_argument('--plot', default=None, help='write the convergence PNG here')
     p.add_argument('--history', action='store_true',
                    help='include the per-decision history in the JSON')
