@@ -92,6 +92,12 @@ class CycleSlack:
             stamp = traj.last_stamp_ns
             if tick > 0 and stamp is not None and traj.clock_ns() - stamp > tick // 2:
                 return
+            if self._slot_timer is not None and tick == self._tick_ns:
+                # The same slots at this phase: a reset (now + period), not a new timer (the
+                # EventsExecutor keeps every timer ever made on the clock).
+                self._slot_timer.reset()
+                self._rephase = False
+                return
             if self._slot_timer is not None:
                 traj.destroy_timer(self._slot_timer)
             self._tick_ns, self._rephase = tick, False

@@ -353,3 +353,49 @@ def test_bringup_direct_draws_the_visualization_in_the_slack(ros_context, spin):
             ex.remove_node(node)
         suite.destroy()
         ex.shutdown(timeout_sec=0.5)
+
+
+def test_slots_come_at_a_bad_phase_are_reset_not_made_anew():
+    # The slots re-phase after a missed one: the one slot timer is reset at the new phase
+    # (the EventsExecutor keeps every timer made on the clock; made anew at each re-phase,
+    # a loaded run made hundreds and rclpy warned of them on stdout).
+    clock = _Clock()
+    made, destroyed = [], []
+
+    class _Timer:
+        def __init__(self, period):
+            self.period, self.resets = period, 0
+
+        def reset(self):
+            self.resets += 1
+
+    class _Traj(_Node):
+        tick_period_ns, last_stamp_ns = 1_000_000, 0
+
+        def clock_ns(self):
+            return clock.ns
+
+        def create_timer(self, period, callback):
+            made.append(_Timer(period))
+            return made[-1]
+
+        def destroy_timer(self, timer):
+            destroyed.append(timer)
+
+    slack, traj = CycleSlack(50_000_000, clock), _Traj()
+    slack.attach(traj, [traj])
+    try:
+        slack.after_cycle()
+        assert len(made) == 1
+        for k in range(1, 4):
+            clock.ns += 5_000_000  # long after the cycle: the slot skips, asks for a re-phase
+            slack.slot()
+            traj.last_stamp_ns = clock.ns  # a cycle that ends early in its period
+            slack.after_cycle()
+            assert slack.missed_slots == k and made[0].resets == k
+        assert len(made) == 1 and destroyed == []
+        traj.tick_period_ns = 2_000_000  # a new tick rate: new slots
+        slack.after_cycle()
+        assert len(made) == 2 and destroyed == [made[0]]
+    finally:
+        slack.detach()
