@@ -61,7 +61,7 @@ class IdentifierSettings:
 
     half_window: int = 12
     decimation: int = 4
-    memory: float = 10.0
+    memory: float = 30.0
     holdout_every: int = 3
     holdout_block: float = 0.1
     holdout_span: float = 4.0

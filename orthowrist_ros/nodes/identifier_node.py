@@ -67,7 +67,7 @@ SPECS = (
          'friction.coulomb) [N m]', 0.0, 100.0, rebuilds=IDENTIFIER),
     Spec('update_period', 1.0, 'Time between estimates and decisions [s] (sample time)',
          0.1, 60.0, rebuilds=IDENTIFIER),
-    Spec('memory', 10.0, 'Memory of the recursive estimator (forgetting) [s]', 0.5, 1000.0,
+    Spec('memory', 30.0, 'Memory of the recursive estimator (forgetting) [s]', 0.5, 1000.0,
          rebuilds=IDENTIFIER),
     Spec('decimation', 4, 'Every this-many-th filtered sample enters the estimator', 1, 100,
          rebuilds=IDENTIFIER),
