@@ -41,6 +41,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from ..interface import (
     CONTROLLER_STATE, FOLLOW_JOINT_TRAJECTORY, JOINT_TRAJECTORY, MeasuredState)
 from ..model import joint_trajectory as jt
+from ..model import trajectory_tolerances as tt
 from ..model import kinematics as kin
 from ..model.dynamics import WristModel
 from .diagnostics import OK, status, Status, WARN
@@ -113,7 +114,7 @@ class StreamHooks:
 class _Run:
     """One trajectory being followed: its plan, tolerances, goal handle and end."""
 
-    def __init__(self, plan: jt.JointTrajectoryPlan, tolerances: jt.Tolerances, goal_handle,
+    def __init__(self, plan: jt.JointTrajectoryPlan, tolerances: tt.Tolerances, goal_handle,
                  started_ns: int) -> None:
         self.plan = plan
         self.tolerances = tolerances
@@ -139,7 +140,7 @@ def _points(msg: JointTrajectoryMsg):
             for p in msg.points]
 
 
-def _tolerances(items) -> Sequence[jt.JointTolerance]:
+def _tolerances(items) -> Sequence[tt.JointTolerance]:
     return [(t.name, t.position, t.velocity, t.acceleration) for t in items]
 
 
@@ -318,7 +319,7 @@ class FollowJointTrajectory:
             start_tolerance=p['start_tolerance'])
         if refusal is not None:
             return refusal, None
-        tolerances, fallback = jt.goal_tolerances(self._default_tolerances(),
+        tolerances, fallback = tt.goal_tolerances(self._default_tolerances(),
                                                   _tolerances(path_tolerance),
                                                   _tolerances(goal_tolerance), goal_time)
         if fallback is not None:
@@ -341,9 +342,9 @@ class FollowJointTrajectory:
             cached = self._model = (wrist, WristModel.from_parameters(wrist))
         return cached[1]
 
-    def _default_tolerances(self) -> jt.Tolerances:
+    def _default_tolerances(self) -> tt.Tolerances:
         p = self.params
-        return jt.default_tolerances(
+        return tt.default_tolerances(
             tuple(p[f'constraints.{a}.trajectory'] for a in jt.ACTUATORS),
             tuple(p[f'constraints.{a}.goal'] for a in jt.ACTUATORS),
             p['constraints.stopped_velocity_tolerance'], p['constraints.goal_time'])
@@ -384,7 +385,7 @@ class FollowJointTrajectory:
                 run.end_ns = now
             past_end = (now - run.end_ns) * 1e-9
         run.last = (desired_q, desired_qd, (q[0], q[1]), (qd[0], qd[1]))
-        verdict = jt.tolerance_verdict(desired_q, desired_qd, (q[0], q[1]), (qd[0], qd[1]),
+        verdict = tt.tolerance_verdict(desired_q, desired_qd, (q[0], q[1]), (qd[0], qd[1]),
                                        past_end, run.tolerances, self.params['settle_timeout'],
                                        first_sample=not run.checked)
         run.checked = True

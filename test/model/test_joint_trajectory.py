@@ -7,6 +7,7 @@ import pytest
 
 from orthowrist_ros.interface import Refusal
 from orthowrist_ros.model import joint_trajectory as jt
+from orthowrist_ros.model import trajectory_tolerances as tt
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.dynamics import WristModel
 from orthowrist_ros.model.joint_trajectory import (
@@ -170,19 +171,19 @@ def test_a_rate_step_at_a_corner_is_an_acceleration_of_one_period():
 
 
 def test_tolerances_of_a_goal_override_erase_or_fall_back_as_jtc():
-    base = jt.default_tolerances((0.05, 0.06), (0.01, 0.02), 0.01, 0.5)
-    assert base.goal[1] == jt.StateTolerance(0.02, 0.01, 0.0)
-    tol, why = jt.goal_tolerances(base, [('actuator_2', 0.1, 0.0, 0.0)],
+    base = tt.default_tolerances((0.05, 0.06), (0.01, 0.02), 0.01, 0.5)
+    assert base.goal[1] == tt.StateTolerance(0.02, 0.01, 0.0)
+    tol, why = tt.goal_tolerances(base, [('actuator_2', 0.1, 0.0, 0.0)],
                                   [('actuator_1', -1.0, 0.0, 0.0), ('passive_3', 9.0, 0, 0)],
                                   0.0)
     assert why is None and tol.goal_time == 0.5
-    assert tol.path == (base.path[0], jt.StateTolerance(0.1, 0.0, 0.0))
-    assert tol.goal[0] == jt.StateTolerance(0.0, 0.01, 0.0)  # position erased
-    tol, why = jt.goal_tolerances(base, [('elbow', 0.1, 0.0, 0.0)], [], 2.0)
+    assert tol.path == (base.path[0], tt.StateTolerance(0.1, 0.0, 0.0))
+    assert tol.goal[0] == tt.StateTolerance(0.0, 0.01, 0.0)  # position erased
+    tol, why = tt.goal_tolerances(base, [('elbow', 0.1, 0.0, 0.0)], [], 2.0)
     assert tol is base and "joint 'elbow'" in why
-    tol, why = jt.goal_tolerances(base, [('actuator_1', -0.5, 0.0, 0.0)], [], 2.0)
+    tol, why = tt.goal_tolerances(base, [('actuator_1', -0.5, 0.0, 0.0)], [], 2.0)
     assert tol is base and 'illegal tolerance -0.5' in why
-    assert jt.goal_tolerances(base, [], [], -1.0)[0].goal_time == 0.0
+    assert tt.goal_tolerances(base, [], [], -1.0)[0].goal_time == 0.0
 
 
 @pytest.mark.parametrize('actual, past_end, code', [
@@ -194,21 +195,21 @@ def test_tolerances_of_a_goal_override_erase_or_fall_back_as_jtc():
     ((0.0, 0.0), 0.2, None),  # in position, still moving faster than stopped_velocity
 ])
 def test_the_verdict_is_jtcs(actual, past_end, code):
-    tol = jt.default_tolerances((0.05, 0.05), (0.01, 0.01), 0.01, 0.5)
+    tol = tt.default_tolerances((0.05, 0.05), (0.01, 0.01), 0.01, 0.5)
     actual_qd = (0.02, 0.0) if actual == (0.0, 0.0) else (0.0, 0.0)
-    verdict = jt.tolerance_verdict((0.0, 0.0), (0.0, 0.0), actual, actual_qd, past_end, tol,
+    verdict = tt.tolerance_verdict((0.0, 0.0), (0.0, 0.0), actual, actual_qd, past_end, tol,
                                    settle_timeout=5.0)
     assert verdict.code == code, verdict
 
 
 def test_goal_time_zero_is_bounded_by_the_settle_timeout():
-    tol = jt.default_tolerances((0.0, 0.0), (0.01, 0.01), 0.01, 0.0)
+    tol = tt.default_tolerances((0.0, 0.0), (0.01, 0.01), 0.01, 0.0)
     far = (0.5, 0.0)
-    assert jt.tolerance_verdict((0, 0), (0, 0), far, (0, 0), 4.9, tol, 5.0).code is None
-    verdict = jt.tolerance_verdict((0, 0), (0, 0), far, (0, 0), 5.1, tol, 5.0)
+    assert tt.tolerance_verdict((0, 0), (0, 0), far, (0, 0), 4.9, tol, 5.0).code is None
+    verdict = tt.tolerance_verdict((0, 0), (0, 0), far, (0, 0), 5.1, tol, 5.0)
     assert verdict.code == jt.GOAL_TOLERANCE_VIOLATED and 'settle_timeout' in verdict.message
     # No path tolerance (0): not checked on the way.
-    assert jt.tolerance_verdict((0, 0), (0, 0), far, (0, 0), None, tol, 5.0).code is None
+    assert tt.tolerance_verdict((0, 0), (0, 0), far, (0, 0), None, tol, 5.0).code is None
 
 
 def test_the_plan_is_the_tool_direction_of_the_actuators_trajectory():

@@ -12,6 +12,7 @@ import types
 import pytest
 
 from orthowrist_ros.model import joint_trajectory as jt
+from orthowrist_ros.model import trajectory_tolerances as tt
 from orthowrist_ros.runtime import follow_joint_trajectory as fjt
 from orthowrist_ros.runtime.diagnostics import level_of, OK, WARN
 
@@ -65,7 +66,7 @@ def _follower(hooks_stop, plan, state='moving'):
 
 
 def _run(follow, plan, goal_time=0.0):
-    tol = jt.default_tolerances((0.05, 0.05), (0.01, 0.01), 0.01, goal_time)
+    tol = tt.default_tolerances((0.05, 0.05), (0.01, 0.01), 0.01, goal_time)
     run = fjt._Run(plan, tol, None, follow.node.clock_ns())
     follow.active = run
     return run
