@@ -31,7 +31,10 @@ checked against `max_tilt` and the drives: actuator rates within the max joint s
 (actuators.max_motor_speed_rpm / gear_ratio), accelerations within `max_joint_acceleration`,
 inverse-dynamics torques (no load) within actuators.max_torque; a bad plan (or one the planner
 cannot make) is refused, naming the limit, sample, time and value. A pause or stop whose
-jerk-limited time scaling ruckig cannot plan falls back to a constant-deceleration one.
+jerk-limited time scaling ruckig cannot plan falls back to a constant-deceleration one. A
+narrower cone taken while a plan runs (`configure`, a peer's change of workspace.max_tilt)
+checks the rest of the plan's directions against it: one that leaves it is stopped on the
+path at the next tick, reported as a refused plan.
 
 The start wait: before the first set-point, the ticks wait for `start_subscribers`
 subscribers (the node counts them), at most `start_wait` [s], then go on anyway.
@@ -40,6 +43,8 @@ subscribers (the node counts them), at most `start_wait` [s], then go on anyway.
 import math
 from dataclasses import dataclass
 from typing import Callable, Dict, FrozenSet, List, Mapping, NamedTuple, Optional, Tuple
+
+import numpy as np
 
 from .limits import JointLimits, MotionLimits, RampLimits
 from .moves import point_to_point, Sequence_, waypoints
@@ -52,6 +57,7 @@ from .parameters import WristParameters
 from .path_time import PathTime
 from .stepwise_plan import StepwisePlan
 from .ticks import TickGrid
+from .kinematics import check_directions, WorkspaceError
 from ..errors import OrthowristError
 from ..interface import Refusal, Setpoint, Vec3
 
@@ -73,6 +79,7 @@ RUNNING = (MOVING, PAUSED)  # a plan runs (at speed, slowing, or at rest on its 
 # planned whole in that call (as go_to), so that it ends; not while a newer goal waits (the
 # tick taking that one ends it).
 MAX_REPLANS = 3
+MAX_RECHECK = 1_000_000  # directions sampled at most when a narrower cone checks a plan
 
 # Reason classes of a refused request of the stream itself (the node adds the drive's).
 BUSY = 'busy'  # a start while a plan runs
@@ -175,6 +182,7 @@ class SetpointStream:
         self._limits = None  # (wrist parameters, max_joint_acceleration, their MotionLimits)
         self._events: List[Event] = []
         self._max_catch_up = max_catch_up
+        self._leaves: Optional[str] = None  # why the running plan leaves a narrower cone
         self.restart_grid(period_ns, start_ns)
 
     # ---------------------------------------------------------------------------------------
@@ -214,11 +222,31 @@ class SetpointStream:
     def configure(self, settings: StreamSettings) -> None:
         """Take changed settings: the goal interval and backlog at once, plans from now on.
 
-        A goal being planned keeps the values it began with: replan_goal plans it again.
+        A goal being planned keeps the values it began with: replan_goal plans it again. A
+        running plan whose rest leaves a narrower cone is stopped on the path at the next tick
+        (it was checked against the wider one).
         """
+        narrower = settings.max_tilt < self.settings.max_tilt
         self.settings = settings
         self.goals.interval_ns = _ns(settings.goal_interval)
         self.grid.max_backlog_ns = _ns(settings.max_backlog)
+        if self.running and (narrower or self._leaves is not None):
+            self._leaves = self._rest_leaves_cone()  # a cone widened again before the tick
+
+    def _rest_leaves_cone(self) -> Optional[str]:
+        # Why the plan from its present time on leaves the cone in force, or None: its
+        # directions sampled at `rate` (and its end) as the pre-flight samples them.
+        plan, s = self.plan, self.settings
+        begin = min(max(self.path.s, 0.0), plan.duration)
+        n = min(max(2, int(math.ceil((plan.duration - begin) * s.rate)) + 1), MAX_RECHECK)
+        try:
+            check_directions(plan.sample(np.linspace(begin, plan.duration, n))[0], s.max_tilt,
+                             name=f'{plan.name} direction')
+        except WorkspaceError as exc:
+            return f'{exc} (from plan time {begin:.4f} s)'
+        except Exception as exc:  # a sampling that raises: the tick's own fallback ends it
+            return f'{type(exc).__name__}: {exc}'
+        return None
 
     def restart_grid(self, period_ns: int, start_ns: int) -> None:
         """Start a new tick grid of period_ns [ns] at start_ns [ns] (a timer created then)."""
@@ -249,6 +277,8 @@ class SetpointStream:
         while IDLE or during the start wait (subscribers(): how many take the set-points,
         asked only then).
         """
+        if self._leaves is not None:
+            self._stop_leaving(now_ns)
         if self._holding_start(now_ns, subscribers):
             return []  # the plan's anchor stays set: it starts at the last tick due
         # Nothing is owed when idle, or when a plan just started from idle: the last tick due.
@@ -271,6 +301,18 @@ class SetpointStream:
             self.last_v = v
             self.emitted += 1
         return out
+
+    def _stop_leaving(self, now_ns: int) -> None:
+        # The running plan leaves the cone narrowed under it: stopped on the path (its set-points
+        # so far were inside the cone of then), unless it ended or stops already.
+        why, self._leaves = self._leaves, None
+        if not self.running:
+            return
+        if self.path.changing != 'stop':
+            self.stop(now_ns)
+        self._events.append(Event(PLAN_REFUSED, (
+            f'{self.plan.name} leaves the workspace narrowed while it ran: {why}; '
+            'stopping on the path')))
 
     def _holding_start(self, now_ns: int, subscribers: Optional[Callable[[], int]]) -> bool:
         # Before the first set-point: wait for start_subscribers subscribers (a recorder

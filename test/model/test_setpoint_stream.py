@@ -6,6 +6,7 @@ time (the plan sampled directly is the second method), and their rates are the f
 differences of their directions.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -407,3 +408,48 @@ def test_a_plan_that_raises_while_played_holds_at_the_last_set_point():
     states = clock.states
     for a, b in zip(states, states[1:]):
         assert a == b or b in TRANSITIONS[a], (a, b)
+
+
+def _narrowed(max_tilt: float) -> StreamSettings:
+    # trajectory_node's settings after a peer's change of workspace.max_tilt (model_sync).
+    return StreamSettings.from_values(VALUES, dataclasses.replace(WRIST, max_tilt=max_tilt))
+
+
+def _tilts(clock) -> np.ndarray:
+    return np.arccos(np.clip(-clock.directions()[:, 2], -1.0, 1.0))
+
+
+def test_a_cone_narrowed_under_a_running_plan_it_leaves_stops_it_inside_the_cone():
+    stream = _stream()
+    clock = _Clock(stream)
+    target = _at_tilt(1.0, 0.5)  # inside the 75 deg cone, outside a 0.6 rad one
+    assert stream.go_to(target) is None
+    _kinds(stream)
+    clock.run(50)  # under way, still near HOME
+    assert _tilts(clock).max() < 0.05
+    stream.configure(_narrowed(0.6))
+    assert clock.run(20_000, lambda: stream.state == HOLDING)
+    refused = [e.text for e in stream.take_events() if e.kind == PLAN_REFUSED]
+    assert len(refused) == 1 and 'narrowed while it ran' in refused[0]
+    assert 'limit 34.377 deg' in refused[0]  # the check's own words: where and the limit
+    # Stopped on the path inside the narrower cone, well before the target.
+    assert _tilts(clock).max() < 0.6
+    _rates_are_the_differences(clock.sent)
+    assert all(b == a or b in TRANSITIONS[a] for a, b in zip(clock.states, clock.states[1:]))
+
+
+def test_a_cone_narrowed_or_widened_that_the_rest_of_the_plan_keeps_to_changes_nothing():
+    stream, twin = _stream(), _stream()
+    clocks = [_Clock(stream), _Clock(twin)]
+    for s in (stream, twin):
+        assert s.go_to(_at_tilt(0.5, 0.5)) is None
+    for c in clocks:
+        c.run(50)
+    stream.configure(_narrowed(0.6))  # the plan ends at 0.5 rad: still inside
+    stream.configure(_narrowed(1.4))
+    stream.configure(_narrowed(0.3))  # outside, but widened again before the next tick
+    stream.configure(_narrowed(1.3))
+    for c in clocks:
+        assert c.run(20_000, lambda: c.stream.state == HOLDING)
+    assert PLAN_REFUSED not in _kinds(stream)
+    assert np.array_equal(clocks[0].directions(), clocks[1].directions())
