@@ -9,7 +9,9 @@ visualization_node) registers one `ModelSync` after its NodeParameters. It
   `set_parameters_atomically` call, so its own validators run and `ros2 param get` shows what
   is in force. An atomic set (the identification gate's) is one event, applied as one. An
   equal value is ignored (no echo); a refused one leaves the node's values as they were and
-  is reported, as is a parameter followed too often (model_set.FollowGuard);
+  is reported, as is a parameter followed too often (model_set.FollowGuard): logged and
+  published at once at most once per REPORT_PERIOD (a flood of events is counted, its last
+  refusal named in the status);
 - publishes its model set on `model_parameters` (a ParameterEvent listing them as
   new_parameters, reliable and transient local) at start and after each change of it, and
   reads its peers' there: transient local, so a node started later (or a peer started later)
@@ -25,7 +27,7 @@ are not in the set: never followed, never compared.
 """
 
 import time
-from typing import Any, Dict, List, Sequence
+from typing import Any, Dict, List, Optional, Sequence
 
 from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rclpy.node import Node
@@ -44,6 +46,7 @@ from .parameters import DIAGNOSTICS_RATE, NodeParameters
 
 PARAMETER_EVENTS = '/parameter_events'
 NOT_SET = 0  # rcl_interfaces/ParameterType PARAMETER_NOT_SET: no value to take
+REPORT_PERIOD = 1.0  # [s] at least between two refusals logged and published at once
 # model_parameters: each node's last set kept for a later subscriber (the writer's depth 1).
 MODEL_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                        reliability=ReliabilityPolicy.RELIABLE,
@@ -86,6 +89,8 @@ class ModelSync:
             self.guard.held(name, value, clock())
         self.faults = 0
         self._logged = ''
+        self._reported_at: Optional[float] = None  # when a refusal was last reported at once
+        self._unreported = 0  # refusals since then, in the status only
         node.add_post_set_parameters_callback(self._post_set)
         self._pub = node.create_publisher(ParameterEvent, MODEL_PARAMETERS, MODEL_QOS)
         self._sub = node.create_subscription(
@@ -143,8 +148,18 @@ class ModelSync:
             self._refused(refusal(peer, asked, own, result.reason))
 
     def _refused(self, record) -> None:
+        # Kept at once (the status names the last); logged and published at once at most once
+        # per REPORT_PERIOD: a flood of events (a rogue publisher, a loop) would otherwise
+        # log and publish the node's whole diagnostics for each.
         self.view.refuse(record)
-        logger_of(self.node).error(f'model: {record.text()}')
+        now = self.clock()
+        if self._reported_at is not None and now - self._reported_at < REPORT_PERIOD:
+            self._unreported += 1
+            return
+        more = (f' (and {self._unreported} more refused since the last logged)'
+                if self._unreported else '')
+        self._reported_at, self._unreported = now, 0
+        logger_of(self.node).error(f'model: {record.text()}{more}')
         diagnostics = self._diagnostics or getattr(self.node, 'diagnostics', None)
         if diagnostics is not None:
             diagnostics.publish_soon()  # at once (in the chain's slack when in it)

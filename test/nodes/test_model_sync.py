@@ -8,14 +8,18 @@ tool.length is an ERROR at once and nothing follows; motor_node's plant.* differ
 And in wrist_bringup's one process, the direct chain.
 """
 
+import math
+
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from helpers import latest_status
 from orthowrist_ros.interface import ERROR, OK
-from orthowrist_ros.model.model_set import digest, FRICTION_NAMES, RETURN_LIMIT, SETTLE_S
+from orthowrist_ros.model.model_set import (
+    digest, FOLLOW_LIMIT, FRICTION_NAMES, RETURN_LIMIT, SETTLE_S)
 from orthowrist_ros.model.parameters import default_parameters, WristParameters
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from orthowrist_ros.nodes.identifier_node import inertial_parameters
@@ -23,6 +27,7 @@ from orthowrist_ros.nodes.ik_node import IkNode
 from orthowrist_ros.nodes.motor_node import MotorNode
 from orthowrist_ros.nodes.trajectory_node import TrajectoryNode
 from orthowrist_ros.nodes.visualization_node import VisualizationNode
+from orthowrist_ros.runtime import model_sync
 from orthowrist_ros.runtime.drive_parameters import DRIVE_SPECS
 from orthowrist_ros.runtime.spin import make_executor
 
@@ -260,3 +265,60 @@ def test_in_wrist_bringup_one_change_reaches_every_node_of_the_direct_chain(
         assert spin(executor, lambda: _agree(chain, 4), SETTLE_S + 20.0)
     finally:
         suite.destroy()
+
+
+def _rogue_event(node: str, name: str, value) -> ParameterEvent:
+    # A ParameterEvent anyone may publish on /parameter_events, naming a peer as its node.
+    msg = ParameterEvent(node=node)
+    msg.changed_parameters = [Parameter(name, value=value).to_parameter_msg()]
+    return msg
+
+
+def test_a_flood_of_parameter_events_is_followed_and_reported_within_bounds(
+        made, ros_context, monkeypatch):
+    dynamics = DynamicsNode(context=ros_context)
+    made(dynamics)
+    sync = dynamics.model_sync
+    now = [100.0]
+    sync.clock = lambda: now[0]
+    published, logged = [], []
+    monkeypatch.setattr(dynamics.diagnostics, 'publish', lambda: published.append(now[0]))
+
+    class _Log:
+        def error(self, text):
+            logged.append(text)
+
+        def info(self, text):
+            pass
+    monkeypatch.setattr(model_sync, 'logger_of', lambda node: _Log())
+    # A rogue publisher names /ik_node: new values, far faster than a gate's ten a second.
+    asked = [0.2 + 0.001 * (i % 50) for i in range(500)]
+    for value in asked:
+        sync.parameter_events_callback(_rogue_event('/ik_node', 'tool.length', value))
+    assert sync.view.followed == FOLLOW_LIMIT  # the follow bound
+    held = asked[FOLLOW_LIMIT - 1]  # the value followed last: equal ones ask nothing
+    assert _value(dynamics, 'tool.length') == held
+    refused = sum(v != held for v in asked[FOLLOW_LIMIT:])
+    assert sync.view.refusals == refused
+    # Reported at once once, not per event: one log line, one immediate publication.
+    assert len(logged) == 1 and len(published) == 1
+    report = sync.report()
+    assert report.level == LEVEL[ERROR] and 'followed 20 times within 1 s' in report.message
+    # A period later the next refusal is reported at once again, counting those in between.
+    now[0] += model_sync.REPORT_PERIOD
+    sync.parameter_events_callback(_rogue_event('/ik_node', 'tool.length', math.nan))
+    assert len(published) == 2
+    assert logged[-1].endswith(f'(and {refused - 1} more refused since the last logged)')
+
+
+@pytest.mark.parametrize('value', [math.nan, 'abc', [0.2, 0.3], True])
+def test_a_parameter_event_of_no_number_or_a_wrong_type_is_refused_and_nothing_changes(
+        made, ros_context, value):
+    dynamics = DynamicsNode(context=ros_context)
+    made(dynamics)
+    sync = dynamics.model_sync
+    sync.parameter_events_callback(_rogue_event('/ik_node', 'tool.length', value))
+    assert _value(dynamics, 'tool.length') == default_parameters().tool_length
+    assert sync.view.refusals == 1 and sync.faults == 0
+    report = sync.report()
+    assert report.level == LEVEL[ERROR] and "refused /ik_node's tool.length" in report.message
