@@ -7,7 +7,7 @@ from typing import Callable, Iterator
 import pytest
 
 from helpers import LEAKS, lease_domain_id, release_when_clear, ROOT, settle_leases
-from helpers import spin_until, watch_context
+from helpers import spin_until, watch_context, watch_every_context
 from orthowrist_ros.runtime.process_exit import release_at_exit
 
 # The test session is a process that holds the model's ruckig plans, as an executable is.
@@ -26,6 +26,7 @@ def domain_id(request) -> Iterator[int]:
     # The earlier test's lease goes back now (pytest let go of its fixture values), its
     # context's nodes destroyed first if they outlived it (helpers.settle_leases).
     settle_leases()
+    watch_every_context()  # its own contexts on the domain too, not only ros_context's
     domain, release = lease_domain_id(fresh=request.node.get_closest_marker('fresh_domain')
                                       is not None)
     try:
@@ -71,6 +72,11 @@ def colcon_install(tmp_path_factory) -> Path:
         cwd=base, capture_output=True, text=True, timeout=240)
     assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
     return base / 'install' / 'orthowrist_ros'
+
+
+def pytest_sessionfinish(session) -> None:
+    """Settle the last test's lease too (no next test starts to), before the summary."""
+    settle_leases()
 
 
 def pytest_terminal_summary(terminalreporter) -> None:

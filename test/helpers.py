@@ -41,20 +41,48 @@ _FRESH = list(range(200, 233))
 # A node that outlives its test in this process (held by a reference cycle through an
 # executor, which the collector cannot see through) keeps its context's DDS participant, and a
 # later test on that domain, of this suite or another one, would see it and its
-# transient-local messages (a finalized /motor_node's drive_state). So each test's context is
-# watched (watch_context) and its domain's lease given back only at the next test's start
-# (release_when_clear, settle_leases), when pytest has let go of the test's fixture values: a
-# context still alive then has its nodes destroyed and its handle released first; a domain
-# where that failed stays leased until this process ends. LEAKS says which test left what.
-_WATCHED: Dict[int, Tuple['weakref.ref', str]] = {}  # domain: (its test's context, the test)
+# transient-local messages (a finalized /motor_node's drive_state). So each context a test
+# initialises is watched (watch_context; watch_every_context: those it makes itself too), and
+# its domain's lease given back only at the next test's start (the last test's: at the
+# session's end; release_when_clear, settle_leases), when pytest has let go of the test's
+# fixture values: a context still alive then has its nodes destroyed and its handle released
+# first; a domain where that failed stays leased until this process ends. LEAKS says which
+# test left what.
+# domain: [(a context initialised on it, its test)], the fixture's and each a test made itself
+_WATCHED: Dict[int, List[Tuple['weakref.ref', str]]] = {}
 _HELD: List[Tuple[int, Callable[[], None]]] = []  # (domain, release) awaiting settle_leases
 _TAINTED: Set[int] = set()
 LEAKS: List[Tuple[str, int, str]] = []  # (test, domain, what was left: the nodes or an error)
 
 
 def watch_context(context, domain: int, test: str) -> None:
-    """Watch `context` (of `test`, on `domain`) for outliving its test."""
-    _WATCHED[domain] = (weakref.ref(context), test)
+    """Watch `context` (of `test`, on `domain`) for outliving its test (named so from now)."""
+    watched = [(ref, t) for ref, t in _WATCHED.get(domain, []) if ref() is not context]
+    _WATCHED[domain] = watched + [(weakref.ref(context), test)]
+
+
+def watch_every_context() -> None:
+    """Watch every rclpy Context initialised in this process, on the domain it was given.
+
+    A test's own contexts too (a second participant beside the fixture's, a bring-up's):
+    rclpy's Context.init is wrapped once; the test is pytest's current one.
+    """
+    from rclpy.context import Context
+    init = Context.init
+    if getattr(init, 'watched', False):
+        return
+
+    def watched_init(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        try:
+            domain = self.get_domain_id()
+        except Exception:  # no domain to watch it on
+            return
+        test = os.environ.get('PYTEST_CURRENT_TEST', '').rsplit(' (', 1)[0]
+        watch_context(self, domain, test or 'outside a test')
+
+    watched_init.watched = True
+    Context.init = watched_init
 
 
 def release_when_clear(domain: int, release: Callable[[], None]) -> None:
@@ -68,13 +96,14 @@ def settle_leases() -> None:
     gc.unfreeze()  # what a runtime.settle_gc of an earlier test froze can be collected again
     gc.collect()
     for domain, release in _HELD:
-        ref, test = _WATCHED.pop(domain, (lambda: None, ''))
-        context = ref()
-        if context is None:
+        alive = [(ref(), test) for ref, test in _WATCHED.pop(domain, [])]
+        contexts = [context for context, _ in alive if context is not None]
+        if not contexts:
             release()
             continue
+        test = ', '.join(sorted({t for context, t in alive if context is not None}))
         left = [obj for obj in gc.get_objects() if isinstance(obj, Node)
-                and obj.context is context]
+                and any(obj.context is context for context in contexts)]
         names, error = [], ''
         for node in left:
             try:
@@ -86,11 +115,12 @@ def settle_leases() -> None:
                 names.append(name)
             except Exception as exc:
                 error = error or f'{name}: {type(exc).__name__}: {exc}'
-        try:
-            context.destroy()
-        except Exception as exc:
-            error = error or f'{type(exc).__name__}: {exc}'
-        del left, context
+        for context in contexts:
+            try:
+                context.destroy()
+            except Exception as exc:
+                error = error or f'{type(exc).__name__}: {exc}'
+        del left, contexts, alive
         LEAKS.append((test, domain, error or 'destroyed ' + ', '.join(names)))
         if error:
             _TAINTED.add(domain)  # its lease is never released

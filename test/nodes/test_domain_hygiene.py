@@ -6,6 +6,7 @@ domain saw the earlier test's /motor_node and its transient-local drive_state.
 """
 
 import gc
+import os
 import time
 
 import pytest
@@ -101,4 +102,71 @@ def test_the_nodes_of_a_context_that_outlives_its_test_leave_its_domain():
             kept.get_fully_qualified_name()
     finally:
         helpers.LEAKS.remove(('a test that keeps its node', domain, 'destroyed /motor_node'))
+        del kept
+
+
+def _outlived(domain: int, context) -> object:
+    # A motor_node on `context` (of `domain`) that outlives its test: referenced, shut down.
+    import rclpy
+
+    from orthowrist_ros.nodes.motor_node import MotorNode
+    rclpy.init(context=context, domain_id=domain)
+    kept = MotorNode(context=context)
+    rclpy.shutdown(context=context)
+    return kept
+
+
+def test_a_context_a_test_makes_itself_on_its_domain_is_settled_as_the_fixtures():
+    # Beside ros_context, a participant of the test's own on its domain (an outsider on a
+    # chained topic, a bring-up's context): watched too, its nodes destroyed before the lease
+    # goes back, and named with the test.
+    import rclpy
+    from rclpy.context import Context
+
+    import helpers
+    helpers.watch_every_context()  # as the domain_id fixture does
+    domain, release = lease_domain_id()
+    fixture = Context()
+    rclpy.init(context=fixture, domain_id=domain)
+    helpers.watch_context(fixture, domain, 'the fixture')
+    rclpy.shutdown(context=fixture)
+    kept = _outlived(domain, Context())
+    helpers.release_when_clear(domain, release)
+    del fixture  # collected: only the test's own context outlives it
+    helpers.settle_leases()
+    entry = (os.environ['PYTEST_CURRENT_TEST'].rsplit(' (', 1)[0], domain,
+             'destroyed /motor_node')
+    try:
+        assert entry in helpers.LEAKS
+        assert not _locked(domain)
+        with pytest.raises(Exception):  # its handle is gone: nothing of it on the graph
+            kept.get_fully_qualified_name()
+    finally:
+        if entry in helpers.LEAKS:
+            helpers.LEAKS.remove(entry)
+        del kept
+
+
+def test_the_last_tests_lease_is_settled_when_the_session_finishes():
+    # No next test starts to settle the last one's lease: the session's end does, before the
+    # summary names what was left.
+    from rclpy.context import Context
+
+    import conftest
+    import helpers
+    domain, release = lease_domain_id()
+    context = Context()
+    kept = _outlived(domain, context)
+    helpers.watch_context(context, domain, 'the last test')
+    helpers.release_when_clear(domain, release)
+    del context
+    conftest.pytest_sessionfinish(None)
+    entry = ('the last test', domain, 'destroyed /motor_node')
+    try:
+        assert entry in helpers.LEAKS and not _locked(domain)
+        with pytest.raises(Exception):
+            kept.get_fully_qualified_name()
+    finally:
+        if entry in helpers.LEAKS:
+            helpers.LEAKS.remove(entry)
         del kept
