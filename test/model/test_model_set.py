@@ -7,9 +7,11 @@ was refused (at once).
 """
 
 import hashlib
+import heapq
 import json
 
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from orthowrist_ros.interface import ERROR, OK
 from orthowrist_ros.model.model_set import (
@@ -143,6 +145,42 @@ def test_following_back_to_a_value_held_is_bounded_however_slow():
     later.held('tool.length', 0.25, 1.0)
     assert later.blocked({'tool.length': 0.15}, 5.0)
     assert not later.blocked({'tool.length': 0.15}, 1.0 + RETURN_WINDOW_S)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(2, 5), st.lists(st.floats(0.0, 0.5), min_size=1, max_size=30),
+       st.lists(st.floats(0.1, 0.3), min_size=5, max_size=5))
+def test_peers_set_to_different_values_at_once_stop_following_each_other(n, delays, starts):
+    # n nodes each set their own tool.length at once; each change of a node reaches every
+    # other after a delay [s] the strategy picks (any order, any interleaving). Each node
+    # follows what differs (to_follow) unless its guard blocks it: the exchange ends, every
+    # node following at most once per other value and RETURN_LIMIT times back.
+    values = [starts[i] + i for i in range(n)]
+    guards = [FollowGuard() for _ in range(n)]
+    for i in range(n):
+        guards[i].held('tool.length', values[i], 0.0)
+    events, sent = [], [0]
+
+    def change(node: int, value: float, now: float) -> None:
+        for other in range(n):
+            if other != node:
+                heapq.heappush(events, (now + delays[sent[0] % len(delays)] + 1e-6, sent[0],
+                                        other, value))
+                sent[0] += 1
+    for i in range(n):
+        change(i, values[i], 0.0)
+    follows = [0] * n
+    while events and sent[0] < 10_000:
+        now, _, node, value = heapq.heappop(events)
+        asked = to_follow({'tool.length': values[node]}, {'tool.length': value})
+        if not asked or guards[node].blocked(asked, now):
+            continue
+        values[node] = value
+        guards[node].held('tool.length', value, now)
+        follows[node] += 1
+        change(node, value, now)
+    assert not events  # ended
+    assert max(follows) <= n - 1 + RETURN_LIMIT
 
 
 def _view():

@@ -322,3 +322,20 @@ def test_a_parameter_event_of_no_number_or_a_wrong_type_is_refused_and_nothing_c
     assert sync.view.refusals == 1 and sync.faults == 0
     report = sync.report()
     assert report.level == LEVEL[ERROR] and "refused /ik_node's tool.length" in report.message
+
+
+def test_two_wrists_in_two_namespaces_never_follow_each_other(made, ros_context, spin):
+    left = [DynamicsNode(context=ros_context, namespace='left'),
+            IkNode(context=ros_context, namespace='left')]
+    right = [DynamicsNode(context=ros_context, namespace='right'),
+             IkNode(context=ros_context, namespace='right')]
+    g = made(*left, *right)
+    assert spin(g.executor, lambda: all(len(n.model_sync.peers) == 1 for n in left + right),
+                10.0)
+    assert left[1].model_sync.peers == ['/left/dynamics_node']
+    assert left[0].set_parameters([Parameter('tool.length', value=0.2)])[0].successful
+    assert spin(g.executor, lambda: _value(left[1], 'tool.length') == 0.2, 10.0)
+    spin(g.executor, lambda: False, SETTLE_S)
+    assert [_value(n, 'tool.length') for n in right] == [default_parameters().tool_length] * 2
+    assert all(n.model_sync.view.followed == 0 for n in right)
+    assert _agree(left, 1) and _agree(right, 1)
