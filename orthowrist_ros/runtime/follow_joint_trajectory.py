@@ -52,6 +52,10 @@ Pair = Tuple[float, float]
 ZERO: Vec = (0.0, 0.0, 0.0)
 
 RATES = 'follow_rates'  # what a change of the two rates rebuilds: the timers
+# [ns] the plan's origin on the stamps may move before the measurements are compared on the
+# new one: at full rate it stays put (the plan's time is the ticks'); a clock jump moves it by
+# the jump.
+REBASE_NS = 1_000_000
 # The goals' ends counted besides the result codes: a cancel at rest, a cancel whose stop was
 # still moving at stop_timeout (WARN: the result came before the rest).
 CANCELED, CANCEL_TIMEOUT = 'CANCELED', 'CANCEL_TIMEOUT'
@@ -127,6 +131,9 @@ class _Run:
         self.done = False
         self.last = None  # (desired q, qd, actual q, qd) of the last comparison
         self.origin_ns: Optional[int] = None  # stamp of the plan's time 0 [ns]
+        # After the stamps' time line moved under the plan (a clock jump): the plan time [s]
+        # the new line was taken at; measurements stamped before it are not compared.
+        self.rebased: Optional[float] = None
         self.held_ns: Optional[int] = None  # node clock it was first seen held at its end
 
 
@@ -367,17 +374,25 @@ class FollowJointTrajectory:
         if run is None or run.done or run.stopping is not None:
             return
         plan = run.plan
-        if run.origin_ns is None:
-            played, last_ns = plan.last_time, self.hooks.last_stamp_ns()
-            if played is None or last_ns is None:
+        played, last_ns = plan.last_time, self.hooks.last_stamp_ns()
+        if played is None or last_ns is None:
+            if run.origin_ns is None:
                 return
+        else:
             # The stamp of the plan's time 0: played at full rate, the last set-point's stamp
-            # less the plan's time at it.
-            run.origin_ns = last_ns - int(round(played * 1e9))
+            # less the plan's time at it; the same for the whole run unless a clock jump
+            # re-anchored the tick grid (the plan going on from its time on new stamps).
+            origin = last_ns - int(round(played * 1e9))
+            if run.origin_ns is None:
+                run.origin_ns = origin
+            elif played < plan.duration and abs(origin - run.origin_ns) > REBASE_NS:
+                run.origin_ns, run.rebased = origin, played
         # The desired state at the measurement's stamp (that of the set-point it follows).
         t = (stamp_ns - run.origin_ns) * 1e-9
         if t < 0.0:
             return  # measured before the plan's first set-point
+        if run.rebased is not None and (t < run.rebased or stamp_ns > last_ns):
+            return  # stamped on the line before the jump (in flight), not on this one
         desired_q, desired_qd, _ = plan.trajectory.sample_point(t)
         past_end = None
         if t >= plan.duration:

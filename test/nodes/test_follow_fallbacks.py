@@ -11,6 +11,7 @@ import types
 
 import pytest
 
+from orthowrist_ros.interface import MeasuredState
 from orthowrist_ros.model import joint_trajectory as jt
 from orthowrist_ros.model import trajectory_tolerances as tt
 from orthowrist_ros.runtime import follow_joint_trajectory as fjt
@@ -151,3 +152,42 @@ def test_a_topic_trajectory_whose_check_raises_is_counted_refused():
     assert follow.rejected_topic == 1
     assert follow.last_result[0] == 'INVALID_GOAL' and 'numerics' in follow.last_result[1]
     assert node.faults
+
+
+class _Line:
+    """An actuators' trajectory stand-in: q1 = 0.1 t [rad], at rest otherwise."""
+
+    @staticmethod
+    def sample_point(t: float):
+        return (0.1 * t, 0.0), (0.1, 0.0), (0.0, 0.0)
+
+
+def _measured(stamp_ns: int, t: float) -> MeasuredState:
+    # The wrist exactly on the plan at its time t, answering the set-point stamped stamp_ns.
+    return MeasuredState(divmod(stamp_ns, 1_000_000_000), (0.1 * t, 0.0, 0.0, 0.0),
+                         (0.1, 0.0, 0.0, 0.0), (0.0,) * 4)
+
+
+@pytest.mark.parametrize('jump_s', [20.0, -20.0])
+def test_a_clock_jump_under_a_goal_compares_the_measurements_on_the_new_stamps(jump_s):
+    # The tick grid re-anchors at a clock jump and the plan goes on from its time, on stamps
+    # moved by the jump: the follower compares on those (it compared with the plan's end, or
+    # with nothing, and ended a goal followed exactly as violating its goal tolerance).
+    plan = _Plan(10.0)
+    plan.trajectory = _Line()
+    follow, node, stream = _follower(lambda: None, plan)
+    run = _run(follow, plan)
+    start = 10 ** 12
+    jump = int(jump_s * 1e9)
+    for k in range(1, 3001):  # 3 s at 1 kHz, the jump after 1 s
+        played = k * 1e-3
+        stamp = start + k * 1_000_000 + (jump if k > 1000 else 0)
+        plan.last_time, stream.last_ns, node.now = played, stamp, stamp
+        follow.take_measured(_measured(stamp, played), node.now)
+        if k == 1010:  # a state of the old stamps still in flight: not compared on the new
+            last = run.last
+            follow.take_measured(_measured(start + 995 * 1_000_000, 0.995), node.now)
+            assert run.last == last
+    assert run.end_ns is None and not run.future.done()
+    desired_q, _, actual_q, _ = run.last
+    assert desired_q == pytest.approx(actual_q, abs=1e-9) == (0.3, 0.0)
