@@ -121,7 +121,8 @@ def settle_leases() -> None:
             except Exception as exc:
                 error = error or f'{type(exc).__name__}: {exc}'
         del left, contexts, alive
-        LEAKS.append((test, domain, error or 'destroyed ' + ', '.join(names)))
+        if error or names:  # a context alive with no node left holds nothing on the graph
+            LEAKS.append((test, domain, error or 'destroyed ' + ', '.join(names)))
         if error:
             _TAINTED.add(domain)  # its lease is never released
         else:
