@@ -87,12 +87,18 @@ def test_an_abort_whose_stop_raises_still_gives_the_goal_its_result():
     assert node.faults and 'stop failed' in node.faults[0]
 
 
-def test_a_cancel_whose_stop_does_not_come_to_rest_says_so():
+def _cancelling():
+    # A goal 1 s into a 10 s plan whose cancel's stop began now.
     plan = _Plan(10.0)
     plan.last_time = 1.0
     follow, node, stream = _follower(lambda: None, plan)
     run = _run(follow, plan)
     run.stopping = node.now
+    return follow, node, stream, run
+
+
+def test_a_cancel_whose_stop_does_not_come_to_rest_says_so():
+    follow, node, stream, run = _cancelling()
     node.now = int(1e9)
     follow.monitor()  # still moving within stop_timeout: the cancel waits
     assert not run.future.done()
@@ -105,11 +111,7 @@ def test_a_cancel_whose_stop_does_not_come_to_rest_says_so():
 
 
 def test_a_cancel_that_comes_to_rest_is_a_clean_cancel():
-    plan = _Plan(10.0)
-    plan.last_time = 1.0
-    follow, node, stream = _follower(lambda: None, plan)
-    run = _run(follow, plan)
-    run.stopping = node.now
+    follow, node, stream, run = _cancelling()
     stream.state = 'holding'
     node.now = int(0.5e9)
     follow.monitor()
