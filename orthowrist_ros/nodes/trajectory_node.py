@@ -145,6 +145,7 @@ class TrajectoryNode(NodeBase, Node):
         # The next step in this process (runtime/direct_link.py), handed each set-point and its
         # bytes; None: none.
         self.downstream: Optional[Callable[[Setpoint, bytes], None]] = None
+        self.chained_readers = 0  # of the set-points, in this process (DirectLink sets it)
         self.after_tick: Optional[Callable[[], None]] = None  # CycleSlack.after_cycle
         self._pub = self.create_publisher(MultiDOFJointTrajectory, TOOL_SETPOINT, COMMAND_QOS)
         self.create_subscription(Vector3Stamped, TOOL_DIRECTION_GOAL,
@@ -340,7 +341,7 @@ class TrajectoryNode(NodeBase, Node):
                 self.log.warning(text)
                 self.diagnostics.publish_soon()
             elif kind == START_WAIT_OVER:
-                self.log.warning(f'tool_setpoint (a chained step counting as a subscription): '
+                self.log.warning(f'tool_setpoint (chained readers counting as subscriptions): '
                                  f'{text}')
             else:
                 self.log.warning(text)
@@ -498,9 +499,9 @@ class TrajectoryNode(NodeBase, Node):
             self.stream.restart_grid(self.tick_period_ns, start)
 
     def _setpoint_takers(self) -> int:
-        # Who takes the set-points (the start wait): the matched subscriptions, and a step
-        # chained in this process (bringup's direct chain) that takes them without subscribing.
-        return self._pub.get_subscription_count() + (self.downstream is not None)
+        # Who takes the set-points (the start wait): the matched subscriptions, and the readers
+        # bringup's direct chain hands them to without a subscription (the step, observers).
+        return self._pub.get_subscription_count() + self.chained_readers
 
     def timer_callback(self) -> None:
         """Publish the set-points of the ticks due: the plan at its scaled time, or the hold.

@@ -94,6 +94,7 @@ class DirectLink:
         self._observed: List[Any] = []  # (node, msg_type, qos, raw, callback) to re-subscribe
         self.producer = producer
         producer.downstream = self.send
+        self._count_readers()
         self.watch()
         self._timer = consumer.create_timer(watch_period, self.watch_callback)
 
@@ -133,7 +134,14 @@ class DirectLink:
             self._observed.append((node, sub.msg_type, sub.qos_profile, sub.callback))
             self._observers.append(sub.callback)
             node.destroy_subscription(sub)
+        self._count_readers()
         return bool(subs)
+
+    def _count_readers(self, chained: bool = True) -> None:
+        # The producer's count of its readers in this process handed its messages without a
+        # subscription (trajectory_node's start wait counts them with its subscriptions).
+        if hasattr(self.producer, 'chained_readers'):
+            self.producer.chained_readers = 1 + len(self._observers) if chained else 0
 
     def is_echo(self, data: bytes) -> bool:
         """Whether `data` from the topic is this process's copy of a message handed on."""
@@ -205,6 +213,7 @@ class DirectLink:
             self.slack = None
         if self.producer.downstream == self.send:
             self.producer.downstream = None
+            self._count_readers(chained=False)
         for handle in self._jump_handles:
             handle.unregister()
         self._jump_handles = []

@@ -288,7 +288,7 @@ class FollowJointTrajectory:
         try:
             return self._prepare(msg, path_tolerance, goal_tolerance, goal_time, goal_handle)
         except Exception as exc:
-            self.node.on_fault(f'follow_joint_trajectory trajectory: {exc!r}')
+            self.node.on_fault(f'follow_joint_trajectory check raised {type(exc).__name__}: {exc}')
             return jt.GoalRefusal(jt.INVALID_GOAL, f'trajectory not checked: {exc}'), None
 
     def _prepare(self, msg: JointTrajectoryMsg, path_tolerance, goal_tolerance,

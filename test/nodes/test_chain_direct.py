@@ -281,6 +281,9 @@ def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, 
         assert not any(s.topic_name == '/joint_states' for s in suite.trajectory.subscriptions)
         for node in (suite.summary_node, suite.visualization):
             assert not chained & {s.topic_name for s in node.subscriptions}, node.get_name()
+        # The start wait counts the set-points' readers: ik_node and the summary (and the
+        # recorder's subscription); visualization_node reads joint_states only.
+        assert suite.trajectory.chained_readers == 2
         assert suite.visualization._latest[0] == divmod(suite.trajectory.follow._measured[3],
                                                         1_000_000_000)
         suite.trajectory._timer.cancel()
