@@ -51,6 +51,7 @@ _FRESH = list(range(200, 233))
 # domain: [(a context initialised on it, its test)], the fixture's and each a test made itself
 _WATCHED: Dict[int, List[Tuple['weakref.ref', str]]] = {}
 _HELD: List[Tuple[int, Callable[[], None]]] = []  # (domain, release) awaiting settle_leases
+_EXECUTORS: List[object] = []  # EventsExecutors made since the last settle_leases
 _TAINTED: Set[int] = set()
 LEAKS: List[Tuple[str, int, str]] = []  # (test, domain, what was left: the nodes or an error)
 
@@ -83,6 +84,18 @@ def watch_every_context() -> None:
 
     watched_init.watched = True
     Context.init = watched_init
+    # An EventsExecutor keeps the entities of the nodes added to it, destroyed or not, on the
+    # graph for as long as it lives (a C++ object: the collector cannot see a cycle through
+    # it), e.g. a destroyed motor_node's transient-local drive_state: each made is shut down
+    # at the next settle_leases.
+    import rclpy.experimental as experimental
+    real = experimental.EventsExecutor
+
+    def tracked_executor(*args, **kwargs):
+        executor = real(*args, **kwargs)
+        _EXECUTORS.append(executor)
+        return executor
+    experimental.EventsExecutor = tracked_executor
 
 
 def release_when_clear(domain: int, release: Callable[[], None]) -> None:
@@ -91,9 +104,19 @@ def release_when_clear(domain: int, release: Callable[[], None]) -> None:
 
 
 def settle_leases() -> None:
-    """Release the held leases; first destroy the nodes of a context that outlived its test."""
+    """Release the held leases, the earlier tests' executors shut down and nodes destroyed.
+
+    The EventsExecutors made since the last call are shut down; the nodes of a context that
+    outlived its test destroyed and its handle released.
+    """
     from rclpy.node import Node
     gc.unfreeze()  # what a runtime.settle_gc of an earlier test froze can be collected again
+    for executor in _EXECUTORS:
+        try:
+            executor.shutdown(timeout_sec=1.0)
+        except Exception:  # shut down already
+            pass
+    _EXECUTORS.clear()
     gc.collect()
     for domain, release in _HELD:
         alive = [(ref(), test) for ref, test in _WATCHED.pop(domain, [])]

@@ -60,6 +60,7 @@ def _stalled_run(ros_context, spin, stall: float, max_backlog: float):
         suite.destroy()
 
 
+@pytest.mark.fresh_domain  # a /motor_node of an earlier test must not answer for the drive
 def test_stall_within_the_backlog_is_caught_up(ros_context, spin):
     # A backlog of 2 s: on a loaded machine the catch-up (4 ticks per period beyond real time)
     # can take longer than the default 0.5 s allows.
@@ -75,6 +76,7 @@ def test_stall_within_the_backlog_is_caught_up(ros_context, spin):
     print('stall 0.15 s:', summary['tracking_max_rad'], summary['latency_setpoint_to_torque_ms'])
 
 
+@pytest.mark.fresh_domain  # a /motor_node of an earlier test must not answer for the drive
 def test_stall_beyond_the_backlog_skips_ticks_drives_stop_and_rejoin(ros_context, spin):
     summary, _, traj, motor, values, gaps = _stalled_run(ros_context, spin, 0.3, 0.1)
     # The stream went on from the last tick due: a gap of about the stall, its ticks counted

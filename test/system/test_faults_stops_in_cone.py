@@ -108,6 +108,7 @@ def _sweep(ros_context, spin, how: str, cut_for: float, phases=VISITED):
         suite.destroy()
 
 
+@pytest.mark.fresh_domain  # a /motor_node of an earlier test must not answer for the drive
 @pytest.mark.parametrize('how, cut_for', [('stalled trajectory_node', 0.2),
                                           ('refusing dynamics_node', 0.3)])
 def test_stops_and_rejoins_at_full_traj_two_speed_stay_in_the_cone(ros_context, spin, how,
