@@ -162,6 +162,14 @@ def _point(q, qd, qdd=None, t: float = 0.0) -> JointTrajectoryPoint:
     return p
 
 
+def _fill(p: JointTrajectoryPoint, q, qd, qdd=None) -> None:
+    # A point's values in place (controller_state's message is reused).
+    p.positions = [float(x) for x in q]
+    p.velocities = [float(x) for x in qd]
+    if qdd is not None:
+        p.accelerations = [float(x) for x in qdd]
+
+
 class FollowJointTrajectory:
     """The action server, the trajectory topic and the controller state of one node."""
 
@@ -193,6 +201,7 @@ class FollowJointTrajectory:
                                  node.guarded(self.joint_trajectory_callback), 10)
         self._state_pub = node.create_publisher(JointTrajectoryControllerState,
                                                 CONTROLLER_STATE, 10)
+        self._state_msg: Optional[JointTrajectoryControllerState] = None
         self._timers = []
         self._start_timers()
 
@@ -578,16 +587,18 @@ class FollowJointTrajectory:
         """~/controller_state: the set-point's actuators (reference), measured, error."""
         v, vd, vdd = self.hooks.setpoint()
         q, qd, qdd = kin.ik_point(v, vd, vdd)
-        msg = JointTrajectoryControllerState()
+        msg = self._state_msg
+        if msg is None:  # built once (its nested messages cost more than the values), reused
+            msg = self._state_msg = JointTrajectoryControllerState()
+            msg.joint_names = list(jt.ACTUATORS)
         now = self.node.clock_ns()
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
-        msg.joint_names = list(jt.ACTUATORS)
-        msg.reference = _point(q[:2], qd[:2], qdd[:2])
-        msg.output = _point(q[:2], qd[:2], qdd[:2])
+        _fill(msg.reference, q[:2], qd[:2], qdd[:2])
+        _fill(msg.output, q[:2], qd[:2], qdd[:2])
         measured = self._measured
         if measured is not None:
-            msg.feedback = _point(measured[1], measured[2])
-            msg.error = _point([a - b for a, b in zip(q[:2], measured[1])],
-                               [a - b for a, b in zip(qd[:2], measured[2])])
+            _fill(msg.feedback, measured[1], measured[2])
+            _fill(msg.error, [a - b for a, b in zip(q[:2], measured[1])],
+                  [a - b for a, b in zip(qd[:2], measured[2])])
         msg.speed_scaling_factor = float(self.hooks.time_scale())
         self._state_pub.publish(msg)
