@@ -189,7 +189,7 @@ class StampOrder:
     publisher or replay is taken up instead of refused for ever.
 
     A step checks a message's stamp with `check` and, once it has accepted the message,
-    `take`s it; `reason` and `accept` do the same with the stamp in nanoseconds.
+    `take`s it.
     """
 
     def __init__(self, timeout: float) -> None:
@@ -204,7 +204,6 @@ class StampOrder:
 
         None if it is in order; its stamp is kept for `take` either way.
         """
-        # reason() with the stamp converted here: one call a message on the 1 kHz path.
         stamp_ns = self.checked_ns = stamp[0] * 1_000_000_000 + stamp[1]
         last = self.last_ns
         if last is None or not 0.0 <= now - self._accepted_at <= self.timeout:
@@ -214,16 +213,4 @@ class StampOrder:
     def take(self, now: float) -> None:
         """Record that the message `check` saw last was accepted at now [s]."""
         self.last_ns = self.checked_ns
-        self._accepted_at = now
-
-    def reason(self, stamp_ns: int, now: float) -> Optional[Refusal]:
-        """Why a message stamped stamp_ns, arriving at now [s], is out of order, or None."""
-        last = self.last_ns
-        if last is None or not 0.0 <= now - self._accepted_at <= self.timeout:
-            return None
-        return stamp_order_reason(stamp_ns, last)
-
-    def accept(self, stamp_ns: int, now: float) -> None:
-        """Record that the message stamped stamp_ns was accepted at now [s]."""
-        self.last_ns = stamp_ns
         self._accepted_at = now

@@ -446,8 +446,8 @@ class MotorNode(NodeBase, LifecycleNode):
             self.refuse(self.input, 'torque_commands', reason)
             return
         stamp = command.stamp
-        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]  # interface.stamp_pair_nanoseconds
-        self._order.accept(stamp_ns, now)
+        stamp_ns = self._order.checked_ns  # its stamp [ns], as _command_reason's check read it
+        self._order.take(now)
         self.input.received(now)
         self.received += 1
         t = stamp_ns * 1e-9
@@ -471,16 +471,13 @@ class MotorNode(NodeBase, LifecycleNode):
         # are in _values and _acceleration).
         if self.safe_stop.latched:
             return Refusal(f'safe stop latched ({self.safe_stop.reason})', SAFE_STOP_KIND)
-        stamp = command.stamp
-        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
-        t = stamp_ns * 1e-9
+        order = self._order.check(command.stamp, now)  # and its stamp [ns], for take
+        t = self._order.checked_ns * 1e-9
         reason = stamp_window_reason(t, now, *self._stamp_window)
         if reason is not None:
             return reason
-        # The simulation cannot go back in time: a late command is dropped, not obeyed.
-        reason = self._order.reason(stamp_ns, now)
-        if reason is not None:
-            return reason
+        if order is not None:  # the simulation cannot go back in time: dropped, not obeyed
+            return order
         values = command.q + command.qd + command.tau
         reason, acc = self.modes.command_reason(t, values)
         if reason is not None:

@@ -194,19 +194,14 @@ def test_validators_classify_each_reason():
     assert reason is None and v == (0.0, 0.0, -1.0)
     assert stamp_order_reason(5, 4) is None and stamp_order_reason(4, 4).kind == 'out_of_order'
     order = StampOrder(0.1)
-    order.accept(1000, 10.0)
-    assert order.reason(999, 10.05).kind == 'out_of_order'
-    assert order.reason(999, 10.2) is None  # the input paused: a new sequence may start
-    assert order.reason(999, 9.0) is None  # the clock went back: a replay started over
-    # check/take (the stamp as (sec, nanosec)) agree with reason/accept, and take accepts
-    # the stamp check saw last, not one it refused before.
-    order = StampOrder(0.1)
     assert order.check((3, 1000), 10.0) is None
     order.take(10.0)
     assert order.last_ns == 3_000_001_000
     assert order.check((3, 999), 10.05).kind == 'out_of_order'
-    assert order.check((2, 999_999_999), 10.05) == order.reason(2_999_999_999, 10.05)
-    assert order.check((3, 999), 10.2) is None and order.check((3, 999), 9.0) is None
+    assert order.check((3, 999), 10.2) is None  # the input paused: a new sequence may start
+    assert order.check((3, 999), 9.0) is None  # the clock went back: a replay started over
+    assert order.check((3, 1000), 10.05).kind == 'out_of_order'  # a duplicate
+    # take accepts the stamp check saw last, not one it refused before.
     assert order.check((3, 1001), 10.06) is None
     order.take(10.06)
     assert order.last_ns == 3_000_001_001 and order.check((3, 1001), 10.07).kind == (
