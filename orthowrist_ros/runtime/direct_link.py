@@ -33,19 +33,30 @@ goes; they get what the consumer gets, in order.
 """
 
 from collections import deque
-from typing import Any, Callable, Deque, List, Optional, Sequence
+from typing import Any, Callable, Deque, List, NamedTuple, Optional, Sequence
 
 from rclpy.clock import ClockType, JumpThreshold
 
 from ..interface import (
     COMMAND_DEPTH, JOINT_COMMANDS, JOINT_STATES, TOOL_SETPOINT, TORQUE_COMMANDS)
 from .cycle_slack import CycleSlack
+from .guard import guarded
 
 Step = Callable[[bytes], None]  # a consumer's topic callback: the serialized message
 Take = Callable[[Any, float], None]  # a consumer's take(value, now [s]): the typed value
 
 CHAINS = ('direct', 'topics')
 WATCH_PERIOD = 0.1  # [s] between two looks for a publisher outside the chain
+
+
+class _Observer(NamedTuple):
+    # A reader that only looks (DirectLink.observe): its subscription's spec, to make it again
+    # at close, and its callback guarded (call).
+    node: Any
+    msg_type: Any
+    qos: Any
+    callback: Step
+    call: Step
 
 
 class DirectLink:
@@ -90,8 +101,8 @@ class DirectLink:
         self.never_arrived = 0  # copies given up (a later one arrived, or too many awaited)
         self.from_topic = 0  # messages of other publishers, taken from the topic
         # Other readers of the topic in this process, handed the bytes instead (observe).
-        self._observers: List[Step] = []
-        self._observed: List[Any] = []  # (node, msg_type, qos, raw, callback) to re-subscribe
+        self._observers: List[_Observer] = []
+        self.observer_faults = 0  # exceptions an observer's callback raised (caught)
         self.producer = producer
         producer.downstream = self.send
         self._count_readers()
@@ -118,8 +129,8 @@ class DirectLink:
                 self.never_arrived += 1
         self.handed += 1
         self.take(value, now if now is not None and self._same_clock else self._clock_seconds())
-        for observe in self._observers:
-            observe(data)
+        for observer in self._observers:
+            observer.call(data)
 
     def observe(self, node) -> bool:
         """Hand `node`'s reader of the topic the bytes instead of its subscription's copy.
@@ -131,11 +142,17 @@ class DirectLink:
         subs = [sub for sub in node.subscriptions
                 if sub.topic_name == self.topic and sub.raw]
         for sub in subs:
-            self._observed.append((node, sub.msg_type, sub.qos_profile, sub.callback))
-            self._observers.append(sub.callback)
+            # Guarded: it runs inside the producer's step now, whose work must go on.
+            self._observers.append(_Observer(node, sub.msg_type, sub.qos_profile, sub.callback,
+                                             guarded(sub.callback, self._observer_fault)))
             node.destroy_subscription(sub)
         self._count_readers()
         return bool(subs)
+
+    def _observer_fault(self, reason: str) -> None:
+        self.observer_faults += 1
+        if self.observer_faults == 1:  # the first in words; the count in counts()
+            self.consumer.get_logger().error(f'{self.topic} observer: {reason}')
 
     def _count_readers(self, chained: bool = True) -> None:
         # The producer's count of its readers in this process handed its messages without a
@@ -166,8 +183,8 @@ class DirectLink:
             return
         self.from_topic += 1
         self.callback(data)
-        for observe in self._observers:
-            observe(data)
+        for observer in self._observers:
+            observer.call(data)
 
     def watch_callback(self) -> None:
         """Look for outside publishers now, or in the chain's slack.
@@ -222,16 +239,18 @@ class DirectLink:
             self.consumer.destroy_subscription(sub)
         msg_type, qos, raw = self._spec
         self.consumer.create_subscription(msg_type, self.topic, self.callback, qos, raw=raw)
-        for node, msg_type, qos, callback in self._observed:
-            node.create_subscription(msg_type, self.topic, callback, qos, raw=True)
-        self._observers, self._observed = [], []
+        for observer in self._observers:
+            observer.node.create_subscription(observer.msg_type, self.topic, observer.callback,
+                                              observer.qos, raw=True)
+        self._observers = []
         self._sub = None
         self._subscribed = False
         self._sent.clear()
 
     def counts(self) -> dict:
-        """Handed on, copies dropped, copies given up, taken from other publishers."""
+        """Handed on, copies dropped, copies given up, taken from others, observer faults."""
         return {'handed': self.handed, 'echoes': self.echoes,
+                'observer_faults': self.observer_faults,
                 'never_arrived': self.never_arrived, 'from_topic': self.from_topic,
                 'subscribed': self._subscribed}
 

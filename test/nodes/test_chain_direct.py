@@ -444,3 +444,36 @@ def test_a_chained_step_takes_the_cycle_time_only_while_the_clocks_agree(ros_con
         link.close()
         producer.destroy_node()
         consumer.destroy_node()
+
+
+def test_an_observer_that_raises_is_counted_and_the_chain_goes_on(ros_context, spin):
+    # A reader that only looks gets the bytes inside the producer's step (DirectLink.observe):
+    # its exception must not end that step, the rest of the cycle or the next message.
+    from trajectory_msgs.msg import JointTrajectory
+    from rclpy.node import Node
+
+    from orthowrist_ros.runtime.direct_link import unchain
+    from orthowrist_ros.runtime.spin import COMMAND_QOS
+
+    chain = _Chain(ros_context, direct=True)
+    looker = Node('looker', context=ros_context, namespace=chain.ns)
+    seen = []
+
+    def joint_commands_callback(data):
+        seen.append(data)
+        raise RuntimeError('a looker that breaks')
+    looker.create_subscription(JointTrajectory, 'joint_commands', joint_commands_callback,
+                               COMMAND_QOS, raw=True)
+    hop = chain.links[1]
+    try:
+        assert hop.topic == f'{chain.ns}/joint_commands' and hop.observe(looker)
+        assert not any(s.topic_name == hop.topic for s in looker.subscriptions)
+        setpoints = _setpoints(20)
+        chain.feed(spin, setpoints)  # every set-point answered by the motor
+        assert len(seen) == 20 and hop.observer_faults == 20
+        assert hop.counts()['observer_faults'] == 20
+        unchain(chain.links)
+        assert any(s.topic_name == hop.topic for s in looker.subscriptions)
+    finally:
+        looker.destroy_node()
+        chain.destroy()
