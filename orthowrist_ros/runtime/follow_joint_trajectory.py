@@ -151,23 +151,20 @@ def _tolerances(items) -> Sequence[tt.JointTolerance]:
     return [(t.name, t.position, t.velocity, t.acceleration) for t in items]
 
 
-def _point(q, qd, qdd=None, t: float = 0.0) -> JointTrajectoryPoint:
-    p = JointTrajectoryPoint()
-    p.positions = [float(x) for x in q]
-    p.velocities = [float(x) for x in qd]
-    if qdd is not None:
-        p.accelerations = [float(x) for x in qdd]
-    sec = math.floor(t)
-    p.time_from_start.sec, p.time_from_start.nanosec = int(sec), int((t - sec) * 1e9)
-    return p
-
-
 def _fill(p: JointTrajectoryPoint, q, qd, qdd=None) -> None:
     # A point's values in place (controller_state's message is reused).
     p.positions = [float(x) for x in q]
     p.velocities = [float(x) for x in qd]
     if qdd is not None:
         p.accelerations = [float(x) for x in qdd]
+
+
+def _point(q, qd, qdd=None, t: float = 0.0) -> JointTrajectoryPoint:
+    p = JointTrajectoryPoint()
+    _fill(p, q, qd, qdd)
+    sec = math.floor(t)
+    p.time_from_start.sec, p.time_from_start.nanosec = int(sec), int((t - sec) * 1e9)
+    return p
 
 
 class FollowJointTrajectory:
