@@ -29,75 +29,66 @@ class _Answer:
         self.result = type('R', (), {'successful': successful, 'reason': reason})()
 
 
+def _answered(successful: bool = True) -> Future:
+    # A set_parameters_atomically call's future, done with its answer.
+    future = Future()
+    future.set_result(type('A', (), {'result': _Answer(successful).result})())
+    return future
+
+
+@pytest.fixture
+def ident(ros_context):
+    """An identifier_node without its worker thread, destroyed after the test."""
+    node = IdentifierNode(context=ros_context, start_worker=False)
+    yield node
+    node.destroy_node()
+
+
 def _status(ident: IdentifierNode, name: str):
     return next(s for s in ident._statuses(0.0) if s.name == f'identifier_node: {name}')
 
 
-def test_a_failed_application_call_is_counted_and_does_not_raise(ros_context):
-    ident = IdentifierNode(context=ros_context, start_worker=False)
-    try:
-        future = Future()
-        future.set_exception(RuntimeError('the service call failed'))
-        ident._pending = future
-        # A done callback: it must not raise.
-        ident._applied(future, _accepted(ident), ident.generation)
-        assert ident._pending is None and ident.failed == 1 and ident.applied == 0
-        assert 'the service call failed' in ident.decision_text
-    finally:
-        ident.destroy_node()
+def test_a_failed_application_call_is_counted_and_does_not_raise(ident):
+    future = Future()
+    future.set_exception(RuntimeError('the service call failed'))
+    ident._pending = future
+    # A done callback: it must not raise.
+    ident._applied(future, _accepted(ident), ident.generation)
+    assert ident._pending is None and ident.failed == 1 and ident.applied == 0
+    assert 'the service call failed' in ident.decision_text
 
 
-def test_friction_not_delivered_is_not_reported_as_applied(ros_context):
-    ident = IdentifierNode(context=ros_context, start_worker=False)
-    try:
-        future = Future()
-        future.set_result(type('A', (), {'result': _Answer(True).result})())
-        ident._applied(future, _accepted(ident), ident.generation)
-        # No motor_node serves set_parameters_atomically: the friction did not go.
-        assert ident.applied == 1 and ident.failed == 1
-        assert 'friction not applied' in ident.decision_text
-    finally:
-        ident.destroy_node()
+def test_friction_not_delivered_is_not_reported_as_applied(ident):
+    ident._applied(_answered(), _accepted(ident), ident.generation)
+    # No motor_node serves set_parameters_atomically: the friction did not go.
+    assert ident.applied == 1 and ident.failed == 1
+    assert 'friction not applied' in ident.decision_text
 
 
-def test_a_worker_that_raises_is_reported_as_not_ok(ros_context):
-    ident = IdentifierNode(context=ros_context, start_worker=False)
-    try:
-        def broken(*_):
-            raise FloatingPointError('numerics')
+def test_a_worker_that_raises_is_reported_as_not_ok(ident):
+    def broken(*_):
+        raise FloatingPointError('numerics')
 
-        ident.identifier.add = broken
-        ident._queue.append((1.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)))
-        ident.work_step(10)
-        worker = _status(ident, 'worker')
-        assert level_of(worker) == WARN and 'FloatingPointError' in worker.message
-    finally:
-        ident.destroy_node()
+    ident.identifier.add = broken
+    ident._queue.append((1.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)))
+    ident.work_step(10)
+    worker = _status(ident, 'worker')
+    assert level_of(worker) == WARN and 'FloatingPointError' in worker.message
 
 
-def test_decisions_of_a_configuration_that_changed_are_dropped(ros_context):
-    ident = IdentifierNode(context=ros_context, start_worker=False)
-    try:
-        ident._decisions.append((ident.generation, _accepted(ident)))
-        ident.set_parameters([Parameter('memory', value=20.0)])  # the identifier is rebuilt
-        assert not ident._decisions
-        ident._apply_timer()
-        assert ident._pending is None and ident.applied == 0
-    finally:
-        ident.destroy_node()
+def test_decisions_of_a_configuration_that_changed_are_dropped(ident):
+    ident._decisions.append((ident.generation, _accepted(ident)))
+    ident.set_parameters([Parameter('memory', value=20.0)])  # the identifier is rebuilt
+    assert not ident._decisions
+    ident._apply_timer()
+    assert ident._pending is None and ident.applied == 0
 
 
-def test_an_application_in_flight_across_a_rebuild_is_not_adopted(ros_context):
-    ident = IdentifierNode(context=ros_context, start_worker=False)
-    try:
-        decision = _accepted(ident)
-        generation = ident.generation
-        ident.set_parameters([Parameter('memory', value=20.0)])
-        assert ident.generation != generation
-        future = Future()
-        future.set_result(type('A', (), {'result': _Answer(True).result})())
-        ident._applied(future, decision, generation)
-        assert ident.applied == 0 and ident.failed == 1
-        assert 'reconfigured' in ident.decision_text
-    finally:
-        ident.destroy_node()
+def test_an_application_in_flight_across_a_rebuild_is_not_adopted(ident):
+    decision = _accepted(ident)
+    generation = ident.generation
+    ident.set_parameters([Parameter('memory', value=20.0)])
+    assert ident.generation != generation
+    ident._applied(_answered(), decision, generation)
+    assert ident.applied == 0 and ident.failed == 1
+    assert 'reconfigured' in ident.decision_text
