@@ -13,6 +13,15 @@ from orthowrist_ros.runtime.process_exit import release_at_exit
 # The test session is a process that holds the model's ruckig plans, as an executable is.
 release_at_exit()
 
+# The action's tests need control_msgs (no wheel has it: make ros-tools, or a ROS 2 install).
+# Without it they are not collected, but where CI requires the tools: there the import fails.
+try:
+    import control_msgs  # noqa: F401
+except ImportError:
+    if os.environ.get('ORTHOWRIST_REQUIRE_ROS_TOOLS') != '1':
+        collect_ignore = ['nodes/test_follow_joint_trajectory.py',
+                          'nodes/test_follow_fallbacks.py']
+
 # DDS stays on loopback whatever the caller's environment says.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 

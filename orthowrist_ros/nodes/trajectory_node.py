@@ -175,7 +175,7 @@ class TrajectoryNode(NodeBase, Node):
                                                 self._statuses, (TOOL_DIRECTION_GOAL,))
         self._last_motion: Optional[Tuple[Vec3, Vec3, Vec3]] = None  # of the last set-point
         # FollowJointTrajectory (JTC's action, topic and state) on this node's stream.
-        self.follow = fjt.FollowJointTrajectory(self, fjt.StreamHooks(
+        self.follow = fjt.make_follower(self, fjt.StreamHooks(
             start=self._play,
             stop=lambda: self.stop_callback(Trigger.Request(), Trigger.Response()),
             setpoint=lambda: self._last_motion or (self.stream.current_direction(), fjt.ZERO,

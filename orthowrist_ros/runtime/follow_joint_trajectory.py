@@ -31,8 +31,11 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Dict, Optional, Sequence, Tuple
 
-from control_msgs.action import FollowJointTrajectory as FollowJT
-from control_msgs.msg import JointTrajectoryControllerState
+try:
+    from control_msgs.action import FollowJointTrajectory as FollowJT
+    from control_msgs.msg import JointTrajectoryControllerState
+except ImportError:  # no action then: make_follower says so in one line
+    FollowJT = JointTrajectoryControllerState = None
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.task import Future
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
@@ -165,6 +168,36 @@ def _point(q, qd, qdd=None, t: float = 0.0) -> JointTrajectoryPoint:
     sec = math.floor(t)
     p.time_from_start.sec, p.time_from_start.nanosec = int(sec), int((t - sec) * 1e9)
     return p
+
+
+ACTION_MISSING = ('the control_msgs package is not installed, so ~/follow_joint_trajectory, '
+                  '~/joint_trajectory and ~/controller_state are off (a ROS 2 install has it; '
+                  'here: make ros-tools)')
+
+
+def make_follower(node, hooks: 'StreamHooks'):
+    """Return the node's FollowJointTrajectory, or without control_msgs a FollowUnavailable."""
+    if FollowJT is None:
+        node.log.warning(ACTION_MISSING)
+        return FollowUnavailable()
+    return FollowJointTrajectory(node, hooks)
+
+
+class FollowUnavailable:
+    """What trajectory_node holds without control_msgs: no action; its status says why."""
+
+    def take_measured(self, state: MeasuredState, now: int) -> None:
+        """Take nothing: there is no goal to compare the measured state with."""
+
+    def rates_changed(self) -> None:
+        """Have no timers to make again."""
+
+    def destroy(self) -> None:
+        """Have nothing to destroy."""
+
+    def status(self, prefix: str) -> Status:
+        """`<node>: follow_joint_trajectory` WARN: off, and why."""
+        return status(f'{prefix}: follow_joint_trajectory', WARN, ACTION_MISSING, {})
 
 
 class FollowJointTrajectory:

@@ -1048,3 +1048,23 @@ def test_start_answers_the_motor_state_through_its_lifecycle(ros_context, spin):
         assert node.rejected_requests == {'cannot_follow': 6}
     finally:
         motor.destroy_node()
+
+
+def test_without_control_msgs_the_node_runs_and_says_the_action_is_off(ros_context,
+                                                                       monkeypatch):
+    # No wheel has control_msgs (make ros-tools, a ROS 2 install): without it trajectory_node
+    # still streams, its ~/follow_joint_trajectory off, its status saying why.
+    from rclpy.action import ActionServer
+
+    from orthowrist_ros.runtime import follow_joint_trajectory as fjt
+    from orthowrist_ros.runtime.diagnostics import WARN
+
+    monkeypatch.setattr(fjt, 'FollowJT', None)
+    node = TrajectoryNode(context=ros_context)
+    try:
+        assert isinstance(node.follow, fjt.FollowUnavailable)
+        s = {s.name: s for s in node._statuses(0.0)}['trajectory_node: follow_joint_trajectory']
+        assert level_of(s) == WARN and 'control_msgs' in s.message
+        assert not any(isinstance(w, ActionServer) for w in node.waitables)
+    finally:
+        node.destroy_node()
