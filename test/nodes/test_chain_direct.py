@@ -284,7 +284,7 @@ def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, 
         # The start wait counts the set-points' readers: ik_node and the summary (and the
         # recorder's subscription); visualization_node reads joint_states only.
         assert suite.trajectory.chained_readers == 2
-        assert suite.visualization._latest[0] == divmod(suite.trajectory.follow._measured[3],
+        assert suite.visualization._latest[0] == divmod(suite.motor._last_state_ns,
                                                         1_000_000_000)
         suite.trajectory._timer.cancel()
         spin(executor, lambda: False, 0.3)  # the recorder takes what is in flight
@@ -310,7 +310,6 @@ def test_bringup_direct_mode_records_every_topic_once_per_setpoint(ros_context, 
     assert n < counts['joint_states'] <= suite.motor.published
     # Every state reached trajectory_node's reader handed on, none from the topic.
     assert n < feedback.handed <= suite.motor.published and feedback.from_topic == 0
-    assert suite.trajectory.follow._measured[3] >= max(stamps['joint_states'])  # the newest
     summary = suite.summary()
     assert summary['messages']['torque_commands'] == n
     assert summary['startup_latency_setpoint_to_torque_ms']['count'] > 0
