@@ -37,13 +37,16 @@ def main(argv) -> None:
             timer = traj._timer
             inner = timer.callback
             totals = [0, 0]
+            samples = []
 
             def timed():
                 if profile is not None:
                     profile.enable()
                 start = time.thread_time_ns()
                 inner()
-                totals[0] += time.thread_time_ns() - start
+                spent = time.thread_time_ns() - start
+                totals[0] += spent
+                samples.append(spent)
                 totals[1] += 1
                 if profile is not None:
                     profile.disable()
@@ -60,6 +63,10 @@ def main(argv) -> None:
             timer.callback = inner
             print(f'{totals[1]} ticks, {totals[0] / max(1, totals[1]) * 1e-3:.1f} us thread CPU '
                   'a tick (the whole chained cycle)')
+            if samples:
+                samples.sort()
+                share = [samples[int(q * (len(samples) - 1))] * 1e-3 for q in (0.1, 0.25, 0.5)]
+                print('p10 / p25 / p50 of a tick: %.1f / %.1f / %.1f us' % tuple(share))
             suite.destroy()
     finally:
         rclpy.shutdown(context=context)

@@ -22,7 +22,7 @@ from typing import Callable, Optional, Tuple, Union
 import numpy as np
 
 from ..model import geometry as geo
-from ..model.actuators import RmsWindow
+from ..model.rms_window import RmsWindow
 from ..model.parameters import WristParameters
 from ..model.urdf import LINK_COLOURS
 from .bagdata import BagDataError, load_bag

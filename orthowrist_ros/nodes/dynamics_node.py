@@ -32,7 +32,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from ..model.actuators import DriveLimits, RmsWindow
+from ..model.actuators import DriveLimits
+from ..model.rms_window import RmsPair
 from ..model.dynamics import WristModel
 from ..model.dynamics_kernel import PointDynamics
 from ..model.command_envelope import clamp, CommandBounds, joint_command_reason
@@ -47,6 +48,7 @@ from ..interface import (
 from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
+from ..runtime.raw_publish import raw_sender
 from ..runtime.cycle_timing import TIMING_SPECS
 from ..model.parameters import WRIST
 from ..runtime.parameters import (
@@ -108,6 +110,7 @@ class DynamicsNode(NodeBase, Node):
         self._forward = Float64MultiArray()
         self._forward_pub = None
         self._pub = self.create_publisher(JointState, TORQUE_COMMANDS, COMMAND_QOS)
+        self._send = raw_sender(self._pub)
         self._set_forward_topic()
         self.create_subscription(JointTrajectory, JOINT_COMMANDS,
                                  self.guarded(self.joint_commands_callback),
@@ -140,7 +143,7 @@ class DynamicsNode(NodeBase, Node):
         self.wrench.wrist_changed()
 
     def _set_rms(self) -> None:
-        self.rms = [RmsWindow(self.params.rms_window) for _ in range(2)]
+        self.rms = RmsPair(self.params.rms_window)
 
     def _set_bounds(self) -> None:
         self.bounds = CommandBounds(self.max_tilt,
@@ -188,7 +191,7 @@ class DynamicsNode(NodeBase, Node):
             self._refuse(out)
             return
         data = torque_command_data(out)
-        self._pub.publish(data)
+        self._send(data)
         if self._forward_pub is not None:
             self._forward.data = out.tau
             self._forward_pub.publish(self._forward)
@@ -221,8 +224,9 @@ class DynamicsNode(NodeBase, Node):
         t = stamp[0] + stamp[1] * 1e-9  # interface.stamp_pair_seconds
         self.torque[0].update(tau1)
         self.torque[1].update(tau2)
-        self.torque_rms[0].update(self.rms[0].add(t, tau1))
-        self.torque_rms[1].update(self.rms[1].add(t, tau2))
+        rms1, rms2 = self.rms.add(t, tau1, tau2)
+        self.torque_rms[0].update(rms1)
+        self.torque_rms[1].update(rms2)
         self.speed[0].update(qd[0])
         self.speed[1].update(qd[1])
         limit = self.limits.max_torque

@@ -29,6 +29,7 @@ from ..interface import (
 from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
+from ..runtime.raw_publish import raw_sender
 from ..runtime.cycle_timing import TIMING_SPECS
 from ..model.parameters import WRIST
 from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
@@ -66,6 +67,7 @@ class IkNode(NodeBase, Node):
         # bytes and the clock it was taken at; None: none.
         self.downstream: Optional[Callable[[JointCommand, bytes, float], None]] = None
         self._pub = self.create_publisher(JointTrajectory, JOINT_COMMANDS, COMMAND_QOS)
+        self._send = raw_sender(self._pub)
         self._sub = self.create_subscription(MultiDOFJointTrajectory, TOOL_SETPOINT,
                                              self.guarded(self.tool_setpoint_callback),
                                              COMMAND_QOS, raw=True)
@@ -97,7 +99,7 @@ class IkNode(NodeBase, Node):
             self._refuse(out, getattr(setpoint, 'stamp', NO_STAMP))
             return
         data = joint_command_data(out)
-        self._pub.publish(data)
+        self._send(data)
         self.published += 1
         if self.downstream is not None:
             self.downstream(out, data, now)

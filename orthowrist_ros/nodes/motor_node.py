@@ -51,6 +51,7 @@ from ..runtime.drive_statistics import DriveStatistics
 from ..runtime.guard import guard_lifecycle_service, trigger_transition
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
+from ..runtime.raw_publish import raw_sender
 from ..runtime.cycle_timing import TIMING_SPECS
 from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
 from ..runtime.model_sync import ModelSync
@@ -97,6 +98,7 @@ class MotorNode(NodeBase, LifecycleNode):
         self.safe_stop = SafeStopLatch()  # shared with the modes; outlives a rebuild
         self._active = False
         self._js_pub = None
+        self._send_state = None  # its raw send (runtime/raw_publish.py)
         # The measured state's reader in this process (runtime/direct_link.py: trajectory_node's
         # take_measured), handed each state, its bytes and the clock [s]; None: none.
         self.downstream: Optional[Callable[[MeasuredState, bytes, float], None]] = None
@@ -206,6 +208,7 @@ class MotorNode(NodeBase, LifecycleNode):
         self.modes.reset(self.clock_seconds(), (q0[0], q0[1]))
         self._last_state_ns = None
         self._js_pub = self.create_lifecycle_publisher(JointState, JOINT_STATES, COMMAND_QOS)
+        self._send_state = raw_sender(self._js_pub)
         self._sub = self.create_subscription(JointState, TORQUE_COMMANDS,
                                              self.guarded(self.torque_commands_callback),
                                              COMMAND_QOS, raw=True)
@@ -416,7 +419,7 @@ class MotorNode(NodeBase, LifecycleNode):
         tau1, tau2 = sim.torque
         effort = (tau1, tau2, 0.0, 0.0)
         data = joint_state_bytes(stamp, pos, vel, effort)
-        self._js_pub.publish(data)
+        self._send_state(data)
         self.published += 1
         self.stats.add_state(t, (tau1, tau2), (w1, w2))
         if self.downstream is not None:

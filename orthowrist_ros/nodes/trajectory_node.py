@@ -57,6 +57,7 @@ from ..interface import TOOL_DIRECTION_GOAL, TOOL_SETPOINT
 from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
+from ..runtime.raw_publish import raw_sender
 from ..runtime.cycle_timing import TIMING_SPECS
 from ..model.parameters import WRIST
 from ..runtime.parameters import (
@@ -144,10 +145,11 @@ class TrajectoryNode(NodeBase, Node):
         self.rejected_goals: Dict[str, int] = {}  # refused tool_direction_goal per kind
         # The next step in this process (runtime/direct_link.py), handed each set-point and its
         # bytes; None: none.
-        self.downstream: Optional[Callable[[Setpoint, bytes], None]] = None
+        self.downstream: Optional[Callable[[Setpoint, bytes, float], None]] = None
         self.chained_readers = 0  # of the set-points, in this process (DirectLink sets it)
         self.after_tick: Optional[Callable[[], None]] = None  # CycleSlack.after_cycle
         self._pub = self.create_publisher(MultiDOFJointTrajectory, TOOL_SETPOINT, COMMAND_QOS)
+        self._send = raw_sender(self._pub)
         self.create_subscription(Vector3Stamped, TOOL_DIRECTION_GOAL,
                                  self.guarded(self.tool_direction_goal_callback), COMMAND_QOS)
         # The measured wrist: where the first plan starts, and what a FollowJointTrajectory
@@ -516,7 +518,7 @@ class TrajectoryNode(NodeBase, Node):
         self._in_tick = True
         try:
             for setpoint in stream.tick(now, self._setpoint_takers):
-                self._publish(setpoint)
+                self._publish(setpoint, now)
         finally:
             self._in_tick = False
         measured = self._measured_in_tick
@@ -534,17 +536,18 @@ class TrajectoryNode(NodeBase, Node):
         if self.after_tick is not None:
             self.after_tick()
 
-    def _publish(self, setpoint: Setpoint) -> None:
+    def _publish(self, setpoint: Setpoint, now_ns: int) -> None:
+        # now_ns: the tick's node clock, the chain's one time for the cycle (DirectLink.send).
         stamp_ns = stamp_pair_nanoseconds(setpoint.stamp)
         data = setpoint_data(setpoint, self.params.tool.length)
-        self._pub.publish(data)
+        self._send(data)
         self.last_stamp_ns = stamp_ns
         self._last_motion = (setpoint.v, setpoint.vd, setpoint.vdd)
         if self.first_stamp_ns is None:
             self.first_stamp_ns = stamp_ns
         self.published += 1
         if self.downstream is not None:
-            self.downstream(setpoint, data)
+            self.downstream(setpoint, data, now_ns * 1e-9)
 
     # ---------------------------------------------------------------------------------------
     # Diagnostics

@@ -44,7 +44,7 @@ except ImportError:  # no /tf then: one line says so (_build_tf)
     TFMessage = None
 
 from ..model import geometry as geo
-from ..model.actuators import RmsWindow
+from ..model.rms_window import RmsWindow
 from ..model.kinematics import ACTUATOR_NAMES, JOINT_NAMES
 from ..model.parameters import WRIST, WristParameters
 from ..model.tf_tree import TfTree

@@ -8,7 +8,8 @@ saturated; the RMS of the delivered torque over a sliding window of set-point ti
 from typing import List
 
 
-from ..model.actuators import DriveLimits, RmsWindow
+from ..model.actuators import DriveLimits
+from ..model.rms_window import RmsPair
 from ..model.kinematics import ACTUATOR_NAMES
 from ..interface import ERROR, OK, WARN
 from .diagnostics import status, Status
@@ -21,7 +22,7 @@ class DriveStatistics:
         """Start empty, with an RMS window of `rms_window` s."""
         self.torque_saturated = [0, 0]  # substeps since configure
         self.speed_limited = [0, 0]
-        self.rms = [RmsWindow(rms_window) for _ in range(2)]
+        self.rms = RmsPair(rms_window)
         self._peak = [0.0, 0.0]
         self._speed = [0.0, 0.0]
         self._sat = [0, 0]
@@ -43,9 +44,7 @@ class DriveStatistics:
         """Take a published state at time t [s]: delivered torques [N m], rates [rad/s]."""
         tau1, tau2 = torques
         w1, w2 = speeds
-        rms = self.rms
-        rms[0].add(t, tau1)
-        rms[1].add(t, tau2)
+        self.rms.add(t, tau1, tau2)
         peak, speed = self._peak, self._speed
         # Unrolled over the two actuators (once per published state).
         if abs(tau1) > peak[0]:
@@ -60,6 +59,7 @@ class DriveStatistics:
     def statuses(self, name: str, limits: DriveLimits) -> List[Status]:
         """Return the torque, torque_rms and speed statuses per actuator; start a new period."""
         out = []
+        rms_values = self.rms.values
         for i, act in enumerate(ACTUATOR_NAMES):
             peak, sat = self._peak[i], self._sat[i]
             out.append(status(
@@ -69,7 +69,7 @@ class DriveStatistics:
                 {'value': peak, 'limit': limits.max_torque,
                  'margin': limits.max_torque - peak, 'saturated_substeps': sat,
                  'saturated_substeps_total': self.torque_saturated[i], 'unit': 'N m'}))
-            rms = self.rms[i].value
+            rms = rms_values[i]
             over = rms > limits.continuous_torque
             out.append(status(
                 f'{name}: {act} torque_rms', WARN if over else OK,

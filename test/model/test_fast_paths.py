@@ -18,7 +18,8 @@ from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.actuators import (
-    DriveLimits, DriveModel, Friction, RmsWindow, ServoGains)
+    DriveLimits, DriveModel, Friction, ServoGains)
+from orthowrist_ros.model.rms_window import RmsPair, RmsWindow
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.model.simulator import CommandReference, joint_state, WristSimulator
 from orthowrist_ros.runtime.drive_statistics import DriveStatistics
@@ -203,6 +204,34 @@ def test_rms_window_matches_a_fresh_sum(steps, window):
         assert abs(got ** 2 - _rms_reference(seen, t, window) ** 2) <= 1e-12 * (1.0 + big)
 
 
+_TIMES = st.one_of(st.floats(0.0, 0.2), st.just(0.0), st.floats(-0.05, 0.0),
+                   st.sampled_from([1e-6, 5e-5, math.inf, math.nan]))
+_VALUES = st.one_of(st.floats(-50.0, 50.0), st.sampled_from([math.inf, -math.inf, math.nan]))
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(_TIMES, _VALUES, _VALUES), min_size=1, max_size=300),
+       st.floats(0.001, 1.0), st.integers(2, 40))
+def test_rms_pair_is_two_windows_bit_for_bit(steps, window, max_samples):
+    # Time steps back, repeat, jump by inf or NaN; values inf and NaN; a small MAX_SAMPLES
+    # so that entries merge: each RMS the pair returns, and its values, have the bits of
+    # an RmsWindow fed the same times and that channel.
+    class Pair(RmsPair):
+        MAX_SAMPLES = max_samples
+
+    class One(RmsWindow):
+        MAX_SAMPLES = max_samples
+    pair, one, two = Pair(window), One(window), One(window)
+    t = 0.0
+    for dt, x1, x2 in steps:
+        t += dt
+        got = pair.add(t, x1, x2)
+        want = (one.add(t, x1), two.add(t, x2))
+        assert repr(got) == repr(want)  # the bits, NaN included
+        assert repr(pair.values) == repr((one.value, two.value))
+        assert len(pair._samples) == len(one._samples)
+
+
 def test_drive_statistics_counts_peaks_and_rms():
     stats = DriveStatistics(0.5)
     plain = [RmsWindow(0.5) for _ in range(2)]
@@ -216,5 +245,5 @@ def test_drive_statistics_counts_peaks_and_rms():
             plain[i].add(t, tau[i])
             peaks[i] = max(peaks[i], abs(tau[i]))
     assert stats.torque_saturated == [100, 0] and stats.speed_limited == [0, 60]
-    assert [r.value for r in stats.rms] == [r.value for r in plain]
+    assert list(stats.rms.values) == [r.value for r in plain]
     assert stats._peak == list(peaks) and stats._speed == [2.0, 2.99]

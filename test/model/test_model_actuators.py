@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from orthowrist_ros.model.actuators import (
-    DriveLimits, DriveModel, Friction, RmsWindow, ServoGains, stop_profile)
+    DriveLimits, DriveModel, Friction, ServoGains, stop_profile)
+from orthowrist_ros.model.rms_window import RmsWindow
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.model.profiles import plan_to_rest, PositionProfile, VelocityProfile
 

@@ -56,7 +56,7 @@ def test_dynamics_node_holds_the_same_memory_after_ten_times_the_commands(ros_co
         large = _held(feed, 6000, 30000)
         assert node.commands.count == 36000 and not node.commands.rejected
         assert abs(large - small) < SLACK
-        assert all(len(r._samples) <= 1001 for r in node.rms)
+        assert len(node.rms._samples) <= 1001
     finally:
         node.destroy_node()
 

@@ -37,12 +37,12 @@ class _Drive:
         assert self.motor.trigger_configure() is not None
         self.motor.trigger_activate()
         self.states = []
-        publish = self.motor._js_pub.publish
+        publish = self.motor._send_state
 
         def keep(data):
             self.states.append(read_joint_state_data(data))
             publish(data)
-        self.motor._js_pub.publish = keep
+        self.motor._send_state = keep
         self.t = self.now()
         self.first_state = None  # index of the first command's state
 

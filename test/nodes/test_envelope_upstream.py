@@ -431,7 +431,7 @@ def test_a_chained_step_counts_as_a_subscriber_of_the_start_wait(ros_context, sp
         Parameter('autostart', value=True), Parameter('start_subscribers', value=1),
         Parameter('start_wait', value=30.0)])
     handed = []
-    node.downstream = lambda setpoint, data: handed.append(setpoint)
+    node.downstream = lambda setpoint, data, now: handed.append(setpoint)
     node.chained_readers = 1  # as a DirectLink sets it (direct_link._count_readers)
     executor = runtime.make_executor(ros_context)
     executor.add_node(node)

@@ -31,7 +31,7 @@ def test_a_cone_narrowed_on_a_peer_during_a_plan_stops_it_inside_the_narrow_cone
     for node in (trajectory, ik):
         executor.add_node(node)
     sent = []
-    trajectory.downstream = lambda setpoint, data: sent.append(setpoint.v)
+    trajectory.downstream = lambda setpoint, data, now: sent.append(setpoint.v)
     try:
         assert spin(executor, lambda: len(ik.model_sync.peers) == 1, 10.0)
         target = (math.sin(1.0), 0.0, -math.cos(1.0))  # 57 deg: inside 75, outside NARROW

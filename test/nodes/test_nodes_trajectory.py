@@ -474,7 +474,7 @@ class _Ticks:
         self.sent = []  # (stamp [ns], direction) of every set-point
         node.downstream = self._sent
 
-    def _sent(self, setpoint, data):
+    def _sent(self, setpoint, data, now):
         from orthowrist_ros.wire.codec import read_setpoint_data
         reason, stamp, v, _, _ = read_setpoint_data(data)
         # The bytes carry v through the orientation quaternion: equal to the value to ~1 ulp.
