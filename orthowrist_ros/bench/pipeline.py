@@ -31,15 +31,16 @@ process's utime + stime comes from /proc/<pid>/stat. RSS is sampled from /proc/<
 import math
 import os
 import subprocess
-import sys
 import tempfile
 import time
 from typing import Callable, Dict, List, Optional, Sequence
 
 from .cpu import CallbackCpu, process_cpu_s, RssSampler
+from .floor_runs import run_floor, run_floor_processes
 from .processes import (
     bench_domain, last_json, machine, NODE_EXECUTABLES, start_processes, stop_processes, tails)
 from .probe import TOPICS
+from .spinning import make_probe, settle, spin_for
 from .verdicts import recorder_figures, STEPS, sustained, versus_floor
 from ..errors import InputError
 from ..interface import BEYOND_BOUND, Refusal
@@ -47,11 +48,6 @@ from ..interface import BEYOND_BOUND, Refusal
 
 # --------------------------------------------------------------------------------------------
 # Running
-
-def _probe(rate_hz: float, context):
-    from .probe import StampProbe
-    return StampProbe(rate_hz, context=context)
-
 
 def _node_overrides(rate_hz: float, duration_s: float, autostart: bool) -> Dict[str, dict]:
     # Traj II of the demo, with revolutions enough for the whole run (0.94 s each at 1 m/s).
@@ -79,45 +75,6 @@ def rate_reason(rate_hz: float) -> Optional[Refusal]:
         return Refusal(f'set-point rate {rate_hz:g} Hz is outside trajectory_node rate [1, '
                        f'{upper:g}] Hz', BEYOND_BOUND)
     return None
-
-
-def _spin_for(executor, seconds: float, until: Optional[Callable[[], bool]] = None,
-              poll: Optional[Callable[[], None]] = None, setup=None) -> None:
-    # setup: a runtime.realtime.RealtimeSetup (its executor wait and helper-thread ticks).
-    end = time.monotonic() + seconds
-    spin_once = executor.spin_once
-    timeout = 0.01 if setup is None else setup.timeout
-    while True:
-        now = time.monotonic()
-        if now >= end:
-            return
-        if setup is not None:
-            setup.tick(now)
-        if until is not None and until():
-            return
-        if poll is not None:
-            poll()
-        spin_once(timeout_sec=timeout)
-
-
-SETTLE_MAX_S = 2.0  # [s] the longest wait for the stream to catch up after settle_gc
-
-
-def _settle(executor, probe, setup=None) -> None:
-    """Collect and freeze (runtime.settle_gc), then spin until the stream has caught up.
-
-    The collection is a full one (several periods of the one-process pipeline) and the ticks
-    it holds up come late. The probe counts from the set-point after the last
-    one it saw, so a window started right after it counted that stall (a run of 15 - 40 late
-    cycles in every run, the floor's too): the start-up's cost, not the steady state's. The
-    window opens once the probe has seen a set-point due after the collection (the held-up
-    ticks go out oldest first), at most SETTLE_MAX_S s later.
-    """
-    from ..runtime.spin import settle_gc
-    settle_gc()
-    after_ns = time.time_ns()  # the set-points' clock: the node clock, system time
-    _spin_for(executor, SETTLE_MAX_S, until=lambda: probe.last_setpoint_ns >= after_ns,
-              setup=setup)
 
 
 def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
@@ -184,10 +141,10 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
         floor_s = duration_s / 2.0 if floor_duration_s is None else floor_duration_s
         try:
             if floor:
-                floors.append(_run_floor_processes(context, rate_hz, floor_s, executor, domain,
-                                                   warmup_s) if multiprocess else
-                              _run_floor(context, rate_hz, floor_s, executor, setup,
-                                         make_executor, warmup_s))
+                floors.append(run_floor_processes(context, rate_hz, floor_s, executor, domain,
+                                                  warmup_s) if multiprocess else
+                              run_floor(context, rate_hz, floor_s, executor, setup,
+                                        make_executor, warmup_s))
             if multiprocess:
                 result = _run_multiprocess(context, rate_hz, duration_s, executor, domain,
                                            bin_dir, overrides, record, bags, rss_interval_s,
@@ -200,10 +157,10 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
                                      (domain, bin_dir) if separate else None, chain,
                                      identification)
             if floor:
-                floors.append(_run_floor_processes(context, rate_hz, floor_s, executor, domain,
-                                                   warmup_s) if multiprocess else
-                              _run_floor(context, rate_hz, floor_s, executor, setup,
-                                         make_executor, warmup_s))
+                floors.append(run_floor_processes(context, rate_hz, floor_s, executor, domain,
+                                                  warmup_s) if multiprocess else
+                              run_floor(context, rate_hz, floor_s, executor, setup,
+                                        make_executor, warmup_s))
         finally:
             rclpy.try_shutdown(context=context)
     if floors:
@@ -287,13 +244,13 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
         procs = start_processes(domain, {'recorder_node': {'output_dir': bags}}, bin_dir,
                                 ('recorder_node',), executor, env)
     setup.start(time.monotonic())  # before the nodes: their threads inherit the affinity
-    probe = _probe(rate_hz, context)
+    probe = make_probe(rate_hz, context)
     try:
         if procs:
             # The recorder process up (in the graph) before the set-points start.
             waiter = make_executor(context, executor)
             waiter.add_node(probe)
-            _spin_for(waiter, 30.0, lambda: 'recorder' in probe.get_node_names())
+            spin_for(waiter, 30.0, lambda: 'recorder' in probe.get_node_names())
             waiter.remove_node(probe)
             waiter.shutdown(timeout_sec=0.5)
             if 'recorder' not in probe.get_node_names():
@@ -319,15 +276,15 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
     rss = RssSampler({'pipeline': os.getpid()}, rss_interval_s) if rss_interval_s else None
     recorder_report = None
     try:
-        _spin_for(ex, warmup_s, poll=cpu.rewrap, setup=setup)
+        spin_for(ex, warmup_s, poll=cpu.rewrap, setup=setup)
         if procs:
             # The window starts once the recorder process subscribes to every pipeline topic.
             def recording() -> bool:
                 topics = {name.lstrip('/') for name, _ in
                           probe.get_subscriber_names_and_types_by_node('recorder', '/')}
                 return topics >= set(TOPICS)
-            _spin_for(ex, 10.0, until=recording, setup=setup)
-        _settle(ex, probe, setup)  # as spin_nodes does in the executables; not counted
+            spin_for(ex, 10.0, until=recording, setup=setup)
+        settle(ex, probe, setup)  # as spin_nodes does in the executables; not counted
         cpu.rewrap()
         cpu.reset()
         probe.start_window()
@@ -341,7 +298,7 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
             if record and time.monotonic() > next_rewrap[0]:
                 next_rewrap[0] += 1.0
                 cpu.rewrap()
-        _spin_for(ex, duration_s, poll=poll, setup=setup)
+        spin_for(ex, duration_s, poll=poll, setup=setup)
         wall = time.monotonic() - wall0
         proc = time.process_time() - proc0
         thread = time.thread_time() - thread0
@@ -353,7 +310,7 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
         calls = dict(cpu.calls)
         # Count no later set-point, then let the chain deliver what is in flight.
         probe.stop_window()
-        _spin_for(ex, 0.5)
+        spin_for(ex, 0.5)
         result = probe.result()
         per_node = {name: {'cpu_s': s, 'cpu_percent': 100.0 * s / wall,
                            'us_per_call': (1e6 * s / calls[name] if calls[name] else 0.0),
@@ -417,7 +374,7 @@ def _wait_for_identifier(context, executor, make_executor, probe, suite,
             'identifier_node', '/')}
         return 'joint_states' in topics
     try:
-        _spin_for(waiter, timeout_s, subscribed)
+        spin_for(waiter, timeout_s, subscribed)
     finally:
         waiter.remove_node(probe)
         waiter.shutdown(timeout_sec=0.5)
@@ -436,10 +393,10 @@ def _cpu_without_readers(ex, probe, cpu: CallbackCpu, seconds: float, setup) -> 
     """
     for sub in list(probe.subscriptions):
         probe.destroy_subscription(sub)
-    _spin_for(ex, 0.5, setup=setup)
+    spin_for(ex, 0.5, setup=setup)
     cpu.reset()
     wall0, proc0, thread0 = time.monotonic(), time.process_time(), time.thread_time()
-    _spin_for(ex, seconds, setup=setup)
+    spin_for(ex, seconds, setup=setup)
     wall = time.monotonic() - wall0
     proc = time.process_time() - proc0
     thread = time.thread_time() - thread0
@@ -450,83 +407,13 @@ def _cpu_without_readers(ex, probe, cpu: CallbackCpu, seconds: float, setup) -> 
             'tick_whole_us': cpu.whole_us_per_call('trajectory_node')}
 
 
-def _run_floor(context, rate_hz, duration_s, executor, setup, make_executor,
-               warmup_s) -> dict:
-    """Measure the bare 3-hop chain (floor_chain.py) with the probe, as the pipeline."""
-    from .floor_chain import build_floor_chain
-
-    setup.start(time.monotonic())
-    probe = _probe(rate_hz, context)
-    nodes = build_floor_chain(context, rate_hz)
-    ex = make_executor(context, executor)
-    for node in [probe] + nodes:
-        ex.add_node(node)
-    try:
-        _spin_for(ex, warmup_s, setup=setup)
-        _settle(ex, probe, setup)
-        probe.start_window()
-        wall0, proc0 = time.monotonic(), time.process_time()
-        _spin_for(ex, duration_s, setup=setup)
-        wall, proc = time.monotonic() - wall0, time.process_time() - proc0
-        probe.stop_window()
-        _spin_for(ex, 0.5)
-        r = probe.result()
-    finally:
-        for node in [probe] + nodes:
-            ex.remove_node(node)
-            node.destroy_node()
-        ex.shutdown(timeout_sec=0.5)
-        setup.stop()
-    return {'duration_s': duration_s, 'cycles': r['cycles'], 'lost_total': r['lost_total'],
-            'latency_ms': r['latency_ms'], 'latency_by_topic_ms': r['latency_by_topic_ms'],
-            'process_cpu_percent': 100.0 * proc / wall}
-
-
-def _run_floor_processes(context, rate_hz, duration_s, executor, domain, warmup_s) -> dict:
-    """Measure the bare 3-hop chain as four processes (the shape of --multiprocess)."""
-    from .floor_chain import ROLES
-    from ..runtime.spin import make_executor
-
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1', ORTHOWRIST_EXECUTOR=executor)
-    procs = [subprocess.Popen([sys.executable, '-m', 'orthowrist_ros.bench.floor_chain', role,
-                               repr(float(rate_hz))], env=env, stdout=subprocess.PIPE,
-                              stderr=subprocess.STDOUT, text=True) for role in ROLES]
-    probe = _probe(rate_hz, context)
-    ex = make_executor(context, executor)
-    ex.add_node(probe)
-    try:
-        _spin_for(ex, 30.0, lambda: all(probe.count_publishers(t) > 0 for t in TOPICS)
-                  and probe.count_subscribers('torque_commands') > 1)
-        if not all(probe.count_publishers(t) > 0 for t in TOPICS):
-            raise RuntimeError('floor processes did not come up: ' + tails(procs))
-        _spin_for(ex, warmup_s + 1.0)
-        probe.start_window()
-        cpu0 = [process_cpu_s(p.pid) for p in procs]
-        wall0 = time.monotonic()
-        _spin_for(ex, duration_s)
-        wall = time.monotonic() - wall0
-        cpu = sum(process_cpu_s(p.pid) - c for p, c in zip(procs, cpu0))
-        probe.stop_window()
-        _spin_for(ex, 0.5)
-        r = probe.result()
-    finally:
-        stop_processes(procs)
-        ex.remove_node(probe)
-        probe.destroy_node()
-        ex.shutdown(timeout_sec=0.5)
-    return {'duration_s': duration_s, 'cycles': r['cycles'], 'lost_total': r['lost_total'],
-            'latency_ms': r['latency_ms'], 'latency_by_topic_ms': r['latency_by_topic_ms'],
-            'process_cpu_percent': 100.0 * cpu / wall, 'processes': len(procs)}
-
-
 def _run_multiprocess(context, rate_hz, duration_s, executor, domain, bin_dir, overrides,
                       record, bags, rss_interval_s, warmup_s) -> dict:
     from std_srvs.srv import Trigger
 
     from ..runtime.spin import make_executor
 
-    probe = _probe(rate_hz, context)
+    probe = make_probe(rate_hz, context)
     ex = make_executor(context, executor)
     ex.add_node(probe)
     exes = NODE_EXECUTABLES + (('recorder_node',) if record else ())
@@ -536,28 +423,28 @@ def _run_multiprocess(context, rate_hz, duration_s, executor, domain, bin_dir, o
     try:
         client = probe.create_client(Trigger, '/trajectory_node/start')
         # Everything discovered: the probe sees every node's output, start then.
-        _spin_for(ex, 30.0, lambda: client.service_is_ready() and all(
+        spin_for(ex, 30.0, lambda: client.service_is_ready() and all(
             probe.count_publishers(t) > 0 for t in TOPICS)
             and probe.count_subscribers('torque_commands') > 1)
         if not client.service_is_ready():
             raise RuntimeError('node processes did not come up: ' + tails(procs))
         future = client.call_async(Trigger.Request())
-        _spin_for(ex, 10.0, future.done)
+        spin_for(ex, 10.0, future.done)
         if not (future.done() and future.result().success):
             raise RuntimeError(f'trajectory start failed: {future.result()}')
-        _spin_for(ex, warmup_s)
+        spin_for(ex, warmup_s)
         probe.start_window()
         pids = {exe: p.pid for exe, p in zip(exes, procs)}
         cpu0 = {exe: process_cpu_s(pid) for exe, pid in pids.items()}
         probe0 = time.process_time()
         wall0 = time.monotonic()
         rss = RssSampler(pids, rss_interval_s) if rss_interval_s else None
-        _spin_for(ex, duration_s, poll=rss.poll if rss is not None else None)
+        spin_for(ex, duration_s, poll=rss.poll if rss is not None else None)
         wall = time.monotonic() - wall0
         cpu = {exe: process_cpu_s(pid) - cpu0[exe] for exe, pid in pids.items()}
         probe_s = time.process_time() - probe0
         probe.stop_window()
-        _spin_for(ex, 0.5)
+        spin_for(ex, 0.5)
         result = probe.result()
         nodes = {exe: {'cpu_s': s, 'cpu_percent': 100.0 * s / wall} for exe, s in cpu.items()}
         nodes['bench_probe (process)'] = {'cpu_s': probe_s,

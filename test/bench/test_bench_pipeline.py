@@ -101,12 +101,12 @@ def test_the_multiprocess_floor_is_four_relay_processes_measured_by_the_probe(do
     import rclpy
     from rclpy.context import Context
 
-    from orthowrist_ros.bench.pipeline import _run_floor_processes
+    from orthowrist_ros.bench.floor_runs import run_floor_processes
 
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     try:
-        floor = _run_floor_processes(context, 1000.0, 1.0, 'events', domain_id, 0.2)
+        floor = run_floor_processes(context, 1000.0, 1.0, 'events', domain_id, 0.2)
     finally:
         rclpy.try_shutdown(context=context)
     assert floor['processes'] == 4
