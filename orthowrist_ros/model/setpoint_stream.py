@@ -2,7 +2,8 @@
 
 Plain Python, no ROS; time passed in (node clock, integer [ns] where ticks are concerned).
 `SetpointStream` is what trajectory_node runs (the node is its ROS glue: parameters, services,
-topics, the drive_state gate, logs and diagnostics):
+topics, the drive_state gate, logs and diagnostics); what it is made of and the plans that
+makes are stream_settings.StreamSettings:
 
 - The states: IDLE (nothing streams before the first plan), MOVING (the plan at its scaled
   time), PAUSED (the plan at rest on its path), HOLDING (the held direction after a plan ended
@@ -41,21 +42,18 @@ subscribers (the node counts them), at most `start_wait` [s], then go on anyway.
 """
 
 import math
-from dataclasses import dataclass
-from typing import Callable, Dict, FrozenSet, List, Mapping, NamedTuple, Optional, Tuple
+from typing import Callable, Dict, FrozenSet, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from .limits import JointLimits, MotionLimits, RampLimits
-from .moves import point_to_point, Sequence_, waypoints
-from .path_laws import traj_one, traj_two
+from .limits import MotionLimits
+from .moves import point_to_point
 from .tool_trajectory import ToolTrajectory
 from .dynamics import WristModel
-from .excitation import ExcitationTrajectory
 from .goal_intake import GoalIntake, REFUSED, REPLANNED, STARTED
-from .parameters import WristParameters
 from .path_time import PathTime
 from .stepwise_plan import StepwisePlan
+from .stream_settings import StreamSettings
 from .ticks import TickGrid
 from .kinematics import check_directions, WorkspaceError
 from ..errors import OrthowristError
@@ -104,56 +102,6 @@ class Event(NamedTuple):
 
 class TransitionError(OrthowristError, RuntimeError):
     """A change of state that TRANSITIONS does not have (a bug of the stream)."""
-
-
-@dataclass(frozen=True)
-class StreamSettings:
-    """What the stream's plans, checks and ticks are made of (trajectory_node's parameters).
-
-    trajectory: 'two', 'one', 'waypoints', 'excitation' or 'none'; radius [m], gamma [rad],
-    speed [m/s], revolutions, form: Traj I / II; waypoints: flat x, y, z triples (wrist_base);
-    ramp_* [m/s^2, m/s^3]: path speed ramps; move_* [rad/s, rad/s^2, rad/s^3]: point-to-point
-    limits; pause_* [1/s^2, 1/s^3]: the time scaling of a pause or stop; max_backlog [s];
-    goal_interval [s]; max_joint_acceleration [rad/s^2]; start_subscribers, start_wait [s]: the
-    start wait; rate [Hz]: the pre-flight's sampling; wrist: the wrist's parameters (the
-    workspace cone max_tilt [rad], the pre-flight's drives and dynamics). The values and their
-    ranges are trajectory_node's parameters (declared there, once).
-    """
-
-    wrist: WristParameters
-    trajectory: str
-    radius: float
-    gamma: float
-    speed: float
-    revolutions: float
-    form: str
-    waypoints: Tuple[float, ...]
-    ramp_acceleration: float
-    ramp_jerk: float
-    move_velocity: float
-    move_acceleration: float
-    move_jerk: float
-    pause_acceleration: float
-    pause_jerk: float
-    max_backlog: float
-    goal_interval: float
-    max_joint_acceleration: float
-    start_subscribers: int
-    start_wait: float
-    rate: float
-
-    @property
-    def max_tilt(self) -> float:
-        """The workspace cone's half-angle [rad] (the wrist's workspace.max_tilt)."""
-        return self.wrist.max_tilt
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, object],
-                    wrist: WristParameters) -> 'StreamSettings':
-        """Take each field from parameter values of its name (KeyError naming a missing one)."""
-        kwargs = {name: values[name] for name in cls.__dataclass_fields__ if name != 'wrist'}
-        kwargs['waypoints'] = tuple(kwargs['waypoints'])
-        return cls(wrist=wrist, **kwargs)
 
 
 def _ns(seconds: float) -> int:
@@ -399,7 +347,8 @@ class SetpointStream:
         """
         if self.running:
             return Refusal(f'already {self._state}; stop first', BUSY)
-        refusal = self._preflight(lambda: self._with_approach(self._main_trajectory()))
+        refusal = self._preflight(lambda: self.settings.with_approach(
+            self.settings.main_trajectory(), self.current_direction()))
         if refusal is None:
             self.goals.drop()  # the start came after them: it wins
         return refusal
@@ -533,8 +482,8 @@ class SetpointStream:
     def goal_move(self, v: Vec3) -> ToolTrajectory:
         """Plan the move to v from where the wrist is (its ends checked; its path below 1 kHz)."""
         s = self.settings
-        return point_to_point(self.current_direction(), v, self._joint_limits(),
-                              s.max_tilt, check_path=self._check_moves())
+        return point_to_point(self.current_direction(), v, s.joint_limits(),
+                              s.max_tilt, check_path=s.check_moves())
 
     def _begin_goal(self, v: Vec3, replan: bool = False) -> None:
         # Plan the move to v a step per tick (plan_step); a goal still being planned yields.
@@ -557,45 +506,6 @@ class SetpointStream:
 
     # ---------------------------------------------------------------------------------------
     # Plans and the pre-flight
-
-    def _joint_limits(self) -> JointLimits:
-        s = self.settings
-        return JointLimits(s.move_velocity, s.move_acceleration, s.move_jerk)
-
-    def _main_trajectory(self) -> ToolTrajectory:
-        s = self.settings
-        ramp = RampLimits(s.ramp_acceleration, s.ramp_jerk)
-        kind = s.trajectory
-        if kind == 'two':
-            return traj_two(s.radius, s.gamma, s.speed, s.revolutions, ramp)
-        if kind == 'one':
-            return traj_one(s.radius, s.speed, s.form, ramp, max_tilt=s.max_tilt)
-        if kind == 'excitation':  # for identification (model/excitation.py)
-            return ExcitationTrajectory()
-        if kind == 'waypoints':
-            flat = s.waypoints
-            if len(flat) % 3 or len(flat) < 6:
-                raise ValueError(f'waypoints needs x, y, z triples (at least two), got '
-                                 f'{len(flat)} numbers')
-            dirs = [tuple(flat[i:i + 3]) for i in range(0, len(flat), 3)]
-            return waypoints(dirs, self._joint_limits(), s.max_tilt)
-        raise ValueError("trajectory is 'none': send a tool_direction_goal instead")
-
-    def _with_approach(self, main: ToolTrajectory) -> ToolTrajectory:
-        start = main.sample_point(0.0)[0]
-        here = self.current_direction()
-        if math.dist(start, here) < 1e-9:
-            return main
-        # The ends checked here, the whole approach with the plan by the pre-flight.
-        move = point_to_point(here, start, self._joint_limits(), self.settings.max_tilt,
-                              check_path=self._check_moves())
-        return Sequence_([move, main], name=main.name)
-
-    def _check_moves(self) -> bool:
-        # Whether point_to_point checks a move's path itself: it samples it at 1 kHz (the
-        # default rate of ToolTrajectory.check), the pre-flight at `rate`; below 1 kHz the
-        # pre-flight is the coarser, and a move leaving the cone between its samples passed.
-        return self.settings.rate < 1000.0
 
     def motion_limits(self) -> MotionLimits:
         """Return the pre-flight's limits and model (built again only when their sources change).

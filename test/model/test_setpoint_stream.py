@@ -18,7 +18,8 @@ from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.model.setpoint_stream import (
     BUSY, CLOCK_JUMP, HOLDING, HOME, IDLE, MAX_REPLANS, MOVING, NOT_RUNNING, PAUSED,
     PLAN_REFUSED, PLAN_STARTED, PREFLIGHT, SCALING_FALLBACK, SetpointStream, START_WAIT_OVER,
-    StreamSettings, TRANSITIONS)
+    TRANSITIONS)
+from orthowrist_ros.model.stream_settings import StreamSettings
 from orthowrist_ros.model.limits import JointLimits
 from orthowrist_ros.model.moves import point_to_point
 
