@@ -16,7 +16,7 @@ against the cone and the rate, acceleration and torque limits) and refused with 
 error_string, or played: the node samples the plan (the actuators' trajectory as tool
 directions, FK) at its ticks through the chain (IK rates, feed-forward, envelope). Each
 measured state (the node's joint_states reader hands it on: take_measured) is compared with
-the desired state at its stamp (tolerance_verdict):
+the desired state at its stamp (followed_goal.FollowedGoal.compare, tolerance_verdict):
 PATH_TOLERANCE_VIOLATED, SUCCESSFUL, GOAL_TOLERANCE_VIOLATED (after goal_time, or
 settle_timeout when goal_time is 0). The monitor (`action_monitor_rate`) sends the feedback
 and ends a goal whose plant went silent (no joint_states for `state_timeout`), whose plan
@@ -29,7 +29,7 @@ starts from the set-point's state without a jump.
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Dict, Optional, Sequence, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 try:
     from control_msgs.action import FollowJointTrajectory as FollowJT
@@ -37,9 +37,7 @@ try:
 except ImportError:  # no action then: make_follower says so in one line
     FollowJT = JointTrajectoryControllerState = None
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.task import Future
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
-from trajectory_msgs.msg import JointTrajectoryPoint
 
 from ..interface import (
     CONTROLLER_STATE, FOLLOW_JOINT_TRAJECTORY, JOINT_TRAJECTORY, MeasuredState)
@@ -48,17 +46,16 @@ from ..model import trajectory_tolerances as tt
 from ..model import kinematics as kin
 from ..model.dynamics import WristModel
 from .diagnostics import OK, status, Status, WARN
+from .followed_goal import FollowedGoal
 from .parameters import Spec
+from .trajectory_messages import (
+    fill_point, joint_tolerances, new_point, seconds, trajectory_points)
 
 Vec = Tuple[float, float, float]
 Pair = Tuple[float, float]
 ZERO: Vec = (0.0, 0.0, 0.0)
 
 RATES = 'follow_rates'  # what a change of the two rates rebuilds: the timers
-# [ns] the plan's origin on the stamps may move before the measurements are compared on the
-# new one: at full rate it stays put (the plan's time is the ticks'); a clock jump moves it by
-# the jump.
-REBASE_NS = 1_000_000
 # The goals' ends counted besides the result codes: a cancel at rest, a cancel whose stop was
 # still moving at stop_timeout (WARN: the result came before the rest).
 CANCELED, CANCEL_TIMEOUT = 'CANCELED', 'CANCEL_TIMEOUT'
@@ -118,58 +115,6 @@ class StreamHooks:
     time_scale: Callable[[], float]
 
 
-class _Run:
-    """One trajectory being followed: its plan, tolerances, goal handle and end."""
-
-    def __init__(self, plan: jt.JointTrajectoryPlan, tolerances: tt.Tolerances, goal_handle,
-                 started_ns: int) -> None:
-        self.plan = plan
-        self.tolerances = tolerances
-        self.goal_handle = goal_handle  # None: from ~/joint_trajectory
-        self.started_ns = started_ns
-        self.future = Future()
-        self.checked = False  # the first comparison done (the path tolerance at it, as JTC)
-        self.end_ns: Optional[int] = None  # node clock when the last point was played
-        self.stopping: Optional[int] = None  # node clock a cancel's stop began
-        self.done = False
-        self.last = None  # (desired q, qd, actual q, qd) of the last comparison
-        self.origin_ns: Optional[int] = None  # stamp of the plan's time 0 [ns]
-        # After the stamps' time line moved under the plan (a clock jump): the plan time [s]
-        # the new line was taken at; measurements stamped before it are not compared.
-        self.rebased: Optional[float] = None
-        self.held_ns: Optional[int] = None  # node clock it was first seen held at its end
-
-
-def _seconds(duration) -> float:
-    return duration.sec + duration.nanosec * 1e-9
-
-
-def _points(msg: JointTrajectoryMsg):
-    return [jt.TrajectoryPoint(_seconds(p.time_from_start), tuple(p.positions),
-                               tuple(p.velocities), tuple(p.accelerations), tuple(p.effort))
-            for p in msg.points]
-
-
-def _tolerances(items) -> Sequence[tt.JointTolerance]:
-    return [(t.name, t.position, t.velocity, t.acceleration) for t in items]
-
-
-def _fill(p: JointTrajectoryPoint, q, qd, qdd=None) -> None:
-    # A point's values in place (controller_state's message is reused).
-    p.positions = [float(x) for x in q]
-    p.velocities = [float(x) for x in qd]
-    if qdd is not None:
-        p.accelerations = [float(x) for x in qdd]
-
-
-def _point(q, qd, qdd=None, t: float = 0.0) -> JointTrajectoryPoint:
-    p = JointTrajectoryPoint()
-    _fill(p, q, qd, qdd)
-    sec = math.floor(t)
-    p.time_from_start.sec, p.time_from_start.nanosec = int(sec), int((t - sec) * 1e9)
-    return p
-
-
 ACTION_MISSING = ('the control_msgs package is not installed, so ~/follow_joint_trajectory, '
                   '~/joint_trajectory and ~/controller_state are off (a ROS 2 install has it; '
                   'here: make ros-tools)')
@@ -212,9 +157,9 @@ class FollowJointTrajectory:
         self.node = node
         self.hooks = hooks
         self.params = node.params
-        self.active: Optional[_Run] = None
+        self.active: Optional[FollowedGoal] = None
         self._refused: Dict[bytes, jt.GoalRefusal] = {}
-        self._runs: Dict[bytes, _Run] = {}
+        self._runs: Dict[bytes, FollowedGoal] = {}
         self._model = None  # (wrist parameters, WristModel)
         # The newest joint_states: (node clock at receipt [ns], q, qd, stamp [ns]).
         self._measured: Optional[Tuple[int, Pair, Pair, int]] = None
@@ -264,7 +209,7 @@ class FollowJointTrajectory:
         goal = goal_handle.request
         key = bytes(goal_handle.goal_id.uuid)
         refusal, run = self._checked(goal.trajectory, goal.path_tolerance,
-                                     goal.goal_tolerance, _seconds(goal.goal_time_tolerance),
+                                     goal.goal_tolerance, seconds(goal.goal_time_tolerance),
                                      goal_handle)
         if refusal is not None:
             self._refused[key] = refusal
@@ -335,12 +280,12 @@ class FollowJointTrajectory:
         # Check a trajectory and start it: (refusal, None) or (None, the run playing it).
         p = self.params
         refusal, points = jt.actuator_points(
-            msg.joint_names, _points(msg), p['passive_tolerance'],
+            msg.joint_names, trajectory_points(msg), p['passive_tolerance'],
             p['allow_nonzero_velocity_at_trajectory_end'])
         if refusal is not None:
             return refusal, None
         now_ns = self.node.clock_ns()
-        stamp = _seconds(msg.header.stamp)
+        stamp = seconds(msg.header.stamp)
         refusal = jt.header_refusal(stamp, points[-1].time_from_start, now_ns * 1e-9)
         if refusal is not None:
             return refusal, None
@@ -366,15 +311,15 @@ class FollowJointTrajectory:
         if refusal is not None:
             return refusal, None
         tolerances, fallback = tt.goal_tolerances(self._default_tolerances(),
-                                                  _tolerances(path_tolerance),
-                                                  _tolerances(goal_tolerance), goal_time)
+                                                  joint_tolerances(path_tolerance),
+                                                  joint_tolerances(goal_tolerance), goal_time)
         if fallback is not None:
             self.node.log.warning(f'follow_joint_trajectory: {fallback}')
         plan = jt.JointTrajectoryPlan(trajectory)
         ok, message = self.hooks.start(plan)
         if not ok:
             return jt.GoalRefusal(jt.INVALID_GOAL, message), None
-        previous, self.active = self.active, _Run(plan, tolerances, goal_handle, now_ns)
+        previous, self.active = self.active, FollowedGoal(plan, tolerances, goal_handle, now_ns)
         if previous is not None and not previous.done:
             self._end(previous, jt.INVALID_GOAL, 'Current goal preempted by new incoming '
                       'action.', stop=False)
@@ -412,38 +357,9 @@ class FollowJointTrajectory:
         run = self.active
         if run is None or run.done or run.stopping is not None:
             return
-        plan = run.plan
-        played, last_ns = plan.last_time, self.hooks.last_stamp_ns()
-        if played is None or last_ns is None:
-            if run.origin_ns is None:
-                return
-        else:
-            # The stamp of the plan's time 0: played at full rate, the last set-point's stamp
-            # less the plan's time at it; the same for the whole run unless a clock jump
-            # re-anchored the tick grid (the plan going on from its time on new stamps).
-            origin = last_ns - int(round(played * 1e9))
-            if run.origin_ns is None:
-                run.origin_ns = origin
-            elif played < plan.duration and abs(origin - run.origin_ns) > REBASE_NS:
-                run.origin_ns, run.rebased = origin, played
-        # The desired state at the measurement's stamp (that of the set-point it follows).
-        t = (stamp_ns - run.origin_ns) * 1e-9
-        if t < 0.0:
-            return  # measured before the plan's first set-point
-        if run.rebased is not None and (t < run.rebased or stamp_ns > last_ns):
-            return  # stamped on the line before the jump (in flight), not on this one
-        desired_q, desired_qd, _ = plan.trajectory.sample_point(t)
-        past_end = None
-        if t >= plan.duration:
-            if run.end_ns is None:
-                run.end_ns = now
-            past_end = (now - run.end_ns) * 1e-9
-        run.last = (desired_q, desired_qd, (q[0], q[1]), (qd[0], qd[1]))
-        verdict = tt.tolerance_verdict(desired_q, desired_qd, (q[0], q[1]), (qd[0], qd[1]),
-                                       past_end, run.tolerances, self.params['settle_timeout'],
-                                       first_sample=not run.checked)
-        run.checked = True
-        if verdict.code is not None:
+        verdict = run.compare((q[0], q[1]), (qd[0], qd[1]), stamp_ns, now,
+                              self.hooks.last_stamp_ns(), self.params['settle_timeout'])
+        if verdict is not None and verdict.code is not None:
             self._end(run, verdict.code, verdict.message, stop=verdict.code != jt.SUCCESSFUL)
 
     def _soon(self, job) -> None:
@@ -514,7 +430,7 @@ class FollowJointTrajectory:
             return
         self._feedback(run, now)
 
-    def _unmeasured_end(self, run: _Run, now: int) -> bool:
+    def _unmeasured_end(self, run: FollowedGoal, now: int) -> bool:
         # Played to its end (the stream holds there) and no joint_states compared after it
         # yet (their stamps before the plan's origin, after a clock that jumped back): the
         # wait is bounded as the goal tolerance's, plus state_timeout for the measurement.
@@ -542,7 +458,7 @@ class FollowJointTrajectory:
             return (now - measured[0]) * 1e-9
         return max(0.0, (last - measured[3]) * 1e-9)
 
-    def _feedback(self, run: _Run, now: int) -> None:
+    def _feedback(self, run: FollowedGoal, now: int) -> None:
         if run.goal_handle is None or run.last is None:
             return
         desired_q, desired_qd, actual_q, actual_qd = run.last
@@ -551,13 +467,13 @@ class FollowJointTrajectory:
         fb.header.frame_id = ''
         fb.joint_names = list(jt.ACTUATORS)
         t = run.plan.last_time or 0.0
-        fb.desired = _point(desired_q, desired_qd, t=t)
-        fb.actual = _point(actual_q, actual_qd, t=t)
-        fb.error = _point([d - a for d, a in zip(desired_q, actual_q)],
-                          [d - a for d, a in zip(desired_qd, actual_qd)], t=t)
+        fb.desired = new_point(desired_q, desired_qd, t=t)
+        fb.actual = new_point(actual_q, actual_qd, t=t)
+        fb.error = new_point([d - a for d, a in zip(desired_q, actual_q)],
+                             [d - a for d, a in zip(desired_qd, actual_qd)], t=t)
         run.goal_handle.publish_feedback(fb)
 
-    def _stop_if_playing(self, run: _Run) -> None:
+    def _stop_if_playing(self, run: FollowedGoal) -> None:
         # Stop on the path; a stop that raises is a fault, never the end of the caller: the
         # goal still gets its result (an abort's, or a cancel's from the monitor).
         try:
@@ -568,7 +484,7 @@ class FollowJointTrajectory:
         except Exception as exc:
             self.node.on_fault(f'follow_joint_trajectory stop: {exc!r}')
 
-    def _end(self, run: _Run, code: int, message: str, stop: bool,
+    def _end(self, run: FollowedGoal, code: int, message: str, stop: bool,
              canceled: bool = False, count_as: Optional[str] = None) -> None:
         # End a run once: stop on the path (an abort), give the goal its result. count_as:
         # the name the goals' ends count it under (default CANCELED or the code's name).
@@ -623,12 +539,12 @@ class FollowJointTrajectory:
             msg.joint_names = list(jt.ACTUATORS)
         now = self.node.clock_ns()
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
-        _fill(msg.reference, q[:2], qd[:2], qdd[:2])
-        _fill(msg.output, q[:2], qd[:2], qdd[:2])
+        fill_point(msg.reference, q[:2], qd[:2], qdd[:2])
+        fill_point(msg.output, q[:2], qd[:2], qdd[:2])
         measured = self._measured
         if measured is not None:
-            _fill(msg.feedback, measured[1], measured[2])
-            _fill(msg.error, [a - b for a, b in zip(q[:2], measured[1])],
-                  [a - b for a, b in zip(qd[:2], measured[2])])
+            fill_point(msg.feedback, measured[1], measured[2])
+            fill_point(msg.error, [a - b for a, b in zip(q[:2], measured[1])],
+                       [a - b for a, b in zip(qd[:2], measured[2])])
         msg.speed_scaling_factor = float(self.hooks.time_scale())
         self._state_pub.publish(msg)

@@ -15,6 +15,7 @@ from orthowrist_ros.interface import MeasuredState
 from orthowrist_ros.model import joint_trajectory as jt
 from orthowrist_ros.model import trajectory_tolerances as tt
 from orthowrist_ros.runtime import follow_joint_trajectory as fjt
+from orthowrist_ros.runtime.followed_goal import FollowedGoal
 from orthowrist_ros.runtime.diagnostics import level_of, OK, WARN
 
 pytestmark = pytest.mark.ros  # control_msgs, rclpy.task
@@ -68,7 +69,7 @@ def _follower(hooks_stop, plan, state='moving'):
 
 def _run(follow, plan, goal_time=0.0):
     tol = tt.default_tolerances((0.05, 0.05), (0.01, 0.01), 0.01, goal_time)
-    run = fjt._Run(plan, tol, None, follow.node.clock_ns())
+    run = FollowedGoal(plan, tol, None, follow.node.clock_ns())
     follow.active = run
     return run
 
