@@ -28,6 +28,7 @@ import numpy as np
 from . import tables
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
+from ..model.body_kinematics import passive_axes
 from ..model.parameters import WristParameters
 
 HARD_LIMITS = ('peak_torque', 'continuous_torque', 'max_speed')
@@ -67,7 +68,7 @@ def traj_two_torque_series(params: WristParameters, radius: float, gamma: float,
     ext = None
     if force != 0.0:
         v, _ = kin.chain_directions(q)
-        e3, _ = kin.passive_axes(q)
+        e3, _ = passive_axes(q)
         ext = dyn.tool_tip_moment(v, dyn.machining_force(v, e3, force), tool_length)
     tau = dyn.inverse_dynamics_joints(model, q, qd, qdd, ext)
     return {'t': t, 'q': q, 'qd': qd, 'qdd': qdd, 'tau': tau}

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
+from ..model.body_kinematics import passive_axes
 from ..model.parameters import default_parameters, WristParameters
 from ..model.path_laws import traj_two
 from ..errors import InputError
@@ -114,7 +115,7 @@ def machining_rows(params: Optional[WristParameters] = None,
     _, q, qd, qdd = traj_two_joint_motion(radius, math.radians(gamma_deg), 'exact', samples,
                                           speed)
     v, _ = kin.chain_directions(q)
-    e3, _ = kin.passive_axes(q)
+    e3, _ = passive_axes(q)
     unit = dyn.machining_force(v, e3, 1.0)
     rows = []
     for lc in tool_lengths_m:

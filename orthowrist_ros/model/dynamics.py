@@ -27,6 +27,7 @@ from typing import Dict, Optional, Tuple
 import numpy as np
 
 from . import kinematics as kin
+from .body_kinematics import body_jacobians, body_rotations, body_velocities, passive_axes
 from .dynamics_kernel import _kernel_constants, _torque_kernel, inertial_model
 from .parameters import default_parameters, WristParameters
 from ..errors import InputError
@@ -88,8 +89,8 @@ def body_moments(model: WristModel, q: np.ndarray, qd: np.ndarray,
 
     q, qd, qdd: all four joints (N, 4).
     """
-    rot = kin.body_rotations(q)
-    w, a = kin.body_velocities(q, qd, qdd)
+    rot = body_rotations(q)
+    w, a = body_velocities(q, qd, qdd)
     inertia = _world_inertia(model, rot)
     first = np.einsum('nbij,bj->nbi', rot, model.first_moment)  # m c in wrist_base
     iw = np.einsum('nbij,nbj->nbi', inertia, w)
@@ -146,7 +147,7 @@ def inverse_dynamics_reference(model: WristModel, q: np.ndarray, qd: np.ndarray,
     independent check of the closed-form kernel.
     """
     q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
-    jac = kin.body_jacobians(q[:, :2])
+    jac = body_jacobians(q[:, :2])
     moments = body_moments(model, q, qd, qdd)
     tau = np.einsum('nbik,nbi->nk', jac, moments)
     ext = _external(model, q, ext_moment)
@@ -167,8 +168,8 @@ def joint_axes(q: np.ndarray) -> np.ndarray:
     """Axes (N, 5, 3) of the joints of NE_JOINTS in wrist_base."""
     q = np.atleast_2d(q)
     n = q.shape[0]
-    e3, e4 = kin.passive_axes(q)
-    v = -kin.body_rotations(q)[:, 2, :, 2]
+    e3, e4 = passive_axes(q)
+    v = -body_rotations(q)[:, 2, :, 2]
     return np.stack([np.broadcast_to(kin.E1, (n, 3)), np.broadcast_to(kin.E2, (n, 3)),
                      e3, v, e4], axis=1)
 
@@ -228,8 +229,8 @@ def mass_matrix(model: WristModel, qa: np.ndarray) -> np.ndarray:
     """Joint-space inertia M(qa) (N, 2, 2) [kg m^2], actuator inertia included."""
     qa = np.atleast_2d(np.asarray(qa, dtype=float))
     q = kin.inverse_kinematics(kin.forward_kinematics(qa))
-    jac = kin.body_jacobians(qa)
-    inertia = _world_inertia(model, kin.body_rotations(q))
+    jac = body_jacobians(qa)
+    inertia = _world_inertia(model, body_rotations(q))
     m = np.einsum('nbik,nbij,nbjl->nkl', jac, inertia, jac, optimize=True)
     return m + model.actuator_inertia * np.eye(2)
 
@@ -256,13 +257,13 @@ def energy(model: WristModel, qa: np.ndarray, qad: np.ndarray) -> Tuple[np.ndarr
     m = mass_matrix(model, qa)
     kinetic = 0.5 * np.einsum('ni,nij,nj->n', qad, m, qad)
     q = kin.inverse_kinematics(kin.forward_kinematics(qa))
-    first = np.einsum('nbij,bj->nbi', kin.body_rotations(q), model.first_moment)
+    first = np.einsum('nbij,bj->nbi', body_rotations(q), model.first_moment)
     potential = -np.einsum('nbi,i->n', first, model.gravity)
     return kinetic, potential
 
 
 def external_power(qa: np.ndarray, qad: np.ndarray, ext_moment: np.ndarray) -> np.ndarray:
     """Power [W] (N,) of the external moment about O on the terminal: M_ext . w_t."""
-    jac = kin.body_jacobians(np.atleast_2d(qa))
+    jac = body_jacobians(np.atleast_2d(qa))
     w_t = np.einsum('nij,nj->ni', jac[:, 2], np.atleast_2d(qad))
     return np.einsum('ni,ni->n', np.broadcast_to(ext_moment, w_t.shape), w_t)

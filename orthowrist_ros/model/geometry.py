@@ -145,7 +145,7 @@ def segment_points(seg: Segment, rotations: np.ndarray) -> np.ndarray:
 
 
 def body_rotation_values(q: Sequence[float]) -> Tuple[float, ...]:
-    """Return the 36 entries of kin.body_rotations for one q (body, row, column order).
+    """Return the 36 entries of body_kinematics.body_rotations for one q (body, row, column).
 
     R_p1 = Ry(-q1), R_p2 = Rx(q2), R_t = R_p1 Rx(th3), R_d = R_p2 Ry(-th4), multiplied out.
     """

@@ -1,7 +1,7 @@
 """A trajectory sampled at a fixed rate as `tool_setpoint` carries it, vectorised (wrist_base).
 
 For the analyses, the bags made from the model and the tests: the terminal orientation and its
-rates come from kinematics.terminal_motion, as the nodes' per-sample path computes them.
+rates come from terminal_orientation.terminal_motion, as the nodes' per-sample path computes them.
 """
 
 import math
@@ -9,7 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import kinematics as kin
+from .terminal_orientation import matrix_to_quaternion, terminal_motion
 from .tool_trajectory import ToolTrajectory
 from ..errors import InputError
 
@@ -35,5 +35,5 @@ def setpoint_table(trajectory: ToolTrajectory, rate: float,
     if t[-1] < trajectory.duration:
         t = np.append(t, trajectory.duration)
     v, vd, vdd = trajectory.sample(t)
-    rot, w, a = kin.terminal_motion(v, vd, vdd)
-    return SetpointTable(t, kin.matrix_to_quaternion(rot), w, a, tool_length * v, v)
+    rot, w, a = terminal_motion(v, vd, vdd)
+    return SetpointTable(t, matrix_to_quaternion(rot), w, a, tool_length * v, v)

@@ -32,9 +32,8 @@ from ..interface import (
     BEYOND_BOUND, FRAME, JointCommand, MALFORMED, MAX_MESSAGE_BYTES, MeasuredState, NO_STAMP,
     NON_FINITE, NOT_UNIT, QUATERNION_TOLERANCE, Refusal, Setpoint, size_reason, Stamp,
     stamp_reason, TOOL_JOINT, TorqueCommand, WRONG_FRAME, WRONG_JOINTS)
-from ..model.kinematics import (
-    ACTUATOR_NAMES, check_direction_point, direction_motion_point, JOINT_NAMES,
-    terminal_point_of_direction)
+from ..model.kinematics import ACTUATOR_NAMES, check_direction_point, JOINT_NAMES
+from ..model.terminal_orientation import direction_motion_point, terminal_point_of_direction
 from . import cdr
 
 Vec = Tuple[float, float, float]

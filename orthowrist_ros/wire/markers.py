@@ -63,7 +63,8 @@ def z_to_quaternion(d: Sequence[float]) -> Tuple[float, float, float, float]:
 def rotation_quaternion(r: Sequence[float]) -> Tuple[float, float, float, float]:
     """Return the unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (9 floats, rows).
 
-    kin.matrix_to_quaternion (Shepperd's method, the same branch choice) on plain floats.
+    terminal_orientation.matrix_to_quaternion (Shepperd's method, the same branch choice) on
+    plain floats.
     """
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
     tr = r00 + r11 + r22

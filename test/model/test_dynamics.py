@@ -12,6 +12,8 @@ import pytest
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model.dynamics_kernel import PointDynamics, tool_tip_moment_point
 from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.body_kinematics import (
+    body_jacobians, body_rotations, body_velocities, passive_axes)
 from orthowrist_ros.model.parameters import default_parameters, WristParameters
 from orthowrist_ros.model.path_laws import traj_two
 
@@ -146,7 +148,7 @@ def test_power_balance_along_traj_two(seed, load):
         if not load:
             return None
         q, _, _, v = _traj_two_actuator_motion(s)
-        e3, _ = kin.passive_axes(q)
+        e3, _ = passive_axes(q)
         return dyn.tool_tip_moment(v, dyn.machining_force(v, e3, 100.0), 0.15)
 
     def total_energy(s):
@@ -171,7 +173,7 @@ def test_power_balance_detects_a_wrong_sign():
     model = dyn.WristModel.from_parameters(random_parameters(4))
     t = np.linspace(0.0, 0.9, 50)
     q, qd, qdd, v = _traj_two_actuator_motion(t)
-    e3, _ = kin.passive_axes(q)
+    e3, _ = passive_axes(q)
     ext = dyn.tool_tip_moment(v, dyn.machining_force(v, e3, 100.0), 0.15)
     tau = dyn.inverse_dynamics_joints(model, q, qd, qdd, ext)
     power = np.sum(tau * qd[:, :2], axis=1)
@@ -189,11 +191,11 @@ def test_static_machining_torque_is_minus_jt_transpose_moment():
     zeros = np.zeros_like(qa)
     q = kin.actuator_motion(qa, zeros, zeros)[0]
     v, _ = kin.chain_directions(q)
-    e3, _ = kin.passive_axes(q)
+    e3, _ = passive_axes(q)
     for lc, fc in ((0.06, 25.0), (0.15, 150.0)):
         m_ext = dyn.tool_tip_moment(v, dyn.machining_force(v, e3, fc), lc)
         tau = dyn.inverse_dynamics(model, qa, zeros, zeros, m_ext)
-        j_t = kin.body_jacobians(qa)[:, 2]
+        j_t = body_jacobians(qa)[:, 2]
         np.testing.assert_allclose(tau, -np.einsum('nik,ni->nk', j_t, m_ext), rtol=1e-12,
                                    atol=1e-12 * fc)
         # |L_c v x f_c| = sqrt(2) L_c F_c (e3 is orthogonal to v)
@@ -237,8 +239,8 @@ def test_mass_matrix_symmetric_positive_definite(model):
         np.testing.assert_allclose(col, m[:, :, k], rtol=1e-9, atol=1e-12)
     # and the kinetic energy equals the sum of the bodies' 1/2 w . I_O w
     q, qd, _ = kin.actuator_motion(qa, qad, zeros)
-    w, _ = kin.body_velocities(q, qd, np.zeros_like(q))
-    rot = kin.body_rotations(q)
+    w, _ = body_velocities(q, qd, np.zeros_like(q))
+    rot = body_rotations(q)
     i_world = np.einsum('nbij,bjk,nblk->nbil', rot, model.inertia_o, rot)
     kinetic = 0.5 * np.einsum('nbi,nbij,nbj->n', w, i_world, w)
     kinetic += 0.5 * model.actuator_inertia * np.sum(qad * qad, 1)

@@ -6,6 +6,11 @@ import numpy as np
 import pytest
 
 from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.body_kinematics import (
+    body_jacobians, body_rotations, body_velocities, passive_axes)
+from orthowrist_ros.model.terminal_orientation import (
+    direction_motion, direction_motion_point, matrix_to_quaternion, quaternion_to_matrix,
+    terminal_motion, terminal_point, terminal_point_of_direction)
 
 MAX_TILT = math.radians(75.0)
 
@@ -69,7 +74,7 @@ def test_fk_of_ik_round_trip_over_the_cone():
 def test_zero_configuration():
     q = kin.inverse_kinematics([[0.0, 0.0, -1.0]])
     np.testing.assert_array_equal(q, np.zeros((1, 4)))
-    np.testing.assert_allclose(kin.body_rotations(q)[0], np.broadcast_to(np.eye(3), (4, 3, 3)))
+    np.testing.assert_allclose(body_rotations(q)[0], np.broadcast_to(np.eye(3), (4, 3, 3)))
     # a tilt towards +x turns actuator 1 and passive 4 only
     q = kin.inverse_kinematics([[math.sin(0.3), 0.0, -math.cos(0.3)]])[0]
     np.testing.assert_allclose(q, [0.3, 0.0, 0.0, 0.3], atol=1e-15)
@@ -89,14 +94,14 @@ def test_chain_one_and_chain_two_agree():
 
 def test_body_rotations_carry_the_tool_axis():
     v = cone_directions(2000)
-    rot = kin.body_rotations(kin.inverse_kinematics(v))
+    rot = body_rotations(kin.inverse_kinematics(v))
     eye = np.broadcast_to(np.eye(3), rot.shape)
     np.testing.assert_allclose(rot @ np.swapaxes(rot, -1, -2), eye, atol=1e-12)
     np.testing.assert_allclose(np.linalg.det(rot), 1.0, atol=1e-12)
     np.testing.assert_allclose(rot[:, 2] @ kin.TOOL_AXIS_BODY, v, atol=1e-12)  # terminal
     np.testing.assert_allclose(rot[:, 3] @ kin.TOOL_AXIS_BODY, v, atol=1e-12)  # distal
     # the passive axes are the proximal frames' e3, e4, and both are orthogonal to v
-    e3, e4 = kin.passive_axes(kin.inverse_kinematics(v))
+    e3, e4 = passive_axes(kin.inverse_kinematics(v))
     np.testing.assert_allclose(rot[:, 0] @ kin.E3_BODY, e3, atol=1e-15)
     np.testing.assert_allclose(rot[:, 1] @ kin.E4_BODY, e4, atol=1e-15)
     np.testing.assert_allclose(np.sum(e3 * v, 1), 0.0, atol=1e-12)
@@ -105,7 +110,7 @@ def test_body_rotations_carry_the_tool_axis():
 
 def test_terminal_distal_relative_rotation_is_about_the_tool_axis():
     v = cone_directions(2000)
-    rot = kin.body_rotations(kin.inverse_kinematics(v))
+    rot = body_rotations(kin.inverse_kinematics(v))
     rel = np.swapaxes(rot[:, 2], -1, -2) @ rot[:, 3]
     np.testing.assert_allclose(rel @ kin.TOOL_AXIS_BODY,
                                np.broadcast_to(kin.TOOL_AXIS_BODY, (len(v), 3)), atol=1e-12)
@@ -188,15 +193,15 @@ def test_body_velocities_and_accelerations_match_finite_differences():
         return kin.actuator_motion(*smooth_actuators(s))
 
     q, qd, qdd = motion(t)
-    w, a = kin.body_velocities(q, qd, qdd)
+    w, a = body_velocities(q, qd, qdd)
     # [w]x = R' R^T for every body
-    rdot = fd(lambda s: kin.body_rotations(motion(s)[0]), t, h)
-    rot = kin.body_rotations(q)
+    rdot = fd(lambda s: body_rotations(motion(s)[0]), t, h)
+    rot = body_rotations(q)
     np.testing.assert_allclose(w, _skew_part(rdot @ np.swapaxes(rot, -1, -2)), atol=1e-8)
-    a_fd = fd(lambda s: kin.body_velocities(*motion(s))[0], t, h)
+    a_fd = fd(lambda s: body_velocities(*motion(s))[0], t, h)
     np.testing.assert_allclose(a, a_fd, rtol=0, atol=1e-8)
     # body Jacobians map actuator rates to the body angular velocities
-    np.testing.assert_allclose(np.einsum('nbij,nj->nbi', kin.body_jacobians(q[:, :2]),
+    np.testing.assert_allclose(np.einsum('nbij,nj->nbi', body_jacobians(q[:, :2]),
                                          qd[:, :2]), w, atol=1e-12)
     assert np.abs(a[:, 2:]).max() > 0.5
 
@@ -234,25 +239,25 @@ def test_ik_point_equals_batch():
 
 def test_terminal_motion_round_trip_and_quaternions():
     v, vd, vdd = smooth_path(np.linspace(0.0, 6.0, 101))
-    rot, w, dw = kin.terminal_motion(v, vd, vdd)
-    v2, vd2, vdd2 = kin.direction_motion(rot, w, dw)
+    rot, w, dw = terminal_motion(v, vd, vdd)
+    v2, vd2, vdd2 = direction_motion(rot, w, dw)
     np.testing.assert_allclose(v2, v, atol=1e-12)
     np.testing.assert_allclose(vd2, vd, atol=1e-12)
     np.testing.assert_allclose(vdd2, vdd, atol=1e-11)
-    quat = kin.matrix_to_quaternion(rot)
+    quat = matrix_to_quaternion(rot)
     np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-12)
     assert (quat[:, 3] >= 0).all()
-    np.testing.assert_allclose(kin.quaternion_to_matrix(quat), rot, atol=1e-12)
+    np.testing.assert_allclose(quaternion_to_matrix(quat), rot, atol=1e-12)
 
 
 def test_point_direction_motion_and_tool_direction_equal_the_batch_forms():
     # The per-message forms (the codec's read, dynamics' wrench lever, the trajectory's start
     # point) against the vectorised ones on the same samples.
     v, vd, vdd = smooth_path(np.linspace(0.0, 6.0, 41))
-    rot, w, dw = kin.terminal_motion(v, vd, vdd)
-    quat = kin.matrix_to_quaternion(rot)
+    rot, w, dw = terminal_motion(v, vd, vdd)
+    quat = matrix_to_quaternion(rot)
     for k in range(len(v)):
-        pv, pvd, pvdd = kin.direction_motion_point(tuple(quat[k]), tuple(w[k]), tuple(dw[k]))
+        pv, pvd, pvdd = direction_motion_point(tuple(quat[k]), tuple(w[k]), tuple(dw[k]))
         np.testing.assert_allclose(pv, v[k], atol=1e-12)
         np.testing.assert_allclose(pvd, vd[k], atol=1e-12)
         np.testing.assert_allclose(pvdd, vdd[k], atol=1e-11)
@@ -338,5 +343,5 @@ def test_terminal_point_of_direction_is_the_ik_and_terminal_point_bit_for_bit():
     samples += [plan.sample_point(t) for t in np.linspace(0.0, plan.duration, 500)]
     for v, vd, vdd in samples:
         # repr: float for float, exact (-0.0 apart from 0.0).
-        assert repr(kin.terminal_point_of_direction(v, vd, vdd)) == repr(kin.terminal_point(
+        assert repr(terminal_point_of_direction(v, vd, vdd)) == repr(terminal_point(
             *kin.ik_point(v, vd, vdd)))

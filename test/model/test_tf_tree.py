@@ -10,6 +10,7 @@ from helpers import ROOT
 from orthowrist_ros.errors import InputError
 from orthowrist_ros.model import geometry as geo
 from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.body_kinematics import body_rotations
 from orthowrist_ros.model import tf_tree as tf
 from orthowrist_ros.model.parameters import load_parameters
 from orthowrist_ros.model.urdf import urdf_joints, urdf_text, UrdfJoint
@@ -63,7 +64,7 @@ def test_the_tree_has_the_urdf_links_and_joints(params, tree):
 def test_composed_transforms_give_the_model_for_every_link(params, tree):
     v = _directions(params.max_tilt)
     q = kin.inverse_kinematics(v)
-    rot = kin.body_rotations(q)
+    rot = body_rotations(q)
     length = params.tool_length
     worst = {link: 0.0 for link in tree.links}
     for i in range(SAMPLES):

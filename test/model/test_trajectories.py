@@ -7,6 +7,7 @@ from hypothesis import given, settings, strategies as st
 import pytest
 
 from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.terminal_orientation import direction_motion, quaternion_to_matrix
 from orthowrist_ros.model.limits import JointLimits, RampLimits
 from orthowrist_ros.model.moves import point_to_point, waypoints
 from orthowrist_ros.model.path_laws import traj_one, traj_two
@@ -165,8 +166,8 @@ def test_setpoint_table_round_trips_to_the_direction_motion():
     traj = traj_two(0.15, math.radians(45), ramp=RampLimits())
     table = setpoint_table(traj, 1000.0, 0.15)
     assert table.time[-1] == pytest.approx(traj.duration)
-    rot = kin.quaternion_to_matrix(table.quaternion)
-    v, vd, vdd = kin.direction_motion(rot, table.angular_velocity, table.angular_acceleration)
+    rot = quaternion_to_matrix(table.quaternion)
+    v, vd, vdd = direction_motion(rot, table.angular_velocity, table.angular_acceleration)
     v0, vd0, vdd0 = traj.sample(table.time)
     np.testing.assert_allclose(v, v0, atol=1e-12)
     np.testing.assert_allclose(vd, vd0, atol=1e-9)

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.terminal_orientation import terminal_point_of_direction
 from orthowrist_ros.model.limits import JointLimits, RampLimits
 from orthowrist_ros.model.moves import point_to_point, Sequence_, waypoints
 from orthowrist_ros.model.path_laws import traj_one, traj_two
@@ -92,7 +93,7 @@ def test_a_moves_setpoint_table_is_what_the_node_publishes():
     for i, ti in enumerate(table.time.tolist()):
         v, vd, vdd = move.sample_point(ti)
         assert v == tuple(table.direction[i].tolist())
-        quat, w, dw = kin.terminal_point_of_direction(v, vd, vdd)
+        quat, w, dw = terminal_point_of_direction(v, vd, vdd)
         assert np.allclose(quat, table.quaternion[i], rtol=0.0, atol=1e-14)
         assert np.allclose(w, table.angular_velocity[i], rtol=0.0, atol=1e-12)
         assert np.allclose(dw, table.angular_acceleration[i], rtol=0.0, atol=1e-9)

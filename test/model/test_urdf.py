@@ -10,6 +10,7 @@ from helpers import ROOT
 from orthowrist_ros.cli import main
 from orthowrist_ros.model import geometry as geo
 from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.body_kinematics import body_rotations
 from orthowrist_ros.model.parameters import load_parameters
 from orthowrist_ros.model.urdf import urdf_text
 
@@ -61,7 +62,7 @@ def test_links_joints_and_axes(robot):
 def test_fk_of_both_branches_gives_the_model_tool_direction(robot, params):
     v = _workspace_directions(params.max_tilt)
     q = kin.inverse_kinematics(v)
-    rot = kin.body_rotations(q)
+    rot = body_rotations(q)
     worst = 0.0
     for i in range(v.shape[0]):
         robot.update_cfg({'actuator_1': q[i, 0], 'passive_3': q[i, 2],

@@ -11,12 +11,13 @@ from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.terminal_orientation import (
+    direction_from_quaternion, matrix_to_quaternion, terminal_motion, terminal_point)
 from orthowrist_ros.interface import ERROR, STALE
 from orthowrist_ros.runtime.diagnostics import level_of
 from orthowrist_ros.nodes.ik_node import IkNode
 from builders import fill_setpoint, new_setpoint_message
 from orthowrist_ros.wire.codec import read_setpoint
-from orthowrist_ros.model.kinematics import direction_from_quaternion, terminal_point
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 
 pytestmark = pytest.mark.ros
@@ -42,9 +43,9 @@ def _traj2_sample(d=0.7, g=math.radians(45.0), rate=6.0, acc=3.0):
 
 def test_terminal_point_matches_kinematics():
     v, vd, vdd = _traj2_sample()
-    rot, w, a = kin.terminal_motion(np.array([v]), np.array([vd]), np.array([vdd]))
+    rot, w, a = terminal_motion(np.array([v]), np.array([vd]), np.array([vdd]))
     quat, w1, a1 = terminal_point(*kin.ik_point(v, vd, vdd))
-    assert np.allclose(quat, kin.matrix_to_quaternion(rot)[0])
+    assert np.allclose(quat, matrix_to_quaternion(rot)[0])
     assert np.allclose(w1, w[0]) and np.allclose(a1, a[0])
     assert np.allclose(direction_from_quaternion(*quat), v)
     # And the message round trip returns the direction motion.

@@ -26,12 +26,12 @@ from trajectory_msgs.msg import (
     MultiDOFJointTrajectoryPoint)
 
 from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.terminal_orientation import terminal_point
 from orthowrist_ros.model.command_envelope import CONSISTENCY_TOLERANCE
 from orthowrist_ros.model.parameters import (
     BODY_NAMES, reasons, SPECS, WristParameters)
 import builders
 from orthowrist_ros.wire import codec
-from orthowrist_ros.model import kinematics
 from orthowrist_ros.runtime import spin as runtime
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode, SPECS as DYNAMICS_SPECS
 from orthowrist_ros.nodes.ik_node import IkNode
@@ -105,7 +105,7 @@ def setpoints(draw):
         # A unit quaternion of a direction near or beyond the cone's edge.
         a, b = draw(st.floats(-1.5, 1.5)), draw(st.floats(-1.5, 1.5))
         v = tuple(kin.forward_kinematics([[a, b]])[0])
-        quat = kinematics.terminal_point(*kin.ik_point(v, (0.0,) * 3, (0.0,) * 3))[0]
+        quat = terminal_point(*kin.ik_point(v, (0.0,) * 3, (0.0,) * 3))[0]
         tf.rotation.x, tf.rotation.y, tf.rotation.z, tf.rotation.w = quat
         if 'values' in spoils and draw(st.booleans()):
             r = tf.rotation

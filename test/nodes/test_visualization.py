@@ -11,6 +11,8 @@ from helpers import ROOT
 
 from orthowrist_ros.model import geometry as geo
 from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.body_kinematics import body_rotations, passive_axes
+from orthowrist_ros.model.terminal_orientation import quaternion_to_matrix
 from orthowrist_ros.model.parameters import default_parameters
 
 # Configurations: zero, a Traj II point (gamma 45 deg), one near the rim of the 75 deg cone.
@@ -24,9 +26,9 @@ DIRECTIONS = [(0.0, 0.0, -1.0),
 def _expected(v):
     """What the model says about the bodies at tool direction v (independent of geometry)."""
     q = kin.inverse_kinematics(np.array(v))[0]
-    e3, e4 = (a[0] for a in kin.passive_axes(q[None, :]))
+    e3, e4 = (a[0] for a in passive_axes(q[None, :]))
     v_fk = kin.forward_kinematics(q[None, :2])[0]  # from the actuators alone
-    rot = kin.body_rotations(q[None, :])[0]
+    rot = body_rotations(q[None, :])[0]
     return q, e3, e4, v_fk, rot
 
 
@@ -68,7 +70,7 @@ def test_plain_body_rotations_and_a_mechanism_of_many_poses():
     mechanism = geo.Mechanism(params.tool_length, coms, arc_points=9)
     rng = np.random.default_rng(12)
     for q in rng.uniform(-math.pi, math.pi, (50, 4)):
-        rot = kin.body_rotations(q[None, :])[0]
+        rot = body_rotations(q[None, :])[0]
         np.testing.assert_allclose(np.reshape(geo.body_rotation_values(q), (4, 3, 3)), rot,
                                    rtol=0.0, atol=1e-15)
         # One Mechanism for many poses places the shapes as a fresh one does.
@@ -200,7 +202,7 @@ def test_node_markers_pose_levels_and_robot_description(ros_context, spin):
                                        atol=1e-12)
             assert tool.scale.z == pytest.approx(params.tool_length - 0.07)
             o = tool.pose.orientation
-            axis = kin.quaternion_to_matrix(np.array([[o.x, o.y, o.z, o.w]]))[0][:, 2]
+            axis = quaternion_to_matrix(np.array([[o.x, o.y, o.z, o.w]]))[0][:, 2]
             np.testing.assert_allclose(axis, v_fk, atol=1e-12)
             coms = np.array([[p.x, p.y, p.z] for p in got['coms'][0].points])
             np.testing.assert_allclose(coms, [rot[i] @ b.com for i, b in
@@ -210,7 +212,7 @@ def test_node_markers_pose_levels_and_robot_description(ros_context, spin):
             np.testing.assert_allclose(tip, params.tool_length * v_fk, atol=1e-12)
             o = pose.orientation
             np.testing.assert_allclose(
-                kin.quaternion_to_matrix(np.array([[o.x, o.y, o.z, o.w]]))[0], rot[2],
+                quaternion_to_matrix(np.array([[o.x, o.y, o.z, o.w]]))[0], rot[2],
                 atol=1e-12)
             # Small torques: both housings green.
             for i in range(2):
@@ -258,7 +260,7 @@ def _tf_poses(static, moving):
     for msg in (static, moving):
         for t in msg.transforms:
             r, p = t.transform.rotation, t.transform.translation
-            edges[t.child_frame_id] = (t.header.frame_id, kin.quaternion_to_matrix(
+            edges[t.child_frame_id] = (t.header.frame_id, quaternion_to_matrix(
                 np.array([[r.x, r.y, r.z, r.w]]))[0], np.array([p.x, p.y, p.z]))
     poses = {'wrist_base': (np.eye(3), np.zeros(3))}
 
@@ -276,7 +278,7 @@ def _tf_poses(static, moving):
 def _check_tf_against_the_model(poses, q, tool_length):
     """Return the largest deviation of the TF frames from the model at joint angles q."""
     v = kin.forward_kinematics(np.asarray(q[:2])[None, :])[0]  # the actuators alone
-    rot = kin.body_rotations(np.asarray(q)[None, :])[0]
+    rot = body_rotations(np.asarray(q)[None, :])[0]
     assert set(poses) == {'wrist_base', 'tool', *kin.BODY_NAMES}
     err = [np.abs(poses['wrist_base'][0] - np.eye(3)).max()]
     for b, link in enumerate(kin.BODY_NAMES):

@@ -8,7 +8,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from orthowrist_ros.model import geometry as geo
-from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.body_kinematics import body_rotations
+from orthowrist_ros.model.terminal_orientation import matrix_to_quaternion
 from orthowrist_ros.model.parameters import default_parameters
 
 LEVELS = st.sampled_from([geo.OK, geo.WARN, geo.ERROR, -1])
@@ -69,9 +70,9 @@ def test_tool_pose_bytes_and_the_plain_quaternion(q):
     from orthowrist_ros.nodes.visualization_node import TOOL_POSE_LAYOUT
     from orthowrist_ros.wire.markers import rotation_quaternion
 
-    rot = kin.body_rotations(np.array([q]))[0]
+    rot = body_rotations(np.array([q]))[0]
     for r in rot:
-        expected = kin.matrix_to_quaternion(r)[0]
+        expected = matrix_to_quaternion(r)[0]
         np.testing.assert_allclose(rotation_quaternion(r.ravel().tolist()), expected,
                                    rtol=0.0, atol=1e-15)
     x, y, z, w = rotation_quaternion(rot[2].ravel().tolist())
@@ -89,4 +90,4 @@ def test_the_plain_quaternion_on_every_branch(rot):
     from orthowrist_ros.wire.markers import rotation_quaternion
 
     np.testing.assert_array_equal(rotation_quaternion(rot.ravel().tolist()),
-                                  kin.matrix_to_quaternion(rot)[0])
+                                  matrix_to_quaternion(rot)[0])

@@ -14,10 +14,10 @@ from trajectory_msgs.msg import (
     MultiDOFJointTrajectoryPoint)
 
 from orthowrist_ros.model.kinematics import ACTUATOR_NAMES, ik_point, JOINT_NAMES
+from orthowrist_ros.model.terminal_orientation import terminal_point
 import builders
 from orthowrist_ros.wire import codec
 from orthowrist_ros import interface
-from orthowrist_ros.model import kinematics
 from orthowrist_ros.wire import cdr as wire
 
 RNG = random.Random(7)
@@ -27,7 +27,7 @@ def _setpoint(v=(0.3, -0.2, -0.93), stamp=(17, 123456789)):
     n = math.sqrt(sum(c * c for c in v))
     v = tuple(c / n for c in v)
     q, qd, qdd = ik_point(v, (0.4, 0.1, 0.15), (-1.0, 2.0, 0.5))
-    quat, w, dw = kinematics.terminal_point(q, qd, qdd)
+    quat, w, dw = terminal_point(q, qd, qdd)
     msg = builders.new_setpoint_message()
     msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
     builders.fill_setpoint(msg, quat, w, dw, v, 0.15)

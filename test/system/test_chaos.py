@@ -25,7 +25,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJ
 
 from builders import fill_setpoint, new_setpoint_message
 from helpers import ROOT, ros_env
-from orthowrist_ros.model.kinematics import actuator_tilt, ik_point, terminal_point
+from orthowrist_ros.model.kinematics import actuator_tilt, ik_point
+from orthowrist_ros.model.terminal_orientation import terminal_point
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 

@@ -63,7 +63,8 @@ def _answers(domain_id, proc):
     from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
     from builders import fill_setpoint, new_setpoint_message
-    from orthowrist_ros.model.kinematics import ik_point, terminal_point
+    from orthowrist_ros.model.kinematics import ik_point
+    from orthowrist_ros.model.terminal_orientation import terminal_point
     from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 
     context = Context()

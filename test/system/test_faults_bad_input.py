@@ -13,6 +13,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from helpers import latest_status
 from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.terminal_orientation import terminal_point
 from orthowrist_ros.interface import OK
 from orthowrist_ros.runtime.diagnostics import level_of
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
@@ -21,7 +22,6 @@ from builders import fill_setpoint, new_joint_command, new_setpoint_message, sta
 from orthowrist_ros.wire.codec import (
     read_direction_goal, read_setpoint, read_torque_command, wrench_reason)
 from orthowrist_ros.interface import stamp_order_reason, StampOrder
-from orthowrist_ros.model.kinematics import terminal_point
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.model.drive_modes import FOLLOWING
 from orthowrist_ros.nodes.motor_node import MotorNode
