@@ -71,6 +71,7 @@ def main(argv) -> None:
     finally:
         rclpy.shutdown(context=context)
     if profile is not None:
+        profile.dump_stats("/tmp/cycle.prof")
         stats = pstats.Stats(profile)
         stats.sort_stats('tottime').print_stats(35)
         stats.sort_stats('cumulative').print_stats(40)

@@ -6,11 +6,12 @@ name), so that a refused change names its reason before the node rebuilds anythi
 
 from typing import Any, Mapping, Optional
 
+from .actuators import DriveLimits, DriveModel, Friction, ServoGains
 from .drive_envelope import DriveEnvelope
 from .dynamics import WristModel
 from .dynamics_kernel import PointDynamics
 from .parameters import PARAMETERS, WristParameters
-from .plant import plant_model, PlantSpec
+from .plant import plant_friction, plant_model, PlantSpec
 from .servo_stability import inertia_range, servo_reason, ServoPlant
 from .simulator import least_inertia
 from ..interface import INCONSISTENT, Refusal
@@ -26,6 +27,22 @@ def drive_envelope(wrist: WristParameters, values: Mapping[str, Any]) -> DriveEn
         values['envelope.speed_factor'] * act.max_joint_speed,
         values['envelope.max_acceleration'],
         values['envelope.state_speed_factor'] * act.max_joint_speed, act.max_torque)
+
+
+def drive_model(wrist: WristParameters, values: Mapping[str, Any], spec: PlantSpec
+                ) -> DriveModel:
+    """Return the drives of the wrist and motor_node's values; the gear's friction the plant's.
+
+    The compensation is the drive's friction model (`friction.*`), the gear's true friction
+    the plant's (`plant.friction.*` with plant.own_friction, else the same).
+    """
+    friction = Friction(values['friction.viscous'], values['friction.coulomb'],
+                        values['friction.smoothing_speed'])
+    return DriveModel(DriveLimits.from_parameters(wrist.actuators),
+                      ServoGains(values['kp'], values['kd']), plant_friction(friction, spec),
+                      bool(values['feed_forward']),
+                      friction if values['friction_compensation'] else Friction(),
+                      values['speed_limit_gain'])
 
 
 def _envelope_reason(values: Mapping[str, Any]) -> Optional[Refusal]:

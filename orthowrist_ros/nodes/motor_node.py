@@ -20,7 +20,6 @@ jumps: docs/interface.md, "motor_node: how the drive behaves".
 from dataclasses import replace
 from typing import Callable, List, Optional, Sequence, Tuple, Union
 
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import ClockChange, JumpThreshold, TimeJump
 from rclpy.duration import Duration
@@ -31,22 +30,21 @@ from std_srvs.srv import Trigger
 from ..interface import JOINT_STATES, Refusal, Stamp, StampOrder
 from ..interface import MeasuredState, TorqueCommand
 from ..interface import TOOL_WRENCH, TORQUE_COMMANDS
-from ..interface import CLOCK_JUMP_BACK_NS, DRIVE_STATE, FINALIZED, UNCONFIGURED
-from ..model.actuators import DriveLimits, DriveModel, Friction, ServoGains
+from ..interface import CLOCK_JUMP_BACK_NS, FINALIZED, UNCONFIGURED
 from ..model.drive_envelope import DriveEnvelope, SafeStopLatch, stamp_window_reason
 from ..model.drive_modes import DriveModes, HOLDING, INACTIVE, MODE_TEXT, ModeLimits
-from ..model.drive_modes import RESUMING, SAFE_STOP, SAFE_STOP_KIND, STOPPED, STOPPING
-from ..model.drive_config import drive_envelope, drive_parameters_reason
+from ..model.drive_modes import SAFE_STOP, SAFE_STOP_KIND
+from ..model.drive_config import drive_envelope, drive_model, drive_parameters_reason
 from ..model.dynamics import WristModel
 from ..model.kinematics import forward_motion_point
 from ..model.parameters import WRIST
-from ..model.plant import (
-    DriveSensor, plant_friction, plant_model, PlantSpec, SensedSimulator)
+from ..model.plant import DriveSensor, plant_model, PlantSpec, SensedSimulator
 from ..model.simulator import joint_state, WristSimulator
 from ..wire.codec import joint_state_bytes, torque_command_value
-from ..interface import ERROR, OK, WARN
+from ..interface import OK
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, InputMonitor, status, Status)
+from ..runtime.drive_state import DriveStateTopic
 from ..runtime.drive_statistics import DriveStatistics
 from ..runtime.guard import guard_lifecycle_service, trigger_transition
 from ..runtime.launch_args import NodeSpecs
@@ -58,7 +56,7 @@ from ..runtime.model_sync import ModelSync
 from ..runtime.drive_parameters import (
     DRIVE, DRIVE_SPECS, ENVELOPE, MODE_LIMITS, PER_MESSAGE, STATISTICS, TICK_TIMER, WATCHDOG)
 from ..runtime.plant_parameters import PLANT_SPECS
-from ..runtime.spin import COMMAND_QOS, DRIVE_STATE_QOS, run_main
+from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
 
 SPECS = DRIVE_SPECS + (
@@ -272,16 +270,6 @@ class MotorNode(NodeBase, LifecycleNode):
     # ---------------------------------------------------------------------------------------
     # Parameters and model
 
-    def _drive(self) -> DriveModel:
-        p = self.params
-        friction = Friction(p.friction.viscous, p.friction.coulomb, p.friction.smoothing_speed)
-        # The gear's true friction is the plant's; the compensation is the drive's model.
-        return DriveModel(DriveLimits.from_parameters(self.wrist.actuators),
-                          ServoGains(p.kp, p.kd), plant_friction(friction, self.plant_spec),
-                          bool(p.feed_forward),
-                          friction if p.friction_compensation else Friction(),
-                          p.speed_limit_gain)
-
     def _build_envelope(self) -> DriveEnvelope:
         self.envelope = drive_envelope(self.wrist, self.params.values)
         return self.envelope
@@ -298,7 +286,8 @@ class MotorNode(NodeBase, LifecycleNode):
         body = self.model if self.wrist is self._plant_wrist else \
             WristModel.from_parameters(self._plant_wrist)
         plant = None if spec.same_body and body is self.model else plant_model(body, spec)
-        args = (self.model, self._drive(), self.params.internal_rate)
+        args = (self.model, drive_model(self.wrist, self.params.values, spec),
+                self.params.internal_rate)
         if spec.ideal_sensors:
             sim = WristSimulator(*args, method=self.params.integrator, plant=plant)
         else:
@@ -546,9 +535,7 @@ class MotorNode(NodeBase, LifecycleNode):
     def _drive_state_setup(self) -> None:
         # drive_state from construction (unconfigured) on; the clock's jumps taken up.
         self._finalized = False
-        self._drive_state_sent: Optional[Tuple[str, str]] = None
-        self._drive_state_pub = self.create_publisher(DiagnosticStatus, DRIVE_STATE,
-                                                      DRIVE_STATE_QOS)
+        self._drive_state = DriveStateTopic(self)
         self.publish_drive_state()
         # Kept: the handler is unregistered when the handle goes.
         self._jump_handle = self.get_clock().create_jump_callback(
@@ -572,17 +559,7 @@ class MotorNode(NodeBase, LifecycleNode):
 
     def publish_drive_state(self) -> None:
         """Publish drive_state when the mode, the lifecycle state or the reason changed."""
-        state = self.drive_state
-        if state == self._drive_state_sent:
-            return
-        self._drive_state_sent = state
-        mode, reason = state
-        level = (ERROR if mode in (STOPPING, STOPPED, SAFE_STOP) else WARN if mode == RESUMING
-                 else OK)
-        self._drive_state_pub.publish(DiagnosticStatus(
-            level=bytes((level,)), name=f'{self.get_fully_qualified_name()}: state',
-            message=MODE_TEXT.get(mode, mode), hardware_id='orthowrist',
-            values=[KeyValue(key='mode', value=mode), KeyValue(key='reason', value=reason)]))
+        self._drive_state.publish(*self.drive_state)
 
     def _clock_jumped(self, jump: TimeJump) -> None:
         # The node clock went back (beyond CLOCK_JUMP_BACK_NS) or sim time was switched on or
