@@ -45,7 +45,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from ..model.goal_intake import GoalIntake
 from ..model.kinematics import tool_direction_point
 from ..model.setpoint_stream import (
-    CLOCK_JUMP, PLAN_REFUSED, PLAN_STARTED, SetpointStream, START_WAIT_OVER, StreamSettings)
+    CLOCK_JUMP, PLAN_REFUSED, PLAN_STARTED, SetpointStream, START_WAIT_OVER)
+from ..model.stream_settings import StreamSettings
 from ..model.tool_trajectory import ToolTrajectory
 from ..runtime import follow_joint_trajectory as fjt
 from ..runtime.diagnostics import (

@@ -1,6 +1,7 @@
 """Process real-time set-up: option parsing and validation, pinning, helper threads."""
 
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -158,9 +159,18 @@ def test_node_executable_reads_the_environment(domain_id):
     p = subprocess.Popen([exe], env=dict(env, ORTHOWRIST_CPUS=str(cpu), ORTHOWRIST_BUSY_POLL='1'),
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
+        def spinning():
+            # spin_nodes' handlers are in (SIGHUP caught: before, it is default, then ignored),
+            # so the pinning seen is the set-up's, not an affinity the process inherited (the
+            # test itself pinned to that one CPU), and a SIGINT now ends the spin.
+            with open(f'/proc/{p.pid}/status') as status:
+                caught = next(int(line.split()[1], 16) for line in status
+                              if line.startswith('SigCgt:'))
+            return bool(caught >> (signal.SIGHUP - 1) & 1)
+
         def pinned():
             tasks = os.listdir(f'/proc/{p.pid}/task')
-            return len(tasks) > 3 and all(
+            return len(tasks) > 3 and spinning() and all(
                 os.sched_getaffinity(int(t)) == {cpu} for t in tasks)
         deadline = 30.0
         import time
@@ -168,7 +178,7 @@ def test_node_executable_reads_the_environment(domain_id):
         while not pinned() and time.monotonic() - start < deadline and p.poll() is None:
             time.sleep(0.05)
         assert pinned(), 'the node did not pin its threads'
-        p.send_signal(__import__('signal').SIGINT)
+        p.send_signal(signal.SIGINT)
         assert p.wait(timeout=20) == 0
     finally:
         if p.poll() is None:
