@@ -15,6 +15,9 @@ GC_OVERDUE = 10  # a collection waits for a slot without a job up to this many t
 # (two suites) off is theirs while any of them holds it, and every holder collects.
 _GC_HOLDERS: List['CycleSlack'] = []
 SLOT_PERIOD = 0.01  # [s] about: the slack's slots come every this many ticks' periods
+# [ns] a slot runs the jobs waiting, oldest first, until this much of it is spent: the slot
+# comes right after a cycle, so a quarter of a 1 kHz period still leaves the next tick alone.
+SLOT_BUDGET_NS = 250_000
 
 
 class CycleSlack:
@@ -29,10 +32,11 @@ class CycleSlack:
     trajectory's tick periods, created right after a cycle that ended within the first half of
     its period, so that it fires at that phase of every tenth tick or so: after the cycle and
     after the executor has handed its messages to the process's own readers (a job run inside
-    the tick would delay those). Each slot runs the oldest job waiting, or else a garbage
-    collection that is due; an exception goes to the job's on_fault. A slot that comes more
-    than half a tick after the last cycle ended runs nothing and has the slots set anew. The
-    timers of the diagnostics publishers and of the links submit here while attached.
+    the tick would delay those). Each slot runs the jobs waiting, oldest first, until
+    SLOT_BUDGET_NS of it is spent, or else a garbage collection that is due; an exception goes
+    to the job's on_fault. A slot that comes more than half a tick after the last cycle ended
+    runs nothing and has the slots set anew. The timers of the diagnostics publishers and of
+    the links submit here while attached.
 
     The reports matter most when the chain stops (a hung source: every input goes STALE), so a
     job never waits for cycles that do not come: it runs at once when no cycle ended within
@@ -105,7 +109,10 @@ class CycleSlack:
             self._slot_timer = traj.create_timer(period * 1e-9, self.slot_callback)
 
     def slot(self) -> None:
-        """Run the oldest job waiting, or collect garbage if due (right after a cycle only)."""
+        """Run the jobs waiting, oldest first, within SLOT_BUDGET_NS, else collect if due.
+
+        Right after a cycle only; a job that starts within the budget runs to its end.
+        """
         last = self._last_cycle_ns
         if self._tick_ns > 0 and (last is None or self.clock_ns() - last > self._tick_ns // 2):
             # Not just after a cycle (the slot's phase drifted, the chain stalled): nothing
@@ -114,11 +121,14 @@ class CycleSlack:
             self._rephase = True
             return
         ran = False
-        if self._jobs:
+        start = self.clock_ns()
+        while self._jobs:
             job, on_fault = self._jobs.popleft()
             self.run += 1
             self._call(job, on_fault)
             ran = True
+            if self.clock_ns() - start >= SLOT_BUDGET_NS:
+                break
         if self._gc_taken and not gc.isenabled():
             # After a job only when far overdue (jobs in every slot).
             self._collect_if_due(GC_OVERDUE if ran else 1)

@@ -123,7 +123,7 @@ class CycleTiming:
         n = self._n
         covered = min(n, self._mask + 1)
         first = n - covered
-        order = [(first + k) & self._mask for k in range(covered)]
+        order = (np.arange(first, n, dtype=np.int64) & self._mask) if covered else None
         starts = np.frombuffer(self._starts, dtype=np.int64)[order] if covered else \
             np.zeros(0, dtype=np.int64)
         execs = np.frombuffer(self._execs, dtype=np.int64)[order] * 1e-9 if covered else \

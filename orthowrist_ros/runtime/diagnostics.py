@@ -14,6 +14,7 @@ part of a period (docs/performance.md): in bringup's direct chain it runs in the
 (runtime/cycle_slack.CycleSlack).
 """
 
+import struct
 from collections import Counter
 from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
@@ -71,8 +72,37 @@ def diagnostic_array_bytes(stamp_ns: int, statuses: Sequence[Status],
                            hardware_id: str = '') -> bytes:
     """CDR bytes of a diagnostic_msgs/DiagnosticArray: header stamp_ns [ns], no frame.
 
-    A status without a hardware_id gets `hardware_id`.
+    A status without a hardware_id gets `hardware_id`. The bytes of wire.cdr.CdrWriter
+    written field by field, the strings packed in one pass (a node's report holds a few
+    hundred: it runs in a slot of the chain's slack).
     """
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    parts = [ENCAPSULATION, _HEADER.pack(sec, nanosec, 1, len(statuses))]
+    add, u32 = parts.append, _U32.pack
+    at = 20  # the body's offset: stamp, an empty frame_id and the count written
+    for s in statuses:
+        add(s.level)
+        at += 1
+        for text in (s.name, s.message, s.hardware_id or hardware_id):
+            data = text.encode()
+            pad = -at % 4
+            add(_PADS[pad] + u32(len(data) + 1) + data + b'\x00')
+            at += pad + 5 + len(data)
+        pad = -at % 4
+        add(_PADS[pad] + u32(len(s.values)))
+        at += pad + 4
+        for key, value in s.values:
+            for text in (key, value):
+                data = text.encode()
+                pad = -at % 4
+                add(_PADS[pad] + u32(len(data) + 1) + data + b'\x00')
+                at += pad + 5 + len(data)
+    return b''.join(parts)
+
+
+def _diagnostic_array_writer(stamp_ns: int, statuses: Sequence[Status],
+                             hardware_id: str = '') -> bytes:
+    # diagnostic_array_bytes field by field with CdrWriter: its second method (the tests).
     sec, nanosec = divmod(stamp_ns, 1_000_000_000)
     w = CdrWriter().i32(sec).u32(nanosec).string('').u32(len(statuses))
     for s in statuses:
@@ -82,6 +112,12 @@ def diagnostic_array_bytes(stamp_ns: int, statuses: Sequence[Status],
         for key, value in s.values:
             w.string(key).string(value)
     return ENCAPSULATION + w.bytes()
+
+
+# The header (stamp, frame_id '' as its length 1, a NUL and padding) and the status count.
+_HEADER = struct.Struct('<iII4xI')
+_U32 = struct.Struct('<I')
+_PADS = (b'', b'\x00', b'\x00\x00', b'\x00\x00\x00')
 
 
 def diagnostic_prefix(node) -> str:
@@ -152,6 +188,59 @@ class GraphWatch:
             out.append(status(f'{prefix}: sources', OK, 'at most one publisher per command '
                               'topic', values))
         return out
+
+
+class _Publication:
+    """One publication of a DiagnosticsPublisher: collect, graph, timing, model, send.
+
+    Staged, each step is a job of the chain's slack of its own (a step is a fraction of a
+    period; all at once were over one); the stamp is that of the collection.
+    """
+
+    def __init__(self, publisher: 'DiagnosticsPublisher', staged: bool = True) -> None:
+        """Start a publication of `publisher`'s statuses."""
+        self.publisher, self.staged = publisher, staged
+        self.now_ns = 0
+        self.statuses: List[Status] = []
+
+    def _then(self, step: Callable[[], None]) -> None:
+        slack = self.publisher.slack if self.staged else None
+        if slack is None:
+            if self.staged:
+                step()  # out of the chain since: the rest at once
+            return
+        slack.submit(step, self.publisher.fault)
+
+    def collect(self) -> None:
+        """Collect the node's statuses at the node clock now."""
+        publisher = self.publisher
+        self.now_ns = publisher.node.get_clock().now().nanoseconds
+        self.statuses = list(publisher.collect(self.now_ns * 1e-9))
+        self._then(self.look_at_graph)
+
+    def look_at_graph(self) -> None:
+        """Add the graph's statuses (GraphWatch)."""
+        self.statuses += self.publisher.graph.statuses()
+        self._then(self.add_timing)
+
+    def add_timing(self) -> None:
+        """Add the node's timing status (a chain node's)."""
+        self.statuses += self.publisher._timing_status()
+        self._then(self.add_model)
+
+    def add_model(self) -> None:
+        """Add the node's model status (a model node's)."""
+        self.statuses += self.publisher._model_status()
+        self._then(self.send)
+
+    def send(self) -> None:
+        """Publish the statuses (unless the publisher was destroyed meanwhile)."""
+        publisher = self.publisher
+        if publisher.pub is None:
+            return  # destroyed while the publication waited in the slack (motor's cleanup)
+        publisher.last = self.statuses
+        publisher.pub.publish(diagnostic_array_bytes(self.now_ns, self.statuses,
+                                                     publisher.hardware_id))
 
 
 def _full_name(namespace: str, name: str) -> str:
@@ -354,19 +443,23 @@ class DiagnosticsPublisher:
         self.publish_soon()
 
     def publish_soon(self) -> None:
-        """Publish now, or in the chain's next slot when in it (never raises, as the timer).
+        """Publish now, or in the chain's coming slots when in it (never raises, as the timer).
 
         What a callback of the control path calls for an immediate report: a publication
         (docs/performance.md, the chain's slack) in the direct chain's tick would delay the
-        next cycle.
+        next cycle. In the slack it is five jobs (_Publication), each well within a slot.
         """
         if self.slack is not None:
-            self.slack.submit(self.publish, self.fault)
+            self.slack.submit(self._start_publication, self.fault)
             return
         try:
             self.publish()
         except Exception as exc:  # a report must not end the spin of the control path
             self.fault(exc)
+
+    def _start_publication(self) -> None:
+        if self.pub is not None:
+            _Publication(self).collect()
 
     def fault(self, exc: Exception) -> None:
         """Report an exception of a publication to the node's on_fault, else log it."""
@@ -379,19 +472,24 @@ class DiagnosticsPublisher:
 
     def publish(self) -> None:
         """Collect and publish now (also called directly for an immediate report)."""
-        if self.pub is None:
-            return  # destroyed while the publication waited in the slack (motor's cleanup)
-        now = self.node.get_clock().now().nanoseconds
-        statuses = list(self.collect(now * 1e-9)) + self.graph.statuses()
-        timing = getattr(self.node, 'timing_report', None)  # a chain node's cycle (NodeBase)
+        if self.pub is not None:
+            publication = _Publication(self, staged=False)
+            publication.collect()
+            publication.look_at_graph()
+            publication.add_timing()
+            publication.add_model()
+            publication.send()
+
+    def _timing_status(self) -> List[Status]:
+        # A chain node's `<node>: timing` (NodeBase.timing_report).
+        timing = getattr(self.node, 'timing_report', None)
         report = timing() if timing is not None else None
-        if report is not None:
-            statuses.append(report)
-        sync = getattr(self.node, 'model_sync', None)  # `<node>: model` (runtime/model_sync)
-        if sync is not None:
-            statuses.append(sync.report())
-        self.last = statuses
-        self.pub.publish(diagnostic_array_bytes(now, statuses, self.hardware_id))
+        return [] if report is None else [report]
+
+    def _model_status(self) -> List[Status]:
+        # A model node's `<node>: model` (its model_sync, runtime/model_sync.py).
+        sync = getattr(self.node, 'model_sync', None)
+        return [] if sync is None else [sync.report()]
 
     def worst(self) -> Tuple[int, str]:
         """Worst level of the last publication and the name of that status."""

@@ -48,8 +48,9 @@ from ..model.dynamics import WristModel
 from .diagnostics import OK, status, Status, WARN
 from .followed_goal import FollowedGoal
 from .parameters import Spec
-from .trajectory_messages import (
-    fill_point, joint_tolerances, new_point, seconds, trajectory_points)
+from .raw_publish import raw_sender
+from ..wire.controller_state import ControllerStateBytes
+from .trajectory_messages import joint_tolerances, new_point, seconds, trajectory_points
 
 Vec = Tuple[float, float, float]
 Pair = Tuple[float, float]
@@ -176,7 +177,8 @@ class FollowJointTrajectory:
                                  node.guarded(self.joint_trajectory_callback), 10)
         self._state_pub = node.create_publisher(JointTrajectoryControllerState,
                                                 CONTROLLER_STATE, 10)
-        self._state_msg: Optional[JointTrajectoryControllerState] = None
+        self._send_state = raw_sender(self._state_pub)
+        self._state_bytes = ControllerStateBytes(jt.ACTUATORS)
         self._timers = []
         self._start_timers()
 
@@ -533,18 +535,10 @@ class FollowJointTrajectory:
         """~/controller_state: the set-point's actuators (reference), measured, error."""
         v, vd, vdd = self.hooks.setpoint()
         q, qd, qdd = kin.ik_point(v, vd, vdd)
-        msg = self._state_msg
-        if msg is None:  # built once (its nested messages cost more than the values), reused
-            msg = self._state_msg = JointTrajectoryControllerState()
-            msg.joint_names = list(jt.ACTUATORS)
-        now = self.node.clock_ns()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
-        fill_point(msg.reference, q[:2], qd[:2], qdd[:2])
-        fill_point(msg.output, q[:2], qd[:2], qdd[:2])
         measured = self._measured
-        if measured is not None:
-            fill_point(msg.feedback, measured[1], measured[2])
-            fill_point(msg.error, [a - b for a, b in zip(q[:2], measured[1])],
-                       [a - b for a, b in zip(qd[:2], measured[2])])
-        msg.speed_scaling_factor = float(self.hooks.time_scale())
-        self._state_pub.publish(msg)
+        # Packed as bytes (wire/controller_state.py): rclpy's conversion of the message, nested
+        # points and all, cost a good part of a slot at controller_state_rate.
+        self._send_state(self._state_bytes.pack(
+            self.node.clock_ns(), q, qd, qdd,
+            None if measured is None else (measured[1], measured[2]),
+            self.hooks.time_scale()))

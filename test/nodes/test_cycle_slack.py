@@ -2,7 +2,7 @@
 
 import pytest
 
-from orthowrist_ros.runtime.cycle_slack import CycleSlack
+from orthowrist_ros.runtime.cycle_slack import CycleSlack, SLOT_BUDGET_NS
 
 
 class _Publisher:
@@ -51,20 +51,27 @@ def _cycling():
     return slack, clock
 
 
-def test_one_job_per_cycle_oldest_first():
+def test_a_slot_runs_the_jobs_oldest_first_within_its_budget():
     (slack, clock), ran, faults = _cycling(), [], []
-    a, b = (lambda: ran.append('a')), (lambda: ran.append('b'))
-    slack.submit(a, faults.append)
-    slack.submit(b, faults.append)
+
+    def job(name, cost_ns):
+        def run():
+            ran.append(name)
+            clock.ns += cost_ns
+        return run
+    slack.submit(job('a', SLOT_BUDGET_NS // 2), faults.append)
+    slack.submit(job('b', SLOT_BUDGET_NS), faults.append)
+    slack.submit(job('c', 0), faults.append)
     assert ran == []
     clock.ns += 1_000_000
     slack.after_cycle()  # notes the cycle: the jobs wait for a slot
     assert ran == []
-    slack.slot()
-    assert ran == ['a']
+    slack.slot()  # a within the budget, so b too; b ends past it: c waits
+    assert ran == ['a', 'b']
+    slack.after_cycle()
     slack.slot()
     slack.slot()  # nothing left
-    assert ran == ['a', 'b'] and slack.run == 2 and slack.run_at_once == 0 and not faults
+    assert ran == ['a', 'b', 'c'] and slack.run == 3 and slack.run_at_once == 0 and not faults
 
 
 def test_no_wait_when_the_chain_does_not_cycle():

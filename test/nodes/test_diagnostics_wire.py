@@ -5,7 +5,8 @@ from hypothesis import given, settings, strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 
 from orthowrist_ros.interface import ERROR, OK, STALE, WARN
-from orthowrist_ros.runtime.diagnostics import diagnostic_array_bytes, level_of, status
+from orthowrist_ros.runtime.diagnostics import (
+    _diagnostic_array_writer, diagnostic_array_bytes, level_of, status)
 
 _text = st.text(st.characters(blacklist_categories=('Cs',), blacklist_characters='\x00'),
                 max_size=12)
@@ -45,3 +46,11 @@ def test_status_formats_values_as_the_message_did():
     assert s.level == b'\x01' and level_of(s) == WARN
     assert [(kv.key, kv.value) for kv in s.values] == [('a', '0.123457'), ('b', '3'),
                                                        ('c', 'u')]
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2 ** 31 * 10 ** 9 - 1), st.lists(_status, max_size=6), _text)
+def test_bytes_equal_the_field_by_field_writer(stamp_ns, statuses, hardware_id):
+    # The one-pass packing against CdrWriter field by field: the same bytes, padding too.
+    assert diagnostic_array_bytes(stamp_ns, statuses, hardware_id) == \
+        _diagnostic_array_writer(stamp_ns, statuses, hardware_id)

@@ -734,7 +734,7 @@ def test_a_goal_refused_in_a_tick_reports_in_the_slack_and_never_raises(ros_cont
         node.diagnostics.publish = lambda: (published.append(1), real())
         node.cycle_slack = slack = _Slack()
         _refuse_the_bulging_goal(node)
-        assert published == [] and slack.jobs == [node.diagnostics.publish]
+        assert published == [] and slack.jobs == [node.diagnostics._start_publication]
         node.cycle_slack = None
 
         def broken():
