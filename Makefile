@@ -54,8 +54,9 @@ demo: venv $(if $(ROS_TOOLS_INSTALLER),$(ROS_TOOLS_STAMP))
 test: venv
 	$(PY) -m pytest -q
 
-# bags/reference_*.mcap: the demo run and two variants (bags/README.md).
-reference-bags: venv
+# bags/reference_*.mcap: the demo run and two variants (bags/README.md); their /tf and
+# /tf_static need tf2_msgs, so ros-tools first.
+reference-bags: ros-tools
 	$(PY) bags/make_reference_bags.py
 
 bench: venv

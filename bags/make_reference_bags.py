@@ -7,6 +7,10 @@ that it catches the first set-points, and flushes only at close: a flush in the 
 run stalls the single-threaded executor for a few ms, a gap in the set-point stream that the
 simulated drives then catch up on). The wrench case also runs, in this
 process, a publisher of a constant `tool_wrench` (the machining force) on the same ROS domain.
+visualization_node runs in every recording, as in wrist_bringup, so that a bag alone draws and
+animates the URDF in Foxglove and RViz: `robot_description` and `/tf_static` (transient local)
+and `/tf` at its default `tf_rate`. That needs the tf2_msgs package (`make ros-tools`): without
+it the script stops before recording, and a bag without those topics is an error.
 The parameters the bags were made with are copied to bags/reference_wrist.yaml, which the
 replay regression test loads. Every run ends by itself (`duration`), with a SIGKILL fallback.
 Names on the command line (e.g. reference_traj2_wrench.mcap) record only those cases.
@@ -25,7 +29,10 @@ BAGS = ROOT / 'bags'
 BRINGUP = Path(sys.executable).parent / 'wrist_bringup'  # the venv's entry script
 BASE = ['--ros-args', '--params-file', 'config/wrist.yaml', '--params-file', 'config/demo.yaml',
         '-p', 'recorder:output_dir:=bags', '-p', 'recorder:discovery_period:=0.01',
-        '-p', 'recorder:flush_interval:=10.0']
+        '-p', 'recorder:flush_interval:=10.0',
+        '-p', 'wrist_bringup:visualization:=true', '-p', 'visualization_node:tf:=true']
+# What makes a bag draw the URDF by itself (visualization_node's topics).
+DRAWN = ('/robot_description', '/tf', '/tf_static')
 ONE_REVOLUTION = ['-p', 'trajectory_node:revolutions:=1.0', '-p', 'wrist_bringup:duration:=2.2']
 # Constant force [N] at the tool tip in wrist_base (torque 0): a machining load.
 WRENCH_FORCE = (20.0, 0.0, 40.0)
@@ -88,6 +95,15 @@ def record(name: str, extra: list, wrench: bool) -> None:
             thread.join(timeout=5.0)
     if proc.returncode != 0 or not (BAGS / name).is_file():
         raise SystemExit(f'{name}: wrist_bringup failed ({proc.returncode})')
+    missing = sorted(set(DRAWN) - _topics(BAGS / name))
+    if missing:
+        raise SystemExit(f'{name}: the bag has no {", ".join(missing)}')
+
+
+def _topics(path: Path) -> set:
+    """Return the topics a bag has messages on."""
+    from orthowrist_ros.bag.reader import bag_info
+    return {t['name'] for t in bag_info(path)['topics'] if t['count']}
 
 
 def main() -> int:
@@ -100,6 +116,11 @@ def main() -> int:
         raise SystemExit(f'no such case: {", ".join(unknown)} (the cases: '
                          f'{", ".join(name for name, _, _ in CASES)})')
     cases = [case for case in CASES if case[0] in names]
+    try:
+        import tf2_msgs.msg  # noqa: F401 (visualization_node's /tf needs it)
+    except ImportError:
+        raise SystemExit('no tf2_msgs package, so the bags would have no /tf and /tf_static: '
+                         'run `make ros-tools` first (bags/README.md)') from None
     for name, extra, wrench in cases:
         record(name, extra, wrench)
     shutil.copyfile(ROOT / 'config' / 'wrist.yaml', BAGS / 'reference_wrist.yaml')
