@@ -6,7 +6,9 @@ overrides, recorded by the bringup's recorder node (it looks for new topics ever
 that it catches the first set-points, and flushes only at close: a flush in the middle of the
 run stalls the single-threaded executor for a few ms, a gap in the set-point stream that the
 simulated drives then catch up on). The wrench case also runs, in this
-process, a publisher of a constant `tool_wrench` (the machining force) on the same ROS domain.
+process, a publisher of a constant `tool_wrench` (the machining force) on the same ROS domain,
+and is recorded again (up to ATTEMPTS runs) when the load reached the bringup's subscribers only
+after the first set-point.
 visualization_node runs in every recording, as in wrist_bringup, so that a bag alone draws and
 animates the URDF in Foxglove and RViz: `robot_description` and `/tf_static` (transient local)
 and `/tf` at its default `tf_rate`. That needs the tf2_msgs package (`make ros-tools`): without
@@ -37,6 +39,10 @@ ONE_REVOLUTION = ['-p', 'trajectory_node:revolutions:=1.0', '-p', 'wrist_bringup
 # Constant force [N] at the tool tip in wrist_base (torque 0): a machining load.
 WRENCH_FORCE = (20.0, 0.0, 40.0)
 WRENCH_RATE = 100.0  # Hz
+# The bringup's subscribers of tool_wrench: the load must reach them all before the first
+# set-point (DDS discovery between two processes can take over a second on a busy CPU).
+WRENCH_READERS = ('dynamics_node', 'motor_node', 'recorder')
+ATTEMPTS = 5  # runs of the wrench case before giving up on a late load
 CASES = (
     ('reference_traj2_r015_g45.mcap', [], False),
     ('reference_traj2_wrench.mcap', ONE_REVOLUTION, True),
@@ -45,7 +51,8 @@ CASES = (
 )
 
 
-def _publish_wrench(stop: threading.Event) -> None:
+def _publish_wrench(stop: threading.Event, reached: dict) -> None:
+    # reached['ns']: the wall-clock time [ns] at which the load had all its WRENCH_READERS.
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from rclpy.context import Context
@@ -63,6 +70,8 @@ def _publish_wrench(stop: threading.Event) -> None:
     msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = WRENCH_FORCE
     try:
         while not stop.is_set():
+            if 'ns' not in reached and pub.get_subscription_count() >= len(WRENCH_READERS):
+                reached['ns'] = time.time_ns()
             msg.header.stamp = node.get_clock().now().to_msg()
             pub.publish(msg)
             stop.wait(1.0 / WRENCH_RATE)
@@ -71,13 +80,14 @@ def _publish_wrench(stop: threading.Event) -> None:
         rclpy.shutdown(context=context)
 
 
-def record(name: str, extra: list, wrench: bool) -> None:
-    """Run one case; the bag goes to bags/<name>."""
+def record(name: str, extra: list, wrench: bool) -> bool:
+    """Run one case; the bag goes to bags/<name>. Return False when the load came too late."""
     (BAGS / name).unlink(missing_ok=True)
     stop = threading.Event()
     thread = None
+    reached: dict = {}
     if wrench:
-        thread = threading.Thread(target=_publish_wrench, args=(stop,), daemon=True)
+        thread = threading.Thread(target=_publish_wrench, args=(stop, reached), daemon=True)
         thread.start()
         time.sleep(1.0)  # the load is on before the run starts
     cmd = [str(BRINGUP)] + BASE + ['-p', f'recorder:output:={name}'] + extra
@@ -95,15 +105,25 @@ def record(name: str, extra: list, wrench: bool) -> None:
             thread.join(timeout=5.0)
     if proc.returncode != 0 or not (BAGS / name).is_file():
         raise SystemExit(f'{name}: wrist_bringup failed ({proc.returncode})')
-    missing = sorted(set(DRAWN) - _topics(BAGS / name))
+    firsts = _first_log_times(BAGS / name)
+    missing = sorted(set(DRAWN) - set(firsts))
     if missing:
         raise SystemExit(f'{name}: the bag has no {", ".join(missing)}')
+    if wrench:
+        first = firsts['/tool_setpoint']
+        lead = (first - reached['ns']) * 1e-9 if 'ns' in reached else None
+        print(f'{name}: the load reached its {len(WRENCH_READERS)} subscribers '
+              + ('never' if lead is None else f'{lead:.3f} s before the first set-point'),
+              flush=True)
+        if lead is None or lead <= 0.0:
+            return False
+    return True
 
 
-def _topics(path: Path) -> set:
-    """Return the topics a bag has messages on."""
+def _first_log_times(path: Path) -> dict:
+    """Return each topic's first log time [ns] in a bag (topics with messages only)."""
     from orthowrist_ros.bag.reader import bag_info
-    return {t['name'] for t in bag_info(path)['topics'] if t['count']}
+    return {t['name']: t['first_ns'] for t in bag_info(path)['topics'] if t['count']}
 
 
 def main() -> int:
@@ -122,7 +142,12 @@ def main() -> int:
         raise SystemExit('no tf2_msgs package, so the bags would have no /tf and /tf_static: '
                          'run `make ros-tools` first (bags/README.md)') from None
     for name, extra, wrench in cases:
-        record(name, extra, wrench)
+        for _ in range(ATTEMPTS if wrench else 1):
+            if record(name, extra, wrench):
+                break
+        else:
+            raise SystemExit(f'{name}: the load came after the first set-point in each of '
+                             f'{ATTEMPTS} runs')
     shutil.copyfile(ROOT / 'config' / 'wrist.yaml', BAGS / 'reference_wrist.yaml')
     for name, _, _ in cases:
         print(f'{name}: {(BAGS / name).stat().st_size} bytes')
