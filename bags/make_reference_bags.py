@@ -6,9 +6,8 @@ overrides, recorded by the bringup's recorder node (it looks for new topics ever
 that it catches the first set-points, and flushes only at close: a flush in the middle of the
 run stalls the single-threaded executor for a few ms, a gap in the set-point stream that the
 simulated drives then catch up on). The wrench case also runs, in this
-process, a publisher of a constant `tool_wrench` (the machining force) on the same ROS domain,
-and is recorded again (up to ATTEMPTS runs) when the load reached the bringup's subscribers only
-after the first set-point.
+process, a publisher of a constant `tool_wrench` (the machining force) on the same ROS domain.
+A run is recorded again (up to ATTEMPTS runs) when its bag is not a complete run (`record`).
 visualization_node runs in every recording, as in wrist_bringup, so that a bag alone draws and
 animates the URDF in Foxglove and RViz: `robot_description` and `/tf_static` (transient local)
 and `/tf` at its default `tf_rate`. That needs the tf2_msgs package (`make ros-tools`): without
@@ -25,6 +24,9 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Optional
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 BAGS = ROOT / 'bags'
@@ -42,7 +44,8 @@ WRENCH_RATE = 100.0  # Hz
 # The bringup's subscribers of tool_wrench: the load must reach them all before the first
 # set-point (DDS discovery between two processes can take over a second on a busy CPU).
 WRENCH_READERS = ('dynamics_node', 'motor_node', 'recorder')
-ATTEMPTS = 5  # runs of the wrench case before giving up on a late load
+END_HOLD = 100  # set-points at rest that end a complete run (the plan ended within it)
+ATTEMPTS = 5  # runs of a case before giving up on a complete one
 CASES = (
     ('reference_traj2_r015_g45.mcap', [], False),
     ('reference_traj2_wrench.mcap', ONE_REVOLUTION, True),
@@ -80,8 +83,13 @@ def _publish_wrench(stop: threading.Event, reached: dict) -> None:
         rclpy.shutdown(context=context)
 
 
-def record(name: str, extra: list, wrench: bool) -> bool:
-    """Run one case; the bag goes to bags/<name>. Return False when the load came too late."""
+def record(name: str, extra: list, wrench: bool) -> Optional[str]:
+    """Run one case; the bag goes to bags/<name>. Return why it must be recorded again, or None.
+
+    A run on a busy machine may start late and end (`duration`) before the plan and its hold
+    did, close the bag with the last set-points still on their way to the recorder, or, in
+    the wrench case, run its start without the load (DDS discovery across the two processes).
+    """
     (BAGS / name).unlink(missing_ok=True)
     stop = threading.Event()
     thread = None
@@ -105,25 +113,31 @@ def record(name: str, extra: list, wrench: bool) -> bool:
             thread.join(timeout=5.0)
     if proc.returncode != 0 or not (BAGS / name).is_file():
         raise SystemExit(f'{name}: wrist_bringup failed ({proc.returncode})')
-    firsts = _first_log_times(BAGS / name)
-    missing = sorted(set(DRAWN) - set(firsts))
-    if missing:
-        raise SystemExit(f'{name}: the bag has no {", ".join(missing)}')
-    if wrench:
-        first = firsts['/tool_setpoint']
-        lead = (first - reached['ns']) * 1e-9 if 'ns' in reached else None
-        print(f'{name}: the load reached its {len(WRENCH_READERS)} subscribers '
-              + ('never' if lead is None else f'{lead:.3f} s before the first set-point'),
-              flush=True)
-        if lead is None or lead <= 0.0:
-            return False
-    return True
+    return _incomplete(BAGS / name, reached.get('ns') if wrench else 0)
 
 
-def _first_log_times(path: Path) -> dict:
-    """Return each topic's first log time [ns] in a bag (topics with messages only)."""
+def _incomplete(path: Path, load_ns: Optional[int]) -> Optional[str]:
+    # Why the bag is not a reference run, or None. load_ns: when the load had all its
+    # WRENCH_READERS [ns, wall clock], None if never, 0 without a load.
+    from orthowrist_ros.analysis.bagdata import load_bag
     from orthowrist_ros.bag.reader import bag_info
-    return {t['name']: t['first_ns'] for t in bag_info(path)['topics'] if t['count']}
+
+    topics = {t['name']: t for t in bag_info(path)['topics'] if t['count']}
+    missing = sorted(set(DRAWN) - set(topics))
+    if missing:
+        raise SystemExit(f'{path.name}: the bag has no {", ".join(missing)}')
+    count = {name: t['count'] for name, t in topics.items()}
+    setpoints, commands = count['/tool_setpoint'], count['/joint_commands']
+    if not (commands == count['/torque_commands'] and setpoints - commands <= 2):
+        return (f'{setpoints} set-points, {commands} joint and {count["/torque_commands"]} '
+                'torque commands: the bag closed with the last ones on their way')
+    held = load_bag(path, ['joint_commands']).joint_commands.velocity[-END_HOLD:]
+    if np.any(held != 0.0):
+        return f'the plan had not ended and held for {END_HOLD} set-points when the run ended'
+    if load_ns is None or load_ns >= topics['/tool_setpoint']['first_ns']:
+        return (f'the load reached its {len(WRENCH_READERS)} subscribers '
+                + ('never' if load_ns is None else 'after the first set-point'))
+    return None
 
 
 def main() -> int:
@@ -142,12 +156,13 @@ def main() -> int:
         raise SystemExit('no tf2_msgs package, so the bags would have no /tf and /tf_static: '
                          'run `make ros-tools` first (bags/README.md)') from None
     for name, extra, wrench in cases:
-        for _ in range(ATTEMPTS if wrench else 1):
-            if record(name, extra, wrench):
+        for attempt in range(1, ATTEMPTS + 1):
+            why = record(name, extra, wrench)
+            if why is None:
                 break
+            print(f'{name}, run {attempt} of {ATTEMPTS}: {why}', flush=True)
         else:
-            raise SystemExit(f'{name}: the load came after the first set-point in each of '
-                             f'{ATTEMPTS} runs')
+            raise SystemExit(f'{name}: no complete run in {ATTEMPTS} (the machine too busy?)')
     shutil.copyfile(ROOT / 'config' / 'wrist.yaml', BAGS / 'reference_wrist.yaml')
     for name, _, _ in cases:
         print(f'{name}: {(BAGS / name).stat().st_size} bytes')
