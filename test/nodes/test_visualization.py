@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
+from bag_tf import bag_tf_deviations, decode_topics, offered_qos, tf_deviation, tf_poses
 from helpers import ROOT
 
 from orthowrist_ros.model import geometry as geo
@@ -254,41 +255,6 @@ def test_node_refuses_a_state_without_every_joint(ros_context, spin):
         assert markers == [] and node.published == 0
 
 
-def _tf_poses(static, moving):
-    """Every frame's rotation (3, 3) and origin (3,) in wrist_base from TFMessages, by hand."""
-    edges = {}
-    for msg in (static, moving):
-        for t in msg.transforms:
-            r, p = t.transform.rotation, t.transform.translation
-            edges[t.child_frame_id] = (t.header.frame_id, quaternion_to_matrix(
-                np.array([[r.x, r.y, r.z, r.w]]))[0], np.array([p.x, p.y, p.z]))
-    poses = {'wrist_base': (np.eye(3), np.zeros(3))}
-
-    def pose(frame):
-        if frame not in poses:
-            parent, rot, origin = edges[frame]
-            pr, po = pose(parent)
-            poses[frame] = (pr @ rot, po + pr @ origin)
-        return poses[frame]
-    for frame in edges:
-        pose(frame)
-    return poses
-
-
-def _check_tf_against_the_model(poses, q, tool_length):
-    """Return the largest deviation of the TF frames from the model at joint angles q."""
-    v = kin.forward_kinematics(np.asarray(q[:2])[None, :])[0]  # the actuators alone
-    rot = body_rotations(np.asarray(q)[None, :])[0]
-    assert set(poses) == {'wrist_base', 'tool', *kin.BODY_NAMES}
-    err = [np.abs(poses['wrist_base'][0] - np.eye(3)).max()]
-    for b, link in enumerate(kin.BODY_NAMES):
-        err += [np.abs(poses[link][0] - rot[b]).max(), np.abs(poses[link][1]).max()]
-    for link in ('terminal', 'distal', 'tool'):
-        err.append(np.abs(-poses[link][0][:, 2] - v).max())
-    err.append(np.abs(poses['tool'][1] - tool_length * v).max())
-    return max(err)
-
-
 @pytest.mark.ros
 def test_node_tf_static_latched_and_tf_decimated_by_stamp(ros_context, spin):
     from helpers import require_vendored_package
@@ -328,8 +294,7 @@ def test_node_tf_static_latched_and_tf_decimated_by_stamp(ros_context, spin):
                 ('wrist_base', 'proximal_1'), ('proximal_1', 'terminal'),
                 ('wrist_base', 'proximal_2'), ('proximal_2', 'distal')]
             assert {t.header.stamp.nanosec for t in msg.transforms} == {stamp % 10**9}
-            worst = _check_tf_against_the_model(_tf_poses(static[0], msg), sent[stamp],
-                                                params.tool_length)
+            worst = tf_deviation(tf_poses(static[0], msg), sent[stamp], params.tool_length)
             assert worst < 1e-9
         # A stamp that goes back (a looping replay) is published at once.
         pub.publish(_joint_state(t0 - 10**9, sent[t0], (0.0, 0.0)))
@@ -403,15 +368,8 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
         assert topic in channels, f'{topic} not recorded: {sorted(channels)}'
         assert channels[topic].type_name == type_name
     for topic in ('/robot_description', '/tf_static')[:2 if have_tf else 1]:
-        profiles = yaml.safe_load(channels[topic].qos_profiles_yaml)
-        assert [p['durability'] for p in profiles] == ['transient_local'], topic
-        assert [p['reliability'] for p in profiles] == ['reliable'], topic
-    decoded = {t: [] for t in want}
-    for m in raw:
-        if m.channel.topic not in want:
-            continue
-        decode = generate_dynamic(m.channel.type_name, m.channel.definition)
-        decoded[m.channel.topic].append(decode[m.channel.type_name](m.data))
+        assert offered_qos(channels[topic]) == [('transient_local', 'reliable')], topic
+    decoded = decode_topics(raw, want)
     params = load_parameters(root / 'config' / 'wrist.yaml')
     assert [d.data for d in decoded['/robot_description']] == [
         urdf_text(params, source='the parameters of /visualization_node')]
@@ -425,20 +383,11 @@ def test_bringup_records_the_new_topics(tmp_path, domain_id):
     # A TF buffer filled from the bag alone: /tf_static once, each /tf composed with it by
     # hand gives the model at the joint state of the same stamp, every link of the URDF.
     assert have_tf or not any(m.channel.topic in ('/tf', '/tf_static') for m in raw)
-    assert not have_tf or len(decoded['/tf_static']) == 1
-    states = {(m.header.stamp.sec, m.header.stamp.nanosec): dict(zip(m.name, m.position))
-              for m in decoded['/joint_states']}
-    tf = [(msg, (msg.transforms[0].header.stamp.sec, msg.transforms[0].header.stamp.nanosec))
-          for msg in decoded.get('/tf', [])]
-    # visualization_node may see the first states before the recorder subscribed to them;
-    # from the first recorded one on, every /tf has its state in the bag.
-    first = next((k for k, (_, stamp) in enumerate(tf) if stamp in states), 0)
-    assert not have_tf or (len(tf) - first >= 200 and first < len(tf) / 2), (first, len(tf))
-    for msg, stamp in tf[first:]:
-        joints = states[stamp]
-        q = [joints[n] for n in kin.JOINT_NAMES]
-        poses = _tf_poses(decoded['/tf_static'][0], msg)
-        assert _check_tf_against_the_model(poses, q, params.tool_length) < 1e-9
+    if have_tf:
+        deviations, first = bag_tf_deviations(decoded, params.tool_length)
+        assert len(deviations) >= 200 and first < len(decoded['/tf']) / 2, (
+            first, len(decoded['/tf']))
+        assert max(deviations) < 1e-9
     # Every topic docs/foxglove-layout.json draws is in such a bag (the script's output aside),
     # and its script reads statuses the bag has.
     import json

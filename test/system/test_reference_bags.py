@@ -3,6 +3,8 @@
 - they decode with `rosbags` (AnyReader, via the bag's own rosbag2 metadata) and `mcap_ros2`;
 - they hold every pipeline topic, with counts and stamps consistent along the pipeline;
 - `orthowrist bag info` reports them closed, undamaged, nothing lost;
+- they draw the URDF by themselves: robot_description, /tf_static once (offered transient
+  local) and /tf at the default tf_rate, the frames of every link at the model's pose;
 - `orthowrist report` on the demo bag: the steady-part peaks of the joint rates (and the
   accelerations and feed-forward torques) agree with `orthowrist table2 --method exact` for
   R = 0.15 m, gamma = 45 deg within 1 %; without feed-forward the tracking error is larger.
@@ -135,6 +137,55 @@ def test_pipeline_topics_have_consistent_counts_and_stamps(path):
     assert np.array_equal(np.sort(jc), np.sort(tc))  # one torque command per joint command
     assert np.isin(jc, js).mean() > 0.99  # and a measured state at each set-point time
     assert np.all(np.diff(np.sort(jc)) > 0)
+
+
+@pytest.mark.parametrize('path', ALL, ids=_ids)
+def test_tf_draws_every_link_of_the_urdf_at_the_models_pose(path):
+    """A TF buffer from the bag alone: /tf_static (transient local in the bag's metadata) and
+    each /tf composed by hand give the model at the joint state of its stamp, every link."""
+    from bag_tf import bag_tf_deviations, decode_topics, offered_qos
+    from orthowrist_ros.bag.reader import BagReader, rosbag2_metadata
+    from orthowrist_ros.model.parameters import load_parameters
+    from orthowrist_ros.model.urdf import urdf_joints, urdf_text
+    from orthowrist_ros.nodes.visualization_node import SPECS
+
+    params = load_parameters(str(PARAMS))
+    reader = BagReader(path)
+    decoded = decode_topics(reader.messages(), ('/tf', '/tf_static', '/joint_states',
+                                                '/robot_description'))
+    channels = {c.topic: c for c in reader.channels.values()}
+    assert [d.data for d in decoded['/robot_description']] == [
+        urdf_text(params, source='the parameters of /visualization_node')]
+    # /tf_static and robot_description reach a late subscriber (a player's, RViz's): the
+    # recorder kept the offered QoS in the channel and in the rosbag2 metadata ros2 bag reads.
+    latched = [('transient_local', 'reliable')]
+    topics = {t['topic_metadata']['name']: t['topic_metadata']
+              for t in rosbag2_metadata(reader)['topics_with_message_count']}
+    for topic in ('/tf_static', '/robot_description'):
+        assert offered_qos(channels[topic]) == latched, topic
+        assert [(q['durability'], q['reliability'])
+                for q in topics[topic]['offered_qos_profiles']] == latched, topic
+    # The URDF's fixed joints on /tf_static, its moving ones in every /tf, by link name.
+    joints = urdf_joints(params)
+    moving = [(j.parent, j.child) for j in joints if j.kind != 'fixed']
+    assert [(t.header.frame_id, t.child_frame_id) for t in
+            decoded['/tf_static'][0].transforms] == [(j.parent, j.child) for j in joints
+                                                     if j.kind == 'fixed']
+    assert {frozenset((t.header.frame_id, t.child_frame_id) for t in msg.transforms)
+            for msg in decoded['/tf']} == {frozenset(moving)}
+    # Decimated by the joint states' stamps to the default tf_rate, none left out.
+    period = round(1e9 / next(s.default for s in SPECS if s.name == 'tf_rate'))
+    stamps = np.array([m.transforms[0].header.stamp.sec * 1_000_000_000
+                       + m.transforms[0].header.stamp.nanosec for m in decoded['/tf']])
+    assert np.diff(stamps).min() >= period
+    js = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+          for m in decoded['/joint_states']]
+    assert len(stamps) >= 0.9 * (max(js) - min(js)) / period
+    # The recorder subscribes joint_states with the first set-point: at most the first /tf
+    # may draw a state it did not record.
+    deviations, first = bag_tf_deviations(decoded, params.tool_length)
+    assert first <= 1
+    assert max(deviations) < 1e-9
 
 
 @pytest.mark.parametrize('path', ALL, ids=_ids)
