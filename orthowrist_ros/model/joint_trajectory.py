@@ -212,7 +212,7 @@ def segment_coefficients(a: TrajectoryPoint, b: TrajectoryPoint, duration: float
     c[0] = pa
     has_velocity = bool(a.velocities) and bool(b.velocities)
     has_acceleration = has_velocity and bool(a.accelerations) and bool(b.accelerations)
-    T = duration
+    T = np.float64(duration)  # a huge one overflows to inf (numpy), not OverflowError
     if not has_velocity:
         if T != 0.0:
             c[1] = (pb - pa) / T
@@ -270,15 +270,17 @@ class JointTrajectory:
             first = TrajectoryPoint(0.0, tuple(before.q), tuple(before.qd))
         # Segments (start time, duration, coefficients, index of the point it ends at).
         self.segments: List[Tuple[float, float, np.ndarray, int]] = []
-        if times[0] > 0.0:
-            self.segments.append((0.0, times[0], segment_coefficients(
-                first, self.points[0], times[0]), 0))
-        for i in range(1, len(self.points)):
-            t0, t1 = times[i - 1], times[i]
-            if t1 <= 0.0:
-                continue
-            self.segments.append((t0, t1 - t0, segment_coefficients(
-                self.points[i - 1], self.points[i], t1 - t0), i))
+        # Coefficients of huge or tiny segments may overflow: check() refuses them by name.
+        with np.errstate(all='ignore'):
+            if times[0] > 0.0:
+                self.segments.append((0.0, times[0], segment_coefficients(
+                    first, self.points[0], times[0]), 0))
+            for i in range(1, len(self.points)):
+                t0, t1 = times[i - 1], times[i]
+                if t1 <= 0.0:
+                    continue
+                self.segments.append((t0, t1 - t0, segment_coefficients(
+                    self.points[i - 1], self.points[i], t1 - t0), i))
         self.duration = max(0.0, times[-1])  # of the play, from time 0 [s]
         self._starts = np.array([s[0] for s in self.segments]) if self.segments else None
         self._start_list = [float(seg[0]) for seg in self.segments]
@@ -342,24 +344,43 @@ class JointTrajectory:
         k = int(self.segment_index(np.array([t]))[0])
         if k < 0:
             return f'at the last point (point {len(self.points) - 1}, t = {t:.4f} s)'
+        return f'{self._segment_words(k)} (t = {t:.4f} s)'
+
+    def _segment_words(self, k: int) -> str:
+        # Segment k by the points it joins.
         end = self.segments[k][3]
         if k == 0 and self.times[0] > 0.0:
-            return f'between the start and point 0 (t = {t:.4f} s)'
-        return f'between points {end - 1} and {end} (t = {t:.4f} s)'
+            return 'between the start and point 0'
+        return f'between points {end - 1} and {end}'
 
     def check(self, max_tilt: float, rate: float, max_rate: float, max_acceleration: float,
               max_torque: float, model=None, where: Sequence[Tuple[str, Pair]] = (),
               start_tolerance: float = math.inf) -> Optional[GoalRefusal]:
         """Sample the whole trajectory before anything moves; INVALID_GOAL naming where, or None.
 
-        At `rate` [Hz] (and the end): the tool direction (FK) tilted less than max_tilt [rad],
-        |qd| <= max_rate [rad/s], |qdd| <= max_acceleration [rad/s^2] and, with `model` (a
-        dynamics.WristModel), the inverse-dynamics torques (no load) within max_torque [N m];
-        a step of the rates at a point (a linear segment's corner, the start) taken as the
-        acceleration of one period 1 / rate within max_acceleration; and the trajectory's
-        position at time 0 within start_tolerance [rad] of each (name, q) of `where` (the wrist
-        measured, the set-point streamed).
+        At the times the node plays it, k / rate [Hz] from time 0 (its ticks), and at the end:
+        the tool direction (FK) tilted less than max_tilt [rad], |qd| <= max_rate [rad/s],
+        |qdd| <= max_acceleration [rad/s^2] and, with `model` (a dynamics.WristModel), the
+        inverse-dynamics torques (no load) within max_torque [N m]; a step of the rates at a
+        point (a linear segment's corner, the start) taken as the acceleration of one period
+        1 / rate within max_acceleration; and the trajectory's position at time 0 within
+        start_tolerance [rad] of each (name, q) of `where` (the wrist measured, the set-point
+        streamed). A segment whose interpolation is not finite (a first point 1e-300 s ahead,
+        a velocity of 1e308 rad/s) is refused naming it, before any sample; so is a trajectory
+        of more than MAX_CHECK_SAMPLES set-points, unsampled. Never raises on finite or
+        non-finite values, and warns of none.
         """
+        with np.errstate(all='ignore'):
+            return self._check(max_tilt, rate, max_rate, max_acceleration, max_torque, model,
+                               where, start_tolerance)
+
+    def _check(self, max_tilt, rate, max_rate, max_acceleration, max_torque, model, where,
+               start_tolerance) -> Optional[GoalRefusal]:
+        for k, (t0, dt, c, _) in enumerate(self.segments):
+            if not np.isfinite(c).all():
+                return GoalRefusal(INVALID_GOAL, (
+                    f'{self._segment_words(k)} (t = {t0:.4f} s): the interpolation over '
+                    f'{dt:.6g} s is not finite (it overflows)'))
         q0 = self.sample_point(0.0)[0]
         for name, here in where:
             for j in range(2):
@@ -369,12 +390,16 @@ class JointTrajectory:
                         f'the trajectory starts {abs(off):.4g} rad from where the wrist is: '
                         f'{ACTUATORS[j]} at {q0[j]:.6g} rad at its start, {here[j]:.6g} rad '
                         f'{name}, beyond start_tolerance {start_tolerance:g} rad'))
-        n = max(2, int(math.ceil(self.duration * rate)) + 1)
-        if n > MAX_CHECK_SAMPLES:
+        periods = self.duration * rate  # of set-points after the first [-]
+        if not periods <= MAX_CHECK_SAMPLES - 1:  # inf too
             return GoalRefusal(INVALID_GOAL, (
-                f'the trajectory of {self.duration:.6g} s at {rate:g} Hz is {n} set-points, more '
-                f'than the {MAX_CHECK_SAMPLES} a check samples'))
-        t_all = np.linspace(0.0, self.duration, n)
+                f'the trajectory ends {self.duration:.6g} s after its start (its last point, '
+                f'point {len(self.points) - 1}): at {rate:g} Hz {periods + 1:.6g} set-points, '
+                f'more than the {MAX_CHECK_SAMPLES} a check samples'))
+        n = max(2, int(math.ceil(periods)) + 1)
+        # The ticks the node plays the trajectory at (its path time k / rate), the last one
+        # at the end: a limit touched between two of them is not played.
+        t_all = np.minimum(np.arange(n) / rate, self.duration)
         steps = self._rate_steps(rate, max_acceleration)
         # Chunk by chunk (bounded memory), the first failure in time: a sample's or a step's.
         for start in range(0, n, CHECK_CHUNK):
