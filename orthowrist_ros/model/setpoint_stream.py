@@ -131,6 +131,10 @@ class SetpointStream:
         self._events: List[Event] = []
         self._max_catch_up = max_catch_up
         self._leaves: Optional[str] = None  # why the running plan leaves a narrower cone
+        # The origin of the times the plan's time is advanced to: the clock's nanoseconds as
+        # float seconds of an epoch (~1.8e9 s) are 2^-22 s apart, seconds since the start
+        # are exact to far below a tick; the set-points do not depend on when the node started.
+        self._origin_ns = int(start_ns)
         self.restart_grid(period_ns, start_ns)
 
     # ---------------------------------------------------------------------------------------
@@ -242,13 +246,17 @@ class SetpointStream:
             if self._state == IDLE:
                 continue
             if self._state in RUNNING:
-                v, vd, vdd = self._advance_or_hold(tick * 1e-9)
+                v, vd, vdd = self._advance_or_hold(self._seconds(tick))
             else:
                 v, vd, vdd = self.hold_point
             out.append(Setpoint(divmod(tick, 1_000_000_000), v, vd, vdd))
             self.last_v = v
             self.emitted += 1
         return out
+
+    def _seconds(self, ns: int) -> float:
+        # Node time ns [ns] as the plan's time line takes it: seconds since the origin.
+        return (ns - self._origin_ns) * 1e-9
 
     def _stop_leaving(self, now_ns: int) -> None:
         # The running plan leaves the cone narrowed under it: stopped on the path (its set-points
@@ -286,7 +294,10 @@ class SetpointStream:
     def _clock_jumped(self, tick: int) -> None:
         # The grid re-anchored at tick [ns] (the clock went back, or far on): the plan goes on
         # from its present time, one period later at this tick; the start wait starts over.
-        self.path.rebase((tick - self.grid.period_ns) * 1e-9)
+        # The origin moves with the grid (seconds since it stay small after a jump to the
+        # wall clock); the plan's time line is rebased on it.
+        self._origin_ns = tick - self.grid.period_ns
+        self.path.rebase(self._seconds(self._origin_ns))
         self._wait_since = None
         jump = self.grid.last_jump_ns * 1e-9
         self._events.append(Event(CLOCK_JUMP, (
@@ -415,8 +426,8 @@ class SetpointStream:
 
     def _scale_to(self, now_ns: int, target: float, why: str) -> None:
         s = self.settings
-        if self.path.change_rate(now_ns * 1e-9, target, s.pause_acceleration, s.pause_jerk,
-                                 why):
+        if self.path.change_rate(self._seconds(now_ns), target, s.pause_acceleration,
+                                 s.pause_jerk, why):
             self.scaling_fallbacks += 1
             self._events.append(Event(SCALING_FALLBACK, (
                 f'{why}: ruckig could not plan the time scaling from '

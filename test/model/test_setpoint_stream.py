@@ -105,6 +105,30 @@ def test_idle_streams_nothing_and_a_start_follows_the_plan_at_its_own_time():
         assert p.v == pytest.approx(end, abs=1e-12) and p.vd == p.vdd == (0.0, 0.0, 0.0)
 
 
+def test_the_set_points_do_not_depend_on_when_the_clock_started():
+    # A node clock of the wall (2026, 1.8e18 ns) and one near zero (sim time): the same plan
+    # gives the same set-points to the bit. Float seconds of the epoch are 2^-22 s apart,
+    # which moved the plan's time, and the joint set-points by up to ~3e-6 rad.
+    def run(start, jump_to=None):
+        stream = SetpointStream(_settings(), PERIOD, start, max_catch_up=5)
+        clock = _Clock(stream, start)
+        assert stream.start() is None
+        clock.run(600)
+        if jump_to is not None:  # sim time switched off: on to the wall clock
+            clock.now = jump_to
+        stream.pause(clock.now)  # a rate change, on the same time line
+        clock.run(400)
+        return [(p.v, p.vd, p.vdd) for p in clock.sent], clock.stamps() - clock.stamps()[0]
+    wall, wall_stamps = run(1_798_182_000 * 10**9 + 123_457)
+    near_zero, stamps = run(PERIOD)
+    assert np.array_equal(wall_stamps, stamps) and len(wall) == 1000
+    assert wall == near_zero
+    # The same after a jump from sim time to the wall clock, whatever the wall's time.
+    one = run(PERIOD, jump_to=1_798_182_000 * 10**9 + 77)[0]
+    assert one == run(PERIOD, jump_to=1_798_999_000 * 10**9 + 312_345)[0]
+    assert len(one) == 1000 and one[:600] == near_zero[:600]
+
+
 def _rates_are_the_differences(sent) -> None:
     # vd of each set-point against the central difference of the directions (second method).
     v = np.array([p.v for p in sent])
