@@ -207,33 +207,49 @@ def segment_coefficients(a: TrajectoryPoint, b: TrajectoryPoint, duration: float
     Linear when either point has no velocities, cubic with velocities, quintic with velocities
     and accelerations at both ends; position p(tau) = sum_k c[k] tau^k from a's time.
     """
-    c = np.zeros((6, 2))
-    pa, pb = np.asarray(a.positions, float), np.asarray(b.positions, float)
-    c[0] = pa
-    has_velocity = bool(a.velocities) and bool(b.velocities)
-    has_acceleration = has_velocity and bool(a.accelerations) and bool(b.accelerations)
-    T = np.float64(duration)  # a huge one overflows to inf (numpy), not OverflowError
-    if not has_velocity:
-        if T != 0.0:
-            c[1] = (pb - pa) / T
-        return c
-    va, vb = np.asarray(a.velocities, float), np.asarray(b.velocities, float)
-    c[1] = va
-    if not has_acceleration:
-        if T != 0.0:
-            c[2] = (-3.0 * pa + 3.0 * pb - 2.0 * va * T - vb * T) / T ** 2
-            c[3] = (2.0 * pa - 2.0 * pb + va * T + vb * T) / T ** 3
-        return c
-    aa, ab = np.asarray(a.accelerations, float), np.asarray(b.accelerations, float)
-    c[2] = 0.5 * aa
-    if T != 0.0:
-        T2 = T * T
-        c[3] = (-20.0 * pa + 20.0 * pb - 3.0 * aa * T2 + ab * T2 - 12.0 * va * T
-                - 8.0 * vb * T) / (2.0 * T ** 3)
-        c[4] = (30.0 * pa - 30.0 * pb + 3.0 * aa * T2 - 2.0 * ab * T2 + 16.0 * va * T
-                + 14.0 * vb * T) / (2.0 * T ** 4)
-        c[5] = (-12.0 * pa + 12.0 * pb - aa * T2 + ab * T2 - 6.0 * va * T
-                - 6.0 * vb * T) / (2.0 * T ** 5)
+    return segments_coefficients([a], [b], [duration])[0]
+
+
+def segments_coefficients(starts: Sequence[TrajectoryPoint], ends: Sequence[TrajectoryPoint],
+                          durations: Sequence[float]) -> np.ndarray:
+    """segment_coefficients of many segments at once: (S, 6, 2), from starts[s] to ends[s].
+
+    durations [s], one a segment. A huge or tiny duration overflows to inf or NaN (numpy,
+    no exception; JointTrajectory.check refuses such a segment by name).
+    """
+    n = len(durations)
+
+    def rows(points, field):
+        return np.array([getattr(p, field) or (0.0, 0.0) for p in points], float).reshape(n, 2)
+
+    def both(field):
+        return np.array([bool(getattr(a, field)) and bool(getattr(b, field))
+                         for a, b in zip(starts, ends)], bool).reshape(n)
+
+    pa, pb = rows(starts, 'positions'), rows(ends, 'positions')
+    va, vb = rows(starts, 'velocities'), rows(ends, 'velocities')
+    aa, ab = rows(starts, 'accelerations'), rows(ends, 'accelerations')
+    has_velocity = both('velocities')
+    has_acceleration = has_velocity & both('accelerations')
+    T = np.asarray(durations, float).reshape(n, 1)
+    moving = T[:, 0] != 0.0
+    c = np.zeros((n, 6, 2))
+    c[:, 0] = pa
+    lin = ~has_velocity & moving
+    c[lin, 1] = ((pb - pa) / T)[lin]
+    c[has_velocity, 1] = va[has_velocity]
+    cub = has_velocity & ~has_acceleration & moving
+    c[cub, 2] = ((-3.0 * pa + 3.0 * pb - 2.0 * va * T - vb * T) / T ** 2)[cub]
+    c[cub, 3] = ((2.0 * pa - 2.0 * pb + va * T + vb * T) / T ** 3)[cub]
+    c[has_acceleration, 2] = 0.5 * aa[has_acceleration]
+    qui = has_acceleration & moving
+    T2 = T * T
+    c[qui, 3] = ((-20.0 * pa + 20.0 * pb - 3.0 * aa * T2 + ab * T2 - 12.0 * va * T
+                  - 8.0 * vb * T) / (2.0 * T ** 3))[qui]
+    c[qui, 4] = ((30.0 * pa - 30.0 * pb + 3.0 * aa * T2 - 2.0 * ab * T2 + 16.0 * va * T
+                  + 14.0 * vb * T) / (2.0 * T ** 4))[qui]
+    c[qui, 5] = ((-12.0 * pa + 12.0 * pb - aa * T2 + ab * T2 - 6.0 * va * T
+                  - 6.0 * vb * T) / (2.0 * T ** 5))[qui]
     return c
 
 
@@ -268,24 +284,25 @@ class JointTrajectory:
             first = TrajectoryPoint(0.0, tuple(before.q))  # JTC: the first point's degree
         elif not self.points[0].accelerations:
             first = TrajectoryPoint(0.0, tuple(before.q), tuple(before.qd))
-        # Segments (start time, duration, coefficients, index of the point it ends at).
-        self.segments: List[Tuple[float, float, np.ndarray, int]] = []
+        # Segments (start time, duration, coefficients, index of the point it ends at), the
+        # coefficients of all at once (a goal may have many points).
+        played = [i for i in range(1, len(self.points)) if times[i] > 0.0]
+        starts = [self.points[i - 1] for i in played]
+        ends = [self.points[i] for i in played]
+        spans = [(times[i - 1], times[i] - times[i - 1]) for i in played]
+        if times[0] > 0.0:
+            starts, ends, spans, played = ([first] + starts, [self.points[0]] + ends,
+                                           [(0.0, times[0])] + spans, [0] + played)
         # Coefficients of huge or tiny segments may overflow: check() refuses them by name.
         with np.errstate(all='ignore'):
-            if times[0] > 0.0:
-                self.segments.append((0.0, times[0], segment_coefficients(
-                    first, self.points[0], times[0]), 0))
-            for i in range(1, len(self.points)):
-                t0, t1 = times[i - 1], times[i]
-                if t1 <= 0.0:
-                    continue
-                self.segments.append((t0, t1 - t0, segment_coefficients(
-                    self.points[i - 1], self.points[i], t1 - t0), i))
+            self._stacked = segments_coefficients(starts, ends, [d for _, d in spans])
+        self.segments: List[Tuple[float, float, np.ndarray, int]] = [
+            (t0, d, self._stacked[k], i) for k, ((t0, d), i) in enumerate(zip(spans, played))]
         self.duration = max(0.0, times[-1])  # of the play, from time 0 [s]
-        self._starts = np.array([s[0] for s in self.segments]) if self.segments else None
-        self._start_list = [float(seg[0]) for seg in self.segments]
-        self._coefficients = [tuple(tuple(float(x) for x in seg[2][:, j]) for j in range(2))
-                              for seg in self.segments]
+        self._starts = np.array([t0 for t0, _ in spans]) if spans else None
+        self._start_list = [float(t0) for t0, _ in spans]
+        # [segment][joint] -> (c0 .. c5) as floats: sample_point's Horner rule.
+        self._coefficients = self._stacked.transpose(0, 2, 1).tolist()
         last = self.points[-1]
         self._end = (np.asarray(last.positions, float),
                      np.asarray(last.velocities or (0.0, 0.0), float),
@@ -310,14 +327,16 @@ class JointTrajectory:
         k = self.segment_index(t)
         end = k < 0
         q[end], qd[end], qdd[end] = self._end
-        for j in np.unique(k[~end]):
-            m = k == j
-            t0, _, c, _ = self.segments[j]
-            tau = t[m] - t0
+        inside = ~end
+        if inside.any():
+            # Every sample's segment at once (no loop over the segments: a goal may have many).
+            ki = k[inside]
+            c = self._stacked[ki]  # (n, 6, 2)
+            tau = t[inside] - self._starts[ki]
             powers = tau[:, None] ** np.arange(6.0)  # (n, 6)
-            q[m] = powers @ c
-            qd[m] = powers[:, :5] @ (c[1:] * _D1[1:, None])
-            qdd[m] = powers[:, :4] @ (c[2:] * _D2[2:, None])
+            q[inside] = np.einsum('nk,nkj->nj', powers, c)
+            qd[inside] = np.einsum('nk,nkj->nj', powers[:, :5], c[:, 1:] * _D1[1:, None])
+            qdd[inside] = np.einsum('nk,nkj->nj', powers[:, :4], c[:, 2:] * _D2[2:, None])
         return q, qd, qdd
 
     def sample_point(self, t: float) -> Tuple[Pair, Pair, Pair]:
@@ -459,24 +478,35 @@ class JointTrajectory:
                     ) -> Optional[Tuple[float, GoalRefusal]]:
         # The first step of the rates (at time 0 from the start state, at each point between
         # two segments) steeper than max_acceleration over one period: (time, refusal).
-        corners = [(0.0, np.asarray(self.before.qd, float), 'at the start')]
-        for k in range(1, len(self.segments)):
-            t0, dt, c, end = self.segments[k - 1]
-            left = sum(c[m] * m * dt ** (m - 1) for m in range(1, 6))
-            corners.append((t0 + dt, left, f'at point {end}'))
-        if self.segments and self.duration > 0.0:
-            t0, dt, c, end = self.segments[-1]
-            left = sum(c[m] * m * dt ** (m - 1) for m in range(1, 6))
-            corners.append((self.duration, left, f'at the last point, point {end}'))
-        for t, left, name in corners:
-            right = (self.sample(np.array([t]))[1][0] if t < self.duration
-                     else self._end[1])
+        # Corner times and the rates just before them, every segment's end at once.
+        times = [0.0]
+        left = [np.asarray(self.before.qd, float)]
+        names = ['at the start']
+        if self.segments and (len(self.segments) > 1 or self.duration > 0.0):
+            ends = self._stacked  # (segments, 6, 2)
+            dt = np.array([seg[1] for seg in self.segments])
+            rates = np.einsum('sk,skj->sj', dt[:, None] ** np.arange(5.0),
+                              ends[:, 1:] * _D1[1:, None])
+            last = len(self.segments) if self.duration > 0.0 else len(self.segments) - 1
+            for k in range(last):
+                t0, d, _, end = self.segments[k]
+                if k < len(self.segments) - 1:
+                    times.append(t0 + d)
+                    names.append(f'at point {end}')
+                else:  # the end, where the last point is held
+                    times.append(self.duration)
+                    names.append(f'at the last point, point {end}')
+                left.append(rates[k])
+        t = np.array(times)
+        right = self.sample(t)[1]
+        right[t >= self.duration] = self._end[1]
+        for t_c, l_c, r_c, name in zip(times, left, right, names):
             for j in range(2):
-                step = float(right[j] - left[j])
+                step = float(r_c[j] - l_c[j])
                 if not abs(step) * rate <= max_acceleration:
-                    return t, GoalRefusal(INVALID_GOAL, (
-                        f'{name} (t = {t:.4f} s): {ACTUATORS[j]} rate steps by {step:.6g} rad/s,'
-                        f' {abs(step) * rate:.6g} rad/s^2 over one set-point period (1 / '
+                    return t_c, GoalRefusal(INVALID_GOAL, (
+                        f'{name} (t = {t_c:.4f} s): {ACTUATORS[j]} rate steps by {step:.6g} '
+                        f'rad/s, {abs(step) * rate:.6g} rad/s^2 over one set-point period (1 / '
                         f'{rate:g} Hz), beyond the acceleration limit {max_acceleration:.6g} '
                         'rad/s^2'))
         return None

@@ -261,3 +261,32 @@ def test_the_check_takes_the_first_failure_in_time_across_chunks(monkeypatch):
     refusal = _check(long)
     assert refusal.code == jt.INVALID_GOAL and 'more than the 1000000 a check samples' in \
         refusal.message
+
+
+def test_a_goal_of_many_points_of_mixed_degrees_is_sampled_segment_by_segment():
+    # 300 points, each linear, cubic or quintic: the segments built at once are those built one
+    # by one, and a sample at any time is its segment's polynomial (numpy's polyval, a second
+    # method) and the per-point path's value.
+    rng = np.random.default_rng(7)
+    t = np.cumsum(rng.uniform(0.01, 0.05, 300))
+    degrees = rng.integers(0, 3, 300)
+    points = [P(float(t[i]), tuple(rng.uniform(-0.3, 0.3, 2)),
+                tuple(rng.uniform(-1, 1, 2)) if degrees[i] else (),
+                tuple(rng.uniform(-5, 5, 2)) if degrees[i] == 2 else ()) for i in range(300)]
+    traj = JointTrajectory(points, ActuatorState((0.1, -0.1), (0.2, 0.0)), start_offset=-0.3)
+    firsts = [traj.points[end - 1] for _, _, _, end in traj.segments[1:]]
+    singles = [jt.segment_coefficients(a, traj.points[end], d)
+               for a, (_, d, _, end) in zip(firsts, traj.segments[1:])]
+    assert np.array_equal(np.array(singles), np.array([c for _, _, c, _ in traj.segments[1:]]))
+    times = np.sort(rng.uniform(0.0, traj.duration, 500))
+    q, qd, qdd = traj.sample(times)
+    for i, ti in enumerate(times):
+        k = int(traj.segment_index(np.array([ti]))[0])
+        t0, _, c, _ = traj.segments[k]
+        for j in range(2):
+            poly = c[::-1, j]
+            assert q[i, j] == pytest.approx(np.polyval(poly, ti - t0), abs=1e-12)
+            assert qd[i, j] == pytest.approx(np.polyval(np.polyder(poly), ti - t0), abs=1e-10)
+            assert qdd[i, j] == pytest.approx(np.polyval(np.polyder(poly, 2), ti - t0),
+                                              abs=1e-8)
+        assert np.allclose(traj.sample_point(ti), (q[i], qd[i], qdd[i]), rtol=0, atol=1e-9)
