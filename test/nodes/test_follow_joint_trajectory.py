@@ -212,6 +212,28 @@ def test_bad_goals_are_refused_with_their_code_and_nothing_moves(wrist, spin, na
     assert wrist.node.state == 'idle' and wrist.node.published == 0
 
 
+def test_hostile_goals_are_refused_naming_the_point_and_nothing_raises(wrist, spin):
+    # What a client can put in the messages: a velocity of 1e308 rad/s, the longest Duration
+    # (2^31 - 1 s), a NaN, a point 1 ns after the one before. Refused by the checks, none by
+    # an exception caught as a fault.
+    huge = _goal([(0.5, (0.1, 0.0)), (1.0, (0.1, 0.0)), (1.5, (0.1, 0.0))])
+    huge.trajectory.points[1].velocities = [1e308, 0.0]
+    longest = _goal([(0.5, (0.1, 0.0)), (1.0, (0.1, 0.0))])
+    longest.trajectory.points[1].time_from_start = Duration(sec=2**31 - 1, nanosec=0)
+    nan = _goal([(0.5, (0.1, math.nan))])
+    close = _goal([(0.5, (0.01, 0.0)), (1.0, (0.01, 0.0))], velocities=False)
+    close.trajectory.points[1].time_from_start = Duration(sec=0, nanosec=500_000_001)
+    close.trajectory.points[1].positions = [0.02, 0.0]
+    for goal, words in ((huge, 'between points 0 and 1'), (longest, 'point 1'),
+                        (nan, 'point 0: positions'), (close, 'at point 0')):
+        reply = wrist.c.result(spin, wrist.c.send(spin, goal))
+        assert reply.result.error_code == jt.INVALID_GOAL, reply.result.error_string
+        assert words in reply.result.error_string, reply.result.error_string
+    assert len(reply.result.error_string) < 400
+    assert wrist.node.faults == 0 and wrist.node.state == 'idle'
+    assert wrist.node.published == 0
+
+
 def test_a_goal_leaving_the_cone_names_the_point_and_the_limit(wrist, spin):
     reply = wrist.c.result(spin, wrist.c.send(spin, _goal([(1.0, (1.3, 1.3))])))
     text = reply.result.error_string
