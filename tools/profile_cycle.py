@@ -2,13 +2,17 @@ r"""Profile the chained cycle (trajectory tick -> ik -> dynamics -> motor) in on
 
 Builds the pipeline as the bench does (bench.pipeline._build_suite, direct chain, Traj II at
 1 kHz), spins it for the given seconds and profiles the trajectory tick callbacks only (each
-runs the whole chained cycle); prints the thread CPU per tick and the top functions by
-cumulative and own time. Run it on its own domain:
+runs the whole chained cycle); prints the thread CPU per tick, its percentiles and, with
+--prof, the top functions by cumulative and own time (the profile also in /tmp/cycle.prof).
+With --slack it times each job of the chain's slack (runtime/cycle_slack.py) and each
+collection by kind instead: count, wall time (mean, p99, max) and thread CPU of a call, what
+a slot costs the next tick. Run it on its own domain:
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=61 \
-        .venv/bin/python tools/profile_cycle.py 10 [--prof]
+        .venv/bin/python tools/profile_cycle.py 10 [--prof | --slack]
 """
 
+import collections
 import cProfile
 import pstats
 import sys
@@ -19,13 +23,46 @@ import rclpy
 from rclpy.context import Context
 
 from orthowrist_ros.bench.pipeline import _build_suite, _node_overrides
+from orthowrist_ros.runtime import cycle_slack
 from orthowrist_ros.runtime.spin import make_executor
+
+SLACK = collections.defaultdict(list)  # kind of slack job: [(wall ns, thread CPU ns)]
+
+
+def _timed(call):
+    def timed_call(job, on_fault):
+        wall, cpu = time.perf_counter_ns(), time.thread_time_ns()
+        call(job, on_fault)
+        SLACK[getattr(job, '__qualname__', repr(job))].append(
+            (time.perf_counter_ns() - wall, time.thread_time_ns() - cpu))
+    return staticmethod(timed_call)
+
+
+def _timed_collect(collect):
+    def timed_collect(self, factor):
+        wall, done = time.perf_counter_ns(), sum(self.collections)
+        collect(self, factor)
+        if sum(self.collections) != done:
+            SLACK['gc'].append((time.perf_counter_ns() - wall, 0))
+    return timed_collect
+
+
+def _print_slack() -> None:
+    for name, calls in sorted(SLACK.items(), key=lambda kv: -sum(w for w, _ in kv[1])):
+        wall = sorted(w for w, _ in calls)
+        print(f'{name[:60]:60s} n {len(calls):5d}  wall mean {sum(wall) / len(wall) / 1e3:6.0f}'
+              f' p99 {wall[int(0.99 * (len(wall) - 1))] / 1e3:6.0f} max {wall[-1] / 1e3:6.0f} us'
+              f'  CPU mean {sum(c for _, c in calls) / len(calls) / 1e3:6.0f} us')
 
 
 def main(argv) -> None:
-    """Spin the chain for argv[0] s (default 10); profile with --prof."""
+    """Spin the chain for argv[0] s (default 10); --prof profiles it, --slack times the slack."""
     seconds = float(argv[0]) if argv and not argv[0].startswith('-') else 10.0
     profile = cProfile.Profile() if '--prof' in argv else None
+    if '--slack' in argv:
+        cycle_slack.CycleSlack._call = _timed(cycle_slack.CycleSlack._call)
+        cycle_slack.CycleSlack._collect_if_due = _timed_collect(
+            cycle_slack.CycleSlack._collect_if_due)
     context = Context()
     rclpy.init(context=context)
     try:
@@ -57,6 +94,7 @@ def main(argv) -> None:
             while time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
             timer.callback = timed
+            SLACK.clear()
             end = time.monotonic() + seconds
             while time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
@@ -71,10 +109,11 @@ def main(argv) -> None:
     finally:
         rclpy.shutdown(context=context)
     if profile is not None:
-        profile.dump_stats("/tmp/cycle.prof")
+        profile.dump_stats('/tmp/cycle.prof')
         stats = pstats.Stats(profile)
         stats.sort_stats('tottime').print_stats(35)
         stats.sort_stats('cumulative').print_stats(40)
+    _print_slack()
 
 
 if __name__ == '__main__':

@@ -1,5 +1,7 @@
 """runtime/raw_publish.py: a raw send delivers what publish does, and keeps its rules."""
 
+from contextlib import contextmanager
+
 import pytest
 from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
@@ -8,47 +10,45 @@ from sensor_msgs.msg import JointState
 
 from orthowrist_ros.runtime.raw_publish import raw_sender
 from orthowrist_ros.runtime.spin import make_executor
+from helpers import spin_until
 
 
 def _message(i: int) -> bytes:
     return serialize_message(JointState(name=['actuator_1'], position=[float(i)]))
 
 
-def _reader(node, got):
-    return node.create_subscription(JointState, 'states', got.append, 10, raw=True)
-
-
-def test_a_raw_send_arrives_as_the_bytes_published(ros_context, spin):
-    node = Node('raw_sender_test', context=ros_context)
+@contextmanager
+def _wired(node, publisher_of):
+    # A reader of 'states' on `node`, the publisher publisher_of(node) makes, its raw send and
+    # an executor spinning the node, matched; the executor and the node gone after.
     got = []
-    _reader(node, got)
-    publisher = node.create_publisher(JointState, 'states', 10)
-    send = raw_sender(publisher)
-    ex = make_executor(ros_context)
+    node.create_subscription(JointState, 'states', got.append, 10, raw=True)
+    publisher = publisher_of(node)
+    ex = make_executor(node.context)
     ex.add_node(node)
     try:
-        assert spin(ex, lambda: publisher.get_subscription_count() == 1, 10.0)
-        sent = [_message(i) for i in range(5)]
-        for data in sent:
-            send(data)
-        assert spin(ex, lambda: len(got) == 5, 10.0)
-        assert got == sent
+        assert spin_until(ex, lambda: publisher.get_subscription_count() == 1, 10.0)
+        yield got, raw_sender(publisher), ex
     finally:
         ex.shutdown()
         node.destroy_node()
 
 
+def test_a_raw_send_arrives_as_the_bytes_published(ros_context, spin):
+    node = Node('raw_sender_test', context=ros_context)
+    with _wired(node, lambda n: n.create_publisher(JointState, 'states', 10)) as (got, send, ex):
+        sent = [_message(i) for i in range(5)]
+        for data in sent:
+            send(data)
+        assert spin(ex, lambda: len(got) == 5, 10.0)
+        assert got == sent
+
+
 def test_a_lifecycle_send_is_silent_unless_activated(ros_context, spin):
     node = LifecycleNode('raw_lifecycle_test', context=ros_context)
-    got = []
-    _reader(node, got)
-    publisher = node.create_lifecycle_publisher(JointState, 'states', 10)
-    send = raw_sender(publisher)
-    ex = make_executor(ros_context)
-    ex.add_node(node)
-    try:
-        assert spin(ex, lambda: publisher.get_subscription_count() == 1, 10.0)
-        send(_message(0))  # configured, not active: dropped, as publish drops it
+    with _wired(node, lambda n: n.create_lifecycle_publisher(JointState, 'states', 10)) as (
+            got, send, ex):
+        send(_message(0))  # not activated: dropped, as publish drops it
         node.trigger_configure()
         node.trigger_activate()
         send(_message(1))
@@ -60,9 +60,6 @@ def test_a_lifecycle_send_is_silent_unless_activated(ros_context, spin):
         assert spin(ex, lambda: len(got) == 2, 10.0)
         spin(ex, lambda: False, 0.2)  # nothing else is on the way
         assert got == [_message(1), _message(3)]
-    finally:
-        ex.shutdown()
-        node.destroy_node()
 
 
 def test_a_send_on_a_destroyed_publisher_raises_as_publish_does(ros_context):
