@@ -24,12 +24,12 @@ accelerations are not used. A goal without both actuators is refused (INVALID_JO
 import bisect
 import math
 from dataclasses import dataclass
-from typing import List, Optional, Sequence, Tuple
+from typing import Generator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from . import kinematics as kin
-from .dynamics import inverse_dynamics
+from .dynamics import inverse_dynamics_joints
 from ..interface import Refusal
 from .tool_trajectory import CHECK_CHUNK, MAX_CHECK_SAMPLES, ToolTrajectory
 from ..errors import InputError
@@ -198,6 +198,17 @@ def actuator_points(joint_names: Sequence[str], points: Sequence[TrajectoryPoint
     return None, out
 
 
+def check_samples(duration: float, rate: float) -> int:
+    """How many samples the check of a play of `duration` [s] takes at `rate` [Hz].
+
+    MAX_CHECK_SAMPLES + 1 for a longer play (inf and NaN too): such a one is refused unsampled.
+    """
+    periods = duration * rate  # of set-points after the first [-]
+    if not periods <= MAX_CHECK_SAMPLES - 1:
+        return MAX_CHECK_SAMPLES + 1
+    return max(2, int(math.ceil(periods)) + 1)
+
+
 # --------------------------------------------------------------------------------------------
 # Interpolation (JTC's Trajectory::interpolate_between_points)
 
@@ -301,6 +312,8 @@ class JointTrajectory:
         self.duration = max(0.0, times[-1])  # of the play, from time 0 [s]
         self._starts = np.array([t0 for t0, _ in spans]) if spans else None
         self._start_list = [float(t0) for t0, _ in spans]
+        # Where each segment ends [s] (the last: the play's end), for the rate steps.
+        self._ends = [t0 + d for t0, d in spans[:-1]] + ([self.duration] if spans else [])
         # [segment][joint] -> (c0 .. c5) as floats: sample_point's Horner rule.
         self._coefficients = self._stacked.transpose(0, 2, 1).tolist()
         last = self.points[-1]
@@ -387,14 +400,91 @@ class JointTrajectory:
         streamed). A segment whose interpolation is not finite (a first point 1e-300 s ahead,
         a velocity of 1e308 rad/s) is refused naming it, before any sample; so is a trajectory
         of more than MAX_CHECK_SAMPLES set-points, unsampled. Never raises on finite or
-        non-finite values, and warns of none.
+        non-finite values, and warns of none. In one call: check_steps with chunks of
+        CHECK_CHUNK samples.
         """
-        with np.errstate(all='ignore'):
-            return self._check(max_tilt, rate, max_rate, max_acceleration, max_torque, model,
-                               where, start_tolerance)
+        steps = self.check_steps(max_tilt, rate, max_rate, max_acceleration, max_torque, model,
+                                 where, start_tolerance)
+        while True:
+            try:
+                next(steps)
+            except StopIteration as end:
+                return end.value
 
-    def _check(self, max_tilt, rate, max_rate, max_acceleration, max_torque, model, where,
-               start_tolerance) -> Optional[GoalRefusal]:
+    def check_steps(self, max_tilt: float, rate: float, max_rate: float,
+                    max_acceleration: float, max_torque: float, model=None,
+                    where: Sequence[Tuple[str, Pair]] = (), start_tolerance: float = math.inf,
+                    chunk: Optional[int] = None
+                    ) -> Generator[str, None, Optional[GoalRefusal]]:
+        """check() a chunk of `chunk` samples (default CHECK_CHUNK) at a time, spread by a caller.
+
+        A generator: per chunk, the rate steps up to its last sample and its samples'
+        directions, rates and accelerations, then (yielding 'limits') the passive joints'
+        motion of the samples before the first failure found, then (yielding 'kinematics')
+        their inverse dynamics; 'chunk' is yielded before each chunk but the first (whose step
+        also refuses a segment that is not finite, the start's distance and a trajectory of
+        too many samples). It returns what check() returns, the same refusal whatever the
+        chunk: the trajectory's first failure in time, a rate step before a sample at the same
+        time, at one sample the direction, rate, acceleration, torque in this order.
+        """
+        chunk = CHECK_CHUNK if chunk is None else chunk
+        if isinstance(chunk, bool) or not (isinstance(chunk, int) and chunk >= 1):
+            raise InputError(f'check chunk must be a positive number of samples, got {chunk!r}')
+        with np.errstate(all='ignore'):
+            refusal = self._unsampled_refusal(rate, where, start_tolerance)
+        if refusal is not None:
+            return refusal
+        n = check_samples(self.duration, rate)
+        checked = -math.inf  # the rate steps up to this time passed [s]
+        for start in range(0, n, chunk):
+            if start:
+                yield 'chunk'
+            # The ticks the node plays the trajectory at (its path time k / rate), the last
+            # one at the end: a limit touched between two of them is not played.
+            t = np.minimum(np.arange(start, min(start + chunk, n)) / rate, self.duration)
+            # The rate steps up to this chunk's last sample (the last chunk: all that are
+            # left), then its samples' directions, rates and accelerations.
+            until = float(t[-1]) if start + chunk < n else math.inf
+            with np.errstate(all='ignore'):
+                first = self._step_failure(checked, until, rate, max_acceleration)
+                q, qd, qdd = self.sample(t)
+                tilt, failure = self._kinematic_failure(q, qd, qdd, max_tilt, max_rate,
+                                                        max_acceleration)
+            # The samples before the first failure found may still fail the torque limit.
+            before = t.size
+            if first is not None and (failure is None or first[0] <= t[failure]):
+                before = int(np.searchsorted(t, first[0], side='left'))
+            elif failure is not None:
+                before = failure
+                first = (float(t[failure]), self._sample_refusal(
+                    t[failure], q[failure], qd[failure], qdd[failure], tilt[failure], None,
+                    failure, max_tilt, max_rate, max_acceleration, max_torque))
+            if model is not None and before > 0:
+                yield 'limits'
+                with np.errstate(all='ignore'):
+                    joints = kin.actuator_motion(q[:before], qd[:before], qdd[:before])
+                yield 'kinematics'
+                with np.errstate(all='ignore'):
+                    tau = inverse_dynamics_joints(model, *joints)
+                bad = np.flatnonzero(~(np.abs(tau) <= max_torque).all(1))
+                if bad.size:
+                    i = int(bad[0])
+                    return self._sample_refusal(t[i], q[i], qd[i], qdd[i], tilt[i], tau, i,
+                                                max_tilt, max_rate, max_acceleration,
+                                                max_torque)
+            if first is not None:
+                return first[1]
+            checked = until
+        return None
+
+    def samples(self, rate: float) -> int:
+        """How many samples check() takes at `rate` [Hz] (check_samples)."""
+        return check_samples(self.duration, rate)
+
+    def _unsampled_refusal(self, rate: float, where: Sequence[Tuple[str, Pair]],
+                           start_tolerance: float) -> Optional[GoalRefusal]:
+        # What is refused before any sample: a segment whose interpolation is not finite, the
+        # start away from `where`, more samples than a check takes.
         for k, (t0, dt, c, _) in enumerate(self.segments):
             if not np.isfinite(c).all():
                 return GoalRefusal(INVALID_GOAL, (
@@ -410,48 +500,22 @@ class JointTrajectory:
                         f'{ACTUATORS[j]} at {q0[j]:.6g} rad at its start, {here[j]:.6g} rad '
                         f'{name}, beyond start_tolerance {start_tolerance:g} rad'))
         periods = self.duration * rate  # of set-points after the first [-]
-        if not periods <= MAX_CHECK_SAMPLES - 1:  # inf too
+        if check_samples(self.duration, rate) > MAX_CHECK_SAMPLES:
             return GoalRefusal(INVALID_GOAL, (
                 f'the trajectory ends {self.duration:.6g} s after its start (its last point, '
                 f'point {len(self.points) - 1}): at {rate:g} Hz {periods + 1:.6g} set-points, '
                 f'more than the {MAX_CHECK_SAMPLES} a check samples'))
-        n = max(2, int(math.ceil(periods)) + 1)
-        # The ticks the node plays the trajectory at (its path time k / rate), the last one
-        # at the end: a limit touched between two of them is not played.
-        t_all = np.minimum(np.arange(n) / rate, self.duration)
-        steps = self._rate_steps(rate, max_acceleration)
-        # Chunk by chunk (bounded memory), the first failure in time: a sample's or a step's.
-        for start in range(0, n, CHECK_CHUNK):
-            t = t_all[start:start + CHECK_CHUNK]
-            if steps is not None and steps[0] < t[0]:
-                return steps[1]
-            failure = self._chunk_failure(t, max_tilt, max_rate, max_acceleration, max_torque,
-                                          model)
-            if failure is not None and (steps is None or steps[0] > failure[0]):
-                return failure[1]
-        return None if steps is None else steps[1]
+        return None
 
-    def _chunk_failure(self, t, max_tilt, max_rate, max_acceleration, max_torque, model
-                       ) -> Optional[Tuple[float, GoalRefusal]]:
-        # The first sample of times t beyond a limit: (its time, the refusal), or None.
-        q, qd, qdd = self.sample(t)
-        with np.errstate(all='ignore'):
-            v = kin.forward_kinematics(q)
-            tilt = np.arccos(np.clip(-v[:, 2], -1.0, 1.0))
-        bad_tilt = ~(tilt < max_tilt)
-        bad_rate = ~(np.abs(qd) <= max_rate)
-        bad_acc = ~(np.abs(qdd) <= max_acceleration)
-        tau = None
-        if model is not None:
-            with np.errstate(all='ignore'):
-                tau = inverse_dynamics(model, q, qd, qdd)
-        bad_tau = np.zeros_like(bad_rate) if tau is None else ~(np.abs(tau) <= max_torque)
-        any_bad = bad_tilt | bad_rate.any(1) | bad_acc.any(1) | bad_tau.any(1)
-        if not any_bad.any():
-            return None
-        i = int(np.flatnonzero(any_bad)[0])
-        return t[i], self._sample_refusal(t[i], q[i], qd[i], qdd[i], tilt[i], tau, i, max_tilt,
-                                          max_rate, max_acceleration, max_torque)
+    def _kinematic_failure(self, q, qd, qdd, max_tilt, max_rate, max_acceleration):
+        # The tool's tilt at the samples (FK) and the index of the first sample leaving the
+        # cone or beyond the rate or acceleration limit, or None.
+        v = kin.forward_kinematics(q)
+        tilt = np.arccos(np.clip(-v[:, 2], -1.0, 1.0))
+        bad = ~(tilt < max_tilt) | ~(np.abs(qd) <= max_rate).all(1) \
+            | ~(np.abs(qdd) <= max_acceleration).all(1)
+        found = np.flatnonzero(bad)
+        return tilt, (int(found[0]) if found.size else None)
 
     def _sample_refusal(self, t, q, qd, qdd, tilt, tau, i, max_tilt, max_rate,
                         max_acceleration, max_torque) -> GoalRefusal:
@@ -474,29 +538,31 @@ class JointTrajectory:
                         f'limit {bound:.6g} {unit}'))
         raise AssertionError('a sample refused without a reason')  # pragma: no cover
 
-    def _rate_steps(self, rate: float, max_acceleration: float
-                    ) -> Optional[Tuple[float, GoalRefusal]]:
-        # The first step of the rates (at time 0 from the start state, at each point between
-        # two segments) steeper than max_acceleration over one period: (time, refusal).
-        # Corner times and the rates just before them, every segment's end at once.
-        times = [0.0]
-        left = [np.asarray(self.before.qd, float)]
-        names = ['at the start']
-        if self.segments and (len(self.segments) > 1 or self.duration > 0.0):
-            ends = self._stacked  # (segments, 6, 2)
-            dt = np.array([seg[1] for seg in self.segments])
-            rates = np.einsum('sk,skj->sj', dt[:, None] ** np.arange(5.0),
-                              ends[:, 1:] * _D1[1:, None])
-            last = len(self.segments) if self.duration > 0.0 else len(self.segments) - 1
-            for k in range(last):
-                t0, d, _, end = self.segments[k]
-                if k < len(self.segments) - 1:
-                    times.append(t0 + d)
-                    names.append(f'at point {end}')
-                else:  # the end, where the last point is held
-                    times.append(self.duration)
-                    names.append(f'at the last point, point {end}')
-                left.append(rates[k])
+    def _step_failure(self, after: float, until: float, rate: float,
+                      max_acceleration: float) -> Optional[Tuple[float, GoalRefusal]]:
+        # The first step of the rates at a time in (after, until] (at time 0 from the start
+        # state, at each point between two segments, at the last point) steeper than
+        # max_acceleration over one period: (its time, the refusal), or None.
+        times, left, names = [], [], []
+        if after < 0.0 <= until:
+            times.append(0.0)
+            left.append(np.asarray(self.before.qd, float))
+            names.append('at the start')
+        if self.segments and self.duration > 0.0:
+            ends, last = self._ends, len(self.segments) - 1
+            lo, hi = bisect.bisect_right(ends, after), bisect.bisect_right(ends, until)
+            if hi > lo:
+                # The rates just before each corner: the segments' ends, at once.
+                dt = np.array([seg[1] for seg in self.segments[lo:hi]])
+                left.extend(np.einsum('sk,skj->sj', dt[:, None] ** np.arange(5.0),
+                                      self._stacked[lo:hi, 1:] * _D1[1:, None]))
+            for k in range(lo, hi):
+                times.append(ends[k])
+                end = self.segments[k][3]
+                names.append(f'at point {end}' if k < last
+                             else f'at the last point, point {end}')
+        if not times:
+            return None
         t = np.array(times)
         right = self.sample(t)[1]
         right[t >= self.duration] = self._end[1]

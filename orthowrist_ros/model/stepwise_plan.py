@@ -6,11 +6,13 @@ more than a period of the 1 kHz chain (tools/profile_goals.py); in its tick that
 cycles per goal. trajectory_node runs one step per tick instead, after the tick's set-points
 are out: the first builds the plan, each next runs a stage of its pre-flight on `chunk` samples
 (ToolTrajectory.check_steps), and the plan starts once the last stage passed. Nothing streams
-differently meanwhile (the node holds where it is). Plain Python, no ROS; the caller decides
-what a step costs by `chunk`.
+differently meanwhile (the node holds where it is). A FollowJointTrajectory goal is checked
+the same way (`StepwisePlan.checked_by`: its JointTrajectory built, then check_steps a stage
+a step, the refusal kept as `result`). Plain Python, no ROS; the caller decides what a step
+costs by `chunk`.
 """
 
-from typing import Callable, Iterator, Optional
+from typing import Any, Callable, Generator, Iterator, Optional
 
 from .limits import MotionLimits
 from .tool_trajectory import ToolTrajectory
@@ -29,7 +31,8 @@ class StepwisePlan:
     build: makes the plan (it may raise: ruckig, an end outside the workspace); max_tilt
     [rad], rate [Hz] and limits: as ToolTrajectory.check. `plan` is the built plan (None
     before the first step), `steps` the steps run, `stage` the last stage done ('built',
-    then check_steps' stage names).
+    then check_steps' stage names), `result` what the check returned once done (None for a
+    ToolTrajectory's, which raises a refusal instead).
     """
 
     def __init__(self, build: Callable[[], ToolTrajectory], max_tilt: float, rate: float,
@@ -38,12 +41,28 @@ class StepwisePlan:
         if not (isinstance(chunk, int) and chunk >= 1):
             raise InputError(f'stepwise plan chunk must be a positive number of samples, '
                              f'got {chunk!r}')
+        self._begin(build, lambda plan: plan.check_steps(max_tilt, rate, limits, chunk))
+
+    @classmethod
+    def checked_by(cls, build: Callable[[], Any],
+                   check_steps: Callable[[Any], Generator[str, None, Any]]) -> 'StepwisePlan':
+        """Build with build(), then check by the stages of check_steps(plan), one a step.
+
+        check_steps(plan): a generator yielding a stage name between its stages; what it
+        returns is kept as `result` (e.g. JointTrajectory.check_steps' refusal or None).
+        """
+        stepwise = cls.__new__(cls)
+        stepwise._begin(build, check_steps)
+        return stepwise
+
+    def _begin(self, build, check_steps) -> None:
         self._build = build
-        self._check = (max_tilt, rate, limits, chunk)
-        self.plan: Optional[ToolTrajectory] = None
+        self._check_steps = check_steps
+        self.plan = None
         self._steps: Optional[Iterator[str]] = None
         self.steps = 0
         self.stage = ''
+        self.result = None
 
     def step(self) -> bool:
         """Run the next step; return True once the plan is built and wholly checked.
@@ -57,12 +76,14 @@ class StepwisePlan:
         try:
             if self.plan is None:
                 self.plan = self._build()
-                self._steps = self.plan.check_steps(*self._check)
+                self._steps = self._check_steps(self.plan)
                 self.stage = 'built'
                 return False
-            for stage in self._steps:
-                self.stage = stage
+            try:
+                self.stage = next(self._steps)
                 return False
+            except StopIteration as end:
+                self.result = end.value
         except BaseException:
             self._build = None
             raise
