@@ -7,8 +7,9 @@ call (JointTrajectory.check, what the action's accepted callback ran), and the s
 chunks (the longest chunk). With `node`: the chain in one process (bringup.Suite, direct,
 1 kHz, the drives' default command_timeout) takes one goal of each duration from an rclpy
 ActionClient, and for the second after it was sent prints the set-points that went out more
-than a period after their tick, the callbacks that caught up, the longest gap between two tick
-callbacks and the drives' controlled stops. Run it alone on one CPU, on a domain of its own:
+than a period after their tick and the latest one, the callbacks that caught up, the longest
+calls of the action's check (thread CPU: the goal taken, and checked whole, in the accepted
+callback; one stage of its check in a tick) and the drives' controlled stops. Run it alone on one CPU, on a domain of its own:
 
     taskset -c 1 .venv/bin/python tools/profile_follow_check.py [durations...]
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=66 \
@@ -66,16 +67,23 @@ class _TickWatch:
 
     def __init__(self, node) -> None:
         self.node = node
-        self.late, self.per_callback, self.times = [], [], []
+        self.late, self.per_callback = [], []
         self._publish, self._tick = node._publish, node.timer_callback
 
     def __enter__(self) -> '_TickWatch':
+        follow = self.node.follow
+        # Thread CPU of each call of the action's checks [ns]: the goal taken, a stage.
+        self.calls = {'_checked': [], 'check_step': []}
+        for name, calls in self.calls.items():
+            call = getattr(follow, name, None)
+            if call is not None:
+                setattr(follow, name, self._timed(call, calls))
+
         def publish(setpoint, now_ns):
             self.late.append(now_ns - (setpoint.stamp[0] * 1_000_000_000 + setpoint.stamp[1]))
             self._publish(setpoint, now_ns)
 
         def tick():
-            self.times.append(time.monotonic_ns())
             before = len(self.late)
             self._tick()
             self.per_callback.append(len(self.late) - before)
@@ -83,7 +91,19 @@ class _TickWatch:
         self.node._timer.callback = self.node.guarded(tick)
         return self
 
+    @staticmethod
+    def _timed(call, calls):
+        def timed(*args):
+            start = time.thread_time_ns()
+            try:
+                return call(*args)
+            finally:
+                calls.append(time.thread_time_ns() - start)
+        return timed
+
     def __exit__(self, *exc) -> None:
+        for name in ('_checked', 'check_step'):
+            self.node.follow.__dict__.pop(name, None)
         self.node._publish = self._publish
         self.node._timer.callback = self.node.guarded(self._tick)
 
@@ -91,9 +111,10 @@ class _TickWatch:
         period = self.node.tick_period_ns
         late = sum(1 for x in self.late if x > period)
         catch_up = sum(1 for c in self.per_callback if c > 1)
-        gap = max((b - a for a, b in zip(self.times, self.times[1:])), default=0) * 1e-6
         worst = max(self.late, default=0) * 1e-6
-        return f'{len(self.late):11d} {late:16d} {worst:11.1f} {catch_up:15d} {gap:17.1f}'
+        taken, stage = (max(self.calls[k], default=0) * 1e-6 for k in self.calls)
+        return (f'{len(self.late):11d} {late:16d} {worst:11.1f} {catch_up:15d} {taken:10.2f} '
+                f'{stage:10.2f}')
 
 
 def node_run(durations) -> None:
@@ -122,7 +143,7 @@ def node_run(durations) -> None:
         spin_for(executor, 10.0, until=lambda: node.follow._measured is not None
                  and client.server_is_ready())
         print(f'{"goal [s]":>9} {"window":>8} {"set-points":>11} {"late set-points":>16} '
-              f'{"latest [ms]":>11} {"catch-up ticks":>15} {"longest gap [ms]":>17} '
+              f'{"latest [ms]":>11} {"catch-up ticks":>15} {"goal [ms]":>10} {"stage [ms]":>10} '
               f'{"drive stops":>12}')
         for k, duration in enumerate([1.0] + list(durations)):  # the first: a warm-up
             spin_for(executor, 1.0)

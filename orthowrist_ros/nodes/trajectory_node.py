@@ -483,6 +483,7 @@ class TrajectoryNode(NodeBase, Node):
             self.plan_pending_goal(now)
         if goals.planning is not None:
             self.plan_step()
+        self.follow.check_step()  # a FollowJointTrajectory goal's check, a stage per tick
         if self.after_tick is not None:
             self.after_tick()
 

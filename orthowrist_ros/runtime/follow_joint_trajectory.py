@@ -8,23 +8,28 @@ that streams the set-points: the action server `~/follow_joint_trajectory`
 actuated joints actuator_1, actuator_2. The node hands it `StreamHooks`: how to play a plan,
 stop on the path, where the set-points are, what it plays.
 
-A goal is taken (every goal is accepted by the server, so that its refusal reaches the
-client as a result: JTC rejects a bad goal with a log line only), checked before anything
-moves (model/joint_trajectory.py: names, points, the stamp, the drive, the start against the
-measured wrist and the streamed set-point, the interpolated trajectory sampled at `rate`
-against the cone and the rate, acceleration and torque limits) and refused with its code and
-error_string, or played: the node samples the plan (the actuators' trajectory as tool
-directions, FK) at its ticks through the chain (IK rates, feed-forward, envelope). Each
-measured state (the node's joint_states reader hands it on: take_measured) is compared with
-the desired state at its stamp (followed_goal.FollowedGoal.compare, tolerance_verdict):
-PATH_TOLERANCE_VIOLATED, SUCCESSFUL, GOAL_TOLERANCE_VIOLATED (after goal_time, or
-settle_timeout when goal_time is 0). The monitor (`action_monitor_rate`) sends the feedback
-and ends a goal whose plant went silent (no joint_states for `state_timeout`), whose plan
-something else replaced, paused or stopped, or that was never played. An abort, a cancel and
-a preemption by a topic trajectory stop on the path (jerk-limited time scaling, the node's
-~/stop) and hold there, inside the checked trajectory; a cancel's result comes once at rest
-(bounded by `stop_timeout`). A new goal preempts the active one (INVALID_GOAL, as JTC) and
-starts from the set-point's state without a jump.
+A goal is taken (every goal is accepted by the server, so that its refusal reaches the client
+as a result: JTC rejects a bad goal with a log line only), checked before anything moves
+(model/joint_trajectory.py: names, points, the stamp, the drive, the start against the measured
+wrist and the streamed set-point, the interpolated trajectory sampled at `rate` against the
+cone and the rate, acceleration and torque limits) and refused with its code and error_string,
+or played. A trajectory of more than AT_ONCE_SAMPLES samples is checked after its acceptance, a
+stage per tick (check_step, which trajectory_node calls after each tick's set-points;
+goal_checks.GoalChecks.stage), from where the set-points rest (a moving stream is stopped on
+the path first, the active goal preempted), so that no piece of the check delays a cycle of the
+chain; a cancel or a new goal ends it before anything of it moves. Played: the node samples the
+plan (the actuators' trajectory as tool directions, FK) at its ticks through the chain (IK
+rates, feed-forward, envelope). Each measured state (the node's joint_states reader hands it
+on: take_measured) is compared with the desired state at its stamp
+(followed_goal.FollowedGoal.compare, tolerance_verdict): PATH_TOLERANCE_VIOLATED, SUCCESSFUL,
+GOAL_TOLERANCE_VIOLATED (after goal_time, or settle_timeout when goal_time is 0). The monitor
+(`action_monitor_rate`) sends the feedback and ends a goal whose plant went silent (no
+joint_states for `state_timeout`), whose plan something else replaced, paused or stopped, or
+that was never played. An abort, a cancel and a preemption by a topic trajectory stop on the
+path (jerk-limited time scaling, the node's ~/stop) and hold there, inside the checked
+trajectory; a cancel's result comes once at rest (bounded by `stop_timeout`). A new goal
+preempts the active one (INVALID_GOAL, as JTC) and starts from the set-point's state without a
+jump.
 """
 
 import math
@@ -44,9 +49,10 @@ from ..interface import (
 from ..model import joint_trajectory as jt
 from ..model import trajectory_tolerances as tt
 from ..model import kinematics as kin
-from ..model.dynamics import WristModel
+from ..model.stepwise_plan import GOAL_CHECK_CHUNK, StepwisePlan
 from .diagnostics import OK, status, Status, WARN
 from .followed_goal import FollowedGoal
+from .goal_checks import CANCEL, GoalChecks, START
 from .parameters import Spec
 from .raw_publish import raw_sender
 from ..wire.controller_state import ControllerStateBytes
@@ -60,6 +66,10 @@ RATES = 'follow_rates'  # what a change of the two rates rebuilds: the timers
 # The goals' ends counted besides the result codes: a cancel at rest, a cancel whose stop was
 # still moving at stop_timeout (WARN: the result came before the rest).
 CANCELED, CANCEL_TIMEOUT = 'CANCELED', 'CANCEL_TIMEOUT'
+PREEMPTED = 'Current goal preempted by new incoming action.'  # JTC's error_string
+# A trajectory of at most this many samples at `rate` is checked at once, when it comes (one
+# chunk's cost); a longer one a stage of GOAL_CHECK_CHUNK samples per tick (check_step).
+AT_ONCE_SAMPLES = GOAL_CHECK_CHUNK
 
 SPECS = (
     Spec('action_monitor_rate', 20.0, 'FollowJointTrajectory: feedback and watch rate [Hz]',
@@ -135,6 +145,9 @@ class FollowUnavailable:
     def take_measured(self, state: MeasuredState, now: int) -> None:
         """Take nothing: there is no goal to compare the measured state with."""
 
+    def check_step(self) -> None:
+        """Check nothing: no goal comes."""
+
     def rates_changed(self) -> None:
         """Have no timers to make again."""
 
@@ -159,9 +172,10 @@ class FollowJointTrajectory:
         self.hooks = hooks
         self.params = node.params
         self.active: Optional[FollowedGoal] = None
+        self.checking: Optional[FollowedGoal] = None  # a goal checked a stage per tick
         self._refused: Dict[bytes, jt.GoalRefusal] = {}
         self._runs: Dict[bytes, FollowedGoal] = {}
-        self._model = None  # (wrist parameters, WristModel)
+        self.checks = GoalChecks(node.params)  # what the goals are checked against
         # The newest joint_states: (node clock at receipt [ns], q, qd, stamp [ns]).
         self._measured: Optional[Tuple[int, Pair, Pair, int]] = None
         self.results: Dict[str, int] = {}  # goals ended per code name
@@ -248,14 +262,22 @@ class FollowJointTrajectory:
         return result
 
     def cancel_callback(self, goal_handle) -> CancelResponse:
-        """Accept the cancel of the active goal: stop on the path; the result once at rest."""
-        run = self.active
-        if run is None or run.goal_handle is None or run.done \
-                or bytes(run.goal_handle.goal_id.uuid) != bytes(goal_handle.goal_id.uuid):
+        """Accept the cancel of the active goal, or of the goal being checked.
+
+        The active goal stops on the path, its result once at rest; the goal being checked
+        ends at the next tick (nothing of it moved).
+        """
+        key = bytes(goal_handle.goal_id.uuid)
+        for run in (self.active, self.checking):
+            if run is not None and run.goal_handle is not None and not run.done \
+                    and bytes(run.goal_handle.goal_id.uuid) == key:
+                break
+        else:
             return CancelResponse.REJECT
         if run.stopping is None:
             run.stopping = self.node.clock_ns()
-            self._stop_if_playing(run)  # never raises: the monitor ends the cancel
+            if run.plan is not None:  # never raises: the monitor ends the cancel
+                self._stop_if_playing(run)
         return CancelResponse.ACCEPT
 
     def joint_trajectory_callback(self, msg: JointTrajectoryMsg) -> None:
@@ -279,7 +301,8 @@ class FollowJointTrajectory:
 
     def _prepare(self, msg: JointTrajectoryMsg, path_tolerance, goal_tolerance,
                  goal_time: float, goal_handle):
-        # Check a trajectory and start it: (refusal, None) or (None, the run playing it).
+        # Check a trajectory and start it, or begin its check a stage per tick: (refusal,
+        # None) or (None, the run playing it or being checked).
         p = self.params
         refusal, points = jt.actuator_points(
             msg.joint_names, trajectory_points(msg), p['passive_tolerance'],
@@ -288,59 +311,90 @@ class FollowJointTrajectory:
             return refusal, None
         now_ns = self.node.clock_ns()
         stamp = seconds(msg.header.stamp)
-        refusal = jt.header_refusal(stamp, points[-1].time_from_start, now_ns * 1e-9)
+        refusal = jt.header_refusal(stamp, points[-1].time_from_start, now_ns * 1e-9) \
+            or self._state_refusal(now_ns)
         if refusal is not None:
             return refusal, None
-        why = self.hooks.refusal()
-        if why is not None:
-            return jt.GoalRefusal(jt.INVALID_GOAL, str(why)), None
-        measured = self._measured
-        if measured is None or now_ns - measured[0] > p['state_timeout'] * 1e9:
-            return jt.GoalRefusal(jt.INVALID_GOAL, (
-                'no joint_states for state_timeout '
-                f'({p["state_timeout"]:g} s): where the wrist is is not known')), None
-        v, vd, vdd = self.hooks.setpoint()
-        q, qd, qdd = kin.ik_point(v, vd, vdd)
-        before = jt.ActuatorState(q[:2], qd[:2], qdd[:2])
-        offset = stamp - now_ns * 1e-9 if stamp != 0.0 else 0.0
-        trajectory = jt.JointTrajectory(points, before, offset)
-        wrist = p.wrist()
-        refusal = trajectory.check(
-            p['workspace.max_tilt'], p['rate'], wrist.actuators.max_joint_speed,
-            p['max_joint_acceleration'], wrist.actuators.max_torque, self._wrist_model(wrist),
-            where=[('measured', measured[1]), ('streamed', before.q)],
-            start_tolerance=p['start_tolerance'])
-        if refusal is not None:
-            return refusal, None
-        tolerances, fallback = tt.goal_tolerances(self._default_tolerances(),
+        tolerances, fallback = tt.goal_tolerances(self.checks.default_tolerances(),
                                                   joint_tolerances(path_tolerance),
                                                   joint_tolerances(goal_tolerance), goal_time)
         if fallback is not None:
             self.node.log.warning(f'follow_joint_trajectory: {fallback}')
+        run = FollowedGoal(None, tolerances, goal_handle, now_ns)
+        run.points, run.stamp = points, stamp
+        if self.checking is not None:  # nothing of it moved yet
+            self._end(self.checking, jt.INVALID_GOAL, PREEMPTED, stop=False)
+        # At once: a short one, and one of more samples than a check takes (refused unsampled).
+        n = jt.check_samples(max(0.0, self.checks.offset(stamp, now_ns)
+                                 + points[-1].time_from_start), p['rate'])
+        if n <= AT_ONCE_SAMPLES or n > jt.MAX_CHECK_SAMPLES:
+            trajectory = self._trajectory(run)
+            refusal = trajectory.check(**self.checks.limits(run.where))
+            if refusal is not None:
+                return refusal, None
+            return self._start(run, trajectory)
+        # A stage per tick (check_step), from where the set-points rest: a trajectory that
+        # plays is stopped on the path (the active goal preempted, as JTC at a new goal).
+        self._preempt_active()
+        if self.hooks.status()[1] == 'moving':
+            self.hooks.stop()
+        run.check = StepwisePlan.checked_by(lambda: self._trajectory(run), lambda built: (
+            built.check_steps(chunk=GOAL_CHECK_CHUNK, **self.checks.limits(run.where))))
+        self.checking = run
+        return None, run
+
+    def _state_refusal(self, now_ns: int) -> Optional[jt.GoalRefusal]:
+        return self.checks.state_refusal(self.hooks.refusal(), self._measured, now_ns)
+
+    def _trajectory(self, run: FollowedGoal) -> jt.JointTrajectory:
+        return self.checks.trajectory(run, self.hooks.setpoint(), self._measured[1],
+                                      self.node.clock_ns())
+
+    def _start(self, run: FollowedGoal, trajectory: jt.JointTrajectory):
+        # Play a checked trajectory from the next tick; the goal it replaces is preempted.
         plan = jt.JointTrajectoryPlan(trajectory)
         ok, message = self.hooks.start(plan)
         if not ok:
             return jt.GoalRefusal(jt.INVALID_GOAL, message), None
-        previous, self.active = self.active, FollowedGoal(plan, tolerances, goal_handle, now_ns)
-        if previous is not None and not previous.done:
-            self._end(previous, jt.INVALID_GOAL, 'Current goal preempted by new incoming '
-                      'action.', stop=False)
-        self.node.log.info(f'following a trajectory of {len(points)} points, '
+        run.plan, run.started_ns = plan, self.node.clock_ns()
+        self._preempt_active()
+        self.active = run
+        self.node.log.info(f'following a trajectory of {len(trajectory.points)} points, '
                            f'{trajectory.duration:.3f} s')
-        return None, self.active
+        return None, run
 
-    def _wrist_model(self, wrist) -> WristModel:
-        cached = self._model
-        if cached is None or cached[0] is not wrist:
-            cached = self._model = (wrist, WristModel.from_parameters(wrist))
-        return cached[1]
+    def _preempt_active(self) -> None:
+        previous, self.active = self.active, None
+        if previous is not None and not previous.done:
+            self._end(previous, jt.INVALID_GOAL, PREEMPTED, stop=False)
 
-    def _default_tolerances(self) -> tt.Tolerances:
-        p = self.params
-        return tt.default_tolerances(
-            tuple(p[f'constraints.{a}.trajectory'] for a in jt.ACTUATORS),
-            tuple(p[f'constraints.{a}.goal'] for a in jt.ACTUATORS),
-            p['constraints.stopped_velocity_tolerance'], p['constraints.goal_time'])
+    def check_step(self) -> None:
+        """Run a stage of the check of the goal being checked; start or end it when done.
+
+        trajectory_node calls it each tick after the tick's set-points (GoalChecks.stage).
+        """
+        run = self.checking
+        if run is None:
+            return
+        try:
+            what, refusal = self.checks.stage(
+                run, self.node.clock_ns(), self.hooks.status()[1] == 'moving',
+                self.hooks.refusal(), self._measured, self.hooks.setpoint(),
+                self.hooks.last_stamp_ns() is not None)
+            if what == START:
+                self.checking = None
+                refusal = self._start(run, run.check.plan)[0]
+            elif what == CANCEL:
+                self._end(run, jt.SUCCESSFUL, 'canceled while its trajectory was checked: '
+                          'nothing of it moved', stop=False, canceled=True)
+        except Exception as exc:  # a check the stages did not foresee: refused, a fault
+            self.node.on_fault(f'follow_joint_trajectory check raised {type(exc).__name__}: '
+                               f'{exc}')
+            refusal = jt.GoalRefusal(jt.INVALID_GOAL, f'trajectory not checked: {exc}')
+        if refusal is not None:
+            if run.goal_handle is None:
+                self.rejected_topic += 1
+            self._end(run, refusal.code, refusal.message, stop=False)
 
     # ---------------------------------------------------------------------------------------
     # Following
@@ -504,6 +558,8 @@ class FollowJointTrajectory:
             run.future.set_result((code, message, canceled))
         if self.active is run:
             self.active = None
+        if self.checking is run:
+            self.checking = None
 
     def _count(self, code: int, message: str = '', name: Optional[str] = None) -> None:
         name = name or jt.CODE_NAMES.get(code, str(code))
@@ -518,13 +574,14 @@ class FollowJointTrajectory:
         run = self.active
         values = {f'results.{name}': count for name, count in sorted(self.results.items())}
         values.update(active=run is not None, rejected_topic=self.rejected_topic,
-                      last=self.last_result[0])
+                      last=self.last_result[0], checking=self.checking is not None)
         if run is not None:
             values['duration'] = run.plan.duration
             values['time'] = run.plan.last_time or 0.0
         code, message = self.last_result
         level = OK if code in ('', 'SUCCESSFUL', CANCELED) else WARN
         text = f'following a trajectory of {run.plan.duration:.3f} s' if run is not None \
+            else 'checking a trajectory' if self.checking is not None \
             else 'no goal' if not code else f'last goal {code}: {message}'
         return status(f'{prefix}: follow_joint_trajectory', level, text, values)
 

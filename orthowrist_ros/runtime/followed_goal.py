@@ -7,7 +7,7 @@ returns the verdict (model/trajectory_tolerances.py: PATH_TOLERANCE_VIOLATED, SU
 GOAL_TOLERANCE_VIOLATED, or go on); follow_joint_trajectory.py ends the goal on it.
 """
 
-from typing import Optional, Tuple
+from typing import Optional, Sequence, Tuple
 
 from rclpy.task import Future
 
@@ -23,10 +23,15 @@ REBASE_NS = 1_000_000
 
 
 class FollowedGoal:
-    """One trajectory being followed: its plan, tolerances, goal handle and end."""
+    """One trajectory being followed: its plan, tolerances, goal handle and end.
 
-    def __init__(self, plan: jt.JointTrajectoryPlan, tolerances: tt.Tolerances, goal_handle,
-                 started_ns: int) -> None:
+    Before it plays (plan None) it may be checked a stage per tick: `check` (a StepwisePlan),
+    its points and header stamp [s], and the set-point motion and the start places (name, q)
+    it was checked from.
+    """
+
+    def __init__(self, plan: Optional[jt.JointTrajectoryPlan], tolerances: tt.Tolerances,
+                 goal_handle, started_ns: int) -> None:
         self.plan = plan
         self.tolerances = tolerances
         self.goal_handle = goal_handle  # None: from ~/joint_trajectory
@@ -42,6 +47,11 @@ class FollowedGoal:
         # the new line was taken at; measurements stamped before it are not compared.
         self.rebased: Optional[float] = None
         self.held_ns: Optional[int] = None  # node clock it was first seen held at its end
+        self.check = None  # the StepwisePlan checking it, while checked a stage per tick
+        self.points: Sequence[jt.TrajectoryPoint] = ()
+        self.stamp = 0.0  # the trajectory's header stamp [s] (0: start now)
+        self.setpoint = None  # the set-point motion (v, vd, vdd) its trajectory starts from
+        self.where: Sequence[Tuple[str, Pair]] = ()  # the start it was checked against
 
     def compare(self, q: Pair, qd: Pair, stamp_ns: int, now: int, last_ns: Optional[int],
                 settle_timeout: float) -> Optional[tt.Verdict]:

@@ -15,7 +15,9 @@ from orthowrist_ros.interface import MeasuredState
 from orthowrist_ros.model import joint_trajectory as jt
 from orthowrist_ros.model import trajectory_tolerances as tt
 from orthowrist_ros.runtime import follow_joint_trajectory as fjt
+from orthowrist_ros.model.stepwise_plan import StepwisePlan
 from orthowrist_ros.runtime.followed_goal import FollowedGoal
+from orthowrist_ros.runtime.goal_checks import GoalChecks
 from orthowrist_ros.runtime.diagnostics import level_of, OK, WARN
 
 pytestmark = pytest.mark.ros  # control_msgs, rclpy.task
@@ -56,13 +58,19 @@ class _Plan:
 def _follower(hooks_stop, plan, state='moving'):
     follow = object.__new__(fjt.FollowJointTrajectory)
     node = _Node()
-    stream = types.SimpleNamespace(plan=plan, state=state, last_ns=None)
+    stream = types.SimpleNamespace(plan=plan, state=state, last_ns=None,
+                                   setpoint=(fjt.ZERO,) * 3, refusal=None, started=[])
+
+    def start(p):
+        stream.started.append(p)
+        return True, ''
     follow.node, follow.params = node, dict(PARAMS)
     follow.hooks = fjt.StreamHooks(
-        start=lambda p: (True, ''), stop=hooks_stop, setpoint=lambda: (fjt.ZERO,) * 3,
-        status=lambda: (stream.plan, stream.state, None), refusal=lambda: None,
+        start=start, stop=hooks_stop, setpoint=lambda: stream.setpoint,
+        status=lambda: (stream.plan, stream.state, None), refusal=lambda: stream.refusal,
         last_stamp_ns=lambda: stream.last_ns, time_scale=lambda: 1.0)
     follow.active, follow.results, follow.last_result = None, {}, ('', '')
+    follow.checking, follow.checks = None, GoalChecks(follow.params)
     follow.stop_started, follow._measured, follow.rejected_topic = None, None, 0
     return follow, node, stream
 
@@ -194,3 +202,103 @@ def test_a_clock_jump_under_a_goal_compares_the_measurements_on_the_new_stamps(j
     assert run.end_ns is None and not run.future.done()
     desired_q, _, actual_q, _ = run.last
     assert desired_q == pytest.approx(actual_q, abs=1e-9) == (0.3, 0.0)
+
+
+def _stages(result=None, stages=3, error=None):
+    # A check of `stages` stages that returns `result` (or raises `error` at its last).
+    for _ in range(stages - 1):
+        yield 'stage'
+    if error is not None:
+        raise error
+    return result
+
+
+def _checked_run(follow, goal_handle=None, **check):
+    # A goal being checked a stage per tick (check_step), from the set-point at rest.
+    trajectory = jt.JointTrajectory([jt.TrajectoryPoint(1.0, (0.1, 0.0), (0.0, 0.0))],
+                                    jt.ActuatorState((0.0, 0.0)))
+    tol = tt.default_tolerances((0.05, 0.05), (0.01, 0.01), 0.01, 0.5)
+    run = FollowedGoal(None, tol, goal_handle, follow.node.clock_ns())
+    run.setpoint = follow.hooks.setpoint()
+    run.check = StepwisePlan.checked_by(lambda: trajectory, lambda _: _stages(**check))
+    follow.checking = run
+    follow._measured = (follow.node.now, (0.0, 0.0), (0.0, 0.0), 0)
+    return run
+
+
+def _tick(follow, ticks=10):
+    for _ in range(ticks):
+        follow.check_step()
+        if follow.checking is None:
+            return
+
+
+def test_a_checked_goal_starts_after_its_last_stage_a_stage_a_tick():
+    follow, _, stream = _follower(lambda: None, None, state='holding')
+    run = _checked_run(follow)
+    for steps in (1, 2, 3):  # the build, then the stages
+        follow.check_step()
+        assert run.check.steps == steps and follow.checking is run and not stream.started
+    follow.check_step()
+    assert follow.checking is None and follow.active is run
+    assert stream.started == [run.plan] and run.plan.duration == 1.0
+
+
+def test_a_goal_waits_for_the_set_points_to_rest_within_stop_timeout():
+    follow, node, stream = _follower(lambda: None, None, state='moving')
+    run = _checked_run(follow)
+    _tick(follow)
+    assert run.check.steps == 0 and follow.checking is run  # waiting for rest
+    node.now = int((PARAMS['stop_timeout'] + 0.1) * 1e9)
+    follow.check_step()
+    code, message, _ = run.future.result()
+    assert code == jt.INVALID_GOAL and 'did not come to rest within stop_timeout' in message
+    assert follow.checking is None and not stream.started
+
+
+def test_a_goal_whose_set_points_moved_while_it_was_checked_is_refused():
+    follow, _, stream = _follower(lambda: None, None, state='holding')
+    stream.last_ns = 1
+    run = _checked_run(follow)
+    follow.check_step()  # built from the set-point at rest
+    stream.setpoint = ((0.0, 0.1, -0.99), fjt.ZERO, fjt.ZERO)  # a ~/start played meanwhile
+    _tick(follow)
+    code, message, _ = run.future.result()
+    assert code == jt.INVALID_GOAL and 'the set-points moved while the trajectory' in message
+    assert not stream.started and follow.results == {'INVALID_GOAL': 1}
+
+
+def test_a_check_that_refuses_or_raises_ends_the_goal_with_its_words():
+    follow, node, stream = _follower(lambda: None, None, state='idle')
+    run = _checked_run(follow, result=jt.GoalRefusal(jt.INVALID_GOAL, 'between points 0'))
+    _tick(follow)
+    assert run.future.result() == (jt.INVALID_GOAL, 'between points 0', False)
+    run = _checked_run(follow, error=FloatingPointError('numerics'))
+    _tick(follow)
+    code, message, _ = run.future.result()
+    assert code == jt.INVALID_GOAL and message == 'trajectory not checked: numerics'
+    assert node.faults and 'FloatingPointError' in node.faults[0]
+    assert not stream.started and follow.checking is None
+    # A topic trajectory (no goal handle) refused after its check is counted as one.
+    assert follow.rejected_topic == 2
+
+
+def test_a_goal_the_drive_cannot_follow_when_its_check_ends_is_refused():
+    follow, _, stream = _follower(lambda: None, None, state='idle')
+    run = _checked_run(follow)
+    follow.check_step()
+    stream.refusal = 'the drive cannot follow: motor_node is safe_stop'
+    _tick(follow)
+    assert run.future.result() == (jt.INVALID_GOAL, stream.refusal, False)
+    assert not stream.started
+
+
+def test_a_goal_canceled_while_checked_ends_canceled_at_the_next_tick():
+    follow, node, stream = _follower(lambda: None, None, state='idle')
+    run = _checked_run(follow)
+    follow.check_step()
+    run.stopping = node.now  # what cancel_callback sets
+    follow.check_step()
+    code, message, canceled = run.future.result()
+    assert code == jt.SUCCESSFUL and canceled and 'nothing of it moved' in message
+    assert follow.results == {'CANCELED': 1} and not stream.started

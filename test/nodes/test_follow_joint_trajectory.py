@@ -34,6 +34,8 @@ from helpers import ros_env, stop_process
 from orthowrist_ros.model import joint_trajectory as jt
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.moves import time_scaling
+from orthowrist_ros.model.stepwise_plan import GOAL_CHECK_CHUNK
+from orthowrist_ros.runtime.follow_joint_trajectory import AT_ONCE_SAMPLES, PREEMPTED
 from orthowrist_ros.runtime.diagnostics import level_of, WARN
 from orthowrist_ros.runtime.spin import COMMAND_QOS, make_executor
 from orthowrist_ros.wire.codec import read_setpoint
@@ -316,6 +318,116 @@ def test_the_joint_trajectory_topic_plays_a_good_trajectory_and_refuses_a_bad_on
     pub.publish(_goal([(0.5, (0.1, 0.1)), (1.0, (0.2, -0.1))]).trajectory)
     assert wrist.c.spin(spin, lambda: node.follow.results.get('SUCCESSFUL') == 1)
     assert np.allclose(wrist.measured(), (0.2, -0.1), atol=0.01)
+
+
+class _StageWatch:
+    """What each tick's check_step did: the stream before it, the stages it ran."""
+
+    def __init__(self, node) -> None:
+        # (set-points published, the last one's stamp [ns] and motion, the run, its stages)
+        self.calls = []
+        self.runs = []  # every run seen being checked, in order
+        follow = node.follow
+        step = follow.check_step
+
+        def watched():
+            run = follow.checking
+            before = None if run is None else run.check.steps
+            stream = (node.published, node.last_stamp_ns, node._last_motion)
+            step()
+            if run is not None:
+                if run not in self.runs:
+                    self.runs.append(run)
+                self.calls.append(stream + (run, run.check.steps - before))
+        follow.check_step = watched
+
+
+def _stages(seconds: float, rate: float = 500.0) -> int:
+    # A goal's stages: the build, then three per chunk (sampling and kinematic limits, the
+    # passive joints, the inverse dynamics).
+    return 1 + 3 * math.ceil(jt.check_samples(seconds, rate) / GOAL_CHECK_CHUNK)
+
+
+def test_a_long_goal_is_checked_a_stage_per_tick_while_the_chain_streams(wrist, spin):
+    node, follow = wrist.node, wrist.node.follow
+    # First a short goal, so that the stream holds and streams a set-point every tick.
+    first = wrist.c.result(spin, wrist.c.send(spin, _goal([(0.2, (0.05, 0.0))])))
+    assert first.result.error_code == jt.SUCCESSFUL, first.result.error_string
+    assert jt.check_samples(0.2, 500.0) <= AT_ONCE_SAMPLES  # that one at once
+    assert wrist.c.spin(spin, lambda: node.state == 'holding')
+    watch = _StageWatch(node)
+    stops, skipped = wrist.suite.motor.stops, node.skipped_ticks
+    seconds = 6.0  # 3001 samples at 500 Hz: 24 chunks
+    handle = wrist.c.send(spin, _goal([(seconds, (0.2, -0.1))]))
+    assert wrist.c.spin(spin, lambda: watch.runs and follow.checking is None)
+    run = watch.runs[0]
+    assert run.check.steps == _stages(seconds) and run.plan is not None
+    # One stage a tick, after that tick's set-points: the stream went on meanwhile, a
+    # set-point for every tick of the grid (none skipped), holding where it was (nothing
+    # moved before the check was done); the drives never stopped.
+    ran = [call for call in watch.calls if call[3] is run]
+    assert [call[4] for call in ran] == [1] * _stages(seconds)
+    (out0, stamp0, held), (out1, stamp1, _) = ran[0][:3], ran[-1][:3]
+    assert out1 - out0 == (stamp1 - stamp0) // node.tick_period_ns > len(ran) // 2
+    assert all(call[2] == held for call in ran)
+    assert node.skipped_ticks == skipped and wrist.suite.motor.stops == stops
+    reply = wrist.c.result(spin, handle, timeout=seconds + 15.0)
+    assert reply.result.error_code == jt.SUCCESSFUL, reply.result.error_string
+    assert np.allclose(wrist.measured(), (0.2, -0.1), atol=0.01)
+
+
+def test_a_long_goal_failing_late_is_refused_with_the_whole_checks_words(wrist, spin):
+    node, follow = wrist.node, wrist.node.follow
+    watch = _StageWatch(node)
+    # Out to 1.3 rad on both actuators after 4 s: the tool leaves the cone (75 deg) late.
+    points = [(1.0, (0.3, 0.3)), (4.0, (0.3, 0.3)), (6.0, (1.3, 1.3))]
+    reply = wrist.c.result(spin, wrist.c.send(spin, _goal(points)))
+    assert reply.status == GoalStatus.STATUS_ABORTED
+    text = reply.result.error_string
+    assert reply.result.error_code == jt.INVALID_GOAL
+    assert text.startswith('between points 1 and 2 (t = ') and 'leaves the workspace cone' in text
+    # The same words as the model's check of the trajectory in one call; stages up to the
+    # failing chunk's, nothing streamed.
+    run = watch.runs[0]
+    assert run.check.plan.check(**follow.checks.limits(run.where)) == text
+    assert 1 + 3 < run.check.steps < _stages(6.0)
+    assert node.state == 'idle' and node.published == 0 and follow.checking is None
+
+
+def test_a_cancel_while_the_goal_is_checked_ends_it_canceled_before_anything_moves(wrist, spin):
+    node, follow = wrist.node, wrist.node.follow
+    watch = _StageWatch(node)
+    handle = wrist.c.send(spin, _goal([(60.0, (0.2, -0.1))]))  # 706 stages at 500 Hz
+    assert wrist.c.spin(spin, lambda: watch.runs and watch.runs[0].check.steps >= 2)
+    cancel = handle.cancel_goal_async()
+    assert wrist.c.spin(spin, cancel.done)
+    assert len(cancel.result().goals_canceling) == 1
+    reply = wrist.c.result(spin, handle)
+    assert reply.status == GoalStatus.STATUS_CANCELED
+    assert reply.result.error_code == jt.SUCCESSFUL
+    assert 'canceled while its trajectory was checked' in reply.result.error_string
+    assert watch.runs[0].check.steps < _stages(60.0)  # its check not done
+    assert follow.checking is None and follow.active is None
+    assert node.state == 'idle' and node.published == 0
+    assert follow.results == {'CANCELED': 1}
+
+
+def test_a_goal_checked_when_a_new_one_comes_is_preempted_before_anything_moves(wrist, spin):
+    node, follow = wrist.node, wrist.node.follow
+    watch = _StageWatch(node)
+    first = wrist.c.send(spin, _goal([(60.0, (0.2, -0.1))]))
+    assert wrist.c.spin(spin, lambda: watch.runs and watch.runs[0].check.steps >= 2)
+    second = wrist.c.send(spin, _goal([(1.0, (0.1, 0.0))]))  # a stage a tick too
+    old = wrist.c.result(spin, first)
+    assert old.status == GoalStatus.STATUS_ABORTED
+    assert old.result.error_code == jt.INVALID_GOAL and old.result.error_string == PREEMPTED
+    new = wrist.c.result(spin, second)
+    assert new.result.error_code == jt.SUCCESSFUL, new.result.error_string
+    # The first never played: the one plan started is the second's.
+    assert watch.runs[0].plan is None and node.plan is watch.runs[1].plan
+    assert node.plan.duration == pytest.approx(1.0)
+    assert np.allclose(wrist.measured(), (0.1, 0.0), atol=0.01)
+    assert follow.results == {'INVALID_GOAL': 1, 'SUCCESSFUL': 1}
 
 
 class _StalledPlant:
