@@ -3,8 +3,9 @@ r"""CPU of a FollowJointTrajectory goal's check against the goal's duration (no 
 Builds goals of `duration` seconds (one point every 0.1 s on a slow sine inside every limit,
 with velocities: cubic segments), then times with thread CPU, per goal: the points' checks
 (actuator_points), the interpolation (JointTrajectory), the whole sampled check at 1 kHz in one
-call (JointTrajectory.check, what the action's accepted callback ran), and the same check in
-chunks (the longest chunk). With `node`: the chain in one process (bringup.Suite, direct,
+call (JointTrajectory.check), and the same check a stage at a time as the node runs it
+(StepwisePlan.checked_by, chunks of GOAL_CHECK_CHUNK samples: the stages and the longest,
+the build included). With `node`: the chain in one process (bringup.Suite, direct,
 1 kHz, the drives' default command_timeout) takes one goal of each duration from an rclpy
 ActionClient, and for the second after it was sent prints the set-points that went out more
 than a period after their tick and the latest one, the callbacks that caught up, the longest
@@ -23,6 +24,7 @@ import time
 from orthowrist_ros.model import joint_trajectory as jt
 from orthowrist_ros.model.dynamics import WristModel
 from orthowrist_ros.model.parameters import default_parameters
+from orthowrist_ros.model.stepwise_plan import GOAL_CHECK_CHUNK, StepwisePlan
 
 RATE = 1000.0
 REPEAT = 3
@@ -191,7 +193,7 @@ def main(argv) -> int:
               wrist.actuators.max_torque, model)
     before = jt.ActuatorState((0.0, 0.0))
     print(f'{"goal [s]":>9} {"points":>7} {"points [ms]":>12} {"interp [ms]":>12} '
-          f'{"check [ms]":>11} {"check/s [ms]":>13}')
+          f'{"check [ms]":>11} {"check/s [ms]":>13} {"stages":>7} {"longest [ms]":>13}')
     for duration in durations:
         points = goal_points(duration)
         names = list(jt.ACTUATORS)
@@ -203,10 +205,19 @@ def main(argv) -> int:
             c, refusal = _cpu(lambda: traj.check(*limits, where=[('measured', (0.0, 0.0))],
                                                  start_tolerance=0.01))
             assert refusal is None, refusal
-            row = (a, b, c)
+            staged = StepwisePlan.checked_by(
+                lambda: jt.JointTrajectory(pts, before), lambda t: t.check_steps(
+                    *limits, where=[('measured', (0.0, 0.0))], start_tolerance=0.01,
+                    chunk=GOAL_CHECK_CHUNK))
+            stages, done = [], False
+            while not done:
+                cost, done = _cpu(staged.step)
+                stages.append(cost)
+            assert staged.result is None, staged.result
+            row = (a, b, c, max(stages))
             best = row if best is None else tuple(min(x, y) for x, y in zip(best, row))
         print(f'{duration:9.1f} {len(points):7d} {best[0]:12.2f} {best[1]:12.2f} '
-              f'{best[2]:11.2f} {best[2] / duration:13.3f}')
+              f'{best[2]:11.2f} {best[2] / duration:13.3f} {len(stages):7d} {best[3]:13.3f}')
     return 0
 
 
