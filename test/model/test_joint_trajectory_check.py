@@ -23,7 +23,9 @@ from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.model.stepwise_plan import GOAL_CHECK_CHUNK, StepwisePlan
 
 MODEL = WristModel.from_parameters(default_parameters())
-RATE = 200.0  # [Hz]: few samples a trajectory, many chunks of a few samples
+# [Hz]: few samples a trajectory, many chunks of a few samples; a power of 2, so that points
+# drawn on the sample grid fall on samples exactly (and on the chunks' ends).
+RATE = 256.0
 
 
 def _limits(max_tilt=math.radians(75.0), max_rate=8.5, max_acceleration=60.0,
@@ -57,7 +59,10 @@ def trajectories(draw):
     """Random goals: 1 - 5 points, linear, cubic or quintic, some beyond a limit."""
     n = draw(st.integers(1, 5))
     kind = draw(st.sampled_from(['linear', 'cubic', 'quintic']))
-    times = np.cumsum(draw(st.lists(st.floats(0.02, 1.5), min_size=n, max_size=n)))
+    if draw(st.booleans()):  # on the sample grid: a rate step at a sample, a chunk's end
+        times = np.cumsum(draw(st.lists(st.integers(5, 384), min_size=n, max_size=n))) / RATE
+    else:
+        times = np.cumsum(draw(st.lists(st.floats(0.02, 1.5), min_size=n, max_size=n)))
     # Up to 1.4 rad: beyond the cone (75 deg) for some; short segments: beyond the rates.
     angle = st.one_of(st.floats(-0.4, 0.4), st.floats(-1.4, 1.4))
     points = []
@@ -72,7 +77,7 @@ def trajectories(draw):
     rate = st.one_of(st.just(0.0), st.floats(-0.5, 0.5))
     before = ActuatorState((draw(st.floats(-0.3, 0.3)), draw(st.floats(-0.3, 0.3))),
                            (draw(rate), draw(rate)))
-    offset = draw(st.sampled_from([0.0, 0.0, -0.05, 0.1]))
+    offset = draw(st.sampled_from([0.0, 0.0, -8.0 / RATE, 16.0 / RATE]))
     return JointTrajectory(points, before, offset)
 
 
@@ -163,6 +168,19 @@ def test_a_step_is_one_stage_of_one_chunk():
         assert _drain(traj.check_steps(chunk=chunk, **_limits(model=None))) == (None, chunks)
         # checked_by: the build first.
         assert _stepwise(traj, chunk, **_limits()) == (None, 1 + 3 * chunks)
+
+
+@pytest.mark.parametrize('chunk', [1, 2, 3, 128, 256, 257, 258, 1000])
+def test_a_rate_step_at_a_chunks_last_sample_is_checked_with_that_chunk(chunk):
+    # Linear segments from a wrist moving at the first one's rate: q' steps by 0.1 rad/s at
+    # point 0 (t = 1 s, sample 256), 25.6 rad/s^2 over one period, beyond 20; then at the
+    # last point. The chunk ending at sample 256 must see the step at point 0.
+    moving = ActuatorState((0.0, 0.0), (0.1, 0.0))
+    traj = JointTrajectory([P(1.0, (0.1, 0.0)), P(2.0, (0.3, 0.0))], moving)
+    kw = _limits(max_acceleration=20.0)
+    whole = traj.check(**kw)
+    assert whole.startswith('at point 0 (t = 1.0000 s): actuator_1 rate steps by 0.1 rad/s')
+    assert _drain(traj.check_steps(chunk=chunk, **kw))[0] == whole
 
 
 def test_a_failure_in_a_late_chunk_ends_the_check_there_and_earlier_chunks_pass():
