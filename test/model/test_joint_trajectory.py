@@ -8,6 +8,7 @@ import pytest
 from orthowrist_ros.interface import Refusal
 from orthowrist_ros.model import joint_trajectory as jt
 from orthowrist_ros.model import trajectory_tolerances as tt
+from orthowrist_ros.model.trajectory_segments import segment_coefficients
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.dynamics import WristModel
 from orthowrist_ros.model.joint_trajectory import (
@@ -275,7 +276,7 @@ def test_a_goal_of_many_points_of_mixed_degrees_is_sampled_segment_by_segment():
                 tuple(rng.uniform(-5, 5, 2)) if degrees[i] == 2 else ()) for i in range(300)]
     traj = JointTrajectory(points, ActuatorState((0.1, -0.1), (0.2, 0.0)), start_offset=-0.3)
     firsts = [traj.points[end - 1] for _, _, _, end in traj.segments[1:]]
-    singles = [jt.segment_coefficients(a, traj.points[end], d)
+    singles = [segment_coefficients(a, traj.points[end], d)
                for a, (_, d, _, end) in zip(firsts, traj.segments[1:])]
     assert np.array_equal(np.array(singles), np.array([c for _, _, c, _ in traj.segments[1:]]))
     times = np.sort(rng.uniform(0.0, traj.duration, 500))
