@@ -120,7 +120,9 @@ def test_wrist_bringup_exits_1_when_its_recording_fails(domain_id, tmp_path):
     with exact counts, the summary says what was lost and the status is 1 (it was 0)."""
     import resource
 
-    limit = 3 << 20
+    # Below what 6 s at 1 kHz write even at half the rate (a loaded machine): the limit is met
+    # during the run, not only by the summary at the close.
+    limit = 1 << 20
 
     def limited():
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # so that write() raises EFBIG
