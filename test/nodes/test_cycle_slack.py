@@ -406,3 +406,59 @@ def test_slots_come_at_a_bad_phase_are_reset_not_made_anew():
         assert len(made) == 2 and destroyed == [made[0]]
     finally:
         slack.detach()
+
+
+@pytest.mark.ros
+def test_a_diagnostics_publication_in_the_slack_is_five_jobs_of_one_report(ros_context):
+    # Each step a job of its own, one per slot when each takes a slot's budget; the report is
+    # the one a direct publication makes (the node's statuses, the graph's, timing and model
+    # where the node has them); a slack gone meanwhile lets the rest run at once.
+    from rclpy.node import Node
+    from rclpy.serialization import deserialize_message
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from orthowrist_ros.interface import OK
+    from orthowrist_ros.runtime.diagnostics import DiagnosticsPublisher, status
+
+    node = Node('staged_report', context=ros_context)
+    clock = _Clock()
+    try:
+        def costly(name):
+            def report(*_):
+                clock.ns += SLOT_BUDGET_NS  # each step costs a slot's budget
+                return status(f'staged_report: {name}', OK, 'fine', {})
+            return report
+        node.timing_report = costly('timing')
+        node.model_sync = type('Sync', (), {'report': costly('model')})()
+        publisher = DiagnosticsPublisher(node, 1.0, lambda now: [costly('own')()])
+        graph = publisher.graph.statuses
+        publisher.graph.statuses = lambda: (costly('graph')(), graph())[1]
+        sent = []
+        publisher.pub = type('Pub', (), {'publish': lambda self, data: sent.append(
+            deserialize_message(data, DiagnosticArray))})()
+
+        def names():
+            return [s.name for s in sent[-1].status]
+        publisher.publish()  # directly: all at once
+        direct = names()
+        assert direct == ['staged_report: own', 'staged_report: name', 'staged_report: timing',
+                          'staged_report: model']
+        slack = CycleSlack(50_000_000, clock)
+        node.cycle_slack = slack
+        slack.after_cycle()
+        publisher.publish_soon()
+        slots = 0
+        while len(sent) < 2 and slots < 10:
+            slack.after_cycle()
+            slack.slot()
+            slots += 1
+        assert slots == 5 and names() == direct and slack.run == 5
+        publisher.publish_soon()
+        slack.after_cycle()
+        slack.slot()  # the first step; then the slack goes: the rest now
+        node.cycle_slack = None
+        slack.after_cycle()
+        slack.slot()
+        assert len(sent) == 3 and names() == direct
+    finally:
+        node.destroy_node()
