@@ -6,7 +6,17 @@ is the reason):
 
 1. **excited**: the estimator trusts it (the excitation's condition number within bound);
 2. **finite**: every value and its uncertainty finite;
-3. **physically consistent**: some physical full set has these base values. The base values
+3. **held out**: at least `min_holdout` torque rows of recent data it was not fitted on, on
+   which the rules below judge it;
+4. **beyond the floor** (`floor_reason`): the set in force is kept when what the estimate
+   explains of its held-out error is within the measurement's floor: with e_in and e_est
+   the held-out RMS errors of the set in force and of the estimate against the same
+   measured efforts, the explained part sqrt(e_in^2 - e_est^2) (the noise on the efforts,
+   common to both, cancels in the squares) under `floor_relative` of the held-out torque
+   RMS plus `floor_absolute` (both zero: the rule is off). A set that already predicts that
+   well is not replaced by a fit of what no parameter explains (the simulation's own
+   artefacts, the drive's ripple): each replacement costs every model node a rebuild;
+5. **physically consistent**: some physical full set has these base values. The base values
    with the dependent parameters of the set in force are projected (the offline
    identification's Dykstra projection in pseudo-inertia coordinates, model/identification.py)
    within the null space, which changes no torque, onto the physical sets (every scaled
@@ -17,11 +27,10 @@ is the reason):
    inertias with the triangle inequality, the inertia floor), its friction is non-negative,
    and the mass matrix is positive definite with margin over the whole cone (its least
    eigenvalue on the cone grid at least `min_inertia`);
-4. **bounded step**: no base parameter moves by more than `max_step` times its magnitude
+6. **bounded step**: no base parameter moves by more than `max_step` times its magnitude
    (its value in force, at least the typical magnitude of the parameter it is selected by)
    from the set in force;
-5. **better**: on recent held-out data (never used to fit it; at least `min_holdout`
-   torque rows, else refused first) its torque prediction's RMS error is at most
+7. **better**: on the held-out data its torque prediction's RMS error is at most
    (1 - `margin`) times that of the set in force, and significantly so: the mean of the
    per-row reductions of the squared error at least `significance` standard errors (a
    paired test, so that noise on the efforts does not pass for an improvement).
@@ -51,6 +60,8 @@ class GateLimits:
 
     margin: float = 0.02
     significance: float = 3.0
+    floor_relative: float = 0.004
+    floor_absolute: float = 5e-4  # [N m]
     max_step: float = 2.0
     min_inertia: float = 2.0 * MIN_JOINT_INERTIA
     consistency: float = 0.05
@@ -99,6 +110,30 @@ def _enough_mass(theta: np.ndarray) -> np.ndarray:
     return out
 
 
+def floor_reason(in_force_rms: float, estimate_rms: float, torque_rms: float,
+                 limits: GateLimits = GateLimits()) -> Optional[str]:
+    """Return why the set in force is kept (it predicts within the floor), or None.
+
+    in_force_rms, estimate_rms: the held-out RMS torque errors [N m] of the set in force and
+    of the estimate against the same measured efforts; torque_rms: the held-out torques'
+    RMS [N m]. The estimate explains sqrt(in_force_rms^2 - estimate_rms^2) of the set in
+    force's error (the measurement noise, in both, cancels); at most floor_relative x
+    torque_rms + floor_absolute of it is the floor, not worth a replacement (an estimate
+    that predicts worse explains none of it).
+    """
+    values = (in_force_rms, estimate_rms, torque_rms)
+    if not all(math.isfinite(x) and x >= 0.0 for x in values):
+        return None  # nothing to judge by: the other rules decide
+    explained = math.sqrt(max(in_force_rms ** 2 - estimate_rms ** 2, 0.0))
+    floor = limits.floor_relative * torque_rms + limits.floor_absolute
+    if not explained < floor:  # (a floor of zero: the rule is off)
+        return None
+    return (f'the parameters in force predict the held-out torques within the floor: the '
+            f'estimate explains {explained:.3g} N m RMS of their error ({in_force_rms:.4g} '
+            f'against {estimate_rms:.4g} N m), at most {100 * limits.floor_relative:g} % of the '
+            f'torque RMS {torque_rms:.4g} N m + {limits.floor_absolute:g} N m = {floor:.3g} N m')
+
+
 def _refuse(rule: str, reason: str, numbers: Dict[str, float],
             theta: Optional[np.ndarray] = None) -> Decision:
     return Decision(False, rule, reason, theta=theta, numbers=numbers)
@@ -129,7 +164,17 @@ def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
     if tau.size < limits.min_holdout:
         return _refuse('holdout', f'only {tau.size} held-out torque rows (at least '
                        f'{limits.min_holdout})', numbers)
-    # 3. Physically consistent.
+    # 4. Beyond the floor: the set in force against the raw estimate (cheap, before the
+    # projection).
+    rms = math.sqrt(float(np.mean(tau ** 2)))
+    e_old = (tau - y @ base.beta(in_force)) ** 2
+    in_force_rms = math.sqrt(float(np.mean(e_old)))
+    estimate_rms = math.sqrt(float(np.mean((tau - y @ beta) ** 2)))
+    numbers.update(in_force_rms=in_force_rms, estimate_rms=estimate_rms, torque_rms=rms)
+    why = floor_reason(in_force_rms, estimate_rms, rms, limits)
+    if why is not None:
+        return _refuse('floor', why, numbers)
+    # 5. Physically consistent.
     naive = _enough_mass(base.full(beta, in_force))
     if idf.smallest_pseudo_eigenvalue(naive) >= idf.PSEUDO_FLOOR and naive[idf.N_PARAMS - 1:] \
             .min() >= 0.0:
@@ -137,7 +182,6 @@ def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
     else:
         theta = idf.physical_projection(naive, base.null(), in_force,
                                         iterations=limits.iterations)
-    rms = math.sqrt(float(np.mean(tau ** 2)))
     shift = math.sqrt(float(np.mean((y @ (base.beta(theta) - beta)) ** 2))) / max(rms, 1e-12)
     numbers['physical_shift'] = shift
     numbers['pseudo_min'] = idf.smallest_pseudo_eigenvalue(theta)
@@ -159,7 +203,7 @@ def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
         return _refuse('mass_matrix', f"the mass matrix's least eigenvalue {low:.3g} kg m^2 "
                        f'at q = {[round(x, 3) for x in where]} rad is below '
                        f'{limits.min_inertia:g} kg m^2', numbers, theta)
-    # 4. Bounded step.
+    # 6. Bounded step.
     old_beta = base.beta(in_force)
     moves = np.abs(base.beta(theta) - old_beta) / np.maximum(np.abs(old_beta), scale_b)
     step = float(np.max(moves))
@@ -169,14 +213,13 @@ def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
         return _refuse('step', f'the step from the parameters in force is {step:.3g} times '
                        f"{base.names()[k]}'s magnitude (at most {limits.max_step:g})",
                        numbers, theta)
-    # 5. Better on held-out data: by `margin`, and significantly (a paired test of the
+    # 7. Better on held-out data: by `margin`, and significantly (a paired test of the
     # squared errors: noise on the efforts must not pass for an improvement).
     e_new = (tau - y @ base.beta(theta)) ** 2
-    e_old = (tau - y @ base.beta(in_force)) ** 2
     new, old = math.sqrt(float(np.mean(e_new))), math.sqrt(float(np.mean(e_old)))
     gain = e_old - e_new
     z = float(np.mean(gain)) / max(float(np.std(gain)) / math.sqrt(gain.size), 1e-300)
-    numbers.update(holdout_rms=new, in_force_rms=old, torque_rms=rms, significance=z)
+    numbers.update(holdout_rms=new, significance=z)
     if not (new <= (1.0 - limits.margin) * old and z >= limits.significance):
         return _refuse('better', f'held-out RMS error {new:.4g} N m does not beat the '
                        f'parameters in force ({old:.4g} N m) by {100 * limits.margin:g} % '

@@ -2,11 +2,13 @@
 
 Subscribes `joint_states` (the drive's measured positions [rad] and efforts [N m]) and
 `tool_wrench` (a known load, taken off the efforts) and runs model/online_identifier.py on them
-in a worker thread of its own (at the lowest priority), off the executor: the callback only
-queues the sample (a queue of `queue_size` samples, the oldest dropped and counted when the
-worker falls behind), the worker keeps to `max_cpu` of one core (it sleeps for what it used
-beyond it). It runs as a process of its own (wrist.launch.py, and wrist_bringup starts it as
-one): its numerics must not hold the interpreter of the 1 kHz chain. Every
+in a worker thread of its own (at the lowest priority), off the executor: the worker takes
+the joint_states that wait (runtime/polled_subscription.py: no executor wakes for them) every
+WORKER_PERIOD into a queue of `queue_size` samples (the oldest dropped and counted when the
+worker falls behind; the subscription's history holds as many), and keeps to `max_cpu` of
+one core (it sleeps for what it used beyond it). It runs as a process of its own
+(wrist.launch.py, and wrist_bringup starts it as one): its numerics must not hold the
+interpreter of the 1 kHz chain. Every
 `update_period` s the worker estimates and the gate (model/gate.py) decides; an accepted set
 is applied, from the executor, to `dynamics_node`'s wrist parameters (its inertial ones: each
 body's mass, com, inertia and actuators.inertia_at_joint) in one
@@ -34,6 +36,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -47,11 +50,14 @@ from ..runtime.diagnostics import (
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.polled_subscription import PolledSubscription
 from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
 from ..wire.codec import read_joint_state_data
 
 IDENTIFIER = 'identifier'  # what a change rebuilds: the identifier, learning afresh
+WORKER_PERIOD = 0.05  # [s] the worker takes what waits this often
+WORKER_BATCH = 500  # samples the worker takes at most between two waits
 
 SPECS = (
     DIAGNOSTICS_RATE,
@@ -156,9 +162,11 @@ class IdentifierNode(NodeBase, Node):
         motor = self.params['motor_node']
         self._motor_client = (self.create_client(
             SetParametersAtomically, f'{motor}/set_parameters_atomically') if motor else None)
-        self.create_subscription(JointState, JOINT_STATES,
-                                 self.guarded(self.joint_states_callback), COMMAND_QOS,
-                                 raw=True)
+        # joint_states taken by the worker, in batches, not by the executor: at 1 kHz the
+        # executor's wake-up and dispatch per message cost more than the sample's numerics.
+        self._samples = PolledSubscription(self, JointState, JOINT_STATES, QoSProfile(
+            depth=int(self.params.queue_size), history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
                                  self.guarded(self.tool_wrench_callback), COMMAND_QOS)
         self.create_service(Trigger, '~/rollback', self.guarded_service(self.rollback_callback))
@@ -209,10 +217,10 @@ class IdentifierNode(NodeBase, Node):
         self.diagnostics.set_rate(self.params.diagnostics_rate)
 
     # ---------------------------------------------------------------------------------------
-    # Inputs (executor): queue only
+    # Inputs: joint_states queued by the worker (take_samples), tool_wrench by the executor
 
     def joint_states_callback(self, data: bytes) -> None:
-        """Queue one serialized joint_states sample for the worker (positions and efforts)."""
+        """Queue one serialized joint_states sample (positions and efforts; take_samples)."""
         reason, pair, position, velocity, effort = read_joint_state_data(data)
         if reason is not None or len(position) < 4 or len(effort) < 2:
             return
@@ -248,25 +256,32 @@ class IdentifierNode(NodeBase, Node):
             pass  # not Linux, or not allowed: the CPU bound still holds
         wall0, cpu0 = time.monotonic(), time.thread_time()
         while not self._stop.is_set():
-            if not self._queue:
-                time.sleep(0.005)
-                continue
-            self.work_step(200)
+            self.work_step(WORKER_BATCH)
             wall, cpu = time.monotonic() - wall0, time.thread_time() - cpu0
             if wall > 1.0:
                 self.cpu_share = cpu / wall
                 wall0, cpu0 = time.monotonic(), time.thread_time()
-                continue
-            over = cpu / self.params.max_cpu - wall
-            time.sleep(min(max(over, 0.0), 0.5) + 0.0005)  # also hands the GIL over
+                over = 0.0
+            else:
+                over = cpu / self.params.max_cpu - wall
+            # What waits is taken in batches, every WORKER_PERIOD: fewer wake-ups, the caches
+            # warm over a batch. Behind (a batch left some): only the CPU bound's wait.
+            pause = min(max(over, 0.0), 0.5)
+            self._stop.wait(pause + (0.0005 if len(self._queue) >= WORKER_BATCH
+                                     else WORKER_PERIOD))
 
     def work_step(self, batch: int) -> None:
-        """Run one step of the worker loop: step_worker, an exception counted, never raised."""
+        """Run one step of the worker loop: take, step_worker; an exception counted, not raised."""
         try:
+            self.take_samples()
             self.step_worker(batch)
         except Exception as exc:  # the worker never dies silently: the node reports it
             self.worker_errors += 1
             self.worker_error = f'the worker raised {type(exc).__name__}: {exc}'
+
+    def take_samples(self) -> int:
+        """Queue the joint_states waiting in the subscription (the worker's; tests)."""
+        return self._samples.take_all(self.joint_states_callback, self._queue.maxlen)
 
     def step_worker(self, batch: int) -> int:
         """Feed up to `batch` queued samples to the identifier (the worker's step; tests)."""
@@ -413,7 +428,7 @@ class IdentifierNode(NodeBase, Node):
                   'rule': d.rule if d is not None else ''}
         if d is not None:
             values.update({k: v for k, v in d.numbers.items() if math.isfinite(v)})
-        level = OK if d is None or d.accepted or d.rule == 'excitation' else WARN
+        level = OK if d is None or d.accepted or d.rule in ('excitation', 'floor') else WARN
         out.append(status(f'{name}: decision', level, self.decision_text, values))
         errors = self.worker_errors
         out.append(status(f'{name}: worker', WARN if errors else OK,
@@ -431,6 +446,7 @@ class IdentifierNode(NodeBase, Node):
         self._stop.set()
         if self._worker is not None:
             self._worker.join(timeout=2.0)
+        self._samples.destroy()
         super().destroy_node()
 
 

@@ -13,7 +13,7 @@ from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.command_envelope import smallest_inertia
 from orthowrist_ros.model.estimator import (
     BaseParameters, full_theta, RecursiveLeastSquares)
-from orthowrist_ros.model.gate import GateLimits, judge
+from orthowrist_ros.model.gate import floor_reason, GateLimits, judge
 from orthowrist_ros.model.parameters import (
     default_parameters, MIN_JOINT_INERTIA, reasons, WristParameters)
 from orthowrist_ros.model.plant import plant_model, PlantSpec
@@ -71,6 +71,9 @@ def _good(noise=0.02, seed=1):
     return _fit(y, tau), h, tau_h
 
 
+NO_FLOOR = {'floor_relative': 0.0, 'floor_absolute': 0.0}  # the floor rule off
+
+
 def _judge(est, h, tau_h, in_force=NOMINAL, **limits):
     return judge(est, BASE, in_force, PARAMS, h, tau_h, GateLimits(**limits))
 
@@ -101,7 +104,7 @@ def test_a_non_finite_estimate_is_refused():
 def test_base_values_no_physical_set_has_are_refused():
     # Every inertia negative: no physical set, whatever the dependent parameters.
     est, h, tau_h = _good()
-    d = _judge(dataclasses.replace(est, values=-est.values), h, tau_h)
+    d = _judge(dataclasses.replace(est, values=-est.values), h, tau_h, **NO_FLOOR)
     assert not d.accepted and d.rule == 'physical'
     assert 'not physically consistent' in d.reason
 
@@ -120,10 +123,40 @@ def test_a_step_beyond_the_bound_is_refused():
 
 def test_an_estimate_no_better_than_the_set_in_force_is_refused():
     est, h, tau_h = _good()
-    d = _judge(est, h, tau_h, in_force=TRUE)
+    d = _judge(est, h, tau_h, in_force=TRUE, **NO_FLOOR)
     assert not d.accepted and d.rule == 'better' and 'does not beat' in d.reason
     d = _judge(est, h[:40], tau_h[:40])
     assert not d.accepted and d.rule == 'holdout'
+
+
+def test_floor_reason_keeps_a_set_the_estimate_explains_little_of():
+    limits = GateLimits(floor_relative=0.004, floor_absolute=5e-4)
+    # Floor 0.004 x 1 + 5e-4 = 4.5e-3 N m; explained sqrt(0.0032^2 - 0.0008^2) = 3.1e-3.
+    why = floor_reason(0.0032, 0.0008, 1.0, limits)
+    assert why is not None and 'within the floor' in why and '0.0045' in why
+    # An estimate that predicts worse explains none of the error in force: kept.
+    assert floor_reason(0.002, 0.003, 1.0, limits) is not None
+    # Under the same noise (0.021 N m on both) an explained 6e-3 N m is beyond the floor.
+    assert floor_reason(math.hypot(0.021, 0.006), 0.021, 1.0, limits) is None
+    # The absolute part alone: a torque RMS of zero (holding still) still has a floor.
+    assert floor_reason(4e-4, 0.0, 0.0, limits) is not None
+    assert floor_reason(6e-4, 0.0, 0.0, limits) is None
+    # Off with both zero; nothing to judge by (not finite, negative): the other rules decide.
+    assert floor_reason(0.0032, 0.0032, 1.0, GateLimits(**NO_FLOOR)) is None
+    assert floor_reason(math.nan, 0.0008, 1.0, limits) is None
+    assert floor_reason(0.0032, -1.0, 1.0, limits) is None
+
+
+def test_the_gate_keeps_the_plants_own_set_and_replaces_a_wrong_one():
+    # On held-out data of the plant, the plant's own parameters in force: a fit of the
+    # noise is not worth a replacement (the floor); the nominal set in force is replaced.
+    est, h, tau_h = _good()
+    kept = _judge(est, h, tau_h, in_force=TRUE)
+    assert not kept.accepted and kept.rule == 'floor', kept.reason
+    assert kept.numbers['in_force_rms'] > kept.numbers['estimate_rms'] * 0.9
+    assert kept.params is None and 'within the floor' in kept.reason
+    replaced = _judge(est, h, tau_h, in_force=NOMINAL)
+    assert replaced.accepted, replaced.reason
 
 
 def _safe(params: WristParameters) -> None:
