@@ -137,11 +137,23 @@ class OnlineIdentifier:
         self.estimator = RecursiveLeastSquares(self.base.size, 1.0)
         self.holdout: Deque[Tuple[float, np.ndarray, np.ndarray]] = deque()
         self._raw: Deque[Tuple[float, float, float, float, float]] = deque(maxlen=3)
-        self.window: Deque[tuple] = deque(maxlen=2 * settings.half_window + 1)
-        self._base_index = list(self.base.base)
+        # The window of the last 2 half_window + 1 rows, a ring: row k of the window in
+        # time order is at (_next + k) % size once full. Per row: its time [s], the base
+        # rows of both actuators, the two efforts [N m] and the two rates [rad/s].
+        size = 2 * settings.half_window + 1
+        n = self.base.size
+        self._times = np.zeros(size)
+        self._rows = np.zeros((size, 2 * n))
+        self._values = np.zeros((size, 4))  # efforts, rates
+        self._next = 0  # where the next row goes
+        self._filled = 0  # rows in the window
+        self._base_index = np.array(self.base.base)
         k = np.arange(-settings.half_window, settings.half_window + 1)
         kernel = np.exp(-0.5 * (k / (settings.half_window / 4.0)) ** 2)
         self._kernel = kernel / kernel.sum()
+        # The kernel for each position of the oldest row in the ring: the filter is one
+        # product, whatever the ring's rotation.
+        self._kernels = np.stack([np.roll(self._kernel, i) for i in range(size)])
         self.samples = 0  # taken
         self.dropped = 0  # not finite or not later
         self.fitted = 0
@@ -172,14 +184,14 @@ class OnlineIdentifier:
             return None
         if self._last_t is not None and t - self._last_t > self.settings.max_gap:
             self._raw.clear()
-            self.window.clear()
+            self._filled = 0
         self._last_t = t
         self.samples += 1
         self._raw.append(values)
         s = self.settings
         if len(self._raw) == 3:
             self._row()
-            if len(self.window) == self.window.maxlen:
+            if self._filled == len(self._times):
                 self._count += 1
                 if self._count % s.decimation == 0:
                     self._take_middle()
@@ -204,34 +216,38 @@ class OnlineIdentifier:
         f1, f2 = tanh(w1 / vs), tanh(w2 / vs)
         r1 += [w1, 0.0, f1, 0.0]
         r2 += [0.0, w2, 0.0, f2]
-        k = self._base_index
         c = self.settings.effort_alignment
-        self.window.append((t1, [r1[i] for i in k], [r2[i] for i in k], u1 + c * (u2 - u1),
-                            v1 + c * (v2 - v1), w1, w2))
+        i = self._next
+        n = len(self._base_index)
+        row = self._rows[i]
+        both = np.array((r1, r2))[:, self._base_index]
+        row[:n], row[n:] = both[0], both[1]
+        self._times[i] = t1
+        self._values[i] = (u1 + c * (u2 - u1), v1 + c * (v2 - v1), w1, w2)
+        self._next = (i + 1) % len(self._times)
+        self._filled = min(self._filled + 1, len(self._times))
 
     def _take_middle(self) -> None:
         # The window's rows and efforts low-passed by one Gaussian: the regressor is linear
         # in the parameters, so the filtered torque is the filtered regressor times them
         # (filtering the motion first and then building the regressor is not: the Coulomb
         # tanh and the rate products are not linear in the motion).
-        w = self.window
-        h = self._kernel
-        y = np.array([(x[1], x[2]) for x in w])  # (n, 2, n_base)
-        rows = np.tensordot(h, y, axes=1)
-        tau = np.array((sum(g * x[3] for g, x in zip(h, w)),
-                        sum(g * x[4] for g, x in zip(h, w))))
+        oldest = self._next  # the window is full: the oldest row is the next overwritten
+        h = self._kernels[oldest]
+        rows = (h @ self._rows).reshape(2, -1)
+        tau = h @ self._values[:, :2]
         band = self.settings.reversal_band
+        low, high = self._values[:, 2:].min(axis=0), self._values[:, 2:].max(axis=0)
         for a in range(2):
-            rates = [x[5 + a] for x in w]
-            if min(rates) < band and max(rates) > -band:  # a reversal or near rest
+            if low[a] < band and high[a] > -band:  # a reversal or near rest
                 rows[a, :] = math.nan
                 tau[a] = math.nan
-        self._use(w[len(w) // 2][0], rows, tau)
+        size = len(self._times)
+        self._use(float(self._times[(oldest + size // 2) % size]), rows, tau)
 
     def _use(self, t: float, rows: np.ndarray, tau: np.ndarray) -> None:
         # A filtered sample (time [s], base rows (2, n), efforts [N m]): held out or fitted.
         s = self.settings
-        w = self.window
         block = int(math.floor(t / s.holdout_block))
         if block % s.holdout_every == s.holdout_every - 1:
             self.holdout.append((t, rows, tau))
@@ -239,9 +255,11 @@ class OnlineIdentifier:
             while self.holdout and self.holdout[0][0] < t - s.holdout_span:
                 self.holdout.popleft()
             return
-        if self._rate is None and w[-1][0] > w[0][0]:
+        size = len(self._times)
+        first, last = self._times[self._next], self._times[(self._next - 1) % size]
+        if self._rate is None and last > first:
             # Forgetting per fitted sample from the memory [s] and the fitted rate.
-            rate = (len(w) - 1) / (w[-1][0] - w[0][0]) / s.decimation
+            rate = (size - 1) / (last - first) / s.decimation
             self._rate = rate
             self.estimator.forgetting = math.exp(-1.0 / (s.memory * rate))
         keep = np.isfinite(tau)
