@@ -170,7 +170,8 @@ def main(argv) -> int:
             dynamics.destroy_node()
         rclpy.try_shutdown(context=context)
     print(json.dumps({'cpu_percent': 100.0 * cpu / wall, 'wall_s': wall,
-                      'rate_hz': (sent - sent0) / wall, 'threads_percent': threads, 'traj': args.traj, 'plant': args.plant,
+                      'rate_hz': (sent - sent0) / wall, 'threads_percent': threads,
+                      'traj': args.traj, 'plant': args.plant,
                       'parameters': args.p, 'reports': reports, 'machine': machine(),
                       'stderr_tail': err[-600:]}, indent=1))
     return 0

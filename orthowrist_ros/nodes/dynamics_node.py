@@ -24,7 +24,7 @@ What goes out is bounded: torques clamped to +-`actuators.max_torque` (ERROR sta
 """
 
 import math
-from typing import Callable, Optional, Sequence, Union
+from typing import Any, Callable, Dict, NamedTuple, Optional, Sequence, Union
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
@@ -50,11 +50,13 @@ from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.raw_publish import raw_sender
 from ..runtime.cycle_timing import TIMING_SPECS
-from ..model.parameters import WRIST
+from ..model.parameters import ConfigError, WRIST, WristParameters
 from ..runtime.parameters import (
-    DIAGNOSTICS, DIAGNOSTICS_RATE, MAX_JOINT_ACCELERATION, NodeParameters, RMS_WINDOW, Spec)
+    DIAGNOSTICS, DIAGNOSTICS_RATE, MAX_JOINT_ACCELERATION, NodeParameters, RMS_WINDOW,
+    SHARED_NAMES, Spec)
 from ..runtime.model_sync import ModelSync
-from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
+from ..runtime.model_swap import ModelSwap
+from ..runtime.wrench_input import resistible_of, ToolWrenchInput, WRENCH, WRENCH_SPECS
 
 SPECS = (
     DIAGNOSTICS_RATE,
@@ -74,6 +76,30 @@ SPECS = (
 )
 # What `dynamics_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('dynamics_node', SPECS + WRENCH_SPECS, shared=True)
+
+
+class DynamicsModel(NamedTuple):
+    """What dynamics_node builds of the wrist parameters (build_model), installed whole."""
+
+    wrist: WristParameters
+    point: PointDynamics
+    limits: DriveLimits
+    resistible: float  # [N m] the moment about O the drives resist over the cone
+
+
+def build_model(values: Dict[str, Any]) -> DynamicsModel:
+    """Build dynamics_node's model of its parameter values (pure; raises ConfigError).
+
+    Checked before it may serve: the feed-forward at rest finite.
+    """
+    wrist = WristParameters.from_flat({k: v for k, v in values.items() if k in SHARED_NAMES},
+                                      source='dynamics_node parameters')
+    point = PointDynamics(WristModel.from_parameters(wrist))
+    tau = point.torques((0.0,) * 4, (0.0,) * 4, (0.0,) * 4)
+    if not all(math.isfinite(x) for x in tau):
+        raise ConfigError(f'the feed-forward at rest is not finite: {tau}')
+    return DynamicsModel(wrist, point, DriveLimits.from_parameters(wrist.actuators),
+                         resistible_of(wrist, point))
 
 
 class DynamicsNode(NodeBase, Node):
@@ -107,6 +133,8 @@ class DynamicsNode(NodeBase, Node):
         # bytes and the clock it was taken at; None: none.
         self.downstream: Optional[Callable[[TorqueCommand, bytes, float], None]] = None
         self._build()
+        self.model_swap = ModelSwap(self, self.params.values, build_model, self._install,
+                                    lambda: self.wrist_in_force.to_flat())
         self._forward = Float64MultiArray()
         self._forward_pub = None
         self._pub = self.create_publisher(JointState, TORQUE_COMMANDS, COMMAND_QOS)
@@ -125,9 +153,14 @@ class DynamicsNode(NodeBase, Node):
     # Parameters: what a change rebuilds (Spec.rebuilds), one handler a group
 
     def _build(self) -> None:
-        wrist = self.params.wrist()
-        self.point = PointDynamics(WristModel.from_parameters(wrist))
-        self.limits = DriveLimits.from_parameters(wrist.actuators)
+        self._install(build_model(self.params.values))
+
+    def _install(self, model: 'DynamicsModel') -> None:
+        # On the executor, between two cycles (runtime/model_swap.py): assignments only.
+        wrist = model.wrist
+        self.wrist_in_force = wrist
+        self.point = model.point
+        self.limits = model.limits
         self.tool_length = wrist.tool_length
         self.max_tilt = wrist.max_tilt
         lim = self.limits
@@ -137,10 +170,12 @@ class DynamicsNode(NodeBase, Node):
             self.speed[i].set_limits(lim.max_speed, lim.nominal_speed)
         self._set_rms()
         self._set_bounds()
+        self.wrench.take_wrist(wrist.tool_length, model.resistible)
 
     def _wrist_changed(self) -> None:
-        self._build()
-        self.wrench.wrist_changed()
+        # The model of the new values is built off the executor; the old one serves until
+        # it is installed whole.
+        self.model_swap.request(dict(self.params.values))
 
     def _set_rms(self) -> None:
         self.rms = RmsPair(self.params.rms_window)

@@ -23,6 +23,7 @@ from geometry_msgs.msg import WrenchStamped
 from ..model.dynamics import WristModel
 from ..model.dynamics_kernel import PointDynamics, tool_tip_moment_point
 from ..model.command_envelope import resistible_moment
+from ..model.parameters import WristParameters
 from ..interface import ERROR, OK
 from .diagnostics import InputMonitor, status, Status
 from ..wire.codec import wrench_reason
@@ -45,6 +46,15 @@ WRENCH_SPECS = (
 )
 
 
+def resistible_of(wrist: WristParameters, point: Optional[PointDynamics] = None) -> float:
+    """Return the moment about O [N m] the drives of `wrist` resist everywhere in the cone.
+
+    point: the wrist's kernel when already built (else built here).
+    """
+    point = point or PointDynamics(WristModel.from_parameters(wrist))
+    return resistible_moment(point, wrist.actuators.max_torque, wrist.max_tilt)
+
+
 class ToolWrenchInput:
     """The latest valid tool-tip wrench with its time; refusals counted per reason."""
 
@@ -59,9 +69,12 @@ class ToolWrenchInput:
 
     def _set_resistible(self) -> None:
         wrist = self._params.wrist()
-        self.tool_length = wrist.tool_length
-        self.resistible = resistible_moment(PointDynamics(WristModel.from_parameters(wrist)),
-                                            wrist.actuators.max_torque, wrist.max_tilt)
+        self.take_wrist(wrist.tool_length, resistible_of(wrist))
+
+    def take_wrist(self, tool_length: float, resistible: float) -> None:
+        """Take a wrist's tool length [m] and the moment its drives resist [N m] (built apart)."""
+        self.tool_length = tool_length
+        self.resistible = resistible
 
     def timeout_changed(self) -> None:
         """Take a new wrench_timeout (the group WRENCH's handler)."""

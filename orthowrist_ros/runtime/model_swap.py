@@ -1,0 +1,152 @@
+"""A node's model built off the executor and put in force between two cycles (ModelSwap).
+
+A change of the wrist parameters (the identification gate's set, `ros2 param set`, a peer
+followed) made dynamics_node and motor_node build their model on the executor: the
+kernel's constants, the drive's envelope, the moment the drives resist over the cone, the
+simulator; each build a good part of a period up to many periods, a stall of the 1 kHz chain
+that shares the executor. With a `ModelSwap` the node's post-set handler only asks for the
+build (`request`); a worker thread (one per process, at the lowest priority, with the
+interpreter's switch interval short while it builds, so that the executor waits for the
+interpreter at most that long) runs the node's `build` into a new object that nothing reads
+yet; a timer of the node, running only while a build is pending, then calls `install` with
+it on the executor, a few assignments in a callback of its own: between two cycles, since a
+cycle of the direct chain is one callback. Until then the old model serves, whole.
+
+Bounded fallback: a build that raises (or whose check refuses) is not installed; the
+parameters that asked for it are set back to the values of the model in force (one atomic
+set), so that `ros2 param get` shows what is in force, and it is counted and said. A request
+made while another builds supersedes it: only the newest build is installed.
+"""
+
+import os
+import queue
+import sys
+import threading
+from collections import deque
+from typing import Any, Callable, Deque, Dict, Optional, Tuple
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from .fast_log import logger_of
+
+BUILD_SWITCH_INTERVAL = 2e-4  # [s] the interpreter's switch interval while a build runs
+POLL_PERIOD = 0.002  # [s] how often the executor looks for a finished build, while pending
+
+Runner = Callable[[Callable[[], None]], None]
+
+
+class _Builder:
+    """The process's one build thread: jobs in order, at the lowest priority."""
+
+    def __init__(self) -> None:
+        self._jobs: 'queue.Queue[Callable[[], None]]' = queue.Queue()
+        self._thread: Optional[threading.Thread] = None
+        self._lock = threading.Lock()
+
+    def __call__(self, job: Callable[[], None]) -> None:
+        """Run `job` on the build thread (started on first use)."""
+        with self._lock:
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._run, name='model_build',
+                                                daemon=True)
+                self._thread.start()
+        self._jobs.put(job)
+
+    def _run(self) -> None:
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+        except (AttributeError, OSError):
+            pass  # not Linux, or not allowed: the short switch interval still holds
+        while True:
+            job = self._jobs.get()
+            previous = sys.getswitchinterval()
+            sys.setswitchinterval(min(previous, BUILD_SWITCH_INTERVAL))
+            try:
+                job()  # a job catches its own exceptions (ModelSwap.request)
+            finally:
+                sys.setswitchinterval(previous)
+
+
+BUILDER = _Builder()
+
+
+class ModelSwap:
+    """Build a node's model off the executor; install it on the executor, between cycles."""
+
+    def __init__(self, node: Node, values: Dict[str, Any], build: Callable[..., Any],
+                 install: Callable[[Any], None], in_force: Callable[[], Dict[str, Any]],
+                 runner: Optional[Runner] = None, name: str = 'model') -> None:
+        """Swap `node`'s model: build(*args) -> a new model (raises when it cannot).
+
+        values: the node's parameter values (NodeParameters.values); install(model): put it
+        in force (on the executor); in_force() -> the parameter values the installed model
+        was built from (what a failed build sets back); runner: how a build job runs
+        (default the process's build thread; a test runs it by hand).
+        """
+        self.node = node
+        self._values = values
+        self._build = build
+        self._install = install
+        self._in_force = in_force
+        self._runner = runner or BUILDER
+        self.name = name
+        self.generation = 0  # requests made
+        self.installed = 0  # the generation in force
+        self.swaps = 0
+        self.failures = 0
+        self.last_failure = ''
+        self._done: Deque[Tuple[int, bool, Any]] = deque()
+        # The hand-over to the executor: a timer that runs only while a build is pending
+        # (this build's EventsExecutor runs no guard condition), made once and reset: the
+        # EventsExecutor keeps every timer ever made.
+        guarded = getattr(node, 'guarded', None)
+        callback = guarded(self.swap_callback) if guarded is not None else self.swap_callback
+        self._timer = node.create_timer(POLL_PERIOD, callback)
+        self._timer.cancel()
+
+    @property
+    def pending(self) -> bool:
+        """Whether a requested model is not in force yet."""
+        return self.installed != self.generation
+
+    def request(self, *args: Any) -> None:
+        """Build a model of `args` off the executor; the newest request is installed."""
+        self.generation += 1
+        generation = self.generation
+        done, build = self._done, self._build
+
+        def job() -> None:
+            try:
+                done.append((generation, True, build(*args)))
+            except Exception as exc:  # the old model stays: said by swap_callback
+                done.append((generation, False, exc))
+        self._timer.reset()
+        self._runner(job)
+
+    def swap_callback(self) -> None:
+        """Install the newest build that is done (the executor's timer, while one is pending)."""
+        while self._done:
+            generation, ok, value = self._done.popleft()
+            if generation != self.generation:
+                continue  # superseded by a newer request, whose build comes
+            if ok:
+                self._install(value)
+                self.installed = generation
+                self.swaps += 1
+            else:
+                self._failed(generation, value)
+        if not self.pending:
+            self._timer.cancel()
+
+    def _failed(self, generation: int, exc: Exception) -> None:
+        self.failures += 1
+        self.installed = generation  # nothing pending: the model in force stays
+        self.last_failure = f'{self.name} not built: {type(exc).__name__}: {exc}'
+        now = self._values
+        back = [Parameter(k, value=v) for k, v in self._in_force().items()
+                if k in now and now[k] != v]
+        logger_of(self.node).error(f'{self.last_failure}; the model in force stays, its '
+                                   f'parameters set back ({len(back)})')
+        if back:
+            self.node.set_parameters_atomically(back)

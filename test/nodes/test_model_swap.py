@@ -1,0 +1,114 @@
+"""ModelSwap on dynamics_node: the new model built apart, the old one serving until the swap.
+
+The build jobs are run by the test (the runner a list), so every step is in the test's order:
+no cycle can meet a half-built model, whatever the timing.
+"""
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+
+from orthowrist_ros.interface import JointCommand
+from orthowrist_ros.model import kinematics as kin
+from orthowrist_ros.model.parameters import default_parameters
+from orthowrist_ros.nodes import dynamics_node as dn
+from orthowrist_ros.nodes.dynamics_node import DynamicsNode
+
+pytestmark = pytest.mark.ros
+PARAMS = default_parameters()
+
+
+def _command(node, k=0):
+    q, qd, qdd = kin.actuator_motion_point((0.3, -0.2), (2.0, 1.0), (30.0, -20.0))
+    now = node.clock_seconds()
+    sec, nsec = divmod(int((now + 1e-3 * k) * 1e9), 1_000_000_000)
+    return JointCommand((sec, nsec), tuple(q), tuple(qd), tuple(qdd)), now + 1e-3 * k
+
+
+def _torques(node, k):
+    command, now = _command(node, k)
+    return np.array(node.step(command, now).tau)
+
+
+def _heavier(scale):
+    # The terminal body's inertia scaled: a set the feed-forward's torques show.
+    flat = PARAMS.to_flat()
+    return [Parameter('terminal.inertia', value=[scale * x for x in flat['terminal.inertia']])]
+
+
+@pytest.fixture
+def node(ros_context):
+    n = DynamicsNode(context=ros_context)
+    jobs = []
+    n.model_swap._runner = jobs.append  # the test runs each build when it chooses
+    n.jobs = jobs
+    yield n
+    n.destroy_node()
+
+
+def test_the_old_model_serves_until_the_new_one_is_built_and_swapped(node):
+    before = _torques(node, 0)
+    assert node.set_parameters_atomically(_heavier(1.5)).successful
+    # Accepted (ros2 param get shows it), built apart: nothing of it serves yet.
+    assert node.get_parameter('terminal.inertia').value[0] == pytest.approx(
+        1.5 * PARAMS.to_flat()['terminal.inertia'][0])
+    assert node.model_swap.pending and len(node.jobs) == 1
+    np.testing.assert_array_equal(_torques(node, 1), before)
+    node.jobs.pop(0)()  # built: still not in force until the executor installs it
+    np.testing.assert_array_equal(_torques(node, 2), before)
+    node.model_swap.swap_callback()
+    assert not node.model_swap.pending and node.model_swap.swaps == 1
+    after = _torques(node, 3)
+    motion = kin.actuator_motion_point((0.3, -0.2), (2.0, 1.0), (30.0, -20.0))
+    expected = dn.build_model(node.params.values).point.torques(*[tuple(x) for x in motion])
+    np.testing.assert_allclose(after, expected, rtol=1e-12)
+    assert np.abs(after - before).max() > 1e-3
+    assert node.wrist_in_force.bodies[2].inertia[0, 0] == pytest.approx(
+        1.5 * PARAMS.bodies[2].inertia[0, 0])
+
+
+def test_a_newer_request_supersedes_one_still_building(node):
+    assert node.set_parameters_atomically(_heavier(1.2)).successful
+    assert node.set_parameters_atomically(_heavier(1.4)).successful
+    first, second = node.jobs
+    second()
+    first()  # the older build ends last: never installed
+    node.model_swap.swap_callback()
+    assert node.model_swap.swaps == 1 and not node.model_swap.pending
+    assert node.wrist_in_force.bodies[2].inertia[0, 0] == pytest.approx(
+        1.4 * PARAMS.bodies[2].inertia[0, 0])
+
+
+def test_a_failed_build_leaves_the_old_model_and_sets_its_parameters_back(node, monkeypatch):
+    before = _torques(node, 0)
+    old = list(node.get_parameter('terminal.inertia').value)
+
+    def fails(values):
+        raise dn.ConfigError('a build that cannot be made')
+    monkeypatch.setattr(node.model_swap, '_build', fails)
+    assert node.set_parameters_atomically(_heavier(1.5)).successful
+    node.jobs.pop(0)()
+    node.model_swap.swap_callback()
+    swap = node.model_swap
+    assert swap.failures == 1 and swap.swaps == 0 and 'cannot be made' in swap.last_failure
+    np.testing.assert_array_equal(_torques(node, 1), before)
+    # ros2 param get shows the model in force again (one atomic set back, whose own
+    # rebuild of the values in force is requested like any).
+    assert list(node.get_parameter('terminal.inertia').value) == old
+    assert node.params.values['terminal.inertia'] == old
+
+
+def test_the_executor_installs_a_build_the_thread_finished(ros_context, spin):
+    # The default runner: the process's build thread; the executor's timer swaps it in.
+    from orthowrist_ros.runtime.spin import make_executor
+    n = DynamicsNode(context=ros_context)
+    executor = make_executor(ros_context)
+    executor.add_node(n)
+    try:
+        before = _torques(n, 0)
+        assert n.set_parameters_atomically(_heavier(1.5)).successful
+        assert spin(executor, lambda: not n.model_swap.pending, 10.0)
+        assert n.model_swap.swaps == 1 and np.abs(_torques(n, 1) - before).max() > 1e-3
+    finally:
+        executor.remove_node(n)
+        n.destroy_node()
