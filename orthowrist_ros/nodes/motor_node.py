@@ -18,7 +18,7 @@ jumps: docs/interface.md, "motor_node: how the drive behaves".
 """
 
 from dataclasses import replace
-from typing import Callable, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import ClockChange, JumpThreshold, TimeJump
@@ -37,7 +37,7 @@ from ..model.drive_modes import SAFE_STOP, SAFE_STOP_KIND
 from ..model.drive_config import drive_envelope, drive_model, drive_parameters_reason
 from ..model.dynamics import WristModel
 from ..model.kinematics import forward_motion_point
-from ..model.parameters import WRIST
+from ..model.parameters import WRIST, WristParameters
 from ..model.plant import DriveSensor, plant_model, PlantSpec, SensedSimulator
 from ..model.simulator import joint_state, WristSimulator
 from ..wire.codec import joint_state_bytes, torque_command_value
@@ -51,13 +51,15 @@ from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.raw_publish import raw_sender
 from ..runtime.cycle_timing import TIMING_SPECS
-from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
+from ..runtime.parameters import (
+    DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, ParameterValues, SHARED_NAMES, Spec)
+from ..runtime.model_swap import ModelSwap
 from ..runtime.model_sync import ModelSync
 from ..runtime.drive_parameters import (
     DRIVE, DRIVE_SPECS, ENVELOPE, MODE_LIMITS, PER_MESSAGE, STATISTICS, TICK_TIMER, WATCHDOG)
 from ..runtime.plant_parameters import PLANT_SPECS
 from ..runtime.spin import COMMAND_QOS, run_main
-from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
+from ..runtime.wrench_input import resistible_of, ToolWrenchInput, WRENCH, WRENCH_SPECS
 
 SPECS = DRIVE_SPECS + (
     DIAGNOSTICS_RATE,
@@ -68,6 +70,17 @@ SPECS = DRIVE_SPECS + (
 SPECS += tuple(replace(spec, rebuilds=DRIVE) for spec in PLANT_SPECS)
 # What `motor_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('motor_node', SPECS + WRENCH_SPECS, shared=True)
+
+
+class MotorModel(NamedTuple):
+    """What motor_node builds of its parameters (MotorNode._make), installed whole."""
+
+    wrist: WristParameters
+    model: WristModel
+    spec: PlantSpec
+    sim: WristSimulator
+    envelope: DriveEnvelope
+    resistible: Optional[float]  # [N m] with a wrist change, else None (unchanged)
 
 
 class MotorNode(NodeBase, LifecycleNode):
@@ -115,6 +128,9 @@ class MotorNode(NodeBase, LifecycleNode):
         self._order = StampOrder(self.params.command_timeout)
         self._per_message_parameters()
         self.wrench = ToolWrenchInput(diagnostic_prefix(self), self.params)
+        self.wrist = self.params.wrist()
+        self.model_swap = ModelSwap(self, self.params.values, self._make, self._install,
+                                    lambda: self.wrist.to_flat())
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
                                  self.guarded(self.tool_wrench_callback), COMMAND_QOS)
         self.create_service(Trigger, '~/reset_safe_stop',
@@ -280,30 +296,55 @@ class MotorNode(NodeBase, LifecycleNode):
                           p.stop_acceleration, p.stop_jerk, 1.0 / p.rate)
 
     def _build(self) -> None:
-        self.wrist = self.params.wrist()
-        self.model = WristModel.from_parameters(self.wrist)
-        self.plant_spec = spec = PlantSpec.from_values(self.params.values)
-        body = self.model if self.wrist is self._plant_wrist else \
+        # Here, on the executor (configure, a drive parameter): what a wrist change asked
+        # for off the executor (_wrist_changed) is superseded, these values hold it too.
+        wrist_pending = self.model_swap.pending
+        self.model_swap.supersede()
+        self._install(self._make(dict(self.params.values), wrist_pending))
+
+    def _make(self, values: Dict[str, Any], wrist_changed: bool) -> MotorModel:
+        # The simulator, the drive and its envelope of parameter values (a snapshot), and
+        # with a wrist change the moment the drives resist; nothing of the node changes
+        # (the model build thread runs it: runtime/model_swap.py). The sensor is a new one
+        # here; _install keeps the running one when it measures alike.
+        p = ParameterValues(values)
+        wrist = WristParameters.from_flat({k: v for k, v in values.items()
+                                           if k in SHARED_NAMES}, source='motor_node parameters')
+        if wrist.to_flat() == self._plant_wrist.to_flat():
+            wrist = self._plant_wrist
+        model = WristModel.from_parameters(wrist)
+        spec = PlantSpec.from_values(values)
+        body = model if wrist is self._plant_wrist else \
             WristModel.from_parameters(self._plant_wrist)
-        plant = None if spec.same_body and body is self.model else plant_model(body, spec)
-        args = (self.model, drive_model(self.wrist, self.params.values, spec),
-                self.params.internal_rate)
+        plant = None if spec.same_body and body is model else plant_model(body, spec)
+        args = (model, drive_model(wrist, values, spec), p.internal_rate)
         if spec.ideal_sensors:
-            sim = WristSimulator(*args, method=self.params.integrator, plant=plant)
+            sim = WristSimulator(*args, method=p.integrator, plant=plant)
         else:
-            sensor = self.sim.sensor if isinstance(self.sim, SensedSimulator) else None
-            if sensor is None or not sensor.same_sensors(spec, self.wrist.actuators.gear_ratio):
-                sensor = DriveSensor(spec, self.wrist.actuators.gear_ratio)
-            sim = SensedSimulator(*args, method=self.params.integrator, plant=plant,
-                                  sensor=sensor)
-        envelope = self._build_envelope()
+            sim = SensedSimulator(*args, method=p.integrator, plant=plant,
+                                  sensor=DriveSensor(spec, wrist.actuators.gear_ratio))
+        resistible = resistible_of(wrist) if wrist_changed else None
+        return MotorModel(wrist, model, spec, sim, drive_envelope(wrist, values), resistible)
+
+    def _install(self, built: MotorModel) -> None:
+        # On the executor, between two cycles: the state carried over, assignments.
+        self.wrist, self.model, self.plant_spec = built.wrist, built.model, built.spec
+        self.envelope = envelope = built.envelope
+        sim = built.sim
         self.stats = DriveStatistics(self.params.rms_window)
+        if built.resistible is not None:
+            self.wrench.take_wrist(built.wrist.tool_length, built.resistible)
         if self.modes is None:
             self.modes = DriveModes(sim, envelope, self._limits(), self._load,
                                     self.stats.add_step, self.safe_stop)
         else:
-            # Keep the state; swap the model and the drive.
+            # Keep the state (and the sensor, its noise and quantization, when it measures
+            # alike); swap the model and the drive.
             old = self.modes.sim
+            sensor = getattr(old, 'sensor', None)
+            if isinstance(sim, SensedSimulator) and sensor is not None and \
+                    sensor.same_sensors(built.spec, built.wrist.actuators.gear_ratio):
+                sim.sensor = sensor
             sim.reset(old.t, old.true_position, old.true_velocity)
             self.modes.on_step = self.stats.add_step
             self.modes.rebind(sim, envelope)
@@ -326,8 +367,11 @@ class MotorNode(NodeBase, LifecycleNode):
     # (no modes) there is nothing to rebuild: on_configure builds from the values then.
 
     def _wrist_changed(self) -> None:
-        self.wrench.wrist_changed()
-        self._rebuild()
+        if self.modes is None:
+            self.wrench.wrist_changed()  # configure builds the rest
+            return
+        # Built off the executor; the old model serves until it is installed whole.
+        self.model_swap.request(dict(self.params.values), True)
 
     def _rebuild(self) -> None:
         if self.modes is not None:

@@ -110,6 +110,11 @@ class ModelSwap:
         """Whether a requested model is not in force yet."""
         return self.installed != self.generation
 
+    def supersede(self) -> None:
+        """Drop what is pending: the caller builds from the newest values itself, now."""
+        self.generation += 1
+        self.installed = self.generation
+
     def request(self, *args: Any) -> None:
         """Build a model of `args` off the executor; the newest request is installed."""
         self.generation += 1

@@ -112,3 +112,53 @@ def test_the_executor_installs_a_build_the_thread_finished(ros_context, spin):
     finally:
         executor.remove_node(n)
         n.destroy_node()
+
+
+@pytest.fixture
+def motor(ros_context):
+    from orthowrist_ros.nodes.motor_node import MotorNode
+    n = MotorNode(context=ros_context)
+    jobs = []
+    n.model_swap._runner = jobs.append
+    n.jobs = jobs
+    n.trigger_configure()
+    yield n
+    n.destroy_node()
+
+
+def _motor_point(node):
+    return node.sim.point.inverse(0.3, -0.2, 1.0, 0.5, 10.0, -5.0)
+
+
+def test_motor_node_swaps_the_drive_model_whole_and_carries_the_state_over(motor):
+    point, plant = _motor_point(motor), motor.sim.plant.inverse(0.3, -0.2, 1.0, 0.5, 10.0, -5.0)
+    old_sim = motor.sim
+    assert motor.set_parameters_atomically(_heavier(1.5)).successful
+    assert motor.model_swap.pending and len(motor.jobs) == 1
+    motor.jobs.pop(0)()
+    # Built, not in force: the running simulator (its model, its state) is the old one.
+    assert motor.sim is old_sim and _motor_point(motor) == point
+    old_sim.reset(old_sim.t + 0.25, (0.1, -0.05), (0.2, 0.0))  # the wrist moved meanwhile
+    motor.model_swap.swap_callback()
+    assert motor.sim is not old_sim and not motor.model_swap.pending
+    assert _motor_point(motor) != point  # the drive believes the new model
+    assert motor.sim.plant.inverse(0.3, -0.2, 1.0, 0.5, 10.0, -5.0) == plant  # the wrist stays
+    # The state at the swap carried over, not the state when the build began.
+    assert motor.sim.t == old_sim.t and motor.sim.true_position == old_sim.true_position
+    assert motor.wrist.bodies[2].inertia[0, 0] == pytest.approx(
+        1.5 * PARAMS.bodies[2].inertia[0, 0])
+
+
+def test_a_drive_change_on_the_executor_supersedes_a_wrist_build_pending(motor):
+    assert motor.set_parameters_atomically(_heavier(1.5)).successful
+    assert motor.model_swap.pending
+    # kp: a drive rebuild, made at once from every value (the new wrist's too).
+    assert motor.set_parameters_atomically([Parameter('kp', value=300.0)]).successful
+    assert not motor.model_swap.pending
+    assert motor.sim.drive.gains.kp == 300.0
+    assert motor.wrist.bodies[2].inertia[0, 0] == pytest.approx(
+        1.5 * PARAMS.bodies[2].inertia[0, 0])
+    sim = motor.sim
+    motor.jobs.pop(0)()  # the superseded build ends: never installed
+    motor.model_swap.swap_callback()
+    assert motor.sim is sim and motor.model_swap.swaps == 0

@@ -138,6 +138,10 @@ def test_the_gates_atomic_set_is_applied_by_each_peer_as_one_and_the_plant_stays
                                         for k, v in expected.items()), 10.0)
     # One atomic set each (one event, one apply).
     assert motor.model_sync.view.followed == trajectory.model_sync.view.followed == 1
+    # Built off the executor (runtime/model_swap.py), installed whole by the executor.
+    assert spin(g.executor, lambda: not (motor.model_swap.pending
+                                         or dynamics.model_swap.pending), 10.0)
+    assert motor.model_swap.swaps == dynamics.model_swap.swaps == 1
     # motor_node's drive believes the new model; the simulated wrist is what it was.
     assert motor.sim.point.inverse(0.3, -0.2, 1.0, 0.5, 10.0, -5.0) != point_before
     assert motor.sim.plant.inverse(0.3, -0.2, 1.0, 0.5, 10.0, -5.0) == plant_before
@@ -258,8 +262,12 @@ def test_in_wrist_bringup_one_change_reaches_every_node_of_the_direct_chain(
         assert spin(executor, lambda: all(
             _value(n, 'tool.length') == 0.25 and _value(n, 'actuators.max_torque') == 50.0
             for n in chain), 20.0)
-        # In force: the drive's saturation, the feed-forward's clamp, the IK's tool.
+        # In force (dynamics and motor build theirs off the executor, installed whole by it):
+        # the drive's saturation, the feed-forward's clamp, the IK's tool.
+        assert spin(executor, lambda: not (suite.motor.model_swap.pending
+                                           or suite.dynamics.model_swap.pending), 10.0)
         assert suite.motor.sim.drive.limits.max_torque == 50.0
+        assert suite.dynamics.limits.max_torque == 50.0
         assert suite.dynamics.params.wrist().actuators.max_torque == 50.0
         assert suite.ik.params.wrist().tool_length == 0.25
         assert spin(executor, lambda: _agree(chain, 4), SETTLE_S + 20.0)
