@@ -58,6 +58,7 @@ from ..wire.codec import read_joint_state_data
 IDENTIFIER = 'identifier'  # what a change rebuilds: the identifier, learning afresh
 WORKER_PERIOD = 0.05  # [s] the worker takes what waits this often
 WORKER_BATCH = 500  # samples the worker takes at most between two waits
+APPLY_PERIOD = 0.1  # [s] the executor looks for the worker's decisions this often
 
 SPECS = (
     DIAGNOSTICS_RATE,
@@ -170,7 +171,7 @@ class IdentifierNode(NodeBase, Node):
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
                                  self.guarded(self.tool_wrench_callback), COMMAND_QOS)
         self.create_service(Trigger, '~/rollback', self.guarded_service(self.rollback_callback))
-        self.create_timer(0.02, self.guarded(self._apply_timer))
+        self.create_timer(APPLY_PERIOD, self.guarded(self._apply_timer))
         self.diagnostics = DiagnosticsPublisher(self, self.params.diagnostics_rate,
                                                 self._statuses, ())
         self._worker: Optional[threading.Thread] = None
