@@ -25,7 +25,6 @@ With `apply` false it decides and reports, and changes nothing.
 """
 
 import math
-import os
 import threading
 import time
 from collections import deque
@@ -51,6 +50,7 @@ from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
 from ..runtime.polled_subscription import PolledSubscription
+from ..runtime.realtime import lowest_priority
 from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
 from ..wire.codec import read_joint_state_data
@@ -155,6 +155,7 @@ class IdentifierNode(NodeBase, Node):
         self.decision_text = 'no decision yet'
         self._pending: Optional[Any] = None  # the future of an application in flight
         self.cpu_share = 0.0
+        self.priority = ''  # the worker thread's scheduling (runtime/realtime.lowest_priority)
         self._stop = threading.Event()
         self._build()
         self._dyn_client = self.create_client(
@@ -250,11 +251,9 @@ class IdentifierNode(NodeBase, Node):
     # The worker thread: the identification, within max_cpu of a core
 
     def _work(self) -> None:
-        try:
-            # The lowest priority for this thread: the executor's callbacks go first.
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
-        except (AttributeError, OSError):
-            pass  # not Linux, or not allowed: the CPU bound still holds
+        # The lowest priority for this thread: the executor's callbacks and, on a shared
+        # core, the 1 kHz chain go first (not allowed: the CPU bound still holds).
+        self.priority = lowest_priority()
         wall0, cpu0 = time.monotonic(), time.thread_time()
         while not self._stop.is_set():
             self.work_step(WORKER_BATCH)
@@ -436,7 +435,8 @@ class IdentifierNode(NodeBase, Node):
                           f'cpu {100 * self.cpu_share:.1f} % of a core' + (
                               f'; {errors} step(s) raised, the last: {self.worker_error}'
                               if errors else ''),
-                          {'cpu_share': self.cpu_share, 'queued': self.queued,
+                          {'cpu_share': self.cpu_share, 'priority': self.priority,
+                           'queued': self.queued,
                            'overflowed': self.overflowed, 'waiting': len(self._queue),
                            'errors': errors}))
         out.append(self.fault_report())

@@ -18,7 +18,6 @@ set), so that `ros2 param get` shows what is in force, and it is counted and sai
 made while another builds supersedes it: only the newest build is installed.
 """
 
-import os
 import queue
 import sys
 import threading
@@ -29,6 +28,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from .fast_log import logger_of
+from .realtime import lowest_priority
 
 BUILD_SWITCH_INTERVAL = 2e-4  # [s] the interpreter's switch interval while a build runs
 POLL_PERIOD = 0.002  # [s] how often the executor looks for a finished build, while pending
@@ -54,10 +54,7 @@ class _Builder:
         self._jobs.put(job)
 
     def _run(self) -> None:
-        try:
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
-        except (AttributeError, OSError):
-            pass  # not Linux, or not allowed: the short switch interval still holds
+        lowest_priority()  # not allowed: the short switch interval still holds
         while True:
             job = self._jobs.get()
             previous = sys.getswitchinterval()

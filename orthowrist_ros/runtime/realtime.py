@@ -151,6 +151,26 @@ def lower_threads(keep: int) -> int:
     return changed
 
 
+def lowest_priority() -> str:
+    """Put the calling thread at the lowest priority there is; return which it got.
+
+    SCHED_IDLE (Linux): it runs only when no other thread of the CPU wants to, and gives the
+    CPU up at once when one wakes (a worker beside the 1 kHz chain on a shared core); else
+    nice 19; '' when neither is allowed.
+    """
+    tid = threading.get_native_id()
+    try:
+        os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0))
+        return 'SCHED_IDLE'
+    except (AttributeError, OSError):
+        pass
+    try:
+        os.setpriority(os.PRIO_PROCESS, tid, 19)
+        return 'nice 19'
+    except (AttributeError, OSError):
+        return ''
+
+
 @dataclass(frozen=True)
 class RealtimeOptions:
     """How the process runs its executor loop (all off by default: a plain process).

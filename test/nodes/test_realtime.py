@@ -184,3 +184,23 @@ def test_node_executable_reads_the_environment(domain_id):
         if p.poll() is None:
             p.kill()
             p.wait(timeout=10)
+
+
+def test_lowest_priority_puts_only_the_calling_thread_at_the_bottom():
+    got = {}
+
+    def worker():
+        got['which'] = rt.lowest_priority()
+        tid = threading.get_native_id()
+        got['policy'] = os.sched_getscheduler(tid)
+        got['nice'] = os.getpriority(os.PRIO_PROCESS, tid)
+    before = os.sched_getscheduler(0)
+    thread = threading.Thread(target=worker)
+    thread.start()
+    thread.join(10.0)
+    assert got['which'] in ('SCHED_IDLE', 'nice 19')
+    if got['which'] == 'SCHED_IDLE':
+        assert got['policy'] == os.SCHED_IDLE
+    else:
+        assert got['nice'] == 19
+    assert os.sched_getscheduler(0) == before  # the caller's thread (here: main) unchanged
