@@ -5,10 +5,9 @@ position [rad], velocity [rad/s], feed-forward torque [N m]) and publishes `join
 (all four joints: measured position [rad], velocity [rad/s]; effort = torque the drive
 delivers at the joint [N m], passive joints 0).
 
-The wrist's closed-chain forward dynamics run in model/simulator.py at `internal_rate` with
-`integrator` (Heun at 1 kHz by default, chosen by its error: bench/plant.py), with
-the drive servo (PD on position and velocity plus the feed-forward, friction compensation),
-torque and speed saturation and gear friction of model/actuators.py.
+The wrist's closed-chain forward dynamics (model/simulator.py, `integrator` at `internal_rate`:
+Heun at 1 kHz by default, bench/plant.py) with the drive servo, saturation and gear friction
+of model/actuators.py, built off the executor on a wrist change (runtime/motor_model.py).
 
 The drive's modes (holding, following, stopping, stopped, rejoining, safe stop) are the plain
 state machine of model/drive_modes.py, its envelope model/drive_envelope.py; this node
@@ -18,7 +17,7 @@ jumps: docs/interface.md, "motor_node: how the drive behaves".
 """
 
 from dataclasses import replace
-from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import ClockChange, JumpThreshold, TimeJump
@@ -34,11 +33,9 @@ from ..interface import CLOCK_JUMP_BACK_NS, FINALIZED, UNCONFIGURED
 from ..model.drive_envelope import DriveEnvelope, SafeStopLatch, stamp_window_reason
 from ..model.drive_modes import DriveModes, HOLDING, INACTIVE, MODE_TEXT, ModeLimits
 from ..model.drive_modes import SAFE_STOP, SAFE_STOP_KIND
-from ..model.drive_config import drive_envelope, drive_model, drive_parameters_reason
-from ..model.dynamics import WristModel
+from ..model.drive_config import drive_envelope, drive_parameters_reason
 from ..model.kinematics import forward_motion_point
-from ..model.parameters import WRIST, WristParameters
-from ..model.plant import DriveSensor, plant_model, PlantSpec, SensedSimulator
+from ..model.parameters import WRIST
 from ..model.simulator import joint_state, WristSimulator
 from ..wire.codec import joint_state_bytes, torque_command_value
 from ..interface import OK
@@ -51,15 +48,15 @@ from ..runtime.launch_args import NodeSpecs
 from ..runtime.node_base import NodeBase
 from ..runtime.raw_publish import raw_sender
 from ..runtime.cycle_timing import TIMING_SPECS
-from ..runtime.parameters import (
-    DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, ParameterValues, SHARED_NAMES, Spec)
+from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
 from ..runtime.model_swap import ModelSwap
+from ..runtime.motor_model import build_motor_model, keep_sensor, MotorModel
 from ..runtime.model_sync import ModelSync
 from ..runtime.drive_parameters import (
     DRIVE, DRIVE_SPECS, ENVELOPE, MODE_LIMITS, PER_MESSAGE, STATISTICS, TICK_TIMER, WATCHDOG)
 from ..runtime.plant_parameters import PLANT_SPECS
 from ..runtime.spin import COMMAND_QOS, run_main
-from ..runtime.wrench_input import resistible_of, ToolWrenchInput, WRENCH, WRENCH_SPECS
+from ..runtime.wrench_input import ToolWrenchInput, WRENCH, WRENCH_SPECS
 
 SPECS = DRIVE_SPECS + (
     DIAGNOSTICS_RATE,
@@ -70,17 +67,6 @@ SPECS = DRIVE_SPECS + (
 SPECS += tuple(replace(spec, rebuilds=DRIVE) for spec in PLANT_SPECS)
 # What `motor_node --help` prints and the start check knows (launch_args).
 NODE_SPECS = NodeSpecs('motor_node', SPECS + WRENCH_SPECS, shared=True)
-
-
-class MotorModel(NamedTuple):
-    """What motor_node builds of its parameters (MotorNode._make), installed whole."""
-
-    wrist: WristParameters
-    model: WristModel
-    spec: PlantSpec
-    sim: WristSimulator
-    envelope: DriveEnvelope
-    resistible: Optional[float]  # [N m] with a wrist change, else None (unchanged)
 
 
 class MotorNode(NodeBase, LifecycleNode):
@@ -303,28 +289,7 @@ class MotorNode(NodeBase, LifecycleNode):
         self._install(self._make(dict(self.params.values), wrist_pending))
 
     def _make(self, values: Dict[str, Any], wrist_changed: bool) -> MotorModel:
-        # The simulator, the drive and its envelope of parameter values (a snapshot), and
-        # with a wrist change the moment the drives resist; nothing of the node changes
-        # (the model build thread runs it: runtime/model_swap.py). The sensor is a new one
-        # here; _install keeps the running one when it measures alike.
-        p = ParameterValues(values)
-        wrist = WristParameters.from_flat({k: v for k, v in values.items()
-                                           if k in SHARED_NAMES}, source='motor_node parameters')
-        if wrist.to_flat() == self._plant_wrist.to_flat():
-            wrist = self._plant_wrist
-        model = WristModel.from_parameters(wrist)
-        spec = PlantSpec.from_values(values)
-        body = model if wrist is self._plant_wrist else \
-            WristModel.from_parameters(self._plant_wrist)
-        plant = None if spec.same_body and body is model else plant_model(body, spec)
-        args = (model, drive_model(wrist, values, spec), p.internal_rate)
-        if spec.ideal_sensors:
-            sim = WristSimulator(*args, method=p.integrator, plant=plant)
-        else:
-            sim = SensedSimulator(*args, method=p.integrator, plant=plant,
-                                  sensor=DriveSensor(spec, wrist.actuators.gear_ratio))
-        resistible = resistible_of(wrist) if wrist_changed else None
-        return MotorModel(wrist, model, spec, sim, drive_envelope(wrist, values), resistible)
+        return build_motor_model(values, self._plant_wrist, wrist_changed)  # nothing changes
 
     def _install(self, built: MotorModel) -> None:
         # On the executor, between two cycles: the state carried over, assignments.
@@ -338,13 +303,9 @@ class MotorNode(NodeBase, LifecycleNode):
             self.modes = DriveModes(sim, envelope, self._limits(), self._load,
                                     self.stats.add_step, self.safe_stop)
         else:
-            # Keep the state (and the sensor, its noise and quantization, when it measures
-            # alike); swap the model and the drive.
+            # Keep the state (and the sensor when it measures alike); swap model and drive.
             old = self.modes.sim
-            sensor = getattr(old, 'sensor', None)
-            if isinstance(sim, SensedSimulator) and sensor is not None and \
-                    sensor.same_sensors(built.spec, built.wrist.actuators.gear_ratio):
-                sim.sensor = sensor
+            keep_sensor(sim, old, built)
             sim.reset(old.t, old.true_position, old.true_velocity)
             self.modes.on_step = self.stats.add_step
             self.modes.rebind(sim, envelope)
