@@ -117,7 +117,11 @@ def settle_leases() -> None:
         except Exception:  # shut down already
             pass
     _EXECUTORS.clear()
-    gc.collect()
+    # The earlier test's garbage is young, mostly: the cheap pass first, the whole heap (a
+    # tenth of a second and more, late in the suite) only when a context it watched lives on.
+    gc.collect(1)
+    if any(ref() is not None for domain, _ in _HELD for ref, _ in _WATCHED.get(domain, ())):
+        gc.collect()
     for domain, release in _HELD:
         alive = [(ref(), test) for ref, test in _WATCHED.pop(domain, [])]
         contexts = [context for context, _ in alive if context is not None]
