@@ -193,45 +193,60 @@ class GraphWatch:
 class _Publication:
     """One publication of a DiagnosticsPublisher: collect, graph, timing, model, send.
 
-    Staged, each step is a job of the chain's slack of its own (a step is a fraction of a
-    period; all at once were over one); the stamp is that of the collection.
+    Staged (`advance`), each step is a job of the chain's slack of its own (a step is a
+    fraction of a period; all at once were over one); `finish` runs what is left at once (the
+    slack gone, or the next report due while this one still waits for slots). The stamp is
+    that of the collection.
     """
 
-    def __init__(self, publisher: 'DiagnosticsPublisher', staged: bool = True) -> None:
+    STEPS = ('collect', 'look_at_graph', 'add_timing', 'add_model', 'send')
+
+    def __init__(self, publisher: 'DiagnosticsPublisher') -> None:
         """Start a publication of `publisher`'s statuses."""
-        self.publisher, self.staged = publisher, staged
+        self.publisher = publisher
+        self.done = 0  # steps run
         self.now_ns = 0
         self.statuses: List[Status] = []
 
-    def _then(self, step: Callable[[], None]) -> None:
-        slack = self.publisher.slack if self.staged else None
-        if slack is None:
-            if self.staged:
-                step()  # out of the chain since: the rest at once
-            return
-        slack.submit(step, self.publisher.fault)
+    def advance(self) -> None:
+        """Run the next step; the one after in the slack's next slot, or at once without it."""
+        if self.done >= len(self.STEPS):
+            return  # finished at once meanwhile: this job is stale
+        self._step()
+        if self.done < len(self.STEPS):
+            slack = self.publisher.slack
+            if slack is None:
+                self.finish()  # out of the chain since: the rest at once
+            else:
+                slack.submit(self.advance, self.publisher.fault)
+
+    def finish(self) -> None:
+        """Run every step left now."""
+        while self.done < len(self.STEPS):
+            self._step()
+
+    def _step(self) -> None:
+        step = self.STEPS[self.done]
+        self.done += 1
+        getattr(self, step)()
 
     def collect(self) -> None:
         """Collect the node's statuses at the node clock now."""
         publisher = self.publisher
         self.now_ns = publisher.node.get_clock().now().nanoseconds
         self.statuses = list(publisher.collect(self.now_ns * 1e-9))
-        self._then(self.look_at_graph)
 
     def look_at_graph(self) -> None:
         """Add the graph's statuses (GraphWatch)."""
         self.statuses += self.publisher.graph.statuses()
-        self._then(self.add_timing)
 
     def add_timing(self) -> None:
         """Add the node's timing status (a chain node's)."""
         self.statuses += self.publisher._timing_status()
-        self._then(self.add_model)
 
     def add_model(self) -> None:
         """Add the node's model status (a model node's)."""
         self.statuses += self.publisher._model_status()
-        self._then(self.send)
 
     def send(self) -> None:
         """Publish the statuses (unless the publisher was destroyed meanwhile)."""
@@ -416,6 +431,7 @@ class DiagnosticsPublisher:
                                          QoSProfile(depth=10))
         self.timer = node.create_timer(1.0 / rate, self.timer_callback)
         self.last: List[Status] = []
+        self._staged: Optional[_Publication] = None  # the publication in the slack's jobs
 
     def set_rate(self, rate: float) -> None:
         """Change the publication rate [Hz]."""
@@ -447,9 +463,17 @@ class DiagnosticsPublisher:
 
         What a callback of the control path calls for an immediate report: a publication
         (docs/performance.md, the chain's slack) in the direct chain's tick would delay the
-        next cycle. In the slack it is five jobs (_Publication), each well within a slot.
+        next cycle. In the slack it is five jobs (_Publication), each well within a slot; one
+        still waiting for slots when the next is due is finished first, at once (slots that do
+        not come, a chain that cycles late, never hold a report back more than a period).
         """
         if self.slack is not None:
+            staged = self._staged
+            if staged is not None and staged.done < len(staged.STEPS):
+                try:
+                    staged.finish()
+                except Exception as exc:  # as in a slot
+                    self.fault(exc)
             self.slack.submit(self._start_publication, self.fault)
             return
         try:
@@ -459,7 +483,8 @@ class DiagnosticsPublisher:
 
     def _start_publication(self) -> None:
         if self.pub is not None:
-            _Publication(self).collect()
+            self._staged = _Publication(self)
+            self._staged.advance()
 
     def fault(self, exc: Exception) -> None:
         """Report an exception of a publication to the node's on_fault, else log it."""
@@ -473,12 +498,7 @@ class DiagnosticsPublisher:
     def publish(self) -> None:
         """Collect and publish now (also called directly for an immediate report)."""
         if self.pub is not None:
-            publication = _Publication(self, staged=False)
-            publication.collect()
-            publication.look_at_graph()
-            publication.add_timing()
-            publication.add_model()
-            publication.send()
+            _Publication(self).finish()
 
     def _timing_status(self) -> List[Status]:
         # A chain node's `<node>: timing` (NodeBase.timing_report).

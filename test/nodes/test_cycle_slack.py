@@ -460,5 +460,13 @@ def test_a_diagnostics_publication_in_the_slack_is_five_jobs_of_one_report(ros_c
         slack.after_cycle()
         slack.slot()
         assert len(sent) == 3 and names() == direct
+        node.cycle_slack = slack = CycleSlack(50_000_000, clock)
+        slack.after_cycle()
+        publisher.publish_soon()
+        slack.slot()  # the first step; then no slot comes (a chain cycling late)
+        publisher.publish_soon()  # the next report due: the waiting one is sent at once
+        assert len(sent) == 4 and names() == direct and len(slack._jobs) == 2
+        slack.slot()  # the finished one's stale job does nothing; the new one starts
+        assert len(sent) == 4 and slack.run == 3
     finally:
         node.destroy_node()
