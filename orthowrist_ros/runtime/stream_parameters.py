@@ -13,8 +13,8 @@ from .parameters import MAX_JOINT_ACCELERATION, Spec
 STREAM, TIMER, PLAN = 'stream', 'timer', 'plan'
 
 STREAM_SPECS = (
-    # 2500 Hz: the highest rate measured with exact stamps and nothing lost on this 2-CPU VM
-    # (docs/performance.md), so the chain's work stays within a core.
+    # The upper bound: the highest rate with exact stamps and nothing lost where it was
+    # measured (docs/performance.md, `bench pipeline --max-rate`), the chain within a core.
     Spec('rate', 1000.0, 'Set-point rate [Hz]', 1.0, 2500.0, rebuilds=(TIMER, STREAM, PLAN)),
     Spec('trajectory', 'two', 'Trajectory started by ~/start (none: goals only)',
          choices=('two', 'one', 'waypoints', 'excitation', 'none'), rebuilds=STREAM),
