@@ -396,7 +396,7 @@ def start_identifier(dynamics: Node, own: Sequence[Any], context=None):
     import sys
 
     from ..runtime.launch_args import write_override_file
-    from ..runtime.parameters import SHARED_NAMES
+    from ..runtime.parameters import shared_values
 
     kw = {} if context is None else {'context': context}
     ns = dynamics.get_namespace()
@@ -404,7 +404,7 @@ def start_identifier(dynamics: Node, own: Sequence[Any], context=None):
                  allow_undeclared_parameters=True,
                  automatically_declare_parameters_from_overrides=True, **kw)
     try:
-        values = {k: v for k, v in dynamics.params.values.items() if k in SHARED_NAMES}
+        values = shared_values(dynamics.params.values)
         values['use_sim_time'] = dynamics.get_parameter('use_sim_time').value
         values.update({name: p.value for name, p in probe.get_parameters_by_prefix('').items()
                        if name != 'use_sim_time' or p.value})

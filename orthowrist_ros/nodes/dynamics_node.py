@@ -53,7 +53,7 @@ from ..runtime.cycle_timing import TIMING_SPECS
 from ..model.parameters import ConfigError, WRIST, WristParameters
 from ..runtime.parameters import (
     DIAGNOSTICS, DIAGNOSTICS_RATE, MAX_JOINT_ACCELERATION, NodeParameters, RMS_WINDOW,
-    SHARED_NAMES, Spec)
+    Spec, wrist_of)
 from ..runtime.model_sync import ModelSync
 from ..runtime.model_swap import ModelSwap
 from ..runtime.wrench_input import resistible_of, ToolWrenchInput, WRENCH, WRENCH_SPECS
@@ -92,8 +92,7 @@ def build_model(values: Dict[str, Any]) -> DynamicsModel:
 
     Checked before it may serve: the feed-forward at rest finite.
     """
-    wrist = WristParameters.from_flat({k: v for k, v in values.items() if k in SHARED_NAMES},
-                                      source='dynamics_node parameters')
+    wrist = wrist_of(values, 'dynamics_node parameters')
     point = PointDynamics(WristModel.from_parameters(wrist))
     tau = point.torques((0.0,) * 4, (0.0,) * 4, (0.0,) * 4)
     if not all(math.isfinite(x) for x in tau):

@@ -8,9 +8,11 @@ that shares the executor. With a `ModelSwap` the node's post-set handler only as
 build (`request`); a worker thread (one per process, at the lowest priority, with the
 interpreter's switch interval short while it builds, so that the executor waits for the
 interpreter at most that long) runs the node's `build` into a new object that nothing reads
-yet; a timer of the node, running only while a build is pending, then calls `install` with
-it on the executor, a few assignments in a callback of its own: between two cycles, since a
-cycle of the direct chain is one callback. Until then the old model serves, whole.
+yet; a timer of the node, running only while a build is pending, looks for it and calls
+`install` with it on the executor, a few assignments: between two cycles, since a cycle of the
+direct chain is one callback, and, when the node is a step of that chain, in the chain's next
+slack slot (runtime/cycle_slack.py) rather than at the timer's phase of the tick grid. Until
+then the old model serves, whole.
 
 Bounded fallback: a build that raises (or whose check refuses) is not installed; the
 parameters that asked for it are set back to the values of the model in force (one atomic
@@ -94,6 +96,7 @@ class ModelSwap:
         self.failures = 0
         self.last_failure = ''
         self._done: Deque[Tuple[int, bool, Any]] = deque()
+        self._in_slot = False  # an install waits for the chain's slot
         # The hand-over to the executor: a timer that runs only while a build is pending
         # (this build's EventsExecutor runs no guard condition), made once and reset: the
         # EventsExecutor keeps every timer ever made.
@@ -127,27 +130,64 @@ class ModelSwap:
         self._runner(job)
 
     def swap_callback(self) -> None:
-        """Install the newest build that is done (the executor's timer, while one is pending)."""
+        """Install the newest build that is done (the executor's timer, while one is pending).
+
+        A step of the direct chain installs in the chain's next slot (once, however often the
+        timer looks meanwhile); the slack runs it at once when the chain does not cycle.
+        """
+        slack = getattr(self.node, 'cycle_slack', None)
+        if slack is None or not self._done:
+            self.install_done()
+        elif not self._in_slot:
+            self._in_slot = True
+            slack.submit(self._slot_install, self._slot_fault)
+
+    def _slot_install(self) -> None:
+        self._in_slot = False
+        self.install_done()
+
+    def _slot_fault(self, exc: Exception) -> None:
+        # Not an install's (install_done takes those): the timer hands the slot on again.
+        self._in_slot = False
+        on_fault = getattr(self.node, 'on_fault', None)
+        if on_fault is not None:
+            on_fault(f'{self.name} install raised {type(exc).__name__}: {exc}')
+
+    def install_done(self) -> None:
+        """Install the newest build that is done now; stop looking when nothing is pending.
+
+        An install that raises (half done, perhaps) is a failure as a failed build is: the
+        parameters are set back to the values in force before it, whose model is then built
+        and installed whole again.
+        """
         while self._done:
             generation, ok, value = self._done.popleft()
             if generation != self.generation:
                 continue  # superseded by a newer request, whose build comes
-            if ok:
+            if not ok:
+                self._failed(generation, value, self._in_force(), 'not built')
+                continue
+            before = self._in_force()
+            try:
                 self._install(value)
-                self.installed = generation
-                self.swaps += 1
-            else:
-                self._failed(generation, value)
+            except Exception as exc:
+                self._failed(generation, exc, before, 'not installed')
+                on_fault = getattr(self.node, 'on_fault', None)
+                if on_fault is not None:
+                    on_fault(f'{self.name} install raised {type(exc).__name__}: {exc}')
+                continue
+            self.installed = generation
+            self.swaps += 1
         if not self.pending:
             self._timer.cancel()
 
-    def _failed(self, generation: int, exc: Exception) -> None:
+    def _failed(self, generation: int, exc: Exception, in_force: Dict[str, Any],
+                what: str) -> None:
         self.failures += 1
         self.installed = generation  # nothing pending: the model in force stays
-        self.last_failure = f'{self.name} not built: {type(exc).__name__}: {exc}'
+        self.last_failure = f'{self.name} {what}: {type(exc).__name__}: {exc}'
         now = self._values
-        back = [Parameter(k, value=v) for k, v in self._in_force().items()
-                if k in now and now[k] != v]
+        back = [Parameter(k, value=v) for k, v in in_force.items() if k in now and now[k] != v]
         logger_of(self.node).error(f'{self.last_failure}; the model in force stays, its '
                                    f'parameters set back ({len(back)})')
         if back:

@@ -13,7 +13,7 @@ from ..model.dynamics import WristModel
 from ..model.parameters import WristParameters
 from ..model.plant import DriveSensor, plant_model, PlantSpec, SensedSimulator
 from ..model.simulator import WristSimulator
-from .parameters import ParameterValues, SHARED_NAMES
+from .parameters import ParameterValues, wrist_of
 from .wrench_input import resistible_of
 
 
@@ -37,8 +37,7 @@ def build_motor_model(values: Dict[str, Any], plant_wrist: WristParameters,
     install keeps the running one when it measures alike).
     """
     p = ParameterValues(values)
-    wrist = WristParameters.from_flat({k: v for k, v in values.items()
-                                       if k in SHARED_NAMES}, source='motor_node parameters')
+    wrist = wrist_of(values, 'motor_node parameters')
     if wrist.to_flat() == plant_wrist.to_flat():
         wrist = plant_wrist
     model = WristModel.from_parameters(wrist)

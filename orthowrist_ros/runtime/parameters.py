@@ -29,6 +29,19 @@ from .fast_log import logger_of
 SHARED_NAMES = frozenset(spec.name for spec in PARAMETERS)
 
 
+def shared_values(values: Mapping[str, Any]) -> Dict[str, Any]:
+    """Return the shared wrist parameters among a node's parameter values (a snapshot)."""
+    return {k: v for k, v in values.items() if k in SHARED_NAMES}
+
+
+def wrist_of(values: Mapping[str, Any], source: str) -> WristParameters:
+    """Build the validated WristParameters of a node's values (raises ConfigError).
+
+    source names where the values come from in the error (e.g. 'dynamics_node parameters').
+    """
+    return WristParameters.from_flat(shared_values(values), source=source)
+
+
 @dataclass(frozen=True)
 class Spec(ParameterSpec):
     """A node's own parameter: ParameterSpec plus allowed string values and read-only.
@@ -353,12 +366,12 @@ class NodeParameters:
         Built and validated again only when a shared value changed (WristParameters is
         frozen, so the same object is handed out, and a build costs more than the lookup).
         """
-        shared = {k: v for k, v in self.values.items() if k in SHARED_NAMES}
+        shared = shared_values(self.values)
         key = tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in shared.items())
         cached = self._wrist
         if cached is not None and cached[0] == key:
             return cached[1]
-        wrist = WristParameters.from_flat(shared, source=f'{self.node.get_name()} parameters')
+        wrist = wrist_of(shared, f'{self.node.get_name()} parameters')
         self._wrist = (key, wrist)
         return wrist
 

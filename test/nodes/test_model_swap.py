@@ -162,3 +162,69 @@ def test_a_drive_change_on_the_executor_supersedes_a_wrist_build_pending(motor):
     motor.jobs.pop(0)()  # the superseded build ends: never installed
     motor.model_swap.swap_callback()
     assert motor.sim is sim and motor.model_swap.swaps == 0
+
+
+class _Slack:
+    """A chain's slack as ModelSwap sees it: jobs wait until the test runs the slot."""
+
+    def __init__(self):
+        self.jobs = []
+
+    def submit(self, job, on_fault):
+        self.jobs.append((job, on_fault))
+
+    def slot(self):
+        jobs, self.jobs = self.jobs, []
+        for job, on_fault in jobs:
+            try:
+                job()
+            except Exception as exc:
+                on_fault(exc)
+
+
+def test_a_step_of_the_chain_installs_in_the_slot_once_however_often_the_timer_looks(node):
+    before = _torques(node, 0)
+    node.cycle_slack = slack = _Slack()
+    assert node.set_parameters_atomically(_heavier(1.5)).successful
+    node.model_swap.swap_callback()  # nothing built yet: nothing to hand the slot
+    assert slack.jobs == [] and node.model_swap.pending
+    node.jobs.pop(0)()
+    for _ in range(3):  # the timer looks again before the slot comes
+        node.model_swap.swap_callback()
+    assert len(slack.jobs) == 1
+    np.testing.assert_array_equal(_torques(node, 1), before)  # not between the timer's looks
+    slack.slot()
+    assert not node.model_swap.pending and node.model_swap.swaps == 1
+    assert np.abs(_torques(node, 2) - before).max() > 1e-3
+
+
+def test_an_install_that_raises_is_a_failure_the_model_in_force_built_again(node, monkeypatch):
+    before = _torques(node, 0)
+    old = list(node.get_parameter('terminal.inertia').value)
+    node.cycle_slack = slack = _Slack()
+    swap = node.model_swap
+    real = swap._install
+    calls = []
+
+    def raises_once(model):
+        calls.append(model)
+        if len(calls) == 1:
+            node.point = None  # half installed, then it raises
+            raise RuntimeError('an install that cannot be made')
+        real(model)
+    monkeypatch.setattr(swap, '_install', raises_once)
+    faults = node.faults
+    assert node.set_parameters_atomically(_heavier(1.5)).successful
+    node.jobs.pop(0)()
+    swap.swap_callback()
+    slack.slot()
+    assert node.faults == faults + 1 and swap.failures == 1
+    assert 'not installed' in swap.last_failure and 'cannot be made' in swap.last_failure
+    # The parameters set back; their model (the one in force before) built and installed.
+    assert list(node.get_parameter('terminal.inertia').value) == old
+    assert swap.pending and len(node.jobs) == 1
+    node.jobs.pop(0)()
+    swap.swap_callback()
+    slack.slot()
+    assert not swap.pending and swap.swaps == 1 and len(calls) == 2
+    np.testing.assert_array_equal(_torques(node, 1), before)
