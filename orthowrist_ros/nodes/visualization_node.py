@@ -29,7 +29,7 @@ trail and the RMS window are those stamps.
 """
 
 import math
-from typing import List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from rclpy.node import Node
@@ -57,7 +57,8 @@ from ..runtime.spin import COMMAND_QOS, run_main
 from ..runtime.launch_args import NodeSpecs
 from ..runtime.fast_log import FastLogger
 from ..runtime.log_throttle import LogThrottle
-from ..runtime.parameters import NodeParameters, RMS_WINDOW, Spec
+from ..runtime.parameters import NodeParameters, RMS_WINDOW, Spec, wrist_of
+from ..runtime.model_swap import ModelSwap
 from ..runtime.model_sync import ModelSync
 
 WRIST_MARKERS = 'wrist_markers'
@@ -103,17 +104,45 @@ SPECS = (
 NODE_SPECS = NodeSpecs('visualization_node', SPECS, shared=True)
 
 
-def publish_robot_description(node: Node, params: WristParameters, publisher=None):
+def publish_robot_description(node: Node, params: WristParameters, publisher=None,
+                              text: Optional[str] = None):
     """Publish the URDF of `params` on `robot_description` of `node`; return the publisher.
 
     The publisher (created when None) is reliable and transient local, so a subscriber that
-    comes later (RViz, robot_state_publisher, the recorder) still receives it.
+    comes later (RViz, robot_state_publisher, the recorder) still receives it. text: the URDF
+    when already made (description_text of the same params).
     """
     if publisher is None:
         publisher = node.create_publisher(String, ROBOT_DESCRIPTION, DESCRIPTION_QOS)
-    source = f'the parameters of {node.get_fully_qualified_name()}'
-    publisher.publish(String(data=urdf_text(params, source=source)))
+    if text is None:
+        text = description_text(params, node.get_fully_qualified_name())
+    publisher.publish(String(data=text))
     return publisher
+
+
+def description_text(params: WristParameters, node_name: str) -> str:
+    """Return the URDF of `params` as node `node_name` (fully qualified) publishes it."""
+    return urdf_text(params, source=f'the parameters of {node_name}')
+
+
+class VisualModel(NamedTuple):
+    """What a wrist set rebuilds in visualization_node, made off the executor (build_visual)."""
+
+    wrist: WristParameters
+    builder: MarkerBuilder
+    description: Optional[str]  # the URDF, when robot_description is on
+    tf: Optional[Tuple[TfTree, object]]  # the tree and its /tf layout, when tf is on
+
+
+def build_visual(values: Dict[str, Any], node_name: str) -> VisualModel:
+    """Build the markers, URDF and TF tree of a values snapshot (pure; raises ConfigError)."""
+    wrist = wrist_of(values, f'{node_name} parameters')
+    description = description_text(wrist, node_name) if values['robot_description'] else None
+    tf = None
+    if values['tf'] and TFMessage is not None:
+        tree = TfTree(urdf_joints(wrist), JOINT_NAMES)
+        tf = (tree, cdr.tf_message_layout(tree.moving_frames()))
+    return VisualModel(wrist, MarkerBuilder(wrist), description, tf)
 
 
 # The joint_states layout's fields (codec.JOINT_STATE), the actuators' efforts first.
@@ -178,21 +207,29 @@ class VisualizationNode(Node):
         self._tf_last = None  # stamp [ns] of the last /tf (None: publish the next state)
         self.tf_published = 0
         self._timer = None
-        self._wrist_changed()
+        # A wrist set's markers, URDF and TF tree are built off the executor (ModelSwap), as
+        # dynamics_node's and motor_node's models: this node shares the chain's executor.
+        self.model_swap = ModelSwap(self, self.params.values, build_visual, self._install,
+                                    lambda: self.wrist.to_flat(), name='visual model')
+        self._install(build_visual(dict(self.params.values), self.get_fully_qualified_name()))
         self.create_subscription(JointState, JOINT_STATES, self.joint_states_callback,
                                  COMMAND_QOS, raw=True)
 
     # What a parameter change rebuilds (Spec.rebuilds), one handler a group.
 
     def _wrist_changed(self) -> None:
-        self.wrist = self.params.wrist()
+        self.model_swap.request(dict(self.params.values), self.get_fully_qualified_name())
+
+    def _install(self, model: VisualModel) -> None:
+        # On the executor, between two cycles: assignments and the two latched publications.
+        self.wrist = model.wrist
         self.limits = (self.wrist.actuators.continuous_torque, self.wrist.actuators.max_torque)
-        self.builder = MarkerBuilder(self.wrist)
+        self.builder = model.builder
         self._set_trail()
         self._set_rms()
         self._set_timer()
-        self._set_description()
-        self._build_tf(static=True)
+        self._set_description(model.description)
+        self._build_tf(static=True, tree=model.tf)
 
     def _set_trail(self) -> None:
         self.trail = geo.TipTrail(self.params.trail_duration)
@@ -205,10 +242,10 @@ class VisualizationNode(Node):
             self.destroy_timer(self._timer)
         self._timer = self.create_timer(1.0 / self.params.rate, self.timer_callback)
 
-    def _set_description(self) -> None:
+    def _set_description(self, text: Optional[str] = None) -> None:
         if self.params.robot_description:
             self._description_pub = publish_robot_description(self, self.wrist,
-                                                              self._description_pub)
+                                                              self._description_pub, text)
 
     def _set_tf(self) -> None:
         self._build_tf(static=True)
@@ -216,9 +253,10 @@ class VisualizationNode(Node):
     def _set_tf_rate(self) -> None:
         self._build_tf(static=False)
 
-    def _build_tf(self, static: bool) -> None:
-        # The tree and its layout from the URDF's joints; tf_rate only changes the period.
-        # static: /tf_static sent again (else only when it never was).
+    def _build_tf(self, static: bool, tree: Optional[Tuple[TfTree, object]] = None) -> None:
+        # The tree and its layout from the URDF's joints (tree: already made of self.wrist);
+        # tf_rate only changes the period. static: /tf_static sent again (else only when it
+        # never was).
         self._tf_period = round(1e9 / self.params.tf_rate)  # [ns]
         self._tf_last = None
         self._tf_layout = None
@@ -227,8 +265,10 @@ class VisualizationNode(Node):
         if TFMessage is None:
             self._log.warning('tf', TF_MISSING)
             return
-        self.tf_tree = TfTree(urdf_joints(self.wrist), JOINT_NAMES)
-        self._tf_layout = cdr.tf_message_layout(self.tf_tree.moving_frames())
+        if tree is None:
+            made = TfTree(urdf_joints(self.wrist), JOINT_NAMES)
+            tree = (made, cdr.tf_message_layout(made.moving_frames()))
+        self.tf_tree, self._tf_layout = tree
         if self._tf_pub is None:
             self._tf_pub = self.create_publisher(TFMessage, TF, TF_QOS)
         if static or self._tf_static_pub is None:

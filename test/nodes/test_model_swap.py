@@ -228,3 +228,36 @@ def test_an_install_that_raises_is_a_failure_the_model_in_force_built_again(node
     slack.slot()
     assert not swap.pending and swap.swaps == 1 and len(calls) == 2
     np.testing.assert_array_equal(_torques(node, 1), before)
+
+
+def test_visualization_builds_its_markers_urdf_and_tf_tree_apart_and_installs_them_whole(
+        ros_context):
+    from orthowrist_ros.nodes.visualization_node import (
+        build_visual, TFMessage, VisualizationNode)
+
+    node = VisualizationNode(context=ros_context)
+    jobs = []
+    node.model_swap._runner = jobs.append
+    sent = []
+    node._description_pub.publish = sent.append  # what the install publishes
+    try:
+        builder, tree = node.builder, getattr(node, 'tf_tree', None)  # (tf2_msgs: ros-tools)
+        assert node.set_parameters([Parameter('tool.length', value=0.2)])[0].successful
+        assert node.model_swap.pending and len(jobs) == 1
+        assert node.builder is builder and node.wrist.tool_length == 0.15
+        assert getattr(node, 'tf_tree', None) is tree
+        jobs.pop(0)()
+        assert node.builder is builder and sent == []  # built, not yet in force
+        node.model_swap.swap_callback()
+        assert not node.model_swap.pending and node.wrist.tool_length == 0.2
+        assert node.builder is not builder
+        assert TFMessage is None or node.tf_tree is not tree
+        assert len(sent) == 1 and '<origin xyz="0.0 0.0 -0.2"' in sent[0].data
+        # The same as built on the executor (the second method: build_visual of the values).
+        fresh = build_visual(dict(node.params.values), node.get_fully_qualified_name())
+        assert sent[0].data == fresh.description
+        if TFMessage is not None:
+            assert node.tf_tree.moving_values((0.3, -0.2, 0.1, 0.05)) == \
+                fresh.tf[0].moving_values((0.3, -0.2, 0.1, 0.05))
+    finally:
+        node.destroy_node()

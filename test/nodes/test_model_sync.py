@@ -93,6 +93,8 @@ def test_a_change_on_one_node_is_applied_by_its_peers_and_their_statuses_agree(
     assert spin(g.executor, lambda: all(_value(n, 'actuators.max_torque') == 50.0
                                         for n in (ik, vis)), 10.0)
     assert ik.params.wrist().actuators.max_torque == 50.0  # in force, not only declared
+    # visualization_node builds its markers off the executor, installed whole by it.
+    assert spin(g.executor, lambda: not vis.model_swap.pending, 10.0)
     assert vis.limits == (23.0, 50.0)  # its torque colours' peak rating
     # The second: visualization_node's tool.length, and the URDF it publishes with it.
     assert vis.set_parameters([Parameter('tool.length', value=0.25)])[0].successful
