@@ -8,6 +8,7 @@ actuator rates and accelerations are within their bounds. The loads a drive pair
 and the smallest joint inertia of a parameter set are computed over the cone here too.
 """
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Optional, Sequence, Tuple
@@ -95,9 +96,13 @@ def clamp(value: float, limit: float) -> float:
     return limit if value > limit else -limit if value < -limit else value
 
 
+@functools.lru_cache(maxsize=8)
 def cone_grid(max_tilt: float, tilts: int = 8, azimuths: int = 24
               ) -> Tuple[Tuple[float, float, float, float], ...]:
-    """Joint positions q (4-tuples) of directions on a polar grid of the cone, edge included."""
+    """Joint positions q (4-tuples) of directions on a polar grid of the cone, edge included.
+
+    Kept for the last few cones (immutable): a parameter check walks it on the executor.
+    """
     out = []
     for it in range(tilts):
         t = max_tilt * it / (tilts - 1) * (1.0 - 1e-9)
