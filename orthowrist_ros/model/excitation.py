@@ -9,9 +9,16 @@ W = 2 pi / period, k = 1..K, with the window w(t) rising from 0 to 1 over `ramp`
 and falling back at the end (a quintic smoothstep: w, w', w'' continuous), so the motion
 starts and ends at rest at v = (0, 0, -1). The series' amplitude (sum of |coefficients| per
 axis) keeps the tilt within `max_tilt`. The coefficients EXCITATION_COEFFICIENTS were chosen
-by `design` (a seeded random search) for a small condition number of the base-parameter
-regressor (model/estimator.py) over one period, within the rate and acceleration bounds;
-`regressor_condition` reports it.
+by `design`: Nelder-Mead from seeded random starts on the mean variance of the torques a
+least-squares fit over one period would predict, under white effort noise, on random states
+of the envelope (the cone of MAX_TILT, rates within MAX_RATE, accelerations within
+MAX_ACCELERATION; `prediction_variance`), each candidate scaled to the tilt bound and down
+into the rate and acceleration bounds. That criterion rather than the condition number of the
+column-normalised base regressor (model/estimator.py; `regressor_condition` reports it): the
+condition number does not change when the motion is scaled, so it cannot prefer the larger
+torques that the effort noise disturbs less, and it weighs every combination of base
+parameters alike, whatever the torques' dependence on it; minimising the prediction
+variance lowers the condition number too.
 """
 
 import math
@@ -26,18 +33,20 @@ from .parameters import default_parameters
 from .tool_trajectory import Motion, ToolTrajectory
 from ..errors import InputError
 
-PERIOD = 1.25  # [s]
-HARMONICS = 5
+PERIOD = 2.5  # [s]
+HARMONICS = 10
 RAMP = 1.0  # [s]
 MAX_TILT = math.radians(45.0)  # [rad]: the series' tilt bound (the cone is 75 deg)
 MAX_RATE = 5.0  # [rad/s] per actuator, within the 8.5 rad/s of the drives
 MAX_ACCELERATION = 100.0  # [rad/s^2]
-# (a_1..a_K, b_1..b_K, c_1..c_K, d_1..d_K): design(seed=2, candidates=100), the best of seeds
-# 0 - 2, rounded to 1e-5 (module doc; test_excitation.py checks its condition number).
+# (a_1..a_K, b_1..b_K, c_1..c_K, d_1..d_K): design(seed=0, starts=4, evaluations=3000,
+# harmonics=10, period=2.5) rounded to 1e-5 (module doc; test_excitation.py checks its
+# condition number and prediction variance).
 EXCITATION_COEFFICIENTS: Tuple[float, ...] = (
-    0.04226, 0.04687, 0.01175, 0.03354, 0.06096, -0.23866, 0.00078, -0.02148, -0.01294,
-    -0.03078, 0.00681, -0.01674, -0.02735, -0.00824, -0.01537, -0.30379, 0.06985, -0.01312,
-    -0.03078, 0.00795)
+    0.00010, 0.00074, 0.00048, -0.00064, 0.00040, -0.00026, 0.00104, 0.00035, 0.00600, -0.05926,
+    -0.00015, 0.00040, -0.42088, -0.00030, 0.00047, 0.00138, -0.00252, 0.00102, 0.00052, 0.00309,
+    0.00012, 0.00024, -0.00003, -0.00012, 0.00007, -0.00007, 0.00008, -0.00945, -0.00010, 0.00240,
+    -0.36675, 0.00004, -0.00006, 0.00003, 0.00038, 0.00002, 0.00075, 0.00009, 0.00685, 0.11233)
 
 
 def _smoothstep(u: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -52,7 +61,7 @@ class ExcitationTrajectory(ToolTrajectory):
 
     name = 'excitation'
 
-    def __init__(self, coefficients: Sequence[float] = (), cycles: float = 24.0,
+    def __init__(self, coefficients: Sequence[float] = (), cycles: float = 12.0,
                  period: float = PERIOD, ramp: float = RAMP) -> None:
         """Build from 4 K coefficients (default EXCITATION_COEFFICIENTS); cycles of period s."""
         coefficients = tuple(coefficients or EXCITATION_COEFFICIENTS or _FALLBACK)
@@ -115,42 +124,155 @@ def regressor_condition(trajectory: ExcitationTrajectory, params=None, rate: flo
     """
     params = params or default_parameters()
     base = base or BaseParameters.structural(params)
-    t = np.arange(trajectory.ramp, trajectory.duration - trajectory.ramp, 1.0 / rate)
-    q, qd, qdd = kin.ik_motion(*trajectory.sample(t))
-    y = base.reduce(idf.full_regressor(idf.regressor_fast(q, qd, qdd, params.gravity), qd))
-    y = y.reshape(-1, base.size)
+    y = _rows(trajectory, params, base, rate)
     y = y / np.linalg.norm(y, axis=0)[None, :]
     s = np.linalg.svd(y, compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0.0 else math.inf
 
 
-def design(seed: int = 0, candidates: int = 200, harmonics: int = HARMONICS,
-           period: float = PERIOD, params=None) -> Tuple[Tuple[float, ...], float]:
-    """Search seeded random coefficients for the least regressor condition number.
+def _rows(trajectory: ExcitationTrajectory, params, base, rate: float) -> np.ndarray:
+    # The base regressor rows (2 N, n) between the ramps, sampled at rate [Hz].
+    t = np.arange(trajectory.ramp, trajectory.duration - trajectory.ramp, 1.0 / rate)
+    q, qd, qdd = kin.ik_motion(*trajectory.sample(t))
+    y = base.reduce(idf.full_regressor(idf.regressor_fast(q, qd, qdd, params.gravity), qd))
+    return y.reshape(-1, base.size)
 
-    Each candidate's coefficients are scaled to the tilt bound, then down until the
-    actuator rates and accelerations (one period, 100 Hz) are within MAX_RATE and
-    MAX_ACCELERATION. Returns (coefficients, condition number).
+
+def envelope_rows(params=None, base=None, samples: int = 400, seed: int = 0) -> np.ndarray:
+    """Return base regressor rows (2 samples, n) of seeded random states of the envelope.
+
+    Directions uniform in the cone of MAX_TILT, actuator rates uniform within MAX_RATE and
+    accelerations within MAX_ACCELERATION: the states a task inside the excitation's own
+    bounds may visit, whatever the task.
+    """
+    params = params or default_parameters()
+    base = base or BaseParameters.structural(params)
+    rng = np.random.default_rng(seed)
+    cos_t = rng.uniform(math.cos(MAX_TILT), 1.0, samples)
+    az = rng.uniform(-math.pi, math.pi, samples)
+    sin_t = np.sqrt(1.0 - cos_t ** 2)
+    v = np.stack([sin_t * np.cos(az), sin_t * np.sin(az), -cos_t], axis=1)
+    qa = kin.inverse_kinematics(v)[:, :2]
+    q, qd, qdd = kin.actuator_motion(qa, rng.uniform(-MAX_RATE, MAX_RATE, (samples, 2)),
+                                     rng.uniform(-MAX_ACCELERATION, MAX_ACCELERATION,
+                                                 (samples, 2)))
+    y = base.reduce(idf.full_regressor(idf.regressor_fast(q, qd, qdd, params.gravity), qd))
+    return y.reshape(-1, base.size)
+
+
+def prediction_variance(trajectory: ExcitationTrajectory, params=None, rate: float = 100.0,
+                        base=None, envelope: Optional[np.ndarray] = None) -> float:
+    """Return the mean variance of the torques least squares predicts over the envelope [-].
+
+    Identified from the trajectory's rows between the ramps (sampled at `rate` [Hz]) under
+    white effort noise: the mean over the envelope's rows y (envelope_rows) of
+    N y (Y^T Y)^-1 y^T, N the number of rows of Y, in units of the noise's variance, so
+    independent of the rate and the trajectory's length. Unlike the condition number it sees
+    the torques' size against the noise and weighs the directions by what the envelope's
+    torques depend on.
+    """
+    params = params or default_parameters()
+    base = base or BaseParameters.structural(params)
+    envelope = envelope_rows(params, base) if envelope is None else envelope
+    y = _rows(trajectory, params, base, rate)
+    try:
+        solved = np.linalg.solve(y.T @ y, envelope.T)
+    except np.linalg.LinAlgError:
+        return math.inf
+    return float(y.shape[0] * np.einsum('ij,ji->', envelope, solved) / envelope.shape[0])
+
+
+def _feasible(c: np.ndarray, period: float) -> ExcitationTrajectory:
+    # The coefficients (4, K) scaled to the tilt bound, then down until the actuator rates
+    # and accelerations (one period with its ramps, 1 kHz as the pre-flight samples) are
+    # within the bounds (the accelerations are not linear in the scale: repeated).
+    bound = math.sin(MAX_TILT) / math.sqrt(2.0)
+    c = np.array(c, dtype=float)
+    for rows in (slice(0, 2), slice(2, 4)):
+        total = np.abs(c[rows]).sum()
+        c[rows] *= bound / total if total > 0.0 else 0.0
+    trial = ExcitationTrajectory(tuple(c.reshape(-1)), 1.0, period)
+    t = np.arange(0.0, trial.duration, 0.001)
+    for _ in range(8):
+        _, qd, qdd = kin.ik_motion(*trial.sample(t))
+        shrink = min(MAX_RATE / np.abs(qd[:, :2]).max(),
+                     math.sqrt(MAX_ACCELERATION / np.abs(qdd[:, :2]).max()))
+        if shrink >= 1.0:
+            break
+        c *= 0.999 * shrink
+        trial = ExcitationTrajectory(tuple(c.reshape(-1)), 1.0, period)
+    return trial
+
+
+def _nelder_mead(cost, x0: np.ndarray, evaluations: int, step: float = 0.5) -> np.ndarray:
+    # Nelder-Mead with the dimension-adapted coefficients (Gao and Han 2012), a fixed budget
+    # of evaluations: deterministic, so design() is reproducible.
+    n = x0.size
+    alpha, gamma, rho, sigma = 1.0, 1.0 + 2.0 / n, 0.75 - 0.5 / n, 1.0 - 1.0 / n
+    simplex = [x0] + [x0 + step * np.eye(n)[i] * max(abs(x0[i]), 0.1) for i in range(n)]
+    values = [cost(x) for x in simplex]
+    used = n + 1
+    while used < evaluations:
+        order = np.argsort(values)
+        simplex = [simplex[i] for i in order]
+        values = [values[i] for i in order]
+        centre = np.mean(simplex[:-1], axis=0)
+        xr = centre + alpha * (centre - simplex[-1])
+        fr = cost(xr)
+        used += 1
+        if values[0] <= fr < values[-2]:
+            simplex[-1], values[-1] = xr, fr
+        elif fr < values[0]:
+            xe = centre + gamma * (xr - centre)
+            fe = cost(xe)
+            used += 1
+            simplex[-1], values[-1] = (xe, fe) if fe < fr else (xr, fr)
+        else:
+            outside = fr < values[-1]
+            xc = centre + rho * ((xr if outside else simplex[-1]) - centre)
+            fc = cost(xc)
+            used += 1
+            if fc < (fr if outside else values[-1]):
+                simplex[-1], values[-1] = xc, fc
+            else:
+                for i in range(1, n + 1):
+                    simplex[i] = simplex[0] + sigma * (simplex[i] - simplex[0])
+                    values[i] = cost(simplex[i])
+                used += n
+    return simplex[int(np.argmin(values))]
+
+
+def design(seed: int = 0, starts: int = 4, evaluations: int = 2000,
+           harmonics: int = HARMONICS, period: float = PERIOD, params=None
+           ) -> Tuple[Tuple[float, ...], float]:
+    """Minimise the envelope's torque prediction variance over the coefficients.
+
+    From `starts` seeded random coefficient sets (the k-th harmonic's scaled by 1 / k),
+    Nelder-Mead on the log of prediction_variance, each evaluation's coefficients scaled to
+    the tilt bound and down into MAX_RATE and MAX_ACCELERATION (_feasible), `evaluations`
+    per start. Returns (coefficients, prediction variance) of the best.
     """
     params = params or default_parameters()
     base = BaseParameters.structural(params)
+    envelope = envelope_rows(params, base)
     rng = np.random.default_rng(seed)
+
+    def shape(x: np.ndarray) -> np.ndarray:
+        return x.reshape(4, harmonics)
+
+    def cost(x: np.ndarray) -> float:
+        value = prediction_variance(_feasible(shape(x), period), params, base=base,
+                                    envelope=envelope)
+        return math.log(value) if value > 0.0 else math.inf
+
     best: Tuple[Optional[Tuple[float, ...]], float] = (None, math.inf)
-    bound = math.sin(MAX_TILT) / math.sqrt(2.0)
-    for _ in range(candidates):
-        c = rng.standard_normal((4, harmonics)) / np.arange(1, harmonics + 1)
-        c[0:2] *= bound / np.abs(c[0:2]).sum()
-        c[2:4] *= bound / np.abs(c[2:4]).sum()
-        trial = ExcitationTrajectory(tuple(c.reshape(-1)), 1.0, period)
-        t = np.arange(0.0, trial.duration, 0.01)
-        _, qd, qdd = kin.ik_motion(*trial.sample(t))
-        shrink = min(1.0, MAX_RATE / np.abs(qd[:, :2]).max(),
-                     math.sqrt(MAX_ACCELERATION / np.abs(qdd[:, :2]).max()))
-        if shrink < 1.0:
-            trial = ExcitationTrajectory(tuple((c * shrink).reshape(-1)), 1.0, period)
-        cond = regressor_condition(trial, params, base=base)
-        if cond < best[1]:
-            best = (tuple(float(x) for x in trial.coefficients.reshape(-1)), cond)
+    for _ in range(starts):
+        x0 = (rng.standard_normal((4, harmonics)) / np.arange(1, harmonics + 1)).reshape(-1)
+        x = _nelder_mead(cost, x0, evaluations)
+        trial = _feasible(shape(x), period)
+        value = prediction_variance(trial, params, base=base, envelope=envelope)
+        if value < best[1]:
+            best = (tuple(float(v) for v in trial.coefficients.reshape(-1)), value)
     return best  # type: ignore[return-value]
 
 

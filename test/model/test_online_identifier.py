@@ -10,7 +10,7 @@ from orthowrist_ros.model import identification as idf
 from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.estimator import BaseParameters
-from orthowrist_ros.model.excitation import ExcitationTrajectory
+from orthowrist_ros.model.excitation import ExcitationTrajectory, PERIOD
 from orthowrist_ros.model.online_identifier import (
     external_torques, IdentifierSettings, OnlineIdentifier)
 from orthowrist_ros.model.parameters import default_parameters, reasons
@@ -27,7 +27,7 @@ PLANT = plant_model(dyn.WristModel.from_parameters(PARAMS), PlantSpec(
 def _stream(seconds, noise=0.02, seed=0, plant=PLANT):
     # The plant's exact torques along the excitation (and its gear friction, 0.1 / 0.6), with
     # noise: what joint_states would carry with a perfect servo.
-    tr = ExcitationTrajectory(cycles=max(1.0, (seconds - 2.0) / 1.25))
+    tr = ExcitationTrajectory(cycles=max(1.0, (seconds - 2.0) / PERIOD))
     t = np.arange(0.0, tr.duration, 0.001)
     q, qd, qdd = kin.ik_motion(*tr.sample(t))
     tau = dyn.inverse_dynamics_joints(plant, q, qd, qdd)
@@ -62,7 +62,10 @@ def test_the_prediction_error_falls_and_every_applied_set_is_valid():
         if d.accepted:
             assert reasons(d.params.to_flat()) == []
             ident.adopt(d)
-    assert ident.applied >= 1 and decisions[0].rule == 'excitation'
+    # The first decision (the first second, most of it the ramp) is refused: not exciting
+    # enough, or a step too large from what so few rows give.
+    assert ident.applied >= 1 and not decisions[0].accepted
+    assert decisions[0].rule in ('excitation', 'step')
     assert ident.prediction() < 0.2 * before
     np.testing.assert_allclose(ident.friction, (0.1, 0.1, 0.6, 0.6), atol=0.03)
 
@@ -134,7 +137,7 @@ def _closed_loop(seconds):
     model = dyn.WristModel.from_parameters(PARAMS)
     sim = WristSimulator(model, drive, 1000.0, method='rk2', plant=PLANT)
     ff = PointDynamics(PLANT)
-    tr = ExcitationTrajectory(cycles=max(1.0, (seconds - 2.0) / 1.25))
+    tr = ExcitationTrajectory(cycles=max(1.0, (seconds - 2.0) / PERIOD))
     q0 = kin.ik_point(*tr.sample_point(0.0))[0]
     sim.reset(0.0, (q0[0], q0[1]))
     out, ref = [], None

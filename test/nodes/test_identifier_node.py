@@ -10,7 +10,7 @@ from helpers import latest_status
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model import kinematics as kin
-from orthowrist_ros.model.excitation import ExcitationTrajectory
+from orthowrist_ros.model.excitation import ExcitationTrajectory, PERIOD
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.model.plant import plant_model, PlantSpec
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
@@ -28,7 +28,7 @@ PLANT = plant_model(dyn.WristModel.from_parameters(PARAMS), PlantSpec(
 def _states(seconds=8.0, seed=0):
     # joint_states of the plant along the excitation: its exact torques (and gear friction
     # 0.1 / 0.6) with a little noise, as the drive would report them with a perfect servo.
-    tr = ExcitationTrajectory(cycles=(seconds - 2.0) / 1.25)
+    tr = ExcitationTrajectory(cycles=(seconds - 2.0) / PERIOD)
     t = np.arange(0.0, tr.duration, 0.001)
     q, qd, qdd = kin.ik_motion(*tr.sample(t))
     tau = dyn.inverse_dynamics_joints(PLANT, q, qd, qdd)
@@ -188,5 +188,5 @@ def test_the_bag_holds_every_decision(ros_context, spin, tmp_path):
     # Each decision was published at once: the bag has at least one status per decision, the
     # refusals with their rule and the applied sets.
     assert len([t for t in texts if t != 'no decision yet']) >= decided
-    assert any(t.startswith('refused (excitation)') for t in texts)
+    assert any(t.startswith('refused (') for t in texts)
     assert any(t.startswith('applied: ') for t in texts)
