@@ -10,11 +10,14 @@ plant of config/mismatch.yaml and its sensors). Phases:
    is; each accepted decision replaces the feed-forward and the drive's friction
    compensation at once, as the node's parameter update does ('learned': what is in force
    at its end); then `task_revolutions` of Traj II, the identifier running on ('learned_task':
-   what is in force then). The excitation leaves some combinations of base parameters
-   poorly determined (its condition number ~130) that Traj II's torques depend on: the set
-   learned on the excitation alone predicts the excitation's held-out torques at the
-   measurement's floor but Traj II's several times worse, and the task's own data pin
-   those combinations down;
+   what is in force then). The excitation (model/excitation.py, designed for the least
+   torque prediction variance over its envelope; condition number ~65) has the set learned
+   on it alone predict Traj II's torques within a fraction of a percent, but not within the
+   ~0.3 % that tracking at 1.2 times the oracle's asks at kp = 400 N m/rad: what is left is
+   the effort noise over 30 s and the rows' own bias (finite differences and filtering
+   against the discrete drive), which a fit on the excitation maps into combinations that
+   Traj II, at 6.7 rad/s beyond the excitation's MAX_RATE, weighs otherwise. The task's own
+   data pin those down;
 2. Traj II (R = 0.15 m, gamma = 45 deg, 1 m/s, two revolutions with ramps) under each belief:
    no feed-forward (and no friction compensation), the nominal one, the learned ones and the
    oracle (the plant's own parameters and friction): tracking RMS and max per actuator;

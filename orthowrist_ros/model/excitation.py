@@ -18,7 +18,10 @@ column-normalised base regressor (model/estimator.py; `regressor_condition` repo
 condition number does not change when the motion is scaled, so it cannot prefer the larger
 torques that the effort noise disturbs less, and it weighs every combination of base
 parameters alike, whatever the torques' dependence on it; minimising the prediction
-variance lowers the condition number too.
+variance lowers the condition number too. Five harmonics of 2.5 s keep the band within 2 Hz:
+ten harmonics reach a lower variance, but their jerk makes the rows' bias (finite differences
+and filtering against the drive's 1 kHz commands) large enough for the gate to apply fits of
+it on a plant equal to the model (docs/model.md, "The excitation").
 """
 
 import math
@@ -34,19 +37,18 @@ from .tool_trajectory import Motion, ToolTrajectory
 from ..errors import InputError
 
 PERIOD = 2.5  # [s]
-HARMONICS = 10
+HARMONICS = 5
 RAMP = 1.0  # [s]
 MAX_TILT = math.radians(45.0)  # [rad]: the series' tilt bound (the cone is 75 deg)
 MAX_RATE = 5.0  # [rad/s] per actuator, within the 8.5 rad/s of the drives
 MAX_ACCELERATION = 100.0  # [rad/s^2]
 # (a_1..a_K, b_1..b_K, c_1..c_K, d_1..d_K): design(seed=0, starts=4, evaluations=3000,
-# harmonics=10, period=2.5) rounded to 1e-5 (module doc; test_excitation.py checks its
+# harmonics=5, period=2.5) rounded to 1e-5 (module doc; test_excitation.py checks its
 # condition number and prediction variance).
 EXCITATION_COEFFICIENTS: Tuple[float, ...] = (
-    0.00010, 0.00074, 0.00048, -0.00064, 0.00040, -0.00026, 0.00104, 0.00035, 0.00600, -0.05926,
-    -0.00015, 0.00040, -0.42088, -0.00030, 0.00047, 0.00138, -0.00252, 0.00102, 0.00052, 0.00309,
-    0.00012, 0.00024, -0.00003, -0.00012, 0.00007, -0.00007, 0.00008, -0.00945, -0.00010, 0.00240,
-    -0.36675, 0.00004, -0.00006, 0.00003, 0.00038, 0.00002, 0.00075, 0.00009, 0.00685, 0.11233)
+    -0.01287, 0.00002, 0.00000, 0.00000, 0.14970, -0.00712, 0.00000, -0.33012, -0.00006,
+    0.00010, -0.18326, 0.00002, -0.00005, -0.00005, 0.00000, 0.00000, 0.00000, -0.00808,
+    0.00000, 0.30853)
 
 
 def _smoothstep(u: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:

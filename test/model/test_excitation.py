@@ -50,7 +50,7 @@ def test_it_passes_the_preflight_within_the_cone_rates_accelerations_and_torques
 
 def test_its_regressor_is_well_conditioned_where_traj_two_is_singular():
     cond = regressor_condition(ExcitationTrajectory())
-    assert cond < 80.0
+    assert cond < 75.0
     # A cone sweep (one harmonic, x and y in quadrature) leaves combinations undetermined.
     circle = ExcitationTrajectory([0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3], cycles=2.0)
     assert regressor_condition(circle) > 100.0 * cond
@@ -73,7 +73,7 @@ def test_its_prediction_variance_is_that_of_least_squares_on_its_rows():
     simulated = float(np.mean(np.var(envelope @ fits, axis=1))) * y.shape[0]
     formula = prediction_variance(tr, params, 50.0, base, envelope)
     assert simulated == pytest.approx(formula, rel=0.1)
-    assert prediction_variance(tr, params, base=base) < 80.0
+    assert prediction_variance(tr, params, base=base) < 220.0
 
 
 def test_design_is_reproducible_and_lowers_the_prediction_variance_within_the_limits():
