@@ -11,8 +11,9 @@ interpreter at most that long) runs the node's `build` into a new object that no
 yet; a timer of the node, running only while a build is pending, looks for it and calls
 `install` with it on the executor, a few assignments: between two cycles, since a cycle of the
 direct chain is one callback, and, when the node is a step of that chain, in the chain's next
-slack slot (runtime/cycle_slack.py) rather than at the timer's phase of the tick grid. Until
-then the old model serves, whole.
+slack slot (runtime/cycle_slack.py) rather than at the timer's phase of the tick grid (at once
+when no slot came within the slack's wait: a chain stopped or cycling late). Until then the
+old model serves, whole.
 
 Bounded fallback: a build that raises (or whose check refuses) is not installed; the
 parameters that asked for it are set back to the values of the model in force (one atomic
@@ -97,6 +98,7 @@ class ModelSwap:
         self.last_failure = ''
         self._done: Deque[Tuple[int, bool, Any]] = deque()
         self._in_slot = False  # an install waits for the chain's slot
+        self._slot_since = 0  # when it was handed to the slot (the slack's clock) [ns]
         # The hand-over to the executor: a timer that runs only while a build is pending
         # (this build's EventsExecutor runs no guard condition), made once and reset: the
         # EventsExecutor keeps every timer ever made.
@@ -133,14 +135,19 @@ class ModelSwap:
         """Install the newest build that is done (the executor's timer, while one is pending).
 
         A step of the direct chain installs in the chain's next slot (once, however often the
-        timer looks meanwhile); the slack runs it at once when the chain does not cycle.
+        timer looks meanwhile); the slack runs it at once when the chain does not cycle, and
+        when it still waits after the slack's max_wait_ns (handed again: slots that do not
+        come, a chain that stopped or cycles late in its period, must not hold it).
         """
         slack = getattr(self.node, 'cycle_slack', None)
         if slack is None or not self._done:
             self.install_done()
         elif not self._in_slot:
             self._in_slot = True
+            self._slot_since = slack.clock_ns()
             slack.submit(self._slot_install, self._slot_fault)
+        elif slack.clock_ns() - self._slot_since > slack.max_wait_ns:
+            slack.submit(self._slot_install, self._slot_fault)  # the slack runs it now
 
     def _slot_install(self) -> None:
         self._in_slot = False

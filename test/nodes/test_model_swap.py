@@ -167,8 +167,13 @@ def test_a_drive_change_on_the_executor_supersedes_a_wrist_build_pending(motor):
 class _Slack:
     """A chain's slack as ModelSwap sees it: jobs wait until the test runs the slot."""
 
+    max_wait_ns = 50_000_000
+
     def __init__(self):
         self.jobs = []
+
+    def clock_ns(self):
+        return 0  # no time passes: the slot comes before the slack's wait is over
 
     def submit(self, job, on_fault):
         self.jobs.append((job, on_fault))
@@ -261,3 +266,32 @@ def test_visualization_builds_its_markers_urdf_and_tf_tree_apart_and_installs_th
                 fresh.tf[0].moving_values((0.3, -0.2, 0.1, 0.05))
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize('stall', ['stopped', 'late'])
+def test_an_install_handed_to_a_slot_that_does_not_come_is_made_once_the_slack_waited(
+        node, stall):
+    # The chain's real slack on a clock of the test's: a cycle ended, the install is handed
+    # to the next slot, and then the chain stops cycling (a paused /clock) or cycles late
+    # in its period (a loaded core), so that no slot runs a job. The install must not wait
+    # for slots that do not come (as a diagnostics publication does not).
+    from orthowrist_ros.runtime.cycle_slack import CycleSlack
+    now = [1_000_000_000]
+    slack = CycleSlack(max_wait_ns=50_000_000, clock_ns=lambda: now[0])
+    slack.after_cycle()
+    slack._tick_ns = 1_000_000  # the slots' tick period, as the chain's first cycle sets it
+    node.cycle_slack = slack
+    before = _torques(node, 0)
+    assert node.set_parameters_atomically(_heavier(1.5)).successful
+    node.jobs.pop(0)()
+    node.model_swap.swap_callback()
+    assert node.model_swap.pending  # waits for a slot
+    for _ in range(100):  # the timer's looks, 2 ms apart, over 200 ms
+        now[0] += 2_000_000
+        if stall == 'late':
+            slack.after_cycle()  # cycles, but each slot comes too long after one
+            now[0] += 600_000
+            slack.slot()
+        node.model_swap.swap_callback()
+    assert not node.model_swap.pending and node.model_swap.swaps == 1
+    assert np.abs(_torques(node, 1) - before).max() > 1e-3
