@@ -135,6 +135,25 @@ def to_follow(own: Mapping[str, Any], changes: Mapping[str, Any]) -> Dict[str, A
             if is_model_parameter(name) and name in own and plain(value) != plain(own[name])}
 
 
+def echoes(own: Mapping[str, Any], peer_before: Optional[Mapping[str, Any]],
+           asked: Mapping[str, Any], guard: 'FollowGuard', now: float) -> List[str]:
+    """Return the names of `asked` (a peer's change to follow) that echo an earlier own set.
+
+    A peer that follows this node's sets reports each on /parameter_events; when this node
+    was set again before those came back, the peer's follow of an earlier set asks for a
+    value this node held before its present one (guard.held_before), from a peer that did not
+    hold the present one (peer_before: its values as last heard, None if never): following
+    it would take the node back to a stale set. A peer that held the present value and then
+    changed to an earlier one (a rollback, a user's set back) is no echo.
+    """
+    if peer_before is None:
+        return []
+    return [name for name, value in asked.items()
+            if name in peer_before and name in own
+            and plain(peer_before[name]) != plain(own[name])
+            and guard.held_before(name, value, now)]
+
+
 class FollowGuard:
     """Bounds on following one parameter: a rate, and how often it returns to a value.
 
@@ -175,6 +194,10 @@ class FollowGuard:
                 return (f'back to a value held within {self.memory:g} s for the '
                         f'{self.returns + 1}. time')
         return None
+
+    def held_before(self, name: str, value: Any, now: float) -> bool:
+        """Whether `value` is one held before the present one, until less than memory ago."""
+        return self._is_return(name, value, now)
 
     def _is_return(self, name: str, value: Any, now: float) -> bool:
         # Whether `value` is one held before the present one, until less than memory ago.

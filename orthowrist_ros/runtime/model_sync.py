@@ -37,7 +37,7 @@ from rclpy.qos import (
 
 from ..interface import ERROR, MODEL_PARAMETERS
 from ..model.model_set import (
-    FollowGuard, is_model_parameter, is_peer, model_values, ModelView, refusal, SETTLE_S,
+    echoes, FollowGuard, is_model_parameter, is_peer, model_values, ModelView, refusal, SETTLE_S,
     to_follow)
 from .diagnostics import diagnostic_prefix, DiagnosticsPublisher, status, Status
 from .fast_log import logger_of
@@ -120,12 +120,16 @@ class ModelSync:
                    if is_model_parameter(p.name) and p.value.type != NOT_SET}
         if not changed:
             return
+        before = self.view.peers.get(msg.node)
         self.view.hear(msg.node, changed, now)
-        self._follow(msg.node, changed, now)
+        self._follow(msg.node, changed, now, before)
 
-    def _follow(self, peer: str, changed: Dict[str, Any], now: float) -> None:
+    def _follow(self, peer: str, changed: Dict[str, Any], now: float,
+                before: Optional[Dict[str, Any]] = None) -> None:
         own = self.params.values
         asked = to_follow(own, changed)
+        for name in echoes(own, before, asked, self.guard, now):
+            del asked[name]  # the peer following an earlier set of this node's: stale
         if not asked:
             return  # equal values: this node's own change coming back, or already taken
         blocked = self.guard.blocked(asked, now)

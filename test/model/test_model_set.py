@@ -15,7 +15,7 @@ from hypothesis import given, settings, strategies as st
 
 from orthowrist_ros.interface import ERROR, OK
 from orthowrist_ros.model.model_set import (
-    differences, digest, FOLLOW_LIMIT, FOLLOW_WINDOW_S, FollowGuard, format_value,
+    differences, digest, echoes, FOLLOW_LIMIT, FOLLOW_WINDOW_S, FollowGuard, format_value,
     FRICTION_NAMES, is_model_parameter, is_peer, MODEL_NAMES, MODEL_NODES, model_values,
     ModelView, refusal, RETURN_LIMIT, RETURN_WINDOW_S, SETTLE_S, split_name, to_follow,
     WRIST_NAMES)
@@ -265,3 +265,21 @@ def test_an_own_change_the_peers_follow_settles_to_ok_and_a_peer_gone_is_forgott
                                          ((0, 0, -9.81), '[0.0, 0.0, -9.81]')])
 def test_values_are_shown_as_their_shortest_repr(value, text):
     assert format_value(value) == text
+
+
+def test_a_peers_late_follow_of_an_earlier_own_set_is_an_echo_a_set_back_is_not():
+    guard = FollowGuard()
+    for t, value in enumerate((0.15, 0.2, 0.25)):  # start, then two sets of this node's
+        guard.held('tool.length', value, float(t))
+    own = {'tool.length': 0.25}
+    # The peer still held the start value: its change to 0.2 follows the earlier set.
+    assert echoes(own, {'tool.length': 0.15}, {'tool.length': 0.2}, guard, 3.0) == [
+        'tool.length']
+    # It held the present value and then changed back (a rollback, a user's set): no echo;
+    # nor a value never held here, nor a peer never heard of.
+    assert echoes(own, {'tool.length': 0.25}, {'tool.length': 0.2}, guard, 3.0) == []
+    assert echoes(own, {'tool.length': 0.15}, {'tool.length': 0.3}, guard, 3.0) == []
+    assert echoes(own, None, {'tool.length': 0.2}, guard, 3.0) == []
+    # Out of the guard's memory, an old value is a new one again.
+    assert echoes(own, {'tool.length': 0.15}, {'tool.length': 0.2}, guard,
+                  2.0 + RETURN_WINDOW_S) == []

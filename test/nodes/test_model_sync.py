@@ -12,6 +12,7 @@ import math
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from hypothesis import given, HealthCheck, settings, strategies as st
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -308,7 +309,10 @@ def test_a_flood_of_parameter_events_is_followed_and_reported_within_bounds(
     assert sync.view.followed == FOLLOW_LIMIT  # the follow bound
     held = asked[FOLLOW_LIMIT - 1]  # the value followed last: equal ones ask nothing
     assert _value(dynamics, 'tool.length') == held
-    refused = sum(v != held for v in asked[FOLLOW_LIMIT:])
+    # One this node held before (as a late follow of an earlier set would be: an echo) is
+    # neither followed nor refused; each new one past the bound is refused.
+    refused = sum(v > held for v in asked[FOLLOW_LIMIT:])
+    assert refused == 300
     assert sync.view.refusals == refused
     # Reported at once once, not per event: one log line, one immediate publication.
     assert len(logged) == 1 and len(published) == 1
@@ -349,3 +353,43 @@ def test_two_wrists_in_two_namespaces_never_follow_each_other(made, ros_context,
     assert [_value(n, 'tool.length') for n in right] == [default_parameters().tool_length] * 2
     assert all(n.model_sync.view.followed == 0 for n in right)
     assert _agree(left, 1) and _agree(right, 1)
+
+
+PEERS = ('/ik_node', '/motor_node', '/trajectory_node', '/visualization_node')
+
+
+@given(sets=st.integers(2, 12), order=st.permutations(range(4 * 12)))
+@settings(max_examples=15, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])  # a node per example
+def test_peers_following_earlier_sets_of_a_fast_origin_are_echoes_never_followed_back(
+        ros_context, sets, order):
+    # dynamics_node set many times before its peers' follows come back (a gate, `ros2 param
+    # set` in a loop, a peer on another host): each peer's /parameter_events says it took
+    # an earlier set. Those are echoes of this node's own sets, in whatever order they
+    # interleave: the node keeps its newest set and follows none of them (each follow back
+    # would be a rebuild of the model in force to a stale set, and a return the bound counts).
+    dynamics = DynamicsNode(context=ros_context)
+    try:
+        sync = dynamics.model_sync
+        for peer in PEERS:  # each peer's start values (model_parameters)
+            sync.view.hear(peer, dict(sync.view.own), sync.clock(), whole=True)
+        values = [0.16 + 0.01 * k for k in range(sets)]
+        for value in values:
+            assert dynamics.set_parameters([Parameter('tool.length', value=value)])[
+                0].successful
+        # Each peer's follows come in its own order (one publisher's events stay in order);
+        # the peers' streams interleave as `order` says.
+        streams = {peer: list(values) for peer in PEERS}
+        for k in order:
+            peer = PEERS[k % 4]
+            if streams[peer]:
+                sync.parameter_events_callback(
+                    _rogue_event(peer, 'tool.length', streams[peer].pop(0)))
+        for peer in PEERS:
+            for value in streams[peer]:
+                sync.parameter_events_callback(_rogue_event(peer, 'tool.length', value))
+        assert _value(dynamics, 'tool.length') == values[-1]
+        assert sync.view.followed == 0 and sync.view.refusals == 0
+        assert sync.report().level == LEVEL[OK]
+    finally:
+        dynamics.destroy_node()
