@@ -252,6 +252,9 @@ class MotorNode(NodeBase, LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _teardown(self) -> None:
+        # A wrist build pending is dropped: installed now it would make a simulator for an
+        # unconfigured node; configure builds from the values, the newest among them.
+        self.model_swap.supersede()
         if self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = None

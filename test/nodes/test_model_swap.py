@@ -164,6 +164,25 @@ def test_a_drive_change_on_the_executor_supersedes_a_wrist_build_pending(motor):
     assert motor.sim is sim and motor.model_swap.swaps == 0
 
 
+def test_a_wrist_build_pending_at_cleanup_is_dropped_and_configure_builds_the_new_values(
+        motor):
+    # A set while active, the lifecycle cleaned up before the build is installed: the
+    # unconfigured node gets no simulator from it (sim None before configure), and the next
+    # configure builds from the values, the new wrist among them.
+    assert motor.trigger_activate() is not None
+    assert motor.set_parameters_atomically(_heavier(1.5)).successful
+    motor.trigger_deactivate()
+    motor.trigger_cleanup()
+    motor.jobs.pop(0)()
+    motor.model_swap.swap_callback()
+    assert motor.sim is None and motor.mode == 'inactive' and not motor.model_swap.pending
+    assert motor.model_swap.swaps == 0
+    motor.trigger_configure()
+    assert motor.wrist.bodies[2].inertia[0, 0] == pytest.approx(
+        1.5 * PARAMS.bodies[2].inertia[0, 0])
+    assert motor.model_swap.swaps == 0  # configure's own build, on the executor
+
+
 class _Slack:
     """A chain's slack as ModelSwap sees it: jobs wait until the test runs the slot."""
 
