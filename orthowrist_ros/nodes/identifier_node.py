@@ -199,8 +199,14 @@ class IdentifierNode(NodeBase, Node):
         with self._lock:
             self.identifier = OnlineIdentifier(self.params.wrist(), self._configured_friction(),
                                                self._settings())
-            self.generation += 1
-            self._decisions.clear()
+            self._drop_decisions()
+
+    def _drop_decisions(self) -> None:
+        # A new generation (with the lock held): the decisions waiting, and an application
+        # in flight, were judged against a set no longer in force (a reconfiguration, a
+        # rollback) and are dropped, not adopted.
+        self.generation += 1
+        self._decisions.clear()
 
     # What a parameter change rebuilds (Spec.rebuilds), one handler a group. The wrist or the
     # identifier's settings: a new configuration, learned afresh (_build).
@@ -338,7 +344,7 @@ class IdentifierNode(NodeBase, Node):
             # (rebuilt, learning afresh) keeps the configured set in force, ~/rollback aligns.
             self.failed += 1
             self._report(f'applied to {self.params["dynamics_node"]} but not adopted: '
-                         'identifier_node was reconfigured meanwhile')
+                         'identifier_node was reconfigured or rolled back meanwhile')
             return
         with self._lock:
             self.identifier.adopt(decision)
@@ -381,6 +387,7 @@ class IdentifierNode(NodeBase, Node):
             return response
         with self._lock:
             configured = self.identifier.configured
+            self._drop_decisions()  # judged against the set in force before the rollback
         params: List[ParameterMsg] = [p.to_parameter_msg()
                                       for p in inertial_parameters(configured)]
         future = self._dyn_client.call_async(SetParametersAtomically.Request(
@@ -391,6 +398,7 @@ class IdentifierNode(NodeBase, Node):
             if why is None:
                 with self._lock:
                     self.identifier.rollback()
+                    self._drop_decisions()  # those made while it was on its way
                 why = self._set_friction(self._configured_friction())
                 self._report('rolled back to the configured parameters' + (
                     '' if why is None else f'; friction not rolled back: {why}'))

@@ -92,3 +92,38 @@ def test_an_application_in_flight_across_a_rebuild_is_not_adopted(ident):
     ident._applied(_answered(), decision, generation)
     assert ident.applied == 0 and ident.failed == 1
     assert 'reconfigured' in ident.decision_text
+
+
+class _Client:
+    """set_parameters_atomically of a dynamics_node that takes every set at once."""
+
+    def __init__(self) -> None:
+        self.requests = []
+
+    def service_is_ready(self) -> bool:
+        return True
+
+    def call_async(self, request) -> Future:
+        self.requests.append(request)
+        return _answered()
+
+
+def test_a_decision_judged_before_a_rollback_is_not_applied_after_it(ident):
+    # A decision waits for the executor (judged against the set in force then, its step
+    # bounded from it) when ~/rollback puts the configured set back: applying it next would
+    # undo the rollback with a step never judged from the set now in force.
+    from std_srvs.srv import Trigger
+    ident._dyn_client = client = _Client()
+    ident._motor_client = None
+    ident._decisions.append((ident.generation, _accepted(ident)))
+    response = ident.rollback_callback(Trigger.Request(), Trigger.Response())
+    assert response.success and len(client.requests) == 1  # the rollback's set
+    assert 'rolled back' in ident.decision_text
+    ident._apply_timer()
+    assert len(client.requests) == 1 and ident._pending is None and ident.applied == 0
+    # An application in flight when the rollback was asked for is not adopted either.
+    decision = _accepted(ident)
+    generation = ident.generation
+    ident.rollback_callback(Trigger.Request(), Trigger.Response())
+    ident._applied(_answered(), decision, generation)
+    assert ident.applied == 0 and 'not adopted' in ident.decision_text
