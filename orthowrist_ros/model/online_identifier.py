@@ -27,14 +27,16 @@ efforts [N m], and the actuator torques of a known external load), `OnlineIdenti
 4. every `update_period` s asks the estimator for an estimate and the gate (model/gate.py)
    for a decision against the parameters in force.
 
-A sample that is not finite, or not later than the one before, is dropped; a gap of more than
-`max_gap` s restarts the acceleration window. When the parameters in force predict the latest
-`change_window` s of held-out data `change_ratio` times worse than the older held-out data,
-the plant changed (a payload step): the estimator's memory is discounted by
-`change_discount` and the older held-out rows are dropped, so the new plant is learned from
-its own data and judged on it. The caller applies an accepted decision and then
-calls `adopt` (the identifier does not assume an application succeeded). `rollback` puts the
-configured parameters back in force.
+A sample that is not finite, or not later than the one before by at most `max_gap` s (late,
+repeated), is dropped; a gap of more than `max_gap` s restarts the acceleration window, and
+a step back of more than that starts a new sequence (the stream started over, or a sample
+of another time base came before: the held-out set and the schedule start again). When the
+parameters in force predict the latest `change_window` s of held-out data `change_ratio`
+times worse than the older held-out data, the plant changed (a payload step): the
+estimator's memory is discounted by `change_discount` and the older held-out rows are
+dropped, so the new plant is learned from its own data and judged on it. The caller applies
+an accepted decision and then calls `adopt` (the identifier does not assume an application
+succeeded). `rollback` puts the configured parameters back in force.
 """
 
 import math
@@ -155,7 +157,8 @@ class OnlineIdentifier:
         # product, whatever the ring's rotation.
         self._kernels = np.stack([np.roll(self._kernel, i) for i in range(size)])
         self.samples = 0  # taken
-        self.dropped = 0  # not finite or not later
+        self.dropped = 0  # not finite, or late or repeated (back by max_gap at most)
+        self.restarts = 0  # samples back by more than max_gap: the stream started over
         self.fitted = 0
         self.held = 0
         self._count = 0
@@ -178,11 +181,19 @@ class OnlineIdentifier:
         torques of the known external load [N m].
         """
         values = (t, q[0], q[1], tau[0] - ext[0], tau[1] - ext[1])
+        last = self._last_t
         if not all(math.isfinite(x) for x in values) or (
-                self._last_t is not None and not t > self._last_t):
-            self.dropped += 1
+                last is not None and not t > last and last - t <= self.settings.max_gap):
+            self.dropped += 1  # not finite, or a late or repeated sample of the stream
             return None
-        if self._last_t is not None and t - self._last_t > self.settings.max_gap:
+        if last is not None and not t > last:
+            # Back by more than max_gap: the stream started over (a replay restarted, another
+            # time base); dropping it for ever would blind the identifier after one sample
+            # stamped far ahead. The held-out set and the schedule are of the old times.
+            self.restarts += 1
+            self.holdout.clear()
+            self._next_update = None
+        if last is not None and not 0.0 < t - last <= self.settings.max_gap:
             self._raw.clear()
             self._filled = 0
         self._last_t = t

@@ -419,6 +419,7 @@ class IdentifierNode(NodeBase, Node):
             ident = self.identifier
             est = ident.last_estimate
             stats = {'samples': ident.samples, 'dropped': ident.dropped,
+                     'restarts': ident.restarts,
                      'fitted': ident.fitted, 'held_out': ident.held,
                      'changes_detected': ident.changes}
             prediction = ident.prediction()

@@ -204,3 +204,27 @@ def test_settings_refuse_an_alignment_outside_a_period_and_a_negative_band():
         IdentifierSettings(effort_alignment=1.5)
     with pytest.raises(ValueError, match='reversal_band'):
         IdentifierSettings(reversal_band=-0.1)
+
+
+@pytest.mark.parametrize('glitch', [1.0e6, -1.0e6])
+def test_one_sample_stamped_far_off_does_not_blind_the_identifier(glitch):
+    # One joint_states of another time base (a second publisher, a clock far ahead), or
+    # the stream starting over (a replay restarted under use_sim_time): the samples after it
+    # go back in time. They start a new sequence instead of being dropped for ever.
+    ident = OnlineIdentifier(PARAMS, FRICTION, base=BASE)
+    t, q, qd, tau = _stream(12.0)
+    cut = 2000
+    _feed(ident, t[:cut], q[:cut], qd[:cut], tau[:cut])
+    before = ident.prediction()
+    ident.add(t[cut] + glitch, q[cut], qd[cut], tau[cut])
+    if glitch < 0.0:  # the stream starts over at its own earlier time
+        t = t + glitch
+    decisions = _feed(ident, t[cut + 1:], q[cut + 1:], qd[cut + 1:], tau[cut + 1:])
+    assert ident.dropped == 0 and ident.restarts >= 1
+    assert any(d.accepted for d in decisions)
+    assert ident.prediction() < 0.2 * before
+    # A late or repeated sample of the running stream is still dropped.
+    last = ident._last_t
+    ident.add(last, q[-1], qd[-1], tau[-1])
+    ident.add(last - 0.5 * ident.settings.max_gap, q[-1], qd[-1], tau[-1])
+    assert ident.dropped == 2
