@@ -334,6 +334,11 @@ class OnlineIdentifier:
         self.in_force = np.array(decision.theta, dtype=float)
         self.params = decision.params
 
+    def take_in_force(self, params: WristParameters) -> None:
+        """Take `params` as the set in force (the feed-forward set by another; friction kept)."""
+        self.in_force = full_theta(params, self.friction)
+        self.params = params
+
     def rollback(self) -> None:
         """Put the configured parameters back in force (the estimator keeps its data)."""
         self.in_force = self.configured_theta.copy()

@@ -28,22 +28,24 @@ import math
 import threading
 import time
 from collections import deque
-from typing import Any, Deque, List, Optional, Sequence, Tuple
+from typing import Any, Deque, Dict, List, Optional, Sequence, Tuple
 
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterEvent
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.qos import (
+    DurabilityPolicy, HistoryPolicy, qos_profile_parameter_events, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ..interface import JOINT_STATES, stamp_pair_nanoseconds, TOOL_WRENCH
 from ..model.gate import Decision, GateLimits
 from ..model.kinematics import BODY_NAMES, tool_direction_point
+from ..model.model_set import plain
 from ..model.online_identifier import external_torques, IdentifierSettings, OnlineIdentifier
-from ..model.parameters import WRIST, WristParameters
+from ..model.parameters import ConfigError, WRIST, WristParameters
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, InputMonitor, OK, status, Status, WARN)
 from ..runtime.launch_args import NodeSpecs
@@ -93,13 +95,22 @@ SPECS = (
 NODE_SPECS = NodeSpecs('identifier_node', SPECS + WRENCH_SPECS, shared=True)
 
 
+# The wrist parameters the gate changes on dynamics_node.
+INERTIAL_NAMES = tuple([f'{b}.{k}' for b in BODY_NAMES for k in ('mass', 'com', 'inertia')]
+                       + ['actuators.inertia_at_joint'])
+
+
 def inertial_parameters(params: WristParameters) -> List[Parameter]:
     """Return the inertial parameters of a set as rclpy Parameters (what the gate changes)."""
     flat = params.to_flat()
-    names = [f'{b}.{k}' for b in BODY_NAMES for k in ('mass', 'com', 'inertia')]
-    names.append('actuators.inertia_at_joint')
     return [Parameter(n, value=flat[n] if not isinstance(flat[n], list)
-                      else [float(x) for x in flat[n]]) for n in names]
+                      else [float(x) for x in flat[n]]) for n in INERTIAL_NAMES]
+
+
+def _inertial_values(params: WristParameters) -> Dict[str, Any]:
+    # The inertial values of a set as a parameter event carries them (plain floats, lists).
+    flat = params.to_flat()
+    return {n: plain(flat[n]) for n in INERTIAL_NAMES}
 
 
 def friction_parameters(friction: Sequence[float]) -> List[Parameter]:
@@ -154,6 +165,9 @@ class IdentifierNode(NodeBase, Node):
         self.last_decision: Optional[Decision] = None
         self.decision_text = 'no decision yet'
         self._pending: Optional[Any] = None  # the future of an application in flight
+        # The inertial values of the sets sent to dynamics_node and not answered yet (an
+        # application, a rollback): their parameter events are no change by another.
+        self._sent: List[Dict[str, Any]] = []
         self.cpu_share = 0.0
         self.priority = ''  # the worker thread's scheduling (runtime/realtime.lowest_priority)
         self._stop = threading.Event()
@@ -172,6 +186,14 @@ class IdentifierNode(NodeBase, Node):
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
                                  self.guarded(self.tool_wrench_callback), COMMAND_QOS)
         self.create_service(Trigger, '~/rollback', self.guarded_service(self.rollback_callback))
+        # dynamics_node's inertial parameters set by another (`ros2 param set`, a peer
+        # followed, a failed build set back): the gate judges from what is in force.
+        target = self.params['dynamics_node']
+        self._dynamics_name = (target if target.startswith('/') else
+                               f'{self.get_namespace().rstrip("/")}/{target}')
+        self.create_subscription(ParameterEvent, '/parameter_events',
+                                 self.guarded(self.parameter_events_callback),
+                                 qos_profile_parameter_events)
         self.create_timer(APPLY_PERIOD, self.guarded(self._apply_timer))
         self.diagnostics = DiagnosticsPublisher(self, self.params.diagnostics_rate,
                                                 self._statuses, ())
@@ -326,14 +348,22 @@ class IdentifierNode(NodeBase, Node):
             self._report(f'accepted, not applied: {self.params["dynamics_node"]} '
                          'set_parameters_atomically is not available')
             return
+        sent = _inertial_values(decision.params)
         request = SetParametersAtomically.Request(
             parameters=[p.to_parameter_msg() for p in inertial_parameters(decision.params)])
+        self._sent.append(sent)
         self._pending = self._dyn_client.call_async(request)
         self._pending.add_done_callback(self.guarded(
-            lambda f: self._applied(f, decision, generation)))
+            lambda f: self._applied(f, decision, generation, sent)))
 
-    def _applied(self, future, decision: Decision, generation: int) -> None:
+    def _answered(self, sent: Dict[str, Any]) -> None:
+        if sent in self._sent:
+            self._sent.remove(sent)
+
+    def _applied(self, future, decision: Decision, generation: int,
+                 sent: Optional[Dict[str, Any]] = None) -> None:
         self._pending = None
+        self._answered(sent)
         result, why = _answer(future)
         if why is not None:
             self.failed += 1
@@ -373,6 +403,32 @@ class IdentifierNode(NodeBase, Node):
             self._report(f'{self.decision_text}; friction refused by '
                          f'{self.params["motor_node"]}: {why}')
 
+    def parameter_events_callback(self, msg: ParameterEvent) -> None:
+        """Take dynamics_node's inertial parameters set by another as the set in force."""
+        if msg.node != self._dynamics_name:
+            return
+        changed = {p.name: plain(parameter_value_to_python(p.value))
+                   for p in msg.changed_parameters if p.name in INERTIAL_NAMES}
+        if not changed or any(all(sent.get(n) == v for n, v in changed.items())
+                              for sent in self._sent):
+            return  # nothing the gate changes, or this node's own set on its way
+        with self._lock:
+            flat = self.identifier.params.to_flat()
+            if all(plain(flat[n]) == v for n, v in changed.items()):
+                return  # in force here already (an application adopted)
+            try:
+                params = WristParameters.from_flat({**flat, **changed},
+                                                   source=f'{self._dynamics_name} parameters')
+            except ConfigError as exc:  # dynamics_node took it; nothing to judge from here
+                self.failed += 1
+                self._report(f'{self._dynamics_name} set {", ".join(changed)}, not taken as '
+                             f'in force: {exc}')
+                return
+            self.identifier.take_in_force(params)
+            self._drop_decisions()  # judged against the set gone
+        self._report(f'{self._dynamics_name} set {", ".join(changed)} (not by the gate): '
+                     'the gate judges from it')
+
     def _report(self, text: str) -> None:
         self.decision_text = text
         self.log_throttle.info('decision', text)
@@ -390,10 +446,13 @@ class IdentifierNode(NodeBase, Node):
             self._drop_decisions()  # judged against the set in force before the rollback
         params: List[ParameterMsg] = [p.to_parameter_msg()
                                       for p in inertial_parameters(configured)]
+        sent = _inertial_values(configured)
+        self._sent.append(sent)
         future = self._dyn_client.call_async(SetParametersAtomically.Request(
             parameters=params))
 
         def done(f) -> None:
+            self._answered(sent)
             _, why = _answer(f)
             if why is None:
                 with self._lock:

@@ -4,11 +4,13 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from helpers import latest_status
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model.dynamics_kernel import PointDynamics
+from orthowrist_ros.model.estimator import full_theta
 from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.excitation import ExcitationTrajectory, PERIOD
 from orthowrist_ros.model.parameters import default_parameters
@@ -190,3 +192,25 @@ def test_the_bag_holds_every_decision(ros_context, spin, tmp_path):
     assert len([t for t in texts if t != 'no decision yet']) >= decided
     assert any(t.startswith('refused (') for t in texts)
     assert any(t.startswith('applied: ') for t in texts)
+
+
+def test_a_set_on_dynamics_node_not_made_by_the_gate_is_what_the_gate_judges_from(
+        ros_context, spin):
+    # `ros2 param set` on dynamics_node (or a peer's change it followed, a failed build set
+    # back): the set in force is no longer the one the identifier holds, and the gate's step
+    # bound and held-out comparison must start from what is in force, not from a set gone.
+    h = _Harness(ros_context)
+    try:
+        assert spin(h.executor, lambda: h.ident._dyn_client.service_is_ready(), 10.0)
+        heavier = [3.0 * x for x in PARAMS.to_flat()['terminal.inertia']]
+        assert h.dynamics.set_parameters([Parameter('terminal.inertia',
+                                                    value=heavier)])[0].successful
+        ident = h.ident
+        assert spin(h.executor, lambda: ident.identifier.params.to_flat()['terminal.inertia']
+                    == heavier, 10.0)
+        expected = full_theta(ident.identifier.params, ident.identifier.friction)
+        assert (ident.identifier.in_force == expected).all()
+        assert (ident.identifier.in_force != ident.identifier.configured_theta).any()
+        assert 'terminal.inertia' in ident.decision_text
+    finally:
+        h.destroy()
