@@ -11,7 +11,8 @@ visualization_node) registers one `ModelSync` after its NodeParameters. It
   equal value is ignored (no echo); a refused one leaves the node's values as they were and
   is reported, as is a parameter followed too often (model_set.FollowGuard): logged and
   published at once at most once per REPORT_PERIOD (a flood of events is counted, its last
-  refusal named in the status);
+  refusal named in the status); held back by the follow rate alone, a peer's newest values
+  are followed a window later (deferred_callback), those it still holds;
 - publishes its model set on `model_parameters` (a ParameterEvent listing them as
   new_parameters, reliable and transient local) at start and after each change of it, and
   reads its peers' there: transient local, so a node started later (or a peer started later)
@@ -37,8 +38,8 @@ from rclpy.qos import (
 
 from ..interface import ERROR, MODEL_PARAMETERS
 from ..model.model_set import (
-    echoes, FollowGuard, is_model_parameter, is_peer, model_values, ModelView, refusal, SETTLE_S,
-    to_follow)
+    echoes, FOLLOW_WINDOW_S, FollowGuard, is_model_parameter, is_peer, model_values, ModelView,
+    refusal, SETTLE_S, to_follow)
 from .diagnostics import diagnostic_prefix, DiagnosticsPublisher, status, Status
 from .fast_log import logger_of
 from .guard import guarded
@@ -91,6 +92,14 @@ class ModelSync:
         self._logged = ''
         self._reported_at: Optional[float] = None  # when a refusal was last reported at once
         self._unreported = 0  # refusals since then, in the status only
+        # A peer's newest changes blocked by the follow rate only (not by the returns: a
+        # loop), followed once the window has passed: a fast origin's last set must not be
+        # left unfollowed for ever. One timer, made once and reset (the EventsExecutor keeps
+        # every timer ever made).
+        self._deferred: Dict[str, Dict[str, Any]] = {}
+        self._deferred_timer = node.create_timer(
+            FOLLOW_WINDOW_S, guarded(self.deferred_callback, self._fault))
+        self._deferred_timer.cancel()
         node.add_post_set_parameters_callback(self._post_set)
         self._pub = node.create_publisher(ParameterEvent, MODEL_PARAMETERS, MODEL_QOS)
         self._sub = node.create_subscription(
@@ -135,6 +144,11 @@ class ModelSync:
         blocked = self.guard.blocked(asked, now)
         if blocked:
             why = '; '.join(sorted(set(blocked.values())))
+            if all(reason.startswith('followed ') for reason in blocked.values()):
+                # The rate only: the newest values of this peer are followed later.
+                self._deferred[peer] = {**self._deferred.get(peer, {}), **asked}
+                if self._deferred_timer.is_canceled():
+                    self._deferred_timer.reset()
             self._refused(refusal(peer, {n: asked[n] for n in blocked}, own, (
                 f'{why} (peers set different values at once?): not followed; set one value '
                 'on one node')))
@@ -150,6 +164,17 @@ class ModelSync:
             logger_of(self.node).info(f'model: took {", ".join(asked)} from {peer}')
         else:
             self._refused(refusal(peer, asked, own, result.reason))
+
+    def deferred_callback(self) -> None:
+        """Follow the peers' changes the follow rate held back (the timer, a window later)."""
+        self._deferred_timer.cancel()
+        deferred, self._deferred = self._deferred, {}
+        for peer, changed in deferred.items():
+            values = self.view.peers.get(peer, {})
+            # Only what the peer still holds (a later change of it was followed or deferred).
+            still = {n: v for n, v in changed.items() if values.get(n, v) == v}
+            if still:
+                self._follow(peer, still, self.clock())
 
     def _refused(self, record) -> None:
         # Kept at once (the status names the last); logged and published at once at most once

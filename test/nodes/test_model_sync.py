@@ -21,6 +21,8 @@ from helpers import latest_status
 from orthowrist_ros.interface import ERROR, OK
 from orthowrist_ros.model.model_set import (
     digest, FOLLOW_LIMIT, FRICTION_NAMES, RETURN_LIMIT, SETTLE_S)
+from orthowrist_ros.model.dynamics import WristModel
+from orthowrist_ros.model.dynamics_kernel import PointDynamics
 from orthowrist_ros.model.parameters import default_parameters, WristParameters
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from orthowrist_ros.nodes.identifier_node import inertial_parameters
@@ -393,3 +395,69 @@ def test_peers_following_earlier_sets_of_a_fast_origin_are_echoes_never_followed
         assert sync.report().level == LEVEL[OK]
     finally:
         dynamics.destroy_node()
+
+
+def test_changes_past_the_follow_rate_are_followed_once_the_window_passed(made, ros_context):
+    # An origin set faster than FOLLOW_LIMIT a second (a script of `ros2 param set`, a gate
+    # with a short update_period beside a user): past the bound the node keeps its value,
+    # but once the sets stop it must not stay on a stale one for ever: the peer's newest
+    # change is followed when the window has passed.
+    dynamics = DynamicsNode(context=ros_context)
+    made(dynamics)
+    sync = dynamics.model_sync
+    now = [100.0]
+    sync.clock = lambda: now[0]
+    sync.view.hear('/ik_node', dict(sync.view.own), now[0], whole=True)
+    asked = [0.2 + 0.001 * i for i in range(FOLLOW_LIMIT + 10)]
+    for value in asked:
+        sync.parameter_events_callback(_rogue_event('/ik_node', 'tool.length', value))
+    assert _value(dynamics, 'tool.length') == asked[FOLLOW_LIMIT - 1]
+    assert sync.report().level == LEVEL[ERROR]
+    now[0] += model_sync.FOLLOW_WINDOW_S
+    sync.deferred_callback()  # the node's timer, once the window passed
+    assert _value(dynamics, 'tool.length') == asked[-1]
+    assert sync.view.followed == FOLLOW_LIMIT + 1
+    assert sync.report().level == LEVEL[OK]
+    sync.deferred_callback()  # nothing left to follow
+    assert sync.view.followed == FOLLOW_LIMIT + 1
+
+
+def test_in_the_direct_chain_sets_faster_than_the_follows_end_on_one_model_in_force(
+        ros_context, spin):
+    from orthowrist_ros.bringup.wrist_bringup import Suite
+
+    suite = Suite(context=ros_context, record=False, chain='direct', visualization=True)
+    executor = make_executor(ros_context)
+    chain = (suite.trajectory, suite.ik, suite.dynamics, suite.motor, suite.visualization)
+    swaps = (suite.dynamics.model_swap, suite.motor.model_swap,
+             suite.visualization.model_swap)
+    try:
+        for node in suite.nodes:
+            executor.add_node(node)
+        assert spin(executor, lambda: all(len(n.model_sync.peers) == 4 for n in chain), 20.0)
+        # Atomic sets on dynamics_node, as the gate makes them, faster than the follow bound
+        # and than the follows come back, while the chain runs.
+        base = default_parameters().to_flat()
+        last = None
+        for k in range(2 * FOLLOW_LIMIT):
+            last = {'terminal.mass': base['terminal.mass'] + 0.01 * (k + 1),
+                    'actuators.inertia_at_joint': 0.0026 + 1e-6 * (k + 1)}
+            assert suite.dynamics.set_parameters_atomically(
+                [Parameter(n, value=v) for n, v in last.items()]).successful
+            spin(executor, lambda: False, 0.01)
+
+        def settled():
+            return (all(_value(n, name) == v for n in chain for name, v in last.items())
+                    and not any(s.pending for s in swaps) and _agree(chain, 4))
+        assert spin(executor, settled, SETTLE_S + 20.0)
+        # The model in force on each node is the one its parameters show.
+        for wrist in (suite.dynamics.wrist_in_force, suite.motor.wrist,
+                      suite.visualization.wrist):
+            flat = wrist.to_flat()
+            assert {n: flat[n] for n in last} == last
+        assert suite.motor.sim.drive.limits.max_torque == base['actuators.max_torque']
+        assert suite.motor.sim.point.inverse(0.3, -0.2, 0.0, 0.0, 0.0, 0.0) == \
+            PointDynamics(WristModel.from_parameters(suite.motor.wrist)).inverse(
+                0.3, -0.2, 0.0, 0.0, 0.0, 0.0)
+    finally:
+        suite.destroy()
