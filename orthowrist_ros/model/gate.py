@@ -175,16 +175,25 @@ def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
     if why is not None:
         return _refuse('floor', why, numbers)
     # 5. Physically consistent.
-    naive = _enough_mass(base.full(beta, in_force))
-    if idf.smallest_pseudo_eigenvalue(naive) >= idf.PSEUDO_FLOOR and naive[idf.N_PARAMS - 1:] \
-            .min() >= 0.0:
-        theta = naive  # physical with the dependent parameters in force: nothing to move
-    else:
-        theta = idf.physical_projection(naive, base.null(), in_force,
-                                        iterations=limits.iterations)
-    shift = math.sqrt(float(np.mean((y @ (base.beta(theta) - beta)) ** 2))) / max(rms, 1e-12)
+    try:
+        with np.errstate(all='ignore'):  # values far off: judged by what comes out
+            naive = _enough_mass(base.full(beta, in_force))
+            if idf.smallest_pseudo_eigenvalue(naive) >= idf.PSEUDO_FLOOR \
+                    and naive[idf.N_PARAMS - 1:].min() >= 0.0:
+                theta = naive  # physical with the dependent parameters in force
+            else:
+                theta = idf.physical_projection(naive, base.null(), in_force,
+                                                iterations=limits.iterations)
+            shift = math.sqrt(float(np.mean((y @ (base.beta(theta) - beta)) ** 2))) \
+                / max(rms, 1e-12)
+            pseudo_min = idf.smallest_pseudo_eigenvalue(theta)
+    except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:
+        # Values no physical set is near (the projection's eigen-decompositions do not
+        # converge on them): no set to judge.
+        return _refuse('physical', f'not physically consistent: the projection onto the '
+                       f'physical sets failed ({type(exc).__name__}: {exc})', numbers)
     numbers['physical_shift'] = shift
-    numbers['pseudo_min'] = idf.smallest_pseudo_eigenvalue(theta)
+    numbers['pseudo_min'] = pseudo_min
     if not (np.isfinite(theta).all() and shift <= limits.consistency):
         return _refuse('physical', f'not physically consistent: the nearest physical set '
                        f'predicts the held-out torques {100 * shift:.3g} % (RMS) away from the '

@@ -4,6 +4,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from orthowrist_ros.model import dynamics as dyn
@@ -107,6 +108,17 @@ def test_base_values_no_physical_set_has_are_refused():
     d = _judge(dataclasses.replace(est, values=-est.values), h, tau_h, **NO_FLOOR)
     assert not d.accepted and d.rule == 'physical'
     assert 'not physically consistent' in d.reason
+
+
+@pytest.mark.parametrize('scale', [1e100, -1e150, 1e200])
+def test_finite_base_values_beyond_any_physical_scale_are_refused_not_raised(scale):
+    # One effort sample far beyond any torque (a glitch of the drive's report, 1e200 N m)
+    # puts estimates of such values through: the projection onto the physical sets does not
+    # converge on them; that is a refusal, not an exception out of the gate.
+    est, h, tau_h = _good()
+    with np.errstate(all='ignore'):
+        d = _judge(dataclasses.replace(est, values=scale * est.values), h, tau_h, **NO_FLOOR)
+    assert not d.accepted and d.rule == 'physical' and d.reason
 
 
 def test_a_mass_matrix_below_the_margin_is_refused():
