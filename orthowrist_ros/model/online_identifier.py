@@ -27,10 +27,11 @@ efforts [N m], and the actuator torques of a known external load), `OnlineIdenti
 4. every `update_period` s asks the estimator for an estimate and the gate (model/gate.py)
    for a decision against the parameters in force.
 
-A sample that is not finite, or not later than the one before by at most `max_gap` s (late,
-repeated), is dropped; a gap of more than `max_gap` s restarts the acceleration window, and
-a step back of more than that starts a new sequence (the stream started over, or a sample
-of another time base came before: the held-out set and the schedule start again). When the
+A sample that is not finite, not later than the one before by at most `max_gap` s (late,
+repeated), or with an effort beyond EFFORT_FACTOR peak torques (a glitch), is dropped; a gap
+of more than `max_gap` s restarts the acceleration window, and a step back of more than that
+starts a new sequence (the stream started over, or a sample of another time base came
+before: the held-out set and the schedule start again). When the
 parameters in force predict the latest `change_window` s of held-out data `change_ratio`
 times worse than the older held-out data, the plant changed (a payload step): the
 estimator's memory is discounted by `change_discount` and the older held-out rows are
@@ -55,6 +56,9 @@ from .kinematics import actuator_motion_point
 from .limits import check_bounds
 from .parameters import WristParameters
 from ..errors import InputError
+
+
+EFFORT_FACTOR = 2.0  # an effort beyond this many peak torques is a glitch, dropped
 
 
 @dataclass(frozen=True)
@@ -135,6 +139,8 @@ class OnlineIdentifier:
         self.gravity = tuple(float(x) for x in configured.gravity)
         self.in_force = self.configured_theta.copy()
         self.params = configured  # the parameters in force
+        # [N m] efforts beyond this are no drive's (it saturates at its peak torque)
+        self._max_effort = EFFORT_FACTOR * configured.actuators.max_torque
         self._rate: Optional[float] = None  # samples per second, learned from the stream
         self.estimator = RecursiveLeastSquares(self.base.size, 1.0)
         self.holdout: Deque[Tuple[float, np.ndarray, np.ndarray]] = deque()
@@ -183,8 +189,11 @@ class OnlineIdentifier:
         values = (t, q[0], q[1], tau[0] - ext[0], tau[1] - ext[1])
         last = self._last_t
         if not all(math.isfinite(x) for x in values) or (
-                last is not None and not t > last and last - t <= self.settings.max_gap):
-            self.dropped += 1  # not finite, or a late or repeated sample of the stream
+                last is not None and not t > last and last - t <= self.settings.max_gap) or (
+                not max(abs(tau[0]), abs(tau[1])) <= self._max_effort):
+            # Not finite, a late or repeated sample of the stream, or an effort no drive
+            # delivers (a glitch: fitted, it would hold the estimator off for its memory).
+            self.dropped += 1
             return None
         if last is not None and not t > last:
             # Back by more than max_gap: the stream started over (a replay restarted, another

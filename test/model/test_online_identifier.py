@@ -228,3 +228,21 @@ def test_one_sample_stamped_far_off_does_not_blind_the_identifier(glitch):
     ident.add(last, q[-1], qd[-1], tau[-1])
     ident.add(last - 0.5 * ident.settings.max_gap, q[-1], qd[-1], tau[-1])
     assert ident.dropped == 2
+
+
+@pytest.mark.parametrize('effort', [1.0e6, -1.0e200])
+def test_one_effort_beyond_any_drive_is_dropped_and_learning_goes_on(effort):
+    # A glitch of the drive's report (or a second publisher's): an effort no drive delivers.
+    # Fitted before the first set was learned, it held the estimator off for its whole
+    # memory (every later set refused, the held-out error tens of times the clean run's).
+    t, q, qd, tau = _stream(12.0)
+    cut = 1100  # after the first decision, before the first set is accepted
+    clean = OnlineIdentifier(PARAMS, FRICTION, base=BASE)
+    _feed(clean, t, q, qd, tau)
+    ident = OnlineIdentifier(PARAMS, FRICTION, base=BASE)
+    _feed(ident, t[:cut], q[:cut], qd[:cut], tau[:cut])
+    assert ident.add(t[cut], q[cut], qd[cut], (effort, tau[cut][1])) is None
+    assert ident.dropped == 1
+    decisions = _feed(ident, t[cut + 1:], q[cut + 1:], qd[cut + 1:], tau[cut + 1:])
+    assert any(d.accepted for d in decisions)
+    assert ident.prediction() <= 1.05 * clean.prediction()
