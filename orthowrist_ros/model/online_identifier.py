@@ -28,7 +28,8 @@ efforts [N m], and the actuator torques of a known external load), `OnlineIdenti
    for a decision against the parameters in force.
 
 A sample that is not finite, not later than the one before by at most `max_gap` s (late,
-repeated), or with an effort beyond EFFORT_FACTOR peak torques (a glitch), is dropped; a gap
+repeated), with an effort beyond EFFORT_FACTOR peak torques or a move from the last sample
+faster than EFFORT_FACTOR top speeds (glitches), is dropped; a gap
 of more than `max_gap` s restarts the acceleration window, and a step back of more than that
 starts a new sequence (the stream started over, or a sample of another time base came
 before: the held-out set and the schedule start again). When the
@@ -48,6 +49,7 @@ from typing import Deque, Optional, Sequence, Tuple
 import numpy as np
 
 from . import identification as idf
+from .actuators import DriveLimits
 from .dynamics import WristModel
 from .dynamics_kernel import PointDynamics
 from .estimator import BaseParameters, Estimate, full_theta, N_FULL, RecursiveLeastSquares
@@ -58,7 +60,9 @@ from .parameters import WristParameters
 from ..errors import InputError
 
 
-EFFORT_FACTOR = 2.0  # an effort beyond this many peak torques is a glitch, dropped
+# An effort beyond this many peak torques, or a move between two samples faster than this
+# many top speeds, is a glitch: dropped.
+EFFORT_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -141,6 +145,9 @@ class OnlineIdentifier:
         self.params = configured  # the parameters in force
         # [N m] efforts beyond this are no drive's (it saturates at its peak torque)
         self._max_effort = EFFORT_FACTOR * configured.actuators.max_torque
+        # [rad/s] a move between two samples faster than this is no drive's
+        self._max_step_speed = EFFORT_FACTOR * DriveLimits.from_parameters(
+            configured.actuators).max_speed
         self._rate: Optional[float] = None  # samples per second, learned from the stream
         self.estimator = RecursiveLeastSquares(self.base.size, 1.0)
         self.holdout: Deque[Tuple[float, np.ndarray, np.ndarray]] = deque()
@@ -195,6 +202,14 @@ class OnlineIdentifier:
             # delivers (a glitch: fitted, it would hold the estimator off for its memory).
             self.dropped += 1
             return None
+        if last is not None and 0.0 < t - last <= self.settings.max_gap and self._raw:
+            _, a0, b0, _, _ = self._raw[-1]
+            if not max(abs(q[0] - a0), abs(q[1] - b0)) <= self._max_step_speed * (t - last):
+                # Farther from the last sample than the drives move in the time: a glitch
+                # (its accelerations would hold the estimator off). A lasting offset is
+                # taken up max_gap later, as a gap.
+                self.dropped += 1
+                return None
         if last is not None and not t > last:
             # Back by more than max_gap: the stream started over (a replay restarted, another
             # time base); dropping it for ever would blind the identifier after one sample

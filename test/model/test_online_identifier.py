@@ -246,3 +246,26 @@ def test_one_effort_beyond_any_drive_is_dropped_and_learning_goes_on(effort):
     decisions = _feed(ident, t[cut + 1:], q[cut + 1:], qd[cut + 1:], tau[cut + 1:])
     assert any(d.accepted for d in decisions)
     assert ident.prediction() <= 1.05 * clean.prediction()
+
+
+@pytest.mark.parametrize('jump', [1.0, 1.0e3])
+def test_one_position_no_drive_reaches_is_dropped_and_a_lasting_offset_taken_up(jump):
+    # An encoder glitch (or a second publisher's sample): a position the wrist cannot reach
+    # from the last within a period at any speed its drives make. Fitted, its accelerations
+    # held the estimator off; a lasting offset (a re-homing) is taken up after max_gap.
+    t, q, qd, tau = _stream(12.0)
+    cut = 1100  # after the first decision, before the first set is accepted
+    clean = OnlineIdentifier(PARAMS, FRICTION, base=BASE)
+    _feed(clean, t, q, qd, tau)
+    ident = OnlineIdentifier(PARAMS, FRICTION, base=BASE)
+    _feed(ident, t[:cut], q[:cut], qd[:cut], tau[:cut])
+    assert ident.add(t[cut], (q[cut][0] + jump, q[cut][1]), qd[cut], tau[cut]) is None
+    assert ident.dropped == 1
+    _feed(ident, t[cut + 1:], q[cut + 1:], qd[cut + 1:], tau[cut + 1:])
+    assert ident.applied >= 1 and ident.prediction() <= 1.05 * clean.prediction()
+    # From now on the encoder reads `jump` more: dropped for max_gap, then a new window.
+    last = ident._last_t
+    for k in range(1, 40):
+        ident.add(last + 1e-3 * k, (q[-1][0] + jump, q[-1][1]), qd[-1], tau[-1])
+    gap = ident.settings.max_gap
+    assert 1 + gap / 1e-3 - 1 <= ident.dropped <= 1 + gap / 1e-3 + 1
