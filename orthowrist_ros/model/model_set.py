@@ -154,6 +154,22 @@ def echoes(own: Mapping[str, Any], peer_before: Optional[Mapping[str, Any]],
             and guard.held_before(name, value, now)]
 
 
+def unfollowed(sent: Mapping[str, Any], peers: Mapping[str, Mapping[str, Any]]
+               ) -> Dict[str, List[str]]:
+    """Return the peers whose model set does not hold `sent`, and the names that differ.
+
+    sent: parameter values set on one node (an application); peers: each peer's last model
+    set (full name: values), as it published it. A peer that does not hold a name of sent
+    at all is not judged on it.
+    """
+    out = {}
+    for peer, values in peers.items():
+        names = [n for n, v in sent.items() if n in values and plain(values[n]) != plain(v)]
+        if names:
+            out[peer] = names
+    return out
+
+
 class FollowGuard:
     """Bounds on following one parameter: a rate, and how often it returns to a value.
 

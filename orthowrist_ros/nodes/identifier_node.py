@@ -40,15 +40,16 @@ from rclpy.qos import (
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ..interface import JOINT_STATES, stamp_pair_nanoseconds, TOOL_WRENCH
+from ..interface import JOINT_STATES, MODEL_PARAMETERS, stamp_pair_nanoseconds, TOOL_WRENCH
 from ..model.gate import Decision, GateLimits
 from ..model.kinematics import BODY_NAMES, tool_direction_point
-from ..model.model_set import plain
+from ..model.model_set import is_peer, plain, split_name, unfollowed
 from ..model.online_identifier import external_torques, IdentifierSettings, OnlineIdentifier
 from ..model.parameters import ConfigError, WRIST, WristParameters
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, InputMonitor, OK, status, Status, WARN)
 from ..runtime.launch_args import NodeSpecs
+from ..runtime.model_sync import MODEL_READER_QOS
 from ..runtime.node_base import NodeBase
 from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
 from ..runtime.polled_subscription import PolledSubscription
@@ -61,6 +62,9 @@ IDENTIFIER = 'identifier'  # what a change rebuilds: the identifier, learning af
 WORKER_PERIOD = 0.05  # [s] the worker takes what waits this often
 WORKER_BATCH = 500  # samples the worker takes at most between two waits
 APPLY_PERIOD = 0.1  # [s] the executor looks for the worker's decisions this often
+# [s] after an application (or a rollback) the peers of dynamics_node must hold it: they
+# follow within a follow window (model_set.FOLLOW_WINDOW_S), a refusal keeps their values.
+CONFIRM_S = 2.0
 
 SPECS = (
     DIAGNOSTICS_RATE,
@@ -194,6 +198,14 @@ class IdentifierNode(NodeBase, Node):
         self.create_subscription(ParameterEvent, '/parameter_events',
                                  self.guarded(self.parameter_events_callback),
                                  qos_profile_parameter_events)
+        # The peers' model sets (model_parameters, transient local): whether each followed
+        # an application (a peer's own validation may refuse what dynamics_node took).
+        self._peer_sets: Dict[str, Dict[str, Any]] = {}
+        self._confirm: Optional[Tuple[float, Dict[str, Any]]] = None  # (deadline [s], sent)
+        self.unfollowed = 0  # applications a peer did not follow
+        self.create_subscription(ParameterEvent, MODEL_PARAMETERS,
+                                 self.guarded(self.model_parameters_callback),
+                                 MODEL_READER_QOS)
         self.create_timer(APPLY_PERIOD, self.guarded(self._apply_timer))
         self.diagnostics = DiagnosticsPublisher(self, self.params.diagnostics_rate,
                                                 self._statuses, ())
@@ -330,6 +342,7 @@ class IdentifierNode(NodeBase, Node):
     # Decisions (executor): apply, report
 
     def _apply_timer(self) -> None:
+        self.check_followed(self.clock_seconds())
         if self._pending is not None or not self._decisions:
             return
         generation, decision = self._decisions.popleft()
@@ -379,6 +392,7 @@ class IdentifierNode(NodeBase, Node):
         with self._lock:
             self.identifier.adopt(decision)
         self.applied += 1
+        self.expect_followed(sent or {}, self.clock_seconds())
         why = self._set_friction(decision.friction)
         self._report(f'applied: {decision.reason}' + (
             '' if why is None else f'; friction not applied: {why}'))
@@ -429,6 +443,38 @@ class IdentifierNode(NodeBase, Node):
         self._report(f'{self._dynamics_name} set {", ".join(changed)} (not by the gate): '
                      'the gate judges from it')
 
+    def model_parameters_callback(self, msg: ParameterEvent) -> None:
+        """Keep a peer's model set (its inertial values) as it published it."""
+        if msg.node == self._dynamics_name or not is_peer(self._dynamics_name, msg.node):
+            return
+        self._peer_sets[msg.node] = {
+            p.name: plain(parameter_value_to_python(p.value))
+            for p in msg.new_parameters if p.name in INERTIAL_NAMES}
+
+    def expect_followed(self, sent: Dict[str, Any], now: float) -> None:
+        """Check at now + CONFIRM_S [s] that dynamics_node's peers hold `sent` (applied)."""
+        self._confirm = (now + CONFIRM_S, dict(sent))
+
+    def check_followed(self, now: float) -> None:
+        """Once the confirmation is due at now [s]: report the peers that did not follow.
+
+        Peers no longer on the graph are forgotten first (their last set is no model in
+        force). A peer that refused keeps its values, and its `<node>: model` says why.
+        """
+        if self._confirm is None or now < self._confirm[0]:
+            return
+        sent, self._confirm = self._confirm[1], None
+        live = {f'{ns.rstrip("/")}/{n}' for n, ns in self.get_node_names_and_namespaces()}
+        for peer in [p for p in self._peer_sets if p not in live]:
+            del self._peer_sets[peer]
+        missed = unfollowed(sent, self._peer_sets)
+        if not missed:
+            return
+        self.unfollowed += 1
+        self._report(f'{self.decision_text}; not followed by ' + '; '.join(
+            f'{peer} ({", ".join(names)} differ; its `{split_name(peer)[1]}: model` says why)'
+            for peer, names in sorted(missed.items())))
+
     def _report(self, text: str) -> None:
         self.decision_text = text
         self.log_throttle.info('decision', text)
@@ -458,6 +504,7 @@ class IdentifierNode(NodeBase, Node):
                 with self._lock:
                     self.identifier.rollback()
                     self._drop_decisions()  # those made while it was on its way
+                self.expect_followed(sent, self.clock_seconds())
                 why = self._set_friction(self._configured_friction())
                 self._report('rolled back to the configured parameters' + (
                     '' if why is None else f'; friction not rolled back: {why}'))
@@ -493,7 +540,7 @@ class IdentifierNode(NodeBase, Node):
                               'estimate trusted' if est.excited else est.reason, values))
         d = self.last_decision
         values = {'applied': self.applied, 'refused': self.refused, 'failed': self.failed,
-                  'rule': d.rule if d is not None else ''}
+                  'unfollowed': self.unfollowed, 'rule': d.rule if d is not None else ''}
         if d is not None:
             values.update({k: v for k, v in d.numbers.items() if math.isfinite(v)})
         level = OK if d is None or d.accepted or d.rule in ('excitation', 'floor') else WARN

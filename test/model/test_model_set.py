@@ -18,7 +18,7 @@ from orthowrist_ros.model.model_set import (
     differences, digest, echoes, FOLLOW_LIMIT, FOLLOW_WINDOW_S, FollowGuard, format_value,
     FRICTION_NAMES, is_model_parameter, is_peer, MODEL_NAMES, MODEL_NODES, model_values,
     ModelView, refusal, RETURN_LIMIT, RETURN_WINDOW_S, SETTLE_S, split_name, to_follow,
-    WRIST_NAMES)
+    unfollowed, WRIST_NAMES)
 from orthowrist_ros.model.parameters import default_parameters, PARAMETERS
 
 DEFAULTS = default_parameters().to_flat()
@@ -283,3 +283,16 @@ def test_a_peers_late_follow_of_an_earlier_own_set_is_an_echo_a_set_back_is_not(
     # Out of the guard's memory, an old value is a new one again.
     assert echoes(own, {'tool.length': 0.15}, {'tool.length': 0.2}, guard,
                   2.0 + RETURN_WINDOW_S) == []
+
+
+def test_unfollowed_names_each_peer_that_does_not_hold_what_was_set_and_only_what_it_holds():
+    sent = {'terminal.mass': 1.2, 'terminal.inertia': [1.0, 2.0, 3.0, 0.0, 0.0, 0.0]}
+    peers = {'/ik_node': {'terminal.mass': 1.2, 'terminal.inertia': [1, 2, 3, 0, 0, 0]},
+             '/motor_node': {'terminal.mass': 1, 'terminal.inertia': [1.0, 2.0, 3.0, 0.0,
+                                                                       0.0, 0.0]},
+             '/visualization_node': {'terminal.inertia': [1.0, 2.0, 3.5, 0.0, 0.0, 0.0]},
+             '/trajectory_node': {}}
+    # Integers and floats alike (a parameter file's 1 for 1.0); a name not held not judged.
+    assert unfollowed(sent, peers) == {'/motor_node': ['terminal.mass'],
+                                       '/visualization_node': ['terminal.inertia']}
+    assert unfollowed(sent, {}) == {} and unfollowed({}, peers) == {}

@@ -214,3 +214,70 @@ def test_a_set_on_dynamics_node_not_made_by_the_gate_is_what_the_gate_judges_fro
         assert 'terminal.inertia' in ident.decision_text
     finally:
         h.destroy()
+
+
+def test_an_application_a_peer_did_not_follow_is_reported_with_the_names_that_differ(
+        ros_context, spin):
+    # dynamics_node takes a set that a peer's own validation may refuse (motor_node's servo
+    # check): the peer keeps its values, and the decision must not read as applied alone.
+    from rcl_interfaces.msg import ParameterEvent
+
+    from orthowrist_ros.nodes.identifier_node import CONFIRM_S
+    from orthowrist_ros.runtime.model_sync import MODEL_QOS
+
+    ident = IdentifierNode(context=ros_context, start_worker=False)
+    peers = {name: Node(name, context=ros_context) for name in ('motor_node', 'ik_node')}
+    flat = PARAMS.to_flat()
+    heavier = [3.0 * x for x in flat['terminal.inertia']]
+    executor = make_executor(ros_context)
+    executor.add_node(ident)
+    pubs = {}
+    for name, node in peers.items():
+        executor.add_node(node)
+        pubs[name] = node.create_publisher(ParameterEvent, 'model_parameters', MODEL_QOS)
+
+    def publish(name, inertia):
+        msg = ParameterEvent(node=f'/{name}')
+        msg.new_parameters = [Parameter('terminal.inertia', value=inertia).to_parameter_msg(),
+                              Parameter('terminal.mass', value=flat['terminal.mass'])
+                              .to_parameter_msg()]
+        pubs[name].publish(msg)
+    try:
+        publish('motor_node', flat['terminal.inertia'])  # refused: its values stay
+        publish('ik_node', heavier)  # followed
+        assert spin(executor, lambda: len(ident._peer_sets) == 2, 10.0)
+        ident.decision_text = 'applied: a set'
+        sent = {'terminal.inertia': heavier, 'terminal.mass': flat['terminal.mass']}
+        ident.expect_followed(sent, 100.0)
+        ident.check_followed(100.0 + 0.5 * CONFIRM_S)  # not due: peers may still follow
+        assert ident.unfollowed == 0 and ident.decision_text == 'applied: a set'
+        ident.check_followed(100.0 + CONFIRM_S)
+        assert ident.unfollowed == 1
+        assert ident.decision_text == ('applied: a set; not followed by /motor_node '
+                                       '(terminal.inertia differ; its `motor_node: model` '
+                                       'says why)')
+        ident.check_followed(200.0)  # once per application
+        assert ident.unfollowed == 1
+        # Followed late (a deferred follow): nothing to report at the next application.
+        publish('motor_node', heavier)
+        assert spin(executor, lambda: ident._peer_sets['/motor_node']['terminal.inertia']
+                    == heavier, 10.0)
+        ident.expect_followed(sent, 300.0)
+        ident.check_followed(300.0 + CONFIRM_S)
+        assert ident.unfollowed == 1
+        # A peer gone from the graph holds no model: forgotten, not reported.
+        publish('motor_node', flat['terminal.inertia'])
+        assert spin(executor, lambda: ident._peer_sets['/motor_node']['terminal.inertia']
+                    != heavier, 10.0)
+        executor.remove_node(peers['motor_node'])
+        peers.pop('motor_node').destroy_node()
+        assert spin(executor, lambda: '/motor_node' not in {
+            f'{ns.rstrip("/")}/{n}' for n, ns in ident.get_node_names_and_namespaces()}, 10.0)
+        ident.expect_followed(sent, 400.0)
+        ident.check_followed(400.0 + CONFIRM_S)
+        assert ident.unfollowed == 1 and '/motor_node' not in ident._peer_sets
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+        for node in peers.values():
+            node.destroy_node()
+        ident.destroy_node()
