@@ -288,8 +288,8 @@ def test_a_peers_late_follow_of_an_earlier_own_set_is_an_echo_a_set_back_is_not(
 def test_unfollowed_names_each_peer_that_does_not_hold_what_was_set_and_only_what_it_holds():
     sent = {'terminal.mass': 1.2, 'terminal.inertia': [1.0, 2.0, 3.0, 0.0, 0.0, 0.0]}
     peers = {'/ik_node': {'terminal.mass': 1.2, 'terminal.inertia': [1, 2, 3, 0, 0, 0]},
-             '/motor_node': {'terminal.mass': 1, 'terminal.inertia': [1.0, 2.0, 3.0, 0.0,
-                                                                       0.0, 0.0]},
+             '/motor_node': {'terminal.mass': 1,
+                             'terminal.inertia': [1.0, 2.0, 3.0, 0.0, 0.0, 0.0]},
              '/visualization_node': {'terminal.inertia': [1.0, 2.0, 3.5, 0.0, 0.0, 0.0]},
              '/trajectory_node': {}}
     # Integers and floats alike (a parameter file's 1 for 1.0); a name not held not judged.
