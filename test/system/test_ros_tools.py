@@ -30,6 +30,10 @@ pytestmark = [pytest.mark.slow, pytest.mark.ros]
 # _tool asks again when it still says 'Node not found' (the default 0.5 s missed the nodes on
 # a loaded machine).
 FRESH = ('--no-daemon', '--spin-time', '1.5')
+# `ros2 param` waits for the node by name itself (--timeout, polling the graph) and then for
+# its parameter services, each a wait until found: the spin time (spent twice, in two fresh
+# participants) needs to be no longer than a first look.
+PARAM = ('--no-daemon', '--spin-time', '0.2', '--timeout', '10')
 MAX_SPIN_TIME = 10.0  # [s] the longest discovery a retried call waits (_tool)
 RATE = 200.0  # [Hz] set-points and the motor's own ticks in the launch test
 PIPELINE = ('trajectory_node', 'ik_node', 'dynamics_node', 'motor_node', 'visualization_node',
@@ -68,8 +72,9 @@ def _stop(proc: subprocess.Popen, timeout: float = 20.0) -> None:
 def _tool(env, *args, timeout: float = 45.0, attempts: int = 5) -> str:
     """Run `ros2 ARGS...` to its end (bounded); return stdout + stderr.
 
-    A call that did not discover its node yet ('Node not found') runs again, `attempts` times,
-    1.5 s apart, each time with twice the `--spin-time` (at most MAX_SPIN_TIME s): a fresh
+    A call that did not discover its node yet ('Node not found', or `ros2 param`'s 'Wait for
+    service timed out') runs again, `attempts` times, 1.5 s apart, each time with twice the
+    `--spin-time` (at most MAX_SPIN_TIME s): a fresh
     participant of a loaded host may need more than 1.5 s to discover the launched nodes'
     services (CI once saw three misses in a row; a clean-clone CI run here, five in a row of
     `ros2 lifecycle get` right after a `lifecycle set` that found the node).
@@ -82,7 +87,7 @@ def _tool(env, *args, timeout: float = 45.0, attempts: int = 5) -> str:
                 k = args.index('--spin-time') + 1
                 args[k] = f'{min(MAX_SPIN_TIME, 2.0 * float(args[k])):g}'
         out = _tool_once(env, *args, timeout=timeout)
-        if not out.startswith('Node not found'):
+        if not out.startswith(('Node not found', 'Wait for service timed out')):
             break
     return out
 
@@ -226,18 +231,18 @@ def test_wrist_launch_and_the_ros2_tools(colcon_install, domain_id, tmp_path):
         assert 'success=True' in out and 'resuming' in out, out
 
         # Parameters: a good value is taken, a bad one refused with the reason, the old kept.
-        out = _tool(env, 'param', 'set', *FRESH, '/left/ik_node', 'input_timeout', '0.2')
+        out = _tool(env, 'param', 'set', *PARAM, '/left/ik_node', 'input_timeout', '0.2')
         assert 'Set parameter successful' in out, out
-        out = _tool(env, 'param', 'set', *FRESH, '/left/ik_node', 'input_timeout',
+        out = _tool(env, 'param', 'set', *PARAM, '/left/ik_node', 'input_timeout',
                     '100.0')
         assert 'Setting parameter failed' in out and 'input_timeout' in out, out
-        out = _tool(env, 'param', 'get', *FRESH, '/left/ik_node', 'input_timeout')
+        out = _tool(env, 'param', 'get', *PARAM, '/left/ik_node', 'input_timeout')
         assert 'Double value is: 0.2' in out, out
         # A model parameter set on one process is followed by its peers (runtime/model_sync).
-        out = _tool(env, 'param', 'set', *FRESH, '/left/visualization_node', 'tool.length',
+        out = _tool(env, 'param', 'set', *PARAM, '/left/visualization_node', 'tool.length',
                     '0.25')
         assert 'Set parameter successful' in out, out
-        out = _tool(env, 'param', 'get', *FRESH, '/left/dynamics_node', 'tool.length')
+        out = _tool(env, 'param', 'get', *PARAM, '/left/dynamics_node', 'tool.length')
         assert 'Double value is: 0.25' in out, out
 
         # Lifecycle: deactivate, then activate; the motor follows the commands again.
@@ -390,6 +395,15 @@ def test_a_call_that_did_not_discover_its_node_retries_with_a_longer_spin(monkey
     assert out.startswith('inactive')
     assert [c[c.index('--spin-time') + 1] for c in calls] == ['1.5', '3', '6', '10']
     assert all(c[-1] == '/left/motor_node' and c[0] == 'lifecycle' for c in calls)
+    calls.clear()
+    outs = iter(['Wait for service timed out waiting for parameter services for node x\n',
+                 'Set parameter successful\n'])
+    monkeypatch.setattr(me, '_tool_once', lambda env, *args, timeout: calls.append(args)
+                        or next(outs))
+    out = me._tool({}, 'param', 'set', *PARAM, '/left/ik_node', 'input_timeout', '0.2')
+    assert out.startswith('Set parameter successful')
+    assert [c[c.index('--spin-time') + 1] for c in calls] == ['0.2', '0.4']
+    monkeypatch.setattr(me, '_tool_once', once)
     calls.clear()
     assert me._tool({}, 'topic', 'list', attempts=2).startswith('Node not found')
     assert calls == [('topic', 'list'), ('topic', 'list')]  # without a spin time: as given
