@@ -27,11 +27,17 @@ PHASES = 24
 # Each run visits every third of the 24 phases (the ones where the actuator-space stop at
 # stop_acceleration leaves the cone among them); _sweep(..., phases=range(PHASES)) does all.
 VISITED = tuple(range(2, PHASES, 3))
+LEAD = 1.0 / 24  # [of the circle] a phase closer ahead than this is visited a period later
 
 
 def _phase(v) -> float:
     # Where on the circle the last set-point sent is, in [0, 1).
     return (math.atan2(v[1], v[0]) / (2.0 * math.pi)) % 1.0
+
+
+def _wrapped(d: float) -> float:
+    # A difference of phases in [-0.5, 0.5).
+    return (d + 0.5) % 1.0 - 0.5
 
 
 class _Cut:
@@ -81,11 +87,23 @@ def _sweep(ros_context, spin, how: str, cut_for: float, phases=VISITED):
                         traj.preflight_error, motor.mode)
         envelope = motor.modes.envelope
         seen['cone'] = envelope.max_tilt + envelope.command_margin
-        for k in phases:
+        # The way the circle runs (+1: the phase grows), seen over a few ticks.
+        start = _phase(traj.stream.last_v)
+        assert spin(executor, lambda: abs(_wrapped(_phase(traj.stream.last_v) - start))
+                    > 1.0 / 96, 10.0)
+        direction = math.copysign(1.0, _wrapped(_phase(traj.stream.last_v) - start))
+        remaining = list(phases)
+        while remaining:
+            # The next phase visited is the one the circle comes to first (past a margin for
+            # the wait to see its window open), not the next in the list: the set of phases
+            # is the sweep, their order is not, and each wait is then less than a period.
+            now = _phase(traj.stream.last_v)
+            k = min(remaining, key=lambda k: (direction * (k / PHASES - now) - LEAD) % 1.0)
+            remaining.remove(k)
             target = k / PHASES
             # Wait for the phase (within a 1/96 of the circle: the period is 0.94 s).
             assert spin(executor, lambda: motor.mode == FOLLOWING and abs(
-                (_phase(traj.stream.last_v) - target + 0.5) % 1.0 - 0.5) < 1.0 / 96, 30.0), (
+                _wrapped(_phase(traj.stream.last_v) - target)) < 1.0 / 96, 30.0), (
                     k, motor.mode)
             stops, tilt = motor.stops, seen['max_tilt']
             cut.begin()
