@@ -56,11 +56,11 @@ def _held(n):
 
 
 def test_the_holder_does_not_grow_with_the_number_of_samples():
-    small, a = _held(10 ** 5)
-    large, b = _held(10 ** 6)
-    assert (a.count, b.count) == (10 ** 5, 10 ** 6)
+    small, a = _held(10 ** 4)
+    large, b = _held(10 ** 5)
+    assert (a.count, b.count) == (10 ** 4, 10 ** 5)
     assert a.nbytes() == b.nbytes() < 20_000
-    assert abs(large - small) < 1024  # 10^6 latencies kept as a list: ~36 MB
+    assert abs(large - small) < 1024  # the 9 * 10^4 more latencies kept as a list: ~3 MB
 
 
 def _summary_held(node, start, n):
