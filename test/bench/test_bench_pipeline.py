@@ -4,7 +4,7 @@ import math
 import subprocess
 
 import pytest
-from helpers import ROOT, ros_env
+from helpers import ROOT, ros_env, stop_process
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -150,11 +150,19 @@ def test_rates_beyond_the_nodes_ranges_are_refused_before_anything_runs(domain_i
     assert '3000 Hz' in rate_reason(3000.0) and 'trajectory_node' in rate_reason(3000.0)
     assert rate_reason(float('nan')) is not None
     exe = ROOT / '.venv' / 'bin' / 'orthowrist'
-    for args, what in ((['--max-rate', '1000,3000'], '3000 Hz'), (['--max-rate', '1,x'], "'1,x'"),
-                       (['--rate', '0'], '0 Hz')):
-        proc = subprocess.run([str(exe), 'bench', 'pipeline', '--duration', '1', *args],
-                              capture_output=True, text=True, timeout=60, env=ros_env(domain_id))
-        assert proc.returncode == 2 and what in proc.stderr, proc.stderr
+    cases = ((['--max-rate', '1000,3000'], '3000 Hz'), (['--max-rate', '1,x'], "'1,x'"),
+             (['--rate', '0'], '0 Hz'))
+    # The three at once (each refused before anything runs: their start-up is the cost).
+    procs = [subprocess.Popen([str(exe), 'bench', 'pipeline', '--duration', '1', *args],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              env=ros_env(domain_id)) for args, _ in cases]
+    try:
+        for proc, (_, what) in zip(procs, cases):
+            _, stderr = proc.communicate(timeout=60)
+            assert proc.returncode == 2 and what in stderr, stderr
+    finally:
+        for proc in procs:
+            stop_process(proc)
 
 
 def test_pipeline_bench_with_the_identifier_running(domain_id):
