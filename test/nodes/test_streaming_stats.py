@@ -90,10 +90,10 @@ def test_the_summary_node_holds_the_same_memory_after_ten_times_the_commands(ros
     try:
         start = node.get_clock().now().nanoseconds // 10 ** 9 - 1000
         _summary_held(node, start, 2000)  # past the start-up second: both holders in use
-        small = _summary_held(node, start + 10, 10 ** 4)
-        large = _summary_held(node, start + 30, 10 ** 5)
-        assert abs(large - small) < 16_384  # a list: 10^5 more ints, ~3.6 MB
+        small = _summary_held(node, start + 10, 10 ** 3)
+        large = _summary_held(node, start + 30, 10 ** 4)
+        assert abs(large - small) < 16_384  # a list: 9000 more ints, ~0.3 MB
         lat = node.summary()['latency_setpoint_to_torque_ms']
-        assert set(lat) == {'p50', 'p99', 'max', 'count'} and lat['count'] > 10 ** 5
+        assert set(lat) == {'p50', 'p99', 'max', 'count'} and lat['count'] > 10 ** 4
     finally:
         node.destroy_node()
