@@ -171,6 +171,9 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
         assert spin(executor, lambda: all(probe.levels.get(n) == OK for n in limits), 5.0), {
             n: probe.levels.get(n) for n in limits}
 
+        for name, proc in procs.items():  # the nodes end together, then the recorder
+            if name != 'recorder' and proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
         outputs = {n: _stop(p) for n, p in procs.items() if n != 'recorder'}
         report = _stop(procs['recorder'])
         summary = json.loads(report.strip().splitlines()[-1])
