@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import ROOT, ros_env
+from helpers import ROOT, ros_env, stop_process
 
 from orthowrist_ros.model.parameters import PARAMETERS
 from orthowrist_ros.runtime import launch_args
@@ -112,9 +112,9 @@ def test_start_reason():
                                 for s in _specs('wrist_bringup')]) == (None, [])
 
 
-def _run(args, cwd, domain_id, timeout=60.0):
-    proc = subprocess.Popen(args, cwd=cwd, env=ros_env(domain_id), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+def _run(args, cwd, domain_id, timeout=60.0, proc=None):
+    # (proc: one started already with these args, _start: ended and read here)
+    proc = proc or _start(args, cwd, domain_id)
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -124,18 +124,30 @@ def _run(args, cwd, domain_id, timeout=60.0):
     return proc.returncode, out, err
 
 
+def _start(args, cwd, domain_id):
+    return subprocess.Popen(args, cwd=cwd, env=ros_env(domain_id), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize('executable', EXECUTABLES)
 def test_help_lists_the_parameters_and_starts_nothing(executable, tmp_path, domain_id):
-    for flag in ('--help', '-h'):
-        code, out, err = _run([str(BIN / executable), flag], tmp_path, domain_id)
-        assert code == 0, err
-        for node in _specs(executable):
-            assert f'node {node.name}:' in out
-            for spec in node.specs:
-                assert f'  {spec.name} (' in out and spec.description in out, spec.name
-                assert f'default {spec.default!r}' in out, spec.name
-        assert list(tmp_path.iterdir()) == []  # no bag, no log: nothing ran
+    # Both started at once: their start-up is the cost.
+    procs = {flag: _start([str(BIN / executable), flag], tmp_path, domain_id)
+             for flag in ('--help', '-h')}
+    try:
+        for flag, proc in procs.items():
+            code, out, err = _run(proc.args, tmp_path, domain_id, proc=proc)
+            assert code == 0, err
+            for node in _specs(executable):
+                assert f'node {node.name}:' in out
+                for spec in node.specs:
+                    assert f'  {spec.name} (' in out and spec.description in out, spec.name
+                    assert f'default {spec.default!r}' in out, spec.name
+    finally:
+        for proc in procs.values():
+            stop_process(proc)
+    assert list(tmp_path.iterdir()) == []  # no bag, no log: nothing ran
 
 
 @pytest.mark.slow
