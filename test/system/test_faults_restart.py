@@ -52,9 +52,12 @@ def _start(name, domain, extra=()):
                             text=True)
 
 
-def _stop(proc, timeout=10.0):
-    """SIGINT, then SIGKILL after `timeout` s; return the output."""
-    if proc.poll() is None:
+def _stop(proc, timeout=10.0, interrupt=True):
+    """SIGINT, then SIGKILL after `timeout` s; return the output.
+
+    interrupt False: the SIGINT was sent already (one, not two, to a process shutting down).
+    """
+    if interrupt and proc.poll() is None:
         proc.send_signal(signal.SIGINT)
     try:
         out, _ = proc.communicate(timeout=timeout)
@@ -174,7 +177,7 @@ def test_node_killed_and_restarted(ros_context, domain_id, spin, tmp_path, victi
         for name, proc in procs.items():  # the nodes end together, then the recorder
             if name != 'recorder' and proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
-        outputs = {n: _stop(p) for n, p in procs.items() if n != 'recorder'}
+        outputs = {n: _stop(p, interrupt=False) for n, p in procs.items() if n != 'recorder'}
         report = _stop(procs['recorder'])
         summary = json.loads(report.strip().splitlines()[-1])
         print('recorder:', {t: v for t, v in summary['topics'].items() if t.strip('/') in TOPICS})
