@@ -436,7 +436,10 @@ def test_in_the_direct_chain_sets_faster_than_the_follows_end_on_one_model_in_fo
             executor.add_node(node)
         assert spin(executor, lambda: all(len(n.model_sync.peers) == 4 for n in chain), 20.0)
         # Atomic sets on dynamics_node, as the gate makes them, faster than the follow bound
-        # and than the follows come back, while the chain runs.
+        # (25 a second against 20), while the chain runs. Not faster than the follows come
+        # back: the echo rule (model_set.echoes) reads a peer's /parameter_events against its
+        # model_parameters, which DDS does not order across topics, and sets at 100 a second
+        # can walk a peer back into the return bound (docs/interface.md says so).
         base = default_parameters().to_flat()
         last = None
         for k in range(2 * FOLLOW_LIMIT):
@@ -444,7 +447,7 @@ def test_in_the_direct_chain_sets_faster_than_the_follows_end_on_one_model_in_fo
                     'actuators.inertia_at_joint': 0.0026 + 1e-6 * (k + 1)}
             assert suite.dynamics.set_parameters_atomically(
                 [Parameter(n, value=v) for n, v in last.items()]).successful
-            spin(executor, lambda: False, 0.01)
+            spin(executor, lambda: False, 0.04)
 
         def settled():
             return (all(_value(n, name) == v for n in chain for name, v in last.items())
