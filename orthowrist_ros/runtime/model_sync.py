@@ -97,9 +97,9 @@ class ModelSync:
         # left unfollowed for ever. One timer, made once and reset (the EventsExecutor keeps
         # every timer ever made).
         self._deferred: Dict[str, Dict[str, Any]] = {}
-        self._deferred_timer = node.create_timer(
-            FOLLOW_WINDOW_S, guarded(self.deferred_callback, self._fault))
-        self._deferred_timer.cancel()
+        # Made at the first deferral, then reset (the EventsExecutor keeps every timer made;
+        # one per node more on the clock makes its timers manager print a warning on stdout).
+        self._deferred_timer = None
         node.add_post_set_parameters_callback(self._post_set)
         self._pub = node.create_publisher(ParameterEvent, MODEL_PARAMETERS, MODEL_QOS)
         self._sub = node.create_subscription(
@@ -147,7 +147,10 @@ class ModelSync:
             if all(reason.startswith('followed ') for reason in blocked.values()):
                 # The rate only: the newest values of this peer are followed later.
                 self._deferred[peer] = {**self._deferred.get(peer, {}), **asked}
-                if self._deferred_timer.is_canceled():
+                if self._deferred_timer is None:
+                    self._deferred_timer = self.node.create_timer(
+                        FOLLOW_WINDOW_S, guarded(self.deferred_callback, self._fault))
+                elif self._deferred_timer.is_canceled():
                     self._deferred_timer.reset()
             self._refused(refusal(peer, {n: asked[n] for n in blocked}, own, (
                 f'{why} (peers set different values at once?): not followed; set one value '
@@ -167,7 +170,8 @@ class ModelSync:
 
     def deferred_callback(self) -> None:
         """Follow the peers' changes the follow rate held back (the timer, a window later)."""
-        self._deferred_timer.cancel()
+        if self._deferred_timer is not None:
+            self._deferred_timer.cancel()
         deferred, self._deferred = self._deferred, {}
         for peer, changed in deferred.items():
             values = self.view.peers.get(peer, {})

@@ -408,10 +408,15 @@ def test_changes_past_the_follow_rate_are_followed_once_the_window_passed(made, 
     now = [100.0]
     sync.clock = lambda: now[0]
     sync.view.hear('/ik_node', dict(sync.view.own), now[0], whole=True)
+    # No timer until a follow is deferred: one per model node more on the clock makes the
+    # EventsExecutor's timers manager print a warning on stdout (a bench's --json output).
+    assert sync._deferred_timer is None
     asked = [0.2 + 0.001 * i for i in range(FOLLOW_LIMIT + 10)]
     for value in asked:
         sync.parameter_events_callback(_rogue_event('/ik_node', 'tool.length', value))
     assert _value(dynamics, 'tool.length') == asked[FOLLOW_LIMIT - 1]
+    timer = sync._deferred_timer
+    assert timer is not None and not timer.is_canceled()
     assert sync.report().level == LEVEL[ERROR]
     now[0] += model_sync.FOLLOW_WINDOW_S
     sync.deferred_callback()  # the node's timer, once the window passed
@@ -420,6 +425,7 @@ def test_changes_past_the_follow_rate_are_followed_once_the_window_passed(made, 
     assert sync.report().level == LEVEL[OK]
     sync.deferred_callback()  # nothing left to follow
     assert sync.view.followed == FOLLOW_LIMIT + 1
+    assert sync._deferred_timer is timer and timer.is_canceled()  # made once, reset after
 
 
 def test_in_the_direct_chain_sets_faster_than_the_follows_end_on_one_model_in_force(
