@@ -230,20 +230,28 @@ def test_one_sample_stamped_far_off_does_not_blind_the_identifier(glitch):
     assert ident.dropped == 2
 
 
-@pytest.mark.parametrize('effort', [1.0e6, -1.0e200])
-def test_one_effort_beyond_any_drive_is_dropped_and_learning_goes_on(effort):
-    # A glitch of the drive's report (or a second publisher's): an effort no drive delivers.
-    # Fitted before the first set was learned, it held the estimator off for its whole
-    # memory (every later set refused, the held-out error tens of times the clean run's).
-    t, q, qd, tau = _stream(12.0)
+def _with_one_glitch(stream, glitch):
+    # The stream fed whole to one identifier, and to another with sample `cut` replaced by
+    # glitch(t, q, qd, tau) (dropped, counted): both, and the second's later decisions.
+    t, q, qd, tau = stream
     cut = 1100  # after the first decision, before the first set is accepted
     clean = OnlineIdentifier(PARAMS, FRICTION, base=BASE)
     _feed(clean, t, q, qd, tau)
     ident = OnlineIdentifier(PARAMS, FRICTION, base=BASE)
     _feed(ident, t[:cut], q[:cut], qd[:cut], tau[:cut])
-    assert ident.add(t[cut], q[cut], qd[cut], (effort, tau[cut][1])) is None
+    assert ident.add(*glitch(t[cut], q[cut], qd[cut], tau[cut])) is None
     assert ident.dropped == 1
-    decisions = _feed(ident, t[cut + 1:], q[cut + 1:], qd[cut + 1:], tau[cut + 1:])
+    return clean, ident, _feed(ident, t[cut + 1:], q[cut + 1:], qd[cut + 1:], tau[cut + 1:])
+
+
+@pytest.mark.parametrize('effort', [1.0e6, -1.0e200])
+def test_one_effort_beyond_any_drive_is_dropped_and_learning_goes_on(effort):
+    # A glitch of the drive's report (or a second publisher's): an effort no drive delivers.
+    # Fitted before the first set was learned, it held the estimator off for its whole
+    # memory (every later set refused, the held-out error tens of times the clean run's).
+    stream = _stream(12.0)
+    clean, ident, decisions = _with_one_glitch(
+        stream, lambda t, q, qd, tau: (t, q, qd, (effort, tau[1])))
     assert any(d.accepted for d in decisions)
     assert ident.prediction() <= 1.05 * clean.prediction()
 
@@ -253,15 +261,9 @@ def test_one_position_no_drive_reaches_is_dropped_and_a_lasting_offset_taken_up(
     # An encoder glitch (or a second publisher's sample): a position the wrist cannot reach
     # from the last within a period at any speed its drives make. Fitted, its accelerations
     # held the estimator off; a lasting offset (a re-homing) is taken up after max_gap.
-    t, q, qd, tau = _stream(12.0)
-    cut = 1100  # after the first decision, before the first set is accepted
-    clean = OnlineIdentifier(PARAMS, FRICTION, base=BASE)
-    _feed(clean, t, q, qd, tau)
-    ident = OnlineIdentifier(PARAMS, FRICTION, base=BASE)
-    _feed(ident, t[:cut], q[:cut], qd[:cut], tau[:cut])
-    assert ident.add(t[cut], (q[cut][0] + jump, q[cut][1]), qd[cut], tau[cut]) is None
-    assert ident.dropped == 1
-    _feed(ident, t[cut + 1:], q[cut + 1:], qd[cut + 1:], tau[cut + 1:])
+    t, q, qd, tau = stream = _stream(12.0)
+    clean, ident, _ = _with_one_glitch(
+        stream, lambda t, q, qd, tau: (t, (q[0] + jump, q[1]), qd, tau))
     assert ident.applied >= 1 and ident.prediction() <= 1.05 * clean.prediction()
     # From now on the encoder reads `jump` more: dropped for max_gap, then a new window.
     last = ident._last_t
