@@ -49,7 +49,7 @@ from ..model.parameters import ConfigError, WRIST, WristParameters
 from ..runtime.diagnostics import (
     diagnostic_prefix, DiagnosticsPublisher, InputMonitor, OK, status, Status, WARN)
 from ..runtime.launch_args import NodeSpecs
-from ..runtime.model_sync import MODEL_READER_QOS
+from ..runtime.model_sync import live_nodes, MODEL_READER_QOS
 from ..runtime.node_base import NodeBase
 from ..runtime.parameters import DIAGNOSTICS, DIAGNOSTICS_RATE, NodeParameters, Spec
 from ..runtime.polled_subscription import PolledSubscription
@@ -464,7 +464,7 @@ class IdentifierNode(NodeBase, Node):
         if self._confirm is None or now < self._confirm[0]:
             return
         sent, self._confirm = self._confirm[1], None
-        live = {f'{ns.rstrip("/")}/{n}' for n, ns in self.get_node_names_and_namespaces()}
+        live = live_nodes(self)
         for peer in [p for p in self._peer_sets if p not in live]:
             del self._peer_sets[peer]
         missed = unfollowed(sent, self._peer_sets)

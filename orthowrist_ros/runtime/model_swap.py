@@ -156,7 +156,10 @@ class ModelSwap:
     def _slot_fault(self, exc: Exception) -> None:
         # Not an install's (install_done takes those): the timer hands the slot on again.
         self._in_slot = False
-        on_fault = getattr(self.node, 'on_fault', None)
+        self._fault(exc)
+
+    def _fault(self, exc: Exception) -> None:
+        on_fault = getattr(self.node, 'on_fault', None)  # a NodeBase's fault count and log
         if on_fault is not None:
             on_fault(f'{self.name} install raised {type(exc).__name__}: {exc}')
 
@@ -179,9 +182,7 @@ class ModelSwap:
                 self._install(value)
             except Exception as exc:
                 self._failed(generation, exc, before, 'not installed')
-                on_fault = getattr(self.node, 'on_fault', None)
-                if on_fault is not None:
-                    on_fault(f'{self.name} install raised {type(exc).__name__}: {exc}')
+                self._fault(exc)
                 continue
             self.installed = generation
             self.swaps += 1

@@ -28,7 +28,7 @@ are not in the set: never followed, never compared.
 """
 
 import time
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Set
 
 from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rclpy.node import Node
@@ -58,6 +58,11 @@ MODEL_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 MODEL_READER_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
                               reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def live_nodes(node: Node) -> Set[str]:
+    """Return the full names of the nodes on `node`'s graph now."""
+    return {f'{ns.rstrip("/")}/{n}' for n, ns in node.get_node_names_and_namespaces()}
 
 
 def _value(msg: Any) -> Any:
@@ -237,7 +242,7 @@ class ModelSync:
         # started may not be on this node's graph yet).
         if self._sub.get_publisher_count() > len(self.view.peers):
             return  # each peer's writer still matched (and this node's own): none left
-        live = {f'{ns.rstrip("/")}/{n}' for n, ns in self.node.get_node_names_and_namespaces()}
+        live = live_nodes(self.node)
         for peer in list(self.view.peers):
             if peer not in live and now - self.view.seen.get(peer, now) >= SETTLE_S:
                 self.view.forget(peer)
