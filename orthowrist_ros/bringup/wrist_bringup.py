@@ -49,6 +49,7 @@ from ..runtime.spin import COMMAND_QOS, make_executor, spin_nodes
 from ..nodes.motor_node import MotorNode
 from ..runtime.node_base import node_clock_ns
 from ..runtime.parameters import NodeParameters, ParameterValues, Spec
+from ..runtime.process_exit import bounded_teardown
 from ..runtime.realtime import RealtimeOptions, RealtimeRefused
 from ..runtime.streaming_stats import percentile_ms, StreamStats
 from ..nodes.trajectory_node import TrajectoryNode
@@ -363,22 +364,28 @@ class Suite:
             out['direct_links'] = {hop.topic: hop.counts() for hop in self.links}
         return out
 
-    def destroy(self) -> Optional[dict]:
-        """Close the recorder (returns its report) and destroy every node."""
+    def finish(self) -> Optional[dict]:
+        """Close the recorder (returns its report; again: the same) and end identifier_node."""
         report = None
         try:
             if self.recorder is not None:
                 report = self.recorder.close()
+        finally:
+            if self.identifier is not None:
+                stop_identifier(self.identifier)
+                self.identifier = None
+        return report
+
+    def destroy(self) -> Optional[dict]:
+        """Finish (the bag closed, identifier_node ended), then destroy every node."""
+        try:
+            return self.finish()
         finally:
             # Whatever the recorder did: the chain's slack gives the collector back.
             unchain(self.links)
             self.links = []
             for node in self.nodes:
                 node.destroy_node()
-            if self.identifier is not None:
-                stop_identifier(self.identifier)
-                self.identifier = None
-        return report
 
 
 def start_identifier(dynamics: Node, own: Sequence[Any], context=None):
@@ -507,9 +514,14 @@ def main(args: Optional[Sequence[str]] = None) -> int:
         return 1 if report is not None and (report['error'] or report['lost']) else 0
     finally:
         ignore_interrupts()
-        if suite is not None:
-            suite.destroy()
-        rclpy.try_shutdown()
+        try:
+            if suite is not None:
+                suite.finish()  # what the run owes, before the bound
+        finally:
+            with bounded_teardown():
+                if suite is not None:
+                    suite.destroy()
+                rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

@@ -121,6 +121,20 @@ def _play_parameters(args: argparse.Namespace) -> List[Any]:
     ]
 
 
+def _print_play(args: argparse.Namespace, report: dict) -> None:
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        total = sum(report['published'].values())
+        print(f"played {total} messages of {args.bag} in {report['wall_time_s']:.3f} s"
+              f" ({report['loops']} loops)")
+        for name, count in report['published'].items():
+            print(f'  {name}: {count}')
+    for damage in report['damage']:
+        print(f'orthowrist bag play: {damage}; the readable part was played', file=sys.stderr)
+    sys.stdout.flush()
+
+
 def cmd_play(args: argparse.Namespace) -> int:
     """Replay a bag until it ends (or SIGINT / SIGTERM / SIGHUP); exit 1 if it is damaged."""
     import rclpy
@@ -130,6 +144,7 @@ def cmd_play(args: argparse.Namespace) -> int:
 
     from orthowrist_ros.bag.playback import parse_remaps
     from orthowrist_ros.nodes.player_node import PlayerNode
+    from orthowrist_ros.runtime.process_exit import bounded_teardown
     from orthowrist_ros.runtime.spin import make_executor, spin_nodes
 
     parse_remaps(args.remap)
@@ -147,18 +162,11 @@ def cmd_play(args: argparse.Namespace) -> int:
         report = node.report()
         report['wall_time_s'] = time.monotonic() - started
         report['interrupted'] = interrupted
+        # said before the teardown, which is bounded: a hung one loses nothing the run owes
+        _print_play(args, report)
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
-    if args.json:
-        print(json.dumps(report, indent=2))
-    else:
-        total = sum(report['published'].values())
-        print(f"played {total} messages of {args.bag} in {report['wall_time_s']:.3f} s"
-              f" ({report['loops']} loops)")
-        for name, count in report['published'].items():
-            print(f'  {name}: {count}')
-    for damage in report['damage']:
-        print(f'orthowrist bag play: {damage}; the readable part was played', file=sys.stderr)
+        with bounded_teardown():
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown(context=context)
     return 1 if report['damage'] else 0

@@ -19,7 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ..interface import COMMAND_DEPTH
 from .launch_args import ignore_interrupts
-from .process_exit import release_at_exit
+from .process_exit import bounded_teardown, release_at_exit
 from .realtime import RealtimeOptions, RealtimeRefused, RealtimeSetup
 
 COMMAND_QOS = QoSProfile(depth=COMMAND_DEPTH, history=HistoryPolicy.KEEP_LAST,
@@ -220,9 +220,10 @@ def run_main(factory: Callable[[], Sequence[Node]], args: Optional[Sequence[str]
         return 0
     finally:
         ignore_interrupts()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with bounded_teardown():
+            for node in nodes:
+                node.destroy_node()
+            rclpy.try_shutdown()
 
 
 def run_until_done(executable: str, factory: Callable[[], Node], specs: Sequence[Any],
@@ -252,5 +253,6 @@ def run_until_done(executable: str, factory: Callable[[], Node], specs: Sequence
             status = finish(node)
         return status
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        with bounded_teardown():
+            node.destroy_node()
+            rclpy.try_shutdown()
