@@ -181,12 +181,14 @@ def run_pipeline_bench(rate_hz: float = 1000.0, duration_s: float = 3.0,
 
 
 def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str,
-                 chain: str = 'direct', identification: bool = False):
+                 chain: str = 'direct', identification: bool = False,
+                 chain_cpus: Sequence[int] = ()):
     """Build the pipeline as wrist_bringup composes it (bringup.Suite).
 
     Without the summary's subscriptions (the probe measures) and without visualization_node
     (not a step of the chain: the figures are the chain's); the recorder writes into `bags`;
-    identification: with identifier_node (wrist_bringup's `identification`).
+    identification: with identifier_node (wrist_bringup's `identification`), off the CPUs
+    the chain is pinned to (`chain_cpus`).
     """
     from rclpy.parameter import Parameter
 
@@ -197,7 +199,8 @@ def _build_suite(context, overrides: Dict[str, dict], record: bool, bags: str,
     own['recorder'] = [Parameter('output_dir', value=bags)]
     if identification:
         own.setdefault('wrist_bringup', []).append(Parameter('identification', value=True))
-    return Suite(context, own, record=record, chain=chain, summary=False, visualization=False)
+    return Suite(context, own, record=record, chain=chain, summary=False, visualization=False,
+                 chain_cpus=chain_cpus)
 
 
 class _Spinner:
@@ -255,7 +258,8 @@ def _run_single(context, rate_hz, duration_s, executor, overrides, record, bags,
             waiter.shutdown(timeout_sec=0.5)
             if 'recorder' not in probe.get_node_names():
                 raise RuntimeError('the recorder process did not come up: ' + tails(procs))
-        suite = _build_suite(context, overrides, record, bags, chain, identification)
+        suite = _build_suite(context, overrides, record, bags, chain, identification,
+                             setup.options.cpus)
         if suite.identifier is not None:
             _wait_for_identifier(context, executor, make_executor, probe, suite)
     except BaseException:

@@ -295,7 +295,8 @@ class Suite:
 
     def __init__(self, context=None, overrides: Optional[Dict[str, list]] = None,
                  record: Optional[bool] = None, chain: Optional[str] = None,
-                 summary: bool = True, visualization: Optional[bool] = None) -> None:
+                 summary: bool = True, visualization: Optional[bool] = None,
+                 chain_cpus: Optional[Sequence[int]] = None) -> None:
         """Create every node on `context` (default context when None).
 
         overrides: {node name: [rclpy Parameter, ...]} on top of the parameter files.
@@ -304,6 +305,8 @@ class Suite:
         summary: False leaves the summary's subscriptions out (the bench has its probe); the
         node still holds the bringup parameters.
         visualization: force visualization_node on/off (default: the `visualization` parameter).
+        chain_cpus: the CPUs the chain is pinned to, which identifier_node leaves to it
+        (default: the `cpu` parameter's).
         """
         overrides = overrides or {}
         kw = {} if context is None else {'context': context}
@@ -335,8 +338,9 @@ class Suite:
                 self.nodes.append(self.recorder)
         self.identifier = None  # identifier_node: a process of its own (start_identifier)
         if params.identification:
-            self.identifier = start_identifier(self.dynamics, overrides.get('identifier_node',
-                                                                            []), context)
+            self.identifier = start_identifier(
+                self.dynamics, overrides.get('identifier_node', []), context,
+                chain_cpus=realtime_options(params).cpus if chain_cpus is None else chain_cpus)
         self.motor.trigger_configure()
         self.motor.trigger_activate()
         # Last, so that an autostart finds the motor holding and everything subscribed; the
@@ -388,7 +392,8 @@ class Suite:
                 node.destroy_node()
 
 
-def start_identifier(dynamics: Node, own: Sequence[Any], context=None):
+def start_identifier(dynamics: Node, own: Sequence[Any], context=None,
+                     chain_cpus: Sequence[int] = ()):
     """Start identifier_node as a process of its own; return its subprocess.Popen.
 
     Its numerics would hold the interpreter the 1 kHz chain needs (in this process the chain's
@@ -396,11 +401,14 @@ def start_identifier(dynamics: Node, own: Sequence[Any], context=None):
     parameters: what the process's parameter files and `own` (rclpy Parameters) give a node
     named identifier_node in dynamics' namespace, on top of dynamics' wrist parameters (the
     configured ones, for the rollback) and its use_sim_time; the process's domain and
-    namespace.
+    namespace. It yields to the chain: niceness IDENTIFIER_NICE, and with the chain pinned
+    (`chain_cpus`, wrist_bringup's `cpu`) the machine's other CPUs, if there are any.
     """
     import os
     import subprocess
     import sys
+
+    import rclpy
 
     from ..runtime.launch_args import write_override_file
     from ..runtime.parameters import shared_values
@@ -421,7 +429,39 @@ def start_identifier(dynamics: Node, own: Sequence[Any], context=None):
     domain = (context or rclpy_default_context()).get_domain_id()
     cmd = [sys.executable, '-m', 'orthowrist_ros.nodes.identifier_node', '--ros-args',
            '--params-file', path] + (['-r', f'__ns:={ns}'] if ns != '/' else [])
-    return subprocess.Popen(cmd, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)))
+    process = subprocess.Popen(cmd, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)))
+    for reason in yield_to_chain(process.pid, chain_cpus):
+        rclpy.logging.get_logger('wrist_bringup').warning(
+            f'identifier_node does not yield to the chain: {reason}')
+    return process
+
+
+IDENTIFIER_NICE = 10  # identifier_node's niceness: below the chain (0), still its own share
+
+
+def yield_to_chain(pid: int, chain_cpus: Sequence[int] = ()) -> List[str]:
+    """Have process `pid` yield to the chain: niceness IDENTIFIER_NICE, the chain's CPUs left.
+
+    Called right after the process starts, before it makes a thread (the interpreter still
+    starting): its threads inherit both. Returns what could not be done (an unprivileged
+    process cannot lower a niceness already above IDENTIFIER_NICE: left as it is; CPUs the
+    process may not use), each a short reason; nothing is raised.
+    """
+    import os
+
+    failed = []
+    try:
+        if os.getpriority(os.PRIO_PROCESS, pid) < IDENTIFIER_NICE:
+            os.setpriority(os.PRIO_PROCESS, pid, IDENTIFIER_NICE)
+    except OSError as exc:
+        failed.append(f'niceness: {exc.strerror}')
+    others = sorted(set(range(os.cpu_count() or 1)) - set(chain_cpus))
+    if chain_cpus and others:
+        try:
+            os.sched_setaffinity(pid, others)
+        except OSError as exc:
+            failed.append(f'CPUs {others}: {exc.strerror}')
+    return failed
 
 
 def stop_identifier(process, timeout: float = 5.0) -> None:

@@ -1,5 +1,7 @@
 """identifier_node: a gated set applied to dynamics_node atomically, reported, rolled back."""
 
+import os
+
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -15,6 +17,7 @@ from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.excitation import ExcitationTrajectory, PERIOD
 from orthowrist_ros.model.parameters import default_parameters
 from orthowrist_ros.model.plant import plant_model, PlantSpec
+from orthowrist_ros.bringup.wrist_bringup import IDENTIFIER_NICE
 from orthowrist_ros.nodes.dynamics_node import DynamicsNode
 from orthowrist_ros.nodes.identifier_node import IdentifierNode
 from orthowrist_ros.runtime.spin import make_executor
@@ -137,7 +140,7 @@ def test_wrist_bringup_adds_the_identifier_as_a_process_only_when_asked(ros_cont
         suite.destroy()
     suite = Suite(ros_context, {'wrist_bringup': [Parameter('identification', value=True)],
                                 'identifier_node': [Parameter('apply', value=False)]},
-                  record=False, visualization=False)
+                  record=False, visualization=False, chain_cpus=(0,))
     executor = make_executor(ros_context)
     executor.add_node(suite.summary_node)
     process = suite.identifier
@@ -148,9 +151,49 @@ def test_wrist_bringup_adds_the_identifier_as_a_process_only_when_asked(ros_cont
                     suite.summary_node.get_node_names(), 30.0)
         client = suite.summary_node.create_client(Trigger, 'identifier_node/rollback')
         assert spin(executor, client.service_is_ready, 30.0)
+        # Every thread it made (DDS's, the executor's) yields to the chain pinned to CPU 0.
+        expected_nice = max(IDENTIFIER_NICE, os.getpriority(os.PRIO_PROCESS, 0))
+        tasks = os.listdir(f'/proc/{process.pid}/task')
+        assert len(tasks) > 1
+        for tid in map(int, tasks):
+            assert os.getpriority(os.PRIO_PROCESS, tid) == expected_nice, tid
+            if (os.cpu_count() or 1) > 1:
+                assert 0 not in os.sched_getaffinity(tid), tid
     finally:
         suite.destroy()
     assert process.wait(10.0) is not None and suite.identifier is None
+
+
+def test_yield_to_chain_lowers_the_priority_and_leaves_the_chains_cpus():
+    import subprocess
+    import sys
+
+    from orthowrist_ros.bringup.wrist_bringup import yield_to_chain
+
+    child = [sys.executable, '-c', 'import time; time.sleep(60)']
+    procs = [subprocess.Popen(child) for _ in range(3)]
+    try:
+        everything = os.sched_getaffinity(procs[0].pid)
+        inherited = os.getpriority(os.PRIO_PROCESS, 0)  # the suite may run niced
+        assert yield_to_chain(procs[0].pid) == []
+        assert os.getpriority(os.PRIO_PROCESS, procs[0].pid) == max(IDENTIFIER_NICE, inherited)
+        assert os.sched_getaffinity(procs[0].pid) == everything  # no chain pinned: unchanged
+        if (os.cpu_count() or 1) > 1:
+            assert yield_to_chain(procs[1].pid, (0,)) == []
+            assert os.sched_getaffinity(procs[1].pid) == everything - {0}
+        lower = max(15, inherited)
+        os.setpriority(os.PRIO_PROCESS, procs[2].pid, lower)  # lower already: left so
+        assert yield_to_chain(procs[2].pid) == []
+        assert os.getpriority(os.PRIO_PROCESS, procs[2].pid) == lower
+        gone = procs[2].pid
+        procs[2].kill()
+        procs[2].wait(10.0)
+        failed = yield_to_chain(gone, (0,))  # gone: said, not raised
+        assert failed and failed[0].startswith('niceness: '), failed
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait(10.0)
 
 
 def test_the_bag_holds_every_decision(ros_context, spin, tmp_path):
