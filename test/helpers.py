@@ -54,6 +54,15 @@ _HELD: List[Tuple[int, Callable[[], None]]] = []  # (domain, release) awaiting s
 _EXECUTORS: List[object] = []  # EventsExecutors made since the last settle_leases
 _TAINTED: Set[int] = set()
 LEAKS: List[Tuple[str, int, str]] = []  # (test, domain, what was left: the nodes or an error)
+# Whether a gc.freeze() other than settle_leases' own has run since its last call (a
+# runtime.settle_gc of a test's executable or bench): what it froze is the test's.
+_FROZEN = [False]
+_FREEZE = gc.freeze
+
+
+def _freeze_seen() -> None:
+    _FROZEN[0] = True
+    _FREEZE()
 
 
 def watch_context(context, domain: int, test: str) -> None:
@@ -84,6 +93,7 @@ def watch_every_context() -> None:
 
     watched_init.watched = True
     Context.init = watched_init
+    gc.freeze = _freeze_seen  # settle_leases thaws only what somebody else froze
     # An EventsExecutor keeps the entities of the nodes added to it, destroyed or not, on the
     # graph for as long as it lives (a C++ object: the collector cannot see a cycle through
     # it), e.g. a destroyed motor_node's transient-local drive_state: each made is shut down
@@ -110,7 +120,9 @@ def settle_leases() -> None:
     outlived its test destroyed and its handle released.
     """
     from rclpy.node import Node
-    gc.unfreeze()  # what a runtime.settle_gc of an earlier test froze can be collected again
+    if _FROZEN[0]:
+        gc.unfreeze()  # what a runtime.settle_gc of an earlier test froze is collectable again
+        _FROZEN[0] = False
     for executor in _EXECUTORS:
         try:
             executor.shutdown(timeout_sec=1.0)
@@ -155,6 +167,9 @@ def settle_leases() -> None:
         else:
             release()
     _HELD.clear()
+    # What lives on now (modules, caches, the session's own objects) is frozen: a full
+    # collection at the next call scans what the tests made since, not the whole heap again.
+    _FREEZE()
 
 
 def lease_domain_id(timeout: float = 60.0, fresh: bool = False
