@@ -34,8 +34,17 @@ def _stalled_run(ros_context, spin, stall: float, max_backlog: float):
     suite = Suite(context=ros_context, overrides=overrides, record=False)
     peer = Node('observer', context=ros_context)
     setpoints = []
-    peer.create_subscription(MultiDOFJointTrajectory, 'tool_setpoint',
-                             lambda m: setpoints.append(_ns(m)), COMMAND_QOS)
+    # What the counts held at the first set-point seen: a loaded host may stall the start
+    # beyond the backlog too, before the observer matched, where its stamps cannot show it.
+    first = {}
+
+    def setpoint_callback(msg):
+        if not setpoints:
+            first.update(skipped=suite.trajectory.skipped_ticks, stops=suite.motor.stops,
+                         resumes=suite.motor.resumes)
+        setpoints.append(_ns(msg))
+    peer.create_subscription(MultiDOFJointTrajectory, 'tool_setpoint', setpoint_callback,
+                             COMMAND_QOS)
     executor = make_executor(ros_context)
     for node in suite.nodes + [peer]:
         executor.add_node(node)
@@ -53,7 +62,7 @@ def _stalled_run(ros_context, spin, stall: float, max_backlog: float):
         values = {v.key: v.value for v in status.values}
         # The stamp steps from the last set-point before the stall on (whole run: test 2).
         steps = np.diff(np.array(setpoints))
-        return suite.summary(), steps[before - 1:], traj, motor, values, steps
+        return suite.summary(), steps[before - 1:], traj, motor, values, steps, first
     finally:
         executor.remove_node(peer)
         peer.destroy_node()
@@ -64,7 +73,7 @@ def _stalled_run(ros_context, spin, stall: float, max_backlog: float):
 def test_stall_within_the_backlog_is_caught_up(ros_context, spin):
     # A backlog of 2 s: on a loaded machine the catch-up (4 ticks per period beyond real time)
     # can take longer than the default 0.5 s allows.
-    summary, gaps, traj, motor, _, _ = _stalled_run(ros_context, spin, 0.15, 2.0)
+    summary, gaps, traj, motor, _, _, _ = _stalled_run(ros_context, spin, 0.15, 2.0)
     period = 1_000_000  # 1 kHz
     # Every tick of the stall went out: the stamps run on the 1 ms grid without a gap.
     assert traj.skipped_ticks == 0
@@ -78,17 +87,18 @@ def test_stall_within_the_backlog_is_caught_up(ros_context, spin):
 
 @pytest.mark.fresh_domain  # a /motor_node of an earlier test must not answer for the drive
 def test_stall_beyond_the_backlog_skips_ticks_drives_stop_and_rejoin(ros_context, spin):
-    summary, _, traj, motor, values, gaps = _stalled_run(ros_context, spin, 0.3, 0.1)
+    summary, _, traj, motor, values, gaps, first = _stalled_run(ros_context, spin, 0.3, 0.1)
     # The stream went on from the last tick due: a gap of about the stall, its ticks counted
     # (and those of any other stall beyond the backlog a loaded machine adds).
     period = 1_000_000
     assert gaps.max() > 0.2e9 and gaps.min() == period
-    assert traj.skipped_ticks == sum(int(g // period) - 1 for g in gaps)
+    assert traj.skipped_ticks - first['skipped'] == sum(int(g // period) - 1 for g in gaps)
     assert values['skipped_ticks'] == str(traj.skipped_ticks)
     # No command covered a gap: the drives stopped as after a timeout, then rejoined the
     # stream within their limits rather than stepping onto it; once per gap over the timeout.
     print('stall 0.3 s:', traj.skipped_ticks, 'skipped;', summary['tracking_max_rad'],
           summary['motor_saturated_substeps'])
-    assert motor.stops == motor.resumes == sum(1 for g in gaps if g > 0.05e9) >= 1
+    assert motor.stops - first['stops'] == motor.resumes - first['resumes'] \
+        == sum(1 for g in gaps if g > 0.05e9) >= 1
     assert summary['motor_saturated_substeps']['torque'] == {'actuator_1': 0, 'actuator_2': 0}
     assert summary['motor_saturated_substeps']['speed'] == {'actuator_1': 0, 'actuator_2': 0}
