@@ -178,9 +178,9 @@ def test_yield_to_chain_lowers_the_priority_and_leaves_the_chains_cpus():
         assert yield_to_chain(procs[0].pid) == []
         assert os.getpriority(os.PRIO_PROCESS, procs[0].pid) == max(IDENTIFIER_NICE, inherited)
         assert os.sched_getaffinity(procs[0].pid) == everything  # no chain pinned: unchanged
-        if (os.cpu_count() or 1) > 1:
+        if (os.cpu_count() or 1) > 1:  # the machine's other CPUs, not only those inherited
             assert yield_to_chain(procs[1].pid, (0,)) == []
-            assert os.sched_getaffinity(procs[1].pid) == everything - {0}
+            assert os.sched_getaffinity(procs[1].pid) == set(range(os.cpu_count())) - {0}
         lower = max(15, inherited)
         os.setpriority(os.PRIO_PROCESS, procs[2].pid, lower)  # lower already: left so
         assert yield_to_chain(procs[2].pid) == []
