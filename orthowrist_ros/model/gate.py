@@ -8,14 +8,11 @@ is the reason):
 2. **finite**: every value and its uncertainty finite;
 3. **held out**: at least `min_holdout` torque rows of recent data it was not fitted on, on
    which the rules below judge it;
-4. **beyond the floor** (`floor_reason`): the set in force is kept when what the estimate
-   explains of its held-out error is within the measurement's floor: with e_in and e_est
-   the held-out RMS errors of the set in force and of the estimate against the same
-   measured efforts, the explained part sqrt(e_in^2 - e_est^2) (the noise on the efforts,
-   common to both, cancels in the squares) under `floor_relative` of the held-out torque
-   RMS plus `floor_absolute` (both zero: the rule is off). A set that already predicts that
-   well is not replaced by a fit of what no parameter explains (the simulation's own
-   artefacts, the drive's ripple): each replacement costs every model node a rebuild;
+4. **beyond the floor** (`floor_reason`): the set in force is kept when the estimate changes
+   the torques it predicts on the held-out states, Y (beta_estimate - beta_in_force) (no
+   measurement noise in it), by less than `floor_relative` of the held-out torque RMS plus
+   `floor_absolute` RMS (both zero: the rule is off): each replacement costs every model node
+   a rebuild, and a change that small is beneath what the tracking resolves;
 5. **physically consistent**: some physical full set has these base values. The base values
    with the dependent parameters of the set in force are projected (the offline
    identification's Dykstra projection in pseudo-inertia coordinates, model/identification.py)
@@ -33,7 +30,14 @@ is the reason):
 7. **better**: on the held-out data its torque prediction's RMS error is at most
    (1 - `margin`) times that of the set in force, and significantly so: the mean of the
    per-row reductions of the squared error at least `significance` standard errors (a
-   paired test, so that noise on the efforts does not pass for an improvement).
+   paired test, so that noise on the efforts does not pass for an improvement). Or, when
+   the set in force is itself an estimate of the same plant (its precision given), a
+   **refinement**: its held-out RMS error no larger than that of the set in force, and its
+   predicted torques more certain by `refinement` (`prediction_spread`, the RMS over the
+   held-out states of their standard deviation, at most 1 - `refinement` times the set in
+   force's). Once the set in force errs by less than the effort noise, no held-out set a
+   few seconds long can find a better estimate significantly better; an estimate of more
+   data is better in expectation, and the held-out data still refuse one that is worse.
 
 Every decision, accepted or refused, carries the numbers it was judged on.
 """
@@ -60,13 +64,14 @@ class GateLimits:
 
     margin: float = 0.02
     significance: float = 3.0
-    floor_relative: float = 0.004
-    floor_absolute: float = 5e-4  # [N m]
+    floor_relative: float = 0.001
+    floor_absolute: float = 2e-4  # [N m]
     max_step: float = 2.0
     min_inertia: float = 2.0 * MIN_JOINT_INERTIA
     consistency: float = 0.05
     min_holdout: int = 100
     iterations: int = 300
+    refinement: float = 0.2
 
 
 @dataclass(frozen=True)
@@ -110,28 +115,40 @@ def _enough_mass(theta: np.ndarray) -> np.ndarray:
     return out
 
 
-def floor_reason(in_force_rms: float, estimate_rms: float, torque_rms: float,
+def floor_reason(change_rms: float, torque_rms: float,
                  limits: GateLimits = GateLimits()) -> Optional[str]:
-    """Return why the set in force is kept (it predicts within the floor), or None.
+    """Return why the set in force is kept (the estimate changes it within the floor), or None.
 
-    in_force_rms, estimate_rms: the held-out RMS torque errors [N m] of the set in force and
-    of the estimate against the same measured efforts; torque_rms: the held-out torques'
-    RMS [N m]. The estimate explains sqrt(in_force_rms^2 - estimate_rms^2) of the set in
-    force's error (the measurement noise, in both, cancels); at most floor_relative x
-    torque_rms + floor_absolute of it is the floor, not worth a replacement (an estimate
-    that predicts worse explains none of it).
+    change_rms: the RMS [N m] over the held-out rows of the difference of the torques the
+    estimate and the set in force predict (Y (beta_estimate - beta_in_force): no measurement
+    noise in it); torque_rms: the held-out torques' RMS [N m]. A change under floor_relative
+    x torque_rms + floor_absolute is not worth a replacement.
     """
-    values = (in_force_rms, estimate_rms, torque_rms)
+    values = (change_rms, torque_rms)
     if not all(math.isfinite(x) and x >= 0.0 for x in values):
         return None  # nothing to judge by: the other rules decide
-    explained = math.sqrt(max(in_force_rms ** 2 - estimate_rms ** 2, 0.0))
     floor = limits.floor_relative * torque_rms + limits.floor_absolute
-    if not explained < floor:  # (a floor of zero: the rule is off)
+    if not change_rms < floor:  # (a floor of zero: the rule is off)
         return None
     return (f'the parameters in force predict the held-out torques within the floor: the '
-            f'estimate explains {explained:.3g} N m RMS of their error ({in_force_rms:.4g} '
-            f'against {estimate_rms:.4g} N m), at most {100 * limits.floor_relative:g} % of the '
-            f'torque RMS {torque_rms:.4g} N m + {limits.floor_absolute:g} N m = {floor:.3g} N m')
+            f'estimate changes them by {change_rms:.3g} N m RMS, at most '
+            f'{100 * limits.floor_relative:g} % of the torque RMS {torque_rms:.4g} N m + '
+            f'{limits.floor_absolute:g} N m = {floor:.3g} N m')
+
+
+def prediction_spread(y: np.ndarray, precision: np.ndarray) -> float:
+    """Return the RMS [N m] over rows y (N, n) of the predicted torques' standard deviation.
+
+    precision (n, n): the inverse of the base values' covariance (Estimate.precision). NaN
+    when it is not finite or not invertible (no spread to compare).
+    """
+    try:
+        with np.errstate(all='ignore'):
+            cov = np.linalg.inv(np.asarray(precision, dtype=float))
+            value = float(np.mean(np.einsum('ij,jk,ik->i', y, cov, y)))
+    except (np.linalg.LinAlgError, ValueError):
+        return math.nan
+    return math.sqrt(value) if math.isfinite(value) and value >= 0.0 else math.nan
 
 
 def _refuse(rule: str, reason: str, numbers: Dict[str, float],
@@ -141,12 +158,16 @@ def _refuse(rule: str, reason: str, numbers: Dict[str, float],
 
 def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
           template: WristParameters, y_hold: np.ndarray, tau_hold: np.ndarray,
-          limits: GateLimits = GateLimits()) -> Decision:
+          limits: GateLimits = GateLimits(),
+          in_force_precision: Optional[np.ndarray] = None) -> Decision:
     """Judge an estimate against the full set in force (45,) on held-out data.
 
     y_hold (N, m, len(base)) base regressor rows and tau_hold (N, m) [N m] torques of recent
     samples the estimate was not fitted on; template: the parameters in force (the
-    non-inertial values and max_tilt the cone check uses).
+    non-inertial values and max_tilt the cone check uses); in_force_precision: the
+    precision (Estimate.precision) of the estimate the set in force was made of, None when
+    it is no estimate of this plant (configured, set by another, or before a plant change):
+    then only rule 7's significance test replaces it.
     """
     numbers: Dict[str, float] = {'condition': float(estimate.condition),
                                  'samples': float(estimate.samples)}
@@ -171,7 +192,9 @@ def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
     in_force_rms = math.sqrt(float(np.mean(e_old)))
     estimate_rms = math.sqrt(float(np.mean((tau - y @ beta) ** 2)))
     numbers.update(in_force_rms=in_force_rms, estimate_rms=estimate_rms, torque_rms=rms)
-    why = floor_reason(in_force_rms, estimate_rms, rms, limits)
+    change = math.sqrt(float(np.mean((y @ (beta - base.beta(in_force))) ** 2)))
+    numbers['predicted_change'] = change
+    why = floor_reason(change, rms, limits)
     if why is not None:
         return _refuse('floor', why, numbers)
     # 5. Physically consistent.
@@ -229,6 +252,19 @@ def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
     gain = e_old - e_new
     z = float(np.mean(gain)) / max(float(np.std(gain)) / math.sqrt(gain.size), 1e-300)
     numbers.update(holdout_rms=new, significance=z)
+    if in_force_precision is not None and estimate.precision is not None:
+        # A refinement: the set in force is an estimate of the same plant whose error is
+        # within the effort noise, so no held-out test can find this one significantly
+        # better; it is taken when the held-out data do not find it worse and its predicted
+        # torques are more certain by `refinement` (more data, the memory not yet full).
+        s_new = prediction_spread(y, estimate.precision)
+        s_old = prediction_spread(y, in_force_precision)
+        numbers.update(spread=s_new, in_force_spread=s_old)
+        if new <= old and s_new <= (1.0 - limits.refinement) * s_old:  # (False if NaN)
+            return Decision(True, '', f'a refinement: its predicted torques {s_new:.3g} N m '
+                            f'(standard deviation, RMS) against {s_old:.3g} N m in force, '
+                            f'held-out RMS error {new:.4g} against {old:.4g} N m', params,
+                            friction, theta, numbers)
     if not (new <= (1.0 - limits.margin) * old and z >= limits.significance):
         return _refuse('better', f'held-out RMS error {new:.4g} N m does not beat the '
                        f'parameters in force ({old:.4g} N m) by {100 * limits.margin:g} % '

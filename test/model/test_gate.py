@@ -14,7 +14,7 @@ from orthowrist_ros.model import kinematics as kin
 from orthowrist_ros.model.command_envelope import smallest_inertia
 from orthowrist_ros.model.estimator import (
     BaseParameters, full_theta, RecursiveLeastSquares)
-from orthowrist_ros.model.gate import floor_reason, GateLimits, judge
+from orthowrist_ros.model.gate import floor_reason, GateLimits, judge, prediction_spread
 from orthowrist_ros.model.parameters import (
     default_parameters, MIN_JOINT_INERTIA, reasons, WristParameters)
 from orthowrist_ros.model.plant import plant_model, PlantSpec
@@ -141,34 +141,89 @@ def test_an_estimate_no_better_than_the_set_in_force_is_refused():
     assert not d.accepted and d.rule == 'holdout'
 
 
-def test_floor_reason_keeps_a_set_the_estimate_explains_little_of():
+def test_floor_reason_keeps_a_set_the_estimate_changes_little():
     limits = GateLimits(floor_relative=0.004, floor_absolute=5e-4)
-    # Floor 0.004 x 1 + 5e-4 = 4.5e-3 N m; explained sqrt(0.0032^2 - 0.0008^2) = 3.1e-3.
-    why = floor_reason(0.0032, 0.0008, 1.0, limits)
+    # Floor 0.004 x 1 + 5e-4 = 4.5e-3 N m; a predicted change of 3.1e-3 N m RMS is within.
+    why = floor_reason(0.0031, 1.0, limits)
     assert why is not None and 'within the floor' in why and '0.0045' in why
-    # An estimate that predicts worse explains none of the error in force: kept.
-    assert floor_reason(0.002, 0.003, 1.0, limits) is not None
-    # Under the same noise (0.021 N m on both) an explained 6e-3 N m is beyond the floor.
-    assert floor_reason(math.hypot(0.021, 0.006), 0.021, 1.0, limits) is None
+    assert floor_reason(0.006, 1.0, limits) is None
     # The absolute part alone: a torque RMS of zero (holding still) still has a floor.
-    assert floor_reason(4e-4, 0.0, 0.0, limits) is not None
-    assert floor_reason(6e-4, 0.0, 0.0, limits) is None
+    assert floor_reason(4e-4, 0.0, limits) is not None
+    assert floor_reason(6e-4, 0.0, limits) is None
     # Off with both zero; nothing to judge by (not finite, negative): the other rules decide.
-    assert floor_reason(0.0032, 0.0032, 1.0, GateLimits(**NO_FLOOR)) is None
-    assert floor_reason(math.nan, 0.0008, 1.0, limits) is None
-    assert floor_reason(0.0032, -1.0, 1.0, limits) is None
+    assert floor_reason(0.0, 1.0, GateLimits(**NO_FLOOR)) is None
+    assert floor_reason(math.nan, 1.0, limits) is None
+    assert floor_reason(0.0032, -1.0, limits) is None
 
 
 def test_the_gate_keeps_the_plants_own_set_and_replaces_a_wrong_one():
     # On held-out data of the plant, the plant's own parameters in force: a fit of the
-    # noise is not worth a replacement (the floor); the nominal set in force is replaced.
+    # noise predicts the held-out torques no better (refused); a change it makes within a
+    # floor is not worth a replacement (the floor); the nominal set in force is replaced.
     est, h, tau_h = _good()
     kept = _judge(est, h, tau_h, in_force=TRUE)
-    assert not kept.accepted and kept.rule == 'floor', kept.reason
-    assert kept.numbers['in_force_rms'] > kept.numbers['estimate_rms'] * 0.9
-    assert kept.params is None and 'within the floor' in kept.reason
+    assert not kept.accepted and kept.rule == 'better', kept.reason
+    floor = _judge(est, h, tau_h, in_force=TRUE, floor_relative=0.05)
+    assert not floor.accepted and floor.rule == 'floor', floor.reason
+    assert floor.params is None and 'within the floor' in floor.reason
+    assert floor.numbers['predicted_change'] < 0.05 * floor.numbers['torque_rms'] + 2e-4
     replaced = _judge(est, h, tau_h, in_force=NOMINAL)
     assert replaced.accepted, replaced.reason
+
+
+def _refine(rows_in_force, rows_now, held_out_bias=0.0, seed=3, **limits):
+    # The set in force an estimate of `rows_in_force` rows of the plant, the estimate one of
+    # `rows_now` (a superset: the same stream, further on); held_out_bias [N m] offsets
+    # the held-out torques where the estimate predicts more than the set in force.
+    rng = np.random.default_rng(seed)
+    y = _rows(rows_now + 400, seed)
+    y, h = y[:rows_now], y[rows_now:]  # held out: the 400 rows that follow
+    tau = y @ BASE.beta(TRUE) + 0.01 * rng.standard_normal((rows_now, 2))
+    old, new = _fit(y[:rows_in_force], tau[:rows_in_force]), _fit(y, tau)
+    tau_h = h @ BASE.beta(TRUE) + 0.01 * rng.standard_normal((400, 2))
+    tau_h -= held_out_bias * np.sign(h @ (new.values - old.values))
+    in_force = BASE.full(old.values, NOMINAL)
+    return judge(new, BASE, in_force, PARAMS, h, tau_h, GateLimits(**limits), old.precision)
+
+
+def test_a_refinement_of_the_estimate_in_force_is_taken_without_significance():
+    # More data of the same plant: better in expectation, not significantly so on 400
+    # held-out rows; taken as a refinement (its predicted torques more certain).
+    d = _refine(600, 3000, **NO_FLOOR)
+    assert d.accepted and 'refinement' in d.reason, d.reason
+    assert d.numbers['spread'] <= 0.8 * d.numbers['in_force_spread']
+    assert d.numbers['significance'] < 3.0
+    # The same estimate against a set in force of no known precision: the significance test.
+    rng = np.random.default_rng(3)
+    y = _rows(3400, 3)
+    y, h = y[:3000], y[3000:]
+    tau = y @ BASE.beta(TRUE) + 0.01 * rng.standard_normal((3000, 2))
+    old = _fit(y[:600], tau[:600])
+    tau_h = h @ BASE.beta(TRUE) + 0.01 * rng.standard_normal((400, 2))
+    plain = judge(_fit(y, tau), BASE, BASE.full(old.values, NOMINAL), PARAMS, h, tau_h,
+                  GateLimits(**NO_FLOOR))
+    assert not plain.accepted and plain.rule == 'better', plain.reason
+
+
+def test_a_refinement_the_held_out_data_find_worse_or_not_more_certain_is_refused():
+    worse = _refine(600, 3000, held_out_bias=0.01, **NO_FLOOR)
+    assert not worse.accepted and worse.rule == 'better', worse.reason
+    assert worse.numbers['holdout_rms'] > worse.numbers['in_force_rms']
+    alike = _refine(2800, 3000, **NO_FLOOR)  # hardly more data: hardly more certain
+    assert not alike.accepted and alike.rule == 'better', alike.reason
+    assert alike.numbers['spread'] > 0.8 * alike.numbers['in_force_spread']
+
+
+def test_prediction_spread_is_the_rms_of_the_rows_standard_deviations():
+    rng = np.random.default_rng(0)
+    y = rng.standard_normal((50, 3))
+    a = rng.standard_normal((3, 3))
+    cov = a @ a.T + np.eye(3)
+    want = math.sqrt(np.mean([row @ cov @ row for row in y]))
+    assert prediction_spread(y, np.linalg.inv(cov)) == pytest.approx(want, rel=1e-12)
+    # No covariance to compare (singular, not finite): NaN, which refines nothing.
+    assert math.isnan(prediction_spread(y, np.zeros((3, 3))))
+    assert math.isnan(prediction_spread(y, np.full((3, 3), math.inf)))
 
 
 def _safe(params: WristParameters) -> None:
@@ -204,8 +259,14 @@ def test_fuzz_every_accepted_set_passes_the_validators_and_the_mass_matrix_check
     tau_h += wrench * np.array([0.3, -0.2])
     tau_h[rng.random((300, 2)) < nans] = math.nan
     d = judge(_fit(y, tau, forgetting), BASE, NOMINAL, PARAMS, h, tau_h)
-    if d.accepted:
-        _safe(d.params)
-        assert all(x >= 0.0 for x in d.friction)
-    else:
-        assert d.rule and d.reason
+    # And against an estimate in force of the first half of the data (a refinement).
+    part = _fit(y[:n // 2], tau[:n // 2], forgetting)
+    in_force = BASE.full(part.values, NOMINAL) if part.excited else NOMINAL
+    refined = judge(_fit(y, tau, forgetting), BASE, in_force, PARAMS, h, tau_h,
+                    GateLimits(), part.precision)
+    for d in (d, refined):
+        if d.accepted:
+            _safe(d.params)
+            assert all(x >= 0.0 for x in d.friction)
+        else:
+            assert d.rule and d.reason
