@@ -11,7 +11,9 @@ initial covariance biasing it, tested), the excitation's condition number is R's
 columns normalised), and holding still cannot wind a covariance up: R only decays, its
 condition number grows, and the estimate is refused as "not exciting enough" instead of being
 trusted. The uncertainty of each estimate is sigma^2 R^-1, sigma^2 the weighted residual over
-the effective number of samples less the parameters.
+the effective number of samples less the parameters, times `correlation` when the rows' noise
+is not white (low-passed rows share it: they inform less than as many independent ones).
+A sample held back (held out) can be added later at the weight it would have had (`add_aged`).
 
 `BaseParameters` is the structure: which of the 45 linear parameters (41 inertial, 4 gear
 friction: model/identification.py) are identifiable from the wrist's torques at all, selected
@@ -153,8 +155,12 @@ class RecursiveLeastSquares:
     """
 
     def __init__(self, n: int, forgetting: float = 1.0,
-                 max_condition: float = MAX_CONDITION) -> None:
-        """Start empty for n parameters."""
+                 max_condition: float = MAX_CONDITION, correlation: float = 1.0) -> None:
+        """Start empty for n parameters.
+
+        correlation: how many rows the noise of one independent row spreads over (the rows'
+        noise low-passed: 1 + 2 sum of its autocorrelation at the rows' lags; 1: white).
+        """
         if not (0.0 < forgetting <= 1.0):
             raise InputError(f'forgetting factor must lie in (0, 1], got {forgetting}')
         if n < 1:
@@ -162,6 +168,9 @@ class RecursiveLeastSquares:
         self.n = n
         self.forgetting = float(forgetting)
         self.max_condition = float(max_condition)
+        if not (math.isfinite(correlation) and correlation >= 1.0):
+            raise InputError(f'noise correlation must be >= 1, got {correlation}')
+        self.correlation = float(correlation)
         self.reset()
 
     def reset(self) -> None:
@@ -171,6 +180,7 @@ class RecursiveLeastSquares:
         self.energy = 0.0  # weighted sum of tau^2
         self.weight = 0.0  # effective number of rows
         self.skipped = 0
+        self.added = 0  # samples added in time (add): the forgetting's clock
 
     def add(self, y: np.ndarray, tau: np.ndarray) -> bool:
         """Add one sample's rows y (m, n) and torques tau (m,); False if skipped (not finite)."""
@@ -189,6 +199,25 @@ class RecursiveLeastSquares:
         self.rhs += y.T @ tau
         self.energy += float(tau @ tau)
         self.weight += tau.size
+        self.added += 1
+        return True
+
+    def add_aged(self, y: np.ndarray, tau: np.ndarray, weight: float) -> bool:
+        """Add one earlier sample's rows (m, n) and torques (m,) at `weight` in (0, 1].
+
+        weight: what it would weigh now had it been added in its time (lambda to the number
+        of samples added since: `added` then and now); nothing decays.
+        False if skipped (not finite, or a weight outside (0, 1]).
+        """
+        y = np.asarray(y, dtype=float)
+        tau = np.asarray(tau, dtype=float)
+        if not (np.isfinite(y).all() and np.isfinite(tau).all() and 0.0 < weight <= 1.0):
+            self.skipped += 1
+            return False
+        self.info += weight * (y.T @ y)
+        self.rhs += weight * (y.T @ tau)
+        self.energy += weight * float(tau @ tau)
+        self.weight += weight * tau.size
         return True
 
     def add_batch(self, y: np.ndarray, tau: np.ndarray) -> int:
@@ -221,7 +250,9 @@ class RecursiveLeastSquares:
         z = np.linalg.solve(chol, self.rhs / d)
         theta = np.linalg.solve(chol.T, z) / d
         residual = max(0.0, self.energy - float(theta @ self.rhs))
-        sigma2 = residual / max(self.weight - self.n, 1.0)
+        # The variance of the estimate: sigma^2 R^-1 with sigma^2 per row, times the rows'
+        # noise correlation (correlated rows inform less than as many independent ones).
+        sigma2 = self.correlation * residual / max(self.weight - self.n, 1.0)
         inv = np.linalg.inv(scaled) / np.outer(d, d)
         std = np.sqrt(np.maximum(np.diag(inv), 0.0) * sigma2)
         return Estimate(theta, std, cond, self.weight, math.sqrt(residual / self.weight), True,

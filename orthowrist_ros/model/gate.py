@@ -80,7 +80,8 @@ class Decision:
 
     accepted: whether `params` and `friction` may replace the set in force; rule: the first
     rule that failed ('' when accepted), reason: why, in words; theta: the full physical set
-    (45,) judged (None when the rule failed before it existed).
+    (45,) judged (None when the rule failed before it existed); precision: the estimate's
+    (Estimate.precision) when accepted, what the set's refinements are judged against.
     """
 
     accepted: bool
@@ -90,6 +91,7 @@ class Decision:
     friction: Optional[Friction4] = None
     theta: Optional[np.ndarray] = None
     numbers: Dict[str, float] = field(default_factory=dict)
+    precision: Optional[np.ndarray] = None
 
 
 def _enough_mass(theta: np.ndarray) -> np.ndarray:
@@ -264,11 +266,12 @@ def judge(estimate: Estimate, base: BaseParameters, in_force: np.ndarray,
             return Decision(True, '', f'a refinement: its predicted torques {s_new:.3g} N m '
                             f'(standard deviation, RMS) against {s_old:.3g} N m in force, '
                             f'held-out RMS error {new:.4g} against {old:.4g} N m', params,
-                            friction, theta, numbers)
+                            friction, theta, numbers, estimate.precision)
     if not (new <= (1.0 - limits.margin) * old and z >= limits.significance):
         return _refuse('better', f'held-out RMS error {new:.4g} N m does not beat the '
                        f'parameters in force ({old:.4g} N m) by {100 * limits.margin:g} % '
                        f'with significance {limits.significance:g} (z = {z:.3g})', numbers,
                        theta)
     return Decision(True, '', f'held-out RMS error {new:.4g} N m against {old:.4g} N m in '
-                    f'force (z = {z:.3g})', params, friction, theta, numbers)
+                    f'force (z = {z:.3g})', params, friction, theta, numbers,
+                    estimate.precision)

@@ -23,9 +23,15 @@ efforts [N m], and the actuator torques of a known external load), `OnlineIdenti
    sample period, which no row built from 1 kHz samples resolves;
 3. sends the sample either to the recursive estimator (model/estimator.py) or, in every
    `holdout_every`-th block of `holdout_block` s, to the held-out set of the last
-   `holdout_span` s, which is never fitted;
+   `holdout_span` s, which is not fitted while it is held out; a held-out sample older than
+   that is fitted then, at the weight the forgetting would have left it had it been fitted
+   in its time (so the estimate uses the whole stream, and never the data it is judged on).
+   The estimator's uncertainty counts the rows' shared noise: the effort noise through the
+   kernel, every `decimation`-th sample, is correlated over neighbouring rows;
 4. every `update_period` s asks the estimator for an estimate and the gate (model/gate.py)
-   for a decision against the parameters in force.
+   for a decision against the parameters in force (and the precision of the estimate they
+   were made of, for the gate's refinement rule: None for the configured set, a set taken
+   from another and after a plant change).
 
 A sample that is not finite, not later than the one before by at most `max_gap` s (late,
 repeated), with an effort beyond EFFORT_FACTOR peak torques or a move from the last sample
@@ -143,6 +149,8 @@ class OnlineIdentifier:
         self.gravity = tuple(float(x) for x in configured.gravity)
         self.in_force = self.configured_theta.copy()
         self.params = configured  # the parameters in force
+        # The precision of the estimate in force (None: not an estimate, or of an old plant)
+        self.in_force_precision: Optional[np.ndarray] = None
         # [N m] efforts beyond this are no drive's (it saturates at its peak torque)
         self._max_effort = EFFORT_FACTOR * configured.actuators.max_torque
         # [rad/s] a move between two samples faster than this is no drive's
@@ -150,7 +158,8 @@ class OnlineIdentifier:
             configured.actuators).max_speed
         self._rate: Optional[float] = None  # samples per second, learned from the stream
         self.estimator = RecursiveLeastSquares(self.base.size, 1.0)
-        self.holdout: Deque[Tuple[float, np.ndarray, np.ndarray]] = deque()
+        # (time [s], rows, efforts, estimator.added when held): folded in when it ages out
+        self.holdout: Deque[Tuple[float, np.ndarray, np.ndarray, int]] = deque()
         self._raw: Deque[Tuple[float, float, float, float, float]] = deque(maxlen=3)
         # The window of the last 2 half_window + 1 rows, a ring: row k of the window in
         # time order is at (_next + k) % size once full. Per row: its time [s], the base
@@ -169,6 +178,12 @@ class OnlineIdentifier:
         # The kernel for each position of the oldest row in the ring: the filter is one
         # product, whatever the ring's rotation.
         self._kernels = np.stack([np.roll(self._kernel, i) for i in range(size)])
+        # The effort noise (white per sample) through the kernel, every decimation-th row:
+        # its autocorrelation at the rows' lags tells how many rows one independent one spans.
+        h = self._kernel
+        lags = range(settings.decimation, size, settings.decimation)
+        self.estimator.correlation = 1.0 + 2.0 * sum(
+            float(h[lag:] @ h[:-lag]) for lag in lags) / float(h @ h)
         self.samples = 0  # taken
         self.dropped = 0  # not finite, or late or repeated (back by max_gap at most)
         self.restarts = 0  # samples back by more than max_gap: the stream started over
@@ -285,10 +300,13 @@ class OnlineIdentifier:
         s = self.settings
         block = int(math.floor(t / s.holdout_block))
         if block % s.holdout_every == s.holdout_every - 1:
-            self.holdout.append((t, rows, tau))
+            self.holdout.append((t, rows, tau, self.estimator.added))
             self.held += 1
             while self.holdout and self.holdout[0][0] < t - s.holdout_span:
-                self.holdout.popleft()
+                # No longer held out: fitted now, at the weight it would have had (what the
+                # gate judges is never fitted on the data it is judged on).
+                _, old_rows, old_tau, then = self.holdout.popleft()
+                self._fit(old_rows, old_tau, self.estimator.added - then)
             return
         size = len(self._times)
         first, last = self._times[self._next], self._times[(self._next - 1) % size]
@@ -297,8 +315,20 @@ class OnlineIdentifier:
             rate = (size - 1) / (last - first) / s.decimation
             self._rate = rate
             self.estimator.forgetting = math.exp(-1.0 / (s.memory * rate))
+        self._fit(rows, tau)
+
+    def _fit(self, rows: np.ndarray, tau: np.ndarray, age: Optional[int] = None) -> None:
+        # One filtered sample to the estimator: now, or late (a held-out one, `age` samples
+        # fitted since) at the weight the forgetting would have left it.
         keep = np.isfinite(tau)
-        if keep.any() and self.estimator.add(rows[keep], tau[keep]):
+        if not keep.any():
+            return
+        if age is None:
+            taken = self.estimator.add(rows[keep], tau[keep])
+        else:
+            taken = self.estimator.add_aged(rows[keep], tau[keep],
+                                            self.estimator.forgetting ** age)
+        if taken:
             self.fitted += 1
 
     def _detect_change(self) -> bool:
@@ -323,6 +353,7 @@ class OnlineIdentifier:
         if not rms(recent) > s.change_ratio * rms(older):
             return False
         self.changes += 1
+        self.in_force_precision = None  # its certainty was of the old plant
         self.estimator.info *= s.change_discount
         self.estimator.rhs *= s.change_discount
         self.estimator.energy *= s.change_discount
@@ -343,7 +374,7 @@ class OnlineIdentifier:
             y_hold = np.zeros((0, 2, self.base.size))
             tau_hold = np.zeros((0, 2))
         decision = judge(est, self.base, self.in_force, self.params, y_hold, tau_hold,
-                         self.settings.gate)
+                         self.settings.gate, self.in_force_precision)
         self.last_decision = decision
         if decision.accepted:
             self.applied += 1
@@ -357,16 +388,19 @@ class OnlineIdentifier:
             raise InputError('only an accepted decision can be adopted')
         self.in_force = np.array(decision.theta, dtype=float)
         self.params = decision.params
+        self.in_force_precision = decision.precision
 
     def take_in_force(self, params: WristParameters) -> None:
         """Take `params` as the set in force (the feed-forward set by another; friction kept)."""
         self.in_force = full_theta(params, self.friction)
         self.params = params
+        self.in_force_precision = None
 
     def rollback(self) -> None:
         """Put the configured parameters back in force (the estimator keeps its data)."""
         self.in_force = self.configured_theta.copy()
         self.params = self.configured
+        self.in_force_precision = None
 
     def prediction(self, theta: Optional[np.ndarray] = None) -> float:
         """Return the held-out relative RMS torque error of theta (default: in force) [-]."""

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from orthowrist_ros.analysis import identify
+from orthowrist_ros.errors import InputError
 from orthowrist_ros.model import dynamics as dyn
 from orthowrist_ros.model import identification as idf
 from orthowrist_ros.model import kinematics as kin
@@ -139,3 +140,49 @@ def test_rows_that_are_not_finite_are_skipped():
     batch = np.linalg.lstsq(y[keep].reshape(-1, base.size), tau[keep].reshape(-1),
                             rcond=None)[0]
     np.testing.assert_allclose(rls.estimate().values, batch, rtol=1e-8, atol=1e-10)
+
+
+def test_a_sample_added_late_at_its_weight_is_the_weighted_least_squares_sum():
+    # Sample 50 held back (as a held-out one is) and added at the end at lambda to the
+    # number of samples added since: it weighs as the sample added just before it.
+    base, y, tau, _ = _data(200, np.random.default_rng(7))
+    lam = 0.98
+    late = RecursiveLeastSquares(base.size, lam)
+    then = None
+    for k in range(200):
+        if k == 50:
+            then = late.added
+            continue
+        late.add(y[k], tau[k])
+    assert late.added == 199
+    assert late.add_aged(y[50], tau[50], lam ** (late.added - then))
+    order = [k for k in range(200) if k != 50]
+    weight = {k: lam ** (198 - i) for i, k in enumerate(order)}
+    weight[50] = weight[49]
+    info = sum(weight[k] * y[k].T @ y[k] for k in range(200))
+    rhs = sum(weight[k] * y[k].T @ tau[k] for k in range(200))
+    np.testing.assert_allclose(late.info, info, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(late.rhs, rhs, rtol=1e-10, atol=1e-12)
+    assert late.energy == pytest.approx(sum(weight[k] * tau[k] @ tau[k] for k in range(200)))
+    assert late.weight == pytest.approx(2.0 * sum(weight.values()))
+    # No weight outside (0, 1], nothing not finite: skipped, the sums untouched.
+    info = late.info.copy()
+    for weight in (0.0, 1.5, math.nan):
+        assert not late.add_aged(y[0], tau[0], weight)
+    assert not late.add_aged(y[0], tau[0] * math.nan, 0.5)
+    assert late.skipped == 4 and (late.info == info).all()
+
+
+def test_the_rows_noise_correlation_widens_the_uncertainty_it_states():
+    base, y, tau, _ = _data(400, np.random.default_rng(8))
+    white, low_passed = (RecursiveLeastSquares(base.size, 1.0, correlation=c)
+                         for c in (1.0, 2.5))
+    white.add_batch(y, tau)
+    low_passed.add_batch(y, tau)
+    a, b = white.estimate(), low_passed.estimate()
+    np.testing.assert_array_equal(a.values, b.values)
+    np.testing.assert_allclose(b.std, a.std * math.sqrt(2.5), rtol=1e-12)
+    np.testing.assert_allclose(b.precision, a.precision / 2.5, rtol=1e-12)
+    for bad in (0.5, math.inf, math.nan):
+        with pytest.raises(InputError, match='noise correlation'):
+            RecursiveLeastSquares(base.size, correlation=bad)

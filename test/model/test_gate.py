@@ -84,6 +84,8 @@ def test_a_good_estimate_is_accepted_and_predicts_the_plant():
     d = _judge(est, h, tau_h)
     assert d.accepted and d.rule == '' and d.params is not None, d.reason
     assert d.numbers['holdout_rms'] < 0.2 * d.numbers['in_force_rms']
+    # It carries the estimate's precision: what its refinements are judged against.
+    np.testing.assert_array_equal(d.precision, est.precision)
     np.testing.assert_allclose(d.friction, (0.1, 0.1, 0.6, 0.6), atol=0.02)
     assert reasons(d.params.to_flat()) == []
 

@@ -271,3 +271,62 @@ def test_one_position_no_drive_reaches_is_dropped_and_a_lasting_offset_taken_up(
         ident.add(last + 1e-3 * k, (q[-1][0] + jump, q[-1][1]), qd[-1], tau[-1])
     gap = ident.settings.max_gap
     assert 1 + gap / 1e-3 - 1 <= ident.dropped <= 1 + gap / 1e-3 + 1
+
+
+class _Logged(OnlineIdentifier):
+    # Every filtered sample the identifier takes, logged (then held out or fitted as ever).
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.log = []
+
+    def _use(self, t, rows, tau) -> None:
+        self.log.append((t, rows, tau))
+        super()._use(t, rows, tau)
+
+
+def test_held_out_samples_are_fitted_once_they_age_out_and_never_while_held():
+    # No forgetting to speak of (a memory of 1e9 s): the estimator's information is the sum
+    # over the samples fitted, which must be every sample taken but those held out now.
+    ident = _Logged(PARAMS, FRICTION, IdentifierSettings(memory=1e9), base=BASE)
+    t, q, qd, tau = _stream(8.0)
+    for k in range(t.size):
+        ident.add(t[k], q[k], qd[k], tau[k])
+    assert ident.holdout and ident.held > len(ident.holdout)  # some aged out
+    held_now = {h[0] for h in ident.holdout}
+    newest = ident.holdout[-1][0]
+    assert all(newest - x <= ident.settings.holdout_span for x in held_now)
+    info = np.zeros_like(ident.estimator.info)
+    for when, rows, efforts in ident.log:
+        keep = np.isfinite(efforts)
+        if when not in held_now and keep.any():
+            info += rows[keep].T @ rows[keep]
+    np.testing.assert_allclose(ident.estimator.info, info, rtol=1e-6)
+
+
+def test_the_rows_noise_correlation_is_the_kernels_at_the_rows_lags():
+    # The Gaussian of standard deviation s = half_window / 4 samples: white noise through it
+    # has the autocorrelation exp(-L^2 / (4 s^2)) at a lag of L samples (the continuous
+    # kernel's, which the 4-sigma truncated discrete one matches closely).
+    s = IdentifierSettings()
+    ident = OnlineIdentifier(PARAMS, FRICTION, s, base=BASE)
+    sd = s.half_window / 4.0
+    lags = np.arange(s.decimation, 2 * s.half_window + 1, s.decimation)
+    want = 1.0 + 2.0 * np.exp(-lags ** 2 / (4.0 * sd ** 2)).sum()
+    assert ident.estimator.correlation == pytest.approx(want, rel=2e-3)
+
+
+def test_the_precision_in_force_is_the_applied_estimates_until_rollback():
+    ident = OnlineIdentifier(PARAMS, FRICTION, base=BASE)
+    assert ident.in_force_precision is None
+    decisions = _feed(ident, *_stream(6.0))
+    applied = [d for d in decisions if d.accepted]
+    assert applied and ident.in_force_precision is not None
+    assert np.all(np.linalg.eigvalsh(ident.in_force_precision) > 0.0)
+    ident.rollback()
+    assert ident.in_force_precision is None
+    # A set taken from another (ros2 param set) is no estimate of this identifier's.
+    d = ident.decide()
+    if d.accepted:
+        ident.adopt(d)
+    ident.take_in_force(PARAMS)
+    assert ident.in_force_precision is None
