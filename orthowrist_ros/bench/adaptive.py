@@ -12,12 +12,12 @@ plant of config/mismatch.yaml and its sensors). Phases:
    at its end); then `task_revolutions` of Traj II, the identifier running on ('learned_task':
    what is in force then). The excitation (model/excitation.py, designed for the least
    torque prediction variance over its envelope; condition number ~65) has the set learned
-   on it alone predict Traj II's torques within a fraction of a percent, but not within the
-   ~0.3 % that tracking at 1.2 times the oracle's asks at kp = 400 N m/rad: what is left is
-   the effort noise over 30 s and the rows' own bias (finite differences and filtering
-   against the discrete drive), which a fit on the excitation maps into combinations that
-   Traj II, at 6.7 rad/s beyond the excitation's MAX_RATE, weighs otherwise. The task's own
-   data pin those down;
+   on it alone predict Traj II's torques within a fraction of a percent; tracking within the
+   oracle's asks for ~0.3 % at kp = 400 N m/rad. What is left is the effort noise over 30 s
+   (the rows' own bias is not: fitted to the plant's delivered torques, the same rows give a
+   set that tracks better than the oracle, whose own error is mostly the simulator's Heun
+   step, docs/model.md), which Traj II, at 6.7 rad/s beyond the excitation's MAX_RATE,
+   weighs otherwise. The task's own data pin those down;
 2. Traj II (R = 0.15 m, gamma = 45 deg, 1 m/s, two revolutions with ramps) under each belief:
    no feed-forward (and no friction compensation), the nominal one, the learned ones and the
    oracle (the plant's own parameters and friction): tracking RMS and max per actuator;
