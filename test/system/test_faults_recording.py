@@ -63,6 +63,14 @@ def _commands(tmp: Path) -> dict:
     return out
 
 
+TAGS = ('sighup', 'sigterm')
+
+
+def _read(log) -> str:
+    with open(log.name) as f:
+        return f.read()
+
+
 def _teardown_hung(text: str) -> bool:
     """Whether a process's output ends with process_exit.bounded_teardown's stack dump."""
     tail = text[text.rfind('Timeout ('):] if 'Timeout (' in text else ''
@@ -85,7 +93,16 @@ def test_sighup_and_sigterm_end_every_executable_as_sigint_does(domain_id, tmp_p
             waiting = {n: (p, s) for n, (p, s) in waiting.items()
                        if p.poll() is None and not catches(p.pid, s)}
             time.sleep(0.1)
-        time.sleep(1.0)  # the recorders see their topics
+        # the recorders see their topics (on a loaded host well after their handler is set)
+        recording = {f'recorder_node {tag}': 'recording /diagnostics' for tag in TAGS}
+        recording.update({f'wrist_bringup {tag}': f'recording /{tag}/joint_states'
+                          for tag in TAGS})
+        deadline = time.monotonic() + 60.0
+        while recording and time.monotonic() < deadline:
+            recording = {n: text for n, text in recording.items()
+                         if procs[n][0].poll() is None and text not in _read(logs[n])}
+            time.sleep(0.1)
+        time.sleep(1.0)  # and some of their messages
         for name, (proc, sig) in procs.items():
             if proc.poll() is None:
                 proc.send_signal(sig)
@@ -103,6 +120,7 @@ def test_sighup_and_sigterm_end_every_executable_as_sigint_does(domain_id, tmp_p
             output[name] = log.read()
             log.close()
     assert not waiting, f'never handled their signal: {sorted(waiting)}'
+    assert not recording, f'never recorded: {recording}'
     for name, (proc, sig) in procs.items():
         if proc.returncode == 1 and _teardown_hung(output[name]):
             continue  # stopped cleanly, then the middleware's teardown hung: bounded, status 1
