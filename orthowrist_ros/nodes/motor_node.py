@@ -285,8 +285,8 @@ class MotorNode(NodeBase, LifecycleNode):
                           p.stop_acceleration, p.stop_jerk, 1.0 / p.rate)
 
     def _build(self) -> None:
-        # Here, on the executor (configure, a drive parameter): what a wrist change asked
-        # for off the executor (_wrist_changed) is superseded, these values hold it too.
+        # Here, on the executor (configure): what a change asked for off the executor is
+        # superseded, these values hold it too.
         wrist_pending = self.model_swap.pending
         self.model_swap.supersede()
         self._install(self._make(dict(self.params.values), wrist_pending))
@@ -338,8 +338,11 @@ class MotorNode(NodeBase, LifecycleNode):
         self.model_swap.request(dict(self.params.values), True)
 
     def _rebuild(self) -> None:
+        # A drive parameter (the friction compensation a gate's set changes with the wrist,
+        # the gains): built off the executor too, the old model serving until then. With a
+        # wrist change pending (asked for by this set or earlier) this build holds it.
         if self.modes is not None:
-            self._build()
+            self.model_swap.request(dict(self.params.values), self.model_swap.pending)
 
     def _envelope_changed(self) -> None:
         if self.modes is not None:

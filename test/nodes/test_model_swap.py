@@ -149,19 +149,36 @@ def test_motor_node_swaps_the_drive_model_whole_and_carries_the_state_over(motor
         1.5 * PARAMS.bodies[2].inertia[0, 0])
 
 
-def test_a_drive_change_on_the_executor_supersedes_a_wrist_build_pending(motor):
+def test_a_drive_change_builds_off_the_executor_too_with_the_wrist_build_pending(motor):
+    from orthowrist_ros.runtime.wrench_input import resistible_of
+
+    old_sim = motor.sim
     assert motor.set_parameters_atomically(_heavier(1.5)).successful
-    assert motor.model_swap.pending
-    # kp: a drive rebuild, made at once from every value (the new wrist's too).
+    assert motor.model_swap.pending and len(motor.jobs) == 1
+    # kp: a drive rebuild, off the executor as well (a gate's set changes the friction
+    # compensation with the wrist), from every value: the new wrist's too.
     assert motor.set_parameters_atomically([Parameter('kp', value=300.0)]).successful
-    assert not motor.model_swap.pending
-    assert motor.sim.drive.gains.kp == 300.0
+    assert motor.model_swap.pending and len(motor.jobs) == 2
+    assert motor.sim is old_sim  # the old model serves until the build is installed
+    motor.jobs.pop(0)()  # the wrist's build ends: superseded, never installed
+    motor.model_swap.swap_callback()
+    assert motor.sim is old_sim and motor.model_swap.pending
+    motor.jobs.pop(0)()
+    motor.model_swap.swap_callback()
+    assert not motor.model_swap.pending and motor.model_swap.swaps == 1
+    assert motor.sim is not old_sim and motor.sim.drive.gains.kp == 300.0
     assert motor.wrist.bodies[2].inertia[0, 0] == pytest.approx(
         1.5 * PARAMS.bodies[2].inertia[0, 0])
-    sim = motor.sim
-    motor.jobs.pop(0)()  # the superseded build ends: never installed
+    # the moment the new wrist's drives resist, built with it
+    assert motor.wrench.resistible == resistible_of(motor.wrist)
+
+
+def test_a_drive_change_alone_builds_no_resistible_moment(motor):
+    resistible = motor.wrench.resistible
+    assert motor.set_parameters_atomically([Parameter('kd', value=3.0)]).successful
+    motor.jobs.pop(0)()
     motor.model_swap.swap_callback()
-    assert motor.sim is sim and motor.model_swap.swaps == 0
+    assert motor.sim.drive.gains.kd == 3.0 and motor.wrench.resistible is resistible
 
 
 def test_a_wrist_build_pending_at_cleanup_is_dropped_and_configure_builds_the_new_values(

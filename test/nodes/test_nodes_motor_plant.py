@@ -1,5 +1,7 @@
 """motor_node's plant (plant.*): the defaults are the model, config/mismatch.yaml is not."""
 
+import time
+
 import pytest
 from rclpy.parameter import Parameter
 
@@ -47,6 +49,12 @@ def test_the_mismatch_preset_makes_a_plant_that_differs_and_a_payload_step_at_ru
         # A payload step: the simulator is rebuilt on the same state, the sensors kept.
         sim.reset(sim.t, (0.1, 0.05), (0.2, -0.1))
         assert motor.set_parameters([Parameter('plant.payload.mass', value=1.0)])[0].successful
+        # Built off the executor, installed between two cycles: the old model serves until.
+        assert motor.sim is sim and motor.model_swap.pending
+        deadline = time.monotonic() + 30.0  # a failure bound
+        while motor.model_swap.pending and time.monotonic() < deadline:
+            time.sleep(0.01)
+            motor.model_swap.swap_callback()
         new = motor.sim
         assert new is not sim and new.sensor is sensor
         assert (new.true_position, new.true_velocity) == ((0.1, 0.05), (0.2, -0.1))
