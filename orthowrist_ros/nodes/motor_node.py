@@ -115,8 +115,13 @@ class MotorNode(NodeBase, LifecycleNode):
         self._per_message_parameters()
         self.wrench = ToolWrenchInput(diagnostic_prefix(self), self.params)
         self.wrist = self.params.wrist()
+        # What a model is built from: the wrist's and the drive's (plant's) values; those of
+        # the model in force are what a failed build or install sets back.
+        self._model_keys = [n for n, spec in self.params.specs.items()
+                            if WRIST in spec.rebuilds or DRIVE in spec.rebuilds]
+        self._in_force = {n: self.params.values[n] for n in self._model_keys}
         self.model_swap = ModelSwap(self, self.params.values, self._make, self._install,
-                                    lambda: self.wrist.to_flat())
+                                    lambda: dict(self._in_force))
         self.create_subscription(WrenchStamped, TOOL_WRENCH,
                                  self.guarded(self.tool_wrench_callback), COMMAND_QOS)
         self.create_service(Trigger, '~/reset_safe_stop',
@@ -291,11 +296,15 @@ class MotorNode(NodeBase, LifecycleNode):
         self.model_swap.supersede()
         self._install(self._make(dict(self.params.values), wrist_pending))
 
-    def _make(self, values: Dict[str, Any], wrist_changed: bool) -> MotorModel:
-        return build_motor_model(values, self._plant_wrist, wrist_changed)  # nothing changes
+    def _make(self, values: Dict[str, Any], wrist_changed: bool
+              ) -> Tuple[MotorModel, Dict[str, Any]]:
+        # (the model, the values it was built from); nothing changes
+        return (build_motor_model(values, self._plant_wrist, wrist_changed),
+                {n: values[n] for n in self._model_keys})
 
-    def _install(self, built: MotorModel) -> None:
+    def _install(self, made: Tuple[MotorModel, Dict[str, Any]]) -> None:
         # On the executor, between two cycles: the state carried over, assignments.
+        built, values = made
         self.wrist, self.model, self.plant_spec = built.wrist, built.model, built.spec
         self.envelope = envelope = built.envelope
         sim = built.sim
@@ -312,6 +321,7 @@ class MotorNode(NodeBase, LifecycleNode):
             sim.reset(old.t, old.true_position, old.true_velocity)
             self.modes.on_step = self.stats.add_step
             self.modes.rebind(sim, envelope)
+        self._in_force = values
 
     def _load(self, position, velocity, now: float) -> Optional[Sequence[float]]:
         # The load's moment about O at the wrist's present tool direction, held over the

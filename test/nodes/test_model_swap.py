@@ -173,6 +173,21 @@ def test_a_drive_change_builds_off_the_executor_too_with_the_wrist_build_pending
     assert motor.wrench.resistible == resistible_of(motor.wrist)
 
 
+def test_a_failed_drive_build_sets_the_drive_parameter_back(motor):
+    # Not only the wrist's: the drive's values in force are what a failure sets back, so
+    # `ros2 param get` never shows a gain the drive does not run with.
+    old_sim, kp = motor.sim, motor.params.values['kp']
+
+    def refused(*_):
+        raise ValueError('no drive of these values')
+    motor.model_swap._build = refused
+    assert motor.set_parameters_atomically([Parameter('kp', value=kp + 50.0)]).successful
+    motor.jobs.pop(0)()
+    motor.model_swap.swap_callback()
+    assert motor.sim is old_sim and motor.model_swap.failures == 1
+    assert motor.params.values['kp'] == kp and motor.get_parameter('kp').value == kp
+
+
 def test_a_drive_change_alone_builds_no_resistible_moment(motor):
     resistible = motor.wrench.resistible
     assert motor.set_parameters_atomically([Parameter('kd', value=3.0)]).successful
