@@ -50,7 +50,7 @@ from ..nodes.motor_node import MotorNode
 from ..runtime.node_base import node_clock_ns
 from ..runtime.parameters import NodeParameters, ParameterValues, Spec
 from ..runtime.process_exit import bounded_teardown
-from ..runtime.realtime import RealtimeOptions, RealtimeRefused
+from ..runtime.realtime import RealtimeOptions, RealtimeRefused, yield_process
 from ..runtime.streaming_stats import percentile_ms, StreamStats
 from ..nodes.trajectory_node import TrajectoryNode
 
@@ -430,38 +430,14 @@ def start_identifier(dynamics: Node, own: Sequence[Any], context=None,
     cmd = [sys.executable, '-m', 'orthowrist_ros.nodes.identifier_node', '--ros-args',
            '--params-file', path] + (['-r', f'__ns:={ns}'] if ns != '/' else [])
     process = subprocess.Popen(cmd, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)))
-    for reason in yield_to_chain(process.pid, chain_cpus):
+    # Right after its start, before it makes a thread: its threads inherit both.
+    for reason in yield_process(process.pid, IDENTIFIER_NICE, chain_cpus):
         rclpy.logging.get_logger('wrist_bringup').warning(
             f'identifier_node does not yield to the chain: {reason}')
     return process
 
 
 IDENTIFIER_NICE = 10  # identifier_node's niceness: below the chain (0), still its own share
-
-
-def yield_to_chain(pid: int, chain_cpus: Sequence[int] = ()) -> List[str]:
-    """Have process `pid` yield to the chain: niceness IDENTIFIER_NICE, the chain's CPUs left.
-
-    Called right after the process starts, before it makes a thread (the interpreter still
-    starting): its threads inherit both. Returns what could not be done (an unprivileged
-    process cannot lower a niceness already above IDENTIFIER_NICE: left as it is; CPUs the
-    process may not use), each a short reason; nothing is raised.
-    """
-    import os
-
-    failed = []
-    try:
-        if os.getpriority(os.PRIO_PROCESS, pid) < IDENTIFIER_NICE:
-            os.setpriority(os.PRIO_PROCESS, pid, IDENTIFIER_NICE)
-    except OSError as exc:
-        failed.append(f'niceness: {exc.strerror}')
-    others = sorted(set(range(os.cpu_count() or 1)) - set(chain_cpus))
-    if chain_cpus and others:
-        try:
-            os.sched_setaffinity(pid, others)
-        except OSError as exc:
-            failed.append(f'CPUs {others}: {exc.strerror}')
-    return failed
 
 
 def stop_identifier(process, timeout: float = 5.0) -> None:

@@ -23,7 +23,7 @@ import ctypes
 import os
 import threading
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Optional, Sequence, Tuple
+from typing import Iterable, List, Mapping, Optional, Sequence, Tuple
 
 from ..errors import OrthowristError
 from ..interface import BEYOND_BOUND, MALFORMED, Refusal
@@ -264,3 +264,26 @@ class RealtimeSetup:
         if self._next is not None and now >= self._next:
             self._next = now + self._every
             self.raised += raise_helper_threads(self.options.helper_priority, self._thread)
+
+
+def yield_process(pid: int, nice: int, leave_cpus: Sequence[int] = ()) -> List[str]:
+    """Have process `pid` yield: niceness at least `nice`, and the CPUs but `leave_cpus`.
+
+    For a process just started, before it makes a thread (its threads inherit both); a
+    niceness already higher is left (an unprivileged process cannot lower it). Returns what
+    could not be done, each a short reason (a process gone, CPUs it may not use); nothing is
+    raised.
+    """
+    failed = []
+    try:
+        if os.getpriority(os.PRIO_PROCESS, pid) < nice:
+            os.setpriority(os.PRIO_PROCESS, pid, nice)
+    except OSError as exc:
+        failed.append(f'niceness: {exc.strerror}')
+    others = sorted(set(range(os.cpu_count() or 1)) - set(leave_cpus))
+    if leave_cpus and others:
+        try:
+            os.sched_setaffinity(pid, others)
+        except OSError as exc:
+            failed.append(f'CPUs {others}: {exc.strerror}')
+    return failed

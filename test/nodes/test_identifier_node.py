@@ -168,7 +168,10 @@ def test_yield_to_chain_lowers_the_priority_and_leaves_the_chains_cpus():
     import subprocess
     import sys
 
-    from orthowrist_ros.bringup.wrist_bringup import yield_to_chain
+    from orthowrist_ros.runtime.realtime import yield_process
+
+    def yield_to_chain(pid, cpus=()):
+        return yield_process(pid, IDENTIFIER_NICE, cpus)
 
     child = [sys.executable, '-c', 'import time; time.sleep(60)']
     procs = [subprocess.Popen(child) for _ in range(3)]
